@@ -1,0 +1,190 @@
+"""Drone commands in DJI virtual-stick terms, and the policy's discrete actions.
+
+DJI's ``FlightControlData(pitch, roll, yaw, verticalThrottle)`` is interpreted by
+four mode enums. In roll/pitch VELOCITY mode DJI swaps the axes: **roll is the
+forward velocity and pitch the rightward velocity** (BODY frame), or north and east
+velocity in the GROUND frame. Yaw in ANGULAR_VELOCITY mode is degrees per second,
+positive clockwise seen from above (a right turn). Vertical VELOCITY is m/s up.
+
+The policy's output is four discrete branches, each 0 (none), 1 or 2: yaw (1 left,
+2 right), altitude (1 up, 2 down), forward (1 forward, 2 back), side (1 left,
+2 right). `action_to_flight_control` maps them to fixed velocities.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+
+__all__ = [
+    "HORIZONTAL_LIMIT_MPS",
+    "VERTICAL_LIMIT_MPS",
+    "YAW_RATE_LIMIT_DPS",
+    "Action",
+    "ActionMapping",
+    "CoordinateSystem",
+    "FlightControl",
+    "GimbalCommand",
+    "GimbalMode",
+    "RollPitchMode",
+    "VerticalMode",
+    "YawMode",
+    "action_to_flight_control",
+    "hover_command",
+]
+
+#: DJI virtual-stick limits (DESIGN §6).
+HORIZONTAL_LIMIT_MPS = 15.0
+VERTICAL_LIMIT_MPS = 4.0
+YAW_RATE_LIMIT_DPS = 100.0
+
+
+class RollPitchMode(IntEnum):
+    """DJI ``VirtualStickRollPitchControlMode``."""
+
+    ANGLE = 0
+    VELOCITY = 1
+
+
+class YawMode(IntEnum):
+    """DJI ``VirtualStickYawControlMode``."""
+
+    ANGLE = 0
+    ANGULAR_VELOCITY = 1
+
+
+class VerticalMode(IntEnum):
+    """DJI ``VirtualStickVerticalControlMode``."""
+
+    VELOCITY = 0
+    POSITION = 1
+
+
+class CoordinateSystem(IntEnum):
+    """DJI ``VirtualStickFlightCoordinateSystem``."""
+
+    GROUND = 0
+    BODY = 1
+
+
+class GimbalMode(IntEnum):
+    """DJI ``RotationMode``."""
+
+    RELATIVE_ANGLE = 0
+    ABSOLUTE_ANGLE = 1
+    SPEED = 2
+
+
+@dataclass(frozen=True, slots=True)
+class FlightControl:
+    """One virtual-stick command, with its four modes.
+
+    Attributes:
+        pitch: In VELOCITY/BODY mode, rightward velocity m/s (DJI axis swap).
+        roll: In VELOCITY/BODY mode, forward velocity m/s (DJI axis swap).
+        yaw: In ANGULAR_VELOCITY mode, deg/s, positive clockwise (right turn).
+        vertical_throttle: In VELOCITY mode, m/s, positive up.
+        roll_pitch_mode: Interpretation of roll and pitch.
+        yaw_mode: Interpretation of yaw.
+        vertical_mode: Interpretation of vertical_throttle.
+        coordinate_system: GROUND (north/east) or BODY (forward/right).
+        land: The controller asks the aircraft to finish the landing (the land flag
+            of the published code); the bridge descends to touchdown and stops.
+    """
+
+    pitch: float = 0.0
+    roll: float = 0.0
+    yaw: float = 0.0
+    vertical_throttle: float = 0.0
+    roll_pitch_mode: RollPitchMode = RollPitchMode.VELOCITY
+    yaw_mode: YawMode = YawMode.ANGULAR_VELOCITY
+    vertical_mode: VerticalMode = VerticalMode.VELOCITY
+    coordinate_system: CoordinateSystem = CoordinateSystem.BODY
+    land: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class GimbalCommand:
+    """One gimbal rotation command (DJI ``Rotation``), pitch axis only.
+
+    Attributes:
+        mode: ABSOLUTE_ANGLE (pitch in degrees, 0 level, -90 down), RELATIVE_ANGLE
+            (degrees added to the current pitch) or SPEED (deg/s).
+        pitch: Degrees or deg/s depending on the mode.
+    """
+
+    mode: GimbalMode = GimbalMode.ABSOLUTE_ANGLE
+    pitch: float = -90.0
+
+
+@dataclass(frozen=True, slots=True)
+class Action:
+    """The policy's four discrete branches, each 0 (none), 1 or 2.
+
+    Attributes:
+        yaw: 1 turn left, 2 turn right.
+        altitude: 1 up, 2 down.
+        forward: 1 forward, 2 back.
+        side: 1 left, 2 right.
+    """
+
+    yaw: int = 0
+    altitude: int = 0
+    forward: int = 0
+    side: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("yaw", "altitude", "forward", "side"):
+            if getattr(self, name) not in (0, 1, 2):
+                raise ValueError(
+                    f"action branch {name}={getattr(self, name)!r}, expected 0, 1 or 2"
+                )
+
+    def as_tuple(self) -> tuple[int, int, int, int]:
+        """Return ``(yaw, altitude, forward, side)``."""
+        return (self.yaw, self.altitude, self.forward, self.side)
+
+
+@dataclass(frozen=True, slots=True)
+class ActionMapping:
+    """Fixed velocities of the discrete branches (the paper evaluated 0.4 m/s).
+
+    Attributes:
+        horizontal_mps: Speed of the forward and side branches.
+        vertical_mps: Speed of the altitude branch.
+        yaw_rate_dps: Rate of the yaw branch.
+    """
+
+    horizontal_mps: float = 0.4
+    vertical_mps: float = 0.4
+    yaw_rate_dps: float = 20.0
+
+
+def _branch(value: int, positive: int) -> float:
+    """Return +1 for the branch's positive choice, -1 for the other, 0 for none."""
+    if value == 0:
+        return 0.0
+    return 1.0 if value == positive else -1.0
+
+
+def action_to_flight_control(action: Action, mapping: ActionMapping) -> FlightControl:
+    """Map a discrete action to a BODY-frame velocity command (DJI axis swap).
+
+    Args:
+        action: The policy's branches.
+        mapping: Fixed velocities.
+
+    Returns:
+        The virtual-stick command.
+    """
+    return FlightControl(
+        roll=mapping.horizontal_mps * _branch(action.forward, 1),
+        pitch=mapping.horizontal_mps * _branch(action.side, 2),
+        yaw=mapping.yaw_rate_dps * _branch(action.yaw, 2),
+        vertical_throttle=mapping.vertical_mps * _branch(action.altitude, 1),
+    )
+
+
+def hover_command() -> FlightControl:
+    """Return the zero-velocity command: hold position."""
+    return FlightControl()

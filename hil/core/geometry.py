@@ -1,0 +1,263 @@
+"""Bounding-box geometry: the paper's equations 1-8 and an exact pinhole model.
+
+The paper (Piponidis et al., Section III) turns the detector's bounding box into the
+target's bearing and distance:
+
+1. centre ``(cx, cy) = ((xmin + xmax) / 2, (ymin + ymax) / 2)``
+2. pixel offsets ``HPDist = cx - W/2`` (positive right), ``VPDist = H/2 - cy``
+   (positive above the centre, i.e. further ahead)
+3. ``θ = HFOV · HPDist / W``  (horizontal angle, degrees, positive right)
+4. ``φ = VFOV · VPDist / H``  (vertical angle, degrees, positive up)
+5. ``ω = φ + α`` with α the gimbal angle from the vertical (``α = 90 + pitch``)
+6. ``d1 = h · tan ω``  (horizontal distance ahead)
+7. ``d2 = d1 / cos θ``  (horizontal distance to the target)
+8. ``Vp = (D2 - D1) / T + Vd``  (platform speed from two distances T seconds apart)
+
+Equations 3 and 4 are a *linear* angle model: pixel offset proportional to angle.
+A real lens is a pinhole: ``angle = atan(offset / f)``. `estimate_linear` keeps the
+paper's model exactly as published; `estimate_exact` is the exact pinhole model,
+which recovers the true ground position of the target and is the reference in the
+property tests. Where the two differ, `linear_angle_error_deg` gives the bound.
+
+Sign conventions of `TargetEstimate` follow the paper: θ is the horizontal image
+angle (positive right), φ the vertical one (positive up), d1 is signed (negative
+when the target is behind the UAV), d2 = d1 / cos θ carries d1's sign. Note that
+d2 is the paper's quantity, not the true range: near the nadir (ω ≈ 0) it loses
+the lateral offset. `relative_position` gives the true (forward, right) offset.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from hil.core.camera import CameraProfile
+from hil.core.errors import BBoxError
+
+__all__ = [
+    "BBox",
+    "TargetEstimate",
+    "bbox_centre",
+    "estimate_exact",
+    "estimate_linear",
+    "linear_angle_error_deg",
+    "pixel_offsets",
+    "platform_speed",
+    "relative_position",
+    "validate_bbox",
+]
+
+#: ω is kept below the horizon by this margin so that tan ω stays finite.
+_MAX_OMEGA_DEG = 89.0
+
+
+@dataclass(frozen=True, slots=True)
+class BBox:
+    """An axis-aligned bounding box in pixels (xmin < xmax, ymin < ymax)."""
+
+    xmin: float
+    ymin: float
+    xmax: float
+    ymax: float
+
+
+@dataclass(frozen=True, slots=True)
+class TargetEstimate:
+    """Where the target is, from one bounding box.
+
+    Attributes:
+        theta_deg: θ, horizontal angle to the target, positive right.
+        phi_deg: φ, vertical angle of the target from the image centre, positive up.
+        omega_deg: ω = φ + α, angle of the line of sight from the vertical.
+        d1_m: Horizontal distance ahead (signed).
+        d2_m: Horizontal distance to the target, d1 / cos θ (signed like d1).
+        h_m: Height above the platform used for the estimate.
+        platform_speed_mps: Vp of equation 8 (0 until two estimates exist).
+    """
+
+    theta_deg: float
+    phi_deg: float
+    omega_deg: float
+    d1_m: float
+    d2_m: float
+    h_m: float
+    platform_speed_mps: float = 0.0
+
+
+def validate_bbox(bbox: BBox, profile: CameraProfile) -> None:
+    """Check that a bounding box is usable by the geometry.
+
+    Args:
+        bbox: The box.
+        profile: The camera whose image it lies in.
+
+    Raises:
+        BBoxError: A value is NaN or infinite, outside the image, or the box is
+            empty (xmax <= xmin or ymax <= ymin). The error names the value.
+    """
+    limits = {
+        "xmin": profile.width,
+        "xmax": profile.width,
+        "ymin": profile.height,
+        "ymax": profile.height,
+    }
+    for field, limit in limits.items():
+        value = getattr(bbox, field)
+        if not isinstance(value, float | int) or not math.isfinite(value):
+            raise BBoxError(field, value, "a finite number of pixels")
+        if not 0.0 <= value <= limit:
+            raise BBoxError(field, value, f"a pixel coordinate in [0, {limit}]")
+    if bbox.xmax <= bbox.xmin:
+        raise BBoxError("xmax", bbox.xmax, f"greater than xmin={bbox.xmin!r}")
+    if bbox.ymax <= bbox.ymin:
+        raise BBoxError("ymax", bbox.ymax, f"greater than ymin={bbox.ymin!r}")
+
+
+def bbox_centre(bbox: BBox) -> tuple[float, float]:
+    """Equation 1: the centre of the bounding box."""
+    return ((bbox.xmin + bbox.xmax) / 2.0, (bbox.ymin + bbox.ymax) / 2.0)
+
+
+def pixel_offsets(centre: tuple[float, float], profile: CameraProfile) -> tuple[float, float]:
+    """Equation 2: ``(HPDist, VPDist)``, positive right and up, in pixels."""
+    return (centre[0] - profile.width / 2.0, profile.height / 2.0 - centre[1])
+
+
+def _alpha_deg(gimbal_pitch_deg: float) -> float:
+    """The paper's α: gimbal angle from the vertical (0 = straight down)."""
+    return 90.0 + gimbal_pitch_deg
+
+
+def _distances(omega_deg: float, theta_deg: float, h_m: float) -> tuple[float, float]:
+    """Equations 6 and 7, with ω kept below the horizon."""
+    omega = math.radians(min(omega_deg, _MAX_OMEGA_DEG))
+    d1 = h_m * math.tan(omega)
+    return d1, d1 / math.cos(math.radians(theta_deg))
+
+
+def estimate_linear(
+    bbox: BBox, profile: CameraProfile, gimbal_pitch_deg: float, h_m: float
+) -> TargetEstimate:
+    """Equations 1-7 exactly as the paper writes them (linear angle model).
+
+    Args:
+        bbox: Detector bounding box.
+        profile: Camera profile.
+        gimbal_pitch_deg: Gimbal pitch (DJI, -90 down).
+        h_m: Height of the camera above the platform.
+
+    Returns:
+        The estimate (platform speed 0; see `platform_speed`).
+
+    Raises:
+        BBoxError: The box is unusable.
+    """
+    validate_bbox(bbox, profile)
+    hp, vp = pixel_offsets(bbox_centre(bbox), profile)
+    theta = profile.hfov_deg * hp / profile.width
+    phi = profile.vfov_deg * vp / profile.height
+    omega = phi + _alpha_deg(gimbal_pitch_deg)
+    d1, d2 = _distances(omega, theta, h_m)
+    return TargetEstimate(theta, phi, omega, d1, d2, h_m)
+
+
+def estimate_exact(
+    bbox: BBox, profile: CameraProfile, gimbal_pitch_deg: float, h_m: float
+) -> TargetEstimate:
+    """Equations 1-7 with the exact pinhole angles in place of eqs. 3-4.
+
+    θ = atan(HPDist / fx) and φ = atan(VPDist / fy) are the exact angles of the
+    bbox centre's ray; equations 5 and 6 are then exact, so d1 is the true forward
+    distance, and `relative_position` recovers the true lateral offset as well.
+    θ keeps the paper's meaning (the horizontal image angle), so both models feed
+    the policy the same kind of observation.
+
+    Args:
+        bbox: Detector bounding box.
+        profile: Camera profile.
+        gimbal_pitch_deg: Gimbal pitch (DJI, -90 down).
+        h_m: Height of the camera above the platform.
+
+    Returns:
+        The estimate (platform speed 0; see `platform_speed`).
+
+    Raises:
+        BBoxError: The box is unusable.
+    """
+    validate_bbox(bbox, profile)
+    hp, vp = pixel_offsets(bbox_centre(bbox), profile)
+    theta = math.degrees(math.atan(hp / profile.fx))
+    phi = math.degrees(math.atan(vp / profile.fy))
+    omega = phi + _alpha_deg(gimbal_pitch_deg)
+    d1, d2 = _distances(omega, theta, h_m)
+    return TargetEstimate(theta, phi, omega, d1, d2, h_m)
+
+
+def relative_position(estimate: TargetEstimate) -> tuple[float, float]:
+    """The target's ``(forward, right)`` offset from the UAV, metres, level body frame.
+
+    The ray of the bbox centre has camera direction ``(tan θ, -tan φ, 1)``; its
+    downward component in the level body frame is ``cos ω / cos φ``. Scaling the ray
+    to the height h gives ``forward = h·tan ω = d1`` and
+    ``right = h·tan θ·cos φ / cos ω``. Exact for `estimate_exact`; for
+    `estimate_linear` it is the same reading of the paper's angles.
+
+    Args:
+        estimate: A target estimate.
+
+    Returns:
+        ``(forward, right)`` in metres.
+    """
+    omega = math.radians(min(estimate.omega_deg, _MAX_OMEGA_DEG))
+    right = (
+        estimate.h_m
+        * math.tan(math.radians(estimate.theta_deg))
+        * math.cos(math.radians(estimate.phi_deg))
+        / math.cos(omega)
+    )
+    return (estimate.d1_m, right)
+
+
+def platform_speed(d2_prev_m: float, d2_now_m: float, dt_s: float, drone_speed_mps: float) -> float:
+    """Equation 8: ``Vp = (D2 - D1) / T + Vd``.
+
+    Args:
+        d2_prev_m: Distance to the target at the earlier frame (D1).
+        d2_now_m: Distance to the target now (D2).
+        dt_s: Time between the two frames (T), > 0.
+        drone_speed_mps: The UAV's speed towards the target over that time (Vd).
+
+    Returns:
+        The platform's speed away from the UAV, m/s.
+    """
+    if dt_s <= 0.0:
+        raise ValueError(f"dt_s={dt_s!r}, expected > 0")
+    return (d2_now_m - d2_prev_m) / dt_s + drone_speed_mps
+
+
+def linear_angle_error_deg(offset_px: float, size_px: int, fov_deg: float) -> float:
+    """How far the paper's linear angle (eqs. 3-4) is from the exact pinhole angle.
+
+    For a pixel offset ``o`` from the centre on an axis of ``S`` pixels and field of
+    view ``F``, the linear model says ``F·o/S`` and the pinhole says
+    ``atan(2·o·tan(F/2)/S)``. The two agree at the centre (o = 0) and at the image
+    edge (|o| = S/2); in between the error is
+
+        e(o) = | F·o/S - atan(2·o·tan(F/2)/S) |   (degrees),
+
+    which is the exact bound used by the property tests. For the Mavic Air live view
+    it peaks at about 2.0° horizontally (72.5° HFOV) and 0.45° vertically.
+
+    Args:
+        offset_px: Pixel offset from the image centre.
+        size_px: Image size along that axis.
+        fov_deg: Field of view along that axis.
+
+    Returns:
+        The absolute angle error in degrees.
+    """
+    linear = fov_deg * offset_px / size_px
+    exact = math.degrees(
+        math.atan(2.0 * offset_px * math.tan(math.radians(fov_deg) / 2.0) / size_px)
+    )
+    return abs(linear - exact)

@@ -1,0 +1,1 @@
+"""Helipad detectors behind one protocol."""

@@ -1,0 +1,1 @@
+"""ROS 2 message definitions, typestore and CDR encode/decode."""

@@ -1,0 +1,1 @@
+"""Policies: anything that maps an observation to the four discrete branches."""

@@ -1,0 +1,28 @@
+"""The policy interface: an observation in, the four discrete branches out."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol, runtime_checkable
+
+from hil.core.command import Action
+
+__all__ = ["Policy"]
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """Anything that maps the paper's observation to an `Action`.
+
+    A policy must be deterministic: the same observation gives the same action
+    (no hidden randomness, no wall clock), so that runs are reproducible.
+    """
+
+    @property
+    def name(self) -> str:
+        """Short name reported in summaries and recorded in logs."""
+        ...
+
+    def act(self, observation: Sequence[float]) -> Action:
+        """Choose the four branches for one observation ``[θ/180, (d2+2.5)/30, h/7]``."""
+        ...

@@ -1,0 +1,1 @@
+"""The simulated world: DJI UAV, gimbal, moving platform, wind, renderer, scenarios."""

@@ -1,0 +1,154 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
+
+from hil.core.camera import MAVIC_AIR_LIVE, ground_point_of_pixel, project_points
+from hil.core.errors import BBoxError
+from hil.core.geometry import (
+    BBox,
+    estimate_exact,
+    estimate_linear,
+    linear_angle_error_deg,
+    platform_speed,
+    relative_position,
+)
+
+CAM = MAVIC_AIR_LIVE
+W, H = CAM.width, CAM.height
+
+
+def box_at(u, v, half=2.0):
+    return BBox(u - half, v - half, u + half, v + half)
+
+
+@given(
+    u=st.floats(3, W - 3),
+    v=st.floats(3, H - 3),
+    pitch=st.floats(-90, 0),
+    yaw=st.floats(-180, 180),
+    h=st.floats(0.5, 50),
+)
+def test_exact_model_recovers_distance_and_bearing_of_a_projected_ground_point(u, v, pitch, yaw, h):
+    pos = (2.0, 7.0, h)
+    ground = ground_point_of_pixel(CAM, pos, yaw, pitch, u, v)
+    assume(ground is not None)
+    gx, gy = ground
+    uv, _ = project_points(CAM, pos, yaw, pitch, np.array([[gx, gy, 0.0]]))
+    est = estimate_exact(box_at(uv[0, 0], uv[0, 1]), CAM, pitch, h)
+    assume(est.omega_deg < 88.0)
+    psi = math.radians(yaw)
+    dx, dy = gx - pos[0], gy - pos[1]
+    true_forward = dx * math.cos(psi) + dy * math.sin(psi)
+    true_right = dx * math.sin(psi) - dy * math.cos(psi)
+    forward, right = relative_position(est)
+    dist = math.hypot(true_forward, true_right)
+    tol = 1e-7 * max(1.0, dist)
+    assert forward == pytest.approx(true_forward, abs=tol)
+    assert right == pytest.approx(true_right, abs=tol)
+    assert math.hypot(forward, right) == pytest.approx(dist, abs=tol)
+    if dist > 1e-3:
+        bearing = math.atan2(right, forward)
+        assert math.atan2(true_right, true_forward) == pytest.approx(bearing, abs=1e-6)
+
+
+@given(pitch=st.floats(-90, 0), h=st.floats(0.5, 50))
+def test_linear_and_exact_models_agree_at_the_image_centre(pitch, h):
+    box = box_at(W / 2, H / 2)
+    lin = estimate_linear(box, CAM, pitch, h)
+    ex = estimate_exact(box, CAM, pitch, h)
+    assert lin == ex
+    assert lin.theta_deg == 0.0
+    assert lin.phi_deg == 0.0
+    assert lin.omega_deg == pytest.approx(90.0 + pitch)
+    assert lin.d1_m == pytest.approx(h * math.tan(math.radians(min(90.0 + pitch, 89.0))))
+
+
+@given(
+    u=st.floats(3, W - 3), v=st.floats(3, H - 3), pitch=st.floats(-90, -20), h=st.floats(0.5, 50)
+)
+def test_linear_angle_error_is_within_the_documented_bound(u, v, pitch, h):
+    box = box_at(u, v)
+    lin = estimate_linear(box, CAM, pitch, h)
+    ex = estimate_exact(box, CAM, pitch, h)
+    bound_h = linear_angle_error_deg(u - W / 2, W, CAM.hfov_deg)
+    bound_v = linear_angle_error_deg(H / 2 - v, H, CAM.vfov_deg)
+    assert abs(lin.theta_deg - ex.theta_deg) <= bound_h + 1e-9
+    assert abs(lin.phi_deg - ex.phi_deg) <= bound_v + 1e-9
+    assert abs(lin.omega_deg - ex.omega_deg) <= bound_v + 1e-9
+
+
+def test_linear_angle_error_vanishes_at_centre_and_edge_and_peaks_as_documented():
+    for fov, size in ((CAM.hfov_deg, W), (CAM.vfov_deg, H)):
+        assert linear_angle_error_deg(0.0, size, fov) == 0.0
+        assert linear_angle_error_deg(size / 2, size, fov) == pytest.approx(0.0, abs=1e-9)
+    peak_h = max(linear_angle_error_deg(o, W, CAM.hfov_deg) for o in range(0, W // 2 + 1))
+    peak_v = max(linear_angle_error_deg(o, H, CAM.vfov_deg) for o in range(0, H // 2 + 1))
+    assert 1.9 < peak_h < 2.1
+    assert 0.4 < peak_v < 0.5
+
+
+@given(
+    du=st.floats(5, W / 2 - 5),
+    dv=st.floats(5, H / 2 - 5),
+    pitch=st.floats(-80, -10),
+    h=st.floats(0.5, 50),
+    model=st.sampled_from([estimate_linear, estimate_exact]),
+)
+def test_signs_follow_left_right_and_above_below(du, dv, pitch, h, model):
+    centre = model(box_at(W / 2, H / 2), CAM, pitch, h)
+    right = model(box_at(W / 2 + du, H / 2), CAM, pitch, h)
+    left = model(box_at(W / 2 - du, H / 2), CAM, pitch, h)
+    above = model(box_at(W / 2, H / 2 - dv), CAM, pitch, h)
+    below = model(box_at(W / 2, H / 2 + dv), CAM, pitch, h)
+    assert right.theta_deg > 0 > left.theta_deg
+    assert relative_position(right)[1] > 0 > relative_position(left)[1]
+    assert above.phi_deg > 0 > below.phi_deg
+    assert above.d1_m > centre.d1_m > below.d1_m
+
+
+@given(
+    u=st.floats(3, W - 3),
+    v=st.floats(3, H - 3),
+    pitch=st.floats(-90, 0),
+    h=st.floats(0.5, 50),
+    model=st.sampled_from([estimate_linear, estimate_exact]),
+)
+def test_d2_is_at_least_d1_and_both_are_non_negative_ahead(u, v, pitch, h, model):
+    est = model(box_at(u, v), CAM, pitch, h)
+    assume(est.omega_deg >= 0.0)
+    assert est.d2_m >= est.d1_m >= 0.0
+
+
+@given(
+    d0=st.floats(1, 40),
+    vp=st.floats(-3, 3),
+    vd=st.floats(-3, 3),
+    dt=st.floats(0.05, 2.0),
+)
+def test_platform_speed_matches_the_true_speed_for_constant_motion(d0, vp, vd, dt):
+    d_later = d0 + (vp - vd) * dt
+    assert platform_speed(d0, d_later, dt, vd) == pytest.approx(vp, abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("box", "field"),
+    [
+        (BBox(100, 100, 100, 200), "xmax"),
+        (BBox(100, 100, 90, 200), "xmax"),
+        (BBox(100, 200, 150, 200), "ymax"),
+        (BBox(-5, 100, 150, 200), "xmin"),
+        (BBox(100, 100, 1300, 200), "xmax"),
+        (BBox(100, 100, 150, 721), "ymax"),
+        (BBox(float("nan"), 100, 150, 200), "xmin"),
+        (BBox(100, float("inf"), 150, 200), "ymin"),
+    ],
+)
+def test_a_degenerate_bbox_raises_an_error_naming_the_value(box, field):
+    for model in (estimate_linear, estimate_exact):
+        with pytest.raises(BBoxError) as info:
+            model(box, CAM, -60.0, 5.0)
+        assert info.value.field == field
+        assert field in str(info.value)
