@@ -158,7 +158,7 @@ class ControllerState:
     phase: Phase = Phase.TRACKING
     phase_since_ns: int = 0
     lost_since_ns: int | None = None
-    lost_height_m: float = 0.0
+    last_seen_height_m: float | None = None
     prev_d2_m: float | None = None
     prev_t_ns: int = 0
     last_flight: FlightControl = FlightControl()
@@ -247,10 +247,11 @@ def _lost(
         out = ControllerOutput(state.last_flight, hold_gimbal, None, None, Phase.LANDING, False)
         return state, out
     lost_since = state.lost_since_ns if state.lost_since_ns is not None else t
-    lost_height = state.lost_height_m if state.lost_since_ns is not None else h
     climbing = t - lost_since >= int(params.lost_hover_s * _NS)
     phase = Phase.LOST_CLIMB if climbing else Phase.LOST_HOVER
-    ceiling = min(lost_height + params.search_climb_m, params.search_ceiling_m)
+    # Never seen yet: the search is bounded relative to where it started.
+    base = state.last_seen_height_m if state.last_seen_height_m is not None else h
+    ceiling = min(base + params.search_climb_m, params.search_ceiling_m)
     vz = params.lost_climb_mps if (climbing and h < ceiling) else 0.0
     flight = FlightControl(vertical_throttle=vz)
     new_state = replace(
@@ -258,7 +259,7 @@ def _lost(
         phase=phase,
         phase_since_ns=state.phase_since_ns if phase == state.phase else t,
         lost_since_ns=lost_since,
-        lost_height_m=lost_height,
+        last_seen_height_m=base,
         prev_d2_m=None,
         last_flight=flight,
     )
@@ -340,7 +341,7 @@ def controller_step(
         phase=phase,
         phase_since_ns=since,
         lost_since_ns=None,
-        lost_height_m=0.0,
+        last_seen_height_m=tel.height_m,
         prev_d2_m=estimate.d2_m,
         prev_t_ns=t,
         last_flight=flight,

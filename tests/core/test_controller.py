@@ -1,0 +1,149 @@
+from dataclasses import replace
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from hil.core.camera import MAVIC_AIR_LIVE
+from hil.core.command import Action, ActionMapping, GimbalMode
+from hil.core.controller import (
+    ControllerInput,
+    ControllerParams,
+    Phase,
+    Telemetry,
+    controller_step,
+    initial_state,
+)
+from hil.core.geometry import BBox
+from hil.policy.baseline import BaselinePolicy
+
+CAM = MAVIC_AIR_LIVE
+PARAMS = ControllerParams(mapping=ActionMapping(horizontal_mps=0.5, vertical_mps=0.4))
+MS = 1_000_000
+CENTRE = BBox(620, 340, 660, 380)
+
+
+BASELINE = BaselinePolicy()
+
+
+def run(frames, params=PARAMS, act=BASELINE.act):
+    state = initial_state()
+    outs = []
+    for t_ns, bbox, tel in frames:
+        state, out = controller_step(state, ControllerInput(t_ns, bbox, tel), params, CAM, act)
+        outs.append(out)
+    return state, outs
+
+
+def test_policy_forward_and_right_become_roll_and_pitch_by_the_dji_axis_swap():
+    _, outs = run([(0, CENTRE, Telemetry(5.0, -60.0))], act=lambda obs: Action(forward=1, side=2))
+    flight = outs[0].flight
+    assert flight.roll == pytest.approx(0.5)
+    assert flight.pitch == pytest.approx(0.5)
+    assert outs[0].phase == Phase.TRACKING
+
+
+def test_gimbal_is_pointed_at_omega_to_centre_the_target_vertically():
+    above_centre = BBox(620, 100, 660, 140)
+    _, outs = run([(0, above_centre, Telemetry(5.0, -60.0))])
+    est = outs[0].estimate
+    assert est is not None
+    assert outs[0].gimbal.mode == GimbalMode.ABSOLUTE_ANGLE
+    assert outs[0].gimbal.pitch == pytest.approx(est.omega_deg - 90.0)
+    assert outs[0].gimbal.pitch > -60.0  # target above centre: raise the camera
+
+
+@given(h=st.floats(1.2, 30), pitch=st.floats(-90, -30), frames=st.integers(1, 80))
+def test_a_lost_target_never_gives_horizontal_motion_and_the_climb_is_bounded(h, pitch, frames):
+    seen = (0, CENTRE, Telemetry(h, pitch))
+    lost = [(k * 125 * MS, None, Telemetry(h, pitch)) for k in range(1, frames + 1)]
+    _, outs = run([seen, *lost])
+    for out in outs[1:]:
+        assert out.target_lost
+        assert out.flight.roll == 0.0
+        assert out.flight.pitch == 0.0
+        assert out.flight.yaw == 0.0
+        assert out.flight.vertical_throttle >= 0.0
+
+
+def test_lost_target_hovers_first_then_climbs():
+    tel = Telemetry(5.0, -60.0)
+    frames = [(0, CENTRE, tel)] + [(k * 125 * MS, None, tel) for k in range(1, 20)]
+    _, outs = run(frames)
+    hover_frames = [o for o in outs[1:] if o.phase == Phase.LOST_HOVER]
+    climb_frames = [o for o in outs[1:] if o.phase == Phase.LOST_CLIMB]
+    assert hover_frames
+    assert climb_frames
+    assert all(o.flight.vertical_throttle == 0.0 for o in hover_frames)
+    assert all(o.flight.vertical_throttle > 0.0 for o in climb_frames)
+    first_climb = outs.index(climb_frames[0])
+    assert first_climb * 125 * MS >= PARAMS.lost_hover_s * 1e9
+
+
+def test_search_climb_stops_at_the_bound_above_the_loss_height():
+    frames = [(0, CENTRE, Telemetry(5.0, -60.0))]
+    frames += [
+        (k * 125 * MS, None, Telemetry(5.0 + PARAMS.search_climb_m, -60.0)) for k in range(1, 30)
+    ]
+    _, outs = run(frames)
+    assert all(o.flight.vertical_throttle == 0.0 for o in outs[1:])
+
+
+def test_reacquired_target_returns_to_tracking():
+    tel = Telemetry(5.0, -60.0)
+    _, outs = run([(0, CENTRE, tel), (125 * MS, None, tel), (250 * MS, CENTRE, tel)])
+    assert [o.phase for o in outs] == [Phase.TRACKING, Phase.LOST_HOVER, Phase.TRACKING]
+
+
+def test_final_stage_pauses_then_descends_then_sets_the_land_flag_at_0_6_m():
+    pause = int(PARAMS.final_pause_s * 1e9)
+    frames = [
+        (0, CENTRE, Telemetry(1.05, -90.0)),
+        (pause // 2, CENTRE, Telemetry(1.05, -90.0)),
+        (pause + 1, CENTRE, Telemetry(1.0, -90.0)),
+        (pause + 125 * MS, CENTRE, Telemetry(0.8, -90.0)),
+        (pause + 250 * MS, CENTRE, Telemetry(0.59, -90.0)),
+    ]
+    _, outs = run(frames)
+    assert [o.phase for o in outs] == [
+        Phase.FINAL_PAUSE,
+        Phase.FINAL_PAUSE,
+        Phase.FINAL_DESCENT,
+        Phase.FINAL_DESCENT,
+        Phase.LANDING,
+    ]
+    assert outs[0].flight.vertical_throttle == 0.0
+    assert outs[2].flight.vertical_throttle == pytest.approx(-PARAMS.final_descent_mps)
+    assert not any(o.flight.land for o in outs[:4])
+    assert outs[4].flight.land
+
+
+def test_final_stage_does_not_use_the_policy():
+    def exploding_policy(obs):
+        raise AssertionError("the network must not be used below 1.1 m")
+
+    _, outs = run([(0, CENTRE, Telemetry(1.0, -90.0))], act=exploding_policy)
+    assert outs[0].phase == Phase.FINAL_PAUSE
+
+
+def test_landed_telemetry_gives_zero_commands():
+    _, outs = run([(0, CENTRE, Telemetry(0.0, -90.0, landed=True))])
+    assert outs[0].phase == Phase.LANDED
+    assert outs[0].flight == replace(
+        outs[0].flight, roll=0.0, pitch=0.0, yaw=0.0, vertical_throttle=0.0
+    )
+
+
+def test_an_unusable_bbox_counts_as_lost_and_is_flagged():
+    _, outs = run([(0, BBox(700, 100, 600, 200), Telemetry(5.0, -60.0))])
+    assert outs[0].bbox_rejected
+    assert outs[0].target_lost
+
+
+def test_platform_speed_is_estimated_from_consecutive_frames():
+    tel = Telemetry(5.0, -60.0, forward_speed_mps=0.0)
+    _, outs = run([(0, CENTRE, tel), (125 * MS, BBox(620, 330, 660, 370), tel)])
+    assert outs[0].estimate is not None
+    assert outs[1].estimate is not None
+    assert outs[0].estimate.platform_speed_mps == 0.0
+    assert outs[1].estimate.platform_speed_mps > 0.0  # the target moved away
