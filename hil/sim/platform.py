@@ -1,0 +1,338 @@
+"""The moving landing platform: a 100x100 cm plate with a 60x60 cm target.
+
+The platform's top is the ground plane z = 0 (``docs/conventions.md``); it starts at
+the world origin and moves in one of five ways (`PlatformParams.motion`):
+
+* ``static``: stays at (0, 0) facing ``heading_deg``.
+* ``linear``: straight along ``heading_deg`` at ``speed_mps``.
+* ``circle``: starts at (0, 0) heading ``heading_deg`` and turns left (CCW) at
+  ``speed_mps / radius_m`` rad/s, so it circles a centre ``radius_m`` to its left.
+* ``waypoints``: visits ``waypoints_m`` (positions relative to the start) in order at
+  ``speed_mps``, then returns to the start and loops.
+* ``random_walk``: speed and turn rate wander (mean-reverting, bounded: speed in
+  [0.5, 1.5]·``speed_mps``, |turn rate| ≤ ``turn_rate_dps``).
+
+The first four are closed-form functions of the elapsed time, so the platform's state
+at a time does not depend on how the caller stepped to it. The random walk draws its
+increments on a fixed grid (`WALK_GRID_NS`, every 100 ms of stream time): speed and
+turn rate are constant within a grid cell and the pose inside a cell is the exact
+arc from the cell's start pose, so the path is also independent of the step sizes
+(bit-identical), and only the random generator passed in decides it.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+from typing import Literal, get_args
+
+import numpy as np
+
+__all__ = [
+    "MOTIONS",
+    "PLATFORM_SIZE_M",
+    "TARGET_SIZE_M",
+    "WALK_GRID_NS",
+    "WALK_SPEED_RANGE",
+    "WALK_SPEED_STD",
+    "WALK_SPEED_TAU_S",
+    "WALK_TURN_TAU_S",
+    "PlatformMotion",
+    "PlatformParams",
+    "PlatformState",
+    "initial_platform_state",
+    "step_platform",
+]
+
+#: Side of the square platform, m.
+PLATFORM_SIZE_M = 1.0
+#: Side of the red helipad target in the platform's middle, m.
+TARGET_SIZE_M = 0.6
+
+PlatformMotion = Literal["static", "linear", "circle", "waypoints", "random_walk"]
+#: The motion names accepted by `PlatformParams.motion`.
+MOTIONS: tuple[str, ...] = get_args(PlatformMotion)
+
+#: Random walk: one draw of speed and turn rate every 100 ms of stream time.
+WALK_GRID_NS = 100_000_000
+#: Random walk: speed bounds as fractions of ``speed_mps``.
+WALK_SPEED_RANGE = (0.5, 1.5)
+#: Random walk: stationary std of the speed as a fraction of ``speed_mps``.
+WALK_SPEED_STD = 0.25
+#: Random walk: correlation time of the speed, s.
+WALK_SPEED_TAU_S = 3.0
+#: Random walk: correlation time of the turn rate, s (stationary std turn_rate/2).
+WALK_TURN_TAU_S = 2.0
+
+
+@dataclass(frozen=True, slots=True)
+class PlatformParams:
+    """How the platform moves.
+
+    Attributes:
+        motion: ``static``, ``linear``, ``circle``, ``waypoints`` or ``random_walk``.
+        speed_mps: Speed (the mean speed of a random walk), m/s, >= 0.
+        heading_deg: Initial heading, degrees CCW from +x.
+        radius_m: Circle radius, m, > 0.
+        waypoints_m: ``((x, y), ...)`` relative to the start, for ``waypoints``.
+        turn_rate_dps: Random walk: bound on the turn rate, deg/s, >= 0.
+    """
+
+    motion: PlatformMotion = "static"
+    speed_mps: float = 0.3
+    heading_deg: float = 0.0
+    radius_m: float = 5.0
+    waypoints_m: tuple[tuple[float, float], ...] = ()
+    turn_rate_dps: float = 20.0
+    # The waypoint loop (start, waypoints..., start) with cumulative lengths.
+    _legs: tuple[tuple[float, float, float, float, float, float], ...] = field(
+        init=False, repr=False, compare=False
+    )
+
+    def __post_init__(self) -> None:
+        if self.motion not in MOTIONS:
+            raise ValueError(f"PlatformParams.motion={self.motion!r}, expected one of {MOTIONS}")
+        if not (math.isfinite(self.speed_mps) and self.speed_mps >= 0):
+            raise ValueError(f"PlatformParams.speed_mps={self.speed_mps!r}, expected >= 0")
+        if not (math.isfinite(self.radius_m) and self.radius_m > 0):
+            raise ValueError(f"PlatformParams.radius_m={self.radius_m!r}, expected > 0")
+        if not (math.isfinite(self.turn_rate_dps) and self.turn_rate_dps >= 0):
+            raise ValueError(f"PlatformParams.turn_rate_dps={self.turn_rate_dps!r}, expected >= 0")
+        if self.motion == "waypoints" and not self.waypoints_m:
+            raise ValueError("PlatformParams.waypoints_m is empty, expected at least one point")
+        points = [(0.0, 0.0), *((float(x), float(y)) for x, y in self.waypoints_m), (0.0, 0.0)]
+        legs = []
+        start = 0.0
+        for (x0, y0), (x1, y1) in itertools.pairwise(points):
+            length = math.hypot(x1 - x0, y1 - y0)
+            legs.append((x0, y0, x1, y1, start, length))
+            start += length
+        object.__setattr__(self, "_legs", tuple(legs))
+
+
+@dataclass(frozen=True, slots=True)
+class PlatformState:
+    """The platform's pose and motion.
+
+    Attributes:
+        x: Centre east, m.
+        y: Centre north, m.
+        heading_deg: Heading, degrees CCW from +x, in [-180, 180).
+        speed_mps: Speed, m/s.
+        vx: East velocity, m/s.
+        vy: North velocity, m/s.
+        t_ns: Time since the platform started moving.
+        turn_rate_dps: CCW turn rate, deg/s.
+        leg: Waypoints: index of the leg being driven (0 = start to the first
+            waypoint, len(waypoints_m) = last waypoint back to the start).
+        lap: Waypoints: completed loops.
+        cell_ns: Random walk: start time of the current grid cell.
+        cell_x: Random walk: x at the start of the cell.
+        cell_y: Random walk: y at the start of the cell.
+        cell_heading_deg: Random walk: heading at the start of the cell.
+    """
+
+    x: float
+    y: float
+    heading_deg: float
+    speed_mps: float
+    vx: float
+    vy: float
+    t_ns: int = 0
+    turn_rate_dps: float = 0.0
+    leg: int = 0
+    lap: int = 0
+    cell_ns: int = 0
+    cell_x: float = 0.0
+    cell_y: float = 0.0
+    cell_heading_deg: float = 0.0
+
+
+def _wrap(angle: float) -> float:
+    return (angle + 180.0) % 360.0 - 180.0
+
+
+def _arc(
+    x: float, y: float, heading_rad: float, speed: float, rate_rad: float, dt: float
+) -> tuple[float, float]:
+    """Exact end point of a constant-speed, constant-turn-rate arc (chord form)."""
+    half = 0.5 * rate_rad * dt
+    # sin(h)/h, stable for small turns.
+    sinc = 1.0 - half * half / 6.0 if abs(half) < 1e-4 else math.sin(half) / half
+    chord = speed * dt * sinc
+    mid = heading_rad + half
+    return x + chord * math.cos(mid), y + chord * math.sin(mid)
+
+
+def _moving(
+    t_ns: int,
+    x: float,
+    y: float,
+    heading_deg: float,
+    speed: float,
+    turn_rate_dps: float = 0.0,
+    leg: int = 0,
+    lap: int = 0,
+) -> PlatformState:
+    h = math.radians(heading_deg)
+    return PlatformState(
+        t_ns=t_ns,
+        x=x,
+        y=y,
+        heading_deg=_wrap(heading_deg),
+        speed_mps=speed,
+        vx=speed * math.cos(h),
+        vy=speed * math.sin(h),
+        turn_rate_dps=turn_rate_dps,
+        leg=leg,
+        lap=lap,
+    )
+
+
+def _waypoints_at(params: PlatformParams, t_ns: int) -> PlatformState:
+    legs = params._legs
+    total = legs[-1][4] + legs[-1][5]
+    speed = params.speed_mps
+    if total <= 0.0:
+        return PlatformState(0.0, 0.0, _wrap(params.heading_deg), 0.0, 0.0, 0.0, t_ns)
+    travelled = speed * t_ns * 1e-9
+    lap = int(travelled // total)
+    s = travelled - lap * total
+    index = 0
+    for index, (_, _, _, _, start, length) in enumerate(legs):  # noqa: B007
+        if s < start + length and length > 0.0:
+            break
+    x0, y0, x1, y1, start, length = legs[index]
+    frac = min(1.0, (s - start) / length) if length > 0.0 else 1.0
+    heading = math.degrees(math.atan2(y1 - y0, x1 - x0))
+    x = x0 + (x1 - x0) * frac
+    y = y0 + (y1 - y0) * frac
+    return _moving(t_ns, x, y, heading, speed, leg=index, lap=lap)
+
+
+def _closed_form(params: PlatformParams, t_ns: int) -> PlatformState:
+    """Pose of the deterministic motions at an elapsed time."""
+    motion = params.motion
+    if motion == "static":
+        return PlatformState(0.0, 0.0, _wrap(params.heading_deg), 0.0, 0.0, 0.0, t_ns)
+    t = t_ns * 1e-9
+    speed = params.speed_mps
+    if motion == "linear":
+        h = math.radians(params.heading_deg)
+        d = speed * t
+        return _moving(t_ns, d * math.cos(h), d * math.sin(h), params.heading_deg, speed)
+    if motion == "circle":
+        r = params.radius_m
+        h0 = math.radians(params.heading_deg)
+        h = h0 + speed / r * t
+        # Centre at the start point's left, radius r away.
+        x = r * (math.sin(h) - math.sin(h0))
+        y = r * (math.cos(h0) - math.cos(h))
+        return _moving(t_ns, x, y, math.degrees(h), speed, math.degrees(speed / r))
+    return _waypoints_at(params, t_ns)
+
+
+def initial_platform_state(params: PlatformParams) -> PlatformState:
+    """Return the platform at the origin at time 0.
+
+    Args:
+        params: Its motion.
+
+    Returns:
+        The state.
+    """
+    if params.motion == "random_walk":
+        state = _moving(0, 0.0, 0.0, params.heading_deg, params.speed_mps)
+        return PlatformState(
+            t_ns=0,
+            x=0.0,
+            y=0.0,
+            heading_deg=state.heading_deg,
+            speed_mps=state.speed_mps,
+            vx=state.vx,
+            vy=state.vy,
+            cell_heading_deg=state.heading_deg,
+        )
+    return _closed_form(params, 0)
+
+
+def _walk_draw(
+    speed: float, rate: float, params: PlatformParams, rng: np.random.Generator
+) -> tuple[float, float]:
+    """Next cell's speed and turn rate: bounded mean-reverting (OU) steps."""
+    dt = WALK_GRID_NS * 1e-9
+    mean = params.speed_mps
+    rho_s = math.exp(-dt / WALK_SPEED_TAU_S)
+    rho_r = math.exp(-dt / WALK_TURN_TAU_S)
+    # Draw order is part of the stream's definition: speed, then turn rate.
+    n_speed = float(rng.standard_normal())
+    n_rate = float(rng.standard_normal())
+    speed = (
+        mean + rho_s * (speed - mean) + WALK_SPEED_STD * mean * math.sqrt(1 - rho_s**2) * n_speed
+    )
+    lo, hi = WALK_SPEED_RANGE
+    speed = min(max(speed, lo * mean), hi * mean)
+    limit = params.turn_rate_dps
+    rate = rho_r * rate + 0.5 * limit * math.sqrt(1 - rho_r**2) * n_rate
+    rate = min(max(rate, -limit), limit)
+    return speed, rate
+
+
+def _step_walk(
+    state: PlatformState, params: PlatformParams, dt_ns: int, rng: np.random.Generator
+) -> PlatformState:
+    t_ns = state.t_ns + dt_ns
+    cell_ns = state.cell_ns
+    cx, cy, ch = state.cell_x, state.cell_y, state.cell_heading_deg
+    speed, rate = state.speed_mps, state.turn_rate_dps
+    while t_ns >= cell_ns + WALK_GRID_NS:
+        # Close the cell with the full-cell arc, whatever the caller's steps were.
+        dt = WALK_GRID_NS * 1e-9
+        cx, cy = _arc(cx, cy, math.radians(ch), speed, math.radians(rate), dt)
+        ch = _wrap(ch + rate * dt)
+        cell_ns += WALK_GRID_NS
+        speed, rate = _walk_draw(speed, rate, params, rng)
+    tau = (t_ns - cell_ns) * 1e-9
+    x, y = _arc(cx, cy, math.radians(ch), speed, math.radians(rate), tau)
+    heading = _wrap(ch + rate * tau)
+    h = math.radians(heading)
+    return PlatformState(
+        t_ns=t_ns,
+        x=x,
+        y=y,
+        heading_deg=heading,
+        speed_mps=speed,
+        vx=speed * math.cos(h),
+        vy=speed * math.sin(h),
+        turn_rate_dps=rate,
+        cell_ns=cell_ns,
+        cell_x=cx,
+        cell_y=cy,
+        cell_heading_deg=ch,
+    )
+
+
+def step_platform(
+    state: PlatformState,
+    params: PlatformParams,
+    dt_ns: int,
+    rng: np.random.Generator,
+) -> PlatformState:
+    """Advance the platform by one step.
+
+    Args:
+        state: The platform at the start of the step.
+        params: Its motion.
+        dt_ns: Step length in ns.
+        rng: The platform's random stream (only the random walk draws from it: two
+            standard normals, speed then turn rate, per `WALK_GRID_NS` of time).
+
+    Returns:
+        The platform at the end of the step.
+    """
+    if dt_ns <= 0:
+        return state
+    if params.motion == "random_walk":
+        return _step_walk(state, params, dt_ns, rng)
+    return _closed_form(params, state.t_ns + dt_ns)

@@ -1,0 +1,481 @@
+"""Scenario files: TOML descriptions of one landing to simulate.
+
+Every section and key is optional; the defaults are those of the dataclasses below.
+A complete file::
+
+    name = "circle"                    # default: the file's stem
+    description = "Platform on a 6 m circle at 0.3 m/s"
+
+    [uav]
+    start_m = [-5.0, 0.0, 6.0]         # relative to the platform's start; z > 0
+    yaw_deg = 0.0                      # CCW from east (+x)
+    speed_mps = 1.0                    # the controller's horizontal speed, (0, 15]
+    gimbal_pitch_deg = -60.0           # initial, [-90, 0]
+
+    [platform]
+    motion = "circle"                  # static | linear | circle | waypoints | random_walk
+    speed_mps = 0.3                    # >= 0
+    heading_deg = 90.0                 # initial heading, CCW from east
+    radius_m = 6.0                     # circle, > 0
+    waypoints_m = [[4.0, 0.0], [4.0, 4.0]]   # waypoints, relative to the start
+    turn_rate_dps = 20.0               # random walk turn-rate bound, >= 0
+
+    [wind]
+    mean_mps = [0.0, 0.0]              # (east, north)
+    gust_mps = 0.0                     # std of the gusts per axis, >= 0
+    gust_tau_s = 3.0                   # gust correlation time, > 0
+
+    [camera]
+    profile = "mavic-air-live"         # a name of hil.core.camera.PROFILES
+
+    [render]                           # hil.sim.render_options.RenderOptions
+    brightness = 1.0                   # [0.3, 2.0]
+    noise_std = 0.0                    # [0, 50] 8-bit levels
+    blur_sigma = 0.0                   # [0, 10] pixels
+    jpeg_quality = 85                  # integer [0, 100]; 0 = lossless PNG
+    ground = "grass"                   # grass | asphalt | sand
+
+    [run]
+    seed = 0                           # integer >= 0
+    timeout_s = 60.0                   # > 0
+
+Any problem (TOML syntax, unknown section or key, wrong type, value out of range,
+missing file, unknown built-in name) raises one `ScenarioError` whose one-line
+message names the file and the key, e.g. ``scenario x.toml: [platform] speed_mps:
+expected a number >= 0, found 'fast'``.
+
+Built-in scenarios live in ``hil/sim/scenarios/*.toml`` and are loaded by name.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import re
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, cast
+
+from hil.core.camera import MAVIC_AIR_LIVE, PROFILES
+from hil.sim.errors import ScenarioError
+from hil.sim.platform import MOTIONS, PlatformMotion, PlatformParams
+from hil.sim.render_options import RenderOptions
+from hil.sim.wind import WindParams
+
+__all__ = [
+    "GROUNDS",
+    "Scenario",
+    "UavStart",
+    "builtin_scenario_path",
+    "builtin_scenarios",
+    "load_scenario",
+    "parse_scenario",
+]
+
+#: Ground textures the renderer knows.
+GROUNDS = ("grass", "asphalt", "sand")
+
+
+@dataclass(frozen=True, slots=True)
+class UavStart:
+    """Where the aircraft starts and how fast the controller flies it.
+
+    Attributes:
+        start_m: (x, y, z) relative to the platform's start, m; z > 0.
+        yaw_deg: Initial heading, degrees CCW from east.
+        speed_mps: The controller's commanded horizontal speed, m/s.
+        gimbal_pitch_deg: Initial gimbal pitch, degrees in [-90, 0].
+    """
+
+    start_m: tuple[float, float, float] = (-5.0, 0.0, 6.0)
+    yaw_deg: float = 0.0
+    speed_mps: float = 1.0
+    gimbal_pitch_deg: float = -60.0
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    """One landing to simulate.
+
+    Attributes:
+        name: Short name (the file's stem unless the file sets ``name``).
+        source: Where it was loaded from (a path, or ``<string>``).
+        description: Free text.
+        uav: Start pose and controller speed.
+        platform: Platform motion.
+        wind: Wind field.
+        camera_profile: A name of `hil.core.camera.PROFILES`.
+        render: Image degradations of the virtual camera.
+        seed: Seed of every random stream of the run.
+        timeout_s: The landing fails if it has not touched down after this long.
+    """
+
+    name: str
+    source: str = "<string>"
+    description: str = ""
+    uav: UavStart = field(default_factory=UavStart)
+    platform: PlatformParams = field(default_factory=PlatformParams)
+    wind: WindParams = field(default_factory=WindParams)
+    camera_profile: str = MAVIC_AIR_LIVE.name
+    render: RenderOptions = field(default_factory=RenderOptions)
+    seed: int = 0
+    timeout_s: float = 60.0
+
+    @property
+    def timeout_ns(self) -> int:
+        """`timeout_s` in int nanoseconds."""
+        return round(self.timeout_s * 1e9)
+
+    def with_seed(self, seed: int) -> Scenario:
+        """Return the same scenario with another seed.
+
+        Args:
+            seed: An integer >= 0.
+
+        Returns:
+            The new scenario.
+
+        Raises:
+            ScenarioError: The seed is not an integer >= 0.
+        """
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ScenarioError(self.source, "[run] seed", "an integer >= 0", seed)
+        return dataclasses.replace(self, seed=seed)
+
+
+# --- value parsers -------------------------------------------------------------------
+# Each returns the parsed value or raises _BadValueError(expected[, found_text]).
+
+
+class _BadValueError(Exception):
+    def __init__(self, expected: str, found_text: str | None = None) -> None:
+        super().__init__(expected)
+        self.expected = expected
+        self.found_text = found_text
+
+
+Parser = Callable[[Any], Any]
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _number(
+    lo: float | None = None,
+    hi: float | None = None,
+    *,
+    lo_open: bool = False,
+) -> Parser:
+    if lo is not None and hi is not None:
+        expected = f"a number in {'(' if lo_open else '['}{lo:g}, {hi:g}]"
+    elif lo is not None:
+        expected = f"a number {'>' if lo_open else '>='} {lo:g}"
+    else:
+        expected = "a number"
+
+    def parse(value: Any) -> float:
+        if not _is_number(value) or not math.isfinite(value):
+            raise _BadValueError(expected)
+        number = float(value)
+        if lo is not None and (number < lo or (lo_open and number == lo)):
+            raise _BadValueError(expected)
+        if hi is not None and number > hi:
+            raise _BadValueError(expected)
+        return number
+
+    return parse
+
+
+def _integer(lo: int, hi: int | None = None) -> Parser:
+    expected = f"an integer in [{lo}, {hi}]" if hi is not None else f"an integer >= {lo}"
+
+    def parse(value: Any) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise _BadValueError(expected)
+        if value < lo or (hi is not None and value > hi):
+            raise _BadValueError(expected)
+        return value
+
+    return parse
+
+
+def _choice(choices: tuple[str, ...]) -> Parser:
+    expected = "one of " + ", ".join(repr(c) for c in choices)
+
+    def parse(value: Any) -> str:
+        if not isinstance(value, str) or value not in choices:
+            raise _BadValueError(expected)
+        return value
+
+    return parse
+
+
+def _text(*, nonempty: bool = False) -> Parser:
+    expected = "a non-empty string" if nonempty else "a string"
+
+    def parse(value: Any) -> str:
+        if not isinstance(value, str) or (nonempty and not value.strip()):
+            raise _BadValueError(expected)
+        return value
+
+    return parse
+
+
+def _vector(size: int, names: str, extra: str = "") -> Parser:
+    expected = f"a list of {size} numbers [{names}]{extra}"
+
+    def parse(value: Any) -> tuple[float, ...]:
+        if not isinstance(value, list) or len(value) != size:
+            raise _BadValueError(expected)
+        if not all(_is_number(v) and math.isfinite(v) for v in value):
+            raise _BadValueError(expected)
+        return tuple(float(v) for v in value)
+
+    return parse
+
+
+def _start(value: Any) -> tuple[float, float, float]:
+    start = cast(tuple[float, float, float], _vector(3, "x, y, z", " with z > 0")(value))
+    if not start[2] > 0:
+        raise _BadValueError("a list of 3 numbers [x, y, z] with z > 0")
+    return start
+
+
+def _waypoints(value: Any) -> tuple[tuple[float, float], ...]:
+    expected = "a list of [x, y] points (numbers, m)"
+    if not isinstance(value, list):
+        raise _BadValueError(expected)
+    point = _vector(2, "x, y")
+    try:
+        return tuple(cast(tuple[float, float], point(p)) for p in value)
+    except _BadValueError:
+        raise _BadValueError(expected) from None
+
+
+def _profile(value: Any) -> str:
+    if not isinstance(value, str) or value not in PROFILES:
+        raise _BadValueError("one of " + ", ".join(repr(p) for p in sorted(PROFILES)))
+    return value
+
+
+# --- sections ------------------------------------------------------------------------
+
+_UAV_KEYS: dict[str, Parser] = {
+    "start_m": _start,
+    "yaw_deg": _number(),
+    "speed_mps": _number(0.0, 15.0, lo_open=True),
+    "gimbal_pitch_deg": _number(-90.0, 0.0),
+}
+_PLATFORM_KEYS: dict[str, Parser] = {
+    "motion": _choice(MOTIONS),
+    "speed_mps": _number(0.0),
+    "heading_deg": _number(),
+    "radius_m": _number(0.0, lo_open=True),
+    "waypoints_m": _waypoints,
+    "turn_rate_dps": _number(0.0, 360.0),
+}
+_WIND_KEYS: dict[str, Parser] = {
+    "mean_mps": _vector(2, "east, north"),
+    "gust_mps": _number(0.0, 20.0),
+    "gust_tau_s": _number(0.0, lo_open=True),
+}
+_CAMERA_KEYS: dict[str, Parser] = {"profile": _profile}
+_RENDER_KEYS: dict[str, Parser] = {
+    "brightness": _number(0.3, 2.0),
+    "noise_std": _number(0.0, 50.0),
+    "blur_sigma": _number(0.0, 10.0),
+    "jpeg_quality": _integer(0, 100),
+    "ground": _choice(GROUNDS),
+}
+_RUN_KEYS: dict[str, Parser] = {
+    "seed": _integer(0),
+    "timeout_s": _number(0.0, lo_open=True),
+}
+_TOP_KEYS: dict[str, Parser] = {"name": _text(nonempty=True), "description": _text()}
+_SECTIONS: dict[str, dict[str, Parser]] = {
+    "uav": _UAV_KEYS,
+    "platform": _PLATFORM_KEYS,
+    "wind": _WIND_KEYS,
+    "camera": _CAMERA_KEYS,
+    "render": _RENDER_KEYS,
+    "run": _RUN_KEYS,
+}
+
+
+def _read_table(
+    source: str, section: str | None, table: dict[str, Any], keys: dict[str, Parser]
+) -> dict[str, Any]:
+    """Parse the keys of one table, refusing unknown ones."""
+    prefix = f"[{section}] " if section else ""
+    values: dict[str, Any] = {}
+    for key, raw in table.items():
+        if section is None and key in _SECTIONS:
+            continue
+        parser = keys.get(key)
+        if parser is None:
+            if section is None:
+                known = ", ".join(f"[{s}]" for s in sorted(_SECTIONS))
+                expected = f"one of the sections {known} or the keys name, description"
+            else:
+                expected = "one of the keys " + ", ".join(sorted(keys))
+            if section is None and isinstance(raw, dict):
+                raise ScenarioError(
+                    source, f"[{key}]", expected, key, found_text=f"unknown section [{key}]"
+                )
+            raise ScenarioError(
+                source, prefix + key, expected, key, found_text=f"unknown key {key!r}"
+            )
+        try:
+            values[key] = parser(raw)
+        except _BadValueError as bad:
+            raise ScenarioError(
+                source, prefix + key, bad.expected, raw, found_text=bad.found_text
+            ) from None
+    return values
+
+
+def parse_scenario(text: str, source: str = "<string>", default_name: str = "scenario") -> Scenario:
+    """Parse the TOML text of a scenario.
+
+    Args:
+        text: The file's contents.
+        source: Where it came from, for error messages.
+        default_name: The name when the text sets none (the file's stem).
+
+    Returns:
+        The scenario.
+
+    Raises:
+        ScenarioError: The text is not valid TOML or not a valid scenario.
+    """
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        message = str(exc)
+        where = re.search(r"\s*\(at (line \d+, column \d+|end of document)\)\s*$", message)
+        key = where.group(1) if where else ""
+        if key == "end of document":
+            key = f"line {text.count(chr(10)) + 1}, end of file"
+        reason = message[: where.start()] if where else message
+        reason = reason[:1].lower() + reason[1:]
+        raise ScenarioError(source, key, "valid TOML", reason, found_text=reason) from None
+
+    top = _read_table(source, None, doc, _TOP_KEYS)
+    sections: dict[str, dict[str, Any]] = {}
+    for name, keys in _SECTIONS.items():
+        table = doc.get(name, {})
+        if not isinstance(table, dict):
+            raise ScenarioError(source, f"[{name}]", "a table", table)
+        sections[name] = _read_table(source, name, table, keys)
+
+    uav = UavStart(**sections["uav"])
+    plat = sections["platform"]
+    motion = cast(PlatformMotion, plat.get("motion", "static"))
+    if motion == "waypoints" and not plat.get("waypoints_m"):
+        raise ScenarioError(
+            source,
+            "[platform] waypoints_m",
+            "at least one [x, y] point when motion = 'waypoints'",
+            plat.get("waypoints_m", []),
+            found_text=None if "waypoints_m" in plat else "no waypoints_m",
+        )
+    platform = PlatformParams(**plat)
+    wind = WindParams(**sections["wind"])
+    render = RenderOptions(**sections["render"])
+    run = sections["run"]
+    return Scenario(
+        name=top.get("name", default_name),
+        source=source,
+        description=top.get("description", ""),
+        uav=uav,
+        platform=platform,
+        wind=wind,
+        camera_profile=sections["camera"].get("profile", MAVIC_AIR_LIVE.name),
+        render=render,
+        seed=run.get("seed", 0),
+        timeout_s=run.get("timeout_s", 60.0),
+    )
+
+
+# --- files ---------------------------------------------------------------------------
+
+
+def _builtin_dir() -> Path:
+    return Path(str(resources.files("hil.sim") / "scenarios"))
+
+
+def builtin_scenarios() -> list[str]:
+    """Return the names of the built-in scenarios, sorted."""
+    return sorted(p.stem for p in _builtin_dir().glob("*.toml"))
+
+
+def _unknown(source: str, found: object, found_text: str | None = None) -> ScenarioError:
+    names = ", ".join(builtin_scenarios())
+    return ScenarioError(
+        source,
+        "",
+        f"a built-in scenario ({names}) or the path of a .toml file",
+        found,
+        found_text=found_text,
+    )
+
+
+def builtin_scenario_path(name: str) -> Path:
+    """Return the file of a built-in scenario.
+
+    Args:
+        name: One of `builtin_scenarios`.
+
+    Returns:
+        Its path inside the installed package.
+
+    Raises:
+        ScenarioError: No built-in scenario has that name.
+    """
+    if name not in builtin_scenarios():
+        raise _unknown(name, name)
+    return _builtin_dir() / f"{name}.toml"
+
+
+def _is_bare_name(text: str) -> bool:
+    """A string without a directory part or .toml suffix names a built-in."""
+    return not text.endswith(".toml") and "/" not in text and os.sep not in text
+
+
+def load_scenario(name_or_path: str | os.PathLike[str]) -> Scenario:
+    """Load a built-in scenario by name, or a scenario file by path.
+
+    A string with no directory part and no ``.toml`` suffix is a built-in name
+    (write ``./static`` for a file called ``static``); anything else is a path.
+
+    Args:
+        name_or_path: A name of `builtin_scenarios` or a path to a ``.toml`` file.
+
+    Returns:
+        The scenario.
+
+    Raises:
+        ScenarioError: Unknown name, missing file, bad TOML or a bad value.
+    """
+    if isinstance(name_or_path, str) and _is_bare_name(name_or_path):
+        path = builtin_scenario_path(name_or_path)
+    else:
+        path = Path(name_or_path)
+    source = str(path)
+    if not path.exists():
+        raise _unknown(source, str(name_or_path), "no such file")
+    if not path.is_file():
+        raise _unknown(source, str(name_or_path), "not a file")
+    data = path.read_bytes()
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            source, "", "UTF-8 text", None, found_text=f"a byte that is not UTF-8 at {exc.start}"
+        ) from None
+    return parse_scenario(text, source, path.stem)

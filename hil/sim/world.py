@@ -1,0 +1,473 @@
+"""The simulated world: UAV, gimbal, moving platform and wind, stepped together.
+
+`step_world` is the pure step over a frozen `WorldState` (Gymnasium's functional
+env); `World` is the thin mutable wrapper that holds the state and the random
+generators and integrates to a requested time.
+
+Randomness: every stream is a `numpy.random.Generator` made from the scenario seed
+by `stream_rng`, ``default_rng(SeedSequence(seed, spawn_key=(stream,)))``, which is
+exactly the ``stream``-th child of ``SeedSequence(seed).spawn(...)``. The streams are
+numbered (`STREAM_WIND` = 0, `STREAM_PLATFORM` = 1, `STREAM_RENDER` = 2 for the
+renderer's sensor noise), so adding a stream never shifts the others, and a wind
+change never changes the platform's path.
+
+Determinism, what is guaranteed:
+
+* Same scenario, seed and command sequence (same commands set at the same
+  ``t_ns``), same ``advance_to`` times ⇒ bit-identical states.
+* `World.advance_to` integrates in sub-steps that end on the global grid of
+  `WorldParams.max_step_ns` (10 ms) and on the requested time. So splitting one
+  ``advance_to`` into several at times on that grid gives bit-identical states.
+  Splitting at an off-grid time adds a sub-step boundary there; the platform and the
+  wind are still bit-identical (they are exact functions of time and their streams),
+  but the UAV's integration differs at the level of its discretisation error.
+* The wind and platform draws happen on their own 100 ms grids of stream time, so
+  the step sizes never change which random numbers are drawn.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hil.core.command import FlightControl, GimbalCommand
+from hil.sim.gimbal import (
+    GimbalParams,
+    GimbalState,
+    apply_gimbal_command,
+    initial_gimbal_state,
+    step_gimbal,
+)
+from hil.sim.platform import (
+    PLATFORM_SIZE_M,
+    TARGET_SIZE_M,
+    PlatformParams,
+    PlatformState,
+    initial_platform_state,
+    step_platform,
+)
+from hil.sim.scenario import Scenario
+from hil.sim.uav import UavParams, UavState, initial_uav_state, step_uav
+from hil.sim.wind import WindParams, WindState, initial_wind_state, step_wind
+
+__all__ = [
+    "MAX_STEP_NS",
+    "STREAM_PLATFORM",
+    "STREAM_RENDER",
+    "STREAM_WIND",
+    "Touchdown",
+    "World",
+    "WorldParams",
+    "WorldRng",
+    "WorldState",
+    "initial_world_state",
+    "step_world",
+    "stream_rng",
+    "touchdown_of",
+    "with_flight_command",
+    "with_gimbal_command",
+]
+
+#: Longest physics sub-step (100 steps per simulated second).
+MAX_STEP_NS = 10_000_000
+
+#: Random stream of the wind gusts.
+STREAM_WIND = 0
+#: Random stream of the platform's random walk.
+STREAM_PLATFORM = 1
+#: Random stream reserved for the renderer (sensor noise).
+STREAM_RENDER = 2
+
+
+def stream_rng(seed: int, stream: int) -> np.random.Generator:
+    """Return the generator of one numbered random stream of a seed.
+
+    Args:
+        seed: The scenario seed (>= 0).
+        stream: The stream number (`STREAM_WIND`, `STREAM_PLATFORM`, ...).
+
+    Returns:
+        ``default_rng(SeedSequence(seed, spawn_key=(stream,)))``, the same as the
+        ``stream``-th child of ``SeedSequence(seed).spawn(n)``.
+    """
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(stream,)))
+
+
+@dataclass(frozen=True, slots=True)
+class WorldParams:
+    """Everything that stays fixed during a run.
+
+    Attributes:
+        uav: Aircraft dynamics.
+        gimbal: Gimbal limits.
+        platform: Platform motion.
+        wind: Wind field.
+        max_step_ns: Longest sub-step of `World.advance_to` (10 ms).
+    """
+
+    uav: UavParams = field(default_factory=UavParams)
+    gimbal: GimbalParams = field(default_factory=GimbalParams)
+    platform: PlatformParams = field(default_factory=PlatformParams)
+    wind: WindParams = field(default_factory=WindParams)
+    max_step_ns: int = MAX_STEP_NS
+
+
+@dataclass(frozen=True, slots=True)
+class WorldRng:
+    """The world's random streams.
+
+    Attributes:
+        wind: Stream `STREAM_WIND`.
+        platform: Stream `STREAM_PLATFORM`.
+    """
+
+    wind: np.random.Generator
+    platform: np.random.Generator
+
+    @classmethod
+    def from_seed(cls, seed: int) -> WorldRng:
+        """Make both streams from a scenario seed (see `stream_rng`).
+
+        Args:
+            seed: The scenario seed.
+
+        Returns:
+            The streams.
+        """
+        return cls(wind=stream_rng(seed, STREAM_WIND), platform=stream_rng(seed, STREAM_PLATFORM))
+
+
+@dataclass(frozen=True, slots=True)
+class Touchdown:
+    """Where the aircraft touched down, relative to the platform.
+
+    ``dx``/``dy`` are in the platform frame: x along the platform's heading, y to its
+    left, origin at its centre.
+
+    Attributes:
+        t_ns: End of the sub-step in which z reached 0 (resolution: one sub-step).
+        dx: Aircraft minus platform centre along the platform's heading, m.
+        dy: Aircraft minus platform centre to the platform's left, m.
+        uav_x: Aircraft east at touchdown, m.
+        uav_y: Aircraft north at touchdown, m.
+        platform_x: Platform centre east, m.
+        platform_y: Platform centre north, m.
+        platform_heading_deg: Platform heading, degrees CCW from +x.
+    """
+
+    t_ns: int
+    dx: float
+    dy: float
+    uav_x: float
+    uav_y: float
+    platform_x: float
+    platform_y: float
+    platform_heading_deg: float
+
+    @property
+    def deviation_m(self) -> float:
+        """Horizontal distance from the platform centre, m."""
+        return math.hypot(self.dx, self.dy)
+
+    @property
+    def inside_target(self) -> bool:
+        """Within the 60x60 cm target (|dx| and |dy| at most 0.3 m)."""
+        half = TARGET_SIZE_M / 2.0
+        return abs(self.dx) <= half and abs(self.dy) <= half
+
+    @property
+    def on_platform(self) -> bool:
+        """Within the 100x100 cm platform (|dx| and |dy| at most 0.5 m)."""
+        half = PLATFORM_SIZE_M / 2.0
+        return abs(self.dx) <= half and abs(self.dy) <= half
+
+
+@dataclass(frozen=True, slots=True)
+class WorldState:
+    """The whole world at one instant.
+
+    Attributes:
+        t_ns: Stream time.
+        uav: Aircraft.
+        gimbal: Gimbal.
+        platform: Platform.
+        wind: Wind.
+        flight_command: Last flight command received (None: none yet).
+        flight_command_ns: When it was received.
+        gimbal_command: Last gimbal command received (None: none yet).
+        gimbal_command_ns: When it was received.
+        touchdown: Set once the aircraft has touched down; the world is then frozen.
+    """
+
+    t_ns: int
+    uav: UavState
+    gimbal: GimbalState
+    platform: PlatformState
+    wind: WindState
+    flight_command: FlightControl | None = None
+    flight_command_ns: int = 0
+    gimbal_command: GimbalCommand | None = None
+    gimbal_command_ns: int = 0
+    touchdown: Touchdown | None = None
+
+
+def touchdown_of(t_ns: int, uav: UavState, platform: PlatformState) -> Touchdown:
+    """Build the touchdown record of an aircraft relative to a platform.
+
+    Args:
+        t_ns: Time of touchdown.
+        uav: The aircraft.
+        platform: The platform at the same time.
+
+    Returns:
+        The record.
+    """
+    h = math.radians(platform.heading_deg)
+    c, s = math.cos(h), math.sin(h)
+    rx = uav.x - platform.x
+    ry = uav.y - platform.y
+    return Touchdown(
+        t_ns=t_ns,
+        dx=c * rx + s * ry,
+        dy=-s * rx + c * ry,
+        uav_x=uav.x,
+        uav_y=uav.y,
+        platform_x=platform.x,
+        platform_y=platform.y,
+        platform_heading_deg=platform.heading_deg,
+    )
+
+
+def initial_world_state(scenario: Scenario, params: WorldParams, rng: WorldRng) -> WorldState:
+    """Return the world at time 0 of a scenario.
+
+    The platform starts at the origin; the aircraft at rest at the platform's start
+    plus ``scenario.uav.start_m``, with the scenario's yaw and gimbal pitch.
+
+    Args:
+        scenario: The scenario.
+        params: The world's parameters (its platform and wind are used).
+        rng: The random streams (the wind draws its initial gusts).
+
+    Returns:
+        The state.
+    """
+    platform = initial_platform_state(params.platform)
+    sx, sy, sz = scenario.uav.start_m
+    uav = initial_uav_state((platform.x + sx, platform.y + sy, sz), scenario.uav.yaw_deg)
+    return WorldState(
+        t_ns=0,
+        uav=uav,
+        gimbal=initial_gimbal_state(scenario.uav.gimbal_pitch_deg),
+        platform=platform,
+        wind=initial_wind_state(params.wind, rng.wind),
+    )
+
+
+def with_flight_command(state: WorldState, command: FlightControl) -> WorldState:
+    """Receive a flight command now (stamped with ``state.t_ns`` for the timeout).
+
+    Args:
+        state: The world.
+        command: The command.
+
+    Returns:
+        The world holding the command.
+    """
+    return WorldState(
+        t_ns=state.t_ns,
+        uav=state.uav,
+        gimbal=state.gimbal,
+        platform=state.platform,
+        wind=state.wind,
+        flight_command=command,
+        flight_command_ns=state.t_ns,
+        gimbal_command=state.gimbal_command,
+        gimbal_command_ns=state.gimbal_command_ns,
+        touchdown=state.touchdown,
+    )
+
+
+def with_gimbal_command(
+    state: WorldState, command: GimbalCommand, params: WorldParams
+) -> WorldState:
+    """Receive a gimbal command now; it changes the gimbal's target at once.
+
+    Args:
+        state: The world.
+        command: The command.
+        params: The world's parameters (gimbal limits).
+
+    Returns:
+        The world with the command applied.
+    """
+    return WorldState(
+        t_ns=state.t_ns,
+        uav=state.uav,
+        gimbal=apply_gimbal_command(state.gimbal, command, params.gimbal),
+        platform=state.platform,
+        wind=state.wind,
+        flight_command=state.flight_command,
+        flight_command_ns=state.flight_command_ns,
+        gimbal_command=command,
+        gimbal_command_ns=state.t_ns,
+        touchdown=state.touchdown,
+    )
+
+
+def step_world(state: WorldState, params: WorldParams, dt_ns: int, rng: WorldRng) -> WorldState:
+    """Advance the world by one sub-step.
+
+    The aircraft feels the wind of the step's start and follows the last flight
+    command if it is fresh at the step's start. Once touched down, only ``t_ns``
+    moves.
+
+    Args:
+        state: The world at the start of the step.
+        params: The world's parameters.
+        dt_ns: Step length in ns (callers keep it at most ``params.max_step_ns``).
+        rng: The random streams.
+
+    Returns:
+        The world at the end of the step.
+    """
+    t_ns = state.t_ns + dt_ns
+    if state.touchdown is not None or dt_ns <= 0:
+        if dt_ns <= 0:
+            return state
+        return WorldState(
+            t_ns,
+            state.uav,
+            state.gimbal,
+            state.platform,
+            state.wind,
+            state.flight_command,
+            state.flight_command_ns,
+            state.gimbal_command,
+            state.gimbal_command_ns,
+            state.touchdown,
+        )
+    wind = state.wind
+    uav = step_uav(
+        state.uav,
+        state.flight_command,
+        state.t_ns - state.flight_command_ns,
+        (wind.x, wind.y),
+        params.uav,
+        dt_ns,
+    )
+    platform = step_platform(state.platform, params.platform, dt_ns, rng.platform)
+    touchdown = touchdown_of(t_ns, uav, platform) if uav.touched_down else None
+    return WorldState(
+        t_ns,
+        uav,
+        step_gimbal(state.gimbal, params.gimbal, dt_ns),
+        platform,
+        step_wind(wind, params.wind, dt_ns, rng.wind),
+        state.flight_command,
+        state.flight_command_ns,
+        state.gimbal_command,
+        state.gimbal_command_ns,
+        touchdown,
+    )
+
+
+class World:
+    """A scenario's world, stepped to the times the caller asks for.
+
+    Args:
+        scenario: The scenario (platform motion, wind, start pose, seed).
+        seed: Overrides ``scenario.seed`` when given.
+        uav_params: Aircraft dynamics (default `UavParams()`).
+        gimbal_params: Gimbal limits (default `GimbalParams()`).
+        max_step_ns: Longest physics sub-step (default 10 ms).
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        seed: int | None = None,
+        *,
+        uav_params: UavParams | None = None,
+        gimbal_params: GimbalParams | None = None,
+        max_step_ns: int = MAX_STEP_NS,
+    ) -> None:
+        if max_step_ns <= 0:
+            raise ValueError(f"max_step_ns={max_step_ns!r}, expected > 0")
+        self.scenario = scenario if seed is None else scenario.with_seed(seed)
+        self.seed = self.scenario.seed
+        self.params = WorldParams(
+            uav=uav_params if uav_params is not None else UavParams(),
+            gimbal=gimbal_params if gimbal_params is not None else GimbalParams(),
+            platform=self.scenario.platform,
+            wind=self.scenario.wind,
+            max_step_ns=max_step_ns,
+        )
+        self.rng = WorldRng.from_seed(self.seed)
+        self._state = initial_world_state(self.scenario, self.params, self.rng)
+
+    @property
+    def state(self) -> WorldState:
+        """The world now."""
+        return self._state
+
+    @property
+    def t_ns(self) -> int:
+        """Stream time now."""
+        return self._state.t_ns
+
+    @property
+    def touchdown(self) -> Touchdown | None:
+        """The touchdown record, once the aircraft has touched down."""
+        return self._state.touchdown
+
+    def set_flight_command(self, command: FlightControl) -> None:
+        """Receive a flight command at the current time.
+
+        Args:
+            command: The command; it replaces the previous one and is followed until
+                it is older than the aircraft's command timeout.
+        """
+        self._state = with_flight_command(self._state, command)
+
+    def set_gimbal_command(self, command: GimbalCommand) -> None:
+        """Receive a gimbal command at the current time.
+
+        Args:
+            command: The command.
+        """
+        self._state = with_gimbal_command(self._state, command, self.params)
+
+    def advance_to(self, t_ns: int) -> None:
+        """Integrate up to a time, exactly.
+
+        Sub-steps end on multiples of ``max_step_ns`` and on ``t_ns``. After
+        touchdown the clock still moves to ``t_ns`` but nothing else changes.
+
+        Args:
+            t_ns: The time to reach; not before the current time.
+
+        Raises:
+            ValueError: ``t_ns`` is before the current time.
+        """
+        state = self._state
+        if t_ns < state.t_ns:
+            raise ValueError(f"advance_to({t_ns}) is before the world's time {state.t_ns}")
+        params, rng, step = self.params, self.rng, self.params.max_step_ns
+        while state.t_ns < t_ns:
+            if state.touchdown is not None:
+                state = step_world(state, params, t_ns - state.t_ns, rng)
+                break
+            end = min((state.t_ns // step + 1) * step, t_ns)
+            state = step_world(state, params, end - state.t_ns, rng)
+        self._state = state
+
+    def step(self, dt_ns: int) -> None:
+        """Integrate for a duration (``advance_to(t_ns + dt_ns)``).
+
+        Args:
+            dt_ns: The duration, >= 0.
+        """
+        self.advance_to(self._state.t_ns + dt_ns)

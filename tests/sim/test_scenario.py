@@ -1,0 +1,251 @@
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from hil.core.camera import PROFILES
+from hil.errors import HilError
+from hil.sim.errors import ScenarioError, SimError
+from hil.sim.render_options import RenderOptions
+from hil.sim.scenario import (
+    Scenario,
+    UavStart,
+    builtin_scenario_path,
+    builtin_scenarios,
+    load_scenario,
+    parse_scenario,
+)
+
+REQUIRED = {"static", "linear", "circle", "random-walk", "waypoints", "windy", "high-altitude"}
+
+FULL = """
+name = "full"
+description = "every key"
+
+[uav]
+start_m = [-4, 1.5, 8]
+yaw_deg = 10
+speed_mps = 0.8
+gimbal_pitch_deg = -70
+
+[platform]
+motion = "waypoints"
+speed_mps = 0.25
+heading_deg = 45
+radius_m = 3
+waypoints_m = [[1, 2], [3.5, -1]]
+turn_rate_dps = 12
+
+[wind]
+mean_mps = [1, -2]
+gust_mps = 0.5
+gust_tau_s = 4
+
+[camera]
+profile = "mavic-air-4x3"
+
+[render]
+brightness = 0.7
+noise_std = 4
+blur_sigma = 1.5
+jpeg_quality = 0
+ground = "sand"
+
+[run]
+seed = 12
+timeout_s = 45
+"""
+
+
+def write(tmp_path: Path, text: str | bytes, name: str = "x.toml") -> Path:
+    path = tmp_path / name
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text)
+    return path
+
+
+def test_every_builtin_scenario_loads() -> None:
+    names = builtin_scenarios()
+    assert names == sorted(names)
+    assert set(names) >= REQUIRED
+    for name in names:
+        scenario = load_scenario(name)
+        assert scenario.name == name
+        assert scenario.description
+        assert scenario.uav.start_m[2] > 0
+        assert 0 < scenario.timeout_s <= 120
+        assert scenario.source == str(builtin_scenario_path(name))
+
+
+def test_the_builtins_have_the_promised_character() -> None:
+    assert load_scenario("high-altitude").uav.start_m[2] == 20.0
+    windy = load_scenario("windy")
+    mean = (windy.wind.mean_mps[0] ** 2 + windy.wind.mean_mps[1] ** 2) ** 0.5
+    assert mean == pytest.approx(3.0, abs=0.5)
+    assert windy.wind.gust_mps == pytest.approx(1.0, abs=0.5)
+    for name in ("static", "linear", "circle", "random-walk", "waypoints"):
+        assert load_scenario(name).platform.motion == name.replace("-", "_")
+
+
+def test_a_builtin_loads_the_same_by_path() -> None:
+    by_path = load_scenario(str(builtin_scenario_path("circle")))
+    assert by_path == load_scenario("circle")
+
+
+def test_an_empty_file_gives_the_documented_defaults(tmp_path: Path) -> None:
+    scenario = load_scenario(str(write(tmp_path, "", "plain.toml")))
+    assert scenario == Scenario(name="plain", source=str(tmp_path / "plain.toml"))
+    assert scenario.uav == UavStart(
+        start_m=(-5.0, 0.0, 6.0), yaw_deg=0.0, speed_mps=1.0, gimbal_pitch_deg=-60.0
+    )
+    assert scenario.platform.motion == "static"
+    assert scenario.camera_profile == "mavic-air-live"
+    assert scenario.render == RenderOptions()
+    assert (scenario.seed, scenario.timeout_s) == (0, 60.0)
+
+
+def test_every_key_is_read(tmp_path: Path) -> None:
+    s = load_scenario(str(write(tmp_path, FULL)))
+    assert (s.name, s.description) == ("full", "every key")
+    assert s.uav == UavStart((-4.0, 1.5, 8.0), 10.0, 0.8, -70.0)
+    p = s.platform
+    assert (p.motion, p.speed_mps, p.heading_deg, p.radius_m, p.turn_rate_dps) == (
+        "waypoints",
+        0.25,
+        45.0,
+        3.0,
+        12.0,
+    )
+    assert p.waypoints_m == ((1.0, 2.0), (3.5, -1.0))
+    assert (s.wind.mean_mps, s.wind.gust_mps, s.wind.gust_tau_s) == ((1.0, -2.0), 0.5, 4.0)
+    assert s.camera_profile == "mavic-air-4x3"
+    assert s.render == RenderOptions(0.7, 4.0, 1.5, 0, "sand")
+    assert (s.seed, s.timeout_s, s.timeout_ns) == (12, 45.0, 45_000_000_000)
+    assert isinstance(s.uav.start_m[0], float)
+
+
+def test_every_render_option_is_a_scenario_key() -> None:
+    lines = ["[render]"]
+    for f in dataclasses.fields(RenderOptions):
+        lines.append(f"{f.name} = {f.default!r}".replace("'", '"'))
+    assert parse_scenario("\n".join(lines)).render == RenderOptions()
+
+
+def test_every_camera_profile_is_accepted() -> None:
+    for name in PROFILES:
+        assert parse_scenario(f'[camera]\nprofile = "{name}"').camera_profile == name
+
+
+def test_with_seed_changes_only_the_seed() -> None:
+    scenario = load_scenario("windy")
+    assert scenario.with_seed(9) == dataclasses.replace(scenario, seed=9)
+    with pytest.raises(ScenarioError, match=r"\[run\] seed: expected an integer >= 0, found -1"):
+        scenario.with_seed(-1)
+
+
+BAD = [
+    ("[foo]\nx = 1", "[foo]", "found unknown section [foo]"),
+    ("[uav.extra]\nx = 1", "[uav] extra", "found unknown key 'extra'"),
+    ("seed = 3", "seed", "expected one of the sections"),
+    ("[platform]\nsped_mps = 1", "[platform] sped_mps", "expected one of the keys heading_deg"),
+    (
+        '[platform]\nspeed_mps = "fast"',
+        "[platform] speed_mps",
+        "expected a number >= 0, found 'fast'",
+    ),
+    ("[platform]\nspeed_mps = -1", "[platform] speed_mps", "found -1"),
+    ("[platform]\nspeed_mps = true", "[platform] speed_mps", "found True"),
+    ("[platform]\nspeed_mps = nan", "[platform] speed_mps", "found nan"),
+    ('[platform]\nmotion = "zigzag"', "[platform] motion", "'random_walk'"),
+    ('[platform]\nmotion = "waypoints"', "[platform] waypoints_m", "at least one"),
+    ("[platform]\nwaypoints_m = [[1, 2, 3]]", "[platform] waypoints_m", "[x, y] points"),
+    ("[platform]\nradius_m = 0", "[platform] radius_m", "a number > 0"),
+    ("[platform]\nturn_rate_dps = -3", "[platform] turn_rate_dps", "in [0, 360]"),
+    ("[uav]\nstart_m = [1, 2, 0]", "[uav] start_m", "z > 0"),
+    ("[uav]\nstart_m = [1, 2]", "[uav] start_m", "3 numbers"),
+    ("[uav]\ngimbal_pitch_deg = 10", "[uav] gimbal_pitch_deg", "in [-90, 0]"),
+    ("[uav]\nspeed_mps = 0", "[uav] speed_mps", "in (0, 15]"),
+    ('[uav]\nyaw_deg = "north"', "[uav] yaw_deg", "a number"),
+    ("uav = 3", "[uav]", "expected a table, found 3"),
+    ("[wind]\nmean_mps = 3", "[wind] mean_mps", "2 numbers"),
+    ("[wind]\ngust_mps = -1", "[wind] gust_mps", "found -1"),
+    ('[camera]\nprofile = "gopro"', "[camera] profile", "'mavic-air-live'"),
+    ("[render]\nbrightness = 5", "[render] brightness", "in [0.3, 2]"),
+    ("[render]\nnoise_std = 51", "[render] noise_std", "in [0, 50]"),
+    ("[render]\nblur_sigma = -1", "[render] blur_sigma", "in [0, 10]"),
+    ("[render]\njpeg_quality = 85.5", "[render] jpeg_quality", "an integer in [0, 100]"),
+    ("[render]\njpeg_quality = 101", "[render] jpeg_quality", "found 101"),
+    ('[render]\nground = "snow"', "[render] ground", "'asphalt'"),
+    ("[run]\nseed = -1", "[run] seed", "an integer >= 0"),
+    ("[run]\nseed = 1.5", "[run] seed", "found 1.5"),
+    ("[run]\ntimeout_s = 0", "[run] timeout_s", "a number > 0"),
+    ("name = 3", "name", "a non-empty string"),
+    ("[run]\nseed = \ntimeout_s = 1", "line 2", "expected valid TOML"),
+    ("[run]\nseed = ", "line 2, end of file", "expected valid TOML"),
+    ("[uav]\n[uav]", "line 2", "expected valid TOML"),
+]
+
+
+@pytest.mark.parametrize(("text", "key", "detail"), BAD)
+def test_a_bad_scenario_raises_one_line_naming_the_file_and_key(
+    tmp_path: Path, text: str, key: str, detail: str
+) -> None:
+    path = write(tmp_path, text)
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(str(path))
+    message = str(info.value)
+    assert message.startswith(f"scenario {path}: {key}")
+    assert detail in message
+    assert "\n" not in message
+    assert info.value.source == str(path)
+    assert info.value.key.startswith(key)
+    assert info.value.expected in message
+
+
+def test_the_spec_example_message_is_exact(tmp_path: Path) -> None:
+    path = write(tmp_path, '[platform]\nspeed_mps = "fast"\n')
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(str(path))
+    assert (
+        str(info.value)
+        == f"scenario {path}: [platform] speed_mps: expected a number >= 0, found 'fast'"
+    )
+    assert (info.value.key, info.value.expected, info.value.found) == (
+        "[platform] speed_mps",
+        "a number >= 0",
+        "fast",
+    )
+
+
+def test_a_missing_file_lists_the_builtins(tmp_path: Path) -> None:
+    path = tmp_path / "nope.toml"
+    with pytest.raises(ScenarioError, match="found no such file") as info:
+        load_scenario(str(path))
+    assert str(info.value).startswith(f"scenario {path}: expected a built-in scenario (")
+    assert all(name in str(info.value) for name in REQUIRED)
+
+
+def test_an_unknown_builtin_name_lists_the_builtins() -> None:
+    with pytest.raises(ScenarioError) as info:
+        load_scenario("nope")
+    message = str(info.value)
+    assert message.startswith("scenario nope: expected a built-in scenario (circle, high-altitude")
+    assert message.endswith("found 'nope'")
+    with pytest.raises(ScenarioError):
+        builtin_scenario_path("nope")
+
+
+def test_a_directory_or_non_utf8_file_is_a_scenario_error(tmp_path: Path) -> None:
+    with pytest.raises(ScenarioError, match="not a file"):
+        load_scenario(str(tmp_path) + "/")
+    with pytest.raises(ScenarioError, match="UTF-8"):
+        load_scenario(str(write(tmp_path, b"name = '\xff'")))
+
+
+def test_scenario_errors_are_sim_errors_and_hil_errors() -> None:
+    assert issubclass(ScenarioError, SimError)
+    assert issubclass(SimError, HilError)
