@@ -14,9 +14,17 @@ the phases of the published code and our safe behaviour for a lost target:
     Descend slowly while centred; at ``land_height_m`` (0.6 m) set the land flag.
 ``LANDING``
     The land flag is set; the aircraft finishes the descent and stops on contact.
-    Centring goes on while the target is seen; when it is not (it overfills the
-    frame this low) the last horizontal command is kept, since stopping would let
-    the moving platform slide away.
+
+In the final stages (below 1.1 m) the controller flies continuous velocities, not
+the branches: it matches the platform's velocity (`hil.core.tracking`: own
+odometry plus sightings, a least-squares eq. 8 in two axes) and adds a
+proportional-integral correction of the offset; the integral takes out what the
+wind leaves of the flight controller's velocity tracking. A moving platform slides
+away from an aircraft that merely stops, and a discrete ±v command cannot hold a
+platform moving at a speed in between. When the target overfills the frame (the
+box touches both borders of an axis, as it does below about 0.75 m), or after the
+land flag, the offset is predicted from the track instead of measured.
+
 ``LOST_HOVER`` / ``LOST_CLIMB``
     Target lost: hover (zero velocity) for ``lost_hover_s``, then climb at
     ``lost_climb_mps`` to widen the view, at most ``search_climb_m`` above the
@@ -55,6 +63,15 @@ from hil.core.geometry import (
     relative_position,
 )
 from hil.core.observation import observation
+from hil.core.tracking import (
+    PlatformTrack,
+    body_to_world,
+    track_add_sighting,
+    track_advance,
+    track_offset,
+    track_velocity,
+    world_to_body,
+)
 
 __all__ = [
     "ControllerInput",
@@ -99,6 +116,14 @@ class ControllerParams:
         lost_climb_mps: Climb rate of the search.
         search_climb_m: Most the search climbs above the height of the loss.
         search_ceiling_m: Absolute ceiling of the search climb.
+        final_gain_per_s: Proportional gain of the final-stage centring.
+        final_integral_per_s2: Integral gain of the same.
+        final_integral_limit_mps: Largest velocity the integral may add.
+        final_max_mps: Speed limit of the final stage.
+        track_window_s: Sightings this recent fit the platform's velocity.
+        track_min_span_s: Least time the sightings must span for a velocity.
+        edge_margin_px: A box within this many pixels of both borders of an axis
+            overfills the frame along it.
     """
 
     mapping: ActionMapping = ActionMapping()
@@ -113,6 +138,13 @@ class ControllerParams:
     lost_climb_mps: float = 0.5
     search_climb_m: float = 5.0
     search_ceiling_m: float = 30.0
+    final_gain_per_s: float = 1.0
+    final_integral_per_s2: float = 0.4
+    final_integral_limit_mps: float = 0.6
+    final_max_mps: float = 1.5
+    track_window_s: float = 1.5
+    track_min_span_s: float = 0.4
+    edge_margin_px: float = 2.0
 
     def __post_init__(self) -> None:
         if self.geometry not in ("linear", "exact"):
@@ -126,14 +158,21 @@ class Telemetry:
     Attributes:
         height_m: Height of the camera above the platform surface.
         gimbal_pitch_deg: Gimbal pitch (DJI, -90 down).
-        forward_speed_mps: Body-forward ground speed (Vd of eq. 8).
+        yaw_deg: Aircraft yaw, CCW from world +x.
+        velocity_mps: Ground velocity, world (x, y).
         landed: Touchdown happened.
     """
 
     height_m: float
     gimbal_pitch_deg: float
-    forward_speed_mps: float = 0.0
+    yaw_deg: float = 0.0
+    velocity_mps: tuple[float, float] = (0.0, 0.0)
     landed: bool = False
+
+    @property
+    def forward_speed_mps(self) -> float:
+        """Body-forward ground speed (Vd of eq. 8)."""
+        return world_to_body(self.velocity_mps, self.yaw_deg)[0]
 
 
 @dataclass(frozen=True, slots=True)
@@ -161,6 +200,8 @@ class ControllerState:
     last_seen_height_m: float | None = None
     prev_d2_m: float | None = None
     prev_t_ns: int = 0
+    track: PlatformTrack = PlatformTrack()
+    offset_integral_ms: tuple[float, float] = (0.0, 0.0)
     last_flight: FlightControl = FlightControl()
 
 
@@ -190,7 +231,7 @@ class ControllerOutput:
 
 def initial_state(t_ns: int = 0) -> ControllerState:
     """The state before the first frame."""
-    return ControllerState(phase_since_ns=t_ns, prev_t_ns=t_ns)
+    return ControllerState(phase_since_ns=t_ns, prev_t_ns=t_ns, track=PlatformTrack(t_ns))
 
 
 def _estimate(
@@ -205,34 +246,81 @@ def _gimbal_towards(estimate: TargetEstimate) -> GimbalCommand:
     return GimbalCommand(GimbalMode.ABSOLUTE_ANGLE, min(0.0, max(-90.0, estimate.omega_deg - 90.0)))
 
 
-def _centring(estimate: TargetEstimate, params: ControllerParams, descend: bool) -> Action:
-    """Final-stage rule: centre over the target with the same discrete branches."""
-    forward, right = relative_position(estimate)
-    db = params.final_deadband_m
+def _overfilled(bbox: BBox, profile: CameraProfile, margin: float) -> tuple[bool, bool]:
+    """Whether the box spans the whole frame along (forward, right)."""
+    along_v = bbox.ymin <= margin and bbox.ymax >= profile.height - margin
+    along_u = bbox.xmin <= margin and bbox.xmax >= profile.width - margin
+    return along_v, along_u
 
-    def towards(offset: float, positive: int, negative: int) -> int:
-        if offset > db:
-            return positive
-        if offset < -db:
-            return negative
-        return 0
 
-    aligned = math.hypot(forward, right) <= params.final_align_m
-    return Action(
-        yaw=0,
-        altitude=2 if (descend and aligned) else 0,
-        forward=towards(forward, 1, 2),
-        side=towards(right, 2, 1),
+def _final_flight(
+    state: ControllerState,
+    track: PlatformTrack,
+    offset: tuple[float, float] | None,
+    tel: Telemetry,
+    params: ControllerParams,
+) -> tuple[FlightControl, tuple[float, float], bool]:
+    """Final-stage horizontal command: match the platform, correct the offset (PI).
+
+    Args:
+        state: Controller state before this frame.
+        track: The platform track, advanced to now.
+        offset: Measured offset (world axes), or None to use the track's prediction.
+        tel: Telemetry now.
+        params: Controller constants.
+
+    Returns:
+        The command (vertical 0), the new integral and whether the offset is within
+        the alignment radius.
+    """
+    vp = track_velocity(track, params.track_min_span_s) or (0.0, 0.0)
+    off = offset if offset is not None else track_offset(track, params.track_min_span_s)
+    off = off or (0.0, 0.0)
+    dt = max(0, track.t_ns - state.prev_t_ns) / _NS if state.phase != Phase.TRACKING else 0.0
+    cap = params.final_integral_limit_mps / params.final_integral_per_s2
+    acc = state.offset_integral_ms
+    integral = (
+        max(-cap, min(cap, acc[0] + off[0] * dt)),
+        max(-cap, min(cap, acc[1] + off[1] * dt)),
     )
+    k, ki, limit = params.final_gain_per_s, params.final_integral_per_s2, params.final_max_mps
+    vx = vp[0] + k * off[0] + ki * integral[0]
+    vy = vp[1] + k * off[1] + ki * integral[1]
+    speed = math.hypot(vx, vy)
+    if speed > limit:
+        vx, vy = vx * limit / speed, vy * limit / speed
+    forward, right = world_to_body((vx, vy), tel.yaw_deg)
+    aligned = math.hypot(off[0], off[1]) <= params.final_align_m
+    return FlightControl(roll=forward, pitch=right), integral, aligned
 
 
 def _phase_after_sighting(state: ControllerState, h_m: float, params: ControllerParams) -> Phase:
     """The phase to be in when the target is seen."""
-    if state.phase in (Phase.FINAL_PAUSE, Phase.FINAL_DESCENT, Phase.LANDING):
+    if state.phase in (Phase.FINAL_PAUSE, Phase.FINAL_DESCENT):
         return state.phase
     if h_m < params.final_height_m:
         return Phase.FINAL_PAUSE
     return Phase.TRACKING
+
+
+def _landing(
+    state: ControllerState, inputs: ControllerInput, params: ControllerParams
+) -> tuple[ControllerState, ControllerOutput]:
+    """Committed to touchdown: fly the track's prediction, ignore the camera.
+
+    Below the land height the target overfills the frame and the white H splits
+    the red square, so boxes are no longer trustworthy.
+    """
+    tel = inputs.telemetry
+    track = track_advance(state.track, inputs.t_ns, tel.velocity_mps)
+    flight, integral, _ = _final_flight(state, track, None, tel, params)
+    flight = replace(flight, land=True)
+    hold_gimbal = GimbalCommand(GimbalMode.ABSOLUTE_ANGLE, tel.gimbal_pitch_deg)
+    out = ControllerOutput(flight, hold_gimbal, None, None, Phase.LANDING, False)
+    new_state = replace(
+        state, prev_t_ns=inputs.t_ns, track=track, offset_integral_ms=integral, last_flight=flight
+    )
+    return new_state, out
 
 
 def _lost(
@@ -242,10 +330,6 @@ def _lost(
     t = inputs.t_ns
     h = inputs.telemetry.height_m
     hold_gimbal = GimbalCommand(GimbalMode.ABSOLUTE_ANGLE, inputs.telemetry.gimbal_pitch_deg)
-    if state.phase == Phase.LANDING:
-        # Committed: keep the last horizontal command, the aircraft is touching down.
-        out = ControllerOutput(state.last_flight, hold_gimbal, None, None, Phase.LANDING, False)
-        return state, out
     lost_since = state.lost_since_ns if state.lost_since_ns is not None else t
     climbing = t - lost_since >= int(params.lost_hover_s * _NS)
     phase = Phase.LOST_CLIMB if climbing else Phase.LOST_HOVER
@@ -261,6 +345,8 @@ def _lost(
         lost_since_ns=lost_since,
         last_seen_height_m=base,
         prev_d2_m=None,
+        prev_t_ns=t,
+        track=track_advance(state.track, t, inputs.telemetry.velocity_mps),
         last_flight=flight,
     )
     return new_state, ControllerOutput(flight, hold_gimbal, None, None, phase, True)
@@ -298,6 +384,9 @@ def controller_step(
         )
         return replace(state, phase=Phase.LANDED, last_flight=out.flight), out
 
+    if state.phase == Phase.LANDING:
+        return _landing(state, inputs, params)
+
     rejected = False
     estimate: TargetEstimate | None = None
     if inputs.bbox is not None:
@@ -322,20 +411,27 @@ def controller_step(
     if phase == Phase.FINAL_DESCENT and tel.height_m <= params.land_height_m:
         phase, since = Phase.LANDING, t
 
-    action: Action
+    forward, right = relative_position(estimate)
+    overfilled = (
+        any(_overfilled(inputs.bbox, profile, params.edge_margin_px)) if inputs.bbox else False
+    )
+    track = track_advance(state.track, t, tel.velocity_mps)
+    offset_world = body_to_world((forward, right), tel.yaw_deg)
+    if not overfilled:
+        track = track_add_sighting(track, offset_world, params.track_window_s)
+    action: Action | None
+    integral = (0.0, 0.0)
     if phase == Phase.TRACKING:
         action = act(observation(estimate))
         flight = action_to_flight_control(action, params.mapping)
     else:
-        action = _centring(estimate, params, descend=phase == Phase.FINAL_DESCENT)
-        flight = action_to_flight_control(action, params.mapping)
-        if phase == Phase.FINAL_DESCENT:
-            vz = -params.final_descent_mps if action.altitude == 2 else 0.0
-            flight = replace(flight, vertical_throttle=vz)
-        elif phase == Phase.FINAL_PAUSE:
-            flight = replace(flight, vertical_throttle=0.0)
-        else:  # LANDING
-            flight = replace(flight, vertical_throttle=0.0, land=True)
+        action = None
+        measured = None if overfilled else offset_world
+        flight, integral, aligned = _final_flight(state, track, measured, tel, params)
+        if phase == Phase.FINAL_DESCENT and aligned:
+            flight = replace(flight, vertical_throttle=-params.final_descent_mps)
+        elif phase == Phase.LANDING:
+            flight = replace(flight, land=True)
 
     new_state = ControllerState(
         phase=phase,
@@ -344,6 +440,8 @@ def controller_step(
         last_seen_height_m=tel.height_m,
         prev_d2_m=estimate.d2_m,
         prev_t_ns=t,
+        track=track,
+        offset_integral_ms=integral,
         last_flight=flight,
     )
     return new_state, ControllerOutput(

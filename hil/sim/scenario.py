@@ -11,6 +11,8 @@ A complete file::
     yaw_deg = 0.0                      # CCW from east (+x)
     speed_mps = 1.0                    # the controller's horizontal speed, (0, 15]
     gimbal_pitch_deg = -60.0           # initial, [-90, 0]
+    start_jitter_m = 1.0               # seeded: start moved up to this far horizontally
+    yaw_jitter_deg = 10.0              # seeded: start yaw turned up to this much
 
     [platform]
     motion = "circle"                  # static | linear | circle | waypoints | random_walk
@@ -89,12 +91,17 @@ class UavStart:
         yaw_deg: Initial heading, degrees CCW from east.
         speed_mps: The controller's commanded horizontal speed, m/s.
         gimbal_pitch_deg: Initial gimbal pitch, degrees in [-90, 0].
+        start_jitter_m: Radius of the seeded random horizontal shift of the start
+            (uniform over the disc), so that seeds differ; 0 disables it.
+        yaw_jitter_deg: Bound of the seeded random turn of the start yaw (uniform).
     """
 
     start_m: tuple[float, float, float] = (-5.0, 0.0, 6.0)
     yaw_deg: float = 0.0
     speed_mps: float = 1.0
     gimbal_pitch_deg: float = -60.0
+    start_jitter_m: float = 1.0
+    yaw_jitter_deg: float = 10.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -270,6 +277,8 @@ _UAV_KEYS: dict[str, Parser] = {
     "yaw_deg": _number(),
     "speed_mps": _number(0.0, 15.0, lo_open=True),
     "gimbal_pitch_deg": _number(-90.0, 0.0),
+    "start_jitter_m": _number(0.0, 10.0),
+    "yaw_jitter_deg": _number(0.0, 180.0),
 }
 _PLATFORM_KEYS: dict[str, Parser] = {
     "motion": _choice(MOTIONS),

@@ -8,7 +8,7 @@ Randomness: every stream is a `numpy.random.Generator` made from the scenario se
 by `stream_rng`, ``default_rng(SeedSequence(seed, spawn_key=(stream,)))``, which is
 exactly the ``stream``-th child of ``SeedSequence(seed).spawn(...)``. The streams are
 numbered (`STREAM_WIND` = 0, `STREAM_PLATFORM` = 1, `STREAM_RENDER` = 2 for the
-renderer's sensor noise), so adding a stream never shifts the others, and a wind
+renderer's sensor noise, `STREAM_START` = 3 for the start jitter), so adding a stream never shifts the others, and a wind
 change never changes the platform's path.
 
 Determinism, what is guaranteed:
@@ -56,6 +56,7 @@ __all__ = [
     "MAX_STEP_NS",
     "STREAM_PLATFORM",
     "STREAM_RENDER",
+    "STREAM_START",
     "STREAM_WIND",
     "Touchdown",
     "World",
@@ -79,6 +80,8 @@ STREAM_WIND = 0
 STREAM_PLATFORM = 1
 #: Random stream reserved for the renderer (sensor noise).
 STREAM_RENDER = 2
+#: Random stream of the start pose jitter.
+STREAM_START = 3
 
 
 def stream_rng(seed: int, stream: int) -> np.random.Generator:
@@ -121,10 +124,12 @@ class WorldRng:
     Attributes:
         wind: Stream `STREAM_WIND`.
         platform: Stream `STREAM_PLATFORM`.
+        start: Stream `STREAM_START`.
     """
 
     wind: np.random.Generator
     platform: np.random.Generator
+    start: np.random.Generator
 
     @classmethod
     def from_seed(cls, seed: int) -> WorldRng:
@@ -136,7 +141,11 @@ class WorldRng:
         Returns:
             The streams.
         """
-        return cls(wind=stream_rng(seed, STREAM_WIND), platform=stream_rng(seed, STREAM_PLATFORM))
+        return cls(
+            wind=stream_rng(seed, STREAM_WIND),
+            platform=stream_rng(seed, STREAM_PLATFORM),
+            start=stream_rng(seed, STREAM_START),
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -240,6 +249,14 @@ def touchdown_of(t_ns: int, uav: UavState, platform: PlatformState) -> Touchdown
     )
 
 
+def _start_jitter(scenario: Scenario, rng: np.random.Generator) -> tuple[float, float, float]:
+    """Draw the start's horizontal shift (uniform over a disc) and yaw turn."""
+    radius = scenario.uav.start_jitter_m * math.sqrt(rng.random())
+    angle = 2.0 * math.pi * rng.random()
+    yaw = scenario.uav.yaw_jitter_deg * (2.0 * rng.random() - 1.0)
+    return (radius * math.cos(angle), radius * math.sin(angle), yaw)
+
+
 def initial_world_state(scenario: Scenario, params: WorldParams, rng: WorldRng) -> WorldState:
     """Return the world at time 0 of a scenario.
 
@@ -256,7 +273,11 @@ def initial_world_state(scenario: Scenario, params: WorldParams, rng: WorldRng) 
     """
     platform = initial_platform_state(params.platform)
     sx, sy, sz = scenario.uav.start_m
-    uav = initial_uav_state((platform.x + sx, platform.y + sy, sz), scenario.uav.yaw_deg)
+    # Seeded jitter of the start, from its own stream so it moves no other draw.
+    jx, jy, jyaw = _start_jitter(scenario, rng.start)
+    uav = initial_uav_state(
+        (platform.x + sx + jx, platform.y + sy + jy, sz), scenario.uav.yaw_deg + jyaw
+    )
     return WorldState(
         t_ns=0,
         uav=uav,

@@ -43,10 +43,34 @@ def fly(world: World, until_ns: int, frame_ns: int = 125 * MS) -> None:
         world.advance_to(min(world.t_ns + frame_ns, until_ns))
 
 
+def test_start_jitter_moves_the_start_within_its_bounds_and_differs_by_seed() -> None:
+    scenario = dataclasses.replace(
+        load_scenario("static"),
+        uav=UavStart(
+            start_m=(-3.0, 2.0, 7.5), yaw_deg=-30.0, start_jitter_m=1.0, yaw_jitter_deg=10.0
+        ),
+    )
+    starts = set()
+    for seed in range(20):
+        uav = World(scenario, seed).state.uav
+        assert math.hypot(uav.x + 3.0, uav.y - 2.0) <= 1.0
+        assert abs(uav.yaw_deg + 30.0) <= 10.0
+        assert uav.z == 7.5
+        starts.add((uav.x, uav.y, uav.yaw_deg))
+        assert World(scenario, seed).state.uav == uav
+    assert len(starts) == 20
+
+
 def test_the_initial_state_comes_from_the_scenario() -> None:
     scenario = dataclasses.replace(
         load_scenario("static"),
-        uav=UavStart(start_m=(-3.0, 2.0, 7.5), yaw_deg=-30.0, gimbal_pitch_deg=-45.0),
+        uav=UavStart(
+            start_m=(-3.0, 2.0, 7.5),
+            yaw_deg=-30.0,
+            gimbal_pitch_deg=-45.0,
+            start_jitter_m=0.0,
+            yaw_jitter_deg=0.0,
+        ),
     )
     world = World(scenario)
     uav = world.state.uav
@@ -132,7 +156,7 @@ def test_a_gimbal_command_moves_the_gimbal() -> None:
 def land_from(start: tuple[float, float, float], motion: str = "static") -> World:
     scenario = Scenario(
         name="drop",
-        uav=UavStart(start_m=start),
+        uav=UavStart(start_m=start, start_jitter_m=0.0, yaw_jitter_deg=0.0),
         platform=PlatformParams(motion=motion, speed_mps=0.3, heading_deg=90.0),  # type: ignore[arg-type]
     )
     world = World(scenario)

@@ -1,0 +1,210 @@
+"""One closed-loop landing, in process, one thread, deterministic.
+
+The loop (DESIGN §1, §5): the simulated camera captures at 30 FPS; every 125 ms the
+pipeline takes the newest frame, and its commands reach the simulated DJI flight
+controller at that decision tick. In process only the frames that the pipeline
+takes are rendered: a skipped frame would be rendered and dropped unseen, so
+leaving it out changes no output and saves most of the rendering time. Frames go
+through the same JPEG (or PNG) encode and decode that they get on the wire, so the
+in-process run and a run over Zenoh see the same pixels.
+
+Random streams: the wind, the platform and the renderer's per-frame noise each draw
+from their own child of the scenario seed (`hil.sim.world.stream_rng`), so that
+changing the render options never moves the world's random draws.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+
+from hil import __version__
+from hil.core.camera import profile_by_name
+from hil.core.command import ActionMapping
+from hil.core.controller import ControllerParams, Phase, Telemetry
+from hil.core.schedule import decision_period_ns, frame_stamp_ns, newest_frame_index
+from hil.detect.hsv import HsvDetector
+from hil.detect.protocol import Detector
+from hil.outputs import Digest
+from hil.pipeline import Frame, Pipeline, StepResult
+from hil.policy.baseline import BaselinePolicy
+from hil.policy.protocol import Policy
+from hil.sim.codec import encode_frame
+from hil.sim.render import PlatformPose, Renderer
+from hil.sim.scenario import Scenario
+from hil.sim.world import STREAM_RENDER, World, stream_rng
+
+__all__ = [
+    "CAMERA_FPS",
+    "PROCESSED_FPS",
+    "LandingResult",
+    "controller_params",
+    "run_landing",
+]
+
+CAMERA_FPS = 30
+PROCESSED_FPS = 8
+
+
+@dataclass(frozen=True, slots=True)
+class LandingResult:
+    """The outcome of one landing (the fields of ``hil land --json``).
+
+    Attributes:
+        scenario: Scenario name.
+        seed: Seed used.
+        policy: Policy name.
+        geometry: ``linear`` or ``exact``.
+        landed: Touchdown happened before the timeout.
+        inside_target: Touchdown inside the 60x60 cm target.
+        on_platform: Touchdown on the 100x100 cm platform.
+        deviation_m: Horizontal distance from the platform centre at touchdown
+            (NaN when it did not land).
+        dx_m: Touchdown offset along the platform's heading.
+        dy_m: Touchdown offset to the platform's left.
+        time_s: Stream time of touchdown (or of the timeout).
+        frames_processed: Frames the pipeline processed.
+        target_lost_frames: Processed frames on which the target was not seen.
+        bbox_rejected: Frames whose detector box the geometry rejected.
+        final_phase: Controller phase at the end.
+        digest: sha256 of the output stream (DESIGN §4).
+        wall_s: Wall-clock duration of the run (not part of the digest).
+        version: hil version.
+    """
+
+    scenario: str
+    seed: int
+    policy: str
+    geometry: str
+    landed: bool
+    inside_target: bool
+    on_platform: bool
+    deviation_m: float
+    dx_m: float
+    dy_m: float
+    time_s: float
+    frames_processed: int
+    target_lost_frames: int
+    bbox_rejected: int
+    final_phase: str
+    digest: str
+    wall_s: float
+    version: str = __version__
+
+    def to_json(self) -> dict[str, object]:
+        """Return a JSON-ready dict (NaN becomes None)."""
+        out: dict[str, object] = asdict(self)
+        for key, value in out.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                out[key] = None
+        return out
+
+
+def controller_params(scenario: Scenario, geometry: str = "linear") -> ControllerParams:
+    """The controller constants for a scenario (its commanded speed)."""
+    return ControllerParams(
+        mapping=ActionMapping(horizontal_mps=scenario.uav.speed_mps),
+        geometry=geometry,
+    )
+
+
+def run_landing(
+    scenario: Scenario,
+    seed: int | None = None,
+    policy: Policy | None = None,
+    *,
+    geometry: str = "linear",
+    detector: Detector | None = None,
+    on_step: Callable[[StepResult, World], None] | None = None,
+) -> LandingResult:
+    """Fly one closed-loop landing.
+
+    Args:
+        scenario: The scenario.
+        seed: Overrides the scenario's seed.
+        policy: The policy in the slot (default: the baseline controller).
+        geometry: ``linear`` (the paper's) or ``exact``.
+        detector: The detector (default: the HSV detector).
+        on_step: Called after each processed frame (for recording and plots).
+
+    Returns:
+        The result, with the output digest.
+    """
+    wall0 = time.perf_counter()
+    seed = scenario.seed if seed is None else seed
+    policy = policy if policy is not None else BaselinePolicy()
+    profile = profile_by_name(scenario.camera_profile)
+    world = World(scenario, seed)
+    renderer = Renderer(profile, scenario.render, seed)
+    render_rng = stream_rng(seed, STREAM_RENDER)
+    pipeline = Pipeline(
+        detector if detector is not None else HsvDetector(),
+        policy,
+        controller_params(scenario, geometry),
+        profile,
+    )
+    digest = Digest()
+    period = decision_period_ns(PROCESSED_FPS)
+    timeout_ns = scenario.timeout_ns
+    frames = lost = rejected = 0
+    k = 0
+    while k * period <= timeout_ns:
+        t_decide = k * period
+        index = newest_frame_index(t_decide, CAMERA_FPS)
+        stamp = frame_stamp_ns(index, CAMERA_FPS)
+        world.advance_to(stamp)
+        if world.touchdown is not None:
+            break
+        captured = world.state
+        world.advance_to(t_decide)
+        if world.touchdown is not None:
+            break
+        uav, gimbal, platform = captured.uav, captured.gimbal, captured.platform
+        image = renderer.render(
+            (uav.x, uav.y, uav.z),
+            uav.yaw_deg,
+            gimbal.pitch_deg,
+            PlatformPose(platform.x, platform.y, platform.heading_deg),
+            render_rng,
+        )
+        fmt, data = encode_frame(image, scenario.render.jpeg_quality)
+        telemetry = Telemetry(
+            height_m=uav.z,
+            gimbal_pitch_deg=gimbal.pitch_deg,
+            yaw_deg=uav.yaw_deg,
+            velocity_mps=(uav.vx, uav.vy),
+        )
+        result = pipeline.step(Frame(index, stamp, fmt, data, telemetry))
+        digest.add_step(result)
+        frames += 1
+        lost += result.output.target_lost
+        rejected += result.output.bbox_rejected
+        world.set_flight_command(result.output.flight)
+        world.set_gimbal_command(result.output.gimbal)
+        if on_step is not None:
+            on_step(result, world)
+        k += 1
+
+    touchdown = world.touchdown
+    phase = pipeline.state.phase if touchdown is None else Phase.LANDED
+    return LandingResult(
+        scenario=scenario.name,
+        seed=seed,
+        policy=policy.name,
+        geometry=geometry,
+        landed=touchdown is not None,
+        inside_target=bool(touchdown and touchdown.inside_target),
+        on_platform=bool(touchdown and touchdown.on_platform),
+        deviation_m=touchdown.deviation_m if touchdown else math.nan,
+        dx_m=touchdown.dx if touchdown else math.nan,
+        dy_m=touchdown.dy if touchdown else math.nan,
+        time_s=(touchdown.t_ns if touchdown else world.t_ns) / 1e9,
+        frames_processed=frames,
+        target_lost_frames=lost,
+        bbox_rejected=rejected,
+        final_phase=phase.name,
+        digest=digest.hexdigest(),
+        wall_s=time.perf_counter() - wall0,
+    )

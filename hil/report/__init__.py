@@ -1,0 +1,1 @@
+"""Metrics over landings and the tables, in the paper's form, that report them."""

@@ -1,0 +1,49 @@
+"""Topic names and their message types: the arrows of DESIGN §1.
+
+Names follow ROS 2 conventions (leading slash here; the rmw_zenoh key drops it).
+Every message on them carries ``header.stamp`` in stream time and the camera
+``frame_seq`` it descends from.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "CAMERA_IMAGE",
+    "CAMERA_INFO",
+    "DETECTION",
+    "DIGEST_TOPICS",
+    "FLIGHT_CONTROL",
+    "GIMBAL_ROTATION",
+    "IMAGE_ANNOTATIONS",
+    "STAGE_TIMING",
+    "TARGET_ESTIMATE",
+    "TOPIC_TYPES",
+    "UAV_STATE",
+]
+
+CAMERA_IMAGE = "/camera/image/compressed"
+CAMERA_INFO = "/camera/camera_info"
+UAV_STATE = "/uav/state"
+DETECTION = "/hil/detection"
+TARGET_ESTIMATE = "/hil/target_estimate"
+FLIGHT_CONTROL = "/dji/flight_control"
+GIMBAL_ROTATION = "/dji/gimbal_rotation"
+STAGE_TIMING = "/hil/stage_timing"
+IMAGE_ANNOTATIONS = "/hil/annotations"
+
+TOPIC_TYPES: dict[str, str] = {
+    CAMERA_IMAGE: "sensor_msgs/msg/CompressedImage",
+    CAMERA_INFO: "sensor_msgs/msg/CameraInfo",
+    UAV_STATE: "hil_msgs/msg/UavState",
+    DETECTION: "hil_msgs/msg/Detection",
+    TARGET_ESTIMATE: "hil_msgs/msg/TargetEstimate",
+    FLIGHT_CONTROL: "hil_msgs/msg/FlightControl",
+    GIMBAL_ROTATION: "hil_msgs/msg/GimbalRotation",
+    STAGE_TIMING: "hil_msgs/msg/StageTiming",
+    IMAGE_ANNOTATIONS: "foxglove_msgs/msg/ImageAnnotations",
+}
+
+#: The pipeline's outputs that the determinism digest covers, in the order they are
+#: emitted per processed frame. Stage timings are wall-clock measurements and are
+#: left out on purpose (DESIGN §4: measured, never part of the deterministic stream).
+DIGEST_TOPICS: tuple[str, ...] = (DETECTION, TARGET_ESTIMATE, FLIGHT_CONTROL, GIMBAL_ROTATION)

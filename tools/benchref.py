@@ -1,0 +1,49 @@
+"""The machine's reference figure, printed by every ``tools/bench_*.py``.
+
+Benchmarks on shared machines drift; a fixed workload measured in the same run lets
+a reader scale the figures (a figure twice as slow on a machine whose reference is
+also twice as slow is no regression).
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import time
+
+import cv2
+import numpy as np
+
+
+def reference_figure() -> str:
+    """Time a fixed Python loop and a fixed OpenCV blur; return a one-line summary."""
+
+    def py_loop() -> None:
+        acc = 0
+        for i in range(1_000_000):
+            acc += i * i % 7
+        if acc < 0:
+            raise AssertionError
+
+    img = np.random.default_rng(0).integers(0, 255, (720, 1280, 3), dtype=np.uint8)
+
+    def blur() -> None:
+        cv2.GaussianBlur(img, (9, 9), 2.0)
+
+    def med(fn: object, n: int) -> float:
+        assert callable(fn)
+        fn()
+        out = []
+        for _ in range(n):
+            t = time.perf_counter()
+            fn()
+            out.append(time.perf_counter() - t)
+        return statistics.median(out) * 1e3
+
+    return (
+        f"reference: python 1e6-iteration loop {med(py_loop, 5):.1f} ms, "
+        f"cv2 9x9 blur 1280x720 {med(blur, 20):.2f} ms "
+        f"({platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
+        f"cv2 {cv2.__version__}, numpy {np.__version__})"
+    )
