@@ -4,9 +4,10 @@ The loop (DESIGN §1, §5): the simulated camera captures at 30 FPS; every 125 m
 pipeline takes the newest frame, and its commands reach the simulated DJI flight
 controller at that decision tick. In process only the frames that the pipeline
 takes are rendered: a skipped frame would be rendered and dropped unseen, so
-leaving it out changes no output and saves most of the rendering time. Frames go
-through the same JPEG (or PNG) encode and decode that they get on the wire, so the
-in-process run and a run over Zenoh see the same pixels.
+leaving it out changes no output and saves most of the rendering time. With
+``[render] jpeg_quality`` 1-100 frames go through the same JPEG encode and decode
+that they get on the wire, so the in-process run and a run over Zenoh see the same
+pixels; with 0 (the default) they travel raw, as on a ``sensor_msgs/Image`` topic.
 
 Random streams: the wind, the platform and the renderer's per-frame noise each draw
 from their own child of the scenario seed (`hil.sim.world.stream_rng`), so that
@@ -169,14 +170,19 @@ def run_landing(
             PlatformPose(platform.x, platform.y, platform.heading_deg),
             render_rng,
         )
-        fmt, data = encode_frame(image, scenario.render.jpeg_quality)
         telemetry = Telemetry(
             height_m=uav.z,
             gimbal_pitch_deg=gimbal.pitch_deg,
             yaw_deg=uav.yaw_deg,
             velocity_mps=(uav.vx, uav.vy),
         )
-        result = pipeline.step(Frame(index, stamp, fmt, data, telemetry))
+        quality = scenario.render.jpeg_quality
+        if quality > 0:
+            fmt, data = encode_frame(image, quality)
+            frame = Frame(index, stamp, telemetry, format=fmt, data=data)
+        else:
+            frame = Frame(index, stamp, telemetry, image=image)
+        result = pipeline.step(frame)
         digest.add_step(result)
         frames += 1
         lost += result.output.target_lost

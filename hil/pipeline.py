@@ -15,6 +15,9 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+from numpy.typing import NDArray
+
 from hil.core.camera import CameraProfile
 from hil.core.controller import (
     ControllerInput,
@@ -40,19 +43,25 @@ STAGES: tuple[str, ...] = ("decode", "detect", "control")
 class Frame:
     """One camera frame as it arrives at the runner.
 
+    A frame comes either raw (``image``, a ``sensor_msgs/Image`` bgr8 on the wire)
+    or compressed (``format`` and ``data`` of a ``sensor_msgs/CompressedImage``);
+    the decode stage turns the second into the first.
+
     Attributes:
         seq: Camera frame sequence number.
         stamp_ns: Capture stamp, stream time.
-        format: ``sensor_msgs/CompressedImage.format`` (``jpeg`` or ``png``).
-        data: The compressed image bytes.
         telemetry: Aircraft state at the capture stamp.
+        image: The raw (H, W, 3) BGR frame, or None when compressed.
+        format: ``CompressedImage.format`` (``jpeg`` or ``png``) when compressed.
+        data: The compressed bytes.
     """
 
     seq: int
     stamp_ns: int
-    format: str
-    data: bytes
     telemetry: Telemetry
+    image: NDArray[np.uint8] | None = None
+    format: str = ""
+    data: bytes = b""
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,7 +129,7 @@ class Pipeline:
         """
         clock = self._clock
         t0 = clock()
-        image = decode_frame(frame.format, frame.data)
+        image = frame.image if frame.image is not None else decode_frame(frame.format, frame.data)
         t1 = clock()
         detection = self.detector.detect(image)
         t2 = clock()

@@ -1,0 +1,150 @@
+"""Per-stage timings of the pipeline and of the closed loop, on this machine.
+
+Usage: python tools/bench_pipeline.py [--frames 200] [--scenario linear]
+
+Prints the median (and p95) of: HSV detection on a rendered 1280x720 frame,
+geometry + policy per decision (the pure controller step), rendering, frame encode
+and decode, one world step; then the wall time of rendered closed-loop landings
+scaled to 60 simulated seconds, and the machine's reference figure.
+Targets (issue 2): detection <= 3 ms median, geometry + policy <= 50 us,
+60 simulated seconds <= 3 s wall (>= 20x real time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from benchref import reference_figure  # noqa: E402
+
+from hil.core.camera import MAVIC_AIR_LIVE  # noqa: E402
+from hil.core.controller import (  # noqa: E402
+    ControllerInput,
+    ControllerParams,
+    Telemetry,
+    controller_step,
+    initial_state,
+)
+from hil.core.geometry import BBox  # noqa: E402
+from hil.detect.hsv import HsvDetector  # noqa: E402
+from hil.land import run_landing  # noqa: E402
+from hil.policy.baseline import BaselinePolicy  # noqa: E402
+from hil.sim.codec import decode_frame, encode_frame  # noqa: E402
+from hil.sim.render import PlatformPose, Renderer  # noqa: E402
+from hil.sim.render_options import RenderOptions  # noqa: E402
+from hil.sim.scenario import load_scenario  # noqa: E402
+from hil.sim.world import STREAM_RENDER, World, stream_rng  # noqa: E402
+
+
+def timed(fn: Callable[[], object], n: int) -> tuple[float, float]:
+    """Median and p95 of ``n`` calls, in milliseconds."""
+    fn()
+    samples = []
+    for _ in range(n):
+        t0 = time.perf_counter_ns()
+        fn()
+        samples.append((time.perf_counter_ns() - t0) / 1e6)
+    samples.sort()
+    return statistics.median(samples), samples[int(0.95 * (len(samples) - 1))]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=200)
+    parser.add_argument("--scenario", default="linear")
+    args = parser.parse_args()
+    n = args.frames
+
+    scenario = load_scenario(args.scenario)
+    options = scenario.render
+    renderer = Renderer(MAVIC_AIR_LIVE, options, 1)
+    rng = stream_rng(1, STREAM_RENDER)
+    poses = [((-2.0 + 0.01 * k, 0.3, 2.0 + 0.14 * k), 0.0, -60.0 - 0.15 * k) for k in range(n)]
+    frames = [renderer.render(p, y, g, PlatformPose(0.0, 0.0, 10.0), rng) for p, y, g in poses]
+    detector = HsvDetector()
+    it = iter(range(10**9))
+
+    def detect() -> object:
+        return detector.detect(frames[next(it) % n])
+
+    def render() -> object:
+        k = next(it) % n
+        p, y, g = poses[k]
+        return renderer.render(p, y, g, PlatformPose(0.0, 0.0, 10.0), rng)
+
+    jpeg = [encode_frame(f, 85) for f in frames[:20]]
+
+    def encode() -> object:
+        return encode_frame(frames[next(it) % n], 85)
+
+    def decode() -> object:
+        fmt, data = jpeg[next(it) % 20]
+        return decode_frame(fmt, data)
+
+    raw_options = RenderOptions(jpeg_quality=0)
+    raw = [encode_frame(f, raw_options.jpeg_quality) for f in frames[:20]]
+
+    def decode_raw() -> object:
+        fmt, data = raw[next(it) % 20]
+        return decode_frame(fmt, data)
+
+    params = ControllerParams()
+    policy = BaselinePolicy()
+    state = initial_state()
+    box = BBox(600.0, 300.0, 680.0, 380.0)
+    tel = Telemetry(5.0, -70.0)
+    clock = iter(range(0, 10**18, 125_000_000))
+
+    def control() -> object:
+        nonlocal state
+        state, out = controller_step(
+            state, ControllerInput(next(clock), box, tel), params, MAVIC_AIR_LIVE, policy.act
+        )
+        return out
+
+    world = World(scenario, 1)
+
+    def world_step() -> object:
+        world.step(10_000_000)
+        return None
+
+    rows = [
+        ("HSV detection, 1280x720 rendered frame", timed(detect, n), "<= 3 ms"),
+        ("geometry + policy per decision", timed(control, 5 * n), "<= 0.050 ms"),
+        (f"render 1280x720 ({args.scenario} options)", timed(render, n), ""),
+        ("JPEG q85 encode", timed(encode, n), ""),
+        ("JPEG q85 decode", timed(decode, n), ""),
+        (f"frame transport, jpeg_quality={raw_options.jpeg_quality}, decode", timed(decode_raw, n), ""),
+        ("world step (10 ms of physics)", timed(world_step, 5 * n), ""),
+    ]
+    print(f"{'stage':<52} {'median ms':>10} {'p95 ms':>9}  target")
+    for name, (med, p95), target in rows:
+        print(f"{name:<52} {med:>10.3f} {p95:>9.3f}  {target}")
+
+    sim_s = wall_s = 0.0
+    seed = 1
+    landings = []
+    while sim_s < 60.0:
+        result = run_landing(scenario, seed)
+        sim_s += result.time_s
+        wall_s += result.wall_s
+        landings.append(f"seed {seed}: {result.time_s:.1f} s sim / {result.wall_s:.2f} s wall")
+        seed += 1
+    print(
+        f"\nclosed loop ({args.scenario}, rendered, HSV): {sim_s:.1f} s simulated in {wall_s:.2f} s "
+        f"wall = {sim_s / wall_s:.1f}x real time; 60 simulated s take {60 * wall_s / sim_s:.2f} s "
+        "(target <= 3 s, >= 20x)"
+    )
+    print("  " + "; ".join(landings))
+    print(reference_figure())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
