@@ -11,7 +11,11 @@ pixels; with 0 (the default) they travel raw, as on a ``sensor_msgs/Image`` topi
 
 Random streams: the wind, the platform and the renderer's per-frame noise each draw
 from their own child of the scenario seed (`hil.sim.world.stream_rng`), so that
-changing the render options never moves the world's random draws.
+changing the render options never moves the world's random draws. The scenery
+(ground texture and the sensor-noise tile) uses the fixed `SCENERY_SEED`: every
+run flies over the same ground, the texture is built once per process, and the
+noise still differs per seed through the per-frame offsets drawn from the render
+stream.
 """
 
 from __future__ import annotations
@@ -40,12 +44,15 @@ from hil.sim.world import STREAM_RENDER, World, stream_rng
 __all__ = [
     "CAMERA_FPS",
     "PROCESSED_FPS",
+    "SCENERY_SEED",
     "LandingResult",
     "controller_params",
     "run_landing",
 ]
 
 CAMERA_FPS = 30
+#: Seed of the renderer's scenery (ground texture, noise tile), the same for every run.
+SCENERY_SEED = 0
 PROCESSED_FPS = 8
 
 
@@ -138,7 +145,7 @@ def run_landing(
     policy = policy if policy is not None else BaselinePolicy()
     profile = profile_by_name(scenario.camera_profile)
     world = World(scenario, seed)
-    renderer = Renderer(profile, scenario.render, seed)
+    renderer = Renderer(profile, scenario.render, SCENERY_SEED)
     render_rng = stream_rng(seed, STREAM_RENDER)
     pipeline = Pipeline(
         detector if detector is not None else HsvDetector(),

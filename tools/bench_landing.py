@@ -20,12 +20,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from benchref import reference_figure  # noqa: E402
+from benchref import reference_figure
 
-from hil.land import LandingResult, run_landing  # noqa: E402
-from hil.policy.baseline import BaselinePolicy  # noqa: E402
-from hil.report.table import paper_table, totals  # noqa: E402
-from hil.sim.scenario import builtin_scenarios, load_scenario  # noqa: E402
+from hil.land import LandingResult, run_landing
+from hil.policy.baseline import BaselinePolicy
+from hil.report.table import paper_table, totals
+from hil.sim.scenario import builtin_scenarios, load_scenario
 
 
 def _run(job: tuple[str, int, str]) -> LandingResult:

@@ -21,25 +21,25 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from benchref import reference_figure  # noqa: E402
+from benchref import reference_figure
 
-from hil.core.camera import MAVIC_AIR_LIVE  # noqa: E402
-from hil.core.controller import (  # noqa: E402
+from hil.core.camera import MAVIC_AIR_LIVE
+from hil.core.controller import (
     ControllerInput,
     ControllerParams,
     Telemetry,
     controller_step,
     initial_state,
 )
-from hil.core.geometry import BBox  # noqa: E402
-from hil.detect.hsv import HsvDetector  # noqa: E402
-from hil.land import run_landing  # noqa: E402
-from hil.policy.baseline import BaselinePolicy  # noqa: E402
-from hil.sim.codec import decode_frame, encode_frame  # noqa: E402
-from hil.sim.render import PlatformPose, Renderer  # noqa: E402
-from hil.sim.render_options import RenderOptions  # noqa: E402
-from hil.sim.scenario import load_scenario  # noqa: E402
-from hil.sim.world import STREAM_RENDER, World, stream_rng  # noqa: E402
+from hil.core.geometry import BBox
+from hil.detect.hsv import HsvDetector
+from hil.land import run_landing
+from hil.policy.baseline import BaselinePolicy
+from hil.sim.codec import decode_frame, encode_frame
+from hil.sim.render import PlatformPose, Renderer
+from hil.sim.render_options import RenderOptions
+from hil.sim.scenario import load_scenario
+from hil.sim.world import STREAM_RENDER, World, stream_rng
 
 
 def timed(fn: Callable[[], object], n: int) -> tuple[float, float]:
@@ -120,7 +120,11 @@ def main() -> int:
         (f"render 1280x720 ({args.scenario} options)", timed(render, n), ""),
         ("JPEG q85 encode", timed(encode, n), ""),
         ("JPEG q85 decode", timed(decode, n), ""),
-        (f"frame transport, jpeg_quality={raw_options.jpeg_quality}, decode", timed(decode_raw, n), ""),
+        (
+            f"frame transport, jpeg_quality={raw_options.jpeg_quality}, decode",
+            timed(decode_raw, n),
+            "",
+        ),
         ("world step (10 ms of physics)", timed(world_step, 5 * n), ""),
     ]
     print(f"{'stage':<52} {'median ms':>10} {'p95 ms':>9}  target")
@@ -137,7 +141,8 @@ def main() -> int:
         landings.append(f"seed {seed}: {result.time_s:.1f} s sim / {result.wall_s:.2f} s wall")
         seed += 1
     print(
-        f"\nclosed loop ({args.scenario}, rendered, HSV): {sim_s:.1f} s simulated in {wall_s:.2f} s "
+        f"\nclosed loop ({args.scenario}, rendered, HSV): {sim_s:.1f} s simulated "
+        f"in {wall_s:.2f} s "
         f"wall = {sim_s / wall_s:.1f}x real time; 60 simulated s take {60 * wall_s / sim_s:.2f} s "
         "(target <= 3 s, >= 20x)"
     )

@@ -8,8 +8,9 @@ Randomness: every stream is a `numpy.random.Generator` made from the scenario se
 by `stream_rng`, ``default_rng(SeedSequence(seed, spawn_key=(stream,)))``, which is
 exactly the ``stream``-th child of ``SeedSequence(seed).spawn(...)``. The streams are
 numbered (`STREAM_WIND` = 0, `STREAM_PLATFORM` = 1, `STREAM_RENDER` = 2 for the
-renderer's sensor noise, `STREAM_START` = 3 for the start jitter), so adding a stream never shifts the others, and a wind
-change never changes the platform's path.
+renderer's sensor noise, `STREAM_START` = 3 for the start jitter), so adding a
+stream never shifts the others, and a wind change never changes the platform's
+path.
 
 Determinism, what is guaranteed:
 

@@ -141,7 +141,7 @@ def test_an_unusable_bbox_counts_as_lost_and_is_flagged():
 
 
 def test_platform_speed_is_estimated_from_consecutive_frames():
-    tel = Telemetry(5.0, -60.0, forward_speed_mps=0.0)
+    tel = Telemetry(5.0, -60.0, velocity_mps=(0.0, 0.0))
     _, outs = run([(0, CENTRE, tel), (125 * MS, BBox(620, 330, 660, 370), tel)])
     assert outs[0].estimate is not None
     assert outs[1].estimate is not None

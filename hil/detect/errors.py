@@ -1,0 +1,76 @@
+"""Errors of the detectors and of the frame codec."""
+
+from __future__ import annotations
+
+from hil.errors import HilError
+
+__all__ = ["DetectError", "FrameDecodeError", "FrameEncodeError", "FrameError", "HsvParamsError"]
+
+
+class DetectError(HilError):
+    """Base class of errors raised by `hil.detect` and the frame codec."""
+
+
+class FrameError(DetectError):
+    """A frame that is not an (H, W, 3) uint8 BGR image.
+
+    Attributes:
+        where: Who received the frame (``HsvDetector.detect``, ``encode_frame``).
+        shape: The shape found (None when the value is not an array).
+        dtype: The dtype found, as text (or the type name when not an array).
+    """
+
+    def __init__(self, where: str, shape: tuple[int, ...] | None, dtype: str) -> None:
+        self.where = where
+        self.shape = shape
+        self.dtype = dtype
+        found = f"shape {shape} dtype {dtype}" if shape is not None else f"a {dtype}"
+        super().__init__(
+            f"bad frame for {where}: expected an (H, W, 3) uint8 BGR array, found {found}"
+        )
+
+
+class FrameDecodeError(DetectError):
+    """Compressed frame bytes that do not decode, or a format we do not know.
+
+    Attributes:
+        format: The ``format`` string of the CompressedImage.
+        reason: What was wrong.
+    """
+
+    def __init__(self, format: str, reason: str) -> None:
+        self.format = format
+        self.reason = reason
+        super().__init__(f"cannot decode frame of format {format!r}: {reason}")
+
+
+class FrameEncodeError(DetectError):
+    """A frame or quality that cannot be encoded.
+
+    Attributes:
+        field: The argument that was wrong.
+        value: The value found.
+        expected: What was expected.
+    """
+
+    def __init__(self, field: str, value: object, expected: str) -> None:
+        self.field = field
+        self.value = value
+        self.expected = expected
+        super().__init__(f"cannot encode frame: {field}={value!r}, expected {expected}")
+
+
+class HsvParamsError(DetectError):
+    """An HSV detector threshold out of its meaningful range.
+
+    Attributes:
+        field: The `HsvParams` field.
+        value: The value found.
+        expected: What was expected.
+    """
+
+    def __init__(self, field: str, value: object, expected: str) -> None:
+        self.field = field
+        self.value = value
+        self.expected = expected
+        super().__init__(f"bad HSV detector parameter: {field}={value!r}, expected {expected}")

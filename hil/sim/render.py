@@ -1,0 +1,555 @@
+"""The virtual camera: what the gimbal camera sees of the ground and the platform.
+
+The scene is the ground plane z = 0 (a seeded, tiled procedural texture), the sky
+above the horizon, and the landing platform lying on the ground: a 1.00 x 1.00 m
+light-grey plate rotated by the platform heading, with the 0.60 x 0.60 m red target
+in its middle and a white "H" on the target (its uprights along the heading, so it
+reads upright when the heading points up in the image).
+
+Rendering is built from a handful of OpenCV calls so that a 1280x720 frame costs
+about 2 ms: one `cv2.warpPerspective` of a mip level of the texture through the
+ground homography (nearest sampling; the level is picked by ground sample distance),
+a row fill for the sky (and for haze where the ground is too far to sample), the
+platform polygons clipped against the camera's near plane and filled with
+`cv2.fillConvexPoly` in fixed point (supersampled 4x when the platform is small, so
+a distant target has exact pixel coverage; anti-aliased and inset by the fill's
+overspill when it is large), then brightness (a LUT), blur and additive noise (a
+window, at an offset drawn from the caller's generator, of a precomputed tile).
+
+Pixels follow ``docs/conventions.md``: pixel (i, j) covers [i, i+1) x [j, j+1), so
+its centre is (i + 0.5, j + 0.5); OpenCV drawing and warping address pixel centres
+by integer index, hence the half-pixel shifts below.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from hil.core.camera import CameraProfile, camera_rotation, ground_homography, project_points
+from hil.errors import HilError
+from hil.sim.render_options import RenderOptions
+from hil.sim.texture import BASE_TEXEL_M, GROUNDS, TILE_TEXELS, GroundTexture, ground_texture
+
+__all__ = [
+    "MIN_CAMERA_HEIGHT_M",
+    "PLATFORM_SIZE_M",
+    "TARGET_SIZE_M",
+    "PlatformPose",
+    "RenderError",
+    "Renderer",
+    "render_target_bbox",
+]
+
+FloatArray = NDArray[np.float64]
+Frame = NDArray[np.uint8]
+
+#: Side of the landing plate, metres.
+PLATFORM_SIZE_M = 1.00
+#: Side of the red helipad target, metres.
+TARGET_SIZE_M = 0.60
+_H_HEIGHT_M = 0.40
+_H_WIDTH_M = 0.28
+_H_BAR_M = 0.08
+
+#: The camera is rendered at least this high (a landed UAV must not break the view).
+MIN_CAMERA_HEIGHT_M = 0.05
+#: Near clipping plane, metres along the optical axis.
+_NEAR_M = 0.01
+#: Ground rays flatter than this (tan of the depression angle) are drawn as sky.
+_MIN_DEPRESSION = 0.005
+#: warpPerspective stores source texel coordinates as int16; stay inside with a margin.
+_MAX_TEXEL_COORD = 30000.0
+#: Fixed-point bits for sub-pixel polygon vertices.
+_SHIFT = 4
+#: Platforms up to this many pixels across are drawn supersampled, by this factor.
+_SUPERSAMPLE_MAX_PX = 64
+_SUPERSAMPLE = 4
+#: Anti-aliased cv2.fillConvexPoly covers ~0.66 px beyond each edge (measured over
+#: random squares); polygons are inset by that much so their area is right.
+_AA_GROWTH_PX = 0.66
+#: Extra noise-tile size per axis; the per-frame window offset is drawn in [0, _NOISE_MARGIN].
+_NOISE_MARGIN = 128
+
+# BGR colours.
+_PLATE_BGR = (188.0, 188.0, 188.0)
+_RED_BGR = (36.0, 30.0, 200.0)
+_WHITE_BGR = (240.0, 240.0, 240.0)
+_SKY_HORIZON_BGR = np.array([232.0, 218.0, 205.0])
+_SKY_ZENITH_BGR = np.array([205.0, 150.0, 95.0])
+
+
+class RenderError(HilError):
+    """Renderer options or inputs that cannot be rendered.
+
+    Attributes:
+        field: The option or argument that was wrong.
+        value: The value found.
+        expected: What a usable value looks like.
+    """
+
+    def __init__(self, field: str, value: object, expected: str) -> None:
+        self.field = field
+        self.value = value
+        self.expected = expected
+        super().__init__(f"bad render input: {field}={value!r}, expected {expected}")
+
+
+@dataclass(frozen=True, slots=True)
+class PlatformPose:
+    """Pose of the landing platform on the ground.
+
+    Attributes:
+        x: Centre east, metres (world ENU).
+        y: Centre north, metres.
+        heading_deg: Heading, degrees counter-clockwise from world +x.
+    """
+
+    x: float
+    y: float
+    heading_deg: float
+
+
+def _rect(a0: float, a1: float, b0: float, b1: float) -> list[tuple[float, float]]:
+    """Corners of an axis-aligned rectangle in platform coordinates, in order."""
+    return [(a0, b0), (a1, b0), (a1, b1), (a0, b1)]
+
+
+_HALF_PLATE = PLATFORM_SIZE_M / 2.0
+_HALF_TARGET = TARGET_SIZE_M / 2.0
+_HA = _H_HEIGHT_M / 2.0
+_HB = _H_WIDTH_M / 2.0
+# Platform polygons in platform coordinates (a along the heading, b to its left),
+# drawn in this order; each is convex.
+_LOCAL_POLYS: tuple[tuple[list[tuple[float, float]], tuple[float, float, float]], ...] = (
+    (_rect(-_HALF_PLATE, _HALF_PLATE, -_HALF_PLATE, _HALF_PLATE), _PLATE_BGR),
+    (_rect(-_HALF_TARGET, _HALF_TARGET, -_HALF_TARGET, _HALF_TARGET), _RED_BGR),
+    (_rect(-_HA, _HA, _HB - _H_BAR_M, _HB), _WHITE_BGR),
+    (_rect(-_HA, _HA, -_HB, -_HB + _H_BAR_M), _WHITE_BGR),
+    (_rect(-_H_BAR_M / 2.0, _H_BAR_M / 2.0, -_HB + _H_BAR_M, _HB - _H_BAR_M), _WHITE_BGR),
+)
+
+
+_LOCAL_VERTICES = [vertex for poly, _ in _LOCAL_POLYS for vertex in poly]
+
+
+def _to_world(platform: PlatformPose, local: list[tuple[float, float]]) -> FloatArray:
+    """Platform-frame polygon to (N, 3) world points on z = 0."""
+    h = math.radians(platform.heading_deg)
+    c, s = math.cos(h), math.sin(h)
+    pts = np.array(local, dtype=np.float64)
+    x = platform.x + c * pts[:, 0] - s * pts[:, 1]
+    y = platform.y + s * pts[:, 0] + c * pts[:, 1]
+    return np.column_stack([x, y, np.zeros(len(pts))])
+
+
+def _clip_near(points: FloatArray, depth: FloatArray) -> FloatArray:
+    """Clip a world polygon to the half-space in front of the near plane.
+
+    Depth along the optical axis is affine in world position, so edges are cut where
+    the interpolated depth equals the near distance (Sutherland-Hodgman).
+    """
+    out: list[FloatArray] = []
+    n = len(points)
+    for i in range(n):
+        p, q = points[i], points[(i + 1) % n]
+        dp, dq = depth[i], depth[(i + 1) % n]
+        if dp >= _NEAR_M:
+            out.append(p)
+        if (dp >= _NEAR_M) != (dq >= _NEAR_M):
+            t = (_NEAR_M - dp) / (dq - dp)
+            out.append(p + t * (q - p))
+    return np.array(out, dtype=np.float64).reshape(-1, 3)
+
+
+def _clip_rect(uv: FloatArray, x0: float, y0: float, x1: float, y1: float) -> FloatArray:
+    """Clip a 2-D polygon to an axis-aligned rectangle (Sutherland-Hodgman)."""
+    poly = uv
+    for axis, bound, keep_less in ((0, x0, False), (0, x1, True), (1, y0, False), (1, y1, True)):
+        if len(poly) == 0:
+            break
+        out: list[FloatArray] = []
+        n = len(poly)
+        for i in range(n):
+            p, q = poly[i], poly[(i + 1) % n]
+            p_in = p[axis] <= bound if keep_less else p[axis] >= bound
+            q_in = q[axis] <= bound if keep_less else q[axis] >= bound
+            if p_in:
+                out.append(p)
+            if p_in != q_in:
+                t = (bound - p[axis]) / (q[axis] - p[axis])
+                out.append(p + t * (q - p))
+        poly = np.array(out, dtype=np.float64).reshape(-1, 2)
+    return poly
+
+
+def _inset_convex(uv: FloatArray, d: float) -> FloatArray:
+    """Move every edge of a convex polygon inward by ``d`` pixels.
+
+    Returns the polygon unchanged when it is too thin to inset (an edge would turn
+    round) or degenerate (repeated vertices, collinear edges).
+    """
+    n = len(uv)
+    nxt = (np.arange(n) + 1) % n
+    prev = np.arange(n) - 1
+    edges = uv[nxt] - uv  # edge i runs from vertex i to vertex i + 1
+    lengths = np.hypot(edges[:, 0], edges[:, 1])
+    area2 = float(np.sum(uv[:, 0] * uv[nxt, 1] - uv[nxt, 0] * uv[:, 1]))
+    if np.any(lengths < 1e-6) or abs(area2) < 1e-9:
+        return uv
+    normals = math.copysign(1.0, area2) * np.column_stack([-edges[:, 1], edges[:, 0]])
+    starts = uv + d * normals / lengths[:, None]  # a point on each moved edge
+    e1, e2 = edges[prev], edges
+    cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    if np.any(np.abs(cross) < 1e-12):
+        return uv
+    diff = starts - starts[prev]
+    t = (diff[:, 0] * e2[:, 1] - diff[:, 1] * e2[:, 0]) / cross
+    out = starts[prev] + t[:, None] * e1  # where moved edges i - 1 and i meet
+    if np.any(np.sum((out[nxt] - out) * edges, axis=1) <= 0.0):
+        return uv
+    return out
+
+
+def _project_polygon(
+    profile: CameraProfile,
+    position: tuple[float, float, float],
+    yaw_deg: float,
+    gimbal_pitch_deg: float,
+    world: FloatArray,
+) -> FloatArray:
+    """Project a world polygon, clipped to the near plane; (0, 2) when all behind."""
+    uv, depth = project_points(profile, position, yaw_deg, gimbal_pitch_deg, world)
+    if np.all(depth >= _NEAR_M):
+        return uv
+    clipped = _clip_near(world, depth)
+    if len(clipped) < 3:
+        return np.zeros((0, 2), dtype=np.float64)
+    uv, _ = project_points(profile, position, yaw_deg, gimbal_pitch_deg, clipped)
+    return uv
+
+
+def _view_inputs(
+    camera_position: tuple[float, float, float], gimbal_pitch_deg: float
+) -> tuple[tuple[float, float, float], float]:
+    """Clamp the camera height and gimbal pitch to what the renderer models."""
+    x, y, z = (float(c) for c in camera_position)
+    pitch = min(0.0, max(-90.0, float(gimbal_pitch_deg)))
+    return (x, y, max(z, MIN_CAMERA_HEIGHT_M)), pitch
+
+
+def render_target_bbox(
+    profile: CameraProfile,
+    camera_position: tuple[float, float, float],
+    yaw_deg: float,
+    gimbal_pitch_deg: float,
+    platform: PlatformPose,
+) -> tuple[float, float, float, float] | None:
+    """The true image bounding box of the red target, clipped to the image.
+
+    Uses the same clamping (camera height, gimbal pitch) and geometry as `Renderer`.
+
+    Args:
+        profile: Camera profile.
+        camera_position: Camera centre in world metres.
+        yaw_deg: Camera yaw, degrees CCW from world +x.
+        gimbal_pitch_deg: Gimbal pitch, 0 level, -90 straight down.
+        platform: Platform pose.
+
+    Returns:
+        ``(xmin, ymin, xmax, ymax)`` in pixels, or None when no part of the target
+        is in the image.
+    """
+    position, pitch = _view_inputs(camera_position, gimbal_pitch_deg)
+    world = _to_world(platform, _LOCAL_POLYS[1][0])
+    uv = _project_polygon(profile, position, yaw_deg, pitch, world)
+    if len(uv) < 3:
+        return None
+    uv = _clip_rect(uv, 0.0, 0.0, float(profile.width), float(profile.height))
+    if len(uv) < 3:
+        return None
+    x, y = uv[:, 0], uv[:, 1]
+    area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+    if area <= 1e-9:
+        return None
+    return (float(x.min()), float(y.min()), float(x.max()), float(y.max()))
+
+
+class Renderer:
+    """Renders BGR frames of the scene for one camera profile and option set.
+
+    The ground texture depends only on ``(options.ground, seed)``; the per-frame
+    sensor noise is a window of a noise tile (also from ``seed``) at an offset drawn
+    from the ``rng`` passed to `render`, so the same inputs and the same generator
+    state give identical bytes. `render` draws from ``rng`` only when
+    ``options.noise_std > 0``.
+
+    Inputs are clamped as the aircraft would: the camera is at least
+    `MIN_CAMERA_HEIGHT_M` above the ground and the gimbal pitch is in [-90, 0].
+
+    Args:
+        profile: Camera profile (image size and fields of view).
+        options: Brightness, noise, blur and ground type. ``jpeg_quality`` is not
+            used here (see `hil.sim.codec`).
+        seed: Seed of the ground texture and the noise tile.
+
+    Raises:
+        RenderError: An option is out of range, the ground type is unknown or the
+            seed is not a non-negative integer.
+    """
+
+    def __init__(self, profile: CameraProfile, options: RenderOptions, seed: int) -> None:
+        _check_options(options)
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise RenderError("seed", seed, "a non-negative integer")
+        self.profile = profile
+        self.options = options
+        self.seed = int(seed)
+        self._texture: GroundTexture = ground_texture(options.ground, self.seed)
+        w, h = profile.width, profile.height
+        self._lut: Frame | None = None
+        if options.brightness != 1.0:
+            lut = np.clip(np.arange(256, dtype=np.float64) * options.brightness + 0.5, 0, 255)
+            self._lut = lut.astype(np.uint8).reshape(1, 256)
+        self._noise_pos: Frame | None = None
+        self._noise_neg: Frame | None = None
+        if options.noise_std > 0:
+            nrng = np.random.default_rng([self.seed, 0x6E6F697365])  # "noise"
+            size = (h + _NOISE_MARGIN, w + _NOISE_MARGIN, 3)
+            tile = np.rint(nrng.standard_normal(size, dtype=np.float32) * options.noise_std)
+            # Split into saturating add and subtract parts: cheap uint8 ops per frame.
+            self._noise_pos = np.clip(tile, 0, 255).astype(np.uint8)
+            self._noise_neg = np.clip(-tile, 0, 255).astype(np.uint8)
+        # Per-row normalised ray coordinates, for the horizon and the sky gradient.
+        self._xn_max = max(profile.cx, profile.width - profile.cx) / profile.fx
+        self._row_yn = (np.arange(h, dtype=np.float64) + 0.5 - profile.cy) / profile.fy
+
+    def render(
+        self,
+        camera_position: tuple[float, float, float],
+        yaw_deg: float,
+        gimbal_pitch_deg: float,
+        platform: PlatformPose,
+        rng: np.random.Generator,
+    ) -> Frame:
+        """Render one frame.
+
+        Args:
+            camera_position: Camera centre in world metres (ENU).
+            yaw_deg: Camera (= UAV) yaw, degrees CCW from world +x.
+            gimbal_pitch_deg: Gimbal pitch, 0 level, -90 straight down.
+            platform: Platform pose.
+            rng: Source of the per-frame noise offset.
+
+        Returns:
+            A new (height, width, 3) BGR uint8 frame.
+        """
+        prof = self.profile
+        w, h = prof.width, prof.height
+        position, pitch = _view_inputs(camera_position, gimbal_pitch_deg)
+        frame = np.empty((h, w, 3), dtype=np.uint8)
+
+        level = self._mip_level(position, yaw_deg, pitch)
+        j0 = self._first_ground_row(position[2], yaw_deg, pitch, level)
+        if j0 > 0:
+            self._paint_sky(frame, yaw_deg, pitch, j0)
+        if j0 < h:
+            self._paint_ground(frame, position, yaw_deg, pitch, level, j0)
+        self._paint_platform(frame, position, yaw_deg, pitch, platform)
+
+        if self._lut is not None:
+            cv2.LUT(frame, self._lut, dst=frame)
+        if self.options.blur_sigma > 0:
+            cv2.GaussianBlur(frame, (0, 0), self.options.blur_sigma, dst=frame)
+        if self._noise_pos is not None and self._noise_neg is not None:
+            oy, ox = (int(v) for v in rng.integers(0, _NOISE_MARGIN + 1, size=2))
+            cv2.add(frame, self._noise_pos[oy : oy + h, ox : ox + w], dst=frame)
+            cv2.subtract(frame, self._noise_neg[oy : oy + h, ox : ox + w], dst=frame)
+        return frame
+
+    def _row_rays(self, yaw_deg: float, pitch: float) -> tuple[FloatArray, FloatArray]:
+        """Per image row: world z of the ray (camera z = 1) and its widest horizontal length."""
+        rot = camera_rotation(yaw_deg, pitch)
+        yn = self._row_yn
+        rz = rot[2, 1] * yn + rot[2, 2]  # the camera never rolls: rot[2, 0] == 0
+        hx = rot[0, 1] * yn + rot[0, 2]
+        hy = rot[1, 1] * yn + rot[1, 2]
+        # The camera x axis is horizontal and orthogonal to the rest of the ray.
+        hlen = np.sqrt(hx * hx + hy * hy + self._xn_max**2)
+        return rz, hlen
+
+    def _mip_level(self, position: tuple[float, float, float], yaw_deg: float, pitch: float) -> int:
+        """Mip level whose texel best matches the ground sample distance mid-image."""
+        prof = self.profile
+        rot = camera_rotation(yaw_deg, pitch)
+        # Sample where the view meets the ground: the centre, or lower if it is sky.
+        v = prof.cy
+        if rot[2, 2] > -0.05:  # optical axis near or above the horizon
+            v = prof.height - 0.25 * prof.height
+        if rot[2, 1] * (v - prof.cy) / prof.fy + rot[2, 2] >= -_MIN_DEPRESSION:
+            return len(self._texture.levels) - 1  # that row sees no ground either
+        hinv = np.linalg.inv(ground_homography(prof, position, yaw_deg, pitch))
+        pix = np.array([[prof.cx, v, 1.0], [prof.cx + 1.0, v, 1.0], [prof.cx, v + 1.0, 1.0]])
+        g = pix @ hinv.T
+        xy = g[:, :2] / g[:, 2:3]
+        jac = np.column_stack([xy[1] - xy[0], xy[2] - xy[0]])
+        gsd = math.sqrt(abs(float(np.linalg.det(jac))))
+        level = round(math.log2(max(gsd, 1e-9) / BASE_TEXEL_M))
+        return min(max(level, 0), len(self._texture.levels) - 1)
+
+    def _first_ground_row(self, z: float, yaw_deg: float, pitch: float, level: int) -> int:
+        """First image row from which every row below shows (near enough) ground."""
+        rz, hlen = self._row_rays(yaw_deg, pitch)
+        # Drawn points and the texture origin (see _paint_ground) are both within
+        # max_dist of the camera, so texel coordinates stay under _MAX_TEXEL_COORD.
+        max_dist = 0.5 * (_MAX_TEXEL_COORD - TILE_TEXELS) * self._texture.texel_m(level)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dist = np.where(rz < 0, z * hlen / np.maximum(-rz, 1e-12), np.inf)
+        ground = (rz < -_MIN_DEPRESSION * hlen) & (dist <= max_dist)
+        not_ground = np.flatnonzero(~ground)
+        return 0 if len(not_ground) == 0 else int(not_ground[-1]) + 1
+
+    def _paint_sky(self, frame: Frame, yaw_deg: float, pitch: float, j0: int) -> None:
+        """Fill rows [0, j0) with a horizon-to-zenith gradient (haze below the horizon)."""
+        rz, _ = self._row_rays(yaw_deg, pitch)
+        rot = camera_rotation(yaw_deg, pitch)
+        yn = self._row_yn[:j0]
+        horiz = np.hypot(rot[0, 1] * yn + rot[0, 2], rot[1, 1] * yn + rot[1, 2])
+        elev = np.arctan2(rz[:j0], horiz)
+        t = np.clip(elev / math.radians(45.0), 0.0, 1.0) ** 0.7
+        colours = _SKY_HORIZON_BGR + t[:, None] * (_SKY_ZENITH_BGR - _SKY_HORIZON_BGR)
+        column = np.rint(colours).astype(np.uint8).reshape(j0, 1, 3)
+        # A nearest-neighbour resize is a fast row fill (numpy broadcasting is not).
+        cv2.resize(column, (frame.shape[1], j0), dst=frame[:j0], interpolation=cv2.INTER_NEAREST)
+
+    def _paint_ground(
+        self,
+        frame: Frame,
+        position: tuple[float, float, float],
+        yaw_deg: float,
+        pitch: float,
+        level: int,
+        j0: int,
+    ) -> None:
+        """Warp the texture onto rows [j0, H) through the ground homography."""
+        tex = self._texture
+        texel = tex.texel_m(level)
+        hinv = np.linalg.inv(ground_homography(self.profile, position, yaw_deg, pitch))
+        # Shift the texture origin by whole periods (invisible: the texture repeats) so
+        # the ground under the middle of the drawn rows lands mid-image: most samples
+        # then need no wrapping, and coordinates stay in warpPerspective's int16 range.
+        mid = hinv @ np.array([0.5 * frame.shape[1], 0.5 * (j0 + frame.shape[0]), 1.0])
+        xc, yc = (mid[0] / mid[2], mid[1] / mid[2]) if mid[2] != 0 else position[:2]
+        half = 0.5 * tex.levels[level].shape[1] * texel
+        x0 = round((xc - half) / tex.tile_m) * tex.tile_m
+        y0 = round((yc + half) / tex.tile_m) * tex.tile_m
+        # dst index -> pixel centre -> ground (x, y) -> texel index (north up).
+        dst_to_pix = np.array([[1.0, 0.0, 0.5], [0.0, 1.0, j0 + 0.5], [0.0, 0.0, 1.0]])
+        ground_to_tex = np.array(
+            [
+                [1.0 / texel, 0.0, -x0 / texel - 0.5],
+                [0.0, -1.0 / texel, y0 / texel - 0.5],
+                [0.0, 0.0, 1.0],
+            ]
+        )
+        m = ground_to_tex @ hinv @ dst_to_pix
+        w, h = frame.shape[1], frame.shape[0]
+        cv2.warpPerspective(
+            tex.levels[level],
+            m,
+            (w, h - j0),
+            dst=frame[j0:],
+            flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+            borderMode=cv2.BORDER_WRAP,
+        )
+
+    def _paint_platform(
+        self,
+        frame: Frame,
+        position: tuple[float, float, float],
+        yaw_deg: float,
+        pitch: float,
+        platform: PlatformPose,
+    ) -> None:
+        """Draw the plate, the red target and the H, clipped to the near plane.
+
+        A small platform (a distant one) is drawn supersampled, so that every pixel
+        gets its exact coverage: anti-aliased polygon fills are off by a fraction of
+        a pixel per edge, which matters when the target is 5 pixels tall. A large
+        one is drawn with anti-aliased fills, inset by their measured overspill.
+        """
+        w, h = float(frame.shape[1]), float(frame.shape[0])
+        # One projection of every vertex; polygons crossing the near plane are redone.
+        world = _to_world(platform, _LOCAL_VERTICES)
+        uv_all, depth = project_points(self.profile, position, yaw_deg, pitch, world)
+        polys: list[tuple[FloatArray, tuple[float, float, float]]] = []
+        for k, (_, colour) in enumerate(_LOCAL_POLYS):
+            rows = slice(4 * k, 4 * k + 4)
+            uv = uv_all[rows]
+            if np.any(depth[rows] < _NEAR_M):
+                uv = _project_polygon(self.profile, position, yaw_deg, pitch, world[rows])
+            if len(uv) >= 3 and (
+                np.any(uv < (-w, -h)) or np.any(uv > (2.0 * w, 2.0 * h))
+            ):  # keep fixed-point coordinates small; the margin hides the clip edges
+                uv = _clip_rect(uv, -w, -h, 2.0 * w, 2.0 * h)
+            if len(uv) >= 3:
+                polys.append((uv, colour))
+        if not polys:
+            return
+        allpts = np.vstack([uv for uv, _ in polys])
+        x0 = max(0, math.floor(float(allpts[:, 0].min())))
+        y0 = max(0, math.floor(float(allpts[:, 1].min())))
+        x1 = min(frame.shape[1], math.ceil(float(allpts[:, 0].max())))
+        y1 = min(frame.shape[0], math.ceil(float(allpts[:, 1].max())))
+        if x1 <= x0 or y1 <= y0:
+            return
+        if max(x1 - x0, y1 - y0) <= _SUPERSAMPLE_MAX_PX:
+            self._paint_supersampled(frame, polys, x0, y0, x1, y1)
+            return
+        for uv, colour in polys:
+            inset = _inset_convex(uv, _AA_GROWTH_PX)
+            pts = np.rint((inset - 0.5) * (1 << _SHIFT)).astype(np.int32)
+            cv2.fillConvexPoly(frame, pts, colour, lineType=cv2.LINE_AA, shift=_SHIFT)
+
+    @staticmethod
+    def _paint_supersampled(
+        frame: Frame,
+        polys: list[tuple[FloatArray, tuple[float, float, float]]],
+        x0: int,
+        y0: int,
+        x1: int,
+        y1: int,
+    ) -> None:
+        """Draw polygons into frame[y0:y1, x0:x1] at exact coverage (box-filtered)."""
+        n = _SUPERSAMPLE
+        bw, bh = x1 - x0, y1 - y0
+        colour = np.zeros((bh * n, bw * n, 3), dtype=np.uint8)
+        cover = np.zeros((bh * n, bw * n), dtype=np.uint8)
+        for k, (uv, bgr) in enumerate(polys):
+            sub = (uv - np.array([x0, y0])) * n  # supersampled pixel coordinates
+            pts = np.rint((sub - 0.5) * (1 << _SHIFT)).astype(np.int32)
+            cv2.fillConvexPoly(colour, pts, bgr, lineType=cv2.LINE_8, shift=_SHIFT)
+            if k == 0:  # the plate covers all the others
+                cv2.fillConvexPoly(cover, pts, 255, lineType=cv2.LINE_8, shift=_SHIFT)
+        # Area averages: premultiplied colour and coverage of each output pixel.
+        colour_px = cv2.resize(colour, (bw, bh), interpolation=cv2.INTER_AREA)
+        keep = cv2.bitwise_not(cv2.resize(cover, (bw, bh), interpolation=cv2.INTER_AREA))
+        roi = frame[y0:y1, x0:x1]
+        keep3 = cv2.merge([keep, keep, keep])
+        cv2.add(cv2.multiply(roi, keep3, scale=1.0 / 255.0), colour_px, dst=roi)
+
+
+def _check_options(options: RenderOptions) -> None:
+    """Reject options the renderer cannot honour."""
+    if options.ground not in GROUNDS:
+        raise RenderError("ground", options.ground, f"one of {list(GROUNDS)}")
+    if not 0.0 < options.brightness <= 4.0:
+        raise RenderError("brightness", options.brightness, "a multiplier in (0, 4]")
+    if not 0.0 <= options.noise_std <= 64.0:
+        raise RenderError("noise_std", options.noise_std, "8-bit levels in [0, 64]")
+    if not 0.0 <= options.blur_sigma <= 20.0:
+        raise RenderError("blur_sigma", options.blur_sigma, "pixels in [0, 20]")
