@@ -58,8 +58,7 @@ def main() -> int:
         print(f"\n## {name}: {t.inside_target}/{t.runs} inside the target")
         print(paper_table(mine))
     t = totals(results)
-    print("\n## all scenarios")
-    print(paper_table(results, group=5 * 1000))
+    print(f"\n## all scenarios: {t.inside_target}/{t.runs} inside the target")
     print(
         f"\nruns {t.runs}, landed {t.landed}, inside target {t.inside_target} "
         f"({100 * t.success_rate:.1f}%, 95% CI {100 * t.ci95[0]:.1f}-{100 * t.ci95[1]:.1f}%)\n"

@@ -87,11 +87,10 @@ def main() -> int:
         fmt, data = jpeg[next(it) % 20]
         return decode_frame(fmt, data)
 
-    raw_options = RenderOptions(jpeg_quality=0)
-    raw = [encode_frame(f, raw_options.jpeg_quality) for f in frames[:20]]
+    png = [encode_frame(f, 0) for f in frames[:20]]
 
-    def decode_raw() -> object:
-        fmt, data = raw[next(it) % 20]
+    def decode_png() -> object:
+        fmt, data = png[next(it) % 20]
         return decode_frame(fmt, data)
 
     params = ControllerParams()
@@ -120,17 +119,23 @@ def main() -> int:
         (f"render 1280x720 ({args.scenario} options)", timed(render, n), ""),
         ("JPEG q85 encode", timed(encode, n), ""),
         ("JPEG q85 decode", timed(decode, n), ""),
-        (
-            f"frame transport, jpeg_quality={raw_options.jpeg_quality}, decode",
-            timed(decode_raw, n),
-            "",
-        ),
+        ("PNG decode (lossless codec, for logs)", timed(decode_png, n // 4 + 1), ""),
         ("world step (10 ms of physics)", timed(world_step, 5 * n), ""),
     ]
     print(f"{'stage':<52} {'median ms':>10} {'p95 ms':>9}  target")
     for name, (med, p95), target in rows:
         print(f"{name:<52} {med:>10.3f} {p95:>9.3f}  {target}")
 
+    print(
+        f"(in-process frames travel raw by default, jpeg_quality = "
+        f"{RenderOptions().jpeg_quality}: no codec stage; {args.scenario} uses "
+        f"{options.jpeg_quality})"
+    )
+    cold = run_landing(scenario, 100)
+    print(
+        f"\ncold first landing (builds the ground texture): {cold.time_s:.1f} s simulated "
+        f"in {cold.wall_s:.2f} s wall"
+    )
     sim_s = wall_s = 0.0
     seed = 1
     landings = []
@@ -141,7 +146,7 @@ def main() -> int:
         landings.append(f"seed {seed}: {result.time_s:.1f} s sim / {result.wall_s:.2f} s wall")
         seed += 1
     print(
-        f"\nclosed loop ({args.scenario}, rendered, HSV): {sim_s:.1f} s simulated "
+        f"closed loop, warm ({args.scenario}, rendered, HSV): {sim_s:.1f} s simulated "
         f"in {wall_s:.2f} s "
         f"wall = {sim_s / wall_s:.1f}x real time; 60 simulated s take {60 * wall_s / sim_s:.2f} s "
         "(target <= 3 s, >= 20x)"
