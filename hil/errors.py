@@ -8,8 +8,32 @@ found and where. The CLI prints that line as ``error: <message>`` and exits 2.
 
 from __future__ import annotations
 
-__all__ = ["HilError"]
+__all__ = ["FieldError", "HilError"]
 
 
 class HilError(Exception):
     """Base class of every error hil raises for bad input."""
+
+
+class FieldError(HilError):
+    """One named value was not what was expected.
+
+    Subclasses set `prefix`; the message is ``<prefix>: <field>=<value>, expected
+    <expected>``. Pickles with its fields, so it survives a worker process.
+
+    Attributes:
+        field: Which value was wrong.
+        value: The value found.
+        expected: What a usable value looks like.
+    """
+
+    prefix = "bad value"
+
+    def __init__(self, field: str, value: object, expected: str) -> None:
+        self.field = field
+        self.value = value
+        self.expected = expected
+        super().__init__(f"{self.prefix}: {field}={value!r}, expected {expected}")
+
+    def __reduce__(self) -> tuple[type[FieldError], tuple[str, object, str]]:
+        return (type(self), (self.field, self.value, self.expected))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hil.errors import HilError
+from hil.errors import FieldError, HilError
 
 __all__ = ["DetectError", "FrameDecodeError", "FrameEncodeError", "FrameError", "HsvParamsError"]
 
@@ -44,33 +44,13 @@ class FrameDecodeError(DetectError):
         super().__init__(f"cannot decode frame of format {format!r}: {reason}")
 
 
-class FrameEncodeError(DetectError):
-    """A frame or quality that cannot be encoded.
+class FrameEncodeError(DetectError, FieldError):
+    """A frame or quality that cannot be encoded (``field`` names the argument)."""
 
-    Attributes:
-        field: The argument that was wrong.
-        value: The value found.
-        expected: What was expected.
-    """
-
-    def __init__(self, field: str, value: object, expected: str) -> None:
-        self.field = field
-        self.value = value
-        self.expected = expected
-        super().__init__(f"cannot encode frame: {field}={value!r}, expected {expected}")
+    prefix = "cannot encode frame"
 
 
-class HsvParamsError(DetectError):
-    """An HSV detector threshold out of its meaningful range.
+class HsvParamsError(DetectError, FieldError):
+    """An HSV detector threshold out of its meaningful range (a `HsvParams` field)."""
 
-    Attributes:
-        field: The `HsvParams` field.
-        value: The value found.
-        expected: What was expected.
-    """
-
-    def __init__(self, field: str, value: object, expected: str) -> None:
-        self.field = field
-        self.value = value
-        self.expected = expected
-        super().__init__(f"bad HSV detector parameter: {field}={value!r}, expected {expected}")
+    prefix = "bad HSV detector parameter"

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from hil.errors import HilError
+from hil.errors import FieldError, HilError
 
-__all__ = ["ScenarioError", "SimError"]
+__all__ = ["RenderError", "ScenarioError", "SimError"]
 
 
 class SimError(HilError):
@@ -45,3 +45,9 @@ class ScenarioError(SimError):
         where = f"scenario {source}: {key}" if key else f"scenario {source}"
         # repr() escapes newlines; found_text is ours, so the message stays one line.
         super().__init__(f"{where}: expected {expected}, found {self.found_text}")
+
+
+class RenderError(SimError, FieldError):
+    """Renderer options or inputs that cannot be rendered (``field`` names the value)."""
+
+    prefix = "bad render input"

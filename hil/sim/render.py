@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hil.core.camera import CameraProfile, camera_rotation, ground_homography, project_points
-from hil.errors import HilError
+from hil.sim.errors import RenderError
 from hil.sim.render_options import RenderOptions
 from hil.sim.texture import BASE_TEXEL_M, GROUNDS, TILE_TEXELS, GroundTexture, ground_texture
 
@@ -81,22 +81,6 @@ _RED_BGR = (36.0, 30.0, 200.0)
 _WHITE_BGR = (240.0, 240.0, 240.0)
 _SKY_HORIZON_BGR = np.array([232.0, 218.0, 205.0])
 _SKY_ZENITH_BGR = np.array([205.0, 150.0, 95.0])
-
-
-class RenderError(HilError):
-    """Renderer options or inputs that cannot be rendered.
-
-    Attributes:
-        field: The option or argument that was wrong.
-        value: The value found.
-        expected: What a usable value looks like.
-    """
-
-    def __init__(self, field: str, value: object, expected: str) -> None:
-        self.field = field
-        self.value = value
-        self.expected = expected
-        super().__init__(f"bad render input: {field}={value!r}, expected {expected}")
 
 
 @dataclass(frozen=True, slots=True)
