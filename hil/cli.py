@@ -8,13 +8,14 @@ no traceback.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, NoReturn
 
 from hil import __version__
-from hil.errors import HilError
+from hil.errors import HilError, UsageError
 
 if TYPE_CHECKING:
     from hil.land import LandingResult
@@ -26,9 +27,9 @@ EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 
-
-class UsageError(HilError):
-    """Bad command-line usage."""
+#: Modules that add subcommands (``add_commands(subparsers)``); kept light to import:
+#: heavy imports belong inside the command functions.
+_COMMAND_MODULES: tuple[str, ...] = ()
 
 
 class _Parser(argparse.ArgumentParser):
@@ -54,6 +55,12 @@ def _build_parser() -> argparse.ArgumentParser:
     scen = sub.add_parser("scenarios", help="list the built-in scenarios")
     scen.add_argument("--json", action="store_true", help="print a JSON list")
     scen.set_defaults(func=_cmd_scenarios)
+
+    # Subpackages register their own commands: each module has
+    # ``add_commands(sub)`` adding parsers whose ``func(args) -> int`` runs them.
+    for name in _COMMAND_MODULES:
+        module = importlib.import_module(name)
+        module.add_commands(sub)
     return parser
 
 

@@ -8,11 +8,15 @@ found and where. The CLI prints that line as ``error: <message>`` and exits 2.
 
 from __future__ import annotations
 
-__all__ = ["FieldError", "HilError"]
+__all__ = ["FieldError", "HilError", "UsageError"]
 
 
 class HilError(Exception):
     """Base class of every error hil raises for bad input."""
+
+
+class UsageError(HilError):
+    """Bad command-line usage (an option's value, a missing argument)."""
 
 
 class FieldError(HilError):
