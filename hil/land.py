@@ -39,7 +39,7 @@ from hil.policy.protocol import Policy
 from hil.sim.codec import encode_frame
 from hil.sim.render import PlatformPose, Renderer
 from hil.sim.scenario import Scenario
-from hil.sim.world import STREAM_RENDER, World, stream_rng
+from hil.sim.world import STREAM_RENDER, World, WorldState, stream_rng
 
 __all__ = [
     "CAMERA_FPS",
@@ -126,6 +126,7 @@ def run_landing(
     geometry: str = "linear",
     detector: Detector | None = None,
     on_step: Callable[[StepResult, World], None] | None = None,
+    on_frame: Callable[[Frame, WorldState, StepResult, int], None] | None = None,
 ) -> LandingResult:
     """Fly one closed-loop landing.
 
@@ -135,7 +136,9 @@ def run_landing(
         policy: The policy in the slot (default: the baseline controller).
         geometry: ``linear`` (the paper's) or ``exact``.
         detector: The detector (default: the HSV detector).
-        on_step: Called after each processed frame (for recording and plots).
+        on_step: Called after each processed frame with the world now (for plots).
+        on_frame: Called after each processed frame with the frame, the world at
+            its capture, the step and the decision time (for recording).
 
     Returns:
         The result, with the output digest.
@@ -198,6 +201,8 @@ def run_landing(
         world.set_gimbal_command(result.output.gimbal)
         if on_step is not None:
             on_step(result, world)
+        if on_frame is not None:
+            on_frame(frame, captured, result, t_decide)
         k += 1
 
     touchdown = world.touchdown

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 __all__ = [
     "CAMERA_IMAGE",
+    "CAMERA_IMAGE_RAW",
     "CAMERA_INFO",
     "DETECTION",
     "DIGEST_TOPICS",
@@ -22,6 +23,7 @@ __all__ = [
 ]
 
 CAMERA_IMAGE = "/camera/image/compressed"
+CAMERA_IMAGE_RAW = "/camera/image"
 CAMERA_INFO = "/camera/camera_info"
 UAV_STATE = "/uav/state"
 DETECTION = "/hil/detection"
@@ -33,6 +35,7 @@ IMAGE_ANNOTATIONS = "/hil/annotations"
 
 TOPIC_TYPES: dict[str, str] = {
     CAMERA_IMAGE: "sensor_msgs/msg/CompressedImage",
+    CAMERA_IMAGE_RAW: "sensor_msgs/msg/Image",
     CAMERA_INFO: "sensor_msgs/msg/CameraInfo",
     UAV_STATE: "hil_msgs/msg/UavState",
     DETECTION: "hil_msgs/msg/Detection",

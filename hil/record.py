@@ -1,0 +1,215 @@
+"""Recording a closed-loop run: every stream of it, as ROS 2 messages, into MCAP.
+
+Per processed frame the recorder writes, stamped in stream time:
+
+* the camera frame as the pipeline received it — ``sensor_msgs/msg/CompressedImage``
+  on `topics.CAMERA_IMAGE` when the scenario sends JPEG, ``sensor_msgs/msg/Image``
+  (bgr8) on `topics.CAMERA_IMAGE_RAW` when it sends raw frames — and its
+  ``CameraInfo``;
+* the aircraft state the pipeline was given (``hil_msgs/msg/UavState``, with the
+  frame's sequence number), so that a replay feeds the pipeline the same telemetry;
+* the pipeline's outputs (detection, target estimate, flight and gimbal commands),
+  the stage timings and a Foxglove ``ImageAnnotations`` box over the image.
+
+Times follow rosbag2: ``publish_time`` is when the sender stamped the message (the
+frame's capture stamp for camera and state, the decision tick for outputs) and
+``log_time`` when the recorder received it — in process, the same stream times.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+from hil import __version__, topics
+from hil.core.camera import CameraProfile
+from hil.msgs.cdr import encode, header, new
+from hil.msgs.typestore import POINT2, POINTS_ANNOTATION, TEXT_ANNOTATION
+from hil.outputs import FRAME_ID, output_messages, timing_message
+from hil.pipeline import Frame, StepResult
+from hil.sim.world import WorldState
+
+__all__ = [
+    "LandingRecorder",
+    "MessageSink",
+    "annotation_message",
+    "camera_info_message",
+    "frame_message",
+    "recording_metadata",
+    "uav_state_message",
+]
+
+_IMAGE_FRAME_ID = "camera_optical"
+
+
+class MessageSink(Protocol):
+    """Where recorded messages go (an MCAP writer, or a test's list)."""
+
+    def write_message(
+        self, topic: str, typename: str, data: bytes, log_time_ns: int, publish_time_ns: int
+    ) -> None:
+        """Write one CDR message."""
+        ...
+
+
+def frame_message(frame: Frame) -> tuple[str, str, Any]:
+    """The camera frame as the pipeline received it: raw Image or CompressedImage."""
+    hdr = header(frame.stamp_ns, _IMAGE_FRAME_ID)
+    if frame.image is not None:
+        h, w = frame.image.shape[:2]
+        msg = new(
+            topics.TOPIC_TYPES[topics.CAMERA_IMAGE_RAW],
+            header=hdr,
+            height=h,
+            width=w,
+            encoding="bgr8",
+            is_bigendian=0,
+            step=3 * w,
+            data=frame.image.tobytes(),
+        )
+        return topics.CAMERA_IMAGE_RAW, topics.TOPIC_TYPES[topics.CAMERA_IMAGE_RAW], msg
+    msg = new(
+        topics.TOPIC_TYPES[topics.CAMERA_IMAGE], header=hdr, format=frame.format, data=frame.data
+    )
+    return topics.CAMERA_IMAGE, topics.TOPIC_TYPES[topics.CAMERA_IMAGE], msg
+
+
+def camera_info_message(profile: CameraProfile, stamp_ns: int) -> Any:
+    """``sensor_msgs/msg/CameraInfo`` of an ideal pinhole profile (no distortion)."""
+    fx, fy, cx, cy = profile.fx, profile.fy, profile.cx, profile.cy
+    return new(
+        topics.TOPIC_TYPES[topics.CAMERA_INFO],
+        header=header(stamp_ns, _IMAGE_FRAME_ID),
+        height=profile.height,
+        width=profile.width,
+        distortion_model="plumb_bob",
+        d=[0.0] * 5,
+        k=[fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
+        r=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        p=[fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+    )
+
+
+def uav_state_message(state: WorldState, frame_seq: int, stamp_ns: int) -> Any:
+    """The aircraft state the pipeline was given for frame ``frame_seq``."""
+    uav = state.uav
+    return new(
+        topics.TOPIC_TYPES[topics.UAV_STATE],
+        header=header(stamp_ns, "map"),
+        frame_seq=frame_seq,
+        position={"x": uav.x, "y": uav.y, "z": uav.z},
+        velocity={"x": uav.vx, "y": uav.vy, "z": uav.vz},
+        yaw_deg=uav.yaw_deg,
+        gimbal_pitch_deg=state.gimbal.pitch_deg,
+        altitude_m=uav.z,
+        flying=not uav.touched_down,
+        landed=uav.touched_down,
+        hovering_timeout=not uav.command_fresh,
+        land_requested=uav.landing,
+    )
+
+
+def annotation_message(result: StepResult) -> Any:
+    """A Foxglove box (and label) over the detection, for the image panel."""
+    det = result.detection
+    stamp = header(result.stamp_ns, _IMAGE_FRAME_ID).stamp
+    points = []
+    texts = []
+    if det.found:
+        corners = [
+            (det.xmin, det.ymin),
+            (det.xmax, det.ymin),
+            (det.xmax, det.ymax),
+            (det.xmin, det.ymax),
+        ]
+        colour = {"r": 0.1, "g": 1.0, "b": 0.2, "a": 1.0}
+        points.append(
+            {
+                "timestamp": stamp,
+                "type": 2,  # LINE_LOOP
+                "points": [new(POINT2, x=x, y=y) for x, y in corners],
+                "outline_color": colour,
+                "outline_colors": [],
+                "fill_color": {"r": 0.0, "g": 0.0, "b": 0.0, "a": 0.0},
+                "thickness": 3.0,
+            }
+        )
+        texts.append(
+            {
+                "timestamp": stamp,
+                "position": {"x": det.xmin, "y": max(0.0, det.ymin - 8.0)},
+                "text": f"{det.confidence:.2f} {result.output.phase.name}",
+                "font_size": 18.0,
+                "text_color": colour,
+                "background_color": {"r": 0.0, "g": 0.0, "b": 0.0, "a": 0.6},
+            }
+        )
+    typestore_name = topics.TOPIC_TYPES[topics.IMAGE_ANNOTATIONS]
+    return _annotations(typestore_name, points, texts)
+
+
+def _annotations(typename: str, points: list[dict[str, Any]], texts: list[dict[str, Any]]) -> Any:
+    """Build ImageAnnotations from plain dicts (nested messages via `new`)."""
+    return new(
+        typename,
+        circles=[],
+        points=[new(POINTS_ANNOTATION, **p) for p in points],
+        texts=[new(TEXT_ANNOTATION, **t) for t in texts],
+    )
+
+
+class LandingRecorder:
+    """Writes every stream of a closed-loop run to a `MessageSink`.
+
+    Use as ``run_landing(..., on_frame=recorder.record)``.
+    """
+
+    def __init__(self, sink: MessageSink, profile: CameraProfile) -> None:
+        self.sink = sink
+        self.profile = profile
+        self.messages = 0
+
+    def _put(self, topic: str, typename: str, msg: Any, log_ns: int, pub_ns: int) -> None:
+        self.sink.write_message(topic, typename, encode(msg, typename), log_ns, pub_ns)
+        self.messages += 1
+
+    def record(self, frame: Frame, captured: WorldState, result: StepResult, t_ns: int) -> None:
+        """Record one processed frame: its inputs at capture, its outputs at ``t_ns``.
+
+        Args:
+            frame: The frame as the pipeline received it.
+            captured: The world at the frame's capture stamp.
+            result: The pipeline's step.
+            t_ns: The decision tick at which the outputs were sent.
+        """
+        stamp = frame.stamp_ns
+        topic, typename, msg = frame_message(frame)
+        self._put(topic, typename, msg, stamp, stamp)
+        info_type = topics.TOPIC_TYPES[topics.CAMERA_INFO]
+        self._put(
+            topics.CAMERA_INFO, info_type, camera_info_message(self.profile, stamp), stamp, stamp
+        )
+        state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
+        state = uav_state_message(captured, frame.seq, stamp)
+        self._put(topics.UAV_STATE, state_type, state, stamp, stamp)
+        for out_topic, out_type, out_msg in output_messages(result):
+            self._put(out_topic, out_type, out_msg, t_ns, t_ns)
+        timing_type = topics.TOPIC_TYPES[topics.STAGE_TIMING]
+        self._put(topics.STAGE_TIMING, timing_type, timing_message(result), t_ns, t_ns)
+        ann_type = topics.TOPIC_TYPES[topics.IMAGE_ANNOTATIONS]
+        self._put(topics.IMAGE_ANNOTATIONS, ann_type, annotation_message(result), stamp, stamp)
+
+
+def recording_metadata(
+    scenario_name: str, scenario_source: str, seed: int, policy: str, geometry: str
+) -> dict[str, str]:
+    """The ``hil`` metadata record of a recording."""
+    return {
+        "harness": "hil",
+        "version": __version__,
+        "scenario": scenario_name,
+        "scenario_source": scenario_source,
+        "seed": str(seed),
+        "policy": policy,
+        "geometry": geometry,
+        "frame_id": FRAME_ID,
+    }
