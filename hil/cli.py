@@ -20,6 +20,7 @@ from hil.errors import HilError, UsageError
 if TYPE_CHECKING:
     from hil.land import LandingResult
     from hil.policy.protocol import Policy
+    from hil.replay import ReplayResult
 
 __all__ = ["main"]
 
@@ -29,7 +30,7 @@ EXIT_BAD_INPUT = 2
 
 #: Modules that add subcommands (``add_commands(subparsers)``); kept light to import:
 #: heavy imports belong inside the command functions.
-_COMMAND_MODULES: tuple[str, ...] = ()
+_COMMAND_MODULES: tuple[str, ...] = ("hil.log.commands",)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -50,7 +51,25 @@ def _build_parser() -> argparse.ArgumentParser:
     land.add_argument("--policy", default="baseline", help="the controller: baseline")
     land.add_argument("--geometry", choices=("linear", "exact"), default="linear")
     land.add_argument("--json", action="store_true", help="print one JSON object")
+    land.add_argument("--record", metavar="PATH.mcap", help="record every stream of the run")
+    land.add_argument("--force", action="store_true", help="let --record overwrite a file")
     land.set_defaults(func=_cmd_land)
+
+    rep = sub.add_parser("replay", help="replay a log's frames through the current pipeline")
+    rep.add_argument("log", help="MCAP file, ROS 1 bag or ROS 2 bag folder")
+    rep.add_argument("--rate", type=_positive, help="pace at R x real time (default: lockstep)")
+    rep.add_argument("--start", type=_non_negative, help="window start, s from the log start")
+    rep.add_argument("--end", type=_non_negative, help="window end, s from the log start")
+    rep.add_argument("--topic-map", metavar="FILE", help="TOML naming the log's topics")
+    rep.add_argument("--policy", default="baseline", help="the controller: baseline")
+    rep.add_argument("--geometry", choices=("linear", "exact"), help="default: the log's")
+    rep.add_argument("--speed", type=_positive, help="branch speed, m/s (default: the log's)")
+    rep.add_argument("--out", metavar="PATH.mcap", help="write recorded + replayed streams")
+    rep.add_argument("--force", action="store_true", help="let --out overwrite a file")
+    rep.add_argument("--strict", action="store_true", help="make a bad record fatal")
+    rep.add_argument("--expect-digest", metavar="HEX", help="exit 1 when the digest differs")
+    rep.add_argument("--json", action="store_true", help="print one JSON object")
+    rep.set_defaults(func=_cmd_replay)
 
     scen = sub.add_parser("scenarios", help="list the built-in scenarios")
     scen.add_argument("--json", action="store_true", help="print a JSON list")
@@ -85,13 +104,52 @@ def _policy(name: str) -> Policy:
     raise UsageError(f"unknown policy {name!r}, expected one of: baseline")
 
 
+def _number(text: str, low: float, strict: bool) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (value > low if strict else value >= low):
+        bound = f"> {low:g}" if strict else f">= {low:g}"
+        raise argparse.ArgumentTypeError(f"expected a number {bound}, found {text!r}")
+    return value
+
+
+def _positive(text: str) -> float:
+    return _number(text, 0.0, strict=True)
+
+
+def _non_negative(text: str) -> float:
+    return _number(text, 0.0, strict=False)
+
+
 def _cmd_land(args: argparse.Namespace) -> int:
+    from hil.core.camera import profile_by_name
     from hil.land import run_landing
+    from hil.log.writer import McapWriter
+    from hil.record import LandingRecorder, recording_metadata
     from hil.sim.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     policy = _policy(args.policy)
-    result = run_landing(scenario, args.seed, policy, geometry=args.geometry)
+    if args.record:
+        seed = scenario.seed if args.seed is None else args.seed
+        meta = recording_metadata(
+            scenario.name,
+            scenario.source,
+            seed,
+            policy.name,
+            args.geometry,
+            scenario.uav.speed_mps,
+        )
+        with McapWriter(args.record, overwrite=args.force, metadata=meta) as writer:
+            recorder = LandingRecorder(writer, profile_by_name(scenario.camera_profile))
+            result = run_landing(
+                scenario, args.seed, policy, geometry=args.geometry, on_frame=recorder.record
+            )
+            writer.write_metadata("hil.result", {k: str(v) for k, v in result.to_json().items()})
+    else:
+        result = run_landing(scenario, args.seed, policy, geometry=args.geometry)
     if args.json:
         print(json.dumps(result.to_json(), sort_keys=True))
     else:
@@ -119,6 +177,61 @@ def _land_summary(r: LandingResult) -> str:
         f"  digest   {r.digest}",
         f"  verdict  {'PASS' if r.inside_target else 'FAIL'}",
     ]
+    return "\n".join(lines)
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from hil.replay import replay, write_replay
+
+    kwargs = {
+        "speed_mps": args.speed,
+        "geometry": args.geometry,
+        "topic_map": args.topic_map,
+        "start_s": args.start,
+        "end_s": args.end,
+        "rate": args.rate,
+        "strict": args.strict,
+        "policy": _policy(args.policy),
+    }
+    if args.out:
+        result = write_replay(args.log, args.out, overwrite=args.force, **kwargs)
+    else:
+        result = replay(args.log, **kwargs)
+    if args.json:
+        print(json.dumps(result.to_json(), sort_keys=True))
+    else:
+        print(_replay_summary(result))
+    if args.expect_digest and args.expect_digest.lower() != result.digest:
+        print(
+            f"digest mismatch: expected {args.expect_digest}, replayed {result.digest}",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _replay_summary(r: ReplayResult) -> str:
+    lines = [
+        f"hil replay: {r.log} ({r.format})",
+        f"  frames      {r.frames} in the window, {r.frames_processed} processed, "
+        f"{r.frames_without_telemetry} without telemetry",
+        f"  compared    {r.compared_frames} frames with recorded outputs, "
+        f"{r.divergent_frames} divergent",
+    ]
+    for topic, n in r.divergent_by_topic.items():
+        if n:
+            lines.append(f"    {topic:<24} {n} frames differ")
+    if r.first_divergence is not None:
+        d = r.first_divergence
+        lines.append(
+            f"  first diff  t={d.stamp_ns / 1e9:.3f} s frame {d.frame_seq} {d.topic} {d.field}: "
+            f"recorded {d.recorded!r}, replayed {d.replayed!r}"
+        )
+    if r.problems:
+        lines.append(f"  problems    {r.problems} bad records counted and skipped")
+    lines.append(f"  digest      {r.digest}")
+    speed = (r.frames / r.wall_s) if r.wall_s > 0 else float("inf")
+    lines.append(f"  wall        {r.wall_s:.2f} s ({speed:.0f} frames/s)")
     return "\n".join(lines)
 
 

@@ -200,9 +200,14 @@ class LandingRecorder:
 
 
 def recording_metadata(
-    scenario_name: str, scenario_source: str, seed: int, policy: str, geometry: str
+    scenario_name: str,
+    scenario_source: str,
+    seed: int,
+    policy: str,
+    geometry: str,
+    speed_mps: float,
 ) -> dict[str, str]:
-    """The ``hil`` metadata record of a recording."""
+    """The ``hil`` metadata record of a recording; replay reads the settings back."""
     return {
         "harness": "hil",
         "version": __version__,
@@ -211,5 +216,6 @@ def recording_metadata(
         "seed": str(seed),
         "policy": policy,
         "geometry": geometry,
+        "speed_mps": repr(speed_mps),
         "frame_id": FRAME_ID,
     }

@@ -1,0 +1,244 @@
+"""Topic maps: which topics of a field log are the camera, telemetry and commands.
+
+Field logs name their topics as their recorder did. A small TOML file maps them
+onto the roles the replay needs::
+
+    [topics]
+    camera = "/dji/camera/compressed"    # CompressedImage or raw sensor_msgs/msg/Image
+    camera_raw = "/dji/camera/image"     # raw frames, used when `camera` is absent
+    camera_info = "/dji/camera/camera_info"
+    telemetry = "/dji/state"             # hil_msgs/msg/UavState
+    flight_control = "/dji/flight_control"
+    gimbal = "/dji/gimbal_rotation"
+    detection = "/hil/detection"         # recorded outputs to compare with
+    estimate = "/hil/target_estimate"
+
+    [camera]
+    profile = "mavic-air-live"
+
+Every key is optional; the defaults are hil's own topic names (`hil.topics`).
+`check_topic_map` checks a map against a log: the camera and telemetry must be
+there, and so must every topic the file names explicitly.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Collection, Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from hil import topics as hil_topics
+from hil.log.errors import TopicMapError
+from hil.msgs.typestore import (
+    CAMERA_INFO,
+    COMPRESSED_IMAGE,
+    DETECTION,
+    FLIGHT_CONTROL,
+    GIMBAL_ROTATION,
+    IMAGE,
+    TARGET_ESTIMATE,
+    UAV_STATE,
+)
+
+if TYPE_CHECKING:
+    from hil.log.reader import LogReader
+
+__all__ = ["ROLE_TYPES", "TopicMap", "check_topic_map", "load_topic_map"]
+
+DEFAULT_SOURCE = "<default topic map>"
+
+#: The message types each role accepts.
+ROLE_TYPES: dict[str, tuple[str, ...]] = {
+    "camera": (COMPRESSED_IMAGE, IMAGE),
+    "camera_raw": (IMAGE, COMPRESSED_IMAGE),
+    "camera_info": (CAMERA_INFO,),
+    "telemetry": (UAV_STATE,),
+    "flight_control": (FLIGHT_CONTROL,),
+    "gimbal": (GIMBAL_ROTATION,),
+    "detection": (DETECTION,),
+    "estimate": (TARGET_ESTIMATE,),
+}
+
+#: Roles a replay cannot do without.
+REQUIRED_ROLES: tuple[str, ...] = ("camera", "telemetry")
+
+# Raw frames are recorded on their own topic; a log may carry either.
+_CAMERA_RAW = getattr(hil_topics, "CAMERA_IMAGE_RAW", "/camera/image")
+
+#: The camera profile when the map names none.
+DEFAULT_PROFILE = "mavic-air-live"
+
+
+@dataclass(frozen=True)
+class TopicMap:
+    """Which topic plays which role; defaults are hil's own topic names.
+
+    Attributes:
+        camera: Camera frames (``CompressedImage`` or raw ``Image``).
+        camera_raw: Where to look for frames when ``camera`` is not in the log.
+        camera_info: Camera calibration (``CameraInfo``).
+        telemetry: Aircraft and gimbal state (``hil_msgs/msg/UavState``).
+        flight_control: Recorded flight commands, compared with the replay's.
+        gimbal: Recorded gimbal commands, compared with the replay's.
+        detection: Recorded detections, compared with the replay's.
+        estimate: Recorded target estimates, compared with the replay's.
+        camera_profile: ``[camera] profile``, a `hil.core.camera.PROFILES` name,
+            or None to keep the caller's default.
+        source: The file it was loaded from (for messages).
+        explicit: The roles the file set.
+    """
+
+    camera: str = hil_topics.CAMERA_IMAGE
+    camera_raw: str = _CAMERA_RAW
+    camera_info: str = hil_topics.CAMERA_INFO
+    telemetry: str = hil_topics.UAV_STATE
+    flight_control: str = hil_topics.FLIGHT_CONTROL
+    gimbal: str = hil_topics.GIMBAL_ROTATION
+    detection: str = hil_topics.DETECTION
+    estimate: str = hil_topics.TARGET_ESTIMATE
+    camera_profile: str | None = None
+    source: str = DEFAULT_SOURCE
+    explicit: frozenset[str] = field(default_factory=frozenset)
+
+    @property
+    def profile(self) -> str:
+        """The camera profile name: ``[camera] profile``, else `DEFAULT_PROFILE`."""
+        return self.camera_profile or DEFAULT_PROFILE
+
+    def roles(self) -> dict[str, str]:
+        """Return role → topic for every role."""
+        return {role: getattr(self, role) for role in ROLE_TYPES}
+
+    def camera_topic(self, reader: LogReader) -> str | None:
+        """Return the log's camera topic: ``camera``, else ``camera_raw``, else None."""
+        for topic in (self.camera, self.camera_raw):
+            if reader.topics.get(topic) in ROLE_TYPES["camera"]:
+                return topic
+        return None
+
+
+def topic_map_from_mapping(data: Mapping[str, Any], source: str = DEFAULT_SOURCE) -> TopicMap:
+    """Build a `TopicMap` from parsed TOML.
+
+    Args:
+        data: The parsed document.
+        source: Where it came from, for messages.
+
+    Returns:
+        The map.
+
+    Raises:
+        TopicMapError: An unknown table or key, or a value that is not a topic name.
+    """
+    unknown = set(data) - {"topics", "camera"}
+    if unknown:
+        key = sorted(unknown)[0]
+        raise TopicMapError(source, key, "only the tables [topics] and [camera]", repr(key))
+    values: dict[str, Any] = {}
+    table = data.get("topics", {})
+    if not isinstance(table, Mapping):
+        raise TopicMapError(source, "topics", "a table", repr(table))
+    for key, value in table.items():
+        if key not in ROLE_TYPES:
+            raise TopicMapError(
+                source, f"topics.{key}", f"one of {', '.join(ROLE_TYPES)}", f"unknown key {key!r}"
+            )
+        if not isinstance(value, str) or not value.strip() or value != value.strip():
+            raise TopicMapError(
+                source, f"topics.{key}", "a topic name such as '/camera/image'", repr(value)
+            )
+        values[key] = value
+    camera = data.get("camera", {})
+    if not isinstance(camera, Mapping):
+        raise TopicMapError(source, "camera", "a table", repr(camera))
+    for key, value in camera.items():
+        if key != "profile":
+            raise TopicMapError(source, f"camera.{key}", "only 'profile'", f"unknown key {key!r}")
+        from hil.core.camera import PROFILES
+
+        if value not in PROFILES:
+            raise TopicMapError(
+                source, "camera.profile", f"one of {', '.join(sorted(PROFILES))}", repr(value)
+            )
+        values["camera_profile"] = value
+    explicit = frozenset(k for k in values if k in ROLE_TYPES)
+    return TopicMap(**values, source=source, explicit=explicit)
+
+
+def load_topic_map(path: str | Path | None) -> TopicMap:
+    """Load a topic map file; None gives the default map.
+
+    Args:
+        path: The TOML file, or None.
+
+    Returns:
+        The map.
+
+    Raises:
+        TopicMapError: The file is not TOML or has a bad key or value.
+        OSError: The file cannot be read.
+    """
+    if path is None:
+        return TopicMap()
+    source = str(path)
+    text = Path(path).read_bytes()
+    try:
+        data = tomllib.loads(text.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise TopicMapError(source, "(file)", "a TOML document", str(exc)) from None
+    return topic_map_from_mapping(data, source)
+
+
+def check_topic_map(
+    tm: TopicMap, reader: LogReader, *, required: Collection[str] = REQUIRED_ROLES
+) -> TopicMap:
+    """Check a topic map against a log; resolve the camera topic when not given.
+
+    A role must be in the log when it is required or the map's file names it;
+    every role that is in the log must have one of the role's types. When the
+    ``camera`` topic is not in the log (and the file does not name it) but
+    ``camera_raw`` is, that topic is taken as the camera.
+
+    Args:
+        tm: The map.
+        reader: The open log.
+        required: Roles the log must have.
+
+    Returns:
+        The map, with the camera topic resolved.
+
+    Raises:
+        TopicMapError: A needed topic is missing (the message lists the log's
+            topics) or has a type the role cannot use.
+    """
+    have = reader.topics
+    if (
+        "camera" not in tm.explicit
+        and tm.camera not in have
+        and have.get(tm.camera_raw) in ROLE_TYPES["camera"]
+    ):
+        tm = replace(tm, camera=tm.camera_raw)
+    source = f"{tm.source} with log {reader.path}"
+    listing = ", ".join(f"{t} ({have[t]})" for t in sorted(have)) or "no topics"
+    for role, topic in tm.roles().items():
+        if role == "camera_raw" and role not in tm.explicit:
+            continue  # only a fallback
+        if topic not in have:
+            if role in required or role in tm.explicit:
+                raise TopicMapError(
+                    source,
+                    f"topics.{role}",
+                    f"topic {topic} in the log",
+                    f"it is missing; the log has {listing}",
+                )
+            continue
+        if have[topic] not in ROLE_TYPES[role]:
+            raise TopicMapError(
+                source,
+                f"topics.{role}",
+                f"{topic} of type {' or '.join(ROLE_TYPES[role])}",
+                f"type {have[topic] or '(none)'}",
+            )
+    return tm

@@ -1,0 +1,425 @@
+"""Open-loop replay: a recorded log's frames and telemetry through the current pipeline.
+
+The log drives a virtual clock; the pipeline sees each frame with the telemetry
+that the aircraft reported at its capture, and its outputs are compared, frame by
+frame, with the outputs the log recorded (DESIGN §1, §4, §8).
+
+Which frames are processed:
+
+* a log that recorded the pipeline's outputs (``hil land --record``, or a field log
+  with the runner's commands) names its processed frames by their capture stamps:
+  the outputs' ``header.stamp``. Replay processes exactly those, so a replay of a
+  log by the same release reproduces it bit for bit;
+* a log without recorded outputs is scheduled as the runner would: every 125 ms
+  of stream time (from the first frame) the newest frame captured by then.
+
+Telemetry for a frame is the ``UavState`` stamped at its capture when the log has
+one, else the newest earlier one. Frames without any telemetry before them are
+counted and skipped, never guessed.
+
+The digest is computed exactly as in the closed loop (`hil.outputs.Digest`): it
+depends only on the frames and telemetry processed, never on the replay rate.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from hil import topics
+from hil.core.camera import profile_by_name
+from hil.core.command import ActionMapping
+from hil.core.controller import ControllerParams, Telemetry
+from hil.core.schedule import decision_period_ns
+from hil.detect.hsv import HsvDetector
+from hil.errors import HilError
+from hil.log.reader import LogMessage, open_log
+from hil.log.topic_map import TopicMap, check_topic_map, load_topic_map
+from hil.msgs.cdr import decode, stamp_ns
+from hil.outputs import Digest
+from hil.pipeline import Frame, Pipeline, StepResult
+from hil.policy.baseline import BaselinePolicy
+from hil.policy.protocol import Policy
+
+__all__ = ["REPLAY_PREFIX", "Divergence", "ReplayError", "ReplayResult", "replay", "write_replay"]
+
+#: The output streams compared with the recorded ones, in digest order.
+_COMPARED = topics.DIGEST_TOPICS
+
+
+class ReplayError(HilError):
+    """A log that cannot be replayed (no camera topic, no telemetry...)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Divergence:
+    """Where a replayed output first differs from the recorded one.
+
+    Attributes:
+        stamp_ns: Capture stamp of the frame.
+        frame_seq: Its sequence number.
+        topic: The output stream.
+        field: The first differing field (dotted path).
+        recorded: The recorded value.
+        replayed: The replayed value.
+    """
+
+    stamp_ns: int
+    frame_seq: int
+    topic: str
+    field: str
+    recorded: object
+    replayed: object
+
+
+@dataclass(frozen=True, slots=True)
+class ReplayResult:
+    """The outcome of a replay (``hil replay --json``).
+
+    Attributes:
+        log: Path of the log.
+        format: Its format.
+        frames: Camera frames in the window.
+        frames_processed: Frames run through the pipeline.
+        frames_without_telemetry: Frames skipped for lack of telemetry.
+        digest: sha256 of the replayed output stream.
+        compared_frames: Processed frames that had recorded outputs to compare.
+        divergent_frames: Of those, frames where any output differs.
+        divergent_by_topic: Count of differing frames per output stream.
+        first_divergence: The first difference, or None.
+        problems: Bad records the reader counted and skipped.
+        wall_s: Wall-clock duration.
+    """
+
+    log: str
+    format: str
+    frames: int
+    frames_processed: int
+    frames_without_telemetry: int
+    digest: str
+    compared_frames: int
+    divergent_frames: int
+    divergent_by_topic: dict[str, int]
+    first_divergence: Divergence | None
+    problems: int
+    wall_s: float = 0.0
+    notes: list[str] = field(default_factory=list)
+
+    def to_json(self) -> dict[str, object]:
+        """Return a JSON-ready dict."""
+        out = asdict(self)
+        if self.first_divergence is not None:
+            fd = out["first_divergence"]
+            for key in ("recorded", "replayed"):
+                fd[key] = _jsonable(fd[key])
+        return out
+
+
+def _jsonable(value: object) -> object:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, int | float | str | bool) or value is None:
+        return value
+    return repr(value)
+
+
+def _first_difference(a: Any, b: Any, prefix: str = "") -> tuple[str, object, object] | None:
+    """The first field (dotted path) where two decoded messages differ."""
+    if hasattr(a, "__dataclass_fields__"):
+        for name in a.__dataclass_fields__:
+            if name == "__msgtype__":
+                continue
+            found = _first_difference(getattr(a, name), getattr(b, name), f"{prefix}{name}.")
+            if found is not None:
+                return found
+        return None
+    if isinstance(a, np.ndarray):
+        if a.shape != b.shape or not np.array_equal(a, b):
+            return (prefix.rstrip("."), a.tolist(), b.tolist())
+        return None
+    if isinstance(a, list):
+        if len(a) != len(b):
+            return (prefix.rstrip("."), len(a), len(b))
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            found = _first_difference(x, y, f"{prefix}{i}.")
+            if found is not None:
+                return found
+        return None
+    same = a == b or (
+        isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b)
+    )
+    return None if same else (prefix.rstrip("."), a, b)
+
+
+def _frame_from(msg: LogMessage, telemetry: Telemetry, seq: int) -> Frame:
+    """Build the pipeline's `Frame` from a camera message."""
+    decoded = decode(msg.data, msg.typename)
+    stamp = stamp_ns(decoded.header)
+    if msg.typename == "sensor_msgs/msg/Image":
+        enc = decoded.encoding.lower()
+        channels = {"bgr8": 3, "rgb8": 3, "mono8": 1}.get(enc)
+        if channels is None:
+            raise ReplayError(
+                f"{msg.topic}: image encoding {decoded.encoding!r} is not one of bgr8, rgb8, mono8"
+            )
+        buf = np.asarray(decoded.data, dtype=np.uint8)
+        img = buf.reshape(decoded.height, decoded.step)[:, : decoded.width * channels]
+        img = img.reshape(decoded.height, decoded.width, channels)
+        if enc != "bgr8":
+            code = cv2.COLOR_RGB2BGR if enc == "rgb8" else cv2.COLOR_GRAY2BGR
+            img = np.asarray(cv2.cvtColor(img, code), dtype=np.uint8)
+        return Frame(seq, stamp, telemetry, image=np.ascontiguousarray(img))
+    return Frame(seq, stamp, telemetry, format=decoded.format, data=bytes(decoded.data))
+
+
+def _telemetry_of(decoded: Any) -> Telemetry:
+    """Controller telemetry from a ``hil_msgs/msg/UavState``."""
+    return Telemetry(
+        height_m=float(decoded.altitude_m),
+        gimbal_pitch_deg=float(decoded.gimbal_pitch_deg),
+        yaw_deg=float(decoded.yaw_deg),
+        velocity_mps=(float(decoded.velocity.x), float(decoded.velocity.y)),
+        landed=bool(decoded.landed),
+    )
+
+
+def replay(
+    log_path: str | Path,
+    *,
+    topic_map: str | Path | None = None,
+    start_s: float | None = None,
+    end_s: float | None = None,
+    rate: float | None = None,
+    strict: bool = False,
+    policy: Policy | None = None,
+    speed_mps: float | None = None,
+    geometry: str | None = None,
+    on_step: Callable[[StepResult, list[tuple[str, str, bytes]]], None] | None = None,
+) -> ReplayResult:
+    """Replay a log through the current pipeline, open loop.
+
+    Args:
+        log_path: MCAP file, ROS 1 bag or ROS 2 bag folder.
+        topic_map: TOML naming the log's camera, telemetry and output topics.
+        start_s: Window start, seconds from the log start (inclusive).
+        end_s: Window end, seconds from the log start (exclusive).
+        rate: Pace against the wall clock at this multiple of real time; None runs
+            lockstep, as fast as possible.
+        strict: Make the first bad record fatal.
+        policy: The policy (default: the baseline controller).
+        speed_mps: Speed of the forward/side branches; default: the recording's
+            (``hil`` metadata ``speed_mps``), else the paper's 0.4 m/s.
+        geometry: ``linear`` or ``exact``; default: the recording's, else linear.
+        on_step: Called with each step and its encoded outputs (for ``--out``).
+
+    Returns:
+        The result, with the digest and the comparison against the log.
+
+    Raises:
+        ReplayError: The log has no camera or telemetry topic.
+        LogError: The file is not a readable log.
+    """
+    wall0 = time.perf_counter()
+    tmap = load_topic_map(topic_map) if topic_map is not None else TopicMap()
+    with open_log(log_path, strict=strict) as reader:
+        check_topic_map(tmap, reader)
+        camera = tmap.camera_topic(reader)
+        if camera is None:
+            raise ReplayError(
+                f"{log_path}: no camera topic (looked for {tmap.camera!r} and "
+                f"{tmap.camera_raw!r}); the log has {sorted(reader.topics)}"
+            )
+        telemetry_topic = tmap.telemetry
+        if telemetry_topic not in reader.topics:
+            raise ReplayError(
+                f"{log_path}: no telemetry topic {telemetry_topic!r}; "
+                f"the log has {sorted(reader.topics)}"
+            )
+        t0 = reader.start_ns
+        start_ns = None if start_s is None else t0 + round(start_s * 1e9)
+        end_ns = None if end_s is None else t0 + round(end_s * 1e9)
+        output_topics = [
+            t
+            for t in (tmap.detection, tmap.estimate, tmap.flight_control, tmap.gimbal)
+            if t in reader.topics
+        ]
+
+        # Pass 1: the recorded outputs, keyed by the capture stamp they descend from.
+        recorded: dict[int, dict[str, tuple[str, bytes]]] = {}
+        seqs: dict[int, int] = {}
+        for msg in reader.messages(topics=output_topics, start_ns=start_ns, end_ns=None):
+            d = decode(msg.data, msg.typename)
+            s = stamp_ns(d.header)
+            recorded.setdefault(s, {})[_ours(tmap, msg.topic)] = (msg.typename, msg.data)
+            seqs[s] = int(d.frame_seq)
+        processed_stamps = (
+            set(recorded) if any(topics.FLIGHT_CONTROL in v for v in recorded.values()) else None
+        )
+
+        profile = profile_by_name(tmap.profile)
+        meta = reader.metadata.get("hil", {})
+        speed = speed_mps if speed_mps is not None else float(meta.get("speed_mps", "nan"))
+        params = ControllerParams(
+            mapping=ActionMapping(speed) if math.isfinite(speed) else ActionMapping(),
+            geometry=geometry or meta.get("geometry", "linear"),
+        )
+        pipeline = Pipeline(HsvDetector(), policy or BaselinePolicy(), params, profile)
+        digest = Digest()
+        frames = processed = no_tel = compared = divergent = 0
+        by_topic = dict.fromkeys(_COMPARED, 0)
+        first: Divergence | None = None
+        tel_by_stamp: dict[int, Telemetry] = {}
+        latest_tel: tuple[int, Telemetry] | None = None
+        period = decision_period_ns(8)
+        # Frames to process as (log time, message, index of the frame in the log).
+        pending: list[tuple[int, LogMessage, int]] = []
+        candidate: tuple[int, LogMessage, int] | None = None  # newest frame for the tick
+        next_tick: int | None = None
+        paced_from: tuple[int, float] | None = None
+
+        def process(msg: LogMessage, index: int) -> None:
+            nonlocal processed, no_tel, compared, divergent, first, paced_from
+            stamp = stamp_ns(decode(msg.data, msg.typename).header)
+            tel = tel_by_stamp.get(stamp)
+            if tel is None and latest_tel is not None and latest_tel[0] <= stamp:
+                tel = latest_tel[1]
+            if tel is None:
+                no_tel += 1
+                return
+            if rate is not None:
+                paced_from = paced_from or (stamp, time.perf_counter())
+                delay = paced_from[1] + (stamp - paced_from[0]) / 1e9 / rate - time.perf_counter()
+                if delay > 0:
+                    time.sleep(delay)
+            result = pipeline.step(_frame_from(msg, tel, seqs.get(stamp, index)))
+            encoded = digest.add_step(result)
+            processed += 1
+            if on_step is not None:
+                on_step(result, encoded)
+            rec = recorded.get(stamp)
+            if rec is None:
+                return
+            compared += 1
+            differs = False
+            for topic, typename, data in encoded:
+                got = rec.get(topic)
+                if got is None or got[1] == data:
+                    continue
+                differs = True
+                by_topic[topic] += 1
+                if first is None:
+                    diff = _first_difference(decode(got[1], typename), decode(data, typename))
+                    name, old, new = diff if diff else ("(bytes)", None, None)
+                    first = Divergence(stamp, result.frame_seq, topic, name, old, new)
+            divergent += differs
+
+        for msg in reader.messages(
+            topics=[camera, telemetry_topic], start_ns=start_ns, end_ns=end_ns
+        ):
+            # A frame waits until every message of its log time is in: its telemetry
+            # is stamped at the same capture time and may come right after it.
+            while pending and pending[0][0] < msg.log_time_ns:
+                _, waiting, index = pending.pop(0)
+                process(waiting, index)
+            if msg.topic == telemetry_topic:
+                d = decode(msg.data, msg.typename)
+                s = stamp_ns(d.header)
+                tel = _telemetry_of(d)
+                tel_by_stamp[s] = tel
+                # Our recorder stamps the state with the frame's sequence number.
+                seqs.setdefault(s, int(getattr(d, "frame_seq", 0)))
+                if latest_tel is None or s >= latest_tel[0]:
+                    latest_tel = (s, tel)
+                continue
+            frames += 1
+            s = stamp_ns(decode(msg.data, msg.typename).header)
+            if processed_stamps is not None:
+                if s in processed_stamps:
+                    pending.append((msg.log_time_ns, msg, frames - 1))
+                continue
+            # No recorded outputs: the runner's schedule, the newest frame per tick.
+            if next_tick is None:
+                next_tick = s
+            if s > next_tick:
+                if candidate is not None:
+                    pending.append(candidate)
+                candidate = None
+                next_tick += -(-(s - next_tick) // period) * period
+            candidate = (msg.log_time_ns, msg, frames - 1)
+        if candidate is not None:
+            pending.append(candidate)
+        for _, waiting, index in pending:
+            process(waiting, index)
+        problems = len(reader.problems)
+        fmt = reader.format
+    return ReplayResult(
+        log=str(log_path),
+        format=fmt,
+        frames=frames,
+        frames_processed=processed,
+        frames_without_telemetry=no_tel,
+        digest=digest.hexdigest(),
+        compared_frames=compared,
+        divergent_frames=divergent,
+        divergent_by_topic=by_topic,
+        first_divergence=first,
+        problems=problems,
+        wall_s=time.perf_counter() - wall0,
+    )
+
+
+def _ours(tmap: TopicMap, topic: str) -> str:
+    """Our name of a recorded output topic."""
+    names = {
+        tmap.detection: topics.DETECTION,
+        tmap.estimate: topics.TARGET_ESTIMATE,
+        tmap.flight_control: topics.FLIGHT_CONTROL,
+        tmap.gimbal: topics.GIMBAL_ROTATION,
+    }
+    return names.get(topic, topic)
+
+
+#: Prefix of the replayed outputs in a ``--out`` file, beside the recorded ones.
+REPLAY_PREFIX = "/replay"
+
+
+def write_replay(
+    log_path: str | Path, out_path: str | Path, *, overwrite: bool = False, **kwargs: Any
+) -> ReplayResult:
+    """Replay a log and write its messages plus the replayed outputs to an MCAP file.
+
+    The recorded streams keep their topics; the replayed outputs go under
+    `REPLAY_PREFIX` (``/replay/dji/flight_control`` beside ``/dji/flight_control``),
+    so Foxglove shows both side by side.
+
+    Args:
+        log_path: The log to replay.
+        out_path: The MCAP file to write.
+        overwrite: Replace an existing file.
+        **kwargs: Passed to `replay`.
+
+    Returns:
+        The replay's result.
+    """
+    from hil.log.writer import McapWriter
+
+    with McapWriter(out_path, overwrite=overwrite, metadata={"replay_of": str(log_path)}) as writer:
+        with open_log(log_path, strict=bool(kwargs.get("strict", False))) as reader:
+            for msg in reader.messages():
+                writer.write_message(
+                    msg.topic, msg.typename, msg.data, msg.log_time_ns, msg.publish_time_ns
+                )
+
+        def sink(result: StepResult, encoded: list[tuple[str, str, bytes]]) -> None:
+            for topic, typename, data in encoded:
+                stamp = result.stamp_ns
+                writer.write_message(REPLAY_PREFIX + topic, typename, data, stamp, stamp)
+
+        return replay(log_path, on_step=sink, **kwargs)

@@ -1,0 +1,132 @@
+"""The MCAP writer: profile, encodings, refusing to overwrite, an independent decoder."""
+
+from __future__ import annotations
+
+import pickle
+
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from hil.log import LogExistsError, LogWriteError, McapWriter, open_log
+from hil.msgs import DETECTION, UnknownTypeError, encode, msgdef, new
+
+
+def test_the_writer_writes_a_ros2_profile_with_ros2msg_schemas_and_cdr_messages(tmp_path, kit):
+    path = tmp_path / "a.mcap"
+    kit.write_good(path)
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        assert summary is not None
+        assert summary.statistics.message_count == kit.PER_TOPIC * len(kit.TOPICS)
+        assert summary.statistics.chunk_count > 1
+        assert all(s.encoding == "ros2msg" for s in summary.schemas.values())
+        assert {s.name for s in summary.schemas.values()} == set(kit.TOPICS.values())
+        schema = next(s for s in summary.schemas.values() if s.name == DETECTION)
+        assert schema.data.decode() == msgdef(DETECTION)
+        assert all(c.message_encoding == "cdr" for c in summary.channels.values())
+        assert all(ci.compression == "zstd" for ci in summary.chunk_indexes)
+        metadata = list(reader.iter_metadata())
+        assert [(m.name, m.metadata) for m in metadata] == [("hil", {"seed": "7"})]
+
+
+def test_mcap_ros2_support_decodes_every_message_we_write(tmp_path, kit):
+    path = tmp_path / "a.mcap"
+    kit.write_good(path)
+    seen = 0
+    with path.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            i = seen // len(kit.TOPICS)
+            expected = kit.sample(schema.name, i, i * kit.STEP_NS)
+            assert channel.topic in kit.TOPICS
+            assert decoded.header.stamp.sec == expected.header.stamp.sec
+            assert decoded.header.stamp.nanosec == expected.header.stamp.nanosec
+            assert decoded.header.frame_id == expected.header.frame_id
+            assert message.publish_time == i * kit.STEP_NS
+            if schema.name == DETECTION:
+                assert decoded.frame_seq == expected.frame_seq
+                assert decoded.found == expected.found
+                assert decoded.xmin == expected.xmin
+            elif schema.name.endswith("CompressedImage"):
+                assert bytes(decoded.data) == expected.data.tobytes()
+                assert decoded.format == "jpeg"
+            seen += 1
+    assert seen == kit.PER_TOPIC * len(kit.TOPICS)
+
+
+def test_the_writer_refuses_to_overwrite_an_existing_file(tmp_path):
+    path = tmp_path / "a.mcap"
+    path.write_bytes(b"precious")
+    with pytest.raises(LogExistsError, match=r"a\.mcap already exists"):
+        McapWriter(path)
+    assert path.read_bytes() == b"precious"
+    err = LogExistsError(str(path))
+    assert pickle.loads(pickle.dumps(err)).path == str(path)
+
+
+def test_the_writer_overwrites_when_told_to(tmp_path):
+    path = tmp_path / "a.mcap"
+    path.write_bytes(b"old")
+    with McapWriter(path, overwrite=True) as w:
+        ch = w.add_channel("/d", DETECTION)
+        w.write(ch, encode(new(DETECTION), DETECTION), log_time_ns=1, publish_time_ns=0)
+    with open_log(path) as r:
+        assert r.message_count == 1
+
+
+def test_adding_a_topic_twice_returns_its_channel_and_another_type_is_refused(tmp_path):
+    with McapWriter(tmp_path / "a.mcap") as w:
+        ch = w.add_channel("/d", DETECTION)
+        assert w.add_channel("/d", DETECTION) == ch
+        with pytest.raises(LogWriteError, match="/d has type"):
+            w.add_channel("/d", "hil_msgs/msg/UavState")
+        with pytest.raises(UnknownTypeError):
+            w.add_channel("/x", "nope_msgs/msg/Nope")
+
+
+def test_bad_writes_are_one_line_errors(tmp_path):
+    w = McapWriter(tmp_path / "a.mcap")
+    with pytest.raises(LogWriteError, match="not open"):
+        w.add_channel("/d", DETECTION)
+    with w:
+        data = encode(new(DETECTION), DETECTION)
+        with pytest.raises(LogWriteError, match="no channel"):
+            w.write("/nope", data, log_time_ns=0, publish_time_ns=0)
+        ch = w.add_channel("/d", DETECTION)
+        with pytest.raises(LogWriteError, match="log_time_ns=-1"):
+            w.write(ch, data, log_time_ns=-1, publish_time_ns=0)
+        with pytest.raises(LogWriteError, match="channel id 99"):
+            w.write(99, data, log_time_ns=0, publish_time_ns=0)
+        with pytest.raises(LogWriteError, match="metadata"):
+            w.write_metadata("m", {"k": 1})  # type: ignore[dict-item]
+
+
+def test_write_message_numbers_each_channel_from_one(tmp_path):
+    path = tmp_path / "a.mcap"
+    data = encode(new(DETECTION), DETECTION)
+    with McapWriter(path) as w:
+        for t in range(3):
+            w.write_message("/a", DETECTION, data, t, t)
+            w.write_message("/b", DETECTION, data, t, t)
+    with open_log(path) as r:
+        seqs = [(m.topic, m.sequence) for m in r.messages()]
+    assert seqs == [("/a", 1), ("/b", 1), ("/a", 2), ("/b", 2), ("/a", 3), ("/b", 3)]
+
+
+def test_a_writer_left_by_an_exception_still_closes_a_readable_file(tmp_path):
+    path = tmp_path / "a.mcap"
+    data = encode(new(DETECTION), DETECTION)
+
+    def record_then_fail():
+        with McapWriter(path) as w:
+            w.write_message("/a", DETECTION, data, 1, 1)
+            raise RuntimeError("boom")
+
+    with pytest.raises(RuntimeError):
+        record_then_fail()
+    with open_log(path) as r:
+        assert not r.truncated
+        assert r.message_count == 1

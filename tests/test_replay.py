@@ -1,0 +1,152 @@
+"""Open-loop replay of recorded logs through the current pipeline."""
+
+import json
+import textwrap
+
+import pytest
+
+from hil import topics
+from hil.cli import main
+from hil.log.convert import convert
+from hil.log.reader import open_log
+from hil.log.writer import McapWriter
+from hil.replay import replay
+
+pytestmark = pytest.mark.slow
+
+SCENARIO = """
+name = "short"
+[platform]
+motion = "linear"
+speed_mps = 0.3
+[render]
+jpeg_quality = 60
+[run]
+timeout_s = 3.0
+"""
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """A short landing recorded by `hil land --record`, and its land JSON."""
+    root = tmp_path_factory.mktemp("rec")
+    scenario = root / "short.toml"
+    scenario.write_text(textwrap.dedent(SCENARIO))
+    log = root / "run.mcap"
+    args = ["land", "--scenario", str(scenario), "--seed", "3", "--record", str(log), "--json"]
+    import contextlib
+    import io
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main(args)
+    assert code == 1  # 3 s is too short to land: the verdict fails, the log is whole
+    return log, json.loads(out.getvalue())
+
+
+def filtered(src, dst, keep):
+    with open_log(src) as reader, McapWriter(dst, metadata=reader.metadata["hil"]) as writer:
+        for msg in reader.messages(topics=keep):
+            writer.write_message(
+                msg.topic, msg.typename, msg.data, msg.log_time_ns, msg.publish_time_ns
+            )
+    return dst
+
+
+def test_replaying_a_recorded_run_reproduces_its_digest_with_zero_divergent_frames(recorded):
+    log, land = recorded
+    results = [replay(log) for _ in range(3)]
+    assert {r.digest for r in results} == {land["digest"]}
+    for r in results:
+        assert r.frames_processed == land["frames_processed"]
+        assert r.compared_frames == r.frames_processed
+        assert r.divergent_frames == 0
+        assert r.first_divergence is None
+
+
+def test_paced_replay_at_rate_1_gives_the_lockstep_digest(recorded):
+    log, land = recorded
+    paced = replay(log, rate=1.0)
+    assert paced.digest == land["digest"]
+    assert paced.wall_s >= 2.5  # about 3 s of stream time at real time
+
+
+def test_the_same_run_as_ros1_and_ros2_bags_replays_to_the_same_digest(recorded, tmp_path):
+    log, land = recorded
+    bag1 = tmp_path / "run.bag"
+    bag2 = tmp_path / "run_ros2"
+    convert(log, bag1)
+    convert(log, bag2)
+    # ROS 1 bags carry no metadata records: the controller's speed is given.
+    assert replay(bag1, speed_mps=1.0).digest == land["digest"]
+    assert replay(bag2).digest == land["digest"]
+
+
+def test_a_log_without_recorded_outputs_is_scheduled_like_the_runner(recorded, tmp_path):
+    log, land = recorded
+    bare = filtered(log, tmp_path / "bare.mcap", [topics.CAMERA_IMAGE, topics.UAV_STATE])
+    result = replay(bare)
+    assert result.compared_frames == 0
+    assert result.frames_processed == land["frames_processed"]
+    assert result.digest == land["digest"]
+
+
+def test_a_window_replays_only_its_frames_and_reports_where_it_diverges(recorded):
+    log, _ = recorded
+    result = replay(log, start_s=1.0, end_s=2.0)
+    assert 0 < result.frames_processed <= 9
+    assert result.compared_frames == result.frames_processed
+
+
+def run_cli(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_expect_digest_exits_1_on_a_mismatch_and_0_on_a_match(recorded, capsys):
+    log, land = recorded
+    code, _, err = run_cli(capsys, "replay", str(log), "--expect-digest", "0" * 64)
+    assert code == 1
+    assert "digest mismatch" in err
+    code, out, _ = run_cli(capsys, "replay", str(log), "--expect-digest", land["digest"], "--json")
+    assert code == 0
+    payload = json.loads(out)
+    for key in ("frames", "frames_processed", "digest", "divergent_frames", "first_divergence"):
+        assert key in payload
+
+
+def test_a_log_without_a_camera_topic_is_a_one_line_error(recorded, tmp_path, capsys):
+    log, _ = recorded
+    no_camera = filtered(log, tmp_path / "nocam.mcap", [topics.UAV_STATE, topics.DETECTION])
+    code, out, err = run_cli(capsys, "replay", str(no_camera))
+    assert code == 2
+    assert out == ""
+    assert err.count("\n") == 1
+    assert err.startswith("error: ")
+    assert "camera" in err
+
+
+def test_a_topic_map_naming_a_missing_topic_is_a_one_line_error(recorded, tmp_path, capsys):
+    log, _ = recorded
+    tmap = tmp_path / "map.toml"
+    tmap.write_text('[topics]\ncamera = "/dji/video"\n')
+    code, _, err = run_cli(capsys, "replay", str(log), "--topic-map", str(tmap))
+    assert code == 2
+    assert err.count("\n") == 1
+    assert "/dji/video" in err
+    assert "map.toml" in err
+
+
+def test_replay_out_writes_the_replayed_outputs_beside_the_recorded_ones(
+    recorded, tmp_path, capsys
+):
+    log, _ = recorded
+    out = tmp_path / "side.mcap"
+    code, _, _ = run_cli(capsys, "replay", str(log), "--out", str(out))
+    assert code == 0
+    with open_log(out) as reader:
+        assert topics.FLIGHT_CONTROL in reader.topics
+        assert "/replay" + topics.FLIGHT_CONTROL in reader.topics
+        counts = reader.message_counts
+    assert counts["/replay" + topics.FLIGHT_CONTROL] == counts[topics.FLIGHT_CONTROL]
