@@ -30,7 +30,7 @@ EXIT_BAD_INPUT = 2
 
 #: Modules that add subcommands (``add_commands(subparsers)``); kept light to import:
 #: heavy imports belong inside the command functions.
-_COMMAND_MODULES: tuple[str, ...] = ("hil.log.commands",)
+_COMMAND_MODULES: tuple[str, ...] = ("hil.log.commands", "hil.report.commands")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -48,7 +48,9 @@ def _build_parser() -> argparse.ArgumentParser:
     land = sub.add_parser("land", help="fly one closed-loop simulated landing")
     land.add_argument("--scenario", required=True, help="built-in name or path to a .toml")
     land.add_argument("--seed", type=_seed, help="overrides the scenario's [run] seed")
-    land.add_argument("--policy", default="baseline", help="the controller: baseline")
+    land.add_argument(
+        "--policy", default="baseline", help="the controller: baseline[:no-BRANCH,...]"
+    )
     land.add_argument("--geometry", choices=("linear", "exact"), default="linear")
     land.add_argument("--json", action="store_true", help="print one JSON object")
     land.add_argument("--record", metavar="PATH.mcap", help="record every stream of the run")
@@ -61,7 +63,9 @@ def _build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--start", type=_non_negative, help="window start, s from the log start")
     rep.add_argument("--end", type=_non_negative, help="window end, s from the log start")
     rep.add_argument("--topic-map", metavar="FILE", help="TOML naming the log's topics")
-    rep.add_argument("--policy", default="baseline", help="the controller: baseline")
+    rep.add_argument(
+        "--policy", default="baseline", help="the controller: baseline[:no-BRANCH,...]"
+    )
     rep.add_argument("--geometry", choices=("linear", "exact"), help="default: the log's")
     rep.add_argument("--speed", type=_positive, help="branch speed, m/s (default: the log's)")
     rep.add_argument("--out", metavar="PATH.mcap", help="write recorded + replayed streams")
@@ -96,12 +100,10 @@ def _seed(text: str) -> int:
     return value
 
 
-def _policy(name: str) -> Policy:
-    from hil.policy.baseline import BaselinePolicy
+def _policy(spec: str) -> Policy:
+    from hil.policy.registry import load_policy
 
-    if name == "baseline":
-        return BaselinePolicy()
-    raise UsageError(f"unknown policy {name!r}, expected one of: baseline")
+    return load_policy(spec)
 
 
 def _number(text: str, low: float, strict: bool) -> float:

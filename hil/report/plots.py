@@ -1,0 +1,190 @@
+"""The HTML report's plots, made by matplotlib and returned as PNG bytes.
+
+Figures are built with `matplotlib.figure.Figure` directly, never through pyplot:
+no global state and no GUI backend, so they render the same (Agg) on a headless CI
+machine and in a worker process.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from hil.land import LandingResult
+from hil.report.suite import Record, Suite, Trace, landings
+
+__all__ = [
+    "altitude_png",
+    "deviation_cdf_png",
+    "latency_png",
+    "trajectories_png",
+]
+
+#: Half the side of the 60x60 cm target, m.
+TARGET_HALF_M = 0.3
+#: The budget of one processed frame at 8 FPS, ms.
+FRAME_BUDGET_MS = 125.0
+
+
+def _png(fig: Figure) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    return buf.getvalue()
+
+
+def _grid(n: int, width: float = 4.2, height: float = 3.6) -> tuple[Figure, list[Axes]]:
+    cols = min(n, 4)
+    rows = max(1, math.ceil(n / cols))
+    fig = Figure(figsize=(width * cols, height * rows), layout="constrained")
+    axes = [fig.add_subplot(rows, cols, i + 1) for i in range(n)]
+    return fig, axes
+
+
+def _by_scenario(
+    suite: Suite, records: Sequence[Record], traces: Sequence[Trace | None]
+) -> dict[str, list[tuple[Record, Trace | None]]]:
+    groups: dict[str, list[tuple[Record, Trace | None]]] = {s.name: [] for s in suite.scenarios}
+    for record, trace in zip(records, traces, strict=True):
+        groups.setdefault(record.scenario, []).append((record, trace))
+    return groups
+
+
+def trajectories_png(
+    suite: Suite, records: Sequence[Record], traces: Sequence[Trace | None]
+) -> bytes:
+    """Top-down paths of the aircraft (one colour per seed) and the platform (grey).
+
+    One panel per scenario; a touchdown is a green dot inside the target, a red
+    cross outside it.
+    """
+    groups = _by_scenario(suite, records, traces)
+    fig, axes = _grid(len(groups))
+    for ax, (name, runs) in zip(axes, groups.items(), strict=True):
+        colours = _colours(len(runs))
+        for (record, trace), colour in zip(runs, colours, strict=True):
+            if trace is None or len(trace.t_s) == 0:
+                continue
+            ax.plot(trace.platform[:, 0], trace.platform[:, 1], color="0.55", lw=2.5, alpha=0.5)
+            ax.plot(
+                trace.uav[:, 0], trace.uav[:, 1], color=colour, lw=1.0, label=f"seed {record.seed}"
+            )
+            ax.plot(trace.uav[0, 0], trace.uav[0, 1], marker="^", color=colour, ms=5)
+            ax.plot(trace.platform[-1, 0], trace.platform[-1, 1], marker="s", color="0.4", ms=7)
+            if trace.touchdown is not None and isinstance(record, LandingResult):
+                x, y = trace.touchdown
+                if record.inside_target:
+                    ax.plot(x, y, marker="o", color="tab:green", ms=6, mec="k", mew=0.5)
+                else:
+                    ax.plot(x, y, marker="x", color="tab:red", ms=8, mew=2)
+        ax.set_title(f"{name}: UAV (colour) and platform (grey)", fontsize=9)
+        ax.set_xlabel("east (m)")
+        ax.set_ylabel("north (m)")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+        if 0 < len(runs) <= 10:
+            ax.legend(fontsize=6, loc="best")
+    return _png(fig)
+
+
+def altitude_png(suite: Suite, records: Sequence[Record], traces: Sequence[Trace | None]) -> bytes:
+    """Altitude against stream time, one panel per scenario, one line per run."""
+    groups = _by_scenario(suite, records, traces)
+    fig, axes = _grid(len(groups), height=3.0)
+    for ax, (name, runs) in zip(axes, groups.items(), strict=True):
+        colours = _colours(len(runs))
+        for (record, trace), colour in zip(runs, colours, strict=True):
+            if trace is None or len(trace.t_s) == 0:
+                continue
+            ax.plot(trace.t_s, trace.uav[:, 2], color=colour, lw=1.0, label=f"seed {record.seed}")
+        ax.set_title(f"{name}: altitude", fontsize=9)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("height (m)")
+        ax.set_ylim(bottom=0)
+        ax.grid(True, alpha=0.3)
+    return _png(fig)
+
+
+def deviation_cdf_png(suite: Suite, records: Sequence[Record]) -> bytes:
+    """Empirical CDF of the touchdown deviation, per scenario and over all runs.
+
+    The curves are over all runs (a run that did not land never reaches the
+    curve's top), so a curve's height at the target line reads as the success rate.
+    """
+    fig = Figure(figsize=(7.5, 4.5), layout="constrained")
+    ax = fig.add_subplot()
+    names = [s.name for s in suite.scenarios]
+    for name, colour in zip(names, _colours(len(names)), strict=True):
+        _ecdf(ax, [r for r in records if r.scenario == name], colour, name, 1.2)
+    _ecdf(ax, records, "k", "all", 2.5)
+    ax.axvline(
+        100 * TARGET_HALF_M, color="tab:red", ls="--", lw=1, label="target half-width (30 cm)"
+    )
+    ax.set_xlabel("distance from the platform centre at touchdown (cm)")
+    ax.set_ylabel("fraction of runs")
+    ax.set_ylim(0, 1.02)
+    ax.set_xlim(left=0)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title("Deviation CDF")
+    return _png(fig)
+
+
+def _ecdf(ax: Axes, records: Sequence[Record], colour: str, label: str, lw: float) -> None:
+    n = len(records)
+    devs = sorted(
+        100 * r.deviation_m for r in landings(records) if r.landed and math.isfinite(r.deviation_m)
+    )
+    if not n or not devs:
+        return
+    xs = np.repeat(np.array([0.0, *devs]), 2)[1:]
+    ys = np.repeat(np.arange(len(devs) + 1) / n, 2)[:-1]
+    ax.plot(xs, ys, color=colour, lw=lw, label=label)
+
+
+def latency_png(traces: Sequence[Trace | None]) -> bytes:
+    """Histograms of the per-frame wall-clock latency of each pipeline stage."""
+    stages: dict[str, list[float]] = {}
+    for trace in traces:
+        if trace is None:
+            continue
+        for name, values in trace.latency_ms.items():
+            stages.setdefault(name, []).extend(values.tolist())
+    stages = {k: v for k, v in stages.items() if v}
+    fig, axes = _grid(max(1, len(stages)), width=3.8, height=3.0)
+    for ax, (name, samples) in zip(axes, stages.items(), strict=False):
+        data = np.array(samples)
+        ax.hist(data, bins=40, color="tab:blue" if name != "total" else "tab:purple")
+        p50, p99 = np.percentile(data, [50, 99])
+        ax.axvline(p99, color="tab:red", ls="--", lw=1)
+        ax.set_title(
+            f"{name}: p50 {p50:.2f} ms, p99 {p99:.2f} ms, max {data.max():.2f} ms", fontsize=8
+        )
+        ax.set_xlabel("wall-clock per frame (ms)")
+        ax.set_ylabel("frames")
+        ax.set_yscale("log")
+        ax.grid(True, alpha=0.3)
+    if not stages:
+        axes[0].text(0.5, 0.5, "no timings recorded", ha="center", va="center")
+    fig.suptitle(
+        f"Pipeline latency per processed frame (budget {FRAME_BUDGET_MS:.0f} ms at 8 FPS)",
+        fontsize=10,
+    )
+    return _png(fig)
+
+
+def _colours(n: int) -> list[str]:
+    """``n`` distinct colours of the tab10/tab20 cycles."""
+    from matplotlib import colormaps
+
+    cmap = colormaps["tab10" if n <= 10 else "tab20"]
+    return [_hex(cmap(i % cmap.N)) for i in range(n)]
+
+
+def _hex(rgba: tuple[float, float, float, float]) -> str:
+    r, g, b, _ = rgba
+    return f"#{round(255 * r):02x}{round(255 * g):02x}{round(255 * b):02x}"

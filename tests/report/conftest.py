@@ -1,0 +1,122 @@
+"""Shared fixtures of the report tests: one real smoke-suite run, synthetic records."""
+
+import contextlib
+import dataclasses
+import io
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from hil.cli import main
+from hil.land import LandingResult
+from hil.report.suite import FORMAT, FORMAT_VERSION, RunError, Tolerances
+
+REPO = Path(__file__).resolve().parents[2]
+SMOKE = REPO / "fixtures" / "suites" / "smoke.toml"
+
+
+@dataclasses.dataclass
+class CliRun:
+    code: int
+    out: str
+    err: str
+    json_path: Path
+    junit_path: Path
+    html_path: Path
+
+
+def call_cli(*argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([str(a) for a in argv])
+    return code, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture
+def cli():
+    """Run ``hil`` in process: returns (exit code, stdout, stderr)."""
+    return call_cli
+
+
+@pytest.fixture(scope="session")
+def smoke_suite_path():
+    return SMOKE
+
+
+@pytest.fixture(scope="session")
+def smoke_cli_run(tmp_path_factory):
+    """``hil suite smoke.toml --jobs 2`` with every output, run once (4 real landings)."""
+    out = tmp_path_factory.mktemp("smoke")
+    paths = {"json": out / "r.json", "junit": out / "r.xml", "report": out / "r.html"}
+    code, stdout, stderr = call_cli(
+        "suite",
+        SMOKE,
+        "--jobs",
+        "2",
+        *[x for key, path in paths.items() for x in (f"--{key}", path)],
+    )
+    return CliRun(code, stdout, stderr, paths["json"], paths["junit"], paths["report"])
+
+
+def make_landing(scenario="static", seed=1, *, inside=True, deviation=0.05, time_s=20.0, **kw):
+    landed = kw.pop("landed", True)
+    values = {
+        "scenario": scenario,
+        "seed": seed,
+        "policy": "baseline",
+        "geometry": "linear",
+        "landed": landed,
+        "inside_target": inside and landed,
+        "on_platform": landed and deviation < 0.5,
+        "deviation_m": deviation if landed else math.nan,
+        "dx_m": deviation if landed else math.nan,
+        "dy_m": 0.0 if landed else math.nan,
+        "time_s": time_s,
+        "frames_processed": round(8 * time_s),
+        "target_lost_frames": 0,
+        "bbox_rejected": 0,
+        "final_phase": "LANDED" if landed else "DESCEND",
+        "digest": f"{scenario}-{seed}-digest",
+        "wall_s": 1.0,
+    }
+    values.update(kw)
+    return LandingResult(**values)
+
+
+@pytest.fixture
+def landing():
+    """Build a synthetic `LandingResult` (keyword overrides)."""
+    return make_landing
+
+
+@pytest.fixture
+def results_file(tmp_path):
+    """Write synthetic records as a hil-suite results file; returns its path."""
+    count = 0
+
+    def write(records, tolerances=None, **doc_overrides):
+        nonlocal count
+        count += 1
+        doc = {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "suite": {"name": "synthetic", "tolerances": (tolerances or Tolerances()).to_json()},
+            "totals": {},
+            "results": [r.to_json() for r in records],
+        }
+        doc.update(doc_overrides)
+        path = tmp_path / f"results{count}.json"
+        path.write_text(json.dumps(doc))
+        return path
+
+    return write
+
+
+@pytest.fixture
+def run_error():
+    def make(scenario="static", seed=1, error="RuntimeError: boom"):
+        return RunError(scenario, seed, "baseline", error, "Traceback ...\nRuntimeError: boom")
+
+    return make

@@ -1,0 +1,27 @@
+"""The HTML report: one self-contained file with its plots embedded."""
+
+import base64
+import re
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_report_embeds_four_png_plots_and_needs_no_other_file(smoke_cli_run):
+    text = smoke_cli_run.html_path.read_text()
+    assert text.startswith("<!DOCTYPE html>")
+    images = re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', text)
+    assert len(images) == 4
+    for data in images:
+        assert base64.b64decode(data).startswith(PNG_MAGIC)
+    # Self-contained: no external scripts, stylesheets or images.
+    assert not re.search(r'(src|href)="(?!data:)', text)
+
+
+def test_the_report_holds_the_verdict_the_table_and_every_run(smoke_cli_run):
+    text = smoke_cli_run.html_path.read_text()
+    assert 'class="pass">PASS' in text
+    assert "Average distance from the center" in text
+    for run in ("static-seed1", "static-seed2", "linear-seed1", "linear-seed2"):
+        assert run in text
+    for title in ("Trajectories", "Altitude", "Deviation", "Latency"):
+        assert f"<h2>{title}" in text

@@ -1,0 +1,80 @@
+"""The pytest plugin: each (scenario, seed) of a suite is a test item with a readable id."""
+
+from importlib.metadata import entry_points
+
+import pytest
+
+import hil.pytest_plugin
+
+pytest_plugins = ["pytester"]
+
+
+def plugin_args():
+    """``-p hil.pytest_plugin`` unless the ``pytest11`` entry point already loads it."""
+    if any(ep.value == "hil.pytest_plugin" for ep in entry_points(group="pytest11")):
+        return []
+    # The module is imported already (by this test), so pytest cannot rewrite it.
+    return ["-p", "hil.pytest_plugin", "-W", "ignore::pytest.PytestAssertRewriteWarning"]
+
+
+@pytest.fixture
+def suite_path(pytester):
+    return pytester.makefile(".toml", release='scenarios = ["static", "linear"]\nseeds = [1, 3]\n')
+
+
+def test_every_scenario_and_seed_is_collected_with_a_readable_id(pytester, suite_path):
+    result = pytester.runpytest(
+        *plugin_args(), "--hil-suite", str(suite_path), "--collect-only", "-q"
+    )
+    assert result.ret == 0
+    result.stdout.fnmatch_lines(
+        [
+            "release.toml::static-seed1",
+            "release.toml::static-seed3",
+            "release.toml::linear-seed1",
+            "release.toml::linear-seed3",
+        ]
+    )
+
+
+def test_seeds_can_be_overridden(pytester, suite_path):
+    result = pytester.runpytest(
+        *plugin_args(), "--hil-suite", str(suite_path), "--hil-seeds", "1", "--collect-only", "-q"
+    )
+    result.stdout.fnmatch_lines(["release.toml::static-seed1", "release.toml::linear-seed1"])
+    result.stdout.no_fnmatch_line("*seed3*")
+
+
+def test_a_landing_inside_the_target_passes(pytester, suite_path):
+    result = pytester.runpytest(
+        *plugin_args(),
+        "--hil-suite",
+        str(suite_path),
+        "-k",
+        "static-seed1",
+        "-p",
+        "no:cacheprovider",
+    )
+    result.assert_outcomes(passed=1, deselected=3)
+
+
+def test_a_landing_outside_the_target_fails_with_one_line(
+    pytester, suite_path, monkeypatch, landing
+):
+    def fake(job):
+        return landing(job.scenario.name, job.seed, inside=False, deviation=0.42), None
+
+    monkeypatch.setattr(hil.pytest_plugin, "run_job", fake)
+    result = pytester.runpytest(*plugin_args(), "--hil-suite", str(suite_path), "-k", "linear")
+    result.assert_outcomes(failed=2, deselected=2)
+    result.stdout.fnmatch_lines(
+        ["linear-seed1: landed 42.0 cm from the centre, outside the target"]
+    )
+    assert "Traceback" not in result.stdout.str()
+
+
+def test_a_bad_suite_is_a_collection_error_of_one_line(pytester):
+    bad = pytester.makefile(".toml", bad='scenarios = ["moon"]\n')
+    result = pytester.runpytest(*plugin_args(), "--hil-suite", str(bad))
+    assert result.ret != 0
+    result.stdout.fnmatch_lines(["error: suite *bad.toml: scenarios?0?: expected a built-in*"])
