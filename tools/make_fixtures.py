@@ -48,7 +48,8 @@ def main() -> int:
             sum(f.stat().st_size for f in path.rglob("*")) if path.is_dir() else path.stat().st_size
         )
         print(
-            f"{path.relative_to(ROOT)}: {size / 1e6:.2f} MB, {result.frames} frames, {result.digest}"
+            f"{path.relative_to(ROOT)}: {size / 1e6:.2f} MB, {result.frames} frames, "
+            f"{result.digest}"
         )
         if size >= 2_000_000:
             print(f"error: {path} is {size} bytes, over the 2 MB fixture limit")
