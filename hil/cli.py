@@ -54,6 +54,9 @@ def _build_parser() -> argparse.ArgumentParser:
     land.add_argument("--geometry", choices=("linear", "exact"), default="linear")
     land.add_argument("--json", action="store_true", help="print one JSON object")
     land.add_argument("--record", metavar="PATH.mcap", help="record every stream of the run")
+    land.add_argument(
+        "--all-frames", action="store_true", help="record every 30 FPS frame, not just processed"
+    )
     land.add_argument("--force", action="store_true", help="let --record overwrite a file")
     land.set_defaults(func=_cmd_land)
 
@@ -145,9 +148,15 @@ def _cmd_land(args: argparse.Namespace) -> int:
             scenario.uav.speed_mps,
         )
         with McapWriter(args.record, overwrite=args.force, metadata=meta) as writer:
-            recorder = LandingRecorder(writer, profile_by_name(scenario.camera_profile))
+            profile = profile_by_name(scenario.camera_profile)
+            recorder = LandingRecorder(writer, profile, all_frames=args.all_frames)
             result = run_landing(
-                scenario, args.seed, policy, geometry=args.geometry, on_frame=recorder.record
+                scenario,
+                args.seed,
+                policy,
+                geometry=args.geometry,
+                on_frame=recorder.record,
+                on_camera=recorder.record_camera if args.all_frames else None,
             )
             writer.write_metadata("hil.result", {k: str(v) for k, v in result.to_json().items()})
     else:

@@ -9,9 +9,10 @@ leaving it out changes no output and saves most of the rendering time. With
 that they get on the wire, so the in-process run and a run over Zenoh see the same
 pixels; with 0 (the default) they travel raw, as on a ``sensor_msgs/Image`` topic.
 
-Random streams: the wind, the platform and the renderer's per-frame noise each draw
-from their own child of the scenario seed (`hil.sim.world.stream_rng`), so that
-changing the render options never moves the world's random draws. The scenery
+Random streams: the wind and the platform draw from their own children of the
+scenario seed (`hil.sim.world.stream_rng`), and each camera frame's render noise
+from a child of the render stream keyed by the frame's index (`frame_rng`), so that
+neither the render options nor rendering more frames moves any other draw. The scenery
 (ground texture and the sensor-noise tile) uses the fixed `SCENERY_SEED`: every
 run flies over the same ground, the texture is built once per process, and the
 noise still differs per seed through the per-frame offsets drawn from the render
@@ -24,6 +25,8 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+
+import numpy as np
 
 from hil import __version__
 from hil.core.camera import profile_by_name
@@ -39,7 +42,7 @@ from hil.policy.protocol import Policy
 from hil.sim.codec import encode_frame
 from hil.sim.render import PlatformPose, Renderer
 from hil.sim.scenario import Scenario
-from hil.sim.world import STREAM_RENDER, World, WorldState, stream_rng
+from hil.sim.world import STREAM_RENDER, World, WorldState
 
 __all__ = [
     "CAMERA_FPS",
@@ -47,6 +50,7 @@ __all__ = [
     "SCENERY_SEED",
     "LandingResult",
     "controller_params",
+    "frame_rng",
     "run_landing",
 ]
 
@@ -110,6 +114,15 @@ class LandingResult:
         return out
 
 
+def frame_rng(seed: int, index: int) -> np.random.Generator:
+    """The render-noise generator of camera frame ``index``.
+
+    One child of the seed's render stream per frame, so that a frame's noise does
+    not depend on which other frames were rendered.
+    """
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(STREAM_RENDER, index)))
+
+
 def controller_params(scenario: Scenario, geometry: str = "linear") -> ControllerParams:
     """The controller constants for a scenario (its commanded speed)."""
     return ControllerParams(
@@ -127,6 +140,7 @@ def run_landing(
     detector: Detector | None = None,
     on_step: Callable[[StepResult, World], None] | None = None,
     on_frame: Callable[[Frame, WorldState, StepResult, int], None] | None = None,
+    on_camera: Callable[[Frame, WorldState], None] | None = None,
 ) -> LandingResult:
     """Fly one closed-loop landing.
 
@@ -139,6 +153,9 @@ def run_landing(
         on_step: Called after each processed frame with the world now (for plots).
         on_frame: Called after each processed frame with the frame, the world at
             its capture, the step and the decision time (for recording).
+        on_camera: Called with every 30 FPS camera frame and the world at its
+            capture, processed or not; giving it renders every frame (for
+            recording the whole camera stream).
 
     Returns:
         The result, with the output digest.
@@ -149,7 +166,6 @@ def run_landing(
     profile = profile_by_name(scenario.camera_profile)
     world = World(scenario, seed)
     renderer = Renderer(profile, scenario.render, SCENERY_SEED)
-    render_rng = stream_rng(seed, STREAM_RENDER)
     pipeline = Pipeline(
         detector if detector is not None else HsvDetector(),
         policy,
@@ -161,24 +177,17 @@ def run_landing(
     timeout_ns = scenario.timeout_ns
     frames = lost = rejected = 0
     k = 0
-    while k * period <= timeout_ns:
-        t_decide = k * period
-        index = newest_frame_index(t_decide, CAMERA_FPS)
-        stamp = frame_stamp_ns(index, CAMERA_FPS)
-        world.advance_to(stamp)
-        if world.touchdown is not None:
-            break
-        captured = world.state
-        world.advance_to(t_decide)
-        if world.touchdown is not None:
-            break
-        uav, gimbal, platform = captured.uav, captured.gimbal, captured.platform
+    quality = scenario.render.jpeg_quality
+
+    def capture(index: int, stamp: int, state: WorldState) -> Frame:
+        """Render camera frame ``index`` from the world at its capture stamp."""
+        uav, gimbal, platform = state.uav, state.gimbal, state.platform
         image = renderer.render(
             (uav.x, uav.y, uav.z),
             uav.yaw_deg,
             gimbal.pitch_deg,
             PlatformPose(platform.x, platform.y, platform.heading_deg),
-            render_rng,
+            frame_rng(seed, index),
         )
         telemetry = Telemetry(
             height_m=uav.z,
@@ -186,12 +195,36 @@ def run_landing(
             yaw_deg=uav.yaw_deg,
             velocity_mps=(uav.vx, uav.vy),
         )
-        quality = scenario.render.jpeg_quality
         if quality > 0:
             fmt, data = encode_frame(image, quality)
-            frame = Frame(index, stamp, telemetry, format=fmt, data=data)
-        else:
-            frame = Frame(index, stamp, telemetry, image=image)
+            return Frame(index, stamp, telemetry, format=fmt, data=data)
+        return Frame(index, stamp, telemetry, image=image)
+
+    last_index = -1
+    touched = False
+    while k * period <= timeout_ns and not touched:
+        t_decide = k * period
+        index = newest_frame_index(t_decide, CAMERA_FPS)
+        # The world stops at every camera frame, rendered or not, so that recording
+        # all frames (on_camera) changes nothing in the run.
+        for n in range(last_index + 1, index + 1):
+            world.advance_to(frame_stamp_ns(n, CAMERA_FPS))
+            if world.touchdown is not None:
+                touched = True
+                break
+            if n == index or on_camera is not None:
+                state = world.state
+                shot = capture(n, frame_stamp_ns(n, CAMERA_FPS), state)
+                if on_camera is not None:
+                    on_camera(shot, state)
+                if n == index:
+                    frame, captured = shot, state
+        last_index = index
+        if touched:
+            break
+        world.advance_to(t_decide)
+        if world.touchdown is not None:
+            break
         result = pipeline.step(frame)
         digest.add_step(result)
         frames += 1

@@ -160,17 +160,32 @@ def _annotations(typename: str, points: list[dict[str, Any]], texts: list[dict[s
 class LandingRecorder:
     """Writes every stream of a closed-loop run to a `MessageSink`.
 
-    Use as ``run_landing(..., on_frame=recorder.record)``.
+    Use as ``run_landing(..., on_frame=recorder.record)``; to record the whole
+    30 FPS camera stream, not just the processed frames, make it with
+    ``all_frames=True`` and pass ``on_camera=recorder.record_camera`` as well.
     """
 
-    def __init__(self, sink: MessageSink, profile: CameraProfile) -> None:
+    def __init__(
+        self, sink: MessageSink, profile: CameraProfile, *, all_frames: bool = False
+    ) -> None:
         self.sink = sink
         self.profile = profile
+        self.all_frames = all_frames
         self.messages = 0
 
     def _put(self, topic: str, typename: str, msg: Any, log_ns: int, pub_ns: int) -> None:
         self.sink.write_message(topic, typename, encode(msg, typename), log_ns, pub_ns)
         self.messages += 1
+
+    def record_camera(self, frame: Frame, captured: WorldState) -> None:
+        """Record one camera frame with its CameraInfo and the state at its capture."""
+        stamp = frame.stamp_ns
+        topic, typename, msg = frame_message(frame)
+        self._put(topic, typename, msg, stamp, stamp)
+        info = camera_info_message(self.profile, stamp)
+        self._put(topics.CAMERA_INFO, topics.TOPIC_TYPES[topics.CAMERA_INFO], info, stamp, stamp)
+        state = uav_state_message(captured, frame.seq, stamp)
+        self._put(topics.UAV_STATE, topics.TOPIC_TYPES[topics.UAV_STATE], state, stamp, stamp)
 
     def record(self, frame: Frame, captured: WorldState, result: StepResult, t_ns: int) -> None:
         """Record one processed frame: its inputs at capture, its outputs at ``t_ns``.
@@ -182,15 +197,8 @@ class LandingRecorder:
             t_ns: The decision tick at which the outputs were sent.
         """
         stamp = frame.stamp_ns
-        topic, typename, msg = frame_message(frame)
-        self._put(topic, typename, msg, stamp, stamp)
-        info_type = topics.TOPIC_TYPES[topics.CAMERA_INFO]
-        self._put(
-            topics.CAMERA_INFO, info_type, camera_info_message(self.profile, stamp), stamp, stamp
-        )
-        state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
-        state = uav_state_message(captured, frame.seq, stamp)
-        self._put(topics.UAV_STATE, state_type, state, stamp, stamp)
+        if not self.all_frames:  # else record_camera has written it already
+            self.record_camera(frame, captured)
         for out_topic, out_type, out_msg in output_messages(result):
             self._put(out_topic, out_type, out_msg, t_ns, t_ns)
         timing_type = topics.TOPIC_TYPES[topics.STAGE_TIMING]

@@ -150,3 +150,37 @@ def test_replay_out_writes_the_replayed_outputs_beside_the_recorded_ones(
         assert "/replay" + topics.FLIGHT_CONTROL in reader.topics
         counts = reader.message_counts
     assert counts["/replay" + topics.FLIGHT_CONTROL] == counts[topics.FLIGHT_CONTROL]
+
+
+def test_a_full_30_fps_recording_replays_to_the_run_digest_with_or_without_outputs(
+    tmp_path, capsys
+):
+    scenario = tmp_path / "short.toml"
+    scenario.write_text(textwrap.dedent(SCENARIO).replace("timeout_s = 3.0", "timeout_s = 1.5"))
+    log = tmp_path / "all.mcap"
+    code = main(
+        ["land", "--scenario", str(scenario), "--record", str(log), "--all-frames", "--json"]
+    )
+    land = json.loads(capsys.readouterr()[0])
+    assert code == 1
+    with open_log(log) as reader:
+        assert reader.message_counts[topics.CAMERA_IMAGE] == 46  # frames 0..45 in [0, 1.5 s]
+        assert reader.message_counts[topics.FLIGHT_CONTROL] == land["frames_processed"]
+    full = replay(log)
+    assert full.frames == 46
+    assert full.digest == land["digest"]
+    assert full.divergent_frames == 0
+    bare = filtered(log, tmp_path / "bare.mcap", [topics.CAMERA_IMAGE, topics.UAV_STATE])
+    scheduled = replay(bare)
+    assert scheduled.frames_processed == land["frames_processed"]
+    assert scheduled.digest == land["digest"]
+
+
+def test_recording_every_frame_does_not_change_the_run(tmp_path, capsys):
+    scenario = tmp_path / "short.toml"
+    scenario.write_text(textwrap.dedent(SCENARIO).replace("timeout_s = 3.0", "timeout_s = 1.5"))
+    digests = []
+    for extra in ([], ["--record", str(tmp_path / "a.mcap"), "--all-frames"]):
+        main(["land", "--scenario", str(scenario), "--json", *extra])
+        digests.append(json.loads(capsys.readouterr()[0])["digest"])
+    assert digests[0] == digests[1]
