@@ -31,6 +31,7 @@ unit: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python tools/bench_pipeline.py
 	$(BIN)/python tools/bench_landing.py
+	$(BIN)/python tools/bench_replay.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis
