@@ -184,3 +184,38 @@ def test_recording_every_frame_does_not_change_the_run(tmp_path, capsys):
         main(["land", "--scenario", str(scenario), "--json", *extra])
         digests.append(json.loads(capsys.readouterr()[0])["digest"])
     assert digests[0] == digests[1]
+
+
+def corrupted_copy(src, dst, bad_topic, index):
+    """Copy a log, replacing the ``index``-th message of ``bad_topic`` with bytes that do
+    not decode."""
+    seen = 0
+    with open_log(src) as reader, McapWriter(dst, metadata=reader.metadata["hil"]) as writer:
+        for msg in reader.messages():
+            data = msg.data
+            if msg.topic == bad_topic:
+                if seen == index:
+                    data = data[:4] + b"\xff\xff\xff\x7f" + b"\x00" * 3
+                seen += 1
+            writer.write_message(
+                msg.topic, msg.typename, data, msg.log_time_ns, msg.publish_time_ns
+            )
+    return dst
+
+
+def test_a_message_that_does_not_decode_is_counted_and_skipped_and_the_rest_replays(
+    recorded, tmp_path, capsys
+):
+    log, land = recorded
+    bad = corrupted_copy(log, tmp_path / "bad.mcap", topics.CAMERA_IMAGE, 3)
+    result = replay(bad)
+    assert result.problems == 1
+    assert result.frames == land["frames_processed"] - 1
+    assert result.frames_processed == land["frames_processed"] - 1
+    code, out, err = run_cli(capsys, "replay", str(bad), "--json")
+    assert code == 0
+    assert json.loads(out)["problems"] == 1
+    code, out, err = run_cli(capsys, "replay", str(bad), "--strict")
+    assert code == 2
+    assert err.count("\n") == 1
+    assert err.startswith("error: ")
