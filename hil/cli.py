@@ -78,6 +78,19 @@ def _build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--json", action="store_true", help="print one JSON object")
     rep.set_defaults(func=_cmd_replay)
 
+    bud = sub.add_parser("budget", help="judge a log's stage timings against the FPS budget")
+    bud.add_argument("log", help="a log carrying hil_msgs/msg/StageTiming")
+    bud.add_argument("--fps", type=_positive, default=8.0, help="processed frame rate (8)")
+    bud.add_argument(
+        "--stage-budget",
+        action="append",
+        default=[],
+        metavar="STAGE=DURATION",
+        help="e.g. detect=50ms; repeatable",
+    )
+    bud.add_argument("--json", action="store_true", help="print one JSON object")
+    bud.set_defaults(func=_cmd_budget)
+
     scen = sub.add_parser("scenarios", help="list the built-in scenarios")
     scen.add_argument("--json", action="store_true", help="print a JSON list")
     scen.set_defaults(func=_cmd_scenarios)
@@ -244,6 +257,35 @@ def _replay_summary(r: ReplayResult) -> str:
     speed = (r.frames / r.wall_s) if r.wall_s > 0 else float("inf")
     lines.append(f"  wall        {r.wall_s:.2f} s ({speed:.0f} frames/s)")
     return "\n".join(lines)
+
+
+def _cmd_budget(args: argparse.Namespace) -> int:
+    from hil.budget import budget_from_log, parse_stage_budget
+
+    budgets = dict(parse_stage_budget(text) for text in args.stage_budget)
+    report = budget_from_log(args.log, args.fps, budgets)
+    if args.json:
+        print(json.dumps(report.to_json(), sort_keys=True))
+    else:
+        print(f"hil budget: {args.log}, {args.fps:g} FPS, {report.period_ns / 1e6:.1f} ms a frame")
+        print(f"  {'stage':<12} {'p50 ms':>8} {'p95 ms':>8} {'p99 ms':>8} {'max ms':>8}  budget")
+        rows = [*report.stages.items(), ("end-to-end", report.e2e)]
+        for name, st in rows:
+            budget = "" if st.budget_ns is None else f"{st.budget_ns / 1e6:.2f} ms"
+            if st.budget_ns is not None:
+                budget += "  ok" if st.within_budget else "  OVER"
+            print(
+                f"  {name:<12} {st.p50_ns / 1e6:>8.2f} {st.p95_ns / 1e6:>8.2f} "
+                f"{st.p99_ns / 1e6:>8.2f} {st.max_ns / 1e6:>8.2f}  {budget}"
+            )
+        print(f"  deadline misses {report.deadline_misses} of {report.e2e.count} frames")
+        verdict = "PASS" if report.passed else "FAIL"
+        if report.failed_stages:
+            verdict += ": over budget: " + ", ".join(report.failed_stages)
+        elif not report.passed:
+            verdict += ": deadline misses"
+        print(f"  verdict {verdict}")
+    return EXIT_OK if report.passed else EXIT_FAILED
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:

@@ -1,0 +1,68 @@
+"""``hil budget``: the 8 FPS latency verdict over the stage timings a log carries.
+
+Reads every ``hil_msgs/msg/StageTiming`` message (one per processed frame: stage
+names and wall-clock durations) and judges them with `hil.core.budget`. End to end
+is, per frame, the sum of its stages; a log whose timings include a ``transport``
+or ``apply`` stage (a run over Zenoh, where the bridge stamps when it applied the
+command) therefore measures capture → command applied, and a log from an
+in-process run measures the runner's own work.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+from pathlib import Path
+
+from hil import topics
+from hil.core.budget import BudgetReport, budget_report
+from hil.errors import UsageError
+from hil.log.reader import open_log
+
+__all__ = ["budget_from_log", "parse_duration_ns", "parse_stage_budget"]
+
+_DURATION = re.compile(r"^\s*([0-9]*\.?[0-9]+)\s*(ns|us|µs|ms|s)\s*$")
+_UNIT_NS = {"ns": 1, "us": 1_000, "µs": 1_000, "ms": 1_000_000, "s": 1_000_000_000}
+
+
+def parse_duration_ns(text: str) -> int:
+    """Parse ``50ms``, ``1.5 ms``, ``800us``, ``0.1s`` into nanoseconds."""
+    m = _DURATION.match(text)
+    if m is None:
+        raise UsageError(f"bad duration {text!r}, expected a number with ns, us, ms or s")
+    return round(float(m.group(1)) * _UNIT_NS[m.group(2)])
+
+
+def parse_stage_budget(text: str) -> tuple[str, int]:
+    """Parse ``--stage-budget detect=50ms``."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise UsageError(f"bad --stage-budget {text!r}, expected STAGE=DURATION, e.g. detect=50ms")
+    return name.strip(), parse_duration_ns(value)
+
+
+def budget_from_log(
+    path: str | Path, fps: float = 8.0, stage_budgets_ns: Mapping[str, int] | None = None
+) -> BudgetReport:
+    """Judge the stage timings recorded in a log.
+
+    Raises:
+        UsageError: The log has no stage timings.
+    """
+    stages: dict[str, list[int]] = {}
+    e2e: list[int] = []
+    with open_log(path) as reader:
+        for msg in reader.messages(topics=[topics.STAGE_TIMING]):
+            timing = msg.decode()
+            durations = [int(d) for d in timing.duration_ns]
+            for name, d in zip(timing.stage, durations, strict=True):
+                stages.setdefault(str(name), []).append(d)
+            e2e.append(sum(durations))
+    if not e2e:
+        raise UsageError(f"{path}: no {topics.STAGE_TIMING} messages to judge")
+    unknown = set(stage_budgets_ns or {}) - set(stages)
+    if unknown:
+        raise UsageError(
+            f"--stage-budget names {sorted(unknown)}, but {path} times only {sorted(stages)}"
+        )
+    return budget_report(stages, e2e, fps, stage_budgets_ns)
