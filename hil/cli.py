@@ -67,6 +67,9 @@ def _build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--end", type=_non_negative, help="window end, s from the log start")
     rep.add_argument("--topic-map", metavar="FILE", help="TOML naming the log's topics")
     rep.add_argument(
+        "--topics", metavar="T1,T2", help="read only these topics (camera and telemetry included)"
+    )
+    rep.add_argument(
         "--policy", default="baseline", help="the controller: baseline[:no-BRANCH,...]"
     )
     rep.add_argument("--geometry", choices=("linear", "exact"), help="default: the log's")
@@ -214,6 +217,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         "start_s": args.start,
         "end_s": args.end,
         "rate": args.rate,
+        "only_topics": None if args.topics is None else [t for t in args.topics.split(",") if t],
         "strict": args.strict,
         "policy": _policy(args.policy),
     }

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -160,7 +160,7 @@ def _first_difference(a: Any, b: Any, prefix: str = "") -> tuple[str, object, ob
 
 def _frame_from(msg: LogMessage, telemetry: Telemetry, seq: int) -> Frame:
     """Build the pipeline's `Frame` from a camera message."""
-    decoded = decode(msg.data, msg.typename)
+    decoded = msg.decode()
     stamp = stamp_ns(decoded.header)
     if msg.typename == "sensor_msgs/msg/Image":
         enc = decoded.encoding.lower()
@@ -197,6 +197,7 @@ def replay(
     start_s: float | None = None,
     end_s: float | None = None,
     rate: float | None = None,
+    only_topics: Collection[str] | None = None,
     strict: bool = False,
     policy: Policy | None = None,
     speed_mps: float | None = None,
@@ -212,6 +213,8 @@ def replay(
         end_s: Window end, seconds from the log start (exclusive).
         rate: Pace against the wall clock at this multiple of real time; None runs
             lockstep, as fast as possible.
+        only_topics: Read only these topics (``--topics``): they must include the
+            camera and telemetry topics; recorded outputs left out are not compared.
         strict: Make the first bad record fatal.
         policy: The policy (default: the baseline controller).
         speed_mps: Speed of the forward/side branches; default: the recording's
@@ -242,20 +245,27 @@ def replay(
                 f"{log_path}: no telemetry topic {telemetry_topic!r}; "
                 f"the log has {sorted(reader.topics)}"
             )
+        if only_topics is not None:
+            missing = [t for t in (camera, telemetry_topic) if t not in only_topics]
+            if missing:
+                raise ReplayError(
+                    f"--topics {','.join(sorted(only_topics))} leaves out {', '.join(missing)}, "
+                    "which the replay needs (camera and telemetry)"
+                )
         t0 = reader.start_ns
         start_ns = None if start_s is None else t0 + round(start_s * 1e9)
         end_ns = None if end_s is None else t0 + round(end_s * 1e9)
         output_topics = [
             t
             for t in (tmap.detection, tmap.estimate, tmap.flight_control, tmap.gimbal)
-            if t in reader.topics
+            if t in reader.topics and (only_topics is None or t in only_topics)
         ]
 
         # Pass 1: the recorded outputs, keyed by the capture stamp they descend from.
         recorded: dict[int, dict[str, tuple[str, bytes]]] = {}
         seqs: dict[int, int] = {}
         for msg in reader.messages(topics=output_topics, start_ns=start_ns, end_ns=None):
-            d = decode(msg.data, msg.typename)
+            d = msg.decode()
             s = stamp_ns(d.header)
             recorded.setdefault(s, {})[_ours(tmap, msg.topic)] = (msg.typename, msg.data)
             seqs[s] = int(d.frame_seq)
@@ -286,7 +296,7 @@ def replay(
 
         def process(msg: LogMessage, index: int) -> None:
             nonlocal processed, no_tel, compared, divergent, first, paced_from
-            stamp = stamp_ns(decode(msg.data, msg.typename).header)
+            stamp = stamp_ns(msg.decode().header)
             tel = tel_by_stamp.get(stamp)
             if tel is None and latest_tel is not None and latest_tel[0] <= stamp:
                 tel = latest_tel[1]
@@ -329,7 +339,7 @@ def replay(
                 _, waiting, index = pending.pop(0)
                 process(waiting, index)
             if msg.topic == telemetry_topic:
-                d = decode(msg.data, msg.typename)
+                d = msg.decode()
                 s = stamp_ns(d.header)
                 tel = _telemetry_of(d)
                 tel_by_stamp[s] = tel
@@ -339,7 +349,7 @@ def replay(
                     latest_tel = (s, tel)
                 continue
             frames += 1
-            s = stamp_ns(decode(msg.data, msg.typename).header)
+            s = stamp_ns(msg.decode().header)
             if processed_stamps is not None:
                 if s in processed_stamps:
                     pending.append((msg.log_time_ns, msg, frames - 1))

@@ -219,3 +219,32 @@ def test_a_message_that_does_not_decode_is_counted_and_skipped_and_the_rest_repl
     assert code == 2
     assert err.count("\n") == 1
     assert err.startswith("error: ")
+
+
+def test_topics_limits_what_is_read_and_compared_and_must_keep_camera_and_telemetry(
+    recorded, capsys
+):
+    log, land = recorded
+    keep = ",".join([topics.CAMERA_IMAGE, topics.UAV_STATE, topics.FLIGHT_CONTROL])
+    code, out, _ = run_cli(capsys, "replay", str(log), "--topics", keep, "--json")
+    payload = json.loads(out)
+    assert code == 0
+    assert payload["digest"] == land["digest"]
+    assert payload["compared_frames"] == payload["frames_processed"]
+    code, _, err = run_cli(capsys, "replay", str(log), "--topics", topics.UAV_STATE)
+    assert code == 2
+    assert topics.CAMERA_IMAGE in err
+
+
+def test_a_raw_image_recording_replays_to_the_run_digest(tmp_path, capsys):
+    scenario = tmp_path / "raw.toml"
+    scenario.write_text("[run]\ntimeout_s = 0.5\n")
+    log = tmp_path / "raw.mcap"
+    main(["land", "--scenario", str(scenario), "--record", str(log), "--json"])
+    land = json.loads(capsys.readouterr()[0])
+    with open_log(log) as reader:
+        assert reader.topics[topics.CAMERA_IMAGE_RAW] == "sensor_msgs/msg/Image"
+    result = replay(log)
+    assert result.frames_processed == land["frames_processed"] > 0
+    assert result.digest == land["digest"]
+    assert result.divergent_frames == 0
