@@ -8,11 +8,60 @@ found and where. The CLI prints that line as ``error: <message>`` and exits 2.
 
 from __future__ import annotations
 
-__all__ = ["FieldError", "HilError", "UsageError"]
+__all__ = ["FieldError", "HilError", "SourceError", "UsageError"]
 
 
 class HilError(Exception):
     """Base class of every error hil raises for bad input."""
+
+
+class SourceError(HilError):
+    """A file (or other named source) with a key whose value is not what was expected.
+
+    Subclasses set `kind`; the message is one line, ``<kind> <source>: <key>:
+    expected <expected>, found <found>``. Pickles with its fields.
+
+    Attributes:
+        source: The file (a path, or a name asked for).
+        key: The offending key (empty for the whole file).
+        expected: What a valid value looks like.
+        found: The value found (shown with ``repr``).
+        found_text: How the found value is shown, when ``repr`` is not the right way
+            (``unknown key 'x'``, ``no such file``).
+    """
+
+    kind = "file"
+
+    def __init__(
+        self,
+        source: str,
+        key: str,
+        expected: str,
+        found: object,
+        *,
+        found_text: str | None = None,
+    ) -> None:
+        self.source = source
+        self.key = key
+        self.expected = expected
+        self.found = found
+        self.found_text = found_text if found_text is not None else repr(found)
+        where = f"{self.kind} {source}: {key}" if key else f"{self.kind} {source}"
+        # repr() escapes newlines; found_text is ours, so the message stays one line.
+        super().__init__(f"{where}: expected {expected}, found {self.found_text}")
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (
+            _rebuild_source_error,
+            (type(self), self.source, self.key, self.expected, self.found, self.found_text),
+        )
+
+
+def _rebuild_source_error(
+    cls: type[SourceError], source: str, key: str, expected: str, found: object, found_text: str
+) -> SourceError:
+    """Unpickle a `SourceError` (its keyword-only argument needs a helper)."""
+    return cls(source, key, expected, found, found_text=found_text)
 
 
 class UsageError(HilError):

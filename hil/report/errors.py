@@ -2,51 +2,15 @@
 
 from __future__ import annotations
 
-from hil.errors import HilError
+from hil.errors import SourceError
 
 __all__ = ["GoldenManifestError", "ReportError", "ResultsFormatError", "SuiteError"]
 
 
-class ReportError(HilError):
-    """Base class of errors raised by `hil.report`."""
+class ReportError(SourceError):
+    """Base class of errors raised by `hil.report` (one line naming file and key)."""
 
     kind = "report"
-
-    def __init__(
-        self,
-        source: str,
-        key: str,
-        expected: str,
-        found: object,
-        *,
-        found_text: str | None = None,
-    ) -> None:
-        self.source = source
-        self.key = key
-        self.expected = expected
-        self.found = found
-        self.found_text = found_text if found_text is not None else repr(found)
-        where = f"{self.kind} {source}: {key}" if key else f"{self.kind} {source}"
-        # repr() escapes newlines; found_text is ours, so the message stays one line.
-        super().__init__(f"{where}: expected {expected}, found {self.found_text}")
-
-    def __reduce__(self) -> tuple[object, ...]:
-        return (
-            _rebuild,
-            (type(self), self.source, self.key, self.expected, self.found, self.found_text),
-        )
-
-
-def _rebuild(
-    cls: type[ReportError],
-    source: str,
-    key: str,
-    expected: str,
-    found: object,
-    found_text: str,
-) -> ReportError:
-    """Unpickle a `ReportError` (its keyword-only argument needs a helper)."""
-    return cls(source, key, expected, found, found_text=found_text)
 
 
 class SuiteError(ReportError):

@@ -13,11 +13,11 @@ release decides differently, frame for frame, from the one that made the manifes
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 from hil.report.errors import GoldenManifestError
+from hil.tomlfile import parse_toml
 
 __all__ = ["GoldenCheck", "GoldenLog", "check_golden", "format_golden", "load_manifest"]
 
@@ -61,11 +61,10 @@ def load_manifest(path: str | Path) -> list[GoldenLog]:
     """
     source = Path(path)
     try:
-        data = tomllib.loads(source.read_text())
+        text = source.read_text()
     except FileNotFoundError:
         raise _bad(source, "", "an existing golden manifest", "no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise _bad(source, "", "valid TOML", str(exc)) from None
+    data = parse_toml(text, str(source), GoldenManifestError)
     entries = data.get("log")
     if not isinstance(entries, list) or not entries:
         raise _bad(source, "log", "one or more [[log]] tables", entries)

@@ -37,9 +37,7 @@ import dataclasses
 import json
 import math
 import os
-import re
 import time
-import tomllib
 import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
@@ -61,6 +59,7 @@ from hil.report.table import Totals, paper_table, totals, wilson_interval
 from hil.sim.errors import ScenarioError
 from hil.sim.scenario import Scenario, load_scenario
 from hil.sim.world import World
+from hil.tomlfile import parse_toml
 
 __all__ = [
     "DETECTORS",
@@ -489,17 +488,7 @@ def _load_scenarios(
 
 
 def _toml(text: str, source: str) -> dict[str, Any]:
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        message = str(exc)
-        where = re.search(r"\s*\(at (line \d+, column \d+|end of document)\)\s*$", message)
-        key = where.group(1) if where else ""
-        if key == "end of document":
-            key = f"line {text.count(chr(10)) + 1}, end of file"
-        reason = message[: where.start()] if where else message
-        reason = reason[:1].lower() + reason[1:]
-        raise SuiteError(source, key, "valid TOML", reason, found_text=reason) from None
+    return parse_toml(text, source, SuiteError)
 
 
 def parse_suite(

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hil.errors import FieldError, HilError
+from hil.errors import FieldError, HilError, SourceError
 
 __all__ = ["RenderError", "ScenarioError", "SimError"]
 
@@ -11,7 +11,7 @@ class SimError(HilError):
     """Base class of errors raised by `hil.sim`."""
 
 
-class ScenarioError(SimError):
+class ScenarioError(SimError, SourceError):
     """A scenario that cannot be loaded: bad TOML, unknown key, wrong type or value.
 
     The message is one line, ``scenario <source>: <key>: expected <expected>, found
@@ -28,23 +28,7 @@ class ScenarioError(SimError):
             (``unknown key 'x'``, ``no such file``).
     """
 
-    def __init__(
-        self,
-        source: str,
-        key: str,
-        expected: str,
-        found: object,
-        *,
-        found_text: str | None = None,
-    ) -> None:
-        self.source = source
-        self.key = key
-        self.expected = expected
-        self.found = found
-        self.found_text = found_text if found_text is not None else repr(found)
-        where = f"scenario {source}: {key}" if key else f"scenario {source}"
-        # repr() escapes newlines; found_text is ours, so the message stays one line.
-        super().__init__(f"{where}: expected {expected}, found {self.found_text}")
+    kind = "scenario"
 
 
 class RenderError(SimError, FieldError):

@@ -54,8 +54,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import re
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
@@ -67,6 +65,7 @@ from hil.sim.errors import ScenarioError
 from hil.sim.platform import MOTIONS, PlatformMotion, PlatformParams
 from hil.sim.render_options import RenderOptions
 from hil.sim.wind import WindParams
+from hil.tomlfile import parse_toml
 
 __all__ = [
     "GROUNDS",
@@ -362,17 +361,7 @@ def parse_scenario(text: str, source: str = "<string>", default_name: str = "sce
     Raises:
         ScenarioError: The text is not valid TOML or not a valid scenario.
     """
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        message = str(exc)
-        where = re.search(r"\s*\(at (line \d+, column \d+|end of document)\)\s*$", message)
-        key = where.group(1) if where else ""
-        if key == "end of document":
-            key = f"line {text.count(chr(10)) + 1}, end of file"
-        reason = message[: where.start()] if where else message
-        reason = reason[:1].lower() + reason[1:]
-        raise ScenarioError(source, key, "valid TOML", reason, found_text=reason) from None
+    doc = parse_toml(text, source, ScenarioError)
 
     top = _read_table(source, None, doc, _TOP_KEYS)
     sections: dict[str, dict[str, Any]] = {}
