@@ -1,0 +1,229 @@
+"""Zenoh session settings: peer mode on loopback, multicast scouting off (DESIGN §7).
+
+`ZenohConfig` holds what hil lets a user choose (``--listen``, ``--connect``, the mode,
+the ROS domain) and builds a `zenoh.Config` from it. Nothing is read from the
+environment (``ZENOH_CONFIG`` is ignored), so a test's sessions stay on the loopback
+ports it picked. Endpoints are checked before Zenoh sees them, so a typo such as
+``tcp/nohost`` is a one-line error, not a Zenoh trace.
+
+Example:
+    >>> config = ZenohConfig.loopback(7447)
+    >>> config.listen, config.multicast_scouting
+    (('tcp/127.0.0.1:7447',), False)
+    >>> ZenohConfig(connect=config.listen).connect
+    ('tcp/127.0.0.1:7447',)
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import json
+import re
+import socket
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import zenoh
+
+from hil.bus.errors import BusConfigError, EndpointError
+
+__all__ = [
+    "LOOPBACK",
+    "ZenohConfig",
+    "free_loopback_port",
+    "validate_endpoint",
+]
+
+#: The address every default endpoint binds to.
+LOOPBACK = "127.0.0.1"
+
+_MODES = ("peer", "client")
+_IP_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")
+_OTHER_PROTOCOLS = ("unixsock-stream", "unixpipe", "serial", "vsock")
+_ENDPOINT = re.compile(r"^(?P<proto>[A-Za-z][A-Za-z0-9-]*)/(?P<addr>[^?#]*)(?P<rest>[?#].*)?$")
+_HOSTNAME = re.compile(
+    r"^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$"
+)
+
+
+def validate_endpoint(endpoint: str) -> str:
+    """Return ``endpoint`` if it is a well-formed Zenoh endpoint, else raise.
+
+    An endpoint is ``<protocol>/<address>``, optionally followed by ``?metadata`` or
+    ``#config``. For the IP protocols (tcp, udp, tls, quic, ws) the address is
+    ``<host>:<port>``: an IPv4 address, a bracketed IPv6 address or a host name, and a
+    port in 0–65535 (0: any free port, for listening).
+
+    Args:
+        endpoint: E.g. ``tcp/127.0.0.1:7447`` or ``tcp/[::1]:7447``.
+
+    Returns:
+        ``endpoint`` unchanged.
+
+    Raises:
+        EndpointError: It is malformed (``tcp/nohost``, ``tcp/1.2.3.4:99999``, ``foo/x``).
+    """
+    match = _ENDPOINT.match(endpoint)
+    if match is None:
+        raise EndpointError(endpoint, "no '<protocol>/' prefix")
+    proto, addr = match["proto"], match["addr"]
+    if proto in _OTHER_PROTOCOLS:
+        if not addr:
+            raise EndpointError(endpoint, f"no address after '{proto}/'")
+        return endpoint
+    if proto not in _IP_PROTOCOLS:
+        known = ", ".join(_IP_PROTOCOLS + _OTHER_PROTOCOLS)
+        raise EndpointError(endpoint, f"unknown protocol {proto!r} (known: {known})")
+    host, sep, port = addr.rpartition(":")
+    if not sep or not host:
+        raise EndpointError(endpoint, f"no <host>:<port> after '{proto}/'")
+    if not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise EndpointError(endpoint, f"port {port!r} is not a number in 0-65535")
+    if not _valid_host(host):
+        raise EndpointError(endpoint, f"host {host!r} is not an IP address or a host name")
+    return endpoint
+
+
+def _valid_host(host: str) -> bool:
+    """Return whether ``host`` is IPv4, bracketed IPv6 or a DNS host name."""
+    if host.startswith("[") and host.endswith("]"):
+        try:
+            ipaddress.IPv6Address(host[1:-1].split("%")[0])
+        except ValueError:
+            return False
+        return True
+    if re.fullmatch(r"[0-9.]+", host):
+        try:
+            ipaddress.IPv4Address(host)
+        except ValueError:
+            return False
+        return True
+    return _HOSTNAME.match(host) is not None
+
+
+def free_loopback_port() -> int:
+    """Return a TCP port on 127.0.0.1 that was free a moment ago.
+
+    The OS picks it; another process may take it before it is used, so callers that
+    must not race (the ``hil up`` supervisor) should retry on `SessionError`.
+
+    Returns:
+        The port number.
+    """
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind((LOOPBACK, 0))
+        return int(sock.getsockname()[1])
+
+
+def _endpoints(field: str, values: Iterable[str]) -> tuple[str, ...]:
+    """Validate a list of endpoints given for ``field``."""
+    if isinstance(values, str):
+        raise BusConfigError(field, values, "a list of endpoints, not one string")
+    return tuple(validate_endpoint(str(value)) for value in values)
+
+
+@dataclass(frozen=True)
+class ZenohConfig:
+    """How a hil process joins Zenoh.
+
+    Attributes:
+        mode: ``peer`` (the default: sessions talk to each other directly) or
+            ``client`` (through a router; needs at least one connect endpoint).
+        listen: Endpoints a peer listens on; by default loopback on a port the OS
+            picks. Ignored in client mode.
+        connect: Endpoints to connect to (another peer's listen endpoint, a router).
+        multicast_scouting: Whether to discover peers by UDP multicast. Off by default
+            (DESIGN §7): discovery is by the configured endpoints and gossip only.
+        domain_id: The ROS domain id, the first chunk of every key expression.
+    """
+
+    mode: Literal["peer", "client"] = "peer"
+    listen: tuple[str, ...] = (f"tcp/{LOOPBACK}:0",)
+    connect: tuple[str, ...] = ()
+    multicast_scouting: bool = False
+    domain_id: int = 0
+
+    def __post_init__(self) -> None:
+        if self.mode not in _MODES:
+            raise BusConfigError("mode", self.mode, "'peer' or 'client'")
+        object.__setattr__(self, "listen", _endpoints("listen", self.listen))
+        object.__setattr__(self, "connect", _endpoints("connect", self.connect))
+        if self.mode == "client" and not self.connect:
+            raise BusConfigError("connect", self.connect, "at least one endpoint in client mode")
+        if not isinstance(self.multicast_scouting, bool):
+            raise BusConfigError("multicast_scouting", self.multicast_scouting, "true or false")
+        domain = self.domain_id
+        if isinstance(domain, bool) or not isinstance(domain, int) or domain < 0:
+            raise BusConfigError("domain_id", domain, "a non-negative integer")
+
+    @classmethod
+    def loopback(cls, port: int = 0, *, connect: Sequence[str] = ()) -> ZenohConfig:
+        """Return a peer config that listens on ``tcp/127.0.0.1:<port>``.
+
+        Args:
+            port: The port to listen on; 0 lets the OS pick one.
+            connect: Endpoints to connect to as well.
+
+        Returns:
+            The config.
+        """
+        return cls(listen=(f"tcp/{LOOPBACK}:{port}",), connect=tuple(connect))
+
+    @classmethod
+    def from_options(
+        cls,
+        *,
+        listen: Sequence[str] = (),
+        connect: Sequence[str] = (),
+        mode: str = "peer",
+        domain_id: int = 0,
+    ) -> ZenohConfig:
+        """Build a config from command-line options (``--listen``, ``--connect``).
+
+        Args:
+            listen: ``--listen`` values; none means loopback on a free port (peer mode).
+            connect: ``--connect`` values.
+            mode: ``peer`` or ``client``.
+            domain_id: The ROS domain id.
+
+        Returns:
+            The config.
+
+        Raises:
+            EndpointError: An endpoint is malformed.
+            BusConfigError: The mode or domain id is not usable.
+        """
+        if mode not in _MODES:
+            raise BusConfigError("mode", mode, "'peer' or 'client'")
+        default_listen = (f"tcp/{LOOPBACK}:0",) if mode == "peer" else ()
+        return cls(
+            mode="peer" if mode == "peer" else "client",
+            listen=tuple(listen) or default_listen,
+            connect=tuple(connect),
+            domain_id=domain_id,
+        )
+
+    def describe(self) -> str:
+        """Return a short text of the mode and endpoints, for messages and logs."""
+        parts: list[str] = [self.mode]
+        if self.mode == "peer" and self.listen:
+            parts.append("listen " + ",".join(self.listen))
+        if self.connect:
+            parts.append("connect " + ",".join(self.connect))
+        return ", ".join(parts)
+
+    def to_zenoh(self) -> zenoh.Config:
+        """Return the `zenoh.Config` for these settings.
+
+        Returns:
+            A fresh Zenoh config (the defaults of zenoh 1.x, with mode, endpoints and
+            multicast scouting set).
+        """
+        config = zenoh.Config()
+        config.insert_json5("mode", json.dumps(self.mode))
+        if self.mode == "peer":
+            config.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+        config.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+        config.insert_json5("scouting/multicast/enabled", json.dumps(self.multicast_scouting))
+        return config

@@ -1,0 +1,105 @@
+"""Zenoh session settings of `hil.bus.config`."""
+
+from __future__ import annotations
+
+import json
+import pickle
+
+import pytest
+
+from hil.bus import (
+    BusConfigError,
+    BusError,
+    EndpointError,
+    ZenohConfig,
+    free_loopback_port,
+    validate_endpoint,
+)
+
+
+def test_the_default_is_a_peer_on_loopback_with_multicast_off():
+    config = ZenohConfig()
+    assert config.mode == "peer"
+    assert config.listen == ("tcp/127.0.0.1:0",)
+    assert config.connect == ()
+    assert config.multicast_scouting is False
+    assert config.domain_id == 0
+
+
+def test_the_zenoh_config_carries_mode_endpoints_and_scouting():
+    zconfig = ZenohConfig.loopback(7447, connect=["tcp/127.0.0.1:7448"]).to_zenoh()
+    assert json.loads(zconfig.get_json("mode")) == "peer"
+    assert json.loads(zconfig.get_json("listen/endpoints")) == ["tcp/127.0.0.1:7447"]
+    assert json.loads(zconfig.get_json("connect/endpoints")) == ["tcp/127.0.0.1:7448"]
+    assert json.loads(zconfig.get_json("scouting/multicast/enabled")) is False
+
+
+def test_a_client_needs_a_connect_endpoint_and_does_not_listen():
+    with pytest.raises(BusConfigError, match="connect"):
+        ZenohConfig(mode="client")
+    config = ZenohConfig.from_options(mode="client", connect=["tcp/10.0.0.1:7447"])
+    assert config.listen == ()
+    assert json.loads(config.to_zenoh().get_json("mode")) == "client"
+
+
+def test_options_without_listen_default_to_loopback():
+    config = ZenohConfig.from_options(connect=["tcp/192.168.1.2:7447"])
+    assert config.listen == ("tcp/127.0.0.1:0",)
+    assert config.connect == ("tcp/192.168.1.2:7447",)
+
+
+@pytest.mark.parametrize(
+    "endpoint",
+    [
+        "tcp/127.0.0.1:7447",
+        "tcp/127.0.0.1:0",
+        "udp/10.0.0.2:7447",
+        "tcp/[::1]:7447",
+        "tcp/jetson.local:7447",
+        "tls/example.com:443?iface=eth0",
+        "unixsock-stream//tmp/zenoh.sock",
+    ],
+)
+def test_well_formed_endpoints_are_accepted(endpoint):
+    assert validate_endpoint(endpoint) == endpoint
+
+
+@pytest.mark.parametrize(
+    ("endpoint", "problem"),
+    [
+        ("tcp/nohost", "no <host>:<port>"),
+        ("127.0.0.1:7447", "no '<protocol>/' prefix"),
+        ("tcp/127.0.0.1:99999", "port '99999'"),
+        ("tcp/127.0.0.1:http", "port 'http'"),
+        ("tcp/300.1.1.1:7447", "host '300.1.1.1'"),
+        ("tcp/[zz]:7447", "host '[zz]'"),
+        ("carrier-pigeon/x:1", "unknown protocol"),
+    ],
+)
+def test_a_malformed_endpoint_is_a_one_line_error(endpoint, problem):
+    with pytest.raises(EndpointError) as info:
+        ZenohConfig(connect=(endpoint,))
+    message = str(info.value)
+    assert problem in message
+    assert repr(endpoint) in message
+    assert "\n" not in message
+    assert isinstance(info.value, BusError)
+    assert str(pickle.loads(pickle.dumps(info.value))) == message
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"mode": "router"}, "mode"),
+        ({"domain_id": -1}, "domain_id"),
+        ({"domain_id": True}, "domain_id"),
+        ({"listen": "tcp/127.0.0.1:1"}, "listen"),
+    ],
+)
+def test_bad_values_name_their_field(kwargs, field):
+    with pytest.raises(BusConfigError, match=f"bad Zenoh config: {field}="):
+        ZenohConfig(**kwargs)
+
+
+def test_a_free_loopback_port_is_a_port_number():
+    assert 0 < free_loopback_port() < 65536
