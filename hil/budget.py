@@ -43,18 +43,26 @@ def parse_stage_budget(text: str) -> tuple[str, int]:
 
 def budget_from_log(
     path: str | Path, fps: float = 8.0, stage_budgets_ns: Mapping[str, int] | None = None
-) -> BudgetReport:
+) -> tuple[BudgetReport, int]:
     """Judge the stage timings recorded in a log.
 
+    Returns:
+        The report, and how many malformed timing messages (stage names and
+        durations of different lengths, negative durations) were counted and skipped.
+
     Raises:
-        UsageError: The log has no stage timings.
+        UsageError: The log has no usable stage timings.
     """
     stages: dict[str, list[int]] = {}
     e2e: list[int] = []
+    skipped = 0
     with open_log(path) as reader:
         for msg in reader.messages(topics=[topics.STAGE_TIMING]):
             timing = msg.decode()
             durations = [int(d) for d in timing.duration_ns]
+            if len(durations) != len(timing.stage) or any(d < 0 for d in durations):
+                skipped += 1
+                continue
             for name, d in zip(timing.stage, durations, strict=True):
                 stages.setdefault(str(name), []).append(d)
             e2e.append(sum(durations))
@@ -65,4 +73,4 @@ def budget_from_log(
         raise UsageError(
             f"--stage-budget names {sorted(unknown)}, but {path} times only {sorted(stages)}"
         )
-    return budget_report(stages, e2e, fps, stage_budgets_ns)
+    return budget_report(stages, e2e, fps, stage_budgets_ns), skipped

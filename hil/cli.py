@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import math
 import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, NoReturn
@@ -78,6 +79,9 @@ def _build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--force", action="store_true", help="let --out overwrite a file")
     rep.add_argument("--strict", action="store_true", help="make a bad record fatal")
     rep.add_argument("--expect-digest", metavar="HEX", help="exit 1 when the digest differs")
+    rep.add_argument(
+        "--fail-on-divergence", action="store_true", help="exit 1 when any frame's outputs differ"
+    )
     rep.add_argument("--json", action="store_true", help="print one JSON object")
     rep.set_defaults(func=_cmd_replay)
 
@@ -130,7 +134,7 @@ def _number(text: str, low: float, strict: bool) -> float:
         value = float(text)
     except ValueError:
         value = float("nan")
-    if not (value > low if strict else value >= low):
+    if not math.isfinite(value) or not (value > low if strict else value >= low):
         bound = f"> {low:g}" if strict else f">= {low:g}"
         raise argparse.ArgumentTypeError(f"expected a number {bound}, found {text!r}")
     return value
@@ -162,6 +166,7 @@ def _cmd_land(args: argparse.Namespace) -> int:
             policy.name,
             args.geometry,
             scenario.uav.speed_mps,
+            scenario.camera_profile,
         )
         with McapWriter(args.record, overwrite=args.force, metadata=meta) as writer:
             profile = profile_by_name(scenario.camera_profile)
@@ -210,6 +215,8 @@ def _land_summary(r: LandingResult) -> str:
 def _cmd_replay(args: argparse.Namespace) -> int:
     from hil.replay import replay, write_replay
 
+    if args.start is not None and args.end is not None and args.end <= args.start:
+        raise UsageError(f"hil replay: --end {args.end:g} must be after --start {args.start:g}")
     kwargs = {
         "speed_mps": args.speed,
         "geometry": args.geometry,
@@ -229,6 +236,9 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         print(json.dumps(result.to_json(), sort_keys=True))
     else:
         print(_replay_summary(result))
+    if args.fail_on_divergence and result.divergent_frames:
+        print(f"{result.divergent_frames} divergent frames", file=sys.stderr)
+        return EXIT_FAILED
     if args.expect_digest and args.expect_digest.lower() != result.digest:
         print(
             f"digest mismatch: expected {args.expect_digest}, replayed {result.digest}",
@@ -267,9 +277,9 @@ def _cmd_budget(args: argparse.Namespace) -> int:
     from hil.budget import budget_from_log, parse_stage_budget
 
     budgets = dict(parse_stage_budget(text) for text in args.stage_budget)
-    report = budget_from_log(args.log, args.fps, budgets)
+    report, skipped = budget_from_log(args.log, args.fps, budgets)
     if args.json:
-        print(json.dumps(report.to_json(), sort_keys=True))
+        print(json.dumps({**report.to_json(), "skipped_messages": skipped}, sort_keys=True))
     else:
         print(f"hil budget: {args.log}, {args.fps:g} FPS, {report.period_ns / 1e6:.1f} ms a frame")
         print(f"  {'stage':<12} {'p50 ms':>8} {'p95 ms':>8} {'p99 ms':>8} {'max ms':>8}  budget")
@@ -283,6 +293,8 @@ def _cmd_budget(args: argparse.Namespace) -> int:
                 f"{st.p99_ns / 1e6:>8.2f} {st.max_ns / 1e6:>8.2f}  {budget}"
             )
         print(f"  deadline misses {report.deadline_misses} of {report.e2e.count} frames")
+        if skipped:
+            print(f"  skipped   {skipped} malformed timing messages")
         verdict = "PASS" if report.passed else "FAIL"
         if report.failed_stages:
             verdict += ": over budget: " + ", ".join(report.failed_stages)

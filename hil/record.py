@@ -214,6 +214,7 @@ def recording_metadata(
     policy: str,
     geometry: str,
     speed_mps: float,
+    camera_profile: str,
 ) -> dict[str, str]:
     """The ``hil`` metadata record of a recording; replay reads the settings back."""
     return {
@@ -225,5 +226,6 @@ def recording_metadata(
         "policy": policy,
         "geometry": geometry,
         "speed_mps": repr(speed_mps),
+        "camera_profile": camera_profile,
         "frame_id": FRAME_ID,
     }

@@ -23,6 +23,7 @@ depends only on the frames and telemetry processed, never on the replay rate.
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from collections.abc import Callable, Collection
@@ -34,19 +35,20 @@ import cv2
 import numpy as np
 
 from hil import topics
-from hil.core.camera import profile_by_name
+from hil.core.camera import PROFILES, profile_by_name
 from hil.core.command import ActionMapping
 from hil.core.controller import ControllerParams, Telemetry
 from hil.core.schedule import decision_period_ns
+from hil.detect.errors import FrameDecodeError
 from hil.detect.hsv import HsvDetector
 from hil.errors import HilError
-from hil.log.reader import LogMessage, open_log
+from hil.log.reader import LogMessage, LogProblem, open_log
 from hil.log.topic_map import TopicMap, check_topic_map, load_topic_map
 from hil.msgs.cdr import decode, stamp_ns
 from hil.outputs import Digest
 from hil.pipeline import Frame, Pipeline, StepResult
-from hil.policy.baseline import BaselinePolicy
 from hil.policy.protocol import Policy
+from hil.policy.registry import load_policy
 
 __all__ = ["REPLAY_PREFIX", "Divergence", "ReplayError", "ReplayResult", "replay", "write_replay"]
 
@@ -94,8 +96,12 @@ class ReplayResult:
         divergent_frames: Of those, frames where any output differs.
         divergent_by_topic: Count of differing frames per output stream.
         first_divergence: The first difference, or None.
-        problems: Bad records the reader counted and skipped.
+        problems: Bad records counted and skipped (by the reader, or frames whose
+            image could not be used).
+        recorded_not_replayed: Frames the recording processed that the replay could
+            not (no telemetry, unusable image).
         wall_s: Wall-clock duration.
+        notes: What the replay assumed (defaults it fell back to).
     """
 
     log: str
@@ -109,6 +115,7 @@ class ReplayResult:
     divergent_by_topic: dict[str, int]
     first_divergence: Divergence | None
     problems: int
+    recorded_not_replayed: int = 0
     wall_s: float = 0.0
     notes: list[str] = field(default_factory=list)
 
@@ -170,6 +177,11 @@ def _frame_from(msg: LogMessage, telemetry: Telemetry, seq: int) -> Frame:
                 f"{msg.topic}: image encoding {decoded.encoding!r} is not one of bgr8, rgb8, mono8"
             )
         buf = np.asarray(decoded.data, dtype=np.uint8)
+        if decoded.step < decoded.width * channels or buf.size != decoded.height * decoded.step:
+            raise ReplayError(
+                f"{msg.topic}: image of {buf.size} bytes does not hold "
+                f"{decoded.height} rows of step {decoded.step} ({decoded.width} x {enc})"
+            )
         img = buf.reshape(decoded.height, decoded.step)[:, : decoded.width * channels]
         img = img.reshape(decoded.height, decoded.width, channels)
         if enc != "bgr8":
@@ -273,42 +285,50 @@ def replay(
             set(recorded) if any(topics.FLIGHT_CONTROL in v for v in recorded.values()) else None
         )
 
-        profile = profile_by_name(tmap.profile)
         meta = reader.metadata.get("hil", {})
-        speed = speed_mps if speed_mps is not None else float(meta.get("speed_mps", "nan"))
-        params = ControllerParams(
-            mapping=ActionMapping(speed) if math.isfinite(speed) else ActionMapping(),
-            geometry=geometry or meta.get("geometry", "linear"),
-        )
-        pipeline = Pipeline(HsvDetector(), policy or BaselinePolicy(), params, profile)
+        notes: list[str] = []
+        settings = _settings(log_path, tmap, meta, speed_mps, geometry, policy, notes)
+        profile, params, chosen_policy = settings
+        pipeline = Pipeline(HsvDetector(), chosen_policy, params, profile)
         digest = Digest()
         frames = processed = no_tel = compared = divergent = 0
         by_topic = dict.fromkeys(_COMPARED, 0)
         first: Divergence | None = None
-        tel_by_stamp: dict[int, Telemetry] = {}
-        latest_tel: tuple[int, Telemetry] | None = None
+        tel_stamps: list[int] = []  # sorted, for the newest state at or before a frame
+        tel_values: list[Telemetry] = []
         period = decision_period_ns(8)
         # Frames to process as (log time, message, index of the frame in the log).
         pending: list[tuple[int, LogMessage, int]] = []
         candidate: tuple[int, LogMessage, int] | None = None  # newest frame for the tick
         next_tick: int | None = None
         paced_from: tuple[int, float] | None = None
+        bad_frames = 0
+        anchor = _first_stamp(reader, camera)
 
         def process(msg: LogMessage, index: int) -> None:
-            nonlocal processed, no_tel, compared, divergent, first, paced_from
+            nonlocal processed, no_tel, compared, divergent, first, paced_from, bad_frames
             stamp = stamp_ns(msg.decode().header)
-            tel = tel_by_stamp.get(stamp)
-            if tel is None and latest_tel is not None and latest_tel[0] <= stamp:
-                tel = latest_tel[1]
-            if tel is None:
+            at = bisect.bisect_right(tel_stamps, stamp)
+            if at == 0:
                 no_tel += 1
                 return
+            tel = tel_values[at - 1]
             if rate is not None:
                 paced_from = paced_from or (stamp, time.perf_counter())
                 delay = paced_from[1] + (stamp - paced_from[0]) / 1e9 / rate - time.perf_counter()
                 if delay > 0:
                     time.sleep(delay)
-            result = pipeline.step(_frame_from(msg, tel, seqs.get(stamp, index)))
+            try:
+                result = pipeline.step(_frame_from(msg, tel, seqs.get(stamp, index)))
+            except (FrameDecodeError, ReplayError) as exc:
+                # A bad image is one bad message: counted, skipped, fatal only if strict.
+                reader.report_problem(
+                    LogProblem(
+                        "bad-payload", str(exc), topic=msg.topic, log_time_ns=msg.log_time_ns
+                    )
+                )
+                bad_frames += 1
+                return
             encoded = digest.add_step(result)
             processed += 1
             if on_step is not None:
@@ -341,12 +361,11 @@ def replay(
             if msg.topic == telemetry_topic:
                 d = msg.decode()
                 s = stamp_ns(d.header)
-                tel = _telemetry_of(d)
-                tel_by_stamp[s] = tel
+                at = bisect.bisect_right(tel_stamps, s)
+                tel_stamps.insert(at, s)
+                tel_values.insert(at, _telemetry_of(d))
                 # Our recorder stamps the state with the frame's sequence number.
                 seqs.setdefault(s, int(getattr(d, "frame_seq", 0)))
-                if latest_tel is None or s >= latest_tel[0]:
-                    latest_tel = (s, tel)
                 continue
             frames += 1
             s = stamp_ns(msg.decode().header)
@@ -354,21 +373,28 @@ def replay(
                 if s in processed_stamps:
                     pending.append((msg.log_time_ns, msg, frames - 1))
                 continue
-            # No recorded outputs: the runner's schedule, the newest frame per tick.
-            if next_tick is None:
-                next_tick = s
-            if s > next_tick:
-                if candidate is not None:
-                    pending.append(candidate)
-                candidate = None
-                next_tick += -(-(s - next_tick) // period) * period
+            # No recorded outputs: the runner's schedule, the newest frame per tick,
+            # on the log's own tick grid (from its first camera frame), whatever the
+            # window: a frame belongs to the first tick at or after its capture.
+            tick = anchor + max(0, -(-(s - anchor) // period)) * period
+            if next_tick is not None and tick > next_tick and candidate is not None:
+                pending.append(candidate)
+            next_tick = tick
             candidate = (msg.log_time_ns, msg, frames - 1)
-        if candidate is not None:
+        # The last waiting frame counts only if its tick falls inside the window.
+        if candidate is not None and (end_ns is None or (next_tick or 0) < end_ns):
             pending.append(candidate)
         for _, waiting, index in pending:
             process(waiting, index)
         problems = len(reader.problems)
         fmt = reader.format
+        if frames == 0 and (start_s is not None or end_s is not None):
+            raise ReplayError(
+                f"{log_path}: no camera frame in the window [{start_s or 0:g} s, "
+                f"{'end' if end_s is None else f'{end_s:g} s'})"
+            )
+        replayed = compared
+        expected = sum(1 for st in processed_stamps or () if _inside(st, start_ns, end_ns))
     return ReplayResult(
         log=str(log_path),
         format=fmt,
@@ -381,8 +407,68 @@ def replay(
         divergent_by_topic=by_topic,
         first_divergence=first,
         problems=problems,
+        recorded_not_replayed=max(0, expected - replayed),
         wall_s=time.perf_counter() - wall0,
+        notes=notes,
     )
+
+
+def _inside(stamp: int, start_ns: int | None, end_ns: int | None) -> bool:
+    """Whether a stamp lies in the half-open window [start, end)."""
+    return (start_ns is None or stamp >= start_ns) and (end_ns is None or stamp < end_ns)
+
+
+def _first_stamp(reader: Any, camera: str) -> int:
+    """Capture stamp of the log's first camera frame (the anchor of its tick grid)."""
+    for msg in reader.messages(topics=[camera]):
+        return stamp_ns(msg.decode().header)
+    return int(reader.start_ns)
+
+
+def _settings(
+    log_path: str | Path,
+    tmap: TopicMap,
+    meta: dict[str, str],
+    speed_mps: float | None,
+    geometry: str | None,
+    policy: Policy | None,
+    notes: list[str],
+) -> tuple[Any, ControllerParams, Policy]:
+    """Camera profile, controller constants and policy for a replay.
+
+    Each comes from the options, else the recording's ``hil`` metadata, else the
+    defaults; each fallback is noted.
+    """
+
+    def bad(key: str, value: str, expected: str) -> ReplayError:
+        return ReplayError(f"{log_path}: metadata hil.{key}={value!r}, expected {expected}")
+
+    name = tmap.camera_profile or meta.get("camera_profile")
+    if name is None:
+        name = tmap.profile
+        notes.append(f"camera profile: none recorded, using {name}")
+    elif name not in PROFILES:
+        raise bad("camera_profile", name, "one of " + ", ".join(sorted(PROFILES)))
+    if speed_mps is None:
+        text = meta.get("speed_mps")
+        if text is None:
+            speed_mps = ActionMapping().horizontal_mps
+            notes.append(f"speed: none recorded, using the paper's {speed_mps} m/s (--speed)")
+        else:
+            try:
+                speed_mps = float(text)
+            except ValueError:
+                speed_mps = math.nan
+            if not (math.isfinite(speed_mps) and speed_mps > 0):
+                raise bad("speed_mps", text, "a speed > 0 in m/s")
+    chosen = geometry or meta.get("geometry", "linear")
+    if chosen not in ("linear", "exact"):
+        raise bad("geometry", chosen, "linear or exact")
+    if policy is None:
+        spec = meta.get("policy", "baseline")
+        policy = load_policy(spec)
+    params = ControllerParams(mapping=ActionMapping(speed_mps), geometry=chosen)
+    return profile_by_name(name), params, policy
 
 
 def _ours(tmap: TopicMap, topic: str) -> str:
@@ -420,6 +506,8 @@ def write_replay(
     """
     from hil.log.writer import McapWriter
 
+    if Path(out_path).exists() and Path(out_path).resolve() == Path(log_path).resolve():
+        raise ReplayError(f"--out {out_path} is the log being replayed; choose another path")
     with McapWriter(out_path, overwrite=overwrite, metadata={"replay_of": str(log_path)}) as writer:
         with open_log(log_path, strict=bool(kwargs.get("strict", False))) as reader:
             for msg in reader.messages():

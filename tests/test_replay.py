@@ -94,7 +94,7 @@ def test_a_log_without_recorded_outputs_is_scheduled_like_the_runner(recorded, t
 def test_a_window_replays_only_its_frames_and_reports_where_it_diverges(recorded):
     log, _ = recorded
     result = replay(log, start_s=1.0, end_s=2.0)
-    assert 0 < result.frames_processed <= 9
+    assert result.frames_processed == 8  # ticks 1.000 .. 1.875 s
     assert result.compared_frames == result.frames_processed
 
 
@@ -248,3 +248,136 @@ def test_a_raw_image_recording_replays_to_the_run_digest(tmp_path, capsys):
     assert result.frames_processed == land["frames_processed"] > 0
     assert result.digest == land["digest"]
     assert result.divergent_frames == 0
+
+
+def stamps_processed(log, **kwargs):
+    seqs = []
+    replay(log, on_step=lambda result, _: seqs.append(result.frame_seq), **kwargs)
+    return seqs
+
+
+@pytest.fixture(scope="module")
+def all_frames(tmp_path_factory):
+    """A 2 s recording of every 30 FPS frame, and the same log without outputs."""
+    root = tmp_path_factory.mktemp("all")
+    scenario = root / "short.toml"
+    scenario.write_text(textwrap.dedent(SCENARIO).replace("timeout_s = 3.0", "timeout_s = 2.0"))
+    log = root / "all.mcap"
+    main(["land", "--scenario", str(scenario), "--record", str(log), "--all-frames"])
+    bare = filtered(log, root / "bare.mcap", [topics.CAMERA_IMAGE, topics.UAV_STATE])
+    return log, bare
+
+
+@pytest.mark.parametrize(("start", "end"), [(None, None), (1.01, None), (None, 1.05), (0.3, 1.3)])
+def test_a_log_without_outputs_selects_the_live_loops_frames_in_any_window(all_frames, start, end):
+    log, bare = all_frames
+    live = stamps_processed(log, start_s=start, end_s=end)
+    scheduled = stamps_processed(bare, start_s=start, end_s=end)
+    assert live == scheduled
+    assert live
+
+
+@pytest.mark.parametrize("shift_ns", [-1_000_000, 1_000_000])
+def test_telemetry_not_stamped_at_the_frame_still_pairs_with_the_newest_earlier_state(
+    all_frames, tmp_path, shift_ns
+):
+    _, bare = all_frames
+    shifted = tmp_path / "shifted.mcap"
+    from hil.msgs.cdr import encode, time_msg
+
+    with open_log(bare) as reader, McapWriter(shifted, metadata=reader.metadata["hil"]) as w:
+        for msg in reader.messages():
+            data = msg.data
+            if msg.topic == topics.UAV_STATE:
+                state = msg.decode()
+                state.header.stamp = time_msg(stamp_of(state) + shift_ns)
+                data = encode(state, msg.typename)
+            w.write_message(msg.topic, msg.typename, data, msg.log_time_ns, msg.publish_time_ns)
+    result = replay(shifted)
+    expected = stamps_processed(bare)
+    lost = 1 if shift_ns > 0 else 0  # the first frame has no state before it
+    assert result.frames_without_telemetry == lost
+    assert result.frames_processed == len(expected) - lost
+
+
+def stamp_of(msg):
+    from hil.msgs.cdr import stamp_ns
+
+    return stamp_ns(msg.header)
+
+
+def test_a_frame_with_unusable_image_bytes_is_counted_and_the_rest_replays(
+    recorded, tmp_path, capsys
+):
+    log, land = recorded
+    bad = tmp_path / "badjpeg.mcap"
+    from hil.msgs.cdr import encode
+
+    with open_log(log) as reader, McapWriter(bad, metadata=reader.metadata["hil"]) as w:
+        n = 0
+        for msg in reader.messages():
+            data = msg.data
+            if msg.topic == topics.CAMERA_IMAGE:
+                n += 1
+                if n == 5:
+                    image = msg.decode()
+                    image.data = image.data[: len(image.data) // 2]
+                    data = encode(image, msg.typename)
+            w.write_message(msg.topic, msg.typename, data, msg.log_time_ns, msg.publish_time_ns)
+    result = replay(bad)
+    assert result.problems == 1
+    assert result.frames_processed == land["frames_processed"] - 1
+    assert result.recorded_not_replayed == 1
+    code, _, err = run_cli(capsys, "replay", str(bad), "--strict")
+    assert code == 2
+    assert err.count("\n") == 1
+
+
+def test_a_recording_in_another_camera_profile_replays_without_divergence(tmp_path, capsys):
+    scenario = tmp_path / "s43.toml"
+    scenario.write_text(
+        '[camera]\nprofile = "mavic-air-4x3"\n[render]\njpeg_quality = 70\n[run]\ntimeout_s = 1.5\n'
+    )
+    log = tmp_path / "s43.mcap"
+    main(["land", "--scenario", str(scenario), "--record", str(log), "--json"])
+    land = json.loads(capsys.readouterr()[0])
+    result = replay(log)
+    assert result.divergent_frames == 0
+    assert result.digest == land["digest"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "fragment"),
+    [
+        (["--start", "inf"], "--start"),
+        (["--start", "2", "--end", "1"], "--end"),
+        (["--start", "100"], "window"),
+    ],
+)
+def test_bad_windows_are_one_line_errors(recorded, capsys, argv, fragment):
+    log, _ = recorded
+    code, out, err = run_cli(capsys, "replay", str(log), *argv)
+    assert code == 2
+    assert out == ""
+    assert err.count("\n") == 1
+    assert fragment in err
+
+
+def test_out_onto_the_replayed_log_is_refused_and_the_log_is_kept(recorded, tmp_path, capsys):
+    log, _ = recorded
+    copy = tmp_path / "copy.mcap"
+    copy.write_bytes(log.read_bytes())
+    size = copy.stat().st_size
+    code, _, err = run_cli(capsys, "replay", str(copy), "--out", str(copy), "--force")
+    assert code == 2
+    assert "--out" in err
+    assert copy.stat().st_size == size
+
+
+def test_fail_on_divergence_exits_1_when_outputs_differ(recorded, capsys):
+    log, _ = recorded
+    code, _, err = run_cli(capsys, "replay", str(log), "--speed", "0.5", "--fail-on-divergence")
+    assert code == 1
+    assert "divergent" in err
+    code, _, _ = run_cli(capsys, "replay", str(log), "--fail-on-divergence")
+    assert code == 0

@@ -60,6 +60,7 @@ def main() -> int:
             "baseline",
             "linear",
             scenario.uav.speed_mps,
+            scenario.camera_profile,
         )
         with McapWriter(log, metadata=meta) as writer:
             recorder = LandingRecorder(

@@ -346,6 +346,7 @@ def _lost(
         last_seen_height_m=base,
         prev_d2_m=None,
         prev_t_ns=t,
+        offset_integral_ms=(0.0, 0.0),
         track=track_advance(state.track, t, inputs.telemetry.velocity_mps),
         last_flight=flight,
     )

@@ -71,6 +71,7 @@ PROBLEM_KINDS: tuple[str, ...] = (
     "unknown-schema",  # a channel whose type hil cannot learn
     "schema-mismatch",  # a log's definition of a type that differs from hil's
     "undecodable",  # a message whose bytes do not decode as its type
+    "bad-payload",  # a message that decodes but whose content is unusable (image bytes)
     "unreadable",  # a bag reader failed part way
 )
 
@@ -211,6 +212,10 @@ class LogReader:
     def problem_count(self) -> int:
         """Problems found so far."""
         return len(self.problems)
+
+    def report_problem(self, problem: LogProblem) -> None:
+        """Record a problem a consumer found in a message (fatal under ``strict``)."""
+        self._problem(problem)
 
     def _problem(self, problem: LogProblem, key: tuple[object, ...] | None = None) -> None:
         """Record a problem once (reading twice does not count it twice)."""
