@@ -90,6 +90,10 @@ class HsvParams:
             the fine pass, for blur and downscale rounding.
         max_candidates: Coarse blobs examined at full resolution, largest first;
             bounds the time spent on red clutter.
+        fine_max_px: A candidate wider or taller than this (full-resolution
+            pixels) is measured on the coarse image instead: one coarse pixel is
+            then under 1% of its size, and the full-resolution pass costs most
+            exactly there (a target filling the frame at low altitude).
     """
 
     hue_low_max: int = 14
@@ -108,6 +112,7 @@ class HsvParams:
     downscale: int = 2
     roi_margin_px: int = 6
     max_candidates: int = 8
+    fine_max_px: int = 256
 
     def __post_init__(self) -> None:
         ints = {
@@ -121,6 +126,7 @@ class HsvParams:
             "downscale": (1, 8),
             "roi_margin_px": (0, 256),
             "max_candidates": (1, 1000),
+            "fine_max_px": (8, 100_000),
         }
         for name, (lo, hi) in ints.items():
             value = getattr(self, name)
@@ -198,7 +204,10 @@ class HsvDetector:
             # least one blob size around, so the fine pass sees both halves.
             m = p.roi_margin_px + min(max(x1 - x0, y1 - y0), 24)
             roi = (max(0, x0 - m), max(0, y0 - m), min(w, x1 + m), min(h, y1 + m))
-            blob = self._measure(img, *roi)
+            if ds > 1 and max(x1 - x0, y1 - y0) > p.fine_max_px:
+                blob = self._measure_coarse(small, roi, ds)
+            else:
+                blob = self._measure(img, *roi)
             if blob is not None and self._plausible(blob):
                 conf = (
                     min(1.0, blob.solidity)
@@ -309,6 +318,23 @@ class HsvDetector:
             solidity=float(cv2.countNonZero(solid)) / hull_px if hull_px > 0 else 0.0,
             rect_fill=min(1.0, hull_px / (long_side * short_side)),
             aspect=long_side / short_side,
+        )
+
+    def _measure_coarse(self, small: U8, roi: tuple[int, int, int, int], ds: int) -> _Blob | None:
+        """`_measure` on the coarse image, scaled back to full-resolution pixels."""
+        x0, y0, x1, y1 = roi
+        blob = self._measure(small, x0 // ds, y0 // ds, -(-x1 // ds), -(-y1 // ds))
+        if blob is None:
+            return None
+        return _Blob(
+            x0=blob.x0 * ds,
+            y0=blob.y0 * ds,
+            x1=blob.x1 * ds,
+            y1=blob.y1 * ds,
+            area=blob.area * ds * ds,
+            solidity=blob.solidity,
+            rect_fill=blob.rect_fill,
+            aspect=blob.aspect,
         )
 
     def _plausible(self, blob: _Blob) -> bool:
