@@ -1,0 +1,212 @@
+"""Plumbing the three nodes share: options, the Zenoh session, signals, reports.
+
+Every node takes the same Zenoh options (``--listen``, ``--connect``, ``--mode``,
+``--domain-id``), the scenario it simulates (``--scenario``, ``--seed``) and a
+``--report PATH`` where it writes a JSON summary when it stops. SIGINT and SIGTERM
+set a stop event; the node's loop sees it, closes its session and exits 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+from typing import Any, NoReturn
+
+from hil.bus.config import ZenohConfig
+from hil.errors import HilError, UsageError
+
+__all__ = [
+    "TOUCHDOWN_TOPIC",
+    "TOUCHDOWN_TYPE",
+    "NodeConfig",
+    "NodeParser",
+    "add_common_arguments",
+    "common_from_args",
+    "percentiles_ms",
+    "run_cli",
+    "stop_on_signals",
+    "wall_ns",
+    "write_report",
+]
+
+#: The bridge's end-of-run report: one ``std_msgs/String`` holding a JSON object.
+TOUCHDOWN_TOPIC = "/hil/touchdown"
+TOUCHDOWN_TYPE = "std_msgs/msg/String"
+
+_LOG = logging.getLogger("hil_adapters")
+
+
+class NodeParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one-line `UsageError`s."""
+
+    def error(self, message: str) -> NoReturn:
+        """Raise the message as a `UsageError` (printed as one line, exit 2)."""
+        raise UsageError(f"{self.prog}: {message}")
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """What every node is told.
+
+    Attributes:
+        zenoh: How to join Zenoh (peer on loopback, multicast off by default).
+        scenario: A built-in scenario name or a path to a scenario file.
+        seed: Overrides the scenario's seed.
+        report: Where to write the JSON summary at exit (None: nowhere).
+    """
+
+    zenoh: ZenohConfig
+    scenario: str = "linear"
+    seed: int | None = None
+    report: Path | None = None
+
+
+def add_common_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options every node takes.
+
+    Args:
+        parser: The node's parser.
+    """
+    parser.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
+    parser.add_argument("--connect", action="append", default=[], metavar="ENDPOINT")
+    parser.add_argument("--mode", choices=("peer", "client"), default="peer")
+    parser.add_argument("--domain-id", type=int, default=0)
+    parser.add_argument("--scenario", default="linear", help="built-in name or path")
+    parser.add_argument("--seed", type=int, default=None, help="overrides the scenario's seed")
+    parser.add_argument("--report", type=Path, default=None, metavar="PATH.json")
+    parser.add_argument("--log-level", default="WARNING")
+
+
+def common_from_args(args: argparse.Namespace) -> NodeConfig:
+    """Build the shared part of a node's config from parsed options.
+
+    Args:
+        args: Parsed options (see `add_common_arguments`).
+
+    Returns:
+        The config.
+
+    Raises:
+        UsageError: The seed is negative.
+        EndpointError: An endpoint is malformed.
+    """
+    logging.basicConfig(level=str(args.log_level).upper(), stream=sys.stderr)
+    if args.seed is not None and args.seed < 0:
+        raise UsageError(f"--seed: expected a non-negative integer, found {args.seed}")
+    zenoh = ZenohConfig.from_options(
+        listen=args.listen, connect=args.connect, mode=args.mode, domain_id=args.domain_id
+    )
+    return NodeConfig(zenoh=zenoh, scenario=args.scenario, seed=args.seed, report=args.report)
+
+
+@contextmanager
+def stop_on_signals(stop: threading.Event | None = None) -> Iterator[threading.Event]:
+    """Yield an event that SIGINT and SIGTERM set (handlers only in the main thread).
+
+    Args:
+        stop: An event to use (a test's); a fresh one when None.
+
+    Yields:
+        The stop event.
+    """
+    event = stop if stop is not None else threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield event
+        return
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        event.set()
+
+    old = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield event
+    finally:
+        for sig, previous in old.items():
+            signal.signal(sig, previous)
+
+
+def write_report(path: Path | None, report: dict[str, Any]) -> None:
+    """Write a node's JSON summary atomically (a reader never sees half a file).
+
+    Args:
+        path: Where; nothing is written when None.
+        report: The summary.
+    """
+    if path is None:
+        return
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(report, sort_keys=True) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def wall_ns() -> int:
+    """The host's real-time clock in ns (rmw_zenoh's attachment source timestamp)."""
+    return time.time_ns()
+
+
+def percentiles_ms(values_ns: Sequence[int]) -> dict[str, float | None]:
+    """Return p50, p99 and max of durations, in ms (None when there are none).
+
+    Args:
+        values_ns: Durations in ns.
+
+    Returns:
+        ``{"p50_ms", "p99_ms", "max_ms", "count"}``.
+    """
+    if not values_ns:
+        return {"p50_ms": None, "p99_ms": None, "max_ms": None, "count": 0}
+    ordered = sorted(values_ns)
+
+    def at(q: float) -> float:
+        index = min(len(ordered) - 1, max(0, round(q * (len(ordered) - 1))))
+        return ordered[index] / 1e6
+
+    return {
+        "p50_ms": at(0.5),
+        "p99_ms": at(0.99),
+        "max_ms": ordered[-1] / 1e6,
+        "count": len(ordered),
+    }
+
+
+def run_cli(
+    prog: str,
+    add_arguments: Callable[[argparse.ArgumentParser], None],
+    config_from_args: Callable[[argparse.Namespace], Any],
+    main: Callable[[Any], int],
+    argv: Sequence[str] | None = None,
+) -> int:
+    """Parse a node's options and run it; bad input is one ``error:`` line, exit 2.
+
+    Args:
+        prog: The program name shown in usage and errors.
+        add_arguments: Adds the node's options.
+        config_from_args: Builds its config.
+        main: Runs it.
+        argv: Options (default ``sys.argv[1:]``).
+
+    Returns:
+        The exit code.
+    """
+    parser = NodeParser(prog=prog)
+    add_arguments(parser)
+    try:
+        args = parser.parse_args(argv)
+        return main(config_from_args(args))
+    except HilError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2

@@ -1,0 +1,297 @@
+"""Jetson runner: the 8 FPS pipeline on the newest camera frame.
+
+Subscribes the camera (``/camera/image/compressed`` and ``/camera/image``) and
+``/uav/state``. Frames go into one slot (`hil.core.schedule.scheduler_offer`): a newer
+frame replaces a waiting one, a frame older than one already processed is counted as
+late and dropped. Every 125 ms of the runner's monotonic clock
+(`hil.core.schedule.scheduler_poll`) it runs `hil.pipeline.Pipeline.step` on the
+waiting frame with the newest telemetry stamped at or before the frame's stamp, and
+publishes the detection, target estimate, flight and gimbal commands
+(`hil.outputs.output_messages`) and the stage timings, with a ``transport`` stage
+first: arrival minus the frame's publication time (the attachment's source
+timestamp, the host's real-time clock, so the figure is meaningful when camera and
+runner share a host or a synchronised clock).
+
+The frame sequence number is the attachment's minus one (the camera sends ``n + 1``).
+Once a state says the aircraft has landed it stops processing. At exit it writes a
+report: the digest over its outputs in publication order, frames processed, the
+torch device it would use for a neural-network part (`torch_device`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import sys
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+from hil_adapters.common import (
+    NodeConfig,
+    add_common_arguments,
+    common_from_args,
+    percentiles_ms,
+    run_cli,
+    stop_on_signals,
+    wall_ns,
+    write_report,
+)
+
+__all__ = [
+    "NODE",
+    "RunnerConfig",
+    "add_arguments",
+    "cli",
+    "config_from_args",
+    "main",
+    "torch_device",
+]
+
+#: The ROS 2 node name announced over liveliness.
+NODE = "jetson_runner"
+
+_LOG = logging.getLogger("hil_adapters.jetson_runner")
+
+#: Telemetry samples kept to pair with frames (3 s at 30 Hz).
+_TELEMETRY_KEPT = 90
+
+
+@dataclass(frozen=True)
+class RunnerConfig:
+    """The runner's settings.
+
+    Attributes:
+        node: Shared node settings.
+        fps: Processed frames per second (8: one per 125 ms).
+        policy: Policy spec (`hil.policy.registry.load_policy`).
+        geometry: ``linear`` or ``exact``.
+    """
+
+    node: NodeConfig
+    fps: int = 8
+    policy: str = "baseline"
+    geometry: str = "linear"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the runner's options to ``parser``."""
+    add_common_arguments(parser)
+    parser.add_argument("--fps", type=int, default=8, help="processed frames per second")
+    parser.add_argument("--policy", default="baseline")
+    parser.add_argument("--geometry", choices=("linear", "exact"), default="linear")
+
+
+def config_from_args(args: argparse.Namespace) -> RunnerConfig:
+    """Build the config from parsed options."""
+    from hil.errors import UsageError
+
+    if not 1 <= args.fps <= 1000:
+        raise UsageError(f"--fps: expected 1-1000, found {args.fps}")
+    return RunnerConfig(
+        node=common_from_args(args), fps=args.fps, policy=args.policy, geometry=args.geometry
+    )
+
+
+def torch_device() -> tuple[str, str]:
+    """The torch device a neural-network stage would use, and why.
+
+    Returns:
+        ``("cuda", "...")`` when torch sees a GPU, else ``("cpu", reason)``; torch
+        is optional (``"torch not installed"``).
+    """
+    try:
+        import torch  # type: ignore[import-not-found, unused-ignore]
+    except ImportError:
+        return "cpu", "torch not installed"
+    if torch.cuda.is_available():
+        return "cuda", f"torch {torch.__version__}, {torch.cuda.get_device_name(0)}"
+    return "cpu", f"torch {torch.__version__}, no CUDA device"
+
+
+class _Inputs:
+    """The frame slot and the recent telemetry, filled on Zenoh threads."""
+
+    def __init__(self) -> None:
+        from hil.core.schedule import SchedulerState
+
+        self.lock = threading.Lock()
+        self.sched = SchedulerState()
+        self.pending: tuple[Any, str, Any] | None = None  # (offered, typename, msg, ...)
+        self.telemetry: deque[tuple[int, Any]] = deque(maxlen=_TELEMETRY_KEPT)
+        self.landed = False
+        self.received = 0
+        self.bad = 0
+
+
+def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
+    """Run the runner until stopped (SIGINT/SIGTERM or ``stop``).
+
+    Args:
+        config: The settings.
+        stop: An event that stops it (for tests running it in a thread).
+
+    Returns:
+        0 after a clean stop.
+    """
+    import numpy as np
+
+    from hil import topics
+    from hil.bus import LossCounter, Sample, ZenohTransport
+    from hil.core.camera import profile_by_name
+    from hil.core.controller import Telemetry
+    from hil.core.schedule import (
+        OfferedFrame,
+        decision_period_ns,
+        scheduler_offer,
+        scheduler_poll,
+    )
+    from hil.detect.hsv import HsvDetector
+    from hil.land import controller_params
+    from hil.msgs import decode, encode, stamp_ns
+    from hil.outputs import Digest, timing_message
+    from hil.pipeline import Frame, Pipeline, StageTime
+    from hil.policy.registry import load_policy
+    from hil.sim.scenario import load_scenario
+
+    scenario = load_scenario(config.node.scenario)
+    policy = load_policy(config.policy)
+    profile = profile_by_name(scenario.camera_profile)
+    pipeline = Pipeline(
+        HsvDetector(), policy, controller_params(scenario, config.geometry), profile
+    )
+    device, device_note = torch_device()
+    _LOG.info("torch device %s (%s)", device, device_note)
+    inputs = _Inputs()
+    loss = LossCounter()
+    state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
+
+    def on_frame(sample: Sample) -> None:
+        arrival_wall, arrival_mono = wall_ns(), time.monotonic_ns()
+        att = sample.attachment
+        if att is None:
+            inputs.bad += 1
+            return
+        msg = decode(sample.data, sample.typename)
+        offered = OfferedFrame(att.seq - 1, stamp_ns(msg.header), arrival_mono)
+        with inputs.lock:
+            loss.observe(att)
+            inputs.received += 1
+            inputs.sched = scheduler_offer(inputs.sched, offered)
+            if inputs.sched.pending is offered:
+                inputs.pending = (offered, sample.typename, (msg, att.timestamp_ns, arrival_wall))
+
+    def on_state(sample: Sample) -> None:
+        msg = decode(sample.data, state_type)
+        telemetry = Telemetry(
+            height_m=float(msg.position.z),
+            gimbal_pitch_deg=float(msg.gimbal_pitch_deg),
+            yaw_deg=float(msg.yaw_deg),
+            velocity_mps=(float(msg.velocity.x), float(msg.velocity.y)),
+        )
+        with inputs.lock:
+            inputs.telemetry.append((stamp_ns(msg.header), telemetry))
+            inputs.landed = inputs.landed or bool(msg.landed)
+
+    digest = Digest()
+    frames = lost_target = rejected = no_telemetry = 0
+    transport_ns: list[int] = []
+    e2e_ns: list[int] = []
+    period = decision_period_ns(config.fps)
+    landed = False
+    with stop_on_signals(stop) as stopped, ZenohTransport(config.node.zenoh, node=NODE) as bus:
+        pubs = {
+            topic: bus.publisher(topic, topics.TOPIC_TYPES[topic])
+            for topic in (*topics.DIGEST_TOPICS, topics.STAGE_TIMING)
+        }
+        for topic in (topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW):
+            bus.subscribe(topic, topics.TOPIC_TYPES[topic], on_frame)
+        bus.subscribe(topics.UAV_STATE, state_type, on_state)
+        while not stopped.is_set():
+            now = time.monotonic_ns()
+            tick = (now // period + 1) * period
+            if stopped.wait((tick - now) / 1e9):
+                break
+            with inputs.lock:
+                inputs.sched, offered = scheduler_poll(inputs.sched, time.monotonic_ns(), period)
+                pending, inputs.pending = inputs.pending, None
+                landed = inputs.landed
+                history = list(inputs.telemetry)
+            if landed:
+                continue  # touchdown: nothing left to decide
+            if offered is None or pending is None or pending[0] is not offered:
+                continue
+            _, typename, (msg, published_wall, arrival_wall) = pending
+            older = [t for s, t in history if s <= offered.stamp_ns]
+            if not older:
+                no_telemetry += 1
+                continue
+            telemetry = older[-1]
+            if typename == topics.TOPIC_TYPES[topics.CAMERA_IMAGE_RAW]:
+                image = np.frombuffer(msg.data, dtype=np.uint8).reshape(
+                    int(msg.height), int(msg.width), 3
+                )
+                frame = Frame(offered.seq, offered.stamp_ns, telemetry, image=image)
+            else:
+                frame = Frame(
+                    offered.seq,
+                    offered.stamp_ns,
+                    telemetry,
+                    format=str(msg.format),
+                    data=bytes(msg.data),
+                )
+            result = pipeline.step(frame)
+            transport = arrival_wall - published_wall
+            first = result.timings[0].start_ns
+            timed = dataclasses.replace(
+                result,
+                timings=(StageTime("transport", first - transport, transport), *result.timings),
+            )
+            for topic, _, cdr in digest.add_step(result):
+                pubs[topic].publish(cdr, wall_ns())
+            e2e_ns.append(wall_ns() - published_wall)
+            transport_ns.append(transport)
+            timing_type = topics.TOPIC_TYPES[topics.STAGE_TIMING]
+            pubs[topics.STAGE_TIMING].publish(encode(timing_message(timed), timing_type), wall_ns())
+            frames += 1
+            lost_target += result.output.target_lost
+            rejected += result.output.bbox_rejected
+    with inputs.lock:
+        sched = inputs.sched
+        received = inputs.received
+        landed = inputs.landed
+    write_report(
+        config.node.report,
+        {
+            "node": NODE,
+            "digest": digest.hexdigest(),
+            "frames_processed": frames,
+            "target_lost_frames": lost_target,
+            "bbox_rejected": rejected,
+            "final_phase": "LANDED" if landed else pipeline.state.phase.name,
+            "policy": policy.name,
+            "geometry": config.geometry,
+            "device": device,
+            "device_note": device_note,
+            "frames_received": received,
+            "frames_superseded": sched.superseded,
+            "frames_late": sched.late,
+            "frames_without_telemetry": no_telemetry,
+            "frames_lost": loss.lost_total,
+            "transport": percentiles_ms(transport_ns),
+            "frame_to_command": percentiles_ms(e2e_ns),
+        },
+    )
+    return 0
+
+
+def cli(argv: list[str] | None = None, prog: str = "hil node jetson-runner") -> int:
+    """The command line: ``hil node jetson-runner [options]``."""
+    return int(run_cli(prog, add_arguments, config_from_args, main, argv))
+
+
+if __name__ == "__main__":
+    sys.exit(cli())

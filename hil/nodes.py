@@ -1,0 +1,124 @@
+"""``hil node NAME`` and ``hil up``: the adapters as processes joined over Zenoh.
+
+The adapters live in the repository's ``adapters/`` folder, packaged as
+``hil_adapters`` (a PyPI distribution named ``adapters`` exists, so ours is never a
+top-level ``adapters`` module). `load_adapter` imports ``hil_adapters.<module>``
+and, where that package is not installed (a checkout whose packaging does not list
+it yet), loads it from ``adapters/`` beside the ``hil`` package by path.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+from hil.errors import UsageError
+
+__all__ = ["NODES", "adapters_dir", "add_commands", "load_adapter"]
+
+#: ``hil node`` names and the adapter module that runs each.
+NODES: dict[str, str] = {
+    "virtual-camera": "virtual_camera",
+    "jetson-runner": "jetson_runner",
+    "dji-bridge": "dji_bridge",
+}
+
+_PACKAGE = "hil_adapters"
+
+
+def adapters_dir() -> Path:
+    """The ``adapters/`` folder of the checkout that holds this ``hil`` package."""
+    return Path(__file__).resolve().parent.parent / "adapters"
+
+
+def load_adapter(module: str) -> ModuleType:
+    """Import adapter ``module`` (e.g. ``dji_bridge``) as ``hil_adapters.<module>``.
+
+    Args:
+        module: The module's name in ``adapters/``.
+
+    Returns:
+        The module.
+
+    Raises:
+        UsageError: Neither an installed ``hil_adapters`` nor ``adapters/`` has it.
+    """
+    if _PACKAGE not in sys.modules:
+        try:
+            importlib.import_module(_PACKAGE)
+        except ModuleNotFoundError:
+            init = adapters_dir() / "__init__.py"
+            spec = importlib.util.spec_from_file_location(
+                _PACKAGE, init, submodule_search_locations=[str(init.parent)]
+            )
+            if spec is None or spec.loader is None or not init.is_file():
+                raise UsageError(
+                    f"adapter {module!r}: no installed {_PACKAGE} and no {init}"
+                ) from None
+            package = importlib.util.module_from_spec(spec)
+            sys.modules[_PACKAGE] = package
+            spec.loader.exec_module(package)
+    try:
+        return importlib.import_module(f"{_PACKAGE}.{module}")
+    except ModuleNotFoundError as exc:
+        if exc.name != f"{_PACKAGE}.{module}":
+            raise
+        raise UsageError(f"adapter {module!r}: no module {_PACKAGE}.{module}") from None
+
+
+def add_commands(sub: Any) -> None:
+    """Add ``hil node`` and ``hil up`` to the ``hil`` subcommands.
+
+    Args:
+        sub: The ``add_subparsers`` object of the ``hil`` parser.
+    """
+    node = sub.add_parser(
+        "node",
+        help="run one adapter node over Zenoh",
+        description="Run one adapter: " + ", ".join(NODES) + ". Options after NAME go to it "
+        "(hil node NAME --help lists them).",
+    )
+    node.add_argument("name", choices=sorted(NODES), help="the node")
+    node.add_argument("options", nargs=argparse.REMAINDER, help="the node's options")
+    node.set_defaults(func=_cmd_node)
+
+    up = sub.add_parser("up", help="run the three nodes as processes over Zenoh and land")
+    up.add_argument("launch", nargs="?", help="LAUNCH.toml (optional)")
+    up.add_argument("--scenario", help="built-in name or path (overrides the launch file)")
+    up.add_argument("--seed", type=_seed, help="overrides the scenario's and launch file's seed")
+    up.add_argument("--timeout", type=_positive, metavar="S", help="wall-clock limit, s")
+    up.add_argument("--json", action="store_true", help="print one JSON object")
+    up.add_argument("--lockstep", action="store_true", help="not implemented yet")
+    up.set_defaults(func=_cmd_up)
+
+
+def _seed(text: str) -> int:
+    if not text.isdigit():
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, found {text!r}")
+    return int(text)
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, found {text!r}")
+    return value
+
+
+def _cmd_node(args: argparse.Namespace) -> int:
+    module = load_adapter(NODES[args.name])
+    return int(module.cli(list(args.options), prog=f"hil node {args.name}"))
+
+
+def _cmd_up(args: argparse.Namespace) -> int:
+    from hil.up import cmd_up
+
+    return cmd_up(args)

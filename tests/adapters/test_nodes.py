@@ -1,0 +1,208 @@
+"""The adapters as real OS processes over loopback Zenoh, and ``hil up``."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from hil import topics
+from hil.bus import SessionError, ZenohConfig, ZenohTransport, free_loopback_port
+from hil.cli import main as hil_main
+from hil.msgs import decode, encode, header, new
+from hil.nodes import load_adapter
+from hil.up import LaunchError, parse_launch
+
+WAIT_S = 20.0
+NODES = {
+    "dji-bridge": "dji_bridge",
+    "virtual-camera": "virtual_camera",
+    "jetson-runner": "jetson_runner",
+}
+
+
+@pytest.fixture(scope="module")
+def zenoh_ok():
+    """Skip when Zenoh cannot open a loopback session here."""
+    try:
+        bus = ZenohTransport(ZenohConfig.loopback(0), node="probe")
+    except SessionError as exc:
+        pytest.skip(f"Zenoh cannot open a loopback session: {exc}")
+    bus.close()
+
+
+def start_node(cli_name: str, port: int, *extra: str) -> subprocess.Popen[bytes]:
+    cmd = [sys.executable, "-m", "hil.cli", "node", cli_name, "--listen", f"tcp/127.0.0.1:{port}"]
+    return subprocess.Popen(
+        [*cmd, *extra],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+
+
+def group_gone(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return True
+    return False
+
+
+def kill_group(proc: subprocess.Popen[bytes]) -> None:
+    if not group_gone(proc.pid):
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+
+
+def test_the_adapters_import_as_hil_adapters_whether_installed_or_not():
+    for module in NODES.values():
+        mod = load_adapter(module)
+        assert mod.__name__ == f"hil_adapters.{module}"
+        assert callable(mod.main)
+        assert callable(mod.cli)
+
+
+def test_the_runner_reports_its_torch_device():
+    device, note = load_adapter("jetson_runner").torch_device()
+    assert device in ("cpu", "cuda")
+    assert note
+
+
+def test_every_node_becomes_ready_and_stops_cleanly_on_sigterm(zenoh_ok, tmp_path):
+    ports = {name: free_loopback_port() for name in NODES}
+    procs = {
+        name: start_node(name, ports[name], "--report", str(tmp_path / f"{NODES[name]}.json"))
+        for name in NODES
+    }
+    try:
+        connect = [f"tcp/127.0.0.1:{p}" for p in ports.values()]
+        with ZenohTransport(ZenohConfig.loopback(0, connect=connect), node="tester") as bus:
+            assert bus.wait_for_nodes(NODES.values(), WAIT_S)
+        for proc in procs.values():
+            os.killpg(proc.pid, signal.SIGTERM)
+        for name, proc in procs.items():
+            _, err = proc.communicate(timeout=WAIT_S)
+            assert proc.returncode == 0, (name, err.decode())
+            assert not Path(f"/proc/{proc.pid}").exists()
+            assert group_gone(proc.pid), f"{name} left a process behind"
+            report = json.loads((tmp_path / f"{NODES[name]}.json").read_text())
+            assert report["node"] == NODES[name]
+    finally:
+        for proc in procs.values():
+            kill_group(proc)
+
+
+def test_the_bridge_hovers_once_commands_stop_arriving(zenoh_ok):
+    port = free_loopback_port()
+    proc = start_node("dji-bridge", port, "--scenario", "linear", "--seed", "0")
+    states = []
+    lock = threading.Lock()
+
+    def on_state(sample):
+        msg = decode(sample.data, topics.TOPIC_TYPES[topics.UAV_STATE])
+        with lock:
+            states.append((time.monotonic(), msg))
+
+    try:
+        config = ZenohConfig.loopback(0, connect=[f"tcp/127.0.0.1:{port}"])
+        with ZenohTransport(config, node="tester") as bus:
+            bus.subscribe(topics.UAV_STATE, topics.TOPIC_TYPES[topics.UAV_STATE], on_state)
+            fc_type = topics.TOPIC_TYPES[topics.FLIGHT_CONTROL]
+            pub = bus.publisher(topics.FLIGHT_CONTROL, fc_type)
+            assert pub.wait_matched(WAIT_S)
+            deadline = time.monotonic() + WAIT_S
+            while not states and time.monotonic() < deadline:
+                time.sleep(0.01)
+            assert states, "no state from the bridge"
+            # Forward at 1 m/s (VELOCITY + BODY: roll is forward) for 1 s at 10 Hz.
+            for _ in range(10):
+                cmd = new(
+                    fc_type,
+                    header=header(0, "base_link"),
+                    roll=1.0,
+                    roll_pitch_mode=1,  # VELOCITY
+                    yaw_mode=1,  # ANGULAR_VELOCITY
+                    coordinate_system=1,  # BODY
+                )
+                pub.publish(encode(cmd, fc_type), 0)
+                time.sleep(0.1)
+            stopped_at = time.monotonic()
+            time.sleep(2.0)  # 0.5 s timeout + the velocity loop settling
+            with lock:
+                last = states[-1][1]
+                after = [m for t, m in states if t > stopped_at + 0.3]
+                moving = max(math.hypot(m.velocity.x, m.velocity.y) for _, m in states)
+        assert moving > 0.5
+        assert math.hypot(last.velocity.x, last.velocity.y) < 0.05
+        assert last.hovering_timeout
+        assert any(m.hovering_timeout for m in after)
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.communicate(timeout=WAIT_S)
+        assert proc.returncode == 0
+    finally:
+        kill_group(proc)
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("[run]\nsede = 1\n", "unknown key 'sede'"),
+        ("[nodes.camera]\n", "unknown node 'camera'"),
+        ("[nodes.dji_bridge]\nstate_hz = 'fast'\n", "state_hz"),
+        ("[run\n", "valid TOML"),
+        ("[other]\n", "unknown section"),
+    ],
+)
+def test_a_malformed_launch_file_is_one_error_line_and_exit_2(tmp_path, capsys, text, needle):
+    path = tmp_path / "launch.toml"
+    path.write_text(text)
+    assert hil_main(["up", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: launch file")
+    assert needle in err
+    assert err.count("\n") == 1
+
+
+def test_a_launch_file_sets_scenario_seed_and_node_options():
+    launch = parse_launch(
+        '[run]\nscenario = "linear"\nseed = 3\n'
+        '[nodes.jetson_runner]\nfps = 8\ngeometry = "exact"\n'
+        '[nodes.dji_bridge]\nlisten = ["tcp/127.0.0.1:7999"]\n'
+    )
+    assert (launch.scenario, launch.seed) == ("linear", 3)
+    assert launch.nodes["jetson_runner"].options == ("--fps", "8", "--geometry", "exact")
+    assert launch.nodes["dji_bridge"].listen == ("tcp/127.0.0.1:7999",)
+    with pytest.raises(LaunchError, match="listen"):
+        parse_launch('[nodes.dji_bridge]\nlisten = ["tcp/nohost"]\n')
+
+
+def test_hil_up_lands_the_linear_scenario_inside_the_target(zenoh_ok):
+    proc = subprocess.run(
+        [sys.executable, "-m", "hil.cli", "up", "--scenario", "linear", "--seed", "1", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=150,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    land_keys = {
+        "scenario", "seed", "landed", "inside_target", "on_platform", "deviation_m",
+        "time_s", "frames_processed", "target_lost_frames", "digest",
+    }  # fmt: skip
+    assert land_keys <= out.keys()
+    assert out["landed"]
+    assert out["inside_target"]
+    assert out["frames_processed"] > 100
+    assert len(out["digest"]) == 64
+    assert out["frames_lost"] == 0
+    assert out["device"] in ("cpu", "cuda")
