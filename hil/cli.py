@@ -31,7 +31,12 @@ EXIT_BAD_INPUT = 2
 
 #: Modules that add subcommands (``add_commands(subparsers)``); kept light to import:
 #: heavy imports belong inside the command functions.
-_COMMAND_MODULES: tuple[str, ...] = ("hil.log.commands", "hil.report.commands", "hil.nodes")
+_COMMAND_MODULES: tuple[str, ...] = (
+    "hil.log.commands",
+    "hil.report.commands",
+    "hil.nodes",
+    "hil.bus.commands",
+)
 
 
 class _Parser(argparse.ArgumentParser):
