@@ -16,6 +16,7 @@ import signal
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -29,6 +30,7 @@ from hil.errors import HilError, UsageError
 __all__ = [
     "TOUCHDOWN_TOPIC",
     "TOUCHDOWN_TYPE",
+    "LockstepLink",
     "NodeConfig",
     "NodeParser",
     "add_common_arguments",
@@ -210,3 +212,99 @@ def run_cli(
     except OSError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+
+
+class LockstepLink:
+    """A node's side of the lockstep clock (`hil.bus.clock`): ticks in, acks out.
+
+    Subscribes ``/clock`` and ``/hil/clock_ack`` and publishes acks. `poll_ready`,
+    called from the node's loop, acks ``ready`` every 0.5 s until the first tick once
+    every subscription its samples must reach is visible. `cond` is notified on every
+    tick and ack (and by the node, for its own inputs), so one wait covers them all.
+
+    Args:
+        bus: The node's `hil.bus.ZenohTransport`.
+        node: The node's name.
+        published: The topics it publishes (their subscribers must be ready).
+    """
+
+    def __init__(self, bus: Any, node: str, published: Sequence[str]) -> None:
+        from hil.bus.clock import (
+            ACK_TOPIC,
+            ACK_TYPE,
+            CLOCK_TOPIC,
+            CLOCK_TYPE,
+            AckBoard,
+            decode_clock,
+        )
+
+        self.cond = threading.Condition()
+        self.acks = AckBoard()
+        self.started = False
+        self._bus = bus
+        self._node = node
+        self._published = (*published, ACK_TOPIC)
+        self._ticks: deque[int] = deque()
+        self._subscribers_ok = False
+        self._next_hello = 0.0
+        self._decode_clock = decode_clock
+        self._ack_pub = bus.publisher(ACK_TOPIC, ACK_TYPE)
+        bus.subscribe(CLOCK_TOPIC, CLOCK_TYPE, self._on_clock)
+        bus.subscribe(ACK_TOPIC, ACK_TYPE, self._on_ack)
+
+    def _on_clock(self, sample: Any) -> None:
+        t_ns = self._decode_clock(sample.data)
+        with self.cond:
+            self._ticks.append(t_ns)
+            self.started = True
+            self.cond.notify_all()
+
+    def _on_ack(self, sample: Any) -> None:
+        self.acks.on_sample_data(sample.data)
+        self.notify()
+
+    def notify(self) -> None:
+        """Wake whoever waits on `cond`."""
+        with self.cond:
+            self.cond.notify_all()
+
+    def ack(
+        self,
+        kind: str,
+        tick: int = -1,
+        frame: int = -1,
+        outputs: int = 0,
+        report: dict[str, Any] | None = None,
+    ) -> None:
+        """Publish an ack (`hil.bus.clock.Ack`)."""
+        from hil.bus.clock import Ack, encode_ack
+
+        ack = Ack(self._node, kind, tick, frame, outputs, dict(report or {}))
+        self._ack_pub.publish(encode_ack(ack), wall_ns())
+
+    def poll_ready(self) -> None:
+        """Until the first tick: ack ``ready`` every 0.5 s once the subscribers are there."""
+        from hil.bus.clock import missing_subscribers
+
+        if self.started or time.monotonic() < self._next_hello:
+            return
+        self._next_hello = time.monotonic() + 0.5
+        if not self._subscribers_ok:
+            missing = missing_subscribers(self._bus, self._published, 0.2)
+            if missing:
+                _LOG.info("%s: waiting for subscribers %s", self._node, missing)
+                return
+            self._subscribers_ok = True
+        self.ack("ready")
+
+    def next_tick(self, timeout_s: float) -> int | None:
+        """The next tick's stream time, waiting up to ``timeout_s`` (None: none yet)."""
+        with self.cond:
+            if not self._ticks:
+                self.cond.wait(timeout_s)
+            return self._ticks.popleft() if self._ticks else None
+
+    def wait(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
+        """Wait on `cond` until ``predicate()`` holds or ``timeout_s`` passes."""
+        with self.cond:
+            return self.cond.wait_for(predicate, timeout_s)

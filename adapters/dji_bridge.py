@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 from hil_adapters.common import (
     TOUCHDOWN_TOPIC,
     TOUCHDOWN_TYPE,
+    LockstepLink,
     NodeConfig,
     add_common_arguments,
     common_from_args,
@@ -39,7 +40,9 @@ from hil_adapters.common import (
 )
 
 if TYPE_CHECKING:
+    from hil.bus import Publisher, ZenohTransport
     from hil.core.command import FlightControl, GimbalCommand
+    from hil.sim.scenario import Scenario
     from hil.sim.world import World
 
 __all__ = ["NODE", "BridgeConfig", "add_arguments", "cli", "config_from_args", "main"]
@@ -60,6 +63,8 @@ class BridgeConfig:
         command_timeout_s: Hover when the last command is older than this.
         wait_for: Nodes to wait for (liveliness) before starting the clock.
         ready_timeout_s: How long to wait for them.
+        lockstep: Follow the launcher's ``/clock`` (`hil.bus.clock`) instead of the
+            monotonic clock.
     """
 
     node: NodeConfig
@@ -67,6 +72,7 @@ class BridgeConfig:
     command_timeout_s: float = 0.5
     wait_for: tuple[str, ...] = ()
     ready_timeout_s: float = 30.0
+    lockstep: bool = False
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -76,6 +82,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--command-timeout", type=float, default=0.5, metavar="S")
     parser.add_argument("--wait-for", default="", metavar="NODE,NODE")
     parser.add_argument("--ready-timeout", type=float, default=30.0, metavar="S")
+    parser.add_argument("--lockstep", action="store_true", help="follow the /clock ticks")
 
 
 def config_from_args(args: argparse.Namespace) -> BridgeConfig:
@@ -84,6 +91,10 @@ def config_from_args(args: argparse.Namespace) -> BridgeConfig:
 
     if not 1 <= args.state_hz <= 1000:
         raise UsageError(f"--state-hz: expected 1-1000, found {args.state_hz}")
+    if args.lockstep and args.state_hz != 30:
+        raise UsageError(
+            f"--lockstep: states go with the 30 FPS frames, found --state-hz {args.state_hz}"
+        )
     if not args.command_timeout >= 0:
         raise UsageError(f"--command-timeout: expected >= 0, found {args.command_timeout}")
     return BridgeConfig(
@@ -92,6 +103,7 @@ def config_from_args(args: argparse.Namespace) -> BridgeConfig:
         command_timeout_s=args.command_timeout,
         wait_for=tuple(n for n in args.wait_for.split(",") if n),
         ready_timeout_s=args.ready_timeout,
+        lockstep=args.lockstep,
     )
 
 
@@ -126,15 +138,15 @@ class _Inbox:
 
     def __init__(self) -> None:
         self._cond = threading.Condition()
-        self._items: deque[tuple[int, FlightControl | GimbalCommand]] = deque()
+        self._items: deque[tuple[int, FlightControl | GimbalCommand, int]] = deque()
         self.bad = 0
 
-    def put(self, command: FlightControl | GimbalCommand) -> None:
+    def put(self, command: FlightControl | GimbalCommand, frame_seq: int = -1) -> None:
         with self._cond:
-            self._items.append((time.monotonic_ns(), command))
+            self._items.append((time.monotonic_ns(), command, frame_seq))
             self._cond.notify()
 
-    def drain(self) -> list[tuple[int, FlightControl | GimbalCommand]]:
+    def drain(self) -> list[tuple[int, FlightControl | GimbalCommand, int]]:
         with self._cond:
             items = list(self._items)
             self._items.clear()
@@ -144,6 +156,99 @@ class _Inbox:
         with self._cond:
             if not self._items:
                 self._cond.wait(max(0.0, timeout_s))
+
+
+def _lockstep(
+    bus: ZenohTransport,
+    world: World,
+    scenario: Scenario,
+    inbox: _Inbox,
+    stopped: threading.Event,
+    state_pub: Publisher,
+    touch_pub: Publisher,
+) -> dict[str, Any]:
+    """The bridge's part of the lockstep protocol (`hil.bus.clock`), until stopped.
+
+    Per ``/clock`` tick ``t_k``: stop the world at every camera frame stamp up to the
+    newest frame at ``t_k`` and publish its state, advance to ``t_k``, ack
+    ``advanced``; wait for the runner's flight and gimbal command of that frame,
+    apply them (flight first) and ack ``applied``. A touchdown, or the scenario's
+    timeout after the last tick, publishes the touchdown report and acks ``end``.
+
+    Returns:
+        ``published`` (states), ``commands`` (applied), ``report`` (touchdown report).
+    """
+    import json
+
+    from hil import topics
+    from hil.bus.clock import CAMERA_FPS, tick_of, tick_time_ns
+    from hil.core.command import FlightControl
+    from hil.core.schedule import frame_stamp_ns, newest_frame_index
+    from hil.msgs import encode, new
+    from hil.record import uav_state_message
+
+    state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
+    link = LockstepLink(bus, NODE, (topics.UAV_STATE, TOUCHDOWN_TOPIC))
+    flights: dict[int, FlightControl] = {}
+    gimbals: dict[int, GimbalCommand] = {}
+    last = -1
+    published = commands = 0
+    report: dict[str, Any] = {}
+
+    def take_commands() -> None:
+        for _, command, seq in inbox.drain():
+            if isinstance(command, FlightControl):
+                flights[seq] = command
+            else:
+                gimbals[seq] = command
+
+    def end(k: int, timed_out: bool) -> None:
+        report.update(touchdown_report(world, timed_out))
+        text = json.dumps(report, sort_keys=True)
+        touch_pub.publish(encode(new(TOUCHDOWN_TYPE, data=text), TOUCHDOWN_TYPE), wall_ns())
+        link.ack("end", k, report=report)
+        _LOG.info("lockstep end at tick %d: %s", k, text)
+
+    while not stopped.is_set():
+        link.poll_ready()
+        t_k = link.next_tick(0.1)
+        if t_k is None or report:
+            continue
+        k = tick_of(t_k)
+        index = newest_frame_index(t_k, CAMERA_FPS)
+        for n in range(last + 1, index + 1):
+            stamp = frame_stamp_ns(n, CAMERA_FPS)
+            world.advance_to(stamp)
+            if world.touchdown is not None:
+                break
+            state_pub.publish(
+                encode(uav_state_message(world.state, n, stamp), state_type), wall_ns()
+            )
+            published += 1
+        last = index
+        if world.touchdown is None:
+            world.advance_to(t_k)
+        if world.touchdown is not None:
+            end(k, False)
+            continue
+        link.ack("advanced", k, index)
+        take_commands()
+        while not (index in flights and index in gimbals) and not stopped.is_set():
+            inbox.wait(0.1)
+            take_commands()
+        if stopped.is_set():
+            break
+        world.set_flight_command(flights.pop(index))
+        world.set_gimbal_command(gimbals.pop(index))
+        commands += 2
+        for seq in [s for s in (*flights, *gimbals) if s < index]:
+            flights.pop(seq, None)
+            gimbals.pop(seq, None)
+        if tick_time_ns(k + 1) > scenario.timeout_ns:
+            end(k, True)
+        else:
+            link.ack("applied", k, index)
+    return {"published": published, "commands": commands, "report": report}
 
 
 def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
@@ -201,7 +306,8 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
                     vertical_mode=VerticalMode(m.vertical_mode),
                     coordinate_system=CoordinateSystem(m.coordinate_system),
                     land=bool(m.land),
-                )
+                ),
+                int(m.frame_seq),
             )
         except Exception as exc:  # a bad command is counted, never fatal
             inbox.bad += 1
@@ -210,7 +316,9 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
     def on_gimbal(sample: Sample) -> None:
         try:
             m = decode(sample.data, gr_type)
-            inbox.put(GimbalCommand(mode=GimbalMode(m.mode), pitch=float(m.pitch)))
+            inbox.put(
+                GimbalCommand(mode=GimbalMode(m.mode), pitch=float(m.pitch)), int(m.frame_seq)
+            )
         except Exception as exc:
             inbox.bad += 1
             _LOG.warning("bad gimbal command: %s", exc)
@@ -223,53 +331,58 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
         touch_pub = bus.publisher(TOUCHDOWN_TOPIC, TOUCHDOWN_TYPE)
         bus.subscribe(topics.FLIGHT_CONTROL, fc_type, on_flight)
         bus.subscribe(topics.GIMBAL_ROTATION, gr_type, on_gimbal)
-        if config.wait_for:
-            if not bus.wait_for_nodes(config.wait_for, config.ready_timeout_s):
-                _LOG.warning("not every node of %s appeared; starting anyway", config.wait_for)
-            state_pub.wait_matched(config.ready_timeout_s)
-        inbox.drain()  # nothing counts from before the clock starts
-        t0 = time.monotonic_ns()
-        next_n = 0
+        if config.lockstep:
+            stats = _lockstep(bus, world, scenario, inbox, stopped, state_pub, touch_pub)
+            report = stats.pop("report")
+            published, commands = stats["published"], stats["commands"]
+        else:
+            if config.wait_for:
+                if not bus.wait_for_nodes(config.wait_for, config.ready_timeout_s):
+                    _LOG.warning("not every node of %s appeared; starting anyway", config.wait_for)
+                state_pub.wait_matched(config.ready_timeout_s)
+            inbox.drain()  # nothing counts from before the clock starts
+            t0 = time.monotonic_ns()
+            next_n = 0
 
-        def publish_due(t_ns: int) -> None:
-            """Publish the newest state whose stamp is <= t_ns, if not yet published."""
-            nonlocal next_n, published, skipped
-            newest = newest_frame_index(t_ns, hz)
-            if newest < next_n:
-                return
-            skipped += newest - next_n
-            stamp = frame_stamp_ns(newest, hz)
-            world.advance_to(max(world.t_ns, stamp))
-            msg = uav_state_message(world.state, newest, stamp)
-            state_pub.publish(encode(msg, state_type), wall_ns())
-            published += 1
-            next_n = newest + 1
+            def publish_due(t_ns: int) -> None:
+                """Publish the newest state whose stamp is <= t_ns, if not yet published."""
+                nonlocal next_n, published, skipped
+                newest = newest_frame_index(t_ns, hz)
+                if newest < next_n:
+                    return
+                skipped += newest - next_n
+                stamp = frame_stamp_ns(newest, hz)
+                world.advance_to(max(world.t_ns, stamp))
+                msg = uav_state_message(world.state, newest, stamp)
+                state_pub.publish(encode(msg, state_type), wall_ns())
+                published += 1
+                next_n = newest + 1
 
-        done = False
-        while not stopped.is_set():
-            now = time.monotonic_ns() - t0
-            for arrival, command in inbox.drain():
-                at = max(0, arrival - t0)
-                publish_due(at)
-                world.advance_to(max(world.t_ns, at))
-                commands += 1
-                if isinstance(command, FlightControl):
-                    world.set_flight_command(command)
-                else:
-                    world.set_gimbal_command(command)
-            publish_due(now)
-            if not done:
-                timed_out = world.t_ns >= scenario.timeout_ns
-                if world.touchdown is not None or timed_out:
-                    done = True
-                    report = touchdown_report(world, timed_out and world.touchdown is None)
-                    text = json.dumps(report, sort_keys=True)
-                    touch_pub.publish(
-                        encode(new(TOUCHDOWN_TYPE, data=text), TOUCHDOWN_TYPE), wall_ns()
-                    )
-                    _LOG.info("touchdown report: %s", text)
-            due = frame_stamp_ns(next_n, hz) - (time.monotonic_ns() - t0)
-            inbox.wait(min(0.1, due / 1e9))
+            done = False
+            while not stopped.is_set():
+                now = time.monotonic_ns() - t0
+                for arrival, command, _ in inbox.drain():
+                    at = max(0, arrival - t0)
+                    publish_due(at)
+                    world.advance_to(max(world.t_ns, at))
+                    commands += 1
+                    if isinstance(command, FlightControl):
+                        world.set_flight_command(command)
+                    else:
+                        world.set_gimbal_command(command)
+                publish_due(now)
+                if not done:
+                    timed_out = world.t_ns >= scenario.timeout_ns
+                    if world.touchdown is not None or timed_out:
+                        done = True
+                        report = touchdown_report(world, timed_out and world.touchdown is None)
+                        text = json.dumps(report, sort_keys=True)
+                        touch_pub.publish(
+                            encode(new(TOUCHDOWN_TYPE, data=text), TOUCHDOWN_TYPE), wall_ns()
+                        )
+                        _LOG.info("touchdown report: %s", text)
+                due = frame_stamp_ns(next_n, hz) - (time.monotonic_ns() - t0)
+                inbox.wait(min(0.1, due / 1e9))
     if not report:
         report = touchdown_report(world, False)
     report.update(

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from hil_adapters.common import (
+    LockstepLink,
     NodeConfig,
     add_common_arguments,
     common_from_args,
@@ -69,12 +70,16 @@ class RunnerConfig:
         fps: Processed frames per second (8: one per 125 ms).
         policy: Policy spec (`hil.policy.registry.load_policy`).
         geometry: ``linear`` or ``exact``.
+        lockstep: Take part in the lockstep protocol (`hil.bus.clock`): step on the
+            frame the bridge's ``advanced`` ack names, with that frame's state, instead
+            of on a 125 ms timer.
     """
 
     node: NodeConfig
     fps: int = 8
     policy: str = "baseline"
     geometry: str = "linear"
+    lockstep: bool = False
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -83,6 +88,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fps", type=int, default=8, help="processed frames per second")
     parser.add_argument("--policy", default="baseline")
     parser.add_argument("--geometry", choices=("linear", "exact"), default="linear")
+    parser.add_argument("--lockstep", action="store_true", help="follow the /clock ticks")
 
 
 def config_from_args(args: argparse.Namespace) -> RunnerConfig:
@@ -91,8 +97,14 @@ def config_from_args(args: argparse.Namespace) -> RunnerConfig:
 
     if not 1 <= args.fps <= 1000:
         raise UsageError(f"--fps: expected 1-1000, found {args.fps}")
+    if args.lockstep and args.fps != 8:
+        raise UsageError(f"--lockstep: the clock ticks at 8 FPS, found --fps {args.fps}")
     return RunnerConfig(
-        node=common_from_args(args), fps=args.fps, policy=args.policy, geometry=args.geometry
+        node=common_from_args(args),
+        fps=args.fps,
+        policy=args.policy,
+        geometry=args.geometry,
+        lockstep=args.lockstep,
     )
 
 
@@ -141,6 +153,7 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
 
     from hil import topics
     from hil.bus import LossCounter, Sample, ZenohTransport
+    from hil.bus.clock import is_decision_frame
     from hil.core.camera import profile_by_name
     from hil.core.controller import Telemetry
     from hil.core.schedule import (
@@ -169,6 +182,12 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
     loss = LossCounter()
     state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
 
+    # Lockstep inputs, by frame index: frames and the telemetry of their capture.
+    ls_frames: dict[int, tuple[int, str, Any, int, int]] = {}
+    ls_states: dict[int, Telemetry] = {}
+    link: LockstepLink | None = None
+    ls_seen: set[int] = set()
+
     def on_frame(sample: Sample) -> None:
         arrival_wall, arrival_mono = wall_ns(), time.monotonic_ns()
         att = sample.attachment
@@ -176,6 +195,15 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
             inputs.bad += 1
             return
         msg = decode(sample.data, sample.typename)
+        if link is not None:
+            with link.cond:
+                loss.observe(att)
+                inputs.received += 1
+                entry = (stamp_ns(msg.header), sample.typename, msg, att.timestamp_ns, arrival_wall)
+                ls_frames[att.seq - 1] = entry
+                ls_seen.add(att.seq - 1)
+                link.cond.notify_all()
+            return
         offered = OfferedFrame(att.seq - 1, stamp_ns(msg.header), arrival_mono)
         with inputs.lock:
             loss.observe(att)
@@ -192,6 +220,11 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
             yaw_deg=float(msg.yaw_deg),
             velocity_mps=(float(msg.velocity.x), float(msg.velocity.y)),
         )
+        if link is not None:
+            with link.cond:
+                ls_states[int(msg.frame_seq)] = telemetry
+                link.cond.notify_all()
+            return
         with inputs.lock:
             inputs.telemetry.append((stamp_ns(msg.header), telemetry))
             inputs.landed = inputs.landed or bool(msg.landed)
@@ -202,15 +235,83 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
     e2e_ns: list[int] = []
     period = decision_period_ns(config.fps)
     landed = False
+    timing_type = topics.TOPIC_TYPES[topics.STAGE_TIMING]
+    pubs: dict[str, Any] = {}
+
+    def process(
+        seq: int,
+        stamp: int,
+        telemetry: Telemetry,
+        typename: str,
+        msg: Any,
+        published_wall: int,
+        arrival_wall: int,
+    ) -> int:
+        """Step the pipeline on one frame, publish its outputs; return how many (digest)."""
+        nonlocal frames, lost_target, rejected
+        if typename == topics.TOPIC_TYPES[topics.CAMERA_IMAGE_RAW]:
+            image = np.frombuffer(msg.data, dtype=np.uint8).reshape(
+                int(msg.height), int(msg.width), 3
+            )
+            frame = Frame(seq, stamp, telemetry, image=image)
+        else:
+            frame = Frame(seq, stamp, telemetry, format=str(msg.format), data=bytes(msg.data))
+        result = pipeline.step(frame)
+        transport = arrival_wall - published_wall
+        first = result.timings[0].start_ns
+        timed = dataclasses.replace(
+            result,
+            timings=(StageTime("transport", first - transport, transport), *result.timings),
+        )
+        outputs = digest.add_step(result)
+        for topic, _, cdr in outputs:
+            pubs[topic].publish(cdr, wall_ns())
+        e2e_ns.append(wall_ns() - published_wall)
+        transport_ns.append(transport)
+        pubs[topics.STAGE_TIMING].publish(encode(timing_message(timed), timing_type), wall_ns())
+        frames += 1
+        lost_target += result.output.target_lost
+        rejected += result.output.bbox_rejected
+        return len(outputs)
+
     with stop_on_signals(stop) as stopped, ZenohTransport(config.node.zenoh, node=NODE) as bus:
-        pubs = {
-            topic: bus.publisher(topic, topics.TOPIC_TYPES[topic])
-            for topic in (*topics.DIGEST_TOPICS, topics.STAGE_TIMING)
-        }
+        pubs.update(
+            {
+                topic: bus.publisher(topic, topics.TOPIC_TYPES[topic])
+                for topic in (*topics.DIGEST_TOPICS, topics.STAGE_TIMING)
+            }
+        )
+        if config.lockstep:
+            link = LockstepLink(bus, NODE, (topics.FLIGHT_CONTROL, topics.GIMBAL_ROTATION))
         for topic in (topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW):
             bus.subscribe(topic, topics.TOPIC_TYPES[topic], on_frame)
         bus.subscribe(topics.UAV_STATE, state_type, on_state)
-        while not stopped.is_set():
+        k = 0
+        while link is not None and not stopped.is_set():
+            # Lockstep: tick k's frame once the bridge has advanced to t_k.
+            link.poll_ready()
+
+            def due(lk: LockstepLink = link, k: int = k) -> bool:
+                adv = lk.acks.find("dji_bridge", ("advanced",), k)
+                return adv is not None and adv.frame in ls_frames and adv.frame in ls_states
+
+            if not link.wait(due, 0.1):
+                continue
+            adv = link.acks.find("dji_bridge", ("advanced",), k)
+            assert adv is not None
+            n = adv.frame
+            with link.cond:
+                stamp, typename, msg, published_wall, arrival_wall = ls_frames[n]
+                telemetry = ls_states[n]
+                for old in [i for i in ls_frames if i <= n]:
+                    del ls_frames[old]
+                for old in [i for i in ls_states if i <= n]:
+                    del ls_states[old]
+            count = process(n, stamp, telemetry, typename, msg, published_wall, arrival_wall)
+            link.ack("step", k, n, outputs=count)
+            link.acks.forget_before(k + 1)
+            k += 1
+        while link is None and not stopped.is_set():
             now = time.monotonic_ns()
             tick = (now // period + 1) * period
             if stopped.wait((tick - now) / 1e9):
@@ -230,39 +331,23 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
                 no_telemetry += 1
                 continue
             telemetry = older[-1]
-            if typename == topics.TOPIC_TYPES[topics.CAMERA_IMAGE_RAW]:
-                image = np.frombuffer(msg.data, dtype=np.uint8).reshape(
-                    int(msg.height), int(msg.width), 3
-                )
-                frame = Frame(offered.seq, offered.stamp_ns, telemetry, image=image)
-            else:
-                frame = Frame(
-                    offered.seq,
-                    offered.stamp_ns,
-                    telemetry,
-                    format=str(msg.format),
-                    data=bytes(msg.data),
-                )
-            result = pipeline.step(frame)
-            transport = arrival_wall - published_wall
-            first = result.timings[0].start_ns
-            timed = dataclasses.replace(
-                result,
-                timings=(StageTime("transport", first - transport, transport), *result.timings),
+            process(
+                offered.seq,
+                offered.stamp_ns,
+                telemetry,
+                typename,
+                msg,
+                published_wall,
+                arrival_wall,
             )
-            for topic, _, cdr in digest.add_step(result):
-                pubs[topic].publish(cdr, wall_ns())
-            e2e_ns.append(wall_ns() - published_wall)
-            transport_ns.append(transport)
-            timing_type = topics.TOPIC_TYPES[topics.STAGE_TIMING]
-            pubs[topics.STAGE_TIMING].publish(encode(timing_message(timed), timing_type), wall_ns())
-            frames += 1
-            lost_target += result.output.target_lost
-            rejected += result.output.bbox_rejected
     with inputs.lock:
         sched = inputs.sched
         received = inputs.received
         landed = inputs.landed
+    lost_frames = loss.lost_total
+    if config.lockstep and ls_seen:
+        # The lockstep camera renders only the decision frames: the others are gaps by design.
+        lost_frames -= sum(not is_decision_frame(n) for n in range(max(ls_seen) + 1))
     write_report(
         config.node.report,
         {
@@ -280,7 +365,7 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
             "frames_superseded": sched.superseded,
             "frames_late": sched.late,
             "frames_without_telemetry": no_telemetry,
-            "frames_lost": loss.lost_total,
+            "frames_lost": lost_frames,
             "transport": percentiles_ms(transport_ns),
             "frame_to_command": percentiles_ms(e2e_ns),
         },

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from hil_adapters.common import (
+    LockstepLink,
     NodeConfig,
     add_common_arguments,
     common_from_args,
@@ -50,16 +51,20 @@ class CameraConfig:
     Attributes:
         node: Shared node settings.
         jpeg_quality: 0 raw, 1-100 JPEG; None: the scenario's.
+        lockstep: Take part in the lockstep protocol (`hil.bus.clock`): render only
+            the decision frames (those ``hil land`` renders) and ack each.
     """
 
     node: NodeConfig
     jpeg_quality: int | None = None
+    lockstep: bool = False
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the camera's options to ``parser``."""
     add_common_arguments(parser)
     parser.add_argument("--jpeg-quality", type=int, default=None, help="0 raw, 1-100 JPEG")
+    parser.add_argument("--lockstep", action="store_true", help="follow the /clock ticks")
 
 
 def config_from_args(args: argparse.Namespace) -> CameraConfig:
@@ -68,7 +73,9 @@ def config_from_args(args: argparse.Namespace) -> CameraConfig:
 
     if args.jpeg_quality is not None and not 0 <= args.jpeg_quality <= 100:
         raise UsageError(f"--jpeg-quality: expected 0-100, found {args.jpeg_quality}")
-    return CameraConfig(node=common_from_args(args), jpeg_quality=args.jpeg_quality)
+    return CameraConfig(
+        node=common_from_args(args), jpeg_quality=args.jpeg_quality, lockstep=args.lockstep
+    )
 
 
 class _Slot:
@@ -107,6 +114,7 @@ def main(config: CameraConfig, stop: threading.Event | None = None) -> int:
     """
     from hil import topics
     from hil.bus import Attachment, Sample, ZenohTransport
+    from hil.bus.clock import is_decision_frame
     from hil.core.camera import profile_by_name
     from hil.core.controller import Telemetry
     from hil.land import SCENERY_SEED, frame_rng
@@ -132,6 +140,8 @@ def main(config: CameraConfig, stop: threading.Event | None = None) -> int:
 
     def on_state(sample: Sample) -> None:
         msg = decode(sample.data, state_type)
+        if config.lockstep and not is_decision_frame(int(msg.frame_seq)):
+            return  # hil land renders only the frames the runner takes
         slot.offer(int(msg.frame_seq), stamp_ns(msg.header), msg)
 
     rendered = 0
@@ -141,7 +151,10 @@ def main(config: CameraConfig, stop: threading.Event | None = None) -> int:
         image_pub = bus.publisher(image_topic, topics.TOPIC_TYPES[image_topic])
         info_pub = bus.publisher(topics.CAMERA_INFO, info_type)
         bus.subscribe(topics.UAV_STATE, state_type, on_state)
+        link = LockstepLink(bus, NODE, (image_topic,)) if config.lockstep else None
         while not stopped.is_set():
+            if link is not None:
+                link.poll_ready()
             taken = slot.take(0.1)
             if taken is None:
                 continue
@@ -171,6 +184,8 @@ def main(config: CameraConfig, stop: threading.Event | None = None) -> int:
             image_pub.put(cdr, Attachment(seq + 1, wall_ns(), image_pub.gid))
             info_pub.put(info, Attachment(seq + 1, wall_ns(), info_pub.gid))
             rendered += 1
+            if link is not None:
+                link.ack("frame", frame=seq)
     write_report(
         config.node.report,
         {

@@ -93,7 +93,11 @@ def add_commands(sub: Any) -> None:
     up.add_argument("--seed", type=_seed, help="overrides the scenario's and launch file's seed")
     up.add_argument("--timeout", type=_positive, metavar="S", help="wall-clock limit, s")
     up.add_argument("--json", action="store_true", help="print one JSON object")
-    up.add_argument("--lockstep", action="store_true", help="not implemented yet")
+    up.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="advance on the lockstep clock (hil.bus.clock): the digest of hil land",
+    )
     up.set_defaults(func=_cmd_up)
 
 

@@ -365,13 +365,21 @@ def _read_report(path: Path) -> dict[str, Any]:
 def run_up(
     launch: Launch,
     *,
+    lockstep: bool = False,
+    nodes: tuple[str, ...] | None = None,
     work_dir: Path | None = None,
     python: str = sys.executable,
 ) -> tuple[Any, dict[str, Any]]:
-    """Run one live landing with the three nodes as processes.
+    """Run one landing with the three nodes as processes, live or in lockstep.
 
     Args:
         launch: Settings; ``launch.scenario`` must be set.
+        lockstep: Drive the nodes with the lockstep clock (`hil.bus.clock`): the run
+            follows ``hil land`` step for step and has its digest. The wall-clock
+            limit then applies only when ``launch.timeout_s`` is set; a tick that is
+            not acknowledged within ``launch.ready_timeout_s`` fails the run.
+        nodes: The nodes to start (default all of `NODE_NAMES`; fewer only to test
+            what a missing node does).
         work_dir: Where the nodes' reports and stderr logs go (default: a temporary
             folder, removed afterwards).
         python: The interpreter that runs the nodes.
@@ -385,6 +393,7 @@ def run_up(
         ScenarioError: The scenario does not load.
     """
     from hil.bus import SessionError, ZenohConfig, ZenohTransport, free_loopback_port
+    from hil.bus.clock import ACK_TOPIC, ACK_TYPE, CLOCK_TOPIC, CLOCK_TYPE, AckBoard
     from hil.bus.transport import Sample
     from hil.land import LandingResult
     from hil.msgs import decode
@@ -395,9 +404,10 @@ def run_up(
     scenario = load_scenario(launch.scenario)
     seed = scenario.seed if launch.seed is None else launch.seed
     timeout_s = launch.timeout_s if launch.timeout_s is not None else scenario.timeout_s + 30.0
+    started = tuple(NODE_NAMES) if nodes is None else nodes
     if work_dir is None:
         with tempfile.TemporaryDirectory(prefix="hil-up-") as tmp:
-            return run_up(launch, work_dir=Path(tmp), python=python)
+            return run_up(launch, lockstep=lockstep, nodes=nodes, work_dir=Path(tmp), python=python)
 
     listen = {
         name: launch.nodes.get(name, NodeLaunch()).listen
@@ -430,9 +440,19 @@ def run_up(
     launcher_ep = f"tcp/127.0.0.1:{port}"
     children: list[_Child] = []
     wall0 = time.monotonic()
+    board = AckBoard()
+    end: dict[str, Any] = {}
+    ticks = 0
     try:
         launcher.subscribe(_TOUCHDOWN_TOPIC, _TOUCHDOWN_TYPE, on_touchdown)
+        if lockstep:
+            launcher.subscribe(
+                ACK_TOPIC, ACK_TYPE, lambda sample: board.on_sample_data(sample.data)
+            )
+            clock_pub = launcher.publisher(CLOCK_TOPIC, CLOCK_TYPE)
         for name, cli_name in NODE_NAMES.items():
+            if name not in started:
+                continue
             node = launch.nodes.get(name, NodeLaunch())
             others = [ep for other, eps in listen.items() if other != name for ep in eps]
             cmd = [python, "-m", "hil.cli", "node", cli_name, "--scenario", scenario.source]
@@ -444,6 +464,8 @@ def run_up(
             if name == "dji_bridge":
                 cmd += ["--wait-for", "virtual_camera,jetson_runner"]
                 cmd += ["--ready-timeout", repr(launch.ready_timeout_s)]
+            if lockstep:
+                cmd += ["--lockstep"]
             cmd += list(node.options)
             stderr_path = work_dir / f"{name}.stderr"
             with stderr_path.open("wb") as err:
@@ -456,11 +478,17 @@ def run_up(
                 )
             children.append(_Child(name, proc, stderr_path, work_dir / f"{name}.json"))
         _wait_ready(launcher, children, launch.ready_timeout_s)
-        deadline = wall0 + timeout_s
-        while not touched.wait(0.2):
-            _check_alive(children)
-            if time.monotonic() >= deadline:
-                break
+        if lockstep:
+            limit = None if launch.timeout_s is None else wall0 + launch.timeout_s
+            end, ticks = _lockstep(
+                launcher, board, clock_pub, children, launch.ready_timeout_s, limit
+            )
+        else:
+            deadline = wall0 + timeout_s
+            while not touched.wait(0.2):
+                _check_alive(children)
+                if time.monotonic() >= deadline:
+                    break
     finally:
         _stop_children(children, launch.grace_s)
         launcher.close()
@@ -472,8 +500,10 @@ def run_up(
                 f"{child.stderr_tail() or 'no message'}"
             )
     reports = {child.name: _read_report(child.report_path) for child in children}
-    bridge = reports["dji_bridge"] or (touchdown[0] if touchdown else {})
-    runner = reports["jetson_runner"]
+    bridge = reports.get("dji_bridge") or (touchdown[0] if touchdown else {})
+    runner = reports.get("jetson_runner", {})
+    if lockstep:
+        touchdown[:] = [end]
     landed = bool(touchdown and touchdown[0].get("landed")) or bool(bridge.get("landed"))
     td = touchdown[0] if touchdown else bridge
 
@@ -495,12 +525,12 @@ def run_up(
         frames_processed=int(runner.get("frames_processed", 0)),
         target_lost_frames=int(runner.get("target_lost_frames", 0)),
         bbox_rejected=int(runner.get("bbox_rejected", 0)),
-        final_phase=str(runner.get("final_phase", "UNKNOWN")),
+        final_phase="LANDED" if lockstep and landed else str(runner.get("final_phase", "UNKNOWN")),
         digest=str(runner.get("digest", "")),
         wall_s=wall_s,
     )
     extras: dict[str, Any] = {
-        "mode": "live",
+        "mode": "lockstep" if lockstep else "live",
         "device": runner.get("device", "cpu"),
         "device_note": runner.get("device_note", ""),
         "frames_lost": runner.get("frames_lost", 0),
@@ -508,7 +538,89 @@ def run_up(
         "frame_to_command": runner.get("frame_to_command", {}),
         "nodes": reports,
     }
+    if lockstep:
+        extras["ticks"] = ticks
     return result, extras
+
+
+def _lockstep(
+    launcher: Any,
+    board: Any,
+    clock_pub: Any,
+    children: list[_Child],
+    step_timeout_s: float,
+    deadline: float | None,
+) -> tuple[dict[str, Any], int]:
+    """Drive a lockstep run (`hil.bus.clock`) to the bridge's ``end`` ack.
+
+    Returns:
+        The touchdown report and the number of ticks published.
+
+    Raises:
+        UpError: A node is not ready within ``step_timeout_s``, a tick is not
+            acknowledged within it, the wall-clock ``deadline`` passes, or a node dies.
+    """
+    from hil.bus.clock import (
+        CLOCK_TOPIC,
+        clock_message,
+        missing_subscribers,
+        tick_time_ns,
+    )
+
+    wanted = set(NODE_NAMES)
+    ready_by = time.monotonic() + step_timeout_s
+    while True:
+        _check_alive(children)
+        absent = wanted - board.nodes("ready")
+        subs = missing_subscribers(launcher, (CLOCK_TOPIC,), 0.2) if not absent else {}
+        if not absent and not subs:
+            break
+        if time.monotonic() >= ready_by:
+            lacking = sorted(absent or subs.get(CLOCK_TOPIC, set()))
+            raise UpError(
+                f"hil up --lockstep: not ready after {step_timeout_s:g} s, "
+                f"the clock did not start: no ready ack from {', '.join(lacking)}"
+            )
+        board.wait(lambda: wanted <= board.nodes("ready"), 0.2)
+    k = 0
+    while True:
+        t_k = tick_time_ns(k)
+        clock_pub.publish(clock_message(t_k), time.time_ns())
+
+        def done(k: int = k) -> bool:
+            if board.find("dji_bridge", ("end",), k) is not None:
+                return True
+            applied = board.find("dji_bridge", ("applied",), k)
+            return applied is not None and board.find("jetson_runner", ("step",), k) is not None
+
+        stall_by = time.monotonic() + step_timeout_s
+        while not board.wait(done, 0.2):
+            _check_alive(children)
+            now = time.monotonic()
+            if now >= stall_by or (deadline is not None and now >= deadline):
+                why = "no ack" if now >= stall_by else "wall-clock limit"
+                raise UpError(
+                    f"hil up --lockstep: stalled at tick {k} (t = {t_k / 1e9:.3f} s, {why}): "
+                    f"waiting for {_owed(board, k)}"
+                )
+        end = board.find("dji_bridge", ("end",), k)
+        if end is not None:
+            return dict(end.report), k + 1
+        board.forget_before(k)
+        k += 1
+
+
+def _owed(board: Any, k: int) -> str:
+    """Which node's ack tick ``k`` still waits for."""
+    advanced = board.find("dji_bridge", ("advanced",), k)
+    if advanced is None:
+        return "dji_bridge (advance the world)"
+    n = advanced.frame
+    if board.find_frame("virtual_camera", "frame", n) is None:
+        return f"virtual_camera (frame {n})"
+    if board.find("jetson_runner", ("step",), k) is None:
+        return f"jetson_runner (step on frame {n})"
+    return f"dji_bridge (apply the commands of frame {n})"
 
 
 def _check_alive(children: list[_Child]) -> None:
@@ -558,7 +670,8 @@ def _summary(result: Any, extras: dict[str, Any]) -> str:
         "  nodes    dji_bridge, virtual_camera, jetson_runner over Zenoh "
         f"(runner device {extras.get('device', 'cpu')})",
         f"  result   {verdict}",
-        f"  time     {r.time_s:.2f} s simulated in {r.wall_s:.2f} s wall (live)",
+        f"  time     {r.time_s:.2f} s simulated in {r.wall_s:.2f} s wall "
+        f"({extras.get('mode', 'live')})",
         f"  frames   {r.frames_processed} processed at 8 FPS, "
         f"{r.target_lost_frames} with the target lost, "
         f"{extras.get('frames_lost', 0)} lost in transport",
@@ -584,8 +697,6 @@ def cmd_up(args: argparse.Namespace) -> int:
     """
     from dataclasses import replace
 
-    if args.lockstep:
-        raise UpError("hil up --lockstep: not implemented yet (see docs/nodes.md)")
     launch = load_launch(args.launch) if args.launch else Launch()
     if args.scenario is not None:
         launch = replace(launch, scenario=args.scenario)
@@ -596,7 +707,7 @@ def cmd_up(args: argparse.Namespace) -> int:
     if launch.scenario is None:
         raise UpError("hil up: no scenario: give --scenario or [run] scenario in the launch file")
     with _sigterm_as_interrupt():
-        result, extras = run_up(launch)
+        result, extras = run_up(launch, lockstep=bool(args.lockstep))
     if args.json:
         out = result.to_json()
         out.update({k: v for k, v in extras.items() if k != "nodes"})

@@ -1,0 +1,97 @@
+"""``hil up --lockstep``: three processes over Zenoh, step for step like ``hil land``."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from hil.bus import SessionError, ZenohConfig, ZenohTransport
+from hil.bus.clock import decision_frame, is_decision_frame
+from hil.core.schedule import frame_stamp_ns
+from hil.up import Launch, UpError, run_up
+
+ROOT = Path(__file__).resolve().parents[2]
+FIXTURE = ROOT / "fixtures" / "scenarios" / "fixture-landing.toml"
+SHORT = """\
+name = "linear-short"
+description = "linear, cut off by a 2 s timeout (the timeout path)"
+
+[platform]
+motion = "linear"
+
+[run]
+seed = 3
+timeout_s = 2.0
+"""
+
+
+@pytest.fixture(scope="module")
+def zenoh_ok():
+    """Skip when Zenoh cannot open a loopback session here."""
+    try:
+        bus = ZenohTransport(ZenohConfig.loopback(0), node="probe")
+    except SessionError as exc:
+        pytest.skip(f"Zenoh cannot open a loopback session: {exc}")
+    bus.close()
+
+
+def hil_json(*args: str) -> dict[str, object]:
+    proc = subprocess.run(
+        [sys.executable, "-m", "hil.cli", *args, "--json"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+        cwd=ROOT,
+    )
+    assert proc.stdout, proc.stderr
+    out: dict[str, object] = json.loads(proc.stdout)
+    return out
+
+
+def test_the_decision_frames_are_the_newest_frame_at_each_tick():
+    ticks = {decision_frame(k) for k in range(200)}
+    assert {n for n in range(700) if is_decision_frame(n)} == {n for n in ticks if n < 700}
+    for k in range(200):
+        n = decision_frame(k)
+        assert frame_stamp_ns(n, 30) <= k * 125_000_000 < frame_stamp_ns(n + 1, 30)
+
+
+@pytest.mark.parametrize("which", ["fixture-landing (JPEG, lands)", "linear-short (raw, timeout)"])
+def test_a_lockstep_run_has_the_digest_of_hil_land(zenoh_ok, tmp_path, which):
+    if which.startswith("fixture"):
+        scenario = str(FIXTURE)
+    else:
+        scenario = str(tmp_path / "short.toml")
+        Path(scenario).write_text(SHORT, encoding="utf-8")
+    land = hil_json("land", "--scenario", scenario)
+    up = hil_json("up", "--lockstep", "--scenario", scenario)
+    assert up["mode"] == "lockstep"
+    assert up["digest"] == land["digest"]
+    for key in ("landed", "inside_target", "time_s", "frames_processed", "final_phase"):
+        assert up[key] == land[key], key
+    assert up["deviation_m"] == land["deviation_m"]
+    assert up["frames_lost"] == 0
+    assert land["landed"] is which.startswith("fixture")
+
+
+def test_a_lockstep_run_does_not_advance_while_a_node_is_missing(zenoh_ok, tmp_path):
+    launch = Launch(scenario=str(FIXTURE), ready_timeout_s=3.0, grace_s=3.0)
+    t0 = time.monotonic()
+    with pytest.raises(UpError) as info:
+        run_up(launch, lockstep=True, nodes=("dji_bridge", "virtual_camera"), work_dir=tmp_path)
+    message = str(info.value)
+    assert "\n" not in message
+    assert "not ready" in message
+    assert "jetson_runner" in message
+    assert time.monotonic() - t0 < 30
+    bridge = json.loads((tmp_path / "dji_bridge.json").read_text())
+    camera = json.loads((tmp_path / "virtual_camera.json").read_text())
+    assert bridge["states_published"] == 0
+    assert bridge["commands"] == 0
+    assert camera["frames_published"] == 0
