@@ -16,22 +16,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 import threading
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from types import FrameType
 from typing import TYPE_CHECKING, Any
 
 from hil.errors import UsageError
+from hil.signals import stop_on_signals
 
 if TYPE_CHECKING:
     from hil.bus.config import ZenohConfig
 
-__all__ = ["RecordConfig", "add_commands", "config_from_args", "main", "stop_on_signals"]
+__all__ = ["RecordConfig", "add_commands", "config_from_args", "main"]
 
 EXIT_OK = 0
 
@@ -144,32 +141,6 @@ def config_from_args(args: argparse.Namespace) -> RecordConfig:
         overwrite=bool(args.force),
         json=bool(args.json),
     )
-
-
-@contextmanager
-def stop_on_signals(stop: threading.Event | None = None) -> Iterator[threading.Event]:
-    """Yield an event that SIGINT and SIGTERM set (handlers only in the main thread).
-
-    Args:
-        stop: An event to use (a test's); a fresh one when None.
-
-    Yields:
-        The stop event.
-    """
-    event = stop if stop is not None else threading.Event()
-    if threading.current_thread() is not threading.main_thread():
-        yield event
-        return
-
-    def handler(signum: int, frame: FrameType | None) -> None:
-        event.set()
-
-    old = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield event
-    finally:
-        for sig, previous in old.items():
-            signal.signal(sig, previous)
 
 
 def main(config: RecordConfig, stop: threading.Event | None = None) -> int:
