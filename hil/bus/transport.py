@@ -76,6 +76,14 @@ _LOG = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
+def _subscription_key(topic: str, typename: str | None, domain_id: int) -> tuple[str, str]:
+    """The validated topic and the key expression a subscription listens on."""
+    topic = validate_topic(topic)
+    if typename is None:
+        return topic, topic_pattern(topic, domain_id)
+    return topic, topic_key(topic, typename, domain_id)
+
+
 class Sample:
     """One message as a subscriber receives it.
 
@@ -423,12 +431,7 @@ class InProcessTransport:
             TopicNameError: ``topic`` is not a ROS 2 topic name.
             hil.msgs.UnknownTypeError: ``typename`` is not a registered type.
         """
-        topic = validate_topic(topic)
-        key = (
-            topic_pattern(topic, self._domain_id)
-            if typename is None
-            else topic_key(topic, typename, self._domain_id)
-        )
+        topic, key = _subscription_key(topic, typename, self._domain_id)
         with self._lock:
             self._check_open()
             sub = _InProcessSubscription(self, topic, typename, key, callback)
@@ -723,12 +726,7 @@ class ZenohTransport:
             TopicNameError: ``topic`` is not a ROS 2 topic name.
             hil.msgs.UnknownTypeError: ``typename`` is not a registered type.
         """
-        topic = validate_topic(topic)
-        key = (
-            topic_pattern(topic, self.domain_id)
-            if typename is None
-            else topic_key(topic, typename, self.domain_id)
-        )
+        topic, key = _subscription_key(topic, typename, self.domain_id)
         with self._lock:
             self._check_open()
             sub = _ZenohSubscription(self, topic, typename, key, callback)
