@@ -75,7 +75,6 @@ __all__ = [
 _LOG = logging.getLogger(__name__)
 
 
-@dataclass(frozen=True)
 def _subscription_key(topic: str, typename: str | None, domain_id: int) -> tuple[str, str]:
     """The validated topic and the key expression a subscription listens on."""
     topic = validate_topic(topic)
@@ -84,6 +83,7 @@ def _subscription_key(topic: str, typename: str | None, domain_id: int) -> tuple
     return topic, topic_key(topic, typename, domain_id)
 
 
+@dataclass(frozen=True)
 class Sample:
     """One message as a subscriber receives it.
 
