@@ -13,7 +13,7 @@ import json
 import math
 import sys
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from hil import __version__
 from hil.errors import HilError, UsageError
@@ -91,7 +91,16 @@ def _build_parser() -> argparse.ArgumentParser:
     rep.set_defaults(func=_cmd_replay)
 
     bud = sub.add_parser("budget", help="judge a log's stage timings against the FPS budget")
-    bud.add_argument("log", help="a log carrying hil_msgs/msg/StageTiming")
+    bud.add_argument("log", nargs="?", help="a log carrying hil_msgs/msg/StageTiming")
+    bud.add_argument(
+        "--live",
+        nargs="?",
+        const="",
+        metavar="LAUNCH",
+        help="run `hil up` (optionally with LAUNCH.toml) and judge its timings instead",
+    )
+    bud.add_argument("--scenario", help="with --live: the scenario (default linear)")
+    bud.add_argument("--seed", type=_seed, help="with --live: the seed")
     bud.add_argument("--fps", type=_positive, default=8.0, help="processed frame rate (8)")
     bud.add_argument(
         "--stage-budget",
@@ -282,7 +291,13 @@ def _cmd_budget(args: argparse.Namespace) -> int:
     from hil.budget import budget_from_log, parse_stage_budget
 
     budgets = dict(parse_stage_budget(text) for text in args.stage_budget)
-    report, skipped = budget_from_log(args.log, args.fps, budgets)
+    if (args.log is None) == (args.live is None):
+        raise UsageError("hil budget: give a LOG or --live [LAUNCH], not both or neither")
+    if args.live is not None:
+        report, skipped = _live_budget(args, budgets)
+        args.log = "live run"
+    else:
+        report, skipped = budget_from_log(args.log, args.fps, budgets)
     if args.json:
         print(json.dumps({**report.to_json(), "skipped_messages": skipped}, sort_keys=True))
     else:
@@ -307,6 +322,26 @@ def _cmd_budget(args: argparse.Namespace) -> int:
             verdict += ": deadline misses"
         print(f"  verdict {verdict}")
     return EXIT_OK if report.passed else EXIT_FAILED
+
+
+def _live_budget(args: argparse.Namespace, budgets: dict[str, int]) -> tuple[Any, int]:
+    """Fly one `hil up` run, record its topics, and judge the recorded stage timings."""
+    import tempfile
+    from dataclasses import replace
+    from pathlib import Path
+
+    from hil.budget import budget_from_log
+    from hil.up import Launch, load_launch, run_up
+
+    launch = load_launch(args.live) if args.live else Launch()
+    if args.scenario is not None or launch.scenario is None:
+        launch = replace(launch, scenario=args.scenario or "linear")
+    if args.seed is not None:
+        launch = replace(launch, seed=args.seed)
+    with tempfile.TemporaryDirectory(prefix="hil-budget-") as tmp:
+        log = Path(tmp) / "live.mcap"
+        run_up(launch, record=log)
+        return budget_from_log(log, args.fps, budgets)
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:

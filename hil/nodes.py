@@ -93,6 +93,7 @@ def add_commands(sub: Any) -> None:
     up.add_argument("--seed", type=_seed, help="overrides the scenario's and launch file's seed")
     up.add_argument("--timeout", type=_positive, metavar="S", help="wall-clock limit, s")
     up.add_argument("--json", action="store_true", help="print one JSON object")
+    up.add_argument("--record", metavar="PATH.mcap", help="record every topic of the run")
     up.add_argument(
         "--lockstep",
         action="store_true",

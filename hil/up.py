@@ -369,6 +369,7 @@ def run_up(
     nodes: tuple[str, ...] | None = None,
     work_dir: Path | None = None,
     python: str = sys.executable,
+    record: Path | None = None,
 ) -> tuple[Any, dict[str, Any]]:
     """Run one landing with the three nodes as processes, live or in lockstep.
 
@@ -383,6 +384,8 @@ def run_up(
         work_dir: Where the nodes' reports and stderr logs go (default: a temporary
             folder, removed afterwards).
         python: The interpreter that runs the nodes.
+        record: Record every topic the nodes publish to this MCAP file
+            (`hil.bus.record.LiveRecorder` on the launcher's session).
 
     Returns:
         The `hil.land.LandingResult` and extra fields (device, transport latency,
@@ -407,7 +410,14 @@ def run_up(
     started = tuple(NODE_NAMES) if nodes is None else nodes
     if work_dir is None:
         with tempfile.TemporaryDirectory(prefix="hil-up-") as tmp:
-            return run_up(launch, lockstep=lockstep, nodes=nodes, work_dir=Path(tmp), python=python)
+            return run_up(
+                launch,
+                lockstep=lockstep,
+                nodes=nodes,
+                work_dir=Path(tmp),
+                python=python,
+                record=record,
+            )
 
     listen = {
         name: launch.nodes.get(name, NodeLaunch()).listen
@@ -438,6 +448,12 @@ def run_up(
     if launcher is None:
         raise UpError("hil up: could not open a Zenoh session on a free loopback port")
     launcher_ep = f"tcp/127.0.0.1:{port}"
+    recorder = None
+    if record is not None:
+        from hil.bus.record import LiveRecorder
+
+        recorder = LiveRecorder(record, launcher, metadata={"launcher": "hil up"})
+        recorder.start()
     children: list[_Child] = []
     wall0 = time.monotonic()
     board = AckBoard()
@@ -491,6 +507,8 @@ def run_up(
                     break
     finally:
         _stop_children(children, launch.grace_s)
+        if recorder is not None:
+            recorder.close()
         launcher.close()
     wall_s = time.monotonic() - wall0
     for child in children:
@@ -706,8 +724,11 @@ def cmd_up(args: argparse.Namespace) -> int:
         launch = replace(launch, timeout_s=args.timeout)
     if launch.scenario is None:
         raise UpError("hil up: no scenario: give --scenario or [run] scenario in the launch file")
+    record = getattr(args, "record", None)
     with _sigterm_as_interrupt():
-        result, extras = run_up(launch, lockstep=bool(args.lockstep))
+        result, extras = run_up(
+            launch, lockstep=bool(args.lockstep), record=None if record is None else Path(record)
+        )
     if args.json:
         out = result.to_json()
         out.update({k: v for k, v in extras.items() if k != "nodes"})

@@ -72,3 +72,28 @@ def test_a_log_without_stage_timings_is_a_one_line_error(capsys, tmp_path):
     code, _, err = run_cli(capsys, "budget", bare)
     assert code == 2
     assert "StageTiming" in err or "stage_timing" in err
+
+
+def test_neither_or_both_of_log_and_live_is_a_one_line_error(capsys):
+    code, _, err = run_cli(capsys, "budget")
+    assert code == 2
+    assert "--live" in err
+    code, _, err = run_cli(capsys, "budget", LOG, "--live")
+    assert code == 2
+    assert err.count("\n") == 1
+
+
+@pytest.mark.slow
+def test_a_live_run_over_zenoh_is_judged_and_a_slow_stage_fails_it_by_name(capsys, tmp_path):
+    pytest.importorskip("zenoh")
+    scenario = tmp_path / "short.toml"
+    scenario.write_text('[platform]\nmotion = "linear"\n[run]\ntimeout_s = 3.0\n')
+    code, out, _ = run_cli(
+        capsys, "budget", "--live", "--scenario", scenario, "--stage-budget", "detect=1us", "--json"
+    )
+    report = json.loads(out)
+    assert code == 1
+    assert report["failed_stages"] == ["detect"]
+    assert {"transport", "detect", "control"} <= set(report["stages"])
+    assert report["e2e"]["count"] > 0
+    assert report["stages"]["transport"]["p99_ms"] < 125.0
