@@ -12,20 +12,18 @@ import argparse
 import json
 import logging
 import os
-import signal
 import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from types import FrameType
 from typing import Any, NoReturn
 
 from hil.bus.config import ZenohConfig
 from hil.errors import HilError, UsageError
+from hil.signals import stop_on_signals
 
 __all__ = [
     "TOUCHDOWN_TOPIC",
@@ -110,32 +108,6 @@ def common_from_args(args: argparse.Namespace) -> NodeConfig:
         listen=args.listen, connect=args.connect, mode=args.mode, domain_id=args.domain_id
     )
     return NodeConfig(zenoh=zenoh, scenario=args.scenario, seed=args.seed, report=args.report)
-
-
-@contextmanager
-def stop_on_signals(stop: threading.Event | None = None) -> Iterator[threading.Event]:
-    """Yield an event that SIGINT and SIGTERM set (handlers only in the main thread).
-
-    Args:
-        stop: An event to use (a test's); a fresh one when None.
-
-    Yields:
-        The stop event.
-    """
-    event = stop if stop is not None else threading.Event()
-    if threading.current_thread() is not threading.main_thread():
-        yield event
-        return
-
-    def handler(signum: int, frame: FrameType | None) -> None:
-        event.set()
-
-    old = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield event
-    finally:
-        for sig, previous in old.items():
-            signal.signal(sig, previous)
 
 
 def write_report(path: Path | None, report: dict[str, Any]) -> None:

@@ -13,7 +13,14 @@ timestamp, the host's real-time clock, so the figure is meaningful when camera a
 runner share a host or a synchronised clock).
 
 The frame sequence number is the attachment's minus one (the camera sends ``n + 1``).
-Once a state says the aircraft has landed it stops processing. At exit it writes a
+When no frame has arrived for `_SILENT_PERIODS` decision periods (375 ms at 8 FPS:
+the camera fell silent) the runner does not go quiet: every period it steps the
+pipeline on a blank frame (no detection) with the newest telemetry, so the controller
+takes its target-lost path (DESIGN §5: hover, then the bounded climb; never fly blind)
+and publishes that decision, with ``frame_seq`` the camera frame due at the
+telemetry's stamp. Those steps publish no stage timing (there is no frame to time)
+and are counted apart (``camera_silent_steps``). Once a state says the aircraft has
+landed it stops processing. At exit it writes a
 report: the digest over its outputs in publication order, frames processed, the
 torch device it would use for a neural-network part (`torch_device`).
 """
@@ -59,6 +66,10 @@ _LOG = logging.getLogger("hil_adapters.jetson_runner")
 
 #: Telemetry samples kept to pair with frames (3 s at 30 Hz).
 _TELEMETRY_KEPT = 90
+
+#: No frame for this many decision periods means the camera is silent: report the
+#: target lost (three periods: 375 ms at 8 FPS, before the bridge's 0.5 s hover timeout).
+_SILENT_PERIODS = 3
 
 
 @dataclass(frozen=True)
@@ -135,6 +146,7 @@ class _Inputs:
         self.pending: tuple[Any, str, Any] | None = None  # (offered, typename, msg, ...)
         self.telemetry: deque[tuple[int, Any]] = deque(maxlen=_TELEMETRY_KEPT)
         self.landed = False
+        self.last_frame_ns: int | None = None  # monotonic arrival of the newest frame
         self.received = 0
         self.bad = 0
 
@@ -153,12 +165,13 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
 
     from hil import topics
     from hil.bus import LossCounter, Sample, ZenohTransport
-    from hil.bus.clock import is_decision_frame
+    from hil.bus.clock import CAMERA_FPS, is_decision_frame
     from hil.core.camera import profile_by_name
     from hil.core.controller import Telemetry
     from hil.core.schedule import (
         OfferedFrame,
         decision_period_ns,
+        newest_frame_index,
         scheduler_offer,
         scheduler_poll,
     )
@@ -206,6 +219,7 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
             return
         offered = OfferedFrame(att.seq - 1, stamp_ns(msg.header), arrival_mono)
         with inputs.lock:
+            inputs.last_frame_ns = arrival_mono
             loss.observe(att)
             inputs.received += 1
             inputs.sched = scheduler_offer(inputs.sched, offered)
@@ -230,7 +244,7 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
             inputs.landed = inputs.landed or bool(msg.landed)
 
     digest = Digest()
-    frames = lost_target = rejected = no_telemetry = 0
+    frames = lost_target = rejected = no_telemetry = silent_steps = 0
     transport_ns: list[int] = []
     e2e_ns: list[int] = []
     period = decision_period_ns(config.fps)
@@ -273,6 +287,19 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
         lost_target += result.output.target_lost
         rejected += result.output.bbox_rejected
         return len(outputs)
+
+    blank = np.zeros((8, 8, 3), dtype=np.uint8)  # no picture: nothing to detect
+
+    def report_silent(stamp: int, telemetry: Telemetry) -> None:
+        """No frame for a while: step on a blank frame (target lost), publish it."""
+        nonlocal silent_steps
+        seq = newest_frame_index(stamp, CAMERA_FPS)
+        result = pipeline.step(Frame(seq, stamp, telemetry, image=blank))
+        for topic, _, cdr in digest.add_step(result):
+            pubs[topic].publish(cdr, wall_ns())
+        if silent_steps == 0:
+            _LOG.warning("no camera frame: %s", result.output.phase.name)
+        silent_steps += 1
 
     with stop_on_signals(stop) as stopped, ZenohTransport(config.node.zenoh, node=NODE) as bus:
         pubs.update(
@@ -321,9 +348,15 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
                 pending, inputs.pending = inputs.pending, None
                 landed = inputs.landed
                 history = list(inputs.telemetry)
+                last_frame = inputs.last_frame_ns
             if landed:
                 continue  # touchdown: nothing left to decide
             if offered is None or pending is None or pending[0] is not offered:
+                silent = last_frame is not None and (
+                    time.monotonic_ns() - last_frame > _SILENT_PERIODS * period
+                )
+                if silent and history:
+                    report_silent(*history[-1])
                 continue
             _, typename, (msg, published_wall, arrival_wall) = pending
             older = [t for s, t in history if s <= offered.stamp_ns]
@@ -365,6 +398,7 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
             "frames_superseded": sched.superseded,
             "frames_late": sched.late,
             "frames_without_telemetry": no_telemetry,
+            "camera_silent_steps": silent_steps,
             "frames_lost": lost_frames,
             "transport": percentiles_ms(transport_ns),
             "frame_to_command": percentiles_ms(e2e_ns),
