@@ -7,6 +7,20 @@ arrival, with the virtual-stick semantics of `hil.sim.uav` (axis swap, limits, m
 A command older than ``--command-timeout`` (default 0.5 s,
 `hil.sim.uav.UavParams.command_timeout_s`) is ignored and the aircraft hovers.
 
+DJI's flight controller wants virtual-stick data at 5-25 Hz, so the Mobile-SDK side
+of a ground station resends the last command on a timer. `ResendLoop` models that
+loop: it resends the runner's last flight command at ``--resend-hz`` (default 10; 0
+turns it off; anything else outside 5-25 is refused) on the stream-time grid
+``k / hz``, and stops resending once that command is older than the command timeout,
+so a runner that dies still leaves the aircraft hovering one timeout after its last
+command. A resend is the same command with the runner's receive time: it never
+restarts the hover timeout (`hil.sim.world.World.set_flight_command` would, since it
+stamps the command with the time it is called). The sim's flight controller already
+follows a command for the whole timeout, so a resend leaves the world exactly as it
+was; it is counted (``resends`` in the report), never integrated, and
+``--resend-hz`` cannot change a run, lockstep digests included. Gimbal commands are
+not resent (DJI's gimbal rotation is a one-shot command, not virtual stick).
+
 It publishes ``/uav/state`` (``hil_msgs/UavState``) at ``--state-hz`` (default 30, one
 per camera frame: state ``n`` is stamped at camera frame ``n``'s capture stamp and
 carries ``frame_seq = n``), and once the aircraft touches down (or the scenario's
@@ -45,10 +59,22 @@ if TYPE_CHECKING:
     from hil.sim.scenario import Scenario
     from hil.sim.world import World
 
-__all__ = ["NODE", "BridgeConfig", "add_arguments", "cli", "config_from_args", "main"]
+__all__ = [
+    "NODE",
+    "RESEND_HZ_RANGE",
+    "BridgeConfig",
+    "ResendLoop",
+    "add_arguments",
+    "cli",
+    "config_from_args",
+    "main",
+]
 
 #: The ROS 2 node name announced over liveliness.
 NODE = "dji_bridge"
+
+#: DJI virtual stick: commands must reach the flight controller at 5-25 Hz (DESIGN §6).
+RESEND_HZ_RANGE = (5.0, 25.0)
 
 _LOG = logging.getLogger("hil_adapters.dji_bridge")
 
@@ -61,6 +87,7 @@ class BridgeConfig:
         node: Shared node settings.
         state_hz: UAV state rate (30: one per camera frame).
         command_timeout_s: Hover when the last command is older than this.
+        resend_hz: Rate of the resend loop (`ResendLoop`); 0 turns it off.
         wait_for: Nodes to wait for (liveliness) before starting the clock.
         ready_timeout_s: How long to wait for them.
         lockstep: Follow the launcher's ``/clock`` (`hil.bus.clock`) instead of the
@@ -70,6 +97,7 @@ class BridgeConfig:
     node: NodeConfig
     state_hz: int = 30
     command_timeout_s: float = 0.5
+    resend_hz: float = 10.0
     wait_for: tuple[str, ...] = ()
     ready_timeout_s: float = 30.0
     lockstep: bool = False
@@ -80,6 +108,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_common_arguments(parser)
     parser.add_argument("--state-hz", type=int, default=30)
     parser.add_argument("--command-timeout", type=float, default=0.5, metavar="S")
+    parser.add_argument(
+        "--resend-hz",
+        type=float,
+        default=10.0,
+        metavar="HZ",
+        help="resend the last flight command at 5-25 Hz until the command timeout (0: off)",
+    )
     parser.add_argument("--wait-for", default="", metavar="NODE,NODE")
     parser.add_argument("--ready-timeout", type=float, default=30.0, metavar="S")
     parser.add_argument("--lockstep", action="store_true", help="follow the /clock ticks")
@@ -97,10 +132,17 @@ def config_from_args(args: argparse.Namespace) -> BridgeConfig:
         )
     if not args.command_timeout >= 0:
         raise UsageError(f"--command-timeout: expected >= 0, found {args.command_timeout}")
+    lo, hi = RESEND_HZ_RANGE
+    if not (args.resend_hz == 0 or lo <= args.resend_hz <= hi):
+        raise UsageError(
+            f"--resend-hz: expected {lo:g}-{hi:g} (DJI virtual stick's rate) or 0 (off), "
+            f"found {args.resend_hz:g}"
+        )
     return BridgeConfig(
         node=common_from_args(args),
         state_hz=args.state_hz,
         command_timeout_s=args.command_timeout,
+        resend_hz=args.resend_hz,
         wait_for=tuple(n for n in args.wait_for.split(",") if n),
         ready_timeout_s=args.ready_timeout,
         lockstep=args.lockstep,
@@ -131,6 +173,87 @@ def touchdown_report(world: World, timed_out: bool) -> dict[str, Any]:
         "inside_target": bool(td and td.inside_target),
         "on_platform": bool(td and td.on_platform),
     }
+
+
+class ResendLoop:
+    """The Mobile-SDK side of virtual stick: resend the runner's last flight command.
+
+    Resend instants are ``k · period`` of stream time (``k >= 1``, ``period =
+    round(1e9 / hz)``), a timer that runs whether or not the runner is sending. At an
+    instant the loop resends the runner's last flight command when one arrived before
+    it and is not older than the timeout (``0 < instant - received <= timeout``, the
+    freshness rule of `hil.sim.uav.step_uav`); an instant equal to the arrival is the
+    runner's own packet. A resend keeps the runner's receive time, so the timeout
+    always counts from the runner's last command, never from the last resend. The
+    count is exact in stream time whenever `advance` is called (the world does not
+    change at a resend, so nothing needs to happen at the instant itself).
+
+    Args:
+        hz: Resend rate; 0 turns resending off (expiries are still counted).
+        timeout_ns: The command timeout (`hil.sim.uav.UavParams.command_timeout_ns`).
+
+    Attributes:
+        resends: Resends so far.
+        expired: How often the runner's last command outlived the timeout (each one a
+            hover, the resends stopped).
+        received_ns: Stream time of the runner's last flight command (None: none yet).
+        last_resend_ns: Stream time of the last resend (None: none yet).
+    """
+
+    def __init__(self, hz: float, timeout_ns: int) -> None:
+        if not (hz == 0 or RESEND_HZ_RANGE[0] <= hz <= RESEND_HZ_RANGE[1]):
+            raise ValueError(f"hz={hz!r}, expected 0 or {RESEND_HZ_RANGE[0]}-{RESEND_HZ_RANGE[1]}")
+        if timeout_ns < 0:
+            raise ValueError(f"timeout_ns={timeout_ns!r}, expected >= 0")
+        self.hz = float(hz)
+        self.period_ns = round(1e9 / hz) if hz else 0
+        self.timeout_ns = timeout_ns
+        self.resends = 0
+        self.expired = 0
+        self.received_ns: int | None = None
+        self.last_resend_ns: int | None = None
+        self.command: FlightControl | None = None
+        self._next_k = 1  # the first instant not yet looked at
+        self._fresh = False  # the held command has not outlived the timeout yet
+
+    def on_command(self, command: FlightControl, received_ns: int) -> None:
+        """Take the runner's new flight command, received at stream time ``received_ns``.
+
+        The instants before it resend the previous command.
+        """
+        self.advance(received_ns - 1)
+        self.command = command
+        self.received_ns = received_ns
+        self._fresh = True
+
+    def advance(self, t_ns: int) -> int:
+        """Make the resends due up to stream time ``t_ns`` (inclusive); return how many."""
+        made = 0
+        received = self.received_ns
+        if self.period_ns and t_ns >= 0:
+            end_k = t_ns // self.period_ns
+            if received is not None:
+                lo = max(self._next_k, received // self.period_ns + 1)
+                hi = min(end_k, (received + self.timeout_ns) // self.period_ns)
+                if hi >= lo:
+                    made = hi - lo + 1
+                    self.resends += made
+                    self.last_resend_ns = hi * self.period_ns
+            self._next_k = max(self._next_k, end_k + 1)
+        if self._fresh and received is not None and t_ns - received > self.timeout_ns:
+            self._fresh = False
+            self.expired += 1
+        return made
+
+    def report(self) -> dict[str, Any]:
+        """The loop's part of the bridge's report."""
+        return {
+            "resend_hz": self.hz,
+            "resends": self.resends,
+            "commands_expired": self.expired,
+            "last_command_ns": self.received_ns,
+            "last_resend_ns": self.last_resend_ns,
+        }
 
 
 class _Inbox:
@@ -166,6 +289,7 @@ def _lockstep(
     stopped: threading.Event,
     state_pub: Publisher,
     touch_pub: Publisher,
+    resend: ResendLoop,
 ) -> dict[str, Any]:
     """The bridge's part of the lockstep protocol (`hil.bus.clock`), until stopped.
 
@@ -174,6 +298,8 @@ def _lockstep(
     ``advanced``; wait for the runner's flight and gimbal command of that frame,
     apply them (flight first) and ack ``applied``. A touchdown, or the scenario's
     timeout after the last tick, publishes the touchdown report and acks ``end``.
+    The resends between ticks are counted on stream time (they leave the world as it
+    is, so the run stays step for step that of ``hil land``).
 
     Returns:
         ``published`` (states), ``commands`` (applied), ``report`` (touchdown report).
@@ -203,6 +329,7 @@ def _lockstep(
                 gimbals[seq] = command
 
     def end(k: int, timed_out: bool) -> None:
+        resend.advance(world.t_ns)
         report.update(touchdown_report(world, timed_out))
         text = json.dumps(report, sort_keys=True)
         touch_pub.publish(encode(new(TOUCHDOWN_TYPE, data=text), TOUCHDOWN_TYPE), wall_ns())
@@ -238,7 +365,9 @@ def _lockstep(
             take_commands()
         if stopped.is_set():
             break
-        world.set_flight_command(flights.pop(index))
+        flight = flights.pop(index)
+        resend.on_command(flight, world.t_ns)
+        world.set_flight_command(flight)
         world.set_gimbal_command(gimbals.pop(index))
         commands += 2
         for seq in [s for s in (*flights, *gimbals) if s < index]:
@@ -288,6 +417,7 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
         uav_params=UavParams(command_timeout_s=config.command_timeout_s),
     )
     inbox = _Inbox()
+    resend = ResendLoop(config.resend_hz, world.params.uav.command_timeout_ns)
     fc_type = topics.TOPIC_TYPES[topics.FLIGHT_CONTROL]
     gr_type = topics.TOPIC_TYPES[topics.GIMBAL_ROTATION]
     state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
@@ -332,7 +462,7 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
         bus.subscribe(topics.FLIGHT_CONTROL, fc_type, on_flight)
         bus.subscribe(topics.GIMBAL_ROTATION, gr_type, on_gimbal)
         if config.lockstep:
-            stats = _lockstep(bus, world, scenario, inbox, stopped, state_pub, touch_pub)
+            stats = _lockstep(bus, world, scenario, inbox, stopped, state_pub, touch_pub, resend)
             report = stats.pop("report")
             published, commands = stats["published"], stats["commands"]
         else:
@@ -367,10 +497,13 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
                     world.advance_to(max(world.t_ns, at))
                     commands += 1
                     if isinstance(command, FlightControl):
+                        # Received now, in the world's time: the timeout counts from here.
+                        resend.on_command(command, world.t_ns)
                         world.set_flight_command(command)
                     else:
                         world.set_gimbal_command(command)
                 publish_due(now)
+                resend.advance(max(now, world.t_ns))
                 if not done:
                     timed_out = world.t_ns >= scenario.timeout_ns
                     if world.touchdown is not None or timed_out:
@@ -383,6 +516,7 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
                         _LOG.info("touchdown report: %s", text)
                 due = frame_stamp_ns(next_n, hz) - (time.monotonic_ns() - t0)
                 inbox.wait(min(0.1, due / 1e9))
+            resend.advance(max(time.monotonic_ns() - t0, world.t_ns))
     if not report:
         report = touchdown_report(world, False)
     report.update(
@@ -392,6 +526,7 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
             "states_skipped": skipped,
             "commands": commands,
             "bad_commands": inbox.bad,
+            **resend.report(),
             "seed": world.seed,
             "scenario": scenario.name,
         }

@@ -22,7 +22,7 @@ telemetry's stamp. Those steps publish no stage timing (there is no frame to tim
 and are counted apart (``camera_silent_steps``). Once a state says the aircraft has
 landed it stops processing. At exit it writes a
 report: the digest over its outputs in publication order, frames processed, the
-torch device it would use for a neural-network part (`torch_device`).
+torch device of its neural-network part (`network_device`).
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ __all__ = [
     "cli",
     "config_from_args",
     "main",
-    "torch_device",
+    "network_device",
 ]
 
 #: The ROS 2 node name announced over liveliness.
@@ -119,20 +119,35 @@ def config_from_args(args: argparse.Namespace) -> RunnerConfig:
     )
 
 
-def torch_device() -> tuple[str, str]:
-    """The torch device a neural-network stage would use, and why.
+def network_device(policy: Any, requested: str = "auto") -> tuple[Any, str, str]:
+    """Put a network policy on the torch device, and say which.
+
+    A float MLP (`hil.policy.network.MlpPolicy`) goes to torch on the picked device
+    when that is a GPU (`hil.policy.torch_policy`); on a CPU the numpy policy is kept
+    (same math, faster for one observation). int8 policies run in integer numpy
+    (bit-exact anywhere), ONNX ones in onnxruntime on the CPU. Torch is imported only
+    for a network policy: importing it costs the runner about 190 MB.
+
+    Args:
+        policy: The loaded policy.
+        requested: ``auto``, ``cpu`` or ``cuda``.
 
     Returns:
-        ``("cuda", "...")`` when torch sees a GPU, else ``("cpu", reason)``; torch
-        is optional (``"torch not installed"``).
+        ``(policy to run, device, note)``; device ``none`` for a policy without a
+        network (the baseline).
     """
-    try:
-        import torch  # type: ignore[import-not-found, unused-ignore]
-    except ImportError:
-        return "cpu", "torch not installed"
-    if torch.cuda.is_available():
-        return "cuda", f"torch {torch.__version__}, {torch.cuda.get_device_name(0)}"
-    return "cpu", f"torch {torch.__version__}, no CUDA device"
+    from hil.policy.network import MlpPolicy
+
+    inner = getattr(policy, "policy", policy)  # DisabledBranches wraps the network
+    if not hasattr(inner, "observation_kind"):  # only network policies declare one
+        return policy, "none", "the policy has no neural-network part"
+    from hil.policy.torch_policy import TorchMlpPolicy, pick_device
+
+    device, note = pick_device(requested)
+    if isinstance(policy, MlpPolicy) and device == "cuda":
+        return TorchMlpPolicy(policy.params, device, policy.name), device, note
+    runtime = "numpy" if hasattr(inner, "params") else "onnxruntime"
+    return policy, device, f"{note}; runs in {runtime} on the CPU"
 
 
 class _Inputs:
@@ -186,10 +201,10 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
     scenario = load_scenario(config.node.scenario)
     policy = load_policy(config.policy)
     profile = profile_by_name(scenario.camera_profile)
+    policy, device, device_note = network_device(policy)
     pipeline = Pipeline(
         HsvDetector(), policy, controller_params(scenario, config.geometry), profile
     )
-    device, device_note = torch_device()
     _LOG.info("torch device %s (%s)", device, device_note)
     inputs = _Inputs()
     loss = LossCounter()

@@ -36,6 +36,8 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "hil.report.commands",
     "hil.nodes",
     "hil.bus.commands",
+    "hil.learn.commands",
+    "hil.policy.onnx_command",
 )
 
 

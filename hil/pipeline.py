@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -105,7 +105,9 @@ class Pipeline:
     ) -> None:
         self.detector = detector
         self.policy = policy
-        self.params = params
+        # The policy says what it reads; the controller builds that observation.
+        kind = getattr(policy, "observation_kind", params.observation)
+        self.params = params if kind == params.observation else replace(params, observation=kind)
         self.profile = profile
         self._clock = clock
         self._state: ControllerState = initial_state()

@@ -29,7 +29,9 @@ A launch file (TOML, every key optional)::
     connect = []                      # extra endpoints (the nodes always join each other)
     state_hz = 30                     # bridge: state rate
     command_timeout_s = 0.5           # bridge: hover after this
-    # virtual_camera: jpeg_quality (0 raw, 1-100 JPEG)
+    resend_hz = 10                    # bridge: resend of the last command (5-25, 0 off)
+    # virtual_camera: jpeg_quality (0 raw, 1-100 JPEG), source ("render" | "log:PATH" |
+    #   "video:PATH", paths as given, relative to the working directory), rate (playback)
     # jetson_runner: fps (8), policy ("baseline"), geometry ("linear" | "exact")
 
 An unknown section or key, or a value of the wrong type, is a one-line error.
@@ -82,8 +84,13 @@ _NODE_OPTIONS: dict[str, dict[str, tuple[str, type]]] = {
     "dji_bridge": {
         "state_hz": ("--state-hz", int),
         "command_timeout_s": ("--command-timeout", float),
+        "resend_hz": ("--resend-hz", float),
     },
-    "virtual_camera": {"jpeg_quality": ("--jpeg-quality", int)},
+    "virtual_camera": {
+        "jpeg_quality": ("--jpeg-quality", int),
+        "source": ("--source", str),
+        "rate": ("--rate", float),
+    },
     "jetson_runner": {
         "fps": ("--fps", int),
         "policy": ("--policy", str),

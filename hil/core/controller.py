@@ -62,7 +62,7 @@ from hil.core.geometry import (
     platform_speed,
     relative_position,
 )
-from hil.core.observation import observation
+from hil.core.observation import OBSERVATION_KINDS, extended_observation, observation
 from hil.core.tracking import (
     PlatformTrack,
     body_to_world,
@@ -124,6 +124,8 @@ class ControllerParams:
         track_min_span_s: Least time the sightings must span for a velocity.
         edge_margin_px: A box within this many pixels of both borders of an axis
             overfills the frame along it.
+        observation: What the policy reads: ``paper`` (3) or ``extended`` (17, see
+            `hil.core.observation`).
     """
 
     mapping: ActionMapping = ActionMapping()
@@ -145,10 +147,15 @@ class ControllerParams:
     track_window_s: float = 1.5
     track_min_span_s: float = 0.4
     edge_margin_px: float = 2.0
+    observation: str = "paper"
 
     def __post_init__(self) -> None:
         if self.geometry not in ("linear", "exact"):
             raise ValueError(f"geometry={self.geometry!r}, expected 'linear' or 'exact'")
+        if self.observation not in OBSERVATION_KINDS:
+            raise ValueError(
+                f"observation={self.observation!r}, expected one of {sorted(OBSERVATION_KINDS)}"
+            )
 
 
 @dataclass(frozen=True, slots=True)
@@ -203,6 +210,7 @@ class ControllerState:
     track: PlatformTrack = PlatformTrack()
     offset_integral_ms: tuple[float, float] = (0.0, 0.0)
     last_flight: FlightControl = FlightControl()
+    last_action: Action | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -292,6 +300,21 @@ def _final_flight(
     forward, right = world_to_body((vx, vy), tel.yaw_deg)
     aligned = math.hypot(off[0], off[1]) <= params.final_align_m
     return FlightControl(roll=forward, pitch=right), integral, aligned
+
+
+def _policy_input(
+    estimate: TargetEstimate,
+    track: PlatformTrack,
+    tel: Telemetry,
+    previous: Action | None,
+    params: ControllerParams,
+) -> tuple[float, ...]:
+    """The observation vector the policy reads (``params.observation``)."""
+    if params.observation == "paper":
+        return observation(estimate)
+    vp = track_velocity(track, params.track_min_span_s)
+    body = world_to_body(vp, tel.yaw_deg) if vp is not None else None
+    return extended_observation(estimate, body, previous)
 
 
 def _phase_after_sighting(state: ControllerState, h_m: float, params: ControllerParams) -> Phase:
@@ -423,7 +446,7 @@ def controller_step(
     action: Action | None
     integral = (0.0, 0.0)
     if phase == Phase.TRACKING:
-        action = act(observation(estimate))
+        action = act(_policy_input(estimate, track, tel, state.last_action, params))
         flight = action_to_flight_control(action, params.mapping)
     else:
         action = None
@@ -444,6 +467,7 @@ def controller_step(
         track=track,
         offset_integral_ms=integral,
         last_flight=flight,
+        last_action=action,
     )
     return new_state, ControllerOutput(
         flight, _gimbal_towards(estimate), estimate, action, phase, False

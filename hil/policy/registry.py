@@ -1,7 +1,8 @@
 """Policies by name: the ``--policy`` of the commands and the ``policy`` of suites.
 
 A spec is ``NAME`` or ``NAME:MODIFIER[,MODIFIER...]``. ``NAME`` is a registered
-policy (``baseline`` for now; `register_policy` adds more). The modifiers
+policy (``baseline``, the shipped ``ppo``; `register_policy` adds more) or the path of
+a policy file (``.npz`` float or int8, ``.onnx``; `hil.policy.policyfile`). The modifiers
 ``no-yaw``, ``no-altitude``, ``no-forward`` and ``no-side`` wrap it in
 `DisabledBranches`, e.g. ``baseline:no-yaw``, the deliberately degraded candidate.
 
@@ -11,16 +12,41 @@ policy may hold state that does not pickle, such as an inference session).
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
+from pathlib import Path
 
 from hil.errors import FieldError
 from hil.policy.baseline import BaselinePolicy
+from hil.policy.policyfile import read_policy_file
 from hil.policy.protocol import Policy
 from hil.policy.wrappers import BRANCHES, DisabledBranches
 
 __all__ = ["PolicySpecError", "load_policy", "policy_names", "register_policy"]
 
-_FACTORIES: dict[str, Callable[[], Policy]] = {"baseline": BaselinePolicy}
+#: Where the shipped policies live (fixtures/policy/ of the source tree).
+SHIPPED_DIR = Path(__file__).resolve().parents[2] / "fixtures" / "policy"
+#: Shipped policy names → files in `SHIPPED_DIR`: the PPO policy trained with
+#: ``hil train`` and compressed with ``hil compress`` (fixtures/policy/README.md).
+SHIPPED: dict[str, str] = {"ppo": "ppo-int8.npz", "ppo-float": "ppo.npz"}
+
+
+def _shipped(name: str) -> Callable[[], Policy]:
+    def load() -> Policy:
+        path = SHIPPED_DIR / SHIPPED[name]
+        if not path.exists():
+            raise PolicySpecError(
+                "policy", name, f"the shipped file {path} (missing from this tree)"
+            )
+        return read_policy_file(path)
+
+    return load
+
+
+_FACTORIES: dict[str, Callable[[], Policy]] = {
+    "baseline": BaselinePolicy,
+    **{name: _shipped(name) for name in SHIPPED},
+}
 
 
 class PolicySpecError(FieldError):
@@ -51,6 +77,11 @@ def policy_names() -> list[str]:
     return sorted(_FACTORIES)
 
 
+def _is_path(text: str) -> bool:
+    """Whether a spec names a file rather than a registered policy."""
+    return text.endswith((".npz", ".onnx")) or os.sep in text or os.path.exists(text)
+
+
 def load_policy(spec: str) -> Policy:
     """Build the policy a spec names.
 
@@ -62,11 +93,20 @@ def load_policy(spec: str) -> Policy:
 
     Raises:
         PolicySpecError: Unknown name or modifier.
+        PolicyFileError: The spec names a file that is not a usable policy.
     """
-    name, _, modifiers = spec.partition(":")
+    # The modifiers follow the last ':' (a path may hold a ':' of its own).
+    head, sep, tail = spec.rpartition(":")
+    name, modifiers = (head, tail) if sep and head else (spec, "")
     factory = _FACTORIES.get(name)
+    if factory is None and _is_path(name):
+        path = name
+        factory = lambda: read_policy_file(path)  # noqa: E731
     if factory is None:
-        expected = "one of " + ", ".join(policy_names()) + " (optionally :no-<branch>,...)"
+        expected = (
+            "one of " + ", ".join(policy_names()) + " or a policy file (.npz, .onnx)"
+            " (optionally :no-<branch>,...)"
+        )
         raise PolicySpecError("policy", spec, expected)
     disabled: list[str] = []
     if modifiers:

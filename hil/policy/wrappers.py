@@ -69,6 +69,11 @@ class DisabledBranches:
             return self.policy.name
         return f"{self.policy.name}:" + ",".join(f"no-{b}" for b in self.branches)
 
+    @property
+    def observation_kind(self) -> str:
+        """What the wrapped policy reads (``paper`` unless it says otherwise)."""
+        return str(getattr(self.policy, "observation_kind", "paper"))
+
     def act(self, observation: Sequence[float]) -> Action:
         """Ask the wrapped policy, then zero the disabled branches."""
         action = self.policy.act(observation)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -71,10 +72,31 @@ def test_the_adapters_import_as_hil_adapters_whether_installed_or_not():
         assert callable(mod.cli)
 
 
-def test_the_runner_reports_its_torch_device():
-    device, note = load_adapter("jetson_runner").torch_device()
+def test_the_runner_picks_a_torch_device_only_for_a_network(tmp_path):
+    import numpy as np
+
+    from hil.policy.baseline import BaselinePolicy
+    from hil.policy.network import MlpParams, MlpPolicy
+    from hil.policy.torch_policy import TorchMlpPolicy
+
+    runner = load_adapter("jetson_runner")
+    base = BaselinePolicy()
+    assert runner.network_device(base) == (base, "none", "the policy has no neural-network part")
+    rng = np.random.default_rng(0)
+    sizes = (3, 16, 12)
+    params = MlpParams(
+        tuple(rng.normal(size=(a, b)).astype(np.float32) for a, b in itertools.pairwise(sizes)),
+        tuple(np.zeros(b, np.float32) for b in sizes[1:]),
+    )
+    mlp = MlpPolicy(params)
+    policy, device, note = runner.network_device(mlp)
     assert device in ("cpu", "cuda")
-    assert note
+    assert "torch" in note
+    # On a CPU the numpy network is kept; on a GPU torch runs it, with the same choices.
+    assert (policy is mlp) == (device == "cpu")
+    on_cpu = TorchMlpPolicy(params, "cpu")
+    for obs in rng.uniform(-1, 1, (50, 3)).tolist():
+        assert on_cpu.act(obs) == mlp.act(obs)
 
 
 def test_every_node_becomes_ready_and_stops_cleanly_on_sigterm(zenoh_ok, tmp_path):
@@ -183,6 +205,12 @@ def test_a_launch_file_sets_scenario_seed_and_node_options():
     assert launch.nodes["dji_bridge"].listen == ("tcp/127.0.0.1:7999",)
     with pytest.raises(LaunchError, match="listen"):
         parse_launch('[nodes.dji_bridge]\nlisten = ["tcp/nohost"]\n')
+    more = parse_launch(
+        '[nodes.dji_bridge]\nresend_hz = 25\n'
+        '[nodes.virtual_camera]\nsource = "video:clip.avi"\nrate = 2\n'
+    )
+    assert more.nodes["dji_bridge"].options == ("--resend-hz", "25.0")
+    assert more.nodes["virtual_camera"].options == ("--source", "video:clip.avi", "--rate", "2.0")
 
 
 def test_hil_up_lands_the_linear_scenario_inside_the_target(zenoh_ok):

@@ -1,0 +1,1 @@
+"""Training the neural controller in the simulator without rendering (DESIGN §5)."""

@@ -1,0 +1,130 @@
+"""``hil train``: PPO training of the neural controller (heavy imports inside)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shlex
+from pathlib import Path
+from typing import Any
+
+__all__ = ["add_commands"]
+
+
+def add_commands(sub: Any) -> None:
+    """Add ``train`` to the ``hil`` subcommands."""
+    train = sub.add_parser(
+        "train",
+        help="train the paper's network with PPO in the render-free simulator",
+        description=(
+            "Train a policy (stable-baselines3 PPO) and write it as a float policy file, "
+            "with its learning curve as CSV and PNG beside it."
+        ),
+    )
+    train.add_argument(
+        "--config", metavar="FILE", help="training config TOML (hil/learn/config.py)"
+    )
+    train.add_argument("--seed", type=int, help="overrides [train] seed")
+    train.add_argument("--steps", type=int, help="overrides [train] total_steps")
+    train.add_argument(
+        "-o", "--out", required=True, metavar="POLICY.npz", help="policy file to write"
+    )
+    train.add_argument("--csv", metavar="PATH", help="learning curve CSV (default POLICY.csv)")
+    train.add_argument("--plot", metavar="PATH", help="learning curve PNG (default POLICY.png)")
+    train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    train.add_argument("--no-eval", action="store_true", help="skip the final render-free check")
+    train.add_argument("--force", action="store_true", help="overwrite POLICY if it exists")
+    train.add_argument("--json", action="store_true", help="print one JSON object")
+    train.set_defaults(func=_cmd_train)
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from hil.errors import UsageError
+    from hil.learn.config import load_train_config
+    from hil.learn.train import evaluate_params, plot_curve, provenance, train, write_curve
+    from hil.policy.policyfile import write_float_policy
+
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise UsageError(f"hil train: -o {args.out}: expected a .npz policy file name")
+    if out.exists() and not args.force:
+        raise UsageError(f"hil train: -o {args.out}: exists (use --force to overwrite)")
+    if not out.parent.is_dir():
+        raise UsageError(f"hil train: -o {args.out}: no such directory {str(out.parent)!r}")
+    config = load_train_config(args.config)
+    if args.seed is not None:
+        if args.seed < 0:
+            raise UsageError(f"hil train: --seed {args.seed}: expected an integer >= 0")
+        config = replace(config, seed=args.seed)
+    if args.steps is not None:
+        if args.steps < 1:
+            raise UsageError(f"hil train: --steps {args.steps}: expected an integer >= 1")
+        config = replace(config, total_steps=args.steps)
+    csv_path = Path(args.csv) if args.csv else out.with_suffix(".csv")
+    png_path = Path(args.plot) if args.plot else out.with_suffix(".png")
+
+    result = train(config, progress_bar=not args.no_progress and not args.json)
+    command = _command_line(args)
+    meta = {"name": out.stem, **provenance(config, result, command)}
+    check: dict[str, float] = {}
+    if not args.no_eval:
+        check = evaluate_params(result.params, config)
+        meta["render_free_check"] = check
+    write_float_policy(out, result.params, _finite(meta))
+    write_curve(csv_path, result.curve)
+    plot_curve(png_path, result.curve, f"PPO training: {out.stem} (seed {config.seed})")
+    summary: dict[str, Any] = {
+        "policy": str(out),
+        "curve_csv": str(csv_path),
+        "curve_png": str(png_path),
+        "timesteps": result.timesteps,
+        "episodes": result.episodes,
+        "wall_s": round(result.wall_s, 1),
+        "final": result.curve[-1] if result.curve else {},
+        "render_free_check": check,
+    }
+    if args.json:
+        print(json.dumps(_finite(summary), allow_nan=False))
+        return 0
+    print(f"policy:     {out} ({out.stat().st_size} bytes)")
+    print(f"curve:      {csv_path}, {png_path}")
+    print(
+        f"trained:    {result.timesteps} steps, {result.episodes} episodes, {result.wall_s:.1f} s"
+    )
+    if result.curve:
+        last = result.curve[-1]
+        print(
+            f"last 100:   return {last['mean_return']:.2f}, "
+            f"inside target {last['success_rate']:.1%}"
+        )
+    if check:
+        print(
+            f"check:      {check['success_rate']:.1%} inside target, "
+            f"mean deviation {check['mean_deviation_m'] * 100:.1f} cm "
+            f"({int(check['episodes'])} render-free landings, greedy)"
+        )
+    return 0
+
+
+def _command_line(args: argparse.Namespace) -> str:
+    """The command that remakes this policy (recorded in its metadata)."""
+    parts = ["hil", "train"]
+    for flag, value in (("--config", args.config), ("--seed", args.seed), ("--steps", args.steps)):
+        if value is not None:
+            parts += [flag, str(value)]
+    parts += ["-o", args.out]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
+def _finite(value: Any) -> Any:
+    """NaN and inf become None, recursively (JSON has neither)."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value

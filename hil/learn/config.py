@@ -1,0 +1,288 @@
+"""The training config: ``hil train --config FILE`` (TOML), with one-line errors.
+
+```toml
+[train]
+seed = 0              # everything random derives from it
+total_steps = 1500000 # environment steps (agent decisions)
+n_envs = 16           # environments stepped side by side
+threads = 1           # torch CPU threads (determinism holds per thread count)
+
+[env]
+scenarios = ["static", "linear", "circle", "waypoints", "random-walk", "windy", "high-altitude"]
+observation = "paper" # or "extended"
+latency_s = 0.0
+reward = "paper"      # or "module:function"
+
+[ppo]                 # stable-baselines3 PPO hyper-parameters
+learning_rate = 3e-4
+n_steps = 256
+batch_size = 1024
+n_epochs = 8
+gamma = 0.99
+gae_lambda = 0.95
+clip_range = 0.2
+ent_coef = 0.005
+vf_coef = 0.5
+max_grad_norm = 0.5
+
+[network]
+hidden = [128, 128]   # the paper's
+```
+
+Every table and key is optional; an unknown key, a wrong type or an impossible value
+is an error naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from hil.errors import SourceError
+from hil.learn.env import EnvConfig
+from hil.tomlfile import parse_toml
+
+__all__ = ["NetworkConfig", "PpoConfig", "TrainConfig", "TrainConfigError", "load_train_config"]
+
+
+class TrainConfigError(SourceError):
+    """A training config with an unknown key or an impossible value."""
+
+    kind = "training config"
+
+
+@dataclass(frozen=True, slots=True)
+class PpoConfig:
+    """stable-baselines3 PPO hyper-parameters (its names)."""
+
+    learning_rate: float = 3e-4
+    n_steps: int = 256
+    batch_size: int = 1024
+    n_epochs: int = 8
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.005
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+
+
+@dataclass(frozen=True, slots=True)
+class NetworkConfig:
+    """The policy network's hidden layers (Swish between them)."""
+
+    hidden: tuple[int, ...] = (128, 128)
+
+
+@dataclass(frozen=True, slots=True)
+class TrainConfig:
+    """Everything `hil.learn.train.train` needs.
+
+    Attributes:
+        seed: Seed of every random draw of the run.
+        total_steps: Agent decisions to train for.
+        n_envs: Environments stepped side by side.
+        threads: torch CPU threads.
+        env: The environment.
+        ppo: PPO hyper-parameters.
+        network: The network's shape.
+    """
+
+    seed: int = 0
+    total_steps: int = 1_500_000
+    n_envs: int = 16
+    threads: int = 1
+    env: EnvConfig = field(default_factory=EnvConfig)
+    ppo: PpoConfig = field(default_factory=PpoConfig)
+    network: NetworkConfig = field(default_factory=NetworkConfig)
+
+
+Check = tuple[Callable[[Any], bool], str]
+
+
+def _int(lo: int, hi: int | None = None) -> Check:
+    text = f"an integer >= {lo}" if hi is None else f"an integer in {lo}..{hi}"
+    return (
+        lambda v: (
+            isinstance(v, int) and not isinstance(v, bool) and v >= lo and (hi is None or v <= hi)
+        ),
+        text,
+    )
+
+
+def _float(lo: float, hi: float, *, open_lo: bool = False) -> Check:
+    bracket = "(" if open_lo else "["
+    return (
+        lambda v: (
+            isinstance(v, int | float)
+            and not isinstance(v, bool)
+            and math.isfinite(v)
+            and (v > lo if open_lo else v >= lo)
+            and v <= hi
+        ),
+        f"a number in {bracket}{lo}, {hi}]",
+    )
+
+
+def _choice(*names: str) -> Check:
+    return (lambda v: v in names, " or ".join(repr(n) for n in names))
+
+
+_STR: Check = (lambda v: isinstance(v, str) and bool(v), "a non-empty string")
+_STRINGS: Check = (
+    lambda v: isinstance(v, list) and bool(v) and all(isinstance(s, str) and s for s in v),
+    "a non-empty list of scenario names or paths",
+)
+_WIDTHS: Check = (
+    lambda v: (
+        isinstance(v, list)
+        and 1 <= len(v) <= 4
+        and all(isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= 1024 for n in v)
+    ),
+    "a list of 1-4 layer widths in 1..1024",
+)
+
+_SCHEMA: dict[str, dict[str, Check]] = {
+    "train": {
+        "seed": _int(0),
+        "total_steps": _int(1),
+        "n_envs": _int(1, 256),
+        "threads": _int(1, 64),
+    },
+    "env": {
+        "scenarios": _STRINGS,
+        "observation": _choice("paper", "extended"),
+        "latency_s": _float(0.0, 1.0),
+        "reward": _STR,
+        "geometry": _choice("linear", "exact"),
+        "speed_mps": _float(0.0, 15.0, open_lo=True),
+    },
+    "ppo": {
+        "learning_rate": _float(0.0, 1.0, open_lo=True),
+        "n_steps": _int(2),
+        "batch_size": _int(2),
+        "n_epochs": _int(1, 100),
+        "gamma": _float(0.0, 1.0, open_lo=True),
+        "gae_lambda": _float(0.0, 1.0),
+        "clip_range": _float(0.0, 1.0, open_lo=True),
+        "ent_coef": _float(0.0, 1.0),
+        "vf_coef": _float(0.0, 10.0),
+        "max_grad_norm": _float(0.0, 100.0, open_lo=True),
+    },
+    "network": {"hidden": _WIDTHS},
+}
+
+
+def _checked(doc: dict[str, Any], source: str) -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {}
+    for table, values in doc.items():
+        schema = _SCHEMA.get(table)
+        if schema is None:
+            raise TrainConfigError(
+                source,
+                table,
+                "one of [" + "], [".join(_SCHEMA) + "]",
+                None,
+                found_text=f"unknown table [{table}]",
+            )
+        if not isinstance(values, dict):
+            raise TrainConfigError(source, f"[{table}]", "a table", values)
+        for key, value in values.items():
+            check = schema.get(key)
+            if check is None:
+                raise TrainConfigError(
+                    source,
+                    f"[{table}] {key}",
+                    "one of " + ", ".join(schema),
+                    None,
+                    found_text=f"unknown key {key!r}",
+                )
+            ok, expected = check
+            if not ok(value):
+                raise TrainConfigError(source, f"[{table}] {key}", expected, value)
+        out[table] = values
+    return out
+
+
+def parse_train_config(text: str, source: str = "<string>") -> TrainConfig:
+    """Parse a training config document.
+
+    Args:
+        text: TOML.
+        source: Where it came from (for errors).
+
+    Returns:
+        The config, defaults filled in.
+
+    Raises:
+        TrainConfigError: Unknown key, wrong type, impossible value, bad TOML.
+    """
+    doc = _checked(parse_toml(text, source, TrainConfigError), source)
+    base = TrainConfig()
+    env_values = dict(doc.get("env", {}))
+    if "scenarios" in env_values:
+        env_values["scenarios"] = tuple(env_values["scenarios"])
+    env_values.setdefault("scenarios", base.env.scenarios)
+    try:
+        env = EnvConfig(**env_values)
+    except ValueError as exc:
+        raise TrainConfigError(source, "[env]", "valid values", None, found_text=str(exc)) from None
+    ppo = replace(base.ppo, **doc.get("ppo", {}))
+    network = NetworkConfig(**{k: tuple(v) for k, v in doc.get("network", {}).items()})
+    train = doc.get("train", {})
+    config = replace(base, **train, env=env, ppo=ppo, network=network)
+    if config.ppo.batch_size > config.ppo.n_steps * config.n_envs:
+        raise TrainConfigError(
+            source, "[ppo] batch_size", "at most n_steps x n_envs", config.ppo.batch_size
+        )
+    return config
+
+
+def load_train_config(path: str | os.PathLike[str] | None) -> TrainConfig:
+    """Read a training config file (None: the defaults).
+
+    Args:
+        path: The TOML file.
+
+    Returns:
+        The config.
+
+    Raises:
+        TrainConfigError: Missing or unreadable file, or a bad document.
+    """
+    if path is None:
+        return TrainConfig()
+    source = os.fspath(path)
+    try:
+        text = Path(source).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise TrainConfigError(
+            source, "", "an existing file", None, found_text="no such file"
+        ) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise TrainConfigError(
+            source, "", "a readable UTF-8 file", None, found_text=type(exc).__name__
+        ) from None
+    return parse_train_config(text, source)
+
+
+def config_to_dict(config: TrainConfig) -> dict[str, Any]:
+    """The config as plain data (recorded in the policy file's metadata)."""
+
+    def plain(obj: Any) -> dict[str, Any]:
+        return {
+            f.name: (list(v) if isinstance(v := getattr(obj, f.name), tuple) else v)
+            for f in fields(obj)
+        }
+
+    top = {k: v for k, v in plain(config).items() if k not in ("env", "ppo", "network")}
+    return {
+        "train": top,
+        "env": plain(config.env),
+        "ppo": plain(config.ppo),
+        "network": plain(config.network),
+    }

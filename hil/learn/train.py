@@ -1,0 +1,303 @@
+"""PPO training of the paper's network in the render-free environment.
+
+We use stable-baselines3's PPO (well kept, tested, the MultiDiscrete action space
+maps one to one onto the paper's four branches of 3) rather than ML-Agents (Unity
+only) or our own PPO. The network is SB3's ``MlpPolicy`` with separate policy and
+value MLPs, ``hidden`` wide, Swish (``nn.SiLU``) between layers: its policy half is
+exactly the paper's 3 → 128 → 128 → 12 and is what `extract_params` copies out.
+
+Determinism: for a given config and seed on CPU, with the same torch thread count,
+the run is bit-repeatable: the environments are stepped in one process
+(``DummyVecEnv``), each seeded from the run seed, torch is seeded and asked for
+deterministic algorithms.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hil.learn.config import TrainConfig, config_to_dict
+from hil.learn.detection import DetectionModel
+from hil.learn.env import LandingEnv
+from hil.policy.network import MlpParams
+
+__all__ = [
+    "CURVE_FIELDS",
+    "TrainResult",
+    "evaluate_params",
+    "extract_params",
+    "plot_curve",
+    "train",
+]
+
+#: Columns of the learning-curve CSV.
+CURVE_FIELDS = (
+    "timesteps",
+    "episodes",
+    "wall_s",
+    "mean_return",
+    "success_rate",
+    "mean_deviation_m",
+    "mean_length",
+)
+
+
+@dataclass(frozen=True, slots=True)
+class TrainResult:
+    """What a training run produced.
+
+    Attributes:
+        params: The policy network's weights.
+        timesteps: Agent decisions trained on.
+        episodes: Episodes finished.
+        wall_s: Wall-clock time of the training loop.
+        curve: Learning-curve rows (`CURVE_FIELDS`).
+    """
+
+    params: MlpParams
+    timesteps: int
+    episodes: int
+    wall_s: float
+    curve: list[dict[str, float]]
+
+
+def extract_params(model: Any, observation: str) -> MlpParams:
+    """Copy the policy half of an SB3 ``MlpPolicy`` into numpy `MlpParams`."""
+    import torch
+
+    layers = [m for m in model.policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
+    layers.append(model.policy.action_net)
+    weights = tuple(
+        np.ascontiguousarray(m.weight.detach().cpu().numpy().T, np.float32) for m in layers
+    )
+    biases = tuple(np.ascontiguousarray(m.bias.detach().cpu().numpy(), np.float32) for m in layers)
+    return MlpParams(weights, biases, observation)
+
+
+def _make_callback(
+    progress: Callable[[dict[str, float]], None] | None, curve: list[dict[str, float]], t0: float
+) -> Any:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class CurveCallback(BaseCallback):
+        """Collects finished episodes; writes one curve row per rollout."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.returns: deque[float] = deque(maxlen=100)
+            self.success: deque[float] = deque(maxlen=100)
+            self.deviation: deque[float] = deque(maxlen=100)
+            self.lengths: deque[float] = deque(maxlen=100)
+            self.episodes = 0
+            self._ret: np.ndarray[Any, np.dtype[np.float64]] | None = None
+            self._len: np.ndarray[Any, np.dtype[np.int64]] | None = None
+
+        def _on_step(self) -> bool:
+            rewards = self.locals["rewards"]
+            dones = self.locals["dones"]
+            infos = self.locals["infos"]
+            if self._ret is None:
+                self._ret = np.zeros(len(rewards))
+                self._len = np.zeros(len(rewards), np.int64)
+            assert self._len is not None
+            self._ret += rewards
+            self._len += 1
+            for i, done in enumerate(dones):
+                if not done:
+                    continue
+                info = infos[i]
+                self.episodes += 1
+                self.returns.append(float(self._ret[i]))
+                self.lengths.append(float(self._len[i]))
+                self.success.append(1.0 if info.get("inside_target") else 0.0)
+                if info.get("landed"):
+                    self.deviation.append(float(info.get("deviation_m", math.nan)))
+                self._ret[i] = 0.0
+                self._len[i] = 0
+            return True
+
+        def _on_rollout_end(self) -> None:
+            def mean(values: deque[float]) -> float:
+                return float(np.mean(values)) if values else math.nan
+
+            row = {
+                "timesteps": float(self.num_timesteps),
+                "episodes": float(self.episodes),
+                "wall_s": time.perf_counter() - t0,
+                "mean_return": mean(self.returns),
+                "success_rate": mean(self.success),
+                "mean_deviation_m": mean(self.deviation),
+                "mean_length": mean(self.lengths),
+            }
+            curve.append(row)
+            if progress is not None:
+                progress(row)
+
+    return CurveCallback()
+
+
+def train(
+    config: TrainConfig,
+    *,
+    progress_bar: bool = False,
+    on_row: Callable[[dict[str, float]], None] | None = None,
+    detection: DetectionModel | None = None,
+) -> TrainResult:
+    """Train a policy with PPO.
+
+    Args:
+        config: The run.
+        progress_bar: Show SB3's progress bar (tqdm + rich) on stderr.
+        on_row: Called with each learning-curve row as it is made.
+        detection: The detection model (default: the calibrated one).
+
+    Returns:
+        The trained weights and the learning curve.
+    """
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    torch.set_num_threads(config.threads)
+    torch.manual_seed(config.seed)
+    torch.use_deterministic_algorithms(True)
+
+    if detection is None:
+        from hil.learn.detection_config import load_detection_model
+
+        detection = load_detection_model()
+    model_of_camera = detection
+
+    def factory() -> LandingEnv:
+        return LandingEnv(config.env, model_of_camera)
+
+    venv = DummyVecEnv([factory] * config.n_envs)
+    venv.seed(config.seed)
+    ppo = config.ppo
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        learning_rate=ppo.learning_rate,
+        n_steps=ppo.n_steps,
+        batch_size=ppo.batch_size,
+        n_epochs=ppo.n_epochs,
+        gamma=ppo.gamma,
+        gae_lambda=ppo.gae_lambda,
+        clip_range=ppo.clip_range,
+        ent_coef=ppo.ent_coef,
+        vf_coef=ppo.vf_coef,
+        max_grad_norm=ppo.max_grad_norm,
+        policy_kwargs={
+            "net_arch": {"pi": list(config.network.hidden), "vf": list(config.network.hidden)},
+            "activation_fn": torch.nn.SiLU,
+        },
+        seed=config.seed,
+        device="cpu",
+        verbose=0,
+    )
+    curve: list[dict[str, float]] = []
+    t0 = time.perf_counter()
+    callback = _make_callback(on_row, curve, t0)
+    model.learn(total_timesteps=config.total_steps, callback=callback, progress_bar=progress_bar)
+    wall = time.perf_counter() - t0
+    params = extract_params(model, config.env.observation)
+    venv.close()
+    return TrainResult(params, int(model.num_timesteps), callback.episodes, wall, curve)
+
+
+def evaluate_params(
+    params: MlpParams,
+    config: TrainConfig,
+    seeds: range = range(10),
+    detection: DetectionModel | None = None,
+) -> dict[str, float]:
+    """Greedy render-free landings of every config scenario × seed (quick check).
+
+    Args:
+        params: The weights.
+        config: Which scenarios and environment.
+        seeds: Scenario seeds.
+        detection: The detection model (default: the calibrated one).
+
+    Returns:
+        ``episodes``, ``success_rate``, ``mean_deviation_m``, ``landed_rate``.
+    """
+    from hil.policy.network import greedy_branches, mlp_logits
+
+    env = LandingEnv(config.env, detection)
+    inside = landed = 0
+    deviations: list[float] = []
+    n = 0
+    for index in range(len(config.env.scenarios)):
+        for seed in seeds:
+            obs, info = env.reset(seed=seed, options={"scenario": index, "seed": seed})
+            done = not info.get("truncated", False) and info.get("landed", False)
+            while not done:
+                action = greedy_branches(mlp_logits(params, obs.reshape(1, -1)))[0]
+                obs, _, terminated, truncated, info = env.step(action)
+                done = terminated or truncated
+            n += 1
+            if info.get("landed"):
+                landed += 1
+                deviations.append(float(info["deviation_m"]))
+                inside += bool(info.get("inside_target"))
+    return {
+        "episodes": float(n),
+        "success_rate": inside / n if n else math.nan,
+        "landed_rate": landed / n if n else math.nan,
+        "mean_deviation_m": float(np.mean(deviations)) if deviations else math.nan,
+    }
+
+
+def write_curve(path: str | os.PathLike[str], curve: list[dict[str, float]]) -> None:
+    """Write the learning curve as CSV (`CURVE_FIELDS`)."""
+    with Path(path).open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=CURVE_FIELDS)
+        writer.writeheader()
+        for row in curve:
+            writer.writerow({k: f"{row[k]:.6g}" for k in CURVE_FIELDS})
+
+
+def plot_curve(path: str | os.PathLike[str], curve: list[dict[str, float]], title: str) -> None:
+    """Plot mean episode return and success rate against steps (the paper's Fig.)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = [r["timesteps"] / 1e6 for r in curve]
+    fig, ax = plt.subplots(figsize=(7.0, 4.0), dpi=110)
+    ax.plot(steps, [r["mean_return"] for r in curve], color="tab:blue", label="mean return")
+    ax.set_xlabel("environment steps (millions)")
+    ax.set_ylabel("mean episode return (last 100)", color="tab:blue")
+    ax.grid(alpha=0.3)
+    ax2 = ax.twinx()
+    ax2.plot(steps, [r["success_rate"] for r in curve], color="tab:green", label="inside target")
+    ax2.set_ylabel("landed inside target (last 100)", color="tab:green")
+    ax2.set_ylim(0.0, 1.02)
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def provenance(config: TrainConfig, result: TrainResult, command: str) -> dict[str, Any]:
+    """Metadata recorded in the policy file."""
+    return {
+        "command": command,
+        "config": config_to_dict(config),
+        "timesteps": result.timesteps,
+        "episodes": result.episodes,
+        "wall_s": round(result.wall_s, 1),
+        "final": result.curve[-1] if result.curve else {},
+    }

@@ -1,0 +1,226 @@
+"""Reading and writing hil policy files.
+
+A hil policy file is a numpy ``.npz`` archive (read with ``allow_pickle=False``, so
+loading one never runs code) holding:
+
+``format``
+    The string ``hil-policy``.
+``version``
+    ``1``.
+``kind``
+    ``float`` (this module: layers ``w0, b0, w1, b1, ...`` in float32, ``y = x @ W + b``,
+    Swish between layers) or ``int8`` (`hil.policy.quantized`).
+``meta``
+    A JSON object: ``name``, ``observation`` (``paper`` / ``extended``) and free
+    provenance (the command and config that made it).
+
+ONNX files (``.onnx``, the ML-Agents layout) are read by `hil.policy.onnx_policy`;
+`read_policy_file` dispatches on the suffix and the ``kind``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hil.policy.errors import PolicyFileError
+from hil.policy.network import OBSERVATION_KINDS, MlpParams, MlpPolicy
+from hil.policy.protocol import Policy
+
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "PolicyArchive",
+    "read_archive",
+    "read_float_params",
+    "read_policy_file",
+    "write_archive",
+    "write_float_policy",
+]
+
+FORMAT = "hil-policy"
+VERSION = 1
+
+#: The archive's arrays by name, with its decoded ``meta``.
+PolicyArchive = tuple[dict[str, NDArray[Any]], dict[str, Any]]
+
+
+def write_archive(
+    path: str | os.PathLike[str], kind: str, meta: dict[str, Any], arrays: dict[str, NDArray[Any]]
+) -> None:
+    """Write a policy archive (compressed npz), atomically.
+
+    Args:
+        path: Destination; ``.npz`` is the expected suffix.
+        kind: ``float`` or ``int8``.
+        meta: JSON-ready metadata (must hold ``observation``).
+        arrays: The weights.
+    """
+    dest = Path(path)
+    tmp = dest.with_name(dest.name + ".tmp")
+    header: dict[str, Any] = {
+        "format": np.array(FORMAT),
+        "version": np.array(VERSION),
+        "kind": np.array(kind),
+        "meta": np.array(json.dumps(meta, sort_keys=True)),
+    }
+    with tmp.open("wb") as fh:
+        entries: dict[str, Any] = {**header, **arrays}
+        np.savez_compressed(fh, **entries)
+    tmp.replace(dest)
+
+
+def read_archive(path: str | os.PathLike[str]) -> tuple[str, PolicyArchive]:
+    """Open a policy archive and check its header.
+
+    Args:
+        path: The file.
+
+    Returns:
+        ``(kind, (arrays, meta))``.
+
+    Raises:
+        PolicyFileError: Missing, not an npz, or not a hil policy.
+    """
+    source = os.fspath(path)
+    try:
+        with np.load(source, allow_pickle=False) as npz:
+            arrays = {name: npz[name] for name in npz.files}
+    except FileNotFoundError:
+        raise PolicyFileError(
+            source, "", "an existing file", None, found_text="no such file"
+        ) from None
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise PolicyFileError(
+            source,
+            "",
+            "a hil policy file (.npz) or an ONNX model (.onnx)",
+            None,
+            found_text=f"unreadable ({type(exc).__name__})",
+        ) from None
+    if str(arrays.pop("format", "")) != FORMAT:
+        raise PolicyFileError(
+            source, "format", f"'{FORMAT}'", None, found_text="no hil-policy header"
+        )
+    version = arrays.pop("version", None)
+    if version is None or version.shape != () or int(version) != VERSION:
+        raise PolicyFileError(
+            source, "version", str(VERSION), None if version is None else version.tolist()
+        )
+    kind = str(arrays.pop("kind", ""))
+    try:
+        meta = json.loads(str(arrays.pop("meta", "")))
+    except json.JSONDecodeError:
+        meta = None
+    if not isinstance(meta, dict):
+        raise PolicyFileError(source, "meta", "a JSON object", None, found_text="not JSON")
+    observation = meta.get("observation")
+    if observation not in OBSERVATION_KINDS:
+        raise PolicyFileError(
+            source, "meta.observation", " or ".join(OBSERVATION_KINDS), observation
+        )
+    return kind, (arrays, meta)
+
+
+def write_float_policy(
+    path: str | os.PathLike[str], params: MlpParams, meta: dict[str, Any] | None = None
+) -> None:
+    """Write float weights as a ``kind = float`` policy file.
+
+    Args:
+        path: Destination (``.npz``).
+        params: The weights.
+        meta: Extra metadata (name, provenance); ``observation`` is set from params.
+    """
+    arrays: dict[str, NDArray[Any]] = {}
+    for i, (w, b) in enumerate(zip(params.weights, params.biases, strict=True)):
+        arrays[f"w{i}"] = np.asarray(w, dtype=np.float32)
+        arrays[f"b{i}"] = np.asarray(b, dtype=np.float32)
+    write_archive(path, "float", {**(meta or {}), "observation": params.observation}, arrays)
+
+
+def read_float_params(source: str, archive: PolicyArchive) -> MlpParams:
+    """Build `MlpParams` from a ``kind = float`` archive, checking every shape.
+
+    Args:
+        source: The file's name, for errors.
+        archive: What `read_archive` returned.
+
+    Returns:
+        The weights.
+
+    Raises:
+        PolicyFileError: Missing layers, wrong dtypes or shapes.
+    """
+    arrays, meta = archive
+    n_layers = sum(1 for name in arrays if name.startswith("w"))
+    weights: list[NDArray[np.float32]] = []
+    biases: list[NDArray[np.float32]] = []
+    rows = OBSERVATION_KINDS[meta["observation"]]
+    for i in range(n_layers):
+        w, b = arrays.get(f"w{i}"), arrays.get(f"b{i}")
+        if w is None or b is None:
+            raise PolicyFileError(
+                source,
+                f"w{i}/b{i}",
+                "layers w0, b0, w1, b1, ... without gaps",
+                None,
+                found_text="missing",
+            )
+        if w.dtype != np.float32 or b.dtype != np.float32:
+            raise PolicyFileError(source, f"w{i}", "float32 arrays", str(w.dtype))
+        if w.ndim != 2 or w.shape[0] != rows or b.shape != (w.shape[1],):
+            raise PolicyFileError(
+                source,
+                f"w{i}",
+                f"W({rows}, n) with b(n,)",
+                None,
+                found_text=f"W{w.shape} b{b.shape}",
+            )
+        rows = w.shape[1]
+        weights.append(w)
+        biases.append(b)
+    if not weights or rows != 12:
+        raise PolicyFileError(
+            source,
+            "layers",
+            "a last layer with 12 outputs (4 branches x 3)",
+            rows if weights else None,
+        )
+    if not all(np.isfinite(a).all() for a in (*weights, *biases)):
+        raise PolicyFileError(source, "weights", "finite numbers", None, found_text="NaN or inf")
+    return MlpParams(tuple(weights), tuple(biases), meta["observation"])
+
+
+def read_policy_file(path: str | os.PathLike[str]) -> Policy:
+    """Load any policy file: float or int8 ``.npz``, or ML-Agents ``.onnx``.
+
+    Args:
+        path: The file.
+
+    Returns:
+        A policy, named after the file's ``meta.name`` or its stem.
+
+    Raises:
+        PolicyFileError: The file is not a usable policy.
+    """
+    source = os.fspath(path)
+    if source.endswith(".onnx"):
+        from hil.policy.onnx_policy import load_onnx_policy  # onnxruntime only when asked
+
+        return load_onnx_policy(source)
+    kind, archive = read_archive(source)
+    label = str(archive[1].get("name") or Path(source).stem)
+    if kind == "float":
+        return MlpPolicy(read_float_params(source, archive), label)
+    if kind == "int8":
+        from hil.policy.quantized import QuantizedPolicy, read_quantized_params
+
+        return QuantizedPolicy(read_quantized_params(source, archive), label)
+    raise PolicyFileError(source, "kind", "'float' or 'int8'", kind)

@@ -1,0 +1,251 @@
+"""The DJI bridge's resend loop (``--resend-hz``): the Mobile-SDK side of virtual stick.
+
+The loop resends the runner's last flight command at 5-25 Hz on the stream-time grid
+and stops once that command is older than the command timeout, so the aircraft hovers
+one timeout after the runner's last command, never one timeout after the last resend.
+Checked on the pure loop (hypothesis, against a brute-force count), on the bridge as a
+real process fed by this test's own Zenoh peer acting as the runner, and in lockstep
+(the digest stays ``hil land``'s).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hil import topics
+from hil.bus import ZenohConfig, ZenohTransport, free_loopback_port
+from hil.core.command import FlightControl
+from hil.msgs import decode, encode, header, new, stamp_ns
+from hil.nodes import load_adapter
+from hil.up import Launch, NodeLaunch, run_up
+
+from .test_nodes import WAIT_S, kill_group, zenoh_ok  # noqa: F401 (a fixture)
+
+bridge = load_adapter("dji_bridge")
+ROOT = Path(__file__).resolve().parents[2]
+FIXTURE = ROOT / "fixtures" / "scenarios" / "fixture-landing.toml"
+TIMEOUT_NS = 500_000_000  # --command-timeout's default
+FC_TYPE = topics.TOPIC_TYPES[topics.FLIGHT_CONTROL]
+STATE_TYPE = topics.TOPIC_TYPES[topics.UAV_STATE]
+PHYSICS_STEP_NS = 10_000_000  # hil.sim.world.MAX_STEP_NS: freshness is per sub-step
+
+
+def brute_force(hz: float, timeout_ns: int, arrivals: list[int], end_ns: int) -> tuple[int, int]:
+    """Resends and expiries by definition: every instant k/hz, the command before it."""
+    if not arrivals:
+        return 0, 0
+    resends = 0
+    if hz:
+        period = round(1e9 / hz)
+        for k in range(1, end_ns // period + 1):
+            # The newest command at the instant; one arriving at it is the runner's packet.
+            before = [a for a in arrivals if a <= k * period]
+            if before and 0 < k * period - before[-1] <= timeout_ns:
+                resends += 1
+    ends = [b - 1 for b in arrivals[1:]] + [end_ns]
+    expired = sum(e - a > timeout_ns for a, e in zip(arrivals, ends, strict=True))
+    return resends, expired
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    hz=st.sampled_from([0.0, 5.0, 7.0, 10.0, 12.5, 25.0]),
+    timeout_ms=st.integers(0, 900),
+    gaps_ms=st.lists(st.integers(0, 1500), max_size=12),
+    polls_ms=st.lists(st.integers(0, 400), max_size=12),
+    tail_ms=st.integers(0, 2000),
+)
+def test_the_loop_resends_each_instant_whose_last_command_is_fresh_and_no_other(
+    hz, timeout_ms, gaps_ms, polls_ms, tail_ms
+):
+    timeout_ns = timeout_ms * 1_000_000
+    loop = bridge.ResendLoop(hz, timeout_ns)
+    t = 0
+    arrivals = []
+    command = FlightControl(roll=1.0)
+    for i, gap in enumerate(gaps_ms):
+        t += gap * 1_000_000
+        if i < len(polls_ms):  # the bridge's loop also advances between commands
+            loop.advance(t - polls_ms[i] * 1_000_000)
+        loop.on_command(command, t)
+        arrivals.append(t)
+    end = t + tail_ms * 1_000_000
+    made = loop.advance(end)
+    expected, expired = brute_force(hz, timeout_ns, arrivals, end)
+    assert loop.resends == expected
+    assert loop.expired == expired
+    assert loop.advance(end) == 0  # nothing is resent twice
+    assert made <= loop.resends
+    if loop.last_resend_ns is not None:
+        assert 0 < loop.last_resend_ns - arrivals[-1] <= timeout_ns or made == 0
+        assert loop.last_resend_ns <= end
+
+
+def test_the_loop_refuses_a_rate_outside_dji_virtual_sticks_5_to_25_hz():
+    for hz in (1.0, 4.99, 25.01, -10.0, math.nan):
+        with pytest.raises(ValueError, match="hz"):
+            bridge.ResendLoop(hz, TIMEOUT_NS)
+
+
+@pytest.mark.parametrize("value", ["3", "26", "-5", "nan", "inf", "fast"])
+def test_a_bad_resend_rate_is_one_error_line_and_exit_2(value):
+    proc = subprocess.run(
+        [sys.executable, "-m", "hil.cli", "node", "dji-bridge", "--resend-hz", value],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("error: ")
+    assert proc.stderr.count("\n") == 1, proc.stderr
+    assert "--resend-hz" in proc.stderr
+
+
+def flight_command() -> bytes:
+    # Forward at 1 m/s (VELOCITY + BODY: roll is forward).
+    msg = new(
+        FC_TYPE,
+        header=header(0, "base_link"),
+        roll=1.0,
+        roll_pitch_mode=1,  # VELOCITY
+        yaw_mode=1,  # ANGULAR_VELOCITY
+        coordinate_system=1,  # BODY
+    )
+    return encode(msg, FC_TYPE)
+
+
+def fly_then_stop(tmp_path: Path, hz: int) -> tuple[dict[str, Any], list[Any], float]:
+    """The bridge alone; this test is its runner: 4 Hz for 2 s, then silence for 2.5 s.
+
+    Returns:
+        The bridge's report, the states it published, and the wall-clock span of the
+        commands (first to last).
+    """
+    port = free_loopback_port()
+    report = tmp_path / "bridge.json"
+    cmd = [sys.executable, "-m", "hil.cli", "node", "dji-bridge", "--scenario", "linear"]
+    cmd += ["--seed", "0", "--listen", f"tcp/127.0.0.1:{port}", "--report", str(report)]
+    cmd += ["--resend-hz", str(hz)]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
+    )
+    states: list[Any] = []
+    lock = threading.Lock()
+
+    def on_state(sample: Any) -> None:
+        with lock:
+            states.append(decode(sample.data, STATE_TYPE))
+
+    try:
+        config = ZenohConfig.loopback(0, connect=[f"tcp/127.0.0.1:{port}"])
+        with ZenohTransport(config, node="resend_tester") as bus:
+            bus.subscribe(topics.UAV_STATE, STATE_TYPE, on_state)
+            pub = bus.publisher(topics.FLIGHT_CONTROL, FC_TYPE)
+            assert pub.wait_matched(WAIT_S), "the bridge did not subscribe"
+            deadline = time.monotonic() + WAIT_S
+            while not states and time.monotonic() < deadline:
+                time.sleep(0.01)
+            assert states, "no state from the bridge"
+            first = time.monotonic()
+            for _ in range(9):
+                pub.publish(flight_command(), 0)
+                last = time.monotonic()
+                time.sleep(0.25)
+            time.sleep(2.25)
+        os.killpg(proc.pid, signal.SIGTERM)
+        _, err = proc.communicate(timeout=WAIT_S)
+        assert proc.returncode == 0, err.decode()
+    finally:
+        kill_group(proc)
+    with lock:
+        return json.loads(report.read_text()), list(states), last - first
+
+
+@pytest.mark.usefixtures("zenoh_ok")
+@pytest.mark.parametrize("hz", [5, 25, 0])
+def test_the_bridge_resends_at_its_rate_and_stops_at_the_timeout_then_hovers(tmp_path, hz):
+    report, states, span_s = fly_then_stop(tmp_path, hz)
+    last_ns = report["last_command_ns"]
+
+    def since(m: Any) -> int:
+        return stamp_ns(m.header) - last_ns
+
+    hover_ms = next(since(m) for m in states if since(m) > 0 and m.hovering_timeout) / 1e6
+    print(
+        f"\n--resend-hz {hz}: {report['resends']} resends over {span_s + 0.5:.2f} s of fresh "
+        f"command; last resend {report['last_resend_ns'] and report['last_resend_ns'] - last_ns}"
+        f" ns after the last command; first hovering state {hover_ms:.1f} ms after it"
+    )
+    assert report["resend_hz"] == hz
+    assert report["commands"] == 9
+    assert report["commands_expired"] == 1  # the 250 ms gaps never outlived the timeout
+    if hz:
+        # One resend per 1/hz while a command is fresh: from the first command to one
+        # timeout after the last (instants that fall on an arrival are the runner's).
+        expected = hz * (span_s + TIMEOUT_NS / 1e9)
+        assert abs(report["resends"] - expected) <= 2
+        # The last resend is within one timeout of the runner's last command, and not
+        # earlier than one period before that timeout ran out: then it stopped,
+        # although the bridge ran on for 2 s more.
+        assert TIMEOUT_NS - 1e9 / hz < report["last_resend_ns"] - last_ns <= TIMEOUT_NS
+    else:
+        assert report["resends"] == 0
+        assert report["last_resend_ns"] is None
+    # The aircraft flies while the commands come and until one timeout after the
+    # runner's last command, and hovers from then on (freshness is decided at the start
+    # of each 10 ms physics sub-step). Had a resend restarted the timeout, it would
+    # have flown on for up to another 0.5 s.
+    commanded = [m for m in states if -1_500_000_000 <= since(m) <= TIMEOUT_NS]
+    hovering = [m for m in states if since(m) > TIMEOUT_NS + PHYSICS_STEP_NS]
+    assert len(commanded) >= 0.8 * 30 * 2.0
+    assert len(hovering) >= 0.8 * 30 * 1.5
+    assert max(math.hypot(m.velocity.x, m.velocity.y) for m in commanded) > 0.5
+    assert not any(m.hovering_timeout for m in commanded)
+    assert all(m.hovering_timeout for m in hovering)
+    assert math.hypot(hovering[-1].velocity.x, hovering[-1].velocity.y) < 0.05
+
+
+@pytest.mark.usefixtures("zenoh_ok")
+def test_resending_leaves_a_lockstep_run_step_for_step_that_of_hil_land(tmp_path):
+    land = subprocess.run(
+        [sys.executable, "-m", "hil.cli", "land", "--scenario", str(FIXTURE), "--json"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+        cwd=ROOT,
+    )
+    assert land.stdout, land.stderr
+    expected = json.loads(land.stdout)
+    launch = Launch(
+        scenario=str(FIXTURE), nodes={"dji_bridge": NodeLaunch(options=("--resend-hz", "25"))}
+    )
+    result, _ = run_up(launch, lockstep=True, work_dir=tmp_path)
+    report = json.loads((tmp_path / "dji_bridge.json").read_text())
+    print(f"\nlockstep, --resend-hz 25: {report['resends']} resends, digest {result.digest}")
+    assert result.digest == expected["digest"]
+    assert result.landed == expected["landed"]
+    assert report["resend_hz"] == 25
+    # Commands every 125 ms from t = 0 never go stale: a resend at every 40 ms instant
+    # of the flight except those on a tick (multiples of 1 s), counted on stream time.
+    end_ns = report["t_ns"]
+
+    def instants(until: int) -> int:
+        return sum(j * 40_000_000 % 125_000_000 != 0 for j in range(1, until // 40_000_000 + 1))
+
+    assert instants(end_ns) <= report["resends"] <= instants(end_ns + 125_000_000)
+    assert report["commands_expired"] == 0

@@ -1,0 +1,66 @@
+"""The paper's reward (Algorithm 1) and the reward plug-in point."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from hil.learn.reward import RewardError, RewardInputs, load_reward, paper_reward
+
+angles = st.floats(-180.0, 180.0, allow_nan=False)
+dist = st.floats(0.0, 50.0, allow_nan=False)
+
+
+def state(
+    theta: float = 30.0, horizontal: float = 3.0, height: float = 5.0, **kw: bool
+) -> RewardInputs:
+    return RewardInputs(theta, horizontal, height, kw.pop("over", False), **kw)
+
+
+def test_all_progress_scores_three_tenths() -> None:
+    assert paper_reward(state(), state(20.0, 2.0, 4.0)) == pytest.approx(0.3)
+
+
+def test_no_progress_scores_minus_nine_tenths() -> None:
+    assert paper_reward(state(), state(40.0, 4.0, 6.0)) == pytest.approx(-0.9)
+
+
+def test_alignment_over_target_and_touchdown_bonuses() -> None:
+    before = state(3.0, 0.2, 1.0, over=True)
+    after = state(2.0, 0.1, 0.0, over=True, touched_down=True, inside_target=True)
+    # progress 3 x 0.1, within 5 deg 0.1, over target 0.2, entering the target 15.
+    assert paper_reward(before, after) == pytest.approx(0.3 + 0.1 + 0.2 + 15.0)
+
+
+def test_touchdown_outside_target_gets_no_bonus() -> None:
+    after = state(2.0, 0.8, 0.0, touched_down=True, inside_target=False)
+    assert paper_reward(state(3.0, 0.9, 1.0), after) < 1.0
+
+
+@given(angles, dist, dist, angles, dist, dist, st.booleans(), st.booleans())
+def test_reward_is_bounded_and_per_term(
+    t0: float, h0: float, z0: float, t1: float, h1: float, z1: float, over: bool, inside: bool
+) -> None:
+    before = RewardInputs(t0, h0, z0, False)
+    after = RewardInputs(t1, h1, z1, over, touched_down=inside, inside_target=inside)
+    r = paper_reward(before, after)
+    assert -0.9 - 1e-9 <= r <= 0.3 + 0.1 + 0.2 + 15.0 + 1e-9
+    # Shrinking every distance never scores less than growing them.
+    worse = RewardInputs(abs(t0) + 10.0, h0 + 1.0, z0 + 1.0, False)
+    assert paper_reward(before, worse) <= paper_reward(before, RewardInputs(0.0, 0.0, 0.0, True))
+
+
+def test_load_reward_by_name_and_import_path() -> None:
+    assert load_reward("paper") is paper_reward
+    assert load_reward("hil.learn.reward:paper_reward") is paper_reward
+
+
+@pytest.mark.parametrize(
+    "spec", ["nope", "no.such.module:f", "hil.learn.reward:missing", ":x", "hil:"]
+)
+def test_bad_reward_spec_is_one_line(spec: str) -> None:
+    with pytest.raises(RewardError) as info:
+        load_reward(spec)
+    assert "\n" not in str(info.value)
+    assert spec in str(info.value)
