@@ -37,6 +37,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "hil.nodes",
     "hil.bus.commands",
     "hil.learn.commands",
+    "hil.learn.compress_command",
     "hil.policy.onnx_command",
 )
 

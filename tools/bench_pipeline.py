@@ -1,13 +1,16 @@
 """Per-stage timings of the pipeline and of the closed loop, on this machine.
 
 Usage: python tools/bench_pipeline.py [--frames 200] [--scenario linear]
+                                     [--policies ppo,ppo-float,...]
 
 Prints the median (and p95) of: HSV detection on a rendered 1280x720 frame,
 geometry + policy per decision (the pure controller step), rendering, frame encode
-and decode, one world step; then the wall time of rendered closed-loop landings
+and decode, one world step, policy inference per decision (the shipped PPO policy
+int8 and float, or the specs given); then the wall time of rendered closed-loop landings
 scaled to 60 simulated seconds, and the machine's reference figure.
 Targets (issue 2): detection <= 3 ms median, geometry + policy <= 50 us,
-60 simulated seconds <= 3 s wall (>= 20x real time).
+60 simulated seconds <= 3 s wall (>= 20x real time); (issue 5) policy inference
+<= 20 us per decision.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import numpy as np
 from benchref import reference_figure
 
 from hil.core.camera import MAVIC_AIR_LIVE
@@ -33,8 +37,10 @@ from hil.core.controller import (
 )
 from hil.core.geometry import BBox
 from hil.detect.hsv import HsvDetector
+from hil.errors import HilError
 from hil.land import run_landing
 from hil.policy.baseline import BaselinePolicy
+from hil.policy.registry import load_policy
 from hil.sim.codec import decode_frame, encode_frame
 from hil.sim.render import PlatformPose, Renderer
 from hil.sim.render_options import RenderOptions
@@ -58,6 +64,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=200)
     parser.add_argument("--scenario", default="linear")
+    parser.add_argument(
+        "--policies", default="ppo,ppo-float", help="comma-separated policy specs to time"
+    )
     args = parser.parse_args()
     n = args.frames
 
@@ -113,6 +122,24 @@ def main() -> int:
         world.step(10_000_000)
         return None
 
+    policy_rows = []
+    rng = np.random.default_rng(0)
+    observations = [tuple(o) for o in rng.uniform([-0.2, 0.05, 0.1], [0.2, 0.4, 1.2], (64, 3))]
+    for spec in [s for s in args.policies.split(",") if s]:
+        try:
+            candidate = load_policy(spec)
+        except HilError as exc:
+            print(f"(policy {spec} skipped: {exc})")
+            continue
+        obs_it = iter(range(10**12))
+
+        def infer(candidate: object = candidate, obs_it: object = obs_it) -> object:
+            return candidate.act(observations[next(obs_it) % 64])  # type: ignore[attr-defined]
+
+        policy_rows.append(
+            (f"policy inference per decision ({spec})", timed(infer, 20 * n), "<= 0.020 ms")
+        )
+
     rows = [
         ("HSV detection, 1280x720 rendered frame", timed(detect, n), "<= 3 ms"),
         ("geometry + policy per decision", timed(control, 5 * n), "<= 0.050 ms"),
@@ -121,6 +148,7 @@ def main() -> int:
         ("JPEG q85 decode", timed(decode, n), ""),
         ("PNG decode (lossless codec, for logs)", timed(decode_png, n // 4 + 1), ""),
         ("world step (10 ms of physics)", timed(world_step, 5 * n), ""),
+        *policy_rows,
     ]
     print(f"{'stage':<52} {'median ms':>10} {'p95 ms':>9}  target")
     for name, (med, p95), target in rows:

@@ -98,7 +98,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
         last = result.curve[-1]
         print(
             f"last 100:   return {last['mean_return']:.2f}, "
-            f"inside target {last['success_rate']:.1%}"
+            f"entered the target {last['entered_rate']:.1%}, "
+            f"handover offset {last['handover_offset_m'] * 100:.1f} cm"
         )
     if check:
         print(

@@ -24,6 +24,8 @@ clip_range = 0.2
 ent_coef = 0.005
 vf_coef = 0.5
 max_grad_norm = 0.5
+normalize_observations = true  # folded into the first layer at the end
+normalize_rewards = true
 
 [network]
 hidden = [128, 128]   # the paper's
@@ -57,7 +59,13 @@ class TrainConfigError(SourceError):
 
 @dataclass(frozen=True, slots=True)
 class PpoConfig:
-    """stable-baselines3 PPO hyper-parameters (its names)."""
+    """stable-baselines3 PPO hyper-parameters (its names).
+
+    ``normalize_observations`` / ``normalize_rewards`` wrap the environments in
+    SB3's ``VecNormalize`` (running mean and variance). The observation scaling is
+    folded into the first layer when the weights are extracted, so the policy file
+    still reads the paper's raw observation.
+    """
 
     learning_rate: float = 3e-4
     n_steps: int = 256
@@ -69,6 +77,8 @@ class PpoConfig:
     ent_coef: float = 0.005
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
+    normalize_observations: bool = True
+    normalize_rewards: bool = True
 
 
 @dataclass(frozen=True, slots=True)
@@ -132,6 +142,7 @@ def _choice(*names: str) -> Check:
     return (lambda v: v in names, " or ".join(repr(n) for n in names))
 
 
+_BOOL: Check = (lambda v: isinstance(v, bool), "true or false")
 _STR: Check = (lambda v: isinstance(v, str) and bool(v), "a non-empty string")
 _STRINGS: Check = (
     lambda v: isinstance(v, list) and bool(v) and all(isinstance(s, str) and s for s in v),
@@ -160,6 +171,7 @@ _SCHEMA: dict[str, dict[str, Check]] = {
         "reward": _STR,
         "geometry": _choice("linear", "exact"),
         "speed_mps": _float(0.0, 15.0, open_lo=True),
+        "episode_end": _choice("handover", "touchdown"),
     },
     "ppo": {
         "learning_rate": _float(0.0, 1.0, open_lo=True),
@@ -172,6 +184,8 @@ _SCHEMA: dict[str, dict[str, Check]] = {
         "ent_coef": _float(0.0, 1.0),
         "vf_coef": _float(0.0, 10.0),
         "max_grad_norm": _float(0.0, 100.0, open_lo=True),
+        "normalize_observations": _BOOL,
+        "normalize_rewards": _BOOL,
     },
     "network": {"hidden": _WIDTHS},
 }

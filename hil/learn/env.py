@@ -13,10 +13,15 @@ Timing is `hil land`'s: a decision every 125 ms (8 FPS) on the newest 30 FPS fra
 the world stopping at every frame stamp, commands applied at the decision time.
 
 The agent is asked only when the controller would ask the policy (phase
-``TRACKING``). Decisions in the other phases (target lost: hover and climb; below
-1.1 m: the final stage) run by themselves between two agent steps; their time
-counts towards the reward of the agent's last action. The episode ends at
-touchdown (terminated) or at the scenario's timeout (truncated).
+``TRACKING``). Decisions in the other phases (target lost: hover and climb) run by
+themselves between two agent steps; their time counts towards the reward of the
+agent's last action. The network's part ends at the *handover*: the first decision
+below the final-stage height (1.1 m), after which the controller's final stage
+flies. With ``episode_end = "handover"`` (training) the episode terminates there;
+with ``"touchdown"`` (evaluation) the final stage is flown to touchdown inside the
+same step. Either way it is truncated at the scenario's timeout. The info of the
+last step holds ``handover_offset_m`` and ``entered_target`` once handed over, and
+``landed``, ``inside_target``, ``deviation_m`` after a touchdown.
 
 Spaces: observation ``Box(k,)`` float32 (k = 3 paper, 17 extended); action
 ``MultiDiscrete([3, 3, 3, 3])`` (yaw, altitude, forward, side; DESIGN §5).
@@ -27,7 +32,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import gymnasium as gym
@@ -60,6 +65,8 @@ from hil.sim.world import World, WorldState, touchdown_of
 __all__ = ["TRAIN_SEED_BASE", "EnvConfig", "LandingEnv", "make_env_fn", "reward_inputs"]
 
 _CAMERA_FPS = 30
+#: The phases after the network's handover (below the final-stage height).
+_FINAL_PHASES = (Phase.FINAL_PAUSE, Phase.FINAL_DESCENT, Phase.LANDING)
 _PROCESSED_FPS = 8
 #: Observations are far inside this box; it exists because Gymnasium wants one.
 _OBS_LIMIT = 100.0
@@ -79,6 +86,8 @@ class EnvConfig:
         reward: ``paper`` or ``module:function`` (`hil.learn.reward.load_reward`).
         geometry: ``linear`` (the paper's) or ``exact``.
         speed_mps: Overrides the scenarios' commanded horizontal speed when set.
+        episode_end: ``handover`` (the network's part is done; training) or
+            ``touchdown`` (the final stage flown too; evaluation).
     """
 
     scenarios: tuple[str, ...] = (
@@ -95,6 +104,7 @@ class EnvConfig:
     reward: str = "paper"
     geometry: str = "linear"
     speed_mps: float | None = None
+    episode_end: str = "handover"
 
     def __post_init__(self) -> None:
         if not self.scenarios:
@@ -103,6 +113,8 @@ class EnvConfig:
             raise ValueError(f"observation={self.observation!r}, expected paper or extended")
         if not (0.0 <= self.latency_s <= 1.0):
             raise ValueError(f"latency_s={self.latency_s!r}, expected 0..1")
+        if self.episode_end not in ("handover", "touchdown"):
+            raise ValueError(f"episode_end={self.episode_end!r}, expected handover or touchdown")
 
 
 def reward_inputs(state: WorldState) -> RewardInputs:
@@ -176,6 +188,8 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
         self._det_rng = np.random.default_rng(0)
         self._pending: ControllerInput | None = None
         self._before: RewardInputs | None = None
+        self._handover: RewardInputs | None = None
+        self._entered_now = False
 
     # --- Gymnasium API ------------------------------------------------------------
 
@@ -215,6 +229,8 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
         self._last_index = -1
         self._k = 0
         self._pending = None
+        self._handover = None
+        self._entered_now = False
         obs, _, _, truncated, info = self._run_to_agent()
         if obs is None:  # landed or timed out before ever seeing the target
             obs = np.zeros(self._obs_size, np.float32)
@@ -241,8 +257,13 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
             self._ctrl, pending, self._params, self._profile, lambda _obs: chosen
         )
         self._apply(out)
+        self._entered_now = False
         obs, terminated, _, truncated, info = self._run_to_agent()
-        after = reward_inputs(world.state)
+        after = replace(
+            reward_inputs(world.state),
+            entered_target=self._entered_now,
+            action=chosen.as_tuple(),
+        )
         reward = float(self.reward_fn(before, after))
         self._before = after
         if obs is None:
@@ -326,6 +347,11 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
                 return np.asarray(seen[0], np.float32), False, False, False, self._info()
             self._ctrl = state
             self._apply(out)
+            if self._handover is None and state.phase in _FINAL_PHASES:
+                self._handover = reward_inputs(world.state)
+                self._entered_now = self._handover.over_target
+                if self.config.episode_end == "handover":
+                    return None, True, False, False, self._info()
 
     def _info(self) -> dict[str, Any]:
         world = self._world
@@ -336,6 +362,11 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
             "phase": self._ctrl.phase.name,
             "landed": td is not None,
         }
+        if self._handover is not None:
+            info.update(
+                handover_offset_m=self._handover.horizontal_m,
+                entered_target=self._handover.over_target,
+            )
         if td is not None:
             info.update(inside_target=td.inside_target, deviation_m=td.deviation_m)
         return info

@@ -6,20 +6,33 @@ its config as ``module:function`` (`load_reward`), so a user can supply another.
 
 `paper_reward` is Algorithm 1 as in the published code, per decision:
 
-* turning: +0.1 when the bearing error |θ| shrank, else -0.3;
-* horizontal progress: +0.1 when the horizontal distance to the target centre
-  shrank, else -0.3;
+* turning: when the action turned, +0.1 if the bearing error |θ| shrank, else -0.3;
+* horizontal progress: +0.1 when the horizontal distance to the target centre shrank
+  (or the aircraft is over the target), else -0.3;
 * vertical progress: +0.1 when the height shrank, else -0.3;
 * +0.1 while the target is within 5° of straight ahead;
 * +0.2 per decision while over the target (its 60 × 60 cm footprint);
-* +15 on entering the target: touching down inside it.
+* +15 on entering the target.
 
-Two readings of our own, written down because the paper is silent: a term already
-at its goal counts as progress (|θ| within 5° for turning, over the target for the
-horizontal term), so that holding a good state is not punished as "no progress";
-and "entering the target" is the touchdown inside it, the only contact the
-simulator has (the network hands over to the final stage below 1.1 m, so the +15
-rewards delivering the aircraft where the final stage can finish).
+Readings of our own, written down because the paper is silent, each tried:
+
+* The turning term judges the yaw branch when it acts ("+0.1 / -0.3 *for*
+  turning"); a yaw left at "none" earns nothing. Judging it every decision punished
+  the approach itself: close to the target a sideways offset makes |θ| grow whenever
+  the aircraft moves forward, and the policy learnt to hover about a metre off
+  (handover offset ~1 m after 500 k steps).
+* The two progress terms judge every decision. Judging them only when their
+  branches act made hovering free, and hovering over the target (+0.2, +0.1 a
+  decision forever) beat landing: after 1 M steps no episode landed.
+* A term already at its goal counts as progress (over the target for the horizontal
+  term), so that holding a good position is not punished.
+* "Entering the target" is entering the column above the target below the
+  final-stage height (1.1 m), which is where the published code stops using the
+  network and hands over to the final stage. The network's part of the landing ends
+  there, so that is where its success is decided; paying the +15 at a touchdown
+  inside the target instead (after the final stage had flown) taught a policy to
+  hand over about a metre off and leave the rest to the final stage (mean
+  deviation 15-18 cm against the baseline's 8).
 """
 
 from __future__ import annotations
@@ -45,6 +58,11 @@ class RewardInputs:
         over_target: The aircraft is above the target's 60 × 60 cm footprint.
         touched_down: The aircraft has touched down (terminal).
         inside_target: Touched down inside the target.
+        entered_target: The network handed over to the final stage (height below
+            1.1 m) in this span while over the target: "entering the target".
+        action: The branches (yaw, altitude, forward, side) chosen at the start of
+            the span, on the ``after`` side; None when unknown (the turning term is
+            then judged too).
     """
 
     theta_deg: float
@@ -53,6 +71,8 @@ class RewardInputs:
     over_target: bool
     touched_down: bool = False
     inside_target: bool = False
+    entered_target: bool = False
+    action: tuple[int, int, int, int] | None = None
 
 
 #: A reward function: ``(before, after) -> reward`` for one decision.
@@ -80,15 +100,17 @@ def paper_reward(before: RewardInputs, after: RewardInputs) -> float:
         The reward of the decision.
     """
     reward = 0.0
+    act = after.action
     aligned = abs(after.theta_deg) <= 5.0
-    reward += _progress(abs(after.theta_deg) < abs(before.theta_deg) or aligned)
+    if act is None or act[0] != 0:  # the yaw branch acted
+        reward += _progress(abs(after.theta_deg) < abs(before.theta_deg))
     reward += _progress(after.horizontal_m < before.horizontal_m or after.over_target)
     reward += _progress(after.height_m < before.height_m)
     if aligned:
         reward += 0.1
     if after.over_target:
         reward += 0.2
-    if after.touched_down and after.inside_target:
+    if after.entered_target:
         reward += 15.0
     return reward
 

@@ -6,10 +6,13 @@ only) or our own PPO. The network is SB3's ``MlpPolicy`` with separate policy an
 value MLPs, ``hidden`` wide, Swish (``nn.SiLU``) between layers: its policy half is
 exactly the paper's 3 → 128 → 128 → 12 and is what `extract_params` copies out.
 
+The environments are stepped together by `hil.learn.batch_env.BatchLandingEnv`
+(the worlds' physics as numpy arrays; the same episodes as ``DummyVecEnv`` over
+`LandingEnv`, about 3x faster).
+
 Determinism: for a given config and seed on CPU, with the same torch thread count,
-the run is bit-repeatable: the environments are stepped in one process
-(``DummyVecEnv``), each seeded from the run seed, torch is seeded and asked for
-deterministic algorithms.
+the run is bit-repeatable: the environments are stepped in one process, world ``i``
+seeded with ``seed + i``, torch is seeded and asked for deterministic algorithms.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ import os
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -46,8 +49,8 @@ CURVE_FIELDS = (
     "episodes",
     "wall_s",
     "mean_return",
-    "success_rate",
-    "mean_deviation_m",
+    "entered_rate",
+    "handover_offset_m",
     "mean_length",
 )
 
@@ -71,17 +74,32 @@ class TrainResult:
     curve: list[dict[str, float]]
 
 
-def extract_params(model: Any, observation: str) -> MlpParams:
-    """Copy the policy half of an SB3 ``MlpPolicy`` into numpy `MlpParams`."""
+def extract_params(
+    model: Any, observation: str, obs_mean: Any = None, obs_var: Any = None, epsilon: float = 1e-8
+) -> MlpParams:
+    """Copy the policy half of an SB3 ``MlpPolicy`` into numpy `MlpParams`.
+
+    When the training observations were normalised (``VecNormalize``: ``(x - mean) /
+    sqrt(var + eps)``, no clipping reached), that affine map is folded into the first
+    layer, so the result reads raw observations: ``W0' = W0 / s`` (per input row),
+    ``b0' = b0 - (mean / s) @ W0``.
+    """
     import torch
 
     layers = [m for m in model.policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
     layers.append(model.policy.action_net)
-    weights = tuple(
-        np.ascontiguousarray(m.weight.detach().cpu().numpy().T, np.float32) for m in layers
+    weights = [np.asarray(m.weight.detach().cpu().numpy().T, np.float64) for m in layers]
+    biases = [np.asarray(m.bias.detach().cpu().numpy(), np.float64) for m in layers]
+    if obs_mean is not None and obs_var is not None:
+        scale = np.sqrt(np.asarray(obs_var, np.float64) + epsilon)
+        mean = np.asarray(obs_mean, np.float64)
+        biases[0] = biases[0] - (mean / scale) @ weights[0]
+        weights[0] = weights[0] / scale[:, None]
+    return MlpParams(
+        tuple(np.ascontiguousarray(w, np.float32) for w in weights),
+        tuple(np.ascontiguousarray(b, np.float32) for b in biases),
+        observation,
     )
-    biases = tuple(np.ascontiguousarray(m.bias.detach().cpu().numpy(), np.float32) for m in layers)
-    return MlpParams(weights, biases, observation)
 
 
 def _make_callback(
@@ -95,8 +113,8 @@ def _make_callback(
         def __init__(self) -> None:
             super().__init__()
             self.returns: deque[float] = deque(maxlen=100)
-            self.success: deque[float] = deque(maxlen=100)
-            self.deviation: deque[float] = deque(maxlen=100)
+            self.entered: deque[float] = deque(maxlen=100)
+            self.offset: deque[float] = deque(maxlen=100)
             self.lengths: deque[float] = deque(maxlen=100)
             self.episodes = 0
             self._ret: np.ndarray[Any, np.dtype[np.float64]] | None = None
@@ -104,6 +122,9 @@ def _make_callback(
 
         def _on_step(self) -> bool:
             rewards = self.locals["rewards"]
+            original = getattr(self.training_env, "get_original_reward", None)
+            if original is not None:  # VecNormalize: the curve shows the true return
+                rewards = original()
             dones = self.locals["dones"]
             infos = self.locals["infos"]
             if self._ret is None:
@@ -119,9 +140,9 @@ def _make_callback(
                 self.episodes += 1
                 self.returns.append(float(self._ret[i]))
                 self.lengths.append(float(self._len[i]))
-                self.success.append(1.0 if info.get("inside_target") else 0.0)
-                if info.get("landed"):
-                    self.deviation.append(float(info.get("deviation_m", math.nan)))
+                self.entered.append(1.0 if info.get("entered_target") else 0.0)
+                if "handover_offset_m" in info:
+                    self.offset.append(float(info["handover_offset_m"]))
                 self._ret[i] = 0.0
                 self._len[i] = 0
             return True
@@ -135,8 +156,8 @@ def _make_callback(
                 "episodes": float(self.episodes),
                 "wall_s": time.perf_counter() - t0,
                 "mean_return": mean(self.returns),
-                "success_rate": mean(self.success),
-                "mean_deviation_m": mean(self.deviation),
+                "entered_rate": mean(self.entered),
+                "handover_offset_m": mean(self.offset),
                 "mean_length": mean(self.lengths),
             }
             curve.append(row)
@@ -166,7 +187,8 @@ def train(
     """
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from hil.learn.batch_env import BatchLandingEnv, SB3VecEnv
 
     torch.set_num_threads(config.threads)
     torch.manual_seed(config.seed)
@@ -176,14 +198,21 @@ def train(
         from hil.learn.detection_config import load_detection_model
 
         detection = load_detection_model()
-    model_of_camera = detection
-
-    def factory() -> LandingEnv:
-        return LandingEnv(config.env, model_of_camera)
-
-    venv = DummyVecEnv([factory] * config.n_envs)
-    venv.seed(config.seed)
     ppo = config.ppo
+    venv: Any = SB3VecEnv(BatchLandingEnv(config.env, config.n_envs, detection))
+    venv.seed(config.seed)
+    if ppo.normalize_observations or ppo.normalize_rewards:
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        # Clipping off: the fold into the first layer is exact only without it.
+        venv = VecNormalize(
+            venv,
+            norm_obs=ppo.normalize_observations,
+            norm_reward=ppo.normalize_rewards,
+            clip_obs=1e9,
+            clip_reward=1e9,
+            gamma=ppo.gamma,
+        )
     model = PPO(
         "MlpPolicy",
         venv,
@@ -210,7 +239,11 @@ def train(
     callback = _make_callback(on_row, curve, t0)
     model.learn(total_timesteps=config.total_steps, callback=callback, progress_bar=progress_bar)
     wall = time.perf_counter() - t0
-    params = extract_params(model, config.env.observation)
+    if ppo.normalize_observations:
+        rms = venv.obs_rms
+        params = extract_params(model, config.env.observation, rms.mean, rms.var, venv.epsilon)
+    else:
+        params = extract_params(model, config.env.observation)
     venv.close()
     return TrainResult(params, int(model.num_timesteps), callback.episodes, wall, curve)
 
@@ -221,7 +254,7 @@ def evaluate_params(
     seeds: range = range(10),
     detection: DetectionModel | None = None,
 ) -> dict[str, float]:
-    """Greedy render-free landings of every config scenario × seed (quick check).
+    """Greedy render-free landings to touchdown of every config scenario × seed (quick check).
 
     Args:
         params: The weights.
@@ -234,7 +267,7 @@ def evaluate_params(
     """
     from hil.policy.network import greedy_branches, mlp_logits
 
-    env = LandingEnv(config.env, detection)
+    env = LandingEnv(replace(config.env, episode_end="touchdown"), detection)
     inside = landed = 0
     deviations: list[float] = []
     n = 0
@@ -282,8 +315,8 @@ def plot_curve(path: str | os.PathLike[str], curve: list[dict[str, float]], titl
     ax.set_ylabel("mean episode return (last 100)", color="tab:blue")
     ax.grid(alpha=0.3)
     ax2 = ax.twinx()
-    ax2.plot(steps, [r["success_rate"] for r in curve], color="tab:green", label="inside target")
-    ax2.set_ylabel("landed inside target (last 100)", color="tab:green")
+    ax2.plot(steps, [r["entered_rate"] for r in curve], color="tab:green", label="entered target")
+    ax2.set_ylabel("entered the target at handover (last 100)", color="tab:green")
     ax2.set_ylim(0.0, 1.02)
     ax.set_title(title)
     fig.tight_layout()

@@ -206,7 +206,7 @@ def test_a_launch_file_sets_scenario_seed_and_node_options():
     with pytest.raises(LaunchError, match="listen"):
         parse_launch('[nodes.dji_bridge]\nlisten = ["tcp/nohost"]\n')
     more = parse_launch(
-        '[nodes.dji_bridge]\nresend_hz = 25\n'
+        "[nodes.dji_bridge]\nresend_hz = 25\n"
         '[nodes.virtual_camera]\nsource = "video:clip.avi"\nrate = 2\n'
     )
     assert more.nodes["dji_bridge"].options == ("--resend-hz", "25.0")

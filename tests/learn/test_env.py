@@ -66,14 +66,25 @@ def test_same_seed_same_episode_and_other_seed_differs() -> None:
 
 
 def test_baseline_lands_in_the_env_as_in_hil_land() -> None:
-    env = LandingEnv(EnvConfig(scenarios=("static", "linear")))
+    env = LandingEnv(EnvConfig(scenarios=("static", "linear"), episode_end="touchdown"))
     for index in (0, 1):
         total, info, steps = run_episode(env, 0, baseline_act, {"scenario": index, "seed": 1})
         assert info["landed"], info
         assert info["inside_target"], info
+        assert info["entered_target"], info
         assert total > 15.0  # the +15 of entering the target, and mostly progress
         assert 20 < steps < 400
-        assert env.controller_phase() == Phase.LANDING or info["landed"]
+        assert env.controller_phase() == Phase.LANDING
+
+
+def test_training_episodes_end_at_the_handover() -> None:
+    env = LandingEnv(EnvConfig(scenarios=("static",)))
+    total, info, _ = run_episode(env, 0, baseline_act, {"seed": 1})
+    assert not info["landed"]
+    assert info["entered_target"], info
+    assert info["handover_offset_m"] < 0.3
+    assert env.controller_phase() == Phase.FINAL_PAUSE
+    assert total > 15.0
 
 
 def test_random_policy_scores_far_below_baseline() -> None:

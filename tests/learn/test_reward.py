@@ -28,13 +28,13 @@ def test_no_progress_scores_minus_nine_tenths() -> None:
 
 def test_alignment_over_target_and_touchdown_bonuses() -> None:
     before = state(3.0, 0.2, 1.0, over=True)
-    after = state(2.0, 0.1, 0.0, over=True, touched_down=True, inside_target=True)
+    after = state(2.0, 0.1, 0.9, over=True, entered_target=True)
     # progress 3 x 0.1, within 5 deg 0.1, over target 0.2, entering the target 15.
     assert paper_reward(before, after) == pytest.approx(0.3 + 0.1 + 0.2 + 15.0)
 
 
-def test_touchdown_outside_target_gets_no_bonus() -> None:
-    after = state(2.0, 0.8, 0.0, touched_down=True, inside_target=False)
+def test_handover_off_the_target_gets_no_bonus() -> None:
+    after = state(2.0, 0.8, 0.9, touched_down=True, inside_target=True)
     assert paper_reward(state(3.0, 0.9, 1.0), after) < 1.0
 
 
@@ -43,7 +43,7 @@ def test_reward_is_bounded_and_per_term(
     t0: float, h0: float, z0: float, t1: float, h1: float, z1: float, over: bool, inside: bool
 ) -> None:
     before = RewardInputs(t0, h0, z0, False)
-    after = RewardInputs(t1, h1, z1, over, touched_down=inside, inside_target=inside)
+    after = RewardInputs(t1, h1, z1, over, entered_target=inside)
     r = paper_reward(before, after)
     assert -0.9 - 1e-9 <= r <= 0.3 + 0.1 + 0.2 + 15.0 + 1e-9
     # Shrinking every distance never scores less than growing them.
@@ -64,3 +64,16 @@ def test_bad_reward_spec_is_one_line(spec: str) -> None:
         load_reward(spec)
     assert "\n" not in str(info.value)
     assert spec in str(info.value)
+
+
+def test_turning_is_judged_only_when_the_yaw_branch_acts() -> None:
+    before = state(30.0, 3.0, 5.0)
+    # No turn: the bearing growing costs nothing; the two progress terms still count.
+    still = RewardInputs(40.0, 2.0, 4.0, False, action=(0, 2, 1, 0))
+    assert paper_reward(before, still) == pytest.approx(0.2)
+    # A turn that made the bearing worse: -0.3 for it.
+    turned = RewardInputs(40.0, 2.0, 4.0, False, action=(1, 2, 1, 0))
+    assert paper_reward(before, turned) == pytest.approx(-0.1)
+    # Hovering is never free: no vertical progress costs -0.3.
+    hover = RewardInputs(30.0, 3.0, 5.0, False, action=(0, 0, 0, 0))
+    assert paper_reward(before, hover) == pytest.approx(-0.6)

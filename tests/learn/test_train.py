@@ -48,7 +48,7 @@ def test_a_few_updates_beat_a_random_policy_by_a_clear_margin(
         config.env, lambda o: greedy_branches(mlp_logits(params, o.reshape(1, -1)))[0]
     )  # type: ignore[attr-defined]
     random = mean_return(config.env, lambda _o: rng.integers(0, 3, 4))  # type: ignore[attr-defined]
-    # Measured: about -10 against -60; a broken learner stays near the random score.
+    # Measured: about -4 against -48; a broken learner stays near the random score.
     assert trained > random + 25.0, (trained, random)
 
 
@@ -105,3 +105,40 @@ def test_hil_train_bad_input_exit_2(
     assert len(err.splitlines()) == 1
     assert needle in err
     assert "Traceback" not in err
+
+
+def test_observation_normalisation_is_folded_into_the_first_layer() -> None:
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from hil.learn.env import EnvConfig
+    from hil.learn.train import extract_params
+
+    venv = VecNormalize(
+        DummyVecEnv([lambda: LandingEnv(EnvConfig(scenarios=("fixtures/train/simple.toml",)))]),
+        clip_obs=1e9,
+    )
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=64,
+        batch_size=64,
+        n_epochs=1,
+        seed=0,
+        device="cpu",
+        policy_kwargs={"net_arch": [32, 32], "activation_fn": torch.nn.SiLU},
+    )
+    model.learn(128)
+    rms = venv.obs_rms
+    params = extract_params(model, "paper", rms.mean, rms.var, venv.epsilon)
+    raw = np.random.default_rng(0).uniform([-0.2, 0.05, 0.1], [0.2, 0.4, 1.0], (200, 3))
+    normalised = venv.normalize_obs(raw.astype(np.float32))
+    with torch.no_grad():
+        dist = model.policy.get_distribution(torch.as_tensor(normalised, dtype=torch.float32))
+        expected = torch.cat([d.logits for d in dist.distribution], dim=1).numpy()
+    got = mlp_logits(params, raw.astype(np.float32))
+    # Logits match up to an additive constant per branch (SB3 normalises its logits).
+    diff = (got - expected).reshape(-1, 4, 3)
+    np.testing.assert_allclose(diff - diff.mean(axis=2, keepdims=True), 0.0, atol=1e-4)
+    assert (greedy_branches(got) == greedy_branches(expected)).all()

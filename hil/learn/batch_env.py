@@ -1,0 +1,1006 @@
+"""Many landings at once: the training environment over `BatchWorld`.
+
+`BatchLandingEnv` is a Gymnasium vector environment of n landings, each exactly a
+`hil.learn.env.LandingEnv` episode: the same scenario draw and seeds, the same
+controller (`hil.core.controller.controller_step`, called per world: it is the real,
+pure Python controller), detection model, 8 FPS decisions on the newest 30 FPS
+frame, reward over the span of an agent decision, the agent asked only in phase
+``TRACKING``, the end at the handover to the final stage or at touchdown
+(``EnvConfig.episode_end``, terminated) or at the scenario's timeout (truncated).
+What is batched is the physics (`hil.learn.batch_world.BatchWorld`), the target's
+true image box (`true_bboxes`, the renderer's projection vectorised) and the
+detection model (`hil.learn.detection.apply_detection_model_batch`).
+
+World ``i`` has its own generator, seeded like the ``i``-th environment of
+``gymnasium.vector.SyncVectorEnv`` (``reset(seed=s)`` seeds it with ``s + i``),
+drawing what `LandingEnv.reset` draws (scenario, scenario seed, detection seed), and
+its detection noise comes from its own stream. So world ``i`` flies the landing a
+`LandingEnv` seeded ``s + i`` flies under the same actions, whatever the other worlds
+do: the physics is bit-identical to `hil.sim.world.World` (see
+`hil.learn.batch_world`), the detection model's arithmetic is the same operation by
+operation, and the true box equals `render_target_bbox` to about 1e-12 pixel (float
+summation order), which the detector's pixel grid absorbs. The tests check episodes
+against `LandingEnv` to a tolerance; in practice they are identical.
+
+Rounds: a `step` applies every world's action, then flies rounds of one decision per
+world that is not yet waiting for the agent, until none is left; a world losing the
+target or in the final stage flies many decisions in one step, so the last rounds
+hold few worlds. When fewer than ``scalar_below`` worlds are in a round, the world
+and the detection run per world on plain floats, where numpy's per-call cost would
+dominate.
+
+Autoreset: ``AutoresetMode.SAME_STEP`` (``metadata["autoreset_mode"]``), what
+stable-baselines3 expects: a world that ends is reset within the same `step`; the
+returned observation is the new episode's first one, and ``infos["final_obs"]`` /
+``infos["final_info"]`` (masks ``"_final_obs"`` / ``"_final_info"``) hold the ended
+episode's last observation (zeros, as `LandingEnv` returns) and its info: `LandingEnv`'s
+(``t_s``, ``phase``, ``landed``; ``handover_offset_m``, ``entered_target`` once
+handed over; ``inside_target``, ``deviation_m`` after a touchdown) plus ``scenario``
+and ``seed``. A landing that ends before the agent is ever asked (never with the
+built-in scenarios) shows a zero observation; the next `step` ignores its action and
+ends it with reward 0, as if it had been one step.
+
+`SB3VecEnv` adapts it to ``stable_baselines3.common.vec_env.VecEnv`` (per-world info
+dicts with ``terminal_observation`` and ``TimeLimit.truncated``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, replace
+from typing import Any, cast
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+from numpy.typing import NDArray
+from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
+
+from hil.core.camera import CameraProfile, profile_by_name
+from hil.core.command import Action, ActionMapping, FlightControl, GimbalCommand
+from hil.core.controller import (
+    ControllerInput,
+    ControllerParams,
+    ControllerState,
+    Phase,
+    Telemetry,
+    controller_step,
+    initial_state,
+)
+from hil.core.geometry import BBox
+from hil.core.observation import OBSERVATION_KINDS
+from hil.core.schedule import decision_period_ns
+from hil.core.tracking import world_to_body
+from hil.learn.batch_world import BatchWorld
+from hil.learn.detection import DetectionModel, apply_detection_model_batch
+from hil.learn.env import TRAIN_SEED_BASE, EnvConfig
+from hil.learn.reward import Reward, RewardInputs, load_reward
+from hil.sim.platform import TARGET_SIZE_M
+from hil.sim.render import MIN_CAMERA_HEIGHT_M, PlatformPose, render_target_bbox
+from hil.sim.scenario import Scenario, load_scenario
+from hil.sim.world import Touchdown
+
+__all__ = ["BatchLandingEnv", "SB3VecEnv", "true_bbox_one", "true_bboxes"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+_CAMERA_FPS = 30
+_PROCESSED_FPS = 8
+_NS = 1_000_000_000
+_OBS_LIMIT = 100.0
+#: `hil.sim.render`'s near plane: a target corner nearer than this needs clipping.
+_NEAR_M = 0.01
+_HALF = TARGET_SIZE_M / 2.0
+#: The phases after the network's handover, as `hil.learn.env`.
+_FINAL_PHASES = (Phase.FINAL_PAUSE, Phase.FINAL_DESCENT, Phase.LANDING)
+#: The target's corners in platform coordinates, in `hil.sim.render`'s order.
+_CORNERS = ((-_HALF, -_HALF), (_HALF, -_HALF), (_HALF, _HALF), (-_HALF, _HALF))
+_CORNERS_A = np.array([a for a, _ in _CORNERS])
+_CORNERS_B = np.array([b for _, b in _CORNERS])
+#: `hil.learn.detection`'s border tolerance.
+_BORDER_EPS = 1e-6
+
+
+# --- the true box, vectorised ----------------------------------------------------------
+
+
+def true_bboxes(profile: CameraProfile, cameras: FloatArray, platforms: FloatArray) -> FloatArray:
+    """`hil.sim.render.render_target_bbox` for many views at once.
+
+    The four corners are projected through the pinhole camera and the box of the
+    target's part inside the image is taken from the corners inside it, the rim
+    crossings and the image corners inside the target. Views the near plane cuts,
+    targets under a square pixel and slivers (a box under 1e-6 square pixel) go
+    through `render_target_bbox` itself.
+
+    Args:
+        profile: The camera.
+        cameras: (m, 5) camera x, y, z, yaw (degrees CCW from +x), gimbal pitch.
+        platforms: (m, 3) platform x, y, heading (degrees).
+
+    Returns:
+        (m, 4) boxes ``(xmin, ymin, xmax, ymax)``; a row of NaN where no part of the
+        target is in the image. Equal to `render_target_bbox` to about 1e-12 pixel.
+    """
+    m = len(cameras)
+    out = np.full((m, 4), np.nan)
+    if m == 0:
+        return out
+    x, y = cameras[:, 0], cameras[:, 1]
+    z = np.maximum(cameras[:, 2], MIN_CAMERA_HEIGHT_M)
+    pitch = np.minimum(0.0, np.maximum(-90.0, cameras[:, 4]))
+    h = np.radians(platforms[:, 2])
+    c, s = np.cos(h)[:, None], np.sin(h)[:, None]
+    wx = platforms[:, 0:1] + c * _CORNERS_A - s * _CORNERS_B
+    wy = platforms[:, 1:2] + s * _CORNERS_A + c * _CORNERS_B
+    psi = np.radians(cameras[:, 3])
+    p = np.radians(pitch)
+    cpsi, spsi = np.cos(psi)[:, None], np.sin(psi)[:, None]
+    cp, sp = np.cos(p)[:, None], np.sin(p)[:, None]
+    rx, ry, rz = wx - x[:, None], wy - y[:, None], -z[:, None]
+    cam_x = rx * spsi - ry * cpsi
+    cam_y = sp * (rx * cpsi + ry * spsi) - cp * rz
+    depth = cp * (rx * cpsi + ry * spsi) + sp * rz
+    near = np.any(depth < _NEAR_M, axis=1)
+    safe = np.where(np.abs(depth) < 1e-12, 1e-12, depth)
+    u = profile.fx * cam_x / safe + profile.cx
+    v = profile.fy * cam_y / safe + profile.cy
+    width, height = float(profile.width), float(profile.height)
+    boxes = _clipped_box(u, v, width, height)
+    # Where the scalar code's area test could drop the box, let it decide.
+    thin = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]) < 1e-6
+    area = 0.5 * np.abs(np.sum(u * np.roll(v, -1, axis=1) - v * np.roll(u, -1, axis=1), axis=1))
+    exact = near | (area < 1.0) | (np.isfinite(boxes[:, 0]) & thin)
+    ok = ~exact
+    out[ok] = boxes[ok]
+    for k in np.flatnonzero(exact).tolist():
+        box = render_target_bbox(
+            profile,
+            (float(cameras[k, 0]), float(cameras[k, 1]), float(cameras[k, 2])),
+            float(cameras[k, 3]),
+            float(cameras[k, 4]),
+            PlatformPose(float(platforms[k, 0]), float(platforms[k, 1]), float(platforms[k, 2])),
+        )
+        if box is not None:
+            out[k] = box
+    return out
+
+
+def _clipped_box(u: FloatArray, v: FloatArray, width: float, height: float) -> FloatArray:
+    """Box of (convex quad ∩ image) per row; NaN where they do not meet."""
+    m = len(u)
+    eps = 1e-9
+    inside = (u >= -eps) & (u <= width + eps) & (v >= -eps) & (v <= height + eps)
+    cand_u = [np.where(inside, u, np.nan)]
+    cand_v = [np.where(inside, v, np.nan)]
+    all_in = inside.all(axis=1)
+    if not all_in.all():
+        pu, pv = u, v
+        qu, qv = np.roll(u, -1, axis=1), np.roll(v, -1, axis=1)
+        du, dv = qu - pu, qv - pv
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for bound in (0.0, width):  # crossings of the left and right rims
+                t = (bound - pu) / du
+                cv = pv + t * dv
+                ok = (du != 0.0) & (t >= 0.0) & (t <= 1.0) & (cv >= -eps) & (cv <= height + eps)
+                cand_u.append(np.where(ok, bound, np.nan))
+                cand_v.append(np.where(ok, np.clip(cv, 0.0, height), np.nan))
+            for bound in (0.0, height):  # top and bottom
+                t = (bound - pv) / dv
+                cu = pu + t * du
+                ok = (dv != 0.0) & (t >= 0.0) & (t <= 1.0) & (cu >= -eps) & (cu <= width + eps)
+                cand_u.append(np.where(ok, np.clip(cu, 0.0, width), np.nan))
+                cand_v.append(np.where(ok, bound, np.nan))
+        # Image corners inside the quad (same side of every edge).
+        orient = np.sign(np.sum(pu * qv - qu * pv, axis=1))[:, None]
+        for ku, kv in ((0.0, 0.0), (width, 0.0), (width, height), (0.0, height)):
+            cross = du * (kv - pv) - dv * (ku - pu)
+            within = np.all(cross * orient >= 0.0, axis=1)[:, None]
+            cand_u.append(np.where(within, ku, np.nan))
+            cand_v.append(np.where(within, kv, np.nan))
+    cu_all = np.concatenate(cand_u, axis=1)
+    cv_all = np.concatenate(cand_v, axis=1)
+    out = np.full((m, 4), np.nan)
+    hit = np.any(np.isfinite(cu_all), axis=1)
+    if hit.any():
+        cu_h, cv_h = cu_all[hit], cv_all[hit]
+        out[hit] = np.column_stack(
+            [np.nanmin(cu_h, axis=1), np.nanmin(cv_h, axis=1),
+             np.nanmax(cu_h, axis=1), np.nanmax(cv_h, axis=1)]
+        )  # fmt: skip
+    # Vertices inside by a hair are on the rim.
+    clipped: FloatArray = np.clip(out, 0.0, np.array([width, height, width, height]))
+    return clipped
+
+
+def _constant(action: Action) -> Callable[[Sequence[float]], Action]:
+    """A policy that answers ``action`` (the agent's choice at a pending decision)."""
+
+    def act(_obs: Sequence[float]) -> Action:
+        return action
+
+    return act
+
+
+def true_bbox_one(
+    profile: CameraProfile, camera: Sequence[float], platform: Sequence[float]
+) -> tuple[float, float, float, float] | None:
+    """`true_bboxes` of one view with plain floats (cheaper for a handful of views).
+
+    Args:
+        profile: The camera.
+        camera: Camera x, y, z, yaw, gimbal pitch.
+        platform: Platform x, y, heading.
+
+    Returns:
+        The box, or None where no part of the target is in the image.
+    """
+    x, y, z, yaw, pitch = camera
+    px, py, ph = platform
+    z = max(z, MIN_CAMERA_HEIGHT_M)
+    pitch = min(0.0, max(-90.0, pitch))
+    h = math.radians(ph)
+    c, s = math.cos(h), math.sin(h)
+    psi, p = math.radians(yaw), math.radians(pitch)
+    cpsi, spsi, cp, sp = math.cos(psi), math.sin(psi), math.cos(p), math.sin(p)
+    fx, fy, cx, cy = profile.fx, profile.fy, profile.cx, profile.cy
+    us: list[float] = []
+    vs: list[float] = []
+    near = False
+    for a, b in _CORNERS:
+        rx = px + c * a - s * b - x
+        ry = py + s * a + c * b - y
+        ground = rx * cpsi + ry * spsi
+        depth = cp * ground - sp * z
+        if depth < _NEAR_M:
+            near = True
+            break
+        us.append(fx * (rx * spsi - ry * cpsi) / depth + cx)
+        vs.append(fy * (sp * ground + cp * z) / depth + cy)
+    width, height = float(profile.width), float(profile.height)
+    if not near:
+        area = 0.5 * abs(sum(us[k] * vs[k - 3] - vs[k] * us[k - 3] for k in range(4)))
+        if area >= 1.0:
+            if min(us) >= 0.0 and max(us) <= width and min(vs) >= 0.0 and max(vs) <= height:
+                return (min(us), min(vs), max(us), max(vs))
+            box = _clipped_box_one(us, vs, width, height)
+            if box is None:
+                return None
+            if (box[2] - box[0]) * (box[3] - box[1]) >= 1e-6:
+                return box
+    return render_target_bbox(
+        profile, (camera[0], camera[1], camera[2]), yaw, camera[4], PlatformPose(px, py, ph)
+    )
+
+
+def _clipped_box_one(
+    us: list[float], vs: list[float], width: float, height: float
+) -> tuple[float, float, float, float] | None:
+    """`_clipped_box` of one quad with plain floats."""
+    eps = 1e-9
+    cu: list[float] = []
+    cv: list[float] = []
+    for u, v in zip(us, vs, strict=True):
+        if -eps <= u <= width + eps and -eps <= v <= height + eps:
+            cu.append(u)
+            cv.append(v)
+    area2 = 0.0
+    for k in range(4):
+        pu, pv, qu, qv = us[k], vs[k], us[(k + 1) % 4], vs[(k + 1) % 4]
+        area2 += pu * qv - qu * pv
+        du, dv = qu - pu, qv - pv
+        if du != 0.0:
+            for bound in (0.0, width):
+                t = (bound - pu) / du
+                y = pv + t * dv
+                if 0.0 <= t <= 1.0 and -eps <= y <= height + eps:
+                    cu.append(bound)
+                    cv.append(min(max(y, 0.0), height))
+        if dv != 0.0:
+            for bound in (0.0, height):
+                t = (bound - pv) / dv
+                x = pu + t * du
+                if 0.0 <= t <= 1.0 and -eps <= x <= width + eps:
+                    cu.append(min(max(x, 0.0), width))
+                    cv.append(bound)
+    orient = math.copysign(1.0, area2) if area2 != 0.0 else 0.0
+    for ku, kv in ((0.0, 0.0), (width, 0.0), (width, height), (0.0, height)):
+        inside = True
+        for k in range(4):
+            pu, pv, qu, qv = us[k], vs[k], us[(k + 1) % 4], vs[(k + 1) % 4]
+            if ((qu - pu) * (kv - pv) - (qv - pv) * (ku - pu)) * orient < 0.0:
+                inside = False
+                break
+        if inside:
+            cu.append(ku)
+            cv.append(kv)
+    if not cu:
+        return None
+    return (
+        min(max(min(cu), 0.0), width),
+        min(max(min(cv), 0.0), height),
+        min(max(max(cu), 0.0), width),
+        min(max(max(cv), 0.0), height),
+    )
+
+
+def _detect_one(
+    model: DetectionModel,
+    box: tuple[float, float, float, float] | None,
+    height_m: float,
+    u: float,
+    z: Sequence[float],
+    width: int,
+    height: int,
+) -> BBox | None:
+    """`apply_detection_model_batch` of one row, on its draws, with plain floats.
+
+    The same operations in the same order (so the same result, bit for bit); cheaper
+    than the array version for a handful of boxes.
+    """
+    if box is None or not math.isfinite(height_m) or not all(math.isfinite(v) for v in box):
+        return None
+    x0, y0, x1, y1 = box
+    h = max(height_m, 0.0)
+    bw, bh = x1 - x0, y1 - y0
+    short, long = min(bw, bh), max(bw, bh)
+    if not (short >= model.min_box_px and short > 0.0):
+        return None
+    aspect = long / short
+    eps = _BORDER_EPS
+    on = (x0 <= eps, y0 <= eps, x1 >= width - eps, y1 >= height - eps)
+    p_height = float(np.interp(h, model.miss_heights_m, model.miss_rates))
+    p_aspect = float(np.interp(aspect, model.aspect_points, model.aspect_miss_rates))
+    p_trunc = float(np.interp(aspect, model.truncated_aspects, model.truncated_miss_rates))
+    p_miss = 1.0 - (1.0 - p_height) * (1.0 - p_aspect) * (1.0 - (p_trunc if any(on) else 0.0))
+    if not u >= p_miss:
+        return None
+    scale = model.coarse_factor if long > model.coarse_above_px else 1.0
+    sigma = model.sigma_px + model.sigma_px_per_m * h
+    bias = model.bias_px + model.bias_px_per_m * h
+    a, b = math.sqrt(model.edge_corr), math.sqrt(1.0 - model.edge_corr)
+    noise = (a * z[0] + b * z[2], a * z[1] + b * z[3], a * z[0] + b * z[4], a * z[1] + b * z[5])
+    inward = [scale * (bias + sigma * nk) for nk in noise]
+    out = [x0 + inward[0], y0 + inward[1], x1 + -inward[2], y1 + -inward[3]]
+    if model.quantum_px > 0.0:
+        grid = model.quantum_px * scale
+        out = [math.floor(v / grid + 0.5) * grid for v in out]
+    bounds = (width, height, width, height)
+    final = [min(max(box[k] if on[k] else out[k], 0.0), float(bounds[k])) for k in range(4)]
+    if not (final[2] > final[0] and final[3] > final[1] and all(map(math.isfinite, final))):
+        return None
+    return BBox(final[0], final[1], final[2], final[3])
+
+
+class _PreDrawn:
+    """Stands in for a generator: hands `apply_detection_model_batch` per-world draws.
+
+    Each world draws its seven numbers from its own stream (as `LandingEnv` does),
+    so a world's noise does not depend on which other worlds decide with it.
+    """
+
+    def __init__(self, u: FloatArray, z: FloatArray) -> None:
+        self._u, self._z = u, z
+
+    def random(self, n: int) -> FloatArray:
+        assert n == len(self._u)
+        return self._u
+
+    def standard_normal(self, shape: tuple[int, int]) -> FloatArray:
+        assert shape == self._z.shape
+        return self._z
+
+
+# --- reward inputs, as hil.learn.env.reward_inputs -------------------------------------
+
+
+def _reward_inputs(
+    uav: Sequence[float], pose: Sequence[float], td: Touchdown | None
+) -> RewardInputs:
+    ux, uy, uz, yaw = uav[0], uav[1], uav[2], uav[6]
+    px, py, ph = pose
+    rel = (px - ux, py - uy)
+    horizontal = math.hypot(*rel)
+    forward, right = world_to_body(rel, yaw)
+    theta = math.degrees(math.atan2(right, forward)) if horizontal > 1e-6 else 0.0
+    if td is not None:
+        dx, dy = td.dx, td.dy
+    else:  # hil.sim.world.touchdown_of
+        hr = math.radians(ph)
+        c, s = math.cos(hr), math.sin(hr)
+        rx, ry = ux - px, uy - py
+        dx, dy = c * rx + s * ry, -s * rx + c * ry
+    return RewardInputs(
+        theta_deg=theta,
+        horizontal_m=horizontal,
+        height_m=uz,
+        over_target=abs(dx) <= _HALF and abs(dy) <= _HALF,
+        touched_down=td is not None,
+        inside_target=bool(td is not None and td.inside_target),
+    )
+
+
+@dataclass(slots=True)
+class _Ended:
+    """An episode that ended in this step."""
+
+    index: int
+    terminated: bool
+    truncated: bool
+    info: dict[str, Any]
+
+
+# --- the environment -------------------------------------------------------------------
+
+
+class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64], NDArray[Any]]):
+    """n `LandingEnv` landings stepped together (module docstring).
+
+    Args:
+        config: What to simulate (as `LandingEnv`).
+        n: Number of landings.
+        detection: The detection model (default: the calibrated one shipped with hil).
+        scalar_below: Rounds with fewer worlds than this step the physics and the
+            detection per world on plain floats (`BatchWorld`'s ``scalar_below``).
+    """
+
+    metadata: dict[str, Any] = {  # noqa: RUF012 (Gymnasium's API)
+        "autoreset_mode": AutoresetMode.SAME_STEP,
+        "render_modes": [],
+    }
+
+    def __init__(
+        self,
+        config: EnvConfig,
+        n: int,
+        detection: DetectionModel | None = None,
+        *,
+        scalar_below: int = 32,
+    ) -> None:
+        if n < 1:
+            raise ValueError(f"n={n!r}, expected >= 1")
+        self.config = config
+        if detection is None:
+            from hil.learn.detection_config import load_detection_model
+
+            detection = load_detection_model()
+        self.detection = detection
+        self.reward_fn: Reward = load_reward(config.reward)
+        self._scenarios: list[Scenario] = [load_scenario(s) for s in config.scenarios]
+        self._profiles = [profile_by_name(s.camera_profile) for s in self._scenarios]
+        self._ctrl_params = [
+            ControllerParams(
+                mapping=ActionMapping(
+                    horizontal_mps=config.speed_mps
+                    if config.speed_mps is not None
+                    else s.uav.speed_mps
+                ),
+                geometry=config.geometry,
+                observation=config.observation,
+            )
+            for s in self._scenarios
+        ]
+        self.num_envs = n
+        k = OBSERVATION_KINDS[config.observation]
+        self.single_observation_space = gym.spaces.Box(-_OBS_LIMIT, _OBS_LIMIT, (k,), np.float32)
+        self.single_action_space = gym.spaces.MultiDiscrete([3, 3, 3, 3])
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+        self._period = decision_period_ns(_PROCESSED_FPS)
+        self._latency = round(config.latency_s * _CAMERA_FPS)
+        self._scalar_below = scalar_below
+        self.world = BatchWorld(
+            n, camera_fps=_CAMERA_FPS, frame_history=self._latency + 1, scalar_below=scalar_below
+        )
+        self._rngs = [seeding.np_random(None)[0] for _ in range(n)]
+        self._det_rngs = [np.random.default_rng(0) for _ in range(n)]
+        self._index = [0] * n
+        self._seed = [0] * n
+        self._ctrl: list[ControllerState] = [initial_state()] * n
+        self._k = np.zeros(n, np.int64)
+        self._pending: list[ControllerInput | None] = [None] * n
+        self._before: list[RewardInputs | None] = [None] * n
+        self._handover: list[RewardInputs | None] = [None] * n
+        self._entered_now = [False] * n
+        self._chosen: list[tuple[int, int, int, int] | None] = [None] * n
+        self._reset_end: list[tuple[bool, bool, dict[str, Any]] | None] = [None] * n
+        self._obs_shape = (k,)
+        self._obs = np.zeros((n, k), np.float32)
+        self._rewards = np.zeros(n)
+        self._terminated = np.zeros(n, np.bool_)
+        self._truncated = np.zeros(n, np.bool_)
+        self._ready = False
+
+    # --- Gymnasium API -------------------------------------------------------------
+
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """Start a landing in every world (`LandingEnv.reset` per world).
+
+        Args:
+            seed: An int seeds world ``i`` with ``seed + i`` (`SyncVectorEnv`'s rule);
+                a sequence gives one seed (or None) per world.
+            options: ``scenario`` and ``seed``, each an int for every world or a
+                sequence of n, pin the draws (as `LandingEnv.reset`'s options).
+
+        Returns:
+            The first observations (n, k) and the infos (``scenario``, ``seed``,
+            ``t_s``, ``landed``, with ``_``-masks).
+        """
+        n = self.num_envs
+        if seed is not None:
+            seeds = [seed + i for i in range(n)] if isinstance(seed, int) else list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"reset: {len(seeds)} seeds for {n} worlds")
+            for i, s in enumerate(seeds):
+                if s is not None:
+                    self._rngs[i] = seeding.np_random(s)[0]
+        opts = options or {}
+        per_world = [self._option(opts, i) for i in range(n)]
+        ended: list[_Ended] = []
+        for i in range(n):
+            self._reset_world(i, per_world[i])
+        self._fly(list(range(n)), [False] * n, ended, autoreset=False)
+        self._ready = True
+        infos = self._infos(range(n), ended)
+        return self._obs.copy(), infos
+
+    def step(
+        self, actions: NDArray[np.int64] | Sequence[Sequence[int]]
+    ) -> tuple[
+        NDArray[np.float32],
+        NDArray[np.float64],
+        NDArray[np.bool_],
+        NDArray[np.bool_],
+        dict[str, Any],
+    ]:
+        """Apply every world's branches, fly each to its next agent decision.
+
+        Args:
+            actions: (n, 4) values in {0, 1, 2}: yaw, altitude, forward, side.
+
+        Returns:
+            ``(observations, rewards, terminated, truncated, infos)``; ended worlds
+            are already reset (SAME_STEP, module docstring).
+        """
+        rewards, terminated, truncated, ended, resets = self._step(actions)
+        infos = self._infos(resets, ended)
+        return self._obs.copy(), rewards, terminated, truncated, infos
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Nothing to release."""
+
+    # --- stepping ------------------------------------------------------------------
+
+    def _step(
+        self, actions: NDArray[np.int64] | Sequence[Sequence[int]]
+    ) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_], list[_Ended], list[int]]:
+        if not self._ready:
+            raise RuntimeError("step() before reset()")
+        n = self.num_envs
+        acts = np.asarray(actions, np.int64).reshape(n, 4).tolist()
+        self._rewards = np.zeros(n)
+        self._terminated = np.zeros(n, np.bool_)
+        self._truncated = np.zeros(n, np.bool_)
+        ended: list[_Ended] = []
+        resets: list[int] = []
+        flying: list[int] = []
+        flights: list[FlightControl] = []
+        gimbals: list[GimbalCommand] = []
+        for i in range(n):
+            pending = self._pending[i]
+            if pending is None:
+                end = self._reset_end[i]
+                assert end is not None
+                # Ended before the agent was ever asked: one empty step, then anew.
+                self._terminated[i], self._truncated[i] = end[0], end[1]
+                ended.append(_Ended(i, end[0], end[1], end[2]))
+                self._reset_world(i, {})
+                resets.append(i)
+                continue
+            a = acts[i]
+            chosen = Action(a[0], a[1], a[2], a[3])
+            state, out = controller_step(
+                self._ctrl[i],
+                pending,
+                self._ctrl_params[self._index[i]],
+                self._profiles[self._index[i]],
+                _constant(chosen),
+            )
+            self._ctrl[i] = state
+            self._entered_now[i] = False
+            self._chosen[i] = chosen.as_tuple()
+            flights.append(out.flight)
+            gimbals.append(out.gimbal)
+            flying.append(i)
+        self.world.set_flight_commands(flying, flights)
+        self.world.set_gimbal_commands(flying, gimbals)
+        self._k[flying] += 1
+        stepping = [True] * len(flying) + [False] * len(resets)
+        self._fly(flying + resets, stepping, ended, autoreset=True, resets=resets)
+        return self._rewards, self._terminated, self._truncated, ended, resets
+
+    def _option(self, opts: dict[str, Any], i: int) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for key in ("scenario", "seed"):
+            if key in opts:
+                value = opts[key]
+                out[key] = int(value if isinstance(value, int | np.integer) else value[i])
+        return out
+
+    def _reset_world(self, i: int, opts: dict[str, int]) -> None:
+        """`LandingEnv.reset`'s draws and set-up, for world ``i``."""
+        rng = self._rngs[i]
+        # The same draws in the same order as LandingEnv.reset (its defaults are
+        # evaluated even when an option pins the value).
+        drawn_index = int(rng.integers(len(self._scenarios)))
+        drawn_seed = TRAIN_SEED_BASE + int(rng.integers(2**30))
+        index = opts.get("scenario", drawn_index)
+        run_seed = opts.get("seed", drawn_seed)
+        self._det_rngs[i] = np.random.default_rng(int(rng.integers(2**63)))
+        self._index[i] = index
+        self._seed[i] = run_seed
+        self.world.reset(i, self._scenarios[index], run_seed)
+        self._ctrl[i] = initial_state()
+        self._k[i] = 0
+        self._pending[i] = None
+        self._before[i] = None
+        self._handover[i] = None
+        self._entered_now[i] = False
+        self._reset_end[i] = None
+        self._obs[i] = 0.0
+
+    def _fly(
+        self,
+        active: list[int],
+        stepping: list[bool],
+        ended: list[_Ended],
+        *,
+        autoreset: bool,
+        resets: list[int] | None = None,
+    ) -> None:
+        """Fly decisions the agent is not asked about, up to one it is, per world.
+
+        Args:
+            active: Worlds to fly; each has its next decision index in ``_k``.
+            stepping: Per world, whether it flies an agent action (its reward is
+                due on arrival) or a fresh reset.
+            ended: Collects the episodes that end.
+            autoreset: Reset an ended stepping world and fly on (SAME_STEP).
+            resets: Collects the worlds reset here.
+        """
+        mode = dict(zip(active, stepping, strict=True))
+        world = self.world
+        while active:
+            rows = np.asarray(active, np.int64)
+            t_dec = self._k[rows] * self._period
+            timeouts = np.array([self._scenarios[self._index[i]].timeout_ns for i in active])
+            late = t_dec > timeouts
+            go = rows[~late]
+            targets = world.t_ns.copy()
+            targets[go] = t_dec[~late]
+            world.advance_to(targets)
+            landed = world.touched_down[go]
+            deciding = go[~landed]
+            arrivals: list[int] = []
+            ends: list[tuple[int, bool, bool]] = [(i, False, True) for i in rows[late].tolist()]
+            ends += [(i, True, False) for i in go[landed].tolist()]
+            next_active: list[int] = []
+            if deciding.size:
+                arrivals, next_active, handed = self._decide(deciding, t_dec[~late][~landed])
+                if handed:
+                    self._hand_over(handed)
+                    if self.config.episode_end == "handover":
+                        ends += [(i, True, False) for i in handed]
+                        gone = set(handed)
+                        next_active = [i for i in next_active if i not in gone]
+            self._arrive(arrivals, ends, mode, ended)
+            if autoreset:
+                for i, _, _ in ends:
+                    if mode[i]:
+                        self._reset_world(i, {})
+                        mode[i] = False
+                        next_active.append(i)
+                        if resets is not None:
+                            resets.append(i)
+            active = next_active
+
+    def _decide(self, rows: IntArray, t_dec: IntArray) -> tuple[list[int], list[int], list[int]]:
+        """One decision of each world in ``rows`` at its time ``t_dec``.
+
+        Returns:
+            The worlds now waiting for the agent, those whose decision flew, and of
+            these the ones that just handed over to the final stage.
+        """
+        world = self.world
+        newest = (_CAMERA_FPS * (t_dec + 1) - 1) // _NS
+        frame = world.frames(rows, newest)
+        captured = frame
+        if self._latency:
+            captured = world.frames(rows, np.maximum(newest - self._latency, 0))
+        bboxes = self._detect(rows, captured)
+        frame_t = (newest * _NS) // _CAMERA_FPS
+        frame_l = frame.tolist()
+        t_l = frame_t.tolist()
+        asked: list[int] = []
+        flown: list[int] = []
+        flights: list[FlightControl] = []
+        gimbals: list[GimbalCommand] = []
+        for j, i in enumerate(rows.tolist()):
+            fr = frame_l[j]
+            bbox = bboxes[j]
+            tel = Telemetry(
+                height_m=fr[2], gimbal_pitch_deg=fr[6], yaw_deg=fr[3], velocity_mps=(fr[4], fr[5])
+            )
+            inputs = ControllerInput(t_l[j], bbox, tel)
+            seen: list[Sequence[float]] = []
+
+            def probe(obs: Sequence[float], seen: list[Sequence[float]] = seen) -> Action:
+                seen.append(obs)
+                return Action()
+
+            index = self._index[i]
+            state, out = controller_step(
+                self._ctrl[i], inputs, self._ctrl_params[index], self._profiles[index], probe
+            )
+            if seen:
+                self._pending[i] = inputs
+                self._obs[i] = seen[0]
+                asked.append(i)
+            else:
+                self._ctrl[i] = state
+                flights.append(out.flight)
+                gimbals.append(out.gimbal)
+                flown.append(i)
+        world.set_flight_commands(flown, flights)
+        world.set_gimbal_commands(flown, gimbals)
+        self._k[flown] += 1
+        handed = [
+            i for i in flown if self._handover[i] is None and self._ctrl[i].phase in _FINAL_PHASES
+        ]
+        return asked, flown, handed
+
+    def _hand_over(self, rows: list[int]) -> None:
+        """Record the handover to the final stage (as `LandingEnv._run_to_agent`)."""
+        for i, ri in zip(rows, self._reward_inputs_now(rows), strict=True):
+            self._handover[i] = ri
+            self._entered_now[i] = ri.over_target
+
+    def _reward_inputs_now(self, rows: list[int]) -> list[RewardInputs]:
+        """`hil.learn.env.reward_inputs` of the worlds now."""
+        idx = np.asarray(rows, np.int64)
+        uav = self.world.uav_columns()[idx].tolist()
+        poses = self.world.platform_pose(idx).tolist()
+        return [
+            _reward_inputs(uav[j], poses[j], self.world.touchdown(i)) for j, i in enumerate(rows)
+        ]
+
+    def _detect(self, rows: IntArray, captured: FloatArray) -> list[BBox | None]:
+        """Detected boxes of the captured frames (per camera profile)."""
+        m = len(rows)
+        if m < self._scalar_below:
+            out: list[BBox | None] = []
+            for j, i in enumerate(rows.tolist()):
+                rng = self._det_rngs[i]
+                u = rng.random()
+                z = rng.standard_normal(6).tolist()
+                prof = self._profiles[self._index[i]]
+                c = captured[j].tolist()
+                true = true_bbox_one(prof, (c[0], c[1], c[2], c[3], c[6]), (c[7], c[8], c[9]))
+                det = _detect_one(self.detection, true, c[2], u, z, prof.width, prof.height)
+                out.append(det)
+            return out
+        boxes = np.zeros((m, 4))
+        found = np.zeros(m, np.bool_)
+        u = np.empty(m)
+        z = np.empty((m, 6))
+        for j, i in enumerate(rows.tolist()):
+            rng = self._det_rngs[i]
+            u[j] = rng.random()
+            z[j] = rng.standard_normal(6)
+        profiles = [self._profiles[self._index[i]] for i in rows.tolist()]
+        groups: dict[str, list[int]] = {}
+        for j, prof in enumerate(profiles):
+            groups.setdefault(prof.name, []).append(j)
+        for members in groups.values():
+            sel = np.asarray(members, np.int64)
+            prof = profiles[members[0]]
+            cams = captured[sel][:, [0, 1, 2, 3, 6]]
+            trues = true_bboxes(prof, cams, captured[sel][:, 7:10])
+            draws = cast(np.random.Generator, _PreDrawn(u[sel], z[sel]))
+            got, ok = apply_detection_model_batch(
+                self.detection, trues, captured[sel, 2], draws, prof.width, prof.height
+            )
+            boxes[sel], found[sel] = got, ok
+        box_l, found_l = boxes.tolist(), found.tolist()
+        return [BBox(*box_l[j]) if found_l[j] else None for j in range(m)]
+
+    def _arrive(
+        self,
+        arrivals: list[int],
+        ends: list[tuple[int, bool, bool]],
+        mode: dict[int, bool],
+        ended: list[_Ended],
+    ) -> None:
+        """Rewards of worlds at an agent decision or at the end of their episode."""
+        everyone = arrivals + [e[0] for e in ends]
+        if not everyone:
+            return
+        for i, after in zip(everyone, self._reward_inputs_now(everyone), strict=True):
+            before = self._before[i]
+            if mode[i]:
+                assert before is not None
+                after = replace(after, entered_target=self._entered_now[i], action=self._chosen[i])
+                self._rewards[i] = float(self.reward_fn(before, after))
+            self._before[i] = after
+        for i, terminated, truncated in ends:
+            info = self._end_info(i, terminated)
+            self._pending[i] = None
+            if mode[i]:
+                self._terminated[i], self._truncated[i] = terminated, truncated
+                ended.append(_Ended(i, terminated, truncated, info))
+            else:
+                self._reset_end[i] = (terminated, truncated, info)
+                self._obs[i] = 0.0
+
+    def _end_info(self, i: int, terminated: bool) -> dict[str, Any]:
+        """`LandingEnv`'s info at the end of an episode."""
+        td = self.world.touchdown(i)
+        t_ns = int(self.world.t_ns[i])
+        if terminated and td is not None:
+            # LandingEnv's world stops at the first frame stamp after the touchdown.
+            n_first = (_CAMERA_FPS * td.t_ns - 1) // _NS + 1
+            t_ns = min(t_ns, (n_first * _NS) // _CAMERA_FPS)
+        info: dict[str, Any] = {
+            "t_s": t_ns / 1e9,
+            "phase": self._ctrl[i].phase.name,
+            "landed": td is not None,
+            "scenario": self._scenarios[self._index[i]].name,
+            "seed": self._seed[i],
+        }
+        handover = self._handover[i]
+        if handover is not None:
+            info.update(
+                handover_offset_m=handover.horizontal_m, entered_target=handover.over_target
+            )
+        if td is not None:
+            info.update(inside_target=td.inside_target, deviation_m=td.deviation_m)
+        return info
+
+    # --- infos -----------------------------------------------------------------------
+
+    def _infos(self, resets: Iterable[int], ended: list[_Ended]) -> dict[str, Any]:
+        n = self.num_envs
+        every = np.ones(n, np.bool_)
+        infos: dict[str, Any] = {
+            "t_s": self.world.t_ns / 1e9,
+            "_t_s": every,
+            "landed": self.world.touched_down.copy(),
+            "_landed": every.copy(),
+        }
+        reset_rows = list(resets)
+        if reset_rows:
+            mask = np.zeros(n, np.bool_)
+            mask[reset_rows] = True
+            scen = np.full(n, None, dtype=object)
+            seeds = np.zeros(n, np.int64)
+            for i in reset_rows:
+                scen[i] = self._scenarios[self._index[i]].name
+                seeds[i] = self._seed[i]
+            infos.update(scenario=scen, _scenario=mask, seed=seeds, _seed=mask.copy())
+        if ended:
+            mask = np.zeros(n, np.bool_)
+            final_obs = np.full(n, None, dtype=object)
+            final_info: dict[str, Any] = {}
+            for e in ended:
+                mask[e.index] = True
+                final_obs[e.index] = np.zeros(self._obs_shape, np.float32)
+                final_info = self._add_info(final_info, e.info, e.index)
+            infos.update(final_obs=final_obs, _final_obs=mask, final_info=final_info)
+            infos["_final_info"] = mask.copy()
+        return infos
+
+
+# --- stable-baselines3 -----------------------------------------------------------------
+
+
+class SB3VecEnv(VecEnv):
+    """`BatchLandingEnv` as a stable-baselines3 ``VecEnv``.
+
+    Seeds follow SB3's rule (``seed(s)`` gives world ``i`` the seed ``s + i`` at the
+    next `reset`), as ``DummyVecEnv`` over `LandingEnv` does, so the same training
+    run sees the same episodes with either. Each step's info of a world whose
+    episode ended holds ``landed``, ``inside_target``, ``deviation_m`` (when landed),
+    ``t_s``, ``scenario``, ``seed``, SB3's ``terminal_observation`` and
+    ``TimeLimit.truncated``.
+
+    Args:
+        env: The batch environment.
+    """
+
+    def __init__(self, env: BatchLandingEnv) -> None:
+        self.env = env
+        self._actions: NDArray[np.int64] | None = None
+        self.render_mode = None
+        super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
+
+    def reset(self) -> NDArray[np.float32]:
+        """Reset every world with the pending seeds and options."""
+        seeds = list(self._seeds)
+        options: dict[str, Any] = {}
+        opts = self._options
+        for key in ("scenario", "seed"):
+            if opts and all(key in o for o in opts):
+                options[key] = [o[key] for o in opts]
+        obs, infos = self.env.reset(
+            seed=seeds if any(s is not None for s in seeds) else None, options=options
+        )
+        self.reset_infos = [
+            {"scenario": infos["scenario"][i], "seed": int(infos["seed"][i])}
+            for i in range(self.num_envs)
+        ]
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: NDArray[np.int64]) -> None:
+        """Store the actions for `step_wait`."""
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        """Step every world; ended ones are reset (their last obs in the info)."""
+        if self._actions is None:
+            raise RuntimeError("step_wait() without step_async()")
+        rewards, terminated, truncated, ended, _ = self.env._step(self._actions)
+        self._actions = None
+        obs = self.env._obs.copy()
+        t_s = (self.env.world.t_ns / 1e9).tolist()
+        infos: list[dict[str, Any]] = [{"t_s": t, "landed": False} for t in t_s]
+        for e in ended:
+            info = dict(e.info)
+            info["terminal_observation"] = np.zeros(self.env._obs_shape, np.float32)
+            info["TimeLimit.truncated"] = e.truncated and not e.terminated
+            infos[e.index] = info
+        dones = terminated | truncated
+        return obs, rewards.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        """Close the batch environment."""
+        self.env.close()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """The batch environment's attribute, once per world asked."""
+        return [
+            getattr(self, attr_name) if attr_name == "render_mode" else getattr(self.env, attr_name)
+            for _ in self._get_indices(indices)
+        ]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        """Set an attribute of the batch environment (shared by all worlds)."""
+        setattr(self.env, attr_name, value)
+
+    def env_method(
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
+    ) -> list[Any]:
+        """Call a method of the batch environment, once per world asked."""
+        method = getattr(self.env, method_name)
+        return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(
+        self, wrapper_class: type[gym.Wrapper[Any, Any, Any, Any]], indices: VecEnvIndices = None
+    ) -> list[bool]:
+        """No world is wrapped."""
+        return [False for _ in self._get_indices(indices)]

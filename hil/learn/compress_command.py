@@ -1,0 +1,223 @@
+"""``hil compress``: a float policy file to an int8 one of at most 7 KB.
+
+``hil compress POLICY -o SMALL [--config FILE] [--seed N] [--json] [--force]`` flies
+the float policy over the config's scenarios to collect observations, then prunes,
+fine-tunes and quantizes it (`hil.learn.compress`) and writes a ``kind = int8``
+policy file (`hil.policy.quantized`). It prints the sizes before and after on disk,
+the sparsity and the agreement of each branch with the float policy.
+
+Exit codes: 0 written; 2 bad input (a file that is not a float policy, a bad config,
+an output that exists or is not ``.npz``) or an int8 file that would exceed the size
+limit (nothing is written), with one line ``error: ...``.
+
+Heavy imports (numpy, torch) happen inside the command function.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from hil.learn.compress import CompressReport, StepReport
+    from hil.policy.network import MlpParams
+
+__all__ = ["add_commands", "format_report", "read_teacher"]
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, found {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, found {text!r}")
+    return value
+
+
+def add_commands(sub: Any) -> None:
+    """Add ``compress`` to the ``hil`` subcommands.
+
+    Args:
+        sub: The ``add_subparsers()`` object of the ``hil`` parser.
+    """
+    cmd = sub.add_parser(
+        "compress",
+        help="prune, fine-tune and quantize a float policy to an int8 file (<= 7 KB)",
+        description=(
+            "Fly the float policy over the built-in scenarios to collect observations, "
+            "prune it by magnitude with distillation fine-tuning, quantize it to int8 "
+            "and write the int8 policy file. Exit 0 written, 2 bad input or over the "
+            "size limit (nothing written)."
+        ),
+    )
+    cmd.add_argument("policy", metavar="POLICY", help="a float policy file (.npz)")
+    cmd.add_argument(
+        "-o", "--out", required=True, metavar="SMALL.npz", help="int8 policy file to write"
+    )
+    cmd.add_argument("--config", metavar="FILE", help="TOML with a [compress] table")
+    cmd.add_argument("--seed", type=_seed, help="overrides [compress] seed")
+    cmd.add_argument("--json", action="store_true", help="print one JSON object")
+    cmd.add_argument("--force", action="store_true", help="overwrite SMALL if it exists")
+    cmd.set_defaults(func=_cmd_compress)
+
+
+def read_teacher(path: str | os.PathLike[str]) -> MlpParams:
+    """Read the policy to compress: a ``kind = float`` policy file.
+
+    Args:
+        path: The file.
+
+    Returns:
+        Its weights.
+
+    Raises:
+        PolicyFileError: Not a hil policy file, or one of another kind (int8, ONNX).
+    """
+    from hil.policy.errors import PolicyFileError
+    from hil.policy.policyfile import read_archive, read_float_params
+
+    source = os.fspath(path)
+    expected = "a float policy file (.npz, kind 'float': only float policies compress)"
+    if source.endswith(".onnx") and Path(source).is_file():
+        raise PolicyFileError(source, "", expected, None, found_text="an ONNX model")
+    kind, archive = read_archive(source)
+    if kind != "float":
+        raise PolicyFileError(source, "kind", expected, kind)
+    return read_float_params(source, archive)
+
+
+def _percent(values: tuple[float | None, ...] | list[Any]) -> str:
+    from hil.policy.wrappers import BRANCHES
+
+    parts = []
+    for name, v in zip(BRANCHES, values, strict=True):
+        parts.append(f"{name} {'-' if v is None or v != v else f'{100 * v:.1f}%'}")
+    return "  ".join(parts)
+
+
+def _step_line(step: StepReport) -> str:
+    target = "units" if step.target_sparsity is None else f"{step.target_sparsity:.2f}"
+    hidden = "x".join(str(h) for h in step.hidden)
+    return (
+        f"step {target}: sparsity {step.sparsity:.3f}, hidden {hidden}, {step.bytes} bytes, "
+        f"landing agreement {_percent(step.agreement_landing)}"
+    )
+
+
+def format_report(
+    report: CompressReport, source: str, source_bytes: int, out: str, out_bytes: int | None
+) -> str:
+    """The summary ``hil compress`` prints.
+
+    Args:
+        report: What `compress_policy` returned.
+        source: The float policy file.
+        source_bytes: Its size on disk.
+        out: The int8 policy file.
+        out_bytes: Its size on disk (None when not written).
+
+    Returns:
+        Lines of text.
+    """
+    size = report.bytes if out_bytes is None else out_bytes
+    lines = [
+        f"hil compress: {source} -> {out}",
+        f"  float     {source_bytes} bytes on disk, {report.float_weights} weights, "
+        f"hidden {'x'.join(map(str, report.float_hidden))}",
+        f"  int8      {size} bytes on disk (limit {report.target_bytes}), "
+        f"{report.nonzero_weights} weights kept (sparsity {100 * report.sparsity:.1f}%), "
+        f"hidden {'x'.join(map(str, report.hidden))}",
+        f"  observed  {report.observations['landing']} landing observations, "
+        f"{report.observations['uniform']} uniform; agreement on "
+        f"{report.validation['landing']} + {report.validation['uniform']} held out",
+        f"  agreement landing  {_percent(report.agreement_landing)}",
+        f"            uniform  {_percent(report.agreement_uniform)}",
+    ]
+    all_four = report.all_branches_landing
+    if all_four == all_four:
+        lines.append(f"            all four branches {100 * all_four:.1f}% (landing)")
+    lines.append(f"  steps     {len(report.steps)}, {report.wall_s:.1f} s, seed {report.seed}")
+    return "\n".join(lines)
+
+
+def _cmd_compress(args: argparse.Namespace) -> int:
+    import dataclasses
+    import hashlib
+
+    from hil.errors import UsageError
+    from hil.learn.compress import (
+        CompressError,
+        collect_observations,
+        compress_policy,
+        load_compress_config,
+    )
+    from hil.policy.network import MlpPolicy
+    from hil.policy.quantized import write_quantized_policy
+
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise UsageError(f"hil compress: -o {args.out}: expected a .npz policy file name")
+    if out.exists() and not args.force:
+        raise UsageError(f"hil compress: -o {args.out}: exists (use --force to overwrite)")
+    if not out.parent.is_dir():
+        raise UsageError(f"hil compress: -o {args.out}: no such directory {str(out.parent)!r}")
+    teacher = read_teacher(args.policy)
+    config = load_compress_config(args.config)
+    if args.seed is not None:
+        config = dataclasses.replace(config, seed=args.seed)
+    if config.hidden and len(config.hidden) != len(teacher.hidden_sizes):
+        raise CompressError(
+            f"hil compress: [compress] hidden = {list(config.hidden)}: {args.policy} has "
+            f"{len(teacher.hidden_sizes)} hidden layers, expected that many widths or []"
+        )
+
+    def say(line: str) -> None:
+        if not args.json:
+            print(line, file=sys.stderr, flush=True)
+
+    source = Path(args.policy)
+    say(f"collecting observations: {len(config.scenarios)} scenarios x {len(config.seeds)} seeds")
+    observations = collect_observations(
+        MlpPolicy(teacher, source.stem), teacher.observation, config, progress=say
+    )
+    meta = {
+        "name": out.stem,
+        "command": "hil " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
+        "source": source.name,
+        "source_sha256": hashlib.sha256(source.read_bytes()).hexdigest(),
+        "seed": config.seed,
+    }
+    params, report = compress_policy(
+        teacher, config, observations, meta=meta, progress=lambda s: say(_step_line(s))
+    )
+    if not report.fits:
+        last = report.steps[-1]
+        raise CompressError(
+            f"hil compress: the int8 policy would be {report.bytes} bytes, over the "
+            f"{config.target_bytes}-byte limit at sparsity {last.sparsity:.3f} (the last "
+            f"step); nothing written: add higher [compress] sparsity steps or smaller hidden"
+        )
+    write_quantized_policy(out, params, meta)
+    out_bytes = out.stat().st_size
+    if out_bytes > config.target_bytes:  # the same bytes were measured: cannot happen
+        out.unlink()
+        raise CompressError(f"hil compress: {out} came out {out_bytes} bytes; removed")
+    source_bytes = source.stat().st_size
+    if args.json:
+        doc = {
+            "policy": str(source),
+            "out": str(out),
+            "float_bytes": source_bytes,
+            "int8_bytes": out_bytes,
+            **report.to_json(),
+        }
+        print(json.dumps(doc, sort_keys=True))
+    else:
+        print(format_report(report, str(source), source_bytes, str(out), out_bytes))
+    return 0
