@@ -42,6 +42,11 @@ _COMMAND_MODULES: tuple[str, ...] = (
 )
 
 
+_POLICY_HELP = (
+    "the controller: baseline, ppo, ppo-float or a policy file (.npz, .onnx) [:no-BRANCH,...]"
+)
+
+
 class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one-line `UsageError`s."""
 
@@ -58,7 +63,9 @@ def _build_parser() -> argparse.ArgumentParser:
     land.add_argument("--scenario", required=True, help="built-in name or path to a .toml")
     land.add_argument("--seed", type=_seed, help="overrides the scenario's [run] seed")
     land.add_argument(
-        "--policy", default="baseline", help="the controller: baseline[:no-BRANCH,...]"
+        "--policy",
+        default="baseline",
+        help=_POLICY_HELP,
     )
     land.add_argument("--geometry", choices=("linear", "exact"), default="linear")
     land.add_argument("--json", action="store_true", help="print one JSON object")
@@ -79,7 +86,9 @@ def _build_parser() -> argparse.ArgumentParser:
         "--topics", metavar="T1,T2", help="read only these topics (camera and telemetry included)"
     )
     rep.add_argument(
-        "--policy", default="baseline", help="the controller: baseline[:no-BRANCH,...]"
+        "--policy",
+        default="baseline",
+        help=_POLICY_HELP,
     )
     rep.add_argument("--geometry", choices=("linear", "exact"), help="default: the log's")
     rep.add_argument("--speed", type=_positive, help="branch speed, m/s (default: the log's)")

@@ -39,7 +39,6 @@ import os
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -62,7 +61,7 @@ from hil.policy.quantized import (
     swish_exponent,
 )
 from hil.policy.wrappers import BRANCHES
-from hil.tomlfile import parse_toml
+from hil.tomlfile import parse_toml, read_toml_text
 
 if TYPE_CHECKING:
     import torch
@@ -270,17 +269,7 @@ def load_compress_config(path: str | os.PathLike[str] | None) -> CompressConfig:
     """
     if path is None:
         return CompressConfig()
-    source = os.fspath(path)
-    try:
-        text = Path(source).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise CompressConfigError(
-            source, "", "an existing TOML file", None, found_text="no such file"
-        ) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CompressConfigError(
-            source, "", "a readable UTF-8 TOML file", None, found_text=type(exc).__name__
-        ) from None
+    source, text = read_toml_text(path, CompressConfigError)
     return parse_compress_config(text, source)
 
 

@@ -15,6 +15,7 @@ reward = "paper"      # or "module:function"
 
 [ppo]                 # stable-baselines3 PPO hyper-parameters
 learning_rate = 3e-4
+learning_rate_final = 3e-5   # optional: linear decay over the run
 n_steps = 256
 batch_size = 1024
 n_epochs = 8
@@ -41,12 +42,11 @@ import math
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
-from pathlib import Path
 from typing import Any
 
 from hil.errors import SourceError
 from hil.learn.env import EnvConfig
-from hil.tomlfile import parse_toml
+from hil.tomlfile import parse_toml, read_toml_text
 
 __all__ = ["NetworkConfig", "PpoConfig", "TrainConfig", "TrainConfigError", "load_train_config"]
 
@@ -61,13 +61,16 @@ class TrainConfigError(SourceError):
 class PpoConfig:
     """stable-baselines3 PPO hyper-parameters (its names).
 
-    ``normalize_observations`` / ``normalize_rewards`` wrap the environments in
+    ``learning_rate_final``, when set, makes the learning rate fall linearly from
+    ``learning_rate`` to it over the run. ``normalize_observations`` /
+    ``normalize_rewards`` wrap the environments in
     SB3's ``VecNormalize`` (running mean and variance). The observation scaling is
     folded into the first layer when the weights are extracted, so the policy file
     still reads the paper's raw observation.
     """
 
     learning_rate: float = 3e-4
+    learning_rate_final: float | None = None
     n_steps: int = 256
     batch_size: int = 1024
     n_epochs: int = 8
@@ -175,6 +178,7 @@ _SCHEMA: dict[str, dict[str, Check]] = {
     },
     "ppo": {
         "learning_rate": _float(0.0, 1.0, open_lo=True),
+        "learning_rate_final": _float(0.0, 1.0),
         "n_steps": _int(2),
         "batch_size": _int(2),
         "n_epochs": _int(1, 100),
@@ -270,17 +274,7 @@ def load_train_config(path: str | os.PathLike[str] | None) -> TrainConfig:
     """
     if path is None:
         return TrainConfig()
-    source = os.fspath(path)
-    try:
-        text = Path(source).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise TrainConfigError(
-            source, "", "an existing file", None, found_text="no such file"
-        ) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise TrainConfigError(
-            source, "", "a readable UTF-8 file", None, found_text=type(exc).__name__
-        ) from None
+    source, text = read_toml_text(path, TrainConfigError)
     return parse_train_config(text, source)
 
 

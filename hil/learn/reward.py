@@ -7,11 +7,11 @@ its config as ``module:function`` (`load_reward`), so a user can supply another.
 `paper_reward` is Algorithm 1 as in the published code, per decision:
 
 * turning: when the action turned, +0.1 if the bearing error |θ| shrank, else -0.3;
-* horizontal progress: +0.1 when the horizontal distance to the target centre shrank
-  (or the aircraft is over the target), else -0.3;
+* horizontal progress: +0.1 when the horizontal distance to the target centre
+  shrank, else -0.3;
 * vertical progress: +0.1 when the height shrank, else -0.3;
 * +0.1 while the target is within 5° of straight ahead;
-* +0.2 per decision while over the target (its 60 × 60 cm footprint);
+* +0.2 per decision while on the target;
 * +15 on entering the target.
 
 Readings of our own, written down because the paper is silent, each tried:
@@ -24,8 +24,16 @@ Readings of our own, written down because the paper is silent, each tried:
 * The two progress terms judge every decision. Judging them only when their
   branches act made hovering free, and hovering over the target (+0.2, +0.1 a
   decision forever) beat landing: after 1 M steps no episode landed.
-* A term already at its goal counts as progress (over the target for the horizontal
-  term), so that holding a good position is not punished.
+* Progress is judged literally, even over the target: a version that counted
+  being over the footprint as horizontal progress made hovering there cheap (-0.1
+  a decision against +0.3 for sinking), and the policy learnt to sink in steps and
+  hover in between, stretching the episode for the per-decision rewards (mean
+  length 214 → 366 decisions between 590 k and 690 k steps).
+* "On the target" is inside the column above the target below the final-stage
+  height, not merely over its footprint at any height: paying +0.2 a decision for
+  being over the footprint let a policy farm it, sinking and climbing above the
+  target for ever (after 800 k steps no episode handed over). With the handover
+  ending the network's part, it pays once, with the +15.
 * "Entering the target" is entering the column above the target below the
   final-stage height (1.1 m), which is where the published code stops using the
   network and hands over to the final stage. The network's part of the landing ends
@@ -43,7 +51,18 @@ from dataclasses import dataclass
 
 from hil.errors import FieldError
 
-__all__ = ["Reward", "RewardError", "RewardInputs", "load_reward", "paper_reward"]
+__all__ = [
+    "ON_TARGET_HEIGHT_M",
+    "Reward",
+    "RewardError",
+    "RewardInputs",
+    "load_reward",
+    "paper_reward",
+]
+
+#: Below this height over the footprint the aircraft is "on the target": the
+#: final-stage height (`hil.core.controller.ControllerParams.final_height_m`).
+ON_TARGET_HEIGHT_M = 1.1
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,11 +123,11 @@ def paper_reward(before: RewardInputs, after: RewardInputs) -> float:
     aligned = abs(after.theta_deg) <= 5.0
     if act is None or act[0] != 0:  # the yaw branch acted
         reward += _progress(abs(after.theta_deg) < abs(before.theta_deg))
-    reward += _progress(after.horizontal_m < before.horizontal_m or after.over_target)
+    reward += _progress(after.horizontal_m < before.horizontal_m)
     reward += _progress(after.height_m < before.height_m)
     if aligned:
         reward += 0.1
-    if after.over_target:
+    if after.over_target and after.height_m < ON_TARGET_HEIGHT_M:
         reward += 0.2
     if after.entered_target:
         reward += 15.0

@@ -167,6 +167,17 @@ def _make_callback(
     return CurveCallback()
 
 
+def _schedule(start: float, final: float | None) -> Any:
+    """A constant rate, or SB3's linear schedule from ``start`` to ``final``."""
+    if final is None:
+        return start
+
+    def rate(progress_remaining: float) -> float:
+        return final + (start - final) * progress_remaining
+
+    return rate
+
+
 def train(
     config: TrainConfig,
     *,
@@ -216,7 +227,7 @@ def train(
     model = PPO(
         "MlpPolicy",
         venv,
-        learning_rate=ppo.learning_rate,
+        learning_rate=_schedule(ppo.learning_rate, ppo.learning_rate_final),
         n_steps=ppo.n_steps,
         batch_size=ppo.batch_size,
         n_epochs=ppo.n_epochs,

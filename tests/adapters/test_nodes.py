@@ -233,4 +233,4 @@ def test_hil_up_lands_the_linear_scenario_inside_the_target(zenoh_ok):
     assert out["frames_processed"] > 100
     assert len(out["digest"]) == 64
     assert out["frames_lost"] == 0
-    assert out["device"] in ("cpu", "cuda")
+    assert out["device"] == "none"  # the baseline has no network: torch is not imported

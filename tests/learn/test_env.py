@@ -72,7 +72,7 @@ def test_baseline_lands_in_the_env_as_in_hil_land() -> None:
         assert info["landed"], info
         assert info["inside_target"], info
         assert info["entered_target"], info
-        assert total > 15.0  # the +15 of entering the target, and mostly progress
+        assert total > 0.0  # the +15 of entering the target outweighs the rest
         assert 20 < steps < 400
         assert env.controller_phase() == Phase.LANDING
 
@@ -84,7 +84,7 @@ def test_training_episodes_end_at_the_handover() -> None:
     assert info["entered_target"], info
     assert info["handover_offset_m"] < 0.3
     assert env.controller_phase() == Phase.FINAL_PAUSE
-    assert total > 15.0
+    assert total > 0.0
 
 
 def test_random_policy_scores_far_below_baseline() -> None:

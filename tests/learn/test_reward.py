@@ -27,7 +27,7 @@ def test_no_progress_scores_minus_nine_tenths() -> None:
 
 
 def test_alignment_over_target_and_touchdown_bonuses() -> None:
-    before = state(3.0, 0.2, 1.0, over=True)
+    before = state(3.0, 0.2, 1.2, over=True)
     after = state(2.0, 0.1, 0.9, over=True, entered_target=True)
     # progress 3 x 0.1, within 5 deg 0.1, over target 0.2, entering the target 15.
     assert paper_reward(before, after) == pytest.approx(0.3 + 0.1 + 0.2 + 15.0)
@@ -77,3 +77,10 @@ def test_turning_is_judged_only_when_the_yaw_branch_acts() -> None:
     # Hovering is never free: no vertical progress costs -0.3.
     hover = RewardInputs(30.0, 3.0, 5.0, False, action=(0, 0, 0, 0))
     assert paper_reward(before, hover) == pytest.approx(-0.6)
+
+
+def test_over_the_footprint_high_up_is_not_on_the_target() -> None:
+    before = state(3.0, 0.2, 3.1, over=True)
+    high = state(2.0, 0.1, 3.0, over=True)
+    low = state(2.0, 0.1, 1.0, over=True)
+    assert paper_reward(before, low) - paper_reward(before, high) == pytest.approx(0.2)

@@ -32,7 +32,7 @@ def test_several_branches_can_be_disabled_at_once():
     assert policy.name == "baseline:no-forward,no-side"
 
 
-@pytest.mark.parametrize("spec", ["ppo", "baseline:no-roll", "baseline:fast", "", ":no-yaw"])
+@pytest.mark.parametrize("spec", ["ppx", "baseline:no-roll", "baseline:fast", "", ":no-yaw"])
 def test_an_unknown_spec_names_itself_and_what_is_expected(spec):
     with pytest.raises(PolicySpecError) as info:
         load_policy(spec)
