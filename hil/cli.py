@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, NoReturn
 
 from hil import __version__
+from hil.argtypes import integer_at_least
 from hil.errors import HilError, UsageError
 
 if TYPE_CHECKING:
@@ -45,6 +46,9 @@ _COMMAND_MODULES: tuple[str, ...] = (
 _POLICY_HELP = (
     "the controller: baseline, ppo, ppo-float or a policy file (.npz, .onnx) [:no-BRANCH,...]"
 )
+
+
+_seed = integer_at_least(0)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -134,19 +138,6 @@ def _build_parser() -> argparse.ArgumentParser:
         module = importlib.import_module(name)
         module.add_commands(sub)
     return parser
-
-
-def _seed(text: str) -> int:
-    """Parse a seed: a non-negative integer."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected a non-negative integer, found {text!r}"
-        ) from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, found {text!r}")
-    return value
 
 
 def _policy(spec: str) -> Policy:

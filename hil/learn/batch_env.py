@@ -77,7 +77,7 @@ from hil.core.schedule import decision_period_ns
 from hil.core.tracking import world_to_body
 from hil.learn.batch_world import BatchWorld
 from hil.learn.detection import DetectionModel, apply_detection_model_batch
-from hil.learn.env import TRAIN_SEED_BASE, EnvConfig
+from hil.learn.env import OBS_LIMIT, TRAIN_SEED_BASE, EnvConfig
 from hil.learn.reward import Reward, RewardInputs, load_reward
 from hil.sim.platform import TARGET_SIZE_M
 from hil.sim.render import MIN_CAMERA_HEIGHT_M, PlatformPose, render_target_bbox
@@ -92,7 +92,6 @@ IntArray = NDArray[np.int64]
 _CAMERA_FPS = 30
 _PROCESSED_FPS = 8
 _NS = 1_000_000_000
-_OBS_LIMIT = 100.0
 #: `hil.sim.render`'s near plane: a target corner nearer than this needs clipping.
 _NEAR_M = 0.01
 _HALF = TARGET_SIZE_M / 2.0
@@ -487,7 +486,7 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
         ]
         self.num_envs = n
         k = OBSERVATION_KINDS[config.observation]
-        self.single_observation_space = gym.spaces.Box(-_OBS_LIMIT, _OBS_LIMIT, (k,), np.float32)
+        self.single_observation_space = gym.spaces.Box(-OBS_LIMIT, OBS_LIMIT, (k,), np.float32)
         self.single_action_space = gym.spaces.MultiDiscrete([3, 3, 3, 3])
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)

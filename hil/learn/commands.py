@@ -9,6 +9,8 @@ import shlex
 from pathlib import Path
 from typing import Any
 
+from hil.argtypes import integer_at_least
+
 __all__ = ["add_commands"]
 
 
@@ -25,8 +27,8 @@ def add_commands(sub: Any) -> None:
     train.add_argument(
         "--config", metavar="FILE", help="training config TOML (hil/learn/config.py)"
     )
-    train.add_argument("--seed", type=int, help="overrides [train] seed")
-    train.add_argument("--steps", type=int, help="overrides [train] total_steps")
+    train.add_argument("--seed", type=integer_at_least(0), help="overrides [train] seed")
+    train.add_argument("--steps", type=integer_at_least(1), help="overrides [train] total_steps")
     train.add_argument(
         "-o", "--out", required=True, metavar="POLICY.npz", help="policy file to write"
     )
@@ -56,12 +58,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
         raise UsageError(f"hil train: -o {args.out}: no such directory {str(out.parent)!r}")
     config = load_train_config(args.config)
     if args.seed is not None:
-        if args.seed < 0:
-            raise UsageError(f"hil train: --seed {args.seed}: expected an integer >= 0")
         config = replace(config, seed=args.seed)
     if args.steps is not None:
-        if args.steps < 1:
-            raise UsageError(f"hil train: --steps {args.steps}: expected an integer >= 1")
         config = replace(config, total_steps=args.steps)
     csv_path = Path(args.csv) if args.csv else out.with_suffix(".csv")
     png_path = Path(args.plot) if args.plot else out.with_suffix(".png")

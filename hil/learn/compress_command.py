@@ -23,6 +23,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from hil.argtypes import integer_at_least
+
 if TYPE_CHECKING:
     from hil.learn.compress import CompressReport, StepReport
     from hil.policy.network import MlpParams
@@ -30,14 +32,7 @@ if TYPE_CHECKING:
 __all__ = ["add_commands", "format_report", "read_teacher"]
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, found {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, found {text!r}")
-    return value
+_seed = integer_at_least(0)
 
 
 def add_commands(sub: Any) -> None:

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -62,14 +62,14 @@ from hil.sim.render import PlatformPose, render_target_bbox
 from hil.sim.scenario import Scenario, load_scenario
 from hil.sim.world import World, WorldState, touchdown_of
 
-__all__ = ["TRAIN_SEED_BASE", "EnvConfig", "LandingEnv", "make_env_fn", "reward_inputs"]
+__all__ = ["OBS_LIMIT", "TRAIN_SEED_BASE", "EnvConfig", "LandingEnv", "reward_inputs"]
 
 _CAMERA_FPS = 30
 #: The phases after the network's handover (below the final-stage height).
 _FINAL_PHASES = (Phase.FINAL_PAUSE, Phase.FINAL_DESCENT, Phase.LANDING)
 _PROCESSED_FPS = 8
 #: Observations are far inside this box; it exists because Gymnasium wants one.
-_OBS_LIMIT = 100.0
+OBS_LIMIT = 100.0
 #: Training seeds start here, clear of the 0-99 the benchmarks and suites fly.
 TRAIN_SEED_BASE = 1_000_000
 
@@ -172,7 +172,7 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
         self._scenarios: list[Scenario] = [load_scenario(s) for s in self.config.scenarios]
         k = OBSERVATION_KINDS[self.config.observation]
         self._obs_size = k
-        self.observation_space = gym.spaces.Box(-_OBS_LIMIT, _OBS_LIMIT, (k,), np.float32)
+        self.observation_space = gym.spaces.Box(-OBS_LIMIT, OBS_LIMIT, (k,), np.float32)
         self.action_space = gym.spaces.MultiDiscrete([3, 3, 3, 3])
         self._period = decision_period_ns(_PROCESSED_FPS)
         self._latency_frames = round(self.config.latency_s * _CAMERA_FPS)
@@ -374,14 +374,3 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
     def controller_phase(self) -> Phase:
         """The controller's phase now (for tests and diagnostics)."""
         return self._ctrl.phase
-
-
-def make_env_fn(
-    config: EnvConfig, detection: DetectionModel | None = None
-) -> Callable[[], LandingEnv]:
-    """A picklable-enough factory for vectorised wrappers."""
-
-    def make() -> LandingEnv:
-        return LandingEnv(config, detection)
-
-    return make

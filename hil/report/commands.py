@@ -22,6 +22,7 @@ import os
 import sys
 from typing import TYPE_CHECKING, Any, TextIO
 
+from hil.argtypes import integer_at_least, number_at_least
 from hil.errors import UsageError
 
 if TYPE_CHECKING:
@@ -33,36 +34,6 @@ EXIT_OK = 0
 EXIT_FAILED = 1
 
 
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, found {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, found {text!r}")
-    return value
-
-
-def _nonnegative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, found {text!r}") from None
-    if not value >= 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, found {text!r}")
-    return value
-
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, found {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, found {text!r}")
-    return value
-
-
 def _alpha(text: str) -> float:
     try:
         value = float(text)
@@ -71,6 +42,11 @@ def _alpha(text: str) -> float:
     if not 0 < value < 1:
         raise argparse.ArgumentTypeError(f"expected a number in (0, 1), found {text!r}")
     return value
+
+
+_positive = integer_at_least(1)
+_nonnegative = number_at_least(0.0)
+_count = integer_at_least(0)
 
 
 def _cpus() -> int:
