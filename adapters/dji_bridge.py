@@ -186,7 +186,10 @@ class ResendLoop:
     runner's own packet. A resend keeps the runner's receive time, so the timeout
     always counts from the runner's last command, never from the last resend. The
     count is exact in stream time whenever `advance` is called (the world does not
-    change at a resend, so nothing needs to happen at the instant itself).
+    change at a resend, so nothing needs to happen at the instant itself). `advance`
+    settles the instants strictly before the time it is given: a command may still
+    arrive at that very instant (the bridge advances to a tick's time, then takes the
+    commands stamped with it), and then it is the runner's packet, not a resend.
 
     Args:
         hz: Resend rate; 0 turns resending off (expiries are still counted).
@@ -221,17 +224,17 @@ class ResendLoop:
 
         The instants before it resend the previous command.
         """
-        self.advance(received_ns - 1)
+        self.advance(received_ns)
         self.command = command
         self.received_ns = received_ns
         self._fresh = True
 
     def advance(self, t_ns: int) -> int:
-        """Make the resends due up to stream time ``t_ns`` (inclusive); return how many."""
+        """Make the resends due before stream time ``t_ns`` (exclusive); return how many."""
         made = 0
         received = self.received_ns
-        if self.period_ns and t_ns >= 0:
-            end_k = t_ns // self.period_ns
+        if self.period_ns and t_ns > 0:
+            end_k = (t_ns - 1) // self.period_ns
             if received is not None:
                 lo = max(self._next_k, received // self.period_ns + 1)
                 hi = min(end_k, (received + self.timeout_ns) // self.period_ns)

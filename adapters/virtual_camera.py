@@ -12,8 +12,12 @@ Encoding follows the scenario's ``[render] jpeg_quality`` as in process: 1-100 p
 ``sensor_msgs/CompressedImage`` (JPEG) on ``/camera/image/compressed``, 0 publish raw
 ``sensor_msgs/Image`` (bgr8) on ``/camera/image``; ``--jpeg-quality`` overrides it.
 ``/camera/camera_info`` goes with every frame. The attachment's sequence number is
-``n + 1`` (rmw_zenoh counts from 1), so a frame the camera never rendered is a gap,
-counted as lost; its source timestamp is the host's real-time clock at publication.
+``n + 1`` (rmw_zenoh counts from 1), so a frame the camera never rendered (its state
+superseded in the one-slot inbox while a frame was being drawn) is a gap at the
+subscriber; the report's ``frames_skipped`` counts those frame numbers (between the
+first and the last frame published; in lockstep only decision frames count), so that a
+subscriber's gaps minus ``frames_skipped`` is what the transport lost (`hil.up`). The
+attachment's source timestamp is the host's real-time clock at publication.
 
 ``--source`` picks where the frames come from (default ``render``, the above):
 
@@ -306,6 +310,7 @@ def _render(config: CameraConfig, stop: threading.Event | None) -> int:
 
     rendered = 0
     stale = 0
+    skipped = 0
     last_seq = -1
     with stop_on_signals(stop) as stopped, ZenohTransport(config.node.zenoh, node=NODE) as bus:
         image_pub = bus.publisher(image_topic, topics.TOPIC_TYPES[image_topic])
@@ -322,6 +327,10 @@ def _render(config: CameraConfig, stop: threading.Event | None) -> int:
             if seq <= last_seq or stamp < scenery.t_ns:
                 stale += 1  # the bridge restarted or a state came out of order
                 continue
+            if last_seq >= 0:
+                skipped += sum(
+                    not config.lockstep or is_decision_frame(n) for n in range(last_seq + 1, seq)
+                )
             last_seq = seq
             scenery.advance_to(stamp)
             platform = scenery.state.platform
@@ -353,6 +362,7 @@ def _render(config: CameraConfig, stop: threading.Event | None) -> int:
             "frames_published": rendered,
             "states_superseded": slot.superseded,
             "states_stale": stale,
+            "frames_skipped": skipped,
             "topic": image_topic,
             "jpeg_quality": quality,
             "source": "render",

@@ -70,6 +70,7 @@ __all__ = [
     "load_launch",
     "parse_launch",
     "run_up",
+    "transport_lost",
 ]
 
 #: The nodes ``hil up`` starts, by ROS 2 node name, with their ``hil node`` names.
@@ -369,6 +370,24 @@ def _read_report(path: Path) -> dict[str, Any]:
     return data if isinstance(data, dict) else {}
 
 
+def transport_lost(runner: dict[str, Any], camera: dict[str, Any]) -> int:
+    """Camera frames the transport lost: the runner's gaps less those never rendered.
+
+    The virtual camera numbers a frame after the state it renders, so a state it
+    superseded while drawing is a gap at the runner by design; its report counts them
+    (``frames_skipped``). The rest of the runner's gaps were lost on the way.
+
+    Args:
+        runner: The Jetson runner's report (``frames_lost``: its sequence gaps).
+        camera: The virtual camera's report.
+
+    Returns:
+        The frames lost in transport (0 when the reports are missing).
+    """
+    gaps = int(runner.get("frames_lost", 0))
+    return max(0, gaps - int(camera.get("frames_skipped", 0)))
+
+
 def run_up(
     launch: Launch,
     *,
@@ -558,7 +577,8 @@ def run_up(
         "mode": "lockstep" if lockstep else "live",
         "device": runner.get("device", "cpu"),
         "device_note": runner.get("device_note", ""),
-        "frames_lost": runner.get("frames_lost", 0),
+        "frames_lost": transport_lost(runner, reports.get("virtual_camera", {})),
+        "frames_not_rendered": int(reports.get("virtual_camera", {}).get("frames_skipped", 0)),
         "transport": runner.get("transport", {}),
         "frame_to_command": runner.get("frame_to_command", {}),
         "nodes": reports,
@@ -699,7 +719,8 @@ def _summary(result: Any, extras: dict[str, Any]) -> str:
         f"({extras.get('mode', 'live')})",
         f"  frames   {r.frames_processed} processed at 8 FPS, "
         f"{r.target_lost_frames} with the target lost, "
-        f"{extras.get('frames_lost', 0)} lost in transport",
+        f"{extras.get('frames_lost', 0)} lost in transport, "
+        f"{extras.get('frames_not_rendered', 0)} not rendered by the camera",
         f"  transport {latency}",
         f"  digest   {r.digest}",
         f"  verdict  {'PASS' if r.inside_target else 'FAIL'}",

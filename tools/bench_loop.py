@@ -435,13 +435,13 @@ def lost_table(run: Run) -> list[dict[str, Any]]:
     """Sequence gaps per publisher: the camera's frames at the runner, the rest here.
 
     The camera numbers a frame after the state it renders, so a state it never
-    rendered (superseded in its one-slot inbox by a newer one, or stale) is a gap by
-    design: on its topics up to that many gaps are counted as ``not_rendered``, the
-    rest as ``lost``. Elsewhere ``lost`` is every gap.
+    rendered (superseded in its one-slot inbox by a newer one) is a gap by design: on
+    its topics up to its ``frames_skipped`` gaps are counted as ``not_rendered``, the
+    rest as ``lost`` (`hil.up.transport_lost`). Elsewhere ``lost`` is every gap.
     """
     runner = run.reports.get("jetson_runner", {})
     camera = run.reports.get("virtual_camera", {})
-    skipped = int(camera.get("states_superseded", 0)) + int(camera.get("states_stale", 0))
+    skipped = int(camera.get("frames_skipped", 0))
 
     def row(
         topic: str, publisher: str, gid: str | None, by: str, received: Any, gaps: int

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from hil import topics
@@ -44,13 +44,15 @@ PHYSICS_STEP_NS = 10_000_000  # hil.sim.world.MAX_STEP_NS: freshness is per sub-
 
 
 def brute_force(hz: float, timeout_ns: int, arrivals: list[int], end_ns: int) -> tuple[int, int]:
-    """Resends and expiries by definition: every instant k/hz, the command before it."""
+    """Resends and expiries by definition: every instant k/hz before the end, the command
+    before it (an instant at the end is not settled yet: a command may still arrive at it).
+    """
     if not arrivals:
         return 0, 0
     resends = 0
     if hz:
         period = round(1e9 / hz)
-        for k in range(1, end_ns // period + 1):
+        for k in range(1, (end_ns - 1) // period + 1):
             # The newest command at the instant; one arriving at it is the runner's packet.
             before = [a for a in arrivals if a <= k * period]
             if before and 0 < k * period - before[-1] <= timeout_ns:
@@ -68,6 +70,9 @@ def brute_force(hz: float, timeout_ns: int, arrivals: list[int], end_ns: int) ->
     polls_ms=st.lists(st.integers(0, 400), max_size=12),
     tail_ms=st.integers(0, 2000),
 )
+# CI found it: the bridge advances to a tick's time, then a command stamped with that
+# very instant arrives; it is the runner's packet, so the instant is no resend.
+@example(hz=5.0, timeout_ms=20, gaps_ms=[480, 1500, 20], polls_ms=[0, 0, 0], tail_ms=0)
 def test_the_loop_resends_each_instant_whose_last_command_is_fresh_and_no_other(
     hz, timeout_ms, gaps_ms, polls_ms, tail_ms
 ):
@@ -91,7 +96,7 @@ def test_the_loop_resends_each_instant_whose_last_command_is_fresh_and_no_other(
     assert made <= loop.resends
     if loop.last_resend_ns is not None:
         assert 0 < loop.last_resend_ns - arrivals[-1] <= timeout_ns or made == 0
-        assert loop.last_resend_ns <= end
+        assert loop.last_resend_ns < end
 
 
 def test_the_loop_refuses_a_rate_outside_dji_virtual_sticks_5_to_25_hz():
@@ -241,11 +246,12 @@ def test_resending_leaves_a_lockstep_run_step_for_step_that_of_hil_land(tmp_path
     assert result.landed == expected["landed"]
     assert report["resend_hz"] == 25
     # Commands every 125 ms from t = 0 never go stale: a resend at every 40 ms instant
-    # of the flight except those on a tick (multiples of 1 s), counted on stream time.
+    # of the flight except those on a command (multiples of 1 s), counted on stream time.
     end_ns = report["t_ns"]
 
-    def instants(until: int) -> int:
-        return sum(j * 40_000_000 % 125_000_000 != 0 for j in range(1, until // 40_000_000 + 1))
+    def instants(until: int) -> int:  # those before ``until``: one at it is not settled yet
+        last = (until - 1) // 40_000_000
+        return sum(j * 40_000_000 % 125_000_000 != 0 for j in range(1, last + 1))
 
     assert instants(end_ns) <= report["resends"] <= instants(end_ns + 125_000_000)
     assert report["commands_expired"] == 0

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import pytest
 
+from hil.up import transport_lost
+
 from .netns_helpers import (
     NODE_HOSTS,
     Lab,
@@ -122,7 +124,9 @@ def test_the_adapters_land_over_veth_links_each_in_its_own_namespace(lab, tmp_pa
     assert bridge["deviation_m"] == report["deviation_m"]
     assert runner["final_phase"] == "LANDED"
     assert runner["frames_processed"] > 20, runner
-    assert runner["frames_lost"] == 0, runner
+    # Nothing lost on the links; a frame the loaded camera never rendered is no loss
+    # (CI once saw one: a state superseded while a frame was being drawn).
+    assert transport_lost(runner, camera) == 0, (runner, camera)
     assert runner["frames_late"] == 0, runner
     assert bridge["commands"] >= 2 * runner["frames_processed"] - 2, (bridge, runner)
     # The frames went over the runner's veth link: that is the only way in.

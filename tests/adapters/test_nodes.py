@@ -174,6 +174,62 @@ def test_the_bridge_hovers_once_commands_stop_arriving(zenoh_ok):
         kill_group(proc)
 
 
+def test_a_frame_the_camera_never_rendered_is_a_gap_it_reports_not_a_transport_loss(
+    zenoh_ok, tmp_path
+):
+    """The test is the bridge: states 0, 1, 2, 5, 6 reach a real camera process."""
+    from hil.bus import LossCounter
+    from hil.core.schedule import frame_stamp_ns
+    from hil.record import uav_state_message
+    from hil.sim.scenario import load_scenario
+    from hil.sim.world import World
+    from hil.up import transport_lost
+
+    port = free_loopback_port()
+    report = tmp_path / "camera.json"
+    proc = start_node(
+        "virtual-camera", free_loopback_port(), "--connect", f"tcp/127.0.0.1:{port}",
+        "--scenario", "linear", "--seed", "0", "--report", str(report),
+    )  # fmt: skip
+    seqs: list[int] = []
+    loss = LossCounter()
+    lock = threading.Lock()
+
+    def on_image(sample):
+        with lock:
+            seqs.append(sample.attachment.seq)
+            loss.observe(sample.attachment)
+
+    state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
+    world = World(load_scenario("linear"), 0)
+    try:
+        with ZenohTransport(ZenohConfig.loopback(port), node="tester") as bus:
+            for topic in (topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW):  # JPEG or raw
+                bus.subscribe(topic, topics.TOPIC_TYPES[topic], on_image)
+            pub = bus.publisher(topics.UAV_STATE, state_type)
+            assert pub.wait_matched(WAIT_S), "the camera never subscribed to the state"
+            time.sleep(0.5)  # its image publisher reaches our subscriber
+            for n in (0, 1, 2, 5, 6):  # 3 and 4 never reach it: superseded, in effect
+                stamp = frame_stamp_ns(n, 30)
+                world.advance_to(stamp)
+                pub.publish(encode(uav_state_message(world.state, n, stamp), state_type), stamp)
+                deadline = time.monotonic() + WAIT_S
+                while time.monotonic() < deadline and (not seqs or seqs[-1] != n + 1):
+                    time.sleep(0.01)
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.communicate(timeout=WAIT_S)
+        camera = json.loads(report.read_text())
+    finally:
+        kill_group(proc)
+    assert seqs == [1, 2, 3, 6, 7]  # rmw_zenoh numbering: frame n is n + 1
+    assert camera["frames_skipped"] == 2
+    assert camera["frames_published"] == 5
+    gaps = loss.lost_total
+    assert gaps == 2
+    assert transport_lost({"frames_lost": gaps}, camera) == 0
+    assert transport_lost({"frames_lost": gaps + 1}, camera) == 1  # one more: the wire's
+
+
 @pytest.mark.parametrize(
     ("text", "needle"),
     [
