@@ -18,8 +18,11 @@ the phases of the published code and our safe behaviour for a lost target:
 In the final stages (below 1.1 m) the controller flies continuous velocities, not
 the branches: it matches the platform's velocity (`hil.core.tracking`: own
 odometry plus sightings, a least-squares eq. 8 in two axes) and adds a
-proportional-integral correction of the offset; the integral takes out what the
-wind leaves of the flight controller's velocity tracking. A moving platform slides
+proportional-integral-derivative correction of the offset: the derivative term damps
+the speed relative to the platform that the network hands over (it flies ±v
+branches, so the aircraft arrives moving), and the integral, fed only by measured
+offsets (never by the track's predictions, which would wind it up), takes out what
+the wind leaves of the flight controller's velocity tracking. A moving platform slides
 away from an aircraft that merely stops, and a discrete ±v command cannot hold a
 platform moving at a speed in between. When the target overfills the frame (the
 box touches both borders of an axis, as it does below about 0.75 m), or after the
@@ -119,6 +122,9 @@ class ControllerParams:
         final_gain_per_s: Proportional gain of the final-stage centring.
         final_integral_per_s2: Integral gain of the same.
         final_integral_limit_mps: Largest velocity the integral may add.
+        final_damping_s: Derivative time of the final-stage centring: the offset is
+            corrected as if it were ``offset - relative velocity x final_damping_s``
+            (0.9 s, chosen on held-out render-free landings; docs/learning.md).
         final_max_mps: Speed limit of the final stage.
         track_window_s: Sightings this recent fit the platform's velocity.
         track_min_span_s: Least time the sightings must span for a velocity.
@@ -143,6 +149,7 @@ class ControllerParams:
     final_gain_per_s: float = 1.0
     final_integral_per_s2: float = 0.4
     final_integral_limit_mps: float = 0.6
+    final_damping_s: float = 0.9
     final_max_mps: float = 1.5
     track_window_s: float = 1.5
     track_min_span_s: float = 0.4
@@ -268,7 +275,7 @@ def _final_flight(
     tel: Telemetry,
     params: ControllerParams,
 ) -> tuple[FlightControl, tuple[float, float], bool]:
-    """Final-stage horizontal command: match the platform, correct the offset (PI).
+    """Final-stage horizontal command: match the platform, correct the offset (PID).
 
     Args:
         state: Controller state before this frame.
@@ -284,7 +291,9 @@ def _final_flight(
     vp = track_velocity(track, params.track_min_span_s) or (0.0, 0.0)
     off = offset if offset is not None else track_offset(track, params.track_min_span_s)
     off = off or (0.0, 0.0)
-    dt = max(0, track.t_ns - state.prev_t_ns) / _NS if state.phase != Phase.TRACKING else 0.0
+    # Integrate measured offsets only: a prediction from the track would wind it up.
+    measured = offset is not None and state.phase != Phase.TRACKING
+    dt = max(0, track.t_ns - state.prev_t_ns) / _NS if measured else 0.0
     cap = params.final_integral_limit_mps / params.final_integral_per_s2
     acc = state.offset_integral_ms
     integral = (
@@ -292,8 +301,10 @@ def _final_flight(
         max(-cap, min(cap, acc[1] + off[1] * dt)),
     )
     k, ki, limit = params.final_gain_per_s, params.final_integral_per_s2, params.final_max_mps
-    vx = vp[0] + k * off[0] + ki * integral[0]
-    vy = vp[1] + k * off[1] + ki * integral[1]
+    # Where the offset is heading: the relative velocity damps the correction.
+    damp, own = params.final_damping_s, tel.velocity_mps
+    vx = vp[0] + k * (off[0] - damp * (own[0] - vp[0])) + ki * integral[0]
+    vy = vp[1] + k * (off[1] - damp * (own[1] - vp[1])) + ki * integral[1]
     speed = math.hypot(vx, vy)
     if speed > limit:
         vx, vy = vx * limit / speed, vy * limit / speed

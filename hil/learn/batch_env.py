@@ -402,7 +402,7 @@ def _reward_inputs(
     uav: Sequence[float], pose: Sequence[float], td: Touchdown | None
 ) -> RewardInputs:
     ux, uy, uz, yaw = uav[0], uav[1], uav[2], uav[6]
-    px, py, ph = pose
+    px, py, ph, pvx, pvy = pose
     rel = (px - ux, py - uy)
     horizontal = math.hypot(*rel)
     forward, right = world_to_body(rel, yaw)
@@ -421,6 +421,7 @@ def _reward_inputs(
         over_target=abs(dx) <= _HALF and abs(dy) <= _HALF,
         touched_down=td is not None,
         inside_target=bool(td is not None and td.inside_target),
+        relative_speed_mps=0.0 if td is not None else math.hypot(uav[3] - pvx, uav[4] - pvy),
     )
 
 
@@ -778,7 +779,7 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
         """`hil.learn.env.reward_inputs` of the worlds now."""
         idx = np.asarray(rows, np.int64)
         uav = self.world.uav_columns()[idx].tolist()
-        poses = self.world.platform_pose(idx).tolist()
+        poses = self.world.platform_pose(idx, with_velocity=True).tolist()
         return [
             _reward_inputs(uav[j], poses[j], self.world.touchdown(i)) for j, i in enumerate(rows)
         ]

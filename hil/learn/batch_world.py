@@ -486,15 +486,22 @@ class BatchWorld:
         dx, dy, ux, uy, px, py, ph = self._td[i].tolist()
         return Touchdown(int(self._td_t[i]), dx, dy, ux, uy, px, py, ph)
 
-    def platform_pose(self, rows: IntArray) -> FloatArray:
-        """(len(rows), 3) platform x, y, heading now (at touchdown once touched down)."""
-        out = np.empty((len(rows), 3))
+    def platform_pose(self, rows: IntArray, *, with_velocity: bool = False) -> FloatArray:
+        """(len(rows), 3) platform x, y, heading now (at touchdown once touched down).
+
+        With ``with_velocity``, (len(rows), 5): and vx, vy (0 once touched down: only
+        relative to the aircraft on its deck is it asked for).
+        """
+        out = np.zeros((len(rows), 5 if with_velocity else 3))
         touched = self._b[rows, _TOUCHED]
-        out[touched] = self._td[rows[touched], 4:7]
+        out[touched, :3] = self._td[rows[touched], 4:7]
         moving = ~touched
         if moving.any():
             sel = rows[moving]
-            out[moving] = self._platform_looks(sel, self._i[sel, _T])[:, :3]
+            looks = self._platform_looks(sel, self._i[sel, _T])
+            out[moving, :3] = looks[:, :3]
+            if with_velocity:
+                out[moving, 3:5] = looks[:, 4:6]
         return out
 
     def _platform_looks(self, rows: IntArray, times: IntArray) -> FloatArray:

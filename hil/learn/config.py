@@ -11,7 +11,7 @@ threads = 1           # torch CPU threads (determinism holds per thread count)
 scenarios = ["static", "linear", "circle", "waypoints", "random-walk", "windy", "high-altitude"]
 observation = "paper" # or "extended"
 latency_s = 0.0
-reward = "paper"      # or "module:function"
+reward = "paper"      # "steady", or "module:function"
 
 [ppo]                 # stable-baselines3 PPO hyper-parameters
 learning_rate = 3e-4

@@ -134,6 +134,9 @@ def reward_inputs(state: WorldState) -> RewardInputs:
         over_target=abs(rel_pf.dx) <= half and abs(rel_pf.dy) <= half,
         touched_down=td is not None,
         inside_target=bool(td is not None and td.inside_target),
+        relative_speed_mps=(
+            0.0 if td is not None else math.hypot(uav.vx - platform.vx, uav.vy - platform.vy)
+        ),
     )
 
 

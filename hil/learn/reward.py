@@ -41,6 +41,16 @@ Readings of our own, written down because the paper is silent, each tried:
   inside the target instead (after the final stage had flown) taught a policy to
   hand over about a metre off and leave the rest to the final stage (mean
   deviation 15-18 cm against the baseline's 8).
+
+`steady_reward` is `paper_reward` plus a bonus for a steady handover, and it is not
+the paper's: on entering the target it adds ``10 · max(0, 1 - v / 0.5 m/s)``, ``v``
+the aircraft's horizontal speed relative to the platform. The network flies ±v
+branches, so under the paper's reward it arrives moving (0.39 m/s relative on
+average, against the baseline controller's 0.21) and the final stage has that speed
+to take out as well as the offset. The shipped policy is trained with it
+(docs/learning.md has the comparison). Paying for precision at the handover instead
+(the +15 graded by the offset, falling to 0 at 20 or 30 cm) made things worse:
+2 of 3 M steps spent hovering near the target, 41-86% of the landings touched down.
 """
 
 from __future__ import annotations
@@ -52,12 +62,16 @@ from dataclasses import dataclass
 from hil.errors import FieldError
 
 __all__ = [
+    "NAMED_REWARDS",
     "ON_TARGET_HEIGHT_M",
+    "STEADY_BONUS",
+    "STEADY_SPEED_MPS",
     "Reward",
     "RewardError",
     "RewardInputs",
     "load_reward",
     "paper_reward",
+    "steady_reward",
 ]
 
 #: Below this height over the footprint the aircraft is "on the target": the
@@ -82,6 +96,8 @@ class RewardInputs:
         action: The branches (yaw, altitude, forward, side) chosen at the start of
             the span, on the ``after`` side; None when unknown (the turning term is
             then judged too).
+        relative_speed_mps: Horizontal speed of the aircraft relative to the
+            platform (0 once touched down).
     """
 
     theta_deg: float
@@ -92,6 +108,7 @@ class RewardInputs:
     inside_target: bool = False
     entered_target: bool = False
     action: tuple[int, int, int, int] | None = None
+    relative_speed_mps: float = 0.0
 
 
 #: A reward function: ``(before, after) -> reward`` for one decision.
@@ -134,11 +151,37 @@ def paper_reward(before: RewardInputs, after: RewardInputs) -> float:
     return reward
 
 
-def load_reward(spec: str) -> Reward:
-    """Resolve ``module:function`` (or ``paper``) to a reward function.
+#: Relative speed at which `steady_reward`'s handover bonus falls to nothing.
+STEADY_SPEED_MPS = 0.5
+#: `steady_reward`'s bonus for a handover at zero relative speed.
+STEADY_BONUS = 10.0
+
+
+def steady_reward(before: RewardInputs, after: RewardInputs) -> float:
+    """`paper_reward` plus a bonus for entering the target slowly (see the module docstring).
 
     Args:
-        spec: ``paper`` or an import path such as ``mypkg.rewards:shaped``.
+        before: State at the decision.
+        after: State at the next decision (or at touchdown).
+
+    Returns:
+        The reward of the decision.
+    """
+    reward = paper_reward(before, after)
+    if after.entered_target:
+        reward += STEADY_BONUS * max(0.0, 1.0 - after.relative_speed_mps / STEADY_SPEED_MPS)
+    return reward
+
+
+#: The rewards known by a short name.
+NAMED_REWARDS: dict[str, Reward] = {"paper": paper_reward, "steady": steady_reward}
+
+
+def load_reward(spec: str) -> Reward:
+    """Resolve a name (`NAMED_REWARDS`) or ``module:function`` to a reward function.
+
+    Args:
+        spec: ``paper``, ``steady`` or an import path such as ``mypkg.rewards:shaped``.
 
     Returns:
         The function.
@@ -146,10 +189,13 @@ def load_reward(spec: str) -> Reward:
     Raises:
         RewardError: The module or function does not exist or is not callable.
     """
-    if spec == "paper":
-        return paper_reward
+    if spec in NAMED_REWARDS:
+        return NAMED_REWARDS[spec]
     module_name, sep, attr = spec.partition(":")
-    expected = "'paper' or 'module:function' naming a callable (before, after) -> float"
+    expected = (
+        f"{' or '.join(repr(n) for n in NAMED_REWARDS)} or 'module:function' naming a "
+        "callable (before, after) -> float"
+    )
     if not sep or not module_name or not attr:
         raise RewardError("reward", spec, expected)
     try:

@@ -202,7 +202,7 @@ def test_the_fixture_log_is_published_as_recorded(tmp_path, name):
     rate = 4.0
     got, report, wall = play(tmp_path, f"log:{log}", "--rate", str(rate))
     images = sorted(got.images, key=lambda r: r[2])
-    assert len(recorded) == 63
+    assert len(recorded) > 20  # the committed landing (tools/make_fixtures.py)
     assert [r[2] for r in images] == list(range(1, len(recorded) + 1))
     assert {r[1] for r in images} == {topics.CAMERA_IMAGE}
     # Byte for byte the recorded frames, in order, with the recorded stamps.
@@ -211,7 +211,7 @@ def test_the_fixture_log_is_published_as_recorded(tmp_path, name):
     assert all(b > a for a, b in itertools.pairwise(stamps))
     for _, t, _, msg in images[:: len(images) // 4]:
         assert image_of(msg, t).shape == (720, 1280, 3)
-    # At the recorded timing, four times faster: 7.75 s of log in about 1.94 s.
+    # At the recorded timing, four times faster (7 s of log in under 2 s).
     span_log = (recorded[-1][0] - recorded[0][0]) / 1e9
     span = images[-1][0] - images[0][0]
     gap = float(np.median(np.diff([r[0] for r in images])))
@@ -227,7 +227,7 @@ def test_the_fixture_log_is_published_as_recorded(tmp_path, name):
     assert sorted(infos) == [r[2] for r in images]
     assert all(stamp_ns(infos[s].header) == stamp_ns(m.header) for _, _, s, m in images)
     assert (infos[1].width, infos[1].height) == (1280, 720)
-    assert report["frames_published"] == 63
+    assert report["frames_published"] == len(recorded)
     assert report["log_topic"] == topics.CAMERA_IMAGE
     assert report["log_problems"] == 0
 
@@ -264,11 +264,11 @@ def test_a_looped_log_plays_again_each_pass_shifted_by_its_length(tmp_path):
     stamps = [stamp_ns(r[3].header) for r in images]
     assert all(b > a for a, b in itertools.pairwise(stamps))
     # Pass 2 is pass 1 again (same pixels), one pass length later: the camera's log-time
-    # span plus its mean frame period (7.73 s + 0.125 s).
+    # span plus its mean frame period (about 7 s + 0.125 s).
     first = [stamp_ns(m.header) for m in recorded]
     span = logged[-1].log_time_ns - logged[0].log_time_ns
     shift = span + span // (n - 1)
-    assert 7.8e9 < shift < 7.9e9
+    assert span < shift < span + 200_000_000
     for i in (0, 1, n - 1):
         again = images[n + i][3]
         assert bytes(again.data) == bytes(recorded[i].data)

@@ -15,6 +15,7 @@ from hil.core.controller import (
     initial_state,
 )
 from hil.core.geometry import BBox
+from hil.core.tracking import body_to_world
 from hil.policy.baseline import BaselinePolicy
 
 CAM = MAVIC_AIR_LIVE
@@ -116,6 +117,38 @@ def test_final_stage_pauses_then_descends_then_sets_the_land_flag_at_0_6_m():
     assert outs[2].flight.vertical_throttle == pytest.approx(-PARAMS.final_descent_mps)
     assert not any(o.flight.land for o in outs[:4])
     assert outs[4].flight.land
+
+
+@given(vx=st.floats(-1.0, 1.0), vy=st.floats(-1.0, 1.0), yaw=st.floats(-180.0, 179.0))
+def test_the_final_stage_damps_the_aircrafts_speed_over_a_still_centred_target(vx, vy, yaw):
+    # The target straight below (offset 0), no platform velocity yet: what is left of
+    # the command is the derivative term, -gain x damping x the relative velocity.
+    tel = Telemetry(1.0, -90.0, yaw_deg=yaw, velocity_mps=(vx, vy))
+    _, outs = run([(0, CENTRE, tel)])
+    flight = outs[0].flight
+    wx, wy = body_to_world((flight.roll, flight.pitch), yaw)
+    gain = PARAMS.final_gain_per_s * PARAMS.final_damping_s
+    assert outs[0].phase == Phase.FINAL_PAUSE
+    assert wx == pytest.approx(-gain * vx, abs=1e-3)
+    assert wy == pytest.approx(-gain * vy, abs=1e-3)
+    _, undamped = run([(0, CENTRE, tel)], params=replace(PARAMS, final_damping_s=0.0))
+    assert abs(undamped[0].flight.roll) < 1e-3
+    assert abs(undamped[0].flight.pitch) < 1e-3
+
+
+def test_the_final_stage_integrates_measured_offsets_only():
+    # A seen target off to one side winds the integral; a frame whose box
+    # overfills the frame (so the offset is the track's prediction) must not.
+    off_side = BBox(900, 340, 940, 380)
+    overfilled = BBox(0, 0, CAM.width, CAM.height)
+    tel = Telemetry(1.0, -90.0)
+    state, _ = run([(0, off_side, tel), (125 * MS, off_side, tel)])
+    wound = state.offset_integral_ms
+    assert abs(wound[1]) > 0.0
+    after, _ = controller_step(
+        state, ControllerInput(250 * MS, overfilled, tel), PARAMS, CAM, BASELINE.act
+    )
+    assert after.offset_integral_ms == wound
 
 
 def test_final_stage_does_not_use_the_policy():

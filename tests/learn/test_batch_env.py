@@ -292,11 +292,16 @@ def _baseline(obs: np.ndarray) -> list[int]:
     return list(BaselinePolicy().act(obs.tolist()).as_tuple())
 
 
-@pytest.mark.parametrize("episode_end", ["handover", "touchdown"])
-def test_batch_lands_as_the_scalar_env_does(detection: DetectionModel, episode_end: str) -> None:
+@pytest.mark.parametrize(
+    ("episode_end", "reward"), [("handover", "steady"), ("touchdown", "paper")]
+)
+def test_batch_lands_as_the_scalar_env_does(
+    detection: DetectionModel, episode_end: str, reward: str
+) -> None:
     # One landing of every built-in scenario, flown by the baseline through obs, in
-    # a batch and in seven LandingEnvs seeded as SyncVectorEnv seeds them.
-    config = EnvConfig(episode_end=episode_end)
+    # a batch and in seven LandingEnvs seeded as SyncVectorEnv seeds them. The steady
+    # reward reads the relative speed at the handover, which both compute.
+    config = EnvConfig(episode_end=episode_end, reward=reward)
     n = len(config.scenarios)
     options = {"scenario": list(range(n)), "seed": [40 + i for i in range(n)]}
     batch = BatchLandingEnv(config, n, detection)

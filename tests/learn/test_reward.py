@@ -2,11 +2,21 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hil.learn.reward import RewardError, RewardInputs, load_reward, paper_reward
+from hil.learn.reward import (
+    STEADY_BONUS,
+    STEADY_SPEED_MPS,
+    RewardError,
+    RewardInputs,
+    load_reward,
+    paper_reward,
+    steady_reward,
+)
 
 angles = st.floats(-180.0, 180.0, allow_nan=False)
 dist = st.floats(0.0, 50.0, allow_nan=False)
@@ -84,3 +94,27 @@ def test_over_the_footprint_high_up_is_not_on_the_target() -> None:
     high = state(2.0, 0.1, 3.0, over=True)
     low = state(2.0, 0.1, 1.0, over=True)
     assert paper_reward(before, low) - paper_reward(before, high) == pytest.approx(0.2)
+
+
+@given(
+    speed=st.floats(0.0, 3.0),
+    faster=st.floats(0.0, 3.0),
+    entered=st.booleans(),
+    horizontal=st.floats(0.0, 0.4),
+)
+def test_the_steady_reward_pays_more_the_slower_the_target_is_entered(
+    speed, faster, entered, horizontal
+):
+    before = RewardInputs(0.0, 0.5, 1.2, True)
+    after = RewardInputs(0.0, horizontal, 1.0, True, entered_target=entered)
+    slow = replace(after, relative_speed_mps=min(speed, faster))
+    fast = replace(after, relative_speed_mps=max(speed, faster))
+    bonus = steady_reward(before, slow) - paper_reward(before, slow)
+    assert steady_reward(before, slow) >= steady_reward(before, fast)
+    if not entered:
+        assert bonus == 0.0
+    else:
+        assert bonus == pytest.approx(
+            STEADY_BONUS * max(0.0, 1.0 - min(speed, faster) / STEADY_SPEED_MPS)
+        )
+    assert load_reward("steady") is steady_reward
