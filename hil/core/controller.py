@@ -124,7 +124,7 @@ class ControllerParams:
         final_integral_limit_mps: Largest velocity the integral may add.
         final_damping_s: Derivative time of the final-stage centring: the offset is
             corrected as if it were ``offset - relative velocity x final_damping_s``
-            (0.9 s, chosen on held-out render-free landings; docs/learning.md).
+            (0.9 s, chosen on held-out render-free landings; docs/decisions.md).
         final_max_mps: Speed limit of the final stage.
         track_window_s: Sightings this recent fit the platform's velocity.
         track_min_span_s: Least time the sightings must span for a velocity.
