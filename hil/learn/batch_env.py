@@ -76,7 +76,7 @@ from hil.core.observation import OBSERVATION_KINDS
 from hil.core.schedule import decision_period_ns
 from hil.core.tracking import world_to_body
 from hil.learn.batch_world import BatchWorld
-from hil.learn.detection import DetectionModel, apply_detection_model_batch
+from hil.learn.detection import DetectionModel, apply_detection_model_batch, detect_with_draws
 from hil.learn.env import OBS_LIMIT, TRAIN_SEED_BASE, EnvConfig
 from hil.learn.reward import Reward, RewardInputs, load_reward
 from hil.sim.platform import TARGET_SIZE_M
@@ -101,8 +101,6 @@ _FINAL_PHASES = (Phase.FINAL_PAUSE, Phase.FINAL_DESCENT, Phase.LANDING)
 _CORNERS = ((-_HALF, -_HALF), (_HALF, -_HALF), (_HALF, _HALF), (-_HALF, _HALF))
 _CORNERS_A = np.array([a for a, _ in _CORNERS])
 _CORNERS_B = np.array([b for _, b in _CORNERS])
-#: `hil.learn.detection`'s border tolerance.
-_BORDER_EPS = 1e-6
 
 
 # --- the true box, vectorised ----------------------------------------------------------
@@ -326,54 +324,6 @@ def _clipped_box_one(
         min(max(max(cu), 0.0), width),
         min(max(max(cv), 0.0), height),
     )
-
-
-def _detect_one(
-    model: DetectionModel,
-    box: tuple[float, float, float, float] | None,
-    height_m: float,
-    u: float,
-    z: Sequence[float],
-    width: int,
-    height: int,
-) -> BBox | None:
-    """`apply_detection_model_batch` of one row, on its draws, with plain floats.
-
-    The same operations in the same order (so the same result, bit for bit); cheaper
-    than the array version for a handful of boxes.
-    """
-    if box is None or not math.isfinite(height_m) or not all(math.isfinite(v) for v in box):
-        return None
-    x0, y0, x1, y1 = box
-    h = max(height_m, 0.0)
-    bw, bh = x1 - x0, y1 - y0
-    short, long = min(bw, bh), max(bw, bh)
-    if not (short >= model.min_box_px and short > 0.0):
-        return None
-    aspect = long / short
-    eps = _BORDER_EPS
-    on = (x0 <= eps, y0 <= eps, x1 >= width - eps, y1 >= height - eps)
-    p_height = float(np.interp(h, model.miss_heights_m, model.miss_rates))
-    p_aspect = float(np.interp(aspect, model.aspect_points, model.aspect_miss_rates))
-    p_trunc = float(np.interp(aspect, model.truncated_aspects, model.truncated_miss_rates))
-    p_miss = 1.0 - (1.0 - p_height) * (1.0 - p_aspect) * (1.0 - (p_trunc if any(on) else 0.0))
-    if not u >= p_miss:
-        return None
-    scale = model.coarse_factor if long > model.coarse_above_px else 1.0
-    sigma = model.sigma_px + model.sigma_px_per_m * h
-    bias = model.bias_px + model.bias_px_per_m * h
-    a, b = math.sqrt(model.edge_corr), math.sqrt(1.0 - model.edge_corr)
-    noise = (a * z[0] + b * z[2], a * z[1] + b * z[3], a * z[0] + b * z[4], a * z[1] + b * z[5])
-    inward = [scale * (bias + sigma * nk) for nk in noise]
-    out = [x0 + inward[0], y0 + inward[1], x1 + -inward[2], y1 + -inward[3]]
-    if model.quantum_px > 0.0:
-        grid = model.quantum_px * scale
-        out = [math.floor(v / grid + 0.5) * grid for v in out]
-    bounds = (width, height, width, height)
-    final = [min(max(box[k] if on[k] else out[k], 0.0), float(bounds[k])) for k in range(4)]
-    if not (final[2] > final[0] and final[3] > final[1] and all(map(math.isfinite, final))):
-        return None
-    return BBox(final[0], final[1], final[2], final[3])
 
 
 class _PreDrawn:
@@ -796,7 +746,7 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
                 prof = self._profiles[self._index[i]]
                 c = captured[j].tolist()
                 true = true_bbox_one(prof, (c[0], c[1], c[2], c[3], c[6]), (c[7], c[8], c[9]))
-                det = _detect_one(self.detection, true, c[2], u, z, prof.width, prof.height)
+                det = detect_with_draws(self.detection, true, c[2], u, z, prof.width, prof.height)
                 out.append(det)
             return out
         boxes = np.zeros((m, 4))

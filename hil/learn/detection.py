@@ -51,6 +51,7 @@ __all__ = [
     "DetectionModelError",
     "apply_detection_model",
     "apply_detection_model_batch",
+    "detect_with_draws",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -330,6 +331,34 @@ def apply_detection_model(
         return None
     if len(true_bbox) != 4:
         raise ValueError(f"true_bbox has {len(true_bbox)} values, expected 4")
+    return detect_with_draws(model, true_bbox, height_m, u, z, width, height)
+
+
+def detect_with_draws(
+    model: DetectionModel,
+    true_bbox: tuple[float, ...] | list[float] | None,
+    height_m: float,
+    u: float,
+    z: list[float],
+    width: int,
+    height: int,
+) -> BBox | None:
+    """`apply_detection_model` on given draws (the batched env's few-box path).
+
+    Args:
+        model: The detection model.
+        true_bbox: The true box ``(xmin, ymin, xmax, ymax)``, or None (no target).
+        height_m: Camera height above the platform, metres.
+        u: The uniform draw that decides a miss.
+        z: The six standard-normal draws of the edge noise.
+        width: Image width, pixels.
+        height: Image height, pixels.
+
+    Returns:
+        A valid box inside the image, or None when the detector would find nothing.
+    """
+    if true_bbox is None:
+        return None
     edges = [float(v) for v in true_bbox]
     h = float(height_m)
     if not (math.isfinite(h) and all(math.isfinite(v) for v in edges)):

@@ -26,12 +26,11 @@ from hil.core.geometry import BBox
 from hil.learn.batch_env import (
     BatchLandingEnv,
     SB3VecEnv,
-    _detect_one,
     true_bbox_one,
     true_bboxes,
 )
 from hil.learn.batch_world import BatchWorld
-from hil.learn.detection import DetectionModel, apply_detection_model_batch
+from hil.learn.detection import DetectionModel, apply_detection_model_batch, detect_with_draws
 from hil.learn.detection_config import load_detection_model
 from hil.learn.env import EnvConfig, LandingEnv
 from hil.policy.baseline import BaselinePolicy
@@ -281,7 +280,7 @@ def test_scalar_detection_is_the_batch_model_bit_for_bit(detection: DetectionMod
     assert 500 < found.sum() < m - 500
     for k in range(m):
         box = None if np.isnan(boxes[k, 0]) else tuple(boxes[k].tolist())
-        got = _detect_one(detection, box, float(heights[k]), float(u[k]), z[k].tolist(), w, h)
+        got = detect_with_draws(detection, box, float(heights[k]), float(u[k]), z[k].tolist(), w, h)
         assert got == (BBox(*ref[k].tolist()) if found[k] else None), k
 
 
