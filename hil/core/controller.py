@@ -24,9 +24,17 @@ branches, so the aircraft arrives moving), and the integral, fed only by measure
 offsets (never by the track's predictions, which would wind it up), takes out what
 the wind leaves of the flight controller's velocity tracking. A moving platform slides
 away from an aircraft that merely stops, and a discrete ±v command cannot hold a
-platform moving at a speed in between. When the target overfills the frame (the
-box touches both borders of an axis, as it does below about 0.75 m), or after the
-land flag, the offset is predicted from the track instead of measured.
+platform moving at a speed in between. The command is also lowered by the drift that
+the wind adds to DJI's velocity tracking, which a telemetry observer
+(`hil.core.drift`) has measured since the first frame.
+
+A box cut by one image border is completed from the other axis's extent (the
+target is square, `hil.core.geometry.complete_cut_box`), so its centre is not
+pulled towards the image centre. When no completion is possible (the target
+overfills the frame along an axis, as a helipad at an angle does below about
+0.95 m, or a corner is cut), or after the land flag, the offset is predicted from
+the track instead of measured, and the final descent runs at the auto-landing's
+speed: waiting only ages the prediction.
 
 ``LOST_HOVER`` / ``LOST_CLIMB``
     Target lost: hover (zero velocity) for ``lost_hover_s``, then climb at
@@ -56,10 +64,12 @@ from hil.core.command import (
     GimbalMode,
     action_to_flight_control,
 )
+from hil.core.drift import DriftEstimate, drift_update
 from hil.core.errors import BBoxError
 from hil.core.geometry import (
     BBox,
     TargetEstimate,
+    complete_cut_box,
     estimate_exact,
     estimate_linear,
     platform_speed,
@@ -113,6 +123,8 @@ class ControllerParams:
         land_height_m: The land flag is set at this height (0.6 m).
         final_pause_s: Pause at the start of the final stage.
         final_descent_mps: Descent speed of the final stage.
+        final_blind_descent_mps: Its descent speed while the box measures no offset
+            (the target overfills the frame): the auto-landing's 0.5 m/s.
         final_align_m: Horizontal offset within which the final stage descends.
         final_deadband_m: Dead band of the final stage's centring.
         lost_hover_s: Hover this long after losing the target, before climbing.
@@ -126,10 +138,15 @@ class ControllerParams:
             corrected as if it were ``offset - relative velocity x final_damping_s``
             (0.9 s, chosen on held-out render-free landings; docs/decisions.md).
         final_max_mps: Speed limit of the final stage.
+        drift_lag_s: Nominal time constant of DJI's velocity loop, for the drift
+            observer (`hil.core.drift`).
+        drift_filter_s: Time constant of the drift observer's filter.
+        drift_gain: Fraction of the observed drift the final stage subtracts from
+            its command (0: none).
         track_window_s: Sightings this recent fit the platform's velocity.
         track_min_span_s: Least time the sightings must span for a velocity.
-        edge_margin_px: A box within this many pixels of both borders of an axis
-            overfills the frame along it.
+        edge_margin_px: A box edge within this many pixels of an image border is
+            cut by it.
         observation: What the policy reads: ``paper`` (3) or ``extended`` (17, see
             `hil.core.observation`).
     """
@@ -140,6 +157,7 @@ class ControllerParams:
     land_height_m: float = 0.6
     final_pause_s: float = 0.5
     final_descent_mps: float = 0.3
+    final_blind_descent_mps: float = 0.5
     final_align_m: float = 0.08
     final_deadband_m: float = 0.03
     lost_hover_s: float = 1.5
@@ -151,6 +169,9 @@ class ControllerParams:
     final_integral_limit_mps: float = 0.6
     final_damping_s: float = 0.9
     final_max_mps: float = 1.5
+    drift_lag_s: float = 0.35
+    drift_filter_s: float = 1.0
+    drift_gain: float = 1.0
     track_window_s: float = 1.5
     track_min_span_s: float = 0.4
     edge_margin_px: float = 2.0
@@ -159,6 +180,10 @@ class ControllerParams:
     def __post_init__(self) -> None:
         if self.geometry not in ("linear", "exact"):
             raise ValueError(f"geometry={self.geometry!r}, expected 'linear' or 'exact'")
+        for name in ("drift_lag_s", "drift_filter_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}={value!r}, expected a number > 0")
         if self.observation not in OBSERVATION_KINDS:
             raise ValueError(
                 f"observation={self.observation!r}, expected one of {sorted(OBSERVATION_KINDS)}"
@@ -216,6 +241,7 @@ class ControllerState:
     prev_t_ns: int = 0
     track: PlatformTrack = PlatformTrack()
     offset_integral_ms: tuple[float, float] = (0.0, 0.0)
+    drift: DriftEstimate = DriftEstimate()
     last_flight: FlightControl = FlightControl()
     last_action: Action | None = None
 
@@ -246,7 +272,9 @@ class ControllerOutput:
 
 def initial_state(t_ns: int = 0) -> ControllerState:
     """The state before the first frame."""
-    return ControllerState(phase_since_ns=t_ns, prev_t_ns=t_ns, track=PlatformTrack(t_ns))
+    return ControllerState(
+        phase_since_ns=t_ns, prev_t_ns=t_ns, track=PlatformTrack(t_ns), drift=DriftEstimate(t_ns)
+    )
 
 
 def _estimate(
@@ -259,13 +287,6 @@ def _estimate(
 def _gimbal_towards(estimate: TargetEstimate) -> GimbalCommand:
     """Point the camera at ω so the target stays vertically centred."""
     return GimbalCommand(GimbalMode.ABSOLUTE_ANGLE, min(0.0, max(-90.0, estimate.omega_deg - 90.0)))
-
-
-def _overfilled(bbox: BBox, profile: CameraProfile, margin: float) -> tuple[bool, bool]:
-    """Whether the box spans the whole frame along (forward, right)."""
-    along_v = bbox.ymin <= margin and bbox.ymax >= profile.height - margin
-    along_u = bbox.xmin <= margin and bbox.xmax >= profile.width - margin
-    return along_v, along_u
 
 
 def _final_flight(
@@ -303,8 +324,10 @@ def _final_flight(
     k, ki, limit = params.final_gain_per_s, params.final_integral_per_s2, params.final_max_mps
     # Where the offset is heading: the relative velocity damps the correction.
     damp, own = params.final_damping_s, tel.velocity_mps
-    vx = vp[0] + k * (off[0] - damp * (own[0] - vp[0])) + ki * integral[0]
-    vy = vp[1] + k * (off[1] - damp * (own[1] - vp[1])) + ki * integral[1]
+    # Ask for less of what the wind adds anyway (the observed drift).
+    wx, wy = (params.drift_gain * d for d in state.drift.drift_mps)
+    vx = vp[0] + k * (off[0] - damp * (own[0] - vp[0])) + ki * integral[0] - wx
+    vy = vp[1] + k * (off[1] - damp * (own[1] - vp[1])) + ki * integral[1] - wy
     speed = math.hypot(vx, vy)
     if speed > limit:
         vx, vy = vx * limit / speed, vy * limit / speed
@@ -419,14 +442,35 @@ def controller_step(
         )
         return replace(state, phase=Phase.LANDED, last_flight=out.flight), out
 
+    # The command in force since the last frame against the velocity flown now.
+    last = state.last_flight
+    drift = drift_update(
+        state.drift,
+        t,
+        body_to_world((last.roll, last.pitch), tel.yaw_deg),
+        tel.velocity_mps,
+        params.drift_lag_s,
+        params.drift_filter_s,
+    )
+    state = replace(state, drift=drift)
     if state.phase == Phase.LANDING:
         return _landing(state, inputs, params)
 
     rejected = False
     estimate: TargetEstimate | None = None
+    # A box cut by the image border is completed; one whose centre cannot be known
+    # still steers the policy and the gimbal, but is no measurement of the offset.
+    measurable = False
     if inputs.bbox is not None:
         try:
             estimate = _estimate(inputs.bbox, profile, tel, params)
+            whole = complete_cut_box(
+                inputs.bbox, profile, params.edge_margin_px, estimate.omega_deg
+            )
+            if whole is not None:
+                measurable = True
+                if whole != inputs.bbox:
+                    estimate = _estimate(whole, profile, tel, params)
         except BBoxError:
             rejected = True
     if estimate is None:
@@ -447,12 +491,9 @@ def controller_step(
         phase, since = Phase.LANDING, t
 
     forward, right = relative_position(estimate)
-    overfilled = (
-        any(_overfilled(inputs.bbox, profile, params.edge_margin_px)) if inputs.bbox else False
-    )
     track = track_advance(state.track, t, tel.velocity_mps)
     offset_world = body_to_world((forward, right), tel.yaw_deg)
-    if not overfilled:
+    if measurable:
         track = track_add_sighting(track, offset_world, params.track_window_s)
     action: Action | None
     integral = (0.0, 0.0)
@@ -461,10 +502,12 @@ def controller_step(
         flight = action_to_flight_control(action, params.mapping)
     else:
         action = None
-        measured = None if overfilled else offset_world
+        measured = offset_world if measurable else None
         flight, integral, aligned = _final_flight(state, track, measured, tel, params)
         if phase == Phase.FINAL_DESCENT and aligned:
-            flight = replace(flight, vertical_throttle=-params.final_descent_mps)
+            # Without a measurement, waiting only ages the track's prediction.
+            rate = params.final_descent_mps if measurable else params.final_blind_descent_mps
+            flight = replace(flight, vertical_throttle=-rate)
         elif phase == Phase.LANDING:
             flight = replace(flight, land=True)
 
@@ -477,6 +520,7 @@ def controller_step(
         prev_t_ns=t,
         track=track,
         offset_integral_ms=integral,
+        drift=drift,
         last_flight=flight,
         last_action=action,
     )

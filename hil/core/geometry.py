@@ -38,6 +38,7 @@ __all__ = [
     "BBox",
     "TargetEstimate",
     "bbox_centre",
+    "complete_cut_box",
     "estimate_exact",
     "estimate_linear",
     "linear_angle_error_deg",
@@ -116,6 +117,54 @@ def validate_bbox(bbox: BBox, profile: CameraProfile) -> None:
 def bbox_centre(bbox: BBox) -> tuple[float, float]:
     """Equation 1: the centre of the bounding box."""
     return ((bbox.xmin + bbox.xmax) / 2.0, (bbox.ymin + bbox.ymax) / 2.0)
+
+
+def complete_cut_box(
+    bbox: BBox, profile: CameraProfile, margin_px: float, omega_deg: float
+) -> BBox | None:
+    """The box of the whole target when an image border cuts it on one side.
+
+    A box that touches a border shows the target's far edge only, so its centre
+    lies too close to the image centre, by half of what is cut away. The target is
+    square, and the axis-aligned box of a square has the same extent along both
+    axes whatever its heading, so the uncut axis gives the cut one's extent (scaled
+    by the pixel aspect ``fy/fx`` and by ``cos ω``, the foreshortening of a level
+    square seen ``ω`` from the vertical). The completed box is returned shrunk
+    about its centre so that it stays inside the image (the geometry reads only
+    the centre).
+
+    Args:
+        bbox: The detector's box.
+        profile: Its camera.
+        margin_px: A box edge within this many pixels of a border touches it.
+        omega_deg: ω of the uncompleted box (the foreshortening angle).
+
+    Returns:
+        The box unchanged when it touches no border; the completed box when one
+        axis is cut on one side; None when the centre cannot be known (an axis cut
+        on both sides, both axes cut, or a completed centre outside the image).
+    """
+    cut_u = (bbox.xmin <= margin_px, bbox.xmax >= profile.width - margin_px)
+    cut_v = (bbox.ymin <= margin_px, bbox.ymax >= profile.height - margin_px)
+    if not any(cut_u) and not any(cut_v):
+        return bbox
+    if all(cut_u) or all(cut_v) or (any(cut_u) and any(cut_v)):
+        return None
+    # Extent along v of a level square whose extent along u is 1 pixel.
+    v_per_u = profile.fy / profile.fx * math.cos(math.radians(min(abs(omega_deg), 89.0)))
+    xmin, ymin, xmax, ymax = bbox.xmin, bbox.ymin, bbox.xmax, bbox.ymax
+    if any(cut_v):
+        extent = max(ymax - ymin, (xmax - xmin) * v_per_u)
+        ymin, ymax = (ymax - extent, ymax) if cut_v[0] else (ymin, ymin + extent)
+    else:
+        extent = max(xmax - xmin, (ymax - ymin) / v_per_u)
+        xmin, xmax = (xmax - extent, xmax) if cut_u[0] else (xmin, xmin + extent)
+    cu, cv = (xmin + xmax) / 2.0, (ymin + ymax) / 2.0
+    half_u = min(cu, profile.width - cu, (xmax - xmin) / 2.0)
+    half_v = min(cv, profile.height - cv, (ymax - ymin) / 2.0)
+    if half_u <= 0.0 or half_v <= 0.0:
+        return None
+    return BBox(cu - half_u, cv - half_v, cu + half_u, cv + half_v)
 
 
 def pixel_offsets(centre: tuple[float, float], profile: CameraProfile) -> tuple[float, float]:

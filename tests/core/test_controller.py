@@ -14,7 +14,7 @@ from hil.core.controller import (
     controller_step,
     initial_state,
 )
-from hil.core.geometry import BBox
+from hil.core.geometry import BBox, complete_cut_box, estimate_linear
 from hil.core.tracking import body_to_world
 from hil.policy.baseline import BaselinePolicy
 
@@ -180,3 +180,63 @@ def test_platform_speed_is_estimated_from_consecutive_frames():
     assert outs[1].estimate is not None
     assert outs[0].estimate.platform_speed_mps == 0.0
     assert outs[1].estimate.platform_speed_mps > 0.0  # the target moved away
+
+
+def test_the_final_stage_takes_the_observed_drift_out_of_its_command():
+    # The policy hovers (no branch), yet the aircraft reports 0.2 m/s east: that is
+    # drift. At the handover the final stage asks for that much less.
+    def hover(obs):
+        return Action()
+
+    def tel(h):
+        return Telemetry(h, -90.0, velocity_mps=(0.2, 0.0))
+
+    frames = [(k * 125 * MS, CENTRE, tel(5.0)) for k in range(40)]
+    frames.append((40 * 125 * MS, CENTRE, tel(1.0)))
+    _, compensated = run(frames, act=hover)
+    _, plain = run(frames, params=replace(PARAMS, drift_gain=0.0), act=hover)
+    assert compensated[-1].phase == Phase.FINAL_PAUSE
+    assert all(o.flight.roll == 0.0 for o in compensated[:-1])
+    # yaw 0: body forward (roll) is world +x, body right (pitch) is world -y.
+    assert compensated[-1].flight.roll - plain[-1].flight.roll == pytest.approx(-0.2, abs=0.01)
+    assert compensated[-1].flight.pitch == pytest.approx(plain[-1].flight.pitch, abs=1e-9)
+
+
+def test_a_box_cut_by_the_border_is_measured_at_its_completed_centre():
+    cut = BBox(540, 0, 740, 150)  # the top border cuts it: its centre is higher up
+    raw = estimate_linear(cut, CAM, -90.0, 1.0)
+    whole = complete_cut_box(cut, CAM, PARAMS.edge_margin_px, raw.omega_deg)
+    assert whole is not None
+    assert whole != cut
+    state, outs = run([(0, cut, Telemetry(1.0, -90.0))])
+    assert outs[0].estimate == estimate_linear(whole, CAM, -90.0, 1.0)
+    assert outs[0].estimate.d1_m > raw.d1_m
+    assert len(state.track.sightings) == 1
+    overfilled, _ = run([(0, BBox(540, 0, 740, CAM.height), Telemetry(1.0, -90.0))])
+    assert overfilled.track.sightings == ()
+
+
+def test_the_final_descent_speeds_up_while_the_target_overfills_the_frame():
+    pause = int(PARAMS.final_pause_s * 1e9)
+    over = BBox(400, 0, 880, CAM.height)
+    frames = [
+        (0, CENTRE, Telemetry(1.0, -90.0)),
+        (pause // 2, CENTRE, Telemetry(1.0, -90.0)),
+        (pause + 1, CENTRE, Telemetry(0.9, -90.0)),
+        (pause + 125 * MS, over, Telemetry(0.8, -90.0)),
+        (pause + 250 * MS, CENTRE, Telemetry(0.75, -90.0)),
+    ]
+    _, outs = run(frames)
+    assert [o.phase for o in outs[2:]] == [Phase.FINAL_DESCENT] * 3
+    rates = [-o.flight.vertical_throttle for o in outs[2:]]
+    assert rates == pytest.approx(
+        [PARAMS.final_descent_mps, PARAMS.final_blind_descent_mps, PARAMS.final_descent_mps]
+    )
+    assert PARAMS.final_blind_descent_mps > PARAMS.final_descent_mps
+
+
+@pytest.mark.parametrize("name", ["drift_lag_s", "drift_filter_s"])
+@pytest.mark.parametrize("value", [0.0, -1.0, float("nan")])
+def test_impossible_drift_time_constants_are_refused(name, value):
+    with pytest.raises(ValueError, match=name):
+        ControllerParams(**{name: value})

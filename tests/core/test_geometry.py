@@ -9,6 +9,7 @@ from hil.core.camera import MAVIC_AIR_LIVE, ground_point_of_pixel, project_point
 from hil.core.errors import BBoxError
 from hil.core.geometry import (
     BBox,
+    complete_cut_box,
     estimate_exact,
     estimate_linear,
     linear_angle_error_deg,
@@ -152,3 +153,56 @@ def test_a_degenerate_bbox_raises_an_error_naming_the_value(box, field):
             model(box, CAM, -60.0, 5.0)
         assert info.value.field == field
         assert field in str(info.value)
+
+
+def _clip(box):
+    return BBox(max(0.0, box.xmin), max(0.0, box.ymin), min(W, box.xmax), min(H, box.ymax))
+
+
+@given(
+    cu=st.floats(40, W - 40),
+    cv=st.floats(5, H - 5),
+    extent=st.floats(60, 640),
+    omega=st.floats(0, 60),
+)
+def test_a_box_cut_by_one_border_is_completed_to_the_square_targets_centre(cu, cv, extent, omega):
+    # The whole target's box: extent along u, the foreshortened extent along v.
+    ev = extent * CAM.fy / CAM.fx * math.cos(math.radians(omega))
+    whole = BBox(cu - extent / 2, cv - ev / 2, cu + extent / 2, cv + ev / 2)
+    assume(whole.xmin > 3 and whole.xmax < W - 3)  # u not cut
+    assume((whole.ymin < -3) != (whole.ymax > H + 3))  # v cut on one side only
+    done = complete_cut_box(_clip(whole), CAM, 2.0, omega)
+    assert done is not None
+    centre = ((done.xmin + done.xmax) / 2, (done.ymin + done.ymax) / 2)
+    assert centre == pytest.approx((cu, cv), abs=1e-6)
+    assert 0 <= done.xmin < done.xmax <= W
+    assert 0 <= done.ymin < done.ymax <= H
+
+
+@given(cv=st.floats(60, H - 60), extent=st.floats(100, 900))
+def test_a_box_cut_along_u_takes_its_extent_from_v(cv, extent):
+    ev = extent * CAM.fy / CAM.fx
+    # Two thirds of it in the image, so its centre is too.
+    whole = BBox(W - 2 * extent / 3, cv - ev / 2, W + extent / 3, cv + ev / 2)
+    assume(whole.ymin > 3 and whole.ymax < H - 3)
+    done = complete_cut_box(_clip(whole), CAM, 2.0, 0.0)
+    assert done is not None
+    assert (done.xmin + done.xmax) / 2 == pytest.approx((whole.xmin + whole.xmax) / 2)
+
+
+def test_a_box_that_touches_no_border_is_returned_unchanged():
+    box = BBox(300, 200, 500, 400)
+    assert complete_cut_box(box, CAM, 2.0, 10.0) is box
+
+
+@pytest.mark.parametrize(
+    "box",
+    [
+        BBox(100, 0, 600, H),  # v cut on both sides: the target overfills the frame
+        BBox(0, 100, W, 300),  # u cut on both sides
+        BBox(0, 0, 300, 200),  # a corner: both axes cut, no extent is known
+        BBox(W - 50, 100, W, 500),  # completed centre outside the image
+    ],
+)
+def test_a_box_whose_centre_cannot_be_known_gives_none(box):
+    assert complete_cut_box(box, CAM, 2.0, 0.0) is None

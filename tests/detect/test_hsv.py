@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hil.core.camera import MAVIC_AIR_LIVE, ground_point_of_pixel
+from hil.core.geometry import BBox, complete_cut_box, estimate_exact, relative_position
 from hil.detect import Detection, Detector, FrameError, HsvDetector, HsvParams, HsvParamsError
 from hil.errors import HilError
 from hil.sim.codec import decode_frame, encode_frame
@@ -249,3 +250,24 @@ def test_downscale_one_gives_the_same_box():
     full = HsvDetector(HsvParams(downscale=1)).detect(frame)
     assert_matches(full, truth)
     assert full.xmin == pytest.approx(DET.detect(frame).xmin, abs=1.0)
+
+
+@pytest.mark.parametrize(("ahead", "heading"), [(0.2, 0.0), (-0.22, 30.0), (0.18, 60.0)])
+def test_a_rendered_target_cut_by_the_frame_border_completes_to_its_true_offset(ahead, heading):
+    # Straight down from 0.9 m the helipad fills most of the frame's height; off
+    # ahead or behind by ~20 cm, the top or bottom border cuts it and the box's
+    # centre lies too near the image centre. Completed, it gives the true offset.
+    pos, pitch = (0.0, 0.0, 0.9), -90.0
+    plat = PlatformPose(ahead, 0.03, heading)
+    frame = renderer(RenderOptions()).render(pos, 0.0, pitch, plat, np.random.default_rng(0))
+    det = DET.detect(frame)
+    assert det.found
+    assert det.ymin <= 2.0 or det.ymax >= P.height - 2.0, det  # the border cuts it
+    cut = BBox(det.xmin, det.ymin, det.xmax, det.ymax)
+    raw = estimate_exact(cut, P, pitch, pos[2])
+    whole = complete_cut_box(cut, P, 2.0, raw.omega_deg)
+    assert whole is not None
+    forward, right = relative_position(estimate_exact(whole, P, pitch, pos[2]))
+    assert forward == pytest.approx(ahead, abs=0.02)
+    assert right == pytest.approx(-0.03, abs=0.02)
+    assert abs(relative_position(raw)[0] - ahead) > 0.04  # what completing fixes
