@@ -31,8 +31,8 @@ the wind adds to DJI's velocity tracking, which a telemetry observer
 A box cut by one image border is completed from the other axis's extent (the
 target is square, `hil.core.geometry.complete_cut_box`), so its centre is not
 pulled towards the image centre. When no completion is possible (the target
-overfills the frame along an axis, as a helipad at an angle does below about
-0.95 m, or a corner is cut), or after the land flag, the offset is predicted from
+overfills the frame along an axis, below 0.73-1.03 m by the helipad's heading,
+or a corner is cut), or after the land flag, the offset is predicted from
 the track instead of measured, and the final descent runs at the auto-landing's
 speed: waiting only ages the prediction.
 
