@@ -573,12 +573,13 @@ def run_up(
         digest=str(runner.get("digest", "")),
         wall_s=wall_s,
     )
+    camera = reports.get("virtual_camera", {})
     extras: dict[str, Any] = {
         "mode": "lockstep" if lockstep else "live",
         "device": runner.get("device", "cpu"),
         "device_note": runner.get("device_note", ""),
-        "frames_lost": transport_lost(runner, reports.get("virtual_camera", {})),
-        "frames_not_rendered": int(reports.get("virtual_camera", {}).get("frames_skipped", 0)),
+        "frames_lost": transport_lost(runner, camera),
+        "frames_not_rendered": int(camera.get("frames_skipped", 0)),
         "transport": runner.get("transport", {}),
         "frame_to_command": runner.get("frame_to_command", {}),
         "nodes": reports,

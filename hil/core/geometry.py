@@ -148,10 +148,10 @@ def complete_cut_box(
     cut_v = (bbox.ymin <= margin_px, bbox.ymax >= profile.height - margin_px)
     if not any(cut_u) and not any(cut_v):
         return bbox
-    if all(cut_u) or all(cut_v) or (any(cut_u) and any(cut_v)):
+    if sum(cut_u) + sum(cut_v) > 1:  # both sides of an axis, or a corner
         return None
     # Extent along v of a level square whose extent along u is 1 pixel.
-    v_per_u = profile.fy / profile.fx * math.cos(math.radians(min(abs(omega_deg), 89.0)))
+    v_per_u = profile.fy / profile.fx * math.cos(math.radians(min(abs(omega_deg), _MAX_OMEGA_DEG)))
     xmin, ymin, xmax, ymax = bbox.xmin, bbox.ymin, bbox.xmax, bbox.ymax
     if any(cut_v):
         extent = max(ymax - ymin, (xmax - xmin) * v_per_u)
