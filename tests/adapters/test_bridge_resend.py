@@ -26,13 +26,13 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from hil import topics
-from hil.bus import ZenohConfig, ZenohTransport, free_loopback_port
 from hil.core.command import FlightControl
 from hil.msgs import decode, encode, header, new, stamp_ns
 from hil.nodes import load_adapter
 from hil.up import Launch, NodeLaunch, run_up
 
-from .test_nodes import WAIT_S, kill_group, zenoh_ok  # noqa: F401 (a fixture)
+from .node_helpers import WAIT_S, kill_group, listening_peer, start_node, wait_matched
+from .test_nodes import zenoh_ok  # noqa: F401 (a fixture)
 
 bridge = load_adapter("dji_bridge")
 ROOT = Path(__file__).resolve().parents[2]
@@ -140,14 +140,7 @@ def fly_then_stop(tmp_path: Path, hz: int) -> tuple[dict[str, Any], list[Any], f
         The bridge's report, the states it published, and the wall-clock span of the
         commands (first to last).
     """
-    port = free_loopback_port()
     report = tmp_path / "bridge.json"
-    cmd = [sys.executable, "-m", "hil.cli", "node", "dji-bridge", "--scenario", "linear"]
-    cmd += ["--seed", "0", "--listen", f"tcp/127.0.0.1:{port}", "--report", str(report)]
-    cmd += ["--resend-hz", str(hz)]
-    proc = subprocess.Popen(
-        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
-    )
     states: list[Any] = []
     lock = threading.Lock()
 
@@ -155,12 +148,16 @@ def fly_then_stop(tmp_path: Path, hz: int) -> tuple[dict[str, Any], list[Any], f
         with lock:
             states.append(decode(sample.data, STATE_TYPE))
 
+    proc = None
     try:
-        config = ZenohConfig.loopback(0, connect=[f"tcp/127.0.0.1:{port}"])
-        with ZenohTransport(config, node="resend_tester") as bus:
+        with listening_peer("resend_tester") as (bus, port):
             bus.subscribe(topics.UAV_STATE, STATE_TYPE, on_state)
             pub = bus.publisher(topics.FLIGHT_CONTROL, FC_TYPE)
-            assert pub.wait_matched(WAIT_S), "the bridge did not subscribe"
+            proc = start_node(
+                "dji-bridge", port, "--scenario", "linear", "--seed", "0",
+                "--report", str(report), "--resend-hz", str(hz),
+            )  # fmt: skip
+            wait_matched(pub, proc, "the bridge did not subscribe")
             deadline = time.monotonic() + WAIT_S
             while not states and time.monotonic() < deadline:
                 time.sleep(0.01)
@@ -175,7 +172,8 @@ def fly_then_stop(tmp_path: Path, hz: int) -> tuple[dict[str, Any], list[Any], f
         _, err = proc.communicate(timeout=WAIT_S)
         assert proc.returncode == 0, err.decode()
     finally:
-        kill_group(proc)
+        if proc is not None:
+            kill_group(proc)
     with lock:
         return json.loads(report.read_text()), list(states), last - first
 

@@ -29,7 +29,8 @@ from hil.log.writer import McapWriter
 from hil.msgs import decode, stamp_ns
 from hil.sim.codec import decode_frame
 
-from .test_nodes import WAIT_S, kill_group, zenoh_ok  # noqa: F401 (a fixture)
+from .node_helpers import WAIT_S, kill_group
+from .test_nodes import zenoh_ok  # noqa: F401 (a fixture)
 
 ROOT = Path(__file__).resolve().parents[2]
 FIXTURE_LOG = ROOT / "fixtures" / "logs" / "landing.mcap"

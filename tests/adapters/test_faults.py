@@ -32,7 +32,8 @@ from hil.msgs import decode, encode
 from hil.pipeline import Frame
 from hil.record import frame_message
 
-from .test_nodes import NODES, WAIT_S, kill_group, zenoh_ok  # noqa: F401 (a fixture)
+from .node_helpers import WAIT_S, kill_group
+from .test_nodes import NODES, zenoh_ok  # noqa: F401 (a fixture)
 
 #: The bridge's hover timeout (its ``--command-timeout`` default) and the horizontal
 #: velocity loop's time constant (`hil.sim.uav.UavParams`).

@@ -16,13 +16,22 @@ from pathlib import Path
 import pytest
 
 from hil import topics
-from hil.bus import SessionError, ZenohConfig, ZenohTransport, free_loopback_port
+from hil.bus import SessionError, ZenohConfig, ZenohTransport
 from hil.cli import main as hil_main
 from hil.msgs import decode, encode, header, new
 from hil.nodes import load_adapter
 from hil.up import LaunchError, parse_launch
 
-WAIT_S = 20.0
+from .node_helpers import (
+    WAIT_S,
+    fail_with_stderr,
+    group_gone,
+    kill_group,
+    listening_peer,
+    start_node,
+    wait_matched,
+)
+
 NODES = {
     "dji-bridge": "dji_bridge",
     "virtual-camera": "virtual_camera",
@@ -38,30 +47,6 @@ def zenoh_ok():
     except SessionError as exc:
         pytest.skip(f"Zenoh cannot open a loopback session: {exc}")
     bus.close()
-
-
-def start_node(cli_name: str, port: int, *extra: str) -> subprocess.Popen[bytes]:
-    cmd = [sys.executable, "-m", "hil.cli", "node", cli_name, "--listen", f"tcp/127.0.0.1:{port}"]
-    return subprocess.Popen(
-        [*cmd, *extra],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        start_new_session=True,
-    )
-
-
-def group_gone(pgid: int) -> bool:
-    try:
-        os.killpg(pgid, 0)
-    except ProcessLookupError:
-        return True
-    return False
-
-
-def kill_group(proc: subprocess.Popen[bytes]) -> None:
-    if not group_gone(proc.pid):
-        os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
 
 
 def test_the_adapters_import_as_hil_adapters_whether_installed_or_not():
@@ -100,15 +85,17 @@ def test_the_runner_picks_a_torch_device_only_for_a_network(tmp_path):
 
 
 def test_every_node_becomes_ready_and_stops_cleanly_on_sigterm(zenoh_ok, tmp_path):
-    ports = {name: free_loopback_port() for name in NODES}
-    procs = {
-        name: start_node(name, ports[name], "--report", str(tmp_path / f"{NODES[name]}.json"))
-        for name in NODES
-    }
+    procs: dict[str, subprocess.Popen[bytes]] = {}
     try:
-        connect = [f"tcp/127.0.0.1:{p}" for p in ports.values()]
-        with ZenohTransport(ZenohConfig.loopback(0, connect=connect), node="tester") as bus:
-            assert bus.wait_for_nodes(NODES.values(), WAIT_S)
+        with listening_peer() as (bus, port):
+            for name in NODES:
+                report = tmp_path / f"{NODES[name]}.json"
+                procs[name] = start_node(name, port, "--report", str(report))
+            if not bus.wait_for_nodes(NODES.values(), WAIT_S):
+                missing = set(NODES.values()) - bus.alive_nodes()
+                for name, proc in procs.items():
+                    if NODES[name] in missing:
+                        fail_with_stderr(proc, f"{NODES[name]} never announced itself")
         for proc in procs.values():
             os.killpg(proc.pid, signal.SIGTERM)
         for name, proc in procs.items():
@@ -124,8 +111,6 @@ def test_every_node_becomes_ready_and_stops_cleanly_on_sigterm(zenoh_ok, tmp_pat
 
 
 def test_the_bridge_hovers_once_commands_stop_arriving(zenoh_ok):
-    port = free_loopback_port()
-    proc = start_node("dji-bridge", port, "--scenario", "linear", "--seed", "0")
     states = []
     lock = threading.Lock()
 
@@ -134,13 +119,14 @@ def test_the_bridge_hovers_once_commands_stop_arriving(zenoh_ok):
         with lock:
             states.append((time.monotonic(), msg))
 
+    proc = None
     try:
-        config = ZenohConfig.loopback(0, connect=[f"tcp/127.0.0.1:{port}"])
-        with ZenohTransport(config, node="tester") as bus:
+        with listening_peer() as (bus, port):
             bus.subscribe(topics.UAV_STATE, topics.TOPIC_TYPES[topics.UAV_STATE], on_state)
             fc_type = topics.TOPIC_TYPES[topics.FLIGHT_CONTROL]
             pub = bus.publisher(topics.FLIGHT_CONTROL, fc_type)
-            assert pub.wait_matched(WAIT_S)
+            proc = start_node("dji-bridge", port, "--scenario", "linear", "--seed", "0")
+            wait_matched(pub, proc, "the bridge never subscribed to the flight commands")
             deadline = time.monotonic() + WAIT_S
             while not states and time.monotonic() < deadline:
                 time.sleep(0.01)
@@ -171,7 +157,8 @@ def test_the_bridge_hovers_once_commands_stop_arriving(zenoh_ok):
         proc.communicate(timeout=WAIT_S)
         assert proc.returncode == 0
     finally:
-        kill_group(proc)
+        if proc is not None:
+            kill_group(proc)
 
 
 def test_a_frame_the_camera_never_rendered_is_a_gap_it_reports_not_a_transport_loss(
@@ -185,12 +172,7 @@ def test_a_frame_the_camera_never_rendered_is_a_gap_it_reports_not_a_transport_l
     from hil.sim.world import World
     from hil.up import transport_lost
 
-    port = free_loopback_port()
     report = tmp_path / "camera.json"
-    proc = start_node(
-        "virtual-camera", free_loopback_port(), "--connect", f"tcp/127.0.0.1:{port}",
-        "--scenario", "linear", "--seed", "0", "--report", str(report),
-    )  # fmt: skip
     seqs: list[int] = []
     loss = LossCounter()
     lock = threading.Lock()
@@ -202,12 +184,17 @@ def test_a_frame_the_camera_never_rendered_is_a_gap_it_reports_not_a_transport_l
 
     state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
     world = World(load_scenario("linear"), 0)
+    proc = None
     try:
-        with ZenohTransport(ZenohConfig.loopback(port), node="tester") as bus:
+        with listening_peer() as (bus, port):
             for topic in (topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW):  # JPEG or raw
                 bus.subscribe(topic, topics.TOPIC_TYPES[topic], on_image)
             pub = bus.publisher(topics.UAV_STATE, state_type)
-            assert pub.wait_matched(WAIT_S), "the camera never subscribed to the state"
+            proc = start_node(
+                "virtual-camera", port, "--scenario", "linear", "--seed", "0",
+                "--report", str(report),
+            )  # fmt: skip
+            wait_matched(pub, proc, "the camera never subscribed to the state")
             time.sleep(0.5)  # its image publisher reaches our subscriber
             for n in (0, 1, 2, 5, 6):  # 3 and 4 never reach it: superseded, in effect
                 stamp = frame_stamp_ns(n, 30)
@@ -220,7 +207,8 @@ def test_a_frame_the_camera_never_rendered_is_a_gap_it_reports_not_a_transport_l
             proc.communicate(timeout=WAIT_S)
         camera = json.loads(report.read_text())
     finally:
-        kill_group(proc)
+        if proc is not None:
+            kill_group(proc)
     assert seqs == [1, 2, 3, 6, 7]  # rmw_zenoh numbering: frame n is n + 1
     assert camera["frames_skipped"] == 2
     assert camera["frames_published"] == 5
