@@ -32,9 +32,11 @@ A box cut by one image border is completed from the other axis's extent (the
 target is square, `hil.core.geometry.complete_cut_box`), so its centre is not
 pulled towards the image centre. When no completion is possible (the target
 overfills the frame along an axis, below 0.73-1.03 m by the helipad's heading,
-or a corner is cut), or after the land flag, the offset is predicted from
-the track instead of measured, and the final descent runs at the auto-landing's
-speed: waiting only ages the prediction.
+or a corner is cut), the body axis whose image axis touches no border is still
+measured (right from u while the target overfills along v) and the other is
+predicted from the track; with neither, or after the land flag, the whole offset
+is predicted. Without a measurement of both axes the final descent runs at the
+auto-landing's speed: waiting only ages the prediction.
 
 ``LOST_HOVER`` / ``LOST_CLIMB``
     Target lost: hover (zero velocity) for ``lost_hover_s``, then climb at
@@ -74,6 +76,7 @@ from hil.core.geometry import (
     estimate_linear,
     platform_speed,
     relative_position,
+    uncut_axes,
 )
 from hil.core.observation import OBSERVATION_KINDS, extended_observation, observation
 from hil.core.tracking import (
@@ -123,8 +126,9 @@ class ControllerParams:
         land_height_m: The land flag is set at this height (0.6 m).
         final_pause_s: Pause at the start of the final stage.
         final_descent_mps: Descent speed of the final stage.
-        final_blind_descent_mps: Its descent speed while the box measures no offset
-            (the target overfills the frame): the auto-landing's 0.5 m/s.
+        final_blind_descent_mps: Its descent speed while the box does not measure
+            both axes of the offset (the target overfills the frame): the
+            auto-landing's 0.5 m/s.
         final_align_m: Horizontal offset within which the final stage descends.
         final_deadband_m: Dead band of the final stage's centring.
         lost_hover_s: Hover this long after losing the target, before climbing.
@@ -293,6 +297,7 @@ def _final_flight(
     state: ControllerState,
     track: PlatformTrack,
     offset: tuple[float, float] | None,
+    axes: tuple[bool, bool],
     tel: Telemetry,
     params: ControllerParams,
 ) -> tuple[FlightControl, tuple[float, float], bool]:
@@ -302,6 +307,8 @@ def _final_flight(
         state: Controller state before this frame.
         track: The platform track, advanced to now.
         offset: Measured offset (world axes), or None to use the track's prediction.
+        axes: Which body axes (forward, right) of ``offset`` were measured; the
+            others are the track's prediction.
         tel: Telemetry now.
         params: Controller constants.
 
@@ -315,11 +322,15 @@ def _final_flight(
     # Integrate measured offsets only: a prediction from the track would wind it up.
     measured = offset is not None and state.phase != Phase.TRACKING
     dt = max(0, track.t_ns - state.prev_t_ns) / _NS if measured else 0.0
+    inc = off
+    if not all(axes):  # only the measured body axis
+        body = world_to_body(off, tel.yaw_deg)
+        inc = body_to_world((body[0] * axes[0], body[1] * axes[1]), tel.yaw_deg)
     cap = params.final_integral_limit_mps / params.final_integral_per_s2
     acc = state.offset_integral_ms
     integral = (
-        max(-cap, min(cap, acc[0] + off[0] * dt)),
-        max(-cap, min(cap, acc[1] + off[1] * dt)),
+        max(-cap, min(cap, acc[0] + inc[0] * dt)),
+        max(-cap, min(cap, acc[1] + inc[1] * dt)),
     )
     k, ki, limit = params.final_gain_per_s, params.final_integral_per_s2, params.final_max_mps
     # Where the offset is heading: the relative velocity damps the correction.
@@ -334,6 +345,41 @@ def _final_flight(
     forward, right = world_to_body((vx, vy), tel.yaw_deg)
     aligned = math.hypot(off[0], off[1]) <= params.final_align_m
     return FlightControl(roll=forward, pitch=right), integral, aligned
+
+
+def _measured_offset(
+    body: tuple[float, float],
+    axes: tuple[bool, bool],
+    track: PlatformTrack,
+    tel: Telemetry,
+    params: ControllerParams,
+) -> tuple[tuple[float, float] | None, tuple[bool, bool]]:
+    """The offset this box measures (world axes), and along which body axes.
+
+    An axis the box does not measure takes the track's prediction, so that the
+    sighting moves the track only along the measured one (a point on the fitted
+    line leaves the fit as it is). Without a prediction a partial box measures
+    nothing.
+
+    Args:
+        body: ``(forward, right)`` from the box.
+        axes: Which of them the box measures.
+        track: The platform track, advanced to now.
+        tel: Telemetry now.
+        params: Controller constants.
+
+    Returns:
+        ``(offset, axes)``; ``(None, (False, False))`` when nothing is measured.
+    """
+    if not any(axes):
+        return None, (False, False)
+    if not all(axes):
+        predicted = track_offset(track, params.track_min_span_s)
+        if predicted is None:
+            return None, (False, False)
+        guess = world_to_body(predicted, tel.yaw_deg)
+        body = (body[0] if axes[0] else guess[0], body[1] if axes[1] else guess[1])
+    return body_to_world(body, tel.yaw_deg), axes
 
 
 def _policy_input(
@@ -370,7 +416,7 @@ def _landing(
     """
     tel = inputs.telemetry
     track = track_advance(state.track, inputs.t_ns, tel.velocity_mps)
-    flight, integral, _ = _final_flight(state, track, None, tel, params)
+    flight, integral, _ = _final_flight(state, track, None, (False, False), tel, params)
     flight = replace(flight, land=True)
     hold_gimbal = GimbalCommand(GimbalMode.ABSOLUTE_ANGLE, tel.gimbal_pitch_deg)
     out = ControllerOutput(flight, hold_gimbal, None, None, Phase.LANDING, False)
@@ -459,8 +505,9 @@ def controller_step(
     rejected = False
     estimate: TargetEstimate | None = None
     # A box cut by the image border is completed; one whose centre cannot be known
-    # still steers the policy and the gimbal, but is no measurement of the offset.
-    measurable = False
+    # still steers the policy and the gimbal, but measures only the body axis
+    # (forward from v, right from u) along which it touches no border, if any.
+    axes = (False, False)
     if inputs.bbox is not None:
         try:
             estimate = _estimate(inputs.bbox, profile, tel, params)
@@ -468,9 +515,12 @@ def controller_step(
                 inputs.bbox, profile, params.edge_margin_px, estimate.omega_deg
             )
             if whole is not None:
-                measurable = True
+                axes = (True, True)
                 if whole != inputs.bbox:
                     estimate = _estimate(whole, profile, tel, params)
+            else:
+                u_uncut, v_uncut = uncut_axes(inputs.bbox, profile, params.edge_margin_px)
+                axes = (v_uncut, u_uncut)
         except BBoxError:
             rejected = True
     if estimate is None:
@@ -490,11 +540,10 @@ def controller_step(
     if phase == Phase.FINAL_DESCENT and tel.height_m <= params.land_height_m:
         phase, since = Phase.LANDING, t
 
-    forward, right = relative_position(estimate)
     track = track_advance(state.track, t, tel.velocity_mps)
-    offset_world = body_to_world((forward, right), tel.yaw_deg)
-    if measurable:
-        track = track_add_sighting(track, offset_world, params.track_window_s)
+    measured, axes = _measured_offset(relative_position(estimate), axes, track, tel, params)
+    if measured is not None:
+        track = track_add_sighting(track, measured, params.track_window_s)
     action: Action | None
     integral = (0.0, 0.0)
     if phase == Phase.TRACKING:
@@ -502,11 +551,10 @@ def controller_step(
         flight = action_to_flight_control(action, params.mapping)
     else:
         action = None
-        measured = offset_world if measurable else None
-        flight, integral, aligned = _final_flight(state, track, measured, tel, params)
+        flight, integral, aligned = _final_flight(state, track, measured, axes, tel, params)
         if phase == Phase.FINAL_DESCENT and aligned:
             # Without a measurement, waiting only ages the track's prediction.
-            rate = params.final_descent_mps if measurable else params.final_blind_descent_mps
+            rate = params.final_descent_mps if all(axes) else params.final_blind_descent_mps
             flight = replace(flight, vertical_throttle=-rate)
         elif phase == Phase.LANDING:
             flight = replace(flight, land=True)

@@ -45,6 +45,7 @@ __all__ = [
     "pixel_offsets",
     "platform_speed",
     "relative_position",
+    "uncut_axes",
     "validate_bbox",
 ]
 
@@ -119,6 +120,35 @@ def bbox_centre(bbox: BBox) -> tuple[float, float]:
     return ((bbox.xmin + bbox.xmax) / 2.0, (bbox.ymin + bbox.ymax) / 2.0)
 
 
+def _cut_sides(
+    bbox: BBox, profile: CameraProfile, margin_px: float
+) -> tuple[tuple[bool, bool], tuple[bool, bool]]:
+    """Which image borders the box touches: ``((left, right), (top, bottom))``."""
+    cut_u = (bbox.xmin <= margin_px, bbox.xmax >= profile.width - margin_px)
+    cut_v = (bbox.ymin <= margin_px, bbox.ymax >= profile.height - margin_px)
+    return cut_u, cut_v
+
+
+def uncut_axes(bbox: BBox, profile: CameraProfile, margin_px: float) -> tuple[bool, bool]:
+    """Whether the box touches neither border along u, and neither along v.
+
+    The centre along an uncut axis is a measurement even when the other axis
+    cannot be completed (`complete_cut_box` returns None): below 0.73-1.03 m the
+    60 cm helipad overfills a 16:9 frame along v while u still holds it whole, and
+    its u centre still gives the lateral offset.
+
+    Args:
+        bbox: The detector's box.
+        profile: Its camera.
+        margin_px: A box edge within this many pixels of a border touches it.
+
+    Returns:
+        ``(u_uncut, v_uncut)``.
+    """
+    cut_u, cut_v = _cut_sides(bbox, profile, margin_px)
+    return not any(cut_u), not any(cut_v)
+
+
 def complete_cut_box(
     bbox: BBox, profile: CameraProfile, margin_px: float, omega_deg: float
 ) -> BBox | None:
@@ -144,8 +174,7 @@ def complete_cut_box(
         axis is cut on one side; None when the centre cannot be known (an axis cut
         on both sides, both axes cut, or a completed centre outside the image).
     """
-    cut_u = (bbox.xmin <= margin_px, bbox.xmax >= profile.width - margin_px)
-    cut_v = (bbox.ymin <= margin_px, bbox.ymax >= profile.height - margin_px)
+    cut_u, cut_v = _cut_sides(bbox, profile, margin_px)
     if not any(cut_u) and not any(cut_v):
         return bbox
     if sum(cut_u) + sum(cut_v) > 1:  # both sides of an axis, or a corner

@@ -14,8 +14,8 @@ from hil.core.controller import (
     controller_step,
     initial_state,
 )
-from hil.core.geometry import BBox, complete_cut_box, estimate_linear
-from hil.core.tracking import body_to_world
+from hil.core.geometry import BBox, complete_cut_box, estimate_linear, relative_position
+from hil.core.tracking import body_to_world, track_advance, track_offset
 from hil.policy.baseline import BaselinePolicy
 
 CAM = MAVIC_AIR_LIVE
@@ -233,6 +233,41 @@ def test_the_final_descent_speeds_up_while_the_target_overfills_the_frame():
         [PARAMS.final_descent_mps, PARAMS.final_blind_descent_mps, PARAMS.final_descent_mps]
     )
     assert PARAMS.final_blind_descent_mps > PARAMS.final_descent_mps
+
+
+def test_a_box_overfilling_along_v_still_measures_the_lateral_offset_from_u():
+    tel = Telemetry(1.0, -90.0)
+    # A platform drifting ahead and to the right, seen whole for 1 s (a track).
+    seen = [
+        (k * 125 * MS, BBox(600 + 2 * k, 320 - 3 * k, 680 + 2 * k, 400 - 3 * k), tel)
+        for k in range(9)
+    ]
+    before, _ = run(seen)
+    t = 9 * 125 * MS
+    overfilled = BBox(700, 0, 1000, CAM.height)  # v spans the frame, u holds it
+    state, outs = controller_step(
+        before, ControllerInput(t, overfilled, tel), PARAMS, CAM, BASELINE.act
+    )
+    assert outs.phase == Phase.FINAL_DESCENT
+    assert len(state.track.sightings) == len(before.track.sightings) + 1
+    t_s, x, y = state.track.sightings[-1]
+    assert t_s == t
+    ox, oy = state.track.odom
+    predicted = track_offset(track_advance(before.track, t, (0.0, 0.0)), PARAMS.track_min_span_s)
+    assert predicted is not None
+    # yaw 0: forward is world +x, right is world -y.
+    _, right = relative_position(estimate_linear(overfilled, CAM, -90.0, 1.0))
+    assert x - ox == pytest.approx(predicted[0])  # forward: the track's prediction
+    assert -(y - oy) == pytest.approx(right)  # right: measured
+    assert abs(-(y - oy) - (-predicted[1])) > 0.05  # and not the prediction
+    # Only the measured axis feeds the integral.
+    assert state.offset_integral_ms[0] == before.offset_integral_ms[0]
+    assert state.offset_integral_ms[1] != before.offset_integral_ms[1]
+    # Cut along u as well (a corner of the frame): nothing is measured.
+    corner = BBox(0, 0, 300, CAM.height)
+    cut, _ = controller_step(before, ControllerInput(t, corner, tel), PARAMS, CAM, BASELINE.act)
+    assert cut.track.sightings[-1][0] != t
+    assert cut.offset_integral_ms == before.offset_integral_ms
 
 
 @pytest.mark.parametrize("name", ["drift_lag_s", "drift_filter_s"])

@@ -15,6 +15,7 @@ from hil.core.geometry import (
     linear_angle_error_deg,
     platform_speed,
     relative_position,
+    uncut_axes,
 )
 
 CAM = MAVIC_AIR_LIVE
@@ -206,3 +207,35 @@ def test_a_box_that_touches_no_border_is_returned_unchanged():
 )
 def test_a_box_whose_centre_cannot_be_known_gives_none(box):
     assert complete_cut_box(box, CAM, 2.0, 0.0) is None
+
+
+@pytest.mark.parametrize(
+    ("box", "axes"),
+    [
+        (BBox(300, 200, 500, 400), (True, True)),
+        (BBox(100, 0, 600, H), (True, False)),  # overfills along v: u still measures
+        (BBox(0, 100, W, 300), (False, True)),
+        (BBox(0, 0, 300, H), (False, False)),
+        (BBox(300, 1, 500, 400), (True, False)),  # within the margin of the top border
+    ],
+)
+def test_uncut_axes_say_along_which_axis_the_box_touches_no_border(box, axes):
+    assert uncut_axes(box, CAM, 2.0) == axes
+
+
+@given(
+    xmin=st.floats(0, W - 1),
+    ymin=st.floats(0, H - 1),
+    du=st.floats(1, W),
+    dv=st.floats(1, H),
+    omega=st.floats(0, 60),
+)
+def test_a_box_uncut_along_both_axes_is_whole_and_one_without_a_centre_is_cut(
+    xmin, ymin, du, dv, omega
+):
+    box = BBox(xmin, ymin, min(W, xmin + du), min(H, ymin + dv))
+    done = complete_cut_box(box, CAM, 2.0, omega)
+    if all(uncut_axes(box, CAM, 2.0)):
+        assert done is box
+    if done is None:
+        assert not all(uncut_axes(box, CAM, 2.0))
