@@ -23,13 +23,12 @@ import numpy as np
 import pytest
 
 from hil import topics
-from hil.bus import ZenohConfig, ZenohTransport, free_loopback_port
 from hil.log.reader import open_log
 from hil.log.writer import McapWriter
 from hil.msgs import decode, stamp_ns
 from hil.sim.codec import decode_frame
 
-from .node_helpers import WAIT_S, kill_group
+from .node_helpers import WAIT_S, kill_group, listening_peer
 from .test_nodes import zenoh_ok  # noqa: F401 (a fixture)
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -61,13 +60,11 @@ class Received:
 
 def play(tmp_path: Path, source: str, *extra: str) -> tuple[Received, dict[str, Any], float]:
     """Run the camera on ``source`` to its end; return what arrived, its report, wall s."""
-    port = free_loopback_port()
     got = Received()
     report = tmp_path / "camera.json"
-    cmd = [sys.executable, "-m", "hil.cli", "node", "virtual-camera", "--source", source]
-    cmd += ["--listen", f"tcp/127.0.0.1:{free_loopback_port()}"]
-    cmd += ["--connect", f"tcp/127.0.0.1:{port}", "--report", str(report), *extra]
-    with ZenohTransport(ZenohConfig.loopback(port), node="camera_tester") as bus:
+    with listening_peer("camera_tester") as (bus, port):
+        cmd = [sys.executable, "-m", "hil.cli", "node", "virtual-camera", "--source", source]
+        cmd += ["--connect", f"tcp/127.0.0.1:{port}", "--report", str(report), *extra]
         for topic in IMAGE_TOPICS:
             bus.subscribe(topic, topics.TOPIC_TYPES[topic], got.on_image)
         bus.subscribe(topics.CAMERA_INFO, topics.TOPIC_TYPES[topics.CAMERA_INFO], got.on_info)
@@ -155,9 +152,8 @@ def test_a_looped_video_keeps_its_stamps_increasing_and_rate_speeds_it_up(tmp_pa
     video = tmp_path / "clip.avi"
     write_video(video, count, fps, (32, 32))
     camera = [sys.executable, "-m", "hil.cli", "node", "virtual-camera", "--source"]
-    port = free_loopback_port()
     got = Received()
-    with ZenohTransport(ZenohConfig.loopback(port), node="camera_tester") as bus:
+    with listening_peer("camera_tester") as (bus, port):
         bus.subscribe(
             topics.CAMERA_IMAGE_RAW, topics.TOPIC_TYPES[topics.CAMERA_IMAGE_RAW], got.on_image
         )
@@ -240,8 +236,7 @@ def test_a_looped_log_plays_again_each_pass_shifted_by_its_length(tmp_path):
     recorded = [m.decode() for m in logged]
     n = len(recorded)
     got = Received()
-    port = free_loopback_port()
-    with ZenohTransport(ZenohConfig.loopback(port), node="camera_tester") as bus:
+    with listening_peer("camera_tester") as (bus, port):
         bus.subscribe(topics.CAMERA_IMAGE, topics.TOPIC_TYPES[topics.CAMERA_IMAGE], got.on_image)
         proc = subprocess.Popen(
             [sys.executable, "-m", "hil.cli", "node", "virtual-camera",

@@ -81,7 +81,8 @@ def test_a_lockstep_run_has_the_digest_of_hil_land(zenoh_ok, tmp_path, which):
 
 
 def test_a_lockstep_run_does_not_advance_while_a_node_is_missing(zenoh_ok, tmp_path):
-    launch = Launch(scenario=str(FIXTURE), ready_timeout_s=3.0, grace_s=3.0)
+    # The timeout also bounds the two started nodes' own start-up (1-2 s here).
+    launch = Launch(scenario=str(FIXTURE), ready_timeout_s=10.0, grace_s=3.0)
     t0 = time.monotonic()
     with pytest.raises(UpError) as info:
         run_up(launch, lockstep=True, nodes=("dji_bridge", "virtual_camera"), work_dir=tmp_path)
