@@ -199,8 +199,10 @@ def test_the_bridge_resends_at_its_rate_and_stops_at_the_timeout_then_hovers(tmp
     if hz:
         # One resend per 1/hz while a command is fresh: from the first command to one
         # timeout after the last (instants that fall on an arrival are the runner's).
+        # The span is the sender's; the bridge counts from arrivals, so 0.1 s of
+        # delivery jitter (a loaded machine) is allowed on top of the rounding.
         expected = hz * (span_s + TIMEOUT_NS / 1e9)
-        assert abs(report["resends"] - expected) <= 2
+        assert abs(report["resends"] - expected) <= 2 + hz * 0.1
         # The last resend is within one timeout of the runner's last command, and not
         # earlier than one period before that timeout ran out: then it stopped,
         # although the bridge ran on for 2 s more.
