@@ -19,17 +19,17 @@ from mcap.reader import make_reader
 
 from hil.bus import (
     Attachment,
-    SessionError,
     ZenohConfig,
     ZenohTransport,
     encode_attachment,
-    free_loopback_port,
     topic_key,
 )
 from hil.bus.record import LOG_TIME_CLOCK, UNKNOWN_TYPE, LiveRecorder, key_expressions
 from hil.cli import main as hil_main
 from hil.log.reader import open_log
 from hil.msgs import DETECTION, TARGET_ESTIMATE, decode, encode, header, new
+
+from ..adapters.node_helpers import listening_peer
 
 DET_TOPIC = "/hil/detection"
 EST_TOPIC = "/hil/target_estimate"
@@ -49,17 +49,8 @@ def estimate(n: int) -> bytes:
 @pytest.fixture
 def publisher_side():
     """A peer listening on a free loopback port: ``(transport, port)``."""
-    for _ in range(5):
-        port = free_loopback_port()
-        try:
-            bus = ZenohTransport(ZenohConfig.loopback(port), node="test_publisher")
-        except SessionError:
-            continue
-        break
-    else:
-        raise RuntimeError("no free loopback port after 5 tries")
-    yield bus, port
-    bus.close()
+    with listening_peer("test_publisher") as pair:
+        yield pair
 
 
 def start_recorder(out: Path, port: int, *options: str) -> subprocess.Popen[str]:

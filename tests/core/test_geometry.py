@@ -230,12 +230,7 @@ def test_uncut_axes_say_along_which_axis_the_box_touches_no_border(box, axes):
     dv=st.floats(1, H),
     omega=st.floats(0, 60),
 )
-def test_a_box_uncut_along_both_axes_is_whole_and_one_without_a_centre_is_cut(
-    xmin, ymin, du, dv, omega
-):
+def test_a_box_uncut_along_both_axes_is_taken_whole(xmin, ymin, du, dv, omega):
     box = BBox(xmin, ymin, min(W, xmin + du), min(H, ymin + dv))
-    done = complete_cut_box(box, CAM, 2.0, omega)
     if all(uncut_axes(box, CAM, 2.0)):
-        assert done is box
-    if done is None:
-        assert not all(uncut_axes(box, CAM, 2.0))
+        assert complete_cut_box(box, CAM, 2.0, omega) is box
