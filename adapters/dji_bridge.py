@@ -310,9 +310,9 @@ def _lockstep(
     import json
 
     from hil import topics
-    from hil.bus.clock import CAMERA_FPS, tick_of, tick_time_ns
+    from hil.bus.clock import tick_of, tick_time_ns
     from hil.core.command import FlightControl
-    from hil.core.schedule import frame_stamp_ns, newest_frame_index
+    from hil.core.schedule import CAMERA_FPS, frame_stamp_ns, newest_frame_index
     from hil.msgs import encode, new
     from hil.record import uav_state_message
 

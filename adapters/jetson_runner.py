@@ -180,10 +180,12 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
 
     from hil import topics
     from hil.bus import LossCounter, Sample, ZenohTransport
-    from hil.bus.clock import CAMERA_FPS, is_decision_frame
+    from hil.bus.clock import is_decision_frame
+    from hil.capture import frame_from_message
     from hil.core.camera import profile_by_name
     from hil.core.controller import Telemetry
     from hil.core.schedule import (
+        CAMERA_FPS,
         OfferedFrame,
         decision_period_ns,
         newest_frame_index,
@@ -278,13 +280,7 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
     ) -> int:
         """Step the pipeline on one frame, publish its outputs; return how many (digest)."""
         nonlocal frames, lost_target, rejected
-        if typename == topics.TOPIC_TYPES[topics.CAMERA_IMAGE_RAW]:
-            image = np.frombuffer(msg.data, dtype=np.uint8).reshape(
-                int(msg.height), int(msg.width), 3
-            )
-            frame = Frame(seq, stamp, telemetry, image=image)
-        else:
-            frame = Frame(seq, stamp, telemetry, format=str(msg.format), data=bytes(msg.data))
+        frame = frame_from_message(typename, msg, seq, stamp, telemetry, topics.CAMERA_IMAGE)
         result = pipeline.step(frame)
         transport = arrival_wall - published_wall
         first = result.timings[0].start_ns

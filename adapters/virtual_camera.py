@@ -1,10 +1,11 @@
 """Virtual camera: renders the UAV state it receives and publishes the frames.
 
-Subscribes ``/uav/state``; renders the newest state with `hil.sim.render.Renderer`
-(never a stale one when a newer one waits; one slot, no queue). Frame ``n`` is the
-state with ``frame_seq = n``: it is stamped with that state's stamp (its capture
-stamp, stream time) and drawn with the render noise of `hil.land.frame_rng`, so it
-has the pixels that ``hil land`` renders for frame ``n`` of the same state. The
+Subscribes ``/uav/state``; renders the newest state with `hil.capture.SceneCamera`,
+the capture path ``hil land`` uses (never a stale state when a newer one waits; one
+slot, no queue). Frame ``n`` is the state with ``frame_seq = n``: it is stamped with
+that state's stamp (its capture stamp, stream time) and drawn with the render noise
+of `hil.capture.frame_rng`, so it has the pixels that ``hil land`` renders for frame
+``n`` of the same state. The
 platform is scenery: a function of the scenario, seed and time, so the camera
 integrates it itself (the same `hil.sim.world.World` streams as the bridge's).
 
@@ -279,22 +280,19 @@ def _render(config: CameraConfig, stop: threading.Event | None) -> int:
     from hil import topics
     from hil.bus import Attachment, Sample, ZenohTransport
     from hil.bus.clock import is_decision_frame
+    from hil.capture import SceneCamera, camera_info_message, frame_message
     from hil.core.camera import profile_by_name
     from hil.core.controller import Telemetry
-    from hil.land import SCENERY_SEED, frame_rng
     from hil.msgs import decode, encode, stamp_ns
-    from hil.pipeline import Frame
-    from hil.record import camera_info_message, frame_message
-    from hil.sim.codec import encode_frame
-    from hil.sim.render import PlatformPose, Renderer
     from hil.sim.scenario import load_scenario
+    from hil.sim.target_box import PlatformPose
     from hil.sim.world import World
 
     scenario = load_scenario(config.node.scenario)
     seed = scenario.seed if config.node.seed is None else config.node.seed
     quality = scenario.render.jpeg_quality if config.jpeg_quality is None else config.jpeg_quality
     profile = profile_by_name(scenario.camera_profile)
-    renderer = Renderer(profile, scenario.render, SCENERY_SEED)
+    camera = SceneCamera(profile, scenario.render, seed, quality)
     scenery = World(scenario, seed)  # only its platform is used
     state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
     image_topic = topics.CAMERA_IMAGE if quality > 0 else topics.CAMERA_IMAGE_RAW
@@ -335,18 +333,15 @@ def _render(config: CameraConfig, stop: threading.Event | None) -> int:
             scenery.advance_to(stamp)
             platform = scenery.state.platform
             pos = msg.position
-            image = renderer.render(
+            frame = camera.capture(
+                seq,
+                stamp,
                 (float(pos.x), float(pos.y), float(pos.z)),
                 float(msg.yaw_deg),
                 float(msg.gimbal_pitch_deg),
                 PlatformPose(platform.x, platform.y, platform.heading_deg),
-                frame_rng(seed, seq),
+                no_telemetry,
             )
-            if quality > 0:
-                fmt, data = encode_frame(image, quality)
-                frame = Frame(seq, stamp, no_telemetry, format=fmt, data=data)
-            else:
-                frame = Frame(seq, stamp, no_telemetry, image=image)
             _, typename, fmsg = frame_message(frame)
             cdr = encode(fmsg, typename)
             info = encode(camera_info_message(profile, stamp), info_type)
@@ -391,8 +386,8 @@ class _SourceFrame:
 def _profile_info(profile: CameraProfile, stamp_ns: int) -> bytes:
     """CDR of the ``CameraInfo`` of a pinhole profile at a stamp."""
     from hil import topics
+    from hil.capture import camera_info_message
     from hil.msgs import encode
-    from hil.record import camera_info_message
 
     info_type = topics.TOPIC_TYPES[topics.CAMERA_INFO]
     return encode(camera_info_message(profile, stamp_ns), info_type)
@@ -563,11 +558,9 @@ class _VideoSource:
         """Yield the file's frames, frame ``i`` stamped ``i / fps``; again with ``loop``."""
         import numpy as np
 
+        from hil.capture import frame_message, frame_of_image
         from hil.core.controller import Telemetry
         from hil.msgs import encode
-        from hil.pipeline import Frame
-        from hil.record import frame_message
-        from hil.sim.codec import encode_frame
 
         cv2 = _cv2()
         no_telemetry = Telemetry(height_m=0.0, gimbal_pitch_deg=0.0)
@@ -582,11 +575,7 @@ class _VideoSource:
                         image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
                     image = np.ascontiguousarray(image[:, :, :3], dtype=np.uint8)
                     stamp = round(index * 1e9 / self.fps)
-                    if self.quality > 0:
-                        fmt, data = encode_frame(image, self.quality)
-                        frame = Frame(index, stamp, no_telemetry, format=fmt, data=data)
-                    else:
-                        frame = Frame(index, stamp, no_telemetry, image=image)
+                    frame = frame_of_image(index, stamp, no_telemetry, image, self.quality)
                     _, typename, msg = frame_message(frame)
                     yield _SourceFrame(
                         stamp, stamp, encode(msg, typename), _profile_info(self.profile, stamp)

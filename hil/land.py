@@ -1,22 +1,13 @@
 """One closed-loop landing, in process, one thread, deterministic.
 
-The loop (DESIGN §1, §5): the simulated camera captures at 30 FPS; every 125 ms the
-pipeline takes the newest frame, and its commands reach the simulated DJI flight
-controller at that decision tick. In process only the frames that the pipeline
-takes are rendered: a skipped frame would be rendered and dropped unseen, so
-leaving it out changes no output and saves most of the rendering time. With
-``[render] jpeg_quality`` 1-100 frames go through the same JPEG encode and decode
-that they get on the wire, so the in-process run and a run over Zenoh see the same
-pixels; with 0 (the default) they travel raw, as on a ``sensor_msgs/Image`` topic.
-
-Random streams: the wind and the platform draw from their own children of the
-scenario seed (`hil.sim.world.stream_rng`), and each camera frame's render noise
-from a child of the render stream keyed by the frame's index (`frame_rng`), so that
-neither the render options nor rendering more frames moves any other draw. The scenery
-(ground texture and the sensor-noise tile) uses the fixed `SCENERY_SEED`: every
-run flies over the same ground, the texture is built once per process, and the
-noise still differs per seed through the per-frame offsets drawn from the render
-stream.
+The loop (docs/architecture.md §1, §5): the simulated camera captures at 30 FPS;
+every 125 ms the pipeline takes the newest frame, and its commands reach the
+simulated DJI flight controller at that decision tick. In process only the frames
+that the pipeline takes are rendered: a skipped frame would be rendered and dropped
+unseen, so leaving it out changes no output and saves most of the rendering time.
+Frames are made by the one capture path, `hil.capture.SceneCamera` (render, then the
+JPEG round trip when the scenario sets a quality), so the in-process run and a run
+over Zenoh see the same pixels. The frame timing is `hil.core.schedule`'s.
 """
 
 from __future__ import annotations
@@ -26,38 +17,32 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
-import numpy as np
-
 from hil import __version__
+from hil.capture import SceneCamera
 from hil.core.camera import profile_by_name
 from hil.core.command import ActionMapping
-from hil.core.controller import ControllerParams, Phase, Telemetry
-from hil.core.schedule import decision_period_ns, frame_stamp_ns, newest_frame_index
+from hil.core.controller import ControllerParams, Phase
+from hil.core.schedule import (
+    CAMERA_FPS,
+    PROCESSED_FPS,
+    decision_period_ns,
+    frame_stamp_ns,
+    newest_frame_index,
+)
 from hil.detect.hsv import HsvDetector
 from hil.detect.protocol import Detector
 from hil.outputs import Digest
 from hil.pipeline import Frame, Pipeline, StepResult
 from hil.policy.baseline import BaselinePolicy
 from hil.policy.protocol import Policy
-from hil.sim.codec import encode_frame
-from hil.sim.render import PlatformPose, Renderer
 from hil.sim.scenario import Scenario
-from hil.sim.world import STREAM_RENDER, World, WorldState
+from hil.sim.world import World, WorldState
 
 __all__ = [
-    "CAMERA_FPS",
-    "PROCESSED_FPS",
-    "SCENERY_SEED",
     "LandingResult",
     "controller_params",
-    "frame_rng",
     "run_landing",
 ]
-
-CAMERA_FPS = 30
-#: Seed of the renderer's scenery (ground texture, noise tile), the same for every run.
-SCENERY_SEED = 0
-PROCESSED_FPS = 8
 
 
 @dataclass(frozen=True, slots=True)
@@ -114,15 +99,6 @@ class LandingResult:
         return out
 
 
-def frame_rng(seed: int, index: int) -> np.random.Generator:
-    """The render-noise generator of camera frame ``index``.
-
-    One child of the seed's render stream per frame, so that a frame's noise does
-    not depend on which other frames were rendered.
-    """
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(STREAM_RENDER, index)))
-
-
 def controller_params(scenario: Scenario, geometry: str = "linear") -> ControllerParams:
     """The controller constants for a scenario (its commanded speed)."""
     return ControllerParams(
@@ -164,8 +140,8 @@ def run_landing(
     seed = scenario.seed if seed is None else seed
     policy = policy if policy is not None else BaselinePolicy()
     profile = profile_by_name(scenario.camera_profile)
-    world = World(scenario, seed)
-    renderer = Renderer(profile, scenario.render, SCENERY_SEED)
+    world = World(scenario, seed, camera_fps=CAMERA_FPS)
+    camera = SceneCamera(profile, scenario.render, seed)
     pipeline = Pipeline(
         detector if detector is not None else HsvDetector(),
         policy,
@@ -177,28 +153,6 @@ def run_landing(
     timeout_ns = scenario.timeout_ns
     frames = lost = rejected = 0
     k = 0
-    quality = scenario.render.jpeg_quality
-
-    def capture(index: int, stamp: int, state: WorldState) -> Frame:
-        """Render camera frame ``index`` from the world at its capture stamp."""
-        uav, gimbal, platform = state.uav, state.gimbal, state.platform
-        image = renderer.render(
-            (uav.x, uav.y, uav.z),
-            uav.yaw_deg,
-            gimbal.pitch_deg,
-            PlatformPose(platform.x, platform.y, platform.heading_deg),
-            frame_rng(seed, index),
-        )
-        telemetry = Telemetry(
-            height_m=uav.z,
-            gimbal_pitch_deg=gimbal.pitch_deg,
-            yaw_deg=uav.yaw_deg,
-            velocity_mps=(uav.vx, uav.vy),
-        )
-        if quality > 0:
-            fmt, data = encode_frame(image, quality)
-            return Frame(index, stamp, telemetry, format=fmt, data=data)
-        return Frame(index, stamp, telemetry, image=image)
 
     last_index = -1
     touched = False
@@ -214,7 +168,7 @@ def run_landing(
                 break
             if n == index or on_camera is not None:
                 state = world.state
-                shot = capture(n, frame_stamp_ns(n, CAMERA_FPS), state)
+                shot = camera.capture_state(n, frame_stamp_ns(n, CAMERA_FPS), state)
                 if on_camera is not None:
                     on_camera(shot, state)
                 if n == index:

@@ -21,6 +21,7 @@ from __future__ import annotations
 from typing import Any, Protocol
 
 from hil import __version__, topics
+from hil.capture import IMAGE_FRAME_ID, camera_info_message, frame_message
 from hil.core.camera import CameraProfile
 from hil.msgs.cdr import encode, header, new
 from hil.msgs.typestore import POINT2, POINTS_ANNOTATION, TEXT_ANNOTATION
@@ -32,13 +33,9 @@ __all__ = [
     "LandingRecorder",
     "MessageSink",
     "annotation_message",
-    "camera_info_message",
-    "frame_message",
     "recording_metadata",
     "uav_state_message",
 ]
-
-_IMAGE_FRAME_ID = "camera_optical"
 
 
 class MessageSink(Protocol):
@@ -49,44 +46,6 @@ class MessageSink(Protocol):
     ) -> None:
         """Write one CDR message."""
         ...
-
-
-def frame_message(frame: Frame) -> tuple[str, str, Any]:
-    """The camera frame as the pipeline received it: raw Image or CompressedImage."""
-    hdr = header(frame.stamp_ns, _IMAGE_FRAME_ID)
-    if frame.image is not None:
-        h, w = frame.image.shape[:2]
-        msg = new(
-            topics.TOPIC_TYPES[topics.CAMERA_IMAGE_RAW],
-            header=hdr,
-            height=h,
-            width=w,
-            encoding="bgr8",
-            is_bigendian=0,
-            step=3 * w,
-            data=frame.image.tobytes(),
-        )
-        return topics.CAMERA_IMAGE_RAW, topics.TOPIC_TYPES[topics.CAMERA_IMAGE_RAW], msg
-    msg = new(
-        topics.TOPIC_TYPES[topics.CAMERA_IMAGE], header=hdr, format=frame.format, data=frame.data
-    )
-    return topics.CAMERA_IMAGE, topics.TOPIC_TYPES[topics.CAMERA_IMAGE], msg
-
-
-def camera_info_message(profile: CameraProfile, stamp_ns: int) -> Any:
-    """``sensor_msgs/msg/CameraInfo`` of an ideal pinhole profile (no distortion)."""
-    fx, fy, cx, cy = profile.fx, profile.fy, profile.cx, profile.cy
-    return new(
-        topics.TOPIC_TYPES[topics.CAMERA_INFO],
-        header=header(stamp_ns, _IMAGE_FRAME_ID),
-        height=profile.height,
-        width=profile.width,
-        distortion_model="plumb_bob",
-        d=[0.0] * 5,
-        k=[fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
-        r=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        p=[fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
-    )
 
 
 def uav_state_message(state: WorldState, frame_seq: int, stamp_ns: int) -> Any:
@@ -111,7 +70,7 @@ def uav_state_message(state: WorldState, frame_seq: int, stamp_ns: int) -> Any:
 def annotation_message(result: StepResult) -> Any:
     """A Foxglove box (and label) over the detection, for the image panel."""
     det = result.detection
-    stamp = header(result.stamp_ns, _IMAGE_FRAME_ID).stamp
+    stamp = header(result.stamp_ns, IMAGE_FRAME_ID).stamp
     points = []
     texts = []
     if det.found:

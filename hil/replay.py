@@ -31,10 +31,10 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 from hil import topics
+from hil.capture import FrameMessageError, frame_from_message
 from hil.core.camera import PROFILES, profile_by_name
 from hil.core.command import ActionMapping
 from hil.core.controller import ControllerParams, Telemetry
@@ -166,29 +166,14 @@ def _first_difference(a: Any, b: Any, prefix: str = "") -> tuple[str, object, ob
 
 
 def _frame_from(msg: LogMessage, telemetry: Telemetry, seq: int) -> Frame:
-    """Build the pipeline's `Frame` from a camera message."""
+    """Build the pipeline's `Frame` from a camera message (`hil.capture`)."""
     decoded = msg.decode()
-    stamp = stamp_ns(decoded.header)
-    if msg.typename == "sensor_msgs/msg/Image":
-        enc = decoded.encoding.lower()
-        channels = {"bgr8": 3, "rgb8": 3, "mono8": 1}.get(enc)
-        if channels is None:
-            raise ReplayError(
-                f"{msg.topic}: image encoding {decoded.encoding!r} is not one of bgr8, rgb8, mono8"
-            )
-        buf = np.asarray(decoded.data, dtype=np.uint8)
-        if decoded.step < decoded.width * channels or buf.size != decoded.height * decoded.step:
-            raise ReplayError(
-                f"{msg.topic}: image of {buf.size} bytes does not hold "
-                f"{decoded.height} rows of step {decoded.step} ({decoded.width} x {enc})"
-            )
-        img = buf.reshape(decoded.height, decoded.step)[:, : decoded.width * channels]
-        img = img.reshape(decoded.height, decoded.width, channels)
-        if enc != "bgr8":
-            code = cv2.COLOR_RGB2BGR if enc == "rgb8" else cv2.COLOR_GRAY2BGR
-            img = np.asarray(cv2.cvtColor(img, code), dtype=np.uint8)
-        return Frame(seq, stamp, telemetry, image=np.ascontiguousarray(img))
-    return Frame(seq, stamp, telemetry, format=decoded.format, data=bytes(decoded.data))
+    try:
+        return frame_from_message(
+            msg.typename, decoded, seq, stamp_ns(decoded.header), telemetry, msg.topic
+        )
+    except FrameMessageError as exc:
+        raise ReplayError(str(exc)) from None
 
 
 def _telemetry_of(decoded: Any) -> Telemetry:

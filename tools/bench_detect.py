@@ -26,8 +26,9 @@ import numpy as np
 from hil.core.camera import MAVIC_AIR_LIVE, ground_point_of_pixel
 from hil.detect import HsvDetector
 from hil.sim.codec import decode_frame, encode_frame
-from hil.sim.render import PlatformPose, Renderer, render_target_bbox
+from hil.sim.render import Renderer
 from hil.sim.render_options import RenderOptions
+from hil.sim.target_box import PlatformPose, render_target_bbox
 
 PROFILE = MAVIC_AIR_LIVE
 

@@ -49,15 +49,16 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from hil.capture import SCENERY_SEED
 from hil.core.camera import MAVIC_AIR_LIVE, ground_point_of_pixel
 from hil.detect import HsvDetector, HsvParams
-from hil.land import SCENERY_SEED
-from hil.learn.detection import DetectionModel, apply_detection_model_batch
+from hil.learn.detection import DetectionModel, apply_detection_model
 from hil.learn.detection_config import DEFAULT_DETECTION_MODEL_PATH, write_detection_model
 from hil.sim.codec import decode_frame, encode_frame
-from hil.sim.render import PlatformPose, Renderer, render_target_bbox
+from hil.sim.render import Renderer
 from hil.sim.render_options import RenderOptions
 from hil.sim.scenario import builtin_scenarios, load_scenario
+from hil.sim.target_box import PlatformPose, render_target_bbox
 
 PROFILE = MAVIC_AIR_LIVE
 W, H = PROFILE.width, PROFILE.height
@@ -428,13 +429,28 @@ def _on_border(t: FloatArray) -> BoolArray:
     )
 
 
+def _predict(
+    model: DetectionModel, truth: FloatArray, heights: FloatArray, rng: np.random.Generator
+) -> tuple[FloatArray, BoolArray]:
+    """The model's boxes (zeros where it misses) and hits for each true box in turn."""
+    det = np.zeros_like(truth)
+    found = np.zeros(len(truth), np.bool_)
+    for k, (row, h) in enumerate(zip(truth.tolist(), heights.tolist(), strict=True)):
+        box = None if any(math.isnan(v) for v in row) else (row[0], row[1], row[2], row[3])
+        got = apply_detection_model(model, box, h, rng, W, H)
+        if got is not None:
+            det[k] = (got.xmin, got.ymin, got.xmax, got.ymax)
+            found[k] = True
+    return det, found
+
+
 def report(m: Measurements, sets: list[tuple[str, RenderOptions]], f: Fit, seed: int) -> None:
     """Print the measurement tables beside the model's prediction on the same boxes."""
     model = f.model
     rng = np.random.default_rng([seed, 1])
     reps = PREDICT_REPEATS
     t_truth, t_h = np.tile(m.truth, (reps, 1)), np.tile(m.height_m, reps)
-    p_det, p_found = apply_detection_model_batch(model, t_truth, t_h, rng, W, H)
+    p_det, p_found = _predict(model, t_truth, t_h, rng)
     meas = _Side(m.truth, m.height_m, m.found, m.det)
     pred = _Side(t_truth, t_h, p_found, p_det)
 

@@ -22,7 +22,7 @@ the three node processes with this protocol over Zenoh:
      touchdown report on ``/hil/touchdown`` and acks ``end`` with that report instead.
   2. ``virtual_camera``: renders each *decision frame* (`is_decision_frame`: the newest
      frame at some tick; the frames ``hil land`` renders) from the state it receives,
-     with ``hil.land.frame_rng(seed, n)``, encoded as in process, publishes it, acks
+     with ``hil.capture.frame_rng(seed, n)``, encoded as in process, publishes it, acks
      ``frame`` (frame ``n``). Other states are not rendered (they change no output).
   3. ``jetson_runner``: once it holds the bridge's ``advanced`` ack for tick ``k``,
      frame ``n_k`` and state ``n_k``, steps the pipeline on that frame with that
@@ -62,18 +62,22 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from hil import topics
-from hil.core.schedule import decision_period_ns, frame_stamp_ns, newest_frame_index
+from hil.core.schedule import (
+    CAMERA_FPS,
+    PROCESSED_FPS,
+    decision_period_ns,
+    frame_stamp_ns,
+    newest_frame_index,
+)
 from hil.msgs import CLOCK, decode, encode, new, time_msg, time_ns
 
 __all__ = [
     "ACK_KINDS",
     "ACK_TOPIC",
     "ACK_TYPE",
-    "CAMERA_FPS",
     "CLOCK_TOPIC",
     "CLOCK_TYPE",
     "LAUNCHER_NODE",
-    "PROCESSED_FPS",
     "SUBSCRIBERS",
     "Ack",
     "AckBoard",
@@ -97,8 +101,6 @@ ACK_TYPE = "std_msgs/msg/String"
 #: The launcher's ROS 2 node name.
 LAUNCHER_NODE = "hil_up"
 #: Camera frame rate and processed frame rate of the lockstep schedule (as ``hil land``).
-CAMERA_FPS = 30
-PROCESSED_FPS = 8
 #: The acknowledgement kinds, in the order they occur within a tick.
 ACK_KINDS = ("ready", "advanced", "frame", "step", "applied", "end")
 

@@ -15,7 +15,9 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 __all__ = [
+    "CAMERA_FPS",
     "NS_PER_S",
+    "PROCESSED_FPS",
     "OfferedFrame",
     "SchedulerState",
     "decision_period_ns",
@@ -26,6 +28,10 @@ __all__ = [
 ]
 
 NS_PER_S = 1_000_000_000
+#: The Mavic Air's live view: 30 frames per second.
+CAMERA_FPS = 30
+#: The controller's processing rate (the paper's): 8 frames per second, one per 125 ms.
+PROCESSED_FPS = 8
 
 
 def frame_stamp_ns(index: int, fps: int) -> int:

@@ -7,27 +7,25 @@ pure Python controller), detection model, 8 FPS decisions on the newest 30 FPS
 frame, reward over the span of an agent decision, the agent asked only in phase
 ``TRACKING``, the end at the handover to the final stage or at touchdown
 (``EnvConfig.episode_end``, terminated) or at the scenario's timeout (truncated).
-What is batched is the physics (`hil.learn.batch_world.BatchWorld`), the target's
-true image box (`true_bboxes`, the renderer's projection vectorised) and the
-detection model (`hil.learn.detection.apply_detection_model_batch`).
+It runs the same model code as `LandingEnv` and `hil land`: the world is
+`hil.sim.world` (a `hil.learn.batch_world.BatchWorld` is N of them), the target's
+true box is `hil.sim.target_box.render_target_bbox`, the detection model
+`hil.learn.detection.apply_detection_model` and the reward inputs
+`hil.learn.env.reward_inputs`. What the batch saves is the per-step overhead of N
+separate environments, and the agent sees all N at once.
 
 World ``i`` has its own generator, seeded like the ``i``-th environment of
 ``gymnasium.vector.SyncVectorEnv`` (``reset(seed=s)`` seeds it with ``s + i``),
 drawing what `LandingEnv.reset` draws (scenario, scenario seed, detection seed), and
 its detection noise comes from its own stream. So world ``i`` flies the landing a
 `LandingEnv` seeded ``s + i`` flies under the same actions, whatever the other worlds
-do: the physics is bit-identical to `hil.sim.world.World` (see
-`hil.learn.batch_world`), the detection model's arithmetic is the same operation by
-operation, and the true box equals `render_target_bbox` to about 1e-12 pixel (float
-summation order), which the detector's pixel grid absorbs. The tests check episodes
-against `LandingEnv` to a tolerance; in practice they are identical.
+do, bit for bit: it is the same code on the same state. The tests check episodes
+against `LandingEnv`.
 
 Rounds: a `step` applies every world's action, then flies rounds of one decision per
 world that is not yet waiting for the agent, until none is left; a world losing the
 target or in the final stage flies many decisions in one step, so the last rounds
-hold few worlds. When fewer than ``scalar_below`` worlds are in a round, the world
-and the detection run per world on plain floats, where numpy's per-call cost would
-dominate.
+hold few worlds.
 
 Autoreset: ``AutoresetMode.SAME_STEP`` (``metadata["autoreset_mode"]``), what
 stable-baselines3 expects: a world that ends is reset within the same `step`; the
@@ -46,10 +44,9 @@ dicts with ``terminal_observation`` and ``TimeLimit.truncated``).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
-from typing import Any, cast
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -60,7 +57,7 @@ from numpy.typing import NDArray
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
-from hil.core.camera import CameraProfile, profile_by_name
+from hil.core.camera import profile_by_name
 from hil.core.command import Action, ActionMapping, FlightControl, GimbalCommand
 from hil.core.controller import (
     ControllerInput,
@@ -73,146 +70,27 @@ from hil.core.controller import (
 )
 from hil.core.geometry import BBox
 from hil.core.observation import OBSERVATION_KINDS
-from hil.core.schedule import decision_period_ns
-from hil.core.tracking import world_to_body
+from hil.core.schedule import (
+    CAMERA_FPS,
+    NS_PER_S,
+    PROCESSED_FPS,
+    decision_period_ns,
+    frame_stamp_ns,
+)
 from hil.learn.batch_world import BatchWorld
-from hil.learn.detection import DetectionModel, apply_detection_model_batch, detect_with_draws
-from hil.learn.env import OBS_LIMIT, TRAIN_SEED_BASE, EnvConfig
+from hil.learn.detection import DetectionModel, apply_detection_model
+from hil.learn.env import OBS_LIMIT, TRAIN_SEED_BASE, EnvConfig, reward_inputs
 from hil.learn.reward import Reward, RewardInputs, load_reward
-from hil.sim.platform import TARGET_SIZE_M
-from hil.sim.render import MIN_CAMERA_HEIGHT_M, PlatformPose, render_target_bbox
 from hil.sim.scenario import Scenario, load_scenario
-from hil.sim.world import Touchdown
+from hil.sim.target_box import PlatformPose, render_target_bbox
 
-__all__ = ["BatchLandingEnv", "SB3VecEnv", "true_bbox_one", "true_bboxes"]
+__all__ = ["BatchLandingEnv", "SB3VecEnv"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-_CAMERA_FPS = 30
-_PROCESSED_FPS = 8
-_NS = 1_000_000_000
-#: `hil.sim.render`'s near plane: a target corner nearer than this needs clipping.
-_NEAR_M = 0.01
-_HALF = TARGET_SIZE_M / 2.0
 #: The phases after the network's handover, as `hil.learn.env`.
 _FINAL_PHASES = (Phase.FINAL_PAUSE, Phase.FINAL_DESCENT, Phase.LANDING)
-#: The target's corners in platform coordinates, in `hil.sim.render`'s order.
-_CORNERS = ((-_HALF, -_HALF), (_HALF, -_HALF), (_HALF, _HALF), (-_HALF, _HALF))
-_CORNERS_A = np.array([a for a, _ in _CORNERS])
-_CORNERS_B = np.array([b for _, b in _CORNERS])
-
-
-# --- the true box, vectorised ----------------------------------------------------------
-
-
-def true_bboxes(profile: CameraProfile, cameras: FloatArray, platforms: FloatArray) -> FloatArray:
-    """`hil.sim.render.render_target_bbox` for many views at once.
-
-    The four corners are projected through the pinhole camera and the box of the
-    target's part inside the image is taken from the corners inside it, the rim
-    crossings and the image corners inside the target. Views the near plane cuts,
-    targets under a square pixel and slivers (a box under 1e-6 square pixel) go
-    through `render_target_bbox` itself.
-
-    Args:
-        profile: The camera.
-        cameras: (m, 5) camera x, y, z, yaw (degrees CCW from +x), gimbal pitch.
-        platforms: (m, 3) platform x, y, heading (degrees).
-
-    Returns:
-        (m, 4) boxes ``(xmin, ymin, xmax, ymax)``; a row of NaN where no part of the
-        target is in the image. Equal to `render_target_bbox` to about 1e-12 pixel.
-    """
-    m = len(cameras)
-    out = np.full((m, 4), np.nan)
-    if m == 0:
-        return out
-    x, y = cameras[:, 0], cameras[:, 1]
-    z = np.maximum(cameras[:, 2], MIN_CAMERA_HEIGHT_M)
-    pitch = np.minimum(0.0, np.maximum(-90.0, cameras[:, 4]))
-    h = np.radians(platforms[:, 2])
-    c, s = np.cos(h)[:, None], np.sin(h)[:, None]
-    wx = platforms[:, 0:1] + c * _CORNERS_A - s * _CORNERS_B
-    wy = platforms[:, 1:2] + s * _CORNERS_A + c * _CORNERS_B
-    psi = np.radians(cameras[:, 3])
-    p = np.radians(pitch)
-    cpsi, spsi = np.cos(psi)[:, None], np.sin(psi)[:, None]
-    cp, sp = np.cos(p)[:, None], np.sin(p)[:, None]
-    rx, ry, rz = wx - x[:, None], wy - y[:, None], -z[:, None]
-    cam_x = rx * spsi - ry * cpsi
-    cam_y = sp * (rx * cpsi + ry * spsi) - cp * rz
-    depth = cp * (rx * cpsi + ry * spsi) + sp * rz
-    near = np.any(depth < _NEAR_M, axis=1)
-    safe = np.where(np.abs(depth) < 1e-12, 1e-12, depth)
-    u = profile.fx * cam_x / safe + profile.cx
-    v = profile.fy * cam_y / safe + profile.cy
-    width, height = float(profile.width), float(profile.height)
-    boxes = _clipped_box(u, v, width, height)
-    # Where the scalar code's area test could drop the box, let it decide.
-    thin = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]) < 1e-6
-    area = 0.5 * np.abs(np.sum(u * np.roll(v, -1, axis=1) - v * np.roll(u, -1, axis=1), axis=1))
-    exact = near | (area < 1.0) | (np.isfinite(boxes[:, 0]) & thin)
-    ok = ~exact
-    out[ok] = boxes[ok]
-    for k in np.flatnonzero(exact).tolist():
-        box = render_target_bbox(
-            profile,
-            (float(cameras[k, 0]), float(cameras[k, 1]), float(cameras[k, 2])),
-            float(cameras[k, 3]),
-            float(cameras[k, 4]),
-            PlatformPose(float(platforms[k, 0]), float(platforms[k, 1]), float(platforms[k, 2])),
-        )
-        if box is not None:
-            out[k] = box
-    return out
-
-
-def _clipped_box(u: FloatArray, v: FloatArray, width: float, height: float) -> FloatArray:
-    """Box of (convex quad ∩ image) per row; NaN where they do not meet."""
-    m = len(u)
-    eps = 1e-9
-    inside = (u >= -eps) & (u <= width + eps) & (v >= -eps) & (v <= height + eps)
-    cand_u = [np.where(inside, u, np.nan)]
-    cand_v = [np.where(inside, v, np.nan)]
-    all_in = inside.all(axis=1)
-    if not all_in.all():
-        pu, pv = u, v
-        qu, qv = np.roll(u, -1, axis=1), np.roll(v, -1, axis=1)
-        du, dv = qu - pu, qv - pv
-        with np.errstate(divide="ignore", invalid="ignore"):
-            for bound in (0.0, width):  # crossings of the left and right rims
-                t = (bound - pu) / du
-                cv = pv + t * dv
-                ok = (du != 0.0) & (t >= 0.0) & (t <= 1.0) & (cv >= -eps) & (cv <= height + eps)
-                cand_u.append(np.where(ok, bound, np.nan))
-                cand_v.append(np.where(ok, np.clip(cv, 0.0, height), np.nan))
-            for bound in (0.0, height):  # top and bottom
-                t = (bound - pv) / dv
-                cu = pu + t * du
-                ok = (dv != 0.0) & (t >= 0.0) & (t <= 1.0) & (cu >= -eps) & (cu <= width + eps)
-                cand_u.append(np.where(ok, np.clip(cu, 0.0, width), np.nan))
-                cand_v.append(np.where(ok, bound, np.nan))
-        # Image corners inside the quad (same side of every edge).
-        orient = np.sign(np.sum(pu * qv - qu * pv, axis=1))[:, None]
-        for ku, kv in ((0.0, 0.0), (width, 0.0), (width, height), (0.0, height)):
-            cross = du * (kv - pv) - dv * (ku - pu)
-            within = np.all(cross * orient >= 0.0, axis=1)[:, None]
-            cand_u.append(np.where(within, ku, np.nan))
-            cand_v.append(np.where(within, kv, np.nan))
-    cu_all = np.concatenate(cand_u, axis=1)
-    cv_all = np.concatenate(cand_v, axis=1)
-    out = np.full((m, 4), np.nan)
-    hit = np.any(np.isfinite(cu_all), axis=1)
-    if hit.any():
-        cu_h, cv_h = cu_all[hit], cv_all[hit]
-        out[hit] = np.column_stack(
-            [np.nanmin(cu_h, axis=1), np.nanmin(cv_h, axis=1),
-             np.nanmax(cu_h, axis=1), np.nanmax(cv_h, axis=1)]
-        )  # fmt: skip
-    # Vertices inside by a hair are on the rim.
-    clipped: FloatArray = np.clip(out, 0.0, np.array([width, height, width, height]))
-    return clipped
 
 
 def _constant(action: Action) -> Callable[[Sequence[float]], Action]:
@@ -222,157 +100,6 @@ def _constant(action: Action) -> Callable[[Sequence[float]], Action]:
         return action
 
     return act
-
-
-def true_bbox_one(
-    profile: CameraProfile, camera: Sequence[float], platform: Sequence[float]
-) -> tuple[float, float, float, float] | None:
-    """`true_bboxes` of one view with plain floats (cheaper for a handful of views).
-
-    Args:
-        profile: The camera.
-        camera: Camera x, y, z, yaw, gimbal pitch.
-        platform: Platform x, y, heading.
-
-    Returns:
-        The box, or None where no part of the target is in the image.
-    """
-    x, y, z, yaw, pitch = camera
-    px, py, ph = platform
-    z = max(z, MIN_CAMERA_HEIGHT_M)
-    pitch = min(0.0, max(-90.0, pitch))
-    h = math.radians(ph)
-    c, s = math.cos(h), math.sin(h)
-    psi, p = math.radians(yaw), math.radians(pitch)
-    cpsi, spsi, cp, sp = math.cos(psi), math.sin(psi), math.cos(p), math.sin(p)
-    fx, fy, cx, cy = profile.fx, profile.fy, profile.cx, profile.cy
-    us: list[float] = []
-    vs: list[float] = []
-    near = False
-    for a, b in _CORNERS:
-        rx = px + c * a - s * b - x
-        ry = py + s * a + c * b - y
-        ground = rx * cpsi + ry * spsi
-        depth = cp * ground - sp * z
-        if depth < _NEAR_M:
-            near = True
-            break
-        us.append(fx * (rx * spsi - ry * cpsi) / depth + cx)
-        vs.append(fy * (sp * ground + cp * z) / depth + cy)
-    width, height = float(profile.width), float(profile.height)
-    if not near:
-        area = 0.5 * abs(sum(us[k] * vs[k - 3] - vs[k] * us[k - 3] for k in range(4)))
-        if area >= 1.0:
-            if min(us) >= 0.0 and max(us) <= width and min(vs) >= 0.0 and max(vs) <= height:
-                return (min(us), min(vs), max(us), max(vs))
-            box = _clipped_box_one(us, vs, width, height)
-            if box is None:
-                return None
-            if (box[2] - box[0]) * (box[3] - box[1]) >= 1e-6:
-                return box
-    return render_target_bbox(
-        profile, (camera[0], camera[1], camera[2]), yaw, camera[4], PlatformPose(px, py, ph)
-    )
-
-
-def _clipped_box_one(
-    us: list[float], vs: list[float], width: float, height: float
-) -> tuple[float, float, float, float] | None:
-    """`_clipped_box` of one quad with plain floats."""
-    eps = 1e-9
-    cu: list[float] = []
-    cv: list[float] = []
-    for u, v in zip(us, vs, strict=True):
-        if -eps <= u <= width + eps and -eps <= v <= height + eps:
-            cu.append(u)
-            cv.append(v)
-    area2 = 0.0
-    for k in range(4):
-        pu, pv, qu, qv = us[k], vs[k], us[(k + 1) % 4], vs[(k + 1) % 4]
-        area2 += pu * qv - qu * pv
-        du, dv = qu - pu, qv - pv
-        if du != 0.0:
-            for bound in (0.0, width):
-                t = (bound - pu) / du
-                y = pv + t * dv
-                if 0.0 <= t <= 1.0 and -eps <= y <= height + eps:
-                    cu.append(bound)
-                    cv.append(min(max(y, 0.0), height))
-        if dv != 0.0:
-            for bound in (0.0, height):
-                t = (bound - pv) / dv
-                x = pu + t * du
-                if 0.0 <= t <= 1.0 and -eps <= x <= width + eps:
-                    cu.append(min(max(x, 0.0), width))
-                    cv.append(bound)
-    orient = math.copysign(1.0, area2) if area2 != 0.0 else 0.0
-    for ku, kv in ((0.0, 0.0), (width, 0.0), (width, height), (0.0, height)):
-        inside = True
-        for k in range(4):
-            pu, pv, qu, qv = us[k], vs[k], us[(k + 1) % 4], vs[(k + 1) % 4]
-            if ((qu - pu) * (kv - pv) - (qv - pv) * (ku - pu)) * orient < 0.0:
-                inside = False
-                break
-        if inside:
-            cu.append(ku)
-            cv.append(kv)
-    if not cu:
-        return None
-    return (
-        min(max(min(cu), 0.0), width),
-        min(max(min(cv), 0.0), height),
-        min(max(max(cu), 0.0), width),
-        min(max(max(cv), 0.0), height),
-    )
-
-
-class _PreDrawn:
-    """Stands in for a generator: hands `apply_detection_model_batch` per-world draws.
-
-    Each world draws its seven numbers from its own stream (as `LandingEnv` does),
-    so a world's noise does not depend on which other worlds decide with it.
-    """
-
-    def __init__(self, u: FloatArray, z: FloatArray) -> None:
-        self._u, self._z = u, z
-
-    def random(self, n: int) -> FloatArray:
-        assert n == len(self._u)
-        return self._u
-
-    def standard_normal(self, shape: tuple[int, int]) -> FloatArray:
-        assert shape == self._z.shape
-        return self._z
-
-
-# --- reward inputs, as hil.learn.env.reward_inputs -------------------------------------
-
-
-def _reward_inputs(
-    uav: Sequence[float], pose: Sequence[float], td: Touchdown | None
-) -> RewardInputs:
-    ux, uy, uz, yaw = uav[0], uav[1], uav[2], uav[6]
-    px, py, ph, pvx, pvy = pose
-    rel = (px - ux, py - uy)
-    horizontal = math.hypot(*rel)
-    forward, right = world_to_body(rel, yaw)
-    theta = math.degrees(math.atan2(right, forward)) if horizontal > 1e-6 else 0.0
-    if td is not None:
-        dx, dy = td.dx, td.dy
-    else:  # hil.sim.world.touchdown_of
-        hr = math.radians(ph)
-        c, s = math.cos(hr), math.sin(hr)
-        rx, ry = ux - px, uy - py
-        dx, dy = c * rx + s * ry, -s * rx + c * ry
-    return RewardInputs(
-        theta_deg=theta,
-        horizontal_m=horizontal,
-        height_m=uz,
-        over_target=abs(dx) <= _HALF and abs(dy) <= _HALF,
-        touched_down=td is not None,
-        inside_target=bool(td is not None and td.inside_target),
-        relative_speed_mps=0.0 if td is not None else math.hypot(uav[3] - pvx, uav[4] - pvy),
-    )
 
 
 @dataclass(slots=True)
@@ -395,8 +122,6 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
         config: What to simulate (as `LandingEnv`).
         n: Number of landings.
         detection: The detection model (default: the calibrated one shipped with hil).
-        scalar_below: Rounds with fewer worlds than this step the physics and the
-            detection per world on plain floats (`BatchWorld`'s ``scalar_below``).
     """
 
     metadata: dict[str, Any] = {  # noqa: RUF012 (Gymnasium's API)
@@ -409,8 +134,6 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
         config: EnvConfig,
         n: int,
         detection: DetectionModel | None = None,
-        *,
-        scalar_below: int = 32,
     ) -> None:
         if n < 1:
             raise ValueError(f"n={n!r}, expected >= 1")
@@ -441,12 +164,9 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
         self.single_action_space = gym.spaces.MultiDiscrete([3, 3, 3, 3])
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
-        self._period = decision_period_ns(_PROCESSED_FPS)
-        self._latency = round(config.latency_s * _CAMERA_FPS)
-        self._scalar_below = scalar_below
-        self.world = BatchWorld(
-            n, camera_fps=_CAMERA_FPS, frame_history=self._latency + 1, scalar_below=scalar_below
-        )
+        self._period = decision_period_ns(PROCESSED_FPS)
+        self._latency = round(config.latency_s * CAMERA_FPS)
+        self.world = BatchWorld(n, camera_fps=CAMERA_FPS, frame_history=self._latency + 1)
         self._rngs = [seeding.np_random(None)[0] for _ in range(n)]
         self._det_rngs = [np.random.default_rng(0) for _ in range(n)]
         self._index = [0] * n
@@ -672,13 +392,13 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
             these the ones that just handed over to the final stage.
         """
         world = self.world
-        newest = (_CAMERA_FPS * (t_dec + 1) - 1) // _NS
+        newest = (CAMERA_FPS * (t_dec + 1) - 1) // NS_PER_S
         frame = world.frames(rows, newest)
         captured = frame
         if self._latency:
             captured = world.frames(rows, np.maximum(newest - self._latency, 0))
         bboxes = self._detect(rows, captured)
-        frame_t = (newest * _NS) // _CAMERA_FPS
+        frame_t = (newest * NS_PER_S) // CAMERA_FPS
         frame_l = frame.tolist()
         t_l = frame_t.tolist()
         asked: list[int] = []
@@ -727,52 +447,18 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
 
     def _reward_inputs_now(self, rows: list[int]) -> list[RewardInputs]:
         """`hil.learn.env.reward_inputs` of the worlds now."""
-        idx = np.asarray(rows, np.int64)
-        uav = self.world.uav_columns()[idx].tolist()
-        poses = self.world.platform_pose(idx, with_velocity=True).tolist()
-        return [
-            _reward_inputs(uav[j], poses[j], self.world.touchdown(i)) for j, i in enumerate(rows)
-        ]
+        return [reward_inputs(self.world.state(i)) for i in rows]
 
     def _detect(self, rows: IntArray, captured: FloatArray) -> list[BBox | None]:
-        """Detected boxes of the captured frames (per camera profile)."""
-        m = len(rows)
-        if m < self._scalar_below:
-            out: list[BBox | None] = []
-            for j, i in enumerate(rows.tolist()):
-                rng = self._det_rngs[i]
-                u = rng.random()
-                z = rng.standard_normal(6).tolist()
-                prof = self._profiles[self._index[i]]
-                c = captured[j].tolist()
-                true = true_bbox_one(prof, (c[0], c[1], c[2], c[3], c[6]), (c[7], c[8], c[9]))
-                det = detect_with_draws(self.detection, true, c[2], u, z, prof.width, prof.height)
-                out.append(det)
-            return out
-        boxes = np.zeros((m, 4))
-        found = np.zeros(m, np.bool_)
-        u = np.empty(m)
-        z = np.empty((m, 6))
+        """Detected boxes of the captured frames: `hil.learn.env.LandingEnv`'s model."""
+        out: list[BBox | None] = []
         for j, i in enumerate(rows.tolist()):
+            prof = self._profiles[self._index[i]]
+            x, y, z, yaw, _, _, pitch, px, py, heading = captured[j].tolist()
+            true = render_target_bbox(prof, (x, y, z), yaw, pitch, PlatformPose(px, py, heading))
             rng = self._det_rngs[i]
-            u[j] = rng.random()
-            z[j] = rng.standard_normal(6)
-        profiles = [self._profiles[self._index[i]] for i in rows.tolist()]
-        groups: dict[str, list[int]] = {}
-        for j, prof in enumerate(profiles):
-            groups.setdefault(prof.name, []).append(j)
-        for members in groups.values():
-            sel = np.asarray(members, np.int64)
-            prof = profiles[members[0]]
-            cams = captured[sel][:, [0, 1, 2, 3, 6]]
-            trues = true_bboxes(prof, cams, captured[sel][:, 7:10])
-            draws = cast(np.random.Generator, _PreDrawn(u[sel], z[sel]))
-            got, ok = apply_detection_model_batch(
-                self.detection, trues, captured[sel, 2], draws, prof.width, prof.height
-            )
-            boxes[sel], found[sel] = got, ok
-        box_l, found_l = boxes.tolist(), found.tolist()
-        return [BBox(*box_l[j]) if found_l[j] else None for j in range(m)]
+            out.append(apply_detection_model(self.detection, true, z, rng, prof.width, prof.height))
+        return out
 
     def _arrive(
         self,
@@ -808,8 +494,8 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
         t_ns = int(self.world.t_ns[i])
         if terminated and td is not None:
             # LandingEnv's world stops at the first frame stamp after the touchdown.
-            n_first = (_CAMERA_FPS * td.t_ns - 1) // _NS + 1
-            t_ns = min(t_ns, (n_first * _NS) // _CAMERA_FPS)
+            n_first = (CAMERA_FPS * td.t_ns - 1) // NS_PER_S + 1
+            t_ns = min(t_ns, frame_stamp_ns(n_first, CAMERA_FPS))
         info: dict[str, Any] = {
             "t_s": t_ns / 1e9,
             "phase": self._ctrl[i].phase.name,

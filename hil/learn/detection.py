@@ -1,7 +1,7 @@
 """The detection model: what the HSV detector would report, without rendering a frame.
 
 The training environment does not render; it knows the exact image box of the red
-target (`hil.sim.render.render_target_bbox`, clipped to the image) and turns it into
+target (`hil.sim.target_box.render_target_bbox`, clipped to the image) and turns it into
 the box the rendered HSV pipeline would report, or a miss. The model is calibrated
 against that pipeline by ``tools/calibrate_detection.py`` (the shipped values are in
 ``hil/learn/detection_model.toml``), and reproduces what the measurement shows:
@@ -26,8 +26,8 @@ against that pipeline by ``tools/calibrate_detection.py`` (the shipped values ar
   reaches it).
 
 The model draws exactly seven numbers per box from the generator, whatever the box
-(one uniform, then six normals; for a batch of N, N uniforms then N x 6 normals),
-so that the stream stays aligned however many boxes were visible. Everything is in
+(one uniform, then six normals), so that the stream stays aligned however many
+boxes were visible. Everything is in
 pixels of the camera image, u right, v down, origin at the top-left corner
 (``docs/conventions.md``).
 """
@@ -50,7 +50,6 @@ __all__ = [
     "DetectionModel",
     "DetectionModelError",
     "apply_detection_model",
-    "apply_detection_model_batch",
     "detect_with_draws",
 ]
 
@@ -198,102 +197,6 @@ def _table(name: str, value: object, expected: str) -> tuple[float, ...]:
     return tuple(float(v) for v in value)
 
 
-def apply_detection_model_batch(
-    model: DetectionModel,
-    true_bboxes: NDArray[np.floating],
-    heights_m: NDArray[np.floating] | float,
-    rng: np.random.Generator,
-    width: int,
-    height: int,
-    present: BoolArray | None = None,
-) -> tuple[FloatArray, BoolArray]:
-    """Apply the model to N true boxes at once.
-
-    Args:
-        model: The detection model.
-        true_bboxes: (N, 4) true boxes ``(xmin, ymin, xmax, ymax)``, clipped to the
-            image (`hil.sim.render.render_target_bbox`); a row with a NaN is no target.
-        heights_m: (N,) camera heights above the platform, metres (or one for all).
-        rng: Source of the draws: `DRAWS_PER_BOX` per row, whatever the rows hold.
-        width: Image width, pixels.
-        height: Image height, pixels.
-        present: Optional (N,) mask of rows that hold a target (default: all rows
-            without NaN).
-
-    Returns:
-        ``(boxes, found)``: (N, 4) detected boxes, each with xmin < xmax and ymin <
-        ymax inside ``[0, width] x [0, height]`` where ``found``, and zeros where
-        not; and the (N,) mask of detections.
-
-    Raises:
-        ValueError: The arrays do not have the shapes above, or the image size is
-            not positive.
-    """
-    boxes = np.asarray(true_bboxes, dtype=np.float64)
-    if boxes.ndim != 2 or boxes.shape[1] != 4:
-        raise ValueError(f"true_bboxes has shape {boxes.shape}, expected (N, 4)")
-    n = boxes.shape[0]
-    h = np.broadcast_to(np.asarray(heights_m, dtype=np.float64), (n,))
-    if width < 1 or height < 1:
-        raise ValueError(f"image size {width}x{height}, expected positive")
-    ok = np.all(np.isfinite(boxes), axis=1) & np.isfinite(h)
-    if present is not None:
-        mask = np.asarray(present, dtype=np.bool_)
-        if mask.shape != (n,):
-            raise ValueError(f"present has shape {mask.shape}, expected ({n},)")
-        ok &= mask
-    # Draw first, always the same amount: the stream does not depend on the boxes.
-    u = rng.random(n)
-    z = rng.standard_normal((n, 6))
-    safe = np.where(ok[:, None], boxes, 0.0)
-    h = np.where(ok, np.maximum(h, 0.0), 0.0)
-
-    x0, y0, x1, y1 = safe[:, 0], safe[:, 1], safe[:, 2], safe[:, 3]
-    bw, bh = x1 - x0, y1 - y0
-    short = np.minimum(bw, bh)
-    long = np.maximum(bw, bh)
-    aspect = long / np.where(short > 0.0, short, 1.0)
-    detectable = ok & (short >= model.min_box_px) & (short > 0.0)
-
-    on_border = np.column_stack(
-        [
-            x0 <= _BORDER_EPS,
-            y0 <= _BORDER_EPS,
-            x1 >= width - _BORDER_EPS,
-            y1 >= height - _BORDER_EPS,
-        ]
-    )
-    truncated = np.any(on_border, axis=1)
-    p_height = np.interp(h, model.miss_heights_m, model.miss_rates)
-    p_aspect = np.interp(aspect, model.aspect_points, model.aspect_miss_rates)
-    p_trunc = np.interp(aspect, model.truncated_aspects, model.truncated_miss_rates)
-    p_miss = 1.0 - (1.0 - p_height) * (1.0 - p_aspect) * (1.0 - np.where(truncated, p_trunc, 0.0))
-
-    scale = np.where(long > model.coarse_above_px, model.coarse_factor, 1.0)
-    sigma = model.sigma_px + model.sigma_px_per_m * h
-    bias = model.bias_px + model.bias_px_per_m * h
-    rho = model.edge_corr
-    # Inward noise: a per-axis part shared by both edges, and a part of each edge.
-    common = np.column_stack([z[:, 0], z[:, 1], z[:, 0], z[:, 1]])
-    noise = math.sqrt(rho) * common + math.sqrt(1.0 - rho) * z[:, 2:6]
-    inward = scale[:, None] * (bias[:, None] + sigma[:, None] * noise)
-    out = safe + inward * np.array([1.0, 1.0, -1.0, -1.0])
-    if model.quantum_px > 0.0:
-        grid = (model.quantum_px * scale)[:, None]
-        out = np.floor(out / grid + 0.5) * grid
-    out = np.where(on_border, safe, out)  # a clipped edge is where the image ends
-    out = np.clip(out, 0.0, np.array([width, height, width, height], dtype=np.float64))
-
-    found = (
-        detectable
-        & (u >= p_miss)
-        & (out[:, 2] > out[:, 0])
-        & (out[:, 3] > out[:, 1])
-        & np.all(np.isfinite(out), axis=1)
-    )
-    return np.where(found[:, None], out, 0.0), found
-
-
 def apply_detection_model(
     model: DetectionModel,
     true_bbox: tuple[float, float, float, float] | None,
@@ -304,13 +207,15 @@ def apply_detection_model(
 ) -> BBox | None:
     """Apply the model to one true box: the box the detector reports, or a miss.
 
-    Gives exactly what `apply_detection_model_batch` gives for one row, from the
-    same draws, in plain Python floats (a few microseconds, not a hundred).
+    This and `detect_with_draws` are the one implementation of the model, used by
+    both training environments and by calibration; plain Python floats, a few
+    microseconds a box.
 
     Args:
         model: The detection model.
         true_bbox: The true box ``(xmin, ymin, xmax, ymax)`` clipped to the image
-            (`hil.sim.render.render_target_bbox`), or None when no target is in view.
+            (`hil.sim.target_box.render_target_bbox`), or None when no target is in
+            view.
         height_m: Camera height above the platform, metres.
         rng: Source of the draws (`DRAWS_PER_BOX`, also when ``true_bbox`` is None).
         width: Image width, pixels.
@@ -343,7 +248,7 @@ def detect_with_draws(
     width: int,
     height: int,
 ) -> BBox | None:
-    """`apply_detection_model` on given draws (the batched env's few-box path).
+    """`apply_detection_model` on given draws (the model itself; the caller draws).
 
     Args:
         model: The detection model.

@@ -47,27 +47,30 @@ from hil.core.controller import (
     ControllerParams,
     ControllerState,
     Phase,
-    Telemetry,
     controller_step,
     initial_state,
 )
 from hil.core.geometry import BBox
 from hil.core.observation import OBSERVATION_KINDS
-from hil.core.schedule import decision_period_ns, frame_stamp_ns, newest_frame_index
+from hil.core.schedule import (
+    CAMERA_FPS,
+    PROCESSED_FPS,
+    decision_period_ns,
+    frame_stamp_ns,
+    newest_frame_index,
+)
 from hil.core.tracking import world_to_body
 from hil.learn.detection import DetectionModel, apply_detection_model
 from hil.learn.reward import Reward, RewardInputs, load_reward
 from hil.sim.platform import TARGET_SIZE_M
-from hil.sim.render import PlatformPose, render_target_bbox
 from hil.sim.scenario import Scenario, load_scenario
-from hil.sim.world import World, WorldState, touchdown_of
+from hil.sim.target_box import PlatformPose, render_target_bbox
+from hil.sim.world import World, WorldState, telemetry_of, touchdown_of
 
 __all__ = ["OBS_LIMIT", "TRAIN_SEED_BASE", "EnvConfig", "LandingEnv", "reward_inputs"]
 
-_CAMERA_FPS = 30
 #: The phases after the network's handover (below the final-stage height).
 _FINAL_PHASES = (Phase.FINAL_PAUSE, Phase.FINAL_DESCENT, Phase.LANDING)
-_PROCESSED_FPS = 8
 #: Observations are far inside this box; it exists because Gymnasium wants one.
 OBS_LIMIT = 100.0
 #: Training seeds start here, clear of the 0-99 the benchmarks and suites fly.
@@ -140,16 +143,6 @@ def reward_inputs(state: WorldState) -> RewardInputs:
     )
 
 
-def _telemetry(state: WorldState) -> Telemetry:
-    uav = state.uav
-    return Telemetry(
-        height_m=uav.z,
-        gimbal_pitch_deg=state.gimbal.pitch_deg,
-        yaw_deg=uav.yaw_deg,
-        velocity_mps=(uav.vx, uav.vy),
-    )
-
-
 class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
     """Gymnasium environment over the render-free closed loop (module docstring).
 
@@ -177,8 +170,8 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
         self._obs_size = k
         self.observation_space = gym.spaces.Box(-OBS_LIMIT, OBS_LIMIT, (k,), np.float32)
         self.action_space = gym.spaces.MultiDiscrete([3, 3, 3, 3])
-        self._period = decision_period_ns(_PROCESSED_FPS)
-        self._latency_frames = round(self.config.latency_s * _CAMERA_FPS)
+        self._period = decision_period_ns(PROCESSED_FPS)
+        self._latency_frames = round(self.config.latency_s * CAMERA_FPS)
         # Set by reset().
         self._world: World | None = None
         self._scenario: Scenario = self._scenarios[0]
@@ -226,7 +219,7 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
             geometry=self.config.geometry,
             observation=self.config.observation,
         )
-        self._world = World(scenario, run_seed)
+        self._world = World(scenario, run_seed, camera_fps=CAMERA_FPS)
         self._ctrl = initial_state()
         self._frames.clear()
         self._last_index = -1
@@ -305,9 +298,9 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
         world = self._world
         assert world is not None
         t_decide = self._k * self._period
-        index = newest_frame_index(t_decide, _CAMERA_FPS)
+        index = newest_frame_index(t_decide, CAMERA_FPS)
         for n in range(self._last_index + 1, index + 1):
-            world.advance_to(frame_stamp_ns(n, _CAMERA_FPS))
+            world.advance_to(frame_stamp_ns(n, CAMERA_FPS))
             if world.touchdown is not None:
                 return None
             self._frames.append(world.state)
@@ -318,7 +311,7 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
         captured = self._frames[0]
         # The box is as old as the latency; the telemetry is the frame's own.
         frame = self._frames[-1]
-        return ControllerInput(frame.t_ns, self._detect(captured), _telemetry(frame))
+        return ControllerInput(frame.t_ns, self._detect(captured), telemetry_of(frame))
 
     def _run_to_agent(
         self,

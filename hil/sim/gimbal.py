@@ -30,9 +30,11 @@ from hil.core.command import GimbalCommand, GimbalMode
 __all__ = [
     "PITCH_MAX_DEG",
     "PITCH_MIN_DEG",
+    "GimbalAxis",
     "GimbalParams",
     "GimbalState",
     "apply_gimbal_command",
+    "gimbal_substep",
     "initial_gimbal_state",
     "step_gimbal",
 ]
@@ -135,6 +137,42 @@ def apply_gimbal_command(
     )
 
 
+#: The gimbal as the sub-step sees it: pitch, target pitch, SPEED rate, SPEED time left.
+GimbalAxis = tuple[float, float, float, int]
+
+
+def gimbal_substep(g: GimbalAxis, params: GimbalParams, dt_ns: int) -> GimbalAxis:
+    """The pitch axis over one step, on plain values (the one implementation).
+
+    Args:
+        g: ``(pitch_deg, target_pitch_deg, speed_dps, speed_left_ns)`` at the start.
+        params: Limits.
+        dt_ns: Step length in ns (> 0).
+
+    Returns:
+        The same at the end of the step.
+    """
+    pitch, target, speed, left = g
+    if left > 0:
+        run_ns = min(dt_ns, left)
+        pitch = _clamp_pitch(pitch + speed * run_ns * 1e-9)
+        left -= run_ns
+        if left > 0:
+            return (pitch, pitch, speed, left)
+        return (pitch, pitch, 0.0, 0)
+    error = target - pitch
+    if error == 0.0:
+        return g
+    max_move = params.rate_limit_dps * dt_ns * 1e-9
+    if error > max_move:
+        pitch = pitch + max_move
+    elif error < -max_move:
+        pitch = pitch - max_move
+    else:
+        pitch = target
+    return (pitch, target, 0.0, 0)
+
+
 def step_gimbal(state: GimbalState, params: GimbalParams, dt_ns: int) -> GimbalState:
     """Move the pitch for one step.
 
@@ -148,21 +186,6 @@ def step_gimbal(state: GimbalState, params: GimbalParams, dt_ns: int) -> GimbalS
     """
     if dt_ns <= 0:
         return state
-    if state.speed_left_ns > 0:
-        run_ns = min(dt_ns, state.speed_left_ns)
-        pitch = _clamp_pitch(state.pitch_deg + state.speed_dps * run_ns * 1e-9)
-        left = state.speed_left_ns - run_ns
-        if left > 0:
-            return GimbalState(pitch, pitch, state.speed_dps, left)
-        return GimbalState(pitch, pitch)
-    error = state.target_pitch_deg - state.pitch_deg
-    if error == 0.0:
-        return state
-    max_move = params.rate_limit_dps * dt_ns * 1e-9
-    if error > max_move:
-        pitch = state.pitch_deg + max_move
-    elif error < -max_move:
-        pitch = state.pitch_deg - max_move
-    else:
-        pitch = state.target_pitch_deg
-    return GimbalState(pitch, state.target_pitch_deg)
+    g = (state.pitch_deg, state.target_pitch_deg, state.speed_dps, state.speed_left_ns)
+    out = gimbal_substep(g, params, dt_ns)
+    return state if out is g else GimbalState(*out)

@@ -24,7 +24,6 @@ by integer index, hence the half-pixel shifts below.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -32,34 +31,22 @@ from numpy.typing import NDArray
 
 from hil.core.camera import CameraProfile, camera_rotation, ground_homography, project_points
 from hil.sim.errors import RenderError
+from hil.sim.platform import PLATFORM_SIZE_M, TARGET_SIZE_M
 from hil.sim.render_options import RenderOptions
+from hil.sim.target_box import MIN_CAMERA_HEIGHT_M, NEAR_PLANE_M, PlatformPose, clip_to_rect
 from hil.sim.texture import BASE_TEXEL_M, GROUNDS, TILE_TEXELS, GroundTexture, ground_texture
 
-__all__ = [
-    "MIN_CAMERA_HEIGHT_M",
-    "PLATFORM_SIZE_M",
-    "TARGET_SIZE_M",
-    "PlatformPose",
-    "RenderError",
-    "Renderer",
-    "render_target_bbox",
-]
+__all__ = ["PlatformPose", "RenderError", "Renderer"]
 
 FloatArray = NDArray[np.float64]
 Frame = NDArray[np.uint8]
 
-#: Side of the landing plate, metres.
-PLATFORM_SIZE_M = 1.00
-#: Side of the red helipad target, metres.
-TARGET_SIZE_M = 0.60
 _H_HEIGHT_M = 0.40
 _H_WIDTH_M = 0.28
 _H_BAR_M = 0.08
 
-#: The camera is rendered at least this high (a landed UAV must not break the view).
-MIN_CAMERA_HEIGHT_M = 0.05
-#: Near clipping plane, metres along the optical axis.
-_NEAR_M = 0.01
+#: Near clipping plane, metres along the optical axis (the target box's own).
+_NEAR_M = NEAR_PLANE_M
 #: Ground rays flatter than this (tan of the depression angle) are drawn as sky.
 _MIN_DEPRESSION = 0.005
 #: warpPerspective stores source texel coordinates as int16; stay inside with a margin.
@@ -81,21 +68,6 @@ _RED_BGR = (36.0, 30.0, 200.0)
 _WHITE_BGR = (240.0, 240.0, 240.0)
 _SKY_HORIZON_BGR = np.array([232.0, 218.0, 205.0])
 _SKY_ZENITH_BGR = np.array([205.0, 150.0, 95.0])
-
-
-@dataclass(frozen=True, slots=True)
-class PlatformPose:
-    """Pose of the landing platform on the ground.
-
-    Attributes:
-        x: Centre east, metres (world ENU).
-        y: Centre north, metres.
-        heading_deg: Heading, degrees counter-clockwise from world +x.
-    """
-
-    x: float
-    y: float
-    heading_deg: float
 
 
 def _rect(a0: float, a1: float, b0: float, b1: float) -> list[tuple[float, float]]:
@@ -151,24 +123,9 @@ def _clip_near(points: FloatArray, depth: FloatArray) -> FloatArray:
 
 
 def _clip_rect(uv: FloatArray, x0: float, y0: float, x1: float, y1: float) -> FloatArray:
-    """Clip a 2-D polygon to an axis-aligned rectangle (Sutherland-Hodgman)."""
-    poly = uv
-    for axis, bound, keep_less in ((0, x0, False), (0, x1, True), (1, y0, False), (1, y1, True)):
-        if len(poly) == 0:
-            break
-        out: list[FloatArray] = []
-        n = len(poly)
-        for i in range(n):
-            p, q = poly[i], poly[(i + 1) % n]
-            p_in = p[axis] <= bound if keep_less else p[axis] >= bound
-            q_in = q[axis] <= bound if keep_less else q[axis] >= bound
-            if p_in:
-                out.append(p)
-            if p_in != q_in:
-                t = (bound - p[axis]) / (q[axis] - p[axis])
-                out.append(p + t * (q - p))
-        poly = np.array(out, dtype=np.float64).reshape(-1, 2)
-    return poly
+    """Clip a 2-D polygon to an axis-aligned rectangle (`clip_to_rect`)."""
+    points = [(float(u), float(v)) for u, v in uv]
+    return np.array(clip_to_rect(points, x0, y0, x1, y1), dtype=np.float64).reshape(-1, 2)
 
 
 def _inset_convex(uv: FloatArray, d: float) -> FloatArray:
@@ -224,43 +181,6 @@ def _view_inputs(
     x, y, z = (float(c) for c in camera_position)
     pitch = min(0.0, max(-90.0, float(gimbal_pitch_deg)))
     return (x, y, max(z, MIN_CAMERA_HEIGHT_M)), pitch
-
-
-def render_target_bbox(
-    profile: CameraProfile,
-    camera_position: tuple[float, float, float],
-    yaw_deg: float,
-    gimbal_pitch_deg: float,
-    platform: PlatformPose,
-) -> tuple[float, float, float, float] | None:
-    """The true image bounding box of the red target, clipped to the image.
-
-    Uses the same clamping (camera height, gimbal pitch) and geometry as `Renderer`.
-
-    Args:
-        profile: Camera profile.
-        camera_position: Camera centre in world metres.
-        yaw_deg: Camera yaw, degrees CCW from world +x.
-        gimbal_pitch_deg: Gimbal pitch, 0 level, -90 straight down.
-        platform: Platform pose.
-
-    Returns:
-        ``(xmin, ymin, xmax, ymax)`` in pixels, or None when no part of the target
-        is in the image.
-    """
-    position, pitch = _view_inputs(camera_position, gimbal_pitch_deg)
-    world = _to_world(platform, _LOCAL_POLYS[1][0])
-    uv = _project_polygon(profile, position, yaw_deg, pitch, world)
-    if len(uv) < 3:
-        return None
-    uv = _clip_rect(uv, 0.0, 0.0, float(profile.width), float(profile.height))
-    if len(uv) < 3:
-        return None
-    x, y = uv[:, 0], uv[:, 1]
-    area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
-    if area <= 1e-9:
-        return None
-    return (float(x.min()), float(y.min()), float(x.max()), float(y.max()))
 
 
 class Renderer:

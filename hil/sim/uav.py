@@ -52,6 +52,7 @@ state no longer changes.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -69,10 +70,17 @@ from hil.core.command import (
 __all__ = [
     "GRAVITY_MPS2",
     "TILT_LIMIT_DEG",
+    "Kinematics",
+    "StepGains",
+    "UavCommand",
     "UavParams",
     "UavState",
     "initial_uav_state",
+    "reduce_command",
+    "step_gains",
     "step_uav",
+    "uav_state_of",
+    "uav_substep",
     "wrap_deg",
 ]
 
@@ -212,6 +220,233 @@ def _clamp(value: float, limit: float) -> float:
     return -limit if value < -limit else (limit if value > limit else value)
 
 
+@dataclass(frozen=True, slots=True)
+class UavCommand:
+    """What the step reads of a `FlightControl`: its clamped, constant parts.
+
+    Reduced once when a command is taken (`reduce_command`), so that the sub-step
+    does no clamping, no trigonometry of the command and no enum comparisons.
+
+    Attributes:
+        a: VELOCITY mode: the roll velocity (forward in BODY, north in GROUND);
+            ANGLE mode: ``g·tan(pitch)``.
+        b: VELOCITY mode: the pitch velocity (right in BODY, east in GROUND); ANGLE
+            mode: ``g·tan(roll)``.
+        vertical: VELOCITY: the climb rate target; POSITION: the altitude target.
+        yaw: ANGULAR_VELOCITY: our CCW yaw-rate target; ANGLE: the DJI heading.
+        angle: Roll/pitch ANGLE mode.
+        body: BODY coordinates.
+        position: Vertical POSITION mode.
+        heading: Yaw ANGLE mode.
+        land: The land flag.
+    """
+
+    a: float
+    b: float
+    vertical: float
+    yaw: float
+    angle: bool
+    body: bool
+    position: bool
+    heading: bool
+    land: bool
+
+
+def reduce_command(command: FlightControl, params: UavParams) -> UavCommand:
+    """Clamp a command to the DJI limits and reduce it to what the step reads.
+
+    Args:
+        command: The virtual-stick command.
+        params: The limits.
+
+    Returns:
+        The reduced command (a non-finite value counts as 0; a NaN heading as north).
+    """
+    angle = command.roll_pitch_mode == RollPitchMode.ANGLE
+    if angle:
+        lim = params.tilt_limit_deg
+        a = GRAVITY_MPS2 * math.tan(math.radians(_clamp(command.pitch, lim)))
+        b = GRAVITY_MPS2 * math.tan(math.radians(_clamp(command.roll, lim)))
+    else:
+        a = _clamp(command.roll, params.horizontal_limit_mps)
+        b = _clamp(command.pitch, params.horizontal_limit_mps)
+    position = command.vertical_mode == VerticalMode.POSITION
+    if position:
+        vertical = command.vertical_throttle
+        vertical = 0.0 if vertical != vertical else vertical
+    else:
+        vertical = _clamp(command.vertical_throttle, params.vertical_limit_mps)
+    heading = command.yaw_mode == YawMode.ANGLE
+    if heading:
+        yaw = 90.0 if command.yaw != command.yaw else command.yaw
+    else:
+        # DJI yaw rate is clockwise-positive; ours is CCW.
+        yaw = -_clamp(command.yaw, params.yaw_rate_limit_dps)
+    return UavCommand(
+        a=a,
+        b=b,
+        vertical=vertical,
+        yaw=yaw,
+        angle=angle,
+        body=command.coordinate_system == CoordinateSystem.BODY,
+        position=position,
+        heading=heading,
+        land=bool(command.land),
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class StepGains:
+    """What one sub-step length gives the loops, computed once per length.
+
+    Attributes:
+        dt: The step in seconds.
+        horizontal: ``1 - exp(-dt/τ)`` of the horizontal loop.
+        vertical: The same of the vertical loop.
+        yaw_rate: The same of the yaw-rate loop.
+        max_dv: The horizontal acceleration limit times dt.
+        max_dvz: The vertical acceleration limit times dt.
+        wind: ``k_w · dt``.
+        half: ``dt / 2`` (the trapezoid).
+    """
+
+    dt: float
+    horizontal: float
+    vertical: float
+    yaw_rate: float
+    max_dv: float
+    max_dvz: float
+    wind: float
+    half: float
+
+
+@functools.lru_cache(maxsize=512)
+def step_gains(params: UavParams, dt_ns: int) -> StepGains:
+    """The gains of a sub-step of ``dt_ns`` (cached: the world uses a few lengths)."""
+    dt = dt_ns * 1e-9
+    return StepGains(
+        dt=dt,
+        horizontal=1.0 - math.exp(-dt / params.horizontal_tau_s),
+        vertical=1.0 - math.exp(-dt / params.vertical_tau_s),
+        yaw_rate=1.0 - math.exp(-dt / params.yaw_rate_tau_s),
+        max_dv=params.horizontal_accel_mps2 * dt,
+        max_dvz=params.vertical_accel_mps2 * dt,
+        wind=params.wind_coupling_per_s * dt,
+        half=0.5 * dt,
+    )
+
+
+#: The aircraft as the sub-step sees it: x, y, z, vx, vy, vz, yaw_deg, yaw_rate_dps.
+Kinematics = tuple[float, float, float, float, float, float, float, float]
+
+
+def uav_substep(
+    s: Kinematics,
+    landing: bool,
+    command: UavCommand | None,
+    wind_x: float,
+    wind_y: float,
+    params: UavParams,
+    g: StepGains,
+) -> tuple[Kinematics, bool, bool]:
+    """The aircraft's equations over one sub-step, on plain floats (module docstring).
+
+    This is the one implementation of the aircraft's dynamics: `step_uav` and the
+    world's integrator (`hil.sim.world.advance_world`) both call it.
+
+    Args:
+        s: The kinematics at the start of the step.
+        landing: The land flag has latched.
+        command: The command followed during the step, or None (no command, or one
+            older than the timeout: hover).
+        wind_x: Wind east at the step's start, m/s.
+        wind_y: Wind north, m/s.
+        params: Dynamics and limits.
+        g: The gains of the step's length (`step_gains`).
+
+    Returns:
+        ``(kinematics, landing, touched_down)`` at the end of the step; at touchdown
+        z and every velocity are 0.
+    """
+    x, y, z, vx, vy, vz, yaw, rate = s
+    if command is not None and command.land:
+        landing = True
+    psi = math.radians(yaw)
+    cos_psi = math.cos(psi)
+    sin_psi = math.sin(psi)
+
+    # --- horizontal -------------------------------------------------------------
+    if command is not None and command.angle:
+        if command.body:
+            # Nose up (positive pitch) accelerates backwards; positive roll right.
+            a_fwd, a_right = -command.a, command.b
+            ax = a_fwd * cos_psi + a_right * sin_psi
+            ay = a_fwd * sin_psi - a_right * cos_psi
+        else:
+            # DJI GROUND: positive pitch moves south, positive roll east.
+            ax, ay = command.b, -command.a
+        drag = params.angle_drag_per_s
+        ax += drag * (wind_x - vx)
+        ay += drag * (wind_y - vy)
+        new_vx = vx + ax * g.dt
+        new_vy = vy + ay * g.dt
+    else:
+        if command is not None:
+            if command.body:
+                # DJI axis swap: roll is forward, pitch is rightward.
+                vcx = command.a * cos_psi + command.b * sin_psi
+                vcy = command.a * sin_psi - command.b * cos_psi
+            else:
+                # GROUND: roll is north (+y), pitch is east (+x).
+                vcx, vcy = command.b, command.a
+        else:
+            vcx = vcy = 0.0
+        dvx = (vcx - vx) * g.horizontal
+        dvy = (vcy - vy) * g.horizontal
+        max_dv = g.max_dv
+        dv = math.hypot(dvx, dvy)
+        if dv > max_dv:
+            scale = max_dv / dv
+            dvx *= scale
+            dvy *= scale
+        new_vx = vx + dvx + g.wind * wind_x
+        new_vy = vy + dvy + g.wind * wind_y
+
+    # --- vertical ---------------------------------------------------------------
+    if landing:
+        vzc = -params.landing_speed_mps
+    elif command is not None:
+        if command.position:
+            vzc = _clamp((command.vertical - z) / params.altitude_tau_s, params.vertical_limit_mps)
+        else:
+            vzc = command.vertical
+    else:
+        vzc = 0.0
+    new_vz = vz + _clamp((vzc - vz) * g.vertical, g.max_dvz)
+
+    # --- yaw --------------------------------------------------------------------
+    if command is not None:
+        if command.heading:
+            error = wrap_deg(90.0 - command.yaw - yaw)
+            rate_cmd = _clamp(error / params.heading_tau_s, params.yaw_rate_limit_dps)
+        else:
+            rate_cmd = command.yaw
+    else:
+        rate_cmd = 0.0
+    new_rate = rate + (rate_cmd - rate) * g.yaw_rate
+
+    # --- integrate positions (trapezoid over the step) ----------------------------
+    half = g.half
+    x = x + (vx + new_vx) * half
+    y = y + (vy + new_vy) * half
+    z = z + (vz + new_vz) * half
+    yaw = wrap_deg(yaw + (rate + new_rate) * half)
+    if z <= 0.0:
+        # Touchdown: the aircraft stops on whatever it reached (ground or platform).
+        return (x, y, 0.0, 0.0, 0.0, 0.0, yaw, 0.0), landing, True
+    return (x, y, z, new_vx, new_vy, new_vz, yaw, new_rate), landing, False
+
+
 def step_uav(
     state: UavState,
     command: FlightControl | None,
@@ -236,120 +471,16 @@ def step_uav(
     """
     if state.touched_down or dt_ns <= 0:
         return state
-    dt = dt_ns * 1e-9
     fresh = command is not None and 0 <= command_age_ns <= params.command_timeout_ns
-    landing = state.landing or (fresh and command is not None and command.land)
-    psi = math.radians(state.yaw_deg)
-    cos_psi = math.cos(psi)
-    sin_psi = math.sin(psi)
-    wx, wy = wind_mps
-    vx, vy, vz = state.vx, state.vy, state.vz
-
-    # --- horizontal -------------------------------------------------------------
-    if fresh and command is not None and command.roll_pitch_mode == RollPitchMode.ANGLE:
-        limit = params.tilt_limit_deg
-        a_pitch = GRAVITY_MPS2 * math.tan(math.radians(_clamp(command.pitch, limit)))
-        a_roll = GRAVITY_MPS2 * math.tan(math.radians(_clamp(command.roll, limit)))
-        if command.coordinate_system == CoordinateSystem.BODY:
-            # Nose up (positive pitch) accelerates backwards; positive roll right.
-            a_fwd, a_right = -a_pitch, a_roll
-            ax = a_fwd * cos_psi + a_right * sin_psi
-            ay = a_fwd * sin_psi - a_right * cos_psi
-        else:
-            # DJI GROUND: positive pitch moves south, positive roll east.
-            ax, ay = a_roll, -a_pitch
-        drag = params.angle_drag_per_s
-        ax += drag * (wx - vx)
-        ay += drag * (wy - vy)
-        new_vx = vx + ax * dt
-        new_vy = vy + ay * dt
-    else:
-        if fresh and command is not None:
-            limit = params.horizontal_limit_mps
-            roll = _clamp(command.roll, limit)
-            pitch = _clamp(command.pitch, limit)
-            if command.coordinate_system == CoordinateSystem.BODY:
-                # DJI axis swap: roll is forward, pitch is rightward.
-                vcx = roll * cos_psi + pitch * sin_psi
-                vcy = roll * sin_psi - pitch * cos_psi
-            else:
-                # GROUND: roll is north (+y), pitch is east (+x).
-                vcx, vcy = pitch, roll
-        else:
-            vcx = vcy = 0.0
-        gain = 1.0 - math.exp(-dt / params.horizontal_tau_s)
-        dvx = (vcx - vx) * gain
-        dvy = (vcy - vy) * gain
-        max_dv = params.horizontal_accel_mps2 * dt
-        dv = math.hypot(dvx, dvy)
-        if dv > max_dv:
-            scale = max_dv / dv
-            dvx *= scale
-            dvy *= scale
-        k_w = params.wind_coupling_per_s * dt
-        new_vx = vx + dvx + k_w * wx
-        new_vy = vy + dvy + k_w * wy
-
-    # --- vertical ---------------------------------------------------------------
-    if landing:
-        vzc = -params.landing_speed_mps
-    elif fresh and command is not None:
-        if command.vertical_mode == VerticalMode.VELOCITY:
-            vzc = _clamp(command.vertical_throttle, params.vertical_limit_mps)
-        else:
-            target = command.vertical_throttle
-            target = 0.0 if target != target else target
-            vzc = _clamp((target - state.z) / params.altitude_tau_s, params.vertical_limit_mps)
-    else:
-        vzc = 0.0
-    dvz = _clamp(
-        (vzc - vz) * (1.0 - math.exp(-dt / params.vertical_tau_s)),
-        params.vertical_accel_mps2 * dt,
+    reduced = reduce_command(command, params) if fresh and command is not None else None
+    s = (state.x, state.y, state.z, state.vx, state.vy, state.vz, state.yaw_deg, state.yaw_rate_dps)
+    s, landing, touched = uav_substep(
+        s, state.landing, reduced, wind_mps[0], wind_mps[1], params, step_gains(params, dt_ns)
     )
-    new_vz = vz + dvz
+    return uav_state_of(s, landing, touched, fresh)
 
-    # --- yaw --------------------------------------------------------------------
-    if fresh and command is not None:
-        if command.yaw_mode == YawMode.ANGULAR_VELOCITY:
-            # DJI yaw rate is clockwise-positive; ours is CCW.
-            rate_cmd = -_clamp(command.yaw, params.yaw_rate_limit_dps)
-        else:
-            heading = command.yaw
-            heading = 90.0 if heading != heading else heading
-            error = wrap_deg(90.0 - heading - state.yaw_deg)
-            rate_cmd = _clamp(error / params.heading_tau_s, params.yaw_rate_limit_dps)
-    else:
-        rate_cmd = 0.0
-    rate = state.yaw_rate_dps
-    new_rate = rate + (rate_cmd - rate) * (1.0 - math.exp(-dt / params.yaw_rate_tau_s))
 
-    # --- integrate positions (trapezoid over the step) ----------------------------
-    half = 0.5 * dt
-    x = state.x + (vx + new_vx) * half
-    y = state.y + (vy + new_vy) * half
-    z = state.z + (vz + new_vz) * half
-    yaw = wrap_deg(state.yaw_deg + (rate + new_rate) * half)
-    if z <= 0.0:
-        # Touchdown: the aircraft stops on whatever it reached (ground or platform).
-        return UavState(
-            x=x,
-            y=y,
-            z=0.0,
-            yaw_deg=yaw,
-            landing=landing,
-            touched_down=True,
-            command_fresh=fresh,
-        )
-    return UavState(
-        x=x,
-        y=y,
-        z=z,
-        vx=new_vx,
-        vy=new_vy,
-        vz=new_vz,
-        yaw_deg=yaw,
-        yaw_rate_dps=new_rate,
-        landing=landing,
-        touched_down=False,
-        command_fresh=fresh,
-    )
+def uav_state_of(s: Kinematics, landing: bool, touched_down: bool, fresh: bool) -> UavState:
+    """The `UavState` of a sub-step's kinematics and flags."""
+    x, y, z, vx, vy, vz, yaw, rate = s
+    return UavState(x, y, z, vx, vy, vz, yaw, rate, landing, touched_down, fresh)

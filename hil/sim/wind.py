@@ -19,10 +19,14 @@ import numpy as np
 
 __all__ = [
     "GUST_GRID_NS",
+    "GustCell",
     "WindParams",
     "WindState",
+    "advance_cells",
     "initial_wind_state",
     "step_wind",
+    "wind_at",
+    "wind_state_of",
 ]
 
 #: One gust draw per axis every 100 ms of stream time.
@@ -88,12 +92,48 @@ def _ou_next(
     return (rho * gust[0] + scale * nx, rho * gust[1] + scale * ny)
 
 
-def _at(
-    state_t: int, cell_ns: int, g0: tuple[float, float], g1: tuple[float, float], params: WindParams
-) -> tuple[float, float]:
-    frac = (state_t - cell_ns) / GUST_GRID_NS
+#: The gust grid around a time: the cell's start and the gusts at both its ends.
+GustCell = tuple[int, tuple[float, float], tuple[float, float]]
+
+
+def wind_at(t_ns: int, cell: GustCell, params: WindParams) -> tuple[float, float]:
+    """The wind (east, north) at a time inside a gust cell.
+
+    Args:
+        t_ns: The time, in ``[cell start, cell start + GUST_GRID_NS)``.
+        cell: ``(cell_ns, gust0, gust1)``.
+        params: The wind field.
+
+    Returns:
+        Mean plus the gust interpolated linearly across the cell.
+    """
+    cell_ns, g0, g1 = cell
+    frac = (t_ns - cell_ns) / GUST_GRID_NS
     mx, my = params.mean_mps
     return (mx + g0[0] + (g1[0] - g0[0]) * frac, my + g0[1] + (g1[1] - g0[1]) * frac)
+
+
+def advance_cells(
+    t_ns: int, cell: GustCell, params: WindParams, rng: np.random.Generator
+) -> GustCell:
+    """Move the gust grid forward to the cell holding ``t_ns`` (the one implementation).
+
+    Args:
+        t_ns: The time to reach.
+        cell: ``(cell_ns, gust0, gust1)`` now.
+        params: The wind field.
+        rng: The wind's random stream (two normals per grid point crossed).
+
+    Returns:
+        The cell holding ``t_ns``.
+    """
+    cell_ns, g0, g1 = cell
+    if t_ns < cell_ns + GUST_GRID_NS:
+        return cell
+    while t_ns >= cell_ns + GUST_GRID_NS:
+        cell_ns += GUST_GRID_NS
+        g0, g1 = g1, _ou_next(g1, params, rng)
+    return (cell_ns, g0, g1)
 
 
 def initial_wind_state(params: WindParams, rng: np.random.Generator) -> WindState:
@@ -109,7 +149,7 @@ def initial_wind_state(params: WindParams, rng: np.random.Generator) -> WindStat
     sigma = params.gust_mps
     g0 = (sigma * float(rng.standard_normal()), sigma * float(rng.standard_normal()))
     g1 = _ou_next(g0, params, rng)
-    x, y = _at(0, 0, g0, g1, params)
+    x, y = wind_at(0, (0, g0, g1), params)
     return WindState(t_ns=0, x=x, y=y, cell_ns=0, gust0=g0, gust1=g1)
 
 
@@ -130,9 +170,11 @@ def step_wind(
     if dt_ns <= 0:
         return state
     t_ns = state.t_ns + dt_ns
-    cell_ns, g0, g1 = state.cell_ns, state.gust0, state.gust1
-    while t_ns >= cell_ns + GUST_GRID_NS:
-        cell_ns += GUST_GRID_NS
-        g0, g1 = g1, _ou_next(g1, params, rng)
-    x, y = _at(t_ns, cell_ns, g0, g1, params)
-    return WindState(t_ns=t_ns, x=x, y=y, cell_ns=cell_ns, gust0=g0, gust1=g1)
+    cell = advance_cells(t_ns, (state.cell_ns, state.gust0, state.gust1), params, rng)
+    return wind_state_of(t_ns, cell, params)
+
+
+def wind_state_of(t_ns: int, cell: GustCell, params: WindParams) -> WindState:
+    """The `WindState` at a time inside a gust cell."""
+    x, y = wind_at(t_ns, cell, params)
+    return WindState(t_ns=t_ns, x=x, y=y, cell_ns=cell[0], gust0=cell[1], gust1=cell[2])

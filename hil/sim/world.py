@@ -1,8 +1,12 @@
 """The simulated world: UAV, gimbal, moving platform and wind, stepped together.
 
-`step_world` is the pure step over a frozen `WorldState` (Gymnasium's functional
-env); `World` is the thin mutable wrapper that holds the state and the random
-generators and integrates to a requested time.
+This module is the one world model: `hil land`, the adapters, replay's scenery and
+both training environments (`hil.learn.env`, `hil.learn.batch_env`, whose batch is
+N of these worlds) run it. `advance_world` is the pure integrator over a frozen
+`WorldState` (Gymnasium's functional env), built from the aircraft's, the gimbal's,
+the wind's and the platform's own step functions (`hil.sim.uav`, `hil.sim.gimbal`,
+`hil.sim.wind`, `hil.sim.platform`); `World` is the thin mutable wrapper that holds
+the state and the random generators and integrates to a requested time.
 
 Randomness: every stream is a `numpy.random.Generator` made from the scenario seed
 by `stream_rng`, ``default_rng(SeedSequence(seed, spawn_key=(stream,)))``, which is
@@ -17,7 +21,8 @@ Determinism, what is guaranteed:
 * Same scenario, seed and command sequence (same commands set at the same
   ``t_ns``), same ``advance_to`` times ⇒ bit-identical states.
 * `World.advance_to` integrates in sub-steps that end on the global grid of
-  `WorldParams.max_step_ns` (10 ms) and on the requested time. So splitting one
+  `WorldParams.max_step_ns` (10 ms), on the camera's frame stamps when
+  `WorldParams.camera_fps` is set, and on the requested time. So splitting one
   ``advance_to`` into several at times on that grid gives bit-identical states.
   Splitting at an off-grid time adds a sub-step boundary there; the platform and the
   wind are still bit-identical (they are exact functions of time and their streams),
@@ -28,18 +33,22 @@ Determinism, what is guaranteed:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from hil.core.command import FlightControl, GimbalCommand
+from hil.core.controller import Telemetry
+from hil.core.schedule import frame_stamp_ns, newest_frame_index
 from hil.sim.gimbal import (
+    GimbalAxis,
     GimbalParams,
     GimbalState,
     apply_gimbal_command,
+    gimbal_substep,
     initial_gimbal_state,
-    step_gimbal,
 )
 from hil.sim.platform import (
     PLATFORM_SIZE_M,
@@ -50,8 +59,25 @@ from hil.sim.platform import (
     step_platform,
 )
 from hil.sim.scenario import Scenario
-from hil.sim.uav import UavParams, UavState, initial_uav_state, step_uav
-from hil.sim.wind import WindParams, WindState, initial_wind_state, step_wind
+from hil.sim.uav import (
+    Kinematics,
+    UavParams,
+    UavState,
+    initial_uav_state,
+    reduce_command,
+    step_gains,
+    uav_state_of,
+    uav_substep,
+)
+from hil.sim.wind import (
+    GustCell,
+    WindParams,
+    WindState,
+    advance_cells,
+    initial_wind_state,
+    wind_at,
+    wind_state_of,
+)
 
 __all__ = [
     "MAX_STEP_NS",
@@ -64,9 +90,10 @@ __all__ = [
     "WorldParams",
     "WorldRng",
     "WorldState",
+    "advance_world",
     "initial_world_state",
-    "step_world",
     "stream_rng",
+    "telemetry_of",
     "touchdown_of",
     "with_flight_command",
     "with_gimbal_command",
@@ -108,7 +135,10 @@ class WorldParams:
         gimbal: Gimbal limits.
         platform: Platform motion.
         wind: Wind field.
-        max_step_ns: Longest sub-step of `World.advance_to` (10 ms).
+        max_step_ns: Longest sub-step of `advance_world` (10 ms).
+        camera_fps: When set, sub-steps also end on every camera frame stamp
+            (`hil.core.schedule.frame_stamp_ns`), as they do when the caller stops
+            the world at each frame; None: only the grid and the requested times.
     """
 
     uav: UavParams = field(default_factory=UavParams)
@@ -116,6 +146,7 @@ class WorldParams:
     platform: PlatformParams = field(default_factory=PlatformParams)
     wind: WindParams = field(default_factory=WindParams)
     max_step_ns: int = MAX_STEP_NS
+    camera_fps: int | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -221,6 +252,17 @@ class WorldState:
     gimbal_command: GimbalCommand | None = None
     gimbal_command_ns: int = 0
     touchdown: Touchdown | None = None
+
+
+def telemetry_of(state: WorldState) -> Telemetry:
+    """The aircraft state a pipeline is given with a frame captured in ``state``."""
+    uav = state.uav
+    return Telemetry(
+        height_m=uav.z,
+        gimbal_pitch_deg=state.gimbal.pitch_deg,
+        yaw_deg=uav.yaw_deg,
+        velocity_mps=(uav.vx, uav.vy),
+    )
 
 
 def touchdown_of(t_ns: int, uav: UavState, platform: PlatformState) -> Touchdown:
@@ -339,60 +381,83 @@ def with_gimbal_command(
     )
 
 
-def step_world(state: WorldState, params: WorldParams, dt_ns: int, rng: WorldRng) -> WorldState:
-    """Advance the world by one sub-step.
+def advance_world(state: WorldState, params: WorldParams, rng: WorldRng, t_ns: int) -> WorldState:
+    """Integrate the world up to a time: the one integrator of the simulated world.
 
-    The aircraft feels the wind of the step's start and follows the last flight
-    command if it is fresh at the step's start. Once touched down, only ``t_ns``
-    moves.
+    Sub-steps end on multiples of ``params.max_step_ns``, on every camera frame stamp
+    when ``params.camera_fps`` is set, and on ``t_ns``. In each, the aircraft feels the
+    wind of the step's start and follows the last flight command if it is fresh at
+    the step's start (`hil.sim.uav.uav_substep`), and the gimbal moves
+    (`hil.sim.gimbal.gimbal_substep`); the gust grid is closed at the step's end
+    (`hil.sim.wind.advance_cells`). The platform does not act on the aircraft, so it
+    is evaluated once, at the end (or at touchdown): its motions are exact functions
+    of time and of their own stream, whatever the steps. The step that reaches z = 0
+    is the touchdown; after it only ``t_ns`` moves.
+
+    The loop runs on plain floats and builds the frozen state once, at the end: this
+    is the hot path of `hil land` and of training alike.
 
     Args:
-        state: The world at the start of the step.
+        state: The world now.
         params: The world's parameters.
-        dt_ns: Step length in ns (callers keep it at most ``params.max_step_ns``).
         rng: The random streams.
+        t_ns: The time to reach, not before ``state.t_ns``.
 
     Returns:
-        The world at the end of the step.
+        The world at ``t_ns``.
+
+    Raises:
+        ValueError: ``t_ns`` is before the world's time.
     """
-    t_ns = state.t_ns + dt_ns
-    if state.touchdown is not None or dt_ns <= 0:
-        if dt_ns <= 0:
-            return state
-        return WorldState(
-            t_ns,
-            state.uav,
-            state.gimbal,
-            state.platform,
-            state.wind,
-            state.flight_command,
-            state.flight_command_ns,
-            state.gimbal_command,
-            state.gimbal_command_ns,
-            state.touchdown,
+    if t_ns < state.t_ns:
+        raise ValueError(f"advance_to({t_ns}) is before the world's time {state.t_ns}")
+    if t_ns == state.t_ns:
+        return state
+    if state.touchdown is not None:
+        return dataclasses.replace(state, t_ns=t_ns)
+    up, wind_params = params.uav, params.wind
+    u, gim, wind = state.uav, state.gimbal, state.wind
+    s: Kinematics = (u.x, u.y, u.z, u.vx, u.vy, u.vz, u.yaw_deg, u.yaw_rate_dps)
+    landing, fresh, touched = u.landing, u.command_fresh, False
+    g: GimbalAxis = (gim.pitch_deg, gim.target_pitch_deg, gim.speed_dps, gim.speed_left_ns)
+    cell: GustCell = (wind.cell_ns, wind.gust0, wind.gust1)
+    command = state.flight_command
+    reduced = reduce_command(command, up) if command is not None else None
+    cmd_ns, timeout = state.flight_command_ns, up.command_timeout_ns
+    step, fps = params.max_step_ns, params.camera_fps
+    t = state.t_ns
+    while t < t_ns:
+        end = (t // step + 1) * step
+        if end > t_ns:
+            end = t_ns
+        if fps is not None:
+            stamp = frame_stamp_ns(newest_frame_index(t, fps) + 1, fps)
+            if stamp < end:
+                end = stamp
+        dt_ns = end - t
+        fresh = reduced is not None and 0 <= t - cmd_ns <= timeout
+        wx, wy = wind_at(t, cell, wind_params)
+        s, landing, touched = uav_substep(
+            s, landing, reduced if fresh else None, wx, wy, up, step_gains(up, dt_ns)
         )
-    wind = state.wind
-    uav = step_uav(
-        state.uav,
-        state.flight_command,
-        state.t_ns - state.flight_command_ns,
-        (wind.x, wind.y),
-        params.uav,
-        dt_ns,
-    )
-    platform = step_platform(state.platform, params.platform, dt_ns, rng.platform)
-    touchdown = touchdown_of(t_ns, uav, platform) if uav.touched_down else None
+        g = gimbal_substep(g, params.gimbal, dt_ns)
+        t = end
+        cell = advance_cells(t, cell, wind_params, rng.wind)
+        if touched:
+            break
+    uav = uav_state_of(s, landing, touched, fresh)
+    platform = step_platform(state.platform, params.platform, t - state.platform.t_ns, rng.platform)
     return WorldState(
-        t_ns,
+        t_ns if touched else t,
         uav,
-        step_gimbal(state.gimbal, params.gimbal, dt_ns),
+        GimbalState(*g),
         platform,
-        step_wind(wind, params.wind, dt_ns, rng.wind),
+        wind_state_of(t, cell, wind_params),
         state.flight_command,
         state.flight_command_ns,
         state.gimbal_command,
         state.gimbal_command_ns,
-        touchdown,
+        touchdown_of(t, uav, platform) if touched else None,
     )
 
 
@@ -405,6 +470,7 @@ class World:
         uav_params: Aircraft dynamics (default `UavParams()`).
         gimbal_params: Gimbal limits (default `GimbalParams()`).
         max_step_ns: Longest physics sub-step (default 10 ms).
+        camera_fps: End sub-steps on this camera's frame stamps too (default: no).
     """
 
     def __init__(
@@ -415,9 +481,12 @@ class World:
         uav_params: UavParams | None = None,
         gimbal_params: GimbalParams | None = None,
         max_step_ns: int = MAX_STEP_NS,
+        camera_fps: int | None = None,
     ) -> None:
         if max_step_ns <= 0:
             raise ValueError(f"max_step_ns={max_step_ns!r}, expected > 0")
+        if camera_fps is not None and camera_fps <= 0:
+            raise ValueError(f"camera_fps={camera_fps!r}, expected > 0")
         self.scenario = scenario if seed is None else scenario.with_seed(seed)
         self.seed = self.scenario.seed
         self.params = WorldParams(
@@ -426,6 +495,7 @@ class World:
             platform=self.scenario.platform,
             wind=self.scenario.wind,
             max_step_ns=max_step_ns,
+            camera_fps=camera_fps,
         )
         self.rng = WorldRng.from_seed(self.seed)
         self._state = initial_world_state(self.scenario, self.params, self.rng)
@@ -474,17 +544,7 @@ class World:
         Raises:
             ValueError: ``t_ns`` is before the current time.
         """
-        state = self._state
-        if t_ns < state.t_ns:
-            raise ValueError(f"advance_to({t_ns}) is before the world's time {state.t_ns}")
-        params, rng, step = self.params, self.rng, self.params.max_step_ns
-        while state.t_ns < t_ns:
-            if state.touchdown is not None:
-                state = step_world(state, params, t_ns - state.t_ns, rng)
-                break
-            end = min((state.t_ns // step + 1) * step, t_ns)
-            state = step_world(state, params, end - state.t_ns, rng)
-        self._state = state
+        self._state = advance_world(self._state, self.params, self.rng, t_ns)
 
     def step(self, dt_ns: int) -> None:
         """Integrate for a duration (``advance_to(t_ns + dt_ns)``).

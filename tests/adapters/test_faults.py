@@ -27,10 +27,10 @@ import pytest
 
 from hil import topics
 from hil.bus import Attachment, ZenohConfig, ZenohTransport, free_loopback_port
+from hil.capture import frame_message
 from hil.core.controller import Phase, Telemetry
 from hil.msgs import decode, encode
 from hil.pipeline import Frame
-from hil.record import frame_message
 
 from .node_helpers import WAIT_S, kill_group
 from .test_nodes import NODES, zenoh_ok  # noqa: F401 (a fixture)

@@ -13,8 +13,9 @@ from hil.core.geometry import BBox, complete_cut_box, estimate_exact, relative_p
 from hil.detect import Detection, Detector, FrameError, HsvDetector, HsvParams, HsvParamsError
 from hil.errors import HilError
 from hil.sim.codec import decode_frame, encode_frame
-from hil.sim.render import PlatformPose, Renderer, render_target_bbox
+from hil.sim.render import Renderer
 from hil.sim.render_options import RenderOptions
+from hil.sim.target_box import PlatformPose, render_target_bbox
 
 P = MAVIC_AIR_LIVE
 DET = HsvDetector()

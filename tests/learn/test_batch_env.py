@@ -1,18 +1,14 @@
-"""The batched world and environment against the scalar ones they mirror."""
+"""The batched world and environment against the scalar ones: N of the same model."""
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
-from hil.core.camera import MAVIC_AIR_LIVE, PROFILES
 from hil.core.command import (
     CoordinateSystem,
     FlightControl,
@@ -22,19 +18,12 @@ from hil.core.command import (
     VerticalMode,
     YawMode,
 )
-from hil.core.geometry import BBox
-from hil.learn.batch_env import (
-    BatchLandingEnv,
-    SB3VecEnv,
-    true_bbox_one,
-    true_bboxes,
-)
+from hil.learn.batch_env import BatchLandingEnv, SB3VecEnv
 from hil.learn.batch_world import BatchWorld
-from hil.learn.detection import DetectionModel, apply_detection_model_batch, detect_with_draws
+from hil.learn.detection import DetectionModel
 from hil.learn.detection_config import load_detection_model
 from hil.learn.env import EnvConfig, LandingEnv
 from hil.policy.baseline import BaselinePolicy
-from hil.sim.render import PlatformPose, render_target_bbox
 from hil.sim.scenario import builtin_scenarios, load_scenario
 from hil.sim.world import World, WorldState
 
@@ -107,23 +96,18 @@ def _fields(state: WorldState) -> dict[str, Any]:
 
 
 def _assert_same(scalar: WorldState, batch: WorldState, where: str) -> None:
+    # Bit for bit: a batch's world is the scalar model itself.
     a, b = _fields(scalar), _fields(batch)
     assert a.keys() == b.keys(), where
     for key, x in a.items():
-        y = b[key]
-        if isinstance(x, tuple):
-            assert np.allclose(x, y, rtol=0, atol=1e-9), (where, key, x, y)
-        elif isinstance(x, bool | int):
-            assert x == y, (where, key, x, y)
-        else:
-            assert math.isclose(x, y, rel_tol=0, abs_tol=1e-9), (where, key, x, y)
+        assert x == b[key], (where, key, x, b[key])
 
 
-def _fly_both(names: list[str], scalar_below: int, *, camera: bool, simple: bool) -> list[bool]:
+def _fly_both(names: list[str], *, camera: bool, simple: bool) -> list[bool]:
     """Fly scalar Worlds and one BatchWorld side by side under the same commands."""
     n = len(names)
     fps = FPS if camera else None
-    batch = BatchWorld(n, scalar_below=scalar_below, camera_fps=fps)
+    batch = BatchWorld(n, camera_fps=fps)
     worlds = []
     for i, name in enumerate(names):
         scenario = load_scenario(name)
@@ -153,7 +137,7 @@ def _fly_both(names: list[str], scalar_below: int, *, camera: bool, simple: bool
                     st.uav.x, st.uav.y, st.uav.z, st.uav.yaw_deg, st.uav.vx, st.uav.vy,
                     st.gimbal.pitch_deg, st.platform.x, st.platform.y, st.platform.heading_deg,
                 ]  # fmt: skip
-                np.testing.assert_allclose(frame, expected, rtol=0, atol=1e-9)
+                assert frame.tolist() == expected
         commands = [_command(rngs[i], k, worlds[i].state.uav.z, simple) for i in range(n)]
         for world, (flight, gimbal) in zip(worlds, commands, strict=True):
             world.set_flight_command(flight)
@@ -166,14 +150,14 @@ def _fly_both(names: list[str], scalar_below: int, *, camera: bool, simple: bool
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_batch_of_one_matches_the_scalar_world(name: str) -> None:
     # Every field of the state, every mode of the commands, through a touchdown.
-    touched = _fly_both([name], scalar_below=4, camera=True, simple=False)
+    touched = _fly_both([name], camera=True, simple=False)
     assert touched == [True]
 
 
 @pytest.mark.parametrize("simple", [False, True], ids=["all-modes", "controller-commands"])
 @pytest.mark.parametrize("camera", [False, True], ids=["plain", "frames"])
-def test_vectorised_batch_matches_the_scalar_worlds(camera: bool, simple: bool) -> None:
-    touched = _fly_both(SCENARIOS, scalar_below=0, camera=camera, simple=simple)
+def test_every_world_of_a_batch_is_the_scalar_world(camera: bool, simple: bool) -> None:
+    touched = _fly_both(SCENARIOS, camera=camera, simple=simple)
     assert all(touched)
 
 
@@ -184,104 +168,6 @@ def test_advance_rejects_a_time_in_the_past() -> None:
     batch.advance_to(np.array([50_000_000, 0]))
     with pytest.raises(ValueError, match="world 0"):
         batch.advance_to(np.array([10_000_000, 0]))
-
-
-# --- the true box and the detection model ---------------------------------------------
-
-
-def _views(rng: np.random.Generator, m: int) -> tuple[np.ndarray, np.ndarray]:
-    low = rng.random(m) < 0.1
-    cams = np.column_stack(
-        [
-            rng.uniform(-3, 3, m),
-            rng.uniform(-3, 3, m),
-            np.where(low, rng.uniform(0.0, 0.6, m), rng.uniform(0.3, 25, m)),
-            rng.uniform(-180, 180, m),
-            np.where(rng.random(m) < 0.15, rng.uniform(-12, 5, m), rng.uniform(-95, 5, m)),
-        ]
-    )
-    plats = np.column_stack(
-        [rng.uniform(-8, 8, m), rng.uniform(-8, 8, m), rng.uniform(-180, 180, m)]
-    )
-    return cams, plats
-
-
-@pytest.mark.parametrize("profile", sorted(PROFILES))
-def test_true_boxes_match_render_target_bbox(profile: str) -> None:
-    prof = PROFILES[profile]
-    cams, plats = _views(np.random.default_rng(5), 1500)
-    batch = true_bboxes(prof, cams, plats)
-    one = np.array(
-        [
-            true_bbox_one(prof, c.tolist(), p.tolist()) or (np.nan,) * 4
-            for c, p in zip(cams, plats, strict=True)
-        ]
-    )
-    ref = np.array(
-        [
-            render_target_bbox(prof, (c[0], c[1], c[2]), c[3], c[4], PlatformPose(*p))
-            or (np.nan,) * 4
-            for c, p in zip(cams.tolist(), plats.tolist(), strict=True)
-        ]
-    )
-    visible = ~np.isnan(ref[:, 0])
-    assert 200 < visible.sum() < 1400  # the sweep has both, and clipped boxes
-    for got in (batch, one):
-        np.testing.assert_array_equal(np.isnan(got[:, 0]), ~visible)
-        np.testing.assert_allclose(got[visible], ref[visible], rtol=0, atol=1e-6)
-
-
-@settings(max_examples=200, deadline=None)
-@given(
-    x=st.floats(-5, 5),
-    y=st.floats(-5, 5),
-    z=st.floats(0.0, 30.0),
-    yaw=st.floats(-180, 180),
-    pitch=st.floats(-100, 10),
-    px=st.floats(-10, 10),
-    py=st.floats(-10, 10),
-    heading=st.floats(-180, 180),
-)
-def test_true_box_of_one_view_is_the_renderers(
-    x: float, y: float, z: float, yaw: float, pitch: float, px: float, py: float, heading: float
-) -> None:
-    ref = render_target_bbox(MAVIC_AIR_LIVE, (x, y, z), yaw, pitch, PlatformPose(px, py, heading))
-    got = true_bbox_one(MAVIC_AIR_LIVE, (x, y, z, yaw, pitch), (px, py, heading))
-    assert (got is None) == (ref is None)
-    if ref is not None and got is not None:
-        assert np.allclose(got, ref, rtol=0, atol=1e-6)
-
-
-class _Draws:
-    def __init__(self, u: np.ndarray, z: np.ndarray) -> None:
-        self.u, self.z = u, z
-
-    def random(self, n: int) -> np.ndarray:
-        return self.u
-
-    def standard_normal(self, shape: tuple[int, int]) -> np.ndarray:
-        return self.z
-
-
-def test_scalar_detection_is_the_batch_model_bit_for_bit(detection: DetectionModel) -> None:
-    rng = np.random.default_rng(9)
-    m = 4000
-    w, h = MAVIC_AIR_LIVE.width, MAVIC_AIR_LIVE.height
-    x0 = np.where(rng.random(m) < 0.2, 0.0, rng.uniform(0, w, m))
-    y0 = np.where(rng.random(m) < 0.2, 0.0, rng.uniform(0, h, m))
-    size = np.exp(rng.uniform(np.log(0.5), np.log(900), (m, 2)))  # tiny to coarse
-    boxes = np.column_stack(
-        [x0, y0, np.minimum(x0 + size[:, 0], w), np.minimum(y0 + size[:, 1], h)]
-    )
-    boxes[rng.random(m) < 0.1] = np.nan  # no target
-    heights = rng.uniform(0, 30, m)
-    u, z = rng.random(m), rng.standard_normal((m, 6))
-    ref, found = apply_detection_model_batch(detection, boxes, heights, _Draws(u, z), w, h)  # type: ignore[arg-type]
-    assert 500 < found.sum() < m - 500
-    for k in range(m):
-        box = None if np.isnan(boxes[k, 0]) else tuple(boxes[k].tolist())
-        got = detect_with_draws(detection, box, float(heights[k]), float(u[k]), z[k].tolist(), w, h)
-        assert got == (BBox(*ref[k].tolist()) if found[k] else None), k
 
 
 # --- the environment -------------------------------------------------------------------
@@ -408,7 +294,7 @@ def test_spaces_autoreset_and_determinism(detection: DetectionModel, short_scena
 
 def test_a_world_does_not_depend_on_its_neighbours(detection: DetectionModel) -> None:
     config = EnvConfig()
-    wide = BatchLandingEnv(config, 5, detection, scalar_below=0)
+    wide = BatchLandingEnv(config, 5, detection)
     alone = BatchLandingEnv(config, 1, detection)
     obs_w, _ = wide.reset(seed=[None, None, 21, None, None])
     obs_a, _ = alone.reset(seed=21)

@@ -11,17 +11,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from hil.capture import SCENERY_SEED
 from hil.core.camera import MAVIC_AIR_LIVE, ground_point_of_pixel
 from hil.core.geometry import BBox, validate_bbox
 from hil.detect import HsvDetector
 from hil.errors import HilError
-from hil.land import SCENERY_SEED
 from hil.learn.detection import (
     DRAWS_PER_BOX,
     DetectionModel,
     DetectionModelError,
     apply_detection_model,
-    apply_detection_model_batch,
 )
 from hil.learn.detection_config import (
     DEFAULT_DETECTION_MODEL_PATH,
@@ -31,8 +30,9 @@ from hil.learn.detection_config import (
     parse_detection_model,
     write_detection_model,
 )
-from hil.sim.render import PlatformPose, Renderer, render_target_bbox
+from hil.sim.render import Renderer
 from hil.sim.render_options import RenderOptions
+from hil.sim.target_box import PlatformPose, render_target_bbox
 
 P = MAVIC_AIR_LIVE
 W, H = P.width, P.height
@@ -112,6 +112,21 @@ seeds = st.integers(0, 2**32 - 1)
 heights = st.floats(0.0, 40.0)
 
 
+def _many(model, boxes, heights, rng, width, height):
+    """The model over many boxes in turn (its draws per box, in order): boxes, found."""
+    boxes = np.asarray(boxes, dtype=np.float64)
+    hs = np.broadcast_to(np.asarray(heights, dtype=np.float64), (len(boxes),))
+    out = np.zeros_like(boxes)
+    found = np.zeros(len(boxes), np.bool_)
+    for k, (row, h) in enumerate(zip(boxes.tolist(), hs.tolist(), strict=True)):
+        box = None if any(math.isnan(v) for v in row) else tuple(row)
+        got = apply_detection_model(model, box, h, rng, width, height)
+        if got is not None:
+            out[k] = (got.xmin, got.ymin, got.xmax, got.ymax)
+            found[k] = True
+    return out, found
+
+
 # --- the model -----------------------------------------------------------------------
 
 
@@ -130,11 +145,6 @@ def test_output_is_a_valid_box_inside_the_image_or_none(model, box, h, seed):
 @given(models(), heights, seeds)
 def test_no_target_in_gives_no_detection_out(model, h, seed):
     assert apply_detection_model(model, None, h, np.random.default_rng(seed), W, H) is None
-    boxes, found = apply_detection_model_batch(
-        model, np.full((5, 4), np.nan), np.full(5, h), np.random.default_rng(seed), W, H
-    )
-    assert not found.any()
-    assert (boxes == 0.0).all()
 
 
 @settings(max_examples=60, deadline=None)
@@ -161,7 +171,7 @@ def test_noise_std_grows_with_height_as_the_model_says():
     boxes = np.tile(INSIDE, (n, 1))
     stds = {}
     for h in (2.0, 10.0, 20.0):
-        out, found = apply_detection_model_batch(PLAIN, boxes, np.full(n, h), rng, W, H)
+        out, found = _many(PLAIN, boxes, np.full(n, h), rng, W, H)
         assert found.all()
         err = out - boxes
         stds[h] = float(np.std(err))
@@ -180,8 +190,8 @@ def test_sampled_std_is_ordered_like_heights(sigma, slope, h1, h2):
     n = 6000
     boxes = np.tile((400.0, 200.0, 800.0, 500.0), (n, 1))
     rng = np.random.default_rng(0)
-    e_lo = apply_detection_model_batch(model, boxes, np.full(n, lo), rng, W, H)[0] - boxes
-    e_hi = apply_detection_model_batch(model, boxes, np.full(n, hi), rng, W, H)[0] - boxes
+    e_lo = _many(model, boxes, np.full(n, lo), rng, W, H)[0] - boxes
+    e_hi = _many(model, boxes, np.full(n, hi), rng, W, H)[0] - boxes
     assert np.std(e_hi) > np.std(e_lo)
 
 
@@ -193,7 +203,7 @@ def test_miss_rate_follows_the_height_table(tab, h, seed):
         PLAIN, sigma_px=0.0, sigma_px_per_m=0.0, miss_heights_m=xs, miss_rates=rates
     )
     n = 4000
-    _, found = apply_detection_model_batch(
+    _, found = _many(
         model, np.tile(INSIDE, (n, 1)), np.full(n, h), np.random.default_rng(seed), W, H
     )
     expected = float(np.interp(max(h, 0.0), xs, rates))  # clamped at the ends
@@ -218,7 +228,7 @@ def test_miss_rates_of_aspect_and_border_tables_combine():
         (500.0, 300.0, 590.0, 330.0): 1 - 0.8 * 0.5,  # aspect 3
     }
     for box, expected in cases.items():
-        _, found = apply_detection_model_batch(model, np.tile(box, (n, 1)), 5.0, rng, W, H)
+        _, found = _many(model, np.tile(box, (n, 1)), 5.0, rng, W, H)
         assert float(np.mean(~found)) == pytest.approx(expected, abs=0.015)
 
 
@@ -226,20 +236,16 @@ def test_small_boxes_are_never_detected():
     model = dataclasses.replace(PLAIN, min_box_px=6.0)
     n = 2000
     rng = np.random.default_rng(0)
-    _, found = apply_detection_model_batch(
-        model, np.tile((100.0, 100.0, 105.9, 200.0), (n, 1)), 5.0, rng, W, H
-    )
+    _, found = _many(model, np.tile((100.0, 100.0, 105.9, 200.0), (n, 1)), 5.0, rng, W, H)
     assert not found.any()
-    _, found = apply_detection_model_batch(
-        model, np.tile((100.0, 100.0, 106.0, 200.0), (n, 1)), 5.0, rng, W, H
-    )
+    _, found = _many(model, np.tile((100.0, 100.0, 106.0, 200.0), (n, 1)), 5.0, rng, W, H)
     assert found.all()
 
 
 def test_clipped_edges_stay_on_the_border_and_the_rest_move():
     box = (0.0, 100.0, 50.0, float(H))
     rng = np.random.default_rng(1)
-    out, found = apply_detection_model_batch(PLAIN, np.tile(box, (500, 1)), 5.0, rng, W, H)
+    out, found = _many(PLAIN, np.tile(box, (500, 1)), 5.0, rng, W, H)
     assert found.all()
     assert (out[:, 0] == 0.0).all()
     assert (out[:, 3] == H).all()
@@ -273,47 +279,12 @@ def test_edge_correlation_steadies_the_centre():
     centre_std = {}
     for rho in (0.0, 0.9):
         model = dataclasses.replace(PLAIN, edge_corr=rho, sigma_px_per_m=0.0, sigma_px=1.0)
-        out, _ = apply_detection_model_batch(model, boxes, 0.0, rng, W, H)
+        out, _ = _many(model, boxes, 0.0, rng, W, H)
         cx = 0.5 * (out[:, 0] + out[:, 2]) - 620.0
         centre_std[rho] = float(np.std(cx))
         assert float(np.std(out[:, 0] - boxes[:, 0])) == pytest.approx(1.0, rel=0.03)
         # Centre = (e_min - e_max) / 2 with inward errors correlated rho.
         assert centre_std[rho] == pytest.approx(math.sqrt((1 - rho) / 2), rel=0.04)
-
-
-# --- batch and scalar ----------------------------------------------------------------
-
-
-@settings(max_examples=40, deadline=None)
-@given(models(), st.lists(true_boxes(), min_size=0, max_size=12), heights, seeds)
-def test_batch_shapes_and_validity(model, boxes, h, seed):
-    arr = np.array([b if b is not None else (np.nan,) * 4 for b in boxes]).reshape(-1, 4)
-    out, found = apply_detection_model_batch(
-        model, arr, np.full(len(arr), h), np.random.default_rng(seed), W, H
-    )
-    assert out.shape == (len(arr), 4)
-    assert found.shape == (len(arr),)
-    assert found.dtype == np.bool_
-    for row, f, b in zip(out, found, boxes, strict=True):
-        if f:
-            validate_bbox(BBox(*(float(v) for v in row)), P)
-        else:
-            assert (row == 0.0).all()
-        if b is None:
-            assert not f
-
-
-@settings(max_examples=300, deadline=None)
-@given(models(), true_boxes(), heights, seeds)
-def test_scalar_is_the_batch_of_one_to_the_bit(model, box, h, seed):
-    a, b = np.random.default_rng(seed), np.random.default_rng(seed)
-    one = apply_detection_model(model, box, h, a, W, H)
-    row = np.array([box if box is not None else (np.nan,) * 4])
-    out, found = apply_detection_model_batch(model, row, h, b, W, H)
-    assert (one is not None) == bool(found[0])
-    if one is not None:
-        assert (one.xmin, one.ymin, one.xmax, one.ymax) == tuple(out[0])
-    assert a.random() == b.random()  # the same draws
 
 
 def test_scalar_rejects_bad_input():
@@ -343,40 +314,6 @@ def test_model_module_is_pure():
                 name.split(".")[0] == "numpy" or name.startswith(("hil.core", "hil.errors"))
             ), name
     assert "open(" not in Path(module.__file__).read_text()
-
-
-def test_scalar_and_batch_agree_in_distribution():
-    model = load_detection_model()
-    model = dataclasses.replace(model, miss_rates=tuple(0.3 for _ in model.miss_rates))
-    box, h, n = (0.0, 200.0, 37.3, 241.9), 12.0, 4000
-    rng = np.random.default_rng(9)
-    singles = [apply_detection_model(model, box, h, rng, W, H) for _ in range(n)]
-    out, found = apply_detection_model_batch(model, np.tile(box, (n, 1)), h, rng, W, H)
-    hits = np.array([(b.xmin, b.ymin, b.xmax, b.ymax) for b in singles if b is not None])
-    rate_single = len(hits) / n
-    rate_batch = float(np.mean(found))
-    assert abs(rate_single - rate_batch) < 5 * math.sqrt(rate_batch * (1 - rate_batch) * 2 / n)
-    for k in range(4):
-        a, b = hits[:, k], out[found, k]
-        assert abs(a.mean() - b.mean()) < 5 * math.sqrt(a.var() / len(a) + b.var() / len(b)) + 1e-9
-        assert np.std(a) == pytest.approx(np.std(b), rel=0.1, abs=1e-9)
-
-
-def test_batch_rejects_bad_shapes():
-    rng = np.random.default_rng(0)
-    with pytest.raises(ValueError, match=r"\(N, 4\)"):
-        apply_detection_model_batch(PLAIN, np.zeros((3, 3)), 1.0, rng, W, H)
-    with pytest.raises(ValueError, match="present"):
-        apply_detection_model_batch(PLAIN, np.zeros((3, 4)), 1.0, rng, W, H, np.ones(2, bool))
-
-
-def test_present_mask_drops_rows():
-    boxes = np.tile(INSIDE, (4, 1))
-    present = np.array([True, False, True, False])
-    _, found = apply_detection_model_batch(
-        PLAIN, boxes, 1.0, np.random.default_rng(0), W, H, present
-    )
-    assert found.tolist() == [True, False, True, False]
 
 
 # --- values --------------------------------------------------------------------------

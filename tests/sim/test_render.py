@@ -8,14 +8,10 @@ import pytest
 
 from hil.core.camera import MAVIC_AIR_4_3, MAVIC_AIR_LIVE, ground_point_of_pixel, project_points
 from hil.errors import HilError
-from hil.sim.render import (
-    TARGET_SIZE_M,
-    PlatformPose,
-    Renderer,
-    RenderError,
-    render_target_bbox,
-)
+from hil.sim.platform import TARGET_SIZE_M
+from hil.sim.render import Renderer, RenderError
 from hil.sim.render_options import RenderOptions
+from hil.sim.target_box import PlatformPose, render_target_bbox
 from hil.sim.texture import GROUNDS, TILE_TEXELS, ground_texture
 
 P = MAVIC_AIR_LIVE
