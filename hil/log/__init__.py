@@ -31,10 +31,10 @@ if TYPE_CHECKING:
         LogMessage,
         LogProblem,
         LogReader,
-        detect_format,
         open_log,
     )
     from hil.log.recover import RecoverReport, recover
+    from hil.log.sniff import detect_format
     from hil.log.topic_map import TopicMap, check_topic_map, load_topic_map
     from hil.log.writer import McapWriter
 
@@ -58,10 +58,10 @@ _HOMES = {
     "LogMessage": "reader",
     "LogProblem": "reader",
     "LogReader": "reader",
-    "detect_format": "reader",
     "open_log": "reader",
     "RecoverReport": "recover",
     "recover": "recover",
+    "detect_format": "sniff",
     "TopicMap": "topic_map",
     "check_topic_map": "topic_map",
     "load_topic_map": "topic_map",

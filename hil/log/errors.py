@@ -1,8 +1,11 @@
 """Errors of the log layer: files that are not logs, refused overwrites, bad topic maps.
 
-Each class keeps its parts as attributes and builds a one-line message that names
-the file and says what was expected and what was found, so the CLI can print it as
-``error: <message>``. Every class pickles with its fields.
+Each `LogError` keeps its parts as attributes and builds a one-line message that
+names the file and says what was expected and what was found, so the CLI can print
+it as ``error: <message>``. Every class pickles with its fields.
+
+`McapRecordError` (and its `McapCrcError`) is the MCAP scanner's: its callers catch
+it and count the damage as a problem of the log, so it never reaches the user.
 """
 
 from __future__ import annotations
@@ -15,6 +18,8 @@ __all__ = [
     "LogProblemError",
     "LogReadError",
     "LogWriteError",
+    "McapCrcError",
+    "McapRecordError",
     "NotALogError",
     "TopicMapError",
 ]
@@ -137,3 +142,17 @@ class TopicMapError(LogError):
 
     def __reduce__(self) -> tuple[type[TopicMapError], tuple[str, str, str, str]]:
         return (type(self), (self.source, self.key, self.expected, self.found))
+
+
+class McapRecordError(Exception):
+    """An MCAP record whose bytes do not parse (cut, out of bounds, not UTF-8, ...).
+
+    Raised by `hil.log.mcap_scan` and caught by its callers (the MCAP reader,
+    `hil.log.recover`), which count the record as a problem of the log: it is not a
+    `LogError` because it never reaches the user, and its message (the problem's
+    detail) says what is wrong in the record, not which file holds it.
+    """
+
+
+class McapCrcError(McapRecordError):
+    """A chunk whose data does not match its CRC (a ``bad-crc`` problem)."""

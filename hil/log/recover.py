@@ -31,8 +31,9 @@ from typing import Any, cast
 from mcap.writer import CompressionType, Writer
 
 from hil import __version__
-from hil.log.errors import LogExistsError, NotALogError
-from hil.log.reader import _BadRecordError, detect_format, scan_mcap, unit_messages
+from hil.log.errors import LogExistsError, McapRecordError, NotALogError
+from hil.log.mcap_scan import scan_mcap, unit_messages
+from hil.log.sniff import detect_format
 
 __all__ = ["EXIT_LOST", "EXIT_NOTHING", "EXIT_OK", "RecoverReport", "recover"]
 
@@ -139,7 +140,7 @@ def recover(in_path: str | Path, out_path: str | Path, *, overwrite: bool = Fals
             for unit in scan.units:
                 try:
                     records = list(unit_messages(file, unit))
-                except _BadRecordError:
+                except McapRecordError:
                     lost += unit.count
                     continue
                 for channel_id, sequence, log_time, publish_time, data in records:

@@ -14,7 +14,7 @@ import pytest
 from mcap.writer import CompressionType, Writer
 
 from hil.log import McapWriter
-from hil.log.reader import scan_mcap
+from hil.log.mcap_scan import scan_mcap
 from hil.msgs import (
     COMPRESSED_IMAGE,
     DETECTION,

@@ -1,0 +1,162 @@
+"""The bag backends of `hil.log.reader.open_log`: ROS 1 ``.bag`` files and ROS 2 folders.
+
+Bags are read with `rosbags`; their containers have no record-level recovery, so
+a damaged bag is a `LogReadError`. ROS 1 payloads are converted to ROS 2 CDR with
+the typestore's ``ros1_to_cdr``; a ROS 2 bag's ``custom_data`` becomes metadata.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Iterator
+from pathlib import Path
+from typing import Any
+
+from hil.log.errors import LogError, LogReadError
+from hil.log.reader import LogMessage, LogProblem, LogReader
+from hil.log.sniff import storage_identifier
+from hil.log.type_learning import learn_type
+from hil.msgs.typestore import get_typestore
+
+__all__ = ["Rosbag1Reader", "Rosbag2Reader"]
+
+_CUSTOM_SPLIT = "/"
+
+
+class _BagReader(LogReader):
+    """Common part of the rosbags-backed readers."""
+
+    def __init__(self, path: Path, *, strict: bool, validate: bool) -> None:
+        super().__init__(path, strict=strict, validate=validate)
+        self._reader: Any = None
+        self._connections: dict[str, list[Any]] = {}
+        self._unusable: set[str] = set()
+
+    def _setup(self, reader: Any, *, ros1: bool) -> None:
+        self._reader = reader
+        for conn in reader.connections:
+            self._connections.setdefault(conn.topic, []).append(conn)
+            self.topics[conn.topic] = conn.msgtype
+        for topic, conns in self._connections.items():
+            conn = conns[0]
+            fmt = "idl" if conn.msgdef.format.name == "IDL" else "msg"
+            trouble = learn_type(conn.msgtype, conn.msgdef.data or "", fmt, compare=not ros1)
+            count = sum(int(c.msgcount) for c in conns)
+            if trouble is not None:
+                self._unusable.add(topic)
+                self._problem(LogProblem(trouble[0], trouble[1], topic, None, None, count))
+            else:
+                self.message_counts[topic] = count
+        if reader.message_count:
+            self.start_ns = int(reader.start_time)
+            self.end_ns = int(reader.end_time)
+
+    def _payload(self, raw: bytes, typename: str) -> bytes:
+        return raw
+
+    def messages(
+        self,
+        topics: Collection[str] | None = None,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+    ) -> Iterator[LogMessage]:
+        """Yield messages in log-time order; see `LogReader.messages`."""
+        if self._reader is None:
+            raise LogError(f"{self.path}: the reader is closed")
+        wanted = self._select(topics) - self._unusable
+        conns = [c for t in sorted(wanted) for c in self._connections[t]]
+        if not conns:
+            return
+        index = 0
+        iterator = self._reader.messages(connections=conns, start=start_ns, stop=end_ns)
+        while True:
+            try:
+                conn, timestamp, raw = next(iterator)
+            except StopIteration:
+                return
+            except Exception as exc:  # rosbags' readers fail in many ways on damage
+                self._problem(
+                    LogProblem(
+                        "unreadable", f"the bag reader failed: {exc}", None, None, None, None
+                    ),
+                    ("unreadable", index),
+                )
+                return
+            index += 1
+            try:
+                data = self._payload(raw, conn.msgtype)
+            except Exception as exc:  # untrusted bytes: any conversion failure
+                self._problem(
+                    LogProblem(
+                        "undecodable",
+                        f"cannot convert the ROS 1 message to CDR: {exc}",
+                        conn.topic,
+                        None,
+                        int(timestamp),
+                    ),
+                    ("convert", index),
+                )
+                continue
+            message = LogMessage(conn.topic, conn.msgtype, int(timestamp), int(timestamp), data)
+            checked = self._validated(message, ("decode", index))
+            if checked is not None:
+                yield checked
+
+    def close(self) -> None:
+        """Close the bag."""
+        if self._reader is not None:
+            self._reader.close()
+            self._reader = None
+
+
+class Rosbag1Reader(_BagReader):
+    """A `LogReader` over a ROS 1 ``.bag`` file; use `hil.log.reader.open_log`."""
+
+    format = "rosbag1"
+
+    def __init__(self, path: Path, *, strict: bool, validate: bool) -> None:
+        super().__init__(path, strict=strict, validate=validate)
+        from rosbags.rosbag1 import Reader
+
+        reader = Reader(path)
+        try:
+            reader.open()
+        except Exception as exc:  # rosbags raises ReaderError and others on damage
+            raise LogReadError(
+                str(path), f"{exc} (a truncated ROS 1 bag can be repaired with `rosbag reindex`)"
+            ) from None
+        try:
+            self._setup(reader, ros1=True)
+        except BaseException:
+            reader.close()
+            raise
+
+    def _payload(self, raw: bytes, typename: str) -> bytes:
+        return bytes(get_typestore().ros1_to_cdr(raw, typename))
+
+
+class Rosbag2Reader(_BagReader):
+    """A `LogReader` over a ROS 2 bag folder; use `hil.log.reader.open_log`."""
+
+    def __init__(self, path: Path, *, strict: bool, validate: bool) -> None:
+        super().__init__(path, strict=strict, validate=validate)
+        from rosbags.rosbag2 import Reader
+
+        meta = (path / "metadata.yaml").read_text(encoding="utf-8", errors="replace")
+        storage = storage_identifier(meta)
+        self.format = f"rosbag2-{storage}"
+        try:
+            reader = Reader(path)
+            reader.open()
+        except Exception as exc:  # rosbags raises ReaderError and others on damage
+            raise LogReadError(str(path), str(exc)) from None
+        try:
+            custom = reader.storage.metadata.custom or {}
+            for key, value in custom.items():
+                name, sep, sub = str(key).partition(_CUSTOM_SPLIT)
+                if not sep:
+                    name, sub = "custom_data", str(key)
+                self.metadata.setdefault(name, {})[sub] = str(value)
+            self._setup(reader, ros1=False)
+        except BaseException:
+            reader.close()
+            raise
