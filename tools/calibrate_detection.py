@@ -4,7 +4,7 @@ Usage: ``python tools/calibrate_detection.py [--samples N] [--seed S] [--out FIL
 [--no-write]``.
 
 Renders ``--samples`` frames (1280x720, the ``mavic-air-live`` profile, the scenery
-seed of `hil.land.SCENERY_SEED`, each frame with one of the built-in scenarios'
+seed of `hil.capture.SCENERY_SEED`, each frame with one of the built-in scenarios'
 render options, JPEG included where a scenario sets it), runs `HsvDetector` on
 them and compares its box with `render_target_bbox`. Views: height 1-22 m (the
 high-altitude scenario starts at 20 m), any yaw and platform heading; 60 % with the
