@@ -35,6 +35,7 @@ from hil.bus.errors import (
     TopicNameError,
     TransportClosedError,
 )
+from hil.bus.inprocess import InProcessTransport
 from hil.bus.keys import (
     DEFAULT_QOS,
     LIVELINESS_ADMIN_SPACE,
@@ -52,14 +53,13 @@ from hil.bus.keys import (
 )
 from hil.bus.lost import LossCounter, PublisherStats
 from hil.bus.transport import (
-    InProcessTransport,
     Publisher,
     Sample,
     SampleCallback,
     Subscription,
     Transport,
-    ZenohTransport,
 )
+from hil.bus.zenoh_transport import ZenohTransport
 
 __all__ = [
     "ATTACHMENT_SIZE",

@@ -158,7 +158,7 @@ def main(config: RecordConfig, stop: threading.Event | None = None) -> int:
         LogExistsError: The file exists and overwriting was not asked for.
     """
     from hil.bus.record import LiveRecorder
-    from hil.bus.transport import ZenohTransport
+    from hil.bus.zenoh_transport import ZenohTransport
 
     with (
         stop_on_signals(stop) as stopped,

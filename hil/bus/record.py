@@ -53,7 +53,7 @@ from hil.bus.attachment import Attachment, decode_attachment
 from hil.bus.errors import AttachmentError, KeyExprError
 from hil.bus.keys import TYPE_HASH_NOT_SUPPORTED, parse_topic_key, topic_pattern, validate_topic
 from hil.bus.lost import LossCounter, PublisherStats
-from hil.bus.transport import ZenohTransport
+from hil.bus.zenoh_transport import ZenohTransport
 from hil.log.writer import McapWriter
 from hil.msgs import UnknownTypeError, rihs01
 

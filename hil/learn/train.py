@@ -199,7 +199,8 @@ def train(
     import torch
     from stable_baselines3 import PPO
 
-    from hil.learn.batch_env import BatchLandingEnv, SB3VecEnv
+    from hil.learn.batch_env import BatchLandingEnv
+    from hil.learn.sb3_vec_env import SB3VecEnv
 
     torch.set_num_threads(config.threads)
     torch.manual_seed(config.seed)

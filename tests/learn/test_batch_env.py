@@ -18,11 +18,12 @@ from hil.core.command import (
     VerticalMode,
     YawMode,
 )
-from hil.learn.batch_env import BatchLandingEnv, SB3VecEnv
+from hil.learn.batch_env import BatchLandingEnv
 from hil.learn.batch_world import BatchWorld
 from hil.learn.detection import DetectionModel
 from hil.learn.detection_config import load_detection_model
 from hil.learn.env import EnvConfig, LandingEnv
+from hil.learn.sb3_vec_env import SB3VecEnv
 from hil.policy.baseline import BaselinePolicy
 from hil.sim.scenario import builtin_scenarios, load_scenario
 from hil.sim.world import World, WorldState
