@@ -20,9 +20,9 @@ from hil.argtypes import integer_at_least
 from hil.errors import HilError, UsageError
 
 if TYPE_CHECKING:
-    from hil.land import LandingResult
     from hil.policy.protocol import Policy
     from hil.replay import ReplayResult
+    from hil.results import LandingResult
 
 __all__ = ["main"]
 

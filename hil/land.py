@@ -24,11 +24,9 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from hil import __version__
 from hil.core.camera import profile_by_name
 from hil.core.command import ActionMapping
 from hil.core.controller import ControllerParams, Phase, Telemetry
@@ -39,6 +37,7 @@ from hil.outputs import Digest
 from hil.pipeline import Frame, Pipeline, StepResult
 from hil.policy.baseline import BaselinePolicy
 from hil.policy.protocol import Policy
+from hil.results import LandingResult
 from hil.sim.codec import encode_frame
 from hil.sim.render import PlatformPose, Renderer
 from hil.sim.scenario import Scenario
@@ -48,7 +47,6 @@ __all__ = [
     "CAMERA_FPS",
     "PROCESSED_FPS",
     "SCENERY_SEED",
-    "LandingResult",
     "controller_params",
     "frame_rng",
     "run_landing",
@@ -58,60 +56,6 @@ CAMERA_FPS = 30
 #: Seed of the renderer's scenery (ground texture, noise tile), the same for every run.
 SCENERY_SEED = 0
 PROCESSED_FPS = 8
-
-
-@dataclass(frozen=True, slots=True)
-class LandingResult:
-    """The outcome of one landing (the fields of ``hil land --json``).
-
-    Attributes:
-        scenario: Scenario name.
-        seed: Seed used.
-        policy: Policy name.
-        geometry: ``linear`` or ``exact``.
-        landed: Touchdown happened before the timeout.
-        inside_target: Touchdown inside the 60x60 cm target.
-        on_platform: Touchdown on the 100x100 cm platform.
-        deviation_m: Horizontal distance from the platform centre at touchdown
-            (NaN when it did not land).
-        dx_m: Touchdown offset along the platform's heading.
-        dy_m: Touchdown offset to the platform's left.
-        time_s: Stream time of touchdown (or of the timeout).
-        frames_processed: Frames the pipeline processed.
-        target_lost_frames: Processed frames on which the target was not seen.
-        bbox_rejected: Frames whose detector box the geometry rejected.
-        final_phase: Controller phase at the end.
-        digest: sha256 of the output stream (DESIGN §4).
-        wall_s: Wall-clock duration of the run (not part of the digest).
-        version: hil version.
-    """
-
-    scenario: str
-    seed: int
-    policy: str
-    geometry: str
-    landed: bool
-    inside_target: bool
-    on_platform: bool
-    deviation_m: float
-    dx_m: float
-    dy_m: float
-    time_s: float
-    frames_processed: int
-    target_lost_frames: int
-    bbox_rejected: int
-    final_phase: str
-    digest: str
-    wall_s: float
-    version: str = __version__
-
-    def to_json(self) -> dict[str, object]:
-        """Return a JSON-ready dict (NaN becomes None)."""
-        out: dict[str, object] = asdict(self)
-        for key, value in out.items():
-            if isinstance(value, float) and not math.isfinite(value):
-                out[key] = None
-        return out
 
 
 def frame_rng(seed: int, index: int) -> np.random.Generator:

@@ -25,8 +25,8 @@ from typing import Any
 import pytest
 
 from hil.errors import HilError
-from hil.land import LandingResult
-from hil.report.suite import Job, RunError, Suite, load_suite, run_job
+from hil.report.suite import Job, Suite, load_suite, run_job
+from hil.results import LandingResult, RunError
 
 __all__ = ["LandingItem", "LandingMissedError", "SuiteFile"]
 

@@ -414,7 +414,7 @@ def run_up(
             (`hil.bus.record.LiveRecorder` on the launcher's session).
 
     Returns:
-        The `hil.land.LandingResult` and extra fields (device, transport latency,
+        The `hil.results.LandingResult` and extra fields (device, transport latency,
         lost frames, the nodes' reports).
 
     Raises:
@@ -424,8 +424,8 @@ def run_up(
     from hil.bus import SessionError, ZenohConfig, ZenohTransport, free_loopback_port
     from hil.bus.clock import ACK_TOPIC, ACK_TYPE, CLOCK_TOPIC, CLOCK_TYPE, AckBoard
     from hil.bus.transport import Sample
-    from hil.land import LandingResult
     from hil.msgs import decode
+    from hil.results import LandingResult
     from hil.sim.scenario import load_scenario
 
     if launch.scenario is None:

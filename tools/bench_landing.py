@@ -21,7 +21,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from benchref import reference_figure
 
-from hil.report.suite import Suite, format_suite_summary, run_suite, write_results
+from hil.report.suite import Suite, format_suite_summary, run_suite
+from hil.results import write_results
 from hil.sim.scenario import builtin_scenarios, load_scenario
 
 

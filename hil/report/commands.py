@@ -26,7 +26,7 @@ from hil.argtypes import integer_at_least, number_at_least
 from hil.errors import UsageError
 
 if TYPE_CHECKING:
-    from hil.report.suite import Record, Tolerances
+    from hil.results import Record, Tolerances
 
 __all__ = ["add_commands"]
 
@@ -111,7 +111,7 @@ class _ProgressBar:
         self.tty = stream.isatty()
 
     def __call__(self, done: int, total: int, record: Record) -> None:
-        from hil.report.suite import RunError, run_id
+        from hil.results import RunError, run_id
 
         rid = run_id(record.scenario, record.seed)
         if isinstance(record, RunError):
@@ -136,14 +136,8 @@ def _cmd_suite(args: argparse.Namespace) -> int:
     from hil.report.html import write_html
     from hil.report.junit import write_junit
     from hil.report.regress import compare, format_comparison
-    from hil.report.suite import (
-        format_suite_summary,
-        load_suite,
-        read_results,
-        run_suite,
-        suite_verdict,
-        write_results,
-    )
+    from hil.report.suite import format_suite_summary, load_suite, run_suite, suite_verdict
+    from hil.results import read_results, write_results
 
     suite = load_suite(args.suite)
     if args.seeds is not None:
@@ -188,7 +182,7 @@ def _tolerances(args: argparse.Namespace, base: Tolerances) -> Tolerances:
 
 def _cmd_regress(args: argparse.Namespace) -> int:
     from hil.report.regress import compare, format_comparison
-    from hil.report.suite import read_results
+    from hil.results import read_results
 
     if args.golden:
         from hil.report.golden import check_golden, format_golden

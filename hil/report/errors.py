@@ -1,10 +1,10 @@
-"""Errors of the reports: suite files and result files that cannot be used."""
+"""Errors of the reports: suite files and golden manifests that cannot be used."""
 
 from __future__ import annotations
 
 from hil.errors import SourceError
 
-__all__ = ["GoldenManifestError", "ReportError", "ResultsFormatError", "SuiteError"]
+__all__ = ["GoldenManifestError", "ReportError", "SuiteError"]
 
 
 class ReportError(SourceError):
@@ -30,16 +30,6 @@ class SuiteError(ReportError):
     """
 
     kind = "suite"
-
-
-class ResultsFormatError(ReportError):
-    """A results file (``hil suite --json``) that cannot be read back.
-
-    The message is one line, ``results <source>: <key>: expected <expected>, found
-    <found>``, e.g. ``results base.json: format_version: expected 1, found 2``.
-    """
-
-    kind = "results"
 
 
 class GoldenManifestError(ReportError):

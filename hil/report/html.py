@@ -16,17 +16,10 @@ import os
 from pathlib import Path
 
 from hil import __version__
-from hil.land import LandingResult
 from hil.report import plots
-from hil.report.suite import (
-    RunError,
-    SuiteRun,
-    format_suite_summary,
-    landings,
-    run_id,
-    totals_json,
-)
+from hil.report.suite import SuiteRun, format_suite_summary
 from hil.report.table import paper_table
+from hil.results import LandingResult, RunError, landings, run_id, totals_json
 
 __all__ = ["render_html", "write_html"]
 

@@ -16,8 +16,8 @@ import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
 
-from hil.land import LandingResult
-from hil.report.suite import Record, RunError, Suite, landings, run_id
+from hil.report.suite import Suite
+from hil.results import LandingResult, Record, RunError, landings, run_id
 
 __all__ = ["junit_xml", "write_junit"]
 

@@ -15,8 +15,8 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from hil.land import LandingResult
-from hil.report.suite import Record, Suite, Trace, landings
+from hil.report.suite import Suite, Trace
+from hil.results import LandingResult, Record, landings
 
 __all__ = [
     "altitude_png",

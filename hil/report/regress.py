@@ -31,8 +31,7 @@ from dataclasses import dataclass
 
 from scipy import stats  # type: ignore[import-untyped]
 
-from hil.land import LandingResult
-from hil.report.suite import Record, RunError, Tolerances, landings, run_id
+from hil.results import LandingResult, Record, RunError, Tolerances, landings, run_id
 
 __all__ = ["Comparison", "MetricChange", "compare", "format_comparison"]
 

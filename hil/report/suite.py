@@ -34,7 +34,6 @@ record; the suite goes on.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
 import time
@@ -50,12 +49,15 @@ from numpy.typing import NDArray
 
 from hil.detect.hsv import HsvDetector
 from hil.detect.protocol import Detector
-from hil.land import LandingResult, run_landing
+from hil.land import run_landing
 from hil.pipeline import STAGES, StepResult
 from hil.policy.registry import PolicySpecError, load_policy
 from hil.policy.wrappers import BRANCHES
-from hil.report.errors import ResultsFormatError, SuiteError
-from hil.report.table import Totals, paper_table, totals, wilson_interval
+from hil.report.errors import SuiteError
+from hil.report.table import paper_table
+from hil.results import Record, RunError, Tolerances, landings, record_totals, run_id
+from hil.results.tolerances import TOLERANCE_KEYS
+from hil.results.values import BadValueError
 from hil.sim.errors import ScenarioError
 from hil.sim.scenario import Scenario, load_scenario
 from hil.sim.world import World
@@ -63,34 +65,18 @@ from hil.tomlfile import parse_toml
 
 __all__ = [
     "DETECTORS",
-    "FORMAT",
-    "FORMAT_VERSION",
     "GEOMETRIES",
     "Job",
-    "Record",
-    "RunError",
     "Suite",
-    "SuiteResults",
     "SuiteRun",
-    "Tolerances",
     "Trace",
     "format_suite_summary",
-    "landings",
     "load_suite",
     "parse_suite",
-    "read_results",
-    "results_json",
-    "run_id",
     "run_job",
     "run_suite",
     "suite_verdict",
-    "totals_json",
-    "write_results",
 ]
-
-#: ``format`` and ``format_version`` of the results file.
-FORMAT = "hil-suite"
-FORMAT_VERSION = 1
 
 #: Detector names a suite may ask for, and how each is built.
 DETECTORS: dict[str, Callable[[], Detector]] = {"hsv": HsvDetector}
@@ -99,43 +85,6 @@ GEOMETRIES: tuple[str, ...] = ("linear", "exact")
 
 
 # --- records -------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, slots=True)
-class RunError:
-    """A run that raised instead of landing or failing to land.
-
-    Attributes:
-        scenario: Scenario name.
-        seed: Seed.
-        policy: Policy spec.
-        error: ``ExceptionType: message`` (one line).
-        detail: The traceback, for the HTML and JUnit reports.
-    """
-
-    scenario: str
-    seed: int
-    policy: str
-    error: str
-    detail: str = ""
-
-    def to_json(self) -> dict[str, object]:
-        """Return a JSON-ready dict (``error`` marks it as an error record)."""
-        return dataclasses.asdict(self)
-
-
-#: One run's outcome: a landing (inside the target or not) or an error.
-Record = LandingResult | RunError
-
-
-def landings(records: Sequence[Record]) -> list[LandingResult]:
-    """The records that are landings (not errors)."""
-    return [r for r in records if isinstance(r, LandingResult)]
-
-
-def run_id(scenario: str, seed: int) -> str:
-    """The readable id of one run, e.g. ``linear-seed3``."""
-    return f"{scenario}-seed{seed}"
 
 
 @dataclass(frozen=True, slots=True)
@@ -191,35 +140,6 @@ class _TraceRecorder:
 
 
 # --- suite files ---------------------------------------------------------------------
-
-
-@dataclass(frozen=True, slots=True)
-class Tolerances:
-    """How much worse a candidate may be, and the suite's own floor.
-
-    Attributes:
-        min_success_rate: `hil suite` fails when the success rate (landings inside
-            the target over runs) is below this.
-        max_success_drop: `hil regress` flags a success-rate drop larger than this
-            (a fraction, 0.05 = 5 points) when Fisher's exact test finds it
-            significant at ``alpha``.
-        max_deviation_increase_m: Flags a mean-deviation increase larger than this
-            when the Mann-Whitney U test finds the deviations larger at ``alpha``.
-        max_time_increase_s: The same for the mean time to land.
-        max_new_errors: Flags more than this many extra error records.
-        alpha: Significance level of the one-sided tests.
-    """
-
-    min_success_rate: float = 0.0
-    max_success_drop: float = 0.05
-    max_deviation_increase_m: float = 0.02
-    max_time_increase_s: float = 2.0
-    max_new_errors: int = 0
-    alpha: float = 0.05
-
-    def to_json(self) -> dict[str, object]:
-        """Return a JSON-ready dict."""
-        return dataclasses.asdict(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -333,101 +253,54 @@ class Suite:
         }
 
 
-class _BadValueError(Exception):
-    """A value parser's complaint: what was expected, and how to show the value."""
-
-    def __init__(self, expected: str, found_text: str | None = None) -> None:
-        super().__init__(expected)
-        self.expected = expected
-        self.found_text = found_text
-
-
-def _is_number(value: object) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
-
-
-def _fraction(value: Any) -> float:
-    if not _is_number(value) or not 0.0 <= value <= 1.0:
-        raise _BadValueError("a number in [0, 1]")
-    return float(value)
-
-
-def _nonnegative(value: Any) -> float:
-    if not _is_number(value) or not math.isfinite(value) or value < 0:
-        raise _BadValueError("a number >= 0")
-    return float(value)
-
-
-def _count(value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise _BadValueError("an integer >= 0")
-    return value
-
-
-def _alpha(value: Any) -> float:
-    if not _is_number(value) or not 0.0 < value < 1.0:
-        raise _BadValueError("a number in (0, 1)")
-    return float(value)
-
-
-_TOLERANCE_KEYS: dict[str, Callable[[Any], Any]] = {
-    "min_success_rate": _fraction,
-    "max_success_drop": _fraction,
-    "max_deviation_increase_m": _nonnegative,
-    "max_time_increase_s": _nonnegative,
-    "max_new_errors": _count,
-    "alpha": _alpha,
-}
-
-
 def _seeds(value: Any) -> tuple[int, ...]:
     expected = "a count >= 1 or a non-empty list of distinct integers >= 0"
     if isinstance(value, int) and not isinstance(value, bool):
         if value < 1:
-            raise _BadValueError(expected)
+            raise BadValueError(expected)
         return tuple(range(1, value + 1))
     if not isinstance(value, list) or not value:
-        raise _BadValueError(expected)
+        raise BadValueError(expected)
     if not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in value):
-        raise _BadValueError(expected)
+        raise BadValueError(expected)
     if len(set(value)) != len(value):
-        raise _BadValueError(expected)
+        raise BadValueError(expected)
     return tuple(value)
 
 
 def _text(value: Any) -> str:
     if not isinstance(value, str):
-        raise _BadValueError("a string")
+        raise BadValueError("a string")
     return value
 
 
 def _name(value: Any) -> str:
     if not isinstance(value, str) or not value.strip():
-        raise _BadValueError("a non-empty string")
+        raise BadValueError("a non-empty string")
     return value
 
 
 def _policy(value: Any) -> str:
     if not isinstance(value, str):
-        raise _BadValueError("a policy spec such as 'baseline' or 'baseline:no-yaw'")
+        raise BadValueError("a policy spec such as 'baseline' or 'baseline:no-yaw'")
     try:
         load_policy(value)
     except PolicySpecError as exc:
-        raise _BadValueError(exc.expected) from None
+        raise BadValueError(exc.expected) from None
     return value
 
 
 def _branches(value: Any) -> tuple[str, ...]:
     expected = "a list of branches among " + ", ".join(repr(b) for b in BRANCHES)
     if not isinstance(value, list) or not all(isinstance(b, str) and b in BRANCHES for b in value):
-        raise _BadValueError(expected)
+        raise BadValueError(expected)
     return tuple(b for b in BRANCHES if b in value)
 
 
 def _choice(choices: Sequence[str]) -> Callable[[Any], str]:
     def parse(value: Any) -> str:
         if not isinstance(value, str) or value not in choices:
-            raise _BadValueError("one of " + ", ".join(repr(c) for c in choices))
+            raise BadValueError("one of " + ", ".join(repr(c) for c in choices))
         return value
 
     return parse
@@ -435,7 +308,7 @@ def _choice(choices: Sequence[str]) -> Callable[[Any], str]:
 
 def _scenario_list(value: Any) -> list[str]:
     if not isinstance(value, list) or not value:
-        raise _BadValueError("a non-empty list of built-in scenario names or .toml paths")
+        raise BadValueError("a non-empty list of built-in scenario names or .toml paths")
     return list(value)
 
 
@@ -517,9 +390,9 @@ def parse_suite(
             if not isinstance(raw, dict):
                 raise SuiteError(source, "[tolerances]", "a table", raw)
             for tkey, traw in raw.items():
-                parser = _TOLERANCE_KEYS.get(tkey)
+                parser = TOLERANCE_KEYS.get(tkey)
                 if parser is None:
-                    expected = "one of the keys " + ", ".join(sorted(_TOLERANCE_KEYS))
+                    expected = "one of the keys " + ", ".join(sorted(TOLERANCE_KEYS))
                     raise SuiteError(
                         source,
                         f"[tolerances] {tkey}",
@@ -529,7 +402,7 @@ def parse_suite(
                     )
                 try:
                     tolerances[tkey] = parser(traw)
-                except _BadValueError as bad:
+                except BadValueError as bad:
                     raise SuiteError(
                         source,
                         f"[tolerances] {tkey}",
@@ -544,7 +417,7 @@ def parse_suite(
             raise SuiteError(source, key, expected, key, found_text=f"unknown key {key!r}")
         try:
             values[key] = parser(raw)
-        except _BadValueError as bad:
+        except BadValueError as bad:
             raise SuiteError(source, key, bad.expected, raw, found_text=bad.found_text) from None
     if "scenarios" not in values:
         raise SuiteError(
@@ -709,48 +582,6 @@ def run_suite(
 # --- totals, summary and verdict -------------------------------------------------------
 
 
-def _finite(value: float) -> float | None:
-    return value if math.isfinite(value) else None
-
-
-def totals_json(records: Sequence[Record]) -> dict[str, object]:
-    """The totals of a set of records, JSON-ready (NaN becomes None).
-
-    ``runs`` counts every record; ``errors`` the error records; the figures of
-    `hil.report.table.totals` are over the landings, and ``success_rate`` (with its
-    Wilson ``ci95``) counts an error as a run that did not land inside the target.
-    """
-    t = _totals(records)
-    errors = len(records) - len(landings(records))
-    return {
-        "runs": t.runs,
-        "errors": errors,
-        "landed": t.landed,
-        "inside_target": t.inside_target,
-        "success_rate": _finite(t.success_rate),
-        "ci95": list(t.ci95),
-        "mean_deviation_m": _finite(t.mean_deviation_m),
-        "median_deviation_m": _finite(t.median_deviation_m),
-        "p95_deviation_m": _finite(t.p95_deviation_m),
-        "mean_time_s": _finite(t.mean_time_s),
-        "target_lost_frames": t.target_lost_frames,
-    }
-
-
-def _totals(records: Sequence[Record]) -> Totals:
-    """`totals` over the landings, with the error records counted as runs."""
-    t = totals(landings(records))
-    n = len(records)
-    if n == t.runs:
-        return t
-    return dataclasses.replace(
-        t,
-        runs=n,
-        success_rate=t.inside_target / n if n else math.nan,
-        ci95=wilson_interval(t.inside_target, n),
-    )
-
-
 def suite_verdict(records: Sequence[Record], tolerances: Tolerances) -> list[str]:
     """The reasons a suite fails on its own (no baseline); empty when it passes.
 
@@ -761,7 +592,7 @@ def suite_verdict(records: Sequence[Record], tolerances: Tolerances) -> list[str
     errors = len(records) - len(landings(records))
     if errors:
         reasons.append(f"errors: {errors} run(s) raised")
-    t = _totals(records)
+    t = record_totals(records)
     if t.runs and t.success_rate < tolerances.min_success_rate:
         reasons.append(
             f"success_rate: {100 * t.success_rate:.1f}% is below min_success_rate "
@@ -775,7 +606,7 @@ def _cm(value: float) -> str:
 
 
 def _scenario_row(name: str, records: Sequence[Record]) -> str:
-    t = _totals(records)
+    t = record_totals(records)
     errors = len(records) - len(landings(records))
     rate = f"{100 * t.success_rate:.0f}%" if t.runs else "-"
     time_s = f"{t.mean_time_s:.1f} s" if math.isfinite(t.mean_time_s) else "-"
@@ -797,7 +628,7 @@ def format_suite_summary(run: SuiteRun) -> str:
     by_scenario = {s.name: [r for r in records if r.scenario == s.name] for s in suite.scenarios}
     for name, mine in by_scenario.items():
         done = landings(mine)
-        t = _totals(mine)
+        t = record_totals(mine)
         lines += ["", f"## {name}: {t.inside_target}/{t.runs} inside the target"]
         lines.append(paper_table(done) if done else "(no landing finished)")
         errors = [r for r in mine if isinstance(r, RunError)]
@@ -810,7 +641,7 @@ def format_suite_summary(run: SuiteRun) -> str:
     lines += ["", header, "-" * len(header)]
     lines += [_scenario_row(name, mine) for name, mine in by_scenario.items()]
     lines += ["-" * len(header), _scenario_row("all", records)]
-    t = _totals(records)
+    t = record_totals(records)
     n_err = len(records) - len(landings(records))
     rate = (
         f"{100 * t.success_rate:.1f}%, 95% CI {100 * t.ci95[0]:.1f}-{100 * t.ci95[1]:.1f}%"
@@ -837,149 +668,3 @@ def format_suite_summary(run: SuiteRun) -> str:
         if isinstance(r, RunError):
             lines.append(f"error {run_id(r.scenario, r.seed)}: {r.error}")
     return "\n".join(lines)
-
-
-# --- results files -------------------------------------------------------------------
-
-
-def results_json(run: SuiteRun) -> dict[str, object]:
-    """The ``hil suite --json`` document of a run."""
-    return {
-        "format": FORMAT,
-        "format_version": FORMAT_VERSION,
-        "suite": run.suite.to_json(),
-        "totals": totals_json(run.records),
-        "scenarios": {
-            s.name: totals_json([r for r in run.records if r.scenario == s.name])
-            for s in run.suite.scenarios
-        },
-        "wall_s": run.wall_s,
-        "jobs": run.jobs,
-        "results": [r.to_json() for r in run.records],
-    }
-
-
-def write_results(path: str | os.PathLike[str], run: SuiteRun) -> None:
-    """Write the results JSON of a run (overwrites: it is an output, like a report)."""
-    Path(path).write_text(json.dumps(results_json(run), indent=1, sort_keys=True) + "\n")
-
-
-@dataclass(frozen=True, slots=True)
-class SuiteResults:
-    """A results file read back.
-
-    Attributes:
-        source: The file.
-        suite: Its ``suite`` object, as written.
-        tolerances: Its suite's tolerances (defaults where absent).
-        records: The runs, in file order.
-    """
-
-    source: str
-    suite: dict[str, Any]
-    tolerances: Tolerances
-    records: tuple[Record, ...]
-
-
-_LANDING_FIELDS = {f.name: f for f in dataclasses.fields(LandingResult)}
-_FLOAT_FIELDS = {"deviation_m", "dx_m", "dy_m", "time_s", "wall_s"}
-_INT_FIELDS = {"seed", "frames_processed", "target_lost_frames", "bbox_rejected"}
-_BOOL_FIELDS = {"landed", "inside_target", "on_platform"}
-
-
-def _record_from_json(source: str, i: int, raw: Any) -> Record:
-    key = f"results[{i}]"
-    if not isinstance(raw, dict):
-        raise ResultsFormatError(source, key, "an object", raw)
-    if "error" in raw:
-        try:
-            return RunError(
-                scenario=str(raw["scenario"]),
-                seed=int(raw["seed"]),
-                policy=str(raw.get("policy", "")),
-                error=str(raw["error"]),
-                detail=str(raw.get("detail", "")),
-            )
-        except (KeyError, TypeError, ValueError):
-            raise ResultsFormatError(
-                source, key, "an error record with scenario, seed and error", raw
-            ) from None
-    values: dict[str, Any] = {}
-    for name in _LANDING_FIELDS:
-        if name not in raw:
-            if name == "version":
-                continue
-            raise ResultsFormatError(
-                source, f"{key}.{name}", "a value", None, found_text="no such key"
-            )
-        value = raw[name]
-        ok: bool
-        if name in _FLOAT_FIELDS:
-            ok = value is None or _is_number(value)
-            value = math.nan if value is None else value
-        elif name in _INT_FIELDS:
-            ok = isinstance(value, int) and not isinstance(value, bool)
-        elif name in _BOOL_FIELDS:
-            ok = isinstance(value, bool)
-        else:
-            ok = isinstance(value, str)
-        if not ok:
-            raise ResultsFormatError(source, f"{key}.{name}", "a value of the right type", value)
-        values[name] = float(value) if name in _FLOAT_FIELDS else value
-    return LandingResult(**values)
-
-
-def read_results(path: str | os.PathLike[str]) -> SuiteResults:
-    """Read a ``hil suite --json`` file.
-
-    Args:
-        path: The file.
-
-    Returns:
-        Its records and tolerances.
-
-    Raises:
-        ResultsFormatError: Not JSON, another format or format version, or a bad
-            record.
-        OSError: The file cannot be read.
-    """
-    source = str(path)
-    try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise ResultsFormatError(
-            source, f"line {exc.lineno}, column {exc.colno}", "JSON", exc.msg, found_text=exc.msg
-        ) from None
-    except UnicodeDecodeError as exc:
-        raise ResultsFormatError(
-            source, "", "UTF-8 text", None, found_text=f"a byte that is not UTF-8 at {exc.start}"
-        ) from None
-    if not isinstance(doc, dict):
-        raise ResultsFormatError(source, "", f"a {FORMAT!r} object", type(doc).__name__)
-    if doc.get("format") != FORMAT:
-        raise ResultsFormatError(source, "format", repr(FORMAT), doc.get("format"))
-    if doc.get("format_version") != FORMAT_VERSION:
-        raise ResultsFormatError(
-            source, "format_version", str(FORMAT_VERSION), doc.get("format_version")
-        )
-    suite = doc.get("suite", {})
-    if not isinstance(suite, dict):
-        raise ResultsFormatError(source, "suite", "an object", suite)
-    raw_tol = suite.get("tolerances", {})
-    tolerances: dict[str, Any] = {}
-    if isinstance(raw_tol, dict):
-        for tkey, traw in raw_tol.items():
-            parser = _TOLERANCE_KEYS.get(tkey)
-            if parser is None:
-                continue  # a newer writer's tolerance: this reader does not apply it
-            try:
-                tolerances[tkey] = parser(traw)
-            except _BadValueError as bad:
-                raise ResultsFormatError(
-                    source, f"suite.tolerances.{tkey}", bad.expected, traw
-                ) from None
-    results = doc.get("results")
-    if not isinstance(results, list):
-        raise ResultsFormatError(source, "results", "a list of run records", results)
-    records = tuple(_record_from_json(source, i, r) for i, r in enumerate(results))
-    return SuiteResults(source, suite, Tolerances(**tolerances), records)

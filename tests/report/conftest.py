@@ -10,8 +10,7 @@ from pathlib import Path
 import pytest
 
 from hil.cli import main
-from hil.land import LandingResult
-from hil.report.suite import FORMAT, FORMAT_VERSION, RunError, Tolerances
+from hil.results import FORMAT, FORMAT_VERSION, LandingResult, RunError, Tolerances
 
 REPO = Path(__file__).resolve().parents[2]
 SMOKE = REPO / "fixtures" / "suites" / "smoke.toml"

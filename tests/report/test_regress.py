@@ -5,7 +5,7 @@ import dataclasses
 import pytest
 
 from hil.report.regress import compare, format_comparison
-from hil.report.suite import Tolerances
+from hil.results import Tolerances
 
 SCENARIOS = ("static", "linear", "circle", "windy")
 

@@ -6,14 +6,13 @@ import pytest
 
 import hil.report.suite as suite_module
 from hil.report.suite import (
-    RunError,
     format_suite_summary,
     load_suite,
     parse_suite,
-    read_results,
     run_suite,
     suite_verdict,
 )
+from hil.results import RunError, read_results
 
 
 def test_the_smoke_suite_passes_and_prints_the_paper_table_and_totals(smoke_cli_run):

@@ -6,7 +6,8 @@ from pathlib import Path
 import pytest
 
 from hil.report.errors import SuiteError
-from hil.report.suite import Tolerances, load_suite, parse_suite
+from hil.report.suite import load_suite, parse_suite
+from hil.results import Tolerances
 from hil.sim.scenario import builtin_scenarios
 
 REPO = Path(__file__).resolve().parents[2]
