@@ -25,7 +25,9 @@ from typing import Any
 import pytest
 
 from hil.errors import HilError
-from hil.report.suite import Job, Suite, load_suite, run_job
+from hil.report.runner import run_job
+from hil.report.suite import Job, Suite
+from hil.report.suite_file import load_suite
 from hil.results import LandingResult, RunError
 
 __all__ = ["LandingItem", "LandingMissedError", "SuiteFile"]

@@ -3,7 +3,7 @@
 Usage: python tools/bench_landing.py [--seeds 10] [--jobs N] [--policy baseline]
        [--scenarios a,b] [--json PATH]
 
-The same runner as ``hil suite`` (`hil.report.suite.run_suite`) over an ad-hoc suite
+The same runner as ``hil suite`` (`hil.report.runner.run_suite`) over an ad-hoc suite
 of the named scenarios: prints, per scenario and for all runs, the paper's table
 (groups of 5 runs: mean distance from the platform centre, landings inside the
 target) and the totals, then the machine's reference figure. ``--json`` writes the
@@ -21,7 +21,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from benchref import reference_figure
 
-from hil.report.suite import Suite, format_suite_summary, run_suite
+from hil.report.runner import run_suite
+from hil.report.suite import Suite
+from hil.report.summary import format_suite_summary
 from hil.results import write_results
 from hil.sim.scenario import builtin_scenarios, load_scenario
 

@@ -136,7 +136,9 @@ def _cmd_suite(args: argparse.Namespace) -> int:
     from hil.report.html import write_html
     from hil.report.junit import write_junit
     from hil.report.regress import compare, format_comparison
-    from hil.report.suite import format_suite_summary, load_suite, run_suite, suite_verdict
+    from hil.report.runner import run_suite
+    from hil.report.suite_file import load_suite
+    from hil.report.summary import format_suite_summary, suite_verdict
     from hil.results import read_results, write_results
 
     suite = load_suite(args.suite)

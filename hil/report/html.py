@@ -17,7 +17,8 @@ from pathlib import Path
 
 from hil import __version__
 from hil.report import plots
-from hil.report.suite import SuiteRun, format_suite_summary
+from hil.report.runner import SuiteRun
+from hil.report.summary import format_suite_summary
 from hil.report.table import paper_table
 from hil.results import LandingResult, RunError, landings, run_id, totals_json
 

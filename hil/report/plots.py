@@ -15,7 +15,8 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from hil.report.suite import Suite, Trace
+from hil.report.suite import Suite
+from hil.report.trace import Trace
 from hil.results import LandingResult, Record, landings
 
 __all__ = [

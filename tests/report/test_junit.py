@@ -4,7 +4,7 @@ import json
 import xml.etree.ElementTree as ET
 
 from hil.report.junit import junit_xml
-from hil.report.suite import parse_suite
+from hil.report.suite_file import parse_suite
 
 
 def test_the_junit_file_parses_and_its_counts_match_the_totals(smoke_cli_run):

@@ -149,12 +149,12 @@ def test_hil_suite_checks_its_baseline_before_running_anything(cli, tmp_path, re
 def test_hil_suite_against_a_baseline_fails_naming_the_metric(
     cli, tmp_path, results_file, monkeypatch, landing
 ):
-    import hil.report.suite as suite_module
+    import hil.report.runner as runner_module
 
     def fake(scenario, seed=None, policy=None, **kwargs):
         return landing(scenario.name, seed, inside=seed > 6, deviation=0.4 if seed <= 6 else 0.05)
 
-    monkeypatch.setattr(suite_module, "run_landing", fake)
+    monkeypatch.setattr(runner_module, "run_landing", fake)
     suite = tmp_path / "s.toml"
     suite.write_text('scenarios = ["static"]\nseeds = 10\n')
     base = results_file([landing("static", s) for s in range(1, 11)])

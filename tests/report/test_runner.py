@@ -4,14 +4,10 @@ import json
 
 import pytest
 
-import hil.report.suite as suite_module
-from hil.report.suite import (
-    format_suite_summary,
-    load_suite,
-    parse_suite,
-    run_suite,
-    suite_verdict,
-)
+import hil.report.runner as runner_module
+from hil.report.runner import run_suite
+from hil.report.suite_file import load_suite, parse_suite
+from hil.report.summary import format_suite_summary, suite_verdict
 from hil.results import RunError, read_results
 
 
@@ -66,7 +62,7 @@ def flaky_run_landing(monkeypatch, landing):
             raise RuntimeError("the detector fell over")
         return landing(scenario.name, seed)
 
-    monkeypatch.setattr(suite_module, "run_landing", fake)
+    monkeypatch.setattr(runner_module, "run_landing", fake)
 
 
 @pytest.mark.usefixtures("flaky_run_landing")
@@ -114,7 +110,7 @@ def test_seeds_and_policy_can_be_overridden_on_the_command_line(
         seen.append((scenario.name, seed, policy.name))
         return landing(scenario.name, seed)
 
-    monkeypatch.setattr(suite_module, "run_landing", fake)
+    monkeypatch.setattr(runner_module, "run_landing", fake)
     path = tmp_path / "s.toml"
     path.write_text('scenarios = ["static"]\nseeds = [9]\n')
     code, _, _ = cli("suite", path, "--seeds", "2", "--policy", "baseline:no-yaw", "--jobs", "1")

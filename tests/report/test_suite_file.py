@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from hil.report.errors import SuiteError
-from hil.report.suite import load_suite, parse_suite
+from hil.report.suite_file import load_suite, parse_suite
 from hil.results import Tolerances
 from hil.sim.scenario import builtin_scenarios
 

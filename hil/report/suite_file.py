@@ -1,0 +1,257 @@
+"""Suite files: the TOML file of a regression suite, parsed into a `Suite`.
+
+A suite file (every key but ``scenarios`` is optional)::
+
+    name = "release"                   # default: the file's stem
+    description = "every built-in scenario, the release gate"
+    scenarios = ["static", "linear", "my/custom.toml"]   # built-in names or paths
+    seeds = 10                         # a count N (seeds 1..N) or a list [3, 7, 11]
+    policy = "baseline"                # a `hil.policy.registry` spec
+    disable_branches = []              # e.g. ["yaw"]: the degraded candidate
+    detector = "hsv"                   # hsv
+    geometry = "linear"                # linear | exact
+
+    [tolerances]                       # the verdict (see `hil.results.Tolerances`)
+    min_success_rate = 0.9
+    max_success_drop = 0.05
+    max_deviation_increase_m = 0.02
+    max_time_increase_s = 2.0
+    max_new_errors = 0
+    alpha = 0.05
+
+Paths in ``scenarios`` are relative to the suite file. Any problem raises one
+`SuiteError` naming the file and the key, e.g. ``suite s.toml: scenarios[2]:
+expected a built-in scenario (...) or the path of a .toml file, found 'nope' (no
+such file)``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from hil.policy.registry import PolicySpecError, load_policy
+from hil.policy.wrappers import BRANCHES
+from hil.report.errors import SuiteError
+from hil.report.suite import DETECTORS, GEOMETRIES, Suite
+from hil.results import Tolerances
+from hil.results.tolerances import TOLERANCE_KEYS
+from hil.results.values import BadValueError
+from hil.sim.errors import ScenarioError
+from hil.sim.scenario import Scenario, load_scenario
+from hil.tomlfile import parse_toml
+
+__all__ = ["load_suite", "parse_suite"]
+
+
+def _seeds(value: Any) -> tuple[int, ...]:
+    expected = "a count >= 1 or a non-empty list of distinct integers >= 0"
+    if isinstance(value, int) and not isinstance(value, bool):
+        if value < 1:
+            raise BadValueError(expected)
+        return tuple(range(1, value + 1))
+    if not isinstance(value, list) or not value:
+        raise BadValueError(expected)
+    if not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in value):
+        raise BadValueError(expected)
+    if len(set(value)) != len(value):
+        raise BadValueError(expected)
+    return tuple(value)
+
+
+def _text(value: Any) -> str:
+    if not isinstance(value, str):
+        raise BadValueError("a string")
+    return value
+
+
+def _name(value: Any) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise BadValueError("a non-empty string")
+    return value
+
+
+def _policy(value: Any) -> str:
+    if not isinstance(value, str):
+        raise BadValueError("a policy spec such as 'baseline' or 'baseline:no-yaw'")
+    try:
+        load_policy(value)
+    except PolicySpecError as exc:
+        raise BadValueError(exc.expected) from None
+    return value
+
+
+def _branches(value: Any) -> tuple[str, ...]:
+    expected = "a list of branches among " + ", ".join(repr(b) for b in BRANCHES)
+    if not isinstance(value, list) or not all(isinstance(b, str) and b in BRANCHES for b in value):
+        raise BadValueError(expected)
+    return tuple(b for b in BRANCHES if b in value)
+
+
+def _choice(choices: Sequence[str]) -> Callable[[Any], str]:
+    def parse(value: Any) -> str:
+        if not isinstance(value, str) or value not in choices:
+            raise BadValueError("one of " + ", ".join(repr(c) for c in choices))
+        return value
+
+    return parse
+
+
+def _scenario_list(value: Any) -> list[str]:
+    if not isinstance(value, list) or not value:
+        raise BadValueError("a non-empty list of built-in scenario names or .toml paths")
+    return list(value)
+
+
+_TOP_KEYS: dict[str, Callable[[Any], Any]] = {
+    "name": _name,
+    "description": _text,
+    "scenarios": _scenario_list,
+    "seeds": _seeds,
+    "policy": _policy,
+    "disable_branches": _branches,
+    "detector": _choice(sorted(DETECTORS)),
+    "geometry": _choice(GEOMETRIES),
+}
+
+
+def _is_bare_name(text: str) -> bool:
+    """The rule of `hil.sim.scenario.load_scenario`: no directory, no ``.toml``."""
+    return not text.endswith(".toml") and "/" not in text and os.sep not in text
+
+
+def _load_scenarios(
+    source: str, base: Path, specs: list[Any]
+) -> tuple[tuple[Scenario, ...], tuple[str, ...]]:
+    scenarios: list[Scenario] = []
+    seen: dict[str, int] = {}
+    for i, spec in enumerate(specs):
+        key = f"scenarios[{i}]"
+        if not isinstance(spec, str) or not spec:
+            raise SuiteError(source, key, "a built-in scenario name or a .toml path", spec)
+        where: str | Path = spec if _is_bare_name(spec) else base / spec
+        try:
+            scenario = load_scenario(where)
+        except ScenarioError as exc:
+            if exc.key:  # a problem inside the scenario file: pass its words on
+                text = f"{exc.source}: {exc.key}: expected {exc.expected}, found {exc.found_text}"
+                raise SuiteError(source, key, "a valid scenario", spec, found_text=text) from None
+            found = f"{spec!r} ({exc.found_text})" if exc.found_text != repr(spec) else None
+            raise SuiteError(source, key, exc.expected, spec, found_text=found) from None
+        if scenario.name in seen:
+            raise SuiteError(
+                source,
+                key,
+                f"a scenario whose name is not already used by scenarios[{seen[scenario.name]}]",
+                spec,
+                found_text=f"{spec!r} (named {scenario.name!r})",
+            )
+        seen[scenario.name] = i
+        scenarios.append(scenario)
+    return tuple(scenarios), tuple(specs)
+
+
+def _toml(text: str, source: str) -> dict[str, Any]:
+    return parse_toml(text, source, SuiteError)
+
+
+def parse_suite(
+    text: str, source: str = "<string>", base: Path | None = None, default_name: str = "suite"
+) -> Suite:
+    """Parse the TOML text of a suite and load its scenarios.
+
+    Args:
+        text: The file's contents.
+        source: Where it came from, for error messages.
+        base: Directory that relative scenario paths start from (default: cwd).
+        default_name: The name when the text sets none.
+
+    Returns:
+        The suite.
+
+    Raises:
+        SuiteError: Bad TOML, unknown key, bad value, or a scenario that cannot be
+            loaded.
+    """
+    doc = _toml(text, source)
+    values: dict[str, Any] = {}
+    tolerances: dict[str, Any] = {}
+    for key, raw in doc.items():
+        if key == "tolerances":
+            if not isinstance(raw, dict):
+                raise SuiteError(source, "[tolerances]", "a table", raw)
+            for tkey, traw in raw.items():
+                parser = TOLERANCE_KEYS.get(tkey)
+                if parser is None:
+                    expected = "one of the keys " + ", ".join(sorted(TOLERANCE_KEYS))
+                    raise SuiteError(
+                        source,
+                        f"[tolerances] {tkey}",
+                        expected,
+                        tkey,
+                        found_text=f"unknown key {tkey!r}",
+                    )
+                try:
+                    tolerances[tkey] = parser(traw)
+                except BadValueError as bad:
+                    raise SuiteError(
+                        source,
+                        f"[tolerances] {tkey}",
+                        bad.expected,
+                        traw,
+                        found_text=bad.found_text,
+                    ) from None
+            continue
+        parser = _TOP_KEYS.get(key)
+        if parser is None:
+            expected = "one of the keys " + ", ".join(sorted(_TOP_KEYS)) + " or [tolerances]"
+            raise SuiteError(source, key, expected, key, found_text=f"unknown key {key!r}")
+        try:
+            values[key] = parser(raw)
+        except BadValueError as bad:
+            raise SuiteError(source, key, bad.expected, raw, found_text=bad.found_text) from None
+    if "scenarios" not in values:
+        raise SuiteError(
+            source,
+            "scenarios",
+            "a non-empty list of built-in scenario names or .toml paths",
+            None,
+            found_text="no scenarios key",
+        )
+    scenarios, specs = _load_scenarios(source, base or Path.cwd(), values.pop("scenarios"))
+    return Suite(
+        name=values.pop("name", default_name),
+        source=source,
+        scenarios=scenarios,
+        scenario_specs=specs,
+        tolerances=Tolerances(**tolerances),
+        **values,
+    )
+
+
+def load_suite(path: str | os.PathLike[str]) -> Suite:
+    """Load a suite file.
+
+    Args:
+        path: The ``.toml`` file.
+
+    Returns:
+        The suite; relative scenario paths are resolved against its directory.
+
+    Raises:
+        SuiteError: Missing file or a bad suite (see `parse_suite`).
+    """
+    p = Path(path)
+    source = str(p)
+    if not p.is_file():
+        what = "no such file" if not p.exists() else "not a file"
+        raise SuiteError(source, "", "a suite .toml file", source, found_text=what)
+    try:
+        text = p.read_bytes().decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise SuiteError(
+            source, "", "UTF-8 text", None, found_text=f"a byte that is not UTF-8 at {exc.start}"
+        ) from None
+    return parse_suite(text, source, p.resolve().parent, p.stem)
