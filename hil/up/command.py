@@ -1,0 +1,89 @@
+"""``hil up`` from parsed options: `cmd_up`, and the summary it prints.
+
+The summary has the fields and ``--json`` keys of ``hil land`` (`hil.up.run.run_up`'s
+result), with the nodes' device, transport latency and lost frames.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from hil.up.errors import UpError
+from hil.up.launch import Launch, load_launch
+from hil.up.run import run_up
+from hil.up.supervisor import sigterm_as_interrupt
+
+__all__ = ["cmd_up"]
+
+
+def _summary(result: Any, extras: dict[str, Any]) -> str:
+    r = result
+    if not r.landed:
+        verdict = f"did not land within {r.time_s:.1f} s (timeout), final phase {r.final_phase}"
+    else:
+        where = (
+            "inside the target"
+            if r.inside_target
+            else ("on the platform, outside the target" if r.on_platform else "off the platform")
+        )
+        verdict = f"landed {where}: {100 * r.deviation_m:.1f} cm from the platform centre"
+    transport = extras.get("transport") or {}
+    p50, p99 = transport.get("p50_ms"), transport.get("p99_ms")
+    latency = "n/a" if p50 is None else f"p50 {p50:.2f} ms, p99 {p99:.2f} ms"
+    lines = [
+        f"hil up: scenario {r.scenario}, seed {r.seed}, policy {r.policy}, geometry {r.geometry}",
+        "  nodes    dji_bridge, virtual_camera, jetson_runner over Zenoh "
+        f"(runner device {extras.get('device', 'cpu')})",
+        f"  result   {verdict}",
+        f"  time     {r.time_s:.2f} s simulated in {r.wall_s:.2f} s wall "
+        f"({extras.get('mode', 'live')})",
+        f"  frames   {r.frames_processed} processed at 8 FPS, "
+        f"{r.target_lost_frames} with the target lost, "
+        f"{extras.get('frames_lost', 0)} lost in transport, "
+        f"{extras.get('frames_not_rendered', 0)} not rendered by the camera",
+        f"  transport {latency}",
+        f"  digest   {r.digest}",
+        f"  verdict  {'PASS' if r.inside_target else 'FAIL'}",
+    ]
+    return "\n".join(lines)
+
+
+def cmd_up(args: argparse.Namespace) -> int:
+    """Run ``hil up`` from parsed options.
+
+    Args:
+        args: ``launch``, ``scenario``, ``seed``, ``timeout``, ``json``, ``lockstep``.
+
+    Returns:
+        0 when the aircraft landed inside the target, 1 otherwise.
+
+    Raises:
+        UpError: A node failed, or ``--lockstep`` was asked for.
+        LaunchError: The launch file is malformed.
+    """
+    from dataclasses import replace
+
+    launch = load_launch(args.launch) if args.launch else Launch()
+    if args.scenario is not None:
+        launch = replace(launch, scenario=args.scenario)
+    if args.seed is not None:
+        launch = replace(launch, seed=args.seed)
+    if args.timeout is not None:
+        launch = replace(launch, timeout_s=args.timeout)
+    if launch.scenario is None:
+        raise UpError("hil up: no scenario: give --scenario or [run] scenario in the launch file")
+    record = getattr(args, "record", None)
+    with sigterm_as_interrupt():
+        result, extras = run_up(
+            launch, lockstep=bool(args.lockstep), record=None if record is None else Path(record)
+        )
+    if args.json:
+        out = result.to_json()
+        out.update({k: v for k, v in extras.items() if k != "nodes"})
+        print(json.dumps(out, sort_keys=True))
+    else:
+        print(_summary(result, extras))
+    return 0 if result.inside_target else 1

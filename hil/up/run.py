@@ -1,0 +1,260 @@
+"""`run_up`: one landing with the three adapters as processes joined over Zenoh.
+
+`run_up` starts ``hil node dji-bridge``, ``virtual-camera`` and ``jetson-runner`` as
+child processes (``sys.executable -m hil.cli node ...``), each a Zenoh peer listening
+on its own loopback port and connecting to the others and to the launcher's own
+session (multicast scouting off). It waits until every node's liveliness token is
+visible (`hil.bus.ZenohTransport.wait_for_nodes`); the bridge itself starts the
+world's clock only once it sees the camera and the runner. The run ends at the
+bridge's touchdown report (``/hil/touchdown``), at the scenario's timeout (the bridge
+reports that too) or at the wall-clock limit. Then every node gets SIGTERM, and
+SIGKILL after a grace period; each runs in its own process group (session), and the
+stop is in a ``finally``, so Ctrl-C or SIGTERM of ``hil up`` leaves no orphan.
+
+The result has the fields of ``hil land``; the digest is the runner's, over the
+outputs it published, in order. Live runs are real time: the digest differs from
+run to run (lockstep is the deterministic mode).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from hil.up.errors import UpError
+from hil.up.launch import NODE_NAMES, Launch, NodeLaunch
+from hil.up.lockstep import drive_lockstep
+from hil.up.supervisor import Child, check_alive, read_report, stop_children, wait_ready
+
+__all__ = ["run_up", "transport_lost"]
+
+_TOUCHDOWN_TOPIC = "/hil/touchdown"
+_TOUCHDOWN_TYPE = "std_msgs/msg/String"
+_LAUNCHER_NODE = "hil_up"
+
+
+def transport_lost(runner: dict[str, Any], camera: dict[str, Any]) -> int:
+    """Camera frames the transport lost: the runner's gaps less those never rendered.
+
+    The virtual camera numbers a frame after the state it renders, so a state it
+    superseded while drawing is a gap at the runner by design; its report counts them
+    (``frames_skipped``). The rest of the runner's gaps were lost on the way.
+
+    Args:
+        runner: The Jetson runner's report (``frames_lost``: its sequence gaps).
+        camera: The virtual camera's report.
+
+    Returns:
+        The frames lost in transport (0 when the reports are missing).
+    """
+    gaps = int(runner.get("frames_lost", 0))
+    return max(0, gaps - int(camera.get("frames_skipped", 0)))
+
+
+def run_up(
+    launch: Launch,
+    *,
+    lockstep: bool = False,
+    nodes: tuple[str, ...] | None = None,
+    work_dir: Path | None = None,
+    python: str = sys.executable,
+    record: Path | None = None,
+) -> tuple[Any, dict[str, Any]]:
+    """Run one landing with the three nodes as processes, live or in lockstep.
+
+    Args:
+        launch: Settings; ``launch.scenario`` must be set.
+        lockstep: Drive the nodes with the lockstep clock (`hil.bus.clock`): the run
+            follows ``hil land`` step for step and has its digest. The wall-clock
+            limit then applies only when ``launch.timeout_s`` is set; a tick that is
+            not acknowledged within ``launch.ready_timeout_s`` fails the run.
+        nodes: The nodes to start (default all of `NODE_NAMES`; fewer only to test
+            what a missing node does).
+        work_dir: Where the nodes' reports and stderr logs go (default: a temporary
+            folder, removed afterwards).
+        python: The interpreter that runs the nodes.
+        record: Record every topic the nodes publish to this MCAP file
+            (`hil.bus.record.LiveRecorder` on the launcher's session).
+
+    Returns:
+        The `hil.results.LandingResult` and extra fields (device, transport latency,
+        lost frames, the nodes' reports).
+
+    Raises:
+        UpError: A node failed to start, died or did not become ready.
+        ScenarioError: The scenario does not load.
+    """
+    from hil.bus import SessionError, ZenohConfig, ZenohTransport, free_loopback_port
+    from hil.bus.clock import ACK_TOPIC, ACK_TYPE, CLOCK_TOPIC, CLOCK_TYPE, AckBoard
+    from hil.bus.transport import Sample
+    from hil.msgs import decode
+    from hil.results import LandingResult
+    from hil.sim.scenario import load_scenario
+
+    if launch.scenario is None:
+        raise UpError("hil up: no scenario: give --scenario or [run] scenario in the launch file")
+    scenario = load_scenario(launch.scenario)
+    seed = scenario.seed if launch.seed is None else launch.seed
+    timeout_s = launch.timeout_s if launch.timeout_s is not None else scenario.timeout_s + 30.0
+    started = tuple(NODE_NAMES) if nodes is None else nodes
+    if work_dir is None:
+        with tempfile.TemporaryDirectory(prefix="hil-up-") as tmp:
+            return run_up(
+                launch,
+                lockstep=lockstep,
+                nodes=nodes,
+                work_dir=Path(tmp),
+                python=python,
+                record=record,
+            )
+
+    listen = {
+        name: launch.nodes.get(name, NodeLaunch()).listen
+        or (f"tcp/127.0.0.1:{free_loopback_port()}",)
+        for name in NODE_NAMES
+    }
+    touchdown: list[dict[str, Any]] = []
+    touched = threading.Event()
+
+    def on_touchdown(sample: Sample) -> None:
+        try:
+            touchdown.append(json.loads(decode(sample.data, _TOUCHDOWN_TYPE).data))
+        except ValueError:
+            return
+        touched.set()
+
+    launcher: ZenohTransport | None = None
+    for _ in range(5):
+        port = free_loopback_port()
+        connect = [ep for eps in listen.values() for ep in eps]
+        try:
+            launcher = ZenohTransport(
+                ZenohConfig.loopback(port, connect=connect), node=_LAUNCHER_NODE
+            )
+            break
+        except SessionError:
+            continue
+    if launcher is None:
+        raise UpError("hil up: could not open a Zenoh session on a free loopback port")
+    launcher_ep = f"tcp/127.0.0.1:{port}"
+    recorder = None
+    if record is not None:
+        from hil.bus.record import LiveRecorder
+
+        recorder = LiveRecorder(record, launcher, metadata={"launcher": "hil up"})
+        recorder.start()
+    children: list[Child] = []
+    wall0 = time.monotonic()
+    board = AckBoard()
+    end: dict[str, Any] = {}
+    ticks = 0
+    try:
+        launcher.subscribe(_TOUCHDOWN_TOPIC, _TOUCHDOWN_TYPE, on_touchdown)
+        if lockstep:
+            launcher.subscribe(
+                ACK_TOPIC, ACK_TYPE, lambda sample: board.on_sample_data(sample.data)
+            )
+            clock_pub = launcher.publisher(CLOCK_TOPIC, CLOCK_TYPE)
+        for name, cli_name in NODE_NAMES.items():
+            if name not in started:
+                continue
+            node = launch.nodes.get(name, NodeLaunch())
+            others = [ep for other, eps in listen.items() if other != name for ep in eps]
+            cmd = [python, "-m", "hil.cli", "node", cli_name, "--scenario", scenario.source]
+            cmd += ["--seed", str(seed), "--report", str(work_dir / f"{name}.json")]
+            for ep in listen[name]:
+                cmd += ["--listen", ep]
+            for ep in [*others, launcher_ep, *node.connect]:
+                cmd += ["--connect", ep]
+            if name == "dji_bridge":
+                cmd += ["--wait-for", "virtual_camera,jetson_runner"]
+                cmd += ["--ready-timeout", repr(launch.ready_timeout_s)]
+            if lockstep:
+                cmd += ["--lockstep"]
+            cmd += list(node.options)
+            stderr_path = work_dir / f"{name}.stderr"
+            with stderr_path.open("wb") as err:
+                proc = subprocess.Popen(
+                    cmd,
+                    stdin=subprocess.DEVNULL,
+                    stdout=subprocess.DEVNULL,
+                    stderr=err,
+                    start_new_session=True,
+                )
+            children.append(Child(name, proc, stderr_path, work_dir / f"{name}.json"))
+        wait_ready(launcher, children, launch.ready_timeout_s)
+        if lockstep:
+            limit = None if launch.timeout_s is None else wall0 + launch.timeout_s
+            end, ticks = drive_lockstep(
+                launcher, board, clock_pub, children, launch.ready_timeout_s, limit
+            )
+        else:
+            deadline = wall0 + timeout_s
+            while not touched.wait(0.2):
+                check_alive(children)
+                if time.monotonic() >= deadline:
+                    break
+    finally:
+        stop_children(children, launch.grace_s)
+        if recorder is not None:
+            recorder.close()
+        launcher.close()
+    wall_s = time.monotonic() - wall0
+    for child in children:
+        if child.proc.returncode not in (0, -signal.SIGTERM):
+            raise UpError(
+                f"hil up: node {child.name} exited with {child.proc.returncode}: "
+                f"{child.stderr_tail() or 'no message'}"
+            )
+    reports = {child.name: read_report(child.report_path) for child in children}
+    bridge = reports.get("dji_bridge") or (touchdown[0] if touchdown else {})
+    runner = reports.get("jetson_runner", {})
+    if lockstep:
+        touchdown[:] = [end]
+    landed = bool(touchdown and touchdown[0].get("landed")) or bool(bridge.get("landed"))
+    td = touchdown[0] if touchdown else bridge
+
+    def num(value: object) -> float:
+        return float(value) if isinstance(value, int | float) else math.nan
+
+    result = LandingResult(
+        scenario=scenario.name,
+        seed=seed,
+        policy=str(runner.get("policy", "baseline")),
+        geometry=str(runner.get("geometry", "linear")),
+        landed=landed,
+        inside_target=landed and bool(td.get("inside_target")),
+        on_platform=landed and bool(td.get("on_platform")),
+        deviation_m=num(td.get("deviation_m")) if landed else math.nan,
+        dx_m=num(td.get("dx_m")) if landed else math.nan,
+        dy_m=num(td.get("dy_m")) if landed else math.nan,
+        time_s=num(td.get("time_s", bridge.get("time_s"))),
+        frames_processed=int(runner.get("frames_processed", 0)),
+        target_lost_frames=int(runner.get("target_lost_frames", 0)),
+        bbox_rejected=int(runner.get("bbox_rejected", 0)),
+        final_phase="LANDED" if lockstep and landed else str(runner.get("final_phase", "UNKNOWN")),
+        digest=str(runner.get("digest", "")),
+        wall_s=wall_s,
+    )
+    camera = reports.get("virtual_camera", {})
+    extras: dict[str, Any] = {
+        "mode": "lockstep" if lockstep else "live",
+        "device": runner.get("device", "cpu"),
+        "device_note": runner.get("device_note", ""),
+        "frames_lost": transport_lost(runner, camera),
+        "frames_not_rendered": int(camera.get("frames_skipped", 0)),
+        "transport": runner.get("transport", {}),
+        "frame_to_command": runner.get("frame_to_command", {}),
+        "nodes": reports,
+    }
+    if lockstep:
+        extras["ticks"] = ticks
+    return result, extras
