@@ -7,9 +7,10 @@ the CLI turns into its one-line ``error:`` and exit 2.
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Callable
 
-__all__ = ["integer_at_least", "number_at_least"]
+__all__ = ["integer_at_least", "non_negative_integer", "number_above", "number_at_least"]
 
 
 def integer_at_least(low: int) -> Callable[[str], int]:
@@ -27,16 +28,35 @@ def integer_at_least(low: int) -> Callable[[str], int]:
     return parse
 
 
-def number_at_least(low: float) -> Callable[[str], float]:
-    """A type accepting finite or infinite numbers ``>= low`` (not NaN)."""
+def non_negative_integer(text: str) -> int:
+    """A type accepting a string of digits only (no sign, no blanks), e.g. a seed."""
+    if not text.isdigit():
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, found {text!r}")
+    return int(text)
+
+
+def _number(low: float, strict: bool, finite: bool) -> Callable[[str], float]:
+    """A type accepting numbers ``> low`` (strict) or ``>= low``, never NaN."""
+    bound = f"> {low:g}" if strict else f">= {low:g}"
 
     def parse(text: str) -> float:
         try:
             value = float(text)
         except ValueError:
             value = float("nan")
-        if not value >= low:
-            raise argparse.ArgumentTypeError(f"expected a number >= {low:g}, found {text!r}")
+        ok = value > low if strict else value >= low  # False for NaN
+        if not ok or (finite and not math.isfinite(value)):
+            raise argparse.ArgumentTypeError(f"expected a number {bound}, found {text!r}")
         return value
 
     return parse
+
+
+def number_at_least(low: float, *, finite: bool = False) -> Callable[[str], float]:
+    """A type accepting numbers ``>= low`` (not NaN; not infinite when ``finite``)."""
+    return _number(low, strict=False, finite=finite)
+
+
+def number_above(low: float, *, finite: bool = False) -> Callable[[str], float]:
+    """A type accepting numbers ``> low`` (not NaN; not infinite when ``finite``)."""
+    return _number(low, strict=True, finite=finite)

@@ -10,13 +10,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
-import math
 import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, NoReturn
 
 from hil import __version__
-from hil.argtypes import integer_at_least
+from hil.argtypes import integer_at_least, number_above, number_at_least
 from hil.errors import HilError, UsageError
 
 if TYPE_CHECKING:
@@ -49,6 +48,8 @@ _POLICY_HELP = (
 
 
 _seed = integer_at_least(0)
+_positive = number_above(0.0, finite=True)
+_non_negative = number_at_least(0.0, finite=True)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -144,25 +145,6 @@ def _policy(spec: str) -> Policy:
     from hil.policy.registry import load_policy
 
     return load_policy(spec)
-
-
-def _number(text: str, low: float, strict: bool) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not math.isfinite(value) or not (value > low if strict else value >= low):
-        bound = f"> {low:g}" if strict else f">= {low:g}"
-        raise argparse.ArgumentTypeError(f"expected a number {bound}, found {text!r}")
-    return value
-
-
-def _positive(text: str) -> float:
-    return _number(text, 0.0, strict=True)
-
-
-def _non_negative(text: str) -> float:
-    return _number(text, 0.0, strict=False)
 
 
 def _cmd_land(args: argparse.Namespace) -> int:

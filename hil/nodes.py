@@ -17,6 +17,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+from hil.argtypes import non_negative_integer, number_above
 from hil.errors import UsageError
 
 __all__ = ["NODES", "adapters_dir", "add_commands", "load_adapter"]
@@ -90,8 +91,10 @@ def add_commands(sub: Any) -> None:
     up = sub.add_parser("up", help="run the three nodes as processes over Zenoh and land")
     up.add_argument("launch", nargs="?", help="LAUNCH.toml (optional)")
     up.add_argument("--scenario", help="built-in name or path (overrides the launch file)")
-    up.add_argument("--seed", type=_seed, help="overrides the scenario's and launch file's seed")
-    up.add_argument("--timeout", type=_positive, metavar="S", help="wall-clock limit, s")
+    up.add_argument(
+        "--seed", type=non_negative_integer, help="overrides the scenario's and launch file's seed"
+    )
+    up.add_argument("--timeout", type=number_above(0.0), metavar="S", help="wall-clock limit, s")
     up.add_argument("--json", action="store_true", help="print one JSON object")
     up.add_argument("--record", metavar="PATH.mcap", help="record every topic of the run")
     up.add_argument(
@@ -100,22 +103,6 @@ def add_commands(sub: Any) -> None:
         help="advance on the lockstep clock (hil.bus.clock): the digest of hil land",
     )
     up.set_defaults(func=_cmd_up)
-
-
-def _seed(text: str) -> int:
-    if not text.isdigit():
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, found {text!r}")
-    return int(text)
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, found {text!r}")
-    return value
 
 
 def _cmd_node(args: argparse.Namespace) -> int:

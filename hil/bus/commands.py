@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from hil.argtypes import non_negative_integer, number_above
 from hil.errors import UsageError
 from hil.signals import stop_on_signals
 
@@ -77,27 +78,13 @@ def add_commands(sub: Any) -> None:
     rec.add_argument("--connect", action="append", default=[], metavar="ENDPOINT")
     rec.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
     rec.add_argument("--mode", choices=("peer", "client"), default="peer")
-    rec.add_argument("--domain-id", type=_domain, default=0, help="ROS domain id (0)")
-    rec.add_argument("--duration", type=_positive, metavar="S", help="stop after S seconds")
+    rec.add_argument("--domain-id", type=non_negative_integer, default=0, help="ROS domain id (0)")
+    rec.add_argument(
+        "--duration", type=number_above(0.0, finite=True), metavar="S", help="stop after S seconds"
+    )
     rec.add_argument("--force", action="store_true", help="overwrite an existing file")
     rec.add_argument("--json", action="store_true", help="print one JSON object")
     rec.set_defaults(func=_cmd_record)
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a number > 0, found {text!r}")
-    return value
-
-
-def _domain(text: str) -> int:
-    if not text.isdigit():
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, found {text!r}")
-    return int(text)
 
 
 def config_from_args(args: argparse.Namespace) -> RecordConfig:
