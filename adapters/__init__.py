@@ -1,4 +1,4 @@
-"""The swappable nodes of DESIGN §1, run as separate processes joined over Zenoh.
+"""The swappable nodes of docs/architecture.md §1, run as separate processes joined over Zenoh.
 
 Packaged as ``hil_adapters`` (a PyPI distribution called ``adapters`` exists) and
 started through ``hil node NAME``:

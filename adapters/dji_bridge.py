@@ -73,7 +73,8 @@ __all__ = [
 #: The ROS 2 node name announced over liveliness.
 NODE = "dji_bridge"
 
-#: DJI virtual stick: commands must reach the flight controller at 5-25 Hz (DESIGN §6).
+#: DJI virtual stick: commands must reach the flight controller at 5-25 Hz
+#: (docs/architecture.md §6).
 RESEND_HZ_RANGE = (5.0, 25.0)
 
 _LOG = logging.getLogger("hil_adapters.dji_bridge")

@@ -16,7 +16,7 @@ The frame sequence number is the attachment's minus one (the camera sends ``n + 
 When no frame has arrived for `_SILENT_PERIODS` decision periods (375 ms at 8 FPS:
 the camera fell silent) the runner does not go quiet: every period it steps the
 pipeline on a blank frame (no detection) with the newest telemetry, so the controller
-takes its target-lost path (DESIGN §5: hover, then the bounded climb; never fly blind)
+takes its target-lost path (docs/architecture.md §5: hover, then the bounded climb; never fly blind)
 and publishes that decision, with ``frame_seq`` the camera frame due at the
 telemetry's stamp. Those steps publish no stage timing (there is no frame to time)
 and are counted apart (``camera_silent_steps``). Once a state says the aircraft has

@@ -92,7 +92,7 @@ _LOG = logging.getLogger("hil_adapters.virtual_camera")
 #: What ``--source`` takes: ``render``, ``log:PATH``, ``video:PATH``.
 SOURCE_KINDS = ("render", "log", "video")
 
-#: A video file's FPS when it states none (the live view's rate, DESIGN §6).
+#: A video file's FPS when it states none (the live view's rate, docs/architecture.md §6).
 DEFAULT_VIDEO_FPS = 30.0
 
 

@@ -1,6 +1,6 @@
 """The ``hil`` command.
 
-Exit codes (DESIGN §10): 0 success, 1 a failed verdict (the landing missed the
+Exit codes (docs/architecture.md §10): 0 success, 1 a failed verdict (the landing missed the
 target), 2 bad input or usage. Bad input prints one line, ``error: <message>``, and
 no traceback.
 """

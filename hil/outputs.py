@@ -2,8 +2,8 @@
 
 Per processed frame the pipeline emits, in this order, a Detection, a
 TargetEstimate, a FlightControl and a GimbalRotation, each stamped with the frame's
-capture stamp and carrying its sequence number (DESIGN §3). The digest is the
-sha256 over their CDR bytes in that stream order (DESIGN §4); StageTiming is
+capture stamp and carrying its sequence number (docs/architecture.md §3). The digest is the
+sha256 over their CDR bytes in that stream order (docs/architecture.md §4); StageTiming is
 published beside them but left out of the digest because it holds wall-clock
 measurements.
 """

@@ -6,7 +6,7 @@ The same `Pipeline` runs in process (``hil land``), behind Zenoh (the Jetson run
 adapter) and open loop over a recorded log (replay). Its decisions depend only on
 the frame and telemetry it is given; the wall clock is read only to measure each
 stage's latency, which goes to `StepResult.timings` and never back into a decision
-(DESIGN §4).
+(docs/architecture.md §4).
 """
 
 from __future__ import annotations

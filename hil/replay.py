@@ -2,7 +2,7 @@
 
 The log drives a virtual clock; the pipeline sees each frame with the telemetry
 that the aircraft reported at its capture, and its outputs are compared, frame by
-frame, with the outputs the log recorded (DESIGN §1, §4, §8).
+frame, with the outputs the log recorded (docs/architecture.md §1, §4, §8).
 
 Which frames are processed:
 

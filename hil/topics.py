@@ -1,4 +1,4 @@
-"""Topic names and their message types: the arrows of DESIGN §1.
+"""Topic names and their message types: the arrows of docs/architecture.md §1.
 
 Names follow ROS 2 conventions (leading slash here; the rmw_zenoh key drops it).
 Every message on them carries ``header.stamp`` in stream time and the camera
@@ -48,5 +48,5 @@ TOPIC_TYPES: dict[str, str] = {
 
 #: The pipeline's outputs that the determinism digest covers, in the order they are
 #: emitted per processed frame. Stage timings are wall-clock measurements and are
-#: left out on purpose (DESIGN §4: measured, never part of the deterministic stream).
+#: left out on purpose (docs/architecture.md §4: measured, never part of the deterministic stream).
 DIGEST_TOPICS: tuple[str, ...] = (DETECTION, TARGET_ESTIMATE, FLIGHT_CONTROL, GIMBAL_ROTATION)

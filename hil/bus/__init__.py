@@ -1,6 +1,6 @@
 """Transports: in-process and Zenoh publish/subscribe with rmw_zenoh's wire format.
 
-DESIGN §7: over Zenoh, every topic lives on its rmw_zenoh key expression
+docs/architecture.md §7: over Zenoh, every topic lives on its rmw_zenoh key expression
 (`topic_key`: ``<domain>/<topic>/<dds type>/RIHS01_<hash>``), every payload is CDR
 with its encapsulation header, and every sample carries the 33-byte attachment
 (`encode_attachment`: sequence number, source timestamp, publisher GID), so ROS 2

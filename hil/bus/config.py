@@ -1,4 +1,4 @@
-"""Zenoh session settings: peer mode on loopback, multicast scouting off (DESIGN §7).
+"""Zenoh session settings: peer mode on loopback, multicast scouting off (docs/architecture.md §7).
 
 `ZenohConfig` holds what hil lets a user choose (``--listen``, ``--connect``, the mode,
 the ROS domain) and builds a `zenoh.Config` from it. Nothing is read from the
@@ -134,7 +134,7 @@ class ZenohConfig:
             picks. Ignored in client mode.
         connect: Endpoints to connect to (another peer's listen endpoint, a router).
         multicast_scouting: Whether to discover peers by UDP multicast. Off by default
-            (DESIGN §7): discovery is by the configured endpoints and gossip only.
+            (docs/architecture.md §7): discovery is by the configured endpoints and gossip only.
         domain_id: The ROS domain id, the first chunk of every key expression.
     """
 

@@ -2,7 +2,7 @@
 
 Each class keeps its parts as attributes and builds a one-line message saying what
 was expected and what was found, so the CLI can print it as ``error: <message>``
-(DESIGN §10). Every class pickles with its fields, so it survives a worker process.
+(docs/architecture.md §10). Every class pickles with its fields, so it survives a worker process.
 """
 
 from __future__ import annotations

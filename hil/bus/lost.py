@@ -1,4 +1,4 @@
-"""Lost-message counting from attachment sequence numbers (DESIGN §7).
+"""Lost-message counting from attachment sequence numbers (docs/architecture.md §7).
 
 Every rmw_zenoh publisher numbers its samples 1, 2, 3, ... and stamps its GID on
 each. `LossCounter` keeps, per GID, the set of sequence numbers received (as merged

@@ -1,7 +1,7 @@
 """The pure core: camera model, geometry, observations, controller, command mapping.
 
 Nothing here does I/O, reads a clock, keeps global state or draws unseeded random
-numbers (DESIGN §2, §4).
+numbers (docs/architecture.md §2, §4).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The 8 FPS latency budget: percentiles, deadline misses and the verdict (DESIGN §9).
+"""The 8 FPS latency budget: percentiles, deadline misses and the verdict (docs/architecture.md §9).
 
 Inputs are latencies in int nanoseconds: per stage (decode, detect, control,
 transport, ...) and end to end (frame capture → command applied). The definitions:

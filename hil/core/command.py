@@ -33,7 +33,7 @@ __all__ = [
     "hover_command",
 ]
 
-#: DJI virtual-stick limits (DESIGN §6).
+#: DJI virtual-stick limits (docs/architecture.md §6).
 HORIZONTAL_LIMIT_MPS = 15.0
 VERTICAL_LIMIT_MPS = 4.0
 YAW_RATE_LIMIT_DPS = 100.0

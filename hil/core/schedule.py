@@ -2,7 +2,7 @@
 
 Stream time is int nanoseconds. Camera frame ``n`` is captured at
 ``floor(n · 1e9 / camera_fps)`` and decision ``k`` happens at ``k · period``; at each
-decision the pipeline takes the newest frame captured at or before it (DESIGN §5),
+decision the pipeline takes the newest frame captured at or before it (docs/architecture.md §5),
 so frames in between are skipped, never queued.
 
 For a runner on a real clock (frames arriving over a network, late or out of

@@ -1,1 +1,1 @@
-"""Training the neural controller in the simulator without rendering (DESIGN §5)."""
+"""Training the neural controller in the simulator without rendering (docs/architecture.md §5)."""

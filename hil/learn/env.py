@@ -24,7 +24,7 @@ last step holds ``handover_offset_m`` and ``entered_target`` once handed over, a
 ``landed``, ``inside_target``, ``deviation_m`` after a touchdown.
 
 Spaces: observation ``Box(k,)`` float32 (k = 3 paper, 17 extended); action
-``MultiDiscrete([3, 3, 3, 3])`` (yaw, altitude, forward, side; DESIGN §5).
+``MultiDiscrete([3, 3, 3, 3])`` (yaw, altitude, forward, side; docs/architecture.md §5).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Logs: MCAP read/write, ROS 1 and ROS 2 bags, info, recover and convert.
 
 hil records MCAP (profile ``ros2``, ``ros2msg`` schemas, ``cdr`` messages, chunked
-and compressed, DESIGN §8) with `McapWriter`, and reads MCAP, ROS 1 ``.bag`` and
+and compressed, docs/architecture.md §8) with `McapWriter`, and reads MCAP, ROS 1 ``.bag`` and
 ROS 2 bag folders (sqlite3 and mcap storage) with `open_log`, whose messages are
 always ROS 2 CDR. `log_info` summarises a log per topic, `recover` salvages a
 truncated or damaged MCAP, `convert` moves a log between the formats, and a TOML

@@ -1,6 +1,6 @@
 """MCAP writer: profile ``ros2``, ``ros2msg`` schemas, ``cdr`` messages, chunked.
 
-The file follows DESIGN §8 and what rosbag2's MCAP storage writes: one schema
+The file follows docs/architecture.md §8 and what rosbag2's MCAP storage writes: one schema
 record per message type (its text is `hil.msgs.msgdef`), one channel per topic,
 messages in zstd-compressed chunks, and on `McapWriter.close` the summary
 (schemas, channels, statistics, chunk, message and metadata indexes). A recorder

@@ -1,6 +1,6 @@
 """ROS 2 message definitions, typestore and CDR encode/decode.
 
-hil's streams are ROS 2 messages in CDR (DESIGN §3): standard types where they
+hil's streams are ROS 2 messages in CDR (docs/architecture.md §3): standard types where they
 exist (``sensor_msgs/msg/CompressedImage``, ``sensor_msgs/msg/CameraInfo``,
 ``rosgraph_msgs/msg/Clock``), ``hil_msgs/msg/*`` for the controller's own data and
 ``foxglove_msgs/msg/ImageAnnotations`` for the bounding-box overlay. The ``.msg``

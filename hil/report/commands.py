@@ -1,6 +1,6 @@
 """The ``hil suite`` and ``hil regress`` subcommands.
 
-Exit codes (DESIGN §10):
+Exit codes (docs/architecture.md §10):
 
 * ``hil suite``: 0 when the suite passes; 1 when a run raised (an error record),
   the success rate is below the suite's ``min_success_rate``, or, with

@@ -31,7 +31,7 @@ class LandingResult:
         target_lost_frames: Processed frames on which the target was not seen.
         bbox_rejected: Frames whose detector box the geometry rejected.
         final_phase: Controller phase at the end.
-        digest: sha256 of the output stream (DESIGN §4).
+        digest: sha256 of the output stream (docs/architecture.md §4).
         wall_s: Wall-clock duration of the run (not part of the digest).
         version: hil version.
     """

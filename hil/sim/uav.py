@@ -116,7 +116,7 @@ class UavParams:
             velocity loop does not reject (0.25 /s: drift k_w·τ·w ≈ 0.09·w).
         angle_drag_per_s: c_d, linear air drag in ANGLE mode (0.4 /s).
         command_timeout_s: A command older than this is ignored and the aircraft
-            hovers (0.5 s: commands must arrive at 5-25 Hz, DESIGN §6, so this
+            hovers (0.5 s: commands must arrive at 5-25 Hz, docs/architecture.md §6, so this
             tolerates two missed commands at the slowest rate).
         landing_speed_mps: Descent speed once the land flag is set (0.5 m/s, a
             gentle auto-landing from the 0.6 m where the controller sets it).

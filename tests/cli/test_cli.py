@@ -1,4 +1,4 @@
-"""The `hil` command's front door: exit codes and one-line errors (DESIGN §10)."""
+"""The `hil` command's front door: exit codes and one-line errors (docs/architecture.md §10)."""
 
 import json
 import subprocess

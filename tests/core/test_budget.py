@@ -1,4 +1,4 @@
-"""The latency budget verdict equals its definition (DESIGN §9)."""
+"""The latency budget verdict equals its definition (docs/architecture.md §9)."""
 
 import math
 

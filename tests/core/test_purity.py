@@ -1,4 +1,4 @@
-"""The pure core imports no I/O, clock, randomness or device state (DESIGN §2, §4)."""
+"""The pure core imports no I/O, clock, randomness or device state (docs/architecture.md §2, §4)."""
 
 import ast
 from pathlib import Path
