@@ -38,15 +38,25 @@ is an error naming the file and the key.
 
 from __future__ import annotations
 
-import math
 import os
-from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 from hil.errors import SourceError
 from hil.learn.env import EnvConfig
 from hil.tomlfile import parse_toml, read_toml_text
+from hil.tomltable import (
+    Checker,
+    as_given,
+    boolean,
+    choice,
+    integer,
+    list_of,
+    number,
+    read_table,
+    sub_table,
+    text,
+)
 
 __all__ = ["NetworkConfig", "PpoConfig", "TrainConfig", "TrainConfigError", "load_train_config"]
 
@@ -114,53 +124,31 @@ class TrainConfig:
     network: NetworkConfig = field(default_factory=NetworkConfig)
 
 
-Check = tuple[Callable[[Any], bool], str]
+# This file's checks pass the values on as written (they are recorded in the policy
+# file's metadata) and word their ranges in their own way ("an integer in 1..256").
 
 
-def _int(lo: int, hi: int | None = None) -> Check:
-    text = f"an integer >= {lo}" if hi is None else f"an integer in {lo}..{hi}"
-    return (
-        lambda v: (
-            isinstance(v, int) and not isinstance(v, bool) and v >= lo and (hi is None or v <= hi)
-        ),
-        text,
-    )
+def _int(lo: int, hi: int | None = None) -> Checker[int]:
+    return integer(lo, hi, notation="lo..hi")
 
 
-def _float(lo: float, hi: float, *, open_lo: bool = False) -> Check:
+def _float(lo: float, hi: float, *, open_lo: bool = False) -> Checker[Any]:
     bracket = "(" if open_lo else "["
-    return (
-        lambda v: (
-            isinstance(v, int | float)
-            and not isinstance(v, bool)
-            and math.isfinite(v)
-            and (v > lo if open_lo else v >= lo)
-            and v <= hi
-        ),
-        f"a number in {bracket}{lo}, {hi}]",
-    )
+    words = f"a number in {bracket}{lo}, {hi}]"
+    return as_given(number(lo, hi, lo_open=open_lo, expected=words))
 
 
-def _choice(*names: str) -> Check:
-    return (lambda v: v in names, " or ".join(repr(n) for n in names))
+def _choice(*names: str) -> Checker[str]:
+    return choice(names, expected=" or ".join(repr(n) for n in names))
 
 
-_BOOL: Check = (lambda v: isinstance(v, bool), "true or false")
-_STR: Check = (lambda v: isinstance(v, str) and bool(v), "a non-empty string")
-_STRINGS: Check = (
-    lambda v: isinstance(v, list) and bool(v) and all(isinstance(s, str) and s for s in v),
-    "a non-empty list of scenario names or paths",
-)
-_WIDTHS: Check = (
-    lambda v: (
-        isinstance(v, list)
-        and 1 <= len(v) <= 4
-        and all(isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= 1024 for n in v)
-    ),
-    "a list of 1-4 layer widths in 1..1024",
+_STR = text(nonempty=True, strip=False)
+_STRINGS = list_of(_STR, min_len=1, expected="a non-empty list of scenario names or paths")
+_WIDTHS = list_of(
+    integer(1, 1024), min_len=1, max_len=4, expected="a list of 1-4 layer widths in 1..1024"
 )
 
-_SCHEMA: dict[str, dict[str, Check]] = {
+_FIELDS: dict[str, dict[str, Checker[Any]]] = {
     "train": {
         "seed": _int(0),
         "total_steps": _int(1),
@@ -188,8 +176,8 @@ _SCHEMA: dict[str, dict[str, Check]] = {
         "ent_coef": _float(0.0, 1.0),
         "vf_coef": _float(0.0, 10.0),
         "max_grad_norm": _float(0.0, 100.0, open_lo=True),
-        "normalize_observations": _BOOL,
-        "normalize_rewards": _BOOL,
+        "normalize_observations": boolean,
+        "normalize_rewards": boolean,
     },
     "network": {"hidden": _WIDTHS},
 }
@@ -197,32 +185,19 @@ _SCHEMA: dict[str, dict[str, Check]] = {
 
 def _checked(doc: dict[str, Any], source: str) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
-    for table, values in doc.items():
-        schema = _SCHEMA.get(table)
-        if schema is None:
+    for name in doc:  # in the document's order: its first problem is reported
+        fields = _FIELDS.get(name)
+        if fields is None:
             raise TrainConfigError(
                 source,
-                table,
-                "one of [" + "], [".join(_SCHEMA) + "]",
+                name,
+                "one of [" + "], [".join(_FIELDS) + "]",
                 None,
-                found_text=f"unknown table [{table}]",
+                found_text=f"unknown table [{name}]",
             )
-        if not isinstance(values, dict):
-            raise TrainConfigError(source, f"[{table}]", "a table", values)
-        for key, value in values.items():
-            check = schema.get(key)
-            if check is None:
-                raise TrainConfigError(
-                    source,
-                    f"[{table}] {key}",
-                    "one of " + ", ".join(schema),
-                    None,
-                    found_text=f"unknown key {key!r}",
-                )
-            ok, expected = check
-            if not ok(value):
-                raise TrainConfigError(source, f"[{table}] {key}", expected, value)
-        out[table] = values
+        table = sub_table(source, doc, name, TrainConfigError)
+        known = "one of " + ", ".join(fields)
+        out[name] = read_table(source, name, table, fields, TrainConfigError, known=known)
     return out
 
 
@@ -241,16 +216,14 @@ def parse_train_config(text: str, source: str = "<string>") -> TrainConfig:
     """
     doc = _checked(parse_toml(text, source, TrainConfigError), source)
     base = TrainConfig()
-    env_values = dict(doc.get("env", {}))
-    if "scenarios" in env_values:
-        env_values["scenarios"] = tuple(env_values["scenarios"])
+    env_values = dict(doc.get("env", {}))  # lists come as tuples (list_of)
     env_values.setdefault("scenarios", base.env.scenarios)
     try:
         env = EnvConfig(**env_values)
     except ValueError as exc:
         raise TrainConfigError(source, "[env]", "valid values", None, found_text=str(exc)) from None
     ppo = replace(base.ppo, **doc.get("ppo", {}))
-    network = NetworkConfig(**{k: tuple(v) for k, v in doc.get("network", {}).items()})
+    network = NetworkConfig(**doc.get("network", {}))
     train = doc.get("train", {})
     config = replace(base, **train, env=env, ppo=ppo, network=network)
     if config.ppo.batch_size > config.ppo.n_steps * config.n_envs:

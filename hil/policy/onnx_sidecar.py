@@ -35,9 +35,8 @@ found ['yaw', 'yaw', 'forward', 'side']``.
 
 from __future__ import annotations
 
-import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -46,6 +45,16 @@ from hil.core.command import Action
 from hil.policy.errors import PolicyFileError
 from hil.policy.network import OBSERVATION_KINDS
 from hil.tomlfile import parse_toml
+from hil.tomltable import (
+    BadValueError,
+    Checker,
+    choice,
+    list_of,
+    number,
+    read_table,
+    sub_table,
+    text,
+)
 
 __all__ = [
     "BRANCH_WORDS",
@@ -114,8 +123,8 @@ class Sidecar:
     def decode(self, choices: Sequence[int]) -> Action:
         """Map the network's arg-max per output branch (four values in {0, 1, 2}) to an action."""
         fields = [0, 0, 0, 0]
-        for (field, values), choice in zip(self.decode_table, choices, strict=True):
-            fields[field] = values[choice]
+        for (field, values), picked in zip(self.decode_table, choices, strict=True):
+            fields[field] = values[picked]
         return Action(*fields)
 
     @property
@@ -135,99 +144,39 @@ def sidecar_path(onnx_path: str | os.PathLike[str]) -> Path:
 # --- parsing -------------------------------------------------------------------------
 
 
-Parser = Callable[[Any], Any]
+def _nonzero(value: Any) -> float:
+    if (parsed := number()(value)) == 0:
+        raise BadValueError("a number other than 0")
+    return parsed
 
 
-class _BadValueError(Exception):
-    def __init__(self, expected: str) -> None:
-        super().__init__(expected)
-        self.expected = expected
-
-
-def _kind(value: Any) -> str:
-    if not isinstance(value, str) or value not in OBSERVATION_KINDS:
-        raise _BadValueError("one of " + ", ".join(repr(k) for k in OBSERVATION_KINDS))
-    return value
-
-
-def _numbers(*, nonzero: bool) -> Parser:
-    expected = "a list of finite numbers" + (", none of them 0" if nonzero else "")
-
-    def parse(value: Any) -> tuple[float, ...]:
-        if not isinstance(value, list) or not value:
-            raise _BadValueError(expected)
-        for v in value:
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise _BadValueError(expected)
-            if nonzero and v == 0:
-                raise _BadValueError(expected)
-        return tuple(float(v) for v in value)
-
-    return parse
-
-
-def _permutation(words: tuple[str, ...]) -> Parser:
+def _permutation(words: tuple[str, ...]) -> Checker[tuple[str, ...]]:
     expected = "a permutation of " + ", ".join(repr(w) for w in words)
 
-    def parse(value: Any) -> tuple[str, ...]:
+    def check(value: Any) -> tuple[str, ...]:
         if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-            raise _BadValueError(expected)
+            raise BadValueError(expected)
         if sorted(value) != sorted(words):
-            raise _BadValueError(expected)
+            raise BadValueError(expected)
         return tuple(value)
 
-    return parse
+    return check
 
 
-def _name(value: Any) -> str:
-    if not isinstance(value, str) or not value.strip():
-        raise _BadValueError("a non-empty string")
-    return value
-
-
-_OBSERVATION_KEYS: dict[str, Parser] = {
-    "kind": _kind,
-    "offset": _numbers(nonzero=False),
-    "scale": _numbers(nonzero=True),
+_OBSERVATION_KEYS: dict[str, Checker[Any]] = {
+    "kind": choice(OBSERVATION_KINDS),
+    "offset": list_of(number(), min_len=1, expected="a list of finite numbers"),
+    "scale": list_of(_nonzero, min_len=1, expected="a list of finite numbers, none of them 0"),
 }
-_BRANCH_KEYS: dict[str, Parser] = {"order": _permutation(DEFAULT_ORDER)} | {
+_BRANCH_KEYS: dict[str, Checker[Any]] = {"order": _permutation(DEFAULT_ORDER)} | {
     branch: _permutation(words) for branch, words in BRANCH_WORDS.items()
 }
-_SECTIONS: dict[str, dict[str, Parser]] = {
+_SECTIONS: dict[str, dict[str, Checker[Any]]] = {
     "observation": _OBSERVATION_KEYS,
     "branches": _BRANCH_KEYS,
 }
-_TOP_KEYS: dict[str, Parser] = {"name": _name}
-
-
-def _read_table(
-    source: str, section: str | None, table: dict[str, Any], keys: dict[str, Parser]
-) -> dict[str, Any]:
-    """Parse one table's keys, refusing unknown ones."""
-    prefix = f"[{section}] " if section else ""
-    values: dict[str, Any] = {}
-    for key, raw in table.items():
-        if section is None and key in _SECTIONS:
-            continue
-        parser = keys.get(key)
-        if parser is None:
-            if section is None:
-                known = ", ".join(f"[{s}]" for s in _SECTIONS)
-                expected = f"one of the sections {known} or the key name"
-                if isinstance(raw, dict):
-                    raise PolicyFileError(
-                        source, f"[{key}]", expected, key, found_text=f"unknown section [{key}]"
-                    )
-            else:
-                expected = "one of the keys " + ", ".join(keys)
-            raise PolicyFileError(
-                source, prefix + key, expected, key, found_text=f"unknown key {key!r}"
-            )
-        try:
-            values[key] = parser(raw)
-        except _BadValueError as bad:
-            raise PolicyFileError(source, prefix + key, bad.expected, raw) from None
-    return values
+_TOP_KEYS: dict[str, Checker[Any]] = {"name": text(nonempty=True)}
+_TOP_KNOWN = "one of the sections " + ", ".join(f"[{s}]" for s in _SECTIONS) + " or the key name"
 
 
 def parse_sidecar(text: str, source: str = "<string>") -> Sidecar:
@@ -245,13 +194,27 @@ def parse_sidecar(text: str, source: str = "<string>") -> Sidecar:
             value (offset and scale of different lengths, or not k long for the kind).
     """
     doc = parse_toml(text, source, PolicyFileError)
-    top = _read_table(source, None, doc, _TOP_KEYS)
-    sections: dict[str, dict[str, Any]] = {}
-    for name, keys in _SECTIONS.items():
-        table = doc.get(name, {})
-        if not isinstance(table, dict):
-            raise PolicyFileError(source, f"[{name}]", "a table", table)
-        sections[name] = _read_table(source, name, table, keys)
+    top = read_table(
+        source,
+        None,
+        doc,
+        _TOP_KEYS,
+        PolicyFileError,
+        known=_TOP_KNOWN,
+        skip=_SECTIONS,
+        unknown_tables=True,
+    )
+    sections = {
+        name: read_table(
+            source,
+            name,
+            sub_table(source, doc, name, PolicyFileError),
+            keys,
+            PolicyFileError,
+            known="one of the keys " + ", ".join(keys),
+        )
+        for name, keys in _SECTIONS.items()
+    }
 
     obs = sections["observation"]
     kind: str | None = obs.get("kind")

@@ -52,9 +52,7 @@ Built-in scenarios live in ``hil/sim/scenarios/*.toml`` and are loaded by name.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -66,6 +64,17 @@ from hil.sim.platform import MOTIONS, PlatformMotion, PlatformParams
 from hil.sim.render_options import RenderOptions
 from hil.sim.wind import WindParams
 from hil.tomlfile import parse_toml
+from hil.tomltable import (
+    BadValueError,
+    Checker,
+    choice,
+    integer,
+    list_of,
+    number,
+    read_table,
+    sub_table,
+    text,
+)
 
 __all__ = [
     "GROUNDS",
@@ -153,159 +162,57 @@ class Scenario:
         return dataclasses.replace(self, seed=seed)
 
 
-# --- value parsers -------------------------------------------------------------------
-# Each returns the parsed value or raises _BadValueError(expected[, found_text]).
+# --- keys ----------------------------------------------------------------------------
 
 
-class _BadValueError(Exception):
-    def __init__(self, expected: str, found_text: str | None = None) -> None:
-        super().__init__(expected)
-        self.expected = expected
-        self.found_text = found_text
-
-
-Parser = Callable[[Any], Any]
-
-
-def _is_number(value: object) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
-
-
-def _number(
-    lo: float | None = None,
-    hi: float | None = None,
-    *,
-    lo_open: bool = False,
-) -> Parser:
-    if lo is not None and hi is not None:
-        expected = f"a number in {'(' if lo_open else '['}{lo:g}, {hi:g}]"
-    elif lo is not None:
-        expected = f"a number {'>' if lo_open else '>='} {lo:g}"
-    else:
-        expected = "a number"
-
-    def parse(value: Any) -> float:
-        if not _is_number(value) or not math.isfinite(value):
-            raise _BadValueError(expected)
-        number = float(value)
-        if lo is not None and (number < lo or (lo_open and number == lo)):
-            raise _BadValueError(expected)
-        if hi is not None and number > hi:
-            raise _BadValueError(expected)
-        return number
-
-    return parse
-
-
-def _integer(lo: int, hi: int | None = None) -> Parser:
-    expected = f"an integer in [{lo}, {hi}]" if hi is not None else f"an integer >= {lo}"
-
-    def parse(value: Any) -> int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise _BadValueError(expected)
-        if value < lo or (hi is not None and value > hi):
-            raise _BadValueError(expected)
-        return value
-
-    return parse
-
-
-def _choice(choices: tuple[str, ...]) -> Parser:
-    expected = "one of " + ", ".join(repr(c) for c in choices)
-
-    def parse(value: Any) -> str:
-        if not isinstance(value, str) or value not in choices:
-            raise _BadValueError(expected)
-        return value
-
-    return parse
-
-
-def _text(*, nonempty: bool = False) -> Parser:
-    expected = "a non-empty string" if nonempty else "a string"
-
-    def parse(value: Any) -> str:
-        if not isinstance(value, str) or (nonempty and not value.strip()):
-            raise _BadValueError(expected)
-        return value
-
-    return parse
-
-
-def _vector(size: int, names: str, extra: str = "") -> Parser:
-    expected = f"a list of {size} numbers [{names}]{extra}"
-
-    def parse(value: Any) -> tuple[float, ...]:
-        if not isinstance(value, list) or len(value) != size:
-            raise _BadValueError(expected)
-        if not all(_is_number(v) and math.isfinite(v) for v in value):
-            raise _BadValueError(expected)
-        return tuple(float(v) for v in value)
-
-    return parse
+def _vector(size: int, names: str, extra: str = "") -> Checker[tuple[float, ...]]:
+    return list_of(
+        number(), min_len=size, max_len=size, expected=f"a list of {size} numbers [{names}]{extra}"
+    )
 
 
 def _start(value: Any) -> tuple[float, float, float]:
     start = cast(tuple[float, float, float], _vector(3, "x, y, z", " with z > 0")(value))
     if not start[2] > 0:
-        raise _BadValueError("a list of 3 numbers [x, y, z] with z > 0")
+        raise BadValueError("a list of 3 numbers [x, y, z] with z > 0")
     return start
 
 
-def _waypoints(value: Any) -> tuple[tuple[float, float], ...]:
-    expected = "a list of [x, y] points (numbers, m)"
-    if not isinstance(value, list):
-        raise _BadValueError(expected)
-    point = _vector(2, "x, y")
-    try:
-        return tuple(cast(tuple[float, float], point(p)) for p in value)
-    except _BadValueError:
-        raise _BadValueError(expected) from None
-
-
-def _profile(value: Any) -> str:
-    if not isinstance(value, str) or value not in PROFILES:
-        raise _BadValueError("one of " + ", ".join(repr(p) for p in sorted(PROFILES)))
-    return value
-
-
-# --- sections ------------------------------------------------------------------------
-
-_UAV_KEYS: dict[str, Parser] = {
+_UAV_KEYS: dict[str, Checker[Any]] = {
     "start_m": _start,
-    "yaw_deg": _number(),
-    "speed_mps": _number(0.0, 15.0, lo_open=True),
-    "gimbal_pitch_deg": _number(-90.0, 0.0),
-    "start_jitter_m": _number(0.0, 10.0),
-    "yaw_jitter_deg": _number(0.0, 180.0),
+    "yaw_deg": number(),
+    "speed_mps": number(0.0, 15.0, lo_open=True),
+    "gimbal_pitch_deg": number(-90.0, 0.0),
+    "start_jitter_m": number(0.0, 10.0),
+    "yaw_jitter_deg": number(0.0, 180.0),
 }
-_PLATFORM_KEYS: dict[str, Parser] = {
-    "motion": _choice(MOTIONS),
-    "speed_mps": _number(0.0),
-    "heading_deg": _number(),
-    "radius_m": _number(0.0, lo_open=True),
-    "waypoints_m": _waypoints,
-    "turn_rate_dps": _number(0.0, 360.0),
+_PLATFORM_KEYS: dict[str, Checker[Any]] = {
+    "motion": choice(MOTIONS),
+    "speed_mps": number(0.0),
+    "heading_deg": number(),
+    "radius_m": number(0.0, lo_open=True),
+    "waypoints_m": list_of(_vector(2, "x, y"), expected="a list of [x, y] points (numbers, m)"),
+    "turn_rate_dps": number(0.0, 360.0),
 }
-_WIND_KEYS: dict[str, Parser] = {
+_WIND_KEYS: dict[str, Checker[Any]] = {
     "mean_mps": _vector(2, "east, north"),
-    "gust_mps": _number(0.0, 20.0),
-    "gust_tau_s": _number(0.0, lo_open=True),
+    "gust_mps": number(0.0, 20.0),
+    "gust_tau_s": number(0.0, lo_open=True),
 }
-_CAMERA_KEYS: dict[str, Parser] = {"profile": _profile}
-_RENDER_KEYS: dict[str, Parser] = {
-    "brightness": _number(0.3, 2.0),
-    "noise_std": _number(0.0, 50.0),
-    "blur_sigma": _number(0.0, 10.0),
-    "jpeg_quality": _integer(0, 100),
-    "ground": _choice(GROUNDS),
+_CAMERA_KEYS: dict[str, Checker[Any]] = {"profile": choice(sorted(PROFILES))}
+_RENDER_KEYS: dict[str, Checker[Any]] = {
+    "brightness": number(0.3, 2.0),
+    "noise_std": number(0.0, 50.0),
+    "blur_sigma": number(0.0, 10.0),
+    "jpeg_quality": integer(0, 100),
+    "ground": choice(GROUNDS),
 }
-_RUN_KEYS: dict[str, Parser] = {
-    "seed": _integer(0),
-    "timeout_s": _number(0.0, lo_open=True),
+_RUN_KEYS: dict[str, Checker[Any]] = {
+    "seed": integer(0),
+    "timeout_s": number(0.0, lo_open=True),
 }
-_TOP_KEYS: dict[str, Parser] = {"name": _text(nonempty=True), "description": _text()}
-_SECTIONS: dict[str, dict[str, Parser]] = {
+_TOP_KEYS: dict[str, Checker[Any]] = {"name": text(nonempty=True), "description": text()}
+_SECTIONS: dict[str, dict[str, Checker[Any]]] = {
     "uav": _UAV_KEYS,
     "platform": _PLATFORM_KEYS,
     "wind": _WIND_KEYS,
@@ -313,38 +220,11 @@ _SECTIONS: dict[str, dict[str, Parser]] = {
     "render": _RENDER_KEYS,
     "run": _RUN_KEYS,
 }
-
-
-def _read_table(
-    source: str, section: str | None, table: dict[str, Any], keys: dict[str, Parser]
-) -> dict[str, Any]:
-    """Parse the keys of one table, refusing unknown ones."""
-    prefix = f"[{section}] " if section else ""
-    values: dict[str, Any] = {}
-    for key, raw in table.items():
-        if section is None and key in _SECTIONS:
-            continue
-        parser = keys.get(key)
-        if parser is None:
-            if section is None:
-                known = ", ".join(f"[{s}]" for s in sorted(_SECTIONS))
-                expected = f"one of the sections {known} or the keys name, description"
-            else:
-                expected = "one of the keys " + ", ".join(sorted(keys))
-            if section is None and isinstance(raw, dict):
-                raise ScenarioError(
-                    source, f"[{key}]", expected, key, found_text=f"unknown section [{key}]"
-                )
-            raise ScenarioError(
-                source, prefix + key, expected, key, found_text=f"unknown key {key!r}"
-            )
-        try:
-            values[key] = parser(raw)
-        except _BadValueError as bad:
-            raise ScenarioError(
-                source, prefix + key, bad.expected, raw, found_text=bad.found_text
-            ) from None
-    return values
+_TOP_KNOWN = (
+    "one of the sections "
+    + ", ".join(f"[{s}]" for s in sorted(_SECTIONS))
+    + " or the keys name, description"
+)
 
 
 def parse_scenario(text: str, source: str = "<string>", default_name: str = "scenario") -> Scenario:
@@ -363,13 +243,22 @@ def parse_scenario(text: str, source: str = "<string>", default_name: str = "sce
     """
     doc = parse_toml(text, source, ScenarioError)
 
-    top = _read_table(source, None, doc, _TOP_KEYS)
-    sections: dict[str, dict[str, Any]] = {}
-    for name, keys in _SECTIONS.items():
-        table = doc.get(name, {})
-        if not isinstance(table, dict):
-            raise ScenarioError(source, f"[{name}]", "a table", table)
-        sections[name] = _read_table(source, name, table, keys)
+    top = read_table(
+        source,
+        None,
+        doc,
+        _TOP_KEYS,
+        ScenarioError,
+        known=_TOP_KNOWN,
+        skip=_SECTIONS,
+        unknown_tables=True,
+    )
+    sections = {
+        name: read_table(
+            source, name, sub_table(source, doc, name, ScenarioError), keys, ScenarioError
+        )
+        for name, keys in _SECTIONS.items()
+    }
 
     uav = UavStart(**sections["uav"])
     plat = sections["platform"]
