@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 from hil.argtypes import integer_at_least
 
 if TYPE_CHECKING:
-    from hil.learn.compress import CompressReport, StepReport
+    from hil.learn.compress_report import CompressReport, StepReport
     from hil.policy.network import MlpParams
 
 __all__ = ["add_commands", "format_report", "read_teacher"]
@@ -146,12 +146,9 @@ def _cmd_compress(args: argparse.Namespace) -> int:
     import hashlib
 
     from hil.errors import UsageError
-    from hil.learn.compress import (
-        CompressError,
-        collect_observations,
-        compress_policy,
-        load_compress_config,
-    )
+    from hil.learn.compress import CompressError, compress_policy
+    from hil.learn.compress_config import load_compress_config
+    from hil.learn.compress_data import collect_observations
     from hil.policy.network import MlpPolicy
     from hil.policy.quantized import write_quantized_policy
 

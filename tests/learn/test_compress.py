@@ -11,16 +11,15 @@ import pytest
 
 from hil import cli
 from hil.land import run_landing
-from hil.learn.compress import (
+from hil.learn.compress import compress_policy
+from hil.learn.compress_command import read_teacher
+from hil.learn.compress_config import (
     CompressConfig,
     CompressConfigError,
-    ObservationSet,
-    collect_observations,
-    compress_policy,
     load_compress_config,
     parse_compress_config,
 )
-from hil.learn.compress_command import read_teacher
+from hil.learn.compress_data import ObservationSet, collect_observations
 from hil.policy.errors import PolicyFileError
 from hil.policy.network import MlpParams, MlpPolicy, greedy_branches, mlp_logits
 from hil.policy.policyfile import write_float_policy
