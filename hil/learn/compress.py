@@ -48,14 +48,10 @@ from hil.learn.compress_config import CompressConfig
 from hil.learn.compress_data import ObservationSet
 from hil.learn.compress_report import CompressReport, StepReport
 from hil.learn.compress_train import Student, deterministic_torch, fine_tune, prune, remove_units
+from hil.policy.int_kernels import INPUT_MAX
 from hil.policy.network import MlpParams, greedy_branches, mlp_logits
-from hil.policy.quantized import (
-    INPUT_MAX,
-    QuantizedParams,
-    QuantizedPolicy,
-    encoded_size,
-    quantize_mlp,
-)
+from hil.policy.quantized import QuantizedParams, QuantizedPolicy, quantize_mlp
+from hil.policy.quantized_file import encoded_size
 from hil.policy.wrappers import BRANCHES
 
 __all__ = ["CompressError", "compress_policy", "input_scale_for"]

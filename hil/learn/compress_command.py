@@ -3,7 +3,7 @@
 ``hil compress POLICY -o SMALL [--config FILE] [--seed N] [--json] [--force]`` flies
 the float policy over the config's scenarios to collect observations, then prunes,
 fine-tunes and quantizes it (`hil.learn.compress`) and writes a ``kind = int8``
-policy file (`hil.policy.quantized`). It prints the sizes before and after on disk,
+policy file (`hil.policy.quantized_file`). It prints the sizes before and after on disk,
 the sparsity and the agreement of each branch with the float policy.
 
 Exit codes: 0 written; 2 bad input (a file that is not a float policy, a bad config,
@@ -74,8 +74,9 @@ def read_teacher(path: str | os.PathLike[str]) -> MlpParams:
     Raises:
         PolicyFileError: Not a hil policy file, or one of another kind (int8, ONNX).
     """
+    from hil.policy.archive import read_archive
     from hil.policy.errors import PolicyFileError
-    from hil.policy.policyfile import read_archive, read_float_params
+    from hil.policy.policyfile import read_float_params
 
     source = os.fspath(path)
     expected = "a float policy file (.npz, kind 'float': only float policies compress)"
@@ -150,7 +151,7 @@ def _cmd_compress(args: argparse.Namespace) -> int:
     from hil.learn.compress_config import load_compress_config
     from hil.learn.compress_data import collect_observations
     from hil.policy.network import MlpPolicy
-    from hil.policy.quantized import write_quantized_policy
+    from hil.policy.quantized_file import write_quantized_policy
 
     out = Path(args.out)
     if out.suffix != ".npz":

@@ -23,8 +23,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hil.learn.compress_config import CompressConfig
+from hil.policy.int_kernels import INPUT_MAX, swish_exponent
 from hil.policy.network import OBSERVATION_KINDS, MlpParams
-from hil.policy.quantized import INPUT_MAX, swish_exponent
 
 if TYPE_CHECKING:
     import torch

@@ -1,131 +1,29 @@
-"""Reading and writing hil policy files.
+"""Reading and writing hil policy files: the float kind, and any policy file.
 
-A hil policy file is a numpy ``.npz`` archive (read with ``allow_pickle=False``, so
-loading one never runs code) holding:
-
-``format``
-    The string ``hil-policy``.
-``version``
-    ``1``.
-``kind``
-    ``float`` (this module: layers ``w0, b0, w1, b1, ...`` in float32, ``y = x @ W + b``,
-    Swish between layers) or ``int8`` (`hil.policy.quantized`).
-``meta``
-    A JSON object: ``name``, ``observation`` (``paper`` / ``extended``) and free
-    provenance (the command and config that made it).
-
-ONNX files (``.onnx``, the ML-Agents layout) are read by `hil.policy.onnx_policy`;
-`read_policy_file` dispatches on the suffix and the ``kind``.
+A hil policy file is a policy archive (`hil.policy.archive`) of kind ``float`` (this
+module: layers ``w0, b0, w1, b1, ...`` in float32, ``y = x @ W + b``, Swish between
+layers) or ``int8`` (`hil.policy.quantized_file`). ONNX files (``.onnx``, the
+ML-Agents layout) are read by `hil.policy.onnx_policy`; `read_policy_file`
+dispatches on the suffix and the ``kind``.
 """
 
 from __future__ import annotations
 
-import json
 import os
-import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from hil.policy.archive import PolicyArchive, read_archive, write_archive
 from hil.policy.errors import PolicyFileError
 from hil.policy.network import OBSERVATION_KINDS, MlpParams, MlpPolicy
 from hil.policy.protocol import Policy
+from hil.policy.quantized import QuantizedPolicy
+from hil.policy.quantized_file import read_quantized_params
 
-__all__ = [
-    "FORMAT",
-    "VERSION",
-    "PolicyArchive",
-    "read_archive",
-    "read_float_params",
-    "read_policy_file",
-    "write_archive",
-    "write_float_policy",
-]
-
-FORMAT = "hil-policy"
-VERSION = 1
-
-#: The archive's arrays by name, with its decoded ``meta``.
-PolicyArchive = tuple[dict[str, NDArray[Any]], dict[str, Any]]
-
-
-def write_archive(
-    path: str | os.PathLike[str], kind: str, meta: dict[str, Any], arrays: dict[str, NDArray[Any]]
-) -> None:
-    """Write a policy archive (compressed npz), atomically.
-
-    Args:
-        path: Destination; ``.npz`` is the expected suffix.
-        kind: ``float`` or ``int8``.
-        meta: JSON-ready metadata (must hold ``observation``).
-        arrays: The weights.
-    """
-    dest = Path(path)
-    tmp = dest.with_name(dest.name + ".tmp")
-    header: dict[str, Any] = {
-        "format": np.array(FORMAT),
-        "version": np.array(VERSION),
-        "kind": np.array(kind),
-        "meta": np.array(json.dumps(meta, sort_keys=True)),
-    }
-    with tmp.open("wb") as fh:
-        entries: dict[str, Any] = {**header, **arrays}
-        np.savez_compressed(fh, **entries)
-    tmp.replace(dest)
-
-
-def read_archive(path: str | os.PathLike[str]) -> tuple[str, PolicyArchive]:
-    """Open a policy archive and check its header.
-
-    Args:
-        path: The file.
-
-    Returns:
-        ``(kind, (arrays, meta))``.
-
-    Raises:
-        PolicyFileError: Missing, not an npz, or not a hil policy.
-    """
-    source = os.fspath(path)
-    try:
-        with np.load(source, allow_pickle=False) as npz:
-            arrays = {name: npz[name] for name in npz.files}
-    except FileNotFoundError:
-        raise PolicyFileError(
-            source, "", "an existing file", None, found_text="no such file"
-        ) from None
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise PolicyFileError(
-            source,
-            "",
-            "a hil policy file (.npz) or an ONNX model (.onnx)",
-            None,
-            found_text=f"unreadable ({type(exc).__name__})",
-        ) from None
-    if str(arrays.pop("format", "")) != FORMAT:
-        raise PolicyFileError(
-            source, "format", f"'{FORMAT}'", None, found_text="no hil-policy header"
-        )
-    version = arrays.pop("version", None)
-    if version is None or version.shape != () or int(version) != VERSION:
-        raise PolicyFileError(
-            source, "version", str(VERSION), None if version is None else version.tolist()
-        )
-    kind = str(arrays.pop("kind", ""))
-    try:
-        meta = json.loads(str(arrays.pop("meta", "")))
-    except json.JSONDecodeError:
-        meta = None
-    if not isinstance(meta, dict):
-        raise PolicyFileError(source, "meta", "a JSON object", None, found_text="not JSON")
-    observation = meta.get("observation")
-    if observation not in OBSERVATION_KINDS:
-        raise PolicyFileError(
-            source, "meta.observation", " or ".join(OBSERVATION_KINDS), observation
-        )
-    return kind, (arrays, meta)
+__all__ = ["read_float_params", "read_policy_file", "write_float_policy"]
 
 
 def write_float_policy(
@@ -220,7 +118,5 @@ def read_policy_file(path: str | os.PathLike[str]) -> Policy:
     if kind == "float":
         return MlpPolicy(read_float_params(source, archive), label)
     if kind == "int8":
-        from hil.policy.quantized import QuantizedPolicy, read_quantized_params
-
         return QuantizedPolicy(read_quantized_params(source, archive), label)
     raise PolicyFileError(source, "kind", "'float' or 'int8'", kind)

@@ -15,10 +15,10 @@ for bit, on any machine:
    and ``n`` when quantizing; no float is used from here on.
 3. **Swish.** In a hidden layer ``p = clamp(y, -32768, 32767)`` is the pre-activation
    in units of ``2^-m`` (an exponent per layer) and the activation, in the same units,
-   is ``a = (p · σ(p) + 2^14) >> 15``: ``σ`` in Q15 from `SIGMOID_Q15` (257 fixed
-   integers, σ at ``x = -16, -15.875, ..., 16``) interpolated linearly in integers
-   between entries. Per layer that is one table over the int16 domain, built at load
-   time from integers only.
+   is ``a = (p · σ(p) + 2^14) >> 15``: ``σ`` in Q15 from
+   `hil.policy.q15_table.SIGMOID_Q15` (257 fixed integers, σ at ``x = -16, -15.875,
+   ..., 16``) interpolated linearly in integers between entries. Per layer that is
+   one table over the int16 domain, built at load time from integers only.
 4. **Output.** The last layer's ``y`` are the 12 int32 logits (one common scale). Each
    branch takes the arg-max of its three logits; a tie goes to the lowest index (0,
    "none", wins ties).
@@ -33,428 +33,50 @@ float64 matrices as exact dyadic numbers (multiples of ``2^-n_c``), and
 and the result is the integer definition's (tests check both against a pure-Python
 reference).
 
-File form (``kind = int8``, `hil.policy.policyfile`; ``L`` layers, ``C`` output
-channels in all, ``k`` inputs):
-
-``layout`` int32 ``(L + 1,)``
-    The widths, ``[k, h1, ..., 12]``.
-``mask`` uint8
-    `numpy.packbits` of ``W != 0`` over every layer, each ``(in, out)`` row-major.
-``values`` int8
-    The nonzero weight codes, in mask order.
-``channels`` int32 ``(3, C)``
-    Per output channel: bias, multiplier, shift.
-``swish`` int32 ``(L - 1,)``
-    The exponent ``m`` of each hidden layer (``3..40``).
-``scales`` float64 ``(k + 1,)``
-    The input scales, then the logit scale (what one logit unit is worth). Only the
-    input scales are used at inference; `QuantizedParams.dequantized` needs both.
+`quantize_mlp` makes the integers from float weights; `hil.policy.quantized_file`
+reads and writes them as a ``kind = int8`` policy file.
 """
 
 from __future__ import annotations
 
-import functools
-import itertools
 import math
-import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hil.core.command import Action
-from hil.policy.errors import PolicyFileError
+from hil.policy.int_kernels import (
+    EXACT_LIMIT,
+    INPUT_MAX,
+    INT32_MAX,
+    MULT_HI,
+    MULT_LO,
+    PRE_MAX,
+    PRE_MIN,
+    SHIFT_MAX,
+    SWISH_EXPONENTS,
+    WEIGHT_MAX,
+    fixed_point,
+    swish_table,
+    swish_table_f64,
+)
 from hil.policy.network import BRANCH_SIZES, N_LOGITS, OBSERVATION_KINDS, MlpParams
-from hil.policy.policyfile import PolicyArchive, write_archive
 
 __all__ = [
-    "INPUT_MAX",
-    "SIGMOID_Q15",
-    "SWISH_EXPONENTS",
-    "WEIGHT_MAX",
     "QuantizedLayer",
     "QuantizedParams",
     "QuantizedPolicy",
-    "archive_arrays",
     "drop_dead_units",
-    "encoded_size",
-    "fixed_point",
     "quantize_mlp",
-    "read_quantized_params",
-    "swish_codes",
-    "swish_exponent",
-    "write_quantized_policy",
 ]
 
 I8 = NDArray[np.int8]
 I32 = NDArray[np.int32]
 I64 = NDArray[np.int64]
 F64 = NDArray[np.float64]
-
-#: Largest input code (int16, symmetric).
-INPUT_MAX = 32767
-#: Largest weight code (int8, symmetric: -127..127).
-WEIGHT_MAX = 127
-#: Pre-activation codes (int16).
-_PRE_MIN, _PRE_MAX = -32768, 32767
-#: Allowed Swish exponents: the pre-activation unit is 2^-m.
-SWISH_EXPONENTS = range(3, 41)
-#: Multipliers are normalised into ``[2^14, 2^15)``.
-_MULT_BITS = 15
-_MULT_LO, _MULT_HI = 1 << (_MULT_BITS - 1), 1 << _MULT_BITS
-_SHIFT_MAX = 62
-#: Integers below this are exact in float64.
-_EXACT = 1 << 53
-_INT32_MAX = (1 << 31) - 1
-
-#: ``round(2^15 · σ(x))`` at ``x = (i - 128) / 8``, i = 0..256 (σ the logistic
-#: function). Written out rather than computed, so that no machine's ``exp`` decides a
-#: rounding (every value is at least 0.0008 away from a half).
-SIGMOID_Q15: tuple[int, ...] = (
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    0,
-    1,
-    1,
-    1,
-    1,
-    1,
-    1,
-    1,
-    1,
-    1,
-    2,
-    2,
-    2,
-    2,
-    3,
-    3,
-    4,
-    4,
-    5,
-    5,
-    6,
-    7,
-    8,
-    9,
-    10,
-    11,
-    12,
-    14,
-    16,
-    18,
-    21,
-    23,
-    26,
-    30,
-    34,
-    38,
-    43,
-    49,
-    56,
-    63,
-    72,
-    81,
-    92,
-    104,
-    118,
-    133,
-    151,
-    171,
-    194,
-    219,
-    248,
-    281,
-    318,
-    360,
-    407,
-    461,
-    521,
-    589,
-    666,
-    753,
-    851,
-    961,
-    1084,
-    1223,
-    1379,
-    1554,
-    1750,
-    1969,
-    2213,
-    2486,
-    2789,
-    3124,
-    3496,
-    3906,
-    4357,
-    4851,
-    5391,
-    5978,
-    6613,
-    7297,
-    8031,
-    8813,
-    9641,
-    10513,
-    11424,
-    12371,
-    13348,
-    14347,
-    15361,
-    16384,
-    17407,
-    18421,
-    19420,
-    20397,
-    21344,
-    22255,
-    23127,
-    23955,
-    24737,
-    25471,
-    26155,
-    26790,
-    27377,
-    27917,
-    28411,
-    28862,
-    29272,
-    29644,
-    29979,
-    30282,
-    30555,
-    30799,
-    31018,
-    31214,
-    31389,
-    31545,
-    31684,
-    31807,
-    31917,
-    32015,
-    32102,
-    32179,
-    32247,
-    32307,
-    32361,
-    32408,
-    32450,
-    32487,
-    32520,
-    32549,
-    32574,
-    32597,
-    32617,
-    32635,
-    32650,
-    32664,
-    32676,
-    32687,
-    32696,
-    32705,
-    32712,
-    32719,
-    32725,
-    32730,
-    32734,
-    32738,
-    32742,
-    32745,
-    32747,
-    32750,
-    32752,
-    32754,
-    32756,
-    32757,
-    32758,
-    32759,
-    32760,
-    32761,
-    32762,
-    32763,
-    32763,
-    32764,
-    32764,
-    32765,
-    32765,
-    32766,
-    32766,
-    32766,
-    32766,
-    32767,
-    32767,
-    32767,
-    32767,
-    32767,
-    32767,
-    32767,
-    32767,
-    32767,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-    32768,
-)
-#: Entries of `SIGMOID_Q15` per unit of x: 8, so the pre-activation unit 2^-m spans
-#: 2^(m - 3) codes per entry.
-_SIGMOID_STEP_BITS = 3
-
-
-def swish_codes(p: NDArray[np.integer], m: int) -> I64:
-    """The integer Swish: activation codes for pre-activation codes ``p`` (unit 2^-m).
-
-    Args:
-        p: Pre-activation codes (any int array, int16 range).
-        m: The layer's exponent, in `SWISH_EXPONENTS`.
-
-    Returns:
-        ``a = (p · σ_q15(p) + 2^14) >> 15``, int64, same shape as ``p``.
-    """
-    table = np.asarray(SIGMOID_Q15, dtype=np.int64)
-    k = m - _SIGMOID_STEP_BITS
-    p = np.asarray(p, dtype=np.int64)
-    seg = (p >> k) + 128
-    inside = np.clip(seg, 0, len(table) - 2)
-    lo, hi = table[inside], table[inside + 1]
-    frac = p - ((p >> k) << k)
-    half = (1 << (k - 1)) if k > 0 else 0
-    sigma = lo + (((hi - lo) * frac + half) >> k)
-    sigma = np.where(seg < 0, table[0], np.where(seg > len(table) - 2, table[-1], sigma))
-    out: I64 = (p * sigma + (1 << 14)) >> 15
-    return out
-
-
-@functools.cache
-def _swish_table(m: int) -> I64:
-    """`swish_codes` of every int16 pre-activation code, indexed by code + 32768."""
-    table = swish_codes(np.arange(_PRE_MIN, _PRE_MAX + 1, dtype=np.int64), m)
-    table.setflags(write=False)
-    return table
-
-
-@functools.cache
-def _swish_table_f64(m: int) -> F64:
-    """`_swish_table` as float64 (exact: |codes| < 2^15), for the fast path."""
-    table = _swish_table(m).astype(np.float64)
-    table.setflags(write=False)
-    return table
-
-
-def swish_exponent(peak: float) -> int:
-    """The exponent ``m`` whose int16 codes (unit 2^-m) reach ``peak``.
-
-    Args:
-        peak: The largest pre-activation magnitude to represent.
-
-    Returns:
-        The largest ``m`` of `SWISH_EXPONENTS` with ``32767 · 2^-m >= peak``.
-    """
-    if not peak > 0 or not math.isfinite(peak):
-        return SWISH_EXPONENTS[-1] if peak == 0 else SWISH_EXPONENTS[0]
-    m = math.floor(math.log2(_PRE_MAX / peak))
-    return min(max(m, SWISH_EXPONENTS[0]), SWISH_EXPONENTS[-1])
-
-
-def fixed_point(real: float) -> tuple[int, int]:
-    """Write a positive real multiplier as ``M · 2^-n`` with ``M`` in ``[2^14, 2^15)``.
-
-    Args:
-        real: The multiplier, > 0.
-
-    Returns:
-        ``(M, n)`` with ``1 <= n <= 62``.
-
-    Raises:
-        ValueError: ``real`` is not positive or needs a shift outside ``1..62``.
-    """
-    if not (real > 0 and math.isfinite(real)):
-        raise ValueError(f"multiplier {real!r}, expected a finite number > 0")
-    frac, exp = math.frexp(real)  # real = frac · 2^exp, frac in [0.5, 1)
-    m = round(frac * _MULT_HI)
-    if m == _MULT_HI:
-        m, exp = m // 2, exp + 1
-    n = _MULT_BITS - exp
-    if not 1 <= n <= _SHIFT_MAX:
-        raise ValueError(f"multiplier {real!r} needs a shift of {n}, expected 1..{_SHIFT_MAX}")
-    return m, n
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -486,10 +108,10 @@ class QuantizedLayer:
                 raise ValueError(f"{name}: {a.dtype}{a.shape}, expected int32 ({n_out},)")
         if (w == -128).any():
             raise ValueError("weight: code -128, expected codes in -127..127")
-        if ((self.multiplier < _MULT_LO) | (self.multiplier >= _MULT_HI)).any():
-            raise ValueError(f"multiplier: expected values in [{_MULT_LO}, {_MULT_HI})")
-        if ((self.shift < 1) | (self.shift > _SHIFT_MAX)).any():
-            raise ValueError(f"shift: expected values in 1..{_SHIFT_MAX}")
+        if ((self.multiplier < MULT_LO) | (self.multiplier >= MULT_HI)).any():
+            raise ValueError(f"multiplier: expected values in [{MULT_LO}, {MULT_HI})")
+        if ((self.shift < 1) | (self.shift > SHIFT_MAX)).any():
+            raise ValueError(f"shift: expected values in 1..{SHIFT_MAX}")
         if self.swish is not None and self.swish not in SWISH_EXPONENTS:
             raise ValueError(
                 f"swish exponent {self.swish}, expected {SWISH_EXPONENTS[0]}..{SWISH_EXPONENTS[-1]}"
@@ -541,7 +163,7 @@ class QuantizedParams:
             _check_bounds(i, layer, amax)
             rows = layer.out_size
             if layer.swish is not None:
-                amax = int(np.abs(_swish_table(layer.swish)).max())
+                amax = int(np.abs(swish_table(layer.swish)).max())
         if rows != N_LOGITS:
             raise ValueError(f"last layer has {rows} outputs, expected {N_LOGITS}")
 
@@ -621,11 +243,11 @@ def _check_bounds(i: int, layer: QuantizedLayer, amax: int) -> None:
     # Python ints: the worst case may exceed int64 before it is refused.
     for c in range(layer.out_size):
         shift = int(layer.shift[c])
-        offset = (1 << (shift - 1)) + ((-_PRE_MIN + 1) << shift if hidden else 0)
+        offset = (1 << (shift - 1)) + ((-PRE_MIN + 1) << shift if hidden else 0)
         top = int(worst_acc[c]) * int(layer.multiplier[c]) + offset
-        if top >= _EXACT:
+        if top >= EXACT_LIMIT:
             raise ValueError(f"layer {i} channel {c}: worst case {top} reaches 2^53")
-        if not hidden and top >> shift > _INT32_MAX:
+        if not hidden and top >> shift > INT32_MAX:
             raise ValueError(f"layer {i} channel {c}: a logit may leave int32")
 
 
@@ -646,7 +268,7 @@ def _logits_int(params: QuantizedParams, observations: NDArray[Any]) -> I32:
         offset = np.left_shift(np.int64(1), layer.shift.astype(np.int64) - 1)
         y = (acc * layer.multiplier.astype(np.int64) + offset) >> layer.shift
         if layer.swish is not None:
-            a = _swish_table(layer.swish)[np.clip(y, _PRE_MIN, _PRE_MAX) - _PRE_MIN]
+            a = swish_table(layer.swish)[np.clip(y, PRE_MIN, PRE_MAX) - PRE_MIN]
     return y.astype(np.int32)
 
 
@@ -718,7 +340,7 @@ def quantize_mlp(
         shift = np.asarray(shifts, dtype=np.int32)
         ratio = mult * np.exp2(-shift.astype(np.float64))
         b_q = np.rint(b_f.astype(np.float64) / (s_out * ratio))
-        if (np.abs(b_q) > _INT32_MAX).any():
+        if (np.abs(b_q) > INT32_MAX).any():
             raise ValueError(f"layer {i}: a bias leaves int32")
         layers.append(QuantizedLayer(w_q, b_q.astype(np.int32), mult, shift, swish))
         s_in = np.full(w_q.shape[1], s_out)
@@ -729,7 +351,7 @@ def _pre_code_constant(layer: QuantizedLayer, j: int) -> int:
     """The pre-activation code of unit ``j`` when all its weights are zero."""
     shift = int(layer.shift[j])
     y = (int(layer.bias[j]) * int(layer.multiplier[j]) + (1 << (shift - 1))) >> shift
-    return min(max(y, _PRE_MIN), _PRE_MAX)
+    return min(max(y, PRE_MIN), PRE_MAX)
 
 
 def _select(layer: QuantizedLayer, keep: NDArray[np.bool_], *, rows: bool) -> QuantizedLayer:
@@ -783,9 +405,9 @@ def drop_dead_units(layers: tuple[QuantizedLayer, ...]) -> tuple[QuantizedLayer,
                     continue
             bias = nxt.bias.astype(np.int64)
             for j in np.flatnonzero(dead & no_in & ~no_out):
-                code = int(_swish_table(layer.swish)[_pre_code_constant(layer, int(j)) - _PRE_MIN])
+                code = int(swish_table(layer.swish)[_pre_code_constant(layer, int(j)) - PRE_MIN])
                 bias = bias + code * nxt.weight[j].astype(np.int64)
-            if (np.abs(bias) > _INT32_MAX).any():
+            if (np.abs(bias) > INT32_MAX).any():
                 raise ValueError(f"layer {i + 1}: a folded bias leaves int32")
             keep = ~dead
             out[i] = _select(layer, keep, rows=False)
@@ -901,161 +523,4 @@ def _fold(layer: QuantizedLayer) -> tuple[F64, F64, F64]:
     offset = (layer.bias.astype(np.float64) * mult + np.exp2(shift - 1)) * np.exp2(-shift)
     if layer.swish is None:
         return mat, offset, np.empty(0)
-    return mat, offset - _PRE_MIN, _swish_table_f64(layer.swish)
-
-
-# --- files ---------------------------------------------------------------------------
-
-
-def archive_arrays(params: QuantizedParams) -> dict[str, NDArray[Any]]:
-    """The arrays of a ``kind = int8`` file (module docstring).
-
-    Args:
-        params: The network.
-
-    Returns:
-        Arrays by name, for `hil.policy.policyfile.write_archive`.
-    """
-    layers = params.layers
-    widths = [params.input_size, *(layer.out_size for layer in layers)]
-    weights = [layer.weight for layer in layers]
-    return {
-        "layout": np.array(widths, dtype=np.int32),
-        "mask": np.packbits(np.concatenate([(w != 0).ravel() for w in weights])),
-        "values": np.concatenate([w[w != 0] for w in weights]).astype(np.int8),
-        "channels": np.stack(
-            [
-                np.concatenate([layer.bias for layer in layers]),
-                np.concatenate([layer.multiplier for layer in layers]),
-                np.concatenate([layer.shift for layer in layers]),
-            ]
-        ).astype(np.int32),
-        "swish": np.array([layer.swish for layer in layers[:-1]], dtype=np.int32),
-        "scales": np.concatenate([params.input_scale, [params.logit_scale]]).astype(np.float64),
-    }
-
-
-def write_quantized_policy(
-    path: str | os.PathLike[str], params: QuantizedParams, meta: dict[str, Any] | None = None
-) -> None:
-    """Write an int8 network as a ``kind = int8`` policy file, atomically.
-
-    Args:
-        path: Destination (``.npz``).
-        params: The network.
-        meta: Extra metadata (name, provenance); ``observation`` is set from params.
-    """
-    write_archive(
-        path, "int8", {**(meta or {}), "observation": params.observation}, archive_arrays(params)
-    )
-
-
-def encoded_size(params: QuantizedParams, meta: dict[str, Any] | None = None) -> int:
-    """Bytes that `write_quantized_policy` would write for these arguments."""
-    with tempfile.TemporaryDirectory(prefix="hil-int8-") as tmp:
-        path = Path(tmp) / "policy.npz"
-        write_quantized_policy(path, params, meta)
-        return path.stat().st_size
-
-
-def _array(
-    source: str, arrays: dict[str, NDArray[Any]], key: str, dtype: type, shape: str, ndim: int
-) -> NDArray[Any]:
-    """The array ``key`` with its dtype and number of dimensions checked."""
-    a = arrays.get(key)
-    if a is None:
-        raise PolicyFileError(
-            source, key, f"a {np.dtype(dtype)} array {shape}", None, found_text="missing"
-        )
-    if a.dtype != dtype or a.ndim != ndim:
-        raise PolicyFileError(
-            source,
-            key,
-            f"a {np.dtype(dtype)} array {shape}",
-            None,
-            found_text=f"{a.dtype} {a.shape}",
-        )
-    return a
-
-
-def read_quantized_params(source: str, archive: PolicyArchive) -> QuantizedParams:
-    """Build `QuantizedParams` from a ``kind = int8`` archive, checking every array.
-
-    Args:
-        source: The file's name, for errors.
-        archive: What `hil.policy.policyfile.read_archive` returned.
-
-    Returns:
-        The network.
-
-    Raises:
-        PolicyFileError: A missing array, a wrong dtype or shape, or values outside
-            their ranges; the message names the key and what was expected.
-    """
-    arrays, meta = archive
-    observation = meta["observation"]
-    k = OBSERVATION_KINDS[observation]
-    layout = _array(source, arrays, "layout", np.int32, f"[{k}, widths..., {N_LOGITS}]", 1)
-    widths = [int(v) for v in layout]
-    if len(widths) < 2 or widths[0] != k or widths[-1] != N_LOGITS or min(widths) < 1:
-        raise PolicyFileError(
-            source, "layout", f"[{k}, widths >= 1..., {N_LOGITS}]", layout.tolist()
-        )
-    n_layers = len(widths) - 1
-    n_weights = sum(a * b for a, b in itertools.pairwise(widths))
-    n_channels = sum(widths[1:])
-    mask = _array(source, arrays, "mask", np.uint8, f"({(n_weights + 7) // 8},)", 1)
-    if mask.shape != ((n_weights + 7) // 8,):
-        raise PolicyFileError(
-            source, "mask", f"{(n_weights + 7) // 8} bytes for {n_weights} weights", mask.size
-        )
-    bits = np.unpackbits(mask, count=n_weights).astype(bool)
-    if np.unpackbits(mask)[n_weights:].any():
-        raise PolicyFileError(source, "mask", "zero padding bits", None, found_text="set bits")
-    nnz = int(bits.sum())
-    values = _array(source, arrays, "values", np.int8, f"({nnz},) nonzero codes", 1)
-    if values.shape != (nnz,) or not (values != 0).all() or (values == -128).any():
-        raise PolicyFileError(
-            source,
-            "values",
-            f"{nnz} codes in -127..127, none 0 (one per mask bit)",
-            None,
-            found_text=f"{values.size} values",
-        )
-    channels = _array(source, arrays, "channels", np.int32, f"(3, {n_channels})", 2)
-    if channels.shape != (3, n_channels):
-        raise PolicyFileError(source, "channels", f"shape (3, {n_channels})", channels.shape)
-    swish = _array(source, arrays, "swish", np.int32, f"({n_layers - 1},)", 1)
-    lo, hi = SWISH_EXPONENTS[0], SWISH_EXPONENTS[-1]
-    if swish.shape != (n_layers - 1,) or ((swish < lo) | (swish > hi)).any():
-        raise PolicyFileError(
-            source, "swish", f"{n_layers - 1} exponents in {lo}..{hi}", swish.tolist()
-        )
-    scales = _array(source, arrays, "scales", np.float64, f"({k + 1},)", 1)
-    if scales.shape != (k + 1,) or not (np.isfinite(scales) & (scales > 0)).all():
-        raise PolicyFileError(
-            source, "scales", f"{k + 1} finite numbers > 0", None, found_text=f"{scales.tolist()}"
-        )
-
-    dense = np.zeros(n_weights, dtype=np.int8)
-    dense[bits] = values
-    layers: list[QuantizedLayer] = []
-    w_at = c_at = 0
-    try:
-        for i in range(n_layers):
-            n_in, n_out = widths[i], widths[i + 1]
-            weight = dense[w_at : w_at + n_in * n_out].reshape(n_in, n_out)
-            bias, mult, shift = (channels[r, c_at : c_at + n_out].copy() for r in range(3))
-            exponent = int(swish[i]) if i < n_layers - 1 else None
-            layers.append(QuantizedLayer(weight, bias, mult, shift, exponent))
-            w_at += n_in * n_out
-            c_at += n_out
-        return QuantizedParams(tuple(layers), scales[:k].copy(), float(scales[-1]), observation)
-    except ValueError as exc:
-        raise PolicyFileError(
-            source,
-            "channels",
-            "multipliers in [2^14, 2^15), shifts 1..62 and a worst case within 2^53",
-            None,
-            found_text=str(exc),
-        ) from None
+    return mat, offset - PRE_MIN, swish_table_f64(layer.swish)

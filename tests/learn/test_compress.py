@@ -23,7 +23,8 @@ from hil.learn.compress_data import ObservationSet, collect_observations
 from hil.policy.errors import PolicyFileError
 from hil.policy.network import MlpParams, MlpPolicy, greedy_branches, mlp_logits
 from hil.policy.policyfile import write_float_policy
-from hil.policy.quantized import QuantizedPolicy, write_quantized_policy
+from hil.policy.quantized import QuantizedPolicy
+from hil.policy.quantized_file import write_quantized_policy
 from hil.policy.registry import load_policy
 from hil.sim.scenario import load_scenario
 

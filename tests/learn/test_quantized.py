@@ -18,22 +18,21 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hil.core.command import Action
+from hil.policy.archive import write_archive
 from hil.policy.errors import PolicyFileError
+from hil.policy.int_kernels import swish_codes, swish_exponent
 from hil.policy.network import OBSERVATION_KINDS, MlpParams, greedy_branches, mlp_logits
-from hil.policy.policyfile import read_policy_file, write_archive, write_float_policy
+from hil.policy.policyfile import read_policy_file, write_float_policy
 from hil.policy.protocol import Policy
+from hil.policy.q15_table import SIGMOID_Q15
 from hil.policy.quantized import (
-    SIGMOID_Q15,
     QuantizedLayer,
     QuantizedParams,
     QuantizedPolicy,
-    archive_arrays,
     drop_dead_units,
     quantize_mlp,
-    swish_codes,
-    swish_exponent,
-    write_quantized_policy,
 )
+from hil.policy.quantized_file import archive_arrays, write_quantized_policy
 from hil.policy.registry import load_policy
 
 from .teacher import baseline_teacher, teacher_observations
@@ -225,6 +224,19 @@ def test_ties_go_to_the_lowest_index():
     assert policy.logits_one([0.1, 0.2, 0.3]).tolist() == bias.tolist()
     assert policy.act([0.1, 0.2, 0.3]) == Action(yaw=0, altitude=1, forward=1, side=0)
     assert policy.greedy(np.zeros((2, 3))).tolist() == [[0, 1, 1, 0]] * 2
+
+
+@pytest.mark.parametrize(
+    "module",
+    [
+        "hil.policy.policyfile",
+        "hil.policy.quantized",
+        "hil.policy.quantized_file",
+        "hil.policy.archive",
+    ],
+)
+def test_each_policy_file_module_imports_first_without_a_loop(module):
+    subprocess.run([sys.executable, "-c", f"import {module}"], check=True, timeout=60)
 
 
 def test_logits_are_the_same_in_other_processes_and_blas_thread_counts(int8_teacher, tmp_path):

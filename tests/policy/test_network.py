@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from hil.core.command import Action
+from hil.policy.archive import write_archive
 from hil.policy.errors import PolicyFileError
 from hil.policy.network import (
     MlpParams,
@@ -21,7 +22,7 @@ from hil.policy.network import (
     greedy_branches,
     mlp_logits,
 )
-from hil.policy.policyfile import read_policy_file, write_archive, write_float_policy
+from hil.policy.policyfile import read_policy_file, write_float_policy
 from hil.policy.registry import load_policy
 
 
