@@ -14,7 +14,9 @@ A key that is absent is absent from the result, so that ``Params(**values)`` tak
 the dataclass's defaults: the defaults are written in one place. The checkers here
 cover the common forms (numbers in a range, integers, strings, choices, booleans,
 lists of them); a file's own form is a small function that raises `BadValueError`,
-and may call these.
+and may call these. A sub-table is read by its own `read_table` call (`sub_table`
+gets it): after the top level, or in its place in the document when a field's
+checker is a closure that makes that call.
 """
 
 from __future__ import annotations
@@ -90,26 +92,30 @@ def sub_table(
     doc: Mapping[str, Any],
     name: str,
     error: type[SourceError],
+    *,
     expected: str = "a table",
+    section: str | None = None,
 ) -> dict[str, Any]:
     """The table ``[name]`` of a document; ``{}`` when it is absent.
 
     Args:
         source: The file (for the message).
         doc: The parsed document (or an enclosing table).
-        name: The table's key.
+        name: The table's key in ``doc``.
         error: The `SourceError` subclass to raise.
         expected: What the message says a valid value is.
+        section: The table's name as messages show it (``nodes.ingest`` for the key
+            ``ingest`` of ``[nodes]``); default ``name``.
 
     Returns:
         The table.
 
     Raises:
-        SourceError: ``error`` at ``[name]``: the key holds something else.
+        SourceError: ``error`` at ``[section]``: the key holds something else.
     """
     table = doc.get(name, {})
     if not isinstance(table, dict):
-        raise error(source, f"[{name}]", expected, table)
+        raise error(source, f"[{section or name}]", expected, table)
     return table
 
 
@@ -279,17 +285,20 @@ def boolean(value: Any) -> bool:
     return value
 
 
-def text(*, nonempty: bool = False, strip: bool = True) -> Checker[str]:
+def text(
+    *, nonempty: bool = False, strip: bool = True, expected: str | None = None
+) -> Checker[str]:
     """A string.
 
     Args:
-        nonempty: Refuse the empty string (``a non-empty string``).
+        nonempty: Refuse the empty string.
         strip: With ``nonempty``, refuse blanks too (only whitespace).
+        expected: The message's words; default ``a non-empty string`` or ``a string``.
 
     Returns:
         The checker.
     """
-    words = "a non-empty string" if nonempty else "a string"
+    words = expected or ("a non-empty string" if nonempty else "a string")
 
     def check(value: Any) -> str:
         if not isinstance(value, str):

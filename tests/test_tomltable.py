@@ -77,6 +77,8 @@ def test_sub_table() -> None:
     assert sub_table("d.toml", {"run": {"a": 1}}, "run", DemoError) == {"a": 1}
     with pytest.raises(DemoError, match=r"^demo d.toml: \[run\]: expected a table, found 3$"):
         sub_table("d.toml", {"run": 3}, "run", DemoError)
+    with pytest.raises(DemoError, match=r"^demo d.toml: \[nodes.a\]: expected tables, found 3$"):
+        sub_table("d.toml", {"a": 3}, "a", DemoError, expected="tables", section="nodes.a")
 
 
 def test_a_checker_may_say_how_to_show_the_value() -> None:
@@ -102,6 +104,7 @@ def test_a_checker_may_say_how_to_show_the_value() -> None:
         (text(), ["", "a"], [1, None], "a string"),
         (text(nonempty=True), ["a"], ["", "  "], "a non-empty string"),
         (text(nonempty=True, strip=False), ["  "], [""], "a non-empty string"),
+        (text(nonempty=True, strip=False, expected="a path"), ["p"], ["", 3], "a path"),
         (choice(("a", "b")), ["a", "b"], ["c", 1, ["a"]], "one of 'a', 'b'"),
         (choice(("a", "b"), expected="'a' or 'b'"), ["a"], ["c"], "'a' or 'b'"),
         (
