@@ -1,4 +1,6 @@
-"""Compression of a float policy to an int8 file: prune, fine-tune, quantize (DESIGN §5).
+"""Compression of a float policy to an int8 file: prune, fine-tune, quantize.
+
+The paper shrinks its network to about 7 KB (docs/architecture.md §5).
 
 `compress_policy` takes the float network (the teacher) and a set of observations
 and returns the int8 network (`hil.policy.quantized`) with a report

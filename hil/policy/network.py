@@ -1,7 +1,7 @@
 """The paper's policy network as pure numpy: 3 → 128 → 128 (Swish) → four branches of 3.
 
 The network maps an observation to 12 logits, three per branch (yaw, altitude,
-forward, side; DESIGN §5). Deployment is greedy: the arg-max of each branch. This
+forward, side; docs/architecture.md §5). Deployment is greedy: the arg-max of each branch. This
 module is the float reference that training (torch), compression (int8) and the
 ONNX export are all checked against, so it holds no I/O and no torch.
 

@@ -25,7 +25,7 @@ The network sees ``(raw - offset) / scale`` where ``raw`` is hil's observation v
 (`hil.policy.network`); hil's observation is already the paper's normalised one, so
 the default is the identity. ``order`` is a permutation of the four branches and each
 meaning list a permutation of that branch's three words: the defaults are the paper's
-(DESIGN §5, `hil.core.command.Action`).
+(docs/architecture.md §5, `hil.core.command.Action`).
 
 Any problem (TOML syntax, unknown section or key, wrong type, impossible value) raises
 one `PolicyFileError` naming the sidecar and the key, e.g. ``policy file p.onnx.toml:
