@@ -145,7 +145,14 @@ def render_target_bbox(
     for cx_, cy_, depth in cam:
         d = _MIN_DEPTH if abs(depth) < _MIN_DEPTH else depth
         uv.append((fx * cx_ / d + cx, fy * cy_ / d + cy))
-    uv = clip_to_rect(uv, 0.0, 0.0, float(profile.width), float(profile.height))
+    width, height = float(profile.width), float(profile.height)
+    us = [q[0] for q in uv]
+    vs = [q[1] for q in uv]
+    if not (min(us) >= 0.0 and max(us) <= width and min(vs) >= 0.0 and max(vs) <= height):
+        # Clipping leaves a polygon wholly inside unchanged: only clip what sticks out.
+        uv = clip_to_rect(uv, 0.0, 0.0, width, height)
+        us = [q[0] for q in uv]
+        vs = [q[1] for q in uv]
     if len(uv) < 3:
         return None
     n = len(uv)
@@ -154,6 +161,4 @@ def render_target_bbox(
     )
     if area <= 1e-9:
         return None
-    us = [q[0] for q in uv]
-    vs = [q[1] for q in uv]
     return (min(us), min(vs), max(us), max(vs))

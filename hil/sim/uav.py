@@ -52,7 +52,6 @@ state no longer changes.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, field
 
@@ -139,6 +138,10 @@ class UavParams:
     command_timeout_s: float = 0.5
     landing_speed_mps: float = 0.5
     command_timeout_ns: int = field(init=False, repr=False)
+    # Gains by sub-step length (`step_gains`); a cache, not part of the value.
+    _gains: dict[int, StepGains] = field(
+        init=False, repr=False, compare=False, hash=False, default_factory=dict
+    )
 
     def __post_init__(self) -> None:
         for name in (
@@ -320,11 +323,13 @@ class StepGains:
     half: float
 
 
-@functools.lru_cache(maxsize=512)
 def step_gains(params: UavParams, dt_ns: int) -> StepGains:
-    """The gains of a sub-step of ``dt_ns`` (cached: the world uses a few lengths)."""
+    """The gains of a sub-step of ``dt_ns`` (cached on the params: the world uses few)."""
+    cached = params._gains.get(dt_ns)
+    if cached is not None:
+        return cached
     dt = dt_ns * 1e-9
-    return StepGains(
+    gains = params._gains[dt_ns] = StepGains(
         dt=dt,
         horizontal=1.0 - math.exp(-dt / params.horizontal_tau_s),
         vertical=1.0 - math.exp(-dt / params.vertical_tau_s),
@@ -334,6 +339,7 @@ def step_gains(params: UavParams, dt_ns: int) -> StepGains:
         wind=params.wind_coupling_per_s * dt,
         half=0.5 * dt,
     )
+    return gains
 
 
 #: The aircraft as the sub-step sees it: x, y, z, vx, vy, vz, yaw_deg, yaw_rate_dps.

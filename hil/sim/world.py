@@ -70,6 +70,7 @@ from hil.sim.uav import (
     uav_substep,
 )
 from hil.sim.wind import (
+    GUST_GRID_NS,
     GustCell,
     WindParams,
     WindState,
@@ -426,14 +427,15 @@ def advance_world(state: WorldState, params: WorldParams, rng: WorldRng, t_ns: i
     cmd_ns, timeout = state.flight_command_ns, up.command_timeout_ns
     step, fps = params.max_step_ns, params.camera_fps
     t = state.t_ns
+    # The next frame stamp and gust grid point, tracked rather than recomputed.
+    stamp = t_ns if fps is None else frame_stamp_ns(newest_frame_index(t, fps) + 1, fps)
+    next_cell = cell[0] + GUST_GRID_NS
     while t < t_ns:
         end = (t // step + 1) * step
         if end > t_ns:
             end = t_ns
-        if fps is not None:
-            stamp = frame_stamp_ns(newest_frame_index(t, fps) + 1, fps)
-            if stamp < end:
-                end = stamp
+        if stamp < end:
+            end = stamp
         dt_ns = end - t
         fresh = reduced is not None and 0 <= t - cmd_ns <= timeout
         wx, wy = wind_at(t, cell, wind_params)
@@ -442,7 +444,11 @@ def advance_world(state: WorldState, params: WorldParams, rng: WorldRng, t_ns: i
         )
         g = gimbal_substep(g, params.gimbal, dt_ns)
         t = end
-        cell = advance_cells(t, cell, wind_params, rng.wind)
+        if t >= next_cell:
+            cell = advance_cells(t, cell, wind_params, rng.wind)
+            next_cell = cell[0] + GUST_GRID_NS
+        if fps is not None and t == stamp:
+            stamp = frame_stamp_ns(newest_frame_index(t, fps) + 1, fps)
         if touched:
             break
     uav = uav_state_of(s, landing, touched, fresh)
