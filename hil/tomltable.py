@@ -35,6 +35,7 @@ __all__ = [
     "check_value",
     "choice",
     "integer",
+    "is_number",
     "list_of",
     "number",
     "read_table",
@@ -177,8 +178,15 @@ def read_table(
 # --- checkers ------------------------------------------------------------------------
 
 
-def _is_number(value: object) -> bool:
-    """An int or a float, not a bool (TOML's true is no number)."""
+def is_number(value: object) -> bool:
+    """Whether a parsed value is an int or a float (TOML's and JSON's true is no number).
+
+    Args:
+        value: The value found.
+
+    Returns:
+        True for an int or a float, False for anything else, a bool included.
+    """
     return isinstance(value, int | float) and not isinstance(value, bool)
 
 
@@ -216,7 +224,8 @@ def number(
     words = expected
 
     def check(value: Any) -> float:
-        if not _is_number(value) or not math.isfinite(value):
+        # An int is finite (a huge one from JSON would overflow math.isfinite).
+        if not is_number(value) or (isinstance(value, float) and not math.isfinite(value)):
             raise BadValueError(words)
         if lo is not None and (value < lo or (lo_open and value == lo)):
             raise BadValueError(words)

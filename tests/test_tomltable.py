@@ -14,6 +14,7 @@ from hil.tomltable import (
     boolean,
     choice,
     integer,
+    is_number,
     list_of,
     number,
     read_table,
@@ -95,6 +96,7 @@ def test_a_checker_may_say_how_to_show_the_value() -> None:
         (number(), [0, -1.5, 1e300], [True, "1", math.inf, math.nan], "a number"),
         (number(0.3, 2.0), [0.3, 2], [0.29, 2.01], "a number in [0.3, 2]"),
         (number(0.0, 1.0, lo_open=True, hi_open=True), [0.5], [0, 1], "a number in (0, 1)"),
+        (number(0.0, 1.0), [1], [10**400, -(10**400)], "a number in [0, 1]"),  # JSON's huge ints
         (number(0.0, lo_open=True), [1e-9], [0, -1], "a number > 0"),
         (number(hi=1.0), [-5], [1.5], "a number <= 1"),
         (integer(), [-3, 0], [1.0, True], "an integer"),
@@ -130,3 +132,8 @@ def test_list_of_gives_a_tuple_and_as_given_keeps_the_written_value() -> None:
     assert isinstance(as_given(number(0.0))(3), int)
     with pytest.raises(BadValueError, match="a number >= 0"):
         as_given(number(0.0))(-1)
+
+
+def test_is_number_takes_ints_and_floats_but_not_bools() -> None:
+    assert all(is_number(v) for v in (1, -0.5, math.nan, 10**400))
+    assert not any(is_number(v) for v in (True, "1", None))

@@ -28,7 +28,6 @@ such file)``.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -38,10 +37,10 @@ from hil.report.errors import SuiteError
 from hil.report.suite import DETECTORS, GEOMETRIES, Suite
 from hil.results import Tolerances
 from hil.results.tolerances import TOLERANCE_KEYS
-from hil.results.values import BadValueError
 from hil.sim.errors import ScenarioError
 from hil.sim.scenario import Scenario, load_scenario
 from hil.tomlfile import parse_toml
+from hil.tomltable import BadValueError, Checker, choice, read_table, sub_table, text
 
 __all__ = ["load_suite", "parse_suite"]
 
@@ -61,18 +60,6 @@ def _seeds(value: Any) -> tuple[int, ...]:
     return tuple(value)
 
 
-def _text(value: Any) -> str:
-    if not isinstance(value, str):
-        raise BadValueError("a string")
-    return value
-
-
-def _name(value: Any) -> str:
-    if not isinstance(value, str) or not value.strip():
-        raise BadValueError("a non-empty string")
-    return value
-
-
 def _policy(value: Any) -> str:
     if not isinstance(value, str):
         raise BadValueError("a policy spec such as 'baseline' or 'baseline:no-yaw'")
@@ -90,30 +77,21 @@ def _branches(value: Any) -> tuple[str, ...]:
     return tuple(b for b in BRANCHES if b in value)
 
 
-def _choice(choices: Sequence[str]) -> Callable[[Any], str]:
-    def parse(value: Any) -> str:
-        if not isinstance(value, str) or value not in choices:
-            raise BadValueError("one of " + ", ".join(repr(c) for c in choices))
-        return value
-
-    return parse
-
-
 def _scenario_list(value: Any) -> list[str]:
     if not isinstance(value, list) or not value:
         raise BadValueError("a non-empty list of built-in scenario names or .toml paths")
     return list(value)
 
 
-_TOP_KEYS: dict[str, Callable[[Any], Any]] = {
-    "name": _name,
-    "description": _text,
+_TOP_KEYS: dict[str, Checker[Any]] = {
+    "name": text(nonempty=True),
+    "description": text(),
     "scenarios": _scenario_list,
     "seeds": _seeds,
     "policy": _policy,
     "disable_branches": _branches,
-    "detector": _choice(sorted(DETECTORS)),
-    "geometry": _choice(GEOMETRIES),
+    "detector": choice(sorted(DETECTORS)),
+    "geometry": choice(GEOMETRIES),
 }
 
 
@@ -176,42 +154,16 @@ def parse_suite(
             loaded.
     """
     doc = _toml(text, source)
-    values: dict[str, Any] = {}
-    tolerances: dict[str, Any] = {}
-    for key, raw in doc.items():
-        if key == "tolerances":
-            if not isinstance(raw, dict):
-                raise SuiteError(source, "[tolerances]", "a table", raw)
-            for tkey, traw in raw.items():
-                parser = TOLERANCE_KEYS.get(tkey)
-                if parser is None:
-                    expected = "one of the keys " + ", ".join(sorted(TOLERANCE_KEYS))
-                    raise SuiteError(
-                        source,
-                        f"[tolerances] {tkey}",
-                        expected,
-                        tkey,
-                        found_text=f"unknown key {tkey!r}",
-                    )
-                try:
-                    tolerances[tkey] = parser(traw)
-                except BadValueError as bad:
-                    raise SuiteError(
-                        source,
-                        f"[tolerances] {tkey}",
-                        bad.expected,
-                        traw,
-                        found_text=bad.found_text,
-                    ) from None
-            continue
-        parser = _TOP_KEYS.get(key)
-        if parser is None:
-            expected = "one of the keys " + ", ".join(sorted(_TOP_KEYS)) + " or [tolerances]"
-            raise SuiteError(source, key, expected, key, found_text=f"unknown key {key!r}")
-        try:
-            values[key] = parser(raw)
-        except BadValueError as bad:
-            raise SuiteError(source, key, bad.expected, raw, found_text=bad.found_text) from None
+
+    def read_tolerances(raw: Any) -> dict[str, Any]:
+        # A field of the top level, so that [tolerances] is checked in its place.
+        table = sub_table(source, doc, "tolerances", SuiteError)
+        return read_table(source, "tolerances", table, TOLERANCE_KEYS, SuiteError)
+
+    known = "one of the keys " + ", ".join(sorted(_TOP_KEYS)) + " or [tolerances]"
+    fields = {**_TOP_KEYS, "tolerances": read_tolerances}
+    values = read_table(source, None, doc, fields, SuiteError, known=known)
+    tolerances = values.pop("tolerances", {})
     if "scenarios" not in values:
         raise SuiteError(
             source,

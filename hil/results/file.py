@@ -23,7 +23,7 @@ from hil.results.landing import LandingResult
 from hil.results.records import Record, RunError
 from hil.results.tolerances import TOLERANCE_KEYS, Tolerances
 from hil.results.totals import totals_json
-from hil.results.values import BadValueError, is_number
+from hil.tomltable import check_value, is_number
 
 __all__ = [
     "FORMAT",
@@ -210,15 +210,11 @@ def read_results(path: str | os.PathLike[str]) -> SuiteResults:
     tolerances: dict[str, Any] = {}
     if isinstance(raw_tol, dict):
         for tkey, traw in raw_tol.items():
-            parser = TOLERANCE_KEYS.get(tkey)
-            if parser is None:
+            checker = TOLERANCE_KEYS.get(tkey)
+            if checker is None:
                 continue  # a newer writer's tolerance: this reader does not apply it
-            try:
-                tolerances[tkey] = parser(traw)
-            except BadValueError as bad:
-                raise ResultsFormatError(
-                    source, f"suite.tolerances.{tkey}", bad.expected, traw
-                ) from None
+            key = f"suite.tolerances.{tkey}"
+            tolerances[tkey] = check_value(source, key, traw, checker, ResultsFormatError)
     results = doc.get("results")
     if not isinstance(results, list):
         raise ResultsFormatError(source, "results", "a list of run records", results)

@@ -7,12 +7,10 @@ The suite file's ``[tolerances]`` table and the results file's
 from __future__ import annotations
 
 import dataclasses
-import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from hil.results.values import BadValueError, is_number
+from hil.tomltable import Checker, integer, number
 
 __all__ = ["TOLERANCE_KEYS", "Tolerances"]
 
@@ -46,36 +44,12 @@ class Tolerances:
         return dataclasses.asdict(self)
 
 
-def _fraction(value: Any) -> float:
-    if not is_number(value) or not 0.0 <= value <= 1.0:
-        raise BadValueError("a number in [0, 1]")
-    return float(value)
-
-
-def _nonnegative(value: Any) -> float:
-    if not is_number(value) or not math.isfinite(value) or value < 0:
-        raise BadValueError("a number >= 0")
-    return float(value)
-
-
-def _count(value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise BadValueError("an integer >= 0")
-    return value
-
-
-def _alpha(value: Any) -> float:
-    if not is_number(value) or not 0.0 < value < 1.0:
-        raise BadValueError("a number in (0, 1)")
-    return float(value)
-
-
-#: The check of each tolerance key (raises `hil.results.values.BadValueError`).
-TOLERANCE_KEYS: dict[str, Callable[[Any], Any]] = {
-    "min_success_rate": _fraction,
-    "max_success_drop": _fraction,
-    "max_deviation_increase_m": _nonnegative,
-    "max_time_increase_s": _nonnegative,
-    "max_new_errors": _count,
-    "alpha": _alpha,
+#: The check of each tolerance key (a `hil.tomltable` checker).
+TOLERANCE_KEYS: dict[str, Checker[Any]] = {
+    "min_success_rate": number(0.0, 1.0),
+    "max_success_drop": number(0.0, 1.0),
+    "max_deviation_increase_m": number(0.0),
+    "max_time_increase_s": number(0.0),
+    "max_new_errors": integer(0),
+    "alpha": number(0.0, 1.0, lo_open=True, hi_open=True),
 }

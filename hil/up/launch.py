@@ -24,7 +24,6 @@ An unknown section or key, or a value of the wrong type, is a one-line error.
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -32,6 +31,16 @@ from pathlib import Path
 from typing import Any
 
 from hil.tomlfile import parse_toml
+from hil.tomltable import (
+    BadValueError,
+    Checker,
+    check_value,
+    integer,
+    number,
+    read_table,
+    sub_table,
+    text,
+)
 from hil.up.errors import LaunchError
 
 __all__ = ["NODE_NAMES", "Launch", "NodeLaunch", "load_launch", "parse_launch"]
@@ -61,7 +70,6 @@ _NODE_OPTIONS: dict[str, dict[str, tuple[str, type]]] = {
         "geometry": ("--geometry", str),
     },
 }
-_RUN_KEYS = ("scenario", "seed", "timeout_s", "ready_timeout_s", "grace_s")
 
 
 @dataclass(frozen=True)
@@ -100,57 +108,60 @@ class Launch:
     nodes: Mapping[str, NodeLaunch] = field(default_factory=dict)
 
 
-def _number(source: str, key: str, value: object, *, integer: bool = False) -> float:
-    ok = isinstance(value, int) if integer else isinstance(value, int | float)
-    if isinstance(value, bool) or not ok or not math.isfinite(float(value)):  # type: ignore[arg-type]
-        raise LaunchError(source, key, "an integer" if integer else "a number", value)
-    return float(value)  # type: ignore[arg-type]
-
-
-def _endpoints(source: str, key: str, value: object) -> tuple[str, ...]:
+def _endpoints(value: Any) -> tuple[str, ...]:
     from hil.bus.config import validate_endpoint
     from hil.bus.errors import EndpointError
 
     if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-        raise LaunchError(source, key, "a list of endpoint strings", value)
+        raise BadValueError("a list of endpoint strings")
     try:
         return tuple(validate_endpoint(v) for v in value)
     except EndpointError as exc:
-        raise LaunchError(
-            source, key, "valid Zenoh endpoints", value, found_text=str(exc)
-        ) from None
+        raise BadValueError("valid Zenoh endpoints", found_text=str(exc)) from None
 
 
-def _node(source: str, name: str, table: object) -> NodeLaunch:
-    where = f"[nodes.{name}]"
-    if not isinstance(table, dict):
-        raise LaunchError(source, where, "a table", table)
-    listen: tuple[str, ...] = ()
-    connect: tuple[str, ...] = ()
-    options: list[str] = []
+def _positive(value: Any) -> float:
+    seconds = number()(value)  # a value that is no number says "a number"
+    if seconds <= 0:
+        raise BadValueError("a number > 0")
+    return seconds
+
+
+def _unchecked(value: Any) -> Any:
+    return value
+
+
+#: The keys of [run], in the order the unknown-key message lists them, and their checks.
+_RUN_FIELDS: dict[str, Checker[Any]] = {
+    "scenario": text(nonempty=True, strip=False, expected="a scenario name or path"),
+    "seed": integer(0),
+    "timeout_s": _positive,
+    "ready_timeout_s": _positive,
+    "grace_s": _positive,
+}
+#: The check of a node option's value, by its Python type.
+_OPTION_CHECKS: dict[type, Checker[Any]] = {str: text(), int: integer(), float: number()}
+
+
+def _node(source: str, nodes: dict[str, Any], name: str) -> NodeLaunch:
+    where = f"nodes.{name}"
+    table = sub_table(source, nodes, name, LaunchError, section=where)
     allowed = _NODE_OPTIONS[name]
-    for key, value in table.items():
-        if key == "listen":
-            listen = _endpoints(source, f"{where} listen", value)
-        elif key == "connect":
-            connect = _endpoints(source, f"{where} connect", value)
-        elif key in allowed:
+    fields = {"listen": _endpoints, "connect": _endpoints} | {
+        key: _OPTION_CHECKS[kind] for key, (_, kind) in allowed.items()
+    }
+    known = "one of the keys " + ", ".join(fields)
+    values = read_table(
+        source, where, table, fields, LaunchError, known=known, unknown_at=f"[{where}]"
+    )
+    options: list[str] = []
+    for key, value in values.items():
+        if key in allowed:
             option, kind = allowed[key]
-            if kind is str:
-                if not isinstance(value, str):
-                    raise LaunchError(source, f"{where} {key}", "a string", value)
-                text = value
-            elif kind is int:
-                text = str(int(_number(source, f"{where} {key}", value, integer=True)))
-            else:
-                text = repr(_number(source, f"{where} {key}", value))
-            options += [option, text]
-        else:
-            known = ", ".join(["listen", "connect", *allowed])
-            raise LaunchError(
-                source, where, f"one of the keys {known}", key, found_text=f"unknown key {key!r}"
-            )
-    return NodeLaunch(listen, connect, tuple(options))
+            # Through float, as ever: an int past 2**53 is shown rounded.
+            shown = value if kind is str else str(int(float(value))) if kind is int else repr(value)
+            options += [option, shown]
+    return NodeLaunch(values.get("listen", ()), values.get("connect", ()), tuple(options))
 
 
 def parse_launch(text: str, source: str = "<string>") -> Launch:
@@ -170,24 +181,19 @@ def parse_launch(text: str, source: str = "<string>") -> Launch:
     doc = parse_toml(text, source, LaunchError)
     run: dict[str, Any] = {}
     nodes: dict[str, NodeLaunch] = {}
-    for section, table in doc.items():
+    for section in doc:
         if section == "run":
-            if not isinstance(table, dict):
-                raise LaunchError(source, "[run]", "a table", table)
-            for key, value in table.items():
-                if key not in _RUN_KEYS:
-                    raise LaunchError(
-                        source,
-                        "[run]",
-                        "one of the keys " + ", ".join(_RUN_KEYS),
-                        key,
-                        found_text=f"unknown key {key!r}",
-                    )
-                run[key] = value
+            table = sub_table(source, doc, "run", LaunchError)
+            known = "one of the keys " + ", ".join(_RUN_FIELDS)
+            # Only the keys here: the values are checked once [nodes] is read too,
+            # whose errors come first.
+            fields = dict.fromkeys(_RUN_FIELDS, _unchecked)
+            run = read_table(
+                source, "run", table, fields, LaunchError, known=known, unknown_at="[run]"
+            )
         elif section == "nodes":
-            if not isinstance(table, dict):
-                raise LaunchError(source, "[nodes]", "a table of node tables", table)
-            for name, node in table.items():
+            table = sub_table(source, doc, "nodes", LaunchError, expected="a table of node tables")
+            for name in table:
                 if name not in _NODE_OPTIONS:
                     raise LaunchError(
                         source,
@@ -196,7 +202,7 @@ def parse_launch(text: str, source: str = "<string>") -> Launch:
                         name,
                         found_text=f"unknown node {name!r}",
                     )
-                nodes[name] = _node(source, name, node)
+                nodes[name] = _node(source, table, name)
         else:
             raise LaunchError(
                 source,
@@ -205,29 +211,22 @@ def parse_launch(text: str, source: str = "<string>") -> Launch:
                 section,
                 found_text=f"unknown section {section!r}",
             )
+    run = {
+        key: check_value(source, f"[run] {key}", run[key], checker, LaunchError)
+        for key, checker in _RUN_FIELDS.items()
+        if key in run
+    }
     scenario = run.get("scenario")
     if scenario is not None:
-        if not isinstance(scenario, str) or not scenario:
-            raise LaunchError(source, "[run] scenario", "a scenario name or path", scenario)
         base = Path(source).parent
         if ("/" in scenario or scenario.endswith(".toml")) and source != "<string>":
             scenario = str(base / scenario) if not Path(scenario).is_absolute() else scenario
-    seed = run.get("seed")
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
-        raise LaunchError(source, "[run] seed", "an integer >= 0", seed)
-    timeouts: dict[str, float] = {}
-    for key in ("timeout_s", "ready_timeout_s", "grace_s"):
-        if key in run:
-            value = _number(source, f"[run] {key}", run[key])
-            if value <= 0:
-                raise LaunchError(source, f"[run] {key}", "a number > 0", run[key])
-            timeouts[key] = value
     return Launch(
         scenario=scenario,
-        seed=seed,
-        timeout_s=timeouts.get("timeout_s"),
-        ready_timeout_s=timeouts.get("ready_timeout_s", 30.0),
-        grace_s=timeouts.get("grace_s", 5.0),
+        seed=run.get("seed"),
+        timeout_s=run.get("timeout_s"),
+        ready_timeout_s=run.get("ready_timeout_s", 30.0),
+        grace_s=run.get("grace_s", 5.0),
         nodes=nodes,
     )
 
