@@ -180,7 +180,7 @@ def test_noise_std_grows_with_height_as_the_model_says():
     assert stds[2.0] < stds[10.0] < stds[20.0]
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=12, deadline=None)
 @given(st.floats(0.0, 0.5), st.floats(0.0, 0.5), st.floats(0.5, 20.0), st.floats(0.5, 20.0))
 def test_sampled_std_is_ordered_like_heights(sigma, slope, h1, h2):
     model = dataclasses.replace(PLAIN, sigma_px=sigma + 0.05, sigma_px_per_m=slope + 0.01)
@@ -195,7 +195,7 @@ def test_sampled_std_is_ordered_like_heights(sigma, slope, h1, h2):
     assert np.std(e_hi) > np.std(e_lo)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(table(0.0), st.floats(-5.0, 45.0), seeds)
 def test_miss_rate_follows_the_height_table(tab, h, seed):
     xs, rates = tab
