@@ -1,8 +1,8 @@
 """The camera's capture path: scene → render → encode → `Frame`, and frames on the wire.
 
-Every camera frame that hil makes goes through `SceneCamera`: `hil land` and the
-training-free closed loop (`hil.land.run_landing`), and the virtual camera adapter,
-whether it renders the simulated scene or plays a video file (`frame_of_image`).
+Every camera frame that hil renders goes through `SceneCamera`: the closed loop of
+`hil land` (`hil.land.run_landing`) and the virtual camera adapter; a video file's
+frames take its last step, `frame_of_image` (the encode).
 Every frame that reaches the pipeline from a topic or a log goes through
 `frame_from_message`: the Jetson runner's subscription and `hil replay`. So the
 three settings of the loop (in process, over Zenoh, replayed) see the same pixels

@@ -73,6 +73,7 @@ from hil.core.schedule import (
     PROCESSED_FPS,
     decision_period_ns,
     frame_stamp_ns,
+    newest_frame_index,
 )
 from hil.learn.batch_world import BatchWorld
 from hil.learn.detection import DetectionModel, apply_detection_model
@@ -491,7 +492,7 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
         t_ns = int(self.world.t_ns[i])
         if terminated and td is not None:
             # LandingEnv's world stops at the first frame stamp after the touchdown.
-            n_first = (CAMERA_FPS * td.t_ns - 1) // NS_PER_S + 1
+            n_first = newest_frame_index(td.t_ns - 1, CAMERA_FPS) + 1
             t_ns = min(t_ns, frame_stamp_ns(n_first, CAMERA_FPS))
         info: dict[str, Any] = {
             "t_s": t_ns / 1e9,

@@ -15,7 +15,7 @@ keeps the trained policy's world the evaluated one by construction (see
 ``docs/decisions.md``).
 
 What the batch adds is what the environment reads as arrays: every world's time and
-touchdown flag, the aircraft's columns, and a ring of the newest camera frames per
+touchdown flag, and a ring of the newest camera frames per
 world (aircraft pose, gimbal pitch and platform pose at each frame stamp, the
 columns of `FRAME_FIELDS`), recorded as the worlds pass the frame stamps of their
 camera clock.
@@ -217,21 +217,6 @@ class BatchWorld:
         """World ``i`` now."""
         return self._world(i).state
 
-    def uav_columns(self) -> FloatArray:
-        """(n, 8) x, y, z, vx, vy, vz, yaw_deg, yaw_rate_dps of every aircraft."""
-        out = np.zeros((self.n, 8))
-        for i, world in enumerate(self._worlds):
-            if world is not None:
-                u = world.state.uav
-                out[i] = (u.x, u.y, u.z, u.vx, u.vy, u.vz, u.yaw_deg, u.yaw_rate_dps)
-        return out
-
-    def gimbal_pitch(self) -> FloatArray:
-        """(n,) gimbal pitch of every world, degrees."""
-        return np.array(
-            [0.0 if w is None else w.state.gimbal.pitch_deg for w in self._worlds], np.float64
-        )
-
     def frames(self, rows: IntArray, indices: IntArray) -> FloatArray:
         """Recorded camera frames (`FRAME_FIELDS` columns).
 
@@ -254,18 +239,3 @@ class BatchWorld:
     def touchdown(self, i: int) -> Touchdown | None:
         """The touchdown record of world ``i``, once it has touched down."""
         return self._world(i).touchdown
-
-    def platform_pose(self, rows: IntArray, *, with_velocity: bool = False) -> FloatArray:
-        """(len(rows), 3) platform x, y, heading now (at touchdown once touched down).
-
-        With ``with_velocity``, (len(rows), 5): and vx, vy (0 once touched down: only
-        relative to the aircraft on its deck is it asked for).
-        """
-        out = np.zeros((len(rows), 5 if with_velocity else 3))
-        for j, i in enumerate(np.asarray(rows).tolist()):
-            state = self._world(i).state
-            p = state.platform
-            out[j, :3] = (p.x, p.y, p.heading_deg)
-            if with_velocity and state.touchdown is None:
-                out[j, 3:5] = (p.vx, p.vy)
-        return out

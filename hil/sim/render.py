@@ -33,7 +33,13 @@ from hil.core.camera import CameraProfile, camera_rotation, ground_homography, p
 from hil.sim.errors import RenderError
 from hil.sim.platform import PLATFORM_SIZE_M, TARGET_SIZE_M
 from hil.sim.render_options import RenderOptions
-from hil.sim.target_box import MIN_CAMERA_HEIGHT_M, NEAR_PLANE_M, PlatformPose, clip_to_rect
+from hil.sim.target_box import (
+    MIN_CAMERA_HEIGHT_M,
+    NEAR_PLANE_M,
+    PlatformPose,
+    clip_near,
+    clip_to_rect,
+)
 from hil.sim.texture import BASE_TEXEL_M, GROUNDS, TILE_TEXELS, GroundTexture, ground_texture
 
 __all__ = ["PlatformPose", "RenderError", "Renderer"]
@@ -45,8 +51,6 @@ _H_HEIGHT_M = 0.40
 _H_WIDTH_M = 0.28
 _H_BAR_M = 0.08
 
-#: Near clipping plane, metres along the optical axis (the target box's own).
-_NEAR_M = NEAR_PLANE_M
 #: Ground rays flatter than this (tan of the depression angle) are drawn as sky.
 _MIN_DEPRESSION = 0.005
 #: warpPerspective stores source texel coordinates as int16; stay inside with a margin.
@@ -104,22 +108,9 @@ def _to_world(platform: PlatformPose, local: list[tuple[float, float]]) -> Float
 
 
 def _clip_near(points: FloatArray, depth: FloatArray) -> FloatArray:
-    """Clip a world polygon to the half-space in front of the near plane.
-
-    Depth along the optical axis is affine in world position, so edges are cut where
-    the interpolated depth equals the near distance (Sutherland-Hodgman).
-    """
-    out: list[FloatArray] = []
-    n = len(points)
-    for i in range(n):
-        p, q = points[i], points[(i + 1) % n]
-        dp, dq = depth[i], depth[(i + 1) % n]
-        if dp >= _NEAR_M:
-            out.append(p)
-        if (dp >= _NEAR_M) != (dq >= _NEAR_M):
-            t = (_NEAR_M - dp) / (dq - dp)
-            out.append(p + t * (q - p))
-    return np.array(out, dtype=np.float64).reshape(-1, 3)
+    """Clip a world polygon to the front of the near plane (`clip_near`)."""
+    verts = [(float(x), float(y), float(z)) for x, y, z in points]
+    return np.array(clip_near(verts, depth.tolist()), dtype=np.float64).reshape(-1, 3)
 
 
 def _clip_rect(uv: FloatArray, x0: float, y0: float, x1: float, y1: float) -> FloatArray:
@@ -165,7 +156,7 @@ def _project_polygon(
 ) -> FloatArray:
     """Project a world polygon, clipped to the near plane; (0, 2) when all behind."""
     uv, depth = project_points(profile, position, yaw_deg, gimbal_pitch_deg, world)
-    if np.all(depth >= _NEAR_M):
+    if np.all(depth >= NEAR_PLANE_M):
         return uv
     clipped = _clip_near(world, depth)
     if len(clipped) < 3:
@@ -394,7 +385,7 @@ class Renderer:
         for k, (_, colour) in enumerate(_LOCAL_POLYS):
             rows = slice(4 * k, 4 * k + 4)
             uv = uv_all[rows]
-            if np.any(depth[rows] < _NEAR_M):
+            if np.any(depth[rows] < NEAR_PLANE_M):
                 uv = _project_polygon(self.profile, position, yaw_deg, pitch, world[rows])
             if len(uv) >= 3 and (
                 np.any(uv < (-w, -h)) or np.any(uv > (2.0 * w, 2.0 * h))

@@ -25,6 +25,7 @@ __all__ = [
     "MIN_CAMERA_HEIGHT_M",
     "NEAR_PLANE_M",
     "PlatformPose",
+    "clip_near",
     "clip_to_rect",
     "render_target_bbox",
 ]
@@ -41,6 +42,7 @@ _HALF = TARGET_SIZE_M / 2.0
 _CORNERS = ((-_HALF, -_HALF), (_HALF, -_HALF), (_HALF, _HALF), (-_HALF, _HALF))
 
 Point = tuple[float, float]
+Point3 = tuple[float, float, float]
 Box = tuple[float, float, float, float]
 
 
@@ -57,6 +59,34 @@ class PlatformPose:
     x: float
     y: float
     heading_deg: float
+
+
+def clip_near(points: list[Point3], depths: list[float]) -> list[Point3]:
+    """Clip a polygon to the half-space in front of the near plane (Sutherland-Hodgman).
+
+    Depth along the optical axis is affine in position, so an edge is cut where its
+    interpolated depth equals `NEAR_PLANE_M`. The renderer clips with it too.
+
+    Args:
+        points: The polygon's vertices (world or camera coordinates).
+        depths: Each vertex's depth along the optical axis.
+
+    Returns:
+        The vertices of the part in front of the plane.
+    """
+    out: list[Point3] = []
+    n = len(points)
+    for i in range(n):
+        p, q = points[i], points[(i + 1) % n]
+        dp, dq = depths[i], depths[(i + 1) % n]
+        if dp >= NEAR_PLANE_M:
+            out.append(p)
+        if (dp >= NEAR_PLANE_M) != (dq >= NEAR_PLANE_M):
+            t = (NEAR_PLANE_M - dp) / (dq - dp)
+            out.append(
+                (p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1]), p[2] + t * (q[2] - p[2]))
+            )
+    return out
 
 
 def clip_to_rect(poly: list[Point], x0: float, y0: float, x1: float, y1: float) -> list[Point]:
@@ -115,31 +145,16 @@ def render_target_bbox(
     psi, p = math.radians(yaw_deg), math.radians(pitch)
     cpsi, spsi, cp, sp = math.cos(psi), math.sin(psi), math.cos(p), math.sin(p)
     # Camera frame (hil.core.camera.camera_rotation): x right, y down, z optical axis.
-    cam: list[tuple[float, float, float]] = []
+    cam: list[Point3] = []
     for a, b in _CORNERS:
         rx = platform.x + c * a - s * b - x
         ry = platform.y + s * a + c * b - y
         ground = rx * cpsi + ry * spsi
         cam.append((rx * spsi - ry * cpsi, sp * ground + cp * z, cp * ground - sp * z))
     if any(depth < NEAR_PLANE_M for _, _, depth in cam):
-        # Sutherland-Hodgman against the near plane (depth is affine along an edge).
-        clipped: list[tuple[float, float, float]] = []
-        for i in range(4):
-            pa, pb = cam[i], cam[(i + 1) % 4]
-            if pa[2] >= NEAR_PLANE_M:
-                clipped.append(pa)
-            if (pa[2] >= NEAR_PLANE_M) != (pb[2] >= NEAR_PLANE_M):
-                t = (NEAR_PLANE_M - pa[2]) / (pb[2] - pa[2])
-                clipped.append(
-                    (
-                        pa[0] + t * (pb[0] - pa[0]),
-                        pa[1] + t * (pb[1] - pa[1]),
-                        pa[2] + t * (pb[2] - pa[2]),
-                    )
-                )
-        if len(clipped) < 3:
+        cam = clip_near(cam, [depth for _, _, depth in cam])
+        if len(cam) < 3:
             return None
-        cam = clipped
     fx, fy, cx, cy = profile.fx, profile.fy, profile.cx, profile.cy
     uv: list[Point] = []
     for cx_, cy_, depth in cam:
