@@ -15,9 +15,10 @@ runner share a host or a synchronised clock).
 The frame sequence number is the attachment's minus one (the camera sends ``n + 1``).
 When no frame has arrived for `_SILENT_PERIODS` decision periods (375 ms at 8 FPS:
 the camera fell silent) the runner does not go quiet: every period it steps the
-pipeline on a blank frame (no detection) with the newest telemetry, so the controller
-takes its target-lost path (docs/architecture.md §5: hover, then the bounded climb; never fly blind)
-and publishes that decision, with ``frame_seq`` the camera frame due at the
+controller without a frame (`hil.pipeline.Pipeline.step_without_frame`) with the
+newest telemetry, so the controller hovers: the target-lost path without the search,
+which cannot see without frames (docs/architecture.md §5; never fly blind), and
+publishes that decision, with ``frame_seq`` the camera frame due at the
 telemetry's stamp. Those steps publish no stage timing (there is no frame to time)
 and are counted apart (``camera_silent_steps``). Once a state says the aircraft has
 landed it stops processing. At exit it writes a
@@ -176,8 +177,6 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
     Returns:
         0 after a clean stop.
     """
-    import numpy as np
-
     from hil import topics
     from hil.bus import LossCounter, Sample, ZenohTransport
     from hil.bus.clock import is_decision_frame
@@ -196,7 +195,7 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
     from hil.land import controller_params
     from hil.msgs import decode, encode, stamp_ns
     from hil.outputs import Digest, timing_message
-    from hil.pipeline import Frame, Pipeline, StageTime
+    from hil.pipeline import Pipeline, StageTime
     from hil.policy.registry import load_policy
     from hil.sim.scenario import load_scenario
 
@@ -299,13 +298,11 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
         rejected += result.output.bbox_rejected
         return len(outputs)
 
-    blank = np.zeros((8, 8, 3), dtype=np.uint8)  # no picture: nothing to detect
-
     def report_silent(stamp: int, telemetry: Telemetry) -> None:
-        """No frame for a while: step on a blank frame (target lost), publish it."""
+        """No frame for a while: step without one (hover), publish the decision."""
         nonlocal silent_steps
         seq = newest_frame_index(stamp, CAMERA_FPS)
-        result = pipeline.step(Frame(seq, stamp, telemetry, image=blank))
+        result = pipeline.step_without_frame(seq, stamp, telemetry)
         for topic, _, cdr in digest.add_step(result):
             pubs[topic].publish(cdr, wall_ns())
         if silent_steps == 0:

@@ -27,6 +27,7 @@ from hil.core.schedule import (
     frame_stamp_ns,
     newest_frame_index,
 )
+from hil.core.search import SearchParams
 from hil.detect.hsv import HsvDetector
 from hil.detect.protocol import Detector
 from hil.outputs import Digest
@@ -44,10 +45,15 @@ __all__ = [
 
 
 def controller_params(scenario: Scenario, geometry: str = "linear") -> ControllerParams:
-    """The controller constants for a scenario (its commanded speed)."""
+    """The controller constants for a scenario.
+
+    Its commanded speed, and an acquisition search that gives up (hovers) at the
+    scenario's timeout at the latest.
+    """
     return ControllerParams(
         mapping=ActionMapping(horizontal_mps=scenario.uav.speed_mps),
         geometry=geometry,
+        search=SearchParams(limit_s=scenario.timeout_s),
     )
 
 

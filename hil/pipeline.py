@@ -117,6 +117,23 @@ class Pipeline:
         """The controller state after the last frame."""
         return self._state
 
+    def step_without_frame(self, seq: int, stamp_ns: int, telemetry: Telemetry) -> StepResult:
+        """Step the controller when no frame came at all (the camera fell silent).
+
+        The controller takes its target-lost path without searching: it hovers
+        (`hil.core.controller.ControllerInput.camera`). No stage is timed.
+
+        Args:
+            seq: The camera frame due at ``stamp_ns``.
+            stamp_ns: The decision's stamp (the telemetry's).
+            telemetry: The newest aircraft state.
+        """
+        inputs = ControllerInput(stamp_ns, None, telemetry, camera=False)
+        self._state, output = controller_step(
+            self._state, inputs, self.params, self.profile, self.policy.act
+        )
+        return StepResult(seq, stamp_ns, Detection.not_found(), output, ())
+
     def step(self, frame: Frame) -> StepResult:
         """Process one frame.
 

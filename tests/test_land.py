@@ -1,6 +1,7 @@
 """Closed-loop landings with rendered frames and the real HSV detector."""
 
 import dataclasses
+import math
 
 import pytest
 
@@ -37,8 +38,8 @@ def test_jpeg_transport_is_decoded_by_the_pipeline_and_still_lands():
     assert compressed.digest != raw.digest
 
 
-def test_a_target_out_of_view_gives_hover_then_a_bounded_climb_and_no_horizontal_motion():
-    # Facing away from the platform, camera level: the target is never in view.
+def test_a_target_behind_the_aircraft_is_found_by_the_search_and_landed_on():
+    # Facing away from the platform, camera level: the target is not in view.
     scenario = dataclasses.replace(
         load_scenario("static"),
         uav=UavStart(
@@ -48,23 +49,24 @@ def test_a_target_out_of_view_gives_hover_then_a_bounded_climb_and_no_horizontal
             start_jitter_m=0.0,
             yaw_jitter_deg=0.0,
         ),
-        timeout_s=12.0,
+        timeout_s=40.0,
     )
-    heights = []
-    phases = []
+    before = []  # (phase, flight, uav) until the first sighting
 
     def watch(step, world):
-        flight = step.output.flight
-        assert step.output.target_lost
-        assert (flight.roll, flight.pitch, flight.yaw) == (0.0, 0.0, 0.0)
-        heights.append(world.state.uav.z)
-        phases.append(step.output.phase)
+        if not before or before[-1][0] != Phase.TRACKING:
+            before.append((step.output.phase, step.output.flight, world.state.uav))
 
     result = run_landing(scenario, 1, on_step=watch)
-    assert not result.landed
-    assert result.target_lost_frames == result.frames_processed > 0
+    assert result.inside_target, result
+    phases = [p for p, _, _ in before]
     assert phases[0] == Phase.LOST_HOVER
-    assert Phase.LOST_CLIMB in phases
-    assert heights[0] == pytest.approx(6.0, abs=0.01)
-    assert max(heights) <= 6.0 + 5.0 + 0.1  # search_climb_m above the start
-    assert max(heights) > 7.0
+    assert Phase.SEARCH in phases
+    assert phases[-1] == Phase.TRACKING
+    for _phase, flight, uav in before[:-1]:
+        # Not seen: no horizontal command and no drift from the start.
+        assert (flight.roll, flight.pitch) == (0.0, 0.0)
+        assert math.hypot(uav.x + 5.0, uav.y) < 0.05
+        assert uav.z == pytest.approx(6.0, abs=0.05)
+    turned = abs(before[-1][2].yaw_deg - 180.0)
+    assert 90.0 < turned < 270.0  # it turned round to face the platform

@@ -6,9 +6,10 @@ forward velocity and pitch the rightward velocity** (BODY frame), or north and e
 velocity in the GROUND frame. Yaw in ANGULAR_VELOCITY mode is degrees per second,
 positive clockwise seen from above (a right turn). Vertical VELOCITY is m/s up.
 
-The policy's output is four discrete branches, each 0 (none), 1 or 2: yaw (1 left,
-2 right), altitude (1 up, 2 down), forward (1 forward, 2 back), side (1 left,
-2 right). `action_to_flight_control` maps them to fixed velocities.
+The policy's output is four discrete branches, each 0 (none), 1 or 2, numbered as the
+paper's published network numbers them: yaw (1 right, 2 left), altitude (1 up,
+2 down), forward (1 forward, 2 back), side (1 right, 2 left).
+`action_to_flight_control` maps them to fixed velocities.
 """
 
 from __future__ import annotations
@@ -122,10 +123,10 @@ class Action:
     """The policy's four discrete branches, each 0 (none), 1 or 2.
 
     Attributes:
-        yaw: 1 turn left, 2 turn right.
+        yaw: 1 turn right (clockwise from above), 2 turn left.
         altitude: 1 up, 2 down.
         forward: 1 forward, 2 back.
-        side: 1 left, 2 right.
+        side: 1 right, 2 left.
     """
 
     yaw: int = 0
@@ -179,8 +180,8 @@ def action_to_flight_control(action: Action, mapping: ActionMapping) -> FlightCo
     """
     return FlightControl(
         roll=mapping.horizontal_mps * _branch(action.forward, 1),
-        pitch=mapping.horizontal_mps * _branch(action.side, 2),
-        yaw=mapping.yaw_rate_dps * _branch(action.yaw, 2),
+        pitch=mapping.horizontal_mps * _branch(action.side, 1),
+        yaw=mapping.yaw_rate_dps * _branch(action.yaw, 1),
         vertical_throttle=mapping.vertical_mps * _branch(action.altitude, 1),
     )
 

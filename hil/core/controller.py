@@ -38,11 +38,15 @@ predicted from the track; with neither, or after the land flag, the whole offset
 is predicted. Without a measurement of both axes the final descent runs at the
 auto-landing's speed: waiting only ages the prediction.
 
-``LOST_HOVER`` / ``LOST_CLIMB``
-    Target lost: hover (zero velocity) for ``lost_hover_s``, then climb at
-    ``lost_climb_mps`` to widen the view, at most ``search_climb_m`` above the
-    height where it was lost and never above ``search_ceiling_m``; then hover.
-    The aircraft never moves horizontally without a detection.
+``LOST_HOVER`` / ``SEARCH`` / ``LOST_CLIMB``
+    Target not seen yet, or lost: hover (zero velocity) for ``lost_hover_s`` (the
+    re-acquire window), then the acquisition search (`hil.core.search`): sweeps
+    on the spot through a full turn at each of the search's gimbal pitches
+    (``SEARCH``), then a climb step (``LOST_CLIMB``), at most ``search_climb_m``
+    above the height where the target was last seen (or where the search began)
+    and never above ``search_ceiling_m``; after the search's time limit, hover
+    (``LOST_HOVER``). The aircraft never moves horizontally without a detection,
+    and any sighting ends the search.
 ``LANDED``
     Touchdown reported by telemetry; zero commands.
 
@@ -79,6 +83,7 @@ from hil.core.geometry import (
     uncut_axes,
 )
 from hil.core.observation import OBSERVATION_KINDS, extended_observation, observation
+from hil.core.search import SearchParams, SearchStage, SearchState, search_begin, search_step
 from hil.core.tracking import (
     PlatformTrack,
     body_to_world,
@@ -113,6 +118,7 @@ class Phase(IntEnum):
     FINAL_DESCENT = 4
     LANDING = 5
     LANDED = 6
+    SEARCH = 7
 
 
 @dataclass(frozen=True, slots=True)
@@ -131,8 +137,9 @@ class ControllerParams:
             auto-landing's 0.5 m/s.
         final_align_m: Horizontal offset within which the final stage descends.
         final_deadband_m: Dead band of the final stage's centring.
-        lost_hover_s: Hover this long after losing the target, before climbing.
-        lost_climb_mps: Climb rate of the search.
+        lost_hover_s: The re-acquire window: hover this long after losing the
+            target (or, at the start, without having seen it) before searching.
+        search: The acquisition search's sweeps, climb steps and time limit.
         search_climb_m: Most the search climbs above the height of the loss.
         search_ceiling_m: Absolute ceiling of the search climb.
         final_gain_per_s: Proportional gain of the final-stage centring.
@@ -165,8 +172,8 @@ class ControllerParams:
     final_align_m: float = 0.08
     final_deadband_m: float = 0.03
     lost_hover_s: float = 1.5
-    lost_climb_mps: float = 0.5
-    search_climb_m: float = 5.0
+    search: SearchParams = SearchParams()
+    search_climb_m: float = 6.0
     search_ceiling_m: float = 30.0
     final_gain_per_s: float = 1.0
     final_integral_per_s2: float = 0.4
@@ -226,11 +233,14 @@ class ControllerInput:
         t_ns: Capture stamp of the frame (stream time).
         bbox: The detector's box, or None when nothing was found.
         telemetry: Aircraft state at capture.
+        camera: False when there is no frame at all (the camera fell silent): the
+            aircraft hovers and the search waits, since it cannot see.
     """
 
     t_ns: int
     bbox: BBox | None
     telemetry: Telemetry
+    camera: bool = True
 
 
 @dataclass(frozen=True, slots=True)
@@ -248,6 +258,8 @@ class ControllerState:
     drift: DriftEstimate = DriftEstimate()
     last_flight: FlightControl = FlightControl()
     last_action: Action | None = None
+    last_theta_deg: float | None = None
+    search: SearchState | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -426,21 +438,38 @@ def _landing(
     return new_state, out
 
 
+_SEARCH_PHASES = {
+    SearchStage.SWEEP: Phase.SEARCH,
+    SearchStage.CLIMB: Phase.LOST_CLIMB,
+    SearchStage.GAVE_UP: Phase.LOST_HOVER,
+}
+
+
 def _lost(
     state: ControllerState, inputs: ControllerInput, params: ControllerParams
 ) -> tuple[ControllerState, ControllerOutput]:
-    """Target not seen: hover, then a bounded climb; never move horizontally."""
+    """Target not seen: hover for the re-acquire window, then search; never move sideways."""
     t = inputs.t_ns
-    h = inputs.telemetry.height_m
-    hold_gimbal = GimbalCommand(GimbalMode.ABSOLUTE_ANGLE, inputs.telemetry.gimbal_pitch_deg)
+    tel = inputs.telemetry
     lost_since = state.lost_since_ns if state.lost_since_ns is not None else t
-    climbing = t - lost_since >= int(params.lost_hover_s * _NS)
-    phase = Phase.LOST_CLIMB if climbing else Phase.LOST_HOVER
     # Never seen yet: the search is bounded relative to where it started.
-    base = state.last_seen_height_m if state.last_seen_height_m is not None else h
-    ceiling = min(base + params.search_climb_m, params.search_ceiling_m)
-    vz = params.lost_climb_mps if (climbing and h < ceiling) else 0.0
-    flight = FlightControl(vertical_throttle=vz)
+    base = state.last_seen_height_m if state.last_seen_height_m is not None else tel.height_m
+    search = state.search
+    if not inputs.camera:
+        # Without frames the search would turn blind: hold, and let it wait.
+        pass
+    elif search is None and t - lost_since >= round(params.lost_hover_s * _NS):
+        ceiling = min(base + params.search_climb_m, params.search_ceiling_m)
+        # Turn towards the side the target was last seen on.
+        direction = -1 if (state.last_theta_deg or 0.0) < 0.0 else 1
+        search = search_begin(t, tel.yaw_deg, direction, ceiling)
+    if search is None or not inputs.camera:
+        phase = Phase.LOST_HOVER
+        flight = FlightControl()
+        gimbal = GimbalCommand(GimbalMode.ABSOLUTE_ANGLE, tel.gimbal_pitch_deg)
+    else:
+        search, flight, gimbal = search_step(search, t, tel.height_m, tel.yaw_deg, params.search)
+        phase = _SEARCH_PHASES[search.stage]
     new_state = replace(
         state,
         phase=phase,
@@ -450,10 +479,11 @@ def _lost(
         prev_d2_m=None,
         prev_t_ns=t,
         offset_integral_ms=(0.0, 0.0),
-        track=track_advance(state.track, t, inputs.telemetry.velocity_mps),
+        track=track_advance(state.track, t, tel.velocity_mps),
         last_flight=flight,
+        search=search,
     )
-    return new_state, ControllerOutput(flight, hold_gimbal, None, None, phase, True)
+    return new_state, ControllerOutput(flight, gimbal, None, None, phase, True)
 
 
 def controller_step(
@@ -571,6 +601,7 @@ def controller_step(
         drift=drift,
         last_flight=flight,
         last_action=action,
+        last_theta_deg=estimate.theta_deg,
     )
     return new_state, ControllerOutput(
         flight, _gimbal_towards(estimate), estimate, action, phase, False

@@ -27,6 +27,7 @@ from hil.argtypes import integer_at_least
 
 if TYPE_CHECKING:
     from hil.learn.compress_report import CompressReport, StepReport
+    from hil.policy.branch_words import Meanings
     from hil.policy.network import MlpParams
 
 __all__ = ["add_commands", "format_report", "read_teacher"]
@@ -62,19 +63,20 @@ def add_commands(sub: Any) -> None:
     cmd.set_defaults(func=_cmd_compress)
 
 
-def read_teacher(path: str | os.PathLike[str]) -> MlpParams:
+def read_teacher(path: str | os.PathLike[str]) -> tuple[MlpParams, Meanings]:
     """Read the policy to compress: a ``kind = float`` policy file.
 
     Args:
         path: The file.
 
     Returns:
-        Its weights.
+        Its weights, and what their branch indices mean (`hil.policy.branch_words`;
+        the int8 file keeps the same numbering).
 
     Raises:
         PolicyFileError: Not a hil policy file, or one of another kind (int8, ONNX).
     """
-    from hil.policy.archive import read_archive
+    from hil.policy.archive import archive_meanings, read_archive
     from hil.policy.errors import PolicyFileError
     from hil.policy.policyfile import read_float_params
 
@@ -85,7 +87,7 @@ def read_teacher(path: str | os.PathLike[str]) -> MlpParams:
     kind, archive = read_archive(source)
     if kind != "float":
         raise PolicyFileError(source, "kind", expected, kind)
-    return read_float_params(source, archive)
+    return read_float_params(source, archive), archive_meanings(source, archive[1])
 
 
 def _percent(values: tuple[float | None, ...] | list[Any]) -> str:
@@ -150,7 +152,10 @@ def _cmd_compress(args: argparse.Namespace) -> int:
     from hil.learn.compress import CompressError, compress_policy
     from hil.learn.compress_config import load_compress_config
     from hil.learn.compress_data import collect_observations
+    from hil.policy.archive import branches_meta
+    from hil.policy.branch_words import IDENTITY, Relabelled
     from hil.policy.network import MlpPolicy
+    from hil.policy.protocol import Policy
     from hil.policy.quantized_file import write_quantized_policy
 
     out = Path(args.out)
@@ -160,7 +165,7 @@ def _cmd_compress(args: argparse.Namespace) -> int:
         raise UsageError(f"hil compress: -o {args.out}: exists (use --force to overwrite)")
     if not out.parent.is_dir():
         raise UsageError(f"hil compress: -o {args.out}: no such directory {str(out.parent)!r}")
-    teacher = read_teacher(args.policy)
+    teacher, meanings = read_teacher(args.policy)
     config = load_compress_config(args.config)
     if args.seed is not None:
         config = dataclasses.replace(config, seed=args.seed)
@@ -176,9 +181,10 @@ def _cmd_compress(args: argparse.Namespace) -> int:
 
     source = Path(args.policy)
     say(f"collecting observations: {len(config.scenarios)} scenarios x {len(config.seeds)} seeds")
-    observations = collect_observations(
-        MlpPolicy(teacher, source.stem), teacher.observation, config, progress=say
-    )
+    network: Policy = MlpPolicy(teacher, source.stem)
+    if meanings != IDENTITY:
+        network = Relabelled(network, meanings)  # it must fly as it was trained
+    observations = collect_observations(network, teacher.observation, config, progress=say)
     meta = {
         "name": out.stem,
         "command": "hil " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
@@ -186,6 +192,8 @@ def _cmd_compress(args: argparse.Namespace) -> int:
         "source_sha256": hashlib.sha256(source.read_bytes()).hexdigest(),
         "seed": config.seed,
     }
+    if meanings != IDENTITY:
+        meta["branches"] = branches_meta(meanings)
     params, report = compress_policy(
         teacher, config, observations, meta=meta, progress=lambda s: say(_step_line(s))
     )

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from hil.learn.compress_config import CompressConfig
 from hil.policy.network import BRANCH_SIZES, OBSERVATION_KINDS
+from hil.policy.protocol import PolicyWrapper
 
 if TYPE_CHECKING:
     from hil.core.command import Action
@@ -58,21 +59,15 @@ class _MismatchError(Exception):
     """The closed loop fed observations of another length than the teacher reads."""
 
 
-class _Recorder:
+class _Recorder(PolicyWrapper):
     """A policy wrapper that keeps every observation it is asked about."""
+
+    __slots__ = ("policy", "seen", "size")
 
     def __init__(self, policy: Policy, size: int) -> None:
         self.policy = policy
         self.size = size
         self.seen: list[tuple[float, ...]] = []
-
-    @property
-    def name(self) -> str:
-        return self.policy.name
-
-    @property
-    def observation_kind(self) -> str:
-        return str(getattr(self.policy, "observation_kind", "paper"))
 
     def act(self, observation: Sequence[float]) -> Action:
         if len(observation) != self.size:

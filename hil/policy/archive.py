@@ -6,12 +6,16 @@ loading one never runs code) holding:
 ``format``
     The string ``hil-policy``.
 ``version``
-    ``1``.
+    ``2``. Version 1 (hil 0.1) differs only in what a network's branch values mean
+    when ``meta.branches`` is absent: 1 left and 2 right on yaw and side
+    (`hil.policy.branch_words.LEGACY_WORDS`); both versions are read.
 ``kind``
     ``float`` (`hil.policy.policyfile`: layers ``w0, b0, w1, b1, ...`` in float32,
     ``y = x @ W + b``, Swish between layers) or ``int8`` (`hil.policy.quantized_file`).
 ``meta``
-    A JSON object: ``name``, ``observation`` (``paper`` / ``extended``) and free
+    A JSON object: ``name``, ``observation`` (``paper`` / ``extended``), optionally
+    ``branches`` (per branch, the words of the network's output index 0, 1, 2, as in
+    an ONNX sidecar's ``[branches]``; absent means hil's own numbering) and free
     provenance (the command and config that made it).
 
 and the arrays of its kind. This module writes and opens the archive and checks its
@@ -29,13 +33,24 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from hil.policy.branch_words import DEFAULT_ORDER, LEGACY_WORDS, Meanings, meanings_of
 from hil.policy.errors import PolicyFileError
 from hil.policy.network import OBSERVATION_KINDS
 
-__all__ = ["FORMAT", "VERSION", "PolicyArchive", "read_archive", "write_archive"]
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "PolicyArchive",
+    "archive_meanings",
+    "branches_meta",
+    "read_archive",
+    "write_archive",
+]
 
 FORMAT = "hil-policy"
-VERSION = 1
+VERSION = 2
+#: Versions `read_archive` reads.
+READ_VERSIONS = (1, 2)
 
 #: The archive's arrays by name, with its decoded ``meta``.
 PolicyArchive = tuple[dict[str, NDArray[Any]], dict[str, Any]]
@@ -99,9 +114,17 @@ def read_archive(path: str | os.PathLike[str]) -> tuple[str, PolicyArchive]:
             source, "format", f"'{FORMAT}'", None, found_text="no hil-policy header"
         )
     version = arrays.pop("version", None)
-    if version is None or version.shape != () or int(version) != VERSION:
+    if (
+        version is None
+        or version.shape != ()
+        or version.dtype.kind not in "iu"
+        or int(version) not in READ_VERSIONS
+    ):
         raise PolicyFileError(
-            source, "version", str(VERSION), None if version is None else version.tolist()
+            source,
+            "version",
+            " or ".join(map(str, READ_VERSIONS)),
+            None if version is None else version.tolist(),
         )
     kind = str(arrays.pop("kind", ""))
     try:
@@ -111,8 +134,43 @@ def read_archive(path: str | os.PathLike[str]) -> tuple[str, PolicyArchive]:
     if not isinstance(meta, dict):
         raise PolicyFileError(source, "meta", "a JSON object", None, found_text="not JSON")
     observation = meta.get("observation")
-    if observation not in OBSERVATION_KINDS:
+    if not isinstance(observation, str) or observation not in OBSERVATION_KINDS:
         raise PolicyFileError(
             source, "meta.observation", " or ".join(OBSERVATION_KINDS), observation
         )
+    if int(version) == 1 and "branches" not in meta:
+        meta["branches"] = branches_meta(meanings_of(LEGACY_WORDS))
+    archive_meanings(source, meta)
     return kind, (arrays, meta)
+
+
+def branches_meta(meanings: Meanings) -> dict[str, list[str]]:
+    """``meta.branches`` for a network with these meanings (`meanings_of`)."""
+    return {branch: list(words) for branch, words in zip(DEFAULT_ORDER, meanings, strict=True)}
+
+
+def archive_meanings(source: str, meta: dict[str, Any]) -> Meanings:
+    """The meanings of a network's branch indices, from its ``meta.branches``.
+
+    Args:
+        source: The file's name, for errors.
+        meta: The archive's metadata.
+
+    Returns:
+        Per branch, the words of output index 0, 1, 2 (hil's own when absent).
+
+    Raises:
+        PolicyFileError: ``meta.branches`` is not a table of known branches, each
+            a permutation of its three words.
+    """
+    table = meta.get("branches", {})
+    expected = "per branch (yaw, altitude, forward, side) a permutation of its three words"
+    if not isinstance(table, dict) or not set(table) <= set(DEFAULT_ORDER):
+        raise PolicyFileError(source, "meta.branches", expected, table)
+    for words in table.values():
+        if not isinstance(words, list) or not all(isinstance(w, str) for w in words):
+            raise PolicyFileError(source, "meta.branches", expected, table)
+    try:
+        return meanings_of(table)
+    except ValueError:
+        raise PolicyFileError(source, "meta.branches", expected, table) from None

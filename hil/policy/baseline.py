@@ -82,10 +82,10 @@ class BaselinePolicy:
         align = p.align_radius_m + p.align_per_m * max(h, 0.0)
         yaw = 0
         if abs(theta_deg) > p.yaw_threshold_deg and abs(d2) > p.yaw_min_range_m:
-            yaw = 2 if theta_deg > 0 else 1
+            yaw = 1 if theta_deg > 0 else 2
         return Action(
             yaw=yaw,
             altitude=2 if math.hypot(forward, right) <= align else 0,
             forward=_towards(forward, deadband, 1, 2),
-            side=_towards(right, deadband, 2, 1),
+            side=_towards(right, deadband, 1, 2),
         )

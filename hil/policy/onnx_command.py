@@ -80,7 +80,8 @@ def main(args: argparse.Namespace) -> int:
         UsageError: POLICY is not a network policy, or the output is unusable.
         PolicyFileError: POLICY names a file that is not a usable policy.
     """
-    from hil.policy.onnx_export import export_onnx, network_params
+    from hil.policy.branch_words import IDENTITY
+    from hil.policy.onnx_export import export_onnx, network_meanings, network_params
     from hil.policy.registry import load_policy
 
     output = Path(args.output)
@@ -93,7 +94,12 @@ def main(args: argparse.Namespace) -> int:
             f"hil export-onnx: policy {args.policy!r} ({policy.name}) is not a network;"
             " expected a float or int8 policy file (.npz)"
         )
-    export_onnx(params, output, sidecar=sidecar, name=policy.name)
+    if not sidecar and network_meanings(policy) != IDENTITY:
+        raise UsageError(
+            f"hil export-onnx: --no-sidecar: {args.policy} numbers its yaw and side branches"
+            " otherwise than hil (a version-1 policy file); only its sidecar can say so"
+        )
+    export_onnx(policy, output, sidecar=sidecar, name=policy.name)
     size = output.stat().st_size
     extra = f" and {output.name}.toml" if sidecar else ""
     print(

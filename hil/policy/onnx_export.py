@@ -67,6 +67,7 @@ import onnx
 from onnx import TensorProto, helper, numpy_helper
 
 from hil import __version__
+from hil.policy.branch_words import IDENTITY, Meanings, Relabelled
 from hil.policy.network import BRANCH_SIZES, N_LOGITS, MlpParams
 from hil.policy.onnx_sidecar import Sidecar, write_sidecar
 
@@ -80,6 +81,7 @@ __all__ = [
     "VECTOR_OBSERVATION",
     "build_model",
     "export_onnx",
+    "network_meanings",
     "network_params",
 ]
 
@@ -106,11 +108,14 @@ def network_params(policy: Any) -> MlpParams | None:
 
     Args:
         policy: `MlpParams`; an object with ``dequantized() -> MlpParams`` (int8
-            weights); or a policy whose ``params`` is one of those.
+            weights); a policy whose ``params`` is one of those; or a `Relabelled`
+            one of these (its numbering is `network_meanings`).
 
     Returns:
-        The weights, or None for anything else (the baseline, a wrapped policy).
+        The weights, or None for anything else (the baseline, another wrapper).
     """
+    if isinstance(policy, Relabelled):
+        policy = policy.policy
     for _ in range(3):  # a policy → its params → their dequantized weights
         if isinstance(policy, MlpParams):
             return policy
@@ -123,6 +128,11 @@ def network_params(policy: Any) -> MlpParams | None:
             return None
         policy = params
     return policy if isinstance(policy, MlpParams) else None
+
+
+def network_meanings(policy: Any) -> Meanings:
+    """What a network policy's branch indices mean (hil's own unless `Relabelled`)."""
+    return policy.meanings if isinstance(policy, Relabelled) else IDENTITY
 
 
 def _float_tensor(name: str, values: np.ndarray[Any, Any]) -> TensorProto:
@@ -230,7 +240,7 @@ def export_onnx(
             policy holding either as ``params`` (see `network_params`).
         path: Destination (``.onnx``); written atomically.
         sidecar: Also write ``<path>.toml`` (`hil.policy.onnx_sidecar`): the
-            observation kind, the identity normalisation and the paper's branches.
+            observation kind, the identity normalisation and the branches' meaning.
         name: The policy name recorded in the sidecar (default: the file's stem).
 
     Returns:
@@ -238,10 +248,15 @@ def export_onnx(
 
     Raises:
         TypeError: ``params`` holds no network weights.
+        ValueError: No sidecar for a network that numbers its branches otherwise
+            than hil (it would be read back with the wrong meaning).
     """
     weights = network_params(params)
     if weights is None:
         raise TypeError(f"{type(params).__name__} holds no network weights (MlpParams)")
+    meanings = network_meanings(params)
+    if not sidecar and meanings != IDENTITY:
+        raise ValueError("this network numbers its branches otherwise: it needs its sidecar")
     model = build_model(weights)
     dest = Path(path)
     tmp = dest.with_name(dest.name + ".tmp")
@@ -250,7 +265,9 @@ def export_onnx(
     if sidecar:
         write_sidecar(
             dest,
-            Sidecar(name=name or dest.stem, observation_kind=weights.observation),
+            Sidecar(
+                name=name or dest.stem, observation_kind=weights.observation, meanings=meanings
+            ),
             weights.input_size,
             comment=f"Sidecar of {dest.name} (hil {__version__}): how hil feeds it and reads it.",
         )

@@ -16,16 +16,17 @@ file::
 
     [branches]
     order = ["yaw", "altitude", "forward", "side"] # what output branch 0, 1, 2, 3 drives
-    yaw = ["none", "left", "right"]                # meaning of that branch's index 0, 1, 2
+    yaw = ["none", "right", "left"]                # meaning of that branch's index 0, 1, 2
     altitude = ["none", "up", "down"]
     forward = ["none", "forward", "back"]
-    side = ["none", "left", "right"]
+    side = ["none", "right", "left"]
 
 The network sees ``(raw - offset) / scale`` where ``raw`` is hil's observation vector
 (`hil.policy.network`); hil's observation is already the paper's normalised one, so
 the default is the identity. ``order`` is a permutation of the four branches and each
 meaning list a permutation of that branch's three words: the defaults are the paper's
-(docs/architecture.md §5, `hil.core.command.Action`).
+published network's (docs/architecture.md §5, `hil.policy.branch_words`), so that
+network (ML-Agents' ``AutoLanding.onnx``) loads with no sidecar.
 
 Any problem (TOML syntax, unknown section or key, wrong type, impossible value) raises
 one `PolicyFileError` naming the sidecar and the key, e.g. ``policy file p.onnx.toml:
@@ -42,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from hil.core.command import Action
+from hil.policy.branch_words import BRANCH_WORDS, DEFAULT_ORDER
 from hil.policy.errors import PolicyFileError
 from hil.policy.network import OBSERVATION_KINDS
 from hil.tomlfile import parse_toml
@@ -66,16 +68,6 @@ __all__ = [
     "sidecar_path",
     "write_sidecar",
 ]
-
-#: The four branches in `Action` field order.
-DEFAULT_ORDER: tuple[str, ...] = ("yaw", "altitude", "forward", "side")
-#: Per branch, the word for `Action` value 0, 1 and 2 (the paper's meanings).
-BRANCH_WORDS: dict[str, tuple[str, str, str]] = {
-    "yaw": ("none", "left", "right"),
-    "altitude": ("none", "up", "down"),
-    "forward": ("none", "forward", "back"),
-    "side": ("none", "left", "right"),
-}
 
 
 @dataclass(frozen=True, slots=True)

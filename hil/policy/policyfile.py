@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from hil.policy.archive import PolicyArchive, read_archive, write_archive
+from hil.policy.archive import PolicyArchive, archive_meanings, read_archive, write_archive
+from hil.policy.branch_words import IDENTITY, Relabelled
 from hil.policy.errors import PolicyFileError
 from hil.policy.network import OBSERVATION_KINDS, MlpParams, MlpPolicy
 from hil.policy.protocol import Policy
@@ -103,7 +104,9 @@ def read_policy_file(path: str | os.PathLike[str]) -> Policy:
         path: The file.
 
     Returns:
-        A policy, named after the file's ``meta.name`` or its stem.
+        A policy, named after the file's ``meta.name`` or its stem; a network whose
+        ``meta.branches`` numbers its branches otherwise than hil (every version-1
+        file) comes wrapped in `Relabelled`.
 
     Raises:
         PolicyFileError: The file is not a usable policy.
@@ -115,8 +118,12 @@ def read_policy_file(path: str | os.PathLike[str]) -> Policy:
         return load_onnx_policy(source)
     kind, archive = read_archive(source)
     label = str(archive[1].get("name") or Path(source).stem)
+    network: Policy
     if kind == "float":
-        return MlpPolicy(read_float_params(source, archive), label)
-    if kind == "int8":
-        return QuantizedPolicy(read_quantized_params(source, archive), label)
-    raise PolicyFileError(source, "kind", "'float' or 'int8'", kind)
+        network = MlpPolicy(read_float_params(source, archive), label)
+    elif kind == "int8":
+        network = QuantizedPolicy(read_quantized_params(source, archive), label)
+    else:
+        raise PolicyFileError(source, "kind", "'float' or 'int8'", kind)
+    meanings = archive_meanings(source, archive[1])
+    return network if meanings == IDENTITY else Relabelled(network, meanings)

@@ -7,7 +7,7 @@ from typing import Protocol, runtime_checkable
 
 from hil.core.command import Action
 
-__all__ = ["Policy"]
+__all__ = ["Policy", "PolicyWrapper"]
 
 
 @runtime_checkable
@@ -26,3 +26,23 @@ class Policy(Protocol):
     def act(self, observation: Sequence[float]) -> Action:
         """Choose the four branches for one observation ``[θ/180, (d2+2.5)/30, h/7]``."""
         ...
+
+
+class PolicyWrapper:
+    """Base of a policy that wraps another (``self.policy``): same name, same input.
+
+    Subclasses set ``policy`` and define `act`; they may override `name`.
+    """
+
+    __slots__ = ()
+    policy: Policy
+
+    @property
+    def name(self) -> str:
+        """The wrapped policy's name."""
+        return self.policy.name
+
+    @property
+    def observation_kind(self) -> str:
+        """What the wrapped policy reads (``paper`` unless it says otherwise)."""
+        return str(getattr(self.policy, "observation_kind", "paper"))

@@ -13,12 +13,13 @@ from dataclasses import dataclass
 
 from hil.core.command import Action
 from hil.errors import FieldError
-from hil.policy.protocol import Policy
+from hil.policy.branch_words import DEFAULT_ORDER
+from hil.policy.protocol import Policy, PolicyWrapper
 
 __all__ = ["BRANCHES", "BranchError", "DisabledBranches", "check_branches"]
 
 #: The four branches of an `Action`, in its field order.
-BRANCHES: tuple[str, ...] = ("yaw", "altitude", "forward", "side")
+BRANCHES: tuple[str, ...] = DEFAULT_ORDER
 
 
 class BranchError(FieldError):
@@ -48,7 +49,7 @@ def check_branches(branches: Iterable[str]) -> tuple[str, ...]:
 
 
 @dataclass(frozen=True, slots=True)
-class DisabledBranches:
+class DisabledBranches(PolicyWrapper):
     """A policy whose chosen branches always answer 0 (no command on that axis).
 
     Attributes:
@@ -68,11 +69,6 @@ class DisabledBranches:
         if not self.branches:
             return self.policy.name
         return f"{self.policy.name}:" + ",".join(f"no-{b}" for b in self.branches)
-
-    @property
-    def observation_kind(self) -> str:
-        """What the wrapped policy reads (``paper`` unless it says otherwise)."""
-        return str(getattr(self.policy, "observation_kind", "paper"))
 
     def act(self, observation: Sequence[float]) -> Action:
         """Ask the wrapped policy, then zero the disabled branches."""

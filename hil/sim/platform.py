@@ -8,7 +8,9 @@ the world origin and moves in one of five ways (`PlatformParams.motion`):
 * ``circle``: starts at (0, 0) heading ``heading_deg`` and turns left (CCW) at
   ``speed_mps / radius_m`` rad/s, so it circles a centre ``radius_m`` to its left.
 * ``waypoints``: visits ``waypoints_m`` (positions relative to the start) in order at
-  ``speed_mps``, then returns to the start and loops.
+  ``speed_mps``, then returns to the start and loops; with ``dwell_s`` it stops at
+  each point (the start included) for that long, turning on the spot to face the
+  next leg.
 * ``random_walk``: speed and turn rate wander (mean-reverting, bounded: speed in
   [0.5, 1.5]·``speed_mps``, |turn rate| ≤ ``turn_rate_dps``).
 
@@ -77,6 +79,7 @@ class PlatformParams:
         radius_m: Circle radius, m, > 0.
         waypoints_m: ``((x, y), ...)`` relative to the start, for ``waypoints``.
         turn_rate_dps: Random walk: bound on the turn rate, deg/s, >= 0.
+        dwell_s: Waypoints: stop this long at each point, s, >= 0.
     """
 
     motion: PlatformMotion = "static"
@@ -85,6 +88,7 @@ class PlatformParams:
     radius_m: float = 5.0
     waypoints_m: tuple[tuple[float, float], ...] = ()
     turn_rate_dps: float = 20.0
+    dwell_s: float = 0.0
     # The waypoint loop (start, waypoints..., start) with cumulative lengths.
     _legs: tuple[tuple[float, float, float, float, float, float], ...] = field(
         init=False, repr=False, compare=False
@@ -99,6 +103,8 @@ class PlatformParams:
             raise ValueError(f"PlatformParams.radius_m={self.radius_m!r}, expected > 0")
         if not (math.isfinite(self.turn_rate_dps) and self.turn_rate_dps >= 0):
             raise ValueError(f"PlatformParams.turn_rate_dps={self.turn_rate_dps!r}, expected >= 0")
+        if not (math.isfinite(self.dwell_s) and self.dwell_s >= 0):
+            raise ValueError(f"PlatformParams.dwell_s={self.dwell_s!r}, expected >= 0")
         if self.motion == "waypoints" and not self.waypoints_m:
             raise ValueError("PlatformParams.waypoints_m is empty, expected at least one point")
         points = [(0.0, 0.0), *((float(x), float(y)) for x, y in self.waypoints_m), (0.0, 0.0)]
@@ -190,12 +196,42 @@ def _moving(
     )
 
 
+def _dwelling_at(params: PlatformParams, t_ns: int, total: float) -> PlatformState:
+    """Waypoints with stops: drive each leg, then stand ``dwell_s`` at its end."""
+    legs = params._legs
+    speed, dwell = params.speed_mps, params.dwell_s
+    t = t_ns * 1e-9
+    lap_s = total / speed + dwell * len(legs)
+    lap = int(t // lap_s)
+    s = t - lap * lap_s
+    for index, (x0, y0, x1, y1, _, length) in enumerate(legs):
+        heading = math.degrees(math.atan2(y1 - y0, x1 - x0))
+        drive = length / speed
+        if s < drive:
+            frac = s / drive
+            x, y = x0 + (x1 - x0) * frac, y0 + (y1 - y0) * frac
+            return _moving(t_ns, x, y, heading, speed, leg=index, lap=lap)
+        s -= drive
+        if s < dwell or index == len(legs) - 1:
+            # Stand still, turning on the spot towards the next leg.
+            nx0, ny0, nx1, ny1, _, _ = legs[(index + 1) % len(legs)]
+            turn = _wrap(math.degrees(math.atan2(ny1 - ny0, nx1 - nx0)) - heading)
+            frac = min(1.0, s / dwell)
+            return _moving(
+                t_ns, x1, y1, heading + turn * frac, 0.0, turn / dwell, leg=index, lap=lap
+            )
+        s -= dwell
+    raise AssertionError("unreachable: the last leg returns")
+
+
 def _waypoints_at(params: PlatformParams, t_ns: int) -> PlatformState:
     legs = params._legs
     total = legs[-1][4] + legs[-1][5]
     speed = params.speed_mps
-    if total <= 0.0:
+    if total <= 0.0 or (params.dwell_s > 0.0 and speed <= 0.0):
         return PlatformState(0.0, 0.0, _wrap(params.heading_deg), 0.0, 0.0, 0.0, t_ns)
+    if params.dwell_s > 0.0:
+        return _dwelling_at(params, t_ns, total)
     travelled = speed * t_ns * 1e-9
     lap = int(travelled // total)
     s = travelled - lap * total

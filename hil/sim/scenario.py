@@ -21,6 +21,7 @@ A complete file::
     radius_m = 6.0                     # circle, > 0
     waypoints_m = [[4.0, 0.0], [4.0, 4.0]]   # waypoints, relative to the start
     turn_rate_dps = 20.0               # random walk turn-rate bound, >= 0
+    dwell_s = 0.0                      # waypoints: stop this long at each point, >= 0
 
     [wind]
     mean_mps = [0.0, 0.0]              # (east, north)
@@ -193,6 +194,7 @@ _PLATFORM_KEYS: dict[str, Checker[Any]] = {
     "radius_m": number(0.0, lo_open=True),
     "waypoints_m": list_of(_vector(2, "x, y"), expected="a list of [x, y] points (numbers, m)"),
     "turn_rate_dps": number(0.0, 360.0),
+    "dwell_s": number(0.0, 3600.0),
 }
 _WIND_KEYS: dict[str, Checker[Any]] = {
     "mean_mps": _vector(2, "east, north"),

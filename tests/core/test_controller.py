@@ -5,7 +5,14 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from hil.core.camera import MAVIC_AIR_LIVE
-from hil.core.command import Action, ActionMapping, GimbalMode
+from hil.core.command import (
+    Action,
+    ActionMapping,
+    FlightControl,
+    GimbalMode,
+    VerticalMode,
+    YawMode,
+)
 from hil.core.controller import (
     ControllerInput,
     ControllerParams,
@@ -37,7 +44,7 @@ def run(frames, params=PARAMS, act=BASELINE.act):
 
 
 def test_policy_forward_and_right_become_roll_and_pitch_by_the_dji_axis_swap():
-    _, outs = run([(0, CENTRE, Telemetry(5.0, -60.0))], act=lambda obs: Action(forward=1, side=2))
+    _, outs = run([(0, CENTRE, Telemetry(5.0, -60.0))], act=lambda obs: Action(forward=1, side=1))
     flight = outs[0].flight
     assert flight.roll == pytest.approx(0.5)
     assert flight.pitch == pytest.approx(0.5)
@@ -59,26 +66,33 @@ def test_a_lost_target_never_gives_horizontal_motion_and_the_climb_is_bounded(h,
     seen = (0, CENTRE, Telemetry(h, pitch))
     lost = [(k * 125 * MS, None, Telemetry(h, pitch)) for k in range(1, frames + 1)]
     _, outs = run([seen, *lost])
+    ceiling = min(h + PARAMS.search_climb_m, PARAMS.search_ceiling_m)
     for out in outs[1:]:
         assert out.target_lost
         assert out.flight.roll == 0.0
         assert out.flight.pitch == 0.0
-        assert out.flight.yaw == 0.0
-        assert out.flight.vertical_throttle >= 0.0
+        if out.flight.vertical_mode == VerticalMode.POSITION:
+            assert h <= out.flight.vertical_throttle <= ceiling
+        else:
+            assert out.flight.vertical_throttle == 0.0
+        if out.phase != Phase.SEARCH:
+            assert (out.flight.yaw_mode, out.flight.yaw) == (YawMode.ANGULAR_VELOCITY, 0.0)
 
 
-def test_lost_target_hovers_first_then_climbs():
+def test_lost_target_hovers_for_the_reacquire_window_then_sweeps():
     tel = Telemetry(5.0, -60.0)
     frames = [(0, CENTRE, tel)] + [(k * 125 * MS, None, tel) for k in range(1, 20)]
     _, outs = run(frames)
     hover_frames = [o for o in outs[1:] if o.phase == Phase.LOST_HOVER]
-    climb_frames = [o for o in outs[1:] if o.phase == Phase.LOST_CLIMB]
+    sweep_frames = [o for o in outs[1:] if o.phase == Phase.SEARCH]
     assert hover_frames
-    assert climb_frames
-    assert all(o.flight.vertical_throttle == 0.0 for o in hover_frames)
-    assert all(o.flight.vertical_throttle > 0.0 for o in climb_frames)
-    first_climb = outs.index(climb_frames[0])
-    assert first_climb * 125 * MS >= PARAMS.lost_hover_s * 1e9
+    assert sweep_frames
+    assert all(o.flight == FlightControl() for o in hover_frames)
+    assert all(o.flight.yaw_mode == YawMode.ANGLE for o in sweep_frames)
+    assert all(o.gimbal.pitch == PARAMS.search.pitches_deg[0] for o in sweep_frames)
+    first_sweep = outs.index(sweep_frames[0])
+    assert first_sweep * 125 * MS >= PARAMS.lost_hover_s * 1e9
+    assert outs[first_sweep - 1].phase == Phase.LOST_HOVER
 
 
 def test_search_climb_stops_at_the_bound_above_the_loss_height():

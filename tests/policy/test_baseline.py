@@ -29,8 +29,9 @@ def test_target_ahead_gives_forward_and_behind_gives_back():
 
 
 def test_target_right_gives_side_right_and_left_gives_side_left():
-    assert POLICY.act(obs(10.0, 1.0, 2.0)).side == 2
-    assert POLICY.act(obs(-10.0, 1.0, 2.0)).side == 1
+    # Branch value 1 is right on the side and yaw branches (the published network's).
+    assert POLICY.act(obs(10.0, 1.0, 2.0)).side == 1
+    assert POLICY.act(obs(-10.0, 1.0, 2.0)).side == 2
 
 
 def test_target_below_gives_descend_and_nothing_else():
@@ -38,8 +39,8 @@ def test_target_below_gives_descend_and_nothing_else():
 
 
 def test_far_off_to_the_side_turns_towards_the_target():
-    assert POLICY.act(obs(40.0, 8.0, 6.0)).yaw == 2
-    assert POLICY.act(obs(-40.0, 8.0, 6.0)).yaw == 1
+    assert POLICY.act(obs(40.0, 8.0, 6.0)).yaw == 1
+    assert POLICY.act(obs(-40.0, 8.0, 6.0)).yaw == 2
 
 
 @given(theta=st.floats(-89, 89), d2=st.floats(-2.5, 27.5), h=st.floats(0.3, 50))

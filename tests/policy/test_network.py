@@ -143,7 +143,63 @@ def _bad_files(tmp_path: Path) -> list[tuple[Path, str]]:
     write_float_policy(nan, MlpParams((p.weights[0], p.weights[1], w), p.biases))
     out.append((nan, "finite"))
     out.append((tmp_path / "missing.npz", "no such file"))
+    for name, version in (
+        ("vtext", np.array("x")),
+        ("vnan", np.array(np.nan)),
+        ("v9", np.array(9)),
+    ):
+        path = tmp_path / f"{name}.npz"
+        header = {"format": np.array("hil-policy"), "kind": np.array("float")}
+        np.savez(path, version=version, meta=np.array('{"observation": "paper"}'), **header)
+        out.append((path, "version: expected 1 or 2"))
+    listed = tmp_path / "listed.npz"
+    write_archive(listed, "float", {"observation": ["paper"]}, {})
+    out.append((listed, "meta.observation"))
+    for name, branches in (
+        ("b-word", {"yaw": ["none", "up", "left"]}),
+        ("b-branch", {"roll": ["none", "right", "left"]}),
+        ("b-type", {"side": "right"}),
+        ("b-table", ["yaw"]),
+    ):
+        path = tmp_path / f"{name}.npz"
+        write_float_policy(path, p, {"branches": branches})
+        out.append((path, "meta.branches: expected per branch"))
     return out
+
+
+def _write_version(path: Path, params: MlpParams, version: int, meta: dict[str, object]) -> None:
+    """A float policy file with the given header version (hil 0.1 wrote version 1)."""
+    write_float_policy(path, params, meta)
+    with np.load(path) as npz:
+        arrays = {name: npz[name] for name in npz.files}
+    arrays["version"] = np.array(version)
+    np.savez_compressed(path, **arrays)
+
+
+def test_version_1_files_number_yaw_and_side_1_left(tmp_path: Path) -> None:
+    params = random_params(5)
+    raw = MlpPolicy(params)
+    old, new, said = tmp_path / "v1.npz", tmp_path / "v2.npz", tmp_path / "said.npz"
+    _write_version(old, params, 1, {})
+    write_float_policy(new, params)
+    legacy = {"yaw": ["none", "left", "right"], "side": ["none", "left", "right"]}
+    write_float_policy(said, params, {"branches": legacy})
+    swap = {0: 0, 1: 2, 2: 1}
+    rng = np.random.default_rng(1)
+    seen = set()
+    for _ in range(200):
+        obs = rng.uniform(-1, 1, 3).tolist()
+        a = raw.act(obs)
+        mirrored = Action(swap[a.yaw], a.altitude, a.forward, swap[a.side])
+        assert read_policy_file(new).act(obs) == a
+        assert read_policy_file(old).act(obs) == mirrored
+        assert read_policy_file(said).act(obs) == mirrored
+        seen.add((a.yaw, a.side))
+    assert len(seen) > 3  # the swap was exercised on both branches
+    # A version-1 file that states its numbering is read as it says.
+    stated = tmp_path / "v1-stated.npz"
+    _write_version(stated, params, 1, {"branches": {}})
+    assert read_policy_file(stated).act([0.1, 0.2, 0.3]) == raw.act([0.1, 0.2, 0.3])
 
 
 def test_bad_policy_files_are_one_line_errors(tmp_path: Path) -> None:

@@ -267,9 +267,10 @@ def test_sidecar_maps_branches_and_normalises(tmp_path):
     # (0.3 - 0.5) / 2 < 0: output branch 0 now picks index 2 -> side "none";
     # branch 1 index 2 -> yaw "right"; branch 2 index 0 -> altitude "none";
     # branch 3 index 1 -> forward "forward".
-    assert policy.act([0.3, 0, 0]) == Action(yaw=2, altitude=0, forward=1, side=0)
+    # hil numbers right 1 and left 2 on yaw and side.
+    assert policy.act([0.3, 0, 0]) == Action(yaw=1, altitude=0, forward=1, side=0)
     # (0.9 - 0.5) / 2 > 0: index 1 -> side "left".
-    assert policy.act([0.9, 0, 0]) == Action(yaw=2, altitude=0, forward=1, side=1)
+    assert policy.act([0.9, 0, 0]) == Action(yaw=1, altitude=0, forward=1, side=2)
 
 
 @pytest.mark.parametrize(

@@ -107,6 +107,46 @@ def test_waypoints_are_visited_in_order_then_the_platform_loops_to_its_start() -
     assert max(math.hypot(s.vx, s.vy) for s in states) == pytest.approx(1.0)
 
 
+@given(
+    dwell=st.floats(0.5, 5.0),
+    speed=st.floats(0.2, 2.0),
+    t=st.floats(0.0, 60.0),
+)
+def test_a_platform_with_stops_dwells_at_each_point_and_turns_on_the_spot(dwell, speed, t):
+    points = ((3.0, 0.0), (3.0, 3.0), (6.0, 3.0))
+    params = PlatformParams(motion="waypoints", speed_mps=speed, waypoints_m=points, dwell_s=dwell)
+    loop = [(0.0, 0.0), *points, (0.0, 0.0)]
+    lengths = [math.dist(a, b) for a, b in itertools.pairwise(loop)]
+    lap = sum(lengths) / speed + dwell * len(lengths)
+    t_ns = max(1, int(t * 1e9))
+    s = (t_ns / 1e9) % lap
+    rng = np.random.default_rng(0)
+    state = step_platform(initial_platform_state(params), params, t_ns, rng)
+    for i, length in enumerate(lengths):
+        if s < length / speed:  # driving leg i at full speed
+            assert state.speed_mps == speed
+            assert state.leg == i
+            break
+        s -= length / speed
+        if s < dwell:  # standing at the leg's end, turning towards the next leg
+            assert state.speed_mps == 0.0
+            assert (state.vx, state.vy) == (0.0, 0.0)
+            assert math.hypot(state.x - loop[i + 1][0], state.y - loop[i + 1][1]) < 1e-9
+            assert abs(state.turn_rate_dps) <= 180.0 / dwell + 1e-9
+            break
+        s -= dwell
+    assert state.lap == int((t_ns / 1e9) // lap)
+
+
+def test_a_dwell_of_zero_is_the_old_waypoint_motion_bit_for_bit() -> None:
+    points = ((4.0, 0.0), (4.0, 3.0))
+    plain = PlatformParams(motion="waypoints", speed_mps=0.7, waypoints_m=points)
+    zero = PlatformParams(motion="waypoints", speed_mps=0.7, waypoints_m=points, dwell_s=0.0)
+    assert drive(plain, 30.0) == drive(zero, 30.0)
+    with pytest.raises(ValueError, match="dwell_s"):
+        PlatformParams(motion="waypoints", waypoints_m=points, dwell_s=-1.0)
+
+
 def walk_params(speed: float = 0.4, turn: float = 20.0) -> PlatformParams:
     return PlatformParams(
         motion="random_walk", speed_mps=speed, heading_deg=10.0, turn_rate_dps=turn

@@ -151,7 +151,7 @@ BAD = [
     ("[foo]\nx = 1", "[foo]", "found unknown section [foo]"),
     ("[uav.extra]\nx = 1", "[uav] extra", "found unknown key 'extra'"),
     ("seed = 3", "seed", "expected one of the sections"),
-    ("[platform]\nsped_mps = 1", "[platform] sped_mps", "expected one of the keys heading_deg"),
+    ("[platform]\nsped_mps = 1", "[platform] sped_mps", "expected one of the keys dwell_s, heading_deg"),
     (
         '[platform]\nspeed_mps = "fast"',
         "[platform] speed_mps",
@@ -233,7 +233,9 @@ def test_an_unknown_builtin_name_lists_the_builtins() -> None:
     with pytest.raises(ScenarioError) as info:
         load_scenario("nope")
     message = str(info.value)
-    assert message.startswith("scenario nope: expected a built-in scenario (circle, high-altitude")
+    listed = ", ".join(builtin_scenarios())
+    assert message.startswith(f"scenario nope: expected a built-in scenario ({listed})")
+    assert "behind, beside, circle" in listed
     assert message.endswith("found 'nope'")
     with pytest.raises(ScenarioError):
         builtin_scenario_path("nope")

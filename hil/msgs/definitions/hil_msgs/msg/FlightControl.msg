@@ -25,6 +25,7 @@ uint8 PHASE_FINAL_PAUSE=3
 uint8 PHASE_FINAL_DESCENT=4
 uint8 PHASE_LANDING=5
 uint8 PHASE_LANDED=6
+uint8 PHASE_SEARCH=7
 
 std_msgs/Header header
 
