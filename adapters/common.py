@@ -33,6 +33,7 @@ __all__ = [
     "NodeParser",
     "add_common_arguments",
     "common_from_args",
+    "gid_key",
     "percentiles_ms",
     "run_cli",
     "stop_on_signals",
@@ -64,12 +65,15 @@ class NodeConfig:
         scenario: A built-in scenario name or a path to a scenario file.
         seed: Overrides the scenario's seed.
         report: Where to write the JSON summary at exit (None: nowhere).
+        gid_key: Key of this node's publisher GIDs (`hil.bus.transport.derived_gid`),
+            so that the peers it talks to can tell its messages; None: random GIDs.
     """
 
     zenoh: ZenohConfig
     scenario: str = "linear"
     seed: int | None = None
     report: Path | None = None
+    gid_key: bytes | None = None
 
 
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
@@ -86,6 +90,28 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="overrides the scenario's seed")
     parser.add_argument("--report", type=Path, default=None, metavar="PATH.json")
     parser.add_argument("--log-level", default="WARNING")
+    parser.add_argument(
+        "--gid-key",
+        type=gid_key,
+        default=None,
+        metavar="HEX",
+        help="derive this node's publisher GIDs from this key (hil up gives one)",
+    )
+
+
+def gid_key(text: str) -> bytes:
+    """A GID key on the command line: 16-64 bytes as hex.
+
+    Raises:
+        argparse.ArgumentTypeError: Not hex, or the wrong length.
+    """
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected hex digits, found {text!r}") from None
+    if not 16 <= len(key) <= 64:
+        raise argparse.ArgumentTypeError(f"expected 16-64 bytes of hex, found {len(key)} bytes")
+    return key
 
 
 def common_from_args(args: argparse.Namespace) -> NodeConfig:
@@ -107,7 +133,13 @@ def common_from_args(args: argparse.Namespace) -> NodeConfig:
     zenoh = ZenohConfig.from_options(
         listen=args.listen, connect=args.connect, mode=args.mode, domain_id=args.domain_id
     )
-    return NodeConfig(zenoh=zenoh, scenario=args.scenario, seed=args.seed, report=args.report)
+    return NodeConfig(
+        zenoh=zenoh,
+        scenario=args.scenario,
+        seed=args.seed,
+        report=args.report,
+        gid_key=args.gid_key,
+    )
 
 
 def write_report(path: Path | None, report: dict[str, Any]) -> None:

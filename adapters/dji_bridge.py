@@ -21,6 +21,13 @@ was; it is counted (``resends`` in the report), never integrated, and
 ``--resend-hz`` cannot change a run, lockstep digests included. Gimbal commands are
 not resent (DJI's gimbal rotation is a one-shot command, not virtual stick).
 
+Every command passes the command gate first (`hil.bus.command_gate.CommandGate`):
+only the runner's publisher (``--runner-key``: the runner's GID key, from which its
+command GIDs follow; without it the first good publisher of each topic), rising
+sequence numbers, finite values within DJI's limits. Rejected commands never reach
+the world and are counted by reason in the report (``commands_rejected``); the
+hover timeout still counts from the runner's last accepted command.
+
 It publishes ``/uav/state`` (``hil_msgs/UavState``) at ``--state-hz`` (default 30, one
 per camera frame: state ``n`` is stamped at camera frame ``n``'s capture stamp and
 carries ``frame_seq = n``), and once the aircraft touches down (or the scenario's
@@ -47,6 +54,7 @@ from hil_adapters.common import (
     NodeConfig,
     add_common_arguments,
     common_from_args,
+    gid_key,
     run_cli,
     stop_on_signals,
     wall_ns,
@@ -93,6 +101,8 @@ class BridgeConfig:
         ready_timeout_s: How long to wait for them.
         lockstep: Follow the launcher's ``/clock`` (`hil.bus.clock`) instead of the
             monotonic clock.
+        runner_key: The runner's GID key: only its command publishers are obeyed
+            (None: the first good publisher of each command topic).
     """
 
     node: NodeConfig
@@ -102,6 +112,7 @@ class BridgeConfig:
     wait_for: tuple[str, ...] = ()
     ready_timeout_s: float = 30.0
     lockstep: bool = False
+    runner_key: bytes | None = None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -119,6 +130,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wait-for", default="", metavar="NODE,NODE")
     parser.add_argument("--ready-timeout", type=float, default=30.0, metavar="S")
     parser.add_argument("--lockstep", action="store_true", help="follow the /clock ticks")
+    parser.add_argument(
+        "--runner-key",
+        type=gid_key,
+        default=None,
+        metavar="HEX",
+        help="the runner's --gid-key: obey only its command publishers",
+    )
 
 
 def config_from_args(args: argparse.Namespace) -> BridgeConfig:
@@ -147,6 +165,7 @@ def config_from_args(args: argparse.Namespace) -> BridgeConfig:
         wait_for=tuple(n for n in args.wait_for.split(",") if n),
         ready_timeout_s=args.ready_timeout,
         lockstep=args.lockstep,
+        runner_key=args.runner_key,
     )
 
 
@@ -398,6 +417,8 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
 
     from hil import topics
     from hil.bus import Sample, ZenohTransport
+    from hil.bus.command_gate import CommandGate
+    from hil.bus.transport import derived_gid
     from hil.core.command import (
         CoordinateSystem,
         FlightControl,
@@ -425,42 +446,59 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
     fc_type = topics.TOPIC_TYPES[topics.FLIGHT_CONTROL]
     gr_type = topics.TOPIC_TYPES[topics.GIMBAL_ROTATION]
     state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
+    command_topics = (topics.FLIGHT_CONTROL, topics.GIMBAL_ROTATION)
+    key = config.runner_key
+    gate = CommandGate({t: derived_gid(key, t) for t in command_topics} if key else {})
+    gate_lock = threading.Lock()
+
+    def admit(sample: Sample, command: FlightControl | GimbalCommand, seq: int) -> None:
+        """Queue a command the gate lets through; count the others."""
+        with gate_lock:
+            reason = gate.check(sample.topic, sample.attachment, command, time.monotonic_ns())
+        if reason is None:
+            inbox.put(command, seq)
+        elif gate.rejected[reason] == 1:
+            _LOG.warning("rejected a command on %s: %s", sample.topic, reason)
 
     def on_flight(sample: Sample) -> None:
         try:
             m = decode(sample.data, fc_type)
-            inbox.put(
-                FlightControl(
-                    pitch=float(m.pitch),
-                    roll=float(m.roll),
-                    yaw=float(m.yaw),
-                    vertical_throttle=float(m.vertical_throttle),
-                    roll_pitch_mode=RollPitchMode(m.roll_pitch_mode),
-                    yaw_mode=YawMode(m.yaw_mode),
-                    vertical_mode=VerticalMode(m.vertical_mode),
-                    coordinate_system=CoordinateSystem(m.coordinate_system),
-                    land=bool(m.land),
-                ),
-                int(m.frame_seq),
+            command = FlightControl(
+                pitch=float(m.pitch),
+                roll=float(m.roll),
+                yaw=float(m.yaw),
+                vertical_throttle=float(m.vertical_throttle),
+                roll_pitch_mode=RollPitchMode(m.roll_pitch_mode),
+                yaw_mode=YawMode(m.yaw_mode),
+                vertical_mode=VerticalMode(m.vertical_mode),
+                coordinate_system=CoordinateSystem(m.coordinate_system),
+                land=bool(m.land),
             )
+            seq = int(m.frame_seq)
         except Exception as exc:  # a bad command is counted, never fatal
             inbox.bad += 1
             _LOG.warning("bad flight command: %s", exc)
+            return
+        admit(sample, command, seq)
 
     def on_gimbal(sample: Sample) -> None:
         try:
             m = decode(sample.data, gr_type)
-            inbox.put(
-                GimbalCommand(mode=GimbalMode(m.mode), pitch=float(m.pitch)), int(m.frame_seq)
-            )
+            command = GimbalCommand(mode=GimbalMode(m.mode), pitch=float(m.pitch))
+            seq = int(m.frame_seq)
         except Exception as exc:
             inbox.bad += 1
             _LOG.warning("bad gimbal command: %s", exc)
+            return
+        admit(sample, command, seq)
 
     hz = config.state_hz
     published = skipped = commands = 0
     report: dict[str, Any] = {}
-    with stop_on_signals(stop) as stopped, ZenohTransport(config.node.zenoh, node=NODE) as bus:
+    with (
+        stop_on_signals(stop) as stopped,
+        ZenohTransport(config.node.zenoh, node=NODE, gid_key=config.node.gid_key) as bus,
+    ):
         state_pub = bus.publisher(topics.UAV_STATE, state_type)
         touch_pub = bus.publisher(TOUCHDOWN_TOPIC, TOUCHDOWN_TYPE)
         bus.subscribe(topics.FLIGHT_CONTROL, fc_type, on_flight)
@@ -530,6 +568,7 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
             "states_skipped": skipped,
             "commands": commands,
             "bad_commands": inbox.bad,
+            **gate.report(),
             **resend.report(),
             "seed": world.seed,
             "scenario": scenario.name,

@@ -43,6 +43,7 @@ from hil_adapters.common import (
     NodeConfig,
     add_common_arguments,
     common_from_args,
+    gid_key,
     percentiles_ms,
     run_cli,
     stop_on_signals,
@@ -85,6 +86,8 @@ class RunnerConfig:
         lockstep: Take part in the lockstep protocol (`hil.bus.clock`): step on the
             frame the bridge's ``advanced`` ack names, with that frame's state, instead
             of on a 125 ms timer.
+        bridge_key: The bridge's GID key: telemetry is taken only from its state
+            publisher (None: from the first publisher of ``/uav/state`` heard).
     """
 
     node: NodeConfig
@@ -92,6 +95,7 @@ class RunnerConfig:
     policy: str = "baseline"
     geometry: str = "linear"
     lockstep: bool = False
+    bridge_key: bytes | None = None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -101,6 +105,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", default="baseline")
     parser.add_argument("--geometry", choices=("linear", "exact"), default="linear")
     parser.add_argument("--lockstep", action="store_true", help="follow the /clock ticks")
+    parser.add_argument(
+        "--bridge-key",
+        type=gid_key,
+        default=None,
+        metavar="HEX",
+        help="the bridge's --gid-key: take telemetry only from its state publisher",
+    )
 
 
 def config_from_args(args: argparse.Namespace) -> RunnerConfig:
@@ -117,6 +128,7 @@ def config_from_args(args: argparse.Namespace) -> RunnerConfig:
         policy=args.policy,
         geometry=args.geometry,
         lockstep=args.lockstep,
+        bridge_key=args.bridge_key,
     )
 
 
@@ -180,6 +192,8 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
     from hil import topics
     from hil.bus import LossCounter, Sample, ZenohTransport
     from hil.bus.clock import is_decision_frame
+    from hil.bus.command_gate import PublisherLock
+    from hil.bus.transport import derived_gid
     from hil.capture import frame_from_message
     from hil.core.camera import profile_by_name
     from hil.core.controller import Telemetry
@@ -243,6 +257,13 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
                 inputs.pending = (offered, sample.typename, (msg, att.timestamp_ns, arrival_wall))
 
     def on_state(sample: Sample) -> None:
+        nonlocal states_ignored
+        att = sample.attachment
+        with inputs.lock:
+            if att is None or not state_lock.believes(att.gid, time.monotonic_ns()):
+                states_ignored += 1  # not the bridge: never telemetry, never "landed"
+                return
+            state_lock.admit(att.gid, time.monotonic_ns())
         msg = decode(sample.data, state_type)
         telemetry = Telemetry(
             height_m=float(msg.position.z),
@@ -259,6 +280,10 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
             inputs.telemetry.append((stamp_ns(msg.header), telemetry))
             inputs.landed = inputs.landed or bool(msg.landed)
 
+    key = config.bridge_key
+    # Without a key: the first state publisher heard (learned again if it falls silent).
+    state_lock = PublisherLock(derived_gid(key, topics.UAV_STATE) if key else None)
+    states_ignored = 0
     digest = Digest()
     frames = lost_target = rejected = no_telemetry = silent_steps = 0
     transport_ns: list[int] = []
@@ -309,7 +334,10 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
             _LOG.warning("no camera frame: %s", result.output.phase.name)
         silent_steps += 1
 
-    with stop_on_signals(stop) as stopped, ZenohTransport(config.node.zenoh, node=NODE) as bus:
+    with (
+        stop_on_signals(stop) as stopped,
+        ZenohTransport(config.node.zenoh, node=NODE, gid_key=config.node.gid_key) as bus,
+    ):
         pubs.update(
             {
                 topic: bus.publisher(topic, topics.TOPIC_TYPES[topic])
@@ -407,6 +435,7 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
             "frames_late": sched.late,
             "frames_without_telemetry": no_telemetry,
             "camera_silent_steps": silent_steps,
+            "states_ignored": states_ignored,
             "frames_lost": lost_frames,
             "transport": percentiles_ms(transport_ns),
             "frame_to_command": percentiles_ms(e2e_ns),

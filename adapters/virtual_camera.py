@@ -310,7 +310,10 @@ def _render(config: CameraConfig, stop: threading.Event | None) -> int:
     stale = 0
     skipped = 0
     last_seq = -1
-    with stop_on_signals(stop) as stopped, ZenohTransport(config.node.zenoh, node=NODE) as bus:
+    with (
+        stop_on_signals(stop) as stopped,
+        ZenohTransport(config.node.zenoh, node=NODE, gid_key=config.node.gid_key) as bus,
+    ):
         image_pub = bus.publisher(image_topic, topics.TOPIC_TYPES[image_topic])
         info_pub = bus.publisher(topics.CAMERA_INFO, info_type)
         bus.subscribe(topics.UAV_STATE, state_type, on_state)
@@ -634,7 +637,7 @@ def _play(config: CameraConfig, stop: threading.Event | None) -> int:
     try:
         with (
             stop_on_signals(stop) as stopped,
-            ZenohTransport(config.node.zenoh, node=NODE) as bus,
+            ZenohTransport(config.node.zenoh, node=NODE, gid_key=config.node.gid_key) as bus,
         ):
             image_pub = bus.publisher(source.image_topic, image_type)
             info_pub = bus.publisher(topics.CAMERA_INFO, info_type)

@@ -161,7 +161,8 @@ def main(config: RecordConfig, stop: threading.Event | None = None) -> int:
             flush=True,
         )
         by_signal = stopped.wait(config.duration_s)
-        summary = recorder.close("signal" if by_signal else "duration")
+        # On a signal, take what is already on its way first (at most 2 s).
+        summary = recorder.close("signal" if by_signal else "duration", 2.0 if by_signal else 0.0)
     if config.json:
         print(json.dumps(summary.to_json(), sort_keys=True))
     else:

@@ -93,11 +93,14 @@ class InProcessTransport:
     Args:
         domain_id: The ROS domain id of the key expressions.
         gid_seed: Seed for reproducible publisher GIDs; None for random ones.
+        gid_key: Key of derived publisher GIDs (`hil.bus.transport.derived_gid`).
     """
 
-    def __init__(self, *, domain_id: int = 0, gid_seed: int | None = None) -> None:
+    def __init__(
+        self, *, domain_id: int = 0, gid_seed: int | None = None, gid_key: bytes | None = None
+    ) -> None:
         self._domain_id = domain_id
-        self._gids = GidSource(gid_seed)
+        self._gids = GidSource(gid_seed, gid_key)
         self._subs: list[_InProcessSubscription] = []
         self._pubs: list[_InProcessPublisher] = []
         self._queue: deque[Sample] = deque()
@@ -129,7 +132,7 @@ class InProcessTransport:
         key = topic_key(topic, typename, self._domain_id)
         with self._lock:
             self._check_open()
-            pub = _InProcessPublisher(self, topic, typename, key, self._gids.next())
+            pub = _InProcessPublisher(self, topic, typename, key, self._gids.next(topic))
             self._pubs.append(pub)
         return pub
 

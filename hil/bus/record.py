@@ -58,6 +58,7 @@ from hil.log.writer import McapWriter
 from hil.msgs import UnknownTypeError, rihs01
 
 __all__ = [
+    "DRAIN_QUIET_S",
     "LOG_TIME_CLOCK",
     "LiveRecorder",
     "RecordSummary",
@@ -70,6 +71,8 @@ _LOG = logging.getLogger(__name__)
 
 #: Which clock ``log_time`` is read from (written in the MCAP metadata and the summary).
 LOG_TIME_CLOCK = "realtime"
+#: `LiveRecorder.close` with a drain stops once no sample has come for this long.
+DRAIN_QUIET_S = 0.25
 
 #: Why a sample was skipped.
 UNKNOWN_TYPE = "type not in hil's typestore"
@@ -325,6 +328,7 @@ class LiveRecorder:
         self._stopped: float | None = None
         self._open = False
         self._closed = False
+        self._last_sample_mono = time.monotonic()
         self.stopped_by: str | None = None
 
     # --- life cycle ----------------------------------------------------------------
@@ -346,15 +350,25 @@ class LiveRecorder:
             for key in self.key_exprs:
                 self._subs.append(session.declare_subscriber(key, self._on_sample))
 
-    def close(self, stopped_by: str | None = None) -> RecordSummary:
+    def close(self, stopped_by: str | None = None, drain_s: float = 0.0) -> RecordSummary:
         """Stop recording and finish the file (summary and indexes). Idempotent.
 
         Args:
             stopped_by: What stopped it (``duration``, ``signal``...), for the summary.
+            drain_s: First keep taking samples until none has come for
+                `DRAIN_QUIET_S` (a burst already on its way is not cut off by a
+                SIGTERM), for at most this long.
 
         Returns:
             The summary.
         """
+        deadline = time.monotonic() + drain_s
+        while drain_s > 0 and time.monotonic() < deadline:
+            with self._lock:  # a callback in flight finishes first
+                quiet = time.monotonic() - self._last_sample_mono
+            if quiet >= DRAIN_QUIET_S:
+                break
+            time.sleep(min(DRAIN_QUIET_S / 4, max(0.0, deadline - time.monotonic())))
         for sub in self._subs:
             # A ZError means the session went first and took the subscriber along.
             with contextlib.suppress(zenoh.ZError):
@@ -397,6 +411,7 @@ class LiveRecorder:
     def _on_sample(self, zsample: zenoh.Sample) -> None:
         """The Zenoh callback (on a Zenoh thread): receive time first, then `handle`."""
         log_time = self._clock()
+        self._last_sample_mono = time.monotonic()
         raw = zsample.attachment
         try:
             self.handle(
@@ -407,6 +422,8 @@ class LiveRecorder:
             )
         except Exception:  # a Zenoh thread has nobody to report to
             _LOG.exception("recording a sample on %s failed", zsample.key_expr)
+        finally:  # a slow write counts as activity until it ends
+            self._last_sample_mono = time.monotonic()
 
     def handle(
         self, key: str, data: bytes, attachment: bytes | None, log_time_ns: int | None = None

@@ -10,11 +10,15 @@ receives a `Sample`. Two transports implement it:
 `hil.bus.zenoh_transport.ZenohTransport` (rmw_zenoh's wire format over Zenoh).
 
 GIDs are random; pass ``gid_seed`` for reproducible GIDs (then give each process its
-own seed: two publishers with one GID confuse loss counting).
+own seed: two publishers with one GID confuse loss counting), or ``gid_key`` for GIDs
+that whoever holds the key can tell in advance (`derived_gid`: one per topic; `hil
+up` gives each node a key, so the bridge knows the runner's command GIDs and the
+runner the bridge's state GID).
 """
 
 from __future__ import annotations
 
+import hashlib
 import random
 import secrets
 import threading
@@ -40,6 +44,7 @@ __all__ = [
     "SampleCallback",
     "Subscription",
     "Transport",
+    "derived_gid",
     "matches",
     "subscription_key",
 ]
@@ -77,15 +82,29 @@ class Sample:
 SampleCallback = Callable[[Sample], None]
 
 
-class GidSource:
-    """Hands out 16-byte GIDs: random, or reproducible from a seed."""
+def derived_gid(key: bytes, topic: str) -> bytes:
+    """The GID of the publisher of ``topic`` in a transport made with ``gid_key=key``."""
+    return hashlib.blake2b(topic.encode(), key=key, digest_size=GID_SIZE).digest()
 
-    def __init__(self, seed: int | None) -> None:
+
+class GidSource:
+    """Hands out 16-byte GIDs: random, reproducible from a seed, or derived from a key.
+
+    With a key, the GID of a topic's publisher is `derived_gid` (one publisher per
+    topic, then: a second one on the same topic would share it).
+    """
+
+    def __init__(self, seed: int | None, key: bytes | None = None) -> None:
+        if key is not None and not 1 <= len(key) <= 64:
+            raise ValueError(f"gid key of {len(key)} bytes, expected 1-64")
         self._rng = None if seed is None else random.Random(seed)
+        self._key = key
         self._lock = threading.Lock()
 
-    def next(self) -> bytes:
-        """Return a fresh GID."""
+    def next(self, topic: str = "") -> bytes:
+        """Return a fresh GID (the derived one for ``topic`` when there is a key)."""
+        if self._key is not None:
+            return derived_gid(self._key, topic)
         with self._lock:
             if self._rng is None:
                 return secrets.token_bytes(GID_SIZE)

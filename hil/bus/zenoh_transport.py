@@ -152,6 +152,8 @@ class ZenohTransport:
         node: The ROS 2 node name announced in the liveliness tokens.
         namespace: The node's namespace.
         gid_seed: Seed for reproducible publisher GIDs; None for random ones.
+        gid_key: Key of derived publisher GIDs (`hil.bus.transport.derived_gid`);
+            it overrides ``gid_seed``.
         liveliness: Whether to declare rmw_zenoh liveliness tokens.
 
     Raises:
@@ -166,13 +168,14 @@ class ZenohTransport:
         node: str = "hil",
         namespace: str = "/",
         gid_seed: int | None = None,
+        gid_key: bytes | None = None,
         liveliness: bool = True,
     ) -> None:
         self.config = config if config is not None else ZenohConfig()
         self.node = node
         self.namespace = namespace
         self._liveliness = liveliness
-        self._gids = GidSource(gid_seed)
+        self._gids = GidSource(gid_seed, gid_key)
         self._lock = threading.Lock()
         self._entities: list[Publisher | Subscription] = []
         self._next_eid = 1
@@ -238,7 +241,7 @@ class ZenohTransport:
                 congestion_control=zenoh.CongestionControl.BLOCK,
             )
             token = self._token("MP", topic, typename, eid)
-            pub = _ZenohPublisher(self, topic, typename, key, self._gids.next(), zpub, token)
+            pub = _ZenohPublisher(self, topic, typename, key, self._gids.next(topic), zpub, token)
             self._entities.append(pub)
         return pub
 

@@ -9,12 +9,15 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hil.up.errors import UpError
 from hil.up.launch import Launch, load_launch
 from hil.up.run import run_up
 from hil.up.supervisor import sigterm_as_interrupt
+
+if TYPE_CHECKING:
+    from hil.results import LandingResult
 
 __all__ = ["cmd_up"]
 
@@ -46,9 +49,25 @@ def _summary(result: Any, extras: dict[str, Any]) -> str:
         f"{extras.get('frames_not_rendered', 0)} not rendered by the camera",
         f"  transport {latency}",
         f"  digest   {r.digest}",
-        f"  verdict  {'PASS' if r.inside_target else 'FAIL'}",
+        f"  verdict  {'PASS' if passed(r) else 'FAIL'}",
     ]
+    rejected = sum((extras.get("commands_rejected") or {}).values())
+    ignored = int(extras.get("touchdowns_ignored", 0)) + int(extras.get("states_ignored", 0))
+    if rejected or ignored:
+        lines.insert(
+            -1,
+            f"  bus      {rejected} commands rejected by the bridge, {ignored} state or "
+            "touchdown messages from other publishers ignored",
+        )
     return "\n".join(lines)
+
+
+def passed(result: LandingResult) -> bool:
+    """The verdict: inside the target, with the controller having decided something.
+
+    A landing with 0 frames processed was not flown by the controller under test.
+    """
+    return result.inside_target and result.frames_processed > 0
 
 
 def cmd_up(args: argparse.Namespace) -> int:
@@ -86,4 +105,4 @@ def cmd_up(args: argparse.Namespace) -> int:
         print(json.dumps(out, sort_keys=True))
     else:
         print(_summary(result, extras))
-    return 0 if result.inside_target else 1
+    return 0 if passed(result) else 1

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import secrets
 import signal
 import subprocess
 import sys
@@ -94,7 +95,7 @@ def run_up(
     """
     from hil.bus import SessionError, ZenohConfig, ZenohTransport, free_loopback_port
     from hil.bus.clock import ACK_TOPIC, ACK_TYPE, CLOCK_TOPIC, CLOCK_TYPE, AckBoard
-    from hil.bus.transport import Sample
+    from hil.bus.transport import Sample, derived_gid
     from hil.msgs import decode
     from hil.results import LandingResult
     from hil.sim.scenario import load_scenario
@@ -123,8 +124,17 @@ def run_up(
     }
     touchdown: list[dict[str, Any]] = []
     touched = threading.Event()
+    # Each node's publisher GIDs follow from a key only the launcher hands out, so
+    # the bridge obeys only the runner, the runner trusts only the bridge's state,
+    # and only the bridge's touchdown ends the wait.
+    keys = {name: secrets.token_bytes(16) for name in NODE_NAMES}
+    bridge_touchdown = derived_gid(keys["dji_bridge"], _TOUCHDOWN_TOPIC)
+    forged: list[int] = []
 
     def on_touchdown(sample: Sample) -> None:
+        if sample.attachment is None or sample.attachment.gid != bridge_touchdown:
+            forged.append(1)
+            return
         try:
             touchdown.append(json.loads(decode(sample.data, _TOUCHDOWN_TYPE).data))
         except ValueError:
@@ -154,7 +164,6 @@ def run_up(
     children: list[Child] = []
     wall0 = time.monotonic()
     board = AckBoard()
-    end: dict[str, Any] = {}
     ticks = 0
     try:
         launcher.subscribe(_TOUCHDOWN_TOPIC, _TOUCHDOWN_TYPE, on_touchdown)
@@ -170,13 +179,17 @@ def run_up(
             others = [ep for other, eps in listen.items() if other != name for ep in eps]
             cmd = [python, "-m", "hil.cli", "node", cli_name, "--scenario", scenario.source]
             cmd += ["--seed", str(seed), "--report", str(work_dir / f"{name}.json")]
+            cmd += ["--gid-key", keys[name].hex()]
             for ep in listen[name]:
                 cmd += ["--listen", ep]
             for ep in [*others, launcher_ep, *node.connect]:
                 cmd += ["--connect", ep]
             if name == "dji_bridge":
+                cmd += ["--runner-key", keys["jetson_runner"].hex()]
                 cmd += ["--wait-for", "virtual_camera,jetson_runner"]
                 cmd += ["--ready-timeout", repr(launch.ready_timeout_s)]
+            if name == "jetson_runner":
+                cmd += ["--bridge-key", keys["dji_bridge"].hex()]
             if lockstep:
                 cmd += ["--lockstep"]
             cmd += list(node.options)
@@ -193,7 +206,7 @@ def run_up(
         wait_ready(launcher, children, launch.ready_timeout_s)
         if lockstep:
             limit = None if launch.timeout_s is None else wall0 + launch.timeout_s
-            end, ticks = drive_lockstep(
+            _, ticks = drive_lockstep(
                 launcher, board, clock_pub, children, launch.ready_timeout_s, limit
             )
         else:
@@ -215,12 +228,11 @@ def run_up(
                 f"{child.stderr_tail() or 'no message'}"
             )
     reports = {child.name: read_report(child.report_path) for child in children}
-    bridge = reports.get("dji_bridge") or (touchdown[0] if touchdown else {})
+    # The verdict is the bridge's own report of the world it flew, never a message.
+    bridge = reports.get("dji_bridge", {})
     runner = reports.get("jetson_runner", {})
-    if lockstep:
-        touchdown[:] = [end]
-    landed = bool(touchdown and touchdown[0].get("landed")) or bool(bridge.get("landed"))
-    td = touchdown[0] if touchdown else bridge
+    td = bridge
+    landed = bool(bridge.get("landed"))
 
     def num(value: object) -> float:
         return float(value) if isinstance(value, int | float) else math.nan
@@ -255,6 +267,9 @@ def run_up(
         "frame_to_command": runner.get("frame_to_command", {}),
         "nodes": reports,
     }
+    extras["touchdowns_ignored"] = len(forged)
+    extras["commands_rejected"] = bridge.get("commands_rejected", {})
+    extras["states_ignored"] = int(runner.get("states_ignored", 0))
     if lockstep:
         extras["ticks"] = ticks
     return result, extras

@@ -540,6 +540,43 @@ def test_onnx_and_in_process_policy_fly_the_same_landing(exported):
     assert onnx_run.digest == numpy_run.digest
 
 
+def published_numbering_params():
+    """A one-layer network that answers as the published one does: 1 = right.
+
+    Yaw 1 beyond θ = +25°, 2 beyond −25°; side 1 beyond +3°, 2 beyond −3°; forward 1
+    beyond d2 = +0.2 m, back within −0.2 m; down within d2 = 0.4 m; never up.
+    """
+    k = 1000.0
+    w = np.zeros((3, N_LOGITS), np.float32)
+    b = np.zeros(N_LOGITS, np.float32)
+    yaw_t, side_t = 25 / 180, 3 / 180
+    w[0, 1], w[0, 2], b[1], b[2] = k, -k, -k * yaw_t, -k * yaw_t
+    b[4] = -10.0
+    w[1, 5], b[5] = -k, k * (2.5 + 0.4) / 30
+    w[1, 7], b[7] = k, -k * (2.5 + 0.2) / 30
+    w[1, 8], b[8] = -k, k * (2.5 - 0.2) / 30
+    w[0, 10], w[0, 11], b[10], b[11] = k, -k, -k * side_t, -k * side_t
+    return fixed_params(b, weights=w)
+
+
+def test_a_network_with_the_published_numbering_lands_with_no_sidecar(tmp_path):
+    path = export_onnx(published_numbering_params(), tmp_path / "published.onnx", sidecar=False)
+    policy = load_policy(str(path))
+    # Target to the right (θ = +40°, 8 m): turn right and slide right.
+    right = policy.act([40 / 180, (8 + 2.5) / 30, 6 / 7])
+    assert (right.yaw, right.side, right.forward) == (1, 1, 1)
+    left = policy.act([-40 / 180, (8 + 2.5) / 30, 6 / 7])
+    assert (left.yaw, left.side) == (2, 2)
+    result = run_landing(load_scenario("linear"), 1, policy)
+    assert result.inside_target, result
+    # The same file read as numbered the old way (1 = left) turns away instead.
+    sidecar_path(path).write_text(
+        '[branches]\nyaw = ["none", "left", "right"]\nside = ["none", "left", "right"]\n'
+    )
+    mirrored = load_policy(str(path)).act([40 / 180, (8 + 2.5) / 30, 6 / 7])
+    assert (mirrored.yaw, mirrored.side) == (2, 2)
+
+
 def test_hil_main_exits_2_with_one_error_line(tmp_path, monkeypatch, capsys):
     from hil import cli
 

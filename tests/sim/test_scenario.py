@@ -151,7 +151,11 @@ BAD = [
     ("[foo]\nx = 1", "[foo]", "found unknown section [foo]"),
     ("[uav.extra]\nx = 1", "[uav] extra", "found unknown key 'extra'"),
     ("seed = 3", "seed", "expected one of the sections"),
-    ("[platform]\nsped_mps = 1", "[platform] sped_mps", "expected one of the keys dwell_s, heading_deg"),
+    (
+        "[platform]\nsped_mps = 1",
+        "[platform] sped_mps",
+        "expected one of the keys dwell_s, heading_deg",
+    ),
     (
         '[platform]\nspeed_mps = "fast"',
         "[platform] speed_mps",

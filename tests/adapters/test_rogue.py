@@ -1,0 +1,99 @@
+"""A rogue peer on the bus cannot fly the aircraft or write the verdict.
+
+``hil up`` runs its three node processes over Zenoh on loopback; a peer of our own,
+with its own Zenoh session and random GIDs, joins them and sends what an attacker
+would: full climb at 40 Hz, the land flag, forged touchdown reports and forged
+states that say the aircraft landed. The bridge's gate rejects the commands, the
+runner ignores the states, ``hil up`` ignores the touchdowns, and the run is step for
+step the one ``hil land`` flies (lockstep digest).
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from hil import topics
+from hil.bus import SessionError, ZenohConfig, ZenohTransport, free_loopback_port
+from hil.land import run_landing
+from hil.msgs import encode, new
+from hil.record import uav_state_message
+from hil.sim.scenario import load_scenario
+from hil.sim.world import World
+from hil.up import Launch, NodeLaunch, run_up
+
+ROOT = Path(__file__).resolve().parents[2]
+FIXTURE = ROOT / "fixtures" / "scenarios" / "fixture-landing.toml"
+NODES = ("dji_bridge", "virtual_camera", "jetson_runner")
+
+
+def _rogue(endpoints: list[str], stop: threading.Event, sent: dict[str, int]) -> None:
+    """Join the nodes and send forged commands, touchdowns and states until stopped."""
+    try:
+        bus = ZenohTransport(ZenohConfig.loopback(0, connect=endpoints), node="rogue")
+    except SessionError:
+        return
+    fc_type = topics.TOPIC_TYPES[topics.FLIGHT_CONTROL]
+    state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
+    touch_type = "std_msgs/msg/String"
+    with bus:
+        fc = bus.publisher(topics.FLIGHT_CONTROL, fc_type)
+        state = bus.publisher(topics.UAV_STATE, state_type)
+        touch = bus.publisher("/hil/touchdown", touch_type)
+        world = World(load_scenario(str(FIXTURE)))
+        forged_state = uav_state_message(world.state, 0, 0)
+        forged_state.landed = True
+        report = {"landed": True, "inside_target": True, "deviation_m": 0.0, "time_s": 1.0}
+        k = 0
+        while not stop.is_set():
+            climb = new(fc_type, vertical_throttle=4.0, roll=15.0, land=k % 40 == 0)
+            climb.frame_seq = k
+            fc.publish(encode(climb, fc_type), time.time_ns())
+            state.publish(encode(forged_state, state_type), time.time_ns())
+            if k % 10 == 0:
+                text = json.dumps(report)
+                touch.publish(encode(new(touch_type, data=text), touch_type), time.time_ns())
+            sent["commands"] = sent.get("commands", 0) + 1
+            k += 1
+            stop.wait(0.025)
+
+
+def test_a_rogue_peer_changes_nothing_and_its_forgeries_are_counted(tmp_path):
+    try:
+        ZenohTransport(ZenohConfig.loopback(0), node="probe").close()
+    except SessionError as exc:
+        pytest.skip(f"Zenoh cannot open a loopback session: {exc}")
+    ports = {name: free_loopback_port() for name in NODES}
+    launch = Launch(
+        scenario=str(FIXTURE),
+        nodes={name: NodeLaunch(listen=(f"tcp/127.0.0.1:{port}",)) for name, port in ports.items()},
+    )
+    stop = threading.Event()
+    sent: dict[str, int] = {}
+    rogue = threading.Thread(
+        target=_rogue,
+        args=([f"tcp/127.0.0.1:{p}" for p in ports.values()], stop, sent),
+        daemon=True,
+    )
+    rogue.start()
+    try:
+        result, extras = run_up(launch, lockstep=True, work_dir=tmp_path)
+    finally:
+        stop.set()
+        rogue.join(10)
+    land = run_landing(load_scenario(str(FIXTURE)))
+    assert sent.get("commands", 0) > 40, "the rogue never got going"
+    # The outcome is the one hil land flies, bit for bit.
+    assert result.digest == land.digest
+    assert result.inside_target == land.inside_target
+    assert result.deviation_m == land.deviation_m
+    # What the rogue sent was seen and counted, never obeyed.
+    rejected = extras["commands_rejected"]
+    assert rejected["publisher"] > 0, extras
+    assert sum(rejected.values()) == rejected["publisher"]
+    assert extras["states_ignored"] > 0
+    assert extras["touchdowns_ignored"] > 0
