@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
 
-from hil.bus.config import ZenohConfig
+from hil.bus.config import ZenohConfig, add_zenoh_config_argument, config_file_from_env
 from hil.errors import HilError, UsageError
 from hil.signals import stop_on_signals
 
@@ -90,6 +90,7 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="overrides the scenario's seed")
     parser.add_argument("--report", type=Path, default=None, metavar="PATH.json")
     parser.add_argument("--log-level", default="WARNING")
+    add_zenoh_config_argument(parser)
     parser.add_argument(
         "--gid-key",
         type=gid_key,
@@ -131,7 +132,11 @@ def common_from_args(args: argparse.Namespace) -> NodeConfig:
     if args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed: expected a non-negative integer, found {args.seed}")
     zenoh = ZenohConfig.from_options(
-        listen=args.listen, connect=args.connect, mode=args.mode, domain_id=args.domain_id
+        listen=args.listen,
+        connect=args.connect,
+        mode=args.mode,
+        domain_id=args.domain_id,
+        file=args.zenoh_config or config_file_from_env(),
     )
     return NodeConfig(
         zenoh=zenoh,

@@ -118,6 +118,11 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     bud.add_argument("--scenario", help="with --live: the scenario (default linear)")
     bud.add_argument("--seed", type=_seed, help="with --live: the seed")
+    bud.add_argument(
+        "--zenoh-config",
+        metavar="FILE",
+        help="with --live: a Zenoh configuration file (default: $ZENOH_SESSION_CONFIG_URI)",
+    )
     bud.add_argument("--fps", type=_positive, default=8.0, help="processed frame rate (8)")
     bud.add_argument(
         "--stage-budget",
@@ -316,6 +321,7 @@ def _live_budget(args: argparse.Namespace, budgets: dict[str, int]) -> tuple[Any
     from pathlib import Path
 
     from hil.budget import budget_from_log
+    from hil.bus.config import ZenohConfig, config_file_from_env
     from hil.up import Launch, load_launch, run_up
 
     launch = load_launch(args.live) if args.live else Launch()
@@ -323,6 +329,10 @@ def _live_budget(args: argparse.Namespace, budgets: dict[str, int]) -> tuple[Any
         launch = replace(launch, scenario=args.scenario or "linear")
     if args.seed is not None:
         launch = replace(launch, seed=args.seed)
+    zenoh_config = args.zenoh_config or config_file_from_env()
+    if zenoh_config is not None:
+        ZenohConfig(file=zenoh_config)  # a bad file is one line, before any node starts
+        launch = replace(launch, zenoh_config=zenoh_config)
     with tempfile.TemporaryDirectory(prefix="hil-budget-") as tmp:
         log = Path(tmp) / "live.mcap"
         run_up(launch, record=log)

@@ -102,7 +102,22 @@ def add_commands(sub: Any) -> None:
         action="store_true",
         help="advance on the lockstep clock (hil.bus.clock): the digest of hil land",
     )
+    add_zenoh_config_argument(up)
+    up.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="also join this endpoint, e.g. an existing router (tcp/localhost:7447)",
+    )
     up.set_defaults(func=_cmd_up)
+
+
+def add_zenoh_config_argument(parser: argparse.ArgumentParser) -> None:
+    """``--zenoh-config FILE`` (`hil.bus.config.add_zenoh_config_argument`), imported late."""
+    from hil.bus.config import add_zenoh_config_argument as add
+
+    add(parser)
 
 
 def _cmd_node(args: argparse.Namespace) -> int:

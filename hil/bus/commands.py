@@ -78,6 +78,9 @@ def add_commands(sub: Any) -> None:
     rec.add_argument("--connect", action="append", default=[], metavar="ENDPOINT")
     rec.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
     rec.add_argument("--mode", choices=("peer", "client"), default="peer")
+    from hil.bus.config import add_zenoh_config_argument
+
+    add_zenoh_config_argument(rec)
     rec.add_argument("--domain-id", type=non_negative_integer, default=0, help="ROS domain id (0)")
     rec.add_argument(
         "--duration", type=number_above(0.0, finite=True), metavar="S", help="stop after S seconds"
@@ -103,7 +106,7 @@ def config_from_args(args: argparse.Namespace) -> RecordConfig:
         BusConfigError: Client mode without ``--connect``.
         LogExistsError: The output exists and ``--force`` was not given.
     """
-    from hil.bus.config import ZenohConfig
+    from hil.bus.config import ZenohConfig, config_file_from_env
     from hil.bus.keys import validate_topic
     from hil.log.errors import LogExistsError
 
@@ -118,7 +121,11 @@ def config_from_args(args: argparse.Namespace) -> RecordConfig:
     if output.exists() and not args.force:
         raise LogExistsError(str(output))
     zenoh = ZenohConfig.from_options(
-        listen=args.listen, connect=args.connect, mode=args.mode, domain_id=args.domain_id
+        listen=args.listen,
+        connect=args.connect,
+        mode=args.mode,
+        domain_id=args.domain_id,
+        file=args.zenoh_config or config_file_from_env(),
     )
     return RecordConfig(
         output=output,

@@ -1,10 +1,17 @@
 """Zenoh session settings: peer mode on loopback, multicast scouting off (docs/architecture.md §7).
 
 `ZenohConfig` holds what hil lets a user choose (``--listen``, ``--connect``, the mode,
-the ROS domain) and builds a `zenoh.Config` from it. Nothing is read from the
-environment (``ZENOH_CONFIG`` is ignored), so a test's sessions stay on the loopback
-ports it picked. Endpoints are checked before Zenoh sees them, so a typo such as
-``tcp/nohost`` is a one-line error, not a Zenoh trace.
+the ROS domain, a Zenoh configuration file) and builds a `zenoh.Config` from it.
+
+A configuration file (``--zenoh-config FILE``, Zenoh's own JSON5 format) is the base:
+TLS, authentication, access control, timeouts, anything Zenoh knows. hil's own
+settings (mode, listen and connect endpoints, multicast scouting off) are applied on
+top only where the file is silent, that is where its value is Zenoh's unset default.
+The library reads nothing from the environment, so a test's sessions stay on the
+loopback ports it picked; the commands take ``ZENOH_SESSION_CONFIG_URI`` (as rmw_zenoh
+does) as the default of ``--zenoh-config`` (`config_file_from_env`). Endpoints are
+checked before Zenoh sees them, and a file before any session opens, so a typo such
+as ``tcp/nohost`` or a bad file is a one-line error, not a Zenoh trace.
 
 Example:
     >>> config = ZenohConfig.loopback(7447)
@@ -16,8 +23,10 @@ Example:
 
 from __future__ import annotations
 
+import argparse
 import ipaddress
 import json
+import os
 import re
 import socket
 from collections.abc import Iterable, Sequence
@@ -26,14 +35,21 @@ from typing import Literal
 
 import zenoh
 
-from hil.bus.errors import BusConfigError, EndpointError
+from hil.bus.errors import BusConfigError, EndpointError, ZenohConfigFileError
 
 __all__ = [
+    "CONFIG_ENV",
     "LOOPBACK",
     "ZenohConfig",
+    "add_zenoh_config_argument",
+    "config_file_from_env",
     "free_loopback_port",
+    "load_config_file",
     "validate_endpoint",
 ]
+
+#: The environment variable rmw_zenoh reads a session's configuration file from.
+CONFIG_ENV = "ZENOH_SESSION_CONFIG_URI"
 
 #: The address every default endpoint binds to.
 LOOPBACK = "127.0.0.1"
@@ -116,6 +132,51 @@ def free_loopback_port() -> int:
         return int(sock.getsockname()[1])
 
 
+def add_zenoh_config_argument(parser: argparse.ArgumentParser) -> None:
+    """Add ``--zenoh-config FILE`` to a command that opens Zenoh sessions.
+
+    Its value, or else `config_file_from_env`, is `ZenohConfig.file`; read it with
+    ``args.zenoh_config or config_file_from_env()``.
+    """
+    parser.add_argument(
+        "--zenoh-config",
+        metavar="FILE",
+        default=None,
+        help=f"a Zenoh configuration file (JSON5; default: ${CONFIG_ENV}); hil's endpoints "
+        "and settings apply where it is silent",
+    )
+
+
+def config_file_from_env() -> str | None:
+    """The configuration file ``ZENOH_SESSION_CONFIG_URI`` names (None: unset or empty)."""
+    value = os.environ.get(CONFIG_ENV, "").strip()
+    return value or None
+
+
+def _zenoh_reason(exc: Exception) -> str:
+    """Zenoh's error text on one line: no source location, no caret drawing."""
+    text = re.sub(r"\s+at /\S+:\d+\.?\s*$", "", str(exc).strip())
+    where = re.search(r"-->\s*(\d+):(\d+)", text)
+    what = re.search(r"^\s*=\s*(.+)$", text, re.MULTILINE)
+    if where and what:
+        return f"line {where[1]}, column {where[2]}: {what[1].strip()}"
+    return " ".join(text.split())
+
+
+def load_config_file(path: str) -> zenoh.Config:
+    """Read a Zenoh configuration file (JSON5, Zenoh's format).
+
+    Raises:
+        ZenohConfigFileError: Missing, unreadable, not JSON5, or keys Zenoh rejects.
+    """
+    if not os.path.isfile(path):
+        raise ZenohConfigFileError(path, "no such file")
+    try:
+        return zenoh.Config.from_file(path)
+    except zenoh.ZError as exc:
+        raise ZenohConfigFileError(path, _zenoh_reason(exc)) from None
+
+
 def _endpoints(field: str, values: Iterable[str]) -> tuple[str, ...]:
     """Validate a list of endpoints given for ``field``."""
     if isinstance(values, str):
@@ -136,6 +197,8 @@ class ZenohConfig:
         multicast_scouting: Whether to discover peers by UDP multicast. Off by default
             (docs/architecture.md §7): discovery is by the configured endpoints and gossip only.
         domain_id: The ROS domain id, the first chunk of every key expression.
+        file: A Zenoh configuration file: the base that the settings above are
+            applied on where it is silent (None: Zenoh's defaults).
     """
 
     mode: Literal["peer", "client"] = "peer"
@@ -143,6 +206,7 @@ class ZenohConfig:
     connect: tuple[str, ...] = ()
     multicast_scouting: bool = False
     domain_id: int = 0
+    file: str | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in _MODES:
@@ -156,6 +220,8 @@ class ZenohConfig:
         domain = self.domain_id
         if isinstance(domain, bool) or not isinstance(domain, int) or domain < 0:
             raise BusConfigError("domain_id", domain, "a non-negative integer")
+        if self.file is not None:
+            load_config_file(self.file)  # a bad file fails here, before any session
 
     @classmethod
     def loopback(cls, port: int = 0, *, connect: Sequence[str] = ()) -> ZenohConfig:
@@ -178,6 +244,7 @@ class ZenohConfig:
         connect: Sequence[str] = (),
         mode: str = "peer",
         domain_id: int = 0,
+        file: str | None = None,
     ) -> ZenohConfig:
         """Build a config from command-line options (``--listen``, ``--connect``).
 
@@ -186,6 +253,7 @@ class ZenohConfig:
             connect: ``--connect`` values.
             mode: ``peer`` or ``client``.
             domain_id: The ROS domain id.
+            file: ``--zenoh-config``: a Zenoh configuration file.
 
         Returns:
             The config.
@@ -202,6 +270,7 @@ class ZenohConfig:
             listen=tuple(listen) or default_listen,
             connect=tuple(connect),
             domain_id=domain_id,
+            file=file,
         )
 
     def describe(self) -> str:
@@ -211,19 +280,30 @@ class ZenohConfig:
             parts.append("listen " + ",".join(self.listen))
         if self.connect:
             parts.append("connect " + ",".join(self.connect))
+        if self.file:
+            parts.append("config " + self.file)
         return ", ".join(parts)
 
     def to_zenoh(self) -> zenoh.Config:
         """Return the `zenoh.Config` for these settings.
 
         Returns:
-            A fresh Zenoh config (the defaults of zenoh 1.x, with mode, endpoints and
-            multicast scouting set).
+            A fresh Zenoh config: the file's (or Zenoh's defaults), with hil's mode,
+            endpoints and multicast scouting set where the file leaves them unset.
         """
-        config = zenoh.Config()
-        config.insert_json5("mode", json.dumps(self.mode))
-        if self.mode == "peer":
-            config.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
-        config.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
-        config.insert_json5("scouting/multicast/enabled", json.dumps(self.multicast_scouting))
+        config = zenoh.Config() if self.file is None else load_config_file(self.file)
+        defaults = zenoh.Config()
+        mode = self.mode
+        if self.file is not None and config.get_json("mode") != defaults.get_json("mode"):
+            mode = json.loads(config.get_json("mode"))
+        ours: dict[str, object] = {
+            "mode": self.mode,
+            "connect/endpoints": list(self.connect),
+            "scouting/multicast/enabled": self.multicast_scouting,
+        }
+        if mode == "peer":
+            ours["listen/endpoints"] = list(self.listen)
+        for key, value in ours.items():
+            if self.file is None or config.get_json(key) == defaults.get_json(key):
+                config.insert_json5(key, json.dumps(value))
         return config

@@ -18,6 +18,7 @@ __all__ = [
     "SessionError",
     "TopicNameError",
     "TransportClosedError",
+    "ZenohConfigFileError",
 ]
 
 
@@ -115,6 +116,25 @@ class BusConfigError(BusError, FieldError):
     """
 
     prefix = "bad Zenoh config"
+
+
+class ZenohConfigFileError(BusError):
+    """A Zenoh configuration file that is missing or that Zenoh does not accept.
+
+    It came from ``--zenoh-config`` or ``ZENOH_SESSION_CONFIG_URI``.
+
+    Attributes:
+        path: The file.
+        reason: What is wrong, on one line.
+    """
+
+    def __init__(self, path: str, reason: str) -> None:
+        self.path = path
+        self.reason = _one_line(reason)
+        super().__init__(f"Zenoh config {path}: {self.reason}")
+
+    def __reduce__(self) -> tuple[type[ZenohConfigFileError], tuple[str, str]]:
+        return (type(self), (self.path, self.reason))
 
 
 class SessionError(BusError):

@@ -92,6 +92,15 @@ def cmd_up(args: argparse.Namespace) -> int:
         launch = replace(launch, seed=args.seed)
     if args.timeout is not None:
         launch = replace(launch, timeout_s=args.timeout)
+    from hil.bus.config import ZenohConfig, config_file_from_env, validate_endpoint
+
+    zenoh_config = getattr(args, "zenoh_config", None) or config_file_from_env()
+    if zenoh_config is not None:
+        ZenohConfig(file=zenoh_config)  # a bad file is one line, before any node starts
+        launch = replace(launch, zenoh_config=zenoh_config)
+    connect = tuple(validate_endpoint(ep) for ep in getattr(args, "connect", None) or ())
+    if connect:
+        launch = replace(launch, connect=(*launch.connect, *connect))
     if launch.scenario is None:
         raise UpError("hil up: no scenario: give --scenario or [run] scenario in the launch file")
     record = getattr(args, "record", None)

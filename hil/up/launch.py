@@ -98,6 +98,10 @@ class Launch:
         ready_timeout_s: How long the nodes may take to appear.
         grace_s: Time between SIGTERM and SIGKILL at the stop.
         nodes: Per-node settings, by node name.
+        zenoh_config: A Zenoh configuration file for every session of the run (the
+            nodes' and the launcher's; `hil.bus.config.ZenohConfig.file`).
+        connect: Endpoints every session of the run connects to as well (an
+            existing router, e.g. rmw_zenoh's ``tcp/localhost:7447``).
     """
 
     scenario: str | None = None
@@ -106,6 +110,8 @@ class Launch:
     ready_timeout_s: float = 30.0
     grace_s: float = 5.0
     nodes: Mapping[str, NodeLaunch] = field(default_factory=dict)
+    zenoh_config: str | None = None
+    connect: tuple[str, ...] = ()
 
 
 def _endpoints(value: Any) -> tuple[str, ...]:

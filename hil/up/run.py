@@ -27,6 +27,7 @@ import sys
 import tempfile
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -146,9 +147,8 @@ def run_up(
         port = free_loopback_port()
         connect = [ep for eps in listen.values() for ep in eps]
         try:
-            launcher = ZenohTransport(
-                ZenohConfig.loopback(port, connect=connect), node=_LAUNCHER_NODE
-            )
+            own = ZenohConfig.loopback(port, connect=[*connect, *launch.connect])
+            launcher = ZenohTransport(replace(own, file=launch.zenoh_config), node=_LAUNCHER_NODE)
             break
         except SessionError:
             continue
@@ -182,8 +182,10 @@ def run_up(
             cmd += ["--gid-key", keys[name].hex()]
             for ep in listen[name]:
                 cmd += ["--listen", ep]
-            for ep in [*others, launcher_ep, *node.connect]:
+            for ep in [*others, launcher_ep, *launch.connect, *node.connect]:
                 cmd += ["--connect", ep]
+            if launch.zenoh_config is not None:
+                cmd += ["--zenoh-config", launch.zenoh_config]
             if name == "dji_bridge":
                 cmd += ["--runner-key", keys["jetson_runner"].hex()]
                 cmd += ["--wait-for", "virtual_camera,jetson_runner"]

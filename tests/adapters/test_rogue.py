@@ -97,3 +97,27 @@ def test_a_rogue_peer_changes_nothing_and_its_forgeries_are_counted(tmp_path):
     assert sum(rejected.values()) == rejected["publisher"]
     assert extras["states_ignored"] > 0
     assert extras["touchdowns_ignored"] > 0
+
+
+def test_hil_up_connect_lets_an_existing_session_watch_the_run(tmp_path):
+    # The watcher stands in for a router (rmw_zenoh's tcp/localhost:7447): every
+    # session of the run connects to it, so whatever it serves sees the topics.
+    port = free_loopback_port()
+    try:
+        watcher = ZenohTransport(ZenohConfig.loopback(port), node="watcher")
+    except SessionError as exc:
+        pytest.skip(f"Zenoh cannot open a loopback session: {exc}")
+    seen: dict[str, int] = {}
+
+    def count(sample) -> None:
+        seen[sample.topic] = seen.get(sample.topic, 0) + 1
+
+    with watcher:
+        for topic in (topics.UAV_STATE, topics.FLIGHT_CONTROL):
+            watcher.subscribe(topic, topics.TOPIC_TYPES[topic], count)
+        launch = Launch(scenario=str(FIXTURE), connect=(f"tcp/127.0.0.1:{port}",))
+        result, _ = run_up(launch, lockstep=True, work_dir=tmp_path)
+    assert result.frames_processed > 0
+    # Every decision's command went past the watcher, and the states it came from.
+    assert seen.get(topics.FLIGHT_CONTROL, 0) >= result.frames_processed
+    assert seen.get(topics.UAV_STATE, 0) >= result.frames_processed

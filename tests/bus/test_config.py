@@ -103,3 +103,95 @@ def test_bad_values_name_their_field(kwargs, field):
 
 def test_a_free_loopback_port_is_a_port_number():
     assert 0 < free_loopback_port() < 65536
+
+
+# --- a Zenoh configuration file (--zenoh-config, ZENOH_SESSION_CONFIG_URI) --------------
+
+REPO = __import__("pathlib").Path(__file__).resolve().parents[2]
+EXAMPLE = REPO / "docs" / "zenoh-config.json5"
+
+
+def test_the_documented_example_config_opens_a_session(tmp_path):
+    from hil.bus import ZenohTransport
+
+    config = ZenohConfig.loopback(0)
+    with_file = type(config)(listen=config.listen, file=str(EXAMPLE))
+    z = with_file.to_zenoh()
+    assert json.loads(z.get_json("queries_default_timeout")) == 10000  # the file's
+    assert json.loads(z.get_json("listen/endpoints")) == ["tcp/127.0.0.1:0"]  # hil's
+    with ZenohTransport(with_file, node="example") as bus:
+        assert bus.zid
+
+
+def test_the_file_wins_where_it_speaks_and_hil_fills_in_where_it_is_silent(tmp_path):
+    path = tmp_path / "z.json5"
+    path.write_text('{ listen: { endpoints: ["tcp/127.0.0.1:7999"] }, /* c */ }')
+    config = ZenohConfig(connect=("tcp/127.0.0.1:7001",), file=str(path))
+    z = config.to_zenoh()
+    assert json.loads(z.get_json("listen/endpoints")) == ["tcp/127.0.0.1:7999"]
+    assert json.loads(z.get_json("connect/endpoints")) == ["tcp/127.0.0.1:7001"]
+    assert json.loads(z.get_json("scouting/multicast/enabled")) is False
+    assert json.loads(z.get_json("mode")) == "peer"
+    assert "config " + str(path) in config.describe()
+
+
+@pytest.mark.parametrize(
+    ("text", "reason"),
+    [
+        (None, "no such file"),
+        ("{ mode: ", "line 1, column 9: expected"),
+        ("{ nosuchkey: 1 }", "unknown field `nosuchkey`"),
+    ],
+)
+def test_a_bad_config_file_is_a_one_line_error_naming_it(tmp_path, text, reason):
+    from hil.bus.errors import ZenohConfigFileError
+
+    path = tmp_path / "bad.json5"
+    if text is not None:
+        path.write_text(text)
+    with pytest.raises(ZenohConfigFileError) as info:
+        ZenohConfig(file=str(path))
+    message = str(info.value)
+    assert message.startswith(f"Zenoh config {path}: ")
+    assert reason in message
+    assert "\n" not in message
+    assert ".rs:" not in message  # no Rust source location
+    assert pickle.loads(pickle.dumps(info.value)).path == str(path)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["node", "dji-bridge", "--zenoh-config", "{bad}"],
+        ["record", "-o", "{out}", "--zenoh-config", "{bad}"],
+        ["up", "--scenario", "static", "--zenoh-config", "{bad}"],
+        ["budget", "--live", "--zenoh-config", "{bad}"],
+    ],
+)
+def test_every_command_that_opens_a_session_refuses_a_bad_file_in_one_line(tmp_path, argv):
+    import subprocess
+    import sys
+
+    bad = tmp_path / "bad.json5"
+    bad.write_text("{ mode: ")
+    args = [a.format(bad=bad, out=tmp_path / "o.mcap") for a in argv]
+    proc = subprocess.run(
+        [sys.executable, "-m", "hil.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+        cwd=REPO,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count("\n") == 1, proc.stderr
+    assert proc.stderr.startswith(f"error: Zenoh config {bad}: line 1, column 9"), proc.stderr
+
+
+def test_the_environment_names_the_file_when_no_option_does(monkeypatch, tmp_path):
+    from hil.bus.config import CONFIG_ENV, config_file_from_env
+
+    monkeypatch.delenv(CONFIG_ENV, raising=False)
+    assert config_file_from_env() is None
+    monkeypatch.setenv(CONFIG_ENV, str(EXAMPLE))
+    assert config_file_from_env() == str(EXAMPLE)
