@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
 
+from hil.bus.certs import check_secure_dir
 from hil.bus.config import ZenohConfig, add_zenoh_config_argument, config_file_from_env
 from hil.errors import HilError, UsageError
 from hil.signals import stop_on_signals
@@ -92,6 +93,12 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log-level", default="WARNING")
     add_zenoh_config_argument(parser)
     parser.add_argument(
+        "--secure",
+        metavar="DIR",
+        default=None,
+        help="mutual TLS with the certificates of `hil certs DIR` (tls/ endpoints only)",
+    )
+    parser.add_argument(
         "--gid-key",
         type=gid_key,
         default=None,
@@ -115,11 +122,12 @@ def gid_key(text: str) -> bytes:
     return key
 
 
-def common_from_args(args: argparse.Namespace) -> NodeConfig:
+def common_from_args(args: argparse.Namespace, role: str) -> NodeConfig:
     """Build the shared part of a node's config from parsed options.
 
     Args:
         args: Parsed options (see `add_common_arguments`).
+        role: The node's certificate role in secure mode (`hil.bus.certs.ROLES`).
 
     Returns:
         The config.
@@ -137,6 +145,7 @@ def common_from_args(args: argparse.Namespace) -> NodeConfig:
         mode=args.mode,
         domain_id=args.domain_id,
         file=args.zenoh_config or config_file_from_env(),
+        secure=None if args.secure is None else check_secure_dir(args.secure, role),
     )
     return NodeConfig(
         zenoh=zenoh,

@@ -158,7 +158,7 @@ def config_from_args(args: argparse.Namespace) -> BridgeConfig:
             f"found {args.resend_hz:g}"
         )
     return BridgeConfig(
-        node=common_from_args(args),
+        node=common_from_args(args, "bridge"),
         state_hz=args.state_hz,
         command_timeout_s=args.command_timeout,
         resend_hz=args.resend_hz,

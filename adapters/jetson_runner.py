@@ -123,7 +123,7 @@ def config_from_args(args: argparse.Namespace) -> RunnerConfig:
     if args.lockstep and args.fps != 8:
         raise UsageError(f"--lockstep: the clock ticks at 8 FPS, found --fps {args.fps}")
     return RunnerConfig(
-        node=common_from_args(args),
+        node=common_from_args(args, "runner"),
         fps=args.fps,
         policy=args.policy,
         geometry=args.geometry,

@@ -220,7 +220,7 @@ def config_from_args(args: argparse.Namespace) -> CameraConfig:
     if not ready_timeout >= 0:
         raise UsageError(f"--ready-timeout: expected >= 0, found {args.ready_timeout}")
     return CameraConfig(
-        node=common_from_args(args),
+        node=common_from_args(args, "camera"),
         jpeg_quality=args.jpeg_quality,
         lockstep=args.lockstep,
         source=kind,

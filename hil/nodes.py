@@ -104,6 +104,11 @@ def add_commands(sub: Any) -> None:
     )
     add_zenoh_config_argument(up)
     up.add_argument(
+        "--secure",
+        metavar="DIR",
+        help="mutual TLS on every link with the certificates of `hil certs DIR`",
+    )
+    up.add_argument(
         "--connect",
         action="append",
         default=[],

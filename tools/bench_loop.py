@@ -79,6 +79,7 @@ from benchref import reference_figure
 
 from hil import topics
 from hil.bus import SessionError, ZenohConfig, ZenohTransport, free_loopback_port
+from hil.bus.certs import check_secure_dir
 from hil.bus.record import LiveRecorder, RecordSummary
 from hil.core.budget import latency_stats
 from hil.errors import HilError, UsageError
@@ -88,6 +89,8 @@ from hil.up import NODE_NAMES
 
 #: Acceptance targets (issue 4).
 TARGET_E2E_P99_MS = 15.0
+#: Secure mode may add at most this much to the end-to-end p99.
+TARGET_TLS_EXTRA_P99_MS = 2.0
 TARGET_LOST = 0
 TARGET_RUNNER_RSS_MB = 300.0
 #: The over-budget demonstration: no detector meets 1 us.
@@ -233,6 +236,8 @@ def node_commands(
             if other != name:
                 cmd += ["--connect", endpoint]
         cmd += ["--connect", launcher]
+        if args.secure_dir is not None:
+            cmd += ["--secure", str(args.secure_dir)]
         if name == "dji_bridge":
             cmd += ["--wait-for", "virtual_camera,jetson_runner", "--ready-timeout", "30"]
         if name == "virtual_camera" and args.jpeg_quality is not None:
@@ -248,14 +253,20 @@ def run_loop(scenario: str, seed: int, record: Path, work: Path, args: argparse.
     """
     from hil.msgs import decode
 
-    listen = {name: f"tcp/127.0.0.1:{free_loopback_port()}" for name in NODE_NAMES}
+    scheme = "tls" if args.secure_dir is not None else "tcp"
+    listen = {name: f"{scheme}/127.0.0.1:{free_loopback_port()}" for name in NODE_NAMES}
     launcher: ZenohTransport | None = None
     for _ in range(5):
         port = free_loopback_port()
         try:
-            launcher = ZenohTransport(
-                ZenohConfig.loopback(port, connect=list(listen.values())), node="bench_loop"
-            )
+            config = ZenohConfig.loopback(port, connect=list(listen.values()))
+            if args.secure_dir is not None:
+                config = ZenohConfig.from_options(
+                    listen=config.listen,
+                    connect=config.connect,
+                    secure=check_secure_dir(args.secure_dir, "launcher"),
+                )
+            launcher = ZenohTransport(config, node="bench_loop")
             break
         except SessionError:
             continue
@@ -287,7 +298,7 @@ def run_loop(scenario: str, seed: int, record: Path, work: Path, args: argparse.
     try:
         recorder.start()
         launcher.subscribe("/hil/touchdown", "std_msgs/msg/String", on_touchdown)
-        launcher_ep = f"tcp/127.0.0.1:{port}"
+        launcher_ep = f"{scheme}/127.0.0.1:{port}"
         for name, cmd in node_commands(scenario, seed, work, listen, launcher_ep, args).items():
             err = work / f"{name}.stderr"
             with err.open("wb") as fh:
@@ -487,6 +498,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--slow-detect", metavar="DURATION", help="add a sleep to detection")
     parser.add_argument("--stage-budget", action="append", default=[], metavar="STAGE=D")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument(
+        "--secure",
+        action="store_true",
+        help="also run the same loop over mutual TLS (hil certs) and print both",
+    )
     args = parser.parse_args(argv)
     try:
         return _main(args)
@@ -526,10 +542,23 @@ def _main(args: argparse.Namespace) -> int:
             scenario = args.scenario
         loaded = load_scenario(scenario)
         record = args.record if args.record is not None else folder / "run.mcap"
+        args.secure_dir = None
         run = run_loop(scenario, args.seed, record, folder, args)
         lat = latencies(record)
         budget = hil_budget(record, args.stage_budget)
         slowed = hil_budget(record, [SLOWED_BUDGET])
+        secure: dict[str, Any] | None = None
+        if args.secure:
+            from hil.bus.certs import make_certs
+
+            args.secure_dir = folder / "certs"
+            make_certs(args.secure_dir)
+            (folder / "secure").mkdir()
+            secure_record = folder / "secure.mcap"
+            secure_run = run_loop(scenario, args.seed, secure_record, folder / "secure", args)
+            secure_lat = latencies(secure_record)["e2e"]
+            secure_lost = sum(int(row["lost"]) for row in lost_table(secure_run))
+            secure = {"e2e": secure_lat, "lost": secure_lost}
     reference = reference_figure()
 
     runner = run.reports.get("jetson_runner", {})
@@ -583,6 +612,12 @@ def _main(args: argparse.Namespace) -> int:
         "met": met,
         "pass": all(met.values()),
     }
+    if secure is not None:
+        plain_p99, tls_p99 = lat["e2e"]["p99_ms"], secure["e2e"]["p99_ms"]
+        extra = None if plain_p99 is None or tls_p99 is None else tls_p99 - plain_p99
+        secure["extra_p99_ms"] = extra
+        secure["met_extra_p99"] = extra is not None and extra <= TARGET_TLS_EXTRA_P99_MS
+        out["secure"] = secure
     if args.json:
         print(json.dumps(out, sort_keys=True))
     else:
@@ -660,6 +695,15 @@ def format_report(out: Mapping[str, Any]) -> str:
         )
     if out["record"]:
         lines.append(f"  record    {out['record']} ({out['recorded_messages']} messages)")
+    if out.get("secure"):
+        sec = out["secure"]
+        extra = sec["extra_p99_ms"]
+        lines.append(
+            f"  secure    the same loop over mutual TLS: e2e p50 {_ms(sec['e2e']['p50_ms'])}, "
+            f"p99 {_ms(sec['e2e']['p99_ms'])} over {sec['e2e']['count']} frames, "
+            f"{sec['lost']} lost; TLS adds {_ms(extra)} at p99 (goal <= "
+            f"{TARGET_TLS_EXTRA_P99_MS:g} ms: {ok[sec['met_extra_p99']]})"
+        )
     lines.append(f"  verdict   {'PASS' if out['pass'] else 'FAIL'}")
     lines.append(out["reference"])
     return "\n".join(lines)

@@ -81,6 +81,9 @@ def add_commands(sub: Any) -> None:
     from hil.bus.config import add_zenoh_config_argument
 
     add_zenoh_config_argument(rec)
+    rec.add_argument(
+        "--secure", metavar="DIR", help="mutual TLS with the certificates of `hil certs DIR`"
+    )
     rec.add_argument("--domain-id", type=non_negative_integer, default=0, help="ROS domain id (0)")
     rec.add_argument(
         "--duration", type=number_above(0.0, finite=True), metavar="S", help="stop after S seconds"
@@ -88,6 +91,42 @@ def add_commands(sub: Any) -> None:
     rec.add_argument("--force", action="store_true", help="overwrite an existing file")
     rec.add_argument("--json", action="store_true", help="print one JSON object")
     rec.set_defaults(func=_cmd_record)
+
+    certs = sub.add_parser(
+        "certs",
+        help="make a CA and a certificate per node role for secure mode (--secure DIR)",
+        description=(
+            "Write DIR/ca.pem and DIR/<role>.pem, DIR/<role>.key for the roles camera, "
+            "runner, bridge, recorder and launcher (ECDSA P-256, signed by the CA, the "
+            "role as common name). The CA's key is not kept."
+        ),
+    )
+    certs.add_argument("folder", metavar="DIR", help="where to write them (created if missing)")
+    certs.add_argument(
+        "--days", type=number_above(0.0, finite=True), default=365.0, help="validity (365)"
+    )
+    certs.add_argument(
+        "--host",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="a host name or IP address the certificates also hold (besides localhost)",
+    )
+    certs.add_argument("--force", action="store_true", help="overwrite certificates in DIR")
+    certs.set_defaults(func=_cmd_certs)
+
+
+def _cmd_certs(args: argparse.Namespace) -> int:
+    from hil.bus.certs import make_certs
+
+    folder = Path(args.folder)
+    if folder.exists() and not folder.is_dir():
+        raise UsageError(f"hil certs: {folder} is a file, expected a directory")
+    if (folder / "ca.pem").exists() and not args.force:
+        raise UsageError(f"hil certs: {folder} already holds ca.pem (use --force to replace)")
+    written = make_certs(folder, days=round(args.days), hosts=args.host)
+    print(f"hil certs: wrote {len(written)} files to {folder} (valid {round(args.days)} days)")
+    return EXIT_OK
 
 
 def config_from_args(args: argparse.Namespace) -> RecordConfig:
@@ -106,6 +145,7 @@ def config_from_args(args: argparse.Namespace) -> RecordConfig:
         BusConfigError: Client mode without ``--connect``.
         LogExistsError: The output exists and ``--force`` was not given.
     """
+    from hil.bus.certs import check_secure_dir
     from hil.bus.config import ZenohConfig, config_file_from_env
     from hil.bus.keys import validate_topic
     from hil.log.errors import LogExistsError
@@ -126,6 +166,7 @@ def config_from_args(args: argparse.Namespace) -> RecordConfig:
         mode=args.mode,
         domain_id=args.domain_id,
         file=args.zenoh_config or config_file_from_env(),
+        secure=None if args.secure is None else check_secure_dir(args.secure, "recorder"),
     )
     return RecordConfig(
         output=output,

@@ -35,6 +35,7 @@ from typing import Literal
 
 import zenoh
 
+from hil.bus.certs import SecureFiles
 from hil.bus.errors import BusConfigError, EndpointError, ZenohConfigFileError
 
 __all__ = [
@@ -45,6 +46,7 @@ __all__ = [
     "config_file_from_env",
     "free_loopback_port",
     "load_config_file",
+    "tls_endpoints",
     "validate_endpoint",
 ]
 
@@ -147,6 +149,11 @@ def add_zenoh_config_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def tls_endpoints(endpoints: Sequence[str]) -> tuple[str, ...]:
+    """The same endpoints over TLS: ``tcp/host:port`` becomes ``tls/host:port``."""
+    return tuple("tls/" + e[4:] if e.startswith("tcp/") else e for e in endpoints)
+
+
 def config_file_from_env() -> str | None:
     """The configuration file ``ZENOH_SESSION_CONFIG_URI`` names (None: unset or empty)."""
     value = os.environ.get(CONFIG_ENV, "").strip()
@@ -199,6 +206,8 @@ class ZenohConfig:
         domain_id: The ROS domain id, the first chunk of every key expression.
         file: A Zenoh configuration file: the base that the settings above are
             applied on where it is silent (None: Zenoh's defaults).
+        secure: Mutual TLS with these files (`hil.bus.certs`): every endpoint must
+            be ``tls/``, and a peer must show a certificate from the same CA.
     """
 
     mode: Literal["peer", "client"] = "peer"
@@ -207,6 +216,7 @@ class ZenohConfig:
     multicast_scouting: bool = False
     domain_id: int = 0
     file: str | None = None
+    secure: SecureFiles | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in _MODES:
@@ -222,6 +232,11 @@ class ZenohConfig:
             raise BusConfigError("domain_id", domain, "a non-negative integer")
         if self.file is not None:
             load_config_file(self.file)  # a bad file fails here, before any session
+        if self.secure is not None:
+            for field, endpoints in (("listen", self.listen), ("connect", self.connect)):
+                plain = [e for e in endpoints if not e.startswith("tls/")]
+                if plain:
+                    raise BusConfigError(field, plain, "tls/ endpoints only in secure mode")
 
     @classmethod
     def loopback(cls, port: int = 0, *, connect: Sequence[str] = ()) -> ZenohConfig:
@@ -245,6 +260,7 @@ class ZenohConfig:
         mode: str = "peer",
         domain_id: int = 0,
         file: str | None = None,
+        secure: SecureFiles | None = None,
     ) -> ZenohConfig:
         """Build a config from command-line options (``--listen``, ``--connect``).
 
@@ -254,6 +270,7 @@ class ZenohConfig:
             mode: ``peer`` or ``client``.
             domain_id: The ROS domain id.
             file: ``--zenoh-config``: a Zenoh configuration file.
+            secure: ``--secure``: mutual TLS; ``tcp/`` endpoints become ``tls/``.
 
         Returns:
             The config.
@@ -265,12 +282,16 @@ class ZenohConfig:
         if mode not in _MODES:
             raise BusConfigError("mode", mode, "'peer' or 'client'")
         default_listen = (f"tcp/{LOOPBACK}:0",) if mode == "peer" else ()
+        listen, connect = tuple(listen) or default_listen, tuple(connect)
+        if secure is not None:
+            listen, connect = tls_endpoints(listen), tls_endpoints(connect)
         return cls(
             mode="peer" if mode == "peer" else "client",
-            listen=tuple(listen) or default_listen,
-            connect=tuple(connect),
+            listen=listen,
+            connect=connect,
             domain_id=domain_id,
             file=file,
+            secure=secure,
         )
 
     def describe(self) -> str:
@@ -282,6 +303,8 @@ class ZenohConfig:
             parts.append("connect " + ",".join(self.connect))
         if self.file:
             parts.append("config " + self.file)
+        if self.secure is not None:
+            parts.append(f"mutual TLS as {self.secure.role}")
         return ", ".join(parts)
 
     def to_zenoh(self) -> zenoh.Config:
@@ -306,4 +329,15 @@ class ZenohConfig:
         for key, value in ours.items():
             if self.file is None or config.get_json(key) == defaults.get_json(key):
                 config.insert_json5(key, json.dumps(value))
+        if self.secure is not None:
+            files = self.secure
+            tls = {
+                "root_ca_certificate": files.ca,
+                "enable_mtls": True,
+                "listen_certificate": files.certificate,
+                "listen_private_key": files.key,
+                "connect_certificate": files.certificate,
+                "connect_private_key": files.key,
+            }
+            config.insert_json5("transport/link/tls", json.dumps(tls))
         return config

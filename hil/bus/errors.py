@@ -15,6 +15,7 @@ __all__ = [
     "BusError",
     "EndpointError",
     "KeyExprError",
+    "SecureDirError",
     "SessionError",
     "TopicNameError",
     "TransportClosedError",
@@ -134,6 +135,23 @@ class ZenohConfigFileError(BusError):
         super().__init__(f"Zenoh config {path}: {self.reason}")
 
     def __reduce__(self) -> tuple[type[ZenohConfigFileError], tuple[str, str]]:
+        return (type(self), (self.path, self.reason))
+
+
+class SecureDirError(BusError):
+    """A secure-mode directory (``--secure DIR``) that cannot be used.
+
+    Attributes:
+        path: The directory or file at fault.
+        reason: What is wrong, on one line.
+    """
+
+    def __init__(self, path: str, reason: str) -> None:
+        self.path = path
+        self.reason = _one_line(reason)
+        super().__init__(f"secure mode {path}: {self.reason}")
+
+    def __reduce__(self) -> tuple[type[SecureDirError], tuple[str, str]]:
         return (type(self), (self.path, self.reason))
 
 

@@ -98,6 +98,14 @@ def cmd_up(args: argparse.Namespace) -> int:
     if zenoh_config is not None:
         ZenohConfig(file=zenoh_config)  # a bad file is one line, before any node starts
         launch = replace(launch, zenoh_config=zenoh_config)
+    secure = getattr(args, "secure", None)
+    if secure is not None:
+        from hil.bus.certs import ROLES, check_secure_dir
+
+        for role in ROLES:  # every node's files, before any node starts
+            if role != "recorder":
+                check_secure_dir(secure, role)
+        launch = replace(launch, secure=secure)
     connect = tuple(validate_endpoint(ep) for ep in getattr(args, "connect", None) or ())
     if connect:
         launch = replace(launch, connect=(*launch.connect, *connect))

@@ -102,6 +102,7 @@ class Launch:
             nodes' and the launcher's; `hil.bus.config.ZenohConfig.file`).
         connect: Endpoints every session of the run connects to as well (an
             existing router, e.g. rmw_zenoh's ``tcp/localhost:7447``).
+        secure: A ``hil certs`` directory: every link is mutual TLS, no plain TCP.
     """
 
     scenario: str | None = None
@@ -112,6 +113,7 @@ class Launch:
     nodes: Mapping[str, NodeLaunch] = field(default_factory=dict)
     zenoh_config: str | None = None
     connect: tuple[str, ...] = ()
+    secure: str | None = None
 
 
 def _endpoints(value: Any) -> tuple[str, ...]:

@@ -95,7 +95,9 @@ def run_up(
         ScenarioError: The scenario does not load.
     """
     from hil.bus import SessionError, ZenohConfig, ZenohTransport, free_loopback_port
+    from hil.bus.certs import check_secure_dir
     from hil.bus.clock import ACK_TOPIC, ACK_TYPE, CLOCK_TOPIC, CLOCK_TYPE, AckBoard
+    from hil.bus.config import tls_endpoints
     from hil.bus.transport import Sample, derived_gid
     from hil.msgs import decode
     from hil.results import LandingResult
@@ -118,11 +120,15 @@ def run_up(
                 record=record,
             )
 
+    scheme = "tls" if launch.secure is not None else "tcp"
     listen = {
         name: launch.nodes.get(name, NodeLaunch()).listen
-        or (f"tcp/127.0.0.1:{free_loopback_port()}",)
+        or (f"{scheme}/127.0.0.1:{free_loopback_port()}",)
         for name in NODE_NAMES
     }
+    secure = None if launch.secure is None else check_secure_dir(launch.secure, "launcher")
+    if secure is not None:
+        listen = {name: tls_endpoints(eps) for name, eps in listen.items()}
     touchdown: list[dict[str, Any]] = []
     touched = threading.Event()
     # Each node's publisher GIDs follow from a key only the launcher hands out, so
@@ -148,13 +154,17 @@ def run_up(
         connect = [ep for eps in listen.values() for ep in eps]
         try:
             own = ZenohConfig.loopback(port, connect=[*connect, *launch.connect])
-            launcher = ZenohTransport(replace(own, file=launch.zenoh_config), node=_LAUNCHER_NODE)
+            if secure is not None:  # the launcher's links are mutual TLS too
+                own = replace(own, listen=tls_endpoints(own.listen))
+                own = replace(own, connect=tls_endpoints(own.connect), secure=secure)
+            own = replace(own, file=launch.zenoh_config)
+            launcher = ZenohTransport(own, node=_LAUNCHER_NODE)
             break
         except SessionError:
             continue
     if launcher is None:
         raise UpError("hil up: could not open a Zenoh session on a free loopback port")
-    launcher_ep = f"tcp/127.0.0.1:{port}"
+    launcher_ep = f"{scheme}/127.0.0.1:{port}"
     recorder = None
     if record is not None:
         from hil.bus.record import LiveRecorder
@@ -186,6 +196,8 @@ def run_up(
                 cmd += ["--connect", ep]
             if launch.zenoh_config is not None:
                 cmd += ["--zenoh-config", launch.zenoh_config]
+            if launch.secure is not None:
+                cmd += ["--secure", launch.secure]
             if name == "dji_bridge":
                 cmd += ["--runner-key", keys["jetson_runner"].hex()]
                 cmd += ["--wait-for", "virtual_camera,jetson_runner"]

@@ -121,3 +121,38 @@ def test_hil_up_connect_lets_an_existing_session_watch_the_run(tmp_path):
     # Every decision's command went past the watcher, and the states it came from.
     assert seen.get(topics.FLIGHT_CONTROL, 0) >= result.frames_processed
     assert seen.get(topics.UAV_STATE, 0) >= result.frames_processed
+
+
+def test_in_secure_mode_a_peer_without_a_certificate_cannot_even_join(tmp_path):
+    from hil.bus.certs import make_certs
+
+    make_certs(tmp_path / "certs")
+    ports = {name: free_loopback_port() for name in NODES}
+    launch = Launch(
+        scenario=str(FIXTURE),
+        secure=str(tmp_path / "certs"),
+        nodes={name: NodeLaunch(listen=(f"tls/127.0.0.1:{port}",)) for name, port in ports.items()},
+    )
+    stop = threading.Event()
+    sent: dict[str, int] = {}
+    # The rogue tries plain TCP to the nodes' TLS ports: no link comes up.
+    rogue = threading.Thread(
+        target=_rogue,
+        args=([f"tcp/127.0.0.1:{p}" for p in ports.values()], stop, sent),
+        daemon=True,
+    )
+    rogue.start()
+    try:
+        (tmp_path / "run").mkdir()
+        result, extras = run_up(launch, lockstep=True, work_dir=tmp_path / "run")
+    finally:
+        stop.set()
+        rogue.join(10)
+    land = run_landing(load_scenario(str(FIXTURE)))
+    assert sent.get("commands", 0) > 40, "the rogue never got going"
+    assert result.digest == land.digest
+    assert result.inside_target == land.inside_target
+    # Nothing of the rogue's reached any node: there was nothing to reject.
+    assert sum(extras["commands_rejected"].values()) == 0
+    assert extras["states_ignored"] == 0
+    assert extras["touchdowns_ignored"] == 0

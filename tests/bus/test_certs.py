@@ -1,0 +1,161 @@
+"""Secure mode: `hil certs` makes the CA and role certificates; only their holders talk."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from hil.bus import ZenohConfig, ZenohTransport, free_loopback_port
+from hil.bus.certs import ROLES, check_secure_dir, make_certs
+from hil.bus.errors import BusConfigError, SecureDirError
+from hil.msgs import encode, new
+
+REPO = Path(__file__).resolve().parents[2]
+STRING = "std_msgs/msg/String"
+
+
+@pytest.fixture(scope="module")
+def certs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("certs")
+    make_certs(folder)
+    return folder
+
+
+def test_hil_certs_writes_a_ca_and_a_checked_pair_per_role(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "hil.cli", "certs", str(tmp_path / "c")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+        cwd=REPO,
+    )
+    assert proc.returncode == 0, proc.stderr
+    names = sorted(p.name for p in (tmp_path / "c").iterdir())
+    assert names == sorted(["ca.pem", *(f"{r}.{e}" for r in ROLES for e in ("pem", "key"))])
+    for role in ROLES:
+        files = check_secure_dir(tmp_path / "c", role)
+        assert files.role == role
+        assert (tmp_path / "c" / f"{role}.key").stat().st_mode & 0o077 == 0
+    again = subprocess.run(
+        [sys.executable, "-m", "hil.cli", "certs", str(tmp_path / "c")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+        cwd=REPO,
+    )
+    assert again.returncode == 2
+    assert again.stderr.count("\n") == 1
+    assert "already holds ca.pem" in again.stderr
+
+
+def test_a_bad_secure_dir_is_one_line_naming_what_is_wrong(tmp_path, certs):
+    with pytest.raises(SecureDirError, match="not a directory"):
+        check_secure_dir(tmp_path / "none", "runner")
+    partial = tmp_path / "partial"
+    shutil.copytree(certs, partial)
+    (partial / "runner.key").unlink()
+    with pytest.raises(SecureDirError, match=r"no runner\.key"):
+        check_secure_dir(partial, "runner")
+    # A certificate of another role under this role's name.
+    swapped = tmp_path / "swapped"
+    shutil.copytree(certs, swapped)
+    shutil.copy(certs / "camera.pem", swapped / "bridge.pem")
+    with pytest.raises(SecureDirError, match="common name"):
+        check_secure_dir(swapped, "bridge")
+    # A certificate from another CA.
+    other = tmp_path / "other"
+    make_certs(other)
+    foreign = tmp_path / "foreign"
+    shutil.copytree(certs, foreign)
+    shutil.copy(other / "runner.pem", foreign / "runner.pem")
+    with pytest.raises(SecureDirError, match="not signed by"):
+        check_secure_dir(foreign, "runner")
+    # Expired: valid for 0 days.
+    expired = tmp_path / "expired"
+    make_certs(expired, days=0)
+    time.sleep(0.01)
+    with pytest.raises(SecureDirError, match="not valid now") as info:
+        check_secure_dir(expired, "runner")
+    assert "\n" not in str(info.value)
+
+
+def test_secure_mode_refuses_plain_tcp_endpoints(certs):
+    files = check_secure_dir(certs, "runner")
+    with pytest.raises(BusConfigError, match="tls/ endpoints only"):
+        ZenohConfig(listen=("tcp/127.0.0.1:0",), secure=files)
+    config = ZenohConfig.from_options(connect=["tcp/127.0.0.1:7447"], secure=files)
+    assert config.listen == ("tls/127.0.0.1:0",)
+    assert config.connect == ("tls/127.0.0.1:7447",)
+
+
+def _delivered(listener: ZenohConfig, talker: ZenohConfig) -> int:
+    """How many of 5 messages the talker's session gets to the listener's."""
+    got: list[object] = []
+    with ZenohTransport(listener, node="listener") as a:
+        a.subscribe("/secret", STRING, got.append)
+        try:
+            b = ZenohTransport(talker, node="talker")
+        except Exception:
+            return 0
+        with b:
+            pub = b.publisher("/secret", STRING)
+            pub.wait_matched(2.0)
+            for i in range(5):
+                pub.publish(encode(new(STRING, data=str(i)), STRING), i)
+            time.sleep(0.5)
+    return len(got)
+
+
+def test_only_a_holder_of_the_cas_certificate_gets_through(tmp_path, certs):
+    port = free_loopback_port()
+    bridge = check_secure_dir(certs, "bridge")
+    listener = ZenohConfig(listen=(f"tls/127.0.0.1:{port}",), secure=bridge)
+    ours = ZenohConfig(
+        listen=("tls/127.0.0.1:0",),
+        connect=(f"tls/127.0.0.1:{port}",),
+        secure=check_secure_dir(certs, "runner"),
+    )
+    assert _delivered(listener, ours) == 5
+    # No certificate at all: plain TCP cannot reach a TLS listener, nor TLS without one.
+    plain = ZenohConfig(connect=(f"tcp/127.0.0.1:{port}",))
+    assert _delivered(listener, plain) == 0
+    # A certificate from another CA.
+    make_certs(tmp_path / "other")
+    stranger = ZenohConfig(
+        listen=("tls/127.0.0.1:0",),
+        connect=(f"tls/127.0.0.1:{port}",),
+        secure=check_secure_dir(tmp_path / "other", "runner"),
+    )
+    assert _delivered(listener, stranger) == 0
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["up", "--scenario", "static", "--secure", "{dir}"],
+        ["node", "jetson-runner", "--secure", "{dir}"],
+        ["record", "-o", "{out}", "--secure", "{dir}"],
+    ],
+)
+def test_every_command_refuses_an_unusable_secure_dir_in_one_line(tmp_path, argv):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    args = [a.format(dir=empty, out=tmp_path / "o.mcap") for a in argv]
+    proc = subprocess.run(
+        [sys.executable, "-m", "hil.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+        cwd=REPO,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count("\n") == 1, proc.stderr
+    assert proc.stderr.startswith(f"error: secure mode {empty}: no "), proc.stderr
