@@ -207,7 +207,8 @@ class ZenohConfig:
         file: A Zenoh configuration file: the base that the settings above are
             applied on where it is silent (None: Zenoh's defaults).
         secure: Mutual TLS with these files (`hil.bus.certs`): every endpoint must
-            be ``tls/``, and a peer must show a certificate from the same CA.
+            be ``tls/``, a peer must show a certificate from the same CA, and puts
+            are allowed only from the roles that own their topics (`hil.bus.access`).
     """
 
     mode: Literal["peer", "client"] = "peer"
@@ -340,4 +341,9 @@ class ZenohConfig:
                 "connect_private_key": files.key,
             }
             config.insert_json5("transport/link/tls", json.dumps(tls))
+            # Who may put on which topic (`hil.bus.access`), unless the file says.
+            if config.get_json("access_control") == defaults.get_json("access_control"):
+                from hil.bus.access import access_control
+
+                config.insert_json5("access_control", json.dumps(access_control(self.domain_id)))
         return config

@@ -31,10 +31,13 @@ FIXTURE = ROOT / "fixtures" / "scenarios" / "fixture-landing.toml"
 NODES = ("dji_bridge", "virtual_camera", "jetson_runner")
 
 
-def _rogue(endpoints: list[str], stop: threading.Event, sent: dict[str, int]) -> None:
+def _rogue(endpoints: list[str], stop: threading.Event, sent: dict[str, int], secure=None) -> None:
     """Join the nodes and send forged commands, touchdowns and states until stopped."""
+    config = ZenohConfig.loopback(0, connect=endpoints)
+    if secure is not None:  # a valid certificate, of the wrong role
+        config = ZenohConfig.from_options(connect=endpoints, secure=secure)
     try:
-        bus = ZenohTransport(ZenohConfig.loopback(0, connect=endpoints), node="rogue")
+        bus = ZenohTransport(config, node="rogue")
     except SessionError:
         return
     fc_type = topics.TOPIC_TYPES[topics.FLIGHT_CONTROL]
@@ -123,8 +126,10 @@ def test_hil_up_connect_lets_an_existing_session_watch_the_run(tmp_path):
     assert seen.get(topics.UAV_STATE, 0) >= result.frames_processed
 
 
-def test_in_secure_mode_a_peer_without_a_certificate_cannot_even_join(tmp_path):
-    from hil.bus.certs import make_certs
+def test_in_secure_mode_rogues_with_no_certificate_or_another_roles_get_nothing_through(
+    tmp_path,
+):
+    from hil.bus.certs import check_secure_dir, make_certs
 
     make_certs(tmp_path / "certs")
     ports = {name: free_loopback_port() for name in NODES}
@@ -135,24 +140,38 @@ def test_in_secure_mode_a_peer_without_a_certificate_cannot_even_join(tmp_path):
     )
     stop = threading.Event()
     sent: dict[str, int] = {}
-    # The rogue tries plain TCP to the nodes' TLS ports: no link comes up.
-    rogue = threading.Thread(
-        target=_rogue,
-        args=([f"tcp/127.0.0.1:{p}" for p in ports.values()], stop, sent),
-        daemon=True,
-    )
-    rogue.start()
+    with_cert: dict[str, int] = {}
+    # One rogue tries plain TCP to the nodes' TLS ports: no link comes up. The other
+    # holds the camera's valid certificate: it connects, but may not put commands,
+    # states or touchdowns (Zenoh's access control, hil.bus.access).
+    camera = check_secure_dir(tmp_path / "certs", "camera")
+    rogues = [
+        threading.Thread(
+            target=_rogue,
+            args=([f"tcp/127.0.0.1:{p}" for p in ports.values()], stop, sent),
+            daemon=True,
+        ),
+        threading.Thread(
+            target=_rogue,
+            args=([f"tls/127.0.0.1:{p}" for p in ports.values()], stop, with_cert, camera),
+            daemon=True,
+        ),
+    ]
+    for rogue in rogues:
+        rogue.start()
     try:
         (tmp_path / "run").mkdir()
         result, extras = run_up(launch, lockstep=True, work_dir=tmp_path / "run")
     finally:
         stop.set()
-        rogue.join(10)
+        for rogue in rogues:
+            rogue.join(10)
     land = run_landing(load_scenario(str(FIXTURE)))
     assert sent.get("commands", 0) > 40, "the rogue never got going"
+    assert with_cert.get("commands", 0) > 40, "the rogue with a certificate never got going"
     assert result.digest == land.digest
     assert result.inside_target == land.inside_target
-    # Nothing of the rogue's reached any node: there was nothing to reject.
+    # Nothing of the rogues' reached any node's gate: there was nothing to reject.
     assert sum(extras["commands_rejected"].values()) == 0
     assert extras["states_ignored"] == 0
     assert extras["touchdowns_ignored"] == 0

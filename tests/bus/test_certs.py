@@ -16,7 +16,7 @@ from hil.bus.errors import BusConfigError, SecureDirError
 from hil.msgs import encode, new
 
 REPO = Path(__file__).resolve().parents[2]
-STRING = "std_msgs/msg/String"
+FLIGHT = "hil_msgs/msg/FlightControl"
 
 
 @pytest.fixture(scope="module")
@@ -96,19 +96,19 @@ def test_secure_mode_refuses_plain_tcp_endpoints(certs):
 
 
 def _delivered(listener: ZenohConfig, talker: ZenohConfig) -> int:
-    """How many of 5 messages the talker's session gets to the listener's."""
+    """How many of 5 flight commands the talker's session gets to the listener's."""
     got: list[object] = []
     with ZenohTransport(listener, node="listener") as a:
-        a.subscribe("/secret", STRING, got.append)
+        a.subscribe("/dji/flight_control", FLIGHT, got.append)
         try:
             b = ZenohTransport(talker, node="talker")
         except Exception:
             return 0
         with b:
-            pub = b.publisher("/secret", STRING)
+            pub = b.publisher("/dji/flight_control", FLIGHT)
             pub.wait_matched(2.0)
             for i in range(5):
-                pub.publish(encode(new(STRING, data=str(i)), STRING), i)
+                pub.publish(encode(new(FLIGHT, frame_seq=i), FLIGHT), i)
             time.sleep(0.5)
     return len(got)
 
@@ -159,3 +159,46 @@ def test_every_command_refuses_an_unusable_secure_dir_in_one_line(tmp_path, argv
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count("\n") == 1, proc.stderr
     assert proc.stderr.startswith(f"error: secure mode {empty}: no "), proc.stderr
+
+
+def test_access_control_lets_only_a_topics_owner_put_on_it(certs):
+    port = free_loopback_port()
+    bridge = ZenohConfig(
+        listen=(f"tls/127.0.0.1:{port}",), secure=check_secure_dir(certs, "bridge")
+    )
+
+    def from_role(role: str, topic: str) -> int:
+        talker = ZenohConfig(
+            listen=("tls/127.0.0.1:0",),
+            connect=(f"tls/127.0.0.1:{port}",),
+            secure=check_secure_dir(certs, role),
+        )
+        got: list[object] = []
+        with ZenohTransport(bridge, node="dji_bridge") as a:
+            a.subscribe(topic, FLIGHT, got.append)
+            with ZenohTransport(talker, node=role) as b:
+                pub = b.publisher(topic, FLIGHT)
+                pub.wait_matched(2.0)
+                for i in range(5):
+                    pub.publish(encode(new(FLIGHT, frame_seq=i), FLIGHT), i)
+                time.sleep(0.5)
+        return len(got)
+
+    assert from_role("runner", "/dji/flight_control") == 5
+    # A valid certificate of another role: it connects, but its puts are denied.
+    assert from_role("camera", "/dji/flight_control") == 0
+    assert from_role("recorder", "/dji/flight_control") == 0
+    # Nobody owns a topic outside the table.
+    assert from_role("runner", "/dji/other") == 0
+
+
+def test_the_rules_name_every_topic_a_node_publishes():
+    from hil import topics
+    from hil.bus.access import TOPIC_OWNERS, access_control
+
+    owned = {t for ts in TOPIC_OWNERS.values() for t in ts}
+    assert set(topics.TOPIC_TYPES) <= owned
+    acl = access_control(3)
+    keys = {k for rule in acl["rules"] for k in rule["key_exprs"]}
+    assert "3/dji/flight_control/**" in keys
+    assert acl["default_permission"] == "deny"
