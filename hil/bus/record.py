@@ -384,6 +384,17 @@ class LiveRecorder:
                     self._writer.close()
         return self.summary()
 
+    def add_metadata(self, name: str, mapping: Mapping[str, str]) -> None:
+        """Write one more metadata record (e.g. what the run refused) before `close`.
+
+        Args:
+            name: The record's name.
+            mapping: Its entries.
+        """
+        with self._lock:
+            if self._open and not self._closed:
+                self._writer.write_metadata(name, dict(mapping))
+
     def __enter__(self) -> Self:
         self.start()
         return self

@@ -232,6 +232,18 @@ def run_up(
     finally:
         stop_children(children, launch.grace_s)
         if recorder is not None:
+            # What the bus refused goes into the log beside what it carried.
+            gate = read_report(work_dir / "dji_bridge.json")
+            runner_report = read_report(work_dir / "jetson_runner.json")
+            recorder.add_metadata(
+                "hil_bus",
+                {
+                    "commands_rejected": json.dumps(gate.get("commands_rejected", {})),
+                    "commands_accepted": str(gate.get("commands_accepted", "")),
+                    "states_ignored": str(runner_report.get("states_ignored", "")),
+                    "touchdowns_ignored": str(len(forged)),
+                },
+            )
             recorder.close()
         launcher.close()
     wall_s = time.monotonic() - wall0

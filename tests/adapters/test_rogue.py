@@ -20,6 +20,7 @@ import pytest
 from hil import topics
 from hil.bus import SessionError, ZenohConfig, ZenohTransport, free_loopback_port
 from hil.land import run_landing
+from hil.log.reader import open_log
 from hil.msgs import encode, new
 from hil.record import uav_state_message
 from hil.sim.scenario import load_scenario
@@ -83,8 +84,9 @@ def test_a_rogue_peer_changes_nothing_and_its_forgeries_are_counted(tmp_path):
         daemon=True,
     )
     rogue.start()
+    log = tmp_path / "run.mcap"
     try:
-        result, extras = run_up(launch, lockstep=True, work_dir=tmp_path)
+        result, extras = run_up(launch, lockstep=True, work_dir=tmp_path, record=log)
     finally:
         stop.set()
         rogue.join(10)
@@ -100,6 +102,12 @@ def test_a_rogue_peer_changes_nothing_and_its_forgeries_are_counted(tmp_path):
     assert sum(rejected.values()) == rejected["publisher"]
     assert extras["states_ignored"] > 0
     assert extras["touchdowns_ignored"] > 0
+    # The recording says so too, beside the rogue's messages it carried.
+    with open_log(log) as recorded:
+        bus = recorded.metadata["hil_bus"]
+    assert json.loads(bus["commands_rejected"]) == rejected
+    assert int(bus["states_ignored"]) == extras["states_ignored"]
+    assert int(bus["touchdowns_ignored"]) == extras["touchdowns_ignored"]
 
 
 def test_hil_up_connect_lets_an_existing_session_watch_the_run(tmp_path):
