@@ -254,10 +254,13 @@ def run_loop(scenario: str, seed: int, record: Path, work: Path, args: argparse.
     from hil.msgs import decode
 
     scheme = "tls" if args.secure_dir is not None else "tcp"
-    listen = {name: f"{scheme}/127.0.0.1:{free_loopback_port()}" for name in NODE_NAMES}
+    ports: list[int] = []
+    for _ in NODE_NAMES:
+        ports.append(free_loopback_port(ports))  # not bound yet: avoid handing one out twice
+    listen = {name: f"{scheme}/127.0.0.1:{p}" for name, p in zip(NODE_NAMES, ports, strict=True)}
     launcher: ZenohTransport | None = None
     for _ in range(5):
-        port = free_loopback_port()
+        port = free_loopback_port(ports)
         try:
             config = ZenohConfig.loopback(port, connect=list(listen.values()))
             if args.secure_dir is not None:

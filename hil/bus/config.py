@@ -120,18 +120,27 @@ def _valid_host(host: str) -> bool:
     return _HOSTNAME.match(host) is not None
 
 
-def free_loopback_port() -> int:
+def free_loopback_port(avoid: Iterable[int] = ()) -> int:
     """Return a TCP port on 127.0.0.1 that was free a moment ago.
 
     The OS picks it; another process may take it before it is used, so callers that
-    must not race (the ``hil up`` supervisor) should retry on `SessionError`.
+    must not race (the ``hil up`` supervisor) should retry on `SessionError`. A port
+    picked earlier and not bound yet is free again, so the OS may hand it out twice:
+    pass the ports already handed out as ``avoid``.
+
+    Args:
+        avoid: Ports not to return.
 
     Returns:
         The port number.
     """
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind((LOOPBACK, 0))
-        return int(sock.getsockname()[1])
+    taken = set(avoid)
+    while True:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+            sock.bind((LOOPBACK, 0))
+            port = int(sock.getsockname()[1])
+        if port not in taken:
+            return port
 
 
 def add_zenoh_config_argument(parser: argparse.ArgumentParser) -> None:

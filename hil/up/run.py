@@ -121,9 +121,14 @@ def run_up(
             )
 
     scheme = "tls" if launch.secure is not None else "tcp"
+    handed_out: list[int] = []  # picked and not bound yet: the OS may pick one again
+
+    def new_port() -> int:
+        handed_out.append(free_loopback_port(handed_out))
+        return handed_out[-1]
+
     listen = {
-        name: launch.nodes.get(name, NodeLaunch()).listen
-        or (f"{scheme}/127.0.0.1:{free_loopback_port()}",)
+        name: launch.nodes.get(name, NodeLaunch()).listen or (f"{scheme}/127.0.0.1:{new_port()}",)
         for name in NODE_NAMES
     }
     secure = None if launch.secure is None else check_secure_dir(launch.secure, "launcher")
@@ -150,7 +155,7 @@ def run_up(
 
     launcher: ZenohTransport | None = None
     for _ in range(5):
-        port = free_loopback_port()
+        port = new_port()
         connect = [ep for eps in listen.values() for ep in eps]
         try:
             own = ZenohConfig.loopback(port, connect=[*connect, *launch.connect])

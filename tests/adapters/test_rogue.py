@@ -32,6 +32,14 @@ FIXTURE = ROOT / "fixtures" / "scenarios" / "fixture-landing.toml"
 NODES = ("dji_bridge", "virtual_camera", "jetson_runner")
 
 
+def distinct_ports() -> dict[str, int]:
+    """A free loopback port per node, no two alike (none is bound yet)."""
+    picked: list[int] = []
+    for _ in NODES:
+        picked.append(free_loopback_port(picked))
+    return dict(zip(NODES, picked, strict=True))
+
+
 def _rogue(endpoints: list[str], stop: threading.Event, sent: dict[str, int], secure=None) -> None:
     """Join the nodes and send forged commands, touchdowns and states until stopped."""
     config = ZenohConfig.loopback(0, connect=endpoints)
@@ -71,7 +79,7 @@ def test_a_rogue_peer_changes_nothing_and_its_forgeries_are_counted(tmp_path):
         ZenohTransport(ZenohConfig.loopback(0), node="probe").close()
     except SessionError as exc:
         pytest.skip(f"Zenoh cannot open a loopback session: {exc}")
-    ports = {name: free_loopback_port() for name in NODES}
+    ports = distinct_ports()
     launch = Launch(
         scenario=str(FIXTURE),
         nodes={name: NodeLaunch(listen=(f"tcp/127.0.0.1:{port}",)) for name, port in ports.items()},
@@ -140,7 +148,7 @@ def test_in_secure_mode_rogues_with_no_certificate_or_another_roles_get_nothing_
     from hil.bus.certs import check_secure_dir, make_certs
 
     make_certs(tmp_path / "certs")
-    ports = {name: free_loopback_port() for name in NODES}
+    ports = distinct_ports()
     launch = Launch(
         scenario=str(FIXTURE),
         secure=str(tmp_path / "certs"),

@@ -105,6 +105,14 @@ def test_a_free_loopback_port_is_a_port_number():
     assert 0 < free_loopback_port() < 65536
 
 
+def test_a_port_handed_out_and_not_bound_yet_is_not_handed_out_again():
+    # The OS may return an unbound port twice: hil up once listened twice on one.
+    picked: list[int] = []
+    for _ in range(40):
+        picked.append(free_loopback_port(picked))
+    assert len(set(picked)) == len(picked)
+
+
 # --- a Zenoh configuration file (--zenoh-config, ZENOH_SESSION_CONFIG_URI) --------------
 
 REPO = __import__("pathlib").Path(__file__).resolve().parents[2]
