@@ -3,10 +3,7 @@
 from __future__ import annotations
 
 import shutil
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
 
@@ -15,7 +12,8 @@ from hil.bus.certs import ROLES, check_secure_dir, make_certs
 from hil.bus.errors import BusConfigError, SecureDirError
 from hil.msgs import encode, new
 
-REPO = Path(__file__).resolve().parents[2]
+from .cli_helpers import run_hil
+
 FLIGHT = "hil_msgs/msg/FlightControl"
 
 
@@ -27,14 +25,7 @@ def certs(tmp_path_factory):
 
 
 def test_hil_certs_writes_a_ca_and_a_checked_pair_per_role(tmp_path):
-    proc = subprocess.run(
-        [sys.executable, "-m", "hil.cli", "certs", str(tmp_path / "c")],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
-        cwd=REPO,
-    )
+    proc = run_hil("certs", str(tmp_path / "c"))
     assert proc.returncode == 0, proc.stderr
     names = sorted(p.name for p in (tmp_path / "c").iterdir())
     assert names == sorted(["ca.pem", *(f"{r}.{e}" for r in ROLES for e in ("pem", "key"))])
@@ -42,14 +33,7 @@ def test_hil_certs_writes_a_ca_and_a_checked_pair_per_role(tmp_path):
         files = check_secure_dir(tmp_path / "c", role)
         assert files.role == role
         assert (tmp_path / "c" / f"{role}.key").stat().st_mode & 0o077 == 0
-    again = subprocess.run(
-        [sys.executable, "-m", "hil.cli", "certs", str(tmp_path / "c")],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
-        cwd=REPO,
-    )
+    again = run_hil("certs", str(tmp_path / "c"))
     assert again.returncode == 2
     assert again.stderr.count("\n") == 1
     assert "already holds ca.pem" in again.stderr
@@ -148,14 +132,7 @@ def test_every_command_refuses_an_unusable_secure_dir_in_one_line(tmp_path, argv
     empty = tmp_path / "empty"
     empty.mkdir()
     args = [a.format(dir=empty, out=tmp_path / "o.mcap") for a in argv]
-    proc = subprocess.run(
-        [sys.executable, "-m", "hil.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
-        cwd=REPO,
-    )
+    proc = run_hil(*args)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count("\n") == 1, proc.stderr
     assert proc.stderr.startswith(f"error: secure mode {empty}: no "), proc.stderr

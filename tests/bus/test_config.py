@@ -16,6 +16,8 @@ from hil.bus import (
     validate_endpoint,
 )
 
+from .cli_helpers import run_hil
+
 
 def test_the_default_is_a_peer_on_loopback_with_multicast_off():
     config = ZenohConfig()
@@ -177,20 +179,10 @@ def test_a_bad_config_file_is_a_one_line_error_naming_it(tmp_path, text, reason)
     ],
 )
 def test_every_command_that_opens_a_session_refuses_a_bad_file_in_one_line(tmp_path, argv):
-    import subprocess
-    import sys
-
     bad = tmp_path / "bad.json5"
     bad.write_text("{ mode: ")
     args = [a.format(bad=bad, out=tmp_path / "o.mcap") for a in argv]
-    proc = subprocess.run(
-        [sys.executable, "-m", "hil.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
-        cwd=REPO,
-    )
+    proc = run_hil(*args)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count("\n") == 1, proc.stderr
     assert proc.stderr.startswith(f"error: Zenoh config {bad}: line 1, column 9"), proc.stderr
