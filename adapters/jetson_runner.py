@@ -259,11 +259,12 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
     def on_state(sample: Sample) -> None:
         nonlocal states_ignored
         att = sample.attachment
+        now = time.monotonic_ns()
         with inputs.lock:
-            if att is None or not state_lock.believes(att.gid, time.monotonic_ns()):
+            if att is None or not state_lock.believes(att.gid, now):
                 states_ignored += 1  # not the bridge: never telemetry, never "landed"
                 return
-            state_lock.admit(att.gid, time.monotonic_ns())
+            state_lock.admit(att.gid, now)
         msg = decode(sample.data, state_type)
         telemetry = Telemetry(
             height_m=float(msg.position.z),

@@ -31,7 +31,9 @@ __all__ = [
     "VerticalMode",
     "YawMode",
     "action_to_flight_control",
+    "dji_heading",
     "hover_command",
+    "wrap_deg",
 ]
 
 #: DJI virtual-stick limits (docs/architecture.md §6).
@@ -184,6 +186,16 @@ def action_to_flight_control(action: Action, mapping: ActionMapping) -> FlightCo
         yaw=mapping.yaw_rate_dps * _branch(action.yaw, 1),
         vertical_throttle=mapping.vertical_mps * _branch(action.altitude, 1),
     )
+
+
+def wrap_deg(angle: float) -> float:
+    """Wrap an angle in degrees to [-180, 180)."""
+    return (angle + 180.0) % 360.0 - 180.0
+
+
+def dji_heading(yaw_deg: float) -> float:
+    """DJI heading (degrees clockwise from north, yaw ANGLE mode) of a yaw CCW from east."""
+    return wrap_deg(90.0 - yaw_deg)
 
 
 def hover_command() -> FlightControl:

@@ -455,10 +455,8 @@ def _lost(
     # Never seen yet: the search is bounded relative to where it started.
     base = state.last_seen_height_m if state.last_seen_height_m is not None else tel.height_m
     search = state.search
-    if not inputs.camera:
-        # Without frames the search would turn blind: hold, and let it wait.
-        pass
-    elif search is None and t - lost_since >= round(params.lost_hover_s * _NS):
+    # Without frames (inputs.camera False) the search would turn blind: it waits.
+    if inputs.camera and search is None and t - lost_since >= round(params.lost_hover_s * _NS):
         ceiling = min(base + params.search_climb_m, params.search_ceiling_m)
         # Turn towards the side the target was last seen on.
         direction = -1 if (state.last_theta_deg or 0.0) < 0.0 else 1

@@ -33,7 +33,15 @@ import math
 from dataclasses import dataclass, replace
 from enum import IntEnum
 
-from hil.core.command import FlightControl, GimbalCommand, GimbalMode, VerticalMode, YawMode
+from hil.core.command import (
+    FlightControl,
+    GimbalCommand,
+    GimbalMode,
+    VerticalMode,
+    YawMode,
+    dji_heading,
+    wrap_deg,
+)
 
 __all__ = [
     "SearchParams",
@@ -48,16 +56,6 @@ __all__ = [
 _NS = 1_000_000_000
 #: A climb step ends this close below its top.
 _CLIMB_DONE_M = 0.1
-
-
-def wrap_deg(angle: float) -> float:
-    """Wrap an angle to [-180, 180)."""
-    return (angle + 180.0) % 360.0 - 180.0
-
-
-def dji_heading(yaw_deg: float) -> float:
-    """DJI heading (degrees clockwise from north) of a yaw CCW from east."""
-    return wrap_deg(90.0 - yaw_deg)
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,7 +102,6 @@ class SearchState:
     Attributes:
         since_ns: When the search began.
         stage: Sweeping, climbing or given up.
-        stage_since_ns: When the stage began.
         direction: +1 turns right (clockwise from above), -1 left.
         sweep: Index into `SearchParams.pitches_deg` of the current sweep.
         turned_deg: How far the current sweep has turned.
@@ -115,7 +112,6 @@ class SearchState:
 
     since_ns: int
     stage: SearchStage
-    stage_since_ns: int
     direction: int
     sweep: int
     turned_deg: float
@@ -136,7 +132,6 @@ def search_begin(t_ns: int, yaw_deg: float, direction: int, ceiling_m: float) ->
     return SearchState(
         since_ns=t_ns,
         stage=SearchStage.SWEEP,
-        stage_since_ns=t_ns,
         direction=1 if direction >= 0 else -1,
         sweep=0,
         turned_deg=0.0,
@@ -189,14 +184,13 @@ def search_step(
             state = replace(
                 state,
                 stage=SearchStage.CLIMB,
-                stage_since_ns=t_ns,
                 sweep=sweep,
                 climb_to_m=climb_to,
             )
         else:  # the next pitch, or at the ceiling a new round at this height
-            state = replace(state, stage_since_ns=t_ns, sweep=sweep, turned_deg=0.0)
+            state = replace(state, sweep=sweep, turned_deg=0.0)
     if state.stage == SearchStage.CLIMB and height_m >= state.climb_to_m - _CLIMB_DONE_M:
-        state = replace(state, stage=SearchStage.SWEEP, stage_since_ns=t_ns, turned_deg=0.0)
+        state = replace(state, stage=SearchStage.SWEEP, turned_deg=0.0)
 
     gimbal = GimbalCommand(GimbalMode.ABSOLUTE_ANGLE, pitches[state.sweep % len(pitches)])
     if state.stage == SearchStage.CLIMB:

@@ -31,6 +31,8 @@ from typing import Literal, get_args
 
 import numpy as np
 
+from hil.core.command import wrap_deg
+
 __all__ = [
     "MOTIONS",
     "PLATFORM_SIZE_M",
@@ -155,10 +157,6 @@ class PlatformState:
     cell_heading_deg: float = 0.0
 
 
-def _wrap(angle: float) -> float:
-    return (angle + 180.0) % 360.0 - 180.0
-
-
 def _arc(
     x: float, y: float, heading_rad: float, speed: float, rate_rad: float, dt: float
 ) -> tuple[float, float]:
@@ -186,7 +184,7 @@ def _moving(
         t_ns=t_ns,
         x=x,
         y=y,
-        heading_deg=_wrap(heading_deg),
+        heading_deg=wrap_deg(heading_deg),
         speed_mps=speed,
         vx=speed * math.cos(h),
         vy=speed * math.sin(h),
@@ -215,7 +213,7 @@ def _dwelling_at(params: PlatformParams, t_ns: int, total: float) -> PlatformSta
         if s < dwell or index == len(legs) - 1:
             # Stand still, turning on the spot towards the next leg.
             nx0, ny0, nx1, ny1, _, _ = legs[(index + 1) % len(legs)]
-            turn = _wrap(math.degrees(math.atan2(ny1 - ny0, nx1 - nx0)) - heading)
+            turn = wrap_deg(math.degrees(math.atan2(ny1 - ny0, nx1 - nx0)) - heading)
             frac = min(1.0, s / dwell)
             return _moving(
                 t_ns, x1, y1, heading + turn * frac, 0.0, turn / dwell, leg=index, lap=lap
@@ -229,7 +227,7 @@ def _waypoints_at(params: PlatformParams, t_ns: int) -> PlatformState:
     total = legs[-1][4] + legs[-1][5]
     speed = params.speed_mps
     if total <= 0.0 or (params.dwell_s > 0.0 and speed <= 0.0):
-        return PlatformState(0.0, 0.0, _wrap(params.heading_deg), 0.0, 0.0, 0.0, t_ns)
+        return PlatformState(0.0, 0.0, wrap_deg(params.heading_deg), 0.0, 0.0, 0.0, t_ns)
     if params.dwell_s > 0.0:
         return _dwelling_at(params, t_ns, total)
     travelled = speed * t_ns * 1e-9
@@ -251,7 +249,7 @@ def _closed_form(params: PlatformParams, t_ns: int) -> PlatformState:
     """Pose of the deterministic motions at an elapsed time."""
     motion = params.motion
     if motion == "static":
-        return PlatformState(0.0, 0.0, _wrap(params.heading_deg), 0.0, 0.0, 0.0, t_ns)
+        return PlatformState(0.0, 0.0, wrap_deg(params.heading_deg), 0.0, 0.0, 0.0, t_ns)
     t = t_ns * 1e-9
     speed = params.speed_mps
     if motion == "linear":
@@ -326,12 +324,12 @@ def _step_walk(
         # Close the cell with the full-cell arc, whatever the caller's steps were.
         dt = WALK_GRID_NS * 1e-9
         cx, cy = _arc(cx, cy, math.radians(ch), speed, math.radians(rate), dt)
-        ch = _wrap(ch + rate * dt)
+        ch = wrap_deg(ch + rate * dt)
         cell_ns += WALK_GRID_NS
         speed, rate = _walk_draw(speed, rate, params, rng)
     tau = (t_ns - cell_ns) * 1e-9
     x, y = _arc(cx, cy, math.radians(ch), speed, math.radians(rate), tau)
-    heading = _wrap(ch + rate * tau)
+    heading = wrap_deg(ch + rate * tau)
     h = math.radians(heading)
     return PlatformState(
         t_ns=t_ns,

@@ -64,6 +64,7 @@ from hil.core.command import (
     RollPitchMode,
     VerticalMode,
     YawMode,
+    wrap_deg,
 )
 
 __all__ = [
@@ -209,11 +210,6 @@ def initial_uav_state(position: tuple[float, float, float], yaw_deg: float) -> U
     """
     x, y, z = position
     return UavState(x=float(x), y=float(y), z=float(z), yaw_deg=wrap_deg(float(yaw_deg)))
-
-
-def wrap_deg(angle: float) -> float:
-    """Wrap an angle in degrees to [-180, 180)."""
-    return (angle + 180.0) % 360.0 - 180.0
 
 
 def _clamp(value: float, limit: float) -> float:
