@@ -16,14 +16,15 @@ import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NoReturn
 
 from hil.bus.certs import check_secure_dir
 from hil.bus.config import ZenohConfig, add_zenoh_config_argument, config_file_from_env
 from hil.errors import HilError, UsageError
+from hil.nodes import PEER_KEY_OPTIONS
 from hil.signals import stop_on_signals
 
 __all__ = [
@@ -68,6 +69,10 @@ class NodeConfig:
         report: Where to write the JSON summary at exit (None: nowhere).
         gid_key: Key of this node's publisher GIDs (`hil.bus.transport.derived_gid`),
             so that the peers it talks to can tell its messages; None: random GIDs.
+        peer_keys: Node name (`PEER_KEY_OPTIONS`) -> that peer's GID key: what this
+            node takes from that peer (frames, state, commands, clock ticks, acks) it
+            takes only from that peer's publishers. A peer without a key: the first
+            publisher heard, learned again after 1 s of silence.
     """
 
     zenoh: ZenohConfig
@@ -75,6 +80,14 @@ class NodeConfig:
     seed: int | None = None
     report: Path | None = None
     gid_key: bytes | None = None
+    peer_keys: Mapping[str, bytes] = field(default_factory=dict)
+
+    def peer_gid(self, peer: str, topic: str) -> bytes | None:
+        """The GID of ``peer``'s publisher of ``topic``, if its key was given."""
+        from hil.bus.transport import derived_gid
+
+        key = self.peer_keys.get(peer)
+        return None if key is None else derived_gid(key, topic)
 
 
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
@@ -105,6 +118,15 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="HEX",
         help="derive this node's publisher GIDs from this key (hil up gives one)",
     )
+    for peer, (option, what) in PEER_KEY_OPTIONS.items():
+        parser.add_argument(
+            option,
+            type=gid_key,
+            default=None,
+            metavar="HEX",
+            dest=f"peer_key_{peer}",
+            help=f"{peer}'s --gid-key: take {what} only from its publishers",
+        )
 
 
 def gid_key(text: str) -> bytes:
@@ -153,6 +175,11 @@ def common_from_args(args: argparse.Namespace, role: str) -> NodeConfig:
         seed=args.seed,
         report=args.report,
         gid_key=args.gid_key,
+        peer_keys={
+            peer: key
+            for peer in PEER_KEY_OPTIONS
+            if (key := getattr(args, f"peer_key_{peer}", None)) is not None
+        },
     )
 
 
@@ -240,13 +267,21 @@ class LockstepLink:
     every subscription its samples must reach is visible. `cond` is notified on every
     tick and ack (and by the node, for its own inputs), so one wait covers them all.
 
+    Ticks are taken only from the launcher's clock publisher and acks naming a peer
+    only from that peer's ack publisher, where ``config`` holds their keys (else the
+    first clock publisher heard); the rest is counted in ``ticks_ignored`` and
+    ``acks.forged``.
+
     Args:
         bus: The node's `hil.bus.ZenohTransport`.
         node: The node's name.
         published: The topics it publishes (their subscribers must be ready).
+        config: The node's shared settings (its peers' keys).
     """
 
-    def __init__(self, bus: Any, node: str, published: Sequence[str]) -> None:
+    def __init__(
+        self, bus: Any, node: str, published: Sequence[str], config: NodeConfig | None = None
+    ) -> None:
         from hil.bus.clock import (
             ACK_TOPIC,
             ACK_TYPE,
@@ -255,9 +290,19 @@ class LockstepLink:
             AckBoard,
             decode_clock,
         )
+        from hil.bus.command_gate import PublisherLock
 
+        trusted = {}
+        if config is not None:
+            for peer in config.peer_keys:
+                gid = config.peer_gid(peer, ACK_TOPIC)
+                if gid is not None:
+                    trusted[peer] = gid
+        clock_gid = None if config is None else config.peer_gid("hil_up", CLOCK_TOPIC)
+        self._clock_lock = PublisherLock(clock_gid)
+        self.ticks_ignored = 0
         self.cond = threading.Condition()
-        self.acks = AckBoard()
+        self.acks = AckBoard(trusted)
         self.started = False
         self._bus = bus
         self._node = node
@@ -271,6 +316,13 @@ class LockstepLink:
         bus.subscribe(ACK_TOPIC, ACK_TYPE, self._on_ack)
 
     def _on_clock(self, sample: Any) -> None:
+        att = sample.attachment
+        now = time.monotonic_ns()
+        with self.cond:
+            if att is None or not self._clock_lock.believes(att.gid, now):
+                self.ticks_ignored += 1  # not the launcher: no tick may move us
+                return
+            self._clock_lock.admit(att.gid, now)
         t_ns = self._decode_clock(sample.data)
         with self.cond:
             self._ticks.append(t_ns)
@@ -278,8 +330,13 @@ class LockstepLink:
             self.cond.notify_all()
 
     def _on_ack(self, sample: Any) -> None:
-        self.acks.on_sample_data(sample.data)
+        att = sample.attachment
+        self.acks.on_sample(sample.data, None if att is None else att.gid)
         self.notify()
+
+    def ignored(self) -> dict[str, int]:
+        """For the node's report: clock ticks and acks not taken (wrong publisher)."""
+        return {"ticks_ignored": self.ticks_ignored, "acks_forged": self.acks.forged}
 
     def notify(self) -> None:
         """Wake whoever waits on `cond`."""

@@ -54,7 +54,6 @@ from hil_adapters.common import (
     NodeConfig,
     add_common_arguments,
     common_from_args,
-    gid_key,
     run_cli,
     stop_on_signals,
     wall_ns,
@@ -101,8 +100,6 @@ class BridgeConfig:
         ready_timeout_s: How long to wait for them.
         lockstep: Follow the launcher's ``/clock`` (`hil.bus.clock`) instead of the
             monotonic clock.
-        runner_key: The runner's GID key: only its command publishers are obeyed
-            (None: the first good publisher of each command topic).
     """
 
     node: NodeConfig
@@ -112,7 +109,6 @@ class BridgeConfig:
     wait_for: tuple[str, ...] = ()
     ready_timeout_s: float = 30.0
     lockstep: bool = False
-    runner_key: bytes | None = None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -130,13 +126,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wait-for", default="", metavar="NODE,NODE")
     parser.add_argument("--ready-timeout", type=float, default=30.0, metavar="S")
     parser.add_argument("--lockstep", action="store_true", help="follow the /clock ticks")
-    parser.add_argument(
-        "--runner-key",
-        type=gid_key,
-        default=None,
-        metavar="HEX",
-        help="the runner's --gid-key: obey only its command publishers",
-    )
 
 
 def config_from_args(args: argparse.Namespace) -> BridgeConfig:
@@ -165,7 +154,6 @@ def config_from_args(args: argparse.Namespace) -> BridgeConfig:
         wait_for=tuple(n for n in args.wait_for.split(",") if n),
         ready_timeout_s=args.ready_timeout,
         lockstep=args.lockstep,
-        runner_key=args.runner_key,
     )
 
 
@@ -313,6 +301,7 @@ def _lockstep(
     state_pub: Publisher,
     touch_pub: Publisher,
     resend: ResendLoop,
+    node: NodeConfig,
 ) -> dict[str, Any]:
     """The bridge's part of the lockstep protocol (`hil.bus.clock`), until stopped.
 
@@ -337,7 +326,7 @@ def _lockstep(
     from hil.record import uav_state_message
 
     state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
-    link = LockstepLink(bus, NODE, (topics.UAV_STATE, TOUCHDOWN_TOPIC))
+    link = LockstepLink(bus, NODE, (topics.UAV_STATE, TOUCHDOWN_TOPIC), node)
     flights: dict[int, FlightControl] = {}
     gimbals: dict[int, GimbalCommand] = {}
     last = -1
@@ -400,7 +389,7 @@ def _lockstep(
             end(k, True)
         else:
             link.ack("applied", k, index)
-    return {"published": published, "commands": commands, "report": report}
+    return {"published": published, "commands": commands, "report": report, **link.ignored()}
 
 
 def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
@@ -418,7 +407,6 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
     from hil import topics
     from hil.bus import Sample, ZenohTransport
     from hil.bus.command_gate import CommandGate
-    from hil.bus.transport import derived_gid
     from hil.core.command import (
         CoordinateSystem,
         FlightControl,
@@ -447,8 +435,8 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
     gr_type = topics.TOPIC_TYPES[topics.GIMBAL_ROTATION]
     state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
     command_topics = (topics.FLIGHT_CONTROL, topics.GIMBAL_ROTATION)
-    key = config.runner_key
-    gate = CommandGate({t: derived_gid(key, t) for t in command_topics} if key else {})
+    runner_gids = {t: config.node.peer_gid("jetson_runner", t) for t in command_topics}
+    gate = CommandGate({t: gid for t, gid in runner_gids.items() if gid is not None})
     gate_lock = threading.Lock()
 
     def admit(sample: Sample, command: FlightControl | GimbalCommand, seq: int) -> None:
@@ -495,6 +483,7 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
     hz = config.state_hz
     published = skipped = commands = 0
     report: dict[str, Any] = {}
+    extra: dict[str, Any] = {}  # the lockstep link's counts
     with (
         stop_on_signals(stop) as stopped,
         ZenohTransport(config.node.zenoh, node=NODE, gid_key=config.node.gid_key) as bus,
@@ -504,9 +493,12 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
         bus.subscribe(topics.FLIGHT_CONTROL, fc_type, on_flight)
         bus.subscribe(topics.GIMBAL_ROTATION, gr_type, on_gimbal)
         if config.lockstep:
-            stats = _lockstep(bus, world, scenario, inbox, stopped, state_pub, touch_pub, resend)
+            stats = _lockstep(
+                bus, world, scenario, inbox, stopped, state_pub, touch_pub, resend, config.node
+            )
             report = stats.pop("report")
-            published, commands = stats["published"], stats["commands"]
+            published, commands = stats.pop("published"), stats.pop("commands")
+            extra.update(stats)
         else:
             if config.wait_for:
                 if not bus.wait_for_nodes(config.wait_for, config.ready_timeout_s):
@@ -570,6 +562,7 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
             "bad_commands": inbox.bad,
             **gate.report(),
             **resend.report(),
+            **extra,
             "seed": world.seed,
             "scenario": scenario.name,
         }

@@ -43,7 +43,6 @@ from hil_adapters.common import (
     NodeConfig,
     add_common_arguments,
     common_from_args,
-    gid_key,
     percentiles_ms,
     run_cli,
     stop_on_signals,
@@ -86,8 +85,6 @@ class RunnerConfig:
         lockstep: Take part in the lockstep protocol (`hil.bus.clock`): step on the
             frame the bridge's ``advanced`` ack names, with that frame's state, instead
             of on a 125 ms timer.
-        bridge_key: The bridge's GID key: telemetry is taken only from its state
-            publisher (None: from the first publisher of ``/uav/state`` heard).
     """
 
     node: NodeConfig
@@ -95,7 +92,6 @@ class RunnerConfig:
     policy: str = "baseline"
     geometry: str = "linear"
     lockstep: bool = False
-    bridge_key: bytes | None = None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -105,13 +101,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", default="baseline")
     parser.add_argument("--geometry", choices=("linear", "exact"), default="linear")
     parser.add_argument("--lockstep", action="store_true", help="follow the /clock ticks")
-    parser.add_argument(
-        "--bridge-key",
-        type=gid_key,
-        default=None,
-        metavar="HEX",
-        help="the bridge's --gid-key: take telemetry only from its state publisher",
-    )
 
 
 def config_from_args(args: argparse.Namespace) -> RunnerConfig:
@@ -128,7 +117,6 @@ def config_from_args(args: argparse.Namespace) -> RunnerConfig:
         policy=args.policy,
         geometry=args.geometry,
         lockstep=args.lockstep,
-        bridge_key=args.bridge_key,
     )
 
 
@@ -193,7 +181,6 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
     from hil.bus import LossCounter, Sample, ZenohTransport
     from hil.bus.clock import is_decision_frame
     from hil.bus.command_gate import PublisherLock
-    from hil.bus.transport import derived_gid
     from hil.capture import frame_from_message
     from hil.core.camera import profile_by_name
     from hil.core.controller import Telemetry
@@ -233,10 +220,17 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
 
     def on_frame(sample: Sample) -> None:
         arrival_wall, arrival_mono = wall_ns(), time.monotonic_ns()
+        nonlocal frames_ignored
         att = sample.attachment
         if att is None:
             inputs.bad += 1
             return
+        lock = frame_locks[sample.topic]
+        with inputs.lock:
+            if not lock.believes(att.gid, arrival_mono):
+                frames_ignored += 1  # not the camera: never seen by the pipeline
+                return
+            lock.admit(att.gid, arrival_mono)
         msg = decode(sample.data, sample.typename)
         if link is not None:
             with link.cond:
@@ -281,10 +275,13 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
             inputs.telemetry.append((stamp_ns(msg.header), telemetry))
             inputs.landed = inputs.landed or bool(msg.landed)
 
-    key = config.bridge_key
-    # Without a key: the first state publisher heard (learned again if it falls silent).
-    state_lock = PublisherLock(derived_gid(key, topics.UAV_STATE) if key else None)
-    states_ignored = 0
+    # Without a peer's key: its first publisher heard (learned again after 1 s of silence).
+    state_lock = PublisherLock(config.node.peer_gid("dji_bridge", topics.UAV_STATE))
+    frame_topics = (topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW)
+    frame_locks = {
+        t: PublisherLock(config.node.peer_gid("virtual_camera", t)) for t in frame_topics
+    }
+    states_ignored = frames_ignored = 0
     digest = Digest()
     frames = lost_target = rejected = no_telemetry = silent_steps = 0
     transport_ns: list[int] = []
@@ -346,8 +343,10 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
             }
         )
         if config.lockstep:
-            link = LockstepLink(bus, NODE, (topics.FLIGHT_CONTROL, topics.GIMBAL_ROTATION))
-        for topic in (topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW):
+            link = LockstepLink(
+                bus, NODE, (topics.FLIGHT_CONTROL, topics.GIMBAL_ROTATION), config.node
+            )
+        for topic in frame_topics:
             bus.subscribe(topic, topics.TOPIC_TYPES[topic], on_frame)
         bus.subscribe(topics.UAV_STATE, state_type, on_state)
         k = 0
@@ -437,6 +436,8 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
             "frames_without_telemetry": no_telemetry,
             "camera_silent_steps": silent_steps,
             "states_ignored": states_ignored,
+            "frames_ignored": frames_ignored,
+            **({} if link is None else link.ignored()),
             "frames_lost": lost_frames,
             "transport": percentiles_ms(transport_ns),
             "frame_to_command": percentiles_ms(e2e_ns),

@@ -280,6 +280,7 @@ def _render(config: CameraConfig, stop: threading.Event | None) -> int:
     from hil import topics
     from hil.bus import Attachment, Sample, ZenohTransport
     from hil.bus.clock import is_decision_frame
+    from hil.bus.command_gate import PublisherLock
     from hil.capture import SceneCamera, camera_info_message, frame_message
     from hil.core.camera import profile_by_name
     from hil.core.controller import Telemetry
@@ -300,7 +301,19 @@ def _render(config: CameraConfig, stop: threading.Event | None) -> int:
     slot = _Slot()
     no_telemetry = Telemetry(height_m=0.0, gimbal_pitch_deg=0.0)
 
+    # Only the bridge's state is rendered (its key, or the first publisher heard).
+    state_lock = PublisherLock(config.node.peer_gid("dji_bridge", topics.UAV_STATE))
+    state_guard = threading.Lock()
+    ignored = [0]
+
     def on_state(sample: Sample) -> None:
+        att = sample.attachment
+        now = time.monotonic_ns()
+        with state_guard:
+            if att is None or not state_lock.believes(att.gid, now):
+                ignored[0] += 1  # a state not from the bridge never reaches the image
+                return
+            state_lock.admit(att.gid, now)
         msg = decode(sample.data, state_type)
         if config.lockstep and not is_decision_frame(int(msg.frame_seq)):
             return  # hil land renders only the frames the runner takes
@@ -317,7 +330,7 @@ def _render(config: CameraConfig, stop: threading.Event | None) -> int:
         image_pub = bus.publisher(image_topic, topics.TOPIC_TYPES[image_topic])
         info_pub = bus.publisher(topics.CAMERA_INFO, info_type)
         bus.subscribe(topics.UAV_STATE, state_type, on_state)
-        link = LockstepLink(bus, NODE, (image_topic,)) if config.lockstep else None
+        link = LockstepLink(bus, NODE, (image_topic,), config.node) if config.lockstep else None
         while not stopped.is_set():
             if link is not None:
                 link.poll_ready()
@@ -360,6 +373,8 @@ def _render(config: CameraConfig, stop: threading.Event | None) -> int:
             "frames_published": rendered,
             "states_superseded": slot.superseded,
             "states_stale": stale,
+            "states_ignored": ignored[0],
+            **({} if link is None else link.ignored()),
             "frames_skipped": skipped,
             "topic": image_topic,
             "jpeg_quality": quality,

@@ -118,11 +118,9 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     bud.add_argument("--scenario", help="with --live: the scenario (default linear)")
     bud.add_argument("--seed", type=_seed, help="with --live: the seed")
-    bud.add_argument(
-        "--zenoh-config",
-        metavar="FILE",
-        help="with --live: a Zenoh configuration file (default: $ZENOH_SESSION_CONFIG_URI)",
-    )
+    from hil.bus.config import add_zenoh_config_argument
+
+    add_zenoh_config_argument(bud)  # used with --live
     bud.add_argument("--fps", type=_positive, default=8.0, help="processed frame rate (8)")
     bud.add_argument(
         "--stage-budget",

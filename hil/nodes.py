@@ -20,13 +20,22 @@ from typing import Any
 from hil.argtypes import non_negative_integer, number_above
 from hil.errors import UsageError
 
-__all__ = ["NODES", "adapters_dir", "add_commands", "load_adapter"]
+__all__ = ["NODES", "PEER_KEY_OPTIONS", "adapters_dir", "add_commands", "load_adapter"]
 
 #: ``hil node`` names and the adapter module that runs each.
 NODES: dict[str, str] = {
     "virtual-camera": "virtual_camera",
     "jetson-runner": "jetson_runner",
     "dji-bridge": "dji_bridge",
+}
+
+#: The peers whose GID keys a node can be given (``hil up`` gives each node those of
+#: the peers it takes messages from): peer -> (option, what it takes from that peer).
+PEER_KEY_OPTIONS: dict[str, tuple[str, str]] = {
+    "virtual_camera": ("--camera-key", "camera frames"),
+    "jetson_runner": ("--runner-key", "flight and gimbal commands"),
+    "dji_bridge": ("--bridge-key", "UAV state and lockstep acks"),
+    "hil_up": ("--clock-key", "lockstep clock ticks"),
 }
 
 _PACKAGE = "hil_adapters"

@@ -19,18 +19,31 @@ queryables, liveliness tokens and queries, queries and replies) is allowed for e
 role, and puts are allowed on the way out to anyone: the receiving session decides.
 Anything not allowed is denied: a peer with a valid certificate of another role can
 connect, but its puts on a topic it does not own never reach the subscriber.
+
+A configuration file with its own ``access_control`` replaces these rules; it is
+checked before any session opens (`denied_put`), so rules that would deny a role a
+put on a topic it owns are a one-line error instead of a run whose samples vanish.
+The check follows Zenoh's decision: with ``default_permission`` deny a put is
+allowed only when an ``allow`` rule matches it; with allow, only when no ``deny``
+rule does. A rule matches when a policy joins it to a subject whose
+``cert_common_names`` hold the role (a subject without any matches every role),
+its ``messages`` hold ``put``, its ``flows`` ``ingress`` (no ``flows``: both) and one
+of its ``key_exprs`` includes the topic's key. Subjects narrowed by interface,
+username or link protocol are taken to match, so the check can miss a denial
+there but never reports one that Zenoh would not make.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 from hil import topics
 from hil.bus.certs import ROLES
-from hil.bus.clock import ACK_TOPIC, CLOCK_TOPIC
+from hil.bus.clock import ACK_TOPIC, ACK_TYPE, CLOCK_TOPIC, CLOCK_TYPE
 from hil.bus.keys import LIVELINESS_ADMIN_SPACE
 
-__all__ = ["TOPIC_OWNERS", "TOUCHDOWN_TOPIC", "access_control"]
+__all__ = ["TOPIC_OWNERS", "TOUCHDOWN_TOPIC", "access_control", "denied_put"]
 
 #: The bridge's end-of-run report.
 TOUCHDOWN_TOPIC = "/hil/touchdown"
@@ -119,3 +132,77 @@ def access_control(domain_id: int = 0) -> dict[str, Any]:
         "subjects": subjects,
         "policies": policies,
     }
+
+
+def _matches(rule: Mapping[str, Any], key: str) -> bool:
+    """Whether an ACL rule covers an ingress put on the concrete key ``key``."""
+    import zenoh
+
+    if "put" not in (rule.get("messages") or ()):
+        return False
+    if "ingress" not in (rule.get("flows") or ("ingress",)):
+        return False
+    target = zenoh.KeyExpr(key)
+    for expr in rule.get("key_exprs") or ():
+        try:
+            if zenoh.KeyExpr(str(expr)).includes(target):
+                return True
+        except zenoh.ZError:
+            continue  # Zenoh rejects such a file when it loads it
+    return False
+
+
+def _rules_of(section: Mapping[str, Any], role: str) -> list[Mapping[str, Any]]:
+    """The rules that apply to a session whose certificate names ``role``."""
+    subjects = {
+        str(s.get("id")): s for s in section.get("subjects") or () if isinstance(s, Mapping)
+    }
+    rules = {str(r.get("id")): r for r in section.get("rules") or () if isinstance(r, Mapping)}
+    found: list[Mapping[str, Any]] = []
+    for policy in section.get("policies") or ():
+        if not isinstance(policy, Mapping):
+            continue
+        names = [
+            subjects[str(i)].get("cert_common_names")
+            for i in policy.get("subjects") or ()
+            if str(i) in subjects
+        ]
+        if any(cns is None or role in cns for cns in names):
+            found += [rules[str(i)] for i in policy.get("rules") or () if str(i) in rules]
+    return found
+
+
+def denied_put(section: Mapping[str, Any], domain_id: int = 0) -> tuple[str, str] | None:
+    """The first (role, topic) whose owner's put the ``access_control`` section denies.
+
+    Args:
+        section: A Zenoh ``access_control`` section (a file's, as JSON).
+        domain_id: The ROS domain of the run's key expressions.
+
+    Returns:
+        None when every role may put on every topic it owns (`TOPIC_OWNERS`), or
+        access control is off.
+    """
+    from hil.bus.keys import topic_key
+
+    if not section.get("enabled"):
+        return None
+    default_allow = section.get("default_permission") == "allow"
+    for role, owned in TOPIC_OWNERS.items():
+        rules = _rules_of(section, role)
+        for topic in owned:
+            key = topic_key(topic, _TOPIC_TYPES[topic], domain_id)
+            wanted = "deny" if default_allow else "allow"
+            hit = any(r.get("permission") == wanted and _matches(r, key) for r in rules)
+            if hit == default_allow:
+                return role, topic
+    return None
+
+
+#: The type of every topic a role owns (for its concrete key).
+_TOPIC_TYPES: dict[str, str] = {
+    **topics.TOPIC_TYPES,
+    TOUCHDOWN_TOPIC: "std_msgs/msg/String",
+    ACK_TOPIC: ACK_TYPE,
+    CLOCK_TOPIC: CLOCK_TYPE,
+}

@@ -204,12 +204,27 @@ def decode_ack(data: bytes) -> Ack:
 
 
 class AckBoard:
-    """The acks received so far, and waits on them (thread-safe)."""
+    """The acks received so far, and waits on them (thread-safe).
 
-    def __init__(self) -> None:
+    An ack names its node in its payload, which any peer can write; so for each node
+    whose publisher GID is known (`hil.bus.transport.derived_gid` of the node's key and
+    `ACK_TOPIC`) an ack naming that node from any other publisher is ignored and
+    counted in ``forged``.
+
+    Args:
+        trusted: Node name -> the GID of its ack publisher.
+
+    Attributes:
+        bad: Malformed acks.
+        forged: Acks naming a trusted node from another publisher (or none).
+    """
+
+    def __init__(self, trusted: Mapping[str, bytes] | None = None) -> None:
         self._cond = threading.Condition()
         self._acks: list[Ack] = []
+        self._trusted = dict(trusted or {})
         self.bad = 0
+        self.forged = 0
 
     def put(self, ack: Ack) -> None:
         """Record an ack (on a Zenoh thread)."""
@@ -217,13 +232,23 @@ class AckBoard:
             self._acks.append(ack)
             self._cond.notify_all()
 
-    def on_sample_data(self, data: bytes) -> None:
-        """Decode and record an ack; a malformed one is counted."""
+    def on_sample(self, data: bytes, gid: bytes | None) -> None:
+        """Decode and record an ack; a malformed or forged one is counted.
+
+        Args:
+            data: The sample's CDR bytes.
+            gid: Its publisher's GID (from the attachment; None: no attachment).
+        """
         try:
             ack = decode_ack(data)
         except (ValueError, KeyError, TypeError):
             with self._cond:
                 self.bad += 1
+            return
+        expected = self._trusted.get(ack.node)
+        if expected is not None and gid != expected:
+            with self._cond:
+                self.forged += 1
             return
         self.put(ack)
 

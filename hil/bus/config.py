@@ -193,6 +193,24 @@ def load_config_file(path: str) -> zenoh.Config:
         raise ZenohConfigFileError(path, _zenoh_reason(exc)) from None
 
 
+def _check_access_control(path: str, config: zenoh.Config, domain_id: int) -> None:
+    """A file's own ``access_control`` must let each role put on its own topics.
+
+    Raises:
+        ZenohConfigFileError: It denies a role (`hil.bus.access.denied_put`).
+    """
+    from hil.bus.access import TOPIC_OWNERS, denied_put
+
+    denied = denied_put(json.loads(config.get_json("access_control")), domain_id)
+    if denied is not None:
+        role, topic = denied
+        raise ZenohConfigFileError(
+            path,
+            f"access_control denies the {role} its own topic {topic} "
+            f"(the {role} puts {', '.join(TOPIC_OWNERS[role])})",
+        )
+
+
 def _endpoints(field: str, values: Iterable[str]) -> tuple[str, ...]:
     """Validate a list of endpoints given for ``field``."""
     if isinstance(values, str):
@@ -241,7 +259,9 @@ class ZenohConfig:
         if isinstance(domain, bool) or not isinstance(domain, int) or domain < 0:
             raise BusConfigError("domain_id", domain, "a non-negative integer")
         if self.file is not None:
-            load_config_file(self.file)  # a bad file fails here, before any session
+            loaded = load_config_file(self.file)  # a bad file fails here, before any session
+            if self.secure is not None:
+                _check_access_control(self.file, loaded, self.domain_id)
         if self.secure is not None:
             for field, endpoints in (("listen", self.listen), ("connect", self.connect)):
                 plain = [e for e in endpoints if not e.startswith("tls/")]

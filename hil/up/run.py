@@ -31,6 +31,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from hil.nodes import PEER_KEY_OPTIONS
 from hil.up.errors import UpError
 from hil.up.launch import NODE_NAMES, Launch, NodeLaunch
 from hil.up.lockstep import drive_lockstep
@@ -139,7 +140,13 @@ def run_up(
     # Each node's publisher GIDs follow from a key only the launcher hands out, so
     # the bridge obeys only the runner, the runner trusts only the bridge's state,
     # and only the bridge's touchdown ends the wait.
-    keys = {name: secrets.token_bytes(16) for name in NODE_NAMES}
+    keys = {name: secrets.token_bytes(16) for name in (*NODE_NAMES, _LAUNCHER_NODE)}
+    # Whose messages each node takes (frames, state, commands, clock and acks).
+    trusts = {
+        "virtual_camera": ("dji_bridge", _LAUNCHER_NODE),
+        "jetson_runner": ("virtual_camera", "dji_bridge", _LAUNCHER_NODE),
+        "dji_bridge": ("jetson_runner", _LAUNCHER_NODE),
+    }
     bridge_touchdown = derived_gid(keys["dji_bridge"], _TOUCHDOWN_TOPIC)
     forged: list[int] = []
 
@@ -163,7 +170,7 @@ def run_up(
                 own = replace(own, listen=tls_endpoints(own.listen))
                 own = replace(own, connect=tls_endpoints(own.connect), secure=secure)
             own = replace(own, file=launch.zenoh_config)
-            launcher = ZenohTransport(own, node=_LAUNCHER_NODE)
+            launcher = ZenohTransport(own, node=_LAUNCHER_NODE, gid_key=keys[_LAUNCHER_NODE])
             break
         except SessionError:
             continue
@@ -178,13 +185,17 @@ def run_up(
         recorder.start()
     children: list[Child] = []
     wall0 = time.monotonic()
-    board = AckBoard()
+    board = AckBoard({name: derived_gid(keys[name], ACK_TOPIC) for name in NODE_NAMES})
     ticks = 0
     try:
         launcher.subscribe(_TOUCHDOWN_TOPIC, _TOUCHDOWN_TYPE, on_touchdown)
         if lockstep:
             launcher.subscribe(
-                ACK_TOPIC, ACK_TYPE, lambda sample: board.on_sample_data(sample.data)
+                ACK_TOPIC,
+                ACK_TYPE,
+                lambda sample: board.on_sample(
+                    sample.data, None if sample.attachment is None else sample.attachment.gid
+                ),
             )
             clock_pub = launcher.publisher(CLOCK_TOPIC, CLOCK_TYPE)
         for name, cli_name in NODE_NAMES.items():
@@ -203,12 +214,11 @@ def run_up(
                 cmd += ["--zenoh-config", launch.zenoh_config]
             if launch.secure is not None:
                 cmd += ["--secure", launch.secure]
+            for peer in trusts[name]:
+                cmd += [PEER_KEY_OPTIONS[peer][0], keys[peer].hex()]
             if name == "dji_bridge":
-                cmd += ["--runner-key", keys["jetson_runner"].hex()]
                 cmd += ["--wait-for", "virtual_camera,jetson_runner"]
                 cmd += ["--ready-timeout", repr(launch.ready_timeout_s)]
-            if name == "jetson_runner":
-                cmd += ["--bridge-key", keys["dji_bridge"].hex()]
             if lockstep:
                 cmd += ["--lockstep"]
             cmd += list(node.options)
@@ -301,6 +311,8 @@ def run_up(
     extras["touchdowns_ignored"] = len(forged)
     extras["commands_rejected"] = bridge.get("commands_rejected", {})
     extras["states_ignored"] = int(runner.get("states_ignored", 0))
+    extras["frames_ignored"] = int(runner.get("frames_ignored", 0))
+    extras["acks_forged"] = board.forged
     if lockstep:
         extras["ticks"] = ticks
     return result, extras

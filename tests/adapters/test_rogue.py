@@ -2,10 +2,12 @@
 
 ``hil up`` runs its three node processes over Zenoh on loopback; a peer of our own,
 with its own Zenoh session and random GIDs, joins them and sends what an attacker
-would: full climb at 40 Hz, the land flag, forged touchdown reports and forged
-states that say the aircraft landed. The bridge's gate rejects the commands, the
-runner ignores the states, ``hil up`` ignores the touchdowns, and the run is step for
-step the one ``hil land`` flies (lockstep digest).
+would: full climb at 40 Hz, the land flag, forged touchdown reports, forged states
+that say the aircraft landed, camera images, lockstep clock ticks and acks in the
+nodes' names. The bridge's gate rejects the commands, the runner ignores the states
+and images, the camera the states, every node the ticks, the launcher and the runner
+the acks, ``hil up`` the touchdowns; and the run is step for step the one ``hil
+land`` flies (lockstep digest).
 """
 
 from __future__ import annotations
@@ -15,10 +17,20 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hil import topics
 from hil.bus import SessionError, ZenohConfig, ZenohTransport, free_loopback_port
+from hil.bus.clock import (
+    ACK_TOPIC,
+    ACK_TYPE,
+    CLOCK_TOPIC,
+    CLOCK_TYPE,
+    Ack,
+    clock_message,
+    encode_ack,
+)
 from hil.land import run_landing
 from hil.log.reader import open_log
 from hil.msgs import encode, new
@@ -52,10 +64,15 @@ def _rogue(endpoints: list[str], stop: threading.Event, sent: dict[str, int], se
     fc_type = topics.TOPIC_TYPES[topics.FLIGHT_CONTROL]
     state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
     touch_type = "std_msgs/msg/String"
+    image_type = topics.TOPIC_TYPES[topics.CAMERA_IMAGE]
     with bus:
         fc = bus.publisher(topics.FLIGHT_CONTROL, fc_type)
         state = bus.publisher(topics.UAV_STATE, state_type)
         touch = bus.publisher("/hil/touchdown", touch_type)
+        image = bus.publisher(topics.CAMERA_IMAGE, image_type)
+        clock = bus.publisher(CLOCK_TOPIC, CLOCK_TYPE)
+        ack = bus.publisher(ACK_TOPIC, ACK_TYPE)
+        blank = new(image_type, format="jpeg", data=np.frombuffer(b"\xff\xd8\xff\xd9", np.uint8))
         world = World(load_scenario(str(FIXTURE)))
         forged_state = uav_state_message(world.state, 0, 0)
         forged_state.landed = True
@@ -69,6 +86,12 @@ def _rogue(endpoints: list[str], stop: threading.Event, sent: dict[str, int], se
             if k % 10 == 0:
                 text = json.dumps(report)
                 touch.publish(encode(new(touch_type, data=text), touch_type), time.time_ns())
+            image.publish(encode(blank, image_type), time.time_ns())
+            # A tick far ahead, and acks in the nodes' names that would end the run.
+            clock.publish(clock_message(10**12 + k), time.time_ns())
+            for name, kind in (("dji_bridge", "end"), ("jetson_runner", "step")):
+                forged_ack = Ack(name, kind, tick=k % 200, frame=k, outputs=4, report=report)
+                ack.publish(encode_ack(forged_ack), time.time_ns())
             sent["commands"] = sent.get("commands", 0) + 1
             k += 1
             stop.wait(0.025)
@@ -110,6 +133,13 @@ def test_a_rogue_peer_changes_nothing_and_its_forgeries_are_counted(tmp_path):
     assert sum(rejected.values()) == rejected["publisher"]
     assert extras["states_ignored"] > 0
     assert extras["touchdowns_ignored"] > 0
+    assert extras["frames_ignored"] > 0  # the runner never saw the rogue's images
+    assert extras["acks_forged"] > 0  # nor did the launcher take its acks
+    nodes = extras["nodes"]
+    assert nodes["virtual_camera"]["states_ignored"] > 0  # nor rendered its states
+    for name in NODES:  # no node took its clock ticks
+        assert nodes[name]["ticks_ignored"] > 0, name
+    assert nodes["jetson_runner"]["acks_forged"] > 0  # nor the runner its bridge acks
     # The recording says so too, beside the rogue's messages it carried.
     with open_log(log) as recorded:
         bus = recorded.metadata["hil_bus"]

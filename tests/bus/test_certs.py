@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 import time
 
 import pytest
 
+from hil import topics
 from hil.bus import ZenohConfig, ZenohTransport, free_loopback_port
 from hil.bus.certs import ROLES, check_secure_dir, make_certs
-from hil.bus.errors import BusConfigError, SecureDirError
+from hil.bus.errors import BusConfigError, SecureDirError, ZenohConfigFileError
 from hil.msgs import encode, new
 
 from .cli_helpers import run_hil
@@ -179,3 +181,57 @@ def test_the_rules_name_every_topic_a_node_publishes():
     keys = {k for rule in acl["rules"] for k in rule["key_exprs"]}
     assert "3/dji/flight_control/**" in keys
     assert acl["default_permission"] == "deny"
+
+
+def _acl_file(tmp_path, section) -> str:
+    path = tmp_path / "acl.json5"
+    path.write_text(json.dumps({"access_control": section}))
+    return str(path)
+
+
+def test_a_files_own_access_control_is_checked_against_every_roles_topics(tmp_path, certs):
+    from hil.bus.access import access_control, denied_put
+
+    ours = access_control()
+    assert denied_put(ours) is None
+    secure = check_secure_dir(certs, "runner")
+    ZenohConfig(listen=("tls/127.0.0.1:0",), file=_acl_file(tmp_path, ours), secure=secure)
+    # Without the runner's policy its commands would vanish at every receiver.
+    no_runner = {**ours, "policies": [p for p in ours["policies"] if p["subjects"] != ["runner"]]}
+    assert denied_put(no_runner) == ("runner", topics.FLIGHT_CONTROL)
+    # Default allow: only a deny rule that reaches a topic's owner is a problem.
+    deny_state = {
+        "enabled": True,
+        "default_permission": "allow",
+        "rules": [
+            {
+                "id": "no-state",
+                "messages": ["put"],
+                "flows": ["ingress"],
+                "permission": "deny",
+                "key_exprs": ["0/uav/state/**"],
+            }
+        ],
+        "subjects": [{"id": "everyone"}],
+        "policies": [{"rules": ["no-state"], "subjects": ["everyone"]}],
+    }
+    assert denied_put(deny_state) == ("bridge", "/uav/state")
+    assert denied_put({**deny_state, "enabled": False}) is None
+    with pytest.raises(ZenohConfigFileError, match="denies the bridge its own topic /uav/state"):
+        ZenohConfig(
+            listen=("tls/127.0.0.1:0",), file=_acl_file(tmp_path, deny_state), secure=secure
+        )
+    # Outside secure mode hil adds no rules and checks none.
+    ZenohConfig(file=_acl_file(tmp_path, deny_state))
+
+
+def test_hil_up_refuses_an_acl_that_denies_a_node_in_one_line(tmp_path, certs):
+    from hil.bus.access import access_control
+
+    ours = access_control()
+    no_camera = {**ours, "policies": [p for p in ours["policies"] if p["subjects"] != ["camera"]]}
+    acl = _acl_file(tmp_path, no_camera)
+    proc = run_hil("up", "--scenario", "static", "--secure", str(certs), "--zenoh-config", acl)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count("\n") == 1, proc.stderr
+    assert proc.stderr.startswith(f"error: Zenoh config {acl}: access_control denies the camera")
