@@ -25,7 +25,7 @@ from hil.bus.certs import check_secure_dir
 from hil.bus.config import ZenohConfig, add_zenoh_config_argument, config_file_from_env
 from hil.errors import HilError, UsageError
 from hil.nodes import PEER_KEY_OPTIONS
-from hil.signals import stop_on_signals
+from hil.signals import exit_with_parent, stop_on_signals
 
 __all__ = [
     "TOUCHDOWN_TOPIC",
@@ -117,6 +117,13 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="HEX",
         help="derive this node's publisher GIDs from this key (hil up gives one)",
+    )
+    parser.add_argument(
+        "--exit-with",
+        type=int,
+        default=None,
+        metavar="PID",
+        help="stop when process PID exits (hil up gives its own: no node outlives it)",
     )
     for peer, (option, what) in PEER_KEY_OPTIONS.items():
         parser.add_argument(
@@ -250,7 +257,10 @@ def run_cli(
     add_arguments(parser)
     try:
         args = parser.parse_args(argv)
-        return main(config_from_args(args))
+        config = config_from_args(args)
+        if getattr(args, "exit_with", None) is not None:
+            exit_with_parent(args.exit_with)
+        return main(config)
     except HilError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -227,10 +227,10 @@ def node_commands(
     commands: dict[str, list[str]] = {}
     for name, cli_name in NODE_NAMES.items():
         if name == "jetson_runner" and args.slow_detect_ns:
-            cmd = [sys.executable, "-c", SLOW_RUNNER, repr(args.slow_detect_ns / 1e9)]
+            cmd = [sys.executable, "-P", "-c", SLOW_RUNNER, repr(args.slow_detect_ns / 1e9)]
         else:
-            cmd = [sys.executable, "-m", "hil.cli", "node", cli_name]
-        cmd += ["--scenario", scenario, "--seed", str(seed)]
+            cmd = [sys.executable, "-P", "-m", "hil.cli", "node", cli_name]
+        cmd += ["--scenario", scenario, "--seed", str(seed), "--exit-with", str(os.getpid())]
         cmd += ["--report", str(work / f"{name}.json"), "--listen", listen[name]]
         for other, endpoint in listen.items():
             if other != name:

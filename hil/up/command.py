@@ -49,8 +49,15 @@ def _summary(result: Any, extras: dict[str, Any]) -> str:
         f"{extras.get('frames_not_rendered', 0)} not rendered by the camera",
         f"  transport {latency}",
         f"  digest   {r.digest}",
-        f"  verdict  {'PASS' if passed(r) else 'FAIL'}",
+        f"  verdict  {'PASS' if passed(r, extras) else 'FAIL'}",
     ]
+    for stall in extras.get("stalls") or ():
+        still = ", still silent at the end" if stall.get("ongoing") else ""
+        lines.insert(
+            -1,
+            f"  stall    {stall['node']} ({stall['topic']}) silent {stall['length_s']:.2f} s "
+            f"from {stall['at_s']:.2f} s{still}",
+        )
     rejected = sum((extras.get("commands_rejected") or {}).values())
     ignored = int(extras.get("touchdowns_ignored", 0)) + int(extras.get("states_ignored", 0))
     if rejected or ignored:
@@ -62,12 +69,15 @@ def _summary(result: Any, extras: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def passed(result: LandingResult) -> bool:
-    """The verdict: inside the target, with the controller having decided something.
+def passed(result: LandingResult, extras: dict[str, Any] | None = None) -> bool:
+    """The verdict: inside the target, decided by the controller, no node stalled.
 
-    A landing with 0 frames processed was not flown by the controller under test.
+    A landing with 0 frames processed was not flown by the controller under test; a
+    landing during which a node stalled (`hil.up.supervisor.StallWatch`) was not the
+    loop under test either, whatever it gave.
     """
-    return result.inside_target and result.frames_processed > 0
+    stalled = bool((extras or {}).get("stalls"))
+    return result.inside_target and result.frames_processed > 0 and not stalled
 
 
 def cmd_up(args: argparse.Namespace) -> int:
@@ -122,4 +132,4 @@ def cmd_up(args: argparse.Namespace) -> int:
         print(json.dumps(out, sort_keys=True))
     else:
         print(_summary(result, extras))
-    return 0 if passed(result) else 1
+    return 0 if passed(result, extras) else 1

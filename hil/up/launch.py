@@ -15,6 +15,7 @@ A launch file (TOML, every key optional)::
     state_hz = 30                     # bridge: state rate
     command_timeout_s = 0.5           # bridge: hover after this
     resend_hz = 10                    # bridge: resend of the last command (5-25, 0 off)
+    stall_s = 0.5                     # any node: its heartbeat's longest silence (live runs)
     # virtual_camera: jpeg_quality (0 raw, 1-100 JPEG), source ("render" | "log:PATH" |
     #   "video:PATH", paths as given, relative to the working directory), rate (playback)
     # jetson_runner: fps (8), policy ("baseline"), geometry ("linear" | "exact")
@@ -80,11 +81,13 @@ class NodeLaunch:
         listen: Its listen endpoints (empty: a free loopback port).
         connect: Extra endpoints to connect to.
         options: Extra command-line options, in order.
+        stall_s: The node's stall limit (None: `hil.up.supervisor.STALL_LIMITS_S`).
     """
 
     listen: tuple[str, ...] = ()
     connect: tuple[str, ...] = ()
     options: tuple[str, ...] = ()
+    stall_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -114,6 +117,17 @@ class Launch:
     zenoh_config: str | None = None
     connect: tuple[str, ...] = ()
     secure: str | None = None
+
+    @property
+    def stall_limits_s(self) -> dict[str, float]:
+        """Each node's stall limit: its ``stall_s``, else the default."""
+        from hil.up.supervisor import STALL_LIMITS_S
+
+        limits = dict(STALL_LIMITS_S)
+        for name, node in self.nodes.items():
+            if node.stall_s is not None:
+                limits[name] = node.stall_s
+        return limits
 
 
 def _endpoints(value: Any) -> tuple[str, ...]:
@@ -155,7 +169,7 @@ def _node(source: str, nodes: dict[str, Any], name: str) -> NodeLaunch:
     where = f"nodes.{name}"
     table = sub_table(source, nodes, name, LaunchError, section=where)
     allowed = _NODE_OPTIONS[name]
-    fields = {"listen": _endpoints, "connect": _endpoints} | {
+    fields = {"listen": _endpoints, "connect": _endpoints, "stall_s": _positive} | {
         key: _OPTION_CHECKS[kind] for key, (_, kind) in allowed.items()
     }
     known = "one of the keys " + ", ".join(fields)
@@ -169,7 +183,9 @@ def _node(source: str, nodes: dict[str, Any], name: str) -> NodeLaunch:
             # Through float, as ever: an int past 2**53 is shown rounded.
             shown = value if kind is str else str(int(float(value))) if kind is int else repr(value)
             options += [option, shown]
-    return NodeLaunch(values.get("listen", ()), values.get("connect", ()), tuple(options))
+    return NodeLaunch(
+        values.get("listen", ()), values.get("connect", ()), tuple(options), values.get("stall_s")
+    )
 
 
 def parse_launch(text: str, source: str = "<string>") -> Launch:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import secrets
 import signal
 import subprocess
@@ -27,6 +28,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -35,13 +37,27 @@ from hil.nodes import PEER_KEY_OPTIONS
 from hil.up.errors import UpError
 from hil.up.launch import NODE_NAMES, Launch, NodeLaunch
 from hil.up.lockstep import drive_lockstep
-from hil.up.supervisor import Child, check_alive, read_report, stop_children, wait_ready
+from hil.up.supervisor import (
+    HEARTBEATS,
+    Child,
+    Stall,
+    StallWatch,
+    check_alive,
+    read_report,
+    stop_children,
+    wait_ready,
+)
 
 __all__ = ["run_up", "transport_lost"]
 
 _TOUCHDOWN_TOPIC = "/hil/touchdown"
 _TOUCHDOWN_TYPE = "std_msgs/msg/String"
 _LAUNCHER_NODE = "hil_up"
+
+
+def _beat(watch: StallWatch, node: str) -> Callable[[Any], None]:
+    """A subscriber callback that records a heartbeat of ``node``."""
+    return lambda sample: watch.beat(node)
 
 
 def transport_lost(runner: dict[str, Any], camera: dict[str, Any]) -> int:
@@ -95,6 +111,7 @@ def run_up(
         UpError: A node failed to start, died or did not become ready.
         ScenarioError: The scenario does not load.
     """
+    from hil import topics
     from hil.bus import SessionError, ZenohConfig, ZenohTransport, free_loopback_port
     from hil.bus.certs import check_secure_dir
     from hil.bus.clock import ACK_TOPIC, ACK_TYPE, CLOCK_TOPIC, CLOCK_TYPE, AckBoard
@@ -184,6 +201,7 @@ def run_up(
         recorder = LiveRecorder(record, launcher, metadata={"launcher": "hil up"})
         recorder.start()
     children: list[Child] = []
+    stalls: list[Stall] = []
     wall0 = time.monotonic()
     board = AckBoard({name: derived_gid(keys[name], ACK_TOPIC) for name in NODE_NAMES})
     ticks = 0
@@ -203,7 +221,9 @@ def run_up(
                 continue
             node = launch.nodes.get(name, NodeLaunch())
             others = [ep for other, eps in listen.items() if other != name for ep in eps]
-            cmd = [python, "-m", "hil.cli", "node", cli_name, "--scenario", scenario.source]
+            # -P: a hil/ folder in the working directory must not shadow the package.
+            cmd = [python, "-P", "-m", "hil.cli", "node", cli_name, "--scenario", scenario.source]
+            cmd += ["--exit-with", str(os.getpid())]
             cmd += ["--seed", str(seed), "--report", str(work_dir / f"{name}.json")]
             cmd += ["--gid-key", keys[name].hex()]
             for ep in listen[name]:
@@ -240,10 +260,18 @@ def run_up(
             )
         else:
             deadline = wall0 + timeout_s
-            while not touched.wait(0.2):
+            watch = StallWatch(launch.stall_limits_s)
+            for name, topic in HEARTBEATS.items():
+                if name in started:
+                    launcher.subscribe(topic, topics.TOPIC_TYPES[topic], _beat(watch, name))
+            while not touched.wait(0.1):
                 check_alive(children)
+                for stall in watch.check():
+                    print(f"hil up: stall: {stall.describe()}", file=sys.stderr, flush=True)
                 if time.monotonic() >= deadline:
                     break
+            # After the touchdown the runner stops deciding: its silence is no stall.
+            stalls = watch.finish()
     finally:
         stop_children(children, launch.grace_s)
         if recorder is not None:
@@ -257,6 +285,14 @@ def run_up(
                     "commands_accepted": str(gate.get("commands_accepted", "")),
                     "states_ignored": str(runner_report.get("states_ignored", "")),
                     "touchdowns_ignored": str(len(forged)),
+                },
+            )
+            # A stalled node is marked in the log, beside the traffic it left out.
+            recorder.add_metadata(
+                "hil_supervision",
+                {
+                    "stalls": json.dumps([stall.to_json() for stall in stalls]),
+                    "stall_limits_s": json.dumps(launch.stall_limits_s),
                 },
             )
             recorder.close()
@@ -313,6 +349,7 @@ def run_up(
     extras["states_ignored"] = int(runner.get("states_ignored", 0))
     extras["frames_ignored"] = int(runner.get("frames_ignored", 0))
     extras["acks_forged"] = board.forged
+    extras["stalls"] = [stall.to_json() for stall in stalls]
     if lockstep:
         extras["ticks"] = ticks
     return result, extras

@@ -3,13 +3,21 @@
 Every node runs in its own process group (session); `stop_children` sends SIGTERM
 to each group and SIGKILL after a grace period, and `sigterm_as_interrupt` turns the
 launcher's own SIGTERM into ``KeyboardInterrupt`` so that the stop in a ``finally``
-always runs: Ctrl-C or SIGTERM of ``hil up`` leaves no orphan.
+always runs: Ctrl-C or SIGTERM of ``hil up`` leaves no orphan. A launcher that dies
+without running it (SIGKILL, a crash) takes its nodes along: each is started with
+``--exit-with`` the launcher's PID (`hil.signals.exit_with_parent`).
+
+While a live run flies, `StallWatch` listens to each node's heartbeat: the stream
+it publishes steadily (`HEARTBEATS`). A heartbeat silent for longer than the node's
+stall limit (`STALL_LIMITS_S`) is a `Stall`: the run fails with it in the summary,
+the JSON and the recording, whatever the landing gave.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import signal
 import subprocess
@@ -25,7 +33,11 @@ from typing import Any
 from hil.up.errors import UpError
 
 __all__ = [
+    "HEARTBEATS",
+    "STALL_LIMITS_S",
     "Child",
+    "Stall",
+    "StallWatch",
     "check_alive",
     "read_report",
     "sigterm_as_interrupt",
@@ -132,3 +144,125 @@ def wait_ready(launcher: Any, children: list[Child], timeout_s: float) -> None:
             missing = ", ".join(sorted(wanted - seen))
             raise UpError(f"hil up: nodes not ready after {timeout_s:g} s: {missing}")
         time.sleep(0.05)
+
+
+#: Per node, the topic it publishes steadily while it works (its heartbeat): the
+#: bridge's 30 Hz state, the camera's 30 Hz camera info (beside each image, and
+#: small), the runner's 8 Hz flight command (also while it hovers without frames).
+HEARTBEATS: dict[str, str] = {
+    "dji_bridge": "/uav/state",
+    "virtual_camera": "/camera/camera_info",
+    "jetson_runner": "/dji/flight_control",
+}
+
+#: Per node, the longest silence of its heartbeat that is not a stall. 0.5 s: the
+#: bridge's command timeout (a runner silent that long makes the aircraft hover),
+#: 15 camera frames, 15 states; 4 decision periods of the 125 ms budget.
+STALL_LIMITS_S: dict[str, float] = {
+    "dji_bridge": 0.5,
+    "virtual_camera": 0.5,
+    "jetson_runner": 0.5,
+}
+
+
+@dataclass(frozen=True)
+class Stall:
+    """A node's heartbeat silent past its limit.
+
+    Attributes:
+        node: The node.
+        topic: Its heartbeat topic.
+        at_s: When the silence began, in seconds since the watch started.
+        length_s: How long it lasted (until the next heartbeat, or the end).
+        ongoing: The node had not been heard again when the watch ended.
+    """
+
+    node: str
+    topic: str
+    at_s: float
+    length_s: float
+    ongoing: bool = False
+
+    def to_json(self) -> dict[str, Any]:
+        """The stall as a JSON object (rounded to the millisecond)."""
+        return {
+            "node": self.node,
+            "topic": self.topic,
+            "at_s": round(self.at_s, 3),
+            "length_s": round(self.length_s, 3),
+            "ongoing": self.ongoing,
+        }
+
+    def describe(self) -> str:
+        """One line: who, when, how long."""
+        still = ", still silent at the end" if self.ongoing else ""
+        return f"{self.node} silent {self.length_s:.2f} s from {self.at_s:.2f} s{still}"
+
+
+class StallWatch:
+    """Which nodes' heartbeats fell silent past their limit (thread-safe).
+
+    `beat` is called from the bus on each heartbeat; a node is watched from its first
+    one. `check` (from the launcher's loop) reports a silence as soon as it passes
+    the limit; `finish` closes the watch and returns every stall, with its length.
+
+    Args:
+        limits_s: Node -> stall limit in seconds (`STALL_LIMITS_S`).
+        clock: Monotonic seconds (a test's clock).
+    """
+
+    def __init__(
+        self,
+        limits_s: dict[str, float] | None = None,
+        clock: Any = time.monotonic,
+    ) -> None:
+        self._limits = dict(STALL_LIMITS_S if limits_s is None else limits_s)
+        self._clock = clock
+        self._lock = threading.Lock()
+        self._t0 = clock()
+        self._last: dict[str, float] = {}
+        self._stalls: list[Stall] = []
+        self._open: dict[str, float] = {}  # node -> start of a silence already reported
+        self._finished: list[Stall] | None = None
+
+    def beat(self, node: str, now: float | None = None) -> None:
+        """Record a heartbeat of ``node``."""
+        t = self._clock() if now is None else now
+        with self._lock:
+            if self._finished is not None:
+                return
+            last = self._last.get(node)
+            if last is not None and t - last > self._limits.get(node, math.inf):
+                self._open.pop(node, None)
+                self._stalls.append(
+                    Stall(node, HEARTBEATS.get(node, ""), last - self._t0, t - last)
+                )
+            self._last[node] = t
+
+    def check(self, now: float | None = None) -> list[Stall]:
+        """The silences past their limit now, not yet ended (each reported once)."""
+        t = self._clock() if now is None else now
+        new: list[Stall] = []
+        with self._lock:
+            for node, last in self._last.items():
+                if t - last > self._limits.get(node, math.inf) and node not in self._open:
+                    self._open[node] = last
+                    new.append(
+                        Stall(node, HEARTBEATS.get(node, ""), last - self._t0, t - last, True)
+                    )
+        return new
+
+    def finish(self, now: float | None = None) -> list[Stall]:
+        """Stop watching; every stall, in order of its start (ongoing ones to ``now``)."""
+        t = self._clock() if now is None else now
+        with self._lock:
+            if self._finished is not None:
+                return list(self._finished)
+            stalls = list(self._stalls)
+            for node, last in self._last.items():
+                if t - last > self._limits.get(node, math.inf):
+                    stalls.append(
+                        Stall(node, HEARTBEATS.get(node, ""), last - self._t0, t - last, True)
+                    )
+            self._finished = sorted(stalls, key=lambda s: (s.at_s, s.node))
+        return list(self._finished)
