@@ -53,6 +53,10 @@ class _BagReader(LogReader):
     def _payload(self, raw: bytes, typename: str) -> bytes:
         return raw
 
+    def _storage_connections(self, conns: list[Any]) -> list[Any]:
+        """The connections to hand rosbags' ``messages`` for ``conns`` (the same here)."""
+        return conns
+
     def messages(
         self,
         topics: Collection[str] | None = None,
@@ -67,11 +71,16 @@ class _BagReader(LogReader):
         if not conns:
             return
         index = 0
-        iterator = self._reader.messages(connections=conns, start=start_ns, stop=end_ns)
+        iterator = self._reader.messages(
+            connections=self._storage_connections(conns), start=start_ns, stop=end_ns
+        )
+        seen = dict.fromkeys(wanted, 0)
         while True:
             try:
                 conn, timestamp, raw = next(iterator)
             except StopIteration:
+                if start_ns is None and end_ns is None:
+                    self._check_counts(seen)
                 return
             except Exception as exc:  # rosbags' readers fail in many ways on damage
                 self._problem(
@@ -82,6 +91,7 @@ class _BagReader(LogReader):
                 )
                 return
             index += 1
+            seen[conn.topic] = seen.get(conn.topic, 0) + 1
             try:
                 data = self._payload(raw, conn.msgtype)
             except Exception as exc:  # untrusted bytes: any conversion failure
@@ -100,6 +110,17 @@ class _BagReader(LogReader):
             checked = self._validated(message, ("decode", index))
             if checked is not None:
                 yield checked
+
+    def _check_counts(self, seen: dict[str, int]) -> None:
+        """After a whole read: a topic short of its counted messages is a problem."""
+        for topic, got in sorted(seen.items()):
+            counted = self.message_counts.get(topic, 0)
+            if got < counted:
+                detail = f"the bag counts {counted} messages, {got} could be read"
+                self._problem(
+                    LogProblem("missing", detail, topic, None, None, counted - got),
+                    ("missing", topic),
+                )
 
     def close(self) -> None:
         """Close the bag."""
@@ -160,3 +181,21 @@ class Rosbag2Reader(_BagReader):
         except BaseException:
             reader.close()
             raise
+
+    def _storage_connections(self, conns: list[Any]) -> list[Any]:
+        """The storage files' own connections of the topics and types of ``conns``.
+
+        rosbags pairs a ``metadata.yaml`` connection with a storage connection only
+        when their QoS text is equal too; a bag whose ``metadata.yaml`` QoS differs
+        from its ``.db3`` (rosbag2 rewrites infinite durations when it writes the
+        YAML; ros2/rosbag2's own ``talker`` test bag) would read as 0 messages.
+        Asking for the storage's own connections, matched on topic and type, reads
+        every message the file holds; the QoS is never used for decoding.
+        """
+        storages = getattr(getattr(self._reader, "storage", None), "storages", None)
+        if not storages:
+            return conns
+        wanted = {(c.topic, c.msgtype) for c in conns}
+        return [
+            x for storage in storages for x in storage.connections if (x.topic, x.msgtype) in wanted
+        ]

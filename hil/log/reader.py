@@ -51,6 +51,7 @@ PROBLEM_KINDS: tuple[str, ...] = (
     "undecodable",  # a message whose bytes do not decode as its type
     "bad-payload",  # a message that decodes but whose content is unusable (image bytes)
     "unreadable",  # a bag reader failed part way
+    "missing",  # fewer messages of a topic came back than its index or metadata counts
 )
 
 
