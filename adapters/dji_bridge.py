@@ -563,6 +563,7 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
             **gate.report(),
             **resend.report(),
             **extra,
+            "published": bus.sent(),
             "seed": world.seed,
             "scenario": scenario.name,
         }

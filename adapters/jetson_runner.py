@@ -437,6 +437,7 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
             "camera_silent_steps": silent_steps,
             "states_ignored": states_ignored,
             "frames_ignored": frames_ignored,
+            "published": bus.sent(),
             **({} if link is None else link.ignored()),
             "frames_lost": lost_frames,
             "transport": percentiles_ms(transport_ns),

@@ -374,6 +374,7 @@ def _render(config: CameraConfig, stop: threading.Event | None) -> int:
             "states_superseded": slot.superseded,
             "states_stale": stale,
             "states_ignored": ignored[0],
+            "published": bus.sent(),
             **({} if link is None else link.ignored()),
             "frames_skipped": skipped,
             "topic": image_topic,
@@ -691,6 +692,7 @@ def _play(config: CameraConfig, stop: threading.Event | None) -> int:
             "topic": source.image_topic,
             "jpeg_quality": quality,
             "max_lag_ms": max_lag_ns / 1e6,
+            "published": bus.sent(),
             **source.report(),
         },
     )

@@ -65,6 +65,7 @@ __all__ = [
     "SkippedSummary",
     "TopicSummary",
     "key_expressions",
+    "missed_at_end",
 ]
 
 _LOG = logging.getLogger(__name__)
@@ -362,13 +363,7 @@ class LiveRecorder:
         Returns:
             The summary.
         """
-        deadline = time.monotonic() + drain_s
-        while drain_s > 0 and time.monotonic() < deadline:
-            with self._lock:  # a callback in flight finishes first
-                quiet = time.monotonic() - self._last_sample_mono
-            if quiet >= DRAIN_QUIET_S:
-                break
-            time.sleep(min(DRAIN_QUIET_S / 4, max(0.0, deadline - time.monotonic())))
+        self.drain(drain_s)
         for sub in self._subs:
             # A ZError means the session went first and took the subscriber along.
             with contextlib.suppress(zenoh.ZError):
@@ -383,6 +378,19 @@ class LiveRecorder:
                 if self._open:
                     self._writer.close()
         return self.summary()
+
+    def drain(self, max_s: float) -> None:
+        """Keep taking samples until none has come for `DRAIN_QUIET_S`, at most ``max_s``.
+
+        What is already on its way when the publishers stop is written, not cut off.
+        """
+        deadline = time.monotonic() + max_s
+        while max_s > 0 and time.monotonic() < deadline:
+            with self._lock:  # a callback in flight finishes first
+                quiet = time.monotonic() - self._last_sample_mono
+            if quiet >= DRAIN_QUIET_S:
+                break
+            time.sleep(min(DRAIN_QUIET_S / 4, max(0.0, deadline - time.monotonic())))
 
     def add_metadata(self, name: str, mapping: Mapping[str, str]) -> None:
         """Write one more metadata record (e.g. what the run refused) before `close`.
@@ -539,3 +547,36 @@ class LiveRecorder:
                 not_rmw=self._not_rmw,
                 stopped_by=self.stopped_by,
             )
+
+
+def missed_at_end(
+    summary: RecordSummary, sent: Iterable[Mapping[str, Any]], *, every_topic: bool = True
+) -> dict[str, int]:
+    """Messages the publishers sent that never reached the recording, per topic.
+
+    A sequence gap shows a loss only when a later message arrives, so what a
+    publisher sent after the last message the recorder heard (lost in flight as
+    its session closed, or still queued when the recording stopped) shows only
+    against the publisher's own count: its last sequence number against the
+    recording's last sequence number from that publisher.
+
+    Args:
+        summary: The recording's summary.
+        sent: The publishers' reports (`hil.bus.transport.Publisher.sent_report`:
+            ``topic``, ``gid`` as hex, ``last_seq``), e.g. from the nodes' reports.
+        every_topic: The recording took every topic (no filter), so a topic it never
+            heard at all counts whole; else only topics it heard are checked.
+
+    Returns:
+        Topic -> messages missed at the end (only topics with some missed).
+    """
+    heard = {(t.topic, p.gid.hex()): p.last_seq for t in summary.topics for p in t.publishers}
+    covered = {t.topic for t in summary.topics}
+    missed: dict[str, int] = {}
+    for report in sent:
+        topic, gid = str(report.get("topic")), str(report.get("gid"))
+        last = int(report.get("last_seq") or 0)
+        got = heard.get((topic, gid), 0)
+        if last > got and (every_topic or topic in covered):
+            missed[topic] = missed.get(topic, 0) + last - got
+    return missed

@@ -121,6 +121,9 @@ class Publisher(ABC):
         typename: The message type.
         key: The rmw_zenoh key expression.
         gid: The 16-byte publisher GID put in every attachment.
+        sent: Messages sent (by `publish` and `put`).
+        last_seq: The highest sequence number sent (0: none), so that a receiver's
+            count can be checked for what never reached it at the end.
     """
 
     def __init__(self, topic: str, typename: str, key: str, gid: bytes) -> None:
@@ -128,6 +131,8 @@ class Publisher(ABC):
         self.typename = typename
         self.key = key
         self.gid = gid
+        self.sent = 0
+        self.last_seq = 0
         self._seq = 1
         self._closed = False
         self._lock = threading.Lock()
@@ -160,6 +165,7 @@ class Publisher(ABC):
             self._check_open()
             self._seq += 1
         self._send(bytes(cdr), attachment)
+        self._count(attachment)
         return attachment
 
     def put(self, cdr: bytes, attachment: Attachment) -> None:
@@ -178,6 +184,21 @@ class Publisher(ABC):
         with self._lock:
             self._check_open()
         self._send(bytes(cdr), attachment)
+        self._count(attachment)
+
+    def _count(self, attachment: Attachment) -> None:
+        with self._lock:
+            self.sent += 1
+            self.last_seq = max(self.last_seq, attachment.seq)
+
+    def sent_report(self) -> dict[str, object]:
+        """What it sent, for a node's report: topic, GID (hex), count, last sequence."""
+        return {
+            "topic": self.topic,
+            "gid": self.gid.hex(),
+            "sent": self.sent,
+            "last_seq": self.last_seq,
+        }
 
     def skip(self, count: int = 1) -> None:
         """Advance the sequence counter without sending, as if ``count`` samples were lost."""

@@ -178,6 +178,7 @@ class ZenohTransport:
         self._gids = GidSource(gid_seed, gid_key)
         self._lock = threading.Lock()
         self._entities: list[Publisher | Subscription] = []
+        self._made: list[Publisher] = []  # every publisher, for `sent`
         self._next_eid = 1
         self._closed = False
         try:
@@ -243,7 +244,18 @@ class ZenohTransport:
             token = self._token("MP", topic, typename, eid)
             pub = _ZenohPublisher(self, topic, typename, key, self._gids.next(topic), zpub, token)
             self._entities.append(pub)
+            self._made.append(pub)
         return pub
+
+    def sent(self) -> list[dict[str, object]]:
+        """Every publisher this transport made, open or closed, with what it sent.
+
+        For a node's report: a recorder's count per publisher GID can then be checked
+        against it, so that messages that never reached the recorder at the end of a
+        run (no later sequence number shows a gap) are counted too.
+        """
+        with self._lock:
+            return [pub.sent_report() for pub in self._made]
 
     def subscribe(self, topic: str, typename: str | None, callback: SampleCallback) -> Subscription:
         """Declare a subscriber on ``topic`` for ``typename`` (None: any type).

@@ -53,6 +53,8 @@ __all__ = ["run_up", "transport_lost"]
 _TOUCHDOWN_TOPIC = "/hil/touchdown"
 _TOUCHDOWN_TYPE = "std_msgs/msg/String"
 _LAUNCHER_NODE = "hil_up"
+#: How long ``hil up --record`` waits, after the nodes stop, for samples on their way.
+RECORD_DRAIN_S = 2.0
 
 
 def _beat(watch: StallWatch, node: str) -> Callable[[Any], None]:
@@ -196,12 +198,13 @@ def run_up(
     launcher_ep = f"{scheme}/127.0.0.1:{port}"
     recorder = None
     if record is not None:
-        from hil.bus.record import LiveRecorder
+        from hil.bus.record import LiveRecorder, missed_at_end
 
         recorder = LiveRecorder(record, launcher, metadata={"launcher": "hil up"})
         recorder.start()
     children: list[Child] = []
     stalls: list[Stall] = []
+    recording: dict[str, Any] | None = None
     wall0 = time.monotonic()
     board = AckBoard({name: derived_gid(keys[name], ACK_TOPIC) for name in NODE_NAMES})
     ticks = 0
@@ -275,6 +278,10 @@ def run_up(
     finally:
         stop_children(children, launch.grace_s)
         if recorder is not None:
+            # The nodes have stopped: what is on its way is written first.
+            recorder.drain(RECORD_DRAIN_S)
+        ignored_touchdowns = len(forged)  # one count for the log and the JSON
+        if recorder is not None:
             # What the bus refused goes into the log beside what it carried.
             gate = read_report(work_dir / "dji_bridge.json")
             runner_report = read_report(work_dir / "jetson_runner.json")
@@ -284,7 +291,7 @@ def run_up(
                     "commands_rejected": json.dumps(gate.get("commands_rejected", {})),
                     "commands_accepted": str(gate.get("commands_accepted", "")),
                     "states_ignored": str(runner_report.get("states_ignored", "")),
-                    "touchdowns_ignored": str(len(forged)),
+                    "touchdowns_ignored": str(ignored_touchdowns),
                 },
             )
             # A stalled node is marked in the log, beside the traffic it left out.
@@ -294,6 +301,19 @@ def run_up(
                     "stalls": json.dumps([stall.to_json() for stall in stalls]),
                     "stall_limits_s": json.dumps(launch.stall_limits_s),
                 },
+            )
+            # What never came is counted against what each publisher says it sent.
+            sent = [
+                entry
+                for name in NODE_NAMES
+                for entry in read_report(work_dir / f"{name}.json").get("published", [])
+                if isinstance(entry, dict)
+            ]
+            so_far = recorder.summary()
+            missed = missed_at_end(so_far, [*sent, *launcher.sent()])
+            recording = {"messages": so_far.messages, "lost": so_far.lost, "missed_at_end": missed}
+            recorder.add_metadata(
+                "hil_recording", {key: json.dumps(value) for key, value in recording.items()}
             )
             recorder.close()
         launcher.close()
@@ -344,12 +364,14 @@ def run_up(
         "frame_to_command": runner.get("frame_to_command", {}),
         "nodes": reports,
     }
-    extras["touchdowns_ignored"] = len(forged)
+    extras["touchdowns_ignored"] = ignored_touchdowns
     extras["commands_rejected"] = bridge.get("commands_rejected", {})
     extras["states_ignored"] = int(runner.get("states_ignored", 0))
     extras["frames_ignored"] = int(runner.get("frames_ignored", 0))
     extras["acks_forged"] = board.forged
     extras["stalls"] = [stall.to_json() for stall in stalls]
+    if recording is not None:
+        extras["recording"] = recording
     if lockstep:
         extras["ticks"] = ticks
     return result, extras

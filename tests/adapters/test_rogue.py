@@ -143,6 +143,10 @@ def test_a_rogue_peer_changes_nothing_and_its_forgeries_are_counted(tmp_path):
     # The recording says so too, beside the rogue's messages it carried.
     with open_log(log) as recorded:
         bus = recorded.metadata["hil_bus"]
+        recording = recorded.metadata["hil_recording"]
+    # What the nodes sent and the log lacks at its end is counted, in JSON and log alike.
+    assert json.loads(recording["missed_at_end"]) == extras["recording"]["missed_at_end"]
+    assert json.loads(recording["messages"]) == extras["recording"]["messages"] > 0
     assert json.loads(bus["commands_rejected"]) == rejected
     assert int(bus["states_ignored"]) == extras["states_ignored"]
     assert int(bus["touchdowns_ignored"]) == extras["touchdowns_ignored"]
