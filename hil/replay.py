@@ -493,7 +493,16 @@ def write_replay(
 
     if Path(out_path).exists() and Path(out_path).resolve() == Path(log_path).resolve():
         raise ReplayError(f"--out {out_path} is the log being replayed; choose another path")
-    with McapWriter(out_path, overwrite=overwrite, metadata={"replay_of": str(log_path)}) as writer:
+    meta = {"replay_of": str(log_path)}
+    # Written from a log as fast as it reads: chunks by size alone, no fsync.
+    with McapWriter(
+        out_path,
+        overwrite=overwrite,
+        metadata=meta,
+        chunk_log_s=None,
+        chunk_wall_s=None,
+        fsync=False,
+    ) as writer:
         with open_log(log_path, strict=bool(kwargs.get("strict", False))) as reader:
             for msg in reader.messages():
                 writer.write_message(

@@ -51,7 +51,9 @@ def add_commands(sub: Any) -> None:
     log = sub.add_parser("log", help="log maintenance")
     log_sub = log.add_subparsers(dest="log_command", required=True, parser_class=type(log))
     rec = log_sub.add_parser(
-        "recover", help="salvage a truncated or damaged MCAP (exit 0 all, 3 some lost, 1 none)"
+        "recover",
+        help="salvage a truncated or damaged MCAP "
+        "(exit 0 nothing lost, 3 some lost or the file was cut, 1 nothing readable)",
     )
     rec.add_argument("input", metavar="IN", help="the damaged MCAP file")
     rec.add_argument("output", metavar="OUT", help="the MCAP file to write")
@@ -131,10 +133,5 @@ def _cmd_recover(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(report.to_json(), sort_keys=True))
     else:
-        lost = str(report.lost) if report.exact else f"at least {report.lost}"
-        print(
-            f"recovered {report.saved} messages into {args.output}; lost {lost}"
-            f" ({report.damaged_chunks} damaged chunks"
-            f"{', input truncated' if report.truncated else ''})"
-        )
+        print(report.describe(args.output))
     return report.exit_code

@@ -157,7 +157,8 @@ def _readable(reader: LogReader) -> dict[str, str]:
 
 
 def _to_mcap(reader: LogReader, dst: Path) -> int:
-    with McapWriter(dst) as writer:
+    # A conversion, not a recording: chunks by size alone, no fsync (see McapWriter).
+    with McapWriter(dst, chunk_log_s=None, chunk_wall_s=None, fsync=False) as writer:
         for name, mapping in reader.metadata.items():
             writer.write_metadata(name, mapping)
         channels = {t: writer.add_channel(t, ty) for t, ty in sorted(_readable(reader).items())}

@@ -6,7 +6,16 @@ first damage), so that:
 * a truncated file (recorder killed) reads up to its last whole record;
 * a chunk whose CRC does not match, or that does not decompress, is recorded as
   damaged, and the chunks around it still read;
-* the message index records after a damaged chunk say how many messages it held.
+* the message index records after a damaged chunk say how many messages it held;
+* a file cut inside a chunk says how many whole messages the chunk's readable
+  part held (a zstd or lz4 stream decompresses up to the cut), a lower bound of
+  what the cut lost;
+* with ``salvage=True`` (`hil.log.recover`), a damaged magic or header, or any
+  record that cannot be one (an unknown opcode, a length past the end of the file),
+  does not end the scan: it searches forward for the next chunk record (opcode
+  0x06 whose fields add up to its length, whose body decompresses and whose CRC
+  matches) or metadata record (0x0c whose name and entries add up to its length
+  and read) and goes on from there, counting the bytes it skipped.
 
 `scan_mcap` reads every top-level record once and returns a `McapScan`: schemas,
 channels, metadata, attachments, the `Unit` s that read (whole chunks and loose
@@ -43,6 +52,14 @@ __all__ = [
 
 _MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 _RECORD_HEAD = struct.Struct("<BQ")  # opcode, length
+# A chunk body's fixed head: start, end, uncompressed size, CRC, compression length.
+_CHUNK_HEAD = struct.Struct("<QQQII")
+_CHUNK_MIN = _CHUNK_HEAD.size + 8  # with an empty compression name and records length
+_COMPRESSIONS = (b"", b"zstd", b"lz4")
+#: The largest opcode MCAP defines (0x10; data end is 0x0f, footer 0x02).
+_MAX_OPCODE = 0x10
+#: Bytes read at a time while searching for a chunk record.
+_WINDOW = 1 << 20
 
 
 class _Cursor:
@@ -149,7 +166,18 @@ class McapScan:
         statistics_count: The statistics record's message count, if it survived.
         truncated: The file ends early.
         truncated_messages: Messages lost in the record the file was cut in
-            (None: unknown).
+            (None: unknown; for a cut chunk, the whole messages in its readable
+            part, a lower bound).
+        size: The file's size, bytes.
+        magic: Whether the file starts with the MCAP magic.
+        data_end: Whether the data end record was read: every chunk and message
+            the writer wrote precedes it, so a cut after it loses no message.
+        cut_offset: Where the last whole record ends when the file is cut
+            (``size`` when it ends between records); None when not cut.
+        cut_record: The kind of record the file was cut in (``chunk``,
+            ``message``...), ``""`` when cut between records or not cut.
+        skipped: ``(offset, length)`` of each damaged byte range that salvage
+            scanned past.
     """
 
     profile: str = ""
@@ -165,6 +193,12 @@ class McapScan:
     statistics_count: int | None = None
     truncated: bool = False
     truncated_messages: int | None = 0  # lost in the cut record; None = unknown
+    size: int = 0
+    magic: bool = True
+    data_end: bool = False
+    cut_offset: int | None = None
+    cut_record: str = ""
+    skipped: list[tuple[int, int]] = field(default_factory=list)
 
 
 def _decompress(compression: str, data: bytes, size: int) -> bytes:
@@ -252,44 +286,192 @@ def _opname(opcode: int) -> str:
         return f"opcode 0x{opcode:02x}"
 
 
-def scan_mcap(path: Path, file: IO[bytes]) -> McapScan:
+def _partial_messages(prefix: bytes) -> int:
+    """Whole message records in the readable start of a cut chunk body (0: none)."""
+    if len(prefix) < _CHUNK_HEAD.size:
+        return 0
+    *_, clen = _CHUNK_HEAD.unpack_from(prefix)
+    start = _CHUNK_HEAD.size + clen + 8
+    if clen > 4 or len(prefix) <= start:
+        return 0
+    compression = prefix[_CHUNK_HEAD.size : _CHUNK_HEAD.size + clen]
+    data = prefix[start:]
+    try:
+        if compression == b"zstd":
+            import zstandard
+
+            # A stream decompressor gives what the cut frame holds up to the cut.
+            raw = zstandard.ZstdDecompressor().decompressobj().decompress(data)
+        elif compression == b"lz4":
+            lz4_frame: Any = importlib.import_module("lz4.frame")  # untyped
+            raw = bytes(lz4_frame.LZ4FrameDecompressor().decompress(data))
+        elif compression == b"":
+            raw = data
+        else:
+            return 0
+    except Exception:  # the cut part does not decompress either: nothing known
+        return 0
+    count, pos = 0, 0
+    while pos + 9 <= len(raw):
+        opcode, length = _RECORD_HEAD.unpack_from(raw, pos)
+        if pos + 9 + length > len(raw):
+            break
+        count += opcode == Opcode.MESSAGE
+        pos += 9 + length
+    return count
+
+
+def _chunk_length(head: bytes, room: int) -> int | None:
+    """The body length of a chunk record whose first bytes are ``head``, if they fit.
+
+    ``room`` is how many bytes the file has after the record's 9-byte head. The
+    test is the layout: opcode 0x06, a length that the chunk's own fields (the
+    compression name, the records' length) add up to exactly, and that fits.
+    """
+    if len(head) < 9 + _CHUNK_MIN or head[0] != Opcode.CHUNK:
+        return None
+    length = int.from_bytes(head[1:9], "little")
+    if not _CHUNK_MIN <= length <= room:
+        return None
+    start, end, _, _, clen = _CHUNK_HEAD.unpack_from(head, 9)
+    if clen > 4 or start > end or len(head) < 9 + _CHUNK_MIN + clen:
+        return None
+    at = 9 + _CHUNK_HEAD.size
+    if head[at : at + clen] not in _COMPRESSIONS:
+        return None
+    records = int.from_bytes(head[at + clen : at + clen + 8], "little")
+    return length if _CHUNK_MIN + clen + records == length else None
+
+
+def _metadata_length(head: bytes, room: int) -> int | None:
+    """The body length of a metadata record starting ``head``, if its layout fits."""
+    if len(head) < 9 + 8 or head[0] != Opcode.METADATA:
+        return None
+    length = int.from_bytes(head[1:9], "little")
+    name = int.from_bytes(head[9:13], "little")
+    if not 8 <= length <= room or name > length - 8 or len(head) < 13 + name + 4:
+        return None
+    entries = int.from_bytes(head[13 + name : 17 + name], "little")
+    return length if 8 + name + entries == length else None
+
+
+def _find_record(file: IO[bytes], start: int, size: int) -> tuple[int, int, bytes] | None:
+    """The first readable chunk or metadata record at or after ``start``.
+
+    Returns:
+        Its offset, opcode and body; None when none is left in the file.
+    """
+    lookahead = 9 + _CHUNK_MIN + 4 + 512  # a metadata name may run up to 512 bytes
+    window = start
+    while window < size:
+        file.seek(window)
+        buf = file.read(_WINDOW + lookahead)
+        for i in _candidates(buf, min(_WINDOW, len(buf))):
+            head = buf[i : i + lookahead]
+            room = size - (window + i) - 9
+            chunk = head[0] == Opcode.CHUNK
+            length = _chunk_length(head, room) if chunk else _metadata_length(head, room)
+            if length is None:
+                continue
+            file.seek(window + i + 9)
+            body = file.read(length)
+            try:
+                if chunk:
+                    chunk_records(body)
+                else:
+                    c = _Cursor(body)
+                    c.string()
+                    c.string_map()
+            except McapRecordError:
+                continue
+            return window + i, head[0], body
+        window += _WINDOW
+    return None
+
+
+def _candidates(buf: bytes, end: int) -> Iterator[int]:
+    """Offsets below ``end`` of the bytes 0x06 (chunk) and 0x0c (metadata), in order."""
+    nxt = {op: buf.find(op, 0, end) for op in (b"\x06", b"\x0c")}
+    while True:
+        live = [(i, op) for op, i in nxt.items() if i >= 0]
+        if not live:
+            return
+        i, op = min(live)
+        yield i
+        nxt[op] = buf.find(op, i + 1, end)
+
+
+def _plausible(opcode: int, length: int, room: int) -> bool:
+    """Whether a record head can be a record: a known opcode, a length that fits.
+
+    Opcodes 0x80 and up are left to applications, so they count as known.
+    """
+    return (0 < opcode <= _MAX_OPCODE or opcode >= 0x80) and length <= room
+
+
+def scan_mcap(path: Path, file: IO[bytes], *, salvage: bool = False) -> McapScan:
     """Read every top-level record of an MCAP file once, checking every chunk.
 
     Args:
         path: For messages.
         file: The file, open for binary reading.
+        salvage: Scan past a damaged magic, header or record for the next chunk
+            record instead of stopping (or raising) there.
 
     Returns:
         What was found: schemas, channels, readable units, damage.
 
     Raises:
-        NotALogError: The file does not start with the MCAP magic.
+        NotALogError: The file does not start with the MCAP magic (not salvaging).
     """
     scan = McapScan()
     file.seek(0, 2)
-    size = file.tell()
+    size = scan.size = file.tell()
     file.seek(0)
     if file.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-        raise NotALogError(str(path), "no MCAP magic")
+        if not salvage:
+            raise NotALogError(str(path), "no MCAP magic")
+        scan.magic = False
+        scan.problems.append(
+            LogProblem(
+                "bad-record", "the file does not start with the MCAP magic", None, 0, None, 0
+            )
+        )
     pos = len(MCAP_MAGIC)
     last_chunk: DamagedChunk | None = None
     while True:
+        file.seek(pos)
         head = file.read(9)
+        opcode, length = _RECORD_HEAD.unpack(head) if len(head) == 9 else (0, 0)
+        if salvage and (
+            (len(head) == 9 and not _plausible(opcode, length, size - pos - 9))
+            or (pos == len(MCAP_MAGIC) and not scan.magic and opcode != Opcode.HEADER)
+        ):
+            found = _find_record(file, pos + 1, size)
+            if found is not None:
+                at, found_op, found_body = found
+                _skip(scan, pos, at - pos)
+                last_chunk = _scan_record(scan, at, found_op, found_body)
+                pos = at + 9 + len(found_body)
+                continue
+            if length <= size - pos - 9:  # not a cut record: damage to the end
+                _skip(scan, pos, size - pos)
+                scan.truncated, scan.cut_offset = True, pos
+                break
         if len(head) < 9:
-            scan.truncated = True
+            scan.truncated, scan.cut_offset = True, pos
             what = "without a footer" if not head else "inside a record header"
             scan.problems.append(
                 LogProblem("truncated", f"the file ends at byte {size} {what}", None, pos, None, 0)
             )
             break
-        opcode, length = _RECORD_HEAD.unpack(head)
         if length > size - pos - 9:
-            scan.truncated = True
+            scan.truncated, scan.cut_offset, scan.cut_record = True, pos, _opname(opcode)
             lost: int | None = 0
             if opcode == Opcode.MESSAGE:
                 lost = 1
             elif opcode == Opcode.CHUNK:
-                lost = None
+                lost = _partial_messages(file.read(size - pos - 9)) or None
             scan.truncated_messages = lost
             scan.problems.append(
                 LogProblem(
@@ -316,7 +498,7 @@ def scan_mcap(path: Path, file: IO[bytes]) -> McapScan:
             last_chunk = None
             if opcode == Opcode.FOOTER:
                 if file.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-                    scan.truncated = True
+                    scan.truncated, scan.cut_offset = True, pos + 9 + length
                     scan.problems.append(
                         LogProblem(
                             "truncated",
@@ -328,6 +510,8 @@ def scan_mcap(path: Path, file: IO[bytes]) -> McapScan:
                         )
                     )
                 break
+            if opcode == Opcode.DATA_END:
+                scan.data_end = True
             last_chunk = _scan_record(scan, pos, opcode, body)
         except McapRecordError as exc:
             scan.problems.append(
@@ -335,6 +519,21 @@ def scan_mcap(path: Path, file: IO[bytes]) -> McapScan:
             )
         pos += 9 + length
     return scan
+
+
+def _skip(scan: McapScan, pos: int, length: int) -> None:
+    """Count a damaged byte range that salvage scanned past."""
+    scan.skipped.append((pos, length))
+    scan.problems.append(
+        LogProblem(
+            "bad-record",
+            f"{length} damaged bytes skipped (no record reads there)",
+            None,
+            pos,
+            None,
+            None,
+        )
+    )
 
 
 def _scan_record(scan: McapScan, pos: int, opcode: int, body: bytes) -> DamagedChunk | None:

@@ -8,38 +8,73 @@ did not survive) keeps its messages, with no schema (id 0); a message whose
 channel record was lost cannot be placed and counts as lost. The
 output is a fresh chunked, zstd-compressed MCAP with its summary.
 
+A damaged magic or header does not stop it: the input is scanned with
+``salvage=True`` (`hil.log.mcap_scan`), which searches past damaged bytes for the
+next chunk (or metadata) record that reads. An input that does not start with the
+magic is taken as MCAP when that search finds one; else it is not a log.
+
 Lost, estimated per damage:
 
 * a damaged chunk (bad CRC, does not decompress): the entries of the message
   index records that follow it in the file, when they survive; else unknown;
-* the record the file was cut in: 1 for a message record, unknown for a chunk,
-  0 for anything else (a cut summary loses no message);
+* the record the file was cut in: 1 for a message record; for a chunk, the
+  whole messages its readable part holds (at least 1); 0 for anything else;
+* a file cut before its data end record (a recorder killed, or a disk full):
+  besides the cut record, whatever the writer had not written yet — its open
+  chunk — is lost, and nothing in the file says how much: the loss is not exact;
+* damaged bytes scanned past: unknown;
 * when the file's statistics record survived, its message count minus the saved
   ones instead (exact).
 
-An unknown loss counts as 1 in `RecoverReport.lost` (a lower bound) and makes
-``exact`` false. Exit codes follow ``mcap recover``: 0 nothing lost, 3 some
-lost, 1 nothing could be read (no message saved, and some lost or the file cut).
+A cut after the data end record (inside the summary) loses no message. An
+unknown damaged chunk or cut chunk counts as 1 in `RecoverReport.lost` (each held
+a message at least), the open chunk as 0; either makes ``exact`` false. Exit
+codes follow ``mcap recover``: 0 nothing lost, 3 some lost or a loss that is not
+known to be 0 (a cut file), 1 nothing could be read (no message saved, and some
+lost or the file cut).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import IO, Any, cast
 
 from mcap.writer import CompressionType, Writer
 
 from hil import __version__
 from hil.log.errors import LogExistsError, McapRecordError, NotALogError
-from hil.log.mcap_scan import scan_mcap, unit_messages
+from hil.log.mcap_scan import McapScan, scan_mcap, unit_messages
 from hil.log.sniff import detect_format
 
-__all__ = ["EXIT_LOST", "EXIT_NOTHING", "EXIT_OK", "RecoverReport", "recover"]
+__all__ = ["EXIT_LOST", "EXIT_NOTHING", "EXIT_OK", "LastMessage", "RecoverReport", "recover"]
 
 EXIT_OK = 0
 EXIT_NOTHING = 1
 EXIT_LOST = 3
+
+
+@dataclass(frozen=True)
+class LastMessage:
+    """The saved message with the latest log time: where the kept part ends.
+
+    Attributes:
+        topic: Its topic.
+        log_time_ns: Its log time, ns.
+        publish_time_ns: Its publish time, ns.
+    """
+
+    topic: str
+    log_time_ns: int
+    publish_time_ns: int
+
+    def to_json(self) -> dict[str, Any]:
+        """Return the message's stamps as a JSON-ready dict."""
+        return {
+            "topic": self.topic,
+            "log_time_ns": self.log_time_ns,
+            "publish_time_ns": self.publish_time_ns,
+        }
 
 
 @dataclass(frozen=True)
@@ -53,7 +88,19 @@ class RecoverReport:
         damaged_chunks: Chunks that did not read.
         truncated: The input ended early.
         status: ``ok``, ``lost`` or ``nothing``.
-        exit_code: 0, 3 or 1.
+        data_complete: The input's data end record was read: every message the
+            writer wrote precedes it (a cut after it loses none).
+        size: The input's size, bytes.
+        cut_offset: Where the input's last whole record ends, when it was cut.
+        lost_bytes: Bytes after ``cut_offset`` that could not be read (the cut
+            record's part), 0 when not cut.
+        skipped_bytes: Damaged bytes scanned past (a bad magic, header or record).
+        cut_record: The kind of the record the input was cut in (``chunk``,
+            ``message``...), ``""`` when cut between records or not cut.
+        open_chunk_lost: The input was cut before its data end: the writer's open
+            chunk (messages handed to it but not yet written) is lost, how many
+            is unknown.
+        last: The saved message with the latest log time (None: none saved).
     """
 
     saved: int
@@ -62,6 +109,14 @@ class RecoverReport:
     damaged_chunks: int
     truncated: bool
     status: str
+    data_complete: bool = True
+    size: int = 0
+    cut_offset: int | None = None
+    lost_bytes: int = 0
+    skipped_bytes: int = 0
+    cut_record: str = ""
+    open_chunk_lost: bool = False
+    last: LastMessage | None = None
 
     @property
     def exit_code(self) -> int:
@@ -78,7 +133,73 @@ class RecoverReport:
             "truncated": self.truncated,
             "status": self.status,
             "exit_code": self.exit_code,
+            "data_complete": self.data_complete,
+            "size": self.size,
+            "cut_offset": self.cut_offset,
+            "lost_bytes": self.lost_bytes,
+            "skipped_bytes": self.skipped_bytes,
+            "cut_record": self.cut_record,
+            "open_chunk_lost": self.open_chunk_lost,
+            "last": None if self.last is None else self.last.to_json(),
         }
+
+    def lost_text(self) -> str:
+        """``lost`` in words: exact, ``at least N``, or ``an unknown number``."""
+        if self.exact:
+            return str(self.lost)
+        return f"at least {self.lost}" if self.lost else "an unknown number"
+
+    def describe(self, output: str = "") -> str:
+        """The report for people: a headline, then what is known of the loss.
+
+        Args:
+            output: The file written, named in the headline.
+        """
+        into = f" into {output}" if output else ""
+        lines = [
+            f"recovered {self.saved} messages{into}; lost {self.lost_text()}"
+            f" ({self.damaged_chunks} damaged chunks"
+            f"{', input truncated' if self.truncated else ''})"
+        ]
+        if self.truncated and self.cut_offset is not None:
+            into = (
+                f", {self.lost_bytes} bytes into a {self.cut_record} record"
+                if self.cut_record
+                else ""
+            )
+            lines.append(
+                f"  cut: the input ends at byte {self.size}; its last whole record ends "
+                f"at byte {self.cut_offset}{into}"
+            )
+            if self.open_chunk_lost:
+                lines.append(
+                    "  lost: the messages the writer held in its open chunk "
+                    "(not yet written when it stopped); how many is not recorded"
+                )
+            else:
+                lines.append("  lost: none to the cut (it is after the data end record)")
+        if self.skipped_bytes:
+            lines.append(f"  skipped {self.skipped_bytes} damaged bytes (see hil info)")
+        if self.last is not None:
+            last = self.last
+            lines.append(
+                f"  last message kept: log_time {_seconds(last.log_time_ns)} s, "
+                f"publish_time {_seconds(last.publish_time_ns)} s, on {last.topic}"
+            )
+        return "\n".join(lines)
+
+
+def _seconds(ns: int) -> str:
+    """Nanoseconds as seconds with every digit (``12.375000000``)."""
+    return f"{ns // 1_000_000_000}.{ns % 1_000_000_000:09d}"
+
+
+def _scan(src: Path, file: IO[bytes], fmt: str | None) -> McapScan:
+    """Scan with salvage; refuse what is no MCAP and holds no readable MCAP record."""
+    scan = scan_mcap(src, file, salvage=True)
+    if fmt is None and not scan.units and not scan.damaged and not scan.metadata:
+        raise NotALogError(str(src), "no MCAP magic, and no MCAP chunk or metadata record reads")
+    return scan
 
 
 def recover(in_path: str | Path, out_path: str | Path, *, overwrite: bool = False) -> RecoverReport:
@@ -93,18 +214,25 @@ def recover(in_path: str | Path, out_path: str | Path, *, overwrite: bool = Fals
         What was saved and lost.
 
     Raises:
-        NotALogError: The input is not an MCAP file.
+        NotALogError: The input is not an MCAP file, and no MCAP record reads in it.
         LogExistsError: The output exists and ``overwrite`` is false.
     """
     src, dst = Path(in_path), Path(out_path)
-    if detect_format(src) != "mcap":
+    fmt: str | None = None
+    try:
+        fmt = detect_format(src)
+    except NotALogError:
+        # Not an MCAP by its magic: salvage may still find its records.
+        if not src.is_file() or src.stat().st_size == 0:
+            raise
+    if fmt not in (None, "mcap"):
         raise NotALogError(str(src), "a bag; hil log recover reads MCAP files")
     if dst.exists() and (not overwrite or dst.is_dir()):
         raise LogExistsError(str(dst))
     if dst.exists() and dst.resolve() == src.resolve():
         raise LogExistsError(str(dst))
     with src.open("rb") as file:
-        scan = scan_mcap(src, file)
+        scan = _scan(src, file, fmt)
         unknown = 0
         lost = 0
         for damaged in scan.damaged:
@@ -117,6 +245,7 @@ def recover(in_path: str | Path, out_path: str | Path, *, overwrite: bool = Fals
         else:
             lost += scan.truncated_messages
         saved = 0
+        last: LastMessage | None = None
         with dst.open("wb") as out:
             writer = Writer(out, compression=CompressionType.ZSTD)
             writer.start(profile=scan.profile, library=f"hil {__version__} (recovered)")
@@ -151,17 +280,38 @@ def recover(in_path: str | Path, out_path: str | Path, *, overwrite: bool = Fals
                         channel_ids[channel_id], log_time, data, publish_time, sequence
                     )
                     saved += 1
+                    if last is None or log_time >= last.log_time_ns:
+                        topic = scan.channels[channel_id].topic
+                        last = LastMessage(topic, log_time, publish_time)
             cast(Any, writer).finish()  # untyped in mcap
-    exact = unknown == 0
+    # Cut before the data end: the writer's open chunk went with it, size unknown.
+    open_chunk_lost = scan.truncated and not scan.data_end
+    exact = unknown == 0 and not open_chunk_lost and not scan.skipped
     if scan.statistics_count is not None:
         # The summary survived: its count is the truth, whatever the damage.
         lost, exact = max(0, scan.statistics_count - saved), True
     else:
         lost += unknown
-    if saved == 0 and (lost > 0 or scan.truncated):
+    if saved == 0 and (lost > 0 or scan.truncated or not exact):
         status = "nothing"
-    elif lost > 0:
+    elif lost > 0 or not exact:
         status = "lost"
     else:
         status = "ok"
-    return RecoverReport(saved, lost, exact, len(scan.damaged), scan.truncated, status)
+    cut = scan.cut_offset
+    return RecoverReport(
+        saved=saved,
+        lost=lost,
+        exact=exact,
+        damaged_chunks=len(scan.damaged),
+        truncated=scan.truncated,
+        status=status,
+        data_complete=scan.data_end,
+        size=scan.size,
+        cut_offset=cut,
+        lost_bytes=0 if cut is None else scan.size - cut,
+        skipped_bytes=sum(n for _, n in scan.skipped),
+        cut_record=scan.cut_record,
+        open_chunk_lost=open_chunk_lost,
+        last=last,
+    )

@@ -3,8 +3,27 @@
 The file follows docs/architecture.md §8 and what rosbag2's MCAP storage writes: one schema
 record per message type (its text is `hil.msgs.msgdef`), one channel per topic,
 messages in zstd-compressed chunks, and on `McapWriter.close` the summary
-(schemas, channels, statistics, chunk, message and metadata indexes). A recorder
-killed before `close` leaves every whole chunk readable (`hil.log.recover`).
+(schemas, channels, statistics, chunk, message and metadata indexes).
+
+Crash safety. A recorder killed before `close` leaves every chunk it closed
+readable (`hil.log.recover`); what it loses is the chunk it had open. So a chunk is
+closed, written and flushed to the disk (``flush`` then ``os.fsync``) at three
+bounds, whichever comes first:
+
+* **log time** (``chunk_log_s``, 1 s): a message that would make the chunk's
+  ``log_time`` span (latest minus earliest) reach the bound closes the chunk
+  before it goes in, so the open chunk always spans less than the bound and a
+  SIGKILL loses only messages logged within ``chunk_log_s`` of the last one
+  written;
+* **wall time** (``chunk_wall_s``, 1 s): a chunk open that long (since its first
+  message) is closed by a timer thread, so a quiet bus still reaches the disk;
+* **size** (``chunk_size``, 1 MiB uncompressed): closed after the message that
+  takes it past the bound, as the mcap writer does.
+
+The header (and the ``hil`` metadata record) is flushed when the file opens.
+Writers that convert a whole log rather than record one pass ``None`` for both
+time bounds and ``fsync=False``: their chunks then follow the size alone and the
+file's bytes depend only on its messages.
 
 ``log_time`` is when the message was received (recorded), ``publish_time`` when it
 was sent, as rosbag2 sets them.
@@ -19,6 +38,9 @@ Example:
 
 from __future__ import annotations
 
+import os
+import threading
+import time
 from collections.abc import Mapping
 from pathlib import Path
 from types import TracebackType
@@ -47,6 +69,13 @@ _COMPRESSION = {
 }
 _UINT64_MAX = 2**64 - 1
 _UINT32_MAX = 2**32 - 1
+#: Time bounds above this are refused (a day): a typo, not a choice.
+_MAX_BOUND_S = 86_400.0
+#: The mcap writer's own size bound is never reached: `McapWriter` closes chunks,
+#: counting the chunk's record bytes as the mcap writer does.
+_NEVER = 2**62
+#: A message record's framing: opcode, length, channel, sequence and two times.
+_MESSAGE_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8
 
 
 class McapWriter:
@@ -57,9 +86,16 @@ class McapWriter:
         overwrite: Replace an existing file instead of raising `LogExistsError`.
         metadata: Written as the metadata record named ``hil`` when the file opens
             (harness version, scenario, seed...). ``None`` writes no record.
-        chunk_size: Uncompressed bytes per chunk before it is closed. Smaller
-            chunks lose less when a recorder is killed, and compress worse.
+        chunk_size: Uncompressed bytes per chunk: the message that takes it past
+            this closes it. Smaller chunks lose less when a recorder is killed, and
+            compress worse.
         compression: ``"zstd"`` (default), ``"lz4"`` or ``"none"``.
+        chunk_log_s: The chunk's largest ``log_time`` span, s: a message that would
+            reach it closes the chunk first. ``None``: no log-time bound.
+        chunk_wall_s: The longest a chunk stays open (wall clock, from its first
+            message), s; a timer thread closes it. ``None``: no timer.
+        fsync: ``os.fsync`` the file after each chunk is written (flushing to the OS
+            alone survives a killed process, fsync also a lost machine).
 
     Attributes:
         path: The file.
@@ -74,6 +110,9 @@ class McapWriter:
         metadata: Mapping[str, str] | None = None,
         chunk_size: int = 1024 * 1024,
         compression: Literal["zstd", "lz4", "none"] = "zstd",
+        chunk_log_s: float | None = 1.0,
+        chunk_wall_s: float | None = 1.0,
+        fsync: bool = True,
     ) -> None:
         self.path = Path(path)
         if compression not in _COMPRESSION:
@@ -82,13 +121,34 @@ class McapWriter:
             )
         if chunk_size <= 0:
             raise LogWriteError(str(self.path), f"chunk_size={chunk_size}, expected > 0")
+        for name, bound in (("chunk_log_s", chunk_log_s), ("chunk_wall_s", chunk_wall_s)):
+            if bound is not None and not 0 < bound < _MAX_BOUND_S:
+                raise LogWriteError(
+                    str(self.path), f"{name}={bound}, expected 0 < s < {_MAX_BOUND_S:g} or None"
+                )
         self.overwrite = overwrite
         self.metadata = dict(metadata) if metadata is not None else None
         self.chunk_size = chunk_size
         self.compression = compression
+        self.chunk_log_s = chunk_log_s
+        self.chunk_wall_s = chunk_wall_s
+        self.fsync = fsync
         self.message_count = 0
+        self.chunks_closed = 0
         self._file: IO[bytes] | None = None
         self._writer: Writer | None = None
+        self._log_span_ns = None if chunk_log_s is None else round(chunk_log_s * 1e9)
+        # The open chunk: messages, bytes, log-time range, when its first message came.
+        self._chunk_messages = 0
+        self._chunk_bytes = 0
+        self._chunk_min_ns = 0
+        self._chunk_max_ns = 0
+        self._chunk_opened = 0.0
+        # One lock for the mcap writer, shared with the timer thread; re-entrant so
+        # that write_message holds it over add_channel and write.
+        self._cond = threading.Condition(threading.RLock())
+        self._timer: threading.Thread | None = None
+        self._stopping = False
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, tuple[int, str]] = {}
         self._sequences: dict[int, int] = {}
@@ -113,24 +173,45 @@ class McapWriter:
             self._file = self.path.open("wb" if self.overwrite else "xb")
         except FileExistsError:
             raise LogExistsError(str(self.path)) from None
-        self._writer = Writer(
-            self._file,
-            chunk_size=self.chunk_size,
-            compression=_COMPRESSION[self.compression],
-        )
-        self._writer.start(profile=PROFILE, library=f"hil {__version__}")
-        if self.metadata is not None:
-            self.write_metadata(HIL_METADATA, self.metadata)
+        with self._cond:
+            self._writer = Writer(
+                self._file,
+                chunk_size=_NEVER,
+                compression=_COMPRESSION[self.compression],
+            )
+            self._writer.start(profile=PROFILE, library=f"hil {__version__}")
+            if self.metadata is not None:
+                self._write_metadata(HIL_METADATA, self.metadata)
+            self._sync()
+            self._stopping = False
+        if self.chunk_wall_s is not None:
+            self._timer = threading.Thread(
+                target=self._run_timer, name=f"mcap-chunk-timer {self.path.name}", daemon=True
+            )
+            self._timer.start()
 
     def close(self) -> None:
         """Write the last chunk and the summary, and close the file. Idempotent."""
-        writer, file = self._writer, self._file
-        self._writer = None
-        self._file = None
-        if writer is not None:
+        with self._cond:
+            self._stopping = True
+            self._cond.notify_all()
+        if self._timer is not None:
+            self._timer.join()
+            self._timer = None
+        with self._cond:
+            writer, file = self._writer, self._file
+            self._writer = None
+            self._file = None
+            if writer is None:
+                return
             try:
                 cast(Any, writer).finish()  # untyped in mcap
+                if file is not None:
+                    file.flush()
+                    if self.fsync:
+                        os.fsync(file.fileno())
             finally:
+                self._chunk_messages = 0
                 if file is not None:
                     file.close()
 
@@ -152,6 +233,60 @@ class McapWriter:
             raise LogWriteError(str(self.path), "the writer is not open (call open())")
         return self._writer
 
+    # --- chunks --------------------------------------------------------------------
+
+    def _sync_to_os(self) -> None:
+        """Hand what is written to the OS: it survives a killed process. Locked."""
+        if self._file is not None:
+            self._file.flush()
+
+    def _sync(self) -> None:
+        """Hand what is written to the OS and, with ``fsync``, to the disk. Locked."""
+        if self._file is not None:
+            self._file.flush()
+            if self.fsync:
+                os.fsync(self._file.fileno())
+
+    def _close_chunk(self) -> None:
+        """Close the open chunk, write it with its indexes and sync. Locked."""
+        if self._writer is None or self._chunk_messages == 0:
+            return
+        # Finishes the chunk in progress and writes it out (untyped in mcap).
+        cast(Any, self._writer).flush()
+        self._sync()
+        self._chunk_messages = 0
+        self._chunk_bytes = 0
+        self.chunks_closed += 1
+
+    def _maybe_close_for_size(self) -> None:
+        """Close the chunk past `chunk_size`, the mcap writer's own rule. Locked."""
+        if self._chunk_bytes > self.chunk_size:
+            self._close_chunk()
+
+    def flush(self) -> None:
+        """Close the open chunk now and write it to the disk (a no-op when none is open)."""
+        with self._cond:
+            self._close_chunk()
+
+    def _run_timer(self) -> None:
+        """The timer thread: close a chunk once it has been open `chunk_wall_s`."""
+        assert self.chunk_wall_s is not None
+        with self._cond:
+            while not self._stopping:
+                if self._chunk_messages == 0:
+                    self._cond.wait()
+                    continue
+                left = self._chunk_opened + self.chunk_wall_s - time.monotonic()
+                if left > 0:
+                    self._cond.wait(left)
+                    continue
+                try:
+                    self._close_chunk()
+                except (OSError, ValueError):
+                    # The disk failed (or the file was closed under us): the writer's
+                    # own next write or close reports it; the timer just stops.
+                    return
+
     # --- records -------------------------------------------------------------------
 
     def add_channel(self, topic: str, typename: str) -> int:
@@ -170,6 +305,10 @@ class McapWriter:
             UnknownTypeError: The typestore does not know ``typename``.
             LogWriteError: The topic was added with another type, or not open.
         """
+        with self._cond:
+            return self._add_channel(topic, typename)
+
+    def _add_channel(self, topic: str, typename: str) -> int:
         writer = self._open_writer()
         if topic in self._channels:
             channel_id, known = self._channels[topic]
@@ -181,10 +320,19 @@ class McapWriter:
         schema_id = self._schemas.get(typename)
         if schema_id is None:
             text = msgdef(typename)  # raises UnknownTypeError for an unknown type
-            schema_id = writer.register_schema(typename, SCHEMA_ENCODING, text.encode())
+            raw = text.encode()
+            schema_id = writer.register_schema(typename, SCHEMA_ENCODING, raw)
             self._schemas[typename] = schema_id
+            # The record goes into the open chunk (a schema: id, three length-prefixed fields).
+            self._chunk_bytes += (
+                9 + 2 + 12 + len(typename.encode()) + len(SCHEMA_ENCODING) + len(raw)
+            )
+            self._maybe_close_for_size()
         channel_id = writer.register_channel(topic, MESSAGE_ENCODING, schema_id)
         self._channels[topic] = (channel_id, typename)
+        # A channel: two ids, topic, encoding and an empty metadata map.
+        self._chunk_bytes += 9 + 4 + 12 + len(topic.encode()) + len(MESSAGE_ENCODING)
+        self._maybe_close_for_size()
         return channel_id
 
     def write(
@@ -209,6 +357,12 @@ class McapWriter:
             LogWriteError: Unknown channel, a time outside ``[0, 2**64)``, a sequence
                 outside uint32, or the writer is not open.
         """
+        with self._cond:
+            self._write(channel, data, log_time_ns, publish_time_ns, sequence)
+
+    def _write(
+        self, channel: int | str, data: bytes, log_time_ns: int, publish_time_ns: int, sequence: int
+    ) -> None:
         writer = self._open_writer()
         if isinstance(channel, str):
             entry = self._channels.get(channel)
@@ -226,14 +380,33 @@ class McapWriter:
                 raise LogWriteError(str(self.path), f"{name}={value}, expected 0 <= t < 2**64")
         if not 0 <= sequence <= _UINT32_MAX:
             raise LogWriteError(str(self.path), f"sequence={sequence}, expected a uint32")
+        t = int(log_time_ns)
+        if self._chunk_messages:
+            lo, hi = min(self._chunk_min_ns, t), max(self._chunk_max_ns, t)
+            span = self._log_span_ns
+            wall = self.chunk_wall_s
+            if (span is not None and hi - lo >= span) or (
+                wall is not None and time.monotonic() - self._chunk_opened >= wall
+            ):
+                self._close_chunk()
         writer.add_message(
             channel_id=channel_id,
-            log_time=int(log_time_ns),
+            log_time=t,
             data=bytes(data),
             publish_time=int(publish_time_ns),
             sequence=int(sequence),
         )
         self.message_count += 1
+        if self._chunk_messages == 0:
+            self._chunk_min_ns = self._chunk_max_ns = t
+            self._chunk_opened = time.monotonic()
+            self._cond.notify_all()  # the timer starts counting
+        else:
+            self._chunk_min_ns = min(self._chunk_min_ns, t)
+            self._chunk_max_ns = max(self._chunk_max_ns, t)
+        self._chunk_messages += 1
+        self._chunk_bytes += _MESSAGE_OVERHEAD + len(data)
+        self._maybe_close_for_size()
 
     def write_message(
         self, topic: str, typename: str, data: bytes, log_time_ns: int, publish_time_ns: int
@@ -250,16 +423,11 @@ class McapWriter:
             log_time_ns: When it was received (recorded), ns.
             publish_time_ns: When it was sent, ns.
         """
-        channel_id = self.add_channel(topic, typename)
-        sequence = self._sequences.get(channel_id, 0) + 1
-        self._sequences[channel_id] = sequence
-        self.write(
-            channel_id,
-            data,
-            log_time_ns=log_time_ns,
-            publish_time_ns=publish_time_ns,
-            sequence=sequence & _UINT32_MAX,
-        )
+        with self._cond:
+            channel_id = self._add_channel(topic, typename)
+            sequence = self._sequences.get(channel_id, 0) + 1
+            self._sequences[channel_id] = sequence
+            self._write(channel_id, data, log_time_ns, publish_time_ns, sequence & _UINT32_MAX)
 
     def write_metadata(self, name: str, mapping: Mapping[str, str]) -> None:
         """Write a metadata record (string keys and values).
@@ -271,6 +439,11 @@ class McapWriter:
         Raises:
             LogWriteError: A key or value is not a str, or the writer is not open.
         """
+        with self._cond:
+            self._write_metadata(name, mapping)
+            self._sync_to_os()
+
+    def _write_metadata(self, name: str, mapping: Mapping[str, str]) -> None:
         writer = self._open_writer()
         bad = [k for k, v in mapping.items() if not isinstance(k, str) or not isinstance(v, str)]
         if bad:
