@@ -25,7 +25,9 @@ sequence numbers with `LossCounter` (a late joiner: numbers before the first one
 received are not counted as lost).
 
 `LiveRecorder.close` undeclares the subscriptions, waits for a callback in flight,
-and closes the writer, so the file ends with its summary and indexes.
+and closes the writer, so the file ends with its summary and indexes. Until then
+the writer puts a chunk on the disk at least every second (of receive time, and
+of wall time on a quiet bus), so a killed recorder loses at most its last second.
 
 Example:
     >>> from hil.bus import ZenohTransport
@@ -280,6 +282,9 @@ class LiveRecorder:
         metadata: Extra entries of the ``hil`` metadata record.
         clock: Receive-time clock, ns (default ``time.time_ns``, the real-time clock).
         chunk_size: Uncompressed bytes per MCAP chunk.
+        chunk_wall_s: The longest a chunk stays open before it is written and
+            fsynced, s (`McapWriter`; its log-time bound is 1 s too, log time
+            being the receive time): what a SIGKILL of the recorder can lose.
 
     Raises:
         LogExistsError: The file exists and ``overwrite`` is false.
@@ -297,6 +302,7 @@ class LiveRecorder:
         metadata: Mapping[str, str] | None = None,
         clock: Callable[[], int] = time.time_ns,
         chunk_size: int = 1024 * 1024,
+        chunk_wall_s: float = 1.0,
     ) -> None:
         self.path = Path(path)
         self.transport = transport
@@ -314,8 +320,14 @@ class LiveRecorder:
         if transport is not None:
             meta["zenoh"] = transport.config.describe()
         meta.update(metadata or {})
+        # Crash-safe: a chunk reaches the disk at least every chunk_wall_s, even
+        # on a quiet bus (the writer's timer thread).
         self._writer = McapWriter(
-            self.path, overwrite=overwrite, metadata=meta, chunk_size=chunk_size
+            self.path,
+            overwrite=overwrite,
+            metadata=meta,
+            chunk_size=chunk_size,
+            chunk_wall_s=chunk_wall_s,
         )
         self._lock = threading.Lock()
         self._subs: list[zenoh.Subscriber[None]] = []

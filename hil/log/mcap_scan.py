@@ -471,6 +471,7 @@ def scan_mcap(path: Path, file: IO[bytes], *, salvage: bool = False) -> McapScan
             if opcode == Opcode.MESSAGE:
                 lost = 1
             elif opcode == Opcode.CHUNK:
+                file.seek(pos + 9)  # a salvage search may have moved it
                 lost = _partial_messages(file.read(size - pos - 9)) or None
             scan.truncated_messages = lost
             scan.problems.append(
@@ -485,6 +486,7 @@ def scan_mcap(path: Path, file: IO[bytes], *, salvage: bool = False) -> McapScan
                 )
             )
             break
+        file.seek(pos + 9)
         body = file.read(length)
         try:
             if opcode == Opcode.MESSAGE_INDEX:

@@ -7,8 +7,8 @@ messages in zstd-compressed chunks, and on `McapWriter.close` the summary
 
 Crash safety. A recorder killed before `close` leaves every chunk it closed
 readable (`hil.log.recover`); what it loses is the chunk it had open. So a chunk is
-closed, written and flushed to the disk (``flush`` then ``os.fsync``) at three
-bounds, whichever comes first:
+closed, written with its message indexes and flushed to the OS (which keeps it
+through a killed process) at three bounds, whichever comes first:
 
 * **log time** (``chunk_log_s``, 1 s): a message that would make the chunk's
   ``log_time`` span (latest minus earliest) reach the bound closes the chunk
@@ -20,7 +20,13 @@ bounds, whichever comes first:
 * **size** (``chunk_size``, 1 MiB uncompressed): closed after the message that
   takes it past the bound, as the mcap writer does.
 
-The header (and the ``hil`` metadata record) is flushed when the file opens.
+With ``fsync`` (the default) a timer thread also calls ``os.fsync`` on what was
+written (for a lost machine, not just a killed process) within `FSYNC_EVERY_S` of
+each chunk close and at most that often: raw-frame recordings close a chunk on size
+about every other frame, and the recording thread never waits for the disk. The
+header (and the ``hil`` metadata record) is flushed and fsynced when the file
+opens, everything when it closes.
+
 Writers that convert a whole log rather than record one pass ``None`` for both
 time bounds and ``fsync=False``: their chunks then follow the size alone and the
 file's bytes depend only on its messages.
@@ -52,7 +58,7 @@ from hil import __version__
 from hil.log.errors import LogExistsError, LogWriteError
 from hil.msgs.typestore import msgdef
 
-__all__ = ["McapWriter"]
+__all__ = ["FSYNC_EVERY_S", "McapWriter"]
 
 #: MCAP profile, schema and message encodings of ROS 2 logs.
 PROFILE = "ros2"
@@ -69,6 +75,9 @@ _COMPRESSION = {
 }
 _UINT64_MAX = 2**64 - 1
 _UINT32_MAX = 2**32 - 1
+#: The longest closed chunks wait for their ``os.fsync`` (and the shortest interval
+#: between two), s.
+FSYNC_EVERY_S = 1.0
 #: Time bounds above this are refused (a day): a typo, not a choice.
 _MAX_BOUND_S = 86_400.0
 #: The mcap writer's own size bound is never reached: `McapWriter` closes chunks,
@@ -94,8 +103,9 @@ class McapWriter:
             reach it closes the chunk first. ``None``: no log-time bound.
         chunk_wall_s: The longest a chunk stays open (wall clock, from its first
             message), s; a timer thread closes it. ``None``: no timer.
-        fsync: ``os.fsync`` the file after each chunk is written (flushing to the OS
-            alone survives a killed process, fsync also a lost machine).
+        fsync: ``os.fsync`` the file within `FSYNC_EVERY_S` of each chunk close
+            (flushing to the OS alone survives a killed process, fsync also a
+            lost machine).
 
     Attributes:
         path: The file.
@@ -149,6 +159,8 @@ class McapWriter:
         self._cond = threading.Condition(threading.RLock())
         self._timer: threading.Thread | None = None
         self._stopping = False
+        self._unsynced = False  # written to the OS since the last fsync
+        self._last_fsync = 0.0
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, tuple[int, str]] = {}
         self._sequences: dict[int, int] = {}
@@ -184,7 +196,7 @@ class McapWriter:
                 self._write_metadata(HIL_METADATA, self.metadata)
             self._sync()
             self._stopping = False
-        if self.chunk_wall_s is not None:
+        if self.chunk_wall_s is not None or self.fsync:
             self._timer = threading.Thread(
                 target=self._run_timer, name=f"mcap-chunk-timer {self.path.name}", daemon=True
             )
@@ -246,14 +258,19 @@ class McapWriter:
             self._file.flush()
             if self.fsync:
                 os.fsync(self._file.fileno())
+                self._unsynced = False
+                self._last_fsync = time.monotonic()
 
     def _close_chunk(self) -> None:
-        """Close the open chunk, write it with its indexes and sync. Locked."""
+        """Close the open chunk, write it with its indexes, flush it to the OS. Locked."""
         if self._writer is None or self._chunk_messages == 0:
             return
         # Finishes the chunk in progress and writes it out (untyped in mcap).
         cast(Any, self._writer).flush()
-        self._sync()
+        self._sync_to_os()
+        if self.fsync:
+            self._unsynced = True
+            self._cond.notify_all()  # the timer fsyncs it
         self._chunk_messages = 0
         self._chunk_bytes = 0
         self.chunks_closed += 1
@@ -269,19 +286,28 @@ class McapWriter:
             self._close_chunk()
 
     def _run_timer(self) -> None:
-        """The timer thread: close a chunk once it has been open `chunk_wall_s`."""
-        assert self.chunk_wall_s is not None
+        """The timer thread: close a chunk open `chunk_wall_s`, fsync closed ones."""
         with self._cond:
             while not self._stopping:
-                if self._chunk_messages == 0:
+                due = []
+                if self.chunk_wall_s is not None and self._chunk_messages:
+                    due.append(self._chunk_opened + self.chunk_wall_s)
+                if self._unsynced:
+                    due.append(self._last_fsync + FSYNC_EVERY_S)
+                if not due:
                     self._cond.wait()
                     continue
-                left = self._chunk_opened + self.chunk_wall_s - time.monotonic()
+                left = min(due) - time.monotonic()
                 if left > 0:
                     self._cond.wait(left)
                     continue
                 try:
-                    self._close_chunk()
+                    wall = self.chunk_wall_s
+                    open_for = time.monotonic() - self._chunk_opened
+                    if wall is not None and self._chunk_messages and open_for >= wall:
+                        self._close_chunk()
+                    if self._unsynced and time.monotonic() - self._last_fsync >= FSYNC_EVERY_S:
+                        self._sync()
                 except (OSError, ValueError):
                     # The disk failed (or the file was closed under us): the writer's
                     # own next write or close reports it; the timer just stops.

@@ -135,12 +135,15 @@ class Outcome:
 
     @property
     def gap_ns(self) -> int | None:
-        """Log time from the last recovered message to the last handed one."""
-        if not self.handed:
-            return None
-        last = max(h.log_ns for h in self.handed)
+        """Log time from the last recovered message to the last accepted one.
+
+        The last accepted is the latest of what was handed and what came back (a
+        message accepted just before the kill may not have been reported).
+        """
         kept = max((r.log_ns for r in self.recovered), default=None)
-        return None if kept is None else last - kept
+        if kept is None:
+            return None
+        return max(kept, *(h.log_ns for h in self.handed)) - kept
 
 
 def _reader(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pickle
+import time
 
 import pytest
 from mcap.reader import make_reader
@@ -130,3 +131,119 @@ def test_a_writer_left_by_an_exception_still_closes_a_readable_file(tmp_path):
     with open_log(path) as r:
         assert not r.truncated
         assert r.message_count == 1
+
+
+# --- crash safety: the chunk bounds --------------------------------------------------
+
+
+def chunk_indexes(path):
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    return summary.chunk_indexes
+
+
+def test_no_chunk_spans_a_second_of_log_time_and_each_is_on_disk_when_closed(tmp_path):
+    path = tmp_path / "a.mcap"
+    data = encode(new(DETECTION), DETECTION)
+    sizes = []
+    with McapWriter(path, chunk_wall_s=None) as w:
+        # Log time 0.3 s a step, out of order within a step as hil land's outputs are.
+        for i in range(20):
+            t = i * 300_000_000
+            w.write_message("/a", DETECTION, data, t + 100_000_000, t)
+            w.write_message("/b", DETECTION, data, t, t)
+            sizes.append((w.chunks_closed, path.stat().st_size))
+    spans = [(c.message_start_time, c.message_end_time) for c in chunk_indexes(path)]
+    assert len(spans) > 3
+    assert all(end - start < 1_000_000_000 for start, end in spans)
+    # A closed chunk is in the file at once (not held in a buffer until close).
+    grown = [size for closed, size in sizes if closed]
+    assert grown == sorted(grown)
+    assert grown[0] > 0
+    for closed, size in sizes:
+        if closed:
+            assert size >= chunk_indexes(path)[closed - 1].chunk_start_offset
+
+
+def test_a_quiet_writer_still_closes_its_chunk_on_the_wall_clock(tmp_path):
+    path = tmp_path / "a.mcap"
+    data = encode(new(DETECTION), DETECTION)
+    with McapWriter(path, chunk_wall_s=0.05) as w:
+        w.write_message("/a", DETECTION, data, 5, 5)
+        header_only = path.stat().st_size
+        deadline = time.monotonic() + 30
+        while w.chunks_closed == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert w.chunks_closed == 1  # no more messages came: the timer closed it
+        assert path.stat().st_size > header_only
+        w.write_message("/a", DETECTION, data, 6, 6)
+    with open_log(path) as r:
+        assert [m.log_time_ns for m in r.messages()] == [5, 6]
+
+
+def test_the_size_bound_still_closes_chunks(tmp_path):
+    path = tmp_path / "a.mcap"
+    data = encode(new(DETECTION), DETECTION)
+    with McapWriter(path, chunk_size=300, chunk_log_s=None, chunk_wall_s=None) as w:
+        for i in range(30):
+            w.write_message("/a", DETECTION, data, i, i)
+    indexes = chunk_indexes(path)
+    assert len(indexes) > 5
+    assert all(c.uncompressed_size <= 300 + 31 + len(data) + 200 for c in indexes)
+
+
+def test_the_header_and_metadata_are_on_disk_as_soon_as_the_file_opens(tmp_path):
+    path = tmp_path / "a.mcap"
+    with McapWriter(path, metadata={"seed": "7"}):
+        raw = path.read_bytes()
+        assert raw.startswith(b"\x89MCAP0\r\n")
+        assert b"seed" in raw
+
+
+def test_without_time_bounds_the_file_is_what_the_mcap_writer_writes(tmp_path, kit):
+    # Converters pass no time bounds: the layout (and the bytes) then depend on the
+    # messages alone, as before the bounds existed.
+    from mcap.writer import CompressionType, Writer
+
+    from hil import __version__
+
+    ours, theirs = tmp_path / "ours.mcap", tmp_path / "theirs.mcap"
+    stream = []
+    for i in range(30):
+        for offset, (topic, typename) in enumerate(kit.TOPICS.items()):
+            msg = kit.sample(typename, i, i * kit.STEP_NS)
+            stream.append((topic, typename, encode(msg, typename), i * kit.STEP_NS + offset))
+    with McapWriter(ours, chunk_size=700, chunk_log_s=None, chunk_wall_s=None, fsync=False) as w:
+        for topic, typename, data, t in stream:
+            w.write_message(topic, typename, data, t, t)
+    with theirs.open("wb") as f:
+        mw = Writer(f, chunk_size=700, compression=CompressionType.ZSTD)
+        mw.start(profile="ros2", library=f"hil {__version__}")
+        schemas, channels, seqs = {}, {}, {}
+        for topic, typename, data, t in stream:
+            if topic not in channels:
+                if typename not in schemas:
+                    schemas[typename] = mw.register_schema(
+                        typename, "ros2msg", msgdef(typename).encode()
+                    )
+                channels[topic] = mw.register_channel(topic, "cdr", schemas[typename])
+            seqs[topic] = seqs.get(topic, 0) + 1
+            mw.add_message(channels[topic], t, data, t, seqs[topic])
+        mw.finish()
+    assert ours.read_bytes() == theirs.read_bytes()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "needle"),
+    [
+        ({"chunk_log_s": 0.0}, "chunk_log_s=0.0"),
+        ({"chunk_wall_s": -1.0}, "chunk_wall_s=-1.0"),
+        ({"chunk_log_s": float("nan")}, "chunk_log_s=nan"),
+        ({"chunk_wall_s": 1e300}, "chunk_wall_s=1e"),
+    ],
+)
+def test_bad_chunk_bounds_are_one_line_errors(tmp_path, kwargs, needle):
+    with pytest.raises(LogWriteError, match=needle):
+        McapWriter(tmp_path / "a.mcap", **kwargs)
+    assert not (tmp_path / "a.mcap").exists()
