@@ -58,7 +58,7 @@ _CHUNK_MIN = _CHUNK_HEAD.size + 8  # with an empty compression name and records 
 _COMPRESSIONS = (b"", b"zstd", b"lz4")
 #: The largest opcode MCAP defines (0x10; data end is 0x0f, footer 0x02).
 _MAX_OPCODE = 0x10
-#: Bytes read at a time while searching for a chunk record.
+#: Bytes read at a time while salvage searches for a record.
 _WINDOW = 1 << 20
 
 
