@@ -2,19 +2,23 @@
 
 import dataclasses
 import math
+from pathlib import Path
 
 import pytest
 
 from hil.core.controller import Phase
 from hil.land import run_landing
-from hil.sim.render_options import RenderOptions
 from hil.sim.scenario import UavStart, load_scenario
 
 pytestmark = pytest.mark.slow
 
 
+#: A short complete landing (2.2 m start): for properties that hold for any scenario.
+FIXTURE = str(Path(__file__).resolve().parent.parent / "fixtures/scenarios/fixture-landing.toml")
+
+
 def test_different_seeds_fly_different_landings_with_different_digests():
-    scenario = load_scenario("linear")
+    scenario = load_scenario(FIXTURE)
     a = run_landing(scenario, 1)
     b = run_landing(scenario, 2)
     assert a.inside_target
@@ -29,10 +33,16 @@ def test_the_exact_geometry_model_also_lands_inside_the_target():
 
 
 def test_jpeg_transport_is_decoded_by_the_pipeline_and_still_lands():
-    scenario = load_scenario("static")
-    jpeg = dataclasses.replace(scenario, render=RenderOptions(jpeg_quality=80))
-    raw = run_landing(scenario, 4)
+    scenario = load_scenario(FIXTURE)
+    raw_scene = dataclasses.replace(
+        scenario, render=dataclasses.replace(scenario.render, jpeg_quality=0)
+    )
+    jpeg = dataclasses.replace(
+        scenario, render=dataclasses.replace(scenario.render, jpeg_quality=80)
+    )
+    raw = run_landing(raw_scene, 4)
     compressed = run_landing(jpeg, 4)
+    assert raw.inside_target
     assert compressed.inside_target
     # The detector saw different pixels, so the output stream differs.
     assert compressed.digest != raw.digest

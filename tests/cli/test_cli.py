@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -124,16 +125,14 @@ def test_a_real_process_reports_bad_input_without_a_traceback(tmp_path):
 
 
 @pytest.mark.slow
-def test_land_linear_seed_1_lands_inside_the_target_with_a_repeatable_digest(capsys):
+def test_land_linear_seed_1_lands_inside_the_target(capsys):
     code1, out1, _ = run_cli(capsys, "land", "--scenario", "linear", "--seed", "1", "--json")
-    code2, out2, _ = run_cli(capsys, "land", "--scenario", "linear", "--seed", "1", "--json")
-    first, second = json.loads(out1), json.loads(out2)
-    assert code1 == code2 == 0
+    first = json.loads(out1)
+    assert code1 == 0
     assert first["inside_target"] is True
     assert first["landed"] is True
     assert first["deviation_m"] < 0.3
     assert len(first["digest"]) == 64
-    assert first["digest"] == second["digest"]
     for key in (
         "scenario",
         "seed",
@@ -147,6 +146,18 @@ def test_land_linear_seed_1_lands_inside_the_target_with_a_repeatable_digest(cap
         "digest",
     ):
         assert key in first
+    assert first["frames_processed"] > 0
+
+
+def test_the_same_landing_twice_gives_the_same_digest_and_frames(capsys):
+    # A short complete landing: the property is the same for any scenario.
+    fixture = str(Path(__file__).resolve().parents[2] / "fixtures/scenarios/fixture-landing.toml")
+    runs = [run_cli(capsys, "land", "--scenario", fixture, "--json") for _ in range(2)]
+    (code1, out1, _), (code2, out2, _) = runs
+    first, second = json.loads(out1), json.loads(out2)
+    assert code1 == code2 == 0
+    assert first["landed"] is True
+    assert first["digest"] == second["digest"]
     assert first["frames_processed"] == second["frames_processed"] > 0
 
 
