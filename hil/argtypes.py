@@ -9,8 +9,32 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
+from typing import Any
 
-__all__ = ["integer_at_least", "non_negative_integer", "number_above", "number_at_least"]
+from hil.tomltable import Bound
+
+__all__ = [
+    "in_bound",
+    "integer_at_least",
+    "non_negative_integer",
+    "number_above",
+    "number_at_least",
+]
+
+
+def in_bound(bound: Bound) -> Callable[[str], Any]:
+    """A type accepting a number (an integer for an integer bound) within ``bound``."""
+
+    def parse(text: str) -> Any:
+        try:
+            value: float | None = int(text) if bound.integer else float(text)
+        except ValueError:  # not a number, or past the int-string limit
+            value = None
+        if value is None or not bound.contains(value):
+            raise argparse.ArgumentTypeError(f"expected {bound.expected}, found {text[:40]!r}")
+        return value
+
+    return parse
 
 
 def integer_at_least(low: int) -> Callable[[str], int]:

@@ -15,8 +15,9 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, NoReturn
 
 from hil import __version__
-from hil.argtypes import integer_at_least, number_above, number_at_least
+from hil.argtypes import in_bound, number_above, number_at_least
 from hil.errors import HilError, UsageError
+from hil.tomltable import SEED
 
 if TYPE_CHECKING:
     from hil.policy.protocol import Policy
@@ -47,7 +48,7 @@ _POLICY_HELP = (
 )
 
 
-_seed = integer_at_least(0)
+_seed = in_bound(SEED)
 _positive = number_above(0.0, finite=True)
 _non_negative = number_at_least(0.0, finite=True)
 

@@ -17,8 +17,9 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from hil.argtypes import non_negative_integer, number_above
+from hil.argtypes import in_bound
 from hil.errors import UsageError
+from hil.tomltable import SEED
 
 __all__ = ["NODES", "adapters_dir", "add_commands", "load_adapter"]
 
@@ -72,6 +73,14 @@ def load_adapter(module: str) -> ModuleType:
         raise UsageError(f"adapter {module!r}: no module {_PACKAGE}.{module}") from None
 
 
+def _launch_timeout(text: str) -> float:
+    """``--timeout``: the launch file's ``[run] timeout_s`` range."""
+    from hil.up.launch import LAUNCH_BOUNDS  # at parse time: hil.up is heavy to import
+
+    seconds: float = in_bound(LAUNCH_BOUNDS["[run] timeout_s"])(text)
+    return seconds
+
+
 def add_commands(sub: Any) -> None:
     """Add ``hil node`` and ``hil up`` to the ``hil`` subcommands.
 
@@ -92,9 +101,9 @@ def add_commands(sub: Any) -> None:
     up.add_argument("launch", nargs="?", help="LAUNCH.toml (optional)")
     up.add_argument("--scenario", help="built-in name or path (overrides the launch file)")
     up.add_argument(
-        "--seed", type=non_negative_integer, help="overrides the scenario's and launch file's seed"
+        "--seed", type=in_bound(SEED), help="overrides the scenario's and launch file's seed"
     )
-    up.add_argument("--timeout", type=number_above(0.0), metavar="S", help="wall-clock limit, s")
+    up.add_argument("--timeout", type=_launch_timeout, metavar="S", help="wall-clock limit, s")
     up.add_argument("--json", action="store_true", help="print one JSON object")
     up.add_argument("--record", metavar="PATH.mcap", help="record every topic of the run")
     up.add_argument(

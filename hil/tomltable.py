@@ -17,21 +17,32 @@ lists of them); a file's own form is a small function that raises `BadValueError
 and may call these. A sub-table is read by its own `read_table` call (`sub_table`
 gets it): after the top level, or in its place in the document when a field's
 checker is a closure that makes that call.
+
+A value with a physical meaning has a `Bound`: its documented range and unit, kept
+in one table beside each loader (``SCENARIO_BOUNDS``, ...) from which its checker
+and its row of the docs' table (`bounds_table`) are made, so that what a file may
+hold, what the message says and what the docs say cannot drift apart. `SEED` is
+every seed's range (64 bits).
 """
 
 from __future__ import annotations
 
 import math
+import reprlib
 from collections.abc import Callable, Collection, Iterable, Mapping
+from dataclasses import dataclass
 from typing import Any, Literal, TypeVar
 
 from hil.errors import SourceError
 
 __all__ = [
+    "SEED",
     "BadValueError",
+    "Bound",
     "Checker",
     "as_given",
     "boolean",
+    "bounds_table",
     "check_value",
     "choice",
     "integer",
@@ -39,6 +50,7 @@ __all__ = [
     "list_of",
     "number",
     "read_table",
+    "shown",
     "sub_table",
     "text",
 ]
@@ -85,7 +97,36 @@ def check_value(
     try:
         return checker(value)
     except BadValueError as bad:
-        raise error(source, key, bad.expected, value, found_text=bad.found_text) from None
+        found = bad.found_text if bad.found_text is not None else shown(value)
+        raise error(source, key, bad.expected, value, found_text=found) from None
+
+
+# A value is shown whole when short; a long string, list or number is cut, so that a
+# message stays one readable line whatever a file holds.
+_REPR = reprlib.Repr()
+_REPR.maxlevel = 4
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = 10
+_REPR.maxstring = _REPR.maxother = 80
+_REPR.maxlong = 40
+
+
+def shown(value: object) -> str:
+    """How a message shows a value found: its ``repr``, cut when it is long.
+
+    Args:
+        value: The value.
+
+    Returns:
+        ``repr(value)`` for a short value; for a long one its start and end with
+        ``...`` between (an integer of thousands of digits, a long string or list).
+    """
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 1024:
+        # repr of a huge int can exceed Python's int-string limit; say its size.
+        return f"an integer of {value.bit_length()} bits"
+    try:
+        return _REPR.repr(value)
+    except ValueError:  # an int past the int-string limit, nested in a list
+        return f"a {type(value).__name__} holding a huge integer"
 
 
 def sub_table(
@@ -231,7 +272,10 @@ def number(
             raise BadValueError(words)
         if hi is not None and (value > hi or (hi_open and value == hi)):
             raise BadValueError(words)
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:  # an int beyond the float range
+            raise BadValueError(words) from None
 
     return check
 
@@ -387,3 +431,108 @@ def as_given(checker: Checker[Any]) -> Checker[Any]:
         return value
 
     return check
+
+
+# --- bounds --------------------------------------------------------------------------
+
+
+def _figure(value: float) -> str:
+    """A bound as the docs and messages write it (``2**64``, ``3600``, ``0.125``)."""
+    if isinstance(value, int) and value >= 2**32 and value & (value - 1) == 0:
+        return f"2**{value.bit_length() - 1}"
+    if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:
+        return str(int(value))
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+@dataclass(frozen=True, slots=True)
+class Bound:
+    """The documented range of one value: its interval, its unit and why.
+
+    Attributes:
+        lo: The lower bound.
+        hi: The upper bound.
+        unit: The unit as the docs write it (``m``, ``m/s``, ``deg``, ``s``); empty
+            for a plain number.
+        why: Where the range comes from, for the docs (``DJI max altitude``).
+        lo_open: ``lo`` itself is refused.
+        hi_open: ``hi`` itself is refused.
+        integer: Only integers (not bools) are accepted, and kept as ints.
+    """
+
+    lo: float
+    hi: float
+    unit: str = ""
+    why: str = ""
+    lo_open: bool = False
+    hi_open: bool = False
+    integer: bool = False
+
+    @property
+    def interval(self) -> str:
+        """The interval, ``[0, 500]`` or ``[0, 2**64)``."""
+        left, right = "(" if self.lo_open else "[", ")" if self.hi_open else "]"
+        return f"{left}{_figure(self.lo)}, {_figure(self.hi)}{right}"
+
+    @property
+    def expected(self) -> str:
+        """The message's words: ``a number in [0, 500] m``, ``an integer in [0, 2**64)``."""
+        kind = "an integer" if self.integer else "a number"
+        return f"{kind} in {self.interval}" + (f" {self.unit}" if self.unit else "")
+
+    def contains(self, value: object) -> bool:
+        """Whether a value is of the right kind and within the interval.
+
+        Args:
+            value: Anything (a parsed TOML or JSON value, an option).
+
+        Returns:
+            True for a finite number (an integer when `integer`) inside the bounds.
+        """
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            return False
+        if self.integer and not isinstance(value, int):
+            return False
+        if isinstance(value, float) and not math.isfinite(value):
+            return False
+        # int-to-float comparisons are exact in Python: a huge int never overflows here.
+        if value < self.lo or (self.lo_open and value == self.lo):
+            return False
+        return not (value > self.hi or (self.hi_open and value == self.hi))
+
+    def check(self, value: Any) -> Any:
+        """The checker of this bound: the value as a float (an int when `integer`).
+
+        Args:
+            value: The value found.
+
+        Returns:
+            It, as a float, or as an int for an integer bound.
+
+        Raises:
+            BadValueError: It is not a number in the bounds, with `expected`.
+        """
+        if not self.contains(value):
+            raise BadValueError(self.expected)
+        return int(value) if self.integer else float(value)
+
+
+#: Every seed: a 64-bit unsigned integer (numpy's generators take any; logs and
+#: results store 64 bits).
+SEED = Bound(0, 2**64, why="64-bit seeds", hi_open=True, integer=True)
+
+
+def bounds_table(bounds: Mapping[str, Bound]) -> str:
+    """The Markdown table of a loader's bounds, as its docs page shows it.
+
+    Args:
+        bounds: Key (as messages name it) to bound, in the docs' order.
+
+    Returns:
+        The table's lines, header included, each ending in a newline.
+    """
+    lines = ["| key | range | unit | why |", "| --- | --- | --- | --- |"]
+    for key, bound in bounds.items():
+        kind = "integer " if bound.integer else ""
+        lines.append(f"| `{key}` | {kind}{bound.interval} | {bound.unit or '-'} | {bound.why} |")
+    return "\n".join(lines) + "\n"

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from enum import IntEnum
 
 __all__ = [
+    "ALTITUDE_LIMIT_M",
     "HORIZONTAL_LIMIT_MPS",
     "VERTICAL_LIMIT_MPS",
     "YAW_RATE_LIMIT_DPS",
@@ -40,6 +41,8 @@ __all__ = [
 HORIZONTAL_LIMIT_MPS = 15.0
 VERTICAL_LIMIT_MPS = 4.0
 YAW_RATE_LIMIT_DPS = 100.0
+#: DJI's altitude limit, m above the take-off point.
+ALTITUDE_LIMIT_M = 500.0
 
 
 class RollPitchMode(IntEnum):

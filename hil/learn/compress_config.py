@@ -1,9 +1,10 @@
 """The compression config: the ``[compress]`` table of a TOML file, with one-line errors.
 
 `load_compress_config` reads it (other tables of the file are ignored); every key is
-optional (`CompressConfig` gives the defaults), an unknown key or an impossible value
-is one `CompressConfigError`, e.g. ``compression config c.toml: [compress] epochs:
-expected an integer in 0..1000, found -1``.
+optional (`CompressConfig` gives the defaults), every number has a range
+(`COMPRESS_BOUNDS`, shown in docs/learning.md), an unknown key or a value out of its
+range is one `CompressConfigError`, e.g. ``compression config c.toml: [compress]
+epochs: expected an integer in [0, 1000], found -1``.
 """
 
 from __future__ import annotations
@@ -16,18 +17,19 @@ from typing import Any
 from hil.errors import SourceError
 from hil.tomlfile import parse_toml, read_toml_text
 from hil.tomltable import (
+    SEED,
     BadValueError,
+    Bound,
     Checker,
     as_given,
-    integer,
     list_of,
-    number,
     read_table,
     sub_table,
     text,
 )
 
 __all__ = [
+    "COMPRESS_BOUNDS",
     "DEFAULT_SCENARIOS",
     "CompressConfig",
     "CompressConfigError",
@@ -101,46 +103,75 @@ class CompressConfig:
 
 
 # --- the TOML table ------------------------------------------------------------------
-# The values pass on as written (an integer where a number is asked stays an int).
+
+#: The range of every number of the ``[compress]`` table, by the key its messages name
+#: (docs/learning.md shows this table).
+COMPRESS_BOUNDS: dict[str, Bound] = {
+    "[compress] target_bytes": Bound(1024, 2**30, "bytes", "", integer=True),
+    "[compress] sparsity: each": Bound(0.0, 1.0, "", "rising fractions", hi_open=True),
+    "[compress] hidden: each": Bound(1, 4096, "units", "", integer=True),
+    "[compress] epochs": Bound(0, 1000, "", "", integer=True),
+    "[compress] batch_size": Bound(1, 65536, "", "", integer=True),
+    "[compress] learning_rate": Bound(0.0, 1.0, "", "", lo_open=True),
+    "[compress] kl_weight": Bound(0.0, 100.0, "", ""),
+    "[compress] seed": SEED,
+    "[compress] seeds: each": SEED,
+    "[compress] uniform_samples": Bound(0, 10_000_000, "", "", integer=True),
+    "[compress] landing_weight": Bound(1, 100, "", "", integer=True),
+    "[compress] box_margin": Bound(0.0, 10.0, "", "fraction of the span"),
+    "[compress] validation_fraction": Bound(0.0, 0.9, "", "", lo_open=True),
+    "[compress] headroom": Bound(1.0, 1000.0, "", "multiple of the largest value"),
+    "[compress] lists: length": Bound(
+        0, 1000, "items", "sparsity, hidden, scenarios, seeds", integer=True
+    ),
+}
+_LIST_MAX = int(COMPRESS_BOUNDS["[compress] lists: length"].hi)
 
 
-def _int(lo: int, hi: int | None = None) -> Checker[int]:
-    return integer(lo, hi, notation="lo..hi")
+def _bounded(key: str) -> Checker[Any]:
+    # The values pass on as written (an integer where a number is asked stays an int).
+    return as_given(COMPRESS_BOUNDS[f"[compress] {key}"].check)
 
 
-def _num(lo: float, hi: float, *, open_lo: bool = False, open_hi: bool = False) -> Checker[Any]:
-    return as_given(number(lo, hi, lo_open=open_lo, hi_open=open_hi))
+def _each(key: str, words: str, *, min_len: int = 0) -> Checker[tuple[Any, ...]]:
+    return list_of(_bounded(f"{key}: each"), min_len=min_len, max_len=_LIST_MAX, expected=words)
+
+
+_SPARSITY = COMPRESS_BOUNDS["[compress] sparsity: each"]
+_SPARSITY_WORDS = f"a non-empty list of rising fractions in {_SPARSITY.interval}"
 
 
 def _rising_fractions(value: Any) -> tuple[float, ...]:
-    expected = "a non-empty list of rising fractions in [0, 1)"
-    fractions = list_of(_num(0.0, 1.0, open_hi=True), min_len=1, expected=expected)(value)
+    fractions = _each("sparsity", _SPARSITY_WORDS, min_len=1)(value)
     if not all(a < b for a, b in itertools.pairwise(fractions)):
-        raise BadValueError(expected)
+        raise BadValueError(_SPARSITY_WORDS)
     return fractions
 
 
 _FIELDS: dict[str, Checker[Any]] = {
-    "target_bytes": _int(1024),
+    "target_bytes": _bounded("target_bytes"),
     "sparsity": _rising_fractions,
-    "hidden": list_of(
-        integer(1, 4096),
-        expected="a list of hidden widths in 1..4096 (one per hidden layer), or []",
+    "hidden": _each(
+        "hidden",
+        f"a list of hidden widths, integers in "
+        f"{COMPRESS_BOUNDS['[compress] hidden: each'].interval} (one per hidden layer), or []",
     ),
-    "epochs": _int(0, 1000),
-    "batch_size": _int(1, 65536),
-    "learning_rate": _num(0.0, 1.0, open_lo=True),
-    "kl_weight": _num(0.0, 100.0),
-    "seed": _int(0),
+    "epochs": _bounded("epochs"),
+    "batch_size": _bounded("batch_size"),
+    "learning_rate": _bounded("learning_rate"),
+    "kl_weight": _bounded("kl_weight"),
+    "seed": _bounded("seed"),
     "scenarios": list_of(
-        text(nonempty=True, strip=False), expected="a list of scenario names or paths"
+        text(nonempty=True, strip=False),
+        max_len=_LIST_MAX,
+        expected=f"a list of at most {_LIST_MAX} scenario names or paths",
     ),
-    "seeds": list_of(integer(0), expected="a list of integers >= 0"),
-    "uniform_samples": _int(0, 10_000_000),
-    "landing_weight": _int(1, 100),
-    "box_margin": _num(0.0, 10.0),
-    "validation_fraction": _num(0.0, 0.9, open_lo=True),
-    "headroom": _num(1.0, 1000.0),
+    "seeds": _each("seeds", f"a list of integers in {SEED.interval}"),
+    "uniform_samples": _bounded("uniform_samples"),
+    "landing_weight": _bounded("landing_weight"),
+    "box_margin": _bounded("box_margin"),
+    "validation_fraction": _bounded("validation_fraction"),
+    "headroom": _bounded("headroom"),
 }
 
 

@@ -32,8 +32,9 @@ normalize_rewards = true
 hidden = [128, 128]   # the paper's
 ```
 
-Every table and key is optional; an unknown key, a wrong type or an impossible value
-is an error naming the file and the key.
+Every table and key is optional; every number has a range (`TRAIN_BOUNDS`, shown in
+docs/learning.md); an unknown key, a wrong type or a value out of its range is an
+error naming the file, the key, the range and the value.
 """
 
 from __future__ import annotations
@@ -42,23 +43,31 @@ import os
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
+from hil.core.command import HORIZONTAL_LIMIT_MPS
 from hil.errors import SourceError
 from hil.learn.env import EnvConfig
 from hil.tomlfile import parse_toml, read_toml_text
 from hil.tomltable import (
+    SEED,
+    Bound,
     Checker,
     as_given,
     boolean,
     choice,
-    integer,
     list_of,
-    number,
     read_table,
     sub_table,
     text,
 )
 
-__all__ = ["NetworkConfig", "PpoConfig", "TrainConfig", "TrainConfigError", "load_train_config"]
+__all__ = [
+    "TRAIN_BOUNDS",
+    "NetworkConfig",
+    "PpoConfig",
+    "TrainConfig",
+    "TrainConfigError",
+    "load_train_config",
+]
 
 
 class TrainConfigError(SourceError):
@@ -124,58 +133,98 @@ class TrainConfig:
     network: NetworkConfig = field(default_factory=NetworkConfig)
 
 
-# This file's checks pass the values on as written (they are recorded in the policy
-# file's metadata) and word their ranges in their own way ("an integer in 1..256").
+#: The range of every number of a training config, by the key its messages name
+#: (docs/learning.md shows this table).
+TRAIN_BOUNDS: dict[str, Bound] = {
+    "[train] seed": SEED,
+    "[train] total_steps": Bound(1, 10**10, "steps", "", integer=True),
+    "[train] n_envs": Bound(1, 256, "", "", integer=True),
+    "[train] threads": Bound(1, 64, "", "", integer=True),
+    "[env] latency_s": Bound(0.0, 1.0, "s", ""),
+    "[env] speed_mps": Bound(
+        0.0, HORIZONTAL_LIMIT_MPS, "m/s", "DJI horizontal limit", lo_open=True
+    ),
+    "[ppo] learning_rate": Bound(0.0, 1.0, "", "", lo_open=True),
+    "[ppo] learning_rate_final": Bound(0.0, 1.0, "", ""),
+    "[ppo] n_steps": Bound(2, 1_000_000, "steps", "per environment and update", integer=True),
+    "[ppo] batch_size": Bound(2, 10_000_000, "", "at most n_steps x n_envs", integer=True),
+    "[ppo] n_epochs": Bound(1, 100, "", "", integer=True),
+    "[ppo] gamma": Bound(0.0, 1.0, "", "", lo_open=True),
+    "[ppo] gae_lambda": Bound(0.0, 1.0, "", ""),
+    "[ppo] clip_range": Bound(0.0, 1.0, "", "", lo_open=True),
+    "[ppo] ent_coef": Bound(0.0, 1.0, "", ""),
+    "[ppo] vf_coef": Bound(0.0, 10.0, "", ""),
+    "[ppo] max_grad_norm": Bound(0.0, 100.0, "", "", lo_open=True),
+    "[network] hidden: each": Bound(1, 1024, "units", "", integer=True),
+    "[network] hidden: length": Bound(1, 4, "layers", "", integer=True),
+    "[env] scenarios: length": Bound(1, 1000, "scenarios", "", integer=True),
+}
 
 
-def _int(lo: int, hi: int | None = None) -> Checker[int]:
-    return integer(lo, hi, notation="lo..hi")
-
-
-def _float(lo: float, hi: float, *, open_lo: bool = False) -> Checker[Any]:
-    bracket = "(" if open_lo else "["
-    words = f"a number in {bracket}{lo}, {hi}]"
-    return as_given(number(lo, hi, lo_open=open_lo, expected=words))
+def _bounded(key: str) -> Checker[Any]:
+    # The values pass on as written (they are recorded in the policy file's metadata).
+    return as_given(TRAIN_BOUNDS[key].check)
 
 
 def _choice(*names: str) -> Checker[str]:
     return choice(names, expected=" or ".join(repr(n) for n in names))
 
 
+def _length(key: str) -> tuple[int, int]:
+    bound = TRAIN_BOUNDS[key]
+    return int(bound.lo), int(bound.hi)
+
+
 _STR = text(nonempty=True, strip=False)
-_STRINGS = list_of(_STR, min_len=1, expected="a non-empty list of scenario names or paths")
+_N_SCENARIOS = _length("[env] scenarios: length")
+_STRINGS = list_of(
+    _STR,
+    min_len=_N_SCENARIOS[0],
+    max_len=_N_SCENARIOS[1],
+    expected=f"a non-empty list of at most {_N_SCENARIOS[1]} scenario names or paths",
+)
+_WIDTH = TRAIN_BOUNDS["[network] hidden: each"]
+_N_LAYERS = _length("[network] hidden: length")
 _WIDTHS = list_of(
-    integer(1, 1024), min_len=1, max_len=4, expected="a list of 1-4 layer widths in 1..1024"
+    _WIDTH.check,
+    min_len=_N_LAYERS[0],
+    max_len=_N_LAYERS[1],
+    expected=f"a list of 1-{_N_LAYERS[1]} layer widths, integers in {_WIDTH.interval}",
 )
 
 _FIELDS: dict[str, dict[str, Checker[Any]]] = {
     "train": {
-        "seed": _int(0),
-        "total_steps": _int(1),
-        "n_envs": _int(1, 256),
-        "threads": _int(1, 64),
+        "seed": _bounded("[train] seed"),
+        "total_steps": _bounded("[train] total_steps"),
+        "n_envs": _bounded("[train] n_envs"),
+        "threads": _bounded("[train] threads"),
     },
     "env": {
         "scenarios": _STRINGS,
         "observation": _choice("paper", "extended"),
-        "latency_s": _float(0.0, 1.0),
+        "latency_s": _bounded("[env] latency_s"),
         "reward": _STR,
         "geometry": _choice("linear", "exact"),
-        "speed_mps": _float(0.0, 15.0, open_lo=True),
+        "speed_mps": _bounded("[env] speed_mps"),
         "episode_end": _choice("handover", "touchdown"),
     },
     "ppo": {
-        "learning_rate": _float(0.0, 1.0, open_lo=True),
-        "learning_rate_final": _float(0.0, 1.0),
-        "n_steps": _int(2),
-        "batch_size": _int(2),
-        "n_epochs": _int(1, 100),
-        "gamma": _float(0.0, 1.0, open_lo=True),
-        "gae_lambda": _float(0.0, 1.0),
-        "clip_range": _float(0.0, 1.0, open_lo=True),
-        "ent_coef": _float(0.0, 1.0),
-        "vf_coef": _float(0.0, 10.0),
-        "max_grad_norm": _float(0.0, 100.0, open_lo=True),
+        **{
+            key: _bounded(f"[ppo] {key}")
+            for key in (
+                "learning_rate",
+                "learning_rate_final",
+                "n_steps",
+                "batch_size",
+                "n_epochs",
+                "gamma",
+                "gae_lambda",
+                "clip_range",
+                "ent_coef",
+                "vf_coef",
+                "max_grad_norm",
+            )
+        },
         "normalize_observations": boolean,
         "normalize_rewards": boolean,
     },

@@ -20,7 +20,9 @@ A file holds one ``[detection]`` table with every field of `DetectionModel`::
     truncated_miss_rates = [0.1, 0.4]    # one probability per aspect
 
 ``tools/calibrate_detection.py`` writes the shipped file
-(`DEFAULT_DETECTION_MODEL_PATH`). Any problem (TOML syntax, a missing or unknown
+(`DEFAULT_DETECTION_MODEL_PATH`). The scalars' ranges are `DetectionModel`'s own; the
+tables' entries have theirs here (`DETECTION_TABLE_BOUNDS`, shown in
+docs/learning.md). Any problem (TOML syntax, a missing or unknown
 key, a wrong type, an impossible value, a missing file) raises one
 `DetectionConfigError` whose one-line message names the file and the key, e.g.
 ``detection model m.toml: [detection] edge_corr: expected a finite number in [0,
@@ -33,12 +35,15 @@ import os
 from pathlib import Path
 from typing import Any
 
+from hil.core.command import ALTITUDE_LIMIT_M
 from hil.errors import SourceError
 from hil.learn.detection import DetectionModel, DetectionModelError
-from hil.tomlfile import parse_toml
+from hil.tomlfile import parse_toml, read_toml_bytes
+from hil.tomltable import Bound, shown
 
 __all__ = [
     "DEFAULT_DETECTION_MODEL_PATH",
+    "DETECTION_TABLE_BOUNDS",
     "DetectionConfigError",
     "format_detection_model",
     "load_detection_model",
@@ -50,6 +55,42 @@ __all__ = [
 DEFAULT_DETECTION_MODEL_PATH = Path(__file__).with_name("detection_model.toml")
 
 _TABLE = "detection"
+
+#: The range of each entry of the model's tables, and their length (docs/learning.md
+#: shows this table; `DetectionModel` checks that they rise and pair up).
+DETECTION_TABLE_BOUNDS: dict[str, Bound] = {
+    "[detection] miss_heights_m: each": Bound(0.0, ALTITUDE_LIMIT_M, "m", "DJI max altitude"),
+    "[detection] aspect_points, truncated_aspects: each": Bound(1.0, 1000.0, "", "long / short"),
+    "[detection] tables: length": Bound(1, 1000, "entries", "", integer=True),
+}
+_ENTRY_BOUNDS = {
+    "miss_heights_m": DETECTION_TABLE_BOUNDS["[detection] miss_heights_m: each"],
+    "aspect_points": DETECTION_TABLE_BOUNDS["[detection] aspect_points, truncated_aspects: each"],
+    "truncated_aspects": DETECTION_TABLE_BOUNDS[
+        "[detection] aspect_points, truncated_aspects: each"
+    ],
+}
+_LENGTH = DETECTION_TABLE_BOUNDS["[detection] tables: length"]
+
+
+def _check_tables(source: str, table: dict[str, Any]) -> None:
+    """Refuse table entries out of their range and over-long tables."""
+    for key, value in table.items():
+        if not isinstance(value, list) or not value:
+            continue  # a scalar, a wrong type or an empty list: `DetectionModel` says
+        if not _LENGTH.contains(len(value)):
+            expected = f"a list of at most {int(_LENGTH.hi)} entries"
+            raise DetectionConfigError(
+                source, f"[{_TABLE}] {key}", expected, None, found_text=shown(value)
+            )
+        bound = _ENTRY_BOUNDS.get(key)
+        if bound is not None and not all(bound.contains(v) for v in value):
+            expected = f"a list of numbers in {bound.interval}" + (
+                f" {bound.unit}" if bound.unit else ""
+            )
+            raise DetectionConfigError(
+                source, f"[{_TABLE}] {key}", expected, None, found_text=shown(value)
+            )
 
 
 class DetectionConfigError(SourceError):
@@ -78,9 +119,9 @@ def parse_detection_model(text: str, source: str = "<string>") -> DetectionModel
     doc = parse_toml(text, source, DetectionConfigError)
     for key, value in doc.items():
         if key != _TABLE:
-            shown = f"[{key}]" if isinstance(value, dict) else key
+            where = f"[{key}]" if isinstance(value, dict) else key
             raise DetectionConfigError(
-                source, shown, f"only the table [{_TABLE}]", key, found_text=f"unknown {shown!r}"
+                source, where, f"only the table [{_TABLE}]", key, found_text=f"unknown {where!r}"
             )
     table = doc.get(_TABLE)
     if not isinstance(table, dict):
@@ -102,11 +143,12 @@ def parse_detection_model(text: str, source: str = "<string>") -> DetectionModel
                 source, f"[{_TABLE}] {key}", "a value", None, found_text="no such key"
             )
     values: dict[str, Any] = dict(table)
+    _check_tables(source, values)
     try:
         return DetectionModel(**values)
     except DetectionModelError as bad:
         raise DetectionConfigError(
-            source, f"[{_TABLE}] {bad.field}", bad.expected, bad.value
+            source, f"[{_TABLE}] {bad.field}", bad.expected, bad.value, found_text=shown(bad.value)
         ) from None
 
 
@@ -126,7 +168,7 @@ def load_detection_model(path: str | os.PathLike[str] | None = None) -> Detectio
     file = DEFAULT_DETECTION_MODEL_PATH if path is None else Path(path)
     source = str(file)
     try:
-        data = file.read_bytes()
+        data = read_toml_bytes(file, DetectionConfigError)
     except FileNotFoundError:
         raise DetectionConfigError(
             source, "", "a detection model file", None, found_text="no such file"

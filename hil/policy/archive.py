@@ -129,7 +129,7 @@ def read_archive(path: str | os.PathLike[str]) -> tuple[str, PolicyArchive]:
     kind = str(arrays.pop("kind", ""))
     try:
         meta = json.loads(str(arrays.pop("meta", "")))
-    except json.JSONDecodeError:
+    except (json.JSONDecodeError, RecursionError):  # not JSON, or nested past the stack
         meta = None
     if not isinstance(meta, dict):
         raise PolicyFileError(source, "meta", "a JSON object", None, found_text="not JSON")

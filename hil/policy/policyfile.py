@@ -23,6 +23,7 @@ from hil.policy.network import OBSERVATION_KINDS, MlpParams, MlpPolicy
 from hil.policy.protocol import Policy
 from hil.policy.quantized import QuantizedPolicy
 from hil.policy.quantized_file import read_quantized_params
+from hil.tomltable import shown
 
 __all__ = ["read_float_params", "read_policy_file", "write_float_policy"]
 
@@ -117,7 +118,10 @@ def read_policy_file(path: str | os.PathLike[str]) -> Policy:
 
         return load_onnx_policy(source)
     kind, archive = read_archive(source)
-    label = str(archive[1].get("name") or Path(source).stem)
+    name = archive[1].get("name")
+    if name is not None and not isinstance(name, str):
+        raise PolicyFileError(source, "meta.name", "a string", None, found_text=shown(name))
+    label = name or Path(source).stem
     network: Policy
     if kind == "float":
         network = MlpPolicy(read_float_params(source, archive), label)

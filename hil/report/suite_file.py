@@ -19,8 +19,10 @@ A suite file (every key but ``scenarios`` is optional)::
     max_new_errors = 0
     alpha = 0.05
 
-Paths in ``scenarios`` are relative to the suite file. Any problem raises one
-`SuiteError` naming the file and the key, e.g. ``suite s.toml: scenarios[2]:
+Paths in ``scenarios`` are relative to the suite file. The counts have ranges
+(`SUITE_BOUNDS`, the tolerances `hil.results.tolerances.TOLERANCE_BOUNDS`; both
+tables are in docs/suites.md). Any problem raises one `SuiteError` naming the file
+and the key, e.g. ``suite s.toml: scenarios[2]:
 expected a built-in scenario (...) or the path of a .toml file, found 'nope' (no
 such file)``.
 """
@@ -39,24 +41,38 @@ from hil.results import Tolerances
 from hil.results.tolerances import TOLERANCE_KEYS
 from hil.sim.errors import ScenarioError
 from hil.sim.scenario import Scenario, load_scenario
-from hil.tomlfile import parse_toml
-from hil.tomltable import BadValueError, Checker, choice, read_table, sub_table, text
+from hil.tomlfile import parse_toml, read_toml_bytes
+from hil.tomltable import SEED, BadValueError, Bound, Checker, choice, read_table, sub_table, text
 
-__all__ = ["load_suite", "parse_suite"]
+__all__ = ["SUITE_BOUNDS", "load_suite", "parse_suite"]
+
+#: The range of each count of a suite file (docs/suites.md shows this table).
+SUITE_BOUNDS: dict[str, Bound] = {
+    "seeds (a count)": Bound(1, 10_000, "runs", "per scenario", integer=True),
+    "seeds (a list): length": Bound(1, 10_000, "seeds", "per scenario", integer=True),
+    "seeds (a list): each": SEED,
+    "scenarios: length": Bound(1, 1000, "scenarios", "", integer=True),
+}
+_COUNT = SUITE_BOUNDS["seeds (a count)"]
+_LENGTH = SUITE_BOUNDS["seeds (a list): length"]
+_SEEDS_WORDS = (
+    f"a count in {_COUNT.interval} or a list of at most {_LENGTH.hi} distinct "
+    f"integers in {SEED.interval}"
+)
+_SCENARIOS = SUITE_BOUNDS["scenarios: length"]
 
 
 def _seeds(value: Any) -> tuple[int, ...]:
-    expected = "a count >= 1 or a non-empty list of distinct integers >= 0"
     if isinstance(value, int) and not isinstance(value, bool):
-        if value < 1:
-            raise BadValueError(expected)
+        if not _COUNT.contains(value):
+            raise BadValueError(_SEEDS_WORDS)
         return tuple(range(1, value + 1))
-    if not isinstance(value, list) or not value:
-        raise BadValueError(expected)
-    if not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in value):
-        raise BadValueError(expected)
+    if not isinstance(value, list) or not _LENGTH.contains(len(value)):
+        raise BadValueError(_SEEDS_WORDS)
+    if not all(SEED.contains(s) for s in value):
+        raise BadValueError(_SEEDS_WORDS)
     if len(set(value)) != len(value):
-        raise BadValueError(expected)
+        raise BadValueError(_SEEDS_WORDS)
     return tuple(value)
 
 
@@ -78,8 +94,10 @@ def _branches(value: Any) -> tuple[str, ...]:
 
 
 def _scenario_list(value: Any) -> list[str]:
-    if not isinstance(value, list) or not value:
-        raise BadValueError("a non-empty list of built-in scenario names or .toml paths")
+    if not isinstance(value, list) or not _SCENARIOS.contains(len(value)):
+        raise BadValueError(
+            f"a non-empty list of at most {_SCENARIOS.hi} built-in scenario names or .toml paths"
+        )
     return list(value)
 
 
@@ -201,7 +219,7 @@ def load_suite(path: str | os.PathLike[str]) -> Suite:
         what = "no such file" if not p.exists() else "not a file"
         raise SuiteError(source, "", "a suite .toml file", source, found_text=what)
     try:
-        text = p.read_bytes().decode("utf-8-sig")
+        text = read_toml_bytes(p, SuiteError).decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise SuiteError(
             source, "", "UTF-8 text", None, found_text=f"a byte that is not UTF-8 at {exc.start}"

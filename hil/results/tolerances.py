@@ -10,9 +10,9 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-from hil.tomltable import Checker, integer, number
+from hil.tomltable import Bound, Checker
 
-__all__ = ["TOLERANCE_KEYS", "Tolerances"]
+__all__ = ["TOLERANCE_BOUNDS", "TOLERANCE_KEYS", "Tolerances"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,12 +44,14 @@ class Tolerances:
         return dataclasses.asdict(self)
 
 
-#: The check of each tolerance key (a `hil.tomltable` checker).
-TOLERANCE_KEYS: dict[str, Checker[Any]] = {
-    "min_success_rate": number(0.0, 1.0),
-    "max_success_drop": number(0.0, 1.0),
-    "max_deviation_increase_m": number(0.0),
-    "max_time_increase_s": number(0.0),
-    "max_new_errors": integer(0),
-    "alpha": number(0.0, 1.0, lo_open=True, hi_open=True),
+#: The range of each tolerance (docs/suites.md shows this table).
+TOLERANCE_BOUNDS: dict[str, Bound] = {
+    "min_success_rate": Bound(0.0, 1.0, "", "a fraction"),
+    "max_success_drop": Bound(0.0, 1.0, "", "a fraction"),
+    "max_deviation_increase_m": Bound(0.0, 100.0, "m", ""),
+    "max_time_increase_s": Bound(0.0, 3600.0, "s", "an hour"),
+    "max_new_errors": Bound(0, 1_000_000, "", "", integer=True),
+    "alpha": Bound(0.0, 1.0, "", "a significance level", lo_open=True, hi_open=True),
 }
+#: The check of each tolerance key (a `hil.tomltable` checker).
+TOLERANCE_KEYS: dict[str, Checker[Any]] = {k: b.check for k, b in TOLERANCE_BOUNDS.items()}

@@ -42,7 +42,7 @@ from hil.sim.target_box import (
 )
 from hil.sim.texture import BASE_TEXEL_M, GROUNDS, TILE_TEXELS, GroundTexture, ground_texture
 
-__all__ = ["PlatformPose", "RenderError", "Renderer"]
+__all__ = ["MAX_COORD_M", "PlatformPose", "RenderError", "Renderer"]
 
 FloatArray = NDArray[np.float64]
 Frame = NDArray[np.uint8]
@@ -165,6 +165,47 @@ def _project_polygon(
     return uv
 
 
+#: The farthest camera or platform coordinate rendered, m: far beyond any world a
+#: scenario can make (positions within a few km, an hour at 15 m/s), and far inside
+#: where float64 ground homographies become singular (about 1e20 m).
+MAX_COORD_M = 1e7
+
+
+def _check_pose(
+    camera_position: tuple[float, float, float],
+    yaw_deg: float,
+    gimbal_pitch_deg: float,
+    platform: PlatformPose,
+) -> None:
+    """Refuse a pose the renderer cannot draw: non-finite or absurdly far.
+
+    Raises:
+        RenderError: Naming the input.
+    """
+    inputs: tuple[tuple[str, object, tuple[object, ...]], ...] = (
+        ("camera_position", camera_position, tuple(camera_position)),
+        ("platform", platform, (platform.x, platform.y)),
+    )
+    for name, shown, coords in inputs:
+        if not all(_finite_within(c, MAX_COORD_M) for c in coords):
+            raise RenderError(name, shown, f"finite coordinates within {MAX_COORD_M:g} m")
+    for name, angle in (
+        ("yaw_deg", yaw_deg),
+        ("gimbal_pitch_deg", gimbal_pitch_deg),
+        ("platform.heading_deg", platform.heading_deg),
+    ):
+        if not _finite_within(angle, math.inf):
+            raise RenderError(name, angle, "a finite angle in degrees")
+
+
+def _finite_within(value: object, limit: float) -> bool:
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError, OverflowError):
+        return False
+    return math.isfinite(number) and abs(number) <= limit
+
+
 def _view_inputs(
     camera_position: tuple[float, float, float], gimbal_pitch_deg: float
 ) -> tuple[tuple[float, float, float], float]:
@@ -242,7 +283,12 @@ class Renderer:
 
         Returns:
             A new (height, width, 3) BGR uint8 frame.
+
+        Raises:
+            RenderError: A coordinate or angle is not finite, or a coordinate is
+                beyond `MAX_COORD_M`.
         """
+        _check_pose(camera_position, yaw_deg, gimbal_pitch_deg, platform)
         prof = self.profile
         w, h = prof.width, prof.height
         position, pitch = _view_inputs(camera_position, gimbal_pitch_deg)

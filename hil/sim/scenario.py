@@ -7,26 +7,26 @@ A complete file::
     description = "Platform on a 6 m circle at 0.3 m/s"
 
     [uav]
-    start_m = [-5.0, 0.0, 6.0]         # relative to the platform's start; z > 0
+    start_m = [-5.0, 0.0, 6.0]         # relative to the platform's start
     yaw_deg = 0.0                      # CCW from east (+x)
-    speed_mps = 1.0                    # the controller's horizontal speed, (0, 15]
-    gimbal_pitch_deg = -60.0           # initial, [-90, 0]
+    speed_mps = 1.0                    # the controller's horizontal speed
+    gimbal_pitch_deg = -60.0           # initial
     start_jitter_m = 1.0               # seeded: start moved up to this far horizontally
     yaw_jitter_deg = 10.0              # seeded: start yaw turned up to this much
 
     [platform]
     motion = "circle"                  # static | linear | circle | waypoints | random_walk
-    speed_mps = 0.3                    # >= 0
+    speed_mps = 0.3
     heading_deg = 90.0                 # initial heading, CCW from east
-    radius_m = 6.0                     # circle, > 0
+    radius_m = 6.0                     # circle
     waypoints_m = [[4.0, 0.0], [4.0, 4.0]]   # waypoints, relative to the start
-    turn_rate_dps = 20.0               # random walk turn-rate bound, >= 0
-    dwell_s = 0.0                      # waypoints: stop this long at each point, >= 0
+    turn_rate_dps = 20.0               # random walk turn-rate bound
+    dwell_s = 0.0                      # waypoints: stop this long at each point
 
     [wind]
     mean_mps = [0.0, 0.0]              # (east, north)
-    gust_mps = 0.0                     # std of the gusts per axis, >= 0
-    gust_tau_s = 3.0                   # gust correlation time, > 0
+    gust_mps = 0.0                     # std of the gusts per axis
+    gust_tau_s = 3.0                   # gust correlation time
 
     [camera]
     profile = "mavic-air-live"         # a name of hil.core.camera.PROFILES
@@ -39,13 +39,16 @@ A complete file::
     ground = "grass"                   # grass | asphalt | sand
 
     [run]
-    seed = 0                           # integer >= 0
-    timeout_s = 60.0                   # > 0
+    seed = 0                           # integer
+    timeout_s = 60.0
 
-Any problem (TOML syntax, unknown section or key, wrong type, value out of range,
-missing file, unknown built-in name) raises one `ScenarioError` whose one-line
-message names the file and the key, e.g. ``scenario x.toml: [platform] speed_mps:
-expected a number >= 0, found 'fast'``.
+Every number has a physical range, in `SCENARIO_BOUNDS` (the DJI Mavic Air's limits
+for altitude and speeds, a few km for positions, an hour for times, 64 bits for the
+seed; the table is in README.md, "Scenarios"). Any problem (TOML syntax or limits,
+unknown section or key, wrong type, value out of range, missing file, unknown
+built-in name) raises one `ScenarioError` whose one-line message names the file, the
+key, the range and the value, e.g. ``scenario x.toml: [platform] speed_mps: expected
+a number in [0, 15] m/s, found 'fast'``.
 
 Built-in scenarios live in ``hil/sim/scenarios/*.toml`` and are loaded by name.
 """
@@ -60,18 +63,18 @@ from pathlib import Path
 from typing import Any, cast
 
 from hil.core.camera import MAVIC_AIR_LIVE, PROFILES
+from hil.core.command import ALTITUDE_LIMIT_M, HORIZONTAL_LIMIT_MPS
 from hil.sim.errors import ScenarioError
 from hil.sim.platform import MOTIONS, PlatformMotion, PlatformParams
 from hil.sim.render_options import RenderOptions
 from hil.sim.wind import WindParams
-from hil.tomlfile import parse_toml
+from hil.tomlfile import parse_toml, read_toml_bytes
 from hil.tomltable import (
+    SEED,
     BadValueError,
+    Bound,
     Checker,
     choice,
-    integer,
-    list_of,
-    number,
     read_table,
     sub_table,
     text,
@@ -79,6 +82,7 @@ from hil.tomltable import (
 
 __all__ = [
     "GROUNDS",
+    "SCENARIO_BOUNDS",
     "Scenario",
     "UavStart",
     "builtin_scenario_path",
@@ -143,75 +147,163 @@ class Scenario:
 
     @property
     def timeout_ns(self) -> int:
-        """`timeout_s` in int nanoseconds."""
+        """`timeout_s` in int nanoseconds.
+
+        Raises:
+            ScenarioError: `timeout_s` is outside its bound (a scenario built in code
+                rather than loaded: the loader refuses it first).
+        """
+        _check(self.source, "[run] timeout_s", self.timeout_s)
         return round(self.timeout_s * 1e9)
 
     def with_seed(self, seed: int) -> Scenario:
         """Return the same scenario with another seed.
 
         Args:
-            seed: An integer >= 0.
+            seed: An integer in [0, 2**64).
 
         Returns:
             The new scenario.
 
         Raises:
-            ScenarioError: The seed is not an integer >= 0.
+            ScenarioError: The seed is not an integer in [0, 2**64).
         """
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ScenarioError(self.source, "[run] seed", "an integer >= 0", seed)
+        _check(self.source, "[run] seed", seed)
         return dataclasses.replace(self, seed=seed)
 
 
 # --- keys ----------------------------------------------------------------------------
 
+#: Positions and distances stay within this of the platform's start, m: a few km, far
+#: beyond what the camera can see of a 1 m platform.
+_REACH_M = 2000.0
+#: The longest time of a scenario, s.
+_HOUR_S = 3600.0
+_DJI_SPEED = f"DJI horizontal limit {HORIZONTAL_LIMIT_MPS:g} m/s"
 
-def _vector(size: int, names: str, extra: str = "") -> Checker[tuple[float, ...]]:
-    return list_of(
-        number(), min_len=size, max_len=size, expected=f"a list of {size} numbers [{names}]{extra}"
+#: The range of every number of a scenario file, by the key its messages name (a
+#: vector's components as ``key x, y``). README.md ("Scenarios") shows this table.
+SCENARIO_BOUNDS: dict[str, Bound] = {
+    "[uav] start_m x, y": Bound(-_REACH_M, _REACH_M, "m", "a few km"),
+    "[uav] start_m z": Bound(0.1, ALTITUDE_LIMIT_M, "m", "DJI max altitude 500 m"),
+    "[uav] yaw_deg": Bound(-360.0, 360.0, "deg", "one turn either way"),
+    "[uav] speed_mps": Bound(0.05, HORIZONTAL_LIMIT_MPS, "m/s", _DJI_SPEED),
+    "[uav] gimbal_pitch_deg": Bound(-90.0, 0.0, "deg", "Mavic Air gimbal"),
+    "[uav] start_jitter_m": Bound(0.0, 10.0, "m", ""),
+    "[uav] yaw_jitter_deg": Bound(0.0, 180.0, "deg", ""),
+    "[platform] speed_mps": Bound(
+        0.0, HORIZONTAL_LIMIT_MPS, "m/s", "faster than the aircraft: never caught"
+    ),
+    "[platform] heading_deg": Bound(-360.0, 360.0, "deg", "one turn either way"),
+    "[platform] radius_m": Bound(0.5, _REACH_M, "m", "half the plate .. a few km"),
+    "[platform] waypoints_m x, y": Bound(-_REACH_M, _REACH_M, "m", "a few km"),
+    "[platform] waypoints_m count": Bound(0, 1000, "points", "", integer=True),
+    "[platform] turn_rate_dps": Bound(0.0, 360.0, "deg/s", ""),
+    "[platform] dwell_s": Bound(0.0, _HOUR_S, "s", "an hour"),
+    "[wind] mean_mps east, north": Bound(
+        -20.0, 20.0, "m/s", "past the Mavic Air's wind resistance"
+    ),
+    "[wind] gust_mps": Bound(0.0, 20.0, "m/s", ""),
+    "[wind] gust_tau_s": Bound(0.1, 600.0, "s", ""),
+    "[render] brightness": Bound(0.3, 2.0, "", "dusk .. glare"),
+    "[render] noise_std": Bound(0.0, 50.0, "8-bit levels", ""),
+    "[render] blur_sigma": Bound(0.0, 10.0, "px", ""),
+    "[render] jpeg_quality": Bound(0, 100, "", "0: raw frames", integer=True),
+    "[run] seed": SEED,
+    "[run] timeout_s": Bound(0.1, _HOUR_S, "s", "an hour"),
+}
+
+
+def _check(source: str, key: str, value: Any) -> Any:
+    """Check a value given in code (not read from a file) against its bound."""
+    bound = SCENARIO_BOUNDS[key]
+    if not bound.contains(value):
+        raise ScenarioError(source, key, bound.expected, value)
+    return value
+
+
+def _bounded(key: str) -> Checker[Any]:
+    return SCENARIO_BOUNDS[key].check
+
+
+def _vector(bounds: tuple[Bound, ...], words: str) -> Checker[tuple[float, ...]]:
+    """A list of numbers, each within its component's bound."""
+
+    def check(value: Any) -> tuple[float, ...]:
+        if not isinstance(value, list) or len(value) != len(bounds):
+            raise BadValueError(words)
+        if not all(bound.contains(v) for bound, v in zip(bounds, value, strict=True)):
+            raise BadValueError(words)
+        return tuple(float(v) for v in value)
+
+    return check
+
+
+def _pair(key: str, names: str) -> Checker[tuple[float, ...]]:
+    """Two components with one bound: ``a list of 2 numbers [x, y] in [-2000, 2000] m``."""
+    bound = SCENARIO_BOUNDS[f"{key} {names}"]
+    return _vector(
+        (bound, bound), f"a list of 2 numbers [{names}] in {bound.interval} {bound.unit}"
     )
 
 
-def _start(value: Any) -> tuple[float, float, float]:
-    start = cast(tuple[float, float, float], _vector(3, "x, y, z", " with z > 0")(value))
-    if not start[2] > 0:
-        raise BadValueError("a list of 3 numbers [x, y, z] with z > 0")
-    return start
+_XY = SCENARIO_BOUNDS["[uav] start_m x, y"]
+_Z = SCENARIO_BOUNDS["[uav] start_m z"]
+_start = _vector(
+    (_XY, _XY, _Z),
+    f"a list of 3 numbers [x, y, z]: x, y in {_XY.interval} {_XY.unit}, "
+    f"z in {_Z.interval} {_Z.unit}",
+)
+_point = _pair("[platform] waypoints_m", "x, y")
+_WAYPOINTS = SCENARIO_BOUNDS["[platform] waypoints_m count"]
+_WAYPOINTS_WORDS = (
+    f"a list of at most {int(_WAYPOINTS.hi)} [x, y] points (numbers in "
+    f"{SCENARIO_BOUNDS['[platform] waypoints_m x, y'].interval} m)"
+)
+
+
+def _waypoints(value: Any) -> tuple[tuple[float, ...], ...]:
+    if not isinstance(value, list) or not _WAYPOINTS.contains(len(value)):
+        raise BadValueError(_WAYPOINTS_WORDS)
+    try:
+        return tuple(_point(v) for v in value)
+    except BadValueError:
+        raise BadValueError(_WAYPOINTS_WORDS) from None
 
 
 _UAV_KEYS: dict[str, Checker[Any]] = {
     "start_m": _start,
-    "yaw_deg": number(),
-    "speed_mps": number(0.0, 15.0, lo_open=True),
-    "gimbal_pitch_deg": number(-90.0, 0.0),
-    "start_jitter_m": number(0.0, 10.0),
-    "yaw_jitter_deg": number(0.0, 180.0),
+    "yaw_deg": _bounded("[uav] yaw_deg"),
+    "speed_mps": _bounded("[uav] speed_mps"),
+    "gimbal_pitch_deg": _bounded("[uav] gimbal_pitch_deg"),
+    "start_jitter_m": _bounded("[uav] start_jitter_m"),
+    "yaw_jitter_deg": _bounded("[uav] yaw_jitter_deg"),
 }
 _PLATFORM_KEYS: dict[str, Checker[Any]] = {
     "motion": choice(MOTIONS),
-    "speed_mps": number(0.0),
-    "heading_deg": number(),
-    "radius_m": number(0.0, lo_open=True),
-    "waypoints_m": list_of(_vector(2, "x, y"), expected="a list of [x, y] points (numbers, m)"),
-    "turn_rate_dps": number(0.0, 360.0),
-    "dwell_s": number(0.0, 3600.0),
+    "speed_mps": _bounded("[platform] speed_mps"),
+    "heading_deg": _bounded("[platform] heading_deg"),
+    "radius_m": _bounded("[platform] radius_m"),
+    "waypoints_m": _waypoints,
+    "turn_rate_dps": _bounded("[platform] turn_rate_dps"),
+    "dwell_s": _bounded("[platform] dwell_s"),
 }
 _WIND_KEYS: dict[str, Checker[Any]] = {
-    "mean_mps": _vector(2, "east, north"),
-    "gust_mps": number(0.0, 20.0),
-    "gust_tau_s": number(0.0, lo_open=True),
+    "mean_mps": _pair("[wind] mean_mps", "east, north"),
+    "gust_mps": _bounded("[wind] gust_mps"),
+    "gust_tau_s": _bounded("[wind] gust_tau_s"),
 }
 _CAMERA_KEYS: dict[str, Checker[Any]] = {"profile": choice(sorted(PROFILES))}
 _RENDER_KEYS: dict[str, Checker[Any]] = {
-    "brightness": number(0.3, 2.0),
-    "noise_std": number(0.0, 50.0),
-    "blur_sigma": number(0.0, 10.0),
-    "jpeg_quality": integer(0, 100),
+    "brightness": _bounded("[render] brightness"),
+    "noise_std": _bounded("[render] noise_std"),
+    "blur_sigma": _bounded("[render] blur_sigma"),
+    "jpeg_quality": _bounded("[render] jpeg_quality"),
     "ground": choice(GROUNDS),
 }
 _RUN_KEYS: dict[str, Checker[Any]] = {
-    "seed": integer(0),
-    "timeout_s": number(0.0, lo_open=True),
+    "seed": _bounded("[run] seed"),
+    "timeout_s": _bounded("[run] timeout_s"),
 }
 _TOP_KEYS: dict[str, Checker[Any]] = {"name": text(nonempty=True), "description": text()}
 _SECTIONS: dict[str, dict[str, Checker[Any]]] = {
@@ -360,7 +452,7 @@ def load_scenario(name_or_path: str | os.PathLike[str]) -> Scenario:
         raise _unknown(source, str(name_or_path), "no such file")
     if not path.is_file():
         raise _unknown(source, str(name_or_path), "not a file")
-    data = path.read_bytes()
+    data = read_toml_bytes(path, ScenarioError)
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:

@@ -19,7 +19,8 @@ A launch file (TOML, every key optional)::
     #   "video:PATH", paths as given, relative to the working directory), rate (playback)
     # jetson_runner: fps (8), policy ("baseline"), geometry ("linear" | "exact")
 
-An unknown section or key, or a value of the wrong type, is a one-line error.
+Every number has a range (`LAUNCH_BOUNDS`, shown in docs/nodes.md); an unknown
+section or key, a value of the wrong type or out of its range, is a one-line error.
 """
 
 from __future__ import annotations
@@ -30,26 +31,48 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hil.tomlfile import parse_toml
+from hil.tomlfile import parse_toml, read_toml_bytes
 from hil.tomltable import (
+    SEED,
     BadValueError,
+    Bound,
     Checker,
     check_value,
-    integer,
-    number,
     read_table,
     sub_table,
     text,
 )
 from hil.up.errors import LaunchError
 
-__all__ = ["NODE_NAMES", "Launch", "NodeLaunch", "load_launch", "parse_launch"]
+__all__ = [
+    "LAUNCH_BOUNDS",
+    "NODE_NAMES",
+    "Launch",
+    "NodeLaunch",
+    "load_launch",
+    "parse_launch",
+]
 
 #: The nodes ``hil up`` starts, by ROS 2 node name, with their ``hil node`` names.
 NODE_NAMES: dict[str, str] = {
     "dji_bridge": "dji-bridge",
     "virtual_camera": "virtual-camera",
     "jetson_runner": "jetson-runner",
+}
+
+#: The range of every number of a launch file, by the key its messages name; the
+#: nodes' own options hold the same ranges (docs/nodes.md shows this table).
+LAUNCH_BOUNDS: dict[str, Bound] = {
+    "[run] seed": SEED,
+    "[run] timeout_s": Bound(1.0, 3600.0, "s", "an hour of wall clock"),
+    "[run] ready_timeout_s": Bound(1.0, 600.0, "s", ""),
+    "[run] grace_s": Bound(0.1, 60.0, "s", ""),
+    "[nodes.dji_bridge] state_hz": Bound(1, 1000, "Hz", "the bridge's --state-hz", integer=True),
+    "[nodes.dji_bridge] command_timeout_s": Bound(0.0, 60.0, "s", "DJI's is 0.5 s"),
+    "[nodes.dji_bridge] resend_hz": Bound(0.0, 25.0, "Hz", "0 off, else DJI's 5-25 Hz"),
+    "[nodes.virtual_camera] jpeg_quality": Bound(0, 100, "", "0: raw frames", integer=True),
+    "[nodes.virtual_camera] rate": Bound(0.0, 100.0, "x real time", "", lo_open=True),
+    "[nodes.jetson_runner] fps": Bound(1, 1000, "Hz", "the runner's --fps", integer=True),
 }
 
 #: Per-node launch keys: TOML key -> (command-line option, Python type).
@@ -128,11 +151,12 @@ def _endpoints(value: Any) -> tuple[str, ...]:
         raise BadValueError("valid Zenoh endpoints", found_text=str(exc)) from None
 
 
-def _positive(value: Any) -> float:
-    seconds = number()(value)  # a value that is no number says "a number"
-    if seconds <= 0:
-        raise BadValueError("a number > 0")
-    return seconds
+def _resend(value: Any) -> float:
+    # The bridge's rule: 0 turns the resend off, otherwise DJI's 5-25 Hz.
+    hz: float = LAUNCH_BOUNDS["[nodes.dji_bridge] resend_hz"].check(value)
+    if hz != 0 and hz < 5:
+        raise BadValueError("0 (off) or a number in [5, 25] Hz")
+    return hz
 
 
 def _unchecked(value: Any) -> Any:
@@ -142,13 +166,21 @@ def _unchecked(value: Any) -> Any:
 #: The keys of [run], in the order the unknown-key message lists them, and their checks.
 _RUN_FIELDS: dict[str, Checker[Any]] = {
     "scenario": text(nonempty=True, strip=False, expected="a scenario name or path"),
-    "seed": integer(0),
-    "timeout_s": _positive,
-    "ready_timeout_s": _positive,
-    "grace_s": _positive,
+    "seed": LAUNCH_BOUNDS["[run] seed"].check,
+    "timeout_s": LAUNCH_BOUNDS["[run] timeout_s"].check,
+    "ready_timeout_s": LAUNCH_BOUNDS["[run] ready_timeout_s"].check,
+    "grace_s": LAUNCH_BOUNDS["[run] grace_s"].check,
 }
-#: The check of a node option's value, by its Python type.
-_OPTION_CHECKS: dict[type, Checker[Any]] = {str: text(), int: integer(), float: number()}
+
+
+def _option_check(node: str, key: str) -> Checker[Any]:
+    """A node option's check: its bound, or a string."""
+    if key == "resend_hz":
+        return _resend
+    bound = LAUNCH_BOUNDS.get(f"[nodes.{node}] {key}")
+    if bound is None:
+        return text()
+    return bound.check
 
 
 def _node(source: str, nodes: dict[str, Any], name: str) -> NodeLaunch:
@@ -156,7 +188,7 @@ def _node(source: str, nodes: dict[str, Any], name: str) -> NodeLaunch:
     table = sub_table(source, nodes, name, LaunchError, section=where)
     allowed = _NODE_OPTIONS[name]
     fields = {"listen": _endpoints, "connect": _endpoints} | {
-        key: _OPTION_CHECKS[kind] for key, (_, kind) in allowed.items()
+        key: _option_check(name, key) for key in allowed
     }
     known = "one of the keys " + ", ".join(fields)
     values = read_table(
@@ -166,8 +198,7 @@ def _node(source: str, nodes: dict[str, Any], name: str) -> NodeLaunch:
     for key, value in values.items():
         if key in allowed:
             option, kind = allowed[key]
-            # Through float, as ever: an int past 2**53 is shown rounded.
-            shown = value if kind is str else str(int(float(value))) if kind is int else repr(value)
+            shown = value if kind is str else str(int(value)) if kind is int else repr(value)
             options += [option, shown]
     return NodeLaunch(values.get("listen", ()), values.get("connect", ()), tuple(options))
 
@@ -253,7 +284,7 @@ def load_launch(path: str | os.PathLike[str]) -> Launch:
     """
     source = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = read_toml_bytes(path, LaunchError).decode("utf-8")
     except FileNotFoundError:
         raise LaunchError(source, "", "an existing file", None, found_text="no such file") from None
     except UnicodeDecodeError:

@@ -143,8 +143,13 @@ def test_every_camera_profile_is_accepted() -> None:
 def test_with_seed_changes_only_the_seed() -> None:
     scenario = load_scenario("windy")
     assert scenario.with_seed(9) == dataclasses.replace(scenario, seed=9)
-    with pytest.raises(ScenarioError, match=r"\[run\] seed: expected an integer >= 0, found -1"):
+    with pytest.raises(
+        ScenarioError, match=r"\[run\] seed: expected an integer in \[0, 2\*\*64\), found -1"
+    ):
         scenario.with_seed(-1)
+    with pytest.raises(ScenarioError, match=r"found 18446744073709551616"):
+        scenario.with_seed(2**64)
+    assert scenario.with_seed(2**64 - 1).seed == 2**64 - 1
 
 
 BAD = [
@@ -159,7 +164,7 @@ BAD = [
     (
         '[platform]\nspeed_mps = "fast"',
         "[platform] speed_mps",
-        "expected a number >= 0, found 'fast'",
+        "expected a number in [0, 15] m/s, found 'fast'",
     ),
     ("[platform]\nspeed_mps = -1", "[platform] speed_mps", "found -1"),
     ("[platform]\nspeed_mps = true", "[platform] speed_mps", "found True"),
@@ -167,12 +172,12 @@ BAD = [
     ('[platform]\nmotion = "zigzag"', "[platform] motion", "'random_walk'"),
     ('[platform]\nmotion = "waypoints"', "[platform] waypoints_m", "at least one"),
     ("[platform]\nwaypoints_m = [[1, 2, 3]]", "[platform] waypoints_m", "[x, y] points"),
-    ("[platform]\nradius_m = 0", "[platform] radius_m", "a number > 0"),
+    ("[platform]\nradius_m = 0", "[platform] radius_m", "a number in [0.5, 2000] m"),
     ("[platform]\nturn_rate_dps = -3", "[platform] turn_rate_dps", "in [0, 360]"),
-    ("[uav]\nstart_m = [1, 2, 0]", "[uav] start_m", "z > 0"),
+    ("[uav]\nstart_m = [1, 2, 0]", "[uav] start_m", "z in [0.1, 500] m"),
     ("[uav]\nstart_m = [1, 2]", "[uav] start_m", "3 numbers"),
     ("[uav]\ngimbal_pitch_deg = 10", "[uav] gimbal_pitch_deg", "in [-90, 0]"),
-    ("[uav]\nspeed_mps = 0", "[uav] speed_mps", "in (0, 15]"),
+    ("[uav]\nspeed_mps = 0", "[uav] speed_mps", "in [0.05, 15] m/s"),
     ('[uav]\nyaw_deg = "north"', "[uav] yaw_deg", "a number"),
     ("uav = 3", "[uav]", "expected a table, found 3"),
     ("[wind]\nmean_mps = 3", "[wind] mean_mps", "2 numbers"),
@@ -184,9 +189,9 @@ BAD = [
     ("[render]\njpeg_quality = 85.5", "[render] jpeg_quality", "an integer in [0, 100]"),
     ("[render]\njpeg_quality = 101", "[render] jpeg_quality", "found 101"),
     ('[render]\nground = "snow"', "[render] ground", "'asphalt'"),
-    ("[run]\nseed = -1", "[run] seed", "an integer >= 0"),
+    ("[run]\nseed = -1", "[run] seed", "an integer in [0, 2**64)"),
     ("[run]\nseed = 1.5", "[run] seed", "found 1.5"),
-    ("[run]\ntimeout_s = 0", "[run] timeout_s", "a number > 0"),
+    ("[run]\ntimeout_s = 0", "[run] timeout_s", "a number in [0.1, 3600] s"),
     ("name = 3", "name", "a non-empty string"),
     ("[run]\nseed = \ntimeout_s = 1", "line 2", "expected valid TOML"),
     ("[run]\nseed = ", "line 2, end of file", "expected valid TOML"),
@@ -216,11 +221,11 @@ def test_the_spec_example_message_is_exact(tmp_path: Path) -> None:
         load_scenario(str(path))
     assert (
         str(info.value)
-        == f"scenario {path}: [platform] speed_mps: expected a number >= 0, found 'fast'"
+        == f"scenario {path}: [platform] speed_mps: expected a number in [0, 15] m/s, found 'fast'"
     )
     assert (info.value.key, info.value.expected, info.value.found) == (
         "[platform] speed_mps",
-        "a number >= 0",
+        "a number in [0, 15] m/s",
         "fast",
     )
 
