@@ -47,6 +47,14 @@ _INT_EXPECTED = f"integers of at most {MAX_INT_DIGITS} digits"
 _INT_LIMIT = 10**MAX_INT_DIGITS
 # A run of digits (TOML allows _ between them) longer than any accepted integer.
 _LONG_DIGITS = re.compile(rf"[0-9][0-9_]{{{MAX_INT_DIGITS},}}")
+# A dotted key of more parts than the depth allows, where a key may start (a line, a
+# table header, an inline table): tomllib builds a key's tuple part by part, which is
+# quadratic (20000 parts take seconds, a 1 MiB header would take an hour), so such a
+# key is refused before tomllib sees it. Every part but the last is followed by a dot.
+_KEY_PART = r"""(?:[A-Za-z0-9_-]+|"(?:[^"\\\n]|\\.)*"|'[^'\n]*')"""
+_LONG_KEY = re.compile(
+    rf"(?:^|[{{,\[])[ \t]*(?:{_KEY_PART}[ \t]*\.[ \t]*){{{MAX_TOML_DEPTH + 1}}}", re.M
+)
 
 
 def _line_of(text: str, pos: int) -> str:
@@ -54,11 +62,14 @@ def _line_of(text: str, pos: int) -> str:
 
 
 def _key_path(path: tuple[str | int, ...]) -> str:
-    """``uav.start_m[0]`` for the path ("uav", "start_m", 0)."""
-    out = ""
-    for part in path:
-        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else part)
-    return out
+    """A value's place as messages name keys: ``[uav] start_m[0]``, ``seed``."""
+    names = [i for i, part in enumerate(path) if isinstance(part, str)]
+    if not names:
+        return ""
+    last = names[-1]
+    key = str(path[last]) + "".join(f"[{part}]" for part in path[last + 1 :])
+    tables = ".".join(str(part) for part in path[:last])
+    return f"[{tables}] {key}" if tables else key
 
 
 def _check_limits(doc: dict[str, Any], source: str, error: type[SourceError]) -> None:
@@ -100,6 +111,10 @@ def parse_toml(text: str, source: str, error: type[SourceError]) -> dict[str, An
     size = len(text.encode("utf-8", "surrogatepass"))
     if size > MAX_TOML_BYTES:
         raise error(source, "", _SIZE_EXPECTED, None, found_text=f"{size} bytes")
+    long_key = _LONG_KEY.search(text)
+    if long_key:
+        found = f"deeper nesting in the dotted key at {_line_of(text, long_key.start())}"
+        raise error(source, "", _DEPTH_EXPECTED, None, found_text=found)
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -110,6 +125,7 @@ def parse_toml(text: str, source: str, error: type[SourceError]) -> dict[str, An
             key = f"line {text.count(chr(10)) + 1}, end of file"
         reason = message[: where.start()] if where else message
         reason = reason[:1].lower() + reason[1:]
+        reason = reason.removeprefix("found ")  # the message adds its own "found"
         raise error(source, key, "valid TOML", reason, found_text=reason) from None
     except RecursionError:
         raise error(source, "", _DEPTH_EXPECTED, None, found_text="deeper nesting") from None

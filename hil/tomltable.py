@@ -534,5 +534,7 @@ def bounds_table(bounds: Mapping[str, Bound]) -> str:
     lines = ["| key | range | unit | why |", "| --- | --- | --- | --- |"]
     for key, bound in bounds.items():
         kind = "integer " if bound.integer else ""
-        lines.append(f"| `{key}` | {kind}{bound.interval} | {bound.unit or '-'} | {bound.why} |")
+        lines.append(
+            f"| `{key}` | {kind}{bound.interval} | {bound.unit or '-'} | {bound.why or '-'} |"
+        )
     return "\n".join(lines) + "\n"

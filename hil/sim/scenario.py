@@ -192,17 +192,15 @@ SCENARIO_BOUNDS: dict[str, Bound] = {
     "[uav] start_jitter_m": Bound(0.0, 10.0, "m", ""),
     "[uav] yaw_jitter_deg": Bound(0.0, 180.0, "deg", ""),
     "[platform] speed_mps": Bound(
-        0.0, HORIZONTAL_LIMIT_MPS, "m/s", "faster than the aircraft: never caught"
+        0.0, HORIZONTAL_LIMIT_MPS, "m/s", "the aircraft's limit: faster is never caught"
     ),
     "[platform] heading_deg": Bound(-360.0, 360.0, "deg", "one turn either way"),
     "[platform] radius_m": Bound(0.5, _REACH_M, "m", "half the plate .. a few km"),
     "[platform] waypoints_m x, y": Bound(-_REACH_M, _REACH_M, "m", "a few km"),
     "[platform] waypoints_m count": Bound(0, 1000, "points", "", integer=True),
-    "[platform] turn_rate_dps": Bound(0.0, 360.0, "deg/s", ""),
+    "[platform] turn_rate_dps": Bound(0.0, 360.0, "deg/s", "a turn a second"),
     "[platform] dwell_s": Bound(0.0, _HOUR_S, "s", "an hour"),
-    "[wind] mean_mps east, north": Bound(
-        -20.0, 20.0, "m/s", "past the Mavic Air's wind resistance"
-    ),
+    "[wind] mean_mps east, north": Bound(-20.0, 20.0, "m/s", "as the gusts"),
     "[wind] gust_mps": Bound(0.0, 20.0, "m/s", ""),
     "[wind] gust_tau_s": Bound(0.1, 600.0, "s", ""),
     "[render] brightness": Bound(0.3, 2.0, "", "dusk .. glare"),
