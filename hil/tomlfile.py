@@ -49,7 +49,7 @@ _INT_LIMIT = 10**MAX_INT_DIGITS
 _LONG_DIGITS = re.compile(rf"[0-9][0-9_]{{{MAX_INT_DIGITS},}}")
 # A dotted key of more parts than the depth allows, where a key may start (a line, a
 # table header, an inline table): tomllib builds a key's tuple part by part, which is
-# quadratic (20000 parts take seconds, a 1 MiB header would take an hour), so such a
+# quadratic (40000 parts took 5 s, a 1 MiB header would take minutes), so such a
 # key is refused before tomllib sees it. Every part but the last is followed by a dot.
 _KEY_PART = r"""(?:[A-Za-z0-9_-]+|"(?:[^"\\\n]|\\.)*"|'[^'\n]*')"""
 _LONG_KEY = re.compile(

@@ -8,7 +8,7 @@ form it expected. An unknown key or a bad value becomes the caller's
 `hil.errors.SourceError` subclass, whose one-line message names the file, the
 ``[section] key``, the expected form and what was found::
 
-    scenario x.toml: [platform] speed_mps: expected a number >= 0, found 'fast'
+    scenario x.toml: [platform] speed_mps: expected a number in [0, 15] m/s, found 'fast'
 
 A key that is absent is absent from the result, so that ``Params(**values)`` takes
 the dataclass's defaults: the defaults are written in one place. The checkers here

@@ -234,7 +234,7 @@ LIMITS: dict[str, tuple[str, str]] = {
     "arrays 20000 deep": ("x = " + "[" * 20000 + "]" * 20000 + "\n", "deeper nesting"),
     "inline tables 5000 deep": ("x = " + "{a = " * 5000 + "1" + "}" * 5000 + "\n", "deeper"),
     "tables 20000 deep": ("[" + ".".join(["a"] * 20000) + "]\n", "in the dotted key at line 1"),
-    # tomllib takes quadratic time over a dotted key: this one would take about an hour.
+    # tomllib takes quadratic time over a dotted key: this one would take minutes.
     "a dotted key of 1 MB": ("[" + ".".join(["a"] * 500_000) + "]\n", "in the dotted key"),
     "tables 65 deep": ("[" + ".".join(["a"] * 65) + "]\n", "deeper nesting at [a.a] a"),
     "over 1 MiB": ("# " + "x" * MAX_TOML_BYTES + "\n", f"found {MAX_TOML_BYTES + 3} bytes"),

@@ -16,7 +16,7 @@ class ScenarioError(SimError, SourceError):
 
     The message is one line, ``scenario <source>: <key>: expected <expected>, found
     <found>``, for example ``scenario x.toml: [platform] speed_mps: expected a number
-    >= 0, found 'fast'``.
+    in [0, 15] m/s, found 'fast'``.
 
     Attributes:
         source: Where the scenario came from (a file path, or the name asked for).
