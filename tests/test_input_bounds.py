@@ -339,6 +339,12 @@ def test_a_launch_value_out_of_range_is_one_line(text: str, words: str) -> None:
             "--seed: expected an integer in [0, 2**64)",
         ),
         (["land", "--scenario", "static", "--seed", "9" * 5000], "--seed"),
+        (
+            ["train", "-o", "p.npz", "--seed", str(2**64)],
+            "--seed: expected an integer in [0, 2**64)",
+        ),
+        (["train", "-o", "p.npz", "--steps", str(10**11)], "--steps: expected an integer in [1, "),
+        (["compress", "p.npz", "-o", "q.npz", "--seed", str(2**70)], "--seed: expected an integer"),
     ],
 )
 def test_command_line_timeouts_and_seeds_are_bounded(

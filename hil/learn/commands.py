@@ -9,9 +9,18 @@ import shlex
 from pathlib import Path
 from typing import Any
 
-from hil.argtypes import integer_at_least
+from hil.argtypes import in_bound
+from hil.tomltable import SEED
 
 __all__ = ["add_commands"]
+
+
+def _steps(text: str) -> int:
+    """``--steps``: the config's ``[train] total_steps`` range."""
+    from hil.learn.config import TRAIN_BOUNDS  # at parse time: the config pulls in the env
+
+    steps: int = in_bound(TRAIN_BOUNDS["[train] total_steps"])(text)
+    return steps
 
 
 def add_commands(sub: Any) -> None:
@@ -27,8 +36,8 @@ def add_commands(sub: Any) -> None:
     train.add_argument(
         "--config", metavar="FILE", help="training config TOML (hil/learn/config.py)"
     )
-    train.add_argument("--seed", type=integer_at_least(0), help="overrides [train] seed")
-    train.add_argument("--steps", type=integer_at_least(1), help="overrides [train] total_steps")
+    train.add_argument("--seed", type=in_bound(SEED), help="overrides [train] seed")
+    train.add_argument("--steps", type=_steps, help="overrides [train] total_steps")
     train.add_argument(
         "-o", "--out", required=True, metavar="POLICY.npz", help="policy file to write"
     )

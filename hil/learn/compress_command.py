@@ -23,7 +23,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hil.argtypes import integer_at_least
+from hil.argtypes import in_bound
+from hil.tomltable import SEED
 
 if TYPE_CHECKING:
     from hil.learn.compress_report import CompressReport, StepReport
@@ -33,7 +34,7 @@ if TYPE_CHECKING:
 __all__ = ["add_commands", "format_report", "read_teacher"]
 
 
-_seed = integer_at_least(0)
+_seed = in_bound(SEED)
 
 
 def add_commands(sub: Any) -> None:

@@ -354,7 +354,7 @@ def test_hil_compress_bad_usage_is_one_line(monkeypatch, capsys, float_file, tmp
     for argv, words in [
         (["-o", str(exists)], "exists (use --force"),
         (["-o", str(tmp_path / "x.onnx")], "expected a .npz policy file name"),
-        (["-o", str(tmp_path / "x.npz"), "--seed", "-2"], "expected an integer >= 0"),
+        (["-o", str(tmp_path / "x.npz"), "--seed", "-2"], "expected an integer in [0, 2**64)"),
         (["-o", str(tmp_path / "x.npz"), "--config", str(tmp_path / "no.toml")], "no such file"),
     ]:
         code, _, err = _hil(monkeypatch, capsys, "compress", str(float_file), *argv)
