@@ -11,7 +11,7 @@ process with a wall-clock limit (a run past it is a hang):
   1 MiB), flown as written (an accepted absurd timeout would hang here);
 - policy files whose metadata is wrong (``version`` "x" or NaN, ``meta.observation``
   a list, ``meta`` nested 100000 deep, ``meta.name`` a list), with ``--policy``;
-- the TOML limits in every other loader (suite, launch, training, compression,
+- the TOML limits in every loader (scenario, suite, launch, training, compression,
   detection model, ONNX sidecar), in process;
 - ``--mutations`` scenario files mutated from the built-ins (extreme numbers, wrong
   types, missing and extra keys, deep nesting; seeded), their timeouts clipped to
@@ -180,11 +180,14 @@ def _limit_texts() -> dict[str, str]:
         "tables nested 20000 deep": "[" + ".".join(["a"] * 20000) + "]\n",
         "a file over 1 MiB": "# " + "x" * (1 << 20) + "\n",
         "a hex integer past 10**308": "x = 0x" + "f" * 400 + "\n",
+        # tomllib is quadratic over a dotted key: minutes, were it not refused first.
+        "a dotted key of 1 MB": "[" + ".".join(["a"] * 500_000) + "]\n",
     }
 
 
 def _loader_cases() -> list[Case]:
     loaders: dict[str, Callable[[str], object]] = {
+        "scenario": lambda t: parse_scenario(t, "m.toml"),
         "suite": lambda t: parse_suite(t, "s.toml"),
         "launch": lambda t: parse_launch(t, "l.toml"),
         "training config": lambda t: parse_train_config(t, "t.toml"),
