@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 
 from hil.bus.attachment import GID_SIZE, Attachment
 from hil.core.command import (
+    ALTITUDE_LIMIT_M,
     HORIZONTAL_LIMIT_MPS,
     VERTICAL_LIMIT_MPS,
     YAW_RATE_LIMIT_DPS,
@@ -54,7 +55,6 @@ from hil.core.command import (
 )
 
 __all__ = [
-    "ALTITUDE_LIMIT_M",
     "GIMBAL_RATE_LIMIT_DPS",
     "REASONS",
     "RELEARN_AFTER_NS",
@@ -68,8 +68,6 @@ __all__ = [
 REASONS: tuple[str, ...] = ("no_attachment", "publisher", "sequence", "non_finite", "limits")
 #: DJI's tilt limit in roll/pitch ANGLE mode.
 TILT_LIMIT_DEG = 30.0
-#: DJI's altitude limit (vertical POSITION mode).
-ALTITUDE_LIMIT_M = 500.0
 #: The Mavic Air gimbal's pitch rate limit (SPEED mode).
 GIMBAL_RATE_LIMIT_DPS = 120.0
 #: A learned publisher lock is learned again after this long without its publisher.
