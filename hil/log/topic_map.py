@@ -23,7 +23,6 @@ there, and so must every topic the file names explicitly.
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -182,12 +181,18 @@ def load_topic_map(path: str | Path | None) -> TopicMap:
     """
     if path is None:
         return TopicMap()
+    from hil.errors import SourceError
+    from hil.tomlfile import parse_toml, read_toml_bytes
+
     source = str(path)
-    text = Path(path).read_bytes()
     try:
-        data = tomllib.loads(text.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        # hil's TOML limits (size, depth, integer digits) hold here too.
+        text = read_toml_bytes(path, SourceError).decode("utf-8")
+        data = parse_toml(text, source, SourceError)
+    except UnicodeDecodeError as exc:
         raise TopicMapError(source, "(file)", "a TOML document", str(exc)) from None
+    except SourceError as exc:
+        raise TopicMapError(source, "(file)", exc.expected, exc.found_text) from None
     return topic_map_from_mapping(data, source)
 
 
