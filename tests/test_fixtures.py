@@ -53,14 +53,30 @@ def test_the_committed_mcap_decodes_with_mcap_ros2_support_own_decoder():
     assert state.altitude_m > 0
 
 
+def detection_fields(msg):
+    stamp = msg.header.stamp
+    box = (msg.xmin, msg.ymin, msg.xmax, msg.ymax)
+    return (stamp.sec, stamp.nanosec, msg.frame_seq, msg.found, box, msg.confidence)
+
+
 def test_the_committed_ros2_bag_opens_with_rosbags_anyreader():
     with AnyReader([LOGS / "landing_ros2"]) as reader:
         names = {c.topic for c in reader.connections}
         assert topics.CAMERA_IMAGE in names
         connection = next(c for c in reader.connections if c.topic == topics.DETECTION)
-        _, _, raw = next(reader.messages(connections=[connection]))
-        msg = reader.deserialize(raw, connection.msgtype)
-        assert msg.found in (True, False)
+        got = [
+            detection_fields(reader.deserialize(raw, connection.msgtype))
+            for _, _, raw in reader.messages(connections=[connection])
+        ]
+    # The bag is the MCAP fixture converted: rosbags reads every detection as the
+    # mcap library's own ROS 2 decoder reads it there.
+    with (LOGS / "landing.mcap").open("rb") as f:
+        decoded = make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+            topics=[topics.DETECTION]
+        )
+        expected = [detection_fields(msg) for *_, msg in decoded]
+    assert got == expected
+    assert any(fields[3] for fields in got)  # the target is seen
 
 
 def test_a_moved_golden_digest_exits_1(tmp_path, capsys):

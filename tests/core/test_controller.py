@@ -1,3 +1,4 @@
+import math
 from dataclasses import replace
 
 import pytest
@@ -61,22 +62,63 @@ def test_gimbal_is_pointed_at_omega_to_centre_the_target_vertically():
     assert outs[0].gimbal.pitch > -60.0  # target above centre: raise the camera
 
 
-@given(h=st.floats(1.2, 30), pitch=st.floats(-90, -30), frames=st.integers(1, 80))
+def fly_lost(h, pitch, frames):
+    """A sighting, then ``frames`` frames without one, the aircraft obeying each command:
+
+    the heading of a yaw ANGLE command, the altitude of a vertical POSITION command and
+    the gimbal's absolute angle are reached by the next frame, so the search sweeps
+    on and climbs as it would in flight.
+    """
+    state = initial_state()
+    state, _ = controller_step(
+        state, ControllerInput(0, CENTRE, Telemetry(h, pitch)), PARAMS, CAM, BASELINE.act
+    )
+    height, yaw, gimbal = h, 0.0, pitch
+    outs = []
+    for k in range(1, frames + 1):
+        tel = Telemetry(height, gimbal, yaw_deg=yaw)
+        inputs = ControllerInput(k * 125 * MS, None, tel)
+        state, out = controller_step(state, inputs, PARAMS, CAM, BASELINE.act)
+        outs.append(out)
+        if out.flight.yaw_mode == YawMode.ANGLE:
+            yaw = out.flight.yaw
+        if out.flight.vertical_mode == VerticalMode.POSITION:
+            height = out.flight.vertical_throttle
+        if out.gimbal.mode == GimbalMode.ABSOLUTE_ANGLE:
+            gimbal = out.gimbal.pitch
+    return outs
+
+
+@given(h=st.floats(1.2, 30), pitch=st.floats(-90, -30), frames=st.integers(1, 200))
 def test_a_lost_target_never_gives_horizontal_motion_and_the_climb_is_bounded(h, pitch, frames):
-    seen = (0, CENTRE, Telemetry(h, pitch))
-    lost = [(k * 125 * MS, None, Telemetry(h, pitch)) for k in range(1, frames + 1)]
-    _, outs = run([seen, *lost])
+    outs = fly_lost(h, pitch, frames)
     ceiling = min(h + PARAMS.search_climb_m, PARAMS.search_ceiling_m)
-    for out in outs[1:]:
+    for out in outs:
         assert out.target_lost
         assert out.flight.roll == 0.0
         assert out.flight.pitch == 0.0
         if out.flight.vertical_mode == VerticalMode.POSITION:
-            assert h <= out.flight.vertical_throttle <= ceiling
+            assert h < out.flight.vertical_throttle <= ceiling
         else:
             assert out.flight.vertical_throttle == 0.0
         if out.phase != Phase.SEARCH:
             assert (out.flight.yaw_mode, out.flight.yaw) == (YawMode.ANGULAR_VELOCITY, 0.0)
+
+
+@pytest.mark.parametrize("h", [5.0, 20.0, 27.0])
+def test_the_search_climbs_in_steps_to_the_bound_above_the_loss_height_and_no_higher(h):
+    # Three sweeps at the three gimbal pitches, then a climb step, sweeps, another step...
+    outs = fly_lost(h, -60.0, 400)
+    climbs = [
+        o.flight.vertical_throttle for o in outs if o.flight.vertical_mode == VerticalMode.POSITION
+    ]
+    bound = min(h + PARAMS.search_climb_m, PARAMS.search_ceiling_m)
+    step = PARAMS.search.climb_step_m
+    expected = [min(h + step * (i + 1), bound) for i in range(math.ceil((bound - h) / step))]
+    assert climbs == pytest.approx(expected)
+    assert all(
+        o.phase == Phase.LOST_CLIMB for o in outs if o.flight.vertical_mode == VerticalMode.POSITION
+    )
 
 
 def test_lost_target_hovers_for_the_reacquire_window_then_sweeps():
@@ -93,15 +135,6 @@ def test_lost_target_hovers_for_the_reacquire_window_then_sweeps():
     first_sweep = outs.index(sweep_frames[0])
     assert first_sweep * 125 * MS >= PARAMS.lost_hover_s * 1e9
     assert outs[first_sweep - 1].phase == Phase.LOST_HOVER
-
-
-def test_search_climb_stops_at_the_bound_above_the_loss_height():
-    frames = [(0, CENTRE, Telemetry(5.0, -60.0))]
-    frames += [
-        (k * 125 * MS, None, Telemetry(5.0 + PARAMS.search_climb_m, -60.0)) for k in range(1, 30)
-    ]
-    _, outs = run(frames)
-    assert all(o.flight.vertical_throttle == 0.0 for o in outs[1:])
 
 
 def test_reacquired_target_returns_to_tracking():
@@ -187,13 +220,29 @@ def test_an_unusable_bbox_counts_as_lost_and_is_flagged():
     assert outs[0].target_lost
 
 
-def test_platform_speed_is_estimated_from_consecutive_frames():
-    tel = Telemetry(5.0, -60.0, velocity_mps=(0.0, 0.0))
-    _, outs = run([(0, CENTRE, tel), (125 * MS, BBox(620, 330, 660, 370), tel)])
+def paper_d2(box, h, gimbal_pitch):
+    """Eqs. 1-7 by hand: the distance to the box's centre on the ground."""
+    cx, cy = (box.xmin + box.xmax) / 2, (box.ymin + box.ymax) / 2
+    theta = CAM.hfov_deg * (cx - CAM.width / 2) / CAM.width
+    phi = CAM.vfov_deg * (CAM.height / 2 - cy) / CAM.height
+    omega = phi + 90.0 + gimbal_pitch
+    return h * math.tan(math.radians(omega)) / math.cos(math.radians(theta))
+
+
+def test_platform_speed_is_eq_8_over_consecutive_frames():
+    # The aircraft flies at 0.3 m/s east and 0.1 m/s north, heading 30° (CCW from east).
+    vx, vy, yaw = 0.3, 0.1, 30.0
+    tel = Telemetry(5.0, -60.0, yaw_deg=yaw, velocity_mps=(vx, vy))
+    later = BBox(620, 330, 660, 370)  # the target moved away (higher in the image)
+    _, outs = run([(0, CENTRE, tel), (125 * MS, later, tel)])
     assert outs[0].estimate is not None
     assert outs[1].estimate is not None
-    assert outs[0].estimate.platform_speed_mps == 0.0
-    assert outs[1].estimate.platform_speed_mps > 0.0  # the target moved away
+    assert outs[0].estimate.platform_speed_mps == 0.0  # one frame: no speed yet
+    # Vp = (D2 - D1) / T + Vd, Vd the aircraft's forward speed.
+    vd = vx * math.cos(math.radians(yaw)) + vy * math.sin(math.radians(yaw))
+    d1, d2 = paper_d2(CENTRE, 5.0, -60.0), paper_d2(later, 5.0, -60.0)
+    assert outs[1].estimate.platform_speed_mps == pytest.approx((d2 - d1) / 0.125 + vd)
+    assert d2 > d1
 
 
 def test_the_final_stage_takes_the_observed_drift_out_of_its_command():

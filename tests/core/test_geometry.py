@@ -223,14 +223,20 @@ def test_uncut_axes_say_along_which_axis_the_box_touches_no_border(box, axes):
     assert uncut_axes(box, CAM, 2.0) == axes
 
 
+MARGIN_PX = 2.0
+
+
 @given(
-    xmin=st.floats(0, W - 1),
-    ymin=st.floats(0, H - 1),
+    xmin=st.floats(MARGIN_PX + 0.01, W - MARGIN_PX - 1.02),
+    ymin=st.floats(MARGIN_PX + 0.01, H - MARGIN_PX - 1.02),
     du=st.floats(1, W),
     dv=st.floats(1, H),
     omega=st.floats(0, 60),
 )
 def test_a_box_uncut_along_both_axes_is_taken_whole(xmin, ymin, du, dv, omega):
-    box = BBox(xmin, ymin, min(W, xmin + du), min(H, ymin + dv))
-    if all(uncut_axes(box, CAM, 2.0)):
-        assert complete_cut_box(box, CAM, 2.0, omega) is box
+    # Every drawn box clears the margin of all four borders, so each example checks.
+    xmax = min(W - MARGIN_PX - 0.01, xmin + du)
+    ymax = min(H - MARGIN_PX - 0.01, ymin + dv)
+    box = BBox(xmin, ymin, xmax, ymax)
+    assert uncut_axes(box, CAM, MARGIN_PX) == (True, True)
+    assert complete_cut_box(box, CAM, MARGIN_PX, omega) is box

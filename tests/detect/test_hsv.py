@@ -95,7 +95,7 @@ def test_detected_box_matches_the_rendered_target(name, pitch, alt):
     assert_matches(DET.detect(frame), truth)
 
 
-@settings(max_examples=25, deadline=None, derandomize=True)
+@settings(max_examples=25)
 @given(
     alt=st.floats(2.0, 25.0),
     pitch=st.floats(-90.0, -30.0),

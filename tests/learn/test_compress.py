@@ -239,12 +239,8 @@ def test_bad_toml_and_a_missing_file_are_one_line(tmp_path):
 # --- the command ----------------------------------------------------------------------
 
 
-def _hil(monkeypatch, capsys, *argv):
-    """Run ``hil`` with this module's command registered (cli.py registers it later)."""
-    if "hil.learn.compress_command" not in cli._COMMAND_MODULES:
-        monkeypatch.setattr(
-            cli, "_COMMAND_MODULES", (*cli._COMMAND_MODULES, "hil.learn.compress_command")
-        )
+def _hil(capsys, *argv):
+    """Run ``hil`` in process: ``(exit code, stdout, stderr)``."""
     code = cli.main(list(argv))
     out, err = capsys.readouterr()
     return code, out, err
@@ -267,11 +263,10 @@ def quick_config(tmp_path):
 
 
 def test_hil_compress_writes_an_int8_file_and_reports_it(
-    monkeypatch, capsys, float_file, quick_config, tmp_path
+    capsys, float_file, quick_config, tmp_path
 ):
     out = tmp_path / "small.npz"
     code, stdout, err = _hil(
-        monkeypatch,
         capsys,
         "compress",
         str(float_file),
@@ -291,10 +286,10 @@ def test_hil_compress_writes_an_int8_file_and_reports_it(
     assert policy.name == "small"
 
 
-def test_hil_compress_json_is_one_object(monkeypatch, capsys, float_file, quick_config, tmp_path):
+def test_hil_compress_json_is_one_object(capsys, float_file, quick_config, tmp_path):
     out = tmp_path / "small.npz"
     argv = ["compress", str(float_file), "-o", str(out), "--config", str(quick_config)]
-    code, stdout, _ = _hil(monkeypatch, capsys, *argv, "--json", "--seed", "4")
+    code, stdout, _ = _hil(capsys, *argv, "--json", "--seed", "4")
     assert code == 0
     doc = json.loads(stdout)
     assert doc["int8_bytes"] == out.stat().st_size
@@ -305,10 +300,8 @@ def test_hil_compress_json_is_one_object(monkeypatch, capsys, float_file, quick_
     assert doc["fits"] is True
 
 
-def test_hil_compress_refuses_an_int8_policy(monkeypatch, capsys, small_file, tmp_path):
-    code, _, err = _hil(
-        monkeypatch, capsys, "compress", str(small_file), "-o", str(tmp_path / "x.npz")
-    )
+def test_hil_compress_refuses_an_int8_policy(capsys, small_file, tmp_path):
+    code, _, err = _hil(capsys, "compress", str(small_file), "-o", str(tmp_path / "x.npz"))
     assert code == 2
     assert err.count("\n") == 1
     assert err.startswith(f"error: policy file {small_file}: kind: expected a float policy")
@@ -317,22 +310,22 @@ def test_hil_compress_refuses_an_int8_policy(monkeypatch, capsys, small_file, tm
         read_teacher(small_file)
 
 
-def test_hil_compress_refuses_a_file_that_is_not_a_policy(monkeypatch, capsys, tmp_path):
+def test_hil_compress_refuses_a_file_that_is_not_a_policy(capsys, tmp_path):
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"\x00" * 100)
-    code, _, err = _hil(monkeypatch, capsys, "compress", str(bad), "-o", str(tmp_path / "x.npz"))
+    code, _, err = _hil(capsys, "compress", str(bad), "-o", str(tmp_path / "x.npz"))
     assert code == 2
     assert err.count("\n") == 1
     assert f"policy file {bad}" in err
     onnx = tmp_path / "p.onnx"
     onnx.write_bytes(b"onnx")
-    code, _, err = _hil(monkeypatch, capsys, "compress", str(onnx), "-o", str(tmp_path / "x.npz"))
+    code, _, err = _hil(capsys, "compress", str(onnx), "-o", str(tmp_path / "x.npz"))
     assert code == 2
     assert "found an ONNX model" in err
 
 
 def test_hil_compress_refuses_an_output_over_the_limit_and_writes_nothing(
-    monkeypatch, capsys, float_file, tmp_path
+    capsys, float_file, tmp_path
 ):
     config = tmp_path / "tight.toml"
     config.write_text(
@@ -341,14 +334,14 @@ def test_hil_compress_refuses_an_output_over_the_limit_and_writes_nothing(
     )
     out = tmp_path / "x.npz"
     argv = ["compress", str(float_file), "-o", str(out), "--config", str(config)]
-    code, _, err = _hil(monkeypatch, capsys, *argv)
+    code, _, err = _hil(capsys, *argv)
     assert code == 2
     assert err.splitlines()[-1].startswith("error: hil compress: the int8 policy would be ")
     assert "over the 2000-byte limit" in err
     assert not out.exists()
 
 
-def test_hil_compress_bad_usage_is_one_line(monkeypatch, capsys, float_file, tmp_path):
+def test_hil_compress_bad_usage_is_one_line(capsys, float_file, tmp_path):
     exists = tmp_path / "exists.npz"
     exists.write_bytes(b"")
     for argv, words in [
@@ -357,7 +350,7 @@ def test_hil_compress_bad_usage_is_one_line(monkeypatch, capsys, float_file, tmp
         (["-o", str(tmp_path / "x.npz"), "--seed", "-2"], "expected an integer >= 0"),
         (["-o", str(tmp_path / "x.npz"), "--config", str(tmp_path / "no.toml")], "no such file"),
     ]:
-        code, _, err = _hil(monkeypatch, capsys, "compress", str(float_file), *argv)
+        code, _, err = _hil(capsys, "compress", str(float_file), *argv)
         assert code == 2
         assert err.count("\n") == 1
         assert words in err

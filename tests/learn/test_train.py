@@ -52,22 +52,33 @@ def test_a_few_updates_beat_a_random_policy_by_a_clear_margin(
     assert trained > random + 25.0, (trained, random)
 
 
-def test_training_is_deterministic_for_a_seed(smoke: tuple[object, MlpParams]) -> None:
+@pytest.fixture(scope="module")
+def short(smoke: tuple[object, MlpParams]) -> tuple[object, MlpParams]:
+    """The smoke config cut to 2048 steps (``hil train --steps 2048``), and its network."""
     from dataclasses import replace
 
-    config, params = smoke
-    short = replace(config, total_steps=2048)  # type: ignore[type-var]
-    a, b = train(short).params, train(short).params
+    config = replace(smoke[0], total_steps=2048)  # type: ignore[type-var]
+    return config, train(config).params  # type: ignore[arg-type]
+
+
+def test_training_is_deterministic_for_a_seed(
+    smoke: tuple[object, MlpParams], short: tuple[object, MlpParams]
+) -> None:
+    from dataclasses import replace
+
+    _, params = smoke
+    config, a = short
+    b = train(config).params  # type: ignore[arg-type]
     for x, y in zip(a.weights, b.weights, strict=True):
         assert np.array_equal(x, y)
-    other = train(replace(short, seed=short.seed + 1)).params  # type: ignore[attr-defined]
+    other = train(replace(config, seed=config.seed + 1)).params  # type: ignore[attr-defined]
     assert not np.array_equal(other.weights[0], a.weights[0])
     # And the network is the paper's shape.
     assert [w.shape for w in params.weights] == [(3, 128), (128, 128), (128, 12)]
 
 
 def test_hil_train_writes_policy_curve_and_plot(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], short: tuple[object, MlpParams]
 ) -> None:
     out = tmp_path / "p.npz"
     code = main(
@@ -76,8 +87,13 @@ def test_hil_train_writes_policy_curve_and_plot(
     assert code == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["timesteps"] == 2048
+    # The file is the network `train` makes for the same config and seed: the same
+    # choices on every observation.
     policy = read_policy_file(out)
-    assert policy.act([0.0, 0.1, 0.5]).as_tuple() is not None
+    observations = np.random.default_rng(0).uniform(-1.0, 1.0, (200, 3))
+    expected = greedy_branches(mlp_logits(short[1], observations))
+    got = [policy.act(obs.tolist()).as_tuple() for obs in observations]
+    assert got == [tuple(int(b) for b in row) for row in expected]
     rows = list(csv.DictReader(out.with_suffix(".csv").open()))
     assert rows
     assert list(rows[0]) == list(CURVE_FIELDS)

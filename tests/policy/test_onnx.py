@@ -577,13 +577,9 @@ def test_a_network_with_the_published_numbering_lands_with_no_sidecar(tmp_path):
     assert (mirrored.yaw, mirrored.side) == (2, 2)
 
 
-def test_hil_main_exits_2_with_one_error_line(tmp_path, monkeypatch, capsys):
+def test_hil_main_exits_2_with_one_error_line(tmp_path, capsys):
     from hil import cli
 
-    if "hil.policy.onnx_command" not in cli._COMMAND_MODULES:
-        monkeypatch.setattr(
-            cli, "_COMMAND_MODULES", (*cli._COMMAND_MODULES, "hil.policy.onnx_command")
-        )
     assert cli.main(["export-onnx", "baseline", "-o", str(tmp_path / "b.onnx")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: hil export-onnx: policy 'baseline'")

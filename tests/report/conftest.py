@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from hil.cli import main
+from hil.policy.registry import policy_names, register_policy
 from hil.results import FORMAT, FORMAT_VERSION, LandingResult, RunError, Tolerances
 
 REPO = Path(__file__).resolve().parents[2]
@@ -119,3 +120,20 @@ def run_error():
         return RunError(scenario, seed, "baseline", error, "Traceback ...\nRuntimeError: boom")
 
     return make
+
+
+class CrashingPolicy:
+    """A policy whose network falls over on its first observation: a run that raises."""
+
+    name = "crashing"
+
+    def act(self, observation):
+        raise RuntimeError("the network fell over")
+
+
+@pytest.fixture(scope="session")
+def crashing_policy():
+    """The name of `CrashingPolicy` in the policy registry (registered once)."""
+    if CrashingPolicy.name not in policy_names():
+        register_policy(CrashingPolicy.name, CrashingPolicy)
+    return CrashingPolicy.name

@@ -4,8 +4,6 @@ from importlib.metadata import entry_points
 
 import pytest
 
-import hil.pytest_plugin
-
 pytest_plugins = ["pytester"]
 
 
@@ -45,32 +43,58 @@ def test_seeds_can_be_overridden(pytester, suite_path):
     result.stdout.no_fnmatch_line("*seed3*")
 
 
-def test_a_landing_inside_the_target_passes(pytester, suite_path):
-    result = pytester.runpytest(
-        *plugin_args(),
-        "--hil-suite",
-        str(suite_path),
-        "-k",
-        "static-seed1",
-        "-p",
-        "no:cacheprovider",
-    )
-    result.assert_outcomes(passed=1, deselected=3)
+#: Starts 0.7 m up, 0.45 m beside the helipad's centre (``{offset}``, as the near
+#: miss below) or right above it (``0.0``): below the final-stage height at once, each
+#: lands about 2 s later, at the centre or 45 cm from it (outside the 30 cm target).
+DROP = """
+[uav]
+start_m = [0.0, {offset}, 0.7]
+start_jitter_m = 0.0
+yaw_jitter_deg = 0.0
+gimbal_pitch_deg = -90.0
+[platform]
+motion = "static"
+[run]
+timeout_s = 4.0
+"""
 
 
-def test_a_landing_outside_the_target_fails_with_one_line(
-    pytester, suite_path, monkeypatch, landing
+def test_a_landing_inside_the_target_passes(pytester):
+    pytester.makefile(".toml", drop='name = "drop"' + DROP.format(offset=0.0))
+    suite = pytester.makefile(".toml", hits='scenarios = ["drop.toml"]\nseeds = [1]\n')
+    result = pytester.runpytest(*plugin_args(), "--hil-suite", str(suite), "-p", "no:cacheprovider")
+    result.assert_outcomes(passed=1)
+
+
+def test_a_landing_outside_the_target_and_one_that_never_lands_fail_with_one_line_each(
+    pytester,
 ):
-    def fake(job):
-        return landing(job.scenario.name, job.seed, inside=False, deviation=0.42), None
-
-    monkeypatch.setattr(hil.pytest_plugin, "run_job", fake)
-    result = pytester.runpytest(*plugin_args(), "--hil-suite", str(suite_path), "-k", "linear")
-    result.assert_outcomes(failed=2, deselected=2)
+    near_miss = 'name = "near-miss"' + DROP.format(offset=0.45)
+    pytester.makefile(".toml", **{"near-miss": near_miss, "short": "[run]\ntimeout_s = 1.0\n"})
+    suite = pytester.makefile(
+        ".toml", misses='scenarios = ["near-miss.toml", "short.toml"]\nseeds = [1]\n'
+    )
+    result = pytester.runpytest(*plugin_args(), "--hil-suite", str(suite), "-p", "no:cacheprovider")
+    result.assert_outcomes(failed=2)
     result.stdout.fnmatch_lines(
-        ["linear-seed1: landed 42.0 cm from the centre, outside the target"]
+        [
+            "near-miss-seed1: landed 45.0 cm from the centre, outside the target",
+            "short-seed1: did not land within 1.0 s, outside the target",
+        ],
+        consecutive=False,
     )
     assert "Traceback" not in result.stdout.str()
+
+
+def test_a_run_that_raises_fails_naming_the_exception(pytester, crashing_policy):
+    suite = pytester.makefile(
+        ".toml", crash=f'scenarios = ["static"]\nseeds = [1]\npolicy = "{crashing_policy}"\n'
+    )
+    result = pytester.runpytest(*plugin_args(), "--hil-suite", str(suite), "-p", "no:cacheprovider")
+    result.assert_outcomes(failed=1)
+    result.stdout.fnmatch_lines(
+        ["static-seed1: the run raised RuntimeError: the network fell over", "Traceback*"]
+    )
 
 
 def test_a_bad_suite_is_a_collection_error_of_one_line(pytester):

@@ -81,15 +81,20 @@ def test_a_run_that_raises_is_an_error_record_and_the_suite_goes_on():
     assert suite_verdict(run.records, suite.tolerances) == ["errors: 2 run(s) raised"]
 
 
-@pytest.mark.usefixtures("flaky_run_landing")
-def test_hil_suite_exits_1_when_a_run_raised_and_writes_the_error_record(cli, tmp_path):
+def test_hil_suite_exits_1_when_a_run_raised_and_writes_the_error_record(
+    cli, tmp_path, crashing_policy
+):
     path = tmp_path / "s.toml"
-    path.write_text('scenarios = ["static"]\nseeds = 2\n')
+    path.write_text(f'scenarios = ["static"]\nseeds = 2\npolicy = "{crashing_policy}"\n')
     code, out, _ = cli("suite", path, "--jobs", "1", "--json", tmp_path / "r.json", "--quiet")
     assert code == 1
-    assert "verdict: FAIL: errors: 1 run(s) raised" in out
+    assert "verdict: FAIL: errors: 2 run(s) raised" in out
     records = read_results(tmp_path / "r.json").records
-    assert isinstance(records[1], RunError)
+    assert [(r.scenario, r.seed) for r in records] == [("static", 1), ("static", 2)]
+    for record in records:
+        assert isinstance(record, RunError)
+        assert record.error == "RuntimeError: the network fell over"
+        assert "in act" in record.detail  # the traceback down to the policy
 
 
 def test_a_success_rate_below_the_floor_fails_the_suite(landing):
@@ -101,18 +106,16 @@ def test_a_success_rate_below_the_floor_fails_the_suite(landing):
     assert reason.startswith("success_rate: 50.0% is below min_success_rate 75.0%")
 
 
-def test_seeds_and_policy_can_be_overridden_on_the_command_line(
-    cli, tmp_path, monkeypatch, landing
-):
-    seen = []
-
-    def fake(scenario, seed=None, policy=None, **kwargs):
-        seen.append((scenario.name, seed, policy.name))
-        return landing(scenario.name, seed)
-
-    monkeypatch.setattr(runner_module, "run_landing", fake)
+def test_seeds_and_policy_can_be_overridden_on_the_command_line(cli, tmp_path):
     path = tmp_path / "s.toml"
-    path.write_text('scenarios = ["static"]\nseeds = [9]\n')
-    code, _, _ = cli("suite", path, "--seeds", "2", "--policy", "baseline:no-yaw", "--jobs", "1")
-    assert code == 0
-    assert seen == [("static", 1, "baseline:no-yaw"), ("static", 2, "baseline:no-yaw")]
+    path.write_text('scenarios = ["short.toml"]\nseeds = [9]\n')
+    (tmp_path / "short.toml").write_text('name = "short"\n[run]\ntimeout_s = 0.5\n')
+    out = tmp_path / "r.json"
+    argv = ("--seeds", "2", "--policy", "baseline:no-yaw", "--jobs", "1", "--json", out)
+    cli("suite", path, *argv, "--quiet")
+    records = read_results(out).records
+    assert [(r.scenario, r.seed, r.policy) for r in records] == [
+        ("short", 1, "baseline:no-yaw"),
+        ("short", 2, "baseline:no-yaw"),
+    ]
+    assert all(r.frames_processed > 0 and not r.landed for r in records)  # flown, briefly
