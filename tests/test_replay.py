@@ -10,7 +10,7 @@ from hil.cli import main
 from hil.log.convert import convert
 from hil.log.reader import open_log
 from hil.log.writer import McapWriter
-from hil.replay import replay
+from hil.replay import REPLAY_PREFIX, replay
 
 pytestmark = pytest.mark.slow
 
@@ -374,10 +374,121 @@ def test_out_onto_the_replayed_log_is_refused_and_the_log_is_kept(recorded, tmp_
     assert copy.stat().st_size == size
 
 
-def test_fail_on_divergence_exits_1_when_outputs_differ(recorded, capsys):
+def decoded_outputs(path):
+    """Every output message of a log, by topic and capture stamp, decoded by the mcap
+    library's own ROS 2 decoder (not hil's)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    out: dict[str, dict[int, object]] = {}
+    with open(path, "rb") as f:
+        for _, channel, _, msg in make_reader(
+            f, decoder_factories=[DecoderFactory()]
+        ).iter_decoded_messages():
+            if channel.topic.removeprefix(REPLAY_PREFIX) in topics.DIGEST_TOPICS:
+                stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                out.setdefault(channel.topic, {})[stamp] = msg
+    return out
+
+
+def first_field_difference(a, b, prefix=""):
+    """The first field, in the message definition's order, where two messages differ."""
+    if hasattr(a, "__slots__"):
+        for name in a.__slots__:
+            found = first_field_difference(getattr(a, name), getattr(b, name), f"{prefix}{name}.")
+            if found is not None:
+                return found
+        return None
+    return None if a == b else (prefix.rstrip("."), a, b)
+
+
+def expected_divergence(recorded, replayed):
+    """Divergent frames per topic and the first difference, frame by frame in stamp
+    order and within a frame in digest order, from two decoded output sets."""
+    by_topic = dict.fromkeys(topics.DIGEST_TOPICS, 0)
+    frames, first = set(), None
+    for stamp in sorted(replayed[topics.FLIGHT_CONTROL]):
+        for topic in topics.DIGEST_TOPICS:
+            diff = first_field_difference(recorded[topic][stamp], replayed[topic][stamp])
+            if diff is None:
+                continue
+            by_topic[topic] += 1
+            frames.add(stamp)
+            if first is None:
+                seq = replayed[topic][stamp].frame_seq
+                first = {"stamp_ns": stamp, "frame_seq": seq, "topic": topic}
+                first.update(zip(("field", "recorded", "replayed"), diff, strict=True))
+    return len(frames), by_topic, first
+
+
+def test_fail_on_divergence_reports_the_first_differing_field_and_the_count_per_topic(
+    recorded, tmp_path, capsys
+):
     log, _ = recorded
-    code, _, err = run_cli(capsys, "replay", str(log), "--speed", "0.5", "--fail-on-divergence")
+    side = tmp_path / "side.mcap"
+    code, out, err = run_cli(
+        capsys, "replay", str(log), "--speed", "0.5", "--fail-on-divergence", "--json",
+        "--out", str(side),
+    )  # fmt: skip
     assert code == 1
     assert "divergent" in err
+    payload = json.loads(out)
+    # An independent decode of the recorded outputs and of the replayed ones beside them.
+    decoded = decoded_outputs(side)
+    recorded_out = {t: decoded[t] for t in topics.DIGEST_TOPICS}
+    replayed_out = {t: decoded[REPLAY_PREFIX + t] for t in topics.DIGEST_TOPICS}
+    frames, by_topic, first = expected_divergence(recorded_out, replayed_out)
+    assert frames > 0
+    assert payload["divergent_frames"] == frames
+    assert payload["divergent_by_topic"] == by_topic
+    assert payload["first_divergence"] == first
     code, _, _ = run_cli(capsys, "replay", str(log), "--fail-on-divergence")
     assert code == 0
+
+
+def test_a_tampered_recording_diverges_exactly_where_it_was_changed(recorded, tmp_path):
+    """Change one field in frames 4, 6 and 8 of the recording's outputs: the replay
+    names frame 4's flight command first (digest order), with both values."""
+    from hil.msgs.cdr import encode
+
+    log, _ = recorded
+    tampered = tmp_path / "tampered.mcap"
+    changes = {
+        (topics.FLIGHT_CONTROL, 4): ("vertical_throttle", 9.5),
+        (topics.GIMBAL_ROTATION, 4): ("pitch", -12.5),
+        (topics.GIMBAL_ROTATION, 6): ("pitch", -13.5),
+        (topics.DETECTION, 8): ("confidence", 0.125),
+    }
+    counts: dict[str, int] = {}
+    stamps: dict[int, tuple[int, int]] = {}
+    with open_log(log) as reader, McapWriter(tampered, metadata=reader.metadata["hil"]) as w:
+        for msg in reader.messages():
+            data = msg.data
+            if msg.topic in topics.DIGEST_TOPICS:
+                index = counts.get(msg.topic, 0)
+                counts[msg.topic] = index + 1
+                change = changes.get((msg.topic, index))
+                if change is not None:
+                    decoded = msg.decode()
+                    stamps[index] = (stamp_of(decoded), int(decoded.frame_seq))
+                    original = getattr(decoded, change[0])
+                    setattr(decoded, change[0], change[1])
+                    data = encode(decoded, msg.typename)
+                    if (msg.topic, index) == (topics.FLIGHT_CONTROL, 4):
+                        replayed_value = original
+            w.write_message(msg.topic, msg.typename, data, msg.log_time_ns, msg.publish_time_ns)
+    result = replay(tampered)
+    assert result.compared_frames == result.frames_processed
+    assert result.divergent_frames == 3
+    assert result.divergent_by_topic == {
+        topics.DETECTION: 1,
+        topics.TARGET_ESTIMATE: 0,
+        topics.FLIGHT_CONTROL: 1,
+        topics.GIMBAL_ROTATION: 2,
+    }
+    first = result.first_divergence
+    assert first is not None
+    assert (first.stamp_ns, first.frame_seq) == stamps[4]
+    assert (first.topic, first.field) == (topics.FLIGHT_CONTROL, "vertical_throttle")
+    assert (first.recorded, first.replayed) == (9.5, replayed_value)
+    assert replayed_value != 9.5

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import pytest
 
 from hil.cli import main
@@ -142,26 +144,50 @@ def test_a_truncated_ros1_bag_or_broken_ros2_database_is_a_one_line_error(corpus
         open_log(folder)
 
 
-def test_any_cut_or_flipped_bytes_give_counted_problems_or_a_log_error_never_a_crash(
-    corpus, tmp_path
-):
+def all_messages(path):
+    """Every message of a log with what a reader may not change: topic, type, times, bytes."""
+    with open_log(path) as r:
+        got = [
+            (m.topic, m.typename, m.log_time_ns, m.publish_time_ns, bytes(m.data))
+            for m in r.messages()
+        ]
+        return got, len(r.problems)
+
+
+def test_any_cut_or_flipped_bytes_raise_report_a_problem_or_lose_nothing(corpus, tmp_path):
+    """Never silent loss: each damaged copy raises a `LogError`, reports at least one
+    problem, or reads back every message of the healthy log unchanged."""
     import random
 
     from hil.log import recover
 
     raw = corpus["good"].read_bytes()
+    reference, problems = all_messages(corpus["good"])
+    assert problems == 0
+    assert len(reference) == 48
     rng = random.Random(3)
     variants = [raw[: rng.randrange(len(raw))] for _ in range(25)]
     for _ in range(25):
         flipped = bytearray(raw)
         flipped[rng.randrange(len(raw))] ^= 1 << rng.randrange(8)
         variants.append(bytes(flipped))
+    variants += [raw[:5], b"\x00" + raw[1:]]  # no longer an MCAP file at all: raises
+    outcomes = {"raised": 0, "reported": 0, "whole": 0}
     for i, data in enumerate(variants):
         path = tmp_path / f"v{i}.mcap"
         path.write_bytes(data)
         try:
-            with open_log(path) as r:
-                list(r.messages())
-            recover(path, tmp_path / f"r{i}.mcap")
+            got, problems = all_messages(path)
         except LogError:
-            pass
+            outcomes["raised"] += 1
+            continue
+        if problems:
+            outcomes["reported"] += 1
+        else:
+            assert got == reference, f"variant {i}: messages changed or lost, no problem reported"
+            outcomes["whole"] += 1
+        # Recovering a readable copy never crashes either.
+        with contextlib.suppress(LogError):
+            recover(path, tmp_path / f"r{i}.mcap")
+    # The variants reach every outcome, so each branch above is exercised.
+    assert all(outcomes.values()), outcomes
