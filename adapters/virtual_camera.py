@@ -109,6 +109,10 @@ class CameraSourceError(HilError):
         self.reason = " ".join(reason.split())
         super().__init__(f"--source {source}: {self.reason}")
 
+    def __reduce__(self) -> tuple[type[CameraSourceError], tuple[str, str]]:
+        # Two arguments, not the message: unpickled it is built as raised (§10).
+        return (type(self), (self.source, self.reason))
+
 
 @dataclass(frozen=True)
 class CameraConfig:

@@ -48,7 +48,8 @@ def budget_from_log(
 
     Returns:
         The report, and how many malformed timing messages (stage names and
-        durations of different lengths, negative durations) were counted and skipped.
+        durations of different lengths, negative durations, messages the log reader
+        could not use) were counted and skipped.
 
     Raises:
         UsageError: The log has no usable stage timings.
@@ -66,6 +67,14 @@ def budget_from_log(
             for name, d in zip(timing.stage, durations, strict=True):
                 stages.setdefault(str(name), []).append(d)
             e2e.append(sum(durations))
+        # A timing message the reader had to skip (it does not decode) is a frame not
+        # judged either: counted, never dropped in silence; so is a damaged part of the
+        # file that lost messages (once: how many of them were timings is unknown).
+        for problem in reader.problems:
+            if problem.topic == topics.STAGE_TIMING:
+                skipped += 1 if problem.messages is None else problem.messages
+            elif problem.topic is None and problem.messages != 0:
+                skipped += 1
     if not e2e:
         raise UsageError(f"{path}: no {topics.STAGE_TIMING} messages to judge")
     unknown = set(stage_budgets_ns or {}) - set(stages)
