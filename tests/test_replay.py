@@ -1,5 +1,7 @@
 """Open-loop replay of recorded logs through the current pipeline."""
 
+import contextlib
+import io
 import json
 import textwrap
 
@@ -8,6 +10,7 @@ import pytest
 from hil import topics
 from hil.cli import main
 from hil.log.convert import convert
+from hil.log.errors import TopicMapError
 from hil.log.reader import open_log
 from hil.log.writer import McapWriter
 from hil.replay import REPLAY_PREFIX, replay
@@ -34,9 +37,6 @@ def recorded(tmp_path_factory):
     scenario.write_text(textwrap.dedent(SCENARIO))
     log = root / "run.mcap"
     args = ["land", "--scenario", str(scenario), "--seed", "3", "--record", str(log), "--json"]
-    import contextlib
-    import io
-
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         code = main(args)
@@ -236,18 +236,71 @@ def test_topics_limits_what_is_read_and_compared_and_must_keep_camera_and_teleme
     assert topics.CAMERA_IMAGE in err
 
 
-def test_a_raw_image_recording_replays_to_the_run_digest(tmp_path, capsys):
-    scenario = tmp_path / "raw.toml"
+@pytest.fixture(scope="module")
+def raw_recorded(tmp_path_factory):
+    """Half a second recorded with raw bgr8 frames, and its land JSON."""
+    root = tmp_path_factory.mktemp("raw")
+    scenario = root / "raw.toml"
     scenario.write_text("[run]\ntimeout_s = 0.5\n")
-    log = tmp_path / "raw.mcap"
-    main(["land", "--scenario", str(scenario), "--record", str(log), "--json"])
-    land = json.loads(capsys.readouterr()[0])
+    log = root / "raw.mcap"
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        main(["land", "--scenario", str(scenario), "--record", str(log), "--json"])
+    return log, json.loads(out.getvalue())
+
+
+def test_a_raw_image_recording_replays_to_the_run_digest(raw_recorded):
+    log, land = raw_recorded
     with open_log(log) as reader:
         assert reader.topics[topics.CAMERA_IMAGE_RAW] == "sensor_msgs/msg/Image"
     result = replay(log)
     assert result.frames_processed == land["frames_processed"] > 0
     assert result.digest == land["digest"]
     assert result.divergent_frames == 0
+
+
+def test_raw_images_of_a_bad_encoding_or_too_few_bytes_are_counted_or_fatal_with_strict(
+    raw_recorded, tmp_path, capsys
+):
+    from hil.msgs.cdr import encode
+
+    log, land = raw_recorded
+    bad = tmp_path / "badraw.mcap"
+    with open_log(log) as reader, McapWriter(bad, metadata=reader.metadata["hil"]) as w:
+        n = 0
+        for msg in reader.messages():
+            data = msg.data
+            if msg.topic == topics.CAMERA_IMAGE_RAW:
+                n += 1
+                image = msg.decode()
+                if n == 1:
+                    image.encoding = "yuv422"
+                elif n == 2:
+                    image.data = image.data[: image.step * (image.height - 1)]  # a row short
+                data = encode(image, msg.typename)
+            w.write_message(msg.topic, msg.typename, data, msg.log_time_ns, msg.publish_time_ns)
+    result = replay(bad)
+    assert result.problems == 2
+    assert result.frames_processed == land["frames_processed"] - 2
+    assert result.recorded_not_replayed == 2
+    code, _, err = run_cli(capsys, "replay", str(bad), "--strict")
+    assert code == 2
+    assert err.count("\n") == 1
+    assert err.startswith("error: ")
+    assert "image encoding 'yuv422' is not one of bgr8, rgb8, mono8" in err
+
+
+def test_a_log_without_telemetry_is_a_one_line_error(raw_recorded, tmp_path, capsys):
+    log, _ = raw_recorded
+    blind = filtered(log, tmp_path / "blind.mcap", [topics.CAMERA_IMAGE_RAW, topics.DETECTION])
+    # The topic map's check names the missing topic before the replay looks for it.
+    with pytest.raises(TopicMapError, match=r"topics\.telemetry: expected topic /uav/state"):
+        replay(blind)
+    code, out, err = run_cli(capsys, "replay", str(blind))
+    assert code == 2
+    assert out == ""
+    assert err.count("\n") == 1
+    assert topics.UAV_STATE in err
 
 
 def stamps_processed(log, **kwargs):

@@ -164,3 +164,54 @@ def test_hil_suite_against_a_baseline_fails_naming_the_metric(
     assert out.rstrip().endswith(
         "verdict: FAIL: regression in success_rate; regression in mean_deviation_m"
     )
+
+
+def with_first_record(change):
+    """A results document whose first record is changed by ``change(record) -> value``."""
+
+    def make(landing):
+        record = landing("static", 1).to_json()
+        return {"results": [change(record)]}
+
+    return make
+
+
+@pytest.mark.parametrize(
+    ("make", "fragments"),
+    [
+        (lambda _: {"suite": []}, ["suite: expected an object"]),
+        (lambda _: {"suite": {"tolerances": {"min_success_rate": "high"}}}, ["min_success_rate"]),
+        (with_first_record(lambda r: 5), ["results[0]: expected an object, found 5"]),
+        (with_first_record(lambda r: {"scenario": "static", "error": "x"}), ["an error record"]),
+        (with_first_record(lambda r: {**r, "seed": "1"}), ["results[0].seed", "right type"]),
+        (with_first_record(lambda r: {**r, "landed": 1}), ["results[0].landed"]),
+        (with_first_record(lambda r: {**r, "deviation_m": "far"}), ["results[0].deviation_m"]),
+        (with_first_record(lambda r: {**r, "digest": 7}), ["results[0].digest"]),
+    ],
+)
+def test_a_results_file_with_a_bad_record_or_section_is_a_one_line_error_naming_it(
+    cli, results_file, landing, make, fragments
+):
+    bad = results_file([landing("static", 1)], **make(landing))
+    code, out, err = cli("regress", "--baseline", bad, bad)
+    assert code == 2
+    assert out == ""
+    assert err.count("\n") == 1
+    assert err.startswith(f"error: results {bad}: ")
+    for fragment in fragments:
+        assert fragment in err
+
+
+@pytest.mark.parametrize(
+    ("content", "fragment"),
+    [(b"[1, 2]", "expected a 'hil-suite' object, found 'list'"), (b'{"a": "\xff"}', "UTF-8")],
+)
+def test_a_results_file_that_is_not_a_results_object_is_a_one_line_error(
+    cli, tmp_path, content, fragment
+):
+    bad = tmp_path / "bad.json"
+    bad.write_bytes(content)
+    code, _, err = cli("regress", "--baseline", bad, bad)
+    assert code == 2
+    assert err.count("\n") == 1
+    assert fragment in err
