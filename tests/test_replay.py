@@ -53,6 +53,18 @@ def filtered(src, dst, keep):
     return dst
 
 
+def rewrite(src, dst, edit):
+    """Copy a log message by message; ``edit(msg)`` gives new bytes, or None to keep them."""
+    with open_log(src) as reader, McapWriter(dst, metadata=reader.metadata["hil"]) as writer:
+        for msg in reader.messages():
+            data = edit(msg)
+            data = msg.data if data is None else data
+            writer.write_message(
+                msg.topic, msg.typename, data, msg.log_time_ns, msg.publish_time_ns
+            )
+    return dst
+
+
 def test_replaying_a_recorded_run_reproduces_its_digest_with_zero_divergent_frames(recorded):
     log, land = recorded
     results = [replay(log) for _ in range(3)]
@@ -265,20 +277,20 @@ def test_raw_images_of_a_bad_encoding_or_too_few_bytes_are_counted_or_fatal_with
     from hil.msgs.cdr import encode
 
     log, land = raw_recorded
-    bad = tmp_path / "badraw.mcap"
-    with open_log(log) as reader, McapWriter(bad, metadata=reader.metadata["hil"]) as w:
-        n = 0
-        for msg in reader.messages():
-            data = msg.data
-            if msg.topic == topics.CAMERA_IMAGE_RAW:
-                n += 1
-                image = msg.decode()
-                if n == 1:
-                    image.encoding = "yuv422"
-                elif n == 2:
-                    image.data = image.data[: image.step * (image.height - 1)]  # a row short
-                data = encode(image, msg.typename)
-            w.write_message(msg.topic, msg.typename, data, msg.log_time_ns, msg.publish_time_ns)
+    seen = []
+
+    def damage(msg):
+        if msg.topic != topics.CAMERA_IMAGE_RAW:
+            return None
+        seen.append(msg)
+        image = msg.decode()
+        if len(seen) == 1:
+            image.encoding = "yuv422"
+        elif len(seen) == 2:
+            image.data = image.data[: image.step * (image.height - 1)]  # a row short
+        return encode(image, msg.typename)
+
+    bad = rewrite(log, tmp_path / "badraw.mcap", damage)
     result = replay(bad)
     assert result.problems == 2
     assert result.frames_processed == land["frames_processed"] - 2
@@ -362,21 +374,22 @@ def stamp_of(msg):
 def test_a_frame_with_unusable_image_bytes_is_counted_and_the_rest_replays(
     recorded, tmp_path, capsys
 ):
-    log, land = recorded
-    bad = tmp_path / "badjpeg.mcap"
     from hil.msgs.cdr import encode
 
-    with open_log(log) as reader, McapWriter(bad, metadata=reader.metadata["hil"]) as w:
-        n = 0
-        for msg in reader.messages():
-            data = msg.data
-            if msg.topic == topics.CAMERA_IMAGE:
-                n += 1
-                if n == 5:
-                    image = msg.decode()
-                    image.data = image.data[: len(image.data) // 2]
-                    data = encode(image, msg.typename)
-            w.write_message(msg.topic, msg.typename, data, msg.log_time_ns, msg.publish_time_ns)
+    log, land = recorded
+    seen = []
+
+    def halve_the_fifth_image(msg):
+        if msg.topic != topics.CAMERA_IMAGE:
+            return None
+        seen.append(msg)
+        if len(seen) != 5:
+            return None
+        image = msg.decode()
+        image.data = image.data[: len(image.data) // 2]
+        return encode(image, msg.typename)
+
+    bad = rewrite(log, tmp_path / "badjpeg.mcap", halve_the_fifth_image)
     result = replay(bad)
     assert result.problems == 1
     assert result.frames_processed == land["frames_processed"] - 1
