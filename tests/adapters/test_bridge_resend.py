@@ -10,6 +10,7 @@ real process fed by this test's own Zenoh peer acting as the runner, and in lock
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -18,6 +19,7 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -106,18 +108,26 @@ def test_the_loop_refuses_a_rate_outside_dji_virtual_sticks_5_to_25_hz():
 
 
 @pytest.mark.parametrize("value", ["3", "26", "-5", "nan", "inf", "fast"])
-def test_a_bad_resend_rate_is_one_error_line_and_exit_2(value):
+def test_a_bad_resend_rate_is_one_error_line_and_exit_2(value, capsys):
+    # In process: the option is refused before the node joins Zenoh.
+    assert bridge.cli(["--resend-hz", value]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ")
+    assert err.count("\n") == 1, err
+    assert "--resend-hz" in err
+
+
+def test_the_bridge_process_refuses_a_bad_resend_rate_with_exit_2():
     proc = subprocess.run(
-        [sys.executable, "-m", "hil.cli", "node", "dji-bridge", "--resend-hz", value],
+        [sys.executable, "-m", "hil.cli", "node", "dji-bridge", "--resend-hz", "26"],
         capture_output=True,
         text=True,
         timeout=60,
         check=False,
     )
     assert proc.returncode == 2
-    assert proc.stderr.startswith("error: ")
+    assert proc.stderr.startswith("error: --resend-hz: expected 5-25")
     assert proc.stderr.count("\n") == 1, proc.stderr
-    assert "--resend-hz" in proc.stderr
 
 
 def flight_command() -> bytes:
@@ -133,13 +143,24 @@ def flight_command() -> bytes:
     return encode(msg, FC_TYPE)
 
 
-def fly_then_stop(tmp_path: Path, hz: int) -> tuple[dict[str, Any], list[Any], float]:
-    """The bridge alone; this test is its runner: 4 Hz for 2 s, then silence for 2.5 s.
+@dataclass
+class Flight:
+    """What `fly_then_stop` saw: the bridge's report, its states, the send gaps."""
 
-    Returns:
-        The bridge's report, the states it published, and the wall-clock span of the
-        commands (first to last).
-    """
+    report: dict[str, Any]
+    states: list[Any]  # in stamp order
+    gaps_s: list[float]  # wall-clock time between consecutive commands sent
+
+    def first_command_window(self) -> tuple[int, int]:
+        """Stream time of the first command's arrival lies in ``[lo, hi)``: after the
+        last state that still hovers on no command, up to the first commanded one."""
+        i = next(i for i, m in enumerate(self.states) if not m.hovering_timeout)
+        return stamp_ns(self.states[i - 1].header), stamp_ns(self.states[i].header)
+
+
+def fly_then_stop(tmp_path: Path, hz: int, timeout_s: float) -> Flight:
+    """The bridge alone; this test is its runner: 4 Hz for 2 s, then silence until the
+    bridge's stream time is 1.7 s past one timeout after the last command."""
     report = tmp_path / "bridge.json"
     states: list[Any] = []
     lock = threading.Lock()
@@ -147,6 +168,10 @@ def fly_then_stop(tmp_path: Path, hz: int) -> tuple[dict[str, Any], list[Any], f
     def on_state(sample: Any) -> None:
         with lock:
             states.append(decode(sample.data, STATE_TYPE))
+
+    def newest_ns() -> int:
+        with lock:
+            return max(stamp_ns(m.header) for m in states)
 
     proc = None
     try:
@@ -156,18 +181,23 @@ def fly_then_stop(tmp_path: Path, hz: int) -> tuple[dict[str, Any], list[Any], f
             proc = start_node(
                 "dji-bridge", port, "--scenario", "linear", "--seed", "0",
                 "--report", str(report), "--resend-hz", str(hz),
+                "--command-timeout", str(timeout_s),
             )  # fmt: skip
             wait_matched(pub, proc, "the bridge did not subscribe")
             deadline = time.monotonic() + WAIT_S
             while not states and time.monotonic() < deadline:
                 time.sleep(0.01)
             assert states, "no state from the bridge"
-            first = time.monotonic()
+            sent = []
             for _ in range(9):
                 pub.publish(flight_command(), 0)
-                last = time.monotonic()
+                sent.append(time.monotonic())
                 time.sleep(0.25)
-            time.sleep(2.25)
+            # The last command arrived after the newest state heard then.
+            until = newest_ns() + round((timeout_s + 1.7) * 1e9)
+            deadline = time.monotonic() + WAIT_S
+            while newest_ns() < until and time.monotonic() < deadline:
+                time.sleep(0.01)
         os.killpg(proc.pid, signal.SIGTERM)
         _, err = proc.communicate(timeout=WAIT_S)
         assert proc.returncode == 0, err.decode()
@@ -175,47 +205,64 @@ def fly_then_stop(tmp_path: Path, hz: int) -> tuple[dict[str, Any], list[Any], f
         if proc is not None:
             kill_group(proc)
     with lock:
-        return json.loads(report.read_text()), list(states), last - first
+        got = sorted(states, key=lambda m: stamp_ns(m.header))
+    gaps = [b - a for a, b in itertools.pairwise(sent)]
+    return Flight(json.loads(report.read_text()), got, gaps)
 
 
 @pytest.mark.usefixtures("zenoh_ok")
-@pytest.mark.parametrize("hz", [5, 25, 0])
-def test_the_bridge_resends_at_its_rate_and_stops_at_the_timeout_then_hovers(tmp_path, hz):
-    report, states, span_s = fly_then_stop(tmp_path, hz)
+@pytest.mark.parametrize(("hz", "timeout_s"), [(5, 0.5), (25, 0.5), (0, 0.8)])
+def test_the_bridge_resends_at_its_rate_and_stops_at_the_timeout_then_hovers(
+    tmp_path, hz, timeout_s
+):
+    """Judged on the bridge's own stream time (its states' stamps and its report),
+    never on when this test sent or heard a message."""
+    flight = fly_then_stop(tmp_path, hz, timeout_s)
+    report, states = flight.report, flight.states
     last_ns = report["last_command_ns"]
+    timeout_ns = round(timeout_s * 1e9)
 
     def since(m: Any) -> int:
         return stamp_ns(m.header) - last_ns
 
     hover_ms = next(since(m) for m in states if since(m) > 0 and m.hovering_timeout) / 1e6
     print(
-        f"\n--resend-hz {hz}: {report['resends']} resends over {span_s + 0.5:.2f} s of fresh "
-        f"command; last resend {report['last_resend_ns'] and report['last_resend_ns'] - last_ns}"
-        f" ns after the last command; first hovering state {hover_ms:.1f} ms after it"
+        f"\n--resend-hz {hz}, --command-timeout {timeout_s}: {report['resends']} resends; "
+        f"last resend {report['last_resend_ns'] and report['last_resend_ns'] - last_ns} ns "
+        f"after the last command; first hovering state {hover_ms:.1f} ms after it; "
+        f"longest send gap {max(flight.gaps_s):.3f} s"
     )
     assert report["resend_hz"] == hz
     assert report["commands"] == 9
-    assert report["commands_expired"] == 1  # the 250 ms gaps never outlived the timeout
+    # The last command's timeout runs out once, plus once per gap between two commands
+    # that outlived it: the sender's gaps, within 0.1 s of delivery jitter, bound those.
+    slack = 0.1
+    assert (
+        1 + sum(g > timeout_s + slack for g in flight.gaps_s)
+        <= report["commands_expired"]
+        <= 1 + sum(g > timeout_s - slack for g in flight.gaps_s)
+    )
     if hz:
-        # One resend per 1/hz while a command is fresh: from the first command to one
-        # timeout after the last (instants that fall on an arrival are the runner's).
-        # The span is the sender's; the bridge counts from arrivals, so 0.1 s of
-        # delivery jitter (a loaded machine) is allowed on top of the rounding.
-        expected = hz * (span_s + TIMEOUT_NS / 1e9)
-        assert abs(report["resends"] - expected) <= 2 + hz * 0.1
+        # One resend at each instant k/hz after the first command's arrival up to one
+        # timeout after the last one's (the 250 ms gaps never outlive the timeout);
+        # the first arrival lies between two state stamps.
+        period = round(1e9 / hz)
+        lo, hi = flight.first_command_window()
+        top = (last_ns + timeout_ns) // period
+        assert top - hi // period <= report["resends"] <= top - lo // period
         # The last resend is within one timeout of the runner's last command, and not
         # earlier than one period before that timeout ran out: then it stopped,
-        # although the bridge ran on for 2 s more.
-        assert TIMEOUT_NS - 1e9 / hz < report["last_resend_ns"] - last_ns <= TIMEOUT_NS
+        # although the bridge ran on for 1.7 s more.
+        assert timeout_ns - period < report["last_resend_ns"] - last_ns <= timeout_ns
     else:
         assert report["resends"] == 0
         assert report["last_resend_ns"] is None
     # The aircraft flies while the commands come and until one timeout after the
     # runner's last command, and hovers from then on (freshness is decided at the start
     # of each 10 ms physics sub-step). Had a resend restarted the timeout, it would
-    # have flown on for up to another 0.5 s.
-    commanded = [m for m in states if -1_500_000_000 <= since(m) <= TIMEOUT_NS]
-    hovering = [m for m in states if since(m) > TIMEOUT_NS + PHYSICS_STEP_NS]
+    # have flown on for up to another timeout.
+    commanded = [m for m in states if -1_500_000_000 <= since(m) <= timeout_ns]
+    hovering = [m for m in states if since(m) > timeout_ns + PHYSICS_STEP_NS]
     assert len(commanded) >= 0.8 * 30 * 2.0
     assert len(hovering) >= 0.8 * 30 * 1.5
     assert max(math.hypot(m.velocity.x, m.velocity.y) for m in commanded) > 0.5

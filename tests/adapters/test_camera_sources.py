@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from hil import topics
+from hil.cli import main as hil_main
 from hil.log.reader import open_log
 from hil.log.writer import McapWriter
 from hil.msgs import decode, stamp_ns
@@ -76,10 +77,17 @@ def play(tmp_path: Path, source: str, *extra: str) -> tuple[Received, dict[str, 
             _, err = proc.communicate(timeout=60)
             wall = time.monotonic() - t0
             assert proc.returncode == 0, err.decode()
-            time.sleep(0.3)  # the last samples in flight
+            summary = json.loads(report.read_text())
+            # The last samples may still be on their way: wait for every one published.
+            deadline = time.monotonic() + WAIT_S
+            while time.monotonic() < deadline:
+                with got.lock:
+                    if min(len(got.images), len(got.infos)) >= summary["frames_published"]:
+                        break
+                time.sleep(0.01)
         finally:
             kill_group(proc)
-    return got, json.loads(report.read_text()), wall
+    return got, summary, wall
 
 
 def write_video(path: Path, frames: int, fps: float, size: tuple[int, int]) -> list[float]:
@@ -285,13 +293,25 @@ def test_a_looped_log_plays_again_each_pass_shifted_by_its_length(tmp_path):
     ],
 )
 def test_a_missing_or_unreadable_source_is_one_error_line_naming_it_and_exit_2(
-    tmp_path, source, needle
+    tmp_path, capsys, source, needle
 ):
     (tmp_path / "text.avi").write_text("not a video\n")
     with open_log(FIXTURE_LOG) as reader, McapWriter(tmp_path / "no_camera.mcap") as writer:
         for m in reader.messages(topics=[topics.UAV_STATE]):
             writer.write_message(m.topic, m.typename, m.data, m.log_time_ns, m.publish_time_ns)
     source = source.format(tmp=tmp_path)
+    # In process: the source is opened before the camera joins Zenoh.
+    assert hil_main(["node", "virtual-camera", "--source", source]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert err.startswith("error: ")
+    assert source in err
+    assert needle in err
+    assert "Traceback" not in err
+
+
+def test_the_camera_process_exits_2_on_a_missing_source(tmp_path):
+    source = f"video:{tmp_path}/missing.avi"
     proc = subprocess.run(
         [sys.executable, "-m", "hil.cli", "node", "virtual-camera", "--source", source],
         capture_output=True,
@@ -300,8 +320,4 @@ def test_a_missing_or_unreadable_source_is_one_error_line_naming_it_and_exit_2(
         check=False,
     )
     assert proc.returncode == 2
-    assert proc.stderr.count("\n") == 1, proc.stderr
-    assert proc.stderr.startswith("error: ")
-    assert source in proc.stderr
-    assert needle in proc.stderr
-    assert "Traceback" not in proc.stderr
+    assert proc.stderr == f"error: --source {source}: no such file\n"

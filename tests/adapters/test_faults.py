@@ -29,7 +29,7 @@ from hil import topics
 from hil.bus import Attachment, ZenohConfig, ZenohTransport, free_loopback_port
 from hil.capture import frame_message
 from hil.core.controller import Phase, Telemetry
-from hil.msgs import decode, encode
+from hil.msgs import decode, encode, stamp_ns
 from hil.pipeline import Frame
 
 from .node_helpers import WAIT_S, kill_group
@@ -43,6 +43,10 @@ HORIZONTAL_TAU_S = 0.35
 MAX_COMMANDED_MPS = 1.0
 #: "Hovering": horizontal speed below this.
 STILL_MPS = 0.05
+#: Stream time is int ns; freshness is decided per 10 ms physics sub-step
+#: (`hil.sim.world.MAX_STEP_NS`).
+SECOND_NS = 1_000_000_000
+PHYSICS_STEP_NS = 10_000_000
 FC_TYPE = topics.TOPIC_TYPES[topics.FLIGHT_CONTROL]
 STATE_TYPE = topics.TOPIC_TYPES[topics.UAV_STATE]
 
@@ -151,6 +155,25 @@ class Rig:
         with self.lock:
             return [(ts, m) for ts, m in self.commands if ts >= t]
 
+    def wait_stamp(self, what: str, stamp: int) -> None:
+        """Until the bridge has published a state stamped ``stamp`` or later (stream time)."""
+        self.wait_for(
+            what, lambda: any(stamp_ns(m.header) >= stamp for _, m in self.states), WAIT_S
+        )
+
+    def states_stamped(self, lo: int, hi: int | None = None) -> list[Any]:
+        """States stamped in ``[lo, hi)`` (stream time), in stamp order."""
+        with self.lock:
+            got = [m for _, m in self.states]
+        return sorted(
+            (
+                m
+                for m in got
+                if lo <= stamp_ns(m.header) and (hi is None or stamp_ns(m.header) < hi)
+            ),
+            key=lambda m: stamp_ns(m.header),
+        )
+
     def wait_flying(self) -> float:
         """Until the runner commands and the aircraft flies towards the target (> 0.5 m/s)."""
         return self.wait_for(
@@ -201,41 +224,52 @@ def with_sigcont(proc: subprocess.Popen[bytes]) -> None:
 
 @pytest.mark.usefixtures("zenoh_ok")
 def test_a_killed_runner_leaves_the_aircraft_hovering_within_the_command_timeout(tmp_path):
+    """Judged on the bridge's own clock: its state stamps against the arrival of the
+    runner's last command (its report's ``last_command_ns``), so neither a stall of
+    this test nor the delivery of the states can move a bound."""
     with rig(tmp_path) as r:
         r.wait_flying()
         killed = r.kill("jetson-runner")
-        time.sleep(3.0)
-        with r.lock:
-            last_command = max(t for t, _ in r.commands)
-        after = r.states_since(killed)
-        fastest = max(speed(m) for _, m in after)
-        flagged_at, hover_state = next((t, m) for t, m in after if m.hovering_timeout)
-        flagged = flagged_at - killed
-        still = next(t for t, m in after if speed(m) < STILL_MPS) - killed
-        late = [m for t, m in after if t >= killed + 2.0]
-        print(
-            f"\nkill → hovering_timeout {flagged:.3f} s (at {speed(hover_state):.2f} m/s), "
-            f"→ speed < {STILL_MPS} m/s {still:.3f} s; last command "
-            f"{killed - last_command:.3f} s before the kill; {len(after)} states in "
-            f"{time.monotonic() - killed:.1f} s"
+        flagged = r.wait_for(
+            "a state flagged hovering_timeout after the kill",
+            lambda: any(t >= killed and m.hovering_timeout for t, m in r.states),
+            WAIT_S,
         )
-        # The bridge counts the timeout from the last command's arrival (at most one
-        # 125 ms period before the kill): flagged by kill + 0.5 s + a state period + slack.
-        assert flagged <= COMMAND_TIMEOUT_S + 0.3
-        # Then the velocity decays as exp(-t / 0.35 s) from its value at the flag (the
-        # 4 m/s² limit does not bind below 1.4 m/s): below 0.05 m/s after
-        # 0.35·ln(v/0.05) s (1.1 s from 1.15 m/s), + 0.3 s slack. Absolute bound: the
-        # runner's fastest command is forward + side at 1 m/s each (√2 m/s), so
-        # 0.5 + 0.35·ln(28.3) + 0.3 ≈ 2.0 s after the kill.
-        decay = HORIZONTAL_TAU_S * math.log(max(speed(hover_state), STILL_MPS) / STILL_MPS)
-        assert still <= flagged + decay + 0.3
-        assert fastest <= math.sqrt(2) * MAX_COMMANDED_MPS + 0.05
-        assert still <= 2.0
-        # It keeps publishing state (30 Hz) and stays hovering.
-        assert len(after) >= 0.8 * 30 * 3.0
-        assert all(m.hovering_timeout and speed(m) < STILL_MPS for m in late)
-        assert r.procs["dji-bridge"].poll() is None
+        with r.lock:
+            flag = next(m for t, m in r.states if t >= killed and m.hovering_timeout)
+        flag_ns = stamp_ns(flag.header)
+        # Three more seconds of the bridge's stream time.
+        r.wait_stamp("3 s of states after the flag", flag_ns + 3 * SECOND_NS)
         report = r.stop("dji-bridge")
+        last_ns = report["last_command_ns"]
+        timeout_ns = round(COMMAND_TIMEOUT_S * SECOND_NS)
+        fresh = r.states_stamped(last_ns, last_ns + timeout_ns + 1)
+        expired = r.states_stamped(last_ns + timeout_ns + PHYSICS_STEP_NS)
+        still = next(m for m in expired if speed(m) < STILL_MPS)
+        still_ns = stamp_ns(still.header)
+        print(
+            f"\nkill → hovering_timeout heard {flagged - killed:.3f} s later, stamped "
+            f"{(flag_ns - last_ns) / 1e9:.3f} s after the last command's arrival (at "
+            f"{speed(flag):.2f} m/s); speed < {STILL_MPS} m/s {(still_ns - flag_ns) / 1e9:.3f} s "
+            f"after the flag; {len(fresh)} states within the timeout, {len(expired)} after"
+        )
+        # The timeout counts from the last command's arrival: every state stamped up to
+        # then is commanded, every one a physics step later hovers (no wall clock).
+        assert len(fresh) >= 5  # about 15 at 30 Hz: the window was seen
+        assert not any(m.hovering_timeout for m in fresh)
+        assert all(m.hovering_timeout for m in expired)
+        assert last_ns + timeout_ns < flag_ns
+        # Then the velocity decays as exp(-t / 0.35 s) from its value at the flag (the
+        # 4 m/s² limit barely binds below 1.4 m/s): below 0.05 m/s after
+        # 0.35·ln(v/0.05) s, plus one state period and 60 ms for the limit.
+        decay = HORIZONTAL_TAU_S * math.log(max(speed(flag), STILL_MPS) / STILL_MPS)
+        assert still_ns - flag_ns <= (decay + 1 / 30 + 0.06) * SECOND_NS
+        # The runner's fastest command is forward + side at 1 m/s each (√2 m/s).
+        assert max(speed(m) for m in r.states_stamped(last_ns)) <= math.sqrt(2) + 0.05
+        # It kept publishing state and stays hovering, still.
+        late = r.states_stamped(still_ns)
+        assert stamp_ns(late[-1].header) - still_ns >= 1.5 * SECOND_NS
+        assert all(m.hovering_timeout and speed(m) < STILL_MPS for m in late)
         assert not report["landed"]
 
 
@@ -262,13 +296,15 @@ def test_a_restarted_runner_resumes_the_landing(tmp_path):
             lambda: speed(r.states[-1][1]) > 0.5 and not r.states[-1][1].hovering_timeout,
             5.0,
         )
-        time.sleep(2.0)
-        x = float(r.states[-1][1].position.x)
+        with r.lock:
+            moving_ns = stamp_ns(r.states[-1][1].header)
+        r.wait_stamp("2 s of flight after the restart", moving_ns + 2 * SECOND_NS)
+        x = float(r.states_stamped(moving_ns + 2 * SECOND_NS)[0].position.x)
         resumed = r.commands_since(first)
         print(
             f"\nrestart → first command {first - restarted:.2f} s, → flying "
             f"{moving - restarted:.2f} s; x {hover_x:.2f} → {x:.2f} m in "
-            f"{time.monotonic() - moving:.1f} s"
+            "2.0 s of stream time"
         )
         # The platform (ahead, east) drives away at 0.3 m/s; the aircraft closes in.
         assert x > hover_x + 1.0
@@ -280,18 +316,32 @@ def test_a_restarted_runner_resumes_the_landing(tmp_path):
 
 @pytest.mark.usefixtures("zenoh_ok")
 def test_a_silent_camera_makes_the_runner_report_target_lost_and_hold(tmp_path):
+    """Judged on header stamps: the first lost command's (the runner stamps a step
+    without a frame with its newest telemetry's stamp) against the last processed
+    frame's, and the hold on the states' stamps, never on when this test heard them."""
     with rig(tmp_path) as r:
         r.wait_flying()
         camera = r.procs["virtual-camera"]
         os.killpg(camera.pid, signal.SIGSTOP)
         stopped = time.monotonic()
         try:
-            lost = r.wait_for(
+            r.wait_for(
                 "a LOST_HOVER command",
                 lambda: any(t > stopped and m.phase == Phase.LOST_HOVER for t, m in r.commands),
-                2.0,
+                WAIT_S,
             )
-            time.sleep(max(0.0, stopped + 2.0 - time.monotonic()))
+            with r.lock:
+                i = next(
+                    i
+                    for i, (t, m) in enumerate(r.commands)
+                    if t > stopped and m.phase == Phase.LOST_HOVER
+                )
+                lost_ns = stamp_ns(r.commands[i][1].header)
+                frame_ns = max(
+                    stamp_ns(m.header) for _, m in r.commands[:i] if m.phase == Phase.TRACKING
+                )
+            # Hold the camera for 1.5 s of the bridge's stream time after the first.
+            r.wait_stamp("1.5 s of states after the lost command", lost_ns + 3 * SECOND_NS // 2)
         finally:
             os.killpg(camera.pid, signal.SIGCONT)
         resumed = time.monotonic()
@@ -301,22 +351,24 @@ def test_a_silent_camera_makes_the_runner_report_target_lost_and_hold(tmp_path):
         tracking = r.wait_for(
             "tracking resumes",
             lambda: any(t > resumed and m.phase == Phase.TRACKING for t, m in r.commands),
-            3.0,
+            WAIT_S,
         )
-        states = [m for t, m in r.states_since(lost + 1.0) if t <= resumed]
+        holding = r.states_stamped(lost_ns + SECOND_NS, lost_ns + 3 * SECOND_NS // 2)
         print(
-            f"\nSIGSTOP → LOST_HOVER command {lost - stopped:.3f} s; {len(during)} lost "
-            f"commands in the 2 s; SIGCONT → TRACKING {tracking - resumed:.3f} s; "
-            f"max speed while lost {max(speed(m) for m in states):.3f} m/s"
+            f"\nSIGSTOP → LOST_HOVER stamped {(lost_ns - frame_ns) / 1e9:.3f} s after the last "
+            f"processed frame; {len(during)} lost commands; SIGCONT → TRACKING heard "
+            f"{tracking - resumed:.3f} s later; max speed while lost "
+            f"{max(speed(m) for m in holding):.3f} m/s"
         )
-        # 3 silent periods and one tick, with slack for a stall on a loaded machine.
-        assert lost - stopped <= 0.375 + 0.125 + 0.5
+        # Three silent periods and one tick after the last frame arrived, which is
+        # after its capture; 0.5 s of slack for a stall of the runner itself.
+        assert lost_ns - frame_ns <= (0.375 + 0.125 + 0.5) * SECOND_NS
         assert during
         assert all(m.phase in (Phase.LOST_HOVER, Phase.LOST_CLIMB) for m in during)
         assert all(m.pitch == 0.0 and m.roll == 0.0 and not m.land for m in during)
-        assert max(speed(m) for m in states) < 0.2  # holds (the velocity decays in ~1 s)
-        assert states
-        assert not any(m.hovering_timeout for m in states)  # a commanded hold
+        assert len(holding) >= 5  # about 15 states at 30 Hz
+        assert max(speed(m) for m in holding) < 0.2  # holds (the velocity decays in ~1 s)
+        assert not any(m.hovering_timeout for m in holding)  # a commanded hold
         report = r.stop("jetson-runner")
         assert report["camera_silent_steps"] >= len(during) - 2
 
@@ -348,10 +400,18 @@ def test_a_late_frame_counts_as_a_deadline_miss_and_is_never_processed(tmp_path)
             WAIT_S,
         )
         report = r.stop("jetson-runner")
+        # Every command the runner sent before it stopped reaches this test: wait for
+        # them rather than read the list while the last ones are still on their way.
+        deadline = time.monotonic() + WAIT_S
+        while len(r.commands) < report["frames_processed"] and time.monotonic() < deadline:
+            time.sleep(0.01)
         with r.lock:
             seqs = [int(m.frame_seq) for _, m in r.commands]
             outputs = list(r.outputs)
         print(f"\nlate frames {old} (newest processed {newest}): report {report['frames_late']}")
+        # Exactly the injected ones: the camera's frames come over one reliable link in
+        # order (peer mode routes nothing through a third peer), so none of them is late,
+        # however loaded the machine; a stall makes frames superseded, never late.
         assert report["frames_late"] == len(old)
         assert not [o for o in outputs if o[2] in old], "an output for a late frame"
         assert seqs == sorted(set(seqs)), "frames processed out of order"

@@ -127,6 +127,9 @@ def test_the_adapters_land_over_veth_links_each_in_its_own_namespace(lab, tmp_pa
     # Nothing lost on the links; a frame the loaded camera never rendered is no loss
     # (CI once saw one: a state superseded while a frame was being drawn).
     assert transport_lost(runner, camera) == 0, (runner, camera)
+    # Exact, not a timing bound: a frame is late only when it arrives after a newer one
+    # was processed, and the camera's frames come in order over one reliable link (peer
+    # mode routes nothing through a third peer). A loaded runner supersedes frames.
     assert runner["frames_late"] == 0, runner
     assert bridge["commands"] >= 2 * runner["frames_processed"] - 2, (bridge, runner)
     # The frames went over the runner's veth link: that is the only way in.

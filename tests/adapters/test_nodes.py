@@ -17,8 +17,9 @@ import pytest
 
 from hil import topics
 from hil.bus import SessionError, ZenohConfig, ZenohTransport
+from hil.bus.keys import liveliness_pattern
 from hil.cli import main as hil_main
-from hil.msgs import decode, encode, header, new
+from hil.msgs import decode, encode, header, new, stamp_ns
 from hil.nodes import load_adapter
 from hil.up import LaunchError, parse_launch
 
@@ -110,14 +111,17 @@ def test_every_node_becomes_ready_and_stops_cleanly_on_sigterm(zenoh_ok, tmp_pat
             kill_group(proc)
 
 
-def test_the_bridge_hovers_once_commands_stop_arriving(zenoh_ok):
+def test_the_bridge_hovers_once_commands_stop_arriving(zenoh_ok, tmp_path):
+    """Judged on the bridge's clock: its states' stamps against its report's arrival
+    time of the last command, not on when this test heard them."""
     states = []
     lock = threading.Lock()
+    report = tmp_path / "bridge.json"
 
     def on_state(sample):
         msg = decode(sample.data, topics.TOPIC_TYPES[topics.UAV_STATE])
         with lock:
-            states.append((time.monotonic(), msg))
+            states.append(msg)
 
     proc = None
     try:
@@ -125,7 +129,9 @@ def test_the_bridge_hovers_once_commands_stop_arriving(zenoh_ok):
             bus.subscribe(topics.UAV_STATE, topics.TOPIC_TYPES[topics.UAV_STATE], on_state)
             fc_type = topics.TOPIC_TYPES[topics.FLIGHT_CONTROL]
             pub = bus.publisher(topics.FLIGHT_CONTROL, fc_type)
-            proc = start_node("dji-bridge", port, "--scenario", "linear", "--seed", "0")
+            proc = start_node(
+                "dji-bridge", port, "--scenario", "linear", "--seed", "0", "--report", str(report)
+            )
             wait_matched(pub, proc, "the bridge never subscribed to the flight commands")
             deadline = time.monotonic() + WAIT_S
             while not states and time.monotonic() < deadline:
@@ -143,22 +149,47 @@ def test_the_bridge_hovers_once_commands_stop_arriving(zenoh_ok):
                 )
                 pub.publish(encode(cmd, fc_type), 0)
                 time.sleep(0.1)
-            stopped_at = time.monotonic()
-            time.sleep(2.0)  # 0.5 s timeout + the velocity loop settling
+            # The last command arrives after the newest state heard now: wait for 2.5 s
+            # of the bridge's stream time after that (0.5 s timeout + the settling).
             with lock:
-                last = states[-1][1]
-                after = [m for t, m in states if t > stopped_at + 0.3]
-                moving = max(math.hypot(m.velocity.x, m.velocity.y) for _, m in states)
-        assert moving > 0.5
-        assert math.hypot(last.velocity.x, last.velocity.y) < 0.05
-        assert last.hovering_timeout
-        assert any(m.hovering_timeout for m in after)
+                heard_ns = stamp_ns(states[-1].header)
+            deadline = time.monotonic() + WAIT_S
+            while time.monotonic() < deadline:
+                with lock:
+                    if stamp_ns(states[-1].header) >= heard_ns + 2_500_000_000:
+                        break
+                time.sleep(0.01)
         os.killpg(proc.pid, signal.SIGTERM)
         proc.communicate(timeout=WAIT_S)
         assert proc.returncode == 0
     finally:
         if proc is not None:
             kill_group(proc)
+    last_ns = json.loads(report.read_text())["last_command_ns"]
+    with lock:
+        by_stamp = sorted(states, key=lambda m: stamp_ns(m.header))
+    fresh = [m for m in by_stamp if last_ns - 500_000_000 <= stamp_ns(m.header) <= last_ns]
+    hovering = [m for m in by_stamp if stamp_ns(m.header) > last_ns + 510_000_000]
+    assert max(math.hypot(m.velocity.x, m.velocity.y) for m in fresh) > 0.5
+    assert not any(m.hovering_timeout for m in fresh)
+    assert stamp_ns(hovering[-1].header) - last_ns >= 2_000_000_000
+    assert all(m.hovering_timeout for m in hovering)
+    assert math.hypot(hovering[-1].velocity.x, hovering[-1].velocity.y) < 0.05
+
+
+def wait_for_publisher(bus, proc, node: str, mangled_topic: str) -> None:
+    """Until ``node``'s publisher on a topic (its rmw_zenoh liveliness token, which
+    comes over the link that carries our subscription to it) is visible."""
+    pattern = liveliness_pattern(bus.domain_id, "MP", node)
+    deadline = time.monotonic() + WAIT_S
+    while True:
+        replies = bus.session.liveliness().get(pattern, timeout=0.5)
+        keys = [str(r.ok.key_expr) for r in replies if r.ok is not None]
+        if any(mangled_topic in key for key in keys):
+            return
+        if proc.poll() is not None or time.monotonic() >= deadline:
+            fail_with_stderr(proc, f"{node} never declared its publisher on {mangled_topic}")
+        time.sleep(0.01)
 
 
 def test_a_frame_the_camera_never_rendered_is_a_gap_it_reports_not_a_transport_loss(
@@ -195,7 +226,7 @@ def test_a_frame_the_camera_never_rendered_is_a_gap_it_reports_not_a_transport_l
                 "--report", str(report),
             )  # fmt: skip
             wait_matched(pub, proc, "the camera never subscribed to the state")
-            time.sleep(0.5)  # its image publisher reaches our subscriber
+            wait_for_publisher(bus, proc, "virtual_camera", "%camera%image")
             for n in (0, 1, 2, 5, 6):  # 3 and 4 never reach it: superseded, in effect
                 stamp = frame_stamp_ns(n, 30)
                 world.advance_to(stamp)
@@ -274,7 +305,10 @@ def test_hil_up_lands_the_linear_scenario_inside_the_target(zenoh_ok):
     assert land_keys <= out.keys()
     assert out["landed"]
     assert out["inside_target"]
-    assert out["frames_processed"] > 100
+    # The runner kept its rate over the landing's stream time (the bridge's clock): at
+    # least half of 8 FPS even on a loaded machine, and the flight was a real one.
+    assert out["time_s"] > 5.0
+    assert out["frames_processed"] >= 0.5 * 8 * out["time_s"]
     assert len(out["digest"]) == 64
     assert out["frames_lost"] == 0
     assert out["device"] == "none"  # the baseline has no network: torch is not imported

@@ -182,22 +182,44 @@ def test_topics_filter_and_skipped_sequence_numbers_reported_as_lost(tmp_path, p
 
 
 def test_sigterm_mid_recording_leaves_a_complete_indexed_mcap(tmp_path, publisher_side):
+    """SIGTERM while samples stream in: the file is closed whole (summary, indexes) and
+    holds an unbroken run from the first sample, exactly the messages its summary
+    counts. Nothing here depends on how far the recording got: no sleep decides it."""
+    import threading
+
     bus, port = publisher_side
     out = tmp_path / "stopped.mcap"
     proc = start_recorder(out, port)  # no --duration: until a signal
     det = bus.publisher(DET_TOPIC, DETECTION)
     wait_matched(proc, det)
-    for i in range(1, 26):
-        det.publish(detection(i), i)
-    deadline = time.monotonic() + WAIT_S
-    time.sleep(0.5)
-    assert proc.poll() is None, "the recorder stopped by itself"
-    proc.send_signal(signal.SIGTERM)
-    summary = finish(proc, timeout_s=max(1.0, deadline - time.monotonic()) + 10)
+    sent = 0
+    done = threading.Event()
+
+    def stream() -> None:
+        nonlocal sent
+        while not done.is_set():
+            det.publish(detection(sent + 1), sent + 1)
+            sent += 1
+            done.wait(0.005)
+
+    streamer = threading.Thread(target=stream, daemon=True)
+    streamer.start()
+    try:
+        deadline = time.monotonic() + WAIT_S
+        while sent < 50 and time.monotonic() < deadline:
+            time.sleep(0.005)
+        assert proc.poll() is None, "the recorder stopped by itself"
+        proc.send_signal(signal.SIGTERM)
+        summary = finish(proc)
+    finally:
+        done.set()
+        streamer.join(timeout=WAIT_S)
     assert summary["stopped_by"] == "signal"
-    assert summary["messages"] == 25
+    assert summary["lost"] == 0
     assert_indexed(out)
-    assert len(messages_by_topic(out)[DET_TOPIC]) == 25
+    got = messages_by_topic(out).get(DET_TOPIC, [])
+    assert summary["messages"] == len(got) > 0
+    assert [m.publish_time_ns for m in got] == list(range(1, len(got) + 1))
 
 
 # --- bad input: one line, exit 2 ----------------------------------------------------
