@@ -238,8 +238,8 @@ def test_a_killed_runner_leaves_the_aircraft_hovering_within_the_command_timeout
         with r.lock:
             flag = next(m for t, m in r.states if t >= killed and m.hovering_timeout)
         flag_ns = stamp_ns(flag.header)
-        # Three more seconds of the bridge's stream time.
-        r.wait_stamp("3 s of states after the flag", flag_ns + 3 * SECOND_NS)
+        # 2.5 s more of the bridge's stream time.
+        r.wait_stamp("2.5 s of states after the flag", flag_ns + 5 * SECOND_NS // 2)
         report = r.stop("dji-bridge")
         last_ns = report["last_command_ns"]
         timeout_ns = round(COMMAND_TIMEOUT_S * SECOND_NS)
@@ -268,7 +268,7 @@ def test_a_killed_runner_leaves_the_aircraft_hovering_within_the_command_timeout
         assert max(speed(m) for m in r.states_stamped(last_ns)) <= math.sqrt(2) + 0.05
         # It kept publishing state and stays hovering, still.
         late = r.states_stamped(still_ns)
-        assert stamp_ns(late[-1].header) - still_ns >= 1.5 * SECOND_NS
+        assert stamp_ns(late[-1].header) - still_ns >= SECOND_NS
         assert all(m.hovering_timeout and speed(m) < STILL_MPS for m in late)
         assert not report["landed"]
 

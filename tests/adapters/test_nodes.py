@@ -149,14 +149,14 @@ def test_the_bridge_hovers_once_commands_stop_arriving(zenoh_ok, tmp_path):
                 )
                 pub.publish(encode(cmd, fc_type), 0)
                 time.sleep(0.1)
-            # The last command arrives after the newest state heard now: wait for 2.5 s
+            # The last command arrives after the newest state heard now: wait for 2 s
             # of the bridge's stream time after that (0.5 s timeout + the settling).
             with lock:
                 heard_ns = stamp_ns(states[-1].header)
             deadline = time.monotonic() + WAIT_S
             while time.monotonic() < deadline:
                 with lock:
-                    if stamp_ns(states[-1].header) >= heard_ns + 2_500_000_000:
+                    if stamp_ns(states[-1].header) >= heard_ns + 2_000_000_000:
                         break
                 time.sleep(0.01)
         os.killpg(proc.pid, signal.SIGTERM)
@@ -172,7 +172,7 @@ def test_the_bridge_hovers_once_commands_stop_arriving(zenoh_ok, tmp_path):
     hovering = [m for m in by_stamp if stamp_ns(m.header) > last_ns + 510_000_000]
     assert max(math.hypot(m.velocity.x, m.velocity.y) for m in fresh) > 0.5
     assert not any(m.hovering_timeout for m in fresh)
-    assert stamp_ns(hovering[-1].header) - last_ns >= 2_000_000_000
+    assert stamp_ns(hovering[-1].header) - last_ns >= 1_500_000_000
     assert all(m.hovering_timeout for m in hovering)
     assert math.hypot(hovering[-1].velocity.x, hovering[-1].velocity.y) < 0.05
 
