@@ -1,5 +1,7 @@
 """Open-loop replay of recorded logs through the current pipeline."""
 
+import contextlib
+import io
 import json
 import textwrap
 
@@ -8,9 +10,10 @@ import pytest
 from hil import topics
 from hil.cli import main
 from hil.log.convert import convert
+from hil.log.errors import TopicMapError
 from hil.log.reader import open_log
 from hil.log.writer import McapWriter
-from hil.replay import replay
+from hil.replay import REPLAY_PREFIX, replay
 
 pytestmark = pytest.mark.slow
 
@@ -34,9 +37,6 @@ def recorded(tmp_path_factory):
     scenario.write_text(textwrap.dedent(SCENARIO))
     log = root / "run.mcap"
     args = ["land", "--scenario", str(scenario), "--seed", "3", "--record", str(log), "--json"]
-    import contextlib
-    import io
-
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         code = main(args)
@@ -49,6 +49,18 @@ def filtered(src, dst, keep):
         for msg in reader.messages(topics=keep):
             writer.write_message(
                 msg.topic, msg.typename, msg.data, msg.log_time_ns, msg.publish_time_ns
+            )
+    return dst
+
+
+def rewrite(src, dst, edit):
+    """Copy a log message by message; ``edit(msg)`` gives new bytes, or None to keep them."""
+    with open_log(src) as reader, McapWriter(dst, metadata=reader.metadata["hil"]) as writer:
+        for msg in reader.messages():
+            data = edit(msg)
+            data = msg.data if data is None else data
+            writer.write_message(
+                msg.topic, msg.typename, data, msg.log_time_ns, msg.publish_time_ns
             )
     return dst
 
@@ -236,18 +248,71 @@ def test_topics_limits_what_is_read_and_compared_and_must_keep_camera_and_teleme
     assert topics.CAMERA_IMAGE in err
 
 
-def test_a_raw_image_recording_replays_to_the_run_digest(tmp_path, capsys):
-    scenario = tmp_path / "raw.toml"
+@pytest.fixture(scope="module")
+def raw_recorded(tmp_path_factory):
+    """Half a second recorded with raw bgr8 frames, and its land JSON."""
+    root = tmp_path_factory.mktemp("raw")
+    scenario = root / "raw.toml"
     scenario.write_text("[run]\ntimeout_s = 0.5\n")
-    log = tmp_path / "raw.mcap"
-    main(["land", "--scenario", str(scenario), "--record", str(log), "--json"])
-    land = json.loads(capsys.readouterr()[0])
+    log = root / "raw.mcap"
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        main(["land", "--scenario", str(scenario), "--record", str(log), "--json"])
+    return log, json.loads(out.getvalue())
+
+
+def test_a_raw_image_recording_replays_to_the_run_digest(raw_recorded):
+    log, land = raw_recorded
     with open_log(log) as reader:
         assert reader.topics[topics.CAMERA_IMAGE_RAW] == "sensor_msgs/msg/Image"
     result = replay(log)
     assert result.frames_processed == land["frames_processed"] > 0
     assert result.digest == land["digest"]
     assert result.divergent_frames == 0
+
+
+def test_raw_images_of_a_bad_encoding_or_too_few_bytes_are_counted_or_fatal_with_strict(
+    raw_recorded, tmp_path, capsys
+):
+    from hil.msgs.cdr import encode
+
+    log, land = raw_recorded
+    seen = []
+
+    def damage(msg):
+        if msg.topic != topics.CAMERA_IMAGE_RAW:
+            return None
+        seen.append(msg)
+        image = msg.decode()
+        if len(seen) == 1:
+            image.encoding = "yuv422"
+        elif len(seen) == 2:
+            image.data = image.data[: image.step * (image.height - 1)]  # a row short
+        return encode(image, msg.typename)
+
+    bad = rewrite(log, tmp_path / "badraw.mcap", damage)
+    result = replay(bad)
+    assert result.problems == 2
+    assert result.frames_processed == land["frames_processed"] - 2
+    assert result.recorded_not_replayed == 2
+    code, _, err = run_cli(capsys, "replay", str(bad), "--strict")
+    assert code == 2
+    assert err.count("\n") == 1
+    assert err.startswith("error: ")
+    assert "image encoding 'yuv422' is not one of bgr8, rgb8, mono8" in err
+
+
+def test_a_log_without_telemetry_is_a_one_line_error(raw_recorded, tmp_path, capsys):
+    log, _ = raw_recorded
+    blind = filtered(log, tmp_path / "blind.mcap", [topics.CAMERA_IMAGE_RAW, topics.DETECTION])
+    # The topic map's check names the missing topic before the replay looks for it.
+    with pytest.raises(TopicMapError, match=r"topics\.telemetry: expected topic /uav/state"):
+        replay(blind)
+    code, out, err = run_cli(capsys, "replay", str(blind))
+    assert code == 2
+    assert out == ""
+    assert err.count("\n") == 1
+    assert topics.UAV_STATE in err
 
 
 def stamps_processed(log, **kwargs):
@@ -309,21 +374,22 @@ def stamp_of(msg):
 def test_a_frame_with_unusable_image_bytes_is_counted_and_the_rest_replays(
     recorded, tmp_path, capsys
 ):
-    log, land = recorded
-    bad = tmp_path / "badjpeg.mcap"
     from hil.msgs.cdr import encode
 
-    with open_log(log) as reader, McapWriter(bad, metadata=reader.metadata["hil"]) as w:
-        n = 0
-        for msg in reader.messages():
-            data = msg.data
-            if msg.topic == topics.CAMERA_IMAGE:
-                n += 1
-                if n == 5:
-                    image = msg.decode()
-                    image.data = image.data[: len(image.data) // 2]
-                    data = encode(image, msg.typename)
-            w.write_message(msg.topic, msg.typename, data, msg.log_time_ns, msg.publish_time_ns)
+    log, land = recorded
+    seen = []
+
+    def halve_the_fifth_image(msg):
+        if msg.topic != topics.CAMERA_IMAGE:
+            return None
+        seen.append(msg)
+        if len(seen) != 5:
+            return None
+        image = msg.decode()
+        image.data = image.data[: len(image.data) // 2]
+        return encode(image, msg.typename)
+
+    bad = rewrite(log, tmp_path / "badjpeg.mcap", halve_the_fifth_image)
     result = replay(bad)
     assert result.problems == 1
     assert result.frames_processed == land["frames_processed"] - 1
@@ -374,10 +440,121 @@ def test_out_onto_the_replayed_log_is_refused_and_the_log_is_kept(recorded, tmp_
     assert copy.stat().st_size == size
 
 
-def test_fail_on_divergence_exits_1_when_outputs_differ(recorded, capsys):
+def decoded_outputs(path):
+    """Every output message of a log, by topic and capture stamp, decoded by the mcap
+    library's own ROS 2 decoder (not hil's)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    out: dict[str, dict[int, object]] = {}
+    with open(path, "rb") as f:
+        for _, channel, _, msg in make_reader(
+            f, decoder_factories=[DecoderFactory()]
+        ).iter_decoded_messages():
+            if channel.topic.removeprefix(REPLAY_PREFIX) in topics.DIGEST_TOPICS:
+                stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                out.setdefault(channel.topic, {})[stamp] = msg
+    return out
+
+
+def first_field_difference(a, b, prefix=""):
+    """The first field, in the message definition's order, where two messages differ."""
+    if hasattr(a, "__slots__"):
+        for name in a.__slots__:
+            found = first_field_difference(getattr(a, name), getattr(b, name), f"{prefix}{name}.")
+            if found is not None:
+                return found
+        return None
+    return None if a == b else (prefix.rstrip("."), a, b)
+
+
+def expected_divergence(recorded, replayed):
+    """Divergent frames per topic and the first difference, frame by frame in stamp
+    order and within a frame in digest order, from two decoded output sets."""
+    by_topic = dict.fromkeys(topics.DIGEST_TOPICS, 0)
+    frames, first = set(), None
+    for stamp in sorted(replayed[topics.FLIGHT_CONTROL]):
+        for topic in topics.DIGEST_TOPICS:
+            diff = first_field_difference(recorded[topic][stamp], replayed[topic][stamp])
+            if diff is None:
+                continue
+            by_topic[topic] += 1
+            frames.add(stamp)
+            if first is None:
+                seq = replayed[topic][stamp].frame_seq
+                first = {"stamp_ns": stamp, "frame_seq": seq, "topic": topic}
+                first.update(zip(("field", "recorded", "replayed"), diff, strict=True))
+    return len(frames), by_topic, first
+
+
+def test_fail_on_divergence_reports_the_first_differing_field_and_the_count_per_topic(
+    recorded, tmp_path, capsys
+):
     log, _ = recorded
-    code, _, err = run_cli(capsys, "replay", str(log), "--speed", "0.5", "--fail-on-divergence")
+    side = tmp_path / "side.mcap"
+    code, out, err = run_cli(
+        capsys, "replay", str(log), "--speed", "0.5", "--fail-on-divergence", "--json",
+        "--out", str(side),
+    )  # fmt: skip
     assert code == 1
     assert "divergent" in err
+    payload = json.loads(out)
+    # An independent decode of the recorded outputs and of the replayed ones beside them.
+    decoded = decoded_outputs(side)
+    recorded_out = {t: decoded[t] for t in topics.DIGEST_TOPICS}
+    replayed_out = {t: decoded[REPLAY_PREFIX + t] for t in topics.DIGEST_TOPICS}
+    frames, by_topic, first = expected_divergence(recorded_out, replayed_out)
+    assert frames > 0
+    assert payload["divergent_frames"] == frames
+    assert payload["divergent_by_topic"] == by_topic
+    assert payload["first_divergence"] == first
     code, _, _ = run_cli(capsys, "replay", str(log), "--fail-on-divergence")
     assert code == 0
+
+
+def test_a_tampered_recording_diverges_exactly_where_it_was_changed(recorded, tmp_path):
+    """Change one field in frames 4, 6 and 8 of the recording's outputs: the replay
+    names frame 4's flight command first (digest order), with both values."""
+    from hil.msgs.cdr import encode
+
+    log, _ = recorded
+    tampered = tmp_path / "tampered.mcap"
+    changes = {
+        (topics.FLIGHT_CONTROL, 4): ("vertical_throttle", 9.5),
+        (topics.GIMBAL_ROTATION, 4): ("pitch", -12.5),
+        (topics.GIMBAL_ROTATION, 6): ("pitch", -13.5),
+        (topics.DETECTION, 8): ("confidence", 0.125),
+    }
+    counts: dict[str, int] = {}
+    stamps: dict[int, tuple[int, int]] = {}
+    with open_log(log) as reader, McapWriter(tampered, metadata=reader.metadata["hil"]) as w:
+        for msg in reader.messages():
+            data = msg.data
+            if msg.topic in topics.DIGEST_TOPICS:
+                index = counts.get(msg.topic, 0)
+                counts[msg.topic] = index + 1
+                change = changes.get((msg.topic, index))
+                if change is not None:
+                    decoded = msg.decode()
+                    stamps[index] = (stamp_of(decoded), int(decoded.frame_seq))
+                    original = getattr(decoded, change[0])
+                    setattr(decoded, change[0], change[1])
+                    data = encode(decoded, msg.typename)
+                    if (msg.topic, index) == (topics.FLIGHT_CONTROL, 4):
+                        replayed_value = original
+            w.write_message(msg.topic, msg.typename, data, msg.log_time_ns, msg.publish_time_ns)
+    result = replay(tampered)
+    assert result.compared_frames == result.frames_processed
+    assert result.divergent_frames == 3
+    assert result.divergent_by_topic == {
+        topics.DETECTION: 1,
+        topics.TARGET_ESTIMATE: 0,
+        topics.FLIGHT_CONTROL: 1,
+        topics.GIMBAL_ROTATION: 2,
+    }
+    first = result.first_divergence
+    assert first is not None
+    assert (first.stamp_ns, first.frame_seq) == stamps[4]
+    assert (first.topic, first.field) == (topics.FLIGHT_CONTROL, "vertical_throttle")
+    assert (first.recorded, first.replayed) == (9.5, replayed_value)
+    assert replayed_value != 9.5
