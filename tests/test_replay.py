@@ -9,7 +9,7 @@ import pytest
 
 from hil import topics
 from hil.cli import main
-from hil.log.convert import convert
+from hil.log.conversion import convert
 from hil.log.errors import TopicMapError
 from hil.log.reader import open_log
 from hil.log.writer import McapWriter

@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 from hil.cli import main as hil
-from hil.log.convert import convert
+from hil.log.conversion import convert
 from hil.replay import replay
 
 ROOT = Path(__file__).resolve().parent.parent

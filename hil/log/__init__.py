@@ -14,7 +14,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from hil.log.convert import ConvertReport, convert
+    from hil.log.conversion import ConvertReport, convert
     from hil.log.errors import (
         LogError,
         LogExistsError,
@@ -33,7 +33,7 @@ if TYPE_CHECKING:
         LogReader,
         open_log,
     )
-    from hil.log.recover import RecoverReport, recover
+    from hil.log.recovery import RecoverReport, recover
     from hil.log.sniff import detect_format
     from hil.log.topic_map import TopicMap, check_topic_map, load_topic_map
     from hil.log.writer import McapWriter
@@ -41,8 +41,8 @@ if TYPE_CHECKING:
 # Where each name lives: imported on first use, so that the CLI, which imports
 # hil.log.commands to build its parser, does not pay for mcap, rosbags and numpy.
 _HOMES = {
-    "ConvertReport": "convert",
-    "convert": "convert",
+    "ConvertReport": "conversion",
+    "convert": "conversion",
     "LogError": "errors",
     "LogExistsError": "errors",
     "LogProblemError": "errors",
@@ -59,8 +59,8 @@ _HOMES = {
     "LogProblem": "reader",
     "LogReader": "reader",
     "open_log": "reader",
-    "RecoverReport": "recover",
-    "recover": "recover",
+    "RecoverReport": "recovery",
+    "recover": "recovery",
     "detect_format": "sniff",
     "TopicMap": "topic_map",
     "check_topic_map": "topic_map",

@@ -109,7 +109,7 @@ def format_info(info: LogInfo) -> str:
 
 
 def _cmd_convert(args: argparse.Namespace) -> int:
-    from hil.log.convert import convert
+    from hil.log.conversion import convert
 
     report = convert(
         args.input, args.output, overwrite=args.force, storage=args.storage, strict=args.strict
@@ -127,7 +127,7 @@ def _cmd_convert(args: argparse.Namespace) -> int:
 
 
 def _cmd_recover(args: argparse.Namespace) -> int:
-    from hil.log.recover import recover
+    from hil.log.recovery import recover
 
     report = recover(args.input, args.output, overwrite=args.force)
     if args.json:

@@ -148,7 +148,7 @@ class McapRecordError(Exception):
     """An MCAP record whose bytes do not parse (cut, out of bounds, not UTF-8, ...).
 
     Raised by `hil.log.mcap_scan` and caught by its callers (the MCAP reader,
-    `hil.log.recover`), which count the record as a problem of the log: it is not a
+    `hil.log.recovery`), which count the record as a problem of the log: it is not a
     `LogError` because it never reaches the user, and its message (the problem's
     detail) says what is wrong in the record, not which file holds it.
     """

@@ -10,7 +10,7 @@ first damage), so that:
 * a file cut inside a chunk says how many whole messages the chunk's readable
   part held (a zstd or lz4 stream decompresses up to the cut), a lower bound of
   what the cut lost;
-* with ``salvage=True`` (`hil.log.recover`), a damaged magic or header, or any
+* with ``salvage=True`` (`hil.log.recovery`), a damaged magic or header, or any
   record that cannot be one (an unknown opcode, a length past the end of the file),
   does not end the scan: it searches forward for the next chunk record (opcode
   0x06 whose fields add up to its length, whose body decompresses and whose CRC
@@ -20,7 +20,7 @@ first damage), so that:
 `scan_mcap` reads every top-level record once and returns a `McapScan`: schemas,
 channels, metadata, attachments, the `Unit` s that read (whole chunks and loose
 message records) and the damage. `unit_messages` reads one unit's messages back.
-`hil.log.mcap_reader` reads logs through it, `hil.log.recover` salvages them.
+`hil.log.mcap_reader` reads logs through it, `hil.log.recovery` salvages them.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ messages in zstd-compressed chunks, and on `McapWriter.close` the summary
 (schemas, channels, statistics, chunk, message and metadata indexes).
 
 Crash safety. A recorder killed before `close` leaves every chunk it closed
-readable (`hil.log.recover`); what it loses is the chunk it had open. So a chunk is
+readable (`hil.log.recovery`); what it loses is the chunk it had open. So a chunk is
 closed, written with its message indexes and flushed to the OS (which keeps it
 through a killed process) at three bounds, whichever comes first:
 
