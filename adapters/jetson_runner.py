@@ -23,7 +23,12 @@ telemetry's stamp. Those steps publish no stage timing (there is no frame to tim
 and are counted apart (``camera_silent_steps``). Once a state says the aircraft has
 landed it stops processing. At exit it writes a
 report: the digest over its outputs in publication order, frames processed, the
-torch device of its neural-network part (`network_device`).
+torch device of its neural-network part (`network_device`), and the detector with
+the device it ran on (``detector``, ``detector_device``: the stage timings name the
+stages only, docs/decisions.md). ``--detector`` is a `hil.detect.registry` spec;
+``--device`` (``auto``, ``cpu``, ``cuda``) picks an ONNX detector's execution
+provider (`hil.detect.device`: ``cuda`` where it is absent is one error line, exit 2;
+``auto`` falls back to the CPU and says so) and the policy network's torch device.
 """
 
 from __future__ import annotations
@@ -82,6 +87,9 @@ class RunnerConfig:
         fps: Processed frames per second (8: one per 125 ms).
         policy: Policy spec (`hil.policy.registry.load_policy`).
         geometry: ``linear`` or ``exact``.
+        detector: Detector spec (`hil.detect.registry.load_detector`).
+        device: ``auto``, ``cpu`` or ``cuda``: the detector's execution provider and
+            the policy network's torch device.
         lockstep: Take part in the lockstep protocol (`hil.bus.clock`): step on the
             frame the bridge's ``advanced`` ack names, with that frame's state, instead
             of on a 125 ms timer.
@@ -92,6 +100,8 @@ class RunnerConfig:
     policy: str = "baseline"
     geometry: str = "linear"
     lockstep: bool = False
+    detector: str = "hsv"
+    device: str = "auto"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -101,6 +111,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", default="baseline")
     parser.add_argument("--geometry", choices=("linear", "exact"), default="linear")
     parser.add_argument("--lockstep", action="store_true", help="follow the /clock ticks")
+    parser.add_argument("--detector", default="hsv", metavar="SPEC", help="hsv or PATH.onnx")
+    parser.add_argument(
+        "--device",
+        choices=("auto", "cpu", "cuda"),
+        default="auto",
+        help="where the detector and the policy network run",
+    )
 
 
 def config_from_args(args: argparse.Namespace) -> RunnerConfig:
@@ -117,6 +134,8 @@ def config_from_args(args: argparse.Namespace) -> RunnerConfig:
         policy=args.policy,
         geometry=args.geometry,
         lockstep=args.lockstep,
+        detector=args.detector,
+        device=args.device,
     )
 
 
@@ -192,22 +211,27 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
         scheduler_offer,
         scheduler_poll,
     )
-    from hil.detect.hsv import HsvDetector
+    from hil.detect.registry import detector_device, detector_name, load_detector
+    from hil.errors import UsageError
     from hil.land import controller_params
     from hil.msgs import decode, encode, stamp_ns
     from hil.outputs import Digest, timing_message
     from hil.pipeline import Pipeline, StageTime
+    from hil.policy.network import MlpPolicy
     from hil.policy.registry import load_policy
     from hil.sim.scenario import load_scenario
 
     scenario = load_scenario(config.node.scenario)
     policy = load_policy(config.policy)
     profile = profile_by_name(scenario.camera_profile)
-    policy, device, device_note = network_device(policy)
-    pipeline = Pipeline(
-        HsvDetector(), policy, controller_params(scenario, config.geometry), profile
-    )
+    detector = load_detector(config.detector, config.device)
+    detect_device, detect_note = detector_device(detector)
+    policy, device, device_note = network_device(policy, config.device)
+    if config.device == "cuda" and isinstance(policy, MlpPolicy) and device != "cuda":
+        raise UsageError(f"--device cuda: torch has no CUDA device for the policy ({device_note})")
+    pipeline = Pipeline(detector, policy, controller_params(scenario, config.geometry), profile)
     _LOG.info("torch device %s (%s)", device, device_note)
+    _LOG.info("detector %s on %s (%s)", detector_name(detector), detect_device, detect_note)
     inputs = _Inputs()
     loss = LossCounter()
     state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
@@ -430,6 +454,9 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
             "geometry": config.geometry,
             "device": device,
             "device_note": device_note,
+            "detector": detector_name(detector),
+            "detector_device": detect_device,
+            "detector_device_note": detect_note,
             "frames_received": received,
             "frames_superseded": sched.superseded,
             "frames_late": sched.late,

@@ -47,6 +47,9 @@ _POLICY_HELP = (
 )
 
 
+_DETECTOR_HELP = "the detector: hsv (default) or an ONNX detector PATH.onnx with its sidecar"
+_DEVICE_HELP = "where the runner's detector and network run: auto (default), cpu or cuda"
+
 _seed = integer_at_least(0)
 _positive = number_above(0.0, finite=True)
 _non_negative = number_at_least(0.0, finite=True)
@@ -73,6 +76,7 @@ def _build_parser() -> argparse.ArgumentParser:
         help=_POLICY_HELP,
     )
     land.add_argument("--geometry", choices=("linear", "exact"), default="linear")
+    land.add_argument("--detector", default="hsv", metavar="SPEC", help=_DETECTOR_HELP)
     land.add_argument("--json", action="store_true", help="print one JSON object")
     land.add_argument("--record", metavar="PATH.mcap", help="record every stream of the run")
     land.add_argument(
@@ -96,6 +100,9 @@ def _build_parser() -> argparse.ArgumentParser:
         help=_POLICY_HELP,
     )
     rep.add_argument("--geometry", choices=("linear", "exact"), help="default: the log's")
+    rep.add_argument(
+        "--detector", metavar="SPEC", help="hsv or PATH.onnx (default: the log's, else hsv)"
+    )
     rep.add_argument("--speed", type=_positive, help="branch speed, m/s (default: the log's)")
     rep.add_argument("--out", metavar="PATH.mcap", help="write recorded + replayed streams")
     rep.add_argument("--force", action="store_true", help="let --out overwrite a file")
@@ -118,6 +125,10 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     bud.add_argument("--scenario", help="with --live: the scenario (default linear)")
     bud.add_argument("--seed", type=_seed, help="with --live: the seed")
+    bud.add_argument("--detector", metavar="SPEC", help="with --live: " + _DETECTOR_HELP)
+    bud.add_argument(
+        "--device", choices=("auto", "cpu", "cuda"), help="with --live: " + _DEVICE_HELP
+    )
     from hil.bus.config import add_zenoh_config_argument
 
     add_zenoh_config_argument(bud)  # used with --live
@@ -152,6 +163,7 @@ def _policy(spec: str) -> Policy:
 
 def _cmd_land(args: argparse.Namespace) -> int:
     from hil.core.camera import profile_by_name
+    from hil.detect.registry import detector_device, detector_name, load_detector
     from hil.land import run_landing
     from hil.log.writer import McapWriter
     from hil.record import LandingRecorder, recording_metadata
@@ -159,6 +171,7 @@ def _cmd_land(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario)
     policy = _policy(args.policy)
+    detector = load_detector(args.detector)
     if args.record:
         seed = scenario.seed if args.seed is None else args.seed
         meta = recording_metadata(
@@ -169,6 +182,8 @@ def _cmd_land(args: argparse.Namespace) -> int:
             args.geometry,
             scenario.uav.speed_mps,
             scenario.camera_profile,
+            detector_name(detector),
+            detector_device(detector)[0],
         )
         with McapWriter(args.record, overwrite=args.force, metadata=meta) as writer:
             profile = profile_by_name(scenario.camera_profile)
@@ -178,12 +193,13 @@ def _cmd_land(args: argparse.Namespace) -> int:
                 args.seed,
                 policy,
                 geometry=args.geometry,
+                detector=detector,
                 on_frame=recorder.record,
                 on_camera=recorder.record_camera if args.all_frames else None,
             )
             writer.write_metadata("hil.result", {k: str(v) for k, v in result.to_json().items()})
     else:
-        result = run_landing(scenario, args.seed, policy, geometry=args.geometry)
+        result = run_landing(scenario, args.seed, policy, geometry=args.geometry, detector=detector)
     if args.json:
         print(json.dumps(result.to_json(), sort_keys=True))
     else:
@@ -203,7 +219,8 @@ def _land_summary(r: LandingResult) -> str:
         verdict = f"landed {where}: {100 * r.deviation_m:.1f} cm from the platform centre"
     speed = r.time_s / r.wall_s if r.wall_s > 0 else float("inf")
     lines = [
-        f"hil land: scenario {r.scenario}, seed {r.seed}, policy {r.policy}, geometry {r.geometry}",
+        f"hil land: scenario {r.scenario}, seed {r.seed}, policy {r.policy}, geometry {r.geometry}"
+        f", detector {r.detector}",
         f"  result   {verdict}",
         f"  time     {r.time_s:.2f} s simulated in {r.wall_s:.2f} s wall ({speed:.0f}x real time)",
         f"  frames   {r.frames_processed} processed at 8 FPS, "
@@ -229,6 +246,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         "only_topics": None if args.topics is None else [t for t in args.topics.split(",") if t],
         "strict": args.strict,
         "policy": _policy(args.policy),
+        "detector": args.detector,
     }
     if args.out:
         result = write_replay(args.log, args.out, overwrite=args.force, **kwargs)
@@ -321,12 +339,14 @@ def _live_budget(args: argparse.Namespace, budgets: dict[str, int]) -> tuple[Any
     from hil.budget import budget_from_log
     from hil.bus.config import ZenohConfig, config_file_from_env
     from hil.up import Launch, load_launch, run_up
+    from hil.up.launch import with_runner_options
 
     launch = load_launch(args.live) if args.live else Launch()
     if args.scenario is not None or launch.scenario is None:
         launch = replace(launch, scenario=args.scenario or "linear")
     if args.seed is not None:
         launch = replace(launch, seed=args.seed)
+    launch = with_runner_options(launch, detector=args.detector, device=args.device)
     zenoh_config = args.zenoh_config or config_file_from_env()
     if zenoh_config is not None:
         ZenohConfig(file=zenoh_config)  # a bad file is one line, before any node starts

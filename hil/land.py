@@ -28,8 +28,8 @@ from hil.core.schedule import (
     newest_frame_index,
 )
 from hil.core.search import SearchParams
-from hil.detect.hsv import HsvDetector
 from hil.detect.protocol import Detector
+from hil.detect.registry import DEFAULT_DETECTOR, detector_name, load_detector
 from hil.outputs import Digest
 from hil.pipeline import Frame, Pipeline, StepResult
 from hil.policy.baseline import BaselinePolicy
@@ -75,7 +75,7 @@ def run_landing(
         seed: Overrides the scenario's seed.
         policy: The policy in the slot (default: the baseline controller).
         geometry: ``linear`` (the paper's) or ``exact``.
-        detector: The detector (default: the HSV detector).
+        detector: The detector (default: `hil.detect.registry.DEFAULT_DETECTOR`, HSV).
         on_step: Called after each processed frame with the world now (for plots).
         on_frame: Called after each processed frame with the frame, the world at
             its capture, the step and the decision time (for recording).
@@ -92,8 +92,9 @@ def run_landing(
     profile = profile_by_name(scenario.camera_profile)
     world = World(scenario, seed, camera_fps=CAMERA_FPS)
     camera = SceneCamera(profile, scenario.render, seed)
+    detector = detector if detector is not None else load_detector(DEFAULT_DETECTOR)
     pipeline = Pipeline(
-        detector if detector is not None else HsvDetector(),
+        detector,
         policy,
         controller_params(scenario, geometry),
         profile,
@@ -162,4 +163,5 @@ def run_landing(
         final_phase=phase.name,
         digest=digest.hexdigest(),
         wall_s=time.perf_counter() - wall0,
+        detector=detector_name(detector),
     )

@@ -106,6 +106,12 @@ def add_commands(sub: Any) -> None:
     up.add_argument("--timeout", type=number_above(0.0), metavar="S", help="wall-clock limit, s")
     up.add_argument("--json", action="store_true", help="print one JSON object")
     up.add_argument("--record", metavar="PATH.mcap", help="record every topic of the run")
+    up.add_argument("--detector", metavar="SPEC", help="the runner's detector: hsv or PATH.onnx")
+    up.add_argument(
+        "--device",
+        choices=("auto", "cpu", "cuda"),
+        help="where the runner's detector and policy network run (default auto)",
+    )
     up.add_argument(
         "--lockstep",
         action="store_true",

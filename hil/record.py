@@ -174,8 +174,14 @@ def recording_metadata(
     geometry: str,
     speed_mps: float,
     camera_profile: str,
+    detector: str = "hsv",
+    detector_device: str = "cpu",
 ) -> dict[str, str]:
-    """The ``hil`` metadata record of a recording; replay reads the settings back."""
+    """The ``hil`` metadata record of a recording; replay reads the settings back.
+
+    ``detector`` is the detector's spec (`hil.detect.registry`), which replay loads
+    again; ``detector_device`` where it ran (the stage timings do not say it).
+    """
     return {
         "harness": "hil",
         "version": __version__,
@@ -187,4 +193,6 @@ def recording_metadata(
         "speed_mps": repr(speed_mps),
         "camera_profile": camera_profile,
         "frame_id": FRAME_ID,
+        "detector": detector,
+        "detector_device": detector_device,
     }

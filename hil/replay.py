@@ -40,7 +40,7 @@ from hil.core.command import ActionMapping
 from hil.core.controller import ControllerParams, Telemetry
 from hil.core.schedule import decision_period_ns
 from hil.detect.errors import FrameDecodeError
-from hil.detect.hsv import HsvDetector
+from hil.detect.registry import DEFAULT_DETECTOR, detector_name, load_detector
 from hil.errors import HilError
 from hil.log.reader import LogMessage, LogProblem, open_log
 from hil.log.topic_map import TopicMap, check_topic_map, load_topic_map
@@ -102,6 +102,7 @@ class ReplayResult:
             not (no telemetry, unusable image).
         wall_s: Wall-clock duration.
         notes: What the replay assumed (defaults it fell back to).
+        detector: The detector replayed (its spec, `hil.detect.registry`).
     """
 
     log: str
@@ -118,6 +119,7 @@ class ReplayResult:
     recorded_not_replayed: int = 0
     wall_s: float = 0.0
     notes: list[str] = field(default_factory=list)
+    detector: str = DEFAULT_DETECTOR
 
     def to_json(self) -> dict[str, object]:
         """Return a JSON-ready dict."""
@@ -199,6 +201,7 @@ def replay(
     policy: Policy | None = None,
     speed_mps: float | None = None,
     geometry: str | None = None,
+    detector: str | None = None,
     on_step: Callable[[StepResult, list[tuple[str, str, bytes]]], None] | None = None,
 ) -> ReplayResult:
     """Replay a log through the current pipeline, open loop.
@@ -217,6 +220,8 @@ def replay(
         speed_mps: Speed of the forward/side branches; default: the recording's
             (``hil`` metadata ``speed_mps``), else the paper's 0.4 m/s.
         geometry: ``linear`` or ``exact``; default: the recording's, else linear.
+        detector: A detector spec (`hil.detect.registry.load_detector`, on the CPU);
+            default: the recording's (``hil`` metadata ``detector``), else ``hsv``.
         on_step: Called with each step and its encoded outputs (for ``--out``).
 
     Returns:
@@ -274,7 +279,9 @@ def replay(
         notes: list[str] = []
         settings = _settings(log_path, tmap, meta, speed_mps, geometry, policy, notes)
         profile, params, chosen_policy = settings
-        pipeline = Pipeline(HsvDetector(), chosen_policy, params, profile)
+        spec = detector or _recorded_detector(reader.metadata, notes)
+        chosen_detector = load_detector(spec)
+        pipeline = Pipeline(chosen_detector, chosen_policy, params, profile)
         digest = Digest()
         frames = processed = no_tel = compared = divergent = 0
         by_topic = dict.fromkeys(_COMPARED, 0)
@@ -395,6 +402,7 @@ def replay(
         recorded_not_replayed=max(0, expected - replayed),
         wall_s=time.perf_counter() - wall0,
         notes=notes,
+        detector=detector_name(chosen_detector),
     )
 
 
@@ -454,6 +462,17 @@ def _settings(
         policy = load_policy(spec)
     params = ControllerParams(mapping=ActionMapping(speed_mps), geometry=chosen)
     return profile_by_name(name), params, policy
+
+
+def _recorded_detector(metadata: dict[str, dict[str, str]], notes: list[str]) -> str:
+    """The detector a recording names: ``hil`` (in process), else ``hil_detector`` (hil up)."""
+    spec = metadata.get("hil", {}).get("detector") or metadata.get("hil_detector", {}).get(
+        "detector"
+    )
+    if spec:
+        return spec
+    notes.append(f"detector: none recorded, using {DEFAULT_DETECTOR} (--detector)")
+    return DEFAULT_DETECTOR
 
 
 def _ours(tmap: TopicMap, topic: str) -> str:

@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
-from hil.errors import FieldError, HilError
+from hil.errors import FieldError, HilError, SourceError
 
-__all__ = ["DetectError", "FrameDecodeError", "FrameEncodeError", "FrameError", "HsvParamsError"]
+__all__ = [
+    "DetectError",
+    "DetectorDeviceError",
+    "DetectorFileError",
+    "DetectorSpecError",
+    "FrameDecodeError",
+    "FrameEncodeError",
+    "FrameError",
+    "HsvParamsError",
+]
 
 
 class DetectError(HilError):
@@ -54,3 +63,25 @@ class HsvParamsError(DetectError, FieldError):
     """An HSV detector threshold out of its meaningful range (a `HsvParams` field)."""
 
     prefix = "bad HSV detector parameter"
+
+
+class DetectorSpecError(DetectError, FieldError):
+    """A ``--detector`` spec that names no detector (`hil.detect.registry`)."""
+
+    prefix = "bad detector"
+
+
+class DetectorFileError(DetectError, SourceError):
+    """An ONNX detector, or its sidecar, that does not fit what hil reads from it.
+
+    ``source`` is the ``.onnx`` file or its sidecar; ``key`` the sidecar key or the
+    graph's input or output that does not fit.
+    """
+
+    kind = "detector file"
+
+
+class DetectorDeviceError(DetectError, FieldError):
+    """A ``--device`` the detector cannot run on here (``cuda`` without CUDA)."""
+
+    prefix = "bad device"

@@ -75,6 +75,7 @@ def add_commands(sub: Any) -> None:
         "--jobs", type=_positive, default=_cpus(), help="worker processes (default: the CPUs)"
     )
     suite.add_argument("--policy", help="policy spec, e.g. baseline or baseline:no-side")
+    suite.add_argument("--detector", metavar="SPEC", help="detector: hsv or PATH.onnx")
     suite.add_argument("--json", metavar="PATH", help="write the results (hil-suite v1 JSON)")
     suite.add_argument("--junit", metavar="PATH", help="write JUnit XML, one test case per run")
     suite.add_argument("--report", metavar="PATH.html", help="write the HTML report")
@@ -146,6 +147,8 @@ def _cmd_suite(args: argparse.Namespace) -> int:
         suite = suite.with_seeds(args.seeds)
     if args.policy is not None:
         suite = suite.with_policy(args.policy)
+    if args.detector is not None:
+        suite = suite.with_detector(args.detector)
     baseline = read_results(args.baseline) if args.baseline else None  # fail before running
     progress = None if args.quiet else _ProgressBar(sys.stderr)
     run = run_suite(suite, jobs=args.jobs, trace=args.report is not None, progress=progress)

@@ -15,9 +15,10 @@ from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 
+from hil.detect.registry import load_detector
 from hil.land import run_landing
 from hil.policy.registry import load_policy
-from hil.report.suite import DETECTORS, Job, Suite
+from hil.report.suite import Job, Suite
 from hil.report.trace import Trace, TraceRecorder
 from hil.results import Record, RunError
 
@@ -38,7 +39,7 @@ def run_job(job: Job) -> tuple[Record, Trace | None]:
     recorder = TraceRecorder() if job.trace else None
     try:
         policy = load_policy(job.policy)
-        detector = DETECTORS[job.detector]()
+        detector = load_detector(job.detector)
         result = run_landing(
             job.scenario,
             job.seed,

@@ -7,19 +7,16 @@ its jobs.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from hil.detect.hsv import HsvDetector
-from hil.detect.protocol import Detector
+from hil.detect.registry import load_detector
 from hil.policy.registry import load_policy
 from hil.results import Tolerances, run_id
 from hil.sim.scenario import Scenario
 
-__all__ = ["DETECTORS", "GEOMETRIES", "Job", "Suite"]
+__all__ = ["GEOMETRIES", "Job", "Suite"]
 
-#: Detector names a suite may ask for, and how each is built.
-DETECTORS: dict[str, Callable[[], Detector]] = {"hsv": HsvDetector}
 #: Geometry models of the controller.
 GEOMETRIES: tuple[str, ...] = ("linear", "exact")
 
@@ -33,7 +30,7 @@ class Job:
         scenario: The scenario.
         seed: The seed.
         policy: Policy spec (`hil.policy.registry.load_policy`).
-        detector: A name of `DETECTORS`.
+        detector: A detector spec (`hil.detect.registry.load_detector`).
         geometry: One of `GEOMETRIES`.
         trace: Also record a `hil.report.trace.Trace` for the plots.
     """
@@ -75,7 +72,7 @@ class Suite:
         seeds: Seeds run for every scenario, in order.
         policy: Policy spec as written.
         disable_branches: Branches forced to 0 on top of ``policy``.
-        detector: Detector name.
+        detector: Detector spec (a name, or an ONNX path resolved against the file).
         geometry: Geometry model.
         tolerances: Verdict thresholds.
     """
@@ -109,6 +106,16 @@ class Suite:
         """
         load_policy(spec)
         return dataclasses.replace(self, policy=spec, disable_branches=())
+
+    def with_detector(self, spec: str) -> Suite:
+        """The same suite with another detector.
+
+        Raises:
+            DetectorSpecError: The spec names no detector.
+            DetectorFileError: It names an ONNX detector that does not load.
+        """
+        load_detector(spec)
+        return dataclasses.replace(self, detector=spec)
 
     def jobs(self, *, trace: bool = False) -> list[Job]:
         """Every (scenario, seed), in scenario order then seed order."""

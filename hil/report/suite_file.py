@@ -8,7 +8,7 @@ A suite file (every key but ``scenarios`` is optional)::
     seeds = 10                         # a count N (seeds 1..N) or a list [3, 7, 11]
     policy = "baseline"                # a `hil.policy.registry` spec
     disable_branches = []              # e.g. ["yaw"]: the degraded candidate
-    detector = "hsv"                   # hsv
+    detector = "hsv"                   # hsv or "my/det.onnx" (`hil.detect.registry`)
     geometry = "linear"                # linear | exact
 
     [tolerances]                       # the verdict (see `hil.results.Tolerances`)
@@ -19,8 +19,8 @@ A suite file (every key but ``scenarios`` is optional)::
     max_new_errors = 0
     alpha = 0.05
 
-Paths in ``scenarios`` are relative to the suite file. Any problem raises one
-`SuiteError` naming the file and the key, e.g. ``suite s.toml: scenarios[2]:
+Paths in ``scenarios`` and an ONNX ``detector`` are relative to the suite file. Any
+problem raises one `SuiteError` naming the file and the key, e.g. ``suite s.toml: scenarios[2]:
 expected a built-in scenario (...) or the path of a .toml file, found 'nope' (no
 such file)``.
 """
@@ -31,10 +31,12 @@ import os
 from pathlib import Path
 from typing import Any
 
+from hil.detect.errors import DetectError
+from hil.detect.registry import load_detector
 from hil.policy.registry import PolicySpecError, load_policy
 from hil.policy.wrappers import BRANCHES
 from hil.report.errors import SuiteError
-from hil.report.suite import DETECTORS, GEOMETRIES, Suite
+from hil.report.suite import GEOMETRIES, Suite
 from hil.results import Tolerances
 from hil.results.tolerances import TOLERANCE_KEYS
 from hil.sim.errors import ScenarioError
@@ -77,6 +79,19 @@ def _branches(value: Any) -> tuple[str, ...]:
     return tuple(b for b in BRANCHES if b in value)
 
 
+def _detector(source: str, base: Path, spec: str) -> str:
+    """A detector spec that loads; an ONNX path is taken relative to the suite file."""
+    if spec.endswith(".onnx") and not Path(spec).is_absolute():
+        spec = str(base / spec)
+    try:
+        load_detector(spec)
+    except DetectError as exc:
+        raise SuiteError(
+            source, "detector", "a detector that loads", spec, found_text=str(exc)
+        ) from None
+    return spec
+
+
 def _scenario_list(value: Any) -> list[str]:
     if not isinstance(value, list) or not value:
         raise BadValueError("a non-empty list of built-in scenario names or .toml paths")
@@ -90,7 +105,7 @@ _TOP_KEYS: dict[str, Checker[Any]] = {
     "seeds": _seeds,
     "policy": _policy,
     "disable_branches": _branches,
-    "detector": choice(sorted(DETECTORS)),
+    "detector": text(nonempty=True, expected="a detector spec: hsv or a PATH.onnx"),
     "geometry": choice(GEOMETRIES),
 }
 
@@ -173,6 +188,8 @@ def parse_suite(
             found_text="no scenarios key",
         )
     scenarios, specs = _load_scenarios(source, base or Path.cwd(), values.pop("scenarios"))
+    if "detector" in values:
+        values["detector"] = _detector(source, base or Path.cwd(), values["detector"])
     return Suite(
         name=values.pop("name", default_name),
         source=source,

@@ -148,7 +148,7 @@ def _record_from_json(source: str, i: int, raw: Any) -> Record:
     values: dict[str, Any] = {}
     for name in _LANDING_FIELDS:
         if name not in raw:
-            if name == "version":
+            if name in ("version", "detector"):  # written by later releases
                 continue
             raise ResultsFormatError(
                 source, f"{key}.{name}", "a value", None, found_text="no such key"

@@ -33,6 +33,7 @@ class LandingResult:
         final_phase: Controller phase at the end.
         digest: sha256 of the output stream (docs/architecture.md §4).
         wall_s: Wall-clock duration of the run (not part of the digest).
+        detector: The detector spec (`hil.detect.registry`): ``hsv``, or an ONNX path.
         version: hil version.
     """
 
@@ -53,6 +54,7 @@ class LandingResult:
     final_phase: str
     digest: str
     wall_s: float
+    detector: str = "hsv"
     version: str = __version__
 
     def to_json(self) -> dict[str, object]:

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from hil.up.errors import UpError
-from hil.up.launch import Launch, load_launch
+from hil.up.launch import Launch, load_launch, with_runner_options
 from hil.up.run import run_up
 from hil.up.supervisor import sigterm_as_interrupt
 
@@ -102,6 +102,12 @@ def cmd_up(args: argparse.Namespace) -> int:
         launch = replace(launch, seed=args.seed)
     if args.timeout is not None:
         launch = replace(launch, timeout_s=args.timeout)
+    detector, device = getattr(args, "detector", None), getattr(args, "device", None)
+    if detector is not None:
+        from hil.detect.registry import load_detector
+
+        load_detector(detector, device or "auto")  # a bad one is one line, before any node
+    launch = with_runner_options(launch, detector=detector, device=device)
     from hil.bus.config import ZenohConfig, config_file_from_env, validate_endpoint
 
     zenoh_config = getattr(args, "zenoh_config", None) or config_file_from_env()

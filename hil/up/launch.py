@@ -18,7 +18,9 @@ A launch file (TOML, every key optional)::
     stall_s = 0.5                     # any node: its heartbeat's longest silence (live runs)
     # virtual_camera: jpeg_quality (0 raw, 1-100 JPEG), source ("render" | "log:PATH" |
     #   "video:PATH", paths as given, relative to the working directory), rate (playback)
-    # jetson_runner: fps (8), policy ("baseline"), geometry ("linear" | "exact")
+    # jetson_runner: fps (8), policy ("baseline"), geometry ("linear" | "exact"),
+    #   detector ("hsv" | "PATH.onnx", relative to the working directory),
+    #   device ("auto" | "cpu" | "cuda": the detector's and the policy network's)
 
 An unknown section or key, or a value of the wrong type, is a one-line error.
 """
@@ -44,7 +46,14 @@ from hil.tomltable import (
 )
 from hil.up.errors import LaunchError
 
-__all__ = ["NODE_NAMES", "Launch", "NodeLaunch", "load_launch", "parse_launch"]
+__all__ = [
+    "NODE_NAMES",
+    "Launch",
+    "NodeLaunch",
+    "load_launch",
+    "parse_launch",
+    "with_runner_options",
+]
 
 #: The nodes ``hil up`` starts, by ROS 2 node name, with their ``hil node`` names.
 NODE_NAMES: dict[str, str] = {
@@ -69,6 +78,8 @@ _NODE_OPTIONS: dict[str, dict[str, tuple[str, type]]] = {
         "fps": ("--fps", int),
         "policy": ("--policy", str),
         "geometry": ("--geometry", str),
+        "detector": ("--detector", str),
+        "device": ("--device", str),
     },
 }
 
@@ -275,3 +286,32 @@ def load_launch(path: str | os.PathLike[str]) -> Launch:
     except UnicodeDecodeError:
         raise LaunchError(source, "", "UTF-8 text", None, found_text="binary data") from None
     return parse_launch(text, source)
+
+
+def with_runner_options(
+    launch: Launch, *, detector: str | None = None, device: str | None = None
+) -> Launch:
+    """The launch with the command line's ``--detector`` / ``--device`` for the runner.
+
+    They come after the launch file's own runner options, so they win (argparse
+    keeps an option's last value).
+
+    Args:
+        launch: The launch settings.
+        detector: A detector spec, or None to leave the launch file's.
+        device: ``auto``, ``cpu`` or ``cuda``, or None.
+
+    Returns:
+        The launch settings.
+    """
+    extra = [
+        *(("--detector", detector) if detector else ()),
+        *(("--device", device) if device else ()),
+    ]
+    if not extra:
+        return launch
+    from dataclasses import replace
+
+    runner = launch.nodes.get("jetson_runner", NodeLaunch())
+    nodes = {**launch.nodes, "jetson_runner": replace(runner, options=(*runner.options, *extra))}
+    return replace(launch, nodes=nodes)

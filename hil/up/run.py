@@ -294,6 +294,14 @@ def run_up(
                     "touchdowns_ignored": str(ignored_touchdowns),
                 },
             )
+            # Which detector ran, and on what: the stage timings name the stages only.
+            recorder.add_metadata(
+                "hil_detector",
+                {
+                    key: str(runner_report.get(key, ""))
+                    for key in ("detector", "detector_device", "detector_device_note")
+                },
+            )
             # A stalled node is marked in the log, beside the traffic it left out.
             recorder.add_metadata(
                 "hil_supervision",
@@ -352,12 +360,15 @@ def run_up(
         final_phase="LANDED" if lockstep and landed else str(runner.get("final_phase", "UNKNOWN")),
         digest=str(runner.get("digest", "")),
         wall_s=wall_s,
+        detector=str(runner.get("detector", "hsv")),
     )
     camera = reports.get("virtual_camera", {})
     extras: dict[str, Any] = {
         "mode": "lockstep" if lockstep else "live",
         "device": runner.get("device", "cpu"),
         "device_note": runner.get("device_note", ""),
+        "detector_device": runner.get("detector_device", "cpu"),
+        "detector_device_note": runner.get("detector_device_note", ""),
         "frames_lost": transport_lost(runner, camera),
         "frames_not_rendered": int(camera.get("frames_skipped", 0)),
         "transport": runner.get("transport", {}),
