@@ -19,7 +19,7 @@ from hil.core.budget import BudgetReport, budget_report
 from hil.errors import UsageError
 from hil.log.reader import open_log
 
-__all__ = ["budget_from_log", "parse_duration_ns", "parse_stage_budget"]
+__all__ = ["budget_from_log", "detector_of_log", "parse_duration_ns", "parse_stage_budget"]
 
 _DURATION = re.compile(r"^\s*([0-9]*\.?[0-9]+)\s*(ns|us|µs|ms|s)\s*$")
 _UNIT_NS = {"ns": 1, "us": 1_000, "µs": 1_000, "ms": 1_000_000, "s": 1_000_000_000}
@@ -74,3 +74,26 @@ def budget_from_log(
             f"--stage-budget names {sorted(unknown)}, but {path} times only {sorted(stages)}"
         )
     return budget_report(stages, e2e, fps, stage_budgets_ns), skipped
+
+
+def detector_of_log(path: str | Path) -> dict[str, str]:
+    """Which detector a recording ran, and on what device (its metadata; docs/decisions.md).
+
+    ``hil land --record`` writes ``detector`` and ``detector_device`` into the ``hil``
+    record, ``hil up --record`` a ``hil_detector`` record from the runner's report.
+
+    Returns:
+        ``detector``, ``device`` (and ``device_note`` when known); empty for a log
+        that says neither (older recordings, field logs).
+    """
+    with open_log(path) as reader:
+        live = reader.metadata.get("hil_detector", {})
+        own = reader.metadata.get("hil", {})
+    if live.get("detector"):
+        found = {"detector": live["detector"], "device": live.get("detector_device", "")}
+        if live.get("detector_device_note"):
+            found["device_note"] = live["detector_device_note"]
+        return found
+    if own.get("detector"):
+        return {"detector": own["detector"], "device": own.get("detector_device", "")}
+    return {}

@@ -294,18 +294,20 @@ def _replay_summary(r: ReplayResult) -> str:
 
 
 def _cmd_budget(args: argparse.Namespace) -> int:
-    from hil.budget import budget_from_log, parse_stage_budget
+    from hil.budget import budget_from_log, detector_of_log, parse_stage_budget
 
     budgets = dict(parse_stage_budget(text) for text in args.stage_budget)
     if (args.log is None) == (args.live is None):
         raise UsageError("hil budget: give a LOG or --live [LAUNCH], not both or neither")
     if args.live is not None:
-        report, skipped = _live_budget(args, budgets)
+        report, skipped, detector = _live_budget(args, budgets)
         args.log = "live run"
     else:
         report, skipped = budget_from_log(args.log, args.fps, budgets)
+        detector = detector_of_log(args.log)
     if args.json:
-        print(json.dumps({**report.to_json(), "skipped_messages": skipped}, sort_keys=True))
+        extra = {"skipped_messages": skipped, "detector": detector}
+        print(json.dumps({**report.to_json(), **extra}, sort_keys=True))
     else:
         print(f"hil budget: {args.log}, {args.fps:g} FPS, {report.period_ns / 1e6:.1f} ms a frame")
         print(f"  {'stage':<12} {'p50 ms':>8} {'p95 ms':>8} {'p99 ms':>8} {'max ms':>8}  budget")
@@ -319,6 +321,10 @@ def _cmd_budget(args: argparse.Namespace) -> int:
                 f"{st.p99_ns / 1e6:>8.2f} {st.max_ns / 1e6:>8.2f}  {budget}"
             )
         print(f"  deadline misses {report.deadline_misses} of {report.e2e.count} frames")
+        if detector:
+            print(
+                f"  detector  {detector['detector']} on {detector['device'] or 'an unknown device'}"
+            )
         if skipped:
             print(f"  skipped   {skipped} malformed timing messages")
         verdict = "PASS" if report.passed else "FAIL"
@@ -330,13 +336,15 @@ def _cmd_budget(args: argparse.Namespace) -> int:
     return EXIT_OK if report.passed else EXIT_FAILED
 
 
-def _live_budget(args: argparse.Namespace, budgets: dict[str, int]) -> tuple[Any, int]:
+def _live_budget(
+    args: argparse.Namespace, budgets: dict[str, int]
+) -> tuple[Any, int, dict[str, str]]:
     """Fly one `hil up` run, record its topics, and judge the recorded stage timings."""
     import tempfile
     from dataclasses import replace
     from pathlib import Path
 
-    from hil.budget import budget_from_log
+    from hil.budget import budget_from_log, detector_of_log
     from hil.bus.config import ZenohConfig, config_file_from_env
     from hil.up import Launch, load_launch, run_up
     from hil.up.launch import with_runner_options
@@ -354,7 +362,7 @@ def _live_budget(args: argparse.Namespace, budgets: dict[str, int]) -> tuple[Any
     with tempfile.TemporaryDirectory(prefix="hil-budget-") as tmp:
         log = Path(tmp) / "live.mcap"
         run_up(launch, record=log)
-        return budget_from_log(log, args.fps, budgets)
+        return (*budget_from_log(log, args.fps, budgets), detector_of_log(log))
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:

@@ -107,7 +107,7 @@ def check_output_shape(layout: str, shape: Sequence[Dim]) -> tuple[str | None, i
         if dims[-1] not in (None, 6):
             return f"rows of {dims[-1]} values", None
         return None, None
-    width = {"darknet": dims[1], "yolov5": dims[2], "yolov8": dims[1]}[layout]
+    width = dims[2] if layout == "yolov5" else dims[1]
     fixed = 4 if layout == "yolov8" else 5
     if width is None:
         return None, None

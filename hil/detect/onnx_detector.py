@@ -131,14 +131,20 @@ class OnnxDetector:
             img = cv2.copyMakeBorder(
                 img, fit.top, fit.bottom, fit.left, fit.right, cv2.BORDER_CONSTANT, value=pad
             )
-        if settings.channels == "rgb":
-            img = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
-        x = img.astype(np.float32)
-        x *= self._gain
-        x -= self._offset
+        # One pass per channel, straight into the input tensor: no BGR->RGB copy, no
+        # float intermediate of the whole image, no transpose copy.
+        order = (2, 1, 0) if settings.channels == "rgb" else (0, 1, 2)
+        ih, iw = img.shape[:2]
         if settings.layout == "nchw":
-            x = x.transpose(2, 0, 1)
-        return np.ascontiguousarray(x[None], dtype=self._dtype), fit
+            x = np.empty((1, 3, ih, iw), np.float32)
+            for c, src in enumerate(order):
+                np.multiply(img[:, :, src], self._gain[c], out=x[0, c], casting="unsafe")
+                x[0, c] -= self._offset[c]
+        else:
+            x = img[None, :, :, list(order)].astype(np.float32)
+            x *= self._gain
+            x -= self._offset
+        return (x if x.dtype == self._dtype else x.astype(self._dtype)), fit
 
     def run(self, tensor: NDArray[Any]) -> NDArray[Any]:
         """The raw output the sidecar names, for a prepared input tensor."""

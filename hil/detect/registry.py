@@ -76,8 +76,8 @@ def _is_path(text: str) -> bool:
 
 
 def _choices() -> str:
-    shipped = ", ".join(detector_names())
-    reserved = ", ".join(f"{n} (not shipped yet)" for n in sorted(NOT_SHIPPED))
+    shipped = ", ".join(repr(n) for n in detector_names())
+    reserved = ", ".join(f"{n!r} (not shipped yet)" for n in sorted(NOT_SHIPPED))
     return f"one of {shipped}" + (f", {reserved}" if reserved else "") + " or a PATH.onnx"
 
 

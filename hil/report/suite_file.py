@@ -31,7 +31,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from hil.detect.errors import DetectError
+from hil.detect.errors import DetectError, DetectorSpecError
 from hil.detect.registry import load_detector
 from hil.policy.registry import PolicySpecError, load_policy
 from hil.policy.wrappers import BRANCHES
@@ -85,7 +85,9 @@ def _detector(source: str, base: Path, spec: str) -> str:
         spec = str(base / spec)
     try:
         load_detector(spec)
-    except DetectError as exc:
+    except DetectorSpecError as exc:
+        raise SuiteError(source, "detector", exc.expected, spec) from None
+    except DetectError as exc:  # an ONNX file that does not load: its own words
         raise SuiteError(
             source, "detector", "a detector that loads", spec, found_text=str(exc)
         ) from None
