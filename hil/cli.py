@@ -270,7 +270,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 def _replay_summary(r: ReplayResult) -> str:
     lines = [
-        f"hil replay: {r.log} ({r.format})",
+        f"hil replay: {r.log} ({r.format}), detector {r.detector}",
         f"  frames      {r.frames} in the window, {r.frames_processed} processed, "
         f"{r.frames_without_telemetry} without telemetry",
         f"  compared    {r.compared_frames} frames with recorded outputs, "
@@ -346,6 +346,7 @@ def _live_budget(
 
     from hil.budget import budget_from_log, detector_of_log
     from hil.bus.config import ZenohConfig, config_file_from_env
+    from hil.detect.registry import check_detector
     from hil.up import Launch, load_launch, run_up
     from hil.up.launch import with_runner_options
 
@@ -354,6 +355,8 @@ def _live_budget(
         launch = replace(launch, scenario=args.scenario or "linear")
     if args.seed is not None:
         launch = replace(launch, seed=args.seed)
+    if args.detector is not None:
+        check_detector(args.detector, args.device or "auto")  # one line, before any node
     launch = with_runner_options(launch, detector=args.detector, device=args.device)
     zenoh_config = args.zenoh_config or config_file_from_env()
     if zenoh_config is not None:

@@ -27,6 +27,7 @@ from hil.detect.protocol import Detector
 __all__ = [
     "DEFAULT_DETECTOR",
     "NOT_SHIPPED",
+    "check_detector",
     "detector_device",
     "detector_name",
     "detector_names",
@@ -109,6 +110,30 @@ def load_detector(spec: str, device: str = "cpu") -> Detector:
 
         return load_onnx_detector(spec, device)
     raise DetectorSpecError("detector", spec, _choices())
+
+
+def check_detector(spec: str, device: str = "auto") -> None:
+    """Check that a spec loads and its device can be had, as a launcher does first.
+
+    The detector is built on the CPU (so a launcher holds no GPU session), and for an
+    ONNX detector the device is checked against the providers present.
+
+    Args:
+        spec: The detector spec.
+        device: ``cpu``, ``cuda`` or ``auto``.
+
+    Raises:
+        DetectorSpecError: See `load_detector`.
+        DetectorDeviceError: See `load_detector`.
+        DetectorFileError: See `load_detector`.
+    """
+    if device not in DEVICES:
+        raise DetectorDeviceError("device", device, "one of " + ", ".join(DEVICES))
+    load_detector(spec, "cpu")
+    if spec not in _FACTORIES and spec.endswith(".onnx"):
+        from hil.detect.device import onnx_providers
+
+        onnx_providers(device)
 
 
 def detector_name(detector: Detector) -> str:

@@ -37,9 +37,11 @@ def _summary(result: Any, extras: dict[str, Any]) -> str:
     p50, p99 = transport.get("p50_ms"), transport.get("p99_ms")
     latency = "n/a" if p50 is None else f"p50 {p50:.2f} ms, p99 {p99:.2f} ms"
     lines = [
-        f"hil up: scenario {r.scenario}, seed {r.seed}, policy {r.policy}, geometry {r.geometry}",
+        f"hil up: scenario {r.scenario}, seed {r.seed}, policy {r.policy}, geometry {r.geometry}"
+        f", detector {r.detector}",
         "  nodes    dji_bridge, virtual_camera, jetson_runner over Zenoh "
-        f"(runner device {extras.get('device', 'cpu')})",
+        f"(runner device {extras.get('device', 'cpu')}, "
+        f"detector on {extras.get('detector_device', 'cpu')})",
         f"  result   {verdict}",
         f"  time     {r.time_s:.2f} s simulated in {r.wall_s:.2f} s wall "
         f"({extras.get('mode', 'live')})",
@@ -104,9 +106,9 @@ def cmd_up(args: argparse.Namespace) -> int:
         launch = replace(launch, timeout_s=args.timeout)
     detector, device = getattr(args, "detector", None), getattr(args, "device", None)
     if detector is not None:
-        from hil.detect.registry import load_detector
+        from hil.detect.registry import check_detector
 
-        load_detector(detector, device or "auto")  # a bad one is one line, before any node
+        check_detector(detector, device or "auto")  # a bad one is one line, before any node
     launch = with_runner_options(launch, detector=detector, device=device)
     from hil.bus.config import ZenohConfig, config_file_from_env, validate_endpoint
 

@@ -233,3 +233,16 @@ def test_hil_land_with_a_bad_detector_is_one_error_line_and_exit_2(
     assert len(err.splitlines()) == 1
     assert main(["land", "--scenario", "static", "--detector", "cnn"]) == 2
     assert "'cnn' (not shipped yet)" in capsys.readouterr().err
+
+
+def test_hil_up_refuses_a_bad_detector_or_device_in_one_line_before_starting_a_node(
+    tmp_path, capsys
+):
+    assert main(["up", "--scenario", "static", "--detector", "cnn"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: bad detector: detector='cnn'")
+    assert len(err.splitlines()) == 1
+    if not HAS_CUDA:
+        path = str(build(tmp_path, "yolov8"))
+        assert main(["up", "--scenario", "static", "--detector", path, "--device", "cuda"]) == 2
+        assert "CUDAExecutionProvider is not available" in capsys.readouterr().err

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 from pathlib import Path
 
@@ -30,13 +32,21 @@ def hil_json(capsys, *argv):
     return code, (json.loads(out) if out.strip() else None), err
 
 
+@pytest.fixture(scope="module")
+def landed(red, tmp_path_factory):
+    """``hil land --detector red.onnx --record``: its exit code, JSON and log."""
+    log = tmp_path_factory.mktemp("rec") / "onnx.mcap"
+    argv = ["land", "--scenario", SCENARIO, "--detector", red, "--record", log, "--json"]
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):  # capsys is per test, this run is per module
+        code = main([str(a) for a in argv])
+    return code, json.loads(out.getvalue()), log
+
+
 def test_hil_land_with_the_onnx_detector_lands_inside_and_replay_reads_the_detector_back(
-    red, tmp_path, capsys
+    red, landed, capsys
 ):
-    log = tmp_path / "onnx.mcap"
-    code, land, _ = hil_json(
-        capsys, "land", "--scenario", SCENARIO, "--detector", red, "--record", log, "--json"
-    )
+    code, land, log = landed
     assert code == 0
     assert land["inside_target"]
     assert land["detector"] == str(red)
@@ -54,6 +64,17 @@ def test_hil_land_with_the_onnx_detector_lands_inside_and_replay_reads_the_detec
     assert hsv["detector"] == "hsv"
     assert hsv["divergent_frames"] > 0
     assert hsv["digest"] != land["digest"]
+
+
+def test_hil_up_in_lockstep_with_the_onnx_detector_gives_the_in_process_digest(red, landed, capsys):
+    pytest.importorskip("zenoh")
+    code, up, err = hil_json(
+        capsys, "up", "--lockstep", "--scenario", SCENARIO, "--detector", red, "--json"
+    )
+    assert code == 0, err
+    # The runner process built the same detector from the spec: the same outputs.
+    assert up["digest"] == landed[1]["digest"]
+    assert (up["detector"], up["detector_device"]) == (str(red), "cpu")
 
 
 def test_a_live_hil_up_run_with_the_onnx_detector_is_judged_by_hil_budget(red, tmp_path, capsys):
