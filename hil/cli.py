@@ -48,6 +48,9 @@ _POLICY_HELP = (
 )
 
 
+_DETECTOR_HELP = "the detector: hsv (default) or an ONNX detector PATH.onnx with its sidecar"
+_DEVICE_HELP = "where the runner's detector and network run: auto (default), cpu or cuda"
+
 _seed = in_bound(SEED)
 _positive = number_above(0.0, finite=True)
 _non_negative = number_at_least(0.0, finite=True)
@@ -74,6 +77,7 @@ def _build_parser() -> argparse.ArgumentParser:
         help=_POLICY_HELP,
     )
     land.add_argument("--geometry", choices=("linear", "exact"), default="linear")
+    land.add_argument("--detector", default="hsv", metavar="SPEC", help=_DETECTOR_HELP)
     land.add_argument("--json", action="store_true", help="print one JSON object")
     land.add_argument("--record", metavar="PATH.mcap", help="record every stream of the run")
     land.add_argument(
@@ -97,6 +101,9 @@ def _build_parser() -> argparse.ArgumentParser:
         help=_POLICY_HELP,
     )
     rep.add_argument("--geometry", choices=("linear", "exact"), help="default: the log's")
+    rep.add_argument(
+        "--detector", metavar="SPEC", help="hsv or PATH.onnx (default: the log's, else hsv)"
+    )
     rep.add_argument("--speed", type=_positive, help="branch speed, m/s (default: the log's)")
     rep.add_argument("--out", metavar="PATH.mcap", help="write recorded + replayed streams")
     rep.add_argument("--force", action="store_true", help="let --out overwrite a file")
@@ -119,6 +126,10 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     bud.add_argument("--scenario", help="with --live: the scenario (default linear)")
     bud.add_argument("--seed", type=_seed, help="with --live: the seed")
+    bud.add_argument("--detector", metavar="SPEC", help="with --live: " + _DETECTOR_HELP)
+    bud.add_argument(
+        "--device", choices=("auto", "cpu", "cuda"), help="with --live: " + _DEVICE_HELP
+    )
     from hil.bus.config import add_zenoh_config_argument
 
     add_zenoh_config_argument(bud)  # used with --live
@@ -153,6 +164,7 @@ def _policy(spec: str) -> Policy:
 
 def _cmd_land(args: argparse.Namespace) -> int:
     from hil.core.camera import profile_by_name
+    from hil.detect.registry import detector_device, detector_name, load_detector
     from hil.land import run_landing
     from hil.log.writer import McapWriter
     from hil.record import LandingRecorder, recording_metadata
@@ -160,6 +172,7 @@ def _cmd_land(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario)
     policy = _policy(args.policy)
+    detector = load_detector(args.detector)
     if args.record:
         seed = scenario.seed if args.seed is None else args.seed
         meta = recording_metadata(
@@ -170,6 +183,8 @@ def _cmd_land(args: argparse.Namespace) -> int:
             args.geometry,
             scenario.uav.speed_mps,
             scenario.camera_profile,
+            detector_name(detector),
+            detector_device(detector)[0],
         )
         with McapWriter(args.record, overwrite=args.force, metadata=meta) as writer:
             profile = profile_by_name(scenario.camera_profile)
@@ -179,12 +194,13 @@ def _cmd_land(args: argparse.Namespace) -> int:
                 args.seed,
                 policy,
                 geometry=args.geometry,
+                detector=detector,
                 on_frame=recorder.record,
                 on_camera=recorder.record_camera if args.all_frames else None,
             )
             writer.write_metadata("hil.result", {k: str(v) for k, v in result.to_json().items()})
     else:
-        result = run_landing(scenario, args.seed, policy, geometry=args.geometry)
+        result = run_landing(scenario, args.seed, policy, geometry=args.geometry, detector=detector)
     if args.json:
         print(json.dumps(result.to_json(), sort_keys=True))
     else:
@@ -204,7 +220,8 @@ def _land_summary(r: LandingResult) -> str:
         verdict = f"landed {where}: {100 * r.deviation_m:.1f} cm from the platform centre"
     speed = r.time_s / r.wall_s if r.wall_s > 0 else float("inf")
     lines = [
-        f"hil land: scenario {r.scenario}, seed {r.seed}, policy {r.policy}, geometry {r.geometry}",
+        f"hil land: scenario {r.scenario}, seed {r.seed}, policy {r.policy}, geometry {r.geometry}"
+        f", detector {r.detector}",
         f"  result   {verdict}",
         f"  time     {r.time_s:.2f} s simulated in {r.wall_s:.2f} s wall ({speed:.0f}x real time)",
         f"  frames   {r.frames_processed} processed at 8 FPS, "
@@ -230,6 +247,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         "only_topics": None if args.topics is None else [t for t in args.topics.split(",") if t],
         "strict": args.strict,
         "policy": _policy(args.policy),
+        "detector": args.detector,
     }
     if args.out:
         result = write_replay(args.log, args.out, overwrite=args.force, **kwargs)
@@ -253,7 +271,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 def _replay_summary(r: ReplayResult) -> str:
     lines = [
-        f"hil replay: {r.log} ({r.format})",
+        f"hil replay: {r.log} ({r.format}), detector {r.detector}",
         f"  frames      {r.frames} in the window, {r.frames_processed} processed, "
         f"{r.frames_without_telemetry} without telemetry",
         f"  compared    {r.compared_frames} frames with recorded outputs, "
@@ -277,18 +295,20 @@ def _replay_summary(r: ReplayResult) -> str:
 
 
 def _cmd_budget(args: argparse.Namespace) -> int:
-    from hil.budget import budget_from_log, parse_stage_budget
+    from hil.budget import budget_from_log, detector_of_log, parse_stage_budget
 
     budgets = dict(parse_stage_budget(text) for text in args.stage_budget)
     if (args.log is None) == (args.live is None):
         raise UsageError("hil budget: give a LOG or --live [LAUNCH], not both or neither")
     if args.live is not None:
-        report, skipped = _live_budget(args, budgets)
+        report, skipped, detector = _live_budget(args, budgets)
         args.log = "live run"
     else:
         report, skipped = budget_from_log(args.log, args.fps, budgets)
+        detector = detector_of_log(args.log)
     if args.json:
-        print(json.dumps({**report.to_json(), "skipped_messages": skipped}, sort_keys=True))
+        extra = {"skipped_messages": skipped, "detector": detector}
+        print(json.dumps({**report.to_json(), **extra}, sort_keys=True))
     else:
         print(f"hil budget: {args.log}, {args.fps:g} FPS, {report.period_ns / 1e6:.1f} ms a frame")
         print(f"  {'stage':<12} {'p50 ms':>8} {'p95 ms':>8} {'p99 ms':>8} {'max ms':>8}  budget")
@@ -302,6 +322,10 @@ def _cmd_budget(args: argparse.Namespace) -> int:
                 f"{st.p99_ns / 1e6:>8.2f} {st.max_ns / 1e6:>8.2f}  {budget}"
             )
         print(f"  deadline misses {report.deadline_misses} of {report.e2e.count} frames")
+        if detector:
+            print(
+                f"  detector  {detector['detector']} on {detector['device'] or 'an unknown device'}"
+            )
         if skipped:
             print(f"  skipped   {skipped} malformed timing messages")
         verdict = "PASS" if report.passed else "FAIL"
@@ -313,21 +337,28 @@ def _cmd_budget(args: argparse.Namespace) -> int:
     return EXIT_OK if report.passed else EXIT_FAILED
 
 
-def _live_budget(args: argparse.Namespace, budgets: dict[str, int]) -> tuple[Any, int]:
+def _live_budget(
+    args: argparse.Namespace, budgets: dict[str, int]
+) -> tuple[Any, int, dict[str, str]]:
     """Fly one `hil up` run, record its topics, and judge the recorded stage timings."""
     import tempfile
     from dataclasses import replace
     from pathlib import Path
 
-    from hil.budget import budget_from_log
+    from hil.budget import budget_from_log, detector_of_log
     from hil.bus.config import ZenohConfig, config_file_from_env
+    from hil.detect.registry import check_detector
     from hil.up import Launch, load_launch, run_up
+    from hil.up.launch import with_runner_options
 
     launch = load_launch(args.live) if args.live else Launch()
     if args.scenario is not None or launch.scenario is None:
         launch = replace(launch, scenario=args.scenario or "linear")
     if args.seed is not None:
         launch = replace(launch, seed=args.seed)
+    if args.detector is not None:
+        check_detector(args.detector, args.device or "auto")  # one line, before any node
+    launch = with_runner_options(launch, detector=args.detector, device=args.device)
     zenoh_config = args.zenoh_config or config_file_from_env()
     if zenoh_config is not None:
         ZenohConfig(file=zenoh_config)  # a bad file is one line, before any node starts
@@ -335,7 +366,7 @@ def _live_budget(args: argparse.Namespace, budgets: dict[str, int]) -> tuple[Any
     with tempfile.TemporaryDirectory(prefix="hil-budget-") as tmp:
         log = Path(tmp) / "live.mcap"
         run_up(launch, record=log)
-        return budget_from_log(log, args.fps, budgets)
+        return (*budget_from_log(log, args.fps, budgets), detector_of_log(log))
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
