@@ -380,6 +380,18 @@ def test_a_late_frame_counts_as_a_deadline_miss_and_is_never_processed(tmp_path)
         r.wait_for("ten processed frames", lambda: len(r.commands) >= 10, WAIT_S)
         assert r.bus is not None
         raw_type = topics.TOPIC_TYPES[topics.CAMERA_IMAGE_RAW]
+        # The late frames come as the camera's: the runner takes frames only from the
+        # camera's publisher (another GID's are ignored, not late: test_rogue), so they
+        # carry its GID, which any peer on the bus can read off a frame.
+        camera_gid: list[bytes] = []
+
+        def note_gid(sample: Any) -> None:
+            if sample.attachment is not None and not camera_gid:
+                camera_gid.append(sample.attachment.gid)
+
+        sub = r.bus.subscribe(topics.CAMERA_IMAGE_RAW, raw_type, note_gid)
+        r.wait_for("a camera frame", lambda: bool(camera_gid), WAIT_S)
+        sub.close()
         pub = r.bus.publisher(topics.CAMERA_IMAGE_RAW, raw_type)
         assert pub.wait_matched(WAIT_S)
         with r.lock:
@@ -392,7 +404,7 @@ def test_a_late_frame_counts_as_a_deadline_miss_and_is_never_processed(tmp_path)
             frame = Frame(seq, seq * 1_000_000_000 // 30, Telemetry(0.0, 0.0), image=image)
             _, typename, msg = frame_message(frame)
             assert typename == raw_type
-            pub.put(encode(msg, raw_type), Attachment(seq + 1, time.time_ns(), pub.gid))
+            pub.put(encode(msg, raw_type), Attachment(seq + 1, time.time_ns(), camera_gid[0]))
         injected = time.monotonic()
         r.wait_for(
             "frames processed after the late ones",
