@@ -288,9 +288,12 @@ def test_a_launch_file_sets_scenario_seed_and_node_options():
     assert more.nodes["virtual_camera"].options == ("--source", "video:clip.avi", "--rate", "2.0")
 
 
-def test_hil_up_lands_the_linear_scenario_inside_the_target(zenoh_ok):
+def test_hil_up_lands_a_moving_platform_scenario_inside_the_target(zenoh_ok):
+    # The short complete landing on a moving platform (7 s of stream time): the same
+    # live path as linear's 22 s, at a third of the suite's time.
+    fixture = str(Path(__file__).resolve().parents[2] / "fixtures/scenarios/fixture-landing.toml")
     proc = subprocess.run(
-        [sys.executable, "-m", "hil.cli", "up", "--scenario", "linear", "--seed", "1", "--json"],
+        [sys.executable, "-m", "hil.cli", "up", "--scenario", fixture, "--json"],
         capture_output=True,
         text=True,
         timeout=150,
@@ -307,7 +310,7 @@ def test_hil_up_lands_the_linear_scenario_inside_the_target(zenoh_ok):
     assert out["inside_target"]
     # The runner kept its rate over the landing's stream time (the bridge's clock): at
     # least half of 8 FPS even on a loaded machine, and the flight was a real one.
-    assert out["time_s"] > 5.0
+    assert out["time_s"] > 3.0
     assert out["frames_processed"] >= 0.5 * 8 * out["time_s"]
     assert len(out["digest"]) == 64
     assert out["frames_lost"] == 0
