@@ -51,7 +51,10 @@ def test_every_layout_decodes_back_the_boxes_scores_and_classes_encoded_in_it(ca
 @settings(max_examples=80, deadline=None)
 @given(encoded(), st.sampled_from(["letterbox", "stretch"]))
 def test_the_helipad_boxes_come_back_in_frame_pixels_best_first_above_the_threshold(case, resize):
-    layout, out, boxes, scores, classes, coordinates = case
+    layout, out, boxes, _, classes, coordinates = case
+    # The scores as the layout yields them (yolov5's objectness x class product can
+    # round just below the threshold the encoded score sits on).
+    scores = decode(layout, out, IW, IH, coordinates).scores
     fit = fit_frame(resize, 1280, 720, IW, IH)
     found = decode_detections(
         layout,
