@@ -57,9 +57,18 @@ _LAUNCHER_NODE = "hil_up"
 RECORD_DRAIN_S = 2.0
 
 
-def _beat(watch: StallWatch, node: str) -> Callable[[Any], None]:
-    """A subscriber callback that records a heartbeat of ``node``."""
-    return lambda sample: watch.beat(node)
+def _beat(watch: StallWatch, node: str, gid: bytes) -> Callable[[Any], None]:
+    """A subscriber callback that records a heartbeat of ``node`` from its publisher only.
+
+    Any peer can publish on the heartbeat topics; a sample from another publisher
+    must not keep a stalled node looking alive.
+    """
+
+    def on_sample(sample: Any) -> None:
+        if sample.attachment is not None and sample.attachment.gid == gid:
+            watch.beat(node)
+
+    return on_sample
 
 
 def transport_lost(runner: dict[str, Any], camera: dict[str, Any]) -> int:
@@ -266,7 +275,8 @@ def run_up(
             watch = StallWatch(launch.stall_limits_s)
             for name, topic in HEARTBEATS.items():
                 if name in started:
-                    launcher.subscribe(topic, topics.TOPIC_TYPES[topic], _beat(watch, name))
+                    beat = _beat(watch, name, derived_gid(keys[name], topic))
+                    launcher.subscribe(topic, topics.TOPIC_TYPES[topic], beat)
             while not touched.wait(0.1):
                 check_alive(children)
                 for stall in watch.check():
