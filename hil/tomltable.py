@@ -49,6 +49,7 @@ __all__ = [
     "is_number",
     "list_of",
     "number",
+    "read_sections",
     "read_table",
     "shown",
     "sub_table",
@@ -214,6 +215,49 @@ def read_table(
             raise error(source, where, known, key, found_text=f"unknown key {key!r}")
         values[key] = check_value(source, prefix + key, raw, checker, error)
     return values
+
+
+def read_sections(
+    source: str,
+    doc: Mapping[str, Any],
+    top: Mapping[str, Checker[Any]],
+    sections: Mapping[str, Mapping[str, Checker[Any]]],
+    error: type[SourceError],
+    *,
+    known: str,
+) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    """Check a document of top-level keys and named sections (a sidecar's layout).
+
+    Args:
+        source: The file (for the message).
+        doc: The parsed document.
+        top: Each allowed top-level key's checker.
+        sections: Per section name, each allowed key's checker (a missing section
+            reads as empty).
+        error: The `SourceError` subclass to raise.
+        known: What an unknown top-level key's message expects.
+
+    Returns:
+        The top-level values, and per section its values.
+
+    Raises:
+        SourceError: ``error``: an unknown key or section, or a bad value.
+    """
+    values = read_table(
+        source, None, doc, top, error, known=known, skip=sections, unknown_tables=True
+    )
+    tables = {
+        name: read_table(
+            source,
+            name,
+            sub_table(source, doc, name, error),
+            keys,
+            error,
+            known="one of the keys " + ", ".join(keys),
+        )
+        for name, keys in sections.items()
+    }
+    return values, tables
 
 
 # --- checkers ------------------------------------------------------------------------

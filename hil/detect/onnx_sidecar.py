@@ -48,8 +48,7 @@ from hil.tomltable import (
     integer,
     list_of,
     number,
-    read_table,
-    sub_table,
+    read_sections,
     text,
 )
 
@@ -186,27 +185,9 @@ def parse_detector_sidecar(text: str, source: str = "<string>") -> DetectorSidec
             an impossible value, or no ``[output] layout``.
     """
     doc = parse_toml(text, source, DetectorFileError)
-    read_table(
-        source,
-        None,
-        doc,
-        {},
-        DetectorFileError,
-        known="the sections [input] and [output]",
-        skip=_SECTIONS,
-        unknown_tables=True,
+    _, values = read_sections(
+        source, doc, {}, _SECTIONS, DetectorFileError, known="the sections [input] and [output]"
     )
-    values = {
-        name: read_table(
-            source,
-            name,
-            sub_table(source, doc, name, DetectorFileError),
-            keys,
-            DetectorFileError,
-            known="one of the keys " + ", ".join(keys),
-        )
-        for name, keys in _SECTIONS.items()
-    }
     out = values["output"]
     if "layout" not in out:
         raise DetectorFileError(

@@ -53,8 +53,7 @@ from hil.tomltable import (
     choice,
     list_of,
     number,
-    read_table,
-    sub_table,
+    read_sections,
     text,
 )
 
@@ -186,27 +185,9 @@ def parse_sidecar(text: str, source: str = "<string>") -> Sidecar:
             value (offset and scale of different lengths, or not k long for the kind).
     """
     doc = parse_toml(text, source, PolicyFileError)
-    top = read_table(
-        source,
-        None,
-        doc,
-        _TOP_KEYS,
-        PolicyFileError,
-        known=_TOP_KNOWN,
-        skip=_SECTIONS,
-        unknown_tables=True,
+    top, sections = read_sections(
+        source, doc, _TOP_KEYS, _SECTIONS, PolicyFileError, known=_TOP_KNOWN
     )
-    sections = {
-        name: read_table(
-            source,
-            name,
-            sub_table(source, doc, name, PolicyFileError),
-            keys,
-            PolicyFileError,
-            known="one of the keys " + ", ".join(keys),
-        )
-        for name, keys in _SECTIONS.items()
-    }
 
     obs = sections["observation"]
     kind: str | None = obs.get("kind")
