@@ -4,7 +4,11 @@ The scene is the ground plane z = 0 (a seeded, tiled procedural texture), the sk
 above the horizon, and the landing platform lying on the ground: a 1.00 x 1.00 m
 light-grey plate rotated by the platform heading, with the 0.60 x 0.60 m red target
 in its middle and a white "H" on the target (its uprights along the heading, so it
-reads upright when the heading points up in the image).
+reads upright when the heading points up in the image). Scene objects
+(`hil.sim.scene_objects`: red distractors and shadows, from ``options.objects`` or
+per frame from `Renderer.render`'s ``objects``) lie on the ground too: distractors
+are drawn over the ground and under the platform, shadows darken everything under
+them, platform included.
 
 Rendering is built from a handful of OpenCV calls so that a 1280x720 frame costs
 about 2 ms: one `cv2.warpPerspective` of a mip level of the texture through the
@@ -13,8 +17,18 @@ a row fill for the sky (and for haze where the ground is too far to sample), the
 platform polygons clipped against the camera's near plane and filled with
 `cv2.fillConvexPoly` in fixed point (supersampled 4x when the platform is small, so
 a distant target has exact pixel coverage; anti-aliased and inset by the fill's
-overspill when it is large), then brightness (a LUT), blur and additive noise (a
-window, at an offset drawn from the caller's generator, of a precomputed tile).
+overspill when it is large), the scene objects the same way (a tint or a shadow
+multiplies what is under it by its coverage), then brightness and the low sun's
+warm cast (a LUT), blur and additive noise (a window, at an offset drawn from the
+caller's generator, of a precomputed tile, cached per seed, level and size).
+
+With no objects and no warm cast none of that runs, so such frames cost and look
+exactly as before the objects existed.
+
+Per-frame objects, for training data (each frame its own random distractors and
+shadows): ``render(..., objects=(...))`` draws those instead of ``options.objects``
+and costs nothing to set up; constructing a `Renderer` is cheap too once its ground
+texture and noise tile are cached (both are, per ground and seed).
 
 Pixels follow ``docs/conventions.md``: pixel (i, j) covers [i, i+1) x [j, j+1), so
 its centre is (i + 0.5, j + 0.5); OpenCV drawing and warping address pixel centres
@@ -23,7 +37,9 @@ by integer index, hence the half-pixel shifts below.
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
@@ -33,6 +49,17 @@ from hil.core.camera import CameraProfile, camera_rotation, ground_homography, p
 from hil.sim.errors import RenderError
 from hil.sim.platform import PLATFORM_SIZE_M, TARGET_SIZE_M
 from hil.sim.render_options import RenderOptions
+from hil.sim.scene_objects import (
+    DISTRACTOR_KINDS,
+    MAX_POLYGON_VERTICES,
+    Distractor,
+    Paint,
+    SceneObject,
+    Shadow,
+    Tint,
+    is_convex,
+    object_parts,
+)
 from hil.sim.target_box import (
     MIN_CAMERA_HEIGHT_M,
     NEAR_PLANE_M,
@@ -42,7 +69,7 @@ from hil.sim.target_box import (
 )
 from hil.sim.texture import BASE_TEXEL_M, GROUNDS, TILE_TEXELS, GroundTexture, ground_texture
 
-__all__ = ["MAX_COORD_M", "PlatformPose", "RenderError", "Renderer"]
+__all__ = ["MAX_COORD_M", "MAX_OBJECTS", "PlatformPose", "RenderError", "Renderer"]
 
 FloatArray = NDArray[np.float64]
 Frame = NDArray[np.uint8]
@@ -65,6 +92,10 @@ _SUPERSAMPLE = 4
 _AA_GROWTH_PX = 0.66
 #: Extra noise-tile size per axis; the per-frame window offset is drawn in [0, _NOISE_MARGIN].
 _NOISE_MARGIN = 128
+#: Per-channel (B, G, R) light of the low sun's warm cast at ``warm_cast`` = 1.
+_WARM_GAINS = (0.70, 0.88, 1.0)
+#: The most objects a frame may hold.
+MAX_OBJECTS = 256
 
 # BGR colours.
 _PLATE_BGR = (188.0, 188.0, 188.0)
@@ -95,6 +126,8 @@ _LOCAL_POLYS: tuple[tuple[list[tuple[float, float]], tuple[float, float, float]]
 
 
 _LOCAL_VERTICES = [vertex for poly, _ in _LOCAL_POLYS for vertex in poly]
+#: Each platform polygon's rows of `_LOCAL_VERTICES`, and its colour.
+_PLATFORM_GROUP = tuple((slice(4 * k, 4 * k + 4), c) for k, (_, c) in enumerate(_LOCAL_POLYS))
 
 
 def _to_world(platform: PlatformPose, local: list[tuple[float, float]]) -> FloatArray:
@@ -215,6 +248,43 @@ def _view_inputs(
     return (x, y, max(z, MIN_CAMERA_HEIGHT_M)), pitch
 
 
+@functools.lru_cache(maxsize=4)
+def _noise_tiles(seed: int, noise_std: float, h: int, w: int) -> tuple[Frame, Frame]:
+    """The saturating add and subtract parts of a seed's noise tile (read-only)."""
+    nrng = np.random.default_rng([seed, 0x6E6F697365])  # "noise"
+    size = (h + _NOISE_MARGIN, w + _NOISE_MARGIN, 3)
+    tile = np.rint(nrng.standard_normal(size, dtype=np.float32) * noise_std)
+    # Split into saturating add and subtract parts: cheap uint8 ops per frame.
+    pos = np.clip(tile, 0, 255).astype(np.uint8)
+    neg = np.clip(-tile, 0, 255).astype(np.uint8)
+    pos.flags.writeable = False
+    neg.flags.writeable = False
+    return pos, neg
+
+
+@functools.lru_cache(maxsize=64)
+def _gain_lut(gains: tuple[float, float, float]) -> Frame:
+    """The (1, 256, 3) LUT that multiplies each BGR channel by its gain (read-only)."""
+    levels = np.arange(256, dtype=np.float64)
+    lut = np.stack([np.clip(levels * g + 0.5, 0, 255) for g in gains], axis=1)
+    out = lut.astype(np.uint8).reshape(1, 256, 3)
+    out.flags.writeable = False
+    return out
+
+
+def _light_lut(brightness: float, warm_cast: float) -> Frame | None:
+    """The LUT of the scene's light: one channel, or per BGR channel with a warm cast."""
+    if brightness == 1.0 and warm_cast == 0.0:
+        return None
+    levels = np.arange(256, dtype=np.float64)
+    if warm_cast == 0.0:
+        lut = np.clip(levels * brightness + 0.5, 0, 255)
+        return lut.astype(np.uint8).reshape(1, 256)
+    gains = [brightness * (1.0 + warm_cast * (g - 1.0)) for g in _WARM_GAINS]
+    lut3 = np.stack([np.clip(levels * g + 0.5, 0, 255) for g in gains], axis=1)
+    return lut3.astype(np.uint8).reshape(1, 256, 3)
+
+
 class Renderer:
     """Renders BGR frames of the scene for one camera profile and option set.
 
@@ -222,20 +292,22 @@ class Renderer:
     sensor noise is a window of a noise tile (also from ``seed``) at an offset drawn
     from the ``rng`` passed to `render`, so the same inputs and the same generator
     state give identical bytes. `render` draws from ``rng`` only when
-    ``options.noise_std > 0``.
+    ``options.noise_std > 0``. Both the texture and the noise tile are cached per
+    process, so a second `Renderer` of the same ground, seed and noise level is
+    cheap to make (a LUT).
 
     Inputs are clamped as the aircraft would: the camera is at least
     `MIN_CAMERA_HEIGHT_M` above the ground and the gimbal pitch is in [-90, 0].
 
     Args:
         profile: Camera profile (image size and fields of view).
-        options: Brightness, noise, blur and ground type. ``jpeg_quality`` is not
-            used here (see `hil.sim.codec`).
+        options: Brightness, warm cast, noise, blur, ground type and scene objects.
+            ``jpeg_quality`` is not used here (see `hil.sim.codec`).
         seed: Seed of the ground texture and the noise tile.
 
     Raises:
-        RenderError: An option is out of range, the ground type is unknown or the
-            seed is not a non-negative integer.
+        RenderError: An option is out of range, the ground type is unknown, an
+            object is not drawable or the seed is not a non-negative integer.
     """
 
     def __init__(self, profile: CameraProfile, options: RenderOptions, seed: int) -> None:
@@ -247,19 +319,13 @@ class Renderer:
         self.seed = int(seed)
         self._texture: GroundTexture = ground_texture(options.ground, self.seed)
         w, h = profile.width, profile.height
-        self._lut: Frame | None = None
-        if options.brightness != 1.0:
-            lut = np.clip(np.arange(256, dtype=np.float64) * options.brightness + 0.5, 0, 255)
-            self._lut = lut.astype(np.uint8).reshape(1, 256)
+        self._lut = _light_lut(options.brightness, options.warm_cast)
         self._noise_pos: Frame | None = None
         self._noise_neg: Frame | None = None
         if options.noise_std > 0:
-            nrng = np.random.default_rng([self.seed, 0x6E6F697365])  # "noise"
-            size = (h + _NOISE_MARGIN, w + _NOISE_MARGIN, 3)
-            tile = np.rint(nrng.standard_normal(size, dtype=np.float32) * options.noise_std)
-            # Split into saturating add and subtract parts: cheap uint8 ops per frame.
-            self._noise_pos = np.clip(tile, 0, 255).astype(np.uint8)
-            self._noise_neg = np.clip(-tile, 0, 255).astype(np.uint8)
+            self._noise_pos, self._noise_neg = _noise_tiles(
+                self.seed, float(options.noise_std), h, w
+            )
         # Per-row normalised ray coordinates, for the horizon and the sky gradient.
         self._xn_max = max(profile.cx, profile.width - profile.cx) / profile.fx
         self._row_yn = (np.arange(h, dtype=np.float64) + 0.5 - profile.cy) / profile.fy
@@ -271,6 +337,7 @@ class Renderer:
         gimbal_pitch_deg: float,
         platform: PlatformPose,
         rng: np.random.Generator,
+        objects: Sequence[SceneObject] | None = None,
     ) -> Frame:
         """Render one frame.
 
@@ -280,15 +347,21 @@ class Renderer:
             gimbal_pitch_deg: Gimbal pitch, 0 level, -90 straight down.
             platform: Platform pose.
             rng: Source of the per-frame noise offset.
+            objects: The scene objects of this frame, instead of
+                ``options.objects`` (None: those); ``()`` draws none.
 
         Returns:
             A new (height, width, 3) BGR uint8 frame.
 
         Raises:
-            RenderError: A coordinate or angle is not finite, or a coordinate is
-                beyond `MAX_COORD_M`.
+            RenderError: A coordinate or angle is not finite, a coordinate is
+                beyond `MAX_COORD_M`, or an object is not drawable.
         """
         _check_pose(camera_position, yaw_deg, gimbal_pitch_deg, platform)
+        if objects is None:
+            objects = self.options.objects
+        elif objects:
+            _check_objects(objects)
         prof = self.profile
         w, h = prof.width, prof.height
         position, pitch = _view_inputs(camera_position, gimbal_pitch_deg)
@@ -300,7 +373,18 @@ class Renderer:
             self._paint_sky(frame, yaw_deg, pitch, j0)
         if j0 < h:
             self._paint_ground(frame, position, yaw_deg, pitch, level, j0)
+        shadows: list[Tint] = []
+        for obj in objects:
+            for part in object_parts(obj):
+                if isinstance(obj, Shadow) and isinstance(part, Tint):
+                    shadows.append(part)  # after the platform: it darkens that too
+                elif isinstance(part, Tint):
+                    self._tint(frame, position, yaw_deg, pitch, part)
+                else:
+                    self._paint_objects(frame, position, yaw_deg, pitch, part)
         self._paint_platform(frame, position, yaw_deg, pitch, platform)
+        for shadow in shadows:
+            self._tint(frame, position, yaw_deg, pitch, shadow)
 
         if self._lut is not None:
             cv2.LUT(frame, self._lut, dst=frame)
@@ -416,38 +500,81 @@ class Renderer:
         pitch: float,
         platform: PlatformPose,
     ) -> None:
-        """Draw the plate, the red target and the H, clipped to the near plane.
+        """Draw the plate, the red target and the H, clipped to the near plane."""
+        world = _to_world(platform, _LOCAL_VERTICES)
+        self._paint_group(frame, position, yaw_deg, pitch, world, _PLATFORM_GROUP)
 
-        A small platform (a distant one) is drawn supersampled, so that every pixel
+    def _paint_objects(
+        self,
+        frame: Frame,
+        position: tuple[float, float, float],
+        yaw_deg: float,
+        pitch: float,
+        paint: Paint,
+    ) -> None:
+        """Draw a distractor's polygons (the first covers the rest), as the platform."""
+        rows: list[tuple[slice, tuple[float, float, float]]] = []
+        start = 0
+        for poly, colour in zip(paint.polygons, paint.colours, strict=True):
+            rows.append((slice(start, start + len(poly)), colour))
+            start += len(poly)
+        flat = np.array([p for poly in paint.polygons for p in poly], dtype=np.float64)
+        world = np.column_stack([flat, np.zeros(len(flat))])
+        self._paint_group(frame, position, yaw_deg, pitch, world, rows)
+
+    def _visible_polygon(
+        self,
+        frame: Frame,
+        position: tuple[float, float, float],
+        yaw_deg: float,
+        pitch: float,
+        world: FloatArray,
+        uv: FloatArray | None = None,
+        depth: FloatArray | None = None,
+    ) -> FloatArray:
+        """A world polygon in pixels: near-plane clipped, cut to a margin round the frame."""
+        w, h = float(frame.shape[1]), float(frame.shape[0])
+        if uv is None or depth is None:
+            uv, depth = project_points(self.profile, position, yaw_deg, pitch, world)
+        if np.any(depth < NEAR_PLANE_M):
+            uv = _project_polygon(self.profile, position, yaw_deg, pitch, world)
+        if len(uv) >= 3 and (
+            np.any(uv < (-w, -h)) or np.any(uv > (2.0 * w, 2.0 * h))
+        ):  # keep fixed-point coordinates small; the margin hides the clip edges
+            uv = _clip_rect(uv, -w, -h, 2.0 * w, 2.0 * h)
+        return uv
+
+    def _paint_group(
+        self,
+        frame: Frame,
+        position: tuple[float, float, float],
+        yaw_deg: float,
+        pitch: float,
+        world: FloatArray,
+        group: Sequence[tuple[slice, tuple[float, float, float]]],
+    ) -> None:
+        """Draw convex polygons (``world`` rows, each with its colour), the first covering all.
+
+        A small group (a distant one) is drawn supersampled, so that every pixel
         gets its exact coverage: anti-aliased polygon fills are off by a fraction of
         a pixel per edge, which matters when the target is 5 pixels tall. A large
         one is drawn with anti-aliased fills, inset by their measured overspill.
         """
-        w, h = float(frame.shape[1]), float(frame.shape[0])
         # One projection of every vertex; polygons crossing the near plane are redone.
-        world = _to_world(platform, _LOCAL_VERTICES)
         uv_all, depth = project_points(self.profile, position, yaw_deg, pitch, world)
         polys: list[tuple[FloatArray, tuple[float, float, float]]] = []
-        for k, (_, colour) in enumerate(_LOCAL_POLYS):
-            rows = slice(4 * k, 4 * k + 4)
-            uv = uv_all[rows]
-            if np.any(depth[rows] < NEAR_PLANE_M):
-                uv = _project_polygon(self.profile, position, yaw_deg, pitch, world[rows])
-            if len(uv) >= 3 and (
-                np.any(uv < (-w, -h)) or np.any(uv > (2.0 * w, 2.0 * h))
-            ):  # keep fixed-point coordinates small; the margin hides the clip edges
-                uv = _clip_rect(uv, -w, -h, 2.0 * w, 2.0 * h)
+        for rows, colour in group:
+            uv = self._visible_polygon(
+                frame, position, yaw_deg, pitch, world[rows], uv_all[rows], depth[rows]
+            )
             if len(uv) >= 3:
                 polys.append((uv, colour))
         if not polys:
             return
-        allpts = np.vstack([uv for uv, _ in polys])
-        x0 = max(0, math.floor(float(allpts[:, 0].min())))
-        y0 = max(0, math.floor(float(allpts[:, 1].min())))
-        x1 = min(frame.shape[1], math.ceil(float(allpts[:, 0].max())))
-        y1 = min(frame.shape[0], math.ceil(float(allpts[:, 1].max())))
-        if x1 <= x0 or y1 <= y0:
+        box = _pixel_box(frame, np.vstack([uv for uv, _ in polys]))
+        if box is None:
             return
+        x0, y0, x1, y1 = box
         if max(x1 - x0, y1 - y0) <= _SUPERSAMPLE_MAX_PX:
             self._paint_supersampled(frame, polys, x0, y0, x1, y1)
             return
@@ -455,6 +582,51 @@ class Renderer:
             inset = _inset_convex(uv, _AA_GROWTH_PX)
             pts = np.rint((inset - 0.5) * (1 << _SHIFT)).astype(np.int32)
             cv2.fillConvexPoly(frame, pts, colour, lineType=cv2.LINE_AA, shift=_SHIFT)
+
+    def _tint(
+        self,
+        frame: Frame,
+        position: tuple[float, float, float],
+        yaw_deg: float,
+        pitch: float,
+        tint: Tint,
+    ) -> None:
+        """Multiply what lies under a convex ground polygon by its gains, by coverage."""
+        flat = np.array(tint.polygon, dtype=np.float64)
+        world = np.column_stack([flat, np.zeros(len(flat))])
+        uv = self._visible_polygon(frame, position, yaw_deg, pitch, world)
+        if len(uv) < 3:
+            return
+        box = _pixel_box(frame, uv)
+        if box is None:
+            return
+        x0, y0, x1, y1 = box
+        bw, bh = x1 - x0, y1 - y0
+        local = uv - np.array([x0, y0])
+        if max(bw, bh) <= _SUPERSAMPLE_MAX_PX:
+            n = _SUPERSAMPLE
+            fine = np.zeros((bh * n, bw * n), dtype=np.uint8)
+            pts = np.rint((local * n - 0.5) * (1 << _SHIFT)).astype(np.int32)
+            cv2.fillConvexPoly(fine, pts, 255, lineType=cv2.LINE_8, shift=_SHIFT)
+            cover = cv2.resize(fine, (bw, bh), interpolation=cv2.INTER_AREA)
+        else:
+            cover = np.zeros((bh, bw), dtype=np.uint8)
+            inset = _inset_convex(local, _AA_GROWTH_PX)
+            pts = np.rint((inset - 0.5) * (1 << _SHIFT)).astype(np.int32)
+            cv2.fillConvexPoly(cover, pts, 255, lineType=cv2.LINE_AA, shift=_SHIFT)
+        roi = frame[y0:y1, x0:x1]
+        # Where the cover is whole, a LUT of the gains (the bulk of a large shadow,
+        # cheap); only the partly covered edge pixels are blended one by one.
+        tinted = cv2.LUT(roi, _gain_lut(tint.gains))
+        cv2.copyTo(tinted, cv2.inRange(cover, 255, 255), roi)
+        edge = cv2.findNonZero(cv2.inRange(cover, 1, 254))
+        if edge is not None:
+            xy = np.asarray(edge, dtype=np.intp).reshape(-1, 2)
+            xs, ys = xy[:, 0], xy[:, 1]
+            alpha = cover[ys, xs].astype(np.float32)[:, None] * np.float32(1.0 / 255.0)
+            before = roi[ys, xs].astype(np.float32)
+            after = tinted[ys, xs].astype(np.float32)
+            roi[ys, xs] = np.rint(before + alpha * (after - before)).astype(np.uint8)
 
     @staticmethod
     def _paint_supersampled(
@@ -484,6 +656,54 @@ class Renderer:
         cv2.add(cv2.multiply(roi, keep3, scale=1.0 / 255.0), colour_px, dst=roi)
 
 
+def _pixel_box(frame: Frame, points: FloatArray) -> tuple[int, int, int, int] | None:
+    """The whole-pixel box of points, cut to the frame; None when empty."""
+    x0 = max(0, math.floor(float(points[:, 0].min())))
+    y0 = max(0, math.floor(float(points[:, 1].min())))
+    x1 = min(frame.shape[1], math.ceil(float(points[:, 0].max())))
+    y1 = min(frame.shape[0], math.ceil(float(points[:, 1].max())))
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return x0, y0, x1, y1
+
+
+def _check_objects(objects: Sequence[SceneObject]) -> None:
+    """Reject scene objects the renderer cannot draw.
+
+    Raises:
+        RenderError: Naming the object (``objects[i]``) and what is wrong.
+    """
+    if len(objects) > MAX_OBJECTS:
+        raise RenderError("objects", f"{len(objects)} objects", f"at most {MAX_OBJECTS}")
+    for i, obj in enumerate(objects):
+        name = f"objects[{i}]"
+        if isinstance(obj, Distractor):
+            if obj.kind not in DISTRACTOR_KINDS:
+                raise RenderError(f"{name}.kind", obj.kind, f"one of {list(DISTRACTOR_KINDS)}")
+            if not all(_finite_within(c, MAX_COORD_M) for c in (obj.x, obj.y)):
+                raise RenderError(name, obj, f"finite coordinates within {MAX_COORD_M:g} m")
+            if not _finite_within(obj.heading_deg, math.inf):
+                raise RenderError(f"{name}.heading_deg", obj.heading_deg, "a finite angle")
+            for field, size in (("length_m", obj.length_m), ("width_m", obj.width_m)):
+                if not _finite_within(size, 1000.0) or float(size) < 0.0:
+                    raise RenderError(f"{name}.{field}", size, "metres in [0, 1000] (0: default)")
+        elif isinstance(obj, Shadow):
+            poly = obj.polygon
+            ok = 3 <= len(poly) <= MAX_POLYGON_VERTICES and all(
+                len(p) == 2 and all(_finite_within(c, MAX_COORD_M) for c in p) for p in poly
+            )
+            if not ok or not is_convex(poly):
+                raise RenderError(
+                    f"{name}.polygon",
+                    poly,
+                    f"a convex polygon of 3 to {MAX_POLYGON_VERTICES} finite (x, y) points",
+                )
+            if not _finite_within(obj.factor, 1.0) or not 0.0 < float(obj.factor) <= 1.0:
+                raise RenderError(f"{name}.factor", obj.factor, "a share of the light in (0, 1]")
+        else:
+            raise RenderError(name, obj, "a Distractor or a Shadow")
+
+
 def _check_options(options: RenderOptions) -> None:
     """Reject options the renderer cannot honour."""
     if options.ground not in GROUNDS:
@@ -494,3 +714,6 @@ def _check_options(options: RenderOptions) -> None:
         raise RenderError("noise_std", options.noise_std, "8-bit levels in [0, 64]")
     if not 0.0 <= options.blur_sigma <= 20.0:
         raise RenderError("blur_sigma", options.blur_sigma, "pixels in [0, 20]")
+    if not 0.0 <= options.warm_cast <= 1.0:
+        raise RenderError("warm_cast", options.warm_cast, "a share in [0, 1]")
+    _check_objects(options.objects)

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from hil.sim.scene_objects import SceneObject
+
 __all__ = ["RenderOptions"]
 
 
 @dataclass(frozen=True, slots=True)
 class RenderOptions:
-    """How the virtual camera degrades its image.
+    """How the virtual camera degrades its image, and what lies on the ground.
 
     Attributes:
         brightness: Multiplier on the scene's light, 0.5 (dusk) to 1.5 (glare).
@@ -22,7 +24,11 @@ class RenderOptions:
             about 5.5 ms a frame here, more than rendering and detection together,
             so the default keeps the closed loop fast; set a quality to model the
             compressed live view.
-        ground: Ground texture: ``grass``, ``asphalt`` or ``sand``.
+        ground: Ground texture: ``grass``, ``asphalt``, ``sand`` or ``red-clay``.
+        warm_cast: The warm colour cast of a low sun, 0 (none) to 1 (sunset: blue
+            light x 0.7, green x 0.88), on top of ``brightness``.
+        objects: Distractors and shadows on the ground
+            (`hil.sim.scene_objects`), in world coordinates; drawn in order.
     """
 
     brightness: float = 1.0
@@ -30,3 +36,5 @@ class RenderOptions:
     blur_sigma: float = 0.0
     jpeg_quality: int = 0
     ground: str = "grass"
+    warm_cast: float = 0.0
+    objects: tuple[SceneObject, ...] = ()

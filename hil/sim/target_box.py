@@ -16,6 +16,7 @@ on arrays this small; the training loop calls it once per world and decision.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from hil.core.camera import CameraProfile
@@ -27,6 +28,7 @@ __all__ = [
     "PlatformPose",
     "clip_near",
     "clip_to_rect",
+    "ground_polygon_bbox",
     "render_target_bbox",
 ]
 
@@ -137,18 +139,46 @@ def render_target_bbox(
         ``(xmin, ymin, xmax, ymax)`` in pixels, or None when no part of the target
         is in the image.
     """
+    h = math.radians(platform.heading_deg)
+    c, s = math.cos(h), math.sin(h)
+    corners = [(platform.x + c * a - s * b, platform.y + s * a + c * b) for a, b in _CORNERS]
+    return ground_polygon_bbox(profile, camera_position, yaw_deg, gimbal_pitch_deg, corners)
+
+
+def ground_polygon_bbox(
+    profile: CameraProfile,
+    camera_position: tuple[float, float, float],
+    yaw_deg: float,
+    gimbal_pitch_deg: float,
+    polygon: Sequence[Point],
+) -> Box | None:
+    """The image bounding box of a convex polygon on the ground, clipped to the image.
+
+    The geometry of `render_target_bbox` (which calls it with the target's corners)
+    for any convex polygon on z = 0: the scene objects' boxes
+    (`hil.sim.scene_objects.object_boxes`) use it too.
+
+    Args:
+        profile: Camera profile.
+        camera_position: Camera centre in world metres.
+        yaw_deg: Camera yaw, degrees CCW from world +x.
+        gimbal_pitch_deg: Gimbal pitch, 0 level, -90 straight down.
+        polygon: Its vertices in order, world (east, north) metres.
+
+    Returns:
+        ``(xmin, ymin, xmax, ymax)`` in pixels, or None when no part of it is in
+        the image.
+    """
     x, y, z = (float(c) for c in camera_position)
     z = max(z, MIN_CAMERA_HEIGHT_M)
     pitch = min(0.0, max(-90.0, float(gimbal_pitch_deg)))
-    h = math.radians(platform.heading_deg)
-    c, s = math.cos(h), math.sin(h)
     psi, p = math.radians(yaw_deg), math.radians(pitch)
     cpsi, spsi, cp, sp = math.cos(psi), math.sin(psi), math.cos(p), math.sin(p)
     # Camera frame (hil.core.camera.camera_rotation): x right, y down, z optical axis.
     cam: list[Point3] = []
-    for a, b in _CORNERS:
-        rx = platform.x + c * a - s * b - x
-        ry = platform.y + s * a + c * b - y
+    for wx, wy in polygon:
+        rx = wx - x
+        ry = wy - y
         ground = rx * cpsi + ry * spsi
         cam.append((rx * spsi - ry * cpsi, sp * ground + cp * z, cp * ground - sp * z))
     if any(depth < NEAR_PLANE_M for _, _, depth in cam):

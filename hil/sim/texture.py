@@ -8,9 +8,11 @@ altitudes do not alias. Every level is stored repeated up to `TILE_TEXELS` texel
 side: `cv2.warpPerspective` is about twice as fast when most samples fall inside the
 source image than when it has to wrap them (0.85 ms against 2.0 ms at 1280x720).
 
-Every colour is built in HSV and kept far from red (hue well away from 0/180 or a
-saturation too low to count), so the ground never looks like the helipad target to
-a colour detector, whatever the lighting.
+Every colour of ``grass``, ``asphalt`` and ``sand`` is built in HSV and kept far
+from red (hue well away from 0/180 or a saturation too low to count), so those
+grounds never look like the helipad target to a colour detector, whatever the
+lighting. ``red-clay`` is the exception on purpose: a terracotta ground (hue 5-11,
+saturation about 150) where colour alone cannot find the target.
 """
 
 from __future__ import annotations
@@ -38,8 +40,9 @@ BASE_TEXEL_M = 0.005
 TILE_TEXELS = 2048
 #: Number of mip levels (the coarsest has 16 cm texels: a 30 m oblique view needs ~10 cm).
 MIP_LEVELS = 6
-#: The ground types a scenario may name.
-GROUNDS = ("asphalt", "grass", "sand")
+#: The ground types a scenario may name. New ones go at the end: the index seeds
+#: each texture's generator, so the others stay byte-identical.
+GROUNDS = ("asphalt", "grass", "sand", "red-clay")
 
 F32 = NDArray[np.float32]
 U8 = NDArray[np.uint8]
@@ -190,7 +193,26 @@ def _sand(rng: np.random.Generator, n: int) -> U8:
     return _hsv_to_bgr(h, s, v)
 
 
-_BUILDERS = {"asphalt": _asphalt, "grass": _grass, "sand": _sand}
+def _red_clay(rng: np.random.Generator, n: int) -> U8:
+    patches = _fbm(rng, n, 4, 5, 0.5)
+    grain = _fbm(rng, n, 256, 2, 0.5)
+    # Terracotta: hue 5-11 (10-22 deg), saturation ~150, darker than the target's red
+    # (value ~135 against 200) but well inside any red band.
+    h = 8.0 + 1.5 * np.clip(patches, -2.0, 2.0)
+    s = 150.0 + 18.0 * patches + 10.0 * grain
+    v = 135.0 + 14.0 * patches + 12.0 * grain
+    # Ruts that dried paler, and pale stones.
+    ruts = np.clip(np.abs(_fbm(rng, n, 8, 3, 0.5)) < 0.06, 0, 1).astype(np.float32)
+    ruts = _wrap_blur(ruts, 1.5)
+    s = s - 40.0 * ruts
+    v = v + 20.0 * ruts
+    stones = _speckle(rng, n, 0.0003, 1.2)
+    s = s * (1.0 - stones) + 40.0 * stones
+    v = v * (1.0 - stones) + 170.0 * stones
+    return _hsv_to_bgr(h, s, v)
+
+
+_BUILDERS = {"asphalt": _asphalt, "grass": _grass, "sand": _sand, "red-clay": _red_clay}
 
 
 def _pyramid(tile: U8) -> tuple[U8, ...]:
@@ -209,11 +231,11 @@ def _pyramid(tile: U8) -> tuple[U8, ...]:
     return tuple(levels)
 
 
-@functools.lru_cache(maxsize=3)
+@functools.lru_cache(maxsize=4)
 def ground_texture(ground: str, seed: int) -> GroundTexture:
     """Build (or fetch the cached) texture of a ground type for a seed.
 
-    The result depends only on ``(ground, seed)``; the last three (one seed's
+    The result depends only on ``(ground, seed)``; the last four (one seed's
     grounds) are cached, about 75 MB each, because building one takes about 0.2 s
     and its arrays are read-only.
 

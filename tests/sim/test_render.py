@@ -262,7 +262,7 @@ def test_blur_removes_fine_detail(clean):
     assert blurred.mean() == pytest.approx(sharp.mean(), abs=1.0)
 
 
-@pytest.mark.parametrize("ground", GROUNDS)
+@pytest.mark.parametrize("ground", [g for g in GROUNDS if g != "red-clay"])
 def test_ground_is_never_red(ground):
     renderer = Renderer(P, RenderOptions(ground=ground, noise_std=8.0, brightness=1.5), seed=1)
     rng = np.random.default_rng(0)
