@@ -18,6 +18,7 @@ from typing import Any
 
 from hil.sim import scenario as scenario_module
 from hil.sim.scenario import SCENARIO_BOUNDS, Scenario, builtin_scenario_path
+from hil.sim.scene_objects import Distractor, Shadow
 
 __all__ = [
     "CLIP_TIMEOUT_S",
@@ -190,8 +191,42 @@ def _edge(doc: dict[str, Any], choose: Choose) -> None:
         _set(doc, "platform", "motion", "waypoints")
     elif key == "mean_mps east, north":
         _set(doc, "wind", "mean_mps", [value, choose((value, 0.0))])
+    elif section.startswith("render.") or key in ("distractor count", "shadow count"):
+        _edge_object(doc, section, key, value, choose)
     else:
         _set(doc, section, key, value)
+
+
+#: A valid shadow triangle, and a distractor.
+_TRIANGLE = [[1.0, 1.0], [3.0, 1.0], [3.0, 4.0]]
+_TARP = {"kind": "tarp", "at_m": [4.0, 2.0]}
+
+
+def _edge_object(doc: dict[str, Any], section: str, key: str, value: Any, choose: Choose) -> None:
+    """`_edge` of a scene object's bound: one ``[[render.*]]`` table at the edge."""
+    if key == "distractor count":
+        _set(doc, "render", "distractor", [dict(_TARP)] * value)
+    elif key == "shadow count":
+        _set(doc, "render", "shadow", [{"polygon_m": _TRIANGLE}] * value)
+    elif section == "render.distractor":
+        table: dict[str, Any] = dict(_TARP, kind=choose(("car", "tarp", "patch")))
+        name = key.split()[0]
+        table[name] = [value, choose((value, 1.0))] if " " in key else value  # a pair
+        _set(doc, "render", "distractor", [table])
+    elif key == "polygon_m east, north":
+        other = choose((value, 0.0))
+        _set(doc, "render", "shadow", [{"polygon_m": [[value, other], [1.0, 1.0], [1.0, -1.0]]}])
+    elif key == "polygon_m count":
+        ring = [
+            [
+                round(math.cos(2 * math.pi * k / value), 9),
+                round(math.sin(2 * math.pi * k / value), 9),
+            ]
+            for k in range(value)
+        ]
+        _set(doc, "render", "shadow", [{"polygon_m": ring}])
+    else:
+        _set(doc, "render", "shadow", [{"polygon_m": _TRIANGLE, key: value}])
 
 
 def _one(doc: dict[str, Any], choose: Choose) -> str | None:
@@ -288,7 +323,21 @@ def out_of_bounds(scenario: Scenario) -> list[str]:
         "run": scenario,
     }
     values: dict[str, list[Any]] = {}
+    distractors = [o for o in scenario.render.objects if isinstance(o, Distractor)]
+    shadows = [o for o in scenario.render.objects if isinstance(o, Shadow)]
+    values["[render] distractor count"] = [len(distractors)]
+    values["[render.distractor] at_m east, north"] = [c for d in distractors for c in (d.x, d.y)]
+    values["[render.distractor] heading_deg"] = [d.heading_deg for d in distractors]
+    values["[render.distractor] size_m length, width"] = [c for d in distractors for c in d.size_m]
+    values["[render] shadow count"] = [len(shadows)]
+    values["[render.shadow] polygon_m east, north"] = [
+        c for sh in shadows for point in sh.polygon for c in point
+    ]
+    values["[render.shadow] polygon_m count"] = [len(sh.polygon) for sh in shadows]
+    values["[render.shadow] factor"] = [sh.factor for sh in shadows]
     for key in SCENARIO_BOUNDS:
+        if key in values:
+            continue
         section, name = key[1:].split("] ")
         obj = objects[section]
         if name == "start_m x, y":

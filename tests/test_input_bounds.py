@@ -160,7 +160,11 @@ def test_every_builtin_is_within_the_bounds() -> None:
         assert out_of_bounds(load_scenario(name)) == [], name
 
 
-SCALARS = [k for k in SCENARIO_BOUNDS if len(k.split("] ")[1].split()) == 1]
+#: One-word keys of a plain section (a ``[render.distractor]`` key is in a table of an
+#: array: test_scene_object_bounds_name_the_table_key_range_and_value).
+SCALARS = [
+    k for k in SCENARIO_BOUNDS if len(k.split("] ")[1].split()) == 1 and "." not in k.split("]")[0]
+]
 
 
 def _scenario_with(key: str, value: object) -> str:
@@ -200,6 +204,59 @@ def test_each_bound_takes_its_ends_and_refuses_past_them_naming_key_range_and_va
         )
         assert bound.interval in str(info.value)
         assert not bound.unit or str(info.value).split(", found")[0].endswith(bound.unit)
+
+
+#: A scene object table whose one key is set, for each bound of a ``[[render.*]]`` key.
+_OBJECT_TABLES: dict[str, Callable[[Any], str]] = {
+    "[render.distractor] at_m east, north": lambda v: f'kind = "tarp"\nat_m = [{v!r}, 0.0]',
+    "[render.distractor] heading_deg": lambda v: (
+        f'kind = "car"\nat_m = [1, 1]\nheading_deg = {v!r}'
+    ),
+    "[render.distractor] size_m length, width": (
+        lambda v: f'kind = "patch"\nat_m = [1, 1]\nsize_m = [1.0, {v!r}]'
+    ),
+    "[render.shadow] polygon_m east, north": lambda v: f"polygon_m = [[{v!r}, 0], [1, 1], [1, -1]]",
+    "[render.shadow] factor": lambda v: f"polygon_m = [[0, 0], [1, 0], [0, 1]]\nfactor = {v!r}",
+}
+
+
+@pytest.mark.parametrize("key", sorted(_OBJECT_TABLES))
+def test_scene_object_bounds_name_the_table_key_range_and_value(key: str) -> None:
+    bound = SCENARIO_BOUNDS[key]
+    section, name = key[1:].split("] ")
+    name = name.split()[0]
+    header = f"[[{section}]]\n"
+    for value in _inside(bound):
+        parse_scenario(header + _OBJECT_TABLES[key](value))
+    for value in _outside(bound):
+        text = "[[render.shadow]]\npolygon_m = [[0, 0], [1, 0], [0, 1]]\n"  # one before it
+        if section == "render.shadow":
+            text += header + _OBJECT_TABLES[key](value)
+            where = f"[{section}[1]] {name}"
+        else:
+            text = header + _OBJECT_TABLES[key](value)
+            where = f"[{section}[0]] {name}"
+        with pytest.raises(ScenarioError) as info:
+            parse_scenario(text, "b.toml")
+        message = str(info.value)
+        assert message.startswith(f"scenario b.toml: {where}: expected "), message
+        assert bound.interval in message
+    for count_key, table in (
+        ("[render] distractor count", '[[render.distractor]]\nkind = "car"\nat_m = [1, 1]\n'),
+        ("[render] shadow count", "[[render.shadow]]\npolygon_m = [[0, 0], [1, 0], [0, 1]]\n"),
+    ):
+        most = int(SCENARIO_BOUNDS[count_key].hi)
+        assert len(parse_scenario(table * most).render.objects) == most
+        with pytest.raises(
+            ScenarioError, match=rf"\[render\] \w+: expected an array of at most {most}"
+        ):
+            parse_scenario(table * (most + 1))
+    corners = SCENARIO_BOUNDS["[render.shadow] polygon_m count"]
+    ring = ", ".join(
+        f"[{math.cos(k / 10):.6f}, {math.sin(k / 10):.6f}]" for k in range(int(corners.hi) + 1)
+    )
+    with pytest.raises(ScenarioError, match=r"polygon_m: expected a convex polygon of 3 to 64"):
+        parse_scenario(f"[[render.shadow]]\npolygon_m = [{ring}]")
 
 
 def test_the_vectors_check_each_component() -> None:

@@ -36,7 +36,18 @@ A complete file::
     noise_std = 0.0                    # [0, 50] 8-bit levels
     blur_sigma = 0.0                   # [0, 10] pixels
     jpeg_quality = 85                  # integer [0, 100]; 0 = lossless PNG
-    ground = "grass"                   # grass | asphalt | sand
+    ground = "grass"                   # grass | asphalt | sand | red-clay
+    warm_cast = 0.0                    # [0, 1]: a low sun's colour, 1 = sunset
+
+    [[render.distractor]]              # a red thing that is not the target (any number)
+    kind = "tarp"                      # car | tarp | patch (hil.sim.scene_objects)
+    at_m = [4.0, 2.5]                  # centre, relative to the platform's start (east, north)
+    heading_deg = 30.0                 # its length's direction, CCW from east
+    size_m = [3.0, 2.0]                # length, width (default: the kind's)
+
+    [[render.shadow]]                  # darkens what is under it, platform included
+    polygon_m = [[1, 0], [3, 0], [3, 5], [1, 5]]   # convex, relative to the platform's start
+    factor = 0.5                       # the share of the light left
 
     [run]
     seed = 0                           # integer
@@ -48,7 +59,12 @@ seed; the table is in README.md, "Scenarios"). Any problem (TOML syntax or limit
 unknown section or key, wrong type, value out of range, missing file, unknown
 built-in name) raises one `ScenarioError` whose one-line message names the file, the
 key, the range and the value, e.g. ``scenario x.toml: [platform] speed_mps: expected
-a number in [0, 15] m/s, found 'fast'``.
+a number in [0, 15] m/s, found 'fast'``; a key of the n-th (from 0) table of an
+array names it: ``[render.distractor[1]] heading_deg``.
+
+The platform starts at the world origin, so the scene objects' coordinates
+(relative to the platform's start) are world coordinates: a moving platform drives
+away from them.
 
 Built-in scenarios live in ``hil/sim/scenarios/*.toml`` and are loaded by name.
 """
@@ -67,6 +83,15 @@ from hil.core.command import ALTITUDE_LIMIT_M, HORIZONTAL_LIMIT_MPS
 from hil.sim.errors import ScenarioError
 from hil.sim.platform import MOTIONS, PlatformMotion, PlatformParams
 from hil.sim.render_options import RenderOptions
+from hil.sim.scene_objects import (
+    DISTRACTOR_KINDS,
+    DISTRACTOR_SIZES_M,
+    MAX_POLYGON_VERTICES,
+    Distractor,
+    SceneObject,
+    Shadow,
+    is_convex,
+)
 from hil.sim.wind import WindParams
 from hil.tomlfile import parse_toml, read_toml_bytes
 from hil.tomltable import (
@@ -92,7 +117,7 @@ __all__ = [
 ]
 
 #: Ground textures the renderer knows.
-GROUNDS = ("grass", "asphalt", "sand")
+GROUNDS = ("grass", "asphalt", "sand", "red-clay")
 
 
 @dataclass(frozen=True, slots=True)
@@ -180,6 +205,8 @@ _REACH_M = 2000.0
 #: The longest time of a scenario, s.
 _HOUR_S = 3600.0
 _DJI_SPEED = f"DJI horizontal limit {HORIZONTAL_LIMIT_MPS:g} m/s"
+#: The most distractors (and, apart, shadows) a scenario may place.
+_MAX_OBJECTS = 64
 
 #: The range of every number of a scenario file, by the key its messages name (a
 #: vector's components as ``key x, y``). README.md ("Scenarios") shows this table.
@@ -207,6 +234,17 @@ SCENARIO_BOUNDS: dict[str, Bound] = {
     "[render] noise_std": Bound(0.0, 50.0, "8-bit levels", ""),
     "[render] blur_sigma": Bound(0.0, 10.0, "px", ""),
     "[render] jpeg_quality": Bound(0, 100, "", "0: raw frames", integer=True),
+    "[render] warm_cast": Bound(0.0, 1.0, "", "0: none .. 1: sunset"),
+    "[render] distractor count": Bound(0, _MAX_OBJECTS, "tables", "", integer=True),
+    "[render.distractor] at_m east, north": Bound(-_REACH_M, _REACH_M, "m", "a few km"),
+    "[render.distractor] heading_deg": Bound(-360.0, 360.0, "deg", "one turn either way"),
+    "[render.distractor] size_m length, width": Bound(0.1, 100.0, "m", "a toy .. a field"),
+    "[render] shadow count": Bound(0, _MAX_OBJECTS, "tables", "", integer=True),
+    "[render.shadow] polygon_m east, north": Bound(-_REACH_M, _REACH_M, "m", "a few km"),
+    "[render.shadow] polygon_m count": Bound(
+        3, MAX_POLYGON_VERTICES, "points", "a convex polygon", integer=True
+    ),
+    "[render.shadow] factor": Bound(0.05, 1.0, "", "the share of the light left"),
     "[run] seed": SEED,
     "[run] timeout_s": Bound(0.1, _HOUR_S, "s", "an hour"),
 }
@@ -292,12 +330,74 @@ _WIND_KEYS: dict[str, Checker[Any]] = {
     "gust_tau_s": _bounded("[wind] gust_tau_s"),
 }
 _CAMERA_KEYS: dict[str, Checker[Any]] = {"profile": choice(sorted(PROFILES))}
+
+
+def _tables(name: str) -> Checker[tuple[dict[str, Any], ...]]:
+    """An array of tables ``[[render.<name>]]``, each read later (`_scene_objects`)."""
+    bound = SCENARIO_BOUNDS[f"[render] {name} count"]
+    words = f"an array of at most {int(bound.hi)} tables [[render.{name}]]"
+
+    def check(value: Any) -> tuple[dict[str, Any], ...]:
+        if not isinstance(value, list) or not bound.contains(len(value)):
+            raise BadValueError(words)
+        if not all(isinstance(item, dict) for item in value):
+            raise BadValueError(words)
+        return tuple(value)
+
+    return check
+
+
+_POLYGON = SCENARIO_BOUNDS["[render.shadow] polygon_m count"]
+_POLYGON_XY = SCENARIO_BOUNDS["[render.shadow] polygon_m east, north"]
+_POLYGON_WORDS = (
+    f"a convex polygon of {int(_POLYGON.lo)} to {int(_POLYGON.hi)} [east, north] points "
+    f"(numbers in {_POLYGON_XY.interval} {_POLYGON_XY.unit})"
+)
+_polygon_point = _pair("[render.shadow] polygon_m", "east, north")
+
+
+def _polygon(value: Any) -> tuple[tuple[float, float], ...]:
+    if not isinstance(value, list) or not _POLYGON.contains(len(value)):
+        raise BadValueError(_POLYGON_WORDS)
+    try:
+        points = tuple((p[0], p[1]) for p in (_polygon_point(v) for v in value))
+    except BadValueError:
+        raise BadValueError(_POLYGON_WORDS) from None
+    if not is_convex(points):
+        raise BadValueError(_POLYGON_WORDS)
+    return points
+
+
+_DISTRACTOR_KEYS: dict[str, Checker[Any]] = {
+    "kind": choice(DISTRACTOR_KINDS),
+    "at_m": _pair("[render.distractor] at_m", "east, north"),
+    "heading_deg": _bounded("[render.distractor] heading_deg"),
+    "size_m": _pair("[render.distractor] size_m", "length, width"),
+}
+_SHADOW_KEYS: dict[str, Checker[Any]] = {
+    "polygon_m": _polygon,
+    "factor": _bounded("[render.shadow] factor"),
+}
+#: Keys each table of an array must have, with what the message expects.
+_REQUIRED: dict[str, dict[str, str]] = {
+    "distractor": {
+        "kind": "one of " + ", ".join(repr(k) for k in DISTRACTOR_KINDS),
+        "at_m": (
+            f"a list of 2 numbers [east, north] in {_XY.interval} {_XY.unit}, "
+            "relative to the platform's start"
+        ),
+    },
+    "shadow": {"polygon_m": _POLYGON_WORDS},
+}
 _RENDER_KEYS: dict[str, Checker[Any]] = {
     "brightness": _bounded("[render] brightness"),
     "noise_std": _bounded("[render] noise_std"),
     "blur_sigma": _bounded("[render] blur_sigma"),
     "jpeg_quality": _bounded("[render] jpeg_quality"),
     "ground": choice(GROUNDS),
+    "warm_cast": _bounded("[render] warm_cast"),
+    "distractor": _tables("distractor"),
+    "shadow": _tables("shadow"),
 }
 _RUN_KEYS: dict[str, Checker[Any]] = {
     "seed": _bounded("[run] seed"),
@@ -365,7 +465,11 @@ def parse_scenario(text: str, source: str = "<string>", default_name: str = "sce
         )
     platform = PlatformParams(**plat)
     wind = WindParams(**sections["wind"])
-    render = RenderOptions(**sections["render"])
+    render_keys = dict(sections["render"])
+    objects = _scene_objects(
+        source, render_keys.pop("distractor", ()), render_keys.pop("shadow", ())
+    )
+    render = RenderOptions(**render_keys, objects=objects)
     run = sections["run"]
     return Scenario(
         name=top.get("name", default_name),
@@ -379,6 +483,35 @@ def parse_scenario(text: str, source: str = "<string>", default_name: str = "sce
         seed=run.get("seed", 0),
         timeout_s=run.get("timeout_s", 60.0),
     )
+
+
+def _scene_objects(
+    source: str, distractors: tuple[dict[str, Any], ...], shadows: tuple[dict[str, Any], ...]
+) -> tuple[SceneObject, ...]:
+    """The ``[[render.distractor]]`` and ``[[render.shadow]]`` tables as scene objects."""
+    objects: list[SceneObject] = []
+    for name, tables, keys in (
+        ("distractor", distractors, _DISTRACTOR_KEYS),
+        ("shadow", shadows, _SHADOW_KEYS),
+    ):
+        for i, table in enumerate(tables):
+            section = f"render.{name}[{i}]"
+            values = read_table(source, section, table, keys, ScenarioError)
+            for key, expected in _REQUIRED[name].items():
+                if key not in values:
+                    raise ScenarioError(
+                        source, f"[{section}] {key}", expected, None, found_text=f"no {key}"
+                    )
+            if name == "shadow":
+                objects.append(Shadow(values["polygon_m"], values.get("factor", 0.5)))
+                continue
+            kind = values["kind"]
+            length, width = values.get("size_m", DISTRACTOR_SIZES_M[kind])
+            east, north = values["at_m"]
+            objects.append(
+                Distractor(kind, east, north, values.get("heading_deg", 0.0), length, width)
+            )
+    return tuple(objects)
 
 
 # --- files ---------------------------------------------------------------------------

@@ -80,9 +80,9 @@ _CAR_RED = (40.0, 34.0, 186.0)  # a car's paint: hue 178, a little darker
 _GLASS = (62.0, 52.0, 44.0)  # a windscreen reflecting a dark sky: low value
 _TARP_RED = (34.0, 52.0, 214.0)  # an orange-red: hue 3
 _TARP_FOLD = (28.0, 40.0, 168.0)  # the same red in the fold's shade
-#: A red-tinted patch multiplies the ground: grass (B 60, G 112, R 90) becomes a
-#: red-brown of hue about 10, saturation about 190.
-_PATCH_GAINS = (0.5, 0.55, 1.35)
+#: A red-tinted patch multiplies the ground: grass becomes a red-brown of hue 6-11 and
+#: saturation about 200, sand an orange-red (hue 2), asphalt a dark red (hue 179).
+_PATCH_GAINS = (0.45, 0.42, 1.4)
 
 
 @dataclass(frozen=True, slots=True)

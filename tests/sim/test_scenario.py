@@ -5,9 +5,10 @@ from pathlib import Path
 
 import pytest
 
-from hil.core.camera import PROFILES
+from hil.core.camera import MAVIC_AIR_LIVE, PROFILES
 from hil.errors import HilError
 from hil.sim.errors import ScenarioError, SimError
+from hil.sim.render import Renderer
 from hil.sim.render_options import RenderOptions
 from hil.sim.scenario import (
     Scenario,
@@ -17,6 +18,7 @@ from hil.sim.scenario import (
     load_scenario,
     parse_scenario,
 )
+from hil.sim.scene_objects import Distractor, Shadow
 
 REQUIRED = {"static", "linear", "circle", "random-walk", "waypoints", "windy", "high-altitude"}
 
@@ -131,7 +133,9 @@ def test_every_key_is_read(tmp_path: Path) -> None:
 def test_every_render_option_is_a_scenario_key() -> None:
     lines = ["[render]"]
     for f in dataclasses.fields(RenderOptions):
-        lines.append(f"{f.name} = {f.default!r}".replace("'", '"'))
+        if f.name != "objects":  # the arrays of tables [[render.distractor]], [[render.shadow]]
+            lines.append(f"{f.name} = {f.default!r}".replace("'", '"'))
+    lines += ["distractor = []", "shadow = []"]
     assert parse_scenario("\n".join(lines)).render == RenderOptions()
 
 
@@ -260,3 +264,95 @@ def test_a_directory_or_non_utf8_file_is_a_scenario_error(tmp_path: Path) -> Non
 def test_scenario_errors_are_sim_errors_and_hil_errors() -> None:
     assert issubclass(ScenarioError, SimError)
     assert issubclass(SimError, HilError)
+
+
+# --- scene objects ([[render.distractor]], [[render.shadow]]) ------------------------
+
+SCENE = """
+[render]
+ground = "red-clay"
+warm_cast = 0.4
+
+[[render.distractor]]
+kind = "tarp"
+at_m = [4.0, 2.5]
+heading_deg = 30
+
+[[render.distractor]]
+kind = "car"
+at_m = [-3, 1]
+size_m = [4.2, 1.8]
+
+[[render.shadow]]
+polygon_m = [[1, -1], [3, -1], [3, 6], [1, 6]]
+factor = 0.4
+
+[[render.shadow]]
+polygon_m = [[0, 0], [1, 0], [0, 1]]
+"""
+
+
+def test_scene_objects_are_read_in_world_coordinates_with_the_kinds_defaults() -> None:
+    render = parse_scenario(SCENE).render
+    assert (render.ground, render.warm_cast) == ("red-clay", 0.4)
+    assert render.objects == (
+        Distractor("tarp", 4.0, 2.5, 30.0, 3.0, 2.0),
+        Distractor("car", -3.0, 1.0, 0.0, 4.2, 1.8),
+        Shadow(((1.0, -1.0), (3.0, -1.0), (3.0, 6.0), (1.0, 6.0)), 0.4),
+        Shadow(((0.0, 0.0), (1.0, 0.0), (0.0, 1.0)), 0.5),
+    )
+    # The renderer takes what the loader gives.
+    Renderer(MAVIC_AIR_LIVE, render, seed=0)
+
+
+@pytest.mark.parametrize(
+    ("text", "key", "expected"),
+    [
+        ("[[render.distractor]]\nat_m = [1, 1]", "[render.distractor[0]] kind", "found no kind"),
+        ('[[render.distractor]]\nkind = "car"', "[render.distractor[0]] at_m", "found no at_m"),
+        (
+            '[[render.distractor]]\nkind = "car"\nat_m = [0, 0]\n[[render.distractor]]\n'
+            'kind = "boat"\nat_m = [0, 0]',
+            "[render.distractor[1]] kind",
+            "expected one of 'car', 'tarp', 'patch', found 'boat'",
+        ),
+        (
+            '[[render.distractor]]\nkind = "car"\nat_m = [0, 0]\ncolour = "red"',
+            "[render.distractor[0]] colour",
+            "found unknown key 'colour'",
+        ),
+        ("[[render.shadow]]\nfactor = 0.5", "[render.shadow[0]] polygon_m", "found no polygon_m"),
+        (
+            "[[render.shadow]]\npolygon_m = [[0, 0], [1, 1], [1, 0], [0, 1]]",
+            "[render.shadow[0]] polygon_m",
+            "expected a convex polygon of 3 to 64 [east, north] points",
+        ),
+        ("[render]\ndistractor = 3", "[render] distractor", "an array of at most 64 tables"),
+        ("[render]\nshadow = [1]", "[render] shadow", "[[render.shadow]]"),
+        ('[render.distractor]\nkind = "car"', "[render] distractor", "an array of at most 64"),
+        ('[render]\nground = "snow"', "[render] ground", "'red-clay'"),
+    ],
+)
+def test_a_bad_scene_object_is_one_line_naming_its_table_and_key(text, key, expected) -> None:
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(text, "o.toml")
+    message = str(info.value)
+    assert message.startswith(f"scenario o.toml: {key}: "), message
+    assert expected in message
+    assert "\n" not in message
+
+
+def test_the_colour_fooling_builtins_have_their_promised_character() -> None:
+    distractor = load_scenario("distractor")
+    kinds = sorted(o.kind for o in distractor.render.objects if isinstance(o, Distractor))
+    assert kinds == ["car", "tarp"]
+    # Beside the platform's path (y = 0), not under it: the platform never covers them.
+    for o in distractor.render.objects:
+        assert isinstance(o, Distractor)
+        assert abs(o.y) > 1.0
+    assert load_scenario("red-ground").render.ground == "red-clay"
+    low_sun = load_scenario("low-sun").render
+    assert low_sun.brightness == pytest.approx(0.55)
+    assert low_sun.warm_cast > 0
+    assert any(isinstance(o, Shadow) for o in low_sun.objects)
+    assert load_scenario("jpeg-strong").render.jpeg_quality == 15
