@@ -35,6 +35,9 @@ randomisation) costs nothing extra to set up: give them to `Renderer.render`::
     )
     frame = renderer.render(position, yaw_deg, pitch_deg, platform, rng, objects=objects)
     boxes = object_boxes(profile, position, yaw_deg, pitch_deg, objects)
+
+or draw them at random round the platform: ``objects = random_objects(rng, platform.x,
+platform.y)`` (seeded by the generator alone).
 """
 
 from __future__ import annotations
@@ -42,6 +45,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+
+import numpy as np
 
 from hil.core.camera import CameraProfile
 from hil.sim.target_box import Box, ground_polygon_bbox
@@ -60,6 +65,7 @@ __all__ = [
     "object_boxes",
     "object_outline",
     "object_parts",
+    "random_objects",
 ]
 
 Point = tuple[float, float]
@@ -319,3 +325,62 @@ def long_shadow(
     if length_m == 0.0:
         points = points[: sides + 1] + points[sides + 2 : -1]  # the two halves' shared ends
     return Shadow(tuple(points), factor)
+
+
+def random_objects(
+    rng: np.random.Generator,
+    x: float,
+    y: float,
+    *,
+    reach_m: float = 8.0,
+    max_distractors: int = 3,
+    max_shadows: int = 2,
+    clear_m: float = 0.8,
+) -> tuple[SceneObject, ...]:
+    """Random distractors and shadows round a point, for a training set's frames.
+
+    Draws 0 to ``max_distractors`` distractors of random kind, heading and size (0.6
+    to 1.6 times the kind's) whose centres lie within ``reach_m`` of (x, y) but at
+    least ``clear_m`` plus their half-diagonal away from it (they lie beside the
+    platform, not under it), and 0 to ``max_shadows`` shadows: a tree's long shadow
+    (radius 0.5-2.5 m, length 0-10 m, factor 0.3-0.8) whose foot is within
+    ``reach_m``, so that it often falls across the platform. The same generator state
+    gives the same objects.
+
+    Args:
+        rng: The source of every draw.
+        x: East of the point (the platform's centre), m.
+        y: North, m.
+        reach_m: How far from the point objects are placed, m.
+        max_distractors: The most distractors.
+        max_shadows: The most shadows.
+        clear_m: Free margin round the point that no distractor reaches into, m.
+
+    Returns:
+        The objects, distractors first.
+    """
+    objects: list[SceneObject] = []
+    for _ in range(int(rng.integers(0, max_distractors + 1))):
+        kind = DISTRACTOR_KINDS[int(rng.integers(0, len(DISTRACTOR_KINDS)))]
+        length, width = (float(v) * float(rng.uniform(0.6, 1.6)) for v in DISTRACTOR_SIZES_M[kind])
+        near = clear_m + 0.5 * math.hypot(length, width)
+        r = float(rng.uniform(near, max(near, reach_m)))
+        a = float(rng.uniform(-math.pi, math.pi))
+        heading = float(rng.uniform(-180.0, 180.0))
+        objects.append(
+            Distractor(kind, x + r * math.cos(a), y + r * math.sin(a), heading, length, width)
+        )
+    for _ in range(int(rng.integers(0, max_shadows + 1))):
+        r = float(rng.uniform(0.0, reach_m))
+        a = float(rng.uniform(-math.pi, math.pi))
+        objects.append(
+            long_shadow(
+                x + r * math.cos(a),
+                y + r * math.sin(a),
+                radius_m=float(rng.uniform(0.5, 2.5)),
+                length_m=float(rng.uniform(0.0, 10.0)),
+                toward_deg=float(rng.uniform(-180.0, 180.0)),
+                factor=float(rng.uniform(0.3, 0.8)),
+            )
+        )
+    return tuple(objects)

@@ -22,6 +22,7 @@ from hil.sim.scene_objects import (
     long_shadow,
     object_boxes,
     object_outline,
+    random_objects,
 )
 from hil.sim.target_box import PlatformPose, render_target_bbox
 
@@ -279,3 +280,18 @@ def test_the_distractor_scenario_fools_the_colour_detector_at_the_handover() -> 
     assert tarp[0] <= centre[0] <= tarp[2]
     assert tarp[1] <= centre[1] <= tarp[3]
     assert not (target[0] <= centre[0] <= target[2] and target[1] <= centre[1] <= target[3])
+
+
+def test_random_objects_are_seeded_drawable_and_clear_of_the_platform(small: Renderer) -> None:
+    a = random_objects(np.random.default_rng(5), 3.0, -1.0)
+    assert a == random_objects(np.random.default_rng(5), 3.0, -1.0)
+    kinds = set()
+    for seed in range(40):
+        objects = random_objects(np.random.default_rng(seed), 3.0, -1.0, max_distractors=4)
+        Renderer(SMALL, RenderOptions(objects=objects), seed=1)  # every one drawable
+        for o in objects:
+            if isinstance(o, Distractor):
+                kinds.add(o.kind)
+                nearest = min(math.hypot(px - 3.0, py + 1.0) for px, py in object_outline(o))
+                assert nearest >= 0.8 - 1e-9
+    assert kinds == {"car", "tarp", "patch"}
