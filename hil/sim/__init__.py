@@ -2,7 +2,9 @@
 
 Each model is a pure ``step(state, inputs, params, dt_ns[, rng])`` over frozen
 dataclasses; `World` is the thin mutable wrapper that holds the state and the
-seeded random streams. `Renderer` draws the virtual camera's frames from a pose.
+seeded random streams. `Renderer` draws the virtual camera's frames from a pose,
+with the scene objects (`Distractor`, `Shadow`: `hil.sim.scene_objects`) on the
+ground.
 """
 
 from __future__ import annotations
@@ -12,16 +14,19 @@ from hil.sim.platform import PLATFORM_SIZE_M, TARGET_SIZE_M
 from hil.sim.render import PlatformPose, Renderer
 from hil.sim.render_options import RenderOptions
 from hil.sim.scenario import Scenario, builtin_scenarios, load_scenario
+from hil.sim.scene_objects import Distractor, Shadow
 from hil.sim.world import Touchdown, World
 
 __all__ = [
     "PLATFORM_SIZE_M",
     "TARGET_SIZE_M",
+    "Distractor",
     "PlatformPose",
     "RenderOptions",
     "Renderer",
     "Scenario",
     "ScenarioError",
+    "Shadow",
     "SimError",
     "Touchdown",
     "World",
