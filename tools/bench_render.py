@@ -2,7 +2,7 @@
 
 Usage: python tools/bench_render.py [--frames 300]
 
-Prints the median and p95 time of `Renderer.render` (1280x720, the live profile, a
+Prints the median, p95 and minimum time of `Renderer.render` (1280x720, the live profile, a
 -60 deg view from 8 m) for: no objects (the cost every existing run pays), the
 options' objects vs the same given per frame, four objects (a tarp, a car, a tinted
 patch, a tree's shadow), one shadow filling the frame, and the low sun's warm cast;
@@ -42,7 +42,7 @@ OBJECTS = (
 FILLING = (long_shadow(-2.0, 0.0, radius_m=40.0, length_m=0.0, toward_deg=0.0, factor=0.5),)
 
 
-def _times_ms(fn: Callable[[], object], n: int) -> tuple[float, float]:
+def _times_ms(fn: Callable[[], object], n: int) -> tuple[float, float, float]:
     for _ in range(10):
         fn()
     out = []
@@ -51,7 +51,7 @@ def _times_ms(fn: Callable[[], object], n: int) -> tuple[float, float]:
         fn()
         out.append((time.perf_counter() - t) * 1e3)
     out.sort()
-    return statistics.median(out), out[int(0.95 * (len(out) - 1))]
+    return statistics.median(out), out[int(0.95 * (len(out) - 1))], out[0]
 
 
 def main() -> None:
@@ -75,17 +75,18 @@ def main() -> None:
         ("a shadow filling the frame", frame(plain, FILLING)),
         ("warm cast (brightness 0.55)", frame(warm)),
     ]
-    print(f"Renderer.render, 1280x720, {args.frames} frames: median / p95 ms")
+    # The minimum is the figure to compare on a busy machine: load only adds to it.
+    print(f"Renderer.render, 1280x720, {args.frames} frames: median / p95 / min ms")
     for name, fn in rows:
-        med, p95 = _times_ms(fn, args.frames)
-        print(f"  {name:30s} {med:6.2f} / {p95:6.2f}")
+        med, p95, least = _times_ms(fn, args.frames)
+        print(f"  {name:30s} {med:6.2f} / {p95:6.2f} / {least:6.2f}")
     Renderer(MAVIC_AIR_LIVE, RenderOptions(noise_std=2.0), 0)  # cache the noise tile
 
     def construct() -> None:
         Renderer(MAVIC_AIR_LIVE, RenderOptions(noise_std=2.0, objects=OBJECTS), 0)
 
-    med, p95 = _times_ms(construct, 200)
-    print(f"  {'Renderer() again, cached':30s} {med:6.3f} / {p95:6.3f}")
+    med, p95, least = _times_ms(construct, 200)
+    print(f"  {'Renderer() again, cached':30s} {med:6.3f} / {p95:6.3f} / {least:6.3f}")
     print(reference_figure())
 
 
