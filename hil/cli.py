@@ -39,6 +39,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "hil.bus.commands",
     "hil.learn.commands",
     "hil.learn.compress_command",
+    "hil.learn.detector_command",
     "hil.policy.onnx_command",
 )
 

@@ -1,179 +1,168 @@
-"""Time the renderer, the frame codec and the HSV detector; measure detection accuracy.
+"""Detectors side by side on held-out renders: accuracy by altitude and condition, and speed.
 
-Usage: ``python tools/bench_detect.py [--frames N] [--accuracy N] [--save DIR]``.
+Usage: ``python tools/bench_detect.py [--per-condition N] [--detectors hsv,cnn] [--seed S]``.
 
-Timing: median and p95 over ``--frames`` renders of a 10 m, -60 deg view (default
-options and the harshest option set), JPEG q85 encode + decode, and detection.
-Accuracy: ``--accuracy`` random views (altitude 2-30 m, gimbal -90..-30, the target
-anywhere in the middle 60% of the image rows, random lighting, noise, blur and JPEG
-50-95), tabulated by altitude and by the target's angle off the vertical: detection
-rate, box-centre error and IoU against `render_target_bbox`.
+Every frame is a full 1280x720 camera frame of the simulator (`hil.learn.detector_data`,
+the generator the CNN was trained from) at a seed and ground-texture seeds that
+training never used (training: seed 0, texture seeds 0-19, held out 1000-1019; here
+``--seed`` and texture seed 5000), in five conditions of ``--per-condition`` frames each:
+
+* ``plain``: no scene objects, brightness 0.8-1.2, no JPEG;
+* ``distractor``: as plain, with one to three red distractors (car, tarp, tinted
+  patch) and shadows round the platform;
+* ``dusk/glare``: brightness 0.5-0.65 with a low sun's warm cast, or 1.35-1.5;
+* ``jpeg``: JPEG quality 10-30;
+* ``red-ground``: the red-clay ground.
+
+About a tenth of the frames have no target in view. Each detector sees the same
+frames; scoring is `hil.detect.scoring` (a hit overlaps the true box by IoU >= 0.5;
+every other detection is a false positive). Printed per detector: recall, precision,
+mean IoU of the hits and false positives per frame, by altitude band and by
+condition, then the median and p95 time of ``detect`` (resize and decode included)
+on one core (OpenCV and onnxruntime both held to one thread), and the machine's
+reference figure.
 """
 
 from __future__ import annotations
 
 import argparse
-import functools
-import math
+import dataclasses
+import statistics
+import sys
 import time
 from collections import defaultdict
-from collections.abc import Callable
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from hil.core.camera import MAVIC_AIR_LIVE, ground_point_of_pixel
-from hil.detect import HsvDetector
-from hil.sim.codec import decode_frame, encode_frame
-from hil.sim.render import Renderer
-from hil.sim.render_options import RenderOptions
-from hil.sim.target_box import PlatformPose, render_target_bbox
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchref import reference_figure
 
-PROFILE = MAVIC_AIR_LIVE
+from hil.detect import load_detector
+from hil.detect.scoring import DetectionScore
+from hil.learn.detector_data import (
+    ALTITUDE_BANDS_M,
+    DataConfig,
+    ImageSpec,
+    draw_spec,
+    render_spec,
+)
+from hil.sim.scene_objects import Distractor, random_objects
 
+CONDITIONS = ("plain", "distractor", "dusk/glare", "jpeg", "red-ground")
+#: Training drew its grounds from texture seeds 0-19 (held out: 1000-1019); these are new.
+TEXTURE_SEED = 5000
+_BASE = DataConfig(
+    grounds=("asphalt", "grass", "sand"), texture_seed=TEXTURE_SEED, object_share=0.0
+)
 
-def _times_ms(fn: Callable[[], object], n: int) -> tuple[float, float]:
-    fn()
-    samples = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        fn()
-        samples.append(time.perf_counter() - t0)
-    return float(np.median(samples) * 1e3), float(np.percentile(samples, 95) * 1e3)
-
-
-def _iou(a: tuple[float, ...], b: tuple[float, ...]) -> float:
-    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - ix * iy
-    return ix * iy / union if union > 0 else 0.0
+Box = tuple[float, float, float, float]
 
 
-def _view(
-    alt: float, pitch: float, u: float, v: float, yaw: float, heading: float
-) -> tuple[tuple[float, float, float], PlatformPose]:
-    pos = (12.3, -4.5, alt)
-    ground = ground_point_of_pixel(PROFILE, pos, yaw, pitch, u, v)
-    assert ground is not None
-    return pos, PlatformPose(ground[0], ground[1], heading)
-
-
-def bench_timing(n: int, save: Path | None) -> None:
-    rng = np.random.default_rng(0)
-    det = HsvDetector()
-    pos, plat = _view(10.0, -60.0, 700.0, 380.0, 30.0, 15.0)
-    for label, opts in (
-        ("default", RenderOptions()),
-        ("noise 8", RenderOptions(noise_std=8.0)),
-        ("b1.5 n8 blur1.5", RenderOptions(brightness=1.5, noise_std=8.0, blur_sigma=1.5)),
-    ):
-        renderer = Renderer(PROFILE, opts, seed=1)
-        med, p95 = _times_ms(functools.partial(renderer.render, pos, 30.0, -60.0, plat, rng), n)
-        print(f"render [{label}]: median {med:.2f} ms, p95 {p95:.2f} ms")
-    frame = Renderer(PROFILE, RenderOptions(), seed=1).render(pos, 30.0, -60.0, plat, rng)
-    fmt, data = encode_frame(frame, 85)
-    med_e, _ = _times_ms(lambda: encode_frame(frame, 85), n)
-    med_d, _ = _times_ms(lambda: decode_frame(fmt, data), n)
-    med_ed, p95_ed = _times_ms(lambda: decode_frame(*encode_frame(frame, 85)), n)
-    print(
-        f"jpeg q85: encode {med_e:.2f} ms, decode {med_d:.2f} ms, encode+decode median"
-        f" {med_ed:.2f} ms p95 {p95_ed:.2f} ms, {len(data)} bytes"
+def condition_spec(rng: np.random.Generator, condition: str) -> ImageSpec:
+    """A held-out frame's spec in one condition."""
+    spec = draw_spec(rng, _BASE)
+    plain = dataclasses.replace(
+        spec,
+        brightness=float(rng.uniform(0.8, 1.2)),
+        warm_cast=0.0,
+        jpeg_quality=0,
+        objects=(),
     )
-    med_p, _ = _times_ms(lambda: decode_frame(*encode_frame(frame, 0)), max(5, n // 10))
-    print(f"png level 1: encode+decode median {med_p:.2f} ms, {len(encode_frame(frame, 0)[1])} B")
-    noisy = Renderer(PROFILE, RenderOptions(noise_std=4.0), seed=1)
-    for alt, pitch, ground in (
-        (2.0, -90.0, "grass"),
-        (10.0, -60.0, "asphalt"),
-        (30.0, -40.0, "sand"),
-    ):
-        pos_a, plat_a = _view(alt, pitch, 700.0, 400.0, 30.0, 20.0)
-        f = noisy.render(pos_a, 30.0, pitch, plat_a, rng)
-        med, p95 = _times_ms(functools.partial(det.detect, f), n)
-        print(f"detect @ {alt:.0f} m, pitch {pitch:.0f}: median {med:.2f} ms, p95 {p95:.2f} ms")
-        if save is not None:
-            sample = Renderer(PROFILE, RenderOptions(noise_std=4.0, ground=ground), seed=1)
-            f = sample.render(pos_a, 30.0, pitch, plat_a, rng)
-            out = save / f"hil_render_{alt:.0f}m_{ground}.png"
-            cv2.imwrite(str(out), f)
-            print(f"  saved {out} ({det.detect(f)})")
-    empty = Renderer(PROFILE, RenderOptions(noise_std=8.0), seed=1).render(
-        (0.0, 0.0, 10.0), 0.0, -90.0, PlatformPose(1e4, 1e4, 0.0), rng
-    )
-    med, p95 = _times_ms(lambda: det.detect(empty), n)
-    print(f"detect, empty ground: median {med:.2f} ms, p95 {p95:.2f} ms")
-
-
-def bench_accuracy(n: int) -> None:
-    rng = np.random.default_rng(1)
-    det = HsvDetector()
-    by_alt: dict[int, list[tuple[bool, float, float]]] = defaultdict(list)
-    by_view: dict[int, list[tuple[bool, float, float]]] = defaultdict(list)
-    misses = []
-    grounds = ("grass", "asphalt", "sand")
-    # Ground-major order: the texture cache holds two grounds.
-    for i in range(n):
-        opts = RenderOptions(
-            brightness=float(rng.uniform(0.5, 1.5)),
-            noise_std=float(rng.uniform(0.0, 8.0)),
-            blur_sigma=float(rng.uniform(0.0, 1.5)),
-            jpeg_quality=int(rng.integers(50, 96)),
-            ground=grounds[i * 3 // n],
-        )
-        alt = float(rng.uniform(2.0, 30.0))
-        pitch = float(rng.uniform(-90.0, -30.0))
-        u = float(rng.uniform(0.2, 0.8) * PROFILE.width)
-        v = float(rng.uniform(0.2, 0.8) * PROFILE.height)
-        yaw, heading = float(rng.uniform(0, 360)), float(rng.uniform(0, 360))
-        pos, plat = _view(alt, pitch, u, v, yaw, heading)
-        view = math.degrees(math.atan2(math.hypot(plat.x - pos[0], plat.y - pos[1]), alt))
-        if view > 70.0:
-            continue
-        truth = render_target_bbox(PROFILE, pos, yaw, pitch, plat)
-        assert truth is not None
-        frame = Renderer(PROFILE, opts, seed=2).render(pos, yaw, pitch, plat, rng)
-        frame = decode_frame(*encode_frame(frame, opts.jpeg_quality))
-        d = det.detect(frame)
-        if d.found:
-            box = (d.xmin, d.ymin, d.xmax, d.ymax)
-            cu, cv_ = d.center
-            err = math.hypot(cu - 0.5 * (truth[0] + truth[2]), cv_ - 0.5 * (truth[1] + truth[3]))
-            iou = _iou(box, truth)
-        else:
-            err, iou = math.inf, 0.0
-        ok = d.found and (iou >= 0.7 or err <= 3.0)
-        if not ok:
-            misses.append((round(alt, 1), round(view), opts, d.found))
-        rec = (ok, err, iou)
-        by_alt[min(25, int(alt // 5) * 5)].append(rec)
-        by_view[int(view // 10) * 10].append(rec)
-    for title, table in (("altitude (m)", by_alt), ("view off vertical (deg)", by_view)):
-        print(f"by {title}: bucket  ok/n  centre-error median/p95 px  IoU median/min")
-        for key in sorted(table):
-            recs = table[key]
-            found = [r for r in recs if math.isfinite(r[1])]
-            errs = [r[1] for r in found] or [math.nan]
-            ious = [r[2] for r in found] or [math.nan]
-            print(
-                f"  {key:>3}  {sum(r[0] for r in recs):>3}/{len(recs):<3}"
-                f"  {np.median(errs):.2f}/{np.percentile(errs, 95):.2f}"
-                f"  {np.median(ious):.3f}/{min(ious):.3f}"
+    if condition == "plain":
+        return plain
+    if condition == "distractor":
+        reach = max(3.0, min(12.0, 0.5 * spec.altitude_m))
+        while True:
+            objects = random_objects(rng, spec.platform.x, spec.platform.y, reach_m=reach)
+            if any(isinstance(o, Distractor) for o in objects):
+                return dataclasses.replace(plain, objects=objects)
+    if condition == "dusk/glare":
+        if rng.random() < 0.5:
+            return dataclasses.replace(
+                plain,
+                brightness=float(rng.uniform(0.5, 0.65)),
+                warm_cast=float(rng.uniform(0.5, 1)),
             )
-    for miss in misses[:20]:
-        print("  miss:", miss)
+        return dataclasses.replace(plain, brightness=float(rng.uniform(1.35, 1.5)))
+    if condition == "jpeg":
+        return dataclasses.replace(plain, jpeg_quality=int(rng.integers(10, 31)))
+    if condition == "red-ground":
+        return dataclasses.replace(plain, ground="red-clay")
+    raise ValueError(condition)
 
 
-def main() -> None:
+def band_of(altitude: float) -> str:
+    for lo, hi in ALTITUDE_BANDS_M:
+        if altitude < hi or hi == ALTITUDE_BANDS_M[-1][1]:
+            return f"{lo:g}-{hi:g} m"
+    raise AssertionError
+
+
+def _row(label: str, s: DetectionScore) -> str:
+    def pct(x: float) -> str:
+        return "   -  " if x != x else f"{x:6.1%}"
+
+    iou = "  -  " if s.mean_iou != s.mean_iou else f"{s.mean_iou:.3f}"
+    return (
+        f"  {label:<12} {s.frames:>5} {s.with_target:>5}  {pct(s.recall)}  {pct(s.precision)}"
+        f"  {iou}  {pct(s.false_positive_rate)}"
+    )
+
+
+def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=int, default=100)
-    parser.add_argument("--accuracy", type=int, default=300)
-    parser.add_argument("--save", type=Path, default=None)
+    parser.add_argument("--per-condition", type=int, default=300, help="frames per condition")
+    parser.add_argument("--detectors", default="hsv,cnn", help="comma-separated detector specs")
+    parser.add_argument("--seed", type=int, default=1000, help="the held-out frames' seed")
     args = parser.parse_args()
-    bench_timing(args.frames, args.save)
-    if args.accuracy:
-        bench_accuracy(args.accuracy)
+    cv2.setNumThreads(1)  # one core, as onnxruntime's session is
+    names = [n.strip() for n in args.detectors.split(",") if n.strip()]
+    detectors = {name: load_detector(name, "cpu") for name in names}
+
+    scores: dict[str, dict[str, DetectionScore]] = {n: defaultdict(DetectionScore) for n in names}
+    times: dict[str, list[float]] = {n: [] for n in names}
+    started = time.perf_counter()
+    for ci, condition in enumerate(CONDITIONS):
+        rng = np.random.default_rng([args.seed, ci])
+        for _ in range(args.per_condition):
+            spec = condition_spec(rng, condition)
+            frame, truth = render_spec(spec)
+            band = band_of(spec.altitude_m)
+            for name, detector in detectors.items():
+                t0 = time.perf_counter()
+                d = detector.detect(frame)
+                times[name].append(time.perf_counter() - t0)
+                box: Box | None = (d.xmin, d.ymin, d.xmax, d.ymax) if d.found else None
+                for key in (band, condition, "all"):
+                    scores[name][key] = scores[name][key].add(truth, box)
+    wall = time.perf_counter() - started
+    total = args.per_condition * len(CONDITIONS)
+    print(
+        f"{total} held-out frames (seed {args.seed}, texture seed {TEXTURE_SEED}), "
+        f"{args.per_condition} per condition, {wall:.0f} s"
+    )
+    for name in names:
+        print(f"\n{name}:  group        frames target  recall  precis   IoU   FP/frame")
+        table = scores[name]
+        for lo, hi in ALTITUDE_BANDS_M:
+            key = f"{lo:g}-{hi:g} m"
+            print(_row(key, table[key]))
+        for condition in CONDITIONS:
+            print(_row(condition, table[condition]))
+        print(_row("all", table["all"]))
+    print()
+    for name in names:
+        ms = sorted(t * 1e3 for t in times[name])
+        p95 = ms[min(len(ms) - 1, round(0.95 * (len(ms) - 1)))]
+        print(
+            f"detect time {name}: median {statistics.median(ms):.2f} ms, p95 {p95:.2f} ms "
+            f"(one core, {len(ms)} frames)"
+        )
+    print(reference_figure())
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -493,7 +493,8 @@ class QuantizedPolicy:
             v += offset
             table = next_table
         np.floor(v, out=v)
-        return v
+        out: F64 = v
+        return out
 
     def act(self, observation: Sequence[float]) -> Action:
         """Choose the four branches for one observation."""

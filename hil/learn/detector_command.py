@@ -1,0 +1,126 @@
+"""``hil train-detector``: train hil's CNN helipad detector on the simulator's renders.
+
+``hil train-detector [--config F.toml] [--seed N] -o DIR/NAME.onnx [--force] [--json]``
+renders the training and held-out images (`hil.learn.detector_data`), trains the
+network (`hil.learn.detector_train`) and writes, beside each other:
+
+* ``NAME.onnx``: the network with its decode, the run's provenance in its metadata
+  (``hil_training``: the command, the config, the wall time, the last curve row);
+* ``NAME.onnx.toml``: its sidecar, so ``--detector DIR/NAME.onnx`` flies it;
+* ``NAME.csv`` and ``NAME.png``: the learning curve (loss, held-out recall, false
+  positives, IoU per epoch).
+
+Exit codes: 0 written; 2 bad input (a bad config, an output that exists or is not
+``.onnx``), with one line ``error: ...``. Heavy imports happen inside the command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+from pathlib import Path
+from typing import Any
+
+from hil.argtypes import in_bound
+from hil.tomltable import SEED
+
+__all__ = ["add_commands"]
+
+
+def add_commands(sub: Any) -> None:
+    """Add ``train-detector`` to the ``hil`` subcommands."""
+    cmd = sub.add_parser(
+        "train-detector",
+        help="train hil's CNN helipad detector on the simulator's renders",
+        description=(
+            "Render training images with their exact target boxes (domain-randomised "
+            "ground, light, blur, noise, JPEG, pose), train the small CNN detector, and "
+            "write it as ONNX with its sidecar and its learning curve (CSV and PNG)."
+        ),
+    )
+    cmd.add_argument(
+        "--config", metavar="FILE", help="training config TOML (hil/learn/detector_config.py)"
+    )
+    cmd.add_argument("--seed", type=in_bound(SEED), help="overrides [train] seed")
+    cmd.add_argument("-o", "--out", required=True, metavar="NAME.onnx", help="ONNX file to write")
+    cmd.add_argument("--force", action="store_true", help="overwrite NAME.onnx if it exists")
+    cmd.add_argument("--json", action="store_true", help="print one JSON object")
+    cmd.set_defaults(func=_cmd_train_detector)
+
+
+def _cmd_train_detector(args: argparse.Namespace) -> int:
+    import sys
+    from dataclasses import replace
+
+    from hil.errors import UsageError
+    from hil.learn.detector_config import load_detector_train_config
+    from hil.learn.detector_train import export_detector, plot_curve, train_detector, write_curve
+
+    out = Path(args.out)
+    if out.suffix != ".onnx":
+        raise UsageError(f"hil train-detector: -o {args.out}: expected an .onnx file name")
+    if out.exists() and not args.force:
+        raise UsageError(f"hil train-detector: -o {args.out}: exists (use --force to overwrite)")
+    if not out.parent.is_dir():
+        raise UsageError(
+            f"hil train-detector: -o {args.out}: no such directory {str(out.parent)!r}"
+        )
+    config = load_detector_train_config(args.config)
+    if args.seed is not None:
+        config = replace(config, seed=args.seed)
+
+    def say(line: str) -> None:
+        if not args.json:
+            print(line, file=sys.stderr, flush=True)
+
+    result = train_detector(config, progress=say)
+    written = export_detector(result, config, out, _command_line(args))
+    csv_path, png_path = out.with_suffix(".csv"), out.with_suffix(".png")
+    write_curve(csv_path, result.curve)
+    plot_curve(png_path, result.curve, f"CNN detector training: {out.stem} (seed {config.seed})")
+    last = result.curve[-1]
+    summary = {
+        **written,
+        "curve_csv": str(csv_path),
+        "curve_png": str(png_path),
+        "wall_s": round(result.wall_s, 1),
+        "render_s": round(result.render_s, 1),
+        "held_out": {
+            "recall": last["val_recall"],
+            "precision": last["val_precision"],
+            "false_positive_rate": last["val_false_positive_rate"],
+            "mean_iou": last["val_mean_iou"],
+        },
+    }
+    if args.json:
+        print(json.dumps(_finite(summary), allow_nan=False))
+        return 0
+    print(f"detector:   {out} ({out.stat().st_size} bytes), sidecar {written['sidecar']}")
+    print(f"curve:      {csv_path}, {png_path}")
+    print(f"trained:    {result.wall_s:.0f} s ({result.render_s:.0f} s rendering)")
+    print(
+        f"held out:   recall {last['val_recall']:.1%}, precision {last['val_precision']:.1%}, "
+        f"false positives {last['val_false_positive_rate']:.1%} of frames, "
+        f"IoU {last['val_mean_iou']:.2f}"
+    )
+    return 0
+
+
+def _command_line(args: argparse.Namespace) -> str:
+    """The command that remakes this detector (recorded in its metadata)."""
+    parts = ["hil", "train-detector"]
+    for flag, value in (("--config", args.config), ("--seed", args.seed)):
+        if value is not None:
+            parts += [flag, str(value)]
+    parts += ["-o", args.out]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
+def _finite(value: Any) -> Any:
+    """NaN becomes None, recursively (JSON has none)."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, float) and value != value:
+        return None
+    return value

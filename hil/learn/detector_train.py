@@ -1,0 +1,293 @@
+"""``hil train-detector``'s work: render the images, train the CNN, export it.
+
+Deterministic on the CPU from the config's seed (and its thread count): the images
+do not depend on how many processes render them, torch runs with deterministic
+algorithms, and its own seeded generator shuffles and flips.
+
+The images are `hil.learn.detector_data`'s (training: stream 0 of the seed; held
+out: stream 1). The held-out images are scored after every epoch with the rule of
+`hil.detect.scoring` at the export's score threshold: the curve's recall, precision,
+false-positive rate and IoU are what the shipped detector would give on them.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+
+from hil.detect.scoring import score_detections
+from hil.learn.detector_config import DetectorTrainConfig
+from hil.learn.detector_data import INPUT_SIZE, render_images
+from hil.learn.detector_net import STRIDE, HelipadNet, decode, loss, targets
+
+__all__ = [
+    "CURVE_FIELDS",
+    "DetectorTrainResult",
+    "best_boxes",
+    "plot_curve",
+    "train_detector",
+    "write_curve",
+]
+
+#: The learning curve's columns.
+CURVE_FIELDS = (
+    "epoch",
+    "images_seen",
+    "loss",
+    "focal",
+    "offset",
+    "size",
+    "val_recall",
+    "val_precision",
+    "val_false_positive_rate",
+    "val_mean_iou",
+    "wall_s",
+)
+
+Box = tuple[float, float, float, float]
+
+
+def to_tensor(images: NDArray[np.uint8]) -> torch.Tensor:
+    """``[N, H, W, 3]`` uint8 BGR to ``[N, 3, H, W]`` float 0-1 (the sidecar's scale)."""
+    return torch.from_numpy(images).permute(0, 3, 1, 2).float().div_(255.0)
+
+
+def best_boxes(
+    net: HelipadNet, images: NDArray[np.uint8], threshold: float, batch: int = 64
+) -> list[tuple[Box, float] | None]:
+    """The best-scoring box of each image, or None below the threshold.
+
+    The same choice as the ONNX detector's (its best box after NMS is the best box).
+    """
+    net.eval()
+    out: list[tuple[Box, float] | None] = []
+    with torch.no_grad():
+        for start in range(0, len(images), batch):
+            rows = decode(net(to_tensor(images[start : start + batch])))
+            best = rows[:, :, 4].argmax(dim=1)
+            for r, k in zip(rows, best, strict=True):
+                cx, cy, w, h, obj, _ = (float(v) for v in r[k])
+                if obj < threshold:
+                    out.append(None)
+                else:
+                    out.append(((cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2), obj))
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class DetectorTrainResult:
+    """What training gives.
+
+    Attributes:
+        net: The trained network (eval mode).
+        curve: One row of `CURVE_FIELDS` per epoch.
+        wall_s: Wall time of the whole run, rendering included.
+        render_s: Wall time of rendering.
+    """
+
+    net: HelipadNet
+    curve: list[dict[str, float]]
+    wall_s: float
+    render_s: float
+
+
+def train_detector(
+    config: DetectorTrainConfig, progress: Callable[[str], None] | None = None
+) -> DetectorTrainResult:
+    """Render the images and train the network.
+
+    Args:
+        config: The run's settings.
+        progress: Called with a line after rendering and each epoch.
+
+    Returns:
+        The trained network and its curve.
+    """
+    start = time.perf_counter()
+    say = progress or (lambda line: None)
+    train_set = render_images(config.seed, 0, config.images, config.workers, config.data)
+    val_set = render_images(config.seed, 1, config.val_images, config.workers, config.data)
+    render_s = time.perf_counter() - start
+    say(f"rendered {config.images} + {config.val_images} images in {render_s:.0f} s")
+
+    torch.set_num_threads(config.threads)
+    torch.use_deterministic_algorithms(True)
+    torch.manual_seed(config.seed)
+    gen = torch.Generator().manual_seed(config.seed)
+    net = HelipadNet(config.network.widths, config.network.head)
+    steps_per_epoch = max(1, config.images // config.batch_size)
+    total = steps_per_epoch * config.epochs
+    opt = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(
+        opt, T_max=total, eta_min=config.learning_rate / 20
+    )
+    iw, ih = INPUT_SIZE
+    grid = (ih // STRIDE, iw // STRIDE)
+    curve: list[dict[str, float]] = []
+    seen = 0
+    for epoch in range(1, config.epochs + 1):
+        net.train()
+        order = torch.randperm(config.images, generator=gen)
+        sums = {"loss": 0.0, "focal": 0.0, "offset": 0.0, "size": 0.0}
+        for step in range(steps_per_epoch):
+            idx = order[step * config.batch_size : (step + 1) * config.batch_size].tolist()
+            flips = torch.rand(len(idx), generator=gen) < 0.5
+            batch = to_tensor(train_set.images[idx])
+            boxes: list[Box | None] = []
+            for k, i in enumerate(idx):
+                box = train_set.boxes[i]
+                if flips[k]:
+                    batch[k] = batch[k].flip(-1)
+                    if box is not None:
+                        box = (iw - box[2], box[1], iw - box[0], box[3])
+                boxes.append(box)
+            maps = net(batch)
+            total_loss, parts = loss(maps, targets(boxes, grid))
+            opt.zero_grad()
+            total_loss.backward()  # type: ignore[no-untyped-call]
+            opt.step()
+            sched.step()
+            seen += len(idx)
+            sums["loss"] += float(total_loss.detach())
+            for key, value in parts.items():
+                sums[key] += value
+        found = best_boxes(net, val_set.images, config.score_threshold)
+        score = score_detections(
+            (truth, None if f is None else f[0])
+            for truth, f in zip(val_set.boxes, found, strict=True)
+        )
+        row = {key: value / steps_per_epoch for key, value in sums.items()}
+        row.update(
+            epoch=float(epoch),
+            images_seen=float(seen),
+            val_recall=score.recall,
+            val_precision=score.precision,
+            val_false_positive_rate=score.false_positive_rate,
+            val_mean_iou=score.mean_iou,
+            wall_s=time.perf_counter() - start,
+        )
+        curve.append(row)
+        say(
+            f"epoch {epoch}/{config.epochs}: loss {row['loss']:.3f}, held-out recall "
+            f"{score.recall:.1%}, false positives {score.false_positive_rate:.1%} of frames, "
+            f"IoU {score.mean_iou:.2f} ({row['wall_s']:.0f} s)"
+        )
+    net.eval()
+    return DetectorTrainResult(net, curve, time.perf_counter() - start, render_s)
+
+
+def write_curve(path: str | os.PathLike[str], curve: list[dict[str, float]]) -> None:
+    """Write the learning curve as CSV (`CURVE_FIELDS`)."""
+    with Path(path).open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=CURVE_FIELDS)
+        writer.writeheader()
+        for row in curve:
+            writer.writerow({k: f"{row[k]:.6g}" for k in CURVE_FIELDS})
+
+
+def plot_curve(path: str | os.PathLike[str], curve: list[dict[str, float]], title: str) -> None:
+    """Plot the training loss and the held-out recall and false-positive rate."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    seen = [r["images_seen"] / 1e3 for r in curve]
+    fig, ax = plt.subplots(figsize=(7.0, 4.0), dpi=110)
+    ax.plot(seen, [r["loss"] for r in curve], "o-", color="tab:blue", label="training loss")
+    ax.set_xlabel("training images seen (thousands)")
+    ax.set_ylabel("training loss (epoch mean)", color="tab:blue")
+    ax.grid(alpha=0.3)
+    ax2 = ax.twinx()
+    ax2.plot(seen, [r["val_recall"] for r in curve], "s-", color="tab:green", label="recall")
+    ax2.plot(
+        seen,
+        [r["val_false_positive_rate"] for r in curve],
+        "^-",
+        color="tab:red",
+        label="false positives / frame",
+    )
+    ax2.set_ylabel("held-out images")
+    ax2.set_ylim(0.0, 1.02)
+    ax2.legend(loc="center right")
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def provenance(
+    config: DetectorTrainConfig, result: DetectorTrainResult, command: str
+) -> dict[str, Any]:
+    """What the sidecar records of the run that made the model."""
+    from hil.learn.detector_config import detector_config_to_dict
+
+    return {
+        "command": command,
+        "config": detector_config_to_dict(config),
+        "wall_s": round(result.wall_s, 1),
+        "render_s": round(result.render_s, 1),
+        "final": result.curve[-1] if result.curve else {},
+    }
+
+
+def sidecar_text(config: DetectorTrainConfig) -> str:
+    """The sidecar of an exported network (`hil.detect.onnx_sidecar`'s format)."""
+    iw, ih = INPUT_SIZE
+    return (
+        "# Sidecar of a detector made by hil train-detector: how hil feeds it and reads it.\n"
+        "[input]\n"
+        f"width = {iw}\n"
+        f"height = {ih}\n"
+        'layout = "nchw"\n'
+        'channels = "bgr"            # trained on OpenCV\'s frames as they come\n'
+        "scale = 0.00392156862745098 # 1/255\n"
+        "mean = [0.0, 0.0, 0.0]\n"
+        "std = [1.0, 1.0, 1.0]\n"
+        'resize = "stretch"          # the whole 16:9 frame, as it was trained\n'
+        "\n"
+        "[output]\n"
+        'layout = "yolov5"           # rows cx, cy, w, h, objectness, p_helipad\n'
+        'name = "output0"\n'
+        "class_index = 0\n"
+        f"score_threshold = {config.score_threshold!r}\n"
+        "iou_threshold = 0.45\n"
+    )
+
+
+def export_detector(
+    result: DetectorTrainResult,
+    config: DetectorTrainConfig,
+    out: str | os.PathLike[str],
+    command: str,
+) -> dict[str, str]:
+    """Write the ONNX file, its sidecar, and the run's provenance in the ONNX metadata.
+
+    Returns:
+        The paths written, by what they are.
+    """
+    import json
+
+    import onnx
+
+    from hil.learn.detector_net import export_onnx
+
+    path = Path(out)
+    export_onnx(result.net, path, INPUT_SIZE)
+    model = onnx.load(str(path))
+    meta = model.metadata_props.add()
+    meta.key = "hil_training"
+    meta.value = json.dumps(provenance(config, result, command), sort_keys=True)
+    onnx.save(model, str(path))
+    sidecar = Path(str(path) + ".toml")
+    sidecar.write_text(sidecar_text(config), encoding="utf-8")
+    return {"onnx": str(path), "sidecar": str(sidecar)}
