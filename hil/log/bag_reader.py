@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from hil.log.errors import LogError, LogReadError
+from hil.log.qos import LATCHED_PROFILE, dump_profiles, profiles_from_rosbags
 from hil.log.reader import LogMessage, LogProblem, LogReader
 from hil.log.sniff import storage_identifier
 from hil.log.type_learning import learn_type
@@ -20,6 +21,21 @@ from hil.msgs.typestore import get_typestore
 __all__ = ["Rosbag1Reader", "Rosbag2Reader"]
 
 _CUSTOM_SPLIT = "/"
+
+
+def _recorded_qos(conn: Any) -> str:
+    """A connection's QoS as ``offered_qos_profiles`` text ("" where it has none).
+
+    A ROS 2 connection carries its offered profiles; a ROS 1 connection only
+    whether it was latched, which is what transient-local durability gives in ROS 2.
+    """
+    ext = conn.ext
+    if hasattr(ext, "offered_qos_profiles"):
+        try:
+            return dump_profiles(profiles_from_rosbags(ext.offered_qos_profiles))
+        except (AttributeError, TypeError, ValueError):
+            return ""  # an odd profile: the writer's default is as good a guess
+    return dump_profiles([LATCHED_PROFILE]) if getattr(ext, "latching", 0) else ""
 
 
 class _BagReader(LogReader):
@@ -38,6 +54,9 @@ class _BagReader(LogReader):
             self.topics[conn.topic] = conn.msgtype
         for topic, conns in self._connections.items():
             conn = conns[0]
+            qos = _recorded_qos(conn)
+            if qos:
+                self.qos[topic] = qos
             fmt = "idl" if conn.msgdef.format.name == "IDL" else "msg"
             trouble = learn_type(conn.msgtype, conn.msgdef.data or "", fmt, compare=not ros1)
             count = sum(int(c.msgcount) for c in conns)

@@ -121,6 +121,8 @@ def _cmd_convert(args: argparse.Namespace) -> int:
             f"converted {report.messages} messages on {report.topics} topics "
             f"from {report.in_format} to {report.out_format}: {args.output}"
         )
+        for note in report.notes:
+            print(f"note: {note}", file=sys.stderr)
         for problem in report.problems:
             print(f"warning: {problem}", file=sys.stderr)
     return EXIT_OK

@@ -11,6 +11,13 @@ bags have nowhere to keep them.
 ROS 1 output converts each CDR message with the typestore's ``cdr_to_ros1`` and
 writes the ROS 1 type name, definition and MD5 of ROS 1 Noetic for standard types
 (``std_msgs/Header`` with its ``seq``), so ROS 1 tools see the types they know.
+
+ROS 2 outputs (MCAP, ROS 2 bags) are what ROS 2 tools read (``ros2 bag play``,
+Foxglove, ``mcap-ros2-support``): every type gets a ROS 2 name
+(`hil.log.type_names`: ``tf/msg/tfMessage`` is written as ``tf2_msgs/msg/TFMessage``,
+an invalid name is mended and the report says so), and every topic the QoS its
+input recorded (`hil.log.qos`; MCAP channels carry it as rosbag2 does, in the
+``offered_qos_profiles`` channel metadata).
 """
 
 from __future__ import annotations
@@ -25,10 +32,14 @@ from typing import Any, Literal
 
 from hil.log.errors import LogExistsError, LogWriteError
 from hil.log.reader import LogReader, open_log
+from hil.log.type_names import TypeNaming, plan_names
 from hil.log.writer import McapWriter
 from hil.msgs.typestore import get_typestore
 
-__all__ = ["ConvertReport", "convert", "output_format"]
+__all__ = ["ORIGINAL_TYPE_KEY", "ConvertReport", "convert", "output_format"]
+
+#: MCAP channel metadata: the input's name of a type written under another.
+ORIGINAL_TYPE_KEY = "original_type"
 
 
 @dataclass(frozen=True)
@@ -42,6 +53,8 @@ class ConvertReport:
         topics: Topics written.
         skipped: Messages of the input that could not be read (see ``problems``).
         problems: One line per problem of the input.
+        notes: One line per type written under another name, or kept under a
+            name ROS 2 tools may refuse (`hil.log.type_names`).
     """
 
     in_format: str
@@ -50,6 +63,7 @@ class ConvertReport:
     topics: int
     skipped: int
     problems: tuple[str, ...]
+    notes: tuple[str, ...] = ()
 
     def to_json(self) -> dict[str, Any]:
         """Return the report as a JSON-ready dict."""
@@ -60,6 +74,7 @@ class ConvertReport:
             "topics": self.topics,
             "skipped": self.skipped,
             "problems": list(self.problems),
+            "notes": list(self.notes),
         }
 
 
@@ -119,19 +134,23 @@ def convert(
         raise LogExistsError(str(dst))
     with open_log(src, strict=strict) as reader:
         _make_room(dst)
+        naming = plan_names(_readable(reader)) if fmt != "rosbag1" else None
         try:
-            if fmt == "mcap":
-                count = _to_mcap(reader, dst)
-            elif fmt == "rosbag1":
+            if naming is None:
                 count = _to_rosbag1(reader, dst)
+            elif fmt == "mcap":
+                count = _to_mcap(reader, dst, naming)
             else:
-                count = _to_rosbag2(reader, dst, storage)
+                count = _to_rosbag2(reader, dst, storage, naming)
         except BaseException:
             _remove(dst)  # no half-written output left behind
             raise
         problems = tuple(p.describe() for p in reader.problems)
         skipped = sum(p.messages or 0 for p in reader.problems)
-        return ConvertReport(reader.format, fmt, count, len(_readable(reader)), skipped, problems)
+        notes = naming.notes if naming is not None else ()
+        return ConvertReport(
+            reader.format, fmt, count, len(_readable(reader)), skipped, problems, notes
+        )
 
 
 def _make_room(dst: Path) -> None:
@@ -156,12 +175,18 @@ def _readable(reader: LogReader) -> dict[str, str]:
     return {t: ty for t, ty in reader.topics.items() if ty in store.fielddefs}
 
 
-def _to_mcap(reader: LogReader, dst: Path) -> int:
+def _to_mcap(reader: LogReader, dst: Path, naming: TypeNaming) -> int:
     # A conversion, not a recording: chunks by size alone, no fsync (see McapWriter).
     with McapWriter(dst, chunk_log_s=None, chunk_wall_s=None, fsync=False) as writer:
         for name, mapping in reader.metadata.items():
             writer.write_metadata(name, mapping)
-        channels = {t: writer.add_channel(t, ty) for t, ty in sorted(_readable(reader).items())}
+        channels = {}
+        for topic, typename in sorted(_readable(reader).items()):
+            name = naming.name_of(typename)
+            extra = {ORIGINAL_TYPE_KEY: typename} if name != typename else None
+            channels[topic] = writer.add_channel(
+                topic, name, qos=reader.qos.get(topic), metadata=extra
+            )
         for message in reader.messages(channels):
             writer.write(
                 channels[message.topic],
@@ -239,8 +264,9 @@ def _to_rosbag1(reader: LogReader, dst: Path) -> int:
     return count
 
 
-def _to_rosbag2(reader: LogReader, dst: Path, storage: str) -> int:
+def _to_rosbag2(reader: LogReader, dst: Path, storage: str, naming: TypeNaming) -> int:
     from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2.metadata import parse_qos
 
     store = get_typestore()
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
@@ -252,7 +278,12 @@ def _to_rosbag2(reader: LogReader, dst: Path, storage: str) -> int:
                 writer.set_custom_data(key if name == "custom_data" else f"{name}/{key}", value)
         with writer:
             conns = {
-                topic: writer.add_connection(topic, typename, typestore=store)
+                topic: writer.add_connection(
+                    topic,
+                    naming.name_of(typename),
+                    typestore=store,
+                    offered_qos_profiles=parse_qos(reader.qos.get(topic) or ""),
+                )
                 for topic, typename in sorted(_readable(reader).items())
             }
             for message in reader.messages(conns):

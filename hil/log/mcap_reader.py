@@ -16,6 +16,7 @@ from typing import IO
 
 from hil.log.errors import LogError, McapRecordError
 from hil.log.mcap_scan import Channel, McapScan, Schema, Unit, scan_mcap, unit_messages
+from hil.log.qos import QOS_KEY
 from hil.log.reader import LogMessage, LogProblem, LogReader
 from hil.log.type_learning import learn_type
 
@@ -55,6 +56,8 @@ class McapReader(LogReader):
             typename = schema.name if schema is not None else ""
             self.topics[channel.topic] = typename
             self._types[channel.id] = typename
+            if channel.metadata.get(QOS_KEY):
+                self.qos.setdefault(channel.topic, channel.metadata[QOS_KEY])
             count = scan.counts.get(channel.id, 0)
             trouble = self._channel_trouble(channel, schema)
             if trouble is None:

@@ -147,6 +147,9 @@ class LogReader:
         message_counts: Topic → readable messages, as counted when the log opened.
         metadata: Metadata records by name (MCAP metadata; a ROS 2 bag's
             ``custom_data``, split on the first ``/`` of its keys).
+        qos: Topic → the ``offered_qos_profiles`` text the log recorded for it
+            (`hil.log.qos`; a latched ROS 1 topic's is transient-local); topics
+            without one are left out.
         truncated: The file ends before its end (an MCAP without its footer).
         problems: What is wrong in the log so far: the container's problems are
             found when it opens, undecodable messages as they are read.
@@ -166,6 +169,7 @@ class LogReader:
         self.start_ns = 0
         self.end_ns = 0
         self.metadata: dict[str, dict[str, str]] = {}
+        self.qos: dict[str, str] = {}
         self.truncated = False
         self.problems: list[LogProblem] = []
         self._seen: set[tuple[object, ...]] = set()

@@ -1,9 +1,10 @@
 """MCAP writer: profile ``ros2``, ``ros2msg`` schemas, ``cdr`` messages, chunked.
 
 The file follows docs/architecture.md §8 and what rosbag2's MCAP storage writes: one schema
-record per message type (its text is `hil.msgs.msgdef`), one channel per topic,
-messages in zstd-compressed chunks, and on `McapWriter.close` the summary
-(schemas, channels, statistics, chunk, message and metadata indexes).
+record per message type (its text is `hil.msgs.msgdef`), one channel per topic with
+rosbag2's channel metadata (``offered_qos_profiles``, ``topic_type_hash``:
+`hil.log.qos`), messages in zstd-compressed chunks, and on `McapWriter.close` the
+summary (schemas, channels, statistics, chunk, message and metadata indexes).
 
 Crash safety. A recorder killed before `close` leaves every chunk it closed
 readable (`hil.log.recovery`); what it loses is the chunk it had open. So a chunk is
@@ -56,7 +57,8 @@ from mcap.writer import CompressionType, Writer
 
 from hil import __version__
 from hil.log.errors import LogExistsError, LogWriteError
-from hil.msgs.typestore import msgdef
+from hil.log.qos import HIL_PROFILE, QOS_KEY, TYPE_HASH_KEY, dump_profiles
+from hil.msgs.typestore import msgdef, rihs01
 
 __all__ = ["FSYNC_EVERY_S", "McapWriter"]
 
@@ -315,7 +317,14 @@ class McapWriter:
 
     # --- records -------------------------------------------------------------------
 
-    def add_channel(self, topic: str, typename: str) -> int:
+    def add_channel(
+        self,
+        topic: str,
+        typename: str,
+        *,
+        qos: str | None = None,
+        metadata: Mapping[str, str] | None = None,
+    ) -> int:
         """Register a topic of a message type; one schema per type.
 
         Adding the same topic with the same type again returns the same channel.
@@ -323,6 +332,9 @@ class McapWriter:
         Args:
             topic: E.g. ``/hil/detection``.
             typename: A type the typestore knows, e.g. ``hil_msgs/msg/Detection``.
+            qos: The channel's ``offered_qos_profiles`` text (`hil.log.qos`);
+                None: what hil's publishers offer (`hil.log.qos.HIL_PROFILE`).
+            metadata: More channel metadata (a converted type's original name).
 
         Returns:
             The channel id.
@@ -332,9 +344,15 @@ class McapWriter:
             LogWriteError: The topic was added with another type, or not open.
         """
         with self._cond:
-            return self._add_channel(topic, typename)
+            return self._add_channel(topic, typename, qos, metadata)
 
-    def _add_channel(self, topic: str, typename: str) -> int:
+    def _add_channel(
+        self,
+        topic: str,
+        typename: str,
+        qos: str | None = None,
+        extra: Mapping[str, str] | None = None,
+    ) -> int:
         writer = self._open_writer()
         if topic in self._channels:
             channel_id, known = self._channels[topic]
@@ -354,10 +372,16 @@ class McapWriter:
                 9 + 2 + 12 + len(typename.encode()) + len(SCHEMA_ENCODING) + len(raw)
             )
             self._maybe_close_for_size()
-        channel_id = writer.register_channel(topic, MESSAGE_ENCODING, schema_id)
+        meta = {
+            QOS_KEY: dump_profiles([HIL_PROFILE]) if qos is None else qos,
+            TYPE_HASH_KEY: _type_hash(typename),
+            **(extra or {}),
+        }
+        channel_id = writer.register_channel(topic, MESSAGE_ENCODING, schema_id, meta)
         self._channels[topic] = (channel_id, typename)
-        # A channel: two ids, topic, encoding and an empty metadata map.
+        # A channel: two ids, topic, encoding and its metadata map.
         self._chunk_bytes += 9 + 4 + 12 + len(topic.encode()) + len(MESSAGE_ENCODING)
+        self._chunk_bytes += sum(8 + len(k.encode()) + len(v.encode()) for k, v in meta.items())
         self._maybe_close_for_size()
         return channel_id
 
@@ -477,3 +501,11 @@ class McapWriter:
                 str(self.path), f"metadata {name} key {bad[0]!r}: expected str keys and values"
             )
         writer.add_metadata(name, dict(mapping))
+
+
+def _type_hash(typename: str) -> str:
+    """The type's RIHS01 hash, as rosbag2 writes it; "" where it cannot be computed."""
+    try:
+        return rihs01(typename)
+    except Exception:  # a type learnt from a log may use what REP 2011 cannot hash
+        return ""

@@ -10,7 +10,8 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from hil.log import LogExistsError, LogWriteError, McapWriter, open_log
-from hil.msgs import DETECTION, UnknownTypeError, encode, msgdef, new
+from hil.log.qos import HIL_PROFILE, dump_profiles
+from hil.msgs import DETECTION, UnknownTypeError, encode, msgdef, new, rihs01
 
 
 def test_the_writer_writes_a_ros2_profile_with_ros2msg_schemas_and_cdr_messages(tmp_path, kit):
@@ -190,7 +191,9 @@ def test_the_size_bound_still_closes_chunks(tmp_path):
             w.write_message("/a", DETECTION, data, i, i)
     indexes = chunk_indexes(path)
     assert len(indexes) > 5
-    assert all(c.uncompressed_size <= 300 + 31 + len(data) + 200 for c in indexes)
+    # The first chunk also holds the schema and the channel (with its QoS metadata).
+    assert all(c.uncompressed_size <= 300 + 31 + len(data) for c in indexes[1:])
+    assert indexes[0].uncompressed_size <= 300 + 31 + len(data) + 2000
 
 
 def test_the_header_and_metadata_are_on_disk_as_soon_as_the_file_opens(tmp_path):
@@ -227,7 +230,11 @@ def test_without_time_bounds_the_file_is_what_the_mcap_writer_writes(tmp_path, k
                     schemas[typename] = mw.register_schema(
                         typename, "ros2msg", msgdef(typename).encode()
                     )
-                channels[topic] = mw.register_channel(topic, "cdr", schemas[typename])
+                meta = {
+                    "offered_qos_profiles": dump_profiles([HIL_PROFILE]),
+                    "topic_type_hash": rihs01(typename),
+                }
+                channels[topic] = mw.register_channel(topic, "cdr", schemas[typename], meta)
             seqs[topic] = seqs.get(topic, 0) + 1
             mw.add_message(channels[topic], t, data, t, seqs[topic])
         mw.finish()
