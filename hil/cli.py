@@ -91,7 +91,11 @@ def _build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--rate", type=_positive, help="pace at R x real time (default: lockstep)")
     rep.add_argument("--start", type=_non_negative, help="window start, s from the log start")
     rep.add_argument("--end", type=_non_negative, help="window end, s from the log start")
-    rep.add_argument("--topic-map", metavar="FILE", help="TOML naming the log's topics")
+    rep.add_argument(
+        "--topic-map",
+        metavar="FILE|PRESET",
+        help="TOML naming the log's topics, or a preset: dji-osdk, mavros, hil",
+    )
     rep.add_argument(
         "--topics", metavar="T1,T2", help="read only these topics (camera and telemetry included)"
     )
@@ -286,6 +290,22 @@ def _replay_summary(r: ReplayResult) -> str:
             f"  first diff  t={d.stamp_ns / 1e9:.3f} s frame {d.frame_seq} {d.topic} {d.field}: "
             f"recorded {d.recorded!r}, replayed {d.replayed!r}"
         )
+    if r.frames_in_telemetry_gap or r.telemetry_gaps:
+        lines.append(
+            f"  telemetry   {len(r.telemetry_gaps)} gaps over the map's max_gap_s, "
+            f"{r.frames_in_telemetry_gap} frames in them skipped"
+        )
+        for g in r.telemetry_gaps[:10]:
+            lines.append(
+                f"    {g['field']:<9} {g['topic']} at {g['start_s']:.3f} s: {g['length_s']:.3f} s"
+            )
+    if r.frame_gaps or r.out_of_order_frames:
+        lines.append(
+            f"  camera      {len(r.frame_gaps)} gaps (dropped frames), "
+            f"{r.out_of_order_frames} frames out of order"
+        )
+        for fg in r.frame_gaps[:10]:
+            lines.append(f"    at {fg['start_s']:.3f} s: {fg['length_s']:.3f} s")
     if r.problems:
         lines.append(f"  problems    {r.problems} bad records counted and skipped")
     lines.append(f"  digest      {r.digest}")

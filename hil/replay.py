@@ -15,7 +15,11 @@ Which frames are processed:
 
 Telemetry for a frame is the ``UavState`` stamped at its capture when the log has
 one, else the newest earlier one. Frames without any telemetry before them are
-counted and skipped, never guessed.
+counted and skipped, never guessed. A field log whose topic map has a
+``[telemetry]`` section (standard messages, one quantity per topic) gets its state
+by that section's rule (`hil.log.telemetry`: interpolated to the frame's stamp);
+frames inside a gap longer than its ``max_gap_s`` are counted apart and skipped, and
+every such gap is listed.
 
 The digest is computed exactly as in the closed loop (`hil.outputs.Digest`): it
 depends only on the frames and telemetry processed, never on the replay rate.
@@ -24,6 +28,7 @@ depends only on the frames and telemetry processed, never on the replay rate.
 from __future__ import annotations
 
 import bisect
+import itertools
 import math
 import time
 from collections.abc import Callable, Collection
@@ -43,6 +48,7 @@ from hil.detect.errors import FrameDecodeError
 from hil.detect.registry import DEFAULT_DETECTOR, detector_name, load_detector
 from hil.errors import HilError
 from hil.log.reader import LogMessage, LogProblem, open_log
+from hil.log.telemetry import TelemetryTrack
 from hil.log.topic_map import TopicMap, check_topic_map, load_topic_map
 from hil.msgs.cdr import decode, stamp_ns
 from hil.outputs import Digest
@@ -103,6 +109,13 @@ class ReplayResult:
         wall_s: Wall-clock duration.
         notes: What the replay assumed (defaults it fell back to).
         detector: The detector replayed (its spec, `hil.detect.registry`).
+        frames_in_telemetry_gap: Frames skipped because they fall in a telemetry
+            gap longer than the map's ``max_gap_s`` (a ``[telemetry]`` section).
+        telemetry_gaps: Those gaps: ``field``, ``topic``, ``start_s`` (from the log
+            start) and ``length_s``.
+        frame_gaps: Gaps between consecutive camera frames (by stamp) longer than
+            three frame periods (dropped frames): ``start_s``, ``length_s``.
+        out_of_order_frames: Camera frames stamped before the frame logged before.
     """
 
     log: str
@@ -120,6 +133,10 @@ class ReplayResult:
     wall_s: float = 0.0
     notes: list[str] = field(default_factory=list)
     detector: str = DEFAULT_DETECTOR
+    frames_in_telemetry_gap: int = 0
+    telemetry_gaps: list[dict[str, object]] = field(default_factory=list)
+    frame_gaps: list[dict[str, float]] = field(default_factory=list)
+    out_of_order_frames: int = 0
 
     def to_json(self) -> dict[str, object]:
         """Return a JSON-ready dict."""
@@ -241,14 +258,17 @@ def replay(
                 f"{log_path}: no camera topic (looked for {tmap.camera!r} and "
                 f"{tmap.camera_raw!r}); the log has {sorted(reader.topics)}"
             )
-        telemetry_topic = tmap.telemetry
-        if telemetry_topic not in reader.topics:
+        section = tmap.telemetry_spec
+        track = TelemetryTrack(section) if section is not None else None
+        telemetry_topics = track.topics() if track is not None else [tmap.telemetry]
+        telemetry_topic = tmap.telemetry if track is None else None
+        if telemetry_topic is not None and telemetry_topic not in reader.topics:
             raise ReplayError(
                 f"{log_path}: no telemetry topic {telemetry_topic!r}; "
                 f"the log has {sorted(reader.topics)}"
             )
         if only_topics is not None:
-            missing = [t for t in (camera, telemetry_topic) if t not in only_topics]
+            missing = [t for t in (camera, *telemetry_topics) if t not in only_topics]
             if missing:
                 raise ReplayError(
                     f"--topics {','.join(sorted(only_topics))} leaves out {', '.join(missing)}, "
@@ -275,6 +295,12 @@ def replay(
             set(recorded) if any(topics.FLIGHT_CONTROL in v for v in recorded.values()) else None
         )
 
+        if track is not None:
+            # The whole of every stream, whatever the window: a frame at the window's
+            # edge interpolates between samples on both sides of it.
+            for msg in reader.messages(topics=telemetry_topics):
+                track.add(msg.topic, msg.typename, msg.decode(), msg.log_time_ns)
+
         meta = reader.metadata.get("hil", {})
         notes: list[str] = []
         settings = _settings(log_path, tmap, meta, speed_mps, geometry, policy, notes)
@@ -283,7 +309,9 @@ def replay(
         chosen_detector = load_detector(spec)
         pipeline = Pipeline(chosen_detector, chosen_policy, params, profile)
         digest = Digest()
-        frames = processed = no_tel = compared = divergent = 0
+        frames = processed = no_tel = in_gap = compared = divergent = 0
+        frame_stamps: list[int] = []
+        out_of_order = 0
         by_topic = dict.fromkeys(_COMPARED, 0)
         first: Divergence | None = None
         tel_stamps: list[int] = []  # sorted, for the newest state at or before a frame
@@ -297,14 +325,23 @@ def replay(
         bad_frames = 0
         anchor = _first_stamp(reader, camera)
 
-        def process(msg: LogMessage, index: int) -> None:
-            nonlocal processed, no_tel, compared, divergent, first, paced_from, bad_frames
-            stamp = stamp_ns(msg.decode().header)
+        def telemetry_at(stamp: int) -> tuple[Telemetry | None, str]:
+            if track is not None:
+                return track.at(stamp)
             at = bisect.bisect_right(tel_stamps, stamp)
-            if at == 0:
-                no_tel += 1
+            return (tel_values[at - 1], "") if at else (None, "before")
+
+        def process(msg: LogMessage, index: int) -> None:
+            nonlocal processed, no_tel, in_gap, compared, divergent, first, paced_from
+            nonlocal bad_frames
+            stamp = stamp_ns(msg.decode().header)
+            tel, why = telemetry_at(stamp)
+            if tel is None:
+                if why == "gap":
+                    in_gap += 1
+                else:
+                    no_tel += 1
                 return
-            tel = tel_values[at - 1]
             if rate is not None:
                 paced_from = paced_from or (stamp, time.perf_counter())
                 delay = paced_from[1] + (stamp - paced_from[0]) / 1e9 / rate - time.perf_counter()
@@ -342,9 +379,8 @@ def replay(
                     first = Divergence(stamp, result.frame_seq, topic, name, old, new)
             divergent += differs
 
-        for msg in reader.messages(
-            topics=[camera, telemetry_topic], start_ns=start_ns, end_ns=end_ns
-        ):
+        read = [camera] if telemetry_topic is None else [camera, telemetry_topic]
+        for msg in reader.messages(topics=read, start_ns=start_ns, end_ns=end_ns):
             # A frame waits until every message of its log time is in: its telemetry
             # is stamped at the same capture time and may come right after it.
             while pending and pending[0][0] < msg.log_time_ns:
@@ -361,6 +397,8 @@ def replay(
                 continue
             frames += 1
             s = stamp_ns(msg.decode().header)
+            out_of_order += bool(frame_stamps) and s < frame_stamps[-1]
+            frame_stamps.append(s)
             if processed_stamps is not None:
                 if s in processed_stamps:
                     pending.append((msg.log_time_ns, msg, frames - 1))
@@ -387,6 +425,16 @@ def replay(
             )
         replayed = compared
         expected = sum(1 for st in processed_stamps or () if _inside(st, start_ns, end_ns))
+        last_frame = max(frame_stamps) if frame_stamps else None
+        gaps = [
+            {
+                "field": g.field,
+                "topic": g.topic,
+                "start_s": (g.start_ns - t0) / 1e9,
+                "length_s": g.length_s,
+            }
+            for g in (track.gaps(last_frame) if track is not None else [])
+        ]
     return ReplayResult(
         log=str(log_path),
         format=fmt,
@@ -403,7 +451,25 @@ def replay(
         wall_s=time.perf_counter() - wall0,
         notes=notes,
         detector=detector_name(chosen_detector),
+        frames_in_telemetry_gap=in_gap,
+        telemetry_gaps=gaps,
+        frame_gaps=_frame_gaps(frame_stamps, t0),
+        out_of_order_frames=out_of_order,
     )
+
+
+def _frame_gaps(stamps: list[int], t0: int) -> list[dict[str, float]]:
+    """Gaps between consecutive frames (by stamp) over three median periods."""
+    ordered = sorted(set(stamps))
+    steps = [b - a for a, b in itertools.pairwise(ordered)]
+    if len(steps) < 2:
+        return []
+    period = sorted(steps)[len(steps) // 2]
+    return [
+        {"start_s": (a - t0) / 1e9, "length_s": (b - a) / 1e9}
+        for a, b in itertools.pairwise(ordered)
+        if b - a > 3 * period
+    ]
 
 
 def _inside(stamp: int, start_ns: int | None, end_ns: int | None) -> bool:

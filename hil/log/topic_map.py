@@ -19,6 +19,14 @@ onto the roles the replay needs::
 Every key is optional; the defaults are hil's own topic names (`hil.topics`).
 `check_topic_map` checks a map against a log: the camera and telemetry must be
 there, and so must every topic the file names explicitly.
+
+A log whose aircraft state is in standard ROS messages (one quantity per topic, as
+a flight controller's wrapper publishes it) gives a ``[telemetry]`` section instead
+of ``topics.telemetry``: field by field, with units and frames said
+(`hil.log.telemetry`). `PRESETS` are maps shipped with hil (``hil/log/presets``):
+``dji-osdk`` (the DJI Onboard SDK ROS wrapper), ``mavros`` (PX4 or ArduPilot
+through MAVROS) and ``hil`` (hil's own logs, the defaults); ``--topic-map NAME``
+takes one.
 """
 
 from __future__ import annotations
@@ -30,6 +38,7 @@ from typing import TYPE_CHECKING, Any
 
 from hil import topics as hil_topics
 from hil.log.errors import TopicMapError
+from hil.log.telemetry import TelemetrySpec, check_spec, telemetry_from_mapping
 from hil.msgs.typestore import (
     CAMERA_INFO,
     COMPRESSED_IMAGE,
@@ -44,7 +53,18 @@ from hil.msgs.typestore import (
 if TYPE_CHECKING:
     from hil.log.reader import LogReader
 
-__all__ = ["ROLE_TYPES", "TopicMap", "check_topic_map", "load_topic_map"]
+__all__ = [
+    "PRESETS",
+    "ROLE_TYPES",
+    "TopicMap",
+    "check_topic_map",
+    "how_to_map",
+    "load_topic_map",
+    "preset_text",
+]
+
+#: The maps shipped with hil (``hil/log/presets/NAME.toml``), by ``--topic-map`` name.
+PRESETS: tuple[str, ...] = ("dji-osdk", "mavros", "hil")
 
 DEFAULT_SOURCE = "<default topic map>"
 
@@ -87,6 +107,8 @@ class TopicMap:
             or None to keep the caller's default.
         source: The file it was loaded from (for messages).
         explicit: The roles the file set.
+        telemetry_spec: The ``[telemetry]`` section, or None: the state is then
+            the ``telemetry`` topic's ``UavState``.
     """
 
     camera: str = hil_topics.CAMERA_IMAGE
@@ -100,6 +122,7 @@ class TopicMap:
     camera_profile: str | None = None
     source: str = DEFAULT_SOURCE
     explicit: frozenset[str] = field(default_factory=frozenset)
+    telemetry_spec: TelemetrySpec | None = None
 
     @property
     def profile(self) -> str:
@@ -131,10 +154,12 @@ def topic_map_from_mapping(data: Mapping[str, Any], source: str = DEFAULT_SOURCE
     Raises:
         TopicMapError: An unknown table or key, or a value that is not a topic name.
     """
-    unknown = set(data) - {"topics", "camera"}
+    unknown = set(data) - {"topics", "camera", "telemetry"}
     if unknown:
         key = sorted(unknown)[0]
-        raise TopicMapError(source, key, "only the tables [topics] and [camera]", repr(key))
+        raise TopicMapError(
+            source, key, "only the tables [topics], [camera] and [telemetry]", repr(key)
+        )
     values: dict[str, Any] = {}
     table = data.get("topics", {})
     if not isinstance(table, Mapping):
@@ -162,8 +187,37 @@ def topic_map_from_mapping(data: Mapping[str, Any], source: str = DEFAULT_SOURCE
                 source, "camera.profile", f"one of {', '.join(sorted(PROFILES))}", repr(value)
             )
         values["camera_profile"] = value
+    section = data.get("telemetry")
+    if section is not None:
+        if not isinstance(section, Mapping):
+            raise TopicMapError(source, "telemetry", "a table", repr(section))
+        if "telemetry" in values:
+            raise TopicMapError(
+                source,
+                "topics.telemetry",
+                "either topics.telemetry (a UavState topic) or a [telemetry] section",
+                "both",
+            )
+        values["telemetry_spec"] = telemetry_from_mapping(section, source)
     explicit = frozenset(k for k in values if k in ROLE_TYPES)
     return TopicMap(**values, source=source, explicit=explicit)
+
+
+def preset_text(name: str) -> str:
+    """The TOML text of a shipped preset (`PRESETS`)."""
+    from importlib.resources import files
+
+    return files("hil.log").joinpath("presets", f"{name}.toml").read_text(encoding="utf-8")
+
+
+def how_to_map() -> str:
+    """One line: the presets, and how to write a map (for a log without hil's topics)."""
+    return (
+        f"give --topic-map with a preset ({', '.join(PRESETS)}) or a TOML file naming the "
+        "log's camera topic ([topics] camera) and its aircraft state ([topics] telemetry, "
+        "a hil_msgs/msg/UavState topic, or a [telemetry] section of standard messages: "
+        "see docs/field-logs.md)"
+    )
 
 
 def load_topic_map(path: str | Path | None) -> TopicMap:
@@ -185,6 +239,10 @@ def load_topic_map(path: str | Path | None) -> TopicMap:
     from hil.tomlfile import parse_toml, read_toml_bytes
 
     source = str(path)
+    if source in PRESETS and not Path(path).is_file():  # a map is a file; "hil" is also a folder
+        data = parse_toml(preset_text(source), f"preset {source}", SourceError)
+        # A preset is not the user's file: its roles are defaults, not demands.
+        return replace(topic_map_from_mapping(data, f"preset {source}"), explicit=frozenset())
     try:
         # hil's TOML limits (size, depth, integer digits) hold here too.
         text = read_toml_bytes(path, SourceError).decode("utf-8")
@@ -219,6 +277,8 @@ def check_topic_map(
             topics) or has a type the role cannot use.
     """
     have = reader.topics
+    if tm.telemetry_spec is not None:
+        required = [r for r in required if r != "telemetry"]
     if (
         "camera" not in tm.explicit
         and tm.camera not in have
@@ -230,13 +290,16 @@ def check_topic_map(
     for role, topic in tm.roles().items():
         if role == "camera_raw" and role not in tm.explicit:
             continue  # only a fallback
+        if role == "telemetry" and tm.telemetry_spec is not None:
+            continue  # the [telemetry] section says where the state is
         if topic not in have:
             if role in required or role in tm.explicit:
+                hint = f"; {how_to_map()}" if tm.source == DEFAULT_SOURCE else ""
                 raise TopicMapError(
                     source,
                     f"topics.{role}",
                     f"topic {topic} in the log",
-                    f"it is missing; the log has {listing}",
+                    f"it is missing; the log has {listing}{hint}",
                 )
             continue
         if have[topic] not in ROLE_TYPES[role]:
@@ -246,4 +309,6 @@ def check_topic_map(
                 f"{topic} of type {' or '.join(ROLE_TYPES[role])}",
                 f"type {have[topic] or '(none)'}",
             )
+    if tm.telemetry_spec is not None:
+        check_spec(tm.telemetry_spec, have, source)
     return tm
