@@ -290,6 +290,21 @@ def _replay_summary(r: ReplayResult) -> str:
             f"  first diff  t={d.stamp_ns / 1e9:.3f} s frame {d.frame_seq} {d.topic} {d.field}: "
             f"recorded {d.recorded!r}, replayed {d.replayed!r}"
         )
+    spans = [float(str(e["telemetry_span_s"])) for e in r.divergences if "telemetry_span_s" in e]
+    if spans:
+        lines.append(
+            f"    cause     the state is interpolated to each frame's stamp (docs/field-logs.md): "
+            f"over at most {max(spans):.3f} s at the divergent frames"
+        )
+    after = {e["frame_seq"] for e in r.divergences if e.get("recorded_frames_skipped_before")}
+    if after:
+        lines.append(
+            f"    cause     {len(after)} divergent frames come after recorded frames that were "
+            "not replayed (the controller's state differs from then on)"
+        )
+    if r.not_replayed:
+        why = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in sorted(r.not_replayed.items()))
+        lines.append(f"  not replayed {r.recorded_not_replayed} recorded frames: {why}")
     if r.frames_in_telemetry_gap or r.telemetry_gaps:
         lines.append(
             f"  telemetry   {len(r.telemetry_gaps)} gaps over the map's max_gap_s, "

@@ -116,6 +116,16 @@ class ReplayResult:
         frame_gaps: Gaps between consecutive camera frames (by stamp) longer than
             three frame periods (dropped frames): ``start_s``, ``length_s``.
         out_of_order_frames: Camera frames stamped before the frame logged before.
+        divergences: Every divergent frame's first difference per output stream:
+            ``stamp_s`` (from the log start), ``frame_seq``, ``topic``, ``field``,
+            ``recorded``, ``replayed``; a replay through a ``[telemetry]`` section
+            adds the state it interpolated (``telemetry``) and the widest interval
+            it interpolated over (``telemetry_span_s``); every entry says how many
+            recorded frames before it were not replayed
+            (``recorded_frames_skipped_before``: the controller's state then differs).
+        not_replayed: Why recorded frames were not replayed: ``no_frame`` (the
+            recorded frame is not in the log: dropped), ``telemetry_gap``,
+            ``no_telemetry``, ``bad_image``.
     """
 
     log: str
@@ -137,6 +147,8 @@ class ReplayResult:
     telemetry_gaps: list[dict[str, object]] = field(default_factory=list)
     frame_gaps: list[dict[str, float]] = field(default_factory=list)
     out_of_order_frames: int = 0
+    divergences: list[dict[str, object]] = field(default_factory=list)
+    not_replayed: dict[str, int] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, object]:
         """Return a JSON-ready dict."""
@@ -145,6 +157,9 @@ class ReplayResult:
             fd = out["first_divergence"]
             for key in ("recorded", "replayed"):
                 fd[key] = _jsonable(fd[key])
+        for d in out["divergences"]:
+            for key in ("recorded", "replayed"):
+                d[key] = _jsonable(d[key])
         return out
 
 
@@ -331,6 +346,10 @@ def replay(
             at = bisect.bisect_right(tel_stamps, stamp)
             return (tel_values[at - 1], "") if at else (None, "before")
 
+        divergences: list[dict[str, object]] = []
+        replayed_stamps: list[int] = []  # recorded frames replayed, in order
+        not_replayed = dict.fromkeys(("no_frame", "telemetry_gap", "no_telemetry", "bad_image"), 0)
+
         def process(msg: LogMessage, index: int) -> None:
             nonlocal processed, no_tel, in_gap, compared, divergent, first, paced_from
             nonlocal bad_frames
@@ -341,6 +360,8 @@ def replay(
                     in_gap += 1
                 else:
                     no_tel += 1
+                if stamp in recorded:
+                    not_replayed["telemetry_gap" if why == "gap" else "no_telemetry"] += 1
                 return
             if rate is not None:
                 paced_from = paced_from or (stamp, time.perf_counter())
@@ -357,6 +378,8 @@ def replay(
                     )
                 )
                 bad_frames += 1
+                if stamp in recorded:
+                    not_replayed["bad_image"] += 1
                 return
             encoded = digest.add_step(result)
             processed += 1
@@ -366,6 +389,7 @@ def replay(
             if rec is None:
                 return
             compared += 1
+            replayed_stamps.append(stamp)
             differs = False
             for topic, typename, data in encoded:
                 got = rec.get(topic)
@@ -373,10 +397,23 @@ def replay(
                     continue
                 differs = True
                 by_topic[topic] += 1
+                diff = _first_difference(decode(got[1], typename), decode(data, typename))
+                name, old, new = diff if diff else ("(bytes)", None, None)
                 if first is None:
-                    diff = _first_difference(decode(got[1], typename), decode(data, typename))
-                    name, old, new = diff if diff else ("(bytes)", None, None)
                     first = Divergence(stamp, result.frame_seq, topic, name, old, new)
+                entry: dict[str, object] = {
+                    "stamp_ns": stamp,
+                    "stamp_s": (stamp - reader.start_ns) / 1e9,
+                    "frame_seq": result.frame_seq,
+                    "topic": topic,
+                    "field": name,
+                    "recorded": old,
+                    "replayed": new,
+                }
+                if track is not None:
+                    entry["telemetry"] = asdict(tel)
+                    entry["telemetry_span_s"] = track.span_at(stamp)
+                divergences.append(entry)
             divergent += differs
 
         read = [camera] if telemetry_topic is None else [camera, telemetry_topic]
@@ -426,6 +463,18 @@ def replay(
         replayed = compared
         expected = sum(1 for st in processed_stamps or () if _inside(st, start_ns, end_ns))
         last_frame = max(frame_stamps) if frame_stamps else None
+        in_log = set(frame_stamps)
+        # A frame's decisions depend on the frames before it (the controller's state):
+        # each divergence says how many recorded frames before it were not replayed.
+        before = sorted(st for st in processed_stamps or () if _inside(st, start_ns, end_ns))
+        done = sorted(replayed_stamps)
+        for entry in divergences:
+            at = int(str(entry.pop("stamp_ns")))
+            missed = bisect.bisect_left(before, at) - bisect.bisect_left(done, at)
+            entry["recorded_frames_skipped_before"] = missed
+        not_replayed["no_frame"] = sum(
+            1 for st in processed_stamps or () if _inside(st, start_ns, end_ns) and st not in in_log
+        )
         gaps = [
             {
                 "field": g.field,
@@ -455,6 +504,8 @@ def replay(
         telemetry_gaps=gaps,
         frame_gaps=_frame_gaps(frame_stamps, t0),
         out_of_order_frames=out_of_order,
+        divergences=divergences,
+        not_replayed={k: v for k, v in not_replayed.items() if v},
     )
 
 

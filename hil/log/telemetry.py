@@ -466,6 +466,16 @@ class TelemetryTrack:
             return None, "gap"
         return _interp(name, s.values[i - 1], s.values[i], (t - t0) / (t1 - t0)), ""
 
+    def span_at(self, t: int) -> float:
+        """The widest interval, s, that any stream interpolates over at ``t`` (0: exact)."""
+        self._sort()
+        widest = 0
+        for s in self._streams.values():
+            i = bisect.bisect_right(s.stamps, t)
+            if 0 < i < len(s.stamps) and s.stamps[i - 1] != t:
+                widest = max(widest, s.stamps[i] - s.stamps[i - 1])
+        return widest / 1e9
+
     def at(self, t: int) -> tuple[Telemetry | None, str]:
         """The aircraft state at stamp ``t`` (the module's rule).
 
