@@ -47,6 +47,7 @@ from hil.core.schedule import decision_period_ns
 from hil.detect.errors import FrameDecodeError
 from hil.detect.registry import DEFAULT_DETECTOR, detector_name, load_detector
 from hil.errors import HilError
+from hil.log.joy_setpoint import FLAG_COMPARED, setpoint_axes
 from hil.log.reader import LogMessage, LogProblem, open_log
 from hil.log.telemetry import TelemetryTrack
 from hil.log.topic_map import TopicMap, check_topic_map, load_topic_map
@@ -315,6 +316,18 @@ def replay(
             # edge interpolates between samples on both sides of it.
             for msg in reader.messages(topics=telemetry_topics):
                 track.add(msg.topic, msg.typename, msg.decode(), msg.log_time_ns)
+        # The commands the aircraft received (DJI's generic setpoint), by the stamp
+        # of the frame they answer, as hil stamps its own commands.
+        commands = section.fields.get("commands") if section is not None else None
+        joy_topic = commands.topic if commands is not None else None
+        joy: dict[int, tuple[float, ...]] = {}
+        if joy_topic is not None and joy_topic in reader.topics:
+            for msg in reader.messages(topics=[joy_topic], start_ns=start_ns):
+                d = msg.decode()
+                if len(d.axes) >= 5:
+                    joy[stamp_ns(d.header)] = tuple(float(a) for a in d.axes[:5])
+        if processed_stamps is None and joy:
+            processed_stamps = set(joy)  # they name the frames the runner processed
 
         meta = reader.metadata.get("hil", {})
         notes: list[str] = []
@@ -328,6 +341,8 @@ def replay(
         frame_stamps: list[int] = []
         out_of_order = 0
         by_topic = dict.fromkeys(_COMPARED, 0)
+        if joy and joy_topic is not None:
+            by_topic[joy_topic] = 0
         first: Divergence | None = None
         tel_stamps: list[int] = []  # sorted, for the newest state at or before a frame
         tel_values: list[Telemetry] = []
@@ -360,7 +375,7 @@ def replay(
                     in_gap += 1
                 else:
                     no_tel += 1
-                if stamp in recorded:
+                if stamp in recorded or stamp in joy:
                     not_replayed["telemetry_gap" if why == "gap" else "no_telemetry"] += 1
                 return
             if rate is not None:
@@ -378,19 +393,38 @@ def replay(
                     )
                 )
                 bad_frames += 1
-                if stamp in recorded:
+                if stamp in recorded or stamp in joy:
                     not_replayed["bad_image"] += 1
                 return
             encoded = digest.add_step(result)
             processed += 1
             if on_step is not None:
                 on_step(result, encoded)
-            rec = recorded.get(stamp)
-            if rec is None:
+            rec = recorded.get(stamp, {})
+            received = joy.get(stamp)
+            if not rec and received is None:
                 return
             compared += 1
             replayed_stamps.append(stamp)
             differs = False
+            if received is not None and joy_topic is not None:
+                diff = _setpoint_difference(encoded, received)
+                if diff is not None:
+                    differs = True
+                    by_topic[joy_topic] += 1
+                    entry: dict[str, object] = {
+                        "stamp_ns": stamp,
+                        "stamp_s": (stamp - reader.start_ns) / 1e9,
+                        "frame_seq": result.frame_seq,
+                        "topic": joy_topic,
+                        "field": diff[0],
+                        "recorded": diff[1],
+                        "replayed": diff[2],
+                    }
+                    if track is not None:
+                        entry["telemetry"] = asdict(tel)
+                        entry["telemetry_span_s"] = track.span_at(stamp)
+                    divergences.append(entry)
             for topic, typename, data in encoded:
                 got = rec.get(topic)
                 if got is None or got[1] == data:
@@ -401,7 +435,7 @@ def replay(
                 name, old, new = diff if diff else ("(bytes)", None, None)
                 if first is None:
                     first = Divergence(stamp, result.frame_seq, topic, name, old, new)
-                entry: dict[str, object] = {
+                entry = {
                     "stamp_ns": stamp,
                     "stamp_s": (stamp - reader.start_ns) / 1e9,
                     "frame_seq": result.frame_seq,
@@ -521,6 +555,28 @@ def _frame_gaps(stamps: list[int], t0: int) -> list[dict[str, float]]:
         for a, b in itertools.pairwise(ordered)
         if b - a > 3 * period
     ]
+
+
+def _setpoint_difference(
+    encoded: list[tuple[str, str, bytes]], received: tuple[float, ...]
+) -> tuple[str, object, object] | None:
+    """Where the replayed command, as DJI's generic setpoint, differs from the received one.
+
+    Axes are compared as float32, as ``sensor_msgs/Joy`` carries them.
+    """
+    fc = next((decode(d, t) for topic, t, d in encoded if topic == topics.FLIGHT_CONTROL), None)
+    if fc is None:
+        return None
+    mine = setpoint_axes(fc)
+    if mine is None:
+        return ("axes", list(received), "a yaw ANGLE command (not compared)")
+    flag = int(received[4]) & FLAG_COMPARED
+    if flag != mine[4] & FLAG_COMPARED:
+        return ("axes.4 (flag)", int(received[4]), mine[4])
+    for i in range(4):
+        if float(np.float32(mine[i])) != received[i]:
+            return (f"axes.{i}", received[i], float(np.float32(mine[i])))
+    return None
 
 
 def _inside(stamp: int, start_ns: int | None, end_ns: int | None) -> bool:

@@ -32,6 +32,9 @@ units and frame::
     topic = "/dji_sdk/flight_status"
     values = [0, 1, 5]                   # the values that mean on the ground
 
+    [telemetry.commands]                 # optional: the commands the aircraft received
+    topic = "/dji_sdk/flight_control_setpoint_generic"   # sensor_msgs/Joy, DJI's setpoint
+
 `FIELD_TYPES` lists the message types each field takes (ROS 1 logs read with
 the same names). A message with a header is placed at its ``header.stamp``; one
 without (``std_msgs/Float32``, ``UInt8``, a bare ``Quaternion``) at its log time.
@@ -122,6 +125,7 @@ FIELD_TYPES: dict[str, dict[str, str]] = {
     },
     "gimbal": {_V3S: "vector", _V3: "", _QS: "quaternion", _Q: ""},
     "landed": {_U8: "data", _I8: "data", _BOOL: "data"},
+    "commands": {"sensor_msgs/msg/Joy": "axes"},
 }
 
 #: The frame words each field takes.
@@ -131,6 +135,7 @@ FRAME_WORDS: dict[str, tuple[str, ...]] = {
     "height": ("up", "down"),
     "gimbal": ("frd", "flu"),
     "landed": (),
+    "commands": (),
 }
 
 _REQUIRED = ("attitude", "velocity", "height", "gimbal")
@@ -140,6 +145,7 @@ _KEYS: dict[str, frozenset[str]] = {
     "height": frozenset({"topic", "frame", "offset_m"}),
     "gimbal": frozenset({"topic", "frame", "axis", "unit"}),
     "landed": frozenset({"topic", "values"}),
+    "commands": frozenset({"topic"}),
 }
 
 
@@ -173,10 +179,13 @@ class TelemetrySpec:
     Attributes:
         fields: Field name → its spec.
         max_gap_s: A stream's gap longer than this is reported and not bridged.
+        optional: Fields whose topic may be missing from a log (a preset's
+            ``commands``: not every field log recorded them).
     """
 
     fields: dict[str, FieldSpec]
     max_gap_s: float = DEFAULT_MAX_GAP_S
+    optional: frozenset[str] = frozenset()
 
     def topics(self) -> dict[str, str]:
         """Field → topic."""
@@ -292,6 +301,8 @@ def check_spec(spec: TelemetrySpec, have: Mapping[str, str], source: str) -> Non
     """
     listing = ", ".join(f"{t} ({have[t]})" for t in sorted(have)) or "no topics"
     for name, f in spec.fields.items():
+        if f.topic not in have and name in spec.optional:
+            continue
         if f.topic not in have:
             raise TopicMapError(
                 source,
@@ -413,7 +424,8 @@ class TelemetryTrack:
     def __init__(self, spec: TelemetrySpec) -> None:
         self.spec = spec
         self._gap_ns = round(spec.max_gap_s * 1e9)
-        self._streams = {name: _Stream(f) for name, f in spec.fields.items()}
+        # The commands are compared, not interpolated (`hil.log.joy_setpoint`).
+        self._streams = {name: _Stream(f) for name, f in spec.fields.items() if name != "commands"}
         self._by_topic: dict[str, list[_Stream]] = {}
         for stream in self._streams.values():
             self._by_topic.setdefault(stream.spec.topic, []).append(stream)

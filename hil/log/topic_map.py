@@ -242,7 +242,11 @@ def load_topic_map(path: str | Path | None) -> TopicMap:
     if source in PRESETS and not Path(path).is_file():  # a map is a file; "hil" is also a folder
         data = parse_toml(preset_text(source), f"preset {source}", SourceError)
         # A preset is not the user's file: its roles are defaults, not demands.
-        return replace(topic_map_from_mapping(data, f"preset {source}"), explicit=frozenset())
+        tm = topic_map_from_mapping(data, f"preset {source}")
+        section = tm.telemetry_spec
+        if section is not None:  # a field log may not have recorded the commands
+            section = replace(section, optional=frozenset({"commands"}))
+        return replace(tm, explicit=frozenset(), telemetry_spec=section)
     try:
         # hil's TOML limits (size, depth, integer digits) hold here too.
         text = read_toml_bytes(path, SourceError).decode("utf-8")

@@ -11,7 +11,10 @@ wrapper's topics and standard types, `hil/log/presets/dji-osdk.toml`):
   them; `LATE` samples logged 50 ms late (their stamps out of order in the log);
   `GAP_S` with no telemetry at all;
 * the runner's outputs on hil's own topics, as ``hil up --record`` records them
-  beside the wrapper's.
+  beside the wrapper's; or (``outputs="joy"``) only its flight commands as the
+  wrapper receives them, ``sensor_msgs/Joy`` on
+  ``/dji_sdk/flight_control_setpoint_generic`` (axes x, y, z, yaw in REP 103 and
+  the control flag, written here from the wrapper's documented convention).
 
 Everything is shifted by `SHIFT_NS` so the wrapper's first samples can come before
 the first frame. The file is an MCAP written by `McapWriter`; `hil.log.convert` makes
@@ -23,6 +26,8 @@ from __future__ import annotations
 import math
 import random
 from pathlib import Path
+
+import numpy as np
 
 from hil.log import McapWriter, open_log
 from hil.msgs import decode, encode, new
@@ -71,10 +76,24 @@ def _yaw(a, b, f):
     return a + d * f
 
 
-def write_field_log(path: Path, *, seed: int = 15) -> dict[str, object]:
+JOY = "/dji_sdk/flight_control_setpoint_generic"
+#: Horizontal velocity 0x40, vertical velocity 0x00, yaw rate 0x08, body 0x02, stable 0x01.
+JOY_FLAG = 0x4B
+
+
+def _joy(fc, stamp):
+    """The setpoint the wrapper receives for a VELOCITY/BODY/ANGULAR_VELOCITY command."""
+    assert (fc.roll_pitch_mode, fc.coordinate_system, fc.yaw_mode) == (1, 1, 1)
+    axes = [fc.roll, -fc.pitch, fc.vertical_throttle, -math.radians(fc.yaw), float(JOY_FLAG)]
+    hdr = new("std_msgs/msg/Header", stamp=_time(stamp), frame_id="")
+    msg = new("sensor_msgs/msg/Joy", header=hdr, axes=np.array(axes, dtype=np.float32))
+    return encode(msg, "sensor_msgs/msg/Joy")
+
+
+def write_field_log(path: Path, *, seed: int = 15, outputs: str = "hil") -> dict[str, object]:
     """Write the field log; return what it holds (for the tests' expectations)."""
     rng = random.Random(seed)
-    frames, states, outputs = [], [], []
+    frames, states, recorded = [], [], []
     with open_log(NATIVE) as log:
         for m in log.messages(topics=["/camera/image/compressed", "/uav/state", *OUTPUTS]):
             d = m.decode()
@@ -83,7 +102,7 @@ def write_field_log(path: Path, *, seed: int = 15) -> dict[str, object]:
             elif m.topic.startswith("/camera"):
                 frames.append((_stamp(d) + SHIFT_NS, m))
             else:
-                outputs.append((m.log_time_ns + SHIFT_NS, m.topic, m.typename, m.data))
+                recorded.append((m.log_time_ns + SHIFT_NS, m.topic, m.typename, m.data))
     rows = []
     for i, (stamp, m) in enumerate(frames):
         if i in DROPPED:
@@ -91,9 +110,13 @@ def write_field_log(path: Path, *, seed: int = 15) -> dict[str, object]:
         d = decode(m.data, m.typename)
         log_ns = stamp + 20_000_000 + rng.randrange(15_000_000)
         rows.append((log_ns, CAMERA, m.typename, _shifted(d, m.typename)))
-    for log_ns, topic, typename, data in outputs:
+    for log_ns, topic, typename, data in recorded:
         d = decode(data, typename)
-        rows.append((log_ns + 40_000_000, topic, typename, _shifted(d, typename)))
+        if outputs == "hil":
+            rows.append((log_ns + 40_000_000, topic, typename, _shifted(d, typename)))
+        elif topic == "/dji/flight_control":
+            stamp = _stamp(d) + SHIFT_NS
+            rows.append((log_ns + 40_000_000, JOY, "sensor_msgs/msg/Joy", _joy(d, stamp)))
     end = frames[-1][0] + 100_000_000
     k = 0
     t = 7_000_000

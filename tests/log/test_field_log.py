@@ -8,14 +8,17 @@ log's decisions, and every output that differs comes with its cause.
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from hil.cli import main
 from hil.log import convert, open_log
-from hil.msgs import decode
+from hil.log.joy_setpoint import setpoint_axes
+from hil.msgs import decode, new
 from hil.replay import replay
 
-from .fieldlog import CAMERA, DROPPED, LATE, write_field_log
+from .fieldlog import CAMERA, DROPPED, JOY, LATE, write_field_log
 
 SPEED = 1.0
 
@@ -118,3 +121,64 @@ def test_the_cli_reports_the_gap_the_drops_and_the_causes(field, capsys):
     assert f"not replayed 13 recorded frames: {len(DROPPED)} no frame, 8 telemetry gap" in out
     assert "the state is interpolated to each frame's stamp" in out
     assert "come after recorded frames that were not replayed" in out
+
+
+@pytest.mark.parametrize("name", ["joy.bag", "joy_ros2"])
+def test_the_commands_the_aircraft_received_are_compared_as_djis_setpoint(tmp_path, name):
+    # A field log with no hil topics at all: the runner's commands only as the DJI
+    # wrapper received them (sensor_msgs/Joy), which also name the frames processed.
+    mcap = tmp_path / "joy.mcap"
+    write_field_log(mcap, outputs="joy")
+    convert(mcap, tmp_path / name)
+    r = replay(tmp_path / name, topic_map="dji-osdk", speed_mps=SPEED)
+    assert r.compared_frames == r.frames_processed == 43
+    assert r.not_replayed == {"no_frame": len(DROPPED), "telemetry_gap": 8}
+    joy = [d for d in r.divergences if d["topic"] == JOY]
+    assert len(joy) == r.divergent_by_topic[JOY] == r.divergent_frames > 0
+    # Before the gap every command is the one the aircraft received, to the float32;
+    # each that differs comes after the frames the gap skipped.
+    assert {d["recorded_frames_skipped_before"] for d in joy} == {r.recorded_not_replayed}
+    assert all(d["field"].startswith("axes.") for d in joy)
+
+
+def _wrapper(x, y, z, yaw, flag):
+    """dji_sdk_node_control.cpp's flightControl: REP 103 setpoint to the FC's frames."""
+    hori, frame = flag & 0xC0, flag & 0x06
+    if hori in (0x40, 0x80):
+        cmd_x, cmd_y = (y, x) if frame == 0x00 else (x, -y)
+    else:
+        cmd_x, cmd_y = math.degrees(x), math.degrees(-y)
+    yaw_cmd = math.degrees(-yaw) if flag & 0x08 else None
+    return cmd_x, cmd_y, z, yaw_cmd
+
+
+@pytest.mark.parametrize(
+    ("mode", "frame"), [(1, 1), (1, 0), (0, 1)], ids=["velocity-body", "velocity-ground", "angle"]
+)
+def test_the_wrapper_turns_our_setpoint_back_into_hils_virtual_stick_values(mode, frame):
+    fc = new(
+        "hil_msgs/msg/FlightControl",
+        pitch=0.7,
+        roll=-1.3,
+        yaw=12.0,
+        vertical_throttle=-0.5,
+        roll_pitch_mode=mode,
+        yaw_mode=1,
+        vertical_mode=0,
+        coordinate_system=frame,
+    )
+    x, y, z, yaw, flag = setpoint_axes(fc)
+    cmd_x, cmd_y, cmd_z, cmd_yaw = _wrapper(x, y, z, yaw, flag)
+    # The FC reads north-east (ground) or forward-right (body) velocities, which DJI's
+    # virtual stick puts in roll and pitch; in angle mode roll (right) and pitch (FRD:
+    # nose up), degrees, as the virtual stick's.
+    assert (cmd_x, cmd_y) == pytest.approx((fc.roll, fc.pitch))
+    assert cmd_z == pytest.approx(fc.vertical_throttle)
+    assert cmd_yaw == pytest.approx(fc.yaw)
+    assert flag & 0xC0 == (0x40 if mode == 1 else 0x00)
+    assert flag & 0x06 == (0x02 if frame == 1 else 0x00)
+
+
+def test_a_yaw_angle_command_is_not_compared():
+    fc = new("hil_msgs/msg/FlightControl", yaw_mode=0)
+    assert setpoint_axes(fc) is None

@@ -343,7 +343,10 @@ def test_every_preset_loads_and_names_its_topics():
         "height": "/dji_sdk/height_above_takeoff",
         "gimbal": "/dji_sdk/gimbal_angle",
         "landed": "/dji_sdk/flight_status",
+        "commands": "/dji_sdk/flight_control_setpoint_generic",
     }
+    # Not every field log recorded the commands: the preset does not demand them.
+    assert dji.telemetry_spec.optional == frozenset({"commands"})
     mavros = load_topic_map("mavros").telemetry_spec.topics()
     assert mavros["gimbal"] == "/mavros/mount_control/orientation"
     assert load_topic_map("hil").telemetry_spec is None
