@@ -123,14 +123,20 @@ def test_the_cli_reports_the_gap_the_drops_and_the_causes(field, capsys):
     assert "come after recorded frames that were not replayed" in out
 
 
+@pytest.fixture(scope="module")
+def joy_logs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("joy")
+    write_field_log(root / "joy.mcap", outputs="joy")
+    convert(root / "joy.mcap", root / "joy.bag")
+    convert(root / "joy.mcap", root / "joy_ros2")
+    return root
+
+
 @pytest.mark.parametrize("name", ["joy.bag", "joy_ros2"])
-def test_the_commands_the_aircraft_received_are_compared_as_djis_setpoint(tmp_path, name):
+def test_the_commands_the_aircraft_received_are_compared_as_djis_setpoint(joy_logs, name):
     # A field log with no hil topics at all: the runner's commands only as the DJI
     # wrapper received them (sensor_msgs/Joy), which also name the frames processed.
-    mcap = tmp_path / "joy.mcap"
-    write_field_log(mcap, outputs="joy")
-    convert(mcap, tmp_path / name)
-    r = replay(tmp_path / name, topic_map="dji-osdk", speed_mps=SPEED)
+    r = replay(joy_logs / name, topic_map="dji-osdk", speed_mps=SPEED)
     assert r.compared_frames == r.frames_processed == 43
     assert r.not_replayed == {"no_frame": len(DROPPED), "telemetry_gap": 8}
     joy = [d for d in r.divergences if d["topic"] == JOY]

@@ -18,7 +18,7 @@ from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_typestore
 
-from hil.cli import main
+from hil.cli import _replay_summary, main
 from hil.log import McapWriter, open_log
 from hil.log.errors import TopicMapError
 from hil.log.telemetry import TelemetryTrack, telemetry_from_mapping
@@ -30,6 +30,7 @@ ROOT = Path(__file__).resolve().parents[2]
 NATIVE = ROOT / "fixtures" / "logs" / "landing.mcap"
 CAMERA = "/dji_sdk/main_camera_images"
 SPEED = 1.0  # the fixture's branch speed (bags carry no hil metadata)
+WINDOW_S = 3.5  # the first half of the landing: enough frames, half the time
 
 ROS2 = get_typestore(Stores.ROS2_JAZZY)
 ROS1 = get_typestore(Stores.ROS1_NOETIC)
@@ -82,6 +83,43 @@ def _dji_stream(states, *, drop=None):
     return out
 
 
+def _pitch_quat(pitch_deg):
+    """MAVROS's quaternion_from_rpy(0, pitch, 0) of MOUNT_ORIENTATION (pitch up +)."""
+    half = math.radians(pitch_deg) / 2
+    return (0.0, math.sin(half), 0.0, math.cos(half))
+
+
+def _pitch_of(q):
+    x, y, z, w = q
+    return math.degrees(math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))))
+
+
+def _mavros_stream(states):
+    out = []
+    for _, stamp, s in states:
+        out += [
+            (
+                "/mavros/local_position/pose",
+                "geometry_msgs/msg/PoseStamped",
+                stamp,
+                (_quat(s.yaw_deg), s.altitude_m),
+            ),
+            (
+                "/mavros/local_position/velocity_local",
+                "geometry_msgs/msg/TwistStamped",
+                stamp,
+                (s.velocity.x, s.velocity.y, s.velocity.z),
+            ),
+            (
+                "/mavros/mount_control/orientation",
+                "geometry_msgs/msg/Quaternion",
+                stamp,
+                _pitch_quat(s.gimbal_pitch_deg),
+            ),
+        ]
+    return out
+
+
 def _msg(store, typename, stamp, value, ros1):
     t = store.types
     time = t["builtin_interfaces/msg/Time"](sec=stamp // 10**9, nanosec=stamp % 10**9)
@@ -98,6 +136,23 @@ def _msg(store, typename, stamp, value, ros1):
     if typename == "geometry_msgs/msg/Vector3Stamped":
         x, y, z = value
         return t[typename](header=hdr, vector=t["geometry_msgs/msg/Vector3"](x=x, y=y, z=z))
+    if typename == "geometry_msgs/msg/PoseStamped":
+        (x, y, z, w), height = value
+        pose = t["geometry_msgs/msg/Pose"](
+            position=t["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=height),
+            orientation=t["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w),
+        )
+        return t[typename](header=hdr, pose=pose)
+    if typename == "geometry_msgs/msg/TwistStamped":
+        x, y, z = value
+        zero = t["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+        linear = t["geometry_msgs/msg/Vector3"](x=x, y=y, z=z)
+        return t[typename](
+            header=hdr, twist=t["geometry_msgs/msg/Twist"](linear=linear, angular=zero)
+        )
+    if typename == "geometry_msgs/msg/Quaternion":
+        x, y, z, w = value
+        return t[typename](x=x, y=y, z=z, w=w)
     if typename == "std_msgs/msg/Float32":
         return t[typename](data=np.float32(value))
     if typename == "std_msgs/msg/UInt8":
@@ -106,14 +161,16 @@ def _msg(store, typename, stamp, value, ros1):
     return t[typename](header=hdr, format=fmt, data=np.frombuffer(data, dtype=np.uint8))
 
 
-def write_dji_bag(path, *, ros1, drop=None):
-    """A DJI-wrapper field log of the fixture's landing, as a ROS 1 or ROS 2 bag."""
+def write_dji_bag(path, *, ros1, drop=None, wrapper="dji-osdk"):
+    """A DJI-wrapper (or MAVROS) field log of the fixture's landing, ROS 1 or ROS 2 bag."""
     frames, states = _native()
+    camera = CAMERA if wrapper == "dji-osdk" else "/camera/image_raw"
     rows = [
-        (log_ns, CAMERA, "sensor_msgs/msg/CompressedImage", stamp, (bytes(d.data), d.format))
+        (log_ns, camera, "sensor_msgs/msg/CompressedImage", stamp, (bytes(d.data), d.format))
         for log_ns, stamp, d in frames
     ]
-    rows += [(stamp, topic, ty, stamp, v) for topic, ty, stamp, v in _dji_stream(states, drop=drop)]
+    stream = _dji_stream(states, drop=drop) if wrapper == "dji-osdk" else _mavros_stream(states)
+    rows += [(stamp, topic, ty, stamp, v) for topic, ty, stamp, v in stream]
     rows.sort(key=lambda r: r[0])
     store = ROS1 if ros1 else ROS2
     writer = Writer1(path) if ros1 else Writer2(path, version=9)
@@ -132,9 +189,10 @@ def write_dji_bag(path, *, ros1, drop=None):
     return path
 
 
-def write_equal_native(path):
-    """The hil-native log of the same inputs: frames and states as the DJI streams give them."""
+def write_equal_native(path, wrapper="dji-osdk"):
+    """The hil-native log of the same inputs: frames and states as the streams give them."""
     frames, states = _native()
+    dji = wrapper == "dji-osdk"
     with McapWriter(path, metadata=None) as w:
         rows = [(log_ns, "f", d) for log_ns, _, d in frames] + [
             (log_ns, "s", d) for log_ns, _, d in states
@@ -157,9 +215,11 @@ def write_equal_native(path):
                 frame_seq=index[d.header.stamp.sec * 10**9 + d.header.stamp.nanosec],
                 velocity=d.velocity,
                 yaw_deg=_yaw_of(_quat(d.yaw_deg)),
-                gimbal_pitch_deg=d.gimbal_pitch_deg,
-                altitude_m=float(np.float32(d.altitude_m)),
-                landed=d.landed,
+                gimbal_pitch_deg=d.gimbal_pitch_deg
+                if dji
+                else _pitch_of(_pitch_quat(d.gimbal_pitch_deg)),
+                altitude_m=float(np.float32(d.altitude_m)) if dji else d.altitude_m,
+                landed=d.landed and dji,  # MAVROS's landed state is not a standard type
             )
             w.write_message("/uav/state", UAV_STATE, encode(state, UAV_STATE), log_ns, log_ns)
     return path
@@ -168,9 +228,38 @@ def write_equal_native(path):
 @pytest.fixture(scope="module")
 def equal_native_digest(tmp_path_factory):
     path = write_equal_native(tmp_path_factory.mktemp("native") / "native.mcap")
-    result = replay(path, speed_mps=SPEED)
-    assert result.frames_processed > 40
+    result = replay(path, speed_mps=SPEED, end_s=WINDOW_S)
+    assert result.frames_processed > 20
     return result
+
+
+@pytest.fixture(scope="module")
+def mavros_native(tmp_path_factory):
+    path = write_equal_native(tmp_path_factory.mktemp("mavros") / "n.mcap", "mavros")
+    return replay(path, speed_mps=SPEED, end_s=WINDOW_S)
+
+
+@pytest.mark.parametrize("ros1", [True, False], ids=["ros1", "ros2"])
+def test_a_mavros_log_replays_with_the_preset_to_the_native_logs_decisions(
+    tmp_path, mavros_native, ros1
+):
+    # PoseStamped (yaw and height), TwistStamped, a bare Quaternion placed at its log time.
+    native = mavros_native
+    bag = write_dji_bag(tmp_path / ("m.bag" if ros1 else "m"), ros1=ros1, wrapper="mavros")
+    result = replay(bag, topic_map="mavros", speed_mps=SPEED, end_s=WINDOW_S)
+    assert result.frames_processed == native.frames_processed > 20
+    assert result.digest == native.digest
+
+
+def test_a_gimbal_quaternion_gives_the_pitch_in_the_frame_the_map_says():
+    spec = dict(SPEC, gimbal={"topic": "/q", "frame": "frd"})
+    for frame, sign in (("frd", 1), ("flu", -1)):
+        track = _track(dict(spec, gimbal={"topic": "/q", "frame": frame}))
+        _add(track, 0, skip=("/g",))
+        x, y, z, w = _pitch_quat(-60.0)
+        q = ROS2.types["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w)
+        track.add("/q", "geometry_msgs/msg/Quaternion", q, 0)
+        assert track.at(0)[0].gimbal_pitch_deg == pytest.approx(sign * -60.0)
 
 
 @pytest.mark.parametrize("ros1", [True, False], ids=["ros1", "ros2"])
@@ -178,7 +267,7 @@ def test_a_dji_log_replays_with_the_preset_to_the_native_logs_decisions(
     tmp_path, equal_native_digest, ros1
 ):
     bag = write_dji_bag(tmp_path / ("dji.bag" if ros1 else "dji"), ros1=ros1)
-    result = replay(bag, topic_map="dji-osdk", speed_mps=SPEED)
+    result = replay(bag, topic_map="dji-osdk", speed_mps=SPEED, end_s=WINDOW_S)
     assert result.frames_processed == equal_native_digest.frames_processed
     assert result.digest == equal_native_digest.digest
     assert result.telemetry_gaps == []
@@ -198,9 +287,7 @@ def test_a_telemetry_gap_is_reported_and_its_frames_skipped_not_bridged(tmp_path
     inside = [st for _, st, _ in _native()[0] if start < st / 1e9 < end]
     assert result.frames_in_telemetry_gap == len(inside) > 8
     assert result.frames_processed == result.frames - len(inside)
-    argv = ["replay", str(bag), "--topic-map", "dji-osdk", "--speed", "1.0", "--end", "4"]
-    assert main(argv) == 0
-    out = capsys.readouterr().out
+    out = _replay_summary(result)  # what the CLI prints (the CLI is run in test_field_log)
     assert "telemetry   5 gaps over the map's max_gap_s" in out
     assert "attitude  /dji_sdk/attitude at 1.867 s: 1.633 s" in out
 
