@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 PIP_FLAGS := --disable-pip-version-check -q -c constraints.txt
 
-.PHONY: demo test lint typecheck unit bench clean
+.PHONY: demo test lint typecheck unit bench clean foxglove
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +32,12 @@ bench: $(STAMP)
 	$(BIN)/python tools/bench_pipeline.py
 	$(BIN)/python tools/bench_landing.py
 	$(BIN)/python tools/bench_replay.py
+
+# Foxglove's own MCAP readers (@mcap/core, @foxglove/rosmsg2-serialization), pinned by
+# tools/foxglove_decode/package-lock.json: tests/log/test_foxglove_decode.py runs them
+# when installed (it is skipped without node or without them).
+foxglove:
+	cd tools/foxglove_decode && npm ci --no-audit --no-fund --ignore-scripts
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis

@@ -184,7 +184,8 @@ def test_the_qos_text_is_what_rosbag2_writes_for_metadata_version_9():
     assert text.endswith("avoid_ros_namespace_conventions: false")
 
 
-def test_a_ros2_bags_qos_survives_conversion_to_mcap_and_back(tmp_path):
+def _write_ros2(path):
+    """A ROS 2 bag of std_msgs/String offered best effort, depth 5; returns the QoS."""
     store = get_typestore(Stores.ROS2_JAZZY)
     best_effort = Qos(
         QosHistory.KEEP_LAST,
@@ -198,12 +199,17 @@ def test_a_ros2_bags_qos_survives_conversion_to_mcap_and_back(tmp_path):
         False,
     )
     string = store.types["std_msgs/msg/String"]
-    with Writer2(tmp_path / "in", version=9) as w:
+    with Writer2(path, version=9) as w:
         conn = w.add_connection(
             "/chatter", "std_msgs/msg/String", typestore=store, offered_qos_profiles=[best_effort]
         )
         for i in range(3):
             w.write(conn, T0 + i, store.serialize_cdr(string(data=f"hi {i}"), conn.msgtype))
+    return best_effort
+
+
+def test_a_ros2_bags_qos_survives_conversion_to_mcap_and_back(tmp_path):
+    best_effort = _write_ros2(tmp_path / "in")
     convert(tmp_path / "in", tmp_path / "mid.mcap")
     ((_, meta, decoded), *_) = _decoded(tmp_path / "mid.mcap")["/chatter"]
     assert decoded.data == "hi 0"
