@@ -321,6 +321,8 @@ def replay(
         commands = section.fields.get("commands") if section is not None else None
         joy_topic = commands.topic if commands is not None else None
         joy: dict[int, tuple[float, ...]] = {}
+        if joy_topic is not None and (only_topics is not None and joy_topic not in only_topics):
+            joy_topic = None  # --topics left the commands out: not compared
         if joy_topic is not None and joy_topic in reader.topics:
             for msg in reader.messages(topics=[joy_topic], start_ns=start_ns):
                 d = msg.decode()

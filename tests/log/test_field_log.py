@@ -188,3 +188,16 @@ def test_the_wrapper_turns_our_setpoint_back_into_hils_virtual_stick_values(mode
 def test_a_yaw_angle_command_is_not_compared():
     fc = new("hil_msgs/msg/FlightControl", yaw_mode=0)
     assert setpoint_axes(fc) is None
+
+
+def test_topics_that_leave_the_commands_out_compare_nothing(joy_logs):
+    from hil.log import load_topic_map
+
+    spec = load_topic_map("dji-osdk").telemetry_spec
+    state = [f.topic for name, f in spec.fields.items() if name != "commands"]
+    r = replay(
+        joy_logs / "joy_ros2", topic_map="dji-osdk", speed_mps=SPEED, only_topics=[CAMERA, *state]
+    )
+    assert r.compared_frames == 0
+    assert JOY not in r.divergent_by_topic
+    assert r.frames_processed > 40  # scheduled as the runner would, every 125 ms
