@@ -514,3 +514,123 @@ def test_the_section_checks_its_keys():
         topic_map_from_mapping({**base, "telemetry": {**SPEC, "max_gap_s": -1}})
     with pytest.raises(TopicMapError, match=r"either topics\.telemetry"):
         topic_map_from_mapping({"topics": {"telemetry": "/s"}, "telemetry": dict(SPEC)})
+
+
+# --- every type, ROS 1 and ROS 2 ---------------------------------------------------------
+
+
+def _every_type(store, ros1):
+    """One message of each type the section reads: yaw 30, velocity (1, 2), height 7,
+    pitch -45 (the quaternions of the gimbal rows) and status 1, where the type has them."""
+    t = store.types
+    g = "geometry_msgs/msg/"
+    time = t["builtin_interfaces/msg/Time"](sec=5, nanosec=0)
+    hdr = t["std_msgs/msg/Header"](**({"seq": 0} if ros1 else {}), stamp=time, frame_id="map")
+    vec = t[g + "Vector3"]
+    q = t[g + "Quaternion"](*_quat(30.0))
+    qp = t[g + "Quaternion"](*_pitch_quat(-45.0))
+    point = t[g + "Point"](x=0.0, y=0.0, z=7.0)
+    pose = t[g + "Pose"](position=point, orientation=q)
+    cov = np.zeros(36, dtype=np.float64)
+    linear, still = vec(x=1.0, y=2.0, z=0.0), vec(x=0.0, y=0.0, z=0.0)
+    twist = t[g + "Twist"](linear=linear, angular=still)
+    pwc = t[g + "PoseWithCovariance"](pose=pose, covariance=cov)
+    twc = t[g + "TwistWithCovariance"](twist=twist, covariance=cov)
+    nine = np.zeros(9, dtype=np.float64)
+    imu = t["sensor_msgs/msg/Imu"](
+        header=hdr,
+        orientation=q,
+        orientation_covariance=nine,
+        angular_velocity=still,
+        angular_velocity_covariance=nine,
+        linear_acceleration=still,
+        linear_acceleration_covariance=nine,
+    )
+    odom = t["nav_msgs/msg/Odometry"](header=hdr, child_frame_id="base", pose=pwc, twist=twc)
+    return {
+        "attitude": {
+            g + "QuaternionStamped": t[g + "QuaternionStamped"](header=hdr, quaternion=q),
+            g + "PoseStamped": t[g + "PoseStamped"](header=hdr, pose=pose),
+            g + "PoseWithCovarianceStamped": t[g + "PoseWithCovarianceStamped"](
+                header=hdr, pose=pwc
+            ),
+            "nav_msgs/msg/Odometry": odom,
+            "sensor_msgs/msg/Imu": imu,
+            g + "Quaternion": q,
+        },
+        "velocity": {
+            g + "Vector3Stamped": t[g + "Vector3Stamped"](header=hdr, vector=linear),
+            g + "TwistStamped": t[g + "TwistStamped"](header=hdr, twist=twist),
+            g + "TwistWithCovarianceStamped": t[g + "TwistWithCovarianceStamped"](
+                header=hdr, twist=twc
+            ),
+            "nav_msgs/msg/Odometry": odom,
+            g + "Vector3": linear,
+        },
+        "height": {
+            "std_msgs/msg/Float32": t["std_msgs/msg/Float32"](data=np.float32(7.0)),
+            "std_msgs/msg/Float64": t["std_msgs/msg/Float64"](data=7.0),
+            g + "PoseStamped": t[g + "PoseStamped"](header=hdr, pose=pose),
+            g + "PoseWithCovarianceStamped": t[g + "PoseWithCovarianceStamped"](
+                header=hdr, pose=pwc
+            ),
+            "nav_msgs/msg/Odometry": odom,
+            g + "PointStamped": t[g + "PointStamped"](header=hdr, point=point),
+        },
+        "gimbal": {
+            g + "Vector3Stamped": t[g + "Vector3Stamped"](
+                header=hdr, vector=vec(x=0.0, y=-45.0, z=0.0)
+            ),
+            g + "Vector3": vec(x=0.0, y=-45.0, z=0.0),
+            g + "QuaternionStamped": t[g + "QuaternionStamped"](header=hdr, quaternion=qp),
+            g + "Quaternion": qp,
+        },
+        "landed": {
+            "std_msgs/msg/UInt8": t["std_msgs/msg/UInt8"](data=np.uint8(1)),
+            "std_msgs/msg/Int8": t["std_msgs/msg/Int8"](data=np.int8(1)),
+            "std_msgs/msg/Bool": t["std_msgs/msg/Bool"](data=True),
+        },
+    }
+
+
+EXPECTED = {
+    "attitude": 30.0,
+    "velocity": (1.0, 2.0),
+    "height": 7.0,
+    "gimbal": -45.0,
+    "landed": True,
+}
+FRAMES = {"attitude": "enu", "velocity": "enu", "height": "up", "gimbal": "frd", "landed": ""}
+
+
+@pytest.mark.parametrize("ros1", [True, False], ids=["ros1", "ros2"])
+def test_every_type_a_field_takes_reads_from_a_ros1_and_a_ros2_bag(tmp_path, ros1):
+    from hil.log.telemetry import FIELD_TYPES, FieldSpec, _value
+
+    store = ROS1 if ros1 else ROS2
+    msgs = _every_type(store, ros1)
+    # Every type the section reads is here (the commands are compared, not read).
+    assert {f: set(types) for f, types in FIELD_TYPES.items() if f != "commands"} == {
+        f: set(m) for f, m in msgs.items()
+    }
+    rows = [(field, ty, msg) for field, by_type in msgs.items() for ty, msg in by_type.items()]
+    path = tmp_path / ("all.bag" if ros1 else "all")
+    writer = Writer1(path) if ros1 else Writer2(path, version=9)
+    with writer:
+        for i, (_, ty, msg) in enumerate(rows):
+            if ros1:
+                msgdef, md5 = store.generate_msgdef(ty, ros_version=1)
+                conn = writer.add_connection(f"/t{i}", ty, msgdef=msgdef, md5sum=md5)
+                writer.write(conn, 5 * 10**9, store.serialize_ros1(msg, ty))
+            else:
+                conn = writer.add_connection(f"/t{i}", ty, typestore=store)
+                writer.write(conn, 5 * 10**9, store.serialize_cdr(msg, ty))
+    with open_log(path) as log:
+        got = {int(m.topic[2:]): m for m in log.messages()}
+        assert log.problems == []
+    assert len(got) == len(rows)
+    for i, (field, ty, _) in enumerate(rows):
+        m = got[i]
+        assert m.typename == ty  # a ROS 1 name reads as the ROS 2 one
+        spec = FieldSpec(field, m.topic, frame=FRAMES[field])
+        assert _value(spec, ty, m.decode()) == pytest.approx(EXPECTED[field]), (field, ty)
