@@ -571,7 +571,7 @@ def _setpoint_difference(
         return None
     mine = setpoint_axes(fc)
     if mine is None:
-        return ("axes", list(received), "a yaw ANGLE command (not compared)")
+        return None  # a yaw ANGLE command: not compared (docs/field-logs.md)
     flag = int(received[4]) & FLAG_COMPARED
     if flag != mine[4] & FLAG_COMPARED:
         return ("axes.4 (flag)", int(received[4]), mine[4])
