@@ -15,7 +15,11 @@ Which frames are processed:
 
 Telemetry for a frame is the ``UavState`` stamped at its capture when the log has
 one, else the newest earlier one. Frames without any telemetry before them are
-counted and skipped, never guessed.
+counted and skipped, never guessed. A field log whose topic map has a
+``[telemetry]`` section (standard messages, one quantity per topic) gets its state
+by that section's rule (`hil.log.telemetry`: interpolated to the frame's stamp);
+frames inside a gap longer than its ``max_gap_s`` are counted apart and skipped, and
+every such gap is listed.
 
 The digest is computed exactly as in the closed loop (`hil.outputs.Digest`): it
 depends only on the frames and telemetry processed, never on the replay rate.
@@ -24,6 +28,7 @@ depends only on the frames and telemetry processed, never on the replay rate.
 from __future__ import annotations
 
 import bisect
+import itertools
 import math
 import time
 from collections.abc import Callable, Collection
@@ -42,7 +47,9 @@ from hil.core.schedule import decision_period_ns
 from hil.detect.errors import FrameDecodeError
 from hil.detect.registry import DEFAULT_DETECTOR, detector_name, load_detector
 from hil.errors import HilError
+from hil.log.joy_setpoint import FLAG_COMPARED, setpoint_axes
 from hil.log.reader import LogMessage, LogProblem, open_log
+from hil.log.telemetry import TelemetryTrack
 from hil.log.topic_map import TopicMap, check_topic_map, load_topic_map
 from hil.msgs.cdr import decode, stamp_ns
 from hil.outputs import Digest
@@ -103,6 +110,23 @@ class ReplayResult:
         wall_s: Wall-clock duration.
         notes: What the replay assumed (defaults it fell back to).
         detector: The detector replayed (its spec, `hil.detect.registry`).
+        frames_in_telemetry_gap: Frames skipped because they fall in a telemetry
+            gap longer than the map's ``max_gap_s`` (a ``[telemetry]`` section).
+        telemetry_gaps: Those gaps: ``field``, ``topic``, ``start_s`` (from the log
+            start) and ``length_s``.
+        frame_gaps: Gaps between consecutive camera frames (by stamp) longer than
+            three frame periods (dropped frames): ``start_s``, ``length_s``.
+        out_of_order_frames: Camera frames stamped before the frame logged before.
+        divergences: Every divergent frame's first difference per output stream:
+            ``stamp_s`` (from the log start), ``frame_seq``, ``topic``, ``field``,
+            ``recorded``, ``replayed``; a replay through a ``[telemetry]`` section
+            adds the state it interpolated (``telemetry``) and the widest interval
+            it interpolated over (``telemetry_span_s``); every entry says how many
+            recorded frames before it were not replayed
+            (``recorded_frames_skipped_before``: the controller's state then differs).
+        not_replayed: Why recorded frames were not replayed: ``no_frame`` (the
+            recorded frame is not in the log: dropped), ``telemetry_gap``,
+            ``no_telemetry``, ``bad_image``.
     """
 
     log: str
@@ -120,6 +144,12 @@ class ReplayResult:
     wall_s: float = 0.0
     notes: list[str] = field(default_factory=list)
     detector: str = DEFAULT_DETECTOR
+    frames_in_telemetry_gap: int = 0
+    telemetry_gaps: list[dict[str, object]] = field(default_factory=list)
+    frame_gaps: list[dict[str, float]] = field(default_factory=list)
+    out_of_order_frames: int = 0
+    divergences: list[dict[str, object]] = field(default_factory=list)
+    not_replayed: dict[str, int] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, object]:
         """Return a JSON-ready dict."""
@@ -128,6 +158,9 @@ class ReplayResult:
             fd = out["first_divergence"]
             for key in ("recorded", "replayed"):
                 fd[key] = _jsonable(fd[key])
+        for d in out["divergences"]:
+            for key in ("recorded", "replayed"):
+                d[key] = _jsonable(d[key])
         return out
 
 
@@ -241,14 +274,17 @@ def replay(
                 f"{log_path}: no camera topic (looked for {tmap.camera!r} and "
                 f"{tmap.camera_raw!r}); the log has {sorted(reader.topics)}"
             )
-        telemetry_topic = tmap.telemetry
-        if telemetry_topic not in reader.topics:
+        section = tmap.telemetry_spec
+        track = TelemetryTrack(section) if section is not None else None
+        telemetry_topics = track.topics() if track is not None else [tmap.telemetry]
+        telemetry_topic = tmap.telemetry if track is None else None
+        if telemetry_topic is not None and telemetry_topic not in reader.topics:
             raise ReplayError(
                 f"{log_path}: no telemetry topic {telemetry_topic!r}; "
                 f"the log has {sorted(reader.topics)}"
             )
         if only_topics is not None:
-            missing = [t for t in (camera, telemetry_topic) if t not in only_topics]
+            missing = [t for t in (camera, *telemetry_topics) if t not in only_topics]
             if missing:
                 raise ReplayError(
                     f"--topics {','.join(sorted(only_topics))} leaves out {', '.join(missing)}, "
@@ -275,6 +311,26 @@ def replay(
             set(recorded) if any(topics.FLIGHT_CONTROL in v for v in recorded.values()) else None
         )
 
+        if track is not None:
+            # The whole of every stream, whatever the window: a frame at the window's
+            # edge interpolates between samples on both sides of it.
+            for msg in reader.messages(topics=telemetry_topics):
+                track.add(msg.topic, msg.typename, msg.decode(), msg.log_time_ns)
+        # The commands the aircraft received (DJI's generic setpoint), by the stamp
+        # of the frame they answer, as hil stamps its own commands.
+        commands = section.fields.get("commands") if section is not None else None
+        joy_topic = commands.topic if commands is not None else None
+        joy: dict[int, tuple[float, ...]] = {}
+        if joy_topic is not None and (only_topics is not None and joy_topic not in only_topics):
+            joy_topic = None  # --topics left the commands out: not compared
+        if joy_topic is not None and joy_topic in reader.topics:
+            for msg in reader.messages(topics=[joy_topic], start_ns=start_ns):
+                d = msg.decode()
+                if len(d.axes) >= 5:
+                    joy[stamp_ns(d.header)] = tuple(float(a) for a in d.axes[:5])
+        if processed_stamps is None and joy:
+            processed_stamps = set(joy)  # they name the frames the runner processed
+
         meta = reader.metadata.get("hil", {})
         notes: list[str] = []
         settings = _settings(log_path, tmap, meta, speed_mps, geometry, policy, notes)
@@ -283,8 +339,12 @@ def replay(
         chosen_detector = load_detector(spec)
         pipeline = Pipeline(chosen_detector, chosen_policy, params, profile)
         digest = Digest()
-        frames = processed = no_tel = compared = divergent = 0
+        frames = processed = no_tel = in_gap = compared = divergent = 0
+        frame_stamps: list[int] = []
+        out_of_order = 0
         by_topic = dict.fromkeys(_COMPARED, 0)
+        if joy and joy_topic is not None:
+            by_topic[joy_topic] = 0
         first: Divergence | None = None
         tel_stamps: list[int] = []  # sorted, for the newest state at or before a frame
         tel_values: list[Telemetry] = []
@@ -297,14 +357,29 @@ def replay(
         bad_frames = 0
         anchor = _first_stamp(reader, camera)
 
-        def process(msg: LogMessage, index: int) -> None:
-            nonlocal processed, no_tel, compared, divergent, first, paced_from, bad_frames
-            stamp = stamp_ns(msg.decode().header)
+        def telemetry_at(stamp: int) -> tuple[Telemetry | None, str]:
+            if track is not None:
+                return track.at(stamp)
             at = bisect.bisect_right(tel_stamps, stamp)
-            if at == 0:
-                no_tel += 1
+            return (tel_values[at - 1], "") if at else (None, "before")
+
+        divergences: list[dict[str, object]] = []
+        replayed_stamps: list[int] = []  # recorded frames replayed, in order
+        not_replayed = dict.fromkeys(("no_frame", "telemetry_gap", "no_telemetry", "bad_image"), 0)
+
+        def process(msg: LogMessage, index: int) -> None:
+            nonlocal processed, no_tel, in_gap, compared, divergent, first, paced_from
+            nonlocal bad_frames
+            stamp = stamp_ns(msg.decode().header)
+            tel, why = telemetry_at(stamp)
+            if tel is None:
+                if why == "gap":
+                    in_gap += 1
+                else:
+                    no_tel += 1
+                if stamp in recorded or stamp in joy:
+                    not_replayed["telemetry_gap" if why == "gap" else "no_telemetry"] += 1
                 return
-            tel = tel_values[at - 1]
             if rate is not None:
                 paced_from = paced_from or (stamp, time.perf_counter())
                 delay = paced_from[1] + (stamp - paced_from[0]) / 1e9 / rate - time.perf_counter()
@@ -320,31 +395,65 @@ def replay(
                     )
                 )
                 bad_frames += 1
+                if stamp in recorded or stamp in joy:
+                    not_replayed["bad_image"] += 1
                 return
             encoded = digest.add_step(result)
             processed += 1
             if on_step is not None:
                 on_step(result, encoded)
-            rec = recorded.get(stamp)
-            if rec is None:
+            rec = recorded.get(stamp, {})
+            received = joy.get(stamp)
+            if not rec and received is None:
                 return
             compared += 1
+            replayed_stamps.append(stamp)
             differs = False
+            if received is not None and joy_topic is not None:
+                diff = _setpoint_difference(encoded, received)
+                if diff is not None:
+                    differs = True
+                    by_topic[joy_topic] += 1
+                    entry: dict[str, object] = {
+                        "stamp_ns": stamp,
+                        "stamp_s": (stamp - reader.start_ns) / 1e9,
+                        "frame_seq": result.frame_seq,
+                        "topic": joy_topic,
+                        "field": diff[0],
+                        "recorded": diff[1],
+                        "replayed": diff[2],
+                    }
+                    if track is not None:
+                        entry["telemetry"] = asdict(tel)
+                        entry["telemetry_span_s"] = track.span_at(stamp)
+                    divergences.append(entry)
             for topic, typename, data in encoded:
                 got = rec.get(topic)
                 if got is None or got[1] == data:
                     continue
                 differs = True
                 by_topic[topic] += 1
+                diff = _first_difference(decode(got[1], typename), decode(data, typename))
+                name, old, new = diff if diff else ("(bytes)", None, None)
                 if first is None:
-                    diff = _first_difference(decode(got[1], typename), decode(data, typename))
-                    name, old, new = diff if diff else ("(bytes)", None, None)
                     first = Divergence(stamp, result.frame_seq, topic, name, old, new)
+                entry = {
+                    "stamp_ns": stamp,
+                    "stamp_s": (stamp - reader.start_ns) / 1e9,
+                    "frame_seq": result.frame_seq,
+                    "topic": topic,
+                    "field": name,
+                    "recorded": old,
+                    "replayed": new,
+                }
+                if track is not None:
+                    entry["telemetry"] = asdict(tel)
+                    entry["telemetry_span_s"] = track.span_at(stamp)
+                divergences.append(entry)
             divergent += differs
 
-        for msg in reader.messages(
-            topics=[camera, telemetry_topic], start_ns=start_ns, end_ns=end_ns
-        ):
+        read = [camera] if telemetry_topic is None else [camera, telemetry_topic]
+        for msg in reader.messages(topics=read, start_ns=start_ns, end_ns=end_ns):
             # A frame waits until every message of its log time is in: its telemetry
             # is stamped at the same capture time and may come right after it.
             while pending and pending[0][0] < msg.log_time_ns:
@@ -361,6 +470,8 @@ def replay(
                 continue
             frames += 1
             s = stamp_ns(msg.decode().header)
+            out_of_order += bool(frame_stamps) and s < frame_stamps[-1]
+            frame_stamps.append(s)
             if processed_stamps is not None:
                 if s in processed_stamps:
                     pending.append((msg.log_time_ns, msg, frames - 1))
@@ -387,6 +498,28 @@ def replay(
             )
         replayed = compared
         expected = sum(1 for st in processed_stamps or () if _inside(st, start_ns, end_ns))
+        last_frame = max(frame_stamps) if frame_stamps else None
+        in_log = set(frame_stamps)
+        # A frame's decisions depend on the frames before it (the controller's state):
+        # each divergence says how many recorded frames before it were not replayed.
+        before = sorted(st for st in processed_stamps or () if _inside(st, start_ns, end_ns))
+        done = sorted(replayed_stamps)
+        for entry in divergences:
+            at = int(str(entry.pop("stamp_ns")))
+            missed = bisect.bisect_left(before, at) - bisect.bisect_left(done, at)
+            entry["recorded_frames_skipped_before"] = missed
+        not_replayed["no_frame"] = sum(
+            1 for st in processed_stamps or () if _inside(st, start_ns, end_ns) and st not in in_log
+        )
+        gaps = [
+            {
+                "field": g.field,
+                "topic": g.topic,
+                "start_s": (g.start_ns - t0) / 1e9,
+                "length_s": g.length_s,
+            }
+            for g in (track.gaps(last_frame) if track is not None else [])
+        ]
     return ReplayResult(
         log=str(log_path),
         format=fmt,
@@ -403,7 +536,49 @@ def replay(
         wall_s=time.perf_counter() - wall0,
         notes=notes,
         detector=detector_name(chosen_detector),
+        frames_in_telemetry_gap=in_gap,
+        telemetry_gaps=gaps,
+        frame_gaps=_frame_gaps(frame_stamps, t0),
+        out_of_order_frames=out_of_order,
+        divergences=divergences,
+        not_replayed={k: v for k, v in not_replayed.items() if v},
     )
+
+
+def _frame_gaps(stamps: list[int], t0: int) -> list[dict[str, float]]:
+    """Gaps between consecutive frames (by stamp) over three median periods."""
+    ordered = sorted(set(stamps))
+    steps = [b - a for a, b in itertools.pairwise(ordered)]
+    if len(steps) < 2:
+        return []
+    period = sorted(steps)[len(steps) // 2]
+    return [
+        {"start_s": (a - t0) / 1e9, "length_s": (b - a) / 1e9}
+        for a, b in itertools.pairwise(ordered)
+        if b - a > 3 * period
+    ]
+
+
+def _setpoint_difference(
+    encoded: list[tuple[str, str, bytes]], received: tuple[float, ...]
+) -> tuple[str, object, object] | None:
+    """Where the replayed command, as DJI's generic setpoint, differs from the received one.
+
+    Axes are compared as float32, as ``sensor_msgs/Joy`` carries them.
+    """
+    fc = next((decode(d, t) for topic, t, d in encoded if topic == topics.FLIGHT_CONTROL), None)
+    if fc is None:
+        return None
+    mine = setpoint_axes(fc)
+    if mine is None:
+        return None  # a yaw ANGLE command: not compared (docs/field-logs.md)
+    flag = int(received[4]) & FLAG_COMPARED
+    if flag != mine[4] & FLAG_COMPARED:
+        return ("axes.4 (flag)", int(received[4]), mine[4])
+    for i in range(4):
+        if float(np.float32(mine[i])) != received[i]:
+            return (f"axes.{i}", received[i], float(np.float32(mine[i])))
+    return None
 
 
 def _inside(stamp: int, start_ns: int | None, end_ns: int | None) -> bool:
