@@ -28,6 +28,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from hil import topics
+from hil.cli import main as hil_main
 from hil.core.command import FlightControl
 from hil.msgs import decode, encode, header, new, stamp_ns
 from hil.nodes import load_adapter
@@ -38,7 +39,7 @@ from .test_nodes import zenoh_ok  # noqa: F401 (a fixture)
 
 bridge = load_adapter("dji_bridge")
 ROOT = Path(__file__).resolve().parents[2]
-FIXTURE = ROOT / "fixtures" / "scenarios" / "fixture-landing.toml"
+FIXTURE = ROOT / "fixtures" / "scenarios" / "fixture-hop.toml"
 TIMEOUT_NS = 500_000_000  # --command-timeout's default
 FC_TYPE = topics.TOPIC_TYPES[topics.FLIGHT_CONTROL]
 STATE_TYPE = topics.TOPIC_TYPES[topics.UAV_STATE]
@@ -272,17 +273,10 @@ def test_the_bridge_resends_at_its_rate_and_stops_at_the_timeout_then_hovers(
 
 
 @pytest.mark.usefixtures("zenoh_ok")
-def test_resending_leaves_a_lockstep_run_step_for_step_that_of_hil_land(tmp_path):
-    land = subprocess.run(
-        [sys.executable, "-m", "hil.cli", "land", "--scenario", str(FIXTURE), "--json"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-        cwd=ROOT,
-    )
-    assert land.stdout, land.stderr
-    expected = json.loads(land.stdout)
+def test_resending_leaves_a_lockstep_run_step_for_step_that_of_hil_land(tmp_path, capsys):
+    # hil land in process (the same command; its process is not what is compared).
+    assert hil_main(["land", "--scenario", str(FIXTURE), "--json"]) == 0
+    expected = json.loads(capsys.readouterr().out)
     launch = Launch(
         scenario=str(FIXTURE), nodes={"dji_bridge": NodeLaunch(options=("--resend-hz", "25"))}
     )

@@ -12,11 +12,12 @@ import pytest
 
 from hil.bus import SessionError, ZenohConfig, ZenohTransport
 from hil.bus.clock import decision_frame, is_decision_frame
+from hil.cli import main
 from hil.core.schedule import frame_stamp_ns
 from hil.up import Launch, UpError, run_up
 
 ROOT = Path(__file__).resolve().parents[2]
-FIXTURE = ROOT / "fixtures" / "scenarios" / "fixture-landing.toml"
+FIXTURE = ROOT / "fixtures" / "scenarios" / "fixture-hop.toml"
 SHORT = """\
 name = "linear-short"
 description = "linear, cut off by a 2 s timeout (the timeout path)"
@@ -62,14 +63,16 @@ def test_the_decision_frames_are_the_newest_frame_at_each_tick():
         assert frame_stamp_ns(n, 30) <= k * 125_000_000 < frame_stamp_ns(n + 1, 30)
 
 
-@pytest.mark.parametrize("which", ["fixture-landing (JPEG, lands)", "linear-short (raw, timeout)"])
-def test_a_lockstep_run_has_the_digest_of_hil_land(zenoh_ok, tmp_path, which):
+@pytest.mark.parametrize("which", ["fixture-hop (JPEG, lands)", "linear-short (raw, timeout)"])
+def test_a_lockstep_run_has_the_digest_of_hil_land(zenoh_ok, tmp_path, capsys, which):
     if which.startswith("fixture"):
         scenario = str(FIXTURE)
     else:
         scenario = str(tmp_path / "short.toml")
         Path(scenario).write_text(SHORT, encoding="utf-8")
-    land = hil_json("land", "--scenario", scenario)
+    # hil land in process (the same command; its process is not what is compared).
+    assert main(["land", "--scenario", scenario, "--json"]) in (0, 1)
+    land = json.loads(capsys.readouterr().out)
     up = hil_json("up", "--lockstep", "--scenario", scenario)
     assert up["mode"] == "lockstep"
     assert up["digest"] == land["digest"]
@@ -81,8 +84,9 @@ def test_a_lockstep_run_has_the_digest_of_hil_land(zenoh_ok, tmp_path, which):
 
 
 def test_a_lockstep_run_does_not_advance_while_a_node_is_missing(zenoh_ok, tmp_path):
-    # The timeout also bounds the two started nodes' own start-up (1-2 s here).
-    launch = Launch(scenario=str(FIXTURE), ready_timeout_s=10.0, grace_s=3.0)
+    # The timeout also bounds the two started nodes' own start-up (1-2 s here; a
+    # start-up past it fails the test, naming the started nodes, never passes it).
+    launch = Launch(scenario=str(FIXTURE), ready_timeout_s=5.0, grace_s=3.0)
     t0 = time.monotonic()
     with pytest.raises(UpError) as info:
         run_up(launch, lockstep=True, nodes=("dji_bridge", "virtual_camera"), work_dir=tmp_path)

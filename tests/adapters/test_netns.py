@@ -35,7 +35,7 @@ from .netns_helpers import (
 )
 
 ROOT = Path(__file__).resolve().parents[2]
-SCENARIO = ROOT / "fixtures" / "scenarios" / "fixture-landing.toml"
+SCENARIO = ROOT / "fixtures" / "scenarios" / "fixture-hop.toml"
 SEED = 7
 #: Wall-clock limit for the landing: the scenario times out at 20 s stream time;
 #: the rest is for three interpreters importing numpy, OpenCV, Zenoh and torch.

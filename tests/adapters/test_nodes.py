@@ -289,9 +289,9 @@ def test_a_launch_file_sets_scenario_seed_and_node_options():
 
 
 def test_hil_up_lands_a_moving_platform_scenario_inside_the_target(zenoh_ok):
-    # The short complete landing on a moving platform (7 s of stream time): the same
-    # live path as linear's 22 s, at a third of the suite's time.
-    fixture = str(Path(__file__).resolve().parents[2] / "fixtures/scenarios/fixture-landing.toml")
+    # The short complete landing on a moving platform (5 s of stream time): the same
+    # live path as linear's 22 s, at a fraction of the suite's time.
+    fixture = str(Path(__file__).resolve().parents[2] / "fixtures/scenarios/fixture-hop.toml")
     proc = subprocess.run(
         [sys.executable, "-m", "hil.cli", "up", "--scenario", fixture, "--json"],
         capture_output=True,

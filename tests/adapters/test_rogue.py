@@ -40,7 +40,7 @@ from hil.sim.world import World
 from hil.up import Launch, NodeLaunch, run_up
 
 ROOT = Path(__file__).resolve().parents[2]
-FIXTURE = ROOT / "fixtures" / "scenarios" / "fixture-landing.toml"
+FIXTURE = ROOT / "fixtures" / "scenarios" / "fixture-hop.toml"
 NODES = ("dji_bridge", "virtual_camera", "jetson_runner")
 
 

@@ -25,7 +25,7 @@ from hil.log.reader import open_log
 from hil.up.supervisor import StallWatch
 
 ROOT = Path(__file__).resolve().parents[2]
-FIXTURE = ROOT / "fixtures" / "scenarios" / "fixture-landing.toml"
+FIXTURE = ROOT / "fixtures" / "scenarios" / "fixture-hop.toml"
 
 
 def _hil() -> str:

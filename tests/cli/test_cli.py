@@ -151,7 +151,7 @@ def test_land_linear_seed_1_lands_inside_the_target(capsys):
 
 def test_the_same_landing_twice_gives_the_same_digest_and_frames(capsys):
     # A short complete landing: the property is the same for any scenario.
-    fixture = str(Path(__file__).resolve().parents[2] / "fixtures/scenarios/fixture-landing.toml")
+    fixture = str(Path(__file__).resolve().parents[2] / "fixtures/scenarios/fixture-hop.toml")
     runs = [run_cli(capsys, "land", "--scenario", fixture, "--json") for _ in range(2)]
     (code1, out1, _), (code2, out2, _) = runs
     first, second = json.loads(out1), json.loads(out2)

@@ -15,7 +15,7 @@ from hil.log.reader import open_log
 from .onnx_helpers import red_detector
 
 ROOT = Path(__file__).resolve().parents[2]
-SCENARIO = ROOT / "fixtures" / "scenarios" / "fixture-landing.toml"
+SCENARIO = ROOT / "fixtures" / "scenarios" / "fixture-hop.toml"
 
 pytestmark = pytest.mark.slow
 
