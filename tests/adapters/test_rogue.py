@@ -1,7 +1,7 @@
 """A rogue peer on the bus cannot fly the aircraft or write the verdict.
 
 ``hil up`` runs its three node processes over Zenoh on loopback; a peer of our own,
-with its own Zenoh session and random GIDs, joins them and sends what an attacker
+with its own Zenoh session and GIDs of its own, joins them and sends what an attacker
 would: full climb at 40 Hz, the land flag, forged touchdown reports, forged states
 that say the aircraft landed, camera images, lockstep clock ticks and acks in the
 nodes' names. The bridge's gate rejects the commands, the runner ignores the states
@@ -13,9 +13,12 @@ land`` flies (lockstep digest).
 from __future__ import annotations
 
 import json
+import secrets
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -31,6 +34,7 @@ from hil.bus.clock import (
     clock_message,
     encode_ack,
 )
+from hil.bus.transport import derived_gid
 from hil.land import run_landing
 from hil.log.reader import open_log
 from hil.msgs import encode, new
@@ -44,21 +48,30 @@ FIXTURE = ROOT / "fixtures" / "scenarios" / "fixture-hop.toml"
 NODES = ("dji_bridge", "virtual_camera", "jetson_runner")
 
 
-def distinct_ports() -> dict[str, int]:
-    """A free loopback port per node, no two alike (none is bound yet)."""
-    picked: list[int] = []
+def distinct_ports(taken: list[int] | None = None) -> dict[str, int]:
+    """A free loopback port per node, no two alike nor in ``taken`` (none is bound yet)."""
+    picked: list[int] = list(taken or [])
     for _ in NODES:
         picked.append(free_loopback_port(picked))
-    return dict(zip(NODES, picked, strict=True))
+    return dict(zip(NODES, picked[-len(NODES) :], strict=True))
 
 
-def _rogue(endpoints: list[str], stop: threading.Event, sent: dict[str, int], secure=None) -> None:
-    """Join the nodes and send forged commands, touchdowns and states until stopped."""
+def _rogue(
+    endpoints: list[str],
+    stop: threading.Event,
+    sent: dict[str, int],
+    secure=None,
+    gid_key: bytes | None = None,
+) -> None:
+    """Join the nodes and send forged commands, touchdowns and states until stopped.
+
+    ``gid_key`` (the nodes never learn it) lets a watcher tell the rogue's samples apart.
+    """
     config = ZenohConfig.loopback(0, connect=endpoints)
     if secure is not None:  # a valid certificate, of the wrong role
         config = ZenohConfig.from_options(connect=endpoints, secure=secure)
     try:
-        bus = ZenohTransport(config, node="rogue")
+        bus = ZenohTransport(config, node="rogue", gid_key=gid_key)
     except SessionError:
         return
     fc_type = topics.TOPIC_TYPES[topics.FLIGHT_CONTROL]
@@ -97,30 +110,68 @@ def _rogue(endpoints: list[str], stop: threading.Event, sent: dict[str, int], se
             stop.wait(0.025)
 
 
-def test_a_rogue_peer_changes_nothing_and_its_forgeries_are_counted(tmp_path):
+@dataclass
+class RogueRun:
+    """One lockstep ``hil up`` with a rogue peer on the bus and a watcher it connects to."""
+
+    result: Any
+    extras: dict[str, Any]
+    sent: dict[str, int]
+    seen: dict[str, int]  # per topic, the samples the watcher got that were not the rogue's
+    log: Path
+
+
+@pytest.fixture(scope="module")
+def rogue_run(tmp_path_factory) -> RogueRun:
+    """The run both tests below judge: what the rogue changed, and what the watcher saw.
+
+    The watcher stands in for a router (rmw_zenoh's tcp/localhost:7447): every session
+    of the run connects to it (``hil up --connect``). The rogue's GIDs follow from a key
+    of the test's own, so the watcher counts only the run's own samples.
+    """
+    tmp_path = tmp_path_factory.mktemp("rogue")
+    watch_port = free_loopback_port()
     try:
-        ZenohTransport(ZenohConfig.loopback(0), node="probe").close()
+        watcher = ZenohTransport(ZenohConfig.loopback(watch_port), node="watcher")
     except SessionError as exc:
         pytest.skip(f"Zenoh cannot open a loopback session: {exc}")
-    ports = distinct_ports()
+    rogue_key = secrets.token_bytes(16)
+    seen: dict[str, int] = {}
+
+    def count(sample) -> None:
+        gid = None if sample.attachment is None else sample.attachment.gid
+        if gid != derived_gid(rogue_key, sample.topic):
+            seen[sample.topic] = seen.get(sample.topic, 0) + 1
+
+    ports = distinct_ports([watch_port])
     launch = Launch(
         scenario=str(FIXTURE),
         nodes={name: NodeLaunch(listen=(f"tcp/127.0.0.1:{port}",)) for name, port in ports.items()},
+        connect=(f"tcp/127.0.0.1:{watch_port}",),
     )
     stop = threading.Event()
     sent: dict[str, int] = {}
     rogue = threading.Thread(
         target=_rogue,
         args=([f"tcp/127.0.0.1:{p}" for p in ports.values()], stop, sent),
+        kwargs={"gid_key": rogue_key},
         daemon=True,
     )
-    rogue.start()
     log = tmp_path / "run.mcap"
-    try:
-        result, extras = run_up(launch, lockstep=True, work_dir=tmp_path, record=log)
-    finally:
-        stop.set()
-        rogue.join(10)
+    with watcher:
+        for topic in (topics.UAV_STATE, topics.FLIGHT_CONTROL):
+            watcher.subscribe(topic, topics.TOPIC_TYPES[topic], count)
+        rogue.start()
+        try:
+            result, extras = run_up(launch, lockstep=True, work_dir=tmp_path, record=log)
+        finally:
+            stop.set()
+            rogue.join(10)
+    return RogueRun(result, extras, sent, dict(seen), log)
+
+
+def test_a_rogue_peer_changes_nothing_and_its_forgeries_are_counted(rogue_run):
+    result, extras, sent, log = rogue_run.result, rogue_run.extras, rogue_run.sent, rogue_run.log
     land = run_landing(load_scenario(str(FIXTURE)))
     assert sent.get("commands", 0) > 40, "the rogue never got going"
     # The outcome is the one hil land flies, bit for bit.
@@ -152,26 +203,11 @@ def test_a_rogue_peer_changes_nothing_and_its_forgeries_are_counted(tmp_path):
     assert int(bus["touchdowns_ignored"]) == extras["touchdowns_ignored"]
 
 
-def test_hil_up_connect_lets_an_existing_session_watch_the_run(tmp_path):
-    # The watcher stands in for a router (rmw_zenoh's tcp/localhost:7447): every
-    # session of the run connects to it, so whatever it serves sees the topics.
-    port = free_loopback_port()
-    try:
-        watcher = ZenohTransport(ZenohConfig.loopback(port), node="watcher")
-    except SessionError as exc:
-        pytest.skip(f"Zenoh cannot open a loopback session: {exc}")
-    seen: dict[str, int] = {}
-
-    def count(sample) -> None:
-        seen[sample.topic] = seen.get(sample.topic, 0) + 1
-
-    with watcher:
-        for topic in (topics.UAV_STATE, topics.FLIGHT_CONTROL):
-            watcher.subscribe(topic, topics.TOPIC_TYPES[topic], count)
-        launch = Launch(scenario=str(FIXTURE), connect=(f"tcp/127.0.0.1:{port}",))
-        result, _ = run_up(launch, lockstep=True, work_dir=tmp_path)
+def test_hil_up_connect_lets_an_existing_session_watch_the_run(rogue_run):
+    result, seen = rogue_run.result, rogue_run.seen
     assert result.frames_processed > 0
-    # Every decision's command went past the watcher, and the states it came from.
+    # Every decision's command went past the watcher, and the states it came from
+    # (the run's own: the rogue's samples are not counted).
     assert seen.get(topics.FLIGHT_CONTROL, 0) >= result.frames_processed
     assert seen.get(topics.UAV_STATE, 0) >= result.frames_processed
 
