@@ -4,6 +4,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
+FOXGLOVE_STAMP := tools/foxglove_decode/node_modules/.installed-stamp
 PIP_FLAGS := --disable-pip-version-check -q -c constraints.txt
 
 .PHONY: demo test lint typecheck unit bench clean foxglove
@@ -16,7 +17,9 @@ $(STAMP): pyproject.toml constraints.txt
 demo: $(STAMP)
 	$(BIN)/hil land --scenario linear --seed 1
 
-test: lint typecheck unit
+# The three checks run side by side (mypy's minute overlaps the tests); any failing fails.
+test: $(STAMP) $(FOXGLOVE_STAMP)
+	$(MAKE) --no-print-directory -j3 lint typecheck unit
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
@@ -25,7 +28,7 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy
 
-unit: $(STAMP)
+unit: $(STAMP) $(FOXGLOVE_STAMP)
 	$(BIN)/pytest
 
 bench: $(STAMP)
@@ -34,10 +37,19 @@ bench: $(STAMP)
 	$(BIN)/python tools/bench_replay.py
 
 # Foxglove's own MCAP readers (@mcap/core, @foxglove/rosmsg2-serialization), pinned by
-# tools/foxglove_decode/package-lock.json: tests/log/test_foxglove_decode.py runs them
-# when installed (it is skipped without node or without them).
-foxglove:
-	cd tools/foxglove_decode && npm ci --no-audit --no-fund --ignore-scripts
+# tools/foxglove_decode/package-lock.json: tests/log/test_foxglove_decode.py runs them.
+# `make test` installs them where npm is (about 10 s); without npm, or where the npm
+# registry cannot be reached, it says so and that one test file is skipped with a reason.
+$(FOXGLOVE_STAMP): tools/foxglove_decode/package-lock.json
+	@if ! command -v npm >/dev/null 2>&1; then \
+	  echo "make: npm not found: tests/log/test_foxglove_decode.py will be skipped"; \
+	elif (cd tools/foxglove_decode && npm ci --no-audit --no-fund --ignore-scripts); then \
+	  touch $@; \
+	else \
+	  echo "make: npm ci failed: tests/log/test_foxglove_decode.py will be skipped"; \
+	fi
+
+foxglove: $(FOXGLOVE_STAMP)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis

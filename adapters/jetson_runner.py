@@ -111,7 +111,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", default="baseline")
     parser.add_argument("--geometry", choices=("linear", "exact"), default="linear")
     parser.add_argument("--lockstep", action="store_true", help="follow the /clock ticks")
-    parser.add_argument("--detector", default="hsv", metavar="SPEC", help="hsv or PATH.onnx")
+    parser.add_argument("--detector", default="hsv", metavar="SPEC", help="hsv, cnn or PATH.onnx")
     parser.add_argument(
         "--device",
         choices=("auto", "cpu", "cuda"),

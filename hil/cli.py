@@ -49,7 +49,9 @@ _POLICY_HELP = (
 )
 
 
-_DETECTOR_HELP = "the detector: hsv (default) or an ONNX detector PATH.onnx with its sidecar"
+_DETECTOR_HELP = (
+    "the detector: hsv (default), cnn (hil's own) or an ONNX detector PATH.onnx with its sidecar"
+)
 _DEVICE_HELP = "where the runner's detector and network run: auto (default), cpu or cuda"
 
 _seed = in_bound(SEED)
@@ -107,7 +109,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument("--geometry", choices=("linear", "exact"), help="default: the log's")
     rep.add_argument(
-        "--detector", metavar="SPEC", help="hsv or PATH.onnx (default: the log's, else hsv)"
+        "--detector", metavar="SPEC", help="hsv, cnn or PATH.onnx (default: the log's, else hsv)"
     )
     rep.add_argument("--speed", type=_positive, help="branch speed, m/s (default: the log's)")
     rep.add_argument("--out", metavar="PATH.mcap", help="write recorded + replayed streams")

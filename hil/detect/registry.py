@@ -3,8 +3,8 @@
 A spec is a registered name or the path of an ONNX detector:
 
 * ``hsv``: the colour-threshold detector (`hil.detect.hsv`), the default everywhere;
-* ``cnn``: reserved for hil's own learned detector, trained on the simulator's renders
-  (issue 13); it is **not shipped yet**, and asking for it is a one-line error;
+* ``cnn``: hil's own learned detector, trained on the simulator's renders and shipped
+  in fixtures/detector/ (`hil.detect.cnn`);
 * ``PATH.onnx``: anyone's detector with its sidecar (`hil.detect.onnx_detector`).
 
 `register_detector` adds more. Specs are strings so that worker processes and the
@@ -19,6 +19,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 
+from hil.detect.cnn import CNN_NAME, load_cnn
 from hil.detect.device import DEVICES
 from hil.detect.errors import DetectorDeviceError, DetectorSpecError
 from hil.detect.hsv import HsvDetector
@@ -38,14 +39,14 @@ __all__ = [
 #: The detector every command uses unless told otherwise.
 DEFAULT_DETECTOR = "hsv"
 #: Names kept for detectors hil will ship, and what is missing.
-NOT_SHIPPED: dict[str, str] = {
-    "cnn": "hil's own learned detector is not shipped yet (issue 13 item 3)",
-}
+NOT_SHIPPED: dict[str, str] = {}
 
 #: Builds a detector for a device.
 Factory = Callable[[str], Detector]
 
-_FACTORIES: dict[str, Factory] = {"hsv": lambda device: HsvDetector()}
+_FACTORIES: dict[str, Factory] = {"hsv": lambda device: HsvDetector(), CNN_NAME: load_cnn}
+#: Registered names that run in onnxruntime (their device is checked like a file's).
+_ONNX_NAMES = frozenset({CNN_NAME})
 
 
 def register_detector(name: str, factory: Factory) -> None:
@@ -130,7 +131,7 @@ def check_detector(spec: str, device: str = "auto") -> None:
     if device not in DEVICES:
         raise DetectorDeviceError("device", device, "one of " + ", ".join(DEVICES))
     load_detector(spec, "cpu")
-    if spec not in _FACTORIES and spec.endswith(".onnx"):
+    if spec in _ONNX_NAMES or (spec not in _FACTORIES and spec.endswith(".onnx")):
         from hil.detect.device import onnx_providers
 
         onnx_providers(device)

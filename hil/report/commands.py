@@ -75,7 +75,7 @@ def add_commands(sub: Any) -> None:
         "--jobs", type=_positive, default=_cpus(), help="worker processes (default: the CPUs)"
     )
     suite.add_argument("--policy", help="policy spec, e.g. baseline or baseline:no-side")
-    suite.add_argument("--detector", metavar="SPEC", help="detector: hsv or PATH.onnx")
+    suite.add_argument("--detector", metavar="SPEC", help="detector: hsv, cnn or PATH.onnx")
     suite.add_argument("--json", metavar="PATH", help="write the results (hil-suite v1 JSON)")
     suite.add_argument("--junit", metavar="PATH", help="write JUnit XML, one test case per run")
     suite.add_argument("--report", metavar="PATH.html", help="write the HTML report")

@@ -12,6 +12,7 @@ from hil.detect import DetectorDeviceError, DetectorFileError, DetectorSpecError
 from hil.detect.device import CUDA_PROVIDER, onnx_providers
 from hil.detect.letterbox import fit_frame
 from hil.detect.onnx_detector import OnnxDetector
+from hil.detect.registry import NOT_SHIPPED
 
 from .onnx_helpers import constant_detector, encode, write_sidecar
 
@@ -167,14 +168,17 @@ def test_a_file_that_is_not_onnx_fails_at_load(tmp_path):
         load_detector(str(tmp_path / "absent.onnx"))
 
 
-def test_cnn_is_reserved_and_not_shipped_yet_and_an_unknown_name_lists_the_choices():
+def test_a_reserved_name_says_it_is_not_shipped_and_an_unknown_name_lists_the_choices(
+    monkeypatch,
+):
+    monkeypatch.setitem(NOT_SHIPPED, "dronet", "the paper's DroNet weights are not public")
     with pytest.raises(DetectorSpecError) as info:
-        load_detector("cnn")
+        load_detector("dronet")
     assert str(info.value) == (
-        "bad detector: detector='cnn', expected one of 'hsv', 'cnn' (not shipped yet) or a "
-        "PATH.onnx: hil's own learned detector is not shipped yet (issue 13 item 3)"
+        "bad detector: detector='dronet', expected one of 'cnn', 'hsv', 'dronet' (not shipped "
+        "yet) or a PATH.onnx: the paper's DroNet weights are not public"
     )
-    with pytest.raises(DetectorSpecError, match=r"detector='yolo', expected one of 'hsv', 'cnn'"):
+    with pytest.raises(DetectorSpecError, match=r"detector='yolo', expected one of 'cnn', 'hsv'"):
         load_detector("yolo")
     with pytest.raises(DetectorDeviceError, match=r"device='gpu', expected one of auto, cpu"):
         load_detector("hsv", "gpu")
@@ -231,16 +235,18 @@ def test_hil_land_with_a_bad_detector_is_one_error_line_and_exit_2(
     err = capsys.readouterr().err
     assert err.startswith(message.format(p=path))
     assert len(err.splitlines()) == 1
-    assert main(["land", "--scenario", "static", "--detector", "cnn"]) == 2
-    assert "'cnn' (not shipped yet)" in capsys.readouterr().err
+    assert main(["land", "--scenario", "static", "--detector", "dronet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: bad detector: detector='dronet', expected one of 'cnn', 'hsv'")
+    assert len(err.splitlines()) == 1
 
 
 def test_hil_up_refuses_a_bad_detector_or_device_in_one_line_before_starting_a_node(
     tmp_path, capsys
 ):
-    assert main(["up", "--scenario", "static", "--detector", "cnn"]) == 2
+    assert main(["up", "--scenario", "static", "--detector", "dronet"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("error: bad detector: detector='cnn'")
+    assert err.startswith("error: bad detector: detector='dronet'")
     assert len(err.splitlines()) == 1
     if not HAS_CUDA:
         path = str(build(tmp_path, "yolov8"))

@@ -39,7 +39,7 @@ def onnx_file(tmp_path):
 def test_hsv_is_the_default_and_reports_itself_as_hsv_on_the_cpu():
     det = load_detector("hsv")
     assert isinstance(det, HsvDetector)
-    assert detector_names() == ["hsv"]
+    assert detector_names() == ["cnn", "hsv"]
     assert detector_name(det) == "hsv"
     assert detector_device(det) == ("cpu", "OpenCV on the CPU")
 
@@ -75,10 +75,9 @@ def test_a_suite_files_onnx_detector_is_relative_to_the_file_and_reaches_every_j
     assert {job.detector for job in suite.jobs()} == {str(onnx_file)}
     assert suite.to_json()["detector"] == str(onnx_file)
     with pytest.raises(SuiteError) as info:
-        parse_suite('scenarios = ["static"]\ndetector = "cnn"\n', "s.toml", base=tmp_path)
+        parse_suite('scenarios = ["static"]\ndetector = "dronet"\n', "s.toml", base=tmp_path)
     assert str(info.value) == (
-        "suite s.toml: detector: expected one of 'hsv', 'cnn' (not shipped yet) or a "
-        "PATH.onnx: hil's own learned detector is not shipped yet (issue 13 item 3), found 'cnn'"
+        "suite s.toml: detector: expected one of 'cnn', 'hsv' or a PATH.onnx, found 'dronet'"
     )
     (tmp_path / "gone.onnx.toml").write_text('[output]\nlayout = "plain"\n')
     with pytest.raises(SuiteError) as info:
@@ -88,7 +87,8 @@ def test_a_suite_files_onnx_detector_is_relative_to_the_file_and_reaches_every_j
         f"{tmp_path / 'gone.onnx'}: expected an ONNX file, found no such file"
     )
     with pytest.raises(DetectorSpecError):
-        suite.with_detector("cnn")
+        suite.with_detector("dronet")
+    assert suite.with_detector("cnn").detector == "cnn"
     assert suite.with_detector("hsv").detector == "hsv"
 
 

@@ -103,7 +103,7 @@ def test_scenario_paths_are_relative_to_the_suite_file(tmp_path, monkeypatch, su
         ('scenarios = ["static"]\nrepeat = 2\n', ["repeat", "unknown key"]),
         ('scenarios = ["static"]\npolicy = "ppo-v9"\n', ["policy", "'ppo-v9'", "baseline"]),
         ('scenarios = ["static"]\ndisable_branches = ["roll"]\n', ["disable_branches", "roll"]),
-        ('scenarios = ["static"]\ndetector = "cnn"\n', ["detector", "'cnn'", "'hsv'"]),
+        ('scenarios = ["static"]\ndetector = "dronet"\n', ["detector", "'dronet'", "'hsv'"]),
         ('scenarios = ["static"]\ngeometry = "curved"\n', ["geometry", "'curved'"]),
         ('scenarios = ["static"\n', ["s.toml", "line"]),
     ],

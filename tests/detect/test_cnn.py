@@ -1,0 +1,98 @@
+"""``--detector cnn``: the shipped CNN finds the helipad where colour alone is fooled."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hil.cli import main
+from hil.detect import HsvDetector, load_detector
+from hil.detect.cnn import SHIPPED_CNN
+from hil.detect.registry import detector_device, detector_name
+from hil.detect.scoring import iou, score_detections
+from hil.learn.detector_data import DataConfig, draw_spec, render_spec
+from hil.sim.scene_objects import Distractor, random_objects
+
+SCENARIO = Path(__file__).resolve().parents[2] / "fixtures" / "scenarios" / "fixture-hop.toml"
+# Never used in training (seed 0, texture seeds 0-19 and 1000-1019).
+HELD_OUT = DataConfig(grounds=("grass", "asphalt"), texture_seed=7000, object_share=0.0)
+
+
+@pytest.fixture(scope="module")
+def cnn():
+    return load_detector("cnn")
+
+
+def _box(d):
+    return (d.xmin, d.ymin, d.xmax, d.ymax) if d.found else None
+
+
+def test_the_shipped_cnn_loads_from_its_file_and_says_what_it_is(cnn):
+    assert SHIPPED_CNN.is_file()
+    assert (SHIPPED_CNN.parent / "cnn.onnx.toml").is_file()
+    assert detector_name(cnn) == "cnn"
+    assert detector_device(cnn)[0] == "cpu"
+    assert cnn.input_size == (320, 192)
+
+
+def test_on_held_out_renders_up_to_20_m_it_finds_the_target_and_nothing_else(cnn):
+    rng = np.random.default_rng(20261223)
+    pairs = []
+    while len(pairs) < 40:
+        spec = draw_spec(rng, HELD_OUT)
+        if spec.altitude_m > 20.0:
+            continue
+        frame, truth = render_spec(spec)
+        pairs.append((truth, _box(cnn.detect(frame))))
+    score = score_detections(pairs)
+    assert score.with_target >= 30
+    assert score.recall >= 0.9, score
+    assert score.false_positive_rate <= 0.1, score
+
+
+def test_beside_a_red_tarp_and_car_the_cnn_takes_the_helipad_where_hsv_takes_a_distractor(cnn):
+    """Frames where HSV's box is a distractor's: the CNN's box is the target's."""
+    rng = np.random.default_rng(5)
+    hsv = HsvDetector()
+    fooled = cnn_right = 0
+    for _ in range(200):
+        spec = draw_spec(rng, HELD_OUT)
+        if not 3.0 < spec.altitude_m < 15.0:
+            continue
+        objects = random_objects(rng, spec.platform.x, spec.platform.y, reach_m=6.0)
+        if not any(isinstance(o, Distractor) and o.kind != "patch" for o in objects):
+            continue
+        spec = dataclasses.replace(spec, objects=objects, brightness=1.0, jpeg_quality=0)
+        frame, truth = render_spec(spec)
+        if truth is None:
+            continue
+        h = _box(hsv.detect(frame))
+        if h is not None and iou(h, truth) < 0.5:
+            fooled += 1
+            c = _box(cnn.detect(frame))
+            cnn_right += c is not None and iou(c, truth) >= 0.5
+        if fooled == 8:
+            break
+    assert fooled == 8
+    assert cnn_right >= 6, (cnn_right, fooled)
+
+
+def test_hil_land_with_the_cnn_lands_and_replay_loads_it_back(tmp_path, capsys):
+    log = tmp_path / "cnn.mcap"
+    code = main(
+        ["land", "--scenario", str(SCENARIO), "--detector", "cnn", "--record", str(log),
+         "--json"]
+    )  # fmt: skip
+    landed = json.loads(capsys.readouterr().out)
+    assert code == 0, landed
+    assert landed["detector"] == "cnn"
+    assert landed["inside_target"]
+    assert main(["replay", str(log), "--json"]) == 0
+    replayed = json.loads(capsys.readouterr().out)
+    assert replayed["detector"] == "cnn"
+    assert replayed["divergent_frames"] == 0
+    assert replayed["digest"] == landed["digest"]
