@@ -19,6 +19,7 @@ from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import ModuleType
 from typing import Any, NoReturn
 
 from hil.bus.certs import check_secure_dir
@@ -96,20 +97,40 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     Args:
         parser: The node's parser.
     """
-    parser.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
-    parser.add_argument("--connect", action="append", default=[], metavar="ENDPOINT")
-    parser.add_argument("--mode", choices=("peer", "client"), default="peer")
-    parser.add_argument("--domain-id", type=int, default=0)
+    parser.add_argument(
+        "--listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447; repeatable",
+    )
+    parser.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to connect to; repeatable",
+    )
+    parser.add_argument(
+        "--mode", choices=("peer", "client"), default="peer", help="Zenoh session mode (peer)"
+    )
+    parser.add_argument("--domain-id", type=int, default=0, help="ROS domain id (0)")
     parser.add_argument("--scenario", default="linear", help="built-in name or path")
     parser.add_argument("--seed", type=int, default=None, help="overrides the scenario's seed")
-    parser.add_argument("--report", type=Path, default=None, metavar="PATH.json")
-    parser.add_argument("--log-level", default="WARNING")
+    parser.add_argument(
+        "--report",
+        type=Path,
+        default=None,
+        metavar="PATH.json",
+        help="write the node's JSON report here when it stops",
+    )
+    parser.add_argument("--log-level", default="WARNING", help="Python logging level (WARNING)")
     add_zenoh_config_argument(parser)
     parser.add_argument(
         "--secure",
         metavar="DIR",
         default=None,
-        help="mutual TLS with the certificates of `hil certs DIR` (tls/ endpoints only)",
+        help="mutual TLS with the certificates of hil certs DIR (tls/ endpoints only)",
     )
     parser.add_argument(
         "--gid-key",
@@ -234,6 +255,11 @@ def percentiles_ms(values_ns: Sequence[int]) -> dict[str, float | None]:
     }
 
 
+def node_description(module: ModuleType) -> str:
+    """A node's ``--help`` description: the first line of its module's docstring."""
+    return (module.__doc__ or "").strip().splitlines()[0] if module.__doc__ else ""
+
+
 def run_cli(
     prog: str,
     add_arguments: Callable[[argparse.ArgumentParser], None],
@@ -253,7 +279,7 @@ def run_cli(
     Returns:
         The exit code.
     """
-    parser = NodeParser(prog=prog)
+    parser = NodeParser(prog=prog, description=node_description(sys.modules[main.__module__]))
     add_arguments(parser)
     try:
         args = parser.parse_args(argv)

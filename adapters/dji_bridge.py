@@ -114,8 +114,16 @@ class BridgeConfig:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the bridge's options to ``parser``."""
     add_common_arguments(parser)
-    parser.add_argument("--state-hz", type=int, default=30)
-    parser.add_argument("--command-timeout", type=float, default=0.5, metavar="S")
+    parser.add_argument(
+        "--state-hz", type=int, default=30, help="aircraft state messages a second (30)"
+    )
+    parser.add_argument(
+        "--command-timeout",
+        type=float,
+        default=0.5,
+        metavar="S",
+        help="hover when no flight command came for S seconds (0.5)",
+    )
     parser.add_argument(
         "--resend-hz",
         type=float,
@@ -123,8 +131,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="HZ",
         help="resend the last flight command at 5-25 Hz until the command timeout (0: off)",
     )
-    parser.add_argument("--wait-for", default="", metavar="NODE,NODE")
-    parser.add_argument("--ready-timeout", type=float, default=30.0, metavar="S")
+    parser.add_argument(
+        "--wait-for",
+        default="",
+        metavar="NODE,NODE",
+        help="start the world only when these nodes are alive (Zenoh liveliness)",
+    )
+    parser.add_argument(
+        "--ready-timeout",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="how long to wait for --wait-for's nodes (30)",
+    )
     parser.add_argument("--lockstep", action="store_true", help="follow the /clock ticks")
 
 

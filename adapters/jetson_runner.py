@@ -55,6 +55,8 @@ from hil_adapters.common import (
     write_report,
 )
 
+from hil.argtypes import GEOMETRY_HELP
+
 __all__ = [
     "NODE",
     "RunnerConfig",
@@ -108,8 +110,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the runner's options to ``parser``."""
     add_common_arguments(parser)
     parser.add_argument("--fps", type=int, default=8, help="processed frames per second")
-    parser.add_argument("--policy", default="baseline")
-    parser.add_argument("--geometry", choices=("linear", "exact"), default="linear")
+    parser.add_argument(
+        "--policy", default="baseline", help="baseline (default), ppo, ppo-float or a policy file"
+    )
+    parser.add_argument(
+        "--geometry", choices=("linear", "exact"), default="linear", help=GEOMETRY_HELP
+    )
     parser.add_argument("--lockstep", action="store_true", help="follow the /clock ticks")
     parser.add_argument("--detector", default="hsv", metavar="SPEC", help="hsv or PATH.onnx")
     parser.add_argument(

@@ -162,7 +162,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--rate", type=float, default=None, help="log/video: multiple of its own timing"
     )
     parser.add_argument("--loop", action="store_true", help="log/video: start again at its end")
-    parser.add_argument("--topic-map", type=Path, default=None, metavar="FILE.toml")
+    parser.add_argument(
+        "--topic-map",
+        type=Path,
+        default=None,
+        metavar="FILE.toml",
+        help="log: TOML naming the log's topics (as hil replay --topic-map)",
+    )
     parser.add_argument(
         "--ready-timeout", type=float, default=None, metavar="S", help="log/video: wait (30)"
     )

@@ -14,12 +14,19 @@ from typing import Any
 from hil.tomltable import Bound
 
 __all__ = [
+    "GEOMETRY_HELP",
     "in_bound",
     "integer_at_least",
     "non_negative_integer",
     "number_above",
     "number_at_least",
 ]
+
+#: ``--geometry``'s help, the same on every command that takes it.
+GEOMETRY_HELP = (
+    "bbox to bearing and distance: the paper's linear approximation (default) "
+    "or the exact pinhole model"
+)
 
 
 def in_bound(bound: Bound) -> Callable[[str], Any]:

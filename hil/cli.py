@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, NoReturn
 
 from hil import __version__
-from hil.argtypes import in_bound, number_above, number_at_least
+from hil.argtypes import GEOMETRY_HELP, in_bound, number_above, number_at_least
 from hil.errors import HilError, UsageError
 from hil.tomltable import SEED
 
@@ -51,6 +51,17 @@ _POLICY_HELP = (
 _DETECTOR_HELP = "the detector: hsv (default) or an ONNX detector PATH.onnx with its sidecar"
 _DEVICE_HELP = "where the runner's detector and network run: auto (default), cpu or cuda"
 
+#: ``hil --help``'s text: plain words, as a terminal shows them (no reST markup).
+_DESCRIPTION = (
+    "hil: a hardware-in-the-loop test harness, with record and replay, for a camera-only "
+    "UAV landing controller."
+)
+_EPILOG = (
+    "Exit codes: 0 success, 1 a failed verdict, 2 bad input or usage (one line, no "
+    "traceback); hil log recover also exits 3 when some data was lost. "
+    "HIL COMMAND --help describes each command."
+)
+
 _seed = in_bound(SEED)
 _positive = number_above(0.0, finite=True)
 _non_negative = number_at_least(0.0, finite=True)
@@ -64,7 +75,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="hil", description=__doc__.splitlines()[0] if __doc__ else None)
+    parser = _Parser(prog="hil", description=_DESCRIPTION, epilog=_EPILOG)
     parser.add_argument("--version", action="version", version=f"hil {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
@@ -76,7 +87,12 @@ def _build_parser() -> argparse.ArgumentParser:
         default="baseline",
         help=_POLICY_HELP,
     )
-    land.add_argument("--geometry", choices=("linear", "exact"), default="linear")
+    land.add_argument(
+        "--geometry",
+        choices=("linear", "exact"),
+        default="linear",
+        help=GEOMETRY_HELP,
+    )
     land.add_argument("--detector", default="hsv", metavar="SPEC", help=_DETECTOR_HELP)
     land.add_argument("--json", action="store_true", help="print one JSON object")
     land.add_argument("--record", metavar="PATH.mcap", help="record every stream of the run")
@@ -122,7 +138,7 @@ def _build_parser() -> argparse.ArgumentParser:
         nargs="?",
         const="",
         metavar="LAUNCH",
-        help="run `hil up` (optionally with LAUNCH.toml) and judge its timings instead",
+        help="run hil up (optionally with LAUNCH.toml) and judge its timings instead",
     )
     bud.add_argument("--scenario", help="with --live: the scenario (default linear)")
     bud.add_argument("--seed", type=_seed, help="with --live: the seed")
@@ -153,7 +169,23 @@ def _build_parser() -> argparse.ArgumentParser:
     for name in _COMMAND_MODULES:
         module = importlib.import_module(name)
         module.add_commands(sub)
+    _describe(parser)
     return parser
+
+
+def _describe(parser: argparse.ArgumentParser) -> None:
+    """Give every subcommand without a description its one-line help as one.
+
+    ``add_parser(help=...)`` shows in the parent's list only; without this a
+    command's own ``--help`` would not say what it does.
+    """
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for choice in action._choices_actions:
+                child = action.choices[choice.dest]
+                if not child.description and choice.help:
+                    child.description = choice.help[0].upper() + choice.help[1:] + "."
+                _describe(child)
 
 
 def _policy(spec: str) -> Policy:
@@ -223,13 +255,26 @@ def _land_summary(r: LandingResult) -> str:
         f"hil land: scenario {r.scenario}, seed {r.seed}, policy {r.policy}, geometry {r.geometry}"
         f", detector {r.detector}",
         f"  result   {verdict}",
-        f"  time     {r.time_s:.2f} s simulated in {r.wall_s:.2f} s wall ({speed:.0f}x real time)",
+        f"  time     {r.time_s:.2f} s simulated in {r.wall_s:.2f} s wall "
+        f"({real_time_factor(speed)} real time)",
         f"  frames   {r.frames_processed} processed at 8 FPS, "
         f"{r.target_lost_frames} with the target lost",
         f"  digest   {r.digest}",
         f"  verdict  {'PASS' if r.inside_target else 'FAIL'}",
     ]
     return "\n".join(lines)
+
+
+def real_time_factor(speed: float) -> str:
+    """``speed`` (simulated over wall seconds) as a summary prints it, e.g. ``0.28x``.
+
+    Two significant figures below 10: a run slower than real time read as ``0x``.
+    """
+    if speed == float("inf"):
+        return "infx"
+    if speed >= 10:
+        return f"{speed:.0f}x"
+    return f"{speed:.2g}x"
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:

@@ -130,7 +130,7 @@ def add_commands(sub: Any) -> None:
     up.add_argument(
         "--secure",
         metavar="DIR",
-        help="mutual TLS on every link with the certificates of `hil certs DIR`",
+        help="mutual TLS on every link with the certificates of hil certs DIR",
     )
     up.add_argument(
         "--connect",

@@ -75,14 +75,28 @@ def add_commands(sub: Any) -> None:
         help="topics to record (comma-separated and/or several); default: all",
     )
     rec.add_argument("-o", "--output", required=True, metavar="PATH.mcap", help="the file")
-    rec.add_argument("--connect", action="append", default=[], metavar="ENDPOINT")
-    rec.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
-    rec.add_argument("--mode", choices=("peer", "client"), default="peer")
+    rec.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to connect to, e.g. tcp/localhost:7447; repeatable",
+    )
+    rec.add_argument(
+        "--listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to listen on; repeatable",
+    )
+    rec.add_argument(
+        "--mode", choices=("peer", "client"), default="peer", help="Zenoh session mode (peer)"
+    )
     from hil.bus.config import add_zenoh_config_argument
 
     add_zenoh_config_argument(rec)
     rec.add_argument(
-        "--secure", metavar="DIR", help="mutual TLS with the certificates of `hil certs DIR`"
+        "--secure", metavar="DIR", help="mutual TLS with the certificates of hil certs DIR"
     )
     rec.add_argument("--domain-id", type=non_negative_integer, default=0, help="ROS domain id (0)")
     rec.add_argument(

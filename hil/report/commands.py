@@ -86,20 +86,36 @@ def add_commands(sub: Any) -> None:
     regress = sub.add_parser(
         "regress",
         help="compare a candidate's suite results with a baseline's",
-        description="Compare two `hil suite --json` files. Exit 0 no regression, "
+        description="Compare two hil suite --json files. Exit 0 no regression, "
         "1 a metric is worse beyond its tolerance (and significant), 2 bad input. "
         "Tolerances come from the candidate's suite unless given here.",
     )
-    regress.add_argument("--baseline", metavar="BASE.json")
-    regress.add_argument("candidate", metavar="CANDIDATE.json", nargs="?")
+    regress.add_argument(
+        "--baseline", metavar="BASE.json", help="the baseline's results (hil suite --json)"
+    )
+    regress.add_argument(
+        "candidate", metavar="CANDIDATE.json", nargs="?", help="the candidate's results"
+    )
     regress.add_argument(
         "--golden", metavar="MANIFEST", help="replay the golden logs and check their digests"
     )
     regress.add_argument("--alpha", type=_alpha, help="significance level of the tests")
     regress.add_argument("--max-success-drop", type=_nonnegative, help="fraction, e.g. 0.05")
-    regress.add_argument("--max-deviation-increase", type=_nonnegative, metavar="METRES")
-    regress.add_argument("--max-time-increase", type=_nonnegative, metavar="SECONDS")
-    regress.add_argument("--max-new-errors", type=_count, metavar="N")
+    regress.add_argument(
+        "--max-deviation-increase",
+        type=_nonnegative,
+        metavar="METRES",
+        help="tolerated rise of the mean deviation from the platform centre",
+    )
+    regress.add_argument(
+        "--max-time-increase",
+        type=_nonnegative,
+        metavar="SECONDS",
+        help="tolerated rise of the mean time to land",
+    )
+    regress.add_argument(
+        "--max-new-errors", type=_count, metavar="N", help="tolerated extra runs that raised"
+    )
     regress.set_defaults(func=_cmd_regress)
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from hil.cli import main
+from hil.cli import main, real_time_factor
 
 
 def run_cli(capsys, *argv):
@@ -169,3 +169,11 @@ def test_a_landing_that_times_out_exits_1(capsys, scenario_file):
     assert code == 1
     assert result["landed"] is False
     assert result["deviation_m"] is None
+
+
+@pytest.mark.parametrize(
+    ("speed", "text"),
+    [(0.28, "0.28x"), (0.004, "0.004x"), (1.0, "1x"), (3.46, "3.5x"), (120.4, "120x")],
+)
+def test_a_run_slower_than_real_time_is_not_0x(speed, text):
+    assert real_time_factor(speed) == text
