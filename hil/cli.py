@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, NoReturn
@@ -17,6 +16,7 @@ from typing import TYPE_CHECKING, Any, NoReturn
 from hil import __version__
 from hil.argtypes import GEOMETRY_HELP, in_bound, number_above, number_at_least
 from hil.errors import HilError, UsageError
+from hil.jsonout import dumps
 from hil.tomltable import SEED
 
 if TYPE_CHECKING:
@@ -234,7 +234,7 @@ def _cmd_land(args: argparse.Namespace) -> int:
     else:
         result = run_landing(scenario, args.seed, policy, geometry=args.geometry, detector=detector)
     if args.json:
-        print(json.dumps(result.to_json(), sort_keys=True))
+        print(dumps("hil-land", result.to_json()))
     else:
         print(_land_summary(result))
     return EXIT_OK if result.inside_target else EXIT_FAILED
@@ -299,7 +299,9 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     else:
         result = replay(args.log, **kwargs)
     if args.json:
-        print(json.dumps(result.to_json(), sort_keys=True))
+        body = result.to_json()
+        body["log_format"] = body.pop("format")  # "format" names the document
+        print(dumps("hil-replay", body))
     else:
         print(_replay_summary(result))
     if args.fail_on_divergence and result.divergent_frames:
@@ -353,7 +355,7 @@ def _cmd_budget(args: argparse.Namespace) -> int:
         detector = detector_of_log(args.log)
     if args.json:
         extra = {"skipped_messages": skipped, "detector": detector}
-        print(json.dumps({**report.to_json(), **extra}, sort_keys=True))
+        print(dumps("hil-budget", {**report.to_json(), **extra}))
     else:
         print(f"hil budget: {args.log}, {args.fps:g} FPS, {report.period_ns / 1e6:.1f} ms a frame")
         print(f"  {'stage':<12} {'p50 ms':>8} {'p95 ms':>8} {'p99 ms':>8} {'max ms':>8}  budget")
@@ -420,7 +422,7 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     names = builtin_scenarios()
     if args.json:
         items = [{"name": n, "description": load_scenario(n).description} for n in names]
-        print(json.dumps(items))
+        print(dumps("hil-scenarios", {"scenarios": items}))
     else:
         width = max(len(n) for n in names)
         for name in names:

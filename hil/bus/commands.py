@@ -15,7 +15,6 @@ Light to import: Zenoh and the log layer are imported inside `main`.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import threading
 from dataclasses import dataclass
@@ -24,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 from hil.argtypes import non_negative_integer, number_above
 from hil.errors import UsageError
+from hil.jsonout import dumps
 from hil.signals import stop_on_signals
 
 if TYPE_CHECKING:
@@ -226,7 +226,7 @@ def main(config: RecordConfig, stop: threading.Event | None = None) -> int:
         # On a signal, take what is already on its way first (at most 2 s).
         summary = recorder.close("signal" if by_signal else "duration", 2.0 if by_signal else 0.0)
     if config.json:
-        print(json.dumps(summary.to_json(), sort_keys=True))
+        print(dumps("hil-record", summary.to_json()))
     else:
         print(summary.format())
     return EXIT_OK

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import shlex
 from pathlib import Path
 from typing import Any
 
 from hil.argtypes import in_bound
+from hil.jsonout import dumps
 from hil.tomltable import SEED
 
 __all__ = ["add_commands"]
@@ -94,7 +94,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         "render_free_check": check,
     }
     if args.json:
-        print(json.dumps(_finite(summary), allow_nan=False))
+        print(dumps("hil-train", _finite(summary), allow_nan=False))
         return 0
     print(f"policy:     {out} ({out.stat().st_size} bytes)")
     print(f"curve:      {csv_path}, {png_path}")

@@ -16,7 +16,6 @@ Heavy imports (numpy, torch) happen inside the command function.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shlex
 import sys
@@ -24,6 +23,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from hil.argtypes import in_bound
+from hil.jsonout import dumps
 from hil.tomltable import SEED
 
 if TYPE_CHECKING:
@@ -219,7 +219,7 @@ def _cmd_compress(args: argparse.Namespace) -> int:
             "int8_bytes": out_bytes,
             **report.to_json(),
         }
-        print(json.dumps(doc, sort_keys=True))
+        print(dumps("hil-compress", doc))
     else:
         print(format_report(report, str(source), source_bytes, str(out), out_bytes))
     return 0

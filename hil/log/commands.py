@@ -6,9 +6,10 @@ Light to import: the log layer is imported inside the command functions.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from typing import TYPE_CHECKING, Any
+
+from hil.jsonout import dumps
 
 if TYPE_CHECKING:
     from hil.log.info import LogInfo
@@ -67,7 +68,9 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
     info = log_info(args.log, strict=args.strict)
     if args.json:
-        print(json.dumps(info.to_json(), sort_keys=True))
+        body = info.to_json()
+        body["log_format"] = body.pop("format")  # "format" names the document
+        print(dumps("hil-info", body))
     else:
         print(format_info(info))
     return EXIT_OK
@@ -115,7 +118,7 @@ def _cmd_convert(args: argparse.Namespace) -> int:
         args.input, args.output, overwrite=args.force, storage=args.storage, strict=args.strict
     )
     if args.json:
-        print(json.dumps(report.to_json(), sort_keys=True))
+        print(dumps("hil-convert", report.to_json()))
     else:
         print(
             f"converted {report.messages} messages on {report.topics} topics "
@@ -131,7 +134,7 @@ def _cmd_recover(args: argparse.Namespace) -> int:
 
     report = recover(args.input, args.output, overwrite=args.force)
     if args.json:
-        print(json.dumps(report.to_json(), sort_keys=True))
+        print(dumps("hil-recover", report.to_json()))
     else:
         print(report.describe(args.output))
     return report.exit_code

@@ -7,10 +7,10 @@ result), with the nodes' device, transport latency and lost frames.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from hil.jsonout import dumps
 from hil.up.errors import UpError
 from hil.up.launch import Launch, load_launch, with_runner_options
 from hil.up.run import run_up
@@ -137,7 +137,7 @@ def cmd_up(args: argparse.Namespace) -> int:
     if args.json:
         out = result.to_json()
         out.update({k: v for k, v in extras.items() if k != "nodes"})
-        print(json.dumps(out, sort_keys=True))
+        print(dumps("hil-up", out))
     else:
         print(_summary(result, extras))
     return 0 if passed(result, extras) else 1

@@ -15,6 +15,8 @@ from hil.bus.clock import decision_frame, is_decision_frame
 from hil.core.schedule import frame_stamp_ns
 from hil.up import Launch, UpError, run_up
 
+from ..json_contract import check_documented
+
 ROOT = Path(__file__).resolve().parents[2]
 FIXTURE = ROOT / "fixtures" / "scenarios" / "fixture-landing.toml"
 SHORT = """\
@@ -51,6 +53,7 @@ def hil_json(*args: str) -> dict[str, object]:
     )
     assert proc.stdout, proc.stderr
     out: dict[str, object] = json.loads(proc.stdout)
+    check_documented(out)
     return out
 
 

@@ -23,6 +23,7 @@ from hil.msgs import decode, encode, header, new, stamp_ns
 from hil.nodes import load_adapter
 from hil.up import LaunchError, parse_launch
 
+from ..json_contract import check_documented
 from .node_helpers import (
     WAIT_S,
     fail_with_stderr,
@@ -301,6 +302,7 @@ def test_hil_up_lands_a_moving_platform_scenario_inside_the_target(zenoh_ok):
     )
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
+    check_documented(out)
     land_keys = {
         "scenario", "seed", "landed", "inside_target", "on_platform", "deviation_m",
         "time_s", "frames_processed", "target_lost_frames", "digest",

@@ -30,6 +30,7 @@ from hil.log.reader import open_log
 from hil.msgs import DETECTION, TARGET_ESTIMATE, decode, encode, header, new
 
 from ..adapters.node_helpers import listening_peer
+from ..json_contract import check_documented
 
 DET_TOPIC = "/hil/detection"
 EST_TOPIC = "/hil/target_estimate"
@@ -281,6 +282,7 @@ def test_refuses_to_overwrite_without_force(tmp_path, capsys):
 
     assert hil_main(["record", "-o", str(out), "--duration", "0.2", "--force", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
+    check_documented(summary)
     assert (summary["messages"], summary["stopped_by"]) == (0, "duration")
     assert_indexed(out, chunks=False)  # nothing recorded: no chunk, still a summary
     assert messages_by_topic(out) == {}

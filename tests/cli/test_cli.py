@@ -95,7 +95,7 @@ def test_bad_usage_gives_one_line_and_exit_2(capsys, argv, fragment):
 def test_scenarios_lists_every_builtin_with_its_description(capsys):
     code, out, _ = run_cli(capsys, "scenarios", "--json")
     assert code == 0
-    names = {item["name"] for item in json.loads(out)}
+    names = {item["name"] for item in json.loads(out)["scenarios"]}
     assert {
         "static",
         "linear",

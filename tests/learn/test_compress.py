@@ -28,6 +28,7 @@ from hil.policy.quantized_file import write_quantized_policy
 from hil.policy.registry import load_policy
 from hil.sim.scenario import load_scenario
 
+from ..json_contract import check_documented
 from .teacher import baseline_teacher, teacher_observations
 
 #: Small enough for the test suite: two landings flown, fewer uniform samples.
@@ -292,6 +293,7 @@ def test_hil_compress_json_is_one_object(capsys, float_file, quick_config, tmp_p
     code, stdout, _ = _hil(capsys, *argv, "--json", "--seed", "4")
     assert code == 0
     doc = json.loads(stdout)
+    check_documented(doc)
     assert doc["int8_bytes"] == out.stat().st_size
     assert doc["float_bytes"] == float_file.stat().st_size
     assert doc["seed"] == 4

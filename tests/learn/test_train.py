@@ -16,6 +16,8 @@ from hil.learn.train import CURVE_FIELDS, train
 from hil.policy.network import MlpParams, greedy_branches, mlp_logits
 from hil.policy.policyfile import read_policy_file
 
+from ..json_contract import check_documented
+
 SMOKE = "fixtures/train/smoke.toml"
 
 
@@ -86,6 +88,7 @@ def test_hil_train_writes_policy_curve_and_plot(
     )
     assert code == 0
     summary = json.loads(capsys.readouterr().out)
+    check_documented(summary)
     assert summary["timesteps"] == 2048
     # The file is the network `train` makes for the same config and seed: the same
     # choices on every observation.

@@ -10,6 +10,8 @@ from hil.report.suite_file import load_suite, parse_suite
 from hil.report.summary import format_suite_summary, suite_verdict
 from hil.results import RunError, read_results
 
+from ..json_contract import check_documented
+
 
 def test_the_smoke_suite_passes_and_prints_the_paper_table_and_totals(smoke_cli_run):
     assert smoke_cli_run.code == 0, smoke_cli_run.out
@@ -33,6 +35,7 @@ def test_progress_goes_to_stderr_one_line_per_run_when_not_a_terminal(smoke_cli_
 
 def test_the_json_holds_the_totals_and_one_land_record_per_run_in_job_order(smoke_cli_run):
     doc = json.loads(smoke_cli_run.json_path.read_text())
+    check_documented(doc)
     assert (doc["format"], doc["format_version"]) == ("hil-suite", 1)
     assert doc["suite"]["name"] == "smoke"
     assert doc["totals"]["runs"] == 4
