@@ -209,7 +209,7 @@ def _cmd_land(args: argparse.Namespace) -> int:
         seed = scenario.seed if args.seed is None else args.seed
         meta = recording_metadata(
             scenario.name,
-            scenario.source,
+            args.scenario,  # the name or the path as given: no machine's absolute path
             seed,
             policy.name,
             args.geometry,
@@ -217,10 +217,13 @@ def _cmd_land(args: argparse.Namespace) -> int:
             scenario.camera_profile,
             detector_name(detector),
             detector_device(detector)[0],
+            start_time_ns=scenario.start_time_ns,
         )
         with McapWriter(args.record, overwrite=args.force, metadata=meta) as writer:
             profile = profile_by_name(scenario.camera_profile)
-            recorder = LandingRecorder(writer, profile, all_frames=args.all_frames)
+            recorder = LandingRecorder(
+                writer, profile, all_frames=args.all_frames, start_time_ns=scenario.start_time_ns
+            )
             result = run_landing(
                 scenario,
                 args.seed,

@@ -13,11 +13,16 @@ Per processed frame the recorder writes, stamped in stream time:
 
 Times follow rosbag2: ``publish_time`` is when the sender stamped the message (the
 frame's capture stamp for camera and state, the decision tick for outputs) and
-``log_time`` when the recorder received it — in process, the same stream times.
+``log_time`` when the recorder received it — in process, the same stream times,
+told as wall-clock instants: the scenario's ``[run] start_time`` plus stream time,
+so that Foxglove's timeline shows a date. The messages' own ``header.stamp`` stays
+stream time, the simulation's clock from 0 (as ROS's ``use_sim_time``): the digest
+is over those bytes, so the start time never changes it.
 """
 
 from __future__ import annotations
 
+import datetime
 from typing import Any, Protocol
 
 from hil import __version__, topics
@@ -125,15 +130,32 @@ class LandingRecorder:
     """
 
     def __init__(
-        self, sink: MessageSink, profile: CameraProfile, *, all_frames: bool = False
+        self,
+        sink: MessageSink,
+        profile: CameraProfile,
+        *,
+        all_frames: bool = False,
+        start_time_ns: int = 0,
     ) -> None:
+        """Record into ``sink``.
+
+        Args:
+            sink: Where the messages go.
+            profile: The camera's profile (for ``CameraInfo``).
+            all_frames: The caller also passes every camera frame to `record_camera`.
+            start_time_ns: The instant (ns since the Unix epoch) of stream time 0,
+                added to every log and publish time (``Scenario.start_time_ns``).
+        """
         self.sink = sink
         self.profile = profile
         self.all_frames = all_frames
+        self.start_time_ns = start_time_ns
         self.messages = 0
 
     def _put(self, topic: str, typename: str, msg: Any, log_ns: int, pub_ns: int) -> None:
-        self.sink.write_message(topic, typename, encode(msg, typename), log_ns, pub_ns)
+        start = self.start_time_ns
+        data = encode(msg, typename)
+        self.sink.write_message(topic, typename, data, start + log_ns, start + pub_ns)
         self.messages += 1
 
     def record_camera(self, frame: Frame, captured: WorldState) -> None:
@@ -176,12 +198,19 @@ def recording_metadata(
     camera_profile: str,
     detector: str = "hsv",
     detector_device: str = "cpu",
+    start_time_ns: int = 0,
 ) -> dict[str, str]:
     """The ``hil`` metadata record of a recording; replay reads the settings back.
 
+    ``scenario_source`` is where the scenario can be found again: a built-in's name
+    or the path as the user gave it, never resolved to this machine's absolute path.
     ``detector`` is the detector's spec (`hil.detect.registry`), which replay loads
     again; ``detector_device`` where it ran (the stage timings do not say it).
+    ``start_time_ns`` is the log time of stream time 0 (`LandingRecorder`), also
+    written as an ISO 8601 ``start_time``.
     """
+    epoch = datetime.datetime(1970, 1, 1, tzinfo=datetime.UTC)
+    start = epoch + datetime.timedelta(microseconds=start_time_ns // 1000)
     return {
         "harness": "hil",
         "version": __version__,
@@ -195,4 +224,6 @@ def recording_metadata(
         "frame_id": FRAME_ID,
         "detector": detector,
         "detector_device": detector_device,
+        "start_time_ns": str(start_time_ns),
+        "start_time": start.isoformat().replace("+00:00", "Z"),
     }

@@ -202,7 +202,7 @@ def replay(
     speed_mps: float | None = None,
     geometry: str | None = None,
     detector: str | None = None,
-    on_step: Callable[[StepResult, list[tuple[str, str, bytes]]], None] | None = None,
+    on_step: Callable[[StepResult, list[tuple[str, str, bytes]], int], None] | None = None,
 ) -> ReplayResult:
     """Replay a log through the current pipeline, open loop.
 
@@ -222,7 +222,8 @@ def replay(
         geometry: ``linear`` or ``exact``; default: the recording's, else linear.
         detector: A detector spec (`hil.detect.registry.load_detector`, on the CPU);
             default: the recording's (``hil`` metadata ``detector``), else ``hsv``.
-        on_step: Called with each step and its encoded outputs (for ``--out``).
+        on_step: Called with each step, its encoded outputs and its frame's log time
+            (for ``--out``).
 
     Returns:
         The result, with the digest and the comparison against the log.
@@ -295,7 +296,7 @@ def replay(
         next_tick: int | None = None
         paced_from: tuple[int, float] | None = None
         bad_frames = 0
-        anchor = _first_stamp(reader, camera)
+        anchor, stamp_to_log = _first_stamp(reader, camera)
 
         def process(msg: LogMessage, index: int) -> None:
             nonlocal processed, no_tel, compared, divergent, first, paced_from, bad_frames
@@ -324,7 +325,7 @@ def replay(
             encoded = digest.add_step(result)
             processed += 1
             if on_step is not None:
-                on_step(result, encoded)
+                on_step(result, encoded, msg.log_time_ns)
             rec = recorded.get(stamp)
             if rec is None:
                 return
@@ -374,7 +375,7 @@ def replay(
             next_tick = tick
             candidate = (msg.log_time_ns, msg, frames - 1)
         # The last waiting frame counts only if its tick falls inside the window.
-        if candidate is not None and (end_ns is None or (next_tick or 0) < end_ns):
+        if candidate is not None and (end_ns is None or (next_tick or 0) + stamp_to_log < end_ns):
             pending.append(candidate)
         for _, waiting, index in pending:
             process(waiting, index)
@@ -386,7 +387,11 @@ def replay(
                 f"{'end' if end_s is None else f'{end_s:g} s'})"
             )
         replayed = compared
-        expected = sum(1 for st in processed_stamps or () if _inside(st, start_ns, end_ns))
+        # The window is in log time; a recording's stamps are stream time, its log
+        # times the scenario's start time on (hil.record), so move them across.
+        expected = sum(
+            1 for st in processed_stamps or () if _inside(st + stamp_to_log, start_ns, end_ns)
+        )
     return ReplayResult(
         log=str(log_path),
         format=fmt,
@@ -411,11 +416,16 @@ def _inside(stamp: int, start_ns: int | None, end_ns: int | None) -> bool:
     return (start_ns is None or stamp >= start_ns) and (end_ns is None or stamp < end_ns)
 
 
-def _first_stamp(reader: Any, camera: str) -> int:
-    """Capture stamp of the log's first camera frame (the anchor of its tick grid)."""
+def _first_stamp(reader: Any, camera: str) -> tuple[int, int]:
+    """The log's first camera frame: its capture stamp, and its log time less that stamp.
+
+    The stamp anchors the tick grid; the difference is 0 in a log stamped in stream
+    time, the recording's start time in one of hil land's.
+    """
     for msg in reader.messages(topics=[camera]):
-        return stamp_ns(msg.decode().header)
-    return int(reader.start_ns)
+        stamp = stamp_ns(msg.decode().header)
+        return stamp, msg.log_time_ns - stamp
+    return int(reader.start_ns), 0
 
 
 def _settings(
@@ -528,9 +538,9 @@ def write_replay(
                     msg.topic, msg.typename, msg.data, msg.log_time_ns, msg.publish_time_ns
                 )
 
-        def sink(result: StepResult, encoded: list[tuple[str, str, bytes]]) -> None:
+        def sink(result: StepResult, encoded: list[tuple[str, str, bytes]], log_ns: int) -> None:
+            # At the frame's log time, beside the recorded outputs on the same timeline.
             for topic, typename, data in encoded:
-                stamp = result.stamp_ns
-                writer.write_message(REPLAY_PREFIX + topic, typename, data, stamp, stamp)
+                writer.write_message(REPLAY_PREFIX + topic, typename, data, log_ns, log_ns)
 
         return replay(log_path, on_step=sink, **kwargs)

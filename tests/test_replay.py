@@ -317,7 +317,7 @@ def test_a_log_without_telemetry_is_a_one_line_error(raw_recorded, tmp_path, cap
 
 def stamps_processed(log, **kwargs):
     seqs = []
-    replay(log, on_step=lambda result, _: seqs.append(result.frame_seq), **kwargs)
+    replay(log, on_step=lambda result, *_: seqs.append(result.frame_seq), **kwargs)
     return seqs
 
 

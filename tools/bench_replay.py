@@ -55,7 +55,7 @@ def main() -> int:
         write_s = 0.0
         meta = recording_metadata(
             scenario.name,
-            scenario.source,
+            args.scenario,
             scenario.seed,
             "baseline",
             "linear",

@@ -11,6 +11,7 @@ on purpose, and say so in the CHANGELOG.
 
 from __future__ import annotations
 
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -35,7 +36,10 @@ def main() -> int:
     for path in (mcap, bag):
         path.unlink(missing_ok=True)
     shutil.rmtree(ros2, ignore_errors=True)
-    code = hil(["land", "--scenario", str(SCENARIO), "--record", str(mcap)])
+    # Relative to the repository, as the metadata then names it: a committed log must
+    # not carry the path of the machine that made it.
+    os.chdir(ROOT)
+    code = hil(["land", "--scenario", str(SCENARIO.relative_to(ROOT)), "--record", str(mcap)])
     if code != 0:
         print(f"error: the fixture landing did not land inside the target (exit {code})")
         return 1

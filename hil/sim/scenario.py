@@ -56,6 +56,7 @@ Built-in scenarios live in ``hil/sim/scenarios/*.toml`` and are loaded by name.
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import os
 from dataclasses import dataclass, field
 from importlib import resources
@@ -81,6 +82,8 @@ from hil.tomltable import (
 )
 
 __all__ = [
+    "DEFAULT_START_TIME",
+    "DEFAULT_START_TIME_NS",
     "GROUNDS",
     "SCENARIO_BOUNDS",
     "Scenario",
@@ -117,6 +120,25 @@ class UavStart:
     yaw_jitter_deg: float = 10.0
 
 
+#: ``[run] start_time`` when a scenario sets none: a fixed instant, so that recordings
+#: stay the same run after run (and Foxglove's timeline shows a date, not 1970).
+DEFAULT_START_TIME = datetime.datetime(2025, 1, 1, 12, 0, tzinfo=datetime.UTC)
+#: The range of ``[run] start_time``: a recording's stamps are int64 nanoseconds.
+_START_TIME_RANGE = (
+    datetime.datetime(1970, 1, 1, tzinfo=datetime.UTC),
+    datetime.datetime(2200, 1, 1, tzinfo=datetime.UTC),
+)
+
+
+def epoch_ns(instant: datetime.datetime) -> int:
+    """An aware date-time as integer nanoseconds since the Unix epoch (exact)."""
+    delta = instant - _START_TIME_RANGE[0]
+    return (delta.days * 86_400 + delta.seconds) * 1_000_000_000 + delta.microseconds * 1000
+
+
+DEFAULT_START_TIME_NS = epoch_ns(DEFAULT_START_TIME)
+
+
 @dataclass(frozen=True, slots=True)
 class Scenario:
     """One landing to simulate.
@@ -132,6 +154,9 @@ class Scenario:
         render: Image degradations of the virtual camera.
         seed: Seed of every random stream of the run.
         timeout_s: The landing fails if it has not touched down after this long.
+        start_time_ns: The wall-clock instant (ns since the Unix epoch) that stream
+            time 0 stands for in a recording's log and publish times (``[run]
+            start_time``); fixed, so that a recording does not depend on when it ran.
     """
 
     name: str
@@ -144,6 +169,7 @@ class Scenario:
     render: RenderOptions = field(default_factory=RenderOptions)
     seed: int = 0
     timeout_s: float = 60.0
+    start_time_ns: int = DEFAULT_START_TIME_NS
 
     @property
     def timeout_ns(self) -> int:
@@ -299,9 +325,29 @@ _RENDER_KEYS: dict[str, Checker[Any]] = {
     "jpeg_quality": _bounded("[render] jpeg_quality"),
     "ground": choice(GROUNDS),
 }
+_START_TIME_WORDS = (
+    "a TOML date-time with its offset, e.g. 2025-01-01T12:00:00Z, from 1970-01-01 to 2200-01-01"
+)
+
+
+def _start_time(value: Any) -> int:
+    """``[run] start_time``: an offset date-time (a local one would depend on the host)."""
+    if isinstance(value, datetime.date | datetime.time):
+        found = value.isoformat()  # as the file wrote it, not datetime.datetime(...)
+        if isinstance(value, datetime.datetime) and value.utcoffset() is None:
+            found += " (no offset)"
+        if not isinstance(value, datetime.datetime) or value.utcoffset() is None:
+            raise BadValueError(_START_TIME_WORDS, found)
+        if not _START_TIME_RANGE[0] <= value < _START_TIME_RANGE[1]:
+            raise BadValueError(_START_TIME_WORDS, found)
+        return epoch_ns(value)
+    raise BadValueError(_START_TIME_WORDS)
+
+
 _RUN_KEYS: dict[str, Checker[Any]] = {
     "seed": _bounded("[run] seed"),
     "timeout_s": _bounded("[run] timeout_s"),
+    "start_time": _start_time,
 }
 _TOP_KEYS: dict[str, Checker[Any]] = {"name": text(nonempty=True), "description": text()}
 _SECTIONS: dict[str, dict[str, Checker[Any]]] = {
@@ -378,6 +424,7 @@ def parse_scenario(text: str, source: str = "<string>", default_name: str = "sce
         render=render,
         seed=run.get("seed", 0),
         timeout_s=run.get("timeout_s", 60.0),
+        start_time_ns=run.get("start_time", DEFAULT_START_TIME_NS),
     )
 
 

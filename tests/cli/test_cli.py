@@ -52,6 +52,7 @@ def scenario_file(tmp_path):
         ("[render]\nground = 'lava'\n", ["[render] ground", "'lava'"]),
         ("[run]\nseed = -3\n", ["[run] seed", "-3"]),
         ("[run]\ntimeout_s = 0\n", ["[run] timeout_s"]),
+        ("[run]\nstart_time = 2024-06-01T10:00:00\n", ["[run] start_time", "no offset"]),
         ("[sky]\ncolour = 'blue'\n", ["sky", "custom.toml"]),
         ("[uav\nstart_m = 1\n", ["custom.toml", "line 1"]),
     ],
