@@ -8,9 +8,10 @@ no traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING, Any, NoReturn
 
 from hil import __version__
@@ -20,9 +21,15 @@ from hil.jsonout import dumps
 from hil.tomltable import SEED
 
 if TYPE_CHECKING:
+    from hil.detect.protocol import Detector
+    from hil.pipeline import StepResult
     from hil.policy.protocol import Policy
     from hil.replay import ReplayResult
     from hil.results import LandingResult
+    from hil.sim.scenario import Scenario
+
+    #: `run_landing`'s ``on_step``: each processed frame's step and the world then.
+    OnStep = Callable[[StepResult, Any], None]
 
 __all__ = ["main"]
 
@@ -62,6 +69,8 @@ _EPILOG = (
     "HIL COMMAND --help describes each command."
 )
 
+_QUIET_HELP = "no progress on stderr (drawn only when stderr is a terminal)"
+
 _seed = in_bound(SEED)
 _positive = number_above(0.0, finite=True)
 _non_negative = number_at_least(0.0, finite=True)
@@ -100,6 +109,7 @@ def _build_parser() -> argparse.ArgumentParser:
         "--all-frames", action="store_true", help="record every 30 FPS frame, not just processed"
     )
     land.add_argument("--force", action="store_true", help="let --record overwrite a file")
+    land.add_argument("--quiet", action="store_true", help=_QUIET_HELP)
     land.set_defaults(func=_cmd_land)
 
     rep = sub.add_parser("replay", help="replay a log's frames through the current pipeline")
@@ -129,6 +139,7 @@ def _build_parser() -> argparse.ArgumentParser:
         "--fail-on-divergence", action="store_true", help="exit 1 when any frame's outputs differ"
     )
     rep.add_argument("--json", action="store_true", help="print one JSON object")
+    rep.add_argument("--quiet", action="store_true", help=_QUIET_HELP)
     rep.set_defaults(func=_cmd_replay)
 
     bud = sub.add_parser("budget", help="judge a log's stage timings against the FPS budget")
@@ -195,16 +206,55 @@ def _policy(spec: str) -> Policy:
 
 
 def _cmd_land(args: argparse.Namespace) -> int:
-    from hil.core.camera import profile_by_name
-    from hil.detect.registry import detector_device, detector_name, load_detector
-    from hil.land import run_landing
-    from hil.log.writer import McapWriter
-    from hil.record import LandingRecorder, recording_metadata
+    from hil.detect.registry import load_detector
     from hil.sim.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     policy = _policy(args.policy)
     detector = load_detector(args.detector)
+    with _landing_progress(scenario.timeout_s, args.quiet) as on_step:
+        result = _fly(args, scenario, policy, detector, on_step)
+    if args.json:
+        print(dumps("hil-land", result.to_json()))
+    else:
+        print(_land_summary(result))
+    return EXIT_OK if result.inside_target else EXIT_FAILED
+
+
+@contextlib.contextmanager
+def _landing_progress(timeout_s: float, quiet: bool) -> Iterator[OnStep | None]:
+    """A bar of simulated time against the timeout, with the controller's phase.
+
+    Yields the ``on_step`` callback of `run_landing`, or None when nothing is drawn
+    (the loop then runs exactly as without a bar).
+    """
+    from hil.progress import progress
+
+    with progress("landing", total=timeout_s, unit="s", quiet=quiet, fields=("phase",)) as bar:
+        if not bar.enabled:
+            yield None
+            return
+
+        def on_step(result: StepResult, _world: Any) -> None:
+            bar.update(result.stamp_ns / 1e9, phase=result.output.phase.name)
+
+        yield on_step
+
+
+def _fly(
+    args: argparse.Namespace,
+    scenario: Scenario,
+    policy: Policy,
+    detector: Detector,
+    on_step: OnStep | None,
+) -> LandingResult:
+    """Fly the landing, recording it with ``--record``."""
+    from hil.core.camera import profile_by_name
+    from hil.detect.registry import detector_device, detector_name
+    from hil.land import run_landing
+    from hil.log.writer import McapWriter
+    from hil.record import LandingRecorder, recording_metadata
+
     if args.record:
         seed = scenario.seed if args.seed is None else args.seed
         meta = recording_metadata(
@@ -230,17 +280,15 @@ def _cmd_land(args: argparse.Namespace) -> int:
                 policy,
                 geometry=args.geometry,
                 detector=detector,
+                on_step=on_step,
                 on_frame=recorder.record,
                 on_camera=recorder.record_camera if args.all_frames else None,
             )
             writer.write_metadata("hil.result", {k: str(v) for k, v in result.to_json().items()})
-    else:
-        result = run_landing(scenario, args.seed, policy, geometry=args.geometry, detector=detector)
-    if args.json:
-        print(dumps("hil-land", result.to_json()))
-    else:
-        print(_land_summary(result))
-    return EXIT_OK if result.inside_target else EXIT_FAILED
+        return result
+    return run_landing(
+        scenario, args.seed, policy, geometry=args.geometry, detector=detector, on_step=on_step
+    )
 
 
 def _land_summary(r: LandingResult) -> str:
@@ -297,10 +345,16 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         "policy": _policy(args.policy),
         "detector": args.detector,
     }
-    if args.out:
-        result = write_replay(args.log, args.out, overwrite=args.force, **kwargs)
-    else:
-        result = replay(args.log, **kwargs)
+    from hil.progress import progress
+
+    with progress("replay", total=None, unit="frames", quiet=args.quiet) as bar:
+        if bar.enabled:
+            done = iter(range(1, 2**63))
+            kwargs["on_step"] = lambda *_: bar.update(next(done))
+        if args.out:
+            result = write_replay(args.log, args.out, overwrite=args.force, **kwargs)
+        else:
+            result = replay(args.log, **kwargs)
     if args.json:
         body = result.to_json()
         body["log_format"] = body.pop("format")  # "format" names the document

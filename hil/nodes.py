@@ -114,6 +114,11 @@ def add_commands(sub: Any) -> None:
     )
     up.add_argument("--timeout", type=_launch_timeout, metavar="S", help="wall-clock limit, s")
     up.add_argument("--json", action="store_true", help="print one JSON object")
+    up.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress on stderr (drawn only when stderr is a terminal)",
+    )
     up.add_argument("--record", metavar="PATH.mcap", help="record every topic of the run")
     up.add_argument("--detector", metavar="SPEC", help="the runner's detector: hsv or PATH.onnx")
     up.add_argument(

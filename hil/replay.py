@@ -538,9 +538,13 @@ def write_replay(
                     msg.topic, msg.typename, msg.data, msg.log_time_ns, msg.publish_time_ns
                 )
 
+        also = kwargs.pop("on_step", None)
+
         def sink(result: StepResult, encoded: list[tuple[str, str, bytes]], log_ns: int) -> None:
             # At the frame's log time, beside the recorded outputs on the same timeline.
             for topic, typename, data in encoded:
                 writer.write_message(REPLAY_PREFIX + topic, typename, data, log_ns, log_ns)
+            if also is not None:
+                also(result, encoded, log_ns)
 
         return replay(log_path, on_step=sink, **kwargs)

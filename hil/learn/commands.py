@@ -43,7 +43,12 @@ def add_commands(sub: Any) -> None:
     )
     train.add_argument("--csv", metavar="PATH", help="learning curve CSV (default POLICY.csv)")
     train.add_argument("--plot", metavar="PATH", help="learning curve PNG (default POLICY.png)")
-    train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    train.add_argument(
+        "--quiet",
+        "--no-progress",
+        action="store_true",
+        help="no progress on stderr (drawn only when stderr is a terminal)",
+    )
     train.add_argument("--no-eval", action="store_true", help="skip the final render-free check")
     train.add_argument("--force", action="store_true", help="overwrite POLICY if it exists")
     train.add_argument("--json", action="store_true", help="print one JSON object")
@@ -55,8 +60,16 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     from hil.errors import UsageError
     from hil.learn.config import load_train_config
-    from hil.learn.train import evaluate_params, plot_curve, provenance, train, write_curve
+    from hil.learn.train import (
+        evaluate_params,
+        plot_curve,
+        provenance,
+        train,
+        trained_steps,
+        write_curve,
+    )
     from hil.policy.policyfile import write_float_policy
+    from hil.progress import progress
 
     out = Path(args.out)
     if out.suffix != ".npz":
@@ -73,7 +86,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
     csv_path = Path(args.csv) if args.csv else out.with_suffix(".csv")
     png_path = Path(args.plot) if args.plot else out.with_suffix(".png")
 
-    result = train(config, progress_bar=not args.no_progress and not args.json)
+    total = trained_steps(config)  # whole rollouts: the bar's total is what PPO will run
+    with progress("training", total=total, unit="steps", quiet=args.quiet) as bar:
+        result = train(config, on_steps=bar.update if bar.enabled else None)
     command = _command_line(args)
     meta = {"name": out.stem, **provenance(config, result, command)}
     check: dict[str, float] = {}

@@ -41,6 +41,7 @@ __all__ = [
     "extract_params",
     "plot_curve",
     "train",
+    "trained_steps",
 ]
 
 #: Columns of the learning-curve CSV.
@@ -102,8 +103,21 @@ def extract_params(
     )
 
 
+def trained_steps(config: TrainConfig) -> int:
+    """The agent steps `train` takes: ``total_steps`` rounded up to whole rollouts.
+
+    PPO collects ``n_steps`` from each of ``n_envs`` environments before it learns,
+    and stops only after a whole rollout: ``--steps 2048`` with 16 x 256 trains 4096.
+    """
+    rollout = config.ppo.n_steps * config.n_envs
+    return -(-config.total_steps // rollout) * rollout
+
+
 def _make_callback(
-    progress: Callable[[dict[str, float]], None] | None, curve: list[dict[str, float]], t0: float
+    progress: Callable[[dict[str, float]], None] | None,
+    curve: list[dict[str, float]],
+    t0: float,
+    on_steps: Callable[[int], None] | None = None,
 ) -> Any:
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -121,6 +135,8 @@ def _make_callback(
             self._len: np.ndarray[Any, np.dtype[np.int64]] | None = None
 
         def _on_step(self) -> bool:
+            if on_steps is not None:
+                on_steps(self.num_timesteps)
             rewards = self.locals["rewards"]
             original = getattr(self.training_env, "get_original_reward", None)
             if original is not None:  # VecNormalize: the curve shows the true return
@@ -181,7 +197,7 @@ def _schedule(start: float, final: float | None) -> Any:
 def train(
     config: TrainConfig,
     *,
-    progress_bar: bool = False,
+    on_steps: Callable[[int], None] | None = None,
     on_row: Callable[[dict[str, float]], None] | None = None,
     detection: DetectionModel | None = None,
 ) -> TrainResult:
@@ -189,7 +205,8 @@ def train(
 
     Args:
         config: The run.
-        progress_bar: Show SB3's progress bar (tqdm + rich) on stderr.
+        on_steps: Called with the agent steps taken so far, after every vectorised
+            step (for a progress bar; `trained_steps` is the total).
         on_row: Called with each learning-curve row as it is made.
         detection: The detection model (default: the calibrated one).
 
@@ -248,8 +265,9 @@ def train(
     )
     curve: list[dict[str, float]] = []
     t0 = time.perf_counter()
-    callback = _make_callback(on_row, curve, t0)
-    model.learn(total_timesteps=config.total_steps, callback=callback, progress_bar=progress_bar)
+    callback = _make_callback(on_row, curve, t0, on_steps)
+    # hil draws its own bar (hil.progress): SB3's drew on stdout, against total_steps.
+    model.learn(total_timesteps=config.total_steps, callback=callback, progress_bar=False)
     wall = time.perf_counter() - t0
     if ppo.normalize_observations:
         rms = venv.obs_rms

@@ -26,6 +26,7 @@ from hil.argtypes import integer_at_least, number_at_least
 from hil.errors import UsageError
 
 if TYPE_CHECKING:
+    from hil.progress import Progress
     from hil.results import Record, Tolerances
 
 __all__ = ["add_commands"]
@@ -120,12 +121,22 @@ def add_commands(sub: Any) -> None:
 
 
 class _ProgressBar:
-    """A one-line progress bar on a terminal; one line per run elsewhere (CI logs)."""
+    """A bar of runs on a terminal (`hil.progress`); one line per run elsewhere.
 
-    def __init__(self, stream: TextIO, width: int = 30) -> None:
+    Off a terminal each finished run is a line of its own (a CI log keeps them), the
+    one place where hil writes progress to a pipe; ``--quiet`` turns it off.
+    """
+
+    def __init__(self, stream: TextIO) -> None:
         self.stream = stream
-        self.width = width
         self.tty = stream.isatty()
+        self._bar: Progress | None = None
+
+    def close(self) -> None:
+        """Take the bar off the terminal (after the last run, or on an error)."""
+        if self._bar is not None:
+            self._bar.__exit__(None, None, None)
+            self._bar = None
 
     def __call__(self, done: int, total: int, record: Record) -> None:
         from hil.results import RunError, run_id
@@ -138,14 +149,17 @@ class _ProgressBar:
         else:
             what = "outside" if record.landed else "timeout"
         if self.tty:
-            fill = round(self.width * done / total)
-            bar = "#" * fill + "." * (self.width - fill)
-            line = f"\r[{bar}] {done}/{total} {rid}: {what}"
-            self.stream.write(f"{line:<80}")
+            if self._bar is None:
+                from hil.progress import progress
+
+                self._bar = progress(
+                    "suite", total=total, unit="runs", fields=("last",), stream=self.stream
+                ).__enter__()
+            self._bar.update(done, last=f"{rid}: {what}")
             if done == total:
-                self.stream.write("\n")
-        else:
-            self.stream.write(f"[{done:>{len(str(total))}}/{total}] {rid}: {what}\n")
+                self.close()
+            return
+        self.stream.write(f"[{done:>{len(str(total))}}/{total}] {rid}: {what}\n")
         self.stream.flush()
 
 
@@ -167,7 +181,11 @@ def _cmd_suite(args: argparse.Namespace) -> int:
         suite = suite.with_detector(args.detector)
     baseline = read_results(args.baseline) if args.baseline else None  # fail before running
     progress = None if args.quiet else _ProgressBar(sys.stderr)
-    run = run_suite(suite, jobs=args.jobs, trace=args.report is not None, progress=progress)
+    try:
+        run = run_suite(suite, jobs=args.jobs, trace=args.report is not None, progress=progress)
+    finally:
+        if progress is not None:
+            progress.close()
     print(format_suite_summary(run))
 
     reasons = suite_verdict(run.records, suite.tolerances)

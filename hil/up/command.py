@@ -130,9 +130,17 @@ def cmd_up(args: argparse.Namespace) -> int:
     if launch.scenario is None:
         raise UpError("hil up: no scenario: give --scenario or [run] scenario in the launch file")
     record = getattr(args, "record", None)
-    with sigterm_as_interrupt():
+    from hil.progress import progress
+    from hil.sim.scenario import load_scenario
+
+    total = load_scenario(launch.scenario).timeout_s  # a bad one is the one-line error here
+    bar = progress("landing", total=total, unit="s", quiet=args.quiet, fields=("phase",))
+    with sigterm_as_interrupt(), bar:
         result, extras = run_up(
-            launch, lockstep=bool(args.lockstep), record=None if record is None else Path(record)
+            launch,
+            lockstep=bool(args.lockstep),
+            record=None if record is None else Path(record),
+            on_progress=(lambda t, phase: bar.update(t, phase=phase)) if bar.enabled else None,
         )
     if args.json:
         out = result.to_json()

@@ -50,6 +50,45 @@ from hil.up.supervisor import (
 
 __all__ = ["run_up", "transport_lost"]
 
+
+def _follow(
+    launcher: Any, keys: dict[str, bytes], on_progress: Callable[[float, str], None]
+) -> None:
+    """Subscribe to the bridge's states and the runner's commands, for a progress bar.
+
+    Only the owners' publishers count (as for every node): a peer's samples could
+    otherwise move the bar.
+    """
+    from hil import topics
+    from hil.bus.transport import derived_gid
+    from hil.core.controller import Phase
+    from hil.msgs.cdr import decode, stamp_ns
+
+    state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
+    command_type = topics.TOPIC_TYPES[topics.FLIGHT_CONTROL]
+    bridge = derived_gid(keys["dji_bridge"], topics.UAV_STATE)
+    runner = derived_gid(keys["jetson_runner"], topics.FLIGHT_CONTROL)
+    phase = [""]
+
+    def owned(sample: Any, gid: bytes) -> bool:
+        return sample.attachment is not None and sample.attachment.gid == gid
+
+    def on_command(sample: Any) -> None:
+        if owned(sample, runner):
+            value = int(decode(sample.data, command_type).phase)
+            try:
+                phase[0] = Phase(value).name
+            except ValueError:  # a phase this release does not know: its number
+                phase[0] = str(value)
+
+    def on_state(sample: Any) -> None:
+        if owned(sample, bridge):
+            on_progress(stamp_ns(decode(sample.data, state_type).header) / 1e9, phase[0])
+
+    launcher.subscribe(topics.FLIGHT_CONTROL, command_type, on_command)
+    launcher.subscribe(topics.UAV_STATE, state_type, on_state)
+
+
 _TOUCHDOWN_TOPIC = "/hil/touchdown"
 _TOUCHDOWN_TYPE = "std_msgs/msg/String"
 _LAUNCHER_NODE = "hil_up"
@@ -97,6 +136,7 @@ def run_up(
     work_dir: Path | None = None,
     python: str = sys.executable,
     record: Path | None = None,
+    on_progress: Callable[[float, str], None] | None = None,
 ) -> tuple[Any, dict[str, Any]]:
     """Run one landing with the three nodes as processes, live or in lockstep.
 
@@ -113,6 +153,9 @@ def run_up(
         python: The interpreter that runs the nodes.
         record: Record every topic the nodes publish to this MCAP file
             (`hil.bus.record.LiveRecorder` on the launcher's session).
+        on_progress: Called with the simulated time (s) of each state the bridge
+            publishes and the phase of the runner's last command (for a progress
+            bar); the launcher only listens, so the run is the same without it.
 
     Returns:
         The `hil.results.LandingResult` and extra fields (device, transport latency,
@@ -147,6 +190,7 @@ def run_up(
                 work_dir=Path(tmp),
                 python=python,
                 record=record,
+                on_progress=on_progress,
             )
 
     scheme = "tls" if launch.secure is not None else "tcp"
@@ -265,6 +309,8 @@ def run_up(
                 )
             children.append(Child(name, proc, stderr_path, work_dir / f"{name}.json"))
         wait_ready(launcher, children, launch.ready_timeout_s)
+        if on_progress is not None:
+            _follow(launcher, keys, on_progress)
         if lockstep:
             limit = None if launch.timeout_s is None else wall0 + launch.timeout_s
             _, ticks = drive_lockstep(

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import json
+import os
+import pty
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -12,6 +15,7 @@ import pytest
 
 from hil.bus import SessionError, ZenohConfig, ZenohTransport
 from hil.bus.clock import decision_frame, is_decision_frame
+from hil.core.controller import Phase
 from hil.core.schedule import frame_stamp_ns
 from hil.up import Launch, UpError, run_up
 
@@ -42,19 +46,47 @@ def zenoh_ok():
     bus.close()
 
 
-def hil_json(*args: str) -> dict[str, object]:
+def hil_json(*args: str, drawn: list[str] | None = None) -> dict[str, object]:
+    """Run ``hil ARGS --json``.
+
+    With ``drawn``, stderr is a pseudo-terminal, and what was drawn on it (the
+    progress bar) is appended to ``drawn``.
+    """
+    master = slave = -1
+    if drawn is not None:
+        master, slave = pty.openpty()
+        chunks: list[bytes] = []
+        reader = threading.Thread(target=_drain, args=(master, chunks), daemon=True)
+        reader.start()
     proc = subprocess.run(
         [sys.executable, "-m", "hil.cli", *args, "--json"],
-        capture_output=True,
+        stdout=subprocess.PIPE,
+        stderr=slave if drawn is not None else subprocess.PIPE,
         text=True,
         timeout=120,
         check=False,
         cwd=ROOT,
     )
+    if drawn is not None:
+        os.close(slave)
+        reader.join(timeout=5)
+        os.close(master)
+        drawn.append(b"".join(chunks).decode("utf-8", "replace"))
     assert proc.stdout, proc.stderr
     out: dict[str, object] = json.loads(proc.stdout)
     check_documented(out)
     return out
+
+
+def _drain(fd: int, chunks: list[bytes]) -> None:
+    while True:
+        try:
+            data = os.read(fd, 65536)
+        except OSError:  # the terminal's other end closed
+            return
+        if not data:
+            return
+        chunks.append(data)
 
 
 def test_the_decision_frames_are_the_newest_frame_at_each_tick():
@@ -73,9 +105,14 @@ def test_a_lockstep_run_has_the_digest_of_hil_land(zenoh_ok, tmp_path, which):
         scenario = str(tmp_path / "short.toml")
         Path(scenario).write_text(SHORT, encoding="utf-8")
     land = hil_json("land", "--scenario", scenario)
-    up = hil_json("up", "--lockstep", "--scenario", scenario)
+    # On a terminal, so that the progress bar follows the run: it must not change it.
+    drawn: list[str] = []
+    up = hil_json("up", "--lockstep", "--scenario", scenario, drawn=drawn)
     assert up["mode"] == "lockstep"
     assert up["digest"] == land["digest"]
+    timeout = "20.0" if which.startswith("fixture") else "2.0"
+    assert f"/{timeout} s" in drawn[0]  # simulated time against the scenario's timeout
+    assert any(phase.name in drawn[0] for phase in Phase)
     for key in ("landed", "inside_target", "time_s", "frames_processed", "final_phase"):
         assert up[key] == land[key], key
     assert up["deviation_m"] == land["deviation_m"]
