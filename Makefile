@@ -25,7 +25,12 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy
 
-unit: $(STAMP)
+# The Foxglove WebSocket client of tests/test_live.py (npm packages, pinned by the lock).
+FOXGLOVE_CLIENT := tests/foxglove_client
+$(FOXGLOVE_CLIENT)/node_modules/.package-lock.json: $(FOXGLOVE_CLIENT)/package-lock.json
+	npm ci --prefix $(FOXGLOVE_CLIENT) --no-audit --no-fund --loglevel=error
+
+unit: $(STAMP) $(FOXGLOVE_CLIENT)/node_modules/.package-lock.json
 	$(BIN)/pytest
 
 bench: $(STAMP)

@@ -110,6 +110,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     land.add_argument("--force", action="store_true", help="let --record overwrite a file")
     land.add_argument("--quiet", action="store_true", help=_QUIET_HELP)
+    _add_foxglove_arguments(land)
     land.set_defaults(func=_cmd_land)
 
     rep = sub.add_parser("replay", help="replay a log's frames through the current pipeline")
@@ -199,6 +200,23 @@ def _describe(parser: argparse.ArgumentParser) -> None:
                 _describe(child)
 
 
+def _add_foxglove_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--foxglove",
+        nargs="?",
+        const="127.0.0.1:8765",
+        metavar="HOST:PORT",
+        help="serve the recording's channels live to Foxglove (default 127.0.0.1:8765)",
+    )
+    parser.add_argument(
+        "--foxglove-wait",
+        type=_non_negative,
+        default=0.0,
+        metavar="S",
+        help="with --foxglove: wait up to S seconds for a client to subscribe first",
+    )
+
+
 def _policy(spec: str) -> Policy:
     from hil.policy.registry import load_policy
 
@@ -209,6 +227,10 @@ def _cmd_land(args: argparse.Namespace) -> int:
     from hil.detect.registry import load_detector
     from hil.sim.scenario import load_scenario
 
+    if args.foxglove is not None:
+        from hil.live import endpoint
+
+        endpoint(args.foxglove)  # a bad one is one line before anything is written
     scenario = load_scenario(args.scenario)
     policy = _policy(args.policy)
     detector = load_detector(args.detector)
@@ -248,47 +270,75 @@ def _fly(
     detector: Detector,
     on_step: OnStep | None,
 ) -> LandingResult:
-    """Fly the landing, recording it with ``--record``."""
+    """Fly the landing, recording it with ``--record``, served live with ``--foxglove``."""
     from hil.core.camera import profile_by_name
     from hil.detect.registry import detector_device, detector_name
     from hil.land import run_landing
     from hil.log.writer import McapWriter
     from hil.record import LandingRecorder, recording_metadata
 
-    if args.record:
-        seed = scenario.seed if args.seed is None else args.seed
-        meta = recording_metadata(
-            scenario.name,
-            args.scenario,  # the name or the path as given: no machine's absolute path
-            seed,
-            policy.name,
-            args.geometry,
-            scenario.uav.speed_mps,
-            scenario.camera_profile,
-            detector_name(detector),
-            detector_device(detector)[0],
+    if not args.record and args.foxglove is None:
+        return run_landing(
+            scenario, args.seed, policy, geometry=args.geometry, detector=detector, on_step=on_step
+        )
+    with contextlib.ExitStack() as stack:
+        sinks: list[Any] = []
+        writer = None
+        if args.record:
+            seed = scenario.seed if args.seed is None else args.seed
+            meta = recording_metadata(
+                scenario.name,
+                args.scenario,  # the name or the path as given: no machine's absolute path
+                seed,
+                policy.name,
+                args.geometry,
+                scenario.uav.speed_mps,
+                scenario.camera_profile,
+                detector_name(detector),
+                detector_device(detector)[0],
+                start_time_ns=scenario.start_time_ns,
+            )
+            writer = stack.enter_context(
+                McapWriter(args.record, overwrite=args.force, metadata=meta)
+            )
+            sinks.append(writer)
+        if args.foxglove is not None:
+            sinks.append(_serve(stack, args.foxglove, args.foxglove_wait, "hil land"))
+        from hil.live import TeeSink
+
+        profile = profile_by_name(scenario.camera_profile)
+        recorder = LandingRecorder(
+            TeeSink(sinks),
+            profile,
+            all_frames=args.all_frames,
             start_time_ns=scenario.start_time_ns,
         )
-        with McapWriter(args.record, overwrite=args.force, metadata=meta) as writer:
-            profile = profile_by_name(scenario.camera_profile)
-            recorder = LandingRecorder(
-                writer, profile, all_frames=args.all_frames, start_time_ns=scenario.start_time_ns
-            )
-            result = run_landing(
-                scenario,
-                args.seed,
-                policy,
-                geometry=args.geometry,
-                detector=detector,
-                on_step=on_step,
-                on_frame=recorder.record,
-                on_camera=recorder.record_camera if args.all_frames else None,
-            )
+        result = run_landing(
+            scenario,
+            args.seed,
+            policy,
+            geometry=args.geometry,
+            detector=detector,
+            on_step=on_step,
+            on_frame=recorder.record,
+            on_camera=recorder.record_camera if args.all_frames else None,
+        )
+        if writer is not None:
             writer.write_metadata("hil.result", {k: str(v) for k, v in result.to_json().items()})
         return result
-    return run_landing(
-        scenario, args.seed, policy, geometry=args.geometry, detector=detector, on_step=on_step
-    )
+
+
+def _serve(stack: contextlib.ExitStack[Any], spec: str, wait_s: float, prog: str) -> Any:
+    """Start the Foxglove live view of ``--foxglove SPEC`` (closed with ``stack``)."""
+    from hil.live import FoxgloveSink, endpoint
+    from hil.record import RECORDED_TOPICS
+
+    host, port = endpoint(spec)
+    live = stack.enter_context(FoxgloveSink(host, port, channels=RECORDED_TOPICS))
+    print(f"{prog}: Foxglove live view on ws://{host}:{live.port}", file=sys.stderr, flush=True)
+    if wait_s > 0 and not live.wait_for_subscriber(wait_s):
+        print(f"{prog}: no Foxglove client subscribed within {wait_s:g} s", file=sys.stderr)
+    return live
 
 
 def _land_summary(r: LandingResult) -> str:

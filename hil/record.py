@@ -9,7 +9,10 @@ Per processed frame the recorder writes, stamped in stream time:
 * the aircraft state the pipeline was given (``hil_msgs/msg/UavState``, with the
   frame's sequence number), so that a replay feeds the pipeline the same telemetry;
 * the pipeline's outputs (detection, target estimate, flight and gimbal commands),
-  the stage timings and a Foxglove ``ImageAnnotations`` box over the image.
+  the stage timings and a Foxglove ``ImageAnnotations`` box over the image;
+* the simulator's truth of where the platform is (`PLATFORM_TRUTH`,
+  ``geometry_msgs/msg/PointStamped`` in the ``map`` frame, beside the aircraft's
+  ``UavState``), for a top-down plot of the two; no node publishes it.
 
 Times follow rosbag2: ``publish_time`` is when the sender stamped the message (the
 frame's capture stamp for camera and state, the decision tick for outputs) and
@@ -35,12 +38,22 @@ from hil.pipeline import Frame, StepResult
 from hil.sim.world import WorldState
 
 __all__ = [
+    "PLATFORM_TRUTH",
+    "PLATFORM_TRUTH_TYPE",
+    "RECORDED_TOPICS",
     "LandingRecorder",
     "MessageSink",
     "annotation_message",
     "recording_metadata",
     "uav_state_message",
 ]
+
+
+#: The platform's true position, as the simulator knows it (recorded, never on the bus).
+PLATFORM_TRUTH = "/sim/platform"
+PLATFORM_TRUTH_TYPE = "geometry_msgs/msg/PointStamped"
+#: Every topic a `LandingRecorder` may write, with its type.
+RECORDED_TOPICS: dict[str, str] = {**topics.TOPIC_TYPES, PLATFORM_TRUTH: PLATFORM_TRUTH_TYPE}
 
 
 class MessageSink(Protocol):
@@ -167,6 +180,13 @@ class LandingRecorder:
         self._put(topics.CAMERA_INFO, topics.TOPIC_TYPES[topics.CAMERA_INFO], info, stamp, stamp)
         state = uav_state_message(captured, frame.seq, stamp)
         self._put(topics.UAV_STATE, topics.TOPIC_TYPES[topics.UAV_STATE], state, stamp, stamp)
+        plat = captured.platform
+        truth = new(
+            PLATFORM_TRUTH_TYPE,
+            header=header(stamp, "map"),
+            point={"x": plat.x, "y": plat.y, "z": 0.0},
+        )
+        self._put(PLATFORM_TRUTH, PLATFORM_TRUTH_TYPE, truth, stamp, stamp)
 
     def record(self, frame: Frame, captured: WorldState, result: StepResult, t_ns: int) -> None:
         """Record one processed frame: its inputs at capture, its outputs at ``t_ns``.

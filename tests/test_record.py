@@ -9,7 +9,7 @@ from hil.core.camera import MAVIC_AIR_LIVE
 from hil.land import run_landing
 from hil.msgs.cdr import decode, stamp_ns
 from hil.outputs import Digest
-from hil.record import LandingRecorder
+from hil.record import PLATFORM_TRUTH, LandingRecorder
 from hil.sim.render_options import RenderOptions
 from hil.sim.scenario import load_scenario
 
@@ -49,6 +49,7 @@ def test_every_processed_frame_records_each_stream_once(recording):
         topics.GIMBAL_ROTATION,
         topics.STAGE_TIMING,
         topics.IMAGE_ANNOTATIONS,
+        PLATFORM_TRUTH,
     }
     assert set(counts) == expected
     assert all(n == result.frames_processed for n in counts.values())
