@@ -141,6 +141,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument("--json", action="store_true", help="print one JSON object")
     rep.add_argument("--quiet", action="store_true", help=_QUIET_HELP)
+    _add_foxglove_arguments(rep)
     rep.set_defaults(func=_cmd_replay)
 
     bud = sub.add_parser("budget", help="judge a log's stage timings against the FPS budget")
@@ -328,13 +329,24 @@ def _fly(
         return result
 
 
-def _serve(stack: contextlib.ExitStack[Any], spec: str, wait_s: float, prog: str) -> Any:
-    """Start the Foxglove live view of ``--foxglove SPEC`` (closed with ``stack``)."""
+def _serve(
+    stack: contextlib.ExitStack[Any],
+    spec: str,
+    wait_s: float,
+    prog: str,
+    extra: dict[str, str] | None = None,
+) -> Any:
+    """Start the Foxglove live view of ``--foxglove SPEC`` (closed with ``stack``).
+
+    It advertises the recording's topics (and ``extra``) before the run, so that a
+    client can subscribe before the first message.
+    """
     from hil.live import FoxgloveSink, endpoint
     from hil.record import RECORDED_TOPICS
 
     host, port = endpoint(spec)
-    live = stack.enter_context(FoxgloveSink(host, port, channels=RECORDED_TOPICS))
+    channels = {**RECORDED_TOPICS, **(extra or {})}
+    live = stack.enter_context(FoxgloveSink(host, port, channels=channels))
     print(f"{prog}: Foxglove live view on ws://{host}:{live.port}", file=sys.stderr, flush=True)
     if wait_s > 0 and not live.wait_for_subscriber(wait_s):
         print(f"{prog}: no Foxglove client subscribed within {wait_s:g} s", file=sys.stderr)
@@ -397,10 +409,28 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     }
     from hil.progress import progress
 
-    with progress("replay", total=None, unit="frames", quiet=args.quiet) as bar:
+    if args.foxglove is not None:
+        from hil.live import endpoint
+
+        endpoint(args.foxglove)  # a bad one is one line before anything is written
+    with (
+        progress("replay", total=None, unit="frames", quiet=args.quiet) as bar,
+        contextlib.ExitStack() as stack,
+    ):
+        watchers: list[Callable[..., None]] = []
         if bar.enabled:
             done = iter(range(1, 2**63))
-            kwargs["on_step"] = lambda *_: bar.update(next(done))
+            watchers.append(lambda *_: bar.update(next(done)))
+        if args.foxglove is not None:
+            from hil import topics
+            from hil.replay import REPLAY_PREFIX
+
+            replayed = (*topics.DIGEST_TOPICS, topics.IMAGE_ANNOTATIONS)
+            extra = {REPLAY_PREFIX + t: topics.TOPIC_TYPES[t] for t in replayed}
+            live = _serve(stack, args.foxglove, args.foxglove_wait, "hil replay", extra)
+            watchers.append(_replay_view(live))
+        if watchers:
+            kwargs["on_step"] = lambda *a: [watch(*a) for watch in watchers]
         if args.out:
             result = write_replay(args.log, args.out, overwrite=args.force, **kwargs)
         else:
@@ -421,6 +451,31 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         )
         return EXIT_FAILED
     return EXIT_OK
+
+
+def _replay_view(live: Any) -> Callable[..., None]:
+    """``on_step`` of a replay served live to Foxglove.
+
+    Each frame as the log holds it, the replayed outputs under ``/replay`` and the
+    box the replay drew, at the frame's log time.
+    """
+    from hil import topics
+    from hil.msgs.cdr import encode
+    from hil.record import annotation_message
+    from hil.replay import REPLAY_PREFIX
+
+    box_topic = REPLAY_PREFIX + topics.IMAGE_ANNOTATIONS
+    box_type = topics.TOPIC_TYPES[topics.IMAGE_ANNOTATIONS]
+
+    def show(result: StepResult, encoded: list[tuple[str, str, bytes]], frame: Any) -> None:
+        t = frame.log_time_ns
+        live.write_message(frame.topic, frame.typename, frame.data, t, frame.publish_time_ns)
+        for topic, typename, data in encoded:
+            live.write_message(REPLAY_PREFIX + topic, typename, data, t, t)
+        box = encode(annotation_message(result), box_type)
+        live.write_message(box_topic, box_type, box, t, t)
+
+    return show
 
 
 def _replay_summary(r: ReplayResult) -> str:

@@ -202,7 +202,7 @@ def replay(
     speed_mps: float | None = None,
     geometry: str | None = None,
     detector: str | None = None,
-    on_step: Callable[[StepResult, list[tuple[str, str, bytes]], int], None] | None = None,
+    on_step: Callable[[StepResult, list[tuple[str, str, bytes]], LogMessage], None] | None = None,
 ) -> ReplayResult:
     """Replay a log through the current pipeline, open loop.
 
@@ -222,8 +222,8 @@ def replay(
         geometry: ``linear`` or ``exact``; default: the recording's, else linear.
         detector: A detector spec (`hil.detect.registry.load_detector`, on the CPU);
             default: the recording's (``hil`` metadata ``detector``), else ``hsv``.
-        on_step: Called with each step, its encoded outputs and its frame's log time
-            (for ``--out``).
+        on_step: Called with each step, its encoded outputs and the log's message of
+            its frame (for ``--out`` and ``--foxglove``).
 
     Returns:
         The result, with the digest and the comparison against the log.
@@ -325,7 +325,7 @@ def replay(
             encoded = digest.add_step(result)
             processed += 1
             if on_step is not None:
-                on_step(result, encoded, msg.log_time_ns)
+                on_step(result, encoded, msg)
             rec = recorded.get(stamp)
             if rec is None:
                 return
@@ -540,11 +540,14 @@ def write_replay(
 
         also = kwargs.pop("on_step", None)
 
-        def sink(result: StepResult, encoded: list[tuple[str, str, bytes]], log_ns: int) -> None:
+        def sink(
+            result: StepResult, encoded: list[tuple[str, str, bytes]], frame: LogMessage
+        ) -> None:
             # At the frame's log time, beside the recorded outputs on the same timeline.
+            log_ns = frame.log_time_ns
             for topic, typename, data in encoded:
                 writer.write_message(REPLAY_PREFIX + topic, typename, data, log_ns, log_ns)
             if also is not None:
-                also(result, encoded, log_ns)
+                also(result, encoded, frame)
 
         return replay(log_path, on_step=sink, **kwargs)

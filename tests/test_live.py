@@ -15,6 +15,7 @@ import pytest
 
 from hil import topics
 from hil.cli import main
+from hil.replay import REPLAY_PREFIX
 from hil.report.golden import load_manifest
 from hil.sim.scenario import DEFAULT_START_TIME_NS
 
@@ -28,38 +29,42 @@ needs_client = pytest.mark.skipif(
 )
 
 
-@needs_client
-def test_a_real_foxglove_client_decodes_the_camera_and_the_boxes_while_the_run_goes():
-    wanted = [topics.CAMERA_IMAGE, topics.IMAGE_ANNOTATIONS]
-    land = subprocess.Popen(
-        [
-            *(sys.executable, "-m", "hil.cli", "land", "--scenario", str(FIXTURE), "--json"),
-            *("--foxglove", "127.0.0.1:0", "--foxglove-wait", "30"),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        cwd=ROOT,
-    )
+def _watch(argv, wanted):
+    """Run ``hil ARGV --json --foxglove 127.0.0.1:0`` with the client subscribed to
+    ``wanted``; return the command's JSON and what the client saw."""
+    cmd = [sys.executable, "-m", "hil.cli", *argv, "--json"]
+    cmd += ["--foxglove", "127.0.0.1:0", "--foxglove-wait", "30"]
+    run = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
-        assert land.stderr is not None
-        line = land.stderr.readline()  # "hil land: Foxglove live view on ws://HOST:PORT"
+        assert run.stderr is not None
+        line = run.stderr.readline()  # "hil ...: Foxglove live view on ws://HOST:PORT"
         assert "Foxglove live view on ws://127.0.0.1:" in line, line
-        url = line.split()[-1]
         client = subprocess.run(
-            ["node", str(CLIENT / "client.js"), url, ",".join(wanted), "60000"],
+            ["node", str(CLIENT / "client.js"), line.split()[-1], ",".join(wanted), "60000"],
             capture_output=True,
             text=True,
             timeout=90,
             check=False,
         )
-        out, err = land.communicate(timeout=90)
+        out, err = run.communicate(timeout=90)
     finally:
-        land.kill()
-    assert land.returncode == 0, err
-    result = json.loads(out)
+        run.kill()
+    assert run.returncode == 0, err
     seen = json.loads(client.stdout)
     assert seen["errors"] == []
+    return json.loads(out), seen
+
+
+def _golden_digest():
+    golden = {log.path.name: log.digest for log in load_manifest(ROOT / "fixtures/golden.toml")}
+    return golden["landing.mcap"]
+
+
+@needs_client
+def test_a_real_foxglove_client_decodes_the_camera_and_the_boxes_while_the_run_goes():
+    result, seen = _watch(
+        ["land", "--scenario", str(FIXTURE)], [topics.CAMERA_IMAGE, topics.IMAGE_ANNOTATIONS]
+    )
     advertised = seen["advertised"][topics.CAMERA_IMAGE]
     assert (advertised["encoding"], advertised["schemaEncoding"]) == ("cdr", "ros2msg")
     camera = seen["topics"][topics.CAMERA_IMAGE]
@@ -70,8 +75,21 @@ def test_a_real_foxglove_client_decodes_the_camera_and_the_boxes_while_the_run_g
     assert int(camera["first_ns"]) == DEFAULT_START_TIME_NS
     assert boxes["boxes"] > 0
     # Served live, the run is the run: the digest of the committed recording of it.
-    golden = {log.path.name: log.digest for log in load_manifest(ROOT / "fixtures/golden.toml")}
-    assert result["digest"] == golden["landing.mcap"]
+    assert result["digest"] == _golden_digest()
+
+
+@needs_client
+def test_a_replay_serves_the_logs_frames_and_the_replayed_boxes():
+    box = REPLAY_PREFIX + topics.IMAGE_ANNOTATIONS
+    command = REPLAY_PREFIX + topics.FLIGHT_CONTROL
+    result, seen = _watch(
+        ["replay", str(ROOT / "fixtures/logs/landing.mcap")], [topics.CAMERA_IMAGE, box, command]
+    )
+    frames = result["frames_processed"]
+    assert seen["topics"][topics.CAMERA_IMAGE]["count"] == frames > 0
+    assert seen["topics"][box]["count"] == seen["topics"][command]["count"] == frames
+    assert seen["topics"][box]["boxes"] > 0
+    assert result["digest"] == _golden_digest()
 
 
 @pytest.mark.parametrize("spec", ["nohost", "127.0.0.1:http", "127.0.0.1:70000", ":8765"])
