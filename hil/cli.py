@@ -18,6 +18,7 @@ from hil import __version__
 from hil.argtypes import GEOMETRY_HELP, in_bound, number_above, number_at_least
 from hil.errors import HilError, UsageError
 from hil.jsonout import dumps
+from hil.live import add_foxglove_arguments
 from hil.tomltable import SEED
 
 if TYPE_CHECKING:
@@ -110,7 +111,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     land.add_argument("--force", action="store_true", help="let --record overwrite a file")
     land.add_argument("--quiet", action="store_true", help=_QUIET_HELP)
-    _add_foxglove_arguments(land)
+    add_foxglove_arguments(land)
     land.set_defaults(func=_cmd_land)
 
     rep = sub.add_parser("replay", help="replay a log's frames through the current pipeline")
@@ -141,7 +142,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument("--json", action="store_true", help="print one JSON object")
     rep.add_argument("--quiet", action="store_true", help=_QUIET_HELP)
-    _add_foxglove_arguments(rep)
+    add_foxglove_arguments(rep)
     rep.set_defaults(func=_cmd_replay)
 
     bud = sub.add_parser("budget", help="judge a log's stage timings against the FPS budget")
@@ -199,23 +200,6 @@ def _describe(parser: argparse.ArgumentParser) -> None:
                 if not child.description and choice.help:
                     child.description = choice.help[0].upper() + choice.help[1:] + "."
                 _describe(child)
-
-
-def _add_foxglove_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--foxglove",
-        nargs="?",
-        const="127.0.0.1:8765",
-        metavar="HOST:PORT",
-        help="serve the recording's channels live to Foxglove (default 127.0.0.1:8765)",
-    )
-    parser.add_argument(
-        "--foxglove-wait",
-        type=_non_negative,
-        default=0.0,
-        metavar="S",
-        help="with --foxglove: wait up to S seconds for a client to subscribe first",
-    )
 
 
 def _policy(spec: str) -> Policy:

@@ -11,6 +11,7 @@ unless told otherwise.
 
 from __future__ import annotations
 
+import argparse
 import threading
 import time
 from collections.abc import Iterable, Mapping
@@ -19,13 +20,42 @@ from typing import Any
 
 from hil.errors import UsageError
 
-__all__ = ["DEFAULT_ENDPOINT", "FoxgloveSink", "TeeSink", "endpoint"]
+__all__ = ["DEFAULT_ENDPOINT", "FoxgloveSink", "TeeSink", "add_foxglove_arguments", "endpoint"]
 
 #: ``--foxglove`` with no value: Foxglove's own default port, on loopback only.
 DEFAULT_ENDPOINT = "127.0.0.1:8765"
 
 _SCHEMA_ENCODING = "ros2msg"
 _MESSAGE_ENCODING = "cdr"
+
+
+def add_foxglove_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--foxglove [HOST:PORT]`` and ``--foxglove-wait S`` to a command."""
+    parser.add_argument(
+        "--foxglove",
+        nargs="?",
+        const=DEFAULT_ENDPOINT,
+        metavar="HOST:PORT",
+        help=f"serve the recording's channels live to Foxglove (default {DEFAULT_ENDPOINT})",
+    )
+    parser.add_argument(
+        "--foxglove-wait",
+        type=_seconds,
+        default=0.0,
+        metavar="S",
+        help="with --foxglove: wait up to S seconds for a client to subscribe first",
+    )
+
+
+def _seconds(text: str) -> float:
+    """A ``--foxglove-wait``: a number of seconds in [0, 3600]."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not 0.0 <= value <= 3600.0:
+        raise argparse.ArgumentTypeError(f"expected seconds in [0, 3600], found {text!r}")
+    return value
 
 
 def endpoint(text: str) -> tuple[str, int]:

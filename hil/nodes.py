@@ -19,6 +19,7 @@ from typing import Any
 
 from hil.argtypes import in_bound
 from hil.errors import UsageError
+from hil.live import add_foxglove_arguments
 from hil.tomltable import SEED
 
 __all__ = ["NODES", "PEER_KEY_OPTIONS", "adapters_dir", "add_commands", "load_adapter"]
@@ -114,6 +115,7 @@ def add_commands(sub: Any) -> None:
     )
     up.add_argument("--timeout", type=_launch_timeout, metavar="S", help="wall-clock limit, s")
     up.add_argument("--json", action="store_true", help="print one JSON object")
+    add_foxglove_arguments(up)
     up.add_argument(
         "--quiet",
         action="store_true",

@@ -44,6 +44,7 @@ __all__ = [
     "LandingRecorder",
     "MessageSink",
     "annotation_message",
+    "box_annotation",
     "recording_metadata",
     "uav_state_message",
 ]
@@ -87,8 +88,21 @@ def uav_state_message(state: WorldState, frame_seq: int, stamp_ns: int) -> Any:
 
 def annotation_message(result: StepResult) -> Any:
     """A Foxglove box (and label) over the detection, for the image panel."""
-    det = result.detection
-    stamp = header(result.stamp_ns, IMAGE_FRAME_ID).stamp
+    return box_annotation(result.stamp_ns, result.detection, result.output.phase.name)
+
+
+def box_annotation(stamp_ns: int, det: Any, label: str) -> Any:
+    """A Foxglove box over a detection (a `Detection` or a decoded ``hil_msgs`` one).
+
+    Args:
+        stamp_ns: The frame's capture stamp.
+        det: Has ``found``, ``xmin``, ``ymin``, ``xmax``, ``ymax`` and ``confidence``.
+        label: Shown after the confidence (the controller's phase).
+
+    Returns:
+        The ``foxglove_msgs/msg/ImageAnnotations`` message.
+    """
+    stamp = header(stamp_ns, IMAGE_FRAME_ID).stamp
     points = []
     texts = []
     if det.found:
@@ -114,7 +128,7 @@ def annotation_message(result: StepResult) -> Any:
             {
                 "timestamp": stamp,
                 "position": {"x": det.xmin, "y": max(0.0, det.ymin - 8.0)},
-                "text": f"{det.confidence:.2f} {result.output.phase.name}",
+                "text": f"{det.confidence:.2f} {label}".rstrip(),
                 "font_size": 18.0,
                 "text_color": colour,
                 "background_color": {"r": 0.0, "g": 0.0, "b": 0.0, "a": 0.6},

@@ -7,9 +7,12 @@ result), with the nodes' device, transport latency and lost frames.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from hil import topics
 from hil.jsonout import dumps
 from hil.up.errors import UpError
 from hil.up.launch import Launch, load_launch, with_runner_options
@@ -135,12 +138,28 @@ def cmd_up(args: argparse.Namespace) -> int:
 
     total = load_scenario(launch.scenario).timeout_s  # a bad one is the one-line error here
     bar = progress("landing", total=total, unit="s", quiet=args.quiet, fields=("phase",))
-    with sigterm_as_interrupt(), bar:
+    foxglove = getattr(args, "foxglove", None)
+    if foxglove is not None:
+        from hil.live import endpoint
+
+        endpoint(foxglove)  # a bad one is one line before any node starts
+    with sigterm_as_interrupt(), bar, contextlib.ExitStack() as stack:
+        live = None
+        if foxglove is not None:
+            from hil.live import FoxgloveSink
+
+            host, port = endpoint(foxglove)
+            live = stack.enter_context(FoxgloveSink(host, port, channels=topics.TOPIC_TYPES))
+            print(f"hil up: Foxglove live view on ws://{host}:{live.port}", file=sys.stderr)
+            wait_s = float(getattr(args, "foxglove_wait", 0.0) or 0.0)
+            if wait_s > 0:
+                live.wait_for_subscriber(wait_s)
         result, extras = run_up(
             launch,
             lockstep=bool(args.lockstep),
             record=None if record is None else Path(record),
             on_progress=(lambda t, phase: bar.update(t, phase=phase)) if bar.enabled else None,
+            live=live,
         )
     if args.json:
         out = result.to_json()

@@ -51,6 +51,45 @@ from hil.up.supervisor import (
 __all__ = ["run_up", "transport_lost"]
 
 
+def _forward(launcher: Any, live: Any) -> None:
+    """Hand every sample of the recording's topics to ``live`` as it arrives.
+
+    No node publishes the box overlay (a recording draws it): it is drawn here from
+    each detection, labelled with the phase of the runner's last command.
+    """
+    from hil import topics
+    from hil.core.controller import Phase
+    from hil.msgs.cdr import decode, encode, stamp_ns
+    from hil.record import box_annotation
+
+    box_type = topics.TOPIC_TYPES[topics.IMAGE_ANNOTATIONS]
+    phase = [""]
+
+    def forward(topic: str, typename: str) -> Callable[[Any], None]:
+        def on_sample(sample: Any) -> None:
+            now = time.time_ns()  # receive time on the real-time clock, as hil record
+            sent = sample.attachment.timestamp_ns if sample.attachment is not None else now
+            sent = sent if sent >= 0 else now
+            live.write_message(topic, typename, sample.data, now, sent)
+            if topic == topics.FLIGHT_CONTROL:
+                try:
+                    phase[0] = Phase(int(decode(sample.data, typename).phase)).name
+                except ValueError:
+                    phase[0] = ""
+            elif topic == topics.DETECTION:
+                det = decode(sample.data, typename)
+                box = box_annotation(stamp_ns(det.header), det, phase[0])
+                live.write_message(
+                    topics.IMAGE_ANNOTATIONS, box_type, encode(box, box_type), now, sent
+                )
+
+        return on_sample
+
+    for topic, typename in topics.TOPIC_TYPES.items():
+        if topic != topics.IMAGE_ANNOTATIONS:
+            launcher.subscribe(topic, typename, forward(topic, typename))
+
+
 def _follow(
     launcher: Any, keys: dict[str, bytes], on_progress: Callable[[float, str], None]
 ) -> None:
@@ -137,6 +176,7 @@ def run_up(
     python: str = sys.executable,
     record: Path | None = None,
     on_progress: Callable[[float, str], None] | None = None,
+    live: Any = None,
 ) -> tuple[Any, dict[str, Any]]:
     """Run one landing with the three nodes as processes, live or in lockstep.
 
@@ -156,6 +196,9 @@ def run_up(
         on_progress: Called with the simulated time (s) of each state the bridge
             publishes and the phase of the runner's last command (for a progress
             bar); the launcher only listens, so the run is the same without it.
+        live: A `hil.record.MessageSink` (the Foxglove live view, `hil.live`) that
+            gets every sample of the recording's topics as the launcher receives it,
+            stamped with the real-time clock as `hil record` stamps them.
 
     Returns:
         The `hil.results.LandingResult` and extra fields (device, transport latency,
@@ -191,6 +234,7 @@ def run_up(
                 python=python,
                 record=record,
                 on_progress=on_progress,
+                live=live,
             )
 
     scheme = "tls" if launch.secure is not None else "tcp"
@@ -311,6 +355,8 @@ def run_up(
         wait_ready(launcher, children, launch.ready_timeout_s)
         if on_progress is not None:
             _follow(launcher, keys, on_progress)
+        if live is not None:
+            _forward(launcher, live)
         if lockstep:
             limit = None if launch.timeout_s is None else wall0 + launch.timeout_s
             _, ticks = drive_lockstep(

@@ -105,14 +105,17 @@ def test_a_lockstep_run_has_the_digest_of_hil_land(zenoh_ok, tmp_path, which):
         scenario = str(tmp_path / "short.toml")
         Path(scenario).write_text(SHORT, encoding="utf-8")
     land = hil_json("land", "--scenario", scenario)
-    # On a terminal, so that the progress bar follows the run: it must not change it.
+    # On a terminal, so that the progress bar follows the run, and served to Foxglove
+    # (the launcher subscribes to every topic): neither may change the run.
     drawn: list[str] = []
-    up = hil_json("up", "--lockstep", "--scenario", scenario, drawn=drawn)
+    live = ("--foxglove", "127.0.0.1:0")
+    up = hil_json("up", "--lockstep", "--scenario", scenario, *live, drawn=drawn)
     assert up["mode"] == "lockstep"
     assert up["digest"] == land["digest"]
     timeout = "20.0" if which.startswith("fixture") else "2.0"
     assert f"/{timeout} s" in drawn[0]  # simulated time against the scenario's timeout
     assert any(phase.name in drawn[0] for phase in Phase)
+    assert "Foxglove live view on ws://127.0.0.1:" in drawn[0]
     for key in ("landed", "inside_target", "time_s", "frames_processed", "final_phase"):
         assert up[key] == land[key], key
     assert up["deviation_m"] == land["deviation_m"]
