@@ -34,6 +34,7 @@ provider (`hil.detect.device`: ``cuda`` where it is absent is one error line, ex
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import logging
 import sys
@@ -55,7 +56,9 @@ from hil_adapters.common import (
     write_report,
 )
 
+from hil import topics
 from hil.argtypes import GEOMETRY_HELP
+from hil.live import DEFAULT_ENDPOINT, FoxgloveSink, endpoint
 
 __all__ = [
     "NODE",
@@ -95,6 +98,8 @@ class RunnerConfig:
         lockstep: Take part in the lockstep protocol (`hil.bus.clock`): step on the
             frame the bridge's ``advanced`` ack names, with that frame's state, instead
             of on a 125 ms timer.
+        foxglove: ``HOST:PORT`` to serve what the runner sees and decides to Foxglove
+            (`hil.live`), or None.
     """
 
     node: NodeConfig
@@ -104,6 +109,7 @@ class RunnerConfig:
     lockstep: bool = False
     detector: str = "hsv"
     device: str = "auto"
+    foxglove: str | None = None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -124,6 +130,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="auto",
         help="where the detector and the policy network run",
     )
+    parser.add_argument(
+        "--foxglove",
+        nargs="?",
+        const=DEFAULT_ENDPOINT,
+        metavar="HOST:PORT",
+        help="serve each processed frame, its outputs and the box live to Foxglove "
+        f"(default {DEFAULT_ENDPOINT})",
+    )
 
 
 def config_from_args(args: argparse.Namespace) -> RunnerConfig:
@@ -134,6 +148,8 @@ def config_from_args(args: argparse.Namespace) -> RunnerConfig:
         raise UsageError(f"--fps: expected 1-1000, found {args.fps}")
     if args.lockstep and args.fps != 8:
         raise UsageError(f"--lockstep: the clock ticks at 8 FPS, found --fps {args.fps}")
+    if args.foxglove is not None:
+        endpoint(args.foxglove)  # a bad one is one line before the node starts
     return RunnerConfig(
         node=common_from_args(args, "runner"),
         fps=args.fps,
@@ -142,6 +158,7 @@ def config_from_args(args: argparse.Namespace) -> RunnerConfig:
         lockstep=args.lockstep,
         detector=args.detector,
         device=args.device,
+        foxglove=args.foxglove,
     )
 
 
@@ -174,6 +191,29 @@ def network_device(policy: Any, requested: str = "auto") -> tuple[Any, str, str]
         return TorchMlpPolicy(policy.params, device, policy.name), device, note
     runtime = "numpy" if hasattr(inner, "params") else "onnxruntime"
     return policy, device, f"{note}; runs in {runtime} on the CPU"
+
+
+def show(
+    live: Any,
+    result: Any,
+    outputs: list[tuple[str, str, bytes]],
+    typename: str,
+    msg: Any,
+    published_wall: int,
+    arrival_wall: int,
+) -> None:
+    """Serve one processed frame live: the frame, its outputs and the box over it."""
+    from hil.msgs.cdr import encode
+    from hil.record import annotation_message
+
+    topic = topics.CAMERA_IMAGE if typename.endswith("CompressedImage") else topics.CAMERA_IMAGE_RAW
+    live.write_message(topic, typename, encode(msg, typename), arrival_wall, published_wall)
+    now = wall_ns()
+    for out_topic, out_type, cdr in outputs:
+        live.write_message(out_topic, out_type, cdr, now, now)
+    box_type = topics.TOPIC_TYPES[topics.IMAGE_ANNOTATIONS]
+    box = encode(annotation_message(result), box_type)
+    live.write_message(topics.IMAGE_ANNOTATIONS, box_type, box, now, now)
 
 
 class _Inputs:
@@ -343,6 +383,8 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
         outputs = digest.add_step(result)
         for topic, _, cdr in outputs:
             pubs[topic].publish(cdr, wall_ns())
+        if live is not None:
+            show(live, result, outputs, typename, msg, published_wall, arrival_wall)
         e2e_ns.append(wall_ns() - published_wall)
         transport_ns.append(transport)
         pubs[topics.STAGE_TIMING].publish(encode(timing_message(timed), timing_type), wall_ns())
@@ -365,7 +407,13 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
     with (
         stop_on_signals(stop) as stopped,
         ZenohTransport(config.node.zenoh, node=NODE, gid_key=config.node.gid_key) as bus,
+        contextlib.ExitStack() as serving,
     ):
+        live = None
+        if config.foxglove is not None:
+            host, port = endpoint(config.foxglove)
+            live = serving.enter_context(FoxgloveSink(host, port, channels=topics.TOPIC_TYPES))
+            _LOG.warning("Foxglove live view on ws://%s:%d", host, live.port)
         pubs.update(
             {
                 topic: bus.publisher(topic, topics.TOPIC_TYPES[topic])
