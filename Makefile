@@ -27,8 +27,11 @@ typecheck: $(STAMP)
 
 # The Foxglove WebSocket client of tests/test_live.py (npm packages, pinned by the lock).
 FOXGLOVE_CLIENT := tests/foxglove_client
+# Without npm the test skips (and says why) rather than failing the whole run.
 $(FOXGLOVE_CLIENT)/node_modules/.package-lock.json: $(FOXGLOVE_CLIENT)/package-lock.json
-	npm ci --prefix $(FOXGLOVE_CLIENT) --no-audit --no-fund --loglevel=error
+	@if command -v npm >/dev/null; then \
+		npm ci --prefix $(FOXGLOVE_CLIENT) --no-audit --no-fund --loglevel=error; \
+	else echo "npm not found: tests/test_live.py's real Foxglove client test will skip"; fi
 
 unit: $(STAMP) $(FOXGLOVE_CLIENT)/node_modules/.package-lock.json
 	$(BIN)/pytest
