@@ -8,21 +8,29 @@ no traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
-import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING, Any, NoReturn
 
 from hil import __version__
-from hil.argtypes import in_bound, number_above, number_at_least
+from hil.argtypes import GEOMETRY_HELP, in_bound, number_above, number_at_least
 from hil.errors import HilError, UsageError
+from hil.jsonout import dumps
+from hil.live import add_foxglove_arguments
 from hil.tomltable import SEED
 
 if TYPE_CHECKING:
+    from hil.detect.protocol import Detector
+    from hil.pipeline import StepResult
     from hil.policy.protocol import Policy
     from hil.replay import ReplayResult
     from hil.results import LandingResult
+    from hil.sim.scenario import Scenario
+
+    #: `run_landing`'s ``on_step``: each processed frame's step and the world then.
+    OnStep = Callable[[StepResult, Any], None]
 
 __all__ = ["main"]
 
@@ -54,6 +62,19 @@ _DETECTOR_HELP = (
 )
 _DEVICE_HELP = "where the runner's detector and network run: auto (default), cpu or cuda"
 
+#: ``hil --help``'s text: plain words, as a terminal shows them (no reST markup).
+_DESCRIPTION = (
+    "hil: a hardware-in-the-loop test harness, with record and replay, for a camera-only "
+    "UAV landing controller."
+)
+_EPILOG = (
+    "Exit codes: 0 success, 1 a failed verdict, 2 bad input or usage (one line, no "
+    "traceback); hil log recover also exits 3 when some data was lost. "
+    "HIL COMMAND --help describes each command."
+)
+
+_QUIET_HELP = "no progress on stderr (drawn only when stderr is a terminal)"
+
 _seed = in_bound(SEED)
 _positive = number_above(0.0, finite=True)
 _non_negative = number_at_least(0.0, finite=True)
@@ -67,7 +88,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="hil", description=__doc__.splitlines()[0] if __doc__ else None)
+    parser = _Parser(prog="hil", description=_DESCRIPTION, epilog=_EPILOG)
     parser.add_argument("--version", action="version", version=f"hil {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
@@ -79,7 +100,12 @@ def _build_parser() -> argparse.ArgumentParser:
         default="baseline",
         help=_POLICY_HELP,
     )
-    land.add_argument("--geometry", choices=("linear", "exact"), default="linear")
+    land.add_argument(
+        "--geometry",
+        choices=("linear", "exact"),
+        default="linear",
+        help=GEOMETRY_HELP,
+    )
     land.add_argument("--detector", default="hsv", metavar="SPEC", help=_DETECTOR_HELP)
     land.add_argument("--json", action="store_true", help="print one JSON object")
     land.add_argument("--record", metavar="PATH.mcap", help="record every stream of the run")
@@ -87,6 +113,8 @@ def _build_parser() -> argparse.ArgumentParser:
         "--all-frames", action="store_true", help="record every 30 FPS frame, not just processed"
     )
     land.add_argument("--force", action="store_true", help="let --record overwrite a file")
+    land.add_argument("--quiet", action="store_true", help=_QUIET_HELP)
+    add_foxglove_arguments(land)
     land.set_defaults(func=_cmd_land)
 
     rep = sub.add_parser("replay", help="replay a log's frames through the current pipeline")
@@ -120,6 +148,8 @@ def _build_parser() -> argparse.ArgumentParser:
         "--fail-on-divergence", action="store_true", help="exit 1 when any frame's outputs differ"
     )
     rep.add_argument("--json", action="store_true", help="print one JSON object")
+    rep.add_argument("--quiet", action="store_true", help=_QUIET_HELP)
+    add_foxglove_arguments(rep)
     rep.set_defaults(func=_cmd_replay)
 
     bud = sub.add_parser("budget", help="judge a log's stage timings against the FPS budget")
@@ -129,7 +159,7 @@ def _build_parser() -> argparse.ArgumentParser:
         nargs="?",
         const="",
         metavar="LAUNCH",
-        help="run `hil up` (optionally with LAUNCH.toml) and judge its timings instead",
+        help="run hil up (optionally with LAUNCH.toml) and judge its timings instead",
     )
     bud.add_argument("--scenario", help="with --live: the scenario (default linear)")
     bud.add_argument("--seed", type=_seed, help="with --live: the seed")
@@ -160,7 +190,23 @@ def _build_parser() -> argparse.ArgumentParser:
     for name in _COMMAND_MODULES:
         module = importlib.import_module(name)
         module.add_commands(sub)
+    _describe(parser)
     return parser
+
+
+def _describe(parser: argparse.ArgumentParser) -> None:
+    """Give every subcommand without a description its one-line help as one.
+
+    ``add_parser(help=...)`` shows in the parent's list only; without this a
+    command's own ``--help`` would not say what it does.
+    """
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for choice in action._choices_actions:
+                child = action.choices[choice.dest]
+                if not child.description and choice.help:
+                    child.description = choice.help[0].upper() + choice.help[1:] + "."
+                _describe(child)
 
 
 def _policy(spec: str) -> Policy:
@@ -170,49 +216,132 @@ def _policy(spec: str) -> Policy:
 
 
 def _cmd_land(args: argparse.Namespace) -> int:
-    from hil.core.camera import profile_by_name
-    from hil.detect.registry import detector_device, detector_name, load_detector
-    from hil.land import run_landing
-    from hil.log.writer import McapWriter
-    from hil.record import LandingRecorder, recording_metadata
+    from hil.detect.registry import load_detector
     from hil.sim.scenario import load_scenario
 
+    if args.foxglove is not None:
+        from hil.live import endpoint
+
+        endpoint(args.foxglove)  # a bad one is one line before anything is written
     scenario = load_scenario(args.scenario)
     policy = _policy(args.policy)
     detector = load_detector(args.detector)
-    if args.record:
-        seed = scenario.seed if args.seed is None else args.seed
-        meta = recording_metadata(
-            scenario.name,
-            scenario.source,
-            seed,
-            policy.name,
-            args.geometry,
-            scenario.uav.speed_mps,
-            scenario.camera_profile,
-            detector_name(detector),
-            detector_device(detector)[0],
-        )
-        with McapWriter(args.record, overwrite=args.force, metadata=meta) as writer:
-            profile = profile_by_name(scenario.camera_profile)
-            recorder = LandingRecorder(writer, profile, all_frames=args.all_frames)
-            result = run_landing(
-                scenario,
-                args.seed,
-                policy,
-                geometry=args.geometry,
-                detector=detector,
-                on_frame=recorder.record,
-                on_camera=recorder.record_camera if args.all_frames else None,
-            )
-            writer.write_metadata("hil.result", {k: str(v) for k, v in result.to_json().items()})
-    else:
-        result = run_landing(scenario, args.seed, policy, geometry=args.geometry, detector=detector)
+    with _landing_progress(scenario.timeout_s, args.quiet) as on_step:
+        result = _fly(args, scenario, policy, detector, on_step)
     if args.json:
-        print(json.dumps(result.to_json(), sort_keys=True))
+        print(dumps("hil-land", result.to_json()))
     else:
         print(_land_summary(result))
     return EXIT_OK if result.inside_target else EXIT_FAILED
+
+
+@contextlib.contextmanager
+def _landing_progress(timeout_s: float, quiet: bool) -> Iterator[OnStep | None]:
+    """A bar of simulated time against the timeout, with the controller's phase.
+
+    Yields the ``on_step`` callback of `run_landing`, or None when nothing is drawn
+    (the loop then runs exactly as without a bar).
+    """
+    from hil.progress import progress
+
+    with progress("landing", total=timeout_s, unit="s", quiet=quiet, fields=("phase",)) as bar:
+        if not bar.enabled:
+            yield None
+            return
+
+        def on_step(result: StepResult, _world: Any) -> None:
+            bar.update(result.stamp_ns / 1e9, phase=result.output.phase.name)
+
+        yield on_step
+
+
+def _fly(
+    args: argparse.Namespace,
+    scenario: Scenario,
+    policy: Policy,
+    detector: Detector,
+    on_step: OnStep | None,
+) -> LandingResult:
+    """Fly the landing, recording it with ``--record``, served live with ``--foxglove``."""
+    from hil.core.camera import profile_by_name
+    from hil.detect.registry import detector_device, detector_name
+    from hil.land import run_landing
+    from hil.log.writer import McapWriter
+    from hil.record import LandingRecorder, recording_metadata
+
+    if not args.record and args.foxglove is None:
+        return run_landing(
+            scenario, args.seed, policy, geometry=args.geometry, detector=detector, on_step=on_step
+        )
+    with contextlib.ExitStack() as stack:
+        sinks: list[Any] = []
+        writer = None
+        if args.record:
+            seed = scenario.seed if args.seed is None else args.seed
+            meta = recording_metadata(
+                scenario.name,
+                args.scenario,  # the name or the path as given: no machine's absolute path
+                seed,
+                policy.name,
+                args.geometry,
+                scenario.uav.speed_mps,
+                scenario.camera_profile,
+                detector_name(detector),
+                detector_device(detector)[0],
+                start_time_ns=scenario.start_time_ns,
+            )
+            writer = stack.enter_context(
+                McapWriter(args.record, overwrite=args.force, metadata=meta)
+            )
+            sinks.append(writer)
+        if args.foxglove is not None:
+            sinks.append(_serve(stack, args.foxglove, args.foxglove_wait, "hil land"))
+        from hil.live import TeeSink
+
+        profile = profile_by_name(scenario.camera_profile)
+        recorder = LandingRecorder(
+            TeeSink(sinks),
+            profile,
+            all_frames=args.all_frames,
+            start_time_ns=scenario.start_time_ns,
+        )
+        result = run_landing(
+            scenario,
+            args.seed,
+            policy,
+            geometry=args.geometry,
+            detector=detector,
+            on_step=on_step,
+            on_frame=recorder.record,
+            on_camera=recorder.record_camera if args.all_frames else None,
+        )
+        if writer is not None:
+            writer.write_metadata("hil.result", {k: str(v) for k, v in result.to_json().items()})
+        return result
+
+
+def _serve(
+    stack: contextlib.ExitStack[Any],
+    spec: str,
+    wait_s: float,
+    prog: str,
+    extra: dict[str, str] | None = None,
+) -> Any:
+    """Start the Foxglove live view of ``--foxglove SPEC`` (closed with ``stack``).
+
+    It advertises the recording's topics (and ``extra``) before the run, so that a
+    client can subscribe before the first message.
+    """
+    from hil.live import FoxgloveSink, endpoint
+    from hil.record import RECORDED_TOPICS
+
+    host, port = endpoint(spec)
+    channels = {**RECORDED_TOPICS, **(extra or {})}
+    live = stack.enter_context(FoxgloveSink(host, port, channels=channels))
+    print(f"{prog}: Foxglove live view on ws://{host}:{live.port}", file=sys.stderr, flush=True)
+    if wait_s > 0 and not live.wait_for_subscriber(wait_s):
+        print(f"{prog}: no Foxglove client subscribed within {wait_s:g} s", file=sys.stderr)
+    return live
 
 
 def _land_summary(r: LandingResult) -> str:
@@ -230,13 +359,26 @@ def _land_summary(r: LandingResult) -> str:
         f"hil land: scenario {r.scenario}, seed {r.seed}, policy {r.policy}, geometry {r.geometry}"
         f", detector {r.detector}",
         f"  result   {verdict}",
-        f"  time     {r.time_s:.2f} s simulated in {r.wall_s:.2f} s wall ({speed:.0f}x real time)",
+        f"  time     {r.time_s:.2f} s simulated in {r.wall_s:.2f} s wall "
+        f"({real_time_factor(speed)} real time)",
         f"  frames   {r.frames_processed} processed at 8 FPS, "
         f"{r.target_lost_frames} with the target lost",
         f"  digest   {r.digest}",
         f"  verdict  {'PASS' if r.inside_target else 'FAIL'}",
     ]
     return "\n".join(lines)
+
+
+def real_time_factor(speed: float) -> str:
+    """``speed`` (simulated over wall seconds) as a summary prints it, e.g. ``0.28x``.
+
+    Two significant figures below 10: a run slower than real time read as ``0x``.
+    """
+    if speed == float("inf"):
+        return "infx"
+    if speed >= 10:
+        return f"{speed:.0f}x"
+    return f"{speed:.2g}x"
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
@@ -256,12 +398,38 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         "policy": _policy(args.policy),
         "detector": args.detector,
     }
-    if args.out:
-        result = write_replay(args.log, args.out, overwrite=args.force, **kwargs)
-    else:
-        result = replay(args.log, **kwargs)
+    from hil.progress import progress
+
+    if args.foxglove is not None:
+        from hil.live import endpoint
+
+        endpoint(args.foxglove)  # a bad one is one line before anything is written
+    with (
+        progress("replay", total=None, unit="frames", quiet=args.quiet) as bar,
+        contextlib.ExitStack() as stack,
+    ):
+        watchers: list[Callable[..., None]] = []
+        if bar.enabled:
+            done = iter(range(1, 2**63))
+            watchers.append(lambda *_: bar.update(next(done)))
+        if args.foxglove is not None:
+            from hil import topics
+            from hil.replay import REPLAY_PREFIX
+
+            replayed = (*topics.DIGEST_TOPICS, topics.IMAGE_ANNOTATIONS)
+            extra = {REPLAY_PREFIX + t: topics.TOPIC_TYPES[t] for t in replayed}
+            live = _serve(stack, args.foxglove, args.foxglove_wait, "hil replay", extra)
+            watchers.append(_replay_view(live))
+        if watchers:
+            kwargs["on_step"] = lambda *a: [watch(*a) for watch in watchers]
+        if args.out:
+            result = write_replay(args.log, args.out, overwrite=args.force, **kwargs)
+        else:
+            result = replay(args.log, **kwargs)
     if args.json:
-        print(json.dumps(result.to_json(), sort_keys=True))
+        body = result.to_json()
+        body["log_format"] = body.pop("format")  # "format" names the document
+        print(dumps("hil-replay", body))
     else:
         print(_replay_summary(result))
     if args.fail_on_divergence and result.divergent_frames:
@@ -274,6 +442,31 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         )
         return EXIT_FAILED
     return EXIT_OK
+
+
+def _replay_view(live: Any) -> Callable[..., None]:
+    """``on_step`` of a replay served live to Foxglove.
+
+    Each frame as the log holds it, the replayed outputs under ``/replay`` and the
+    box the replay drew, at the frame's log time.
+    """
+    from hil import topics
+    from hil.msgs.cdr import encode
+    from hil.record import annotation_message
+    from hil.replay import REPLAY_PREFIX
+
+    box_topic = REPLAY_PREFIX + topics.IMAGE_ANNOTATIONS
+    box_type = topics.TOPIC_TYPES[topics.IMAGE_ANNOTATIONS]
+
+    def show(result: StepResult, encoded: list[tuple[str, str, bytes]], frame: Any) -> None:
+        t = frame.log_time_ns
+        live.write_message(frame.topic, frame.typename, frame.data, t, frame.publish_time_ns)
+        for topic, typename, data in encoded:
+            live.write_message(REPLAY_PREFIX + topic, typename, data, t, t)
+        box = encode(annotation_message(result), box_type)
+        live.write_message(box_topic, box_type, box, t, t)
+
+    return show
 
 
 def _replay_summary(r: ReplayResult) -> str:
@@ -346,7 +539,7 @@ def _cmd_budget(args: argparse.Namespace) -> int:
         detector = detector_of_log(args.log)
     if args.json:
         extra = {"skipped_messages": skipped, "detector": detector}
-        print(json.dumps({**report.to_json(), **extra}, sort_keys=True))
+        print(dumps("hil-budget", {**report.to_json(), **extra}))
     else:
         print(f"hil budget: {args.log}, {args.fps:g} FPS, {report.period_ns / 1e6:.1f} ms a frame")
         print(f"  {'stage':<12} {'p50 ms':>8} {'p95 ms':>8} {'p99 ms':>8} {'max ms':>8}  budget")
@@ -413,7 +606,7 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     names = builtin_scenarios()
     if args.json:
         items = [{"name": n, "description": load_scenario(n).description} for n in names]
-        print(json.dumps(items))
+        print(dumps("hil-scenarios", {"scenarios": items}))
     else:
         width = max(len(n) for n in names)
         for name in names:

@@ -19,6 +19,7 @@ from typing import Any
 
 from hil.argtypes import in_bound
 from hil.errors import UsageError
+from hil.live import add_foxglove_arguments
 from hil.tomltable import SEED
 
 __all__ = ["NODES", "PEER_KEY_OPTIONS", "adapters_dir", "add_commands", "load_adapter"]
@@ -114,6 +115,12 @@ def add_commands(sub: Any) -> None:
     )
     up.add_argument("--timeout", type=_launch_timeout, metavar="S", help="wall-clock limit, s")
     up.add_argument("--json", action="store_true", help="print one JSON object")
+    add_foxglove_arguments(up)
+    up.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress on stderr (drawn only when stderr is a terminal)",
+    )
     up.add_argument("--record", metavar="PATH.mcap", help="record every topic of the run")
     up.add_argument(
         "--detector", metavar="SPEC", help="the runner's detector: hsv, cnn or PATH.onnx"
@@ -132,7 +139,7 @@ def add_commands(sub: Any) -> None:
     up.add_argument(
         "--secure",
         metavar="DIR",
-        help="mutual TLS on every link with the certificates of `hil certs DIR`",
+        help="mutual TLS on every link with the certificates of hil certs DIR",
     )
     up.add_argument(
         "--connect",

@@ -9,15 +9,23 @@ Per processed frame the recorder writes, stamped in stream time:
 * the aircraft state the pipeline was given (``hil_msgs/msg/UavState``, with the
   frame's sequence number), so that a replay feeds the pipeline the same telemetry;
 * the pipeline's outputs (detection, target estimate, flight and gimbal commands),
-  the stage timings and a Foxglove ``ImageAnnotations`` box over the image.
+  the stage timings and a Foxglove ``ImageAnnotations`` box over the image;
+* the simulator's truth of where the platform is (`PLATFORM_TRUTH`,
+  ``geometry_msgs/msg/PointStamped`` in the ``map`` frame, beside the aircraft's
+  ``UavState``), for a top-down plot of the two; no node publishes it.
 
 Times follow rosbag2: ``publish_time`` is when the sender stamped the message (the
 frame's capture stamp for camera and state, the decision tick for outputs) and
-``log_time`` when the recorder received it — in process, the same stream times.
+``log_time`` when the recorder received it — in process, the same stream times,
+told as wall-clock instants: the scenario's ``[run] start_time`` plus stream time,
+so that Foxglove's timeline shows a date. The messages' own ``header.stamp`` stays
+stream time, the simulation's clock from 0 (as ROS's ``use_sim_time``): the digest
+is over those bytes, so the start time never changes it.
 """
 
 from __future__ import annotations
 
+import datetime
 from typing import Any, Protocol
 
 from hil import __version__, topics
@@ -30,12 +38,23 @@ from hil.pipeline import Frame, StepResult
 from hil.sim.world import WorldState
 
 __all__ = [
+    "PLATFORM_TRUTH",
+    "PLATFORM_TRUTH_TYPE",
+    "RECORDED_TOPICS",
     "LandingRecorder",
     "MessageSink",
     "annotation_message",
+    "box_annotation",
     "recording_metadata",
     "uav_state_message",
 ]
+
+
+#: The platform's true position, as the simulator knows it (recorded, never on the bus).
+PLATFORM_TRUTH = "/sim/platform"
+PLATFORM_TRUTH_TYPE = "geometry_msgs/msg/PointStamped"
+#: Every topic a `LandingRecorder` may write, with its type.
+RECORDED_TOPICS: dict[str, str] = {**topics.TOPIC_TYPES, PLATFORM_TRUTH: PLATFORM_TRUTH_TYPE}
 
 
 class MessageSink(Protocol):
@@ -69,8 +88,21 @@ def uav_state_message(state: WorldState, frame_seq: int, stamp_ns: int) -> Any:
 
 def annotation_message(result: StepResult) -> Any:
     """A Foxglove box (and label) over the detection, for the image panel."""
-    det = result.detection
-    stamp = header(result.stamp_ns, IMAGE_FRAME_ID).stamp
+    return box_annotation(result.stamp_ns, result.detection, result.output.phase.name)
+
+
+def box_annotation(stamp_ns: int, det: Any, label: str) -> Any:
+    """A Foxglove box over a detection (a `Detection` or a decoded ``hil_msgs`` one).
+
+    Args:
+        stamp_ns: The frame's capture stamp.
+        det: Has ``found``, ``xmin``, ``ymin``, ``xmax``, ``ymax`` and ``confidence``.
+        label: Shown after the confidence (the controller's phase).
+
+    Returns:
+        The ``foxglove_msgs/msg/ImageAnnotations`` message.
+    """
+    stamp = header(stamp_ns, IMAGE_FRAME_ID).stamp
     points = []
     texts = []
     if det.found:
@@ -96,7 +128,7 @@ def annotation_message(result: StepResult) -> Any:
             {
                 "timestamp": stamp,
                 "position": {"x": det.xmin, "y": max(0.0, det.ymin - 8.0)},
-                "text": f"{det.confidence:.2f} {result.output.phase.name}",
+                "text": f"{det.confidence:.2f} {label}".rstrip(),
                 "font_size": 18.0,
                 "text_color": colour,
                 "background_color": {"r": 0.0, "g": 0.0, "b": 0.0, "a": 0.6},
@@ -125,15 +157,32 @@ class LandingRecorder:
     """
 
     def __init__(
-        self, sink: MessageSink, profile: CameraProfile, *, all_frames: bool = False
+        self,
+        sink: MessageSink,
+        profile: CameraProfile,
+        *,
+        all_frames: bool = False,
+        start_time_ns: int = 0,
     ) -> None:
+        """Record into ``sink``.
+
+        Args:
+            sink: Where the messages go.
+            profile: The camera's profile (for ``CameraInfo``).
+            all_frames: The caller also passes every camera frame to `record_camera`.
+            start_time_ns: The instant (ns since the Unix epoch) of stream time 0,
+                added to every log and publish time (``Scenario.start_time_ns``).
+        """
         self.sink = sink
         self.profile = profile
         self.all_frames = all_frames
+        self.start_time_ns = start_time_ns
         self.messages = 0
 
     def _put(self, topic: str, typename: str, msg: Any, log_ns: int, pub_ns: int) -> None:
-        self.sink.write_message(topic, typename, encode(msg, typename), log_ns, pub_ns)
+        start = self.start_time_ns
+        data = encode(msg, typename)
+        self.sink.write_message(topic, typename, data, start + log_ns, start + pub_ns)
         self.messages += 1
 
     def record_camera(self, frame: Frame, captured: WorldState) -> None:
@@ -145,6 +194,13 @@ class LandingRecorder:
         self._put(topics.CAMERA_INFO, topics.TOPIC_TYPES[topics.CAMERA_INFO], info, stamp, stamp)
         state = uav_state_message(captured, frame.seq, stamp)
         self._put(topics.UAV_STATE, topics.TOPIC_TYPES[topics.UAV_STATE], state, stamp, stamp)
+        plat = captured.platform
+        truth = new(
+            PLATFORM_TRUTH_TYPE,
+            header=header(stamp, "map"),
+            point={"x": plat.x, "y": plat.y, "z": 0.0},
+        )
+        self._put(PLATFORM_TRUTH, PLATFORM_TRUTH_TYPE, truth, stamp, stamp)
 
     def record(self, frame: Frame, captured: WorldState, result: StepResult, t_ns: int) -> None:
         """Record one processed frame: its inputs at capture, its outputs at ``t_ns``.
@@ -176,12 +232,19 @@ def recording_metadata(
     camera_profile: str,
     detector: str = "hsv",
     detector_device: str = "cpu",
+    start_time_ns: int = 0,
 ) -> dict[str, str]:
     """The ``hil`` metadata record of a recording; replay reads the settings back.
 
+    ``scenario_source`` is where the scenario can be found again: a built-in's name
+    or the path as the user gave it, never resolved to this machine's absolute path.
     ``detector`` is the detector's spec (`hil.detect.registry`), which replay loads
     again; ``detector_device`` where it ran (the stage timings do not say it).
+    ``start_time_ns`` is the log time of stream time 0 (`LandingRecorder`), also
+    written as an ISO 8601 ``start_time``.
     """
+    epoch = datetime.datetime(1970, 1, 1, tzinfo=datetime.UTC)
+    start = epoch + datetime.timedelta(microseconds=start_time_ns // 1000)
     return {
         "harness": "hil",
         "version": __version__,
@@ -195,4 +258,6 @@ def recording_metadata(
         "frame_id": FRAME_ID,
         "detector": detector,
         "detector_device": detector_device,
+        "start_time_ns": str(start_time_ns),
+        "start_time": start.isoformat().replace("+00:00", "Z"),
     }

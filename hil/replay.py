@@ -235,7 +235,7 @@ def replay(
     speed_mps: float | None = None,
     geometry: str | None = None,
     detector: str | None = None,
-    on_step: Callable[[StepResult, list[tuple[str, str, bytes]]], None] | None = None,
+    on_step: Callable[[StepResult, list[tuple[str, str, bytes]], LogMessage], None] | None = None,
 ) -> ReplayResult:
     """Replay a log through the current pipeline, open loop.
 
@@ -255,7 +255,8 @@ def replay(
         geometry: ``linear`` or ``exact``; default: the recording's, else linear.
         detector: A detector spec (`hil.detect.registry.load_detector`, on the CPU);
             default: the recording's (``hil`` metadata ``detector``), else ``hsv``.
-        on_step: Called with each step and its encoded outputs (for ``--out``).
+        on_step: Called with each step, its encoded outputs and the log's message of
+            its frame (for ``--out`` and ``--foxglove``).
 
     Returns:
         The result, with the digest and the comparison against the log.
@@ -355,7 +356,7 @@ def replay(
         next_tick: int | None = None
         paced_from: tuple[int, float] | None = None
         bad_frames = 0
-        anchor = _first_stamp(reader, camera)
+        anchor, stamp_to_log = _first_stamp(reader, camera)
 
         def telemetry_at(stamp: int) -> tuple[Telemetry | None, str]:
             if track is not None:
@@ -401,7 +402,7 @@ def replay(
             encoded = digest.add_step(result)
             processed += 1
             if on_step is not None:
-                on_step(result, encoded)
+                on_step(result, encoded, msg)
             rec = recorded.get(stamp, {})
             received = joy.get(stamp)
             if not rec and received is None:
@@ -416,7 +417,7 @@ def replay(
                     by_topic[joy_topic] += 1
                     entry: dict[str, object] = {
                         "stamp_ns": stamp,
-                        "stamp_s": (stamp - reader.start_ns) / 1e9,
+                        "stamp_s": (stamp + stamp_to_log - reader.start_ns) / 1e9,
                         "frame_seq": result.frame_seq,
                         "topic": joy_topic,
                         "field": diff[0],
@@ -485,7 +486,7 @@ def replay(
             next_tick = tick
             candidate = (msg.log_time_ns, msg, frames - 1)
         # The last waiting frame counts only if its tick falls inside the window.
-        if candidate is not None and (end_ns is None or (next_tick or 0) < end_ns):
+        if candidate is not None and (end_ns is None or (next_tick or 0) + stamp_to_log < end_ns):
             pending.append(candidate)
         for _, waiting, index in pending:
             process(waiting, index)
@@ -497,25 +498,33 @@ def replay(
                 f"{'end' if end_s is None else f'{end_s:g} s'})"
             )
         replayed = compared
-        expected = sum(1 for st in processed_stamps or () if _inside(st, start_ns, end_ns))
+        # The window is in log time; a recording's stamps are stream time, its log
+        # times the scenario's start time on (hil.record), so move them across.
+        expected = sum(
+            1 for st in processed_stamps or () if _inside(st + stamp_to_log, start_ns, end_ns)
+        )
         last_frame = max(frame_stamps) if frame_stamps else None
         in_log = set(frame_stamps)
         # A frame's decisions depend on the frames before it (the controller's state):
         # each divergence says how many recorded frames before it were not replayed.
-        before = sorted(st for st in processed_stamps or () if _inside(st, start_ns, end_ns))
+        before = sorted(
+            st for st in processed_stamps or () if _inside(st + stamp_to_log, start_ns, end_ns)
+        )
         done = sorted(replayed_stamps)
         for entry in divergences:
             at = int(str(entry.pop("stamp_ns")))
             missed = bisect.bisect_left(before, at) - bisect.bisect_left(done, at)
             entry["recorded_frames_skipped_before"] = missed
         not_replayed["no_frame"] = sum(
-            1 for st in processed_stamps or () if _inside(st, start_ns, end_ns) and st not in in_log
+            1
+            for st in processed_stamps or ()
+            if _inside(st + stamp_to_log, start_ns, end_ns) and st not in in_log
         )
         gaps = [
             {
                 "field": g.field,
                 "topic": g.topic,
-                "start_s": (g.start_ns - t0) / 1e9,
+                "start_s": (g.start_ns + stamp_to_log - t0) / 1e9,
                 "length_s": g.length_s,
             }
             for g in (track.gaps(last_frame) if track is not None else [])
@@ -538,7 +547,7 @@ def replay(
         detector=detector_name(chosen_detector),
         frames_in_telemetry_gap=in_gap,
         telemetry_gaps=gaps,
-        frame_gaps=_frame_gaps(frame_stamps, t0),
+        frame_gaps=_frame_gaps(frame_stamps, t0 - stamp_to_log),
         out_of_order_frames=out_of_order,
         divergences=divergences,
         not_replayed={k: v for k, v in not_replayed.items() if v},
@@ -586,11 +595,16 @@ def _inside(stamp: int, start_ns: int | None, end_ns: int | None) -> bool:
     return (start_ns is None or stamp >= start_ns) and (end_ns is None or stamp < end_ns)
 
 
-def _first_stamp(reader: Any, camera: str) -> int:
-    """Capture stamp of the log's first camera frame (the anchor of its tick grid)."""
+def _first_stamp(reader: Any, camera: str) -> tuple[int, int]:
+    """The log's first camera frame: its capture stamp, and its log time less that stamp.
+
+    The stamp anchors the tick grid; the difference is 0 in a log stamped in stream
+    time, the recording's start time in one of hil land's.
+    """
     for msg in reader.messages(topics=[camera]):
-        return stamp_ns(msg.decode().header)
-    return int(reader.start_ns)
+        stamp = stamp_ns(msg.decode().header)
+        return stamp, msg.log_time_ns - stamp
+    return int(reader.start_ns), 0
 
 
 def _settings(
@@ -703,9 +717,16 @@ def write_replay(
                     msg.topic, msg.typename, msg.data, msg.log_time_ns, msg.publish_time_ns
                 )
 
-        def sink(result: StepResult, encoded: list[tuple[str, str, bytes]]) -> None:
+        also = kwargs.pop("on_step", None)
+
+        def sink(
+            result: StepResult, encoded: list[tuple[str, str, bytes]], frame: LogMessage
+        ) -> None:
+            # At the frame's log time, beside the recorded outputs on the same timeline.
+            log_ns = frame.log_time_ns
             for topic, typename, data in encoded:
-                stamp = result.stamp_ns
-                writer.write_message(REPLAY_PREFIX + topic, typename, data, stamp, stamp)
+                writer.write_message(REPLAY_PREFIX + topic, typename, data, log_ns, log_ns)
+            if also is not None:
+                also(result, encoded, frame)
 
         return replay(log_path, on_step=sink, **kwargs)

@@ -15,7 +15,6 @@ Light to import: Zenoh and the log layer are imported inside `main`.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import threading
 from dataclasses import dataclass
@@ -24,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 from hil.argtypes import non_negative_integer, number_above
 from hil.errors import UsageError
+from hil.jsonout import dumps
 from hil.signals import stop_on_signals
 
 if TYPE_CHECKING:
@@ -75,14 +75,28 @@ def add_commands(sub: Any) -> None:
         help="topics to record (comma-separated and/or several); default: all",
     )
     rec.add_argument("-o", "--output", required=True, metavar="PATH.mcap", help="the file")
-    rec.add_argument("--connect", action="append", default=[], metavar="ENDPOINT")
-    rec.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
-    rec.add_argument("--mode", choices=("peer", "client"), default="peer")
+    rec.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to connect to, e.g. tcp/localhost:7447; repeatable",
+    )
+    rec.add_argument(
+        "--listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to listen on; repeatable",
+    )
+    rec.add_argument(
+        "--mode", choices=("peer", "client"), default="peer", help="Zenoh session mode (peer)"
+    )
     from hil.bus.config import add_zenoh_config_argument
 
     add_zenoh_config_argument(rec)
     rec.add_argument(
-        "--secure", metavar="DIR", help="mutual TLS with the certificates of `hil certs DIR`"
+        "--secure", metavar="DIR", help="mutual TLS with the certificates of hil certs DIR"
     )
     rec.add_argument("--domain-id", type=non_negative_integer, default=0, help="ROS domain id (0)")
     rec.add_argument(
@@ -212,7 +226,7 @@ def main(config: RecordConfig, stop: threading.Event | None = None) -> int:
         # On a signal, take what is already on its way first (at most 2 s).
         summary = recorder.close("signal" if by_signal else "duration", 2.0 if by_signal else 0.0)
     if config.json:
-        print(json.dumps(summary.to_json(), sort_keys=True))
+        print(dumps("hil-record", summary.to_json()))
     else:
         print(summary.format())
     return EXIT_OK

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from hil.cli import main
+from hil.cli import main, real_time_factor
 
 
 def run_cli(capsys, *argv):
@@ -52,6 +52,7 @@ def scenario_file(tmp_path):
         ("[render]\nground = 'lava'\n", ["[render] ground", "'lava'"]),
         ("[run]\nseed = -3\n", ["[run] seed", "-3"]),
         ("[run]\ntimeout_s = 0\n", ["[run] timeout_s"]),
+        ("[run]\nstart_time = 2024-06-01T10:00:00\n", ["[run] start_time", "no offset"]),
         ("[sky]\ncolour = 'blue'\n", ["sky", "custom.toml"]),
         ("[uav\nstart_m = 1\n", ["custom.toml", "line 1"]),
     ],
@@ -95,7 +96,7 @@ def test_bad_usage_gives_one_line_and_exit_2(capsys, argv, fragment):
 def test_scenarios_lists_every_builtin_with_its_description(capsys):
     code, out, _ = run_cli(capsys, "scenarios", "--json")
     assert code == 0
-    names = {item["name"] for item in json.loads(out)}
+    names = {item["name"] for item in json.loads(out)["scenarios"]}
     assert {
         "static",
         "linear",
@@ -169,3 +170,11 @@ def test_a_landing_that_times_out_exits_1(capsys, scenario_file):
     assert code == 1
     assert result["landed"] is False
     assert result["deviation_m"] is None
+
+
+@pytest.mark.parametrize(
+    ("speed", "text"),
+    [(0.28, "0.28x"), (0.004, "0.004x"), (1.0, "1x"), (3.46, "3.5x"), (120.4, "120x")],
+)
+def test_a_run_slower_than_real_time_is_not_0x(speed, text):
+    assert real_time_factor(speed) == text
