@@ -542,15 +542,19 @@ def _cmd_budget(args: argparse.Namespace) -> int:
         print(dumps("hil-budget", {**report.to_json(), **extra}))
     else:
         print(f"hil budget: {args.log}, {args.fps:g} FPS, {report.period_ns / 1e6:.1f} ms a frame")
-        print(f"  {'stage':<12} {'p50 ms':>8} {'p95 ms':>8} {'p99 ms':>8} {'max ms':>8}  budget")
+        print(
+            f"  {'stage':<12} {'p50 ms':>8} {'p95 ms':>8} {'p99 ms':>8} {'max ms':>8} "
+            f"{'p50 share':>9}  budget"
+        )
         rows = [*report.stages.items(), ("end-to-end", report.e2e)]
         for name, st in rows:
             budget = "" if st.budget_ns is None else f"{st.budget_ns / 1e6:.2f} ms"
             if st.budget_ns is not None:
                 budget += "  ok" if st.within_budget else "  OVER"
+            share = f"{st.p50_ns / report.period_ns:.1%}"  # of the frame period
             print(
                 f"  {name:<12} {st.p50_ns / 1e6:>8.2f} {st.p95_ns / 1e6:>8.2f} "
-                f"{st.p99_ns / 1e6:>8.2f} {st.max_ns / 1e6:>8.2f}  {budget}"
+                f"{st.p99_ns / 1e6:>8.2f} {st.max_ns / 1e6:>8.2f} {share:>9}  {budget}"
             )
         print(f"  deadline misses {report.deadline_misses} of {report.e2e.count} frames")
         if detector:

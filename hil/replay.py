@@ -312,11 +312,13 @@ def replay(
             set(recorded) if any(topics.FLIGHT_CONTROL in v for v in recorded.values()) else None
         )
 
+        anchor, stamp_to_log = _first_stamp(reader, camera)
         if track is not None:
             # The whole of every stream, whatever the window: a frame at the window's
-            # edge interpolates between samples on both sides of it.
+            # edge interpolates between samples on both sides of it. A message without
+            # a header is placed at its log time, moved onto the frames' stamp clock.
             for msg in reader.messages(topics=telemetry_topics):
-                track.add(msg.topic, msg.typename, msg.decode(), msg.log_time_ns)
+                track.add(msg.topic, msg.typename, msg.decode(), msg.log_time_ns - stamp_to_log)
         # The commands the aircraft received (DJI's generic setpoint), by the stamp
         # of the frame they answer, as hil stamps its own commands.
         commands = section.fields.get("commands") if section is not None else None
@@ -356,7 +358,6 @@ def replay(
         next_tick: int | None = None
         paced_from: tuple[int, float] | None = None
         bad_frames = 0
-        anchor, stamp_to_log = _first_stamp(reader, camera)
 
         def telemetry_at(stamp: int) -> tuple[Telemetry | None, str]:
             if track is not None:

@@ -116,6 +116,10 @@ class BudgetReport:
     passed: bool
     failed_stages: tuple[str, ...]
 
+    def shares(self) -> dict[str, float]:
+        """Each stage's median as a share of the frame period: what of the budget it eats."""
+        return {name: s.p50_ns / self.period_ns for name, s in self.stages.items()}
+
     def to_json(self) -> dict[str, object]:
         """The ``hil budget --json`` object."""
         return {
@@ -123,6 +127,7 @@ class BudgetReport:
             "budget_ms": self.period_ns / _NS_PER_MS,
             "stages": {name: s.to_json() for name, s in self.stages.items()},
             "e2e": self.e2e.to_json(),
+            "stage_shares": self.shares(),
             "deadline_misses": self.deadline_misses,
             "failed_stages": list(self.failed_stages),
             "pass": self.passed,

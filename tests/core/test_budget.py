@@ -58,3 +58,11 @@ def test_the_verdict_equals_its_definition(stages, e2e, fps, budgets):
 def test_no_end_to_end_samples_is_an_error():
     with pytest.raises(ValueError, match="end-to-end"):
         budget_report({"detect": [1]}, [], 8.0)
+
+
+@given(st.lists(st.integers(1, 10**9), min_size=1, max_size=50), st.floats(1.0, 60.0))
+def test_a_stages_share_is_its_median_over_the_frame_period(samples, fps):
+    report = budget_report({"detect": samples, "control": [1]}, samples, fps)
+    assert report.shares()["detect"] == report.stages["detect"].p50_ns / report.period_ns
+    assert report.to_json()["stage_shares"] == report.shares()
+    assert set(report.shares()) == {"detect", "control"}

@@ -55,7 +55,7 @@ def test_the_field_log_replays_its_landing_and_reports_the_gap_and_the_drops(fie
         assert "/uav/state" not in reader.topics  # no hil state: the preset must build it
     decisions = {}
 
-    def keep(step, encoded):
+    def keep(step, encoded, msg):
         for topic, typename, data in encoded:
             if topic == "/dji/flight_control":
                 d = decode(data, typename)

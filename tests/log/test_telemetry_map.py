@@ -170,7 +170,9 @@ def write_dji_bag(path, *, ros1, drop=None, wrapper="dji-osdk"):
         for log_ns, stamp, d in frames
     ]
     stream = _dji_stream(states, drop=drop) if wrapper == "dji-osdk" else _mavros_stream(states)
-    rows += [(stamp, topic, ty, stamp, v) for topic, ty, stamp, v in stream]
+    # The aircraft logs every stream on one clock: the native log's (its dated start on).
+    offset = frames[0][0] - frames[0][1]
+    rows += [(stamp + offset, topic, ty, stamp, v) for topic, ty, stamp, v in stream]
     rows.sort(key=lambda r: r[0])
     store = ROS1 if ros1 else ROS2
     writer = Writer1(path) if ros1 else Writer2(path, version=9)
