@@ -47,6 +47,7 @@ def add_commands(sub: Any) -> None:
     conv.add_argument("--force", action="store_true", help="replace an existing output")
     conv.add_argument("--strict", action="store_true", help="fail at the first problem")
     conv.add_argument("--json", action="store_true", help="print one JSON object")
+    conv.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     conv.set_defaults(func=_cmd_convert)
 
     log = sub.add_parser("log", help="log maintenance")
@@ -113,10 +114,17 @@ def format_info(info: LogInfo) -> str:
 
 def _cmd_convert(args: argparse.Namespace) -> int:
     from hil.log.conversion import convert
+    from hil.progress import progress
 
-    report = convert(
-        args.input, args.output, overwrite=args.force, storage=args.storage, strict=args.strict
-    )
+    with progress("convert", total=None, unit="messages", quiet=args.quiet) as bar:
+        report = convert(
+            args.input,
+            args.output,
+            overwrite=args.force,
+            storage=args.storage,
+            strict=args.strict,
+            on_progress=bar.update,
+        )
     if args.json:
         print(dumps("hil-convert", report.to_json()))
     else:

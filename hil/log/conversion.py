@@ -24,14 +24,14 @@ from __future__ import annotations
 
 import functools
 import shutil
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
 from hil.log.errors import LogExistsError, LogWriteError
-from hil.log.reader import LogReader, open_log
+from hil.log.reader import LogMessage, LogReader, open_log
 from hil.log.type_names import TypeNaming, plan_names
 from hil.log.writer import McapWriter
 from hil.msgs.typestore import get_typestore
@@ -108,6 +108,7 @@ def convert(
     overwrite: bool = False,
     storage: Literal["sqlite3", "mcap"] = "sqlite3",
     strict: bool = False,
+    on_progress: Callable[[int], None] | None = None,
 ) -> ConvertReport:
     """Copy every message of a log into a new log of another (or the same) format.
 
@@ -117,6 +118,8 @@ def convert(
         overwrite: Replace an existing output (a file, or a ROS 2 bag folder).
         storage: The storage of a ROS 2 output.
         strict: Stop at the first problem of the input.
+        on_progress: Called with the number of messages copied so far, every
+            `PROGRESS_EVERY` messages and at the end (a progress bar).
 
     Returns:
         What was copied.
@@ -136,12 +139,13 @@ def convert(
         _make_room(dst)
         naming = plan_names(_readable(reader)) if fmt != "rosbag1" else None
         try:
+            messages = _counted(reader, on_progress)
             if naming is None:
-                count = _to_rosbag1(reader, dst)
+                count = _to_rosbag1(reader, messages, dst)
             elif fmt == "mcap":
-                count = _to_mcap(reader, dst, naming)
+                count = _to_mcap(reader, messages, dst, naming)
             else:
-                count = _to_rosbag2(reader, dst, storage, naming)
+                count = _to_rosbag2(reader, messages, dst, storage, naming)
         except BaseException:
             _remove(dst)  # no half-written output left behind
             raise
@@ -151,6 +155,28 @@ def convert(
         return ConvertReport(
             reader.format, fmt, count, len(_readable(reader)), skipped, problems, notes
         )
+
+
+#: Messages between two calls of ``convert``'s ``on_progress``.
+PROGRESS_EVERY = 100
+
+#: The input's messages, in the order the writers copy them.
+Messages = Callable[[Iterable[str]], Iterator[LogMessage]]
+
+
+def _counted(reader: LogReader, on_progress: Callable[[int], None] | None) -> Messages:
+    """``reader.messages``, reporting how many have gone by (when asked to)."""
+
+    def messages(topics: Iterable[str]) -> Iterator[LogMessage]:
+        n = 0
+        for n, message in enumerate(reader.messages(list(topics)), 1):
+            yield message
+            if on_progress is not None and n % PROGRESS_EVERY == 0:
+                on_progress(n)
+        if on_progress is not None:
+            on_progress(n)
+
+    return messages
 
 
 def _make_room(dst: Path) -> None:
@@ -175,7 +201,7 @@ def _readable(reader: LogReader) -> dict[str, str]:
     return {t: ty for t, ty in reader.topics.items() if ty in store.fielddefs}
 
 
-def _to_mcap(reader: LogReader, dst: Path, naming: TypeNaming) -> int:
+def _to_mcap(reader: LogReader, messages: Messages, dst: Path, naming: TypeNaming) -> int:
     # A conversion, not a recording: chunks by size alone, no fsync (see McapWriter).
     with McapWriter(dst, chunk_log_s=None, chunk_wall_s=None, fsync=False) as writer:
         for name, mapping in reader.metadata.items():
@@ -187,7 +213,7 @@ def _to_mcap(reader: LogReader, dst: Path, naming: TypeNaming) -> int:
             channels[topic] = writer.add_channel(
                 topic, name, qos=reader.qos.get(topic), metadata=extra
             )
-        for message in reader.messages(channels):
+        for message in messages(channels):
             writer.write(
                 channels[message.topic],
                 message.data,
@@ -244,7 +270,7 @@ def _ros1_definition(typename: str) -> tuple[str, str]:
     return str(msgdef), str(md5)
 
 
-def _to_rosbag1(reader: LogReader, dst: Path) -> int:
+def _to_rosbag1(reader: LogReader, messages: Messages, dst: Path) -> int:
     from rosbags.rosbag1 import Writer
 
     store = get_typestore()
@@ -257,14 +283,16 @@ def _to_rosbag1(reader: LogReader, dst: Path) -> int:
             for topic, typename in sorted(_readable(reader).items()):
                 msgdef, md5 = _ros1_definition(typename)
                 conns[topic] = writer.add_connection(topic, typename, msgdef=msgdef, md5sum=md5)
-            for message in reader.messages(conns):
+            for message in messages(conns):
                 raw = store.cdr_to_ros1(message.data, message.typename)
                 writer.write(conns[message.topic], message.log_time_ns, raw)
                 count += 1
     return count
 
 
-def _to_rosbag2(reader: LogReader, dst: Path, storage: str, naming: TypeNaming) -> int:
+def _to_rosbag2(
+    reader: LogReader, messages: Messages, dst: Path, storage: str, naming: TypeNaming
+) -> int:
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.rosbag2.metadata import parse_qos
 
@@ -286,7 +314,7 @@ def _to_rosbag2(reader: LogReader, dst: Path, storage: str, naming: TypeNaming) 
                 )
                 for topic, typename in sorted(_readable(reader).items())
             }
-            for message in reader.messages(conns):
+            for message in messages(conns):
                 writer.write(conns[message.topic], message.log_time_ns, message.data)
                 count += 1
     return count

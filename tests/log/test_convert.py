@@ -19,7 +19,11 @@ def test_the_output_format_follows_the_output_path():
 @pytest.mark.parametrize("out_name", ["b.bag", "b_sqlite", "b.mcap"])
 def test_converting_keeps_every_message_stamp_and_type(corpus, tmp_path, out_name):
     out = tmp_path / out_name
-    report = convert(corpus["good"], out)
+    counts: list[int] = []
+    report = convert(corpus["good"], out, on_progress=counts.append)
+    # The progress callback counts every message, in steps, and ends at the total.
+    assert counts == sorted(counts)
+    assert counts[-1] == report.messages
     with open_log(corpus["good"]) as a, open_log(out) as b:
         assert report.messages == a.message_count
         assert b.topics == a.topics
