@@ -18,7 +18,7 @@ from hil.learn.detector_data import (
 from hil.sim.scene_objects import Distractor
 from hil.sim.target_box import render_target_bbox
 
-GRASS = DataConfig(grounds=("grass",))
+GRASS = DataConfig(grounds=("grass",), texture_seeds=1)
 
 
 def _red_mask(frame):

@@ -28,7 +28,7 @@ TINY = DetectorTrainConfig(
     epochs=2,
     batch_size=8,
     workers=1,
-    data=DataConfig(grounds=("grass",)),
+    data=DataConfig(grounds=("grass",), texture_seeds=1),
     network=DetectorNetworkConfig((4, 8, 8, 8), 8),
 )
 
@@ -41,6 +41,7 @@ batch_size = 8
 workers = 1
 [data]
 grounds = ["grass"]
+texture_seeds = 1
 [network]
 widths = [4, 8, 8, 8]
 head = 8
@@ -67,7 +68,7 @@ def _fields(config):
 
 
 def test_rendering_in_two_processes_gives_the_images_of_one():
-    data = DataConfig(grounds=("grass",))
+    data = DataConfig(grounds=("grass",), texture_seeds=1)
     one = render_images(5, 0, 7, workers=1, data=data, chunk=4)  # two chunks
     two = render_images(5, 0, 7, workers=2, data=data, chunk=4)
     assert np.array_equal(one.images, two.images)
