@@ -27,6 +27,7 @@ FORMATS: dict[str, int] = {
     "hil-recover": 1,
     "hil-record": 1,
     "hil-train": 1,
+    "hil-train-detector": 1,
     "hil-compress": 1,
     "hil-suite": 1,
 }

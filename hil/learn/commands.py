@@ -12,7 +12,7 @@ from hil.argtypes import in_bound
 from hil.jsonout import dumps
 from hil.tomltable import SEED
 
-__all__ = ["add_commands"]
+__all__ = ["add_commands", "finite"]
 
 
 def _steps(text: str) -> int:
@@ -95,7 +95,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if not args.no_eval:
         check = evaluate_params(result.params, config)
         meta["render_free_check"] = check
-    write_float_policy(out, result.params, _finite(meta))
+    write_float_policy(out, result.params, finite(meta))
     write_curve(csv_path, result.curve)
     plot_curve(png_path, result.curve, f"PPO training: {out.stem} (seed {config.seed})")
     summary: dict[str, Any] = {
@@ -109,7 +109,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         "render_free_check": check,
     }
     if args.json:
-        print(dumps("hil-train", _finite(summary), allow_nan=False))
+        print(dumps("hil-train", finite(summary), allow_nan=False))
         return 0
     print(f"policy:     {out} ({out.stat().st_size} bytes)")
     print(f"curve:      {csv_path}, {png_path}")
@@ -142,12 +142,12 @@ def _command_line(args: argparse.Namespace) -> str:
     return " ".join(shlex.quote(p) for p in parts)
 
 
-def _finite(value: Any) -> Any:
+def finite(value: Any) -> Any:
     """NaN and inf become None, recursively (JSON has neither)."""
     if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
+        return {k: finite(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
+        return [finite(v) for v in value]
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value

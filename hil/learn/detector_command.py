@@ -17,7 +17,6 @@ Exit codes: 0 written; 2 bad input (a bad config, an output that exists or is no
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 from pathlib import Path
 from typing import Any
@@ -54,6 +53,8 @@ def _cmd_train_detector(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from hil.errors import UsageError
+    from hil.jsonout import dumps
+    from hil.learn.commands import finite
     from hil.learn.detector_config import load_detector_train_config
     from hil.learn.detector_train import export_detector, plot_curve, train_detector, write_curve
 
@@ -94,7 +95,7 @@ def _cmd_train_detector(args: argparse.Namespace) -> int:
         },
     }
     if args.json:
-        print(json.dumps(_finite(summary), allow_nan=False))
+        print(dumps("hil-train-detector", finite(summary), allow_nan=False))
         return 0
     print(f"detector:   {out} ({out.stat().st_size} bytes), sidecar {written['sidecar']}")
     print(f"curve:      {csv_path}, {png_path}")
@@ -115,12 +116,3 @@ def _command_line(args: argparse.Namespace) -> str:
             parts += [flag, str(value)]
     parts += ["-o", args.out]
     return " ".join(shlex.quote(p) for p in parts)
-
-
-def _finite(value: Any) -> Any:
-    """NaN becomes None, recursively (JSON has none)."""
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, float) and value != value:
-        return None
-    return value

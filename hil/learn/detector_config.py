@@ -48,8 +48,7 @@ from hil.tomltable import (
     as_given,
     choice,
     list_of,
-    read_table,
-    sub_table,
+    read_sections,
 )
 
 __all__ = [
@@ -185,22 +184,8 @@ def parse_detector_train_config(text: str, source: str = "<string>") -> Detector
         DetectorTrainConfigError: Unknown key, wrong type, impossible value, bad TOML.
     """
     doc = parse_toml(text, source, DetectorTrainConfigError)
-    values: dict[str, dict[str, Any]] = {}
-    for name in doc:  # in the document's order: its first problem is reported
-        known_fields = _FIELDS.get(name)
-        if known_fields is None:
-            raise DetectorTrainConfigError(
-                source,
-                name,
-                "one of [" + "], [".join(_FIELDS) + "]",
-                None,
-                found_text=f"unknown table [{name}]",
-            )
-        table = sub_table(source, doc, name, DetectorTrainConfigError)
-        known = "one of " + ", ".join(known_fields)
-        values[name] = read_table(
-            source, name, table, known_fields, DetectorTrainConfigError, known=known
-        )
+    tables = "one of the tables " + ", ".join(f"[{name}]" for name in _FIELDS)
+    _, values = read_sections(source, doc, {}, _FIELDS, DetectorTrainConfigError, known=tables)
     base = DetectorTrainConfig()
     network = replace(base.network, **values.get("network", {}))
     data = replace(base.data, **values.get("data", {}))

@@ -22,6 +22,8 @@ from hil.learn.detector_config import (
 from hil.learn.detector_data import DataConfig, render_images
 from hil.learn.detector_train import train_detector
 
+from ..json_contract import check_documented
+
 TINY = DetectorTrainConfig(
     images=24,
     val_images=8,
@@ -82,6 +84,7 @@ def test_hil_train_detector_writes_a_detector_that_loads_with_its_curve(tmp_path
     code = main(["train-detector", "--config", str(config), "-o", str(out), "--json"])
     assert code == 0
     summary = json.loads(capsys.readouterr().out)
+    check_documented(summary)
     assert summary["onnx"] == str(out)
     assert {"recall", "precision", "false_positive_rate", "mean_iou"} <= set(summary["held_out"])
     assert (tmp_path / "tiny.csv").read_text().startswith("epoch,images_seen,loss")
@@ -107,7 +110,7 @@ def test_hil_train_detector_writes_a_detector_that_loads_with_its_curve(tmp_path
         ("[train]\nimages = 0\n", ("[train] images", "0")),
         ("[train]\nepochs = 1.5\n", ("[train] epochs",)),
         ("[network]\nwidths = [8, 8]\n", ("[network] widths", "4 channel counts")),
-        ("[oops]\n", ("unknown table [oops]",)),
+        ("[oops]\n", ("unknown section [oops]",)),
         ("[train]\nlearning_rate = 0\n", ("[train] learning_rate",)),
     ],
 )
