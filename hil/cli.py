@@ -35,6 +35,7 @@ EXIT_BAD_INPUT = 2
 _COMMAND_MODULES: tuple[str, ...] = (
     "hil.log.commands",
     "hil.report.commands",
+    "hil.report.envelope_commands",
     "hil.nodes",
     "hil.bus.commands",
     "hil.learn.commands",

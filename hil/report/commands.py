@@ -28,7 +28,7 @@ from hil.errors import UsageError
 if TYPE_CHECKING:
     from hil.results import Record, Tolerances
 
-__all__ = ["add_commands"]
+__all__ = ["ProgressBar", "add_commands", "cpu_count"]
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -49,7 +49,8 @@ _nonnegative = number_at_least(0.0)
 _count = integer_at_least(0)
 
 
-def _cpus() -> int:
+def cpu_count() -> int:
+    """The CPUs this process may run on (the default of ``--jobs``)."""
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
@@ -72,7 +73,7 @@ def add_commands(sub: Any) -> None:
     suite.add_argument("suite", help="the suite .toml file")
     suite.add_argument("--seeds", type=_positive, help="run seeds 1..N instead of the file's")
     suite.add_argument(
-        "--jobs", type=_positive, default=_cpus(), help="worker processes (default: the CPUs)"
+        "--jobs", type=_positive, default=cpu_count(), help="worker processes (default: the CPUs)"
     )
     suite.add_argument("--policy", help="policy spec, e.g. baseline or baseline:no-side")
     suite.add_argument("--detector", metavar="SPEC", help="detector: hsv or PATH.onnx")
@@ -103,7 +104,7 @@ def add_commands(sub: Any) -> None:
     regress.set_defaults(func=_cmd_regress)
 
 
-class _ProgressBar:
+class ProgressBar:
     """A one-line progress bar on a terminal; one line per run elsewhere (CI logs)."""
 
     def __init__(self, stream: TextIO, width: int = 30) -> None:
@@ -112,6 +113,7 @@ class _ProgressBar:
         self.tty = stream.isatty()
 
     def __call__(self, done: int, total: int, record: Record) -> None:
+        """Show one finished run."""
         from hil.results import RunError, run_id
 
         rid = run_id(record.scenario, record.seed)
@@ -150,7 +152,7 @@ def _cmd_suite(args: argparse.Namespace) -> int:
     if args.detector is not None:
         suite = suite.with_detector(args.detector)
     baseline = read_results(args.baseline) if args.baseline else None  # fail before running
-    progress = None if args.quiet else _ProgressBar(sys.stderr)
+    progress = None if args.quiet else ProgressBar(sys.stderr)
     run = run_suite(suite, jobs=args.jobs, trace=args.report is not None, progress=progress)
     print(format_suite_summary(run))
 
@@ -202,9 +204,36 @@ def _cmd_regress(args: argparse.Namespace) -> int:
     if args.baseline is None or args.candidate is None:
         raise UsageError("hil regress: needs --baseline BASE.json CANDIDATE.json, or --golden")
 
+    if _is_envelope(args.baseline):
+        return _regress_envelopes(args)
     baseline = read_results(args.baseline)
     candidate = read_results(args.candidate)
     tolerances = _tolerances(args, candidate.tolerances)
     cmp = compare(baseline.records, candidate.records, tolerances)
     print(format_comparison(cmp, args.baseline, args.candidate))
     return EXIT_FAILED if (cmp.regressed or not golden_ok) else EXIT_OK
+
+
+def _is_envelope(path: str) -> bool:
+    """Whether a file is a ``hil envelope --json`` document (anything else: a suite's)."""
+    import json
+
+    from hil.report.envelope import FORMAT
+
+    try:
+        with open(path, encoding="utf-8") as f:
+            doc = json.load(f)
+    except (OSError, ValueError):
+        return False  # read_results says what is wrong with it
+    return isinstance(doc, dict) and doc.get("format") == FORMAT
+
+
+def _regress_envelopes(args: argparse.Namespace) -> int:
+    from hil.report.envelope import read_envelope
+    from hil.report.envelope_regress import compare_envelopes, format_envelope_comparison
+
+    baseline = read_envelope(args.baseline)
+    candidate = read_envelope(args.candidate)
+    cmp = compare_envelopes(baseline, candidate, _tolerances(args, candidate.tolerances))
+    print(format_envelope_comparison(cmp, args.baseline, args.candidate))
+    return EXIT_FAILED if cmp.worse else EXIT_OK

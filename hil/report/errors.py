@@ -1,10 +1,10 @@
-"""Errors of the reports: suite files and golden manifests that cannot be used."""
+"""Errors of the reports: suite, envelope files and golden manifests that cannot be used."""
 
 from __future__ import annotations
 
 from hil.errors import SourceError
 
-__all__ = ["GoldenManifestError", "ReportError", "SuiteError"]
+__all__ = ["EnvelopeError", "GoldenManifestError", "ReportError", "SuiteError"]
 
 
 class ReportError(SourceError):
@@ -36,3 +36,14 @@ class GoldenManifestError(ReportError):
     """A golden manifest (``hil regress --golden``) that cannot be used."""
 
     kind = "golden manifest"
+
+
+class EnvelopeError(ReportError):
+    """An envelope file (``hil envelope``), or envelope results, that cannot be used.
+
+    The message is one line, ``envelope <source>: <key>: expected <expected>, found
+    <found>``, e.g. ``envelope e.toml: [x] key: expected a scenario number (...),
+    found '[platform] speed'``.
+    """
+
+    kind = "envelope"

@@ -33,7 +33,14 @@ from scipy import stats  # type: ignore[import-untyped]
 
 from hil.results import LandingResult, Record, RunError, Tolerances, landings, run_id
 
-__all__ = ["Comparison", "MetricChange", "compare", "format_comparison"]
+__all__ = [
+    "Comparison",
+    "MetricChange",
+    "compare",
+    "format_comparison",
+    "rank_change",
+    "success_change",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -119,7 +126,17 @@ def _mean(values: Sequence[float]) -> float:
     return statistics.fmean(values) if values else math.nan
 
 
-def _success(base: Sequence[Record], cand: Sequence[Record], tol: Tolerances) -> MetricChange:
+def success_change(base: Sequence[Record], cand: Sequence[Record], tol: Tolerances) -> MetricChange:
+    """The success rate of two sets of runs, with Fisher's exact test (one-sided).
+
+    Args:
+        base: The baseline's records.
+        cand: The candidate's records.
+        tol: ``max_success_drop`` and ``alpha``.
+
+    Returns:
+        The change; ``regressed`` when the drop exceeds the tolerance and p < alpha.
+    """
     n1, n2 = len(base), len(cand)
     k1, k2 = _inside(base), _inside(cand)
     r1 = k1 / n1 if n1 else math.nan
@@ -141,9 +158,21 @@ def _success(base: Sequence[Record], cand: Sequence[Record], tol: Tolerances) ->
     )
 
 
-def _rank(
+def rank_change(
     metric: str, base: Sequence[float], cand: Sequence[float], tolerance: float, alpha: float
 ) -> MetricChange:
+    """The mean of two samples, with the Mann-Whitney U test (candidate larger).
+
+    Args:
+        metric: Its name (``mean_deviation_m``).
+        base: The baseline's values.
+        cand: The candidate's values.
+        tolerance: How much larger the candidate's mean may be.
+        alpha: The significance level.
+
+    Returns:
+        The change; ``regressed`` when the increase exceeds the tolerance and p < alpha.
+    """
     m1, m2 = _mean(base), _mean(cand)
     p: float | None = None
     if base and cand:
@@ -175,9 +204,9 @@ def compare(
     b_err = len(baseline) - len(b_land)
     c_err = len(candidate) - len(c_land)
     metrics = (
-        _success(baseline, candidate, tol),
-        _rank("mean_deviation_m", b_dev, c_dev, tol.max_deviation_increase_m, tol.alpha),
-        _rank("mean_time_s", b_time, c_time, tol.max_time_increase_s, tol.alpha),
+        success_change(baseline, candidate, tol),
+        rank_change("mean_deviation_m", b_dev, c_dev, tol.max_deviation_increase_m, tol.alpha),
+        rank_change("mean_time_s", b_time, c_time, tol.max_time_increase_s, tol.alpha),
         MetricChange(
             "errors",
             float(b_err),

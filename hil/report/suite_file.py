@@ -46,7 +46,7 @@ from hil.sim.scenario import Scenario, load_scenario
 from hil.tomlfile import parse_toml, read_toml_bytes
 from hil.tomltable import SEED, BadValueError, Bound, Checker, choice, read_table, sub_table, text
 
-__all__ = ["SUITE_BOUNDS", "load_suite", "parse_suite"]
+__all__ = ["SUITE_BOUNDS", "check_policy", "check_seeds", "load_suite", "parse_suite"]
 
 #: The range of each count of a suite file (docs/suites.md shows this table).
 SUITE_BOUNDS: dict[str, Bound] = {
@@ -64,7 +64,18 @@ _SEEDS_WORDS = (
 _SCENARIOS = SUITE_BOUNDS["scenarios: length"]
 
 
-def _seeds(value: Any) -> tuple[int, ...]:
+def check_seeds(value: Any) -> tuple[int, ...]:
+    """The ``seeds`` key's checker: a count N (seeds 1..N) or a list of distinct seeds.
+
+    Args:
+        value: The value found.
+
+    Returns:
+        The seeds, in order.
+
+    Raises:
+        BadValueError: Neither, or out of `SUITE_BOUNDS`.
+    """
     if isinstance(value, int) and not isinstance(value, bool):
         if not _COUNT.contains(value):
             raise BadValueError(_SEEDS_WORDS)
@@ -78,7 +89,18 @@ def _seeds(value: Any) -> tuple[int, ...]:
     return tuple(value)
 
 
-def _policy(value: Any) -> str:
+def check_policy(value: Any) -> str:
+    """The ``policy`` key's checker: a spec that `hil.policy.registry.load_policy` loads.
+
+    Args:
+        value: The value found.
+
+    Returns:
+        The spec.
+
+    Raises:
+        BadValueError: Not a string, or no policy of that spec.
+    """
     if not isinstance(value, str):
         raise BadValueError("a policy spec such as 'baseline' or 'baseline:no-yaw'")
     try:
@@ -122,8 +144,8 @@ _TOP_KEYS: dict[str, Checker[Any]] = {
     "name": text(nonempty=True),
     "description": text(),
     "scenarios": _scenario_list,
-    "seeds": _seeds,
-    "policy": _policy,
+    "seeds": check_seeds,
+    "policy": check_policy,
     "disable_branches": _branches,
     "detector": text(nonempty=True, expected="a detector spec: hsv or a PATH.onnx"),
     "geometry": choice(GEOMETRIES),

@@ -32,6 +32,7 @@ __all__ = [
     "SuiteResults",
     "SuiteRunLike",
     "read_results",
+    "record_from_json",
     "results_json",
     "write_results",
 ]
@@ -128,8 +129,22 @@ _INT_FIELDS = {"seed", "frames_processed", "target_lost_frames", "bbox_rejected"
 _BOOL_FIELDS = {"landed", "inside_target", "on_platform"}
 
 
-def _record_from_json(source: str, i: int, raw: Any) -> Record:
-    key = f"results[{i}]"
+def record_from_json(source: str, i: int, raw: Any, *, at: str = "results") -> Record:
+    """One record of a results file (a landing or an error record), checked.
+
+    Args:
+        source: The file (for the message).
+        i: Its index in the list.
+        raw: The parsed JSON value.
+        at: The list's key, for the message.
+
+    Returns:
+        The record.
+
+    Raises:
+        ResultsFormatError: Not a record of this format.
+    """
+    key = f"{at}[{i}]"
     if not isinstance(raw, dict):
         raise ResultsFormatError(source, key, "an object", raw)
     if "error" in raw:
@@ -218,5 +233,5 @@ def read_results(path: str | os.PathLike[str]) -> SuiteResults:
     results = doc.get("results")
     if not isinstance(results, list):
         raise ResultsFormatError(source, "results", "a list of run records", results)
-    records = tuple(_record_from_json(source, i, r) for i, r in enumerate(results))
+    records = tuple(record_from_json(source, i, r) for i, r in enumerate(results))
     return SuiteResults(source, suite, Tolerances(**tolerances), records)

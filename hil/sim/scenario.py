@@ -108,11 +108,13 @@ from hil.tomltable import (
 __all__ = [
     "GROUNDS",
     "SCENARIO_BOUNDS",
+    "SWEEP_KEYS",
     "Scenario",
     "UavStart",
     "builtin_scenario_path",
     "builtin_scenarios",
     "load_scenario",
+    "override_scenario",
     "parse_scenario",
 ]
 
@@ -417,6 +419,74 @@ _TOP_KNOWN = (
     + ", ".join(f"[{s}]" for s in sorted(_SECTIONS))
     + " or the keys name, description"
 )
+
+
+#: The components of a scenario's vectors that a sweep may set one at a time, each
+#: with the key of its bound.
+_COMPONENTS: dict[str, tuple[tuple[str, str], ...]] = {
+    "[uav] start_m": (
+        ("x", "[uav] start_m x, y"),
+        ("y", "[uav] start_m x, y"),
+        ("z", "[uav] start_m z"),
+    ),
+    "[wind] mean_mps": (
+        ("east", "[wind] mean_mps east, north"),
+        ("north", "[wind] mean_mps east, north"),
+    ),
+}
+
+
+def _sweep_keys() -> dict[str, Bound]:
+    keys: dict[str, Bound] = {}
+    for section, fields in _SECTIONS.items():
+        for name in fields:
+            key = f"[{section}] {name}"
+            if key in SCENARIO_BOUNDS and key != "[run] seed":  # the seed is the run's
+                keys[key] = SCENARIO_BOUNDS[key]
+            for component, bound_key in _COMPONENTS.get(key, ()):
+                keys[f"{key} {component}"] = SCENARIO_BOUNDS[bound_key]
+    return keys
+
+
+#: The scenario numbers a grid (``hil envelope``) may sweep, by the key messages name,
+#: with their bounds: every number of a scenario file but the seed, and each component
+#: of the UAV's start and of the mean wind (``[uav] start_m z``).
+SWEEP_KEYS: dict[str, Bound] = _sweep_keys()
+
+
+def override_scenario(scenario: Scenario, key: str, value: float) -> Scenario:
+    """The scenario with one number of `SWEEP_KEYS` set, as its file would set it.
+
+    Args:
+        scenario: The scenario.
+        key: A key of `SWEEP_KEYS`, e.g. ``[platform] speed_mps``.
+        value: The new value.
+
+    Returns:
+        The new scenario.
+
+    Raises:
+        ScenarioError: The key is not a sweep key, or the value is outside its bound.
+    """
+    bound = SWEEP_KEYS.get(key)
+    if bound is None:
+        raise ScenarioError(
+            scenario.source, key, "a scenario number (" + ", ".join(SWEEP_KEYS) + ")", key
+        )
+    if not bound.contains(value):
+        raise ScenarioError(scenario.source, key, bound.expected, value)
+    number = bound.check(value)
+    section, _, rest = key[1:].partition("] ")
+    name, _, component = rest.partition(" ")
+    if section == "run":
+        return dataclasses.replace(scenario, **{name: number})
+    part = getattr(scenario, section)
+    if component:
+        vector = list(getattr(part, name))
+        names = [c for c, _ in _COMPONENTS[f"[{section}] {name}"]]
+        vector[names.index(component)] = number
+        number = tuple(vector)
+    return dataclasses.replace(scenario, **{section: dataclasses.replace(part, **{name: number})})
 
 
 def parse_scenario(text: str, source: str = "<string>", default_name: str = "scenario") -> Scenario:

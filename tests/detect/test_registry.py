@@ -22,7 +22,7 @@ from hil.report.errors import SuiteError
 from hil.report.runner import run_job
 from hil.report.suite_file import parse_suite
 from hil.results import LandingResult, RunError
-from hil.results.file import _record_from_json
+from hil.results.file import record_from_json
 from hil.up.launch import parse_launch, with_runner_options
 
 from .onnx_helpers import constant_detector, encode, write_sidecar
@@ -112,7 +112,7 @@ def test_results_written_before_the_detector_field_still_read_as_hsv():
     raw = result.to_json()
     assert raw["detector"] == "hsv"
     del raw["detector"]
-    assert _record_from_json("old.json", 0, raw) == result
+    assert record_from_json("old.json", 0, raw) == result
 
 
 def test_the_launch_file_and_the_command_line_give_the_runner_its_detector_and_device():
