@@ -190,3 +190,14 @@ def test_override_sets_one_number_as_the_scenario_file_would():
     expected = r"\[wind\] gust_mps: expected a number in \[0, 20\] m/s"
     with pytest.raises(ScenarioError, match=expected):
         override_scenario(linear, "[wind] gust_mps", 25.0)
+
+
+def test_the_docs_show_the_counts_bounds_and_every_sweep_key():
+    from hil.report.envelope import ENVELOPE_BOUNDS
+    from hil.tomltable import bounds_table
+
+    from .conftest import REPO
+
+    page = (REPO / "docs" / "envelope.md").read_text(encoding="utf-8")
+    assert bounds_table(ENVELOPE_BOUNDS) in page
+    assert ", ".join(f"`{key}`" for key in SWEEP_KEYS) in page
