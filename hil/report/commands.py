@@ -81,6 +81,9 @@ def add_commands(sub: Any) -> None:
     suite.add_argument("--junit", metavar="PATH", help="write JUnit XML, one test case per run")
     suite.add_argument("--report", metavar="PATH.html", help="write the HTML report")
     suite.add_argument("--baseline", metavar="BASE.json", help="compare with these results")
+    suite.add_argument(
+        "--ray", metavar="auto|ADDRESS", help="run every job on this Ray cluster (hil[ray])"
+    )
     suite.add_argument("--quiet", action="store_true", help="no progress on stderr")
     suite.set_defaults(func=_cmd_suite)
 
@@ -153,7 +156,9 @@ def _cmd_suite(args: argparse.Namespace) -> int:
         suite = suite.with_detector(args.detector)
     baseline = read_results(args.baseline) if args.baseline else None  # fail before running
     progress = None if args.quiet else ProgressBar(sys.stderr)
-    run = run_suite(suite, jobs=args.jobs, trace=args.report is not None, progress=progress)
+    run = run_suite(
+        suite, jobs=args.jobs, trace=args.report is not None, progress=progress, ray=args.ray
+    )
     print(format_suite_summary(run))
 
     reasons = suite_verdict(run.records, suite.tolerances)

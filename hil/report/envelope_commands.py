@@ -51,6 +51,9 @@ def add_commands(sub: Any) -> None:
     env.add_argument(
         "--baseline", metavar="BASE.json", help="compare with this envelope, cell by cell"
     )
+    env.add_argument(
+        "--ray", metavar="auto|ADDRESS", help="run every job on this Ray cluster (hil[ray])"
+    )
     env.add_argument("--quiet", action="store_true", help="no progress on stderr")
     env.set_defaults(func=_cmd_envelope)
 
@@ -77,7 +80,7 @@ def _cmd_envelope(args: argparse.Namespace) -> int:
         envelope = envelope.with_detector(args.detector)
     baseline = read_envelope(args.baseline) if args.baseline else None  # fail before running
     progress = None if args.quiet else ProgressBar(sys.stderr)
-    run = run_suite(envelope.to_suite(), jobs=args.jobs, progress=progress)
+    run = run_suite(envelope.to_suite(), jobs=args.jobs, progress=progress, ray=args.ray)
     doc = envelope_json(envelope, run)
     print(format_envelope(doc))
     reasons = []

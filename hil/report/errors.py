@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from hil.errors import SourceError
+from hil.errors import HilError, SourceError
 
-__all__ = ["EnvelopeError", "GoldenManifestError", "ReportError", "SuiteError"]
+__all__ = ["ClusterError", "EnvelopeError", "GoldenManifestError", "ReportError", "SuiteError"]
 
 
 class ReportError(SourceError):
@@ -47,3 +47,11 @@ class EnvelopeError(ReportError):
     """
 
     kind = "envelope"
+
+
+class ClusterError(HilError):
+    """A Ray cluster that cannot run a suite (one line, exit 2).
+
+    Ray is not installed, the cluster cannot be reached, or a node runs another hil
+    than the driver's.
+    """

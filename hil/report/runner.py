@@ -86,6 +86,7 @@ def run_suite(
     jobs: int = 1,
     trace: bool = False,
     progress: Progress | None = None,
+    ray: str | None = None,
 ) -> SuiteRun:
     """Run every (scenario, seed) of a suite.
 
@@ -94,6 +95,8 @@ def run_suite(
         jobs: Worker processes; 1 runs in this process.
         trace: Record a `Trace` per run (for the HTML report).
         progress: Called after each run, in completion order.
+        ray: Run every job as a task on this Ray cluster (``auto`` or the head's
+            ``HOST:PORT``; `hil.report.ray_runner`) instead of local processes.
 
     Returns:
         The records in job order, identical for any ``jobs``.
@@ -103,7 +106,18 @@ def run_suite(
     t0 = time.perf_counter()
     done = 0
     jobs = max(1, min(jobs, len(work)))
-    if jobs == 1:
+    if ray is not None:
+        from hil.report.ray_runner import run_on_ray
+
+        def on_done(job: Job, outcome: tuple[Record, Trace | None]) -> None:
+            nonlocal done
+            outcomes[job.index] = outcome
+            done += 1
+            if progress is not None:
+                progress(done, len(work), outcome[0])
+
+        jobs = run_on_ray(work, ray, run_job, on_done)
+    elif jobs == 1:
         for job in work:
             outcome = run_job(job)
             outcomes[job.index] = outcome
