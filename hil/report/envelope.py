@@ -74,6 +74,7 @@ __all__ = [
     "cell_json",
     "deviation_interval",
     "envelope_json",
+    "envelope_results",
     "load_envelope",
     "parse_envelope",
     "read_envelope",
@@ -539,6 +540,23 @@ def read_envelope(path: str | os.PathLike[str]) -> EnvelopeResults:
         doc = json.loads(Path(path).read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise EnvelopeError(source, "", "JSON", None, found_text=str(exc)) from None
+    return envelope_results(doc, source)
+
+
+def envelope_results(doc: Any, source: str) -> EnvelopeResults:
+    """An envelope results document (`envelope_json`, or a file's JSON), checked.
+
+    Args:
+        doc: The document.
+        source: Where it came from, for the messages.
+
+    Returns:
+        Its axes, tolerances and each cell's records.
+
+    Raises:
+        EnvelopeError: Another format or version, or a bad cell.
+        ResultsFormatError: A bad record.
+    """
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         found = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
         raise EnvelopeError(source, "format", repr(FORMAT), found)

@@ -62,6 +62,7 @@ def _cmd_envelope(args: argparse.Namespace) -> int:
     from hil.report.commands import ProgressBar
     from hil.report.envelope import (
         envelope_json,
+        envelope_results,
         load_envelope,
         read_envelope,
         write_envelope,
@@ -89,14 +90,7 @@ def _cmd_envelope(args: argparse.Namespace) -> int:
         reasons.append(f"{errors} run(s) raised")
     comparison = None
     if baseline is not None:
-        import json
-        import tempfile
-
-        # The candidate is read back as a file would be, so both sides match alike.
-        with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / "candidate.json"
-            write_envelope(path, json.loads(json.dumps(doc)))
-            candidate = read_envelope(path)
+        candidate = envelope_results(doc, "this run")
         cmp = compare_envelopes(baseline, candidate, envelope.tolerances)
         comparison = format_envelope_comparison(cmp, args.baseline, "this run")
         print()

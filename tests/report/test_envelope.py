@@ -104,8 +104,20 @@ def test_regress_names_the_cells_that_got_worse(base_run, cli):
     _, _, _, files, out = base_run
     # The candidate starts 40 cm east on purpose: the cells over the centre now miss.
     worse = write_envelope(out, "drop-east", 0.4)
-    code, stdout, _ = cli("envelope", worse, "--jobs", "1", "--quiet", "--json", out / "b.json")
-    assert code == 0
+    code, stdout, _ = cli(
+        "envelope",
+        worse,
+        "--jobs",
+        "1",
+        "--quiet",
+        "--json",
+        out / "b.json",
+        "--baseline",
+        files["json"],
+    )
+    assert code == 1
+    assert "REGRESSION in 2 cell(s)" in stdout
+    assert stdout.strip().endswith("verdict: FAIL: 2 cell(s) worse than the baseline")
     code, stdout, _ = cli("regress", "--baseline", files["json"], out / "b.json")
     assert code == 1
     verdict = stdout.strip().splitlines()[-1]
