@@ -11,7 +11,7 @@ PIP_FLAGS := --disable-pip-version-check -q -c constraints.txt
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install $(PIP_FLAGS) -e '.[dev]'
+	$(BIN)/python -m pip install $(PIP_FLAGS) -e '.[dev,ray]'
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -30,6 +30,7 @@ FORMATS: dict[str, int] = {
     "hil-train-detector": 1,
     "hil-compress": 1,
     "hil-suite": 1,
+    "hil-envelope": 1,
 }
 
 

@@ -14,6 +14,8 @@ import pytest
 
 from hil.cli import main
 from hil.jsonout import FORMATS, document
+from hil.report.envelope import FORMAT as ENVELOPE_FORMAT
+from hil.report.envelope import FORMAT_VERSION as ENVELOPE_VERSION
 from hil.results.file import FORMAT, FORMAT_VERSION
 
 from ..json_contract import check_documented, contracts
@@ -31,6 +33,7 @@ def test_every_format_hil_writes_is_documented_and_nothing_else():
     documented = contracts()
     assert {name: c.version for name, c in documented.items()} == FORMATS
     assert FORMATS[FORMAT] == FORMAT_VERSION  # the suite file keeps its own constant
+    assert FORMATS[ENVELOPE_FORMAT] == ENVELOPE_VERSION  # and so does the envelope file
 
 
 @pytest.mark.parametrize("name", sorted(FORMATS))

@@ -11,6 +11,7 @@ from hil.results import wilson_interval
 from hil.sim.errors import ScenarioError
 from hil.sim.scenario import SWEEP_KEYS, load_scenario, override_scenario
 
+from ..json_contract import check_documented
 from .conftest import call_cli
 
 #: Starts 0.7 m up (below the final-stage height), lands about 2 s later almost
@@ -71,6 +72,7 @@ def test_every_cell_has_its_runs_success_rate_with_wilson_interval_and_deviation
     assert code == 0, stdout
     doc = json.loads(files["json"].read_text())
     assert (doc["format"], doc["format_version"]) == ("hil-envelope", 1)
+    check_documented(doc)  # docs/json.md's hil-envelope
     assert doc["envelope"]["x"] == {"key": "[uav] start_m y", "values": [0.0, 0.45], "unit": "m"}
     assert doc["envelope"]["y"]["values"] == [1.0, 1.5]
     cells = {(c["x"], c["y"]): c for c in doc["cells"]}
