@@ -166,6 +166,7 @@ def run_and_kill(
     recovered: Path,
     *,
     from_first: bool = False,
+    at_log_s: float | None = None,
     on_open: Callable[[], object] | None = None,
     on_kill: Callable[[int], object] | None = None,
 ) -> Outcome:
@@ -177,6 +178,10 @@ def run_and_kill(
         kill_after_s: When to kill it, after its writer opened the file.
         recovered: Where `recover` writes.
         from_first: Count ``kill_after_s`` from the first message handed instead.
+        at_log_s: Instead of a wall-clock delay, kill as soon as the writer has been
+            handed a message this many seconds of log time after its first one: the
+            same place in a run on a fast machine and a slow one (a landing that runs
+            ten times faster than real time could end before a fixed delay).
         on_open: Called once the child's writer has opened the file.
         on_kill: Called with the real-time clock (ns) at the kill.
 
@@ -208,7 +213,17 @@ def run_and_kill(
         proc.kill()
         raise AssertionError(f"the child did not start writing: {args}")
     t0 = time.monotonic()
-    time.sleep(kill_after_s)
+    if at_log_s is None:
+        time.sleep(kill_after_s)
+    else:
+        first_ns = _parse(lines[0]).log_ns
+        at_ns = first_ns + round(at_log_s * 1e9)
+        seen = 0
+        while proc.poll() is None and time.monotonic() - t0 < 60:
+            if any(_parse(line).log_ns >= at_ns for line in lines[seen:]):
+                break
+            seen = max(0, len(lines) - 1)
+            time.sleep(0.002)
     proc.send_signal(signal.SIGKILL)
     if on_kill is not None:
         on_kill(time.time_ns())

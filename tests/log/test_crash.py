@@ -38,12 +38,12 @@ def test_a_writer_killed_at_random_moments_loses_at_most_its_last_second(tmp_pat
 
 @pytest.fixture(scope="module")
 def killed_landing(tmp_path_factory):
-    """``hil land --record --all-frames`` SIGKILLed 2.5 s after its first message."""
+    """``hil land --record --all-frames`` SIGKILLed 2.5 s of log time into its recording."""
     root = tmp_path_factory.mktemp("landing")
     out = root / "land.mcap"
     args = ["--", "land", "--scenario", str(FIXTURE_SCENARIO), "--record", str(out)]
     outcome = run_and_kill(
-        [*args, "--all-frames"], out, 2.5, root / "recovered.mcap", from_first=True
+        [*args, "--all-frames"], out, 0.0, root / "recovered.mcap", from_first=True, at_log_s=2.5
     )
     return out, outcome
 
