@@ -45,8 +45,6 @@ NOT_SHIPPED: dict[str, str] = {}
 Factory = Callable[[str], Detector]
 
 _FACTORIES: dict[str, Factory] = {"hsv": lambda device: HsvDetector(), CNN_NAME: load_cnn}
-#: Registered names that run in onnxruntime (their device is checked like a file's).
-_ONNX_NAMES = frozenset({CNN_NAME})
 
 
 def register_detector(name: str, factory: Factory) -> None:
@@ -130,8 +128,10 @@ def check_detector(spec: str, device: str = "auto") -> None:
     """
     if device not in DEVICES:
         raise DetectorDeviceError("device", device, "one of " + ", ".join(DEVICES))
-    load_detector(spec, "cpu")
-    if spec in _ONNX_NAMES or (spec not in _FACTORIES and spec.endswith(".onnx")):
+    detector = load_detector(spec, "cpu")
+    # Whatever runs in onnxruntime (a file, or a registered name such as cnn) has an
+    # execution-provider list: the device asked for is checked against it.
+    if getattr(detector, "providers", None) is not None:
         from hil.detect.device import onnx_providers
 
         onnx_providers(device)

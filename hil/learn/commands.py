@@ -12,7 +12,7 @@ from hil.argtypes import in_bound
 from hil.jsonout import dumps
 from hil.tomltable import SEED
 
-__all__ = ["add_commands", "finite"]
+__all__ = ["add_commands", "command_line", "finite"]
 
 
 def _steps(text: str) -> int:
@@ -89,7 +89,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     total = trained_steps(config)  # whole rollouts: the bar's total is what PPO will run
     with progress("training", total=total, unit="steps", quiet=args.quiet) as bar:
         result = train(config, on_steps=bar.update if bar.enabled else None)
-    command = _command_line(args)
+    command = command_line("train", args, ("--config", "--seed", "--steps"))
     meta = {"name": out.stem, **provenance(config, result, command)}
     check: dict[str, float] = {}
     if not args.no_eval:
@@ -132,10 +132,20 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _command_line(args: argparse.Namespace) -> str:
-    """The command that remakes this policy (recorded in its metadata)."""
-    parts = ["hil", "train"]
-    for flag, value in (("--config", args.config), ("--seed", args.seed), ("--steps", args.steps)):
+def command_line(command: str, args: argparse.Namespace, flags: tuple[str, ...]) -> str:
+    """The command that remakes a trained file (recorded in its metadata).
+
+    Args:
+        command: The subcommand, e.g. ``train``.
+        args: Its parsed arguments.
+        flags: The options to repeat where given, e.g. ``("--config", "--seed")``.
+
+    Returns:
+        ``hil COMMAND [FLAG VALUE ...] -o OUT``, shell-quoted.
+    """
+    parts = ["hil", command]
+    for flag in flags:
+        value = getattr(args, flag.removeprefix("--").replace("-", "_"))
         if value is not None:
             parts += [flag, str(value)]
     parts += ["-o", args.out]

@@ -17,7 +17,6 @@ Exit codes: 0 written; 2 bad input (a bad config, an output that exists or is no
 from __future__ import annotations
 
 import argparse
-import shlex
 from pathlib import Path
 from typing import Any
 
@@ -54,7 +53,7 @@ def _cmd_train_detector(args: argparse.Namespace) -> int:
 
     from hil.errors import UsageError
     from hil.jsonout import dumps
-    from hil.learn.commands import finite
+    from hil.learn.commands import command_line, finite
     from hil.learn.detector_config import load_detector_train_config
     from hil.learn.detector_train import export_detector, plot_curve, train_detector, write_curve
 
@@ -76,7 +75,9 @@ def _cmd_train_detector(args: argparse.Namespace) -> int:
             print(line, file=sys.stderr, flush=True)
 
     result = train_detector(config, progress=say)
-    written = export_detector(result, config, out, _command_line(args))
+    written = export_detector(
+        result, config, out, command_line("train-detector", args, ("--config", "--seed"))
+    )
     csv_path, png_path = out.with_suffix(".csv"), out.with_suffix(".png")
     write_curve(csv_path, result.curve)
     plot_curve(png_path, result.curve, f"CNN detector training: {out.stem} (seed {config.seed})")
@@ -106,13 +107,3 @@ def _cmd_train_detector(args: argparse.Namespace) -> int:
         f"IoU {last['val_mean_iou']:.2f}"
     )
     return 0
-
-
-def _command_line(args: argparse.Namespace) -> str:
-    """The command that remakes this detector (recorded in its metadata)."""
-    parts = ["hil", "train-detector"]
-    for flag, value in (("--config", args.config), ("--seed", args.seed)):
-        if value is not None:
-            parts += [flag, str(value)]
-    parts += ["-o", args.out]
-    return " ".join(shlex.quote(p) for p in parts)

@@ -25,7 +25,7 @@ import torch
 from numpy.typing import NDArray
 
 from hil.detect.scoring import score_detections
-from hil.learn.detector_config import DetectorTrainConfig
+from hil.learn.detector_config import DetectorTrainConfig, detector_config_to_dict
 from hil.learn.detector_data import INPUT_SIZE, render_images
 from hil.learn.detector_net import STRIDE, HelipadNet, decode, loss, targets
 
@@ -228,9 +228,7 @@ def plot_curve(path: str | os.PathLike[str], curve: list[dict[str, float]], titl
 def provenance(
     config: DetectorTrainConfig, result: DetectorTrainResult, command: str
 ) -> dict[str, Any]:
-    """What the sidecar records of the run that made the model."""
-    from hil.learn.detector_config import detector_config_to_dict
-
+    """What the ONNX metadata records of the run that made the model."""
     return {
         "command": command,
         "config": detector_config_to_dict(config),

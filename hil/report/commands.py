@@ -29,7 +29,7 @@ if TYPE_CHECKING:
     from hil.progress import Progress
     from hil.results import Record, Tolerances
 
-__all__ = ["ProgressBar", "add_commands", "cpu_count"]
+__all__ = ["ProgressBar", "add_commands", "add_run_options", "add_where_options", "cpu_count"]
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -58,6 +58,23 @@ def cpu_count() -> int:
         return os.cpu_count() or 1
 
 
+def add_run_options(parser: Any) -> None:
+    """``--jobs``, ``--policy`` and ``--detector``: what every run of a suite or envelope flies."""
+    parser.add_argument(
+        "--jobs", type=_positive, default=cpu_count(), help="worker processes (default: the CPUs)"
+    )
+    parser.add_argument("--policy", help="policy spec, e.g. baseline or baseline:no-side")
+    parser.add_argument("--detector", metavar="SPEC", help="detector: hsv, cnn or PATH.onnx")
+
+
+def add_where_options(parser: Any) -> None:
+    """``--ray`` and ``--quiet``: where the runs go, and whether progress is shown."""
+    parser.add_argument(
+        "--ray", metavar="auto|ADDRESS", help="run every job on this Ray cluster (hil[ray])"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
 def add_commands(sub: Any) -> None:
     """Add ``suite`` and ``regress`` to the ``hil`` command's subparsers.
 
@@ -73,19 +90,12 @@ def add_commands(sub: Any) -> None:
     )
     suite.add_argument("suite", help="the suite .toml file")
     suite.add_argument("--seeds", type=_positive, help="run seeds 1..N instead of the file's")
-    suite.add_argument(
-        "--jobs", type=_positive, default=cpu_count(), help="worker processes (default: the CPUs)"
-    )
-    suite.add_argument("--policy", help="policy spec, e.g. baseline or baseline:no-side")
-    suite.add_argument("--detector", metavar="SPEC", help="detector: hsv, cnn or PATH.onnx")
+    add_run_options(suite)
     suite.add_argument("--json", metavar="PATH", help="write the results (hil-suite v1 JSON)")
     suite.add_argument("--junit", metavar="PATH", help="write JUnit XML, one test case per run")
     suite.add_argument("--report", metavar="PATH.html", help="write the HTML report")
     suite.add_argument("--baseline", metavar="BASE.json", help="compare with these results")
-    suite.add_argument(
-        "--ray", metavar="auto|ADDRESS", help="run every job on this Ray cluster (hil[ray])"
-    )
-    suite.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_where_options(suite)
     suite.set_defaults(func=_cmd_suite)
 
     regress = sub.add_parser(

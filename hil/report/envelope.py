@@ -49,12 +49,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hil.detect.errors import DetectError, DetectorSpecError
-from hil.detect.registry import load_detector
 from hil.report.errors import EnvelopeError
 from hil.report.runner import SuiteRun
 from hil.report.suite import GEOMETRIES, Suite
-from hil.report.suite_file import check_policy, check_seeds
+from hil.report.suite_file import check_detector_key, check_policy, check_seeds, is_bare_name
 from hil.results import Record, Tolerances, landings, totals_json
 from hil.results.file import record_from_json
 from hil.results.tolerances import TOLERANCE_KEYS
@@ -304,9 +302,8 @@ _TOP_KEYS: dict[str, Checker[Any]] = {
 
 
 def _scenario(source: str, base: Path, spec: str) -> Scenario:
-    bare = not spec.endswith(".toml") and "/" not in spec and os.sep not in spec
     try:
-        return load_scenario(spec if bare else base / spec)
+        return load_scenario(spec if is_bare_name(spec) else base / spec)
     except ScenarioError as exc:
         text = f"{exc.source}: {exc.key}: " if exc.key else ""
         raise EnvelopeError(
@@ -316,20 +313,6 @@ def _scenario(source: str, base: Path, spec: str) -> Scenario:
             spec,
             found_text=f"{text}{exc.found_text}" if exc.key else None,
         ) from None
-
-
-def _detector(source: str, base: Path, spec: str) -> str:
-    if spec.endswith(".onnx") and not Path(spec).is_absolute():
-        spec = str(base / spec)
-    try:
-        load_detector(spec)
-    except DetectorSpecError as exc:
-        raise EnvelopeError(source, "detector", exc.expected, spec) from None
-    except DetectError as exc:
-        raise EnvelopeError(
-            source, "detector", "a detector that loads", spec, found_text=str(exc)
-        ) from None
-    return spec
 
 
 def parse_envelope(
@@ -376,7 +359,7 @@ def parse_envelope(
     spec = values.pop("scenario")
     scenario = _scenario(source, base, spec)
     if "detector" in values:
-        values["detector"] = _detector(source, base, values["detector"])
+        values["detector"] = check_detector_key(source, base, values["detector"], EnvelopeError)
     tolerances = values.pop("tolerances", {})
     return Envelope(
         name=values.pop("name", default_name),

@@ -28,7 +28,7 @@ def add_commands(sub: Any) -> None:
     Args:
         sub: The ``add_subparsers()`` object of the ``hil`` parser.
     """
-    from hil.report.commands import cpu_count
+    from hil.report.commands import add_run_options, add_where_options
 
     env = sub.add_parser(
         "envelope",
@@ -40,21 +40,14 @@ def add_commands(sub: Any) -> None:
     )
     env.add_argument("envelope", help="the envelope .toml file (docs/envelope.md)")
     env.add_argument("--seeds", type=_positive, help="run seeds 1..N in every cell")
-    env.add_argument(
-        "--jobs", type=_positive, default=cpu_count(), help="worker processes (default: the CPUs)"
-    )
-    env.add_argument("--policy", help="policy spec, e.g. baseline or baseline:no-side")
-    env.add_argument("--detector", metavar="SPEC", help="detector: hsv or PATH.onnx")
+    add_run_options(env)
     env.add_argument("--json", metavar="PATH", help="write the results (hil-envelope v1 JSON)")
     env.add_argument("--png", metavar="PATH.png", help="write the heatmaps as a PNG")
     env.add_argument("--report", metavar="PATH.html", help="write the HTML page (heatmaps inline)")
     env.add_argument(
         "--baseline", metavar="BASE.json", help="compare with this envelope, cell by cell"
     )
-    env.add_argument(
-        "--ray", metavar="auto|ADDRESS", help="run every job on this Ray cluster (hil[ray])"
-    )
-    env.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_where_options(env)
     env.set_defaults(func=_cmd_envelope)
 
 

@@ -37,7 +37,7 @@ from hil.detect.errors import DetectError, DetectorSpecError
 from hil.detect.registry import load_detector
 from hil.policy.registry import PolicySpecError, load_policy
 from hil.policy.wrappers import BRANCHES
-from hil.report.errors import SuiteError
+from hil.report.errors import EnvelopeError, SuiteError
 from hil.report.suite import GEOMETRIES, Suite
 from hil.results import Tolerances
 from hil.results.tolerances import TOLERANCE_KEYS
@@ -46,7 +46,15 @@ from hil.sim.scenario import Scenario, load_scenario
 from hil.tomlfile import parse_toml, read_toml_bytes
 from hil.tomltable import SEED, BadValueError, Bound, Checker, choice, read_table, sub_table, text
 
-__all__ = ["SUITE_BOUNDS", "check_policy", "check_seeds", "load_suite", "parse_suite"]
+__all__ = [
+    "SUITE_BOUNDS",
+    "check_detector_key",
+    "check_policy",
+    "check_seeds",
+    "is_bare_name",
+    "load_suite",
+    "parse_suite",
+]
 
 #: The range of each count of a suite file (docs/suites.md shows this table).
 SUITE_BOUNDS: dict[str, Bound] = {
@@ -117,16 +125,31 @@ def _branches(value: Any) -> tuple[str, ...]:
     return tuple(b for b in BRANCHES if b in value)
 
 
-def _detector(source: str, base: Path, spec: str) -> str:
-    """A detector spec that loads; an ONNX path is taken relative to the suite file."""
+def check_detector_key(
+    source: str, base: Path, spec: str, error: type[SuiteError | EnvelopeError] = SuiteError
+) -> str:
+    """A ``detector`` key's spec that loads; an ONNX path is taken relative to ``base``.
+
+    Args:
+        source: The file (for the message).
+        base: The file's directory.
+        spec: The value found.
+        error: The error to raise (a suite's or an envelope's).
+
+    Returns:
+        The spec, an ONNX path made relative to where the command runs.
+
+    Raises:
+        SuiteError: ``error``: no detector of that spec, or one that does not load.
+    """
     if spec.endswith(".onnx") and not Path(spec).is_absolute():
         spec = str(base / spec)
     try:
         load_detector(spec)
     except DetectorSpecError as exc:
-        raise SuiteError(source, "detector", exc.expected, spec) from None
+        raise error(source, "detector", exc.expected, spec) from None
     except DetectError as exc:  # an ONNX file that does not load: its own words
-        raise SuiteError(
+        raise error(
             source, "detector", "a detector that loads", spec, found_text=str(exc)
         ) from None
     return spec
@@ -152,7 +175,7 @@ _TOP_KEYS: dict[str, Checker[Any]] = {
 }
 
 
-def _is_bare_name(text: str) -> bool:
+def is_bare_name(text: str) -> bool:
     """The rule of `hil.sim.scenario.load_scenario`: no directory, no ``.toml``."""
     return not text.endswith(".toml") and "/" not in text and os.sep not in text
 
@@ -166,7 +189,7 @@ def _load_scenarios(
         key = f"scenarios[{i}]"
         if not isinstance(spec, str) or not spec:
             raise SuiteError(source, key, "a built-in scenario name or a .toml path", spec)
-        where: str | Path = spec if _is_bare_name(spec) else base / spec
+        where: str | Path = spec if is_bare_name(spec) else base / spec
         try:
             scenario = load_scenario(where)
         except ScenarioError as exc:
@@ -231,7 +254,7 @@ def parse_suite(
         )
     scenarios, specs = _load_scenarios(source, base or Path.cwd(), values.pop("scenarios"))
     if "detector" in values:
-        values["detector"] = _detector(source, base or Path.cwd(), values["detector"])
+        values["detector"] = check_detector_key(source, base or Path.cwd(), values["detector"])
     return Suite(
         name=values.pop("name", default_name),
         source=source,

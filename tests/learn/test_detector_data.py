@@ -15,7 +15,7 @@ from hil.learn.detector_data import (
     render_spec,
     to_input,
 )
-from hil.sim.scene_objects import Distractor
+from hil.sim.scene_objects import Distractor, Shadow, object_boxes
 from hil.sim.target_box import render_target_bbox
 
 GRASS = DataConfig(grounds=("grass",), texture_seeds=1)
@@ -90,25 +90,24 @@ def test_to_input_scales_the_box_with_the_image():
 
 
 def test_a_distractor_drawn_for_an_image_is_red_where_its_box_says():
+    """In good light and out of any shadow, a car's or tarp's box holds red pixels."""
     rng = np.random.default_rng(2)
+    data = DataConfig(grounds=("grass",), object_share=1.0)
     while True:
-        spec = draw_spec(rng, DataConfig(grounds=("grass",), object_share=1.0))
+        spec = draw_spec(rng, data)
         cars = [o for o in spec.objects if isinstance(o, Distractor) and o.kind != "patch"]
-        if cars and 3.0 < spec.altitude_m < 15.0:
+        lit = spec.brightness >= 0.8 and spec.warm_cast == 0.0
+        shaded = any(isinstance(o, Shadow) for o in spec.objects)
+        if not (cars and lit and not shaded and 3.0 < spec.altitude_m < 15.0):
+            continue
+        view = (MAVIC_AIR_LIVE, spec.camera, spec.yaw_deg, spec.pitch_deg)
+        boxes = [b for b in object_boxes(*view, cars) if b and b[2] - b[0] > 4]
+        if boxes:
             break
-    from hil.sim.scene_objects import object_boxes
-
     frame, _ = render_spec(spec)
-    boxes = [
-        b
-        for b in object_boxes(MAVIC_AIR_LIVE, spec.camera, spec.yaw_deg, spec.pitch_deg, cars)
-        if b
-    ]
     assert spec.condition == "distractor"
-    red = _red_mask(frame) if not (spec.brightness < 0.6) else None
-    if red is not None and boxes:
-        x0, y0, x1, y1 = (int(v) for v in boxes[0])
-        assert red[max(0, y0) : y1, max(0, x0) : x1].any()
+    x0, y0, x1, y1 = (int(v) for v in boxes[0])
+    assert _red_mask(frame)[max(0, y0) : y1, max(0, x0) : x1].any()
 
 
 def test_a_share_of_the_images_has_no_target_and_all_altitudes_are_drawn():

@@ -27,6 +27,25 @@ class CliRun:
     html_path: Path
 
 
+def drop_scenario(name, *, east=0.0, north=0.0, jitter_m=0.05):
+    """A 4-second drop: the aircraft starts 0.7 m over (east, north) of a static helipad.
+
+    Below the final-stage height at once, it lands about 2 s later: inside the target
+    over the centre, outside it 0.45 m beside it (the target's half side is 0.3 m).
+    """
+    return f"""name = "{name}"
+[uav]
+start_m = [{east}, {north}, 0.7]
+start_jitter_m = {jitter_m}
+yaw_jitter_deg = 0.0
+gimbal_pitch_deg = -90.0
+[platform]
+motion = "static"
+[run]
+timeout_s = 4.0
+"""
+
+
 def call_cli(*argv):
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):

@@ -12,21 +12,7 @@ from hil.sim.errors import ScenarioError
 from hil.sim.scenario import SWEEP_KEYS, load_scenario, override_scenario
 
 from ..json_contract import check_documented
-from .conftest import call_cli
-
-#: Starts 0.7 m up (below the final-stage height), lands about 2 s later almost
-#: straight below: inside the target over the centre, 45 cm off beside it.
-DROP = """name = "drop"
-[uav]
-start_m = [{east}, 0.0, 0.7]
-start_jitter_m = 0.05
-yaw_jitter_deg = 0.0
-gimbal_pitch_deg = -90.0
-[platform]
-motion = "static"
-[run]
-timeout_s = 4.0
-"""
+from .conftest import call_cli, drop_scenario
 
 #: Columns: the start 0 or 45 cm north of the centre; rows: two brightnesses.
 #: alpha 0.2: with 2 seeds, 2/2 -> 0/2 has Fisher's p = 1/6.
@@ -47,7 +33,7 @@ max_deviation_increase_m = 1.0
 
 
 def write_envelope(directory, name, east):
-    (directory / f"{name}.toml").write_text(DROP.format(east=east))
+    (directory / f"{name}.toml").write_text(drop_scenario("drop", east=east))
     path = directory / f"{name}-envelope.toml"
     path.write_text(ENVELOPE.format(scenario=f"{name}.toml"))
     return path

@@ -4,6 +4,8 @@ from importlib.metadata import entry_points
 
 import pytest
 
+from .conftest import drop_scenario
+
 pytest_plugins = ["pytester"]
 
 
@@ -43,24 +45,8 @@ def test_seeds_can_be_overridden(pytester, suite_path):
     result.stdout.no_fnmatch_line("*seed3*")
 
 
-#: Starts 0.7 m up, 0.45 m beside the helipad's centre (``{offset}``, as the near
-#: miss below) or right above it (``0.0``): below the final-stage height at once, each
-#: lands about 2 s later, at the centre or 45 cm from it (outside the 30 cm target).
-DROP = """
-[uav]
-start_m = [0.0, {offset}, 0.7]
-start_jitter_m = 0.0
-yaw_jitter_deg = 0.0
-gimbal_pitch_deg = -90.0
-[platform]
-motion = "static"
-[run]
-timeout_s = 4.0
-"""
-
-
 def test_a_landing_inside_the_target_passes(pytester):
-    pytester.makefile(".toml", drop='name = "drop"' + DROP.format(offset=0.0))
+    pytester.makefile(".toml", drop=drop_scenario("drop", jitter_m=0.0))
     suite = pytester.makefile(".toml", hits='scenarios = ["drop.toml"]\nseeds = [1]\n')
     result = pytester.runpytest(*plugin_args(), "--hil-suite", str(suite), "-p", "no:cacheprovider")
     result.assert_outcomes(passed=1)
@@ -69,7 +55,7 @@ def test_a_landing_inside_the_target_passes(pytester):
 def test_a_landing_outside_the_target_and_one_that_never_lands_fail_with_one_line_each(
     pytester,
 ):
-    near_miss = 'name = "near-miss"' + DROP.format(offset=0.45)
+    near_miss = drop_scenario("near-miss", north=0.45, jitter_m=0.0)
     pytester.makefile(".toml", **{"near-miss": near_miss, "short": "[run]\ntimeout_s = 1.0\n"})
     suite = pytester.makefile(
         ".toml", misses='scenarios = ["near-miss.toml", "short.toml"]\nseeds = [1]\n'

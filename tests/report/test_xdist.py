@@ -11,24 +11,12 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
+from .conftest import drop_scenario
 from .test_pytest_plugin import plugin_args
 
 pytest.importorskip("xdist")
 
 pytest_plugins = ["pytester"]
-
-#: Starts 0.7 m up (below the final-stage height), at ``{offset}`` m beside the centre.
-DROP = """name = "{name}"
-[uav]
-start_m = [0.0, {offset}, 0.7]
-start_jitter_m = 0.05
-yaw_jitter_deg = 0.0
-gimbal_pitch_deg = -90.0
-[platform]
-motion = "static"
-[run]
-timeout_s = 4.0
-"""
 
 
 def junit_runs(path):
@@ -46,8 +34,8 @@ def junit_runs(path):
 def test_two_xdist_workers_give_the_serial_runs_items_outcomes_and_digests(pytester):
     pytester.makefile(
         ".toml",
-        centre=DROP.format(name="centre", offset=0.0),
-        beside=DROP.format(name="beside", offset=0.45),
+        centre=drop_scenario("centre"),
+        beside=drop_scenario("beside", north=0.45),
     )
     suite = pytester.makefile(
         ".toml", tiny='scenarios = ["centre.toml", "beside.toml"]\nseeds = [1, 2]\n'
