@@ -16,9 +16,10 @@ fit, before any frame:
 Any mismatch is one `DetectorFileError` naming the file and what does not fit.
 
 Per frame (`OnnxDetector.detect`): fit the BGR frame to the input (letterbox or
-stretch, OpenCV's bilinear resize), reorder the channels, ``x * scale``, minus
-``mean``, over ``std``, run, and decode (`hil.detect.layouts.decode_detections`):
-the best helipad box after NMS, or not found.
+stretch, resampled as ``[input] interpolation`` says: `hil.detect.resample`),
+reorder the channels, ``x * scale``, minus ``mean``, over ``std``, run, and decode
+(`hil.detect.layouts.decode_detections`): the best helipad box after NMS, or not
+found.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from hil.detect.layouts import DEFAULT_COORDINATES, LAYOUTS, check_output_shape,
 from hil.detect.letterbox import Fit, fit_frame
 from hil.detect.onnx_sidecar import DetectorSidecar, read_detector_sidecar
 from hil.detect.protocol import Detection, check_frame
+from hil.detect.resample import resample
 
 __all__ = ["OnnxDetector", "load_onnx_detector"]
 
@@ -124,8 +126,7 @@ class OnnxDetector:
         h, w = img.shape[:2]
         fit = self.fit(w, h)
         settings = self.sidecar.input
-        if (fit.scaled_w, fit.scaled_h) != (w, h):
-            img = cv2.resize(img, (fit.scaled_w, fit.scaled_h), interpolation=cv2.INTER_LINEAR)
+        img = resample(img, fit.scaled_w, fit.scaled_h, settings.interpolation)
         if fit.left or fit.top or fit.right or fit.bottom:
             pad = (settings.pad,) * 3
             img = cv2.copyMakeBorder(

@@ -15,6 +15,7 @@ file, with the defaults::
     mean = [0.0, 0.0, 0.0]      # ... minus mean ...
     std = [1.0, 1.0, 1.0]       # ... over std, per channel in `channels` order
     resize = "letterbox"        # letterbox (aspect kept, padded) | stretch
+    interpolation = "linear"    # linear | pyramid (2x2 averages, then bilinear)
     pad = 114                   # letterbox padding grey level, 0-255
 
     [output]
@@ -40,6 +41,7 @@ from typing import Any
 
 from hil.detect.errors import DetectorFileError
 from hil.detect.layouts import COORDINATES, LAYOUTS
+from hil.detect.resample import INTERPOLATIONS
 from hil.tomlfile import parse_toml
 from hil.tomltable import (
     BadValueError,
@@ -85,6 +87,8 @@ class InputSettings:
         mean: Subtracted after the scale, per channel (in ``channels`` order).
         std: Divides after the mean, per channel; none 0.
         resize: ``letterbox`` or ``stretch``.
+        interpolation: How the frame is shrunk: one of
+            `hil.detect.resample.INTERPOLATIONS`.
         pad: The letterbox's padding level, 0-255 (before the scale).
     """
 
@@ -96,6 +100,7 @@ class InputSettings:
     mean: tuple[float, float, float] = (0.0, 0.0, 0.0)
     std: tuple[float, float, float] = (1.0, 1.0, 1.0)
     resize: str = "letterbox"
+    interpolation: str = "linear"
     pad: int = 114
 
 
@@ -157,6 +162,7 @@ _INPUT_KEYS: dict[str, Checker[Any]] = {
     "mean": list_of(number(), min_len=3, max_len=3, expected=_THREE),
     "std": list_of(_nonzero, min_len=3, max_len=3, expected=_THREE + ", none of them 0"),
     "resize": choice(RESIZE_MODES),
+    "interpolation": choice(INTERPOLATIONS),
     "pad": integer(0, 255),
 }
 _OUTPUT_KEYS: dict[str, Checker[Any]] = {

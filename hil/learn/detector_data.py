@@ -4,9 +4,10 @@ Every image is a frame of the virtual camera (`hil.sim.render.Renderer`, the sam
 code that flies the landings, with its own light, blur and noise) at a random pose,
 with its exact target box (`hil.sim.target_box.render_target_bbox`), sent through
 the camera's JPEG encoder where the image asks for it (`hil.sim.codec`), and fitted
-to the network input the way the detector fits it (`to_input`: OpenCV's bilinear
-stretch, as `hil.detect.onnx_detector.OnnxDetector.prepare` with ``resize =
-"stretch"``). Domain randomisation, per image, from one seeded generator:
+to the network input the way the detector fits it (`to_input`: a stretch with the
+``pyramid`` interpolation, as `hil.detect.onnx_detector.OnnxDetector.prepare` does
+with ``resize = "stretch"`` and ``interpolation = "pyramid"``). Domain
+randomisation, per image, from one seeded generator:
 
 * **pose**: camera height 0.6-30 m (half log-uniform, half uniform, so every octave
   and the far band both get images), gimbal pitch -90 to -35 degrees (mostly near
@@ -38,11 +39,11 @@ from dataclasses import dataclass
 from multiprocessing import get_context
 from typing import cast
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from hil.core.camera import MAVIC_AIR_LIVE, CameraProfile, ground_point_of_pixel
+from hil.detect.resample import resample
 from hil.sim.codec import decode_frame, encode_frame
 from hil.sim.render import Renderer
 from hil.sim.render_options import RenderOptions
@@ -55,6 +56,7 @@ __all__ = [
     "ALTITUDE_RANGE_M",
     "CHUNK",
     "CONDITIONS",
+    "INPUT_INTERPOLATION",
     "INPUT_SIZE",
     "NOISE_LEVELS",
     "DataConfig",
@@ -68,6 +70,9 @@ __all__ = [
 
 #: Network input (width, height): a 1280x720 frame stretched by 1/4 and 4/15.
 INPUT_SIZE = (320, 192)
+#: How frames are shrunk to it (`hil.detect.resample`): every pixel counts, so a
+#: target a dozen pixels wide at 30 m keeps its edges.
+INPUT_INTERPOLATION = "pyramid"
 #: Camera heights drawn, metres (0.6-30 m).
 ALTITUDE_RANGE_M = (0.6, 30.0)
 #: The altitude bands results are reported by (the paper's DroNet figures use them).
@@ -297,7 +302,7 @@ def to_input(frame: Frame, box: Box | None) -> tuple[Frame, Box | None]:
     """Stretch a frame to `INPUT_SIZE` as the detector does, and its box with it."""
     h, w = frame.shape[:2]
     iw, ih = INPUT_SIZE
-    small = cast(Frame, cv2.resize(frame, (iw, ih), interpolation=cv2.INTER_LINEAR))
+    small = cast(Frame, resample(frame, iw, ih, INPUT_INTERPOLATION))
     if box is None:
         return small, None
     sx, sy = iw / w, ih / h

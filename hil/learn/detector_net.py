@@ -8,14 +8,19 @@ context (a big red square seen from 0.6 m is only red to a cell in its middle: t
 whole image says it is the helipad), and a head predicts per stride-8 cell:
 
 * a centre logit: the cell holds the target's centre (CenterNet's heatmap);
-* the centre's offset in the cell (sigmoid, 0-1 of a cell);
+* the centre's offset from the cell's corner, -1 to 2 cells (``3 sigmoid - 1``), so a
+  neighbour of the centre cell can place the centre too (YOLOv5's widened offset);
 * the box's log width and log height in cells.
 
 `decode` turns the head's maps into rows ``cx, cy, w, h, objectness, p_helipad`` in
 input pixels, the YOLOv5 layout `hil.detect.layouts` reads (``p_helipad`` is 1: one
 class), so the exported graph (`export_onnx`) runs in the ONNX detector slot with
-nothing of its own. `loss` is CenterNet's: the penalty-reduced focal loss on a
-Gaussian heatmap, and L1 on the offset and log size at the centre cell.
+nothing of its own. `loss` is CenterNet's penalty-reduced focal loss on a Gaussian
+heatmap, with the box learnt at the centre cell and its eight neighbours (weighted
+by the heatmap) by L1 on offset and log size and by GIoU: a peak one cell off still
+gives the right box, and GIoU weighs a pixel of error on a five-pixel target as
+the IoU-0.5 hit rule (`hil.detect.scoring`) does, where L1 in cells weighs it as
+on a big one.
 """
 
 from __future__ import annotations
@@ -34,6 +39,10 @@ __all__ = ["STRIDE", "HelipadNet", "decode", "export_onnx", "loss", "targets"]
 STRIDE = 8
 #: Log-size outputs are clamped here before exp (a box of 1/50 of a cell to 400 cells).
 _LOG_SIZE_RANGE = (-4.0, 6.0)
+#: The centre offset spans cells -1 to 2 from a cell's corner: the cell and its neighbours.
+_OFFSET_LO, _OFFSET_SPAN = -1.0, 3.0
+#: Weight of the GIoU term in the loss (YOLOX weighs its IoU loss 5, with L1 beside it).
+_GIOU_WEIGHT = 2.0
 
 
 def _conv(c_in: int, c_out: int, stride: int = 1) -> nn.Sequential:
@@ -93,14 +102,19 @@ class HelipadNet(nn.Module):
         return out
 
 
+def _offset(logit: Tensor) -> Tensor:
+    """A centre offset in cells from its logit: -1 to 2."""
+    return _OFFSET_LO + _OFFSET_SPAN * torch.sigmoid(logit)
+
+
 def decode(maps: Tensor) -> Tensor:
     """Head maps to YOLOv5 rows ``[B, cells, 6]``: cx, cy, w, h (input px), obj, 1."""
     b, _, gh, gw = maps.shape
     ys = torch.arange(gh, dtype=maps.dtype).view(1, gh, 1).expand(1, gh, gw)
     xs = torch.arange(gw, dtype=maps.dtype).view(1, 1, gw).expand(1, gh, gw)
     obj = torch.sigmoid(maps[:, 0])
-    cx = (xs + torch.sigmoid(maps[:, 1])) * STRIDE
-    cy = (ys + torch.sigmoid(maps[:, 2])) * STRIDE
+    cx = (xs + _offset(maps[:, 1])) * STRIDE
+    cy = (ys + _offset(maps[:, 2])) * STRIDE
     lo, hi = _LOG_SIZE_RANGE
     w = torch.exp(maps[:, 3].clamp(lo, hi)) * STRIDE
     h = torch.exp(maps[:, 4].clamp(lo, hi)) * STRIDE
@@ -109,12 +123,14 @@ def decode(maps: Tensor) -> Tensor:
 
 
 def targets(boxes: list[tuple[float, float, float, float] | None], grid: tuple[int, int]) -> Tensor:
-    """Training targets ``[B, 6, gh, gw]``: heatmap, mask, offset x/y, log w/h.
+    """Training targets ``[B, 6, gh, gw]``: heatmap, box weight, offset x/y, log w/h.
 
     The heatmap is a Gaussian around the centre cell whose spread grows with the
     box (CenterNet's, simplified to one sigma of a sixth of the box in cells, at
-    least half a cell); the mask marks the centre cell, where the offset and size
-    are learned. A frame without a target has an all-zero heatmap.
+    least half a cell), 1 at the centre cell. The box is learnt at the centre cell
+    and its eight neighbours, weighted by the heatmap there (1 at the centre), each
+    with the offset of the true centre from its own corner (-1 to 2 cells). A frame
+    without a target has all-zero targets.
     """
     gh, gw = grid
     out = torch.zeros(len(boxes), 6, gh, gw)
@@ -134,21 +150,33 @@ def targets(boxes: list[tuple[float, float, float, float] | None], grid: tuple[i
         )
         out[i, 0] = gauss
         out[i, 0, k, j] = 1.0
-        out[i, 1, k, j] = 1.0
-        out[i, 2, k, j] = min(max(cx - j, 0.0), 1.0)
-        out[i, 3, k, j] = min(max(cy - k, 0.0), 1.0)
-        out[i, 4, k, j] = math.log(bw)
-        out[i, 5, k, j] = math.log(bh)
+        for kk in range(max(0, k - 1), min(gh, k + 2)):
+            for jj in range(max(0, j - 1), min(gw, j + 2)):
+                out[i, 1, kk, jj] = out[i, 0, kk, jj]
+                out[i, 2, kk, jj] = min(max(cx - jj, -1.0), 2.0)
+                out[i, 3, kk, jj] = min(max(cy - kk, -1.0), 2.0)
+                out[i, 4, kk, jj] = math.log(bw)
+                out[i, 5, kk, jj] = math.log(bh)
     return out
 
 
+def _giou(pred: Tensor, true: Tensor) -> Tensor:
+    """Generalised IoU of ``[..., 4]`` boxes ``cx, cy, w, h`` (one cell's frame)."""
+    p0, p1 = pred[..., :2] - pred[..., 2:] / 2, pred[..., :2] + pred[..., 2:] / 2
+    t0, t1 = true[..., :2] - true[..., 2:] / 2, true[..., :2] + true[..., 2:] / 2
+    inter = (torch.minimum(p1, t1) - torch.maximum(p0, t0)).clamp(min=0).prod(-1)
+    union = pred[..., 2:].prod(-1) + true[..., 2:].prod(-1) - inter
+    hull = (torch.maximum(p1, t1) - torch.minimum(p0, t0)).prod(-1)
+    return inter / union - (hull - union) / hull
+
+
 def loss(maps: Tensor, target: Tensor) -> tuple[Tensor, dict[str, float]]:
-    """CenterNet's loss: focal on the heatmap, L1 on offset and log size.
+    """CenterNet's focal loss on the heatmap; L1 and GIoU on the box where it is learnt.
 
     Returns:
         The loss, and its parts as floats (for the training curve).
     """
-    heat, mask = target[:, 0], target[:, 1]
+    heat, weight = target[:, 0], target[:, 1]
     logit = maps[:, 0]
     p = torch.sigmoid(logit).clamp(1e-4, 1 - 1e-4)
     pos = (heat >= 1.0).float()
@@ -157,15 +185,32 @@ def loss(maps: Tensor, target: Tensor) -> tuple[Tensor, dict[str, float]]:
     neg_loss = -(torch.log(1 - p) * p**2 * neg_weight * (1 - pos)).sum()
     n_pos = pos.sum().clamp(min=1.0)
     focal = (pos_loss + neg_loss) / n_pos
-    n_mask = mask.sum().clamp(min=1.0)
-    offset = torch.sigmoid(maps[:, 1:3])
-    off_l1 = ((offset - target[:, 2:4]).abs() * mask[:, None]).sum() / n_mask
-    size_l1 = ((maps[:, 3:5] - target[:, 4:6]).abs() * mask[:, None]).sum() / n_mask
-    total = focal + off_l1 + 0.5 * size_l1
+    total_weight = weight.sum().clamp(min=1e-6)
+    offset = _offset(maps[:, 1:3])
+    off_l1 = ((offset - target[:, 2:4]).abs() * weight[:, None]).sum() / total_weight
+    size_l1 = ((maps[:, 3:5] - target[:, 4:6]).abs() * weight[:, None]).sum() / total_weight
+    # GIoU only where the box is learnt (the rest would divide 0 by 0 on empty boxes).
+    where = weight > 0
+    lo, hi = _LOG_SIZE_RANGE
+    pred = torch.stack(
+        [
+            offset[:, 0],
+            offset[:, 1],
+            maps[:, 3].clamp(lo, hi).exp(),
+            maps[:, 4].clamp(lo, hi).exp(),
+        ],
+        dim=-1,
+    )[where]
+    true = torch.stack(
+        [target[:, 2], target[:, 3], target[:, 4].exp(), target[:, 5].exp()], dim=-1
+    )[where]
+    giou = ((1 - _giou(pred, true)) * weight[where]).sum() / total_weight
+    total = focal + off_l1 + 0.5 * size_l1 + _GIOU_WEIGHT * giou
     parts = {
         "focal": float(focal.detach()),
         "offset": float(off_l1.detach()),
         "size": float(size_l1.detach()),
+        "giou": float(giou.detach()),
     }
     return total, parts
 

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from hil.detect.scoring import score_detections
 from hil.learn.detector_config import DetectorTrainConfig, detector_config_to_dict
-from hil.learn.detector_data import INPUT_SIZE, render_images
+from hil.learn.detector_data import INPUT_INTERPOLATION, INPUT_SIZE, render_images
 from hil.learn.detector_net import STRIDE, HelipadNet, decode, loss, targets
 
 __all__ = [
@@ -46,6 +46,7 @@ CURVE_FIELDS = (
     "focal",
     "offset",
     "size",
+    "giou",
     "val_recall",
     "val_precision",
     "val_false_positive_rate",
@@ -137,7 +138,7 @@ def train_detector(
     for epoch in range(1, config.epochs + 1):
         net.train()
         order = torch.randperm(config.images, generator=gen)
-        sums = {"loss": 0.0, "focal": 0.0, "offset": 0.0, "size": 0.0}
+        sums = {"loss": 0.0, "focal": 0.0, "offset": 0.0, "size": 0.0, "giou": 0.0}
         for step in range(steps_per_epoch):
             idx = order[step * config.batch_size : (step + 1) * config.batch_size].tolist()
             flips = torch.rand(len(idx), generator=gen) < 0.5
@@ -252,6 +253,7 @@ def sidecar_text(config: DetectorTrainConfig) -> str:
         "mean = [0.0, 0.0, 0.0]\n"
         "std = [1.0, 1.0, 1.0]\n"
         'resize = "stretch"          # the whole 16:9 frame, as it was trained\n'
+        f'interpolation = "{INPUT_INTERPOLATION}"     # 2x2 averages, then bilinear\n'
         "\n"
         "[output]\n"
         'layout = "yolov5"           # rows cx, cy, w, h, objectness, p_helipad\n'

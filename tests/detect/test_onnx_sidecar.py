@@ -22,6 +22,7 @@ scale = 1.0
 mean = [103.5, 116.3, 123.7]
 std = [57.4, 57.1, 58.4]
 resize = "stretch"
+interpolation = "pyramid"
 pad = 0
 
 [output]
@@ -46,6 +47,7 @@ def test_a_complete_sidecar_says_every_setting():
         0,
     )
     assert (i.scale, i.mean, i.std) == (1.0, (103.5, 116.3, 123.7), (57.4, 57.1, 58.4))
+    assert i.interpolation == "pyramid"
     assert (o.layout, o.name, o.coordinates, o.class_index) == ("yolov5", "output", "normalized", 3)
     assert (o.score_threshold, o.iou_threshold) == (0.4, 0.6)
     assert sc.source == "d.onnx.toml"
@@ -55,6 +57,7 @@ def test_only_the_layout_is_required_and_the_rest_are_ultralytics_defaults():
     sc = parse_detector_sidecar('[output]\nlayout = "yolov8"\n')
     assert sc.input == InputSettings()
     assert (sc.input.channels, sc.input.resize, sc.input.pad) == ("rgb", "letterbox", 114)
+    assert sc.input.interpolation == "linear"
     assert sc.input.scale == pytest.approx(1 / 255)
     assert (sc.output.class_index, sc.output.coordinates, sc.output.name) == (0, None, None)
 
@@ -86,6 +89,11 @@ def test_only_the_layout_is_required_and_the_rest_are_ultralytics_defaults():
             '[input]\nstd = [1.0, 0.0, 1.0]\n[output]\nlayout = "plain"\n',
             "detector file s.toml: [input] std: expected a list of 3 finite numbers, none of "
             "them 0, found [1.0, 0.0, 1.0]",
+        ),
+        (
+            '[input]\ninterpolation = "area"\n[output]\nlayout = "plain"\n',
+            "detector file s.toml: [input] interpolation: expected one of 'linear', 'pyramid', "
+            "found 'area'",
         ),
         (
             '[input]\npad = 300\n[output]\nlayout = "plain"\n',

@@ -24,8 +24,9 @@ def _perfect_maps(target: torch.Tensor) -> torch.Tensor:
     """Head maps that predict a target exactly (logits from probabilities)."""
     maps = torch.zeros(target.shape[0], 5, *GRID)
     heat = target[:, 0].clamp(1e-6, 1 - 1e-6)
-    maps[:, 0] = torch.where(target[:, 1] > 0, 20.0, torch.log(heat / (1 - heat)) - 20.0)
-    off = target[:, 2:4].clamp(1e-6, 1 - 1e-6)
+    maps[:, 0] = torch.where(target[:, 0] >= 1, 20.0, torch.log(heat / (1 - heat)) - 20.0)
+    # The offset is 3 sigmoid - 1 (cells -1 to 2 from the cell's corner).
+    off = ((target[:, 2:4] + 1) / 3).clamp(1e-6, 1 - 1e-6)
     maps[:, 1:3] = torch.log(off / (1 - off))
     maps[:, 3:5] = target[:, 4:6]
     return maps
