@@ -50,6 +50,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "hil.learn.compress_command",
     "hil.learn.detector_command",
     "hil.policy.onnx_command",
+    "hil.resim.commands",
 )
 
 

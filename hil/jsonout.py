@@ -31,6 +31,7 @@ FORMATS: dict[str, int] = {
     "hil-compress": 1,
     "hil-suite": 1,
     "hil-envelope": 1,
+    "hil-resim": 1,
 }
 
 

@@ -1,7 +1,8 @@
 """The moving landing platform: a 100x100 cm plate with a 60x60 cm target.
 
 The platform's top is the ground plane z = 0 (``docs/conventions.md``); it starts at
-the world origin and moves in one of five ways (`PlatformParams.motion`):
+the world origin (``path``: where its track puts it at time 0) and moves in one of
+six ways (`PlatformParams.motion`):
 
 * ``static``: stays at (0, 0) facing ``heading_deg``.
 * ``linear``: straight along ``heading_deg`` at ``speed_mps``.
@@ -13,8 +14,19 @@ the world origin and moves in one of five ways (`PlatformParams.motion`):
   next leg.
 * ``random_walk``: speed and turn rate wander (mean-reverting, bounded: speed in
   [0.5, 1.5]·``speed_mps``, |turn rate| ≤ ``turn_rate_dps``).
+* ``path``: follows a given track ``path_m`` of ``(t_s, x, y)`` points (world
+  east/north metres at scenario times, e.g. a field log's reconstructed platform,
+  ``hil resim``): a cubic Hermite curve through the points in time, with the
+  tangent at an inner point the slope of its neighbours' chord
+  ``(p[i+1] - p[i-1]) / (t[i+1] - t[i-1])`` and at an end point its segment's
+  slope, so position and velocity are continuous and each segment depends only on
+  its four nearest points. Speed and heading are the derivative's (heading from
+  the tangent; where the speed is below 1 mm/s, the segment's chord, else
+  ``heading_deg``), the turn rate from the second derivative. Before the first
+  point and after the last the platform keeps the end velocity (a straight line):
+  a re-flown landing may take longer than the track.
 
-The first four are closed-form functions of the elapsed time, so the platform's state
+The first four and ``path`` are closed-form functions of the elapsed time, so the platform's state
 at a time does not depend on how the caller stepped to it. The random walk draws its
 increments on a fixed grid (`WALK_GRID_NS`, every 100 ms of stream time): speed and
 turn rate are constant within a grid cell and the pose inside a cell is the exact
@@ -24,6 +36,7 @@ arc from the cell's start pose, so the path is also independent of the step size
 
 from __future__ import annotations
 
+import bisect
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -54,7 +67,7 @@ PLATFORM_SIZE_M = 1.0
 #: Side of the red helipad target in the platform's middle, m.
 TARGET_SIZE_M = 0.6
 
-PlatformMotion = Literal["static", "linear", "circle", "waypoints", "random_walk"]
+PlatformMotion = Literal["static", "linear", "circle", "waypoints", "random_walk", "path"]
 #: The motion names accepted by `PlatformParams.motion`.
 MOTIONS: tuple[str, ...] = get_args(PlatformMotion)
 
@@ -82,6 +95,8 @@ class PlatformParams:
         waypoints_m: ``((x, y), ...)`` relative to the start, for ``waypoints``.
         turn_rate_dps: Random walk: bound on the turn rate, deg/s, >= 0.
         dwell_s: Waypoints: stop this long at each point, s, >= 0.
+        path_m: ``((t_s, x, y), ...)`` for ``path``: at least 2 points, times strictly
+            increasing, positions in world metres (module docstring).
     """
 
     motion: PlatformMotion = "static"
@@ -91,6 +106,12 @@ class PlatformParams:
     waypoints_m: tuple[tuple[float, float], ...] = ()
     turn_rate_dps: float = 20.0
     dwell_s: float = 0.0
+    path_m: tuple[tuple[float, float, float], ...] = ()
+    # The path's times, and per point position and Hermite tangent (x, y, mx, my).
+    _path_t: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    _path_p: tuple[tuple[float, float, float, float], ...] = field(
+        init=False, repr=False, compare=False
+    )
     # The waypoint loop (start, waypoints..., start) with cumulative lengths.
     _legs: tuple[tuple[float, float, float, float, float, float], ...] = field(
         init=False, repr=False, compare=False
@@ -109,6 +130,17 @@ class PlatformParams:
             raise ValueError(f"PlatformParams.dwell_s={self.dwell_s!r}, expected >= 0")
         if self.motion == "waypoints" and not self.waypoints_m:
             raise ValueError("PlatformParams.waypoints_m is empty, expected at least one point")
+        if self.motion == "path" and len(self.path_m) < 2:
+            raise ValueError(
+                f"PlatformParams.path_m has {len(self.path_m)} points, expected at least 2"
+            )
+        times = tuple(float(p[0]) for p in self.path_m)
+        if not all(math.isfinite(v) for p in self.path_m for v in p):
+            raise ValueError("PlatformParams.path_m holds a value that is not finite")
+        if any(b <= a for a, b in itertools.pairwise(times)):
+            raise ValueError("PlatformParams.path_m: times are not strictly increasing")
+        object.__setattr__(self, "_path_t", times)
+        object.__setattr__(self, "_path_p", _hermite_points(self.path_m))
         points = [(0.0, 0.0), *((float(x), float(y)) for x, y in self.waypoints_m), (0.0, 0.0)]
         legs = []
         start = 0.0
@@ -117,6 +149,21 @@ class PlatformParams:
             legs.append((x0, y0, x1, y1, start, length))
             start += length
         object.__setattr__(self, "_legs", tuple(legs))
+
+
+def _hermite_points(
+    path: tuple[tuple[float, float, float], ...],
+) -> tuple[tuple[float, float, float, float], ...]:
+    """Each point's position and tangent: neighbours' chord slope, one-sided at the ends."""
+    n = len(path)
+    out = []
+    for i in range(n):
+        a = path[max(i - 1, 0)]
+        b = path[min(i + 1, n - 1)]
+        dt = b[0] - a[0]
+        mx, my = ((b[1] - a[1]) / dt, (b[2] - a[2]) / dt) if dt > 0 else (0.0, 0.0)
+        out.append((float(path[i][1]), float(path[i][2]), mx, my))
+    return tuple(out)
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,7 +180,8 @@ class PlatformState:
         t_ns: Time since the platform started moving.
         turn_rate_dps: CCW turn rate, deg/s.
         leg: Waypoints: index of the leg being driven (0 = start to the first
-            waypoint, len(waypoints_m) = last waypoint back to the start).
+            waypoint, len(waypoints_m) = last waypoint back to the start); path: the
+            segment (from point ``leg`` to ``leg + 1``; 0 before the track).
         lap: Waypoints: completed loops.
         cell_ns: Random walk: start time of the current grid cell.
         cell_x: Random walk: x at the start of the cell.
@@ -245,9 +293,63 @@ def _waypoints_at(params: PlatformParams, t_ns: int) -> PlatformState:
     return _moving(t_ns, x, y, heading, speed, leg=index, lap=lap)
 
 
+#: Below this speed (m/s) a path's heading is its segment's chord, not its tangent.
+_PATH_STILL_MPS = 1e-3
+
+
+def _path_at(params: PlatformParams, t_ns: int) -> PlatformState:
+    """The path's cubic Hermite pose at a time; straight on at the end velocity outside."""
+    times, pts = params._path_t, params._path_p
+    t = t_ns * 1e-9
+    i = min(max(bisect.bisect_right(times, t) - 1, 0), len(times) - 2)
+    t0, t1 = times[i], times[i + 1]
+    x0, y0, mx0, my0 = pts[i]
+    x1, y1, mx1, my1 = pts[i + 1]
+    ax = ay = 0.0
+    if t < t0 or t > t1:
+        # Outside the track (only past an end point): straight on at the end velocity.
+        x0, y0, vx, vy, te = (x0, y0, mx0, my0, t0) if t < t0 else (x1, y1, mx1, my1, t1)
+        x, y = x0 + vx * (t - te), y0 + vy * (t - te)
+    else:
+        h = t1 - t0
+        s = (t - t0) / h
+        s2, s3 = s * s, s * s * s
+        h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
+        x = h00 * x0 + h10 * h * mx0 + h01 * x1 + h11 * h * mx1
+        y = h00 * y0 + h10 * h * my0 + h01 * y1 + h11 * h * my1
+        # d/dt of the basis (divided by h once), and d2/dt2 (by h twice).
+        d00, d10, d01, d11 = 6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
+        vx = (d00 * x0 + d01 * x1) / h + d10 * mx0 + d11 * mx1
+        vy = (d00 * y0 + d01 * y1) / h + d10 * my0 + d11 * my1
+        e00, e10, e01, e11 = 12 * s - 6, 6 * s - 4, -12 * s + 6, 6 * s - 2
+        ax = ((e00 * x0 + e01 * x1) / h + e10 * mx0 + e11 * mx1) / h
+        ay = ((e00 * y0 + e01 * y1) / h + e10 * my0 + e11 * my1) / h
+    speed = math.hypot(vx, vy)
+    if speed >= _PATH_STILL_MPS:
+        heading = math.degrees(math.atan2(vy, vx))
+        rate = math.degrees((vx * ay - vy * ax) / (speed * speed))
+    elif (x1, y1) != (x0, y0):
+        heading, rate = math.degrees(math.atan2(y1 - y0, x1 - x0)), 0.0
+    else:
+        heading, rate = params.heading_deg, 0.0
+    return PlatformState(
+        t_ns=t_ns,
+        x=x,
+        y=y,
+        heading_deg=wrap_deg(heading),
+        speed_mps=speed,
+        vx=vx,
+        vy=vy,
+        turn_rate_dps=rate,
+        leg=i,
+    )
+
+
 def _closed_form(params: PlatformParams, t_ns: int) -> PlatformState:
     """Pose of the deterministic motions at an elapsed time."""
     motion = params.motion
+    if motion == "path":
+        return _path_at(params, t_ns)
     if motion == "static":
         return PlatformState(0.0, 0.0, wrap_deg(params.heading_deg), 0.0, 0.0, 0.0, t_ns)
     t = t_ns * 1e-9

@@ -15,13 +15,15 @@ A complete file::
     yaw_jitter_deg = 10.0              # seeded: start yaw turned up to this much
 
     [platform]
-    motion = "circle"                  # static | linear | circle | waypoints | random_walk
+    motion = "circle"                  # static | linear | circle | waypoints | random_walk | path
     speed_mps = 0.3
     heading_deg = 90.0                 # initial heading, CCW from east
     radius_m = 6.0                     # circle
     waypoints_m = [[4.0, 0.0], [4.0, 4.0]]   # waypoints, relative to the start
     turn_rate_dps = 20.0               # random walk turn-rate bound
     dwell_s = 0.0                      # waypoints: stop this long at each point
+    path_m = [[0.0, 0.0, 0.0], [10.0, 3.0, 0.5]]   # path: [t_s, x, y] points (world
+                                       # metres at scenario times; hil.sim.platform)
 
     [wind]
     mean_mps = [0.0, 0.0]              # (east, north)
@@ -73,6 +75,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import json
 import os
 from dataclasses import dataclass, field
 from importlib import resources
@@ -119,6 +122,7 @@ __all__ = [
     "load_scenario",
     "override_scenario",
     "parse_scenario",
+    "scenario_toml",
 ]
 
 #: Ground textures the renderer knows.
@@ -255,6 +259,11 @@ SCENARIO_BOUNDS: dict[str, Bound] = {
     "[platform] waypoints_m count": Bound(0, 1000, "points", "", integer=True),
     "[platform] turn_rate_dps": Bound(0.0, 360.0, "deg/s", "a turn a second"),
     "[platform] dwell_s": Bound(0.0, _HOUR_S, "s", "an hour"),
+    "[platform] path_m t": Bound(0.0, _HOUR_S, "s", "an hour"),
+    "[platform] path_m x, y": Bound(-_REACH_M, _REACH_M, "m", "a few km"),
+    "[platform] path_m count": Bound(
+        2, 10000, "points", "a 20 min track at 8 Hz; a file stays under 1 MiB", integer=True
+    ),
     "[wind] mean_mps east, north": Bound(-20.0, 20.0, "m/s", "as the gusts"),
     "[wind] gust_mps": Bound(0.0, 20.0, "m/s", ""),
     "[wind] gust_tau_s": Bound(0.1, 600.0, "s", ""),
@@ -335,6 +344,33 @@ def _waypoints(value: Any) -> tuple[tuple[float, ...], ...]:
         raise BadValueError(_WAYPOINTS_WORDS) from None
 
 
+_PATH = SCENARIO_BOUNDS["[platform] path_m count"]
+_PATH_T = SCENARIO_BOUNDS["[platform] path_m t"]
+_PATH_XY = SCENARIO_BOUNDS["[platform] path_m x, y"]
+_PATH_WORDS = (
+    f"a list of {int(_PATH.lo)} to {int(_PATH.hi)} [t_s, x, y] points, t in "
+    f"{_PATH_T.interval} s strictly increasing, x, y in {_PATH_XY.interval} m"
+)
+_path_point = _vector((_PATH_T, _PATH_XY, _PATH_XY), _PATH_WORDS)
+
+
+def _path(value: Any) -> tuple[tuple[float, ...], ...]:
+    if not isinstance(value, list) or not _PATH.contains(len(value)):
+        found = f"{len(value)} points" if isinstance(value, list) else None
+        raise BadValueError(_PATH_WORDS, found)
+    points = []
+    for i, v in enumerate(value):
+        try:
+            points.append(_path_point(v))
+        except BadValueError:
+            raise BadValueError(_PATH_WORDS, f"point {i}: {v!r}") from None
+        if i and points[-1][0] <= points[-2][0]:
+            raise BadValueError(
+                _PATH_WORDS, f"point {i} at t = {points[-1][0]!r} s, not after {points[-2][0]!r} s"
+            )
+    return tuple(points)
+
+
 _UAV_KEYS: dict[str, Checker[Any]] = {
     "start_m": _start,
     "yaw_deg": _bounded("[uav] yaw_deg"),
@@ -351,6 +387,7 @@ _PLATFORM_KEYS: dict[str, Checker[Any]] = {
     "waypoints_m": _waypoints,
     "turn_rate_dps": _bounded("[platform] turn_rate_dps"),
     "dwell_s": _bounded("[platform] dwell_s"),
+    "path_m": _path,
 }
 _WIND_KEYS: dict[str, Checker[Any]] = {
     "mean_mps": _pair("[wind] mean_mps", "east, north"),
@@ -579,6 +616,14 @@ def parse_scenario(text: str, source: str = "<string>", default_name: str = "sce
             plat.get("waypoints_m", []),
             found_text=None if "waypoints_m" in plat else "no waypoints_m",
         )
+    if motion == "path" and "path_m" not in plat:
+        raise ScenarioError(
+            source,
+            "[platform] path_m",
+            _PATH_WORDS + " when motion = 'path'",
+            None,
+            found_text="no path_m",
+        )
     platform = PlatformParams(**plat)
     wind = WindParams(**sections["wind"])
     render_keys = dict(sections["render"])
@@ -708,3 +753,87 @@ def load_scenario(name_or_path: str | os.PathLike[str]) -> Scenario:
             source, "", "UTF-8 text", None, found_text=f"a byte that is not UTF-8 at {exc.start}"
         ) from None
     return parse_scenario(text, source, path.stem)
+
+
+# --- writing -------------------------------------------------------------------------
+
+
+def _toml_value(value: Any) -> str:
+    """One TOML value: floats as ``repr`` (exact round trip), strings JSON-quoted."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        text = repr(value)
+        return text if ("." in text or "e" in text or "n" in text) else text + ".0"
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, tuple | list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"no TOML form for {value!r}")
+
+
+def scenario_toml(scenario: Scenario) -> str:
+    """The TOML text of a scenario: `parse_scenario` reads it back as the same value.
+
+    Every key is written (the defaults too), so the file says all it means.
+
+    Args:
+        scenario: The scenario.
+
+    Returns:
+        The file's text.
+    """
+    lines = [f"name = {_toml_value(scenario.name)}"]
+    if scenario.description:
+        lines.append(f"description = {_toml_value(scenario.description)}")
+
+    def section(name: str, values: dict[str, Any]) -> None:
+        lines.append(f"\n[{name}]")
+        lines.extend(f"{key} = {_toml_value(value)}" for key, value in values.items())
+
+    uav = scenario.uav
+    section("uav", {f.name: getattr(uav, f.name) for f in dataclasses.fields(uav)})
+    plat = scenario.platform
+    values = {
+        f.name: getattr(plat, f.name)
+        for f in dataclasses.fields(plat)
+        if f.init and f.name not in ("waypoints_m", "path_m")
+    }
+    if plat.waypoints_m:
+        values["waypoints_m"] = plat.waypoints_m
+    section("platform", values)
+    if plat.path_m:
+        # One point a line: a long track stays readable and diffable.
+        lines.append("path_m = [")
+        lines.extend(f"  {_toml_value(p)}," for p in plat.path_m)
+        lines.append("]")
+    wind = scenario.wind
+    section("wind", {f.name: getattr(wind, f.name) for f in dataclasses.fields(wind)})
+    section("camera", {"profile": scenario.camera_profile})
+    render = scenario.render
+    section(
+        "render",
+        {
+            f.name: getattr(render, f.name)
+            for f in dataclasses.fields(render)
+            if f.name != "objects"
+        },
+    )
+    for obj in render.objects:
+        if isinstance(obj, Distractor):
+            lines.append("\n[[render.distractor]]")
+            lines.append(f"kind = {_toml_value(obj.kind)}")
+            lines.append(f"at_m = {_toml_value((obj.x, obj.y))}")
+            lines.append(f"heading_deg = {_toml_value(obj.heading_deg)}")
+            lines.append(f"size_m = {_toml_value((obj.length_m, obj.width_m))}")
+        else:
+            lines.append("\n[[render.shadow]]")
+            lines.append(f"polygon_m = {_toml_value(obj.polygon)}")
+            lines.append(f"factor = {_toml_value(obj.factor)}")
+    start = _START_TIME_RANGE[0] + datetime.timedelta(microseconds=scenario.start_time_ns // 1000)
+    run = {"seed": scenario.seed, "timeout_s": scenario.timeout_s}
+    section("run", run)
+    lines.append("start_time = " + start.isoformat().replace("+00:00", "Z"))
+    return "\n".join(lines) + "\n"

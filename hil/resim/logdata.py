@@ -1,0 +1,240 @@
+"""What ``hil resim`` reads of a log: states, detections, commands, camera, platform.
+
+From a hil-native log (``hil land --record``, ``hil up --record``): the aircraft's
+``hil_msgs/msg/UavState`` (`topics.UAV_STATE`), the runner's detections
+(`topics.DETECTION`) and flight commands (`topics.FLIGHT_CONTROL`), the camera's
+``CameraInfo`` (its focal lengths and size make the camera model; without one the
+``hil`` metadata's ``camera_profile``, else the default profile), and, when asked
+for, a platform pose topic (``geometry_msgs/PoseStamped``, ``PoseWithCovariance-
+Stamped``, ``PointStamped`` or ``nav_msgs/Odometry``, ROS 1 or ROS 2 names). Stamps
+are the messages' ``header.stamp``; a command takes effect at its log time moved onto
+the stamp clock (the log time less the first state's log-time-minus-stamp).
+
+The simulator's truth (`hil.record.PLATFORM_TRUTH`) is read apart, only to measure
+the reconstruction's error; the reconstruction never sees it, nor the scenario in
+the metadata.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hil import topics
+from hil.core.camera import MAVIC_AIR_LIVE, PROFILES, CameraProfile
+from hil.core.geometry import BBox
+from hil.log.reader import open_log
+from hil.msgs.cdr import stamp_ns
+from hil.record import PLATFORM_TRUTH
+from hil.resim.errors import ResimError
+from hil.resim.track import Sighting
+from hil.resim.wind import CommandSample, StateSample
+
+__all__ = ["POSE_TYPES", "LogData", "UavSample", "read_log"]
+
+#: Platform pose types ``--platform-topic`` takes, with the path to the position.
+POSE_TYPES: dict[str, str] = {
+    "geometry_msgs/msg/PoseStamped": "pose.position",
+    "geometry_msgs/msg/PoseWithCovarianceStamped": "pose.pose.position",
+    "geometry_msgs/msg/PointStamped": "point",
+    "nav_msgs/msg/Odometry": "pose.pose.position",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class UavSample:
+    """One logged aircraft state.
+
+    Attributes:
+        t_ns: Stamp.
+        position: World (x, y, z), m.
+        velocity: World (vx, vy, vz), m/s.
+        yaw_deg: Yaw, CCW from east.
+        gimbal_pitch_deg: Gimbal pitch.
+        landed: On the ground.
+        land_requested: The land flag has latched.
+    """
+
+    t_ns: int
+    position: tuple[float, float, float]
+    velocity: tuple[float, float, float]
+    yaw_deg: float
+    gimbal_pitch_deg: float
+    landed: bool
+    land_requested: bool
+
+
+@dataclass(slots=True)
+class LogData:
+    """What a re-simulation needs of a log.
+
+    Attributes:
+        path: The log.
+        states: Aircraft states by stamp.
+        sightings: Processed frames (a state and a detection at the same stamp).
+        detections: Detections found (a box), of all detection messages.
+        commands: Flight commands, by when they took effect.
+        profile: The camera model.
+        profile_source: Where it came from (``camera_info``, ``metadata``, ``default``).
+        platform_poses: ``(t_ns, x, y)`` of the platform topic, when one was named.
+        truth: ``(t_ns, x, y)`` of the simulator's truth, when the log has it.
+        speed_mps: The controller's speed from the metadata (None: not recorded).
+        notes: What was assumed.
+    """
+
+    path: str
+    states: list[UavSample] = field(default_factory=list)
+    sightings: list[Sighting] = field(default_factory=list)
+    detections: int = 0
+    commands: list[CommandSample] = field(default_factory=list)
+    profile: CameraProfile = MAVIC_AIR_LIVE
+    profile_source: str = "default"
+    platform_poses: list[tuple[int, float, float]] = field(default_factory=list)
+    truth: list[tuple[int, float, float]] = field(default_factory=list)
+    speed_mps: float | None = None
+    notes: list[str] = field(default_factory=list)
+
+    def state_samples(self) -> list[StateSample]:
+        """The states as the wind estimate takes them."""
+        return [
+            StateSample(s.t_ns, s.velocity[0], s.velocity[1], s.yaw_deg, s.landed)
+            for s in self.states
+        ]
+
+
+def _profile_of_info(msg: Any) -> CameraProfile:
+    """A pinhole profile with CameraInfo's size and focal lengths (principal point W/2, H/2)."""
+    width, height = int(msg.width), int(msg.height)
+    k = [float(v) for v in msg.k]
+    for p in PROFILES.values():
+        if (p.width, p.height) == (width, height) and math.isclose(p.fx, k[0], rel_tol=1e-6):
+            return p
+    hfov = math.degrees(2 * math.atan(width / 2 / k[0]))
+    vfov = math.degrees(2 * math.atan(height / 2 / k[4]))
+    return CameraProfile("camera_info", width, height, hfov, vfov)
+
+
+def _position(msg: Any, path: str) -> tuple[float, float]:
+    for name in path.split("."):
+        msg = getattr(msg, name)
+    return float(msg.x), float(msg.y)
+
+
+def _ros2(typename: str) -> str:
+    """``pkg/Name`` (ROS 1) as ``pkg/msg/Name``."""
+    pkg, _, name = typename.partition("/")
+    return typename if "/msg/" in typename else f"{pkg}/msg/{name}"
+
+
+def read_log(path: str | Path, platform_topic: str | None = None) -> LogData:
+    """Read what a re-simulation needs.
+
+    Args:
+        path: An MCAP file, ROS 1 bag or ROS 2 bag folder.
+        platform_topic: A platform pose topic to reconstruct from instead of the
+            detections.
+
+    Returns:
+        The data.
+
+    Raises:
+        ResimError: No aircraft state, an unknown or unfit platform topic.
+        LogError: Not a readable log.
+    """
+    if not Path(path).exists():
+        raise ResimError(f"{path}: no such log")
+    data = LogData(path=str(path))
+    with open_log(path) as reader:
+        have = reader.topics
+        if topics.UAV_STATE not in have:
+            raise ResimError(
+                f"{path}: no aircraft state {topics.UAV_STATE!r} (hil_msgs/msg/UavState); "
+                f"the log has {sorted(have)}"
+            )
+        if platform_topic is not None:
+            if platform_topic not in have:
+                raise ResimError(
+                    f"{path}: --platform-topic {platform_topic!r} is not in the log; "
+                    f"it has {sorted(have)}"
+                )
+            kind = _ros2(have[platform_topic])
+            if kind not in POSE_TYPES:
+                raise ResimError(
+                    f"{path}: --platform-topic {platform_topic!r} is {have[platform_topic]}, "
+                    f"expected one of {', '.join(POSE_TYPES)}"
+                )
+        offset: int | None = None
+        boxes: dict[int, BBox | None] = {}
+        wanted = [topics.UAV_STATE, topics.DETECTION, topics.FLIGHT_CONTROL, topics.CAMERA_INFO]
+        wanted += [PLATFORM_TRUTH] + ([platform_topic] if platform_topic else [])
+        info = None
+        raw_commands: list[tuple[int, Any]] = []
+        for msg in reader.messages(topics=[t for t in wanted if t in have]):
+            d = msg.decode()
+            if msg.topic == topics.UAV_STATE:
+                s = stamp_ns(d.header)
+                offset = msg.log_time_ns - s if offset is None else offset
+                data.states.append(
+                    UavSample(
+                        s,
+                        (float(d.position.x), float(d.position.y), float(d.position.z)),
+                        (float(d.velocity.x), float(d.velocity.y), float(d.velocity.z)),
+                        float(d.yaw_deg),
+                        float(d.gimbal_pitch_deg),
+                        bool(d.landed),
+                        bool(d.land_requested),
+                    )
+                )
+            elif msg.topic == topics.DETECTION:
+                box = BBox(d.xmin, d.ymin, d.xmax, d.ymax) if d.found else None
+                valid = box is not None and box.xmax > box.xmin and box.ymax > box.ymin
+                boxes[stamp_ns(d.header)] = box if valid else None
+            elif msg.topic == topics.FLIGHT_CONTROL:
+                raw_commands.append((msg.log_time_ns, d))
+            elif msg.topic == topics.CAMERA_INFO and info is None:
+                info = d
+            elif msg.topic == PLATFORM_TRUTH and msg.topic != platform_topic:
+                data.truth.append((stamp_ns(d.header), float(d.point.x), float(d.point.y)))
+            if platform_topic is not None and msg.topic == platform_topic:
+                x, y = _position(d, POSE_TYPES[_ros2(msg.typename)])
+                data.platform_poses.append((stamp_ns(d.header), x, y))
+        meta = reader.metadata.get("hil", {})
+    data.states.sort(key=lambda s: s.t_ns)
+    shift = offset or 0
+    for log_ns, d in raw_commands:
+        data.commands.append(
+            CommandSample(
+                log_ns - shift,
+                float(d.roll),
+                float(d.pitch),
+                velocity=int(d.roll_pitch_mode) == 1,
+                body=int(d.coordinate_system) == 1,
+            )
+        )
+    if info is not None:
+        data.profile, data.profile_source = _profile_of_info(info), "camera_info"
+    elif meta.get("camera_profile") in PROFILES:
+        data.profile, data.profile_source = PROFILES[meta["camera_profile"]], "metadata"
+    else:
+        data.notes.append(
+            f"camera: no CameraInfo and no recorded profile, using {MAVIC_AIR_LIVE.name}"
+        )
+    by_stamp = {s.t_ns: s for s in data.states}
+    data.detections = sum(b is not None for b in boxes.values())
+    for stamp, box in sorted(boxes.items()):
+        state = by_stamp.get(stamp)
+        if state is None:
+            continue  # a detection needs the aircraft's pose at its frame's capture
+        data.sightings.append(
+            Sighting(stamp, state.position, state.yaw_deg, state.gimbal_pitch_deg, box)
+        )
+    try:
+        speed = float(meta["speed_mps"])
+        data.speed_mps = speed if math.isfinite(speed) and speed > 0 else None
+    except (KeyError, ValueError):
+        data.speed_mps = None
+    data.truth.sort()
+    data.platform_poses.sort()
+    return data
