@@ -14,7 +14,9 @@ from typing import Any
 from hil.tomltable import Bound
 
 __all__ = [
+    "DETECTOR_HELP",
     "GEOMETRY_HELP",
+    "POLICY_HELP",
     "in_bound",
     "integer_at_least",
     "non_negative_integer",
@@ -23,6 +25,14 @@ __all__ = [
 ]
 
 #: ``--geometry``'s help, the same on every command that takes it.
+#: The help of every ``--policy`` that flies a landing (``land``, ``up``, ``resim``).
+POLICY_HELP = (
+    "the controller: baseline, ppo, ppo-float or a policy file (.npz, .onnx) [:no-BRANCH,...]"
+)
+#: The help of every ``--detector`` that flies a landing.
+DETECTOR_HELP = (
+    "the detector: hsv (default), cnn (hil's own) or an ONNX detector PATH.onnx with its sidecar"
+)
 GEOMETRY_HELP = (
     "bbox to bearing and distance: the paper's linear approximation (default) "
     "or the exact pinhole model"

@@ -15,7 +15,14 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING, Any, NoReturn
 
 from hil import __version__
-from hil.argtypes import GEOMETRY_HELP, in_bound, number_above, number_at_least
+from hil.argtypes import (
+    DETECTOR_HELP,
+    GEOMETRY_HELP,
+    POLICY_HELP,
+    in_bound,
+    number_above,
+    number_at_least,
+)
 from hil.errors import HilError, UsageError
 from hil.jsonout import dumps
 from hil.live import add_foxglove_arguments
@@ -54,14 +61,8 @@ _COMMAND_MODULES: tuple[str, ...] = (
 )
 
 
-_POLICY_HELP = (
-    "the controller: baseline, ppo, ppo-float or a policy file (.npz, .onnx) [:no-BRANCH,...]"
-)
-
-
-_DETECTOR_HELP = (
-    "the detector: hsv (default), cnn (hil's own) or an ONNX detector PATH.onnx with its sidecar"
-)
+_POLICY_HELP = POLICY_HELP
+_DETECTOR_HELP = DETECTOR_HELP
 _DEVICE_HELP = "where the runner's detector and network run: auto (default), cpu or cuda"
 
 #: ``hil --help``'s text: plain words, as a terminal shows them (no reST markup).

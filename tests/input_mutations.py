@@ -189,6 +189,16 @@ def _edge(doc: dict[str, Any], choose: Choose) -> None:
     elif key == "waypoints_m count":
         _set(doc, "platform", "waypoints_m", [[1.0, 1.0]] * value)
         _set(doc, "platform", "motion", "waypoints")
+    elif key == "path_m t":
+        times = [value, value + 1.0] if low else [value - 1.0, value]
+        _set(doc, "platform", "path_m", [[times[0], 0.0, 0.0], [times[1], 1.0, 1.0]])
+        _set(doc, "platform", "motion", "path")
+    elif key == "path_m x, y":
+        _set(doc, "platform", "path_m", [[0.0, value, choose((value, 0.0))], [1.0, 0.0, 0.0]])
+        _set(doc, "platform", "motion", "path")
+    elif key == "path_m count":
+        _set(doc, "platform", "path_m", [[float(i), 0.0, 0.0] for i in range(value)])
+        _set(doc, "platform", "motion", "path")
     elif key == "mean_mps east, north":
         _set(doc, "wind", "mean_mps", [value, choose((value, 0.0))])
     elif section.startswith("render.") or key in ("distractor count", "shadow count"):
@@ -348,6 +358,13 @@ def out_of_bounds(scenario: Scenario) -> list[str]:
             values[key] = [c for point in scenario.platform.waypoints_m for c in point]
         elif name == "waypoints_m count":
             values[key] = [len(scenario.platform.waypoints_m)]
+        elif name == "path_m t":
+            values[key] = [p[0] for p in scenario.platform.path_m]
+        elif name == "path_m x, y":
+            values[key] = [c for p in scenario.platform.path_m for c in p[1:]]
+        elif name == "path_m count":
+            path = scenario.platform.path_m
+            values[key] = [len(path)] if path else []
         elif name == "mean_mps east, north":
             values[key] = list(scenario.wind.mean_mps)
         else:

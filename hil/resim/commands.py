@@ -6,7 +6,7 @@ import argparse
 import math
 from typing import Any
 
-from hil.argtypes import GEOMETRY_HELP, in_bound
+from hil.argtypes import DETECTOR_HELP, GEOMETRY_HELP, POLICY_HELP, in_bound
 from hil.tomltable import SEED
 
 __all__ = ["add_commands"]
@@ -20,8 +20,6 @@ def add_commands(sub: Any) -> None:
     Args:
         sub: The ``add_subparsers`` object of the ``hil`` parser.
     """
-    from hil.cli import _DETECTOR_HELP, _POLICY_HELP
-
     p = sub.add_parser(
         "resim",
         help="re-fly a log closed loop against its reconstructed platform path and wind "
@@ -34,8 +32,8 @@ def add_commands(sub: Any) -> None:
         help="the platform's own pose (PoseStamped, PoseWithCovarianceStamped, PointStamped "
         "or Odometry), used instead of the detections",
     )
-    p.add_argument("--policy", default="baseline", help=_POLICY_HELP)
-    p.add_argument("--detector", default="hsv", metavar="SPEC", help=_DETECTOR_HELP)
+    p.add_argument("--policy", default="baseline", help=POLICY_HELP)
+    p.add_argument("--detector", default="hsv", metavar="SPEC", help=DETECTOR_HELP)
     p.add_argument("--geometry", choices=("linear", "exact"), default="linear", help=GEOMETRY_HELP)
     p.add_argument("--seed", type=_seed, default=0, help="the re-flight's seed (its gusts)")
     p.add_argument(
