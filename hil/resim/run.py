@@ -284,12 +284,29 @@ def build_scenario(
     first = data.states[0]
     t0 = first.t_ns
     px, py, pvx, pvy = track.at(t0)
-    step = max(1, -(-len(track.t_ns) // _MAX_PATH))
+    # A scenario's times run from 0 to an hour: a pose topic may start before the
+    # aircraft's first state, or run on past the hour.
+    inside = [
+        i
+        for i, t in enumerate(track.t_ns)
+        if 0 <= t - t0 <= SCENARIO_BOUNDS["[platform] path_m t"].hi * 1e9
+    ]
+    if len(inside) < 2:
+        raise ResimError(
+            f"{data.path}: too few tracked points: {len(inside)} from the first aircraft "
+            "state on, at least 2 needed for a path"
+        )
+    if len(inside) < len(track.t_ns):
+        notes.append(
+            f"path: {len(track.t_ns) - len(inside)} track points outside the flight left out"
+        )
+    # Every step-th point and the last: at most _MAX_PATH points.
+    step = max(1, -(-(len(inside) - 1) // (_MAX_PATH - 1)))
     if step > 1:
-        notes.append(f"path: {len(track.t_ns)} track points thinned to every {step}th")
-    keep = list(range(0, len(track.t_ns), step))
-    if keep[-1] != len(track.t_ns) - 1:
-        keep.append(len(track.t_ns) - 1)
+        notes.append(f"path: {len(inside)} track points thinned to every {step}th")
+    keep = inside[::step]
+    if keep[-1] != inside[-1]:
+        keep.append(inside[-1])
     xy = "[platform] path_m x, y"
     path = tuple(
         (

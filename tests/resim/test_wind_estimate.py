@@ -1,0 +1,101 @@
+"""The wind estimate on the simulator's own world, flown without rendering (fast)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hil.core.command import (
+    CoordinateSystem,
+    FlightControl,
+    RollPitchMode,
+    VerticalMode,
+    YawMode,
+)
+from hil.resim.wind import CommandSample, StateSample, estimate_wind
+from hil.sim.scenario import Scenario, UavStart
+from hil.sim.wind import WindParams
+from hil.sim.world import World
+
+PERIOD_NS = 125_000_000
+
+
+def fly(
+    wind: WindParams, seconds: float, seed: int = 3, limit: float = 0.4, swing: float = 0.0
+) -> tuple[World, list, list, list]:
+    """Random BODY velocity commands at 8 Hz; states sampled 33 ms before each tick.
+
+    Commands are uniform in [-limit, limit] m/s per axis (so that the loop stays
+    unsaturated, every interval counts and the realised wind over the flight is the
+    fair truth), plus ``swing`` m/s forward, alternating in sign.
+    """
+    scenario = Scenario(
+        name="wind",
+        uav=UavStart(start_m=(0.0, 0.0, 10.0), start_jitter_m=0.0, yaw_jitter_deg=0.0),
+        wind=wind,
+        seed=seed,
+    )
+    world = World(scenario, camera_fps=30)
+    rng = np.random.default_rng(seed)
+    states, commands, winds = [], [], []
+    for k in range(1, round(seconds * 1e9 / PERIOD_NS)):
+        capture = k * PERIOD_NS - 33_333_333
+        world.advance_to(capture)
+        u = world.state.uav
+        states.append(StateSample(capture, u.vx, u.vy, u.yaw_deg))
+        winds.append(world.state.wind.velocity)
+        world.advance_to(k * PERIOD_NS)
+        fwd, right = rng.uniform(-limit, limit, 2)
+        fwd += swing * (-1) ** k
+        world.set_flight_command(
+            FlightControl(
+                roll=float(fwd),
+                pitch=float(right),
+                yaw=0.0,
+                vertical_throttle=0.0,
+                roll_pitch_mode=RollPitchMode.VELOCITY,
+                yaw_mode=YawMode.ANGULAR_VELOCITY,
+                vertical_mode=VerticalMode.VELOCITY,
+                coordinate_system=CoordinateSystem.BODY,
+            )
+        )
+        commands.append(CommandSample(k * PERIOD_NS, float(fwd), float(right)))
+    return world, states, commands, winds
+
+
+def test_a_steady_wind_is_recovered_and_has_no_gusts() -> None:
+    # Measured: (-1.9964, 1.4973) m/s, scatter 3.6e-4 m/s (the model's misfit).
+    _, states, commands, _ = fly(WindParams(mean_mps=(-2.0, 1.5)), 20.0)
+    est = estimate_wind(states, commands)
+    assert est is not None
+    assert est.mean_mps == pytest.approx((-2.0, 1.5), abs=0.01)
+    assert est.gust_mps == 0.0
+    assert est.intervals > 100
+
+
+def test_gusts_give_the_realised_mean_and_scatter() -> None:
+    # Measured over seeds 1-4: the mean within 0.6 cm/s of the realised one, the
+    # scatter within 1 % of the realised gusts' std (0.72-0.93 m/s of a 1 m/s process).
+    _, states, commands, winds = fly(WindParams(mean_mps=(1.0, 0.0), gust_mps=1.0), 30.0)
+    est = estimate_wind(states, commands)
+    assert est is not None
+    realised = np.asarray(winds)
+    mean = realised.mean(axis=0)
+    assert est.mean_mps == pytest.approx(tuple(mean), abs=0.02)
+    assert est.skipped == {}
+    scatter = math.sqrt(float(np.mean((realised - mean) ** 2)))
+    assert est.gust_mps == pytest.approx(scatter, rel=0.1)
+    assert 0.5 < est.gust_tau_s < 20.0
+
+
+def test_saturated_intervals_are_left_out() -> None:
+    # Forward commands swinging by 4 m/s each tick: the acceleration limit clips the
+    # loop in every interval, and the linear model would read the clipping as wind.
+    _, states, commands, _ = fly(WindParams(mean_mps=(1.0, 1.0)), 10.0, swing=2.0)
+    assert estimate_wind(states, commands) is None
+    _, states, commands, _ = fly(WindParams(mean_mps=(1.0, 1.0)), 10.0)
+    est = estimate_wind(states, commands)
+    assert est is not None
+    assert est.skipped.get("saturated", 0) == 0
