@@ -7,8 +7,11 @@ From a hil-native log (``hil land --record``, ``hil up --record``): the aircraft
 ``hil`` metadata's ``camera_profile``, else the default profile), and, when asked
 for, a platform pose topic (``geometry_msgs/PoseStamped``, ``PoseWithCovariance-
 Stamped``, ``PointStamped`` or ``nav_msgs/Odometry``, ROS 1 or ROS 2 names). Stamps
-are the messages' ``header.stamp``; a command takes effect at its log time moved onto
-the stamp clock (the log time less the first state's log-time-minus-stamp).
+are the messages' ``header.stamp``. A command is stamped with its frame's capture and
+takes effect at the runner's next decision tick, the first multiple of 125 ms of stream
+time at or after the capture (`hil.core.schedule`): exactly its log time in a
+``hil land`` recording, and the tick the bridge applies it at in ``hil up --lockstep``,
+whose log times are the wall clock's.
 
 The simulator's truth (`hil.record.PLATFORM_TRUTH`) is read apart, only to measure
 the reconstruction's error; the reconstruction never sees it, nor the scenario in
@@ -25,6 +28,7 @@ from typing import Any
 from hil import topics
 from hil.core.camera import MAVIC_AIR_LIVE, PROFILES, CameraProfile
 from hil.core.geometry import BBox
+from hil.core.schedule import PROCESSED_FPS, decision_period_ns
 from hil.log.reader import open_log
 from hil.msgs.cdr import stamp_ns
 from hil.record import PLATFORM_TRUTH
@@ -165,17 +169,15 @@ def read_log(path: str | Path, platform_topic: str | None = None) -> LogData:
                     f"{path}: --platform-topic {platform_topic!r} is {have[platform_topic]}, "
                     f"expected one of {', '.join(POSE_TYPES)}"
                 )
-        offset: int | None = None
         boxes: dict[int, BBox | None] = {}
         wanted = [topics.UAV_STATE, topics.DETECTION, topics.FLIGHT_CONTROL, topics.CAMERA_INFO]
         wanted += [PLATFORM_TRUTH] + ([platform_topic] if platform_topic else [])
         info = None
-        raw_commands: list[tuple[int, Any]] = []
+        raw_commands: list[Any] = []
         for msg in reader.messages(topics=[t for t in wanted if t in have]):
             d = msg.decode()
             if msg.topic == topics.UAV_STATE:
                 s = stamp_ns(d.header)
-                offset = msg.log_time_ns - s if offset is None else offset
                 data.states.append(
                     UavSample(
                         s,
@@ -192,7 +194,7 @@ def read_log(path: str | Path, platform_topic: str | None = None) -> LogData:
                 valid = box is not None and box.xmax > box.xmin and box.ymax > box.ymin
                 boxes[stamp_ns(d.header)] = box if valid else None
             elif msg.topic == topics.FLIGHT_CONTROL:
-                raw_commands.append((msg.log_time_ns, d))
+                raw_commands.append(d)
             elif msg.topic == topics.CAMERA_INFO and info is None:
                 info = d
             elif msg.topic == PLATFORM_TRUTH and msg.topic != platform_topic:
@@ -202,11 +204,11 @@ def read_log(path: str | Path, platform_topic: str | None = None) -> LogData:
                 data.platform_poses.append((stamp_ns(d.header), x, y))
         meta = reader.metadata.get("hil", {})
     data.states.sort(key=lambda s: s.t_ns)
-    shift = offset or 0
-    for log_ns, d in raw_commands:
+    period = decision_period_ns(PROCESSED_FPS)
+    for d in raw_commands:
         data.commands.append(
             CommandSample(
-                log_ns - shift,
+                -(-stamp_ns(d.header) // period) * period,
                 float(d.roll),
                 float(d.pitch),
                 velocity=int(d.roll_pitch_mode) == 1,

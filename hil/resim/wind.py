@@ -3,9 +3,10 @@
 Pure: numbers in, numbers out. The model is the simulator's velocity loop
 (`hil.sim.uav`): in roll/pitch VELOCITY mode, unsaturated,
 ``dv/dt = (v_cmd - v)/τ + k_w · w``. Between two logged states (``t0``, ``v0``) and
-(``t1``, ``v1``) the commands in force are piecewise constant (each from its log
-time until the next, or until the command timeout, after which the aircraft hovers:
-``v_cmd`` = 0), so the loop integrates in closed form piece by piece::
+(``t1``, ``v1``) the commands in force are piecewise constant (each from the time it
+took effect, `CommandSample.t_ns`, until the next, or until the command timeout, after
+which the aircraft hovers: ``v_cmd`` = 0), so the loop integrates in closed form piece
+by piece::
 
     v1 = A · v0 + Σ_pieces (1 - A_j) · A_after_j · v_cmd_j + β (1 - A) · w
 

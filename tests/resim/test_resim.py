@@ -42,18 +42,18 @@ def copy_log(
     dst: Path,
     keep: Callable[[LogMessage], bool] = lambda _m: True,
     extra: Callable[[LogMessage], list[tuple[str, str, bytes]]] = lambda _m: [],
+    clock: Callable[[int], int] = lambda t: t,
 ) -> Path:
-    """Copy the fixture log, message by message, keeping some and adding others."""
+    """Copy the fixture log, keeping some messages, adding others, moving log times."""
     with open_log(LOG) as reader, McapWriter(dst, fsync=False) as writer:
         for name, record in reader.metadata.items():
             writer.write_metadata(name, record)
         for msg in reader.messages():
+            at = clock(msg.log_time_ns)
             if keep(msg):
-                writer.write_message(
-                    msg.topic, msg.typename, msg.data, msg.log_time_ns, msg.publish_time_ns
-                )
+                writer.write_message(msg.topic, msg.typename, msg.data, at, at)
             for topic, typename, data in extra(msg):
-                writer.write_message(topic, typename, data, msg.log_time_ns, msg.publish_time_ns)
+                writer.write_message(topic, typename, data, at, at)
     return dst
 
 
@@ -118,6 +118,20 @@ def test_the_wind_estimate_recovers_a_known_mean_wind(windy_log: Path) -> None:
     still = estimate_wind(read_log(LOG).state_samples(), read_log(LOG).commands)
     assert still is not None
     assert still.mean_mps == pytest.approx((0.0, 0.0), abs=1e-6)
+
+
+def test_commands_take_effect_on_the_tick_grid_whatever_the_log_times(tmp_path: Path) -> None:
+    # hil up --lockstep logs wall-clock log times: a 6.9 s flight in 2.4 s. Squeezed
+    # so, the commands must still be placed on the decision ticks of stream time.
+    with open_log(LOG) as reader:
+        t0 = reader.start_ns
+    log = copy_log(tmp_path / "wall.mcap", clock=lambda t: t0 + (t - t0) // 3)
+    data = read_log(log)
+    assert [c.t_ns for c in data.commands] == [c.t_ns for c in read_log(LOG).commands]
+    assert all(c.t_ns % 125_000_000 == 0 for c in data.commands)
+    wind = estimate_wind(data.state_samples(), data.commands)
+    assert wind is not None
+    assert wind.scatter_mps < 1e-9
 
 
 def test_resim_end_to_end_json_and_the_scenario_round_trip(tmp_path: Path) -> None:
