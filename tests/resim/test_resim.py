@@ -21,6 +21,7 @@ from hil.log.reader import LogMessage, open_log
 from hil.log.writer import McapWriter
 from hil.msgs.cdr import encode, new
 from hil.record import PLATFORM_TRUTH
+from hil.resim.commands import _summary
 from hil.resim.logdata import read_log
 from hil.resim.run import resim
 from hil.resim.track import TrackParams, reconstruct, sightings_to_points
@@ -195,6 +196,10 @@ def test_a_log_without_truth_says_so(tmp_path: Path) -> None:
     assert result.logged.platform_from == "track"
     assert result.logged.inside_target
     assert result.to_json()["reconstruction"]["truth"] is False
+    text = _summary(result.to_json())
+    assert "no truth in this log" in text
+    assert "(platform from the track)" in text
+    assert text.splitlines()[-1].startswith("  verdict         PASS: yes: inside the target")
 
 
 def _few(msg: LogMessage) -> bool:
