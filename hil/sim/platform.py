@@ -26,12 +26,12 @@ six ways (`PlatformParams.motion`):
   point and after the last the platform keeps the end velocity (a straight line):
   a re-flown landing may take longer than the track.
 
-The first four and ``path`` are closed-form functions of the elapsed time, so the platform's state
-at a time does not depend on how the caller stepped to it. The random walk draws its
-increments on a fixed grid (`WALK_GRID_NS`, every 100 ms of stream time): speed and
-turn rate are constant within a grid cell and the pose inside a cell is the exact
-arc from the cell's start pose, so the path is also independent of the step sizes
-(bit-identical), and only the random generator passed in decides it.
+The first four and ``path`` are closed-form functions of the elapsed time, so the
+platform's state at a time does not depend on how the caller stepped to it. The
+random walk draws its increments on a fixed grid (`WALK_GRID_NS`, every 100 ms of
+stream time): speed and turn rate are constant within a grid cell and the pose inside
+a cell is the exact arc from the cell's start pose, so the path is also independent
+of the step sizes (bit-identical), and only the random generator passed in decides it.
 """
 
 from __future__ import annotations
