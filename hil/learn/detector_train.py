@@ -12,7 +12,6 @@ false-positive rate and IoU are what the shipped detector would give on them.
 
 from __future__ import annotations
 
-import csv
 import os
 import time
 from collections.abc import Callable
@@ -25,6 +24,9 @@ import torch
 from numpy.typing import NDArray
 
 from hil.detect.scoring import score_detections
+from hil.learn.curve import Series
+from hil.learn.curve import plot_curve as curve_png
+from hil.learn.curve import write_curve as curve_csv
 from hil.learn.detector_config import DetectorTrainConfig, detector_config_to_dict
 from hil.learn.detector_data import INPUT_INTERPOLATION, INPUT_SIZE, render_images
 from hil.learn.detector_net import STRIDE, HelipadNet, decode, loss, targets
@@ -188,42 +190,25 @@ def train_detector(
 
 def write_curve(path: str | os.PathLike[str], curve: list[dict[str, float]]) -> None:
     """Write the learning curve as CSV (`CURVE_FIELDS`)."""
-    with Path(path).open("w", newline="", encoding="utf-8") as fh:
-        writer = csv.DictWriter(fh, fieldnames=CURVE_FIELDS)
-        writer.writeheader()
-        for row in curve:
-            writer.writerow({k: f"{row[k]:.6g}" for k in CURVE_FIELDS})
+    curve_csv(path, curve, CURVE_FIELDS)
 
 
 def plot_curve(path: str | os.PathLike[str], curve: list[dict[str, float]], title: str) -> None:
     """Plot the training loss and the held-out recall and false-positive rate."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    seen = [r["images_seen"] / 1e3 for r in curve]
-    fig, ax = plt.subplots(figsize=(7.0, 4.0), dpi=110)
-    ax.plot(seen, [r["loss"] for r in curve], "o-", color="tab:blue", label="training loss")
-    ax.set_xlabel("training images seen (thousands)")
-    ax.set_ylabel("training loss (epoch mean)", color="tab:blue")
-    ax.grid(alpha=0.3)
-    ax2 = ax.twinx()
-    ax2.plot(seen, [r["val_recall"] for r in curve], "s-", color="tab:green", label="recall")
-    ax2.plot(
-        seen,
-        [r["val_false_positive_rate"] for r in curve],
-        "^-",
-        color="tab:red",
-        label="false positives / frame",
+    curve_png(
+        path,
+        curve,
+        title=title,
+        x=("images_seen", 1e3, "training images seen (thousands)"),
+        left=(Series("loss", "training loss", "tab:blue", "o-"), "training loss (epoch mean)"),
+        right=(
+            [
+                Series("val_recall", "recall", "tab:green", "s-"),
+                Series("val_false_positive_rate", "false positives / frame", "tab:red", "^-"),
+            ],
+            "held-out images",
+        ),
     )
-    ax2.set_ylabel("held-out images")
-    ax2.set_ylim(0.0, 1.02)
-    ax2.legend(loc="center right")
-    ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
 
 
 def provenance(

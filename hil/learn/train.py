@@ -17,19 +17,20 @@ seeded with ``seed + i``, torch is seeded and asked for deterministic algorithms
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from hil.learn.config import TrainConfig, config_to_dict
+from hil.learn.curve import Series
+from hil.learn.curve import plot_curve as curve_png
+from hil.learn.curve import write_curve as curve_csv
 from hil.learn.detection import DetectionModel
 from hil.learn.env import LandingEnv
 from hil.policy.network import MlpParams
@@ -324,34 +325,22 @@ def evaluate_params(
 
 def write_curve(path: str | os.PathLike[str], curve: list[dict[str, float]]) -> None:
     """Write the learning curve as CSV (`CURVE_FIELDS`)."""
-    with Path(path).open("w", newline="", encoding="utf-8") as fh:
-        writer = csv.DictWriter(fh, fieldnames=CURVE_FIELDS)
-        writer.writeheader()
-        for row in curve:
-            writer.writerow({k: f"{row[k]:.6g}" for k in CURVE_FIELDS})
+    curve_csv(path, curve, CURVE_FIELDS)
 
 
 def plot_curve(path: str | os.PathLike[str], curve: list[dict[str, float]], title: str) -> None:
     """Plot mean episode return and success rate against steps (the paper's Fig.)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    steps = [r["timesteps"] / 1e6 for r in curve]
-    fig, ax = plt.subplots(figsize=(7.0, 4.0), dpi=110)
-    ax.plot(steps, [r["mean_return"] for r in curve], color="tab:blue", label="mean return")
-    ax.set_xlabel("environment steps (millions)")
-    ax.set_ylabel("mean episode return (last 100)", color="tab:blue")
-    ax.grid(alpha=0.3)
-    ax2 = ax.twinx()
-    ax2.plot(steps, [r["entered_rate"] for r in curve], color="tab:green", label="entered target")
-    ax2.set_ylabel("entered the target at handover (last 100)", color="tab:green")
-    ax2.set_ylim(0.0, 1.02)
-    ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    curve_png(
+        path,
+        curve,
+        title=title,
+        x=("timesteps", 1e6, "environment steps (millions)"),
+        left=(Series("mean_return", "mean return", "tab:blue"), "mean episode return (last 100)"),
+        right=(
+            [Series("entered_rate", "entered target", "tab:green")],
+            "entered the target at handover (last 100)",
+        ),
+    )
 
 
 def provenance(config: TrainConfig, result: TrainResult, command: str) -> dict[str, Any]:
