@@ -183,6 +183,10 @@ def _edge(doc: dict[str, Any], choose: Choose) -> None:
         _set(doc, "uav", "start_m", [value, choose((value, 0.0)), start[2]])
     elif key == "start_m z":
         _set(doc, "uav", "start_m", [start[0], start[1], value])
+    elif key == "start_velocity_mps east, north":
+        _set(doc, "uav", "start_velocity_mps", [value, choose((value, 0.0)), 0.0])
+    elif key == "start_velocity_mps up":
+        _set(doc, "uav", "start_velocity_mps", [0.0, 0.0, value])
     elif key == "waypoints_m x, y":
         _set(doc, "platform", "waypoints_m", [[value, choose((value, 0.0))]])
         _set(doc, "platform", "motion", "waypoints")
@@ -354,6 +358,10 @@ def out_of_bounds(scenario: Scenario) -> list[str]:
             values[key] = list(scenario.uav.start_m[:2])
         elif name == "start_m z":
             values[key] = [scenario.uav.start_m[2]]
+        elif name == "start_velocity_mps east, north":
+            values[key] = list(scenario.uav.start_velocity_mps[:2])
+        elif name == "start_velocity_mps up":
+            values[key] = [scenario.uav.start_velocity_mps[2]]
         elif name == "waypoints_m x, y":
             values[key] = [c for point in scenario.platform.waypoints_m for c in point]
         elif name == "waypoints_m count":

@@ -13,6 +13,7 @@ A complete file::
     gimbal_pitch_deg = -60.0           # initial
     start_jitter_m = 1.0               # seeded: start moved up to this far horizontally
     yaw_jitter_deg = 10.0              # seeded: start yaw turned up to this much
+    start_velocity_mps = [0.0, 0.0, 0.0]   # (east, north, up) at time 0: at rest
 
     [platform]
     motion = "circle"                  # static | linear | circle | waypoints | random_walk | path
@@ -83,7 +84,7 @@ from pathlib import Path
 from typing import Any, cast
 
 from hil.core.camera import MAVIC_AIR_LIVE, PROFILES
-from hil.core.command import ALTITUDE_LIMIT_M, HORIZONTAL_LIMIT_MPS
+from hil.core.command import ALTITUDE_LIMIT_M, HORIZONTAL_LIMIT_MPS, VERTICAL_LIMIT_MPS
 from hil.sim.errors import ScenarioError
 from hil.sim.platform import MOTIONS, PlatformMotion, PlatformParams
 from hil.sim.render_options import RenderOptions
@@ -141,6 +142,8 @@ class UavStart:
         start_jitter_m: Radius of the seeded random horizontal shift of the start
             (uniform over the disc), so that seeds differ; 0 disables it.
         yaw_jitter_deg: Bound of the seeded random turn of the start yaw (uniform).
+        start_velocity_mps: (east, north, up) velocity at time 0, m/s: at rest by
+            default (``hil resim`` starts a re-flight mid-flight).
     """
 
     start_m: tuple[float, float, float] = (-5.0, 0.0, 6.0)
@@ -149,6 +152,7 @@ class UavStart:
     gimbal_pitch_deg: float = -60.0
     start_jitter_m: float = 1.0
     yaw_jitter_deg: float = 10.0
+    start_velocity_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 #: ``[run] start_time`` when a scenario sets none: a fixed instant, so that recordings
@@ -250,6 +254,15 @@ SCENARIO_BOUNDS: dict[str, Bound] = {
     "[uav] gimbal_pitch_deg": Bound(-90.0, 0.0, "deg", "Mavic Air gimbal"),
     "[uav] start_jitter_m": Bound(0.0, 10.0, "m", ""),
     "[uav] yaw_jitter_deg": Bound(0.0, 180.0, "deg", ""),
+    "[uav] start_velocity_mps east, north": Bound(
+        -HORIZONTAL_LIMIT_MPS, HORIZONTAL_LIMIT_MPS, "m/s", _DJI_SPEED
+    ),
+    "[uav] start_velocity_mps up": Bound(
+        -VERTICAL_LIMIT_MPS,
+        VERTICAL_LIMIT_MPS,
+        "m/s",
+        f"DJI vertical limit {VERTICAL_LIMIT_MPS:g} m/s",
+    ),
     "[platform] speed_mps": Bound(
         0.0, HORIZONTAL_LIMIT_MPS, "m/s", "the aircraft's limit: faster is never caught"
     ),
@@ -327,6 +340,13 @@ _start = _vector(
     f"a list of 3 numbers [x, y, z]: x, y in {_XY.interval} {_XY.unit}, "
     f"z in {_Z.interval} {_Z.unit}",
 )
+_VH = SCENARIO_BOUNDS["[uav] start_velocity_mps east, north"]
+_VZ = SCENARIO_BOUNDS["[uav] start_velocity_mps up"]
+_start_velocity = _vector(
+    (_VH, _VH, _VZ),
+    f"a list of 3 numbers [east, north, up]: east, north in {_VH.interval} {_VH.unit}, "
+    f"up in {_VZ.interval} {_VZ.unit}",
+)
 _point = _pair("[platform] waypoints_m", "x, y")
 _WAYPOINTS = SCENARIO_BOUNDS["[platform] waypoints_m count"]
 _WAYPOINTS_WORDS = (
@@ -378,6 +398,7 @@ _UAV_KEYS: dict[str, Checker[Any]] = {
     "gimbal_pitch_deg": _bounded("[uav] gimbal_pitch_deg"),
     "start_jitter_m": _bounded("[uav] start_jitter_m"),
     "yaw_jitter_deg": _bounded("[uav] yaw_jitter_deg"),
+    "start_velocity_mps": _start_velocity,
 }
 _PLATFORM_KEYS: dict[str, Checker[Any]] = {
     "motion": choice(MOTIONS),

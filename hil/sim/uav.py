@@ -198,18 +198,32 @@ class UavState:
     command_fresh: bool = False
 
 
-def initial_uav_state(position: tuple[float, float, float], yaw_deg: float) -> UavState:
-    """Return the aircraft at rest at a position and heading.
+def initial_uav_state(
+    position: tuple[float, float, float],
+    yaw_deg: float,
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> UavState:
+    """Return the aircraft at a position and heading, at rest unless a velocity is given.
 
     Args:
         position: World (x, y, z) in metres, z > 0.
         yaw_deg: Heading, degrees CCW from +x.
+        velocity: World (east, north, up) velocity, m/s.
 
     Returns:
         The state.
     """
     x, y, z = position
-    return UavState(x=float(x), y=float(y), z=float(z), yaw_deg=wrap_deg(float(yaw_deg)))
+    vx, vy, vz = velocity
+    return UavState(
+        x=float(x),
+        y=float(y),
+        z=float(z),
+        vx=float(vx),
+        vy=float(vy),
+        vz=float(vz),
+        yaw_deg=wrap_deg(float(yaw_deg)),
+    )
 
 
 def _clamp(value: float, limit: float) -> float:

@@ -304,8 +304,9 @@ def _start_jitter(scenario: Scenario, rng: np.random.Generator) -> tuple[float, 
 def initial_world_state(scenario: Scenario, params: WorldParams, rng: WorldRng) -> WorldState:
     """Return the world at time 0 of a scenario.
 
-    The platform starts at the origin; the aircraft at rest at the platform's start
-    plus ``scenario.uav.start_m``, with the scenario's yaw and gimbal pitch.
+    The platform starts at the origin; the aircraft at the platform's start plus
+    ``scenario.uav.start_m``, with the scenario's yaw, gimbal pitch and start velocity
+    (at rest by default).
 
     Args:
         scenario: The scenario.
@@ -320,7 +321,9 @@ def initial_world_state(scenario: Scenario, params: WorldParams, rng: WorldRng) 
     # Seeded jitter of the start, from its own stream so it moves no other draw.
     jx, jy, jyaw = _start_jitter(scenario, rng.start)
     uav = initial_uav_state(
-        (platform.x + sx + jx, platform.y + sy + jy, sz), scenario.uav.yaw_deg + jyaw
+        (platform.x + sx + jx, platform.y + sy + jy, sz),
+        scenario.uav.yaw_deg + jyaw,
+        scenario.uav.start_velocity_mps,
     )
     return WorldState(
         t_ns=0,

@@ -235,3 +235,23 @@ def test_the_sub_step_is_at_most_ten_milliseconds() -> None:
     assert MAX_STEP_NS == 10 * MS
     with pytest.raises(ValueError, match="max_step_ns"):
         World(busy_scenario(), max_step_ns=0)
+
+
+def test_a_start_velocity_starts_the_aircraft_moving_and_the_default_at_rest() -> None:
+    still = UavStart(start_jitter_m=0.0, yaw_jitter_deg=0.0)
+    moving = dataclasses.replace(still, start_velocity_mps=(1.5, -0.5, -0.4))
+    rest = World(Scenario(name="rest", uav=still))
+    go = World(Scenario(name="go", uav=moving))
+    u0 = go.state.uav
+    assert (u0.vx, u0.vy, u0.vz) == (1.5, -0.5, -0.4)
+    r0 = rest.state.uav
+    assert (r0.vx, r0.vy, r0.vz) == (0.0, 0.0, 0.0)
+    assert (u0.x, u0.y, u0.z, u0.yaw_deg) == (r0.x, r0.y, r0.z, r0.yaw_deg)
+    rest.advance_to(200 * MS)
+    go.advance_to(200 * MS)
+    u, r = go.state.uav, rest.state.uav
+    # No command: the velocity loop brakes towards hover, having carried it on.
+    assert 0.1 < u.x - r.x < 0.3
+    assert -0.1 < u.y - r.y < -0.03
+    assert u.z < r.z
+    assert 0.0 < u.vx < 1.5
