@@ -28,6 +28,10 @@ units and frame::
     unit = "deg"                         # deg | rad (vectors; quaternions are unitless)
     frame = "frd"                        # frd: positive up (DJI, MAVLink); flu: positive down
 
+    [telemetry.position]                 # optional: the aircraft's x, y (hil resim)
+    topic = "/dji_sdk/local_position"
+    frame = "enu"                        # enu | ned (world)
+
     [telemetry.landed]                   # optional; without it, never landed
     topic = "/dji_sdk/flight_status"
     values = [0, 1, 5]                   # the values that mean on the ground
@@ -55,6 +59,12 @@ logged wins):
 
 Velocity in a body frame is turned into the world with the yaw at the same stamp
 (both interpolated by the rule).
+
+``position`` (the aircraft's place in the world: a local ENU or NED frame, metres)
+is not part of the state a replay feeds the controller: `TelemetryTrack.at` and its
+gaps leave it out, so a map with it replays exactly as one without. ``hil resim``
+reads it with `TelemetryTrack.position_at` by the same rule, and reports its gaps
+apart (`TelemetryTrack.gaps` with ``extra=True``).
 """
 
 from __future__ import annotations
@@ -124,6 +134,12 @@ FIELD_TYPES: dict[str, dict[str, str]] = {
         _PTS: "point.z",
     },
     "gimbal": {_V3S: "vector", _V3: "", _QS: "quaternion", _Q: ""},
+    "position": {
+        _PTS: "point",
+        _PS: "pose.position",
+        _PCS: "pose.pose.position",
+        _ODOM: "pose.pose.position",
+    },
     "landed": {_U8: "data", _I8: "data", _BOOL: "data"},
     "commands": {"sensor_msgs/msg/Joy": "axes"},
 }
@@ -134,16 +150,20 @@ FRAME_WORDS: dict[str, tuple[str, ...]] = {
     "velocity": ("enu", "ned", "flu", "frd"),
     "height": ("up", "down"),
     "gimbal": ("frd", "flu"),
+    "position": ("enu", "ned"),
     "landed": (),
     "commands": (),
 }
 
 _REQUIRED = ("attitude", "velocity", "height", "gimbal")
+#: Fields read by the same rule but not part of the controller's state (module).
+EXTRA_FIELDS = ("position",)
 _KEYS: dict[str, frozenset[str]] = {
     "attitude": frozenset({"topic", "frame"}),
     "velocity": frozenset({"topic", "frame"}),
     "height": frozenset({"topic", "frame", "offset_m"}),
     "gimbal": frozenset({"topic", "frame", "axis", "unit"}),
+    "position": frozenset({"topic", "frame"}),
     "landed": frozenset({"topic", "values"}),
     "commands": frozenset({"topic"}),
 }
@@ -154,7 +174,8 @@ class FieldSpec:
     """One field of the ``[telemetry]`` section.
 
     Attributes:
-        name: ``attitude``, ``velocity``, ``height``, ``gimbal`` or ``landed``.
+        name: ``attitude``, ``velocity``, ``height``, ``gimbal``, ``position`` or
+            ``landed``.
         topic: Its topic.
         frame: Its frame word (`FRAME_WORDS`); "" for ``landed``.
         axis: ``gimbal``: the vector component holding the pitch.
@@ -350,8 +371,12 @@ def _value(spec: FieldSpec, typename: str, msg: Any) -> Any:
     if spec.name == "attitude":
         return _yaw_enu_deg(part, spec.frame)
     if spec.name == "velocity":
-        vx, vy = float(part.x), float(part.y)
-        return {"ned": (vy, vx), "frd": (vx, -vy)}.get(spec.frame, (vx, vy))
+        # (x, y, up): the third component only for hil resim's logged descent.
+        vx, vy, vz = float(part.x), float(part.y), float(part.z)
+        return {"ned": (vy, vx, -vz), "frd": (vx, -vy, -vz)}.get(spec.frame, (vx, vy, vz))
+    if spec.name == "position":
+        x, y, z = float(part.x), float(part.y), float(part.z)
+        return (y, x, -z) if spec.frame == "ned" else (x, y, z)
     if spec.name == "height":
         h = float(part)
         return (h if spec.frame == "up" else -h) - spec.offset_m
@@ -406,8 +431,8 @@ class _Stream:
 def _interp(name: str, a: Any, b: Any, f: float) -> Any:
     if name == "landed":
         return a
-    if name == "velocity":
-        return (a[0] + (b[0] - a[0]) * f, a[1] + (b[1] - a[1]) * f)
+    if name in ("velocity", "position"):
+        return tuple(p + (q - p) * f for p, q in zip(a, b, strict=True))
     if name == "attitude":
         d = (b - a + 180.0) % 360.0 - 180.0  # the shorter way round
         return (a + d * f + 180.0) % 360.0 - 180.0
@@ -426,6 +451,7 @@ class TelemetryTrack:
         self._gap_ns = round(spec.max_gap_s * 1e9)
         # The commands are compared, not interpolated (`hil.log.joy_setpoint`).
         self._streams = {name: _Stream(f) for name, f in spec.fields.items() if name != "commands"}
+        self._state = [n for n in self._streams if n not in EXTRA_FIELDS]
         self._by_topic: dict[str, list[_Stream]] = {}
         for stream in self._streams.values():
             self._by_topic.setdefault(stream.spec.topic, []).append(stream)
@@ -482,7 +508,7 @@ class TelemetryTrack:
         """The widest interval, s, that any stream interpolates over at ``t`` (0: exact)."""
         self._sort()
         widest = 0
-        for s in self._streams.values():
+        for s in (self._streams[n] for n in self._state):
             i = bisect.bisect_right(s.stamps, t)
             if 0 < i < len(s.stamps) and s.stamps[i - 1] != t:
                 widest = max(widest, s.stamps[i] - s.stamps[i - 1])
@@ -498,7 +524,7 @@ class TelemetryTrack:
         self._sort()
         got: dict[str, Any] = {}
         why = ""
-        for name in self._streams:
+        for name in self._state:
             value, reason = self._sample(name, t)
             if value is None:
                 why = "gap" if reason == "gap" or why == "gap" else reason
@@ -522,11 +548,58 @@ class TelemetryTrack:
             "",
         )
 
-    def gaps(self, until_ns: int | None = None) -> list[TelemetryGap]:
-        """Every gap longer than ``max_gap_s``, by stamp (and a stream's early end)."""
+    def has(self, name: str) -> bool:
+        """Whether the section names a field (``position``...)."""
+        return name in self._streams
+
+    def count(self, name: str) -> int:
+        """The samples a stream holds (distinct stamps)."""
+        self._sort()
+        return len(self._streams[name].stamps) if name in self._streams else 0
+
+    def position_at(self, t: int) -> tuple[tuple[float, float, float] | None, str]:
+        """The aircraft's world position (x, y, z) at ``t`` by the module's rule.
+
+        Returns:
+            The position, or None and why (``before``, ``gap``, ``none``: no stream).
+        """
+        self._sort()
+        if "position" not in self._streams:
+            return None, "none"
+        value, why = self._sample("position", t)
+        return (None, why) if value is None else (tuple(value), "")
+
+    def world_velocity(self) -> list[tuple[int, float, float, float]]:
+        """Every velocity sample as ``(stamp, east, north, up)``.
+
+        A body-frame sample is turned with the yaw at its stamp (by the rule); one
+        where the yaw is unknown is left out.
+        """
+        self._sort()
+        s = self._streams["velocity"]
+        body = s.spec.frame in ("flu", "frd")
+        out = []
+        for t, (vx, vy, vz) in zip(s.stamps, s.values, strict=True):
+            if body:
+                yaw, _ = self._sample("attitude", t)
+                if yaw is None:
+                    continue
+                c, n = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+                vx, vy = c * vx - n * vy, n * vx + c * vy
+            out.append((t, float(vx), float(vy), float(vz)))
+        return out
+
+    def gaps(self, until_ns: int | None = None, *, extra: bool = False) -> list[TelemetryGap]:
+        """Every gap longer than ``max_gap_s``, by stamp (and a stream's early end).
+
+        Args:
+            until_ns: The last frame's stamp: a stream ending earlier has a gap to it.
+            extra: Also the streams outside the controller's state (``position``).
+        """
         self._sort()
         out = []
-        for name, s in self._streams.items():
+        names = list(self._streams) if extra else self._state
+        for name, s in ((n, self._streams[n]) for n in names):
             pairs = list(zip(s.stamps, s.stamps[1:], strict=False))
             if until_ns is not None and s.stamps and until_ns > s.stamps[-1]:
                 pairs.append((s.stamps[-1], until_ns))

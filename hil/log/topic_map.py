@@ -244,8 +244,8 @@ def load_topic_map(path: str | Path | None) -> TopicMap:
         # A preset is not the user's file: its roles are defaults, not demands.
         tm = topic_map_from_mapping(data, f"preset {source}")
         section = tm.telemetry_spec
-        if section is not None:  # a field log may not have recorded the commands
-            section = replace(section, optional=frozenset({"commands"}))
+        if section is not None:  # a field log may not have recorded these
+            section = replace(section, optional=frozenset({"commands", "position"}))
         return replace(tm, explicit=frozenset(), telemetry_spec=section)
     try:
         # hil's TOML limits (size, depth, integer digits) hold here too.

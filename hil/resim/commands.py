@@ -27,6 +27,13 @@ def add_commands(sub: Any) -> None:
     )
     p.add_argument("log", metavar="LOG", help="an .mcap file, a .bag file or a bag folder")
     p.add_argument(
+        "--topic-map",
+        metavar="MAP",
+        help="a field log's topic map (a TOML file or a preset: dji-osdk, mavros): the "
+        "aircraft from its [telemetry] position, else its velocity integrated; the "
+        "detections recorded, else --detector run over its frames",
+    )
+    p.add_argument(
         "--platform-topic",
         metavar="TOPIC",
         help="the platform's own pose (PoseStamped, PoseWithCovarianceStamped, PointStamped "
@@ -54,9 +61,11 @@ def _cmd_resim(args: argparse.Namespace) -> int:
     detector = load_detector(args.detector)
     result = resim(
         args.log,
+        topic_map=args.topic_map,
         platform_topic=args.platform_topic,
         policy=policy,
         detector=detector,
+        detector_spec=args.detector,
         geometry=args.geometry,
         seed=args.seed,
         out=args.output,
@@ -90,6 +99,16 @@ def _summary(d: dict[str, Any]) -> str:
         if rec["truth"]
         else "no truth in this log"
     )
+    aircraft = {
+        "uav_state": f"the logged state ({rec['aircraft_topic']})",
+        "position": f"the position stream {rec['aircraft_topic']}",
+        "velocity": f"the velocity stream {rec['aircraft_topic']} integrated (drifts with time)",
+    }[rec["aircraft_source"]]
+    detections = (
+        "recorded"
+        if rec["detections_source"] == "recorded"
+        else f"detected by {rec['detections_detector']}"
+    )
     recon = (
         f"{rec['points']} points from {source} ({rec['outliers']} outliers dropped, "
         f"{rec['cut']} cut at the image border, {rec['unseen']} frames unseen), "
@@ -114,6 +133,7 @@ def _summary(d: dict[str, Any]) -> str:
     r = d["reflown"]
     lines = [
         f"hil resim: {d['log']}",
+        f"  aircraft        from {aircraft}; detections {detections}",
         f"  reconstruction  {recon}",
         f"  wind            {wind}",
         f"  logged          {_landing(logged)} (platform from {frm})",

@@ -30,13 +30,14 @@ from hil.core.camera import MAVIC_AIR_LIVE, PROFILES, CameraProfile
 from hil.core.geometry import BBox
 from hil.core.schedule import PROCESSED_FPS, decision_period_ns
 from hil.log.reader import open_log
+from hil.log.topic_map import PRESETS
 from hil.msgs.cdr import stamp_ns
 from hil.record import PLATFORM_TRUTH
 from hil.resim.errors import ResimError
 from hil.resim.track import Sighting
 from hil.resim.wind import CommandSample, StateSample
 
-__all__ = ["POSE_TYPES", "LogData", "UavSample", "read_log"]
+__all__ = ["POSE_TYPES", "LogData", "UavSample", "profile_of_info", "read_log", "ros2_name"]
 
 #: Platform pose types ``--platform-topic`` takes, with the path to the position.
 POSE_TYPES: dict[str, str] = {
@@ -86,6 +87,12 @@ class LogData:
         truth: ``(t_ns, x, y)`` of the simulator's truth, when the log has it.
         speed_mps: The controller's speed from the metadata (None: not recorded).
         notes: What was assumed.
+        aircraft_source: Where the aircraft's place came from: ``uav_state`` (hil's
+            ``UavState``), ``position`` (a topic map's position stream) or
+            ``velocity`` (its velocity stream integrated).
+        aircraft_topic: The topic it came from.
+        detections_source: ``recorded`` (the log's) or ``detected`` (run over its frames).
+        detections_detector: The detector run, when ``detected``.
     """
 
     path: str
@@ -99,6 +106,10 @@ class LogData:
     truth: list[tuple[int, float, float]] = field(default_factory=list)
     speed_mps: float | None = None
     notes: list[str] = field(default_factory=list)
+    aircraft_source: str = "uav_state"
+    aircraft_topic: str = topics.UAV_STATE
+    detections_source: str = "recorded"
+    detections_detector: str | None = None
 
     def state_samples(self) -> list[StateSample]:
         """The states as the wind estimate takes them."""
@@ -108,7 +119,7 @@ class LogData:
         ]
 
 
-def _profile_of_info(msg: Any) -> CameraProfile:
+def profile_of_info(msg: Any) -> CameraProfile:
     """A pinhole profile with CameraInfo's size and focal lengths (principal point W/2, H/2)."""
     width, height = int(msg.width), int(msg.height)
     k = [float(v) for v in msg.k]
@@ -126,7 +137,7 @@ def _position(msg: Any, path: str) -> tuple[float, float]:
     return float(msg.x), float(msg.y)
 
 
-def _ros2(typename: str) -> str:
+def ros2_name(typename: str) -> str:
     """``pkg/Name`` (ROS 1) as ``pkg/msg/Name``."""
     pkg, _, name = typename.partition("/")
     return typename if "/msg/" in typename else f"{pkg}/msg/{name}"
@@ -155,6 +166,7 @@ def read_log(path: str | Path, platform_topic: str | None = None) -> LogData:
         if topics.UAV_STATE not in have:
             raise ResimError(
                 f"{path}: no aircraft state {topics.UAV_STATE!r} (hil_msgs/msg/UavState); "
+                f"a field log needs --topic-map MAP.toml or a preset ({', '.join(PRESETS)}); "
                 f"the log has {sorted(have)}"
             )
         if platform_topic is not None:
@@ -163,7 +175,7 @@ def read_log(path: str | Path, platform_topic: str | None = None) -> LogData:
                     f"{path}: --platform-topic {platform_topic!r} is not in the log; "
                     f"it has {sorted(have)}"
                 )
-            kind = _ros2(have[platform_topic])
+            kind = ros2_name(have[platform_topic])
             if kind not in POSE_TYPES:
                 raise ResimError(
                     f"{path}: --platform-topic {platform_topic!r} is {have[platform_topic]}, "
@@ -200,7 +212,7 @@ def read_log(path: str | Path, platform_topic: str | None = None) -> LogData:
             elif msg.topic == PLATFORM_TRUTH and msg.topic != platform_topic:
                 data.truth.append((stamp_ns(d.header), float(d.point.x), float(d.point.y)))
             if platform_topic is not None and msg.topic == platform_topic:
-                x, y = _position(d, POSE_TYPES[_ros2(msg.typename)])
+                x, y = _position(d, POSE_TYPES[ros2_name(msg.typename)])
                 data.platform_poses.append((stamp_ns(d.header), x, y))
         meta = reader.metadata.get("hil", {})
     data.states.sort(key=lambda s: s.t_ns)
@@ -216,7 +228,7 @@ def read_log(path: str | Path, platform_topic: str | None = None) -> LogData:
             )
         )
     if info is not None:
-        data.profile, data.profile_source = _profile_of_info(info), "camera_info"
+        data.profile, data.profile_source = profile_of_info(info), "camera_info"
     elif meta.get("camera_profile") in PROFILES:
         data.profile, data.profile_source = PROFILES[meta["camera_profile"]], "metadata"
     else:

@@ -2,7 +2,9 @@
 
 ``hil resim LOG`` (docs/field-logs.md, "Re-simulation"):
 
-1. read the log (`hil.resim.logdata`);
+1. read the log: a hil log (`hil.resim.logdata`), or a field log through a topic
+   map (``--topic-map``, `hil.resim.fieldlog`: the aircraft from its position or
+   integrated velocity, the detections recorded or run over its frames);
 2. reconstruct the platform's track (`hil.resim.track`) from the detections, or from
    ``--platform-topic``; estimate the wind (`hil.resim.wind`);
 3. write the scenario: time 0 is the log's first aircraft state; the frame is the
@@ -10,7 +12,9 @@
    scenario); ``[platform] motion = "path"`` with the track (every processed frame of
    the tracked span; before and after it the platform goes straight on at the end
    velocity); the aircraft at the first state's position (relative to the
-   platform), altitude, yaw and gimbal pitch, at rest, without jitter; the
+   platform), altitude, yaw, gimbal pitch and velocity (``[uav]
+   start_velocity_mps``: a log that starts mid-flight keeps its speed), without
+   jitter; the
    estimated wind; the log's camera profile; the default scene (the log's images
    are not re-used); a timeout of twice the log's span, at least 60 s;
 4. fly it with the current release (`hil.land.run_landing`) and report it beside the
@@ -91,6 +95,10 @@ class ResimResult:
         scenario: The scenario flown.
         scenario_path: Where it was written (``-o``), or None.
         notes: What was assumed.
+        aircraft_source: ``uav_state``, ``position`` or ``velocity`` (`LogData`).
+        aircraft_topic: Its topic.
+        detections_source: ``recorded`` or ``detected``.
+        detections_detector: The detector run over the frames, when ``detected``.
     """
 
     log: str
@@ -104,6 +112,10 @@ class ResimResult:
     scenario: Scenario
     scenario_path: str | None = None
     notes: list[str] = field(default_factory=list)
+    aircraft_source: str = "uav_state"
+    aircraft_topic: str = topics.UAV_STATE
+    detections_source: str = "recorded"
+    detections_detector: str | None = None
 
     @property
     def verdict(self) -> str:
@@ -139,6 +151,10 @@ class ResimResult:
                 "rms_m": self.rms_m,
                 "max_m": self.max_m,
                 "truth": self.rms_m is not None,
+                "aircraft_source": self.aircraft_source,
+                "aircraft_topic": self.aircraft_topic,
+                "detections_source": self.detections_source,
+                "detections_detector": self.detections_detector,
             },
             "wind": None
             if w is None
@@ -163,6 +179,7 @@ class ResimResult:
             "geometry": self.reflown.geometry,
             "seed": self.reflown.seed,
             "scenario": self.scenario_path,
+            "start_velocity_mps": list(self.scenario.uav.start_velocity_mps),
             "verdict": self.verdict,
             "notes": self.notes,
         }
@@ -184,9 +201,14 @@ def _track_of(data: LogData, platform_topic: str | None, params: TrackParams) ->
             )
         return reconstruct(sorted(points), points, stds, params)
     if data.detections == 0:
+        where = (
+            f"by {data.detections_detector} over the log's frames"
+            if data.detections_source == "detected"
+            else f"on {topics.DETECTION!r}"
+        )
         raise ResimError(
-            f"{data.path}: nothing to reconstruct the platform from: no detection on "
-            f"{topics.DETECTION!r} and no --platform-topic"
+            f"{data.path}: nothing to reconstruct the platform from: no detection {where} "
+            "and no --platform-topic"
         )
     points, stds, cut, unseen = sightings_to_points(data.sightings, data.profile, params)
     if len(points) < MIN_POINTS:
@@ -323,6 +345,13 @@ def build_scenario(
         round(_clip("[uav] start_m x, y", uy - py), 4),
         round(_clip("[uav] start_m z", uz), 4),
     )
+    vx, vy, vz = first.velocity
+    hv = "[uav] start_velocity_mps east, north"
+    velocity = (
+        round(_clip(hv, vx), 4),
+        round(_clip(hv, vy), 4),
+        round(_clip("[uav] start_velocity_mps up", vz), 4),
+    )
     speed = data.speed_mps
     if speed is None:
         speed = UavStart().speed_mps
@@ -358,6 +387,7 @@ def build_scenario(
             gimbal_pitch_deg=round(_clip("[uav] gimbal_pitch_deg", first.gimbal_pitch_deg), 4),
             start_jitter_m=0.0,
             yaw_jitter_deg=0.0,
+            start_velocity_mps=velocity,
         ),
         platform=PlatformParams(motion="path", heading_deg=round(heading, 6), path_m=path),
         wind=wind_params,
@@ -370,9 +400,11 @@ def build_scenario(
 def resim(
     log_path: str | Path,
     *,
+    topic_map: str | Path | None = None,
     platform_topic: str | None = None,
     policy: Policy | None = None,
     detector: Detector | None = None,
+    detector_spec: str | None = None,
     geometry: str = "linear",
     seed: int = 0,
     out: str | Path | None = None,
@@ -383,9 +415,13 @@ def resim(
 
     Args:
         log_path: The log.
+        topic_map: A topic map file or preset: the log is a field log
+            (`hil.resim.fieldlog`).
         platform_topic: A platform pose topic to use instead of the detections.
         policy: The policy (default: the baseline, as ``hil land``).
         detector: The detector (default: HSV).
+        detector_spec: Its spec, to run over a field log's frames when it recorded
+            no detections (default: ``detector``'s name).
         geometry: ``linear`` or ``exact``.
         seed: The re-flight's seed (its gusts).
         out: Write the scenario here.
@@ -401,7 +437,14 @@ def resim(
     from hil.land import run_landing
 
     params = params or TrackParams()
-    data = read_log(log_path, platform_topic)
+    if topic_map is None:
+        data = read_log(log_path, platform_topic)
+    else:
+        from hil.detect.registry import DEFAULT_DETECTOR, detector_name
+        from hil.resim.fieldlog import read_field_log
+
+        spec = detector_spec or (detector_name(detector) if detector else DEFAULT_DETECTOR)
+        data = read_field_log(log_path, topic_map, detector=spec, platform_topic=platform_topic)
     if len(data.states) < 2:
         raise ResimError(f"{log_path}: {len(data.states)} aircraft states, at least 2 needed")
     if out is not None and Path(out).exists() and not overwrite:
@@ -431,4 +474,8 @@ def resim(
         scenario=scenario,
         scenario_path=None if out is None else str(out),
         notes=notes,
+        aircraft_source=data.aircraft_source,
+        aircraft_topic=data.aircraft_topic,
+        detections_source=data.detections_source,
+        detections_detector=data.detections_detector,
     )

@@ -8,8 +8,10 @@ wrapper's topics and standard types, `hil/log/presets/dji-osdk.toml`):
   its capture stamp (seeded jitter), with a burst of `DROPPED` frames missing;
 * the state at 50 Hz on the wrapper's own clock (7 ms off the camera's, +-2 ms of
   jitter), the truth between two native states taken as the straight line between
-  them; `LATE` samples logged 50 ms late (their stamps out of order in the log);
-  `GAP_S` with no telemetry at all;
+  them; with it (``position=True``) the local position on ``/dji_sdk/local_position``
+  (``PointStamped``, ENU metres from the reference `LOCAL_REF` that
+  ``set_local_pos_ref`` would have set at take-off); `LATE` samples logged 50 ms
+  late (their stamps out of order in the log); `GAP_S` with no telemetry at all;
 * the runner's outputs on hil's own topics, as ``hil up --record`` records them
   beside the wrapper's; or (``outputs="joy"``) only its flight commands as the
   wrapper receives them, ``sensor_msgs/Joy`` on
@@ -40,6 +42,9 @@ DROPPED = range(20, 25)  # frame indexes missing from the log
 GAP_S = (4.0, 5.0)  # no telemetry, stamps in the shifted time
 LATE = (30, 90, 150)  # telemetry samples logged 50 ms late
 RATE_HZ = 50
+LOCAL_POSITION = "/dji_sdk/local_position"
+#: Where the local position's zero is in the simulator's world (x, y), m.
+LOCAL_REF = (-3.0, 2.0)
 
 
 def _stamp(d):
@@ -90,7 +95,9 @@ def _joy(fc, stamp):
     return encode(msg, "sensor_msgs/msg/Joy")
 
 
-def write_field_log(path: Path, *, seed: int = 15, outputs: str = "hil") -> dict[str, object]:
+def write_field_log(
+    path: Path, *, seed: int = 15, outputs: str = "hil", position: bool = True
+) -> dict[str, object]:
     """Write the field log; return what it holds (for the tests' expectations)."""
     rng = random.Random(seed)
     frames, states, recorded = [], [], []
@@ -138,6 +145,17 @@ def write_field_log(path: Path, *, seed: int = 15, outputs: str = "hil") -> dict
             z=_lerp(a.velocity.z, b.velocity.z, f),
         )
         pitch = new("geometry_msgs/msg/Vector3", y=_lerp(a.gimbal_pitch_deg, b.gimbal_pitch_deg, f))
+        if position:
+            local = new(
+                "geometry_msgs/msg/Point",
+                x=_lerp(a.position.x, b.position.x, f) - LOCAL_REF[0],
+                y=_lerp(a.position.y, b.position.y, f) - LOCAL_REF[1],
+                z=_lerp(a.altitude_m, b.altitude_m, f),
+            )
+            lhdr = new("std_msgs/msg/Header", stamp=_time(stamp), frame_id="/local")
+            msg = new("geometry_msgs/msg/PointStamped", header=lhdr, point=local)
+            typename = "geometry_msgs/msg/PointStamped"
+            rows.append((log_ns, LOCAL_POSITION, typename, encode(msg, typename)))
         landed = a.landed if f < 1.0 else b.landed
         for topic, typename, msg in (
             (

@@ -431,12 +431,15 @@ def test_every_preset_loads_and_names_its_topics():
         "velocity": "/dji_sdk/velocity",
         "height": "/dji_sdk/height_above_takeoff",
         "gimbal": "/dji_sdk/gimbal_angle",
+        "position": "/dji_sdk/local_position",
         "landed": "/dji_sdk/flight_status",
         "commands": "/dji_sdk/flight_control_setpoint_generic",
     }
-    # Not every field log recorded the commands: the preset does not demand them.
-    assert dji.telemetry_spec.optional == frozenset({"commands"})
+    # Not every field log recorded the commands or the local position (it needs the
+    # set_local_pos_ref service called): the preset does not demand them.
+    assert dji.telemetry_spec.optional == frozenset({"commands", "position"})
     mavros = load_topic_map("mavros").telemetry_spec.topics()
+    assert mavros["position"] == "/mavros/local_position/pose"
     assert mavros["gimbal"] == "/mavros/mount_control/orientation"
     assert load_topic_map("hil").telemetry_spec is None
     assert "[telemetry.attitude]" in preset_text("dji-osdk")
@@ -531,7 +534,7 @@ def _every_type(store, ros1):
     vec = t[g + "Vector3"]
     q = t[g + "Quaternion"](*_quat(30.0))
     qp = t[g + "Quaternion"](*_pitch_quat(-45.0))
-    point = t[g + "Point"](x=0.0, y=0.0, z=7.0)
+    point = t[g + "Point"](x=3.0, y=4.0, z=7.0)
     pose = t[g + "Pose"](position=point, orientation=q)
     cov = np.zeros(36, dtype=np.float64)
     linear, still = vec(x=1.0, y=2.0, z=0.0), vec(x=0.0, y=0.0, z=0.0)
@@ -587,6 +590,14 @@ def _every_type(store, ros1):
             g + "QuaternionStamped": t[g + "QuaternionStamped"](header=hdr, quaternion=qp),
             g + "Quaternion": qp,
         },
+        "position": {
+            g + "PointStamped": t[g + "PointStamped"](header=hdr, point=point),
+            g + "PoseStamped": t[g + "PoseStamped"](header=hdr, pose=pose),
+            g + "PoseWithCovarianceStamped": t[g + "PoseWithCovarianceStamped"](
+                header=hdr, pose=pwc
+            ),
+            "nav_msgs/msg/Odometry": odom,
+        },
         "landed": {
             "std_msgs/msg/UInt8": t["std_msgs/msg/UInt8"](data=np.uint8(1)),
             "std_msgs/msg/Int8": t["std_msgs/msg/Int8"](data=np.int8(1)),
@@ -597,12 +608,20 @@ def _every_type(store, ros1):
 
 EXPECTED = {
     "attitude": 30.0,
-    "velocity": (1.0, 2.0),
+    "velocity": (1.0, 2.0, 0.0),
     "height": 7.0,
+    "position": (3.0, 4.0, 7.0),
     "gimbal": -45.0,
     "landed": True,
 }
-FRAMES = {"attitude": "enu", "velocity": "enu", "height": "up", "gimbal": "frd", "landed": ""}
+FRAMES = {
+    "attitude": "enu",
+    "velocity": "enu",
+    "height": "up",
+    "gimbal": "frd",
+    "position": "enu",
+    "landed": "",
+}
 
 
 @pytest.mark.parametrize("ros1", [True, False], ids=["ros1", "ros2"])

@@ -1,0 +1,340 @@
+"""What ``hil resim --topic-map MAP`` reads of a field log.
+
+A field log carries the aircraft's state as its flight controller's wrapper
+publishes it, one quantity per topic (a topic map's ``[telemetry]`` section,
+`hil.log.telemetry`), and usually no detections of hil's. From it:
+
+* **the frames** the runner processed: those the log's recorded outputs or
+  received commands name, else one per 125 ms tick (the replay's rule, `hil.replay`);
+* **the aircraft at each frame**: yaw, height, gimbal pitch, velocity and landed by
+  the section's rule at the frame's stamp; a frame without them (before the
+  streams, in a gap) is left out and counted. Its place, by the first that the log
+  has:
+
+  1. ``[telemetry.position]`` (``PointStamped``, ``PoseStamped``,
+     ``PoseWithCovarianceStamped``, ``Odometry``; ``enu`` or ``ned``): x, y by the
+     rule at the stamp (a frame in a gap of it is left out);
+  2. else the velocity stream integrated (trapezoids between its samples, gaps
+     bridged by the straight line and noted) from the first processed frame, at
+     (0, 0): dead reckoning, whose error grows with time (docs/field-logs.md);
+
+  the height above the deck is z either way (what the controller used);
+* **the detections**: the log's own (``[topics] detection``, ``/hil/detection``)
+  when it recorded any, else those of ``--detector`` run over the processed frames
+  by `hil.replay.replay` (the same frames, telemetry and pipeline a replay uses);
+* **the commands** (for the wind): the recorded ``FlightControl`` when there, else
+  the DJI generic setpoints of ``[telemetry.commands]`` (``sensor_msgs/Joy``,
+  `hil.log.joy_setpoint`'s convention read back), else none (no wind estimate).
+"""
+
+from __future__ import annotations
+
+import bisect
+from pathlib import Path
+from typing import Any
+
+from hil.core.camera import PROFILES
+from hil.core.geometry import BBox
+from hil.core.schedule import PROCESSED_FPS, decision_period_ns
+from hil.log.reader import open_log
+from hil.log.telemetry import TelemetryTrack
+from hil.log.topic_map import TopicMap, check_topic_map, load_topic_map
+from hil.msgs.cdr import stamp_ns
+from hil.record import PLATFORM_TRUTH
+from hil.resim.errors import ResimError
+from hil.resim.logdata import POSE_TYPES, LogData, UavSample, profile_of_info, ros2_name
+from hil.resim.track import Sighting
+from hil.resim.wind import CommandSample
+
+__all__ = ["NOTHING_TO_PLACE", "integrate_velocity", "read_field_log"]
+
+#: The start of the error for a log and map that cannot place the aircraft.
+NOTHING_TO_PLACE = "nothing to place the aircraft with"
+
+
+def integrate_velocity(
+    samples: list[tuple[int, float, float, float]], t0_ns: int, max_gap_ns: int
+) -> tuple[list[int], list[tuple[float, float]], list[tuple[int, int]]]:
+    """Dead reckoning: the horizontal path from velocity samples, (0, 0) at ``t0_ns``.
+
+    Args:
+        samples: ``(stamp, east, north, up)`` sorted by stamp.
+        t0_ns: Where the path is zero (inside the samples' span, or before it).
+        max_gap_ns: A longer step between samples is bridged and listed.
+
+    Returns:
+        ``(stamps, positions, bridged)``: the path at each sample's stamp from the
+        last sample at or before ``t0_ns`` on (the first at ``t0_ns`` itself), and
+        the gaps bridged as ``(start, end)`` stamps.
+    """
+    if not samples:
+        return [], [], []
+    stamps = [s[0] for s in samples]
+    i = max(0, bisect.bisect_right(stamps, t0_ns) - 1)
+    out_t = [t0_ns]
+    out_p = [(0.0, 0.0)]
+    bridged = []
+    # From t0 to the next sample: the velocity held from the sample at or before t0.
+    t_prev, vx_prev, vy_prev = t0_ns, samples[i][1], samples[i][2]
+    if len(samples) > i + 1 and stamps[i] <= t0_ns:
+        t1 = stamps[i + 1]
+        f = (t0_ns - stamps[i]) / (t1 - stamps[i])
+        vx_prev = samples[i][1] + (samples[i + 1][1] - samples[i][1]) * f
+        vy_prev = samples[i][2] + (samples[i + 1][2] - samples[i][2]) * f
+    x = y = 0.0
+    for t, vx, vy, _ in samples[i:]:
+        if t <= t_prev:
+            continue
+        dt = (t - t_prev) / 1e9
+        if t - t_prev > max_gap_ns:
+            bridged.append((t_prev, t))
+        x += 0.5 * (vx_prev + vx) * dt
+        y += 0.5 * (vy_prev + vy) * dt
+        out_t.append(t)
+        out_p.append((x, y))
+        t_prev, vx_prev, vy_prev = t, vx, vy
+    return out_t, out_p, bridged
+
+
+def _path_at(
+    stamps: list[int], path: list[tuple[float, float]], t: int
+) -> tuple[float, float] | None:
+    """The integrated path at ``t``, linear between its points (None outside them)."""
+    if not stamps or t < stamps[0] or t > stamps[-1]:
+        return None
+    i = bisect.bisect_left(stamps, t)
+    if stamps[i] == t:
+        return path[i]
+    f = (t - stamps[i - 1]) / (stamps[i] - stamps[i - 1])
+    (x0, y0), (x1, y1) = path[i - 1], path[i]
+    return x0 + (x1 - x0) * f, y0 + (y1 - y0) * f
+
+
+def _vertical_at(samples: list[tuple[int, float, float, float]], t: int) -> float:
+    """The up velocity at ``t``, linear between samples, held outside them."""
+    stamps = [s[0] for s in samples]
+    i = bisect.bisect_left(stamps, t)
+    if i < len(stamps) and stamps[i] == t:
+        return samples[i][3]
+    if i == 0 or i == len(stamps):
+        return samples[min(i, len(stamps) - 1)][3]
+    f = (t - stamps[i - 1]) / (stamps[i] - stamps[i - 1])
+    return samples[i - 1][3] + (samples[i][3] - samples[i - 1][3]) * f
+
+
+def _joy_command(axes: Any, t_ns: int) -> CommandSample | None:
+    """A DJI generic setpoint (``axes = [x, y, z, yaw, flag]``, REP 103) as hil's command."""
+    if len(axes) < 5:
+        return None
+    x, y, flag = float(axes[0]), float(axes[1]), int(axes[4])
+    body = flag & 0x06 == 0x02
+    velocity = flag & 0xC0 == 0x40
+    # hil's roll is forward (BODY) or north (GROUND), its pitch right or east.
+    roll, pitch = (x, -y) if body else (y, x)
+    return CommandSample(t_ns, roll, pitch, velocity=velocity, body=body)
+
+
+def read_field_log(
+    path: str | Path,
+    topic_map: str | Path,
+    *,
+    detector: str,
+    platform_topic: str | None = None,
+) -> LogData:
+    """Read what a re-simulation needs of a field log, through a topic map.
+
+    Args:
+        path: An MCAP file, ROS 1 bag or ROS 2 bag folder.
+        topic_map: A map file or a preset name (`hil.log.topic_map.PRESETS`).
+        detector: The detector spec run over the frames when the log recorded no
+            detections.
+        platform_topic: A platform pose topic to reconstruct from instead.
+
+    Returns:
+        The data; ``aircraft_source``, ``detections_source`` say where each came from.
+
+    Raises:
+        ResimError: Nothing to place the aircraft with, no camera, a bad platform topic.
+        TopicMapError: The map does not fit the log (`hil.log.topic_map`).
+        LogError: Not a readable log.
+    """
+    from hil.replay import _first_stamp, replay
+
+    if not Path(path).exists():
+        raise ResimError(f"{path}: no such log")
+    tmap: TopicMap = load_topic_map(topic_map)
+    section = tmap.telemetry_spec
+    data = LogData(path=str(path))
+    period = decision_period_ns(PROCESSED_FPS)
+    with open_log(path) as reader:
+        have = reader.topics
+        if section is None:
+            raise ResimError(
+                f"{path}: {NOTHING_TO_PLACE}: topic map {tmap.source} has no [telemetry] "
+                "section (position or velocity); a hil log needs no --topic-map"
+            )
+        check_topic_map(tmap, reader)
+        camera = tmap.camera_topic(reader)
+        if camera is None:
+            raise ResimError(
+                f"{path}: no camera topic (looked for {tmap.camera!r} and {tmap.camera_raw!r}); "
+                f"the log has {sorted(have)}"
+            )
+        if platform_topic is not None:
+            if platform_topic not in have:
+                raise ResimError(
+                    f"{path}: --platform-topic {platform_topic!r} is not in the log; "
+                    f"it has {sorted(have)}"
+                )
+            if ros2_name(have[platform_topic]) not in POSE_TYPES:
+                raise ResimError(
+                    f"{path}: --platform-topic {platform_topic!r} is {have[platform_topic]}, "
+                    f"expected one of {', '.join(POSE_TYPES)}"
+                )
+        _, stamp_to_log = _first_stamp(reader, camera)
+        track = TelemetryTrack(section)
+        for msg in reader.messages(topics=[t for t in track.topics() if t in have]):
+            track.add(msg.topic, msg.typename, msg.decode(), msg.log_time_ns - stamp_to_log)
+        position = section.fields.get("position")
+        if position is not None and track.count("position") > 0:
+            data.aircraft_source, data.aircraft_topic = "position", position.topic
+        elif track.count("velocity") > 0:
+            data.aircraft_source = "velocity"
+            data.aircraft_topic = section.fields["velocity"].topic
+        else:
+            named = [f.topic for n, f in section.fields.items() if n in ("position", "velocity")]
+            raise ResimError(
+                f"{path}: {NOTHING_TO_PLACE}: no sample on {' or '.join(named)} "
+                f"(topic map {tmap.source})"
+            )
+        # Recorded detections, commands, camera calibration, platform, truth.
+        boxes: dict[int, BBox | None] = {}
+        lands: dict[int, bool] = {}
+        info = None
+        commands = section.fields.get("commands")
+        wanted = [tmap.detection, tmap.flight_control, tmap.camera_info, PLATFORM_TRUTH]
+        wanted += [commands.topic] if commands is not None else []
+        wanted += [platform_topic] if platform_topic else []
+        joy: list[CommandSample] = []
+        for msg in reader.messages(topics=sorted({t for t in wanted if t in have})):
+            d = msg.decode()
+            if msg.topic == tmap.detection:
+                box = BBox(d.xmin, d.ymin, d.xmax, d.ymax) if d.found else None
+                valid = box is not None and box.xmax > box.xmin and box.ymax > box.ymin
+                boxes[stamp_ns(d.header)] = box if valid else None
+            elif msg.topic == tmap.flight_control:
+                s = stamp_ns(d.header)
+                lands[s] = bool(d.land)
+                data.commands.append(
+                    CommandSample(
+                        -(-s // period) * period,
+                        float(d.roll),
+                        float(d.pitch),
+                        velocity=int(d.roll_pitch_mode) == 1,
+                        body=int(d.coordinate_system) == 1,
+                    )
+                )
+            elif msg.topic == tmap.camera_info and info is None:
+                info = d
+            elif commands is not None and msg.topic == commands.topic:
+                got = _joy_command(d.axes, -(-stamp_ns(d.header) // period) * period)
+                if got is not None:
+                    joy.append(got)
+            if msg.topic == PLATFORM_TRUTH and msg.topic != platform_topic:
+                data.truth.append((stamp_ns(d.header), float(d.point.x), float(d.point.y)))
+            if platform_topic is not None and msg.topic == platform_topic:
+                where = POSE_TYPES[ros2_name(msg.typename)]
+                point = d
+                for name in where.split("."):
+                    point = getattr(point, name)
+                data.platform_poses.append((stamp_ns(d.header), float(point.x), float(point.y)))
+    if not data.commands and joy:
+        data.commands = joy
+        topic = commands.topic if commands is not None else ""
+        data.notes.append(f"commands: the setpoints the aircraft received on {topic}")
+    if not data.commands:
+        data.notes.append("commands: none in the log, so no wind estimate")
+    if boxes:
+        data.detections_source = "recorded"
+    else:
+        # The log's frames through the pipeline, as hil replay runs them.
+        def keep(step: Any, encoded: Any, msg: Any) -> None:
+            det = step.detection
+            box = BBox(det.xmin, det.ymin, det.xmax, det.ymax) if det.found else None
+            boxes[step.stamp_ns] = box
+            lands[step.stamp_ns] = bool(step.output.flight.land)
+
+        replayed = replay(path, topic_map=topic_map, detector=detector, on_step=keep)
+        data.detections_source, data.detections_detector = "detected", replayed.detector
+    if info is not None:
+        data.profile, data.profile_source = profile_of_info(info), "camera_info"
+    else:
+        data.profile, data.profile_source = PROFILES[tmap.profile], "topic_map"
+        if tmap.camera_profile is None:
+            data.notes.append(f"camera: no CameraInfo, using {tmap.profile} ([camera] profile)")
+    _place(data, track, boxes, lands)
+    data.detections = sum(b is not None for b in boxes.values())
+    data.truth.sort()
+    data.platform_poses.sort()
+    return data
+
+
+def _place(
+    data: LogData, track: TelemetryTrack, boxes: dict[int, BBox | None], lands: dict[int, bool]
+) -> None:
+    """The aircraft at each processed frame, and its sighting (module docstring)."""
+    stamps = sorted(boxes)
+    velocity = track.world_velocity()
+    gap_ns = round(track.spec.max_gap_s * 1e9)
+    path_t: list[int] = []
+    path_p: list[tuple[float, float]] = []
+    if data.aircraft_source == "velocity":
+        placed = [s for s in stamps if track.at(s)[0] is not None]
+        if placed:
+            path_t, path_p, bridged = integrate_velocity(velocity, placed[0], gap_ns)
+            data.notes.append(
+                "aircraft: no position stream, velocity integrated from the first frame: "
+                "its error grows with time"
+            )
+            for a, b in bridged:
+                data.notes.append(
+                    f"aircraft: velocity gap of {(b - a) / 1e9:.2f} s bridged by the straight line"
+                )
+    skipped = 0
+    for s in stamps:
+        tel, _ = track.at(s)
+        xy: tuple[float, ...] | None = None
+        if tel is not None and data.aircraft_source == "position":
+            pos, _ = track.position_at(s)
+            xy = None if pos is None else pos[:2]
+        elif tel is not None:
+            xy = _path_at(path_t, path_p, s)
+        if tel is None or xy is None:
+            skipped += 1
+            continue
+        vz = _vertical_at(velocity, s) if velocity else 0.0
+        sample = UavSample(
+            s,
+            (float(xy[0]), float(xy[1]), tel.height_m),
+            (tel.velocity_mps[0], tel.velocity_mps[1], vz),
+            tel.yaw_deg,
+            tel.gimbal_pitch_deg,
+            tel.landed,
+            lands.get(s, False),
+        )
+        data.states.append(sample)
+        data.sightings.append(
+            Sighting(s, sample.position, sample.yaw_deg, sample.gimbal_pitch_deg, boxes[s])
+        )
+    # A landing latches: the flag holds from the first frame that raised it.
+    latched = False
+    for i, st in enumerate(data.states):
+        latched = latched or st.land_requested
+        if latched and not st.land_requested:
+            data.states[i] = UavSample(
+                st.t_ns, st.position, st.velocity, st.yaw_deg, st.gimbal_pitch_deg, st.landed, True
+            )
+    if skipped:
+        data.notes.append(
+            f"aircraft: {skipped} processed frames without telemetry or position left out"
+        )
