@@ -157,3 +157,58 @@ def test_nothing_to_place_the_aircraft_with_is_one_line_exit_2(logs, tmp_path, c
     assert len(err.splitlines()) == 1
     assert "--topic-map" in err
     assert "dji-osdk" in err
+
+
+def test_a_position_stream_is_read_by_the_rule_but_left_out_of_the_replayed_state():
+    from hil.log.telemetry import TelemetryTrack, telemetry_from_mapping
+    from hil.msgs import new
+
+    table = {
+        "max_gap_s": 2.0,
+        "attitude": {"topic": "/a", "frame": "enu"},
+        "velocity": {"topic": "/v", "frame": "enu"},
+        "height": {"topic": "/h", "frame": "up"},
+        "gimbal": {"topic": "/g", "frame": "frd"},
+        "position": {"topic": "/p", "frame": "ned"},
+    }
+    track = TelemetryTrack(telemetry_from_mapping(table, "map"))
+    ns = 10**9
+    q = new("geometry_msgs/msg/Quaternion", w=1.0)
+    v = new("geometry_msgs/msg/Vector3")
+    for t in (0, ns):
+        hdr = new("std_msgs/msg/Header", stamp=new("builtin_interfaces/msg/Time", sec=t // ns))
+        track.add(
+            "/a",
+            "geometry_msgs/msg/QuaternionStamped",
+            new("geometry_msgs/msg/QuaternionStamped", header=hdr, quaternion=q),
+            t,
+        )
+        track.add(
+            "/v",
+            "geometry_msgs/msg/Vector3Stamped",
+            new("geometry_msgs/msg/Vector3Stamped", header=hdr, vector=v),
+            t,
+        )
+        track.add("/h", "std_msgs/msg/Float32", new("std_msgs/msg/Float32", data=5.0), t)
+        track.add(
+            "/g",
+            "geometry_msgs/msg/Vector3Stamped",
+            new("geometry_msgs/msg/Vector3Stamped", header=hdr, vector=v),
+            t,
+        )
+    # NED north 2 -> 4, east 1, down 3: ENU (1, 2 -> 4, -3); the stream stops at 1 s.
+    for t, north in ((0, 2.0), (ns, 4.0)):
+        hdr = new("std_msgs/msg/Header", stamp=new("builtin_interfaces/msg/Time", sec=t // ns))
+        point = new("geometry_msgs/msg/Point", x=north, y=1.0, z=3.0)
+        track.add(
+            "/p",
+            "geometry_msgs/msg/PointStamped",
+            new("geometry_msgs/msg/PointStamped", header=hdr, point=point),
+            t,
+        )
+    assert track.position_at(ns // 4) == (pytest.approx((1.0, 2.5, -3.0)), "")
+    # The state and its gaps are the same with or without the position stream.
+    assert track.position_at(4 * ns)[0] is None
+    assert track.at(ns)[0] is not None
+    assert [g.field for g in track.gaps(4 * ns)] == ["attitude", "gimbal", "height", "velocity"]
+    assert "position" in [g.field for g in track.gaps(4 * ns, extra=True)]
