@@ -42,7 +42,16 @@ from hil.log.topic_map import TopicMap, check_topic_map, load_topic_map
 from hil.msgs.cdr import stamp_ns
 from hil.record import PLATFORM_TRUTH
 from hil.resim.errors import ResimError
-from hil.resim.logdata import POSE_TYPES, LogData, UavSample, profile_of_info, ros2_name
+from hil.resim.logdata import (
+    LogData,
+    UavSample,
+    check_platform_topic,
+    command_of,
+    detection_box,
+    finish,
+    pose_xy,
+    profile_of_info,
+)
 from hil.resim.track import Sighting
 from hil.resim.wind import CommandSample
 
@@ -181,16 +190,7 @@ def read_field_log(
                 f"the log has {sorted(have)}"
             )
         if platform_topic is not None:
-            if platform_topic not in have:
-                raise ResimError(
-                    f"{path}: --platform-topic {platform_topic!r} is not in the log; "
-                    f"it has {sorted(have)}"
-                )
-            if ros2_name(have[platform_topic]) not in POSE_TYPES:
-                raise ResimError(
-                    f"{path}: --platform-topic {platform_topic!r} is {have[platform_topic]}, "
-                    f"expected one of {', '.join(POSE_TYPES)}"
-                )
+            check_platform_topic(path, have, platform_topic)
         _, stamp_to_log = _first_stamp(reader, camera)
         track = TelemetryTrack(section)
         for msg in reader.messages(topics=[t for t in track.topics() if t in have]):
@@ -219,21 +219,10 @@ def read_field_log(
         for msg in reader.messages(topics=sorted({t for t in wanted if t in have})):
             d = msg.decode()
             if msg.topic == tmap.detection:
-                box = BBox(d.xmin, d.ymin, d.xmax, d.ymax) if d.found else None
-                valid = box is not None and box.xmax > box.xmin and box.ymax > box.ymin
-                boxes[stamp_ns(d.header)] = box if valid else None
+                boxes[stamp_ns(d.header)] = detection_box(d)
             elif msg.topic == tmap.flight_control:
-                s = stamp_ns(d.header)
-                lands[s] = bool(d.land)
-                data.commands.append(
-                    CommandSample(
-                        -(-s // period) * period,
-                        float(d.roll),
-                        float(d.pitch),
-                        velocity=int(d.roll_pitch_mode) == 1,
-                        body=int(d.coordinate_system) == 1,
-                    )
-                )
+                lands[stamp_ns(d.header)] = bool(d.land)
+                data.commands.append(command_of(d, period))
             elif msg.topic == tmap.camera_info and info is None:
                 info = d
             elif commands is not None and msg.topic == commands.topic:
@@ -243,11 +232,7 @@ def read_field_log(
             if msg.topic == PLATFORM_TRUTH and msg.topic != platform_topic:
                 data.truth.append((stamp_ns(d.header), float(d.point.x), float(d.point.y)))
             if platform_topic is not None and msg.topic == platform_topic:
-                where = POSE_TYPES[ros2_name(msg.typename)]
-                point = d
-                for name in where.split("."):
-                    point = getattr(point, name)
-                data.platform_poses.append((stamp_ns(d.header), float(point.x), float(point.y)))
+                data.platform_poses.append((stamp_ns(d.header), *pose_xy(d, msg.typename)))
     if not data.commands and joy:
         data.commands = joy
         topic = commands.topic if commands is not None else ""
@@ -259,23 +244,21 @@ def read_field_log(
     else:
         # The log's frames through the pipeline, as hil replay runs them.
         def keep(step: Any, encoded: Any, msg: Any) -> None:
-            det = step.detection
-            box = BBox(det.xmin, det.ymin, det.xmax, det.ymax) if det.found else None
-            boxes[step.stamp_ns] = box
+            boxes[step.stamp_ns] = detection_box(step.detection)
             lands[step.stamp_ns] = bool(step.output.flight.land)
 
         replayed = replay(path, topic_map=topic_map, detector=detector, on_step=keep)
         data.detections_source, data.detections_detector = "detected", replayed.detector
     if info is not None:
-        data.profile, data.profile_source = profile_of_info(info), "camera_info"
+        where = f"{path}: {tmap.camera_info}"
+        data.profile, data.profile_source = profile_of_info(info, where), "camera_info"
     else:
         data.profile, data.profile_source = PROFILES[tmap.profile], "topic_map"
         if tmap.camera_profile is None:
             data.notes.append(f"camera: no CameraInfo, using {tmap.profile} ([camera] profile)")
     _place(data, track, boxes, lands)
     data.detections = sum(b is not None for b in boxes.values())
-    data.truth.sort()
-    data.platform_poses.sort()
+    finish(data)
     return data
 
 

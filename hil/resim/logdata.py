@@ -37,7 +37,19 @@ from hil.resim.errors import ResimError
 from hil.resim.track import Sighting
 from hil.resim.wind import CommandSample, StateSample
 
-__all__ = ["POSE_TYPES", "LogData", "UavSample", "profile_of_info", "read_log", "ros2_name"]
+__all__ = [
+    "POSE_TYPES",
+    "LogData",
+    "UavSample",
+    "check_platform_topic",
+    "command_of",
+    "detection_box",
+    "finish",
+    "pose_xy",
+    "profile_of_info",
+    "read_log",
+    "ros2_name",
+]
 
 #: Platform pose types ``--platform-topic`` takes, with the path to the position.
 POSE_TYPES: dict[str, str] = {
@@ -119,22 +131,127 @@ class LogData:
         ]
 
 
-def profile_of_info(msg: Any) -> CameraProfile:
-    """A pinhole profile with CameraInfo's size and focal lengths (principal point W/2, H/2)."""
+def profile_of_info(msg: Any, where: str) -> CameraProfile:
+    """A pinhole profile with CameraInfo's size and focal lengths (principal point W/2, H/2).
+
+    Args:
+        msg: The ``sensor_msgs/CameraInfo``.
+        where: The log and topic, for the error.
+
+    Returns:
+        A built-in profile when one matches, else one made from the message.
+
+    Raises:
+        ResimError: A size or focal length that makes no camera (zero, negative, NaN).
+    """
     width, height = int(msg.width), int(msg.height)
     k = [float(v) for v in msg.k]
+    fx, fy = (k[0], k[4]) if len(k) >= 5 else (math.nan, math.nan)
+    if width <= 0 or height <= 0 or not all(math.isfinite(f) and f > 0 for f in (fx, fy)):
+        raise ResimError(
+            f"{where}: CameraInfo makes no camera: expected width, height > 0 and focal "
+            f"lengths k[0], k[4] > 0, found {width}x{height}, fx {fx!r}, fy {fy!r}"
+        )
     for p in PROFILES.values():
-        if (p.width, p.height) == (width, height) and math.isclose(p.fx, k[0], rel_tol=1e-6):
+        if (p.width, p.height) == (width, height) and math.isclose(p.fx, fx, rel_tol=1e-6):
             return p
-    hfov = math.degrees(2 * math.atan(width / 2 / k[0]))
-    vfov = math.degrees(2 * math.atan(height / 2 / k[4]))
+    hfov = math.degrees(2 * math.atan(width / 2 / fx))
+    vfov = math.degrees(2 * math.atan(height / 2 / fy))
     return CameraProfile("camera_info", width, height, hfov, vfov)
 
 
-def _position(msg: Any, path: str) -> tuple[float, float]:
-    for name in path.split("."):
+def pose_xy(msg: Any, typename: str) -> tuple[float, float]:
+    """The x, y of a platform pose message (one of `POSE_TYPES`, ROS 1 or ROS 2 name)."""
+    for name in POSE_TYPES[ros2_name(typename)].split("."):
         msg = getattr(msg, name)
     return float(msg.x), float(msg.y)
+
+
+def check_platform_topic(path: str | Path, have: dict[str, str], topic: str) -> None:
+    """Raise unless ``--platform-topic`` names a pose topic of the log.
+
+    Args:
+        path: The log.
+        have: Its topics and their types.
+        topic: The topic named.
+
+    Raises:
+        ResimError: The topic is missing or not one of `POSE_TYPES`.
+    """
+    if topic not in have:
+        raise ResimError(
+            f"{path}: --platform-topic {topic!r} is not in the log; it has {sorted(have)}"
+        )
+    if ros2_name(have[topic]) not in POSE_TYPES:
+        raise ResimError(
+            f"{path}: --platform-topic {topic!r} is {have[topic]}, "
+            f"expected one of {', '.join(POSE_TYPES)}"
+        )
+
+
+def detection_box(d: Any) -> BBox | None:
+    """A ``hil_msgs/Detection``'s box, None when nothing was found or the box is empty."""
+    if not d.found:
+        return None
+    box = BBox(float(d.xmin), float(d.ymin), float(d.xmax), float(d.ymax))
+    # `not a < b` is also true of NaN: a box that is not finite is no box.
+    return box if box.xmax > box.xmin and box.ymax > box.ymin else None
+
+
+def command_of(d: Any, period_ns: int) -> CommandSample:
+    """A ``hil_msgs/FlightControl`` as the wind estimate takes it: at its decision tick.
+
+    Args:
+        d: The command.
+        period_ns: The decision period; the command takes effect at the first
+            multiple of it at or after its stamp (module docstring).
+
+    Returns:
+        The command sample.
+    """
+    return CommandSample(
+        -(-stamp_ns(d.header) // period_ns) * period_ns,
+        float(d.roll),
+        float(d.pitch),
+        velocity=int(d.roll_pitch_mode) == 1,
+        body=int(d.coordinate_system) == 1,
+    )
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def _one_per_stamp(
+    samples: list[tuple[int, float, float]],
+) -> list[tuple[int, float, float]]:
+    """Sorted, finite, one sample per stamp (the last logged): interpolation divides by gaps."""
+    return sorted({t: (t, x, y) for t, x, y in samples if _finite(x, y)}.values())
+
+
+def finish(data: LogData) -> None:
+    """What both readers do last: drop what is not finite, one sample per stamp.
+
+    A state (and its sighting) with a value that is not finite is left out and noted:
+    a NaN would reach the written path. Truth and platform poses keep one finite
+    sample per stamp.
+
+    Args:
+        data: The data read, changed in place.
+    """
+    good = [
+        s for s in data.states if _finite(*s.position, *s.velocity, s.yaw_deg, s.gimbal_pitch_deg)
+    ]
+    if len(good) < len(data.states):
+        data.notes.append(
+            f"aircraft: {len(data.states) - len(good)} states with a value that is not "
+            "finite left out"
+        )
+        kept = {s.t_ns for s in good}
+        data.sightings = [s for s in data.sightings if s.stamp_ns in kept]
+    data.states = sorted(good, key=lambda s: s.t_ns)
+    data.truth = _one_per_stamp(data.truth)
+    data.platform_poses = _one_per_stamp(data.platform_poses)
 
 
 def ros2_name(typename: str) -> str:
@@ -170,17 +287,7 @@ def read_log(path: str | Path, platform_topic: str | None = None) -> LogData:
                 f"the log has {sorted(have)}"
             )
         if platform_topic is not None:
-            if platform_topic not in have:
-                raise ResimError(
-                    f"{path}: --platform-topic {platform_topic!r} is not in the log; "
-                    f"it has {sorted(have)}"
-                )
-            kind = ros2_name(have[platform_topic])
-            if kind not in POSE_TYPES:
-                raise ResimError(
-                    f"{path}: --platform-topic {platform_topic!r} is {have[platform_topic]}, "
-                    f"expected one of {', '.join(POSE_TYPES)}"
-                )
+            check_platform_topic(path, have, platform_topic)
         boxes: dict[int, BBox | None] = {}
         wanted = [topics.UAV_STATE, topics.DETECTION, topics.FLIGHT_CONTROL, topics.CAMERA_INFO]
         wanted += [PLATFORM_TRUTH] + ([platform_topic] if platform_topic else [])
@@ -202,9 +309,7 @@ def read_log(path: str | Path, platform_topic: str | None = None) -> LogData:
                     )
                 )
             elif msg.topic == topics.DETECTION:
-                box = BBox(d.xmin, d.ymin, d.xmax, d.ymax) if d.found else None
-                valid = box is not None and box.xmax > box.xmin and box.ymax > box.ymin
-                boxes[stamp_ns(d.header)] = box if valid else None
+                boxes[stamp_ns(d.header)] = detection_box(d)
             elif msg.topic == topics.FLIGHT_CONTROL:
                 raw_commands.append(d)
             elif msg.topic == topics.CAMERA_INFO and info is None:
@@ -212,23 +317,14 @@ def read_log(path: str | Path, platform_topic: str | None = None) -> LogData:
             elif msg.topic == PLATFORM_TRUTH and msg.topic != platform_topic:
                 data.truth.append((stamp_ns(d.header), float(d.point.x), float(d.point.y)))
             if platform_topic is not None and msg.topic == platform_topic:
-                x, y = _position(d, POSE_TYPES[ros2_name(msg.typename)])
-                data.platform_poses.append((stamp_ns(d.header), x, y))
+                data.platform_poses.append((stamp_ns(d.header), *pose_xy(d, msg.typename)))
         meta = reader.metadata.get("hil", {})
     data.states.sort(key=lambda s: s.t_ns)
     period = decision_period_ns(PROCESSED_FPS)
-    for d in raw_commands:
-        data.commands.append(
-            CommandSample(
-                -(-stamp_ns(d.header) // period) * period,
-                float(d.roll),
-                float(d.pitch),
-                velocity=int(d.roll_pitch_mode) == 1,
-                body=int(d.coordinate_system) == 1,
-            )
-        )
+    data.commands = [command_of(d, period) for d in raw_commands]
     if info is not None:
-        data.profile, data.profile_source = profile_of_info(info), "camera_info"
+        where = f"{path}: {topics.CAMERA_INFO}"
+        data.profile, data.profile_source = profile_of_info(info, where), "camera_info"
     elif meta.get("camera_profile") in PROFILES:
         data.profile, data.profile_source = PROFILES[meta["camera_profile"]], "metadata"
     else:
@@ -249,6 +345,5 @@ def read_log(path: str | Path, platform_topic: str | None = None) -> LogData:
         data.speed_mps = speed if math.isfinite(speed) and speed > 0 else None
     except (KeyError, ValueError):
         data.speed_mps = None
-    data.truth.sort()
-    data.platform_poses.sort()
+    finish(data)
     return data

@@ -338,6 +338,14 @@ def build_scenario(
         )
         for i in keep
     )
+    if path[0][0] > 0.0:
+        # The track starts after the first state (the target seen later): the path
+        # motion would reach time 0 back along its first chord, not along the track's
+        # end velocity the aircraft's start is measured from, and the re-flight would
+        # start off the platform by the difference. Time 0 is the origin, exactly.
+        path = ((0.0, 0.0, 0.0), *path)
+        if len(path) > _MAX_PATH:
+            path = path[:-2] + path[-1:]
     heading = math.degrees(math.atan2(pvy, pvx)) if math.hypot(pvx, pvy) > 1e-3 else 0.0
     ux, uy, uz = first.position
     start = (
@@ -437,6 +445,15 @@ def resim(
     from hil.land import run_landing
 
     params = params or TrackParams()
+    if out is not None:
+        # Before the log is read: a bad -o should not cost the reconstruction.
+        target = Path(out)
+        if target.is_dir():
+            raise ResimError(f"-o {out}: is a folder, expected a scenario file path")
+        if not target.parent.is_dir():
+            raise ResimError(f"-o {out}: no folder {str(target.parent)!r} to write it in")
+        if target.exists() and not overwrite:
+            raise ResimError(f"-o {out}: the file exists (--force replaces it)")
     if topic_map is None:
         data = read_log(log_path, platform_topic)
     else:
@@ -446,9 +463,10 @@ def resim(
         spec = detector_spec or (detector_name(detector) if detector else DEFAULT_DETECTOR)
         data = read_field_log(log_path, topic_map, detector=spec, platform_topic=platform_topic)
     if len(data.states) < 2:
-        raise ResimError(f"{log_path}: {len(data.states)} aircraft states, at least 2 needed")
-    if out is not None and Path(out).exists() and not overwrite:
-        raise ResimError(f"-o {out}: the file exists (--force replaces it)")
+        dropped = "".join(f" ({n})" for n in data.notes if "not finite" in n)
+        raise ResimError(
+            f"{log_path}: {len(data.states)} aircraft states{dropped}, at least 2 needed"
+        )
     notes = list(data.notes)
     track = _track_of(data, platform_topic, params)
     truth = [] if platform_topic == PLATFORM_TRUTH else data.truth

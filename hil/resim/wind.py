@@ -131,6 +131,9 @@ def _wrap(deg: float) -> float:
 
 
 def _clamp(v: float) -> float:
+    """As the simulator reads a command (`hil.sim.uav`): NaN counts as 0."""
+    if v != v:
+        return 0.0
     return max(-HORIZONTAL_LIMIT_MPS, min(HORIZONTAL_LIMIT_MPS, v))
 
 

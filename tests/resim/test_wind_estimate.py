@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -99,3 +100,15 @@ def test_saturated_intervals_are_left_out() -> None:
     est = estimate_wind(states, commands)
     assert est is not None
     assert est.skipped.get("saturated", 0) == 0
+
+
+def test_a_nan_command_is_read_as_the_simulator_reads_it_hover() -> None:
+    # The simulator counts a NaN roll or pitch as 0 (hil.sim.uav); so must the model,
+    # or a broken setpoint reads as 15 m/s and every interval as saturated.
+    _, states, commands, _ = fly(WindParams(mean_mps=(1.0, -0.5)), 6.0, limit=0.0)
+    assert all(c.roll == 0.0 and c.pitch == 0.0 for c in commands)
+    broken = [dataclasses.replace(c, roll=math.nan, pitch=math.nan) for c in commands]
+    est = estimate_wind(states, broken)
+    assert est is not None
+    assert est == estimate_wind(states, commands)
+    assert est.mean_mps == pytest.approx((1.0, -0.5), abs=0.01)
