@@ -338,6 +338,14 @@ def build_scenario(
         )
         for i in keep
     )
+    # Times are written to the microsecond: stamps closer than that (a frame logged
+    # twice) would round to one time, which a path refuses. The first of them is kept.
+    path = tuple(p for k, p in enumerate(path) if k == 0 or p[0] > path[k - 1][0])
+    if len(path) < 2:
+        raise ResimError(
+            f"{data.path}: too few tracked points: the track spans {path[0][0]} s, "
+            "at least two distinct microseconds needed for a path"
+        )
     if path[0][0] > 0.0:
         # The track starts after the first state (the target seen later): the path
         # motion would reach time 0 back along its first chord, not along the track's

@@ -6,6 +6,7 @@ scenario test builds its track by hand (no rendering, no flight).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 from collections.abc import Callable
@@ -138,4 +139,16 @@ def test_a_track_that_starts_late_puts_the_platform_at_the_origin_at_time_0() ->
     assert scenario.uav.start_m[:2] == (-3.0, 1.0)
     # The track's own points are kept, shifted by the same origin.
     assert scenario.platform.path_m[1:] == ((2.0, 2.0, 0.0), (3.0, 2.5, 0.0), (4.0, 4.0, 0.0))
+    assert parse_scenario(scenario_toml(scenario)) == scenario
+
+
+def test_stamps_closer_than_the_written_microsecond_make_one_path_point() -> None:
+    # A frame logged twice, 1 ns apart: both round to the same microsecond, and a
+    # path refuses two points at one time.
+    state = UavSample(0, (-4.0, 0.0, 8.0), (0.0, 0.0, 0.0), 0.0, -60.0, False, False)
+    data = LogData(path="twice.mcap", states=[state, dataclasses.replace(state, t_ns=SECOND)])
+    stamps = (0, SECOND // 2, SECOND // 2 + 1, SECOND)
+    track = Track(stamps, (0.0, 0.1, 0.1, 0.2), (0.0,) * 4, (0.2,) * 4, (0.0,) * 4, 4, 0)
+    scenario = build_scenario(data, track, None, "twice", 0, [])
+    assert [p[0] for p in scenario.platform.path_m] == [0.0, 0.5, 1.0]
     assert parse_scenario(scenario_toml(scenario)) == scenario
