@@ -7,9 +7,12 @@ frame, with the outputs the log recorded (docs/architecture.md §1, §4, §8).
 Which frames are processed:
 
 * a log that recorded the pipeline's outputs (``hil land --record``, or a field log
-  with the runner's commands) names its processed frames by their capture stamps:
-  the outputs' ``header.stamp``. Replay processes exactly those, so a replay of a
-  log by the same release reproduces it bit for bit;
+  with the runner's outputs beside the wrapper's) names its processed frames by their
+  capture stamps: the outputs' ``header.stamp``. Replay processes exactly those, so a
+  replay of a log by the same release reproduces it bit for bit;
+* a field log with only the setpoints the aircraft received (``[telemetry.commands]``)
+  names them by when each was sent: the newest frame captured by then, a frame not
+  answered twice (`hil.log.joy_setpoint.answered_frames`);
 * a log without recorded outputs is scheduled as the runner would: every 125 ms
   of stream time (from the first frame) the newest frame captured by then.
 
@@ -47,7 +50,7 @@ from hil.core.schedule import decision_period_ns
 from hil.detect.errors import FrameDecodeError
 from hil.detect.registry import DEFAULT_DETECTOR, detector_name, load_detector
 from hil.errors import HilError
-from hil.log.joy_setpoint import FLAG_COMPARED, setpoint_axes
+from hil.log.joy_setpoint import FLAG_COMPARED, answered_frames, setpoint_axes, setpoint_stamp
 from hil.log.reader import LogMessage, LogProblem, open_log
 from hil.log.telemetry import TelemetryTrack
 from hil.log.topic_map import TopicMap, check_topic_map, load_topic_map
@@ -319,20 +322,35 @@ def replay(
             # a header is placed at its log time, moved onto the frames' stamp clock.
             for msg in reader.messages(topics=telemetry_topics):
                 track.add(msg.topic, msg.typename, msg.decode(), msg.log_time_ns - stamp_to_log)
-        # The commands the aircraft received (DJI's generic setpoint), by the stamp
-        # of the frame they answer, as hil stamps its own commands.
+        # The commands the aircraft received (DJI's generic setpoint), stamped when
+        # sent: each is keyed by the frame it answers (`answered_frames`).
         commands = section.fields.get("commands") if section is not None else None
         joy_topic = commands.topic if commands is not None else None
         joy: dict[int, tuple[float, ...]] = {}
+        unanswered: list[int] = []  # send times of setpoints whose frame is not in the log
         if joy_topic is not None and (only_topics is not None and joy_topic not in only_topics):
             joy_topic = None  # --topics left the commands out: not compared
         if joy_topic is not None and joy_topic in reader.topics:
+            sent: dict[int, tuple[float, ...]] = {}
             for msg in reader.messages(topics=[joy_topic], start_ns=start_ns):
                 d = msg.decode()
                 if len(d.axes) >= 5:
-                    joy[stamp_ns(d.header)] = tuple(float(a) for a in d.axes[:5])
+                    at = setpoint_stamp(stamp_ns(d.header), msg.log_time_ns, stamp_to_log)
+                    sent[at] = tuple(float(a) for a in d.axes[:5])
+            if sent:
+                captured = sorted(
+                    {stamp_ns(m.decode().header) for m in reader.messages(topics=[camera])}
+                )
+                order = sorted(sent)
+                for at, frame in zip(order, answered_frames(order, captured), strict=True):
+                    if frame is None:
+                        unanswered.append(at)
+                    else:
+                        joy[frame] = sent[at]
         if processed_stamps is None and joy:
             processed_stamps = set(joy)  # they name the frames the runner processed
+        else:
+            unanswered = []  # hil's recorded outputs name the frames
 
         meta = reader.metadata.get("hil", {})
         notes: list[str] = []
@@ -502,14 +520,18 @@ def replay(
         # The window is in log time; a recording's stamps are stream time, its log
         # times the scenario's start time on (hil.record), so move them across.
         expected = sum(
-            1 for st in processed_stamps or () if _inside(st + stamp_to_log, start_ns, end_ns)
+            1
+            for st in (*(processed_stamps or ()), *unanswered)
+            if _inside(st + stamp_to_log, start_ns, end_ns)
         )
         last_frame = max(frame_stamps) if frame_stamps else None
         in_log = set(frame_stamps)
         # A frame's decisions depend on the frames before it (the controller's state):
         # each divergence says how many recorded frames before it were not replayed.
         before = sorted(
-            st for st in processed_stamps or () if _inside(st + stamp_to_log, start_ns, end_ns)
+            st
+            for st in (*(processed_stamps or ()), *unanswered)
+            if _inside(st + stamp_to_log, start_ns, end_ns)
         )
         done = sorted(replayed_stamps)
         for entry in divergences:
@@ -520,7 +542,7 @@ def replay(
             1
             for st in processed_stamps or ()
             if _inside(st + stamp_to_log, start_ns, end_ns) and st not in in_log
-        )
+        ) + sum(1 for st in unanswered if _inside(st + stamp_to_log, start_ns, end_ns))
         gaps = [
             {
                 "field": g.field,

@@ -14,14 +14,25 @@ The flag's bits (the same file, the OSDK's ``Control`` enums): horizontal 0xC0
 (0x00 angle, 0x40 velocity, 0x80 position), vertical 0x30 (0x00 velocity, 0x10
 position, 0x20 thrust), yaw 0x08 (0x00 angle, 0x08 rate), frame 0x06 (0x00 ground,
 0x02 body), 0x01 stable (not compared: hil's commands do not carry it).
+
+**When a setpoint was sent.** A sender stamps its setpoint when it sends it: for
+hil's runner that is the decision tick at which the command takes effect, not the
+capture stamp of the frame it answers (hil's own ``FlightControl`` carries that),
+and a real aircraft's runner is on no 125 ms grid. `setpoint_stamp` is that time on
+the frames' stamp clock (the header stamp, taken on the same clock as every other
+stamped stream; a zero stamp: the log time moved across, as a header-less
+telemetry message is placed), and `answered_frames` names, from the send times
+alone, the frame each setpoint answers.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
+from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["FLAG_COMPARED", "setpoint_axes"]
+__all__ = ["FLAG_COMPARED", "answered_frames", "setpoint_axes", "setpoint_stamp"]
 
 #: The flag bits a comparison looks at (all but "stable").
 FLAG_COMPARED = 0xFE
@@ -62,3 +73,44 @@ def setpoint_axes(fc: Any) -> tuple[float, float, float, float, int] | None:
         | _FRAME[1 if body else 0]
     )
     return (x, y, float(fc.vertical_throttle), yaw, flag)
+
+
+def setpoint_stamp(header_stamp_ns: int, log_time_ns: int, stamp_to_log_ns: int) -> int:
+    """When a setpoint was sent, on the frames' stamp clock.
+
+    Args:
+        header_stamp_ns: The Joy's ``header.stamp`` (the sender's clock, taken as the
+            frames' like every stamped stream's); 0 when the sender left it unset.
+        log_time_ns: Its log time.
+        stamp_to_log_ns: The log's first frame's log time less its stamp.
+
+    Returns:
+        The header stamp as it is, or for a zero stamp the log time less
+        ``stamp_to_log_ns``.
+    """
+    return header_stamp_ns if header_stamp_ns != 0 else log_time_ns - stamp_to_log_ns
+
+
+def answered_frames(sent_ns: Sequence[int], frame_stamps: Sequence[int]) -> list[int | None]:
+    """The frame each setpoint answers: the newest captured at or before its sending.
+
+    The runner decides on the newest frame it has; a frame answered by the setpoint
+    before is not answered twice, so a setpoint whose frame is missing from the log
+    (dropped) gets None rather than the frame before it. A sender whose latency
+    exceeds a frame period names a frame too new (docs/field-logs.md).
+
+    Args:
+        sent_ns: The setpoints' send times, sorted.
+        frame_stamps: The log's frames' capture stamps, sorted.
+
+    Returns:
+        The answered frame's stamp per setpoint, or None.
+    """
+    out: list[int | None] = []
+    last: int | None = None
+    for s in sent_ns:
+        i = bisect.bisect_right(frame_stamps, s) - 1
+        frame = frame_stamps[i] if i >= 0 else None
+        out.append(None if frame is None or frame == last else frame)
+        last = frame if frame is not None else last
+    return out

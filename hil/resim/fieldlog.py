@@ -22,9 +22,13 @@ publishes it, one quantity per topic (a topic map's ``[telemetry]`` section,
 * **the detections**: the log's own (``[topics] detection``, ``/hil/detection``)
   when it recorded any, else those of ``--detector`` run over the processed frames
   by `hil.replay.replay` (the same frames, telemetry and pipeline a replay uses);
-* **the commands** (for the wind): the recorded ``FlightControl`` when there, else
-  the DJI generic setpoints of ``[telemetry.commands]`` (``sensor_msgs/Joy``,
-  `hil.log.joy_setpoint`'s convention read back), else none (no wind estimate).
+* **the commands** (for the wind): the recorded ``FlightControl`` when there (hil's
+  own, stamped with their frame's capture: in force from the next 125 ms tick, as in
+  a hil log), else the DJI generic setpoints of ``[telemetry.commands]``
+  (``sensor_msgs/Joy``, `hil.log.joy_setpoint`'s convention read back), each in
+  force from when it was sent, its header stamp as it is (a real sender is on no
+  tick grid; a zero stamp: its log time on the stamp clock, noted), else none (no
+  wind estimate).
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ from typing import Any
 from hil.core.camera import PROFILES
 from hil.core.geometry import BBox
 from hil.core.schedule import PROCESSED_FPS, decision_period_ns
+from hil.log.joy_setpoint import setpoint_stamp
 from hil.log.reader import open_log
 from hil.log.telemetry import TelemetryTrack
 from hil.log.topic_map import TopicMap, check_topic_map, load_topic_map
@@ -216,6 +221,7 @@ def read_field_log(
         wanted += [commands.topic] if commands is not None else []
         wanted += [platform_topic] if platform_topic else []
         joy: list[CommandSample] = []
+        unstamped = 0  # setpoints without a header stamp
         for msg in reader.messages(topics=sorted({t for t in wanted if t in have})):
             d = msg.decode()
             if msg.topic == tmap.detection:
@@ -226,9 +232,11 @@ def read_field_log(
             elif msg.topic == tmap.camera_info and info is None:
                 info = d
             elif commands is not None and msg.topic == commands.topic:
-                got = _joy_command(d.axes, -(-stamp_ns(d.header) // period) * period)
+                stamp = stamp_ns(d.header)
+                got = _joy_command(d.axes, setpoint_stamp(stamp, msg.log_time_ns, stamp_to_log))
                 if got is not None:
                     joy.append(got)
+                    unstamped += stamp == 0
             if msg.topic == PLATFORM_TRUTH and msg.topic != platform_topic:
                 data.truth.append((stamp_ns(d.header), float(d.point.x), float(d.point.y)))
             if platform_topic is not None and msg.topic == platform_topic:
@@ -236,7 +244,14 @@ def read_field_log(
     if not data.commands and joy:
         data.commands = joy
         topic = commands.topic if commands is not None else ""
-        data.notes.append(f"commands: the setpoints the aircraft received on {topic}")
+        data.notes.append(
+            f"commands: the setpoints the aircraft received on {topic}, each from its stamp"
+        )
+        if unstamped:
+            data.notes.append(
+                f"commands: {unstamped} setpoints on {topic} without a stamp, placed at their "
+                "log time (moved onto the stamp clock)"
+            )
     if not data.commands:
         data.notes.append("commands: none in the log, so no wind estimate")
     if boxes:

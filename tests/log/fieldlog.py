@@ -16,7 +16,11 @@ wrapper's topics and standard types, `hil/log/presets/dji-osdk.toml`):
   beside the wrapper's; or (``outputs="joy"``) only its flight commands as the
   wrapper receives them, ``sensor_msgs/Joy`` on
   ``/dji_sdk/flight_control_setpoint_generic`` (axes x, y, z, yaw in REP 103 and
-  the control flag, written here from the wrapper's documented convention).
+  the control flag, written here from the wrapper's documented convention), each
+  stamped as a sender stamps it: when it was sent, which for hil's runner is the
+  decision tick the command took effect at (the native log's ``/dji/flight_control``
+  log time in stream time; its header carries the frame's capture instead), on the
+  aircraft's clock, and logged `JOY_LATENCY_NS` later.
 
 Everything is shifted by `SHIFT_NS` so the wrapper's first samples can come before
 the first frame. The file is an MCAP written by `McapWriter`; `hil.log.convert` makes
@@ -82,6 +86,8 @@ def _yaw(a, b, f):
 
 
 JOY = "/dji_sdk/flight_control_setpoint_generic"
+#: From sending a setpoint to the wrapper's logging it (one hop on the aircraft).
+JOY_LATENCY_NS = 2_000_000
 #: Horizontal velocity 0x40, vertical velocity 0x00, yaw rate 0x08, body 0x02, stable 0x01.
 JOY_FLAG = 0x4B
 
@@ -101,9 +107,12 @@ def write_field_log(
     """Write the field log; return what it holds (for the tests' expectations)."""
     rng = random.Random(seed)
     frames, states, recorded = [], [], []
+    native_to_log = None  # the native log's log time less its stream time
     with open_log(NATIVE) as log:
         for m in log.messages(topics=["/camera/image/compressed", "/uav/state", *OUTPUTS]):
             d = m.decode()
+            if native_to_log is None and m.topic.startswith("/camera"):
+                native_to_log = m.log_time_ns - _stamp(d)
             if m.topic == "/uav/state":
                 states.append((_stamp(d) + SHIFT_NS, d))
             elif m.topic.startswith("/camera"):
@@ -122,8 +131,9 @@ def write_field_log(
         if outputs == "hil":
             rows.append((log_ns + 40_000_000, topic, typename, _shifted(d, typename)))
         elif topic == "/dji/flight_control":
-            stamp = _stamp(d) + SHIFT_NS
-            rows.append((log_ns + 40_000_000, JOY, "sensor_msgs/msg/Joy", _joy(d, stamp)))
+            # Sent at the tick it took effect: the native log time, in stream time.
+            sent = log_ns - native_to_log
+            rows.append((sent + JOY_LATENCY_NS, JOY, "sensor_msgs/msg/Joy", _joy(d, sent)))
     end = frames[-1][0] + 100_000_000
     k = 0
     t = 7_000_000

@@ -16,14 +16,19 @@ import pytest
 
 from hil.cli import main as hil
 from hil.log import McapWriter, convert, open_log
+from hil.msgs import encode, new
 from hil.resim.commands import _summary
 from hil.resim.fieldlog import NOTHING_TO_PLACE, integrate_velocity, read_field_log
 from hil.resim.run import resim
 
-from ..log.fieldlog import LOCAL_REF, NATIVE, SHIFT_NS, write_field_log
+from ..log.fieldlog import JOY, LOCAL_REF, NATIVE, SHIFT_NS, write_field_log
 
 #: Measured on both bags: 0.51 cm RMS, 1.2 cm at worst (from the position topic).
 POSITION_RMS_BOUND_M = 0.02
+#: The wind's scatter in the still air of the fixture, measured on both bags with each
+#: setpoint in force from its header stamp (the tick it was sent at): 0.078 m/s, under
+#: the 0.1 m/s gust floor. Placed 0-125 ms off (the frames' capture stamps) it was 0.33.
+STILL_AIR_SCATTER_BOUND_MPS = 0.1
 #: With the velocity integrated: 0.7-1.2 cm before the telemetry gap, 19-20 cm after
 #: it (the 1 s gap is bridged by a straight line while the aircraft accelerates):
 #: 11.6 cm RMS, 20.3 cm at worst.
@@ -81,6 +86,9 @@ def test_a_dji_field_log_is_reconstructed_from_its_local_position_and_re_flown(l
     # Still air that day, and the commands were the setpoints the aircraft received.
     assert result.wind is not None
     assert math.hypot(*result.wind.mean_mps) < 0.05
+    # No phantom gusts: the setpoints are in force from when they were sent.
+    assert result.wind.scatter_mps < STILL_AIR_SCATTER_BOUND_MPS
+    assert result.wind.gust_mps == 0.0
     assert result.logged.landed
     assert result.logged.inside_target
     assert result.reflown.landed
@@ -126,6 +134,36 @@ def test_a_log_that_starts_mid_flight_is_re_flown_from_its_velocity(logs, tmp_pa
     assert result.scenario.uav.start_m[2] == pytest.approx(data.states[0].position[2], abs=1e-4)
     assert result.to_json()["start_velocity_mps"] == list(start)
     assert result.reflown.landed
+
+
+def test_a_setpoint_off_the_tick_grid_takes_effect_at_its_stamp_as_it_is(logs, tmp_path):
+    # A real sender is on no 125 ms grid: every setpoint stamped 7 ms after hil's
+    # tick, and one with no stamp at all (placed at its log time on the stamp clock).
+    root, _, _ = logs
+    odd = tmp_path / "odd.mcap"
+    off = 7_000_000
+    sent, logged = [], []
+    with open_log(root / "field.mcap") as reader, McapWriter(odd, fsync=False) as writer:
+        for m in reader.messages():
+            data = m.data
+            if m.topic == JOY:
+                d = m.decode()
+                stamp = _stamp(d) + off if sent else 0
+                d.header.stamp = new(
+                    "builtin_interfaces/msg/Time", sec=stamp // 10**9, nanosec=stamp % 10**9
+                )
+                data = encode(d, m.typename)
+                sent.append(stamp)
+                logged.append(m.log_time_ns)
+            writer.write_message(m.topic, m.typename, data, m.log_time_ns, m.log_time_ns)
+        stamp_to_log = next(
+            m.log_time_ns - _stamp(m.decode())
+            for m in reader.messages(topics=["/dji_sdk/main_camera_images"])
+        )
+    assert all(s % 125_000_000 == off for s in sent[1:])
+    data = read_field_log(odd, "dji-osdk", detector="hsv")
+    assert [c.t_ns for c in data.commands] == [logged[0] - stamp_to_log, *sent[1:]]
+    assert any("1 setpoints" in n and "without a stamp" in n for n in data.notes)
 
 
 def test_integration_is_exact_for_a_constant_acceleration_and_lists_its_gaps():
