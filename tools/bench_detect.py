@@ -14,7 +14,10 @@ training never used (training: seed 0, texture seeds 0-19, held out 1000-1019; h
 * ``jpeg``: JPEG quality 10-30;
 * ``red-ground``: the red-clay ground.
 
-About a tenth of the frames have no target in view. Each detector sees the same
+About a tenth of the frames have no target in view. Rows by view split the frames
+into those with the whole target, those whose target is cut by the frame's edge
+(the true box, clipped to the frame, touches it: some are slivers of a few pixels)
+and those without it (where every detection is a false positive). Each detector sees the same
 frames; scoring is `hil.detect.scoring` (a hit overlaps the true box by IoU >= 0.5;
 every other detection is a false positive). Printed per detector: recall, precision,
 mean IoU of the hits and false positives per frame, by altitude band and by
@@ -100,6 +103,19 @@ def band_of(altitude: float) -> str:
     raise AssertionError
 
 
+#: How much of the target a frame shows (`view_of`), in the order they are printed.
+VIEWS = ("whole target", "cut by edge", "no target")
+
+
+def view_of(truth: Box | None, width: int, height: int) -> str:
+    """Whether a frame shows the whole target, a part cut by the frame's edge, or none."""
+    if truth is None:
+        return "no target"
+    # The true box is clipped to the frame: a box on the edge is a cut target.
+    cut = truth[0] <= 0.5 or truth[1] <= 0.5 or truth[2] >= width - 0.5 or truth[3] >= height - 0.5
+    return "cut by edge" if cut else "whole target"
+
+
 def _row(label: str, s: DetectionScore) -> str:
     def pct(x: float) -> str:
         return "   -  " if x != x else f"{x:6.1%}"
@@ -130,12 +146,13 @@ def main() -> int:
             spec = condition_spec(rng, condition)
             frame, truth = render_spec(spec)
             band = band_of(spec.altitude_m)
+            view = view_of(truth, frame.shape[1], frame.shape[0])
             for name, detector in detectors.items():
                 t0 = time.perf_counter()
                 d = detector.detect(frame)
                 times[name].append(time.perf_counter() - t0)
                 box: Box | None = (d.xmin, d.ymin, d.xmax, d.ymax) if d.found else None
-                for key in (band, condition, "all"):
+                for key in (band, condition, view, "all"):
                     scores[name][key] = scores[name][key].add(truth, box)
     wall = time.perf_counter() - started
     total = args.per_condition * len(CONDITIONS)
@@ -151,6 +168,8 @@ def main() -> int:
             print(_row(key, table[key]))
         for condition in CONDITIONS:
             print(_row(condition, table[condition]))
+        for view in VIEWS:
+            print(_row(view, table[view]))
         print(_row("all", table["all"]))
     print()
     for name in names:

@@ -238,7 +238,7 @@ def sidecar_text(config: DetectorTrainConfig) -> str:
         "mean = [0.0, 0.0, 0.0]\n"
         "std = [1.0, 1.0, 1.0]\n"
         'resize = "stretch"          # the whole 16:9 frame, as it was trained\n'
-        f'interpolation = "{INPUT_INTERPOLATION}"     # 2x2 averages, then bilinear\n'
+        f'interpolation = "{INPUT_INTERPOLATION}"   # 2x2 averages, then bilinear\n'
         "\n"
         "[output]\n"
         'layout = "yolov5"           # rows cx, cy, w, h, objectness, p_helipad\n'
