@@ -60,7 +60,15 @@ from hil.pipeline import Frame, Pipeline, StepResult
 from hil.policy.protocol import Policy
 from hil.policy.registry import load_policy
 
-__all__ = ["REPLAY_PREFIX", "Divergence", "ReplayError", "ReplayResult", "replay", "write_replay"]
+__all__ = [
+    "REPLAY_PREFIX",
+    "Divergence",
+    "ReplayError",
+    "ReplayResult",
+    "first_frame_stamp",
+    "replay",
+    "write_replay",
+]
 
 #: The output streams compared with the recorded ones, in digest order.
 _COMPARED = topics.DIGEST_TOPICS
@@ -315,7 +323,7 @@ def replay(
             set(recorded) if any(topics.FLIGHT_CONTROL in v for v in recorded.values()) else None
         )
 
-        anchor, stamp_to_log = _first_stamp(reader, camera)
+        anchor, stamp_to_log = first_frame_stamp(reader, camera)
         if track is not None:
             # The whole of every stream, whatever the window: a frame at the window's
             # edge interpolates between samples on both sides of it. A message without
@@ -618,7 +626,7 @@ def _inside(stamp: int, start_ns: int | None, end_ns: int | None) -> bool:
     return (start_ns is None or stamp >= start_ns) and (end_ns is None or stamp < end_ns)
 
 
-def _first_stamp(reader: Any, camera: str) -> tuple[int, int]:
+def first_frame_stamp(reader: Any, camera: str) -> tuple[int, int]:
     """The log's first camera frame: its capture stamp, and its log time less that stamp.
 
     The stamp anchors the tick grid; the difference is 0 in a log stamped in stream

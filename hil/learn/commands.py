@@ -60,13 +60,14 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     from hil.errors import UsageError
     from hil.learn.config import load_train_config
+    from hil.learn.curve import write_curve
     from hil.learn.train import (
+        CURVE_FIELDS,
         evaluate_params,
         plot_curve,
         provenance,
         train,
         trained_steps,
-        write_curve,
     )
     from hil.policy.policyfile import write_float_policy
     from hil.progress import progress
@@ -96,7 +97,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         check = evaluate_params(result.params, config)
         meta["render_free_check"] = check
     write_float_policy(out, result.params, finite(meta))
-    write_curve(csv_path, result.curve)
+    write_curve(csv_path, result.curve, CURVE_FIELDS)
     plot_curve(png_path, result.curve, f"PPO training: {out.stem} (seed {config.seed})")
     summary: dict[str, Any] = {
         "policy": str(out),

@@ -54,8 +54,14 @@ def _cmd_train_detector(args: argparse.Namespace) -> int:
     from hil.errors import UsageError
     from hil.jsonout import dumps
     from hil.learn.commands import command_line, finite
+    from hil.learn.curve import write_curve
     from hil.learn.detector_config import load_detector_train_config
-    from hil.learn.detector_train import export_detector, plot_curve, train_detector, write_curve
+    from hil.learn.detector_train import (
+        CURVE_FIELDS,
+        export_detector,
+        plot_curve,
+        train_detector,
+    )
 
     out = Path(args.out)
     if out.suffix != ".onnx":
@@ -79,7 +85,7 @@ def _cmd_train_detector(args: argparse.Namespace) -> int:
         result, config, out, command_line("train-detector", args, ("--config", "--seed"))
     )
     csv_path, png_path = out.with_suffix(".csv"), out.with_suffix(".png")
-    write_curve(csv_path, result.curve)
+    write_curve(csv_path, result.curve, CURVE_FIELDS)
     plot_curve(png_path, result.curve, f"CNN detector training: {out.stem} (seed {config.seed})")
     last = result.curve[-1]
     summary = {

@@ -26,7 +26,6 @@ from numpy.typing import NDArray
 from hil.detect.scoring import score_detections
 from hil.learn.curve import Series
 from hil.learn.curve import plot_curve as curve_png
-from hil.learn.curve import write_curve as curve_csv
 from hil.learn.detector_config import DetectorTrainConfig, detector_config_to_dict
 from hil.learn.detector_data import INPUT_INTERPOLATION, INPUT_SIZE, render_images
 from hil.learn.detector_net import STRIDE, HelipadNet, decode, loss, targets
@@ -37,7 +36,6 @@ __all__ = [
     "best_boxes",
     "plot_curve",
     "train_detector",
-    "write_curve",
 ]
 
 #: The learning curve's columns.
@@ -186,11 +184,6 @@ def train_detector(
         )
     net.eval()
     return DetectorTrainResult(net, curve, time.perf_counter() - start, render_s)
-
-
-def write_curve(path: str | os.PathLike[str], curve: list[dict[str, float]]) -> None:
-    """Write the learning curve as CSV (`CURVE_FIELDS`)."""
-    curve_csv(path, curve, CURVE_FIELDS)
 
 
 def plot_curve(path: str | os.PathLike[str], curve: list[dict[str, float]], title: str) -> None:

@@ -30,7 +30,6 @@ import numpy as np
 from hil.learn.config import TrainConfig, config_to_dict
 from hil.learn.curve import Series
 from hil.learn.curve import plot_curve as curve_png
-from hil.learn.curve import write_curve as curve_csv
 from hil.learn.detection import DetectionModel
 from hil.learn.env import LandingEnv
 from hil.policy.network import MlpParams
@@ -321,11 +320,6 @@ def evaluate_params(
         "landed_rate": landed / n if n else math.nan,
         "mean_deviation_m": float(np.mean(deviations)) if deviations else math.nan,
     }
-
-
-def write_curve(path: str | os.PathLike[str], curve: list[dict[str, float]]) -> None:
-    """Write the learning curve as CSV (`CURVE_FIELDS`)."""
-    curve_csv(path, curve, CURVE_FIELDS)
 
 
 def plot_curve(path: str | os.PathLike[str], curve: list[dict[str, float]], title: str) -> None:

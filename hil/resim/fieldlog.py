@@ -172,7 +172,7 @@ def read_field_log(
         TopicMapError: The map does not fit the log (`hil.log.topic_map`).
         LogError: Not a readable log.
     """
-    from hil.replay import _first_stamp, replay
+    from hil.replay import first_frame_stamp, replay
 
     if not Path(path).exists():
         raise ResimError(f"{path}: no such log")
@@ -196,7 +196,7 @@ def read_field_log(
             )
         if platform_topic is not None:
             check_platform_topic(path, have, platform_topic)
-        _, stamp_to_log = _first_stamp(reader, camera)
+        _, stamp_to_log = first_frame_stamp(reader, camera)
         track = TelemetryTrack(section)
         for msg in reader.messages(topics=[t for t in track.topics() if t in have]):
             track.add(msg.topic, msg.typename, msg.decode(), msg.log_time_ns - stamp_to_log)
