@@ -282,10 +282,7 @@ def replay(
         check_topic_map(tmap, reader)
         camera = tmap.camera_topic(reader)
         if camera is None:
-            raise ReplayError(
-                f"{log_path}: no camera topic (looked for {tmap.camera!r} and "
-                f"{tmap.camera_raw!r}); the log has {sorted(reader.topics)}"
-            )
+            raise ReplayError(tmap.no_camera(log_path, reader))
         section = tmap.telemetry_spec
         track = TelemetryTrack(section) if section is not None else None
         telemetry_topics = track.topics() if track is not None else [tmap.telemetry]

@@ -21,8 +21,8 @@ and those without it (where every detection is a false positive). Each detector 
 frames; scoring is `hil.detect.scoring` (a hit overlaps the true box by IoU >= 0.5;
 every other detection is a false positive). Printed per detector: recall, precision,
 mean IoU of the hits and false positives per frame, by altitude band and by
-condition, then the median and p95 time of ``detect`` (resize and decode included)
-on one core (OpenCV and onnxruntime both held to one thread), and the machine's
+condition, then the median and p95 time of ``detect`` (resize, decode and any second
+stage included) on one core (OpenCV and onnxruntime both held to one thread), and the machine's
 reference figure.
 """
 

@@ -13,13 +13,15 @@ fit, before any frame:
   then as a blank frame actually runs it; that run also gives the class count C,
   and ``[output] class_index`` must be below it.
 
-Any mismatch is one `DetectorFileError` naming the file and what does not fit.
+Any mismatch is one `DetectorFileError` naming the file and what does not fit. A
+sidecar with a ``[refine]`` table has its second stage loaded and checked too
+(`hil.detect.refine`).
 
 Per frame (`OnnxDetector.detect`): fit the BGR frame to the input (letterbox or
 stretch, resampled as ``[input] interpolation`` says: `hil.detect.resample`),
 reorder the channels, ``x * scale``, minus ``mean``, over ``std``, run, and decode
 (`hil.detect.layouts.decode_detections`): the best helipad box after NMS, or not
-found.
+found; with a second stage, its best refined box.
 """
 
 from __future__ import annotations
@@ -35,28 +37,20 @@ from hil.detect.device import check_session_device, onnx_providers
 from hil.detect.errors import DetectorFileError
 from hil.detect.layouts import DEFAULT_COORDINATES, LAYOUTS, check_output_shape, decode_detections
 from hil.detect.letterbox import Fit, fit_frame
+from hil.detect.onnx_session import (
+    FLOAT_TYPES,
+    Normaliser,
+    first_line,
+    open_session,
+    shape_text,
+    type_text,
+)
 from hil.detect.onnx_sidecar import DetectorSidecar, read_detector_sidecar
 from hil.detect.protocol import Detection, check_frame
+from hil.detect.refine import Refiner, load_refiner
 from hil.detect.resample import resample
 
 __all__ = ["OnnxDetector", "load_onnx_detector"]
-
-_TYPES = {"tensor(float)": np.float32, "tensor(float16)": np.float16}
-
-
-def _shape_text(shape: Any) -> str:
-    """``['batch', 3, 640, 640]`` → ``[batch, 3, 640, 640]`` (unknown as ``?``)."""
-    return "[" + ", ".join("?" if d is None else str(d) for d in (shape or [])) + "]"
-
-
-def _type_text(arg: Any) -> str:
-    return str(arg.type).removeprefix("tensor(").removesuffix(")")
-
-
-def _first_line(exc: BaseException) -> str:
-    reason = (str(exc).strip().splitlines() or [""])[0]
-    reason = reason.rsplit(" : ", 1)[-1].strip()[:160]
-    return f"{type(exc).__name__}: {reason}" if reason else type(exc).__name__
 
 
 class OnnxDetector:
@@ -71,6 +65,7 @@ class OnnxDetector:
         device: ``cpu`` or ``cuda``: where onnxruntime runs it.
         device_note: Why that device (provider, or what was missing).
         providers: The session's execution providers, in order.
+        refiner: The second stage (the sidecar's ``[refine]``), or None.
     """
 
     def __init__(
@@ -91,17 +86,13 @@ class OnnxDetector:
         self.device = device
         self.device_note = device_note
         self.providers: list[str] = list(session.get_providers())
+        self.refiner: Refiner | None = None
         inp = session.get_inputs()[0]
         self._input_name: str = inp.name
-        self._dtype = _TYPES[inp.type]
         out = sidecar.output
         self._output_name: str = out.name or session.get_outputs()[0].name
         self._coordinates = out.coordinates or DEFAULT_COORDINATES[out.layout]
-        settings = sidecar.input
-        std = np.asarray(settings.std, np.float32)
-        # x * scale - mean, over std, as one multiply and one subtract per channel.
-        self._gain = (np.float32(settings.scale) / std).astype(np.float32)
-        self._offset = (np.asarray(settings.mean, np.float32) / std).astype(np.float32)
+        self._normalise = Normaliser(sidecar.input, FLOAT_TYPES[inp.type])
         self._fits: dict[tuple[int, int], Fit] = {}
 
     def fit(self, width: int, height: int) -> Fit:
@@ -132,28 +123,15 @@ class OnnxDetector:
             img = cv2.copyMakeBorder(
                 img, fit.top, fit.bottom, fit.left, fit.right, cv2.BORDER_CONSTANT, value=pad
             )
-        # One pass per channel, straight into the input tensor: no BGR->RGB copy, no
-        # float intermediate of the whole image, no transpose copy.
-        order = (2, 1, 0) if settings.channels == "rgb" else (0, 1, 2)
-        ih, iw = img.shape[:2]
-        if settings.layout == "nchw":
-            x = np.empty((1, 3, ih, iw), np.float32)
-            for c, src in enumerate(order):
-                np.multiply(img[:, :, src], self._gain[c], out=x[0, c], casting="unsafe")
-                x[0, c] -= self._offset[c]
-        else:
-            x = img[None, :, :, list(order)].astype(np.float32)
-            x *= self._gain
-            x -= self._offset
-        return (x if x.dtype == self._dtype else x.astype(self._dtype)), fit
+        return self._normalise(img[None]), fit
 
     def run(self, tensor: NDArray[Any]) -> NDArray[Any]:
         """The raw output the sidecar names, for a prepared input tensor."""
         out: NDArray[Any] = self._session.run([self._output_name], {self._input_name: tensor})[0]
         return out
 
-    def detect_all(self, frame: NDArray[np.uint8]) -> list[Detection]:
-        """Every helipad box in a frame after NMS, best first.
+    def first_stage(self, frame: NDArray[np.uint8]) -> list[Detection]:
+        """The network's own helipad boxes after NMS, best first (no second stage).
 
         Args:
             frame: (H, W, 3) BGR uint8 image.
@@ -176,6 +154,24 @@ class OnnxDetector:
             coordinates=self._coordinates,
         )
 
+    def detect_all(self, frame: NDArray[np.uint8]) -> list[Detection]:
+        """Every helipad box in a frame, best first: the first stage's, or refined.
+
+        Args:
+            frame: (H, W, 3) BGR uint8 image.
+
+        Returns:
+            The boxes in frame pixels (possibly none).
+
+        Raises:
+            FrameError: The frame is not an (H, W, 3) uint8 array.
+        """
+        found = self.first_stage(frame)
+        if self.refiner is None:
+            return found
+        # first_stage() has checked the frame.
+        return self.refiner.refine(frame, found, self.sidecar.output.iou_threshold)
+
     def detect(self, frame: NDArray[np.uint8]) -> Detection:
         """The best helipad box (the highest score, which NMS always keeps).
 
@@ -192,32 +188,11 @@ class OnnxDetector:
         return found[0] if found else Detection.not_found()
 
 
-def _open_session(source: str, providers: list[str]) -> Any:
-    """An onnxruntime session (one thread, sequential) or a one-line error."""
-    import onnxruntime as ort  # type: ignore[import-untyped]
-
-    options = ort.SessionOptions()
-    options.intra_op_num_threads = 1
-    options.inter_op_num_threads = 1
-    options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    options.log_severity_level = 3  # errors only: ours are raised, not logged
-    try:
-        return ort.InferenceSession(source, options, providers=providers)
-    except Exception as exc:  # onnxruntime's errors derive from Exception only
-        raise DetectorFileError(
-            source,
-            "",
-            "an ONNX model that onnxruntime can load",
-            None,
-            found_text=_first_line(exc),
-        ) from None
-
-
 def _input_size(source: str, sidecar: DetectorSidecar, session: Any) -> tuple[int, int]:
     """Check the graph's input against the sidecar; return ``(width, height)``."""
     inputs = session.get_inputs()
     if len(inputs) != 1:
-        found = ", ".join(f"{i.name} {_shape_text(i.shape)}" for i in inputs) or "none"
+        found = ", ".join(f"{i.name} {shape_text(i.shape)}" for i in inputs) or "none"
         raise DetectorFileError(
             source, "inputs", "one image input", None, found_text=f"{len(inputs)}: {found}"
         )
@@ -226,10 +201,10 @@ def _input_size(source: str, sidecar: DetectorSidecar, session: Any) -> tuple[in
     nchw = settings.layout == "nchw"
     want = "[1, 3, H, W]" if nchw else "[1, H, W, 3]"
     where = f"input {inp.name}"
-    found = f"{_type_text(inp)} {_shape_text(inp.shape)}"
+    found = f"{type_text(inp)} {shape_text(inp.shape)}"
     expected = f"a float image {want} ([input] layout {settings.layout!r})"
     shape = list(inp.shape or [])
-    if inp.type not in _TYPES or len(shape) != 4:
+    if inp.type not in FLOAT_TYPES or len(shape) != 4:
         raise DetectorFileError(source, where, expected, None, found_text=found)
     batch, *rest = shape
     channels, height, width = (rest[0], rest[1], rest[2]) if nchw else (rest[2], rest[0], rest[1])
@@ -245,14 +220,14 @@ def _input_size(source: str, sidecar: DetectorSidecar, session: Any) -> tuple[in
             raise DetectorFileError(
                 sidecar.source,
                 f"[input] {key}",
-                f"{static}, the graph's {where} {_shape_text(inp.shape)}",
+                f"{static}, the graph's {where} {shape_text(inp.shape)}",
                 given,
             )
         if given is None and static is None:
             raise DetectorFileError(
                 sidecar.source,
                 f"[input] {key}",
-                f"the network's input {key} (the graph's {where} {_shape_text(inp.shape)} "
+                f"the network's input {key} (the graph's {where} {shape_text(inp.shape)} "
                 "leaves it open)",
                 None,
                 found_text="none",
@@ -275,8 +250,8 @@ def _check_output(source: str, sidecar: DetectorSidecar, session: Any) -> Any:
         )
     arg = outputs[name]
     layout = f"the {out.layout} layout {LAYOUTS[out.layout]}"
-    found = f"{_type_text(arg)} {_shape_text(arg.shape)}"
-    if arg.type not in _TYPES:
+    found = f"{type_text(arg)} {shape_text(arg.shape)}"
+    if arg.type not in FLOAT_TYPES:
         raise DetectorFileError(
             source, f"output {name}", f"a float {layout}", None, found_text=found
         )
@@ -309,7 +284,7 @@ def load_onnx_detector(path: str, device: str = "cpu") -> OnnxDetector:
         raise DetectorFileError(source, "", "an ONNX file", None, found_text=found)
     sidecar = read_detector_sidecar(source)
     providers, picked, note = onnx_providers(device)
-    session = _open_session(source, providers)
+    session = open_session(source, providers)
     picked, note = check_session_device(device, picked, note, session.get_providers())
     width, height = _input_size(source, sidecar, session)
     arg = _check_output(source, sidecar, session)
@@ -320,7 +295,7 @@ def load_onnx_detector(path: str, device: str = "cpu") -> OnnxDetector:
         value = np.asarray(detector.run(tensor))
     except Exception as exc:  # a graph that loads but does not run
         raise DetectorFileError(
-            source, "", "a graph that runs on its input", None, found_text=_first_line(exc)
+            source, "", "a graph that runs on its input", None, found_text=first_line(exc)
         ) from None
     out = sidecar.output
     problem, classes = check_output_shape(out.layout, value.shape)
@@ -341,4 +316,6 @@ def load_onnx_detector(path: str, device: str = "cpu") -> OnnxDetector:
             out.class_index,
         )
     detector.classes = classes
+    if sidecar.refine is not None:
+        detector.refiner = load_refiner(sidecar, providers)
     return detector

@@ -26,6 +26,20 @@ file, with the defaults::
     score_threshold = 0.25      # boxes scoring less are not detections
     iou_threshold = 0.45        # NMS: a box overlapping a better one more is dropped
 
+    [refine]                    # optional: a second stage on full-resolution windows
+    model = "m.refine.onnx"     # its graph, beside the sidecar (required in the table)
+    size = 64                   # the window's side as the model takes it, pixels
+    context = 2.5               # window side over the candidate box's longer side
+    min_side = 32               # the least window side, frame pixels
+    candidates = 3              # the best first-stage boxes looked at again
+    score_threshold = 0.5       # a refined box scoring less is not a detection
+
+With ``[refine]``, the first stage's ``score_threshold`` is the least score of a
+candidate, and the second stage (`hil.detect.refine`) decides: it is fed the same
+``[input]`` channels, scale, mean and std, and its graph maps ``[K, 3, S, S]`` windows
+(or ``[K, S, S, 3]`` for ``nhwc``) to ``[K, 5]`` rows ``score, cx, cy, w, h``, the box
+in the window's unit square.
+
 Any problem (TOML syntax, unknown section or key, wrong type, impossible value) raises
 one `DetectorFileError` naming the sidecar and the key, e.g. ``detector file
 m.onnx.toml: [output] layout: expected one of 'darknet', 'yolov5', 'yolov8',
@@ -39,6 +53,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from hil.detect.crop import WindowSettings
 from hil.detect.errors import DetectorFileError
 from hil.detect.layouts import COORDINATES, LAYOUTS
 from hil.detect.resample import INTERPOLATIONS
@@ -61,6 +76,7 @@ __all__ = [
     "DetectorSidecar",
     "InputSettings",
     "OutputSettings",
+    "RefineSettings",
     "parse_detector_sidecar",
     "read_detector_sidecar",
     "sidecar_path",
@@ -126,6 +142,21 @@ class OutputSettings:
 
 
 @dataclass(frozen=True, slots=True)
+class RefineSettings:
+    """The ``[refine]`` table: the second stage.
+
+    Attributes:
+        model: Its ONNX file, relative to the sidecar's folder (or absolute).
+        window: Which windows it looks at, and how they are cut.
+        score_threshold: The least second-stage score of a detection.
+    """
+
+    model: str
+    window: WindowSettings = field(default_factory=WindowSettings)
+    score_threshold: float = 0.5
+
+
+@dataclass(frozen=True, slots=True)
 class DetectorSidecar:
     """What a detector's sidecar says.
 
@@ -133,11 +164,13 @@ class DetectorSidecar:
         output: The ``[output]`` table.
         input: The ``[input]`` table.
         source: The sidecar's path (for messages).
+        refine: The ``[refine]`` table, or None for one stage.
     """
 
     output: OutputSettings
     input: InputSettings = field(default_factory=InputSettings)
     source: str = "<string>"
+    refine: RefineSettings | None = None
 
 
 def sidecar_path(onnx_path: str | os.PathLike[str]) -> Path:
@@ -173,7 +206,19 @@ _OUTPUT_KEYS: dict[str, Checker[Any]] = {
     "score_threshold": number(0.0, 1.0),
     "iou_threshold": number(0.0, 1.0),
 }
-_SECTIONS: dict[str, dict[str, Checker[Any]]] = {"input": _INPUT_KEYS, "output": _OUTPUT_KEYS}
+_REFINE_KEYS: dict[str, Checker[Any]] = {
+    "model": text(nonempty=True),
+    "size": integer(8, 1024),
+    "context": number(1.0, 20.0),
+    "min_side": integer(1, 4096),
+    "candidates": integer(1, 32),
+    "score_threshold": number(0.0, 1.0),
+}
+_SECTIONS: dict[str, dict[str, Checker[Any]]] = {
+    "input": _INPUT_KEYS,
+    "output": _OUTPUT_KEYS,
+    "refine": _REFINE_KEYS,
+}
 
 
 def parse_detector_sidecar(text: str, source: str = "<string>") -> DetectorSidecar:
@@ -192,7 +237,12 @@ def parse_detector_sidecar(text: str, source: str = "<string>") -> DetectorSidec
     """
     doc = parse_toml(text, source, DetectorFileError)
     _, values = read_sections(
-        source, doc, {}, _SECTIONS, DetectorFileError, known="the sections [input] and [output]"
+        source,
+        doc,
+        {},
+        _SECTIONS,
+        DetectorFileError,
+        known="the sections [input], [output] and [refine]",
     )
     out = values["output"]
     if "layout" not in out:
@@ -204,8 +254,28 @@ def parse_detector_sidecar(text: str, source: str = "<string>") -> DetectorSidec
             found_text="no layout (the graph's shape alone does not say it)",
         )
     return DetectorSidecar(
-        output=OutputSettings(**out), input=InputSettings(**values["input"]), source=source
+        output=OutputSettings(**out),
+        input=InputSettings(**values["input"]),
+        source=source,
+        refine=_refine(source, doc, values["refine"]),
     )
+
+
+def _refine(source: str, doc: dict[str, Any], table: dict[str, Any]) -> RefineSettings | None:
+    """The ``[refine]`` table, or None where the sidecar has none."""
+    if "refine" not in doc:
+        return None
+    if "model" not in table:
+        raise DetectorFileError(
+            source,
+            "[refine] model",
+            "the second stage's ONNX file (a [refine] table needs one)",
+            None,
+            found_text="no model",
+        )
+    threshold = table.pop("score_threshold", 0.5)
+    model = table.pop("model")
+    return RefineSettings(model, WindowSettings(**table), threshold)
 
 
 def read_detector_sidecar(onnx_path: str | os.PathLike[str]) -> DetectorSidecar:

@@ -12,7 +12,7 @@ from hil.argtypes import in_bound
 from hil.jsonout import dumps
 from hil.tomltable import SEED
 
-__all__ = ["add_commands", "command_line", "finite"]
+__all__ = ["add_commands", "command_line", "finite", "new_output"]
 
 
 def _steps(text: str) -> int:
@@ -58,7 +58,6 @@ def add_commands(sub: Any) -> None:
 def _cmd_train(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from hil.errors import UsageError
     from hil.learn.config import load_train_config
     from hil.learn.curve import write_curve
     from hil.learn.train import (
@@ -72,13 +71,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from hil.policy.policyfile import write_float_policy
     from hil.progress import progress
 
-    out = Path(args.out)
-    if out.suffix != ".npz":
-        raise UsageError(f"hil train: -o {args.out}: expected a .npz policy file name")
-    if out.exists() and not args.force:
-        raise UsageError(f"hil train: -o {args.out}: exists (use --force to overwrite)")
-    if not out.parent.is_dir():
-        raise UsageError(f"hil train: -o {args.out}: no such directory {str(out.parent)!r}")
+    out = new_output("train", args.out, ".npz", "policy file", args.force)
     config = load_train_config(args.config)
     if args.seed is not None:
         config = replace(config, seed=args.seed)
@@ -131,6 +124,35 @@ def _cmd_train(args: argparse.Namespace) -> int:
             f"({int(check['episodes'])} render-free landings, greedy)"
         )
     return 0
+
+
+def new_output(command: str, out: str, suffix: str, what: str, force: bool) -> Path:
+    """The ``-o`` file of a training command, checked before any work starts.
+
+    Args:
+        command: The command's name (``train``, ...), for the message.
+        out: ``-o`` as given.
+        suffix: The file name's required suffix (``.npz``, ``.onnx``).
+        what: What the file is (``policy file``), for the message.
+        force: ``--force``: an existing file may be overwritten.
+
+    Returns:
+        The path.
+
+    Raises:
+        UsageError: Another suffix, an existing file without ``--force``, or a
+            folder that does not exist.
+    """
+    from hil.errors import UsageError
+
+    path = Path(out)
+    if path.suffix != suffix:
+        raise UsageError(f"hil {command}: -o {out}: expected a {suffix} {what} name")
+    if path.exists() and not force:
+        raise UsageError(f"hil {command}: -o {out}: exists (use --force to overwrite)")
+    if not path.parent.is_dir():
+        raise UsageError(f"hil {command}: -o {out}: no such directory {str(path.parent)!r}")
+    return path
 
 
 def command_line(command: str, args: argparse.Namespace, flags: tuple[str, ...]) -> str:

@@ -149,7 +149,7 @@ def _cmd_compress(args: argparse.Namespace) -> int:
     import dataclasses
     import hashlib
 
-    from hil.errors import UsageError
+    from hil.learn.commands import new_output
     from hil.learn.compress import CompressError, compress_policy
     from hil.learn.compress_config import load_compress_config
     from hil.learn.compress_data import collect_observations
@@ -159,13 +159,7 @@ def _cmd_compress(args: argparse.Namespace) -> int:
     from hil.policy.protocol import Policy
     from hil.policy.quantized_file import write_quantized_policy
 
-    out = Path(args.out)
-    if out.suffix != ".npz":
-        raise UsageError(f"hil compress: -o {args.out}: expected a .npz policy file name")
-    if out.exists() and not args.force:
-        raise UsageError(f"hil compress: -o {args.out}: exists (use --force to overwrite)")
-    if not out.parent.is_dir():
-        raise UsageError(f"hil compress: -o {args.out}: no such directory {str(out.parent)!r}")
+    out = new_output("compress", args.out, ".npz", "policy file", args.force)
     teacher, meanings = read_teacher(args.policy)
     config = load_compress_config(args.config)
     if args.seed is not None:

@@ -8,7 +8,10 @@ network (`hil.learn.detector_train`) and writes, beside each other:
   (``hil_training``: the command, the config, the wall time, the last curve row);
 * ``NAME.onnx.toml``: its sidecar, so ``--detector DIR/NAME.onnx`` flies it;
 * ``NAME.csv`` and ``NAME.png``: the learning curve (loss, held-out recall, false
-  positives, IoU per epoch).
+  positives, IoU per epoch);
+* with a ``[refine]`` table in the config, ``NAME.refine.onnx`` (the second stage,
+  named in the sidecar) and its curve ``NAME.refine.csv`` and ``NAME.refine.png``
+  (whose held-out figures are the whole detector's).
 
 Exit codes: 0 written; 2 bad input (a bad config, an output that exists or is not
 ``.onnx``), with one line ``error: ...``. Heavy imports happen inside the command.
@@ -17,7 +20,6 @@ Exit codes: 0 written; 2 bad input (a bad config, an output that exists or is no
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 from typing import Any
 
 from hil.argtypes import in_bound
@@ -53,28 +55,28 @@ def _cmd_train_detector(args: argparse.Namespace) -> int:
 
     from hil.errors import UsageError
     from hil.jsonout import dumps
-    from hil.learn.commands import command_line, finite
+    from hil.learn.commands import command_line, finite, new_output
     from hil.learn.curve import write_curve
     from hil.learn.detector_config import load_detector_train_config
     from hil.learn.detector_train import (
         CURVE_FIELDS,
         export_detector,
         plot_curve,
+        plot_refine_curve,
         train_detector,
     )
+    from hil.learn.refine_train import REFINE_CURVE_FIELDS
 
-    out = Path(args.out)
-    if out.suffix != ".onnx":
-        raise UsageError(f"hil train-detector: -o {args.out}: expected an .onnx file name")
-    if out.exists() and not args.force:
-        raise UsageError(f"hil train-detector: -o {args.out}: exists (use --force to overwrite)")
-    if not out.parent.is_dir():
-        raise UsageError(
-            f"hil train-detector: -o {args.out}: no such directory {str(out.parent)!r}"
-        )
+    out = new_output("train-detector", args.out, ".onnx", "detector file", args.force)
     config = load_detector_train_config(args.config)
     if args.seed is not None:
         config = replace(config, seed=args.seed)
+    second = out.with_suffix(".refine.onnx")
+    if config.refine is not None and second.exists() and not args.force:
+        raise UsageError(
+            f"hil train-detector: -o {args.out}: its second stage {second} exists "
+            "(use --force to overwrite)"
+        )
 
     def say(line: str) -> None:
         if not args.json:
@@ -87,26 +89,49 @@ def _cmd_train_detector(args: argparse.Namespace) -> int:
     csv_path, png_path = out.with_suffix(".csv"), out.with_suffix(".png")
     write_curve(csv_path, result.curve, CURVE_FIELDS)
     plot_curve(png_path, result.curve, f"CNN detector training: {out.stem} (seed {config.seed})")
-    last = result.curve[-1]
-    summary = {
+
+    def held_out(row: dict[str, float]) -> dict[str, float]:
+        return {
+            "recall": row["val_recall"],
+            "precision": row["val_precision"],
+            "false_positive_rate": row["val_false_positive_rate"],
+            "mean_iou": row["val_mean_iou"],
+        }
+
+    first = result.curve[-1]
+    last = result.refine_curve[-1] if result.refine_curve else first
+    summary: dict[str, Any] = {
         **written,
         "curve_csv": str(csv_path),
         "curve_png": str(png_path),
         "wall_s": round(result.wall_s, 1),
         "render_s": round(result.render_s, 1),
-        "held_out": {
-            "recall": last["val_recall"],
-            "precision": last["val_precision"],
-            "false_positive_rate": last["val_false_positive_rate"],
-            "mean_iou": last["val_mean_iou"],
-        },
+        "held_out": held_out(last),
     }
+    if result.refine_curve:
+        refine_csv = out.with_suffix(".refine.csv")
+        refine_png = out.with_suffix(".refine.png")
+        write_curve(refine_csv, result.refine_curve, REFINE_CURVE_FIELDS)
+        plot_refine_curve(
+            refine_png, result.refine_curve, f"Second stage: {out.stem} (seed {config.seed})"
+        )
+        summary.update(
+            refine_curve_csv=str(refine_csv),
+            refine_curve_png=str(refine_png),
+            mine_s=round(result.mine_s, 1),
+            first_stage_held_out=held_out(first),
+        )
     if args.json:
         print(dumps("hil-train-detector", finite(summary), allow_nan=False))
         return 0
     print(f"detector:   {out} ({out.stat().st_size} bytes), sidecar {written['sidecar']}")
     print(f"curve:      {csv_path}, {png_path}")
-    print(f"trained:    {result.wall_s:.0f} s ({result.render_s:.0f} s rendering)")
+    if result.refine_curve:
+        print(f"2nd stage:  {written['refine_onnx']}, curve {summary['refine_curve_csv']}")
+    print(
+        f"trained:    {result.wall_s:.0f} s ({result.render_s:.0f} s rendering, "
+        f"{result.mine_s:.0f} s cutting windows)"
+    )
     print(
         f"held out:   recall {last['val_recall']:.1%}, precision {last['val_precision']:.1%}, "
         f"false positives {last['val_false_positive_rate']:.1%} of frames, "

@@ -23,12 +23,25 @@ widths = [24, 48, 64, 96]  # channels at strides 4, 8, 16, 32
 head = 48
 
 [export]
-score_threshold = 0.3  # the sidecar's: a centre scoring less is no detection
+score_threshold = 0.3  # the sidecar's: a centre scoring less is no detection (a
+                       #   candidate, with [refine])
+
+[refine]               # optional: train a second stage (hil.detect.refine) too
+frames = 4000          # full frames whose windows it learns from (seed stream 2)
+val_frames = 800       # held-out frames scoring the whole detector (stream 3)
+epochs = 16
+batch_size = 128
+learning_rate = 2e-3
+size = 64              # window side as the second stage sees it (a multiple of 16)
+context = 2.5          # window side over the candidate's longer side
+min_side = 32          # the least window side, frame pixels
+candidates = 3         # the first stage's best boxes looked at again
+score_threshold = 0.3  # the sidecar's: both stages' scores multiplied, the least
 ```
 
-Every table and key is optional; every number has a range (`DETECTOR_TRAIN_BOUNDS`);
-an unknown key, a wrong type or a value out of range is one line naming the file,
-the key, the range and the value.
+Every table and key is optional (without ``[refine]``, one stage is trained); every
+number has a range (`DETECTOR_TRAIN_BOUNDS`); an unknown key, a wrong type or a value
+out of range is one line naming the file, the key, the range and the value.
 """
 
 from __future__ import annotations
@@ -37,6 +50,7 @@ import os
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
+from hil.detect.crop import WindowSettings
 from hil.errors import SourceError
 from hil.learn.detector_data import DataConfig
 from hil.sim.texture import GROUNDS
@@ -56,6 +70,7 @@ __all__ = [
     "DetectorNetworkConfig",
     "DetectorTrainConfig",
     "DetectorTrainConfigError",
+    "RefineConfig",
     "load_detector_train_config",
     "parse_detector_train_config",
 ]
@@ -76,6 +91,29 @@ class DetectorNetworkConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class RefineConfig:
+    """The second stage's training (`hil.learn.refine_train`).
+
+    Attributes:
+        frames: Full frames its training windows are cut from.
+        val_frames: Held-out frames the whole detector is scored on each epoch.
+        epochs: Passes over the windows.
+        batch_size: Windows a step.
+        learning_rate: Adam's initial learning rate.
+        score_threshold: The exported sidecar's least product of the two scores.
+        window: Which windows, and how they are cut.
+    """
+
+    frames: int = 4000
+    val_frames: int = 800
+    epochs: int = 16
+    batch_size: int = 128
+    learning_rate: float = 2e-3
+    score_threshold: float = 0.3
+    window: WindowSettings = field(default_factory=WindowSettings)
+
+
+@dataclass(frozen=True, slots=True)
 class DetectorTrainConfig:
     """Everything `hil.learn.detector_train.train_detector` needs.
 
@@ -91,6 +129,7 @@ class DetectorTrainConfig:
         score_threshold: The exported sidecar's score threshold.
         data: What the images are drawn from.
         network: The network's shape.
+        refine: The second stage's training, or None for one stage.
     """
 
     seed: int = 0
@@ -104,6 +143,7 @@ class DetectorTrainConfig:
     score_threshold: float = 0.3
     data: DataConfig = field(default_factory=DataConfig)
     network: DetectorNetworkConfig = field(default_factory=DetectorNetworkConfig)
+    refine: RefineConfig | None = None
 
 
 #: The range of every number, by the key its messages name.
@@ -123,6 +163,16 @@ DETECTOR_TRAIN_BOUNDS: dict[str, Bound] = {
     "[data] texture_seeds": Bound(1, 1000, "seeds", "", integer=True),
     "[data] negative_share": Bound(0.0, 1.0, "", ""),
     "[data] object_share": Bound(0.0, 1.0, "", ""),
+    "[refine] frames": Bound(8, 200_000, "frames", "", integer=True),
+    "[refine] val_frames": Bound(8, 50_000, "frames", "", integer=True),
+    "[refine] epochs": Bound(1, 1000, "", "", integer=True),
+    "[refine] batch_size": Bound(1, 4096, "windows", "", integer=True),
+    "[refine] learning_rate": Bound(0.0, 1.0, "", "", lo_open=True),
+    "[refine] score_threshold": Bound(0.0, 1.0, "", "", lo_open=True),
+    "[refine] size": Bound(16, 256, "pixels", "", integer=True),
+    "[refine] context": Bound(1.0, 20.0, "", ""),
+    "[refine] min_side": Bound(1, 4096, "pixels", "", integer=True),
+    "[refine] candidates": Bound(1, 32, "", "", integer=True),
 }
 
 
@@ -167,7 +217,23 @@ _FIELDS: dict[str, dict[str, Checker[Any]]] = {
         "negative_share": _bounded("[data] negative_share"),
         "object_share": _bounded("[data] object_share"),
     },
+    "refine": {
+        key: _bounded(f"[refine] {key}")
+        for key in (
+            "frames",
+            "val_frames",
+            "epochs",
+            "batch_size",
+            "learning_rate",
+            "score_threshold",
+            "size",
+            "context",
+            "min_side",
+            "candidates",
+        )
+    },
 }
+_WINDOW_KEYS = ("size", "context", "min_side", "candidates")
 
 
 def parse_detector_train_config(text: str, source: str = "<string>") -> DetectorTrainConfig:
@@ -189,8 +255,22 @@ def parse_detector_train_config(text: str, source: str = "<string>") -> Detector
     base = DetectorTrainConfig()
     network = replace(base.network, **values.get("network", {}))
     data = replace(base.data, **values.get("data", {}))
+    refine = None
+    if "refine" in doc:
+        table = dict(values.get("refine", {}))
+        if table.get("size", 64) % 16:
+            raise DetectorTrainConfigError(
+                source, "[refine] size", "a multiple of 16 pixels", table["size"]
+            )
+        window = WindowSettings(**{k: table.pop(k) for k in _WINDOW_KEYS if k in table})
+        refine = RefineConfig(**table, window=window)
     return replace(
-        base, **values.get("train", {}), **values.get("export", {}), data=data, network=network
+        base,
+        **values.get("train", {}),
+        **values.get("export", {}),
+        data=data,
+        network=network,
+        refine=refine,
     )
 
 
@@ -212,12 +292,18 @@ def detector_config_to_dict(config: DetectorTrainConfig) -> dict[str, Any]:
     network = top.pop("network")
     score = top.pop("score_threshold")
     data = top.pop("data")
-    return {
+    refine = top.pop("refine")
+    out: dict[str, Any] = {
         "train": top,
         "data": {f.name: _plain(getattr(data, f.name)) for f in fields(data)},
         "network": {"widths": list(network.widths), "head": network.head},
         "export": {"score_threshold": score},
     }
+    if refine is not None:
+        table = {f.name: getattr(refine, f.name) for f in fields(refine) if f.name != "window"}
+        window = refine.window
+        out["refine"] = table | {f.name: getattr(window, f.name) for f in fields(window)}
+    return out
 
 
 def _plain(value: Any) -> Any:

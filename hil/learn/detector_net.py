@@ -27,13 +27,23 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from typing import Any
 
 import torch
 from torch import Tensor, nn
 from torch.nn import functional as F  # noqa: N812 (torch's own convention)
 
-__all__ = ["STRIDE", "HelipadNet", "decode", "export_onnx", "loss", "targets"]
+__all__ = [
+    "STRIDE",
+    "HelipadNet",
+    "decode",
+    "export_onnx",
+    "export_with_decode",
+    "giou",
+    "loss",
+    "targets",
+]
 
 #: Input pixels per cell of the head.
 STRIDE = 8
@@ -160,7 +170,7 @@ def targets(boxes: list[tuple[float, float, float, float] | None], grid: tuple[i
     return out
 
 
-def _giou(pred: Tensor, true: Tensor) -> Tensor:
+def giou(pred: Tensor, true: Tensor) -> Tensor:
     """Generalised IoU of ``[..., 4]`` boxes ``cx, cy, w, h`` (one cell's frame)."""
     p0, p1 = pred[..., :2] - pred[..., 2:] / 2, pred[..., :2] + pred[..., 2:] / 2
     t0, t1 = true[..., :2] - true[..., 2:] / 2, true[..., :2] + true[..., 2:] / 2
@@ -204,26 +214,63 @@ def loss(maps: Tensor, target: Tensor) -> tuple[Tensor, dict[str, float]]:
     true = torch.stack(
         [target[:, 2], target[:, 3], target[:, 4].exp(), target[:, 5].exp()], dim=-1
     )[where]
-    giou = ((1 - _giou(pred, true)) * weight[where]).sum() / total_weight
-    total = focal + off_l1 + 0.5 * size_l1 + _GIOU_WEIGHT * giou
+    giou_loss = ((1 - giou(pred, true)) * weight[where]).sum() / total_weight
+    total = focal + off_l1 + 0.5 * size_l1 + _GIOU_WEIGHT * giou_loss
     parts = {
         "focal": float(focal.detach()),
         "offset": float(off_l1.detach()),
         "size": float(size_l1.detach()),
-        "giou": float(giou.detach()),
+        "giou": float(giou_loss.detach()),
     }
     return total, parts
 
 
-class _Exported(nn.Module):
-    """The network with its decode: what the ONNX file holds."""
+class _WithDecode(nn.Module):
+    """A network with its decode: what an exported ONNX file holds."""
 
-    def __init__(self, net: HelipadNet) -> None:
+    def __init__(self, net: nn.Module, decode: Callable[[Tensor], Tensor]) -> None:
         super().__init__()
         self.net = net
+        self.decode = decode
 
     def forward(self, x: Tensor) -> Tensor:
-        return decode(self.net(x))
+        return self.decode(self.net(x))
+
+
+def export_with_decode(
+    net: nn.Module,
+    decode: Callable[[Tensor], Tensor],
+    path: str | os.PathLike[str],
+    dummy: Tensor,
+    names: tuple[str, str],
+    *,
+    dynamic_batch: bool = False,
+) -> None:
+    """Write a network and its decode as ONNX (opset 17, constants folded).
+
+    Args:
+        net: The trained network (put in eval mode here).
+        decode: Its raw outputs to what the graph gives.
+        path: The ``.onnx`` file.
+        dummy: An input of the graph's shape.
+        names: The graph's input and output names.
+        dynamic_batch: Leave the first axis of both open (a batch of windows).
+    """
+    # The wrapper in eval mode: the exporter restores its mode to every child after.
+    model = _WithDecode(net, decode).eval()
+    kwargs: dict[str, Any] = {
+        "input_names": [names[0]],
+        "output_names": [names[1]],
+        "opset_version": 17,
+        "do_constant_folding": True,
+    }
+    if dynamic_batch:
+        kwargs["dynamic_axes"] = {names[0]: {0: "k"}, names[1]: {0: "k"}}
+    try:
+        torch.onnx.export(model, (dummy,), str(path), dynamo=False, **kwargs)
+    except TypeError:  # a torch without the dynamo switch
+        torch.onnx.export(model, (dummy,), str(path), **kwargs)
+    net.eval()
 
 
 def export_onnx(net: HelipadNet, path: str | os.PathLike[str], size: tuple[int, int]) -> None:
@@ -234,18 +281,5 @@ def export_onnx(net: HelipadNet, path: str | os.PathLike[str], size: tuple[int, 
         path: The ``.onnx`` file.
         size: Input ``(width, height)``.
     """
-    # The wrapper in eval mode: the exporter restores its mode to every child after.
-    model = _Exported(net).eval()
     w, h = size
-    dummy = torch.zeros(1, 3, h, w)
-    kwargs: dict[str, Any] = {
-        "input_names": ["images"],
-        "output_names": ["output0"],
-        "opset_version": 17,
-        "do_constant_folding": True,
-    }
-    try:
-        torch.onnx.export(model, (dummy,), str(path), dynamo=False, **kwargs)
-    except TypeError:  # a torch without the dynamo switch
-        torch.onnx.export(model, (dummy,), str(path), **kwargs)
-    net.eval()
+    export_with_decode(net, decode, path, torch.zeros(1, 3, h, w), ("images", "output0"))

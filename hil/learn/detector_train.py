@@ -7,15 +7,22 @@ algorithms, and its own seeded generator shuffles and flips.
 The images are `hil.learn.detector_data`'s (training: stream 0 of the seed; held
 out: stream 1). The held-out images are scored after every epoch with the rule of
 `hil.detect.scoring` at the export's score threshold: the curve's recall, precision,
-false-positive rate and IoU are what the shipped detector would give on them.
+false-positive rate and IoU are what the first stage alone would give on them.
+
+With a ``[refine]`` table, the trained first stage is exported to a scratch folder
+and run, as the detector runs it, over full frames of streams 2 (training) and 3
+(held out); the windows round its candidates (`hil.learn.refine_data`) train the
+second stage (`hil.learn.refine_train`), whose curve scores the whole two-stage
+detector on stream 3's frames.
 """
 
 from __future__ import annotations
 
 import os
+import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -23,18 +30,25 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
-from hil.detect.scoring import score_detections
+from hil.core.camera import MAVIC_AIR_LIVE
+from hil.detect.onnx_sidecar import sidecar_path
+from hil.detect.scoring import DetectionScore, score_detections
 from hil.learn.curve import Series
 from hil.learn.curve import plot_curve as curve_png
 from hil.learn.detector_config import DetectorTrainConfig, detector_config_to_dict
 from hil.learn.detector_data import INPUT_INTERPOLATION, INPUT_SIZE, render_images
-from hil.learn.detector_net import STRIDE, HelipadNet, decode, loss, targets
+from hil.learn.detector_net import STRIDE, HelipadNet, decode, export_onnx, loss, targets
+from hil.learn.refine_data import mine_windows
+from hil.learn.refine_net import RefineNet
 
 __all__ = [
     "CURVE_FIELDS",
     "DetectorTrainResult",
     "best_boxes",
+    "held_out_columns",
+    "held_out_text",
     "plot_curve",
+    "plot_refine_curve",
     "train_detector",
 ]
 
@@ -84,6 +98,25 @@ def best_boxes(
     return out
 
 
+def held_out_columns(score: DetectionScore) -> dict[str, float]:
+    """A curve row's held-out columns (``val_recall``, ...) from a score."""
+    return {
+        "val_recall": score.recall,
+        "val_precision": score.precision,
+        "val_false_positive_rate": score.false_positive_rate,
+        "val_mean_iou": score.mean_iou,
+    }
+
+
+def held_out_text(row: dict[str, float]) -> str:
+    """A curve row as the progress line says it."""
+    return (
+        f"loss {row['loss']:.3f}, held-out recall {row['val_recall']:.1%}, false positives "
+        f"{row['val_false_positive_rate']:.1%} of frames, IoU {row['val_mean_iou']:.2f} "
+        f"({row['wall_s']:.0f} s)"
+    )
+
+
 @dataclass(frozen=True, slots=True)
 class DetectorTrainResult:
     """What training gives.
@@ -92,13 +125,19 @@ class DetectorTrainResult:
         net: The trained network (eval mode).
         curve: One row of `CURVE_FIELDS` per epoch.
         wall_s: Wall time of the whole run, rendering included.
-        render_s: Wall time of rendering.
+        render_s: Wall time of rendering the first stage's images.
+        refiner: The trained second stage (eval mode), or None.
+        refine_curve: Its rows (`hil.learn.refine_train.REFINE_CURVE_FIELDS`).
+        mine_s: Wall time of cutting the second stage's windows.
     """
 
     net: HelipadNet
     curve: list[dict[str, float]]
     wall_s: float
     render_s: float
+    refiner: RefineNet | None = None
+    refine_curve: list[dict[str, float]] = field(default_factory=list)
+    mine_s: float = 0.0
 
 
 def train_detector(
@@ -167,23 +206,46 @@ def train_detector(
             for truth, f in zip(val_set.boxes, found, strict=True)
         )
         row = {key: value / steps_per_epoch for key, value in sums.items()}
-        row.update(
-            epoch=float(epoch),
-            images_seen=float(seen),
-            val_recall=score.recall,
-            val_precision=score.precision,
-            val_false_positive_rate=score.false_positive_rate,
-            val_mean_iou=score.mean_iou,
-            wall_s=time.perf_counter() - start,
-        )
+        row.update(epoch=float(epoch), images_seen=float(seen), **held_out_columns(score))
+        row["wall_s"] = time.perf_counter() - start
         curve.append(row)
-        say(
-            f"epoch {epoch}/{config.epochs}: loss {row['loss']:.3f}, held-out recall "
-            f"{score.recall:.1%}, false positives {score.false_positive_rate:.1%} of frames, "
-            f"IoU {score.mean_iou:.2f} ({row['wall_s']:.0f} s)"
-        )
+        say(f"epoch {epoch}/{config.epochs}: {held_out_text(row)}")
     net.eval()
-    return DetectorTrainResult(net, curve, time.perf_counter() - start, render_s)
+    if config.refine is None:
+        return DetectorTrainResult(net, curve, time.perf_counter() - start, render_s)
+    refiner, refine_curve, mine_s = _train_second_stage(net, config, say)
+    return DetectorTrainResult(
+        net, curve, time.perf_counter() - start, render_s, refiner, refine_curve, mine_s
+    )
+
+
+def _train_second_stage(
+    net: HelipadNet, config: DetectorTrainConfig, say: Callable[[str], None]
+) -> tuple[RefineNet, list[dict[str, float]], float]:
+    """Cut windows round the trained first stage's candidates; train the second stage."""
+    from hil.learn.refine_train import train_refiner
+
+    refine = config.refine
+    assert refine is not None  # the caller's check
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="hil-first-stage-") as scratch:
+        # The first stage as the detector runs it: its ONNX graph and sidecar.
+        first = Path(scratch) / "first.onnx"
+        export_onnx(net, first, INPUT_SIZE)
+        sidecar_path(first).write_text(sidecar_text(config), encoding="utf-8")
+        args = (config.workers, config.data, refine.window)
+        train = mine_windows(str(first), config.seed, 2, refine.frames, *args)
+        val = mine_windows(str(first), config.seed, 3, refine.val_frames, *args)
+    mine_s = time.perf_counter() - start
+    say(
+        f"cut {len(train.crops)} + {len(val.crops)} windows from {refine.frames} + "
+        f"{refine.val_frames} frames in {mine_s:.0f} s"
+    )
+    frame_size = (MAVIC_AIR_LIVE.width, MAVIC_AIR_LIVE.height)
+    refiner, curve = train_refiner(
+        train, val, refine, seed=config.seed, frame_size=frame_size, progress=say
+    )
+    return refiner, curve, mine_s
 
 
 def plot_curve(path: str | os.PathLike[str], curve: list[dict[str, float]], title: str) -> None:
@@ -204,6 +266,26 @@ def plot_curve(path: str | os.PathLike[str], curve: list[dict[str, float]], titl
     )
 
 
+def plot_refine_curve(
+    path: str | os.PathLike[str], curve: list[dict[str, float]], title: str
+) -> None:
+    """Plot the second stage's loss and the whole detector's held-out rates."""
+    curve_png(
+        path,
+        curve,
+        title=title,
+        x=("windows_seen", 1e3, "second-stage training windows seen (thousands)"),
+        left=(Series("loss", "training loss", "tab:blue", "o-"), "training loss (epoch mean)"),
+        right=(
+            [
+                Series("val_recall", "recall (both stages)", "tab:green", "s-"),
+                Series("val_false_positive_rate", "false positives / frame", "tab:red", "^-"),
+            ],
+            "held-out frames",
+        ),
+    )
+
+
 def provenance(
     config: DetectorTrainConfig, result: DetectorTrainResult, command: str
 ) -> dict[str, Any]:
@@ -214,13 +296,21 @@ def provenance(
         "wall_s": round(result.wall_s, 1),
         "render_s": round(result.render_s, 1),
         "final": result.curve[-1] if result.curve else {},
+        "refine_final": result.refine_curve[-1] if result.refine_curve else {},
+        "mine_s": round(result.mine_s, 1),
     }
 
 
-def sidecar_text(config: DetectorTrainConfig) -> str:
-    """The sidecar of an exported network (`hil.detect.onnx_sidecar`'s format)."""
+def sidecar_text(config: DetectorTrainConfig, refine_model: str | None = None) -> str:
+    """The sidecar of an exported network (`hil.detect.onnx_sidecar`'s format).
+
+    Args:
+        config: The run's settings.
+        refine_model: The second stage's file name, beside the sidecar; None for
+            none (then the sidecar has no ``[refine]`` table).
+    """
     iw, ih = INPUT_SIZE
-    return (
+    text = (
         "# Sidecar of a detector made by hil train-detector: how hil feeds it and reads it.\n"
         "[input]\n"
         f"width = {iw}\n"
@@ -240,6 +330,20 @@ def sidecar_text(config: DetectorTrainConfig) -> str:
         f"score_threshold = {config.score_threshold!r}\n"
         "iou_threshold = 0.45\n"
     )
+    refine = config.refine
+    if refine is None or refine_model is None:
+        return text
+    window = refine.window
+    return text + (
+        "\n"
+        "[refine]                    # the second stage, on full-resolution windows\n"
+        f'model = "{refine_model}"\n'
+        f"size = {window.size}\n"
+        f"context = {window.context!r}\n"
+        f"min_side = {window.min_side}\n"
+        f"candidates = {window.candidates}\n"
+        f"score_threshold = {refine.score_threshold!r}  # of both stages' scores multiplied\n"
+    )
 
 
 def export_detector(
@@ -250,6 +354,9 @@ def export_detector(
 ) -> dict[str, str]:
     """Write the ONNX file, its sidecar, and the run's provenance in the ONNX metadata.
 
+    With a second stage, its graph is written too, as ``NAME.refine.onnx`` beside
+    the first (the sidecar's ``[refine] model``).
+
     Returns:
         The paths written, by what they are.
     """
@@ -257,15 +364,22 @@ def export_detector(
 
     import onnx
 
-    from hil.learn.detector_net import export_onnx
+    from hil.learn.refine_net import export_refiner
 
     path = Path(out)
     export_onnx(result.net, path, INPUT_SIZE)
+    written = {"onnx": str(path)}
+    refine_model = None
+    if result.refiner is not None:
+        refine_path = path.with_suffix(".refine.onnx")
+        export_refiner(result.refiner, refine_path)
+        refine_model = refine_path.name
+        written["refine_onnx"] = str(refine_path)
     model = onnx.load(str(path))
     meta = model.metadata_props.add()
     meta.key = "hil_training"
     meta.value = json.dumps(provenance(config, result, command), sort_keys=True)
     onnx.save(model, str(path))
-    sidecar = Path(str(path) + ".toml")
-    sidecar.write_text(sidecar_text(config), encoding="utf-8")
-    return {"onnx": str(path), "sidecar": str(sidecar)}
+    sidecar = sidecar_path(path)
+    sidecar.write_text(sidecar_text(config, refine_model), encoding="utf-8")
+    return written | {"sidecar": str(sidecar)}

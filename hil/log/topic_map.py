@@ -140,6 +140,13 @@ class TopicMap:
                 return topic
         return None
 
+    def no_camera(self, log_path: object, reader: LogReader) -> str:
+        """The one line for a log without a camera topic (replay's and resim's error)."""
+        return (
+            f"{log_path}: no camera topic (looked for {self.camera!r} and "
+            f"{self.camera_raw!r}); the log has {sorted(reader.topics)}"
+        )
+
 
 def topic_map_from_mapping(data: Mapping[str, Any], source: str = DEFAULT_SOURCE) -> TopicMap:
     """Build a `TopicMap` from parsed TOML.

@@ -34,6 +34,7 @@ publishes it, one quantity per topic (a topic map's ``[telemetry]`` section,
 from __future__ import annotations
 
 import bisect
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -165,7 +166,7 @@ def read_field_log(
         platform_topic: A platform pose topic to reconstruct from instead.
 
     Returns:
-        The data; ``aircraft_source``, ``detections_source`` say where each came from.
+        The data; its ``sources`` say where the aircraft and the detections came from.
 
     Raises:
         ResimError: Nothing to place the aircraft with, no camera, a bad platform topic.
@@ -190,10 +191,7 @@ def read_field_log(
         check_topic_map(tmap, reader)
         camera = tmap.camera_topic(reader)
         if camera is None:
-            raise ResimError(
-                f"{path}: no camera topic (looked for {tmap.camera!r} and {tmap.camera_raw!r}); "
-                f"the log has {sorted(have)}"
-            )
+            raise ResimError(tmap.no_camera(path, reader))
         if platform_topic is not None:
             check_platform_topic(path, have, platform_topic)
         _, stamp_to_log = first_frame_stamp(reader, camera)
@@ -202,10 +200,10 @@ def read_field_log(
             track.add(msg.topic, msg.typename, msg.decode(), msg.log_time_ns - stamp_to_log)
         position = section.fields.get("position")
         if position is not None and track.count("position") > 0:
-            data.aircraft_source, data.aircraft_topic = "position", position.topic
+            data.sources = replace(data.sources, aircraft="position", aircraft_topic=position.topic)
         elif track.count("velocity") > 0:
-            data.aircraft_source = "velocity"
-            data.aircraft_topic = section.fields["velocity"].topic
+            velocity = section.fields["velocity"].topic
+            data.sources = replace(data.sources, aircraft="velocity", aircraft_topic=velocity)
         else:
             named = [f.topic for n, f in section.fields.items() if n in ("position", "velocity")]
             raise ResimError(
@@ -254,16 +252,14 @@ def read_field_log(
             )
     if not data.commands:
         data.notes.append("commands: none in the log, so no wind estimate")
-    if boxes:
-        data.detections_source = "recorded"
-    else:
+    if not boxes:
         # The log's frames through the pipeline, as hil replay runs them.
         def keep(step: Any, encoded: Any, msg: Any) -> None:
             boxes[step.stamp_ns] = detection_box(step.detection)
             lands[step.stamp_ns] = bool(step.output.flight.land)
 
         replayed = replay(path, topic_map=topic_map, detector=detector, on_step=keep)
-        data.detections_source, data.detections_detector = "detected", replayed.detector
+        data.sources = replace(data.sources, detections="detected", detector=replayed.detector)
     if info is not None:
         where = f"{path}: {tmap.camera_info}"
         data.profile, data.profile_source = profile_of_info(info, where), "camera_info"
@@ -286,7 +282,7 @@ def _place(
     gap_ns = round(track.spec.max_gap_s * 1e9)
     path_t: list[int] = []
     path_p: list[tuple[float, float]] = []
-    if data.aircraft_source == "velocity":
+    if data.sources.aircraft == "velocity":
         placed = [s for s in stamps if track.at(s)[0] is not None]
         if placed:
             path_t, path_p, bridged = integrate_velocity(velocity, placed[0], gap_ns)
@@ -302,7 +298,7 @@ def _place(
     for s in stamps:
         tel, _ = track.at(s)
         xy: tuple[float, ...] | None = None
-        if tel is not None and data.aircraft_source == "position":
+        if tel is not None and data.sources.aircraft == "position":
             pos, _ = track.position_at(s)
             xy = None if pos is None else pos[:2]
         elif tel is not None:

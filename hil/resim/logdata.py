@@ -83,6 +83,33 @@ class UavSample:
     land_requested: bool
 
 
+@dataclass(frozen=True, slots=True)
+class Sources:
+    """Where a re-simulation took the aircraft's place and the detections from.
+
+    Attributes:
+        aircraft: ``uav_state`` (hil's ``UavState``), ``position`` (a topic map's
+            position stream) or ``velocity`` (its velocity stream integrated).
+        aircraft_topic: The topic it came from.
+        detections: ``recorded`` (the log's) or ``detected`` (run over its frames).
+        detector: The detector run, when ``detected``.
+    """
+
+    aircraft: str = "uav_state"
+    aircraft_topic: str = topics.UAV_STATE
+    detections: str = "recorded"
+    detector: str | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``reconstruction`` keys of ``hil-resim`` (docs/json.md)."""
+        return {
+            "aircraft_source": self.aircraft,
+            "aircraft_topic": self.aircraft_topic,
+            "detections_source": self.detections,
+            "detections_detector": self.detector,
+        }
+
+
 @dataclass(slots=True)
 class LogData:
     """What a re-simulation needs of a log.
@@ -99,12 +126,7 @@ class LogData:
         truth: ``(t_ns, x, y)`` of the simulator's truth, when the log has it.
         speed_mps: The controller's speed from the metadata (None: not recorded).
         notes: What was assumed.
-        aircraft_source: Where the aircraft's place came from: ``uav_state`` (hil's
-            ``UavState``), ``position`` (a topic map's position stream) or
-            ``velocity`` (its velocity stream integrated).
-        aircraft_topic: The topic it came from.
-        detections_source: ``recorded`` (the log's) or ``detected`` (run over its frames).
-        detections_detector: The detector run, when ``detected``.
+        sources: Where the aircraft's place and the detections came from.
     """
 
     path: str
@@ -118,10 +140,7 @@ class LogData:
     truth: list[tuple[int, float, float]] = field(default_factory=list)
     speed_mps: float | None = None
     notes: list[str] = field(default_factory=list)
-    aircraft_source: str = "uav_state"
-    aircraft_topic: str = topics.UAV_STATE
-    detections_source: str = "recorded"
-    detections_detector: str | None = None
+    sources: Sources = field(default_factory=Sources)
 
     def state_samples(self) -> list[StateSample]:
         """The states as the wind estimate takes them."""

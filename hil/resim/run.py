@@ -40,7 +40,7 @@ from hil.detect.protocol import Detector
 from hil.policy.protocol import Policy
 from hil.record import PLATFORM_TRUTH
 from hil.resim.errors import ResimError
-from hil.resim.logdata import LogData, read_log
+from hil.resim.logdata import LogData, Sources, read_log
 from hil.resim.track import Track, TrackParams, reconstruct, sightings_to_points
 from hil.resim.wind import WindEstimate, estimate_wind
 from hil.results import LandingResult
@@ -95,10 +95,7 @@ class ResimResult:
         scenario: The scenario flown.
         scenario_path: Where it was written (``-o``), or None.
         notes: What was assumed.
-        aircraft_source: ``uav_state``, ``position`` or ``velocity`` (`LogData`).
-        aircraft_topic: Its topic.
-        detections_source: ``recorded`` or ``detected``.
-        detections_detector: The detector run over the frames, when ``detected``.
+        sources: Where the aircraft's place and the detections came from.
     """
 
     log: str
@@ -112,10 +109,7 @@ class ResimResult:
     scenario: Scenario
     scenario_path: str | None = None
     notes: list[str] = field(default_factory=list)
-    aircraft_source: str = "uav_state"
-    aircraft_topic: str = topics.UAV_STATE
-    detections_source: str = "recorded"
-    detections_detector: str | None = None
+    sources: Sources = field(default_factory=Sources)
 
     @property
     def verdict(self) -> str:
@@ -151,10 +145,7 @@ class ResimResult:
                 "rms_m": self.rms_m,
                 "max_m": self.max_m,
                 "truth": self.rms_m is not None,
-                "aircraft_source": self.aircraft_source,
-                "aircraft_topic": self.aircraft_topic,
-                "detections_source": self.detections_source,
-                "detections_detector": self.detections_detector,
+                **self.sources.to_json(),
             },
             "wind": None
             if w is None
@@ -202,8 +193,8 @@ def _track_of(data: LogData, platform_topic: str | None, params: TrackParams) ->
         return reconstruct(sorted(points), points, stds, params)
     if data.detections == 0:
         where = (
-            f"by {data.detections_detector} over the log's frames"
-            if data.detections_source == "detected"
+            f"by {data.sources.detector} over the log's frames"
+            if data.sources.detections == "detected"
             else f"on {topics.DETECTION!r}"
         )
         raise ResimError(
@@ -500,8 +491,5 @@ def resim(
         scenario=scenario,
         scenario_path=None if out is None else str(out),
         notes=notes,
-        aircraft_source=data.aircraft_source,
-        aircraft_topic=data.aircraft_topic,
-        detections_source=data.detections_source,
-        detections_detector=data.detections_detector,
+        sources=data.sources,
     )

@@ -190,3 +190,34 @@ def red_detector(path, *, width=640, height=384, threshold=0.3, pool=2, min_pixe
     _save(model, path)
     write_sidecar(path, RED_SIDECAR.format(width=width, height=height))
     return Path(path)
+
+
+def window_refiner(path, box, *, size=64, input_shape=None, columns=5):
+    """A second stage ``windows [K, 3, S, S] -> refined [K, 5]`` the tests can predict.
+
+    Each row's score is the window's mean (0-1: the part beyond the frame is black,
+    so it says how much of the window is frame), its box the constant ``box``
+    (``cx, cy, w, h`` in the window's unit square). ``columns`` other than 5 gives a
+    misfit output.
+    """
+    shape = list(input_shape) if input_shape is not None else ["k", 3, size, size]
+    rank = len(shape)
+    n = helper.make_node
+    nodes = [
+        n("ReduceMean", ["windows"], ["mean"], axes=list(range(1, rank)), keepdims=0),
+        n("Unsqueeze", ["mean", "axis1"], ["score"]),
+        n("Mul", ["score", "zero"], ["nothing"]),
+        n("Add", ["nothing", "box"], ["boxes"]),
+        n("Concat", ["score", "boxes"], ["refined"], axis=1),
+    ]
+    init = [
+        numpy_helper.from_array(np.array([1], np.int64), "axis1"),
+        numpy_helper.from_array(np.zeros((), np.float32), "zero"),
+        numpy_helper.from_array(np.asarray([box], np.float32)[:, : columns - 1], "box"),
+    ]
+    inp = helper.make_tensor_value_info("windows", TensorProto.FLOAT, shape)
+    out = helper.make_tensor_value_info("refined", TensorProto.FLOAT, ["k", columns])
+    graph = helper.make_graph(nodes, "window_refiner", [inp], [out], init)
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)])
+    model.ir_version = 8
+    return _save(model, path)

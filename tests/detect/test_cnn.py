@@ -34,6 +34,9 @@ def _box(d):
 def test_the_shipped_cnn_loads_from_its_file_and_says_what_it_is(cnn):
     assert SHIPPED_CNN.is_file()
     assert (SHIPPED_CNN.parent / "cnn.onnx.toml").is_file()
+    # Two stages: the sidecar names the second, shipped beside it.
+    assert cnn.refiner is not None
+    assert cnn.refiner.source == str(SHIPPED_CNN.parent / "cnn.refine.onnx")
     assert detector_name(cnn) == "cnn"
     assert detector_device(cnn)[0] == "cpu"
     assert cnn.input_size == (320, 192)

@@ -82,8 +82,8 @@ def test_only_the_layout_is_required_and_the_rest_are_ultralytics_defaults():
         ),
         (
             '[model]\nx = 1\n[output]\nlayout = "plain"\n',
-            "detector file s.toml: [model]: expected the sections [input] and [output], "
-            "found unknown section [model]",
+            "detector file s.toml: [model]: expected the sections [input], [output] and "
+            "[refine], found unknown section [model]",
         ),
         (
             '[input]\nstd = [1.0, 0.0, 1.0]\n[output]\nlayout = "plain"\n',

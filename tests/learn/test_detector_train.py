@@ -122,3 +122,36 @@ def test_a_bad_config_is_one_error_naming_the_key(text, words):
     assert "bad.toml" in message
     for word in words:
         assert word in message
+
+
+def test_a_refine_table_trains_a_second_stage_that_the_sidecar_names_and_the_slot_loads(
+    tmp_path, capsys
+):
+    config = tmp_path / "two.toml"
+    config.write_text(
+        TINY_TOML
+        + "[export]\nscore_threshold = 0.01\n"
+        + "[refine]\nframes = 12\nval_frames = 8\nepochs = 2\nbatch_size = 8\nsize = 32\n"
+    )
+    out = tmp_path / "two.onnx"
+    code = main(["train-detector", "--config", str(config), "-o", str(out), "--json"])
+    assert code == 0
+    summary = json.loads(capsys.readouterr().out)
+    check_documented(summary)
+    assert summary["refine_onnx"] == str(tmp_path / "two.refine.onnx")
+    assert set(summary["first_stage_held_out"]) == set(summary["held_out"])
+    header = (tmp_path / "two.refine.csv").read_text().splitlines()[0]
+    assert header.startswith("epoch,windows_seen,loss,bce,l1,giou,val_recall")
+    assert len((tmp_path / "two.refine.csv").read_text().splitlines()) == 3  # 2 epochs
+    assert (tmp_path / "two.refine.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    detector = load_onnx_detector(str(out), "cpu")
+    assert detector.refiner is not None
+    assert detector.refiner.source == str(tmp_path / "two.refine.onnx")
+    assert detector.refiner.settings.window.size == 32
+    assert detector.sidecar.output.score_threshold == pytest.approx(0.01)
+    meta = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
+    training = json.loads(meta["hil_training"])
+    assert training["config"]["refine"]["frames"] == 12
+    assert training["refine_final"]["epoch"] == 2
+    found = detector.detect(np.zeros((720, 1280, 3), np.uint8))
+    assert 0.0 <= found.confidence <= 1.0

@@ -76,9 +76,9 @@ def _error(result, truth, origin):
 def test_a_dji_field_log_is_reconstructed_from_its_local_position_and_re_flown(logs, name):
     root, truth, _ = logs
     result = resim(root / name, topic_map="dji-osdk")
-    assert result.aircraft_source == "position"
-    assert result.aircraft_topic == "/dji_sdk/local_position"
-    assert (result.detections_source, result.detections_detector) == ("detected", "hsv")
+    assert result.sources.aircraft == "position"
+    assert result.sources.aircraft_topic == "/dji_sdk/local_position"
+    assert (result.sources.detections, result.sources.detector) == ("detected", "hsv")
     # The local frame's zero is the take-off reference, not the simulator's origin.
     rms, worst = _error(result, truth, LOCAL_REF)
     assert rms < POSITION_RMS_BOUND_M
@@ -102,7 +102,7 @@ def test_without_a_position_topic_the_velocity_is_integrated_and_said(logs):
     root, truth, uav = logs
     log = root / "blind.bag"
     data = read_field_log(log, "dji-osdk", detector="hsv")
-    assert data.aircraft_source == "velocity"
+    assert data.sources.aircraft == "velocity"
     assert any("grows with time" in n for n in data.notes)
     assert any("bridged" in n for n in data.notes)  # the telemetry gap
     # Dead reckoning starts at (0, 0) at the first placed frame.
