@@ -53,8 +53,10 @@ def test_on_held_out_renders_up_to_20_m_it_finds_the_target_and_nothing_else(cnn
         pairs.append((truth, _box(cnn.detect(frame))))
     score = score_detections(pairs)
     assert score.with_target >= 30
-    assert score.recall >= 0.9, score
-    assert score.false_positive_rate <= 0.1, score
+    # The goals up to 20 m: recall >= 95%, false positives <= 1% of frames
+    # (here at most one of the 40).
+    assert score.recall >= 0.95, score
+    assert score.false_positive_rate <= 1 / 40, score
 
 
 def test_beside_a_red_tarp_and_car_the_cnn_takes_the_helipad_where_hsv_takes_a_distractor(cnn):
