@@ -123,9 +123,12 @@ def crop(frame: NDArray[np.uint8], window: Window, size: int) -> NDArray[np.uint
     # The frame's part is resampled alone and placed on black: a window of a box
     # filling the frame is several times the frame, and padding it first would
     # copy all of that.
+    # Each edge of the frame's part is rounded on its own, so a sliver of frame at
+    # the window's edge may round to nothing (then the window is all black).
     scale = size / window.side
-    left, top = round((max(0, x0) - x0) * scale), round((max(0, y0) - y0) * scale)
-    iw = min(size - left, max(1, round(inner.shape[1] * scale)))
-    ih = min(size - top, max(1, round(inner.shape[0] * scale)))
-    out[top : top + ih, left : left + iw] = resample(inner, iw, ih, "pyramid")
+    left, right = (min(size, round((v - x0) * scale)) for v in (max(0, x0), min(w, x1)))
+    top, bottom = (min(size, round((v - y0) * scale)) for v in (max(0, y0), min(h, y1)))
+    if right <= left or bottom <= top:
+        return out
+    out[top:bottom, left:right] = resample(inner, right - left, bottom - top, "pyramid")
     return out

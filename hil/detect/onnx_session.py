@@ -2,7 +2,8 @@
 
 Both stages of an ONNX detector (`hil.detect.onnx_detector`, `hil.detect.refine`)
 open their graphs here: one thread, sequential (a CPU run is one core and
-repeatable), errors only in onnxruntime's log (ours are raised), and a file that
+repeatable), nothing but fatal lines in onnxruntime's log (errors are raised, in
+one line), and a file that
 onnxruntime cannot load is one `DetectorFileError` line. The text helpers write a
 graph's shapes and types as the error lines name them. `Normaliser` turns uint8
 images into a graph's input as the sidecar's ``[input]`` table says, for both stages.
@@ -49,7 +50,7 @@ def open_session(source: str, providers: list[str]) -> Any:
     options.intra_op_num_threads = 1
     options.inter_op_num_threads = 1
     options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    options.log_severity_level = 3  # errors only: ours are raised, not logged
+    options.log_severity_level = 4  # fatal only: errors are ours to raise, in one line
     try:
         return ort.InferenceSession(source, options, providers=providers)
     except Exception as exc:  # onnxruntime's errors derive from Exception only

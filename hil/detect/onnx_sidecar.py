@@ -148,7 +148,7 @@ class RefineSettings:
     Attributes:
         model: Its ONNX file, relative to the sidecar's folder (or absolute).
         window: Which windows it looks at, and how they are cut.
-        score_threshold: The least second-stage score of a detection.
+        score_threshold: The least product of the two stages' scores of a detection.
     """
 
     model: str

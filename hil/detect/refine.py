@@ -3,8 +3,9 @@
 A sidecar with a ``[refine]`` table (`hil.detect.onnx_sidecar.RefineSettings`) names
 a second graph. The first stage's best ``candidates`` boxes each get a square
 window of the full frame (`hil.detect.crop`), fed to the second graph as one batch
-``[K, 3, S, S]`` (the same ``[input]`` channels, scale, mean and std as the first
-stage). Its output ``[K, 5]`` is a row per window, ``score, cx, cy, w, h``: a
+``[K, 3, S, S]``, K always ``candidates`` (black windows fill the batch where the
+frame has fewer candidates), with the same ``[input]`` channels, scale, mean and
+std as the first stage. Its output ``[K, 5]`` is a row per window, ``score, cx, cy, w, h``: a
 probability that the window is on the target and the target's box in the window's
 unit square. A refined box's score is the product of the two stages' scores (both
 must say it is the target); the detections are the refined boxes scoring
@@ -90,9 +91,11 @@ class Refiner:
             window_of((d.xmin, d.ymin, d.xmax, d.ymax), settings.context, settings.min_side)
             for d in picked
         ]
-        rows = np.asarray(
-            self.run(np.stack([crop(frame, w, settings.size) for w in wins])), np.float64
-        )
+        # Always `candidates` windows, black ones after the frame's own: a graph may
+        # fix its batch, and the cost of a frame does not depend on what it shows.
+        crops = [crop(frame, w, settings.size) for w in wins]
+        crops += [np.zeros_like(crops[0])] * (settings.candidates - len(crops))
+        rows = np.asarray(self.run(np.stack(crops)), np.float64)[: len(wins)]
         h, w = frame.shape[:2]
         boxes: list[tuple[float, float, float, float]] = []
         scores: list[float] = []
@@ -146,12 +149,13 @@ def load_refiner(sidecar: DetectorSidecar, providers: list[str]) -> Refiner:
         raise ValueError("the sidecar has no [refine] table")
     source = refiner_path(sidecar, settings)
     if not os.path.isfile(source):
+        missing = "no such file" if not os.path.exists(source) else "not a file"
         raise DetectorFileError(
             sidecar.source,
             "[refine] model",
             "an ONNX file (relative to the sidecar's folder)",
             settings.model,
-            found_text=f"{settings.model!r}: no such file {source}",
+            found_text=f"{settings.model!r}: {missing} {source}",
         )
     session = open_session(source, providers)
     nchw = sidecar.input.layout == "nchw"

@@ -128,10 +128,8 @@ def _cmd_train_detector(args: argparse.Namespace) -> int:
     print(f"curve:      {csv_path}, {png_path}")
     if result.refine_curve:
         print(f"2nd stage:  {written['refine_onnx']}, curve {summary['refine_curve_csv']}")
-    print(
-        f"trained:    {result.wall_s:.0f} s ({result.render_s:.0f} s rendering, "
-        f"{result.mine_s:.0f} s cutting windows)"
-    )
+    cut = f", {result.mine_s:.0f} s cutting windows" if result.refine_curve else ""
+    print(f"trained:    {result.wall_s:.0f} s ({result.render_s:.0f} s rendering{cut})")
     print(
         f"held out:   recall {last['val_recall']:.1%}, precision {last['val_precision']:.1%}, "
         f"false positives {last['val_false_positive_rate']:.1%} of frames, "

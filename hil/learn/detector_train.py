@@ -18,6 +18,7 @@ detector on stream 3's frames.
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 import time
@@ -49,6 +50,7 @@ __all__ = [
     "held_out_text",
     "plot_curve",
     "plot_refine_curve",
+    "to_tensor",
     "train_detector",
 ]
 
@@ -337,7 +339,7 @@ def sidecar_text(config: DetectorTrainConfig, refine_model: str | None = None) -
     return text + (
         "\n"
         "[refine]                    # the second stage, on full-resolution windows\n"
-        f'model = "{refine_model}"\n'
+        f"model = {json.dumps(refine_model)}\n"  # a TOML basic string
         f"size = {window.size}\n"
         f"context = {window.context!r}\n"
         f"min_side = {window.min_side}\n"
@@ -360,8 +362,6 @@ def export_detector(
     Returns:
         The paths written, by what they are.
     """
-    import json
-
     import onnx
 
     from hil.learn.refine_net import export_refiner

@@ -6,7 +6,7 @@ candidate, BGR scaled to 0-1, and answers two things: whether the target is ther
 window's unit square: centre ``0.5 + dx``, ``0.5 + dy`` and log width and height.
 Four stride-2 stages of 3x3 convolutions (batch-norm, ReLU) take a 64-pixel window
 to 4x4 cells; the cells, flattened (where the target is is what they say), feed a
-small fully connected layer. About 9 MMAC a window: three windows a frame cost less
+small fully connected layer. About 7 MMAC a window: three windows a frame cost less
 than the first stage.
 
 The exported graph (`export_refiner`) applies the sigmoid and the box decode: input

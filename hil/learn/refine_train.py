@@ -5,8 +5,9 @@
 seed (torch's deterministic algorithms, its own seeded generator for the order and
 the flips). After every epoch it scores the whole detector on the held-out frames
 (`two_stage_boxes`, then `hil.detect.scoring`), the rule the detector runs by
-(`hil.detect.refine`): each candidate's window gets the second stage's score and
-box, and the best box at or above the score threshold is the detection.
+(`hil.detect.refine`): each candidate's window gets the second stage's box, scored
+by the product of the two stages' scores, and the best box at or above the score
+threshold is the detection.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from hil.detect.crop import Window
 from hil.detect.refine import frame_box
 from hil.detect.scoring import DetectionScore, score_detections
 from hil.learn.detector_config import RefineConfig
-from hil.learn.detector_train import held_out_columns, held_out_text
+from hil.learn.detector_train import held_out_columns, held_out_text, to_tensor
 from hil.learn.refine_data import WindowSet
 from hil.learn.refine_net import RefineNet, decode_refined, refine_loss
 
@@ -52,10 +53,6 @@ REFINE_CURVE_FIELDS = (
 )
 
 
-def _tensor(crops: NDArray[np.uint8]) -> torch.Tensor:
-    return torch.from_numpy(crops).permute(0, 3, 1, 2).float().div_(255.0)
-
-
 def refine_outputs(
     net: RefineNet, crops: NDArray[np.uint8], batch: int = 256
 ) -> NDArray[np.float64]:
@@ -64,7 +61,7 @@ def refine_outputs(
     out = []
     with torch.no_grad():
         for start in range(0, len(crops), batch):
-            out.append(decode_refined(net(_tensor(crops[start : start + batch]))).numpy())
+            out.append(decode_refined(net(to_tensor(crops[start : start + batch]))).numpy())
     if not out:
         return np.zeros((0, 5))
     return np.concatenate(out).astype(np.float64)
@@ -145,7 +142,7 @@ def train_refiner(
         sums = {"loss": 0.0, "bce": 0.0, "l1": 0.0, "giou": 0.0}
         for step in range(steps):
             idx = order[step * settings.batch_size : (step + 1) * settings.batch_size]
-            x = _tensor(train.crops[idx.numpy()])
+            x = to_tensor(train.crops[idx.numpy()])
             y, b = labels[idx], boxes[idx].clone()
             # A mirrored window is a window: x1, x2 swap and mirror in the unit square.
             flip = torch.rand(len(idx), generator=gen) < 0.5
@@ -161,7 +158,7 @@ def train_refiner(
                 sums[key] += value
         score = score_two_stage(net, val, settings.score_threshold, frame_size)
         row = {k: v / steps for k, v in sums.items()}
-        seen = float(epoch * steps * settings.batch_size)
+        seen = float(epoch * min(n, steps * settings.batch_size))
         row.update(epoch=float(epoch), windows_seen=seen, **held_out_columns(score))
         row["wall_s"] = time.perf_counter() - start
         curve.append(row)
