@@ -1,6 +1,7 @@
 """Detectors side by side on held-out renders: accuracy by altitude and condition, and speed.
 
-Usage: ``python tools/bench_detect.py [--per-condition N] [--detectors hsv,cnn] [--seed S]``.
+Usage: ``python tools/bench_detect.py [--per-condition N] [--detectors hsv,cnn] [--seed S]
+[--first-stage T]``.
 
 Every frame is a full 1280x720 camera frame of the simulator (`hil.learn.detector_data`,
 the generator the CNN was trained from) at a seed and ground-texture seeds that
@@ -23,7 +24,9 @@ every other detection is a false positive). Printed per detector: recall, precis
 mean IoU of the hits and false positives per frame, by altitude band and by
 condition, then the median and p95 time of ``detect`` (resize, decode and any second
 stage included) on one core (OpenCV and onnxruntime both held to one thread), and the machine's
-reference figure.
+reference figure. With ``--first-stage T``, every detector with a second stage
+(docs/detectors.md, ``[refine]``) is also scored as its first stage alone: its best
+first-stage box where it scores ``T`` or more, as ``NAME/first``.
 """
 
 from __future__ import annotations
@@ -42,7 +45,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchref import reference_figure
 
-from hil.detect import load_detector
+from hil.detect import Detection, Detector, load_detector
+from hil.detect.onnx_detector import OnnxDetector
 from hil.detect.scoring import DetectionScore
 from hil.learn.detector_data import (
     ALTITUDE_BANDS_M,
@@ -127,15 +131,42 @@ def _row(label: str, s: DetectionScore) -> str:
     )
 
 
+class FirstStage:
+    """A two-stage detector's first stage alone, as one detector."""
+
+    def __init__(self, detector: OnnxDetector, threshold: float) -> None:
+        self._detector = detector
+        self._threshold = threshold
+
+    def detect(self, frame: np.ndarray) -> Detection:
+        """The best first-stage box, or not found below the threshold."""
+        found = self._detector.first_stage(frame)
+        if found and found[0].confidence >= self._threshold:
+            return found[0]
+        return Detection.not_found()
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--per-condition", type=int, default=300, help="frames per condition")
     parser.add_argument("--detectors", default="hsv,cnn", help="comma-separated detector specs")
     parser.add_argument("--seed", type=int, default=1000, help="the held-out frames' seed")
+    parser.add_argument(
+        "--first-stage",
+        type=float,
+        metavar="T",
+        help="also score two-stage detectors' first stage alone, at score T",
+    )
     args = parser.parse_args()
     cv2.setNumThreads(1)  # one core, as onnxruntime's session is
     names = [n.strip() for n in args.detectors.split(",") if n.strip()]
-    detectors = {name: load_detector(name, "cpu") for name in names}
+    detectors: dict[str, Detector] = {name: load_detector(name, "cpu") for name in names}
+    if args.first_stage is not None:
+        for name in list(names):
+            found = detectors[name]
+            if isinstance(found, OnnxDetector) and found.refiner is not None:
+                names.append(f"{name}/first")
+                detectors[f"{name}/first"] = FirstStage(found, args.first_stage)
 
     scores: dict[str, dict[str, DetectionScore]] = {n: defaultdict(DetectionScore) for n in names}
     times: dict[str, list[float]] = {n: [] for n in names}
