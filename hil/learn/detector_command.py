@@ -62,7 +62,6 @@ def _cmd_train_detector(args: argparse.Namespace) -> int:
         CURVE_FIELDS,
         export_detector,
         plot_curve,
-        plot_refine_curve,
         train_detector,
     )
     from hil.learn.refine_train import REFINE_CURVE_FIELDS
@@ -112,8 +111,11 @@ def _cmd_train_detector(args: argparse.Namespace) -> int:
         refine_csv = out.with_suffix(".refine.csv")
         refine_png = out.with_suffix(".refine.png")
         write_curve(refine_csv, result.refine_curve, REFINE_CURVE_FIELDS)
-        plot_refine_curve(
-            refine_png, result.refine_curve, f"Second stage: {out.stem} (seed {config.seed})"
+        plot_curve(
+            refine_png,
+            result.refine_curve,
+            f"Second stage: {out.stem} (seed {config.seed})",
+            stage=2,
         )
         summary.update(
             refine_curve_csv=str(refine_csv),

@@ -35,9 +35,10 @@ benchmarks group by.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from multiprocessing import get_context
-from typing import cast
+from typing import Any, TypeVar, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -62,9 +63,11 @@ __all__ = [
     "DataConfig",
     "ImageSet",
     "ImageSpec",
+    "chunk_ground",
     "draw_spec",
     "render_images",
     "render_spec",
+    "run_chunks",
     "to_input",
 ]
 
@@ -93,6 +96,8 @@ _TILE_M = 10.24
 
 Frame = NDArray[np.uint8]
 Box = tuple[float, float, float, float]
+T = TypeVar("T")
+R = TypeVar("R")
 
 
 @dataclass(frozen=True, slots=True)
@@ -327,16 +332,53 @@ class ImageSet:
     specs: list[ImageSpec]
 
 
+def chunk_ground(rng: np.random.Generator, data: DataConfig, stream: int) -> tuple[str, int]:
+    """A chunk's ground texture and its seed (the chunk generator's first draws).
+
+    One ground a chunk: building a texture costs more than a hundred frames. Stream
+    ``s`` draws its seeds from ``texture_seed + 1000 s`` on.
+    """
+    return (
+        data.grounds[int(rng.integers(len(data.grounds)))],
+        data.texture_seed + 1000 * stream + int(rng.integers(data.texture_seeds)),
+    )
+
+
+def run_chunks(
+    work: Callable[[T], R],
+    tasks: list[T],
+    workers: int,
+    initializer: Callable[..., None] | None = None,
+    initargs: tuple[Any, ...] = (),
+) -> list[R]:
+    """Run one task a chunk, in ``workers`` spawned processes (or here for one).
+
+    Args:
+        work: The chunk's function (a module-level one: it is pickled by name).
+        tasks: Its arguments, one a chunk.
+        workers: Processes; the results do not depend on it.
+        initializer: Run once in each process first (and here, for one).
+        initargs: Its arguments.
+
+    Returns:
+        The results, in task order.
+    """
+    if workers > 1 and len(tasks) > 1:
+        # Spawned, not forked: the parent may hold torch's and OpenCV's thread pools.
+        ctx = get_context("spawn")
+        with ctx.Pool(min(workers, len(tasks)), initializer, initargs) as pool:
+            return pool.map(work, tasks)
+    if initializer is not None:
+        initializer(*initargs)
+    return [work(t) for t in tasks]
+
+
 def _render_chunk(
     task: tuple[int, int, int, int, DataConfig],
 ) -> tuple[NDArray[np.uint8], list[Box | None], list[ImageSpec]]:
     seed, stream, chunk, count, data = task
     rng = np.random.default_rng([seed, stream, chunk])
-    # One ground texture a chunk: building one costs more than a hundred frames.
-    ground = (
-        data.grounds[int(rng.integers(len(data.grounds)))],
-        data.texture_seed + 1000 * stream + int(rng.integers(data.texture_seeds)),
-    )
+    ground = chunk_ground(rng, data, stream)
     iw, ih = INPUT_SIZE
     images = np.empty((count, ih, iw, 3), np.uint8)
     boxes: list[Box | None] = []
@@ -375,11 +417,6 @@ def render_images(
         (seed, stream, c, min(chunk, count - c * chunk), data)
         for c in range(math.ceil(count / chunk))
     ]
-    if workers > 1 and len(tasks) > 1:
-        # Spawned, not forked: the parent may hold torch's and OpenCV's thread pools.
-        with get_context("spawn").Pool(min(workers, len(tasks))) as pool:
-            parts = pool.map(_render_chunk, tasks)
-    else:
-        parts = [_render_chunk(t) for t in tasks]
+    parts = run_chunks(_render_chunk, tasks, workers)
     images = np.concatenate([p[0] for p in parts])
     return ImageSet(images, [b for p in parts for b in p[1]], [s for p in parts for s in p[2]])

@@ -44,16 +44,18 @@ from hil.learn.refine_net import RefineNet
 
 __all__ = [
     "CURVE_FIELDS",
+    "HELD_OUT_FIELDS",
     "DetectorTrainResult",
     "best_boxes",
     "held_out_columns",
     "held_out_text",
     "plot_curve",
-    "plot_refine_curve",
     "to_tensor",
     "train_detector",
 ]
 
+#: The held-out columns of a curve row (`held_out_columns`).
+HELD_OUT_FIELDS = ("val_recall", "val_precision", "val_false_positive_rate", "val_mean_iou")
 #: The learning curve's columns.
 CURVE_FIELDS = (
     "epoch",
@@ -63,10 +65,7 @@ CURVE_FIELDS = (
     "offset",
     "size",
     "giou",
-    "val_recall",
-    "val_precision",
-    "val_false_positive_rate",
-    "val_mean_iou",
+    *HELD_OUT_FIELDS,
     "wall_s",
 )
 
@@ -250,40 +249,38 @@ def _train_second_stage(
     return refiner, curve, mine_s
 
 
-def plot_curve(path: str | os.PathLike[str], curve: list[dict[str, float]], title: str) -> None:
-    """Plot the training loss and the held-out recall and false-positive rate."""
-    curve_png(
-        path,
-        curve,
-        title=title,
-        x=("images_seen", 1e3, "training images seen (thousands)"),
-        left=(Series("loss", "training loss", "tab:blue", "o-"), "training loss (epoch mean)"),
-        right=(
-            [
-                Series("val_recall", "recall", "tab:green", "s-"),
-                Series("val_false_positive_rate", "false positives / frame", "tab:red", "^-"),
-            ],
-            "held-out images",
-        ),
-    )
-
-
-def plot_refine_curve(
-    path: str | os.PathLike[str], curve: list[dict[str, float]], title: str
+def plot_curve(
+    path: str | os.PathLike[str],
+    curve: list[dict[str, float]],
+    title: str,
+    *,
+    stage: int = 1,
 ) -> None:
-    """Plot the second stage's loss and the whole detector's held-out rates."""
+    """Plot a stage's training loss and the held-out recall and false-positive rate.
+
+    Args:
+        path: The PNG to write.
+        curve: The stage's rows.
+        title: The plot's title.
+        stage: 1, the first stage (against images seen); 2, the second (against
+            windows seen; its held-out figures are both stages').
+    """
+    first = stage == 1
+    x = ("images_seen", "training images") if first else ("windows_seen", "second-stage windows")
     curve_png(
         path,
         curve,
         title=title,
-        x=("windows_seen", 1e3, "second-stage training windows seen (thousands)"),
+        x=(x[0], 1e3, f"{x[1]} seen (thousands)"),
         left=(Series("loss", "training loss", "tab:blue", "o-"), "training loss (epoch mean)"),
         right=(
             [
-                Series("val_recall", "recall (both stages)", "tab:green", "s-"),
+                Series(
+                    "val_recall", "recall" if first else "recall (both stages)", "tab:green", "s-"
+                ),
                 Series("val_false_positive_rate", "false positives / frame", "tab:red", "^-"),
             ],
-            "held-out frames",
+            "held-out images" if first else "held-out frames",
         ),
     )
 

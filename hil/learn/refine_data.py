@@ -26,14 +26,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from multiprocessing import get_context
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hil.detect.crop import Window, WindowSettings, crop, window_of
-from hil.learn.detector_data import CHUNK, DataConfig, draw_spec, render_spec
+from hil.learn.detector_data import (
+    CHUNK,
+    DataConfig,
+    chunk_ground,
+    draw_spec,
+    render_spec,
+    run_chunks,
+)
 
 __all__ = [
     "KIND_CANDIDATE",
@@ -93,17 +99,15 @@ class WindowSet:
         return np.flatnonzero((self.frame_of == frame) & (self.kinds == KIND_CANDIDATE))
 
 
-#: The first stage, loaded once per process (`_mine_chunk` runs in a pool).
-_FIRST: dict[str, Any] = {}
+#: The first stage of this process: set by `_load_first_stage`, once a process (a
+#: pool worker, or the caller for one), and cleared after.
+_FIRST: list[Any] = []
 
 
-def _first_stage(path: str) -> Any:
-    found = _FIRST.get(path)
-    if found is None:
-        from hil.detect.onnx_detector import load_onnx_detector
+def _load_first_stage(path: str) -> None:
+    from hil.detect.onnx_detector import load_onnx_detector
 
-        found = _FIRST[path] = load_onnx_detector(path, "cpu")
-    return found
+    _FIRST[:] = [load_onnx_detector(path, "cpu")]
 
 
 def _jittered(rng: np.random.Generator, box: Box) -> Box:
@@ -134,14 +138,11 @@ _Part = tuple[
 ]
 
 
-def _mine_chunk(task: tuple[str, int, int, int, int, int, DataConfig, WindowSettings]) -> _Part:
-    first_path, seed, stream, chunk, first_frame, count, data, settings = task
-    detector = _first_stage(first_path)
+def _mine_chunk(task: tuple[int, int, int, int, int, DataConfig, WindowSettings]) -> _Part:
+    seed, stream, chunk, first_frame, count, data, settings = task
+    (detector,) = _FIRST
     rng = np.random.default_rng([seed, stream, chunk])
-    ground = (
-        data.grounds[int(rng.integers(len(data.grounds)))],
-        data.texture_seed + 1000 * stream + int(rng.integers(data.texture_seeds)),
-    )
+    ground = chunk_ground(rng, data, stream)
     part: _Part = ([], [], [], [], [], [], [], [])
     crops, wins, boxes, labels, kinds, scores, frames, truths = part
     for i in range(count):
@@ -195,14 +196,13 @@ def mine_windows(
         The windows of every frame, in frame order.
     """
     tasks = [
-        (first_stage, seed, stream, c, c * chunk, min(chunk, count - c * chunk), data, settings)
+        (seed, stream, c, c * chunk, min(chunk, count - c * chunk), data, settings)
         for c in range(math.ceil(count / chunk))
     ]
-    if workers > 1 and len(tasks) > 1:
-        with get_context("spawn").Pool(min(workers, len(tasks))) as pool:
-            parts = pool.map(_mine_chunk, tasks)
-    else:
-        parts = [_mine_chunk(t) for t in tasks]
+    try:
+        parts = run_chunks(_mine_chunk, tasks, workers, _load_first_stage, (first_stage,))
+    finally:
+        _FIRST.clear()  # this process's copy, when it ran the chunks itself
     size = settings.size
 
     def column(k: int, dtype: Any) -> NDArray[Any]:

@@ -23,7 +23,12 @@ from hil.detect.crop import Window
 from hil.detect.refine import frame_box
 from hil.detect.scoring import DetectionScore, score_detections
 from hil.learn.detector_config import RefineConfig
-from hil.learn.detector_train import held_out_columns, held_out_text, to_tensor
+from hil.learn.detector_train import (
+    HELD_OUT_FIELDS,
+    held_out_columns,
+    held_out_text,
+    to_tensor,
+)
 from hil.learn.refine_data import WindowSet
 from hil.learn.refine_net import RefineNet, decode_refined, refine_loss
 
@@ -45,10 +50,7 @@ REFINE_CURVE_FIELDS = (
     "bce",
     "l1",
     "giou",
-    "val_recall",
-    "val_precision",
-    "val_false_positive_rate",
-    "val_mean_iou",
+    *HELD_OUT_FIELDS,
     "wall_s",
 )
 
