@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from hil.defaults import DEVICES
 from hil.detect.errors import DetectorDeviceError
 
 __all__ = [
@@ -23,8 +24,6 @@ __all__ = [
     "onnx_providers",
 ]
 
-#: The ``--device`` choices.
-DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
 CPU_PROVIDER = "CPUExecutionProvider"
 CUDA_PROVIDER = "CUDAExecutionProvider"
 

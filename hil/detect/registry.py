@@ -19,6 +19,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 
+from hil.defaults import DEFAULT_DETECTOR
 from hil.detect.cnn import CNN_NAME, load_cnn
 from hil.detect.device import DEVICES
 from hil.detect.errors import DetectorDeviceError, DetectorSpecError
@@ -36,8 +37,6 @@ __all__ = [
     "register_detector",
 ]
 
-#: The detector every command uses unless told otherwise.
-DEFAULT_DETECTOR = "hsv"
 #: Names kept for detectors hil will ship, and what is missing.
 NOT_SHIPPED: dict[str, str] = {}
 

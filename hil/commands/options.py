@@ -1,0 +1,119 @@
+"""The options several commands and nodes share, each declared once with one help text.
+
+Defaults come from `hil.defaults`, the one home the registries read too. A command
+or node that takes one of these calls the function here; nothing else in ``hil/`` or
+``adapters/`` declares them (tests/cli/test_options.py counts the declarations).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY, DEVICES, GEOMETRIES
+
+__all__ = [
+    "DETECTOR_HELP",
+    "DEVICE_HELP",
+    "GEOMETRY_HELP",
+    "POLICY_HELP",
+    "add_detector_argument",
+    "add_device_argument",
+    "add_geometry_argument",
+    "add_json_argument",
+    "add_policy_argument",
+    "add_quiet_argument",
+    "add_zenoh_config_argument",
+]
+
+#: ``--detector``'s help, the same everywhere (plugins: ``pkg.mod:factory``).
+DETECTOR_HELP = (
+    f"the detector: {DEFAULT_DETECTOR} (default), hsv, cnn (hil's own), an ONNX detector "
+    "PATH.onnx with its sidecar, or a plugin"
+)
+#: ``--policy``'s help, the same everywhere.
+POLICY_HELP = (
+    f"the controller: {DEFAULT_POLICY} (default), ppo, ppo-float, a policy file "
+    "(.npz, .onnx) or a plugin [:no-BRANCH,...]"
+)
+#: ``--geometry``'s help.
+GEOMETRY_HELP = (
+    "bbox to bearing and distance: the paper's linear approximation (default) "
+    "or the exact pinhole model"
+)
+#: ``--device``'s help.
+DEVICE_HELP = "where the detector and the policy network run: auto (default), cpu or cuda"
+_QUIET_HELP = "no progress on stderr (drawn only when stderr is a terminal)"
+
+
+def _help(help_text: str, when: str) -> str:
+    return f"{when}: {help_text}" if when else help_text
+
+
+def add_detector_argument(
+    parser: argparse.ArgumentParser, *, default: str | None = DEFAULT_DETECTOR, when: str = ""
+) -> None:
+    """``--detector SPEC``.
+
+    Args:
+        parser: The command's parser.
+        default: The value when absent (None: the command picks, e.g. the log's own).
+        when: A condition put before the help ("with --live").
+    """
+    parser.add_argument(
+        "--detector", default=default, metavar="SPEC", help=_help(DETECTOR_HELP, when)
+    )
+
+
+def add_policy_argument(
+    parser: argparse.ArgumentParser, *, default: str | None = DEFAULT_POLICY, when: str = ""
+) -> None:
+    """``--policy SPEC``; arguments as `add_detector_argument`'s."""
+    parser.add_argument("--policy", default=default, metavar="SPEC", help=_help(POLICY_HELP, when))
+
+
+def add_geometry_argument(parser: argparse.ArgumentParser) -> None:
+    """``--geometry linear|exact``."""
+    parser.add_argument(
+        "--geometry", choices=GEOMETRIES, default=DEFAULT_GEOMETRY, help=GEOMETRY_HELP
+    )
+
+
+def add_device_argument(
+    parser: argparse.ArgumentParser, *, default: str | None = None, when: str = ""
+) -> None:
+    """``--device auto|cpu|cuda``; None as default lets the command or node pick (auto)."""
+    parser.add_argument("--device", choices=DEVICES, default=default, help=_help(DEVICE_HELP, when))
+
+
+def add_json_argument(parser: argparse.ArgumentParser, *, to_file: str = "") -> None:
+    """``--json``: print one JSON object, or with ``to_file`` write it to ``PATH``.
+
+    Args:
+        parser: The command's parser.
+        to_file: The format written to the file (e.g. ``hil-suite v1``); empty: print.
+    """
+    if to_file:
+        parser.add_argument("--json", metavar="PATH", help=f"write the results ({to_file} JSON)")
+    else:
+        parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def add_quiet_argument(parser: argparse.ArgumentParser) -> None:
+    """``--quiet``: no progress drawing."""
+    parser.add_argument("--quiet", action="store_true", help=_QUIET_HELP)
+
+
+def add_zenoh_config_argument(parser: argparse.ArgumentParser) -> None:
+    """``--zenoh-config FILE`` for a command or node that opens Zenoh sessions.
+
+    Its value, or else `hil.bus.config.config_file_from_env`, is
+    `hil.bus.config.ZenohConfig.file`; read it with
+    ``args.zenoh_config or config_file_from_env()``.
+    """
+    parser.add_argument(
+        "--zenoh-config",
+        metavar="FILE",
+        default=None,
+        help="a Zenoh configuration file (JSON5; default: $ZENOH_SESSION_CONFIG_URI); hil's "
+        "endpoints and settings apply where it is silent",
+    )

@@ -1,0 +1,1 @@
+"""The node catalog: one frozen spec per node (placeholder, issue 27)."""

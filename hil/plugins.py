@@ -1,0 +1,1 @@
+"""Plugins named by import path or installed under an entry point (placeholder, issue 27)."""
