@@ -26,6 +26,7 @@ from hil.argtypes import (
 from hil.errors import HilError, UsageError
 from hil.jsonout import dumps
 from hil.live import add_foxglove_arguments
+from hil.log.topic_presets import PRESETS
 from hil.tomltable import SEED
 
 if TYPE_CHECKING:
@@ -128,7 +129,7 @@ def _build_parser() -> argparse.ArgumentParser:
     rep.add_argument(
         "--topic-map",
         metavar="FILE|PRESET",
-        help="TOML naming the log's topics, or a preset: dji-osdk, mavros, hil",
+        help=f"TOML naming the log's topics, or a preset: {', '.join(PRESETS)}",
     )
     rep.add_argument(
         "--topics", metavar="T1,T2", help="read only these topics (camera and telemetry included)"

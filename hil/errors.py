@@ -8,7 +8,12 @@ found and where. The CLI prints that line as ``error: <message>`` and exits 2.
 
 from __future__ import annotations
 
-__all__ = ["FieldError", "HilError", "SourceError", "UsageError"]
+__all__ = ["FieldError", "HilError", "SourceError", "UsageError", "one_line"]
+
+
+def one_line(text: str) -> str:
+    """Collapse whitespace so that the CLI's ``error: <message>`` stays on one line."""
+    return " ".join(str(text).split())
 
 
 class HilError(Exception):

@@ -7,7 +7,7 @@ was expected and what was found, so the CLI can print it as ``error: <message>``
 
 from __future__ import annotations
 
-from hil.errors import FieldError, HilError
+from hil.errors import FieldError, HilError, one_line
 
 __all__ = [
     "AttachmentError",
@@ -21,11 +21,6 @@ __all__ = [
     "TransportClosedError",
     "ZenohConfigFileError",
 ]
-
-
-def _one_line(text: str) -> str:
-    """Collapse whitespace so that the CLI's ``error: <message>`` stays on one line."""
-    return " ".join(str(text).split())
 
 
 class BusError(HilError):
@@ -42,7 +37,7 @@ class TopicNameError(BusError):
 
     def __init__(self, topic: str, problem: str) -> None:
         self.topic = topic
-        self.problem = _one_line(problem)
+        self.problem = one_line(problem)
         super().__init__(
             f"bad topic name {topic!r}: {self.problem}; expected '/'-separated tokens of "
             "letters, digits and '_' not starting with a digit, such as '/camera/image'"
@@ -62,7 +57,7 @@ class KeyExprError(BusError):
 
     def __init__(self, key: str, problem: str) -> None:
         self.key = key
-        self.problem = _one_line(problem)
+        self.problem = one_line(problem)
         super().__init__(
             f"bad rmw_zenoh key expression {key!r}: {self.problem}; expected "
             "<domain_id>/<topic>/<package>::msg::dds_::<Name>_/RIHS01_<64 hex digits>"
@@ -80,7 +75,7 @@ class AttachmentError(BusError):
     """
 
     def __init__(self, problem: str) -> None:
-        self.problem = _one_line(problem)
+        self.problem = one_line(problem)
         super().__init__(
             f"bad rmw_zenoh attachment: {self.problem}; expected 33 bytes: int64 LE sequence "
             "number, int64 LE source timestamp, the byte 0x10, a 16-byte publisher GID"
@@ -100,7 +95,7 @@ class EndpointError(BusError):
 
     def __init__(self, endpoint: str, problem: str) -> None:
         self.endpoint = endpoint
-        self.problem = _one_line(problem)
+        self.problem = one_line(problem)
         super().__init__(
             f"bad Zenoh endpoint {endpoint!r}: {self.problem}; expected "
             "<protocol>/<host>:<port> such as 'tcp/127.0.0.1:7447'"
@@ -131,7 +126,7 @@ class ZenohConfigFileError(BusError):
 
     def __init__(self, path: str, reason: str) -> None:
         self.path = path
-        self.reason = _one_line(reason)
+        self.reason = one_line(reason)
         super().__init__(f"Zenoh config {path}: {self.reason}")
 
     def __reduce__(self) -> tuple[type[ZenohConfigFileError], tuple[str, str]]:
@@ -148,7 +143,7 @@ class SecureDirError(BusError):
 
     def __init__(self, path: str, reason: str) -> None:
         self.path = path
-        self.reason = _one_line(reason)
+        self.reason = one_line(reason)
         super().__init__(f"secure mode {path}: {self.reason}")
 
     def __reduce__(self) -> tuple[type[SecureDirError], tuple[str, str]]:
@@ -164,8 +159,8 @@ class SessionError(BusError):
     """
 
     def __init__(self, where: str, reason: str) -> None:
-        self.where = _one_line(where)
-        self.reason = _one_line(reason)
+        self.where = one_line(where)
+        self.reason = one_line(reason)
         super().__init__(f"cannot open a Zenoh session ({self.where}): {self.reason}")
 
     def __reduce__(self) -> tuple[type[SessionError], tuple[str, str]]:

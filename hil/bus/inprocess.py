@@ -22,8 +22,6 @@ from __future__ import annotations
 
 import threading
 from collections import deque
-from types import TracebackType
-from typing import Self
 
 from hil.bus.attachment import Attachment
 from hil.bus.errors import TransportClosedError
@@ -40,6 +38,7 @@ from hil.bus.transport import (
     matches,
     subscription_key,
 )
+from hil.closing import Closing
 
 __all__ = ["InProcessTransport"]
 
@@ -80,7 +79,7 @@ class _InProcessSubscription(Subscription):
         self._bus._forget(self)
 
 
-class InProcessTransport:
+class InProcessTransport(Closing):
     """Deterministic, synchronous delivery within one process.
 
     `Publisher.publish` returns once the message, and every message published by
@@ -171,20 +170,8 @@ class InProcessTransport:
         with self._lock:
             self._queue.clear()
 
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
-
-    def _check_open(self) -> None:
-        if self._closed:
-            raise TransportClosedError("in-process transport")
+    def _closed_error(self) -> Exception:
+        return TransportClosedError("in-process transport")
 
     def _has_subscriber(self, topic: str, typename: str) -> bool:
         with self._lock:

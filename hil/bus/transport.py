@@ -36,6 +36,7 @@ from hil.bus.keys import (
     topic_pattern,
     validate_topic,
 )
+from hil.closing import Closing
 
 __all__ = [
     "GidSource",
@@ -111,7 +112,7 @@ class GidSource:
             return self._rng.randbytes(GID_SIZE)
 
 
-class Publisher(ABC):
+class Publisher(Closing, ABC):
     """Sends one topic's messages, numbering them for loss detection.
 
     Made by `Transport.publisher`. Thread-safe.
@@ -141,11 +142,6 @@ class Publisher(ABC):
     def next_seq(self) -> int:
         """The sequence number the next `publish` will use."""
         return self._seq
-
-    @property
-    def closed(self) -> bool:
-        """Whether `close` was called."""
-        return self._closed
 
     def publish(self, cdr: bytes, timestamp_ns: int) -> Attachment:
         """Send one message.
@@ -226,21 +222,9 @@ class Publisher(ABC):
             self._closed = True
         self._close()
 
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
-
-    def _check_open(self) -> None:
-        """Raise `TransportClosedError` if closed (called with the lock held)."""
-        if self._closed:
-            raise TransportClosedError(f"publisher {self.topic}")
+    def _closed_error(self) -> Exception:
+        """`TransportClosedError` (`_check_open` is called with the lock held)."""
+        return TransportClosedError(f"publisher {self.topic}")
 
     @abstractmethod
     def _send(self, cdr: bytes, attachment: Attachment) -> None:
@@ -251,7 +235,7 @@ class Publisher(ABC):
         """Release what the transport holds for this publisher."""
 
 
-class Subscription(ABC):
+class Subscription(Closing, ABC):
     """A callback registered for one topic (and one type, or any).
 
     Made by `Transport.subscribe`.
@@ -279,27 +263,11 @@ class Subscription(ABC):
         self.skipped = 0
         self._closed = False
 
-    @property
-    def closed(self) -> bool:
-        """Whether `close` was called."""
-        return self._closed
-
     def close(self) -> None:
         """Stop receiving. Idempotent."""
         if not self._closed:
             self._closed = True
             self._close()
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
     @abstractmethod
     def _close(self) -> None:

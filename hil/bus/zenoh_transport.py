@@ -15,8 +15,6 @@ import logging
 import threading
 import time
 from collections.abc import Iterable
-from types import TracebackType
-from typing import Self
 
 import zenoh
 
@@ -39,6 +37,7 @@ from hil.bus.transport import (
     Subscription,
     subscription_key,
 )
+from hil.closing import Closing
 
 __all__ = ["ZenohTransport"]
 
@@ -144,7 +143,7 @@ def _undeclare(
         entity.undeclare()  # type: ignore[no-untyped-call]
 
 
-class ZenohTransport:
+class ZenohTransport(Closing):
     """rmw_zenoh-compatible publish/subscribe over one Zenoh session.
 
     Args:
@@ -202,11 +201,6 @@ class ZenohTransport:
     def zid(self) -> str:
         """The Zenoh session id, as it appears in liveliness tokens."""
         return self._zid
-
-    @property
-    def closed(self) -> bool:
-        """Whether `close` was called."""
-        return self._closed
 
     @property
     def session(self) -> zenoh.Session:
@@ -342,20 +336,8 @@ class ZenohTransport:
         except zenoh.ZError as exc:  # pragma: no cover - nothing left to report it to
             _LOG.warning("closing the Zenoh session: %s", exc)
 
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
-
-    def _check_open(self) -> None:
-        if self._closed:
-            raise TransportClosedError("Zenoh transport")
+    def _closed_error(self) -> Exception:
+        return TransportClosedError("Zenoh transport")
 
     def _take_eid(self) -> int:
         eid = self._next_eid

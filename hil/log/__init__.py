@@ -24,17 +24,11 @@ if TYPE_CHECKING:
         NotALogError,
         TopicMapError,
     )
+    from hil.log.formats import FORMATS, detect_format
     from hil.log.info import LogInfo, TopicStats, log_info
-    from hil.log.reader import (
-        FORMATS,
-        PROBLEM_KINDS,
-        LogMessage,
-        LogProblem,
-        LogReader,
-        open_log,
-    )
+    from hil.log.reader import open_log
+    from hil.log.reader_base import PROBLEM_KINDS, LogMessage, LogProblem, LogReader
     from hil.log.recovery import RecoverReport, recover
-    from hil.log.sniff import detect_format
     from hil.log.topic_map import TopicMap, check_topic_map, load_topic_map
     from hil.log.writer import McapWriter
 
@@ -53,15 +47,15 @@ _HOMES = {
     "LogInfo": "info",
     "TopicStats": "info",
     "log_info": "info",
-    "FORMATS": "reader",
-    "PROBLEM_KINDS": "reader",
-    "LogMessage": "reader",
-    "LogProblem": "reader",
-    "LogReader": "reader",
+    "FORMATS": "formats",
+    "detect_format": "formats",
+    "PROBLEM_KINDS": "reader_base",
+    "LogMessage": "reader_base",
+    "LogProblem": "reader_base",
+    "LogReader": "reader_base",
     "open_log": "reader",
     "RecoverReport": "recovery",
     "recover": "recovery",
-    "detect_format": "sniff",
     "TopicMap": "topic_map",
     "check_topic_map": "topic_map",
     "load_topic_map": "topic_map",

@@ -11,9 +11,9 @@ from collections.abc import Collection, Iterator
 from pathlib import Path
 from typing import Any
 
-from hil.log.errors import LogError, LogReadError
+from hil.log.errors import LogReadError
 from hil.log.qos import LATCHED_PROFILE, dump_profiles, profiles_from_rosbags
-from hil.log.reader import LogMessage, LogProblem, LogReader
+from hil.log.reader_base import LogMessage, LogProblem, LogReader
 from hil.log.sniff import storage_identifier
 from hil.log.type_learning import learn_type
 from hil.msgs.typestore import get_typestore
@@ -83,8 +83,7 @@ class _BagReader(LogReader):
         end_ns: int | None = None,
     ) -> Iterator[LogMessage]:
         """Yield messages in log-time order; see `LogReader.messages`."""
-        if self._reader is None:
-            raise LogError(f"{self.path}: the reader is closed")
+        self._check_open()
         wanted = self._select(topics) - self._unusable
         conns = [c for t in sorted(wanted) for c in self._connections[t]]
         if not conns:
@@ -140,6 +139,11 @@ class _BagReader(LogReader):
                     LogProblem("missing", detail, topic, None, None, counted - got),
                     ("missing", topic),
                 )
+
+    @property
+    def closed(self) -> bool:
+        """Whether `close` was called (the bag is released)."""
+        return self._reader is None
 
     def close(self) -> None:
         """Close the bag."""

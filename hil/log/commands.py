@@ -10,6 +10,7 @@ import sys
 from typing import TYPE_CHECKING, Any
 
 from hil.jsonout import dumps
+from hil.log.formats import DEFAULT_STORAGE, LOG_FORMATS, STORAGES
 
 if TYPE_CHECKING:
     from hil.log.info import LogInfo
@@ -35,14 +36,15 @@ def add_commands(sub: Any) -> None:
 
     conv = sub.add_parser("convert", help="convert a log between MCAP, ROS 1 and ROS 2 bags")
     conv.add_argument("input", metavar="IN", help="the log to read")
+    files = ", ".join(f"*{suffix}" for fmt in LOG_FORMATS for suffix in fmt.suffixes)
     conv.add_argument(
-        "output", metavar="OUT", help="*.mcap, *.bag, or any other path for a ROS 2 bag folder"
+        "output", metavar="OUT", help=f"{files}, or any other path for a ROS 2 bag folder"
     )
     conv.add_argument(
         "--storage",
-        choices=("sqlite3", "mcap"),
-        default="sqlite3",
-        help="storage of a ROS 2 bag output (default sqlite3)",
+        choices=STORAGES,
+        default=DEFAULT_STORAGE,
+        help=f"storage of a ROS 2 bag output (default {DEFAULT_STORAGE})",
     )
     conv.add_argument("--force", action="store_true", help="replace an existing output")
     conv.add_argument("--strict", action="store_true", help="fail at the first problem")

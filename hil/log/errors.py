@@ -10,7 +10,7 @@ it and count the damage as a problem of the log, so it never reaches the user.
 
 from __future__ import annotations
 
-from hil.errors import HilError
+from hil.errors import HilError, one_line
 
 __all__ = [
     "LogError",
@@ -23,11 +23,6 @@ __all__ = [
     "NotALogError",
     "TopicMapError",
 ]
-
-
-def _one_line(text: str) -> str:
-    """Collapse whitespace so that the CLI's ``error: <message>`` stays on one line."""
-    return " ".join(str(text).split())
 
 
 class LogError(HilError):
@@ -44,7 +39,7 @@ class NotALogError(LogError):
 
     def __init__(self, path: str, reason: str) -> None:
         self.path = str(path)
-        self.reason = _one_line(reason)
+        self.reason = one_line(reason)
         super().__init__(
             f"{self.path}: not a log ({self.reason}); expected an MCAP file, "
             "a ROS 1 .bag file or a ROS 2 bag folder"
@@ -64,7 +59,7 @@ class LogReadError(LogError):
 
     def __init__(self, path: str, reason: str) -> None:
         self.path = str(path)
-        self.reason = _one_line(reason)
+        self.reason = one_line(reason)
         super().__init__(f"{self.path}: cannot read the log: {self.reason}")
 
     def __reduce__(self) -> tuple[type[LogReadError], tuple[str, str]]:
@@ -99,7 +94,7 @@ class LogWriteError(LogError):
 
     def __init__(self, path: str, reason: str) -> None:
         self.path = str(path)
-        self.reason = _one_line(reason)
+        self.reason = one_line(reason)
         super().__init__(f"{self.path}: cannot write: {self.reason}")
 
     def __reduce__(self) -> tuple[type[LogWriteError], tuple[str, str]]:
@@ -116,7 +111,7 @@ class LogProblemError(LogError):
 
     def __init__(self, path: str, problem: str) -> None:
         self.path = str(path)
-        self.problem = _one_line(problem)
+        self.problem = one_line(problem)
         super().__init__(f"{self.path}: {self.problem} (strict mode)")
 
     def __reduce__(self) -> tuple[type[LogProblemError], tuple[str, str]]:
@@ -136,8 +131,8 @@ class TopicMapError(LogError):
     def __init__(self, source: str, key: str, expected: str, found: str) -> None:
         self.source = str(source)
         self.key = key
-        self.expected = _one_line(expected)
-        self.found = _one_line(found)
+        self.expected = one_line(expected)
+        self.found = one_line(found)
         super().__init__(f"{self.source}: {key}: expected {self.expected}, found {self.found}")
 
     def __reduce__(self) -> tuple[type[TopicMapError], tuple[str, str, str, str]]:

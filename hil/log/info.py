@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from hil.log.reader import LogProblem, LogReader, open_log
+from hil.log.reader import LogProblem, open_log
 from hil.msgs.cdr import stamp_ns
 
 __all__ = ["LogInfo", "TopicStats", "log_info"]
@@ -205,12 +205,6 @@ def _stats(topic: str, typename: str, acc: _Acc) -> TopicStats:
     )
 
 
-def _stored(reader: LogReader) -> Any:
-    # MCAP offers storage order (to see log times written backwards); bags only sorted.
-    stored = getattr(reader, "messages_stored", None)
-    return stored() if stored is not None else reader.messages()
-
-
 def log_info(path: str | Path, *, strict: bool = False) -> LogInfo:
     """Summarise a log: format, span, problems, and per-topic statistics.
 
@@ -231,7 +225,8 @@ def log_info(path: str | Path, *, strict: bool = False) -> LogInfo:
     """
     with open_log(path, strict=strict) as reader:
         accs: dict[str, _Acc] = {t: _Acc() for t in reader.topics}
-        for message in _stored(reader):
+        # Storage order: MCAP shows log times written backwards; bags read sorted.
+        for message in reader.messages_stored():
             acc = accs[message.topic]
             acc.log.append(message.log_time_ns)
             acc.seq.append(message.sequence)

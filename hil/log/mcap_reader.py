@@ -14,10 +14,11 @@ from collections.abc import Collection, Iterator
 from pathlib import Path
 from typing import IO
 
-from hil.log.errors import LogError, McapRecordError
-from hil.log.mcap_scan import Channel, McapScan, Schema, Unit, scan_mcap, unit_messages
+from hil.log.errors import McapRecordError
+from hil.log.mcap_records import Channel, Schema
+from hil.log.mcap_scan import McapScan, Unit, scan_mcap, unit_messages
 from hil.log.qos import QOS_KEY
-from hil.log.reader import LogMessage, LogProblem, LogReader
+from hil.log.reader_base import LogMessage, LogProblem, LogReader
 from hil.log.type_learning import learn_type
 
 __all__ = ["McapReader"]
@@ -131,9 +132,9 @@ class McapReader(LogReader):
         *,
         ordered: bool,
     ) -> Iterator[LogMessage]:
-        if self._file is None:
-            raise LogError(f"{self.path}: the reader is closed")
+        self._check_open()
         file = self._file
+        assert file is not None  # _check_open: the file is open
         wanted_topics = self._select(topics)
         wanted = {cid for cid in self._readable if self.scan.channels[cid].topic in wanted_topics}
         lo = -1 if start_ns is None else start_ns
@@ -181,6 +182,11 @@ class McapReader(LogReader):
                 sequence,
             )
             yield self._validated(message, (unit.offset, index))
+
+    @property
+    def closed(self) -> bool:
+        """Whether `close` was called (the file is released)."""
+        return self._file is None
 
     def close(self) -> None:
         """Close the file."""

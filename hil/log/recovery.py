@@ -44,8 +44,8 @@ from mcap.writer import CompressionType, Writer
 
 from hil import __version__
 from hil.log.errors import LogExistsError, McapRecordError, NotALogError
+from hil.log.formats import MCAP, detect_format
 from hil.log.mcap_scan import McapScan, scan_mcap, unit_messages
-from hil.log.sniff import detect_format
 
 __all__ = ["EXIT_LOST", "EXIT_NOTHING", "EXIT_OK", "LastMessage", "RecoverReport", "recover"]
 
@@ -225,7 +225,7 @@ def recover(in_path: str | Path, out_path: str | Path, *, overwrite: bool = Fals
         # Not an MCAP by its magic: salvage may still find its records.
         if not src.is_file() or src.stat().st_size == 0:
             raise
-    if fmt not in (None, "mcap"):
+    if fmt not in (None, MCAP.name):
         raise NotALogError(str(src), "a bag; hil log recover reads MCAP files")
     if dst.exists() and (not overwrite or dst.is_dir()):
         raise LogExistsError(str(dst))

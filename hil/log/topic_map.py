@@ -23,10 +23,10 @@ there, and so must every topic the file names explicitly.
 A log whose aircraft state is in standard ROS messages (one quantity per topic, as
 a flight controller's wrapper publishes it) gives a ``[telemetry]`` section instead
 of ``topics.telemetry``: field by field, with units and frames said
-(`hil.log.telemetry`). `PRESETS` are maps shipped with hil (``hil/log/presets``):
-``dji-osdk`` (the DJI Onboard SDK ROS wrapper), ``mavros`` (PX4 or ArduPilot
-through MAVROS) and ``hil`` (hil's own logs, the defaults); ``--topic-map NAME``
-takes one.
+(`hil.log.telemetry_spec`). `PRESETS` are maps shipped with hil (``hil/log/presets``,
+listed by `hil.log.topic_presets`): ``dji-osdk`` (the DJI Onboard SDK ROS wrapper),
+``mavros`` (PX4 or ArduPilot through MAVROS) and ``hil`` (hil's own logs, the
+defaults); ``--topic-map NAME`` takes one.
 """
 
 from __future__ import annotations
@@ -38,7 +38,8 @@ from typing import TYPE_CHECKING, Any
 
 from hil import topics as hil_topics
 from hil.log.errors import TopicMapError
-from hil.log.telemetry import TelemetrySpec, check_spec, telemetry_from_mapping
+from hil.log.telemetry_spec import TelemetrySpec, check_spec, telemetry_from_mapping
+from hil.log.topic_presets import PRESETS, preset_text
 from hil.msgs.typestore import (
     CAMERA_INFO,
     COMPRESSED_IMAGE,
@@ -62,9 +63,6 @@ __all__ = [
     "load_topic_map",
     "preset_text",
 ]
-
-#: The maps shipped with hil (``hil/log/presets/NAME.toml``), by ``--topic-map`` name.
-PRESETS: tuple[str, ...] = ("dji-osdk", "mavros", "hil")
 
 DEFAULT_SOURCE = "<default topic map>"
 
@@ -208,13 +206,6 @@ def topic_map_from_mapping(data: Mapping[str, Any], source: str = DEFAULT_SOURCE
         values["telemetry_spec"] = telemetry_from_mapping(section, source)
     explicit = frozenset(k for k in values if k in ROLE_TYPES)
     return TopicMap(**values, source=source, explicit=explicit)
-
-
-def preset_text(name: str) -> str:
-    """The TOML text of a shipped preset (`PRESETS`)."""
-    from importlib.resources import files
-
-    return files("hil.log").joinpath("presets", f"{name}.toml").read_text(encoding="utf-8")
 
 
 def how_to_map() -> str:

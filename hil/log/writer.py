@@ -35,6 +35,11 @@ file's bytes depend only on its messages.
 ``log_time`` is when the message was received (recorded), ``publish_time`` when it
 was sent, as rosbag2 sets them.
 
+`write_mcap` is `hil.log.conversion.convert` 's MCAP output: a whole log copied
+through a `McapWriter`, its metadata records kept, every type under its ROS 2 name
+(`hil.log.type_names`; the input's name in the channel's ``original_type``
+metadata where it differs) and every topic with the QoS its input recorded.
+
 Example:
     >>> from hil.msgs import DETECTION, encode, header, new
     >>> with McapWriter("run.mcap", metadata={"seed": "7"}) as w:  # doctest: +SKIP
@@ -51,16 +56,20 @@ import time
 from collections.abc import Mapping
 from pathlib import Path
 from types import TracebackType
-from typing import IO, Any, Literal, Self, cast
+from typing import IO, TYPE_CHECKING, Any, Literal, Self, cast
 
 from mcap.writer import CompressionType, Writer
 
 from hil import __version__
 from hil.log.errors import LogExistsError, LogWriteError
 from hil.log.qos import HIL_PROFILE, QOS_KEY, TYPE_HASH_KEY, dump_profiles
+from hil.log.reader_base import LogReader, Messages, readable_topics
 from hil.msgs.typestore import msgdef, rihs01
 
-__all__ = ["FSYNC_EVERY_S", "McapWriter"]
+if TYPE_CHECKING:
+    from hil.log.type_names import TypeNaming
+
+__all__ = ["FSYNC_EVERY_S", "ORIGINAL_TYPE_KEY", "McapWriter", "write_mcap"]
 
 #: MCAP profile, schema and message encodings of ROS 2 logs.
 PROFILE = "ros2"
@@ -69,6 +78,9 @@ MESSAGE_ENCODING = "cdr"
 
 #: The metadata record that `McapWriter` writes from its ``metadata`` argument.
 HIL_METADATA = "hil"
+
+#: MCAP channel metadata: the input's name of a type written under another.
+ORIGINAL_TYPE_KEY = "original_type"
 
 _COMPRESSION = {
     "zstd": CompressionType.ZSTD,
@@ -509,3 +521,39 @@ def _type_hash(typename: str) -> str:
         return rihs01(typename)
     except Exception:  # a type learnt from a log may use what REP 2011 cannot hash
         return ""
+
+
+def write_mcap(
+    reader: LogReader, messages: Messages, dst: Path, naming: TypeNaming | None = None
+) -> int:
+    """Copy every readable message of a log into a new MCAP file.
+
+    Args:
+        reader: The open input.
+        messages: Its messages, by topic.
+        dst: The file to create.
+        naming: The ROS 2 name of each input type; None keeps the input's.
+
+    Returns:
+        The messages written.
+    """
+    # A conversion, not a recording: chunks by size alone, no fsync (see McapWriter).
+    with McapWriter(dst, chunk_log_s=None, chunk_wall_s=None, fsync=False) as writer:
+        for name, mapping in reader.metadata.items():
+            writer.write_metadata(name, mapping)
+        channels = {}
+        for topic, typename in sorted(readable_topics(reader).items()):
+            name = naming.name_of(typename) if naming is not None else typename
+            extra = {ORIGINAL_TYPE_KEY: typename} if name != typename else None
+            channels[topic] = writer.add_channel(
+                topic, name, qos=reader.qos.get(topic), metadata=extra
+            )
+        for message in messages(channels):
+            writer.write(
+                channels[message.topic],
+                message.data,
+                log_time_ns=message.log_time_ns,
+                publish_time_ns=message.publish_time_ns,
+                sequence=message.sequence,
+            )
+        return writer.message_count

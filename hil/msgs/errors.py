@@ -2,14 +2,9 @@
 
 from __future__ import annotations
 
-from hil.errors import HilError
+from hil.errors import HilError, one_line
 
 __all__ = ["MessageDecodeError", "MessageEncodeError", "MsgError", "UnknownTypeError"]
-
-
-def _one_line(text: str) -> str:
-    """Collapse whitespace so that the CLI's ``error: <message>`` stays on one line."""
-    return " ".join(text.split())
 
 
 class MsgError(HilError):
@@ -45,7 +40,7 @@ class MessageDecodeError(MsgError):
 
     def __init__(self, typename: str, reason: str) -> None:
         self.typename = typename
-        self.reason = _one_line(reason)
+        self.reason = one_line(reason)
         super().__init__(f"cannot decode {typename}: {self.reason}")
 
     def __reduce__(self) -> tuple[type[MessageDecodeError], tuple[str, str]]:
@@ -62,7 +57,7 @@ class MessageEncodeError(MsgError):
 
     def __init__(self, typename: str, reason: str) -> None:
         self.typename = typename
-        self.reason = _one_line(reason)
+        self.reason = one_line(reason)
         super().__init__(f"cannot encode {typename}: {self.reason}")
 
     def __reduce__(self) -> tuple[type[MessageEncodeError], tuple[str, str]]:

@@ -7,6 +7,7 @@ import math
 from typing import Any
 
 from hil.argtypes import DETECTOR_HELP, GEOMETRY_HELP, POLICY_HELP, in_bound
+from hil.log.topic_presets import field_presets
 from hil.tomltable import SEED
 
 __all__ = ["add_commands"]
@@ -29,7 +30,8 @@ def add_commands(sub: Any) -> None:
     p.add_argument(
         "--topic-map",
         metavar="MAP",
-        help="a field log's topic map (a TOML file or a preset: dji-osdk, mavros): the "
+        help="a field log's topic map (a TOML file or a preset: "
+        f"{', '.join(field_presets())}): the "
         "aircraft from its [telemetry] position, else its velocity integrated; the "
         "detections recorded, else --detector run over its frames",
     )

@@ -6,7 +6,7 @@ import pytest
 
 from hil.cli import main
 from hil.log import LogExistsError, convert, open_log
-from hil.log.conversion import output_format
+from hil.log.formats import output_format
 
 
 def test_the_output_format_follows_the_output_path():

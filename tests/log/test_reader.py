@@ -6,7 +6,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from hil.log import LogProblemError, NotALogError, convert, open_log
-from hil.log.sniff import detect_format
+from hil.log.formats import detect_format
 from hil.msgs import DETECTION, decode
 
 

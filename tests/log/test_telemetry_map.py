@@ -21,7 +21,8 @@ from rosbags.typesys import Stores, get_typestore
 from hil.cli import _replay_summary, main
 from hil.log import McapWriter, open_log
 from hil.log.errors import TopicMapError
-from hil.log.telemetry import TelemetryTrack, telemetry_from_mapping
+from hil.log.telemetry import TelemetryTrack
+from hil.log.telemetry_spec import telemetry_from_mapping
 from hil.log.topic_map import PRESETS, load_topic_map, preset_text, topic_map_from_mapping
 from hil.msgs import UAV_STATE, encode, new
 from hil.replay import replay
@@ -626,7 +627,8 @@ FRAMES = {
 
 @pytest.mark.parametrize("ros1", [True, False], ids=["ros1", "ros2"])
 def test_every_type_a_field_takes_reads_from_a_ros1_and_a_ros2_bag(tmp_path, ros1):
-    from hil.log.telemetry import FIELD_TYPES, FieldSpec, _value
+    from hil.log.telemetry import _value
+    from hil.log.telemetry_spec import FIELD_TYPES, FieldSpec
 
     store = ROS1 if ros1 else ROS2
     msgs = _every_type(store, ros1)

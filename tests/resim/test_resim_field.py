@@ -198,7 +198,8 @@ def test_nothing_to_place_the_aircraft_with_is_one_line_exit_2(logs, tmp_path, c
 
 
 def test_a_position_stream_is_read_by_the_rule_but_left_out_of_the_replayed_state():
-    from hil.log.telemetry import TelemetryTrack, telemetry_from_mapping
+    from hil.log.telemetry import TelemetryTrack
+    from hil.log.telemetry_spec import telemetry_from_mapping
     from hil.msgs import new
 
     table = {
