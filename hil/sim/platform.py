@@ -32,6 +32,10 @@ random walk draws its increments on a fixed grid (`WALK_GRID_NS`, every 100 ms o
 stream time): speed and turn rate are constant within a grid cell and the pose inside
 a cell is the exact arc from the cell's start pose, so the path is also independent
 of the step sizes (bit-identical), and only the random generator passed in decides it.
+
+`PlatformTrack` is the platform alone, stepped to increasing times with `step_platform`
+as the world steps it (`hil.sim.world.advance_world`): for whoever needs the
+platform's pose but not the aircraft (the virtual camera's scenery).
 """
 
 from __future__ import annotations
@@ -58,6 +62,7 @@ __all__ = [
     "PlatformMotion",
     "PlatformParams",
     "PlatformState",
+    "PlatformTrack",
     "initial_platform_state",
     "step_platform",
 ]
@@ -472,3 +477,50 @@ def step_platform(
     if params.motion == "random_walk":
         return _step_walk(state, params, dt_ns, rng)
     return _closed_form(params, state.t_ns + dt_ns)
+
+
+class PlatformTrack:
+    """The platform alone, stepped to increasing times as the world steps it.
+
+    `hil.sim.world.advance_world` moves the platform with one `step_platform` from its
+    last time to the time it reaches; `advance_to` does the same, so for the same
+    params and generator (the world's `hil.sim.world.STREAM_PLATFORM` stream of the
+    seed) the poses are the world's, bit for bit, at the same times (the world's
+    platform stops only at the aircraft's touchdown).
+
+    Args:
+        params: The platform's motion (the scenario's ``[platform]``).
+        rng: The platform's random stream (only the random walk draws from it).
+    """
+
+    def __init__(self, params: PlatformParams, rng: np.random.Generator) -> None:
+        self.params = params
+        self._rng = rng
+        self._state = initial_platform_state(params)
+
+    @property
+    def state(self) -> PlatformState:
+        """The platform now."""
+        return self._state
+
+    @property
+    def t_ns(self) -> int:
+        """Stream time of the pose now."""
+        return self._state.t_ns
+
+    def advance_to(self, t_ns: int) -> PlatformState:
+        """Move the platform to a time and return its state there.
+
+        Args:
+            t_ns: The time to reach; not before the current time.
+
+        Returns:
+            The platform at ``t_ns``.
+
+        Raises:
+            ValueError: ``t_ns`` is before the current time.
+        """
+        if t_ns < self._state.t_ns:
+            raise ValueError(f"advance_to({t_ns}) is before the platform's time {self.t_ns}")
+        self._state = step_platform(self._state, self.params, t_ns - self._state.t_ns, self._rng)
+        return self._state

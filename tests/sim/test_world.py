@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hil.core.command import FlightControl, GimbalCommand, GimbalMode
-from hil.sim.platform import PlatformParams, PlatformState
+from hil.sim.platform import PlatformParams, PlatformState, PlatformTrack
 from hil.sim.scenario import Scenario, UavStart, load_scenario
 from hil.sim.uav import UavState
 from hil.sim.wind import WindParams
@@ -255,3 +255,21 @@ def test_a_start_velocity_starts_the_aircraft_moving_and_the_default_at_rest() -
     assert -0.1 < u.y - r.y < -0.03
     assert u.z < r.z
     assert 0.0 < u.vx < 1.5
+
+
+@pytest.mark.parametrize("name", ["random-walk", "circle", "waypoints", "stop-and-turn", "linear"])
+def test_a_platform_track_is_the_worlds_platform_at_the_same_times(name: str) -> None:
+    scenario = load_scenario(name)
+    world = World(scenario, 7)
+    track = PlatformTrack(scenario.platform, stream_rng(7, STREAM_PLATFORM))
+    # The virtual camera's times: frame stamps, irregular, some repeated.
+    rng = np.random.default_rng(1)
+    t = 0
+    for _ in range(200):
+        t += int(rng.integers(0, 3)) * 33_333_333 + int(rng.integers(0, 2)) * 7 * MS
+        world.advance_to(t)
+        pose = track.advance_to(t)
+        assert track.t_ns == world.t_ns == t
+        assert pose == world.state.platform
+    with pytest.raises(ValueError, match="before the platform's time"):
+        track.advance_to(t - 1)
