@@ -7,7 +7,8 @@ that state's stamp (its capture stamp, stream time) and drawn with the render no
 of `hil.capture.frame_rng`, so it has the pixels that ``hil land`` renders for frame
 ``n`` of the same state. The
 platform is scenery: a function of the scenario, seed and time, so the camera
-integrates it itself (the same `hil.sim.world.World` streams as the bridge's).
+steps it itself (`hil.sim.platform.PlatformTrack`: the world's platform steps, on the
+same random stream as the bridge's world).
 
 Encoding follows the scenario's ``[render] jpeg_quality`` as in process: 1-100 publish
 ``sensor_msgs/CompressedImage`` (JPEG) on ``/camera/image/compressed``, 0 publish raw
@@ -39,18 +40,19 @@ At the end of the source the camera stops publishing and exits 0, or starts agai
 with ``--loop`` (stamps keep increasing: each pass is shifted by the length of the
 one before it). A missing or unreadable file is one ``error:`` line naming it, exit 2,
 before anything is published.
+
+The frame sources (rendered, log, video) are `hil_adapters.frame_sources`; this module
+holds the node: its options, the render loop and the playback loop.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import logging
 import math
 import sys
 import threading
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -65,12 +67,10 @@ from hil_adapters.common import (
     wall_ns,
     write_report,
 )
-
-from hil.errors import HilError
+from hil_adapters.frame_sources import CameraSourceError, LogSource, RenderSource, VideoSource
 
 if TYPE_CHECKING:
-    from hil.core.camera import CameraProfile
-    from hil.log.reader import LogReader
+    from hil.bus import Sample, ZenohTransport
 
 __all__ = [
     "NODE",
@@ -91,27 +91,6 @@ _LOG = logging.getLogger("hil_adapters.virtual_camera")
 
 #: What ``--source`` takes: ``render``, ``log:PATH``, ``video:PATH``.
 SOURCE_KINDS = ("render", "log", "video")
-
-#: A video file's FPS when it states none (the live view's rate, docs/architecture.md §6).
-DEFAULT_VIDEO_FPS = 30.0
-
-
-class CameraSourceError(HilError):
-    """A frame source that cannot be played: a missing or unreadable log or video.
-
-    Attributes:
-        source: The ``--source`` value (``log:PATH`` or ``video:PATH``).
-        reason: What is wrong, one line.
-    """
-
-    def __init__(self, source: str, reason: str) -> None:
-        self.source = source
-        self.reason = " ".join(reason.split())
-        super().__init__(f"--source {source}: {self.reason}")
-
-    def __reduce__(self) -> tuple[type[CameraSourceError], tuple[str, str]]:
-        # Two arguments, not the message: unpickled it is built as raised (§10).
-        return (type(self), (self.source, self.reason))
 
 
 @dataclass(frozen=True)
@@ -285,360 +264,131 @@ def main(config: CameraConfig, stop: threading.Event | None = None) -> int:
     return _play(config, stop)
 
 
-def _render(config: CameraConfig, stop: threading.Event | None) -> int:
-    """``--source render``: render the newest UAV state received, until stopped."""
-    from hil import topics
-    from hil.bus import Attachment, Sample, ZenohTransport
-    from hil.bus.clock import is_decision_frame
-    from hil.bus.command_gate import PublisherLock
-    from hil.capture import SceneCamera, camera_info_message, frame_message
-    from hil.core.camera import profile_by_name
-    from hil.core.controller import Telemetry
-    from hil.msgs import decode, encode, stamp_ns
-    from hil.sim.scenario import load_scenario
-    from hil.sim.target_box import PlatformPose
-    from hil.sim.world import World
+class _RenderNode:
+    """``--source render``: the newest UAV state received, rendered and published.
 
-    scenario = load_scenario(config.node.scenario)
-    seed = scenario.seed if config.node.seed is None else config.node.seed
-    quality = scenario.render.jpeg_quality if config.jpeg_quality is None else config.jpeg_quality
-    profile = profile_by_name(scenario.camera_profile)
-    camera = SceneCamera(profile, scenario.render, seed, quality)
-    scenery = World(scenario, seed)  # only its platform is used
-    state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
-    image_topic = topics.CAMERA_IMAGE if quality > 0 else topics.CAMERA_IMAGE_RAW
-    info_type = topics.TOPIC_TYPES[topics.CAMERA_INFO]
-    slot = _Slot()
-    no_telemetry = Telemetry(height_m=0.0, gimbal_pitch_deg=0.0)
+    Built from the config (the scenario, its renderer and platform), then `run` on an
+    open session until stopped, then `report`.
 
-    # Only the bridge's state is rendered (its key, or the first publisher heard).
-    state_lock = PublisherLock(config.node.peer_gid("dji_bridge", topics.UAV_STATE))
-    state_guard = threading.Lock()
-    ignored = [0]
+    Args:
+        config: The camera's settings.
+    """
 
-    def on_state(sample: Sample) -> None:
+    def __init__(self, config: CameraConfig) -> None:
+        from hil import topics
+        from hil.bus.command_gate import PublisherLock
+        from hil.sim.scenario import load_scenario
+
+        scenario = load_scenario(config.node.scenario)
+        if config.node.seed is not None:
+            scenario = scenario.with_seed(config.node.seed)
+        quality = (
+            scenario.render.jpeg_quality if config.jpeg_quality is None else config.jpeg_quality
+        )
+        self.config = config
+        self.quality = quality
+        self.source = RenderSource(scenario, quality)
+        self.slot = _Slot()
+        self.link: LockstepLink | None = None
+        # Only the bridge's state is rendered (its key, or the first publisher heard).
+        self._state_lock = PublisherLock(config.node.peer_gid("dji_bridge", topics.UAV_STATE))
+        self._state_guard = threading.Lock()
+        self._state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
+        self.ignored = self.rendered = self.stale = self.skipped = 0
+        self._last_seq = -1
+
+    def _on_state(self, sample: Sample) -> None:
+        from hil.bus.clock import is_decision_frame
+        from hil.msgs import decode, stamp_ns
+
         att = sample.attachment
         now = time.monotonic_ns()
-        with state_guard:
-            if att is None or not state_lock.believes(att.gid, now):
-                ignored[0] += 1  # a state not from the bridge never reaches the image
+        with self._state_guard:
+            if att is None or not self._state_lock.believes(att.gid, now):
+                self.ignored += 1  # a state not from the bridge never reaches the image
                 return
-            state_lock.admit(att.gid, now)
-        msg = decode(sample.data, state_type)
-        if config.lockstep and not is_decision_frame(int(msg.frame_seq)):
+            self._state_lock.admit(att.gid, now)
+        msg = decode(sample.data, self._state_type)
+        if self.config.lockstep and not is_decision_frame(int(msg.frame_seq)):
             return  # hil land renders only the frames the runner takes
-        slot.offer(int(msg.frame_seq), stamp_ns(msg.header), msg)
+        self.slot.offer(int(msg.frame_seq), stamp_ns(msg.header), msg)
 
-    rendered = 0
-    stale = 0
-    skipped = 0
-    last_seq = -1
+    def _admit(self, seq: int, stamp: int) -> bool:
+        """Whether to render state ``seq``; count it stale, or the frames it skips."""
+        from hil.bus.clock import is_decision_frame
+
+        if seq <= self._last_seq or stamp < self.source.t_ns:
+            self.stale += 1  # the bridge restarted or a state came out of order
+            return False
+        if self._last_seq >= 0:
+            lockstep = self.config.lockstep
+            self.skipped += sum(
+                not lockstep or is_decision_frame(n) for n in range(self._last_seq + 1, seq)
+            )
+        self._last_seq = seq
+        return True
+
+    def run(self, bus: ZenohTransport, stopped: threading.Event) -> None:
+        """Publish, subscribe, and render each newest state until ``stopped``."""
+        from hil import topics
+        from hil.bus import Attachment
+
+        image_topic = self.source.image_topic
+        image_pub = bus.publisher(image_topic, topics.TOPIC_TYPES[image_topic])
+        info_pub = bus.publisher(topics.CAMERA_INFO, topics.TOPIC_TYPES[topics.CAMERA_INFO])
+        bus.subscribe(topics.UAV_STATE, self._state_type, self._on_state)
+        if self.config.lockstep:
+            self.link = LockstepLink(bus, NODE, (image_topic,), self.config.node)
+        link = self.link
+        while not stopped.is_set():
+            if link is not None:
+                link.poll_ready()
+            taken = self.slot.take(0.1)
+            if taken is None:
+                continue
+            seq, stamp, msg = taken
+            if not self._admit(seq, stamp):
+                continue
+            image, info = self.source.render(seq, stamp, msg)
+            image_pub.put(image, Attachment(seq + 1, wall_ns(), image_pub.gid))
+            info_pub.put(info, Attachment(seq + 1, wall_ns(), info_pub.gid))
+            self.rendered += 1
+            if link is not None:
+                link.ack("frame", frame=seq)
+
+    def report(self, bus: ZenohTransport) -> dict[str, Any]:
+        """The camera's report after `run`."""
+        return {
+            "node": NODE,
+            "frames_published": self.rendered,
+            "states_superseded": self.slot.superseded,
+            "states_stale": self.stale,
+            "states_ignored": self.ignored,
+            "published": bus.sent(),
+            **({} if self.link is None else self.link.ignored()),
+            "frames_skipped": self.skipped,
+            "topic": self.source.image_topic,
+            "jpeg_quality": self.quality,
+            "source": "render",
+        }
+
+
+def _render(config: CameraConfig, stop: threading.Event | None) -> int:
+    """``--source render``: render the newest UAV state received, until stopped."""
+    from hil.bus import ZenohTransport
+
+    node = _RenderNode(config)
     with (
         stop_on_signals(stop) as stopped,
         ZenohTransport(config.node.zenoh, node=NODE, gid_key=config.node.gid_key) as bus,
     ):
-        image_pub = bus.publisher(image_topic, topics.TOPIC_TYPES[image_topic])
-        info_pub = bus.publisher(topics.CAMERA_INFO, info_type)
-        bus.subscribe(topics.UAV_STATE, state_type, on_state)
-        link = LockstepLink(bus, NODE, (image_topic,), config.node) if config.lockstep else None
-        while not stopped.is_set():
-            if link is not None:
-                link.poll_ready()
-            taken = slot.take(0.1)
-            if taken is None:
-                continue
-            seq, stamp, msg = taken
-            if seq <= last_seq or stamp < scenery.t_ns:
-                stale += 1  # the bridge restarted or a state came out of order
-                continue
-            if last_seq >= 0:
-                skipped += sum(
-                    not config.lockstep or is_decision_frame(n) for n in range(last_seq + 1, seq)
-                )
-            last_seq = seq
-            scenery.advance_to(stamp)
-            platform = scenery.state.platform
-            pos = msg.position
-            frame = camera.capture(
-                seq,
-                stamp,
-                (float(pos.x), float(pos.y), float(pos.z)),
-                float(msg.yaw_deg),
-                float(msg.gimbal_pitch_deg),
-                PlatformPose(platform.x, platform.y, platform.heading_deg),
-                no_telemetry,
-            )
-            _, typename, fmsg = frame_message(frame)
-            cdr = encode(fmsg, typename)
-            info = encode(camera_info_message(profile, stamp), info_type)
-            image_pub.put(cdr, Attachment(seq + 1, wall_ns(), image_pub.gid))
-            info_pub.put(info, Attachment(seq + 1, wall_ns(), info_pub.gid))
-            rendered += 1
-            if link is not None:
-                link.ack("frame", frame=seq)
-    write_report(
-        config.node.report,
-        {
-            "node": NODE,
-            "frames_published": rendered,
-            "states_superseded": slot.superseded,
-            "states_stale": stale,
-            "states_ignored": ignored[0],
-            "published": bus.sent(),
-            **({} if link is None else link.ignored()),
-            "frames_skipped": skipped,
-            "topic": image_topic,
-            "jpeg_quality": quality,
-            "source": "render",
-        },
-    )
+        node.run(bus, stopped)
+    write_report(config.node.report, node.report(bus))
     return 0
 
 
-@dataclass(frozen=True)
-class _SourceFrame:
-    """One frame of a log or video, ready to publish.
-
-    Attributes:
-        due_ns: When to publish it, after the first frame (at rate 1).
-        stamp_ns: Its ``header.stamp``.
-        image: The image message's CDR.
-        info: The ``CameraInfo`` CDR that goes with it.
-    """
-
-    due_ns: int
-    stamp_ns: int
-    image: bytes
-    info: bytes
-
-
-def _profile_info(profile: CameraProfile, stamp_ns: int) -> bytes:
-    """CDR of the ``CameraInfo`` of a pinhole profile at a stamp."""
-    from hil import topics
-    from hil.capture import camera_info_message
-    from hil.msgs import encode
-
-    info_type = topics.TOPIC_TYPES[topics.CAMERA_INFO]
-    return encode(camera_info_message(profile, stamp_ns), info_type)
-
-
-class _LogSource:
-    """The camera topic of a recording, pass after pass.
-
-    Args:
-        text: The ``--source`` value, for messages.
-        path: The log.
-        topic_map: A topic map file naming its camera topics, or None.
-        profile: The camera profile for ``CameraInfo`` where the log has none.
-
-    Raises:
-        CameraSourceError: Not a log, unreadable, or without a camera topic.
-    """
-
-    def __init__(
-        self, text: str, path: Path, topic_map: Path | None, profile: CameraProfile
-    ) -> None:
-        from hil import topics
-        from hil.core.camera import PROFILES
-        from hil.log.errors import LogError
-        from hil.log.reader import open_log
-        from hil.log.topic_map import ROLE_TYPES, load_topic_map
-
-        try:
-            self.reader: LogReader = open_log(path)
-        except LogError as exc:
-            reason = str(exc)  # it names the log; the source names it already
-            raise CameraSourceError(text, reason.removeprefix(f"{path}: ")) from None
-        try:
-            tmap = load_topic_map(topic_map)
-        except BaseException:
-            self.reader.close()
-            raise
-        camera = tmap.camera_topic(self.reader)
-        if camera is None:
-            self.reader.close()
-            raise CameraSourceError(
-                text,
-                f"no camera topic (looked for {tmap.camera} and {tmap.camera_raw}, "
-                f"as {' or '.join(ROLE_TYPES['camera'])}); the log has "
-                f"{', '.join(sorted(self.reader.topics)) or 'no topics'}",
-            )
-        self.camera = camera
-        self.typename = self.reader.topics[camera]
-        raw = self.typename == topics.TOPIC_TYPES[topics.CAMERA_IMAGE_RAW]
-        self.image_topic = topics.CAMERA_IMAGE_RAW if raw else topics.CAMERA_IMAGE
-        info_type = topics.TOPIC_TYPES[topics.CAMERA_INFO]
-        has_info = self.reader.topics.get(tmap.camera_info) == info_type
-        self.info_topic = tmap.camera_info if has_info else None
-        recorded = tmap.camera_profile or self.reader.metadata.get("hil", {}).get("camera_profile")
-        self.profile = PROFILES.get(recorded or "", profile)
-        self.passes = 0
-
-    def frames(self, loop: bool) -> Iterator[_SourceFrame]:
-        """Yield the camera frames in log order; again and again with ``loop``.
-
-        Pass ``p`` is shifted (due time and stamp) by the length of the passes before
-        it: the span of the camera's log times plus one mean frame period.
-        """
-        from hil import topics
-        from hil.msgs import encode, header, stamp_ns
-
-        info_type = topics.TOPIC_TYPES[topics.CAMERA_INFO]
-        wanted = [self.camera] + ([self.info_topic] if self.info_topic else [])
-        origin: int | None = None  # the first frame's log time
-        offset = 0
-        while True:
-            self.passes += 1
-            count = 0
-            first = last = 0
-            info: Any = None
-            for m in self.reader.messages(topics=wanted):
-                if m.topic != self.camera:
-                    info = m.decode()
-                    continue
-                msg = m.decode()
-                if origin is None:
-                    origin = m.log_time_ns
-                if count == 0:
-                    first = m.log_time_ns
-                last = m.log_time_ns
-                count += 1
-                stamp = stamp_ns(msg.header) + offset
-                data = m.data
-                if offset:  # a later pass: the same frame, later
-                    moved = dataclasses.replace(msg, header=header(stamp, msg.header.frame_id))
-                    data = encode(moved, self.typename)
-                if info is not None:
-                    paired = dataclasses.replace(info, header=header(stamp, info.header.frame_id))
-                    info_cdr = encode(paired, info_type)
-                else:
-                    info_cdr = _profile_info(self.profile, stamp)
-                yield _SourceFrame(m.log_time_ns - origin + offset, stamp, data, info_cdr)
-            if not loop or count == 0:
-                return
-            period = (last - first) // (count - 1) if count > 1 else 1_000_000_000 // 30
-            offset += last - first + period
-
-    def report(self) -> dict[str, Any]:
-        """The source's part of the camera's report."""
-        return {
-            "log_topic": self.camera,
-            "log_format": self.reader.format,
-            "log_problems": self.reader.problem_count,
-        }
-
-    def close(self) -> None:
-        """Close the log."""
-        self.reader.close()
-
-
-class _VideoSource:
-    """A video file through OpenCV's ``VideoCapture``, pass after pass.
-
-    Args:
-        text: The ``--source`` value, for messages.
-        path: The video.
-        quality: 0 raw bgr8, 1-100 JPEG.
-        profile: The scenario's camera; its HFOV spans the video's width.
-
-    Raises:
-        CameraSourceError: The file is missing, or OpenCV cannot open it or read a
-            frame from it.
-    """
-
-    def __init__(self, text: str, path: Path, quality: int, profile: CameraProfile) -> None:
-        from hil import topics
-        from hil.core.camera import CameraProfile
-
-        self.text = text
-        self.path = path
-        self.quality = quality
-        self.image_topic = topics.CAMERA_IMAGE if quality > 0 else topics.CAMERA_IMAGE_RAW
-        if not path.is_file():
-            raise CameraSourceError(
-                text, "a folder, expected a video file" if path.is_dir() else "no such file"
-            )
-        capture, first = self._open()
-        fps = float(capture.get(_cv2().CAP_PROP_FPS))
-        capture.release()
-        self.fps = fps if math.isfinite(fps) and 0 < fps <= 1000 else DEFAULT_VIDEO_FPS
-        height, width = first.shape[:2]
-        if width < 16 or height < 16:
-            raise CameraSourceError(text, f"{width}x{height} frames, expected at least 16x16")
-        # Square pixels: the scenario camera's focal length, scaled to the video's width.
-        fx = (width / 2.0) / math.tan(math.radians(profile.hfov_deg) / 2.0)
-        vfov = math.degrees(2.0 * math.atan((height / 2.0) / fx))
-        self.profile = CameraProfile(f"{profile.name}@video", width, height, profile.hfov_deg, vfov)
-        self.passes = 0
-
-    def _open(self) -> tuple[Any, Any]:
-        """Open the file and read its first frame."""
-        cv2 = _cv2()
-        capture = cv2.VideoCapture(str(self.path))
-        if not capture.isOpened():
-            raise CameraSourceError(self.text, "OpenCV cannot open it as a video")
-        ok, first = capture.read()
-        if not ok or first is None:
-            capture.release()
-            raise CameraSourceError(self.text, "OpenCV reads no frame from it")
-        return capture, first
-
-    def frames(self, loop: bool) -> Iterator[_SourceFrame]:
-        """Yield the file's frames, frame ``i`` stamped ``i / fps``; again with ``loop``."""
-        import numpy as np
-
-        from hil.capture import frame_message, frame_of_image
-        from hil.core.controller import Telemetry
-        from hil.msgs import encode
-
-        cv2 = _cv2()
-        no_telemetry = Telemetry(height_m=0.0, gimbal_pitch_deg=0.0)
-        index = 0
-        while True:
-            self.passes += 1
-            capture, image = self._open()
-            count = 0
-            try:
-                while image is not None:
-                    if image.ndim == 2:
-                        image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
-                    image = np.ascontiguousarray(image[:, :, :3], dtype=np.uint8)
-                    stamp = round(index * 1e9 / self.fps)
-                    frame = frame_of_image(index, stamp, no_telemetry, image, self.quality)
-                    _, typename, msg = frame_message(frame)
-                    yield _SourceFrame(
-                        stamp, stamp, encode(msg, typename), _profile_info(self.profile, stamp)
-                    )
-                    index += 1
-                    count += 1
-                    ok, image = capture.read()
-                    if not ok:
-                        image = None
-            finally:
-                capture.release()
-            if not loop or count == 0:
-                return
-
-    def report(self) -> dict[str, Any]:
-        """The source's part of the camera's report."""
-        return {"video_fps": self.fps, "width": self.profile.width, "height": self.profile.height}
-
-    def close(self) -> None:
-        """Nothing stays open between passes."""
-
-
-def _cv2() -> Any:
-    """OpenCV, with its own log lines off (an error here is one line of ours)."""
-    import cv2
-
-    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
-    return cv2
-
-
-def _play(config: CameraConfig, stop: threading.Event | None) -> int:
-    """``--source log:PATH`` / ``video:PATH``: publish the frames at their timing."""
-    from hil import topics
-    from hil.bus import Attachment, ZenohTransport
+def _open_source(config: CameraConfig) -> tuple[LogSource | VideoSource, int | None]:
+    """The log or video of ``--source``, and the JPEG quality it encodes at (None: a log's)."""
     from hil.core.camera import profile_by_name
     from hil.sim.scenario import load_scenario
 
@@ -646,62 +396,82 @@ def _play(config: CameraConfig, stop: threading.Event | None) -> int:
     profile = profile_by_name(scenario.camera_profile)
     text = config.source_text
     assert config.source_path is not None  # parse_source gives one for log and video
-    source: _LogSource | _VideoSource
     if config.source == "log":
-        source = _LogSource(text, config.source_path, config.topic_map, profile)
-        quality: int | None = None
+        return LogSource(text, config.source_path, config.topic_map, profile), None
+    quality = scenario.render.jpeg_quality if config.jpeg_quality is None else config.jpeg_quality
+    return VideoSource(text, config.source_path, quality, profile), quality
+
+
+@dataclass
+class _Played:
+    """What a playback did, for the report."""
+
+    published: int = 0
+    max_lag_ns: int = 0
+    ended: bool = False
+
+
+def _play_frames(
+    bus: ZenohTransport,
+    source: LogSource | VideoSource,
+    config: CameraConfig,
+    stopped: threading.Event,
+) -> _Played:
+    """Wait for a subscriber, then publish the source's frames at their timing."""
+    from hil import topics
+    from hil.bus import Attachment
+
+    played = _Played()
+    image_pub = bus.publisher(source.image_topic, topics.TOPIC_TYPES[source.image_topic])
+    info_pub = bus.publisher(topics.CAMERA_INFO, topics.TOPIC_TYPES[topics.CAMERA_INFO])
+    deadline = time.monotonic() + config.ready_timeout_s
+    while not image_pub.matched() and not stopped.is_set():
+        if time.monotonic() >= deadline:
+            _LOG.warning("no subscriber to %s; playing anyway", source.image_topic)
+            break
+        stopped.wait(0.01)
+    t0 = time.monotonic_ns()
+    for frame in source.frames(config.loop):
+        due = t0 + round(frame.due_ns / config.rate)
+        delay = due - time.monotonic_ns()
+        if stopped.is_set() or (delay > 0 and stopped.wait(delay / 1e9)):
+            break
+        played.max_lag_ns = max(played.max_lag_ns, time.monotonic_ns() - due)
+        seq = played.published + 1  # rmw_zenoh counts from 1: frame n is seq n + 1
+        image_pub.put(frame.image, Attachment(seq, wall_ns(), image_pub.gid))
+        info_pub.put(frame.info, Attachment(seq, wall_ns(), info_pub.gid))
+        played.published += 1
     else:
-        quality = (
-            scenario.render.jpeg_quality if config.jpeg_quality is None else config.jpeg_quality
-        )
-        source = _VideoSource(text, config.source_path, quality, profile)
-    image_type = topics.TOPIC_TYPES[source.image_topic]
-    info_type = topics.TOPIC_TYPES[topics.CAMERA_INFO]
-    published = 0
-    max_lag_ns = 0
-    ended = False
+        played.ended = True
+        _LOG.info("%s: end of source after %d frames", config.source_text, played.published)
+    return played
+
+
+def _play(config: CameraConfig, stop: threading.Event | None) -> int:
+    """``--source log:PATH`` / ``video:PATH``: publish the frames at their timing."""
+    from hil.bus import ZenohTransport
+
+    source, quality = _open_source(config)
     try:
         with (
             stop_on_signals(stop) as stopped,
             ZenohTransport(config.node.zenoh, node=NODE, gid_key=config.node.gid_key) as bus,
         ):
-            image_pub = bus.publisher(source.image_topic, image_type)
-            info_pub = bus.publisher(topics.CAMERA_INFO, info_type)
-            deadline = time.monotonic() + config.ready_timeout_s
-            while not image_pub.matched() and not stopped.is_set():
-                if time.monotonic() >= deadline:
-                    _LOG.warning("no subscriber to %s; playing anyway", source.image_topic)
-                    break
-                stopped.wait(0.01)
-            t0 = time.monotonic_ns()
-            frames = source.frames(config.loop)
-            for frame in frames:
-                due = t0 + round(frame.due_ns / config.rate)
-                delay = due - time.monotonic_ns()
-                if stopped.is_set() or (delay > 0 and stopped.wait(delay / 1e9)):
-                    break
-                max_lag_ns = max(max_lag_ns, time.monotonic_ns() - due)
-                seq = published + 1  # rmw_zenoh counts from 1: frame n is seq n + 1
-                image_pub.put(frame.image, Attachment(seq, wall_ns(), image_pub.gid))
-                info_pub.put(frame.info, Attachment(seq, wall_ns(), info_pub.gid))
-                published += 1
-            else:
-                ended = True
-                _LOG.info("%s: end of source after %d frames", text, published)
+            played = _play_frames(bus, source, config, stopped)
     finally:
         source.close()
     write_report(
         config.node.report,
         {
             "node": NODE,
-            "source": text,
-            "frames_published": published,
+            "source": config.source_text,
+            "frames_published": played.published,
             "passes": source.passes,
-            "ended": ended,
+            "ended": played.ended,
             "rate": config.rate,
             "topic": source.image_topic,
             "jpeg_quality": quality,
-            "max_lag_ms": max_lag_ns / 1e6,
+            "max_lag_ms": played.max_lag_ns / 1e6,
             "published": bus.sent(),
             **source.report(),
         },
