@@ -29,6 +29,9 @@ stages only, docs/decisions.md). ``--detector`` is a `hil.detect.registry` spec;
 ``--device`` (``auto``, ``cpu``, ``cuda``) picks an ONNX detector's execution
 provider (`hil.detect.device`: ``cuda`` where it is absent is one error line, exit 2;
 ``auto`` falls back to the CPU and says so) and the policy network's torch device.
+
+What the runner takes in (the frame slot, the telemetry, their publishers) is
+`hil_adapters.runner_inputs`; this module builds the pipeline and runs its loops.
 """
 
 from __future__ import annotations
@@ -40,9 +43,8 @@ import logging
 import sys
 import threading
 import time
-from collections import deque
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hil_adapters.common import (
     LockstepLink,
@@ -55,10 +57,21 @@ from hil_adapters.common import (
     wall_ns,
     write_report,
 )
+from hil_adapters.runner_inputs import FRAME_TOPICS, RunnerInputs
 
 from hil import topics
-from hil.argtypes import GEOMETRY_HELP
+from hil.commands.options import (
+    add_detector_argument,
+    add_device_argument,
+    add_geometry_argument,
+    add_policy_argument,
+)
+from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY
 from hil.live import DEFAULT_ENDPOINT, FoxgloveSink, endpoint
+
+if TYPE_CHECKING:
+    from hil.bus import Publisher, ZenohTransport
+    from hil.core.controller import Telemetry
 
 __all__ = [
     "NODE",
@@ -74,9 +87,6 @@ __all__ = [
 NODE = "jetson_runner"
 
 _LOG = logging.getLogger("hil_adapters.jetson_runner")
-
-#: Telemetry samples kept to pair with frames (3 s at 30 Hz).
-_TELEMETRY_KEPT = 90
 
 #: No frame for this many decision periods means the camera is silent: report the
 #: target lost (three periods: 375 ms at 8 FPS, before the bridge's 0.5 s hover timeout).
@@ -104,10 +114,10 @@ class RunnerConfig:
 
     node: NodeConfig
     fps: int = 8
-    policy: str = "baseline"
-    geometry: str = "linear"
+    policy: str = DEFAULT_POLICY
+    geometry: str = DEFAULT_GEOMETRY
     lockstep: bool = False
-    detector: str = "hsv"
+    detector: str = DEFAULT_DETECTOR
     device: str = "auto"
     foxglove: str | None = None
 
@@ -116,20 +126,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the runner's options to ``parser``."""
     add_common_arguments(parser)
     parser.add_argument("--fps", type=int, default=8, help="processed frames per second")
-    parser.add_argument(
-        "--policy", default="baseline", help="baseline (default), ppo, ppo-float or a policy file"
-    )
-    parser.add_argument(
-        "--geometry", choices=("linear", "exact"), default="linear", help=GEOMETRY_HELP
-    )
+    add_policy_argument(parser)
+    add_geometry_argument(parser)
     parser.add_argument("--lockstep", action="store_true", help="follow the /clock ticks")
-    parser.add_argument("--detector", default="hsv", metavar="SPEC", help="hsv, cnn or PATH.onnx")
-    parser.add_argument(
-        "--device",
-        choices=("auto", "cpu", "cuda"),
-        default="auto",
-        help="where the detector and the policy network run",
-    )
+    add_detector_argument(parser)
+    add_device_argument(parser)
     parser.add_argument(
         "--foxglove",
         nargs="?",
@@ -157,7 +158,7 @@ def config_from_args(args: argparse.Namespace) -> RunnerConfig:
         geometry=args.geometry,
         lockstep=args.lockstep,
         detector=args.detector,
-        device=args.device,
+        device=args.device or RunnerConfig.device,  # none given: the node picks
         foxglove=args.foxglove,
     )
 
@@ -216,20 +217,222 @@ def show(
     live.write_message(topics.IMAGE_ANNOTATIONS, box_type, box, now, now)
 
 
-class _Inputs:
-    """The frame slot and the recent telemetry, filled on Zenoh threads."""
+class _Runner:
+    """The runner node: built from its config, `open` on a session, one loop, `report`.
 
-    def __init__(self) -> None:
-        from hil.core.schedule import SchedulerState
+    Building loads the scenario, the detector, the policy and the pipeline (bad specs
+    and an absent CUDA fail here, before Zenoh); `open` makes the publishers, the live
+    view and the lockstep link and subscribes the inputs; `run_lockstep` or
+    `run_timed` steps the pipeline until stopped.
 
-        self.lock = threading.Lock()
-        self.sched = SchedulerState()
-        self.pending: tuple[Any, str, Any] | None = None  # (offered, typename, msg, ...)
-        self.telemetry: deque[tuple[int, Any]] = deque(maxlen=_TELEMETRY_KEPT)
-        self.landed = False
-        self.last_frame_ns: int | None = None  # monotonic arrival of the newest frame
-        self.received = 0
-        self.bad = 0
+    Args:
+        config: The runner's settings.
+    """
+
+    def __init__(self, config: RunnerConfig) -> None:
+        from hil.core.camera import profile_by_name
+        from hil.core.schedule import decision_period_ns
+        from hil.detect.registry import detector_device, detector_name, load_detector
+        from hil.errors import UsageError
+        from hil.land import controller_params
+        from hil.outputs import Digest
+        from hil.pipeline import Pipeline
+        from hil.policy.network import MlpPolicy
+        from hil.policy.registry import load_policy
+        from hil.sim.scenario import load_scenario
+
+        scenario = load_scenario(config.node.scenario)
+        policy = load_policy(config.policy)
+        profile = profile_by_name(scenario.camera_profile)
+        detector = load_detector(config.detector, config.device)
+        self.detect_device, self.detect_note = detector_device(detector)
+        policy, self.device, self.device_note = network_device(policy, config.device)
+        if config.device == "cuda" and isinstance(policy, MlpPolicy) and self.device != "cuda":
+            raise UsageError(
+                f"--device cuda: torch has no CUDA device for the policy ({self.device_note})"
+            )
+        self.pipeline = Pipeline(
+            detector, policy, controller_params(scenario, config.geometry), profile
+        )
+        self.detector = detector_name(detector)
+        _LOG.info("torch device %s (%s)", self.device, self.device_note)
+        _LOG.info("detector %s on %s (%s)", self.detector, self.detect_device, self.detect_note)
+        self.config = config
+        self.policy_name: str = policy.name
+        self.inputs = RunnerInputs(config.node)
+        self.digest = Digest()
+        self.frames = self.lost_target = self.rejected = self.no_telemetry = 0
+        self.silent_steps = 0
+        self.transport_ns: list[int] = []
+        self.e2e_ns: list[int] = []
+        self.period = decision_period_ns(config.fps)
+        self.pubs: dict[str, Publisher] = {}
+        self.live: FoxgloveSink | None = None
+
+    def open(self, bus: ZenohTransport, serving: contextlib.ExitStack) -> LockstepLink | None:
+        """Serve Foxglove, publish, subscribe; return the lockstep link (None: timed)."""
+        if self.config.foxglove is not None:
+            host, port = endpoint(self.config.foxglove)
+            self.live = serving.enter_context(FoxgloveSink(host, port, channels=topics.TOPIC_TYPES))
+            _LOG.warning("Foxglove live view on ws://%s:%d", host, self.live.port)
+        self.pubs.update(
+            {
+                topic: bus.publisher(topic, topics.TOPIC_TYPES[topic])
+                for topic in (*topics.DIGEST_TOPICS, topics.STAGE_TIMING)
+            }
+        )
+        if self.config.lockstep:
+            self.inputs.link = LockstepLink(
+                bus, NODE, (topics.FLIGHT_CONTROL, topics.GIMBAL_ROTATION), self.config.node
+            )
+        for topic in FRAME_TOPICS:
+            bus.subscribe(topic, topics.TOPIC_TYPES[topic], self.inputs.on_frame)
+        bus.subscribe(topics.UAV_STATE, topics.TOPIC_TYPES[topics.UAV_STATE], self.inputs.on_state)
+        return self.inputs.link
+
+    def process(
+        self,
+        seq: int,
+        stamp: int,
+        telemetry: Telemetry,
+        typename: str,
+        msg: Any,
+        published_wall: int,
+        arrival_wall: int,
+    ) -> int:
+        """Step the pipeline on one frame, publish its outputs; return how many (digest)."""
+        from hil.capture import frame_from_message
+        from hil.msgs import encode
+        from hil.outputs import timing_message
+        from hil.pipeline import StageTime
+
+        frame = frame_from_message(typename, msg, seq, stamp, telemetry, topics.CAMERA_IMAGE)
+        result = self.pipeline.step(frame)
+        transport = arrival_wall - published_wall
+        first = result.timings[0].start_ns
+        timed = dataclasses.replace(
+            result,
+            timings=(StageTime("transport", first - transport, transport), *result.timings),
+        )
+        outputs = self.digest.add_step(result)
+        for topic, _, cdr in outputs:
+            self.pubs[topic].publish(cdr, wall_ns())
+        if self.live is not None:
+            show(self.live, result, outputs, typename, msg, published_wall, arrival_wall)
+        self.e2e_ns.append(wall_ns() - published_wall)
+        self.transport_ns.append(transport)
+        timing_type = topics.TOPIC_TYPES[topics.STAGE_TIMING]
+        self.pubs[topics.STAGE_TIMING].publish(
+            encode(timing_message(timed), timing_type), wall_ns()
+        )
+        self.frames += 1
+        self.lost_target += result.output.target_lost
+        self.rejected += result.output.bbox_rejected
+        return len(outputs)
+
+    def report_silent(self, stamp: int, telemetry: Telemetry) -> None:
+        """No frame for a while: step without one (hover), publish the decision."""
+        from hil.core.schedule import CAMERA_FPS, newest_frame_index
+
+        seq = newest_frame_index(stamp, CAMERA_FPS)
+        result = self.pipeline.step_without_frame(seq, stamp, telemetry)
+        for topic, _, cdr in self.digest.add_step(result):
+            self.pubs[topic].publish(cdr, wall_ns())
+        if self.silent_steps == 0:
+            _LOG.warning("no camera frame: %s", result.output.phase.name)
+        self.silent_steps += 1
+
+    def run_lockstep(self, link: LockstepLink, stopped: threading.Event) -> None:
+        """Lockstep: tick k's frame once the bridge has advanced to t_k, until stopped."""
+        inputs = self.inputs
+        k = 0
+        while not stopped.is_set():
+            link.poll_ready()
+
+            def due(lk: LockstepLink = link, k: int = k) -> bool:
+                adv = lk.acks.find("dji_bridge", ("advanced",), k)
+                return adv is not None and inputs.has_step(adv.frame)
+
+            if not link.wait(due, 0.1):
+                continue
+            adv = link.acks.find("dji_bridge", ("advanced",), k)
+            assert adv is not None
+            n = adv.frame
+            (stamp, typename, msg, published_wall, arrival_wall), telemetry = inputs.take_step(n)
+            count = self.process(n, stamp, telemetry, typename, msg, published_wall, arrival_wall)
+            link.ack("step", k, n, outputs=count)
+            link.acks.forget_before(k + 1)
+            k += 1
+
+    def run_timed(self, stopped: threading.Event) -> None:
+        """Free running: every decision period, the waiting frame, until stopped."""
+        period = self.period
+        while not stopped.is_set():
+            now = time.monotonic_ns()
+            tick = (now // period + 1) * period
+            if stopped.wait((tick - now) / 1e9):
+                break
+            offered, pending, landed, history, last_frame = self.inputs.poll(period)
+            if landed:
+                continue  # touchdown: nothing left to decide
+            if offered is None or pending is None or pending[0] is not offered:
+                silent = last_frame is not None and (
+                    time.monotonic_ns() - last_frame > _SILENT_PERIODS * period
+                )
+                if silent and history:
+                    self.report_silent(*history[-1])
+                continue
+            _, typename, (msg, published_wall, arrival_wall) = pending
+            older = [t for s, t in history if s <= offered.stamp_ns]
+            if not older:
+                self.no_telemetry += 1
+                continue
+            telemetry = older[-1]
+            self.process(
+                offered.seq,
+                offered.stamp_ns,
+                telemetry,
+                typename,
+                msg,
+                published_wall,
+                arrival_wall,
+            )
+
+    def report(self, bus: ZenohTransport) -> dict[str, Any]:
+        """The runner's report, after its loop."""
+        inputs = self.inputs
+        with inputs.lock:
+            sched = inputs.sched
+            received = inputs.received
+            landed = inputs.landed
+        link = inputs.link
+        return {
+            "node": NODE,
+            "digest": self.digest.hexdigest(),
+            "frames_processed": self.frames,
+            "target_lost_frames": self.lost_target,
+            "bbox_rejected": self.rejected,
+            "final_phase": "LANDED" if landed else self.pipeline.state.phase.name,
+            "policy": self.policy_name,
+            "geometry": self.config.geometry,
+            "device": self.device,
+            "device_note": self.device_note,
+            "detector": self.detector,
+            "detector_device": self.detect_device,
+            "detector_device_note": self.detect_note,
+            "frames_received": received,
+            "frames_superseded": sched.superseded,
+            "frames_late": sched.late,
+            "frames_without_telemetry": self.no_telemetry,
+            "camera_silent_steps": self.silent_steps,
+            "states_ignored": inputs.states_ignored,
+            "frames_ignored": inputs.frames_ignored,
+            "published": bus.sent(),
+            **({} if link is None else link.ignored()),
+            "frames_lost": inputs.lost_frames(),
+            "transport": percentiles_ms(self.transport_ns),
+            "frame_to_command": percentiles_ms(self.e2e_ns),
+        }
 
 
 def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
@@ -242,289 +445,20 @@ def main(config: RunnerConfig, stop: threading.Event | None = None) -> int:
     Returns:
         0 after a clean stop.
     """
-    from hil import topics
-    from hil.bus import LossCounter, Sample, ZenohTransport
-    from hil.bus.clock import is_decision_frame
-    from hil.bus.command_gate import PublisherLock
-    from hil.capture import frame_from_message
-    from hil.core.camera import profile_by_name
-    from hil.core.controller import Telemetry
-    from hil.core.schedule import (
-        CAMERA_FPS,
-        OfferedFrame,
-        decision_period_ns,
-        newest_frame_index,
-        scheduler_offer,
-        scheduler_poll,
-    )
-    from hil.detect.registry import detector_device, detector_name, load_detector
-    from hil.errors import UsageError
-    from hil.land import controller_params
-    from hil.msgs import decode, encode, stamp_ns
-    from hil.outputs import Digest, timing_message
-    from hil.pipeline import Pipeline, StageTime
-    from hil.policy.network import MlpPolicy
-    from hil.policy.registry import load_policy
-    from hil.sim.scenario import load_scenario
+    from hil.bus import ZenohTransport
 
-    scenario = load_scenario(config.node.scenario)
-    policy = load_policy(config.policy)
-    profile = profile_by_name(scenario.camera_profile)
-    detector = load_detector(config.detector, config.device)
-    detect_device, detect_note = detector_device(detector)
-    policy, device, device_note = network_device(policy, config.device)
-    if config.device == "cuda" and isinstance(policy, MlpPolicy) and device != "cuda":
-        raise UsageError(f"--device cuda: torch has no CUDA device for the policy ({device_note})")
-    pipeline = Pipeline(detector, policy, controller_params(scenario, config.geometry), profile)
-    _LOG.info("torch device %s (%s)", device, device_note)
-    _LOG.info("detector %s on %s (%s)", detector_name(detector), detect_device, detect_note)
-    inputs = _Inputs()
-    loss = LossCounter()
-    state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
-
-    # Lockstep inputs, by frame index: frames and the telemetry of their capture.
-    ls_frames: dict[int, tuple[int, str, Any, int, int]] = {}
-    ls_states: dict[int, Telemetry] = {}
-    link: LockstepLink | None = None
-    ls_seen: set[int] = set()
-
-    def on_frame(sample: Sample) -> None:
-        arrival_wall, arrival_mono = wall_ns(), time.monotonic_ns()
-        nonlocal frames_ignored
-        att = sample.attachment
-        if att is None:
-            inputs.bad += 1
-            return
-        lock = frame_locks[sample.topic]
-        with inputs.lock:
-            if not lock.believes(att.gid, arrival_mono):
-                frames_ignored += 1  # not the camera: never seen by the pipeline
-                return
-            lock.admit(att.gid, arrival_mono)
-        msg = decode(sample.data, sample.typename)
-        if link is not None:
-            with link.cond:
-                loss.observe(att)
-                inputs.received += 1
-                entry = (stamp_ns(msg.header), sample.typename, msg, att.timestamp_ns, arrival_wall)
-                ls_frames[att.seq - 1] = entry
-                ls_seen.add(att.seq - 1)
-                link.cond.notify_all()
-            return
-        offered = OfferedFrame(att.seq - 1, stamp_ns(msg.header), arrival_mono)
-        with inputs.lock:
-            inputs.last_frame_ns = arrival_mono
-            loss.observe(att)
-            inputs.received += 1
-            inputs.sched = scheduler_offer(inputs.sched, offered)
-            if inputs.sched.pending is offered:
-                inputs.pending = (offered, sample.typename, (msg, att.timestamp_ns, arrival_wall))
-
-    def on_state(sample: Sample) -> None:
-        nonlocal states_ignored
-        att = sample.attachment
-        now = time.monotonic_ns()
-        with inputs.lock:
-            if att is None or not state_lock.believes(att.gid, now):
-                states_ignored += 1  # not the bridge: never telemetry, never "landed"
-                return
-            state_lock.admit(att.gid, now)
-        msg = decode(sample.data, state_type)
-        telemetry = Telemetry(
-            height_m=float(msg.position.z),
-            gimbal_pitch_deg=float(msg.gimbal_pitch_deg),
-            yaw_deg=float(msg.yaw_deg),
-            velocity_mps=(float(msg.velocity.x), float(msg.velocity.y)),
-        )
-        if link is not None:
-            with link.cond:
-                ls_states[int(msg.frame_seq)] = telemetry
-                link.cond.notify_all()
-            return
-        with inputs.lock:
-            inputs.telemetry.append((stamp_ns(msg.header), telemetry))
-            inputs.landed = inputs.landed or bool(msg.landed)
-
-    # Without a peer's key: its first publisher heard (learned again after 1 s of silence).
-    state_lock = PublisherLock(config.node.peer_gid("dji_bridge", topics.UAV_STATE))
-    frame_topics = (topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW)
-    frame_locks = {
-        t: PublisherLock(config.node.peer_gid("virtual_camera", t)) for t in frame_topics
-    }
-    states_ignored = frames_ignored = 0
-    digest = Digest()
-    frames = lost_target = rejected = no_telemetry = silent_steps = 0
-    transport_ns: list[int] = []
-    e2e_ns: list[int] = []
-    period = decision_period_ns(config.fps)
-    landed = False
-    timing_type = topics.TOPIC_TYPES[topics.STAGE_TIMING]
-    pubs: dict[str, Any] = {}
-
-    def process(
-        seq: int,
-        stamp: int,
-        telemetry: Telemetry,
-        typename: str,
-        msg: Any,
-        published_wall: int,
-        arrival_wall: int,
-    ) -> int:
-        """Step the pipeline on one frame, publish its outputs; return how many (digest)."""
-        nonlocal frames, lost_target, rejected
-        frame = frame_from_message(typename, msg, seq, stamp, telemetry, topics.CAMERA_IMAGE)
-        result = pipeline.step(frame)
-        transport = arrival_wall - published_wall
-        first = result.timings[0].start_ns
-        timed = dataclasses.replace(
-            result,
-            timings=(StageTime("transport", first - transport, transport), *result.timings),
-        )
-        outputs = digest.add_step(result)
-        for topic, _, cdr in outputs:
-            pubs[topic].publish(cdr, wall_ns())
-        if live is not None:
-            show(live, result, outputs, typename, msg, published_wall, arrival_wall)
-        e2e_ns.append(wall_ns() - published_wall)
-        transport_ns.append(transport)
-        pubs[topics.STAGE_TIMING].publish(encode(timing_message(timed), timing_type), wall_ns())
-        frames += 1
-        lost_target += result.output.target_lost
-        rejected += result.output.bbox_rejected
-        return len(outputs)
-
-    def report_silent(stamp: int, telemetry: Telemetry) -> None:
-        """No frame for a while: step without one (hover), publish the decision."""
-        nonlocal silent_steps
-        seq = newest_frame_index(stamp, CAMERA_FPS)
-        result = pipeline.step_without_frame(seq, stamp, telemetry)
-        for topic, _, cdr in digest.add_step(result):
-            pubs[topic].publish(cdr, wall_ns())
-        if silent_steps == 0:
-            _LOG.warning("no camera frame: %s", result.output.phase.name)
-        silent_steps += 1
-
+    runner = _Runner(config)
     with (
         stop_on_signals(stop) as stopped,
         ZenohTransport(config.node.zenoh, node=NODE, gid_key=config.node.gid_key) as bus,
         contextlib.ExitStack() as serving,
     ):
-        live = None
-        if config.foxglove is not None:
-            host, port = endpoint(config.foxglove)
-            live = serving.enter_context(FoxgloveSink(host, port, channels=topics.TOPIC_TYPES))
-            _LOG.warning("Foxglove live view on ws://%s:%d", host, live.port)
-        pubs.update(
-            {
-                topic: bus.publisher(topic, topics.TOPIC_TYPES[topic])
-                for topic in (*topics.DIGEST_TOPICS, topics.STAGE_TIMING)
-            }
-        )
-        if config.lockstep:
-            link = LockstepLink(
-                bus, NODE, (topics.FLIGHT_CONTROL, topics.GIMBAL_ROTATION), config.node
-            )
-        for topic in frame_topics:
-            bus.subscribe(topic, topics.TOPIC_TYPES[topic], on_frame)
-        bus.subscribe(topics.UAV_STATE, state_type, on_state)
-        k = 0
-        while link is not None and not stopped.is_set():
-            # Lockstep: tick k's frame once the bridge has advanced to t_k.
-            link.poll_ready()
-
-            def due(lk: LockstepLink = link, k: int = k) -> bool:
-                adv = lk.acks.find("dji_bridge", ("advanced",), k)
-                return adv is not None and adv.frame in ls_frames and adv.frame in ls_states
-
-            if not link.wait(due, 0.1):
-                continue
-            adv = link.acks.find("dji_bridge", ("advanced",), k)
-            assert adv is not None
-            n = adv.frame
-            with link.cond:
-                stamp, typename, msg, published_wall, arrival_wall = ls_frames[n]
-                telemetry = ls_states[n]
-                for old in [i for i in ls_frames if i <= n]:
-                    del ls_frames[old]
-                for old in [i for i in ls_states if i <= n]:
-                    del ls_states[old]
-            count = process(n, stamp, telemetry, typename, msg, published_wall, arrival_wall)
-            link.ack("step", k, n, outputs=count)
-            link.acks.forget_before(k + 1)
-            k += 1
-        while link is None and not stopped.is_set():
-            now = time.monotonic_ns()
-            tick = (now // period + 1) * period
-            if stopped.wait((tick - now) / 1e9):
-                break
-            with inputs.lock:
-                inputs.sched, offered = scheduler_poll(inputs.sched, time.monotonic_ns(), period)
-                pending, inputs.pending = inputs.pending, None
-                landed = inputs.landed
-                history = list(inputs.telemetry)
-                last_frame = inputs.last_frame_ns
-            if landed:
-                continue  # touchdown: nothing left to decide
-            if offered is None or pending is None or pending[0] is not offered:
-                silent = last_frame is not None and (
-                    time.monotonic_ns() - last_frame > _SILENT_PERIODS * period
-                )
-                if silent and history:
-                    report_silent(*history[-1])
-                continue
-            _, typename, (msg, published_wall, arrival_wall) = pending
-            older = [t for s, t in history if s <= offered.stamp_ns]
-            if not older:
-                no_telemetry += 1
-                continue
-            telemetry = older[-1]
-            process(
-                offered.seq,
-                offered.stamp_ns,
-                telemetry,
-                typename,
-                msg,
-                published_wall,
-                arrival_wall,
-            )
-    with inputs.lock:
-        sched = inputs.sched
-        received = inputs.received
-        landed = inputs.landed
-    lost_frames = loss.lost_total
-    if config.lockstep and ls_seen:
-        # The lockstep camera renders only the decision frames: the others are gaps by design.
-        lost_frames -= sum(not is_decision_frame(n) for n in range(max(ls_seen) + 1))
-    write_report(
-        config.node.report,
-        {
-            "node": NODE,
-            "digest": digest.hexdigest(),
-            "frames_processed": frames,
-            "target_lost_frames": lost_target,
-            "bbox_rejected": rejected,
-            "final_phase": "LANDED" if landed else pipeline.state.phase.name,
-            "policy": policy.name,
-            "geometry": config.geometry,
-            "device": device,
-            "device_note": device_note,
-            "detector": detector_name(detector),
-            "detector_device": detect_device,
-            "detector_device_note": detect_note,
-            "frames_received": received,
-            "frames_superseded": sched.superseded,
-            "frames_late": sched.late,
-            "frames_without_telemetry": no_telemetry,
-            "camera_silent_steps": silent_steps,
-            "states_ignored": states_ignored,
-            "frames_ignored": frames_ignored,
-            "published": bus.sent(),
-            **({} if link is None else link.ignored()),
-            "frames_lost": lost_frames,
-            "transport": percentiles_ms(transport_ns),
-            "frame_to_command": percentiles_ms(e2e_ns),
-        },
-    )
+        link = runner.open(bus, serving)
+        if link is not None:
+            runner.run_lockstep(link, stopped)
+        else:
+            runner.run_timed(stopped)
+    write_report(config.node.report, runner.report(bus))
     return 0
 
 
