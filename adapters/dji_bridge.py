@@ -33,17 +33,20 @@ per camera frame: state ``n`` is stamped at camera frame ``n``'s capture stamp a
 carries ``frame_seq = n``), and once the aircraft touches down (or the scenario's
 timeout passes) one ``std_msgs/String`` on ``/hil/touchdown`` holding a JSON report
 (`touchdown_report`). It keeps publishing the (frozen) state until stopped.
+
+The command intake and the resend loop are `hil_adapters.virtual_stick`; this module
+holds the node: its options, the world's real-time and lockstep loops, the reports.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import math
 import sys
 import threading
 import time
-from collections import deque
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -59,11 +62,11 @@ from hil_adapters.common import (
     wall_ns,
     write_report,
 )
+from hil_adapters.virtual_stick import RESEND_HZ_RANGE, CommandInbox, ResendLoop
 
 if TYPE_CHECKING:
     from hil.bus import Publisher, ZenohTransport
     from hil.core.command import FlightControl, GimbalCommand
-    from hil.sim.scenario import Scenario
     from hil.sim.world import World
 
 __all__ = [
@@ -79,10 +82,6 @@ __all__ = [
 
 #: The ROS 2 node name announced over liveliness.
 NODE = "dji_bridge"
-
-#: DJI virtual stick: commands must reach the flight controller at 5-25 Hz
-#: (docs/architecture.md §6).
-RESEND_HZ_RANGE = (5.0, 25.0)
 
 _LOG = logging.getLogger("hil_adapters.dji_bridge")
 
@@ -202,213 +201,229 @@ def touchdown_report(world: World, timed_out: bool) -> dict[str, Any]:
     }
 
 
-class ResendLoop:
-    """The Mobile-SDK side of virtual stick: resend the runner's last flight command.
+class _Bridge:
+    """The bridge node: built from its config, `open` on a session, one loop, `report`.
 
-    Resend instants are ``k · period`` of stream time (``k >= 1``, ``period =
-    round(1e9 / hz)``), a timer that runs whether or not the runner is sending. At an
-    instant the loop resends the runner's last flight command when one arrived before
-    it and is not older than the timeout (``0 < instant - received <= timeout``, the
-    freshness rule of `hil.sim.uav.step_uav`); an instant equal to the arrival is the
-    runner's own packet. A resend keeps the runner's receive time, so the timeout
-    always counts from the runner's last command, never from the last resend. The
-    count is exact in stream time whenever `advance` is called (the world does not
-    change at a resend, so nothing needs to happen at the instant itself). `advance`
-    settles the instants strictly before the time it is given: a command may still
-    arrive at that very instant (the bridge advances to a tick's time, then takes the
-    commands stamped with it), and then it is the runner's packet, not a resend.
+    Building loads the scenario and its world, the command inbox and the resend loop;
+    `open` makes the publishers and subscribes the commands; `run_lockstep` or
+    `run_timed` moves the world until stopped.
 
     Args:
-        hz: Resend rate; 0 turns resending off (expiries are still counted).
-        timeout_ns: The command timeout (`hil.sim.uav.UavParams.command_timeout_ns`).
-
-    Attributes:
-        resends: Resends so far.
-        expired: How often the runner's last command outlived the timeout (each one a
-            hover, the resends stopped).
-        received_ns: Stream time of the runner's last flight command (None: none yet).
-        last_resend_ns: Stream time of the last resend (None: none yet).
+        config: The bridge's settings.
     """
 
-    def __init__(self, hz: float, timeout_ns: int) -> None:
-        if not (hz == 0 or RESEND_HZ_RANGE[0] <= hz <= RESEND_HZ_RANGE[1]):
-            raise ValueError(f"hz={hz!r}, expected 0 or {RESEND_HZ_RANGE[0]}-{RESEND_HZ_RANGE[1]}")
-        if timeout_ns < 0:
-            raise ValueError(f"timeout_ns={timeout_ns!r}, expected >= 0")
-        self.hz = float(hz)
-        self.period_ns = round(1e9 / hz) if hz else 0
-        self.timeout_ns = timeout_ns
-        self.resends = 0
-        self.expired = 0
-        self.received_ns: int | None = None
-        self.last_resend_ns: int | None = None
-        self.command: FlightControl | None = None
-        self._next_k = 1  # the first instant not yet looked at
-        self._fresh = False  # the held command has not outlived the timeout yet
+    def __init__(self, config: BridgeConfig) -> None:
+        from hil.sim.scenario import load_scenario
+        from hil.sim.uav import UavParams
+        from hil.sim.world import World
 
-    def on_command(self, command: FlightControl, received_ns: int) -> None:
-        """Take the runner's new flight command, received at stream time ``received_ns``.
+        self.config = config
+        self.scenario = load_scenario(config.node.scenario)
+        self.world = World(
+            self.scenario,
+            config.node.seed,
+            uav_params=UavParams(command_timeout_s=config.command_timeout_s),
+        )
+        self.inbox = CommandInbox(config.node)
+        self.resend = ResendLoop(config.resend_hz, self.world.params.uav.command_timeout_ns)
+        self.published = self.skipped = self.commands = 0
+        self.touchdown: dict[str, Any] = {}  # the touchdown report, once sent
+        # Lockstep: the runner's commands by frame, until that frame's tick applies them.
+        self._flights: dict[int, FlightControl] = {}
+        self._gimbals: dict[int, GimbalCommand] = {}
+        self.extra: dict[str, Any] = {}  # the lockstep link's counts
 
-        The instants before it resend the previous command.
-        """
-        self.advance(received_ns)
-        self.command = command
-        self.received_ns = received_ns
-        self._fresh = True
+    def open(self, bus: ZenohTransport) -> tuple[Publisher, Publisher]:
+        """Publish the state and the touchdown, subscribe the commands; return both publishers."""
+        from hil import topics
 
-    def advance(self, t_ns: int) -> int:
-        """Make the resends due before stream time ``t_ns`` (exclusive); return how many."""
-        made = 0
-        received = self.received_ns
-        if self.period_ns and t_ns > 0:
-            end_k = (t_ns - 1) // self.period_ns
-            if received is not None:
-                lo = max(self._next_k, received // self.period_ns + 1)
-                hi = min(end_k, (received + self.timeout_ns) // self.period_ns)
-                if hi >= lo:
-                    made = hi - lo + 1
-                    self.resends += made
-                    self.last_resend_ns = hi * self.period_ns
-            self._next_k = max(self._next_k, end_k + 1)
-        if self._fresh and received is not None and t_ns - received > self.timeout_ns:
-            self._fresh = False
-            self.expired += 1
-        return made
+        state_pub = bus.publisher(topics.UAV_STATE, topics.TOPIC_TYPES[topics.UAV_STATE])
+        touch_pub = bus.publisher(TOUCHDOWN_TOPIC, TOUCHDOWN_TYPE)
+        self.inbox.subscribe(bus)
+        return state_pub, touch_pub
 
-    def report(self) -> dict[str, Any]:
-        """The loop's part of the bridge's report."""
-        return {
-            "resend_hz": self.hz,
-            "resends": self.resends,
-            "commands_expired": self.expired,
-            "last_command_ns": self.received_ns,
-            "last_resend_ns": self.last_resend_ns,
-        }
+    def _publish_state(self, state_pub: Publisher, n: int, stamp: int) -> None:
+        """Publish the world now as state ``n``, stamped ``stamp``."""
+        from hil import topics
+        from hil.msgs import encode
+        from hil.record import uav_state_message
 
+        msg = uav_state_message(self.world.state, n, stamp)
+        state_pub.publish(encode(msg, topics.TOPIC_TYPES[topics.UAV_STATE]), wall_ns())
+        self.published += 1
 
-class _Inbox:
-    """Commands as they arrive on Zenoh threads, stamped with the monotonic clock."""
+    def _end(self, touch_pub: Publisher, timed_out: bool) -> str:
+        """Publish the touchdown report; return its JSON text."""
+        from hil.msgs import encode, new
 
-    def __init__(self) -> None:
-        self._cond = threading.Condition()
-        self._items: deque[tuple[int, FlightControl | GimbalCommand, int]] = deque()
-        self.bad = 0
-
-    def put(self, command: FlightControl | GimbalCommand, frame_seq: int = -1) -> None:
-        with self._cond:
-            self._items.append((time.monotonic_ns(), command, frame_seq))
-            self._cond.notify()
-
-    def drain(self) -> list[tuple[int, FlightControl | GimbalCommand, int]]:
-        with self._cond:
-            items = list(self._items)
-            self._items.clear()
-        return items
-
-    def wait(self, timeout_s: float) -> None:
-        with self._cond:
-            if not self._items:
-                self._cond.wait(max(0.0, timeout_s))
-
-
-def _lockstep(
-    bus: ZenohTransport,
-    world: World,
-    scenario: Scenario,
-    inbox: _Inbox,
-    stopped: threading.Event,
-    state_pub: Publisher,
-    touch_pub: Publisher,
-    resend: ResendLoop,
-    node: NodeConfig,
-) -> dict[str, Any]:
-    """The bridge's part of the lockstep protocol (`hil.bus.clock`), until stopped.
-
-    Per ``/clock`` tick ``t_k``: stop the world at every camera frame stamp up to the
-    newest frame at ``t_k`` and publish its state, advance to ``t_k``, ack
-    ``advanced``; wait for the runner's flight and gimbal command of that frame,
-    apply them (flight first) and ack ``applied``. A touchdown, or the scenario's
-    timeout after the last tick, publishes the touchdown report and acks ``end``.
-    The resends between ticks are counted on stream time (they leave the world as it
-    is, so the run stays step for step that of ``hil land``).
-
-    Returns:
-        ``published`` (states), ``commands`` (applied), ``report`` (touchdown report).
-    """
-    import json
-
-    from hil import topics
-    from hil.bus.clock import tick_of, tick_time_ns
-    from hil.core.command import FlightControl
-    from hil.core.schedule import CAMERA_FPS, frame_stamp_ns, newest_frame_index
-    from hil.msgs import encode, new
-    from hil.record import uav_state_message
-
-    state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
-    link = LockstepLink(bus, NODE, (topics.UAV_STATE, TOUCHDOWN_TOPIC), node)
-    flights: dict[int, FlightControl] = {}
-    gimbals: dict[int, GimbalCommand] = {}
-    last = -1
-    published = commands = 0
-    report: dict[str, Any] = {}
-
-    def take_commands() -> None:
-        for _, command, seq in inbox.drain():
-            if isinstance(command, FlightControl):
-                flights[seq] = command
-            else:
-                gimbals[seq] = command
-
-    def end(k: int, timed_out: bool) -> None:
-        resend.advance(world.t_ns)
-        report.update(touchdown_report(world, timed_out))
-        text = json.dumps(report, sort_keys=True)
+        self.touchdown = touchdown_report(self.world, timed_out)
+        text = json.dumps(self.touchdown, sort_keys=True)
         touch_pub.publish(encode(new(TOUCHDOWN_TYPE, data=text), TOUCHDOWN_TYPE), wall_ns())
-        link.ack("end", k, report=report)
-        _LOG.info("lockstep end at tick %d: %s", k, text)
+        return text
 
-    while not stopped.is_set():
-        link.poll_ready()
-        t_k = link.next_tick(0.1)
-        if t_k is None or report:
-            continue
-        k = tick_of(t_k)
-        index = newest_frame_index(t_k, CAMERA_FPS)
-        for n in range(last + 1, index + 1):
-            stamp = frame_stamp_ns(n, CAMERA_FPS)
-            world.advance_to(stamp)
+    def run_lockstep(
+        self, bus: ZenohTransport, pubs: tuple[Publisher, Publisher], stopped: threading.Event
+    ) -> None:
+        """The bridge's part of the lockstep protocol (`hil.bus.clock`), until stopped.
+
+        Per ``/clock`` tick ``t_k``: stop the world at every camera frame stamp up to the
+        newest frame at ``t_k`` and publish its state, advance to ``t_k``, ack
+        ``advanced``; wait for the runner's flight and gimbal command of that frame,
+        apply them (flight first) and ack ``applied``. A touchdown, or the scenario's
+        timeout after the last tick, publishes the touchdown report and acks ``end``.
+        The resends between ticks are counted on stream time (they leave the world as
+        it is, so the run stays step for step that of ``hil land``).
+        """
+        from hil import topics
+        from hil.bus.clock import tick_of, tick_time_ns
+        from hil.core.schedule import CAMERA_FPS, frame_stamp_ns, newest_frame_index
+
+        state_pub, touch_pub = pubs
+        world = self.world
+        link = LockstepLink(bus, NODE, (topics.UAV_STATE, TOUCHDOWN_TOPIC), self.config.node)
+        last = -1
+
+        def end(k: int, timed_out: bool) -> None:
+            self.resend.advance(world.t_ns)
+            text = self._end(touch_pub, timed_out)
+            link.ack("end", k, report=self.touchdown)
+            _LOG.info("lockstep end at tick %d: %s", k, text)
+
+        while not stopped.is_set():
+            link.poll_ready()
+            t_k = link.next_tick(0.1)
+            if t_k is None or self.touchdown:
+                continue
+            k = tick_of(t_k)
+            index = newest_frame_index(t_k, CAMERA_FPS)
+            for n in range(last + 1, index + 1):
+                stamp = frame_stamp_ns(n, CAMERA_FPS)
+                world.advance_to(stamp)
+                if world.touchdown is not None:
+                    break
+                self._publish_state(state_pub, n, stamp)
+            last = index
+            if world.touchdown is None:
+                world.advance_to(t_k)
             if world.touchdown is not None:
+                end(k, False)
+                continue
+            link.ack("advanced", k, index)
+            if not self._apply_frame_commands(index, stopped):
                 break
-            state_pub.publish(
-                encode(uav_state_message(world.state, n, stamp), state_type), wall_ns()
-            )
-            published += 1
-        last = index
-        if world.touchdown is None:
-            world.advance_to(t_k)
-        if world.touchdown is not None:
-            end(k, False)
-            continue
-        link.ack("advanced", k, index)
+            if tick_time_ns(k + 1) > self.scenario.timeout_ns:
+                end(k, True)
+            else:
+                link.ack("applied", k, index)
+        self.extra.update(link.ignored())
+
+    def _apply_frame_commands(self, index: int, stopped: threading.Event) -> bool:
+        """Lockstep: wait for frame ``index``'s flight and gimbal command, apply them.
+
+        Returns:
+            False when stopped first.
+        """
+        from hil.core.command import FlightControl
+
+        flights, gimbals = self._flights, self._gimbals
+
+        def take_commands() -> None:
+            for _, command, seq in self.inbox.drain():
+                if isinstance(command, FlightControl):
+                    flights[seq] = command
+                else:
+                    gimbals[seq] = command
+
         take_commands()
         while not (index in flights and index in gimbals) and not stopped.is_set():
-            inbox.wait(0.1)
+            self.inbox.wait(0.1)
             take_commands()
         if stopped.is_set():
-            break
+            return False
         flight = flights.pop(index)
-        resend.on_command(flight, world.t_ns)
-        world.set_flight_command(flight)
-        world.set_gimbal_command(gimbals.pop(index))
-        commands += 2
+        self.resend.on_command(flight, self.world.t_ns)
+        self.world.set_flight_command(flight)
+        self.world.set_gimbal_command(gimbals.pop(index))
+        self.commands += 2
         for seq in [s for s in (*flights, *gimbals) if s < index]:
             flights.pop(seq, None)
             gimbals.pop(seq, None)
-        if tick_time_ns(k + 1) > scenario.timeout_ns:
-            end(k, True)
-        else:
-            link.ack("applied", k, index)
-    return {"published": published, "commands": commands, "report": report, **link.ignored()}
+        return True
+
+    def run_timed(
+        self, bus: ZenohTransport, pubs: tuple[Publisher, Publisher], stopped: threading.Event
+    ) -> None:
+        """Real time: move the world on the monotonic clock, apply commands at arrival."""
+        from hil.core.command import FlightControl
+        from hil.core.schedule import frame_stamp_ns, newest_frame_index
+
+        state_pub, touch_pub = pubs
+        config, world, resend, hz = self.config, self.world, self.resend, self.config.state_hz
+        if config.wait_for:
+            if not bus.wait_for_nodes(config.wait_for, config.ready_timeout_s):
+                _LOG.warning("not every node of %s appeared; starting anyway", config.wait_for)
+            state_pub.wait_matched(config.ready_timeout_s)
+        self.inbox.drain()  # nothing counts from before the clock starts
+        t0 = time.monotonic_ns()
+        next_n = 0
+
+        def publish_due(t_ns: int) -> None:
+            """Publish the newest state whose stamp is <= t_ns, if not yet published."""
+            nonlocal next_n
+            newest = newest_frame_index(t_ns, hz)
+            if newest < next_n:
+                return
+            self.skipped += newest - next_n
+            stamp = frame_stamp_ns(newest, hz)
+            world.advance_to(max(world.t_ns, stamp))
+            self._publish_state(state_pub, newest, stamp)
+            next_n = newest + 1
+
+        while not stopped.is_set():
+            now = time.monotonic_ns() - t0
+            for arrival, command, _ in self.inbox.drain():
+                at = max(0, arrival - t0)
+                publish_due(at)
+                world.advance_to(max(world.t_ns, at))
+                self.commands += 1
+                if isinstance(command, FlightControl):
+                    # Received now, in the world's time: the timeout counts from here.
+                    resend.on_command(command, world.t_ns)
+                    world.set_flight_command(command)
+                else:
+                    world.set_gimbal_command(command)
+            publish_due(now)
+            resend.advance(max(now, world.t_ns))
+            timed_out = world.t_ns >= self.scenario.timeout_ns
+            if not self.touchdown and (world.touchdown is not None or timed_out):
+                text = self._end(touch_pub, timed_out and world.touchdown is None)
+                _LOG.info("touchdown report: %s", text)
+            due = frame_stamp_ns(next_n, hz) - (time.monotonic_ns() - t0)
+            self.inbox.wait(min(0.1, due / 1e9))
+        resend.advance(max(time.monotonic_ns() - t0, world.t_ns))
+
+    def report(self, bus: ZenohTransport) -> dict[str, Any]:
+        """The bridge's report, after its loop: the touchdown report and its counts."""
+        report = dict(self.touchdown) if self.touchdown else touchdown_report(self.world, False)
+        report.update(
+            {
+                "node": NODE,
+                "states_published": self.published,
+                "states_skipped": self.skipped,
+                "commands": self.commands,
+                "bad_commands": self.inbox.bad,
+                **self.inbox.gate.report(),
+                **self.resend.report(),
+                **self.extra,
+                "published": bus.sent(),
+                "seed": self.world.seed,
+                "scenario": self.scenario.name,
+            }
+        )
+        return {
+            k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+            for k, v in report.items()
+        }
 
 
 def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
@@ -421,176 +436,19 @@ def main(config: BridgeConfig, stop: threading.Event | None = None) -> int:
     Returns:
         0 after a clean stop.
     """
-    import json
+    from hil.bus import ZenohTransport
 
-    from hil import topics
-    from hil.bus import Sample, ZenohTransport
-    from hil.bus.command_gate import CommandGate
-    from hil.core.command import (
-        CoordinateSystem,
-        FlightControl,
-        GimbalCommand,
-        GimbalMode,
-        RollPitchMode,
-        VerticalMode,
-        YawMode,
-    )
-    from hil.core.schedule import frame_stamp_ns, newest_frame_index
-    from hil.msgs import decode, encode, new
-    from hil.record import uav_state_message
-    from hil.sim.scenario import load_scenario
-    from hil.sim.uav import UavParams
-    from hil.sim.world import World
-
-    scenario = load_scenario(config.node.scenario)
-    world = World(
-        scenario,
-        config.node.seed,
-        uav_params=UavParams(command_timeout_s=config.command_timeout_s),
-    )
-    inbox = _Inbox()
-    resend = ResendLoop(config.resend_hz, world.params.uav.command_timeout_ns)
-    fc_type = topics.TOPIC_TYPES[topics.FLIGHT_CONTROL]
-    gr_type = topics.TOPIC_TYPES[topics.GIMBAL_ROTATION]
-    state_type = topics.TOPIC_TYPES[topics.UAV_STATE]
-    command_topics = (topics.FLIGHT_CONTROL, topics.GIMBAL_ROTATION)
-    runner_gids = {t: config.node.peer_gid("jetson_runner", t) for t in command_topics}
-    gate = CommandGate({t: gid for t, gid in runner_gids.items() if gid is not None})
-    gate_lock = threading.Lock()
-
-    def admit(sample: Sample, command: FlightControl | GimbalCommand, seq: int) -> None:
-        """Queue a command the gate lets through; count the others."""
-        with gate_lock:
-            reason = gate.check(sample.topic, sample.attachment, command, time.monotonic_ns())
-        if reason is None:
-            inbox.put(command, seq)
-        elif gate.rejected[reason] == 1:
-            _LOG.warning("rejected a command on %s: %s", sample.topic, reason)
-
-    def on_flight(sample: Sample) -> None:
-        try:
-            m = decode(sample.data, fc_type)
-            command = FlightControl(
-                pitch=float(m.pitch),
-                roll=float(m.roll),
-                yaw=float(m.yaw),
-                vertical_throttle=float(m.vertical_throttle),
-                roll_pitch_mode=RollPitchMode(m.roll_pitch_mode),
-                yaw_mode=YawMode(m.yaw_mode),
-                vertical_mode=VerticalMode(m.vertical_mode),
-                coordinate_system=CoordinateSystem(m.coordinate_system),
-                land=bool(m.land),
-            )
-            seq = int(m.frame_seq)
-        except Exception as exc:  # a bad command is counted, never fatal
-            inbox.bad += 1
-            _LOG.warning("bad flight command: %s", exc)
-            return
-        admit(sample, command, seq)
-
-    def on_gimbal(sample: Sample) -> None:
-        try:
-            m = decode(sample.data, gr_type)
-            command = GimbalCommand(mode=GimbalMode(m.mode), pitch=float(m.pitch))
-            seq = int(m.frame_seq)
-        except Exception as exc:
-            inbox.bad += 1
-            _LOG.warning("bad gimbal command: %s", exc)
-            return
-        admit(sample, command, seq)
-
-    hz = config.state_hz
-    published = skipped = commands = 0
-    report: dict[str, Any] = {}
-    extra: dict[str, Any] = {}  # the lockstep link's counts
+    bridge = _Bridge(config)
     with (
         stop_on_signals(stop) as stopped,
         ZenohTransport(config.node.zenoh, node=NODE, gid_key=config.node.gid_key) as bus,
     ):
-        state_pub = bus.publisher(topics.UAV_STATE, state_type)
-        touch_pub = bus.publisher(TOUCHDOWN_TOPIC, TOUCHDOWN_TYPE)
-        bus.subscribe(topics.FLIGHT_CONTROL, fc_type, on_flight)
-        bus.subscribe(topics.GIMBAL_ROTATION, gr_type, on_gimbal)
+        pubs = bridge.open(bus)
         if config.lockstep:
-            stats = _lockstep(
-                bus, world, scenario, inbox, stopped, state_pub, touch_pub, resend, config.node
-            )
-            report = stats.pop("report")
-            published, commands = stats.pop("published"), stats.pop("commands")
-            extra.update(stats)
+            bridge.run_lockstep(bus, pubs, stopped)
         else:
-            if config.wait_for:
-                if not bus.wait_for_nodes(config.wait_for, config.ready_timeout_s):
-                    _LOG.warning("not every node of %s appeared; starting anyway", config.wait_for)
-                state_pub.wait_matched(config.ready_timeout_s)
-            inbox.drain()  # nothing counts from before the clock starts
-            t0 = time.monotonic_ns()
-            next_n = 0
-
-            def publish_due(t_ns: int) -> None:
-                """Publish the newest state whose stamp is <= t_ns, if not yet published."""
-                nonlocal next_n, published, skipped
-                newest = newest_frame_index(t_ns, hz)
-                if newest < next_n:
-                    return
-                skipped += newest - next_n
-                stamp = frame_stamp_ns(newest, hz)
-                world.advance_to(max(world.t_ns, stamp))
-                msg = uav_state_message(world.state, newest, stamp)
-                state_pub.publish(encode(msg, state_type), wall_ns())
-                published += 1
-                next_n = newest + 1
-
-            done = False
-            while not stopped.is_set():
-                now = time.monotonic_ns() - t0
-                for arrival, command, _ in inbox.drain():
-                    at = max(0, arrival - t0)
-                    publish_due(at)
-                    world.advance_to(max(world.t_ns, at))
-                    commands += 1
-                    if isinstance(command, FlightControl):
-                        # Received now, in the world's time: the timeout counts from here.
-                        resend.on_command(command, world.t_ns)
-                        world.set_flight_command(command)
-                    else:
-                        world.set_gimbal_command(command)
-                publish_due(now)
-                resend.advance(max(now, world.t_ns))
-                if not done:
-                    timed_out = world.t_ns >= scenario.timeout_ns
-                    if world.touchdown is not None or timed_out:
-                        done = True
-                        report = touchdown_report(world, timed_out and world.touchdown is None)
-                        text = json.dumps(report, sort_keys=True)
-                        touch_pub.publish(
-                            encode(new(TOUCHDOWN_TYPE, data=text), TOUCHDOWN_TYPE), wall_ns()
-                        )
-                        _LOG.info("touchdown report: %s", text)
-                due = frame_stamp_ns(next_n, hz) - (time.monotonic_ns() - t0)
-                inbox.wait(min(0.1, due / 1e9))
-            resend.advance(max(time.monotonic_ns() - t0, world.t_ns))
-    if not report:
-        report = touchdown_report(world, False)
-    report.update(
-        {
-            "node": NODE,
-            "states_published": published,
-            "states_skipped": skipped,
-            "commands": commands,
-            "bad_commands": inbox.bad,
-            **gate.report(),
-            **resend.report(),
-            **extra,
-            "published": bus.sent(),
-            "seed": world.seed,
-            "scenario": scenario.name,
-        }
-    )
-    report = {
-        k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in report.items()
-    }
-    write_report(config.node.report, report)
+            bridge.run_timed(bus, pubs, stopped)
+    write_report(config.node.report, bridge.report(bus))
     return 0
 
 
