@@ -25,7 +25,7 @@ from typing import Any, NoReturn
 from hil.bus.certs import check_secure_dir
 from hil.bus.config import ZenohConfig, add_zenoh_config_argument, config_file_from_env
 from hil.errors import HilError, UsageError
-from hil.nodes import PEER_KEY_OPTIONS
+from hil.node_specs import PEER_KEY_OPTIONS
 from hil.signals import exit_with_parent, stop_on_signals
 
 __all__ = [

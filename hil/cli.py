@@ -51,7 +51,8 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "hil.log.commands",
     "hil.report.commands",
     "hil.report.envelope_commands",
-    "hil.nodes",
+    "hil.commands.node",
+    "hil.commands.up",
     "hil.bus.commands",
     "hil.learn.commands",
     "hil.learn.compress_command",
@@ -192,7 +193,14 @@ def _build_parser() -> argparse.ArgumentParser:
     # ``add_commands(sub)`` adding parsers whose ``func(args) -> int`` runs them.
     for name in _COMMAND_MODULES:
         module = importlib.import_module(name)
-        module.add_commands(sub)
+        if hasattr(module, "add_commands"):
+            module.add_commands(sub)
+            continue
+        # hil/commands/<verb>.py: add_arguments and run, its docstring's first line the help.
+        first = (module.__doc__ or "").strip().splitlines()[0].rstrip(".")
+        verb = sub.add_parser(name.rsplit(".", 1)[1], help=first[0].lower() + first[1:])
+        module.add_arguments(verb)
+        verb.set_defaults(func=module.run)
     _describe(parser)
     return parser
 

@@ -11,6 +11,8 @@ __all__ = [
     "CAMERA_IMAGE",
     "CAMERA_IMAGE_RAW",
     "CAMERA_INFO",
+    "CLOCK",
+    "CLOCK_ACK",
     "DETECTION",
     "DIGEST_TOPICS",
     "FLIGHT_CONTROL",
@@ -19,6 +21,7 @@ __all__ = [
     "STAGE_TIMING",
     "TARGET_ESTIMATE",
     "TOPIC_TYPES",
+    "TOUCHDOWN",
     "UAV_STATE",
 ]
 
@@ -32,6 +35,13 @@ FLIGHT_CONTROL = "/dji/flight_control"
 GIMBAL_ROTATION = "/dji/gimbal_rotation"
 STAGE_TIMING = "/hil/stage_timing"
 IMAGE_ANNOTATIONS = "/hil/annotations"
+
+#: The run's own topics, beside the pipeline's streams (no ``frame_seq``; not in
+#: `TOPIC_TYPES`, which the live view serves): the launcher's lockstep clock, the
+#: nodes' acks of its ticks (`hil.bus.clock`), the bridge's end-of-run touchdown report.
+CLOCK = "/clock"
+CLOCK_ACK = "/hil/clock_ack"
+TOUCHDOWN = "/hil/touchdown"
 
 TOPIC_TYPES: dict[str, str] = {
     CAMERA_IMAGE: "sensor_msgs/msg/CompressedImage",

@@ -3,7 +3,8 @@
 Zenoh's own ``access_control`` (its ACL interceptor) enforces it; hil only writes
 the rules (`access_control`), which every secure session carries unless its Zenoh
 configuration file has its own. A put is allowed on the way in only from the roles
-that own its topic, as the certificate's common name says (`hil.bus.certs.ROLES`):
+that own its topic, as the certificate's common name says (`hil.bus.certs.ROLES`; each
+node's ``publishes`` in the catalog, `hil.node_specs`):
 
 =========  ===================================================================
 camera     the camera images and camera info
@@ -42,28 +43,16 @@ from hil import topics
 from hil.bus.certs import ROLES
 from hil.bus.clock import ACK_TOPIC, ACK_TYPE, CLOCK_TOPIC, CLOCK_TYPE
 from hil.bus.keys import LIVELINESS_ADMIN_SPACE
+from hil.node_specs import derived, topic_owners
 
 __all__ = ["TOPIC_OWNERS", "TOUCHDOWN_TOPIC", "access_control", "denied_put"]
 
 #: The bridge's end-of-run report.
-TOUCHDOWN_TOPIC = "/hil/touchdown"
+TOUCHDOWN_TOPIC = topics.TOUCHDOWN
 
-#: Per role, the topics it may put on.
-TOPIC_OWNERS: dict[str, tuple[str, ...]] = {
-    "camera": (topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW, topics.CAMERA_INFO, ACK_TOPIC),
-    "runner": (
-        topics.FLIGHT_CONTROL,
-        topics.GIMBAL_ROTATION,
-        topics.DETECTION,
-        topics.TARGET_ESTIMATE,
-        topics.STAGE_TIMING,
-        topics.IMAGE_ANNOTATIONS,
-        ACK_TOPIC,
-    ),
-    "bridge": (topics.UAV_STATE, TOUCHDOWN_TOPIC, ACK_TOPIC),
-    "launcher": (CLOCK_TOPIC,),
-    "recorder": (),
-}
+#: Per role, the topics it may put on (the catalog's ``publishes``,
+#: `hil.node_specs.topic_owners`).
+TOPIC_OWNERS: Mapping[str, tuple[str, ...]] = derived(topic_owners)
 
 _META = [
     "declare_subscriber",

@@ -26,11 +26,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hil.bus.errors import SecureDirError
+from hil.node_specs import derived_sequence, roles
 
 __all__ = ["ROLES", "SecureFiles", "check_secure_dir", "make_certs"]
 
-#: The node roles that get a certificate, and their common names.
-ROLES: tuple[str, ...] = ("camera", "runner", "bridge", "recorder", "launcher")
+#: The node roles that get a certificate, and their common names (the catalog's,
+#: `hil.node_specs.roles`).
+ROLES: Sequence[str] = derived_sequence(roles)
 
 
 @dataclass(frozen=True)

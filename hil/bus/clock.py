@@ -70,6 +70,7 @@ from hil.core.schedule import (
     newest_frame_index,
 )
 from hil.msgs import CLOCK, decode, encode, new, time_msg, time_ns
+from hil.node_specs import derived, lockstep_subscribers
 
 __all__ = [
     "ACK_KINDS",
@@ -93,10 +94,10 @@ __all__ = [
 ]
 
 #: The launcher's clock topic and type.
-CLOCK_TOPIC = "/clock"
+CLOCK_TOPIC = topics.CLOCK
 CLOCK_TYPE = CLOCK
 #: The acknowledgement topic and type (a JSON `Ack` in ``data``).
-ACK_TOPIC = "/hil/clock_ack"
+ACK_TOPIC = topics.CLOCK_ACK
 ACK_TYPE = "std_msgs/msg/String"
 #: The launcher's ROS 2 node name.
 LAUNCHER_NODE = "hil_up"
@@ -104,17 +105,9 @@ LAUNCHER_NODE = "hil_up"
 #: The acknowledgement kinds, in the order they occur within a tick.
 ACK_KINDS = ("ready", "advanced", "frame", "step", "applied", "end")
 
-#: Which nodes must subscribe each topic before a lockstep run starts.
-SUBSCRIBERS: Mapping[str, frozenset[str]] = {
-    CLOCK_TOPIC: frozenset({"dji_bridge", "virtual_camera", "jetson_runner"}),
-    ACK_TOPIC: frozenset({LAUNCHER_NODE, "jetson_runner"}),
-    topics.UAV_STATE: frozenset({"virtual_camera", "jetson_runner"}),
-    topics.CAMERA_IMAGE: frozenset({"jetson_runner"}),
-    topics.CAMERA_IMAGE_RAW: frozenset({"jetson_runner"}),
-    topics.FLIGHT_CONTROL: frozenset({"dji_bridge"}),
-    topics.GIMBAL_ROTATION: frozenset({"dji_bridge"}),
-    "/hil/touchdown": frozenset({LAUNCHER_NODE}),
-}
+#: Which nodes must subscribe each topic before a lockstep run starts (the catalog's
+#: ``lockstep_subscribes``, `hil.node_specs.lockstep_subscribers`).
+SUBSCRIBERS: Mapping[str, frozenset[str]] = derived(lockstep_subscribers)
 
 
 def tick_time_ns(k: int, processed_fps: int = PROCESSED_FPS) -> int:

@@ -2,14 +2,14 @@
 
 `hil.up.launch` holds the launch file (`Launch`, `load_launch`);
 `hil.up.supervisor` the child processes (started nodes, watched and stopped);
-`hil.up.lockstep` the driver of the lockstep clock; `hil.up.run` `run_up`, one
-landing with the nodes live or in lockstep; `hil.up.command` the ``hil up``
-command (`cmd_up`) and its summary.
+`hil.up.lockstep` the driver of the lockstep clock; `hil.up.follow` the progress bar
+and the live view; `hil.up.run` `run_up`, one landing with the nodes live or in
+lockstep (spawn, supervise, collect). The ``hil up`` command is `hil.commands.up`;
+the nodes it starts are the catalog's (`hil.node_specs`).
 """
 
 from __future__ import annotations
 
-from hil.up.command import cmd_up
 from hil.up.errors import LaunchError, UpError
 from hil.up.launch import NODE_NAMES, Launch, NodeLaunch, load_launch, parse_launch
 from hil.up.run import run_up, transport_lost
@@ -20,7 +20,6 @@ __all__ = [
     "LaunchError",
     "NodeLaunch",
     "UpError",
-    "cmd_up",
     "load_launch",
     "parse_launch",
     "run_up",

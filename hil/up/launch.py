@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from hil.node_specs import LaunchOption, NodeSpec, derived, launch_names, launched_nodes, node_spec
 from hil.tomlfile import parse_toml, read_toml_bytes
 from hil.tomltable import (
     SEED,
@@ -54,55 +55,46 @@ __all__ = [
     "NodeLaunch",
     "load_launch",
     "parse_launch",
+    "with_node_values",
     "with_runner_options",
 ]
 
-#: The nodes ``hil up`` starts, by ROS 2 node name, with their ``hil node`` names.
-NODE_NAMES: dict[str, str] = {
-    "dji_bridge": "dji-bridge",
-    "virtual_camera": "virtual-camera",
-    "jetson_runner": "jetson-runner",
-}
+#: The nodes ``hil up`` starts, by ROS 2 node name, with their ``hil node`` names
+#: (`hil.node_specs.launch_names`, in start order).
+NODE_NAMES: Mapping[str, str] = derived(launch_names)
 
-#: The range of every number of a launch file, by the key its messages name; the
-#: nodes' own options hold the same ranges (docs/nodes.md shows this table).
-LAUNCH_BOUNDS: dict[str, Bound] = {
+#: The ranges of [run].
+_RUN_BOUNDS: dict[str, Bound] = {
     "[run] seed": SEED,
     "[run] timeout_s": Bound(1.0, 3600.0, "s", "an hour of wall clock"),
     "[run] ready_timeout_s": Bound(1.0, 600.0, "s", ""),
     "[run] grace_s": Bound(0.1, 60.0, "s", ""),
-    "[nodes.dji_bridge] state_hz": Bound(1, 1000, "Hz", "the bridge's --state-hz", integer=True),
-    "[nodes.dji_bridge] command_timeout_s": Bound(0.0, 60.0, "s", "DJI's is 0.5 s"),
-    "[nodes.dji_bridge] resend_hz": Bound(0.0, 25.0, "Hz", "0 off, else DJI's 5-25 Hz"),
-    "[nodes.virtual_camera] jpeg_quality": Bound(0, 100, "", "0: raw frames", integer=True),
-    "[nodes.virtual_camera] rate": Bound(0.0, 100.0, "x real time", "", lo_open=True),
-    "[nodes.jetson_runner] fps": Bound(1, 1000, "Hz", "the runner's --fps", integer=True),
-    **{
-        f"[nodes.{node}] stall_s": Bound(0.05, 60.0, "s", "heartbeat silence; default 0.5 s")
-        for node in NODE_NAMES
-    },
 }
 
-#: Per-node launch keys: TOML key -> (command-line option, Python type).
-_NODE_OPTIONS: dict[str, dict[str, tuple[str, type]]] = {
-    "dji_bridge": {
-        "state_hz": ("--state-hz", int),
-        "command_timeout_s": ("--command-timeout", float),
-        "resend_hz": ("--resend-hz", float),
-    },
-    "virtual_camera": {
-        "jpeg_quality": ("--jpeg-quality", int),
-        "source": ("--source", str),
-        "rate": ("--rate", float),
-    },
-    "jetson_runner": {
-        "fps": ("--fps", int),
-        "policy": ("--policy", str),
-        "geometry": ("--geometry", str),
-        "detector": ("--detector", str),
-        "device": ("--device", str),
-    },
-}
+
+def _stall_bound(spec: NodeSpec) -> Bound:
+    return Bound(0.05, 60.0, "s", f"heartbeat silence; default {spec.stall_s:g} s")
+
+
+def _launch_bounds() -> dict[str, Bound]:
+    """[run]'s ranges, then each started node's options', then the stall limits."""
+    nodes = launched_nodes()
+    return {
+        **_RUN_BOUNDS,
+        **{
+            f"[nodes.{spec.name}] {option.key}": option.bound
+            for spec in nodes
+            for option in spec.options
+            if option.bound is not None
+        },
+        **{f"[nodes.{spec.name}] stall_s": _stall_bound(spec) for spec in nodes},
+    }
+
+
+#: The range of every number of a launch file, by the key its messages name; the
+#: nodes' own options hold the same ranges (docs/nodes.md shows this table). The
+#: nodes' rows are the catalog's (`hil.node_specs.LaunchOption.bound`).
+LAUNCH_BOUNDS: Mapping[str, Bound] = derived(_launch_bounds)
 
 
 @dataclass(frozen=True)
@@ -112,13 +104,14 @@ class NodeLaunch:
     Attributes:
         listen: Its listen endpoints (empty: a free loopback port).
         connect: Extra endpoints to connect to.
-        options: Extra command-line options, in order.
+        values: Its launch options (`hil.node_specs.LaunchOption`): key -> typed value,
+            checked; the node's command line is built from them (`node_options`).
         stall_s: The node's stall limit (None: `hil.up.supervisor.STALL_LIMITS_S`).
     """
 
     listen: tuple[str, ...] = ()
     connect: tuple[str, ...] = ()
-    options: tuple[str, ...] = ()
+    values: Mapping[str, object] = field(default_factory=dict)
     stall_s: float | None = None
 
 
@@ -161,6 +154,13 @@ class Launch:
                 limits[name] = node.stall_s
         return limits
 
+    def node_options(self, name: str) -> list[str]:
+        """Node ``name``'s launch options on its command line (the one place they cross).
+
+        Its values over the catalog's defaults (`hil.node_specs.NodeSpec.argv`).
+        """
+        return node_spec(name).argv(self.nodes.get(name, NodeLaunch()).values)
+
 
 def _endpoints(value: Any) -> tuple[str, ...]:
     from hil.bus.config import validate_endpoint
@@ -174,14 +174,6 @@ def _endpoints(value: Any) -> tuple[str, ...]:
         raise BadValueError("valid Zenoh endpoints", found_text=str(exc)) from None
 
 
-def _resend(value: Any) -> float:
-    # The bridge's rule: 0 turns the resend off, otherwise DJI's 5-25 Hz.
-    hz: float = LAUNCH_BOUNDS["[nodes.dji_bridge] resend_hz"].check(value)
-    if hz != 0 and hz < 5:
-        raise BadValueError("0 (off) or a number in [5, 25] Hz")
-    return hz
-
-
 def _unchecked(value: Any) -> Any:
     return value
 
@@ -189,43 +181,39 @@ def _unchecked(value: Any) -> Any:
 #: The keys of [run], in the order the unknown-key message lists them, and their checks.
 _RUN_FIELDS: dict[str, Checker[Any]] = {
     "scenario": text(nonempty=True, strip=False, expected="a scenario name or path"),
-    "seed": LAUNCH_BOUNDS["[run] seed"].check,
-    "timeout_s": LAUNCH_BOUNDS["[run] timeout_s"].check,
-    "ready_timeout_s": LAUNCH_BOUNDS["[run] ready_timeout_s"].check,
-    "grace_s": LAUNCH_BOUNDS["[run] grace_s"].check,
+    "seed": _RUN_BOUNDS["[run] seed"].check,
+    "timeout_s": _RUN_BOUNDS["[run] timeout_s"].check,
+    "ready_timeout_s": _RUN_BOUNDS["[run] ready_timeout_s"].check,
+    "grace_s": _RUN_BOUNDS["[run] grace_s"].check,
 }
 
 
-def _option_check(node: str, key: str) -> Checker[Any]:
-    """A node option's check: its bound, or a string."""
-    if key == "resend_hz":
-        return _resend
-    bound = LAUNCH_BOUNDS.get(f"[nodes.{node}] {key}")
-    if bound is None:
+def _option_check(option: LaunchOption) -> Checker[Any]:
+    """A node option's check: its rule, its bound, or a string."""
+    if option.rule is not None:
+        return option.rule
+    if option.bound is None:
         return text()
-    return bound.check
+    return option.bound.check
 
 
-def _node(source: str, nodes: dict[str, Any], name: str) -> NodeLaunch:
-    where = f"nodes.{name}"
-    table = sub_table(source, nodes, name, LaunchError, section=where)
-    allowed = _NODE_OPTIONS[name]
-    stall = LAUNCH_BOUNDS[f"[nodes.{name}] stall_s"].check
+def _node(source: str, nodes: dict[str, Any], spec: NodeSpec) -> NodeLaunch:
+    where = f"nodes.{spec.name}"
+    table = sub_table(source, nodes, spec.name, LaunchError, section=where)
+    stall = _stall_bound(spec).check
     fields = {"listen": _endpoints, "connect": _endpoints, "stall_s": stall} | {
-        key: _option_check(name, key) for key in allowed
+        option.key: _option_check(option) for option in spec.options
     }
     known = "one of the keys " + ", ".join(fields)
     values = read_table(
         source, where, table, fields, LaunchError, known=known, unknown_at=f"[{where}]"
     )
-    options: list[str] = []
-    for key, value in values.items():
-        if key in allowed:
-            option, kind = allowed[key]
-            shown = value if kind is str else str(int(value)) if kind is int else repr(value)
-            options += [option, shown]
+    options = {option.key for option in spec.options}
     return NodeLaunch(
-        values.get("listen", ()), values.get("connect", ()), tuple(options), values.get("stall_s")
+        values.get("listen", ()),
+        values.get("connect", ()),
+        {key: value for key, value in values.items() if key in options},
+        values.get("stall_s"),
     )
 
 
@@ -246,6 +234,7 @@ def parse_launch(text: str, source: str = "<string>") -> Launch:
     doc = parse_toml(text, source, LaunchError)
     run: dict[str, Any] = {}
     nodes: dict[str, NodeLaunch] = {}
+    started = {spec.name: spec for spec in launched_nodes()}
     for section in doc:
         if section == "run":
             table = sub_table(source, doc, "run", LaunchError)
@@ -259,15 +248,15 @@ def parse_launch(text: str, source: str = "<string>") -> Launch:
         elif section == "nodes":
             table = sub_table(source, doc, "nodes", LaunchError, expected="a table of node tables")
             for name in table:
-                if name not in _NODE_OPTIONS:
+                if name not in started:
                     raise LaunchError(
                         source,
                         "[nodes]",
-                        "one of " + ", ".join(_NODE_OPTIONS),
+                        "one of " + ", ".join(started),
                         name,
                         found_text=f"unknown node {name!r}",
                     )
-                nodes[name] = _node(source, table, name)
+                nodes[name] = _node(source, table, started[name])
         else:
             raise LaunchError(
                 source,
@@ -318,13 +307,33 @@ def load_launch(path: str | os.PathLike[str]) -> Launch:
     return parse_launch(text, source)
 
 
+def with_node_values(launch: Launch, name: str, values: Mapping[str, object]) -> Launch:
+    """The launch with node ``name``'s launch options ``values`` over its own.
+
+    Args:
+        launch: The launch settings.
+        name: The node (ROS 2 node name).
+        values: Launch key -> typed value; a None value leaves the launch file's.
+
+    Returns:
+        The launch settings (``launch`` itself when nothing changes).
+    """
+    given = {key: value for key, value in values.items() if value is not None}
+    if not given:
+        return launch
+    from dataclasses import replace
+
+    node = launch.nodes.get(name, NodeLaunch())
+    nodes = {**launch.nodes, name: replace(node, values={**node.values, **given})}
+    return replace(launch, nodes=nodes)
+
+
 def with_runner_options(
     launch: Launch, *, detector: str | None = None, device: str | None = None
 ) -> Launch:
     """The launch with the command line's ``--detector`` / ``--device`` for the runner.
 
-    They come after the launch file's own runner options, so they win (argparse
-    keeps an option's last value).
+    They win over the launch file's.
 
     Args:
         launch: The launch settings.
@@ -334,14 +343,4 @@ def with_runner_options(
     Returns:
         The launch settings.
     """
-    extra = [
-        *(("--detector", detector) if detector else ()),
-        *(("--device", device) if device else ()),
-    ]
-    if not extra:
-        return launch
-    from dataclasses import replace
-
-    runner = launch.nodes.get("jetson_runner", NodeLaunch())
-    nodes = {**launch.nodes, "jetson_runner": replace(runner, options=(*runner.options, *extra))}
-    return replace(launch, nodes=nodes)
+    return with_node_values(launch, "jetson_runner", {"detector": detector, "device": device})

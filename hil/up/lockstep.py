@@ -10,8 +10,8 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from hil.node_specs import launched_nodes
 from hil.up.errors import UpError
-from hil.up.launch import NODE_NAMES
 from hil.up.supervisor import Child, check_alive
 
 __all__ = ["drive_lockstep"]
@@ -41,7 +41,7 @@ def drive_lockstep(
         tick_time_ns,
     )
 
-    wanted = set(NODE_NAMES)
+    wanted = {spec.name for spec in launched_nodes() if spec.in_lockstep}
     ready_by = time.monotonic() + step_timeout_s
     while True:
         check_alive(children)

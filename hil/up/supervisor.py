@@ -23,13 +23,14 @@ import signal
 import subprocess
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
 from typing import Any
 
+from hil.node_specs import derived, heartbeats, stall_limits
 from hil.up.errors import UpError
 
 __all__ = [
@@ -146,23 +147,13 @@ def wait_ready(launcher: Any, children: list[Child], timeout_s: float) -> None:
         time.sleep(0.05)
 
 
-#: Per node, the topic it publishes steadily while it works (its heartbeat): the
-#: bridge's 30 Hz state, the camera's 30 Hz camera info (beside each image, and
-#: small), the runner's 8 Hz flight command (also while it hovers without frames).
-HEARTBEATS: dict[str, str] = {
-    "dji_bridge": "/uav/state",
-    "virtual_camera": "/camera/camera_info",
-    "jetson_runner": "/dji/flight_control",
-}
+#: Per node, the topic it publishes steadily while it works (its heartbeat; the
+#: catalog's ``heartbeat``, `hil.node_specs.heartbeats`).
+HEARTBEATS: Mapping[str, str] = derived(heartbeats)
 
-#: Per node, the longest silence of its heartbeat that is not a stall. 0.5 s: the
-#: bridge's command timeout (a runner silent that long makes the aircraft hover),
-#: 15 camera frames, 15 states; 4 decision periods of the 125 ms budget.
-STALL_LIMITS_S: dict[str, float] = {
-    "dji_bridge": 0.5,
-    "virtual_camera": 0.5,
-    "jetson_runner": 0.5,
-}
+#: Per node, the longest silence of its heartbeat that is not a stall (the catalog's
+#: ``stall_s``, `hil.node_specs.stall_limits`).
+STALL_LIMITS_S: Mapping[str, float] = derived(stall_limits)
 
 
 @dataclass(frozen=True)
@@ -213,7 +204,7 @@ class StallWatch:
 
     def __init__(
         self,
-        limits_s: dict[str, float] | None = None,
+        limits_s: Mapping[str, float] | None = None,
         clock: Any = time.monotonic,
     ) -> None:
         self._limits = dict(STALL_LIMITS_S if limits_s is None else limits_s)

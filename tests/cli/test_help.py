@@ -12,7 +12,8 @@ from collections.abc import Iterator
 import pytest
 
 from hil.cli import _build_parser, main
-from hil.nodes import NODES, load_adapter
+from hil.node_specs import NODES
+from hil.nodes import load_adapter
 
 #: reST or Markdown markup that a terminal shows as is: ``double``, `single`, :role:.
 _MARKUP = re.compile(r"``|`|:[a-z]+:`")

@@ -1,7 +1,9 @@
-"""``hil up`` from parsed options: `cmd_up`, and the summary it prints.
+"""Run the three nodes as processes over Zenoh and land.
 
-The summary has the fields and ``--json`` keys of ``hil land`` (`hil.up.run.run_up`'s
-result), with the nodes' device, transport latency and lost frames.
+``hil up [LAUNCH.toml]``: the catalog's nodes (`hil.node_specs`) started by
+`hil.up.run.run_up`, with the launch file's settings and the command line's over
+them. The summary has the fields and ``--json`` keys of ``hil land``, with the
+nodes' device, transport latency and lost frames.
 """
 
 from __future__ import annotations
@@ -9,20 +11,70 @@ from __future__ import annotations
 import argparse
 import contextlib
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hil import topics
-from hil.jsonout import dumps
-from hil.up.errors import UpError
-from hil.up.launch import Launch, load_launch, with_runner_options
-from hil.up.run import run_up
-from hil.up.supervisor import sigterm_as_interrupt
+from hil.argtypes import in_bound
+from hil.commands.options import (
+    add_detector_argument,
+    add_device_argument,
+    add_json_argument,
+    add_quiet_argument,
+    add_zenoh_config_argument,
+)
+from hil.live import add_foxglove_arguments
+from hil.node_specs import launch_names
+from hil.tomltable import SEED
 
 if TYPE_CHECKING:
     from hil.results import LandingResult
+    from hil.up.launch import Launch
 
-__all__ = ["cmd_up"]
+__all__ = ["add_arguments", "passed", "run"]
+
+
+def _launch_timeout(text: str) -> float:
+    """``--timeout``: the launch file's ``[run] timeout_s`` range."""
+    from hil.up.launch import LAUNCH_BOUNDS  # at parse time: hil.up is heavy to import
+
+    seconds: float = in_bound(LAUNCH_BOUNDS["[run] timeout_s"])(text)
+    return seconds
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``hil up``'s options."""
+    parser.add_argument("launch", nargs="?", help="LAUNCH.toml (optional)")
+    parser.add_argument("--scenario", help="built-in name or path (overrides the launch file)")
+    parser.add_argument(
+        "--seed", type=in_bound(SEED), help="overrides the scenario's and launch file's seed"
+    )
+    parser.add_argument("--timeout", type=_launch_timeout, metavar="S", help="wall-clock limit, s")
+    add_json_argument(parser)
+    add_foxglove_arguments(parser)
+    add_quiet_argument(parser)
+    parser.add_argument("--record", metavar="PATH.mcap", help="record every topic of the run")
+    # None: the launch file's, else the catalog's default (hil.defaults).
+    add_detector_argument(parser, default=None)
+    add_device_argument(parser)
+    parser.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="advance on the lockstep clock (hil.bus.clock): the digest of hil land",
+    )
+    add_zenoh_config_argument(parser)
+    parser.add_argument(
+        "--secure",
+        metavar="DIR",
+        help="mutual TLS on every link with the certificates of hil certs DIR",
+    )
+    parser.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="also join this endpoint, e.g. an existing router (tcp/localhost:7447)",
+    )
 
 
 def _summary(result: Any, extras: dict[str, Any]) -> str:
@@ -42,7 +94,7 @@ def _summary(result: Any, extras: dict[str, Any]) -> str:
     lines = [
         f"hil up: scenario {r.scenario}, seed {r.seed}, policy {r.policy}, geometry {r.geometry}"
         f", detector {r.detector}",
-        "  nodes    dji_bridge, virtual_camera, jetson_runner over Zenoh "
+        f"  nodes    {', '.join(launch_names())} over Zenoh "
         f"(runner device {extras.get('device', 'cpu')}, "
         f"detector on {extras.get('detector_device', 'cpu')})",
         f"  result   {verdict}",
@@ -85,20 +137,9 @@ def passed(result: LandingResult, extras: dict[str, Any] | None = None) -> bool:
     return result.inside_target and result.frames_processed > 0 and not stalled
 
 
-def cmd_up(args: argparse.Namespace) -> int:
-    """Run ``hil up`` from parsed options.
-
-    Args:
-        args: ``launch``, ``scenario``, ``seed``, ``timeout``, ``json``, ``lockstep``.
-
-    Returns:
-        0 when the aircraft landed inside the target, 1 otherwise.
-
-    Raises:
-        UpError: A node failed, or ``--lockstep`` was asked for.
-        LaunchError: The launch file is malformed.
-    """
-    from dataclasses import replace
+def _launch(args: argparse.Namespace) -> Launch:
+    """The launch file with the command line over it, every part checked before any node."""
+    from hil.up.launch import Launch, load_launch, with_runner_options
 
     launch = load_launch(args.launch) if args.launch else Launch()
     if args.scenario is not None:
@@ -107,7 +148,7 @@ def cmd_up(args: argparse.Namespace) -> int:
         launch = replace(launch, seed=args.seed)
     if args.timeout is not None:
         launch = replace(launch, timeout_s=args.timeout)
-    detector, device = getattr(args, "detector", None), getattr(args, "device", None)
+    detector, device = args.detector, args.device
     if detector is not None:
         from hil.detect.registry import check_detector
 
@@ -115,40 +156,62 @@ def cmd_up(args: argparse.Namespace) -> int:
     launch = with_runner_options(launch, detector=detector, device=device)
     from hil.bus.config import ZenohConfig, config_file_from_env, validate_endpoint
 
-    zenoh_config = getattr(args, "zenoh_config", None) or config_file_from_env()
+    zenoh_config = args.zenoh_config or config_file_from_env()
     if zenoh_config is not None:
         ZenohConfig(file=zenoh_config)  # a bad file is one line, before any node starts
         launch = replace(launch, zenoh_config=zenoh_config)
-    secure = getattr(args, "secure", None)
-    if secure is not None:
-        from hil.bus.certs import ROLES, check_secure_dir
+    if args.secure is not None:
+        from hil.bus.certs import check_secure_dir
+        from hil.node_specs import NODE_SPECS
 
-        for role in ROLES:  # every node's files, before any node starts
-            if role != "recorder":
-                check_secure_dir(secure, role)
-        launch = replace(launch, secure=secure)
-    connect = tuple(validate_endpoint(ep) for ep in getattr(args, "connect", None) or ())
+        for spec in NODE_SPECS.values():  # every file of the run, before any node starts
+            if spec.launched or spec.name == "hil_up":
+                check_secure_dir(args.secure, spec.role)
+        launch = replace(launch, secure=args.secure)
+    connect = tuple(validate_endpoint(ep) for ep in args.connect or ())
     if connect:
         launch = replace(launch, connect=(*launch.connect, *connect))
-    if launch.scenario is None:
-        raise UpError("hil up: no scenario: give --scenario or [run] scenario in the launch file")
-    record = getattr(args, "record", None)
+    return launch
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``hil up`` from parsed options.
+
+    Args:
+        args: The options of `add_arguments`.
+
+    Returns:
+        0 when the aircraft landed inside the target, 1 otherwise.
+
+    Raises:
+        UpError: A node failed, or no scenario was given.
+        LaunchError: The launch file is malformed.
+    """
+    from hil import topics
+    from hil.jsonout import dumps
     from hil.progress import progress
     from hil.sim.scenario import load_scenario
+    from hil.up.errors import UpError
+    from hil.up.run import run_up
+    from hil.up.supervisor import sigterm_as_interrupt
 
-    total = load_scenario(launch.scenario).timeout_s  # a bad one is the one-line error here
-    bar = progress("landing", total=total, unit="s", quiet=args.quiet, fields=("phase",))
-    foxglove = getattr(args, "foxglove", None)
-    if foxglove is not None:
+    launch = _launch(args)
+    if launch.scenario is None:
+        raise UpError("hil up: no scenario: give --scenario or [run] scenario in the launch file")
+    scenario = load_scenario(launch.scenario)  # parsed once; a bad one is the one-line error
+    bar = progress(
+        "landing", total=scenario.timeout_s, unit="s", quiet=args.quiet, fields=("phase",)
+    )
+    if args.foxglove is not None:
         from hil.live import endpoint
 
-        endpoint(foxglove)  # a bad one is one line before any node starts
+        endpoint(args.foxglove)  # a bad one is one line before any node starts
     with sigterm_as_interrupt(), bar, contextlib.ExitStack() as stack:
         live = None
-        if foxglove is not None:
+        if args.foxglove is not None:
             from hil.live import FoxgloveSink
 
-            host, port = endpoint(foxglove)
+            host, port = endpoint(args.foxglove)
             live = stack.enter_context(FoxgloveSink(host, port, channels=topics.TOPIC_TYPES))
             print(f"hil up: Foxglove live view on ws://{host}:{live.port}", file=sys.stderr)
             wait_s = float(getattr(args, "foxglove_wait", 0.0) or 0.0)
@@ -157,9 +220,10 @@ def cmd_up(args: argparse.Namespace) -> int:
         result, extras = run_up(
             launch,
             lockstep=bool(args.lockstep),
-            record=None if record is None else Path(record),
+            record=None if args.record is None else Path(args.record),
             on_progress=(lambda t, phase: bar.update(t, phase=phase)) if bar.enabled else None,
             live=live,
+            scenario=scenario,
         )
     if args.json:
         out = result.to_json()
