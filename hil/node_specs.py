@@ -359,7 +359,7 @@ _RESEND_BOUND = Bound(0.0, 25.0, "Hz", "0 off, else DJI's 5-25 Hz")
 
 def _resend_hz(value: Any) -> float:
     # The bridge's rule: 0 turns the resend off, otherwise DJI's 5-25 Hz.
-    hz = _RESEND_BOUND.check(value)
+    hz: float = _RESEND_BOUND.check(value)
     if hz != 0 and hz < 5:
         raise BadValueError("0 (off) or a number in [5, 25] Hz")
     return hz
