@@ -154,6 +154,23 @@ class NodeSpec:
                 return option
         raise KeyError(key)
 
+    def start_command(self, python: str) -> list[str]:
+        """The command line that starts it (``hil up``), before the run's options.
+
+        The adapter's import path crosses the command line, so a node registered in
+        the launcher's catalog only starts the same way (`hil.nodes.main`).
+
+        Args:
+            python: The interpreter.
+
+        Raises:
+            ValueError: ``hil up`` does not start it (no adapter or no name).
+        """
+        if not self.launched:
+            raise ValueError(f"node {self.name} has no adapter to start")
+        # -P: a hil/ folder in the working directory must not shadow the package.
+        return [python, "-P", "-m", "hil.nodes", str(self.adapter), str(self.cli_name)]
+
     def argv(self, values: Mapping[str, object]) -> list[str]:
         """Its launch options on its command line: ``values`` over the defaults.
 

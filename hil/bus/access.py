@@ -43,7 +43,7 @@ from hil import topics
 from hil.bus.certs import ROLES
 from hil.bus.clock import ACK_TOPIC, ACK_TYPE, CLOCK_TOPIC, CLOCK_TYPE
 from hil.bus.keys import LIVELINESS_ADMIN_SPACE
-from hil.node_specs import derived, topic_owners
+from hil.node_specs import NODE_SPECS, derived, topic_owners
 
 __all__ = ["TOPIC_OWNERS", "TOUCHDOWN_TOPIC", "access_control", "denied_put"]
 
@@ -180,7 +180,7 @@ def denied_put(section: Mapping[str, Any], domain_id: int = 0) -> tuple[str, str
     for role, owned in TOPIC_OWNERS.items():
         rules = _rules_of(section, role)
         for topic in owned:
-            key = topic_key(topic, _TOPIC_TYPES[topic], domain_id)
+            key = topic_key(topic, _topic_type(topic), domain_id)
             wanted = "deny" if default_allow else "allow"
             hit = any(r.get("permission") == wanted and _matches(r, key) for r in rules)
             if hit == default_allow:
@@ -195,3 +195,13 @@ _TOPIC_TYPES: dict[str, str] = {
     ACK_TOPIC: ACK_TYPE,
     CLOCK_TOPIC: CLOCK_TYPE,
 }
+
+
+def _topic_type(topic: str) -> str:
+    """A role's topic's type: the pipeline's and the run's, or a catalog node's heartbeat."""
+    if topic in _TOPIC_TYPES:
+        return _TOPIC_TYPES[topic]
+    for spec in NODE_SPECS.values():
+        if spec.heartbeat == topic:
+            return spec.heartbeat_msg_type
+    raise KeyError(f"topic {topic}: no type in hil.topics or the node catalog")

@@ -243,8 +243,7 @@ def node_command(run: _Run, spec: NodeSpec) -> list[str]:
     name, launch = spec.name, run.launch
     node = launch.nodes.get(name, NodeLaunch())
     others = [ep for other, eps in run.listen.items() if other != name for ep in eps]
-    # -P: a hil/ folder in the working directory must not shadow the package.
-    cmd = [run.python, "-P", "-m", "hil.nodes", str(spec.adapter), str(spec.cli_name)]
+    cmd = spec.start_command(run.python)
     cmd += ["--scenario", run.scenario.source, "--exit-with", str(os.getpid())]
     cmd += ["--seed", str(run.seed), "--report", str(run.work_dir / f"{name}.json")]
     cmd += ["--gid-key", run.keys[name].hex()]
