@@ -129,7 +129,7 @@ def test_killing_hil_up_takes_every_node_with_it_even_with_a_hil_folder_in_the_c
         if not watcher.flying.wait(90):
             proc.kill()
             pytest.fail(f"the loop never flew: {proc.communicate()[1].decode()[-2000:]}")
-        nodes = {pid: cmd for pid, cmd in _children(proc.pid).items() if " node " in cmd}
+        nodes = {pid: cmd for pid, cmd in _children(proc.pid).items() if " -m hil.nodes " in cmd}
         assert len(nodes) == 3, nodes
         os.kill(proc.pid, signal.SIGKILL)
         killed = time.monotonic()
