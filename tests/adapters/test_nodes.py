@@ -277,7 +277,9 @@ def test_a_launch_file_sets_scenario_seed_and_node_options():
         '[nodes.dji_bridge]\nlisten = ["tcp/127.0.0.1:7999"]\n'
     )
     assert (launch.scenario, launch.seed) == ("linear", 3)
-    assert launch.nodes["jetson_runner"].options == ("--fps", "8", "--geometry", "exact")
+    assert launch.nodes["jetson_runner"].values == {"fps": 8, "geometry": "exact"}
+    assert launch.node_options("jetson_runner")[:4] == ["--fps", "8", "--policy", "baseline"]
+    assert launch.node_options("jetson_runner")[4:6] == ["--geometry", "exact"]
     assert launch.nodes["dji_bridge"].listen == ("tcp/127.0.0.1:7999",)
     with pytest.raises(LaunchError, match="listen"):
         parse_launch('[nodes.dji_bridge]\nlisten = ["tcp/nohost"]\n')
@@ -285,8 +287,8 @@ def test_a_launch_file_sets_scenario_seed_and_node_options():
         "[nodes.dji_bridge]\nresend_hz = 25\n"
         '[nodes.virtual_camera]\nsource = "video:clip.avi"\nrate = 2\n'
     )
-    assert more.nodes["dji_bridge"].options == ("--resend-hz", "25.0")
-    assert more.nodes["virtual_camera"].options == ("--source", "video:clip.avi", "--rate", "2.0")
+    assert more.node_options("dji_bridge") == ["--resend-hz", "25.0"]
+    assert more.node_options("virtual_camera") == ["--source", "video:clip.avi", "--rate", "2.0"]
 
 
 def test_hil_up_lands_a_moving_platform_scenario_inside_the_target(zenoh_ok):

@@ -117,14 +117,15 @@ def test_results_written_before_the_detector_field_still_read_as_hsv():
 
 def test_the_launch_file_and_the_command_line_give_the_runner_its_detector_and_device():
     launch = parse_launch('[nodes.jetson_runner]\ndetector = "a.onnx"\ndevice = "cpu"\n')
-    assert launch.nodes["jetson_runner"].options == ("--detector", "a.onnx", "--device", "cpu")
+    assert launch.nodes["jetson_runner"].values == {"detector": "a.onnx", "device": "cpu"}
     later = with_runner_options(launch, detector="b.onnx", device="cuda")
-    # The command line's come last: argparse keeps an option's last value.
-    assert later.nodes["jetson_runner"].options[-4:] == ("--detector", "b.onnx", "--device", "cuda")
+    # The command line's win over the launch file's.
+    assert later.nodes["jetson_runner"].values == {"detector": "b.onnx", "device": "cuda"}
+    assert later.node_options("jetson_runner")[-4:] == ["--detector", "b.onnx", "--device", "cuda"]
     assert with_runner_options(launch) is launch
     parser = argparse.ArgumentParser()
     jetson_runner.add_arguments(parser)
-    args = parser.parse_args(["--scenario", "static", *later.nodes["jetson_runner"].options])
+    args = parser.parse_args(["--scenario", "static", *later.node_options("jetson_runner")])
     config = jetson_runner.config_from_args(args)
     assert (config.detector, config.device) == ("b.onnx", "cuda")
     default = jetson_runner.config_from_args(parser.parse_args(["--scenario", "static"]))
