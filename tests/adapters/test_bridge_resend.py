@@ -278,7 +278,7 @@ def test_resending_leaves_a_lockstep_run_step_for_step_that_of_hil_land(tmp_path
     assert hil_main(["land", "--scenario", str(FIXTURE), "--json"]) == 0
     expected = json.loads(capsys.readouterr().out)
     launch = Launch(
-        scenario=str(FIXTURE), nodes={"dji_bridge": NodeLaunch(options=("--resend-hz", "25"))}
+        scenario=str(FIXTURE), nodes={"dji_bridge": NodeLaunch(values={"resend_hz": 25.0})}
     )
     result, _ = run_up(launch, lockstep=True, work_dir=tmp_path)
     report = json.loads((tmp_path / "dji_bridge.json").read_text())
