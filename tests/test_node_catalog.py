@@ -275,3 +275,23 @@ def test_a_node_that_trusts_a_node_without_a_key_is_refused():
         node_specs.register_node(NodeSpec(name="twin", role="bridge", cli_name="dji-bridge"))
     assert "stray" not in node_specs.NODE_SPECS
     assert "twin" not in node_specs.NODE_SPECS
+
+
+def test_no_module_below_the_commands_imports_the_cli_or_the_adapter_loader():
+    # hil.up used to import PEER_KEY_OPTIONS back from hil.nodes (the CLI module then):
+    # the catalog is the one place below both.
+    import ast
+
+    root = Path(__file__).resolve().parents[1] / "hil"
+    above = ("hil.cli", "hil.commands", "hil.nodes")
+    found = []
+    for path in root.rglob("*.py"):
+        module = ".".join(path.relative_to(root.parent).with_suffix("").parts)
+        if module.startswith(above) or module == "hil.__main__":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            found += [(module, name) for name in names if name.startswith(above)]
+    assert found == []
