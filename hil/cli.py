@@ -58,6 +58,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "hil.learn.detector_command",
     "hil.policy.onnx_command",
     "hil.resim.commands",
+    "hil.commands.plugins",
 )
 
 

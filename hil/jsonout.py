@@ -32,6 +32,7 @@ FORMATS: dict[str, int] = {
     "hil-suite": 1,
     "hil-envelope": 1,
     "hil-resim": 1,
+    "hil-plugins": 1,
 }
 
 

@@ -103,6 +103,7 @@ class Suite:
 
         Raises:
             PolicySpecError: The spec names no policy.
+            PluginError: It names a plugin that does not load.
         """
         load_policy(spec)
         return dataclasses.replace(self, policy=spec, disable_branches=())
@@ -112,6 +113,7 @@ class Suite:
 
         Raises:
             DetectorSpecError: The spec names no detector.
+            PluginError: It names a plugin that does not load.
             DetectorFileError: It names an ONNX detector that does not load.
         """
         load_detector(spec)

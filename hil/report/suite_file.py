@@ -19,8 +19,10 @@ A suite file (every key but ``scenarios`` is optional)::
     max_new_errors = 0
     alpha = 0.05
 
-Paths in ``scenarios`` and an ONNX ``detector`` are relative to the suite file. The
-counts have ranges (`SUITE_BOUNDS`, the tolerances
+Paths in ``scenarios`` and an ONNX ``detector`` are relative to the suite file; a
+plugin's ``detector`` or ``policy`` (``pkg.mod:factory`` or an entry-point name) is
+loaded here once, then again by each job, in its worker. The counts have ranges
+(`SUITE_BOUNDS`, the tolerances
 `hil.results.tolerances.TOLERANCE_BOUNDS`; both tables are in docs/suites.md). Any
 problem raises one `SuiteError` naming the file and the key, e.g. ``suite s.toml: scenarios[2]:
 expected a built-in scenario (...) or the path of a .toml file, found 'nope' (no
@@ -35,6 +37,7 @@ from typing import Any
 
 from hil.detect.errors import DetectError, DetectorSpecError
 from hil.detect.registry import load_detector
+from hil.plugins import PluginError
 from hil.policy.registry import PolicySpecError, load_policy
 from hil.policy.wrappers import BRANCHES
 from hil.report.errors import EnvelopeError, SuiteError
@@ -115,6 +118,8 @@ def check_policy(value: Any) -> str:
         load_policy(value)
     except PolicySpecError as exc:
         raise BadValueError(exc.expected) from None
+    except PluginError as exc:  # a plugin that does not load: its own words
+        raise BadValueError("a policy that loads", found_text=str(exc)) from None
     return value
 
 
@@ -148,7 +153,7 @@ def check_detector_key(
         load_detector(spec)
     except DetectorSpecError as exc:
         raise error(source, "detector", exc.expected, spec) from None
-    except DetectError as exc:  # an ONNX file that does not load: its own words
+    except (DetectError, PluginError) as exc:  # a file or plugin that does not load
         raise error(
             source, "detector", "a detector that loads", spec, found_text=str(exc)
         ) from None

@@ -19,7 +19,8 @@ A launch file (TOML, every key optional)::
     # virtual_camera: jpeg_quality (0 raw, 1-100 JPEG), source ("render" | "log:PATH" |
     #   "video:PATH", paths as given, relative to the working directory), rate (playback)
     # jetson_runner: fps (8), policy ("baseline"), geometry ("linear" | "exact"),
-    #   detector ("hsv" | "PATH.onnx", relative to the working directory),
+    #   detector ("hsv" | a plugin "pkg.mod:factory" or entry-point name |
+    #   "PATH.onnx", relative to the working directory),
     #   device ("auto" | "cpu" | "cuda": the detector's and the policy network's)
 
 Every number has a range (`LAUNCH_BOUNDS`, shown in docs/nodes.md); an unknown
