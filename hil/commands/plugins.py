@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
         *_lines("detectors, --detector NAME", DETECTORS, detectors),
         *_lines("policies, --policy NAME[:no-BRANCH,...]", POLICIES, policies),
         "Any importable pkg.mod:factory loads as well: --detector pkg.mod:factory, "
-        "--policy pkg.mod:factory[:no-yaw] (docs/detectors.md, docs/learning.md).",
+        "--policy pkg.mod:factory[:no-yaw] (docs/plugins.md).",
     ]
     print("\n".join(lines))
     return EXIT_OK
