@@ -28,12 +28,12 @@ __all__ = [
 #: ``--detector``'s help, the same everywhere (plugins: ``pkg.mod:factory``).
 DETECTOR_HELP = (
     f"the detector: {DEFAULT_DETECTOR} (default), hsv, cnn (hil's own), an ONNX detector "
-    "PATH.onnx with its sidecar, or a plugin"
+    "PATH.onnx with its sidecar, or a plugin pkg.mod:factory or NAME (hil plugins)"
 )
 #: ``--policy``'s help, the same everywhere.
 POLICY_HELP = (
     f"the controller: {DEFAULT_POLICY} (default), ppo, ppo-float, a policy file "
-    "(.npz, .onnx) or a plugin [:no-BRANCH,...]"
+    "(.npz, .onnx) or a plugin pkg.mod:factory or NAME (hil plugins) [:no-BRANCH,...]"
 )
 #: ``--geometry``'s help.
 GEOMETRY_HELP = (

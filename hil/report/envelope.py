@@ -296,7 +296,7 @@ _TOP_KEYS: dict[str, Checker[Any]] = {
     "scenario": text(nonempty=True, expected="a built-in scenario name or a .toml path"),
     "seeds": check_seeds,
     "policy": check_policy,
-    "detector": text(nonempty=True, expected="a detector spec: hsv or a PATH.onnx"),
+    "detector": text(nonempty=True, expected="a detector spec: hsv, a plugin or a PATH.onnx"),
     "geometry": choice(GEOMETRIES),
 }
 

@@ -175,7 +175,7 @@ _TOP_KEYS: dict[str, Checker[Any]] = {
     "seeds": check_seeds,
     "policy": check_policy,
     "disable_branches": _branches,
-    "detector": text(nonempty=True, expected="a detector spec: hsv or a PATH.onnx"),
+    "detector": text(nonempty=True, expected="a detector spec: hsv, a plugin or a PATH.onnx"),
     "geometry": choice(GEOMETRIES),
 }
 

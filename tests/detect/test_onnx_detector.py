@@ -176,7 +176,7 @@ def test_a_reserved_name_says_it_is_not_shipped_and_an_unknown_name_lists_the_ch
         load_detector("dronet")
     assert str(info.value) == (
         "bad detector: detector='dronet', expected one of 'cnn', 'hsv', 'dronet' (not shipped "
-        "yet) or a PATH.onnx: the paper's DroNet weights are not public"
+        "yet), a plugin MODULE:FACTORY or a PATH.onnx: the paper's DroNet weights are not public"
     )
     with pytest.raises(DetectorSpecError, match=r"detector='yolo', expected one of 'cnn', 'hsv'"):
         load_detector("yolo")

@@ -77,7 +77,8 @@ def test_a_suite_files_onnx_detector_is_relative_to_the_file_and_reaches_every_j
     with pytest.raises(SuiteError) as info:
         parse_suite('scenarios = ["static"]\ndetector = "dronet"\n', "s.toml", base=tmp_path)
     assert str(info.value) == (
-        "suite s.toml: detector: expected one of 'cnn', 'hsv' or a PATH.onnx, found 'dronet'"
+        "suite s.toml: detector: expected one of 'cnn', 'hsv', a plugin MODULE:FACTORY or a "
+        "PATH.onnx, found 'dronet'"
     )
     (tmp_path / "gone.onnx.toml").write_text('[output]\nlayout = "plain"\n')
     with pytest.raises(SuiteError) as info:
