@@ -16,8 +16,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from hil.sim import scenario as scenario_module
 from hil.sim.scenario import SCENARIO_BOUNDS, Scenario, builtin_scenario_path
+from hil.sim.scenario_file import SECTIONS
 from hil.sim.scene_objects import Distractor, Shadow
 
 __all__ = [
@@ -148,7 +148,7 @@ def to_toml(doc: dict[str, Any]) -> str:
 
 #: The keys of each section, as the loader knows them (and the top level's).
 _SECTIONS: dict[str, tuple[str, ...]] = {
-    name: tuple(keys) for name, keys in scenario_module._SECTIONS.items()
+    name: tuple(keys) for name, keys in SECTIONS.items()
 }
 _TOP = ("name", "description")
 
