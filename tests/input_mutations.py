@@ -147,9 +147,7 @@ def to_toml(doc: dict[str, Any]) -> str:
 # --- mutations -----------------------------------------------------------------------
 
 #: The keys of each section, as the loader knows them (and the top level's).
-_SECTIONS: dict[str, tuple[str, ...]] = {
-    name: tuple(keys) for name, keys in SECTIONS.items()
-}
+_SECTIONS: dict[str, tuple[str, ...]] = {name: tuple(keys) for name, keys in SECTIONS.items()}
 _TOP = ("name", "description")
 
 

@@ -15,12 +15,13 @@ about 2 ms: one `cv2.warpPerspective` of a mip level of the texture through the
 ground homography (nearest sampling; the level is picked by ground sample distance),
 a row fill for the sky (and for haze where the ground is too far to sample), the
 platform polygons clipped against the camera's near plane and filled with
-`cv2.fillConvexPoly` in fixed point (supersampled 4x when the platform is small, so
-a distant target has exact pixel coverage; anti-aliased and inset by the fill's
-overspill when it is large), the scene objects the same way (a tint or a shadow
-multiplies what is under it by its coverage), then brightness and the low sun's
-warm cast (a LUT), blur and additive noise (a window, at an offset drawn from the
-caller's generator, of a precomputed tile, cached per seed, level and size).
+`cv2.fillConvexPoly` in fixed point (`hil.sim.polygon_fill`: supersampled 4x when
+the platform is small, so a distant target has exact pixel coverage; anti-aliased
+and inset by the fill's overspill when it is large), the scene objects the same
+way (a tint or a shadow multiplies what is under it by its coverage), then
+brightness and the low sun's warm cast (a LUT), blur and additive noise (a window,
+at an offset drawn from the caller's generator, of a precomputed tile, cached per
+seed, level and size).
 
 With no objects and no warm cast none of that runs, so such frames cost and look
 exactly as before the objects existed.
@@ -45,9 +46,10 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from hil.core.camera import CameraProfile, camera_rotation, ground_homography, project_points
+from hil.core.camera import CameraProfile, camera_rotation, ground_homography
 from hil.sim.errors import RenderError
 from hil.sim.platform import PLATFORM_SIZE_M, TARGET_SIZE_M
+from hil.sim.polygon_fill import Colour, View, paint_polygons, tint_polygon
 from hil.sim.render_options import RenderOptions
 from hil.sim.scene_objects import (
     DISTRACTOR_KINDS,
@@ -60,13 +62,7 @@ from hil.sim.scene_objects import (
     is_convex,
     object_parts,
 )
-from hil.sim.target_box import (
-    MIN_CAMERA_HEIGHT_M,
-    NEAR_PLANE_M,
-    PlatformPose,
-    clip_near,
-    clip_to_rect,
-)
+from hil.sim.target_box import MIN_CAMERA_HEIGHT_M, PlatformPose
 from hil.sim.texture import BASE_TEXEL_M, GROUNDS, TILE_TEXELS, GroundTexture, ground_texture
 
 __all__ = ["MAX_COORD_M", "MAX_OBJECTS", "PlatformPose", "RenderError", "Renderer"]
@@ -82,14 +78,6 @@ _H_BAR_M = 0.08
 _MIN_DEPRESSION = 0.005
 #: warpPerspective stores source texel coordinates as int16; stay inside with a margin.
 _MAX_TEXEL_COORD = 30000.0
-#: Fixed-point bits for sub-pixel polygon vertices.
-_SHIFT = 4
-#: Platforms up to this many pixels across are drawn supersampled, by this factor.
-_SUPERSAMPLE_MAX_PX = 64
-_SUPERSAMPLE = 4
-#: Anti-aliased cv2.fillConvexPoly covers ~0.66 px beyond each edge (measured over
-#: random squares); polygons are inset by that much so their area is right.
-_AA_GROWTH_PX = 0.66
 #: Extra noise-tile size per axis; the per-frame window offset is drawn in [0, _NOISE_MARGIN].
 _NOISE_MARGIN = 128
 #: Per-channel (B, G, R) light of the low sun's warm cast at ``warm_cast`` = 1.
@@ -138,64 +126,6 @@ def _to_world(platform: PlatformPose, local: list[tuple[float, float]]) -> Float
     x = platform.x + c * pts[:, 0] - s * pts[:, 1]
     y = platform.y + s * pts[:, 0] + c * pts[:, 1]
     return np.column_stack([x, y, np.zeros(len(pts))])
-
-
-def _clip_near(points: FloatArray, depth: FloatArray) -> FloatArray:
-    """Clip a world polygon to the front of the near plane (`clip_near`)."""
-    verts = [(float(x), float(y), float(z)) for x, y, z in points]
-    return np.array(clip_near(verts, depth.tolist()), dtype=np.float64).reshape(-1, 3)
-
-
-def _clip_rect(uv: FloatArray, x0: float, y0: float, x1: float, y1: float) -> FloatArray:
-    """Clip a 2-D polygon to an axis-aligned rectangle (`clip_to_rect`)."""
-    points = [(float(u), float(v)) for u, v in uv]
-    return np.array(clip_to_rect(points, x0, y0, x1, y1), dtype=np.float64).reshape(-1, 2)
-
-
-def _inset_convex(uv: FloatArray, d: float) -> FloatArray:
-    """Move every edge of a convex polygon inward by ``d`` pixels.
-
-    Returns the polygon unchanged when it is too thin to inset (an edge would turn
-    round) or degenerate (repeated vertices, collinear edges).
-    """
-    n = len(uv)
-    nxt = (np.arange(n) + 1) % n
-    prev = np.arange(n) - 1
-    edges = uv[nxt] - uv  # edge i runs from vertex i to vertex i + 1
-    lengths = np.hypot(edges[:, 0], edges[:, 1])
-    area2 = float(np.sum(uv[:, 0] * uv[nxt, 1] - uv[nxt, 0] * uv[:, 1]))
-    if np.any(lengths < 1e-6) or abs(area2) < 1e-9:
-        return uv
-    normals = math.copysign(1.0, area2) * np.column_stack([-edges[:, 1], edges[:, 0]])
-    starts = uv + d * normals / lengths[:, None]  # a point on each moved edge
-    e1, e2 = edges[prev], edges
-    cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    if np.any(np.abs(cross) < 1e-12):
-        return uv
-    diff = starts - starts[prev]
-    t = (diff[:, 0] * e2[:, 1] - diff[:, 1] * e2[:, 0]) / cross
-    out = starts[prev] + t[:, None] * e1  # where moved edges i - 1 and i meet
-    if np.any(np.sum((out[nxt] - out) * edges, axis=1) <= 0.0):
-        return uv
-    return out
-
-
-def _project_polygon(
-    profile: CameraProfile,
-    position: tuple[float, float, float],
-    yaw_deg: float,
-    gimbal_pitch_deg: float,
-    world: FloatArray,
-) -> FloatArray:
-    """Project a world polygon, clipped to the near plane; (0, 2) when all behind."""
-    uv, depth = project_points(profile, position, yaw_deg, gimbal_pitch_deg, world)
-    if np.all(depth >= NEAR_PLANE_M):
-        return uv
-    clipped = _clip_near(world, depth)
-    if len(clipped) < 3:
-        return np.zeros((0, 2), dtype=np.float64)
-    uv, _ = project_points(profile, position, yaw_deg, gimbal_pitch_deg, clipped)
-    return uv
 
 
 #: The farthest camera or platform coordinate rendered, m: far beyond any world a
@@ -260,16 +190,6 @@ def _noise_tiles(seed: int, noise_std: float, h: int, w: int) -> tuple[Frame, Fr
     pos.flags.writeable = False
     neg.flags.writeable = False
     return pos, neg
-
-
-@functools.lru_cache(maxsize=64)
-def _gain_lut(gains: tuple[float, float, float]) -> Frame:
-    """The (1, 256, 3) LUT that multiplies each BGR channel by its gain (read-only)."""
-    levels = np.arange(256, dtype=np.float64)
-    lut = np.stack([np.clip(levels * g + 0.5, 0, 255) for g in gains], axis=1)
-    out = lut.astype(np.uint8).reshape(1, 256, 3)
-    out.flags.writeable = False
-    return out
 
 
 def _light_lut(brightness: float, warm_cast: float) -> Frame | None:
@@ -373,18 +293,19 @@ class Renderer:
             self._paint_sky(frame, yaw_deg, pitch, j0)
         if j0 < h:
             self._paint_ground(frame, position, yaw_deg, pitch, level, j0)
+        view: View = (position, yaw_deg, pitch)
         shadows: list[Tint] = []
         for obj in objects:
             for part in object_parts(obj):
                 if isinstance(obj, Shadow) and isinstance(part, Tint):
                     shadows.append(part)  # after the platform: it darkens that too
                 elif isinstance(part, Tint):
-                    self._tint(frame, position, yaw_deg, pitch, part)
+                    tint_polygon(self.profile, frame, view, part)
                 else:
-                    self._paint_objects(frame, position, yaw_deg, pitch, part)
-        self._paint_platform(frame, position, yaw_deg, pitch, platform)
+                    self._paint_objects(frame, view, part)
+        self._paint_platform(frame, view, platform)
         for shadow in shadows:
-            self._tint(frame, position, yaw_deg, pitch, shadow)
+            tint_polygon(self.profile, frame, view, shadow)
 
         if self._lut is not None:
             cv2.LUT(frame, self._lut, dst=frame)
@@ -495,176 +416,28 @@ class Renderer:
     def _paint_platform(
         self,
         frame: Frame,
-        position: tuple[float, float, float],
-        yaw_deg: float,
-        pitch: float,
+        view: View,
         platform: PlatformPose,
     ) -> None:
         """Draw the plate, the red target and the H, clipped to the near plane."""
         world = _to_world(platform, _LOCAL_VERTICES)
-        self._paint_group(frame, position, yaw_deg, pitch, world, _PLATFORM_GROUP)
+        paint_polygons(self.profile, frame, view, world, _PLATFORM_GROUP)
 
     def _paint_objects(
         self,
         frame: Frame,
-        position: tuple[float, float, float],
-        yaw_deg: float,
-        pitch: float,
+        view: View,
         paint: Paint,
     ) -> None:
         """Draw a distractor's polygons (the first covers the rest), as the platform."""
-        rows: list[tuple[slice, tuple[float, float, float]]] = []
+        rows: list[tuple[slice, Colour]] = []
         start = 0
         for poly, colour in zip(paint.polygons, paint.colours, strict=True):
             rows.append((slice(start, start + len(poly)), colour))
             start += len(poly)
         flat = np.array([p for poly in paint.polygons for p in poly], dtype=np.float64)
         world = np.column_stack([flat, np.zeros(len(flat))])
-        self._paint_group(frame, position, yaw_deg, pitch, world, rows)
-
-    def _visible_polygon(
-        self,
-        frame: Frame,
-        position: tuple[float, float, float],
-        yaw_deg: float,
-        pitch: float,
-        world: FloatArray,
-        uv: FloatArray | None = None,
-        depth: FloatArray | None = None,
-    ) -> FloatArray:
-        """A world polygon in pixels: near-plane clipped, cut to a margin round the frame."""
-        w, h = float(frame.shape[1]), float(frame.shape[0])
-        if uv is None or depth is None:
-            uv, depth = project_points(self.profile, position, yaw_deg, pitch, world)
-        if np.any(depth < NEAR_PLANE_M):
-            uv = _project_polygon(self.profile, position, yaw_deg, pitch, world)
-        if len(uv) >= 3 and (
-            np.any(uv < (-w, -h)) or np.any(uv > (2.0 * w, 2.0 * h))
-        ):  # keep fixed-point coordinates small; the margin hides the clip edges
-            uv = _clip_rect(uv, -w, -h, 2.0 * w, 2.0 * h)
-        return uv
-
-    def _paint_group(
-        self,
-        frame: Frame,
-        position: tuple[float, float, float],
-        yaw_deg: float,
-        pitch: float,
-        world: FloatArray,
-        group: Sequence[tuple[slice, tuple[float, float, float]]],
-    ) -> None:
-        """Draw convex polygons (``world`` rows, each with its colour), the first covering all.
-
-        A small group (a distant one) is drawn supersampled, so that every pixel
-        gets its exact coverage: anti-aliased polygon fills are off by a fraction of
-        a pixel per edge, which matters when the target is 5 pixels tall. A large
-        one is drawn with anti-aliased fills, inset by their measured overspill.
-        """
-        # One projection of every vertex; polygons crossing the near plane are redone.
-        uv_all, depth = project_points(self.profile, position, yaw_deg, pitch, world)
-        polys: list[tuple[FloatArray, tuple[float, float, float]]] = []
-        for rows, colour in group:
-            uv = self._visible_polygon(
-                frame, position, yaw_deg, pitch, world[rows], uv_all[rows], depth[rows]
-            )
-            if len(uv) >= 3:
-                polys.append((uv, colour))
-        if not polys:
-            return
-        box = _pixel_box(frame, np.vstack([uv for uv, _ in polys]))
-        if box is None:
-            return
-        x0, y0, x1, y1 = box
-        if max(x1 - x0, y1 - y0) <= _SUPERSAMPLE_MAX_PX:
-            self._paint_supersampled(frame, polys, x0, y0, x1, y1)
-            return
-        for uv, colour in polys:
-            inset = _inset_convex(uv, _AA_GROWTH_PX)
-            pts = np.rint((inset - 0.5) * (1 << _SHIFT)).astype(np.int32)
-            cv2.fillConvexPoly(frame, pts, colour, lineType=cv2.LINE_AA, shift=_SHIFT)
-
-    def _tint(
-        self,
-        frame: Frame,
-        position: tuple[float, float, float],
-        yaw_deg: float,
-        pitch: float,
-        tint: Tint,
-    ) -> None:
-        """Multiply what lies under a convex ground polygon by its gains, by coverage."""
-        flat = np.array(tint.polygon, dtype=np.float64)
-        world = np.column_stack([flat, np.zeros(len(flat))])
-        uv = self._visible_polygon(frame, position, yaw_deg, pitch, world)
-        if len(uv) < 3:
-            return
-        box = _pixel_box(frame, uv)
-        if box is None:
-            return
-        x0, y0, x1, y1 = box
-        bw, bh = x1 - x0, y1 - y0
-        local = uv - np.array([x0, y0])
-        if max(bw, bh) <= _SUPERSAMPLE_MAX_PX:
-            n = _SUPERSAMPLE
-            fine = np.zeros((bh * n, bw * n), dtype=np.uint8)
-            pts = np.rint((local * n - 0.5) * (1 << _SHIFT)).astype(np.int32)
-            cv2.fillConvexPoly(fine, pts, 255, lineType=cv2.LINE_8, shift=_SHIFT)
-            cover = cv2.resize(fine, (bw, bh), interpolation=cv2.INTER_AREA)
-        else:
-            cover = np.zeros((bh, bw), dtype=np.uint8)
-            inset = _inset_convex(local, _AA_GROWTH_PX)
-            pts = np.rint((inset - 0.5) * (1 << _SHIFT)).astype(np.int32)
-            cv2.fillConvexPoly(cover, pts, 255, lineType=cv2.LINE_AA, shift=_SHIFT)
-        roi = frame[y0:y1, x0:x1]
-        # Where the cover is whole, a LUT of the gains (the bulk of a large shadow,
-        # cheap); only the partly covered edge pixels are blended one by one.
-        tinted = cv2.LUT(roi, _gain_lut(tint.gains))
-        cv2.copyTo(tinted, cv2.inRange(cover, 255, 255), roi)
-        edge = cv2.findNonZero(cv2.inRange(cover, 1, 254))
-        if edge is not None:
-            xy = np.asarray(edge, dtype=np.intp).reshape(-1, 2)
-            xs, ys = xy[:, 0], xy[:, 1]
-            alpha = cover[ys, xs].astype(np.float32)[:, None] * np.float32(1.0 / 255.0)
-            before = roi[ys, xs].astype(np.float32)
-            after = tinted[ys, xs].astype(np.float32)
-            roi[ys, xs] = np.rint(before + alpha * (after - before)).astype(np.uint8)
-
-    @staticmethod
-    def _paint_supersampled(
-        frame: Frame,
-        polys: list[tuple[FloatArray, tuple[float, float, float]]],
-        x0: int,
-        y0: int,
-        x1: int,
-        y1: int,
-    ) -> None:
-        """Draw polygons into frame[y0:y1, x0:x1] at exact coverage (box-filtered)."""
-        n = _SUPERSAMPLE
-        bw, bh = x1 - x0, y1 - y0
-        colour = np.zeros((bh * n, bw * n, 3), dtype=np.uint8)
-        cover = np.zeros((bh * n, bw * n), dtype=np.uint8)
-        for k, (uv, bgr) in enumerate(polys):
-            sub = (uv - np.array([x0, y0])) * n  # supersampled pixel coordinates
-            pts = np.rint((sub - 0.5) * (1 << _SHIFT)).astype(np.int32)
-            cv2.fillConvexPoly(colour, pts, bgr, lineType=cv2.LINE_8, shift=_SHIFT)
-            if k == 0:  # the plate covers all the others
-                cv2.fillConvexPoly(cover, pts, 255, lineType=cv2.LINE_8, shift=_SHIFT)
-        # Area averages: premultiplied colour and coverage of each output pixel.
-        colour_px = cv2.resize(colour, (bw, bh), interpolation=cv2.INTER_AREA)
-        keep = cv2.bitwise_not(cv2.resize(cover, (bw, bh), interpolation=cv2.INTER_AREA))
-        roi = frame[y0:y1, x0:x1]
-        keep3 = cv2.merge([keep, keep, keep])
-        cv2.add(cv2.multiply(roi, keep3, scale=1.0 / 255.0), colour_px, dst=roi)
-
-
-def _pixel_box(frame: Frame, points: FloatArray) -> tuple[int, int, int, int] | None:
-    """The whole-pixel box of points, cut to the frame; None when empty."""
-    x0 = max(0, math.floor(float(points[:, 0].min())))
-    y0 = max(0, math.floor(float(points[:, 1].min())))
-    x1 = min(frame.shape[1], math.ceil(float(points[:, 0].max())))
-    y1 = min(frame.shape[0], math.ceil(float(points[:, 1].max())))
-    if x1 <= x0 or y1 <= y0:
-        return None
-    return x0, y0, x1, y1
+        paint_polygons(self.profile, frame, view, world, rows)
 
 
 def _check_objects(objects: Sequence[SceneObject]) -> None:
