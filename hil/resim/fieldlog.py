@@ -34,7 +34,7 @@ publishes it, one quantity per topic (a topic map's ``[telemetry]`` section,
 from __future__ import annotations
 
 import bisect
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -42,8 +42,8 @@ from hil.core.camera import PROFILES
 from hil.core.geometry import BBox
 from hil.core.schedule import PROCESSED_FPS, decision_period_ns
 from hil.log.joy_setpoint import setpoint_stamp
-from hil.log.reader import open_log
-from hil.log.telemetry import TelemetryTrack
+from hil.log.reader import LogReader, open_log
+from hil.log.telemetry import TelemetrySpec, TelemetryTrack
 from hil.log.topic_map import TopicMap, check_topic_map, load_topic_map
 from hil.msgs.cdr import stamp_ns
 from hil.record import PLATFORM_TRUTH
@@ -180,7 +180,6 @@ def read_field_log(
     tmap: TopicMap = load_topic_map(topic_map)
     section = tmap.telemetry_spec
     data = LogData(path=str(path))
-    period = decision_period_ns(PROCESSED_FPS)
     with open_log(path) as reader:
         have = reader.topics
         if section is None:
@@ -210,46 +209,10 @@ def read_field_log(
                 f"{path}: {NOTHING_TO_PLACE}: no sample on {' or '.join(named)} "
                 f"(topic map {tmap.source})"
             )
-        # Recorded detections, commands, camera calibration, platform, truth.
-        boxes: dict[int, BBox | None] = {}
-        lands: dict[int, bool] = {}
-        info = None
-        commands = section.fields.get("commands")
-        wanted = [tmap.detection, tmap.flight_control, tmap.camera_info, PLATFORM_TRUTH]
-        wanted += [commands.topic] if commands is not None else []
-        wanted += [platform_topic] if platform_topic else []
-        joy: list[CommandSample] = []
-        unstamped = 0  # setpoints without a header stamp
-        for msg in reader.messages(topics=sorted({t for t in wanted if t in have})):
-            d = msg.decode()
-            if msg.topic == tmap.detection:
-                boxes[stamp_ns(d.header)] = detection_box(d)
-            elif msg.topic == tmap.flight_control:
-                lands[stamp_ns(d.header)] = bool(d.land)
-                data.commands.append(command_of(d, period))
-            elif msg.topic == tmap.camera_info and info is None:
-                info = d
-            elif commands is not None and msg.topic == commands.topic:
-                stamp = stamp_ns(d.header)
-                got = _joy_command(d.axes, setpoint_stamp(stamp, msg.log_time_ns, stamp_to_log))
-                if got is not None:
-                    joy.append(got)
-                    unstamped += stamp == 0
-            if msg.topic == PLATFORM_TRUTH and msg.topic != platform_topic:
-                data.truth.append((stamp_ns(d.header), float(d.point.x), float(d.point.y)))
-            if platform_topic is not None and msg.topic == platform_topic:
-                data.platform_poses.append((stamp_ns(d.header), *pose_xy(d, msg.typename)))
-    if not data.commands and joy:
-        data.commands = joy
-        topic = commands.topic if commands is not None else ""
-        data.notes.append(
-            f"commands: the setpoints the aircraft received on {topic}, each from its stamp"
-        )
-        if unstamped:
-            data.notes.append(
-                f"commands: {unstamped} setpoints on {topic} without a stamp, placed at their "
-                "log time (moved onto the stamp clock)"
-            )
+        recorded = _read_recorded(reader, tmap, section, platform_topic, stamp_to_log, data)
+    boxes, lands, info = recorded.boxes, recorded.lands, recorded.info
+    if not data.commands and recorded.joy:
+        _use_setpoints(data, recorded, section)
     if not data.commands:
         data.notes.append("commands: none in the log, so no wind estimate")
     if not boxes:
@@ -271,6 +234,82 @@ def read_field_log(
     data.detections = sum(b is not None for b in boxes.values())
     finish(data)
     return data
+
+
+@dataclass
+class _Recorded:
+    """What a field log recorded besides the aircraft's state.
+
+    Attributes:
+        boxes: Detections by frame stamp (None: nothing found).
+        lands: The land flag of each recorded output, by frame stamp.
+        info: The first CameraInfo, or None.
+        joy: The DJI setpoints of ``[telemetry.commands]``, as hil's commands.
+        unstamped: How many of them had no header stamp.
+    """
+
+    boxes: dict[int, BBox | None] = field(default_factory=dict)
+    lands: dict[int, bool] = field(default_factory=dict)
+    info: Any = None
+    joy: list[CommandSample] = field(default_factory=list)
+    unstamped: int = 0
+
+
+def _read_recorded(
+    reader: LogReader,
+    tmap: TopicMap,
+    section: TelemetrySpec,
+    platform_topic: str | None,
+    stamp_to_log: int,
+    data: LogData,
+) -> _Recorded:
+    """Read the recorded detections, commands, camera calibration, platform and truth.
+
+    The recorded ``FlightControl`` commands, the truth and the platform poses go
+    into ``data``; the rest comes back.
+    """
+    out = _Recorded()
+    period = decision_period_ns(PROCESSED_FPS)
+    have = reader.topics
+    commands = section.fields.get("commands")
+    wanted = [tmap.detection, tmap.flight_control, tmap.camera_info, PLATFORM_TRUTH]
+    wanted += [commands.topic] if commands is not None else []
+    wanted += [platform_topic] if platform_topic else []
+    for msg in reader.messages(topics=sorted({t for t in wanted if t in have})):
+        d = msg.decode()
+        if msg.topic == tmap.detection:
+            out.boxes[stamp_ns(d.header)] = detection_box(d)
+        elif msg.topic == tmap.flight_control:
+            out.lands[stamp_ns(d.header)] = bool(d.land)
+            data.commands.append(command_of(d, period))
+        elif msg.topic == tmap.camera_info and out.info is None:
+            out.info = d
+        elif commands is not None and msg.topic == commands.topic:
+            stamp = stamp_ns(d.header)
+            got = _joy_command(d.axes, setpoint_stamp(stamp, msg.log_time_ns, stamp_to_log))
+            if got is not None:
+                out.joy.append(got)
+                out.unstamped += stamp == 0
+        if msg.topic == PLATFORM_TRUTH and msg.topic != platform_topic:
+            data.truth.append((stamp_ns(d.header), float(d.point.x), float(d.point.y)))
+        if platform_topic is not None and msg.topic == platform_topic:
+            data.platform_poses.append((stamp_ns(d.header), *pose_xy(d, msg.typename)))
+    return out
+
+
+def _use_setpoints(data: LogData, recorded: _Recorded, section: TelemetrySpec) -> None:
+    """Take the received setpoints as the commands (no FlightControl was recorded)."""
+    data.commands = recorded.joy
+    commands = section.fields.get("commands")
+    topic = commands.topic if commands is not None else ""
+    data.notes.append(
+        f"commands: the setpoints the aircraft received on {topic}, each from its stamp"
+    )
+    if recorded.unstamped:
+        data.notes.append(
+            f"commands: {recorded.unstamped} setpoints on {topic} without a stamp, placed at "
+            "their log time (moved onto the stamp clock)"
+        )
 
 
 def _place(

@@ -297,6 +297,71 @@ def build_scenario(
     first = data.states[0]
     t0 = first.t_ns
     px, py, pvx, pvy = track.at(t0)
+    path = _platform_path(data, track, notes)
+    heading = math.degrees(math.atan2(pvy, pvx)) if math.hypot(pvx, pvy) > 1e-3 else 0.0
+    ux, uy, uz = first.position
+    start = (
+        round(_clip("[uav] start_m x, y", ux - px), 4),
+        round(_clip("[uav] start_m x, y", uy - py), 4),
+        round(_clip("[uav] start_m z", uz), 4),
+    )
+    vx, vy, vz = first.velocity
+    hv = "[uav] start_velocity_mps east, north"
+    velocity = (
+        round(_clip(hv, vx), 4),
+        round(_clip(hv, vy), 4),
+        round(_clip("[uav] start_velocity_mps up", vz), 4),
+    )
+    speed = data.speed_mps
+    if speed is None:
+        speed = UavStart().speed_mps
+        notes.append(f"speed: none recorded, flying at {speed:g} m/s")
+    wind_params = _wind_params(wind, notes)
+    profile = data.profile.name
+    if profile not in PROFILES:
+        notes.append(
+            f"camera: CameraInfo matches no built-in profile, flying {MAVIC_AIR_LIVE.name}"
+        )
+        profile = MAVIC_AIR_LIVE.name
+    span_s = (data.states[-1].t_ns - t0) / 1e9
+    return Scenario(
+        name=name,
+        description=f"re-simulation of {Path(data.path).name} (hil resim)",
+        uav=UavStart(
+            start_m=start,
+            yaw_deg=round((first.yaw_deg + 180.0) % 360.0 - 180.0, 4),
+            speed_mps=_clip("[uav] speed_mps", speed),
+            gimbal_pitch_deg=round(_clip("[uav] gimbal_pitch_deg", first.gimbal_pitch_deg), 4),
+            start_jitter_m=0.0,
+            yaw_jitter_deg=0.0,
+            start_velocity_mps=velocity,
+        ),
+        platform=PlatformParams(motion="path", heading_deg=round(heading, 6), path_m=path),
+        wind=wind_params,
+        camera_profile=profile,
+        seed=seed,
+        timeout_s=_clip("[run] timeout_s", max(60.0, 2.0 * span_s)),
+    )
+
+
+def _platform_path(
+    data: LogData, track: Track, notes: list[str]
+) -> tuple[tuple[float, float, float], ...]:
+    """The platform's path: the track from the first aircraft state, thinned, from 0.
+
+    Args:
+        data: The log's data.
+        track: The reconstructed platform track.
+        notes: Where assumptions are noted.
+
+    Returns:
+        ``(t s, x m, y m)`` points relative to the track at the first state.
+
+    Raises:
+        ResimError: Fewer than two usable points.
+    """
+    t0 = data.states[0].t_ns
+    px, py, _, _ = track.at(t0)
     # A scenario's times run from 0 to an hour: a pose topic may start before the
     # aircraft's first state, or run on past the hour.
     inside = [
@@ -345,62 +410,23 @@ def build_scenario(
         path = ((0.0, 0.0, 0.0), *path)
         if len(path) > _MAX_PATH:
             path = path[:-2] + path[-1:]
-    heading = math.degrees(math.atan2(pvy, pvx)) if math.hypot(pvx, pvy) > 1e-3 else 0.0
-    ux, uy, uz = first.position
-    start = (
-        round(_clip("[uav] start_m x, y", ux - px), 4),
-        round(_clip("[uav] start_m x, y", uy - py), 4),
-        round(_clip("[uav] start_m z", uz), 4),
-    )
-    vx, vy, vz = first.velocity
-    hv = "[uav] start_velocity_mps east, north"
-    velocity = (
-        round(_clip(hv, vx), 4),
-        round(_clip(hv, vy), 4),
-        round(_clip("[uav] start_velocity_mps up", vz), 4),
-    )
-    speed = data.speed_mps
-    if speed is None:
-        speed = UavStart().speed_mps
-        notes.append(f"speed: none recorded, flying at {speed:g} m/s")
+    return path
+
+
+def _wind_params(wind: WindEstimate | None, notes: list[str]) -> WindParams:
+    """The scenario's wind from the estimate (None: still air, noted)."""
     if wind is None:
         notes.append("wind: no usable interval of velocity and commands, still air written")
-        wind_params = WindParams()
-    else:
-        mean = "[wind] mean_mps east, north"
-        wind_params = WindParams(
-            # Millimetres per second: the estimate is no finer (docs/field-logs.md).
-            mean_mps=(
-                round(_clip(mean, wind.mean_mps[0]), 3),
-                round(_clip(mean, wind.mean_mps[1]), 3),
-            ),
-            gust_mps=round(_clip("[wind] gust_mps", wind.gust_mps), 3),
-            gust_tau_s=round(_clip("[wind] gust_tau_s", wind.gust_tau_s), 2),
-        )
-    profile = data.profile.name
-    if profile not in PROFILES:
-        notes.append(
-            f"camera: CameraInfo matches no built-in profile, flying {MAVIC_AIR_LIVE.name}"
-        )
-        profile = MAVIC_AIR_LIVE.name
-    span_s = (data.states[-1].t_ns - t0) / 1e9
-    return Scenario(
-        name=name,
-        description=f"re-simulation of {Path(data.path).name} (hil resim)",
-        uav=UavStart(
-            start_m=start,
-            yaw_deg=round((first.yaw_deg + 180.0) % 360.0 - 180.0, 4),
-            speed_mps=_clip("[uav] speed_mps", speed),
-            gimbal_pitch_deg=round(_clip("[uav] gimbal_pitch_deg", first.gimbal_pitch_deg), 4),
-            start_jitter_m=0.0,
-            yaw_jitter_deg=0.0,
-            start_velocity_mps=velocity,
+        return WindParams()
+    mean = "[wind] mean_mps east, north"
+    return WindParams(
+        # Millimetres per second: the estimate is no finer (docs/field-logs.md).
+        mean_mps=(
+            round(_clip(mean, wind.mean_mps[0]), 3),
+            round(_clip(mean, wind.mean_mps[1]), 3),
         ),
-        platform=PlatformParams(motion="path", heading_deg=round(heading, 6), path_m=path),
-        wind=wind_params,
-        camera_profile=profile,
-        seed=seed,
-        timeout_s=_clip("[run] timeout_s", max(60.0, 2.0 * span_s)),
+        gust_mps=round(_clip("[wind] gust_mps", wind.gust_mps), 3),
+        gust_tau_s=round(_clip("[wind] gust_tau_s", wind.gust_tau_s), 2),
     )
 
 
