@@ -121,17 +121,7 @@ def compress_policy(
     if config.hidden and len(config.hidden) != n_hidden:
         raise ValueError(f"hidden={list(config.hidden)}, expected {n_hidden} widths")
 
-    rng = np.random.default_rng(config.seed)
-    land_tr, land_va = _split(len(observations.landing), config.validation_fraction, rng)
-    uni_tr, uni_va = _split(len(observations.uniform), config.validation_fraction, rng)
-    train_obs = np.vstack(
-        [
-            np.tile(observations.landing[land_tr], (config.landing_weight, 1)),
-            observations.uniform[uni_tr],
-        ]
-    )
-    val_land = observations.landing[land_va]
-    val_uni = observations.uniform[uni_va]
+    train_obs, val_land, val_uni = _split_observations(observations, config)
     every = np.vstack([observations.landing, observations.uniform])
 
     teacher_logits = mlp_logits(float_params, train_obs)
@@ -184,16 +174,65 @@ def compress_policy(
             steps.append(done)
     if best is None:  # the config's checks make this unreachable
         raise ValueError("sparsity: expected at least one step")
+    summary = _summary(
+        best, tuple(steps), float_params, config, observations, (val_land, ref_land), val_uni, t0
+    )
+    return best, summary
+
+
+def _split_observations(
+    observations: ObservationSet, config: CompressConfig
+) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.float32]]:
+    """Training observations (landing ones ``landing_weight`` times) and validation ones.
+
+    Returns:
+        ``(train, validation landing, validation uniform)``.
+    """
+    rng = np.random.default_rng(config.seed)
+    land_tr, land_va = _split(len(observations.landing), config.validation_fraction, rng)
+    uni_tr, uni_va = _split(len(observations.uniform), config.validation_fraction, rng)
+    train_obs = np.vstack(
+        [
+            np.tile(observations.landing[land_tr], (config.landing_weight, 1)),
+            observations.uniform[uni_tr],
+        ]
+    )
+    return train_obs, observations.landing[land_va], observations.uniform[uni_va]
+
+
+def _summary(
+    best: QuantizedParams,
+    steps: tuple[StepReport, ...],
+    float_params: MlpParams,
+    config: CompressConfig,
+    observations: ObservationSet,
+    landing: tuple[NDArray[np.float32], NDArray[np.int64]],
+    val_uni: NDArray[np.float32],
+    t0: float,
+) -> CompressReport:
+    """The report of a compression whose result is ``best``.
+
+    Args:
+        best: The int8 network returned.
+        steps: Every step's report, in order.
+        float_params: The teacher.
+        config: The compression's config.
+        observations: All observations.
+        landing: The validation landing observations and the teacher's choices on them.
+        val_uni: The validation uniform observations.
+        t0: When the compression began (`time.perf_counter`).
+    """
+    val_land, ref_land = landing
     last = steps[-1]
     if len(val_land):
         all_four = float((QuantizedPolicy(best).greedy(val_land) == ref_land).all(axis=1).mean())
     else:
         all_four = math.nan
-    summary = CompressReport(
+    return CompressReport(
         target_bytes=config.target_bytes,
         bytes=last.bytes,
         fits=last.bytes <= config.target_bytes,
-        float_weights=n_float,
+        float_weights=sum(int(w.size) for w in float_params.weights),
         nonzero_weights=best.nonzero_count,
         sparsity=last.sparsity,
         hidden=best.hidden_sizes,
@@ -203,8 +242,7 @@ def compress_policy(
         all_branches_landing=all_four,
         observations={"landing": len(observations.landing), "uniform": len(observations.uniform)},
         validation={"landing": len(val_land), "uniform": len(val_uni)},
-        steps=tuple(steps),
+        steps=steps,
         seed=config.seed,
         wall_s=time.perf_counter() - t0,
     )
-    return best, summary
