@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from hil.core.camera import MAVIC_AIR_LIVE
 from hil.detect.onnx_sidecar import sidecar_path
-from hil.detect.scoring import DetectionScore, score_detections
+from hil.detect.scoring import score_detections
 from hil.learn.curve import Series
 from hil.learn.curve import plot_curve as curve_png
 from hil.learn.detector_config import DetectorTrainConfig, detector_config_to_dict
@@ -41,21 +41,28 @@ from hil.learn.detector_data import INPUT_INTERPOLATION, INPUT_SIZE, render_imag
 from hil.learn.detector_net import STRIDE, HelipadNet, decode, export_onnx, loss, targets
 from hil.learn.refine_data import mine_windows
 from hil.learn.refine_net import RefineNet
+from hil.learn.refine_train import train_refiner
+from hil.learn.train_loop import (
+    HELD_OUT_FIELDS,
+    Box,
+    adam_cosine,
+    epoch_row,
+    held_out_text,
+    optimiser_step,
+    to_tensor,
+)
 
 __all__ = [
     "CURVE_FIELDS",
-    "HELD_OUT_FIELDS",
     "DetectorTrainResult",
     "best_boxes",
-    "held_out_columns",
-    "held_out_text",
+    "export_detector",
     "plot_curve",
-    "to_tensor",
+    "provenance",
+    "sidecar_text",
     "train_detector",
 ]
 
-#: The held-out columns of a curve row (`held_out_columns`).
-HELD_OUT_FIELDS = ("val_recall", "val_precision", "val_false_positive_rate", "val_mean_iou")
 #: The learning curve's columns.
 CURVE_FIELDS = (
     "epoch",
@@ -68,13 +75,6 @@ CURVE_FIELDS = (
     *HELD_OUT_FIELDS,
     "wall_s",
 )
-
-Box = tuple[float, float, float, float]
-
-
-def to_tensor(images: NDArray[np.uint8]) -> torch.Tensor:
-    """``[N, H, W, 3]`` uint8 BGR to ``[N, 3, H, W]`` float 0-1 (the sidecar's scale)."""
-    return torch.from_numpy(images).permute(0, 3, 1, 2).float().div_(255.0)
 
 
 def best_boxes(
@@ -97,25 +97,6 @@ def best_boxes(
                 else:
                     out.append(((cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2), obj))
     return out
-
-
-def held_out_columns(score: DetectionScore) -> dict[str, float]:
-    """A curve row's held-out columns (``val_recall``, ...) from a score."""
-    return {
-        "val_recall": score.recall,
-        "val_precision": score.precision,
-        "val_false_positive_rate": score.false_positive_rate,
-        "val_mean_iou": score.mean_iou,
-    }
-
-
-def held_out_text(row: dict[str, float]) -> str:
-    """A curve row as the progress line says it."""
-    return (
-        f"loss {row['loss']:.3f}, held-out recall {row['val_recall']:.1%}, false positives "
-        f"{row['val_false_positive_rate']:.1%} of frames, IoU {row['val_mean_iou']:.2f} "
-        f"({row['wall_s']:.0f} s)"
-    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -167,10 +148,7 @@ def train_detector(
     net = HelipadNet(config.network.widths, config.network.head)
     steps_per_epoch = max(1, config.images // config.batch_size)
     total = steps_per_epoch * config.epochs
-    opt = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(
-        opt, T_max=total, eta_min=config.learning_rate / 20
-    )
+    opt, sched = adam_cosine(net, config.learning_rate, total)
     iw, ih = INPUT_SIZE
     grid = (ih // STRIDE, iw // STRIDE)
     curve: list[dict[str, float]] = []
@@ -193,22 +171,14 @@ def train_detector(
                 boxes.append(box)
             maps = net(batch)
             total_loss, parts = loss(maps, targets(boxes, grid))
-            opt.zero_grad()
-            total_loss.backward()  # type: ignore[no-untyped-call]
-            opt.step()
-            sched.step()
+            optimiser_step(opt, sched, total_loss, parts, sums)
             seen += len(idx)
-            sums["loss"] += float(total_loss.detach())
-            for key, value in parts.items():
-                sums[key] += value
         found = best_boxes(net, val_set.images, config.score_threshold)
         score = score_detections(
             (truth, None if f is None else f[0])
             for truth, f in zip(val_set.boxes, found, strict=True)
         )
-        row = {key: value / steps_per_epoch for key, value in sums.items()}
-        row.update(epoch=float(epoch), images_seen=float(seen), **held_out_columns(score))
-        row["wall_s"] = time.perf_counter() - start
+        row = epoch_row(sums, steps_per_epoch, epoch, ("images_seen", float(seen)), score, start)
         curve.append(row)
         say(f"epoch {epoch}/{config.epochs}: {held_out_text(row)}")
     net.eval()
@@ -224,8 +194,6 @@ def _train_second_stage(
     net: HelipadNet, config: DetectorTrainConfig, say: Callable[[str], None]
 ) -> tuple[RefineNet, list[dict[str, float]], float]:
     """Cut windows round the trained first stage's candidates; train the second stage."""
-    from hil.learn.refine_train import train_refiner
-
     refine = config.refine
     assert refine is not None  # the caller's check
     start = time.perf_counter()

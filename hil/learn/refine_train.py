@@ -23,14 +23,17 @@ from hil.detect.crop import Window
 from hil.detect.refine import frame_box
 from hil.detect.scoring import DetectionScore, score_detections
 from hil.learn.detector_config import RefineConfig
-from hil.learn.detector_train import (
-    HELD_OUT_FIELDS,
-    held_out_columns,
-    held_out_text,
-    to_tensor,
-)
 from hil.learn.refine_data import WindowSet
 from hil.learn.refine_net import RefineNet, decode_refined, refine_loss
+from hil.learn.train_loop import (
+    HELD_OUT_FIELDS,
+    Box,
+    adam_cosine,
+    epoch_row,
+    held_out_text,
+    optimiser_step,
+    to_tensor,
+)
 
 __all__ = [
     "REFINE_CURVE_FIELDS",
@@ -39,8 +42,6 @@ __all__ = [
     "train_refiner",
     "two_stage_boxes",
 ]
-
-Box = tuple[float, float, float, float]
 
 #: The second stage's learning-curve columns (held-out figures: the whole detector's).
 REFINE_CURVE_FIELDS = (
@@ -131,10 +132,7 @@ def train_refiner(
     net = RefineNet(size)
     n = len(train.crops)
     steps = max(1, n // settings.batch_size)
-    opt = torch.optim.Adam(net.parameters(), lr=settings.learning_rate)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(
-        opt, T_max=steps * settings.epochs, eta_min=settings.learning_rate / 20
-    )
+    opt, sched = adam_cosine(net, settings.learning_rate, steps * settings.epochs)
     labels = torch.from_numpy(train.labels)
     boxes = torch.from_numpy(train.boxes)
     curve: list[dict[str, float]] = []
@@ -151,18 +149,10 @@ def train_refiner(
             x[flip] = x[flip].flip(-1)
             b[flip, 0], b[flip, 2] = 1 - boxes[idx][flip, 2], 1 - boxes[idx][flip, 0]
             total, parts = refine_loss(net(x), y, b)
-            opt.zero_grad()
-            total.backward()  # type: ignore[no-untyped-call]
-            opt.step()
-            sched.step()
-            sums["loss"] += float(total.detach())
-            for key, value in parts.items():
-                sums[key] += value
+            optimiser_step(opt, sched, total, parts, sums)
         score = score_two_stage(net, val, settings.score_threshold, frame_size)
-        row = {k: v / steps for k, v in sums.items()}
         seen = float(epoch * min(n, steps * settings.batch_size))
-        row.update(epoch=float(epoch), windows_seen=seen, **held_out_columns(score))
-        row["wall_s"] = time.perf_counter() - start
+        row = epoch_row(sums, steps, epoch, ("windows_seen", seen), score, start)
         curve.append(row)
         say(f"refine epoch {epoch}/{settings.epochs}: {held_out_text(row)}")
     net.eval()
