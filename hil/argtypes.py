@@ -14,9 +14,7 @@ from typing import Any
 from hil.tomltable import Bound
 
 __all__ = [
-    "DETECTOR_HELP",
     "GEOMETRY_HELP",
-    "POLICY_HELP",
     "in_bound",
     "integer_at_least",
     "non_negative_integer",
@@ -24,15 +22,10 @@ __all__ = [
     "number_at_least",
 ]
 
-#: ``--geometry``'s help, the same on every command that takes it.
-#: The help of every ``--policy`` that flies a landing (``land``, ``up``, ``resim``).
-POLICY_HELP = (
-    "the controller: baseline, ppo, ppo-float or a policy file (.npz, .onnx) [:no-BRANCH,...]"
-)
-#: The help of every ``--detector`` that flies a landing.
-DETECTOR_HELP = (
-    "the detector: hsv (default), cnn (hil's own) or an ONNX detector PATH.onnx with its sidecar"
-)
+#: ``--geometry``'s help: `hil.commands.options.GEOMETRY_HELP` now. Kept only for
+#: the runner's own ``--geometry`` (adapters/jetson_runner.py), which moves to
+#: `hil.commands.options` in another branch; delete it then (a layer-0 module cannot
+#: import `hil.commands`, so this is a copy, not a re-export).
 GEOMETRY_HELP = (
     "bbox to bearing and distance: the paper's linear approximation (default) "
     "or the exact pinhole model"

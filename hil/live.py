@@ -12,15 +12,24 @@ unless told otherwise.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import sys
 import threading
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from types import TracebackType
 from typing import Any
 
 from hil.errors import UsageError
 
-__all__ = ["DEFAULT_ENDPOINT", "FoxgloveSink", "TeeSink", "add_foxglove_arguments", "endpoint"]
+__all__ = [
+    "DEFAULT_ENDPOINT",
+    "FoxgloveSink",
+    "TeeSink",
+    "add_foxglove_arguments",
+    "endpoint",
+    "live_view",
+]
 
 #: ``--foxglove`` with no value: Foxglove's own default port, on loopback only.
 DEFAULT_ENDPOINT = "127.0.0.1:8765"
@@ -191,3 +200,29 @@ class TeeSink:
         """Write one message to every sink."""
         for sink in self._sinks:
             sink.write_message(topic, typename, data, log_time_ns, publish_time_ns)
+
+
+@contextlib.contextmanager
+def live_view(
+    spec: str, wait_s: float, prog: str, channels: Mapping[str, str]
+) -> Iterator[FoxgloveSink]:
+    """The live view of ``--foxglove SPEC``, said on stderr, closed on leaving.
+
+    It advertises ``channels`` before the run, so that a client can subscribe before
+    the first message, and waits up to ``wait_s`` (``--foxglove-wait``) for one.
+
+    Args:
+        spec: ``--foxglove``'s value (`endpoint`).
+        wait_s: How long to wait for a subscriber (0: not at all).
+        prog: The command, for the lines on stderr (``hil land``).
+        channels: ``{topic: type}`` to advertise.
+
+    Yields:
+        The sink, serving.
+    """
+    host, port = endpoint(spec)
+    with FoxgloveSink(host, port, channels=channels) as live:
+        print(f"{prog}: Foxglove live view on ws://{host}:{live.port}", file=sys.stderr, flush=True)
+        if wait_s > 0 and not live.wait_for_subscriber(wait_s):
+            print(f"{prog}: no Foxglove client subscribed within {wait_s:g} s", file=sys.stderr)
+        yield live

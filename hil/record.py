@@ -26,16 +26,25 @@ is over those bytes, so the start time never changes it.
 from __future__ import annotations
 
 import datetime
-from typing import Any, Protocol
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, Protocol
 
 from hil import __version__, topics
 from hil.capture import IMAGE_FRAME_ID, camera_info_message, frame_message
-from hil.core.camera import CameraProfile
+from hil.core.camera import CameraProfile, profile_by_name
 from hil.msgs.cdr import encode, header, new
 from hil.msgs.typestore import POINT2, POINTS_ANNOTATION, TEXT_ANNOTATION
 from hil.outputs import FRAME_ID, output_messages, timing_message
 from hil.pipeline import Frame, StepResult
 from hil.sim.world import WorldState
+
+if TYPE_CHECKING:
+    from hil.detect.protocol import Detector
+    from hil.log.writer import McapWriter
+    from hil.policy.protocol import Policy
+    from hil.results import LandingResult
+    from hil.sim.scenario import Scenario
+    from hil.sim.world import World
 
 __all__ = [
     "PLATFORM_TRUTH",
@@ -45,6 +54,8 @@ __all__ = [
     "MessageSink",
     "annotation_message",
     "box_annotation",
+    "fly_recorded",
+    "landing_metadata",
     "recording_metadata",
     "uav_state_message",
 ]
@@ -261,3 +272,96 @@ def recording_metadata(
         "start_time_ns": str(start_time_ns),
         "start_time": start.isoformat().replace("+00:00", "Z"),
     }
+
+
+def landing_metadata(
+    scenario: Scenario,
+    source: str,
+    seed: int | None,
+    policy: Policy,
+    detector: Detector,
+    geometry: str,
+) -> dict[str, str]:
+    """`recording_metadata` of a landing about to be flown (`fly_recorded`).
+
+    Args:
+        scenario: The scenario.
+        source: Where it came from, as given (a built-in's name or the path).
+        seed: Overrides the scenario's seed.
+        policy: The policy in the slot.
+        detector: The detector.
+        geometry: ``linear`` or ``exact``.
+
+    Returns:
+        The ``hil`` metadata record.
+    """
+    from hil.detect.registry import detector_device, detector_name
+
+    return recording_metadata(
+        scenario.name,
+        source,
+        scenario.seed if seed is None else seed,
+        policy.name,
+        geometry,
+        scenario.uav.speed_mps,
+        scenario.camera_profile,
+        detector_name(detector),
+        detector_device(detector)[0],
+        start_time_ns=scenario.start_time_ns,
+    )
+
+
+def fly_recorded(
+    scenario: Scenario,
+    seed: int | None,
+    policy: Policy,
+    detector: Detector,
+    *,
+    geometry: str,
+    writer: McapWriter | None = None,
+    live: MessageSink | None = None,
+    all_frames: bool = False,
+    on_step: Callable[[StepResult, World], None] | None = None,
+) -> LandingResult:
+    """Fly one landing (`hil.land.run_landing`) with every stream recorded, served or both.
+
+    Recording only reads what the loop produces: the result and its digest are those
+    of the same landing flown without it.
+
+    Args:
+        scenario: The scenario.
+        seed: Overrides the scenario's seed.
+        policy: The policy in the slot.
+        detector: The detector.
+        geometry: ``linear`` or ``exact``.
+        writer: The recording (opened with `landing_metadata`); it also gets the
+            result, as the ``hil.result`` metadata record.
+        live: A live view (`hil.live.FoxgloveSink`).
+        all_frames: Record every 30 FPS camera frame, not only the processed ones.
+        on_step: `run_landing`'s ``on_step``.
+
+    Returns:
+        The landing's result.
+    """
+    from hil.land import run_landing
+    from hil.live import TeeSink
+
+    recorder = LandingRecorder(
+        TeeSink([writer, live]),
+        profile_by_name(scenario.camera_profile),
+        all_frames=all_frames,
+        start_time_ns=scenario.start_time_ns,
+    )
+    result = run_landing(
+        scenario,
+        seed,
+        policy,
+        geometry=geometry,
+        detector=detector,
+        on_step=on_step,
+        on_frame=recorder.record,
+        on_camera=recorder.record_camera if all_frames else None,
+    )
+    if writer is not None:
+        writer.write_metadata("hil.result", {k: str(v) for k, v in result.to_json().items()})
+    return result

@@ -143,6 +143,10 @@ def free_loopback_port(avoid: Iterable[int] = ()) -> int:
             return port
 
 
+# `hil.commands.options.add_zenoh_config_argument` is the one for commands and nodes.
+# This copy stays only for the importers another branch moves there (the adapters'
+# common options, hil up in hil/nodes.py); delete it then. A layer-5 module cannot
+# import hil.commands, so it is a copy, not a re-export.
 def add_zenoh_config_argument(parser: argparse.ArgumentParser) -> None:
     """Add ``--zenoh-config FILE`` to a command that opens Zenoh sessions.
 

@@ -8,7 +8,9 @@ or node that takes one of these calls the function here; nothing else in ``hil/`
 from __future__ import annotations
 
 import argparse
+import os
 
+from hil.argtypes import integer_at_least
 from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY, DEVICES, GEOMETRIES
 
 __all__ = [
@@ -19,9 +21,11 @@ __all__ = [
     "add_detector_argument",
     "add_device_argument",
     "add_geometry_argument",
+    "add_jobs_argument",
     "add_json_argument",
     "add_policy_argument",
     "add_quiet_argument",
+    "add_ray_argument",
     "add_zenoh_config_argument",
 ]
 
@@ -43,6 +47,7 @@ GEOMETRY_HELP = (
 #: ``--device``'s help.
 DEVICE_HELP = "where the detector and the policy network run: auto (default), cpu or cuda"
 _QUIET_HELP = "no progress on stderr (drawn only when stderr is a terminal)"
+_QUIET_RUNS_HELP = "no progress on stderr (a bar on a terminal, a line per run elsewhere)"
 
 
 def _help(help_text: str, when: str) -> str:
@@ -71,10 +76,12 @@ def add_policy_argument(
     parser.add_argument("--policy", default=default, metavar="SPEC", help=_help(POLICY_HELP, when))
 
 
-def add_geometry_argument(parser: argparse.ArgumentParser) -> None:
-    """``--geometry linear|exact``."""
+def add_geometry_argument(
+    parser: argparse.ArgumentParser, *, default: str | None = DEFAULT_GEOMETRY, when: str = ""
+) -> None:
+    """``--geometry linear|exact``; arguments as `add_detector_argument`'s."""
     parser.add_argument(
-        "--geometry", choices=GEOMETRIES, default=DEFAULT_GEOMETRY, help=GEOMETRY_HELP
+        "--geometry", choices=GEOMETRIES, default=default, help=_help(GEOMETRY_HELP, when)
     )
 
 
@@ -98,9 +105,44 @@ def add_json_argument(parser: argparse.ArgumentParser, *, to_file: str = "") -> 
         parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def add_quiet_argument(parser: argparse.ArgumentParser) -> None:
-    """``--quiet``: no progress drawing."""
-    parser.add_argument("--quiet", action="store_true", help=_QUIET_HELP)
+def add_quiet_argument(
+    parser: argparse.ArgumentParser, *aliases: str, per_run_lines: bool = False
+) -> None:
+    """``--quiet``: no progress drawing.
+
+    Args:
+        parser: The command's parser.
+        *aliases: Other names of the option (``--no-progress``).
+        per_run_lines: The command writes a line per run where stderr is not a
+            terminal (``hil suite``), which ``--quiet`` silences too.
+    """
+    help_text = _QUIET_RUNS_HELP if per_run_lines else _QUIET_HELP
+    parser.add_argument("--quiet", *aliases, action="store_true", help=help_text)
+
+
+def _cpu_count() -> int:
+    """The CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def add_jobs_argument(parser: argparse.ArgumentParser) -> None:
+    """``--jobs N``: worker processes of a suite's pool (default: the CPUs)."""
+    parser.add_argument(
+        "--jobs",
+        type=integer_at_least(1),
+        default=_cpu_count(),
+        help="worker processes (default: the CPUs)",
+    )
+
+
+def add_ray_argument(parser: argparse.ArgumentParser) -> None:
+    """``--ray auto|ADDRESS``: the runs go to a Ray cluster instead of the local pool."""
+    parser.add_argument(
+        "--ray", metavar="auto|ADDRESS", help="run every job on this Ray cluster (hil[ray])"
+    )
 
 
 def add_zenoh_config_argument(parser: argparse.ArgumentParser) -> None:

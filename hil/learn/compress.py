@@ -38,9 +38,11 @@ unknown key or an impossible value is a one-line error.
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -56,11 +58,41 @@ from hil.policy.quantized import QuantizedParams, QuantizedPolicy, quantize_mlp
 from hil.policy.quantized_file import encoded_size
 from hil.policy.wrappers import BRANCHES
 
-__all__ = ["CompressError", "compress_policy", "input_scale_for"]
+if TYPE_CHECKING:
+    from hil.policy.branch_words import Meanings
+
+__all__ = ["CompressError", "compress_policy", "input_scale_for", "read_teacher"]
 
 
 class CompressError(HilError):
     """A compression that cannot give what was asked (a file over the size limit)."""
+
+
+def read_teacher(path: str | os.PathLike[str]) -> tuple[MlpParams, Meanings]:
+    """Read the policy to compress: a ``kind = float`` policy file.
+
+    Args:
+        path: The file.
+
+    Returns:
+        Its weights, and what their branch indices mean (`hil.policy.branch_words`;
+        the int8 file keeps the same numbering).
+
+    Raises:
+        PolicyFileError: Not a hil policy file, or one of another kind (int8, ONNX).
+    """
+    from hil.policy.archive import archive_meanings, read_archive
+    from hil.policy.errors import PolicyFileError
+    from hil.policy.policyfile import read_float_params
+
+    source = os.fspath(path)
+    expected = "a float policy file (.npz, kind 'float': only float policies compress)"
+    if source.endswith(".onnx") and Path(source).is_file():
+        raise PolicyFileError(source, "", expected, None, found_text="an ONNX model")
+    kind, archive = read_archive(source)
+    if kind != "float":
+        raise PolicyFileError(source, "kind", expected, kind)
+    return read_float_params(source, archive), archive_meanings(source, archive[1])
 
 
 def _agreement(choices: NDArray[np.int64], reference: NDArray[np.int64]) -> tuple[float, ...]:

@@ -39,7 +39,8 @@ if TYPE_CHECKING:
     from hil.log.writer import McapWriter
 
 # Where each name lives: imported on first use, so that the CLI, which imports
-# hil.log.commands to build its parser, does not pay for mcap, rosbags and numpy.
+# hil.commands.info and its kin to build its parser, does not pay for mcap, rosbags
+# and numpy.
 _HOMES = {
     "ConvertReport": "conversion",
     "convert": "conversion",

@@ -22,13 +22,6 @@ from hil.results import LandingResult, Record, RunError, landings, run_id
 __all__ = ["junit_xml", "write_junit"]
 
 
-def _failure_message(r: LandingResult) -> str:
-    if not r.landed:
-        return f"did not land within {r.time_s:.1f} s (timeout), final phase {r.final_phase}"
-    where = "on the platform" if r.on_platform else "off the platform"
-    return f"landed {100 * r.deviation_m:.1f} cm from the centre, outside the target ({where})"
-
-
 def _properties(parent: ET.Element, values: Sequence[tuple[str, object]]) -> None:
     props = ET.SubElement(parent, "properties")
     for name, value in values:
@@ -66,10 +59,8 @@ def _testcase(parent: ET.Element, classname: str, record: Record) -> None:
         ],
     )
     if not record.inside_target:
-        failure = ET.SubElement(
-            case, "failure", message=_failure_message(record), type="OutsideTarget"
-        )
-        failure.text = _failure_message(record)
+        failure = ET.SubElement(case, "failure", message=record.miss(), type="OutsideTarget")
+        failure.text = record.miss()
 
 
 def junit_xml(suite: Suite, records: Sequence[Record], wall_s: float = 0.0) -> str:

@@ -1,4 +1,8 @@
-"""The outcome of one landing: `LandingResult`, the fields of ``hil land --json``."""
+"""The outcome of one landing: `LandingResult`, the fields of ``hil land --json``.
+
+Its words live here too: `LandingResult.outcome` is the result line of ``hil land``'s
+and ``hil up``'s summaries, `LandingResult.miss` the JUnit failure of a miss.
+"""
 
 from __future__ import annotations
 
@@ -64,3 +68,36 @@ class LandingResult:
             if isinstance(value, float) and not math.isfinite(value):
                 out[key] = None
         return out
+
+    def outcome(self) -> str:
+        """Where the landing ended, as the summaries of ``hil land`` and ``hil up`` say it.
+
+        Returns:
+            E.g. ``landed inside the target: 3.2 cm from the platform centre``, or
+            ``did not land within 75.0 s (timeout), final phase DESCEND``.
+        """
+        if not self.landed:
+            return self._timeout()
+        if self.inside_target:
+            where = "inside the target"
+        elif self.on_platform:
+            where = "on the platform, outside the target"
+        else:
+            where = "off the platform"
+        return f"landed {where}: {100 * self.deviation_m:.1f} cm from the platform centre"
+
+    def miss(self) -> str:
+        """Why a landing outside the target failed, as a JUnit ``<failure>`` says it.
+
+        Returns:
+            E.g. ``landed 42.0 cm from the centre, outside the target (on the
+            platform)``, or the timeout as `outcome` words it.
+        """
+        if not self.landed:
+            return self._timeout()
+        where = "on the platform" if self.on_platform else "off the platform"
+        cm = 100 * self.deviation_m
+        return f"landed {cm:.1f} cm from the centre, outside the target ({where})"
+
+    def _timeout(self) -> str:
+        return f"did not land within {self.time_s:.1f} s (timeout), final phase {self.final_phase}"

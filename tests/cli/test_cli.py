@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from hil.cli import main, real_time_factor
+from hil.cli import main
+from hil.commands.land import real_time_factor
 
 
 def run_cli(capsys, *argv):

@@ -11,8 +11,7 @@ import pytest
 
 from hil import cli
 from hil.land import run_landing
-from hil.learn.compress import compress_policy
-from hil.learn.compress_command import read_teacher
+from hil.learn.compress import compress_policy, read_teacher
 from hil.learn.compress_config import (
     CompressConfig,
     CompressConfigError,

@@ -20,7 +20,7 @@ def test_every_exported_name_resolves_and_the_list_is_sorted():
 
 def test_importing_the_log_commands_does_not_import_mcap_or_rosbags():
     code = (
-        "import sys, hil.log.commands; "
+        "import sys, hil.commands.info, hil.commands.convert, hil.commands.log; "
         "print(any(m.split('.')[0] in ('mcap', 'rosbags', 'numpy') for m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

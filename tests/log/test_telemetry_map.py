@@ -18,7 +18,8 @@ from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_typestore
 
-from hil.cli import _replay_summary, main
+from hil.cli import main
+from hil.commands.replay import summary as _replay_summary
 from hil.log import McapWriter, open_log
 from hil.log.errors import TopicMapError
 from hil.log.telemetry import TelemetryTrack, telemetry_from_mapping

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from onnx import TensorProto, helper, numpy_helper
 
+from hil.commands import export_onnx as export_onnx_command
 from hil.core.command import Action
 from hil.errors import UsageError
 from hil.land import run_landing
@@ -24,7 +25,6 @@ from hil.policy.network import (
     greedy_branches,
     mlp_logits,
 )
-from hil.policy.onnx_command import add_commands
 from hil.policy.onnx_export import build_model, export_onnx, network_params
 from hil.policy.onnx_policy import OnnxPolicy, load_onnx_policy
 from hil.policy.onnx_sidecar import (
@@ -471,10 +471,10 @@ def test_exporter_accepts_policies_and_dequantizable_weights(tmp_path):
 
 
 def run_command(argv):
-    parser = argparse.ArgumentParser(prog="hil")
-    add_commands(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    return args.func(args)
+    assert argv[0] == "export-onnx"
+    parser = argparse.ArgumentParser(prog="hil export-onnx")
+    export_onnx_command.add_arguments(parser)
+    return export_onnx_command.run(parser.parse_args(argv[1:]))
 
 
 def test_export_onnx_command_round_trips_a_float_policy_file(tmp_path, capsys):

@@ -16,12 +16,12 @@ from pathlib import Path
 import pytest
 
 from hil.cli import main as hil
+from hil.commands.resim import summary as _summary
 from hil.land import run_landing
 from hil.log.reader import LogMessage, open_log
 from hil.log.writer import McapWriter
 from hil.msgs.cdr import encode, new
 from hil.record import PLATFORM_TRUTH
-from hil.resim.commands import _summary
 from hil.resim.logdata import read_log
 from hil.resim.run import resim
 from hil.resim.track import TrackParams, reconstruct, sightings_to_points

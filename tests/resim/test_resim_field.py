@@ -15,9 +15,9 @@ import math
 import pytest
 
 from hil.cli import main as hil
+from hil.commands.resim import summary as _summary
 from hil.log import McapWriter, convert, open_log
 from hil.msgs import encode, new
-from hil.resim.commands import _summary
 from hil.resim.fieldlog import NOTHING_TO_PLACE, integrate_velocity, read_field_log
 from hil.resim.run import resim
 

@@ -1,4 +1,8 @@
-"""``hil resim``: the command line of `hil.resim.run`."""
+"""Re-fly a log closed loop against its reconstructed platform path and wind.
+
+Re-fly a log closed loop against its reconstructed platform path and wind (exit 0
+the re-flight lands inside the target, 1 not, 2 bad input).
+"""
 
 from __future__ import annotations
 
@@ -6,52 +10,53 @@ import argparse
 import math
 from typing import Any
 
-from hil.argtypes import DETECTOR_HELP, GEOMETRY_HELP, POLICY_HELP, in_bound
+from hil.argtypes import in_bound
+from hil.commands.options import (
+    add_detector_argument,
+    add_geometry_argument,
+    add_json_argument,
+    add_policy_argument,
+)
 from hil.tomltable import SEED
 
-__all__ = ["add_commands"]
-
-_seed = in_bound(SEED)
+__all__ = ["add_arguments", "run", "summary"]
 
 
-def add_commands(sub: Any) -> None:
-    """Add ``resim`` to the ``hil`` parser.
-
-    Args:
-        sub: The ``add_subparsers`` object of the ``hil`` parser.
-    """
-    p = sub.add_parser(
-        "resim",
-        help="re-fly a log closed loop against its reconstructed platform path and wind "
-        "(exit 0 the re-flight lands inside the target, 1 not, 2 bad input)",
-    )
-    p.add_argument("log", metavar="LOG", help="an .mcap file, a .bag file or a bag folder")
-    p.add_argument(
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``hil resim``'s options."""
+    parser.add_argument("log", metavar="LOG", help="an .mcap file, a .bag file or a bag folder")
+    parser.add_argument(
         "--topic-map",
         metavar="MAP",
         help="a field log's topic map (a TOML file or a preset: dji-osdk, mavros): the "
         "aircraft from its [telemetry] position, else its velocity integrated; the "
         "detections recorded, else --detector run over its frames",
     )
-    p.add_argument(
+    parser.add_argument(
         "--platform-topic",
         metavar="TOPIC",
         help="the platform's own pose (PoseStamped, PoseWithCovarianceStamped, PointStamped "
         "or Odometry), used instead of the detections",
     )
-    p.add_argument("--policy", default="baseline", help=POLICY_HELP)
-    p.add_argument("--detector", default="hsv", metavar="SPEC", help=DETECTOR_HELP)
-    p.add_argument("--geometry", choices=("linear", "exact"), default="linear", help=GEOMETRY_HELP)
-    p.add_argument("--seed", type=_seed, default=0, help="the re-flight's seed (its gusts)")
-    p.add_argument(
+    add_policy_argument(parser)
+    add_detector_argument(parser)
+    add_geometry_argument(parser)
+    parser.add_argument(
+        "--seed", type=in_bound(SEED), default=0, help="the re-flight's seed (its gusts)"
+    )
+    parser.add_argument(
         "-o", "--output", metavar="SCENARIO.toml", help="write the reconstructed scenario here"
     )
-    p.add_argument("--force", action="store_true", help="let -o replace a file")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=_cmd_resim)
+    parser.add_argument("--force", action="store_true", help="let -o replace a file")
+    add_json_argument(parser)
 
 
-def _cmd_resim(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
+    """Run ``hil resim`` (`hil.resim.run.resim`).
+
+    Returns:
+        0 when the re-flight lands inside the target, 1 when it does not.
+    """
     from hil.detect.registry import load_detector
     from hil.jsonout import dumps
     from hil.policy.registry import load_policy
@@ -74,7 +79,7 @@ def _cmd_resim(args: argparse.Namespace) -> int:
     if args.json:
         print(dumps("hil-resim", result.to_json()))
     else:
-        print(_summary(result.to_json()))
+        print(summary(result.to_json()))
     return 0 if result.reflown.inside_target else 1
 
 
@@ -91,7 +96,8 @@ def _landing(d: dict[str, Any]) -> str:
     )
 
 
-def _summary(d: dict[str, Any]) -> str:
+def summary(d: dict[str, Any]) -> str:
+    """The text ``hil resim`` prints, from its result's JSON (`ResimResult.to_json`)."""
     rec = d["reconstruction"]
     source = "detections" if rec["source"] == "detections" else "the platform topic"
     error = (

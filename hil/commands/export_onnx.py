@@ -1,54 +1,31 @@
-"""``hil export-onnx``: write a network policy as ONNX in the ML-Agents 1.x layout.
+"""Write a network policy as ONNX in the Unity ML-Agents 1.x layout.
 
-``hil export-onnx POLICY -o FILE.onnx [--no-sidecar] [--force]`` loads POLICY (a spec
-or path that `hil.policy.registry.load_policy` accepts: a float or int8 ``.npz``
-policy file, or a registered network policy), writes ``FILE.onnx``
-(`hil.policy.onnx_export`) and, unless ``--no-sidecar``, its sidecar
-``FILE.onnx.toml`` (`hil.policy.onnx_sidecar`). ``hil land --policy FILE.onnx`` then
-flies it through onnxruntime. Exit 0; 2 for bad input (one ``error:`` line): a
-policy that is not a network (the baseline, a ``:no-BRANCH`` wrapper, an ONNX
-policy), an output that does not end in ``.onnx``, or one that exists without
-``--force``.
-
-Light to import: onnx and the policy layer are imported inside `main`.
+Write POLICY (a float or int8 .npz policy file, or a registered network policy) as
+FILE.onnx: inputs vector_observation[N,k] and action_masks[N,12], output
+action[N,12] (per-branch log-probabilities), with a FILE.onnx.toml sidecar saying
+the observation kind and the branch mapping.
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
 
 from hil.errors import UsageError
 
-__all__ = ["add_commands", "main"]
-
-EXIT_OK = 0
+__all__ = ["add_arguments", "run"]
 
 
-def add_commands(sub: Any) -> None:
-    """Add ``hil export-onnx`` to the ``hil`` subcommands.
-
-    Args:
-        sub: The ``add_subparsers`` object of the ``hil`` parser.
-    """
-    exp = sub.add_parser(
-        "export-onnx",
-        help="write a network policy as ONNX in the Unity ML-Agents 1.x layout",
-        description=(
-            "Write POLICY (a float or int8 .npz policy file, or a registered network "
-            "policy) as FILE.onnx: inputs vector_observation[N,k] and action_masks[N,12], "
-            "output action[N,12] (per-branch log-probabilities), with a FILE.onnx.toml "
-            "sidecar saying the observation kind and the branch mapping."
-        ),
-    )
-    exp.add_argument("policy", metavar="POLICY", help="policy file (.npz) or registered name")
-    exp.add_argument("-o", "--output", required=True, metavar="FILE.onnx", help="the file")
-    exp.add_argument(
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``hil export-onnx``'s options."""
+    parser.add_argument("policy", metavar="POLICY", help="policy file (.npz) or registered name")
+    parser.add_argument("-o", "--output", required=True, metavar="FILE.onnx", help="the file")
+    parser.add_argument(
         "--no-sidecar", action="store_true", help="do not write FILE.onnx.toml beside it"
     )
-    exp.add_argument("--force", action="store_true", help="overwrite FILE.onnx (and its sidecar)")
-    exp.set_defaults(func=main)
+    parser.add_argument(
+        "--force", action="store_true", help="overwrite FILE.onnx (and its sidecar)"
+    )
 
 
 def _check_output(output: Path, overwrite: bool, sidecar: bool) -> None:
@@ -67,8 +44,10 @@ def _check_output(output: Path, overwrite: bool, sidecar: bool) -> None:
                 raise UsageError(f"-o {output}: {path} exists (use --force to overwrite it)")
 
 
-def main(args: argparse.Namespace) -> int:
-    """Run ``hil export-onnx``.
+def run(args: argparse.Namespace) -> int:
+    """Run ``hil export-onnx`` (`hil.policy.onnx_export`, its sidecar `hil.policy.onnx_sidecar`).
+
+    ``hil land --policy FILE.onnx`` then flies the file through onnxruntime.
 
     Args:
         args: The parsed arguments (``policy``, ``output``, ``no_sidecar``, ``force``).
@@ -77,7 +56,9 @@ def main(args: argparse.Namespace) -> int:
         The exit code (0).
 
     Raises:
-        UsageError: POLICY is not a network policy, or the output is unusable.
+        UsageError: POLICY is not a network policy (the baseline, a ``:no-BRANCH``
+            wrapper, an ONNX policy), or the output is unusable (not ``.onnx``, or
+            existing without ``--force``).
         PolicyFileError: POLICY names a file that is not a usable policy.
     """
     from hil.policy.branch_words import IDENTITY
@@ -106,4 +87,4 @@ def main(args: argparse.Namespace) -> int:
         f"hil export-onnx: wrote {output} ({size} bytes, {params.observation} observation, "
         f"k={params.input_size}){extra}"
     )
-    return EXIT_OK
+    return 0

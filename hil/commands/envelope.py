@@ -1,11 +1,8 @@
-"""The ``hil envelope`` subcommand: a grid of two scenario numbers x seeds, as heatmaps.
+"""Map where the controller still lands: two scenario numbers over a grid.
 
-Exit codes (docs/architecture.md §10): 0 the envelope ran (and, with ``--baseline``,
-no cell got worse); 1 a run raised, or a cell got worse than the baseline's; 2 bad
-input (the envelope file, a grid key or value, a baseline of another format),
-before any run starts. A cell where the controller misses is what an envelope is
-for, not a failure. ``hil regress --baseline A.json B.json`` on two envelope files
-is in `hil.report.commands`.
+Sweep two scenario numbers of an envelope file over a grid, N seeds a cell, on the
+suite runner's pool; print the success rate and mean deviation per cell, draw them
+as heatmaps. Exit 0 done, 1 a run raised / a cell worse than --baseline, 2 bad input.
 """
 
 from __future__ import annotations
@@ -13,46 +10,43 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
 
 from hil.argtypes import integer_at_least
+from hil.commands.options import add_json_argument, add_quiet_argument, add_ray_argument
+from hil.commands.suite import add_run_options
 
-__all__ = ["add_commands"]
-
-_positive = integer_at_least(1)
+__all__ = ["add_arguments", "run"]
 
 
-def add_commands(sub: Any) -> None:
-    """Add ``envelope`` to the ``hil`` command's subparsers.
-
-    Args:
-        sub: The ``add_subparsers()`` object of the ``hil`` parser.
-    """
-    from hil.report.commands import add_run_options, add_where_options
-
-    env = sub.add_parser(
-        "envelope",
-        help="map where the controller still lands: two scenario numbers over a grid",
-        description="Sweep two scenario numbers of an envelope file over a grid, N seeds a "
-        "cell, on the suite runner's pool; print the success rate and mean deviation per "
-        "cell, draw them as heatmaps. Exit 0 done, 1 a run raised / a cell worse than "
-        "--baseline, 2 bad input.",
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``hil envelope``'s options."""
+    parser.add_argument("envelope", help="the envelope .toml file (docs/envelope.md)")
+    parser.add_argument("--seeds", type=integer_at_least(1), help="run seeds 1..N in every cell")
+    add_run_options(parser, "the envelope file")
+    add_json_argument(parser, to_file="hil-envelope v1")
+    parser.add_argument("--png", metavar="PATH.png", help="write the heatmaps as a PNG")
+    parser.add_argument(
+        "--report", metavar="PATH.html", help="write the HTML page (heatmaps inline)"
     )
-    env.add_argument("envelope", help="the envelope .toml file (docs/envelope.md)")
-    env.add_argument("--seeds", type=_positive, help="run seeds 1..N in every cell")
-    add_run_options(env)
-    env.add_argument("--json", metavar="PATH", help="write the results (hil-envelope v1 JSON)")
-    env.add_argument("--png", metavar="PATH.png", help="write the heatmaps as a PNG")
-    env.add_argument("--report", metavar="PATH.html", help="write the HTML page (heatmaps inline)")
-    env.add_argument(
+    parser.add_argument(
         "--baseline", metavar="BASE.json", help="compare with this envelope, cell by cell"
     )
-    add_where_options(env)
-    env.set_defaults(func=_cmd_envelope)
+    add_ray_argument(parser)
+    add_quiet_argument(parser, per_run_lines=True)
 
 
-def _cmd_envelope(args: argparse.Namespace) -> int:
-    from hil.report.commands import ProgressBar
+def run(args: argparse.Namespace) -> int:
+    """Run ``hil envelope``.
+
+    All input (the envelope file, a grid key or value, a baseline of another format)
+    is checked before any run starts. A cell where the controller misses is what an
+    envelope is for, not a failure. ``hil regress --baseline A.json B.json`` on two
+    envelope files compares them (`hil.commands.regress`).
+
+    Returns:
+        0 the envelope ran (and, with ``--baseline``, no cell got worse); 1 a run
+        raised, or a cell got worse than the baseline's.
+    """
     from hil.report.envelope import (
         envelope_json,
         envelope_results,
@@ -62,6 +56,7 @@ def _cmd_envelope(args: argparse.Namespace) -> int:
     )
     from hil.report.envelope_regress import compare_envelopes, format_envelope_comparison
     from hil.report.envelope_report import format_envelope, heatmap_png, render_envelope_html
+    from hil.report.run_progress import RunProgress
     from hil.report.runner import run_suite
     from hil.results import RunError
 
@@ -73,7 +68,7 @@ def _cmd_envelope(args: argparse.Namespace) -> int:
     if args.detector is not None:
         envelope = envelope.with_detector(args.detector)
     baseline = read_envelope(args.baseline) if args.baseline else None  # fail before running
-    progress = None if args.quiet else ProgressBar(sys.stderr)
+    progress = None if args.quiet else RunProgress(sys.stderr)
     try:
         run = run_suite(envelope.to_suite(), jobs=args.jobs, progress=progress, ray=args.ray)
     finally:

@@ -1,20 +1,8 @@
-"""``hil train-detector``: train hil's CNN helipad detector on the simulator's renders.
+"""Train hil's CNN helipad detector on the simulator's renders.
 
-``hil train-detector [--config F.toml] [--seed N] -o DIR/NAME.onnx [--force] [--json]``
-renders the training and held-out images (`hil.learn.detector_data`), trains the
-network (`hil.learn.detector_train`) and writes, beside each other:
-
-* ``NAME.onnx``: the network with its decode, the run's provenance in its metadata
-  (``hil_training``: the command, the config, the wall time, the last curve row);
-* ``NAME.onnx.toml``: its sidecar, so ``--detector DIR/NAME.onnx`` flies it;
-* ``NAME.csv`` and ``NAME.png``: the learning curve (loss, held-out recall, false
-  positives, IoU per epoch);
-* with a ``[refine]`` table in the config, ``NAME.refine.onnx`` (the second stage,
-  named in the sidecar) and its curve ``NAME.refine.csv`` and ``NAME.refine.png``
-  (whose held-out figures are the whole detector's).
-
-Exit codes: 0 written; 2 bad input (a bad config, an output that exists or is not
-``.onnx``), with one line ``error: ...``. Heavy imports happen inside the command.
+Render training images with their exact target boxes (domain-randomised ground,
+light, blur, noise, JPEG, pose), train the small CNN detector, and write it as ONNX
+with its sidecar and its learning curve (CSV and PNG).
 """
 
 from __future__ import annotations
@@ -23,48 +11,54 @@ import argparse
 from typing import Any
 
 from hil.argtypes import in_bound
+from hil.commands.options import add_json_argument
 from hil.tomltable import SEED
 
-__all__ = ["add_commands"]
+__all__ = ["add_arguments", "run"]
 
 
-def add_commands(sub: Any) -> None:
-    """Add ``train-detector`` to the ``hil`` subcommands."""
-    cmd = sub.add_parser(
-        "train-detector",
-        help="train hil's CNN helipad detector on the simulator's renders",
-        description=(
-            "Render training images with their exact target boxes (domain-randomised "
-            "ground, light, blur, noise, JPEG, pose), train the small CNN detector, and "
-            "write it as ONNX with its sidecar and its learning curve (CSV and PNG)."
-        ),
-    )
-    cmd.add_argument(
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``hil train-detector``'s options."""
+    parser.add_argument(
         "--config", metavar="FILE", help="training config TOML (hil/learn/detector_config.py)"
     )
-    cmd.add_argument("--seed", type=in_bound(SEED), help="overrides [train] seed")
-    cmd.add_argument("-o", "--out", required=True, metavar="NAME.onnx", help="ONNX file to write")
-    cmd.add_argument("--force", action="store_true", help="overwrite NAME.onnx if it exists")
-    cmd.add_argument("--json", action="store_true", help="print one JSON object")
-    cmd.set_defaults(func=_cmd_train_detector)
+    parser.add_argument("--seed", type=in_bound(SEED), help="overrides [train] seed")
+    parser.add_argument(
+        "-o", "--out", required=True, metavar="NAME.onnx", help="ONNX file to write"
+    )
+    parser.add_argument("--force", action="store_true", help="overwrite NAME.onnx if it exists")
+    add_json_argument(parser)
 
 
-def _cmd_train_detector(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
+    """Run ``hil train-detector``; heavy imports (torch, onnx) here.
+
+    It renders the training and held-out images (`hil.learn.detector_data`), trains
+    the network (`hil.learn.detector_train`) and writes, beside each other:
+
+    * ``NAME.onnx``: the network with its decode, the run's provenance in its
+      metadata (``hil_training``: the command, the config, the wall time, the last
+      curve row);
+    * ``NAME.onnx.toml``: its sidecar, so ``--detector DIR/NAME.onnx`` flies it;
+    * ``NAME.csv`` and ``NAME.png``: the learning curve (loss, held-out recall,
+      false positives, IoU per epoch);
+    * with a ``[refine]`` table in the config, ``NAME.refine.onnx`` (the second
+      stage, named in the sidecar) and its curve ``NAME.refine.csv`` and
+      ``NAME.refine.png`` (whose held-out figures are the whole detector's).
+
+    Raises:
+        UsageError: An output that exists without ``--force`` or is not ``.onnx``.
+    """
     import sys
     from dataclasses import replace
 
     from hil.errors import UsageError
     from hil.jsonout import dumps
-    from hil.learn.commands import command_line, finite, new_output
     from hil.learn.curve import write_curve
     from hil.learn.detector_config import load_detector_train_config
-    from hil.learn.detector_train import (
-        CURVE_FIELDS,
-        export_detector,
-        plot_curve,
-        train_detector,
-    )
+    from hil.learn.detector_train import CURVE_FIELDS, export_detector, plot_curve, train_detector
     from hil.learn.refine_train import REFINE_CURVE_FIELDS
+    from hil.learn.trained_file import command_line, finite, new_output
 
     out = new_output("train-detector", args.out, ".onnx", "detector file", args.force)
     config = load_detector_train_config(args.config)
@@ -88,15 +82,6 @@ def _cmd_train_detector(args: argparse.Namespace) -> int:
     csv_path, png_path = out.with_suffix(".csv"), out.with_suffix(".png")
     write_curve(csv_path, result.curve, CURVE_FIELDS)
     plot_curve(png_path, result.curve, f"CNN detector training: {out.stem} (seed {config.seed})")
-
-    def held_out(row: dict[str, float]) -> dict[str, float]:
-        return {
-            "recall": row["val_recall"],
-            "precision": row["val_precision"],
-            "false_positive_rate": row["val_false_positive_rate"],
-            "mean_iou": row["val_mean_iou"],
-        }
-
     first = result.curve[-1]
     last = result.refine_curve[-1] if result.refine_curve else first
     summary: dict[str, Any] = {
@@ -105,7 +90,7 @@ def _cmd_train_detector(args: argparse.Namespace) -> int:
         "curve_png": str(png_path),
         "wall_s": round(result.wall_s, 1),
         "render_s": round(result.render_s, 1),
-        "held_out": held_out(last),
+        "held_out": _held_out(last),
     }
     if result.refine_curve:
         refine_csv = out.with_suffix(".refine.csv")
@@ -121,7 +106,7 @@ def _cmd_train_detector(args: argparse.Namespace) -> int:
             refine_curve_csv=str(refine_csv),
             refine_curve_png=str(refine_png),
             mine_s=round(result.mine_s, 1),
-            first_stage_held_out=held_out(first),
+            first_stage_held_out=_held_out(first),
         )
     if args.json:
         print(dumps("hil-train-detector", finite(summary), allow_nan=False))
@@ -138,3 +123,13 @@ def _cmd_train_detector(args: argparse.Namespace) -> int:
         f"IoU {last['val_mean_iou']:.2f}"
     )
     return 0
+
+
+def _held_out(row: dict[str, float]) -> dict[str, float]:
+    """The held-out figures of a curve row, as the summary's ``held_out`` gives them."""
+    return {
+        "recall": row["val_recall"],
+        "precision": row["val_precision"],
+        "false_positive_rate": row["val_false_positive_rate"],
+        "mean_iou": row["val_mean_iou"],
+    }

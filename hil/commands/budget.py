@@ -1,0 +1,135 @@
+"""Judge a log's stage timings against the FPS budget."""
+
+from __future__ import annotations
+
+import argparse
+from typing import TYPE_CHECKING
+
+from hil.argtypes import in_bound, number_above
+from hil.commands.options import (
+    add_detector_argument,
+    add_device_argument,
+    add_json_argument,
+    add_zenoh_config_argument,
+)
+from hil.errors import UsageError
+from hil.tomltable import SEED
+
+if TYPE_CHECKING:
+    from hil.core.budget import BudgetReport
+    from hil.up.launch import Launch
+
+__all__ = ["add_arguments", "run"]
+
+_LIVE = "with --live"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``hil budget``'s options."""
+    parser.add_argument("log", nargs="?", help="a log carrying hil_msgs/msg/StageTiming")
+    parser.add_argument(
+        "--live",
+        nargs="?",
+        const="",
+        metavar="LAUNCH",
+        help="run hil up (optionally with LAUNCH.toml) and judge its timings instead",
+    )
+    parser.add_argument("--scenario", help="with --live: the scenario (default linear)")
+    parser.add_argument("--seed", type=in_bound(SEED), help="with --live: the seed")
+    add_detector_argument(parser, default=None, when=_LIVE)
+    add_device_argument(parser, when=_LIVE)
+    add_zenoh_config_argument(parser)  # used with --live
+    parser.add_argument(
+        "--fps", type=number_above(0.0, finite=True), default=8.0, help="processed frame rate (8)"
+    )
+    parser.add_argument(
+        "--stage-budget",
+        action="append",
+        default=[],
+        metavar="STAGE=DURATION",
+        help="e.g. detect=50ms; repeatable",
+    )
+    add_json_argument(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``hil budget`` over a log, or over a live ``hil up`` run with ``--live``.
+
+    Returns:
+        0 when every stage is within its budget and no frame missed its deadline, else 1.
+    """
+    from hil.budget import budget_from_log, detector_of_log, parse_stage_budget
+    from hil.jsonout import dumps
+
+    budgets = dict(parse_stage_budget(text) for text in args.stage_budget)
+    if (args.log is None) == (args.live is None):
+        raise UsageError("hil budget: give a LOG or --live [LAUNCH], not both or neither")
+    if args.live is not None:
+        from hil.up.live_budget import live_budget
+
+        report, skipped, detector = live_budget(_launch(args), args.fps, budgets)
+        args.log = "live run"
+    else:
+        report, skipped = budget_from_log(args.log, args.fps, budgets)
+        detector = detector_of_log(args.log)
+    if args.json:
+        extra = {"skipped_messages": skipped, "detector": detector}
+        print(dumps("hil-budget", {**report.to_json(), **extra}))
+    else:
+        _print(args.log, args.fps, report, skipped, detector)
+    return 0 if report.passed else 1
+
+
+def _launch(args: argparse.Namespace) -> Launch:
+    """The launch of ``--live [LAUNCH]`` with the options given, checked before any node."""
+    from dataclasses import replace
+
+    from hil.bus.config import ZenohConfig, config_file_from_env
+    from hil.detect.registry import check_detector
+    from hil.up import Launch, load_launch
+    from hil.up.launch import with_runner_options
+
+    launch = load_launch(args.live) if args.live else Launch()
+    if args.scenario is not None or launch.scenario is None:
+        launch = replace(launch, scenario=args.scenario or "linear")
+    if args.seed is not None:
+        launch = replace(launch, seed=args.seed)
+    if args.detector is not None:
+        check_detector(args.detector, args.device or "auto")  # one line, before any node
+    launch = with_runner_options(launch, detector=args.detector, device=args.device)
+    zenoh_config = args.zenoh_config or config_file_from_env()
+    if zenoh_config is not None:
+        ZenohConfig(file=zenoh_config)  # a bad file is one line, before any node starts
+        launch = replace(launch, zenoh_config=zenoh_config)
+    return launch
+
+
+def _print(
+    log: str, fps: float, report: BudgetReport, skipped: int, detector: dict[str, str]
+) -> None:
+    print(f"hil budget: {log}, {fps:g} FPS, {report.period_ns / 1e6:.1f} ms a frame")
+    print(
+        f"  {'stage':<12} {'p50 ms':>8} {'p95 ms':>8} {'p99 ms':>8} {'max ms':>8} "
+        f"{'p50 share':>9}  budget"
+    )
+    rows = [*report.stages.items(), ("end-to-end", report.e2e)]
+    for name, st in rows:
+        budget = "" if st.budget_ns is None else f"{st.budget_ns / 1e6:.2f} ms"
+        if st.budget_ns is not None:
+            budget += "  ok" if st.within_budget else "  OVER"
+        share = f"{st.p50_ns / report.period_ns:.1%}"  # of the frame period
+        print(
+            f"  {name:<12} {st.p50_ns / 1e6:>8.2f} {st.p95_ns / 1e6:>8.2f} "
+            f"{st.p99_ns / 1e6:>8.2f} {st.max_ns / 1e6:>8.2f} {share:>9}  {budget}"
+        )
+    print(f"  deadline misses {report.deadline_misses} of {report.e2e.count} frames")
+    if detector:
+        print(f"  detector  {detector['detector']} on {detector['device'] or 'an unknown device'}")
+    if skipped:
+        print(f"  skipped   {skipped} malformed timing messages")
+    verdict = "PASS" if report.passed else "FAIL"
+    if report.failed_stages:
+        verdict += ": over budget: " + ", ".join(report.failed_stages)
+    elif not report.passed:
+        verdict += ": deadline misses"
+    print(f"  verdict {verdict}")

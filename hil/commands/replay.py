@@ -1,0 +1,215 @@
+"""Replay a log's frames through the current pipeline."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+from hil.argtypes import number_above, number_at_least
+from hil.commands.options import (
+    add_detector_argument,
+    add_geometry_argument,
+    add_json_argument,
+    add_policy_argument,
+    add_quiet_argument,
+)
+from hil.errors import UsageError
+from hil.live import add_foxglove_arguments
+
+if TYPE_CHECKING:
+    from hil.pipeline import StepResult
+    from hil.replay import ReplayResult
+
+__all__ = ["add_arguments", "run"]
+
+_positive = number_above(0.0, finite=True)
+_non_negative = number_at_least(0.0, finite=True)
+_THE_LOGS = "unless the log names one"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``hil replay``'s options."""
+    parser.add_argument("log", help="MCAP file, ROS 1 bag or ROS 2 bag folder")
+    parser.add_argument("--rate", type=_positive, help="pace at R x real time (default: lockstep)")
+    parser.add_argument("--start", type=_non_negative, help="window start, s from the log start")
+    parser.add_argument("--end", type=_non_negative, help="window end, s from the log start")
+    parser.add_argument(
+        "--topic-map",
+        metavar="FILE|PRESET",
+        help="TOML naming the log's topics, or a preset: dji-osdk, mavros, hil",
+    )
+    parser.add_argument(
+        "--topics", metavar="T1,T2", help="read only these topics (camera and telemetry included)"
+    )
+    add_policy_argument(parser)
+    add_geometry_argument(parser, default=None, when=_THE_LOGS)
+    add_detector_argument(parser, default=None, when=_THE_LOGS)
+    parser.add_argument("--speed", type=_positive, help="branch speed, m/s (default: the log's)")
+    parser.add_argument("--out", metavar="PATH.mcap", help="write recorded + replayed streams")
+    parser.add_argument("--force", action="store_true", help="let --out overwrite a file")
+    parser.add_argument("--strict", action="store_true", help="make a bad record fatal")
+    parser.add_argument("--expect-digest", metavar="HEX", help="exit 1 when the digest differs")
+    parser.add_argument(
+        "--fail-on-divergence", action="store_true", help="exit 1 when any frame's outputs differ"
+    )
+    add_json_argument(parser)
+    add_quiet_argument(parser)
+    add_foxglove_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``hil replay``.
+
+    Returns:
+        0, or 1 with ``--fail-on-divergence`` when a frame's outputs differ from the
+        recorded ones or with ``--expect-digest`` when the digest is another.
+    """
+    from hil.policy.registry import load_policy
+    from hil.progress import progress
+    from hil.replay import replay, write_replay
+
+    if args.start is not None and args.end is not None and args.end <= args.start:
+        raise UsageError(f"hil replay: --end {args.end:g} must be after --start {args.start:g}")
+    kwargs = {
+        "speed_mps": args.speed,
+        "geometry": args.geometry,
+        "topic_map": args.topic_map,
+        "start_s": args.start,
+        "end_s": args.end,
+        "rate": args.rate,
+        "only_topics": None if args.topics is None else [t for t in args.topics.split(",") if t],
+        "strict": args.strict,
+        "policy": load_policy(args.policy),
+        "detector": args.detector,
+    }
+    if args.foxglove is not None:
+        from hil.live import endpoint
+
+        endpoint(args.foxglove)  # a bad one is one line before anything is written
+    with (
+        progress("replay", total=None, unit="frames", quiet=args.quiet) as bar,
+        contextlib.ExitStack() as stack,
+    ):
+        watchers: list[Callable[..., None]] = []
+        if bar.enabled:
+            done = iter(range(1, 2**63))
+            watchers.append(lambda *_: bar.update(next(done)))
+        if args.foxglove is not None:
+            watchers.append(_replay_view(stack, args.foxglove, args.foxglove_wait))
+        if watchers:
+            kwargs["on_step"] = lambda *a: [watch(*a) for watch in watchers]
+        if args.out:
+            result = write_replay(args.log, args.out, overwrite=args.force, **kwargs)
+        else:
+            result = replay(args.log, **kwargs)
+    _print(result, args.json)
+    if args.fail_on_divergence and result.divergent_frames:
+        print(f"{result.divergent_frames} divergent frames", file=sys.stderr)
+        return 1
+    if args.expect_digest and args.expect_digest.lower() != result.digest:
+        print(
+            f"digest mismatch: expected {args.expect_digest}, replayed {result.digest}",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+def _print(result: ReplayResult, as_json: bool) -> None:
+    if as_json:
+        from hil.jsonout import dumps
+
+        body = result.to_json()
+        body["log_format"] = body.pop("format")  # "format" names the document
+        print(dumps("hil-replay", body))
+    else:
+        print(summary(result))
+
+
+def _replay_view(stack: contextlib.ExitStack[Any], spec: str, wait_s: float) -> Callable[..., None]:
+    """``on_step`` of a replay served live to Foxglove (the view closes with ``stack``).
+
+    Each frame as the log holds it, the replayed outputs under ``/replay`` and the
+    box the replay drew, at the frame's log time.
+    """
+    from hil import topics
+    from hil.live import live_view
+    from hil.msgs.cdr import encode
+    from hil.record import RECORDED_TOPICS, annotation_message
+    from hil.replay import REPLAY_PREFIX
+
+    replayed = (*topics.DIGEST_TOPICS, topics.IMAGE_ANNOTATIONS)
+    extra = {REPLAY_PREFIX + t: topics.TOPIC_TYPES[t] for t in replayed}
+    live = stack.enter_context(live_view(spec, wait_s, "hil replay", {**RECORDED_TOPICS, **extra}))
+    box_topic = REPLAY_PREFIX + topics.IMAGE_ANNOTATIONS
+    box_type = topics.TOPIC_TYPES[topics.IMAGE_ANNOTATIONS]
+
+    def show(result: StepResult, encoded: list[tuple[str, str, bytes]], frame: Any) -> None:
+        t = frame.log_time_ns
+        live.write_message(frame.topic, frame.typename, frame.data, t, frame.publish_time_ns)
+        for topic, typename, data in encoded:
+            live.write_message(REPLAY_PREFIX + topic, typename, data, t, t)
+        box = encode(annotation_message(result), box_type)
+        live.write_message(box_topic, box_type, box, t, t)
+
+    return show
+
+
+def summary(r: ReplayResult) -> str:
+    """The text ``hil replay`` prints: the frames compared, what differs and why."""
+    lines = [
+        f"hil replay: {r.log} ({r.format}), detector {r.detector}",
+        f"  frames      {r.frames} in the window, {r.frames_processed} processed, "
+        f"{r.frames_without_telemetry} without telemetry",
+        f"  compared    {r.compared_frames} frames with recorded outputs, "
+        f"{r.divergent_frames} divergent",
+    ]
+    for topic, n in r.divergent_by_topic.items():
+        if n:
+            lines.append(f"    {topic:<24} {n} frames differ")
+    if r.first_divergence is not None:
+        d = r.first_divergence
+        lines.append(
+            f"  first diff  t={d.stamp_ns / 1e9:.3f} s frame {d.frame_seq} {d.topic} {d.field}: "
+            f"recorded {d.recorded!r}, replayed {d.replayed!r}"
+        )
+    spans = [float(str(e["telemetry_span_s"])) for e in r.divergences if "telemetry_span_s" in e]
+    if spans:
+        lines.append(
+            f"    cause     the state is interpolated to each frame's stamp (docs/field-logs.md): "
+            f"over at most {max(spans):.3f} s at the divergent frames"
+        )
+    after = {e["frame_seq"] for e in r.divergences if e.get("recorded_frames_skipped_before")}
+    if after:
+        lines.append(
+            f"    cause     {len(after)} divergent frames come after recorded frames that were "
+            "not replayed (the controller's state differs from then on)"
+        )
+    if r.not_replayed:
+        why = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in sorted(r.not_replayed.items()))
+        lines.append(f"  not replayed {r.recorded_not_replayed} recorded frames: {why}")
+    if r.frames_in_telemetry_gap or r.telemetry_gaps:
+        lines.append(
+            f"  telemetry   {len(r.telemetry_gaps)} gaps over the map's max_gap_s, "
+            f"{r.frames_in_telemetry_gap} frames in them skipped"
+        )
+        for g in r.telemetry_gaps[:10]:
+            lines.append(
+                f"    {g['field']:<9} {g['topic']} at {g['start_s']:.3f} s: {g['length_s']:.3f} s"
+            )
+    if r.frame_gaps or r.out_of_order_frames:
+        lines.append(
+            f"  camera      {len(r.frame_gaps)} gaps (dropped frames), "
+            f"{r.out_of_order_frames} frames out of order"
+        )
+        for fg in r.frame_gaps[:10]:
+            lines.append(f"    at {fg['start_s']:.3f} s: {fg['length_s']:.3f} s")
+    if r.problems:
+        lines.append(f"  problems    {r.problems} bad records counted and skipped")
+    lines.append(f"  digest      {r.digest}")
+    speed = (r.frames / r.wall_s) if r.wall_s > 0 else float("inf")
+    lines.append(f"  wall        {r.wall_s:.2f} s ({speed:.0f} frames/s)")
+    return "\n".join(lines)

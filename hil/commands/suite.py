@@ -1,0 +1,107 @@
+"""Run a regression suite: every scenario x seed, in parallel.
+
+Run every (scenario, seed) of a suite file; print the paper's table and the totals.
+Exit 0 pass, 1 a run raised / success rate below min_success_rate / regression
+against --baseline, 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from hil.argtypes import integer_at_least
+from hil.commands.options import (
+    add_detector_argument,
+    add_jobs_argument,
+    add_json_argument,
+    add_policy_argument,
+    add_quiet_argument,
+    add_ray_argument,
+)
+
+__all__ = ["add_arguments", "add_run_options", "run"]
+
+
+def add_run_options(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--jobs``, ``--policy``, ``--detector``: what every run of a suite or envelope flies.
+
+    Args:
+        parser: The command's parser.
+        what: The file whose settings ``--policy`` and ``--detector`` override
+            (``the suite file``).
+    """
+    add_jobs_argument(parser)
+    add_policy_argument(parser, default=None, when=f"overrides {what}'s")
+    add_detector_argument(parser, default=None, when=f"overrides {what}'s")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``hil suite``'s options."""
+    parser.add_argument("suite", help="the suite .toml file")
+    parser.add_argument(
+        "--seeds", type=integer_at_least(1), help="run seeds 1..N instead of the file's"
+    )
+    add_run_options(parser, "the suite file")
+    add_json_argument(parser, to_file="hil-suite v1")
+    parser.add_argument("--junit", metavar="PATH", help="write JUnit XML, one test case per run")
+    parser.add_argument("--report", metavar="PATH.html", help="write the HTML report")
+    parser.add_argument("--baseline", metavar="BASE.json", help="compare with these results")
+    add_ray_argument(parser)
+    add_quiet_argument(parser, per_run_lines=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``hil suite``.
+
+    A single landing outside the target is a failed test case in the reports, not a
+    failed suite: the success-rate floor and the baseline comparison decide.
+
+    Returns:
+        0 when the suite passes; 1 when a run raised (an error record), the success
+        rate is below the suite's ``min_success_rate``, or, with ``--baseline``, a
+        metric regressed beyond the tolerances.
+    """
+    from hil.report.html import write_html
+    from hil.report.junit import write_junit
+    from hil.report.regress import compare, format_comparison
+    from hil.report.run_progress import RunProgress
+    from hil.report.runner import run_suite
+    from hil.report.suite_file import load_suite
+    from hil.report.summary import format_suite_summary, suite_verdict
+    from hil.results import read_results, write_results
+
+    suite = load_suite(args.suite)
+    if args.seeds is not None:
+        suite = suite.with_seeds(args.seeds)
+    if args.policy is not None:
+        suite = suite.with_policy(args.policy)
+    if args.detector is not None:
+        suite = suite.with_detector(args.detector)
+    baseline = read_results(args.baseline) if args.baseline else None  # fail before running
+    progress = None if args.quiet else RunProgress(sys.stderr)
+    try:
+        run = run_suite(
+            suite, jobs=args.jobs, trace=args.report is not None, progress=progress, ray=args.ray
+        )
+    finally:
+        if progress is not None:
+            progress.close()
+    print(format_suite_summary(run))
+
+    reasons = suite_verdict(run.records, suite.tolerances)
+    comparison_text = None
+    if baseline is not None:
+        cmp = compare(baseline.records, run.records, suite.tolerances)
+        comparison_text = format_comparison(cmp, args.baseline, "this run")
+        print()
+        print(comparison_text)
+        reasons += [f"regression in {m.metric}" for m in cmp.regressions]
+    if args.json:
+        write_results(args.json, run)
+    if args.junit:
+        write_junit(args.junit, suite, run.records, run.wall_s)
+    if args.report:
+        write_html(args.report, run, verdict=reasons, comparison=comparison_text)
+    print(f"verdict: {'FAIL: ' + '; '.join(reasons) if reasons else 'PASS'}")
+    return 1 if reasons else 0
