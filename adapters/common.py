@@ -23,7 +23,8 @@ from types import ModuleType
 from typing import Any, NoReturn
 
 from hil.bus.certs import check_secure_dir
-from hil.bus.config import ZenohConfig, add_zenoh_config_argument, config_file_from_env
+from hil.bus.config import ZenohConfig, config_file_from_env
+from hil.commands.options import add_zenoh_config_argument
 from hil.errors import HilError, UsageError
 from hil.nodes import PEER_KEY_OPTIONS
 from hil.signals import exit_with_parent, stop_on_signals

@@ -57,7 +57,7 @@ from hil_adapters.common import (
 )
 
 from hil import topics
-from hil.argtypes import GEOMETRY_HELP
+from hil.commands.options import GEOMETRY_HELP
 from hil.live import DEFAULT_ENDPOINT, FoxgloveSink, endpoint
 
 __all__ = [

@@ -14,22 +14,12 @@ from typing import Any
 from hil.tomltable import Bound
 
 __all__ = [
-    "GEOMETRY_HELP",
     "in_bound",
     "integer_at_least",
     "non_negative_integer",
     "number_above",
     "number_at_least",
 ]
-
-#: ``--geometry``'s help: `hil.commands.options.GEOMETRY_HELP` now. Kept only for
-#: the runner's own ``--geometry`` (adapters/jetson_runner.py), which moves to
-#: `hil.commands.options` in another branch; delete it then (a layer-0 module cannot
-#: import `hil.commands`, so this is a copy, not a re-export).
-GEOMETRY_HELP = (
-    "bbox to bearing and distance: the paper's linear approximation (default) "
-    "or the exact pinhole model"
-)
 
 
 def in_bound(bound: Bound) -> Callable[[str], Any]:

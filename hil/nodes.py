@@ -152,8 +152,8 @@ def add_commands(sub: Any) -> None:
 
 
 def add_zenoh_config_argument(parser: argparse.ArgumentParser) -> None:
-    """``--zenoh-config FILE`` (`hil.bus.config.add_zenoh_config_argument`), imported late."""
-    from hil.bus.config import add_zenoh_config_argument as add
+    """``--zenoh-config FILE`` (`hil.commands.options.add_zenoh_config_argument`), imported late."""
+    from hil.commands.options import add_zenoh_config_argument as add
 
     add(parser)
 

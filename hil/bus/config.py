@@ -23,7 +23,6 @@ Example:
 
 from __future__ import annotations
 
-import argparse
 import ipaddress
 import json
 import os
@@ -42,7 +41,6 @@ __all__ = [
     "CONFIG_ENV",
     "LOOPBACK",
     "ZenohConfig",
-    "add_zenoh_config_argument",
     "config_file_from_env",
     "free_loopback_port",
     "load_config_file",
@@ -141,25 +139,6 @@ def free_loopback_port(avoid: Iterable[int] = ()) -> int:
             port = int(sock.getsockname()[1])
         if port not in taken:
             return port
-
-
-# `hil.commands.options.add_zenoh_config_argument` is the one for commands and nodes.
-# This copy stays only for the importers another branch moves there (the adapters'
-# common options, hil up in hil/nodes.py); delete it then. A layer-5 module cannot
-# import hil.commands, so it is a copy, not a re-export.
-def add_zenoh_config_argument(parser: argparse.ArgumentParser) -> None:
-    """Add ``--zenoh-config FILE`` to a command that opens Zenoh sessions.
-
-    Its value, or else `config_file_from_env`, is `ZenohConfig.file`; read it with
-    ``args.zenoh_config or config_file_from_env()``.
-    """
-    parser.add_argument(
-        "--zenoh-config",
-        metavar="FILE",
-        default=None,
-        help=f"a Zenoh configuration file (JSON5; default: ${CONFIG_ENV}); hil's endpoints "
-        "and settings apply where it is silent",
-    )
 
 
 def tls_endpoints(endpoints: Sequence[str]) -> tuple[str, ...]:

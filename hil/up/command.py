@@ -25,17 +25,8 @@ if TYPE_CHECKING:
 __all__ = ["cmd_up"]
 
 
-def _summary(result: Any, extras: dict[str, Any]) -> str:
+def _summary(result: LandingResult, extras: dict[str, Any]) -> str:
     r = result
-    if not r.landed:
-        verdict = f"did not land within {r.time_s:.1f} s (timeout), final phase {r.final_phase}"
-    else:
-        where = (
-            "inside the target"
-            if r.inside_target
-            else ("on the platform, outside the target" if r.on_platform else "off the platform")
-        )
-        verdict = f"landed {where}: {100 * r.deviation_m:.1f} cm from the platform centre"
     transport = extras.get("transport") or {}
     p50, p99 = transport.get("p50_ms"), transport.get("p99_ms")
     latency = "n/a" if p50 is None else f"p50 {p50:.2f} ms, p99 {p99:.2f} ms"
@@ -45,7 +36,7 @@ def _summary(result: Any, extras: dict[str, Any]) -> str:
         "  nodes    dji_bridge, virtual_camera, jetson_runner over Zenoh "
         f"(runner device {extras.get('device', 'cpu')}, "
         f"detector on {extras.get('detector_device', 'cpu')})",
-        f"  result   {verdict}",
+        f"  result   {r.outcome()}",
         f"  time     {r.time_s:.2f} s simulated in {r.wall_s:.2f} s wall "
         f"({extras.get('mode', 'live')})",
         f"  frames   {r.frames_processed} processed at 8 FPS, "
