@@ -152,10 +152,20 @@ def add_commands(sub: Any) -> None:
 
 
 def add_zenoh_config_argument(parser: argparse.ArgumentParser) -> None:
-    """``--zenoh-config FILE`` (`hil.commands.options.add_zenoh_config_argument`), imported late."""
-    from hil.commands.options import add_zenoh_config_argument as add
+    """``--zenoh-config FILE``, as `hil.commands.options.add_zenoh_config_argument` adds it.
 
-    add(parser)
+    A copy, because this layer-7 module cannot import hil.commands; it goes with the
+    ``hil up`` parser when that moves to ``hil/commands/up.py`` (the node catalog).
+    """
+    from hil.bus.config import CONFIG_ENV
+
+    parser.add_argument(
+        "--zenoh-config",
+        metavar="FILE",
+        default=None,
+        help=f"a Zenoh configuration file (JSON5; default: ${CONFIG_ENV}); hil's endpoints "
+        "and settings apply where it is silent",
+    )
 
 
 def _cmd_node(args: argparse.Namespace) -> int:

@@ -31,7 +31,7 @@ __all__ = [
 
 #: ``--detector``'s help, the same everywhere (plugins: ``pkg.mod:factory``).
 DETECTOR_HELP = (
-    f"the detector: {DEFAULT_DETECTOR} (default), hsv, cnn (hil's own), an ONNX detector "
+    f"the detector: {DEFAULT_DETECTOR} (default), cnn (hil's own), an ONNX detector "
     "PATH.onnx with its sidecar, or a plugin"
 )
 #: ``--policy``'s help, the same everywhere.
