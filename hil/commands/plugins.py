@@ -19,28 +19,14 @@ from hil.defaults import DEFAULT_DETECTOR, DEFAULT_POLICY
 from hil.jsonout import dumps
 from hil.plugins import DETECTORS, POLICIES, installed
 
-__all__ = ["add_arguments", "add_commands", "run"]
+__all__ = ["add_arguments", "run"]
 
 EXIT_OK = 0
-#: The command's help: the module docstring's first line, as ``hil --help`` words them.
-_FIRST = (__doc__ or "").splitlines()[0].rstrip(".")
-HELP = _FIRST[:1].lower() + _FIRST[1:]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """``hil plugins [--json]``."""
     add_json_argument(parser)
-
-
-def add_commands(sub: Any) -> None:
-    """Register ``hil plugins`` with the ``hil`` parser of today's `hil.cli` layout.
-
-    Args:
-        sub: The ``add_subparsers`` object of the ``hil`` parser.
-    """
-    parser = sub.add_parser("plugins", help=HELP)
-    add_arguments(parser)
-    parser.set_defaults(func=run)
 
 
 def _rows(group: str, builtins: list[str], default: str) -> list[dict[str, Any]]:

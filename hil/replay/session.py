@@ -19,7 +19,8 @@ from hil.core.controller import Telemetry
 from hil.detect.errors import FrameDecodeError
 from hil.detect.registry import detector_name, load_detector
 from hil.log.reader import LogMessage, LogProblem, LogReader, open_log
-from hil.log.telemetry import FieldSpec, TelemetryTrack
+from hil.log.telemetry import TelemetryTrack
+from hil.log.telemetry_spec import FieldSpec
 from hil.log.topic_map import TopicMap, load_topic_map
 from hil.msgs.cdr import stamp_ns
 from hil.outputs import Digest

@@ -43,7 +43,8 @@ from hil.core.geometry import BBox
 from hil.core.schedule import PROCESSED_FPS, decision_period_ns
 from hil.log.joy_setpoint import setpoint_stamp
 from hil.log.reader import LogReader, open_log
-from hil.log.telemetry import TelemetrySpec, TelemetryTrack
+from hil.log.telemetry import TelemetryTrack
+from hil.log.telemetry_spec import TelemetrySpec
 from hil.log.topic_map import TopicMap, check_topic_map, load_topic_map
 from hil.msgs.cdr import stamp_ns
 from hil.record import PLATFORM_TRUTH
