@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 from hil import __version__, topics
 from hil.capture import IMAGE_FRAME_ID, camera_info_message, frame_message
 from hil.core.camera import CameraProfile, profile_by_name
+from hil.defaults import DEFAULT_DETECTOR
 from hil.msgs.cdr import encode, header, new
 from hil.msgs.typestore import POINT2, POINTS_ANNOTATION, TEXT_ANNOTATION
 from hil.outputs import FRAME_ID, output_messages, timing_message
@@ -241,7 +242,7 @@ def recording_metadata(
     geometry: str,
     speed_mps: float,
     camera_profile: str,
-    detector: str = "hsv",
+    detector: str = DEFAULT_DETECTOR,
     detector_device: str = "cpu",
     start_time_ns: int = 0,
 ) -> dict[str, str]:

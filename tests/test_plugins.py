@@ -259,6 +259,18 @@ def test_a_suite_file_names_its_bad_plugin_key(broken_env, tmp_path):
     ), line
 
 
+@pytest.mark.parametrize("key", ["policy", "detector"])
+def test_a_launch_files_bad_plugin_is_named_before_any_node_starts(broken_env, tmp_path, key):
+    # Checked by the launcher itself: not a runner's early exit after the nodes started.
+    launch = tmp_path / "l.toml"
+    launch.write_text(f'[nodes.jetson_runner]\n{key} = "nope_mod:make"\n', encoding="utf-8")
+    line = _one_error_line(hil(broken_env, tmp_path, "up", "--scenario", HOP, "l.toml"))
+    assert line.startswith(
+        f"error: launch file l.toml: [nodes.jetson_runner] {key}: expected a {key} that "
+        "loads, found bad plugin 'nope_mod:make': no module named 'nope_mod'"
+    ), line
+
+
 # --- in this process: the resolution rules ------------------------------------------
 
 

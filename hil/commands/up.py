@@ -128,6 +128,45 @@ def passed(result: LandingResult, extras: dict[str, Any] | None = None) -> bool:
     return result.inside_target and result.frames_processed > 0 and not stalled
 
 
+def _check_runner(launch: Launch, source: str | None, detector_given: bool) -> None:
+    """Load the runner's detector and policy here first, from the command line or the file.
+
+    A bad spec (a plugin that does not import, a file that is not a policy) is then
+    the one-line error before any node starts, not a child's early exit; one the
+    launch file gave names the file and its key.
+
+    Args:
+        launch: The launch settings, the command line's over the file's.
+        source: The launch file (None: none).
+        detector_given: ``--detector`` was given (its error is the flag's own).
+    """
+    from hil.detect.registry import check_detector
+    from hil.errors import HilError
+    from hil.node_specs import node_spec
+    from hil.policy.registry import load_policy
+    from hil.up.errors import LaunchError
+    from hil.up.launch import NodeLaunch
+
+    runner = node_spec("jetson_runner")
+    from_file = launch.nodes.get(runner.name, NodeLaunch()).values
+    values = {option.key: option.default for option in runner.options}
+    values.update(from_file)
+    device = values.get("device")
+    checks = {
+        "detector": lambda spec: check_detector(spec, str(device or "auto")),
+        "policy": load_policy,
+    }
+    for key, check in checks.items():
+        try:
+            check(str(values[key]))
+        except HilError as exc:
+            if source is None or key not in from_file or (key == "detector" and detector_given):
+                raise
+            what = f"a {key} that loads"
+            where = f"[nodes.{runner.name}] {key}"
+            raise LaunchError(source, where, what, None, found_text=str(exc)) from None
+
+
 def _launch(args: argparse.Namespace) -> Launch:
     """The launch file with the command line over it, every part checked before any node."""
     from hil.up.launch import Launch, load_launch, with_runner_options
@@ -139,12 +178,8 @@ def _launch(args: argparse.Namespace) -> Launch:
         launch = replace(launch, seed=args.seed)
     if args.timeout is not None:
         launch = replace(launch, timeout_s=args.timeout)
-    detector, device = args.detector, args.device
-    if detector is not None:
-        from hil.detect.registry import check_detector
-
-        check_detector(detector, device or "auto")  # a bad one is one line, before any node
-    launch = with_runner_options(launch, detector=detector, device=device)
+    launch = with_runner_options(launch, detector=args.detector, device=args.device)
+    _check_runner(launch, args.launch, args.detector is not None)
     from hil.bus.config import ZenohConfig, config_file_from_env, validate_endpoint
 
     zenoh_config = args.zenoh_config or config_file_from_env()

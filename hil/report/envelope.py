@@ -49,6 +49,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY
 from hil.report.errors import EnvelopeError
 from hil.report.runner import SuiteRun
 from hil.report.suite import GEOMETRIES, Suite
@@ -170,9 +171,9 @@ class Envelope:
     y: Axis
     seeds: tuple[int, ...] = (1, 2, 3, 4, 5)
     description: str = ""
-    policy: str = "baseline"
-    detector: str = "hsv"
-    geometry: str = "linear"
+    policy: str = DEFAULT_POLICY
+    detector: str = DEFAULT_DETECTOR
+    geometry: str = DEFAULT_GEOMETRY
     tolerances: Tolerances = field(default_factory=Tolerances)
 
     def cells(self) -> list[Cell]:

@@ -10,6 +10,7 @@ import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY
 from hil.detect.registry import load_detector
 from hil.policy.registry import load_policy
 from hil.results import Tolerances, run_id
@@ -39,8 +40,8 @@ class Job:
     scenario: Scenario
     seed: int
     policy: str
-    detector: str = "hsv"
-    geometry: str = "linear"
+    detector: str = DEFAULT_DETECTOR
+    geometry: str = DEFAULT_GEOMETRY
     trace: bool = False
 
     @property
@@ -83,10 +84,10 @@ class Suite:
     scenario_specs: tuple[str, ...]
     seeds: tuple[int, ...] = tuple(range(1, 11))
     description: str = ""
-    policy: str = "baseline"
+    policy: str = DEFAULT_POLICY
     disable_branches: tuple[str, ...] = ()
-    detector: str = "hsv"
-    geometry: str = "linear"
+    detector: str = DEFAULT_DETECTOR
+    geometry: str = DEFAULT_GEOMETRY
     tolerances: Tolerances = field(default_factory=Tolerances)
 
     @property
