@@ -1,11 +1,11 @@
 """List the detectors and policies by name: the built-in ones and installed plugins'.
 
-``hil plugins`` prints each name that ``--detector`` and ``--policy`` take: the
-built-in ones, then what installed distributions declare under the entry-point
-groups ``hil.detectors`` and ``hil.policies`` (`hil.plugins`), with the value each
-points at and the distribution and version that declares it. An entry point that
-its name does not load (a built-in of that name wins, or two distributions declare
-it) says why. ``--json`` prints the ``hil-plugins`` document (docs/json.md).
+Prints each name that --detector and --policy take: the built-in ones, then what
+installed distributions declare under the entry-point groups hil.detectors and
+hil.policies, with the value each points at and the distribution and version that
+declares it. An entry point that its name does not load (a built-in of that name
+wins, or two distributions declare it) says why. With --json it prints the
+hil-plugins document (docs/json.md).
 """
 
 from __future__ import annotations

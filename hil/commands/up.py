@@ -1,9 +1,8 @@
 """Run the three nodes as processes over Zenoh and land.
 
-``hil up [LAUNCH.toml]``: the catalog's nodes (`hil.node_specs`) started by
-`hil.up.run.run_up`, with the launch file's settings and the command line's over
-them. The summary has the fields and ``--json`` keys of ``hil land``, with the
-nodes' device, transport latency and lost frames.
+Each node of the catalog is started as a process of its own, with the launch
+file's settings and the command line's over them. The summary has the fields and
+JSON keys of hil land, with the nodes' device, transport latency and lost frames.
 """
 
 from __future__ import annotations

@@ -26,6 +26,13 @@ ray = pytest.importorskip("ray")
 pytestmark = pytest.mark.slow
 
 RAY = Path(sys.executable).with_name("ray")
+#: The example plugin's sources: on every node's PYTHONPATH, so its import path loads
+#: in the Ray workers as it does in the driver (nothing is registered in a worker).
+PLUGIN_SRC = REPO / "fixtures" / "plugins" / "hil-example-plugin"
+PLUGIN_SPECS = {
+    "detector": "hil_example_plugin.detector:make_detector",
+    "policy": "hil_example_plugin.policy:make_policy",
+}
 
 
 def free_port():
@@ -92,13 +99,15 @@ def cluster(tmp_path_factory):
     tmp.mkdir(exist_ok=True)
     nodes = Cluster(tmp)
     try:
+        env = {"PYTHONPATH": os.pathsep.join([str(PLUGIN_SRC), os.environ.get("PYTHONPATH", "")])}
         nodes.start(
             "head",
             "--head",
             f"--port={nodes.port}",
             "--include-dashboard=false",
+            env=env,
         )
-        nodes.start("worker", f"--address={nodes.address}")
+        nodes.start("worker", f"--address={nodes.address}", env=env)
         yield nodes
     finally:
         nodes.stop_all()
@@ -131,6 +140,28 @@ def test_a_suite_on_two_ray_nodes_gives_the_records_and_digests_of_jobs_1(cluste
     assert list(one) == list(two)  # the suite's order
     assert one == two
     assert json.loads((tmp_path / "b.json").read_text())["jobs"] == 2  # the cluster's CPUs
+
+
+def test_a_plugin_named_by_import_path_flies_on_ray_as_in_worker_processes(
+    cluster, tmp_path, monkeypatch
+):
+    # The spec string crosses to each Ray task and the task imports the plugin itself.
+    monkeypatch.syspath_prepend(str(PLUGIN_SRC))
+    suite = tmp_path / "plugin.toml"
+    suite.write_text(
+        'name = "plugin"\nscenarios = ["static", "linear"]\nseeds = [1]\n'
+        + "".join(f'{key} = "{spec}"\n' for key, spec in PLUGIN_SPECS.items()),
+        encoding="utf-8",
+    )
+    runs = {}
+    for how in (("--jobs", "2"), ("--ray", cluster.address)):
+        out_json = tmp_path / f"{how[0][2:]}.json"
+        code, out, err = call_cli("suite", suite, *how, "--quiet", "--json", out_json)
+        assert code in (0, 1), out + err
+        runs[how[0]] = records(out_json)
+    assert runs["--jobs"] == runs["--ray"]
+    assert {r["policy"] for r in runs["--ray"].values()} == {PLUGIN_SPECS["policy"]}
+    assert {r["detector"] for r in runs["--ray"].values()} == {PLUGIN_SPECS["detector"]}
 
 
 def test_a_node_with_another_hil_is_refused_in_one_line(cluster, tmp_path, monkeypatch):
