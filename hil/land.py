@@ -20,6 +20,7 @@ from hil.capture import SceneCamera
 from hil.core.camera import profile_by_name
 from hil.core.command import ActionMapping
 from hil.core.controller import ControllerParams, Phase
+from hil.core.geometry import relative_position
 from hil.core.schedule import (
     CAMERA_FPS,
     PROCESSED_FPS,
@@ -28,13 +29,14 @@ from hil.core.schedule import (
     newest_frame_index,
 )
 from hil.core.search import SearchParams
+from hil.core.tracking import body_to_world
 from hil.detect.protocol import Detector
 from hil.detect.registry import DEFAULT_DETECTOR, detector_name, load_detector
 from hil.outputs import Digest
 from hil.pipeline import Frame, Pipeline, StepResult
 from hil.policy.baseline import BaselinePolicy
 from hil.policy.protocol import Policy
-from hil.results import LandingResult
+from hil.results import LandingResult, is_fly_away
 from hil.sim.scenario import Scenario
 from hil.sim.world import World, WorldState
 
@@ -55,6 +57,45 @@ def controller_params(scenario: Scenario, geometry: str = "linear") -> Controlle
         geometry=geometry,
         search=SearchParams(limit_s=scenario.timeout_s),
     )
+
+
+def _distance(state: WorldState) -> float:
+    """Horizontal aircraft-platform distance in a world state (truth), m."""
+    return math.hypot(state.uav.x - state.platform.x, state.uav.y - state.platform.y)
+
+
+class _Excursion:
+    """The fly-away figures of a run, from the simulator's truth at each processed frame.
+
+    Observing changes nothing in the run: it reads the states and the step only.
+    """
+
+    def __init__(self) -> None:
+        self.first_seen_ns: int | None = None
+        self.first_distance_m = math.nan
+        self.max_distance_m = math.nan
+        self.estimate_error_m = math.nan
+
+    def observe(self, step: StepResult, captured: WorldState, now: WorldState) -> None:
+        """Add one processed frame: its step, the world at capture and at the decision."""
+        if self.first_seen_ns is None and step.detection.found:
+            self.first_seen_ns = now.t_ns
+            self.first_distance_m = self.max_distance_m = _distance(now)
+        if self.first_seen_ns is not None:
+            self.end(now)
+        estimate = step.output.estimate
+        if estimate is not None:
+            # Where the estimate put the target on the ground, from the aircraft at
+            # capture, against where the platform truly was then.
+            dx, dy = body_to_world(relative_position(estimate), captured.uav.yaw_deg)
+            self.estimate_error_m = math.hypot(
+                captured.uav.x + dx - captured.platform.x, captured.uav.y + dy - captured.platform.y
+            )
+
+    def end(self, state: WorldState) -> None:
+        """Take the last state (the touchdown's or the timeout's) into the excursion."""
+        if self.first_seen_ns is not None:
+            self.max_distance_m = max(self.max_distance_m, _distance(state))
 
 
 def run_landing(
@@ -104,6 +145,7 @@ def run_landing(
     timeout_ns = scenario.timeout_ns
     frames = lost = rejected = 0
     k = 0
+    excursion = _Excursion()
 
     last_index = -1
     touched = False
@@ -137,6 +179,7 @@ def run_landing(
         rejected += result.output.bbox_rejected
         world.set_flight_command(result.output.flight)
         world.set_gimbal_command(result.output.gimbal)
+        excursion.observe(result, captured, world.state)
         if on_step is not None:
             on_step(result, world)
         if on_frame is not None:
@@ -145,6 +188,9 @@ def run_landing(
 
     touchdown = world.touchdown
     phase = pipeline.state.phase if touchdown is None else Phase.LANDED
+    end_state = world.state
+    excursion.end(end_state)
+    seen_ns = excursion.first_seen_ns
     return LandingResult(
         scenario=scenario.name,
         seed=seed,
@@ -164,4 +210,10 @@ def run_landing(
         digest=digest.hexdigest(),
         wall_s=time.perf_counter() - wall0,
         detector=detector_name(detector),
+        first_seen_s=math.nan if seen_ns is None else seen_ns / 1e9,
+        first_seen_distance_m=excursion.first_distance_m,
+        excursion_m=excursion.max_distance_m,
+        fly_away=is_fly_away(excursion.max_distance_m, excursion.first_distance_m),
+        end_distance_m=_distance(end_state),
+        estimate_error_m=excursion.estimate_error_m,
     )

@@ -3,8 +3,9 @@
 The page holds the verdict, the totals, the paper's table per scenario, the plots
 of `hil.report.plots` (embedded as ``data:image/png;base64`` URIs, so the file can
 be mailed or archived as a CI artifact and opens offline), every run with its
-outcome and digest, the tracebacks of the runs that raised and, when a baseline
-was given, the comparison of `hil.report.regress`.
+outcome, excursion (a fly-away flagged), digest and the reason of a failure in
+words, the tracebacks of the runs that raised and, when a baseline was given, the
+comparison of `hil.report.regress`.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from pathlib import Path
 from hil import __version__
 from hil.report import plots
 from hil.report.runner import SuiteRun
-from hil.report.summary import format_suite_summary
+from hil.report.summary import format_suite_summary, run_counts
 from hil.report.table import paper_table
 from hil.results import LandingResult, RunError, landings, run_id, totals_json
 
@@ -87,24 +88,28 @@ def _runs_table(run: SuiteRun) -> str:
     rows = [
         '<table><tr><th class="l">run</th><th class="l">outcome</th><th>deviation</th>'
         "<th>dx</th><th>dy</th><th>time</th><th>frames</th><th>target lost</th>"
-        '<th>wall</th><th class="l">digest</th></tr>'
+        "<th>excursion</th>"
+        '<th>wall</th><th class="l">digest</th><th class="l">why it failed</th></tr>'
     ]
     for r in run.records:
         rid = html.escape(run_id(r.scenario, r.seed))
         if isinstance(r, RunError):
             rows.append(
                 f'<tr class="error"><td class="l">{rid}</td><td class="l">error</td>'
-                f'<td colspan="8" class="l">{html.escape(r.error)}</td></tr>'
+                f'<td colspan="10" class="l">{html.escape(r.error)}</td></tr>'
             )
             continue
         outcome = "inside" if r.inside_target else ("outside" if r.landed else "timeout")
+        why = "" if r.inside_target else html.escape(r.outcome())
+        excursion = _fmt(r.excursion_m, " m") + (" <b>fly-away</b>" if r.fly_away else "")
         rows.append(
             f'<tr class="{outcome}"><td class="l">{rid}</td><td class="l">{outcome}</td>'
             f"<td>{_fmt(r.deviation_m, ' cm', 100)}</td><td>{_fmt(r.dx_m, ' cm', 100)}</td>"
             f"<td>{_fmt(r.dy_m, ' cm', 100)}</td><td>{_fmt(r.time_s, ' s')}</td>"
-            f"<td>{r.frames_processed}</td><td>{r.target_lost_frames}</td>"
+            f"<td>{r.frames_processed}</td><td>{r.target_lost_frames}</td><td>{excursion}</td>"
             f"<td>{_fmt(r.wall_s, ' s', digits=2)}</td>"
-            f'<td class="l"><code>{html.escape(r.digest[:16])}</code></td></tr>'
+            f'<td class="l"><code>{html.escape(r.digest[:16])}</code></td>'
+            f'<td class="l">{why}</td></tr>'
         )
     rows.append("</table>")
     return "\n".join(rows)
@@ -136,9 +141,11 @@ def render_html(
         f"<title>hil suite {html.escape(suite.name)}</title>",
         f"<style>{_CSS}</style></head><body>",
         f"<h1>hil suite {html.escape(suite.name)}</h1>",
+        # The file's description is its author's words (they may name the file's
+        # seed count); the counts after it are those of the runs flown.
         f"<p>{html.escape(suite.description)}</p>" if suite.description else "",
-        f"<p>{len(suite.scenarios)} scenarios &times; {len(suite.seeds)} seeds = "
-        f"{len(records)} runs &middot; policy <code>{html.escape(suite.policy_spec)}</code> "
+        f"<p>{html.escape(run_counts(suite, records, '×'))} &middot; policy "
+        f"<code>{html.escape(suite.policy_spec)}</code> "
         f"&middot; detector <code>{html.escape(suite.detector)}</code> &middot; geometry "
         f"<code>{html.escape(suite.geometry)}</code> &middot; {run.jobs} job(s), "
         f"{run.wall_s:.1f} s wall &middot; hil {html.escape(__version__)}</p>",

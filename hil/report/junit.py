@@ -4,8 +4,10 @@ One ``<testsuite>`` per scenario and one ``<testcase>`` per run, named like
 ``linear-seed3``: a landing outside the target (or no landing before the timeout)
 is a ``<failure>``, a run that raised is an ``<error>``. Each test case carries
 ``<properties>`` (deviation, time, digest, ...), as pytest's ``record_property``
-writes them. The tree is built with `xml.etree.ElementTree`, which escapes every
-value.
+writes them. A failure's message is the reason in words
+(`hil.results.LandingResult.miss`: where it landed, or what it was following at the
+timeout and how far from the platform, and a fly-away). The tree is built with
+`xml.etree.ElementTree`, which escapes every value.
 """
 
 from __future__ import annotations
@@ -55,6 +57,8 @@ def _testcase(parent: ET.Element, classname: str, record: Record) -> None:
             ("deviation_m", record.deviation_m),
             ("time_s", record.time_s),
             ("target_lost_frames", record.target_lost_frames),
+            ("excursion_m", record.excursion_m),
+            ("fly_away", record.fly_away),
             ("digest", record.digest),
         ],
     )

@@ -10,6 +10,7 @@ from __future__ import annotations
 import io
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -20,7 +21,10 @@ from hil.report.trace import Trace
 from hil.results import LandingResult, Record, landings
 
 __all__ = [
+    "CdfClip",
     "altitude_png",
+    "cdf_clip",
+    "deviation_cdf_figure",
     "deviation_cdf_png",
     "latency_png",
     "trajectories_png",
@@ -28,6 +32,13 @@ __all__ = [
 
 #: Half the side of the 60x60 cm target, m.
 TARGET_HALF_M = 0.3
+#: The CDF's axis reaches at least the target's corner (half its diagonal), m ...
+CDF_MIN_M = TARGET_HALF_M * math.sqrt(2.0)
+#: ... and at most the 100x100 cm platform's corner: beyond it every landing is off
+#: the platform, counted on the plot, its distance in the runs table, m.
+CDF_MAX_M = 0.5 * math.sqrt(2.0)
+#: The percentile of the touchdown deviations the axis is clipped at.
+CDF_PERCENTILE = 95.0
 #: The budget of one processed frame at 8 FPS, ms.
 FRAME_BUDGET_MS = 125.0
 
@@ -110,32 +121,124 @@ def altitude_png(suite: Suite, records: Sequence[Record], traces: Sequence[Trace
     return _png(fig)
 
 
-def deviation_cdf_png(suite: Suite, records: Sequence[Record]) -> bytes:
+@dataclass(frozen=True, slots=True)
+class CdfClip:
+    """Where the deviation CDF's axis ends, and what lies beyond it.
+
+    Attributes:
+        limit_m: The axis' right end: the deviations' `CDF_PERCENTILE`, kept
+            within [`CDF_MIN_M`, `CDF_MAX_M`].
+        beyond: Touchdowns farther than ``limit_m`` from the centre (off the plot).
+        largest_m: The largest touchdown deviation (NaN: none landed).
+        not_landed: Runs that did not touch down (never on the curve).
+        basis: What set the limit: ``p95``, ``the target's corner`` (the
+            percentile was inside it) or ``the platform's corner`` (beyond it).
+    """
+
+    limit_m: float
+    beyond: int
+    largest_m: float
+    not_landed: int
+    basis: str = "the target's corner"
+
+    def note(self) -> str:
+        """The overflow line printed on the plot, e.g. ``3 runs beyond 71 cm (max 9.1 m)``."""
+        parts = []
+        if self.beyond:
+            runs = "run" if self.beyond == 1 else "runs"
+            parts.append(
+                f"{self.beyond} {runs} beyond {100 * self.limit_m:.0f} cm "
+                f"(max {_metres(self.largest_m)})"
+            )
+        if self.not_landed:
+            parts.append(f"{self.not_landed} did not land")
+        return "; ".join(parts)
+
+
+def cdf_clip(records: Sequence[Record]) -> CdfClip:
+    """The axis limit of the deviation CDF and the count of runs beyond it.
+
+    Args:
+        records: The suite's records.
+
+    Returns:
+        The clip.
+    """
+    devs = np.array(
+        [r.deviation_m for r in landings(records) if r.landed and math.isfinite(r.deviation_m)]
+    )
+    if devs.size == 0:
+        return CdfClip(CDF_MIN_M, 0, math.nan, len(landings(records)))
+    high = float(np.percentile(devs, CDF_PERCENTILE))
+    limit = min(CDF_MAX_M, max(CDF_MIN_M, high))
+    if high > CDF_MAX_M:
+        basis = "the platform's corner"
+    elif high < CDF_MIN_M:
+        basis = "the target's corner"
+    else:
+        basis = f"p{CDF_PERCENTILE:.0f}"
+    return CdfClip(
+        limit_m=limit,
+        beyond=int(np.sum(devs > limit)),
+        largest_m=float(devs.max()),
+        not_landed=sum(not r.landed for r in landings(records)),
+        basis=basis,
+    )
+
+
+def deviation_cdf_figure(suite: Suite, records: Sequence[Record]) -> Figure:
     """Empirical CDF of the touchdown deviation, per scenario and over all runs.
 
     The curves are over all runs (a run that did not land never reaches the
     curve's top), so a curve's height at the target line reads as the success rate.
+    The axis shows the body of the distribution (`cdf_clip`); the runs beyond it
+    are counted on the plot, and the legend sits outside the axes.
     """
-    fig = Figure(figsize=(7.5, 4.5), layout="constrained")
+    clip = cdf_clip(records)
+    limit_cm = 100 * clip.limit_m
+    fig = Figure(figsize=(8.5, 4.5), layout="constrained")
     ax = fig.add_subplot()
     names = [s.name for s in suite.scenarios]
     for name, colour in zip(names, _colours(len(names)), strict=True):
-        _ecdf(ax, [r for r in records if r.scenario == name], colour, name, 1.2)
-    _ecdf(ax, records, "k", "all", 2.5)
+        _ecdf(ax, [r for r in records if r.scenario == name], colour, name, 1.2, limit_cm)
+    _ecdf(ax, records, "k", "all", 2.5, limit_cm)
     ax.axvline(
         100 * TARGET_HALF_M, color="tab:red", ls="--", lw=1, label="target half-width (30 cm)"
     )
     ax.set_xlabel("distance from the platform centre at touchdown (cm)")
     ax.set_ylabel("fraction of runs")
     ax.set_ylim(0, 1.02)
-    ax.set_xlim(left=0)
+    ax.set_xlim(0, limit_cm)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
-    ax.set_title("Deviation CDF")
-    return _png(fig)
+    note = clip.note()
+    if note:
+        ax.text(
+            0.99,
+            0.03,
+            note,
+            transform=ax.transAxes,
+            ha="right",
+            va="bottom",
+            fontsize=9,
+            bbox={"facecolor": "white", "edgecolor": "0.6", "alpha": 0.9},
+        )
+    fig.legend(fontsize=8, loc="outside right upper")
+    ax.set_title(f"Deviation CDF (axis to {limit_cm:.0f} cm, {clip.basis})")
+    return fig
 
 
-def _ecdf(ax: Axes, records: Sequence[Record], colour: str, label: str, lw: float) -> None:
+def deviation_cdf_png(suite: Suite, records: Sequence[Record]) -> bytes:
+    """`deviation_cdf_figure` as PNG bytes."""
+    return _png(deviation_cdf_figure(suite, records))
+
+
+def _metres(value: float) -> str:
+    return f"{100 * value:.0f} cm" if value < 1.0 else f"{value:.1f} m"
+
+
+def _ecdf(
+    ax: Axes, records: Sequence[Record], colour: str, label: str, lw: float, right_cm: float
+) -> None:
     n = len(records)
     devs = sorted(
         100 * r.deviation_m for r in landings(records) if r.landed and math.isfinite(r.deviation_m)
@@ -144,6 +247,9 @@ def _ecdf(ax: Axes, records: Sequence[Record], colour: str, label: str, lw: floa
         return
     xs = np.repeat(np.array([0.0, *devs]), 2)[1:]
     ys = np.repeat(np.arange(len(devs) + 1) / n, 2)[:-1]
+    # On to the axis' end, so that a curve's top level reads at the right edge.
+    xs = np.append(xs, max(right_cm, xs[-1]))
+    ys = np.append(ys, ys[-1])
     ax.plot(xs, ys, color=colour, lw=lw, label=label)
 
 

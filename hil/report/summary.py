@@ -1,8 +1,10 @@
 """The text ``hil suite`` prints, and the verdict of a suite on its own.
 
 `format_suite_summary` prints per scenario the paper's table, then a row per
-scenario and the totals; `suite_verdict` gives the reasons a suite fails without a
-baseline.
+scenario, the totals and the reason of every failed run in words
+(`hil.results.LandingResult.outcome`); `suite_verdict` gives the reasons a suite
+fails without a baseline; `run_counts` is the "scenarios x seeds = runs" header of
+the summary and the HTML report, counted from the runs that were flown.
 """
 
 from __future__ import annotations
@@ -11,10 +13,47 @@ import math
 from collections.abc import Sequence
 
 from hil.report.runner import SuiteRun
+from hil.report.suite import Suite
 from hil.report.table import paper_table
-from hil.results import Record, RunError, Tolerances, landings, record_totals, run_id
+from hil.results import (
+    FLY_AWAY_M,
+    Record,
+    RunError,
+    Tolerances,
+    landings,
+    record_totals,
+    run_id,
+)
 
-__all__ = ["format_suite_summary", "suite_verdict"]
+__all__ = ["format_suite_summary", "run_counts", "suite_verdict"]
+
+
+def run_counts(suite: Suite, records: Sequence[Record], times: str = "x") -> str:
+    """``2 scenarios x 3 seeds = 6 runs``, from the runs flown, not the file's words.
+
+    The seeds are those the records hold (``--seeds N`` or the file's list); a run
+    cut short says how many were planned.
+
+    Args:
+        suite: The suite that ran.
+        records: Its records.
+        times: The multiplication sign (``&times;`` in HTML).
+
+    Returns:
+        The header's counts.
+    """
+    seeds = sorted({r.seed for r in records})
+    scenarios = list(dict.fromkeys(r.scenario for r in records))
+    planned = len(suite.scenarios) * len(suite.seeds)
+    n_sc = len(scenarios) if records else len(suite.scenarios)
+    n_seeds = len(seeds) if records else len(suite.seeds)
+    text = (
+        f"{n_sc} scenario{'s' if n_sc != 1 else ''} {times} {n_seeds} seed"
+        f"{'s' if n_seeds != 1 else ''} = {len(records)} runs"
+    )
+    if len(records) != planned:
+        text += f" ({planned} planned)"
+    return text
 
 
 def suite_verdict(records: Sequence[Record], tolerances: Tolerances) -> list[str]:
@@ -56,8 +95,8 @@ def format_suite_summary(run: SuiteRun) -> str:
     """The text `hil suite` prints: per scenario the paper's table, then the totals."""
     suite, records = run.suite, run.records
     lines = [
-        f"hil suite {suite.name}: {len(suite.scenarios)} scenarios x {len(suite.seeds)} seeds "
-        f"= {len(records)} runs, policy {suite.policy_spec}, detector {suite.detector}, "
+        f"hil suite {suite.name}: {run_counts(suite, records)}, "
+        f"policy {suite.policy_spec}, detector {suite.detector}, "
         f"geometry {suite.geometry}"
     ]
     by_scenario = {s.name: [r for r in records if r.scenario == s.name] for s in suite.scenarios}
@@ -92,13 +131,17 @@ def format_suite_summary(run: SuiteRun) -> str:
         f"mean time to land {t.mean_time_s:.1f} s, target-lost frames {t.target_lost_frames}",
         f"wall {run.wall_s:.1f} s with {run.jobs} job(s)",
     ]
-    missed = [
-        f"{run_id(r.scenario, r.seed)} ({_cm(r.deviation_m) if r.landed else 'timeout'})"
-        for r in landings(records)
-        if not r.inside_target
-    ]
+    missed = [r for r in landings(records) if not r.inside_target]
     if missed:
-        lines.append("outside the target: " + ", ".join(missed))
+        lines.append(f"outside the target ({len(missed)}):")
+        lines += [f"  {run_id(r.scenario, r.seed)}: {r.outcome()}" for r in missed]
+    flown = [r for r in landings(records) if r.fly_away]
+    if flown:
+        lines.append(
+            f"fly-aways: {len(flown)} run(s) got more than {FLY_AWAY_M:.0f} m farther from "
+            "the platform than at first sight: "
+            + ", ".join(f"{run_id(r.scenario, r.seed)} ({r.excursion_m:.1f} m)" for r in flown)
+        )
     for r in records:
         if isinstance(r, RunError):
             lines.append(f"error {run_id(r.scenario, r.seed)}: {r.error}")

@@ -19,12 +19,13 @@ from hil.results.file import (
     results_json,
     write_results,
 )
-from hil.results.landing import LandingResult
+from hil.results.landing import FLY_AWAY_M, LandingResult, is_fly_away
 from hil.results.records import Record, RunError, landings, run_id
 from hil.results.tolerances import Tolerances
 from hil.results.totals import Totals, record_totals, totals, totals_json, wilson_interval
 
 __all__ = [
+    "FLY_AWAY_M",
     "FORMAT",
     "FORMAT_VERSION",
     "LandingResult",
@@ -34,6 +35,7 @@ __all__ = [
     "SuiteResults",
     "Tolerances",
     "Totals",
+    "is_fly_away",
     "landings",
     "read_results",
     "record_totals",

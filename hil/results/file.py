@@ -124,9 +124,32 @@ class SuiteResults:
 
 
 _LANDING_FIELDS = {f.name: f for f in dataclasses.fields(LandingResult)}
-_FLOAT_FIELDS = {"deviation_m", "dx_m", "dy_m", "time_s", "wall_s"}
+#: Fields a results file of an earlier release lacks: their defaults stand in (an
+#: unknown excursion is NaN, not a fly-away).
+_LATER_FIELDS = {
+    "version",
+    "detector",
+    "first_seen_s",
+    "first_seen_distance_m",
+    "excursion_m",
+    "fly_away",
+    "end_distance_m",
+    "estimate_error_m",
+}
+_FLOAT_FIELDS = {
+    "deviation_m",
+    "dx_m",
+    "dy_m",
+    "time_s",
+    "wall_s",
+    "first_seen_s",
+    "first_seen_distance_m",
+    "excursion_m",
+    "end_distance_m",
+    "estimate_error_m",
+}
 _INT_FIELDS = {"seed", "frames_processed", "target_lost_frames", "bbox_rejected"}
-_BOOL_FIELDS = {"landed", "inside_target", "on_platform"}
+_BOOL_FIELDS = {"landed", "inside_target", "on_platform", "fly_away"}
 
 
 def record_from_json(source: str, i: int, raw: Any, *, at: str = "results") -> Record:
@@ -163,7 +186,7 @@ def record_from_json(source: str, i: int, raw: Any, *, at: str = "results") -> R
     values: dict[str, Any] = {}
     for name in _LANDING_FIELDS:
         if name not in raw:
-            if name in ("version", "detector"):  # written by later releases
+            if name in _LATER_FIELDS:  # written by later releases
                 continue
             raise ResultsFormatError(
                 source, f"{key}.{name}", "a value", None, found_text="no such key"
