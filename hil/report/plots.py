@@ -196,9 +196,11 @@ def deviation_cdf_figure(suite: Suite, records: Sequence[Record]) -> Figure:
     """
     clip = cdf_clip(records)
     limit_cm = 100 * clip.limit_m
-    fig = Figure(figsize=(8.5, 4.5), layout="constrained")
-    ax = fig.add_subplot()
     names = [s.name for s in suite.scenarios]
+    # One legend column holds about 18 entries beside a 4.5 in tall plot; more take two.
+    ncols = 1 if len(names) <= 16 else 2
+    fig = Figure(figsize=(7.0 + 1.5 * ncols, 4.5), layout="constrained")
+    ax = fig.add_subplot()
     for name, colour in zip(names, _colours(len(names)), strict=True):
         _ecdf(ax, [r for r in records if r.scenario == name], colour, name, 1.2, limit_cm)
     _ecdf(ax, records, "k", "all", 2.5, limit_cm)
@@ -222,7 +224,7 @@ def deviation_cdf_figure(suite: Suite, records: Sequence[Record]) -> Figure:
             fontsize=9,
             bbox={"facecolor": "white", "edgecolor": "0.6", "alpha": 0.9},
         )
-    fig.legend(fontsize=8, loc="outside right upper")
+    fig.legend(fontsize=8, loc="outside right upper", ncols=ncols)
     ax.set_title(f"Deviation CDF (axis to {limit_cm:.0f} cm, {clip.basis})")
     return fig
 
