@@ -192,7 +192,7 @@ def test_hil_plugins_lists_what_is_installed(env, tmp_path):
     assert {**plugin, "name": "example-hsv", "value": DETECTOR_PATH} in doc["detectors"]
     assert {**plugin, "name": "example-gentle", "value": POLICY_PATH} in doc["policies"]
     builtin = {r["name"] for r in doc["detectors"] if r["builtin"]}
-    assert builtin == {"hsv", "cnn"}
+    assert builtin == {"hsv", "cnn", "fused"}
     assert [r["name"] for r in doc["policies"] if r["default"]] == ["baseline"]
     text = hil(env, tmp_path, "plugins").stdout
     assert f"example-hsv  {DETECTOR_PATH} (hil-example-plugin 0.1.0)" in text

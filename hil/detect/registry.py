@@ -32,6 +32,7 @@ from hil.defaults import DEFAULT_DETECTOR
 from hil.detect.cnn import CNN_NAME, load_cnn
 from hil.detect.device import DEVICES
 from hil.detect.errors import DetectorDeviceError, DetectorSpecError
+from hil.detect.fused import FUSED_NAME, load_fused
 from hil.detect.hsv import HsvDetector
 from hil.detect.protocol import Detection, Detector
 from hil.plugins import DETECTORS, PluginError, call_factory, entry_point_names, resolve
@@ -53,7 +54,11 @@ NOT_SHIPPED: dict[str, str] = {}
 #: Builds a detector for a device.
 Factory = Callable[[str], Detector]
 
-_FACTORIES: dict[str, Factory] = {"hsv": lambda device: HsvDetector(), CNN_NAME: load_cnn}
+_FACTORIES: dict[str, Factory] = {
+    "hsv": lambda device: HsvDetector(),
+    CNN_NAME: load_cnn,
+    FUSED_NAME: load_fused,
+}
 
 
 def register_detector(name: str, factory: Factory) -> None:

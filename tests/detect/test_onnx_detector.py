@@ -175,10 +175,13 @@ def test_a_reserved_name_says_it_is_not_shipped_and_an_unknown_name_lists_the_ch
     with pytest.raises(DetectorSpecError) as info:
         load_detector("dronet")
     assert str(info.value) == (
-        "bad detector: detector='dronet', expected one of 'cnn', 'hsv', 'dronet' (not shipped "
-        "yet), a plugin MODULE:FACTORY or a PATH.onnx: the paper's DroNet weights are not public"
+        "bad detector: detector='dronet', expected one of 'cnn', 'fused', 'hsv', 'dronet' "
+        "(not shipped yet), a plugin MODULE:FACTORY or a PATH.onnx: the paper's DroNet weights "
+        "are not public"
     )
-    with pytest.raises(DetectorSpecError, match=r"detector='yolo', expected one of 'cnn', 'hsv'"):
+    with pytest.raises(
+        DetectorSpecError, match=r"detector='yolo', expected one of 'cnn', 'fused', 'hsv'"
+    ):
         load_detector("yolo")
     with pytest.raises(DetectorDeviceError, match=r"device='gpu', expected one of auto, cpu"):
         load_detector("hsv", "gpu")
@@ -237,7 +240,9 @@ def test_hil_land_with_a_bad_detector_is_one_error_line_and_exit_2(
     assert len(err.splitlines()) == 1
     assert main(["land", "--scenario", "static", "--detector", "dronet"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("error: bad detector: detector='dronet', expected one of 'cnn', 'hsv'")
+    assert err.startswith(
+        "error: bad detector: detector='dronet', expected one of 'cnn', 'fused', 'hsv'"
+    )
     assert len(err.splitlines()) == 1
 
 

@@ -39,7 +39,7 @@ def onnx_file(tmp_path):
 def test_hsv_is_the_default_and_reports_itself_as_hsv_on_the_cpu():
     det = load_detector("hsv")
     assert isinstance(det, HsvDetector)
-    assert detector_names() == ["cnn", "hsv"]
+    assert detector_names() == ["cnn", "fused", "hsv"]
     assert detector_name(det) == "hsv"
     assert detector_device(det) == ("cpu", "OpenCV on the CPU")
 
@@ -77,8 +77,8 @@ def test_a_suite_files_onnx_detector_is_relative_to_the_file_and_reaches_every_j
     with pytest.raises(SuiteError) as info:
         parse_suite('scenarios = ["static"]\ndetector = "dronet"\n', "s.toml", base=tmp_path)
     assert str(info.value) == (
-        "suite s.toml: detector: expected one of 'cnn', 'hsv', a plugin MODULE:FACTORY or a "
-        "PATH.onnx, found 'dronet'"
+        "suite s.toml: detector: expected one of 'cnn', 'fused', 'hsv', a plugin MODULE:FACTORY "
+        "or a PATH.onnx, found 'dronet'"
     )
     (tmp_path / "gone.onnx.toml").write_text('[output]\nlayout = "plain"\n')
     with pytest.raises(SuiteError) as info:

@@ -1,0 +1,179 @@
+"""``--detector fused``: the CNN's box, the colour mask's edge where the mask is to be trusted."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from hil.detect import Detection, DetectorSpecError, HsvDetector, load_detector
+from hil.detect.fused import FusedDetector, FusedParams
+from hil.detect.registry import detector_device, detector_name
+from hil.detect.scoring import iou
+from hil.learn.detector_data import DataConfig, draw_spec, render_spec
+from hil.sim.scene_objects import Distractor, random_objects
+
+# Never used in training (seed 0, texture seeds 0-19 and 1000-1019).
+HELD_OUT = DataConfig(grounds=("grass", "asphalt"), texture_seed=7000, object_share=0.0)
+
+
+@pytest.fixture(scope="module")
+def fused():
+    return load_detector("fused")
+
+
+def _box(d):
+    return (d.xmin, d.ymin, d.xmax, d.ymax) if d.found else None
+
+
+def _whole(truth, frame):
+    h, w = frame.shape[:2]
+    return (
+        truth is not None
+        and truth[0] > 1
+        and truth[1] > 1
+        and truth[2] < w - 1
+        and truth[3] < h - 1
+    )
+
+
+def _near_frames(rng, n, **changes):
+    """Held-out renders of a whole target under 6 m (its side well over 48 px)."""
+    out = []
+    while len(out) < n:
+        spec = draw_spec(rng, HELD_OUT)
+        if spec.altitude_m > 6.0:
+            continue
+        spec = dataclasses.replace(spec, jpeg_quality=0, **changes)
+        frame, truth = render_spec(spec)
+        if _whole(truth, frame):
+            out.append((frame, truth))
+    return out
+
+
+def test_it_is_registered_and_runs_where_the_cnn_runs(fused):
+    assert isinstance(fused, FusedDetector)
+    assert detector_name(fused) == "fused"
+    assert detector_device(fused)[0] == "cpu"
+    assert fused.providers == ["CPUExecutionProvider"]
+
+
+def test_near_a_real_target_the_box_is_the_masks_and_the_confidence_the_cnns(fused):
+    rng = np.random.default_rng(11)
+    hsv = HsvDetector()
+    for frame, truth in _near_frames(rng, 4, brightness=1.0):
+        d = fused.detect(frame)
+        cnn = fused.proposer.detect(frame)
+        assert fused.last_source == "mask"
+        assert d.confidence == cnn.confidence
+        # The mask inside the window finds what the mask over the whole frame does.
+        assert _box(d) == pytest.approx(_box(hsv.detect(frame)), abs=1.0)
+        assert iou(_box(d), truth) >= 0.95
+        assert iou(_box(d), truth) >= iou(_box(cnn), truth) - 0.01
+
+
+def test_beside_a_red_distractor_it_keeps_to_the_helipad_where_hsv_takes_the_distractor(fused):
+    rng = np.random.default_rng(5)
+    hsv = HsvDetector()
+    fooled = right = 0
+    for _ in range(400):
+        spec = draw_spec(rng, HELD_OUT)
+        if not 2.0 < spec.altitude_m < 12.0:
+            continue
+        objects = random_objects(rng, spec.platform.x, spec.platform.y, reach_m=6.0)
+        if not any(isinstance(o, Distractor) and o.kind != "patch" for o in objects):
+            continue
+        spec = dataclasses.replace(spec, objects=objects, brightness=1.0, jpeg_quality=0)
+        frame, truth = render_spec(spec)
+        if truth is None:
+            continue
+        h = _box(hsv.detect(frame))
+        if h is not None and iou(h, truth) < 0.5:
+            fooled += 1
+            d = _box(fused.detect(frame))
+            right += d is not None and iou(d, truth) >= 0.5
+        if fooled == 6:
+            break
+    assert fooled == 6
+    assert right >= 5, (right, fooled)
+
+
+def test_on_red_ground_it_falls_back_to_the_cnn_box_never_the_red_window(fused):
+    rng = np.random.default_rng(3)
+    hsv = HsvDetector()
+    frames = _near_frames(rng, 4, ground="red-clay", brightness=1.0)
+    for frame, truth in frames:
+        d = fused.detect(frame)
+        h = _box(hsv.detect(frame))
+        # Over the whole frame the mask takes the ground.
+        assert h is None or iou(h, truth) < 0.5
+        assert iou(_box(d), truth) >= 0.8
+        if fused.last_source == "proposer":
+            assert _box(d) == _box(fused.proposer.detect(frame))
+
+
+class _Fixed:
+    """A proposer that always says the same box (the rules, apart from the network)."""
+
+    def __init__(self, box):
+        self.box = box
+
+    def detect(self, frame):
+        return Detection(True, *self.box, confidence=0.9)
+
+
+def _square(frame, x0, y0, x1, y1, bgr=(40, 40, 200)):
+    frame[y0:y1, x0:x1] = bgr
+    return frame
+
+
+def test_the_mask_is_taken_only_where_it_matches_the_proposed_box():
+    grey = np.full((240, 320, 3), 120, np.uint8)
+    # A red square 60 px: a proposal 8 px loose is tightened to it.
+    frame = _square(grey.copy(), 100, 80, 160, 140)
+    fused = FusedDetector(_Fixed((96.0, 76.0, 164.0, 146.0)))
+    assert _box(fused.detect(frame)) == (100.0, 80.0, 160.0, 140.0)
+    assert fused.last_source == "mask"
+    # Red all round (red ground): the mask runs out of the window, the proposal stands.
+    red = np.full((240, 320, 3), (40, 40, 200), np.uint8)
+    assert _box(fused.detect(red)) == (96.0, 76.0, 164.0, 146.0)
+    assert fused.last_source == "proposer"
+    # A red patch a third of the proposal's size inside it: not the target's size.
+    small = _square(grey.copy(), 100, 80, 120, 100)
+    assert _box(fused.detect(small)) == (96.0, 76.0, 164.0, 146.0)
+    # Nothing red at all: the proposal.
+    assert _box(fused.detect(grey)) == (96.0, 76.0, 164.0, 146.0)
+    # A proposal under min_side_px is kept as it is, the mask not looked at.
+    tiny = FusedDetector(_Fixed((100.0, 80.0, 140.0, 120.0)))
+    assert _box(tiny.detect(_square(grey.copy(), 102, 82, 138, 118))) == (100.0, 80.0, 140.0, 120.0)
+    assert tiny.last_source == "proposer"
+
+
+def test_a_target_cut_by_the_frames_edge_may_touch_the_window_there():
+    grey = np.full((240, 320, 3), 120, np.uint8)
+    frame = _square(grey, 0, 80, 60, 140)
+    fused = FusedDetector(_Fixed((0.0, 76.0, 64.0, 144.0)))
+    d = fused.detect(frame)
+    assert fused.last_source == "mask"
+    assert _box(d) == (0.0, 80.0, 60.0, 140.0)
+
+
+def test_nothing_proposed_is_nothing_found():
+    class _Nothing:
+        def detect(self, frame):
+            return Detection.not_found()
+
+    fused = FusedDetector(_Nothing())
+    assert not fused.detect(np.full((64, 64, 3), (40, 40, 200), np.uint8)).found
+    assert fused.last_source == "none"
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("margin", -0.1), ("min_size_ratio", 1.5), ("max_size_ratio", 0.5), ("margin_px", True),
+     ("max_centre_offset", float("nan"))],
+)  # fmt: skip
+def test_params_out_of_range_are_one_error_naming_the_field(field, value):
+    with pytest.raises(DetectorSpecError, match=f"fused {field}"):
+        FusedParams(**{field: value})
