@@ -9,6 +9,7 @@ from rosbags.highlevel import AnyReader
 
 from hil import topics
 from hil.cli import main
+from hil.report.errors import GoldenManifestError
 from hil.report.golden import check_golden, load_manifest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -109,3 +110,15 @@ def test_a_malformed_golden_manifest_is_a_one_line_error(tmp_path, capsys, text,
     assert err.count("\n") == 1
     assert err.startswith("error: golden manifest ")
     assert fragment in err
+
+
+def test_a_log_without_metadata_names_its_detector_in_the_manifest(tmp_path):
+    # A ROS 1 bag records no detector: without the manifest's, its replay would use
+    # whatever the default detector is when it is checked, not the one that flew.
+    by_name = {log.path.name: log for log in load_manifest(MANIFEST)}
+    assert by_name["landing.bag"].detector == "hsv"
+    assert by_name["landing.mcap"].detector is None  # its metadata names it
+    bad = tmp_path / "golden.toml"
+    bad.write_text(f'[[log]]\npath = "a.bag"\ndigest = "{"0" * 64}"\ndetector = 3\n')
+    with pytest.raises(GoldenManifestError, match=r"log\[0\]\.detector.*a detector spec"):
+        load_manifest(bad)

@@ -1,6 +1,6 @@
 """Detectors side by side on held-out renders: accuracy by altitude and condition, and speed.
 
-Usage: ``python tools/bench_detect.py [--per-condition N] [--detectors hsv,cnn] [--seed S]
+Usage: ``python tools/bench_detect.py [--per-condition N] [--detectors hsv,cnn,fused] [--seed S]
 [--first-stage T]``.
 
 Every frame is a full 1280x720 camera frame of the simulator (`hil.learn.detector_data`,
@@ -22,7 +22,7 @@ and those without it (where every detection is a false positive). Each detector 
 frames; scoring is `hil.detect.scoring` (a hit overlaps the true box by IoU >= 0.5;
 every other detection is a false positive). Printed per detector: recall, precision,
 mean IoU of the hits and false positives per frame, by altitude band and by
-condition, then the median and p95 time of ``detect`` (resize, decode and any second
+condition, then the median (p50), p95 and p99 time of ``detect`` (resize, decode and any second
 stage included) on one core (OpenCV and onnxruntime both held to one thread), and the machine's
 reference figure. With ``--first-stage T``, every detector with a second stage
 (docs/detectors.md, ``[refine]``) is also scored as its first stage alone: its best
@@ -149,7 +149,9 @@ class FirstStage:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--per-condition", type=int, default=300, help="frames per condition")
-    parser.add_argument("--detectors", default="hsv,cnn", help="comma-separated detector specs")
+    parser.add_argument(
+        "--detectors", default="hsv,cnn,fused", help="comma-separated detector specs"
+    )
     parser.add_argument("--seed", type=int, default=1000, help="the held-out frames' seed")
     parser.add_argument(
         "--first-stage",
@@ -205,10 +207,10 @@ def main() -> int:
     print()
     for name in names:
         ms = sorted(t * 1e3 for t in times[name])
-        p95 = ms[min(len(ms) - 1, round(0.95 * (len(ms) - 1)))]
+        p95, p99 = (ms[min(len(ms) - 1, round(q * (len(ms) - 1)))] for q in (0.95, 0.99))
         print(
-            f"detect time {name}: median {statistics.median(ms):.2f} ms, p95 {p95:.2f} ms "
-            f"(one core, {len(ms)} frames)"
+            f"detect time {name}: p50 {statistics.median(ms):.2f} ms, p95 {p95:.2f} ms, "
+            f"p99 {p99:.2f} ms (one core, {len(ms)} frames)"
         )
     print(reference_figure())
     return 0

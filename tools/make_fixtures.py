@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 from hil.cli import main as hil
+from hil.defaults import DEFAULT_DETECTOR
 from hil.log.conversion import convert
 from hil.replay import replay
 
@@ -24,7 +25,7 @@ ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "fixtures" / "scenarios" / "fixture-landing.toml"
 LOGS = ROOT / "fixtures" / "logs"
 MANIFEST = ROOT / "fixtures" / "golden.toml"
-#: ROS 1 bags carry no metadata records, so their replay names the speed.
+#: ROS 1 bags carry no metadata records, so their replay names the speed and the detector.
 SPEED_MPS = 1.0
 
 
@@ -47,7 +48,10 @@ def main() -> int:
     convert(mcap, ros2)
     entries = []
     for path, speed in ((mcap, None), (bag, SPEED_MPS), (ros2, None)):
-        result = replay(path, speed_mps=speed)
+        # The detector the landing flew (the default): a bag without metadata would
+        # otherwise replay with whatever the default is when it is checked.
+        detector = DEFAULT_DETECTOR if speed is not None else None
+        result = replay(path, speed_mps=speed, detector=detector)
         size = (
             sum(f.stat().st_size for f in path.rglob("*")) if path.is_dir() else path.stat().st_size
         )
@@ -60,7 +64,7 @@ def main() -> int:
             return 1
         entry = f'[[log]]\npath = "logs/{path.name}"\ndigest = "{result.digest}"\n'
         if speed is not None:
-            entry += f"speed_mps = {speed}\n"
+            entry += f'speed_mps = {speed}\ndetector = "{detector}"\n'
         entries.append(entry)
     header = (
         "# Golden logs: replaying each must give its digest. Made by tools/make_fixtures.py.\n\n"

@@ -6,6 +6,7 @@ A manifest (TOML) lists them::
     path = "logs/landing.mcap"      # relative to the manifest
     digest = "4118...ad"            # sha256 of the replayed output stream
     speed_mps = 1.0                 # optional: for logs without hil metadata (ROS 1)
+    detector = "hsv"                # optional: the same (else the default detector)
 
 ``hil regress --golden MANIFEST`` replays each and fails when a digest moved: the
 release decides differently, frame for frame, from the one that made the manifest.
@@ -21,7 +22,7 @@ from hil.tomlfile import parse_toml
 
 __all__ = ["GoldenCheck", "GoldenLog", "check_golden", "format_golden", "load_manifest"]
 
-_KEYS = {"path", "digest", "speed_mps"}
+_KEYS = {"path", "digest", "speed_mps", "detector"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -31,6 +32,7 @@ class GoldenLog:
     path: Path
     digest: str
     speed_mps: float | None = None
+    detector: str | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,21 +79,29 @@ def load_manifest(path: str | Path) -> list[GoldenLog]:
             raise GoldenManifestError(
                 str(source),
                 f"{where}.{key}",
-                "path, digest, speed_mps",
+                "path, digest, speed_mps, detector",
                 key,
                 found_text="unknown key",
             )
         rel = entry.get("path")
         digest = entry.get("digest")
         speed = entry.get("speed_mps")
+        detector = entry.get("detector")
         if not isinstance(rel, str):
             raise _bad(source, f"{where}.path", "a path relative to the manifest", rel)
         if not (isinstance(digest, str) and len(digest) == 64):
             raise _bad(source, f"{where}.digest", "64 hex characters", digest)
         if speed is not None and not (isinstance(speed, int | float) and speed > 0):
             raise _bad(source, f"{where}.speed_mps", "a number > 0", speed)
+        if detector is not None and not (isinstance(detector, str) and detector):
+            raise _bad(source, f"{where}.detector", "a detector spec", detector)
         out.append(
-            GoldenLog(source.parent / rel, digest.lower(), None if speed is None else float(speed))
+            GoldenLog(
+                source.parent / rel,
+                digest.lower(),
+                None if speed is None else float(speed),
+                detector,
+            )
         )
     return out
 
@@ -102,7 +112,7 @@ def check_golden(manifest: str | Path) -> list[GoldenCheck]:
 
     checks = []
     for log in load_manifest(manifest):
-        result = replay(log.path, speed_mps=log.speed_mps)
+        result = replay(log.path, speed_mps=log.speed_mps, detector=log.detector)
         checks.append(GoldenCheck(log, result.digest, result.divergent_frames))
     return checks
 
