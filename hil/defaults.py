@@ -9,8 +9,9 @@ from __future__ import annotations
 
 __all__ = ["DEFAULT_DETECTOR", "DEFAULT_GEOMETRY", "DEFAULT_POLICY", "DEVICES", "GEOMETRIES"]
 
-#: The detector every command and node uses unless told otherwise.
-DEFAULT_DETECTOR = "hsv"
+#: The detector every command and node uses unless told otherwise: the CNN's box with
+#: the colour mask's edge (`hil.detect.fused`; docs/detectors.md says why).
+DEFAULT_DETECTOR = "fused"
 #: The controller every command and node flies unless told otherwise.
 DEFAULT_POLICY = "baseline"
 #: Bounding box to bearing and distance: the paper's linear approximation or the exact model.

@@ -75,7 +75,7 @@ def run_landing(
         seed: Overrides the scenario's seed.
         policy: The policy in the slot (default: the baseline controller).
         geometry: ``linear`` (the paper's) or ``exact``.
-        detector: The detector (default: `hil.detect.registry.DEFAULT_DETECTOR`, HSV).
+        detector: The detector (default: `hil.detect.registry.DEFAULT_DETECTOR`, fused).
         on_step: Called after each processed frame with the world now (for plots).
         on_frame: Called after each processed frame with the frame, the world at
             its capture, the step and the decision time (for recording).

@@ -3,7 +3,7 @@
 Usage: python tools/bench_search.py [--seeds 10] [--jobs N] [--policy baseline]
        [--scenarios behind,beside,gimbal-level]
 
-Flies each scenario x seeds 1..N (rendered frames, the HSV detector, as ``hil land``)
+Flies each scenario x seeds 1..N (rendered frames, the default detector, as ``hil land``)
 and prints, per scenario, the time from the start to the first processed frame on
 which the target was seen (the search's acquisition time: median and max), how many
 runs found it, how many landed inside the target, and the largest turn between two

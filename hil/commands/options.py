@@ -31,7 +31,8 @@ __all__ = [
 
 #: ``--detector``'s help, the same everywhere (plugins: ``pkg.mod:factory``).
 DETECTOR_HELP = (
-    "the detector: hsv (the colour mask), cnn (hil's own), an ONNX detector PATH.onnx "
+    "the detector: fused (hil's CNN proposes, the colour mask gives the edge), hsv (the "
+    "colour mask), cnn (hil's own), an ONNX detector PATH.onnx "
     "with its sidecar, or a plugin pkg.mod:factory or NAME (hil plugins); default "
     f"{DEFAULT_DETECTOR}"
 )

@@ -2,10 +2,12 @@
 
 A spec is resolved in this order, the first that matches wins:
 
-1. a built-in (or registered) name: ``hsv``, the colour-threshold detector
-   (`hil.detect.hsv`), the default everywhere; ``cnn``, hil's own learned detector,
-   trained on the simulator's renders and shipped in fixtures/detector/
-   (`hil.detect.cnn`); `register_detector` adds more in one process;
+1. a built-in (or registered) name: ``fused``, the default everywhere
+   (`hil.defaults`): the CNN proposes, the colour mask gives the edge
+   (`hil.detect.fused`); ``hsv``, the colour-threshold detector (`hil.detect.hsv`);
+   ``cnn``, hil's own learned detector, trained on the simulator's renders and
+   shipped in fixtures/detector/ (`hil.detect.cnn`); `register_detector` adds more
+   in one process;
 2. an entry-point name: an installed distribution's ``hil.detectors`` entry point
    (`hil.plugins`; ``hil plugins`` lists them);
 3. ``pkg.mod:factory``, an import path (dotted identifiers around one colon);
@@ -19,7 +21,8 @@ it. Specs are strings so that worker processes and the Jetson runner rebuild the
 detector themselves (an inference session does not pickle, and a plugin's import
 travels in its spec), and so that a recording can name the detector it ran and
 replay load it again. ``device`` (``cpu``, ``cuda``, ``auto``) picks an ONNX
-detector's execution provider; the HSV detector always runs in OpenCV on the CPU.
+detector's execution provider (``fused``: its CNN's); the HSV detector always runs in
+OpenCV on the CPU.
 """
 
 from __future__ import annotations

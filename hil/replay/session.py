@@ -383,7 +383,8 @@ def replay(
             (``hil`` metadata ``speed_mps``), else the paper's 0.4 m/s.
         geometry: ``linear`` or ``exact``; default: the recording's, else linear.
         detector: A detector spec (`hil.detect.registry.load_detector`, on the CPU);
-            default: the recording's (``hil`` metadata ``detector``), else ``hsv``.
+            default: the recording's (``hil`` metadata ``detector``), else the default
+            (`hil.defaults.DEFAULT_DETECTOR`).
         on_step: Called with each step, its encoded outputs and the log's message of
             its frame (for ``--out`` and ``--foxglove``).
 

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from hil.cli import main
 from hil.detect import Detection, DetectorSpecError, HsvDetector, load_detector
 from hil.detect.fused import FusedDetector, FusedParams
 from hil.detect.registry import detector_device, detector_name
@@ -14,6 +17,7 @@ from hil.detect.scoring import iou
 from hil.learn.detector_data import DataConfig, draw_spec, render_spec
 from hil.sim.scene_objects import Distractor, random_objects
 
+SCENARIO = Path(__file__).resolve().parents[2] / "fixtures" / "scenarios" / "fixture-hop.toml"
 # Never used in training (seed 0, texture seeds 0-19 and 1000-1019).
 HELD_OUT = DataConfig(grounds=("grass", "asphalt"), texture_seed=7000, object_share=0.0)
 
@@ -177,3 +181,17 @@ def test_nothing_proposed_is_nothing_found():
 def test_params_out_of_range_are_one_error_naming_the_field(field, value):
     with pytest.raises(DetectorSpecError, match=f"fused {field}"):
         FusedParams(**{field: value})
+
+
+def test_hil_land_without_detector_flies_the_default_fused_and_says_so(tmp_path, capsys):
+    log = tmp_path / "default.mcap"
+    code = main(["land", "--scenario", str(SCENARIO), "--record", str(log), "--json"])
+    landed = json.loads(capsys.readouterr().out)
+    assert code == 0, landed
+    assert landed["detector"] == "fused"
+    assert landed["inside_target"]
+    # The recording names it, so replay loads it again and decides the same.
+    assert main(["replay", str(log), "--json"]) == 0
+    replayed = json.loads(capsys.readouterr().out)
+    assert replayed["detector"] == "fused"
+    assert replayed["digest"] == landed["digest"]

@@ -9,6 +9,7 @@ import pytest
 from hil_adapters import jetson_runner
 
 from hil.detect import (
+    DEFAULT_DETECTOR,
     DetectorSpecError,
     HsvDetector,
     detector_device,
@@ -18,6 +19,7 @@ from hil.detect import (
     register_detector,
 )
 from hil.detect import registry as registry_module
+from hil.detect.fused import FusedDetector
 from hil.report.errors import SuiteError
 from hil.report.runner import run_job
 from hil.report.suite_file import parse_suite
@@ -36,12 +38,18 @@ def onnx_file(tmp_path):
     return path
 
 
-def test_hsv_is_the_default_and_reports_itself_as_hsv_on_the_cpu():
+def test_fused_is_the_default_and_hsv_and_cnn_stay_by_name():
+    # Issue 28: the CNN's robustness with the colour mask's edge (docs/detectors.md).
+    assert DEFAULT_DETECTOR == "fused"
+    default = load_detector(DEFAULT_DETECTOR)
+    assert isinstance(default, FusedDetector)
+    assert (detector_name(default), detector_device(default)[0]) == ("fused", "cpu")
     det = load_detector("hsv")
     assert isinstance(det, HsvDetector)
     assert detector_names() == ["cnn", "fused", "hsv"]
     assert detector_name(det) == "hsv"
     assert detector_device(det) == ("cpu", "OpenCV on the CPU")
+    assert detector_name(load_detector("cnn")) == "cnn"
 
 
 def test_a_registered_detector_loads_by_name_and_names_must_not_be_paths():
@@ -130,4 +138,4 @@ def test_the_launch_file_and_the_command_line_give_the_runner_its_detector_and_d
     config = jetson_runner.config_from_args(args)
     assert (config.detector, config.device) == ("b.onnx", "cuda")
     default = jetson_runner.config_from_args(parser.parse_args(["--scenario", "static"]))
-    assert (default.detector, default.device) == ("hsv", "auto")
+    assert (default.detector, default.device) == ("fused", "auto")

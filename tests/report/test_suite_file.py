@@ -5,6 +5,7 @@ from pathlib import Path
 
 import pytest
 
+from hil.defaults import DEFAULT_DETECTOR
 from hil.report.errors import SuiteError
 from hil.report.suite_file import load_suite, parse_suite
 from hil.results import Tolerances
@@ -28,6 +29,8 @@ def test_the_release_suite_covers_every_builtin_scenario():
     assert sorted(s.name for s in suite.scenarios) == builtin_scenarios()
     assert suite.seeds == tuple(range(1, 11))
     assert suite.policy_spec == "baseline"
+    # The gate flies the default detector (issue 28), whatever that is.
+    assert suite.detector == DEFAULT_DETECTOR == "fused"
     assert suite.tolerances.min_success_rate == 0.9
 
 
@@ -36,11 +39,11 @@ def test_a_seed_count_means_seeds_one_to_n_and_a_list_is_kept_in_order():
     assert parse_suite('scenarios = ["static"]\nseeds = [7, 0, 3]\n').seeds == (7, 0, 3)
 
 
-def test_defaults_are_ten_seeds_the_baseline_hsv_linear_and_default_tolerances():
+def test_defaults_are_ten_seeds_the_baseline_fused_linear_and_default_tolerances():
     suite = parse_suite('scenarios = ["static"]\n', default_name="quick")
     assert suite.name == "quick"
     assert suite.seeds == tuple(range(1, 11))
-    assert (suite.policy_spec, suite.detector, suite.geometry) == ("baseline", "hsv", "linear")
+    assert (suite.policy_spec, suite.detector, suite.geometry) == ("baseline", "fused", "linear")
     assert suite.tolerances == Tolerances()
 
 

@@ -78,7 +78,7 @@ def test_a_dji_field_log_is_reconstructed_from_its_local_position_and_re_flown(l
     result = resim(root / name, topic_map="dji-osdk")
     assert result.sources.aircraft == "position"
     assert result.sources.aircraft_topic == "/dji_sdk/local_position"
-    assert (result.sources.detections, result.sources.detector) == ("detected", "hsv")
+    assert (result.sources.detections, result.sources.detector) == ("detected", "fused")
     # The local frame's zero is the take-off reference, not the simulator's origin.
     rms, worst = _error(result, truth, LOCAL_REF)
     assert rms < POSITION_RMS_BOUND_M
@@ -114,7 +114,7 @@ def test_without_a_position_topic_the_velocity_is_integrated_and_said(logs):
     assert result.reflown.landed
     out = _summary(result.to_json())
     assert "/dji_sdk/velocity integrated" in out
-    assert "detected by hsv" in out
+    assert "detected by fused" in out  # the default detector
 
 
 def test_a_log_that_starts_mid_flight_is_re_flown_from_its_velocity(logs, tmp_path):
