@@ -1,4 +1,4 @@
-"""Closed-loop landings with rendered frames and the real HSV detector."""
+"""Closed-loop landings with rendered frames and the real default detector (fused)."""
 
 import dataclasses
 import math
