@@ -452,7 +452,7 @@ def resim(
             (`hil.resim.fieldlog`).
         platform_topic: A platform pose topic to use instead of the detections.
         policy: The policy (default: the baseline, as ``hil land``).
-        detector: The detector (default: HSV).
+        detector: The detector (default: `hil.defaults.DEFAULT_DETECTOR`, fused).
         detector_spec: Its spec, to run over a field log's frames when it recorded
             no detections (default: ``detector``'s name).
         geometry: ``linear`` or ``exact``.
