@@ -413,9 +413,10 @@ def test_an_import_path_loads_from_pythonpath_and_flies_as_the_builtins(module_d
     assert detector_name(detector) == "myplug:Factories.detector"
     policy = load_policy("myplug:make_policy")
     assert policy.name == "myplug:make_policy"
-    # The factories wrap the built-ins unchanged: the run is the built-ins' run.
+    # The factories wrap the built-ins unchanged (hsv, not the default): the run is
+    # the built-ins' run.
     scenario = load_scenario(HOP)
-    builtin = run_landing(scenario, None, load_policy("baseline"))
+    builtin = run_landing(scenario, None, load_policy("baseline"), detector=load_detector("hsv"))
     plugin = run_landing(scenario, None, policy, detector=detector)
     assert plugin.landed
     assert plugin.digest == builtin.digest
@@ -482,5 +483,6 @@ def test_an_import_path_crosses_into_suite_workers_without_installing(module_dir
     scenario = load_scenario(HOP)
     for r in results:
         assert (r["detector"], r["policy"]) == ("myplug:make_detector", "myplug:make_policy")
-        expected = run_landing(scenario, r["seed"], load_policy("baseline"))
+        hsv = load_detector("hsv")  # what the plugin's detector wraps
+        expected = run_landing(scenario, r["seed"], load_policy("baseline"), detector=hsv)
         assert r["digest"] == expected.digest
