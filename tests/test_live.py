@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from mcap.reader import make_reader
 
 from hil import topics
 from hil.cli import main
@@ -60,10 +61,18 @@ def _golden_digest():
     return golden["landing.mcap"]
 
 
+def _golden_detector():
+    """The detector the committed recording flew (its ``hil`` metadata), whatever the default."""
+    with (ROOT / "fixtures" / "logs" / "landing.mcap").open("rb") as f:
+        records = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+    return records["hil"]["detector"]
+
+
 @needs_client
 def test_a_real_foxglove_client_decodes_the_camera_and_the_boxes_while_the_run_goes():
     result, seen = _watch(
-        ["land", "--scenario", str(FIXTURE)], [topics.CAMERA_IMAGE, topics.IMAGE_ANNOTATIONS]
+        ["land", "--scenario", str(FIXTURE), "--detector", _golden_detector()],
+        [topics.CAMERA_IMAGE, topics.IMAGE_ANNOTATIONS],
     )
     advertised = seen["advertised"][topics.CAMERA_IMAGE]
     assert (advertised["encoding"], advertised["schemaEncoding"]) == ("cdr", "ros2msg")
