@@ -116,7 +116,7 @@ def collect_observations(
     """Fly the teacher over the config's scenarios and seeds, then add uniform samples.
 
     Every observation the closed loop asks the teacher about is kept (rendered frames
-    and the HSV detector, as in ``hil land``). When the loop feeds another observation
+    and the default detector, as in ``hil land``). When the loop feeds another observation
     form than ``kind`` (an extended policy in a paper-form loop), only the uniform
     samples are used.
 
