@@ -107,7 +107,11 @@ class Pipeline:
         self.policy = policy
         # The policy says what it reads; the controller builds that observation.
         kind = getattr(policy, "observation_kind", params.observation)
-        self.params = params if kind == params.observation else replace(params, observation=kind)
+        # And whether its branches are a correction around the platform's velocity.
+        ff = bool(getattr(policy, "feed_forward", params.tracking_feed_forward))
+        if (kind, ff) != (params.observation, params.tracking_feed_forward):
+            params = replace(params, observation=kind, tracking_feed_forward=ff)
+        self.params = params
         self.profile = profile
         self._clock = clock
         self._state: ControllerState = initial_state()

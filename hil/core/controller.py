@@ -62,6 +62,7 @@ from dataclasses import replace
 
 from hil.core.camera import CameraProfile
 from hil.core.command import (
+    HORIZONTAL_LIMIT_MPS,
     Action,
     FlightControl,
     GimbalCommand,
@@ -98,6 +99,7 @@ from hil.core.tracking import (
     track_advance,
     track_offset,
     track_velocity,
+    track_velocity_now,
     world_to_body,
 )
 
@@ -127,6 +129,63 @@ def _gimbal_towards(estimate: TargetEstimate) -> GimbalCommand:
     return GimbalCommand(GimbalMode.ABSOLUTE_ANGLE, min(0.0, max(-90.0, estimate.omega_deg - 90.0)))
 
 
+def _clip_speed(vec: tuple[float, float], limit: float) -> tuple[float, float]:
+    """Scale ``vec`` down to at most ``limit`` in length, keeping its direction."""
+    speed = math.hypot(vec[0], vec[1])
+    if speed <= limit:
+        return vec
+    return (vec[0] * limit / speed, vec[1] * limit / speed)
+
+
+def _feed_forward(
+    flight: FlightControl,
+    offset: tuple[float, float],
+    track: PlatformTrack,
+    tel: Telemetry,
+    params: ControllerParams,
+) -> FlightControl:
+    """TRACKING with the platform's velocity fed forward (``tracking_feed_forward``).
+
+    The policy's branches become a correction around the track's platform velocity
+    (eq. 8's estimate, least-squares over the track's window: a filtered one), so a
+    platform faster than the branches' ±v is caught instead of chased. A branch
+    keeps its direction; its speed falls with the offset along its axis
+    (``feed_forward_gain_per_s``, at least ``feed_forward_min_mps``, at most the
+    branch's): ±v around a velocity already matched would only swing across the
+    dead band. The altitude branch may descend only while the aircraft moves with
+    the platform: a descent begun while it still closes in reaches the final-stage
+    height off the target. Before the track has a velocity, the command is the
+    policy's.
+
+    Args:
+        flight: The policy's command (`action_to_flight_control`).
+        offset: The target's ``(forward, right)`` offset from this frame's box.
+        track: The platform track, with this frame's sighting.
+        tel: Telemetry now.
+        params: Controller constants.
+
+    Returns:
+        The command, its horizontal speed within DJI's limit.
+    """
+    vp = track_velocity(track, params.track_min_span_s)
+    if vp is None:
+        return flight
+    v = params.mapping.horizontal_mps
+    gain, floor = params.feed_forward_gain_per_s, params.feed_forward_min_mps
+    fwd, right = (
+        math.copysign(min(v, max(floor, gain * abs(off))), cmd) if cmd else 0.0
+        for cmd, off in ((flight.roll, offset[0]), (flight.pitch, offset[1]))
+    )
+    platform = world_to_body(vp, tel.yaw_deg)
+    roll, pitch = _clip_speed((platform[0] + fwd, platform[1] + right), HORIZONTAL_LIMIT_MPS)
+    vertical = flight.vertical_throttle
+    own = tel.velocity_mps
+    relative = math.hypot(own[0] - vp[0], own[1] - vp[1])
+    if vertical < 0.0 and relative > params.descent_max_relative_mps:
+        vertical = 0.0
+    return replace(flight, roll=roll, pitch=pitch, vertical_throttle=vertical)
+
+
 def _final_flight(
     state: ControllerState,
     track: PlatformTrack,
@@ -150,7 +209,7 @@ def _final_flight(
         The command (vertical 0), the new integral and whether the offset is within
         the alignment radius.
     """
-    vp = track_velocity(track, params.track_min_span_s) or (0.0, 0.0)
+    vp = track_velocity_now(track, params.track_min_span_s) or (0.0, 0.0)
     off = offset if offset is not None else track_offset(track, params.track_min_span_s)
     off = off or (0.0, 0.0)
     # Integrate measured offsets only: a prediction from the track would wind it up.
@@ -171,11 +230,12 @@ def _final_flight(
     damp, own = params.final_damping_s, tel.velocity_mps
     # Ask for less of what the wind adds anyway (the observed drift).
     wx, wy = (params.drift_gain * d for d in state.drift.drift_mps)
-    vx = vp[0] + k * (off[0] - damp * (own[0] - vp[0])) + ki * integral[0] - wx
-    vy = vp[1] + k * (off[1] - damp * (own[1] - vp[1])) + ki * integral[1] - wy
-    speed = math.hypot(vx, vy)
-    if speed > limit:
-        vx, vy = vx * limit / speed, vy * limit / speed
+    cx = k * (off[0] - damp * (own[0] - vp[0])) + ki * integral[0] - wx
+    cy = k * (off[1] - damp * (own[1] - vp[1])) + ki * integral[1] - wy
+    # The limit bounds the correction around the platform's velocity, so that a
+    # platform faster than it can still be matched; DJI's limit bounds the sum.
+    cx, cy = _clip_speed((cx, cy), limit)
+    vx, vy = _clip_speed((vp[0] + cx, vp[1] + cy), HORIZONTAL_LIMIT_MPS)
     forward, right = world_to_body((vx, vy), tel.yaw_deg)
     aligned = math.hypot(off[0], off[1]) <= params.final_align_m
     return FlightControl(roll=forward, pitch=right), integral, aligned
@@ -391,7 +451,8 @@ def controller_step(
         phase, since = Phase.LANDING, t
 
     track = track_advance(state.track, t, tel.velocity_mps)
-    measured, axes = _measured_offset(relative_position(estimate), axes, track, tel, params)
+    body_offset = relative_position(estimate)
+    measured, axes = _measured_offset(body_offset, axes, track, tel, params)
     if measured is not None:
         track = track_add_sighting(track, measured, params.track_window_s)
     action: Action | None
@@ -399,6 +460,8 @@ def controller_step(
     if phase == Phase.TRACKING:
         action = act(_policy_input(estimate, track, tel, state.last_action, params))
         flight = action_to_flight_control(action, params.mapping)
+        if params.tracking_feed_forward:
+            flight = _feed_forward(flight, body_offset, track, tel, params)
     else:
         action = None
         flight, integral, aligned = _final_flight(state, track, measured, axes, tel, params)

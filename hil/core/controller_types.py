@@ -69,7 +69,8 @@ class ControllerParams:
         final_damping_s: Derivative time of the final-stage centring: the offset is
             corrected as if it were ``offset - relative velocity x final_damping_s``
             (0.9 s, chosen on held-out render-free landings; docs/decisions.md).
-        final_max_mps: Speed limit of the final stage.
+        final_max_mps: Speed limit of the final stage's correction, relative to the
+            platform's velocity (the command itself stays within DJI's limit).
         drift_lag_s: Nominal time constant of DJI's velocity loop, for the drift
             observer (`hil.core.drift`).
         drift_filter_s: Time constant of the drift observer's filter.
@@ -81,6 +82,17 @@ class ControllerParams:
             cut by it.
         observation: What the policy reads: ``paper`` (3) or ``extended`` (17, see
             `hil.core.observation`).
+        tracking_feed_forward: In TRACKING, add the track's platform velocity to
+            the policy's branches (their ±v becomes a correction around it) and
+            descend only while the relative velocity is small. Set by what the
+            policy declares (its ``feed_forward``; the baseline's is True); off
+            for the neural policies, which were trained without it.
+        descent_max_relative_mps: With the feed-forward, TRACKING holds height
+            while the aircraft's ground velocity differs from the platform's by
+            more than this.
+        feed_forward_gain_per_s: With the feed-forward, a branch's speed is this
+            times the offset along its axis ...
+        feed_forward_min_mps: ... at least this, at most the branch's own speed.
     """
 
     mapping: ActionMapping = ActionMapping()
@@ -108,11 +120,15 @@ class ControllerParams:
     track_min_span_s: float = 0.4
     edge_margin_px: float = 2.0
     observation: str = "paper"
+    tracking_feed_forward: bool = False
+    descent_max_relative_mps: float = 0.5
+    feed_forward_gain_per_s: float = 1.0
+    feed_forward_min_mps: float = 0.2
 
     def __post_init__(self) -> None:
         if self.geometry not in ("linear", "exact"):
             raise ValueError(f"geometry={self.geometry!r}, expected 'linear' or 'exact'")
-        for name in ("drift_lag_s", "drift_filter_s"):
+        for name in ("drift_lag_s", "drift_filter_s", "descent_max_relative_mps"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}={value!r}, expected a number > 0")

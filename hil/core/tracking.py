@@ -21,6 +21,7 @@ __all__ = [
     "track_advance",
     "track_offset",
     "track_velocity",
+    "track_velocity_now",
     "world_to_body",
 ]
 
@@ -105,11 +106,63 @@ def track_velocity(track: PlatformTrack, min_span_s: float) -> tuple[float, floa
     return None if fit is None else (fit[3], fit[4])
 
 
+def _curve(
+    track: PlatformTrack, mt: float
+) -> tuple[tuple[float, float], float, float, float] | None:
+    """The parabola's term of the fit: ``((cx, cy), m2, k, now - mt)``, or None.
+
+    It regresses the sightings on the centred square of time orthogonalised against
+    1 and t, ``q(t) = t² - m2 - k·t``, so that the line's mean and slope stay as
+    they are and the curvature adds ``c·q(t)``.
+    """
+    pts = track.sightings
+    if len(pts) < 4:
+        return None
+    ts = [p[0] / _NS - mt for p in pts]
+    n = len(ts)
+    m2 = sum(t * t for t in ts) / n
+    k = sum(t**3 for t in ts) / n / m2
+    q = [t * t - m2 - k * t for t in ts]
+    qq = sum(v * v for v in q)
+    if qq <= 1e-12:
+        return None
+    cx = sum(qi * p[1] for qi, p in zip(q, pts, strict=True)) / qq
+    cy = sum(qi * p[2] for qi, p in zip(q, pts, strict=True)) / qq
+    return (cx, cy), m2, k, track.t_ns / _NS - mt
+
+
+def track_velocity_now(track: PlatformTrack, min_span_s: float) -> tuple[float, float] | None:
+    """The platform's velocity now, from a least-squares parabola through the window.
+
+    The line's slope (`track_velocity`) is the mean velocity over the window, i.e.
+    the velocity of half a window ago: on a circle it points behind the platform's
+    heading now (1.3 m/s on a 9 m circle: 6 degrees, 0.14 m/s off over a 1.5 s
+    window). A parabola's derivative at the last update removes that lag, at the
+    cost of more noise; with fewer than four sightings it is the line's slope.
+
+    Args:
+        track: The track.
+        min_span_s: Least time the sightings must span.
+
+    Returns:
+        ``(vx, vy)`` in world axes, or None with too little data.
+    """
+    fit = _fit(track, min_span_s)
+    if fit is None:
+        return None
+    curve = _curve(track, fit[0])
+    if curve is None:
+        return (fit[3], fit[4])
+    (cx, cy), _, k, dt = curve
+    dq = 2.0 * dt - k
+    return (fit[3] + cx * dq, fit[4] + cy * dq)
+
+
 def track_offset(track: PlatformTrack, min_span_s: float) -> tuple[float, float] | None:
     """Predicted platform offset from the aircraft now (world axes), or None.
 
-    Uses the fitted line when there is one (it averages the detector's noise), else
-    the last sighting.
+    Uses the fitted parabola when there is one (it averages the detector's noise
+    and follows a turning platform), else the last sighting.
     """
     if not track.sightings:
         return None
@@ -120,4 +173,9 @@ def track_offset(track: PlatformTrack, min_span_s: float) -> tuple[float, float]
     else:
         mt, mx, my, vx, vy = fit
         px, py = mx + vx * (now - mt), my + vy * (now - mt)
+        curve = _curve(track, mt)
+        if curve is not None:  # a turning platform leaves the line
+            (cx, cy), m2, k, dt = curve
+            qn = dt * dt - m2 - k * dt
+            px, py = px + cx * qn, py + cy * qn
     return (px - track.odom[0], py - track.odom[1])

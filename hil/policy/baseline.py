@@ -14,6 +14,10 @@ target vertically centred (φ ≈ 0, which the controller's gimbal tracking ensu
 * altitude: descend only while the horizontal offset is within an alignment cone
   (a radius growing with height), otherwise hold height;
 * yaw: turn towards the target only when it is far off to a side, to keep it in view.
+
+It declares ``feed_forward``: the controller adds the platform's estimated velocity
+to its ±v branches in TRACKING and holds height while the relative velocity is
+large (`hil.core.controller`), so it catches platforms faster than its branches.
 """
 
 from __future__ import annotations
@@ -70,6 +74,15 @@ class BaselinePolicy:
     def name(self) -> str:
         """Name reported in summaries."""
         return "baseline"
+
+    @property
+    def feed_forward(self) -> bool:
+        """The controller adds the platform's velocity to these branches in TRACKING.
+
+        They are a correction around it (``ControllerParams.tracking_feed_forward``):
+        the dead bands and the alignment cone hold relative to a moving platform.
+        """
+        return True
 
     def act(self, observation: Sequence[float]) -> Action:
         """Choose the four branches for one observation."""

@@ -46,3 +46,8 @@ class PolicyWrapper:
     def observation_kind(self) -> str:
         """What the wrapped policy reads (``paper`` unless it says otherwise)."""
         return str(getattr(self.policy, "observation_kind", "paper"))
+
+    @property
+    def feed_forward(self) -> bool:
+        """Whether the wrapped policy's branches are a correction around the platform's velocity."""
+        return bool(getattr(self.policy, "feed_forward", False))
