@@ -154,8 +154,11 @@ def _feed_forward(
     branch's): ±v around a velocity already matched would only swing across the
     dead band. The altitude branch may descend only while the aircraft moves with
     the platform: a descent begun while it still closes in reaches the final-stage
-    height off the target. Before the track has a velocity, the command is the
-    policy's.
+    height off the target. The feed-forward fades in with the platform's estimated
+    speed over ``feed_forward_fade_mps``: a slow platform is caught by the branches
+    alone, and the estimate's lag (a platform that stops) and noise cost a slow
+    one's landings centimetres. Below the fade, and before the track has a
+    velocity, the command is the policy's.
 
     Args:
         flight: The policy's command (`action_to_flight_control`).
@@ -168,16 +171,20 @@ def _feed_forward(
         The command, its horizontal speed within DJI's limit.
     """
     vp = track_velocity(track, params.track_min_span_s)
-    if vp is None:
+    lo, hi = params.feed_forward_fade_mps
+    w = 0.0 if vp is None else min(1.0, max(0.0, (math.hypot(*vp) - lo) / (hi - lo)))
+    if vp is None or w == 0.0:
         return flight
     v = params.mapping.horizontal_mps
     gain, floor = params.feed_forward_gain_per_s, params.feed_forward_min_mps
     fwd, right = (
-        math.copysign(min(v, max(floor, gain * abs(off))), cmd) if cmd else 0.0
+        math.copysign((1.0 - w) * v + w * min(v, max(floor, gain * abs(off))), cmd) if cmd else 0.0
         for cmd, off in ((flight.roll, offset[0]), (flight.pitch, offset[1]))
     )
     platform = world_to_body(vp, tel.yaw_deg)
-    roll, pitch = _clip_speed((platform[0] + fwd, platform[1] + right), HORIZONTAL_LIMIT_MPS)
+    roll, pitch = _clip_speed(
+        (w * platform[0] + fwd, w * platform[1] + right), HORIZONTAL_LIMIT_MPS
+    )
     vertical = flight.vertical_throttle
     own = tel.velocity_mps
     relative = math.hypot(own[0] - vp[0], own[1] - vp[1])

@@ -93,6 +93,8 @@ class ControllerParams:
         feed_forward_gain_per_s: With the feed-forward, a branch's speed is this
             times the offset along its axis ...
         feed_forward_min_mps: ... at least this, at most the branch's own speed.
+        feed_forward_fade_mps: The feed-forward (and the descent gate) is off below
+            the first platform speed, whole above the second, linear between.
     """
 
     mapping: ActionMapping = ActionMapping()
@@ -124,6 +126,7 @@ class ControllerParams:
     descent_max_relative_mps: float = 0.5
     feed_forward_gain_per_s: float = 1.0
     feed_forward_min_mps: float = 0.2
+    feed_forward_fade_mps: tuple[float, float] = (0.5, 1.0)
 
     def __post_init__(self) -> None:
         if self.geometry not in ("linear", "exact"):
@@ -132,6 +135,11 @@ class ControllerParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}={value!r}, expected a number > 0")
+        lo, hi = self.feed_forward_fade_mps
+        if not (0.0 <= lo < hi):
+            raise ValueError(
+                f"feed_forward_fade_mps={self.feed_forward_fade_mps!r}, expected 0 <= lo < hi"
+            )
         if self.observation not in OBSERVATION_KINDS:
             raise ValueError(
                 f"observation={self.observation!r}, expected one of {sorted(OBSERVATION_KINDS)}"

@@ -26,6 +26,8 @@ __all__ = [
 ]
 
 _NS = 1_000_000_000
+#: Standard errors by which a track's curvature must stand out to be used.
+CURVE_T = 3.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -128,6 +130,19 @@ def _curve(
         return None
     cx = sum(qi * p[1] for qi, p in zip(q, pts, strict=True)) / qq
     cy = sum(qi * p[2] for qi, p in zip(q, pts, strict=True)) / qq
+    # Only a turn the sightings show: the curvature must stand out of the scatter
+    # about the parabola by CURVE_T standard errors, or the line stays (on a
+    # straight path the curvature is the detector's noise, and it grows fast ahead).
+    mx = sum(p[1] for p in pts) / n
+    my = sum(p[2] for p in pts) / n
+    sx = sum(t * (p[1] - mx) for t, p in zip(ts, pts, strict=True)) / (m2 * n)
+    sy = sum(t * (p[2] - my) for t, p in zip(ts, pts, strict=True)) / (m2 * n)
+    scatter = sum(
+        (p[1] - mx - sx * t - cx * qi) ** 2 + (p[2] - my - sy * t - cy * qi) ** 2
+        for t, qi, p in zip(ts, q, pts, strict=True)
+    ) / (2 * (n - 3))
+    if (cx * cx + cy * cy) * qq <= CURVE_T**2 * max(scatter, 1e-12) * 2:
+        return None
     return (cx, cy), m2, k, track.t_ns / _NS - mt
 
 
@@ -137,8 +152,10 @@ def track_velocity_now(track: PlatformTrack, min_span_s: float) -> tuple[float, 
     The line's slope (`track_velocity`) is the mean velocity over the window, i.e.
     the velocity of half a window ago: on a circle it points behind the platform's
     heading now (1.3 m/s on a 9 m circle: 6 degrees, 0.14 m/s off over a 1.5 s
-    window). A parabola's derivative at the last update removes that lag, at the
-    cost of more noise; with fewer than four sightings it is the line's slope.
+    window). A parabola's derivative now removes that lag, at the cost of more
+    noise, so it is used only where the curvature stands out of the scatter
+    (``CURVE_T``); otherwise, and with fewer than four sightings, it is the line's
+    slope.
 
     Args:
         track: The track.

@@ -1,12 +1,19 @@
 """The TRACKING feed-forward of the platform's velocity and its descent gate."""
 
 import math
+import random
 
 from hypothesis import given
 from hypothesis import strategies as st
 
 from hil.core.camera import MAVIC_AIR_LIVE
-from hil.core.command import HORIZONTAL_LIMIT_MPS, Action, ActionMapping, action_to_flight_control
+from hil.core.command import (
+    HORIZONTAL_LIMIT_MPS,
+    Action,
+    ActionMapping,
+    FlightControl,
+    action_to_flight_control,
+)
 from hil.core.controller import ControllerParams, Telemetry, _feed_forward
 from hil.core.tracking import (
     PlatformTrack,
@@ -41,28 +48,44 @@ def test_the_command_never_exceeds_the_dji_horizontal_limit(alt, fwd, side, vx, 
     assert abs(out.vertical_throttle) <= PARAMS.mapping.vertical_mps
 
 
-@given(branch, branch, branch, st.floats(-180, 180), st.floats(-30, 30), st.floats(-30, 30))
-def test_a_still_platform_keeps_the_policys_directions_at_a_speed_set_by_the_offset(
-    alt, fwd, side, yaw, off_f, off_r
-):
+@given(branch, branch, branch, st.floats(-180, 180), speed, speed, speed, speed)
+def test_a_still_or_slow_platform_gives_the_policys_command(alt, fwd, side, yaw, f, r, ox, oy):
     flight = action_to_flight_control(Action(0, alt, fwd, side), PARAMS.mapping)
-    out = _feed_forward(
-        flight, (off_f, off_r), moving_track(0.0, 0.0), Telemetry(5.0, -60.0, yaw), PARAMS
-    )
+    tel = Telemetry(5.0, -60.0, yaw, (ox, oy))
+    assert _feed_forward(flight, (f, r), moving_track(0.0, 0.0), tel, PARAMS) == flight
+    slow = PARAMS.feed_forward_fade_mps[0]
+    assert _feed_forward(flight, (f, r), moving_track(0.0, slow), tel, PARAMS) == flight
+
+
+@given(branch, branch, st.floats(-180, 180), st.floats(-30, 30), st.floats(-30, 30))
+def test_a_fast_platform_keeps_the_policys_directions_at_a_speed_set_by_the_offset(
+    fwd, side, yaw, off_f, off_r
+):
+    vx, vy = 1.2, -0.9  # 1.5 m/s: the whole feed-forward
+    flight = action_to_flight_control(Action(0, 0, fwd, side), PARAMS.mapping)
+    tel = Telemetry(5.0, -60.0, yaw, (vx, vy))
+    out = _feed_forward(flight, (off_f, off_r), moving_track(vx, vy), tel, PARAMS)
+    pf, pr = world_to_body((vx, vy), yaw)
     v = PARAMS.mapping.horizontal_mps
-    for cmd, got, off in ((flight.roll, out.roll, off_f), (flight.pitch, out.pitch, off_r)):
+    for cmd, got, off in (
+        (flight.roll, out.roll - pf, off_f),
+        (flight.pitch, out.pitch - pr, off_r),
+    ):
         want = (
             math.copysign(min(v, max(PARAMS.feed_forward_min_mps, abs(off))), cmd) if cmd else 0.0
         )
-        assert math.isclose(got, want, abs_tol=1e-9)
-    # Hovering over a still platform: the relative velocity is 0, the descent stays.
-    assert out.vertical_throttle == flight.vertical_throttle
-    # Far off the speed is the branch's: the old command.
-    far = _feed_forward(
-        flight, (100.0, 100.0), moving_track(0.0, 0.0), Telemetry(5.0, -60.0, yaw), PARAMS
+        assert math.isclose(got, want, abs_tol=1e-6)
+
+
+@given(st.floats(0.0, 2.0), st.floats(0.0, 2 * math.pi))
+def test_the_feed_forward_fades_in_with_the_platform_speed(v, heading):
+    vx, vy = v * math.cos(heading), v * math.sin(heading)
+    out = _feed_forward(
+        FlightControl(), (0.0, 0.0), moving_track(vx, vy), Telemetry(5.0, -60.0), PARAMS
     )
-    assert math.isclose(far.roll, flight.roll, abs_tol=1e-9)
-    assert math.isclose(far.pitch, flight.pitch, abs_tol=1e-9)
+    lo, hi = PARAMS.feed_forward_fade_mps
+    w = min(1.0, max(0.0, (v - lo) / (hi - lo)))
+    assert math.isclose(math.hypot(out.roll, out.pitch), w * v, abs_tol=1e-6)
 
 
 def test_without_a_velocity_estimate_the_command_is_the_policys():
@@ -71,7 +94,7 @@ def test_without_a_velocity_estimate_the_command_is_the_policys():
     assert out == flight
 
 
-@given(st.floats(-180, 180), st.floats(0.0, 10.0), st.floats(0.0, 2 * math.pi))
+@given(st.floats(-180, 180), st.floats(1.0, 10.0), st.floats(0.0, 2 * math.pi))
 def test_the_platform_velocity_is_fed_forward_in_body_axes(yaw, v, heading):
     vx, vy = v * math.cos(heading), v * math.sin(heading)
     flight = action_to_flight_control(Action(), PARAMS.mapping)  # no correction
@@ -138,3 +161,12 @@ def test_the_baseline_declares_the_feed_forward_and_wrappers_pass_it_on():
     assert Pipeline(det, BaselinePolicy(), params, MAVIC_AIR_LIVE).params.tracking_feed_forward
     wrapped = DisabledBranches(BaselinePolicy(), ("yaw",))
     assert Pipeline(det, wrapped, params, MAVIC_AIR_LIVE).params.tracking_feed_forward
+
+
+def test_on_a_noisy_straight_line_the_curvature_is_not_used():
+    rng = random.Random(0)
+    pts = tuple(
+        (i * NS // 8, 0.5 * i / 8 + rng.gauss(0, 0.02), rng.gauss(0, 0.02)) for i in range(12)
+    )
+    track = PlatformTrack(pts[-1][0], (0.0, 0.0), (0.0, 0.0), pts)
+    assert track_velocity_now(track, 0.4) == track_velocity(track, 0.4)
