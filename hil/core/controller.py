@@ -6,8 +6,11 @@ maps them to virtual-stick velocities and points the gimbal at ω. Around that s
 the phases of the published code and our safe behaviour for a lost target:
 
 ``TRACKING``
-    The policy flies. Below ``final_height_m`` (1.1 m) the network is no longer
-    used and the controller goes to ``FINAL_PAUSE``.
+    The policy flies. For a policy that declares ``feed_forward`` (the baseline)
+    the track's platform velocity is added to its branches and it descends only
+    while the relative velocity is small (`_feed_forward`). Below
+    ``final_height_m`` (1.1 m) the network is no longer used and the controller
+    goes to ``FINAL_PAUSE``.
 ``FINAL_PAUSE``
     Hold height for ``final_pause_s`` while centring over the target.
 ``FINAL_DESCENT``
