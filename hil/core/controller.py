@@ -251,6 +251,26 @@ def _final_flight(
     return FlightControl(roll=forward, pitch=right), integral, aligned
 
 
+def _final_stage(
+    state: ControllerState,
+    phase: Phase,
+    track: PlatformTrack,
+    measured: tuple[float, float] | None,
+    axes: tuple[bool, bool],
+    tel: Telemetry,
+    params: ControllerParams,
+) -> tuple[FlightControl, tuple[float, float]]:
+    """The final stages' command with its descent or land flag, and the new integral."""
+    flight, integral, aligned = _final_flight(state, track, measured, axes, tel, params)
+    if phase == Phase.FINAL_DESCENT and aligned:
+        # Without a measurement, waiting only ages the track's prediction.
+        rate = params.final_descent_mps if all(axes) else params.final_blind_descent_mps
+        flight = replace(flight, vertical_throttle=-rate)
+    elif phase == Phase.LANDING:
+        flight = replace(flight, land=True)
+    return flight, integral
+
+
 def _measured_offset(
     body: tuple[float, float],
     axes: tuple[bool, bool],
@@ -474,13 +494,7 @@ def controller_step(
             flight = _feed_forward(flight, body_offset, track, tel, params)
     else:
         action = None
-        flight, integral, aligned = _final_flight(state, track, measured, axes, tel, params)
-        if phase == Phase.FINAL_DESCENT and aligned:
-            # Without a measurement, waiting only ages the track's prediction.
-            rate = params.final_descent_mps if all(axes) else params.final_blind_descent_mps
-            flight = replace(flight, vertical_throttle=-rate)
-        elif phase == Phase.LANDING:
-            flight = replace(flight, land=True)
+        flight, integral = _final_stage(state, phase, track, measured, axes, tel, params)
 
     new_state = ControllerState(
         phase=phase,

@@ -248,7 +248,7 @@ def test_an_unknown_builtin_name_lists_the_builtins() -> None:
     message = str(info.value)
     listed = ", ".join(builtin_scenarios())
     assert message.startswith(f"scenario nope: expected a built-in scenario ({listed})")
-    assert "behind, beside, circle" in listed
+    assert "behind, beside, chase-circle" in listed
     assert message.endswith("found 'nope'")
     with pytest.raises(ScenarioError):
         builtin_scenario_path("nope")
