@@ -27,7 +27,7 @@ __all__ = [
 
 _NS = 1_000_000_000
 #: Standard errors by which a track's curvature must stand out to be used.
-CURVE_T = 3.0
+CURVE_T = 6.0
 
 
 @dataclass(frozen=True, slots=True)
