@@ -153,6 +153,7 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
                 ),
                 geometry=config.geometry,
                 observation=config.observation,
+                tracking_feed_forward=config.feed_forward,
             )
             for s in self._scenarios
         ]

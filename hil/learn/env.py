@@ -91,6 +91,9 @@ class EnvConfig:
         speed_mps: Overrides the scenarios' commanded horizontal speed when set.
         episode_end: ``handover`` (the network's part is done; training) or
             ``touchdown`` (the final stage flown too; evaluation).
+        feed_forward: The controller adds the platform's velocity to the agent's
+            branches in TRACKING (``ControllerParams.tracking_feed_forward``, as the
+            baseline declares); off for the shipped PPO policies, trained without it.
     """
 
     scenarios: tuple[str, ...] = (
@@ -108,6 +111,7 @@ class EnvConfig:
     geometry: str = "linear"
     speed_mps: float | None = None
     episode_end: str = "handover"
+    feed_forward: bool = False
 
     def __post_init__(self) -> None:
         if not self.scenarios:
@@ -218,6 +222,7 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
             mapping=ActionMapping(horizontal_mps=speed),
             geometry=self.config.geometry,
             observation=self.config.observation,
+            tracking_feed_forward=self.config.feed_forward,
         )
         self._world = World(scenario, run_seed, camera_fps=CAMERA_FPS)
         self._ctrl = initial_state()

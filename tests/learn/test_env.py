@@ -132,3 +132,15 @@ def test_bad_config_values() -> None:
         EnvConfig(observation="pixels")
     with pytest.raises(ValueError, match="latency"):
         EnvConfig(latency_s=-1.0)
+
+
+def test_the_env_flies_the_controllers_feed_forward_when_asked() -> None:
+    # The same controller as hil land: the flag reaches it and changes the flight
+    # on a 1.5 m/s platform (without it the baseline still lands there: the final
+    # stage's limit is relative to the platform).
+    runs = []
+    for ff in (False, True):
+        config = EnvConfig(scenarios=("chase-line",), episode_end="touchdown", feed_forward=ff)
+        runs.append(run_episode(LandingEnv(config), 0, baseline_act, {"seed": 1}))
+    assert runs[0][1]["inside_target"], runs[0][1]
+    assert runs[0][2] != runs[1][2]
