@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 from pathlib import Path
 
 import pytest
@@ -19,6 +20,7 @@ from hil.sim.scenario import (
     parse_scenario,
 )
 from hil.sim.scene_objects import Distractor, Shadow
+from hil.sim.target_box import PlatformPose, render_target_bbox
 
 REQUIRED = {"static", "linear", "circle", "random-walk", "waypoints", "windy", "high-altitude"}
 
@@ -91,6 +93,89 @@ def test_the_builtins_have_the_promised_character() -> None:
     assert windy.wind.gust_mps == pytest.approx(1.0, abs=0.5)
     for name in ("static", "linear", "circle", "random-walk", "waypoints"):
         assert load_scenario(name).platform.motion == name.replace("-", "_")
+
+
+#: The built-ins that combine the paper's non-ideal conditions (issue 28), and whether
+#: the target is in view at the handover.
+COMBINED = {
+    "dusk-convoy": True,
+    "glare-gusts-circle": True,
+    "sunset-stops": True,
+    "behind-high-fast": False,
+    "red-clay-wind": True,
+    "red-marking": True,
+    "glare-beside-turns": False,
+}
+
+
+def conditions(scenario: Scenario) -> frozenset[str]:
+    """The non-ideal conditions a scenario sets (the paper's list, as issue 28 names it)."""
+    r, p, w, u = scenario.render, scenario.platform, scenario.wind, scenario.uav
+    # Beside or on a path along y = 0 (the combined built-ins' straight paths run east).
+    red = [o for o in r.objects if isinstance(o, Distractor)]
+    on_path = any(abs(o.y) < 1.0 for o in red)
+    beside = any(abs(o.y) >= 1.0 for o in red)
+    found = {
+        "dusk": r.brightness <= 0.7,
+        "glare": r.brightness >= 1.3,
+        "warm cast": r.warm_cast > 0.0,
+        "noise": r.noise_std > 2.0,
+        "blur": r.blur_sigma > 0.0,
+        "jpeg": 0 < r.jpeg_quality <= 50,
+        "red on the path": on_path,
+        "red beside the path": beside,
+        "red ground": r.ground == "red-clay",
+        "wind": max(abs(w.mean_mps[0]), abs(w.mean_mps[1])) >= 1.0 or w.gust_mps > 0.0,
+        "fast platform": 0.8 <= p.speed_mps <= 1.5,
+        "stops and turns": p.motion == "waypoints" and p.dwell_s > 0.0,
+        "high start": 10.0 <= u.start_m[2] <= 25.0,
+    }
+    return frozenset(k for k, v in found.items() if v)
+
+
+def test_the_combined_builtins_each_combine_different_conditions() -> None:
+    assert set(COMBINED) <= set(builtin_scenarios())
+    seen = []
+    for name in COMBINED:
+        scenario = load_scenario(name)
+        found = conditions(scenario)
+        # At least three at once, and a platform the paper calls fast.
+        assert len(found) >= 3, (name, sorted(found))
+        assert "fast platform" in found, name
+        # The aircraft can catch it: it flies faster than the platform drives.
+        assert scenario.uav.speed_mps >= 1.5 * scenario.platform.speed_mps, name
+        assert found not in seen, name
+        seen.append(found)
+    every = frozenset().union(*seen)
+    assert every >= {
+        "dusk", "glare", "warm cast", "noise", "blur", "jpeg", "red on the path",
+        "red beside the path", "red ground", "wind", "fast platform", "stops and turns",
+        "high start",
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize("name", sorted(COMBINED))
+def test_a_combined_builtin_has_the_target_in_view_at_the_start_as_it_says(name: str) -> None:
+    s = load_scenario(name)
+    x, y, z = s.uav.start_m
+    for dx, dy, dyaw in [(0, 0, 0), (1, 0, 10), (-1, 0, -10), (0, 1, 10), (0, -1, -10)]:
+        box = render_target_bbox(
+            PROFILES[s.camera_profile],
+            (x + dx, y + dy, z),
+            s.uav.yaw_deg + dyaw,
+            s.uav.gimbal_pitch_deg,
+            PlatformPose(0.0, 0.0, s.platform.heading_deg),
+        )
+        assert (box is not None) == COMBINED[name], (name, dx, dy, dyaw)
+    assert ("out of view" in s.description) == (not COMBINED[name])
+
+
+def test_the_readme_table_lists_every_builtin_with_its_description() -> None:
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    rows = re.findall(r"^\| `([a-z0-9-]+)` \| (.+) \|$", readme, re.M)
+    assert [name for name, _ in rows] == builtin_scenarios()
+    for name, description in rows:
+        assert description == load_scenario(name).description, name
 
 
 def test_a_builtin_loads_the_same_by_path() -> None:
@@ -248,7 +333,7 @@ def test_an_unknown_builtin_name_lists_the_builtins() -> None:
     message = str(info.value)
     listed = ", ".join(builtin_scenarios())
     assert message.startswith(f"scenario nope: expected a built-in scenario ({listed})")
-    assert "behind, beside, circle" in listed
+    assert "behind, behind-high-fast, beside, circle" in listed
     assert message.endswith("found 'nope'")
     with pytest.raises(ScenarioError):
         builtin_scenario_path("nope")
