@@ -62,7 +62,9 @@ def test_the_field_log_replays_its_landing_and_reports_the_gap_and_the_drops(fie
                 key = (d.header.stamp.sec, d.header.stamp.nanosec)
                 decisions[key] = (d.phase, d.land, d.roll_pitch_mode)
 
-    r = replay(log, topic_map="dji-osdk", speed_mps=SPEED, on_step=keep)
+    # A field log names no detector; its frames and outputs are an HSV flight's
+    # (fixtures/logs/landing.mcap), so the replay is told, as a user would be.
+    r = replay(log, topic_map="dji-osdk", speed_mps=SPEED, on_step=keep, detector="hsv")
     assert r.frames == info["frames"] - len(DROPPED)
     # The dropped burst: one camera gap, from the frame before it to the one after.
     (drop,) = r.frame_gaps
