@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import dataclasses
+import itertools
 import json
 from pathlib import Path
 
@@ -10,12 +10,13 @@ import numpy as np
 import pytest
 
 from hil.cli import main
-from hil.detect import HsvDetector, load_detector
+from hil.detect import load_detector
 from hil.detect.cnn import SHIPPED_CNN
 from hil.detect.registry import detector_device, detector_name
 from hil.detect.scoring import iou, score_detections
 from hil.learn.detector_data import DataConfig, draw_spec, render_spec
-from hil.sim.scene_objects import Distractor, random_objects
+
+from .held_out_frames import hsv_fooled
 
 SCENARIO = Path(__file__).resolve().parents[2] / "fixtures" / "scenarios" / "fixture-hop.toml"
 # Never used in training (seed 0, texture seeds 0-19 and 1000-1019).
@@ -61,29 +62,13 @@ def test_on_held_out_renders_up_to_20_m_it_finds_the_target_and_nothing_else(cnn
 
 def test_beside_a_red_tarp_and_car_the_cnn_takes_the_helipad_where_hsv_takes_a_distractor(cnn):
     """Frames where HSV's box is a distractor's: the CNN's box is the target's."""
-    rng = np.random.default_rng(5)
-    hsv = HsvDetector()
-    fooled = cnn_right = 0
-    for _ in range(200):
-        spec = draw_spec(rng, HELD_OUT)
-        if not 3.0 < spec.altitude_m < 15.0:
-            continue
-        objects = random_objects(rng, spec.platform.x, spec.platform.y, reach_m=6.0)
-        if not any(isinstance(o, Distractor) and o.kind != "patch" for o in objects):
-            continue
-        spec = dataclasses.replace(spec, objects=objects, brightness=1.0, jpeg_quality=0)
-        frame, truth = render_spec(spec)
-        if truth is None:
-            continue
-        h = _box(hsv.detect(frame))
-        if h is not None and iou(h, truth) < 0.5:
-            fooled += 1
-            c = _box(cnn.detect(frame))
-            cnn_right += c is not None and iou(c, truth) >= 0.5
-        if fooled == 8:
-            break
-    assert fooled == 8
-    assert cnn_right >= 6, (cnn_right, fooled)
+    frames = list(itertools.islice(hsv_fooled(5, (3.0, 15.0), tries=200), 8))
+    assert len(frames) == 8
+    right = 0
+    for frame, truth in frames:
+        c = _box(cnn.detect(frame))
+        right += c is not None and iou(c, truth) >= 0.5
+    assert right >= 6, (right, len(frames))
 
 
 def test_hil_land_with_the_cnn_lands_and_replay_loads_it_back(tmp_path, capsys):

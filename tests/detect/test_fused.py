@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 from pathlib import Path
 
@@ -15,7 +16,8 @@ from hil.detect.fused import FusedDetector, FusedParams
 from hil.detect.registry import detector_device, detector_name
 from hil.detect.scoring import iou
 from hil.learn.detector_data import DataConfig, draw_spec, render_spec
-from hil.sim.scene_objects import Distractor, random_objects
+
+from .held_out_frames import hsv_fooled
 
 SCENARIO = Path(__file__).resolve().parents[2] / "fixtures" / "scenarios" / "fixture-hop.toml"
 # Never used in training (seed 0, texture seeds 0-19 and 1000-1019).
@@ -78,29 +80,13 @@ def test_near_a_real_target_the_box_is_the_masks_and_the_confidence_the_cnns(fus
 
 
 def test_beside_a_red_distractor_it_keeps_to_the_helipad_where_hsv_takes_the_distractor(fused):
-    rng = np.random.default_rng(5)
-    hsv = HsvDetector()
-    fooled = right = 0
-    for _ in range(400):
-        spec = draw_spec(rng, HELD_OUT)
-        if not 2.0 < spec.altitude_m < 12.0:
-            continue
-        objects = random_objects(rng, spec.platform.x, spec.platform.y, reach_m=6.0)
-        if not any(isinstance(o, Distractor) and o.kind != "patch" for o in objects):
-            continue
-        spec = dataclasses.replace(spec, objects=objects, brightness=1.0, jpeg_quality=0)
-        frame, truth = render_spec(spec)
-        if truth is None:
-            continue
-        h = _box(hsv.detect(frame))
-        if h is not None and iou(h, truth) < 0.5:
-            fooled += 1
-            d = _box(fused.detect(frame))
-            right += d is not None and iou(d, truth) >= 0.5
-        if fooled == 6:
-            break
-    assert fooled == 6
-    assert right >= 5, (right, fooled)
+    frames = list(itertools.islice(hsv_fooled(5, (2.0, 12.0), tries=400), 6))
+    assert len(frames) == 6
+    right = 0
+    for frame, truth in frames:
+        d = _box(fused.detect(frame))
+        right += d is not None and iou(d, truth) >= 0.5
+    assert right >= 5, (right, len(frames))
 
 
 def test_on_red_ground_it_falls_back_to_the_cnn_box_never_the_red_window(fused):
