@@ -14,22 +14,17 @@ from hil.detect import load_detector
 from hil.detect.cnn import SHIPPED_CNN
 from hil.detect.registry import detector_device, detector_name
 from hil.detect.scoring import iou, score_detections
-from hil.learn.detector_data import DataConfig, draw_spec, render_spec
+from hil.learn.detector_data import draw_spec, render_spec
 
-from .held_out_frames import hsv_fooled
+from .held_out_frames import HELD_OUT, hsv_fooled
+from .held_out_frames import box as _box
 
 SCENARIO = Path(__file__).resolve().parents[2] / "fixtures" / "scenarios" / "fixture-hop.toml"
-# Never used in training (seed 0, texture seeds 0-19 and 1000-1019).
-HELD_OUT = DataConfig(grounds=("grass", "asphalt"), texture_seed=7000, object_share=0.0)
 
 
 @pytest.fixture(scope="module")
 def cnn():
     return load_detector("cnn")
-
-
-def _box(d):
-    return (d.xmin, d.ymin, d.xmax, d.ymax) if d.found else None
 
 
 def test_the_shipped_cnn_loads_from_its_file_and_says_what_it_is(cnn):

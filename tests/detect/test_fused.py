@@ -15,22 +15,17 @@ from hil.detect import Detection, DetectorSpecError, HsvDetector, load_detector
 from hil.detect.fused import FusedDetector, FusedParams
 from hil.detect.registry import detector_device, detector_name
 from hil.detect.scoring import iou
-from hil.learn.detector_data import DataConfig, draw_spec, render_spec
+from hil.learn.detector_data import draw_spec, render_spec
 
-from .held_out_frames import hsv_fooled
+from .held_out_frames import HELD_OUT, hsv_fooled
+from .held_out_frames import box as _box
 
 SCENARIO = Path(__file__).resolve().parents[2] / "fixtures" / "scenarios" / "fixture-hop.toml"
-# Never used in training (seed 0, texture seeds 0-19 and 1000-1019).
-HELD_OUT = DataConfig(grounds=("grass", "asphalt"), texture_seed=7000, object_share=0.0)
 
 
 @pytest.fixture(scope="module")
 def fused():
     return load_detector("fused")
-
-
-def _box(d):
-    return (d.xmin, d.ymin, d.xmax, d.ymax) if d.found else None
 
 
 def _whole(truth, frame):
