@@ -104,13 +104,24 @@ class _Touchdown:
         self.reports: list[dict[str, Any]] = []
         self.forged = 0
         self.event = threading.Event()
+        self.closed = False
+        # A sample being counted while the launcher closes is counted before it closes.
+        self._lock = threading.Lock()
+
+    def close(self) -> None:
+        """Stop counting: what comes after the nodes stopped is outside the run."""
+        with self._lock:
+            self.closed = True
 
     def on_sample(self, sample: Any) -> None:
         from hil.msgs import decode
 
-        if sample.attachment is None or sample.attachment.gid != self.gid:
-            self.forged += 1
-            return
+        with self._lock:
+            if self.closed:
+                return
+            if sample.attachment is None or sample.attachment.gid != self.gid:
+                self.forged += 1
+                return
         try:
             self.reports.append(json.loads(decode(sample.data, _TOUCHDOWN_TYPE).data))
         except ValueError:
@@ -557,6 +568,8 @@ def run_up(
         stalls, ticks = supervise(run, clock_pub, wall0, on_progress, live)
     finally:
         stop_children(run.children, launch.grace_s)
+        # The log and the JSON count the same forgeries: none after the nodes stopped.
+        run.touchdown.close()
         if recorder is not None:
             recording = _close_recording(run, recorder, stalls)
         run.launcher.close()
