@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed-stamp
 FOXGLOVE_STAMP := tools/foxglove_decode/node_modules/.installed-stamp
 PIP_FLAGS := --disable-pip-version-check -q -c constraints.txt
 
-.PHONY: demo test lint typecheck unit bench clean foxglove
+.PHONY: demo test lint typecheck unit bench clean foxglove ros1
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -37,7 +37,7 @@ $(FOXGLOVE_CLIENT)/node_modules/.package-lock.json: $(FOXGLOVE_CLIENT)/package-l
 		|| echo "make: npm ci failed: tests/test_live.py's real Foxglove client test will skip"; \
 	else echo "npm not found: tests/test_live.py's real Foxglove client test will skip"; fi
 
-unit: $(STAMP) $(FOXGLOVE_STAMP) $(FOXGLOVE_CLIENT)/node_modules/.package-lock.json
+unit: $(STAMP) $(FOXGLOVE_STAMP) $(FOXGLOVE_CLIENT)/node_modules/.package-lock.json ros1
 	$(BIN)/pytest
 
 bench: $(STAMP)
@@ -62,3 +62,20 @@ foxglove: $(FOXGLOVE_STAMP)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis
+
+# Debian's real ROS 1 (ros_comm 1.15.15) for tests/ros1: installed with apt-get where
+# `make test` runs as root on Debian (a minute or two, once); elsewhere the tests skip
+# and say why, except under HIL_REQUIRE_ROS1=1 (.ci/run), where they fail instead.
+ROS1_DEBS := ros-core python3-rosbag python3-rospy python3-roslz4 python3-std-msgs \
+	python3-sensor-msgs python3-geometry-msgs python3-nav-msgs
+ros1:
+	@if command -v rosbag >/dev/null 2>&1 && /usr/bin/python3 -c 'import rosbag, rospy, roslz4' 2>/dev/null; then \
+	  :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	  echo "make: installing Debian's ROS 1 for tests/ros1 (apt-get)"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+	    --no-install-recommends $(ROS1_DEBS) >/dev/null \
+	  || echo "make: apt-get could not install ROS 1: tests/ros1 will skip (or fail under HIL_REQUIRE_ROS1=1)"; \
+	else \
+	  echo "make: not root or no apt-get: tests/ros1 (Debian's ROS 1 tools) will skip"; \
+	fi

@@ -1,0 +1,123 @@
+"""Debian's ROS 1 (ros_comm 1.15.15) for the interop tests: found, or skipped saying why.
+
+``make test`` installs the Debian packages where it runs as root (the Makefile's
+``ros1`` target). Where they are missing a test skips with the reason, except where
+``HIL_REQUIRE_ROS1=1`` is set (``.ci/run`` sets it): there a missing tool fails the
+test, so CI can never pass by skipping the real tools.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import subprocess
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+
+#: Debian's interpreter, whose dist-packages hold rosbag, rospy and the messages.
+ROS_PYTHON = "/usr/bin/python3"
+_MODULES = ("rosbag", "rospy", "roslz4", "sensor_msgs.msg", "geometry_msgs.msg")
+
+
+def missing_ros1() -> str | None:
+    """What of Debian's ROS 1 is missing here, in words, or None when all is present."""
+    for tool in ("rosbag", "roscore", "rostopic"):
+        if shutil.which(tool) is None:
+            return f"{tool} not found (Debian's ros-core / python3-rosbag not installed)"
+    if not Path(ROS_PYTHON).exists():
+        return f"{ROS_PYTHON} not found"
+    probe = subprocess.run(
+        [ROS_PYTHON, "-c", "import " + ", ".join(_MODULES)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if probe.returncode != 0:
+        lines = probe.stderr.strip().splitlines() or ["no message"]
+        return f"{ROS_PYTHON} cannot import ROS 1's modules: {lines[-1]}"
+    return None
+
+
+def require_ros1() -> None:
+    """Skip the calling test when ROS 1 is missing, or fail under ``HIL_REQUIRE_ROS1=1``."""
+    why = missing_ros1()
+    if why is None:
+        return
+    if os.environ.get("HIL_REQUIRE_ROS1") == "1":
+        pytest.fail(f"HIL_REQUIRE_ROS1=1 but {why}", pytrace=False)
+    pytest.skip(f"Debian's ROS 1 is needed: {why}")
+
+
+def run_ros_python(
+    code: str, *args: str, timeout: float = 120.0
+) -> subprocess.CompletedProcess[str]:
+    """Run ``code`` in Debian's Python (the real rosbag/rospy), with ``args`` as argv[1:]."""
+    return subprocess.run(
+        [ROS_PYTHON, "-c", code, *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+        env=ros_env(),
+    )
+
+
+def ros_env(master_uri: str | None = None) -> dict[str, str]:
+    """The environment for a ROS 1 tool: loopback only, no user's PYTHONPATH or venv."""
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    env["PATH"] = "/usr/bin:/bin"
+    env["ROS_IP"] = "127.0.0.1"
+    env["ROS_HOME"] = env.get("ROS_HOME", "/tmp/hil-ros-home")
+    if master_uri is not None:
+        env["ROS_MASTER_URI"] = master_uri
+    return env
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+@contextmanager
+def roscore() -> Iterator[str]:
+    """A real ``roscore`` on a free loopback port; yields its ``ROS_MASTER_URI``."""
+    require_ros1()
+    port = _free_port()
+    uri = f"http://127.0.0.1:{port}"
+    proc = subprocess.Popen(
+        ["roscore", "-p", str(port)],
+        env=ros_env(uri),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 30.0
+        while True:
+            probe = subprocess.run(
+                ["rosparam", "get", "/run_id"],
+                env=ros_env(uri),
+                capture_output=True,
+                timeout=10,
+                check=False,
+            )
+            if probe.returncode == 0:
+                break
+            if proc.poll() is not None or time.monotonic() > deadline:
+                err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+                raise RuntimeError(f"roscore did not start on port {port}: {err[-400:]}")
+            time.sleep(0.3)
+        yield uri
+    finally:
+        os.killpg(proc.pid, 15)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, 9)
+            proc.wait()
