@@ -18,6 +18,7 @@ __all__ = [
     "DEVICE_HELP",
     "GEOMETRY_HELP",
     "POLICY_HELP",
+    "add_compression_argument",
     "add_detector_argument",
     "add_device_argument",
     "add_geometry_argument",
@@ -54,6 +55,21 @@ _QUIET_RUNS_HELP = "no progress on stderr (a bar on a terminal, a line per run e
 
 def _help(help_text: str, when: str) -> str:
     return f"{when}: {help_text}" if when else help_text
+
+
+def add_compression_argument(parser: argparse.ArgumentParser) -> None:
+    """``--compression``: the chunks of a ROS 1 bag output (lz4, bz2, none)."""
+    from hil.log.formats import ROS1_COMPRESSIONS
+
+    parser.add_argument(
+        "--compression",
+        choices=ROS1_COMPRESSIONS,
+        default=None,
+        help=(
+            "a ROS 1 .bag output's chunks: lz4 (default, as roslz4 writes them), bz2 or "
+            "none; only a .bag output takes one"
+        ),
+    )
 
 
 def add_detector_argument(

@@ -7,9 +7,12 @@ the typestore's ``ros1_to_cdr``; a ROS 2 bag's ``custom_data`` becomes metadata.
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Collection, Iterator
 from pathlib import Path
 from typing import Any
+
+from rosbags.interfaces import Nodetype
 
 from hil.log.errors import LogReadError
 from hil.log.qos import LATCHED_PROFILE, dump_profiles, profiles_from_rosbags
@@ -19,6 +22,15 @@ from hil.log.type_learning import learn_type
 from hil.msgs.typestore import get_typestore
 
 __all__ = ["Rosbag1Reader", "Rosbag2Reader"]
+
+#: `hil.log.bag_writer.STAMP_OFFSET_FIELD` (the writer imports the readers' module's
+#: neighbours, not the other way round).
+_OFFSET_FIELD = b"hil_stamp_offset_ns"
+_BAG_HEADER_AT = 13
+#: The bag header record is padded to 4096 bytes.
+_BAG_HEADER_END = _BAG_HEADER_AT + 4096 + 8
+_U32 = struct.Struct("<I")
+_HEADER = struct.Struct("<III")
 
 _CUSTOM_SPLIT = "/"
 
@@ -72,6 +84,10 @@ class _BagReader(LogReader):
     def _payload(self, raw: bytes, typename: str) -> bytes:
         return raw
 
+    def _sequence(self, raw: bytes, typename: str) -> int:
+        """The message's sequence number (0: none), from its stored bytes."""
+        return 0
+
     def _storage_connections(self, conns: list[Any]) -> list[Any]:
         """The connections to hand rosbags' ``messages`` for ``conns`` (the same here)."""
         return conns
@@ -124,7 +140,10 @@ class _BagReader(LogReader):
                     ("convert", index),
                 )
                 continue
-            message = LogMessage(conn.topic, conn.msgtype, int(timestamp), int(timestamp), data)
+            stamp = int(timestamp)
+            message = LogMessage(
+                conn.topic, conn.msgtype, stamp, stamp, data, self._sequence(raw, conn.msgtype)
+            )
             checked = self._validated(message, ("decode", index))
             if checked is not None:
                 yield checked
@@ -174,8 +193,54 @@ class Rosbag1Reader(_BagReader):
             reader.close()
             raise
 
+        self.stamp_offset_ns = _stamp_offset(path)
+        self._headed: dict[str, bool] = {}
+
+    def _header_first(self, typename: str) -> bool:
+        """Whether the type starts with a Header (seq and stamp in its first 12 bytes)."""
+        if typename not in self._headed:
+            fields = get_typestore().fielddefs.get(typename, ("", []))[1]
+            self._headed[typename] = bool(fields) and fields[0][1] == (
+                Nodetype.NAME,
+                "std_msgs/msg/Header",
+            )
+        return self._headed[typename]
+
     def _payload(self, raw: bytes, typename: str) -> bytes:
+        if self.stamp_offset_ns and self._header_first(typename) and len(raw) >= _HEADER.size:
+            # hil moved the stamps onto the log's clock when it wrote the bag: back.
+            seq, sec, nsec = _HEADER.unpack_from(raw)
+            stamp = max(0, sec * 1_000_000_000 + nsec - self.stamp_offset_ns)
+            raw = _HEADER.pack(seq, *divmod(stamp, 1_000_000_000)) + raw[_HEADER.size :]
         return bytes(get_typestore().ros1_to_cdr(raw, typename))
+
+    def _sequence(self, raw: bytes, typename: str) -> int:
+        """``header.seq`` of a type that starts with a Header, else 0."""
+        if self._header_first(typename) and len(raw) >= 4:
+            return int(_U32.unpack_from(raw)[0])
+        return 0
+
+
+def _stamp_offset(path: Path) -> int:
+    """The stamp offset a hil-written bag keeps in its header record (0: none).
+
+    Read from the bag header (``#ROSBAG V2.0``, then one record of ``len name=value``
+    fields), where `hil.log.bag_writer.write_rosbag1` adds ``STAMP_OFFSET_FIELD``.
+    """
+    with path.open("rb") as f:
+        head = f.read(_BAG_HEADER_END)
+    if len(head) < _BAG_HEADER_AT + 4:
+        return 0
+    (size,) = _U32.unpack_from(head, _BAG_HEADER_AT)
+    fields = head[_BAG_HEADER_AT + 4 : _BAG_HEADER_AT + 4 + size]
+    at = 0
+    while at + 4 <= len(fields):
+        (n,) = _U32.unpack_from(fields, at)
+        name, _, value = fields[at + 4 : at + 4 + n].partition(b"=")
+        at += 4 + n
+        if name == _OFFSET_FIELD and value.isdigit():
+            return int(value)
+    return 0
 
 
 class Rosbag2Reader(_BagReader):

@@ -1,9 +1,12 @@
 """The bag writers of `hil.log.conversion.convert`: ROS 1 ``.bag`` files and ROS 2 folders.
 
 Both write through `rosbags`, the pair of `hil.log.bag_reader`. A ROS 1 bag gets
-LZ4 chunks and each CDR message converted with the typestore's ``cdr_to_ros1``,
-under the ROS 1 type name, definition and MD5 of ROS 1 Noetic for standard types
-(``std_msgs/Header`` with its ``seq``), so ROS 1 tools see the types they know. A
+chunks that ROS 1 reads (LZ4 frames as roslz4 writes them, bz2 or none) and each
+CDR message converted with the typestore's ``cdr_to_ros1``, under the ROS 1 type
+name, MD5 and full definition text (comments and all: `hil.msgs.ros1`, so that
+``rosbag check`` needs no migration) of ROS 1 Noetic for standard types
+(``std_msgs/Header`` with its ``seq``, which the writer fills), header stamps on
+the log's clock. A
 ROS 2 bag (version 9, sqlite3 or mcap storage) gets every type under its ROS 2
 name (`hil.log.type_names`), every topic the QoS its input recorded
 (`hil.log.qos`), and the input's metadata as ``custom_data`` entries ``name/key``.
@@ -13,19 +16,32 @@ ROS 1 bags have nowhere to keep metadata.
 from __future__ import annotations
 
 import functools
+import struct
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from rosbags.interfaces import Nodetype
+
 from hil.log.errors import LogWriteError
+from hil.log.formats import ROS1_COMPRESSIONS
 from hil.log.reader_base import LogReader, Messages, readable_topics
+from hil.msgs.ros1 import SEPARATOR, full_text
 from hil.msgs.typestore import get_typestore
 
 if TYPE_CHECKING:
     from hil.log.type_names import TypeNaming
 
-__all__ = ["write_rosbag1", "write_rosbag2"]
+__all__ = ["STAMP_OFFSET_FIELD", "stamp_offset", "write_rosbag1", "write_rosbag2"]
+
+#: The bag header field that keeps what the writer added to the header stamps, ns.
+STAMP_OFFSET_FIELD = "hil_stamp_offset_ns"
+#: Where the bag header record starts: after ``#ROSBAG V2.0\n``.
+_BAG_HEADER_AT = 13
+_U32 = struct.Struct("<I")
+#: A ROS 1 Header's first bytes: seq, stamp seconds, stamp nanoseconds.
+_HEADER = struct.Struct("<III")
 
 
 @contextmanager
@@ -48,13 +64,13 @@ def _ros1_store() -> Any:
 
 
 def _ros1_definition(typename: str) -> tuple[str, str]:
-    """Return the ROS 1 message definition and MD5 of a type.
+    """Return the ROS 1 message definition (full text) and MD5 of a type.
 
     Standard types use ROS 1 Noetic's definitions; hil's (and the log's own) are
-    registered into a Noetic store so that they refer to Noetic's Header.
+    registered into a Noetic store so that they refer to Noetic's Header. The MD5
+    is rosbags' (Noetic's); the text is `hil.msgs.ros1.full_text`, comments and
+    all, with rosbags' text for a type hil ships no ``.msg`` for.
     """
-    from rosbags.interfaces import Nodetype
-
     store1, ours = _ros1_store(), get_typestore()
     missing: dict[str, Any] = {}
 
@@ -70,44 +86,144 @@ def _ros1_definition(typename: str) -> tuple[str, str]:
     collect(typename)
     if missing:
         store1.register(missing)
-    msgdef, md5 = store1.generate_msgdef(typename)
-    return str(msgdef), str(md5)
+    _, md5 = store1.generate_msgdef(typename)
+    return full_text(typename, _own_fallback(store1, typename)), str(md5)
+
+
+def _own_fallback(store1: Any, typename: str) -> Any:
+    """The own text of a type hil ships no ``.msg`` for, from rosbags' definition."""
+
+    def own(name: str) -> str:
+        text, _ = store1.generate_msgdef(name.replace("/", "/msg/", 1))
+        return str(text).split(f"\n{SEPARATOR}\n")[0]
+
+    return own
+
+
+def _header_first(store1: Any, typename: str) -> bool:
+    """Whether the type's first field is a ``std_msgs/Header`` (seq and stamp at 0..12)."""
+    fields = store1.fielddefs[typename][1]
+    return bool(fields) and fields[0][1] == (Nodetype.NAME, "std_msgs/msg/Header")
+
+
+def stamp_offset(reader: LogReader) -> int:
+    """What to add to a log's header stamps to put them on its log clock, ns.
+
+    hil's recordings stamp stream time (from 0) and log it at ``start_time_ns`` on
+    (the ``hil`` metadata record); a ROS 1 bag hil wrote keeps the offset it
+    removed on reading (`hil.log.bag_reader.Rosbag1Reader.stamp_offset_ns`);
+    other logs are on their clock already (0).
+    """
+    recorded = reader.metadata.get("hil", {}).get("start_time_ns", "")
+    if recorded.isdigit():
+        return int(recorded)
+    return int(getattr(reader, "stamp_offset_ns", 0))
+
+
+def _compressor(compression: str) -> Any:
+    """The chunk compressor rosbags' writer is given, or None (its own: bz2, none)."""
+    if compression != "lz4":
+        return None
+    import lz4.frame
+
+    def roslz4(data: bytes) -> bytes:
+        # roslz4 reads only independent blocks, no content size and a content
+        # checksum; lz4's defaults (linked blocks, stored size, no checksum) fail
+        # in ROS 1 as "ROSLZ4_DATA_ERROR: malformed data to decompress".
+        out = lz4.frame.compress(data, block_linked=False, content_checksum=True, store_size=False)
+        return bytes(out)
+
+    return roslz4
+
+
+def _patch_header(raw: bytes, seq: int, offset: int) -> bytes:
+    """A ROS 1 message whose first field is a Header, with ``seq`` and its stamp moved."""
+    _, sec, nsec = _HEADER.unpack_from(raw)
+    stamp = sec * 1_000_000_000 + nsec + offset
+    return _HEADER.pack(seq & 0xFFFFFFFF, *divmod(stamp, 1_000_000_000)) + raw[_HEADER.size :]
 
 
 def write_rosbag1(
-    reader: LogReader, messages: Messages, dst: Path, naming: TypeNaming | None = None
+    reader: LogReader,
+    messages: Messages,
+    dst: Path,
+    naming: TypeNaming | None = None,
+    *,
+    compression: str | None = None,
 ) -> int:
     """Write a ROS 1 bag of every readable message; ROS 1 keeps the input's type names.
+
+    Each connection carries the type's full text as ROS 1 writes it (`hil.msgs.ros1`)
+    and Noetic's MD5. A message whose first field is a Header gets ``header.seq``
+    (its input's sequence number, else one more than the topic's last) and its
+    stamp on the log's clock (`stamp_offset`, kept in the bag header as
+    `STAMP_OFFSET_FIELD` so that hil reads the stamps back as they were).
 
     Args:
         reader: The open input.
         messages: Its messages, by topic.
         dst: The ``.bag`` file to create.
         naming: Unused: ROS 1 names are the input's.
+        compression: ``lz4`` (None: the default), ``bz2`` or ``none``.
 
     Returns:
         The messages written.
 
     Raises:
-        LogWriteError: rosbags refused the output.
+        LogWriteError: rosbags refused the output, or an unknown compression.
     """
     from rosbags.rosbag1 import Writer
 
-    store = get_typestore()
+    compression = compression or ROS1_COMPRESSIONS[0]
+    if compression not in ROS1_COMPRESSIONS:
+        raise LogWriteError(str(dst), f"compression {compression!r}")
+    store, store1 = get_typestore(), _ros1_store()
+    offset = stamp_offset(reader)
     count = 0
     with _rosbags_errors(dst):
         writer = Writer(dst)
-        writer.set_compression(Writer.CompressionFormat.LZ4)
+        if compression != "none":
+            writer.set_compression(Writer.CompressionFormat[compression.upper()])
+        if (roslz4 := _compressor(compression)) is not None:
+            writer.compressor = roslz4
         with writer:
-            conns = {}
+            conns, headed, seqs = {}, set(), {}
             for topic, typename in sorted(readable_topics(reader).items()):
                 msgdef, md5 = _ros1_definition(typename)
                 conns[topic] = writer.add_connection(topic, typename, msgdef=msgdef, md5sum=md5)
+                if _header_first(store1, typename):
+                    headed.add(topic)
             for message in messages(conns):
                 raw = store.cdr_to_ros1(message.data, message.typename)
+                if message.topic in headed:
+                    seq = message.sequence or seqs.get(message.topic, 0) + 1
+                    seqs[message.topic] = seq
+                    raw = _patch_header(bytes(raw), seq, offset)
                 writer.write(conns[message.topic], message.log_time_ns, raw)
                 count += 1
+    if offset:
+        _add_bag_header_field(dst, STAMP_OFFSET_FIELD, str(offset))
     return count
+
+
+def _add_bag_header_field(path: Path, name: str, value: str) -> None:
+    """Add a field to a closed bag's header record, inside its padding.
+
+    The bag header record is padded to 4096 bytes so that it can be rewritten in
+    place; ROS 1's readers (and rosbags) skip fields they do not know.
+    """
+    field = name.encode() + b"=" + value.encode()
+    with path.open("r+b") as f:
+        f.seek(_BAG_HEADER_AT)
+        (size,) = _U32.unpack(f.read(4))
+        header = f.read(size)
+        (pad,) = _U32.unpack(f.read(4))
+        grown = header + _U32.pack(len(field)) + field
+        if len(grown) - size > pad:
+            raise LogWriteError(str(path), "no room in the bag header for the stamp offset")
+        f.seek(_BAG_HEADER_AT)
+        pad -= len(grown) - size
+        f.write(_U32.pack(len(grown)) + grown + _U32.pack(pad) + b" " * pad)
 
 
 def write_rosbag2(
@@ -117,6 +233,7 @@ def write_rosbag2(
     naming: TypeNaming | None = None,
     *,
     storage: str,
+    compression: str | None = None,
 ) -> int:
     """Write a ROS 2 bag folder of every readable message.
 
@@ -126,13 +243,16 @@ def write_rosbag2(
         dst: The folder to create.
         naming: The ROS 2 name of each input type; None keeps the input's.
         storage: ``sqlite3`` or ``mcap``.
+        compression: Must be None (ROS 2 bags are written uncompressed).
 
     Returns:
         The messages written.
 
     Raises:
-        LogWriteError: rosbags refused the output.
+        LogWriteError: rosbags refused the output, or a compression was given.
     """
+    if compression is not None:
+        raise LogWriteError(str(dst), f"compression {compression!r}: ROS 2 bags take none")
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.rosbag2.metadata import parse_qos
 

@@ -9,8 +9,10 @@ survive where the output has them (MCAP). Metadata records become ROS 2
 ``custom_data`` entries ``name/key`` and back; ROS 1 bags have nowhere to keep them.
 
 ROS 1 output converts each CDR message with the typestore's ``cdr_to_ros1`` and
-writes the ROS 1 type name, definition and MD5 of ROS 1 Noetic for standard types
-(``std_msgs/Header`` with its ``seq``), so ROS 1 tools see the types they know.
+writes the ROS 1 type name, full definition and MD5 of ROS 1 Noetic for standard
+types (``std_msgs/Header`` with its ``seq``), header stamps on the log's clock, in
+chunks ROS 1 reads (``compression``: LZ4 as roslz4 writes it, bz2 or none), so
+ROS 1's tools read every message (`hil.log.bag_writer.write_rosbag1`).
 
 ROS 2 outputs (MCAP, ROS 2 bags) are what ROS 2 tools read (``ros2 bag play``,
 Foxglove, ``mcap-ros2-support``): every type gets a ROS 2 name
@@ -28,8 +30,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from hil.log.errors import LogExistsError
-from hil.log.formats import DEFAULT_STORAGE, by_name, output_format
+from hil.log.errors import LogExistsError, LogWriteError
+from hil.log.formats import DEFAULT_STORAGE, bad_compression, by_name, output_format
 from hil.log.reader import open_log
 from hil.log.reader_base import LogMessage, LogReader, Messages, readable_topics
 from hil.log.sniff import METADATA_FILE
@@ -82,6 +84,7 @@ def convert(
     storage: str = DEFAULT_STORAGE,
     strict: bool = False,
     on_progress: Callable[[int], None] | None = None,
+    compression: str | None = None,
 ) -> ConvertReport:
     """Copy every message of a log into a new log of another (or the same) format.
 
@@ -93,6 +96,8 @@ def convert(
         strict: Stop at the first problem of the input.
         on_progress: Called with the number of messages copied so far, every
             `PROGRESS_EVERY` messages and at the end (a progress bar).
+        compression: A ROS 1 bag's chunks (`hil.log.formats.ROS1_COMPRESSIONS`);
+            None: the format's default (LZ4 for a bag).
 
     Returns:
         What was copied.
@@ -102,10 +107,13 @@ def convert(
             the input, or a folder that is not a ROS 2 bag.
         NotALogError: The input is not a log.
         LogProblemError: Under ``strict``, the input's first problem.
-        LogWriteError: An unknown ``storage`` for a ROS 2 output.
+        LogWriteError: An unknown ``storage`` for a ROS 2 output, or a
+            ``compression`` the output does not take.
     """
     src, dst = Path(in_path), Path(out_path)
     fmt = by_name(output_format(dst, storage))
+    if compression is not None and compression not in fmt.compressions:
+        raise LogWriteError(str(dst), bad_compression(fmt, compression))
     exists = dst.exists() or dst.is_symlink()
     if exists and (not overwrite or dst.resolve() == src.resolve()):
         raise LogExistsError(str(dst))
@@ -113,7 +121,7 @@ def convert(
         _make_room(dst)
         naming = plan_names(readable_topics(reader)) if fmt.ros2 else None
         try:
-            count = fmt.write(reader, _counted(reader, on_progress), dst, naming)
+            count = fmt.write(reader, _counted(reader, on_progress), dst, naming, compression)
         except BaseException:
             _remove(dst)  # no half-written output left behind
             raise

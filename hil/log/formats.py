@@ -46,12 +46,14 @@ __all__ = [
     "FORMATS",
     "LOG_FORMATS",
     "MCAP",
+    "ROS1_COMPRESSIONS",
     "ROSBAG1",
     "ROSBAG2_MCAP",
     "ROSBAG2_SQLITE3",
     "STORAGES",
     "LogFormat",
     "LogWriter",
+    "bad_compression",
     "by_name",
     "detect_format",
     "output_format",
@@ -62,9 +64,19 @@ class LogWriter(Protocol):
     """Writes every readable message of an open log to ``dst``; returns how many."""
 
     def __call__(
-        self, reader: LogReader, messages: Messages, dst: Path, naming: TypeNaming | None
+        self,
+        reader: LogReader,
+        messages: Messages,
+        dst: Path,
+        naming: TypeNaming | None,
+        *,
+        compression: str | None = None,
     ) -> int:
-        """Write the log; ``naming`` gives each type its ROS 2 name (None: kept)."""
+        """Write the log; ``naming`` gives each type its ROS 2 name (None: kept).
+
+        ``compression`` is one of the format's `LogFormat.compressions`; None is
+        its default.
+        """
         ...
 
 
@@ -81,6 +93,8 @@ class LogFormat:
         suffixes: The output suffixes that choose it (none for a folder: any path).
         ros2: Whether what it holds is read by ROS 2 tools, so that a conversion
             gives every type its ROS 2 name (`hil.log.type_names`).
+        compressions: The compressions a conversion may choose (``hil convert
+            --compression``), the default first; none: the writer's own.
     """
 
     name: str
@@ -90,6 +104,7 @@ class LogFormat:
     storage: str = ""
     suffixes: tuple[str, ...] = ()
     ros2: bool = True
+    compressions: tuple[str, ...] = ()
 
     @property
     def folder(self) -> bool:
@@ -101,10 +116,28 @@ class LogFormat:
         return self.reader()(path, strict=strict, validate=validate)
 
     def write(
-        self, reader: LogReader, messages: Messages, dst: Path, naming: TypeNaming | None
+        self,
+        reader: LogReader,
+        messages: Messages,
+        dst: Path,
+        naming: TypeNaming | None,
+        compression: str | None = None,
     ) -> int:
-        """Write a converted log with the format's writer; return the messages written."""
-        return self.writer()(reader, messages, dst, naming)
+        """Write a converted log with the format's writer; return the messages written.
+
+        Raises:
+            LogWriteError: A ``compression`` not among `compressions`.
+        """
+        if compression is not None and compression not in self.compressions:
+            raise LogWriteError(str(dst), bad_compression(self, compression))
+        return self.writer()(reader, messages, dst, naming, compression=compression)
+
+
+def bad_compression(fmt: LogFormat, compression: str) -> str:
+    """Why ``compression`` is refused for a ``fmt`` output, in words."""
+    if not fmt.compressions:
+        return f"compression {compression!r}: only a ROS 1 .bag output takes a compression"
+    return f"compression {compression!r}, expected one of {', '.join(fmt.compressions)}"
 
 
 # The loaders: the backends import mcap or rosbags, which the table must not.
@@ -146,9 +179,19 @@ def _rosbag2_writer(storage: str) -> LogWriter:
     return functools.partial(write_rosbag2, storage=storage)
 
 
+#: A ROS 1 bag's chunk compressions (``hil convert --compression``), the default first:
+#: LZ4 frames as roslz4 reads them, bz2, or none.
+ROS1_COMPRESSIONS = ("lz4", "bz2", "none")
+
 MCAP = LogFormat("mcap", _mcap_reader, _mcap_writer, magic=MCAP_MAGIC, suffixes=(".mcap",))
 ROSBAG1 = LogFormat(
-    "rosbag1", _rosbag1_reader, _rosbag1_writer, magic=ROSBAG1_MAGIC, suffixes=(".bag",), ros2=False
+    "rosbag1",
+    _rosbag1_reader,
+    _rosbag1_writer,
+    magic=ROSBAG1_MAGIC,
+    suffixes=(".bag",),
+    ros2=False,
+    compressions=ROS1_COMPRESSIONS,
 )
 ROSBAG2_SQLITE3 = LogFormat(
     "rosbag2-sqlite3",

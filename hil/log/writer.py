@@ -524,7 +524,12 @@ def _type_hash(typename: str) -> str:
 
 
 def write_mcap(
-    reader: LogReader, messages: Messages, dst: Path, naming: TypeNaming | None = None
+    reader: LogReader,
+    messages: Messages,
+    dst: Path,
+    naming: TypeNaming | None = None,
+    *,
+    compression: str | None = None,
 ) -> int:
     """Copy every readable message of a log into a new MCAP file.
 
@@ -533,10 +538,16 @@ def write_mcap(
         messages: Its messages, by topic.
         dst: The file to create.
         naming: The ROS 2 name of each input type; None keeps the input's.
+        compression: Must be None: a converted MCAP's chunks are zstd.
 
     Returns:
         The messages written.
+
+    Raises:
+        LogWriteError: A ``compression`` was given.
     """
+    if compression is not None:
+        raise LogWriteError(str(dst), f"compression {compression!r}: MCAP conversions are zstd")
     # A conversion, not a recording: chunks by size alone, no fsync (see McapWriter).
     with McapWriter(dst, chunk_log_s=None, chunk_wall_s=None, fsync=False) as writer:
         for name, mapping in reader.metadata.items():
