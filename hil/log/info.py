@@ -13,7 +13,8 @@ Per topic (all counts over the messages that read; skipped ones are in
   sorted, so 0);
 * ``duplicate_stamps``: messages whose stamp (header stamp, else log time) equals
   the previous one's, in log-time order;
-* ``lost`` (sequence gaps): from the MCAP ``sequence`` when the topic has a
+* ``lost`` (sequence gaps): from the MCAP ``sequence`` (a ROS 1 bag's
+  ``header.seq``, for types that start with a Header) when the topic has a
   non-zero one: the numbers missing between the first and last seen,
   ``max − min + 1 − distinct``. Otherwise from ``frame_seq`` when the type has
   that field: hil's outputs carry the processed camera frame's number, which
@@ -53,7 +54,7 @@ class TopicStats:
         out_of_order: Stamps going backwards (see the module docs).
         duplicate_stamps: Stamps equal to the previous one.
         lost: Messages missing by their sequence numbers, None when unknown.
-        lost_source: ``mcap-sequence``, ``frame_seq`` or None.
+        lost_source: ``mcap-sequence``, ``header-seq`` (ROS 1), ``frame_seq`` or None.
         first_ns: First log time (None without messages).
         last_ns: Last log time (None without messages).
     """
@@ -161,7 +162,12 @@ def _typical_step(values: np.ndarray[Any, Any]) -> tuple[np.ndarray[Any, Any], f
     return steps, float(np.median(steps)) if steps.size else 1.0
 
 
-def _stats(topic: str, typename: str, acc: _Acc) -> TopicStats:
+def _sequence_source(fmt: str) -> str:
+    """What a log's message sequence numbers are: ROS 1's ``header.seq`` or MCAP's."""
+    return "header-seq" if fmt == "rosbag1" else "mcap-sequence"
+
+
+def _stats(topic: str, typename: str, acc: _Acc, sequence: str) -> TopicStats:
     log = np.asarray(acc.log, dtype=np.int64)
     count = int(log.size)
     if count == 0:
@@ -184,7 +190,7 @@ def _stats(topic: str, typename: str, acc: _Acc) -> TopicStats:
     if np.any(seq != 0):
         distinct = np.unique(seq)
         lost = int(distinct[-1] - distinct[0] + 1 - distinct.size)
-        source = "mcap-sequence"
+        source = sequence
     elif acc.has_frame_seq:
         steps, typical = _typical_step(np.asarray(acc.frame_seq, dtype=np.int64))
         big = steps[steps > 1.5 * typical] if typical > 0 else steps[:0]
@@ -244,7 +250,8 @@ def log_info(path: str | Path, *, strict: bool = False) -> LogInfo:
                 else:
                     acc.has_frame_seq = False
         topics = tuple(
-            _stats(topic, reader.topics[topic], accs[topic]) for topic in sorted(reader.topics)
+            _stats(topic, reader.topics[topic], accs[topic], _sequence_source(reader.format))
+            for topic in sorted(reader.topics)
         )
         firsts = [t.first_ns for t in topics if t.first_ns is not None]
         lasts = [t.last_ns for t in topics if t.last_ns is not None]

@@ -57,16 +57,20 @@ def test_info_estimates_losses_from_frame_seq_steps_without_mcap_sequences(tmp_p
     assert (t.lost, t.lost_source) == (3, "frame_seq")
 
 
-def test_info_of_a_bag_has_no_mcap_sequence_and_falls_back_to_frame_seq(tmp_path, kit):
+def test_info_of_a_bag_counts_header_seq_gaps(tmp_path, kit):
     from hil.log import convert
 
     path = tmp_path / "a.mcap"
     kit.write_good(path)
     convert(path, tmp_path / "a.bag")
     by_topic = {t.topic: t for t in log_info(tmp_path / "a.bag").topics}
-    assert by_topic["/hil/detection"].lost_source == "frame_seq"
-    assert by_topic["/hil/detection"].lost == 0
-    assert by_topic["/camera/image/compressed"].lost is None
+    # The writer fills header.seq (the MCAP sequence); ROS 1's gaps are counted by it.
+    assert (by_topic["/hil/detection"].lost, by_topic["/hil/detection"].lost_source) == (
+        0,
+        "header-seq",
+    )
+    assert by_topic["/camera/image/compressed"].lost == 0
+    assert by_topic["/camera/image/compressed"].lost_source == "header-seq"
 
 
 def test_info_counts_log_times_stored_backwards_for_headerless_types(tmp_path):

@@ -106,8 +106,11 @@ def test_the_rosbag_api_reads_every_message(made, name):
 def test_hil_info_counts_header_seq_gaps_of_a_ros1_bag(made):
     bags, _ = made
     for topic in log_info(bags["lz4"]).topics:
+        if topic.type == "foxglove_msgs/msg/ImageAnnotations":
+            assert topic.lost is None  # no Header, no frame_seq: unknown
+            continue
         assert topic.lost == 0, topic
-        assert topic.lost_source is not None, topic
+        assert topic.lost_source in ("header-seq", "frame_seq"), topic
 
 
 _SUBSCRIBE = """
