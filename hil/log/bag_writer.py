@@ -25,7 +25,6 @@ from typing import TYPE_CHECKING, Any
 from rosbags.interfaces import Nodetype
 
 from hil.log.errors import LogWriteError
-from hil.log.formats import ROS1_COMPRESSIONS
 from hil.log.reader_base import LogReader, Messages, readable_topics
 from hil.msgs.ros1 import SEPARATOR, full_text
 from hil.msgs.typestore import get_typestore
@@ -124,7 +123,7 @@ def _compressor(compression: str) -> Any:
     """The chunk compressor rosbags' writer is given, or None (its own: bz2, none)."""
     if compression != "lz4":
         return None
-    import lz4.frame
+    import lz4.frame  # type: ignore[import-untyped]
 
     def roslz4(data: bytes) -> bytes:
         # roslz4 reads only independent blocks, no content size and a content
@@ -174,9 +173,10 @@ def write_rosbag1(
     """
     from rosbags.rosbag1 import Writer
 
-    compression = compression or ROS1_COMPRESSIONS[0]
-    if compression not in ROS1_COMPRESSIONS:
-        raise LogWriteError(str(dst), f"compression {compression!r}")
+    # `hil.log.formats.ROS1_COMPRESSIONS`, named here: the table imports this module.
+    compression = compression or "lz4"
+    if compression not in ("lz4", "bz2", "none"):
+        raise LogWriteError(str(dst), f"compression {compression!r}, expected lz4, bz2 or none")
     store, store1 = get_typestore(), _ros1_store()
     offset = stamp_offset(reader)
     count = 0
@@ -187,18 +187,20 @@ def write_rosbag1(
         if (roslz4 := _compressor(compression)) is not None:
             writer.compressor = roslz4
         with writer:
-            conns, headed, seqs = {}, set(), {}
+            conns: dict[str, Any] = {}
+            headed: set[str] = set()
+            seqs: dict[str, int] = {}
             for topic, typename in sorted(readable_topics(reader).items()):
                 msgdef, md5 = _ros1_definition(typename)
                 conns[topic] = writer.add_connection(topic, typename, msgdef=msgdef, md5sum=md5)
                 if _header_first(store1, typename):
                     headed.add(topic)
             for message in messages(conns):
-                raw = store.cdr_to_ros1(message.data, message.typename)
+                raw = bytes(store.cdr_to_ros1(message.data, message.typename))
                 if message.topic in headed:
                     seq = message.sequence or seqs.get(message.topic, 0) + 1
                     seqs[message.topic] = seq
-                    raw = _patch_header(bytes(raw), seq, offset)
+                    raw = _patch_header(raw, seq, offset)
                 writer.write(conns[message.topic], message.log_time_ns, raw)
                 count += 1
     if offset:

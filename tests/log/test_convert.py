@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from hil.cli import main
@@ -92,3 +94,20 @@ def test_the_cli_converts_to_a_ros2_bag_with_mcap_storage(corpus, tmp_path, caps
     assert main(["convert", "--storage", "mcap", str(corpus["good"]), str(out)]) == 0
     assert "rosbag2-mcap" in capsys.readouterr().out
     assert main(["convert", "--storage", "zip", str(corpus["good"]), str(out)]) == 2
+
+
+@pytest.mark.parametrize(
+    ("out_name", "value", "fragment"),
+    [("b.bag", "zip", "invalid choice: 'zip'"), ("b.mcap", "lz4", "only a ROS 1 .bag")],
+)
+def test_a_bad_compression_is_one_line_and_exit_2_before_any_work(
+    tmp_path, capsys, out_name, value, fragment
+):
+    src = Path(__file__).resolve().parents[2] / "fixtures" / "logs" / "landing.mcap"
+    code = main(["convert", str(src), str(tmp_path / out_name), "--compression", value])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1, err
+    assert err.startswith("error: ")
+    assert fragment in err
+    assert not (tmp_path / out_name).exists()
