@@ -21,14 +21,20 @@ Lost, estimated per damage:
   whole messages its readable part holds (at least 1); 0 for anything else;
 * a file cut before its data end record (a recorder killed, or a disk full):
   besides the cut record, whatever the writer had not written yet — its open
-  chunk — is lost, and nothing in the file says how much: the loss is not exact;
+  chunk — is lost, and nothing in the file says how much: unless the cut is in a
+  chunk (being written, none open yet behind it) it is estimated as one
+  chunk like the last whole ones before the cut (`OPEN_CHUNK_BASIS` of them: their
+  mean message count, and their mean period of log time, the chunk's time bound
+  for a time-bounded writer such as hil's recorder), counted in ``lost`` and given
+  as ``open_chunk_messages`` and ``open_chunk_s``; the loss is not exact;
 * damaged bytes scanned past: unknown;
 * when the file's statistics record survived, its message count minus the saved
   ones instead (exact).
 
 A cut after the data end record (inside the summary) loses no message. An
 unknown damaged chunk or cut chunk counts as 1 in `RecoverReport.lost` (each held
-a message at least), the open chunk as 0; either makes ``exact`` false. Exit
+a message at least), the open chunk as its estimate (0 when no whole chunk reads);
+either makes ``exact`` false. Exit
 codes follow ``mcap recover``: 0 nothing lost, 3 some lost or a loss that is not
 known to be 0 (a cut file), 1 nothing could be read (no message saved, and some
 lost or the file cut).
@@ -36,6 +42,7 @@ lost or the file cut).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any, cast
@@ -47,11 +54,21 @@ from hil.log.errors import LogExistsError, McapRecordError, NotALogError
 from hil.log.formats import MCAP, detect_format
 from hil.log.mcap_scan import McapScan, scan_mcap, unit_messages
 
-__all__ = ["EXIT_LOST", "EXIT_NOTHING", "EXIT_OK", "LastMessage", "RecoverReport", "recover"]
+__all__ = [
+    "EXIT_LOST",
+    "EXIT_NOTHING",
+    "EXIT_OK",
+    "OPEN_CHUNK_BASIS",
+    "LastMessage",
+    "RecoverReport",
+    "recover",
+]
 
 EXIT_OK = 0
 EXIT_NOTHING = 1
 EXIT_LOST = 3
+#: The open chunk's loss is estimated from this many whole chunks before the cut.
+OPEN_CHUNK_BASIS = 5
 
 
 @dataclass(frozen=True)
@@ -99,7 +116,9 @@ class RecoverReport:
             ``message``...), ``""`` when cut between records or not cut.
         open_chunk_lost: The input was cut before its data end: the writer's open
             chunk (messages handed to it but not yet written) is lost, how many
-            is unknown.
+            is unknown: estimated (``open_chunk_messages``, ``open_chunk_s``).
+        open_chunk_messages: The estimate of the open chunk's messages (in ``lost``).
+        open_chunk_s: The estimate of the log time it spanned, s.
         last: The saved message with the latest log time (None: none saved).
     """
 
@@ -116,6 +135,8 @@ class RecoverReport:
     skipped_bytes: int = 0
     cut_record: str = ""
     open_chunk_lost: bool = False
+    open_chunk_messages: int = 0
+    open_chunk_s: float = 0.0
     last: LastMessage | None = None
 
     @property
@@ -140,13 +161,20 @@ class RecoverReport:
             "skipped_bytes": self.skipped_bytes,
             "cut_record": self.cut_record,
             "open_chunk_lost": self.open_chunk_lost,
+            "open_chunk_messages": self.open_chunk_messages,
+            "open_chunk_s": round(self.open_chunk_s, 3),
             "last": None if self.last is None else self.last.to_json(),
         }
 
     def lost_text(self) -> str:
-        """``lost`` in words: exact, ``at least N``, or ``an unknown number``."""
+        """``lost`` in words: exact, ``about N``, ``at least N``, or ``an unknown number``.
+
+        ``about``: the open chunk of a cut file is in it, estimated.
+        """
         if self.exact:
             return str(self.lost)
+        if self.open_chunk_messages:
+            return f"about {self.lost}"
         return f"at least {self.lost}" if self.lost else "an unknown number"
 
     def describe(self, output: str = "") -> str:
@@ -171,7 +199,14 @@ class RecoverReport:
                 f"  cut: the input ends at byte {self.size}; its last whole record ends "
                 f"at byte {self.cut_offset}{into}"
             )
-            if self.open_chunk_lost:
+            if self.open_chunk_lost and self.open_chunk_messages:
+                lines.append(
+                    f"  lost: about {self.open_chunk_messages} messages, "
+                    f"{self.open_chunk_s:.2f} s, the writer held in its open chunk (not yet "
+                    "written when it stopped; not recorded: estimated as one chunk like "
+                    "the last ones)"
+                )
+            elif self.open_chunk_lost:
                 lines.append(
                     "  lost: the messages the writer held in its open chunk "
                     "(not yet written when it stopped); how many is not recorded"
@@ -284,14 +319,18 @@ def recover(in_path: str | Path, out_path: str | Path, *, overwrite: bool = Fals
                         topic = scan.channels[channel_id].topic
                         last = LastMessage(topic, log_time, publish_time)
             cast(Any, writer).finish()  # untyped in mcap
-    # Cut before the data end: the writer's open chunk went with it, size unknown.
+    # Cut before the data end: the writer's open chunk went with it, size unrecorded.
     open_chunk_lost = scan.truncated and not scan.data_end
+    # Cut inside a chunk: the writer was writing it, with no new chunk open yet.
+    estimate = open_chunk_lost and scan.cut_record != "chunk"
+    open_messages, open_s = _open_chunk_estimate(scan) if estimate else (0, 0.0)
     exact = unknown == 0 and not open_chunk_lost and not scan.skipped
     if scan.statistics_count is not None:
         # The summary survived: its count is the truth, whatever the damage.
         lost, exact = max(0, scan.statistics_count - saved), True
+        open_messages, open_s = 0, 0.0
     else:
-        lost += unknown
+        lost += unknown + open_messages
     if saved == 0 and (lost > 0 or scan.truncated or not exact):
         status = "nothing"
     elif lost > 0 or not exact:
@@ -313,5 +352,27 @@ def recover(in_path: str | Path, out_path: str | Path, *, overwrite: bool = Fals
         skipped_bytes=sum(n for _, n in scan.skipped),
         cut_record=scan.cut_record,
         open_chunk_lost=open_chunk_lost,
+        open_chunk_messages=open_messages,
+        open_chunk_s=open_s,
         last=last,
     )
+
+
+def _open_chunk_estimate(scan: McapScan) -> tuple[int, float]:
+    """The open chunk a cut file lost: one like the last whole chunks (messages, s).
+
+    A chunk's period is the log time from its first message to the next chunk's
+    first (for the last, its own span); the open chunk had its first message after
+    the last whole chunk's, and closes at the writer's bound, so at the same pace it
+    holds about as many messages over about as long. (0, 0.0) with no whole chunk.
+    """
+    chunks = sorted((u for u in scan.units if u.chunk and u.count), key=lambda u: u.offset)
+    basis = chunks[-OPEN_CHUNK_BASIS - 1 :]
+    if not basis:
+        return 0, 0.0
+    periods = [b.start_ns - a.start_ns for a, b in itertools.pairwise(basis)]
+    if not periods:
+        periods = [basis[-1].end_ns - basis[-1].start_ns]
+    counts = [u.count for u in basis[-OPEN_CHUNK_BASIS:]]
+    messages = max(1, round(sum(counts) / len(counts)))
+    return messages, max(0.0, sum(periods) / len(periods) / 1e9)

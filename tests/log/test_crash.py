@@ -18,7 +18,7 @@ import pytest
 
 from hil.log import open_log, recover
 
-from .crashkit import ROOT, check, run_and_kill
+from .crashkit import BOUND_NS, ROOT, check, run_and_kill
 
 FIXTURE_SCENARIO = ROOT / "fixtures" / "scenarios" / "fixture-landing.toml"
 
@@ -95,3 +95,32 @@ def test_a_recording_whose_first_bytes_are_damaged_gives_its_chunks_back(
     else:  # the header and the metadata record went with the damage
         assert report.skipped_bytes > 0
         assert not report.exact
+
+
+def test_recover_counts_the_open_chunk_a_killed_writer_lost_in_messages_and_seconds(tmp_path):
+    """Issue 34 item 5: after a SIGKILL ``lost`` is never 0 for a cut between chunks;
+    the estimate (one chunk like the last whole ones) is measured against the truth."""
+    rng = random.Random(34)
+    seen = 0
+    for i in range(4):
+        out = tmp_path / f"w{i}.mcap"
+        outcome = run_and_kill(
+            ["--synthetic", str(out), str(i)], out, rng.uniform(1.2, 2.5), tmp_path / f"r{i}.mcap"
+        )
+        report = outcome.report
+        if not outcome.recovered or report["cut_record"] == "chunk":
+            continue  # nothing whole to estimate from, or the cut chunk is the loss
+        seen += 1
+        true_lost = len(outcome.handed) - len(outcome.recovered)
+        print(
+            f"\nkill {i}: lost {true_lost} (truth, ±1) vs {report['lost']} estimated "
+            f"({report['open_chunk_messages']} in {report['open_chunk_s']:.2f} s open chunk)"
+        )
+        assert report["open_chunk_lost"]
+        assert report["open_chunk_messages"] >= 1
+        assert report["lost"] >= report["open_chunk_messages"]
+        # The writer closes a chunk within 1 s of log time: the open one spans no more.
+        assert 0.0 < report["open_chunk_s"] <= BOUND_NS / 1e9 + 0.05
+        # Never more than one chunk's worth of messages could be lost.
+        assert true_lost <= 2 * report["open_chunk_messages"] + 1
+    assert seen  # at least one kill between chunks

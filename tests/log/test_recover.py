@@ -121,7 +121,10 @@ def test_a_file_cut_between_records_before_its_data_end_is_exit_3_not_lost_0(
     assert (report.last.topic, report.last.log_time_ns) == (last.topic, last.log_time_ns)
     assert main(["log", "recover", str(cut), str(tmp_path / "r2.mcap")]) == 3
     out = capsys.readouterr().out
-    assert "lost an unknown number" in out
+    # Nothing records the open chunk: it counts as one like the whole ones before it.
+    assert report.open_chunk_messages == 1  # the corpus has one message per chunk
+    assert report.lost == report.open_chunk_messages
+    assert f"lost about {report.lost}" in out
     assert "lost 0" not in out
     assert "open chunk" in out
     secs, ns = divmod(last.log_time_ns, 10**9)
