@@ -73,6 +73,7 @@ __all__ = [
     "NODE",
     "RESEND_HZ_RANGE",
     "BridgeConfig",
+    "HoverWatch",
     "ResendLoop",
     "add_arguments",
     "cli",
@@ -201,6 +202,57 @@ def touchdown_report(world: World, timed_out: bool) -> dict[str, Any]:
     }
 
 
+#: "Still": horizontal and vertical speed below this (m/s), the hover of `HoverWatch`.
+STILL_MPS = 0.05
+
+
+class HoverWatch:
+    """Since when the aircraft hovers, from the states the bridge publishes.
+
+    Two accounts, each the start of the stretch of states that runs to the last one
+    (None when the last state is not in it): ``hover_timeout_since_s``, the command
+    timeout's hover (the state's ``hovering_timeout``: no fresh command, a runner
+    gone); ``still_since_s``, flying with horizontal and vertical speed below
+    `STILL_MPS` (also a hover the runner commands, as LOST_HOVER when the camera
+    is gone). Both in stream seconds, with the last state's altitude and speed.
+    """
+
+    def __init__(self) -> None:
+        self.timeout_since_ns: int | None = None
+        self.still_since_ns: int | None = None
+        self.altitude_m = math.nan
+        self.speed_mps = math.nan
+
+    def observe(self, msg: Any, stamp_ns: int) -> None:
+        """Take one published ``UavState`` message, stamped ``stamp_ns``."""
+        v = msg.velocity
+        self.speed_mps = math.hypot(float(v.x), float(v.y))
+        self.altitude_m = float(msg.altitude_m)
+        timeout = bool(msg.hovering_timeout) and bool(msg.flying)
+        still = bool(msg.flying) and self.speed_mps < STILL_MPS and abs(float(v.z)) < STILL_MPS
+        if not timeout:
+            self.timeout_since_ns = None
+        elif self.timeout_since_ns is None:
+            self.timeout_since_ns = stamp_ns
+        if not still:
+            self.still_since_ns = None
+        elif self.still_since_ns is None:
+            self.still_since_ns = stamp_ns
+
+    def report(self) -> dict[str, Any]:
+        """The watch's part of the bridge's report."""
+
+        def seconds(ns: int | None) -> float | None:
+            return None if ns is None else ns / 1e9
+
+        return {
+            "hover_timeout_since_s": seconds(self.timeout_since_ns),
+            "still_since_s": seconds(self.still_since_ns),
+            "final_altitude_m": self.altitude_m,
+            "final_speed_mps": self.speed_mps,
+        }
+
+
 class _Bridge:
     """The bridge node: built from its config, `open` on a session, one loop, `report`.
 
@@ -232,6 +284,7 @@ class _Bridge:
         self._flights: dict[int, FlightControl] = {}
         self._gimbals: dict[int, GimbalCommand] = {}
         self.extra: dict[str, Any] = {}  # the lockstep link's counts
+        self.hover = HoverWatch()
 
     def open(self, bus: ZenohTransport) -> tuple[Publisher, Publisher]:
         """Publish the state and the touchdown, subscribe the commands; return both publishers."""
@@ -251,6 +304,7 @@ class _Bridge:
         msg = uav_state_message(self.world.state, n, stamp)
         state_pub.publish(encode(msg, topics.TOPIC_TYPES[topics.UAV_STATE]), wall_ns())
         self.published += 1
+        self.hover.observe(msg, stamp)
 
     def _end(self, touch_pub: Publisher, timed_out: bool) -> str:
         """Publish the touchdown report; return its JSON text."""
@@ -414,6 +468,7 @@ class _Bridge:
                 "bad_commands": self.inbox.bad,
                 **self.inbox.gate.report(),
                 **self.resend.report(),
+                **self.hover.report(),
                 **self.extra,
                 "published": bus.sent(),
                 "seed": self.world.seed,

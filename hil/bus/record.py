@@ -29,6 +29,13 @@ and closes the writer, so the file ends with its summary and indexes. Until then
 the writer puts a chunk on the disk at least every second (of receive time, and
 of wall time on a quiet bus), so a killed recorder loses at most its last second.
 
+A file that can no longer be written (a full disk, a file made immutable, a lost
+mount) stops the recording, never the program: the first ``OSError`` becomes
+`LiveRecorder.error`, one line naming the file and the errno; later samples are
+counted as ``dropped`` and not written, `close` finishes what it can and raises
+nothing, and `LiveRecorder.failed` is set, so the owner (``hil up``, ``hil record``)
+can end its run with that line instead of a traceback per sample.
+
 Example:
     >>> from hil.bus import ZenohTransport
     >>> with ZenohTransport() as bus, LiveRecorder("run.mcap", bus) as rec:  # doctest: +SKIP
@@ -39,6 +46,7 @@ Example:
 from __future__ import annotations
 
 import contextlib
+import errno
 import logging
 import threading
 import time
@@ -46,7 +54,7 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Self
+from typing import Self
 
 import zenoh
 
@@ -54,7 +62,14 @@ from hil import __version__
 from hil.bus.attachment import Attachment, decode_attachment
 from hil.bus.errors import AttachmentError, KeyExprError
 from hil.bus.keys import TYPE_HASH_NOT_SUPPORTED, parse_topic_key, topic_pattern, validate_topic
-from hil.bus.lost import LossCounter, PublisherStats
+from hil.bus.lost import LossCounter
+from hil.bus.record_summary import (
+    LOG_TIME_CLOCK,
+    RecordSummary,
+    SkippedSummary,
+    TopicSummary,
+    missed_at_end,
+)
 from hil.bus.zenoh_transport import ZenohTransport
 from hil.log.writer import McapWriter
 from hil.msgs import UnknownTypeError, rihs01
@@ -72,8 +87,6 @@ __all__ = [
 
 _LOG = logging.getLogger(__name__)
 
-#: Which clock ``log_time`` is read from (written in the MCAP metadata and the summary).
-LOG_TIME_CLOCK = "realtime"
 #: `LiveRecorder.close` with a drain stops once no sample has come for this long.
 DRAIN_QUIET_S = 0.25
 
@@ -102,161 +115,6 @@ def key_expressions(topics: Iterable[str] = (), domain_id: int = 0) -> tuple[str
         topic_pattern("/x", domain_id)  # checks the domain id
         return (f"{domain_id}/**",)
     return tuple(topic_pattern(t, domain_id) for t in names)
-
-
-@dataclass(frozen=True)
-class TopicSummary:
-    """What was recorded on one topic.
-
-    Attributes:
-        topic: The topic.
-        typename: Its type.
-        messages: Messages written.
-        lost: Lost messages over its publishers (sequence gaps).
-        bad_attachments: Samples with a missing or malformed attachment (written,
-            with publish time = receive time, not counted for loss).
-        publishers: Per publisher GID: received, lost, duplicates, reordered.
-    """
-
-    topic: str
-    typename: str
-    messages: int
-    lost: int
-    bad_attachments: int
-    publishers: tuple[PublisherStats, ...]
-
-    def to_json(self) -> dict[str, Any]:
-        """Return the summary as JSON-ready data."""
-        return {
-            "topic": self.topic,
-            "type": self.typename,
-            "messages": self.messages,
-            "lost": self.lost,
-            "bad_attachments": self.bad_attachments,
-            "publishers": [_publisher_json(p) for p in self.publishers],
-        }
-
-
-@dataclass(frozen=True)
-class SkippedSummary:
-    """Samples seen but not written.
-
-    Attributes:
-        topic: The topic.
-        typename: The type named by the key.
-        type_hash: The type hash in the key.
-        reason: Why (`UNKNOWN_TYPE`, `OTHER_HASH`, `OTHER_TYPE`).
-        count: How many samples.
-    """
-
-    topic: str
-    typename: str
-    type_hash: str
-    reason: str
-    count: int
-
-    def to_json(self) -> dict[str, Any]:
-        """Return the summary as JSON-ready data."""
-        return {
-            "topic": self.topic,
-            "type": self.typename,
-            "type_hash": self.type_hash,
-            "reason": self.reason,
-            "count": self.count,
-        }
-
-
-@dataclass(frozen=True)
-class RecordSummary:
-    """The result of a recording.
-
-    Attributes:
-        path: The MCAP file.
-        key_exprs: The key expressions subscribed to.
-        duration_s: Seconds between `LiveRecorder.start` and `LiveRecorder.close`
-            (monotonic clock).
-        messages: Messages written.
-        lost: Lost messages over all topics and publishers.
-        topics: Per recorded topic, sorted by name.
-        skipped: Samples not written, per topic, type and reason.
-        not_rmw: Samples whose key is not an rmw_zenoh data key (not written).
-        stopped_by: ``duration``, ``signal`` or ``caller`` (None while recording).
-    """
-
-    path: str
-    key_exprs: tuple[str, ...]
-    duration_s: float
-    messages: int
-    lost: int
-    topics: tuple[TopicSummary, ...]
-    skipped: tuple[SkippedSummary, ...]
-    not_rmw: int
-    stopped_by: str | None = None
-
-    @property
-    def skipped_total(self) -> int:
-        """Samples skipped over all topics."""
-        return sum(s.count for s in self.skipped)
-
-    def topic(self, name: str) -> TopicSummary | None:
-        """Return the summary of topic ``name`` (None if nothing was recorded on it)."""
-        return next((t for t in self.topics if t.topic == name), None)
-
-    def to_json(self) -> dict[str, Any]:
-        """Return the summary as JSON-ready data (what ``hil record --json`` prints)."""
-        return {
-            "path": self.path,
-            "key_exprs": list(self.key_exprs),
-            "duration_s": round(self.duration_s, 6),
-            "messages": self.messages,
-            "lost": self.lost,
-            "log_time_clock": LOG_TIME_CLOCK,
-            "stopped_by": self.stopped_by,
-            "topics": {t.topic: t.to_json() for t in self.topics},
-            "skipped": [s.to_json() for s in self.skipped],
-            "skipped_total": self.skipped_total,
-            "not_rmw": self.not_rmw,
-        }
-
-    def format(self) -> str:
-        """Return the summary for people: a headline, then one line per topic and publisher."""
-        stop = f", stopped by {self.stopped_by}" if self.stopped_by else ""
-        lines = [
-            f"recorded {self.messages} messages on {len(self.topics)} "
-            f"topic{'' if len(self.topics) == 1 else 's'} into {self.path} "
-            f"in {self.duration_s:.2f} s{stop}; lost {self.lost}"
-        ]
-        width = max((len(t.topic) for t in self.topics), default=0)
-        type_width = max((len(t.typename) for t in self.topics), default=0)
-        for t in self.topics:
-            bad = f"  bad attachments {t.bad_attachments}" if t.bad_attachments else ""
-            lines.append(
-                f"  {t.topic:<{width}}  {t.typename:<{type_width}}  {t.messages:>7} msgs  "
-                f"lost {t.lost}  publishers {len(t.publishers)}{bad}"
-            )
-            for p in t.publishers:
-                lines.append(
-                    f"    publisher {p.gid.hex()}  received {p.received}  lost {p.lost}  "
-                    f"duplicates {p.duplicates}  reordered {p.reordered}  "
-                    f"seq {p.first_seq}..{p.last_seq}"
-                )
-        for s in self.skipped:
-            lines.append(f"  skipped {s.count} on {s.topic} ({s.typename}): {s.reason}")
-        if self.not_rmw:
-            lines.append(f"  skipped {self.not_rmw} samples on keys that are not rmw_zenoh keys")
-        return "\n".join(lines)
-
-
-def _publisher_json(p: PublisherStats) -> dict[str, Any]:
-    return {
-        "gid": p.gid.hex(),
-        "received": p.received,
-        "lost": p.lost,
-        "duplicates": p.duplicates,
-        "reordered": p.reordered,
-        "first_seq": p.first_seq,
-        "last_seq": p.last_seq,
-    }
 
 
 @dataclass
@@ -343,6 +201,11 @@ class LiveRecorder:
         self._closed = False
         self._last_sample_mono = time.monotonic()
         self.stopped_by: str | None = None
+        self._error: str | None = None
+        #: Set once the file could not be written (`error` says why).
+        self.failed = threading.Event()
+        #: Samples not written because the file had failed.
+        self.dropped = 0
 
     # --- life cycle ----------------------------------------------------------------
 
@@ -388,7 +251,10 @@ class LiveRecorder:
                 if self.stopped_by is None:
                     self.stopped_by = stopped_by
                 if self._open:
-                    self._writer.close()
+                    try:
+                        self._writer.close()
+                    except OSError as exc:  # what was written stays; the rest is the error
+                        self._fail(exc)
         return self.summary()
 
     def drain(self, max_s: float) -> None:
@@ -397,7 +263,7 @@ class LiveRecorder:
         What is already on its way when the publishers stop is written, not cut off.
         """
         deadline = time.monotonic() + max_s
-        while max_s > 0 and time.monotonic() < deadline:
+        while max_s > 0 and time.monotonic() < deadline and not self.failed.is_set():
             with self._lock:  # a callback in flight finishes first
                 quiet = time.monotonic() - self._last_sample_mono
             if quiet >= DRAIN_QUIET_S:
@@ -412,8 +278,34 @@ class LiveRecorder:
             mapping: Its entries.
         """
         with self._lock:
-            if self._open and not self._closed:
-                self._writer.write_metadata(name, dict(mapping))
+            if self._open and not self._closed and self._error is None:
+                try:
+                    self._writer.write_metadata(name, dict(mapping))
+                except OSError as exc:
+                    self._fail(exc)
+
+    @property
+    def error(self) -> str | None:
+        """Why the file could not be written (one line: the file, the errno), or None.
+
+        Also an error the writer's chunk timer met (`hil.log.writer.McapWriter.error`).
+        """
+        if self._error is None and self._writer.error is not None:
+            with self._lock:
+                if self._error is None:
+                    self._fail(self._writer.error)
+        return self._error
+
+    def _fail(self, exc: OSError) -> None:
+        """Keep the first write error as one line and stop writing. Locked."""
+        if self._error is None:
+            code = errno.errorcode.get(exc.errno or 0, "")
+            name = f" ({code})" if code else ""
+            self._error = (
+                f"cannot write {self.path}: [Errno {exc.errno}]{name} "
+                f"{exc.strerror or exc}; the recording is incomplete"
+            )
+            self.failed.set()
 
     def __enter__(self) -> Self:
         self.start()
@@ -487,6 +379,9 @@ class LiveRecorder:
         with self._lock:
             if not self._open or self._closed:
                 return False
+            if self._error is not None:
+                self.dropped += 1
+                return False
             reason = self._verdict(parts.topic, parts.typename, parts.type_hash)
             if reason is not None:
                 skip = (parts.topic, parts.typename, parts.type_hash, reason)
@@ -502,7 +397,14 @@ class LiveRecorder:
                 self._loss.setdefault(parts.topic, LossCounter()).observe(att)
                 if att.timestamp_ns >= 0:
                     publish_time = att.timestamp_ns
-            self._writer.write_message(parts.topic, parts.typename, data, log_time, publish_time)
+            try:
+                self._writer.write_message(
+                    parts.topic, parts.typename, data, log_time, publish_time
+                )
+            except OSError as exc:  # the file, not the sample: stop writing, say it once
+                self._fail(exc)
+                self.dropped += 1
+                return False
             state.messages += 1
         return True
 
@@ -559,36 +461,3 @@ class LiveRecorder:
                 not_rmw=self._not_rmw,
                 stopped_by=self.stopped_by,
             )
-
-
-def missed_at_end(
-    summary: RecordSummary, sent: Iterable[Mapping[str, Any]], *, every_topic: bool = True
-) -> dict[str, int]:
-    """Messages the publishers sent that never reached the recording, per topic.
-
-    A sequence gap shows a loss only when a later message arrives, so what a
-    publisher sent after the last message the recorder heard (lost in flight as
-    its session closed, or still queued when the recording stopped) shows only
-    against the publisher's own count: its last sequence number against the
-    recording's last sequence number from that publisher.
-
-    Args:
-        summary: The recording's summary.
-        sent: The publishers' reports (`hil.bus.transport.Publisher.sent_report`:
-            ``topic``, ``gid`` as hex, ``last_seq``), e.g. from the nodes' reports.
-        every_topic: The recording took every topic (no filter), so a topic it never
-            heard at all counts whole; else only topics it heard are checked.
-
-    Returns:
-        Topic -> messages missed at the end (only topics with some missed).
-    """
-    heard = {(t.topic, p.gid.hex()): p.last_seq for t in summary.topics for p in t.publishers}
-    covered = {t.topic for t in summary.topics}
-    missed: dict[str, int] = {}
-    for report in sent:
-        topic, gid = str(report.get("topic")), str(report.get("gid"))
-        last = int(report.get("last_seq") or 0)
-        got = heard.get((topic, gid), 0)
-        if last > got and (every_topic or topic in covered):
-            missed[topic] = missed.get(topic, 0) + last - got
-    return missed

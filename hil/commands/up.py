@@ -105,6 +105,17 @@ def _summary(result: LandingResult, extras: dict[str, Any]) -> str:
             f"  stall    {stall['node']} ({stall['topic']}) silent {stall['length_s']:.2f} s "
             f"from {stall['at_s']:.2f} s{still}",
         )
+    for fault in extras.get("faults") or ():
+        from hil.up.faults import Fault
+
+        lines.insert(-1, f"  fault    {Fault(**fault).describe()}")
+    hover = extras.get("hover") or {}
+    if extras.get("faults") and hover.get("still_since_s") is not None:
+        lines.insert(
+            -1,
+            f"  hover    still from {hover['still_since_s']:.2f} s (stream time) to the end, "
+            f"at {hover.get('final_altitude_m') or 0.0:.2f} m",
+        )
     rejected = sum((extras.get("commands_rejected") or {}).values())
     ignored = int(extras.get("touchdowns_ignored", 0)) + int(extras.get("states_ignored", 0))
     if rejected or ignored:
@@ -117,14 +128,16 @@ def _summary(result: LandingResult, extras: dict[str, Any]) -> str:
 
 
 def passed(result: LandingResult, extras: dict[str, Any] | None = None) -> bool:
-    """The verdict: inside the target, decided by the controller, no node stalled.
+    """The verdict: inside the target, decided by the controller, no node stalled, no fault.
 
     A landing with 0 frames processed was not flown by the controller under test; a
-    landing during which a node stalled (`hil.up.supervisor.StallWatch`) was not the
-    loop under test either, whatever it gave.
+    landing during which a node stalled (`hil.up.supervisor.StallWatch`), died, or
+    whose recording could not be written (`hil.up.faults`) was not the loop under
+    test either, whatever it gave. `hil.up.faults.verdict_reasons` says why.
     """
-    stalled = bool((extras or {}).get("stalls"))
-    return result.inside_target and result.frames_processed > 0 and not stalled
+    from hil.up.faults import verdict_reasons
+
+    return not verdict_reasons(result, extras)
 
 
 def _check_runner(launch: Launch, source: str | None, detector_given: bool) -> None:
@@ -206,7 +219,8 @@ def run(args: argparse.Namespace) -> int:
         args: The options of `add_arguments`.
 
     Returns:
-        0 when the aircraft landed inside the target, 1 otherwise.
+        0 when the aircraft landed inside the target, 1 otherwise (a node that died
+        or stalled, a recording that could not be written: `hil.up.faults`).
 
     Raises:
         UpError: A node failed, or no scenario was given.
@@ -251,8 +265,12 @@ def run(args: argparse.Namespace) -> int:
             scenario=scenario,
         )
     if args.json:
+        from hil.up.faults import verdict_reasons
+
         out = result.to_json()
         out.update({k: v for k, v in extras.items() if k != "nodes"})
+        reasons = verdict_reasons(result, extras)
+        out.update(verdict="FAIL" if reasons else "PASS", reasons=reasons)
         print(dumps("hil-up", out))
     else:
         print(_summary(result, extras))

@@ -124,6 +124,8 @@ class McapWriter:
     Attributes:
         path: The file.
         message_count: Messages written so far.
+        error: The ``OSError`` the chunk timer met closing or syncing a chunk (None:
+            none); the timer stops there.
     """
 
     def __init__(
@@ -175,6 +177,7 @@ class McapWriter:
         self._stopping = False
         self._unsynced = False  # written to the OS since the last fsync
         self._last_fsync = 0.0
+        self.error: OSError | None = None
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, tuple[int, str]] = {}
         self._sequences: dict[int, int] = {}
@@ -322,9 +325,12 @@ class McapWriter:
                         self._close_chunk()
                     if self._unsynced and time.monotonic() - self._last_fsync >= FSYNC_EVERY_S:
                         self._sync()
-                except (OSError, ValueError):
-                    # The disk failed (or the file was closed under us): the writer's
-                    # own next write or close reports it; the timer just stops.
+                except OSError as exc:
+                    # The disk failed: kept for the owner (`error`), who may not write
+                    # again soon; the next write or close raises it too.
+                    self.error = exc
+                    return
+                except ValueError:  # the file was closed under us
                     return
 
     # --- records -------------------------------------------------------------------

@@ -8,7 +8,9 @@ session (multicast scouting off). It waits until every node's liveliness token i
 visible (`hil.bus.ZenohTransport.wait_for_nodes`); the bridge itself starts the
 world's clock only once it sees the camera and the runner. The run ends at the
 bridge's touchdown report (``/hil/touchdown``), at the scenario's timeout (the bridge
-reports that too) or at the wall-clock limit. Then every node gets SIGTERM, and
+reports that too), at the wall-clock limit, or after a fault (`hil.up.faults`: a node
+that died or stalled, once the hover it calls for has had time to show; a recording
+that cannot be written, at once). Then every node gets SIGTERM, and
 SIGKILL after a grace period; each runs in its own process group (session), and the
 stop is in a ``finally``, so Ctrl-C or SIGTERM of ``hil up`` leaves no orphan.
 
@@ -38,6 +40,7 @@ from hil import topics
 from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY
 from hil.node_specs import NodeSpec, consumers_of, launched_nodes, node_spec, peer_key_options
 from hil.up.errors import UpError
+from hil.up.faults import Fault, FaultLog, hold_s
 from hil.up.follow import follow_progress, forward_live
 from hil.up.launch import Launch, NodeLaunch
 from hil.up.lockstep import drive_lockstep
@@ -45,7 +48,6 @@ from hil.up.supervisor import (
     Child,
     Stall,
     StallWatch,
-    check_alive,
     read_report,
     stop_children,
     wait_ready,
@@ -62,6 +64,8 @@ _TOUCHDOWN_TYPE = "std_msgs/msg/String"
 _LAUNCHER_NODE = "hil_up"
 #: How long ``hil up --record`` waits, after the nodes stop, for samples on their way.
 RECORD_DRAIN_S = 2.0
+#: The bridge's report of the hover (`hil_adapters.dji_bridge.HoverWatch`).
+_HOVER_KEYS = ("hover_timeout_since_s", "still_since_s", "final_altitude_m", "final_speed_mps")
 
 
 def _beat(watch: StallWatch, node: str, gid: bytes) -> Callable[[Any], None]:
@@ -148,6 +152,8 @@ class _Run:
         board: The lockstep acks received (`hil.bus.clock.AckBoard`).
         touchdown: The bridge's touchdown report.
         children: The nodes started so far.
+        recorder: The ``--record`` recorder (None: none).
+        faults: The faults of a live run, once it is watched (`hil.up.faults.FaultLog`).
     """
 
     launch: Launch
@@ -164,6 +170,8 @@ class _Run:
     board: Any
     touchdown: _Touchdown
     children: list[Child] = field(default_factory=list)
+    recorder: Any = None
+    faults: FaultLog | None = None
 
 
 def _open_launcher(
@@ -345,11 +353,11 @@ def supervise(
         if spec.name in run.started and spec.heartbeat is not None:
             beat = _beat(watch, spec.name, derived_gid(run.keys[spec.name], spec.heartbeat))
             launcher.subscribe(spec.heartbeat, spec.heartbeat_msg_type, beat)
+    faults = run.faults = FaultLog(hold_s(launch), t0=watch.t0)
     while not run.touchdown.event.wait(0.1):
-        check_alive(run.children)
-        for stall in watch.check():
-            print(f"hil up: stall: {stall.describe()}", file=sys.stderr, flush=True)
-        if time.monotonic() >= deadline:
+        faults.look(run.children, watch, run.recorder)
+        # After a fault the others fly on for a while: the bridge's hover is seen.
+        if faults.due(watch.silent()) or time.monotonic() >= deadline:
             break
     # After the touchdown the runner stops deciding: its silence is no stall.
     return watch.finish(), 0
@@ -363,6 +371,7 @@ def _start_recorder(run: _Run, record: Path | None) -> Any:
 
     recorder = LiveRecorder(record, run.launcher, metadata={"launcher": "hil up"})
     recorder.start()
+    run.recorder = recorder
     return recorder
 
 
@@ -415,25 +424,27 @@ def _close_recording(run: _Run, recorder: Any, stalls: list[Stall]) -> dict[str,
         "hil_recording", {key: json.dumps(value) for key, value in recording.items()}
     )
     recorder.close()
+    if recorder.error is not None:  # the run's verdict says so (`collect`)
+        recording.update(error=recorder.error, dropped=recorder.dropped)
     return recording
 
 
 def collect(
     run: _Run, wall_s: float, ticks: int, stalls: list[Stall], recording: dict[str, Any] | None
 ) -> tuple[Any, dict[str, Any]]:
-    """The landing from the nodes' reports, once they have stopped.
+    """The landing from the nodes' reports, once they have stopped, with the run's faults.
 
-    Raises:
-        UpError: A node exited with anything but 0 or SIGTERM.
+    A node that died (or exited with anything but 0 or SIGTERM) and a recording that
+    could not be written are ``faults`` (`hil.up.faults.Fault`): the verdict fails
+    naming them (`hil.up.faults.verdict_reasons`).
     """
     from hil.results import LandingResult
 
-    for child in run.children:
-        if child.proc.returncode not in (0, -signal.SIGTERM):
-            raise UpError(
-                f"hil up: node {child.name} exited with {child.proc.returncode}: "
-                f"{child.stderr_tail() or 'no message'}"
-            )
+    log = run.faults if run.faults is not None else FaultLog(0.0)
+    error = None if recording is None else recording.get("error")
+    if error and not any(f.kind == "recording" for f in log.faults):
+        log.faults.append(Fault("recording", "hil_up", None, str(error)))
+    faults = log.at_stop(run.children, (0, -signal.SIGTERM))
     reports = {child.name: read_report(child.report_path) for child in run.children}
     # The verdict is the bridge's own report of the world it flew, never a message.
     bridge = reports.get("dji_bridge", {})
@@ -485,6 +496,9 @@ def collect(
     extras["frames_ignored"] = int(runner.get("frames_ignored", 0))
     extras["acks_forged"] = run.board.forged
     extras["stalls"] = [stall.to_json() for stall in stalls]
+    extras["faults"] = [fault.to_json() for fault in faults]
+    # The bridge's own account of the hover a fault calls for (its report's keys).
+    extras["hover"] = {key: bridge.get(key) for key in _HOVER_KEYS}
     if recording is not None:
         extras["recording"] = recording
     if run.lockstep:

@@ -84,6 +84,8 @@ def stop_children(children: list[Child], grace_s: float) -> None:
     for child in children:
         if child.proc.poll() is None:
             _signal_group(child.proc, signal.SIGTERM)
+            # A stopped (stalled) node takes its SIGTERM, and writes its report, too.
+            _signal_group(child.proc, signal.SIGCONT)
     deadline = time.monotonic() + grace_s
     for child in children:
         with contextlib.suppress(subprocess.TimeoutExpired):
@@ -242,6 +244,16 @@ class StallWatch:
                         Stall(node, HEARTBEATS.get(node, ""), last - self._t0, t - last, True)
                     )
         return new
+
+    @property
+    def t0(self) -> float:
+        """When the watch started: the clock every ``at_s`` counts from."""
+        return float(self._t0)
+
+    def silent(self) -> set[str]:
+        """The nodes whose stall `check` reported and who have not been heard since."""
+        with self._lock:
+            return set(self._open)
 
     def finish(self, now: float | None = None) -> list[Stall]:
         """Stop watching; every stall, in order of its start (ongoing ones to ``now``)."""
