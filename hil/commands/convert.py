@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hil.commands.options import add_json_argument, add_quiet_argument
+from hil.commands.options import add_json_argument, add_quiet_argument, add_ros_distro_argument
 from hil.log.formats import DEFAULT_STORAGE, LOG_FORMATS, STORAGES
 
 __all__ = ["add_arguments", "run"]
@@ -24,6 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=DEFAULT_STORAGE,
         help=f"storage of a ROS 2 bag output (default {DEFAULT_STORAGE})",
     )
+    add_ros_distro_argument(parser)
     parser.add_argument("--force", action="store_true", help="replace an existing output")
     parser.add_argument("--strict", action="store_true", help="fail at the first problem")
     add_json_argument(parser)
@@ -42,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
             args.output,
             overwrite=args.force,
             storage=args.storage,
+            ros_distro=args.ros_distro,
             strict=args.strict,
             on_progress=bar.update,
         )

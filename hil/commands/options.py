@@ -12,6 +12,7 @@ import os
 
 from hil.argtypes import integer_at_least
 from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY, DEVICES, GEOMETRIES
+from hil.log.formats import DEFAULT_ROS_DISTRO, ROS_DISTROS, ROSBAG2_VERSIONS
 
 __all__ = [
     "DETECTOR_HELP",
@@ -26,6 +27,7 @@ __all__ = [
     "add_policy_argument",
     "add_quiet_argument",
     "add_ray_argument",
+    "add_ros_distro_argument",
     "add_zenoh_config_argument",
 ]
 
@@ -144,6 +146,18 @@ def add_ray_argument(parser: argparse.ArgumentParser) -> None:
     """``--ray auto|ADDRESS``: the runs go to a Ray cluster instead of the local pool."""
     parser.add_argument(
         "--ray", metavar="auto|ADDRESS", help="run every job on this Ray cluster (hil[ray])"
+    )
+
+
+def add_ros_distro_argument(parser: argparse.ArgumentParser) -> None:
+    """``--ros-distro humble|jazzy``: which ROS 2's rosbag2 must read a bag folder written."""
+    parser.add_argument(
+        "--ros-distro",
+        choices=ROS_DISTROS,
+        default=DEFAULT_ROS_DISTRO,
+        help=f"a ROS 2 bag output's metadata: {DEFAULT_ROS_DISTRO} (default; version "
+        f"{ROSBAG2_VERSIONS[DEFAULT_ROS_DISTRO]}, read by Humble and Jazzy alike) or jazzy "
+        f"(Jazzy's own version {ROSBAG2_VERSIONS['jazzy']}, which Humble cannot read)",
     )
 
 

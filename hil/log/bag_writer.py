@@ -4,7 +4,10 @@ Both write through `rosbags`, the pair of `hil.log.bag_reader`. A ROS 1 bag gets
 LZ4 chunks and each CDR message converted with the typestore's ``cdr_to_ros1``,
 under the ROS 1 type name, definition and MD5 of ROS 1 Noetic for standard types
 (``std_msgs/Header`` with its ``seq``), so ROS 1 tools see the types they know. A
-ROS 2 bag (version 9, sqlite3 or mcap storage) gets every type under its ROS 2
+ROS 2 bag (sqlite3 or mcap storage) gets a ``metadata.yaml`` of version 8 by default,
+which Humble's and Jazzy's rosbag2 both read (the QoS a YAML string of integer
+policies, in the metadata, the ``.db3``'s topics and the MCAP channels alike), or
+Jazzy's own version 9 (`hil.log.formats.ROSBAG2_VERSIONS`), every type under its ROS 2
 name (`hil.log.type_names`), every topic the QoS its input recorded
 (`hil.log.qos`), and the input's metadata as ``custom_data`` entries ``name/key``.
 ROS 1 bags have nowhere to keep metadata.
@@ -117,6 +120,7 @@ def write_rosbag2(
     naming: TypeNaming | None = None,
     *,
     storage: str,
+    version: int = 8,
 ) -> int:
     """Write a ROS 2 bag folder of every readable message.
 
@@ -126,6 +130,7 @@ def write_rosbag2(
         dst: The folder to create.
         naming: The ROS 2 name of each input type; None keeps the input's.
         storage: ``sqlite3`` or ``mcap``.
+        version: The ``metadata.yaml`` version, 8 (Humble and Jazzy) or 9 (Jazzy).
 
     Returns:
         The messages written.
@@ -141,7 +146,7 @@ def write_rosbag2(
     name_of = naming.name_of if naming is not None else str
     count = 0
     with _rosbags_errors(dst):
-        writer = Writer(dst, version=Writer.VERSION_LATEST, storage_plugin=plugin)
+        writer = Writer(dst, version=8 if version == 8 else 9, storage_plugin=plugin)
         for name, mapping in reader.metadata.items():
             for key, value in mapping.items():
                 writer.set_custom_data(key if name == "custom_data" else f"{name}/{key}", value)

@@ -28,8 +28,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from hil.log.errors import LogExistsError
-from hil.log.formats import DEFAULT_STORAGE, by_name, output_format
+from hil.log.errors import LogExistsError, LogWriteError
+from hil.log.formats import (
+    DEFAULT_ROS_DISTRO,
+    DEFAULT_STORAGE,
+    ROS_DISTROS,
+    by_name,
+    output_format,
+)
 from hil.log.reader import open_log
 from hil.log.reader_base import LogMessage, LogReader, Messages, readable_topics
 from hil.log.sniff import METADATA_FILE
@@ -80,6 +86,7 @@ def convert(
     *,
     overwrite: bool = False,
     storage: str = DEFAULT_STORAGE,
+    ros_distro: str = DEFAULT_ROS_DISTRO,
     strict: bool = False,
     on_progress: Callable[[int], None] | None = None,
 ) -> ConvertReport:
@@ -90,6 +97,8 @@ def convert(
         out_path: ``*.mcap``, ``*.bag`` or a ROS 2 bag folder.
         overwrite: Replace an existing output (a file, or a ROS 2 bag folder).
         storage: The storage of a ROS 2 output (`hil.log.formats.STORAGES`).
+        ros_distro: The ROS 2 distribution whose rosbag2 must read a ROS 2 bag
+            output (`hil.log.formats.ROS_DISTROS`; the default: Humble and Jazzy).
         strict: Stop at the first problem of the input.
         on_progress: Called with the number of messages copied so far, every
             `PROGRESS_EVERY` messages and at the end (a progress bar).
@@ -102,10 +111,14 @@ def convert(
             the input, or a folder that is not a ROS 2 bag.
         NotALogError: The input is not a log.
         LogProblemError: Under ``strict``, the input's first problem.
-        LogWriteError: An unknown ``storage`` for a ROS 2 output.
+        LogWriteError: An unknown ``storage`` or ``ros_distro`` for a ROS 2 output.
     """
     src, dst = Path(in_path), Path(out_path)
     fmt = by_name(output_format(dst, storage))
+    if ros_distro not in ROS_DISTROS:
+        raise LogWriteError(
+            str(dst), f"ROS distro {ros_distro!r}, expected {' or '.join(ROS_DISTROS)}"
+        )
     exists = dst.exists() or dst.is_symlink()
     if exists and (not overwrite or dst.resolve() == src.resolve()):
         raise LogExistsError(str(dst))
@@ -113,7 +126,9 @@ def convert(
         _make_room(dst)
         naming = plan_names(readable_topics(reader)) if fmt.ros2 else None
         try:
-            count = fmt.write(reader, _counted(reader, on_progress), dst, naming)
+            count = fmt.write(
+                reader, _counted(reader, on_progress), dst, naming, ros_distro=ros_distro
+            )
         except BaseException:
             _remove(dst)  # no half-written output left behind
             raise

@@ -16,6 +16,12 @@ The rows: ``mcap`` (`MCAP_MAGIC`; `hil.log.mcap_reader`, `hil.log.writer`;
 ``*.bag``), ``rosbag2-sqlite3`` and ``rosbag2-mcap`` (a folder whose ``metadata.yaml``
 names that storage; `hil.log.bag_reader`, `hil.log.bag_writer`; any other output path,
 ``--storage`` choosing between them).
+
+A ROS 2 bag folder's ``metadata.yaml`` is written in the version `ROSBAG2_VERSIONS`
+gives for the ROS 2 distribution asked for (``hil convert --ros-distro``): the
+default, version 8 with each topic's QoS as a YAML string of integer policies, is
+read by both Humble's and Jazzy's rosbag2; Jazzy's own version 9 (the QoS as a
+YAML list of named policies) is refused by Humble's reader (docs/decisions.md).
 """
 
 from __future__ import annotations
@@ -42,6 +48,7 @@ if TYPE_CHECKING:
     from hil.log.type_names import TypeNaming
 
 __all__ = [
+    "DEFAULT_ROS_DISTRO",
     "DEFAULT_STORAGE",
     "FORMATS",
     "LOG_FORMATS",
@@ -49,6 +56,8 @@ __all__ = [
     "ROSBAG1",
     "ROSBAG2_MCAP",
     "ROSBAG2_SQLITE3",
+    "ROSBAG2_VERSIONS",
+    "ROS_DISTROS",
     "STORAGES",
     "LogFormat",
     "LogWriter",
@@ -56,6 +65,18 @@ __all__ = [
     "detect_format",
     "output_format",
 ]
+
+
+#: The rosbag2 ``metadata.yaml`` version written for each ROS 2 distribution: 8 is
+#: the newest that Humble's reader parses (it reads ``offered_qos_profiles`` as a
+#: string) and Jazzy's reads it too; 9 is Jazzy's own (a YAML list).
+ROSBAG2_VERSIONS: dict[str, int] = {"humble": 8, "jazzy": 9}
+
+#: ``hil convert --ros-distro``'s choices.
+ROS_DISTROS: tuple[str, ...] = tuple(ROSBAG2_VERSIONS)
+
+#: The distribution written for when none is asked: the file both read.
+DEFAULT_ROS_DISTRO = "humble"
 
 
 class LogWriter(Protocol):
@@ -75,7 +96,8 @@ class LogFormat:
     Attributes:
         name: Its name, the value of `LogReader.format`.
         reader: Loads the `LogReader` class that reads it.
-        writer: Loads the `LogWriter` that writes a converted log in it.
+        writer: Loads the `LogWriter` that writes a converted log in it for a ROS 2
+            distribution (one of `ROS_DISTROS`; only a ROS 2 bag folder's differs).
         magic: A file format's first bytes ("" for a folder).
         storage: A ROS 2 bag folder's ``storage_identifier`` ("" for a file).
         suffixes: The output suffixes that choose it (none for a folder: any path).
@@ -85,7 +107,7 @@ class LogFormat:
 
     name: str
     reader: Callable[[], type[LogReader]]
-    writer: Callable[[], LogWriter]
+    writer: Callable[[str], LogWriter]
     magic: bytes = b""
     storage: str = ""
     suffixes: tuple[str, ...] = ()
@@ -101,10 +123,20 @@ class LogFormat:
         return self.reader()(path, strict=strict, validate=validate)
 
     def write(
-        self, reader: LogReader, messages: Messages, dst: Path, naming: TypeNaming | None
+        self,
+        reader: LogReader,
+        messages: Messages,
+        dst: Path,
+        naming: TypeNaming | None,
+        *,
+        ros_distro: str = "",
     ) -> int:
-        """Write a converted log with the format's writer; return the messages written."""
-        return self.writer()(reader, messages, dst, naming)
+        """Write a converted log with the format's writer; return the messages written.
+
+        ``ros_distro`` (one of `ROS_DISTROS`; "" the default) picks a ROS 2 bag
+        folder's metadata version; files ignore it.
+        """
+        return self.writer(ros_distro or DEFAULT_ROS_DISTRO)(reader, messages, dst, naming)
 
 
 # The loaders: the backends import mcap or rosbags, which the table must not.
@@ -128,22 +160,23 @@ def _rosbag2_reader() -> type[LogReader]:
     return Rosbag2Reader
 
 
-def _mcap_writer() -> LogWriter:
+def _mcap_writer(_ros_distro: str) -> LogWriter:  # a file: no metadata version
     from hil.log.writer import write_mcap
 
     return write_mcap
 
 
-def _rosbag1_writer() -> LogWriter:
+def _rosbag1_writer(_ros_distro: str) -> LogWriter:  # ROS 1: no distro to pick
     from hil.log.bag_writer import write_rosbag1
 
     return write_rosbag1
 
 
-def _rosbag2_writer(storage: str) -> LogWriter:
+def _rosbag2_writer(storage: str, ros_distro: str) -> LogWriter:
     from hil.log.bag_writer import write_rosbag2
 
-    return functools.partial(write_rosbag2, storage=storage)
+    version = ROSBAG2_VERSIONS[ros_distro]
+    return functools.partial(write_rosbag2, storage=storage, version=version)
 
 
 MCAP = LogFormat("mcap", _mcap_reader, _mcap_writer, magic=MCAP_MAGIC, suffixes=(".mcap",))
