@@ -24,9 +24,9 @@ ROS_PYTHON = "/usr/bin/python3"
 _MODULES = ("rosbag", "rospy", "roslz4", "sensor_msgs.msg", "geometry_msgs.msg")
 
 
-def missing_ros1() -> str | None:
-    """What of Debian's ROS 1 is missing here, in words, or None when all is present."""
-    for tool in ("rosbag", "roscore", "rostopic"):
+def missing_ros1(*tools: str) -> str | None:
+    """What of Debian's ROS 1 (and of ``tools``) is missing here, in words, or None."""
+    for tool in ("rosbag", "roscore", "rostopic", *tools):
         if shutil.which(tool) is None:
             return f"{tool} not found (Debian's ros-core / python3-rosbag not installed)"
     if not Path(ROS_PYTHON).exists():
@@ -43,9 +43,10 @@ def missing_ros1() -> str | None:
     return None
 
 
-def require_ros1() -> None:
-    """Skip the calling test when ROS 1 is missing, or fail under ``HIL_REQUIRE_ROS1=1``."""
-    why = missing_ros1()
+def require_ros1(*tools: str) -> None:
+    """Skip the calling test when ROS 1 (or one of ``tools``, e.g. ``catkin_make``) is
+    missing, or fail under ``HIL_REQUIRE_ROS1=1``."""
+    why = missing_ros1(*tools)
     if why is None:
         return
     if os.environ.get("HIL_REQUIRE_ROS1") == "1":
