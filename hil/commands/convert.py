@@ -5,7 +5,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hil.commands.options import add_compression_argument, add_json_argument, add_quiet_argument
+from hil.commands.options import (
+    add_compression_argument,
+    add_json_argument,
+    add_quiet_argument,
+    add_ros_distro_argument,
+)
 from hil.log.formats import DEFAULT_STORAGE, LOG_FORMATS, STORAGES
 
 __all__ = ["add_arguments", "run"]
@@ -25,6 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"storage of a ROS 2 bag output (default {DEFAULT_STORAGE})",
     )
     add_compression_argument(parser)
+    add_ros_distro_argument(parser)
     parser.add_argument("--force", action="store_true", help="replace an existing output")
     parser.add_argument("--strict", action="store_true", help="fail at the first problem")
     add_json_argument(parser)
@@ -43,6 +49,7 @@ def run(args: argparse.Namespace) -> int:
             args.output,
             overwrite=args.force,
             storage=args.storage,
+            ros_distro=args.ros_distro,
             strict=args.strict,
             on_progress=bar.update,
             compression=args.compression,

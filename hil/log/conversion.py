@@ -31,7 +31,14 @@ from pathlib import Path
 from typing import Any
 
 from hil.log.errors import LogExistsError, LogWriteError
-from hil.log.formats import DEFAULT_STORAGE, bad_compression, by_name, output_format
+from hil.log.formats import (
+    DEFAULT_ROS_DISTRO,
+    DEFAULT_STORAGE,
+    ROS_DISTROS,
+    bad_compression,
+    by_name,
+    output_format,
+)
 from hil.log.reader import open_log
 from hil.log.reader_base import LogMessage, LogReader, Messages, readable_topics
 from hil.log.sniff import METADATA_FILE
@@ -82,6 +89,7 @@ def convert(
     *,
     overwrite: bool = False,
     storage: str = DEFAULT_STORAGE,
+    ros_distro: str = DEFAULT_ROS_DISTRO,
     strict: bool = False,
     on_progress: Callable[[int], None] | None = None,
     compression: str | None = None,
@@ -93,6 +101,8 @@ def convert(
         out_path: ``*.mcap``, ``*.bag`` or a ROS 2 bag folder.
         overwrite: Replace an existing output (a file, or a ROS 2 bag folder).
         storage: The storage of a ROS 2 output (`hil.log.formats.STORAGES`).
+        ros_distro: The ROS 2 distribution whose rosbag2 must read a ROS 2 bag
+            output (`hil.log.formats.ROS_DISTROS`; the default: Humble and Jazzy).
         strict: Stop at the first problem of the input.
         on_progress: Called with the number of messages copied so far, every
             `PROGRESS_EVERY` messages and at the end (a progress bar).
@@ -107,13 +117,17 @@ def convert(
             the input, or a folder that is not a ROS 2 bag.
         NotALogError: The input is not a log.
         LogProblemError: Under ``strict``, the input's first problem.
-        LogWriteError: An unknown ``storage`` for a ROS 2 output, or a
-            ``compression`` the output does not take.
+        LogWriteError: An unknown ``storage`` or ``ros_distro`` for a ROS 2 output,
+            or a ``compression`` the output does not take.
     """
     src, dst = Path(in_path), Path(out_path)
     fmt = by_name(output_format(dst, storage))
     if compression is not None and compression not in fmt.compressions:
         raise LogWriteError(str(dst), bad_compression(fmt, compression))
+    if ros_distro not in ROS_DISTROS:
+        raise LogWriteError(
+            str(dst), f"ROS distro {ros_distro!r}, expected {' or '.join(ROS_DISTROS)}"
+        )
     exists = dst.exists() or dst.is_symlink()
     if exists and (not overwrite or dst.resolve() == src.resolve()):
         raise LogExistsError(str(dst))
@@ -121,7 +135,14 @@ def convert(
         _make_room(dst)
         naming = plan_names(readable_topics(reader)) if fmt.ros2 else None
         try:
-            count = fmt.write(reader, _counted(reader, on_progress), dst, naming, compression)
+            count = fmt.write(
+                reader,
+                _counted(reader, on_progress),
+                dst,
+                naming,
+                compression,
+                ros_distro=ros_distro,
+            )
         except BaseException:
             _remove(dst)  # no half-written output left behind
             raise
