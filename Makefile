@@ -67,9 +67,11 @@ clean:
 # `make test` runs as root on Debian (a minute or two, once); elsewhere the tests skip
 # and say why, except under HIL_REQUIRE_ROS1=1 (.ci/run), where they fail instead.
 ROS1_DEBS := ros-core python3-rosbag python3-rospy python3-roslz4 python3-std-msgs \
-	python3-sensor-msgs python3-geometry-msgs python3-nav-msgs
+	python3-sensor-msgs python3-geometry-msgs python3-nav-msgs python3-genmsg python3-genpy \
+	ros-std-msgs ros-geometry-msgs ros-sensor-msgs ros-nav-msgs ros-actionlib-msgs \
+	ros-message-generation catkin cmake
 ros1:
-	@if command -v rosbag >/dev/null 2>&1 && /usr/bin/python3 -c 'import rosbag, rospy, roslz4' 2>/dev/null; then \
+	@if command -v rosbag >/dev/null 2>&1 && command -v catkin_make >/dev/null 2>&1 && /usr/bin/python3 -c 'import rosbag, rospy, roslz4, genpy' 2>/dev/null && [ -f /usr/share/actionlib_msgs/msg/GoalID.msg ]; then \
 	  :; \
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
 	  echo "make: installing Debian's ROS 1 for tests/ros1 (apt-get)"; \
