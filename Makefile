@@ -76,7 +76,7 @@ ros1:
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
 	  echo "make: installing Debian's ROS 1 for tests/ros1 (apt-get)"; \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-	    --no-install-recommends $(ROS1_DEBS) >/dev/null \
+	    $(ROS1_DEBS) >/dev/null \
 	  || echo "make: apt-get could not install ROS 1: tests/ros1 will skip (or fail under HIL_REQUIRE_ROS1=1)"; \
 	else \
 	  echo "make: not root or no apt-get: tests/ros1 (Debian's ROS 1 tools) will skip"; \
