@@ -26,7 +26,13 @@ only the runner's publisher (``--runner-key``: the runner's GID key, from which 
 command GIDs follow; without it the first good publisher of each topic), rising
 sequence numbers, finite values within DJI's limits. Rejected commands never reach
 the world and are counted by reason in the report (``commands_rejected``); the
-hover timeout still counts from the runner's last accepted command.
+hover timeout still counts from the runner's last accepted command. A sequence
+conflict under the runner's GID (a second source using it) is an intrusion: the
+gate takes nothing more from the runner, and the bridge hovers the aircraft at once
+(it drops the flight command, as when the runner falls silent, and stops resending),
+holds the hover for `hil_adapters.virtual_stick.INTRUSION_HOLD_S` of stream time and
+then ends the flight (a touchdown report with ``landed`` false); the report's
+``intrusion`` names it, with the altitude at the intrusion and the range it stayed in.
 
 It publishes ``/uav/state`` (``hil_msgs/UavState``) at ``--state-hz`` (default 30, one
 per camera frame: state ``n`` is stamped at camera frame ``n``'s capture stamp and
@@ -62,7 +68,7 @@ from hil_adapters.common import (
     wall_ns,
     write_report,
 )
-from hil_adapters.virtual_stick import RESEND_HZ_RANGE, CommandInbox, ResendLoop
+from hil_adapters.virtual_stick import RESEND_HZ_RANGE, CommandInbox, IntrusionHold, ResendLoop
 
 if TYPE_CHECKING:
     from hil.bus import Publisher, ZenohTransport
@@ -232,6 +238,7 @@ class _Bridge:
         self._flights: dict[int, FlightControl] = {}
         self._gimbals: dict[int, GimbalCommand] = {}
         self.extra: dict[str, Any] = {}  # the lockstep link's counts
+        self.hold: IntrusionHold | None = None  # the hover after an intrusion
 
     def open(self, bus: ZenohTransport) -> tuple[Publisher, Publisher]:
         """Publish the state and the touchdown, subscribe the commands; return both publishers."""
@@ -251,6 +258,29 @@ class _Bridge:
         msg = uav_state_message(self.world.state, n, stamp)
         state_pub.publish(encode(msg, topics.TOPIC_TYPES[topics.UAV_STATE]), wall_ns())
         self.published += 1
+        if self.hold is not None:
+            self.hold.see(self.world.state.uav.z)
+
+    def _hover_on_intrusion(self) -> bool:
+        """Hover now if the gate declared an intrusion (once); whether it holds one.
+
+        The world is already at the intrusion's arrival; the hover is DJI's failsafe
+        on a lost virtual-stick link, the one a silent runner gets: no command.
+        """
+        if self.hold is None:
+            intrusion = self.inbox.intrusion()
+            if intrusion is None:
+                return False
+            self.world.drop_flight_command()
+            self.resend.stop(self.world.t_ns)
+            self.hold = IntrusionHold(intrusion, self.world.t_ns, self.world.state.uav.z)
+            _LOG.warning(
+                "hovering at %.2f m from %.3f s: %s",
+                self.hold.altitude_m,
+                self.world.t_ns / 1e9,
+                intrusion.describe(),
+            )
+        return True
 
     def _end(self, touch_pub: Publisher, timed_out: bool) -> str:
         """Publish the touchdown report; return its JSON text."""
@@ -309,10 +339,11 @@ class _Bridge:
                 end(k, False)
                 continue
             link.ack("advanced", k, index)
-            if not self._apply_frame_commands(index, stopped):
+            if self.hold is None and not self._apply_frame_commands(index, stopped):
                 break
-            if tick_time_ns(k + 1) > self.scenario.timeout_ns:
-                end(k, True)
+            held = self._hover_on_intrusion() and self.hold is not None and self.hold.over(t_k)
+            if held or tick_time_ns(k + 1) > self.scenario.timeout_ns:
+                end(k, not held)
             else:
                 link.ack("applied", k, index)
         self.extra.update(link.ignored())
@@ -336,10 +367,14 @@ class _Bridge:
 
         take_commands()
         while not (index in flights and index in gimbals) and not stopped.is_set():
+            if self.inbox.intrusion() is not None:
+                return True  # nothing more is applied: the caller hovers
             self.inbox.wait(0.1)
             take_commands()
         if stopped.is_set():
             return False
+        if self.inbox.intrusion() is not None:
+            return True
         flight = flights.pop(index)
         self.resend.on_command(flight, self.world.t_ns)
         self.world.set_flight_command(flight)
@@ -382,6 +417,8 @@ class _Bridge:
         while not stopped.is_set():
             now = time.monotonic_ns() - t0
             for arrival, command, _ in self.inbox.drain():
+                if self.hold is not None:
+                    continue  # taken before the intrusion, queued after: too late
                 at = max(0, arrival - t0)
                 publish_due(at)
                 world.advance_to(max(world.t_ns, at))
@@ -392,10 +429,17 @@ class _Bridge:
                     world.set_flight_command(command)
                 else:
                     world.set_gimbal_command(command)
+            intrusion = self.inbox.intrusion() if self.hold is None else None
+            if intrusion is not None:  # hover from its arrival on
+                at = max(0, intrusion.at_ns - t0)
+                publish_due(at)
+                world.advance_to(max(world.t_ns, at))
+                self._hover_on_intrusion()
             publish_due(now)
             resend.advance(max(now, world.t_ns))
             timed_out = world.t_ns >= self.scenario.timeout_ns
-            if not self.touchdown and (world.touchdown is not None or timed_out):
+            held = self.hold is not None and self.hold.over(world.t_ns)
+            if not self.touchdown and (world.touchdown is not None or timed_out or held):
                 text = self._end(touch_pub, timed_out and world.touchdown is None)
                 _LOG.info("touchdown report: %s", text)
             due = frame_stamp_ns(next_n, hz) - (time.monotonic_ns() - t0)
@@ -405,6 +449,9 @@ class _Bridge:
     def report(self, bus: ZenohTransport) -> dict[str, Any]:
         """The bridge's report, after its loop: the touchdown report and its counts."""
         report = dict(self.touchdown) if self.touchdown else touchdown_report(self.world, False)
+        gate = self.inbox.gate.report()
+        if self.hold is not None:
+            gate["intrusion"] = {**self.hold.intrusion.to_json(), **self.hold.report()}
         report.update(
             {
                 "node": NODE,
@@ -412,7 +459,7 @@ class _Bridge:
                 "states_skipped": self.skipped,
                 "commands": self.commands,
                 "bad_commands": self.inbox.bad,
-                **self.inbox.gate.report(),
+                **gate,
                 **self.resend.report(),
                 **self.extra,
                 "published": bus.sent(),

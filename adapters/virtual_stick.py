@@ -6,7 +6,8 @@ runner's publisher, rising sequence numbers, finite values within DJI's limits) 
 queued with their monotonic arrival time for the bridge's loop; a command that
 cannot be decoded or that the gate rejects is counted, never fatal. `ResendLoop` is
 the ground station's virtual-stick timer that resends the last flight command
-(`hil_adapters.dji_bridge` describes both).
+(`hil_adapters.dji_bridge` describes both). `IntrusionHold` is the bridge's answer to
+an intrusion the gate declared: hover at once, for `INTRUSION_HOLD_S`, then end.
 """
 
 from __future__ import annotations
@@ -21,13 +22,17 @@ from hil_adapters.common import NodeConfig
 
 if TYPE_CHECKING:
     from hil.bus import Sample, ZenohTransport
+    from hil.bus.command_gate import Intrusion
     from hil.core.command import FlightControl, GimbalCommand
 
-__all__ = ["RESEND_HZ_RANGE", "CommandInbox", "ResendLoop"]
+__all__ = ["INTRUSION_HOLD_S", "RESEND_HZ_RANGE", "CommandInbox", "IntrusionHold", "ResendLoop"]
 
 #: DJI virtual stick: commands must reach the flight controller at 5-25 Hz
 #: (docs/architecture.md §6).
 RESEND_HZ_RANGE = (5.0, 25.0)
+#: After an intrusion the bridge hovers the aircraft this long (stream time: four
+#: hover timeouts, so the hover is seen settled in the states), then ends the flight.
+INTRUSION_HOLD_S = 2.0
 
 _LOG = logging.getLogger("hil_adapters.dji_bridge")
 
@@ -75,12 +80,22 @@ class ResendLoop:
         self.command: FlightControl | None = None
         self._next_k = 1  # the first instant not yet looked at
         self._fresh = False  # the held command has not outlived the timeout yet
+        self._stopped = False  # `stop`: nothing is resent any more
+
+    def stop(self, t_ns: int) -> None:
+        """Stop resending from stream time ``t_ns`` on (the bridge hovers: an intrusion)."""
+        self.advance(t_ns)
+        self._stopped = True
+        self._fresh = False
 
     def on_command(self, command: FlightControl, received_ns: int) -> None:
         """Take the runner's new flight command, received at stream time ``received_ns``.
 
-        The instants before it resend the previous command.
+        The instants before it resend the previous command. After `stop`, none is
+        taken.
         """
+        if self._stopped:
+            return
         self.advance(received_ns)
         self.command = command
         self.received_ns = received_ns
@@ -89,7 +104,7 @@ class ResendLoop:
     def advance(self, t_ns: int) -> int:
         """Make the resends due before stream time ``t_ns`` (exclusive); return how many."""
         made = 0
-        received = self.received_ns
+        received = None if self._stopped else self.received_ns
         if self.period_ns and t_ns > 0:
             end_k = (t_ns - 1) // self.period_ns
             if received is not None:
@@ -113,6 +128,47 @@ class ResendLoop:
             "commands_expired": self.expired,
             "last_command_ns": self.received_ns,
             "last_resend_ns": self.last_resend_ns,
+        }
+
+
+class IntrusionHold:
+    """The bridge's hover after an intrusion, and what the aircraft did meanwhile.
+
+    Args:
+        intrusion: What the gate declared.
+        t_ns: Stream time the hover began (the intrusion's arrival).
+        altitude_m: The aircraft's altitude then.
+        hold_s: How long to hover before the flight ends (`INTRUSION_HOLD_S`).
+    """
+
+    def __init__(
+        self, intrusion: Intrusion, t_ns: int, altitude_m: float, hold_s: float = INTRUSION_HOLD_S
+    ) -> None:
+        self.intrusion = intrusion
+        self.start_ns = t_ns
+        self.end_ns = t_ns + round(hold_s * 1e9)
+        self.altitude_m = altitude_m
+        self.low_m = self.high_m = altitude_m
+        self.states = 0
+
+    def see(self, altitude_m: float) -> None:
+        """Note the altitude of a state published during the hover."""
+        self.low_m = min(self.low_m, altitude_m)
+        self.high_m = max(self.high_m, altitude_m)
+        self.states += 1
+
+    def over(self, t_ns: int) -> bool:
+        """Whether the hover has lasted its time at stream time ``t_ns``."""
+        return t_ns >= self.end_ns
+
+    def report(self) -> dict[str, Any]:
+        """The hover's part of the report's ``intrusion``."""
+        return {
+            "at_s": self.start_ns / 1e9,
+            "altitude_m": self.altitude_m,
+            "hover_s": (self.end_ns - self.start_ns) / 1e9,
+            "hover_altitude_m": [self.low_m, self.high_m],
+            "hover_states": self.states,
         }
 
 
@@ -156,10 +212,21 @@ class CommandInbox:
         """Queue a command the gate lets through; count the others."""
         with self._gate_lock:
             reason = self.gate.check(sample.topic, sample.attachment, command, time.monotonic_ns())
+            # The one "sequence" refusal that declared it; later ones are "intrusion".
+            intrusion = self.gate.intrusion if reason == "sequence" else None
         if reason is None:
             self.put(command, seq)
+        elif intrusion is not None:
+            _LOG.warning("intrusion: %s; no more commands taken", intrusion.describe())
+            with self._cond:
+                self._cond.notify()  # the bridge's loop hovers the aircraft at once
         elif self.gate.rejected[reason] == 1:
             _LOG.warning("rejected a command on %s: %s", sample.topic, reason)
+
+    def intrusion(self) -> Intrusion | None:
+        """The intrusion the gate declared (None: none)."""
+        with self._gate_lock:
+            return self.gate.intrusion
 
     def _on_flight(self, sample: Sample) -> None:
         from hil import topics

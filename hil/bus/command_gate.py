@@ -1,8 +1,12 @@
-"""The bridge's gate on incoming commands: one publisher, rising sequence, sane values.
+"""The bridge's gate on incoming commands: one publisher, one voice, sane values.
 
 The DJI bridge applies a flight or gimbal command only when the gate lets it pass
-(docs/nodes.md, "DJI bridge stub"). A command is rejected, and counted by reason, when:
+(docs/nodes.md, "DJI bridge stub"). A command is refused, and counted by reason, when:
 
+``intrusion``
+    An intrusion was declared earlier (below): nothing more is taken from the
+    runner on any topic. Only commands under the runner's GID count here; another
+    publisher's are still ``publisher``.
 ``no_attachment``
     It carries no rmw_zenoh attachment, so neither its publisher nor its sequence
     number is known.
@@ -15,23 +19,41 @@ The DJI bridge applies a flight or gimbal command only when the gate lets it pas
     again once its publisher has been silent for ``relearn_after_ns`` (1 s: twice
     the hover timeout), so a runner restarted by hand, with a new GID, is obeyed.
 ``sequence``
-    Neither its sequence number nor its source timestamp is above the last
-    accepted on that topic: a duplicate or a replay. A restarted runner numbers
-    from 1 again, but its timestamps go on rising, so it passes.
+    Its sequence number, under the runner's GID, is not the next one: equal to the
+    last seen (``duplicate``), below it (``out_of_order``: interleaved or replayed),
+    or more than `SEQUENCE_WINDOW` above it (``jump``). rmw_zenoh numbers each publisher's samples
+    1, 2, 3, ...; the runner sends one command per decision, so on a sound link each
+    number is the last + 1, and a gap up to the window is commands lost on the way.
+    Anything else means a second source is sending under the runner's GID: the
+    first such conflict is an **intrusion** (`Intrusion`, `CommandGate.intrusion`).
+    The conflicting command is refused, and so is every later command from the
+    runner, on every topic (``intrusion``); the bridge hovers the aircraft and the
+    run fails. A jump is refused, never adopted: a forged far-future number does not
+    move the window, so the runner's own next numbers still fit it
+    (`CommandGate.after_intrusion` counts them). One exception: after the runner's
+    GID was silent for ``relearn_after_ns``, a number from 1 to the window is a
+    restarted runner numbering afresh, not a conflict (the aircraft has hovered
+    since its last command anyway). The first number heard from a GID is taken as
+    it is (a bridge started after the runner hears it mid-count).
 ``non_finite``
     A value is NaN or infinite.
 ``limits``
     A value is outside what DJI's virtual stick accepts in the command's mode
-    (docs/architecture.md §6): ±15 m/s horizontal and ±4 m/s vertical velocity,
-    ±100 °/s yaw rate, ±30° tilt in ANGLE mode, a heading in [-180, 180], an
-    altitude in [0, 500] m in POSITION mode; the gimbal's pitch in [-90, 0] absolute,
-    [-90, 90] relative, ±120 °/s in SPEED mode.
+    (docs/architecture.md §6): 15 m/s of horizontal speed, the roll/pitch vector's
+    length ``sqrt(roll² + pitch²)`` (not each axis on its own: 15 m/s on both would
+    be 21 m/s over the ground), ±4 m/s vertical velocity, ±100 °/s yaw rate, 30° of
+    tilt in ANGLE mode (the total tilt of roll and pitch together, ``cos t = cos roll
+    · cos pitch``), a heading in [-180, 180], an altitude in [0, 500] m in POSITION
+    mode; the gimbal's pitch in [-90, 0] absolute, [-90, 90] relative, ±120 °/s in
+    SPEED mode. A command refused for its values still counts in the sequence.
 
 The gate refuses, it never clamps: clamping is the simulated aircraft's job. It only
 filters what reaches the world, so the bridge's hover timeout still comes when the
-runner goes quiet. Without secure mode any peer can copy the runner's GID, so the
-gate stops a stray or careless peer, not a determined one; mutual TLS with access
-control is what stops that.
+runner goes quiet. Without secure mode any peer can copy the runner's GID: the gate
+then catches the second voice (a copy must number its commands, and the runner goes
+on numbering its own), but not a peer that silences the runner first and speaks
+alone, and it cannot tell which voice was the runner's. Mutual TLS with access
+control is what authenticates (docs/nodes.md, "Who can command the aircraft").
 """
 
 from __future__ import annotations
@@ -55,23 +77,98 @@ from hil.core.command import (
 )
 
 __all__ = [
+    "CONFLICTS",
     "GIMBAL_RATE_LIMIT_DPS",
     "REASONS",
     "RELEARN_AFTER_NS",
+    "SEQUENCE_WINDOW",
     "TILT_LIMIT_DEG",
     "CommandGate",
+    "Intrusion",
     "PublisherLock",
     "command_problem",
+    "sequence_conflict",
 ]
 
-#: Why a command can be rejected, in the order they are checked.
-REASONS: tuple[str, ...] = ("no_attachment", "publisher", "sequence", "non_finite", "limits")
+#: Why a command can be refused, in the order they are checked.
+REASONS: tuple[str, ...] = (
+    "intrusion",
+    "no_attachment",
+    "publisher",
+    "sequence",
+    "non_finite",
+    "limits",
+)
+#: The kinds of sequence conflict, each an intrusion: a second source under one GID.
+CONFLICTS: tuple[str, ...] = ("duplicate", "out_of_order", "jump")
+#: How far above the last number a command may be: up to ``SEQUENCE_WINDOW - 1``
+#: commands lost in a row (at the runner's 8 Hz, 0.875 s: past the 0.5 s hover timeout).
+SEQUENCE_WINDOW = 8
 #: DJI's tilt limit in roll/pitch ANGLE mode.
 TILT_LIMIT_DEG = 30.0
 #: The Mavic Air gimbal's pitch rate limit (SPEED mode).
 GIMBAL_RATE_LIMIT_DPS = 120.0
 #: A learned publisher lock is learned again after this long without its publisher.
 RELEARN_AFTER_NS = 1_000_000_000
+_COS_TILT = math.cos(math.radians(TILT_LIMIT_DEG))
+
+
+def sequence_conflict(last: int, seq: int, window: int = SEQUENCE_WINDOW) -> str | None:
+    """The conflict between the last sequence number of a publisher and the next one.
+
+    Args:
+        last: The last number seen from it.
+        seq: The new number.
+        window: How far above ``last`` a number may be (`SEQUENCE_WINDOW`).
+
+    Returns:
+        None when ``last < seq <= last + window``, else ``duplicate`` (equal),
+        ``out_of_order`` (below) or ``jump`` (beyond the window).
+    """
+    if last < seq <= last + window:
+        return None
+    if seq == last:
+        return "duplicate"
+    return "out_of_order" if seq < last else "jump"
+
+
+@dataclass(frozen=True)
+class Intrusion:
+    """The first sequence conflict under the runner's GID: a second voice.
+
+    Attributes:
+        topic: Where it showed.
+        kind: ``duplicate``, ``out_of_order`` or ``jump`` (`CONFLICTS`).
+        gid: The runner's GID that two sources used.
+        seq: The conflicting sequence number.
+        last_seq: The last number seen from that GID before it.
+        at_ns: When the conflicting command arrived (the gate's clock: monotonic).
+    """
+
+    topic: str
+    kind: str
+    gid: bytes
+    seq: int
+    last_seq: int
+    at_ns: int
+
+    def describe(self) -> str:
+        """In words: ``a second source under the runner's GID on T: KIND sequence N after M``."""
+        return (
+            f"a second source under the runner's GID on {self.topic}: "
+            f"{self.kind.replace('_', '-')} sequence {self.seq} after {self.last_seq}"
+        )
+
+    def to_json(self) -> dict[str, object]:
+        """The intrusion for a report (the GID in hex, no arrival clock)."""
+        return {
+            "topic": self.topic,
+            "kind": self.kind,
+            "gid": self.gid.hex(),
+            "seq": self.seq,
+            "last_seq": self.last_seq,
+            "description": self.describe(),
+        }
 
 
 @dataclass
@@ -112,6 +209,17 @@ def _within(value: float, lo: float, hi: float) -> bool:
     return lo <= value <= hi
 
 
+def _horizontal_ok(command: FlightControl) -> bool:
+    """The roll/pitch pair together: its speed vector, or in ANGLE mode its total tilt."""
+    roll, pitch = command.roll, command.pitch
+    if command.roll_pitch_mode != RollPitchMode.ANGLE:
+        return math.hypot(roll, pitch) <= HORIZONTAL_LIMIT_MPS
+    if abs(roll) > TILT_LIMIT_DEG or abs(pitch) > TILT_LIMIT_DEG:
+        return False
+    # The thrust axis leans by t from the vertical where cos t = cos roll · cos pitch.
+    return math.cos(math.radians(roll)) * math.cos(math.radians(pitch)) >= _COS_TILT
+
+
 def command_problem(command: FlightControl | GimbalCommand) -> str | None:
     """``non_finite``, ``limits`` or None for a command's values (no publisher check)."""
     if isinstance(command, GimbalCommand):
@@ -126,9 +234,7 @@ def command_problem(command: FlightControl | GimbalCommand) -> str | None:
     values = (command.pitch, command.roll, command.yaw, command.vertical_throttle)
     if not all(math.isfinite(v) for v in values):
         return "non_finite"
-    tilt = command.roll_pitch_mode == RollPitchMode.ANGLE
-    horizontal = TILT_LIMIT_DEG if tilt else HORIZONTAL_LIMIT_MPS
-    if abs(command.pitch) > horizontal or abs(command.roll) > horizontal:
+    if not _horizontal_ok(command):
         return "limits"
     if command.yaw_mode == YawMode.ANGLE:
         yaw_ok = _within(command.yaw, -180.0, 180.0)
@@ -145,22 +251,34 @@ def command_problem(command: FlightControl | GimbalCommand) -> str | None:
 class CommandGate:
     """Decides which commands the bridge applies, and counts the rest.
 
+    Not thread-safe: the bridge calls `check` under a lock of its own.
+
     Args:
         runner_gids: Per topic, the runner's publisher GID; a topic without one
             learns it from its first command that passes the other checks.
+        window: `SEQUENCE_WINDOW`.
 
     Attributes:
-        rejected: Rejections by reason (`REASONS`).
+        rejected: Refusals by reason (`REASONS`).
         accepted: Commands let through.
+        intrusion: The first sequence conflict (None: none so far).
+        after_intrusion: The runner's GID's commands after the intrusion, by whether
+            their number still followed that GID's own count (``in_sequence``) or not
+            (``out_of_sequence``): a forged jump leaves the runner's count in sequence.
     """
 
     runner_gids: dict[str, bytes] = field(default_factory=dict)
+    window: int = SEQUENCE_WINDOW
     rejected: Counter[str] = field(default_factory=Counter)
     accepted: int = 0
+    intrusion: Intrusion | None = None
+    after_intrusion: Counter[str] = field(default_factory=Counter)
     _locks: dict[str, PublisherLock] = field(default_factory=dict)
-    _last: dict[str, tuple[int, int]] = field(default_factory=dict)
+    _last: dict[str, int] = field(default_factory=dict)  # per topic, the lock's last number
 
     def __post_init__(self) -> None:
+        if self.window < 1:
+            raise ValueError(f"window={self.window!r}, expected >= 1")
         self._locks = {t: PublisherLock(gid) for t, gid in self.runner_gids.items()}
 
     def check(
@@ -170,23 +288,24 @@ class CommandGate:
         command: FlightControl | GimbalCommand,
         now_ns: int = 0,
     ) -> str | None:
-        """Let a command through (None) or reject it (the reason, counted).
+        """Let a command through (None) or refuse it (the reason, counted).
 
         Args:
             topic: The topic it came on (sequence numbers count per topic).
             attachment: Its rmw_zenoh attachment, None when it had none.
             command: The decoded command.
-            now_ns: When it arrived (monotonic), for re-learning a silent publisher.
+            now_ns: When it arrived (monotonic), for re-learning a silent publisher
+                and for the intrusion's time.
         """
-        lock = self._locks.setdefault(topic, PublisherLock())
-        reason = self._reason(topic, lock, attachment, command, now_ns)
+        reason = self._reason(topic, attachment, command, now_ns)
         if reason is None:
             assert attachment is not None  # no reason means it had one
+            lock = self._locks[topic]
             if attachment.gid != lock.gid:
                 self._last.pop(topic, None)  # a new publisher numbers afresh
             lock.admit(attachment.gid, now_ns)
             self.runner_gids[topic] = attachment.gid
-            self._last[topic] = (attachment.seq, attachment.timestamp_ns)
+            self._last[topic] = attachment.seq
             self.accepted += 1
         else:
             self.rejected[reason] += 1
@@ -195,24 +314,58 @@ class CommandGate:
     def _reason(
         self,
         topic: str,
-        lock: PublisherLock,
         attachment: Attachment | None,
         command: FlightControl | GimbalCommand,
         now_ns: int,
     ) -> str | None:
+        lock = self._locks.setdefault(topic, PublisherLock())
         if attachment is None:
             return "no_attachment"
         if not lock.believes(attachment.gid, now_ns):
             return "publisher"
-        last = self._last.get(topic) if attachment.gid == lock.gid else None
-        if last is not None and attachment.seq <= last[0] and attachment.timestamp_ns <= last[1]:
-            return "sequence"
+        if attachment.gid == lock.gid:
+            last = self._last.get(topic)
+            conflict = None if last is None else self._conflict(lock, last, attachment, now_ns)
+            if self.intrusion is not None:
+                if last is not None:  # keep the runner's own count, to show it in report
+                    self.after_intrusion["out_of_sequence" if conflict else "in_sequence"] += 1
+                    if conflict is None:
+                        self._last[topic] = attachment.seq
+                return "intrusion"
+            if conflict is not None:
+                assert last is not None
+                assert lock.gid is not None
+                self.intrusion = Intrusion(topic, conflict, lock.gid, attachment.seq, last, now_ns)
+                return "sequence"
+            # In sequence: the number is the GID's whatever its values hold.
+            self._last[topic] = attachment.seq
+            lock.last_ns = now_ns if lock.last_ns is None else max(lock.last_ns, now_ns)
+        elif self.intrusion is not None and not lock.given:
+            return "intrusion"  # no learning a new runner after an intrusion
         return command_problem(command)
 
+    def _conflict(
+        self, lock: PublisherLock, last: int, attachment: Attachment, now_ns: int
+    ) -> str | None:
+        conflict = sequence_conflict(last, attachment.seq, self.window)
+        silent = lock.last_ns is not None and now_ns - lock.last_ns > lock.relearn_after_ns
+        if conflict is not None and silent and 1 <= attachment.seq <= self.window:
+            return None  # the runner restarted after a silence: it numbers from 1
+        return conflict
+
     def report(self) -> dict[str, object]:
-        """The gate's part of the bridge's report: counts by reason, the runner's GIDs."""
+        """The gate's part of the bridge's report: counts by reason, the runner's GIDs.
+
+        ``commands_accepted``, ``commands_rejected`` (every reason of `REASONS`),
+        ``intrusion`` (`Intrusion.to_json`, or None), ``commands_after_intrusion``
+        (``in_sequence``, ``out_of_sequence``) and ``runner_gids``.
+        """
         return {
             "commands_accepted": self.accepted,
             "commands_rejected": {reason: self.rejected[reason] for reason in REASONS},
+            "intrusion": None if self.intrusion is None else self.intrusion.to_json(),
+            "commands_after_intrusion": {
+                key: self.after_intrusion[key] for key in ("in_sequence", "out_of_sequence")
+            },
             "runner_gids": {topic: gid.hex() for topic, gid in sorted(self.runner_gids.items())},
         }

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -105,26 +106,44 @@ def _summary(result: LandingResult, extras: dict[str, Any]) -> str:
             f"  stall    {stall['node']} ({stall['topic']}) silent {stall['length_s']:.2f} s "
             f"from {stall['at_s']:.2f} s{still}",
         )
-    rejected = sum((extras.get("commands_rejected") or {}).values())
+    lines.insert(-1, f"  commands {_commands(extras)}")
     ignored = int(extras.get("touchdowns_ignored", 0)) + int(extras.get("states_ignored", 0))
-    if rejected or ignored:
+    if ignored:
+        lines.insert(
+            -1, f"  bus      {ignored} state or touchdown messages from other publishers ignored"
+        )
+    intrusion = extras.get("intrusion")
+    if intrusion:
+        lines[2] = f"  result   stopped by an intrusion at {intrusion.get('at_s', 0.0):.2f} s"
+        low, high = intrusion.get("hover_altitude_m") or (math.nan, math.nan)
         lines.insert(
             -1,
-            f"  bus      {rejected} commands rejected by the bridge, {ignored} state or "
-            "touchdown messages from other publishers ignored",
+            f"  intrusion {intrusion.get('description')}; hovered "
+            f"{intrusion.get('hover_s', 0.0):.1f} s at {low:.2f}-{high:.2f} m "
+            f"(from {intrusion.get('altitude_m', math.nan):.2f} m)",
         )
+        lines[-1] += f": intrusion: {intrusion.get('description')}"
     return "\n".join(lines)
 
 
+def _commands(extras: dict[str, Any]) -> str:
+    """``N accepted, M refused (reason n, ...)``: the bridge's gate, every nonzero reason."""
+    rejected = {k: int(v) for k, v in (extras.get("commands_rejected") or {}).items() if v}
+    reasons = ", ".join(f"{k} {v}" for k, v in sorted(rejected.items()))
+    refused = f"{sum(rejected.values())} refused" + (f" ({reasons})" if reasons else "")
+    return f"{int(extras.get('commands_accepted', 0))} accepted by the bridge, {refused}"
+
+
 def passed(result: LandingResult, extras: dict[str, Any] | None = None) -> bool:
-    """The verdict: inside the target, decided by the controller, no node stalled.
+    """The verdict: inside the target, decided by the controller, no stall, no intrusion.
 
     A landing with 0 frames processed was not flown by the controller under test; a
     landing during which a node stalled (`hil.up.supervisor.StallWatch`) was not the
     loop under test either, whatever it gave.
     """
     stalled = bool((extras or {}).get("stalls"))
-    return result.inside_target and result.frames_processed > 0 and not stalled
+    intruded = bool((extras or {}).get("intrusion"))  # the link was not the runner's alone
+    return result.inside_target and result.frames_processed > 0 and not (stalled or intruded)
 
 
 def _check_runner(launch: Launch, source: str | None, detector_given: bool) -> None:

@@ -533,6 +533,10 @@ class World:
         """
         self._state = with_flight_command(self._state, command)
 
+    def drop_flight_command(self) -> None:
+        """Forget the flight command: the aircraft hovers from now on, as with no command."""
+        self._state = dataclasses.replace(self._state, flight_command=None)
+
     def set_gimbal_command(self, command: GimbalCommand) -> None:
         """Receive a gimbal command at the current time.
 

@@ -381,6 +381,7 @@ def _close_recording(run: _Run, recorder: Any, stalls: list[Stall]) -> dict[str,
         {
             "commands_rejected": json.dumps(gate.get("commands_rejected", {})),
             "commands_accepted": str(gate.get("commands_accepted", "")),
+            "intrusion": json.dumps(gate.get("intrusion")),
             "states_ignored": str(runner_report.get("states_ignored", "")),
             "touchdowns_ignored": str(run.touchdown.forged),
         },
@@ -480,7 +481,10 @@ def collect(
         "nodes": reports,
     }
     extras["touchdowns_ignored"] = run.touchdown.forged
+    extras["commands_accepted"] = int(bridge.get("commands_accepted", 0))
     extras["commands_rejected"] = bridge.get("commands_rejected", {})
+    # A second source under the runner's GID: the bridge hovered; the run fails.
+    extras["intrusion"] = bridge.get("intrusion")
     extras["states_ignored"] = int(runner.get("states_ignored", 0))
     extras["frames_ignored"] = int(runner.get("frames_ignored", 0))
     extras["acks_forged"] = run.board.forged
