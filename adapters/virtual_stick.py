@@ -2,7 +2,7 @@
 
 `CommandInbox` takes the runner's flight and gimbal commands on Zenoh threads:
 decoded, passed through the command gate (`hil.bus.command_gate.CommandGate`: the
-runner's publisher, rising sequence numbers, finite values within DJI's limits) and
+runner's publisher, each its next sequence number, finite values within DJI's limits) and
 queued with their monotonic arrival time for the bridge's loop; a command that
 cannot be decoded or that the gate rejects is counted, never fatal. `ResendLoop` is
 the ground station's virtual-stick timer that resends the last flight command

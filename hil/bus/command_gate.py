@@ -45,7 +45,8 @@ The DJI bridge applies a flight or gimbal command only when the gate lets it pas
     tilt in ANGLE mode (the total tilt of roll and pitch together, ``cos t = cos roll
     · cos pitch``), a heading in [-180, 180], an altitude in [0, 500] m in POSITION
     mode; the gimbal's pitch in [-90, 0] absolute, [-90, 90] relative, ±120 °/s in
-    SPEED mode. A command refused for its values still counts in the sequence.
+    SPEED mode (the speed to a rounding of 1e-9 of it). A command refused for its
+    values still counts in the sequence.
 
 The gate refuses, it never clamps: clamping is the simulated aircraft's job. It only
 filters what reaches the world, so the bridge's hover timeout still comes when the
@@ -111,6 +112,9 @@ GIMBAL_RATE_LIMIT_DPS = 120.0
 #: A learned publisher lock is learned again after this long without its publisher.
 RELEARN_AFTER_NS = 1_000_000_000
 _COS_TILT = math.cos(math.radians(TILT_LIMIT_DEG))
+#: The speed limit holds to rounding: a vector scaled down to 15 m/s (the controller's
+#: `hil.core.controller` does) can measure 15 m/s and an ulp.
+_SPEED_ROUNDING = 1e-9
 
 
 def sequence_conflict(last: int, seq: int, window: int = SEQUENCE_WINDOW) -> str | None:
@@ -213,7 +217,7 @@ def _horizontal_ok(command: FlightControl) -> bool:
     """The roll/pitch pair together: its speed vector, or in ANGLE mode its total tilt."""
     roll, pitch = command.roll, command.pitch
     if command.roll_pitch_mode != RollPitchMode.ANGLE:
-        return math.hypot(roll, pitch) <= HORIZONTAL_LIMIT_MPS
+        return math.hypot(roll, pitch) <= HORIZONTAL_LIMIT_MPS * (1.0 + _SPEED_ROUNDING)
     if abs(roll) > TILT_LIMIT_DEG or abs(pitch) > TILT_LIMIT_DEG:
         return False
     # The thrust axis leans by t from the vertical where cos t = cos roll · cos pitch.

@@ -19,6 +19,7 @@ from hil.bus.command_gate import (
     sequence_conflict,
 )
 from hil.core.command import (
+    HORIZONTAL_LIMIT_MPS,
     FlightControl,
     GimbalCommand,
     GimbalMode,
@@ -26,6 +27,7 @@ from hil.core.command import (
     VerticalMode,
     YawMode,
 )
+from hil.core.controller import _clip_speed
 
 RUNNER = bytes(range(16))
 ROGUE = bytes(range(1, 17))
@@ -194,7 +196,7 @@ def test_values_pass_exactly_when_dji_accepts_them_in_their_mode(
             math.radians(30.0)
         )
     else:  # the speed over the ground, both axes together
-        ok = math.hypot(roll, pitch) <= 15.0
+        ok = math.hypot(roll, pitch) <= 15.0 * (1 + 1e-9)
     ok = ok and (-180.0 <= yaw <= 180.0 if ym == YawMode.ANGLE else abs(yaw) <= 100.0)
     ok = ok and (0.0 <= vertical <= 500.0 if vm == VerticalMode.POSITION else abs(vertical) <= 4.0)
     assert command_problem(command) == (None if ok else "limits")
@@ -218,7 +220,13 @@ def test_gimbal_pitch_bounds_by_mode():
 def test_the_horizontal_limit_is_on_the_speed_over_the_ground_not_per_axis(speed, heading):
     roll, pitch = speed * math.cos(heading), speed * math.sin(heading)
     verdict = command_problem(FlightControl(roll=roll, pitch=pitch))
-    assert (verdict is None) == (math.hypot(roll, pitch) <= 15.0)
+    assert (verdict is None) == (math.hypot(roll, pitch) <= 15.0 * (1 + 1e-9))
+
+
+@given(st.floats(-1e4, 1e4), st.floats(-1e4, 1e4))
+def test_the_controllers_clipped_speed_always_passes(vx, vy):
+    roll, pitch = _clip_speed((vx, vy), HORIZONTAL_LIMIT_MPS)
+    assert command_problem(FlightControl(roll=roll, pitch=pitch)) is None
 
 
 def test_fifteen_on_each_axis_is_21_m_s_and_refused():
