@@ -19,6 +19,7 @@ commands are all still in sequence (``commands_after_intrusion``).
 
 from __future__ import annotations
 
+import json
 import queue
 import threading
 import time
@@ -34,10 +35,12 @@ from hil.bus import SessionError, ZenohConfig, ZenohTransport
 from hil.bus.attachment import Attachment
 from hil.bus.command_gate import CONFLICTS
 from hil.commands.up import _summary, passed
+from hil.jsonout import dumps
 from hil.log.reader import open_log
 from hil.msgs import decode, encode, new, stamp_ns
 from hil.up import Launch, NodeLaunch, run_up
 
+from ..json_contract import check_documented
 from .test_rogue import distinct_ports
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -95,6 +98,7 @@ class IntrudedRun:
     extras: dict[str, Any]
     sent: list[int]
     states: list[tuple[float, float]]  # (stamp s, altitude m) of every recorded state
+    bus: dict[str, str]  # the log's hil_bus metadata
 
 
 def _run(tmp_path: Path, mode: str, lockstep: bool = False) -> IntrudedRun:
@@ -122,7 +126,8 @@ def _run(tmp_path: Path, mode: str, lockstep: bool = False) -> IntrudedRun:
             (stamp_ns(m.decode().header) / 1e9, float(m.decode().altitude_m))
             for m in recorded.messages(topics=[topics.UAV_STATE])
         ]
-    return IntrudedRun(result, extras, sent, states)
+        bus = dict(recorded.metadata["hil_bus"])
+    return IntrudedRun(result, extras, sent, states, bus)
 
 
 @pytest.fixture(scope="module", params=["copy", "far", "copy-lockstep"])
@@ -147,6 +152,12 @@ def test_a_second_voice_under_the_runners_gid_fails_the_run_naming_the_intrusion
     assert rejected["sequence"] == 1  # the conflict; what follows is "intrusion"
     assert rejected["intrusion"] > 0
     assert extras["commands_accepted"] > 0  # the runner flew until then
+    # hil up --json documents it, and the recording says it too.
+    out = result.to_json()
+    out.update({k: v for k, v in extras.items() if k != "nodes"})
+    assert check_documented(json.loads(dumps("hil-up", out))).name == "hil-up"
+    assert json.loads(intruded.bus["intrusion"]) == intrusion
+    assert json.loads(intruded.bus["commands_rejected"]) == rejected
 
 
 def test_the_aircraft_hovers_within_a_metre_of_where_it_was_at_the_intrusion(intruded):
@@ -162,10 +173,9 @@ def test_the_aircraft_hovers_within_a_metre_of_where_it_was_at_the_intrusion(int
     assert altitude > 0.5  # still in the air: the hover, not a landing
 
 
+@pytest.mark.parametrize("intruded", ["far"], indirect=True)
 def test_a_single_far_future_number_does_not_lock_the_runner_out(intruded):
     extras = intruded.extras
-    if intruded.sent[0] < 2**62:
-        pytest.skip("the copycat's run")
     rejected = extras["commands_rejected"]
     assert len(intruded.sent) == 1
     assert extras["intrusion"]["kind"] == "jump"
@@ -176,3 +186,36 @@ def test_a_single_far_future_number_does_not_lock_the_runner_out(intruded):
     after = extras["nodes"]["dji_bridge"]["commands_after_intrusion"]
     assert after["out_of_sequence"] == 0
     assert after["in_sequence"] == rejected["intrusion"] > 0
+
+
+def test_after_the_stop_the_resend_loop_resends_nothing_and_takes_no_command():
+    from hil_adapters.virtual_stick import ResendLoop
+
+    from hil.core.command import FlightControl
+
+    loop = ResendLoop(10.0, 500_000_000)
+    loop.on_command(FlightControl(roll=1.0), 0)
+    loop.advance(250_000_000)
+    assert loop.resends == 2  # at 100 and 200 ms
+    loop.stop(250_000_000)
+    loop.on_command(FlightControl(roll=2.0), 300_000_000)
+    loop.advance(2_000_000_000)
+    assert loop.resends == 2
+    assert loop.command == FlightControl(roll=1.0)
+    assert loop.expired == 0  # a stop is no expiry: the bridge hovers on purpose
+
+
+def test_the_hold_keeps_the_altitude_range_and_ends_after_its_time():
+    from hil_adapters.virtual_stick import IntrusionHold
+
+    from hil.bus.command_gate import Intrusion
+
+    intrusion = Intrusion(topics.FLIGHT_CONTROL, "jump", bytes(16), 2**62, 3, 0)
+    hold = IntrusionHold(intrusion, 1_000_000_000, 5.0, hold_s=2.0)
+    for z in (5.1, 4.8, 5.0):
+        hold.see(z)
+    assert not hold.over(2_999_999_999)
+    assert hold.over(3_000_000_000)
+    report = hold.report()
+    assert report["hover_altitude_m"] == [4.8, 5.1]
+    assert (report["at_s"], report["hover_s"], report["hover_states"]) == (1.0, 2.0, 3)
