@@ -185,14 +185,19 @@ def verdict_reasons(landing: Any, extras: Mapping[str, Any] | None = None) -> li
     """Why a ``hil up`` run fails, one line each; empty: it passes.
 
     A run passes when it landed inside the target, the controller decided (frames
-    were processed), no node stalled and no fault came.
+    were processed), no node stalled, no fault came and no second source spoke
+    under the runner's identity (an intrusion: the link was not the runner's alone).
 
     Args:
         landing: The run's `hil.results.LandingResult`.
-        extras: Its extra fields (``stalls``, ``faults``, as `hil.up.run.collect` gives).
+        extras: Its extra fields (``stalls``, ``faults``, ``intrusion``, as
+            `hil.up.run.collect` gives).
     """
     extras = extras or {}
     reasons = []
+    intrusion = extras.get("intrusion")
+    if intrusion:
+        reasons.append(f"intrusion: {intrusion.get('description')}")
     for fault in extras.get("faults") or ():
         reasons.append(Fault(**fault).describe())
     for stall in extras.get("stalls") or ():
