@@ -31,7 +31,7 @@ if TYPE_CHECKING:
     from hil.results import LandingResult
     from hil.up.launch import Launch
 
-__all__ = ["add_arguments", "passed", "run"]
+__all__ = ["add_arguments", "json_fields", "passed", "run"]
 
 
 def _launch_timeout(text: str) -> float:
@@ -143,6 +143,17 @@ def _commands(extras: dict[str, Any]) -> str:
     reasons = ", ".join(f"{k} {v}" for k, v in sorted(rejected.items()))
     refused = f"{sum(rejected.values())} refused" + (f" ({reasons})" if reasons else "")
     return f"{int(extras.get('commands_accepted', 0))} accepted by the bridge, {refused}"
+
+
+def json_fields(result: LandingResult, extras: dict[str, Any]) -> dict[str, Any]:
+    """``hil up --json``'s fields: the landing, the run's extras and the verdict with why."""
+    from hil.up.faults import verdict_reasons
+
+    out = result.to_json()
+    out.update({k: v for k, v in extras.items() if k != "nodes"})
+    reasons = verdict_reasons(result, extras)
+    out.update(verdict="FAIL" if reasons else "PASS", reasons=reasons)
+    return out
 
 
 def passed(result: LandingResult, extras: dict[str, Any] | None = None) -> bool:
@@ -283,13 +294,7 @@ def run(args: argparse.Namespace) -> int:
             scenario=scenario,
         )
     if args.json:
-        from hil.up.faults import verdict_reasons
-
-        out = result.to_json()
-        out.update({k: v for k, v in extras.items() if k != "nodes"})
-        reasons = verdict_reasons(result, extras)
-        out.update(verdict="FAIL" if reasons else "PASS", reasons=reasons)
-        print(dumps("hil-up", out))
+        print(dumps("hil-up", json_fields(result, extras)))
     else:
         print(_summary(result, extras))
     return 0 if passed(result, extras) else 1

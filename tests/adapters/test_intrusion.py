@@ -34,7 +34,7 @@ from hil import topics
 from hil.bus import SessionError, ZenohConfig, ZenohTransport
 from hil.bus.attachment import Attachment
 from hil.bus.command_gate import CONFLICTS
-from hil.commands.up import _summary, passed
+from hil.commands.up import _summary, json_fields, passed
 from hil.jsonout import dumps
 from hil.log.reader import open_log
 from hil.msgs import decode, encode, new, stamp_ns
@@ -153,9 +153,10 @@ def test_a_second_voice_under_the_runners_gid_fails_the_run_naming_the_intrusion
     assert rejected["intrusion"] > 0
     assert extras["commands_accepted"] > 0  # the runner flew until then
     # hil up --json documents it, and the recording says it too.
-    out = result.to_json()
-    out.update({k: v for k, v in extras.items() if k != "nodes"})
-    assert check_documented(json.loads(dumps("hil-up", out))).name == "hil-up"
+    out = json.loads(dumps("hil-up", json_fields(result, extras)))
+    assert check_documented(out).name == "hil-up"
+    assert out["verdict"] == "FAIL"
+    assert any(r.startswith("intrusion: ") for r in out["reasons"]), out["reasons"]
     assert json.loads(intruded.bus["intrusion"]) == intrusion
     assert json.loads(intruded.bus["commands_rejected"]) == rejected
 
