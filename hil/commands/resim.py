@@ -124,7 +124,10 @@ def summary(d: dict[str, Any]) -> str:
     )
     w = d["wind"]
     if w is None:
-        wind = "no usable interval: still air"
+        no_commands = any("no commands in the log" in n for n in d.get("notes", []))
+        wind = (
+            "no commands in the log: still air" if no_commands else "no usable interval: still air"
+        )
     else:
         skipped = ", ".join(f"{k} {v}" for k, v in sorted(w["skipped"].items())) or "none"
         gust = (
@@ -132,6 +135,8 @@ def summary(d: dict[str, Any]) -> str:
             if w["gust_mps"] > 0
             else f"no gusts (scatter {w['scatter_mps']:.3f} m/s, under the floor)"
         )
+        if w.get("noise_mps"):
+            gust += f", stamp jitter's share {w['noise_mps']:.3f} m/s"
         wind = (
             f"mean ({w['mean_mps'][0]:.2f}, {w['mean_mps'][1]:.2f}) m/s east, north; {gust}; "
             f"{w['intervals']} intervals (skipped: {skipped})"

@@ -231,6 +231,8 @@ class TelemetryTrack:
         got: dict[str, Any] = {}
         why = ""
         for name in self._state:
+            if name in self.spec.optional and not self._streams[name].stamps:
+                continue  # a preset's landed topic the log did not record: never landed
             value, reason = self._sample(name, t)
             if value is None:
                 why = "gap" if reason == "gap" or why == "gap" else reason
@@ -262,6 +264,11 @@ class TelemetryTrack:
         """The samples a stream holds (distinct stamps)."""
         self._sort()
         return len(self._streams[name].stamps) if name in self._streams else 0
+
+    def stamps(self, name: str) -> list[int]:
+        """A stream's stamps, sorted (distinct); [] for a field the section lacks."""
+        self._sort()
+        return list(self._streams[name].stamps) if name in self._streams else []
 
     def position_at(self, t: int) -> tuple[tuple[float, float, float] | None, str]:
         """The aircraft's world position (x, y, z) at ``t`` by the module's rule.

@@ -86,6 +86,9 @@ _F64 = "std_msgs/msg/Float64"
 _U8 = "std_msgs/msg/UInt8"
 _I8 = "std_msgs/msg/Int8"
 _BOOL = "std_msgs/msg/Bool"
+# MAVROS's own types, decoded from the log's definitions (mavros_msgs/msg/*.msg).
+_MAV_GIMBAL = "mavros_msgs/msg/GimbalDeviceAttitudeStatus"  # MAVLink's FRD quaternion
+_MAV_EXTENDED = "mavros_msgs/msg/ExtendedState"  # landed_state 1: LANDED_STATE_ON_GROUND
 
 #: The types each field takes, and where in each the value is.
 FIELD_TYPES: dict[str, dict[str, str]] = {
@@ -112,14 +115,14 @@ FIELD_TYPES: dict[str, dict[str, str]] = {
         _ODOM: "pose.pose.position.z",
         _PTS: "point.z",
     },
-    "gimbal": {_V3S: "vector", _V3: "", _QS: "quaternion", _Q: ""},
+    "gimbal": {_V3S: "vector", _V3: "", _QS: "quaternion", _Q: "", _MAV_GIMBAL: "q"},
     "position": {
         _PTS: "point",
         _PS: "pose.position",
         _PCS: "pose.pose.position",
         _ODOM: "pose.pose.position",
     },
-    "landed": {_U8: "data", _I8: "data", _BOOL: "data"},
+    "landed": {_U8: "data", _I8: "data", _BOOL: "data", _MAV_EXTENDED: "landed_state"},
     "commands": {"sensor_msgs/msg/Joy": "axes"},
 }
 
@@ -135,7 +138,7 @@ FRAME_WORDS: dict[str, tuple[str, ...]] = {
 }
 
 #: The quaternion types: a gimbal's pitch is then computed from the orientation.
-QUATERNION_TYPES: tuple[str, ...] = (_QS, _Q)
+QUATERNION_TYPES: tuple[str, ...] = (_QS, _Q, _MAV_GIMBAL)
 
 _REQUIRED = ("attitude", "velocity", "height", "gimbal")
 #: Fields read by the same rule but not part of the controller's state (module).

@@ -59,6 +59,7 @@ __all__ = [
     "ROLE_TYPES",
     "TopicMap",
     "check_topic_map",
+    "compressed_topic",
     "how_to_map",
     "load_topic_map",
     "preset_text",
@@ -132,8 +133,8 @@ class TopicMap:
         return {role: getattr(self, role) for role in ROLE_TYPES}
 
     def camera_topic(self, reader: LogReader) -> str | None:
-        """Return the log's camera topic: ``camera``, else ``camera_raw``, else None."""
-        for topic in (self.camera, self.camera_raw):
+        """Return the log's camera topic: ``camera``, its ``/compressed``, ``camera_raw``."""
+        for topic in (self.camera, compressed_topic(self.camera), self.camera_raw):
             if reader.topics.get(topic) in ROLE_TYPES["camera"]:
                 return topic
         return None
@@ -144,6 +145,16 @@ class TopicMap:
             f"{log_path}: no camera topic (looked for {self.camera!r} and "
             f"{self.camera_raw!r}); the log has {sorted(reader.topics)}"
         )
+
+
+def compressed_topic(camera: str) -> str:
+    """image_transport's compressed topic of a camera: ``<camera>/compressed``.
+
+    A recording of image_transport's ``compressed`` transport carries the camera
+    named ``/cam`` as ``sensor_msgs/CompressedImage`` (JPEG or PNG) on
+    ``/cam/compressed``; a map naming the camera finds either.
+    """
+    return camera if camera.endswith("/compressed") else f"{camera.rstrip('/')}/compressed"
 
 
 def topic_map_from_mapping(data: Mapping[str, Any], source: str = DEFAULT_SOURCE) -> TopicMap:
@@ -243,8 +254,16 @@ def load_topic_map(path: str | Path | None) -> TopicMap:
         tm = topic_map_from_mapping(data, f"preset {source}")
         section = tm.telemetry_spec
         if section is not None:  # a field log may not have recorded these
-            section = replace(section, optional=frozenset({"commands", "position"}))
+            section = replace(section, optional=frozenset({"commands", "position", "landed"}))
         return replace(tm, explicit=frozenset(), telemetry_spec=section)
+    if not Path(path).is_file():
+        # A name that is no preset and no file: say both, not just "no such file".
+        raise TopicMapError(
+            source,
+            "--topic-map",
+            f"a preset ({', '.join(PRESETS)}) or a topic map file",
+            "a folder" if Path(path).is_dir() else "no such preset or file",
+        )
     try:
         # hil's TOML limits (size, depth, integer digits) hold here too.
         text = read_toml_bytes(path, SourceError).decode("utf-8")
@@ -281,6 +300,9 @@ def check_topic_map(
     have = reader.topics
     if tm.telemetry_spec is not None:
         required = [r for r in required if r != "telemetry"]
+    packed = compressed_topic(tm.camera)
+    if tm.camera not in have and have.get(packed) == COMPRESSED_IMAGE:
+        tm = replace(tm, camera=packed)  # image_transport's compressed transport
     if (
         "camera" not in tm.explicit
         and tm.camera not in have

@@ -34,6 +34,7 @@ publishes it, one quantity per topic (a topic map's ``[telemetry]`` section,
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -60,7 +61,7 @@ from hil.resim.logdata import (
     profile_of_info,
 )
 from hil.resim.track import Sighting
-from hil.resim.wind import CommandSample
+from hil.resim.wind import CommandSample, stamp_jitter_s
 
 __all__ = ["NOTHING_TO_PLACE", "integrate_velocity", "read_field_log"]
 
@@ -216,6 +217,8 @@ def read_field_log(
         _use_setpoints(data, recorded, section)
     if not data.commands:
         data.notes.append("commands: none in the log, so no wind estimate")
+    else:
+        _jitter(data, track, recorded)
     if not boxes:
         # The log's frames through the pipeline, as hil replay runs them.
         def keep(step: Any, encoded: Any, msg: Any) -> None:
@@ -296,6 +299,31 @@ def _read_recorded(
         if platform_topic is not None and msg.topic == platform_topic:
             data.platform_poses.append((stamp_ns(d.header), *pose_xy(d, msg.typename)))
     return out
+
+
+def _jitter(data: LogData, track: TelemetryTrack, recorded: _Recorded) -> None:
+    """The stamps' jitter, from the log's own periodic streams (the wind's noise floor).
+
+    The states' times jitter as the wrapper's streams do, the frame's stamp and the
+    interpolated samples' each (the widest of the stamped telemetry streams, both
+    counted); the received setpoints' as their own stream does. hil's own commands
+    (``FlightControl`` on stream time) have none.
+    """
+    stamped = [
+        stamp_jitter_s(track.stamps(name))
+        for name in ("attitude", "velocity", "gimbal", "position")
+        if track.has(name)
+    ]
+    telemetry = max(stamped, default=0.0)
+    data.state_jitter_s = math.sqrt(2.0) * telemetry
+    if data.commands is recorded.joy:
+        data.command_jitter_s = stamp_jitter_s([c.t_ns for c in recorded.joy])
+    if data.state_jitter_s or data.command_jitter_s:
+        data.notes.append(
+            f"wind: stamp jitter {telemetry * 1e3:.1f} ms (telemetry), "
+            f"{data.command_jitter_s * 1e3:.1f} ms (commands): its share of the scatter "
+            "is the noise floor, not gusts"
+        )
 
 
 def _use_setpoints(data: LogData, recorded: _Recorded, section: TelemetrySpec) -> None:

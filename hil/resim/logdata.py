@@ -125,6 +125,9 @@ class LogData:
         platform_poses: ``(t_ns, x, y)`` of the platform topic, when one was named.
         truth: ``(t_ns, x, y)`` of the simulator's truth, when the log has it.
         speed_mps: The controller's speed from the metadata (None: not recorded).
+        state_jitter_s: How far a state's stamp may be off its instant, s (std; 0 on
+            hil's stream time; a field log's from its own stamps).
+        command_jitter_s: The same for the commands' stamps, s.
         notes: What was assumed.
         sources: Where the aircraft's place and the detections came from.
     """
@@ -139,6 +142,8 @@ class LogData:
     platform_poses: list[tuple[int, float, float]] = field(default_factory=list)
     truth: list[tuple[int, float, float]] = field(default_factory=list)
     speed_mps: float | None = None
+    state_jitter_s: float = 0.0
+    command_jitter_s: float = 0.0
     notes: list[str] = field(default_factory=list)
     sources: Sources = field(default_factory=Sources)
 

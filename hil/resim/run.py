@@ -154,6 +154,7 @@ class ResimResult:
                 "gust_mps": w.gust_mps,
                 "gust_tau_s": w.gust_tau_s,
                 "scatter_mps": w.scatter_mps,
+                "noise_mps": w.noise_mps,
                 "intervals": w.intervals,
                 "skipped": w.skipped,
             },
@@ -416,7 +417,8 @@ def _platform_path(
 def _wind_params(wind: WindEstimate | None, notes: list[str]) -> WindParams:
     """The scenario's wind from the estimate (None: still air, noted)."""
     if wind is None:
-        notes.append("wind: no usable interval of velocity and commands, still air written")
+        if not any(n.startswith("wind:") for n in notes):  # said once, with its reason
+            notes.append("wind: no usable interval of velocity and commands, still air written")
         return WindParams()
     mean = "[wind] mean_mps east, north"
     return WindParams(
@@ -498,7 +500,17 @@ def resim(
     error = _truth_error(track, truth) if truth else None
     if error is None:
         notes.append("no truth in this log: the reconstruction's error is not measured")
-    wind = estimate_wind(data.state_samples(), data.commands)
+    wind = None
+    if not data.commands:
+        # Without commands the logged motion is the commanded one, not the wind's.
+        notes.append("wind: no commands in the log, still air written")
+    else:
+        wind = estimate_wind(
+            data.state_samples(),
+            data.commands,
+            state_jitter_s=data.state_jitter_s,
+            command_jitter_s=data.command_jitter_s,
+        )
     name = f"resim-{Path(log_path).stem}"
     scenario = build_scenario(data, track, wind, name, seed, notes)
     text = scenario_toml(scenario)

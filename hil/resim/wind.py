@@ -28,13 +28,20 @@ least-squares fit (the intervals weighted by their coefficient ``β (1 - A)``).
 * ``landed``: either state on the ground.
 
 **Gusts.** The interval estimates scatter around the mean by the gusts (an interval
-of 125 ms barely averages a gust of seconds) and by the model's misfit. The scatter's
-std per axis is reported; it is written as ``[wind] gust_mps`` only when above
-`GUST_FLOOR_MPS`, the misfit measured on still-air simulated logs (docs/field-logs.md,
-"Re-simulation"), else 0; on a real aircraft the misfit is larger and the figure an
-upper bound. The gust correlation time comes from the lag-1 autocorrelation of
-consecutive intervals' estimates (``τ_g = -Δ / ln ρ``), default 3 s when it is not
-in (0, 1).
+of 125 ms barely averages a gust of seconds), by the model's misfit and by the log's
+stamp jitter. The jitter's share is the **noise floor** (``noise_mps``): each
+interval's estimate moves by ``a · δ`` when a state's stamp is ``δ`` off (``a`` the
+model's acceleration there) and by ``Δv_cmd / τ · e^(-(t1 - t_j)/τ) · δ`` when the
+command that changed at ``t_j`` is; with the stamps' jitter (`stamp_jitter_s`, from
+the log's own stamps: ``state_jitter_s`` for the states' times, ``command_jitter_s``
+for the commands') the variances add and are divided by the interval's coefficient.
+The gusts are what is left over the floor, ``sqrt(scatter² - noise²)``; they are
+written as ``[wind] gust_mps`` only when above `GUST_FLOOR_MPS`, the misfit measured
+on still-air simulated logs (docs/field-logs.md, "Re-simulation"), else 0; on a real
+aircraft the misfit is larger and the figure an upper bound. A log on exact stamps
+(hil's own: stream time) has no floor. The gust correlation time comes from the
+lag-1 autocorrelation of consecutive intervals' estimates (``τ_g = -Δ / ln ρ``),
+default 3 s when it is not in (0, 1).
 """
 
 from __future__ import annotations
@@ -57,6 +64,7 @@ __all__ = [
     "StateSample",
     "WindEstimate",
     "estimate_wind",
+    "stamp_jitter_s",
 ]
 
 #: Largest yaw change over an interval used, degrees.
@@ -116,6 +124,7 @@ class WindEstimate:
         scatter_mps: Std of the interval estimates around the mean (per axis, pooled).
         intervals: Intervals used.
         skipped: Intervals not used, by reason.
+        noise_mps: The share of the scatter the stamps' jitter explains (per axis).
     """
 
     mean_mps: tuple[float, float]
@@ -124,6 +133,32 @@ class WindEstimate:
     scatter_mps: float
     intervals: int
     skipped: dict[str, int] = field(default_factory=dict)
+    noise_mps: float = 0.0
+
+
+def stamp_jitter_s(stamps: Sequence[int]) -> float:
+    """The jitter of a periodic stream's stamps, s: how far each is off its regular grid.
+
+    From second differences, which a steady rate cancels: on a grid with white jitter
+    of std σ, ``s[k+1] - 2 s[k] + s[k-1]`` has variance ``6 σ²``. A step longer than
+    1.8 mean periods (a dropped sample) leaves its differences out.
+
+    Args:
+        stamps: The stream's stamps, ns (any order; repeats are dropped).
+
+    Returns:
+        σ, s; 0 for fewer than 5 distinct stamps.
+    """
+    s = np.unique(np.asarray(stamps, dtype=np.int64))
+    if len(s) < 5:
+        return 0.0
+    steps = np.diff(s).astype(np.float64)
+    mean = float(steps.mean())
+    second = steps[1:] - steps[:-1]
+    ok = (steps[1:] <= 1.8 * mean) & (steps[:-1] <= 1.8 * mean)
+    if not ok.any():
+        return 0.0
+    return float(np.sqrt(np.mean(second[ok] ** 2) / 6.0)) * 1e-9
 
 
 def _wrap(deg: float) -> float:
@@ -141,6 +176,9 @@ def estimate_wind(
     states: Sequence[StateSample],
     commands: Sequence[CommandSample],
     params: UavParams | None = None,
+    *,
+    state_jitter_s: float = 0.0,
+    command_jitter_s: float = 0.0,
 ) -> WindEstimate | None:
     """Estimate the mean wind (and the gusts) from logged states and commands.
 
@@ -148,6 +186,8 @@ def estimate_wind(
         states: The aircraft's states, by stamp.
         commands: The commands, by the time they took effect.
         params: The aircraft model (default: the simulator's).
+        state_jitter_s: How far a state's stamp may be off its instant (std, s).
+        command_jitter_s: How far a command's may be off when it took effect (std, s).
 
     Returns:
         The estimate, or None when no interval is usable.
@@ -161,10 +201,12 @@ def estimate_wind(
     states = sorted(states, key=lambda s: s.t_ns)
     commands = sorted(commands, key=lambda c: c.t_ns)
     cmd_t = [c.t_ns for c in commands]
+    cmd_set = set(cmd_t)
     skipped = dict.fromkeys(("saturated", "turning", "angle", "landed"), 0)
     coeffs: list[float] = []
     ys: list[tuple[float, float]] = []
     starts: list[int] = []
+    noise: list[float] = []  # each interval's variance from the jitter, both axes
     for s0, s1 in itertools.pairwise(states):
         if s1.t_ns <= s0.t_ns:
             continue
@@ -187,6 +229,11 @@ def estimate_wind(
         edges = sorted(cuts)
         vx, vy = s0.vx, s0.vy
         reason = ""
+        # The jitter's share: the states' accelerations, the commands' steps.
+        span = (s1.t_ns - s0.t_ns) * 1e-9
+        a0: tuple[float, float] | None = None
+        last = (0.0, 0.0)
+        var_cmd = 0.0
         for a, b in itertools.pairwise(edges):
             i = int(np.searchsorted(cmd_t, a, side="right")) - 1
             cmd = commands[i] if i >= 0 and a - commands[i].t_ns <= timeout else None
@@ -206,13 +253,26 @@ def estimate_wind(
             if math.hypot(vcx - vx, vcy - vy) > sat:
                 reason = "saturated"
                 break
+            if a0 is None:
+                a0 = ((vcx - vx) / tau, (vcy - vy) / tau)
+            elif a in cmd_set or a - timeout - 1 in cmd_set:  # a command's step, or expiry
+                after = math.exp(-2.0 * (s1.t_ns - a) * 1e-9 / tau)
+                var_cmd += ((vcx - last[0]) ** 2 + (vcy - last[1]) ** 2) * after / tau**2
+            last = (vcx, vcy)
             decay = math.exp(-(b - a) * 1e-9 / tau)
             vx = decay * vx + (1.0 - decay) * vcx
             vy = decay * vy + (1.0 - decay) * vcy
         if reason:
             skipped[reason] += 1
             continue
-        coeffs.append(beta * (1.0 - math.exp(-(s1.t_ns - s0.t_ns) * 1e-9 / tau)))
+        coeff = beta * (1.0 - math.exp(-(s1.t_ns - s0.t_ns) * 1e-9 / tau))
+        a0 = a0 or (0.0, 0.0)
+        a1 = ((last[0] - s1.vx) / tau, (last[1] - s1.vy) / tau)
+        decay_all = math.exp(-span / tau)
+        var_state = a1[0] ** 2 + a1[1] ** 2 + decay_all**2 * (a0[0] ** 2 + a0[1] ** 2)
+        var = state_jitter_s**2 * var_state + command_jitter_s**2 * var_cmd
+        noise.append(var / coeff**2)
+        coeffs.append(coeff)
         ys.append((s1.vx - vx, s1.vy - vy))
         starts.append(s0.t_ns)
     if not coeffs:
@@ -222,17 +282,20 @@ def estimate_wind(
     mean = (weights @ y) / float(weights @ weights)
     dev = y / weights[:, None] - mean  # each interval's own estimate, less the mean
     scatter = float(np.sqrt(np.mean(dev**2))) if len(weights) > 1 else 0.0
+    # Per axis, as the scatter: half of each interval's two-axis variance.
+    floor = math.sqrt(float(np.mean(noise)) / 2.0) if len(weights) > 1 else 0.0
+    left = math.sqrt(max(scatter**2 - floor**2, 0.0))
     tau_g = DEFAULT_GUST_TAU_S
     # Lag-1 autocorrelation over consecutive intervals (the next starts where this ends).
     spacing = float(np.median(np.diff(starts))) if len(starts) > 1 else 0.0
     pairs = [i for i in range(len(starts) - 1) if starts[i + 1] - starts[i] <= 1.5 * spacing]
-    if len(pairs) >= 10 and scatter > GUST_FLOOR_MPS:
+    if len(pairs) >= 10 and left > GUST_FLOOR_MPS:
         now, then = dev[pairs], dev[[i + 1 for i in pairs]]
         den = float(np.sum(now**2))
         rho = float(np.sum(now * then)) / den if den > 0 else 0.0
         if 0.0 < rho < 1.0:
             tau_g = min(max(-spacing * 1e-9 / math.log(rho), 0.1), 600.0)
-    gust = scatter if scatter > GUST_FLOOR_MPS else 0.0
+    gust = left if left > GUST_FLOOR_MPS else 0.0
     return WindEstimate(
         mean_mps=(float(mean[0]), float(mean[1])),
         gust_mps=gust,
@@ -240,4 +303,5 @@ def estimate_wind(
         scatter_mps=scatter,
         intervals=len(weights),
         skipped={k: v for k, v in skipped.items() if v},
+        noise_mps=floor,
     )

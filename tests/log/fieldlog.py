@@ -154,7 +154,8 @@ def write_field_log(
             y=_lerp(a.velocity.y, b.velocity.y, f),
             z=_lerp(a.velocity.z, b.velocity.z, f),
         )
-        pitch = new("geometry_msgs/msg/Vector3", y=_lerp(a.gimbal_pitch_deg, b.gimbal_pitch_deg, f))
+        # TOPIC_GIMBAL_ANGLES on the subscription path: x pitch, y roll, z yaw.
+        pitch = new("geometry_msgs/msg/Vector3", x=_lerp(a.gimbal_pitch_deg, b.gimbal_pitch_deg, f))
         if position:
             local = new(
                 "geometry_msgs/msg/Point",

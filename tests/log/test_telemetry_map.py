@@ -78,7 +78,7 @@ def _dji_stream(states, *, drop=None):
                 "/dji_sdk/gimbal_angle",
                 "geometry_msgs/msg/Vector3Stamped",
                 stamp,
-                (0.0, s.gimbal_pitch_deg, 0.0),
+                (s.gimbal_pitch_deg, 0.0, 0.0),  # the subscription path: x pitch, y roll
             ),
             ("/dji_sdk/flight_status", "std_msgs/msg/UInt8", stamp, 1 if s.landed else 2),
         ]
@@ -437,12 +437,14 @@ def test_every_preset_loads_and_names_its_topics():
         "landed": "/dji_sdk/flight_status",
         "commands": "/dji_sdk/flight_control_setpoint_generic",
     }
-    # Not every field log recorded the commands or the local position (it needs the
-    # set_local_pos_ref service called): the preset does not demand them.
-    assert dji.telemetry_spec.optional == frozenset({"commands", "position"})
+    # Not every field log recorded the commands, the local position (it needs the
+    # set_local_pos_ref service called) or the flight status: the preset does not
+    # demand them (without a landed stream the aircraft is never landed).
+    assert dji.telemetry_spec.optional == frozenset({"commands", "position", "landed"})
     mavros = load_topic_map("mavros").telemetry_spec.topics()
     assert mavros["position"] == "/mavros/local_position/pose"
     assert mavros["gimbal"] == "/mavros/mount_control/orientation"
+    assert mavros["landed"] == "/mavros/extended_state"
     assert load_topic_map("hil").telemetry_spec is None
     assert "[telemetry.attitude]" in preset_text("dji-osdk")
 
@@ -503,7 +505,7 @@ def test_a_log_without_hils_topics_lists_the_presets_and_how_to_write_a_map(tmp_
     assert "\n" not in err
     assert "/camera/image/compressed" in err
     assert "/dji_sdk/attitude (geometry_msgs/msg/QuaternionStamped)" in err
-    assert "--topic-map with a preset (dji-osdk, mavros, hil)" in err
+    assert "--topic-map with a preset (dji-osdk, dji-osdk-broadcast, dji-osdk-ros4, mavros, " in err
     assert "[telemetry] section" in err
 
 
@@ -526,9 +528,28 @@ def test_the_section_checks_its_keys():
 # --- every type, ROS 1 and ROS 2 ---------------------------------------------------------
 
 
+#: MAVROS's own types the section reads, their fields as mavros_msgs/msg/*.msg has them
+#: (the constants left out: they are not on the wire). A log carries the definitions.
+MAVROS_MSGS = {
+    "mavros_msgs/msg/GimbalDeviceAttitudeStatus": (
+        "std_msgs/Header header\nuint8 target_system\nuint8 target_component\n"
+        "uint16 flags\ngeometry_msgs/Quaternion q\nfloat32 angular_velocity_x\n"
+        "float32 angular_velocity_y\nfloat32 angular_velocity_z\nuint32 failure_flags\n"
+    ),
+    "mavros_msgs/msg/ExtendedState": (
+        "std_msgs/Header header\nuint8 vtol_state\nuint8 landed_state\n"
+    ),
+}
+
+
 def _every_type(store, ros1):
     """One message of each type the section reads: yaw 30, velocity (1, 2), height 7,
     pitch -45 (the quaternions of the gimbal rows) and status 1, where the type has them."""
+    from rosbags.typesys import get_types_from_msg
+
+    for name, text in MAVROS_MSGS.items():
+        if name not in store.fielddefs:
+            store.register(get_types_from_msg(text, name))
     t = store.types
     g = "geometry_msgs/msg/"
     time = t["builtin_interfaces/msg/Time"](sec=5, nanosec=0)
@@ -591,6 +612,19 @@ def _every_type(store, ros1):
             g + "Vector3": vec(x=0.0, y=-45.0, z=0.0),
             g + "QuaternionStamped": t[g + "QuaternionStamped"](header=hdr, quaternion=qp),
             g + "Quaternion": qp,
+            "mavros_msgs/msg/GimbalDeviceAttitudeStatus": t[
+                "mavros_msgs/msg/GimbalDeviceAttitudeStatus"
+            ](
+                header=hdr,
+                target_system=1,
+                target_component=154,
+                flags=12,
+                q=qp,
+                angular_velocity_x=np.float32(0.0),
+                angular_velocity_y=np.float32(0.0),
+                angular_velocity_z=np.float32(0.0),
+                failure_flags=0,
+            ),
         },
         "position": {
             g + "PointStamped": t[g + "PointStamped"](header=hdr, point=point),
@@ -604,6 +638,9 @@ def _every_type(store, ros1):
             "std_msgs/msg/UInt8": t["std_msgs/msg/UInt8"](data=np.uint8(1)),
             "std_msgs/msg/Int8": t["std_msgs/msg/Int8"](data=np.int8(1)),
             "std_msgs/msg/Bool": t["std_msgs/msg/Bool"](data=True),
+            "mavros_msgs/msg/ExtendedState": t["mavros_msgs/msg/ExtendedState"](
+                header=hdr, vtol_state=0, landed_state=1
+            ),
         },
     }
 

@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hil.core.command import (
     CoordinateSystem,
@@ -15,7 +17,13 @@ from hil.core.command import (
     VerticalMode,
     YawMode,
 )
-from hil.resim.wind import CommandSample, StateSample, estimate_wind
+from hil.resim.wind import (
+    GUST_FLOOR_MPS,
+    CommandSample,
+    StateSample,
+    estimate_wind,
+    stamp_jitter_s,
+)
 from hil.sim.scenario import Scenario, UavStart
 from hil.sim.wind import WindParams
 from hil.sim.world import World
@@ -112,3 +120,81 @@ def test_a_nan_command_is_read_as_the_simulator_reads_it_hover() -> None:
     assert est is not None
     assert est == estimate_wind(states, commands)
     assert est.mean_mps == pytest.approx((1.0, -0.5), abs=0.01)
+
+
+# --- the noise floor: the log's own stamp jitter -----------------------------------------
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    period_ms=st.floats(5.0, 200.0),
+    jitter_ms=st.floats(0.0, 5.0),
+    rate=st.floats(0.97, 1.03),
+    seed=st.integers(0, 2**16),
+)
+def test_the_stamp_jitter_is_read_from_the_stamps_alone(period_ms, jitter_ms, rate, seed):
+    # A regular stream (at any rate, a few samples dropped) stamped a latency after
+    # each instant, uniform in [0, jitter]: its std is jitter / sqrt(12).
+    jitter_ms = min(jitter_ms, period_ms / 5)
+    rng = np.random.default_rng(seed)
+    k = np.arange(400)
+    k = k[rng.random(400) > 0.03]
+    stamps = (k * period_ms * rate + rng.uniform(0.0, jitter_ms, len(k))) * 1e6
+    got = stamp_jitter_s(stamps.astype(np.int64).tolist()) * 1e3
+    assert got == pytest.approx(jitter_ms / math.sqrt(12), rel=0.2, abs=0.002)
+
+
+def _jittered(samples, rng, jitter_ns):
+    """The same samples, each stamped a uniform latency later (its value unchanged)."""
+    out = []
+    for s in samples:
+        out.append(dataclasses.replace(s, t_ns=s.t_ns + int(rng.uniform(0, jitter_ns))))
+    return out
+
+
+def test_stamp_jitter_is_a_noise_floor_not_gusts() -> None:
+    # Still air, the states and the commands stamped 0-8 ms late (std 2.3 ms): read as
+    # gusts without the floor (the test could fail), none with it. Measured: scatter
+    # 0.138 m/s over 158 intervals, floor 0.134 m/s (stamp jitter read: 2.42 ms).
+    _, states, commands, _ = fly(WindParams(), 20.0, swing=0.3)
+    rng = np.random.default_rng(5)
+    states, commands = _jittered(states, rng, 8e6), _jittered(commands, rng, 8e6)
+    blind = estimate_wind(states, commands)
+    assert blind is not None
+    assert blind.gust_mps > GUST_FLOOR_MPS
+    sigma_s = stamp_jitter_s([s.t_ns for s in states])
+    sigma_c = stamp_jitter_s([c.t_ns for c in commands])
+    assert sigma_s == pytest.approx(8e-3 / math.sqrt(12), rel=0.2)
+    est = estimate_wind(states, commands, state_jitter_s=sigma_s, command_jitter_s=sigma_c)
+    assert est is not None
+    assert est.scatter_mps == blind.scatter_mps
+    assert est.noise_mps > 0.0
+    assert est.gust_mps == 0.0
+    assert math.hypot(*est.mean_mps) < 0.05
+
+
+def test_real_gusts_stand_above_the_floor() -> None:
+    # 1 m/s gusts with the same jitter: the floor takes its share, the gusts remain.
+    # Measured: scatter 0.925, floor 0.096, gusts 0.920 m/s (realised: 0.927).
+    _, states, commands, winds = fly(WindParams(mean_mps=(1.0, 0.0), gust_mps=1.0), 30.0)
+    rng = np.random.default_rng(5)
+    states, commands = _jittered(states, rng, 8e6), _jittered(commands, rng, 8e6)
+    est = estimate_wind(
+        states,
+        commands,
+        state_jitter_s=stamp_jitter_s([s.t_ns for s in states]),
+        command_jitter_s=stamp_jitter_s([c.t_ns for c in commands]),
+    )
+    assert est is not None
+    realised = np.asarray(winds)
+    scatter = math.sqrt(float(np.mean((realised - realised.mean(axis=0)) ** 2)))
+    assert est.gust_mps == pytest.approx(scatter, rel=0.15)
+
+
+def test_exact_stamps_have_no_floor() -> None:
+    # hil's own logs (stream time): the estimate is the one without jitter, unchanged.
+    _, states, commands, _ = fly(WindParams(mean_mps=(-2.0, 1.5)), 10.0)
+    est = estimate_wind(states, commands)
+    assert est is not None
+    assert est.noise_mps == 0.0
+    assert est == estimate_wind(states, commands, state_jitter_s=0.0, command_jitter_s=0.0)
