@@ -24,7 +24,7 @@ units and frame::
 
     [telemetry.gimbal]                   # pitch
     topic = "/dji_sdk/gimbal_angle"
-    axis = "y"                           # the vector component that holds the pitch
+    axis = "x"                           # the component holding the pitch (the M100's: y)
     unit = "deg"                         # deg | rad (vectors; quaternions are unitless)
     frame = "frd"                        # frd: positive up (DJI, MAVLink); flu: positive down
 

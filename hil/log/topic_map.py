@@ -24,9 +24,12 @@ A log whose aircraft state is in standard ROS messages (one quantity per topic, 
 a flight controller's wrapper publishes it) gives a ``[telemetry]`` section instead
 of ``topics.telemetry``: field by field, with units and frames said
 (`hil.log.telemetry_spec`). `PRESETS` are maps shipped with hil (``hil/log/presets``,
-listed by `hil.log.topic_presets`): ``dji-osdk`` (the DJI Onboard SDK ROS wrapper),
-``mavros`` (PX4 or ArduPilot through MAVROS) and ``hil`` (hil's own logs, the
-defaults); ``--topic-map NAME`` takes one.
+listed by `hil.log.topic_presets`): ``dji-osdk`` (the DJI Onboard SDK ROS wrapper's
+subscription path), ``dji-osdk-broadcast`` (its M100 broadcast path),
+``dji-osdk-ros4`` (OSDK-ROS 4.x), ``mavros`` and ``mavros-gimbal-v2`` (PX4 or
+ArduPilot through MAVROS) and ``hil`` (hil's own logs, the defaults); ``--topic-map
+NAME`` takes one. A camera named ``/cam`` is also found as image_transport's
+``/cam/compressed`` (`compressed_topic`).
 """
 
 from __future__ import annotations

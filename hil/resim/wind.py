@@ -172,6 +172,36 @@ def _clamp(v: float) -> float:
     return max(-HORIZONTAL_LIMIT_MPS, min(HORIZONTAL_LIMIT_MPS, v))
 
 
+def _edges(
+    t0: int, t1: int, commands: Sequence[CommandSample], cmd_t: list[int], timeout: int
+) -> list[int]:
+    """Piece boundaries: the interval's ends, commands taking effect, their expiries."""
+    cuts = {t0, t1}
+    lo = int(np.searchsorted(cmd_t, t0, side="right")) - 1
+    for c in commands[max(lo, 0) :]:
+        if c.t_ns >= t1:
+            break
+        for t in (c.t_ns, c.t_ns + timeout + 1):
+            if t0 < t < t1:
+                cuts.add(t)
+    return sorted(cuts)
+
+
+def _gust_tau(dev: np.ndarray, starts: list[int]) -> float:
+    """The gusts' correlation time from consecutive intervals' lag-1 autocorrelation, s."""
+    # The next interval starts where this one ends.
+    spacing = float(np.median(np.diff(starts))) if len(starts) > 1 else 0.0
+    pairs = [i for i in range(len(starts) - 1) if starts[i + 1] - starts[i] <= 1.5 * spacing]
+    if len(pairs) < 10:
+        return DEFAULT_GUST_TAU_S
+    now, then = dev[pairs], dev[[i + 1 for i in pairs]]
+    den = float(np.sum(now**2))
+    rho = float(np.sum(now * then)) / den if den > 0 else 0.0
+    if 0.0 < rho < 1.0:
+        return min(max(-spacing * 1e-9 / math.log(rho), 0.1), 600.0)
+    return DEFAULT_GUST_TAU_S
+
+
 def estimate_wind(
     states: Sequence[StateSample],
     commands: Sequence[CommandSample],
@@ -217,16 +247,7 @@ def estimate_wind(
         if abs(turn) > MAX_TURN_DEG:
             skipped["turning"] += 1
             continue
-        # Piece boundaries: the interval's ends, commands taking effect, expiries.
-        cuts = {s0.t_ns, s1.t_ns}
-        lo = int(np.searchsorted(cmd_t, s0.t_ns, side="right")) - 1
-        for c in commands[max(lo, 0) :]:
-            if c.t_ns >= s1.t_ns:
-                break
-            for t in (c.t_ns, c.t_ns + timeout + 1):
-                if s0.t_ns < t < s1.t_ns:
-                    cuts.add(t)
-        edges = sorted(cuts)
+        edges = _edges(s0.t_ns, s1.t_ns, commands, cmd_t, timeout)
         vx, vy = s0.vx, s0.vy
         reason = ""
         # The jitter's share: the states' accelerations, the commands' steps.
@@ -285,16 +306,7 @@ def estimate_wind(
     # Per axis, as the scatter: half of each interval's two-axis variance.
     floor = math.sqrt(float(np.mean(noise)) / 2.0) if len(weights) > 1 else 0.0
     left = math.sqrt(max(scatter**2 - floor**2, 0.0))
-    tau_g = DEFAULT_GUST_TAU_S
-    # Lag-1 autocorrelation over consecutive intervals (the next starts where this ends).
-    spacing = float(np.median(np.diff(starts))) if len(starts) > 1 else 0.0
-    pairs = [i for i in range(len(starts) - 1) if starts[i + 1] - starts[i] <= 1.5 * spacing]
-    if len(pairs) >= 10 and left > GUST_FLOOR_MPS:
-        now, then = dev[pairs], dev[[i + 1 for i in pairs]]
-        den = float(np.sum(now**2))
-        rho = float(np.sum(now * then)) / den if den > 0 else 0.0
-        if 0.0 < rho < 1.0:
-            tau_g = min(max(-spacing * 1e-9 / math.log(rho), 0.1), 600.0)
+    tau_g = _gust_tau(dev, starts) if left > GUST_FLOOR_MPS else DEFAULT_GUST_TAU_S
     gust = left if left > GUST_FLOOR_MPS else 0.0
     return WindEstimate(
         mean_mps=(float(mean[0]), float(mean[1])),

@@ -100,6 +100,7 @@ def test_the_broadcast_preset_reads_the_gimbal_pitch_from_y_and_the_log_diverges
     _, _, bags = dji
     _, doc = _replay_json(capsys, bags["lz4"], "dji-osdk-broadcast")
     # y is the roll on the subscription path (0 here): the camera looks level.
+    print(f"broadcast preset: divergent {doc['divergent_frames']}/{doc['compared_frames']}")
     assert doc["divergent_frames"] >= 0.9 * doc["compared_frames"]
 
 
