@@ -28,7 +28,9 @@ publishes it, one quantity per topic (a topic map's ``[telemetry]`` section,
   (``sensor_msgs/Joy``, `hil.log.joy_setpoint`'s convention read back), each in
   force from when it was sent, its header stamp as it is (a real sender is on no
   tick grid; a zero stamp: its log time on the stamp clock, noted), else none (no
-  wind estimate).
+  wind estimate: still air, noted by `hil.resim.run`);
+* **the stamps' jitter** (the wind's noise floor, `hil.resim.wind`): read from the
+  log's own periodic streams (`_jitter`).
 """
 
 from __future__ import annotations
@@ -215,9 +217,7 @@ def read_field_log(
     boxes, lands, info = recorded.boxes, recorded.lands, recorded.info
     if not data.commands and recorded.joy:
         _use_setpoints(data, recorded, section)
-    if not data.commands:
-        data.notes.append("commands: none in the log, so no wind estimate")
-    else:
+    if data.commands:  # without them resim writes still air, and says so
         _jitter(data, track, recorded)
     if not boxes:
         # The log's frames through the pipeline, as hil replay runs them.
