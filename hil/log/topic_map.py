@@ -285,8 +285,9 @@ def check_topic_map(
 
     A role must be in the log when it is required or the map's file names it;
     every role that is in the log must have one of the role's types. When the
-    ``camera`` topic is not in the log (and the file does not name it) but
-    ``camera_raw`` is, that topic is taken as the camera.
+    ``camera`` topic is not in the log but its image_transport ``/compressed`` topic
+    is (`compressed_topic`), that is the camera; else, when the file does not name
+    the camera and ``camera_raw`` is in the log, that one.
 
     Args:
         tm: The map.
