@@ -24,9 +24,12 @@ A log whose aircraft state is in standard ROS messages (one quantity per topic, 
 a flight controller's wrapper publishes it) gives a ``[telemetry]`` section instead
 of ``topics.telemetry``: field by field, with units and frames said
 (`hil.log.telemetry_spec`). `PRESETS` are maps shipped with hil (``hil/log/presets``,
-listed by `hil.log.topic_presets`): ``dji-osdk`` (the DJI Onboard SDK ROS wrapper),
-``mavros`` (PX4 or ArduPilot through MAVROS) and ``hil`` (hil's own logs, the
-defaults); ``--topic-map NAME`` takes one.
+listed by `hil.log.topic_presets`): ``dji-osdk`` (the DJI Onboard SDK ROS wrapper's
+subscription path), ``dji-osdk-broadcast`` (its M100 broadcast path),
+``dji-osdk-ros4`` (OSDK-ROS 4.x), ``mavros`` and ``mavros-gimbal-v2`` (PX4 or
+ArduPilot through MAVROS) and ``hil`` (hil's own logs, the defaults); ``--topic-map
+NAME`` takes one. A camera named ``/cam`` is also found as image_transport's
+``/cam/compressed`` (`compressed_topic`).
 """
 
 from __future__ import annotations
@@ -59,6 +62,7 @@ __all__ = [
     "ROLE_TYPES",
     "TopicMap",
     "check_topic_map",
+    "compressed_topic",
     "how_to_map",
     "load_topic_map",
     "preset_text",
@@ -132,8 +136,8 @@ class TopicMap:
         return {role: getattr(self, role) for role in ROLE_TYPES}
 
     def camera_topic(self, reader: LogReader) -> str | None:
-        """Return the log's camera topic: ``camera``, else ``camera_raw``, else None."""
-        for topic in (self.camera, self.camera_raw):
+        """Return the log's camera topic: ``camera``, its ``/compressed``, ``camera_raw``."""
+        for topic in (self.camera, compressed_topic(self.camera), self.camera_raw):
             if reader.topics.get(topic) in ROLE_TYPES["camera"]:
                 return topic
         return None
@@ -144,6 +148,16 @@ class TopicMap:
             f"{log_path}: no camera topic (looked for {self.camera!r} and "
             f"{self.camera_raw!r}); the log has {sorted(reader.topics)}"
         )
+
+
+def compressed_topic(camera: str) -> str:
+    """image_transport's compressed topic of a camera: ``<camera>/compressed``.
+
+    A recording of image_transport's ``compressed`` transport carries the camera
+    named ``/cam`` as ``sensor_msgs/CompressedImage`` (JPEG or PNG) on
+    ``/cam/compressed``; a map naming the camera finds either.
+    """
+    return camera if camera.endswith("/compressed") else f"{camera.rstrip('/')}/compressed"
 
 
 def topic_map_from_mapping(data: Mapping[str, Any], source: str = DEFAULT_SOURCE) -> TopicMap:
@@ -243,8 +257,16 @@ def load_topic_map(path: str | Path | None) -> TopicMap:
         tm = topic_map_from_mapping(data, f"preset {source}")
         section = tm.telemetry_spec
         if section is not None:  # a field log may not have recorded these
-            section = replace(section, optional=frozenset({"commands", "position"}))
+            section = replace(section, optional=frozenset({"commands", "position", "landed"}))
         return replace(tm, explicit=frozenset(), telemetry_spec=section)
+    if not Path(path).is_file():
+        # A name that is no preset and no file: say both, not just "no such file".
+        raise TopicMapError(
+            source,
+            "--topic-map",
+            f"a preset ({', '.join(PRESETS)}) or a topic map file",
+            "a folder" if Path(path).is_dir() else "no such preset or file",
+        )
     try:
         # hil's TOML limits (size, depth, integer digits) hold here too.
         text = read_toml_bytes(path, SourceError).decode("utf-8")
@@ -263,8 +285,9 @@ def check_topic_map(
 
     A role must be in the log when it is required or the map's file names it;
     every role that is in the log must have one of the role's types. When the
-    ``camera`` topic is not in the log (and the file does not name it) but
-    ``camera_raw`` is, that topic is taken as the camera.
+    ``camera`` topic is not in the log but its image_transport ``/compressed`` topic
+    is (`compressed_topic`), that is the camera; else, when the file does not name
+    the camera and ``camera_raw`` is in the log, that one.
 
     Args:
         tm: The map.
@@ -281,6 +304,9 @@ def check_topic_map(
     have = reader.topics
     if tm.telemetry_spec is not None:
         required = [r for r in required if r != "telemetry"]
+    packed = compressed_topic(tm.camera)
+    if tm.camera not in have and have.get(packed) == COMPRESSED_IMAGE:
+        tm = replace(tm, camera=packed)  # image_transport's compressed transport
     if (
         "camera" not in tm.explicit
         and tm.camera not in have
