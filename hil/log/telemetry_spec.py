@@ -38,6 +38,7 @@ units and frame::
 
     [telemetry.commands]                 # optional: the commands the aircraft received
     topic = "/dji_sdk/flight_control_setpoint_generic"   # sensor_msgs/Joy, DJI's setpoint
+    tolerance = 0.05                     # per axis, its units: still the same command
 
 `FIELD_TYPES` lists the message types each field takes (ROS 1 logs read with
 the same names).
@@ -150,7 +151,7 @@ _KEYS: dict[str, frozenset[str]] = {
     "gimbal": frozenset({"topic", "frame", "axis", "unit"}),
     "position": frozenset({"topic", "frame"}),
     "landed": frozenset({"topic", "values"}),
-    "commands": frozenset({"topic"}),
+    "commands": frozenset({"topic", "tolerance"}),
 }
 
 
@@ -167,6 +168,9 @@ class FieldSpec:
         unit: ``gimbal``: ``deg`` or ``rad`` (vectors).
         offset_m: ``height``: subtracted from the height.
         values: ``landed``: the values that mean on the ground.
+        tolerance: ``commands``: the largest difference, per axis and in the axis's
+            units, of a replayed setpoint that still counts as the received one
+            (0: equal as float32).
     """
 
     name: str
@@ -176,6 +180,7 @@ class FieldSpec:
     unit: str = "deg"
     offset_m: float = 0.0
     values: tuple[int, ...] = (1,)
+    tolerance: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -273,6 +278,8 @@ def _field(source: str, name: str, table: Mapping[str, Any]) -> FieldSpec:
         kwargs["frame"] = frame
     if "offset_m" in table:
         kwargs["offset_m"] = _number(source, f"{where}.offset_m", table["offset_m"], -500, 500)
+    if "tolerance" in table:
+        kwargs["tolerance"] = _number(source, f"{where}.tolerance", table["tolerance"], 0, 10)
     if "axis" in table:
         if table["axis"] not in ("x", "y", "z"):
             raise _bad(source, f"{where}.axis", "x, y or z", table["axis"])

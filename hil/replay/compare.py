@@ -54,11 +54,13 @@ def first_difference(a: Any, b: Any, prefix: str = "") -> tuple[str, object, obj
 
 
 def setpoint_difference(
-    encoded: list[tuple[str, str, bytes]], received: tuple[float, ...]
+    encoded: list[tuple[str, str, bytes]], received: tuple[float, ...], tolerance: float = 0.0
 ) -> tuple[str, object, object] | None:
     """Where the replayed command, as DJI's generic setpoint, differs from the received one.
 
-    Axes are compared as float32, as ``sensor_msgs/Joy`` carries them.
+    Axes are compared as float32, as ``sensor_msgs/Joy`` carries them; an axis differs
+    when it is more than ``tolerance`` (the topic map's ``telemetry.commands.tolerance``,
+    in the axis's units) from the received one. The control flag must be equal.
     """
     fc = next((decode(d, t) for topic, t, d in encoded if topic == topics.FLIGHT_CONTROL), None)
     if fc is None:
@@ -70,7 +72,7 @@ def setpoint_difference(
     if flag != mine[4] & FLAG_COMPARED:
         return ("axes.4 (flag)", int(received[4]), mine[4])
     for i in range(4):
-        if float(np.float32(mine[i])) != received[i]:
+        if not abs(float(np.float32(mine[i])) - received[i]) <= tolerance:
             return (f"axes.{i}", received[i], float(np.float32(mine[i])))
     return None
 
@@ -95,6 +97,7 @@ class Comparison:
         stamp_to_log: int,
         commands_topic: str | None,
         track: TelemetryTrack | None,
+        tolerance: float = 0.0,
     ) -> None:
         """Start an empty tally.
 
@@ -104,11 +107,13 @@ class Comparison:
             commands_topic: The received setpoints' topic, None if none are compared.
             track: The ``[telemetry]`` track, whose interpolated state each entry
                 carries; None for recorded ``UavState``.
+            tolerance: Per axis, the received setpoints' tolerance (`setpoint_difference`).
         """
         self._t0 = log_start_ns
         self._stamp_to_log = stamp_to_log
         self._commands = commands_topic
         self._track = track
+        self._tolerance = tolerance
         self.compared = 0
         self.divergent = 0
         self.by_topic = dict.fromkeys(topics.DIGEST_TOPICS, 0)
@@ -143,7 +148,7 @@ class Comparison:
         self.replayed_stamps.append(stamp)
         differs = False
         if received is not None and self._commands is not None:
-            diff = setpoint_difference(encoded, received)
+            diff = setpoint_difference(encoded, received, self._tolerance)
             if diff is not None:
                 differs = True
                 self.by_topic[self._commands] += 1

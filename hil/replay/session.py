@@ -155,6 +155,7 @@ class ReplaySession:
             stamp_to_log=self._stamp_to_log,
             commands_topic=self._commands_topic if self._commands.by_frame else None,
             track=self._track,
+            tolerance=self._tolerance,
         )
 
     def _read_commands(self, commands: FieldSpec | None) -> None:
@@ -164,6 +165,12 @@ class ReplaySession:
         if topic is not None and (only is not None and topic not in only):
             topic = None  # --topics left the commands out: not compared
         self._commands_topic: str | None = topic
+        self._tolerance = commands.tolerance if commands is not None else 0.0
+        if topic is not None and self._tolerance > 0:
+            self.notes.append(
+                f"received setpoints on {topic} compared within {self._tolerance:g} per axis "
+                "(the topic map's telemetry.commands.tolerance)"
+            )
         self._commands = read_commands(self._reader, self._streams, topic, self._stamp_to_log)
         # The stamps of the frames the recording processed: its outputs name them,
         # else the received setpoints do (they name the frames the runner processed).

@@ -523,6 +523,14 @@ def test_the_section_checks_its_keys():
         topic_map_from_mapping({**base, "telemetry": {**SPEC, "max_gap_s": -1}})
     with pytest.raises(TopicMapError, match=r"either topics\.telemetry"):
         topic_map_from_mapping({"topics": {"telemetry": "/s"}, "telemetry": dict(SPEC)})
+    for bad in (-0.1, "0.05", math.nan, 11):
+        commands = {"topic": "/j", "tolerance": bad}
+        with pytest.raises(TopicMapError, match=r"telemetry\.commands\.tolerance"):
+            topic_map_from_mapping({**base, "telemetry": {**SPEC, "commands": commands}})
+    good = {**SPEC, "commands": {"topic": "/j", "tolerance": 0.05}}
+    tmap = topic_map_from_mapping({**base, "telemetry": good})
+    assert tmap.telemetry_spec is not None
+    assert tmap.telemetry_spec.fields["commands"].tolerance == 0.05
 
 
 # --- every type, ROS 1 and ROS 2 ---------------------------------------------------------

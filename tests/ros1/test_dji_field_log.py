@@ -94,6 +94,10 @@ def test_the_subscription_preset_replays_the_log_with_its_own_commands(dji, caps
     assert all(n >= final for n in divergent)
     before = [n for _, n, _ in timeline.phases if n < final]
     assert len(before) >= 20
+    # Within the preset's tolerance (0.05 per axis) the log's own commands are the
+    # replay's: issue 29's bound is 15 % of the frames compared.
+    assert share <= 0.15, doc["divergences"][:3]
+    assert any("telemetry.commands.tolerance" in note for note in doc["notes"])
 
 
 def test_the_broadcast_preset_reads_the_gimbal_pitch_from_y_and_the_log_diverges(dji, capsys):
