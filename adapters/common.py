@@ -24,7 +24,7 @@ from typing import Any, NoReturn
 
 from hil.bus.certs import check_secure_dir
 from hil.bus.config import ZenohConfig, config_file_from_env
-from hil.commands.options import add_zenoh_config_argument
+from hil.commands.options import add_domain_id_argument, add_zenoh_config_argument
 from hil.errors import HilError, UsageError
 from hil.node_specs import PEER_KEY_OPTIONS
 from hil.signals import exit_with_parent, stop_on_signals
@@ -115,7 +115,7 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--mode", choices=("peer", "client"), default="peer", help="Zenoh session mode (peer)"
     )
-    parser.add_argument("--domain-id", type=int, default=0, help="ROS domain id (0)")
+    add_domain_id_argument(parser)
     parser.add_argument("--scenario", default="linear", help="built-in name or path")
     parser.add_argument("--seed", type=int, default=None, help="overrides the scenario's seed")
     parser.add_argument(

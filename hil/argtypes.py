@@ -13,7 +13,13 @@ from typing import Any
 
 from hil.tomltable import Bound
 
+#: ``--domain-id``: ROS 2's range under its default port scheme (0-232; 0-101 keeps
+#: clear of Linux's ephemeral ports where DDS is in use). hil's keys hold any, but a
+#: domain rmw_zenoh and ROS 2 tools cannot join would be a silent dead end.
+DOMAIN_ID = Bound(0, 232, integer=True, why="ROS 2's default port scheme")
+
 __all__ = [
+    "DOMAIN_ID",
     "in_bound",
     "integer_at_least",
     "non_negative_integer",

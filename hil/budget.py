@@ -18,10 +18,13 @@ from hil import topics
 from hil.core.budget import BudgetReport, budget_report
 from hil.errors import UsageError
 from hil.log.reader import open_log
+from hil.tomltable import shown
 
 __all__ = ["budget_from_log", "detector_of_log", "parse_duration_ns", "parse_stage_budget"]
 
 _DURATION = re.compile(r"^\s*([0-9]*\.?[0-9]+)\s*(ns|us|µs|ms|s)\s*$")
+#: The longest stage budget: an hour (a longer one is a typo, and 1e400 s overflows).
+MAX_DURATION_NS = 3600 * 10**9
 _UNIT_NS = {"ns": 1, "us": 1_000, "µs": 1_000, "ms": 1_000_000, "s": 1_000_000_000}
 
 
@@ -30,7 +33,10 @@ def parse_duration_ns(text: str) -> int:
     m = _DURATION.match(text)
     if m is None:
         raise UsageError(f"bad duration {text!r}, expected a number with ns, us, ms or s")
-    return round(float(m.group(1)) * _UNIT_NS[m.group(2)])
+    value = float(m.group(1)) * _UNIT_NS[m.group(2)]
+    if not value <= MAX_DURATION_NS:  # also inf: 400 nines overflow a float
+        raise UsageError(f"bad duration {shown(text)}, expected at most 3600 s")
+    return round(value)
 
 
 def parse_stage_budget(text: str) -> tuple[str, int]:
@@ -38,7 +44,10 @@ def parse_stage_budget(text: str) -> tuple[str, int]:
     name, sep, value = text.partition("=")
     if not sep or not name.strip():
         raise UsageError(f"bad --stage-budget {text!r}, expected STAGE=DURATION, e.g. detect=50ms")
-    return name.strip(), parse_duration_ns(value)
+    try:
+        return name.strip(), parse_duration_ns(value)
+    except UsageError as exc:
+        raise UsageError(f"--stage-budget {shown(name.strip())}: {exc}") from None
 
 
 def budget_from_log(

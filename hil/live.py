@@ -27,6 +27,7 @@ __all__ = [
     "FoxgloveSink",
     "TeeSink",
     "add_foxglove_arguments",
+    "check_foxglove_options",
     "endpoint",
     "live_view",
 ]
@@ -50,10 +51,27 @@ def add_foxglove_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--foxglove-wait",
         type=_seconds,
-        default=0.0,
+        default=None,
         metavar="S",
         help="with --foxglove: wait up to S seconds for a client to subscribe first",
     )
+
+
+def check_foxglove_options(args: argparse.Namespace, command: str) -> None:
+    """Refuse ``--foxglove-wait`` without ``--foxglove``; leave ``foxglove_wait`` a number.
+
+    Args:
+        args: The parsed options of `add_foxglove_arguments`' command.
+        command: The command, for the message (``hil land``).
+
+    Raises:
+        UsageError: ``--foxglove-wait`` was given without ``--foxglove`` (it would
+            wait for nothing, silently).
+    """
+    if args.foxglove_wait is not None and args.foxglove is None:
+        raise UsageError(f"{command}: --foxglove-wait needs --foxglove (nothing to wait on)")
+    if args.foxglove_wait is None:
+        args.foxglove_wait = 0.0
 
 
 def _seconds(text: str) -> float:

@@ -41,6 +41,7 @@ __all__ = [
     "CONFIG_ENV",
     "LOOPBACK",
     "ZenohConfig",
+    "check_no_plain_tcp",
     "config_file_from_env",
     "free_loopback_port",
     "load_config_file",
@@ -55,6 +56,8 @@ CONFIG_ENV = "ZENOH_SESSION_CONFIG_URI"
 LOOPBACK = "127.0.0.1"
 
 _MODES = ("peer", "client")
+#: The highest ROS domain id (ROS 2's default port scheme; = hil.argtypes.DOMAIN_ID.hi).
+MAX_DOMAIN_ID = 232
 _IP_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")
 _OTHER_PROTOCOLS = ("unixsock-stream", "unixpipe", "serial", "vsock")
 _ENDPOINT = re.compile(r"^(?P<proto>[A-Za-z][A-Za-z0-9-]*)/(?P<addr>[^?#]*)(?P<rest>[?#].*)?$")
@@ -144,6 +147,23 @@ def free_loopback_port(avoid: Iterable[int] = ()) -> int:
 def tls_endpoints(endpoints: Sequence[str]) -> tuple[str, ...]:
     """The same endpoints over TLS: ``tcp/host:port`` becomes ``tls/host:port``."""
     return tuple("tls/" + e[4:] if e.startswith("tcp/") else e for e in endpoints)
+
+
+def check_no_plain_tcp(given: dict[str, Sequence[str]]) -> None:
+    """Refuse a ``tcp/`` endpoint given in secure mode (docs/nodes.md, secure mode).
+
+    Args:
+        given: ``{option: endpoints}`` as the user gave them (``--connect``).
+
+    Raises:
+        BusConfigError: One of them is ``tcp/``: it names the option and the endpoint.
+    """
+    for option, endpoints in given.items():
+        plain = [e for e in endpoints if e.startswith("tcp/")]
+        if plain:
+            raise BusConfigError(
+                option, plain[0], "tls/ with --secure (tcp/ is refused, not converted)"
+            )
 
 
 def config_file_from_env() -> str | None:
@@ -239,8 +259,12 @@ class ZenohConfig:
         if not isinstance(self.multicast_scouting, bool):
             raise BusConfigError("multicast_scouting", self.multicast_scouting, "true or false")
         domain = self.domain_id
-        if isinstance(domain, bool) or not isinstance(domain, int) or domain < 0:
-            raise BusConfigError("domain_id", domain, "a non-negative integer")
+        if (
+            isinstance(domain, bool)
+            or not isinstance(domain, int)
+            or not 0 <= domain <= MAX_DOMAIN_ID
+        ):
+            raise BusConfigError("domain_id", domain, f"an integer in [0, {MAX_DOMAIN_ID}]")
         if self.file is not None:
             loaded = load_config_file(self.file)  # a bad file fails here, before any session
             if self.secure is not None:
@@ -283,21 +307,24 @@ class ZenohConfig:
             mode: ``peer`` or ``client``.
             domain_id: The ROS domain id.
             file: ``--zenoh-config``: a Zenoh configuration file.
-            secure: ``--secure``: mutual TLS; ``tcp/`` endpoints become ``tls/``.
+            secure: ``--secure``: mutual TLS; the default listen endpoint is ``tls/``
+                and a given ``tcp/`` endpoint is refused.
 
         Returns:
             The config.
 
         Raises:
             EndpointError: An endpoint is malformed.
-            BusConfigError: The mode or domain id is not usable.
+            BusConfigError: The mode or domain id is not usable, or a ``tcp/``
+                endpoint is given with ``secure``.
         """
         if mode not in _MODES:
             raise BusConfigError("mode", mode, "'peer' or 'client'")
-        default_listen = (f"tcp/{LOOPBACK}:0",) if mode == "peer" else ()
-        listen, connect = tuple(listen) or default_listen, tuple(connect)
-        if secure is not None:
-            listen, connect = tls_endpoints(listen), tls_endpoints(connect)
+        listen, connect = tuple(listen), tuple(connect)
+        if secure is not None:  # refused as documented, not quietly turned into tls/
+            check_no_plain_tcp({"--listen": listen, "--connect": connect})
+        scheme = "tcp" if secure is None else "tls"
+        listen = listen or ((f"{scheme}/{LOOPBACK}:0",) if mode == "peer" else ())
         return cls(
             mode="peer" if mode == "peer" else "client",
             listen=listen,

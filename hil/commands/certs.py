@@ -8,23 +8,50 @@ name). The CA's key is not kept.
 from __future__ import annotations
 
 import argparse
+import ipaddress
+import re
 from pathlib import Path
 
-from hil.argtypes import number_above
+from hil.argtypes import in_bound
 from hil.errors import UsageError
+from hil.tomltable import Bound
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["CERT_DAYS", "add_arguments", "host_name", "run"]
+
+#: ``--days``: at least a day, at most 100 years (past that Python's dates overflow).
+CERT_DAYS = Bound(1.0, 36500.0, "days")
+#: A DNS label (RFC 1123): letters, digits and hyphens, no hyphen at either end.
+_LABEL = re.compile(r"^[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?$")
+
+
+def host_name(text: str) -> str:
+    """``--host``: an IP address or a DNS name (RFC 1123), never empty."""
+    try:
+        return str(ipaddress.ip_address(text))
+    except ValueError:
+        pass
+    labels = text.removesuffix(".").split(".")
+    if len(text) > 253 or not all(_LABEL.match(label) for label in labels):
+        raise argparse.ArgumentTypeError(
+            "expected a host name (letters, digits, '-', '.') or an IP address, "
+            f"found {text[:60]!r}"
+        )
+    return text
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``hil certs``'s options."""
     parser.add_argument("folder", metavar="DIR", help="where to write them (created if missing)")
     parser.add_argument(
-        "--days", type=number_above(0.0, finite=True), default=365.0, help="validity (365)"
+        "--days",
+        type=in_bound(CERT_DAYS),
+        default=365.0,
+        help=f"validity, {CERT_DAYS.expected} (365)",
     )
     parser.add_argument(
         "--host",
         action="append",
+        type=host_name,
         default=[],
         metavar="NAME",
         help="a host name or IP address the certificates also hold (besides localhost)",

@@ -15,7 +15,7 @@ from hil.commands.options import (
     add_policy_argument,
     add_quiet_argument,
 )
-from hil.live import add_foxglove_arguments
+from hil.live import add_foxglove_arguments, check_foxglove_options
 from hil.tomltable import SEED
 
 if TYPE_CHECKING:
@@ -57,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from hil.policy.registry import load_policy
     from hil.sim.scenario import load_scenario
 
+    check_foxglove_options(args, "hil land")
     if args.foxglove is not None:
         from hil.live import endpoint
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from hil.argtypes import integer_at_least
+from hil.argtypes import DOMAIN_ID, in_bound, integer_at_least
 from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY, DEVICES, GEOMETRIES
 
 __all__ = [
@@ -20,6 +20,7 @@ __all__ = [
     "POLICY_HELP",
     "add_detector_argument",
     "add_device_argument",
+    "add_domain_id_argument",
     "add_geometry_argument",
     "add_jobs_argument",
     "add_json_argument",
@@ -144,6 +145,16 @@ def add_ray_argument(parser: argparse.ArgumentParser) -> None:
     """``--ray auto|ADDRESS``: the runs go to a Ray cluster instead of the local pool."""
     parser.add_argument(
         "--ray", metavar="auto|ADDRESS", help="run every job on this Ray cluster (hil[ray])"
+    )
+
+
+def add_domain_id_argument(parser: argparse.ArgumentParser) -> None:
+    """``--domain-id N``: the ROS domain id, the first chunk of every key (0-232)."""
+    parser.add_argument(
+        "--domain-id",
+        type=in_bound(DOMAIN_ID),
+        default=0,
+        help=f"ROS domain id, {DOMAIN_ID.expected} (0)",
     )
 
 

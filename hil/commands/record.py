@@ -11,14 +11,22 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hil.argtypes import non_negative_integer, number_above
-from hil.commands.options import add_json_argument, add_zenoh_config_argument
+from hil.argtypes import in_bound
+from hil.commands.options import (
+    add_domain_id_argument,
+    add_json_argument,
+    add_zenoh_config_argument,
+)
 from hil.errors import UsageError
+from hil.tomltable import Bound
 
 if TYPE_CHECKING:
     from hil.bus.config import ZenohConfig
 
-__all__ = ["RecordConfig", "add_arguments", "config_from_args", "record", "run"]
+__all__ = ["RECORD_DURATION", "RecordConfig", "add_arguments", "config_from_args", "record", "run"]
+
+#: ``--duration``: up to 30 days (a longer wait overflows the OS's timers).
+RECORD_DURATION = Bound(0.0, 30 * 86400.0, "s", lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -74,11 +82,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--secure", metavar="DIR", help="mutual TLS with the certificates of hil certs DIR"
     )
+    add_domain_id_argument(parser)
     parser.add_argument(
-        "--domain-id", type=non_negative_integer, default=0, help="ROS domain id (0)"
-    )
-    parser.add_argument(
-        "--duration", type=number_above(0.0, finite=True), metavar="S", help="stop after S seconds"
+        "--duration",
+        type=in_bound(RECORD_DURATION),
+        metavar="S",
+        help=f"stop after S seconds, {RECORD_DURATION.expected}",
     )
     parser.add_argument("--force", action="store_true", help="overwrite an existing file")
     add_json_argument(parser)

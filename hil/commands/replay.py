@@ -17,7 +17,7 @@ from hil.commands.options import (
     add_quiet_argument,
 )
 from hil.errors import UsageError
-from hil.live import add_foxglove_arguments
+from hil.live import add_foxglove_arguments, check_foxglove_options
 from hil.log.topic_presets import PRESETS
 
 if TYPE_CHECKING:
@@ -72,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
     from hil.progress import progress
     from hil.replay import replay, write_replay
 
+    check_foxglove_options(args, "hil replay")
     if args.start is not None and args.end is not None and args.end <= args.start:
         raise UsageError(f"hil replay: --end {args.end:g} must be after --start {args.start:g}")
     kwargs = {

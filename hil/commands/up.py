@@ -22,7 +22,7 @@ from hil.commands.options import (
     add_quiet_argument,
     add_zenoh_config_argument,
 )
-from hil.live import add_foxglove_arguments
+from hil.live import add_foxglove_arguments, check_foxglove_options
 from hil.node_specs import launch_names
 from hil.tomltable import SEED
 
@@ -166,6 +166,10 @@ def _check_runner(launch: Launch, source: str | None, detector_given: bool) -> N
             raise LaunchError(source, where, what, None, found_text=str(exc)) from None
 
 
+#: A node's own endpoint lists in a launch file.
+_EPS = ("listen", "connect")
+
+
 def _launch(args: argparse.Namespace) -> Launch:
     """The launch file with the command line over it, every part checked before any node."""
     from hil.up.launch import Launch, load_launch, with_runner_options
@@ -196,6 +200,11 @@ def _launch(args: argparse.Namespace) -> Launch:
     connect = tuple(validate_endpoint(ep) for ep in args.connect or ())
     if connect:
         launch = replace(launch, connect=(*launch.connect, *connect))
+    if launch.secure is not None:
+        from hil.bus.config import check_no_plain_tcp
+
+        given = {f"[nodes.{n}] {k}": getattr(v, k) for n, v in launch.nodes.items() for k in _EPS}
+        check_no_plain_tcp({"connect": launch.connect, **given})
     return launch
 
 
@@ -220,6 +229,7 @@ def run(args: argparse.Namespace) -> int:
     from hil.up.run import run_up
     from hil.up.supervisor import sigterm_as_interrupt
 
+    check_foxglove_options(args, "hil up")
     launch = _launch(args)
     if launch.scenario is None:
         raise UpError("hil up: no scenario: give --scenario or [run] scenario in the launch file")
@@ -239,7 +249,7 @@ def run(args: argparse.Namespace) -> int:
             host, port = endpoint(args.foxglove)
             live = stack.enter_context(FoxgloveSink(host, port, channels=topics.TOPIC_TYPES))
             print(f"hil up: Foxglove live view on ws://{host}:{live.port}", file=sys.stderr)
-            wait_s = float(getattr(args, "foxglove_wait", 0.0) or 0.0)
+            wait_s = float(args.foxglove_wait)
             if wait_s > 0:
                 live.wait_for_subscriber(wait_s)
         result, extras = run_up(

@@ -7,7 +7,8 @@ fit, before any frame:
 
 * the graph has one input, float (or float16), of rank 4, batch 1 (or dynamic),
   3 channels where the sidecar's ``[input] layout`` puts them, and a height and width
-  that equal the sidecar's (or, left out there, are fixed in the graph);
+  that equal the sidecar's (or, left out there, are fixed in the graph), at most
+  `MAX_INPUT_SIDE` a side and `MAX_INPUT_PIXELS` in all (memory per frame);
 * the output read (``[output] name``, else the first) is float and has the shape of
   ``[output] layout`` (`hil.detect.layouts.check_output_shape`), first as declared,
   then as a blank frame actually runs it; that run also gives the class count C,
@@ -50,7 +51,13 @@ from hil.detect.protocol import Detection, check_frame
 from hil.detect.refine import Refiner, load_refiner
 from hil.detect.resample import resample
 
-__all__ = ["OnnxDetector", "load_onnx_detector"]
+__all__ = ["MAX_INPUT_PIXELS", "MAX_INPUT_SIDE", "OnnxDetector", "load_onnx_detector"]
+
+#: The widest or tallest network input, pixels (the sidecar's own cap on its sizes).
+MAX_INPUT_SIDE = 16384
+#: The most pixels of a network input: 4096 x 4096, 192 MiB a float32 frame, 16
+#: times a 1280 x 720 camera frame (the memory a frame may take, and its time).
+MAX_INPUT_PIXELS = 4096 * 4096
 
 
 class OnnxDetector:
@@ -233,7 +240,27 @@ def _input_size(source: str, sidecar: DetectorSidecar, session: Any) -> tuple[in
                 found_text="none",
             )
         size.append(given if given is not None else int(static or 0))
+    _check_input_size(source, where, found, size[0], size[1])
     return size[0], size[1]
+
+
+def _check_input_size(source: str, where: str, found: str, width: int, height: int) -> None:
+    """Refuse an input past `MAX_INPUT_SIDE` or `MAX_INPUT_PIXELS` before any frame.
+
+    A graph may declare any size; a 100 000 x 100 000 input was a 27.9 GiB array
+    (a traceback), a 16 384 x 16 384 one 3 GiB a frame and no frame in minutes.
+    """
+    if max(width, height) <= MAX_INPUT_SIDE and width * height <= MAX_INPUT_PIXELS:
+        return
+    mib = 3 * width * height * 4 / 2**20
+    raise DetectorFileError(
+        source,
+        where,
+        f"an input of at most {MAX_INPUT_SIDE} pixels a side and {MAX_INPUT_PIXELS} pixels "
+        f"({3 * MAX_INPUT_PIXELS * 4 // 2**20} MiB a float frame)",
+        None,
+        found_text=f"{found}: {width} x {height}, {mib:.0f} MiB a frame",
+    )
 
 
 def _check_output(source: str, sidecar: DetectorSidecar, session: Any) -> Any:

@@ -76,8 +76,15 @@ def test_secure_mode_refuses_plain_tcp_endpoints(certs):
     files = check_secure_dir(certs, "runner")
     with pytest.raises(BusConfigError, match="tls/ endpoints only"):
         ZenohConfig(listen=("tcp/127.0.0.1:0",), secure=files)
-    config = ZenohConfig.from_options(connect=["tcp/127.0.0.1:7447"], secure=files)
-    assert config.listen == ("tls/127.0.0.1:0",)
+    # A tcp/ endpoint given with --secure is refused as docs/nodes.md says (it was
+    # quietly turned into tls/), naming the option and the endpoint.
+    for option in ("listen", "connect"):
+        with pytest.raises(
+            BusConfigError, match=rf"--{option}='tcp/127.0.0.1:7447', expected tls/"
+        ):
+            ZenohConfig.from_options(**{option: ["tcp/127.0.0.1:7447"]}, secure=files)
+    config = ZenohConfig.from_options(connect=["tls/127.0.0.1:7447"], secure=files)
+    assert config.listen == ("tls/127.0.0.1:0",)  # the default listener is TLS
     assert config.connect == ("tls/127.0.0.1:7447",)
 
 

@@ -1,0 +1,230 @@
+"""Bounds on every input, issue 34: each case found, as ``hil ...`` in a real process.
+
+Each case was a traceback, a hang or a value accepted silently; each is now one
+``error:`` line on stderr, exit 2, within seconds, before any work (no file written,
+no session opened). The cases run as subprocesses, as a user meets them.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hil.argtypes import DOMAIN_ID
+from hil.bus.config import MAX_DOMAIN_ID
+from hil.detect.onnx_detector import MAX_INPUT_PIXELS, MAX_INPUT_SIDE
+
+from .detect.onnx_helpers import constant_detector, write_sidecar
+
+ROOT = Path(__file__).resolve().parent.parent
+#: 400 nines: a float past 1e308, infinity when read.
+NINES = "9" * 400
+
+
+def hil_refuses(argv: list[str], cwd: Path, *fragments: str, timeout: float = 60.0) -> str:
+    """Run ``hil argv``; assert exit 2 and one ``error:`` line holding ``fragments``."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "hil.cli", *argv],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=timeout,
+    )
+    lines = proc.stderr.strip().splitlines()
+    assert "Traceback" not in proc.stderr, proc.stderr[-2000:]
+    assert proc.returncode == 2, (proc.returncode, proc.stderr[-2000:])
+    assert len(lines) == 1, proc.stderr[-2000:]
+    assert lines[0].startswith("error: "), lines[0]
+    for fragment in fragments:
+        assert fragment in lines[0], lines[0]
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def certs(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from hil.bus.certs import make_certs
+
+    folder = tmp_path_factory.mktemp("certs")
+    make_certs(folder)
+    return folder
+
+
+# --- numeric options: finite and within range ---------------------------------------
+
+CASES: dict[str, tuple[list[str], tuple[str, ...]]] = {
+    # OverflowError in datetime.timedelta.
+    "certs --days 1000000000": (
+        ["certs", "out", "--days", "1000000000"],
+        ("--days", "[1, 36500] days", "'1000000000'"),
+    ),
+    "certs --days 0.2 (0 days once rounded)": (["certs", "out", "--days", "0.2"], ("--days",)),
+    "certs --days nan": (["certs", "out", "--days", "nan"], ("--days",)),
+    # Accepted: a certificate for the host name ''.
+    "certs --host ''": (["certs", "out", "--host", ""], ("--host", "found ''")),
+    "certs --host 'a b'": (["certs", "out", "--host", "a b"], ("--host",)),
+    "certs --host a..b": (["certs", "out", "--host", "a..b"], ("--host",)),
+    # OverflowError in threading's wait.
+    "record --duration 1e300": (
+        ["record", "-o", "r.mcap", "--duration", "1e300"],
+        ("--duration", "(0, 2592000] s", "'1e300'"),
+    ),
+    "record --duration inf": (["record", "-o", "r.mcap", "--duration", "inf"], ("--duration",)),
+    # Accepted: a domain no ROS 2 tool can join.
+    "record --domain-id 1000000": (
+        ["record", "-o", "r.mcap", "--domain-id", "1000000"],
+        ("--domain-id", "[0, 232]", "'1000000'"),
+    ),
+    "record --domain-id -1": (["record", "-o", "r.mcap", "--domain-id", "-1"], ("--domain-id",)),
+    # OverflowError: cannot convert float infinity to integer.
+    "budget --stage-budget detect=<400 nines>s": (
+        ["budget", "none.mcap", "--stage-budget", f"detect={NINES}s"],
+        ("--stage-budget 'detect'", "at most 3600 s", "..."),
+    ),
+    "budget --stage-budget detect=3601s": (
+        ["budget", "none.mcap", "--stage-budget", "detect=3601s"],
+        ("at most 3600 s",),
+    ),
+    # Accepted: a wait for a client of a server that is not started.
+    "land --foxglove-wait without --foxglove": (
+        ["land", "--scenario", "static", "--foxglove-wait", "3"],
+        ("hil land: --foxglove-wait needs --foxglove",),
+    ),
+    "replay --foxglove-wait without --foxglove": (
+        ["replay", "none.mcap", "--foxglove-wait", "3"],
+        ("hil replay: --foxglove-wait needs --foxglove",),
+    ),
+    "up --foxglove-wait without --foxglove": (
+        ["up", "--scenario", "static", "--foxglove-wait", "3"],
+        ("hil up: --foxglove-wait needs --foxglove",),
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_each_option_case_is_one_line_exit_2(case: str, tmp_path: Path) -> None:
+    argv, fragments = CASES[case]
+    hil_refuses(argv, tmp_path, *fragments)
+    assert list(tmp_path.iterdir()) == []  # nothing written: refused before any work
+
+
+def test_a_node_refuses_a_domain_id_past_232(tmp_path: Path) -> None:
+    argv = ["node", "virtual-camera", "--domain-id", "233"]
+    hil_refuses(argv, tmp_path, "--domain-id", "[0, 232]")
+
+
+def test_the_domain_bound_is_the_bus_one_and_its_ends_are_taken() -> None:
+    from hil.bus.config import ZenohConfig
+    from hil.bus.errors import BusConfigError
+
+    assert DOMAIN_ID.hi == MAX_DOMAIN_ID == 232
+    assert ZenohConfig(domain_id=232).domain_id == 232
+    with pytest.raises(BusConfigError, match=r"domain_id=233, expected an integer in \[0, 232\]"):
+        ZenohConfig(domain_id=233)
+
+
+def test_certs_take_the_ends_and_good_host_names(tmp_path: Path) -> None:
+    from hil.cli import main
+
+    folder = tmp_path / "c"
+    argv = ["certs", str(folder), "--days", "36500", "--host", "::1", "--host", "pad-1.local."]
+    assert main(argv) == 0
+    assert (folder / "ca.pem").is_file()
+
+
+# --- --secure with a tcp/ endpoint: refused, as docs/nodes.md says --------------------
+
+
+def test_record_secure_with_a_tcp_endpoint_is_refused(certs: Path, tmp_path: Path) -> None:
+    argv = ["record", "-o", "r.mcap", "--secure", str(certs), "--connect", "tcp/127.0.0.1:7447"]
+    hil_refuses(argv, tmp_path, "--connect='tcp/127.0.0.1:7447'", "tls/ with --secure")
+    argv[-2:] = ["--listen", "tcp/127.0.0.1:0"]
+    hil_refuses(argv, tmp_path, "--listen='tcp/127.0.0.1:0'")
+
+
+def test_up_secure_with_a_tcp_endpoint_is_refused_before_any_node(
+    certs: Path, tmp_path: Path
+) -> None:
+    argv = ["up", "--scenario", "static", "--secure", str(certs)]
+    tcp = "tcp/127.0.0.1:7447"
+    hil_refuses([*argv, "--connect", tcp], tmp_path, f"connect='{tcp}'")
+    launch = tmp_path / "l.toml"
+    launch.write_text('[nodes.dji_bridge]\nlisten = ["tcp/127.0.0.1:7450"]\n')
+    hil_refuses(["up", str(launch), *argv[1:]], tmp_path, "[nodes.dji_bridge] listen")
+
+
+# --- ONNX detectors and policies: the graph's own input size -------------------------
+
+
+def _detector(tmp_path: Path, name: str, shape: tuple[int | None, ...], sidecar: str = "") -> Path:
+    path = constant_detector(
+        tmp_path / f"{name}.onnx", np.zeros((1, 6, 1), np.float32), input_shape=shape
+    )
+    write_sidecar(path, f"[input]\n{sidecar}[output]\nlayout = 'yolov8'\n")
+    return path
+
+
+@pytest.mark.parametrize(
+    ("shape", "sidecar", "found"),
+    [
+        # ArrayMemoryError: 27.9 GiB.
+        ((1, 3, 100_000, 100_000), "", "100000 x 100000, 114441 MiB a frame"),
+        # A hang: 4.2 GB RSS, no frame in 120 s.
+        ((1, 3, 16384, 16384), "", "16384 x 16384, 3072 MiB a frame"),
+        ((1, 3, None, None), "width = 16384\nheight = 16384\n", "16384 x 16384"),
+        ((1, 3, 1, 100_000), "", "100000 x 1"),
+    ],
+)
+def test_a_detector_input_past_the_caps_is_one_line_before_any_frame(
+    tmp_path: Path, shape: tuple[int | None, ...], sidecar: str, found: str
+) -> None:
+    path = _detector(tmp_path, "big", shape, sidecar)
+    expected = f"at most {MAX_INPUT_SIDE} pixels a side and {MAX_INPUT_PIXELS} pixels"
+    for command in (["land", "--scenario", "static"], ["up", "--scenario", "static"]):
+        hil_refuses(
+            [*command, "--detector", str(path)], tmp_path, f"detector file {path}", expected, found
+        )
+
+
+def test_a_detector_input_at_the_caps_loads(tmp_path: Path) -> None:
+    from hil.detect.onnx_detector import load_onnx_detector
+
+    side = int(MAX_INPUT_PIXELS**0.5)
+    detector = load_onnx_detector(str(_detector(tmp_path, "edge", (1, 3, side, side))))
+    assert detector.input_size == (side, side)
+
+
+def test_an_onnx_policy_with_a_huge_input_is_one_line(tmp_path: Path) -> None:
+    from onnx import TensorProto, helper
+
+    n = helper.make_node
+    nodes = [
+        n("ReduceSum", ["vector_observation"], ["s"], keepdims=1),
+        n("Mul", ["s", "zero"], ["z"]),
+        n("Add", ["action_masks", "z"], ["action"]),
+    ]
+    init = [helper.make_tensor("zero", TensorProto.FLOAT, [], [0.0])]
+    graph = helper.make_graph(
+        nodes,
+        "huge",
+        [
+            helper.make_tensor_value_info("vector_observation", TensorProto.FLOAT, [1, 10**9]),
+            helper.make_tensor_value_info("action_masks", TensorProto.FLOAT, [1, 12]),
+        ],
+        [helper.make_tensor_value_info("action", TensorProto.FLOAT, [1, 12])],
+        init,
+    )
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)])
+    model.ir_version = 8
+    path = tmp_path / "huge.onnx"
+    path.write_bytes(model.SerializeToString())
+    hil_refuses(
+        ["land", "--scenario", "static", "--policy", str(path)],
+        tmp_path,
+        f"{path}",
+        "input vector_observation",
+        "k = 1000000000",
+    )
