@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import tempfile
 from collections.abc import Callable
 from typing import Any
 
@@ -25,6 +27,7 @@ __all__ = [
     "non_negative_integer",
     "number_above",
     "number_at_least",
+    "output_file",
 ]
 
 
@@ -90,3 +93,46 @@ def number_at_least(low: float, *, finite: bool = False) -> Callable[[str], floa
 def number_above(low: float, *, finite: bool = False) -> Callable[[str], float]:
     """A type accepting numbers ``> low`` (not NaN; not infinite when ``finite``)."""
     return _number(low, strict=True, finite=finite)
+
+
+def output_file(text: str) -> str:
+    """A file to write later (``--json``, ``--png``, ``--junit``): checked now.
+
+    A run of hours must not end on ``No such file or directory``: the folder must
+    exist and take a new file, and the path must not be a folder or a file that
+    cannot be written. The file itself is not created here: a scratch file in its
+    folder is (and removed), the one test that holds for root, read-only mounts and
+    immutable folders alike.
+    """
+    folder = os.path.dirname(text) or "."
+    if not text:
+        problem = "empty"
+    elif os.path.isdir(text):
+        problem = "a directory"
+    elif not os.path.isdir(folder):
+        state = "is not a directory" if os.path.exists(folder) else "does not exist"
+        problem = f"in {folder}, which {state}"
+    else:
+        problem = _unwritable(text, folder)
+    if problem:
+        raise argparse.ArgumentTypeError(
+            f"expected a file that can be written, {text!r} is {problem}"
+        )
+    return text
+
+
+def _unwritable(path: str, folder: str) -> str:
+    """Why ``path`` in ``folder`` cannot be written, or ``""``."""
+    exists = os.path.exists(path)
+    try:
+        if exists:
+            with open(path, "r+b"):
+                pass
+        else:
+            fd, scratch = tempfile.mkstemp(dir=folder, prefix=".hil-write-check-")
+            os.close(fd)
+            os.unlink(scratch)
+    except OSError as exc:
+        where = "a file that" if exists else f"in {folder}, which"
+        return f"{where} cannot be written ({exc.strerror or type(exc).__name__})"
+    return ""

@@ -228,3 +228,84 @@ def test_an_onnx_policy_with_a_huge_input_is_one_line(tmp_path: Path) -> None:
         "input vector_observation",
         "k = 1000000000",
     )
+
+
+# --- suites and envelopes: run counts capped, output paths checked before any run ----
+
+#: 100 x 100 cells x 10 000 seeds: the issue's envelope of 10**8 runs (it started).
+HUGE_ENVELOPE = """\
+name = "huge"
+scenario = "static"
+seeds = 10000
+[x]
+key = "[uav] yaw_deg"
+from = 0.0
+to = 10.0
+steps = 100
+[y]
+key = "[platform] speed_mps"
+from = 0.0
+to = 1.0
+steps = 100
+"""
+
+
+def test_an_envelope_of_10_8_runs_is_refused_even_with_max_runs(tmp_path: Path) -> None:
+    (tmp_path / "e.toml").write_text(HUGE_ENVELOPE)
+    words = ("hil envelope: 100000000 runs (10000 cells x 10000 seeds)", "split the plan")
+    hil_refuses(["envelope", "e.toml"], tmp_path, *words, "--max-runs 10000")
+    hil_refuses(["envelope", "e.toml", "--max-runs", "1000000"], tmp_path, *words)
+    hil_refuses(["envelope", "e.toml", "--max-runs", "1000001"], tmp_path, "--max-runs")
+    hil_refuses(["envelope", "e.toml", "--seeds", "100000000"], tmp_path, "--seeds", "10000]")
+
+
+def test_a_suite_over_max_runs_is_refused_naming_the_flag(tmp_path: Path) -> None:
+    (tmp_path / "s.toml").write_text('scenarios = ["static", "linear"]\nseeds = 5001\n')
+    hil_refuses(
+        ["suite", "s.toml"],
+        tmp_path,
+        "hil suite: 10002 runs (2 scenarios x 5001 seeds)",
+        "give --max-runs 10002 to run them",
+    )
+    (tmp_path / "s.toml").write_text('scenarios = ["static"]\nseeds = 3\n')
+    hil_refuses(["suite", "s.toml", "--max-runs", "2"], tmp_path, "3 runs", "--max-runs 2")
+    hil_refuses(["suite", "s.toml", "--seeds", "10001"], tmp_path, "--seeds")
+
+
+def test_the_cli_seed_count_is_the_suite_files() -> None:
+    from hil.commands.suite import DEFAULT_MAX_RUNS, MAX_RUNS, SEEDS, check_run_count
+    from hil.errors import UsageError
+    from hil.report.suite_file import SUITE_BOUNDS
+
+    file_count = SUITE_BOUNDS["seeds (a count)"]
+    assert (SEEDS.lo, SEEDS.hi, SEEDS.integer) == (file_count.lo, file_count.hi, True)
+    check_run_count("hil suite", DEFAULT_MAX_RUNS, DEFAULT_MAX_RUNS, "at the cap")
+    with pytest.raises(UsageError, match="give --max-runs 10001"):
+        check_run_count("hil suite", DEFAULT_MAX_RUNS + 1, DEFAULT_MAX_RUNS, "one past")
+    assert MAX_RUNS.hi == 1_000_000
+
+
+@pytest.mark.parametrize(
+    ("path", "found"),
+    [
+        ("nowhere/out.x", "'nowhere/out.x' is in nowhere, which does not exist"),
+        (".", "'.' is a directory"),
+        ("/sys/out.x", "in /sys, which cannot be written"),
+        ("a_file/out.x", "in a_file, which is not a directory"),
+    ],
+)
+@pytest.mark.parametrize(
+    "option",
+    ["suite --json", "suite --junit", "suite --report", "envelope --json", "envelope --png"],
+)
+def test_an_output_path_that_cannot_be_written_is_refused_before_the_first_run(
+    tmp_path: Path, option: str, path: str, found: str
+) -> None:
+    # They were checked after every run had finished, with a raw errno message.
+    (tmp_path / "a_file").write_text("")
+    (tmp_path / "s.toml").write_text('scenarios = ["static"]\nseeds = 1\n')
+    (tmp_path / "e.toml").write_text(HUGE_ENVELOPE.replace("10000", "1").replace("100", "2"))
+    command, flag = option.split()
+    argv = [command, "s.toml" if command == "suite" else "e.toml", flag, path]
+    hil_refuses(argv, tmp_path, f"argument {flag}: expected a file that can be written", found)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file", "e.toml", "s.toml"]

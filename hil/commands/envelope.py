@@ -11,9 +11,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from hil.argtypes import integer_at_least
+from hil.argtypes import in_bound, output_file
 from hil.commands.options import add_json_argument, add_quiet_argument, add_ray_argument
-from hil.commands.suite import add_run_options
+from hil.commands.suite import SEEDS, add_run_options, check_run_count
 
 __all__ = ["add_arguments", "run"]
 
@@ -21,12 +21,17 @@ __all__ = ["add_arguments", "run"]
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``hil envelope``'s options."""
     parser.add_argument("envelope", help="the envelope .toml file (docs/envelope.md)")
-    parser.add_argument("--seeds", type=integer_at_least(1), help="run seeds 1..N in every cell")
+    parser.add_argument("--seeds", type=in_bound(SEEDS), help="run seeds 1..N in every cell")
     add_run_options(parser, "the envelope file")
     add_json_argument(parser, to_file="hil-envelope v1")
-    parser.add_argument("--png", metavar="PATH.png", help="write the heatmaps as a PNG")
     parser.add_argument(
-        "--report", metavar="PATH.html", help="write the HTML page (heatmaps inline)"
+        "--png", type=output_file, metavar="PATH.png", help="write the heatmaps as a PNG"
+    )
+    parser.add_argument(
+        "--report",
+        type=output_file,
+        metavar="PATH.html",
+        help="write the HTML page (heatmaps inline)",
     )
     parser.add_argument(
         "--baseline", metavar="BASE.json", help="compare with this envelope, cell by cell"
@@ -63,6 +68,9 @@ def run(args: argparse.Namespace) -> int:
     envelope = load_envelope(args.envelope)
     if args.seeds is not None:
         envelope = envelope.with_seeds(args.seeds)
+    cells = len(envelope.x.values) * len(envelope.y.values)
+    what = f"{cells} cells x {len(envelope.seeds)} seeds"
+    check_run_count("hil envelope", cells * len(envelope.seeds), args.max_runs, what)
     if args.policy is not None:
         envelope = envelope.with_policy(args.policy)
     if args.detector is not None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from hil.argtypes import DOMAIN_ID, in_bound, integer_at_least
+from hil.argtypes import DOMAIN_ID, in_bound, integer_at_least, output_file
 from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY, DEVICES, GEOMETRIES
 
 __all__ = [
@@ -103,7 +103,12 @@ def add_json_argument(parser: argparse.ArgumentParser, *, to_file: str = "") -> 
         to_file: The format written to the file (e.g. ``hil-suite v1``); empty: print.
     """
     if to_file:
-        parser.add_argument("--json", metavar="PATH", help=f"write the results ({to_file} JSON)")
+        parser.add_argument(
+            "--json",
+            type=output_file,
+            metavar="PATH",
+            help=f"write the results ({to_file} JSON)",
+        )
     else:
         parser.add_argument("--json", action="store_true", help="print one JSON object")
 

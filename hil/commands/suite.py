@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hil.argtypes import integer_at_least
+from hil.argtypes import in_bound, output_file
 from hil.commands.options import (
     add_detector_argument,
     add_jobs_argument,
@@ -19,8 +19,46 @@ from hil.commands.options import (
     add_quiet_argument,
     add_ray_argument,
 )
+from hil.errors import UsageError
+from hil.tomltable import Bound
 
-__all__ = ["add_arguments", "add_run_options", "run"]
+__all__ = [
+    "DEFAULT_MAX_RUNS",
+    "MAX_RUNS",
+    "SEEDS",
+    "add_arguments",
+    "add_run_options",
+    "check_run_count",
+    "run",
+]
+
+#: ``--seeds N``: as a suite file's ``seeds`` count (`hil.report.suite_file.SUITE_BOUNDS`).
+SEEDS = Bound(1, 10_000, "seeds", integer=True)
+#: The most runs a suite or an envelope starts without ``--max-runs``: about 4 h of
+#: landings on 2 cores (1.5 s of CPU each), so a typo in a grid is caught, not run.
+DEFAULT_MAX_RUNS = 10_000
+#: ``--max-runs N``: up to a million runs, confirmed; past that, never.
+MAX_RUNS = Bound(1, 1_000_000, "runs", integer=True)
+
+
+def check_run_count(command: str, count: int, max_runs: int, what: str) -> None:
+    """Refuse a plan of more runs than ``--max-runs`` allows, before any run.
+
+    Args:
+        command: The command, for the message (``hil suite``).
+        count: The runs the plan holds (scenarios or cells x seeds).
+        max_runs: ``--max-runs`` (`DEFAULT_MAX_RUNS` when not given).
+        what: How the plan is counted, for the message (``40 cells x 5 seeds``).
+
+    Raises:
+        UsageError: ``count`` is over ``max_runs``.
+    """
+    if count > max_runs:
+        hint = f"give --max-runs {count} to run them" if count <= MAX_RUNS.hi else "split the plan"
+        raise UsageError(
+            f"{command}: {count} runs ({what}) is more than --max-runs {max_runs} allows: {hint} "
+            f"(at most {int(MAX_RUNS.hi)})"
+        )
 
 
 def add_run_options(parser: argparse.ArgumentParser, what: str) -> None:
@@ -32,6 +70,14 @@ def add_run_options(parser: argparse.ArgumentParser, what: str) -> None:
             (``the suite file``).
     """
     add_jobs_argument(parser)
+    parser.add_argument(
+        "--max-runs",
+        type=in_bound(MAX_RUNS),
+        default=DEFAULT_MAX_RUNS,
+        metavar="N",
+        help=f"start at most N runs ({DEFAULT_MAX_RUNS}; {MAX_RUNS.expected}): a larger plan "
+        "is refused before any run",
+    )
     add_policy_argument(parser, default=None, when=f"overrides {what}'s")
     add_detector_argument(parser, default=None, when=f"overrides {what}'s")
 
@@ -40,12 +86,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``hil suite``'s options."""
     parser.add_argument("suite", help="the suite .toml file")
     parser.add_argument(
-        "--seeds", type=integer_at_least(1), help="run seeds 1..N instead of the file's"
+        "--seeds", type=in_bound(SEEDS), help="run seeds 1..N instead of the file's"
     )
     add_run_options(parser, "the suite file")
     add_json_argument(parser, to_file="hil-suite v1")
-    parser.add_argument("--junit", metavar="PATH", help="write JUnit XML, one test case per run")
-    parser.add_argument("--report", metavar="PATH.html", help="write the HTML report")
+    parser.add_argument(
+        "--junit", type=output_file, metavar="PATH", help="write JUnit XML, one test case per run"
+    )
+    parser.add_argument(
+        "--report", type=output_file, metavar="PATH.html", help="write the HTML report"
+    )
     parser.add_argument("--baseline", metavar="BASE.json", help="compare with these results")
     add_ray_argument(parser)
     add_quiet_argument(parser, per_run_lines=True)
@@ -76,6 +126,9 @@ def run(args: argparse.Namespace) -> int:
         suite = suite.with_seeds(args.seeds)
     if args.policy is not None:
         suite = suite.with_policy(args.policy)
+    runs = len(suite.scenarios) * len(suite.seeds)
+    what = f"{len(suite.scenarios)} scenarios x {len(suite.seeds)} seeds"
+    check_run_count("hil suite", runs, args.max_runs, what)
     if args.detector is not None:
         suite = suite.with_detector(args.detector)
     baseline = read_results(args.baseline) if args.baseline else None  # fail before running
