@@ -309,3 +309,55 @@ def test_an_output_path_that_cannot_be_written_is_refused_before_the_first_run(
     argv = [command, "s.toml" if command == "suite" else "e.toml", flag, path]
     hil_refuses(argv, tmp_path, f"argument {flag}: expected a file that can be written", found)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file", "e.toml", "s.toml"]
+
+
+# --- --ray HOST:PORT: a port that accepts and never answers --------------------------
+
+
+def test_ray_at_a_port_that_accepts_and_never_answers_is_one_line_within_the_timeout(
+    tmp_path: Path,
+) -> None:
+    # The issue's hang: the 5 s reachability check passed, then Ray retried for ever.
+    import socket
+    import time
+
+    from hil.report.ray_runner import CONNECT_TIMEOUT_S
+
+    (tmp_path / "s.toml").write_text('scenarios = ["static"]\nseeds = 1\n')
+    with socket.socket() as silent:
+        silent.bind(("127.0.0.1", 0))
+        silent.listen(8)  # the kernel completes the handshake; nothing reads or writes
+        address = f"127.0.0.1:{silent.getsockname()[1]}"
+        start = time.monotonic()
+        hil_refuses(
+            ["suite", "s.toml", "--ray", address, "--quiet"],
+            tmp_path,
+            f"--ray {address}: something accepts connections there but did not answer",
+            f"within {CONNECT_TIMEOUT_S:g} s",
+            timeout=CONNECT_TIMEOUT_S + 30,
+        )
+        assert time.monotonic() - start < CONNECT_TIMEOUT_S + 15
+
+
+def test_ray_at_a_port_that_answers_something_else_names_what_it_said(tmp_path: Path) -> None:
+    import socket
+    import threading
+
+    (tmp_path / "s.toml").write_text('scenarios = ["static"]\nseeds = 1\n')
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen(8)
+
+        def answer() -> None:
+            conn, _ = server.accept()
+            with conn:
+                conn.recv(64)
+                conn.sendall(b"HTTP/1.1 400 Bad Request\r\n\r\n")
+
+        thread = threading.Thread(target=answer, daemon=True)
+        thread.start()
+        address = f"127.0.0.1:{server.getsockname()[1]}"
+        hil_refuses(
+            ["suite", "s.toml", "--ray", address, "--quiet"], tmp_path, "answered b'HTTP/1.1 '"
+        )
+        thread.join(10)
