@@ -361,3 +361,61 @@ def test_ray_at_a_port_that_answers_something_else_names_what_it_said(tmp_path: 
             ["suite", "s.toml", "--ray", address, "--quiet"], tmp_path, "answered b'HTTP/1.1 '"
         )
         thread.join(10)
+
+
+# --- NaN telemetry in a replayed log: noted, and its frames skipped ------------------
+
+LANDING = ROOT / "fixtures" / "logs" / "landing.mcap"
+
+
+def _with_nan_states(dst: Path, which: range) -> Path:
+    """The landing log with the altitude of the ``which``-th UavState messages NaN."""
+    from hil import topics
+    from hil.log.reader import open_log
+    from hil.log.writer import McapWriter
+    from hil.msgs.cdr import encode
+
+    index = 0
+    with open_log(LANDING) as reader, McapWriter(dst, metadata=reader.metadata["hil"]) as out:
+        for msg in reader.messages():
+            data = msg.data
+            if msg.topic == topics.UAV_STATE:
+                if index in which:
+                    state = msg.decode()
+                    state.altitude_m = float("nan")
+                    data = encode(state, msg.typename)
+                index += 1
+            out.write_message(msg.topic, msg.typename, data, msg.log_time_ns, msg.publish_time_ns)
+    return dst
+
+
+@pytest.mark.parametrize(("which", "t"), [(range(56), "t=0.000 s"), (range(20, 30), "t=2.5")])
+def test_nan_telemetry_in_a_replayed_log_is_noted_and_its_frames_skipped(
+    tmp_path: Path, which: range, t: str
+) -> None:
+    # It was accepted silently: 56 frames replayed with NaN, no note.
+    import json
+
+    log = _with_nan_states(tmp_path / "nan.mcap", which)
+    proc = subprocess.run(
+        [sys.executable, "-m", "hil.cli", "replay", str(log), "--json"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
+    assert "Traceback" not in proc.stderr, proc.stderr
+    doc = json.loads(proc.stdout)
+    assert doc["frames_with_nan_telemetry"] == len(which)
+    assert doc["frames_processed"] == doc["frames"] - len(which)
+    assert doc["not_replayed"]["nan_telemetry"] == len(which)
+    note = f"{len(which)} frames skipped: NaN telemetry in /uav/state at {t}"
+    assert next(n for n in doc["notes"] if "NaN" in n).startswith(note), doc["notes"]
+    text = subprocess.run(
+        [sys.executable, "-m", "hil.cli", "replay", str(log)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
+    assert note in text.stdout

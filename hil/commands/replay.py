@@ -193,6 +193,8 @@ def summary(r: ReplayResult) -> str:
     if r.not_replayed:
         why = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in sorted(r.not_replayed.items()))
         lines.append(f"  not replayed {r.recorded_not_replayed} recorded frames: {why}")
+    if r.frames_with_nan_telemetry:
+        lines += [f"  telemetry   {n}" for n in r.notes if "NaN telemetry" in n]
     if r.frames_in_telemetry_gap or r.telemetry_gaps:
         lines.append(
             f"  telemetry   {len(r.telemetry_gaps)} gaps over the map's max_gap_s, "

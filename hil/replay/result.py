@@ -60,6 +60,8 @@ class ReplayResult:
         detector: The detector replayed (its spec, `hil.detect.registry`).
         frames_in_telemetry_gap: Frames skipped because they fall in a telemetry
             gap longer than the map's ``max_gap_s`` (a ``[telemetry]`` section).
+        frames_with_nan_telemetry: Frames skipped because their state holds NaN
+            or inf (a note names the topic and the first time).
         telemetry_gaps: Those gaps: ``field``, ``topic``, ``start_s`` (from the log
             start) and ``length_s``.
         frame_gaps: Gaps between consecutive camera frames (by stamp) longer than
@@ -74,7 +76,7 @@ class ReplayResult:
             (``recorded_frames_skipped_before``: the controller's state then differs).
         not_replayed: Why recorded frames were not replayed: ``no_frame`` (the
             recorded frame is not in the log: dropped), ``telemetry_gap``,
-            ``no_telemetry``, ``bad_image``.
+            ``no_telemetry``, ``nan_telemetry``, ``bad_image``.
     """
 
     log: str
@@ -93,6 +95,7 @@ class ReplayResult:
     notes: list[str] = field(default_factory=list)
     detector: str = DEFAULT_DETECTOR
     frames_in_telemetry_gap: int = 0
+    frames_with_nan_telemetry: int = 0
     telemetry_gaps: list[dict[str, object]] = field(default_factory=list)
     frame_gaps: list[dict[str, float]] = field(default_factory=list)
     out_of_order_frames: int = 0

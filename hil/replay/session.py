@@ -7,6 +7,7 @@ the driver over it that ``hil replay`` and the tools call.
 
 from __future__ import annotations
 
+import math
 import time
 from collections import deque
 from collections.abc import Callable, Collection, Iterator
@@ -89,8 +90,10 @@ class ReplaySession:
         self._out_of_order = 0
         self._frame_stamps: list[int] = []
         self._not_replayed = dict.fromkeys(
-            ("no_frame", "telemetry_gap", "no_telemetry", "bad_image"), 0
+            ("no_frame", "telemetry_gap", "no_telemetry", "nan_telemetry", "bad_image"), 0
         )
+        # Frames whose state holds NaN or inf, per telemetry topic: (count, first stamp).
+        self._nan: dict[str, tuple[int, int]] = {}
         self._paced_from: tuple[int, float] | None = None
         self._digest = Digest()
 
@@ -218,6 +221,31 @@ class ReplaySession:
         for _, waiting, index in pending:
             yield waiting, index
 
+    def _non_finite_topic(self, tel: Telemetry) -> str | None:
+        """The topic of the first NaN or infinite number in a state, or None."""
+        values = {
+            "height": (tel.height_m,),
+            "gimbal": (tel.gimbal_pitch_deg,),
+            "attitude": (tel.yaw_deg,),
+            "velocity": tel.velocity_mps,
+        }
+        for name, numbers in values.items():
+            if all(math.isfinite(v) for v in numbers):
+                continue
+            if self._track is not None:
+                return self._track.spec.fields[name].topic
+            return self._streams.telemetry_topic or "?"
+        return None
+
+    def _nan_notes(self) -> list[str]:
+        """``N frames skipped: NaN telemetry in <topic> at t=... s`` per topic."""
+        origin = self._streams.log_start_ns - self._stamp_to_log
+        return [
+            f"{count} frames skipped: NaN telemetry in {topic} at t={(first - origin) / 1e9:.3f} s"
+            " (the first; the state holds NaN or inf)"
+            for topic, (count, first) in sorted(self._nan.items())
+        ]
+
     def _telemetry_at(self, stamp: int) -> tuple[Telemetry | None, str]:
         if self._track is not None:
             return self._track.at(stamp)
@@ -245,6 +273,13 @@ class ReplaySession:
                 self._no_tel += 1
             if stamp in recorded or stamp in received:
                 self._not_replayed["telemetry_gap" if why == "gap" else "no_telemetry"] += 1
+            return None
+        topic = self._non_finite_topic(tel)
+        if topic is not None:  # NaN in, NaN commands out: skipped and noted, never flown
+            count, first = self._nan.get(topic, (0, stamp))
+            self._nan[topic] = (count + 1, first)
+            if stamp in recorded or stamp in received:
+                self._not_replayed["nan_telemetry"] += 1
             return None
         self._pace(stamp)
         try:
@@ -325,9 +360,10 @@ class ReplaySession:
             problems=problems,
             recorded_not_replayed=max(0, len(in_window) - comparison.compared),
             wall_s=time.perf_counter() - self._wall0,
-            notes=self.notes,
+            notes=[*self.notes, *self._nan_notes()],
             detector=detector_name(self._detector),
             frames_in_telemetry_gap=self._in_gap,
+            frames_with_nan_telemetry=sum(count for count, _ in self._nan.values()),
             telemetry_gaps=self._telemetry_gaps(),
             frame_gaps=frame_gaps(self._frame_stamps, streams.log_start_ns - self._stamp_to_log),
             out_of_order_frames=self._out_of_order,
