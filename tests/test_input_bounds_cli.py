@@ -84,6 +84,15 @@ CASES: dict[str, tuple[list[str], tuple[str, ...]]] = {
         ["budget", "none.mcap", "--stage-budget", f"detect={NINES}s"],
         ("--stage-budget 'detect'", "at most 3600 s", "..."),
     ),
+    # OverflowError (1e-300) and ZeroDivisionError (1e300) in the deadline.
+    "budget --fps 1e-300": (
+        ["budget", str(ROOT / "fixtures/logs/landing.mcap"), "--fps", "1e-300"],
+        ("--fps", "[0.1, 1000000] Hz"),
+    ),
+    "budget --fps 1e300": (
+        ["budget", str(ROOT / "fixtures/logs/landing.mcap"), "--fps", "1e300"],
+        ("--fps",),
+    ),
     "budget --stage-budget detect=3601s": (
         ["budget", "none.mcap", "--stage-budget", "detect=3601s"],
         ("at most 3600 s",),

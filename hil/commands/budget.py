@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-from hil.argtypes import in_bound, number_above
+from hil.argtypes import in_bound
 from hil.commands.options import (
     add_detector_argument,
     add_device_argument,
@@ -13,13 +13,16 @@ from hil.commands.options import (
     add_zenoh_config_argument,
 )
 from hil.errors import UsageError
-from hil.tomltable import SEED
+from hil.tomltable import SEED, Bound
 
 if TYPE_CHECKING:
     from hil.core.budget import BudgetReport
     from hil.up.launch import Launch
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["BUDGET_FPS", "add_arguments", "run"]
+
+#: ``--fps``: the frame rate judged; its period is each frame's deadline (10 s to 1 µs).
+BUDGET_FPS = Bound(0.1, 1e6, "Hz")
 
 _LIVE = "with --live"
 
@@ -40,7 +43,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_device_argument(parser, when=_LIVE)
     add_zenoh_config_argument(parser)  # used with --live
     parser.add_argument(
-        "--fps", type=number_above(0.0, finite=True), default=8.0, help="processed frame rate (8)"
+        "--fps",
+        type=in_bound(BUDGET_FPS),
+        default=8.0,
+        help=f"processed frame rate, {BUDGET_FPS.expected} (8)",
     )
     parser.add_argument(
         "--stage-budget",
