@@ -97,6 +97,20 @@ CASES: dict[str, tuple[list[str], tuple[str, ...]]] = {
         ["budget", "none.mcap", "--stage-budget", "detect=3601s"],
         ("at most 3600 s",),
     ),
+    # OverflowError in time.sleep and in the window's nanoseconds; 1e300 m/s flown.
+    **{
+        f"replay {flag} {value}": (
+            ["replay", str(ROOT / "fixtures/logs/landing.mcap"), flag, value],
+            (flag, words),
+        )
+        for flag, value, words in (
+            ("--rate", "1e-300", "[0.001, 1000] x real time"),
+            ("--start", "1e300", "[0, 1000000000] s"),
+            ("--end", "1e300", "[0, 1000000000] s"),
+            ("--speed", "1e300", "[0.05, 15] m/s"),
+            ("--speed", "nan", "[0.05, 15] m/s"),
+        )
+    },
     # Accepted: a wait for a client of a server that is not started.
     "land --foxglove-wait without --foxglove": (
         ["land", "--scenario", "static", "--foxglove-wait", "3"],

@@ -8,7 +8,7 @@ import sys
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-from hil.argtypes import number_above, number_at_least
+from hil.argtypes import in_bound
 from hil.commands.options import (
     add_detector_argument,
     add_geometry_argument,
@@ -19,24 +19,33 @@ from hil.commands.options import (
 from hil.errors import UsageError
 from hil.live import add_foxglove_arguments, check_foxglove_options
 from hil.log.topic_presets import PRESETS
+from hil.tomltable import Bound
 
 if TYPE_CHECKING:
     from hil.pipeline import StepResult
     from hil.replay import ReplayResult
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["REPLAY_BOUNDS", "add_arguments", "run"]
 
-_positive = number_above(0.0, finite=True)
-_non_negative = number_at_least(0.0, finite=True)
+#: The range of each number option (1e300 s or 1e-300 x overflowed the clock).
+REPLAY_BOUNDS: dict[str, Bound] = {
+    "--rate": Bound(0.001, 1000.0, "x real time"),
+    "--start, --end": Bound(0.0, 1e9, "s", "about 31 years of log"),
+    "--speed": Bound(0.05, 15.0, "m/s", "the DJI horizontal limit, as [uav] speed_mps"),
+}
+_RATE = in_bound(REPLAY_BOUNDS["--rate"])
+_WINDOW = in_bound(REPLAY_BOUNDS["--start, --end"])
 _THE_LOGS = "unless the log names one"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``hil replay``'s options."""
     parser.add_argument("log", help="MCAP file, ROS 1 bag or ROS 2 bag folder")
-    parser.add_argument("--rate", type=_positive, help="pace at R x real time (default: lockstep)")
-    parser.add_argument("--start", type=_non_negative, help="window start, s from the log start")
-    parser.add_argument("--end", type=_non_negative, help="window end, s from the log start")
+    parser.add_argument(
+        "--rate", type=_RATE, help="pace at R x real time, 0.001-1000 (default: lockstep)"
+    )
+    parser.add_argument("--start", type=_WINDOW, help="window start, s from the log start")
+    parser.add_argument("--end", type=_WINDOW, help="window end, s from the log start")
     parser.add_argument(
         "--topic-map",
         metavar="FILE|PRESET",
@@ -48,7 +57,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_policy_argument(parser)
     add_geometry_argument(parser, default=None, when=_THE_LOGS)
     add_detector_argument(parser, default=None, when=_THE_LOGS)
-    parser.add_argument("--speed", type=_positive, help="branch speed, m/s (default: the log's)")
+    parser.add_argument(
+        "--speed",
+        type=in_bound(REPLAY_BOUNDS["--speed"]),
+        help="branch speed, 0.05-15 m/s (default: the log's)",
+    )
     parser.add_argument("--out", metavar="PATH.mcap", help="write recorded + replayed streams")
     parser.add_argument("--force", action="store_true", help="let --out overwrite a file")
     parser.add_argument("--strict", action="store_true", help="make a bad record fatal")
