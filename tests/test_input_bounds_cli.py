@@ -111,6 +111,15 @@ CASES: dict[str, tuple[list[str], tuple[str, ...]]] = {
             ("--speed", "nan", "[0.05, 15] m/s"),
         )
     },
+    # Accepted: tolerances a suite file's [tolerances] refuses.
+    "regress --max-time-increase inf": (
+        ["regress", "--baseline", "a.json", "b.json", "--max-time-increase", "inf"],
+        ("--max-time-increase", "[0, 3600] s"),
+    ),
+    "regress --max-success-drop 1e300": (
+        ["regress", "--baseline", "a.json", "b.json", "--max-success-drop", "1e300"],
+        ("--max-success-drop", "[0, 1]"),
+    ),
     # Accepted: a wait for a client of a server that is not started.
     "land --foxglove-wait without --foxglove": (
         ["land", "--scenario", "static", "--foxglove-wait", "3"],

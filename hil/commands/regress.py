@@ -10,15 +10,17 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-from hil.argtypes import integer_at_least, number_at_least
+from hil.argtypes import in_bound
 from hil.errors import UsageError
+from hil.results.tolerances import TOLERANCE_BOUNDS
 
 if TYPE_CHECKING:
     from hil.results import Tolerances
 
 __all__ = ["add_arguments", "run"]
 
-_non_negative = number_at_least(0.0)
+#: The same ranges as a suite file's ``[tolerances]`` (docs/suites.md).
+_TOLERANCE = {key: in_bound(bound) for key, bound in TOLERANCE_BOUNDS.items()}
 
 
 def _alpha(text: str) -> float:
@@ -43,22 +45,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--golden", metavar="MANIFEST", help="replay the golden logs and check their digests"
     )
     parser.add_argument("--alpha", type=_alpha, help="significance level of the tests")
-    parser.add_argument("--max-success-drop", type=_non_negative, help="fraction, e.g. 0.05")
+    parser.add_argument(
+        "--max-success-drop", type=_TOLERANCE["max_success_drop"], help="fraction, e.g. 0.05"
+    )
     parser.add_argument(
         "--max-deviation-increase",
-        type=_non_negative,
+        type=_TOLERANCE["max_deviation_increase_m"],
         metavar="METRES",
         help="tolerated rise of the mean deviation from the platform centre",
     )
     parser.add_argument(
         "--max-time-increase",
-        type=_non_negative,
+        type=_TOLERANCE["max_time_increase_s"],
         metavar="SECONDS",
         help="tolerated rise of the mean time to land",
     )
     parser.add_argument(
         "--max-new-errors",
-        type=integer_at_least(0),
+        type=_TOLERANCE["max_new_errors"],
         metavar="N",
         help="tolerated extra runs that raised",
     )
