@@ -28,14 +28,17 @@ from hil.commands.options import add_domain_id_argument, add_zenoh_config_argume
 from hil.errors import HilError, UsageError
 from hil.node_specs import PEER_KEY_OPTIONS
 from hil.signals import exit_with_parent, stop_on_signals
+from hil.tomltable import Bound
 
 __all__ = [
+    "READY_TIMEOUT",
     "TOUCHDOWN_TOPIC",
     "TOUCHDOWN_TYPE",
     "LockstepLink",
     "NodeConfig",
     "NodeParser",
     "add_common_arguments",
+    "check_bound",
     "common_from_args",
     "gid_key",
     "percentiles_ms",
@@ -44,6 +47,10 @@ __all__ = [
     "wall_ns",
     "write_report",
 ]
+
+#: ``--ready-timeout``: how long a node waits for its peers, s (``hil up``'s
+#: ``[run] ready_timeout_s`` goes to 600 s; 0: do not wait). 1e300 overflowed a wait.
+READY_TIMEOUT = Bound(0.0, 600.0, "s")
 
 #: The bridge's end-of-run report: one ``std_msgs/String`` holding a JSON object.
 TOUCHDOWN_TOPIC = "/hil/touchdown"
@@ -171,6 +178,13 @@ def gid_key(text: str) -> bytes:
     if not 16 <= len(key) <= 64:
         raise argparse.ArgumentTypeError(f"expected 16-64 bytes of hex, found {len(key)} bytes")
     return key
+
+
+def check_bound(option: str, value: float, bound: Bound) -> float:
+    """``value`` of ``option`` if ``bound`` holds it, else one `UsageError` line."""
+    if not bound.contains(value):
+        raise UsageError(f"{option}: expected {bound.expected}, found {value:g}")
+    return value
 
 
 def common_from_args(args: argparse.Namespace, role: str) -> NodeConfig:

@@ -51,11 +51,13 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from hil_adapters.common import (
+    READY_TIMEOUT,
     TOUCHDOWN_TOPIC,
     TOUCHDOWN_TYPE,
     LockstepLink,
     NodeConfig,
     add_common_arguments,
+    check_bound,
     common_from_args,
     run_cli,
     stop_on_signals,
@@ -63,6 +65,8 @@ from hil_adapters.common import (
     write_report,
 )
 from hil_adapters.virtual_stick import RESEND_HZ_RANGE, CommandInbox, ResendLoop
+
+from hil.node_specs import node_spec
 
 if TYPE_CHECKING:
     from hil.bus import Publisher, ZenohTransport
@@ -156,8 +160,11 @@ def config_from_args(args: argparse.Namespace) -> BridgeConfig:
         raise UsageError(
             f"--lockstep: states go with the 30 FPS frames, found --state-hz {args.state_hz}"
         )
-    if not args.command_timeout >= 0:
-        raise UsageError(f"--command-timeout: expected >= 0, found {args.command_timeout}")
+    # The launch file's bound (hil.node_specs), so a node started by hand is held to it too.
+    timeout = node_spec("dji_bridge").option("command_timeout_s").bound
+    assert timeout is not None
+    check_bound("--command-timeout", args.command_timeout, timeout)
+    check_bound("--ready-timeout", args.ready_timeout, READY_TIMEOUT)
     lo, hi = RESEND_HZ_RANGE
     if not (args.resend_hz == 0 or lo <= args.resend_hz <= hi):
         raise UsageError(

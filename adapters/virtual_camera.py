@@ -49,7 +49,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import math
 import sys
 import threading
 import time
@@ -58,9 +57,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from hil_adapters.common import (
+    READY_TIMEOUT,
     LockstepLink,
     NodeConfig,
     add_common_arguments,
+    check_bound,
     common_from_args,
     run_cli,
     stop_on_signals,
@@ -68,6 +69,8 @@ from hil_adapters.common import (
     write_report,
 )
 from hil_adapters.frame_sources import CameraSourceError, LogSource, RenderSource, VideoSource
+
+from hil.node_specs import node_spec
 
 if TYPE_CHECKING:
     from hil.bus import Sample, ZenohTransport
@@ -202,12 +205,11 @@ def config_from_args(args: argparse.Namespace) -> CameraConfig:
             raise UsageError("--jpeg-quality: a log's frames are published as recorded")
         if kind == "video" and args.topic_map is not None:
             raise UsageError("--topic-map: only with --source log:PATH")
-    rate = 1.0 if args.rate is None else args.rate
-    if not (math.isfinite(rate) and rate > 0):
-        raise UsageError(f"--rate: expected a number > 0, found {args.rate}")
-    ready_timeout = 30.0 if args.ready_timeout is None else args.ready_timeout
-    if not ready_timeout >= 0:
-        raise UsageError(f"--ready-timeout: expected >= 0, found {args.ready_timeout}")
+    rate_bound = node_spec("virtual_camera").option("rate").bound  # the launch file's
+    assert rate_bound is not None
+    rate = check_bound("--rate", 1.0 if args.rate is None else args.rate, rate_bound)
+    ready = 30.0 if args.ready_timeout is None else args.ready_timeout
+    ready_timeout = check_bound("--ready-timeout", ready, READY_TIMEOUT)
     return CameraConfig(
         node=common_from_args(args, "camera"),
         jpeg_quality=args.jpeg_quality,

@@ -399,7 +399,8 @@ _CAMERA_OPTIONS = (
         "jpeg_quality", "--jpeg-quality", int, Bound(0, 100, "", "0: raw frames", integer=True)
     ),
     LaunchOption("source", "--source", str),
-    LaunchOption("rate", "--rate", float, Bound(0.0, 100.0, "x real time", "", lo_open=True)),
+    # From a thousandth: 1e-300 x real time overflowed the camera's sleep.
+    LaunchOption("rate", "--rate", float, Bound(0.001, 100.0, "x real time", "")),
 )
 _RUNNER_OPTIONS = (
     LaunchOption("fps", "--fps", int, Bound(1, 1000, "Hz", "the runner's --fps", integer=True)),

@@ -368,7 +368,10 @@ def test_a_file_over_1_mib_is_refused_without_being_read_whole(tmp_path: Path) -
             "[nodes.dji_bridge]\nresend_hz = 3\n",
             "resend_hz: expected 0 (off) or a number in [5, 25]",
         ),
-        ("[nodes.virtual_camera]\nrate = 0\n", "rate: expected a number in (0, 100] x real time"),
+        (
+            "[nodes.virtual_camera]\nrate = 0\n",
+            "rate: expected a number in [0.001, 100] x real time",
+        ),
         ("[nodes.jetson_runner]\nfps = 0\n", "fps: expected an integer in [1, 1000] Hz"),
     ],
 )

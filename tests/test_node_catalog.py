@@ -117,7 +117,7 @@ def test_the_launch_bounds_are_the_former_table_in_its_order():
             "[nodes.virtual_camera] jpeg_quality",
             Bound(0, 100, "", "0: raw frames", integer=True),
         ),
-        ("[nodes.virtual_camera] rate", Bound(0.0, 100.0, "x real time", "", lo_open=True)),
+        ("[nodes.virtual_camera] rate", Bound(0.001, 100.0, "x real time", "")),
         ("[nodes.jetson_runner] fps", Bound(1, 1000, "Hz", "the runner's --fps", integer=True)),
         ("[nodes.dji_bridge] stall_s", stall),
         ("[nodes.virtual_camera] stall_s", stall),

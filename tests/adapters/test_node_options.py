@@ -44,8 +44,11 @@ def node_error(capsys, name: str, *options: str) -> str:
         ("jetson-runner", ["--seed", "-1"], "--seed: expected a non-negative integer"),
         ("dji-bridge", ["--state-hz", "0"], "--state-hz: expected 1-1000, found 0"),
         ("dji-bridge", ["--lockstep", "--state-hz", "20"], "30 FPS frames, found --state-hz 20"),
-        ("dji-bridge", ["--command-timeout", "-0.1"], "--command-timeout: expected >= 0"),
-        ("dji-bridge", ["--command-timeout", "nan"], "--command-timeout: expected >= 0"),
+        ("dji-bridge", ["--command-timeout", "-0.1"], "--command-timeout: expected a number in"),
+        ("dji-bridge", ["--command-timeout", "nan"], "--command-timeout: expected a number in"),
+        # An OverflowError (issue 34): the launch file's bound, [0, 60] s, holds here too.
+        ("dji-bridge", ["--command-timeout", "1e300"], "in [0, 60] s, found 1e+300"),
+        ("dji-bridge", ["--ready-timeout", "1e300"], "--ready-timeout: expected a number in"),
         ("dji-bridge", ["--runner-key", "0" * 8], "expected 16-64 bytes"),
         ("dji-bridge", ["--connect", "tcp/nohost"], "tcp/nohost"),
         ("virtual-camera", ["--jpeg-quality", "101"], "--jpeg-quality: expected 0-100"),
@@ -59,7 +62,8 @@ def node_error(capsys, name: str, *options: str) -> str:
         ("virtual-camera", ["--source", "video:v.avi", "--topic-map", "m.toml"], "only with"),
         ("virtual-camera", ["--source", "video:v.avi", "--rate", "0"], "--rate: expected"),
         ("virtual-camera", ["--source", "video:v.avi", "--rate", "inf"], "--rate: expected"),
-        ("virtual-camera", ["--source", "video:v.avi", "--ready-timeout", "-1"], "expected >= 0"),
+        ("virtual-camera", ["--source", "video:v.avi", "--ready-timeout", "-1"], "[0, 600] s"),
+        ("virtual-camera", ["--source", "video:v.avi", "--rate", "1e-300"], "[0.001, 100]"),
     ],
 )
 def test_a_bad_node_option_is_one_error_line_and_exit_2(capsys, name, options, fragment):
