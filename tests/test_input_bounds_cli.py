@@ -10,6 +10,7 @@ from __future__ import annotations
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -451,3 +452,43 @@ def test_nan_telemetry_in_a_replayed_log_is_noted_and_its_frames_skipped(
         timeout=120,
     )
     assert note in text.stdout
+
+
+# --- every typed option of every verb: a value, or argparse's one-line refusal --------
+
+EXTREMES = ["nan", "inf", "-inf", "1e300", "-1e300", "1e-300", NINES, str(2**70), "", "-1", "0"]
+
+
+def _typed_options() -> list[tuple[str, str, Any]]:
+    import argparse
+
+    from hil.cli import _build_parser
+
+    found = []
+    top = _build_parser()
+    for action in top._actions:
+        if not isinstance(action, argparse._SubParsersAction):
+            continue
+        for verb, sub in action.choices.items():
+            for option in sub._actions:
+                if callable(option.type) and option.option_strings:
+                    found.append((verb, option.option_strings[-1], option.type))
+    return found
+
+
+def test_every_typed_option_ends_an_extreme_value_in_a_finite_value_or_its_refusal() -> None:
+    import argparse
+    import math
+
+    typed = _typed_options()
+    assert len(typed) > 30  # the walk finds the verbs' options
+    for verb, option, parse in typed:
+        if getattr(parse, "__name__", "") in {"Path", "str"}:
+            continue
+        for text in EXTREMES:
+            try:
+                value = parse(text)
+            except (argparse.ArgumentTypeError, ValueError, TypeError):
+                continue  # argparse's one line: "argument --x: ..."
+            if isinstance(value, float):
+                assert math.isfinite(value), (verb, option, text, value)
