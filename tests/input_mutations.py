@@ -3,7 +3,8 @@
 Shared by the property tests (tests/test_input_bounds_fuzz.py, where hypothesis makes
 the choices and shrinks them) and tools/fuzz_inputs.py (a seeded `random.Random`).
 `mutate` takes a *chooser*, ``choose(options) -> one of them``, so both drive the
-same mutations.
+same mutations. `CLI_CASES` are issue 34's bad command lines, for
+tests/test_input_bounds_cli.py and the fuzz tool alike.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import math
 import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from hil.sim.scenario import SCENARIO_BOUNDS, Scenario, builtin_scenario_path
@@ -22,8 +24,10 @@ from hil.sim.scene_objects import Distractor, Shadow
 
 __all__ = [
     "CLIP_TIMEOUT_S",
+    "CLI_CASES",
     "EXTREMES",
     "ISSUE_CASES",
+    "NINES",
     "Raw",
     "builtin_doc",
     "clip_timeout",
@@ -376,3 +380,91 @@ def out_of_bounds(scenario: Scenario) -> list[str]:
         else:
             values[key] = [getattr(obj, name)]
     return [k for k, vs in values.items() if not all(SCENARIO_BOUNDS[k].contains(v) for v in vs)]
+
+
+#: 400 nines: a float past 1e308, infinity when read.
+NINES = "9" * 400
+_LANDING = str(Path(__file__).resolve().parent.parent / "fixtures" / "logs" / "landing.mcap")
+
+#: Issue 34's command lines (and their neighbours): each a traceback, a hang or a value
+#: accepted silently, now one ``error:`` line, exit 2, before any work. The argv of
+#: ``hil`` (run in an empty folder), and what the line must say.
+CLI_CASES: dict[str, tuple[list[str], tuple[str, ...]]] = {
+    # OverflowError in datetime.timedelta.
+    "certs --days 1000000000": (
+        ["certs", "out", "--days", "1000000000"],
+        ("--days", "[1, 36500] days", "'1000000000'"),
+    ),
+    "certs --days 0.2 (0 days once rounded)": (["certs", "out", "--days", "0.2"], ("--days",)),
+    "certs --days nan": (["certs", "out", "--days", "nan"], ("--days",)),
+    # Accepted: a certificate for the host name ''.
+    "certs --host ''": (["certs", "out", "--host", ""], ("--host", "found ''")),
+    "certs --host 'a b'": (["certs", "out", "--host", "a b"], ("--host",)),
+    "certs --host a..b": (["certs", "out", "--host", "a..b"], ("--host",)),
+    # OverflowError in threading's wait.
+    "record --duration 1e300": (
+        ["record", "-o", "r.mcap", "--duration", "1e300"],
+        ("--duration", "(0, 2592000] s", "'1e300'"),
+    ),
+    "record --duration inf": (["record", "-o", "r.mcap", "--duration", "inf"], ("--duration",)),
+    # Accepted: a domain no ROS 2 tool can join.
+    "record --domain-id 1000000": (
+        ["record", "-o", "r.mcap", "--domain-id", "1000000"],
+        ("--domain-id", "[0, 232]", "'1000000'"),
+    ),
+    "record --domain-id -1": (["record", "-o", "r.mcap", "--domain-id", "-1"], ("--domain-id",)),
+    # OverflowError: cannot convert float infinity to integer.
+    "budget --stage-budget detect=<400 nines>s": (
+        ["budget", "none.mcap", "--stage-budget", f"detect={NINES}s"],
+        ("--stage-budget 'detect'", "at most 3600 s", "..."),
+    ),
+    # OverflowError (1e-300) and ZeroDivisionError (1e300) in the deadline.
+    "budget --fps 1e-300": (
+        ["budget", _LANDING, "--fps", "1e-300"],
+        ("--fps", "[0.1, 1000000] Hz"),
+    ),
+    "budget --fps 1e300": (
+        ["budget", _LANDING, "--fps", "1e300"],
+        ("--fps",),
+    ),
+    "budget --stage-budget detect=3601s": (
+        ["budget", "none.mcap", "--stage-budget", "detect=3601s"],
+        ("at most 3600 s",),
+    ),
+    # OverflowError in time.sleep and in the window's nanoseconds; 1e300 m/s flown.
+    **{
+        f"replay {flag} {value}": (
+            ["replay", _LANDING, flag, value],
+            (flag, words),
+        )
+        for flag, value, words in (
+            ("--rate", "1e-300", "[0.001, 1000] x real time"),
+            ("--start", "1e300", "[0, 1000000000] s"),
+            ("--end", "1e300", "[0, 1000000000] s"),
+            ("--speed", "1e300", "[0.05, 15] m/s"),
+            ("--speed", "nan", "[0.05, 15] m/s"),
+        )
+    },
+    # Accepted: tolerances a suite file's [tolerances] refuses.
+    "regress --max-time-increase inf": (
+        ["regress", "--baseline", "a.json", "b.json", "--max-time-increase", "inf"],
+        ("--max-time-increase", "[0, 3600] s"),
+    ),
+    "regress --max-success-drop 1e300": (
+        ["regress", "--baseline", "a.json", "b.json", "--max-success-drop", "1e300"],
+        ("--max-success-drop", "[0, 1]"),
+    ),
+    # Accepted: a wait for a client of a server that is not started.
+    "land --foxglove-wait without --foxglove": (
+        ["land", "--scenario", "static", "--foxglove-wait", "3"],
+        ("hil land: --foxglove-wait needs --foxglove",),
+    ),
+    "replay --foxglove-wait without --foxglove": (
+        ["replay", "none.mcap", "--foxglove-wait", "3"],
+        ("hil replay: --foxglove-wait needs --foxglove",),
+    ),
+    "up --foxglove-wait without --foxglove": (
+        ["up", "--scenario", "static", "--foxglove-wait", "3"],
+        ("hil up: --foxglove-wait needs --foxglove",),
+    ),
+}

@@ -20,10 +20,9 @@ from hil.bus.config import MAX_DOMAIN_ID
 from hil.detect.onnx_detector import MAX_INPUT_PIXELS, MAX_INPUT_SIDE
 
 from .detect.onnx_helpers import constant_detector, write_sidecar
+from .input_mutations import CLI_CASES, NINES
 
 ROOT = Path(__file__).resolve().parent.parent
-#: 400 nines: a float past 1e308, infinity when read.
-NINES = "9" * 400
 
 
 def hil_refuses(argv: list[str], cwd: Path, *fragments: str, timeout: float = 60.0) -> str:
@@ -56,90 +55,10 @@ def certs(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 # --- numeric options: finite and within range ---------------------------------------
 
-CASES: dict[str, tuple[list[str], tuple[str, ...]]] = {
-    # OverflowError in datetime.timedelta.
-    "certs --days 1000000000": (
-        ["certs", "out", "--days", "1000000000"],
-        ("--days", "[1, 36500] days", "'1000000000'"),
-    ),
-    "certs --days 0.2 (0 days once rounded)": (["certs", "out", "--days", "0.2"], ("--days",)),
-    "certs --days nan": (["certs", "out", "--days", "nan"], ("--days",)),
-    # Accepted: a certificate for the host name ''.
-    "certs --host ''": (["certs", "out", "--host", ""], ("--host", "found ''")),
-    "certs --host 'a b'": (["certs", "out", "--host", "a b"], ("--host",)),
-    "certs --host a..b": (["certs", "out", "--host", "a..b"], ("--host",)),
-    # OverflowError in threading's wait.
-    "record --duration 1e300": (
-        ["record", "-o", "r.mcap", "--duration", "1e300"],
-        ("--duration", "(0, 2592000] s", "'1e300'"),
-    ),
-    "record --duration inf": (["record", "-o", "r.mcap", "--duration", "inf"], ("--duration",)),
-    # Accepted: a domain no ROS 2 tool can join.
-    "record --domain-id 1000000": (
-        ["record", "-o", "r.mcap", "--domain-id", "1000000"],
-        ("--domain-id", "[0, 232]", "'1000000'"),
-    ),
-    "record --domain-id -1": (["record", "-o", "r.mcap", "--domain-id", "-1"], ("--domain-id",)),
-    # OverflowError: cannot convert float infinity to integer.
-    "budget --stage-budget detect=<400 nines>s": (
-        ["budget", "none.mcap", "--stage-budget", f"detect={NINES}s"],
-        ("--stage-budget 'detect'", "at most 3600 s", "..."),
-    ),
-    # OverflowError (1e-300) and ZeroDivisionError (1e300) in the deadline.
-    "budget --fps 1e-300": (
-        ["budget", str(ROOT / "fixtures/logs/landing.mcap"), "--fps", "1e-300"],
-        ("--fps", "[0.1, 1000000] Hz"),
-    ),
-    "budget --fps 1e300": (
-        ["budget", str(ROOT / "fixtures/logs/landing.mcap"), "--fps", "1e300"],
-        ("--fps",),
-    ),
-    "budget --stage-budget detect=3601s": (
-        ["budget", "none.mcap", "--stage-budget", "detect=3601s"],
-        ("at most 3600 s",),
-    ),
-    # OverflowError in time.sleep and in the window's nanoseconds; 1e300 m/s flown.
-    **{
-        f"replay {flag} {value}": (
-            ["replay", str(ROOT / "fixtures/logs/landing.mcap"), flag, value],
-            (flag, words),
-        )
-        for flag, value, words in (
-            ("--rate", "1e-300", "[0.001, 1000] x real time"),
-            ("--start", "1e300", "[0, 1000000000] s"),
-            ("--end", "1e300", "[0, 1000000000] s"),
-            ("--speed", "1e300", "[0.05, 15] m/s"),
-            ("--speed", "nan", "[0.05, 15] m/s"),
-        )
-    },
-    # Accepted: tolerances a suite file's [tolerances] refuses.
-    "regress --max-time-increase inf": (
-        ["regress", "--baseline", "a.json", "b.json", "--max-time-increase", "inf"],
-        ("--max-time-increase", "[0, 3600] s"),
-    ),
-    "regress --max-success-drop 1e300": (
-        ["regress", "--baseline", "a.json", "b.json", "--max-success-drop", "1e300"],
-        ("--max-success-drop", "[0, 1]"),
-    ),
-    # Accepted: a wait for a client of a server that is not started.
-    "land --foxglove-wait without --foxglove": (
-        ["land", "--scenario", "static", "--foxglove-wait", "3"],
-        ("hil land: --foxglove-wait needs --foxglove",),
-    ),
-    "replay --foxglove-wait without --foxglove": (
-        ["replay", "none.mcap", "--foxglove-wait", "3"],
-        ("hil replay: --foxglove-wait needs --foxglove",),
-    ),
-    "up --foxglove-wait without --foxglove": (
-        ["up", "--scenario", "static", "--foxglove-wait", "3"],
-        ("hil up: --foxglove-wait needs --foxglove",),
-    ),
-}
 
-
-@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("case", sorted(CLI_CASES))
 def test_each_option_case_is_one_line_exit_2(case: str, tmp_path: Path) -> None:
-    argv, fragments = CASES[case]
+    argv, fragments = CLI_CASES[case]
     hil_refuses(argv, tmp_path, *fragments)
     assert list(tmp_path.iterdir()) == []  # nothing written: refused before any work
 

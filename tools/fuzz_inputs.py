@@ -13,6 +13,10 @@ process with a wall-clock limit (a run past it is a hang):
   a list, ``meta`` nested 100000 deep, ``meta.name`` a list), with ``--policy``;
 - the TOML limits in every loader (scenario, suite, launch, training, compression,
   detection model, ONNX sidecar), in process;
+- issue 34's command lines (tests/input_mutations.py ``CLI_CASES``: ``hil certs
+  --days 1e9``, ``hil record --duration 1e300``, ``--stage-budget`` of 400 nines,
+  ``--domain-id 1000000``, ``--secure``-less options, replay windows...), as real
+  ``hil`` processes in an empty folder;
 - ``--mutations`` scenario files mutated from the built-ins (extreme numbers, wrong
   types, missing and extra keys, deep nesting; seeded), their timeouts clipped to
   1.5 s so that an accepted one is a short flight.
@@ -48,7 +52,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
-from input_mutations import ISSUE_CASES, builtin_doc, mutate
+from input_mutations import CLI_CASES, ISSUE_CASES, builtin_doc, mutate
 
 from hil.errors import HilError
 from hil.learn.compress_config import parse_compress_config
@@ -73,6 +77,7 @@ class Case:
     scenario: str | None = None  # scenario text, for hil land and parse_scenario
     policy: Path | None = None  # a policy file, for hil land --policy
     loader: Callable[[], object] | None = None  # an in-process loader call
+    argv: tuple[str, ...] | None = None  # a whole hil command line, run as it is
 
 
 class _HangError(Exception):
@@ -113,12 +118,16 @@ def _no_constant(name: str) -> Any:
     raise ValueError(f"JSON holds {name}")
 
 
-def as_process(args: list[str], limit_s: float) -> tuple[str, str]:
-    """Run ``hil ARGS --json``; its outcome and a one-line detail."""
-    cmd = [sys.executable, "-m", "hil.cli", *args, "--json"]
+def as_process(
+    args: list[str], limit_s: float, *, json_out: bool = True, cwd: Path | None = None
+) -> tuple[str, str]:
+    """Run ``hil ARGS --json`` (or ARGS alone); its outcome and a one-line detail."""
+    cmd = [sys.executable, "-m", "hil.cli", *args, *(["--json"] if json_out else [])]
     start = time.monotonic()
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=limit_s, check=False)
+        proc = subprocess.run(
+            cmd, capture_output=True, text=True, timeout=limit_s, check=False, cwd=cwd
+        )
     except subprocess.TimeoutExpired:
         return "hang", f"killed after {limit_s:g} s"
     wall = time.monotonic() - start
@@ -130,6 +139,8 @@ def as_process(args: list[str], limit_s: float) -> tuple[str, str]:
         if len(lines) == 1 and lines[0].startswith("error: ") and not proc.stdout:
             return "clean error", lines[0][:160]
         return "other", f"exit 2 with {len(lines)} stderr lines"
+    if proc.returncode in (0, 1) and not json_out:
+        return "accepted", f"exit {proc.returncode} in {wall:.1f} s"
     if proc.returncode in (0, 1):
         try:
             json.loads(proc.stdout, parse_constant=_no_constant)
@@ -238,7 +249,11 @@ def _mutation_cases(count: int, seed: int) -> list[Case]:
 def all_cases(folder: Path, mutations: int, seed: int) -> list[Case]:
     """Every case, in the table's order."""
     issue = [Case("issue 12 cases", name, scenario=text) for name, text in ISSUE_CASES.items()]
-    return [*issue, *_policy_cases(folder), *_loader_cases(), *_mutation_cases(mutations, seed)]
+    cli = [
+        Case("issue 34 command lines", name, argv=tuple(a)) for name, (a, _) in CLI_CASES.items()
+    ]
+    cases = [*issue, *_policy_cases(folder), *_loader_cases(), *cli]
+    return [*cases, *_mutation_cases(mutations, seed)]
 
 
 # --- trying them ---------------------------------------------------------------------
@@ -257,7 +272,10 @@ def _load(case: Case) -> Callable[[], object]:
 
 
 def _fly(case: Case, folder: Path, wall_s: float) -> tuple[str, str]:
-    """``hil land`` on the case's scenario file, or with its policy."""
+    """``hil land`` on the case's scenario file, or with its policy; or its command line."""
+    if case.argv is not None:
+        empty = Path(tempfile.mkdtemp(dir=folder))
+        return as_process(list(case.argv), wall_s, json_out=False, cwd=empty)
     if case.scenario is not None:
         path = folder / f"case-{id(case)}.toml"
         path.write_text(case.scenario, encoding="utf-8")
@@ -296,11 +314,18 @@ def main() -> int:
         folder = Path(tmp)
         cases = all_cases(folder, args.mutations, args.seed)
         # In process first, in this thread (the alarm), then the processes side by side.
-        rows = [(case, "loader", *in_process(_load(case), args.wall_timeout)) for case in cases]
+        rows = [
+            (case, "loader", *in_process(_load(case), args.wall_timeout))
+            for case in cases
+            if case.argv is None
+        ]
         flown = [case for case in cases if case.loader is None]
         with ThreadPoolExecutor(max_workers=args.jobs) as pool:
             landed = list(pool.map(lambda c: _fly(c, folder, args.wall_timeout), flown))
-        rows += [(case, "hil land", *got) for case, got in zip(flown, landed, strict=True)]
+        rows += [
+            (case, "hil" if case.argv else "hil land", *got)
+            for case, got in zip(flown, landed, strict=True)
+        ]
     wall = time.monotonic() - start
     if args.verbose:
         for case, how, outcome, detail in rows:
