@@ -411,3 +411,39 @@ def test_every_typed_option_ends_an_extreme_value_in_a_finite_value_or_its_refus
                 continue  # argparse's one line: "argument --x: ..."
             if isinstance(value, float):
                 assert math.isfinite(value), (verb, option, text, value)
+
+
+def test_nan_in_a_field_logs_telemetry_topic_is_noted_naming_that_topic(tmp_path: Path) -> None:
+    # Through a [telemetry] map (the DJI preset): the NaN height is interpolated into
+    # the frames beside it, which are skipped, and the note names the height's topic.
+    from hil.log.reader import open_log
+    from hil.log.writer import McapWriter
+    from hil.msgs import decode
+    from hil.msgs.cdr import encode
+    from hil.replay import replay
+
+    from .log.fieldlog import write_field_log
+
+    field = tmp_path / "field.mcap"
+    write_field_log(field)
+    height = "/dji_sdk/height_above_takeoff"
+    nan = tmp_path / "nan.mcap"
+    with open_log(field) as reader, McapWriter(nan, metadata=None) as out:
+        seen = 0
+        for msg in reader.messages():
+            data = msg.data
+            if msg.topic == height:
+                seen += 1
+                if 40 <= seen < 60:
+                    value = decode(msg.data, msg.typename)
+                    value.data = float("nan")
+                    data = encode(value, msg.typename)
+            out.write_message(msg.topic, msg.typename, data, msg.log_time_ns, msg.publish_time_ns)
+    clean = replay(field, topic_map="dji-osdk", speed_mps=1.0, detector="hsv")
+    result = replay(nan, topic_map="dji-osdk", speed_mps=1.0, detector="hsv")
+    skipped = result.frames_with_nan_telemetry
+    assert clean.frames_with_nan_telemetry == 0
+    assert 0 < skipped < result.frames
+    assert result.frames_processed == clean.frames_processed - skipped
+    (note,) = [n for n in result.notes if "NaN" in n]
+    assert note.startswith(f"{skipped} frames skipped: NaN telemetry in {height} at t=")
