@@ -24,18 +24,21 @@ from typing import Any, NoReturn
 
 from hil.bus.certs import check_secure_dir
 from hil.bus.config import ZenohConfig, config_file_from_env
-from hil.commands.options import add_zenoh_config_argument
+from hil.commands.options import add_domain_id_argument, add_zenoh_config_argument
 from hil.errors import HilError, UsageError
 from hil.node_specs import PEER_KEY_OPTIONS
 from hil.signals import exit_with_parent, stop_on_signals
+from hil.tomltable import Bound
 
 __all__ = [
+    "READY_TIMEOUT",
     "TOUCHDOWN_TOPIC",
     "TOUCHDOWN_TYPE",
     "LockstepLink",
     "NodeConfig",
     "NodeParser",
     "add_common_arguments",
+    "check_bound",
     "common_from_args",
     "gid_key",
     "percentiles_ms",
@@ -44,6 +47,10 @@ __all__ = [
     "wall_ns",
     "write_report",
 ]
+
+#: ``--ready-timeout``: how long a node waits for its peers, s (``hil up``'s
+#: ``[run] ready_timeout_s`` goes to 600 s; 0: do not wait). 1e300 overflowed a wait.
+READY_TIMEOUT = Bound(0.0, 600.0, "s")
 
 #: The bridge's end-of-run report: one ``std_msgs/String`` holding a JSON object.
 TOUCHDOWN_TOPIC = "/hil/touchdown"
@@ -115,7 +122,7 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--mode", choices=("peer", "client"), default="peer", help="Zenoh session mode (peer)"
     )
-    parser.add_argument("--domain-id", type=int, default=0, help="ROS domain id (0)")
+    add_domain_id_argument(parser)
     parser.add_argument("--scenario", default="linear", help="built-in name or path")
     parser.add_argument("--seed", type=int, default=None, help="overrides the scenario's seed")
     parser.add_argument(
@@ -171,6 +178,13 @@ def gid_key(text: str) -> bytes:
     if not 16 <= len(key) <= 64:
         raise argparse.ArgumentTypeError(f"expected 16-64 bytes of hex, found {len(key)} bytes")
     return key
+
+
+def check_bound(option: str, value: float, bound: Bound) -> float:
+    """``value`` of ``option`` if ``bound`` holds it, else one `UsageError` line."""
+    if not bound.contains(value):
+        raise UsageError(f"{option}: expected {bound.expected}, found {value:g}")
+    return value
 
 
 def common_from_args(args: argparse.Namespace, role: str) -> NodeConfig:

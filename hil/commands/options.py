@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from hil.argtypes import integer_at_least
+from hil.argtypes import DOMAIN_ID, in_bound, integer_at_least, output_file
 from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY, DEVICES, GEOMETRIES
 from hil.log.formats import DEFAULT_ROS_DISTRO, ROS_DISTROS, ROSBAG2_VERSIONS
 
@@ -22,6 +22,7 @@ __all__ = [
     "add_compression_argument",
     "add_detector_argument",
     "add_device_argument",
+    "add_domain_id_argument",
     "add_geometry_argument",
     "add_jobs_argument",
     "add_json_argument",
@@ -120,7 +121,12 @@ def add_json_argument(parser: argparse.ArgumentParser, *, to_file: str = "") -> 
         to_file: The format written to the file (e.g. ``hil-suite v1``); empty: print.
     """
     if to_file:
-        parser.add_argument("--json", metavar="PATH", help=f"write the results ({to_file} JSON)")
+        parser.add_argument(
+            "--json",
+            type=output_file,
+            metavar="PATH",
+            help=f"write the results ({to_file} JSON)",
+        )
     else:
         parser.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -174,6 +180,16 @@ def add_ros_distro_argument(parser: argparse.ArgumentParser) -> None:
         help=f"a ROS 2 bag output's metadata: {DEFAULT_ROS_DISTRO} (default; version "
         f"{ROSBAG2_VERSIONS[DEFAULT_ROS_DISTRO]}, read by Humble and Jazzy alike) or jazzy "
         f"(Jazzy's own version {ROSBAG2_VERSIONS['jazzy']}, which Humble cannot read)",
+    )
+
+
+def add_domain_id_argument(parser: argparse.ArgumentParser) -> None:
+    """``--domain-id N``: the ROS domain id, the first chunk of every key (0-232)."""
+    parser.add_argument(
+        "--domain-id",
+        type=in_bound(DOMAIN_ID),
+        default=0,
+        help=f"ROS domain id, {DOMAIN_ID.expected} (0)",
     )
 
 
