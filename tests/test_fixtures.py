@@ -9,6 +9,7 @@ from rosbags.highlevel import AnyReader
 
 from hil import topics
 from hil.cli import main
+from hil.log.reader import open_log
 from hil.report.errors import GoldenManifestError
 from hil.report.golden import check_golden, load_manifest
 
@@ -116,7 +117,9 @@ def test_a_log_without_metadata_names_its_detector_in_the_manifest(tmp_path):
     # A ROS 1 bag records no detector: without the manifest's, its replay would use
     # whatever the default detector is when it is checked, not the one that flew.
     by_name = {log.path.name: log for log in load_manifest(MANIFEST)}
-    assert by_name["landing.bag"].detector == "hsv"
+    with open_log(by_name["landing.mcap"].path) as flown:
+        detector = flown.metadata["hil"]["detector"]
+    assert by_name["landing.bag"].detector == detector  # the one the landing flew
     assert by_name["landing.mcap"].detector is None  # its metadata names it
     bad = tmp_path / "golden.toml"
     bad.write_text(f'[[log]]\npath = "a.bag"\ndigest = "{"0" * 64}"\ndetector = 3\n')

@@ -18,7 +18,7 @@ from hil.log.joy_setpoint import setpoint_axes
 from hil.msgs import decode, new
 from hil.replay import replay
 
-from .fieldlog import CAMERA, DROPPED, JOY, LATE, write_field_log
+from .fieldlog import CAMERA, DROPPED, JOY, LATE, NATIVE, write_field_log
 
 SPEED = 1.0
 
@@ -62,9 +62,11 @@ def test_the_field_log_replays_its_landing_and_reports_the_gap_and_the_drops(fie
                 key = (d.header.stamp.sec, d.header.stamp.nanosec)
                 decisions[key] = (d.phase, d.land, d.roll_pitch_mode)
 
-    # A field log names no detector; its frames and outputs are an HSV flight's
-    # (fixtures/logs/landing.mcap), so the replay is told, as a user would be.
-    r = replay(log, topic_map="dji-osdk", speed_mps=SPEED, on_step=keep, detector="hsv")
+    # A field log names no detector; its frames and outputs are the committed landing's
+    # (fixtures/logs/landing.mcap), so the replay is told which, as a user would be.
+    with open_log(NATIVE) as native:
+        flown = native.metadata["hil"]["detector"]
+    r = replay(log, topic_map="dji-osdk", speed_mps=SPEED, on_step=keep, detector=flown)
     assert r.frames == info["frames"] - len(DROPPED)
     # The dropped burst: one camera gap, from the frame before it to the one after.
     (drop,) = r.frame_gaps
