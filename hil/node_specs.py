@@ -52,6 +52,7 @@ __all__ = [
     "spec_by_cli_name",
     "stall_limits",
     "topic_owners",
+    "topic_readers",
     "unregister_node",
 ]
 
@@ -109,6 +110,10 @@ class NodeSpec:
         options: Its launch-file keys, in the order ``hil up`` passes them.
         publishes: The topics it may put on (its role's, in secure mode).
         trusts: The nodes whose messages it takes, whose keys ``hil up`` gives it.
+        subscribes: The topics it subscribes in any run (its `reads` with
+            ``lockstep_subscribes``): in secure mode its role receives only these.
+        reads_all: Its role receives every topic (the recorder; the launcher, which
+            records and serves Foxglove in its own session).
         lockstep_subscribes: The topics it must subscribe before a lockstep run
             starts; a node that subscribes the clock takes part in lockstep.
         waits_for_consumers: It starts its clock only once the nodes that take its
@@ -127,6 +132,8 @@ class NodeSpec:
     options: tuple[LaunchOption, ...] = ()
     publishes: tuple[str, ...] = ()
     trusts: tuple[str, ...] = ()
+    subscribes: tuple[str, ...] = ()
+    reads_all: bool = False
     lockstep_subscribes: tuple[str, ...] = ()
     waits_for_consumers: bool = False
 
@@ -139,6 +146,13 @@ class NodeSpec:
     def in_lockstep(self) -> bool:
         """Whether it follows the lockstep clock (and acks its ticks)."""
         return topics.CLOCK in self.lockstep_subscribes
+
+    @property
+    def reads(self) -> tuple[str, ...] | None:
+        """The topics it subscribes (None: every topic, `reads_all`)."""
+        if self.reads_all:
+            return None
+        return tuple(dict.fromkeys((*self.subscribes, *self.lockstep_subscribes)))
 
     @property
     def heartbeat_msg_type(self) -> str:
@@ -360,6 +374,18 @@ def topic_owners() -> dict[str, tuple[str, ...]]:
     return owners
 
 
+def topic_readers() -> dict[str, tuple[str, ...] | None]:
+    """Role -> the topics it may receive in secure mode (None: every topic)."""
+    readers: dict[str, tuple[str, ...] | None] = {}
+    for spec in _REGISTRY.values():
+        mine, before = spec.reads, readers.get(spec.role, ())
+        if mine is None or before is None:
+            readers[spec.role] = None
+        else:
+            readers[spec.role] = tuple(dict.fromkeys((*before, *mine)))
+    return readers
+
+
 def lockstep_subscribers() -> dict[str, frozenset[str]]:
     """Topic -> the nodes that must subscribe it before a lockstep run starts."""
     subscribers: dict[str, set[str]] = {}
@@ -431,6 +457,7 @@ _BUILTIN = (
             topics.CLOCK_ACK,
         ),
         trusts=("dji_bridge", "hil_up"),
+        subscribes=(topics.UAV_STATE, topics.CLOCK, topics.CLOCK_ACK),
         lockstep_subscribes=(topics.CLOCK, topics.UAV_STATE),
     ),
     NodeSpec(
@@ -452,6 +479,13 @@ _BUILTIN = (
             topics.CLOCK_ACK,
         ),
         trusts=("virtual_camera", "dji_bridge", "hil_up"),
+        subscribes=(
+            topics.CAMERA_IMAGE,
+            topics.CAMERA_IMAGE_RAW,
+            topics.UAV_STATE,
+            topics.CLOCK,
+            topics.CLOCK_ACK,
+        ),
         lockstep_subscribes=(
             topics.CLOCK,
             topics.CLOCK_ACK,
@@ -471,15 +505,23 @@ _BUILTIN = (
         options=_BRIDGE_OPTIONS,
         publishes=(topics.UAV_STATE, topics.TOUCHDOWN, topics.CLOCK_ACK),
         trusts=("jetson_runner", "hil_up"),
+        subscribes=(
+            topics.FLIGHT_CONTROL,
+            topics.GIMBAL_ROTATION,
+            topics.CLOCK,
+            topics.CLOCK_ACK,
+        ),
         lockstep_subscribes=(topics.CLOCK, topics.FLIGHT_CONTROL, topics.GIMBAL_ROTATION),
         waits_for_consumers=True,
     ),
-    # `hil record` (no key: nobody takes anything from it only).
-    NodeSpec(name="hil_record", role="recorder"),
-    # The launcher: the lockstep clock; it takes the acks and the touchdown report.
+    # `hil record` (no key: nobody takes anything from it only); it records every topic.
+    NodeSpec(name="hil_record", role="recorder", reads_all=True),
+    # The launcher: the lockstep clock; it takes the acks and the touchdown report,
+    # watches the heartbeats, and records (--record) and serves (--foxglove) everything.
     NodeSpec(
         name="hil_up",
         role="launcher",
+        reads_all=True,
         peer_key_option="--clock-key",
         peer_key_gives="lockstep clock ticks",
         publishes=(topics.CLOCK,),

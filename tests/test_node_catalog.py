@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from hil import node_specs, topics
-from hil.bus.access import TOPIC_OWNERS, access_control, denied_put
+from hil.bus.access import TOPIC_OWNERS, TOPIC_READERS, access_control, denied_put, denied_read
 from hil.bus.certs import ROLES, check_secure_dir, make_certs
 from hil.bus.clock import SUBSCRIBERS
 from hil.cli import main
@@ -98,6 +98,29 @@ def test_the_roles_topic_owners_and_lockstep_subscribers_are_the_former_tables()
         touchdown: frozenset({"hil_up"}),
     }
     assert denied_put(access_control()) is None
+    assert denied_read(access_control()) is None
+
+
+def test_each_role_reads_what_its_nodes_subscribe_the_recorder_and_launcher_all():
+    ack = "/hil/clock_ack"
+    assert dict(TOPIC_READERS) == {
+        "camera": (topics.UAV_STATE, "/clock", ack),
+        "runner": (
+            topics.CAMERA_IMAGE,
+            topics.CAMERA_IMAGE_RAW,
+            topics.UAV_STATE,
+            "/clock",
+            ack,
+        ),
+        "bridge": (topics.FLIGHT_CONTROL, topics.GIMBAL_ROTATION, "/clock", ack),
+        "recorder": None,
+        "launcher": None,
+    }
+    # What a node must subscribe before a lockstep run is among what its role reads.
+    for topic, nodes in SUBSCRIBERS.items():
+        for name in nodes:
+            reads = TOPIC_READERS[node_specs.node_spec(name).role]
+            assert reads is None or topic in reads, (name, topic)
 
 
 def test_the_launch_bounds_are_the_former_table_in_its_order():
@@ -233,6 +256,8 @@ def test_a_node_added_to_the_catalog_is_in_every_derived_table(throwaway: Path):
     assert {"id": "throwaway", "cert_common_names": ["throwaway"]} in section["subjects"]
     assert "throwaway" in section["subjects"][0]["cert_common_names"]
     assert denied_put(section) is None
+    assert denied_read(section) is None
+    assert TOPIC_READERS["throwaway"] == (topics.CLOCK,)  # its lockstep_subscribes
     # Its certificate: hil certs writes one per role, and the node's check finds it.
     make_certs(throwaway / "certs")
     assert (throwaway / "certs" / "throwaway.pem").is_file()

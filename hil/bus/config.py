@@ -177,20 +177,30 @@ def load_config_file(path: str) -> zenoh.Config:
 
 
 def _check_access_control(path: str, config: zenoh.Config, domain_id: int) -> None:
-    """A file's own ``access_control`` must let each role put on its own topics.
+    """A file's own ``access_control`` must let each role put on its own topics and get its own.
 
     Raises:
-        ZenohConfigFileError: It denies a role (`hil.bus.access.denied_put`).
+        ZenohConfigFileError: It denies a role (`hil.bus.access.denied_put`,
+            `hil.bus.access.denied_read`).
     """
-    from hil.bus.access import TOPIC_OWNERS, denied_put
+    from hil.bus.access import TOPIC_OWNERS, denied_put, denied_read
 
-    denied = denied_put(json.loads(config.get_json("access_control")), domain_id)
+    section = json.loads(config.get_json("access_control"))
+    denied = denied_put(section, domain_id)
     if denied is not None:
         role, topic = denied
         raise ZenohConfigFileError(
             path,
             f"access_control denies the {role} its own topic {topic} "
             f"(the {role} puts {', '.join(TOPIC_OWNERS[role])})",
+        )
+    denied = denied_read(section, domain_id)
+    if denied is not None:
+        role, topic = denied
+        raise ZenohConfigFileError(
+            path,
+            f"access_control keeps {topic} from the {role}, which subscribes it "
+            "(allow put egress to it)",
         )
 
 

@@ -179,7 +179,7 @@ def test_the_rules_name_every_topic_a_node_publishes():
     assert set(topics.TOPIC_TYPES) <= owned
     acl = access_control(3)
     keys = {k for rule in acl["rules"] for k in rule["key_exprs"]}
-    assert "3/dji/flight_control/**" in keys
+    assert "3/dji/flight_control/*/*" in keys
     assert acl["default_permission"] == "deny"
 
 
@@ -223,6 +223,40 @@ def test_a_files_own_access_control_is_checked_against_every_roles_topics(tmp_pa
         )
     # Outside secure mode hil adds no rules and checks none.
     ZenohConfig(file=_acl_file(tmp_path, deny_state))
+
+
+def test_a_files_access_control_must_let_each_role_receive_what_it_subscribes(tmp_path, certs):
+    from hil.bus.access import access_control, denied_read
+
+    ours = access_control()
+    assert denied_read(ours) is None
+    # Without the runner's read rule no session would send it a frame.
+    no_reads = {**ours, "rules": [r for r in ours["rules"] if r["id"] != "runner-reads"]}
+    assert denied_read(no_reads) == ("runner", topics.CAMERA_IMAGE)
+    secure = check_secure_dir(certs, "runner")
+    kept = "keeps /camera/image/compressed from the runner"
+    with pytest.raises(ZenohConfigFileError, match=kept):
+        ZenohConfig(listen=("tls/127.0.0.1:0",), file=_acl_file(tmp_path, no_reads), secure=secure)
+    # The recorder reads every topic: one denied egress rule is enough to refuse.
+    deny_commands = {
+        "enabled": True,
+        "default_permission": "allow",
+        "rules": [
+            {
+                "id": "no-commands-out",
+                "messages": ["put"],
+                "flows": ["egress"],
+                "permission": "deny",
+                "key_exprs": ["0/dji/**"],
+            }
+        ],
+        "subjects": [{"id": "recorder", "cert_common_names": ["recorder"]}],
+        "policies": [{"rules": ["no-commands-out"], "subjects": ["recorder"]}],
+    }
+    assert denied_read(deny_commands) == ("recorder", topics.FLIGHT_CONTROL)
+    # A rule on the way in only does not keep anything from a reader.
+    inbound = {**deny_commands, "rules": [{**deny_commands["rules"][0], "flows": ["ingress"]}]}
+    assert denied_read(inbound) is None
 
 
 def test_hil_up_refuses_an_acl_that_denies_a_node_in_one_line(tmp_path, certs):
