@@ -68,6 +68,7 @@ from hil.core.command import (
 )
 
 __all__ = [
+    "GAINS_CACHE_MAX",
     "GRAVITY_MPS2",
     "TILT_LIMIT_DEG",
     "Kinematics",
@@ -333,11 +334,20 @@ class StepGains:
     half: float
 
 
+#: The most sub-step lengths `step_gains` keeps. A lockstep or in-process world uses
+#: a handful (the step, the frame-aligned remainders); a live bridge advances to each
+#: command's arrival, a new length almost every time, so the cache starts over when
+#: full instead of growing for the whole run (it did, about 0.6 MB/min).
+GAINS_CACHE_MAX = 256
+
+
 def step_gains(params: UavParams, dt_ns: int) -> StepGains:
-    """The gains of a sub-step of ``dt_ns`` (cached on the params: the world uses few)."""
+    """The gains of a sub-step of ``dt_ns`` (cached on the params, `GAINS_CACHE_MAX`)."""
     cached = params._gains.get(dt_ns)
     if cached is not None:
         return cached
+    if len(params._gains) >= GAINS_CACHE_MAX:
+        params._gains.clear()  # the lengths in use come back at once
     dt = dt_ns * 1e-9
     gains = params._gains[dt_ns] = StepGains(
         dt=dt,

@@ -14,10 +14,12 @@ from hil.core.command import (
     YawMode,
 )
 from hil.sim.uav import (
+    GAINS_CACHE_MAX,
     GRAVITY_MPS2,
     UavParams,
     UavState,
     initial_uav_state,
+    step_gains,
     step_uav,
     wrap_deg,
 )
@@ -259,3 +261,15 @@ def test_the_timeout_is_kept_in_integer_nanoseconds() -> None:
     assert UavParams(command_timeout_s=0.2).command_timeout_ns == 200_000_000
     with pytest.raises(ValueError, match="horizontal_tau_s"):
         UavParams(horizontal_tau_s=0.0)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.lists(st.integers(1, 50_000_000), min_size=1, max_size=2 * GAINS_CACHE_MAX))
+def test_the_gains_cache_stays_bounded_and_never_changes_a_gain(lengths):
+    # A live bridge steps to each command's arrival: a new length almost every time.
+    params, fresh = UavParams(), UavParams()
+    for dt_ns in lengths:
+        got = step_gains(params, dt_ns)
+        assert len(params._gains) <= GAINS_CACHE_MAX
+        fresh._gains.clear()
+        assert got == step_gains(fresh, dt_ns)
