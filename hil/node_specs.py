@@ -4,16 +4,17 @@ A node's identity is written once, here: its ROS 2 node name, its ``hil node`` n
 the adapter module that runs it (an import path), its certificate role, the option
 its peers are given its GID key by, its heartbeat and stall limit, its launch-file
 options, what it publishes, whose messages it takes, what it subscribes (in secure
-mode all its role receives) and what it must subscribe before a lockstep run. The launcher (``hil up``, node ``hil_up``) and the recorder
-(``hil record``, node ``hil_record``) are entries too, for the certificates and the
-keys they need; ``hil up`` starts only the entries with an adapter.
+mode all its role receives) and what it must subscribe before a lockstep run. The
+launcher (``hil up``, node ``hil_up``) and the recorder (``hil record``, node
+``hil_record``) are entries too, for the certificates and the keys they need; ``hil
+up`` starts only the entries with an adapter.
 
 The tables other modules kept of their own are views of the catalog (`derived`):
 ``hil node``'s names, the peer-key options, the launch bounds, the heartbeats and
 stall limits, the lockstep subscribers, the certificate roles and the topics each
-role may put on and receive. A new node is its adapter plus one `register_node` call (or one
-entry in `_BUILTIN`), as Gymnasium registers an environment with an ``EnvSpec``
-(gymnasium/envs/registration.py).
+role may put on and receive. A new node is its adapter plus one `register_node` call
+(or one entry in `_BUILTIN`), as Gymnasium registers an environment with an
+``EnvSpec`` (gymnasium/envs/registration.py).
 
 Orders: the catalog keeps the order of registration (``hil node``'s list, the
 peer-key options, the roles); ``hil up`` starts the nodes that wait for their
