@@ -6,8 +6,9 @@ Usage: python tools/bench_soak.py [--minutes 30] [--interval 5] [--warmup 60]
 Starts ``hil up --json`` (live mode: every node a process of its own over Zenoh on
 loopback) on a scenario that keeps it flying for ``--minutes``: the bench writes
 ``bench-soak``, the aircraft 150 m from a static platform at 8 m, so the target is
-never in view and the controller searches, climbs its few metres and then holds
-its hover (``LOST_HOVER``) for the rest of the run. Every node still does its whole
+never in view: the controller hovers, sweeps on the spot and climbs its few
+metres (the acquisition search, ``SEARCH`` / ``LOST_CLIMB`` / ``LOST_HOVER``), never
+moving horizontally, for the whole run. Every node still does its whole
 work for the whole run: the bridge steps the world and publishes its state at
 30 Hz, the camera renders and publishes 30 frames a second, the runner decodes and
 runs the detector on every frame it takes and sends its commands at 8 Hz. The
@@ -57,7 +58,7 @@ def soak_scenario(minutes: float, folder: Path) -> Path:
     path = folder / "bench-soak.toml"
     path.write_text(
         f"""name = "bench-soak"
-description = "the platform 150 m away, out of view: search, climb, then hover"
+description = "the platform 150 m away, out of view: hover and search on the spot"
 
 [uav]
 start_m = [150.0, 150.0, 8.0]
