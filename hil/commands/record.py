@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -17,8 +18,12 @@ from hil.errors import UsageError
 
 if TYPE_CHECKING:
     from hil.bus.config import ZenohConfig
+    from hil.bus.record import LiveRecorder
 
-__all__ = ["RecordConfig", "add_arguments", "config_from_args", "record", "run"]
+__all__ = ["POLL_S", "RecordConfig", "add_arguments", "config_from_args", "record", "run"]
+
+#: How often the recording checks for a write error (it ends within this of one).
+POLL_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -150,8 +155,12 @@ def record(config: RecordConfig, stop: threading.Event | None = None) -> int:
         config: What to record, where, and how to join Zenoh.
         stop: An event that ends the recording (a fresh one when None).
 
+    A file that can no longer be written (`LiveRecorder.error`: a full disk, a file
+    made immutable) ends the recording within `POLL_S`: the error's one line on
+    stderr, the summary (``stopped_by`` ``write_error``) on stdout, exit 1.
+
     Returns:
-        0.
+        0, or 1 when the file could not be written.
 
     Raises:
         SessionError: Zenoh refused to open the session.
@@ -177,11 +186,31 @@ def record(config: RecordConfig, stop: threading.Event | None = None) -> int:
             file=sys.stderr,
             flush=True,
         )
-        by_signal = stopped.wait(config.duration_s)
+        stopped_by = _wait(stopped, recorder, config.duration_s)
         # On a signal, take what is already on its way first (at most 2 s).
-        summary = recorder.close("signal" if by_signal else "duration", 2.0 if by_signal else 0.0)
+        summary = recorder.close(stopped_by, 2.0 if stopped_by == "signal" else 0.0)
+        error = recorder.error
+    if error is not None:
+        print(f"hil record: {error}", file=sys.stderr, flush=True)
     if config.json:
         print(dumps("hil-record", summary.to_json()))
     else:
         print(summary.format())
-    return 0
+    return 0 if error is None else 1
+
+
+def _wait(stopped: threading.Event, recorder: LiveRecorder, duration_s: float | None) -> str:
+    """Wait for a signal, the duration, or a write error; say which (``stopped_by``).
+
+    `LiveRecorder.error` is read, not only `LiveRecorder.failed`: the writer's chunk
+    timer's error becomes the recorder's when it is read.
+    """
+    deadline = None if duration_s is None else time.monotonic() + duration_s
+    while True:
+        left = POLL_S if deadline is None else min(POLL_S, deadline - time.monotonic())
+        if stopped.wait(max(0.0, left)):
+            return "signal"
+        if recorder.error is not None:
+            return "write_error"
+        if deadline is not None and time.monotonic() >= deadline:
+            return "duration"

@@ -223,6 +223,76 @@ def test_sigterm_mid_recording_leaves_a_complete_indexed_mcap(tmp_path, publishe
     assert [m.publish_time_ns for m in got] == list(range(1, len(got) + 1))
 
 
+def _chattr(path: Path, flag: str) -> bool:
+    done = subprocess.run(["chattr", flag, str(path)], capture_output=True, check=False)
+    return done.returncode == 0
+
+
+def test_a_file_made_unwritable_mid_recording_ends_it_with_one_line_and_exit_1(
+    tmp_path, publisher_side
+):
+    """``chattr +i`` on the file as it is written: hil record stops within about a
+    second of the first failed write (the writer puts a chunk on the disk every
+    second), prints the error as one line naming the file and the errno, and exits 1
+    long before its duration."""
+    import shutil
+    import threading
+
+    if shutil.which("chattr") is None:
+        pytest.skip("no chattr to make the recording immutable")
+    probe = tmp_path / "probe"
+    probe.write_bytes(b"")
+    if not _chattr(probe, "+i"):
+        pytest.skip("chattr +i refused here (not root, or the filesystem lacks it)")
+    _chattr(probe, "-i")
+    bus, port = publisher_side
+    out = tmp_path / "cut.mcap"
+    proc = start_recorder(out, port, "--duration", "60")
+    det = bus.publisher(DET_TOPIC, DETECTION)
+    wait_matched(proc, det)
+    done = threading.Event()
+
+    def stream() -> None:
+        n = 0
+        while not done.is_set():
+            n += 1
+            det.publish(detection(n), n)
+            done.wait(0.005)
+
+    streamer = threading.Thread(target=stream, daemon=True)
+    streamer.start()
+    try:
+        time.sleep(1.5)  # a chunk or more on the disk
+        assert proc.poll() is None, "the recorder stopped by itself"
+        assert _chattr(out, "+i")
+        made = time.monotonic()
+        try:
+            stdout, stderr = proc.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            stdout, stderr = proc.communicate()
+            pytest.fail(f"hil record did not stop on the write error; stderr: {stderr}")
+        ended = time.monotonic() - made
+    finally:
+        done.set()
+        streamer.join(timeout=WAIT_S)
+        _chattr(out, "-i")
+        if proc.poll() is None:
+            proc.kill()
+    print(f"\nfile immutable: hil record ended {ended:.2f} s later; stderr: {stderr!r}")
+    assert proc.returncode == 1, stderr
+    assert "Traceback" not in stderr
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert lines[0].startswith("hil record: recording"), lines
+    assert len(lines) == 2, lines
+    assert lines[1].startswith(f"hil record: cannot write {out}: [Errno 1] (EPERM)"), lines
+    # One chunk period (1 s) for the writer to meet the error, the poll, the close.
+    assert ended < 3.0, ended
+    summary = json.loads(stdout)
+    assert summary["stopped_by"] == "write_error"
+    assert summary["messages"] > 0
+
+
 # --- bad input: one line, exit 2 ----------------------------------------------------
 
 
