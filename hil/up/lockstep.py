@@ -3,15 +3,25 @@
 `drive_lockstep` waits for every node's ready ack, then publishes tick after tick of
 `hil.bus.clock` and waits for each to be acknowledged, so that the run follows
 ``hil land`` step for step; a stalled tick names the node whose ack it waits for.
+
+A node that dies before it is ready is a setup failure (`UpError`, exit 2). One that
+dies once the clock runs, or a ``--record`` file that can no longer be written, is a
+fault (`hil.up.faults.FaultLog`): the clock stops at that tick and the run ends at
+once, with the fault (and the tick) named, for a FAIL verdict and exit 1. The world
+does not move without the clock, so there is no hover to fly on to
+(docs/decisions.md, "A node's death in lockstep ends the run at its tick").
 """
 
 from __future__ import annotations
 
+import sys
 import time
+from dataclasses import replace
 from typing import Any
 
 from hil.node_specs import launched_nodes
 from hil.up.errors import UpError
+from hil.up.faults import FaultLog
 from hil.up.supervisor import Child, check_alive
 
 __all__ = ["drive_lockstep"]
@@ -24,15 +34,29 @@ def drive_lockstep(
     children: list[Child],
     step_timeout_s: float,
     deadline: float | None,
-) -> tuple[dict[str, Any], int]:
-    """Drive a lockstep run (`hil.bus.clock`) to the bridge's ``end`` ack.
+    faults: FaultLog | None = None,
+    recorder: Any = None,
+) -> tuple[dict[str, Any] | None, int]:
+    """Drive a lockstep run (`hil.bus.clock`) to the bridge's ``end`` ack, or a fault.
+
+    Args:
+        launcher: The launcher's session.
+        board: The acks (`hil.bus.clock.AckBoard`).
+        clock_pub: The clock's publisher.
+        children: The nodes.
+        step_timeout_s: How long the nodes' ready acks, and each tick's, may take.
+        deadline: The wall-clock limit (monotonic), or None.
+        faults: Where a fault once the clock runs goes (a fresh log when None);
+            its ``t0`` is restarted when the clock starts.
+        recorder: The ``--record`` recorder (`hil.bus.record.LiveRecorder`), or None.
 
     Returns:
-        The touchdown report and the number of ticks published.
+        The touchdown report (None: a fault ended the run first, named in
+        ``faults``) and the number of ticks published.
 
     Raises:
-        UpError: A node is not ready within ``step_timeout_s``, a tick is not
-            acknowledged within it, the wall-clock ``deadline`` passes, or a node dies.
+        UpError: A node dies or is not ready within ``step_timeout_s``, a tick is not
+            acknowledged within it, or the wall-clock ``deadline`` passes.
     """
     from hil.bus.clock import (
         CLOCK_TOPIC,
@@ -56,6 +80,8 @@ def drive_lockstep(
                 f"the clock did not start: no ready ack from {', '.join(lacking)}"
             )
         board.wait(lambda: wanted <= board.nodes("ready"), 0.2)
+    log = faults if faults is not None else FaultLog(0.0)
+    log.t0 = time.monotonic()  # the faults' at_s count from the clock's start
     k = 0
     while True:
         t_k = tick_time_ns(k)
@@ -69,7 +95,8 @@ def drive_lockstep(
 
         stall_by = time.monotonic() + step_timeout_s
         while not board.wait(done, 0.2):
-            check_alive(children)
+            if _faulted(log, children, recorder, k, t_k):
+                return None, k + 1
             now = time.monotonic()
             if now >= stall_by or (deadline is not None and now >= deadline):
                 why = "no ack" if now >= stall_by else "wall-clock limit"
@@ -82,6 +109,23 @@ def drive_lockstep(
             return dict(end.report), k + 1
         board.forget_before(k)
         k += 1
+
+
+def _faulted(log: FaultLog, children: list[Child], recorder: Any, k: int, t_k: int) -> bool:
+    """Record a node's death or the recording's error at tick ``k``; whether one came.
+
+    Each fault is said on stderr once, with the tick the clock stopped at.
+    """
+    stopped_at = f"the clock stopped at tick {k}, t = {t_k / 1e9:.3f} s"
+    for fault in log.check_children(children):
+        named = replace(fault, detail=f"{fault.detail} ({stopped_at})")
+        log.faults[log.faults.index(fault)] = named
+        print(f"hil up: fault: {named.describe()}", file=sys.stderr, flush=True)
+    error = None if recorder is None else recorder.error
+    if error is not None and not any(f.kind == "recording" for f in log.faults):
+        log.recording_failed(error)
+        print(f"hil up: {error}", file=sys.stderr, flush=True)
+    return bool(log.faults)
 
 
 def _owed(board: Any, k: int) -> str:

@@ -342,8 +342,10 @@ def supervise(
         forward_live(launcher, live)
     if run.lockstep:
         limit = None if launch.timeout_s is None else wall0 + launch.timeout_s
+        run.faults = FaultLog(0.0)  # a fault stops the clock: the run ends at once
+        step_s, kids = launch.ready_timeout_s, run.children
         _, ticks = drive_lockstep(
-            launcher, run.board, clock_pub, run.children, launch.ready_timeout_s, limit
+            launcher, run.board, clock_pub, kids, step_s, limit, run.faults, run.recorder
         )
         return [], ticks
     timeout_s = launch.timeout_s if launch.timeout_s is not None else run.scenario.timeout_s + 30.0

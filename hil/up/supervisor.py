@@ -124,12 +124,16 @@ def read_report(path: Path) -> dict[str, Any]:
 
 
 def check_alive(children: list[Child]) -> None:
-    """Raise `UpError` naming the first node that has exited."""
+    """Raise `UpError` naming the first node that has exited (before it was ready).
+
+    A setup failure, not a fault: one line, exit 2 (a death once the run flies is a
+    `hil.up.faults.Fault`).
+    """
     for child in children:
         code = child.proc.poll()
         if code is not None:
             raise UpError(
-                f"hil up: node {child.name} exited early with {code}: "
+                f"hil up: node {child.name} exited with {code} before it was ready: "
                 f"{child.stderr_tail() or 'no message'}"
             )
 

@@ -257,3 +257,54 @@ def test_a_recording_made_unwritable_mid_run_stops_the_run_in_5_s_with_one_line(
     assert result["verdict"] == "FAIL"
     assert any(r.startswith("recording incomplete") for r in result["reasons"])
     assert "EPERM" in result["recording"]["error"]
+
+
+def test_killing_the_runner_in_lockstep_ends_the_run_at_its_tick_with_a_fail_naming_it(watcher):
+    """Lockstep: the clock stops when a node dies (nothing moves without it), so the
+    run ends at once, its fault naming the node and the tick: FAIL, JSON, exit 1
+    (it was `exited early`, exit 2, no JSON)."""
+    proc = _up(watcher, "--lockstep")
+    try:
+        _fly(proc, watcher, 1.0)
+        os.killpg(_node_pid(proc, "jetson-runner"), signal.SIGKILL)
+        killed = time.monotonic()
+        result, err = _finish(proc)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    ended = time.monotonic() - killed
+    ticks = result["ticks"]
+    print(f"\nrunner killed in lockstep: hil up ended {ended:.2f} s later at tick {ticks}")
+    assert result["mode"] == "lockstep"
+    assert result["verdict"] == "FAIL"
+    (fault,) = [f for f in result["faults"] if f["node"] == "jetson_runner"]
+    assert fault["kind"] == "node_died"
+    assert "-9" in fault["detail"]
+    assert f"the clock stopped at tick {result['ticks'] - 1}," in fault["detail"]
+    assert any(r.startswith("node jetson_runner died at t=") for r in result["reasons"])
+    assert "hil up: fault: node jetson_runner died at t=" in err
+    assert not result["landed"]
+    # The bridge's report is there: the world frozen where the clock stopped.
+    assert result["hover"]["final_altitude_m"] is not None
+    assert ended < 10, ended
+
+
+def test_a_node_that_dies_before_it_is_ready_is_one_line_and_a_setup_error(tmp_path):
+    """Before the run flies a node's death is a setup failure: `UpError` (exit 2),
+    one line naming the node, its exit code and its last stderr line."""
+    from hil.up import Launch, UpError, run_up
+
+    fake = tmp_path / "python"
+    fake.write_text('#!/bin/sh\necho "noise" >&2\necho "node broke: no GPU" >&2\nexit 3\n')
+    fake.chmod(0o755)
+    scenario = Path(__file__).resolve().parents[2] / "fixtures" / "scenarios" / "fixture-hop.toml"
+    for lockstep in (False, True):
+        launch = Launch(scenario=str(scenario), ready_timeout_s=20.0, grace_s=2.0)
+        work = tmp_path / f"run-{lockstep}"
+        work.mkdir()
+        with pytest.raises(UpError) as info:
+            run_up(launch, lockstep=lockstep, work_dir=work, python=str(fake))
+        message = str(info.value)
+        assert "\n" not in message
+        assert message.startswith("hil up: node "), message
+        assert "exited with 3 before it was ready: node broke: no GPU" in message
