@@ -558,3 +558,40 @@ def test_a_tampered_recording_diverges_exactly_where_it_was_changed(recorded, tm
     assert (first.topic, first.field) == (topics.FLIGHT_CONTROL, "vertical_throttle")
     assert (first.recorded, first.replayed) == (9.5, replayed_value)
     assert replayed_value != 9.5
+
+
+def test_replay_counts_camera_frames_lost_from_the_sequence_numbers_as_hil_info_does(
+    recorded, tmp_path
+):
+    """Three camera frames cut out of the recording, their neighbours' numbers kept:
+    the MCAP's replay counts 3 lost from its ``sequence``, the ROS 1 bag's from
+    ``header.seq`` (the bag writer fills it from the sequence), each equal to
+    ``hil info``'s count of the camera topic, with the same ``lost_source``."""
+    from hil.log import log_info
+
+    log, _ = recorded
+    cut = tmp_path / "cut.mcap"
+    dropped = {10, 11, 12}
+    with open_log(log) as reader, McapWriter(cut, metadata=reader.metadata["hil"]) as writer:
+        channels: dict[str, int] = {}
+        for msg in reader.messages():
+            if msg.topic == topics.CAMERA_IMAGE and msg.sequence in dropped:
+                continue
+            if msg.topic not in channels:
+                channels[msg.topic] = writer.add_channel(msg.topic, msg.typename)
+            writer.write(
+                channels[msg.topic],
+                msg.data,
+                log_time_ns=msg.log_time_ns,
+                publish_time_ns=msg.publish_time_ns,
+                sequence=msg.sequence,
+            )
+    bag = tmp_path / "cut.bag"
+    convert(cut, bag)
+    for path, source in ((log, "mcap-sequence"), (cut, "mcap-sequence"), (bag, "header-seq")):
+        result = replay(path, speed_mps=1.0)
+        [camera] = [t for t in log_info(path).topics if t.topic == topics.CAMERA_IMAGE]
+        expected = 0 if path == log else len(dropped)
+        assert (result.frames_lost, result.lost_source) == (expected, source), path
+        assert (camera.lost, camera.lost_source) == (result.frames_lost, result.lost_source)
+        assert result.to_json()["frames_lost"] == expected

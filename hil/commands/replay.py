@@ -208,6 +208,8 @@ def summary(r: ReplayResult) -> str:
         )
         for fg in r.frame_gaps[:10]:
             lines.append(f"    at {fg['start_s']:.3f} s: {fg['length_s']:.3f} s")
+    if r.frames_lost:
+        lines.append(f"  lost        {r.frames_lost} camera frames ({r.lost_source} gaps)")
     if r.problems:
         lines.append(f"  problems    {r.problems} bad records counted and skipped")
     lines.append(f"  digest      {r.digest}")

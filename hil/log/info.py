@@ -27,6 +27,7 @@ Per topic (all counts over the messages that read; skipped ones are in
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -36,7 +37,7 @@ import numpy as np
 from hil.log.reader import LogProblem, open_log
 from hil.msgs.cdr import stamp_ns
 
-__all__ = ["LogInfo", "TopicStats", "log_info"]
+__all__ = ["LogInfo", "TopicStats", "log_info", "sequence_lost"]
 
 _NS = 1e9
 
@@ -167,7 +168,27 @@ def _sequence_source(fmt: str) -> str:
     return "header-seq" if fmt == "rosbag1" else "mcap-sequence"
 
 
-def _stats(topic: str, typename: str, acc: _Acc, sequence: str) -> TopicStats:
+def sequence_lost(seqs: Sequence[int], fmt: str) -> tuple[int | None, str | None]:
+    """Messages missing from a topic's sequence numbers, and what those numbers are.
+
+    The numbers missing between the first and last seen (``max − min + 1 −
+    distinct``), from the MCAP ``sequence`` or, in a ROS 1 bag, ``header.seq``
+    (``lost_source`` ``mcap-sequence`` or ``header-seq``); ``(None, None)`` when
+    every number is 0 (the recorder numbered nothing). `hil replay` counts its
+    camera frames with it too.
+
+    Args:
+        seqs: The topic's sequence numbers (`hil.log.reader.LogMessage.sequence`).
+        fmt: The log's format (`hil.log.reader.LogReader.format`).
+    """
+    seq = np.asarray(seqs, dtype=np.int64)
+    if not np.any(seq != 0):
+        return None, None
+    distinct = np.unique(seq)
+    return int(distinct[-1] - distinct[0] + 1 - distinct.size), _sequence_source(fmt)
+
+
+def _stats(topic: str, typename: str, acc: _Acc, fmt: str) -> TopicStats:
     log = np.asarray(acc.log, dtype=np.int64)
     count = int(log.size)
     if count == 0:
@@ -184,14 +205,8 @@ def _stats(topic: str, typename: str, acc: _Acc, sequence: str) -> TopicStats:
     else:
         out_of_order = int(np.sum(np.diff(log) < 0))
         duplicates = int(np.sum(np.diff(sorted_log) == 0))
-    lost: int | None = None
-    source: str | None = None
-    seq = np.asarray(acc.seq, dtype=np.int64)
-    if np.any(seq != 0):
-        distinct = np.unique(seq)
-        lost = int(distinct[-1] - distinct[0] + 1 - distinct.size)
-        source = sequence
-    elif acc.has_frame_seq:
+    lost, source = sequence_lost(acc.seq, fmt)
+    if source is None and acc.has_frame_seq:
         steps, typical = _typical_step(np.asarray(acc.frame_seq, dtype=np.int64))
         big = steps[steps > 1.5 * typical] if typical > 0 else steps[:0]
         lost = int(np.sum(np.rint(big / typical) - 1)) if big.size else 0
@@ -250,7 +265,7 @@ def log_info(path: str | Path, *, strict: bool = False) -> LogInfo:
                 else:
                     acc.has_frame_seq = False
         topics = tuple(
-            _stats(topic, reader.topics[topic], accs[topic], _sequence_source(reader.format))
+            _stats(topic, reader.topics[topic], accs[topic], reader.format)
             for topic in sorted(reader.topics)
         )
         firsts = [t.first_ns for t in topics if t.first_ns is not None]

@@ -75,6 +75,12 @@ class ReplayResult:
         not_replayed: Why recorded frames were not replayed: ``no_frame`` (the
             recorded frame is not in the log: dropped), ``telemetry_gap``,
             ``no_telemetry``, ``bad_image``.
+        frames_lost: Camera frames in the window missing from the log's sequence
+            numbers (`hil.log.info.sequence_lost`: a ROS 1 bag's ``header.seq``, an
+            MCAP's ``sequence``), as ``hil info`` counts them; None when the log
+            numbers nothing.
+        lost_source: What ``frames_lost`` counts from: ``header-seq``,
+            ``mcap-sequence``, or None.
     """
 
     log: str
@@ -98,6 +104,8 @@ class ReplayResult:
     out_of_order_frames: int = 0
     divergences: list[dict[str, object]] = field(default_factory=list)
     not_replayed: dict[str, int] = field(default_factory=dict)
+    frames_lost: int | None = None
+    lost_source: str | None = None
 
     def to_json(self) -> dict[str, object]:
         """Return a JSON-ready dict."""

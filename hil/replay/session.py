@@ -18,6 +18,7 @@ from typing import Self
 from hil.core.controller import Telemetry
 from hil.detect.errors import FrameDecodeError
 from hil.detect.registry import detector_name, load_detector
+from hil.log.info import sequence_lost
 from hil.log.reader import LogMessage, LogProblem, LogReader, open_log
 from hil.log.telemetry import TelemetryTrack
 from hil.log.telemetry_spec import FieldSpec
@@ -88,6 +89,7 @@ class ReplaySession:
         self._frames = self._processed = self._no_tel = self._in_gap = 0
         self._out_of_order = 0
         self._frame_stamps: list[int] = []
+        self._frame_seqs: list[int] = []  # the log's sequence numbers (ROS 1: header.seq)
         self._not_replayed = dict.fromkeys(
             ("no_frame", "telemetry_gap", "no_telemetry", "bad_image"), 0
         )
@@ -210,6 +212,7 @@ class ReplaySession:
             s = stamp_ns(msg.decode().header)
             self._out_of_order += bool(self._frame_stamps) and s < self._frame_stamps[-1]
             self._frame_stamps.append(s)
+            self._frame_seqs.append(msg.sequence)
             frame = (msg.log_time_ns, msg, self._frames - 1)
             if self._processed_stamps is not None:
                 if s in self._processed_stamps:
@@ -318,6 +321,7 @@ class ReplaySession:
             for st in self._unanswered
             if inside(st + self._stamp_to_log, streams.start_ns, streams.end_ns)
         )
+        frames_lost, lost_source = sequence_lost(self._frame_seqs, reader.format)
         return ReplayResult(
             log=str(self._log_path),
             format=reader.format,
@@ -340,6 +344,8 @@ class ReplaySession:
             out_of_order_frames=self._out_of_order,
             divergences=comparison.divergences,
             not_replayed={k: v for k, v in not_replayed.items() if v},
+            frames_lost=frames_lost,
+            lost_source=lost_source,
         )
 
     def _telemetry_gaps(self) -> list[dict[str, object]]:
