@@ -34,10 +34,20 @@ from hil.msgs.typestore import get_typestore
 if TYPE_CHECKING:
     from hil.log.type_names import TypeNaming
 
-__all__ = ["STAMP_OFFSET_FIELD", "stamp_offset", "write_rosbag1", "write_rosbag2"]
+__all__ = [
+    "STAMP_OFFSET_FIELD",
+    "STREAM_STAMPS",
+    "first_stamp_offset",
+    "stamp_offset",
+    "write_rosbag1",
+    "write_rosbag2",
+]
 
 #: The bag header field that keeps what the writer added to the header stamps, ns.
 STAMP_OFFSET_FIELD = "hil_stamp_offset_ns"
+#: The ``hil`` metadata's ``stamp_clock`` of a live recording whose header stamps
+#: count stream time from 0 (``hil up --record``): `stamp_offset` moves them.
+STREAM_STAMPS = "stream"
 #: Where the bag header record starts: after ``#ROSBAG V2.0\n``.
 _BAG_HEADER_AT = 13
 _U32 = struct.Struct("<I")
@@ -111,14 +121,35 @@ def stamp_offset(reader: LogReader) -> int:
     """What to add to a log's header stamps to put them on its log clock, ns.
 
     hil's recordings stamp stream time (from 0) and log it at ``start_time_ns`` on
-    (the ``hil`` metadata record); a ROS 1 bag hil wrote keeps the offset it
-    removed on reading (`hil.log.bag_reader.Rosbag1Reader.stamp_offset_ns`);
-    other logs are on their clock already (0).
+    (the ``hil`` metadata record); a live recording of stream-time stamps (``hil up
+    --record``: ``stamp_clock`` ``stream`` in that record, the world's start known
+    to no recorder) is moved by its first stamped message's log time less its stamp
+    (`first_stamp_offset`); a ROS 1 bag hil wrote keeps the offset it removed on
+    reading (`hil.log.bag_reader.Rosbag1Reader.stamp_offset_ns`); other logs are on
+    their clock already (0).
     """
-    recorded = reader.metadata.get("hil", {}).get("start_time_ns", "")
+    meta = reader.metadata.get("hil", {})
+    recorded = meta.get("start_time_ns", "")
     if recorded.isdigit():
         return int(recorded)
+    if meta.get("stamp_clock") == STREAM_STAMPS:
+        return first_stamp_offset(reader)
     return int(getattr(reader, "stamp_offset_ns", 0))
+
+
+def first_stamp_offset(reader: LogReader) -> int:
+    """The log time less the header stamp of the log's first message with a Header, ns.
+
+    In a live recording that is the first message's latency after the stream's
+    clock (milliseconds); 0 in a log with no stamped message.
+    """
+    from hil.msgs.cdr import stamp_ns
+
+    for message in reader.messages():
+        head = getattr(message.decode(), "header", None)
+        if getattr(head, "__msgtype__", "") == "std_msgs/msg/Header":
+            return max(0, message.log_time_ns - stamp_ns(head))
+    return 0
 
 
 def _compressor(compression: str) -> Any:

@@ -370,8 +370,10 @@ def _start_recorder(run: _Run, record: Path | None) -> Any:
     if record is None:
         return None
     from hil.bus.record import LiveRecorder
+    from hil.log.bag_writer import STREAM_STAMPS
 
-    recorder = LiveRecorder(record, run.launcher, metadata={"launcher": "hil up"})
+    meta = {"launcher": "hil up", "stamp_clock": STREAM_STAMPS}
+    recorder = LiveRecorder(record, run.launcher, metadata=meta)
     recorder.start()
     run.recorder = recorder
     return recorder
