@@ -4,13 +4,12 @@ Debian's ``catkin_make`` builds the committed package (genmsg and genpy, the ste
 every catkin workspace runs); then, in Debian's Python: the MD5 sum of each generated
 class and of ``rosmsg md5`` equal the ones hil writes into its ROS 1 bag
 (``hil convert`` of the fixture MCAP; the real ``rosbag`` API reads the connection
-records), the generated classes deserialize every hil_msgs message of that bag to the
-values the bag's own definitions give, and a rospy node publishing one with the
-generated class is shown by the real ``rostopic echo``.
-
-The message bytes are taken from hil's bag with rosbags, not with ``rosbag``'s
-``read_messages``: until hil's ROS 1 chunks are roslz4-compatible (issue 29, item 1)
-``rosbag`` cannot decompress them.
+records), the generated classes deserialize every hil_msgs message of that bag, as
+the real ``rosbag`` API's ``read_messages`` reads it (roslz4 chunks), to the values
+rosbags decodes with the bag's own definitions, and so does ``rosbag``'s own class
+of each connection; ``rostopic echo -b`` shows every hil detection of the bag; and a
+rospy node publishing one with the generated class is shown by the real ``rostopic
+echo``.
 """
 
 from __future__ import annotations
@@ -121,14 +120,22 @@ def plain(v):
     return v
 
 bag, data = sys.argv[1:3]
+expected = json.load(open(data))
+raw, own = {t: [] for t in expected}, {t: [] for t in expected}
 with rosbag.Bag(bag) as b:
     bag_md5 = {c.topic: (c.datatype, c.md5sum) for c in b._get_connections()}
+    # rosbag's own reading: the bytes (raw=True), and its class from the bag's text.
+    for topic, (datatype, body, md5, _, _), _ in b.read_messages(topics=list(expected), raw=True):
+        raw[topic].append((datatype, md5, body.hex()))
+    for topic, msg, _ in b.read_messages(topics=list(expected)):
+        own[topic].append(plain(msg))
 out = {}
-for topic, entry in json.load(open(data)).items():
+for topic, entry in expected.items():
     pkg, name = entry["type"].split("/msg/")
     cls = getattr(importlib.import_module(pkg + ".msg"), name)
-    values = [plain(cls().deserialize(bytes.fromhex(r))) for r in entry["raw"]]
-    out[topic] = {"bag": bag_md5[topic], "class": [cls._type, cls._md5sum], "values": values}
+    values = [plain(cls().deserialize(bytes.fromhex(r[2]))) for r in raw[topic]]
+    out[topic] = {"bag": bag_md5[topic], "class": [cls._type, cls._md5sum], "values": values,
+                  "read": [list(r) for r in raw[topic]], "own": own[topic]}
 print(json.dumps(out))
 """
 
@@ -149,8 +156,32 @@ def test_the_generated_classes_have_hils_md5s_and_decode_its_bag(workspace, hil_
     assert {s["bag"][0] for s in seen.values()} == ROS1_NAMES
     for topic, got in seen.items():
         assert got["class"] == got["bag"], topic  # ROS 1 type name and MD5 sum
+        # rosbag read the bytes rosbags reads, under the generated class's type and MD5.
+        assert [r[2] for r in got["read"]] == expected[topic]["raw"], topic
+        assert {(r[0], r[1]) for r in got["read"]} == {tuple(got["class"])}, topic
         assert got["values"] == expected[topic]["values"], topic
+        assert got["own"] == expected[topic]["values"], topic
         assert len(got["values"]) == 56
+
+
+def test_rostopic_echo_b_shows_every_hil_detection_of_the_bag(workspace, hil_bag):
+    bag, data = hil_bag
+    values = json.loads(data.read_text())["/hil/detection"]["values"]
+    echo = subprocess.run(
+        ["rostopic", "echo", "-b", str(bag), "/hil/detection"],
+        env=_env(workspace),
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert echo.returncode == 0, echo.stderr[-2000:]
+    shown = [
+        line.split(":")[1].strip()
+        for line in echo.stdout.splitlines()
+        if line.startswith("frame_seq:")
+    ]
+    assert shown == [str(v["frame_seq"]) for v in values]
 
 
 def test_rosmsg_computes_the_md5s_hil_writes(workspace, hil_bag):
