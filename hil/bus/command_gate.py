@@ -75,6 +75,7 @@ from hil.core.command import (
     RollPitchMode,
     VerticalMode,
     YawMode,
+    horizontal_within,
 )
 
 __all__ = [
@@ -112,9 +113,6 @@ GIMBAL_RATE_LIMIT_DPS = 120.0
 #: A learned publisher lock is learned again after this long without its publisher.
 RELEARN_AFTER_NS = 1_000_000_000
 _COS_TILT = math.cos(math.radians(TILT_LIMIT_DEG))
-#: The speed limit holds to rounding: a vector scaled down to 15 m/s (the controller's
-#: `hil.core.controller` does) can measure 15 m/s and an ulp.
-_SPEED_ROUNDING = 1e-9
 
 
 def sequence_conflict(last: int, seq: int, window: int = SEQUENCE_WINDOW) -> str | None:
@@ -217,7 +215,7 @@ def _horizontal_ok(command: FlightControl) -> bool:
     """The roll/pitch pair together: its speed vector, or in ANGLE mode its total tilt."""
     roll, pitch = command.roll, command.pitch
     if command.roll_pitch_mode != RollPitchMode.ANGLE:
-        return math.hypot(roll, pitch) <= HORIZONTAL_LIMIT_MPS * (1.0 + _SPEED_ROUNDING)
+        return horizontal_within(roll, pitch, HORIZONTAL_LIMIT_MPS)
     if abs(roll) > TILT_LIMIT_DEG or abs(pitch) > TILT_LIMIT_DEG:
         return False
     # The thrust axis leans by t from the vertical where cos t = cos roll · cos pitch.

@@ -14,12 +14,14 @@ paper's published network numbers them: yaw (1 right, 2 left), altitude (1 up,
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import IntEnum
 
 __all__ = [
     "ALTITUDE_LIMIT_M",
     "HORIZONTAL_LIMIT_MPS",
+    "HORIZONTAL_ROUNDING",
     "VERTICAL_LIMIT_MPS",
     "YAW_RATE_LIMIT_DPS",
     "Action",
@@ -33,7 +35,9 @@ __all__ = [
     "YawMode",
     "action_to_flight_control",
     "dji_heading",
+    "horizontal_within",
     "hover_command",
+    "limit_horizontal",
     "wrap_deg",
 ]
 
@@ -43,6 +47,34 @@ VERTICAL_LIMIT_MPS = 4.0
 YAW_RATE_LIMIT_DPS = 100.0
 #: DJI's altitude limit, m above the take-off point.
 ALTITUDE_LIMIT_M = 500.0
+#: The horizontal limit holds to rounding: a vector scaled down to the limit (the
+#: controller's `hil.core.controller` does) can measure the limit and an ulp.
+HORIZONTAL_ROUNDING = 1e-9
+
+
+def horizontal_within(roll: float, pitch: float, limit: float = HORIZONTAL_LIMIT_MPS) -> bool:
+    """Whether a roll/pitch speed pair is within the horizontal limit: DJI's one rule.
+
+    The limit is on the speed vector over the ground (``hypot(roll, pitch)``), not on
+    each axis, to `HORIZONTAL_ROUNDING`. The bridge's gate refuses a command outside
+    it (`hil.bus.command_gate`); the simulated aircraft scales one down to it
+    (`limit_horizontal`).
+    """
+    return math.hypot(roll, pitch) <= limit * (1.0 + HORIZONTAL_ROUNDING)
+
+
+def limit_horizontal(
+    roll: float, pitch: float, limit: float = HORIZONTAL_LIMIT_MPS
+) -> tuple[float, float]:
+    """The pair as given when `horizontal_within`, else scaled down to ``limit``.
+
+    Its direction is kept. Both values must be finite (the simulator clamps each
+    axis to ``limit`` first, so that an infinite one has a direction).
+    """
+    if horizontal_within(roll, pitch, limit):
+        return roll, pitch
+    scale = limit / math.hypot(roll, pitch)
+    return roll * scale, pitch * scale
 
 
 class RollPitchMode(IntEnum):

@@ -39,7 +39,7 @@ Model (one horizontal vector loop, one vertical loop, one yaw-rate loop):
   coordinate system), i.e. our CCW yaw ``90 - yaw``; the rate target is
   ``wrap(90 - yaw - yaw_deg) / heading_tau_s``, clamped to the yaw-rate limit.
 
-Commands are clamped to the DJI limits (±15 m/s per horizontal axis, ±4 m/s
+Commands are clamped to the DJI limits (15 m/s on the horizontal speed vector, ±4 m/s
 vertical, ±100 °/s yaw rate, ±30° tilt); a non-finite value counts as 0. A command
 older than `UavParams.command_timeout_s` (or no command at all) means hover: zero
 velocity and yaw-rate targets. The land flag latches: once a fresh command carries
@@ -64,6 +64,7 @@ from hil.core.command import (
     RollPitchMode,
     VerticalMode,
     YawMode,
+    limit_horizontal,
     wrap_deg,
 )
 
@@ -108,7 +109,7 @@ class UavParams:
         heading_tau_s: Yaw ANGLE mode: heading error / this = yaw-rate target (0.5 s).
         altitude_tau_s: Vertical POSITION mode: altitude error / this = climb-rate
             target (1.0 s).
-        horizontal_limit_mps: DJI limit per horizontal axis (15 m/s).
+        horizontal_limit_mps: DJI limit of the horizontal speed vector (15 m/s).
         vertical_limit_mps: DJI vertical limit (4 m/s).
         yaw_rate_limit_dps: DJI yaw-rate limit (100 °/s).
         tilt_limit_deg: DJI tilt limit in ANGLE mode (30°).
@@ -281,8 +282,13 @@ def reduce_command(command: FlightControl, params: UavParams) -> UavCommand:
         a = GRAVITY_MPS2 * math.tan(math.radians(_clamp(command.pitch, lim)))
         b = GRAVITY_MPS2 * math.tan(math.radians(_clamp(command.roll, lim)))
     else:
-        a = _clamp(command.roll, params.horizontal_limit_mps)
-        b = _clamp(command.pitch, params.horizontal_limit_mps)
+        # The limit is on the speed vector (the gate's rule, one function); only an
+        # infinite axis is clamped on its own first, so that the pair has a direction.
+        lim = params.horizontal_limit_mps
+        roll, pitch = command.roll, command.pitch
+        if math.isinf(roll) or math.isinf(pitch):
+            roll, pitch = _clamp(roll, lim), _clamp(pitch, lim)
+        a, b = limit_horizontal(_clamp(roll, math.inf), _clamp(pitch, math.inf), lim)
     position = command.vertical_mode == VerticalMode.POSITION
     if position:
         vertical = command.vertical_throttle

@@ -80,8 +80,10 @@ def test_ground_frame_roll_is_north_and_pitch_is_east_whatever_the_yaw(
 def test_velocity_commands_clamp_to_the_dji_limits() -> None:
     cmd = FlightControl(roll=40.0, pitch=-40.0, vertical_throttle=-9.0)
     state = fly(start(0.0, z=1000.0), cmd, 20.0)
-    assert state.vx == pytest.approx(15.0, abs=1e-3)
-    assert state.vy == pytest.approx(15.0, abs=1e-3)  # pitch -15 = left = +y at yaw 0
+    # 15 m/s over the ground, not 15 per axis (21 m/s): the gate's vector rule.
+    assert math.hypot(state.vx, state.vy) == pytest.approx(15.0, abs=1e-3)
+    assert state.vx == pytest.approx(15.0 / math.sqrt(2), abs=1e-3)
+    assert state.vy == pytest.approx(15.0 / math.sqrt(2), abs=1e-3)  # pitch < 0 = left = +y
     assert state.vz == pytest.approx(-4.0, abs=1e-3)
     spinning = fly(start(0.0), FlightControl(yaw=-500.0), 2.0)
     assert spinning.yaw_rate_dps == pytest.approx(100.0, abs=1e-3)
@@ -259,3 +261,31 @@ def test_the_timeout_is_kept_in_integer_nanoseconds() -> None:
     assert UavParams(command_timeout_s=0.2).command_timeout_ns == 200_000_000
     with pytest.raises(ValueError, match="horizontal_tau_s"):
         UavParams(horizontal_tau_s=0.0)
+
+
+axis_speeds = st.floats(allow_nan=True, allow_infinity=True) | st.floats(-30.0, 30.0)
+
+
+@given(roll=axis_speeds, pitch=axis_speeds)
+def test_the_simulator_keeps_a_command_the_gate_takes_and_limits_the_vector_it_refuses(
+    roll: float, pitch: float
+) -> None:
+    """One rule for both (`hil.core.command.horizontal_within`): a pair the bridge's
+    gate takes flies as given, bit for bit (so no digest moves); any other is scaled
+    down to 15 m/s over the ground, its direction kept (after a non-finite axis is
+    read as the simulator reads it: NaN 0, an infinite axis clamped to the limit)."""
+    from hil.bus.command_gate import _horizontal_ok
+    from hil.sim.uav import reduce_command
+
+    reduced = reduce_command(FlightControl(roll=roll, pitch=pitch), PARAMS)
+    limit = PARAMS.horizontal_limit_mps
+    assert math.hypot(reduced.a, reduced.b) <= limit * (1 + 1e-9)
+    if (
+        math.isfinite(roll)
+        and math.isfinite(pitch)
+        and _horizontal_ok(FlightControl(roll=roll, pitch=pitch))
+    ):
+        assert (reduced.a, reduced.b) == (roll, pitch)
+    elif math.isfinite(roll) and math.isfinite(pitch):
+        assert math.hypot(reduced.a, reduced.b) == pytest.approx(limit)
+        assert math.atan2(reduced.b, reduced.a) == pytest.approx(math.atan2(pitch, roll))
