@@ -269,6 +269,8 @@ class CommandGate:
         after_intrusion: The runner's GID's commands after the intrusion, by whether
             their number still followed that GID's own count (``in_sequence``) or not
             (``out_of_sequence``): a forged jump leaves the runner's count in sequence.
+        foreign: The ``publisher`` refusals by the GID (hex) that sent them: who else
+            commanded (``hil up`` names them, `hil.up.external`).
     """
 
     runner_gids: dict[str, bytes] = field(default_factory=dict)
@@ -277,6 +279,7 @@ class CommandGate:
     accepted: int = 0
     intrusion: Intrusion | None = None
     after_intrusion: Counter[str] = field(default_factory=Counter)
+    foreign: Counter[str] = field(default_factory=Counter)
     _locks: dict[str, PublisherLock] = field(default_factory=dict)
     _last: dict[str, int] = field(default_factory=dict)  # per topic, the lock's last number
 
@@ -313,6 +316,8 @@ class CommandGate:
             self.accepted += 1
         else:
             self.rejected[reason] += 1
+            if reason == "publisher" and attachment is not None:
+                self.foreign[attachment.gid.hex()] += 1
         return reason
 
     def _reason(
@@ -362,7 +367,8 @@ class CommandGate:
 
         ``commands_accepted``, ``commands_rejected`` (every reason of `REASONS`),
         ``intrusion`` (`Intrusion.to_json`, or None), ``commands_after_intrusion``
-        (``in_sequence``, ``out_of_sequence``) and ``runner_gids``.
+        (``in_sequence``, ``out_of_sequence``), ``runner_gids`` and
+        ``commands_refused_by_publisher`` (GID hex -> ``publisher`` refusals).
         """
         return {
             "commands_accepted": self.accepted,
@@ -372,4 +378,5 @@ class CommandGate:
                 key: self.after_intrusion[key] for key in ("in_sequence", "out_of_sequence")
             },
             "runner_gids": {topic: gid.hex() for topic, gid in sorted(self.runner_gids.items())},
+            "commands_refused_by_publisher": dict(sorted(self.foreign.items())),
         }

@@ -42,6 +42,14 @@ def _launch_timeout(text: str) -> float:
     return seconds
 
 
+def _join_timeout(text: str) -> float:
+    """``--join-timeout``: the launch file's ``[run] join_timeout_s`` range."""
+    from hil.up.launch import LAUNCH_BOUNDS
+
+    seconds: float = in_bound(LAUNCH_BOUNDS["[run] join_timeout_s"])(text)
+    return seconds
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``hil up``'s options."""
     parser.add_argument("launch", nargs="?", help="LAUNCH.toml (optional)")
@@ -74,6 +82,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=[],
         metavar="ENDPOINT",
         help="also join this endpoint, e.g. an existing router (tcp/localhost:7447)",
+    )
+    parser.add_argument(
+        "--external",
+        action="append",
+        default=[],
+        metavar="NODE",
+        help="don't start NODE (e.g. jetson-runner; repeatable or a comma list): wait for "
+        "yours to join (docs/external.md)",
+    )
+    parser.add_argument(
+        "--join-timeout",
+        type=_join_timeout,
+        metavar="S",
+        help="how long an external node may take to join (30)",
+    )
+    parser.add_argument(
+        "--join-file",
+        metavar="PATH.json",
+        help="write the external nodes' identity and endpoints here (default: printed)",
     )
 
 
@@ -118,6 +145,12 @@ def _summary(result: LandingResult, extras: dict[str, Any]) -> str:
             f"at {hover.get('final_altitude_m') or 0.0:.2f} m",
         )
     lines.insert(-1, f"  commands {_commands(extras)}")
+    if extras.get("external"):
+        by = extras.get("commanded_by") or "nobody"
+        lines[1] += f"; external: {', '.join(extras['external'])}"
+        lines.insert(-1, f"  flown by {by}")
+    for foreign in extras.get("foreign_publishers") or ():
+        lines.insert(-1, f"  foreign  {foreign.get('description')}")
     ignored = int(extras.get("touchdowns_ignored", 0)) + int(extras.get("states_ignored", 0))
     if ignored:
         lines.insert(
@@ -208,6 +241,27 @@ def _check_runner(launch: Launch, source: str | None, detector_given: bool) -> N
             raise LaunchError(source, where, what, None, found_text=str(exc)) from None
 
 
+def _with_externals(launch: Launch, args: argparse.Namespace) -> Launch:
+    """``--external``, ``--join-timeout``, ``--join-file`` over the launch file; live only."""
+    from hil.errors import UsageError
+    from hil.up.external import external_names
+    from hil.up.launch import with_externals
+
+    launch = with_externals(launch, external_names(getattr(args, "external", None) or ()))
+    if getattr(args, "join_timeout", None) is not None:
+        launch = replace(launch, join_timeout_s=args.join_timeout)
+    if getattr(args, "join_file", None):
+        launch = replace(launch, join_file=args.join_file)
+    if launch.externals and args.lockstep:
+        raise UsageError(
+            f"hil up: --lockstep: external node {', '.join(launch.externals)} cannot follow "
+            "the lockstep clock; run it live"
+        )
+    if len(launch.externals) == len(launch_names()):
+        raise UsageError("hil up: every node is external; hil up would start none")
+    return launch
+
+
 def _launch(args: argparse.Namespace) -> Launch:
     """The launch file with the command line over it, every part checked before any node."""
     from hil.up.launch import Launch, load_launch, with_runner_options
@@ -220,7 +274,9 @@ def _launch(args: argparse.Namespace) -> Launch:
     if args.timeout is not None:
         launch = replace(launch, timeout_s=args.timeout)
     launch = with_runner_options(launch, detector=args.detector, device=args.device)
-    _check_runner(launch, args.launch, args.detector is not None)
+    launch = _with_externals(launch, args)
+    if "jetson_runner" not in launch.externals:
+        _check_runner(launch, args.launch, args.detector is not None)
     from hil.bus.config import ZenohConfig, config_file_from_env, validate_endpoint
 
     zenoh_config = args.zenoh_config or config_file_from_env()

@@ -206,8 +206,15 @@ def verdict_reasons(landing: Any, extras: Mapping[str, Any] | None = None) -> li
             f"node {stall['node']} stalled: {stall['topic']} silent {stall['length_s']:.2f} s "
             f"from t={stall['at_s']:.2f} s{still}"
         )
+    # Commands under another GID than the runner's: the run was not its alone.
+    for foreign in extras.get("foreign_publishers") or ():
+        reasons.append(f"another publisher commanded: {foreign.get('description')}")
     if not landing.inside_target:
         reasons.append(landing.outcome())
-    if landing.frames_processed <= 0:
+    runner = (extras.get("external") or {}).get("jetson_runner")
+    if runner is not None:  # no report of its frames: what the bridge took from it
+        if not runner.get("commands_accepted"):
+            reasons.append("no command accepted from jetson_runner (external): it did not fly it")
+    elif landing.frames_processed <= 0:
         reasons.append("no frame processed: the controller under test did not fly it")
     return reasons

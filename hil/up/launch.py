@@ -8,6 +8,7 @@ A launch file (TOML, every key optional)::
     timeout_s = 120.0          # wall-clock limit (default: scenario timeout + 30 s)
     ready_timeout_s = 30.0     # how long the nodes may take to appear
     grace_s = 5.0              # SIGTERM to SIGKILL
+    join_timeout_s = 30.0      # how long an external node may take to join
 
     [nodes.dji_bridge]         # also nodes.virtual_camera, nodes.jetson_runner
     listen = ["tcp/127.0.0.1:7447"]   # default: a free loopback port
@@ -16,6 +17,7 @@ A launch file (TOML, every key optional)::
     command_timeout_s = 0.5           # bridge: hover after this
     resend_hz = 10                    # bridge: resend of the last command (5-25, 0 off)
     stall_s = 0.5                     # any node: its heartbeat's longest silence (live runs)
+    external = false                  # any node: not started; joined (hil up --external)
     # virtual_camera: jpeg_quality (0 raw, 1-100 JPEG), source ("render" | "log:PATH" |
     #   "video:PATH", paths as given, relative to the working directory), rate (playback)
     # jetson_runner: fps (8), policy ("baseline"), geometry ("linear" | "exact"),
@@ -42,6 +44,7 @@ from hil.tomltable import (
     BadValueError,
     Bound,
     Checker,
+    boolean,
     check_value,
     read_table,
     sub_table,
@@ -56,6 +59,7 @@ __all__ = [
     "NodeLaunch",
     "load_launch",
     "parse_launch",
+    "with_externals",
     "with_node_values",
     "with_runner_options",
 ]
@@ -70,6 +74,7 @@ _RUN_BOUNDS: dict[str, Bound] = {
     "[run] timeout_s": Bound(1.0, 3600.0, "s", "an hour of wall clock"),
     "[run] ready_timeout_s": Bound(1.0, 600.0, "s", ""),
     "[run] grace_s": Bound(0.1, 60.0, "s", ""),
+    "[run] join_timeout_s": Bound(1.0, 600.0, "s", "an external node's join; default 30 s"),
 }
 
 
@@ -108,12 +113,15 @@ class NodeLaunch:
         values: Its launch options (`hil.node_specs.LaunchOption`): key -> typed value,
             checked; the node's command line is built from them (`node_options`).
         stall_s: The node's stall limit (None: `hil.up.supervisor.STALL_LIMITS_S`).
+        external: Not started by ``hil up``: the user starts it, and the run waits
+            for it to join (`hil.up.external`).
     """
 
     listen: tuple[str, ...] = ()
     connect: tuple[str, ...] = ()
     values: Mapping[str, object] = field(default_factory=dict)
     stall_s: float | None = None
+    external: bool = False
 
 
 @dataclass(frozen=True)
@@ -132,6 +140,9 @@ class Launch:
         connect: Endpoints every session of the run connects to as well (an
             existing router, e.g. rmw_zenoh's ``tcp/localhost:7447``).
         secure: A ``hil certs`` directory: every link is mutual TLS, no plain TCP.
+        join_timeout_s: How long an external node may take to join (`hil.up.external`).
+        join_file: Where to write the external nodes' join file (None: the run's
+            work folder's ``join.json``).
     """
 
     scenario: str | None = None
@@ -143,6 +154,17 @@ class Launch:
     zenoh_config: str | None = None
     connect: tuple[str, ...] = ()
     secure: str | None = None
+    join_timeout_s: float = 30.0
+    join_file: str | None = None
+
+    @property
+    def externals(self) -> tuple[str, ...]:
+        """The nodes the user starts (``external = true``), in the catalog's start order."""
+        return tuple(
+            spec.name
+            for spec in launched_nodes()
+            if self.nodes.get(spec.name, NodeLaunch()).external
+        )
 
     @property
     def stall_limits_s(self) -> dict[str, float]:
@@ -186,6 +208,7 @@ _RUN_FIELDS: dict[str, Checker[Any]] = {
     "timeout_s": _RUN_BOUNDS["[run] timeout_s"].check,
     "ready_timeout_s": _RUN_BOUNDS["[run] ready_timeout_s"].check,
     "grace_s": _RUN_BOUNDS["[run] grace_s"].check,
+    "join_timeout_s": _RUN_BOUNDS["[run] join_timeout_s"].check,
 }
 
 
@@ -202,9 +225,12 @@ def _node(source: str, nodes: dict[str, Any], spec: NodeSpec) -> NodeLaunch:
     where = f"nodes.{spec.name}"
     table = sub_table(source, nodes, spec.name, LaunchError, section=where)
     stall = _stall_bound(spec).check
-    fields = {"listen": _endpoints, "connect": _endpoints, "stall_s": stall} | {
-        option.key: _option_check(option) for option in spec.options
-    }
+    fields = {
+        "listen": _endpoints,
+        "connect": _endpoints,
+        "stall_s": stall,
+        "external": boolean,
+    } | {option.key: _option_check(option) for option in spec.options}
     known = "one of the keys " + ", ".join(fields)
     values = read_table(
         source, where, table, fields, LaunchError, known=known, unknown_at=f"[{where}]"
@@ -215,6 +241,7 @@ def _node(source: str, nodes: dict[str, Any], spec: NodeSpec) -> NodeLaunch:
         values.get("connect", ()),
         {key: value for key, value in values.items() if key in options},
         values.get("stall_s"),
+        bool(values.get("external", False)),
     )
 
 
@@ -283,6 +310,7 @@ def parse_launch(text: str, source: str = "<string>") -> Launch:
         ready_timeout_s=run.get("ready_timeout_s", 30.0),
         grace_s=run.get("grace_s", 5.0),
         nodes=nodes,
+        join_timeout_s=run.get("join_timeout_s", 30.0),
     )
 
 
@@ -345,3 +373,15 @@ def with_runner_options(
         The launch settings.
     """
     return with_node_values(launch, "jetson_runner", {"detector": detector, "device": device})
+
+
+def with_externals(launch: Launch, names: tuple[str, ...]) -> Launch:
+    """The launch with nodes ``names`` (ROS 2 node names) external too (``--external``)."""
+    if not names:
+        return launch
+    from dataclasses import replace
+
+    nodes = dict(launch.nodes)
+    for name in names:
+        nodes[name] = replace(nodes.get(name, NodeLaunch()), external=True)
+    return replace(launch, nodes=nodes)

@@ -29,7 +29,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -40,6 +39,7 @@ from hil import topics
 from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY
 from hil.node_specs import NodeSpec, consumers_of, launched_nodes, node_spec, peer_key_options
 from hil.up.errors import UpError
+from hil.up.external import join_document, judge, node_sessions, wait_joined, write_join
 from hil.up.faults import Fault, FaultLog, hold_s
 from hil.up.follow import follow_progress, forward_live
 from hil.up.launch import Launch, NodeLaunch
@@ -48,6 +48,8 @@ from hil.up.supervisor import (
     Child,
     Stall,
     StallWatch,
+    Touchdown,
+    check_alive,
     read_report,
     stop_children,
     wait_ready,
@@ -100,39 +102,6 @@ def transport_lost(runner: dict[str, Any], camera: dict[str, Any]) -> int:
     return max(0, gaps - int(camera.get("frames_skipped", 0)))
 
 
-class _Touchdown:
-    """The bridge's touchdown report, taken only from its publisher (`run_up`'s end)."""
-
-    def __init__(self, gid: bytes) -> None:
-        self.gid = gid
-        self.reports: list[dict[str, Any]] = []
-        self.forged = 0
-        self.event = threading.Event()
-        self.closed = False
-        # A sample being counted while the launcher closes is counted before it closes.
-        self._lock = threading.Lock()
-
-    def close(self) -> None:
-        """Stop counting: what comes after the nodes stopped is outside the run."""
-        with self._lock:
-            self.closed = True
-
-    def on_sample(self, sample: Any) -> None:
-        from hil.msgs import decode
-
-        with self._lock:
-            if self.closed:
-                return
-            if sample.attachment is None or sample.attachment.gid != self.gid:
-                self.forged += 1
-                return
-        try:
-            self.reports.append(json.loads(decode(sample.data, _TOUCHDOWN_TYPE).data))
-        except ValueError:
-            return
-        self.event.set()
-
-
 @dataclass
 class _Run:
     """One `run_up` between its steps: what `_open_run` sets up and the steps share.
@@ -154,6 +123,8 @@ class _Run:
         children: The nodes started so far.
         recorder: The ``--record`` recorder (None: none).
         faults: The faults of a live run, once it is watched (`hil.up.faults.FaultLog`).
+        joined: The external nodes' joins (`hil.up.external.wait_joined`).
+        runner_sessions: The sessions announcing the runner at the end of the run.
     """
 
     launch: Launch
@@ -168,10 +139,12 @@ class _Run:
     launcher: Any
     launcher_ep: str
     board: Any
-    touchdown: _Touchdown
+    touchdown: Touchdown
     children: list[Child] = field(default_factory=list)
     recorder: Any = None
     faults: FaultLog | None = None
+    joined: dict[str, Any] = field(default_factory=dict)
+    runner_sessions: list[str] = field(default_factory=list)
 
 
 def _open_launcher(
@@ -245,7 +218,7 @@ def _open_run(
         scenario=scenario,
         seed=scenario.seed if launch.seed is None else launch.seed,
         lockstep=lockstep,
-        started=tuple(listen) if nodes is None else nodes,
+        started=tuple(n for n in nodes or listen if n not in launch.externals),
         work_dir=work_dir,
         python=python,
         keys=keys,
@@ -253,7 +226,7 @@ def _open_run(
         launcher=launcher,
         launcher_ep=launcher_ep,
         board=AckBoard({name: derived_gid(keys[name], ACK_TOPIC) for name in ackers}),
-        touchdown=_Touchdown(derived_gid(keys["dji_bridge"], _TOUCHDOWN_TOPIC)),
+        touchdown=Touchdown(derived_gid(keys["dji_bridge"], _TOUCHDOWN_TOPIC)),
     )
 
 
@@ -278,10 +251,21 @@ def node_command(run: _Run, spec: NodeSpec) -> list[str]:
         cmd += [str(node_spec(peer).peer_key_option), run.keys[peer].hex()]
     if spec.waits_for_consumers:
         cmd += ["--wait-for", ",".join(consumers_of(name))]
-        cmd += ["--ready-timeout", repr(launch.ready_timeout_s)]
+        # The user's nodes join after hil's own are up: the clock waits for both.
+        wait_s = launch.ready_timeout_s + (launch.join_timeout_s if launch.externals else 0.0)
+        cmd += ["--ready-timeout", repr(wait_s)]
     if run.lockstep and spec.in_lockstep:
         cmd += ["--lockstep"]
     return cmd + launch.node_options(name)
+
+
+def _join(run: _Run) -> Path:
+    """Write the join file of the external nodes (`hil.up.external`); return its path."""
+    path = Path(run.launch.join_file or run.work_dir / "join.json")
+    settings = {"scenario": run.scenario.source, "seed": run.seed, "secure": run.launch.secure}
+    doc = join_document(run.launch.externals, run.keys, run.listen, run.launcher_ep, settings)
+    write_join(path, doc)
+    return path
 
 
 def spawn(run: _Run) -> Any:
@@ -304,6 +288,9 @@ def spawn(run: _Run) -> Any:
             ),
         )
         clock_pub = run.launcher.publisher(CLOCK_TOPIC, CLOCK_TYPE)
+    if run.launch.externals:
+        names = ", ".join(run.launch.externals)
+        print(f"hil up: external {names}: join with {_join(run)}", file=sys.stderr)
     for spec in launched_nodes():
         if spec.name not in run.started:
             continue
@@ -336,6 +323,10 @@ def supervise(
 
     launch, launcher = run.launch, run.launcher
     wait_ready(launcher, run.children, launch.ready_timeout_s)
+    if launch.externals:  # the user's nodes join once hil's own are up
+        check = lambda: check_alive(run.children)  # noqa: E731
+        where = Path(launch.join_file or run.work_dir / "join.json")
+        run.joined = wait_joined(launcher, launch.externals, launch.join_timeout_s, check, where)
     if on_progress is not None:
         follow_progress(launcher, run.keys, on_progress)
     if live is not None:
@@ -350,7 +341,7 @@ def supervise(
     deadline = wall0 + timeout_s
     watch = StallWatch(launch.stall_limits_s)
     for spec in launched_nodes():
-        if spec.name in run.started and spec.heartbeat is not None:
+        if spec.name in (*run.started, *launch.externals) and spec.heartbeat is not None:
             beat = _beat(watch, spec.name, derived_gid(run.keys[spec.name], spec.heartbeat))
             launcher.subscribe(spec.heartbeat, spec.heartbeat_msg_type, beat)
     faults = run.faults = FaultLog(hold_s(launch), t0=watch.t0)
@@ -359,6 +350,7 @@ def supervise(
         # After a fault the others fly on for a while: the bridge's hover is seen.
         if faults.due(watch.silent()) or time.monotonic() >= deadline:
             break
+    run.runner_sessions = node_sessions(launcher, "jetson_runner")  # who announced it
     # After the touchdown the runner stops deciding: its silence is no stall.
     return watch.finish(), 0
 
@@ -448,8 +440,11 @@ def collect(
     faults = log.at_stop(run.children, (0, -signal.SIGTERM))
     reports = {child.name: read_report(child.report_path) for child in run.children}
     # The verdict is the bridge's own report of the world it flew, never a message.
-    bridge = reports.get("dji_bridge", {})
+    # An external bridge writes no report here: its touchdown report is its account.
+    bridge = reports.get("dji_bridge") or (run.touchdown.reports or [{}])[-1]
     runner = reports.get("jetson_runner", {})
+    if "jetson_runner" in run.launch.externals:  # the user's: its own detector and policy
+        runner = dict.fromkeys(("policy", "geometry", "detector"), "external")
     td = bridge
     landed = bool(bridge.get("landed"))
 
@@ -496,6 +491,7 @@ def collect(
     extras["commands_rejected"] = bridge.get("commands_rejected", {})
     # A second source under the runner's GID: the bridge hovered; the run fails.
     extras["intrusion"] = bridge.get("intrusion")
+    extras.update(judge(run.launch.externals, run.joined, bridge, run.keys, run.runner_sessions))
     extras["states_ignored"] = int(runner.get("states_ignored", 0))
     extras["frames_ignored"] = int(runner.get("frames_ignored", 0))
     extras["acks_forged"] = run.board.forged

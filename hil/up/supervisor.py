@@ -7,7 +7,8 @@ always runs: Ctrl-C or SIGTERM of ``hil up`` leaves no orphan. A launcher that d
 without running it (SIGKILL, a crash) takes its nodes along: each is started with
 ``--exit-with`` the launcher's PID (`hil.signals.exit_with_parent`).
 
-While a live run flies, `StallWatch` listens to each node's heartbeat: the stream
+`Touchdown` takes the bridge's end-of-flight report off the bus, from its publisher
+only. While a live run flies, `StallWatch` listens to each node's heartbeat: the stream
 it publishes steadily (`HEARTBEATS`). A heartbeat silent for longer than the node's
 stall limit (`STALL_LIMITS_S`) is a `Stall`: the run fails with it in the summary,
 the JSON and the recording, whatever the landing gave.
@@ -39,6 +40,7 @@ __all__ = [
     "Child",
     "Stall",
     "StallWatch",
+    "Touchdown",
     "check_alive",
     "read_report",
     "sigterm_as_interrupt",
@@ -269,3 +271,37 @@ class StallWatch:
                     )
             self._finished = sorted(stalls, key=lambda s: (s.at_s, s.node))
         return list(self._finished)
+
+
+class Touchdown:
+    """The bridge's touchdown report, taken only from its publisher (the end of ``hil up``)."""
+
+    def __init__(self, gid: bytes) -> None:
+        self.gid = gid
+        self.reports: list[dict[str, Any]] = []
+        self.forged = 0
+        self.event = threading.Event()
+        self.closed = False
+        # A sample being counted while the launcher closes is counted before it closes.
+        self._lock = threading.Lock()
+
+    def close(self) -> None:
+        """Stop counting: what comes after the nodes stopped is outside the run."""
+        with self._lock:
+            self.closed = True
+
+    def on_sample(self, sample: Any) -> None:
+        """Take one touchdown sample: count it forged unless from the bridge's GID."""
+        from hil.msgs import decode
+
+        with self._lock:
+            if self.closed:
+                return
+            if sample.attachment is None or sample.attachment.gid != self.gid:
+                self.forged += 1
+                return
+        try:
+            self.reports.append(json.loads(decode(sample.data, "std_msgs/msg/String").data))
+        except ValueError:
+            return
+        self.event.set()

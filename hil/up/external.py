@@ -1,0 +1,281 @@
+"""External nodes of ``hil up``: nodes the user starts, joined, and judged by what they did.
+
+``hil up --external jetson-runner`` (or ``external = true`` in a node's launch table)
+starts every other node as usual and leaves that one to the user: a third party's
+runner on the bench, a camera driver, a DJI bridge of their own. The launcher picks
+the external node's identity as it does for its own nodes (a GID key, so the
+publisher GIDs of its topics are known in advance: `hil.bus.transport.derived_gid`)
+and writes it, with the endpoints to join and the peers' GIDs, to the **join file**
+(`join_document`; docs/external.md shows it). The external node publishes under
+those GIDs (the rmw_zenoh attachment's, `hil.bus.attachment`), announces itself
+with a liveliness token under its catalog name, and the run waits up to the join
+timeout for that token (`wait_joined`). The peers then trust it exactly as they
+trust hil's own node: the bridge obeys only those GIDs; a command under any other
+GID is refused, counted by the GID that sent it and named in the verdict
+(`foreign_publishers`), and the run fails. docs/decisions.md says why the launcher
+hands the identity out rather than learning it.
+
+An external node cannot follow the lockstep clock unless it implements its
+protocol (`hil.bus.clock`): a run with one is live (``hil up`` refuses
+``--lockstep`` with it).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from hil.node_specs import NODE_SPECS, launched_nodes, node_spec
+from hil.up.errors import UpError
+
+__all__ = [
+    "JOIN_FORMAT",
+    "JOIN_FORMAT_VERSION",
+    "external_names",
+    "foreign_publishers",
+    "join_document",
+    "judge",
+    "node_sessions",
+    "wait_joined",
+    "write_join",
+]
+
+#: The join file's ``format`` and ``format_version``.
+JOIN_FORMAT = "hil-up-join"
+JOIN_FORMAT_VERSION = 1
+
+
+def external_names(values: Iterable[str]) -> tuple[str, ...]:
+    """The nodes ``--external`` names (repeatable, or a comma list), as ROS 2 node names.
+
+    Each is a node of the catalog that ``hil up`` starts, by its ``hil node`` name
+    (``jetson-runner``) or its ROS 2 node name (``jetson_runner``).
+
+    Raises:
+        UsageError: A name is not such a node, or every node would be external.
+    """
+    from hil.errors import UsageError
+
+    started = launched_nodes()
+    by_name = {n: spec.name for spec in started for n in (spec.name, spec.cli_name)}
+    names: list[str] = []
+    for value in values:
+        for part in (p.strip() for p in value.split(",")):
+            if part not in by_name:
+                known = ", ".join(str(spec.cli_name) for spec in started)
+                raise UsageError(f"--external: expected one of {known}, found {part!r}")
+            if by_name[part] not in names:
+                names.append(by_name[part])
+    if names and len(names) == len(started):
+        raise UsageError("--external: every node is external; hil up would start none")
+    order = [spec.name for spec in started]
+    return tuple(sorted(names, key=order.index))
+
+
+def _gids(key: bytes, topics: Iterable[str]) -> dict[str, str]:
+    from hil.bus.transport import derived_gid
+
+    return {topic: derived_gid(key, topic).hex() for topic in topics}
+
+
+def join_document(
+    externals: Sequence[str],
+    keys: Mapping[str, bytes],
+    listen: Mapping[str, tuple[str, ...]],
+    launcher_ep: str,
+    settings: Mapping[str, Any],
+) -> dict[str, Any]:
+    """What an external node needs to join the run: the join file's content.
+
+    Args:
+        externals: The external nodes (ROS 2 node names).
+        keys: Per node (and ``hil_up``), its GID key.
+        listen: Per node, its listen endpoints.
+        launcher_ep: The launcher's own endpoint.
+        settings: ``scenario``, ``seed``, ``secure`` (the run's).
+
+    Returns:
+        ``format``, ``format_version``, the run's settings and, per external node
+        (``nodes``): ``listen`` (where its peers look for it), ``connect`` (the
+        others and the launcher), ``gid_key`` (hex), ``publisher_gids`` (topic -> the
+        GID its publisher of that topic must use) and ``peer_gids`` (per peer it
+        takes messages from, topic -> that peer's GID); ``topic_keys``: each
+        pipeline topic's exact rmw_zenoh data key (`hil.bus.keys.topic_key`).
+    """
+    nodes: dict[str, Any] = {}
+    for name in externals:
+        spec = node_spec(name)
+        others = [ep for other, eps in listen.items() if other != name for ep in eps]
+        nodes[name] = {
+            "listen": list(listen[name]),
+            "connect": [*others, launcher_ep],
+            "gid_key": keys[name].hex(),
+            "publisher_gids": _gids(keys[name], spec.publishes),
+            "peer_gids": {
+                peer: _gids(keys[peer], NODE_SPECS[peer].publishes or _launcher_topics())
+                for peer in spec.trusts
+            },
+        }
+    from hil import topics
+    from hil.bus.keys import topic_key
+
+    return {
+        "format": JOIN_FORMAT,
+        "format_version": JOIN_FORMAT_VERSION,
+        **settings,
+        "topic_keys": {t: topic_key(t, typename) for t, typename in topics.TOPIC_TYPES.items()},
+        "nodes": nodes,
+    }
+
+
+def _launcher_topics() -> tuple[str, ...]:
+    from hil import topics
+
+    return (topics.CLOCK, topics.CLOCK_ACK)
+
+
+def write_join(path: Path, document: Mapping[str, Any]) -> None:
+    """Write the join file whole (a reader never sees half of it): mode 0600, it holds keys."""
+    tmp = path.with_name(path.name + ".part")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w", encoding="utf-8") as out:
+        json.dump(document, out, indent=2, sort_keys=True)
+    os.replace(tmp, path)
+
+
+def node_sessions(launcher: Any, name: str, timeout_s: float = 0.5) -> list[str]:
+    """The Zenoh session ids whose liveliness token announces node ``name`` (sorted)."""
+    from hil.bus.keys import liveliness_pattern
+
+    pattern = liveliness_pattern(launcher.domain_id, "NN", name)
+    zids: set[str] = set()
+    for reply in launcher.session.liveliness().get(pattern, timeout=timeout_s):
+        sample = reply.ok
+        if sample is not None:
+            parts = str(sample.key_expr).split("/")
+            if len(parts) >= 9 and parts[-1] == name:
+                zids.add(parts[2])
+    return sorted(zids)
+
+
+def wait_joined(
+    launcher: Any,
+    externals: Sequence[str],
+    timeout_s: float,
+    check: Any,
+    join_file: Path,
+) -> dict[str, dict[str, Any]]:
+    """Wait for every external node's liveliness token, at most ``timeout_s``.
+
+    Args:
+        launcher: The launcher's Zenoh transport.
+        externals: The external nodes.
+        timeout_s: The join timeout.
+        check: Called while waiting (raises when a started node died).
+        join_file: Named in the message of a node that never joined.
+
+    Returns:
+        Per external node: ``sessions`` (the session ids announcing it when it
+        joined) and ``joined_after_s``.
+
+    Raises:
+        UpError: A node did not join in time.
+    """
+    t0 = time.monotonic()
+    joined: dict[str, dict[str, Any]] = {}
+    while True:
+        check()
+        for name in externals:
+            if name not in joined and (zids := node_sessions(launcher, name)):
+                joined[name] = {"sessions": zids, "joined_after_s": time.monotonic() - t0}
+        if len(joined) == len(externals):
+            return joined
+        if time.monotonic() - t0 >= timeout_s:
+            missing = ", ".join(n for n in externals if n not in joined)
+            raise UpError(
+                f"hil up: external node {missing} did not join within {timeout_s:g} s "
+                f"(its identity and endpoints: {join_file})"
+            )
+        time.sleep(0.1)
+
+
+def foreign_publishers(
+    refused: Mapping[str, Any], keys: Mapping[str, bytes], runner_sessions: Sequence[str]
+) -> list[dict[str, Any]]:
+    """The publishers other than the runner whose commands the bridge refused, named.
+
+    A GID that one of the run's nodes is known to use (its key's) is named by that
+    node; any other is an unknown publisher: the sessions that announced the
+    runner's name by the end are listed beside it (a second ``jetson_runner``).
+
+    Args:
+        refused: The bridge's ``commands_refused_by_publisher`` (GID hex -> count).
+        keys: The run's GID keys by node.
+        runner_sessions: The session ids announcing ``jetson_runner`` at the end.
+
+    Returns:
+        One entry per GID: ``gid``, ``commands``, ``node`` (None: unknown),
+        ``description``.
+    """
+    from hil import topics
+    from hil.bus.transport import derived_gid
+
+    known = {
+        derived_gid(key, topic).hex(): name
+        for name, key in keys.items()
+        for topic in (topics.FLIGHT_CONTROL, topics.GIMBAL_ROTATION)
+    }
+    out = []
+    for gid, count in sorted(refused.items()):
+        node = known.get(gid)
+        who = f"node {node}" if node else "an unknown publisher"
+        if node is None and len(runner_sessions) > 1:
+            who += f" (sessions announcing jetson_runner: {', '.join(runner_sessions)})"
+        out.append(
+            {
+                "gid": gid,
+                "commands": int(count),
+                "node": node,
+                "description": f"{int(count)} commands from {who}, GID {gid}",
+            }
+        )
+    return out
+
+
+def judge(
+    externals: Sequence[str],
+    joined: Mapping[str, Mapping[str, Any]],
+    bridge: Mapping[str, Any],
+    keys: Mapping[str, bytes],
+    runner_sessions: Sequence[str],
+) -> dict[str, Any]:
+    """The run's extras about who flew it: ``external``, ``commanded_by``, ``foreign_publishers``.
+
+    Args:
+        externals: The external nodes.
+        joined: `wait_joined`'s account of each.
+        bridge: The bridge's report (or its touchdown report, when it is external).
+        keys: The run's GID keys by node.
+        runner_sessions: The session ids announcing ``jetson_runner`` at the end.
+    """
+    accepted = int(bridge.get("commands_accepted", 0) or 0)
+    external = {
+        name: {
+            **dict(joined.get(name, {})),
+            **({"commands_accepted": accepted} if name == "jetson_runner" else {}),
+        }
+        for name in externals
+    }
+    runner = "jetson_runner (external)" if "jetson_runner" in externals else "jetson_runner"
+    refused = bridge.get("commands_refused_by_publisher") or {}
+    return {
+        "external": external,
+        "commanded_by": runner if accepted > 0 else None,
+        "foreign_publishers": foreign_publishers(
+            refused if isinstance(refused, dict) else {}, keys, runner_sessions
+        ),
+    }
