@@ -107,6 +107,7 @@ def test_the_launch_bounds_are_the_former_table_in_its_order():
         ("[run] timeout_s", Bound(1.0, 3600.0, "s", "an hour of wall clock")),
         ("[run] ready_timeout_s", Bound(1.0, 600.0, "s", "")),
         ("[run] grace_s", Bound(0.1, 60.0, "s", "")),
+        ("[run] join_timeout_s", Bound(1.0, 600.0, "s", "an external node's join; default 30 s")),
         (
             "[nodes.dji_bridge] state_hz",
             Bound(1, 1000, "Hz", "the bridge's --state-hz", integer=True),
