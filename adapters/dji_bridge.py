@@ -341,6 +341,7 @@ class _Bridge:
         from hil.msgs import encode, new
 
         self.touchdown = touchdown_report(self.world, timed_out)
+        self.inbox.watch.finish()  # the flight is over: the runner may fall quiet now
         text = json.dumps(self.touchdown, sort_keys=True)
         touch_pub.publish(encode(new(TOUCHDOWN_TYPE, data=text), TOUCHDOWN_TYPE), wall_ns())
         return text
@@ -501,8 +502,15 @@ class _Bridge:
         resend.advance(max(time.monotonic_ns() - t0, world.t_ns))
 
     def report(self, bus: ZenohTransport) -> dict[str, Any]:
-        """The bridge's report, after its loop: the touchdown report and its counts."""
-        report = dict(self.touchdown) if self.touchdown else touchdown_report(self.world, False)
+        """The bridge's report, after its loop: the touchdown report and its counts.
+
+        A ``hil-bridge-report`` (docs/json.md; `hil.results.bridge_report`), which
+        ``hil verdict`` judges for nodes started by hand.
+        """
+        from hil.results.bridge_report import BRIDGE_FORMAT, BRIDGE_FORMAT_VERSION
+
+        report: dict[str, Any] = {"format": BRIDGE_FORMAT, "format_version": BRIDGE_FORMAT_VERSION}
+        report.update(self.touchdown or touchdown_report(self.world, False))
         gate = self.inbox.gate.report()
         if self.hold is not None:
             gate["intrusion"] = {**self.hold.intrusion.to_json(), **self.hold.report()}
@@ -517,6 +525,7 @@ class _Bridge:
                 **self.resend.report(),
                 **self.hover.report(),
                 **self.extra,
+                "stalls": [stall.to_json() for stall in self.inbox.watch.finish()],
                 "published": bus.sent(),
                 "seed": self.world.seed,
                 "scenario": self.scenario.name,

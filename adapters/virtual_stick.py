@@ -35,6 +35,8 @@ RESEND_HZ_RANGE = (5.0, 25.0)
 INTRUSION_HOLD_S = 2.0
 
 _LOG = logging.getLogger("hil_adapters.dji_bridge")
+#: Refusals that say the command was not the runner's (not a heartbeat of it).
+_NOT_THE_RUNNER = frozenset({"type_hash", "no_attachment", "publisher"})
 
 
 class ResendLoop:
@@ -183,6 +185,9 @@ class CommandInbox:
     Attributes:
         gate: The command gate (its counts go in the bridge's report).
         bad: Commands that could not be decoded.
+        watch: The runner's stall watch (`hil.up.supervisor.StallWatch`, the runner's
+            stall limit): each flight command under the runner's GID is a heartbeat,
+            whether or not the gate applies it (a refused voice is not a silent one).
     """
 
     def __init__(self, node: NodeConfig) -> None:
@@ -196,17 +201,38 @@ class CommandInbox:
         runner_gids = {t: node.peer_gid("jetson_runner", t) for t in command_topics}
         self.gate = CommandGate({t: gid for t, gid in runner_gids.items() if gid is not None})
         self._gate_lock = threading.Lock()
+        from hil.node_specs import node_spec
+        from hil.up.supervisor import StallWatch
+
+        runner = node_spec("jetson_runner")
+        self.watch = StallWatch({runner.name: runner.stall_s})
+        self._heartbeat = runner.heartbeat  # its flight commands
 
     def subscribe(self, bus: ZenohTransport) -> None:
         """Take the flight and gimbal commands published on ``bus``."""
         from hil import topics
 
-        bus.subscribe(
-            topics.FLIGHT_CONTROL, topics.TOPIC_TYPES[topics.FLIGHT_CONTROL], self._on_flight
-        )
-        bus.subscribe(
-            topics.GIMBAL_ROTATION, topics.TOPIC_TYPES[topics.GIMBAL_ROTATION], self._on_gimbal
-        )
+        # Any type hash: one that is not hil's is counted by the gate, never unheard.
+        for topic, callback in (
+            (topics.FLIGHT_CONTROL, self._on_flight),
+            (topics.GIMBAL_ROTATION, self._on_gimbal),
+        ):
+            bus.subscribe(topic, topics.TOPIC_TYPES[topic], callback, any_hash=True)
+
+    def _foreign_hash(self, sample: Sample) -> bool:
+        """Whether the sample's type hash is another definition's (then counted, refused)."""
+        from hil.bus.command_gate import type_hash_problem
+
+        type_hash = sample.key.rsplit("/", 1)[-1]
+        reason = type_hash_problem(type_hash, sample.typename)
+        if reason is None:
+            return False
+        with self._gate_lock:
+            self.gate.refuse(sample.topic, sample.attachment, reason)
+            first = self.gate.rejected[reason] == 1
+        if first:
+            _LOG.warning("rejected a command on %s: type hash %s", sample.topic, type_hash)
+        return True
 
     def _admit(self, sample: Sample, command: FlightControl | GimbalCommand, seq: int) -> None:
         """Queue a command the gate lets through; count the others."""
@@ -214,6 +240,8 @@ class CommandInbox:
             reason = self.gate.check(sample.topic, sample.attachment, command, time.monotonic_ns())
             # The one "sequence" refusal that declared it; later ones are "intrusion".
             intrusion = self.gate.intrusion if reason == "sequence" else None
+        if sample.topic == self._heartbeat and reason not in _NOT_THE_RUNNER:
+            self.watch.beat("jetson_runner")
         if reason is None:
             self.put(command, seq)
         elif intrusion is not None:
@@ -239,6 +267,8 @@ class CommandInbox:
         )
         from hil.msgs import decode
 
+        if self._foreign_hash(sample):
+            return
         try:
             m = decode(sample.data, topics.TOPIC_TYPES[topics.FLIGHT_CONTROL])
             command = FlightControl(
@@ -264,6 +294,8 @@ class CommandInbox:
         from hil.core.command import GimbalCommand, GimbalMode
         from hil.msgs import decode
 
+        if self._foreign_hash(sample):
+            return
         try:
             m = decode(sample.data, topics.TOPIC_TYPES[topics.GIMBAL_ROTATION])
             command = GimbalCommand(mode=GimbalMode(m.mode), pitch=float(m.pitch))

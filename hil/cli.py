@@ -39,6 +39,7 @@ COMMANDS: tuple[str, ...] = (
     "node",
     "up",
     "record",
+    "verdict",
     "certs",
     "train",
     "compress",

@@ -33,6 +33,7 @@ FORMATS: dict[str, int] = {
     "hil-envelope": 1,
     "hil-resim": 1,
     "hil-plugins": 1,
+    "hil-bridge-report": 1,
 }
 
 

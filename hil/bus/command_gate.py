@@ -1,8 +1,15 @@
 """The bridge's gate on incoming commands: one publisher, one voice, sane values.
 
 The DJI bridge applies a flight or gimbal command only when the gate lets it pass
-(docs/nodes.md, "DJI bridge stub"). A command is refused, and counted by reason, when:
+(docs/nodes.md, "DJI bridge stub"; docs/wire.md). A command is refused, and counted by
+reason and by publisher (``commands_by_publisher``), when:
 
+``type_hash``
+    Its key's type hash is neither the RIHS01 hash of hil's definition of the type
+    nor ``TypeHashNotSupported`` (what rmw_zenoh ports without type hashes send,
+    accepted: the bytes are then read as hil's definition): its bytes follow another
+    definition of the message, so they are not decoded (`type_hash_problem`; the
+    bridge subscribes on any hash, so such a command is counted, never lost unseen).
 ``intrusion``
     An intrusion was declared earlier (below): nothing more is taken from the
     runner on any topic. Only commands under the runner's GID count here; another
@@ -88,11 +95,14 @@ __all__ = [
     "Intrusion",
     "PublisherLock",
     "command_problem",
+    "publisher_name",
     "sequence_conflict",
+    "type_hash_problem",
 ]
 
 #: Why a command can be refused, in the order they are checked.
 REASONS: tuple[str, ...] = (
+    "type_hash",
     "intrusion",
     "no_attachment",
     "publisher",
@@ -115,6 +125,29 @@ _COS_TILT = math.cos(math.radians(TILT_LIMIT_DEG))
 #: The speed limit holds to rounding: a vector scaled down to 15 m/s (the controller's
 #: `hil.core.controller` does) can measure 15 m/s and an ulp.
 _SPEED_ROUNDING = 1e-9
+
+
+def type_hash_problem(type_hash: str, typename: str) -> str | None:
+    """``type_hash`` when a key's type hash is not hil's for ``typename`` (nor unsupported).
+
+    Args:
+        type_hash: The hash part of the command's key (``RIHS01_<hex>`` or
+            ``TypeHashNotSupported``).
+        typename: The command's type, e.g. ``hil_msgs/msg/FlightControl``.
+    """
+    from hil.bus.keys import TYPE_HASH_NOT_SUPPORTED
+    from hil.msgs import rihs01
+
+    return None if type_hash in (rihs01(typename), TYPE_HASH_NOT_SUPPORTED) else "type_hash"
+
+
+#: The publisher name of a command that had no attachment (so no GID).
+NO_GID = "none"
+
+
+def publisher_name(attachment: Attachment | None) -> str:
+    """The key of a command's publisher in ``commands_by_publisher``: its GID in hex."""
+    return NO_GID if attachment is None else attachment.gid.hex()
 
 
 def sequence_conflict(last: int, seq: int, window: int = SEQUENCE_WINDOW) -> str | None:
@@ -269,6 +302,9 @@ class CommandGate:
         after_intrusion: The runner's GID's commands after the intrusion, by whether
             their number still followed that GID's own count (``in_sequence``) or not
             (``out_of_sequence``): a forged jump leaves the runner's count in sequence.
+        by_publisher: Per publisher (`publisher_name`: the GID in hex, ``none``
+            without an attachment), its commands accepted (``accepted``) and refused
+            (by reason); the topics it sent on are kept beside them.
     """
 
     runner_gids: dict[str, bytes] = field(default_factory=dict)
@@ -277,7 +313,9 @@ class CommandGate:
     accepted: int = 0
     intrusion: Intrusion | None = None
     after_intrusion: Counter[str] = field(default_factory=Counter)
+    by_publisher: dict[str, Counter[str]] = field(default_factory=dict)
     _locks: dict[str, PublisherLock] = field(default_factory=dict)
+    _topics: dict[str, set[str]] = field(default_factory=dict)  # per publisher
     _last: dict[str, int] = field(default_factory=dict)  # per topic, the lock's last number
 
     def __post_init__(self) -> None:
@@ -302,6 +340,7 @@ class CommandGate:
                 and for the intrusion's time.
         """
         reason = self._reason(topic, attachment, command, now_ns)
+        self._count(topic, attachment, reason)
         if reason is None:
             assert attachment is not None  # no reason means it had one
             lock = self._locks[topic]
@@ -314,6 +353,17 @@ class CommandGate:
         else:
             self.rejected[reason] += 1
         return reason
+
+    def refuse(self, topic: str, attachment: Attachment | None, reason: str) -> str:
+        """Count a command refused before it could be decoded (``type_hash``); return it."""
+        self._count(topic, attachment, reason)
+        self.rejected[reason] += 1
+        return reason
+
+    def _count(self, topic: str, attachment: Attachment | None, reason: str | None) -> None:
+        name = publisher_name(attachment)
+        self.by_publisher.setdefault(name, Counter())["accepted" if reason is None else reason] += 1
+        self._topics.setdefault(name, set()).add(topic)
 
     def _reason(
         self,
@@ -361,6 +411,8 @@ class CommandGate:
         """The gate's part of the bridge's report: counts by reason, the runner's GIDs.
 
         ``commands_accepted``, ``commands_rejected`` (every reason of `REASONS`),
+        ``commands_by_publisher`` (per publisher: ``accepted``, ``rejected`` by reason,
+        ``runner``: whether it is the GID the gate obeys on some topic, and ``topics``),
         ``intrusion`` (`Intrusion.to_json`, or None), ``commands_after_intrusion``
         (``in_sequence``, ``out_of_sequence``) and ``runner_gids``.
         """
@@ -372,4 +424,18 @@ class CommandGate:
                 key: self.after_intrusion[key] for key in ("in_sequence", "out_of_sequence")
             },
             "runner_gids": {topic: gid.hex() for topic, gid in sorted(self.runner_gids.items())},
+            "commands_by_publisher": self._by_publisher(),
         }
+
+    def _by_publisher(self) -> dict[str, dict[str, object]]:
+        runners = {gid.hex() for gid in self.runner_gids.values()}
+        out: dict[str, dict[str, object]] = {}
+        for name, counts in sorted(self.by_publisher.items()):
+            rejected = {r: counts[r] for r in REASONS if counts[r]}
+            out[name] = {
+                "accepted": counts["accepted"],
+                "rejected": rejected,
+                "runner": name in runners,
+                "topics": sorted(self._topics.get(name, ())),
+            }
+        return out

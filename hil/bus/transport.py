@@ -51,12 +51,20 @@ __all__ = [
 ]
 
 
-def subscription_key(topic: str, typename: str | None, domain_id: int) -> tuple[str, str]:
-    """The validated topic and the key expression a subscription listens on."""
+def subscription_key(
+    topic: str, typename: str | None, domain_id: int, any_hash: bool = False
+) -> tuple[str, str]:
+    """The validated topic and the key expression a subscription listens on.
+
+    With ``any_hash`` the key's last chunk, the type hash, is ``*``: the subscriber
+    hears the type under any hash (``TypeHashNotSupported``, another definition's)
+    and judges the hash itself (the bridge's command gate, docs/wire.md).
+    """
     topic = validate_topic(topic)
     if typename is None:
         return topic, topic_pattern(topic, domain_id)
-    return topic, topic_key(topic, typename, domain_id)
+    key = topic_key(topic, typename, domain_id)
+    return topic, (key.rsplit("/", 1)[0] + "/*") if any_hash else key
 
 
 @dataclass(frozen=True)

@@ -251,7 +251,14 @@ class ZenohTransport(Closing):
         with self._lock:
             return [pub.sent_report() for pub in self._made]
 
-    def subscribe(self, topic: str, typename: str | None, callback: SampleCallback) -> Subscription:
+    def subscribe(
+        self,
+        topic: str,
+        typename: str | None,
+        callback: SampleCallback,
+        *,
+        any_hash: bool = False,
+    ) -> Subscription:
         """Declare a subscriber on ``topic`` for ``typename`` (None: any type).
 
         Args:
@@ -261,6 +268,8 @@ class ZenohTransport(Closing):
             callback: Called with each `Sample` on a Zenoh thread, never concurrently
                 for one subscription. If it raises, the error is logged and counted in
                 `Subscription.errors`.
+            any_hash: Hear ``typename`` under any type hash (`subscription_key`); the
+                callback reads the hash off `Sample.key`.
 
         Returns:
             The subscription.
@@ -270,7 +279,7 @@ class ZenohTransport(Closing):
             TopicNameError: ``topic`` is not a ROS 2 topic name.
             hil.msgs.UnknownTypeError: ``typename`` is not a registered type.
         """
-        topic, key = subscription_key(topic, typename, self.domain_id)
+        topic, key = subscription_key(topic, typename, self.domain_id, any_hash)
         with self._lock:
             self._check_open()
             sub = _ZenohSubscription(self, topic, typename, key, callback)

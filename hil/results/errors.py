@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from hil.errors import SourceError
 
-__all__ = ["ResultsFormatError"]
+__all__ = ["BridgeReportError", "ResultsFormatError"]
 
 
 class ResultsFormatError(SourceError):
@@ -15,3 +15,13 @@ class ResultsFormatError(SourceError):
     """
 
     kind = "results"
+
+
+class BridgeReportError(ResultsFormatError):
+    """A DJI bridge ``--report`` file that is not a ``hil-bridge-report`` (docs/json.md).
+
+    The message is one line, ``bridge report <source>: <key>: expected <expected>,
+    found <found>``.
+    """
+
+    kind = "bridge report"
