@@ -16,6 +16,7 @@ from hil.cli import main
 from hil.jsonout import FORMATS, document
 from hil.report.envelope import FORMAT as ENVELOPE_FORMAT
 from hil.report.envelope import FORMAT_VERSION as ENVELOPE_VERSION
+from hil.results.bridge_report import BRIDGE_FORMAT, BRIDGE_FORMAT_VERSION
 from hil.results.file import FORMAT, FORMAT_VERSION
 
 from ..json_contract import check_documented, contracts
@@ -34,6 +35,7 @@ def test_every_format_hil_writes_is_documented_and_nothing_else():
     assert {name: c.version for name, c in documented.items()} == FORMATS
     assert FORMATS[FORMAT] == FORMAT_VERSION  # the suite file keeps its own constant
     assert FORMATS[ENVELOPE_FORMAT] == ENVELOPE_VERSION  # and so does the envelope file
+    assert FORMATS[BRIDGE_FORMAT] == BRIDGE_FORMAT_VERSION  # and the bridge's report
 
 
 @pytest.mark.parametrize("name", sorted(FORMATS))
