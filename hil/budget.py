@@ -1,25 +1,54 @@
-"""``hil budget``: the 8 FPS latency verdict over the stage timings a log carries.
+"""``hil budget``: the 8 FPS latency verdict over a log, from its stage timings or its stamps.
 
-Reads every ``hil_msgs/msg/StageTiming`` message (one per processed frame: stage
-names and wall-clock durations) and judges them with `hil.core.budget`. End to end
-is, per frame, the sum of its stages; a log whose timings include a ``transport``
-or ``apply`` stage (a run over Zenoh, where the bridge stamps when it applied the
-command) therefore measures capture → command applied, and a log from an
-in-process run measures the runner's own work.
+Where the log carries ``hil_msgs/msg/StageTiming`` (one per processed frame: stage
+names and wall-clock durations; hil's runner publishes it, and so may any runner,
+docs/budget.md) they are judged with `hil.core.budget`. End to end is, per frame, the
+sum of its stages; a log whose timings include a ``transport`` or ``apply`` stage (a
+run over Zenoh, where the bridge stamps when it applied the command) therefore
+measures capture → command applied, and a log from an in-process run measures the
+runner's own work.
+
+Where it carries none (a foreign runner's recording), end to end comes from the
+stamps every runner must keep (docs/wire.md): each flight command is stamped with its
+frame's capture stamp (``header.stamp``) and carries its ``frame_seq``; the frame is
+the camera image with that capture stamp (or, failing that, the image stamped like
+the ``/uav/state`` of that ``frame_seq``), and its end to end is the command's
+publication time minus the image's (the attachments' source timestamps, which a
+recording keeps as ``publish_time``: the host's real-time clock). No stage detail
+then, only end to end, judged the same way (`stamp_latencies`).
 """
 
 from __future__ import annotations
 
 import re
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from hil import topics
 from hil.core.budget import BudgetReport, budget_report
 from hil.errors import UsageError
 from hil.log.reader import open_log
+from hil.log.reader_base import LogMessage
+from hil.msgs import stamp_ns
 
-__all__ = ["budget_from_log", "detector_of_log", "parse_duration_ns", "parse_stage_budget"]
+__all__ = [
+    "SOURCE_STAGE_TIMING",
+    "SOURCE_STAMPS",
+    "LogBudget",
+    "budget_from_log",
+    "detector_of_log",
+    "log_budget",
+    "parse_duration_ns",
+    "parse_stage_budget",
+    "stamp_latencies",
+]
+
+#: Where `log_budget` found its samples.
+SOURCE_STAGE_TIMING = "stage_timing"
+SOURCE_STAMPS = "stamps"
+_IMAGES = (topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW)
 
 _DURATION = re.compile(r"^\s*([0-9]*\.?[0-9]+)\s*(ns|us|µs|ms|s)\s*$")
 _UNIT_NS = {"ns": 1, "us": 1_000, "µs": 1_000, "ms": 1_000_000, "s": 1_000_000_000}
@@ -41,24 +70,70 @@ def parse_stage_budget(text: str) -> tuple[str, int]:
     return name.strip(), parse_duration_ns(value)
 
 
+@dataclass(frozen=True)
+class LogBudget:
+    """The budget of a log and where its samples came from.
+
+    Attributes:
+        report: The verdict.
+        skipped: Malformed timing messages counted and skipped (`budget_from_log`).
+        source: ``stage_timing`` (the stages and their sum) or ``stamps`` (end to end
+            only, from the capture and command stamps).
+        unmatched: With ``stamps``: flight commands whose frame is not in the log
+            (no image with its capture stamp, nor one for its ``frame_seq``), or
+            published before it; not judged, counted.
+    """
+
+    report: BudgetReport
+    skipped: int
+    source: str
+    unmatched: int = 0
+
+
 def budget_from_log(
     path: str | Path, fps: float = 8.0, stage_budgets_ns: Mapping[str, int] | None = None
 ) -> tuple[BudgetReport, int]:
-    """Judge the stage timings recorded in a log.
+    """Judge the latencies recorded in a log (`log_budget`): the report and the skipped."""
+    found = log_budget(path, fps, stage_budgets_ns)
+    return found.report, found.skipped
+
+
+def log_budget(
+    path: str | Path, fps: float = 8.0, stage_budgets_ns: Mapping[str, int] | None = None
+) -> LogBudget:
+    """Judge a log's stage timings, or without any, its capture and command stamps.
 
     Returns:
-        The report, and how many malformed timing messages (stage names and
-        durations of different lengths, negative durations, messages the log reader
-        could not use) were counted and skipped.
+        The report, how many malformed timing messages (stage names and durations of
+        different lengths, negative durations, messages the log reader could not use)
+        were counted and skipped, the source, and the unmatched commands.
 
     Raises:
-        UsageError: The log has no usable stage timings.
+        UsageError: The log has neither usable stage timings nor commands with their
+            frames; or ``--stage-budget`` names a stage it does not time.
     """
+    stages, e2e, skipped, seen = _stage_timings(path)
+    if not seen:  # no runner's stage timing at all: a foreign runner's log
+        return _from_stamps(path, fps, stage_budgets_ns)
+    if not e2e:
+        raise UsageError(f"{path}: no {topics.STAGE_TIMING} messages to judge")
+    unknown = set(stage_budgets_ns or {}) - set(stages)
+    if unknown:
+        raise UsageError(
+            f"--stage-budget names {sorted(unknown)}, but {path} times only {sorted(stages)}"
+        )
+    report = budget_report(stages, e2e, fps, stage_budgets_ns)
+    return LogBudget(report, skipped, SOURCE_STAGE_TIMING)
+
+
+def _stage_timings(path: str | Path) -> tuple[dict[str, list[int]], list[int], int, int]:
+    """A log's stage samples, end-to-end sums, skipped and seen timing messages."""
     stages: dict[str, list[int]] = {}
     e2e: list[int] = []
-    skipped = 0
+    skipped = seen = 0
     with open_log(path) as reader:
         for msg in reader.messages(topics=[topics.STAGE_TIMING]):
+            seen += 1
             timing = msg.decode()
             durations = [int(d) for d in timing.duration_ns]
             if len(durations) != len(timing.stage) or any(d < 0 for d in durations):
@@ -73,16 +148,65 @@ def budget_from_log(
         for problem in reader.problems:
             if problem.topic == topics.STAGE_TIMING:
                 skipped += 1 if problem.messages is None else problem.messages
+                seen += 1
             elif problem.topic is None and problem.messages != 0:
                 skipped += 1
-    if not e2e:
-        raise UsageError(f"{path}: no {topics.STAGE_TIMING} messages to judge")
-    unknown = set(stage_budgets_ns or {}) - set(stages)
-    if unknown:
+    return stages, e2e, skipped, seen
+
+
+def _from_stamps(
+    path: str | Path, fps: float, stage_budgets_ns: Mapping[str, int] | None
+) -> LogBudget:
+    """`log_budget` for a log without stage timings: end to end from the stamps."""
+    if stage_budgets_ns:
         raise UsageError(
-            f"--stage-budget names {sorted(unknown)}, but {path} times only {sorted(stages)}"
+            f"--stage-budget names {sorted(stage_budgets_ns)}, but {path} has no "
+            f"{topics.STAGE_TIMING}: only end to end can be judged (docs/budget.md)"
         )
-    return budget_report(stages, e2e, fps, stage_budgets_ns), skipped
+    wanted = [*_IMAGES, topics.UAV_STATE, topics.FLIGHT_CONTROL]
+    with open_log(path) as reader:
+        e2e, unmatched = stamp_latencies(reader.messages(topics=wanted))
+    if not e2e:
+        raise UsageError(
+            f"{path}: no {topics.STAGE_TIMING} messages, and no {topics.FLIGHT_CONTROL} "
+            f"command whose camera frame is in the log, to judge"
+        )
+    return LogBudget(budget_report({}, e2e, fps), 0, SOURCE_STAMPS, unmatched)
+
+
+def stamp_latencies(messages: Iterable[LogMessage]) -> tuple[list[int], int]:
+    """End to end per flight command: its publication minus its frame's image's.
+
+    Args:
+        messages: A log's camera images, ``/uav/state`` and flight commands.
+
+    Returns:
+        The latencies (ns), in command order, and the commands not judged: no image
+        of theirs in the log, or one published after them (clocks that disagree).
+    """
+    images: dict[int, int] = {}  # capture stamp -> the image's publication time
+    states: dict[int, int] = {}  # frame_seq -> its capture stamp
+    commands: list[tuple[int, int, int]] = []  # (stamp, frame_seq, publication)
+    for msg in messages:
+        decoded: Any = msg.decode()
+        stamp = stamp_ns(decoded.header)
+        if msg.topic in _IMAGES:
+            images.setdefault(stamp, msg.publish_time_ns)
+        elif msg.topic == topics.UAV_STATE:
+            states.setdefault(int(decoded.frame_seq), stamp)
+        else:
+            commands.append((stamp, int(decoded.frame_seq), msg.publish_time_ns))
+    e2e: list[int] = []
+    unmatched = 0
+    for stamp, seq, published in commands:
+        captured = images.get(stamp)
+        if captured is None and seq in states:
+            captured = images.get(states[seq])
+        if captured is None or published < captured:
+            unmatched += 1
+            continue
+        e2e.append(published - captured)
+    return e2e, unmatched
 
 
 def detector_of_log(path: str | Path) -> dict[str, str]:

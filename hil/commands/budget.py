@@ -22,11 +22,16 @@ if TYPE_CHECKING:
 __all__ = ["add_arguments", "run"]
 
 _LIVE = "with --live"
+_TIMING = "StageTiming"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``hil budget``'s options."""
-    parser.add_argument("log", nargs="?", help="a log carrying hil_msgs/msg/StageTiming")
+    parser.add_argument(
+        "log",
+        nargs="?",
+        help="a log: its hil_msgs/msg/StageTiming, or without any its capture and command stamps",
+    )
     parser.add_argument(
         "--live",
         nargs="?",
@@ -58,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     Returns:
         0 when every stage is within its budget and no frame missed its deadline, else 1.
     """
-    from hil.budget import budget_from_log, detector_of_log, parse_stage_budget
+    from hil.budget import SOURCE_STAGE_TIMING, detector_of_log, log_budget, parse_stage_budget
     from hil.jsonout import dumps
 
     budgets = dict(parse_stage_budget(text) for text in args.stage_budget)
@@ -69,14 +74,32 @@ def run(args: argparse.Namespace) -> int:
 
         report, skipped, detector = live_budget(_launch(args), args.fps, budgets)
         args.log = "live run"
+        source, unmatched = SOURCE_STAGE_TIMING, 0
     else:
-        report, skipped = budget_from_log(args.log, args.fps, budgets)
+        found = log_budget(args.log, args.fps, budgets)
+        report, skipped, source, unmatched = (
+            found.report,
+            found.skipped,
+            found.source,
+            found.unmatched,
+        )
         detector = detector_of_log(args.log)
     if args.json:
-        extra = {"skipped_messages": skipped, "detector": detector}
+        extra = {
+            "skipped_messages": skipped,
+            "detector": detector,
+            "source": source,
+            "unmatched_commands": unmatched,
+        }
         print(dumps("hil-budget", {**report.to_json(), **extra}))
     else:
-        _print(args.log, args.fps, report, skipped, detector)
+        note = ""
+        if source != SOURCE_STAGE_TIMING:
+            note = (
+                f"capture and command stamps (no {_TIMING} in the log: end to end only; "
+                f"{unmatched} commands without their frame)"
+            )
+        _print(args.log, args.fps, report, skipped, detector, note)
     return 0 if report.passed else 1
 
 
@@ -105,7 +128,12 @@ def _launch(args: argparse.Namespace) -> Launch:
 
 
 def _print(
-    log: str, fps: float, report: BudgetReport, skipped: int, detector: dict[str, str]
+    log: str,
+    fps: float,
+    report: BudgetReport,
+    skipped: int,
+    detector: dict[str, str],
+    source: str = "",
 ) -> None:
     print(f"hil budget: {log}, {fps:g} FPS, {report.period_ns / 1e6:.1f} ms a frame")
     print(
@@ -127,6 +155,8 @@ def _print(
         print(f"  detector  {detector['detector']} on {detector['device'] or 'an unknown device'}")
     if skipped:
         print(f"  skipped   {skipped} malformed timing messages")
+    if source:
+        print(f"  source    {source}")
     verdict = "PASS" if report.passed else "FAIL"
     if report.failed_stages:
         verdict += ": over budget: " + ", ".join(report.failed_stages)
