@@ -525,7 +525,10 @@ class _Bridge:
                 **self.resend.report(),
                 **self.hover.report(),
                 **self.extra,
-                "stalls": [stall.to_json() for stall in self.inbox.watch.finish()],
+                # Lockstep waits for every node: a slow runner is no stall (as hil up's).
+                "stalls": []
+                if self.config.lockstep
+                else [stall.to_json() for stall in self.inbox.watch.finish()],
                 "published": bus.sent(),
                 "seed": self.world.seed,
                 "scenario": self.scenario.name,

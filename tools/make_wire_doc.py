@@ -30,6 +30,7 @@ import re
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGE = ROOT / "docs" / "wire.md"
@@ -70,17 +71,17 @@ def topics_block() -> str:
     return "\n".join(rows) + "\n"
 
 
-def _type_text(node: tuple[object, object]) -> str:
+def _type_text(node: Any) -> str:
     """A field's type as a ``.msg`` writes it (``float64``, ``uint8[]``, ``float64[9]``)."""
     from rosbags.interfaces import Nodetype
 
     kind, detail = node
     if kind == Nodetype.BASE:
-        name, bound = detail  # type: ignore[misc]
+        name, bound = detail
         return f"{name}<={bound}" if bound else str(name)
     if kind == Nodetype.NAME:
         return str(detail)
-    inner, length = detail  # type: ignore[misc]
+    inner, length = detail
     size = str(length) if kind == Nodetype.ARRAY else ""
     return f"{_type_text(inner)}[{size}]"
 
@@ -98,9 +99,11 @@ def _named_types(typename: str) -> list[str]:
         if name in seen:
             return
         seen.append(name)
-        for _, (kind, detail) in store.fielddefs[name][1]:
+        for _, node in store.fielddefs[name][1]:
+            kind, detail = node
             while kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
-                (kind, detail), _ = detail
+                inner: Any = detail
+                (kind, detail), _ = inner
             if kind == Nodetype.NAME:
                 walk(str(detail))
 

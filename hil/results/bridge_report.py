@@ -64,9 +64,13 @@ def read_bridge_report(path: str | Path) -> dict[str, Any]:
     source = str(path)
     try:
         text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+    except OSError as exc:
         raise BridgeReportError(
             source, "", "a readable UTF-8 file", None, found_text=exc.strerror or str(exc)
+        ) from None
+    except UnicodeDecodeError as exc:
+        raise BridgeReportError(
+            source, "", "a readable UTF-8 file", None, found_text=f"byte {exc.start}: not UTF-8"
         ) from None
     try:
         doc = json.loads(text)
