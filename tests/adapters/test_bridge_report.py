@@ -147,3 +147,14 @@ def test_hil_verdict_on_a_file_that_is_no_bridge_report_is_one_line_and_exit_2(
     assert len(lines) == 1, lines
     assert found in lines[0]
     assert str(path) in lines[0]
+
+
+def test_the_documented_example_reads_back_and_passes(tmp_path, capsys):
+    from ..json_contract import contracts
+
+    example = contracts()["hil-bridge-report"].examples[0]
+    path = tmp_path / "example.json"
+    path.write_text(json.dumps(example))
+    assert read_bridge_report(path) == example
+    assert hil_main(["verdict", str(path)]) == 0
+    assert capsys.readouterr().out.rstrip().endswith("verdict  PASS")
