@@ -27,7 +27,7 @@ from hil.msgs import encode, header, new
 from hil.results.bridge_report import read_bridge_report
 from hil.up import Launch, run_up
 
-from ..json_contract import check_documented
+from ..json_contract import check_documented, contracts
 from .node_helpers import WAIT_S, kill_group, listening_peer, start_node, wait_matched
 from .test_nodes import zenoh_ok  # noqa: F401 (a fixture)
 
@@ -150,8 +150,6 @@ def test_hil_verdict_on_a_file_that_is_no_bridge_report_is_one_line_and_exit_2(
 
 
 def test_the_documented_example_reads_back_and_passes(tmp_path, capsys):
-    from ..json_contract import contracts
-
     example = contracts()["hil-bridge-report"].examples[0]
     path = tmp_path / "example.json"
     path.write_text(json.dumps(example))
