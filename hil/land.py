@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from collections.abc import Callable
 
 from hil.capture import SceneCamera
@@ -21,13 +22,8 @@ from hil.core.camera import profile_by_name
 from hil.core.command import ActionMapping
 from hil.core.controller import ControllerParams, Phase
 from hil.core.geometry import relative_position
-from hil.core.schedule import (
-    CAMERA_FPS,
-    PROCESSED_FPS,
-    decision_period_ns,
-    frame_stamp_ns,
-    newest_frame_index,
-)
+from hil.core.latency import Decision, next_decision
+from hil.core.schedule import CAMERA_FPS, decision_period_ns, frame_stamp_ns
 from hil.core.search import SearchParams
 from hil.core.tracking import body_to_world
 from hil.detect.protocol import Detector
@@ -37,6 +33,7 @@ from hil.pipeline import Frame, Pipeline, StepResult
 from hil.policy.baseline import BaselinePolicy
 from hil.policy.protocol import Policy
 from hil.results import LandingResult, is_fly_away
+from hil.sim.pipeline_timing import PipelineTimings
 from hil.sim.scenario import Scenario
 from hil.sim.world import World, WorldState
 
@@ -98,6 +95,87 @@ class _Excursion:
             self.max_distance_m = max(self.max_distance_m, _distance(state))
 
 
+class _Events:
+    """The world's stops in time order: camera captures, then commands acting.
+
+    The world stops at every 30 FPS camera stamp (rendered or not, so that
+    recording all frames changes nothing in the run) and at each command's act
+    time; at one instant a capture comes before a command acting, so a frame never
+    shows a command decided from it. Queued commands act in their order.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        camera: SceneCamera,
+        on_camera: Callable[[Frame, WorldState], None] | None,
+    ) -> None:
+        self.world = world
+        self.camera = camera
+        self.on_camera = on_camera
+        self.next_frame = 0
+        self.acts: deque[tuple[int, StepResult]] = deque()
+        #: The world at each camera stamp not yet past (and the frame, when rendered
+        #: already): a frame is rendered when the pipeline takes it, which with a
+        #: camera latency is after the world has flown on.
+        self.captured: dict[int, tuple[WorldState, Frame | None]] = {}
+
+    def frame(self, n: int) -> tuple[Frame, WorldState]:
+        """Camera frame ``n`` (captured already) and the world at its capture.
+
+        Forgets the frames up to ``n``: the pipeline never takes an older one.
+        """
+        state, shot = self.captured[n]
+        if shot is None:
+            shot = self.camera.capture_state(n, frame_stamp_ns(n, CAMERA_FPS), state)
+        for old in [m for m in self.captured if m <= n]:
+            del self.captured[old]
+        return shot, state
+
+    def queue(self, act_ns: int, result: StepResult) -> None:
+        """A decided command, acting at ``act_ns`` (no earlier than the last queued)."""
+        self.acts.append((act_ns, result))
+
+    def run_to(self, t_ns: int, *, acts: bool = False, until_acts_done: bool = False) -> bool:
+        """Advance the world to ``t_ns`` through the captures and acts before it.
+
+        Args:
+            t_ns: Where to stop.
+            acts: Commands acting at ``t_ns`` itself act too.
+            until_acts_done: Stop at the last queued command's act instead (the end
+                of a run, ``t_ns`` its timeout).
+
+        Returns:
+            False when the aircraft touched down on the way.
+        """
+        world = self.world
+        while True:
+            stamp = frame_stamp_ns(self.next_frame, CAMERA_FPS)
+            act = self.acts[0][0] if self.acts else None
+            if until_acts_done and act is None:
+                return True
+            if stamp <= t_ns and (act is None or stamp <= act):
+                world.advance_to(stamp)
+                if world.touchdown is not None:
+                    return False
+                n, self.next_frame = self.next_frame, self.next_frame + 1
+                state, frame = world.state, None
+                if self.on_camera is not None:
+                    frame = self.camera.capture_state(n, stamp, state)
+                    self.on_camera(frame, state)
+                self.captured[n] = (state, frame)
+            elif act is not None and (act < t_ns or (acts and act == t_ns)):
+                world.advance_to(act)
+                if world.touchdown is not None:
+                    return False
+                result = self.acts.popleft()[1]
+                world.set_flight_command(result.output.flight)
+                world.set_gimbal_command(result.output.gimbal)
+            else:
+                world.advance_to(t_ns)
+                return world.touchdown is None
+
+
 def run_landing(
     scenario: Scenario,
     seed: int | None = None,
@@ -106,7 +184,7 @@ def run_landing(
     geometry: str = "linear",
     detector: Detector | None = None,
     on_step: Callable[[StepResult, World], None] | None = None,
-    on_frame: Callable[[Frame, WorldState, StepResult, int], None] | None = None,
+    on_frame: Callable[[Frame, WorldState, StepResult, int, int], None] | None = None,
     on_camera: Callable[[Frame, WorldState], None] | None = None,
 ) -> LandingResult:
     """Fly one closed-loop landing.
@@ -119,7 +197,9 @@ def run_landing(
         detector: The detector (default: `hil.detect.registry.DEFAULT_DETECTOR`, fused).
         on_step: Called after each processed frame with the world now (for plots).
         on_frame: Called after each processed frame with the frame, the world at
-            its capture, the step and the decision time (for recording).
+            its capture, the step, the instant its command was decided and the
+            instant it acts on the aircraft (for recording; equal without
+            ``[pipeline]`` latencies).
         on_camera: Called with every 30 FPS camera frame and the world at its
             capture, processed or not; giving it renders every frame (for
             recording the whole camera stream).
@@ -141,50 +221,39 @@ def run_landing(
         profile,
     )
     digest = Digest()
-    period = decision_period_ns(PROCESSED_FPS)
+    timings = PipelineTimings(scenario.pipeline, seed)
+    period = decision_period_ns(scenario.pipeline.processed_fps)
     timeout_ns = scenario.timeout_ns
     frames = lost = rejected = 0
-    k = 0
     excursion = _Excursion()
-
-    last_index = -1
-    touched = False
-    while k * period <= timeout_ns and not touched:
-        t_decide = k * period
-        index = newest_frame_index(t_decide, CAMERA_FPS)
-        # The world stops at every camera frame, rendered or not, so that recording
-        # all frames (on_camera) changes nothing in the run.
-        for n in range(last_index + 1, index + 1):
-            world.advance_to(frame_stamp_ns(n, CAMERA_FPS))
-            if world.touchdown is not None:
-                touched = True
-                break
-            if n == index or on_camera is not None:
-                state = world.state
-                shot = camera.capture_state(n, frame_stamp_ns(n, CAMERA_FPS), state)
-                if on_camera is not None:
-                    on_camera(shot, state)
-                if n == index:
-                    frame, captured = shot, state
-        last_index = index
-        if touched:
+    loop = _Events(world, camera, on_camera)
+    decision: Decision | None = None
+    while True:
+        decision = next_decision(decision, timings, CAMERA_FPS, period, timeout_ns)
+        if decision is None:
             break
-        world.advance_to(t_decide)
-        if world.touchdown is not None:
+        # The world reaches the decision (a touchdown on the way ends the run before
+        # the pipeline sees the frame), through the frame's capture.
+        if not loop.run_to(decision.decided_ns):
             break
+        frame, captured = loop.frame(decision.seq)
         result = pipeline.step(frame)
         digest.add_step(result)
         frames += 1
         lost += result.output.target_lost
         rejected += result.output.bbox_rejected
-        world.set_flight_command(result.output.flight)
-        world.set_gimbal_command(result.output.gimbal)
+        loop.queue(decision.act_ns, result)
+        flying = loop.run_to(decision.decided_ns, acts=True)
         excursion.observe(result, captured, world.state)
         if on_step is not None:
             on_step(result, world)
         if on_frame is not None:
-            on_frame(frame, captured, result, t_decide)
-        k += 1
+            on_frame(frame, captured, result, decision.decided_ns, decision.act_ns)
+        if not flying:
+            break
+    if world.touchdown is None:
+        # The commands still on their way act until the timeout.
+        loop.run_to(max(timeout_ns, world.t_ns), acts=True, until_acts_done=True)
 
     touchdown = world.touchdown
     phase = pipeline.state.phase if touchdown is None else Phase.LANDED

@@ -160,6 +160,10 @@ def _annotations(typename: str, points: list[dict[str, Any]], texts: list[dict[s
     )
 
 
+#: The outputs that act on the aircraft (logged when they act).
+_COMMAND_TOPICS = frozenset({topics.FLIGHT_CONTROL, topics.GIMBAL_ROTATION})
+
+
 class LandingRecorder:
     """Writes every stream of a closed-loop run to a `MessageSink`.
 
@@ -214,20 +218,34 @@ class LandingRecorder:
         )
         self._put(PLATFORM_TRUTH, PLATFORM_TRUTH_TYPE, truth, stamp, stamp)
 
-    def record(self, frame: Frame, captured: WorldState, result: StepResult, t_ns: int) -> None:
+    def record(
+        self,
+        frame: Frame,
+        captured: WorldState,
+        result: StepResult,
+        t_ns: int,
+        act_ns: int | None = None,
+    ) -> None:
         """Record one processed frame: its inputs at capture, its outputs at ``t_ns``.
+
+        The flight and gimbal commands are logged at ``act_ns``, when they act on
+        the aircraft: with ``[pipeline]`` latencies a command's log time less its
+        header stamp (the frame's capture) is its whole way through the loop.
 
         Args:
             frame: The frame as the pipeline received it.
             captured: The world at the frame's capture stamp.
             result: The pipeline's step.
-            t_ns: The decision tick at which the outputs were sent.
+            t_ns: The instant the outputs were decided.
+            act_ns: The instant the commands act (default ``t_ns``).
         """
+        act = t_ns if act_ns is None else act_ns
         stamp = frame.stamp_ns
         if not self.all_frames:  # else record_camera has written it already
             self.record_camera(frame, captured)
         for out_topic, out_type, out_msg in output_messages(result):
-            self._put(out_topic, out_type, out_msg, t_ns, t_ns)
+            when = act if out_topic in _COMMAND_TOPICS else t_ns
+            self._put(out_topic, out_type, out_msg, when, when)
         timing_type = topics.TOPIC_TYPES[topics.STAGE_TIMING]
         self._put(topics.STAGE_TIMING, timing_type, timing_message(result), t_ns, t_ns)
         ann_type = topics.TOPIC_TYPES[topics.IMAGE_ANNOTATIONS]

@@ -203,6 +203,11 @@ def _edge(doc: dict[str, Any], choose: Choose) -> None:
         _set(doc, "platform", "motion", "path")
     elif key == "mean_mps east, north":
         _set(doc, "wind", "mean_mps", [value, choose((value, 0.0))])
+    elif key == "latency_ms mean, sd, samples":
+        name = choose(("camera_latency_ms", "process_latency_ms", "command_latency_ms"))
+        _set(doc, "pipeline", name, value)
+    elif key == "latency_ms samples count":
+        _set(doc, "pipeline", "process_latency_ms", {"dist": "empirical", "samples": [1.0] * value})
     elif section.startswith("render.") or key in ("distractor count", "shadow count"):
         _edge_object(doc, section, key, value, choose)
     else:
@@ -347,6 +352,15 @@ def out_of_bounds(scenario: Scenario) -> list[str]:
     ]
     values["[render.shadow] polygon_m count"] = [len(sh.polygon) for sh in shadows]
     values["[render.shadow] factor"] = [sh.factor for sh in shadows]
+    pipe = scenario.pipeline
+    values["[pipeline] latency_ms mean, sd, samples"] = [
+        v for d in pipe.latencies for v in (d.mean_ms, d.sd_ms, *d.samples_ms)
+    ]
+    values["[pipeline] latency_ms samples count"] = [
+        len(d.samples_ms) for d in pipe.latencies if d.kind == "empirical"
+    ]
+    values["[pipeline] processed_fps"] = [pipe.processed_fps]
+    values["[pipeline] frame_drop_rate"] = [pipe.frame_drop_rate]
     for key in SCENARIO_BOUNDS:
         if key in values:
             continue

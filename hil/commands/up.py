@@ -258,7 +258,7 @@ def run(args: argparse.Namespace) -> int:
     from hil import topics
     from hil.jsonout import dumps
     from hil.progress import progress
-    from hil.sim.scenario import load_scenario
+    from hil.sim.scenario import load_scenario, refuse_pipeline_knobs
     from hil.up.errors import UpError
     from hil.up.run import run_up
     from hil.up.supervisor import sigterm_as_interrupt
@@ -267,6 +267,7 @@ def run(args: argparse.Namespace) -> int:
     if launch.scenario is None:
         raise UpError("hil up: no scenario: give --scenario or [run] scenario in the launch file")
     scenario = load_scenario(launch.scenario)  # parsed once; a bad one is the one-line error
+    refuse_pipeline_knobs(scenario, "hil up")
     bar = progress(
         "landing", total=scenario.timeout_s, unit="s", quiet=args.quiet, fields=("phase",)
     )

@@ -79,7 +79,7 @@ from hil.learn.batch_world import BatchWorld
 from hil.learn.detection import DetectionModel, apply_detection_model
 from hil.learn.env import OBS_LIMIT, TRAIN_SEED_BASE, EnvConfig, reward_inputs
 from hil.learn.reward import Reward, RewardInputs, load_reward
-from hil.sim.scenario import Scenario, load_scenario
+from hil.sim.scenario import Scenario, load_scenario, refuse_pipeline_knobs
 from hil.sim.target_box import PlatformPose, render_target_bbox
 
 __all__ = ["BatchLandingEnv"]
@@ -143,6 +143,8 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
         self.detection = detection
         self.reward_fn: Reward = load_reward(config.reward)
         self._scenarios: list[Scenario] = [load_scenario(s) for s in config.scenarios]
+        for scenario in self._scenarios:  # not modelled by the render-free loop yet
+            refuse_pipeline_knobs(scenario, "training")
         self._profiles = [profile_by_name(s.camera_profile) for s in self._scenarios]
         self._ctrl_params = [
             ControllerParams(

@@ -63,7 +63,7 @@ from hil.core.tracking import world_to_body
 from hil.learn.detection import DetectionModel, apply_detection_model
 from hil.learn.reward import Reward, RewardInputs, load_reward
 from hil.sim.platform import TARGET_SIZE_M
-from hil.sim.scenario import Scenario, load_scenario
+from hil.sim.scenario import Scenario, load_scenario, refuse_pipeline_knobs
 from hil.sim.target_box import PlatformPose, render_target_bbox
 from hil.sim.world import World, WorldState, telemetry_of, touchdown_of
 
@@ -170,6 +170,8 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
         self.detection = detection
         self.reward_fn: Reward = load_reward(self.config.reward)
         self._scenarios: list[Scenario] = [load_scenario(s) for s in self.config.scenarios]
+        for scenario in self._scenarios:  # not modelled by the render-free loop yet
+            refuse_pipeline_knobs(scenario, "training")
         k = OBSERVATION_KINDS[self.config.observation]
         self._obs_size = k
         self.observation_space = gym.spaces.Box(-OBS_LIMIT, OBS_LIMIT, (k,), np.float32)

@@ -22,6 +22,7 @@ from typing import Any
 
 from hil.core.camera import MAVIC_AIR_LIVE
 from hil.sim.errors import ScenarioError
+from hil.sim.pipeline_params import LatencyDist, PipelineParams, latency_toml
 from hil.sim.platform import PlatformParams
 from hil.sim.render_options import RenderOptions
 from hil.sim.scenario_file import (
@@ -54,6 +55,7 @@ __all__ = [
     "load_scenario",
     "override_scenario",
     "parse_scenario",
+    "refuse_pipeline_knobs",
     "scenario_toml",
 ]
 
@@ -96,6 +98,8 @@ class Scenario:
         wind: Wind field.
         camera_profile: A name of `hil.core.camera.PROFILES`.
         render: Image degradations of the virtual camera.
+        pipeline: The loop's latencies, processing rate and frame drops
+            (``[pipeline]``, `hil.sim.pipeline_params`); the default has none.
         seed: Seed of every random stream of the run.
         timeout_s: The landing fails if it has not touched down after this long.
         start_time_ns: The wall-clock instant (ns since the Unix epoch) that stream
@@ -111,6 +115,7 @@ class Scenario:
     wind: WindParams = field(default_factory=WindParams)
     camera_profile: str = MAVIC_AIR_LIVE.name
     render: RenderOptions = field(default_factory=RenderOptions)
+    pipeline: PipelineParams = field(default_factory=PipelineParams)
     seed: int = 0
     timeout_s: float = 60.0
     start_time_ns: int = DEFAULT_START_TIME_NS
@@ -164,6 +169,8 @@ def _sweep_keys() -> dict[str, Bound]:
             key = f"[{section}] {name}"
             if key in SCENARIO_BOUNDS and key != "[run] seed":  # the seed is the run's
                 keys[key] = SCENARIO_BOUNDS[key]
+            if section == "pipeline" and name.endswith("_latency_ms"):  # as a constant
+                keys[key] = SCENARIO_BOUNDS["[pipeline] latency_ms mean, sd, samples"]
             for component, bound_key in VECTOR_COMPONENTS.get(key, ()):
                 keys[f"{key} {component}"] = SCENARIO_BOUNDS[bound_key]
     return keys
@@ -202,12 +209,40 @@ def override_scenario(scenario: Scenario, key: str, value: float) -> Scenario:
     if section == "run":
         return dataclasses.replace(scenario, **{name: number})
     part = getattr(scenario, section)
+    if section == "pipeline" and name.endswith("_latency_ms"):
+        number = LatencyDist(mean_ms=number)  # a sweep sets a constant latency
     if component:
         vector = list(getattr(part, name))
         names = [c for c, _ in VECTOR_COMPONENTS[f"[{section}] {name}"]]
         vector[names.index(component)] = number
         number = tuple(vector)
     return dataclasses.replace(scenario, **{section: dataclasses.replace(part, **{name: number})})
+
+
+def refuse_pipeline_knobs(scenario: Scenario, where: str) -> None:
+    """Refuse a scenario's ``[pipeline]`` knobs where the loop does not model them.
+
+    The knobs are modelled by the in-process loop (`hil land`, suites); a run over
+    processes has its own, real latencies, and the lockstep nodes do not delay.
+
+    Raises:
+        ScenarioError: The scenario sets a ``[pipeline]`` knob.
+    """
+    pipe = scenario.pipeline
+    if not pipe.is_default:
+        default = PipelineParams()
+        found = ", ".join(
+            f.name
+            for f in dataclasses.fields(pipe)
+            if getattr(pipe, f.name) != getattr(default, f.name)
+        )
+        raise ScenarioError(
+            scenario.source,
+            "[pipeline]",
+            f"no [pipeline] knobs in {where} (they are modelled in hil land and suites)",
+            None,
+            found_text=found,
+        )
 
 
 def parse_scenario(text: str, source: str = "<string>", default_name: str = "scenario") -> Scenario:
@@ -234,6 +269,7 @@ def parse_scenario(text: str, source: str = "<string>", default_name: str = "sce
         wind=checked.wind,
         camera_profile=checked.camera_profile,
         render=checked.render,
+        pipeline=checked.pipeline,
         seed=checked.seed,
         timeout_s=checked.timeout_s,
         start_time_ns=checked.start_time_ns,
@@ -335,6 +371,8 @@ def _toml_value(value: Any) -> str:
         return json.dumps(value, ensure_ascii=False)
     if isinstance(value, tuple | list):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
     raise TypeError(f"no TOML form for {value!r}")
 
 
@@ -396,6 +434,16 @@ def scenario_toml(scenario: Scenario) -> str:
             lines.append("\n[[render.shadow]]")
             lines.append(f"polygon_m = {_toml_value(obj.polygon)}")
             lines.append(f"factor = {_toml_value(obj.factor)}")
+    if not scenario.pipeline.is_default:
+        pipe = scenario.pipeline
+        section(
+            "pipeline",
+            {
+                f.name: latency_toml(v) if isinstance(v, LatencyDist) else v
+                for f in dataclasses.fields(pipe)
+                for v in (getattr(pipe, f.name),)
+            },
+        )
     start = START_TIME_RANGE[0] + datetime.timedelta(microseconds=scenario.start_time_ns // 1000)
     run = {"seed": scenario.seed, "timeout_s": scenario.timeout_s}
     section("run", run)

@@ -80,6 +80,7 @@ from typing import Any, cast
 from hil.core.camera import MAVIC_AIR_LIVE, PROFILES
 from hil.core.command import ALTITUDE_LIMIT_M, HORIZONTAL_LIMIT_MPS, VERTICAL_LIMIT_MPS
 from hil.sim.errors import ScenarioError
+from hil.sim.pipeline_params import PIPELINE_BOUNDS, PIPELINE_KEYS, PipelineParams
 from hil.sim.platform import MOTIONS, PlatformMotion, PlatformParams
 from hil.sim.render_options import RenderOptions
 from hil.sim.scene_objects import (
@@ -201,6 +202,7 @@ SCENARIO_BOUNDS: dict[str, Bound] = {
         3, MAX_POLYGON_VERTICES, "points", "a convex polygon", integer=True
     ),
     "[render.shadow] factor": Bound(0.05, 1.0, "", "the share of the light left"),
+    **PIPELINE_BOUNDS,
     "[run] seed": SEED,
     "[run] timeout_s": Bound(0.1, _HOUR_S, "s", "an hour"),
 }
@@ -423,6 +425,7 @@ SECTIONS: dict[str, dict[str, Checker[Any]]] = {
     "wind": _WIND_KEYS,
     "camera": _CAMERA_KEYS,
     "render": _RENDER_KEYS,
+    "pipeline": PIPELINE_KEYS,
     "run": _RUN_KEYS,
 }
 _TOP_KNOWN = (
@@ -444,6 +447,7 @@ class ScenarioFields:
         wind: The wind field.
         camera_profile: A name of `hil.core.camera.PROFILES`.
         render: The virtual camera's options, scene objects included.
+        pipeline: The loop's latencies, rate and drops (``[pipeline]``).
         seed: ``[run] seed``.
         timeout_s: ``[run] timeout_s``.
         start_time_ns: ``[run] start_time`` in ns since the Unix epoch.
@@ -456,6 +460,7 @@ class ScenarioFields:
     wind: WindParams
     camera_profile: str
     render: RenderOptions
+    pipeline: PipelineParams
     seed: int
     timeout_s: float
     start_time_ns: int
@@ -508,6 +513,7 @@ def check_scenario_text(text: str, source: str = "<string>") -> ScenarioFields:
         wind=wind,
         camera_profile=sections["camera"].get("profile", MAVIC_AIR_LIVE.name),
         render=render,
+        pipeline=PipelineParams(**sections["pipeline"]),
         seed=run.get("seed", 0),
         timeout_s=run.get("timeout_s", 60.0),
         start_time_ns=run.get("start_time", DEFAULT_START_TIME_NS),

@@ -12,7 +12,8 @@ Randomness: every stream is a `numpy.random.Generator` made from the scenario se
 by `stream_rng`, ``default_rng(SeedSequence(seed, spawn_key=(stream,)))``, which is
 exactly the ``stream``-th child of ``SeedSequence(seed).spawn(...)``. The streams are
 numbered (`STREAM_WIND` = 0, `STREAM_PLATFORM` = 1, `STREAM_RENDER` = 2 for the
-renderer's sensor noise, `STREAM_START` = 3 for the start jitter), so adding a
+renderer's sensor noise, `STREAM_START` = 3 for the start jitter, `STREAM_PIPELINE` = 4 for the
+`[pipeline]` latencies and drops), so adding a
 stream never shifts the others, and a wind change never changes the platform's
 path.
 
@@ -82,6 +83,7 @@ from hil.sim.wind import (
 
 __all__ = [
     "MAX_STEP_NS",
+    "STREAM_PIPELINE",
     "STREAM_PLATFORM",
     "STREAM_RENDER",
     "STREAM_START",
@@ -111,6 +113,9 @@ STREAM_PLATFORM = 1
 STREAM_RENDER = 2
 #: Random stream of the start pose jitter.
 STREAM_START = 3
+#: Random stream of the ``[pipeline]`` latencies and frame drops, one child per
+#: camera frame (`hil.sim.pipeline_timing`).
+STREAM_PIPELINE = 4
 
 
 def stream_rng(seed: int, stream: int) -> np.random.Generator:

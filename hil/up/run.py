@@ -556,12 +556,13 @@ def run_up(
         UpError: A node failed to start, died or did not become ready.
         ScenarioError: The scenario does not load.
     """
-    from hil.sim.scenario import load_scenario
+    from hil.sim.scenario import load_scenario, refuse_pipeline_knobs
 
     if launch.scenario is None:
         raise UpError("hil up: no scenario: give --scenario or [run] scenario in the launch file")
     if scenario is None:
         scenario = load_scenario(launch.scenario)
+    refuse_pipeline_knobs(scenario, "hil up")
     if work_dir is None:
         with tempfile.TemporaryDirectory(prefix="hil-up-") as tmp:
             return run_up(

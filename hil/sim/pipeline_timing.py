@@ -1,0 +1,91 @@
+"""The ``[pipeline]`` knobs drawn per camera frame from the run's seed.
+
+Frame ``n``'s draws come from its own generator, ``spawn_key = (STREAM_PIPELINE, n)``
+(docs/architecture.md §4), in a fixed order: the drop, then the camera, process and
+command latencies that are random. So they depend on the seed and ``n`` alone: which
+frames the pipeline takes changes none of them, and no other stream of the world
+moves when the knobs are added. Constant knobs draw nothing.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hil.core.latency import NO_LATENCY, FrameTiming
+from hil.sim.pipeline_params import LatencyDist, PipelineParams
+from hil.sim.world import STREAM_PIPELINE
+
+__all__ = [
+    "STREAM_PIPELINE",
+    "PipelineTimings",
+]
+
+
+def _draw_ms(dist: LatencyDist, rng: np.random.Generator) -> float:
+    """One latency in ms, clamped at 0."""
+    if dist.kind == "normal":
+        value = float(rng.normal(dist.mean_ms, dist.sd_ms))
+    elif dist.kind == "lognormal":
+        if dist.sd_ms == 0.0:
+            value = dist.mean_ms
+        else:
+            # The mean and sd are the latency's own: solve for the log's mu, sigma.
+            sigma2 = math.log1p((dist.sd_ms / dist.mean_ms) ** 2)
+            mu = math.log(dist.mean_ms) - sigma2 / 2
+            value = float(rng.lognormal(mu, math.sqrt(sigma2)))
+    elif dist.kind == "empirical":
+        value = dist.samples_ms[int(rng.integers(len(dist.samples_ms)))]
+    else:
+        value = dist.mean_ms
+    return max(value, 0.0)
+
+
+def _ns(ms: float) -> int:
+    return round(ms * 1e6)
+
+
+class PipelineTimings:
+    """Frame ``n`` → its `FrameTiming`, for one run (a callable, memoized)."""
+
+    def __init__(self, params: PipelineParams, seed: int) -> None:
+        """Draw for ``params`` from ``seed``.
+
+        Args:
+            params: The scenario's ``[pipeline]`` knobs.
+            seed: The run's seed.
+        """
+        self.params = params
+        self.seed = seed
+        self._random = params.frame_drop_rate > 0.0 or any(d.is_random for d in params.latencies)
+        camera, process, command = params.latencies
+        self._constant = (
+            NO_LATENCY
+            if params.is_default
+            else FrameTiming(
+                camera_ns=_ns(camera.mean_ms),
+                process_ns=_ns(process.mean_ms),
+                command_ns=_ns(command.mean_ms),
+            )
+        )
+        self._cache: dict[int, FrameTiming] = {}
+
+    def __call__(self, n: int) -> FrameTiming:
+        """The latencies camera frame ``n`` meets."""
+        if not self._random:
+            return self._constant
+        timing = self._cache.get(n)
+        if timing is None:
+            timing = self._cache[n] = self._draw(n)
+        return timing
+
+    def _draw(self, n: int) -> FrameTiming:
+        key = (STREAM_PIPELINE, n)
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=key))
+        rate = self.params.frame_drop_rate
+        dropped = rate > 0.0 and float(rng.random()) < rate
+        camera, process, command = (
+            _ns(_draw_ms(d, rng)) if d.is_random else _ns(d.mean_ms) for d in self.params.latencies
+        )
+        return FrameTiming(dropped, camera, process, command)
