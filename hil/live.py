@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import logging
 import sys
 import threading
 import time
@@ -20,15 +21,21 @@ from collections.abc import Iterable, Iterator, Mapping
 from types import TracebackType
 from typing import Any
 
+from hil import topics
 from hil.errors import UsageError
 
 __all__ = [
     "DEFAULT_ENDPOINT",
+    "OLD_SUBPROTOCOL",
+    "SUBPROTOCOL",
     "FoxgloveSink",
+    "Pacer",
     "TeeSink",
     "add_foxglove_arguments",
+    "compressed_view",
     "endpoint",
     "live_view",
+    "watch_rate",
 ]
 
 #: ``--foxglove`` with no value: Foxglove's own default port, on loopback only.
@@ -36,6 +43,14 @@ DEFAULT_ENDPOINT = "127.0.0.1:8765"
 
 _SCHEMA_ENCODING = "ros2msg"
 _MESSAGE_ENCODING = "cdr"
+#: The WebSocket subprotocol foxglove-sdk's server speaks (and the only one it accepts).
+SUBPROTOCOL = "foxglove.sdk.v1"
+#: The protocol's older name: the same messages, refused by foxglove-sdk's handshake.
+OLD_SUBPROTOCOL = "foxglove.websocket.v1"
+#: The SDK's server logs under this name (pyo3-log: Rust's module path, dotted).
+_SDK_SERVER_LOGGER = "foxglove.websocket.server"
+#: The JPEG quality of the compressed view of a raw frame (a view, never recorded).
+_VIEW_JPEG_QUALITY = 80
 
 
 def add_foxglove_arguments(parser: argparse.ArgumentParser) -> None:
@@ -92,12 +107,26 @@ class FoxgloveSink:
     """A Foxglove WebSocket server fed like a recording.
 
     Use as a context manager; ``write_message`` as `hil.log.writer.McapWriter`'s.
+    Beside each message it sends the protocol's ``time`` op (capability ``time``):
+    the newest log time written, the run's own clock, so Foxglove's timeline follows
+    the simulation, not the viewer's host. A raw frame (`topics.CAMERA_IMAGE_RAW`)
+    is also sent as a JPEG on `topics.CAMERA_IMAGE` (the layout's Image panel),
+    unless the run sends compressed frames itself. Closing unadvertises every
+    channel before the server stops.
 
     Attributes:
         port: The port it listens on (the one picked, when asked for 0).
     """
 
-    def __init__(self, host: str, port: int, *, channels: Mapping[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        host: str,
+        port: int,
+        *,
+        channels: Mapping[str, str] | None = None,
+        rate: float | None = None,
+        prog: str = "hil",
+    ) -> None:
         """Start serving.
 
         Args:
@@ -105,17 +134,24 @@ class FoxgloveSink:
             port: The port (0: a free one).
             channels: ``{topic: type}`` to advertise at once, before any message, so a
                 client can subscribe before the run starts (`wait_for_subscriber`).
+            rate: Pace the messages at this multiple of real time by their log
+                times (`Pacer`); None sends each as it is written.
+            prog: The command, for the line said when a client's handshake is refused.
 
         Raises:
             UsageError: The server could not listen there (one line).
         """
         import foxglove
-        from foxglove.websocket import ServerListener
+        from foxglove.websocket import Capability, ServerListener
 
         self._foxglove = foxglove
         self._context = foxglove.Context()
         self._subscribed = threading.Event()
         self._channels: dict[str, Any] = {}
+        self._pacer = Pacer(rate) if rate else None
+        self._clock_ns = -1
+        self._compressed_seen = False
+        self._refusals = _RefusalNotice(prog)
         sink = self
 
         class _Listener(ServerListener):
@@ -128,10 +164,12 @@ class FoxgloveSink:
                 host=host,
                 port=port,
                 context=self._context,
+                capabilities=[Capability.Time],
                 server_listener=_Listener(),
                 supported_encodings=[_MESSAGE_ENCODING],
             )
         except Exception as exc:  # the SDK raises its own error type for a bind failure
+            self._refusals.remove()
             raise UsageError(f"--foxglove {host}:{port}: cannot serve there: {exc}") from None
         self.port: int = self._server.port
         for topic, typename in (channels or {}).items():
@@ -160,6 +198,9 @@ class FoxgloveSink:
     ) -> None:
         """Send one CDR message to the clients subscribed to its topic.
 
+        Under a ``rate`` it waits first until the message's log time is due on the
+        wall clock; a newer log time is also sent as the server's time.
+
         Args:
             topic: The topic.
             typename: Its message type (its schema on first use).
@@ -167,13 +208,34 @@ class FoxgloveSink:
             log_time_ns: Its log time, as in the recording.
             publish_time_ns: Its publish time (the protocol carries one time).
         """
+        if self._pacer is not None:
+            self._pacer.wait(log_time_ns)
+        if log_time_ns > self._clock_ns:
+            self._clock_ns = log_time_ns
+            self._server.broadcast_time(log_time_ns)
         self._channel(topic, typename).log(data, log_time=log_time_ns)
+        if topic == topics.CAMERA_IMAGE:
+            self._compressed_seen = True
+        elif topic == topics.CAMERA_IMAGE_RAW and not self._compressed_seen:
+            view = self._channel(topics.CAMERA_IMAGE, topics.TOPIC_TYPES[topics.CAMERA_IMAGE])
+            if view.has_sinks():  # encoded only while someone watches
+                view.log(compressed_view(data), log_time=log_time_ns)
 
     def close(self, linger_s: float = 0.0) -> None:
-        """Stop serving, after ``linger_s`` for what is on its way to the clients."""
+        """Unadvertise every channel, then stop serving.
+
+        Args:
+            linger_s: How long to wait first for what is on its way to the clients.
+        """
         if linger_s > 0:
             time.sleep(linger_s)
+        for channel in self._channels.values():
+            channel.close()  # the clients get an unadvertise for each
+        self._channels.clear()
+        if linger_s > 0:
+            time.sleep(min(linger_s, 0.1))
         self._server.stop()
+        self._refusals.remove()
 
     def __enter__(self) -> FoxgloveSink:
         return self
@@ -185,6 +247,87 @@ class FoxgloveSink:
         traceback: TracebackType | None,
     ) -> None:
         self.close(linger_s=0.2 if kind is None else 0.0)
+
+
+class Pacer:
+    """Holds a stream of log times to a multiple of real time (``--rate``).
+
+    The first time seen is due at once; each later one when as much wall time has
+    passed, divided by the rate. A time older than the newest seen waits for nothing.
+    """
+
+    def __init__(self, rate: float) -> None:
+        """Args: rate: The multiple of real time (> 0)."""
+        if not rate > 0:
+            raise ValueError(f"rate must be > 0, found {rate!r}")
+        self.rate = rate
+        self._origin: tuple[int, float] | None = None
+
+    def wait(self, t_ns: int) -> None:
+        """Sleep until ``t_ns`` (a log time, ns) is due on the wall clock."""
+        if self._origin is None:
+            self._origin = (t_ns, time.perf_counter())
+            return
+        t0, wall0 = self._origin
+        delay = wall0 + (t_ns - t0) / 1e9 / self.rate - time.perf_counter()
+        if delay > 0:
+            time.sleep(delay)
+
+
+def compressed_view(data: bytes) -> bytes:
+    """A raw ``sensor_msgs/msg/Image`` (bgr8, CDR) as a JPEG ``CompressedImage`` (CDR).
+
+    The same header: the view is the frame, for a viewer that shows compressed
+    frames only. It never reaches the pipeline or a recording.
+    """
+    import numpy as np
+
+    from hil.msgs.cdr import decode, encode, new
+    from hil.sim.codec import encode_frame
+
+    raw = decode(data, topics.TOPIC_TYPES[topics.CAMERA_IMAGE_RAW])
+    h, w = int(raw.height), int(raw.width)
+    pixels = np.frombuffer(bytes(raw.data), dtype=np.uint8)
+    image = pixels.reshape(h, int(raw.step))[:, : 3 * w].reshape(h, w, 3)
+    if raw.encoding == "rgb8":
+        image = image[:, :, ::-1]
+    fmt, jpeg = encode_frame(np.ascontiguousarray(image), _VIEW_JPEG_QUALITY)
+    typename = topics.TOPIC_TYPES[topics.CAMERA_IMAGE]
+    return encode(new(typename, header=raw.header, format=fmt, data=jpeg), typename)
+
+
+class _RefusalNotice(logging.Filter):
+    """Says, once per command, why a client's WebSocket handshake was refused.
+
+    foxglove-sdk speaks the subprotocol ``foxglove.sdk.v1`` only and logs a bare
+    "handshake failed" for a client that offers another (``foxglove.websocket.v1``
+    alone: older Lichtblick, roslibjs); the run goes on unwatched. This filter on the
+    SDK's logger puts one line naming the cause in its place.
+    """
+
+    def __init__(self, prog: str) -> None:
+        super().__init__()
+        self.prog = prog
+        self.refused = 0
+        self._logger = logging.getLogger(_SDK_SERVER_LOGGER)
+        self._logger.addFilter(self)
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if "handshake failed" not in record.getMessage():
+            return True
+        self.refused += 1
+        if self.refused == 1:
+            print(
+                f"{self.prog}: a Foxglove client was refused at the WebSocket handshake: "
+                f"this server speaks the subprotocol {SUBPROTOCOL} only (a client that offers "
+                f"only {OLD_SUBPROTOCOL} cannot connect; see docs/live.md)",
+                file=sys.stderr,
+                flush=True,
+            )
+        return False
+
+    def remove(self) -> None:
+        self._logger.removeFilter(self)
 
 
 class TeeSink:
@@ -204,7 +347,11 @@ class TeeSink:
 
 @contextlib.contextmanager
 def live_view(
-    spec: str, wait_s: float, prog: str, channels: Mapping[str, str]
+    spec: str,
+    wait_s: float,
+    prog: str,
+    channels: Mapping[str, str],
+    rate: float | None = None,
 ) -> Iterator[FoxgloveSink]:
     """The live view of ``--foxglove SPEC``, said on stderr, closed on leaving.
 
@@ -216,13 +363,34 @@ def live_view(
         wait_s: How long to wait for a subscriber (0: not at all).
         prog: The command, for the lines on stderr (``hil land``).
         channels: ``{topic: type}`` to advertise.
+        rate: Pace the messages at this multiple of real time (`FoxgloveSink`).
 
     Yields:
         The sink, serving.
     """
     host, port = endpoint(spec)
-    with FoxgloveSink(host, port, channels=channels) as live:
-        print(f"{prog}: Foxglove live view on ws://{host}:{live.port}", file=sys.stderr, flush=True)
+    with FoxgloveSink(host, port, channels=channels, rate=rate, prog=prog) as live:
+        paced = f", paced at {rate:g}x real time" if rate else ""
+        print(
+            f"{prog}: Foxglove live view on ws://{host}:{live.port}{paced}",
+            file=sys.stderr,
+            flush=True,
+        )
         if wait_s > 0 and not live.wait_for_subscriber(wait_s):
             print(f"{prog}: no Foxglove client subscribed within {wait_s:g} s", file=sys.stderr)
         yield live
+
+
+def watch_rate(rate: float | None, watched: bool) -> float | None:
+    """The pace of a run from ``--rate`` (`hil.commands.options.add_rate_argument`).
+
+    Args:
+        rate: ``--rate``'s value: None when absent, 0 for as fast as it goes.
+        watched: ``--foxglove`` is given: a live view plays at real time by default.
+
+    Returns:
+        The multiple of real time to pace at, or None for unpaced.
+    """
+    if rate is None:
+        return 1.0 if watched else None
+    return rate or None

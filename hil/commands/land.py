@@ -14,6 +14,7 @@ from hil.commands.options import (
     add_json_argument,
     add_policy_argument,
     add_quiet_argument,
+    add_rate_argument,
 )
 from hil.live import add_foxglove_arguments
 from hil.tomltable import SEED
@@ -43,6 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force", action="store_true", help="let --record overwrite a file")
     add_quiet_argument(parser)
     add_foxglove_arguments(parser)
+    add_rate_argument(parser, unwatched="as fast as it goes")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -65,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     policy = load_policy(args.policy)
     detector = load_detector(args.detector)
     with _landing_progress(scenario.timeout_s, args.quiet) as on_step:
-        result = _fly(args, scenario, policy, detector, on_step)
+        result = _fly(args, scenario, policy, detector, _paced(args, on_step))
     if args.json:
         print(dumps("hil-land", result.to_json()))
     else:
@@ -93,6 +95,27 @@ def _landing_progress(timeout_s: float, quiet: bool) -> Iterator[OnStep | None]:
         yield on_step
 
 
+def _paced(args: argparse.Namespace, on_step: OnStep | None) -> OnStep | None:
+    """``on_step`` holding the loop to ``--rate`` when no live view paces it.
+
+    A live view paces each message at its own log time (`hil.live.FoxgloveSink`);
+    without one, ``--rate R`` holds each processed frame to its stamp.
+    """
+    from hil.live import Pacer, watch_rate
+
+    rate = watch_rate(args.rate, watched=args.foxglove is not None)
+    if rate is None or args.foxglove is not None:
+        return on_step
+    pacer = Pacer(rate)
+
+    def paced(result: StepResult, world: Any) -> None:
+        pacer.wait(result.stamp_ns)
+        if on_step is not None:
+            on_step(result, world)
+
+    return paced
+
+
 def _fly(
     args: argparse.Namespace, scenario: Any, policy: Any, detector: Any, on_step: OnStep | None
 ) -> LandingResult:
@@ -103,7 +126,7 @@ def _fly(
         return run_landing(
             scenario, args.seed, policy, geometry=args.geometry, detector=detector, on_step=on_step
         )
-    from hil.live import live_view
+    from hil.live import live_view, watch_rate
     from hil.log.writer import McapWriter
     from hil.record import RECORDED_TOPICS, fly_recorded, landing_metadata
 
@@ -119,7 +142,10 @@ def _fly(
             )
         live = None
         if args.foxglove is not None:
-            view = live_view(args.foxglove, args.foxglove_wait, "hil land", RECORDED_TOPICS)
+            rate = watch_rate(args.rate, watched=True)
+            view = live_view(
+                args.foxglove, args.foxglove_wait, "hil land", RECORDED_TOPICS, rate=rate
+            )
             live = stack.enter_context(view)
         return fly_recorded(
             scenario,

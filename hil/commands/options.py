@@ -27,6 +27,7 @@ __all__ = [
     "add_json_argument",
     "add_policy_argument",
     "add_quiet_argument",
+    "add_rate_argument",
     "add_ray_argument",
     "add_ros_distro_argument",
     "add_zenoh_config_argument",
@@ -138,6 +139,41 @@ def add_quiet_argument(
     """
     help_text = _QUIET_RUNS_HELP if per_run_lines else _QUIET_HELP
     parser.add_argument("--quiet", *aliases, action="store_true", help=help_text)
+
+
+#: ``--rate``'s bound: a faster pace is no pace at all.
+MAX_RATE = 1000.0
+
+
+def _rate(text: str) -> float:
+    """A ``--rate``: a finite number in [0, `MAX_RATE`]."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not 0.0 <= value <= MAX_RATE:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, {MAX_RATE:g}], found {text!r}")
+    return value
+
+
+def add_rate_argument(parser: argparse.ArgumentParser, *, unwatched: str) -> None:
+    """``--rate R``: pace the run at R x real time (`hil.live.watch_rate` reads it).
+
+    With ``--foxglove`` and no ``--rate`` a run plays at 1x real time, to be watched;
+    ``--rate 0`` is as fast as it goes.
+
+    Args:
+        parser: The command's parser.
+        unwatched: What the command does without ``--rate`` or ``--foxglove``.
+    """
+    parser.add_argument(
+        "--rate",
+        type=_rate,
+        default=None,
+        metavar="R",
+        help=f"pace at R x real time, 0 as fast as it goes (default: 1 with --foxglove, "
+        f"else {unwatched})",
+    )
 
 
 def _cpu_count() -> int:

@@ -15,9 +15,10 @@ from hil.commands.options import (
     add_json_argument,
     add_policy_argument,
     add_quiet_argument,
+    add_rate_argument,
 )
 from hil.errors import UsageError
-from hil.live import add_foxglove_arguments
+from hil.live import add_foxglove_arguments, watch_rate
 from hil.log.topic_presets import PRESETS
 
 if TYPE_CHECKING:
@@ -34,7 +35,6 @@ _THE_LOGS = "unless the log names one"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``hil replay``'s options."""
     parser.add_argument("log", help="MCAP file, ROS 1 bag or ROS 2 bag folder")
-    parser.add_argument("--rate", type=_positive, help="pace at R x real time (default: lockstep)")
     parser.add_argument("--start", type=_non_negative, help="window start, s from the log start")
     parser.add_argument("--end", type=_non_negative, help="window end, s from the log start")
     parser.add_argument(
@@ -59,6 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_json_argument(parser)
     add_quiet_argument(parser)
     add_foxglove_arguments(parser)
+    add_rate_argument(parser, unwatched="as fast as it goes")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -80,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
         "topic_map": args.topic_map,
         "start_s": args.start,
         "end_s": args.end,
-        "rate": args.rate,
+        "rate": watch_rate(args.rate, watched=args.foxglove is not None),
         "only_topics": None if args.topics is None else [t for t in args.topics.split(",") if t],
         "strict": args.strict,
         "policy": load_policy(args.policy),
@@ -99,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
             done = iter(range(1, 2**63))
             watchers.append(lambda *_: bar.update(next(done)))
         if args.foxglove is not None:
-            watchers.append(_replay_view(stack, args.foxglove, args.foxglove_wait))
+            watchers.append(_replay_view(stack, args.log, args.foxglove, args.foxglove_wait))
         if watchers:
             kwargs["on_step"] = lambda *a: [watch(*a) for watch in watchers]
         if args.out:
@@ -130,14 +131,19 @@ def _print(result: ReplayResult, as_json: bool) -> None:
         print(summary(result))
 
 
-def _replay_view(stack: contextlib.ExitStack[Any], spec: str, wait_s: float) -> Callable[..., None]:
+def _replay_view(
+    stack: contextlib.ExitStack[Any], log: str, spec: str, wait_s: float
+) -> Callable[..., None]:
     """``on_step`` of a replay served live to Foxglove (the view closes with ``stack``).
 
-    Each frame as the log holds it, the replayed outputs under ``/replay`` and the
-    box the replay drew, at the frame's log time.
+    Each frame as the log holds it, the log's own messages of the recording's other
+    topics up to it (its state, outputs, timings, box: what the layout plots), the
+    replayed outputs under ``/replay`` and the box the replay drew, at the frame's
+    log time. The replay itself paces the frames (``--rate``, 1x when watched).
     """
     from hil import topics
     from hil.live import live_view
+    from hil.log.reader import open_log
     from hil.msgs.cdr import encode
     from hil.record import RECORDED_TOPICS, annotation_message
     from hil.replay import REPLAY_PREFIX
@@ -147,9 +153,30 @@ def _replay_view(stack: contextlib.ExitStack[Any], spec: str, wait_s: float) -> 
     live = stack.enter_context(live_view(spec, wait_s, "hil replay", {**RECORDED_TOPICS, **extra}))
     box_topic = REPLAY_PREFIX + topics.IMAGE_ANNOTATIONS
     box_type = topics.TOPIC_TYPES[topics.IMAGE_ANNOTATIONS]
+    # The frames come from the replay; the rest of the recording from a reader of its own.
+    cameras = {topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW}
+    others = [t for t in RECORDED_TOPICS if t not in cameras]
+    reader = stack.enter_context(open_log(log))
+    logged = iter(reader.messages(topics=others))
+    pending: list[Any] = []
+
+    def forward_until(t_ns: int) -> None:
+        """Send the log's messages of the other topics logged up to ``t_ns``."""
+        while True:
+            msg = pending.pop() if pending else next(logged, None)
+            if msg is None:
+                return
+            if msg.log_time_ns > t_ns:
+                pending.append(msg)
+                return
+            if RECORDED_TOPICS.get(msg.topic) == msg.typename:
+                live.write_message(
+                    msg.topic, msg.typename, msg.data, msg.log_time_ns, msg.publish_time_ns
+                )
 
     def show(result: StepResult, encoded: list[tuple[str, str, bytes]], frame: Any) -> None:
         t = frame.log_time_ns
+        forward_until(t)
         live.write_message(frame.topic, frame.typename, frame.data, t, frame.publish_time_ns)
         for topic, typename, data in encoded:
             live.write_message(REPLAY_PREFIX + topic, typename, data, t, t)

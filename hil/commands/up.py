@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
-import sys
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -277,14 +276,12 @@ def run(args: argparse.Namespace) -> int:
     with sigterm_as_interrupt(), bar, contextlib.ExitStack() as stack:
         live = None
         if args.foxglove is not None:
-            from hil.live import FoxgloveSink
+            from hil.live import live_view
 
-            host, port = endpoint(args.foxglove)
-            live = stack.enter_context(FoxgloveSink(host, port, channels=topics.TOPIC_TYPES))
-            print(f"hil up: Foxglove live view on ws://{host}:{live.port}", file=sys.stderr)
             wait_s = float(getattr(args, "foxglove_wait", 0.0) or 0.0)
-            if wait_s > 0:
-                live.wait_for_subscriber(wait_s)
+            live = stack.enter_context(
+                live_view(args.foxglove, wait_s, "hil up", topics.TOPIC_TYPES)
+            )
         result, extras = run_up(
             launch,
             lockstep=bool(args.lockstep),

@@ -33,6 +33,7 @@ __all__ = [
     "decode",
     "encode",
     "header",
+    "header_stamp_ns",
     "new",
     "stamp_ns",
     "time_msg",
@@ -411,3 +412,23 @@ def stamp_ns(header: Any) -> int:
         The stream time, nanoseconds.
     """
     return time_ns(header.stamp)
+
+
+def header_stamp_ns(data: bytes | memoryview) -> int | None:
+    """The ``header.stamp`` of CDR bytes whose type starts with a ``std_msgs/Header``.
+
+    Read from the first eight bytes after the encapsulation header, without decoding
+    the rest (a camera frame is a megabyte).
+
+    Args:
+        data: CDR with the encapsulation header.
+
+    Returns:
+        The stamp, ns; None when the bytes are too short or not plain CDR.
+    """
+    raw = bytes(data[:12])
+    if len(raw) < 12 or raw[:2] not in _PLAIN_CDR:
+        return None
+    order = "<" if raw[:2] == b"\x00\x01" else ">"
+    sec, nanosec = struct.unpack(order + "iI", raw[4:12])
+    return int(sec) * _NS_PER_S + int(nanosec)

@@ -5,44 +5,58 @@ Both only listen: a run is the same with them or without them.
 
 from __future__ import annotations
 
-import time
+import threading
 from collections.abc import Callable
 from typing import Any
 
 __all__ = ["follow_progress", "forward_live"]
 
 
-def forward_live(launcher: Any, live: Any) -> None:
+def forward_live(launcher: Any, live: Any, start_time_ns: int = 0) -> None:
     """Hand every sample of the recording's topics to ``live`` as it arrives.
+
+    The live view's clock is `hil land`'s: the scenario's ``[run] start_time`` plus
+    stream time, here each sample's own ``header.stamp`` (the simulation's clock in
+    both modes), so a run watched under ``hil up`` and under ``hil land`` shows the
+    same dates. A sample without a readable stamp gets the newest stamp seen.
 
     No node publishes the box overlay (a recording draws it): it is drawn here from
     each detection, labelled with the phase of the runner's last command.
+
+    Args:
+        launcher: The launcher's session (``subscribe``).
+        live: The sink (`hil.live.FoxgloveSink`).
+        start_time_ns: The instant of stream time 0 (``Scenario.start_time_ns``).
     """
     from hil import topics
     from hil.core.controller import Phase
-    from hil.msgs.cdr import decode, encode, stamp_ns
+    from hil.msgs.cdr import decode, encode, header_stamp_ns, stamp_ns
     from hil.record import box_annotation
 
     box_type = topics.TOPIC_TYPES[topics.IMAGE_ANNOTATIONS]
     phase = [""]
+    newest = [0]
+    lock = threading.Lock()  # samples of several topics arrive on several threads
 
     def forward(topic: str, typename: str) -> Callable[[Any], None]:
         def on_sample(sample: Any) -> None:
-            now = time.time_ns()  # receive time on the real-time clock, as hil record
-            sent = sample.attachment.timestamp_ns if sample.attachment is not None else now
-            sent = sent if sent >= 0 else now
-            live.write_message(topic, typename, sample.data, now, sent)
-            if topic == topics.FLIGHT_CONTROL:
-                try:
-                    phase[0] = Phase(int(decode(sample.data, typename).phase)).name
-                except ValueError:
-                    phase[0] = ""
-            elif topic == topics.DETECTION:
-                det = decode(sample.data, typename)
-                box = box_annotation(stamp_ns(det.header), det, phase[0])
-                live.write_message(
-                    topics.IMAGE_ANNOTATIONS, box_type, encode(box, box_type), now, sent
-                )
+            stamp = header_stamp_ns(sample.data)
+            with lock:
+                if stamp is None or stamp < 0:
+                    stamp = newest[0]
+                newest[0] = max(newest[0], stamp)
+                t = start_time_ns + stamp
+                live.write_message(topic, typename, sample.data, t, t)
+                if topic == topics.FLIGHT_CONTROL:
+                    try:
+                        phase[0] = Phase(int(decode(sample.data, typename).phase)).name
+                    except ValueError:
+                        phase[0] = ""
+                elif topic == topics.DETECTION:
+                    det = decode(sample.data, typename)
+                    box = box_annotation(stamp_ns(det.header), det, phase[0])
+                    drawn = encode(box, box_type)
+                    live.write_message(topics.IMAGE_ANNOTATIONS, box_type, drawn, t, t)
 
         return on_sample
 

@@ -339,7 +339,7 @@ def supervise(
     if on_progress is not None:
         follow_progress(launcher, run.keys, on_progress)
     if live is not None:
-        forward_live(launcher, live)
+        forward_live(launcher, live, run.scenario.start_time_ns)
     if run.lockstep:
         limit = None if launch.timeout_s is None else wall0 + launch.timeout_s
         _, ticks = drive_lockstep(
@@ -545,7 +545,8 @@ def run_up(
             bar); the launcher only listens, so the run is the same without it.
         live: A `hil.record.MessageSink` (the Foxglove live view, `hil.live`) that
             gets every sample of the recording's topics as the launcher receives it,
-            stamped with the real-time clock as `hil record` stamps them.
+            stamped as `hil land` stamps them (the scenario's start time plus the
+            sample's header stamp, `hil.up.follow.forward_live`).
         scenario: ``launch.scenario`` already loaded (the launcher parses it once).
 
     Returns:

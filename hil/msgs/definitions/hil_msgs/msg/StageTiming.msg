@@ -11,7 +11,9 @@ int64 capture_ns
 # One entry per pipeline stage, in order (decode, detect, geometry, ...).
 string[] stage
 
-# Wall-clock start of each stage, nanoseconds.
+# Start of each stage on the runner host's monotonic clock (perf_counter_ns), ns:
+# an origin for the durations, comparable between the stages of one run on one
+# host; not an instant on the log's timeline (the header stamp and log time are).
 int64[] start_ns
 
 # Wall-clock duration of each stage, nanoseconds.
