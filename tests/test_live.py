@@ -30,30 +30,64 @@ needs_client = pytest.mark.skipif(
 )
 
 
-def _watch(argv, wanted):
+def _watch(argv, wanted, *, protocols=None, check=True):
     """Run ``hil ARGV --json --foxglove 127.0.0.1:0`` with the client subscribed to
-    ``wanted``; return the command's JSON and what the client saw."""
+    ``wanted`` (``["*"]``: every channel); return the command's JSON and what the
+    client saw (and the command's stderr, with ``check=False``)."""
     cmd = [sys.executable, "-m", "hil.cli", *argv, "--json"]
-    cmd += ["--foxglove", "127.0.0.1:0", "--foxglove-wait", "30"]
+    cmd += ["--foxglove", "127.0.0.1:0", "--foxglove-wait", "30" if check else "3"]
     run = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         assert run.stderr is not None
-        line = run.stderr.readline()  # "hil ...: Foxglove live view on ws://HOST:PORT"
+        line = run.stderr.readline()  # "hil ...: Foxglove live view on ws://HOST:PORT[, paced ...]"
         assert "Foxglove live view on ws://127.0.0.1:" in line, line
+        url = line.split()[6].rstrip(",")
+        client_cmd = ["node", str(CLIENT / "client.js"), url, ",".join(wanted), "90000"]
         client = subprocess.run(
-            ["node", str(CLIENT / "client.js"), line.split()[-1], ",".join(wanted), "60000"],
+            client_cmd + ([",".join(protocols)] if protocols else []),
             capture_output=True,
             text=True,
-            timeout=90,
+            timeout=120,
             check=False,
         )
-        out, err = run.communicate(timeout=90)
+        out, err = run.communicate(timeout=120)
     finally:
         run.kill()
     assert run.returncode == 0, err
     seen = json.loads(client.stdout)
+    if not check:
+        return json.loads(out), seen, line + err
     assert seen["errors"] == []
     return json.loads(out), seen
+
+
+def _layout_topics():
+    """The topics ``docs/foxglove-layout.json``'s panels read (``/topic.field`` paths too)."""
+    layout = json.loads((ROOT / "docs" / "foxglove-layout.json").read_text())
+    found = []
+
+    def walk(node):
+        if isinstance(node, dict):
+            for key, value in node.items():
+                walk(key)  # an annotation topic is a key of the image panel's config
+                walk(value)
+        elif isinstance(node, list):
+            for value in node:
+                walk(value)
+        elif isinstance(node, str) and node.startswith("/"):
+            found.append(node)
+
+    walk(layout["configById"])
+    return found
+
+
+def _raw_frame_scenario(tmp_path):
+    """fixture-landing (6.9 s of flight) with raw frames, as ``linear`` sends them."""
+    text = FIXTURE.read_text()
+    raw = "\n".join(ln for ln in text.splitlines() if not ln.startswith("jpeg_quality"))
+    path = tmp_path / "raw-landing.toml"
+    path.write_text(raw + "\n")
+    return path
 
 
 def _golden_digest():
@@ -71,7 +105,7 @@ def _golden_detector():
 @needs_client
 def test_a_real_foxglove_client_decodes_the_camera_and_the_boxes_while_the_run_goes():
     result, seen = _watch(
-        ["land", "--scenario", str(FIXTURE), "--detector", _golden_detector()],
+        ["land", "--scenario", str(FIXTURE), "--detector", _golden_detector(), "--rate", "0"],
         [topics.CAMERA_IMAGE, topics.IMAGE_ANNOTATIONS],
     )
     advertised = seen["advertised"][topics.CAMERA_IMAGE]
@@ -92,7 +126,8 @@ def test_a_replay_serves_the_logs_frames_and_the_replayed_boxes():
     box = REPLAY_PREFIX + topics.IMAGE_ANNOTATIONS
     command = REPLAY_PREFIX + topics.FLIGHT_CONTROL
     result, seen = _watch(
-        ["replay", str(ROOT / "fixtures/logs/landing.mcap")], [topics.CAMERA_IMAGE, box, command]
+        ["replay", str(ROOT / "fixtures/logs/landing.mcap"), "--rate", "0"],
+        [topics.CAMERA_IMAGE, box, command],
     )
     frames = result["frames_processed"]
     assert seen["topics"][topics.CAMERA_IMAGE]["count"] == frames > 0
@@ -134,21 +169,7 @@ def _fields(typename: str) -> dict[str, dict[str, str]]:
 def test_the_layout_plots_only_topics_and_fields_the_recording_holds():
     from hil.record import RECORDED_TOPICS
 
-    layout = json.loads((ROOT / "docs" / "foxglove-layout.json").read_text())
-    found = []
-
-    def walk(node):
-        if isinstance(node, dict):
-            for key, value in node.items():
-                walk(key)  # an annotation topic is a key of the image panel's config
-                walk(value)
-        elif isinstance(node, list):
-            for value in node:
-                walk(value)
-        elif isinstance(node, str) and node.startswith("/"):
-            found.append(node)
-
-    walk(layout["configById"])
+    found = _layout_topics()
     assert topics.CAMERA_IMAGE in found
     assert topics.IMAGE_ANNOTATIONS in found
     for path in found:
@@ -161,3 +182,99 @@ def test_the_layout_plots_only_topics_and_fields_the_recording_holds():
             field = part.split("[")[0]
             assert field in defs[kind], f"{path}: no field {field} in {kind}"
             kind = defs[kind][field].split("[")[0]  # a nested type, or a builtin at the end
+
+
+def _layout_topic_set():
+    return {path.partition(".")[0] for path in _layout_topics()}
+
+
+def _pace(seen):
+    """Log time over this host's wall time, first message to last, as the client saw them."""
+    (t0, wall0), (t1, wall1) = seen["first"], seen["last"]
+    return (int(t1) - int(t0)) / 1e6 / (wall1 - wall0)
+
+
+@needs_client
+def test_a_foxglove_client_watches_a_raw_frame_landing_at_real_time_every_panel_with_data(
+    tmp_path,
+):
+    # The acceptance: `hil land --foxglove --rate 1`, a raw-frame run (as linear flies).
+    result, seen = _watch(
+        ["land", "--scenario", str(_raw_frame_scenario(tmp_path)), "--rate", "1"], ["*"]
+    )
+    # Every channel advertised was subscribed, its schema parsed, each message decoded.
+    assert set(seen["topics"]) == set(seen["advertised"])
+    for topic, entry in seen["topics"].items():
+        assert entry["count"] > 0, topic
+    # The layout's every panel has data: its camera is the compressed view of the raw frame.
+    for topic in _layout_topic_set():
+        assert seen["topics"][topic]["count"] > 0, topic
+    camera = seen["topics"][topics.CAMERA_IMAGE]
+    assert camera["count"] == seen["topics"][topics.CAMERA_IMAGE_RAW]["count"]
+    assert camera["count"] == result["frames_processed"]
+    assert (camera["format"], camera["magic"]) == ("jpeg", [0xFF, 0xD8, 0xFF])
+    # Paced at 1x: the simulated seconds the client saw over its own wall seconds.
+    pace = _pace(seen)
+    print(f"pace {pace:.4f}x over {result['time_s']} s of flight")
+    assert abs(pace - 1.0) <= 0.05, pace
+    # The server's clock is the run's: time messages from the scenario's start time on.
+    clock = seen["time"]
+    assert clock["count"] > 0
+    assert clock["backwards"] == 0
+    assert int(clock["first_ns"]) == DEFAULT_START_TIME_NS
+    assert int(clock["last_ns"]) >= int(seen["first"][0])
+    # On the way out every channel is unadvertised, then a close frame (no dropped socket:
+    # 1006). foxglove-sdk 0.30's close frame carries no code, which a client reads as 1005.
+    assert sorted(seen["unadvertised"]) == sorted(seen["advertised"])
+    assert seen["close"]["code"] in (1000, 1001, 1005)
+
+
+@needs_client
+def test_a_client_offering_only_the_old_subprotocol_is_refused_and_the_run_says_so():
+    _, seen, err = _watch(
+        ["land", "--scenario", str(FIXTURE), "--rate", "0"],
+        ["*"],
+        protocols=["foxglove.websocket.v1"],
+        check=False,
+    )
+    assert seen["close"] == {"refused": 400}
+    refused = [ln for ln in err.splitlines() if "refused at the WebSocket handshake" in ln]
+    assert len(refused) == 1, err
+    assert "foxglove.sdk.v1" in refused[0]
+    assert "foxglove.websocket.v1" in refused[0]
+
+
+@needs_client
+def test_a_watched_replay_plays_at_real_time_with_the_logs_own_channels():
+    # No --rate: a replay watched plays at 1x; the log's state and outputs are sent too.
+    result, seen = _watch(["replay", str(ROOT / "fixtures/logs/landing.mcap")], ["*"])
+    for topic in _layout_topic_set():
+        assert seen["topics"][topic]["count"] > 0, topic
+    assert seen["topics"][topics.UAV_STATE]["count"] >= result["frames_processed"]
+    assert seen["topics"][topics.FLIGHT_CONTROL]["count"] == result["frames_processed"]
+    pace = _pace(seen)
+    assert abs(pace - 1.0) <= 0.05, pace
+    assert result["digest"] == _golden_digest()
+
+
+@needs_client
+@pytest.mark.parametrize(
+    ("verb", "argv"),
+    [
+        ("land", ["land", "--scenario", str(FIXTURE), "--rate", "0"]),
+        ("replay", ["replay", str(ROOT / "fixtures/logs/landing.mcap"), "--rate", "0"]),
+        ("up", ["up", "--scenario", str(FIXTURE), "--lockstep"]),
+    ],
+)
+def test_every_topic_of_the_layout_is_a_channel_each_command_advertises(verb, argv):
+    from hil.record import PLATFORM_TRUTH
+
+    _, seen = _watch(argv, ["*"])
+    missing = _layout_topic_set() - set(seen["advertised"])
+    # No node publishes the simulator's truth: under hil up the top-down plot shows the
+    # aircraft alone (docs/live.md). Every other panel reads a channel it advertises.
+    assert missing == ({PLATFORM_TRUTH} if verb == "up" else set()), missing
+    unfed = {t for t in _layout_topic_set() - missing if not seen["topics"].get(t, {}).get("count")}
+    assert unfed == set(), unfed
+    # One clock: every command's timeline starts at the scenario's (the log's) start time.
+    assert int(seen["time"]["first_ns"]) == DEFAULT_START_TIME_NS

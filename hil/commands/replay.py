@@ -159,6 +159,7 @@ def _replay_view(
     reader = stack.enter_context(open_log(log))
     logged = iter(reader.messages(topics=others))
     pending: list[Any] = []
+    last = [-1]
 
     def forward_until(t_ns: int) -> None:
         """Send the log's messages of the other topics logged up to ``t_ns``."""
@@ -175,7 +176,7 @@ def _replay_view(
                 )
 
     def show(result: StepResult, encoded: list[tuple[str, str, bytes]], frame: Any) -> None:
-        t = frame.log_time_ns
+        t = last[0] = frame.log_time_ns
         forward_until(t)
         live.write_message(frame.topic, frame.typename, frame.data, t, frame.publish_time_ns)
         for topic, typename, data in encoded:
@@ -183,6 +184,13 @@ def _replay_view(
         box = encode(annotation_message(result), box_type)
         live.write_message(box_topic, box_type, box, t, t)
 
+    # The last frame's recorded outputs come after it (the decision's latency): sent
+    # before the view closes, up to a second past the last frame (not past a window).
+    def flush() -> None:
+        if last[0] >= 0:
+            forward_until(last[0] + 1_000_000_000)
+
+    stack.callback(flush)
     return show
 
 
