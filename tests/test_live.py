@@ -12,6 +12,8 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from mcap.reader import make_reader
 
 from hil import topics
@@ -278,3 +280,71 @@ def test_every_topic_of_the_layout_is_a_channel_each_command_advertises(verb, ar
     assert unfed == set(), unfed
     # One clock: every command's timeline starts at the scenario's (the log's) start time.
     assert int(seen["time"]["first_ns"]) == DEFAULT_START_TIME_NS
+
+
+@pytest.mark.parametrize("verb", ["land", "replay"])
+@pytest.mark.parametrize("rate", ["-1", "nan", "inf", "1001", "fast"])
+def test_a_bad_rate_is_one_line(capsys, verb, rate):
+    target = ["--scenario", str(FIXTURE)] if verb == "land" else [str(FIXTURE)]
+    code = main([verb, *target, "--rate", rate])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1
+    assert f"--rate: expected a number in [0, 1000], found {rate!r}" in err
+
+
+def test_a_watched_run_plays_at_real_time_unless_told():
+    from hil.live import watch_rate
+
+    assert watch_rate(None, watched=True) == 1.0
+    assert watch_rate(None, watched=False) is None
+    assert watch_rate(0.0, watched=True) is None
+    assert watch_rate(2.5, watched=False) == 2.5
+
+
+def test_the_pacer_holds_log_time_to_the_rate():
+    import time
+
+    from hil.live import Pacer
+
+    pacer = Pacer(4.0)
+    t0 = time.perf_counter()
+    for k in range(9):  # 0.4 s of log time at 4x: 0.1 s of wall time
+        pacer.wait(k * 50_000_000)
+        pacer.wait(k * 50_000_000 - 30_000_000)  # an older time waits for nothing
+    assert 0.1 <= time.perf_counter() - t0 < 0.3
+
+
+@given(
+    sec=st.integers(min_value=0, max_value=2**31 - 1),
+    nanosec=st.integers(min_value=0, max_value=999_999_999),
+)
+def test_the_header_stamp_is_read_from_the_cdr_bytes(sec, nanosec):
+    from hil.msgs.cdr import encode, header, header_stamp_ns, new
+
+    typename = topics.TOPIC_TYPES[topics.UAV_STATE]
+    stamp = sec * 1_000_000_000 + nanosec
+    data = encode(new(typename, header=header(stamp, "map")), typename)
+    assert header_stamp_ns(data) == stamp
+    assert header_stamp_ns(data[:8]) is None
+
+
+def test_the_compressed_view_of_a_raw_frame_is_the_frame():
+    import cv2
+    import numpy as np
+
+    from hil.live import compressed_view
+    from hil.msgs.cdr import decode, encode, header, new, stamp_ns
+
+    rng = np.random.default_rng(1)
+    image = np.repeat(np.repeat(rng.integers(0, 255, (6, 8, 3), dtype=np.uint8), 20, 0), 20, 1)
+    h, w = image.shape[:2]
+    typename = topics.TOPIC_TYPES[topics.CAMERA_IMAGE_RAW]
+    fields = {"height": h, "width": w, "encoding": "bgr8", "step": 3 * w}
+    msg = new(typename, header=header(1_250_000_000, "camera"), data=image.tobytes(), **fields)
+    view = decode(compressed_view(encode(msg, typename)), topics.TOPIC_TYPES[topics.CAMERA_IMAGE])
+    assert view.format == "jpeg"
+    assert stamp_ns(view.header) == 1_250_000_000
+    shown = cv2.imdecode(np.frombuffer(bytes(view.data), np.uint8), cv2.IMREAD_COLOR)
+    assert shown.shape == image.shape
+    assert np.abs(shown.astype(int) - image.astype(int)).mean() < 8
