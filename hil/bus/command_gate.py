@@ -303,8 +303,8 @@ class CommandGate:
         by_publisher: Per publisher (`publisher_name`: the GID in hex, ``none``
             without an attachment), its commands accepted (``accepted``) and refused
             (by reason); the topics it sent on are kept beside them.
-            The ``publisher`` refusals by GID are ``commands_refused_by_publisher``
-            (who else commanded: ``hil up`` names them, `hil.up.external`).
+            Its ``publisher`` refusals say who else commanded (``hil up`` names
+            them, `hil.up.external.refused_by_publisher`).
     """
 
     runner_gids: dict[str, bytes] = field(default_factory=dict)
@@ -414,8 +414,7 @@ class CommandGate:
         ``commands_by_publisher`` (per publisher: ``accepted``, ``rejected`` by reason,
         ``runner``: whether it is the GID the gate obeys on some topic, and ``topics``),
         ``intrusion`` (`Intrusion.to_json`, or None), ``commands_after_intrusion``
-        (``in_sequence``, ``out_of_sequence``), ``runner_gids`` and
-        ``commands_refused_by_publisher`` (GID hex -> ``publisher`` refusals).
+        (``in_sequence``, ``out_of_sequence``) and ``runner_gids``.
         """
         return {
             "commands_accepted": self.accepted,
@@ -426,11 +425,6 @@ class CommandGate:
             },
             "runner_gids": {topic: gid.hex() for topic, gid in sorted(self.runner_gids.items())},
             "commands_by_publisher": self._by_publisher(),
-            "commands_refused_by_publisher": {
-                name: counts["publisher"]
-                for name, counts in sorted(self.by_publisher.items())
-                if counts["publisher"] and name != NO_GID
-            },
         }
 
     def _by_publisher(self) -> dict[str, dict[str, object]]:

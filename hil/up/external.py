@@ -40,6 +40,7 @@ __all__ = [
     "join_document",
     "judge",
     "node_sessions",
+    "refused_by_publisher",
     "wait_joined",
     "write_join",
 ]
@@ -203,6 +204,23 @@ def wait_joined(
         time.sleep(0.1)
 
 
+def refused_by_publisher(bridge: Mapping[str, Any]) -> dict[str, int]:
+    """GID hex -> the ``publisher`` refusals of each publisher the bridge did not obey.
+
+    Read from the bridge's ``commands_by_publisher`` (`hil.bus.command_gate`).
+    """
+    by_publisher = bridge.get("commands_by_publisher") or {}
+    if not isinstance(by_publisher, dict):
+        return {}
+    out = {}
+    for gid, entry in by_publisher.items():
+        rejected = entry.get("rejected") if isinstance(entry, dict) else None
+        count = rejected.get("publisher", 0) if isinstance(rejected, dict) else 0
+        if count and gid != "none":
+            out[gid] = int(count)
+    return out
+
+
 def foreign_publishers(
     refused: Mapping[str, Any], keys: Mapping[str, bytes], runner_sessions: Sequence[str]
 ) -> list[dict[str, Any]]:
@@ -213,7 +231,7 @@ def foreign_publishers(
     runner's name by the end are listed beside it (a second ``jetson_runner``).
 
     Args:
-        refused: The bridge's ``commands_refused_by_publisher`` (GID hex -> count).
+        refused: `refused_by_publisher` of the bridge's report (GID hex -> count).
         keys: The run's GID keys by node.
         runner_sessions: The session ids announcing ``jetson_runner`` at the end.
 
@@ -271,11 +289,10 @@ def judge(
         for name in externals
     }
     runner = "jetson_runner (external)" if "jetson_runner" in externals else "jetson_runner"
-    refused = bridge.get("commands_refused_by_publisher") or {}
     return {
         "external": external,
         "commanded_by": runner if accepted > 0 else None,
         "foreign_publishers": foreign_publishers(
-            refused if isinstance(refused, dict) else {}, keys, runner_sessions
+            refused_by_publisher(bridge), keys, runner_sessions
         ),
     }
