@@ -38,6 +38,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start", type=_non_negative, help="window start, s from the log start")
     parser.add_argument("--end", type=_non_negative, help="window end, s from the log start")
     parser.add_argument(
+        "--cold",
+        action="store_true",
+        help="start the window cold (default: warm up on the frames before --start)",
+    )
+    parser.add_argument(
         "--topic-map",
         metavar="FILE|PRESET",
         help=f"TOML naming the log's topics, or a preset: {', '.join(PRESETS)}",
@@ -85,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
         "strict": args.strict,
         "policy": load_policy(args.policy),
         "detector": args.detector,
+        "warm_up": not args.cold,
     }
     if args.foxglove is not None:
         from hil.live import endpoint
@@ -161,13 +167,23 @@ def _replay_view(stack: contextlib.ExitStack[Any], spec: str, wait_s: float) -> 
 
 def summary(r: ReplayResult) -> str:
     """The text ``hil replay`` prints: the frames compared, what differs and why."""
-    lines = [
-        f"hil replay: {r.log} ({r.format}), detector {r.detector}",
+    from hil.replay.session import WARM_UP_NOTE
+    from hil.replay.settings import SPEED_DEFAULTED
+
+    lines = [f"hil replay: {r.log} ({r.format}), detector {r.detector}"]
+    # What the replay assumed comes first: a default speed alone makes most frames differ.
+    lines += [f"  assumed     {note}" for note in r.notes if not note.startswith(WARM_UP_NOTE)]
+    lines += [
         f"  frames      {r.frames} in the window, {r.frames_processed} processed, "
         f"{r.frames_without_telemetry} without telemetry",
         f"  compared    {r.compared_frames} frames with recorded outputs, "
         f"{r.divergent_frames} divergent",
     ]
+    if r.frames_warm_up:
+        lines.insert(
+            -1,
+            f"  warm-up     {r.frames_warm_up} frames before the window replayed, not compared",
+        )
     for topic, n in r.divergent_by_topic.items():
         if n:
             lines.append(f"    {topic:<24} {n} frames differ")
@@ -182,6 +198,12 @@ def summary(r: ReplayResult) -> str:
         lines.append(
             f"    cause     the state is interpolated to each frame's stamp (docs/field-logs.md): "
             f"over at most {max(spans):.3f} s at the divergent frames"
+        )
+    speed = next((n for n in r.notes if n.startswith(SPEED_DEFAULTED)), None)
+    if r.divergent_frames and speed is not None:
+        lines.append(
+            "    cause     the log records no speed: replayed at the default branch speed "
+            "(above); give the recording's with --speed M/S"
         )
     after = {e["frame_seq"] for e in r.divergences if e.get("recorded_frames_skipped_before")}
     if after:
@@ -211,6 +233,6 @@ def summary(r: ReplayResult) -> str:
     if r.problems:
         lines.append(f"  problems    {r.problems} bad records counted and skipped")
     lines.append(f"  digest      {r.digest}")
-    speed = (r.frames / r.wall_s) if r.wall_s > 0 else float("inf")
-    lines.append(f"  wall        {r.wall_s:.2f} s ({speed:.0f} frames/s)")
+    fps = (r.frames / r.wall_s) if r.wall_s > 0 else float("inf")
+    lines.append(f"  wall        {r.wall_s:.2f} s ({fps:.0f} frames/s)")
     return "\n".join(lines)

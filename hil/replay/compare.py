@@ -147,12 +147,13 @@ class Comparison:
         self.compared += 1
         self.replayed_stamps.append(stamp)
         differs = False
+        # Seconds from the log's start: the capture stamp moved onto the log's clock.
+        stamp_s = (stamp + self._stamp_to_log - self._t0) / 1e9
         if received is not None and self._commands is not None:
             diff = setpoint_difference(encoded, received, self._tolerance)
             if diff is not None:
                 differs = True
                 self.by_topic[self._commands] += 1
-                stamp_s = (stamp + self._stamp_to_log - self._t0) / 1e9
                 self._add(stamp, stamp_s, frame_seq, self._commands, diff, telemetry)
         for topic, typename, data in encoded:
             got = recorded.get(topic)
@@ -164,7 +165,6 @@ class Comparison:
             name, old, new = diff if diff else ("(bytes)", None, None)
             if self.first is None:
                 self.first = Divergence(stamp, frame_seq, topic, name, old, new)
-            stamp_s = (stamp - self._t0) / 1e9
             self._add(stamp, stamp_s, frame_seq, topic, (name, old, new), telemetry)
         self.divergent += differs
 

@@ -75,6 +75,8 @@ class ReplayResult:
         not_replayed: Why recorded frames were not replayed: ``no_frame`` (the
             recorded frame is not in the log: dropped), ``telemetry_gap``,
             ``no_telemetry``, ``bad_image``.
+        frames_warm_up: Frames before the window's start run through the pipeline,
+            not compared nor in the digest, to warm the controller's state up.
     """
 
     log: str
@@ -98,6 +100,7 @@ class ReplayResult:
     out_of_order_frames: int = 0
     divergences: list[dict[str, object]] = field(default_factory=list)
     not_replayed: dict[str, int] = field(default_factory=dict)
+    frames_warm_up: int = 0
 
     def to_json(self) -> dict[str, object]:
         """Return a JSON-ready dict."""

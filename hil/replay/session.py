@@ -7,6 +7,7 @@ the driver over it that ``hil replay`` and the tools call.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import deque
 from collections.abc import Callable, Collection, Iterator
@@ -39,7 +40,10 @@ from hil.replay.sources import (
     resolve_streams,
 )
 
-__all__ = ["OnStep", "ReplaySession", "replay"]
+__all__ = ["WARM_UP_NOTE", "OnStep", "ReplaySession", "replay"]
+
+#: Starts the note of a windowed replay warmed up on the frames before its start.
+WARM_UP_NOTE = "warmed up on"
 
 #: Called with each step, its encoded outputs and the log's message of its frame.
 OnStep = Callable[[StepResult, list[tuple[str, str, bytes]], LogMessage], None]
@@ -71,6 +75,7 @@ class ReplaySession:
         geometry: str | None = None,
         detector: str | None = None,
         on_step: OnStep | None = None,
+        warm_up: bool = True,
     ) -> None:
         """Load the topic map; nothing of the log is read until the session opens."""
         self._wall0 = time.perf_counter()
@@ -82,6 +87,9 @@ class ReplaySession:
         self._strict = strict
         self._options = (policy, speed_mps, geometry, detector)
         self._on_step = on_step
+        # A window's frames depend on the controller's state from the frames before it.
+        self._warm = warm_up and bool(start_s)
+        self._warmed = 0
         self._stack = ExitStack()
         self.notes: list[str] = []
         # The tallies over the frames.
@@ -129,7 +137,12 @@ class ReplaySession:
             start_s=self._start_s,
             end_s=self._end_s,
         )
-        self._recorded = read_outputs(reader, tmap, self._streams)
+        # Warming up, the outputs and commands before the window are read too: they
+        # name the frames the recording processed there (the frames to warm up on).
+        self._read_from = (
+            dataclasses.replace(self._streams, start_ns=None) if self._warm else self._streams
+        )
+        self._recorded = read_outputs(reader, tmap, self._read_from)
         self._seqs = dict(self._recorded.seqs)
         self._anchor, self._stamp_to_log = first_frame_stamp(reader, self._streams.camera)
         if self._track is not None:
@@ -171,7 +184,7 @@ class ReplaySession:
                 f"received setpoints on {topic} compared within {self._tolerance:g} per axis "
                 "(the topic map's telemetry.commands.tolerance)"
             )
-        self._commands = read_commands(self._reader, self._streams, topic, self._stamp_to_log)
+        self._commands = read_commands(self._reader, self._read_from, topic, self._stamp_to_log)
         # The stamps of the frames the recording processed: its outputs name them,
         # else the received setpoints do (they name the frames the runner processed).
         self._processed_stamps = self._recorded.processed
@@ -185,15 +198,18 @@ class ReplaySession:
         """The frames to process, in order, with each one's index in the log.
 
         Reading the frames also takes in the recorded ``UavState`` messages between
-        them, so step each frame before asking for the next.
+        them, so step each frame before asking for the next. Warming up, the frames
+        before the window come first (`step` runs them without comparing them).
         """
         streams = self._streams
+        window_start = streams.start_ns
         telemetry_topic = streams.telemetry_topic
         read = [streams.camera] if telemetry_topic is None else [streams.camera, telemetry_topic]
         pending: deque[_Pending] = deque()
         ticks: TickSchedule[_Pending] = TickSchedule(self._anchor)
+        seen = 0  # frames read: a frame's index in the log (in the window when cold)
         for msg in self._reader.messages(
-            topics=read, start_ns=streams.start_ns, end_ns=streams.end_ns
+            topics=read, start_ns=self._read_from.start_ns, end_ns=streams.end_ns
         ):
             # A frame waits until every message of its log time is in: its telemetry
             # is stamped at the same capture time and may come right after it.
@@ -206,11 +222,13 @@ class ReplaySession:
                 # Our recorder stamps the state with the frame's sequence number.
                 self._seqs.setdefault(s, int(getattr(d, "frame_seq", 0)))
                 continue
-            self._frames += 1
+            seen += 1
             s = stamp_ns(msg.decode().header)
-            self._out_of_order += bool(self._frame_stamps) and s < self._frame_stamps[-1]
-            self._frame_stamps.append(s)
-            frame = (msg.log_time_ns, msg, self._frames - 1)
+            if not self._warm or inside(msg.log_time_ns, window_start, None):
+                self._frames += 1
+                self._out_of_order += bool(self._frame_stamps) and s < self._frame_stamps[-1]
+                self._frame_stamps.append(s)
+            frame = (msg.log_time_ns, msg, seen - 1)
             if self._processed_stamps is not None:
                 if s in self._processed_stamps:
                     pending.append(frame)
@@ -242,6 +260,8 @@ class ReplaySession:
             The step, or None for a frame skipped (no telemetry, unusable image).
         """
         stamp = stamp_ns(msg.decode().header)
+        if self._warm and not inside(msg.log_time_ns, self._streams.start_ns, None):
+            return self._warm_step(msg, stamp, index)
         recorded = self._recorded.by_stamp
         received = self._commands.by_frame
         tel, why = self._telemetry_at(stamp)
@@ -273,6 +293,18 @@ class ReplaySession:
         )
         return result
 
+    def _warm_step(self, msg: LogMessage, stamp: int, index: int) -> StepResult | None:
+        """Run a frame before the window: the controller's state only, nothing tallied."""
+        tel, _ = self._telemetry_at(stamp)
+        if tel is None:
+            return None
+        try:
+            result = self._pipeline.step(frame_from(msg, tel, self._seqs.get(stamp, index)))
+        except (FrameDecodeError, ReplayError):
+            return None  # as in the window, a bad image is skipped (counted only there)
+        self._warmed += 1
+        return result
+
     def _pace(self, stamp: int) -> None:
         """Under ``rate``, wait until the frame's time on the wall clock."""
         if self._rate is None:
@@ -292,6 +324,11 @@ class ReplaySession:
         reader, streams, comparison = self._reader, self._streams, self._comparison
         start_s, end_s = self._start_s, self._end_s
         problems = len(reader.problems)
+        if self._warmed:
+            self.notes.append(
+                f"{WARM_UP_NOTE} {self._warmed} frames before the window's start (replayed, "
+                "not compared: the controller's state at the window's start)"
+            )
         if self._frames == 0 and (start_s is not None or end_s is not None):
             raise ReplayError(
                 f"{self._log_path}: no camera frame in the window [{start_s or 0:g} s, "
@@ -340,6 +377,7 @@ class ReplaySession:
             out_of_order_frames=self._out_of_order,
             divergences=comparison.divergences,
             not_replayed={k: v for k, v in not_replayed.items() if v},
+            frames_warm_up=self._warmed,
         )
 
     def _telemetry_gaps(self) -> list[dict[str, object]]:
@@ -372,6 +410,7 @@ def replay(
     geometry: str | None = None,
     detector: str | None = None,
     on_step: OnStep | None = None,
+    warm_up: bool = True,
 ) -> ReplayResult:
     """Replay a log through the current pipeline, open loop.
 
@@ -393,7 +432,10 @@ def replay(
             default: the recording's (``hil`` metadata ``detector``), else the default
             (`hil.defaults.DEFAULT_DETECTOR`).
         on_step: Called with each step, its encoded outputs and the log's message of
-            its frame (for ``--out`` and ``--foxglove``).
+            its frame (for ``--out`` and ``--foxglove``); not for warm-up frames.
+        warm_up: With a window start, first run the frames before it through the
+            pipeline, uncompared, so the window starts from the controller's state
+            the recording had there (``--cold`` turns it off: the window starts cold).
 
     Returns:
         The result, with the digest and the comparison against the log.
@@ -415,6 +457,7 @@ def replay(
         geometry=geometry,
         detector=detector,
         on_step=on_step,
+        warm_up=warm_up,
     )
     with session:
         for msg, index in session.frames():

@@ -19,7 +19,11 @@ from hil.policy.protocol import Policy
 from hil.policy.registry import load_policy
 from hil.replay.result import ReplayError
 
-__all__ = ["recorded_detector", "replay_settings"]
+__all__ = ["SPEED_DEFAULTED", "recorded_detector", "replay_settings"]
+
+#: Starts the note of a replay whose speed is the default (none recorded, none given):
+#: the summary names it as the likely cause of divergence (`hil.commands.replay`).
+SPEED_DEFAULTED = "speed: none recorded"
 
 
 def replay_settings(
@@ -62,7 +66,7 @@ def replay_settings(
         text = meta.get("speed_mps")
         if text is None:
             speed_mps = ActionMapping().horizontal_mps
-            notes.append(f"speed: none recorded, using the paper's {speed_mps} m/s (--speed)")
+            notes.append(f"{SPEED_DEFAULTED}, using the paper's {speed_mps} m/s (--speed)")
         else:
             try:
                 speed_mps = float(text)
