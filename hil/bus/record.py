@@ -64,6 +64,7 @@ from hil.bus.errors import AttachmentError, KeyExprError
 from hil.bus.keys import TYPE_HASH_NOT_SUPPORTED, parse_topic_key, topic_pattern, validate_topic
 from hil.bus.lost import LossCounter
 from hil.bus.record_summary import (
+    FRAME_NUMBERED,
     LOG_TIME_CLOCK,
     RecordSummary,
     SkippedSummary,
@@ -434,14 +435,17 @@ class LiveRecorder:
                 state = self._topics[name]
                 counter = self._loss.get(name)
                 pubs = counter.publishers() if counter is not None else ()
+                gaps = sum(p.lost for p in pubs)
+                framed = name in FRAME_NUMBERED  # a gap there may be a frame never drawn
                 topics.append(
                     TopicSummary(
                         topic=name,
                         typename=state.typename,
                         messages=state.messages,
-                        lost=sum(p.lost for p in pubs),
+                        lost=0 if framed else gaps,
                         bad_attachments=state.bad_attachments,
                         publishers=pubs,
+                        frames_not_received=gaps if framed else 0,
                     )
                 )
             skipped = tuple(

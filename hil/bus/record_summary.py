@@ -11,9 +11,26 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from hil import topics as hil_topics
 from hil.bus.lost import PublisherStats
 
-__all__ = ["LOG_TIME_CLOCK", "RecordSummary", "SkippedSummary", "TopicSummary", "missed_at_end"]
+__all__ = [
+    "FRAME_NUMBERED",
+    "LOG_TIME_CLOCK",
+    "RecordSummary",
+    "SkippedSummary",
+    "TopicSummary",
+    "missed_at_end",
+]
+
+#: Topics whose samples the virtual camera numbers by frame (``n + 1``, docs/nodes.md
+#: "Attachments"), not by publication: a gap there is a frame never received, which
+#: the camera may never have rendered (superseded while the runner was busy), so it
+#: is not counted as lost. Lost means lost in transport, as in ``hil up``'s summary
+#: and ``hil info``.
+FRAME_NUMBERED = frozenset(
+    {hil_topics.CAMERA_IMAGE, hil_topics.CAMERA_IMAGE_RAW, hil_topics.CAMERA_INFO}
+)
 
 #: Which clock ``log_time`` is read from (written in the MCAP metadata and the summary).
 LOG_TIME_CLOCK = "realtime"
@@ -27,10 +44,13 @@ class TopicSummary:
         topic: The topic.
         typename: Its type.
         messages: Messages written.
-        lost: Lost messages over its publishers (sequence gaps).
+        lost: Lost messages over its publishers (sequence gaps), 0 on a
+            `FRAME_NUMBERED` topic.
         bad_attachments: Samples with a missing or malformed attachment (written,
             with publish time = receive time, not counted for loss).
         publishers: Per publisher GID: received, lost, duplicates, reordered.
+        frames_not_received: On a `FRAME_NUMBERED` topic, the frame numbers never
+            received (not rendered by the camera, or lost: the recording cannot tell).
     """
 
     topic: str
@@ -39,6 +59,7 @@ class TopicSummary:
     lost: int
     bad_attachments: int
     publishers: tuple[PublisherStats, ...]
+    frames_not_received: int = 0
 
     def to_json(self) -> dict[str, Any]:
         """Return the summary as JSON-ready data."""
@@ -47,6 +68,7 @@ class TopicSummary:
             "type": self.typename,
             "messages": self.messages,
             "lost": self.lost,
+            "frames_not_received": self.frames_not_received,
             "bad_attachments": self.bad_attachments,
             "publishers": [_publisher_json(p) for p in self.publishers],
         }
@@ -109,6 +131,11 @@ class RecordSummary:
     stopped_by: str | None = None
 
     @property
+    def frames_not_received(self) -> int:
+        """Camera frame numbers never received, the most over the camera's topics."""
+        return max((t.frames_not_received for t in self.topics), default=0)
+
+    @property
     def skipped_total(self) -> int:
         """Samples skipped over all topics."""
         return sum(s.count for s in self.skipped)
@@ -125,6 +152,7 @@ class RecordSummary:
             "duration_s": round(self.duration_s, 6),
             "messages": self.messages,
             "lost": self.lost,
+            "frames_not_received": self.frames_not_received,
             "log_time_clock": LOG_TIME_CLOCK,
             "stopped_by": self.stopped_by,
             "topics": {t.topic: t.to_json() for t in self.topics},
@@ -139,19 +167,28 @@ class RecordSummary:
         lines = [
             f"recorded {self.messages} messages on {len(self.topics)} "
             f"topic{'' if len(self.topics) == 1 else 's'} into {self.path} "
-            f"in {self.duration_s:.2f} s{stop}; lost {self.lost}"
+            f"in {self.duration_s:.2f} s{stop}; lost {self.lost} in transport"
         ]
+        if self.frames_not_received:
+            lines.append(
+                f"  camera frames not received {self.frames_not_received} (not lost: the "
+                "camera numbers its frames and skips those it did not render while the runner "
+                "was busy; hil up's frames_lost tells a loss apart)"
+            )
         width = max((len(t.topic) for t in self.topics), default=0)
         type_width = max((len(t.typename) for t in self.topics), default=0)
         for t in self.topics:
             bad = f"  bad attachments {t.bad_attachments}" if t.bad_attachments else ""
+            framed = t.topic in FRAME_NUMBERED
+            missing = f"not received {t.frames_not_received}" if framed else f"lost {t.lost}"
             lines.append(
                 f"  {t.topic:<{width}}  {t.typename:<{type_width}}  {t.messages:>7} msgs  "
-                f"lost {t.lost}  publishers {len(t.publishers)}{bad}"
+                f"{missing}  publishers {len(t.publishers)}{bad}"
             )
             for p in t.publishers:
+                gaps = f"not received {p.lost}" if framed else f"lost {p.lost}"
                 lines.append(
-                    f"    publisher {p.gid.hex()}  received {p.received}  lost {p.lost}  "
+                    f"    publisher {p.gid.hex()}  received {p.received}  {gaps}  "
                     f"duplicates {p.duplicates}  reordered {p.reordered}  "
                     f"seq {p.first_seq}..{p.last_seq}"
                 )
