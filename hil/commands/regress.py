@@ -1,7 +1,8 @@
 """Compare a candidate's suite results with a baseline's.
 
 Compare two hil suite --json files. Exit 0 no regression, 1 a metric is worse beyond
-its tolerance (and significant), 2 bad input. Tolerances come from the candidate's
+its tolerance (and significant) or runs are missing from one side (unless
+--allow-missing), 2 bad input. Tolerances come from the candidate's
 suite unless given here.
 """
 
@@ -62,6 +63,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="tolerated extra runs that raised",
     )
+    parser.add_argument(
+        "--allow-missing",
+        action="store_true",
+        help="do not fail on runs flown by one side only (default: they fail, listed)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -69,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
 
     Returns:
         0 when no metric regressed (and every golden digest matched), 1 when one did
-        (the last line names each).
+        or when runs are missing from one side without ``--allow-missing`` (the last
+        line names each).
     """
     from hil.report.regress import compare, format_comparison
     from hil.results import read_results
@@ -93,8 +100,8 @@ def run(args: argparse.Namespace) -> int:
     candidate = read_results(args.candidate)
     tolerances = _tolerances(args, candidate.tolerances)
     cmp = compare(baseline.records, candidate.records, tolerances)
-    print(format_comparison(cmp, args.baseline, args.candidate))
-    return 1 if (cmp.regressed or not golden_ok) else 0
+    print(format_comparison(cmp, args.baseline, args.candidate, allow_missing=args.allow_missing))
+    return 1 if (cmp.failed(allow_missing=args.allow_missing) or not golden_ok) else 0
 
 
 def _tolerances(args: argparse.Namespace, base: Tolerances) -> Tolerances:

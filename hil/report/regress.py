@@ -109,6 +109,19 @@ class Comparison:
         """Whether any metric regressed."""
         return bool(self.regressions)
 
+    @property
+    def missing(self) -> int:
+        """Runs on one side only: the two suites did not fly the same runs."""
+        return len(self.only_in_baseline) + len(self.only_in_candidate)
+
+    def failed(self, *, allow_missing: bool = False) -> bool:
+        """Whether `hil regress` fails: a metric regressed, or runs are missing.
+
+        Args:
+            allow_missing: Runs on one side only do not fail (``--allow-missing``).
+        """
+        return self.regressed or (self.missing > 0 and not allow_missing)
+
 
 def _inside(records: Sequence[Record]) -> int:
     return sum(r.inside_target for r in landings(records))
@@ -314,16 +327,20 @@ def _verdict(m: MetricChange, alpha: float) -> str:
     return f"worse, not significant at {alpha:g}"
 
 
-def format_comparison(cmp: Comparison, baseline: str, candidate: str) -> str:
+def format_comparison(
+    cmp: Comparison, baseline: str, candidate: str, *, allow_missing: bool = False
+) -> str:
     """The readable table `hil regress` prints.
 
     Args:
         cmp: The comparison.
         baseline: How to name the baseline (its file).
         candidate: How to name the candidate.
+        allow_missing: Runs on one side only do not fail (``--allow-missing``).
 
     Returns:
-        Lines ending with the verdict, which names each regressed metric.
+        Lines ending with the verdict, which names each regressed metric and the
+        runs missing from one side.
     """
     lines = [
         f"hil regress: baseline {baseline} ({cmp.baseline_runs} runs) "
@@ -354,12 +371,31 @@ def format_comparison(cmp: Comparison, baseline: str, candidate: str) -> str:
         f"{len(cmp.only_in_candidate)} only in candidate",
     ]
     if cmp.outcome_changes:
-        shown = ", ".join(cmp.outcome_changes[:20])
-        more = len(cmp.outcome_changes) - 20
-        lines.append(f"outcome changes: {shown}" + (f" (+{more} more)" if more > 0 else ""))
+        lines.append("outcome changes: " + _some(cmp.outcome_changes))
+    for side, ids in (("baseline", cmp.only_in_baseline), ("candidate", cmp.only_in_candidate)):
+        if ids:
+            lines.append(f"only in {side} ({len(ids)} runs): {_some(ids)}")
+    verdicts = []
     if cmp.regressed:
-        names = ", ".join(m.metric for m in cmp.regressions)
-        lines.append(f"verdict: REGRESSION in {names}")
+        verdicts.append("REGRESSION in " + ", ".join(m.metric for m in cmp.regressions))
+    if cmp.missing and not allow_missing:
+        verdicts.append(
+            f"INCOMPLETE: {cmp.missing} runs missing from one side (the suites flew different "
+            "runs; --allow-missing compares them anyway)"
+        )
+    if verdicts:
+        lines.append("verdict: " + "; ".join(verdicts))
+    elif cmp.missing:
+        lines.append(
+            f"verdict: no regression beyond the tolerances, {cmp.missing} runs missing from "
+            "one side allowed (--allow-missing)"
+        )
     else:
         lines.append("verdict: no regression beyond the tolerances")
     return "\n".join(lines)
+
+
+def _some(items: Sequence[str], shown: int = 20) -> str:
+    """The first ``shown`` items, and how many more."""
+    more = len(items) - shown
+    return ", ".join(items[:shown]) + (f" (+{more} more)" if more > 0 else "")

@@ -106,6 +106,23 @@ def test_runs_present_on_one_side_only_are_counted(baseline):
     assert cmp.digests_unchanged == 18
 
 
+def test_runs_missing_from_one_side_are_listed_and_fail_unless_allowed(cli, results_file, baseline):
+    """Issue 33: two suites of different runs said "no regression" with runs missing."""
+    fewer = [r for r in baseline if r.scenario != "windy"] + [
+        dataclasses.replace(baseline[0], seed=9)
+    ]
+    base, cand = results_file(baseline), results_file(fewer)
+    code, out, _ = cli("regress", "--baseline", base, cand)
+    assert code == 1, out
+    assert "only in baseline (5 runs): windy-seed1, windy-seed2" in out
+    assert "only in candidate (1 runs): static-seed9" in out
+    assert out.rstrip().splitlines()[-1].startswith("verdict: INCOMPLETE: 6 runs missing")
+    code, out, _ = cli("regress", "--baseline", base, cand, "--allow-missing")
+    assert code == 0, out
+    assert "6 runs missing from one side allowed" in out.splitlines()[-1]
+    assert "only in baseline (5 runs)" in out  # still listed
+
+
 @pytest.mark.parametrize(
     ("overrides", "fragments"),
     [
