@@ -118,7 +118,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
         code: int = args.func(args)
     except HilError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {exc.command_line()}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as exc:
         # Reported, not wrapped: the OS's own words name the file and the reason.

@@ -19,6 +19,14 @@ def one_line(text: str) -> str:
 class HilError(Exception):
     """Base class of every error hil raises for bad input."""
 
+    def command_line(self) -> str:
+        """The message in a command-line user's words, which ``hil`` prints.
+
+        The API's message by default; a subclass whose message names a keyword
+        argument says the option instead.
+        """
+        return str(self)
+
 
 class SourceError(HilError):
     """A file (or other named source) with a key whose value is not what was expected.

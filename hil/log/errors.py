@@ -80,6 +80,10 @@ class LogExistsError(LogError):
             "(pass overwrite=True, or --force on the command line, to replace it)"
         )
 
+    def command_line(self) -> str:
+        """The message for ``hil``: every command that writes a log takes ``--force``."""
+        return f"{self.path} already exists, expected a new path (--force replaces it)"
+
     def __reduce__(self) -> tuple[type[LogExistsError], tuple[str]]:
         return (type(self), (self.path,))
 
