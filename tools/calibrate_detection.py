@@ -1,7 +1,7 @@
 """Calibrate the training environment's detection model against the rendered HSV pipeline.
 
 Usage: ``python tools/calibrate_detection.py [--samples N] [--seed S] [--out FILE]
-[--no-write]``.
+[--force] [--no-write]``.
 
 Renders ``--samples`` frames (1280x720, the ``mavic-air-live`` profile, the scenery
 seed of `hil.capture.SCENERY_SEED`, each frame with one of the built-in scenarios'
@@ -31,7 +31,10 @@ The fit (`DetectionModel` fields; "unclipped": the true box is inside the image)
   (the detector's whole-pixel boxes and its coarse pass); the tables check them.
 
 It prints the measurements beside the model's prediction on the same true boxes
-and writes the TOML (``--out``, default ``hil/learn/detection_model.toml``).
+and writes the TOML to ``--out`` (default ``detection_model.toml`` in the current
+folder, never the package's own file unless named: the model ``hil`` ships is
+``hil/learn/detection_model.toml``, and replacing it is a change to review; an
+existing ``--out`` needs ``--force``).
 Deterministic for a given ``--samples`` and ``--seed``. The default 10000 samples
 take about 70 s of one core here (7 ms a frame: render, detect).
 """
@@ -570,10 +573,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--samples", type=int, default=10000, help="frames to render")
     parser.add_argument("--seed", type=int, default=0, help="seed of the views")
     parser.add_argument(
-        "--out", type=Path, default=DEFAULT_DETECTION_MODEL_PATH, help="model file to write"
+        "--out",
+        type=Path,
+        default=Path("detection_model.toml"),
+        help="model file to write (default: detection_model.toml here; the shipped one is "
+        f"{DEFAULT_DETECTION_MODEL_PATH.name} in hil/learn)",
     )
+    parser.add_argument("--force", action="store_true", help="let --out replace a file")
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args(argv)
+    if not args.no_write and args.out.exists() and not args.force:
+        print(f"error: --out {args.out}: already exists (--force replaces it)", file=sys.stderr)
+        return 2
+    if not args.no_write and not args.out.parent.is_dir():
+        print(f"error: --out {args.out}: folder {args.out.parent} does not exist", file=sys.stderr)
+        return 2
     if args.samples < 100:
         print("error: --samples: expected at least 100", file=sys.stderr)
         return 2
@@ -592,7 +606,10 @@ def main(argv: list[str] | None = None) -> int:
             " mavic-air-live 1280x720,\n the built-in scenarios' render options.)"
         )
         write_detection_model(f.model, args.out, header)
-        print(f"wrote {args.out}")
+        print(
+            f"wrote the detection model to {args.out} (to ship it, replace "
+            "hil/learn/detection_model.toml with it)"
+        )
     return 0
 
 
