@@ -19,6 +19,7 @@ from collections.abc import Iterable
 import zenoh
 
 from hil.bus.attachment import Attachment, decode_attachment
+from hil.bus.certs import SecureFiles
 from hil.bus.config import ZenohConfig
 from hil.bus.errors import AttachmentError, KeyExprError, SessionError, TransportClosedError
 from hil.bus.keys import (
@@ -39,7 +40,7 @@ from hil.bus.transport import (
 )
 from hil.closing import Closing
 
-__all__ = ["ZenohTransport"]
+__all__ = ["ZenohTransport", "unreachable"]
 
 _LOG = logging.getLogger(__name__)
 
@@ -365,3 +366,44 @@ class ZenohTransport(Closing):
         with self._lock:
             if entity in self._entities:
                 self._entities.remove(entity)
+
+
+def unreachable(
+    endpoint: str,
+    *,
+    secure: SecureFiles | None = None,
+    file: str | None = None,
+    timeout_s: float = 3.0,
+) -> str | None:
+    """Why nothing Zenoh answers at ``endpoint`` (a router or a listening peer), or None.
+
+    A client session that must join the endpoint is opened and closed at once: a
+    peer session would open whatever the endpoint, and retry it unseen. The probe
+    is bounded: an address that never answers (a filtered port) is unreachable
+    after ``timeout_s``.
+
+    Args:
+        endpoint: The endpoint, e.g. ``tcp/localhost:7447``.
+        secure: Mutual TLS with these files (``tcp/`` becomes ``tls/``).
+        file: A Zenoh configuration file under the probe (``--zenoh-config``).
+        timeout_s: How long to wait for an answer.
+
+    Returns:
+        None when a session joined it, else one line saying why not.
+    """
+    config = ZenohConfig.from_options(connect=(endpoint,), mode="client", secure=secure, file=file)
+    outcome: list[str | None] = []
+
+    def probe() -> None:
+        try:
+            zenoh.open(config.to_zenoh()).close()
+            outcome.append(None)
+        except zenoh.ZError as exc:
+            outcome.append(str(exc).split("  at ", 1)[0].strip())
+
+    worker = threading.Thread(target=probe, name="hil-zenoh-probe", daemon=True)
+    worker.start()
+    worker.join(timeout_s)
+    if not outcome:
+        return f"no answer within {timeout_s:g} s"
+    return outcome[0]

@@ -88,6 +88,7 @@ def _summary(result: LandingResult, extras: dict[str, Any]) -> str:
         f"  nodes    {', '.join(launch_names())} over Zenoh "
         f"(runner device {extras.get('device', 'cpu')}, "
         f"detector on {extras.get('detector_device', 'cpu')})",
+        f"  links    {_links(extras.get('links') or {})}",
         f"  result   {r.outcome()}",
         f"  time     {r.time_s:.2f} s simulated in {r.wall_s:.2f} s wall "
         f"({extras.get('mode', 'live')})",
@@ -143,6 +144,16 @@ def _commands(extras: dict[str, Any]) -> str:
     reasons = ", ".join(f"{k} {v}" for k, v in sorted(rejected.items()))
     refused = f"{sum(rejected.values())} refused" + (f" ({reasons})" if reasons else "")
     return f"{int(extras.get('commands_accepted', 0))} accepted by the bridge, {refused}"
+
+
+def _links(links: dict[str, Any]) -> str:
+    """The summary's word on the links: TLS or not, and what else was joined."""
+    if links.get("tls"):
+        words = f"mutual TLS on every link (certificates of {links.get('certs')})"
+    else:
+        words = "TCP without TLS (no --secure)"
+    joined = links.get("connect") or []
+    return words + (f", joined {', '.join(joined)}" if joined else "")
 
 
 def json_fields(result: LandingResult, extras: dict[str, Any]) -> dict[str, Any]:
@@ -238,7 +249,30 @@ def _launch(args: argparse.Namespace) -> Launch:
     connect = tuple(validate_endpoint(ep) for ep in args.connect or ())
     if connect:
         launch = replace(launch, connect=(*launch.connect, *connect))
+    _check_reachable(launch)
     return launch
+
+
+def _check_reachable(launch: Launch) -> None:
+    """Each endpoint to join answers, before any node starts (a few ms each, at most 3 s).
+
+    A run that joins nothing it was told to join is a setup error, not a landing: the
+    nodes would fly among themselves and pass, with the router's side never seeing it.
+
+    Raises:
+        UpError: Nothing Zenoh answers at one of them.
+    """
+    from hil.bus.certs import check_secure_dir
+    from hil.bus.zenoh_transport import unreachable
+    from hil.up.errors import UpError
+
+    secure = None if launch.secure is None else check_secure_dir(launch.secure, "launcher")
+    for endpoint in launch.connect:
+        why = unreachable(endpoint, secure=secure, file=launch.zenoh_config)
+        if why is not None:
+            raise UpError(
+                f"hil up: --connect {endpoint}: no Zenoh router or peer answers there ({why})"
+            )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -293,6 +327,9 @@ def run(args: argparse.Namespace) -> int:
             live=live,
             scenario=scenario,
         )
+    # What the links were: the run's own word that TLS was on (docs/json.md).
+    links = {"tls": launch.secure is not None, "certs": launch.secure}
+    extras = {**extras, "links": {**links, "connect": list(launch.connect)}}
     if args.json:
         print(dumps("hil-up", json_fields(result, extras)))
     else:
