@@ -396,7 +396,8 @@ def unreachable(
 
     def probe() -> None:
         try:
-            zenoh.open(config.to_zenoh()).close()
+            session = zenoh.open(config.to_zenoh())
+            session.close()  # type: ignore[no-untyped-call]  # unannotated in the stub
             outcome.append(None)
         except zenoh.ZError as exc:
             outcome.append(str(exc).split("  at ", 1)[0].strip())
