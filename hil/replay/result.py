@@ -83,6 +83,8 @@ class ReplayResult:
             numbers nothing.
         lost_source: What ``frames_lost`` counts from: ``header-seq``,
             ``mcap-sequence``, or None.
+        frames_warm_up: Frames before the window's start run through the pipeline,
+            not compared nor in the digest, to warm the controller's state up.
     """
 
     log: str
@@ -109,6 +111,7 @@ class ReplayResult:
     not_replayed: dict[str, int] = field(default_factory=dict)
     frames_lost: int | None = None
     lost_source: str | None = None
+    frames_warm_up: int = 0
 
     def to_json(self) -> dict[str, object]:
         """Return a JSON-ready dict."""
