@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +26,7 @@ __all__ = [
     "foreign_publishers",
     "landing_of_report",
     "read_bridge_report",
+    "touchdown_fields",
 ]
 
 #: The report's ``format`` (docs/json.md).
@@ -95,12 +97,12 @@ def read_bridge_report(path: str | Path) -> dict[str, Any]:
     return doc
 
 
-def landing_of_report(report: dict[str, Any]) -> LandingResult:
-    """The landing a bridge report describes (what the bridge's world flew).
+def touchdown_fields(report: Mapping[str, Any]) -> dict[str, Any]:
+    """The touchdown a bridge's report (or touchdown message) gives, as `LandingResult` fields.
 
-    The bridge knows neither the runner's policy nor its frames: ``policy`` and
-    ``geometry`` are ``unknown`` and ``frames_processed`` counts the commands the
-    gate let through (none: nobody flew it).
+    ``landed``, ``inside_target``, ``on_platform``, ``deviation_m``, ``dx_m``, ``dy_m``
+    (NaN unless landed) and ``time_s``: the world the bridge flew, the one source of
+    every verdict (`hil.up.run.collect`, `landing_of_report`).
     """
 
     def num(value: object) -> float:
@@ -108,18 +110,32 @@ def landing_of_report(report: dict[str, Any]) -> LandingResult:
         return float(value) if ok else math.nan  # type: ignore[arg-type]
 
     landed = bool(report.get("landed"))
+    return {
+        "landed": landed,
+        "inside_target": landed and bool(report.get("inside_target")),
+        "on_platform": landed and bool(report.get("on_platform")),
+        "deviation_m": num(report.get("deviation_m")) if landed else math.nan,
+        "dx_m": num(report.get("dx_m")) if landed else math.nan,
+        "dy_m": num(report.get("dy_m")) if landed else math.nan,
+        "time_s": num(report.get("time_s")),
+    }
+
+
+def landing_of_report(report: dict[str, Any]) -> LandingResult:
+    """The landing a bridge report describes (what the bridge's world flew).
+
+    The bridge knows neither the runner's policy nor its frames: ``policy`` and
+    ``geometry`` are ``unknown`` and ``frames_processed`` counts the commands the
+    gate let through (none: nobody flew it).
+    """
+    touchdown = touchdown_fields(report)
+    landed = touchdown["landed"]
     return LandingResult(
         scenario=str(report.get("scenario", "")),
         seed=int(report.get("seed", 0)),
         policy="unknown",
         geometry="unknown",
-        landed=landed,
-        inside_target=landed and bool(report.get("inside_target")),
-        on_platform=landed and bool(report.get("on_platform")),
-        deviation_m=num(report.get("deviation_m")) if landed else math.nan,
-        dx_m=num(report.get("dx_m")) if landed else math.nan,
-        dy_m=num(report.get("dy_m")) if landed else math.nan,
-        time_s=num(report.get("time_s")),
+        **touchdown,
         frames_processed=int(report.get("commands_accepted", 0)),
         target_lost_frames=0,
         bbox_rejected=0,

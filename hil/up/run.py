@@ -22,7 +22,6 @@ run to run (lockstep is the deterministic mode).
 from __future__ import annotations
 
 import json
-import math
 import os
 import secrets
 import signal
@@ -449,24 +448,16 @@ def collect(
     runner = reports.get("jetson_runner", {})
     if "jetson_runner" in run.launch.externals:  # the user's: its own detector and policy
         runner = dict.fromkeys(("policy", "geometry", "detector"), "external")
-    td = bridge
-    landed = bool(bridge.get("landed"))
+    from hil.results.bridge_report import touchdown_fields
 
-    def num(value: object) -> float:
-        return float(value) if isinstance(value, int | float) else math.nan
-
+    touchdown = touchdown_fields(bridge)
+    landed = touchdown["landed"]
     result = LandingResult(
         scenario=run.scenario.name,
         seed=run.seed,
         policy=str(runner.get("policy", DEFAULT_POLICY)),
         geometry=str(runner.get("geometry", DEFAULT_GEOMETRY)),
-        landed=landed,
-        inside_target=landed and bool(td.get("inside_target")),
-        on_platform=landed and bool(td.get("on_platform")),
-        deviation_m=num(td.get("deviation_m")) if landed else math.nan,
-        dx_m=num(td.get("dx_m")) if landed else math.nan,
-        dy_m=num(td.get("dy_m")) if landed else math.nan,
-        time_s=num(td.get("time_s", bridge.get("time_s"))),
+        **touchdown,
         frames_processed=int(runner.get("frames_processed", 0)),
         target_lost_frames=int(runner.get("target_lost_frames", 0)),
         bbox_rejected=int(runner.get("bbox_rejected", 0)),
