@@ -5,10 +5,15 @@ of profiles: in the ``topics`` table of a ``.db3``, in ``metadata.yaml``, and in
 MCAP channel's metadata under ``offered_qos_profiles`` (rosbag2's
 ``rosbag2_storage_mcap/src/mcap_storage.cpp``, ``create_topic``, which also writes
 ``topic_type_hash``). ``ros2 bag play`` offers that QoS again when it replays, so a
-log without it plays latched topics as volatile. The text is what rosbag2's
-``serialize_rclcpp_qos_vector`` writes for metadata version 9 (Jazzy): policy names
-in lower case, durations as ``sec``/``nsec`` with rmw's infinite duration
-(``RMW_DURATION_INFINITE``, 2**63 - 1 ns) as 9223372036 s 854775807 ns.
+log without it plays latched topics as volatile. The text `dump_profiles` writes
+is the one a version-8 bag folder carries (rosbags' ``dump_qos_v8``, the function
+`hil.log.bag_writer.write_rosbag2` writes that folder's QoS with): policies as
+rmw's integers, durations as ``sec``/``nsec`` with rmw's infinite duration
+(``RMW_DURATION_INFINITE``, 2**63 - 1 ns) as 9223372036 s 854775807 ns. Humble's
+``rosbag2_transport`` reads the policies only as integers (it throws on a name),
+Jazzy's reads both; Jazzy's version 9 writes names, which is why a hil MCAP no
+longer does (docs/decisions.md). Readers take both: a log's text is parsed with
+rosbags' ``parse_qos``, which tells names from integers.
 
 Which profile a topic gets when hil writes an MCAP:
 
@@ -21,6 +26,7 @@ Which profile a topic gets when hil writes an MCAP:
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -45,7 +51,7 @@ INFINITE = (9_223_372_036, 854_775_807)
 
 @dataclass(frozen=True, slots=True)
 class QosProfile:
-    """One offered QoS profile, policies named as rosbag2 writes them (lower case).
+    """One offered QoS profile, policies named as rosbag2 version 9 names them (lower case).
 
     Attributes:
         history: ``keep_last``, ``keep_all``, ``system_default`` or ``unknown``.
@@ -69,18 +75,28 @@ class QosProfile:
     liveliness_lease_duration: tuple[int, int] = INFINITE
     avoid_ros_namespace_conventions: bool = False
 
-    def yaml_lines(self) -> list[str]:
-        """The profile as one item of rosbag2's YAML sequence."""
-        lines = [f"- history: {self.history}", f"  depth: {self.depth}"]
-        lines += [f"  reliability: {self.reliability}", f"  durability: {self.durability}"]
-        for name, (sec, nsec) in (("deadline", self.deadline), ("lifespan", self.lifespan)):
-            lines += [f"  {name}:", f"    sec: {sec}", f"    nsec: {nsec}"]
-        sec, nsec = self.liveliness_lease_duration
-        lines += [f"  liveliness: {self.liveliness}", "  liveliness_lease_duration:"]
-        lines += [f"    sec: {sec}", f"    nsec: {nsec}"]
-        avoid = "true" if self.avoid_ros_namespace_conventions else "false"
-        lines.append(f"  avoid_ros_namespace_conventions: {avoid}")
-        return lines
+    def to_rosbags(self) -> Any:
+        """The profile as rosbags' ``Qos`` (its policies rmw's enums)."""
+        from rosbags.interfaces import (
+            Qos,
+            QosDurability,
+            QosHistory,
+            QosLiveliness,
+            QosReliability,
+            QosTime,
+        )
+
+        return Qos(
+            QosHistory[self.history.upper()],
+            self.depth,
+            QosReliability[self.reliability.upper()],
+            QosDurability[self.durability.upper()],
+            QosTime(*self.deadline),
+            QosTime(*self.lifespan),
+            QosLiveliness[self.liveliness.upper()],
+            QosTime(*self.liveliness_lease_duration),
+            self.avoid_ros_namespace_conventions,
+        )
 
 
 #: What hil's publishers offer: rmw_zenoh's default profile (`hil.bus.keys`).
@@ -91,8 +107,21 @@ LATCHED_PROFILE = QosProfile(depth=1, durability="transient_local")
 
 
 def dump_profiles(profiles: Sequence[QosProfile]) -> str:
-    """Return ``offered_qos_profiles`` text: rosbag2's YAML sequence (empty: ``""``)."""
-    return "\n".join(line for p in profiles for line in p.yaml_lines())
+    """Return ``offered_qos_profiles`` text: integer policies, as a version-8 bag has.
+
+    The text is rosbags' ``dump_qos_v8`` of the profiles, the one function that
+    writes both an MCAP channel's QoS and a version-8 bag folder's (empty: ``""``).
+    """
+    if not profiles:
+        return ""
+    return _dump_v8(tuple(profiles))
+
+
+@functools.cache
+def _dump_v8(profiles: tuple[QosProfile, ...]) -> str:
+    from rosbags.rosbag2.metadata import dump_qos_v8
+
+    return str(dump_qos_v8([p.to_rosbags() for p in profiles]))
 
 
 def profiles_from_rosbags(qos: Sequence[Any]) -> list[QosProfile]:

@@ -7,6 +7,7 @@ MCAP is decoded with mcap-ros2-support, the decoder Foxglove's Python tools use.
 from __future__ import annotations
 
 import numpy as np
+import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.interfaces import (
@@ -20,7 +21,7 @@ from rosbags.interfaces import (
 from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import Reader as Reader2
 from rosbags.rosbag2 import Writer as Writer2
-from rosbags.rosbag2.metadata import parse_qos
+from rosbags.rosbag2.metadata import dump_qos_v8, parse_qos
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from hil.cli import main
@@ -172,16 +173,28 @@ def test_hil_mcap_channels_carry_rosbag2s_qos_and_type_hash(tmp_path):
         assert log.qos == {"/hil/detection": dump_profiles([HIL_PROFILE])}
 
 
-def test_the_qos_text_is_what_rosbag2_writes_for_metadata_version_9():
+def test_the_qos_text_is_what_a_version_8_bag_writes():
+    # Integer policies, not version 9's names: Humble's player reads integers only
+    # and throws on a name, so a bare hil MCAP writes what a version-8 folder holds
+    # (rosbags' dump_qos_v8, the function write_rosbag2's folders are written with).
     text = dump_profiles([LATCHED_PROFILE])
-    assert text.splitlines()[:4] == [
-        "- history: keep_last",
-        "  depth: 1",
-        "  reliability: reliable",
-        "  durability: transient_local",
-    ]
-    assert "  deadline:\n    sec: 9223372036\n    nsec: 854775807" in text
-    assert text.endswith("avoid_ros_namespace_conventions: false")
+    assert text == dump_qos_v8(parse_qos(text))
+    (item,) = yaml.safe_load(text)
+    assert (item["history"], item["depth"], item["reliability"], item["durability"]) == (
+        1,  # keep_last
+        1,
+        1,  # reliable
+        1,  # transient_local
+    )
+    assert item["deadline"] == {"sec": 9223372036, "nsec": 854775807}
+    assert item["avoid_ros_namespace_conventions"] is False
+    # The reader accepts both: version 9's named policies parse to the same profile.
+    named = "- history: keep_last\n  depth: 1\n  reliability: reliable\n"
+    named += "  durability: transient_local\n  deadline: {sec: 9223372036, nsec: 854775807}\n"
+    named += "  lifespan: {sec: 9223372036, nsec: 854775807}\n  liveliness: automatic\n"
+    named += "  liveliness_lease_duration: {sec: 9223372036, nsec: 854775807}\n"
+    named += "  avoid_ros_namespace_conventions: false"
+    assert parse_qos(named) == parse_qos(text)
 
 
 def _write_ros2(path):

@@ -136,3 +136,21 @@ def test_a_bad_distro_is_one_line_and_exit_2(tmp_path, capsys):
     assert "--ros-distro" in err
     assert "foxy" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_bare_hil_mcap_offers_humble_integer_policies(tmp_path):
+    # A hil MCAP is what `ros2 bag play` opens directly: Humble's player reads the
+    # channel's offered_qos_profiles as integers (a name throws), like a folder's.
+    with LANDING.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    for channel in summary.channels.values():
+        qos = channel.metadata["offered_qos_profiles"]
+        assert read_humble_qos(qos) == read_jazzy_qos(qos) == [HIL_QOS], channel.topic
+    out = tmp_path / "copy.mcap"
+    convert(LANDING, out)
+    with out.open("rb") as f:
+        copied = make_reader(f).get_summary()
+    assert copied is not None
+    for channel in copied.channels.values():
+        assert read_humble_qos(channel.metadata["offered_qos_profiles"]), channel.topic
