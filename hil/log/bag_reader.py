@@ -69,6 +69,8 @@ class _BagReader(LogReader):
             qos = _recorded_qos(conn)
             if qos:
                 self.qos[topic] = qos
+            if ros1 and conn.msgdef.data:
+                self.ros1_definitions[topic] = (str(conn.msgdef.data), str(conn.digest))
             fmt = "idl" if conn.msgdef.format.name == "IDL" else "msg"
             trouble = learn_type(conn.msgtype, conn.msgdef.data or "", fmt, compare=not ros1)
             count = sum(int(c.msgcount) for c in conns)

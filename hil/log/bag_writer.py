@@ -37,6 +37,8 @@ if TYPE_CHECKING:
 __all__ = [
     "STAMP_OFFSET_FIELD",
     "STREAM_STAMPS",
+    "connection_definition",
+    "definition_notes",
     "first_stamp_offset",
     "stamp_offset",
     "write_rosbag1",
@@ -74,13 +76,17 @@ def _ros1_store() -> Any:
     return rosbags_typestore(Stores.ROS1_NOETIC)
 
 
-def _ros1_definition(typename: str) -> tuple[str, str]:
+def _ros1_definition(typename: str) -> tuple[str, str, list[str]]:
     """Return the ROS 1 message definition (full text) and MD5 of a type.
 
     Standard types use ROS 1 Noetic's definitions; hil's (and the log's own) are
     registered into a Noetic store so that they refer to Noetic's Header. The MD5
     is rosbags' (Noetic's); the text is `hil.msgs.ros1.full_text`, comments and
     all, with rosbags' text for a type hil ships no ``.msg`` for.
+
+    Returns:
+        The text, the MD5 and the types (``pkg/Name``) whose text is rosbags'
+        (without comments: ``rosbag check`` calls such a text a migration).
     """
     store1, ours = _ros1_store(), get_typestore()
     missing: dict[str, Any] = {}
@@ -98,7 +104,49 @@ def _ros1_definition(typename: str) -> tuple[str, str]:
     if missing:
         store1.register(missing)
     _, md5 = store1.generate_msgdef(typename)
-    return full_text(typename, _own_fallback(store1, typename)), str(md5)
+    fallback = _own_fallback(store1, typename)
+    stripped: list[str] = []
+
+    def own(name: str) -> str:
+        stripped.append(name)
+        return str(fallback(name))
+
+    return full_text(typename, own), str(md5), stripped
+
+
+def connection_definition(reader: LogReader, topic: str, typename: str) -> tuple[str, str, str]:
+    """The ``message_definition`` and MD5 a topic's connection gets, and a note or "".
+
+    The input's own ROS 1 text (`LogReader.ros1_definitions`: a ROS 1 bag's, or an
+    MCAP's that a conversion of one kept) is written where its MD5 is the type's,
+    so a field log's types (``dji_sdk/Gimbal``, ``mavros_msgs/*``) keep the text
+    ``rosbag check`` compares with; else hil's (`_ros1_definition`). Where that
+    text is rosbags' comment-less one (the input carried only a ROS 2 definition),
+    the note says so: ``rosbag check`` will report a migration for the type.
+    """
+    text, md5, stripped = _ros1_definition(typename)
+    recorded = reader.ros1_definitions.get(topic)
+    if recorded is not None and recorded[1] == md5:
+        return recorded[0], md5, ""
+    note = ""
+    if recorded is not None:
+        note = (
+            f"{topic}: the input's ROS 1 definition of {typename} (MD5 {recorded[1]}) is not"
+            f" hil's ({md5}); the bag has hil's"
+        )
+    elif stripped:
+        note = (
+            f"{topic}: the input carries no ROS 1 definition of {', '.join(stripped)}"
+            " (only ROS 2's); the bag's is without comments, which `rosbag check`"
+            " reports as a migration"
+        )
+    return text, md5, note
+
+
+def definition_notes(reader: LogReader) -> tuple[str, ...]:
+    """The notes of `connection_definition` for every readable topic of ``reader``."""
+    notes = (connection_definition(reader, t, n)[2] for t, n in readable_topics(reader).items())
+    return tuple(sorted(n for n in notes if n))
 
 
 def _own_fallback(store1: Any, typename: str) -> Any:
@@ -185,8 +233,9 @@ def write_rosbag1(
 ) -> int:
     """Write a ROS 1 bag of every readable message; ROS 1 keeps the input's type names.
 
-    Each connection carries the type's full text as ROS 1 writes it (`hil.msgs.ros1`)
-    and Noetic's MD5. A message whose first field is a Header gets ``header.seq``
+    Each connection carries the type's full text as ROS 1 writes it: the input's
+    own, else `hil.msgs.ros1`'s (`connection_definition`), and Noetic's MD5. A
+    message whose first field is a Header gets ``header.seq``
     (its input's sequence number, else one more than the topic's last) and its
     stamp on the log's clock (`stamp_offset`, kept in the bag header as
     `STAMP_OFFSET_FIELD` so that hil reads the stamps back as they were).
@@ -224,7 +273,7 @@ def write_rosbag1(
             headed: set[str] = set()
             seqs: dict[str, int] = {}
             for topic, typename in sorted(readable_topics(reader).items()):
-                msgdef, md5 = _ros1_definition(typename)
+                msgdef, md5, _ = connection_definition(reader, topic, typename)
                 conns[topic] = writer.add_connection(topic, typename, msgdef=msgdef, md5sum=md5)
                 if _header_first(store1, typename):
                     headed.add(topic)

@@ -59,7 +59,9 @@ class ConvertReport:
         skipped: Messages of the input that could not be read (see ``problems``).
         problems: One line per problem of the input.
         notes: One line per type written under another name, or kept under a
-            name ROS 2 tools may refuse (`hil.log.type_names`).
+            name ROS 2 tools may refuse (`hil.log.type_names`); for a ROS 1 bag,
+            per topic whose definition ``rosbag check`` will call a migration
+            (`hil.log.bag_writer.connection_definition`).
     """
 
     in_format: str
@@ -149,6 +151,10 @@ def convert(
         problems = tuple(p.describe() for p in reader.problems)
         skipped = sum(p.messages or 0 for p in reader.problems)
         notes = naming.notes if naming is not None else ()
+        if not fmt.ros2:  # a ROS 1 bag: the definitions rosbag check will not accept
+            from hil.log.bag_writer import definition_notes
+
+            notes += definition_notes(reader)
         return ConvertReport(
             reader.format, fmt.name, count, len(readable_topics(reader)), skipped, problems, notes
         )

@@ -18,7 +18,13 @@ from hil.log.errors import McapRecordError
 from hil.log.mcap_records import Channel, Schema
 from hil.log.mcap_scan import McapScan, Unit, scan_mcap, unit_messages
 from hil.log.qos import QOS_KEY
-from hil.log.reader_base import LogMessage, LogProblem, LogReader
+from hil.log.reader_base import (
+    ROS1_DEFINITION_KEY,
+    ROS1_MD5_KEY,
+    LogMessage,
+    LogProblem,
+    LogReader,
+)
 from hil.log.type_learning import learn_type
 
 __all__ = ["McapReader"]
@@ -59,6 +65,9 @@ class McapReader(LogReader):
             self._types[channel.id] = typename
             if channel.metadata.get(QOS_KEY):
                 self.qos.setdefault(channel.topic, channel.metadata[QOS_KEY])
+            ros1 = (channel.metadata.get(ROS1_DEFINITION_KEY), channel.metadata.get(ROS1_MD5_KEY))
+            if ros1[0] and ros1[1]:
+                self.ros1_definitions.setdefault(channel.topic, (ros1[0], ros1[1]))
             count = scan.counts.get(channel.id, 0)
             trouble = self._channel_trouble(channel, schema)
             if trouble is None:

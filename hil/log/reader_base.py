@@ -25,6 +25,8 @@ from hil.msgs.typestore import get_typestore
 
 __all__ = [
     "PROBLEM_KINDS",
+    "ROS1_DEFINITION_KEY",
+    "ROS1_MD5_KEY",
     "LogMessage",
     "LogProblem",
     "LogReader",
@@ -45,6 +47,12 @@ PROBLEM_KINDS: tuple[str, ...] = (
     "unreadable",  # a bag reader failed part way
     "missing",  # fewer messages of a topic came back than its index or metadata counts
 )
+
+#: MCAP channel metadata a conversion writes from a ROS 1 input: the connection's
+#: ``message_definition`` (its full text, comments and all) and ``md5sum``, so that
+#: the MCAP converted back to a bag carries the text ``rosbag check`` compares.
+ROS1_DEFINITION_KEY = "ros1_message_definition"
+ROS1_MD5_KEY = "ros1_md5sum"
 
 
 @dataclass(frozen=True, slots=True)
@@ -142,6 +150,9 @@ class LogReader(Closing):
         qos: Topic → the ``offered_qos_profiles`` text the log recorded for it
             (`hil.log.qos`; a latched ROS 1 topic's is transient-local); topics
             without one are left out.
+        ros1_definitions: Topic → the ROS 1 ``(message_definition, md5sum)`` the log
+            carries for it: a ROS 1 bag's connection record, an MCAP channel's
+            `ROS1_DEFINITION_KEY` and `ROS1_MD5_KEY`; topics without one left out.
         truncated: The file ends before its end (an MCAP without its footer).
         problems: What is wrong in the log so far: the container's problems are
             found when it opens, undecodable messages as they are read.
@@ -162,6 +173,7 @@ class LogReader(Closing):
         self.end_ns = 0
         self.metadata: dict[str, dict[str, str]] = {}
         self.qos: dict[str, str] = {}
+        self.ros1_definitions: dict[str, tuple[str, str]] = {}
         self.truncated = False
         self.problems: list[LogProblem] = []
         self._seen: set[tuple[object, ...]] = set()

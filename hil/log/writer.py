@@ -63,7 +63,13 @@ from mcap.writer import CompressionType, Writer
 from hil import __version__
 from hil.log.errors import LogExistsError, LogWriteError
 from hil.log.qos import HIL_PROFILE, QOS_KEY, TYPE_HASH_KEY, dump_profiles
-from hil.log.reader_base import LogReader, Messages, readable_topics
+from hil.log.reader_base import (
+    ROS1_DEFINITION_KEY,
+    ROS1_MD5_KEY,
+    LogReader,
+    Messages,
+    readable_topics,
+)
 from hil.msgs.typestore import msgdef, rihs01
 
 if TYPE_CHECKING:
@@ -561,9 +567,11 @@ def write_mcap(
         channels = {}
         for topic, typename in sorted(readable_topics(reader).items()):
             name = naming.name_of(typename) if naming is not None else typename
-            extra = {ORIGINAL_TYPE_KEY: typename} if name != typename else None
+            extra = {ORIGINAL_TYPE_KEY: typename} if name != typename else {}
+            if topic in reader.ros1_definitions:  # kept for a conversion back to ROS 1
+                extra[ROS1_DEFINITION_KEY], extra[ROS1_MD5_KEY] = reader.ros1_definitions[topic]
             channels[topic] = writer.add_channel(
-                topic, name, qos=reader.qos.get(topic), metadata=extra
+                topic, name, qos=reader.qos.get(topic), metadata=extra or None
             )
         for message in messages(channels):
             writer.write(
