@@ -5,8 +5,10 @@ chunks that ROS 1 reads (LZ4 frames as roslz4 writes them, bz2 or none) and each
 CDR message converted with the typestore's ``cdr_to_ros1``, under the ROS 1 type
 name, MD5 and full definition text (comments and all: `hil.msgs.ros1`, so that
 ``rosbag check`` needs no migration) of ROS 1 Noetic for standard types
-(``std_msgs/Header`` with its ``seq``, which the writer fills), header stamps on
-the log's clock. A ROS 2 bag (sqlite3 or mcap storage) gets a ``metadata.yaml`` of
+(``std_msgs/Header`` with its ``seq``, which the writer fills) and a field log's
+own (`connection_definition`), top-level header stamps on the log's clock (nested
+``time`` fields, the foxglove annotations' ``timestamp``, keep stream time:
+docs/decisions.md). A ROS 2 bag (sqlite3 or mcap storage) gets a ``metadata.yaml`` of
 version 8 by default, which Humble's and Jazzy's rosbag2 both read (the QoS a YAML
 string of integer policies, in the metadata, the ``.db3``'s topics and the MCAP
 channels alike), or Jazzy's own version 9 (`hil.log.formats.ROSBAG2_VERSIONS`),

@@ -2,7 +2,8 @@
 
 The file follows docs/architecture.md §8 and what rosbag2's MCAP storage writes: one schema
 record per message type (its text is `hil.msgs.msgdef`), one channel per topic with
-rosbag2's channel metadata (``offered_qos_profiles``, ``topic_type_hash``:
+rosbag2's channel metadata (``offered_qos_profiles``, ``topic_type_hash``; a converted
+ROS 1 input's ``ros1_message_definition`` and ``ros1_md5sum``:
 `hil.log.qos`), messages in zstd-compressed chunks, and on `McapWriter.close` the
 summary (schemas, channels, statistics, chunk, message and metadata indexes).
 
