@@ -452,7 +452,7 @@ CLI_CASES: dict[str, tuple[list[str], tuple[str, ...]]] = {
             (flag, words),
         )
         for flag, value, words in (
-            ("--rate", "1e-300", "[0.001, 1000] x real time"),
+            ("--rate", "1e-300", "0 or a number in [0.001, 1000]"),
             ("--start", "1e300", "[0, 1000000000] s"),
             ("--end", "1e300", "[0, 1000000000] s"),
             ("--speed", "1e300", "[0.05, 15] m/s"),

@@ -283,14 +283,14 @@ def test_every_topic_of_the_layout_is_a_channel_each_command_advertises(verb, ar
 
 
 @pytest.mark.parametrize("verb", ["land", "replay"])
-@pytest.mark.parametrize("rate", ["-1", "nan", "inf", "1001", "fast"])
+@pytest.mark.parametrize("rate", ["-1", "nan", "inf", "1001", "fast", "1e-300", "0.0009"])
 def test_a_bad_rate_is_one_line(capsys, verb, rate):
     target = ["--scenario", str(FIXTURE)] if verb == "land" else [str(FIXTURE)]
     code = main([verb, *target, "--rate", rate])
     err = capsys.readouterr().err
     assert code == 2
     assert err.count("\n") == 1
-    assert f"--rate: expected a number in [0, 1000], found {rate!r}" in err
+    assert f"--rate: expected 0 or a number in [0.001, 1000], found {rate!r}" in err
 
 
 def test_a_watched_run_plays_at_real_time_unless_told():

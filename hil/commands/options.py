@@ -147,18 +147,21 @@ def add_quiet_argument(
     parser.add_argument("--quiet", *aliases, action="store_true", help=help_text)
 
 
-#: ``--rate``'s bound: a faster pace is no pace at all.
-MAX_RATE = 1000.0
+#: ``--rate``'s bounds: a faster pace is no pace at all, and a slower one than a
+#: thousandth of real time waits longer than the OS's timers hold (1e-300 overflowed).
+MIN_RATE, MAX_RATE = 0.001, 1000.0
 
 
 def _rate(text: str) -> float:
-    """A ``--rate``: a finite number in [0, `MAX_RATE`]."""
+    """A ``--rate``: 0 (unpaced), or a finite number in [`MIN_RATE`, `MAX_RATE`]."""
     try:
         value = float(text)
     except ValueError:
         value = -1.0
-    if not 0.0 <= value <= MAX_RATE:
-        raise argparse.ArgumentTypeError(f"expected a number in [0, {MAX_RATE:g}], found {text!r}")
+    if not (value == 0.0 or MIN_RATE <= value <= MAX_RATE):
+        raise argparse.ArgumentTypeError(
+            f"expected 0 or a number in [{MIN_RATE:g}, {MAX_RATE:g}], found {text!r}"
+        )
     return value
 
 
