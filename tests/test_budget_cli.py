@@ -100,3 +100,50 @@ def test_a_live_run_over_zenoh_is_judged_and_a_slow_stage_fails_it_by_name(capsy
     # Measured, not judged here: a latency bound belongs to tools/bench_loop.py, and one
     # stall on a loaded machine is this short run's p99.
     assert 0.0 < report["stages"]["transport"]["p99_ms"] < math.inf
+
+
+@pytest.mark.slow
+def test_a_live_run_that_stalled_fails_the_budget_saying_what_and_when(capsys, tmp_path):
+    """The runner's heartbeat (its commands, 8 FPS: every 125 ms) past a 0.1 s limit."""
+    pytest.importorskip("zenoh")
+    (tmp_path / "short.toml").write_text('[platform]\nmotion = "linear"\n[run]\ntimeout_s = 3.0\n')
+    launch = tmp_path / "launch.toml"
+    launch.write_text('[run]\nscenario = "short.toml"\n[nodes.jetson_runner]\nstall_s = 0.1\n')
+    code, out, _ = run_cli(capsys, "budget", "--live", launch, "--json")
+    report = json.loads(out)
+    assert code == 1
+    assert report["pass"] is False
+    stalls = [s for s in report["stalls"] if s["node"] == "jetson_runner"]
+    assert stalls, report["stalls"]
+    first = stalls[0]
+    assert first["ongoing"] is False  # heard again: the runner decides on
+    assert report["faults"][0].startswith(
+        f"stall: jetson_runner (/dji/flight_control) silent {first['length_s']:.2f} s "
+        f"from t={first['at_s']:.2f} s to t={first['at_s'] + first['length_s']:.2f} s, "
+        "then heard again"
+    )
+    code, out, _ = run_cli(capsys, "budget", "--live", launch)
+    assert code == 1
+    assert "  stall: jetson_runner (/dji/flight_control) silent " in out
+    assert "  verdict FAIL: the run's faults: stall" in out
+
+
+def test_the_live_faults_say_what_happened_and_when():
+    from hil.core.budget import budget_report
+    from hil.up.live_budget import LiveBudget
+
+    ok = LiveBudget(budget_report({"detect": [1]}, [1]), 0, {})
+    assert ok.faults == []
+    stall = {
+        "node": "virtual_camera",
+        "topic": "/camera/camera_info",
+        "at_s": 2.5,
+        "length_s": 1.25,
+    }
+    ended = LiveBudget(ok.report, 0, {}, [dict(stall, ongoing=True)], frames_lost=3)
+    assert ended.faults == [
+        "stall: virtual_camera (/camera/camera_info) silent 1.25 s from t=2.50 s to t=3.75 s, "
+        "never heard again before the run ended",
+        "frames lost: 3 camera frames lost in transport",
+    ]
+    assert not ended.passed

@@ -67,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
     """Run ``hil budget`` over a log, or over a live ``hil up`` run with ``--live``.
 
     Returns:
-        0 when every stage is within its budget and no frame missed its deadline, else 1.
+        0 when every stage is within its budget and no frame missed its deadline (and,
+        with ``--live``, the run neither stalled nor lost frames), else 1.
     """
     from hil.budget import SOURCE_STAGE_TIMING, detector_of_log, log_budget, parse_stage_budget
     from hil.jsonout import dumps
@@ -78,9 +79,17 @@ def run(args: argparse.Namespace) -> int:
     if args.live is not None:
         from hil.up.live_budget import live_budget
 
-        report, skipped, detector = live_budget(_launch(args), args.fps, budgets)
+        live = live_budget(_launch(args), args.fps, budgets)
+        report, skipped, detector = live.report, live.skipped, live.detector
         args.log = "live run"
         source, unmatched = SOURCE_STAGE_TIMING, 0
+        faults, passed = live.faults, live.passed
+        extra_live: dict[str, object] = {
+            "stalls": live.stalls,
+            "frames_lost": live.frames_lost,
+            "faults": faults,
+            "pass": passed,
+        }
     else:
         found = log_budget(args.log, args.fps, budgets)
         report, skipped, source, unmatched = (
@@ -90,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
             found.unmatched,
         )
         detector = detector_of_log(args.log)
+        faults, passed, extra_live = [], report.passed, {}
     if args.json:
         extra = {
             "skipped_messages": skipped,
@@ -97,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
             "source": source,
             "unmatched_commands": unmatched,
         }
-        print(dumps("hil-budget", {**report.to_json(), **extra}))
+        print(dumps("hil-budget", {**report.to_json(), **extra, **extra_live}))
     else:
         note = ""
         if source != SOURCE_STAGE_TIMING:
@@ -105,8 +115,8 @@ def run(args: argparse.Namespace) -> int:
                 f"capture and command stamps (no {_TIMING} in the log: end to end only; "
                 f"{unmatched} commands without their frame)"
             )
-        _print(args.log, args.fps, report, skipped, detector, note)
-    return 0 if report.passed else 1
+        _print(args.log, args.fps, report, skipped, detector, note, faults)
+    return 0 if passed else 1
 
 
 def _launch(args: argparse.Namespace) -> Launch:
@@ -140,6 +150,7 @@ def _print(
     skipped: int,
     detector: dict[str, str],
     source: str = "",
+    faults: list[str] | None = None,
 ) -> None:
     print(f"hil budget: {log}, {fps:g} FPS, {report.period_ns / 1e6:.1f} ms a frame")
     print(
@@ -163,9 +174,13 @@ def _print(
         print(f"  skipped   {skipped} malformed timing messages")
     if source:
         print(f"  source    {source}")
-    verdict = "PASS" if report.passed else "FAIL"
+    for fault in faults or ():
+        print(f"  {fault}")
+    why = []
     if report.failed_stages:
-        verdict += ": over budget: " + ", ".join(report.failed_stages)
+        why.append("over budget: " + ", ".join(report.failed_stages))
     elif not report.passed:
-        verdict += ": deadline misses"
-    print(f"  verdict {verdict}")
+        why.append("deadline misses")
+    if faults:  # each "kind: what and when" (`hil.up.live_budget.LiveBudget.faults`)
+        why.append("the run's faults: " + ", ".join(dict.fromkeys(f.split(":")[0] for f in faults)))
+    print(f"  verdict {'FAIL: ' + '; '.join(why) if why else 'PASS'}")

@@ -126,13 +126,10 @@ def _summary(result: LandingResult, extras: dict[str, Any]) -> str:
         f"  digest   {r.digest}",
         f"  verdict  {'PASS' if passed(r, extras) else 'FAIL'}",
     ]
+    from hil.up.supervisor import stall_span
+
     for stall in extras.get("stalls") or ():
-        still = ", still silent at the end" if stall.get("ongoing") else ""
-        lines.insert(
-            -1,
-            f"  stall    {stall['node']} ({stall['topic']}) silent {stall['length_s']:.2f} s "
-            f"from {stall['at_s']:.2f} s{still}",
-        )
+        lines.insert(-1, f"  stall    {stall['node']} ({stall['topic']}) {stall_span(stall)}")
     for fault in extras.get("faults") or ():
         from hil.up.faults import Fault
 

@@ -27,7 +27,7 @@ from typing import Any
 
 from hil.node_specs import node_spec
 from hil.up.launch import Launch, NodeLaunch
-from hil.up.supervisor import Child, StallWatch
+from hil.up.supervisor import Child, StallWatch, stall_span
 
 __all__ = ["HOVER_SETTLE_S", "Fault", "FaultLog", "hold_s", "verdict_reasons"]
 
@@ -201,11 +201,7 @@ def verdict_reasons(landing: Any, extras: Mapping[str, Any] | None = None) -> li
     for fault in extras.get("faults") or ():
         reasons.append(Fault(**fault).describe())
     for stall in extras.get("stalls") or ():
-        still = ", still silent at the end" if stall.get("ongoing") else ""
-        reasons.append(
-            f"node {stall['node']} stalled: {stall['topic']} silent {stall['length_s']:.2f} s "
-            f"from t={stall['at_s']:.2f} s{still}"
-        )
+        reasons.append(f"node {stall['node']} stalled: {stall['topic']} {stall_span(stall)}")
     # Commands under another GID than the runner's: the run was not its alone.
     for foreign in extras.get("foreign_publishers") or ():
         reasons.append(f"another publisher commanded: {foreign.get('description')}")

@@ -352,9 +352,12 @@ def supervise(
         # After a fault the others fly on for a while: the bridge's hover is seen.
         if faults.due(watch.silent()) or time.monotonic() >= deadline:
             break
+    # The watch ends with the run, before the liveliness query below: the nodes fall
+    # quiet once the run is over (the runner stops deciding after the touchdown), and
+    # a silence past the end is no stall (nor one "never heard again").
+    stalls = watch.finish()
     run.runner_sessions = node_sessions(launcher, "jetson_runner")  # who announced it
-    # After the touchdown the runner stops deciding: its silence is no stall.
-    return watch.finish(), 0
+    return stalls, 0
 
 
 def _start_recorder(run: _Run, record: Path | None) -> Any:

@@ -44,6 +44,7 @@ __all__ = [
     "check_alive",
     "read_report",
     "sigterm_as_interrupt",
+    "stall_span",
     "stop_children",
     "wait_ready",
 ]
@@ -193,9 +194,20 @@ class Stall:
         }
 
     def describe(self) -> str:
-        """One line: who, when, how long."""
-        still = ", still silent at the end" if self.ongoing else ""
-        return f"{self.node} silent {self.length_s:.2f} s from {self.at_s:.2f} s{still}"
+        """One line: who, when, how long, and whether it was heard again."""
+        return f"{self.node} {stall_span(self.to_json())}"
+
+
+def stall_span(stall: Mapping[str, Any]) -> str:
+    """What a stall (`Stall.to_json`'s object) was: its silence, when, and how it ended.
+
+    ``silent 1.20 s from t=3.10 s to t=4.30 s, then heard again``, or for one not over
+    when the watch ended ``..., never heard again before the run ended``. The times are
+    seconds since the watch started (the run's start).
+    """
+    at, length = float(stall["at_s"]), float(stall["length_s"])
+    end = "never heard again before the run ended" if stall.get("ongoing") else "then heard again"
+    return f"silent {length:.2f} s from t={at:.2f} s to t={at + length:.2f} s, {end}"
 
 
 class StallWatch:
