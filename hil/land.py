@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections import deque
 from collections.abc import Callable
 
 from hil.capture import SceneCamera
@@ -23,7 +22,7 @@ from hil.core.command import ActionMapping
 from hil.core.controller import ControllerParams, Phase
 from hil.core.geometry import relative_position
 from hil.core.latency import Decision, next_decision
-from hil.core.schedule import CAMERA_FPS, decision_period_ns, frame_stamp_ns
+from hil.core.schedule import CAMERA_FPS, decision_period_ns
 from hil.core.search import SearchParams
 from hil.core.tracking import body_to_world
 from hil.detect.protocol import Detector
@@ -33,6 +32,7 @@ from hil.pipeline import Frame, Pipeline, StepResult
 from hil.policy.baseline import BaselinePolicy
 from hil.policy.protocol import Policy
 from hil.results import LandingResult, is_fly_away
+from hil.sim.loop_events import LoopEvents
 from hil.sim.pipeline_timing import PipelineTimings
 from hil.sim.scenario import Scenario
 from hil.sim.world import World, WorldState
@@ -95,85 +95,16 @@ class _Excursion:
             self.max_distance_m = max(self.max_distance_m, _distance(state))
 
 
-class _Events:
-    """The world's stops in time order: camera captures, then commands acting.
-
-    The world stops at every 30 FPS camera stamp (rendered or not, so that
-    recording all frames changes nothing in the run) and at each command's act
-    time; at one instant a capture comes before a command acting, so a frame never
-    shows a command decided from it. Queued commands act in their order.
-    """
-
-    def __init__(
-        self,
-        world: World,
-        camera: SceneCamera,
-        on_camera: Callable[[Frame, WorldState], None] | None,
-    ) -> None:
-        self.world = world
-        self.camera = camera
-        self.on_camera = on_camera
-        self.next_frame = 0
-        self.acts: deque[tuple[int, StepResult]] = deque()
-        #: The world at each camera stamp not yet past (and the frame, when rendered
-        #: already): a frame is rendered when the pipeline takes it, which with a
-        #: camera latency is after the world has flown on.
-        self.captured: dict[int, tuple[WorldState, Frame | None]] = {}
-
-    def frame(self, n: int) -> tuple[Frame, WorldState]:
-        """Camera frame ``n`` (captured already) and the world at its capture.
-
-        Forgets the frames up to ``n``: the pipeline never takes an older one.
-        """
-        state, shot = self.captured[n]
-        if shot is None:
-            shot = self.camera.capture_state(n, frame_stamp_ns(n, CAMERA_FPS), state)
-        for old in [m for m in self.captured if m <= n]:
-            del self.captured[old]
-        return shot, state
-
-    def queue(self, act_ns: int, result: StepResult) -> None:
-        """A decided command, acting at ``act_ns`` (no earlier than the last queued)."""
-        self.acts.append((act_ns, result))
-
-    def run_to(self, t_ns: int, *, acts: bool = False, until_acts_done: bool = False) -> bool:
-        """Advance the world to ``t_ns`` through the captures and acts before it.
-
-        Args:
-            t_ns: Where to stop.
-            acts: Commands acting at ``t_ns`` itself act too.
-            until_acts_done: Stop at the last queued command's act instead (the end
-                of a run, ``t_ns`` its timeout).
-
-        Returns:
-            False when the aircraft touched down on the way.
-        """
-        world = self.world
-        while True:
-            stamp = frame_stamp_ns(self.next_frame, CAMERA_FPS)
-            act = self.acts[0][0] if self.acts else None
-            if until_acts_done and act is None:
-                return True
-            if stamp <= t_ns and (act is None or stamp <= act):
-                world.advance_to(stamp)
-                if world.touchdown is not None:
-                    return False
-                n, self.next_frame = self.next_frame, self.next_frame + 1
-                state, frame = world.state, None
-                if self.on_camera is not None:
-                    frame = self.camera.capture_state(n, stamp, state)
-                    self.on_camera(frame, state)
-                self.captured[n] = (state, frame)
-            elif act is not None and (act < t_ns or (acts and act == t_ns)):
-                world.advance_to(act)
-                if world.touchdown is not None:
-                    return False
-                result = self.acts.popleft()[1]
-                world.set_flight_command(result.output.flight)
-                world.set_gimbal_command(result.output.gimbal)
-            else:
-                world.advance_to(t_ns)
-                return world.touchdown is None
+def _taken_frame(
+    shots: dict[int, Frame], camera: SceneCamera, decision: Decision, captured: WorldState
+) -> Frame:
+    """The decision's frame: rendered at its capture already, or now from that state."""
+    frame = shots.pop(decision.seq, None)
+    if frame is None:
+        frame = camera.capture_state(decision.seq, decision.capture_ns, captured)
+    for old in [m for m in shots if m < decision.seq]:
+        del shots[old]  # the pipeline never takes an older frame
+    return frame
 
 
 def run_landing(
@@ -226,7 +157,16 @@ def run_landing(
     timeout_ns = scenario.timeout_ns
     frames = lost = rejected = 0
     excursion = _Excursion()
-    loop = _Events(world, camera, on_camera)
+    # Frames rendered at their capture (all of them for on_camera), else when taken:
+    # with a camera latency the pipeline takes a frame after the world flew on.
+    shots: dict[int, Frame] = {}
+
+    def capture(n: int, stamp: int, state: WorldState) -> None:
+        assert on_camera is not None
+        shots[n] = camera.capture_state(n, stamp, state)
+        on_camera(shots[n], state)
+
+    loop = LoopEvents(world, capture if on_camera is not None else None)
     decision: Decision | None = None
     while True:
         decision = next_decision(decision, timings, CAMERA_FPS, period, timeout_ns)
@@ -236,13 +176,14 @@ def run_landing(
         # the pipeline sees the frame), through the frame's capture.
         if not loop.run_to(decision.decided_ns):
             break
-        frame, captured = loop.frame(decision.seq)
+        captured = loop.take(decision.seq)
+        frame = _taken_frame(shots, camera, decision, captured)
         result = pipeline.step(frame)
         digest.add_step(result)
         frames += 1
         lost += result.output.target_lost
         rejected += result.output.bbox_rejected
-        loop.queue(decision.act_ns, result)
+        loop.queue(decision.act_ns, result.output.flight, result.output.gimbal)
         flying = loop.run_to(decision.decided_ns, acts=True)
         excursion.observe(result, captured, world.state)
         if on_step is not None:
