@@ -28,10 +28,11 @@ from typing import Any
 
 from hil import topics
 from hil.core.budget import BudgetReport, budget_report
-from hil.errors import UsageError
+from hil.errors import HilError, UsageError
 from hil.log.reader import open_log
 from hil.log.reader_base import LogMessage
 from hil.msgs import stamp_ns
+from hil.sim.pipeline_params import PIPELINE_BOUNDS, LatencyDist
 from hil.tomltable import shown
 
 __all__ = [
@@ -40,6 +41,7 @@ __all__ = [
     "LogBudget",
     "budget_from_log",
     "detector_of_log",
+    "latency_profile",
     "log_budget",
     "parse_duration_ns",
     "parse_stage_budget",
@@ -239,3 +241,39 @@ def detector_of_log(path: str | Path) -> dict[str, str]:
     if own.get("detector"):
         return {"detector": own["detector"], "device": own.get("detector_device", "")}
     return {}
+
+
+def latency_profile(path: str | Path) -> LatencyDist:
+    """A recording's stage timings as an empirical ``process_latency_ms`` (``--latency-profile``).
+
+    Each timed frame's end to end, the sum of its stages as `log_budget` judges it
+    (frame → command decided; over Zenoh from the camera's publication), is one
+    sample in ms; the loop draws one per camera frame from the run's seed
+    (`hil.sim.pipeline_timing`). Malformed timing messages are left out, as
+    `log_budget` leaves them.
+
+    Raises:
+        UsageError: The log has no usable ``StageTiming`` (a foreign runner's log:
+            stamps give no per-frame work), more samples than a profile holds, or a
+            sample over a profile's largest latency.
+        NotALogError: The path is not a log (and the other errors of `open_log`).
+    """
+    where = f"--latency-profile {path}"
+    try:
+        _, e2e, _, _ = _stage_timings(path)
+    except HilError as exc:  # not a log, unreadable: the same line, naming the option
+        raise UsageError(f"--latency-profile: {exc}") from None
+    if not e2e:
+        raise UsageError(
+            f"{where}: no usable {topics.STAGE_TIMING} messages: a profile is the stage "
+            "timings of a recording (hil record, hil up --record, hil land --record)"
+        )
+    count = PIPELINE_BOUNDS["[pipeline] latency_ms samples count"]
+    if not count.contains(len(e2e)):
+        raise UsageError(f"{where}: {len(e2e)} timed frames, expected {count.expected}")
+    ms = PIPELINE_BOUNDS["[pipeline] latency_ms mean, sd, samples"]
+    samples = tuple(d / 1e6 for d in e2e)
+    worst = max(samples)
+    if not ms.contains(worst):
+        raise UsageError(f"{where}: a frame took {worst:.1f} ms, expected {ms.expected}")
+    return LatencyDist("empirical", samples_ms=samples)

@@ -8,14 +8,22 @@ as heatmaps. Exit 0 done, 1 a run raised / a cell worse than --baseline, 2 bad i
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hil.argtypes import in_bound, output_file
 from hil.commands.options import add_json_argument, add_quiet_argument, add_ray_argument
 from hil.commands.suite import SEEDS, add_run_options, check_run_count
+from hil.errors import UsageError
+
+if TYPE_CHECKING:
+    from hil.report.envelope import Envelope
 
 __all__ = ["add_arguments", "run"]
+
+_PROCESS = "[pipeline] process_latency_ms"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -66,6 +74,8 @@ def run(args: argparse.Namespace) -> int:
     from hil.results import RunError
 
     envelope = load_envelope(args.envelope)
+    if args.latency_profile is not None:
+        envelope = _with_latency_profile(envelope, args.latency_profile)
     if args.seeds is not None:
         envelope = envelope.with_seeds(args.seeds)
     cells = len(envelope.x.values) * len(envelope.y.values)
@@ -106,3 +116,20 @@ def run(args: argparse.Namespace) -> int:
         Path(args.report).write_text(render_envelope_html(doc, png, comparison), encoding="utf-8")
     print(f"verdict: {'FAIL: ' + '; '.join(reasons) if reasons else 'DONE'}")
     return 1 if reasons else 0
+
+
+def _with_latency_profile(envelope: Envelope, log: str) -> Envelope:
+    """Every cell with a recording's stage timings as its process latency.
+
+    Raises:
+        UsageError: The envelope sweeps the process latency itself, or the log has
+            no stage timings (`hil.budget.latency_profile`).
+    """
+    from hil.budget import latency_profile
+
+    if _PROCESS in (envelope.x.key, envelope.y.key):
+        raise UsageError(
+            f"hil envelope: --latency-profile sets {_PROCESS}, which {envelope.source} sweeps"
+        )
+    scenario = envelope.scenario.with_process_latency(latency_profile(log))
+    return dataclasses.replace(envelope, scenario=scenario)

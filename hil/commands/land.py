@@ -12,6 +12,7 @@ from hil.commands.options import (
     add_detector_argument,
     add_geometry_argument,
     add_json_argument,
+    add_latency_profile_argument,
     add_policy_argument,
     add_quiet_argument,
     add_rate_argument,
@@ -36,6 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_policy_argument(parser)
     add_geometry_argument(parser)
     add_detector_argument(parser)
+    add_latency_profile_argument(parser)
     add_json_argument(parser)
     parser.add_argument("--record", metavar="PATH.mcap", help="record every stream of the run")
     parser.add_argument(
@@ -65,6 +67,10 @@ def run(args: argparse.Namespace) -> int:
 
         endpoint(args.foxglove)  # a bad one is one line before anything is written
     scenario = load_scenario(args.scenario)
+    if args.latency_profile is not None:
+        from hil.budget import latency_profile
+
+        scenario = scenario.with_process_latency(latency_profile(args.latency_profile))
     policy = load_policy(args.policy)
     detector = load_detector(args.detector)
     with _landing_progress(scenario.timeout_s, args.quiet) as on_step:

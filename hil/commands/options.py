@@ -26,6 +26,7 @@ __all__ = [
     "add_geometry_argument",
     "add_jobs_argument",
     "add_json_argument",
+    "add_latency_profile_argument",
     "add_policy_argument",
     "add_quiet_argument",
     "add_rate_argument",
@@ -130,6 +131,23 @@ def add_json_argument(parser: argparse.ArgumentParser, *, to_file: str = "") -> 
         )
     else:
         parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def add_latency_profile_argument(parser: argparse.ArgumentParser) -> None:
+    """``--latency-profile LOG``: a recording's stage timings as the loop's process latency.
+
+    Read by `hil.budget.latency_profile` before any run: a log without stage timings
+    is one line, exit 2.
+    """
+    parser.add_argument(
+        "--latency-profile",
+        metavar="LOG",
+        help=(
+            "fly the stage timings of a recording (hil record, hil up --record, hil land "
+            "--record) as [pipeline] process_latency_ms: each frame's end to end, drawn per "
+            "frame from the run's seed"
+        ),
+    )
 
 
 def add_quiet_argument(

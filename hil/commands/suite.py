@@ -15,6 +15,7 @@ from hil.commands.options import (
     add_detector_argument,
     add_jobs_argument,
     add_json_argument,
+    add_latency_profile_argument,
     add_policy_argument,
     add_quiet_argument,
     add_ray_argument,
@@ -80,6 +81,7 @@ def add_run_options(parser: argparse.ArgumentParser, what: str) -> None:
     )
     add_policy_argument(parser, default=None, when=f"overrides {what}'s")
     add_detector_argument(parser, default=None, when=f"overrides {what}'s")
+    add_latency_profile_argument(parser)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -122,6 +124,10 @@ def run(args: argparse.Namespace) -> int:
     from hil.results import read_results, write_results
 
     suite = load_suite(args.suite)
+    if args.latency_profile is not None:
+        from hil.budget import latency_profile
+
+        suite = suite.with_process_latency(latency_profile(args.latency_profile))
     if args.seeds is not None:
         suite = suite.with_seeds(args.seeds)
     if args.policy is not None:

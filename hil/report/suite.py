@@ -14,6 +14,7 @@ from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY
 from hil.detect.registry import load_detector
 from hil.policy.registry import load_policy
 from hil.results import Tolerances, run_id
+from hil.sim.pipeline_params import LatencyDist
 from hil.sim.scenario import Scenario
 
 __all__ = ["GEOMETRIES", "Job", "Suite"]
@@ -119,6 +120,11 @@ class Suite:
         """
         load_detector(spec)
         return dataclasses.replace(self, detector=spec)
+
+    def with_process_latency(self, latency: LatencyDist) -> Suite:
+        """The same suite, every scenario with this ``process_latency_ms`` (a profile)."""
+        scenarios = tuple(s.with_process_latency(latency) for s in self.scenarios)
+        return dataclasses.replace(self, scenarios=scenarios)
 
     def jobs(self, *, trace: bool = False) -> list[Job]:
         """Every (scenario, seed), in scenario order then seed order."""

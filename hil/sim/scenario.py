@@ -146,6 +146,16 @@ class Scenario:
         check_bound(self.source, "[run] seed", seed)
         return dataclasses.replace(self, seed=seed)
 
+    def with_process_latency(self, latency: LatencyDist) -> Scenario:
+        """The same scenario with another ``[pipeline] process_latency_ms``.
+
+        ``hil land --latency-profile`` sets a recording's stage timings this way
+        (`hil.budget.latency_profile`); the other knobs stay as the file set them.
+        """
+        return dataclasses.replace(
+            self, pipeline=dataclasses.replace(self.pipeline, process_latency_ms=latency)
+        )
+
 
 #: The components of a scenario's vectors that a sweep may set one at a time, each
 #: with the key of its bound.

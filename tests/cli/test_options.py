@@ -1,4 +1,4 @@
-"""The shared options are declared once: ``--detector`` and ``--policy`` in hil.commands.options.
+"""The shared options are declared once: ``--detector``, ``--policy``, ``--latency-profile``.
 
 The test reads every module of ``hil/`` and ``adapters/`` with `ast` and finds each
 ``add_argument("--detector", ...)`` and ``add_argument("--policy", ...)`` call (any
@@ -18,7 +18,7 @@ from hil.cli import COMMANDS, main
 
 ROOT = Path(__file__).resolve().parents[2]
 OPTIONS = "hil/commands/options.py"
-SHARED = ("--detector", "--policy")
+SHARED = ("--detector", "--policy", "--latency-profile")
 
 
 def _called(func: ast.expr) -> str:
@@ -82,6 +82,7 @@ def test_the_walk_counts_a_stray_declaration(tmp_path):
     assert declarations(tmp_path) == {
         "--detector": ["hil/commands/fly.py:2"],
         "--policy": ["adapters/node.py:1"],
+        "--latency-profile": [],
     }
 
 
