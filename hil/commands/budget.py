@@ -17,6 +17,7 @@ from hil.tomltable import SEED, Bound
 
 if TYPE_CHECKING:
     from hil.core.budget import BudgetReport
+    from hil.report.latency_tolerance import LatencyTolerance, ToleranceVerdict
     from hil.up.launch import Launch
 
 __all__ = ["BUDGET_FPS", "add_arguments", "run"]
@@ -60,6 +61,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="STAGE=DURATION",
         help="e.g. detect=50ms; repeatable",
     )
+    parser.add_argument(
+        "--tolerance",
+        metavar="ENVELOPE.json",
+        help="judge the p99 end to end against the latency the landings tolerate at --fps: "
+        "a hil envelope results file over process latency x processed FPS (docs/budget.md)",
+    )
     add_json_argument(parser)
 
 
@@ -67,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
     """Run ``hil budget`` over a log, or over a live ``hil up`` run with ``--live``.
 
     Returns:
-        0 when every stage is within its budget and no frame missed its deadline, else 1.
+        0 when every stage is within its budget, no frame missed its deadline and, with
+        ``--tolerance``, the p99 end to end is below the tolerated latency; else 1.
     """
     from hil.budget import SOURCE_STAGE_TIMING, detector_of_log, log_budget, parse_stage_budget
     from hil.jsonout import dumps
@@ -75,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
     budgets = dict(parse_stage_budget(text) for text in args.stage_budget)
     if (args.log is None) == (args.live is None):
         raise UsageError("hil budget: give a LOG or --live [LAUNCH], not both or neither")
+    tolerance = _tolerance(args.tolerance, args.fps) if args.tolerance else None
     if args.live is not None:
         from hil.up.live_budget import live_budget
 
@@ -90,13 +99,22 @@ def run(args: argparse.Namespace) -> int:
             found.unmatched,
         )
         detector = detector_of_log(args.log)
+    verdict = None
+    if tolerance is not None:
+        from hil.report.latency_tolerance import judge_tolerance
+
+        verdict = judge_tolerance(tolerance, report.e2e.p99_ns)
+    passed = report.passed and (verdict is None or verdict.passed)
     if args.json:
-        extra = {
+        extra: dict[str, object] = {
             "skipped_messages": skipped,
             "detector": detector,
             "source": source,
             "unmatched_commands": unmatched,
         }
+        if verdict is not None:
+            extra["tolerance"] = verdict.to_json()
+            extra["pass"] = passed  # the exit code's verdict: the budget and the tolerance
         print(dumps("hil-budget", {**report.to_json(), **extra}))
     else:
         note = ""
@@ -105,8 +123,16 @@ def run(args: argparse.Namespace) -> int:
                 f"capture and command stamps (no {_TIMING} in the log: end to end only; "
                 f"{unmatched} commands without their frame)"
             )
-        _print(args.log, args.fps, report, skipped, detector, note)
-    return 0 if report.passed else 1
+        _print(args.log, args.fps, report, skipped, detector, note, verdict)
+    return 0 if passed else 1
+
+
+def _tolerance(path: str, fps: float) -> LatencyTolerance:
+    """``--tolerance``'s row at ``fps``, read before any log or node (one line when bad)."""
+    from hil.report.envelope import read_envelope
+    from hil.report.latency_tolerance import latency_tolerance
+
+    return latency_tolerance(read_envelope(path), fps)
 
 
 def _launch(args: argparse.Namespace) -> Launch:
@@ -140,6 +166,7 @@ def _print(
     skipped: int,
     detector: dict[str, str],
     source: str = "",
+    tolerance: ToleranceVerdict | None = None,
 ) -> None:
     print(f"hil budget: {log}, {fps:g} FPS, {report.period_ns / 1e6:.1f} ms a frame")
     print(
@@ -163,9 +190,35 @@ def _print(
         print(f"  skipped   {skipped} malformed timing messages")
     if source:
         print(f"  source    {source}")
-    verdict = "PASS" if report.passed else "FAIL"
+    reasons = []
     if report.failed_stages:
-        verdict += ": over budget: " + ", ".join(report.failed_stages)
+        reasons.append("over budget: " + ", ".join(report.failed_stages))
     elif not report.passed:
-        verdict += ": deadline misses"
-    print(f"  verdict {verdict}")
+        reasons.append("deadline misses")
+    if tolerance is not None:
+        print(_tolerance_lines(tolerance))
+        if not tolerance.passed:
+            reasons.append("p99 end to end not below the tolerated latency")
+    print(f"  verdict {'FAIL: ' + '; '.join(reasons) if reasons else 'PASS'}")
+
+
+def _tolerance_lines(v: ToleranceVerdict) -> str:
+    """The envelope's row at the run's FPS, the tolerated latency and the margin."""
+    t = v.tolerance
+    cells = ", ".join(
+        f"{lat:g} ms {k}/{n}" for lat, k, n in zip(t.latencies_ms, t.inside, t.runs, strict=True)
+    )
+    lines = [f"  tolerance {t.source} at {t.fps:g} FPS, floor {t.floor:.0%} inside: {cells}"]
+    if t.tolerated_ms is None:
+        lines.append(
+            f"  tolerated none: below the floor at {t.latencies_ms[0]:g} ms already; "
+            f"p99 end to end {v.p99_ms:.1f} ms  FAIL"
+        )
+        return "\n".join(lines)
+    at_least = "at least " if t.beyond else ""
+    sign = "<" if v.passed else ">="
+    lines.append(
+        f"  tolerated {at_least}{t.tolerated_ms:g} ms; p99 end to end {v.p99_ms:.1f} ms {sign} "
+        f"{t.tolerated_ms:g} ms: margin {v.margin_ms:+.1f} ms  {'PASS' if v.passed else 'FAIL'}"
+    )
+    return "\n".join(lines)
