@@ -143,3 +143,12 @@ def test_a_bad_tolerance_file_is_one_line_exit_2_before_the_log_is_read(
     assert out == ""
     assert err.count("\n") == 1
     assert fragment in err
+
+
+def test_the_shipped_envelope_sweeps_latency_against_fps_with_the_release_floor() -> None:
+    from hil.report.envelope import load_envelope
+
+    envelope = load_envelope(ROOT / "fixtures" / "envelopes" / "latency-fps.toml")
+    assert (envelope.x.key, envelope.y.key) == (LATENCY_KEY, FPS_KEY)
+    assert 8 in envelope.y.values
+    assert envelope.tolerances.min_success_rate == 0.9
