@@ -10,6 +10,11 @@ the land flag once the pad fills the picture. Every message is CDR written here 
 
     hil up --external jetson-runner --scenario linear --join-file join.json &
     python examples/external_runner.py join.json
+
+In secure mode (``hil up --secure DIR``) it shows a certificate of the runner role,
+issued by the run's CA (``hil certs DIR --issue team-a --role runner``):
+
+    python examples/external_runner.py join.json --cert DIR/team-a.pem --key DIR/team-a.key
 """
 
 from __future__ import annotations
@@ -183,6 +188,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("join", type=Path, help="the join file hil up writes")
     parser.add_argument("--wait", type=float, default=60.0, help="for the join file, s")
+    parser.add_argument("--cert", help="secure mode: this runner's certificate (PEM)")
+    parser.add_argument("--key", help="secure mode: its private key (PEM)")
+    parser.add_argument("--ca", help="secure mode: the CA (default: ca.pem of the run's DIR)")
     args = parser.parse_args()
     deadline = time.monotonic() + args.wait
     while not args.join.exists():
@@ -197,6 +205,14 @@ def main() -> int:
     conf.insert_json5("listen/endpoints", json.dumps(me["listen"]))
     conf.insert_json5("connect/endpoints", json.dumps(me["connect"]))
     conf.insert_json5("scouting/multicast/enabled", "false")
+    if join.get("secure"):  # mutual TLS: our certificate both ways, theirs checked by the CA
+        if not (args.cert and args.key):
+            sys.exit("external_runner: the run is secure: give --cert and --key")
+        ca = args.ca or str(Path(join["secure"]) / "ca.pem")
+        tls = {"root_ca_certificate": ca, "enable_mtls": True}
+        for side in ("listen", "connect"):
+            tls |= {f"{side}_certificate": args.cert, f"{side}_private_key": args.key}
+        conf.insert_json5("transport/link/tls", json.dumps(tls))
     session = zenoh.open(conf)
     zid = str(session.info.zid())
     token = session.liveliness().declare_token(f"@ros2_lv/0/{zid}/0/0/NN/%/%/{NODE}")
@@ -217,9 +233,13 @@ def main() -> int:
         signal.signal(sig, lambda *_: stop.set())
 
     control, frames, seen = Controller(), 0, 0
-    while not stop.wait(1.0 / DECISION_HZ):
+    last_frame = None  # in secure mode the runner's role is not sent the touchdown:
+    while not stop.wait(1.0 / DECISION_HZ):  # the camera's silence ends the run too
+        if last_frame is not None and time.monotonic() - last_frame > 5.0:
+            break
         box = None
         if newest:
+            last_frame = time.monotonic()
             topic, data = newest.pop()
             image = decode_image(topic, data)
             box = None if image is None else red_box(image)

@@ -249,6 +249,11 @@ class ZenohConfig:
         secure: Mutual TLS with these files (`hil.bus.certs`): every endpoint must
             be ``tls/``, a peer must show a certificate from the same CA, and puts
             are allowed only from the roles that own their topics (`hil.bus.access`).
+        adminspace: Let this session read its own Zenoh admin space (``@/<zid>/**``:
+            its links, each with the certificate common name of the peer,
+            ``auth_identifier``). ``hil up``'s launcher turns it on in secure mode to
+            name a peer whose certificate is of the wrong role; access control keeps
+            it from the other peers (their queries on ``@/**`` are denied).
     """
 
     mode: Literal["peer", "client"] = "peer"
@@ -258,6 +263,7 @@ class ZenohConfig:
     domain_id: int = 0
     file: str | None = None
     secure: SecureFiles | None = None
+    adminspace: bool = False
 
     def __post_init__(self) -> None:
         if self.mode not in _MODES:
@@ -379,6 +385,8 @@ class ZenohConfig:
         for key, value in ours.items():
             if self.file is None or config.get_json(key) == defaults.get_json(key):
                 config.insert_json5(key, json.dumps(value))
+        if self.adminspace and config.get_json("adminspace") == defaults.get_json("adminspace"):
+            config.insert_json5("adminspace", '{"enabled": true, "permissions": {"read": true}}')
         if self.secure is not None:
             files = self.secure
             tls = {

@@ -151,6 +151,8 @@ def _summary(result: LandingResult, extras: dict[str, Any]) -> str:
         lines.insert(-1, f"  flown by {by}")
     for foreign in extras.get("foreign_publishers") or ():
         lines.insert(-1, f"  foreign  {foreign.get('description')}")
+    for denied in extras.get("denied_peers") or ():
+        lines.insert(-1, f"  denied   {denied.get('description')}")
     ignored = int(extras.get("touchdowns_ignored", 0)) + int(extras.get("states_ignored", 0))
     if ignored:
         lines.insert(

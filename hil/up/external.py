@@ -15,6 +15,17 @@ GID is refused, counted by the GID that sent it and named in the verdict
 (`foreign_publishers`), and the run fails. docs/decisions.md says why the launcher
 hands the identity out rather than learning it.
 
+In secure mode the launcher also reads, from its own Zenoh admin space, the role
+that each joined session's certificate names (the common name of its link's peer
+certificate, Zenoh's ``auth_identifier``: `certificate_roles`). A session announcing
+an external node under a certificate of another role (a runner with a camera's
+certificate) is a **denied peer** (`denied_peers`): access control drops what it puts
+as that node, so the run fails at once (`hil.up.faults.FaultLog.denied`) naming the
+session and both roles, instead of hovering in silence. A peer whose certificate is
+not from the run's CA, or out of its validity, never opens a link: the TLS handshake
+fails, Zenoh logs it only in the listening process, and the run fails at the join
+timeout, whose message says what a secure join needs.
+
 An external node cannot follow the lockstep clock unless it implements its
 protocol (`hil.bus.clock`): a run with one is live (``hil up`` refuses
 ``--lockstep`` with it).
@@ -35,6 +46,8 @@ from hil.up.errors import UpError
 __all__ = [
     "JOIN_FORMAT",
     "JOIN_FORMAT_VERSION",
+    "certificate_roles",
+    "denied_peers",
     "external_names",
     "foreign_publishers",
     "join_document",
@@ -163,6 +176,63 @@ def node_sessions(launcher: Any, name: str, timeout_s: float = 0.5) -> list[str]
     return sorted(zids)
 
 
+def certificate_roles(launcher: Any, timeout_s: float = 1.0) -> dict[str, str]:
+    """Per session linked to the launcher, the role its TLS certificate names.
+
+    Read from the launcher's own admin space (`hil.bus.config.ZenohConfig.adminspace`,
+    on in secure mode): each link's ``auth_identifier``, the common name of the peer's
+    certificate. Empty without TLS or with the admin space off; a session that is not
+    linked to the launcher directly is not in it.
+    """
+    zid = str(launcher.session.info.zid())
+    roles: dict[str, str] = {}
+    for reply in launcher.session.get(
+        f"@/{zid}/session/transport/unicast/*/link/*", timeout=timeout_s
+    ):
+        sample = reply.ok
+        if sample is None:
+            continue
+        try:
+            link = json.loads(sample.payload.to_bytes())
+        except ValueError:
+            continue
+        parts = str(sample.key_expr).split("/")
+        if isinstance(link, dict) and link.get("auth_identifier") and len(parts) > 5:
+            roles[parts[5]] = str(link["auth_identifier"])
+    return roles
+
+
+def denied_peers(joined: Mapping[str, Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """The sessions that joined as an external node with a certificate of another role.
+
+    Args:
+        joined: `wait_joined`'s account (its ``certificates``: session -> role).
+
+    Returns:
+        One entry per such session: ``node``, ``session``, ``role`` (its
+        certificate's), ``expected_role`` (the node's, `hil.node_specs`),
+        ``description``.
+    """
+    out = []
+    for name, entry in joined.items():
+        expected = node_spec(name).role
+        for zid, role in sorted((entry.get("certificates") or {}).items()):
+            if role is not None and role != expected:
+                out.append(
+                    {
+                        "node": name,
+                        "session": zid,
+                        "role": role,
+                        "expected_role": expected,
+                        "description": (
+                            f"session {zid} joined as {name} with a {role} certificate, "
+                            f"not {expected}: access control denies it {expected}'s topics"
+                        ),
+                    }
+                )
+    return out
+
+
 def wait_joined(
     launcher: Any,
     externals: Sequence[str],
@@ -181,12 +251,15 @@ def wait_joined(
 
     Returns:
         Per external node: ``sessions`` (the session ids announcing it when it
-        joined) and ``joined_after_s``.
+        joined), ``joined_after_s`` and ``certificates`` (per session, the role its
+        certificate names, None when unknown: no TLS, or no direct link to the
+        launcher; `certificate_roles`).
 
     Raises:
         UpError: A node did not join in time.
     """
     t0 = time.monotonic()
+    secure = _tls(launcher)
     joined: dict[str, dict[str, Any]] = {}
     while True:
         check()
@@ -194,14 +267,28 @@ def wait_joined(
             if name not in joined and (zids := node_sessions(launcher, name)):
                 joined[name] = {"sessions": zids, "joined_after_s": time.monotonic() - t0}
         if len(joined) == len(externals):
+            roles = certificate_roles(launcher)
+            for entry in joined.values():
+                entry["certificates"] = {z: roles.get(z) for z in entry["sessions"]}
             return joined
         if time.monotonic() - t0 >= timeout_s:
             missing = ", ".join(n for n in externals if n not in joined)
+            tls = (
+                "; in secure mode its certificate must be from the run's CA and valid now, "
+                "or the TLS handshake refuses it"
+                if secure
+                else ""
+            )
             raise UpError(
                 f"hil up: external node {missing} did not join within {timeout_s:g} s "
-                f"(its identity and endpoints: {join_file})"
+                f"(its identity and endpoints: {join_file}{tls})"
             )
         time.sleep(0.1)
+
+
+def _tls(launcher: Any) -> bool:
+    config = getattr(launcher, "config", None)
+    return getattr(config, "secure", None) is not None
 
 
 def refused_by_publisher(bridge: Mapping[str, Any]) -> dict[str, int]:
@@ -271,7 +358,9 @@ def judge(
     keys: Mapping[str, bytes],
     runner_sessions: Sequence[str],
 ) -> dict[str, Any]:
-    """The run's extras about who flew it: ``external``, ``commanded_by``, ``foreign_publishers``.
+    """The run's extras about who flew it: ``external``, ``commanded_by`` and the rest.
+
+    The rest: ``foreign_publishers`` and ``denied_peers`` (`denied_peers`).
 
     Args:
         externals: The external nodes.
@@ -295,4 +384,5 @@ def judge(
         "foreign_publishers": foreign_publishers(
             refused_by_publisher(bridge), keys, runner_sessions
         ),
+        "denied_peers": denied_peers(joined),
     }

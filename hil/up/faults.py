@@ -43,7 +43,9 @@ class Fault:
 
     Attributes:
         kind: ``node_died`` (a node exited while the run flew, or with an error at
-            the end) or ``recording`` (the ``--record`` file could not be written);
+            the end), ``recording`` (the ``--record`` file could not be written) or
+            ``denied_peer`` (an external node joined with a certificate of another
+            role, `hil.up.external.denied_peers`);
             a stall is a `hil.up.supervisor.Stall` of its own.
         node: The node (``hil_up`` for the recording).
         at_s: When the launcher saw it, in seconds since the nodes became ready
@@ -70,6 +72,8 @@ class Fault:
         when = "at the end" if self.at_s is None else f"at t={self.at_s:.2f} s"
         if self.kind == "recording":
             return f"recording incomplete {when}: {self.detail}"
+        if self.kind == "denied_peer":
+            return f"denied peer {when}: {self.detail}"
         return f"node {self.node} died {when}: {self.detail}"
 
 
@@ -129,6 +133,27 @@ class FaultLog:
     def stalled(self, node: str) -> None:
         """A stall of ``node`` was just reported: it ends the run if it lasts `hold_s`."""
         self._stalled.setdefault(node, self._clock())
+
+    def denied(self, joined: Mapping[str, Mapping[str, Any]]) -> list[Fault]:
+        """External nodes joined under a certificate of another role: each a fault.
+
+        Access control drops what such a peer puts as the node, so nothing it does
+        counts: the run ends after `hold_s` (the bridge's hover is seen).
+
+        Args:
+            joined: `hil.up.external.wait_joined`'s account.
+        """
+        from hil.up.external import denied_peers
+
+        now = self._clock()
+        new = [
+            Fault("denied_peer", peer["node"], now - self.t0, peer["description"])
+            for peer in denied_peers(joined)
+        ]
+        for fault in new:
+            self._add(fault, now + self.hold_s)
+            print(f"hil up: {fault.describe()}", file=sys.stderr, flush=True)
+        return new
 
     def recording_failed(self, error: str) -> Fault:
         """The recording could not be written: the run ends now."""

@@ -167,6 +167,7 @@ def _open_launcher(
             if secure is not None:  # the launcher's links are mutual TLS too
                 own = replace(own, listen=tls_endpoints(own.listen))
                 own = replace(own, connect=tls_endpoints(own.connect), secure=secure)
+                own = replace(own, adminspace=True)  # the peers' certificate roles
             own = replace(own, file=launch.zenoh_config)
             launcher = ZenohTransport(own, node=_LAUNCHER_NODE, gid_key=key)
             return launcher, f"{scheme}/127.0.0.1:{port}"
@@ -347,6 +348,7 @@ def supervise(
             beat = _beat(watch, spec.name, derived_gid(run.keys[spec.name], spec.heartbeat))
             launcher.subscribe(spec.heartbeat, spec.heartbeat_msg_type, beat)
     faults = run.faults = FaultLog(hold_s(launch), t0=watch.t0)
+    faults.denied(run.joined)  # an external node whose certificate is of another role
     while not run.touchdown.event.wait(0.1):
         faults.look(run.children, watch, run.recorder)
         # After a fault the others fly on for a while: the bridge's hover is seen.

@@ -1,0 +1,131 @@
+"""``hil up --secure --external``: a third party's certificate from ``hil certs --issue``.
+
+Real mutual-TLS Zenoh sessions on loopback: the example runner
+(examples/external_runner.py) joins with a runner certificate issued by the run's CA
+and lands; with a camera certificate from the same CA it joins but access control
+drops its commands, and the run fails at once naming the denied peer (exit 1).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from .test_external import EXAMPLE, _hil
+
+
+@pytest.fixture(scope="module")
+def certs(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("secure") / "certs"
+    for argv in (
+        [],
+        ["--issue", "team-a", "--role", "runner"],
+        ["--issue", "cam", "--role", "camera"],
+    ):
+        proc = subprocess.run([_hil(), "certs", str(folder), *argv], capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
+    return folder
+
+
+def _run(
+    tmp_path: Path, certs: Path, name: str, record: Path | None = None
+) -> tuple[int, Any, str]:
+    join = tmp_path / "join.json"
+    up = subprocess.Popen(
+        [
+            *(_hil(), "up", "--secure", str(certs), "--scenario", "linear"),
+            *("--external", "jetson-runner", "--json", "--quiet", "--join-file", str(join)),
+            *(("--record", str(record)) if record else ()),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    example = subprocess.Popen(
+        [
+            *(sys.executable, str(EXAMPLE), str(join)),
+            *("--cert", str(certs / f"{name}.pem"), "--key", str(certs / f"{name}.key")),
+        ],
+        stderr=subprocess.PIPE,
+    )
+    try:
+        out, err = up.communicate(timeout=240)
+    finally:
+        for proc in (up, example):  # a denied runner hears no end of the run: stopped here
+            if proc.poll() is None:
+                proc.terminate()
+                proc.wait(30)
+    assert "Traceback" not in err, err
+    return up.returncode, json.loads(out), err
+
+
+def test_the_example_with_an_issued_runner_certificate_lands(tmp_path: Path, certs: Path) -> None:
+    code, result, err = _run(tmp_path, certs, "team-a")
+    assert code == 0, (result.get("reasons"), err)
+    assert result["verdict"] == "PASS"
+    assert result["links"]["tls"] is True
+    assert result["commanded_by"] == "jetson_runner (external)"
+    runner = result["external"]["jetson_runner"]
+    assert runner["commands_accepted"] > 0
+    assert list(runner["certificates"].values()) == ["runner"]
+    assert result["denied_peers"] == []
+
+
+def test_the_example_with_a_camera_certificate_fails_naming_the_denied_peer(
+    tmp_path: Path, certs: Path
+) -> None:
+    code, result, err = _run(tmp_path, certs, "cam")
+    assert code == 1, err
+    assert result["verdict"] == "FAIL"
+    (denied,) = result["denied_peers"]
+    session = result["external"]["jetson_runner"]["sessions"][0]
+    assert denied | {"description": ""} == {
+        "node": "jetson_runner",
+        "session": session,
+        "role": "camera",
+        "expected_role": "runner",
+        "description": "",
+    }
+    assert f"session {session} joined as jetson_runner with a camera certificate" in err
+    assert any(r.startswith("denied peer ") and session in r for r in result["reasons"])
+    assert result["commands_accepted"] == 0
+    assert [f["kind"] for f in result["faults"]] == ["denied_peer"]
+
+
+def test_a_certificate_from_another_ca_never_joins_and_the_timeout_says_why(
+    tmp_path: Path, certs: Path
+) -> None:
+    other = tmp_path / "other"
+    made = subprocess.run([_hil(), "certs", str(other)], capture_output=True, text=True)
+    assert made.returncode == 0, made.stderr
+    join = tmp_path / "join.json"
+    up = subprocess.Popen(
+        [
+            *(_hil(), "up", "--secure", str(certs), "--scenario", "linear", "--quiet"),
+            *("--external", "jetson-runner", "--join-timeout", "5", "--join-file", str(join)),
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    example = subprocess.Popen(
+        [
+            *(sys.executable, str(EXAMPLE), str(join), "--ca", str(certs / "ca.pem")),
+            *("--cert", str(other / "runner.pem"), "--key", str(other / "runner.key")),
+        ],
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        _, err = up.communicate(timeout=120)
+    finally:
+        for proc in (up, example):
+            if proc.poll() is None:
+                proc.terminate()
+                proc.wait(30)
+    assert up.returncode != 0
+    assert "external node jetson_runner did not join within 5 s" in err
+    assert "its certificate must be from the run's CA and valid now" in err
