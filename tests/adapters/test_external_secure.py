@@ -129,3 +129,20 @@ def test_a_certificate_from_another_ca_never_joins_and_the_timeout_says_why(
     assert up.returncode != 0
     assert "external node jetson_runner did not join within 5 s" in err
     assert "its certificate must be from the run's CA and valid now" in err
+
+
+def test_hil_budget_on_a_recording_of_the_examples_run_gives_end_to_end_and_a_verdict(
+    tmp_path: Path, certs: Path
+) -> None:
+    # The run's own verdict is not what this checks (a loaded machine may stall it):
+    # the budget, from the camera's stamps to the example's commands, is.
+    code, result, _ = _run(tmp_path, certs, "team-a", tmp_path / "run.mcap")
+    assert code in (0, 1)
+    assert result["commands_accepted"] > 0
+    budget = subprocess.run(
+        [_hil(), "budget", str(tmp_path / "run.mcap")], capture_output=True, text=True, timeout=120
+    )
+    assert budget.returncode in (0, 1), budget.stderr
+    assert "p50" in budget.stdout, budget.stdout
+    assert "p99" in budget.stdout, budget.stdout
+    assert ("PASS" in budget.stdout) != ("FAIL" in budget.stdout), budget.stdout
