@@ -30,7 +30,9 @@ def test_hil_certs_writes_a_ca_and_a_checked_pair_per_role(tmp_path):
     proc = run_hil("certs", str(tmp_path / "c"))
     assert proc.returncode == 0, proc.stderr
     names = sorted(p.name for p in (tmp_path / "c").iterdir())
-    assert names == sorted(["ca.pem", *(f"{r}.{e}" for r in ROLES for e in ("pem", "key"))])
+    names_expected = ["ca.pem", "ca.key", *(f"{r}.{e}" for r in ROLES for e in ("pem", "key"))]
+    assert names == sorted(names_expected)
+    assert (tmp_path / "c" / "ca.key").stat().st_mode & 0o077 == 0
     for role in ROLES:
         files = check_secure_dir(tmp_path / "c", role)
         assert files.role == role
@@ -39,6 +41,45 @@ def test_hil_certs_writes_a_ca_and_a_checked_pair_per_role(tmp_path):
     assert again.returncode == 2
     assert again.stderr.count("\n") == 1
     assert "already holds ca.pem" in again.stderr
+
+
+def test_hil_certs_issues_a_party_certificate_from_the_kept_ca(tmp_path):
+    from cryptography import x509
+    from cryptography.x509.oid import NameOID
+
+    folder = tmp_path / "c"
+    assert run_hil("certs", str(folder)).returncode == 0
+    proc = run_hil("certs", str(folder), "--issue", "team-a", "--role", "runner")
+    assert proc.returncode == 0, proc.stderr
+    cert = x509.load_pem_x509_certificate((folder / "team-a.pem").read_bytes())
+    ca = x509.load_pem_x509_certificate((folder / "ca.pem").read_bytes())
+    cert.verify_directly_issued_by(ca)
+    assert [a.value for a in cert.subject.get_attributes_for_oid(NameOID.COMMON_NAME)] == ["runner"]
+    assert (folder / "team-a.key").stat().st_mode & 0o077 == 0
+    # Used as the runner's files, it passes the same check as hil's own.
+    shutil.copy(folder / "team-a.pem", folder / "runner.pem")
+    shutil.copy(folder / "team-a.key", folder / "runner.key")
+    assert check_secure_dir(folder, "runner").role == "runner"
+    for argv, says in [
+        (("--issue", "team-a", "--role", "runner"), "already holds team-a.pem"),
+        (("--issue", "x", "--role", "pilot"), "--role: expected one of"),
+        (("--issue", "x", "--role", "launcher"), "--role: expected one of"),
+        (("--issue", "x"), "--role is required"),
+        (("--issue", "ca", "--role", "camera"), "--issue: expected a name"),
+        (("--role", "camera"), "--role goes with --issue"),
+    ]:
+        bad = run_hil("certs", str(folder), *argv)
+        assert bad.returncode == 2, (argv, bad.stderr)
+        assert bad.stderr.count("\n") == 1, bad.stderr
+        assert says in bad.stderr, bad.stderr
+    (folder / "ca.key").unlink()
+    gone = run_hil("certs", str(folder), "--issue", "y", "--role", "camera")
+    assert gone.returncode == 2
+    assert "no ca.key" in gone.stderr
+    assert (
+        run_hil("certs", str(folder), "--issue", "team-a", "--role", "camera", "--force").returncode
+        == 2
+    )
 
 
 def test_a_bad_secure_dir_is_one_line_naming_what_is_wrong(tmp_path, certs):
