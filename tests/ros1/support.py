@@ -12,6 +12,7 @@ import os
 import shutil
 import socket
 import subprocess
+import tempfile
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -73,7 +74,7 @@ def ros_env(master_uri: str | None = None) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
     env["PATH"] = "/usr/bin:/bin"
     env["ROS_IP"] = "127.0.0.1"
-    env["ROS_HOME"] = env.get("ROS_HOME", "/tmp/hil-ros-home")
+    env["ROS_HOME"] = env.get("ROS_HOME", str(Path(tempfile.gettempdir()) / "hil-ros-home"))
     if master_uri is not None:
         env["ROS_MASTER_URI"] = master_uri
     return env
