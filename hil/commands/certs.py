@@ -1,9 +1,9 @@
 """Make a CA and a certificate per node role for secure mode (--secure DIR), or issue one more.
 
-``hil certs DIR`` writes DIR/ca.pem, DIR/ca.key (mode 0600) and DIR/<role>.pem,
+hil certs DIR writes DIR/ca.pem, DIR/ca.key (mode 0600) and DIR/<role>.pem,
 DIR/<role>.key for the roles camera, runner, bridge, recorder and launcher (ECDSA
-P-256, signed by the CA, the role as common name). ``hil certs DIR --issue NAME
---role ROLE`` signs DIR/NAME.pem, DIR/NAME.key with the CA kept there.
+P-256, signed by the CA, the role as common name). hil certs DIR --issue NAME
+--role ROLE signs DIR/NAME.pem, DIR/NAME.key with the CA kept there.
 """
 
 from __future__ import annotations
