@@ -390,9 +390,6 @@ def run(args: argparse.Namespace) -> int:
             live=live,
             scenario=scenario,
         )
-    # What the links were: the run's own word that TLS was on (docs/json.md).
-    links = {"tls": launch.secure is not None, "certs": launch.secure}
-    extras = {**extras, "links": {**links, "connect": list(launch.connect)}}
     if args.json:
         print(dumps("hil-up", json_fields(result, extras)))
     else:

@@ -46,6 +46,7 @@ from hil.up.errors import UpError
 __all__ = [
     "JOIN_FORMAT",
     "JOIN_FORMAT_VERSION",
+    "SessionWatch",
     "certificate_roles",
     "denied_peers",
     "external_names",
@@ -159,6 +160,35 @@ def write_join(path: Path, document: Mapping[str, Any]) -> None:
     with os.fdopen(fd, "w", encoding="utf-8") as out:
         json.dump(document, out, indent=2, sort_keys=True)
     os.replace(tmp, path)
+
+
+class SessionWatch:
+    """Every Zenoh session whose liveliness token announced node ``name`` while it ran.
+
+    A liveliness subscriber with history, declared before the run: a session that
+    announced the name and left before the end (a second runner stopped early, or slow
+    to answer a query on a loaded machine) is still named, which a query at the end
+    would miss.
+    """
+
+    def __init__(self, launcher: Any, name: str) -> None:
+        from hil.bus.keys import liveliness_pattern
+
+        self.name = name
+        self.zids: set[str] = set()
+        pattern = liveliness_pattern(launcher.domain_id, "NN", name)
+        self._sub = launcher.session.liveliness().declare_subscriber(
+            pattern, self._on_token, history=True
+        )
+
+    def _on_token(self, sample: Any) -> None:
+        parts = str(sample.key_expr).split("/")
+        if len(parts) >= 9 and parts[-1] == self.name:
+            self.zids.add(parts[2])
+
+    def sessions(self) -> list[str]:
+        """The sessions seen so far, sorted."""
+        return sorted(self.zids)
 
 
 def node_sessions(launcher: Any, name: str, timeout_s: float = 0.5) -> list[str]:

@@ -38,7 +38,7 @@ from hil import topics
 from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY
 from hil.node_specs import NodeSpec, consumers_of, launched_nodes, node_spec, peer_key_options
 from hil.up.errors import UpError
-from hil.up.external import join_document, judge, node_sessions, wait_joined, write_join
+from hil.up.external import SessionWatch, join_document, judge, wait_joined, write_join
 from hil.up.faults import Fault, FaultLog, hold_s
 from hil.up.follow import follow_progress, forward_live
 from hil.up.launch import Launch, NodeLaunch
@@ -346,6 +346,7 @@ def supervise(
         if spec.name in (*run.started, *launch.externals) and spec.heartbeat is not None:
             beat = _beat(watch, spec.name, derived_gid(run.keys[spec.name], spec.heartbeat))
             launcher.subscribe(spec.heartbeat, spec.heartbeat_msg_type, beat)
+    runners = SessionWatch(launcher, "jetson_runner")  # who announced it, during the run
     faults = run.faults = FaultLog(hold_s(launch), t0=watch.t0)
     faults.denied(run.joined)  # an external node whose certificate is of another role
     while not run.touchdown.event.wait(0.1):
@@ -357,7 +358,7 @@ def supervise(
     # quiet once the run is over (the runner stops deciding after the touchdown), and
     # a silence past the end is no stall (nor one "never heard again").
     stalls = watch.finish()
-    run.runner_sessions = node_sessions(launcher, "jetson_runner")  # who announced it
+    run.runner_sessions = runners.sessions()
     return stalls, 0
 
 
@@ -496,6 +497,9 @@ def collect(
     extras["frames_ignored"] = int(runner.get("frames_ignored", 0))
     extras["acks_forged"] = run.board.forged
     extras["stalls"] = [stall.to_json() for stall in stalls]
+    # What the links were: the run's own word that TLS was on (docs/json.md).
+    secure, connect = run.launch.secure, list(run.launch.connect)
+    extras["links"] = {"tls": secure is not None, "certs": secure, "connect": connect}
     extras["faults"] = [fault.to_json() for fault in faults]
     # The bridge's own account of the hover a fault calls for (its report's keys).
     extras["hover"] = {key: bridge.get(key) for key in _HOVER_KEYS}
