@@ -86,11 +86,13 @@ from hil.core.errors import BBoxError
 from hil.core.geometry import (
     BBox,
     TargetEstimate,
+    complete_corner_box,
     complete_cut_box,
     estimate_exact,
     estimate_linear,
     platform_speed,
     relative_position,
+    target_extent_px,
     uncut_axes,
 )
 from hil.core.observation import extended_observation, observation
@@ -259,16 +261,32 @@ def _final_stage(
     axes: tuple[bool, bool],
     tel: Telemetry,
     params: ControllerParams,
-) -> tuple[FlightControl, tuple[float, float]]:
-    """The final stages' command with its descent or land flag, and the new integral."""
+    cornered: bool = False,
+) -> tuple[FlightControl, tuple[float, float], bool]:
+    """The final stages' command, the new integral and whether it climbs back.
+
+    The command carries the descent or the land flag; climbing back is
+    `ControllerState.recovering`. ``cornered``: the offset was measured from a box
+    cut at a corner of the image.
+    """
     flight, integral, aligned = _final_flight(state, track, measured, axes, tel, params)
-    if phase == Phase.FINAL_DESCENT and aligned:
+    far = measured is not None and math.hypot(*measured) > params.final_recover_m
+    # Seen sliding out of a corner of the low view (a platform that stopped or
+    # turned): climb back to where the box measures rather than chase it blind,
+    # until the offset is back within the limit. Not for an offset that a moving
+    # platform holds in view (a steady lag): that one is followed.
+    recovering = phase != Phase.LANDING and (
+        (cornered and far) or (state.recovering and (far or measured is None))
+    )
+    if recovering and tel.height_m < params.final_height_m:
+        flight = replace(flight, vertical_throttle=params.final_descent_mps)
+    elif phase == Phase.FINAL_DESCENT and aligned:
         # Without a measurement, waiting only ages the track's prediction.
         rate = params.final_descent_mps if all(axes) else params.final_blind_descent_mps
         flight = replace(flight, vertical_throttle=-rate)
     elif phase == Phase.LANDING:
         flight = replace(flight, land=True)
-    return flight, integral
+    return flight, integral, recovering
 
 
 def _measured_offset(
@@ -304,6 +322,27 @@ def _measured_offset(
         guess = world_to_body(predicted, tel.yaw_deg)
         body = (body[0] if axes[0] else guess[0], body[1] if axes[1] else guess[1])
     return body_to_world(body, tel.yaw_deg), axes
+
+
+def _corner_box(
+    state: ControllerState,
+    inputs: ControllerInput,
+    profile: CameraProfile,
+    params: ControllerParams,
+    omega_deg: float,
+) -> BBox | None:
+    """A corner-cut box completed from the extent last measured, in the final stages only.
+
+    Below the overfill height a platform that stops slides out of a corner of the
+    view; its far edges still show it, while the track's prediction (its velocity
+    lagging the stop) says it is still under the aircraft.
+    """
+    if state.phase not in (Phase.FINAL_PAUSE, Phase.FINAL_DESCENT) or inputs.bbox is None:
+        return None
+    if state.extent_pxm is None or inputs.telemetry.height_m <= 0.0:
+        return None
+    extent = state.extent_pxm / inputs.telemetry.height_m
+    return complete_corner_box(inputs.bbox, profile, params.edge_margin_px, omega_deg, extent)
 
 
 def _policy_input(
@@ -396,6 +435,56 @@ def _lost(
     return new_state, ControllerOutput(flight, gimbal, None, None, phase, True)
 
 
+def _read_box(
+    state: ControllerState,
+    inputs: ControllerInput,
+    profile: CameraProfile,
+    params: ControllerParams,
+) -> tuple[TargetEstimate | None, tuple[bool, bool], float | None, bool, bool]:
+    """This frame's box as an estimate, completed where it is cut.
+
+    Returns:
+        ``(estimate, axes, extent_pxm, cornered, rejected)``: the estimate (None
+        without a usable box), the body axes it measures, the target's extent
+        (`ControllerState.extent_pxm`), whether it was completed at a corner, and
+        whether the geometry refused the box.
+    """
+    tel = inputs.telemetry
+    rejected = False
+    estimate: TargetEstimate | None = None
+    # A box cut by the image border is completed; one whose centre cannot be known
+    # still steers the policy and the gimbal, but measures only the body axis
+    # (forward from v, right from u) along which it touches no border, if any.
+    axes = (False, False)
+    extent_pxm = state.extent_pxm
+    cornered = False
+    if inputs.bbox is not None:
+        try:
+            estimate = _estimate(inputs.bbox, profile, tel, params)
+            whole = complete_cut_box(
+                inputs.bbox, profile, params.edge_margin_px, estimate.omega_deg
+            )
+            if whole is not None:
+                axes = (True, True)
+                if whole != inputs.bbox:
+                    estimate = _estimate(whole, profile, tel, params)
+            else:
+                u_uncut, v_uncut = uncut_axes(inputs.bbox, profile, params.edge_margin_px)
+                axes = (v_uncut, u_uncut)
+                corner = _corner_box(state, inputs, profile, params, estimate.omega_deg)
+                if corner is not None and not any(axes):
+                    axes, cornered = (True, True), True
+                    estimate = _estimate(corner, profile, tel, params)
+            extent = target_extent_px(
+                inputs.bbox, profile, params.edge_margin_px, estimate.omega_deg
+            )
+            if extent is not None:
+                extent_pxm = extent * tel.height_m
+        except BBoxError:
+            rejected = True
+    return estimate, axes, extent_pxm, cornered, rejected
+
+
 def controller_step(
     state: ControllerState,
     inputs: ControllerInput,
@@ -442,27 +531,7 @@ def controller_step(
     if state.phase == Phase.LANDING:
         return _landing(state, inputs, params)
 
-    rejected = False
-    estimate: TargetEstimate | None = None
-    # A box cut by the image border is completed; one whose centre cannot be known
-    # still steers the policy and the gimbal, but measures only the body axis
-    # (forward from v, right from u) along which it touches no border, if any.
-    axes = (False, False)
-    if inputs.bbox is not None:
-        try:
-            estimate = _estimate(inputs.bbox, profile, tel, params)
-            whole = complete_cut_box(
-                inputs.bbox, profile, params.edge_margin_px, estimate.omega_deg
-            )
-            if whole is not None:
-                axes = (True, True)
-                if whole != inputs.bbox:
-                    estimate = _estimate(whole, profile, tel, params)
-            else:
-                u_uncut, v_uncut = uncut_axes(inputs.bbox, profile, params.edge_margin_px)
-                axes = (v_uncut, u_uncut)
-        except BBoxError:
-            rejected = True
+    estimate, axes, extent_pxm, cornered, rejected = _read_box(state, inputs, profile, params)
     if estimate is None:
         new_state, out = _lost(state, inputs, params)
         return new_state, replace(out, bbox_rejected=rejected)
@@ -487,6 +556,7 @@ def controller_step(
         track = track_add_sighting(track, measured, params.track_window_s)
     action: Action | None
     integral = (0.0, 0.0)
+    recovering = False
     if phase == Phase.TRACKING:
         action = act(_policy_input(estimate, track, tel, state.last_action, params))
         flight = action_to_flight_control(action, params.mapping)
@@ -494,7 +564,9 @@ def controller_step(
             flight = _feed_forward(flight, body_offset, track, tel, params)
     else:
         action = None
-        flight, integral = _final_stage(state, phase, track, measured, axes, tel, params)
+        flight, integral, recovering = _final_stage(
+            state, phase, track, measured, axes, tel, params, cornered
+        )
 
     new_state = ControllerState(
         phase=phase,
@@ -509,6 +581,8 @@ def controller_step(
         last_flight=flight,
         last_action=action,
         last_theta_deg=estimate.theta_deg,
+        extent_pxm=extent_pxm,
+        recovering=recovering,
     )
     return new_state, ControllerOutput(
         flight, _gimbal_towards(estimate), estimate, action, phase, False

@@ -57,6 +57,9 @@ class ControllerParams:
             both axes of the offset (the target overfills the frame): the
             auto-landing's 0.5 m/s.
         final_align_m: Horizontal offset within which the final stage descends.
+        final_recover_m: A measured offset beyond this in the final stages climbs
+            back towards ``final_height_m`` at ``final_descent_mps``: the target
+            is sliding out of the low view.
         final_deadband_m: Dead band of the final stage's centring.
         lost_hover_s: The re-acquire window: hover this long after losing the
             target (or, at the start, without having seen it) before searching.
@@ -105,6 +108,7 @@ class ControllerParams:
     final_descent_mps: float = 0.3
     final_blind_descent_mps: float = 0.5
     final_align_m: float = 0.08
+    final_recover_m: float = 0.2
     final_deadband_m: float = 0.03
     lost_hover_s: float = 1.5
     search: SearchParams = SearchParams()
@@ -205,6 +209,12 @@ class ControllerState:
     last_action: Action | None = None
     last_theta_deg: float | None = None
     search: SearchState | None = None
+    #: The target's whole extent along u times the height (pixel-metres), from the
+    #: last box with an uncut axis: completes a corner-cut box in the final stages.
+    extent_pxm: float | None = None
+    #: The final stage climbs back: an offset over ``final_recover_m`` was measured
+    #: from a corner-cut box, and it has not come back within it since.
+    recovering: bool = False
 
 
 @dataclass(frozen=True, slots=True)

@@ -38,6 +38,7 @@ __all__ = [
     "BBox",
     "TargetEstimate",
     "bbox_centre",
+    "complete_corner_box",
     "complete_cut_box",
     "estimate_exact",
     "estimate_linear",
@@ -45,6 +46,7 @@ __all__ = [
     "pixel_offsets",
     "platform_speed",
     "relative_position",
+    "target_extent_px",
     "uncut_axes",
     "validate_bbox",
 ]
@@ -191,6 +193,64 @@ def complete_cut_box(
     cu, cv = (xmin + xmax) / 2.0, (ymin + ymax) / 2.0
     half_u = min(cu, profile.width - cu, (xmax - xmin) / 2.0)
     half_v = min(cv, profile.height - cv, (ymax - ymin) / 2.0)
+    if half_u <= 0.0 or half_v <= 0.0:
+        return None
+    return BBox(cu - half_u, cv - half_v, cu + half_u, cv + half_v)
+
+
+def target_extent_px(
+    bbox: BBox, profile: CameraProfile, margin_px: float, omega_deg: float
+) -> float | None:
+    """The target's whole extent along u in pixels, from an axis no border cuts, or None.
+
+    The axis-aligned box of a level square has the same extent along both axes
+    (along v scaled as in `complete_cut_box`), so either uncut axis gives it.
+    """
+    u_uncut, v_uncut = uncut_axes(bbox, profile, margin_px)
+    v_per_u = profile.fy / profile.fx * math.cos(math.radians(min(abs(omega_deg), _MAX_OMEGA_DEG)))
+    extents = []
+    if u_uncut:
+        extents.append(bbox.xmax - bbox.xmin)
+    if v_uncut:
+        extents.append((bbox.ymax - bbox.ymin) / v_per_u)
+    return max(extents) if extents else None
+
+
+def complete_corner_box(
+    bbox: BBox, profile: CameraProfile, margin_px: float, omega_deg: float, extent_u_px: float
+) -> BBox | None:
+    """The box of the whole target when a corner of the image cuts it, from a known extent.
+
+    A target sliding out of a low camera's view leaves a box cut by one border
+    along each axis; its two far edges still show where it is once its extent is
+    known (``extent_u_px``: the extent along u last measured whole, scaled to the
+    height now by the caller). Each axis is completed from its far edge, at least
+    to what the box shows.
+
+    Args:
+        bbox: The detector's box.
+        profile: Its camera.
+        margin_px: A box edge within this many pixels of a border touches it.
+        omega_deg: ω of the uncompleted box (the foreshortening angle).
+        extent_u_px: The whole target's extent along u, in pixels.
+
+    Returns:
+        The completed box (shrunk about its centre to stay inside the image), or
+        None when the box is not cut at exactly one side of each axis or its
+        completed centre falls outside the image.
+    """
+    cut_u, cut_v = _cut_sides(bbox, profile, margin_px)
+    if sum(cut_u) != 1 or sum(cut_v) != 1:
+        return None
+    v_per_u = profile.fy / profile.fx * math.cos(math.radians(min(abs(omega_deg), _MAX_OMEGA_DEG)))
+    xmin, ymin, xmax, ymax = bbox.xmin, bbox.ymin, bbox.xmax, bbox.ymax
+    ext_u = max(xmax - xmin, extent_u_px)
+    ext_v = max(ymax - ymin, extent_u_px * v_per_u)
+    xmin, xmax = (xmax - ext_u, xmax) if cut_u[0] else (xmin, xmin + ext_u)
+    ymin, ymax = (ymax - ext_v, ymax) if cut_v[0] else (ymin, ymin + ext_v)
+    cu, cv = (xmin + xmax) / 2.0, (ymin + ymax) / 2.0
+    half_u = min(cu, profile.width - cu, ext_u / 2.0)
+    half_v = min(cv, profile.height - cv, ext_v / 2.0)
     if half_u <= 0.0 or half_v <= 0.0:
         return None
     return BBox(cu - half_u, cv - half_v, cu + half_u, cv + half_v)

@@ -22,7 +22,13 @@ from hil.core.controller import (
     controller_step,
     initial_state,
 )
-from hil.core.geometry import BBox, complete_cut_box, estimate_linear, relative_position
+from hil.core.geometry import (
+    BBox,
+    complete_corner_box,
+    complete_cut_box,
+    estimate_linear,
+    relative_position,
+)
 from hil.core.tracking import body_to_world, track_advance, track_offset
 from hil.policy.baseline import BaselinePolicy
 
@@ -338,3 +344,33 @@ def test_a_box_overfilling_along_v_still_measures_the_lateral_offset_from_u():
 def test_impossible_drift_time_constants_are_refused(name, value):
     with pytest.raises(ValueError, match=name):
         ControllerParams(**{name: value})
+
+
+def test_a_corner_cut_box_in_the_final_stage_is_measured_from_the_last_extent_and_climbs():
+    pause = int(PARAMS.final_pause_s * 1e9)
+    whole = BBox(390, 110, 890, 610)  # 500 px along u, uncut: the target's extent
+    frames = [
+        (0, whole, Telemetry(1.0, -90.0)),
+        (pause // 2, whole, Telemetry(1.0, -90.0)),
+        (pause + 1, whole, Telemetry(0.9, -90.0)),
+    ]
+    before, outs = run(frames)
+    assert outs[-1].phase == Phase.FINAL_DESCENT
+    assert before.extent_pxm == pytest.approx(500 * 0.9)
+    t = pause + 125 * MS
+    tel = Telemetry(0.9, -90.0)
+    corner = BBox(0, 0, 350, 350)  # its far edges: the centre lies up and to the left
+    state, out = controller_step(before, ControllerInput(t, corner, tel), PARAMS, CAM, BASELINE.act)
+    assert state.track.sightings[-1][0] == t  # a sighting, measured
+    omega = estimate_linear(corner, CAM, -90.0, 0.9).omega_deg
+    done = complete_corner_box(corner, CAM, PARAMS.edge_margin_px, omega, 500.0)
+    assert done is not None
+    assert done.xmax - done.xmin < 500  # shrunk inside the image
+    assert out.estimate is not None
+    expected = estimate_linear(done, CAM, -90.0, 0.9)
+    assert (out.estimate.d1_m, out.estimate.theta_deg) == (expected.d1_m, expected.theta_deg)
+    # The target slides out of the low view: climb back instead of descending.
+    assert out.flight.vertical_throttle == pytest.approx(PARAMS.final_descent_mps)
+    # In TRACKING (or without an extent) a corner-cut box measures nothing.
+    fresh, _ = run([(0, corner, Telemetry(0.9, -90.0))])
+    assert fresh.track.sightings == ()

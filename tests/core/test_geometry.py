@@ -9,12 +9,14 @@ from hil.core.camera import MAVIC_AIR_LIVE, ground_point_of_pixel, project_point
 from hil.core.errors import BBoxError
 from hil.core.geometry import (
     BBox,
+    complete_corner_box,
     complete_cut_box,
     estimate_exact,
     estimate_linear,
     linear_angle_error_deg,
     platform_speed,
     relative_position,
+    target_extent_px,
     uncut_axes,
 )
 
@@ -240,3 +242,54 @@ def test_a_box_uncut_along_both_axes_is_taken_whole(xmin, ymin, du, dv, omega):
     box = BBox(xmin, ymin, xmax, ymax)
     assert uncut_axes(box, CAM, MARGIN_PX) == (True, True)
     assert complete_cut_box(box, CAM, MARGIN_PX, omega) is box
+
+
+@given(
+    corner=st.sampled_from([(0, 0), (0, 1), (1, 0), (1, 1)]),
+    fu=st.floats(0.55, 0.95),
+    fv=st.floats(0.55, 0.95),
+    extent=st.floats(300, 1200),
+    omega=st.floats(0, 30),
+)
+def test_a_box_cut_at_a_corner_is_completed_from_a_known_extent(corner, fu, fv, extent, omega):
+    # The whole target's box sticks out of one corner; fu, fv of it inside the image
+    # (more than half, so its centre is in the image too).
+    ev = extent * CAM.fy / CAM.fx * math.cos(math.radians(omega))
+    xmin = -extent * (1 - fu) if corner[0] == 0 else W - extent * fu
+    ymin = -ev * (1 - fv) if corner[1] == 0 else H - ev * fv
+    whole = BBox(xmin, ymin, xmin + extent, ymin + ev)
+    # The far edges stay clear of the borders: one side of each axis is cut.
+    assume(whole.xmax < W - 5 if corner[0] == 0 else whole.xmin > 5)
+    assume(whole.ymax < H - 5 if corner[1] == 0 else whole.ymin > 5)
+    cut = _clip(whole)
+    assert complete_cut_box(cut, CAM, 2.0, omega) is None
+    done = complete_corner_box(cut, CAM, 2.0, omega, extent)
+    assert done is not None
+    centre = ((done.xmin + done.xmax) / 2, (done.ymin + done.ymax) / 2)
+    assert centre == pytest.approx((xmin + extent / 2, ymin + ev / 2), abs=1e-6)
+    assert 0 <= done.xmin < done.xmax <= W
+    assert 0 <= done.ymin < done.ymax <= H
+
+
+@pytest.mark.parametrize(
+    "box",
+    [
+        BBox(300, 200, 500, 400),  # not cut
+        BBox(100, 0, 600, 400),  # one border only: complete_cut_box's case
+        BBox(0, 0, W, 300),  # u cut on both sides
+    ],
+)
+def test_only_a_box_cut_at_one_corner_is_completed_from_the_extent(box):
+    assert complete_corner_box(box, CAM, 2.0, 0.0, 500.0) is None
+
+
+def test_a_corner_box_whose_completed_centre_is_outside_the_image_gives_none():
+    # Its far edges 100 px in: a 500 px target's centre lies 150 px outside.
+    assert complete_corner_box(BBox(0, 0, 100, 100), CAM, 2.0, 0.0, 500.0) is None
+
+
+def test_the_targets_extent_comes_from_an_uncut_axis():
+    assert target_extent_px(BBox(300, 0, 700, H), CAM, 2.0, 0.0) == pytest.approx(400)
+    v_per_u = CAM.fy / CAM.fx
+    assert target_extent_px(BBox(0, 100, 300, 400), CAM, 2.0, 0.0) == pytest.approx(300 / v_per_u)
+    assert target_extent_px(BBox(0, 0, 300, H), CAM, 2.0, 0.0) is None
