@@ -119,6 +119,7 @@ class NodeSpec:
             starts; a node that subscribes the clock takes part in lockstep.
         waits_for_consumers: It starts its clock only once the nodes that take its
             messages are visible (``--wait-for``); ``hil up`` starts it first.
+        on_request: The ``hil up`` option that starts it (None: every run starts it).
     """
 
     name: str
@@ -137,11 +138,12 @@ class NodeSpec:
     reads_all: bool = False
     lockstep_subscribes: tuple[str, ...] = ()
     waits_for_consumers: bool = False
+    on_request: str | None = None
 
     @property
     def launched(self) -> bool:
         """Whether ``hil up`` starts it (it has an adapter and a ``hil node`` name)."""
-        return self.adapter is not None and self.cli_name is not None
+        return self.adapter is not None and self.cli_name is not None and self.on_request is None
 
     @property
     def in_lockstep(self) -> bool:
@@ -515,6 +517,21 @@ _BUILTIN = (
         ),
         lockstep_subscribes=(topics.CLOCK, topics.FLIGHT_CONTROL, topics.GIMBAL_ROTATION),
         waits_for_consumers=True,
+    ),
+    # The dji_sdk wrapper on a ROS 1 master (hil up --ros1): it speaks as the runner.
+    NodeSpec(
+        name="ros1_bridge",
+        role="runner",
+        cli_name="ros1-bridge",
+        adapter="hil_adapters.ros1_bridge",
+        publishes=(topics.FLIGHT_CONTROL, topics.GIMBAL_ROTATION),
+        subscribes=(
+            topics.CAMERA_IMAGE,
+            topics.CAMERA_IMAGE_RAW,
+            topics.UAV_STATE,
+            topics.TOUCHDOWN,
+        ),
+        on_request="--ros1",
     ),
     # `hil record` (no key: nobody takes anything from it only); it records every topic.
     NodeSpec(name="hil_record", role="recorder", reads_all=True),

@@ -91,6 +91,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "yours to join (docs/external.md)",
     )
     parser.add_argument(
+        "--ros1",
+        action="store_true",
+        help="present the aircraft as the DJI dji_sdk ROS 1 wrapper (roscore, the ros1-bridge); "
+        "with --external jetson-runner your ROS controller flies it (docs/ros1.md)",
+    )
+    parser.add_argument(
         "--join-timeout",
         type=_join_timeout,
         metavar="S",
@@ -255,6 +261,25 @@ def _check_runner(launch: Launch, source: str | None, detector_given: bool) -> N
 _EPS = ("listen", "connect")
 
 
+def _with_ros1(launch: Launch, args: argparse.Namespace) -> Launch:
+    """``--ros1``: live, with the ROS controller as the external runner; ROS 1 installed."""
+    from hil.errors import UsageError
+
+    if not getattr(args, "ros1", False):
+        return launch
+    if args.lockstep:
+        raise UsageError("hil up: --ros1 runs live: --lockstep with /clock is not built yet")
+    if "jetson_runner" not in launch.externals:
+        raise UsageError("hil up: --ros1 needs --external jetson-runner (your ROS controller)")
+    from hil.up.launch import NodeLaunch, with_node_values
+    from hil.up.ros1 import check_ros1
+
+    check_ros1()
+    if "state_hz" not in launch.nodes.get("dji_bridge", NodeLaunch()).values:
+        launch = with_node_values(launch, "dji_bridge", {"state_hz": 50})  # the wrapper's 50 Hz
+    return replace(launch, ros1=True)
+
+
 def _with_externals(launch: Launch, args: argparse.Namespace) -> Launch:
     """``--external``, ``--join-timeout``, ``--join-file`` over the launch file; live only."""
     from hil.errors import UsageError
@@ -288,7 +313,7 @@ def _launch(args: argparse.Namespace) -> Launch:
     if args.timeout is not None:
         launch = replace(launch, timeout_s=args.timeout)
     launch = with_runner_options(launch, detector=args.detector, device=args.device)
-    launch = _with_externals(launch, args)
+    launch = _with_ros1(_with_externals(launch, args), args)
     if "jetson_runner" not in launch.externals:
         _check_runner(launch, args.launch, args.detector is not None)
     from hil.bus.config import ZenohConfig, config_file_from_env, validate_endpoint

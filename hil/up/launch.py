@@ -143,6 +143,7 @@ class Launch:
         join_timeout_s: How long an external node may take to join (`hil.up.external`).
         join_file: Where to write the external nodes' join file (None: the run's
             work folder's ``join.json``).
+        ros1: Start the ROS 1 ``dji_sdk`` bridge (``hil up --ros1``, `hil.up.ros1`).
     """
 
     scenario: str | None = None
@@ -156,6 +157,7 @@ class Launch:
     secure: str | None = None
     join_timeout_s: float = 30.0
     join_file: str | None = None
+    ros1: bool = False
 
     @property
     def externals(self) -> tuple[str, ...]:

@@ -44,6 +44,7 @@ from hil.up.faults import Fault, FaultLog, hold_s
 from hil.up.follow import follow_progress, forward_live
 from hil.up.launch import Launch, NodeLaunch
 from hil.up.lockstep import drive_lockstep
+from hil.up.ros1 import start_bridge
 from hil.up.supervisor import (
     Child,
     Stall,
@@ -290,7 +291,9 @@ def spawn(run: _Run) -> Any:
         clock_pub = run.launcher.publisher(CLOCK_TOPIC, CLOCK_TYPE)
     if run.launch.externals:
         names = ", ".join(run.launch.externals)
-        print(f"hil up: external {names}: join with {_join(run)}", file=sys.stderr)
+        print(f"hil up: external {names}: join with {(join := _join(run))}", file=sys.stderr)
+        if run.launch.ros1:  # the ROS 1 dji_sdk bridge joins as the runner (hil.up.ros1)
+            run.children.append(start_bridge(run.work_dir, join, os.getpid()))
     for spec in launched_nodes():
         if spec.name not in run.started:
             continue

@@ -1,0 +1,466 @@
+"""``hil node ros1-bridge``: hil's aircraft as the DJI Onboard SDK ROS wrapper presents it.
+
+An unchanged ROS 1 controller written against the ``dji_sdk`` wrapper (3.x, its
+default subscription path) flies hil's simulated aircraft through this node. It runs
+under Debian's Python (rospy) with the venv's site-packages appended (zenoh is an
+abi3 wheel, the venv's CPython is the same 3.11: docs/decisions.md), so one process
+speaks both: a rospy node ``/dji_sdk`` on the ROS 1 master, and a Zenoh session in
+the run of ``hil up --ros1 --external jetson-runner`` under the runner's identity
+from the join file (its GID key: the bridge obeys exactly these GIDs, so the same
+command gate applies as to any runner).
+
+On the master it publishes ``/dji_sdk/main_camera_images`` (raw ``rgb8``, and
+``.../compressed`` when hil's camera sends JPEG), ``attitude``, ``imu``,
+``velocity``, ``height_above_takeoff``, ``gimbal_angle``, ``flight_status``,
+``gps_position`` and, once ``set_local_pos_ref`` was called, ``local_position``,
+each at the bridge's state rate, stamped on the simulation clock (the scenario's
+start time plus the sample's stamp; ``/clock`` too, for ``use_sim_time``). It serves
+``sdk_control_authority``, ``drone_task_control`` and ``set_local_pos_ref`` with
+the wrapper's types (`hil_adapters.ros1_types`) and takes
+``flight_control_setpoint_generic``, ``flight_control_setpoint_ENUvelocity_yawrate``
+and ``gimbal_angle_cmd``. A setpoint without control authority is dropped, as the
+flight controller drops it (the wrapper forwards it unchecked), and counted.
+
+It announces ``jetson_runner`` on Zenoh only once a ROS node subscribes the camera:
+the run's join timeout is the ROS controller's.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+from hil_adapters.common import NodeParser, write_report
+from hil_adapters.ros1_convert import (
+    FLAG_ENU_VELOCITY_YAWRATE,
+    Refused,
+    enu_to_gps,
+    gimbal_angles,
+    quaternion_from_yaw,
+    setpoint,
+)
+
+from hil import topics
+from hil.errors import UsageError
+
+__all__ = ["cli"]
+
+NODE = "ros1_bridge"
+RUNNER = "jetson_runner"
+IN_AIR, ON_GROUND = 2, 1  # A3/N3 flight status (dji_sdk.h)
+CONTROL_SET, CONTROL_ID, TASK_ID = 1, 0, 1  # the ack's cmd_set/cmd_id (OSDK Control set)
+OBTAIN_OK, RELEASE_OK = 2, 1  # OSDK ControlACK::SetControl
+TASK_GOHOME, TASK_TAKEOFF, TASK_LAND = 1, 4, 6
+_FLIGHT_TYPE, _GIMBAL_TYPE = "hil_msgs/msg/FlightControl", "hil_msgs/msg/GimbalRotation"
+
+
+def _parser(prog: str) -> NodeParser:
+    p = NodeParser(prog=prog, description=__doc__.splitlines()[0])
+    p.add_argument("--join", type=Path, required=True, help="hil up's join file")
+    p.add_argument("--report", type=Path, help="write the JSON summary here at exit")
+    p.add_argument("--exit-with", type=int, help="stop when this process is gone")
+    p.add_argument("--start-master", action="store_true", help="start roscore at ROS_MASTER_URI")
+    p.add_argument("--types-dir", type=Path, help="where to generate the dji_sdk classes")
+    return p
+
+
+def _master_port(uri: str) -> int:
+    """The port of ``http://HOST:PORT/``."""
+    try:
+        return int(uri.rstrip("/").rsplit(":", 1)[1])
+    except (IndexError, ValueError):
+        raise UsageError(f"ROS_MASTER_URI {uri!r}: no port") from None
+
+
+def _wait_master(timeout_s: float) -> bool:
+    import rosgraph
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if rosgraph.is_master_online():
+            return True
+        time.sleep(0.2)
+    return False
+
+
+class Wrapper:
+    """The ``/dji_sdk`` node: telemetry out, services and setpoints in, forwarded on Zenoh."""
+
+    def __init__(self, bus: Any, join: dict[str, Any], start_ns: int) -> None:
+        import rospy
+        from dji_sdk.msg import Gimbal
+        from dji_sdk.srv import DroneTaskControl, SDKControlAuthority, SetLocalPosRef
+        from geometry_msgs.msg import PointStamped, QuaternionStamped, Vector3Stamped
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import CompressedImage, Image, Imu, Joy, NavSatFix
+        from std_msgs.msg import Float32, UInt8
+
+        self.bus, self.start_ns, self.lock = bus, start_ns, threading.Lock()
+        self.me = join["nodes"][RUNNER]
+        self.peer_gids = {
+            topic: {bytes.fromhex(g)}
+            for gids in self.me.get("peer_gids", {}).values()
+            for topic, g in gids.items()
+        }
+        self.authority = False
+        self.landing = False
+        self.local_ref: tuple[float, float, float] | None = None
+        self.state: Any = None
+        self.last_state: tuple[int, Any] | None = None
+        self.frame_seq = 0
+        self.gimbal_deg = -90.0
+        self.counts: Counter[str] = Counter()
+        self.refused: Counter[str] = Counter()
+        self.tasks: list[dict[str, Any]] = []
+        self.joined_at: float | None = None
+        self.t0 = time.monotonic()
+        self.flight = bus.publisher(topics.FLIGHT_CONTROL, _FLIGHT_TYPE)
+        self.gimbal = bus.publisher(topics.GIMBAL_ROTATION, _GIMBAL_TYPE)
+        ns = "dji_sdk/"
+        self.pub = {
+            "clock": rospy.Publisher("/clock", Clock, queue_size=10),
+            "attitude": rospy.Publisher(ns + "attitude", QuaternionStamped, queue_size=10),
+            "imu": rospy.Publisher(ns + "imu", Imu, queue_size=10),
+            "velocity": rospy.Publisher(ns + "velocity", Vector3Stamped, queue_size=10),
+            "height": rospy.Publisher(ns + "height_above_takeoff", Float32, queue_size=10),
+            "gimbal": rospy.Publisher(ns + "gimbal_angle", Vector3Stamped, queue_size=10),
+            "status": rospy.Publisher(ns + "flight_status", UInt8, queue_size=10),
+            "gps": rospy.Publisher(ns + "gps_position", NavSatFix, queue_size=10),
+            "local": rospy.Publisher(ns + "local_position", PointStamped, queue_size=10),
+            "ref": rospy.Publisher(ns + "local_frame_ref", NavSatFix, queue_size=1, latch=True),
+            "raw": rospy.Publisher(ns + "main_camera_images", Image, queue_size=2),
+            "jpeg": rospy.Publisher(
+                ns + "main_camera_images/compressed", CompressedImage, queue_size=2
+            ),
+        }
+        self.msg = {
+            "QuaternionStamped": QuaternionStamped,
+            "Vector3Stamped": Vector3Stamped,
+            "PointStamped": PointStamped,
+            "Float32": Float32,
+            "UInt8": UInt8,
+            "Imu": Imu,
+            "NavSatFix": NavSatFix,
+            "Image": Image,
+            "CompressedImage": CompressedImage,
+            "Clock": Clock,
+        }
+        self.services = [
+            rospy.Service(ns + "sdk_control_authority", SDKControlAuthority, self.on_authority),
+            rospy.Service(ns + "drone_task_control", DroneTaskControl, self.on_task),
+            rospy.Service(ns + "set_local_pos_ref", SetLocalPosRef, self.on_local_ref),
+        ]
+        self.Resp = {
+            "authority": SDKControlAuthority._response_class,
+            "task": DroneTaskControl._response_class,
+            "ref": SetLocalPosRef._response_class,
+        }
+        self.subs = [
+            rospy.Subscriber(ns + "flight_control_setpoint_generic", Joy, self.on_generic),
+            rospy.Subscriber(
+                ns + "flight_control_setpoint_ENUvelocity_yawrate", Joy, self.on_enu_velocity
+            ),
+            rospy.Subscriber(ns + "gimbal_angle_cmd", Gimbal, self.on_gimbal),
+        ]
+
+    # --- the simulation clock ---
+    def stamp(self, header_ns: int) -> Any:
+        """A ROS time on the simulation clock: the scenario's start plus ``header_ns``."""
+        import genpy
+
+        ns = self.start_ns + header_ns
+        return genpy.Time(ns // 1_000_000_000, ns % 1_000_000_000)
+
+    def _trusted(self, sample: Any) -> bool:
+        wanted = self.peer_gids.get(sample.topic)
+        ok = wanted is None or (sample.attachment is not None and sample.attachment.gid in wanted)
+        if not ok:
+            self.counts["samples_ignored"] += 1
+        return ok
+
+    # --- from hil ---
+    def on_state(self, sample: Any) -> None:
+        """One UavState: every telemetry topic, stamped on the simulation clock."""
+        from hil.msgs.cdr import decode, stamp_ns
+
+        if not self._trusted(sample):
+            return
+        s = decode(sample.data, "hil_msgs/msg/UavState")
+        ns = stamp_ns(s.header)
+        now, m, p = self.stamp(ns), self.msg, s.position
+        with self.lock:
+            prev, self.last_state, self.state = self.last_state, (ns, s), s
+        self.pub["clock"].publish(m["Clock"](now))
+        q = quaternion_from_yaw(s.yaw_deg)
+        att = m["QuaternionStamped"]()
+        att.header.stamp, att.header.frame_id = now, "body_FLU"
+        att.quaternion.x, att.quaternion.y, att.quaternion.z, att.quaternion.w = q
+        self.pub["attitude"].publish(att)
+        self.pub["imu"].publish(self._imu(now, q, prev, ns, s))
+        v = m["Vector3Stamped"]()
+        v.header.stamp, v.header.frame_id = now, "ground_ENU"
+        v.vector.x, v.vector.y, v.vector.z = s.velocity.x, s.velocity.y, s.velocity.z
+        self.pub["velocity"].publish(v)
+        self.pub["height"].publish(m["Float32"](s.altitude_m))
+        g = m["Vector3Stamped"]()
+        g.header.stamp = now
+        g.vector.x, g.vector.y, g.vector.z = gimbal_angles(s.gimbal_pitch_deg, s.yaw_deg)
+        self.pub["gimbal"].publish(g)
+        self.pub["status"].publish(m["UInt8"](ON_GROUND if s.landed else IN_AIR))
+        fix = m["NavSatFix"]()
+        fix.header.stamp, fix.header.frame_id = now, "gps"
+        fix.latitude, fix.longitude, fix.altitude = enu_to_gps(p.x, p.y, p.z)
+        self.pub["gps"].publish(fix)
+        if self.local_ref is not None:
+            loc = m["PointStamped"]()
+            loc.header.stamp, loc.header.frame_id = now, "/local"
+            rx, ry, rz = self.local_ref
+            loc.point.x, loc.point.y, loc.point.z = p.x - rx, p.y - ry, p.z - rz
+            self.pub["local"].publish(loc)
+        self.counts["states"] += 1
+
+    def _imu(self, now: Any, q: tuple[float, ...], prev: Any, ns: int, s: Any) -> Any:
+        """``imu``: orientation, yaw rate and acceleration by difference (body FLU)."""
+        imu = self.msg["Imu"]()
+        imu.header.stamp, imu.header.frame_id = now, "body_FLU"
+        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = q
+        ax = ay = az = 0.0
+        if prev is not None and ns > prev[0]:
+            dt, p = (ns - prev[0]) / 1e9, prev[1]
+            dyaw = (s.yaw_deg - p.yaw_deg + 180.0) % 360.0 - 180.0
+            imu.angular_velocity.z = math.radians(dyaw) / dt
+            ex, ey = (s.velocity.x - p.velocity.x) / dt, (s.velocity.y - p.velocity.y) / dt
+            az = (s.velocity.z - p.velocity.z) / dt
+            yaw = math.radians(s.yaw_deg)  # ENU -> FLU (level aircraft)
+            ax = math.cos(yaw) * ex + math.sin(yaw) * ey
+            ay = -math.sin(yaw) * ex + math.cos(yaw) * ey
+        imu.linear_acceleration.x, imu.linear_acceleration.y = ax, ay
+        imu.linear_acceleration.z = az + 9.81  # an accelerometer reads gravity as up
+        return imu
+
+    def on_frame(self, sample: Any) -> None:
+        """One camera frame: ``main_camera_images`` (raw rgb8), and its JPEG as it came."""
+        import numpy as np
+
+        from hil.msgs.cdr import decode, stamp_ns
+
+        if not self._trusted(sample):
+            return
+        img = decode(sample.data, sample.typename)
+        now, m = self.stamp(stamp_ns(img.header)), self.msg
+        if sample.topic == topics.CAMERA_IMAGE:
+            import cv2
+
+            jpeg = m["CompressedImage"]()
+            jpeg.header.stamp, jpeg.header.frame_id = now, "MAIN_CAMERA"
+            jpeg.format, jpeg.data = "rgb8; jpeg compressed bgr8", bytes(img.data)
+            self.pub["jpeg"].publish(jpeg)
+            bgr = cv2.imdecode(np.asarray(img.data, np.uint8), cv2.IMREAD_COLOR)
+            pixels = np.ascontiguousarray(bgr[:, :, ::-1])
+        else:
+            pixels = np.asarray(img.data, np.uint8).reshape(img.height, img.width, 3)
+            if img.encoding == "bgr8":
+                pixels = np.ascontiguousarray(pixels[:, :, ::-1])
+        raw = m["Image"]()
+        raw.header.stamp, raw.header.frame_id = now, "MAIN_CAMERA"
+        raw.height, raw.width = pixels.shape[:2]
+        raw.encoding, raw.is_bigendian, raw.step = "rgb8", 0, raw.width * 3
+        raw.data = pixels.tobytes()
+        self.pub["raw"].publish(raw)
+        with self.lock:
+            self.frame_seq += 1
+        self.counts["frames"] += 1
+        if self.joined_at is None and self.pub["raw"].get_num_connections() > 0:
+            self.join_runner()
+
+    def join_runner(self) -> None:
+        """Announce ``jetson_runner``: the ROS controller has subscribed the camera."""
+        from hil.bus.keys import node_token
+
+        self.joined_at = time.monotonic() - self.t0
+        token = node_token(self.bus.zid, RUNNER)
+        self.runner_token = self.bus.session.liveliness().declare_token(token)
+
+    # --- from the ROS controller ---
+    def on_generic(self, joy: Any) -> None:
+        """``flight_control_setpoint_generic``: axes x, y, z, yaw and the flag."""
+        self._setpoint(list(joy.axes), None)
+
+    def on_enu_velocity(self, joy: Any) -> None:
+        """``flight_control_setpoint_ENUvelocity_yawrate``: the flag is the topic's."""
+        self._setpoint(list(joy.axes), FLAG_ENU_VELOCITY_YAWRATE)
+
+    def _setpoint(self, axes: list[float], flag: int | None) -> None:
+        self.counts["setpoints"] += 1
+        if not self.authority:  # the flight controller ignores a stick it has not given
+            self.refused["no_authority"] += 1
+            return
+        if self.landing:
+            self.refused["landing"] += 1
+            return
+        try:
+            sp = setpoint(axes, flag)
+        except Refused as exc:
+            self.refused[exc.reason] += 1
+            return
+        self._send(
+            sp.roll, sp.pitch, sp.yaw_rate, sp.vertical, sp.vertical_mode, sp.coordinate_system
+        )
+        self.counts["setpoints_forwarded"] += 1
+
+    def _send(
+        self, roll: float, pitch: float, yaw: float, up: float, vmode: int, frame: int
+    ) -> None:
+        from hil.msgs.cdr import encode, header, new
+
+        with self.lock:
+            seq, ns = self.frame_seq, (0 if self.last_state is None else self.last_state[0])
+        msg = new(
+            _FLIGHT_TYPE,
+            header=header(ns),
+            frame_seq=seq,
+            pitch=pitch,
+            roll=roll,
+            yaw=yaw,
+            vertical_throttle=up,
+            roll_pitch_mode=1,
+            yaw_mode=1,
+            vertical_mode=vmode,
+            coordinate_system=frame,
+            land=self.landing,
+            phase=5 if self.landing else 0,
+        )
+        self.flight.publish(encode(msg, _FLIGHT_TYPE), time.time_ns())
+
+    def on_gimbal(self, cmd: Any) -> None:
+        """``gimbal_angle_cmd`` (dji_sdk/Gimbal, rad; mode bit 0: absolute)."""
+        from hil.msgs.cdr import encode, header, new
+
+        self.counts["gimbal_commands"] += 1
+        if not math.isfinite(cmd.pitch):
+            self.refused["gimbal_not_finite"] += 1
+            return
+        pitch = math.degrees(cmd.pitch)
+        with self.lock:
+            self.gimbal_deg = pitch if cmd.mode & 1 else self.gimbal_deg + pitch
+            seq, ns, deg = self.frame_seq, (self.last_state or (0, None))[0], self.gimbal_deg
+        msg = new(_GIMBAL_TYPE, header=header(ns), frame_seq=seq, mode=1, pitch=deg)
+        self.gimbal.publish(encode(msg, _GIMBAL_TYPE), time.time_ns())
+
+    def on_authority(self, req: Any) -> Any:
+        """``sdk_control_authority``: obtain (nonzero) or release, answered as the FC acks."""
+        self.counts["authority_requests"] += 1
+        self.authority = bool(req.control_enable)
+        ack = OBTAIN_OK if self.authority else RELEASE_OK
+        return self.Resp["authority"](True, CONTROL_SET, CONTROL_ID, ack)
+
+    def on_task(self, req: Any) -> Any:
+        """``drone_task_control``: LAND lands (with authority); hil flies no take-off or go-home."""
+        ok = self.authority and req.task == TASK_LAND and not self.landing
+        if ok:
+            self.landing = True
+        self.tasks.append({"task": int(req.task), "result": ok})
+        return self.Resp["task"](ok, CONTROL_SET, TASK_ID, 0 if ok else 1)
+
+    def on_local_ref(self, req: Any) -> Any:
+        """``set_local_pos_ref``: ``local_position`` from here on (GPS health is 5)."""
+        with self.lock:
+            s = self.state
+        if s is None:
+            return self.Resp["ref"](False)
+        self.local_ref = (s.position.x, s.position.y, s.position.z)
+        fix = self.msg["NavSatFix"]()
+        fix.latitude, fix.longitude, fix.altitude = enu_to_gps(*self.local_ref)
+        self.pub["ref"].publish(fix)
+        return self.Resp["ref"](True)
+
+    def tick(self) -> None:
+        """While landing, the LAND command at 10 Hz (the aircraft lands by itself)."""
+        if self.landing:
+            self._send(0.0, 0.0, 0.0, 0.0, 0, 1)
+
+    def report(self) -> dict[str, Any]:
+        """The node's JSON summary."""
+        return {
+            "node": NODE,
+            "joined_after_s": self.joined_at,
+            "authority": self.authority,
+            "landing": self.landing,
+            **{k: int(v) for k, v in self.counts.items()},
+            "setpoints_refused": dict(self.refused),
+            "tasks": self.tasks,
+        }
+
+
+def _serve(args: Any, join: dict[str, Any], start_ns: int, stop: threading.Event) -> dict[str, Any]:
+    import rospy
+    from hil_adapters.ros1_types import generate
+
+    from hil.bus import ZenohConfig, ZenohTransport
+
+    types_dir = args.types_dir or Path(tempfile.mkdtemp(prefix="hil-dji-sdk-"))
+    sys.path.insert(0, str(generate(types_dir)))
+    me = join["nodes"][RUNNER]
+    config = ZenohConfig(listen=tuple(me["listen"]), connect=tuple(me["connect"]))
+    with ZenohTransport(config, node=NODE, gid_key=bytes.fromhex(me["gid_key"])) as bus:
+        rospy.init_node("dji_sdk", anonymous=False, disable_signals=True)
+        wrapper = Wrapper(bus, join, start_ns)
+        typ = topics.TOPIC_TYPES
+        for topic in (topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW):
+            bus.subscribe(topic, typ[topic], wrapper.on_frame)
+        bus.subscribe(topics.UAV_STATE, typ[topics.UAV_STATE], wrapper.on_state)
+        bus.subscribe(topics.TOUCHDOWN, "std_msgs/msg/String", lambda _s: stop.set())
+        while not stop.wait(0.1) and not rospy.is_shutdown():
+            wrapper.tick()
+        rospy.signal_shutdown("hil up stopped")
+        return wrapper.report()
+
+
+def cli(argv: list[str] | None = None, prog: str = "hil node ros1-bridge") -> int:
+    """Run the node until the touchdown report, SIGTERM or the master's end."""
+    from hil.signals import exit_with_parent, stop_on_signals
+    from hil.sim.scenario import load_scenario
+
+    args = _parser(prog).parse_args(argv)
+    try:
+        join = json.loads(args.join.read_text(encoding="utf-8"))
+        if RUNNER not in join["nodes"]:
+            raise KeyError(RUNNER)
+    except (OSError, ValueError, KeyError) as exc:
+        raise UsageError(f"{prog}: --join {args.join}: no {RUNNER} entry ({exc})") from None
+    start_ns = load_scenario(join["scenario"]).start_time_ns
+    if args.exit_with is not None:
+        exit_with_parent(args.exit_with)
+    uri = os.environ.get("ROS_MASTER_URI", "http://127.0.0.1:11311")
+    master = None
+    if args.start_master:
+        master = subprocess.Popen(
+            ["roscore", "-p", str(_master_port(uri))],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    try:
+        if not _wait_master(30.0):
+            print(f"{prog}: no ROS master at {uri} after 30 s", file=sys.stderr)
+            return 1
+        with stop_on_signals() as stop:
+            report = _serve(args, join, start_ns, stop)
+        write_report(args.report, report)
+    finally:
+        if master is not None:
+            master.terminate()
+            try:
+                master.wait(10)
+            except subprocess.TimeoutExpired:
+                master.kill()
+    return 0

@@ -1,0 +1,93 @@
+"""``hil up --ros1``: the ROS 1 master and the ``dji_sdk`` bridge beside the run's nodes.
+
+The bridge (``hil node ros1-bridge``, `hil_adapters.ros1_bridge`) runs under
+Debian's Python, where rospy lives, with this interpreter's site-packages
+appended (zenoh, numpy: same CPython 3.11 ABI; docs/decisions.md). It joins the
+run as the external runner from the join file. ``ROS_MASTER_URI``, when it names a
+master that answers, is joined; otherwise the bridge starts ``roscore`` on that
+port (default 11311) and stops it at the end.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sysconfig
+from pathlib import Path
+from urllib.parse import urlparse
+
+from hil.errors import UsageError
+from hil.node_specs import node_spec
+from hil.up.supervisor import Child
+
+__all__ = ["ROS_PYTHON", "check_ros1", "master_answers", "start_bridge"]
+
+#: Debian's interpreter, where rospy and the message packages are (``HIL_ROS1_PYTHON``).
+ROS_PYTHON = os.environ.get("HIL_ROS1_PYTHON", "/usr/bin/python3")
+_DEFAULT_URI = "http://127.0.0.1:11311"
+# Appends our site-packages after Debian's own, then runs the node as hil up does.
+_BOOT = (
+    "import site, sys; site.addsitedir(sys.argv.pop(1)); from hil.nodes import main; "
+    "sys.exit(main(sys.argv[1:]))"
+)
+
+
+def check_ros1() -> None:
+    """Refuse ``--ros1`` where ROS 1 cannot run (one line, before any node starts)."""
+    import shutil
+
+    if not Path(ROS_PYTHON).exists():
+        raise UsageError(f"hil up: --ros1: no {ROS_PYTHON} (set HIL_ROS1_PYTHON; make ros1)")
+    done = subprocess.run(
+        [ROS_PYTHON, "-c", "import rospy, genpy, genmsg, sensor_msgs.msg"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if done.returncode != 0:
+        last = (done.stderr.strip().splitlines() or ["?"])[-1]
+        raise UsageError(f"hil up: --ros1: {ROS_PYTHON} cannot import rospy: {last} (make ros1)")
+    if not master_answers(master_uri()) and shutil.which("roscore") is None:
+        raise UsageError("hil up: --ros1: no ROS master answers and no roscore (make ros1)")
+
+
+def master_uri() -> str:
+    """The ROS master to join or start."""
+    return os.environ.get("ROS_MASTER_URI") or _DEFAULT_URI
+
+
+def master_answers(uri: str) -> bool:
+    """Whether something listens at the master's host and port."""
+    url = urlparse(uri)
+    try:
+        with socket.create_connection((url.hostname or "127.0.0.1", url.port or 11311), 0.5):
+            return True
+    except OSError:
+        return False
+
+
+def start_bridge(work_dir: Path, join: Path, launcher_pid: int) -> Child:
+    """Start ``hil node ros1-bridge`` on the run's join file (roscore with it if needed)."""
+    spec = node_spec("ros1_bridge")
+    uri = master_uri()
+    env = dict(os.environ, ROS_MASTER_URI=uri, ROS_HOME=str(work_dir / "ros"))
+    env.setdefault("ROS_IP", "127.0.0.1")
+    env.pop("VIRTUAL_ENV", None)
+    report = work_dir / f"{spec.name}.json"
+    cmd = [ROS_PYTHON, "-P", "-c", _BOOT, sysconfig.get_paths()["purelib"]]
+    cmd += [str(spec.adapter), str(spec.cli_name), "--join", str(join), "--report", str(report)]
+    cmd += ["--exit-with", str(launcher_pid), "--types-dir", str(work_dir / "ros1_py")]
+    if not master_answers(uri):
+        cmd.append("--start-master")
+    stderr_path = work_dir / f"{spec.name}.stderr"
+    with stderr_path.open("wb") as err:
+        proc = subprocess.Popen(
+            cmd,
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=err,
+            start_new_session=True,
+        )
+    return Child(spec.name, proc, stderr_path, report)
