@@ -418,7 +418,9 @@ def _serve(args: Any, join: dict[str, Any], start_ns: int, stop: threading.Event
         for topic in (topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW):
             bus.subscribe(topic, typ[topic], wrapper.on_frame)
         bus.subscribe(topics.UAV_STATE, typ[topics.UAV_STATE], wrapper.on_state)
-        bus.subscribe(topics.TOUCHDOWN, "std_msgs/msg/String", lambda _s: stop.set())
+        # A second after the touchdown: the controller sees the last states on ground.
+        linger = threading.Timer(1.0, stop.set)
+        bus.subscribe(topics.TOUCHDOWN, "std_msgs/msg/String", lambda _s: linger.start())
         while not stop.wait(0.1) and not rospy.is_shutdown():
             wrapper.tick()
         rospy.signal_shutdown("hil up stopped")

@@ -1,0 +1,126 @@
+"""A ROS 1 landing controller written against the DJI Onboard SDK ROS wrapper (dji_sdk).
+
+It knows nothing of hil: it talks to ``/dji_sdk`` as it would on the aircraft. It
+asks for control authority (``sdk_control_authority``), sets the local position
+reference, takes ``/dji_sdk/main_camera_images`` (raw rgb8), finds the red helipad
+with an HSV mask, and flies a P-controller on the box with
+``flight_control_setpoint_generic`` (Joy: body FLU velocity, yaw rate, the control
+flag) and ``gimbal_angle_cmd``; once the pad fills the picture it calls
+``drone_task_control`` LAND and exits when ``flight_status`` reads on ground.
+
+Needs rospy, numpy, OpenCV and the ``dji_sdk`` Python classes (on hil's machine:
+``python3 -m hil_adapters.ros1_types DIR`` and DIR on ``PYTHONPATH``):
+
+    hil up --ros1 --external jetson-runner --scenario linear &
+    python3 examples/ros1/dji_landing_controller.py
+"""
+
+import sys
+import threading
+
+import cv2
+import numpy as np
+import rospy
+from dji_sdk.msg import Gimbal
+from dji_sdk.srv import DroneTaskControl, SDKControlAuthority, SetLocalPosRef
+from sensor_msgs.msg import Image, Joy
+from std_msgs.msg import UInt8
+
+# DJI control flag: horizontal velocity, vertical velocity, yaw rate, body frame, stable.
+FLAG = 0x40 | 0x00 | 0x08 | 0x02 | 0x01
+DECISION_HZ = 8.0
+ON_GROUND = 1
+TASK_LAND = 6
+
+
+def red_box(rgb):
+    """The largest red blob: its centre (-1..1 across, -1..1 down) and width (0..1)."""
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    mask = cv2.inRange(hsv, (0, 100, 60), (10, 255, 255))
+    mask |= cv2.inRange(hsv, (170, 100, 60), (180, 255, 255))
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
+        return None
+    x, y, w, h = cv2.boundingRect(max(contours, key=cv2.contourArea))
+    if w * h < 16:
+        return None
+    height, width = mask.shape
+    return (2 * (x + w / 2) / width - 1, 2 * (y + h / 2) / height - 1, w / width)
+
+
+class Controller:
+    """P on the box: gimbal on its vertical offset, flight on the gimbal's tilt and the rest."""
+
+    def __init__(self):
+        self.gimbal = -60.0
+        self.land = False
+
+    def step(self, box):
+        """One decision: (right, forward, up) in m/s; the gimbal angle is kept here."""
+        if box is None:
+            return 0.0, 0.0, 0.0  # lost: hover where we are
+        ex, ey, size = box
+        self.gimbal = float(np.clip(self.gimbal - 6.0 * ey, -90.0, -10.0))
+        tilt = 90.0 + self.gimbal  # degrees from straight down
+        near = min(1.0, 0.1 / max(size, 1e-3))  # slower as the pad grows
+        fwd = 0.08 * tilt - (1.0 * ey * near if tilt < 2.0 else 0.0)
+        right = 1.2 * ex * near
+        centred = tilt < 8.0 and abs(ex) < 0.3 and abs(ey) < 0.4
+        up = -0.6 if centred else 0.0
+        self.land = self.land or (centred and size > 0.55)
+        return float(np.clip(right, -3, 3)), float(np.clip(fwd, -3, 3)), up
+
+
+def main():
+    rospy.init_node("landing_controller")
+    for name in ("sdk_control_authority", "set_local_pos_ref", "drone_task_control"):
+        rospy.wait_for_service("/dji_sdk/" + name, timeout=60.0)
+    authority = rospy.ServiceProxy("/dji_sdk/sdk_control_authority", SDKControlAuthority)
+    task = rospy.ServiceProxy("/dji_sdk/drone_task_control", DroneTaskControl)
+    newest, status = [], [None]
+    done = threading.Event()
+
+    def on_image(msg):
+        newest[:] = [msg]
+
+    def on_status(msg):
+        status[0] = msg.data
+
+    rospy.Subscriber("/dji_sdk/main_camera_images", Image, on_image, queue_size=1)
+    rospy.Subscriber("/dji_sdk/flight_status", UInt8, on_status, queue_size=1)
+    joy = rospy.Publisher("/dji_sdk/flight_control_setpoint_generic", Joy, queue_size=1)
+    gimbal = rospy.Publisher("/dji_sdk/gimbal_angle_cmd", Gimbal, queue_size=1)
+    if not authority(SDKControlAuthority._request_class.REQUEST_CONTROL).result:
+        sys.exit("dji_landing_controller: control authority refused")
+    rospy.ServiceProxy("/dji_sdk/set_local_pos_ref", SetLocalPosRef)()
+
+    control, frames, seen, landing = Controller(), 0, 0, False
+    rate = rospy.Rate(DECISION_HZ)
+    while not rospy.is_shutdown() and not done.is_set():
+        box = None
+        if newest:
+            img = newest.pop()
+            rgb = np.frombuffer(img.data, np.uint8).reshape(img.height, img.width, 3)
+            box = red_box(rgb)
+            frames += 1
+            seen += box is not None
+        right, fwd, up = control.step(box)
+        if control.land and not landing:
+            landing = task(TASK_LAND).result
+        elif landing and status[0] == ON_GROUND:
+            done.set()
+        elif not landing:
+            axes = [fwd, -right, up, 0.0, float(FLAG)]  # body FLU: x forward, y left
+            joy.publish(Joy(header=rospy.Header(stamp=rospy.Time.now()), axes=axes))
+            cmd = Gimbal(mode=1, pitch=float(np.radians(control.gimbal)))
+            gimbal.publish(cmd)
+        try:
+            rate.sleep()
+        except rospy.ROSInterruptException:
+            break
+    print(f"dji_landing_controller: {frames} frames, target in {seen}, landed {done.is_set()}")
+    return 0 if done.is_set() else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
