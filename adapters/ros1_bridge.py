@@ -279,8 +279,6 @@ class Wrapper:
         with self.lock:
             self.frame_seq += 1
         self.counts["frames"] += 1
-        if self.joined_at is None and self.pub["raw"].get_num_connections() > 0:
-            self.join_runner()
 
     def join_runner(self) -> None:
         """Announce ``jetson_runner``: the ROS controller has subscribed the camera."""
@@ -384,7 +382,12 @@ class Wrapper:
         return self.Resp["ref"](True)
 
     def tick(self) -> None:
-        """While landing, the LAND command at 10 Hz (the aircraft lands by itself)."""
+        """Join once the controller subscribes the camera; while landing, LAND at 10 Hz.
+
+        The join waits for no frame: hil's camera starts only once the runner is seen.
+        """
+        if self.joined_at is None and self.pub["raw"].get_num_connections() > 0:
+            self.join_runner()
         if self.landing:
             self._send(0.0, 0.0, 0.0, 0.0, 0, 1)
 
