@@ -411,7 +411,9 @@ def _serve(args: Any, join: dict[str, Any], start_ns: int, stop: threading.Event
     from hil.bus import ZenohConfig, ZenohTransport
 
     types_dir = args.types_dir or Path(tempfile.mkdtemp(prefix="hil-dji-sdk-"))
-    sys.path.insert(0, str(generate(types_dir)))
+    if not (types_dir / "dji_sdk" / "srv" / "__init__.py").is_file():  # hil up made them
+        generate(types_dir)
+    sys.path.insert(0, str(types_dir))
     me = join["nodes"][RUNNER]
     config = ZenohConfig(listen=tuple(me["listen"]), connect=tuple(me["connect"]))
     with ZenohTransport(config, node=NODE, gid_key=bytes.fromhex(me["gid_key"])) as bus:

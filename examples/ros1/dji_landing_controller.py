@@ -8,18 +8,19 @@ with an HSV mask, and flies a P-controller on the box with
 flag) and ``gimbal_angle_cmd``; once the pad fills the picture it calls
 ``drone_task_control`` LAND and exits when ``flight_status`` reads on ground.
 
-Needs rospy, numpy, OpenCV and the ``dji_sdk`` Python classes (on hil's machine:
-``python3 -m hil_adapters.ros1_types DIR`` and DIR on ``PYTHONPATH``):
+Needs only rospy (any ROS 1 Noetic install: no numpy, no OpenCV) and the ``dji_sdk``
+Python classes, which ``hil up --ros1`` generates and names on its stderr with the
+master it uses; start it as that line says:
 
-    hil up --ros1 --external jetson-runner --scenario linear &
-    python3 examples/ros1/dji_landing_controller.py
+    hil up --ros1 --external jetson-runner --scenario linear
+    # hil up: --ros1: ROS_MASTER_URI=http://127.0.0.1:11311 PYTHONPATH=/.../ros1_py
+    ROS_MASTER_URI=... PYTHONPATH=... python3 examples/ros1/dji_landing_controller.py
 """
 
+import math
 import sys
 import threading
 
-import cv2
-import numpy as np
 import rospy
 from dji_sdk.msg import Gimbal
 from dji_sdk.srv import DroneTaskControl, SDKControlAuthority, SetLocalPosRef
@@ -33,34 +34,46 @@ ON_GROUND = 1
 TASK_LAND = 6
 
 
-def red_box(rgb):
-    """The largest red blob: its centre (-1..1 across, -1..1 down) and width (0..1)."""
-    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
-    mask = cv2.inRange(hsv, (0, 100, 60), (10, 255, 255))
-    mask |= cv2.inRange(hsv, (170, 100, 60), (180, 255, 255))
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    if not contours:
+def clip(value: float, low: float, high: float) -> float:
+    """``value`` within ``[low, high]``."""
+    return max(low, min(high, value))
+
+
+def red_box(img: Image, step: int = 4) -> tuple[float, float, float] | None:
+    """The red pixels' box: its centre (-1..1 across, -1..1 down) and width (0..1).
+
+    Every ``step``-th pixel of every ``step``-th row of the rgb8 picture, in plain
+    Python (bytes slices do the striding).
+    """
+    data, width, height = bytes(img.data), img.width, img.height
+    xs: list[int] = []
+    ys: list[int] = []
+    for y in range(0, height, step):
+        row = data[y * img.step : y * img.step + width * 3]
+        reds, greens, blues = row[0 :: 3 * step], row[1 :: 3 * step], row[2 :: 3 * step]
+        for i, (r, g, b) in enumerate(zip(reds, greens, blues, strict=False)):
+            if r > 100 and r > 2 * g and r > 2 * b:
+                xs.append(i * step)
+                ys.append(y)
+    if len(xs) < 4:
         return None
-    x, y, w, h = cv2.boundingRect(max(contours, key=cv2.contourArea))
-    if w * h < 16:
-        return None
-    height, width = mask.shape
-    return (2 * (x + w / 2) / width - 1, 2 * (y + h / 2) / height - 1, w / width)
+    x0, x1, y0, y1 = min(xs), max(xs) + step, min(ys), max(ys) + step
+    return (x0 + x1) / width - 1, (y0 + y1) / height - 1, (x1 - x0) / width
 
 
 class Controller:
     """P on the box: gimbal on its vertical offset, flight on the gimbal's tilt and the rest."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.gimbal = -60.0
         self.land = False
 
-    def step(self, box):
+    def step(self, box: tuple[float, float, float] | None) -> tuple[float, float, float]:
         """One decision: (right, forward, up) in m/s; the gimbal angle is kept here."""
         if box is None:
             return 0.0, 0.0, 0.0  # lost: hover where we are
         ex, ey, size = box
-        self.gimbal = float(np.clip(self.gimbal - 6.0 * ey, -90.0, -10.0))
+        self.gimbal = clip(self.gimbal - 6.0 * ey, -90.0, -10.0)
         tilt = 90.0 + self.gimbal  # degrees from straight down
         near = min(1.0, 0.1 / max(size, 1e-3))  # slower as the pad grows
         fwd = 0.08 * tilt - (1.0 * ey * near if tilt < 2.0 else 0.0)
@@ -68,22 +81,24 @@ class Controller:
         centred = tilt < 8.0 and abs(ex) < 0.3 and abs(ey) < 0.4
         up = -0.6 if centred else 0.0
         self.land = self.land or (centred and size > 0.55)
-        return float(np.clip(right, -3, 3)), float(np.clip(fwd, -3, 3)), up
+        return clip(right, -3, 3), clip(fwd, -3, 3), up
 
 
-def main():
+def main() -> int:
+    """Take control, fly to the pad on the camera, land; 0 once on ground."""
     rospy.init_node("landing_controller")
     for name in ("sdk_control_authority", "set_local_pos_ref", "drone_task_control"):
         rospy.wait_for_service("/dji_sdk/" + name, timeout=60.0)
     authority = rospy.ServiceProxy("/dji_sdk/sdk_control_authority", SDKControlAuthority)
     task = rospy.ServiceProxy("/dji_sdk/drone_task_control", DroneTaskControl)
-    newest, status = [], [None]
+    newest: list[Image] = []
+    status: list[int | None] = [None]
     done = threading.Event()
 
-    def on_image(msg):
+    def on_image(msg: Image) -> None:
         newest[:] = [msg]
 
-    def on_status(msg):
+    def on_status(msg: UInt8) -> None:
         status[0] = msg.data
 
     rospy.Subscriber("/dji_sdk/main_camera_images", Image, on_image, queue_size=1)
@@ -100,8 +115,7 @@ def main():
         box = None
         if newest:
             img = newest.pop()
-            rgb = np.frombuffer(img.data, np.uint8).reshape(img.height, img.width, 3)
-            box = red_box(rgb)
+            box = red_box(img)
             frames += 1
             seen += box is not None
         right, fwd, up = control.step(box)
@@ -112,7 +126,7 @@ def main():
         elif not landing:
             axes = [fwd, -right, up, 0.0, float(FLAG)]  # body FLU: x forward, y left
             joy.publish(Joy(header=rospy.Header(stamp=rospy.Time.now()), axes=axes))
-            cmd = Gimbal(mode=1, pitch=float(np.radians(control.gimbal)))
+            cmd = Gimbal(mode=1, pitch=math.radians(control.gimbal))
             gimbal.publish(cmd)
         try:
             rate.sleep()

@@ -13,12 +13,14 @@ from __future__ import annotations
 import os
 import socket
 import subprocess
+import sys
 import sysconfig
 from pathlib import Path
 from urllib.parse import urlparse
 
 from hil.errors import UsageError
 from hil.node_specs import node_spec
+from hil.up.errors import UpError
 from hil.up.supervisor import Child
 
 __all__ = ["ROS_PYTHON", "check_ros1", "master_answers", "start_bridge"]
@@ -30,6 +32,10 @@ _DEFAULT_URI = "http://127.0.0.1:11311"
 _BOOT = (
     "import site, sys; site.addsitedir(sys.argv.pop(1)); from hil.nodes import main; "
     "sys.exit(main(sys.argv[1:]))"
+)
+_GENERATE = (
+    "import site, sys; site.addsitedir(sys.argv.pop(1)); from pathlib import Path; "
+    "from hil_adapters.ros1_types import generate; generate(Path(sys.argv[1]))"
 )
 
 
@@ -75,9 +81,23 @@ def start_bridge(work_dir: Path, join: Path, launcher_pid: int) -> Child:
     env.setdefault("ROS_IP", "127.0.0.1")
     env.pop("VIRTUAL_ENV", None)
     report = work_dir / f"{spec.name}.json"
-    cmd = [ROS_PYTHON, "-P", "-c", _BOOT, sysconfig.get_paths()["purelib"]]
-    cmd += [str(spec.adapter), str(spec.cli_name), "--join", str(join), "--report", str(report)]
-    cmd += ["--exit-with", str(launcher_pid), "--types-dir", str(work_dir / "ros1_py")]
+    site = sysconfig.get_paths()["purelib"]
+    types_dir = work_dir / "ros1_py"
+    # The controller imports these too: made before the line that names them.
+    made = subprocess.run(
+        [ROS_PYTHON, "-P", "-c", _GENERATE, site, str(types_dir)],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if made.returncode != 0:
+        last = (made.stderr.strip().splitlines() or ["?"])[-1]
+        raise UpError(f"hil up: --ros1: the dji_sdk classes were not generated: {last}")
+    print(f"hil up: --ros1: ROS_MASTER_URI={uri} PYTHONPATH={types_dir}", file=sys.stderr)
+    cmd = [ROS_PYTHON, "-P", "-c", _BOOT, site, str(spec.adapter), str(spec.cli_name)]
+    cmd += ["--join", str(join), "--report", str(report), "--exit-with", str(launcher_pid)]
+    cmd += ["--types-dir", str(types_dir)]
     if not master_answers(uri):
         cmd.append("--start-master")
     stderr_path = work_dir / f"{spec.name}.stderr"

@@ -1,18 +1,17 @@
 """`run_up`: one landing with the three adapters as processes joined over Zenoh.
 
-`run_up` starts the catalog's nodes (`hil.node_specs.launched_nodes`: the bridge,
-the camera and the runner) as child processes (``sys.executable -m hil.nodes ADAPTER
-NAME ...``, the adapter by its import path), each a Zenoh peer listening
-on its own loopback port and connecting to the others and to the launcher's own
-session (multicast scouting off). It waits until every node's liveliness token is
-visible (`hil.bus.ZenohTransport.wait_for_nodes`); the bridge itself starts the
-world's clock only once it sees the camera and the runner. The run ends at the
-bridge's touchdown report (``/hil/touchdown``), at the scenario's timeout (the bridge
-reports that too), at the wall-clock limit, or after a fault (`hil.up.faults`: a node
-that died or stalled, once the hover it calls for has had time to show; a recording
-that cannot be written, at once). Then every node gets SIGTERM, and
-SIGKILL after a grace period; each runs in its own process group (session), and the
-stop is in a ``finally``, so Ctrl-C or SIGTERM of ``hil up`` leaves no orphan.
+`run_up` starts the catalog's nodes (`hil.node_specs.launched_nodes`: the bridge, the camera
+and the runner) as child processes (``sys.executable -m hil.nodes ADAPTER NAME ...``, the
+adapter by its import path), each a Zenoh peer listening on its own loopback port and
+connecting to the others and to the launcher's own session (multicast scouting off). It
+waits until every node's liveliness token is visible
+(`hil.bus.ZenohTransport.wait_for_nodes`); the bridge itself starts the world's clock only
+once it sees the camera and the runner. The run ends at the bridge's touchdown report
+(``/hil/touchdown``), at the scenario's timeout (the bridge reports that too), at the
+wall-clock limit, or after a fault (`hil.up.faults`: a node that died or stalled, once the
+hover it calls for has had time to show; a recording that cannot be written, at once). Then
+every node gets SIGTERM, and SIGKILL after a grace period; each runs in its own process
+group (session), and the stop is in a ``finally``: Ctrl-C or SIGTERM leaves no orphan.
 
 The result has the fields of ``hil land``; the digest is the runner's, over the
 outputs it published, in order. Live runs are real time: the digest differs from
@@ -492,6 +491,7 @@ def collect(
         "transport": runner.get("transport", {}),
         "frame_to_command": runner.get("frame_to_command", {}),
         "nodes": reports,
+        **({"ros1": reports["ros1_bridge"]} if "ros1_bridge" in reports else {}),
     }
     extras["touchdowns_ignored"] = run.touchdown.forged
     extras["commands_accepted"] = int(bridge.get("commands_accepted", 0))
