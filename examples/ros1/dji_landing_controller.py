@@ -62,10 +62,15 @@ def red_box(img: Image, step: int = 4) -> tuple[float, float, float] | None:
 
 
 class Controller:
-    """P on the box: gimbal on its vertical offset, flight on the gimbal's tilt and the rest."""
+    """P on the box: gimbal on its vertical offset, flight on the gimbal's tilt and the rest.
+
+    Over the pad, an integral on its forward offset learns the pad's own speed (a
+    moving platform): without it a P controller trails the pad by speed / gain.
+    """
 
     def __init__(self) -> None:
         self.gimbal = -60.0
+        self.follow = 0.0  # m/s: the pad's forward speed, as learned
         self.land = False
 
     def step(self, box: tuple[float, float, float] | None) -> tuple[float, float, float]:
@@ -76,11 +81,14 @@ class Controller:
         self.gimbal = clip(self.gimbal - 6.0 * ey, -90.0, -10.0)
         tilt = 90.0 + self.gimbal  # degrees from straight down
         near = min(1.0, 0.1 / max(size, 1e-3))  # slower as the pad grows
-        fwd = 0.08 * tilt - (1.0 * ey * near if tilt < 2.0 else 0.0)
+        fwd = 0.08 * tilt
+        if tilt < 2.0:  # over the pad: P on its offset, plus the pad's learned speed
+            self.follow = clip(self.follow - 0.05 * ey * near, -1.0, 1.0)
+            fwd += self.follow - 1.0 * ey * near
         right = 1.2 * ex * near
         centred = tilt < 8.0 and abs(ex) < 0.3 and abs(ey) < 0.4
         up = -0.6 if centred else 0.0
-        self.land = self.land or (centred and size > 0.55)
+        self.land = self.land or (centred and size > 0.8)
         return clip(right, -3, 3), clip(fwd, -3, 3), up
 
 
@@ -121,8 +129,8 @@ def main() -> int:
         right, fwd, up = control.step(box)
         if control.land and not landing:
             landing = task(TASK_LAND).result
-        elif landing and status[0] == ON_GROUND:
-            done.set()
+        elif status[0] == ON_GROUND and (landing or frames > 0):
+            done.set()  # on ground: by the LAND task, or flown down to touch
         elif not landing:
             axes = [fwd, -right, up, 0.0, float(FLAG)]  # body FLU: x forward, y left
             joy.publish(Joy(header=rospy.Header(stamp=rospy.Time.now()), axes=axes))

@@ -102,7 +102,7 @@ def test_example_lands_through_hil_up_ros1(tmp_path: Path) -> None:
                 up.communicate()
     assert example.returncode == 0, example.stdout[-400:] + example.stderr[-800:]
     assert "landed True" in example.stdout
-    assert up.returncode == 0, err[-1200:]
+    assert up.returncode == 0, err[-600:] + out[-1500:]
     doc = json.loads(out)
     assert doc["verdict"] == "PASS"
     assert doc["commanded_by"] == "jetson_runner (external)"
@@ -111,4 +111,5 @@ def test_example_lands_through_hil_up_ros1(tmp_path: Path) -> None:
     assert ros1["setpoints_refused"].get("no_authority", 0) >= 1
     assert ros1["setpoints_forwarded"] > 10
     assert ros1["authority_requests"] == 2
-    assert ros1["tasks"] == [{"task": 6, "result": True}]
+    # LAND once the pad fills the picture, or flown down to the touch: no task refused.
+    assert all(task == {"task": 6, "result": True} for task in ros1["tasks"])
