@@ -1,4 +1,4 @@
-"""``hil node ros1-bridge``: hil's aircraft as the DJI Onboard SDK ROS wrapper presents it.
+"""The DJI Onboard SDK ROS wrapper (dji_sdk) on a ROS 1 master, flying hil's aircraft.
 
 An unchanged ROS 1 controller written against the ``dji_sdk`` wrapper (3.x, its
 default subscription path) flies hil's simulated aircraft through this node. It runs
@@ -27,6 +27,7 @@ the run's join timeout is the ROS controller's.
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import os
@@ -39,7 +40,7 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from hil_adapters.common import NodeParser, write_report
+from hil_adapters.common import NodeParser, node_description, write_report
 from hil_adapters.ros1_convert import (
     FLAG_ENU_VELOCITY_YAWRATE,
     Refused,
@@ -52,7 +53,7 @@ from hil_adapters.ros1_convert import (
 from hil import topics
 from hil.errors import UsageError
 
-__all__ = ["cli"]
+__all__ = ["add_arguments", "cli"]
 
 NODE = "ros1_bridge"
 RUNNER = "jetson_runner"
@@ -63,14 +64,13 @@ TASK_GOHOME, TASK_TAKEOFF, TASK_LAND = 1, 4, 6
 _FLIGHT_TYPE, _GIMBAL_TYPE = "hil_msgs/msg/FlightControl", "hil_msgs/msg/GimbalRotation"
 
 
-def _parser(prog: str) -> NodeParser:
-    p = NodeParser(prog=prog, description=__doc__.splitlines()[0])
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the ROS 1 bridge's options to ``p``."""
     p.add_argument("--join", type=Path, required=True, help="hil up's join file")
     p.add_argument("--report", type=Path, help="write the JSON summary here at exit")
     p.add_argument("--exit-with", type=int, help="stop when this process is gone")
     p.add_argument("--start-master", action="store_true", help="start roscore at ROS_MASTER_URI")
     p.add_argument("--types-dir", type=Path, help="where to generate the dji_sdk classes")
-    return p
 
 
 def _master_port(uri: str) -> int:
@@ -113,6 +113,7 @@ class Wrapper:
         }
         self.authority = False
         self.landing = False
+        self.touched = False
         self.local_ref: tuple[float, float, float] | None = None
         self.state: Any = None
         self.last_state: tuple[int, Any] | None = None
@@ -216,6 +217,7 @@ class Wrapper:
         g.vector.x, g.vector.y, g.vector.z = gimbal_angles(s.gimbal_pitch_deg, s.yaw_deg)
         self.pub["gimbal"].publish(g)
         self.pub["status"].publish(m["UInt8"](ON_GROUND if s.landed else IN_AIR))
+        self.touched = self.touched or bool(s.landed)
         fix = m["NavSatFix"]()
         fix.header.stamp, fix.header.frame_id = now, "gps"
         fix.latitude, fix.longitude, fix.altitude = enu_to_gps(p.x, p.y, p.z)
@@ -391,6 +393,16 @@ class Wrapper:
         if self.landing:
             self._send(0.0, 0.0, 0.0, 0.0, 0, 1)
 
+    def last_words(self) -> None:
+        """Before the node goes (hil up stops it at the touchdown): on ground, said again.
+
+        rospy publishes from a queue: the last state's ``flight_status`` could be lost
+        at shutdown, and a controller waiting for "on ground" would wait for ever.
+        """
+        if self.touched:
+            self.pub["status"].publish(self.msg["UInt8"](ON_GROUND))
+            time.sleep(0.3)
+
     def report(self) -> dict[str, Any]:
         """The node's JSON summary."""
         return {
@@ -423,11 +435,16 @@ def _serve(args: Any, join: dict[str, Any], start_ns: int, stop: threading.Event
         for topic in (topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW):
             bus.subscribe(topic, typ[topic], wrapper.on_frame)
         bus.subscribe(topics.UAV_STATE, typ[topics.UAV_STATE], wrapper.on_state)
-        # A second after the touchdown: the controller sees the last states on ground.
-        linger = threading.Timer(1.0, stop.set)
-        bus.subscribe(topics.TOUCHDOWN, "std_msgs/msg/String", lambda _s: linger.start())
+        # A second after the touchdown (the first state on ground): the controller sees
+        # the last states on ground; hil up's own end is SIGTERM, as for any node.
+        touched_at: float | None = None
         while not stop.wait(0.1) and not rospy.is_shutdown():
             wrapper.tick()
+            if wrapper.touched:
+                touched_at = touched_at or time.monotonic()
+                if time.monotonic() - touched_at >= 1.0:
+                    break
+        wrapper.last_words()
         rospy.signal_shutdown("hil up stopped")
         return wrapper.report()
 
@@ -437,7 +454,9 @@ def cli(argv: list[str] | None = None, prog: str = "hil node ros1-bridge") -> in
     from hil.signals import exit_with_parent, stop_on_signals
     from hil.sim.scenario import load_scenario
 
-    args = _parser(prog).parse_args(argv)
+    parser = NodeParser(prog=prog, description=node_description(sys.modules[__name__]))
+    add_arguments(parser)
+    args = parser.parse_args(argv)
     try:
         join = json.loads(args.join.read_text(encoding="utf-8"))
         if RUNNER not in join["nodes"]:

@@ -525,12 +525,7 @@ _BUILTIN = (
         cli_name="ros1-bridge",
         adapter="hil_adapters.ros1_bridge",
         publishes=(topics.FLIGHT_CONTROL, topics.GIMBAL_ROTATION),
-        subscribes=(
-            topics.CAMERA_IMAGE,
-            topics.CAMERA_IMAGE_RAW,
-            topics.UAV_STATE,
-            topics.TOUCHDOWN,
-        ),
+        subscribes=(topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW, topics.UAV_STATE),
         on_request="--ros1",
     ),
     # `hil record` (no key: nobody takes anything from it only); it records every topic.

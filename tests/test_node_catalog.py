@@ -45,6 +45,7 @@ def test_the_node_names_and_adapters_are_the_former_tables():
         "virtual-camera": "virtual_camera",
         "jetson-runner": "jetson_runner",
         "dji-bridge": "dji_bridge",
+        "ros1-bridge": "ros1_bridge",  # hil up --ros1 only (docs/ros1.md)
     }
     for path in NODES.values():
         assert load_adapter(path) is load_adapter(path.removeprefix("hil_adapters."))

@@ -20,6 +20,7 @@ master it uses; start it as that line says:
 import math
 import sys
 import threading
+import time
 
 import rospy
 from dji_sdk.msg import Gimbal
@@ -30,6 +31,7 @@ from std_msgs.msg import UInt8
 # DJI control flag: horizontal velocity, vertical velocity, yaw rate, body frame, stable.
 FLAG = 0x40 | 0x00 | 0x08 | 0x02 | 0x01
 DECISION_HZ = 8.0
+SILENCE_S = 10.0  # dji_sdk gone: give up rather than hover for ever
 ON_GROUND = 1
 TASK_LAND = 6
 
@@ -101,6 +103,7 @@ def main() -> int:
     task = rospy.ServiceProxy("/dji_sdk/drone_task_control", DroneTaskControl)
     newest: list[Image] = []
     status: list[int | None] = [None]
+    heard = [time.monotonic()]  # when dji_sdk last spoke
     done = threading.Event()
 
     def on_image(msg: Image) -> None:
@@ -108,6 +111,7 @@ def main() -> int:
 
     def on_status(msg: UInt8) -> None:
         status[0] = msg.data
+        heard[0] = time.monotonic()
 
     rospy.Subscriber("/dji_sdk/main_camera_images", Image, on_image, queue_size=1)
     rospy.Subscriber("/dji_sdk/flight_status", UInt8, on_status, queue_size=1)
@@ -131,6 +135,9 @@ def main() -> int:
             landing = task(TASK_LAND).result
         elif status[0] == ON_GROUND and (landing or frames > 0):
             done.set()  # on ground: by the LAND task, or flown down to touch
+        elif time.monotonic() - heard[0] > SILENCE_S:
+            print(f"dji_landing_controller: no flight_status for {SILENCE_S:g} s", file=sys.stderr)
+            break
         elif not landing:
             axes = [fwd, -right, up, 0.0, float(FLAG)]  # body FLU: x forward, y left
             joy.publish(Joy(header=rospy.Header(stamp=rospy.Time.now()), axes=axes))
