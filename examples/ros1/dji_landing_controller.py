@@ -1,0 +1,155 @@
+"""A ROS 1 landing controller written against the DJI Onboard SDK ROS wrapper (dji_sdk).
+
+It knows nothing of hil: it talks to ``/dji_sdk`` as it would on the aircraft. It
+asks for control authority (``sdk_control_authority``), sets the local position
+reference, takes ``/dji_sdk/main_camera_images`` (raw rgb8), finds the red helipad
+with an HSV mask, and flies a P-controller on the box with
+``flight_control_setpoint_generic`` (Joy: body FLU velocity, yaw rate, the control
+flag) and ``gimbal_angle_cmd``; once the pad fills the picture it calls
+``drone_task_control`` LAND and exits when ``flight_status`` reads on ground.
+
+Needs only rospy (any ROS 1 Noetic install: no numpy, no OpenCV) and the ``dji_sdk``
+Python classes, which ``hil up --ros1`` generates and names on its stderr with the
+master it uses; start it as that line says:
+
+    hil up --ros1 --external jetson-runner --scenario linear
+    # hil up: --ros1: ROS_MASTER_URI=http://127.0.0.1:11311 PYTHONPATH=/.../ros1_py
+    ROS_MASTER_URI=... PYTHONPATH=... python3 examples/ros1/dji_landing_controller.py
+"""
+
+import math
+import sys
+import threading
+import time
+
+import rospy
+from dji_sdk.msg import Gimbal
+from dji_sdk.srv import DroneTaskControl, SDKControlAuthority, SetLocalPosRef
+from sensor_msgs.msg import Image, Joy
+from std_msgs.msg import UInt8
+
+# DJI control flag: horizontal velocity, vertical velocity, yaw rate, body frame, stable.
+FLAG = 0x40 | 0x00 | 0x08 | 0x02 | 0x01
+DECISION_HZ = 8.0
+SILENCE_S = 10.0  # dji_sdk gone: give up rather than hover for ever
+ON_GROUND = 1
+TASK_LAND = 6
+
+
+def clip(value: float, low: float, high: float) -> float:
+    """``value`` within ``[low, high]``."""
+    return max(low, min(high, value))
+
+
+def red_box(img: Image, step: int = 4) -> tuple[float, float, float] | None:
+    """The red pixels' box: its centre (-1..1 across, -1..1 down) and width (0..1).
+
+    Every ``step``-th pixel of every ``step``-th row of the rgb8 picture, in plain
+    Python (bytes slices do the striding).
+    """
+    data, width, height = bytes(img.data), img.width, img.height
+    xs: list[int] = []
+    ys: list[int] = []
+    for y in range(0, height, step):
+        row = data[y * img.step : y * img.step + width * 3]
+        reds, greens, blues = row[0 :: 3 * step], row[1 :: 3 * step], row[2 :: 3 * step]
+        for i, (r, g, b) in enumerate(zip(reds, greens, blues, strict=False)):
+            if r > 100 and r > 2 * g and r > 2 * b:
+                xs.append(i * step)
+                ys.append(y)
+    if len(xs) < 4:
+        return None
+    x0, x1, y0, y1 = min(xs), max(xs) + step, min(ys), max(ys) + step
+    return (x0 + x1) / width - 1, (y0 + y1) / height - 1, (x1 - x0) / width
+
+
+class Controller:
+    """P on the box: gimbal on its vertical offset, flight on the gimbal's tilt and the rest.
+
+    Over the pad, an integral on its forward offset learns the pad's own speed (a
+    moving platform): without it a P controller trails the pad by speed / gain.
+    """
+
+    def __init__(self) -> None:
+        self.gimbal = -60.0
+        self.follow = 0.0  # m/s: the pad's forward speed, as learned
+        self.land = False
+
+    def step(self, box: tuple[float, float, float] | None) -> tuple[float, float, float]:
+        """One decision: (right, forward, up) in m/s; the gimbal angle is kept here."""
+        if box is None:
+            return 0.0, 0.0, 0.0  # lost: hover where we are
+        ex, ey, size = box
+        self.gimbal = clip(self.gimbal - 6.0 * ey, -90.0, -10.0)
+        tilt = 90.0 + self.gimbal  # degrees from straight down
+        near = min(1.0, 0.1 / max(size, 1e-3))  # slower as the pad grows
+        fwd = 0.08 * tilt
+        if tilt < 2.0:  # over the pad: P on its offset, plus the pad's learned speed
+            self.follow = clip(self.follow - 0.05 * ey * near, -1.0, 1.0)
+            fwd += self.follow - 1.0 * ey * near
+        right = 1.2 * ex * near
+        centred = tilt < 8.0 and abs(ex) < 0.3 and abs(ey) < 0.4
+        up = -0.6 if centred else 0.0
+        self.land = self.land or (centred and size > 0.8)
+        return clip(right, -3, 3), clip(fwd, -3, 3), up
+
+
+def main() -> int:
+    """Take control, fly to the pad on the camera, land; 0 once on ground."""
+    rospy.init_node("landing_controller")
+    for name in ("sdk_control_authority", "set_local_pos_ref", "drone_task_control"):
+        rospy.wait_for_service("/dji_sdk/" + name, timeout=60.0)
+    authority = rospy.ServiceProxy("/dji_sdk/sdk_control_authority", SDKControlAuthority)
+    task = rospy.ServiceProxy("/dji_sdk/drone_task_control", DroneTaskControl)
+    newest: list[Image] = []
+    status: list[int | None] = [None]
+    heard = [time.monotonic()]  # when dji_sdk last spoke
+    done = threading.Event()
+
+    def on_image(msg: Image) -> None:
+        newest[:] = [msg]
+
+    def on_status(msg: UInt8) -> None:
+        status[0] = msg.data
+        heard[0] = time.monotonic()
+
+    rospy.Subscriber("/dji_sdk/main_camera_images", Image, on_image, queue_size=1)
+    rospy.Subscriber("/dji_sdk/flight_status", UInt8, on_status, queue_size=1)
+    joy = rospy.Publisher("/dji_sdk/flight_control_setpoint_generic", Joy, queue_size=1)
+    gimbal = rospy.Publisher("/dji_sdk/gimbal_angle_cmd", Gimbal, queue_size=1)
+    if not authority(SDKControlAuthority._request_class.REQUEST_CONTROL).result:
+        sys.exit("dji_landing_controller: control authority refused")
+    rospy.ServiceProxy("/dji_sdk/set_local_pos_ref", SetLocalPosRef)()
+
+    control, frames, seen, landing = Controller(), 0, 0, False
+    rate = rospy.Rate(DECISION_HZ)
+    while not rospy.is_shutdown() and not done.is_set():
+        box = None
+        if newest:
+            img = newest.pop()
+            box = red_box(img)
+            frames += 1
+            seen += box is not None
+        right, fwd, up = control.step(box)
+        if control.land and not landing:
+            landing = task(TASK_LAND).result
+        elif status[0] == ON_GROUND and (landing or frames > 0):
+            done.set()  # on ground: by the LAND task, or flown down to touch
+        elif time.monotonic() - heard[0] > SILENCE_S:
+            print(f"dji_landing_controller: no flight_status for {SILENCE_S:g} s", file=sys.stderr)
+            break
+        elif not landing:
+            axes = [fwd, -right, up, 0.0, float(FLAG)]  # body FLU: x forward, y left
+            joy.publish(Joy(header=rospy.Header(stamp=rospy.Time.now()), axes=axes))
+            cmd = Gimbal(mode=1, pitch=math.radians(control.gimbal))
+            gimbal.publish(cmd)
+        try:
+            rate.sleep()
+        except rospy.ROSInterruptException:
+            break
+    print(f"dji_landing_controller: {frames} frames, target in {seen}, landed {done.is_set()}")
+    return 0 if done.is_set() else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
