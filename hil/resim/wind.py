@@ -141,7 +141,10 @@ def stamp_jitter_s(stamps: Sequence[int]) -> float:
 
     From second differences, which a steady rate cancels: on a grid with white jitter
     of std σ, ``s[k+1] - 2 s[k] + s[k-1]`` has variance ``6 σ²``. A step longer than
-    1.8 mean periods (a dropped sample) leaves its differences out.
+    1.5 median periods (a dropped sample) leaves its differences out: the median, since
+    the drops lengthen the mean, and 1.5, which parts a step from a double one for any
+    jitter up to a fifth of the period (a step is at most 1.2 periods, a double one at
+    least 1.8).
 
     Args:
         stamps: The stream's stamps, ns (any order; repeats are dropped).
@@ -153,9 +156,9 @@ def stamp_jitter_s(stamps: Sequence[int]) -> float:
     if len(s) < 5:
         return 0.0
     steps = np.diff(s).astype(np.float64)
-    mean = float(steps.mean())
+    limit = 1.5 * float(np.median(steps))
     second = steps[1:] - steps[:-1]
-    ok = (steps[1:] <= 1.8 * mean) & (steps[:-1] <= 1.8 * mean)
+    ok = (steps[1:] <= limit) & (steps[:-1] <= limit)
     if not ok.any():
         return 0.0
     return float(np.sqrt(np.mean(second[ok] ** 2) / 6.0)) * 1e-9

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from hil.core.command import (
@@ -132,6 +132,8 @@ def test_a_nan_command_is_read_as_the_simulator_reads_it_hover() -> None:
     rate=st.floats(0.97, 1.03),
     seed=st.integers(0, 2**16),
 )
+# CI's case: a double step (a dropped sample) under 1.8 mean periods was taken for one.
+@example(period_ms=5.0, jitter_ms=1.0, rate=1.0, seed=3448)
 def test_the_stamp_jitter_is_read_from_the_stamps_alone(period_ms, jitter_ms, rate, seed):
     # A regular stream (at any rate, a few samples dropped) stamped a latency after
     # each instant, uniform in [0, jitter]: its std is jitter / sqrt(12).
