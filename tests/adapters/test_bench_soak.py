@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
 from pathlib import Path
-from types import ModuleType
 
 import pytest
 from hypothesis import given
@@ -15,24 +13,13 @@ from hypothesis import strategies as st
 
 from hil.sim.scenario import load_scenario
 
+from ..tool_module import load_tool
+
 REPO = Path(__file__).resolve().parents[2]
 BENCH = REPO / "tools" / "bench_soak.py"
 
 
-def _bench() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("bench_soak", BENCH)
-    assert spec is not None
-    assert spec.loader is not None
-    sys.path.insert(0, str(BENCH.parent))  # its own import of tools/benchref.py
-    try:
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-    finally:
-        sys.path.remove(str(BENCH.parent))
-    return module
-
-
-BENCH_MODULE = _bench()
+BENCH_MODULE = load_tool("bench_soak")
 
 finite = st.floats(-100.0, 100.0, allow_nan=False)
 

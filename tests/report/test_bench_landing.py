@@ -2,35 +2,22 @@
 
 from __future__ import annotations
 
-import importlib.util
 import re
 import subprocess
 import sys
 from pathlib import Path
-from types import ModuleType
 
 from hil.report.runner import SuiteRun
 from hil.report.suite import Suite
+
+from ..tool_module import load_tool
 
 REPO = Path(__file__).resolve().parents[2]
 BENCH = REPO / "tools" / "bench_landing.py"
 
 
-def _bench_module() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("bench_landing", BENCH)
-    assert spec is not None
-    assert spec.loader is not None
-    sys.path.insert(0, str(BENCH.parent))  # its own import of tools/benchref.py
-    try:
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-    finally:
-        sys.path.remove(str(BENCH.parent))
-    return module
-
-
 def test_the_wall_line_says_whether_the_suite_fits_the_budget() -> None:
-    bench = _bench_module()
+    bench = load_tool("bench_landing")
     assert bench.GATE_BUDGET_S == 900.0  # the 15 minutes on 2 cores
     empty = Suite(name="x", source="x.toml", scenarios=(), scenario_specs=())
     fits = SuiteRun(suite=empty, records=(), traces=(), wall_s=899.0, jobs=2)
