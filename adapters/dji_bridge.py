@@ -215,6 +215,9 @@ def touchdown_report(world: World, timed_out: bool) -> dict[str, Any]:
     }
 
 
+#: The command gate's counts the touchdown report carries (`hil.bus.command_gate`).
+TOUCHDOWN_GATE_KEYS = ("commands_accepted", "commands_rejected", "commands_by_publisher")
+
 #: "Still": horizontal and vertical speed below this (m/s), the hover of `HoverWatch`.
 STILL_MPS = 0.05
 
@@ -348,6 +351,10 @@ class _Bridge:
         from hil.msgs import encode, new
 
         self.touchdown = touchdown_report(self.world, timed_out)
+        # The gate's counts ride along: a launcher that did not start this bridge
+        # (``hil up --external dji-bridge``) has no report file, only this message.
+        gate = self.inbox.gate.report()
+        self.touchdown.update({key: gate[key] for key in TOUCHDOWN_GATE_KEYS})
         self.inbox.watch.finish()  # the flight is over: the runner may fall quiet now
         text = json.dumps(self.touchdown, sort_keys=True)
         touch_pub.publish(encode(new(TOUCHDOWN_TYPE, data=text), TOUCHDOWN_TYPE), wall_ns())

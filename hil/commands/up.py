@@ -156,6 +156,13 @@ def _summary(result: LandingResult, extras: dict[str, Any]) -> str:
         lines.insert(-1, f"  foreign  {foreign.get('description')}")
     for denied in extras.get("denied_peers") or ():
         lines.insert(-1, f"  denied   {denied.get('description')}")
+    camera = (extras.get("external") or {}).get("virtual_camera") or {}
+    if "frames_taken" in camera:  # what the external camera gave hil's runner
+        lines.insert(
+            -1,
+            f"  camera   {camera['frames_taken']} frames taken from virtual_camera (external), "
+            f"{camera.get('frames_ignored', 0)} from other publishers ignored",
+        )
     ignored = int(extras.get("touchdowns_ignored", 0)) + int(extras.get("states_ignored", 0))
     if ignored:
         lines.insert(

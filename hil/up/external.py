@@ -387,10 +387,16 @@ def judge(
     bridge: Mapping[str, Any],
     keys: Mapping[str, bytes],
     runner_sessions: Sequence[str],
+    runner: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The run's extras about who flew it: ``external``, ``commanded_by`` and the rest.
 
-    The rest: ``foreign_publishers`` and ``denied_peers`` (`denied_peers`).
+    The rest: ``foreign_publishers`` and ``denied_peers`` (`denied_peers`). What each
+    external node did: the runner, the commands the bridge accepted from it
+    (``commands_accepted``); the camera, the frames hil's runner took from its
+    publishers (``frames_taken``) and those it ignored from any other
+    (``frames_ignored``: they never reached the pipeline); the bridge, its touchdown
+    report (``bridge`` is then that report, whose gate counts hil's bridge adds).
 
     Args:
         externals: The external nodes.
@@ -398,15 +404,16 @@ def judge(
         bridge: The bridge's report (or its touchdown report, when it is external).
         keys: The run's GID keys by node.
         runner_sessions: The session ids announcing ``jetson_runner`` at the end.
+        runner: hil's runner's report (None or empty: the runner is external).
     """
     accepted = int(bridge.get("commands_accepted", 0) or 0)
-    external = {
-        name: {
-            **dict(joined.get(name, {})),
-            **({"commands_accepted": accepted} if name == "jetson_runner" else {}),
+    did: dict[str, dict[str, Any]] = {"jetson_runner": {"commands_accepted": accepted}}
+    if runner:
+        did["virtual_camera"] = {
+            "frames_taken": int(runner.get("frames_received", 0)),
+            "frames_ignored": int(runner.get("frames_ignored", 0)),
         }
-        for name in externals
-    }
+    external = {name: {**dict(joined.get(name, {})), **did.get(name, {})} for name in externals}
     runner = "jetson_runner (external)" if "jetson_runner" in externals else "jetson_runner"
     return {
         "external": external,

@@ -232,7 +232,14 @@ def verdict_reasons(landing: Any, extras: Mapping[str, Any] | None = None) -> li
         reasons.append(f"another publisher commanded: {foreign.get('description')}")
     if not landing.inside_target:
         reasons.append(landing.outcome())
-    runner = (extras.get("external") or {}).get("jetson_runner")
+    external = extras.get("external") or {}
+    camera, runner = external.get("virtual_camera"), external.get("jetson_runner")
+    if camera is not None and "frames_taken" in camera and not camera["frames_taken"]:
+        reasons.append(
+            "no frame taken from virtual_camera (external): "
+            f"{camera.get('frames_ignored', 0)} from other publishers ignored "
+            "(publish under the join file's publisher_gids)"
+        )
     if runner is not None:  # no report of its frames: what the bridge took from it
         if not runner.get("commands_accepted"):
             reasons.append("no command accepted from jetson_runner (external): it did not fly it")

@@ -443,6 +443,7 @@ def collect(
     naming them (`hil.up.faults.verdict_reasons`).
     """
     from hil.results import LandingResult
+    from hil.results.bridge_report import touchdown_fields
 
     log = run.faults if run.faults is not None else FaultLog(0.0)
     error = None if recording is None else recording.get("error")
@@ -456,8 +457,6 @@ def collect(
     runner = reports.get("jetson_runner", {})
     if "jetson_runner" in run.launch.externals:  # the user's: its own detector and policy
         runner = dict.fromkeys(("policy", "geometry", "detector"), "external")
-    from hil.results.bridge_report import touchdown_fields
-
     touchdown = touchdown_fields(bridge)
     landed = touchdown["landed"]
     result = LandingResult(
@@ -495,7 +494,8 @@ def collect(
     extras["commands_rejected"] = bridge.get("commands_rejected", {})
     # A second source under the runner's GID: the bridge hovered; the run fails.
     extras["intrusion"] = bridge.get("intrusion")
-    extras.update(judge(run.launch.externals, run.joined, bridge, run.keys, run.runner_sessions))
+    ext, own = run.launch.externals, reports.get("jetson_runner")  # own: the camera's frames
+    extras.update(judge(ext, run.joined, bridge, run.keys, run.runner_sessions, own))
     extras["states_ignored"] = int(runner.get("states_ignored", 0))
     extras["frames_ignored"] = int(runner.get("frames_ignored", 0))
     extras["acks_forged"] = run.board.forged
