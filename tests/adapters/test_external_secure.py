@@ -3,7 +3,8 @@
 Real mutual-TLS Zenoh sessions on loopback: the example runner
 (examples/external_runner.py) joins with a runner certificate issued by the run's CA
 and lands; with a camera certificate from the same CA it joins but access control
-drops its commands, and the run fails at once naming the denied peer (exit 1).
+drops its commands, and the run fails at once naming the denied peer (exit 1); the same,
+measured, with a bridge's and a recorder's certificate posing as the runner.
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ def certs(tmp_path_factory: pytest.TempPathFactory) -> Path:
         [],
         ["--issue", "team-a", "--role", "runner"],
         ["--issue", "cam", "--role", "camera"],
+        ["--issue", "brg", "--role", "bridge"],
+        ["--issue", "rec", "--role", "recorder"],
     ):
         proc = subprocess.run([_hil(), "certs", str(folder), *argv], capture_output=True, text=True)
         assert proc.returncode == 0, proc.stderr
@@ -76,10 +79,13 @@ def test_the_example_with_an_issued_runner_certificate_lands(tmp_path: Path, cer
     assert result["denied_peers"] == []
 
 
-def test_the_example_with_a_camera_certificate_fails_naming_the_denied_peer(
-    tmp_path: Path, certs: Path
+@pytest.mark.parametrize(
+    ("name", "role"), [("cam", "camera"), ("brg", "bridge"), ("rec", "recorder")]
+)
+def test_the_example_with_another_roles_certificate_fails_naming_the_denied_peer(
+    tmp_path: Path, certs: Path, name: str, role: str
 ) -> None:
-    code, result, err = _run(tmp_path, certs, "cam")
+    code, result, err = _run(tmp_path, certs, name)
     assert code == 1, err
     assert result["verdict"] == "FAIL"
     (denied,) = result["denied_peers"]
@@ -87,11 +93,11 @@ def test_the_example_with_a_camera_certificate_fails_naming_the_denied_peer(
     assert denied | {"description": ""} == {
         "node": "jetson_runner",
         "session": session,
-        "role": "camera",
+        "role": role,
         "expected_role": "runner",
         "description": "",
     }
-    assert f"session {session} joined as jetson_runner with a camera certificate" in err
+    assert f"session {session} joined as jetson_runner with a {role} certificate" in err
     assert any(r.startswith("denied peer ") and session in r for r in result["reasons"])
     assert result["commands_accepted"] == 0
     assert [f["kind"] for f in result["faults"]] == ["denied_peer"]
