@@ -95,18 +95,20 @@ class Reader:
         return bytes(self.data[self.pos - n : self.pos])
 
 
-def decode_image(topic: str, data: bytes) -> np.ndarray | None:
-    """A BGR image from sensor_msgs/CompressedImage or sensor_msgs/Image."""
+def decode_image(topic: str, data: bytes) -> tuple[int, np.ndarray | None]:
+    """The capture stamp (ns) and BGR image of sensor_msgs/CompressedImage or Image."""
     r = Reader(data)
-    r.get("iI"), r.string()  # header: stamp, frame_id
+    sec, nsec = r.get("iI")  # header: stamp, frame_id
+    r.string()
+    stamp = sec * 1_000_000_000 + nsec
     if topic == IMAGE:
         r.string()  # format
-        return cv2.imdecode(np.frombuffer(r.blob(), np.uint8), cv2.IMREAD_COLOR)
+        return stamp, cv2.imdecode(np.frombuffer(r.blob(), np.uint8), cv2.IMREAD_COLOR)
     height, width = r.get("II")
     encoding = r.string()
     r.get("B"), r.get("I")  # is_bigendian, step
     pixels = np.frombuffer(r.blob(), np.uint8).reshape(height, width, 3)
-    return pixels if encoding == "bgr8" else cv2.cvtColor(pixels, cv2.COLOR_RGB2BGR)
+    return stamp, pixels if encoding == "bgr8" else cv2.cvtColor(pixels, cv2.COLOR_RGB2BGR)
 
 
 def flight_cdr(stamp_ns: int, seq: int, right: float, fwd: float, up: float, land: bool) -> bytes:
@@ -217,12 +219,14 @@ def main() -> int:
     zid = str(session.info.zid())
     token = session.liveliness().declare_token(f"@ros2_lv/0/{zid}/0/0/NN/%/%/{NODE}")
 
-    newest: list[tuple[str, bytes]] = []  # one slot: the newest frame only
+    newest: list[tuple[str, int, bytes]] = []  # one slot: the newest frame only
     stop = threading.Event()
 
     def on_frame(sample: zenoh.Sample) -> None:
         topic = IMAGE if "/compressed/" in str(sample.key_expr) else IMAGE_RAW
-        newest[:] = [(topic, sample.payload.to_bytes())]
+        att = sample.attachment  # its first 8 bytes: the camera's sequence number, from 1
+        number = struct.unpack_from("<q", att.to_bytes())[0] - 1 if att else 0
+        newest[:] = [(topic, number, sample.payload.to_bytes())]
 
     subs = [session.declare_subscriber(f"0{t}/*/*", on_frame) for t in (IMAGE, IMAGE_RAW)]
     subs.append(session.declare_subscriber("0/hil/touchdown/*/*", lambda s: stop.set()))
@@ -234,21 +238,24 @@ def main() -> int:
 
     control, frames, seen = Controller(), 0, 0
     last_frame = None  # in secure mode the runner's role is not sent the touchdown:
+    stamp = number = 0
     while not stop.wait(1.0 / DECISION_HZ):  # the camera's silence ends the run too
         if last_frame is not None and time.monotonic() - last_frame > 5.0:
             break
         box = None
         if newest:
             last_frame = time.monotonic()
-            topic, data = newest.pop()
-            image = decode_image(topic, data)
+            topic, number, data = newest.pop()
+            stamp, image = decode_image(topic, data)
             box = None if image is None else red_box(image)
             frames += 1
             seen += box is not None
+        if last_frame is None:
+            continue  # no frame yet: nothing to decide on (the bridge hovers)
         right, fwd, up = control.step(box)
-        now = time.time_ns()
-        flight.put(flight_cdr(now, frames, right, fwd, up, control.land))
-        gimbal.put(gimbal_cdr(now, frames, control.gimbal))
+        # Stamped as the frame it descends from (docs/wire.md §2): hil budget matches by it.
+        flight.put(flight_cdr(stamp, number, right, fwd, up, control.land))
+        gimbal.put(gimbal_cdr(stamp, number, control.gimbal))
     print(f"external_runner: {frames} frames, target in {seen}, {flight.seq} commands")
     token.undeclare()
     session.close()

@@ -186,7 +186,11 @@ def _from_stamps(
 
 
 def stamp_latencies(messages: Iterable[LogMessage]) -> tuple[list[int], int]:
-    """End to end per flight command: its publication minus its frame's image's.
+    """End to end per frame: its first flight command's publication minus its image's.
+
+    A later command from the same frame (a runner repeating its last decision while
+    no new frame came, as examples/external_runner.py does at each decision tick) is
+    a repeat, not that frame's latency again: it is left out, and not counted.
 
     Args:
         messages: A log's camera images, ``/uav/state`` and flight commands.
@@ -209,14 +213,16 @@ def stamp_latencies(messages: Iterable[LogMessage]) -> tuple[list[int], int]:
             commands.append((stamp, int(decoded.frame_seq), msg.publish_time_ns))
     e2e: list[int] = []
     unmatched = 0
+    judged: set[int] = set()  # the images whose first command was judged
     for stamp, seq, published in commands:
-        captured = images.get(stamp)
-        if captured is None and seq in states:
-            captured = images.get(states[seq])
-        if captured is None or published < captured:
+        image = stamp if stamp in images else states.get(seq)
+        captured = None if image is None else images.get(image)
+        if image is None or captured is None or published < captured:
             unmatched += 1
             continue
-        e2e.append(published - captured)
+        if image not in judged:
+            judged.add(image)
+            e2e.append(published - captured)
     return e2e, unmatched
 
 

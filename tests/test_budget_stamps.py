@@ -101,6 +101,26 @@ def test_commands_without_their_frame_are_counted_not_judged(tmp_path):
     assert found.unmatched == 2
 
 
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 400), st.integers(0, 5)), min_size=1, max_size=30))
+def test_a_frames_repeated_commands_are_judged_once_by_the_first(tmp_path_factory, frames):
+    # A runner that repeats its last decision at each tick while no new frame came
+    # (examples/external_runner.py): each repeat descends from the same frame.
+    path = tmp_path_factory.mktemp("log") / "repeats.mcap"
+    with McapWriter(path) as w:
+        for k, (delay, repeats) in enumerate(frames):
+            stamp = round(4 * k * 1e9 / 30)
+            published = WALL + stamp
+            w.write_message(topics.CAMERA_IMAGE, IMAGE, _image(stamp), published, published)
+            for r in range(1 + repeats):
+                sent = published + (delay + 125 * r) * MS
+                w.write_message(topics.FLIGHT_CONTROL, FLIGHT, _flight(4 * k, stamp), sent, sent)
+    found = log_budget(path)
+    assert found.unmatched == 0
+    assert found.report.e2e.count == len(frames)
+    assert found.report.e2e.max_ns == max(d for d, _ in frames) * MS
+
+
 def test_a_log_with_neither_timings_nor_commands_is_one_line_and_exit_2(tmp_path, capsys):
     path = tmp_path / "images.mcap"
     with McapWriter(path) as w:

@@ -36,14 +36,16 @@ def certs(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _run(
-    tmp_path: Path, certs: Path, name: str, record: Path | None = None
+    tmp_path: Path, certs: Path, name: str, record: Path | None = None, launch: str = ""
 ) -> tuple[int, Any, str]:
     join = tmp_path / "join.json"
+    (tmp_path / "launch.toml").write_text(launch, encoding="utf-8")
     up = subprocess.Popen(
         [
             *(_hil(), "up", "--secure", str(certs), "--scenario", "linear"),
             *("--external", "jetson-runner", "--json", "--quiet", "--join-file", str(join)),
             *(("--record", str(record)) if record else ()),
+            str(tmp_path / "launch.toml"),
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -140,10 +142,12 @@ def test_a_certificate_from_another_ca_never_joins_and_the_timeout_says_why(
 def test_hil_budget_on_a_recording_of_the_examples_run_gives_end_to_end_and_a_verdict(
     tmp_path: Path, certs: Path
 ) -> None:
-    # The run's own verdict is not what this checks (a loaded machine may stall it):
-    # the budget, from the camera's stamps to the example's commands, is.
-    code, result, _ = _run(tmp_path, certs, "team-a", tmp_path / "run.mcap")
-    assert code in (0, 1)
+    # JPEG frames: `linear`'s raw ones (2.7 MB, 30 a second) outrun the launcher's
+    # recorder over TLS on a loaded machine, and its back-pressure (RELIABLE, BLOCK)
+    # stalls the camera itself, a real stall the run then fails on (docs/external.md).
+    jpeg = "[nodes.virtual_camera]\njpeg_quality = 80\n"
+    code, result, err = _run(tmp_path, certs, "team-a", tmp_path / "run.mcap", jpeg)
+    assert code == 0, (result.get("reasons"), err)
     assert result["commands_accepted"] > 0
     budget = subprocess.run(
         [_hil(), "budget", str(tmp_path / "run.mcap")], capture_output=True, text=True, timeout=120
@@ -151,4 +155,6 @@ def test_hil_budget_on_a_recording_of_the_examples_run_gives_end_to_end_and_a_ve
     assert budget.returncode in (0, 1), budget.stderr
     assert "p50" in budget.stdout, budget.stdout
     assert "p99" in budget.stdout, budget.stdout
+    # The example stamps each command as its frame (docs/wire.md §2): every one matched.
+    assert "; 0 commands without their frame" in budget.stdout, budget.stdout
     assert ("PASS" in budget.stdout) != ("FAIL" in budget.stdout), budget.stdout
