@@ -414,10 +414,10 @@ def judge(
             "frames_ignored": int(runner.get("frames_ignored", 0)),
         }
     external = {name: {**dict(joined.get(name, {})), **did.get(name, {})} for name in externals}
-    runner = "jetson_runner (external)" if "jetson_runner" in externals else "jetson_runner"
+    flown = "jetson_runner (external)" if "jetson_runner" in externals else "jetson_runner"
     return {
         "external": external,
-        "commanded_by": runner if accepted > 0 else None,
+        "commanded_by": flown if accepted > 0 else None,
         "foreign_publishers": foreign_publishers(
             refused_by_publisher(bridge), keys, runner_sessions
         ),
