@@ -32,6 +32,7 @@ from hil.learn.detection_config import (
     DetectionConfigError,
     parse_detection_model,
 )
+from hil.learn.latency_random import LATENCY_RANDOM_BOUNDS
 from hil.policy.errors import PolicyFileError
 from hil.policy.onnx_sidecar import parse_sidecar
 from hil.policy.policyfile import read_policy_file
@@ -535,6 +536,7 @@ def test_bad_policy_metadata_is_one_line_and_exit_2(
         ("docs/learning.md", TRAIN_BOUNDS),
         ("docs/learning.md", COMPRESS_BOUNDS),
         ("docs/learning.md", DETECTION_TABLE_BOUNDS),
+        ("docs/learning.md", LATENCY_RANDOM_BOUNDS),
     ],
 )
 def test_each_bounds_table_is_in_its_docs_page(doc: str, bounds: dict[str, Bound]) -> None:

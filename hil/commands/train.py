@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from hil.jsonout import dumps
-    from hil.learn.config import load_train_config
+    from hil.learn.config import load_train_config, refuse_unmodelled
     from hil.learn.curve import write_curve
     from hil.learn.train import (
         CURVE_FIELDS,
@@ -62,8 +62,9 @@ def run(args: argparse.Namespace) -> int:
     from hil.policy.policyfile import write_float_policy
     from hil.progress import progress
 
-    out = new_output("train", args.out, ".npz", "policy file", args.force)
     config = load_train_config(args.config)
+    refuse_unmodelled(config, args.config or "<config>")
+    out = new_output("train", args.out, ".npz", "policy file", args.force)
     if args.seed is not None:
         config = replace(config, seed=args.seed)
     if args.steps is not None:

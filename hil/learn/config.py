@@ -30,6 +30,9 @@ normalize_rewards = true
 
 [network]
 hidden = [128, 128]   # the paper's
+
+[latency_randomization]      # optional, off without it (hil/learn/latency_random.py)
+total_ms = [0, 400]
 ```
 
 Every table and key is optional; every number has a range (`TRAIN_BOUNDS`, shown in
@@ -46,6 +49,11 @@ from typing import Any
 from hil.core.command import HORIZONTAL_LIMIT_MPS
 from hil.errors import SourceError
 from hil.learn.env import EnvConfig
+from hil.learn.latency_random import (
+    LATENCY_RANDOM_KEYS,
+    LatencyRandomization,
+    latency_randomization,
+)
 from hil.tomlfile import parse_toml, read_toml_text
 from hil.tomltable import (
     SEED,
@@ -67,6 +75,7 @@ __all__ = [
     "TrainConfig",
     "TrainConfigError",
     "load_train_config",
+    "refuse_unmodelled",
 ]
 
 
@@ -122,6 +131,8 @@ class TrainConfig:
         env: The environment.
         ppo: PPO hyper-parameters.
         network: The network's shape.
+        latency_randomization: Each episode's ``[pipeline]`` drawn from it
+            (`hil.learn.latency_random`); None, the default: no latency table.
     """
 
     seed: int = 0
@@ -131,6 +142,7 @@ class TrainConfig:
     env: EnvConfig = field(default_factory=EnvConfig)
     ppo: PpoConfig = field(default_factory=PpoConfig)
     network: NetworkConfig = field(default_factory=NetworkConfig)
+    latency_randomization: LatencyRandomization | None = None
 
 
 #: The range of every number of a training config, by the key its messages name
@@ -229,6 +241,7 @@ _FIELDS: dict[str, dict[str, Checker[Any]]] = {
         "normalize_rewards": boolean,
     },
     "network": {"hidden": _WIDTHS},
+    "latency_randomization": LATENCY_RANDOM_KEYS,
 }
 
 
@@ -274,7 +287,15 @@ def parse_train_config(text: str, source: str = "<string>") -> TrainConfig:
     ppo = replace(base.ppo, **doc.get("ppo", {}))
     network = NetworkConfig(**doc.get("network", {}))
     train = doc.get("train", {})
-    config = replace(base, **train, env=env, ppo=ppo, network=network)
+    rand = None
+    if "latency_randomization" in doc:
+        try:
+            rand = latency_randomization(doc["latency_randomization"])
+        except ValueError as exc:
+            raise TrainConfigError(
+                source, "[latency_randomization]", "valid values", None, found_text=str(exc)
+            ) from None
+    config = replace(base, **train, env=env, ppo=ppo, network=network, latency_randomization=rand)
     if config.ppo.batch_size > config.ppo.n_steps * config.n_envs:
         raise TrainConfigError(
             source, "[ppo] batch_size", "at most n_steps x n_envs", config.ppo.batch_size
@@ -309,10 +330,35 @@ def config_to_dict(config: TrainConfig) -> dict[str, Any]:
             for f in fields(obj)
         }
 
-    top = {k: v for k, v in plain(config).items() if k not in ("env", "ppo", "network")}
-    return {
+    tables = ("env", "ppo", "network", "latency_randomization")
+    top = {k: v for k, v in plain(config).items() if k not in tables}
+    out = {
         "train": top,
         "env": plain(config.env),
         "ppo": plain(config.ppo),
         "network": plain(config.network),
     }
+    if config.latency_randomization is not None:  # absent when off: metadata unchanged
+        out["latency_randomization"] = plain(config.latency_randomization)
+    return out
+
+
+def refuse_unmodelled(config: TrainConfig, source: str = "<config>") -> None:
+    """Refuse a ``[latency_randomization]`` the training environment would not fly.
+
+    The per-episode tables are drawn (`hil.learn.latency_random.episode_scenario`),
+    but the render-free environment does not model ``[pipeline]`` yet (issue 32): a
+    run with the table would train a policy on no latency under a name that says
+    otherwise, so it is one line, exit 2, before any work.
+
+    Raises:
+        TrainConfigError: The config randomises latency.
+    """
+    if config.latency_randomization is not None:
+        raise TrainConfigError(
+            source,
+            "[latency_randomization]",
+            "no such table while the training environment does not model [pipeline]",
+            None,
+            found_text="a latency randomisation (the environment would fly it without latency)",
+        )
