@@ -43,11 +43,16 @@ from typing import Any
 from hil_adapters.common import NodeParser, node_description, write_report
 from hil_adapters.ros1_convert import (
     FLAG_ENU_VELOCITY_YAWRATE,
+    RateGate,
     Refused,
+    Setpoint,
+    display_mode,
     enu_to_gps,
     gimbal_angles,
+    motion,
     quaternion_from_yaw,
     setpoint,
+    task_answer,
 )
 
 from hil import topics
@@ -60,7 +65,11 @@ RUNNER = "jetson_runner"
 IN_AIR, ON_GROUND = 2, 1  # A3/N3 flight status (dji_sdk.h)
 CONTROL_SET, CONTROL_ID, TASK_ID = 1, 0, 1  # the ack's cmd_set/cmd_id (OSDK Control set)
 OBTAIN_OK, RELEASE_OK = 2, 1  # OSDK ControlACK::SetControl
-TASK_GOHOME, TASK_TAKEOFF, TASK_LAND = 1, 4, 6
+GPS_HEALTH = 5  # gps_health's best (0-5): the simulation's position is exact
+#: The wrapper's packages on its subscription path (dji_sdk_node.cpp, initDataSubscribeFromFC).
+RATE_FAST_HZ, RATE_SLOW_HZ = 100, 50
+#: What the LAND task sends at 10 Hz: zero body velocities, and ``land``.
+_HOVER = Setpoint(0.0, 0.0, 0.0, 0.0, 1, 1, 0, 1)
 _FLIGHT_TYPE, _GIMBAL_TYPE = "hil_msgs/msg/FlightControl", "hil_msgs/msg/GimbalRotation"
 
 
@@ -79,6 +88,15 @@ def _master_port(uri: str) -> int:
         return int(uri.rstrip("/").rsplit(":", 1)[1])
     except (IndexError, ValueError):
         raise UsageError(f"ROS_MASTER_URI {uri!r}: no port") from None
+
+
+def _rates(prev: tuple[int, Any] | None, ns: int, s: Any) -> tuple[float, Any, Any]:
+    """`motion` between the state before (``(stamp_ns, state)``) and ``s`` at ``ns``."""
+    if prev is None:
+        return motion(0.0, 0.0, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    p, v = prev[1], s.velocity
+    v0, v1 = (p.velocity.x, p.velocity.y, p.velocity.z), (v.x, v.y, v.z)
+    return motion((ns - prev[0]) / 1e9, p.yaw_deg, s.yaw_deg, v0, v1)
 
 
 def _wait_master(timeout_s: float) -> bool:
@@ -122,6 +140,8 @@ class Wrapper:
         self.counts: Counter[str] = Counter()
         self.refused: Counter[str] = Counter()
         self.tasks: list[dict[str, Any]] = []
+        self.modes: Counter[str] = Counter()  # forwarded setpoints by mode
+        self.rate100, self.rate50 = RateGate(RATE_FAST_HZ), RateGate(RATE_SLOW_HZ)
         self.joined_at: float | None = None
         self.t0 = time.monotonic()
         self.flight = bus.publisher(topics.FLIGHT_CONTROL, _FLIGHT_TYPE)
@@ -136,6 +156,12 @@ class Wrapper:
             "gimbal": rospy.Publisher(ns + "gimbal_angle", Vector3Stamped, queue_size=10),
             "status": rospy.Publisher(ns + "flight_status", UInt8, queue_size=10),
             "gps": rospy.Publisher(ns + "gps_position", NavSatFix, queue_size=10),
+            "gps_health": rospy.Publisher(ns + "gps_health", UInt8, queue_size=10),
+            "display_mode": rospy.Publisher(ns + "display_mode", UInt8, queue_size=10),
+            "rate": rospy.Publisher(ns + "angular_velocity_fused", Vector3Stamped, queue_size=10),
+            "accel": rospy.Publisher(
+                ns + "acceleration_ground_fused", Vector3Stamped, queue_size=10
+            ),
             "local": rospy.Publisher(ns + "local_position", PointStamped, queue_size=10),
             "ref": rospy.Publisher(ns + "local_frame_ref", NavSatFix, queue_size=1, latch=True),
             "raw": rospy.Publisher(ns + "main_camera_images", Image, queue_size=2),
@@ -190,36 +216,54 @@ class Wrapper:
 
     # --- from hil ---
     def on_state(self, sample: Any) -> None:
-        """One UavState: every telemetry topic, stamped on the simulation clock."""
+        """One UavState: ``/clock``, and each topic whose package rate is due."""
         from hil.msgs.cdr import decode, stamp_ns
 
         if not self._trusted(sample):
             return
         s = decode(sample.data, "hil_msgs/msg/UavState")
         ns = stamp_ns(s.header)
-        now, m, p = self.stamp(ns), self.msg, s.position
+        now = self.stamp(ns)
         with self.lock:
             prev, self.last_state, self.state = self.last_state, (ns, s), s
-        self.pub["clock"].publish(m["Clock"](now))
+        self.pub["clock"].publish(self.msg["Clock"](now))
+        self.touched = self.touched or bool(s.landed)
+        if self.rate100.due(ns):
+            self._publish_100hz(now, prev, ns, s)
+        if self.rate50.due(ns):
+            self._publish_50hz(now, s)
+        self.counts["states"] += 1
+
+    def _vector(self, now: Any, frame: str, x: float, y: float, z: float) -> Any:
+        v = self.msg["Vector3Stamped"]()
+        v.header.stamp, v.header.frame_id = now, frame
+        v.vector.x, v.vector.y, v.vector.z = x, y, z
+        return v
+
+    def _publish_100hz(self, now: Any, prev: Any, ns: int, s: Any) -> None:
+        """The 100 Hz package's topics: attitude, the fused rates, and ``imu``."""
         q = quaternion_from_yaw(s.yaw_deg)
-        att = m["QuaternionStamped"]()
+        att = self.msg["QuaternionStamped"]()
         att.header.stamp, att.header.frame_id = now, "body_FLU"
         att.quaternion.x, att.quaternion.y, att.quaternion.z, att.quaternion.w = q
         self.pub["attitude"].publish(att)
-        self.pub["imu"].publish(self._imu(now, q, prev, ns, s))
-        v = m["Vector3Stamped"]()
-        v.header.stamp, v.header.frame_id = now, "ground_ENU"
-        v.vector.x, v.vector.y, v.vector.z = s.velocity.x, s.velocity.y, s.velocity.z
-        self.pub["velocity"].publish(v)
-        self.pub["height"].publish(m["Float32"](s.altitude_m))
-        g = m["Vector3Stamped"]()
-        g.header.stamp = now
-        g.vector.x, g.vector.y, g.vector.z = gimbal_angles(s.gimbal_pitch_deg, s.yaw_deg)
-        self.pub["gimbal"].publish(g)
-        self.pub["status"].publish(m["UInt8"](ON_GROUND if s.landed else IN_AIR))
-        self.touched = self.touched or bool(s.landed)
+        rate, acc_enu, acc_flu = _rates(prev, ns, s)
+        self.pub["rate"].publish(self._vector(now, "body_FLU", 0.0, 0.0, rate))
+        self.pub["accel"].publish(self._vector(now, "ground_ENU", *acc_enu))
+        imu = self.msg["Imu"]()
+        imu.header.stamp, imu.header.frame_id = now, "body_FLU"
+        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = q
+        imu.angular_velocity.z = rate
+        ax, ay, az = acc_flu
+        imu.linear_acceleration.x, imu.linear_acceleration.y = ax, ay
+        imu.linear_acceleration.z = az + 9.81  # an accelerometer reads gravity as up
+        self.pub["imu"].publish(imu)
+
+    def _publish_50hz(self, now: Any, s: Any) -> None:
+        """The 50 Hz package's topics (dji_sdk_node_publisher.cpp, ``publish50HzData``)."""
+        m, p = self.msg, s.position
         fix = m["NavSatFix"]()
-        fix.header.stamp, fix.header.frame_id = now, "gps"
+        fix.header.stamp, fix.header.frame_id = now, "/gps"
         fix.latitude, fix.longitude, fix.altitude = enu_to_gps(p.x, p.y, p.z)
         self.pub["gps"].publish(fix)
         if self.local_ref is not None:
@@ -228,26 +272,15 @@ class Wrapper:
             rx, ry, rz = self.local_ref
             loc.point.x, loc.point.y, loc.point.z = p.x - rx, p.y - ry, p.z - rz
             self.pub["local"].publish(loc)
-        self.counts["states"] += 1
-
-    def _imu(self, now: Any, q: tuple[float, ...], prev: Any, ns: int, s: Any) -> Any:
-        """``imu``: orientation, yaw rate and acceleration by difference (body FLU)."""
-        imu = self.msg["Imu"]()
-        imu.header.stamp, imu.header.frame_id = now, "body_FLU"
-        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = q
-        ax = ay = az = 0.0
-        if prev is not None and ns > prev[0]:
-            dt, p = (ns - prev[0]) / 1e9, prev[1]
-            dyaw = (s.yaw_deg - p.yaw_deg + 180.0) % 360.0 - 180.0
-            imu.angular_velocity.z = math.radians(dyaw) / dt
-            ex, ey = (s.velocity.x - p.velocity.x) / dt, (s.velocity.y - p.velocity.y) / dt
-            az = (s.velocity.z - p.velocity.z) / dt
-            yaw = math.radians(s.yaw_deg)  # ENU -> FLU (level aircraft)
-            ax = math.cos(yaw) * ex + math.sin(yaw) * ey
-            ay = -math.sin(yaw) * ex + math.cos(yaw) * ey
-        imu.linear_acceleration.x, imu.linear_acceleration.y = ax, ay
-        imu.linear_acceleration.z = az + 9.81  # an accelerometer reads gravity as up
-        return imu
+        self.pub["height"].publish(m["Float32"](s.altitude_m))
+        self.pub["status"].publish(m["UInt8"](ON_GROUND if s.landed else IN_AIR))
+        v = s.velocity
+        self.pub["velocity"].publish(self._vector(now, "ground_ENU", v.x, v.y, v.z))
+        self.pub["gps_health"].publish(m["UInt8"](GPS_HEALTH))
+        gimbal = self._vector(now, "", *gimbal_angles(s.gimbal_pitch_deg, s.yaw_deg))
+        self.pub["gimbal"].publish(gimbal)
+        mode = display_mode(self.authority, self.landing, bool(s.landed))
+        self.pub["display_mode"].publish(m["UInt8"](mode))
 
     def on_frame(self, sample: Any) -> None:
         """One camera frame: ``main_camera_images`` (raw rgb8), and its JPEG as it came."""
@@ -302,24 +335,31 @@ class Wrapper:
     def _setpoint(self, axes: list[float], flag: int | None) -> None:
         self.counts["setpoints"] += 1
         if not self.authority:  # the flight controller ignores a stick it has not given
-            self.refused["no_authority"] += 1
+            self._refuse("no_authority", "a setpoint without control authority")
             return
         if self.landing:
-            self.refused["landing"] += 1
+            self._refuse("landing", "a setpoint during the LAND task")
             return
         try:
             sp = setpoint(axes, flag)
         except Refused as exc:
-            self.refused[exc.reason] += 1
+            self._refuse(exc.reason, str(exc))
             return
-        self._send(
-            sp.roll, sp.pitch, sp.yaw_rate, sp.vertical, sp.vertical_mode, sp.coordinate_system
-        )
+        self._send(sp)
+        self.modes[sp.mode] += 1
         self.counts["setpoints_forwarded"] += 1
+        if not sp.stable:
+            self.counts["setpoints_stable_off"] += 1
 
-    def _send(
-        self, roll: float, pitch: float, yaw: float, up: float, vmode: int, frame: int
-    ) -> None:
+    def _refuse(self, reason: str, detail: str) -> None:
+        """Count a refused setpoint; say it on the node's log the first time per reason."""
+        import rospy
+
+        if not self.refused[reason]:
+            rospy.logwarn("dji_sdk: setpoint refused (%s): %s; counted", reason, detail)
+        self.refused[reason] += 1
+
+    def _send(self, sp: Setpoint) -> None:
         from hil.msgs.cdr import encode, header, new
 
         with self.lock:
@@ -328,14 +368,14 @@ class Wrapper:
             _FLIGHT_TYPE,
             header=header(ns),
             frame_seq=seq,
-            pitch=pitch,
-            roll=roll,
-            yaw=yaw,
-            vertical_throttle=up,
-            roll_pitch_mode=1,
-            yaw_mode=1,
-            vertical_mode=vmode,
-            coordinate_system=frame,
+            pitch=sp.pitch,
+            roll=sp.roll,
+            yaw=sp.yaw,
+            vertical_throttle=sp.vertical,
+            roll_pitch_mode=sp.roll_pitch_mode,
+            yaw_mode=sp.yaw_mode,
+            vertical_mode=sp.vertical_mode,
+            coordinate_system=sp.coordinate_system,
             land=self.landing,
             phase=5 if self.landing else 0,
         )
@@ -364,12 +404,16 @@ class Wrapper:
         return self.Resp["authority"](True, CONTROL_SET, CONTROL_ID, ack)
 
     def on_task(self, req: Any) -> Any:
-        """``drone_task_control``: LAND lands (with authority); hil flies no take-off or go-home."""
-        ok = self.authority and req.task == TASK_LAND and not self.landing
-        if ok:
+        """``drone_task_control``: answered as `task_answer` says; LAND lands."""
+        with self.lock:
+            landed = bool(self.state is not None and self.state.landed)
+        answer = task_answer(int(req.task), self.authority, landed, self.landing)
+        if answer.result:
             self.landing = True
-        self.tasks.append({"task": int(req.task), "result": ok})
-        return self.Resp["task"](ok, CONTROL_SET, TASK_ID, 0 if ok else 1)
+        self.tasks.append({"task": int(req.task), "result": answer.result})
+        if not answer.known:
+            return self.Resp["task"](False, 0, 0, 0)
+        return self.Resp["task"](answer.result, CONTROL_SET, TASK_ID, answer.ack_data)
 
     def on_local_ref(self, req: Any) -> Any:
         """``set_local_pos_ref``: ``local_position`` from here on (GPS health is 5)."""
@@ -391,7 +435,7 @@ class Wrapper:
         if self.joined_at is None and self.pub["raw"].get_num_connections() > 0:
             self.join_runner()
         if self.landing:
-            self._send(0.0, 0.0, 0.0, 0.0, 0, 1)
+            self._send(_HOVER)
 
     def last_words(self) -> None:
         """Before the node goes (hil up stops it at the touchdown): on ground, said again.
@@ -412,6 +456,7 @@ class Wrapper:
             "landing": self.landing,
             **{k: int(v) for k, v in self.counts.items()},
             "setpoints_refused": dict(self.refused),
+            "setpoints_by_mode": dict(self.modes),
             "tasks": self.tasks,
         }
 

@@ -275,7 +275,8 @@ def _with_ros1(launch: Launch, args: argparse.Namespace) -> Launch:
 
     check_ros1()
     if "state_hz" not in launch.nodes.get("dji_bridge", NodeLaunch()).values:
-        launch = with_node_values(launch, "dji_bridge", {"state_hz": 50})  # the wrapper's 50 Hz
+        # The wrapper's fastest package (attitude, 100 Hz); its 50 Hz topics take every other.
+        launch = with_node_values(launch, "dji_bridge", {"state_hz": 100})
     return replace(launch, ros1=True)
 
 
