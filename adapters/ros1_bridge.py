@@ -46,9 +46,11 @@ from hil_adapters.ros1_convert import (
     RateGate,
     Refused,
     Setpoint,
+    between,
     display_mode,
     enu_to_gps,
     gimbal_angles,
+    lerp_yaw,
     motion,
     quaternion_from_yaw,
     setpoint,
@@ -216,22 +218,34 @@ class Wrapper:
 
     # --- from hil ---
     def on_state(self, sample: Any) -> None:
-        """One UavState: ``/clock``, and each topic whose package rate is due."""
+        """One UavState: ``/clock``, and each topic whose package rate is due.
+
+        The 100 Hz package's point between two 50 Hz states is interpolated and
+        sent with the later state (10 ms after its stamp): hil's states are the
+        camera's clock, so they cannot come faster.
+        """
         from hil.msgs.cdr import decode, stamp_ns
 
         if not self._trusted(sample):
             return
         s = decode(sample.data, "hil_msgs/msg/UavState")
         ns = stamp_ns(s.header)
-        now = self.stamp(ns)
         with self.lock:
             prev, self.last_state, self.state = self.last_state, (ns, s), s
-        self.pub["clock"].publish(self.msg["Clock"](now))
+        self.pub["clock"].publish(self.msg["Clock"](self.stamp(ns)))
         self.touched = self.touched or bool(s.landed)
+        moved = _rates(prev, ns, s)
+        if prev is not None:
+            t0, yaw0 = prev[0], prev[1].yaw_deg
+            for t in between(t0, ns, self.rate100.period_ns):
+                if self.rate100.due(t):
+                    yaw = lerp_yaw(yaw0, s.yaw_deg, (t - t0) / (ns - t0))
+                    self._publish_100hz(self.stamp(t), yaw, moved)
+                    self.counts["samples_interpolated"] += 1
         if self.rate100.due(ns):
-            self._publish_100hz(now, prev, ns, s)
+            self._publish_100hz(self.stamp(ns), s.yaw_deg, moved)
         if self.rate50.due(ns):
-            self._publish_50hz(now, s)
+            self._publish_50hz(self.stamp(ns), s)
         self.counts["states"] += 1
 
     def _vector(self, now: Any, frame: str, x: float, y: float, z: float) -> Any:
@@ -240,14 +254,14 @@ class Wrapper:
         v.vector.x, v.vector.y, v.vector.z = x, y, z
         return v
 
-    def _publish_100hz(self, now: Any, prev: Any, ns: int, s: Any) -> None:
+    def _publish_100hz(self, now: Any, yaw_deg: float, moved: tuple[float, Any, Any]) -> None:
         """The 100 Hz package's topics: attitude, the fused rates, and ``imu``."""
-        q = quaternion_from_yaw(s.yaw_deg)
+        q = quaternion_from_yaw(yaw_deg)
         att = self.msg["QuaternionStamped"]()
         att.header.stamp, att.header.frame_id = now, "body_FLU"
         att.quaternion.x, att.quaternion.y, att.quaternion.z, att.quaternion.w = q
         self.pub["attitude"].publish(att)
-        rate, acc_enu, acc_flu = _rates(prev, ns, s)
+        rate, acc_enu, acc_flu = moved
         self.pub["rate"].publish(self._vector(now, "body_FLU", 0.0, 0.0, rate))
         self.pub["accel"].publish(self._vector(now, "ground_ENU", *acc_enu))
         imu = self.msg["Imu"]()
@@ -389,7 +403,9 @@ class Wrapper:
         if not math.isfinite(cmd.pitch):
             self.refused["gimbal_not_finite"] += 1
             return
-        pitch = math.degrees(cmd.pitch)
+        # float32 rad: -90 deg comes as -90.0000025, outside the gimbal's range at the
+        # gate; to 1e-4 deg (float32's precision here) it is -90 again.
+        pitch = round(math.degrees(cmd.pitch), 4)
         with self.lock:
             self.gimbal_deg = pitch if cmd.mode & 1 else self.gimbal_deg + pitch
             seq, ns, deg = self.frame_seq, (self.last_state or (0, None))[0], self.gimbal_deg

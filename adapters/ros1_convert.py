@@ -28,6 +28,7 @@ __all__ = [
     "ACK_NO_HOMEPOINT",
     "ACK_NO_RIGHTS",
     "ACK_SUCCESS",
+    "FILL_MAX_NS",
     "FLAG_ENU_VELOCITY_YAWRATE",
     "GPS_ORIGIN",
     "REFUSALS",
@@ -35,9 +36,11 @@ __all__ = [
     "Refused",
     "Setpoint",
     "TaskAnswer",
+    "between",
     "display_mode",
     "enu_to_gps",
     "gimbal_angles",
+    "lerp_yaw",
     "motion",
     "quaternion_from_yaw",
     "setpoint",
@@ -329,3 +332,26 @@ def motion(
     fwd = math.cos(yaw) * ex + math.sin(yaw) * ey
     left = -math.sin(yaw) * ex + math.cos(yaw) * ey
     return math.radians(dyaw) / dt_s, (ex, ey, ez), (fwd, left, ez)
+
+
+#: The longest gap between two states that `between` fills: beyond it states were lost.
+FILL_MAX_NS = 50_000_000
+
+
+def between(t0_ns: int, t1_ns: int, period_ns: int) -> list[int]:
+    """The grid points ``k * period_ns`` strictly between two states' stamps.
+
+    hil's states come at 50 Hz (the camera renders each: a faster state stream
+    would be a faster camera); the wrapper's 100 Hz package needs the point
+    between two. None when the states are further apart than `FILL_MAX_NS`.
+    """
+    if not 0 < t1_ns - t0_ns <= FILL_MAX_NS:
+        return []
+    first = t0_ns // period_ns + 1
+    return [k * period_ns for k in range(first, -(-t1_ns // period_ns))]
+
+
+def lerp_yaw(yaw0_deg: float, yaw1_deg: float, f: float) -> float:
+    """The yaw a fraction ``f`` of the way from ``yaw0_deg`` to ``yaw1_deg`` (shortest turn)."""
+    dyaw = (yaw1_deg - yaw0_deg + 180.0) % 360.0 - 180.0
+    return (yaw0_deg + f * dyaw + 180.0) % 360.0 - 180.0

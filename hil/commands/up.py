@@ -275,8 +275,9 @@ def _with_ros1(launch: Launch, args: argparse.Namespace) -> Launch:
 
     check_ros1()
     if "state_hz" not in launch.nodes.get("dji_bridge", NodeLaunch()).values:
-        # The wrapper's fastest package (attitude, 100 Hz); its 50 Hz topics take every other.
-        launch = with_node_values(launch, "dji_bridge", {"state_hz": 100})
+        # The wrapper's 50 Hz package; its 100 Hz one is filled in between (the camera
+        # renders each state: a faster state stream would be a faster camera).
+        launch = with_node_values(launch, "dji_bridge", {"state_hz": 50})
     return replace(launch, ros1=True)
 
 

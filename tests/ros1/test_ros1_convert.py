@@ -19,10 +19,13 @@ from hil_adapters.ros1_convert import (
     ACK_NO_HOMEPOINT,
     ACK_NO_RIGHTS,
     ACK_NOT_IN_AIR,
+    FILL_MAX_NS,
     FLAG_ENU_VELOCITY_YAWRATE,
     RateGate,
     Refused,
+    between,
     display_mode,
+    lerp_yaw,
     motion,
     setpoint,
     task_answer,
@@ -201,3 +204,37 @@ def test_motion_by_difference() -> None:
         math.radians(2.0) / 0.01
     )
     assert motion(0.0, 0.0, 90.0, (0, 0, 0), (5, 5, 5)) == (0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+
+@given(
+    t0=st.integers(0, 10**12),
+    gap=st.integers(1, 60_000_000),
+    period=st.sampled_from([10_000_000, 20_000_000]),
+)
+def test_between_is_the_grid_inside_a_gap(t0: int, gap: int, period: int) -> None:
+    t1 = t0 + gap
+    points = between(t0, t1, period)
+    if gap > FILL_MAX_NS:
+        assert points == []
+        return
+    assert all(t0 < p < t1 and p % period == 0 for p in points)
+    grid = range(t0 // period, t1 // period + 2)
+    assert len(points) == sum(t0 < k * period < t1 for k in grid)
+
+
+def test_between_fills_the_100hz_point_of_50hz_states() -> None:
+    assert between(20_000_000, 40_000_000, 10_000_000) == [30_000_000]
+    assert between(0, 33_333_333, 10_000_000) == [10_000_000, 20_000_000, 30_000_000]
+    assert between(0, 100_000_000, 10_000_000) == []  # states lost: nothing invented
+
+
+@given(
+    a=st.floats(-180.0, 180.0, allow_nan=False),
+    turn=st.floats(-179.0, 179.0, allow_nan=False),
+    f=st.floats(0.0, 1.0),
+)
+def test_lerp_yaw_takes_the_short_turn(a: float, turn: float, f: float) -> None:
+    b = (a + turn + 180.0) % 360.0 - 180.0
+    got = lerp_yaw(a, b, f)
+    assert -180.0 <= got <= 180.0
+    assert ((got - (a + f * turn)) + 180.0) % 360.0 - 180.0 == pytest.approx(0.0, abs=1e-9)

@@ -9,6 +9,7 @@ would, from the line ``hil up --ros1`` prints (the master and the PYTHONPATH of 
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import re
@@ -16,13 +17,37 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
+
+import pytest
 
 from tests.ros1.support import require_ros1, ros_env, roscore
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "ros1" / "dji_landing_controller.py"
+PROBE = Path(__file__).with_name("dji_probe.py")
+PROBE_SPAN_S = 2.0  # of simulation time
 _UP = (sys.executable, "-m", "hil.cli", "up", "--ros1", "--external", "jetson-runner")
 _PUB = ("rostopic", "pub", "-1", "/dji_sdk/flight_control_setpoint_generic")
+#: The wrapper's packages (dji_sdk_node.cpp, initDataSubscribeFromFC), in hil at most 100 Hz.
+_RATES = {
+    "attitude": 100,
+    "imu": 100,
+    "angular_velocity_fused": 100,
+    "acceleration_ground_fused": 100,
+    "gps_position": 50,
+    "velocity": 50,
+    "gimbal_angle": 50,
+}
+_FRAMES = {
+    "attitude": "body_FLU",
+    "imu": "body_FLU",
+    "angular_velocity_fused": "body_FLU",
+    "acceleration_ground_fused": "ground_ENU",
+    "gps_position": "/gps",
+    "velocity": "ground_ENU",
+    "gimbal_angle": "",
+}
 _LINE = re.compile(r"hil up: --ros1: ROS_MASTER_URI=(\S+) PYTHONPATH=(\S+)")
 
 
@@ -58,6 +83,41 @@ def _wait_service(name: str, env: dict[str, str], timeout_s: float = 30.0) -> No
     raise AssertionError(f"{name} never served")
 
 
+def _fields(answer: str) -> dict[str, str]:
+    return dict(line.split(": ", 1) for line in answer.strip().splitlines())
+
+
+def _median_gap_ms(stamps: list[int]) -> float:
+    gaps = sorted(b - a for a, b in itertools.pairwise(stamps))
+    return gaps[len(gaps) // 2] / 1e6
+
+
+def _check_probe(doc: dict[str, Any]) -> None:
+    """The wrapper's rates on the simulation clock, its frames, and the tasks' answers.
+
+    Rates are read from the header stamps (the simulation clock), not wall time: a loaded
+    machine delays or, rarely, drops a message, which only widens a gap, so the median gap
+    is the package's period exactly and the count may fall short of it (70 % allowed),
+    never above one per period.
+    """
+    for name, hz in _RATES.items():
+        stamps = doc["stamped"][name]
+        assert len(stamps) > 1, f"{name}: {len(stamps)} stamps"
+        span_s = (stamps[-1] - stamps[0]) / 1e9
+        assert _median_gap_ms(stamps) == pytest.approx(1000.0 / hz, abs=0.01), name
+        assert 0.7 * hz * span_s <= len(stamps) - 1 <= hz * span_s + 1e-6, (name, len(stamps))
+    assert doc["frames"] == _FRAMES
+    # The header-less 50 Hz topics come with gps_position, in the same package.
+    gps = doc["received"]["gps_position"]
+    for name, n in doc["headerless"].items():
+        assert 0.7 * gps <= n <= 1.3 * gps, (name, n, gps)
+    assert doc["values"]["gps_health"] == [5]
+    assert set(doc["values"]["display_mode"]) <= {6, 12, 17}
+    assert 17 in doc["values"]["display_mode"]  # NAVI_SDK_CTRL: the controller flies
+    # Take-off in the air: IN_AIR (3); go-home: NO_HOMEPOINT (5); both false.
+    assert doc["tasks"] == {"4": [False, 1, 1, 3], "1": [False, 1, 1, 5]}
+
+
 def test_example_lands_through_hil_up_ros1(tmp_path: Path) -> None:
     require_ros1("rosservice")
     with roscore() as uri:
@@ -80,10 +140,30 @@ def test_example_lands_through_hil_up_ros1(tmp_path: Path) -> None:
                 [*_PUB, "sensor_msgs/Joy", "{axes: [1.0, 0.0, 0.0, 0.0, 75.0]}"],
                 ros,
             )
+            # A task without authority: false, CommonACK::NO_RIGHTS_ERROR (0xff02).
+            answer = _ros(["rosservice", "call", "/dji_sdk/drone_task_control", "6"], ros)
+            assert _fields(answer) == {
+                "result": "False",
+                "cmd_set": "1",
+                "cmd_id": "1",
+                "ack_data": str(0xFF02),
+            }
             # The wrapper's answer: result, the Control set's setControl, OBTAIN_CONTROL_SUCCESS.
             answer = _ros(["rosservice", "call", "/dji_sdk/sdk_control_authority", "1"], ros)
-            fields = dict(line.split(": ", 1) for line in answer.strip().splitlines())
-            assert fields == {"result": "True", "cmd_set": "1", "cmd_id": "0", "ack_data": "2"}
+            assert _fields(answer) == {
+                "result": "True",
+                "cmd_set": "1",
+                "cmd_id": "0",
+                "ack_data": "2",
+            }
+            # Beside the controller: a rospy node measuring the telemetry, asking the tasks.
+            probe = subprocess.Popen(
+                ["/usr/bin/python3", str(PROBE), str(PROBE_SPAN_S)],
+                env=ros,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
             try:
                 example = subprocess.run(
                     ["/usr/bin/python3", str(EXAMPLE)],
@@ -95,11 +175,17 @@ def test_example_lands_through_hil_up_ros1(tmp_path: Path) -> None:
             except subprocess.TimeoutExpired as exc:
                 up.kill()
                 raise AssertionError(f"the example hung: {exc.stdout!r} {exc.stderr!r}") from None
+            probe_out, probe_err = probe.communicate(timeout=120)
             out, err = up.communicate(timeout=120)
         finally:
+            if probe.poll() is None:
+                probe.kill()
+                probe.communicate()
             if up.poll() is None:
                 up.kill()
                 up.communicate()
+    assert probe.returncode == 0, probe_out[-400:] + probe_err[-800:]
+    _check_probe(json.loads(probe_out.strip().splitlines()[-1]))
     assert example.returncode == 0, example.stdout[-400:] + example.stderr[-800:]
     assert "landed True" in example.stdout
     assert up.returncode == 0, err[-600:] + out[-1500:]
@@ -111,5 +197,18 @@ def test_example_lands_through_hil_up_ros1(tmp_path: Path) -> None:
     assert ros1["setpoints_refused"].get("no_authority", 0) >= 1
     assert ros1["setpoints_forwarded"] > 10
     assert ros1["authority_requests"] == 2
-    # LAND once the pad fills the picture, or flown down to the touch: no task refused.
-    assert all(task == {"task": 6, "result": True} for task in ros1["tasks"])
+    # The probe's setpoints in modes hil's aircraft does not fly: refused, by mode.
+    refused = ros1["setpoints_refused"]
+    assert refused.get("horizontal_position") == 1
+    assert refused.get("vertical_thrust") == 1
+    assert refused.get("frame") == 1
+    assert ros1["setpoints_by_mode"] == {"velocity/velocity/rate/body": ros1["setpoints_forwarded"]}
+    # The refused tasks (no authority; the probe's take-off and go-home), then LAND
+    # once the pad fills the picture (or none: flown down to the touch).
+    tasks = ros1["tasks"]
+    assert tasks[:3] == [
+        {"task": 6, "result": False},
+        {"task": 4, "result": False},
+        {"task": 1, "result": False},
+    ]
+    assert all(task == {"task": 6, "result": True} for task in tasks[3:])
