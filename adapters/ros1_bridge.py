@@ -10,16 +10,20 @@ from the join file (its GID key: the bridge obeys exactly these GIDs, so the sam
 command gate applies as to any runner).
 
 On the master it publishes ``/dji_sdk/main_camera_images`` (raw ``rgb8``, and
-``.../compressed`` when hil's camera sends JPEG), ``attitude``, ``imu``,
+``.../compressed`` when hil's camera sends JPEG) and the wrapper's telemetry at its
+packages' rates on the simulation clock (the scenario's start time plus the
+sample's stamp; ``/clock`` too, for ``use_sim_time``): ``attitude``, ``imu``,
+``angular_velocity_fused``, ``acceleration_ground_fused`` at 100 Hz (the point
+between two 50 Hz states interpolated), ``gps_position``, ``gps_health``,
 ``velocity``, ``height_above_takeoff``, ``gimbal_angle``, ``flight_status``,
-``gps_position`` and, once ``set_local_pos_ref`` was called, ``local_position``,
-each at the bridge's state rate, stamped on the simulation clock (the scenario's
-start time plus the sample's stamp; ``/clock`` too, for ``use_sim_time``). It serves
-``sdk_control_authority``, ``drone_task_control`` and ``set_local_pos_ref`` with
-the wrapper's types (`hil_adapters.ros1_types`) and takes
+``display_mode`` and, once ``set_local_pos_ref`` was called, ``local_position`` at
+50 Hz. It serves ``sdk_control_authority``, ``drone_task_control`` (answered as
+`hil_adapters.ros1_convert.task_answer`) and ``set_local_pos_ref`` with the
+wrapper's types (`hil_adapters.ros1_types`) and takes
 ``flight_control_setpoint_generic``, ``flight_control_setpoint_ENUvelocity_yawrate``
 and ``gimbal_angle_cmd``. A setpoint without control authority is dropped, as the
-flight controller drops it (the wrapper forwards it unchecked), and counted.
+flight controller drops it (the wrapper forwards it unchecked), and counted; one in
+a mode hil's aircraft does not fly is refused, counted by reason and logged once.
 
 It announces ``jetson_runner`` on Zenoh only once a ROS node subscribes the camera:
 the run's join timeout is the ROS controller's.

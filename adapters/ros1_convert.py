@@ -10,9 +10,13 @@ the venv's tests check it without ROS:
   north-east, yaw rate clockwise, deg/s). hil's ``FlightControl`` carries DJI's
   axes (roll = forward or north, pitch = right or east), so the result is the
   same message a Zenoh runner sends, checked by the same command gate.
-* **telemetry** (`telemetry`): attitude as a quaternion body FLU -> ground ENU,
-  gimbal angles in degrees (x pitch, y roll, z yaw clockwise from north), flight
-  status as the A3/N3 values, GPS from a local tangent plane.
+* **telemetry**: attitude as a quaternion body FLU -> ground ENU, gimbal angles in
+  degrees (x pitch, y roll, z yaw clockwise from north), flight status and display
+  mode as the A3/N3 values, GPS from a local tangent plane, rates and accelerations
+  by difference (`motion`), each topic at its package's rate (`RateGate`, with
+  `between` and `lerp_yaw` for the 100 Hz point between two 50 Hz states).
+* **tasks** (`task_answer`): ``drone_task_control`` answered with the OSDK's ack
+  codes as hil's aircraft (in the air from the start, no home point) would.
 """
 
 from __future__ import annotations
