@@ -282,7 +282,9 @@ def _with_ros1(launch: Launch, args: argparse.Namespace) -> Launch:
 
     check_ros1()
     if "state_hz" not in launch.nodes.get("dji_bridge", NodeLaunch()).values:
-        launch = with_node_values(launch, "dji_bridge", {"state_hz": 50})  # the wrapper's 50 Hz
+        # The wrapper's 50 Hz package; its 100 Hz one is filled in between (the camera
+        # renders each state: a faster state stream would be a faster camera).
+        launch = with_node_values(launch, "dji_bridge", {"state_hz": 50})
     return replace(launch, ros1=True)
 
 
