@@ -5,8 +5,9 @@ asks for control authority (``sdk_control_authority``), sets the local position
 reference, takes ``/dji_sdk/main_camera_images`` (raw rgb8), finds the red helipad
 with an HSV mask, and flies a P-controller on the box with
 ``flight_control_setpoint_generic`` (Joy: body FLU velocity, yaw rate, the control
-flag) and ``gimbal_angle_cmd``; once the pad fills the picture it calls
-``drone_task_control`` LAND and exits when ``flight_status`` reads on ground.
+flag) and ``gimbal_angle_cmd``, down to the touch, and exits when ``flight_status``
+reads on ground. It never calls ``drone_task_control`` LAND: DJI's auto-landing
+descends on the spot, and a moving pad drives on from under it.
 
 Needs only rospy (any ROS 1 Noetic install: no numpy, no OpenCV) and the ``dji_sdk``
 Python classes, which ``hil up --ros1`` generates and names on its stderr with the
@@ -24,7 +25,7 @@ import time
 
 import rospy
 from dji_sdk.msg import Gimbal
-from dji_sdk.srv import DroneTaskControl, SDKControlAuthority, SetLocalPosRef
+from dji_sdk.srv import SDKControlAuthority, SetLocalPosRef
 from sensor_msgs.msg import Image, Joy
 from std_msgs.msg import UInt8
 
@@ -33,7 +34,6 @@ FLAG = 0x40 | 0x00 | 0x08 | 0x02 | 0x01
 DECISION_HZ = 8.0
 SILENCE_S = 10.0  # dji_sdk gone: give up rather than hover for ever
 ON_GROUND = 1
-TASK_LAND = 6
 
 
 def clip(value: float, low: float, high: float) -> float:
@@ -73,12 +73,12 @@ class Controller:
     def __init__(self) -> None:
         self.gimbal = -60.0
         self.follow = 0.0  # m/s: the pad's forward speed, as learned
-        self.land = False
+        self.final = False  # the pad has filled the picture: down to the touch
 
     def step(self, box: tuple[float, float, float] | None) -> tuple[float, float, float]:
         """One decision: (right, forward, up) in m/s; the gimbal angle is kept here."""
-        if box is None:
-            return 0.0, 0.0, 0.0  # lost: hover where we are
+        if box is None:  # lost: hover, or in the last half metre keep the pad's pace
+            return (0.0, self.follow, -0.6) if self.final else (0.0, 0.0, 0.0)
         ex, ey, size = box
         self.gimbal = clip(self.gimbal - 6.0 * ey, -90.0, -10.0)
         tilt = 90.0 + self.gimbal  # degrees from straight down
@@ -89,18 +89,17 @@ class Controller:
             fwd += self.follow - 1.0 * ey * near
         right = 1.2 * ex * near
         centred = tilt < 8.0 and abs(ex) < 0.3 and abs(ey) < 0.4
-        up = -0.6 if centred else 0.0
-        self.land = self.land or (centred and size > 0.8)
+        self.final = self.final or (centred and size > 0.8)
+        up = -0.6 if centred or self.final else 0.0
         return clip(right, -3, 3), clip(fwd, -3, 3), up
 
 
 def main() -> int:
     """Take control, fly to the pad on the camera, land; 0 once on ground."""
     rospy.init_node("landing_controller")
-    for name in ("sdk_control_authority", "set_local_pos_ref", "drone_task_control"):
+    for name in ("sdk_control_authority", "set_local_pos_ref"):
         rospy.wait_for_service("/dji_sdk/" + name, timeout=60.0)
     authority = rospy.ServiceProxy("/dji_sdk/sdk_control_authority", SDKControlAuthority)
-    task = rospy.ServiceProxy("/dji_sdk/drone_task_control", DroneTaskControl)
     newest: list[Image] = []
     status: list[int | None] = [None]
     heard = [time.monotonic()]  # when dji_sdk last spoke
@@ -121,7 +120,7 @@ def main() -> int:
         sys.exit("dji_landing_controller: control authority refused")
     rospy.ServiceProxy("/dji_sdk/set_local_pos_ref", SetLocalPosRef)()
 
-    control, frames, seen, landing = Controller(), 0, 0, False
+    control, frames, seen = Controller(), 0, 0
     rate = rospy.Rate(DECISION_HZ)
     while not rospy.is_shutdown() and not done.is_set():
         box = None
@@ -131,14 +130,12 @@ def main() -> int:
             frames += 1
             seen += box is not None
         right, fwd, up = control.step(box)
-        if control.land and not landing:
-            landing = task(TASK_LAND).result
-        elif status[0] == ON_GROUND and (landing or frames > 0):
-            done.set()  # on ground: by the LAND task, or flown down to touch
+        if status[0] == ON_GROUND and frames > 0:
+            done.set()  # flown down to the touch
         elif time.monotonic() - heard[0] > SILENCE_S:
             print(f"dji_landing_controller: no flight_status for {SILENCE_S:g} s", file=sys.stderr)
             break
-        elif not landing:
+        else:
             axes = [fwd, -right, up, 0.0, float(FLAG)]  # body FLU: x forward, y left
             joy.publish(Joy(header=rospy.Header(stamp=rospy.Time.now()), axes=axes))
             cmd = Gimbal(mode=1, pitch=math.radians(control.gimbal))

@@ -203,12 +203,10 @@ def test_example_lands_through_hil_up_ros1(tmp_path: Path) -> None:
     assert refused.get("vertical_thrust") == 1
     assert refused.get("frame") == 1
     assert ros1["setpoints_by_mode"] == {"velocity/velocity/rate/body": ros1["setpoints_forwarded"]}
-    # The refused tasks (no authority; the probe's take-off and go-home), then LAND
-    # once the pad fills the picture (or none: flown down to the touch).
-    tasks = ros1["tasks"]
-    assert tasks[:3] == [
+    # The refused tasks (no authority; the probe's take-off and go-home), and no LAND:
+    # the example flies down to the touch (DJI's LAND descends on the spot).
+    assert ros1["tasks"] == [
         {"task": 6, "result": False},
         {"task": 4, "result": False},
         {"task": 1, "result": False},
     ]
-    assert all(task == {"task": 6, "result": True} for task in tasks[3:])
