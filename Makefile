@@ -40,10 +40,11 @@ $(FOXGLOVE_CLIENT)/node_modules/.package-lock.json: $(FOXGLOVE_CLIENT)/package-l
 unit: $(STAMP) $(FOXGLOVE_STAMP) $(FOXGLOVE_CLIENT)/node_modules/.package-lock.json ros1
 	$(BIN)/pytest
 
+# Issue 35's one table (about 2-3 minutes): every figure against its goal, with the
+# reference figures of the same run. The release suite's row reads a results file
+# (SUITE_JSON=release.json, from `hil suite ... --json` or tools/bench_landing.py --json).
 bench: $(STAMP)
-	$(BIN)/python tools/bench_pipeline.py
-	$(BIN)/python tools/bench_landing.py
-	$(BIN)/python tools/bench_replay.py
+	$(BIN)/python tools/bench_all.py $(if $(SUITE_JSON),--suite-json $(SUITE_JSON))
 
 # Foxglove's own MCAP readers (@mcap/core, @foxglove/rosmsg2-serialization), pinned by
 # tools/foxglove_decode/package-lock.json: tests/log/test_foxglove_decode.py runs them.

@@ -146,6 +146,40 @@ class FirstStage:
         return Detection.not_found()
 
 
+def score_detectors(
+    detectors: dict[str, Detector], per_condition: int, seed: int
+) -> tuple[dict[str, dict[str, DetectionScore]], dict[str, list[float]]]:
+    """Score each detector on the same held-out frames; its scores by group and its times (s).
+
+    Args:
+        detectors: By name, each detector to score.
+        per_condition: Frames per condition.
+        seed: The held-out frames' seed.
+
+    Returns:
+        Per detector, its score per group (altitude band, condition, view, ``all``)
+        and the time of each ``detect`` call.
+    """
+    names = list(detectors)
+    scores: dict[str, dict[str, DetectionScore]] = {n: defaultdict(DetectionScore) for n in names}
+    times: dict[str, list[float]] = {n: [] for n in names}
+    for ci, condition in enumerate(CONDITIONS):
+        rng = np.random.default_rng([seed, ci])
+        for _ in range(per_condition):
+            spec = condition_spec(rng, condition)
+            frame, truth = render_spec(spec)
+            band = band_of(spec.altitude_m)
+            view = view_of(truth, frame.shape[1], frame.shape[0])
+            for name, detector in detectors.items():
+                t0 = time.perf_counter()
+                d = detector.detect(frame)
+                times[name].append(time.perf_counter() - t0)
+                box: Box | None = (d.xmin, d.ymin, d.xmax, d.ymax) if d.found else None
+                for key in (band, condition, view, "all"):
+                    scores[name][key] = scores[name][key].add(truth, box)
+    return scores, times
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--per-condition", type=int, default=300, help="frames per condition")
@@ -170,23 +204,8 @@ def main() -> int:
                 names.append(f"{name}/first")
                 detectors[f"{name}/first"] = FirstStage(found, args.first_stage)
 
-    scores: dict[str, dict[str, DetectionScore]] = {n: defaultdict(DetectionScore) for n in names}
-    times: dict[str, list[float]] = {n: [] for n in names}
     started = time.perf_counter()
-    for ci, condition in enumerate(CONDITIONS):
-        rng = np.random.default_rng([args.seed, ci])
-        for _ in range(args.per_condition):
-            spec = condition_spec(rng, condition)
-            frame, truth = render_spec(spec)
-            band = band_of(spec.altitude_m)
-            view = view_of(truth, frame.shape[1], frame.shape[0])
-            for name, detector in detectors.items():
-                t0 = time.perf_counter()
-                d = detector.detect(frame)
-                times[name].append(time.perf_counter() - t0)
-                box: Box | None = (d.xmin, d.ymin, d.xmax, d.ymax) if d.found else None
-                for key in (band, condition, view, "all"):
-                    scores[name][key] = scores[name][key].add(truth, box)
+    scores, times = score_detectors(detectors, args.per_condition, args.seed)
     wall = time.perf_counter() - started
     total = args.per_condition * len(CONDITIONS)
     print(

@@ -18,6 +18,21 @@ import numpy as np
 
 def reference_figure() -> str:
     """Time a fixed Python loop and a fixed OpenCV blur; return a one-line summary."""
+    return reference_line(*reference_ms())
+
+
+def reference_line(py_ms: float, blur_ms: float) -> str:
+    """The one-line summary of `reference_ms`'s two figures and the machine."""
+    return (
+        f"reference: python 1e6-iteration loop {py_ms:.1f} ms, "
+        f"cv2 9x9 blur 1280x720 {blur_ms:.2f} ms "
+        f"({platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
+        f"cv2 {cv2.__version__}, numpy {np.__version__})"
+    )
+
+
+def reference_ms() -> tuple[float, float]:
+    """The medians (ms) of a fixed Python 1e6 loop and of a cv2 9x9 blur of 1280x720."""
 
     def py_loop() -> None:
         acc = 0
@@ -41,9 +56,4 @@ def reference_figure() -> str:
             out.append(time.perf_counter() - t)
         return statistics.median(out) * 1e3
 
-    return (
-        f"reference: python 1e6-iteration loop {med(py_loop, 5):.1f} ms, "
-        f"cv2 9x9 blur 1280x720 {med(blur, 20):.2f} ms "
-        f"({platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
-        f"cv2 {cv2.__version__}, numpy {np.__version__})"
-    )
+    return med(py_loop, 5), med(blur, 20)
