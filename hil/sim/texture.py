@@ -18,12 +18,16 @@ saturation about 150) where colour alone cannot find the target.
 from __future__ import annotations
 
 import functools
+import inspect
+import sys
 from dataclasses import dataclass
 from typing import cast
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+
+from hil.sim.texture_cache import cached_tile
 
 __all__ = [
     "BASE_TEXEL_M",
@@ -231,13 +235,20 @@ def _pyramid(tile: U8) -> tuple[U8, ...]:
     return tuple(levels)
 
 
+@functools.cache
+def _source() -> str:
+    """This module's source text: what a cached tile's bytes depend on."""
+    return inspect.getsource(sys.modules[__name__])
+
+
 @functools.lru_cache(maxsize=4)
 def ground_texture(ground: str, seed: int) -> GroundTexture:
     """Build (or fetch the cached) texture of a ground type for a seed.
 
     The result depends only on ``(ground, seed)``; the last four (one seed's
-    grounds) are cached, about 75 MB each, because building one takes about 0.2 s
-    and its arrays are read-only.
+    grounds) are cached, about 75 MB each, because building one takes 0.3-2.5 s
+    and its arrays are read-only. The tile itself is also kept on disk between
+    processes (`hil.sim.texture_cache`): the same bytes, loaded in milliseconds.
 
     Args:
         ground: One of `GROUNDS`.
@@ -253,6 +264,11 @@ def ground_texture(ground: str, seed: int) -> GroundTexture:
     builder = _BUILDERS.get(ground)
     if builder is None:
         raise ValueError(f"unknown ground {ground!r}, expected one of {list(GROUNDS)}")
-    rng = np.random.default_rng([seed, GROUNDS.index(ground)])
-    tile = builder(rng, TILE_TEXELS)
+
+    def build() -> U8:
+        return builder(np.random.default_rng([seed, GROUNDS.index(ground)]), TILE_TEXELS)
+
+    # The tile is a pure function of these: built once per machine, then loaded.
+    shape = (TILE_TEXELS, TILE_TEXELS, 3)
+    tile = cached_tile(ground, seed, shape, _source(), build)
     return GroundTexture(ground=ground, levels=_pyramid(tile), tile_m=TILE_TEXELS * BASE_TEXEL_M)
