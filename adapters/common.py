@@ -48,6 +48,9 @@ __all__ = [
     "write_report",
 ]
 
+#: Before the first lockstep tick, how often a node re-checks its subscribers and acks
+#: ``ready``: each wait for it delays the first frame (0.5 s cost up to 1 s of start).
+READY_HELLO_S = 0.1
 #: ``--ready-timeout``: how long a node waits for its peers, s (``hil up``'s
 #: ``[run] ready_timeout_s`` goes to 600 s; 0: do not wait). 1e300 overflowed a wait.
 READY_TIMEOUT = Bound(0.0, 600.0, "s")
@@ -314,7 +317,7 @@ class LockstepLink:
     """A node's side of the lockstep clock (`hil.bus.clock`): ticks in, acks out.
 
     Subscribes ``/clock`` and ``/hil/clock_ack`` and publishes acks. `poll_ready`,
-    called from the node's loop, acks ``ready`` every 0.5 s until the first tick once
+    called from the node's loop, acks ``ready`` every 0.1 s until the first tick once
     every subscription its samples must reach is visible. `cond` is notified on every
     tick and ack (and by the node, for its own inputs), so one wait covers them all.
 
@@ -409,12 +412,12 @@ class LockstepLink:
         self._ack_pub.publish(encode_ack(ack), wall_ns())
 
     def poll_ready(self) -> None:
-        """Until the first tick: ack ``ready`` every 0.5 s once the subscribers are there."""
+        """Until the first tick: ack ``ready`` every `READY_HELLO_S` once subscribers are there."""
         from hil.bus.clock import missing_subscribers
 
         if self.started or time.monotonic() < self._next_hello:
             return
-        self._next_hello = time.monotonic() + 0.5
+        self._next_hello = time.monotonic() + READY_HELLO_S
         if not self._subscribers_ok:
             missing = missing_subscribers(self._bus, self._published, 0.2)
             if missing:

@@ -9,13 +9,45 @@ ground.
 
 from __future__ import annotations
 
-from hil.sim.errors import ScenarioError, SimError
-from hil.sim.platform import PLATFORM_SIZE_M, TARGET_SIZE_M
-from hil.sim.render import PlatformPose, Renderer
-from hil.sim.render_options import RenderOptions
-from hil.sim.scenario import Scenario, builtin_scenarios, load_scenario
-from hil.sim.scene_objects import Distractor, Shadow
-from hil.sim.world import Touchdown, World
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from hil.sim.errors import ScenarioError, SimError
+    from hil.sim.platform import PLATFORM_SIZE_M, TARGET_SIZE_M
+    from hil.sim.render import PlatformPose, Renderer
+    from hil.sim.render_options import RenderOptions
+    from hil.sim.scenario import Scenario, builtin_scenarios, load_scenario
+    from hil.sim.scene_objects import Distractor, Shadow
+    from hil.sim.world import Touchdown, World
+
+#: Where each name lives. Imported on first use: a process that needs the world but
+#: not the renderer (the bridge node) never loads OpenCV (a fast start, issue 35).
+_HOMES = {
+    "ScenarioError": "errors",
+    "SimError": "errors",
+    "PLATFORM_SIZE_M": "platform",
+    "TARGET_SIZE_M": "platform",
+    "PlatformPose": "render",
+    "Renderer": "render",
+    "RenderOptions": "render_options",
+    "Scenario": "scenario",
+    "builtin_scenarios": "scenario",
+    "load_scenario": "scenario",
+    "Distractor": "scene_objects",
+    "Shadow": "scene_objects",
+    "Touchdown": "world",
+    "World": "world",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """A name of `__all__`, from its module (imported now, once)."""
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module 'hil.sim' has no attribute {name!r}")
+    return getattr(import_module(f"hil.sim.{home}"), name)
+
 
 __all__ = [
     "PLATFORM_SIZE_M",

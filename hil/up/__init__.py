@@ -10,9 +10,36 @@ the nodes it starts are the catalog's (`hil.node_specs`).
 
 from __future__ import annotations
 
-from hil.up.errors import LaunchError, UpError
-from hil.up.launch import NODE_NAMES, Launch, NodeLaunch, load_launch, parse_launch
-from hil.up.run import run_up, transport_lost
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from hil.up.errors import LaunchError, UpError
+    from hil.up.launch import NODE_NAMES, Launch, NodeLaunch, load_launch, parse_launch
+    from hil.up.run import run_up, transport_lost
+
+#: Where each name lives, imported on first use: a node that needs only
+#: `hil.up.supervisor`'s stall watch (the bridge) does not load the launcher.
+_HOMES = {
+    "LaunchError": "errors",
+    "UpError": "errors",
+    "NODE_NAMES": "launch",
+    "Launch": "launch",
+    "NodeLaunch": "launch",
+    "load_launch": "launch",
+    "parse_launch": "launch",
+    "run_up": "run",
+    "transport_lost": "run",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """A name of `__all__`, from its module (imported now, once)."""
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module 'hil.up' has no attribute {name!r}")
+    return getattr(import_module(f"hil.up.{home}"), name)
+
 
 __all__ = [
     "NODE_NAMES",
