@@ -227,7 +227,7 @@ def suite_row(path: Path | None) -> Row:
     """The release suite's wall time from a results file, or the row skipped."""
     name = "full release suite on 2 cores"
     if path is None:
-        why = "skipped: takes minutes; give --suite-json from `make` / bench_landing --json"
+        why = "skipped: takes minutes; give --suite-json (make bench SUITE_JSON=FILE)"
         return Row(name, why, "-", "<= 10 min", "-")
     doc = json.loads(path.read_text(encoding="utf-8"))
     wall_s, jobs = float(doc["wall_s"]), int(doc["jobs"])
