@@ -11,11 +11,13 @@ measurements.
 from __future__ import annotations
 
 import hashlib
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hil import topics
 from hil.msgs.cdr import encode, header, new
-from hil.pipeline import StepResult
+
+if TYPE_CHECKING:  # only annotations: the bridge records states without the pipeline
+    from hil.pipeline import StepResult
 
 __all__ = ["Digest", "output_messages", "timing_message"]
 

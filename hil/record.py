@@ -30,22 +30,20 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, Protocol
 
 from hil import __version__, topics
-from hil.capture import IMAGE_FRAME_ID, camera_info_message, frame_message
 from hil.core.camera import CameraProfile, profile_by_name
 from hil.defaults import DEFAULT_DETECTOR
 from hil.msgs.cdr import encode, header, new
 from hil.msgs.typestore import POINT2, POINTS_ANNOTATION, TEXT_ANNOTATION
 from hil.outputs import FRAME_ID, output_messages, timing_message
-from hil.pipeline import Frame, StepResult
-from hil.sim.world import WorldState
 
 if TYPE_CHECKING:
     from hil.detect.protocol import Detector
     from hil.log.writer import McapWriter
+    from hil.pipeline import Frame, StepResult
     from hil.policy.protocol import Policy
     from hil.results import LandingResult
     from hil.sim.scenario import Scenario
-    from hil.sim.world import World
+    from hil.sim.world import World, WorldState
 
 __all__ = [
     "PLATFORM_TRUTH",
@@ -114,6 +112,8 @@ def box_annotation(stamp_ns: int, det: Any, label: str) -> Any:
     Returns:
         The ``foxglove_msgs/msg/ImageAnnotations`` message.
     """
+    from hil.capture import IMAGE_FRAME_ID  # the renderer's module: only where frames are
+
     stamp = header(stamp_ns, IMAGE_FRAME_ID).stamp
     points = []
     texts = []
@@ -203,6 +203,8 @@ class LandingRecorder:
 
     def record_camera(self, frame: Frame, captured: WorldState) -> None:
         """Record one camera frame with its CameraInfo and the state at its capture."""
+        from hil.capture import camera_info_message, frame_message
+
         stamp = frame.stamp_ns
         topic, typename, msg = frame_message(frame)
         self._put(topic, typename, msg, stamp, stamp)
