@@ -1,7 +1,9 @@
 """A live view of a run in Foxglove (``--foxglove [HOST:PORT]``).
 
 The recording's channels go over the Foxglove WebSocket protocol, served by the
-``foxglove-sdk`` package (not a server of hil's own). `FoxgloveSink` is a
+``foxglove-sdk`` package (not a server of hil's own) behind a byte relay
+(`hil.live_relay`) that accepts either name of the protocol and ends each
+connection with a close code. `FoxgloveSink` is a
 `hil.record.MessageSink`: whatever a run would write to its MCAP recording (the same
 topics, ``ros2msg`` schemas and ``cdr`` messages, the same log times) it also hands
 to every connected client as it happens. It only reads what the run produces, so a
@@ -23,6 +25,7 @@ from typing import Any
 
 from hil import topics
 from hil.errors import UsageError
+from hil.live_relay import OLD_SUBPROTOCOL, SUBPROTOCOL, Relay
 
 __all__ = [
     "DEFAULT_ENDPOINT",
@@ -44,10 +47,6 @@ DEFAULT_ENDPOINT = "127.0.0.1:8765"
 
 _SCHEMA_ENCODING = "ros2msg"
 _MESSAGE_ENCODING = "cdr"
-#: The WebSocket subprotocol foxglove-sdk's server speaks (and the only one it accepts).
-SUBPROTOCOL = "foxglove.sdk.v1"
-#: The protocol's older name: the same messages, refused by foxglove-sdk's handshake.
-OLD_SUBPROTOCOL = "foxglove.websocket.v1"
 #: The SDK's server logs under this name (pyo3-log: Rust's module path, dotted).
 _SDK_SERVER_LOGGER = "foxglove.websocket.server"
 #: The JPEG quality of the compressed view of a raw frame (a view, never recorded).
@@ -130,7 +129,9 @@ class FoxgloveSink:
     the simulation, not the viewer's host. A raw frame (`topics.CAMERA_IMAGE_RAW`)
     is also sent as a JPEG on `topics.CAMERA_IMAGE` (the layout's Image panel),
     unless the run sends compressed frames itself. Closing unadvertises every
-    channel before the server stops.
+    channel before the server stops; each client then gets a close frame with
+    status 1000 ("run ended"). The SDK's server listens on a free loopback port;
+    clients connect through `hil.live_relay.Relay` at ``host:port``.
 
     Attributes:
         port: The port it listens on (the one picked, when asked for 0).
@@ -179,8 +180,8 @@ class FoxgloveSink:
         try:
             self._server = foxglove.start_server(
                 name="hil",
-                host=host,
-                port=port,
+                host="127.0.0.1",
+                port=0,
                 context=self._context,
                 capabilities=[Capability.Time],
                 server_listener=_Listener(),
@@ -188,8 +189,15 @@ class FoxgloveSink:
             )
         except Exception as exc:  # the SDK raises its own error type for a bind failure
             self._refusals.remove()
-            raise UsageError(f"--foxglove {host}:{port}: cannot serve there: {exc}") from None
-        self.port: int = self._server.port
+            raise UsageError(f"--foxglove: cannot start the Foxglove server: {exc}") from None
+        try:
+            self._relay = Relay(host, port, self._server.port)
+        except OSError as exc:  # includes socket.gaierror: a host that does not resolve
+            self._server.stop()
+            self._refusals.remove()
+            reason = exc.strerror or str(exc)
+            raise UsageError(f"--foxglove {host}:{port}: cannot serve there: {reason}") from None
+        self.port: int = self._relay.port
         for topic, typename in (channels or {}).items():
             self._channel(topic, typename)
 
@@ -252,7 +260,9 @@ class FoxgloveSink:
         self._channels.clear()
         if linger_s > 0:
             time.sleep(min(linger_s, 0.1))
+        self._relay.ending.set()  # the SDK's code-less close goes out as 1000 "run ended"
         self._server.stop()
+        self._relay.stop(timeout_s=max(linger_s, 0.5))
         self._refusals.remove()
 
     def __enter__(self) -> FoxgloveSink:
@@ -317,10 +327,10 @@ def compressed_view(data: bytes) -> bytes:
 class _RefusalNotice(logging.Filter):
     """Says, once per command, why a client's WebSocket handshake was refused.
 
-    foxglove-sdk speaks the subprotocol ``foxglove.sdk.v1`` only and logs a bare
-    "handshake failed" for a client that offers another (``foxglove.websocket.v1``
-    alone: older Lichtblick, roslibjs); the run goes on unwatched. This filter on the
-    SDK's logger puts one line naming the cause in its place.
+    The relay passes on ``foxglove.websocket.v1`` as ``foxglove.sdk.v1``; a client
+    that offers neither (or no WebSocket upgrade at all) is refused by foxglove-sdk,
+    which logs a bare "handshake failed", and the run goes on unwatched. This filter
+    on the SDK's logger puts one line naming the cause in its place.
     """
 
     def __init__(self, prog: str) -> None:
@@ -337,8 +347,8 @@ class _RefusalNotice(logging.Filter):
         if self.refused == 1:
             print(
                 f"{self.prog}: a Foxglove client was refused at the WebSocket handshake: "
-                f"this server speaks the subprotocol {SUBPROTOCOL} only (a client that offers "
-                f"only {OLD_SUBPROTOCOL} cannot connect; see docs/live.md)",
+                f"this server speaks the subprotocols {SUBPROTOCOL} and {OLD_SUBPROTOCOL} "
+                "only (see docs/live.md)",
                 file=sys.stderr,
                 flush=True,
             )

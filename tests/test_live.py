@@ -225,18 +225,34 @@ def test_a_foxglove_client_watches_a_raw_frame_landing_at_real_time_every_panel_
     assert clock["backwards"] == 0
     assert int(clock["first_ns"]) == DEFAULT_START_TIME_NS
     assert int(clock["last_ns"]) >= int(seen["first"][0])
-    # On the way out every channel is unadvertised, then a close frame (no dropped socket:
-    # 1006). foxglove-sdk 0.30's close frame carries no code, which a client reads as 1005.
+    # On the way out every channel is unadvertised, then a close frame with a status code:
+    # 1000 "run ended" (foxglove-sdk's own carries none, which a client reads as 1005).
     assert sorted(seen["unadvertised"]) == sorted(seen["advertised"])
-    assert seen["close"]["code"] in (1000, 1001, 1005)
+    assert seen["close"] == {"code": 1000, "reason": "run ended"}
 
 
 @needs_client
-def test_a_client_offering_only_the_old_subprotocol_is_refused_and_the_run_says_so():
+@pytest.mark.parametrize(
+    "protocols", [["foxglove.websocket.v1"], ["foxglove.sdk.v1"]], ids=["old-name", "sdk-name"]
+)
+def test_a_client_offering_one_name_of_the_protocol_watches_the_run_to_its_end(protocols):
+    # Older Lichtblick and roslibjs-based clients offer foxglove.websocket.v1 alone.
+    result, seen = _watch(
+        ["land", "--scenario", str(FIXTURE), "--rate", "0"], ["*"], protocols=protocols
+    )
+    assert seen["protocol"] == protocols[0]
+    assert seen["topics"][topics.CAMERA_IMAGE]["count"] == result["frames_processed"] > 0
+    assert sorted(seen["unadvertised"]) == sorted(seen["advertised"])
+    assert seen["close"] == {"code": 1000, "reason": "run ended"}
+    assert result["digest"] == _golden_digest()
+
+
+@needs_client
+def test_a_client_offering_neither_name_is_refused_and_the_run_says_so():
     _, seen, err = _watch(
         ["land", "--scenario", str(FIXTURE), "--rate", "0"],
         ["*"],
-        protocols=["foxglove.websocket.v1"],
+        protocols=["foxglove.websocket.v2"],
         check=False,
     )
     assert seen["close"] == {"refused": 400}

@@ -3,8 +3,8 @@
 // subscribes to the topics named on the command line ("*": every channel the server
 // advertises), decodes every message with the schema its channel advertised, notes
 // when each came on this host's clock (for the pacing), the server's time messages,
-// the channels unadvertised and the close code, and prints one JSON summary when the
-// server goes away (or at the timeout).
+// the channels unadvertised, the subprotocol chosen, the close code and reason, and
+// prints one JSON summary when the server goes away (or at the timeout).
 //
 // node client.js ws://127.0.0.1:PORT TOPIC[,TOPIC...]|* TIMEOUT_MS [SUBPROTOCOL,...]
 "use strict";
@@ -33,6 +33,7 @@ const summary = {
   time: { count: 0, first_ns: null, last_ns: null, backwards: 0 },
   unadvertised: [],
   close: null,
+  protocol: null, // the subprotocol the server's handshake chose
   // Per message, in arrival order: [log time ns (string), wall ms on this host].
   first: null,
   last: null,
@@ -114,6 +115,10 @@ ws.on("unexpected-response", (_req, res) => {
   finish();
 });
 
+ws.on("open", () => {
+  summary.protocol = ws.protocol;
+});
+
 let done = false;
 function finish() {
   if (done) return;
@@ -122,7 +127,7 @@ function finish() {
   process.exit(0);
 }
 client.on("close", (event) => {
-  summary.close ??= { code: event.code };
+  summary.close ??= event.reason ? { code: event.code, reason: event.reason } : { code: event.code };
   finish();
 });
 setTimeout(finish, Number(timeoutMs));
