@@ -147,6 +147,18 @@ def test_a_bad_foxglove_endpoint_is_one_line(capsys, spec):
     assert err.startswith("error: --foxglove: expected HOST:PORT")
 
 
+def test_a_foxglove_port_already_taken_is_one_line_before_the_run(capsys):
+    import socket
+
+    with socket.create_server(("127.0.0.1", 0)) as taken:
+        port = taken.getsockname()[1]
+        code = main(["land", "--scenario", str(FIXTURE), "--foxglove", f"127.0.0.1:{port}"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1
+    assert err.startswith(f"error: --foxglove 127.0.0.1:{port}: cannot serve there:")
+
+
 def _fields(typename: str) -> dict[str, dict[str, str]]:
     """``{type: {field: field type}}`` from a ros2msg definition and its MSG: sections."""
     from hil.msgs.typestore import msgdef
