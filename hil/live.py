@@ -16,16 +16,19 @@ from __future__ import annotations
 import argparse
 import contextlib
 import logging
+import os
+import subprocess
 import sys
 import threading
 import time
 from collections.abc import Iterable, Iterator, Mapping
+from pathlib import Path
 from types import TracebackType
 from typing import Any
 
 from hil import topics
 from hil.errors import UsageError
-from hil.live_relay import OLD_SUBPROTOCOL, SUBPROTOCOL, Relay
+from hil.live_relay import OLD_SUBPROTOCOL, SUBPROTOCOL
 
 __all__ = [
     "DEFAULT_ENDPOINT",
@@ -131,7 +134,7 @@ class FoxgloveSink:
     unless the run sends compressed frames itself. Closing unadvertises every
     channel before the server stops; each client then gets a close frame with
     status 1000 ("run ended"). The SDK's server listens on a free loopback port;
-    clients connect through `hil.live_relay.Relay` at ``host:port``.
+    clients connect through `hil.live_relay`'s relay (a process) at ``host:port``.
 
     Attributes:
         port: The port it listens on (the one picked, when asked for 0).
@@ -190,14 +193,15 @@ class FoxgloveSink:
         except Exception as exc:  # the SDK raises its own error type for a bind failure
             self._refusals.remove()
             raise UsageError(f"--foxglove: cannot start the Foxglove server: {exc}") from None
-        try:
-            self._relay = Relay(host, port, self._server.port)
-        except OSError as exc:  # includes socket.gaierror: a host that does not resolve
+        self._relay = _start_relay(host, port, self._server.port)
+        answer = self._relay_line()
+        if not answer.isdigit():
             self._server.stop()
             self._refusals.remove()
-            reason = exc.strerror or str(exc)
-            raise UsageError(f"--foxglove {host}:{port}: cannot serve there: {reason}") from None
-        self.port: int = self._relay.port
+            self._relay.wait(5)
+            reason = answer.removeprefix("error: ") or "the relay did not start"
+            raise UsageError(f"--foxglove {host}:{port}: cannot serve there: {reason}")
+        self.port: int = int(answer)
         for topic, typename in (channels or {}).items():
             self._channel(topic, typename)
 
@@ -214,6 +218,10 @@ class FoxgloveSink:
             )
             self._channels[topic] = channel
         return channel
+
+    def _relay_line(self) -> str:
+        assert self._relay.stdout is not None
+        return self._relay.stdout.readline().strip()
 
     def wait_for_subscriber(self, timeout_s: float) -> bool:
         """Wait until a client subscribes to any channel, at most ``timeout_s``."""
@@ -260,9 +268,19 @@ class FoxgloveSink:
         self._channels.clear()
         if linger_s > 0:
             time.sleep(min(linger_s, 0.1))
-        self._relay.ending.set()  # the SDK's code-less close goes out as 1000 "run ended"
+        assert self._relay.stdin is not None
+        with contextlib.suppress(OSError):  # the relay's code-less closes go out as 1000
+            self._relay.stdin.write("end\n")
+            self._relay.stdin.flush()
+            self._relay_line()  # "ending": set before the SDK sends its closes
         self._server.stop()
-        self._relay.stop(timeout_s=max(linger_s, 0.5))
+        with contextlib.suppress(OSError):
+            self._relay.stdin.close()  # the relay stops when its connections have ended
+        try:
+            self._relay.wait(5)
+        except subprocess.TimeoutExpired:
+            self._relay.kill()
+            self._relay.wait()
         self._refusals.remove()
 
     def __enter__(self) -> FoxgloveSink:
@@ -275,6 +293,17 @@ class FoxgloveSink:
         traceback: TracebackType | None,
     ) -> None:
         self.close(linger_s=0.2 if kind is None else 0.0)
+
+
+def _start_relay(host: str, port: int, upstream_port: int) -> subprocess.Popen[str]:
+    """`hil.live_relay` as a process of its own, importing hil from where this one did."""
+    import hil
+
+    env = dict(os.environ)
+    root = str(Path(hil.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [root, env.get("PYTHONPATH")]))
+    cmd = [sys.executable, "-m", "hil.live_relay", host, str(port), str(upstream_port)]
+    return subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
 
 
 class Pacer:

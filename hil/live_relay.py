@@ -13,6 +13,12 @@ frame from the SDK without a code reaches the client as 1000 "run ended" once th
 run is ending (`Relay.ending`). The WebSocket frames are parsed (headers only) in
 the server-to-client direction, to find the close frame; the client's frames are
 copied as they come.
+
+The relay runs as a process of its own (`main`, ``python -m hil.live_relay``, started
+by `hil.live.FoxgloveSink`): in the run's process its threads would wait on the run's
+interpreter lock for every read of a raw frame, and a loaded machine then holds the
+live view behind the run. It names its port on stdout; a line ``end`` on stdin
+marks the run's end (answered ``ending``); end of stdin stops it.
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ from __future__ import annotations
 import contextlib
 import socket
 import struct
+import sys
 import threading
 from collections.abc import Callable
 
@@ -30,6 +37,7 @@ __all__ = [
     "Relay",
     "close_frame",
     "frame_head",
+    "main",
     "rewrite_request",
 ]
 
@@ -288,3 +296,29 @@ def _copy(src: socket.socket, dst: socket.socket) -> None:
 def _shut(sock: socket.socket) -> None:
     with contextlib.suppress(OSError):
         sock.shutdown(socket.SHUT_WR)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m hil.live_relay HOST PORT UPSTREAM_PORT``: relay until stdin ends.
+
+    Prints the port it listens on (or ``error: REASON`` and exits 2 when it cannot
+    listen there), answers ``ending`` to a line ``end`` (the run is ending: set
+    `Relay.ending`), and stops at the end of stdin (the parent gone or done).
+    """
+    host, port, upstream = argv if argv is not None else sys.argv[1:]
+    try:
+        relay = Relay(host, int(port), int(upstream))
+    except OSError as exc:
+        print(f"error: {exc.strerror or exc}", flush=True)
+        return 2
+    print(relay.port, flush=True)
+    for line in sys.stdin:
+        if line.strip() == "end":
+            relay.ending.set()
+            print("ending", flush=True)
+    relay.stop()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
