@@ -302,7 +302,9 @@ def _start_relay(host: str, port: int, upstream_port: int) -> subprocess.Popen[s
     env = dict(os.environ)
     root = str(Path(hil.__file__).resolve().parents[1])
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [root, env.get("PYTHONPATH")]))
-    cmd = [sys.executable, "-m", "hil.live_relay", host, str(port), str(upstream_port)]
+    # -S: no site-packages scan (the relay needs the standard library only), 110 ms to
+    # its port against 190 ms with it on a loaded 2-core machine.
+    cmd = [sys.executable, "-S", "-m", "hil.live_relay", host, str(port), str(upstream_port)]
     return subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
 
 
