@@ -1,7 +1,9 @@
 """A live view of a run in Foxglove (``--foxglove [HOST:PORT]``).
 
 The recording's channels go over the Foxglove WebSocket protocol, served by the
-``foxglove-sdk`` package (not a server of hil's own). `FoxgloveSink` is a
+``foxglove-sdk`` package (not a server of hil's own) behind a byte relay
+(`hil.live_relay`) that accepts either name of the protocol and ends each
+connection with a close code. `FoxgloveSink` is a
 `hil.record.MessageSink`: whatever a run would write to its MCAP recording (the same
 topics, ``ros2msg`` schemas and ``cdr`` messages, the same log times) it also hands
 to every connected client as it happens. It only reads what the run produces, so a
@@ -14,15 +16,19 @@ from __future__ import annotations
 import argparse
 import contextlib
 import logging
+import os
+import subprocess
 import sys
 import threading
 import time
 from collections.abc import Iterable, Iterator, Mapping
+from pathlib import Path
 from types import TracebackType
 from typing import Any
 
 from hil import topics
 from hil.errors import UsageError
+from hil.live_relay import OLD_SUBPROTOCOL, SUBPROTOCOL
 
 __all__ = [
     "DEFAULT_ENDPOINT",
@@ -44,10 +50,6 @@ DEFAULT_ENDPOINT = "127.0.0.1:8765"
 
 _SCHEMA_ENCODING = "ros2msg"
 _MESSAGE_ENCODING = "cdr"
-#: The WebSocket subprotocol foxglove-sdk's server speaks (and the only one it accepts).
-SUBPROTOCOL = "foxglove.sdk.v1"
-#: The protocol's older name: the same messages, refused by foxglove-sdk's handshake.
-OLD_SUBPROTOCOL = "foxglove.websocket.v1"
 #: The SDK's server logs under this name (pyo3-log: Rust's module path, dotted).
 _SDK_SERVER_LOGGER = "foxglove.websocket.server"
 #: The JPEG quality of the compressed view of a raw frame (a view, never recorded).
@@ -130,7 +132,9 @@ class FoxgloveSink:
     the simulation, not the viewer's host. A raw frame (`topics.CAMERA_IMAGE_RAW`)
     is also sent as a JPEG on `topics.CAMERA_IMAGE` (the layout's Image panel),
     unless the run sends compressed frames itself. Closing unadvertises every
-    channel before the server stops.
+    channel before the server stops; each client then gets a close frame with
+    status 1000 ("run ended"). The SDK's server listens on a free loopback port;
+    clients connect through `hil.live_relay`'s relay (a process) at ``host:port``.
 
     Attributes:
         port: The port it listens on (the one picked, when asked for 0).
@@ -179,8 +183,8 @@ class FoxgloveSink:
         try:
             self._server = foxglove.start_server(
                 name="hil",
-                host=host,
-                port=port,
+                host="127.0.0.1",
+                port=0,
                 context=self._context,
                 capabilities=[Capability.Time],
                 server_listener=_Listener(),
@@ -188,8 +192,16 @@ class FoxgloveSink:
             )
         except Exception as exc:  # the SDK raises its own error type for a bind failure
             self._refusals.remove()
-            raise UsageError(f"--foxglove {host}:{port}: cannot serve there: {exc}") from None
-        self.port: int = self._server.port
+            raise UsageError(f"--foxglove: cannot start the Foxglove server: {exc}") from None
+        self._relay = _start_relay(host, port, self._server.port)
+        answer = self._relay_line()
+        if not answer.isdigit():
+            self._server.stop()
+            self._refusals.remove()
+            self._relay.wait(5)
+            reason = answer.removeprefix("error: ") or "the relay did not start"
+            raise UsageError(f"--foxglove {host}:{port}: cannot serve there: {reason}")
+        self.port: int = int(answer)
         for topic, typename in (channels or {}).items():
             self._channel(topic, typename)
 
@@ -206,6 +218,10 @@ class FoxgloveSink:
             )
             self._channels[topic] = channel
         return channel
+
+    def _relay_line(self) -> str:
+        assert self._relay.stdout is not None
+        return self._relay.stdout.readline().strip()
 
     def wait_for_subscriber(self, timeout_s: float) -> bool:
         """Wait until a client subscribes to any channel, at most ``timeout_s``."""
@@ -252,7 +268,19 @@ class FoxgloveSink:
         self._channels.clear()
         if linger_s > 0:
             time.sleep(min(linger_s, 0.1))
+        assert self._relay.stdin is not None
+        with contextlib.suppress(OSError):  # the relay's code-less closes go out as 1000
+            self._relay.stdin.write("end\n")
+            self._relay.stdin.flush()
+            self._relay_line()  # "ending": set before the SDK sends its closes
         self._server.stop()
+        with contextlib.suppress(OSError):
+            self._relay.stdin.close()  # the relay stops when its connections have ended
+        try:
+            self._relay.wait(5)
+        except subprocess.TimeoutExpired:
+            self._relay.kill()
+            self._relay.wait()
         self._refusals.remove()
 
     def __enter__(self) -> FoxgloveSink:
@@ -265,6 +293,19 @@ class FoxgloveSink:
         traceback: TracebackType | None,
     ) -> None:
         self.close(linger_s=0.2 if kind is None else 0.0)
+
+
+def _start_relay(host: str, port: int, upstream_port: int) -> subprocess.Popen[str]:
+    """`hil.live_relay` as a process of its own, importing hil from where this one did."""
+    import hil
+
+    env = dict(os.environ)
+    root = str(Path(hil.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [root, env.get("PYTHONPATH")]))
+    # -S: no site-packages scan (the relay needs the standard library only), 110 ms to
+    # its port against 190 ms with it on a loaded 2-core machine.
+    cmd = [sys.executable, "-S", "-m", "hil.live_relay", host, str(port), str(upstream_port)]
+    return subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
 
 
 class Pacer:
@@ -317,10 +358,10 @@ def compressed_view(data: bytes) -> bytes:
 class _RefusalNotice(logging.Filter):
     """Says, once per command, why a client's WebSocket handshake was refused.
 
-    foxglove-sdk speaks the subprotocol ``foxglove.sdk.v1`` only and logs a bare
-    "handshake failed" for a client that offers another (``foxglove.websocket.v1``
-    alone: older Lichtblick, roslibjs); the run goes on unwatched. This filter on the
-    SDK's logger puts one line naming the cause in its place.
+    The relay passes on ``foxglove.websocket.v1`` as ``foxglove.sdk.v1``; a client
+    that offers neither (or no WebSocket upgrade at all) is refused by foxglove-sdk,
+    which logs a bare "handshake failed", and the run goes on unwatched. This filter
+    on the SDK's logger puts one line naming the cause in its place.
     """
 
     def __init__(self, prog: str) -> None:
@@ -337,8 +378,8 @@ class _RefusalNotice(logging.Filter):
         if self.refused == 1:
             print(
                 f"{self.prog}: a Foxglove client was refused at the WebSocket handshake: "
-                f"this server speaks the subprotocol {SUBPROTOCOL} only (a client that offers "
-                f"only {OLD_SUBPROTOCOL} cannot connect; see docs/live.md)",
+                f"this server speaks the subprotocols {SUBPROTOCOL} and {OLD_SUBPROTOCOL} "
+                "only (see docs/live.md)",
                 file=sys.stderr,
                 flush=True,
             )
