@@ -401,11 +401,12 @@ class LockstepLink:
         frame: int = -1,
         outputs: int = 0,
         report: dict[str, Any] | None = None,
+        act_ns: int = -1,
     ) -> None:
         """Publish an ack (`hil.bus.clock.Ack`)."""
         from hil.bus.clock import Ack, encode_ack
 
-        ack = Ack(self._node, kind, tick, frame, outputs, dict(report or {}))
+        ack = Ack(self._node, kind, tick, frame, outputs, dict(report or {}), act_ns)
         self._ack_pub.publish(encode_ack(ack), wall_ns())
 
     def poll_ready(self) -> None:

@@ -77,6 +77,8 @@ from hil.node_specs import node_spec
 if TYPE_CHECKING:
     from hil.bus import Publisher, ZenohTransport
     from hil.core.command import FlightControl, GimbalCommand
+    from hil.core.latency import Decision
+    from hil.sim.loop_events import LoopEvents
     from hil.sim.world import World
 
 __all__ = [
@@ -358,27 +360,32 @@ class _Bridge:
     ) -> None:
         """The bridge's part of the lockstep protocol (`hil.bus.clock`), until stopped.
 
-        Per ``/clock`` tick ``t_k``: stop the world at every camera frame stamp up to the
-        newest frame at ``t_k`` and publish its state, advance to ``t_k``, ack
-        ``advanced``; wait for the runner's flight and gimbal command of that frame,
-        apply them (flight first) and ack ``applied``. A touchdown, or the scenario's
-        timeout after the last tick, publishes the touchdown report and acks ``end``.
-        The resends between ticks are counted on stream time (they leave the world as
-        it is, so the run stays step for step that of ``hil land``).
+        Tick ``k`` is the run's decision ``k`` (`hil.sim.pipeline_timing.LoopSchedule`,
+        the scenario's ``[pipeline]`` knobs and the seed): the world steps as in ``hil
+        land`` (`hil.sim.loop_events.LoopEvents`) through every camera capture,
+        publishing its state, and every queued command acting, to the decision instant;
+        ack ``advanced`` with the decision's frame; wait for the runner's flight and
+        gimbal command of that frame, queue them to act at the decision's act time (at
+        once without latencies; flight first) and ack ``applied``. A touchdown, or the
+        timeout after the last decision (the commands still on their way acted), publishes
+        the touchdown report and acks ``end``. The resends between ticks are counted on
+        stream time (they leave the world as it is, so the run stays that of ``hil land``).
         """
         from hil import topics
-        from hil.bus.clock import tick_of, tick_time_ns
-        from hil.core.schedule import CAMERA_FPS, frame_stamp_ns, newest_frame_index
+        from hil.sim.loop_events import LoopEvents
+        from hil.sim.pipeline_timing import LoopSchedule
 
         state_pub, touch_pub = pubs
         world = self.world
         link = LockstepLink(bus, NODE, (topics.UAV_STATE, TOUCHDOWN_TOPIC), self.config.node)
-        last = -1
+        schedule = LoopSchedule(self.scenario.pipeline, world.seed, self.scenario.timeout_ns)
+        loop = LoopEvents(world, lambda n, stamp, _: self._publish_state(state_pub, n, stamp))
+        k = 0
 
-        def end(k: int, timed_out: bool) -> None:
+        def end(k: int, timed_out: bool, act_ns: int = -1) -> None:
             self.resend.advance(world.t_ns)
             text = self._end(touch_pub, timed_out)
-            link.ack("end", k, report=self.touchdown)
+            link.ack("end", k, report=self.touchdown, act_ns=act_ns)
             _LOG.info("lockstep end at tick %d: %s", k, text)
 
         while not stopped.is_set():
@@ -386,39 +393,46 @@ class _Bridge:
             t_k = link.next_tick(0.1)
             if t_k is None or self.touchdown:
                 continue
-            k = tick_of(t_k)
-            index = newest_frame_index(t_k, CAMERA_FPS)
-            for n in range(last + 1, index + 1):
-                stamp = frame_stamp_ns(n, CAMERA_FPS)
-                world.advance_to(stamp)
-                if world.touchdown is not None:
-                    break
-                self._publish_state(state_pub, n, stamp)
-            last = index
-            if world.touchdown is None:
-                world.advance_to(t_k)
-            if world.touchdown is not None:
-                end(k, False)
-                continue
-            link.ack("advanced", k, index)
-            if self.hold is None and not self._apply_frame_commands(index, stopped):
+            decision = schedule.decision(k)
+            if decision is None or decision.decided_ns != t_k:
+                _LOG.error("tick %d at t = %d ns is not decision %s", k, t_k, decision)
                 break
+            k += 1
+            if not loop.run_to(decision.decided_ns):
+                end(k - 1, False)
+                continue
+            loop.take(decision.seq)  # the frame's state went out at its capture
+            link.ack("advanced", k - 1, decision.seq)
+            if self.hold is None and not self._apply_frame_commands(decision, loop, stopped):
+                break
+            if not loop.run_to(decision.decided_ns, acts=True):
+                end(k - 1, False)
+                continue
             held = self._hover_on_intrusion() and self.hold is not None and self.hold.over(t_k)
-            if held or tick_time_ns(k + 1) > self.scenario.timeout_ns:
-                end(k, not held)
+            if self.hold is not None:
+                loop.acts.clear()  # the hover: no queued command acts any more
+            if held:
+                end(k - 1, False)
+            elif schedule.decision(k) is None:
+                loop.run_to(
+                    max(self.scenario.timeout_ns, world.t_ns), acts=True, until_acts_done=True
+                )
+                end(k - 1, world.touchdown is None, decision.act_ns)
             else:
-                link.ack("applied", k, index)
+                link.ack("applied", k - 1, decision.seq, act_ns=decision.act_ns)
         self.extra.update(link.ignored())
 
-    def _apply_frame_commands(self, index: int, stopped: threading.Event) -> bool:
-        """Lockstep: wait for frame ``index``'s flight and gimbal command, apply them.
+    def _apply_frame_commands(
+        self, decision: Decision, loop: LoopEvents, stopped: threading.Event
+    ) -> bool:
+        """Lockstep: wait for the decision frame's flight and gimbal command, queue them.
 
         Returns:
             False when stopped first.
         """
         from hil.core.command import FlightControl
 
-        flights, gimbals = self._flights, self._gimbals
+        flights, gimbals, index = self._flights, self._gimbals, decision.seq
 
         def take_commands() -> None:
             for _, command, seq in self.inbox.drain():
@@ -438,9 +452,8 @@ class _Bridge:
         if self.inbox.intrusion() is not None:
             return True
         flight = flights.pop(index)
-        self.resend.on_command(flight, self.world.t_ns)
-        self.world.set_flight_command(flight)
-        self.world.set_gimbal_command(gimbals.pop(index))
+        self.resend.on_command(flight, decision.act_ns)
+        loop.queue(decision.act_ns, flight, gimbals.pop(index))
         self.commands += 2
         for seq in [s for s in (*flights, *gimbals) if s < index]:
             flights.pop(seq, None)

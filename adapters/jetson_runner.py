@@ -258,6 +258,7 @@ class _Runner:
         _LOG.info("torch device %s (%s)", self.device, self.device_note)
         _LOG.info("detector %s on %s (%s)", self.detector, self.detect_device, self.detect_note)
         self.config = config
+        self.scenario = scenario
         self.policy_name: str = policy.name
         self.inputs = RunnerInputs(config.node)
         self.digest = Digest()
@@ -282,6 +283,11 @@ class _Runner:
             }
         )
         if self.config.lockstep:
+            from hil.sim.pipeline_timing import LoopSchedule
+
+            scenario = self.scenario
+            seed = scenario.seed if self.config.node.seed is None else self.config.node.seed
+            self.inputs.schedule = LoopSchedule(scenario.pipeline, seed, scenario.timeout_ns)
             self.inputs.link = LockstepLink(
                 bus, NODE, (topics.FLIGHT_CONTROL, topics.GIMBAL_ROTATION), self.config.node
             )

@@ -24,6 +24,7 @@ if TYPE_CHECKING:
     from hil.bus import Sample
     from hil.core.controller import Telemetry
     from hil.core.schedule import OfferedFrame
+    from hil.sim.pipeline_timing import LoopSchedule
 
 __all__ = ["FRAME_TOPICS", "Polled", "RunnerInputs"]
 
@@ -71,6 +72,8 @@ class RunnerInputs:
         from hil.core.schedule import SchedulerState
 
         self.link: LockstepLink | None = None
+        #: Lockstep: the run's decisions (the frames the camera renders), set with ``link``.
+        self.schedule: LoopSchedule | None = None
         self.lock = threading.Lock()
         self.sched = SchedulerState()
         self.pending: tuple[OfferedFrame, str, tuple[Any, int, int]] | None = None
@@ -182,10 +185,9 @@ class RunnerInputs:
 
     def lost_frames(self) -> int:
         """Frames the transport lost (the lockstep camera's gaps by design left out)."""
-        from hil.bus.clock import is_decision_frame
-
         lost: int = self.loss.lost_total
-        if self.link is not None and self._seen:
+        if self.link is not None and self.schedule is not None and self._seen:
             # The lockstep camera renders only the decision frames: the others are gaps by design.
-            lost -= sum(not is_decision_frame(n) for n in range(max(self._seen) + 1))
+            is_taken = self.schedule.is_decision_frame
+            lost -= sum(not is_taken(n) for n in range(max(self._seen) + 1))
         return lost

@@ -52,6 +52,7 @@ import logging
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -224,25 +225,37 @@ def config_from_args(args: argparse.Namespace) -> CameraConfig:
 
 
 class _Slot:
-    """The newest state received, for the render loop."""
+    """The newest state received, for the render loop; in lockstep, every one in order.
 
-    def __init__(self) -> None:
+    Lockstep offers only the decision frames, and each must be rendered: with a
+    ``[pipeline]`` camera latency the bridge publishes the next decision's frame
+    before the runner has taken the current one.
+    """
+
+    def __init__(self, keep_all: bool = False) -> None:
         self._cond = threading.Condition()
         self._value: tuple[int, int, Any] | None = None
+        self._queue: deque[tuple[int, int, Any]] = deque()
+        self._keep_all = keep_all
         self.superseded = 0
 
     def offer(self, seq: int, stamp: int, msg: Any) -> None:
         with self._cond:
-            if self._value is not None:
-                self.superseded += 1
-            if self._value is None or seq > self._value[0]:
-                self._value = (seq, stamp, msg)
+            if self._keep_all:
+                self._queue.append((seq, stamp, msg))
+            else:
+                if self._value is not None:
+                    self.superseded += 1
+                if self._value is None or seq > self._value[0]:
+                    self._value = (seq, stamp, msg)
             self._cond.notify()
 
     def take(self, timeout_s: float) -> tuple[int, int, Any] | None:
         with self._cond:
-            if self._value is None:
+            if self._value is None and not self._queue:
                 self._cond.wait(timeout_s)
+            if self._queue:
+                return self._queue.popleft()
             value, self._value = self._value, None
             return value
 
@@ -279,18 +292,21 @@ class _RenderNode:
     def __init__(self, config: CameraConfig) -> None:
         from hil import topics
         from hil.bus.command_gate import PublisherLock
+        from hil.sim.pipeline_timing import LoopSchedule
         from hil.sim.scenario import load_scenario
 
         scenario = load_scenario(config.node.scenario)
         if config.node.seed is not None:
             scenario = scenario.with_seed(config.node.seed)
+        # Lockstep renders the frames hil land's decisions take (the [pipeline] knobs').
+        self.schedule = LoopSchedule(scenario.pipeline, scenario.seed, scenario.timeout_ns)
         quality = (
             scenario.render.jpeg_quality if config.jpeg_quality is None else config.jpeg_quality
         )
         self.config = config
         self.quality = quality
         self.source = RenderSource(scenario, quality)
-        self.slot = _Slot()
+        self.slot = _Slot(keep_all=config.lockstep)
         self.link: LockstepLink | None = None
         # Only the bridge's state is rendered (its key, or the first publisher heard).
         self._state_lock = PublisherLock(config.node.peer_gid("dji_bridge", topics.UAV_STATE))
@@ -300,7 +316,6 @@ class _RenderNode:
         self._last_seq = -1
 
     def _on_state(self, sample: Sample) -> None:
-        from hil.bus.clock import is_decision_frame
         from hil.msgs import decode, stamp_ns
 
         att = sample.attachment
@@ -311,21 +326,20 @@ class _RenderNode:
                 return
             self._state_lock.admit(att.gid, now)
         msg = decode(sample.data, self._state_type)
-        if self.config.lockstep and not is_decision_frame(int(msg.frame_seq)):
+        if self.config.lockstep and not self.schedule.is_decision_frame(int(msg.frame_seq)):
             return  # hil land renders only the frames the runner takes
         self.slot.offer(int(msg.frame_seq), stamp_ns(msg.header), msg)
 
     def _admit(self, seq: int, stamp: int) -> bool:
         """Whether to render state ``seq``; count it stale, or the frames it skips."""
-        from hil.bus.clock import is_decision_frame
-
         if seq <= self._last_seq or stamp < self.source.t_ns:
             self.stale += 1  # the bridge restarted or a state came out of order
             return False
         if self._last_seq >= 0:
             lockstep = self.config.lockstep
             self.skipped += sum(
-                not lockstep or is_decision_frame(n) for n in range(self._last_seq + 1, seq)
+                not lockstep or self.schedule.is_decision_frame(n)
+                for n in range(self._last_seq + 1, seq)
             )
         self._last_seq = seq
         return True

@@ -12,6 +12,7 @@ over Zenoh see the same pixels. The frame timing is `hil.core.schedule`'s.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Callable
@@ -21,8 +22,8 @@ from hil.core.camera import profile_by_name
 from hil.core.command import ActionMapping
 from hil.core.controller import ControllerParams, Phase
 from hil.core.geometry import relative_position
-from hil.core.latency import Decision, next_decision
-from hil.core.schedule import CAMERA_FPS, decision_period_ns
+from hil.core.latency import Decision
+from hil.core.schedule import CAMERA_FPS
 from hil.core.search import SearchParams
 from hil.core.tracking import body_to_world
 from hil.detect.protocol import Detector
@@ -33,7 +34,7 @@ from hil.policy.baseline import BaselinePolicy
 from hil.policy.protocol import Policy
 from hil.results import LandingResult, is_fly_away
 from hil.sim.loop_events import LoopEvents
-from hil.sim.pipeline_timing import PipelineTimings
+from hil.sim.pipeline_timing import LoopSchedule
 from hil.sim.scenario import Scenario
 from hil.sim.world import World, WorldState
 
@@ -152,8 +153,7 @@ def run_landing(
         profile,
     )
     digest = Digest()
-    timings = PipelineTimings(scenario.pipeline, seed)
-    period = decision_period_ns(scenario.pipeline.processed_fps)
+    schedule = LoopSchedule(scenario.pipeline, seed, scenario.timeout_ns)
     timeout_ns = scenario.timeout_ns
     frames = lost = rejected = 0
     excursion = _Excursion()
@@ -167,9 +167,8 @@ def run_landing(
         on_camera(shots[n], state)
 
     loop = LoopEvents(world, capture if on_camera is not None else None)
-    decision: Decision | None = None
-    while True:
-        decision = next_decision(decision, timings, CAMERA_FPS, period, timeout_ns)
+    for k in itertools.count():
+        decision = schedule.decision(k)
         if decision is None:
             break
         # The world reaches the decision (a touchdown on the way ends the run before

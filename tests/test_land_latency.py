@@ -128,9 +128,9 @@ def test_hil_up_and_training_refuse_the_knobs_in_one_line(
 ) -> None:
     scenario = tmp_path / "lat.toml"
     scenario.write_text(PROCESS_300)
-    assert main(["up", "--scenario", str(scenario), "--lockstep", "--quiet"]) == 2
+    assert main(["up", "--scenario", str(scenario), "--quiet"]) == 2  # live: real latencies
     err = capsys.readouterr().err
-    assert "[pipeline]: expected no [pipeline] knobs in hil up" in err
+    assert "[pipeline]: expected no [pipeline] knobs in live hil up" in err
     assert "found process_latency_ms" in err
     assert len(err.strip().splitlines()) == 1
     from hil.learn.env import EnvConfig, LandingEnv

@@ -162,6 +162,9 @@ class Ack:
         frame: The camera frame concerned (-1: none).
         outputs: Messages published for this tick (the runner's ``step``).
         report: The touchdown report (``end`` only).
+        act_ns: The bridge's ``applied`` (or last ``end``): the stream time the
+            frame's commands act on the aircraft, ``[pipeline]`` latencies
+            included (-1: none).
     """
 
     node: str
@@ -170,6 +173,7 @@ class Ack:
     frame: int = -1
     outputs: int = 0
     report: dict[str, Any] = field(default_factory=dict)
+    act_ns: int = -1
 
 
 def encode_ack(ack: Ack) -> bytes:
@@ -193,6 +197,7 @@ def decode_ack(data: bytes) -> Ack:
         frame=int(obj.get("frame", -1)),
         outputs=int(obj.get("outputs", 0)),
         report=dict(obj.get("report") or {}),
+        act_ns=int(obj.get("act_ns", -1)),
     )
 
 

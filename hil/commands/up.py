@@ -390,7 +390,8 @@ def run(args: argparse.Namespace) -> int:
     if launch.scenario is None:
         raise UpError("hil up: no scenario: give --scenario or [run] scenario in the launch file")
     scenario = load_scenario(launch.scenario)  # parsed once; a bad one is the one-line error
-    refuse_pipeline_knobs(scenario, "hil up")
+    if not args.lockstep:  # live, the latencies are the real ones (docs/decisions.md)
+        refuse_pipeline_knobs(scenario, "live hil up")
     bar = progress(
         "landing", total=scenario.timeout_s, unit="s", quiet=args.quiet, fields=("phase",)
     )

@@ -232,8 +232,9 @@ def override_scenario(scenario: Scenario, key: str, value: float) -> Scenario:
 def refuse_pipeline_knobs(scenario: Scenario, where: str) -> None:
     """Refuse a scenario's ``[pipeline]`` knobs where the loop does not model them.
 
-    The knobs are modelled by the in-process loop (`hil land`, suites); a run over
-    processes has its own, real latencies, and the lockstep nodes do not delay.
+    The knobs are modelled wherever the loop runs on simulated time (`hil land`,
+    suites, ``hil up --lockstep``, the training env: `hil.sim.pipeline_timing`); a
+    live ``hil up`` has its own, real latencies.
 
     Raises:
         ScenarioError: The scenario sets a ``[pipeline]`` knob.
@@ -249,7 +250,8 @@ def refuse_pipeline_knobs(scenario: Scenario, where: str) -> None:
         raise ScenarioError(
             scenario.source,
             "[pipeline]",
-            f"no [pipeline] knobs in {where} (they are modelled in hil land and suites)",
+            f"no [pipeline] knobs in {where} (they are modelled in hil land, suites, "
+            "hil up --lockstep and training)",
             None,
             found_text=found,
         )

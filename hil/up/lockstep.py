@@ -2,7 +2,9 @@
 
 `drive_lockstep` waits for every node's ready ack, then publishes tick after tick of
 `hil.bus.clock` and waits for each to be acknowledged, so that the run follows
-``hil land`` step for step; a stalled tick names the node whose ack it waits for.
+``hil land`` step for step: tick ``k`` at decision ``k``'s instant of the run's
+`hil.sim.pipeline_timing.LoopSchedule` (the scenario's ``[pipeline]`` knobs); a
+stalled tick names the node whose ack it waits for.
 
 A node that dies before it is ready is a setup failure (`UpError`, exit 2). One that
 dies once the clock runs, or a ``--record`` file that can no longer be written, is a
@@ -17,12 +19,15 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hil.node_specs import launched_nodes
 from hil.up.errors import UpError
 from hil.up.faults import FaultLog
 from hil.up.supervisor import Child, check_alive
+
+if TYPE_CHECKING:
+    from hil.sim.pipeline_timing import LoopSchedule
 
 __all__ = ["drive_lockstep"]
 
@@ -36,6 +41,7 @@ def drive_lockstep(
     deadline: float | None,
     faults: FaultLog | None = None,
     recorder: Any = None,
+    schedule: LoopSchedule | None = None,
 ) -> tuple[dict[str, Any] | None, int]:
     """Drive a lockstep run (`hil.bus.clock`) to the bridge's ``end`` ack, or a fault.
 
@@ -49,6 +55,8 @@ def drive_lockstep(
         faults: Where a fault once the clock runs goes (a fresh log when None);
             its ``t0`` is restarted when the clock starts.
         recorder: The ``--record`` recorder (`hil.bus.record.LiveRecorder`), or None.
+        schedule: The run's decisions (`hil.sim.pipeline_timing.LoopSchedule`): tick
+            ``k`` is published at decision ``k``'s instant (default: every 125 ms).
 
     Returns:
         The touchdown report (None: a fault ended the run first, named in
@@ -84,7 +92,9 @@ def drive_lockstep(
     log.t0 = time.monotonic()  # the faults' at_s count from the clock's start
     k = 0
     while True:
-        t_k = tick_time_ns(k)
+        decision = None if schedule is None else schedule.decision(k)
+        # Past the last decision the bridge has ended the run: the tick is never sent.
+        t_k = tick_time_ns(k) if decision is None else decision.decided_ns
         clock_pub.publish(clock_message(t_k), time.time_ns())
 
         def done(k: int = k) -> bool:

@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING, Any
 from hil import topics
 from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY
 from hil.node_specs import NodeSpec, consumers_of, launched_nodes, node_spec, peer_key_options
+from hil.sim.pipeline_timing import LoopSchedule
 from hil.up.errors import UpError
 from hil.up.external import SessionWatch, join_document, judge, wait_joined, write_join
 from hil.up.faults import Fault, FaultLog, hold_s
@@ -337,9 +338,9 @@ def supervise(
         limit = None if launch.timeout_s is None else wall0 + launch.timeout_s
         run.faults = FaultLog(0.0)  # a fault stops the clock: the run ends at once
         step_s, kids = launch.ready_timeout_s, run.children
-        _, ticks = drive_lockstep(
-            launcher, run.board, clock_pub, kids, step_s, limit, run.faults, run.recorder
-        )
+        sched = LoopSchedule(run.scenario.pipeline, run.seed, run.scenario.timeout_ns)
+        args = (launcher, run.board, clock_pub, kids, step_s, limit, run.faults, run.recorder)
+        _, ticks = drive_lockstep(*args, sched)
         return [], ticks
     timeout_s = launch.timeout_s if launch.timeout_s is not None else run.scenario.timeout_s + 30.0
     deadline = wall0 + timeout_s
@@ -553,20 +554,20 @@ def run_up(
         scenario: ``launch.scenario`` already loaded (the launcher parses it once).
 
     Returns:
-        The `hil.results.LandingResult` and extra fields (device, transport latency,
-        lost frames, the nodes' reports).
+        The `hil.results.LandingResult` and extra fields (device, transport latency, lost
+        frames, the nodes' reports).
 
     Raises:
         UpError: A node failed to start, died or did not become ready.
-        ScenarioError: The scenario does not load.
+        ScenarioError: The scenario does not load, or a live run sets ``[pipeline]`` knobs.
     """
     from hil.sim.scenario import load_scenario, refuse_pipeline_knobs
 
     if launch.scenario is None:
         raise UpError("hil up: no scenario: give --scenario or [run] scenario in the launch file")
-    if scenario is None:
-        scenario = load_scenario(launch.scenario)
-    refuse_pipeline_knobs(scenario, "hil up")
+    scenario = load_scenario(launch.scenario) if scenario is None else scenario
+    if not lockstep:  # live, the latencies are the real ones (docs/decisions.md)
+        refuse_pipeline_knobs(scenario, "live hil up")
     if work_dir is None:
         with tempfile.TemporaryDirectory(prefix="hil-up-") as tmp:
             return run_up(

@@ -13,11 +13,14 @@ from pathlib import Path
 
 import pytest
 
+from hil import topics
 from hil.bus import SessionError, ZenohConfig, ZenohTransport
-from hil.bus.clock import decision_frame, is_decision_frame
+from hil.bus.clock import ACK_TOPIC, decision_frame, decode_ack, is_decision_frame
 from hil.cli import main
 from hil.core.controller import Phase
 from hil.core.schedule import frame_stamp_ns
+from hil.log.reader import open_log
+from hil.msgs import decode, stamp_ns
 from hil.up import Launch, UpError, run_up
 
 from ..json_contract import check_documented
@@ -124,6 +127,47 @@ def test_a_lockstep_run_has_the_digest_of_hil_land(zenoh_ok, tmp_path, capsys, w
     assert up["deviation_m"] == land["deviation_m"]
     assert up["frames_lost"] == 0
     assert land["landed"] is which.startswith("fixture")
+
+
+#: ``[pipeline]`` tables flown by hil land and hil up --lockstep (issue 32).
+KNOBS = {
+    "process 300 ms": ("process_latency_ms = 300\n", 300),
+    "drawn, drops, 6 FPS": (
+        'camera_latency_ms = {dist = "normal", mean = 80, sd = 30}\n'
+        'process_latency_ms = {dist = "lognormal", mean = 60, sd = 20}\n'
+        "command_latency_ms = 40\nframe_drop_rate = 0.1\nprocessed_fps = 6\n",
+        40,
+    ),
+}
+
+
+@pytest.mark.parametrize("which", list(KNOBS))
+def test_a_lockstep_run_with_pipeline_knobs_has_the_digest_of_hil_land(
+    zenoh_ok, tmp_path, capsys, which
+):
+    table, least_ms = KNOBS[which]
+    scenario = tmp_path / "knobs.toml"
+    scenario.write_text(FIXTURE.read_text(encoding="utf-8") + "\n[pipeline]\n" + table)
+    assert main(["land", "--scenario", str(scenario), "--json"]) in (0, 1)
+    land = json.loads(capsys.readouterr().out)
+    log = tmp_path / "up.mcap"
+    up = hil_json("up", "--lockstep", "--scenario", str(scenario), "--record", str(log))
+    assert up["digest"] == land["digest"]
+    for key in ("landed", "inside_target", "time_s", "frames_processed", "deviation_m"):
+        assert up[key] == land[key], key
+    assert land["landed"]
+    # The recording: the bridge's acks say when each frame's commands acted.
+    with open_log(log) as reader:
+        acks = [decode_ack(m.data) for m in reader.messages(topics=[ACK_TOPIC])]
+        kind = topics.TOPIC_TYPES[topics.FLIGHT_CONTROL]
+        flights = [decode(m.data, kind) for m in reader.messages(topics=[topics.FLIGHT_CONTROL])]
+    captured = {int(f.frame_seq): stamp_ns(f.header) for f in flights}
+    acted = {a.frame: a.act_ns for a in acks if a.node == "dji_bridge" and a.act_ns >= 0}
+    assert len(captured) == land["frames_processed"]
+    assert set(acted) <= set(captured)
+    assert len(acted) >= len(captured) - 1  # the last may be cut off by the touchdown
+    lags = [acted[n] - captured[n] for n in acted]
+    assert min(lags) >= least_ms * 1_000_000, min(lags)
 
 
 def test_a_lockstep_run_does_not_advance_while_a_node_is_missing(zenoh_ok, tmp_path):
