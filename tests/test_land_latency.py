@@ -16,7 +16,7 @@ from hil.land import run_landing
 from hil.msgs.cdr import decode, stamp_ns
 from hil.sim.pipeline_params import LatencyDist, PipelineParams
 from hil.sim.pipeline_timing import PipelineTimings
-from hil.sim.scenario import ScenarioError, load_scenario, parse_scenario, scenario_toml
+from hil.sim.scenario import load_scenario, parse_scenario, scenario_toml
 
 LINEAR = """
 [platform]
@@ -123,7 +123,7 @@ def test_a_bad_knob_is_one_line_exit_2(
     assert len(err.strip().splitlines()) == 1, err
 
 
-def test_hil_up_and_training_refuse_the_knobs_in_one_line(
+def test_live_hil_up_refuses_the_knobs_in_one_line_and_training_flies_them(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     scenario = tmp_path / "lat.toml"
@@ -133,8 +133,9 @@ def test_hil_up_and_training_refuse_the_knobs_in_one_line(
     assert "[pipeline]: expected no [pipeline] knobs in live hil up" in err
     assert "found process_latency_ms" in err
     assert len(err.strip().splitlines()) == 1
-    from hil.learn.env import EnvConfig, LandingEnv
+    from hil.learn.env import EnvConfig, LandingEnv, episode_pipeline
 
-    with pytest.raises(ScenarioError, match="knobs in training"):
-        LandingEnv(EnvConfig(scenarios=(str(scenario),)))
+    config = EnvConfig(scenarios=(str(scenario),))
+    LandingEnv(config).reset(seed=0)  # the env flies them (tests/learn/test_env.py)
+    assert not episode_pipeline(config, load_scenario(str(scenario))).is_default
     assert load_scenario("linear").pipeline.is_default

@@ -22,6 +22,13 @@ its detection noise comes from its own stream. So world ``i`` flies the landing 
 do, bit for bit: it is the same code on the same state. The tests check episodes
 against `LandingEnv`.
 
+``[pipeline]`` knobs (the scenario's or `EnvConfig.pipeline`,
+`hil.learn.env.episode_pipeline`): a world that flies them takes its decisions from
+its `hil.sim.pipeline_timing.LoopSchedule` and is stepped by
+`hil.sim.loop_events.LoopEvents` (`BatchWorld.reset` with ``queued``), as
+`LandingEnv` is; the others keep the frame ring, which is the same loop without
+latencies.
+
 Rounds: a `step` applies every world's action, then flies rounds of one decision per
 world that is not yet waiting for the agent, until none is left; a world losing the
 target or in the final stage flies many decisions in one step, so the last rounds
@@ -66,6 +73,7 @@ from hil.core.controller import (
     initial_state,
 )
 from hil.core.geometry import BBox
+from hil.core.latency import Decision
 from hil.core.observation import OBSERVATION_KINDS
 from hil.core.schedule import (
     CAMERA_FPS,
@@ -77,9 +85,16 @@ from hil.core.schedule import (
 )
 from hil.learn.batch_world import BatchWorld
 from hil.learn.detection import DetectionModel, apply_detection_model
-from hil.learn.env import OBS_LIMIT, TRAIN_SEED_BASE, EnvConfig, reward_inputs
+from hil.learn.env import (
+    OBS_LIMIT,
+    TRAIN_SEED_BASE,
+    EnvConfig,
+    episode_pipeline,
+    reward_inputs,
+)
 from hil.learn.reward import Reward, RewardInputs, load_reward
-from hil.sim.scenario import Scenario, load_scenario, refuse_pipeline_knobs
+from hil.sim.pipeline_timing import LoopSchedule
+from hil.sim.scenario import Scenario, load_scenario
 from hil.sim.target_box import PlatformPose, render_target_bbox
 
 __all__ = ["BatchLandingEnv"]
@@ -143,8 +158,6 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
         self.detection = detection
         self.reward_fn: Reward = load_reward(config.reward)
         self._scenarios: list[Scenario] = [load_scenario(s) for s in config.scenarios]
-        for scenario in self._scenarios:  # not modelled by the render-free loop yet
-            refuse_pipeline_knobs(scenario, "training")
         self._profiles = [profile_by_name(s.camera_profile) for s in self._scenarios]
         self._ctrl_params = [
             ControllerParams(
@@ -174,6 +187,9 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
         self._seed = [0] * n
         self._ctrl: list[ControllerState] = [initial_state()] * n
         self._k = np.zeros(n, np.int64)
+        # Worlds with [pipeline] knobs: their decisions, and the one being flown.
+        self._schedule: list[LoopSchedule | None] = [None] * n
+        self._decision: list[Decision | None] = [None] * n
         self._pending: list[ControllerInput | None] = [None] * n
         self._before: list[RewardInputs | None] = [None] * n
         self._handover: list[RewardInputs | None] = [None] * n
@@ -293,8 +309,7 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
             flights.append(out.flight)
             gimbals.append(out.gimbal)
             flying.append(i)
-        self.world.set_flight_commands(flying, flights)
-        self.world.set_gimbal_commands(flying, gimbals)
+        self.world.command(flying, flights, gimbals, self._act_times(flying))
         self._k[flying] += 1
         stepping = [True] * len(flying) + [False] * len(resets)
         self._fly(flying + resets, stepping, ended, autoreset=True, resets=resets)
@@ -320,7 +335,12 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
         self._det_rngs[i] = np.random.default_rng(int(rng.integers(2**63)))
         self._index[i] = index
         self._seed[i] = run_seed
-        self.world.reset(i, self._scenarios[index], run_seed)
+        scenario = self._scenarios[index]
+        params = episode_pipeline(self.config, scenario)
+        queued = not params.is_default
+        self.world.reset(i, scenario, run_seed, queued=queued)
+        self._schedule[i] = LoopSchedule(params, run_seed, scenario.timeout_ns) if queued else None
+        self._decision[i] = None
         self._ctrl[i] = initial_state()
         self._k[i] = 0
         self._pending[i] = None
@@ -353,8 +373,8 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
         world = self.world
         while active:
             rows = np.asarray(active, np.int64)
-            t_dec = self._k[rows] * self._period
             timeouts = np.array([self._scenarios[self._index[i]].timeout_ns for i in active])
+            t_dec = self._decision_times(rows, timeouts)
             late = t_dec > timeouts
             go = rows[~late]
             targets = world.t_ns.copy()
@@ -394,10 +414,17 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
         """
         world = self.world
         newest = (CAMERA_FPS * (t_dec + 1) - 1) // NS_PER_S
+        for j, i in enumerate(rows.tolist()):
+            decision = self._decision[i]
+            if decision is not None:
+                newest[j] = decision.seq  # with knobs: the schedule's frame
         frame = world.frames(rows, newest)
         captured = frame
+        oldest = np.maximum(newest - self._latency, 0)
         if self._latency:
-            captured = world.frames(rows, np.maximum(newest - self._latency, 0))
+            captured = world.frames(rows, oldest)
+        for i, n, o in zip(rows.tolist(), newest.tolist(), oldest.tolist(), strict=True):
+            world.forget(i, n, o)
         bboxes = self._detect(rows, captured)
         frame_t = (newest * NS_PER_S) // CAMERA_FPS
         frame_l = frame.tolist()
@@ -432,13 +459,26 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
                 flights.append(out.flight)
                 gimbals.append(out.gimbal)
                 flown.append(i)
-        world.set_flight_commands(flown, flights)
-        world.set_gimbal_commands(flown, gimbals)
+        world.command(flown, flights, gimbals, self._act_times(flown))
         self._k[flown] += 1
         handed = [
             i for i in flown if self._handover[i] is None and self._ctrl[i].phase in _FINAL_PHASES
         ]
         return asked, flown, handed
+
+    def _decision_times(self, rows: IntArray, timeouts: IntArray) -> IntArray:
+        """Each world's next decision instant (past its timeout: there is none)."""
+        t_dec = self._k[rows] * self._period
+        for j, i in enumerate(rows.tolist()):
+            schedule = self._schedule[i]
+            if schedule is not None:
+                decision = self._decision[i] = schedule.decision(int(self._k[i]))
+                t_dec[j] = timeouts[j] + 1 if decision is None else decision.decided_ns
+        return t_dec
+
+    def _act_times(self, rows: list[int]) -> list[int]:
+        """When the commands of each world's decision act (read for knob worlds only)."""
+        return [-1 if (d := self._decision[i]) is None else d.act_ns for i in rows]
 
     def _hand_over(self, rows: list[int]) -> None:
         """Record the handover to the final stage (as `LandingEnv._run_to_agent`)."""

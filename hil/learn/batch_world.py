@@ -19,6 +19,12 @@ touchdown flag, and a ring of the newest camera frames per
 world (aircraft pose, gimbal pitch and platform pose at each frame stamp, the
 columns of `FRAME_FIELDS`), recorded as the worlds pass the frame stamps of their
 camera clock.
+
+A world reset with ``queued=True`` (a scenario with ``[pipeline]`` knobs) is stepped
+by `hil.sim.loop_events.LoopEvents`, the stepper of `hil land` and
+`hil.learn.env.LandingEnv`: its commands act at the time they are queued for
+(`command`), and every frame it captures is held until `forget` drops it, since a
+late frame may be taken after newer ones were captured.
 """
 
 from __future__ import annotations
@@ -29,8 +35,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hil.core.command import FlightControl, GimbalCommand
-from hil.core.schedule import frame_stamp_ns, newest_frame_index
+from hil.core.schedule import CAMERA_FPS, frame_stamp_ns, newest_frame_index
 from hil.sim.gimbal import GimbalParams
+from hil.sim.loop_events import LoopEvents
 from hil.sim.scenario import Scenario
 from hil.sim.uav import UavParams
 from hil.sim.world import MAX_STEP_NS, Touchdown, World, WorldState
@@ -99,17 +106,29 @@ class BatchWorld:
         # Camera frames: a ring of the newest `frame_history` frames per world.
         self._ring = np.zeros((frame_history, n, len(FRAME_FIELDS)))
         self._ring_index = np.full((frame_history, n), -1, np.int64)
+        # Queued worlds: their stepper and the frames they hold (module docstring).
+        self._loops: list[LoopEvents | None] = [None] * n
+        self._held: list[dict[int, tuple[float, ...]]] = [{} for _ in range(n)]
 
     # --- set-up ----------------------------------------------------------------------
 
-    def reset(self, i: int, scenario: Scenario, seed: int | None = None) -> None:
+    def reset(
+        self, i: int, scenario: Scenario, seed: int | None = None, *, queued: bool = False
+    ) -> None:
         """Start world ``i`` at time 0 of a scenario (``World(scenario, seed)``).
 
         Args:
             i: The world.
             scenario: The scenario.
             seed: Overrides ``scenario.seed`` when given.
+            queued: Step it through `LoopEvents` (module docstring); needs the
+                30 FPS camera.
+
+        Raises:
+            ValueError: ``queued`` without the 30 FPS camera.
         """
+        if queued and self.camera_fps != CAMERA_FPS:
+            raise ValueError(f"queued: needs camera_fps={CAMERA_FPS}, not {self.camera_fps}")
         world = World(
             scenario,
             seed,
@@ -122,7 +141,15 @@ class BatchWorld:
         self._t[i] = 0
         self._touched[i] = False
         self._ring_index[:, i] = -1
-        if self.camera_fps is not None:
+        held = self._held[i] = {}
+        self._loops[i] = None
+        if queued:  # frame 0 is captured on the first advance, at t = 0
+
+            def hold(n: int, _stamp: int, state: WorldState) -> None:
+                held[n] = _frame_row(state)
+
+            self._loops[i] = LoopEvents(world, hold)
+        elif self.camera_fps is not None:
             # Frame 0 is captured at t = 0, before any step.
             self._record(i, 0, world.state)
 
@@ -159,6 +186,42 @@ class BatchWorld:
         for i, command in zip(rows, commands, strict=True):
             self._world(i).set_gimbal_command(command)
 
+    def command(
+        self,
+        rows: Sequence[int],
+        flights: Sequence[FlightControl],
+        gimbals: Sequence[GimbalCommand],
+        act_ns: Sequence[int],
+    ) -> None:
+        """Each world's flight then gimbal command: now, or queued to act at ``act_ns``.
+
+        A queued world's commands due now act at once, as in `hil.land.run_landing`.
+
+        Args:
+            rows: The worlds (each at most once).
+            flights: One flight command per world.
+            gimbals: One gimbal command per world.
+            act_ns: When each acts (read for queued worlds only; >= their time).
+        """
+        for i, flight, gimbal, act in zip(rows, flights, gimbals, act_ns, strict=True):
+            loop = self._loops[i]
+            if loop is None:
+                world = self._world(i)
+                world.set_flight_command(flight)
+                world.set_gimbal_command(gimbal)
+            else:
+                loop.queue(act, flight, gimbal)
+                loop.run_to(loop.world.t_ns, acts=True)
+
+    def forget(self, i: int, taken: int, oldest: int) -> None:
+        """A queued world's frame ``taken`` was taken: drop the frames before ``oldest``."""
+        loop = self._loops[i]
+        if loop is not None:
+            loop.take(taken)
+            held = self._held[i]
+            for old in [m for m in held if m < oldest]:
+                del held[old]
+
     # --- stepping --------------------------------------------------------------------
 
     def advance_to(self, targets: IntArray) -> None:
@@ -185,6 +248,12 @@ class BatchWorld:
         for i in np.flatnonzero(targets > self._t).tolist():
             world = self._world(i)
             target = int(targets[i])
+            loop = self._loops[i]
+            if loop is not None:  # it stops where LoopEvents does (at a touchdown: there)
+                loop.run_to(target)
+                self._t[i] = world.t_ns
+                self._touched[i] = world.touchdown is not None
+                continue
             if fps is not None and world.touchdown is None:
                 first = newest_frame_index(world.t_ns, fps) + 1
                 last = newest_frame_index(target, fps)
@@ -231,10 +300,24 @@ class BatchWorld:
         Raises:
             ValueError: A frame is not held (too old, not yet captured, or no camera).
         """
+        if any(self._loops[i] is not None for i in rows.tolist()):
+            pairs = zip(rows.tolist(), indices.tolist(), strict=True)
+            return np.array([self._frame(i, n) for i, n in pairs])
         slots = indices % self.frame_history
         if not np.array_equal(self._ring_index[slots, rows], indices):
             raise ValueError("frames(): a requested frame is not in the history")
         return self._ring[slots, rows]
+
+    def _frame(self, i: int, n: int) -> tuple[float, ...]:
+        """One recorded frame of world ``i`` (held, or in the ring)."""
+        if self._loops[i] is not None:
+            if n not in self._held[i]:
+                raise ValueError(f"frames(): world {i} holds no frame {n}")
+            return self._held[i][n]
+        slot = n % self.frame_history
+        if self._ring_index[slot, i] != n:
+            raise ValueError("frames(): a requested frame is not in the history")
+        return tuple(self._ring[slot, i].tolist())
 
     def touchdown(self, i: int) -> Touchdown | None:
         """The touchdown record of world ``i``, once it has touched down."""

@@ -46,6 +46,7 @@ from typing import Any
 from hil.core.command import HORIZONTAL_LIMIT_MPS
 from hil.errors import SourceError
 from hil.learn.env import EnvConfig
+from hil.sim.pipeline_params import pipeline_table
 from hil.tomlfile import parse_toml, read_toml_text
 from hil.tomltable import (
     SEED,
@@ -310,9 +311,12 @@ def config_to_dict(config: TrainConfig) -> dict[str, Any]:
         }
 
     top = {k: v for k, v in plain(config).items() if k not in ("env", "ppo", "network")}
+    env = plain(config.env)
+    if config.env.pipeline is not None:
+        env["pipeline"] = pipeline_table(config.env.pipeline)
     return {
         "train": top,
-        "env": plain(config.env),
+        "env": env,
         "ppo": plain(config.ppo),
         "network": plain(config.network),
     }

@@ -9,8 +9,14 @@ renderer's own projection) goes through the calibrated detection model
 (`hil.learn.detection`: pixel noise growing with height, misses), optionally
 delayed by a latency. Then eqs. 1-8 and the observation are the controller's.
 
-Timing is `hil land`'s: a decision every 125 ms (8 FPS) on the newest 30 FPS frame,
-the world stopping at every frame stamp, commands applied at the decision time.
+Timing is `hil land`'s, from the same code: the decisions of the episode's
+`hil.sim.pipeline_timing.LoopSchedule` (without ``[pipeline]`` knobs one every 125 ms,
+8 FPS, on the newest 30 FPS frame), the world stepped by `hil.sim.loop_events.LoopEvents`
+through every frame stamp and every command acting (at the decision without knobs;
+with them frames reach the controller late and commands act at their arrival). The
+knobs are the scenario's, or `EnvConfig.pipeline` for every episode
+(`episode_pipeline`). An episode truncated at the timeout ends there: commands still
+on their way do not fly.
 
 The agent is asked only when the controller would ask the policy (phase
 ``TRACKING``). Decisions in the other phases (target lost: hover and climb) run by
@@ -30,7 +36,6 @@ Spaces: observation ``Box(k,)`` float32 (k = 3 paper, 17 extended); action
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -51,23 +56,28 @@ from hil.core.controller import (
     initial_state,
 )
 from hil.core.geometry import BBox
+from hil.core.latency import Decision
 from hil.core.observation import OBSERVATION_KINDS
-from hil.core.schedule import (
-    CAMERA_FPS,
-    PROCESSED_FPS,
-    decision_period_ns,
-    frame_stamp_ns,
-    newest_frame_index,
-)
+from hil.core.schedule import CAMERA_FPS
 from hil.core.tracking import world_to_body
 from hil.learn.detection import DetectionModel, apply_detection_model
 from hil.learn.reward import Reward, RewardInputs, load_reward
+from hil.sim.loop_events import LoopEvents
+from hil.sim.pipeline_params import PipelineParams
+from hil.sim.pipeline_timing import LoopSchedule
 from hil.sim.platform import TARGET_SIZE_M
-from hil.sim.scenario import Scenario, load_scenario, refuse_pipeline_knobs
+from hil.sim.scenario import Scenario, load_scenario
 from hil.sim.target_box import PlatformPose, render_target_bbox
 from hil.sim.world import World, WorldState, telemetry_of, touchdown_of
 
-__all__ = ["OBS_LIMIT", "TRAIN_SEED_BASE", "EnvConfig", "LandingEnv", "reward_inputs"]
+__all__ = [
+    "OBS_LIMIT",
+    "TRAIN_SEED_BASE",
+    "EnvConfig",
+    "LandingEnv",
+    "episode_pipeline",
+    "reward_inputs",
+]
 
 #: The phases after the network's handover (below the final-stage height).
 _FINAL_PHASES = (Phase.FINAL_PAUSE, Phase.FINAL_DESCENT, Phase.LANDING)
@@ -94,6 +104,8 @@ class EnvConfig:
         feed_forward: The controller adds the platform's velocity to the agent's
             branches in TRACKING (``ControllerParams.tracking_feed_forward``, as the
             baseline declares); off for the shipped PPO policies, trained without it.
+        pipeline: The ``[pipeline]`` knobs every episode flies instead of its
+            scenario's (`hil.sim.pipeline_params.PipelineParams`); None: the scenario's.
     """
 
     scenarios: tuple[str, ...] = (
@@ -112,6 +124,7 @@ class EnvConfig:
     speed_mps: float | None = None
     episode_end: str = "handover"
     feed_forward: bool = False
+    pipeline: PipelineParams | None = None
 
     def __post_init__(self) -> None:
         if not self.scenarios:
@@ -122,6 +135,14 @@ class EnvConfig:
             raise ValueError(f"latency_s={self.latency_s!r}, expected 0..1")
         if self.episode_end not in ("handover", "touchdown"):
             raise ValueError(f"episode_end={self.episode_end!r}, expected handover or touchdown")
+
+
+def episode_pipeline(config: EnvConfig, scenario: Scenario) -> PipelineParams:
+    """The ``[pipeline]`` knobs an episode of ``scenario`` flies (both envs ask here).
+
+    `EnvConfig.pipeline` when set, else the scenario's own.
+    """
+    return config.pipeline if config.pipeline is not None else scenario.pipeline
 
 
 def reward_inputs(state: WorldState) -> RewardInputs:
@@ -170,13 +191,10 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
         self.detection = detection
         self.reward_fn: Reward = load_reward(self.config.reward)
         self._scenarios: list[Scenario] = [load_scenario(s) for s in self.config.scenarios]
-        for scenario in self._scenarios:  # not modelled by the render-free loop yet
-            refuse_pipeline_knobs(scenario, "training")
         k = OBSERVATION_KINDS[self.config.observation]
         self._obs_size = k
         self.observation_space = gym.spaces.Box(-OBS_LIMIT, OBS_LIMIT, (k,), np.float32)
         self.action_space = gym.spaces.MultiDiscrete([3, 3, 3, 3])
-        self._period = decision_period_ns(PROCESSED_FPS)
         self._latency_frames = round(self.config.latency_s * CAMERA_FPS)
         # Set by reset().
         self._world: World | None = None
@@ -184,8 +202,11 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
         self._profile: CameraProfile = profile_by_name(self._scenario.camera_profile)
         self._params = ControllerParams()
         self._ctrl: ControllerState = initial_state()
-        self._frames: deque[WorldState] = deque(maxlen=self._latency_frames + 1)
-        self._last_index = -1
+        self._schedule = LoopSchedule(PipelineParams(), 0, self._scenario.timeout_ns)
+        self._loop: LoopEvents | None = None
+        self._decision: Decision | None = None
+        # The world at each camera frame from the oldest a detection may still see.
+        self._states: dict[int, WorldState] = {}
         self._k = 0
         self._det_rng = np.random.default_rng(0)
         self._pending: ControllerInput | None = None
@@ -227,9 +248,12 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
             tracking_feed_forward=self.config.feed_forward,
         )
         self._world = World(scenario, run_seed, camera_fps=CAMERA_FPS)
+        params = episode_pipeline(self.config, scenario)
+        self._schedule = LoopSchedule(params, run_seed, scenario.timeout_ns)
+        self._states = {}
+        self._loop = LoopEvents(self._world, self._on_capture)
+        self._decision = None
         self._ctrl = initial_state()
-        self._frames.clear()
-        self._last_index = -1
         self._k = 0
         self._pending = None
         self._handover = None
@@ -276,10 +300,16 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
 
     # --- the loop -------------------------------------------------------------------
 
+    def _on_capture(self, n: int, _stamp: int, state: WorldState) -> None:
+        self._states[n] = state
+
     def _apply(self, out: ControllerOutput) -> None:
-        assert self._world is not None
-        self._world.set_flight_command(out.flight)
-        self._world.set_gimbal_command(out.gimbal)
+        """Queue the decision's commands to act at its act time (now without knobs)."""
+        loop, decision = self._loop, self._decision
+        assert loop is not None
+        assert decision is not None
+        loop.queue(decision.act_ns, out.flight, out.gimbal)
+        loop.run_to(decision.decided_ns, acts=True)  # the world is there: nothing moves
         self._k += 1
 
     def _detect(self, captured: WorldState) -> BBox | None:
@@ -300,24 +330,20 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
             self._profile.height,
         )
 
-    def _inputs_now(self) -> ControllerInput | None:
-        """Advance through the frames to this decision; None at touchdown."""
-        world = self._world
-        assert world is not None
-        t_decide = self._k * self._period
-        index = newest_frame_index(t_decide, CAMERA_FPS)
-        for n in range(self._last_index + 1, index + 1):
-            world.advance_to(frame_stamp_ns(n, CAMERA_FPS))
-            if world.touchdown is not None:
-                return None
-            self._frames.append(world.state)
-        self._last_index = index
-        world.advance_to(t_decide)
-        if world.touchdown is not None:
+    def _inputs_now(self, decision: Decision) -> ControllerInput | None:
+        """Advance through the frames and acts to this decision; None at touchdown."""
+        loop = self._loop
+        assert loop is not None
+        self._decision = decision
+        if not loop.run_to(decision.decided_ns):
             return None
-        captured = self._frames[0]
+        loop.take(decision.seq)
+        seq, states = decision.seq, self._states
         # The box is as old as the latency; the telemetry is the frame's own.
-        frame = self._frames[-1]
+        oldest = max(seq - self._latency_frames, 0)
+        captured, frame = states[oldest], states[seq]
+        for old in [m for m in states if m < oldest]:
+            del states[old]
         return ControllerInput(frame.t_ns, self._detect(captured), telemetry_of(frame))
 
     def _run_to_agent(
@@ -331,11 +357,11 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
         """
         world = self._world
         assert world is not None
-        timeout = self._scenario.timeout_ns
         while True:
-            if self._k * self._period > timeout:
+            decision = self._schedule.decision(self._k)
+            if decision is None:  # it would start past the timeout
                 return None, False, False, True, self._info()
-            inputs = self._inputs_now()
+            inputs = self._inputs_now(decision)
             if inputs is None:
                 return None, True, False, False, self._info()
             seen: list[tuple[float, ...]] = []

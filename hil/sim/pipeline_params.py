@@ -19,7 +19,7 @@ The timing rule is `hil.core.latency`'s.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, Literal
 
 from hil.core.schedule import CAMERA_FPS, PROCESSED_FPS
@@ -31,6 +31,7 @@ __all__ = [
     "LatencyDist",
     "PipelineParams",
     "latency_toml",
+    "pipeline_table",
 ]
 
 DistKind = Literal["constant", "normal", "lognormal", "empirical"]
@@ -156,3 +157,12 @@ def latency_toml(dist: LatencyDist) -> Any:
     if dist.kind == "empirical":
         return {"dist": "empirical", "samples": list(dist.samples_ms)}
     return {"dist": dist.kind, "mean": dist.mean_ms, "sd": dist.sd_ms}
+
+
+def pipeline_table(params: PipelineParams) -> dict[str, Any]:
+    """The knobs as the ``[pipeline]`` table reads, every key (plain TOML/JSON data)."""
+    return {
+        f.name: latency_toml(v) if isinstance(v, LatencyDist) else v
+        for f in fields(params)
+        for v in (getattr(params, f.name),)
+    }

@@ -22,7 +22,7 @@ from typing import Any
 
 from hil.core.camera import MAVIC_AIR_LIVE
 from hil.sim.errors import ScenarioError
-from hil.sim.pipeline_params import LatencyDist, PipelineParams, latency_toml
+from hil.sim.pipeline_params import LatencyDist, PipelineParams, pipeline_table
 from hil.sim.platform import PlatformParams
 from hil.sim.render_options import RenderOptions
 from hil.sim.scenario_file import (
@@ -447,15 +447,7 @@ def scenario_toml(scenario: Scenario) -> str:
             lines.append(f"polygon_m = {_toml_value(obj.polygon)}")
             lines.append(f"factor = {_toml_value(obj.factor)}")
     if not scenario.pipeline.is_default:
-        pipe = scenario.pipeline
-        section(
-            "pipeline",
-            {
-                f.name: latency_toml(v) if isinstance(v, LatencyDist) else v
-                for f in dataclasses.fields(pipe)
-                for v in (getattr(pipe, f.name),)
-            },
-        )
+        section("pipeline", pipeline_table(scenario.pipeline))
     start = START_TIME_RANGE[0] + datetime.timedelta(microseconds=scenario.start_time_ns // 1000)
     run = {"seed": scenario.seed, "timeout_s": scenario.timeout_s}
     section("run", run)

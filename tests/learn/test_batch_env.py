@@ -25,6 +25,7 @@ from hil.learn.detection_config import load_detection_model
 from hil.learn.env import EnvConfig, LandingEnv
 from hil.learn.sb3_vec_env import SB3VecEnv
 from hil.policy.baseline import BaselinePolicy
+from hil.sim.pipeline_params import LatencyDist, PipelineParams
 from hil.sim.scenario import builtin_scenarios, load_scenario
 from hil.sim.world import World, WorldState
 
@@ -178,16 +179,34 @@ def _baseline(obs: np.ndarray) -> list[int]:
     return list(BaselinePolicy().act(obs.tolist()).as_tuple())
 
 
+#: ``[pipeline]`` knobs for every episode (issue 32): drawn latencies, drops, 6 FPS.
+KNOBS = PipelineParams(
+    camera_latency_ms=LatencyDist("normal", 80.0, 30.0),
+    process_latency_ms=LatencyDist("lognormal", 60.0, 20.0),
+    command_latency_ms=LatencyDist(mean_ms=40.0),
+    processed_fps=6,
+    frame_drop_rate=0.1,
+)
+
+
 @pytest.mark.parametrize(
-    ("episode_end", "reward"), [("handover", "steady"), ("touchdown", "paper")]
+    ("episode_end", "reward", "knobs"),
+    [
+        ("handover", "steady", None),
+        ("touchdown", "paper", None),
+        ("touchdown", "paper", KNOBS),
+        ("handover", "steady", KNOBS),
+    ],
+    ids=["handover", "touchdown", "touchdown-knobs", "handover-knobs"],
 )
 def test_batch_lands_as_the_scalar_env_does(
-    detection: DetectionModel, episode_end: str, reward: str
+    detection: DetectionModel, episode_end: str, reward: str, knobs: PipelineParams | None
 ) -> None:
     # One landing of every built-in scenario, flown by the baseline through obs, in
     # a batch and in seven LandingEnvs seeded as SyncVectorEnv seeds them. The steady
     # reward reads the relative speed at the handover, which both compute.
-    config = EnvConfig(episode_end=episode_end, reward=reward)
+    latency_s = 0.0 if knobs is None else 0.1  # the old detection age on top of the knobs
+    config = EnvConfig(episode_end=episode_end, reward=reward, pipeline=knobs, latency_s=latency_s)
     n = len(config.scenarios)
     options = {"scenario": list(range(n)), "seed": [40 + i for i in range(n)]}
     batch = BatchLandingEnv(config, n, detection)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
@@ -144,3 +146,41 @@ def test_the_env_flies_the_controllers_feed_forward_when_asked() -> None:
         runs.append(run_episode(LandingEnv(config), 0, baseline_act, {"seed": 1}))
     assert runs[0][1]["inside_target"], runs[0][1]
     assert runs[0][2] != runs[1][2]
+
+
+def _decision_times(config: EnvConfig, seed: int) -> tuple[list[int], dict[str, object]]:
+    """Stream times (ns) at which the agent is asked in one touchdown episode."""
+    env = LandingEnv(config)
+    obs, info = env.reset(seed=1, options={"scenario": 0, "seed": seed})
+    times = [round(float(info["t_s"]) * 1e9)]
+    done = False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(baseline_act(obs))
+        done = terminated or truncated
+        if not done:
+            times.append(round(float(info["t_s"]) * 1e9))
+    return times, info
+
+
+def test_the_env_flies_the_pipeline_knobs_as_hil_land_schedules_them() -> None:
+    # Issue 32: the agent is asked at the decided instants of the run's LoopSchedule,
+    # the one hil land and lockstep hil up take their decisions from.
+    from hil.sim.pipeline_params import LatencyDist, PipelineParams
+    from hil.sim.pipeline_timing import LoopSchedule
+    from hil.sim.scenario import load_scenario
+
+    knobs = PipelineParams(process_latency_ms=LatencyDist(mean_ms=300.0))
+    config = EnvConfig(scenarios=("linear",), pipeline=knobs, episode_end="touchdown")
+    times, end = _decision_times(config, 5)
+    schedule = LoopSchedule(knobs, 5, load_scenario("linear").timeout_ns)
+    decided = {d.decided_ns for k in range(1000) if (d := schedule.decision(k)) is not None}
+    assert len(times) > 10
+    assert all(any(abs(t - d) <= 1 for d in decided) for t in times)
+    # A 300 ms pipeline decides at most every 300 ms (about 3 FPS, not 8).
+    assert min(b - a for a, b in itertools.pairwise(times)) >= 300_000_000 - 1
+    assert end["landed"]
+    # Two runs are one run; without the knobs the agent is asked every 125 ms.
+    assert _decision_times(config, 5)[0] == times
+    plain, _ = _decision_times(EnvConfig(scenarios=("linear",), episode_end="touchdown"), 5)
+    assert all(t % 125_000_000 <= 1 or t % 125_000_000 >= 124_999_999 for t in plain)
+    assert plain != times
