@@ -5,17 +5,24 @@ draws come from their own stream; where they are not modelled they are refused."
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from mcap.reader import make_reader
 
 from hil import topics
+from hil.bus.clock import is_decision_frame
 from hil.cli import main
+from hil.core.latency import FrameTiming, next_decision
+from hil.core.schedule import decision_period_ns
 from hil.land import run_landing
 from hil.msgs.cdr import decode, stamp_ns
 from hil.sim.pipeline_params import LatencyDist, PipelineParams
-from hil.sim.pipeline_timing import PipelineTimings
+from hil.sim.pipeline_timing import STREAM_PIPELINE, LoopSchedule, PipelineTimings
 from hil.sim.scenario import load_scenario, parse_scenario, scenario_toml
 
 LINEAR = """
@@ -139,3 +146,83 @@ def test_live_hil_up_refuses_the_knobs_in_one_line_and_training_flies_them(
     LandingEnv(config).reset(seed=0)  # the env flies them (tests/learn/test_env.py)
     assert not episode_pipeline(config, load_scenario(str(scenario))).is_default
     assert load_scenario("linear").pipeline.is_default
+
+
+def _numpy_timing(params: PipelineParams, seed: int, n: int) -> FrameTiming:
+    """Frame ``n``'s draws as the docs state them: numpy's generator of stream (4, n)."""
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(STREAM_PIPELINE, n)))
+    rate = params.frame_drop_rate
+    dropped = rate > 0.0 and float(rng.random()) < rate
+    values = []
+    for d in params.latencies:
+        if d.kind == "normal":
+            v = float(rng.normal(d.mean_ms, d.sd_ms))
+        elif d.kind == "lognormal":
+            s2 = math.log1p((d.sd_ms / d.mean_ms) ** 2)
+            v = float(rng.lognormal(math.log(d.mean_ms) - s2 / 2, math.sqrt(s2)))
+        elif d.kind == "empirical":
+            v = d.samples_ms[int(rng.integers(len(d.samples_ms)))]
+        else:
+            v = d.mean_ms
+        values.append(round(max(v, 0.0) * 1e6))
+    return FrameTiming(dropped, *values)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.one_of(st.integers(0, 2**32 - 1), st.integers(0, 2**130)),
+    frames=st.lists(st.integers(0, 20_000), min_size=1, max_size=6),
+    rate=st.sampled_from([0.0, 0.05, 0.5]),
+)
+def test_the_block_draws_are_numpys_own_generator_per_frame(
+    seed: int, frames: list[int], rate: float
+) -> None:
+    # PipelineTimings seeds a block of frames at once (hil/sim/pipeline_timing.py):
+    # the draws must be those of numpy's SeedSequence(seed, spawn_key=(4, n)).
+    params = PipelineParams(
+        camera_latency_ms=LatencyDist("normal", 120.0, 60.0),
+        process_latency_ms=LatencyDist("lognormal", 50.0, 10.0),
+        command_latency_ms=LatencyDist("empirical", samples_ms=(0.0, 12.5, 40.0)),
+        frame_drop_rate=rate,
+    )
+    timings = PipelineTimings(params, seed)
+    for n in frames:
+        assert timings(n) == _numpy_timing(params, seed, n), n
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    process_ms=st.sampled_from([0.0, 50.0, 300.0]),
+    camera_sd=st.sampled_from([0.0, 40.0]),
+    rate=st.sampled_from([0.0, 0.2]),
+    fps=st.sampled_from([4, 8, 15]),
+)
+def test_the_loop_schedule_is_the_timing_rule_in_order(
+    seed: int, process_ms: float, camera_sd: float, rate: float, fps: int
+) -> None:
+    # The schedule every loop shares: next_decision from the previous decision; the
+    # frames it renders are exactly the decisions' frames; without knobs the 8 FPS ticks.
+    camera = LatencyDist("normal", 80.0, camera_sd) if camera_sd else LatencyDist()
+    params = PipelineParams(
+        camera_latency_ms=camera,
+        process_latency_ms=LatencyDist(mean_ms=process_ms),
+        processed_fps=fps,
+        frame_drop_rate=rate,
+    )
+    horizon = 4_000_000_000
+    schedule = LoopSchedule(params, seed, horizon)
+    decisions = []
+    while (d := schedule.decision(len(decisions))) is not None:
+        decisions.append(d)
+    timings = PipelineTimings(params, seed)
+    prev = None
+    for d in decisions:
+        assert d == next_decision(prev, timings, 30, decision_period_ns(fps), horizon)
+        assert d.act_ns >= d.capture_ns + round(process_ms * 1e6)
+        prev = d
+    assert next_decision(prev, timings, 30, decision_period_ns(fps), horizon) is None
+    seqs = {d.seq for d in decisions}
+    assert {n for n in range(125) if schedule.is_decision_frame(n)} == {s for s in seqs if s < 125}
+    plain = LoopSchedule(PipelineParams(), seed, horizon)
+    assert all(plain.is_decision_frame(n) == is_decision_frame(n) for n in range(110))

@@ -11,7 +11,14 @@ the three node processes with this protocol over Zenoh:
 * **Clock.** The launcher (``hil up``, node ``hil_up``) owns stream time. It
   publishes ``rosgraph_msgs/msg/Clock`` on `CLOCK_TOPIC` (``/clock``) with
   ``clock = t_k``, one sample per decision tick, and publishes tick ``k + 1`` only
-  after tick ``k`` is acknowledged. No node runs on its own timers.
+  after tick ``k`` is acknowledged. No node runs on its own timers. With a
+  scenario's ``[pipeline]`` knobs, tick ``k`` is decision ``k`` of the run's
+  `hil.sim.pipeline_timing.LoopSchedule` (which every node computes from the
+  scenario and seed): ``t_k`` is its decided instant, ``n_k`` its frame (no longer the
+  newest at ``t_k``), the camera renders the schedule's frames, and the bridge steps
+  the world with `hil.sim.loop_events.LoopEvents`, queues the commands to act at the
+  decision's act time and acks ``applied`` with it (``act_ns``); what follows is the
+  plain schedule, the rule's special case.
 * **Acks.** Every node acknowledges on `ACK_TOPIC` (``/hil/clock_ack``,
   ``std_msgs/msg/String`` holding a JSON `Ack`). Per tick:
 
