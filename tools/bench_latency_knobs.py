@@ -13,7 +13,17 @@ process's CPU time of that landing is printed too, less sensitive to a loaded ma
     processed frame over the same scenarios × seeds; the digests must be equal.
 (b) with knobs against without, on this code: time per processed frame (the knobs
     lengthen the flight, so total wall time alone would charge them the longer
-    flight, not the cost per step).
+    flight, not the cost per step; the flight also differs, which moves the per-frame
+    render and detection cost either way).
+(c) the same flight with and without the knobs' machinery: knobs drawn per frame
+    whose every draw is 0 ms (``{dist = "normal", mean = 0, sd = 0}`` for the three
+    latencies), so the landing is the plain one, digest for digest, while the draws,
+    the timing rule and the queued stepping all run: the knobs' cost per frame
+    without (b)'s other flight. The bound of issue 32 (at most 5 %) is read here.
+(d) the knobs' own work in (b)'s knob landings: the CPU time of their decision
+    schedule (the timing rule and the per-frame draws,
+    `hil.sim.pipeline_timing.LoopSchedule`, recomputed for the landing's decisions)
+    as a share of the landing's CPU time.
 
 Prints the figures and the machine's reference figure.
 """
@@ -46,6 +56,10 @@ KNOBS = PipelineParams(
     command_latency_ms=LatencyDist(mean_ms=40.0),
     frame_drop_rate=0.05,
 )
+ZERO = LatencyDist("normal", 0.0, 0.0)
+ZERO_KNOBS = PipelineParams(
+    camera_latency_ms=ZERO, process_latency_ms=ZERO, command_latency_ms=ZERO
+)
 """
 
 #: A worker: reads ``scenario seed knobs`` lines, flies each, answers one JSON line.
@@ -57,13 +71,22 @@ cache = {}
 for line in sys.stdin:
     name, seed, knobs = line.split()
     scenario = cache.get(name) or cache.setdefault(name, load_scenario(name))
-    if knobs == "1":
+    if knobs != "0":
         exec(KNOBS_SRC)
-        scenario = dataclasses.replace(scenario, pipeline=KNOBS)
+        scenario = dataclasses.replace(scenario, pipeline=KNOBS if knobs == "1" else ZERO_KNOBS)
     t0, c0 = time.perf_counter(), time.process_time()
     r = run_landing(scenario, int(seed))
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    print(json.dumps({"wall": wall, "cpu": cpu, "frames": r.frames_processed, "digest": r.digest}))
+    own = 0.0
+    if knobs == "1":  # (d): the schedule of the landing just flown, once more
+        from hil.sim.pipeline_timing import LoopSchedule
+        c1 = time.process_time()
+        schedule = LoopSchedule(scenario.pipeline, int(seed), scenario.timeout_ns)
+        for k in range(r.frames_processed + 1):
+            schedule.decision(k)
+        own = time.process_time() - c1
+    print(json.dumps({"wall": wall, "cpu": cpu, "frames": r.frames_processed, "digest": r.digest,
+                      "own": own}))
     sys.stdout.flush()
 """
 
@@ -83,7 +106,7 @@ class Worker:
             cwd=code,
         )
 
-    def fly(self, scenario: str, seed: int, knobs: bool) -> dict[str, float | int | str]:
+    def fly(self, scenario: str, seed: int, knobs: int) -> dict[str, float | int | str]:
         """One landing: its wall time, frames processed and digest."""
         assert self.proc.stdin is not None
         assert self.proc.stdout is not None
@@ -114,7 +137,7 @@ def _export(rev: str, into: Path) -> None:
 
 
 def _best(
-    sides: dict[str, tuple[Worker, bool]], scenario: str, seed: int, repeat: int
+    sides: dict[str, tuple[Worker, int]], scenario: str, seed: int, repeat: int
 ) -> dict[str, dict[str, float | int | str]]:
     """Each side's fastest of ``repeat`` landings, the sides taken in turn."""
     best: dict[str, dict[str, float | int | str]] = {}
@@ -128,7 +151,7 @@ def _best(
 
 def _compare(
     title: str,
-    sides: dict[str, tuple[Worker, bool]],
+    sides: dict[str, tuple[Worker, int]],
     cases: list[tuple[str, int]],
     repeat: int,
     same_digest: bool,
@@ -137,8 +160,10 @@ def _compare(
     print(title, flush=True)
     (a, b) = sides
     totals = {name: [0.0, 0, 0.0] for name in sides}
+    knob_runs = []
     for scenario, seed in cases:
         best = _best(sides, scenario, seed, repeat)
+        knob_runs.append(best[b])
         row = []
         for name in sides:
             wall, frames = float(best[name]["wall"]), int(best[name]["frames"])
@@ -160,6 +185,12 @@ def _compare(
         f"  CPU per frame (less the machine's other load): {a} {ca / fa * 1e3:.3f} ms, "
         f"{b} {cb / fb * 1e3:.3f} ms, ratio {b}/{a} {(cb / fb) / (ca / fa):.3f}"
     )
+    own = sum(float(r.get("own", 0.0)) for r in knob_runs)
+    if own:
+        print(
+            f"(d) the knobs' own work (schedule: rule and draws): {own / fb * 1e3:.3f} ms per "
+            f"frame, {own / cb * 100:.2f} % of the knob landings' CPU time"
+        )
 
 
 def main() -> None:
@@ -181,17 +212,24 @@ def main() -> None:
         try:
             _compare(
                 f"(a) no knob: before the knobs ({args.baseline}) vs this code",
-                {"before": (old, False), "now": (new, False)},
+                {"before": (old, 0), "now": (new, 0)},
                 cases,
                 args.repeat,
                 same_digest=True,
             )
             _compare(
                 "(b) this code: without knobs vs with knobs",
-                {"plain": (new, False), "knobs": (new, True)},
+                {"plain": (new, 0), "knobs": (new, 1)},
                 cases,
                 args.repeat,
                 same_digest=False,
+            )
+            _compare(
+                "(c) this code, the same flight: without knobs vs knobs that draw 0 ms",
+                {"plain": (new, 0), "zero-knobs": (new, 2)},
+                cases,
+                args.repeat,
+                same_digest=True,
             )
         finally:
             old.close()
