@@ -11,7 +11,14 @@ the three node processes with this protocol over Zenoh:
 * **Clock.** The launcher (``hil up``, node ``hil_up``) owns stream time. It
   publishes ``rosgraph_msgs/msg/Clock`` on `CLOCK_TOPIC` (``/clock``) with
   ``clock = t_k``, one sample per decision tick, and publishes tick ``k + 1`` only
-  after tick ``k`` is acknowledged. No node runs on its own timers.
+  after tick ``k`` is acknowledged. No node runs on its own timers. With a
+  scenario's ``[pipeline]`` knobs, tick ``k`` is decision ``k`` of the run's
+  `hil.sim.pipeline_timing.LoopSchedule` (which every node computes from the
+  scenario and seed): ``t_k`` is its decided instant, ``n_k`` its frame (no longer the
+  newest at ``t_k``), the camera renders the schedule's frames, and the bridge steps
+  the world with `hil.sim.loop_events.LoopEvents`, queues the commands to act at the
+  decision's act time and acks ``applied`` with it (``act_ns``); what follows is the
+  plain schedule, the rule's special case.
 * **Acks.** Every node acknowledges on `ACK_TOPIC` (``/hil/clock_ack``,
   ``std_msgs/msg/String`` holding a JSON `Ack`). Per tick:
 
@@ -162,6 +169,9 @@ class Ack:
         frame: The camera frame concerned (-1: none).
         outputs: Messages published for this tick (the runner's ``step``).
         report: The touchdown report (``end`` only).
+        act_ns: The bridge's ``applied`` (or last ``end``): the stream time the
+            frame's commands act on the aircraft, ``[pipeline]`` latencies
+            included (-1: none).
     """
 
     node: str
@@ -170,6 +180,7 @@ class Ack:
     frame: int = -1
     outputs: int = 0
     report: dict[str, Any] = field(default_factory=dict)
+    act_ns: int = -1
 
 
 def encode_ack(ack: Ack) -> bytes:
@@ -193,6 +204,7 @@ def decode_ack(data: bytes) -> Ack:
         frame=int(obj.get("frame", -1)),
         outputs=int(obj.get("outputs", 0)),
         report=dict(obj.get("report") or {}),
+        act_ns=int(obj.get("act_ns", -1)),
     )
 
 

@@ -54,6 +54,7 @@ from hil.learn.latency_random import (
     LatencyRandomization,
     latency_randomization,
 )
+from hil.sim.pipeline_params import pipeline_table
 from hil.tomlfile import parse_toml, read_toml_text
 from hil.tomltable import (
     SEED,
@@ -332,9 +333,12 @@ def config_to_dict(config: TrainConfig) -> dict[str, Any]:
 
     tables = ("env", "ppo", "network", "latency_randomization")
     top = {k: v for k, v in plain(config).items() if k not in tables}
+    env = plain(config.env)
+    if config.env.pipeline is not None:
+        env["pipeline"] = pipeline_table(config.env.pipeline)
     out = {
         "train": top,
-        "env": plain(config.env),
+        "env": env,
         "ppo": plain(config.ppo),
         "network": plain(config.network),
     }
