@@ -87,10 +87,10 @@ from hil.core.controller_types import (
 )
 from hil.core.drift import drift_update
 from hil.core.errors import BBoxError
+from hil.core.final_stage import clip_speed, corner_box, final_flight, final_stage, measured_offset
 from hil.core.geometry import (
     BBox,
     TargetEstimate,
-    complete_corner_box,
     complete_cut_box,
     estimate_exact,
     estimate_linear,
@@ -106,9 +106,7 @@ from hil.core.tracking import (
     body_to_world,
     track_add_sighting,
     track_advance,
-    track_offset,
     track_velocity,
-    track_velocity_now,
     world_to_body,
 )
 
@@ -136,14 +134,6 @@ def _estimate(
 def _gimbal_towards(estimate: TargetEstimate) -> GimbalCommand:
     """Point the camera at ω so the target stays vertically centred."""
     return GimbalCommand(GimbalMode.ABSOLUTE_ANGLE, min(0.0, max(-90.0, estimate.omega_deg - 90.0)))
-
-
-def _clip_speed(vec: tuple[float, float], limit: float) -> tuple[float, float]:
-    """Scale ``vec`` down to at most ``limit`` in length, keeping its direction."""
-    speed = math.hypot(vec[0], vec[1])
-    if speed <= limit:
-        return vec
-    return (vec[0] * limit / speed, vec[1] * limit / speed)
 
 
 def _feed_forward(
@@ -191,162 +181,13 @@ def _feed_forward(
         for cmd, off in ((flight.roll, offset[0]), (flight.pitch, offset[1]))
     )
     platform = world_to_body(vp, tel.yaw_deg)
-    roll, pitch = _clip_speed(
-        (w * platform[0] + fwd, w * platform[1] + right), HORIZONTAL_LIMIT_MPS
-    )
+    roll, pitch = clip_speed((w * platform[0] + fwd, w * platform[1] + right), HORIZONTAL_LIMIT_MPS)
     vertical = flight.vertical_throttle
     own = tel.velocity_mps
     relative = math.hypot(own[0] - vp[0], own[1] - vp[1])
     if vertical < 0.0 and relative > params.descent_max_relative_mps:
         vertical = 0.0
     return replace(flight, roll=roll, pitch=pitch, vertical_throttle=vertical)
-
-
-def _final_flight(
-    state: ControllerState,
-    track: PlatformTrack,
-    offset: tuple[float, float] | None,
-    axes: tuple[bool, bool],
-    tel: Telemetry,
-    params: ControllerParams,
-) -> tuple[FlightControl, tuple[float, float], bool]:
-    """Final-stage horizontal command: match the platform, correct the offset (PID).
-
-    Args:
-        state: Controller state before this frame.
-        track: The platform track, advanced to now.
-        offset: Measured offset (world axes), or None to use the track's prediction.
-        axes: Which body axes (forward, right) of ``offset`` were measured; the
-            others are the track's prediction.
-        tel: Telemetry now.
-        params: Controller constants.
-
-    Returns:
-        The command (vertical 0), the new integral and whether the offset is within
-        the alignment radius.
-    """
-    vp = track_velocity_now(track, params.track_min_span_s) or (0.0, 0.0)
-    off = offset if offset is not None else track_offset(track, params.track_min_span_s)
-    off = off or (0.0, 0.0)
-    # Integrate measured offsets only: a prediction from the track would wind it up.
-    measured = offset is not None and state.phase != Phase.TRACKING
-    dt = max(0, track.t_ns - state.prev_t_ns) / _NS if measured else 0.0
-    inc = off
-    if not all(axes):  # only the measured body axis
-        body = world_to_body(off, tel.yaw_deg)
-        inc = body_to_world((body[0] * axes[0], body[1] * axes[1]), tel.yaw_deg)
-    cap = params.final_integral_limit_mps / params.final_integral_per_s2
-    acc = state.offset_integral_ms
-    integral = (
-        max(-cap, min(cap, acc[0] + inc[0] * dt)),
-        max(-cap, min(cap, acc[1] + inc[1] * dt)),
-    )
-    k, ki, limit = params.final_gain_per_s, params.final_integral_per_s2, params.final_max_mps
-    # Where the offset is heading: the relative velocity damps the correction.
-    damp, own = params.final_damping_s, tel.velocity_mps
-    # Ask for less of what the wind adds anyway (the observed drift).
-    wx, wy = (params.drift_gain * d for d in state.drift.drift_mps)
-    cx = k * (off[0] - damp * (own[0] - vp[0])) + ki * integral[0] - wx
-    cy = k * (off[1] - damp * (own[1] - vp[1])) + ki * integral[1] - wy
-    # The limit bounds the correction around the platform's velocity, so that a
-    # platform faster than it can still be matched; DJI's limit bounds the sum.
-    cx, cy = _clip_speed((cx, cy), limit)
-    vx, vy = _clip_speed((vp[0] + cx, vp[1] + cy), HORIZONTAL_LIMIT_MPS)
-    forward, right = world_to_body((vx, vy), tel.yaw_deg)
-    aligned = math.hypot(off[0], off[1]) <= params.final_align_m
-    return FlightControl(roll=forward, pitch=right), integral, aligned
-
-
-def _final_stage(
-    state: ControllerState,
-    phase: Phase,
-    track: PlatformTrack,
-    measured: tuple[float, float] | None,
-    axes: tuple[bool, bool],
-    tel: Telemetry,
-    params: ControllerParams,
-    cornered: bool = False,
-) -> tuple[FlightControl, tuple[float, float], bool]:
-    """The final stages' command, the new integral and whether it climbs back.
-
-    The command carries the descent or the land flag; climbing back is
-    `ControllerState.recovering`. ``cornered``: the offset was measured from a box
-    cut at a corner of the image.
-    """
-    flight, integral, aligned = _final_flight(state, track, measured, axes, tel, params)
-    far = measured is not None and math.hypot(*measured) > params.final_recover_m
-    # Seen sliding out of a corner of the low view (a platform that stopped or
-    # turned): climb back to where the box measures rather than chase it blind,
-    # until the offset is back within the limit. Not for an offset that a moving
-    # platform holds in view (a steady lag): that one is followed.
-    recovering = phase != Phase.LANDING and (
-        (cornered and far) or (state.recovering and (far or measured is None))
-    )
-    if recovering and tel.height_m < params.final_height_m:
-        flight = replace(flight, vertical_throttle=params.final_descent_mps)
-    elif phase == Phase.FINAL_DESCENT and aligned:
-        # Without a measurement, waiting only ages the track's prediction.
-        rate = params.final_descent_mps if all(axes) else params.final_blind_descent_mps
-        flight = replace(flight, vertical_throttle=-rate)
-    elif phase == Phase.LANDING:
-        flight = replace(flight, land=True)
-    return flight, integral, recovering
-
-
-def _measured_offset(
-    body: tuple[float, float],
-    axes: tuple[bool, bool],
-    track: PlatformTrack,
-    tel: Telemetry,
-    params: ControllerParams,
-) -> tuple[tuple[float, float] | None, tuple[bool, bool]]:
-    """The offset this box measures (world axes), and along which body axes.
-
-    An axis the box does not measure takes the track's prediction, so that the
-    sighting moves the track only along the measured one (a point on the fitted
-    line leaves the fit as it is). Without a prediction a partial box measures
-    nothing.
-
-    Args:
-        body: ``(forward, right)`` from the box.
-        axes: Which of them the box measures.
-        track: The platform track, advanced to now.
-        tel: Telemetry now.
-        params: Controller constants.
-
-    Returns:
-        ``(offset, axes)``; ``(None, (False, False))`` when nothing is measured.
-    """
-    if not any(axes):
-        return None, (False, False)
-    if not all(axes):
-        predicted = track_offset(track, params.track_min_span_s)
-        if predicted is None:
-            return None, (False, False)
-        guess = world_to_body(predicted, tel.yaw_deg)
-        body = (body[0] if axes[0] else guess[0], body[1] if axes[1] else guess[1])
-    return body_to_world(body, tel.yaw_deg), axes
-
-
-def _corner_box(
-    state: ControllerState,
-    inputs: ControllerInput,
-    profile: CameraProfile,
-    params: ControllerParams,
-    omega_deg: float,
-) -> BBox | None:
-    """A corner-cut box completed from the extent last measured, in the final stages only.
-
-    Below the overfill height a platform that stops slides out of a corner of the
-    view; its far edges still show it, while the track's prediction (its velocity
-    lagging the stop) says it is still under the aircraft.
-    """
-    if state.phase not in (Phase.FINAL_PAUSE, Phase.FINAL_DESCENT) or inputs.bbox is None:
-        return None
-    if state.extent_pxm is None or inputs.telemetry.height_m <= 0.0:
-        return None
-    extent = state.extent_pxm / inputs.telemetry.height_m
-    return complete_corner_box(inputs.bbox, profile, params.edge_margin_px, omega_deg, extent)
 
 
 def _policy_input(
@@ -383,7 +224,7 @@ def _landing(
     """
     tel = inputs.telemetry
     track = track_advance(state.track, inputs.t_ns, tel.velocity_mps)
-    flight, integral, _ = _final_flight(state, track, None, (False, False), tel, params)
+    flight, integral, _ = final_flight(state, track, None, (False, False), tel, params)
     flight = replace(flight, land=True)
     hold_gimbal = GimbalCommand(GimbalMode.ABSOLUTE_ANGLE, tel.gimbal_pitch_deg)
     out = ControllerOutput(flight, hold_gimbal, None, None, Phase.LANDING, False)
@@ -475,7 +316,7 @@ def _read_box(
             else:
                 u_uncut, v_uncut = uncut_axes(inputs.bbox, profile, params.edge_margin_px)
                 axes = (v_uncut, u_uncut)
-                corner = _corner_box(state, inputs, profile, params, estimate.omega_deg)
+                corner = corner_box(state, inputs, profile, params, estimate.omega_deg)
                 if corner is not None and not any(axes):
                     axes, cornered = (True, True), True
                     estimate = _estimate(corner, profile, tel, params)
@@ -555,7 +396,7 @@ def controller_step(
 
     track = track_advance(state.track, t, tel.velocity_mps)
     body_offset = relative_position(estimate)
-    measured, axes = _measured_offset(body_offset, axes, track, tel, params)
+    measured, axes = measured_offset(body_offset, axes, track, tel, params)
     if measured is not None:
         track = track_add_sighting(track, measured, params.track_window_s)
     action: Action | None
@@ -568,9 +409,10 @@ def controller_step(
             flight = _feed_forward(flight, body_offset, track, tel, params)
     else:
         action = None
-        flight, integral, recovering = _final_stage(
+        flight, integral, recovering, phase = final_stage(
             state, phase, track, measured, axes, tel, params, cornered
         )
+        since = state.phase_since_ns if phase == state.phase else since
 
     new_state = ControllerState(
         phase=phase,

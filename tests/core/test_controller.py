@@ -192,7 +192,7 @@ def test_the_final_stage_damps_the_aircrafts_speed_over_a_still_centred_target(v
 def test_the_final_stage_integrates_measured_offsets_only():
     # A seen target off to one side winds the integral; a frame whose box
     # overfills the frame (so the offset is the track's prediction) must not.
-    off_side = BBox(900, 340, 940, 380)
+    off_side = BBox(800, 340, 840, 380)  # 0.15 m right at 1 m: within final_recover_m
     overfilled = BBox(0, 0, CAM.width, CAM.height)
     tel = Telemetry(1.0, -90.0)
     state, _ = run([(0, off_side, tel), (125 * MS, off_side, tel)])
@@ -202,6 +202,22 @@ def test_the_final_stage_integrates_measured_offsets_only():
         state, ControllerInput(250 * MS, overfilled, tel), PARAMS, CAM, BASELINE.act
     )
     assert after.offset_integral_ms == wound
+
+
+def test_the_final_stage_does_not_integrate_an_offset_beyond_the_recovery_radius():
+    # 0.23 m right at 1 m: a transient (a platform that stopped), not the wind's
+    # residual; wound in, it would hold a steady lag once the offset is closed.
+    far_side = BBox(900, 340, 940, 380)
+    tel = Telemetry(1.0, -90.0)
+    state, outs = run([(0, far_side, tel), (125 * MS, far_side, tel)])
+    assert outs[-1].estimate is not None
+    assert relative_position(outs[-1].estimate)[1] > PARAMS.final_recover_m
+    assert state.offset_integral_ms == (0.0, 0.0)
+    wide, _ = run(
+        [(0, far_side, tel), (125 * MS, far_side, tel)],
+        params=replace(PARAMS, final_recover_m=0.5),
+    )
+    assert abs(wide.offset_integral_ms[1]) > 0.0
 
 
 def test_final_stage_does_not_use_the_policy():
@@ -313,7 +329,7 @@ def test_a_box_overfilling_along_v_still_measures_the_lateral_offset_from_u():
     ]
     before, _ = run(seen)
     t = 9 * 125 * MS
-    overfilled = BBox(700, 0, 1000, CAM.height)  # v spans the frame, u holds it
+    overfilled = BBox(650, 0, 950, CAM.height)  # v spans the frame, u holds it
     state, outs = controller_step(
         before, ControllerInput(t, overfilled, tel), PARAMS, CAM, BASELINE.act
     )
@@ -374,3 +390,31 @@ def test_a_corner_cut_box_in_the_final_stage_is_measured_from_the_last_extent_an
     # In TRACKING (or without an extent) a corner-cut box measures nothing.
     fresh, _ = run([(0, corner, Telemetry(0.9, -90.0))])
     assert fresh.track.sightings == ()
+
+
+def test_a_corner_cut_box_at_the_land_height_climbs_back_instead_of_committing():
+    # The land flag cannot be cancelled and the aircraft flies blind from it: a frame
+    # at the land height that sees the platform leave a corner of the view must not
+    # be the one that sets it.
+    pause = int(PARAMS.final_pause_s * 1e9)
+    whole = BBox(390, 110, 890, 610)
+    frames = [
+        (0, whole, Telemetry(1.0, -90.0)),
+        (pause // 2, whole, Telemetry(1.0, -90.0)),
+        (pause + 1, whole, Telemetry(0.7, -90.0)),
+    ]
+    before, outs = run(frames)
+    assert outs[-1].phase == Phase.FINAL_DESCENT
+    t = pause + 125 * MS
+    low = Telemetry(PARAMS.land_height_m - 0.01, -90.0)
+    corner = BBox(0, 0, 350, 350)
+    state, out = controller_step(before, ControllerInput(t, corner, low), PARAMS, CAM, BASELINE.act)
+    assert out.phase == Phase.FINAL_DESCENT
+    assert not out.flight.land
+    assert out.flight.vertical_throttle == pytest.approx(PARAMS.final_descent_mps)
+    assert state.recovering
+    assert state.phase_since_ns == before.phase_since_ns
+    # The same height with the target centred commits as before.
+    _, centred = controller_step(before, ControllerInput(t, CENTRE, low), PARAMS, CAM, BASELINE.act)
+    assert centred.phase == Phase.LANDING
+    assert centred.flight.land
