@@ -41,7 +41,9 @@ predicted from the track; with neither, or after the land flag, the whole offset
 is predicted. In the final stages a box cut at a corner is completed from the
 target's extent last measured whole (`ControllerState.extent_pxm`), and an offset
 measured so over ``final_recover_m`` climbs back towards ``final_height_m`` until it is
-within it again (`ControllerState.recovering`): the platform is leaving the low view.
+within it again (`ControllerState.recovering`): the platform is leaving the low view;
+such a frame at the land height sets no land flag. The final stages' command is
+`hil.core.final_stage`.
 Without a measurement of both axes the final descent runs at the
 auto-landing's speed: waiting only ages the prediction.
 
