@@ -66,7 +66,7 @@ _TOUCHDOWN_TYPE = "std_msgs/msg/String"
 _LAUNCHER_NODE = "hil_up"
 #: How long ``hil up --record`` waits, after the nodes stop, for samples on their way.
 RECORD_DRAIN_S = 2.0
-#: The bridge's report of the hover (`hil_adapters.dji_bridge.HoverWatch`).
+#: The bridge's report of the hover (`hil_adapters.flight_account.HoverWatch`).
 _HOVER_KEYS = ("hover_timeout_since_s", "still_since_s", "final_altitude_m", "final_speed_mps")
 
 
