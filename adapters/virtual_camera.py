@@ -70,10 +70,10 @@ from hil_adapters.common import (
 )
 from hil_adapters.frame_sources import CameraSourceError, LogSource, RenderSource, VideoSource
 
-from hil.node_specs import node_spec
+from hil.node_specs import congestion, node_spec
 
 if TYPE_CHECKING:
-    from hil.bus import Sample, ZenohTransport
+    from hil.bus import Publisher, Sample, ZenohTransport
 
 __all__ = [
     "NODE",
@@ -336,8 +336,7 @@ class _RenderNode:
         from hil.bus import Attachment
 
         image_topic = self.source.image_topic
-        image_pub = bus.publisher(image_topic, topics.TOPIC_TYPES[image_topic])
-        info_pub = bus.publisher(topics.CAMERA_INFO, topics.TOPIC_TYPES[topics.CAMERA_INFO])
+        image_pub, info_pub = _publishers(bus, image_topic, lockstep=self.config.lockstep)
         bus.subscribe(topics.UAV_STATE, self._state_type, self._on_state)
         if self.config.lockstep:
             self.link = LockstepLink(bus, NODE, (image_topic,), self.config.node)
@@ -413,6 +412,26 @@ class _Played:
     ended: bool = False
 
 
+def _publishers(
+    bus: ZenohTransport, image_topic: str, *, lockstep: bool
+) -> tuple[Publisher, Publisher]:
+    """The image and camera-info publishers, with the catalog's congestion policy.
+
+    Live, both drop on a congested link (`hil.node_specs.congestion`): a subscriber
+    that cannot keep up loses frames (counted as lost) and never holds the camera
+    back; the camera info goes beside every image, so it must not block either.
+    """
+    from hil import topics
+
+    image, info = (
+        bus.publisher(
+            topic, topics.TOPIC_TYPES[topic], congestion=congestion(NODE, topic, lockstep=lockstep)
+        )
+        for topic in (image_topic, topics.CAMERA_INFO)
+    )
+    return image, info
+
+
 def _play_frames(
     bus: ZenohTransport,
     source: LogSource | VideoSource,
@@ -420,12 +439,10 @@ def _play_frames(
     stopped: threading.Event,
 ) -> _Played:
     """Wait for a subscriber, then publish the source's frames at their timing."""
-    from hil import topics
     from hil.bus import Attachment
 
     played = _Played()
-    image_pub = bus.publisher(source.image_topic, topics.TOPIC_TYPES[source.image_topic])
-    info_pub = bus.publisher(topics.CAMERA_INFO, topics.TOPIC_TYPES[topics.CAMERA_INFO])
+    image_pub, info_pub = _publishers(bus, source.image_topic, lockstep=False)
     deadline = time.monotonic() + config.ready_timeout_s
     while not image_pub.matched() and not stopped.is_set():
         if time.monotonic() >= deadline:

@@ -26,18 +26,22 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, TypeVar, overload
+from typing import Any, Literal, TypeVar, overload
 
 from hil import topics
 from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY
 from hil.tomltable import BadValueError, Bound
 
 __all__ = [
+    "CONGESTIONS",
     "NODES",
     "NODE_SPECS",
     "PEER_KEY_OPTIONS",
+    "Congestion",
     "LaunchOption",
     "NodeSpec",
+    "congestion",
+    "congestion_table",
     "consumers_of",
     "derived",
     "derived_sequence",
@@ -56,6 +60,16 @@ __all__ = [
     "topic_readers",
     "unregister_node",
 ]
+
+#: What a publisher does when a subscriber's link cannot take a sample now (QoS, the
+#: transport's `hil.bus.transport.Publisher.congestion`): ``block`` waits for it (no
+#: loss; a slow subscriber slows the publisher for everyone), ``drop`` loses that
+#: sample on that link only (sensor data, ROS 2's sensor-data profile: a frame late
+#: is a frame lost, and the subscriber counts it as a sequence gap, `hil.bus.lost`).
+Congestion = Literal["block", "drop"]
+
+#: Every `Congestion`, in the order the docs name them.
+CONGESTIONS: tuple[Congestion, ...] = ("block", "drop")
 
 K = TypeVar("K")
 V = TypeVar("V")
@@ -120,6 +134,9 @@ class NodeSpec:
         waits_for_consumers: It starts its clock only once the nodes that take its
             messages are visible (``--wait-for``); ``hil up`` starts it first.
         on_request: The ``hil up`` option that starts it (None: every run starts it).
+        sensor_topics: The topics of its `publishes` that are sensor data: in a live
+            run their publishers drop a sample a congested subscriber's link cannot
+            take (`congestion`), so a slow recorder never holds the stream back.
     """
 
     name: str
@@ -139,6 +156,7 @@ class NodeSpec:
     lockstep_subscribes: tuple[str, ...] = ()
     waits_for_consumers: bool = False
     on_request: str | None = None
+    sensor_topics: tuple[str, ...] = ()
 
     @property
     def launched(self) -> bool:
@@ -285,13 +303,17 @@ def register_node(spec: NodeSpec) -> NodeSpec:
         The spec.
 
     Raises:
-        ValueError: Its name, ``hil node`` name or peer-key option is taken.
+        ValueError: Its name, ``hil node`` name or peer-key option is taken, or a
+            sensor topic is not one it publishes.
     """
     for other in _REGISTRY.values():
         for what in ("name", "cli_name", "peer_key_option"):
             mine = getattr(spec, what)
             if mine is not None and mine == getattr(other, what):
                 raise ValueError(f"node {spec.name}: {what} {mine!r} is {other.name}'s")
+    extra = [topic for topic in spec.sensor_topics if topic not in spec.publishes]
+    if extra:
+        raise ValueError(f"node {spec.name}: sensor topics {extra} are not among its publishes")
     for peer in spec.trusts:
         if peer not in _REGISTRY or _REGISTRY[peer].peer_key_option is None:
             raise ValueError(f"node {spec.name}: trusts {peer!r}, which has no peer-key option")
@@ -398,6 +420,42 @@ def lockstep_subscribers() -> dict[str, frozenset[str]]:
     return {topic: frozenset(nodes) for topic, nodes in subscribers.items()}
 
 
+def congestion(name: str, topic: str, *, lockstep: bool) -> Congestion:
+    """What node ``name``'s publisher on ``topic`` does on a congested link.
+
+    A live run's sensor data (the node's `NodeSpec.sensor_topics`: the camera's frames
+    and camera info) drops: a subscriber that falls behind (a recorder over TLS on a
+    loaded machine) loses frames, counted as lost, and the camera goes on for everyone
+    else, as a real camera's live feed does. Everything else blocks: commands,
+    states, touchdown reports, heartbeats and acks are never dropped. In lockstep all
+    block: each tick waits for its frame anyway, and a frame dropped there would change
+    the run (its digest is ``hil land``'s).
+
+    Args:
+        name: The node (ROS 2 node name); one not in the catalog blocks.
+        topic: The topic it publishes.
+        lockstep: Whether the run follows the lockstep clock.
+    """
+    spec = _REGISTRY.get(name)
+    if lockstep or spec is None or topic not in spec.sensor_topics:
+        return "block"
+    return "drop"
+
+
+def congestion_table() -> list[tuple[str, str, Congestion, Congestion]]:
+    """(node, topic, live, lockstep) for every topic a node publishes, in catalog order."""
+    return [
+        (
+            spec.name,
+            topic,
+            congestion(spec.name, topic, lockstep=False),
+            congestion(spec.name, topic, lockstep=True),
+        )
+        for spec in _REGISTRY.values()
+        for topic in spec.publishes
+    ]
+
+
 # --- the built-in nodes ------------------------------------------------------------
 
 _RESEND_BOUND = Bound(0.0, 25.0, "Hz", "0 off, else DJI's 5-25 Hz")
@@ -460,6 +518,7 @@ _BUILTIN = (
             topics.CAMERA_INFO,
             topics.CLOCK_ACK,
         ),
+        sensor_topics=(topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW, topics.CAMERA_INFO),
         trusts=("dji_bridge", "hil_up"),
         subscribes=(topics.UAV_STATE, topics.CLOCK, topics.CLOCK_ACK),
         lockstep_subscribes=(topics.CLOCK, topics.UAV_STATE),

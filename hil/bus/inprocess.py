@@ -30,6 +30,7 @@ from hil.bus.keys import (
     validate_topic,
 )
 from hil.bus.transport import (
+    Congestion,
     GidSource,
     Publisher,
     Sample,
@@ -112,12 +113,16 @@ class InProcessTransport(Closing):
         """The ROS domain id of its key expressions."""
         return self._domain_id
 
-    def publisher(self, topic: str, typename: str) -> Publisher:
+    def publisher(
+        self, topic: str, typename: str, *, congestion: Congestion = "block"
+    ) -> Publisher:
         """Return a new publisher for ``topic`` carrying ``typename``.
 
         Args:
             topic: The topic, e.g. ``/hil/detection``.
             typename: A registered type, e.g. ``hil_msgs/msg/Detection``.
+            congestion: Kept on the publisher; delivery here is synchronous, so no
+                link is ever congested and nothing drops.
 
         Returns:
             The publisher, with a fresh GID and sequence numbers from 1.
@@ -132,6 +137,7 @@ class InProcessTransport(Closing):
         with self._lock:
             self._check_open()
             pub = _InProcessPublisher(self, topic, typename, key, self._gids.next(topic))
+            pub.congestion = congestion
             self._pubs.append(pub)
         return pub
 

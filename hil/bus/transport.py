@@ -14,6 +14,12 @@ own seed: two publishers with one GID confuse loss counting), or ``gid_key`` for
 that whoever holds the key can tell in advance (`derived_gid`: one per topic; `hil
 up` gives each node a key, so the bridge knows the runner's command GIDs and the
 runner the bridge's state GID).
+
+Each publisher has a `Congestion` policy: ``block`` (the default: a full queue holds
+the publisher until the subscriber's link drains, nothing is lost) or ``drop`` (a
+link whose queue is full loses that sample, counted by the subscriber as a sequence
+gap, `hil.bus.lost`; the publisher and the other links go on). Which topics drop is
+the node catalog's (`hil.node_specs.congestion`): the camera's frames in a live run.
 """
 
 from __future__ import annotations
@@ -37,8 +43,11 @@ from hil.bus.keys import (
     validate_topic,
 )
 from hil.closing import Closing
+from hil.node_specs import CONGESTIONS, Congestion
 
 __all__ = [
+    "CONGESTIONS",
+    "Congestion",
     "GidSource",
     "Publisher",
     "Sample",
@@ -133,13 +142,18 @@ class Publisher(Closing, ABC):
         sent: Messages sent (by `publish` and `put`).
         last_seq: The highest sequence number sent (0: none), so that a receiver's
             count can be checked for what never reached it at the end.
+        congestion: What a congested subscriber's link does to its samples
+            (`Congestion`).
     """
 
-    def __init__(self, topic: str, typename: str, key: str, gid: bytes) -> None:
+    def __init__(
+        self, topic: str, typename: str, key: str, gid: bytes, congestion: Congestion = "block"
+    ) -> None:
         self.topic = topic
         self.typename = typename
         self.key = key
         self.gid = gid
+        self.congestion: Congestion = congestion
         self.sent = 0
         self.last_seq = 0
         self._seq = 1
@@ -290,8 +304,10 @@ class Transport(Protocol):
         """The ROS domain id of its key expressions."""
         ...
 
-    def publisher(self, topic: str, typename: str) -> Publisher:
-        """Return a new publisher for ``topic`` carrying ``typename``."""
+    def publisher(
+        self, topic: str, typename: str, *, congestion: Congestion = "block"
+    ) -> Publisher:
+        """Return a new publisher for ``topic`` carrying ``typename``, with ``congestion``."""
         ...
 
     def subscribe(self, topic: str, typename: str | None, callback: SampleCallback) -> Subscription:

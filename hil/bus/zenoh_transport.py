@@ -31,6 +31,7 @@ from hil.bus.keys import (
     validate_topic,
 )
 from hil.bus.transport import (
+    Congestion,
     GidSource,
     Publisher,
     Sample,
@@ -41,6 +42,16 @@ from hil.bus.transport import (
 from hil.closing import Closing
 
 __all__ = ["ZenohTransport", "unreachable"]
+
+#: Zenoh's congestion control for each `hil.bus.transport.Congestion`. Zenoh's queues
+#: are per link (one per peer session): with DROP a full link loses that sample only,
+#: after Zenoh's ``wait_before_drop`` (1 ms; a fragmented sample's later fragments
+#: wait up to ``max_wait_before_drop_fragments``, 50 ms). Both stay RELIABLE: what a
+#: link does take arrives in order, retransmitted where TCP must.
+_CONGESTION = {
+    "block": zenoh.CongestionControl.BLOCK,
+    "drop": zenoh.CongestionControl.DROP,
+}
 
 _LOG = logging.getLogger(__name__)
 
@@ -208,15 +219,20 @@ class ZenohTransport(Closing):
         """The Zenoh session, for what this API does not cover (queries, the lockstep clock)."""
         return self._session
 
-    def publisher(self, topic: str, typename: str) -> Publisher:
+    def publisher(
+        self, topic: str, typename: str, *, congestion: Congestion = "block"
+    ) -> Publisher:
         """Declare a publisher on the rmw_zenoh key of ``topic`` and ``typename``.
 
-        Samples go reliably, and a full queue blocks rather than drops, so that
-        nothing is lost on the way (lockstep digests depend on it).
+        Samples go reliably. With ``block`` (the default) a full queue blocks rather
+        than drops, so that nothing is lost on the way (lockstep digests depend on
+        it); with ``drop`` a subscriber whose link is full loses the sample and the
+        others still get it (`hil.node_specs.congestion`: a live run's camera).
 
         Args:
             topic: The topic, e.g. ``/camera/image/compressed``.
             typename: A registered type.
+            congestion: What a congested subscriber's link does (`Congestion`).
 
         Returns:
             The publisher, with a fresh GID and sequence numbers from 1.
@@ -234,10 +250,11 @@ class ZenohTransport(Closing):
             zpub = self._session.declare_publisher(
                 key,
                 reliability=zenoh.Reliability.RELIABLE,
-                congestion_control=zenoh.CongestionControl.BLOCK,
+                congestion_control=_CONGESTION[congestion],
             )
             token = self._token("MP", topic, typename, eid)
             pub = _ZenohPublisher(self, topic, typename, key, self._gids.next(topic), zpub, token)
+            pub.congestion = congestion
             self._entities.append(pub)
             self._made.append(pub)
         return pub
