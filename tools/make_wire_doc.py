@@ -12,6 +12,8 @@ written by hand; the parts that restate a definition are written here, between
 * ``attachment``: `hil.bus.attachment` (sizes and the GID length byte);
 * ``liveliness``: `hil.bus.keys.node_token` / `entity_token` (a real token of each
   kind, every part shown) and `hil.bus.keys.DEFAULT_QOS`;
+* ``qos``: `hil.node_specs.congestion_table` (each node's congestion control per
+  topic it publishes, live and in lockstep);
 * ``gate``: `hil.bus.command_gate.REASONS`, in the order they are checked, each with
   the words of that module's docstring.
 
@@ -229,11 +231,22 @@ def gate_block() -> str:
     return "\n".join(rows) + "\n"
 
 
+def qos_block() -> str:
+    """Each node's congestion control per topic it publishes, live and in lockstep."""
+    from hil.node_specs import congestion_table
+
+    rows = ["| node | topic | live | lockstep |", "| --- | --- | --- | --- |"]
+    for node, topic, live, lockstep in congestion_table():
+        rows.append(f"| `{node}` | `{topic}` | {live.upper()} | {lockstep.upper()} |")
+    return "\n".join(rows) + "\n"
+
+
 BLOCKS: dict[str, Callable[[], str]] = {
     "topics": topics_block,
     "messages": messages_block,
     "attachment": attachment_block,
     "liveliness": liveliness_block,
+    "qos": qos_block,
     "gate": gate_block,
 }
 

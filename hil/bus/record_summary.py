@@ -20,6 +20,7 @@ __all__ = [
     "RecordSummary",
     "SkippedSummary",
     "TopicSummary",
+    "camera_frames_lost",
     "missed_at_end",
 ]
 
@@ -31,6 +32,9 @@ __all__ = [
 FRAME_NUMBERED = frozenset(
     {hil_topics.CAMERA_IMAGE, hil_topics.CAMERA_IMAGE_RAW, hil_topics.CAMERA_INFO}
 )
+
+#: The camera's image topics (raw or JPEG: a run has one), whose gaps are frames.
+CAMERA_IMAGES = (hil_topics.CAMERA_IMAGE_RAW, hil_topics.CAMERA_IMAGE)
 
 #: Which clock ``log_time`` is read from (written in the MCAP metadata and the summary).
 LOG_TIME_CLOCK = "realtime"
@@ -242,3 +246,25 @@ def missed_at_end(
         if last > got and (every_topic or topic in covered):
             missed[topic] = missed.get(topic, 0) + last - got
     return missed
+
+
+def camera_frames_lost(summary: RecordSummary, frames_skipped: int) -> int:
+    """Camera frames the recording lost in transport: its frame gaps less those never drawn.
+
+    In a live run the camera's frames drop on a link that cannot take them
+    (`hil.node_specs.congestion`): a recorder that falls behind loses frames instead of
+    holding the camera back. They show as gaps in the image topic's frame numbers; the
+    camera's own report counts the frames it never rendered (``frames_skipped``), and
+    the rest were lost on the way, as ``hil up``'s ``frames_lost`` counts the runner's.
+
+    Args:
+        summary: The recording's summary.
+        frames_skipped: The camera's report's ``frames_skipped``.
+
+    Returns:
+        The frames lost (0 when the recording heard no frames).
+    """
+    gaps = max(
+        (t.frames_not_received for t in summary.topics if t.topic in CAMERA_IMAGES), default=0
+    )
+    return max(0, gaps - frames_skipped)

@@ -148,6 +148,8 @@ def _summary(result: LandingResult, extras: dict[str, Any]) -> str:
             f"at {hover.get('final_altitude_m') or 0.0:.2f} m",
         )
     lines.insert(-1, f"  commands {_commands(extras)}")
+    if "recording" in extras:
+        lines.insert(-1, f"  recorded {_recorded(extras['recording'])}")
     if extras.get("external"):
         by = extras.get("commanded_by") or "nobody"
         lines[1] += f"; external: {', '.join(extras['external'])}"
@@ -188,6 +190,21 @@ def _commands(extras: dict[str, Any]) -> str:
     reasons = ", ".join(f"{k} {v}" for k, v in sorted(rejected.items()))
     refused = f"{sum(rejected.values())} refused" + (f" ({reasons})" if reasons else "")
     return f"{int(extras.get('commands_accepted', 0))} accepted by the bridge, {refused}"
+
+
+def _recorded(recording: dict[str, Any]) -> str:
+    """``--record``'s line: what was written, and what the recording lost, said as lost.
+
+    A live camera's frames drop on a recorder's link that cannot take them
+    (`hil.node_specs.congestion`), so a recorder that falls behind loses frames
+    rather than stalling the camera: they are counted here, never hidden.
+    """
+    missed = sum(int(v) for v in (recording.get("missed_at_end") or {}).values())
+    return (
+        f"{recording.get('messages', 0)} messages, {recording.get('frames_lost', 0)} camera "
+        f"frames lost by the recording (dropped on its link; the camera went on), "
+        f"{recording.get('lost', 0)} other messages lost, {missed} missed at the end"
+    )
 
 
 def _links(links: dict[str, Any]) -> str:

@@ -380,7 +380,7 @@ def _start_recorder(run: _Run, record: Path | None) -> Any:
 
 def _close_recording(run: _Run, recorder: Any, stalls: list[Stall]) -> dict[str, Any]:
     """Write what the run's reports add to the log, and close it: its ``recording``."""
-    from hil.bus.record import missed_at_end
+    from hil.bus.record_summary import camera_frames_lost, missed_at_end
 
     work_dir, launch = run.work_dir, run.launch
     # The nodes have stopped: what is on its way is written first.
@@ -399,13 +399,8 @@ def _close_recording(run: _Run, recorder: Any, stalls: list[Stall]) -> dict[str,
         },
     )
     # Which detector ran, and on what: the stage timings name the stages only.
-    recorder.add_metadata(
-        "hil_detector",
-        {
-            key: str(runner_report.get(key, ""))
-            for key in ("detector", "detector_device", "detector_device_note")
-        },
-    )
+    keys = ("detector", "detector_device", "detector_device_note")
+    recorder.add_metadata("hil_detector", {key: str(runner_report.get(key, "")) for key in keys})
     # A stalled node is marked in the log, beside the traffic it left out.
     recorder.add_metadata(
         "hil_supervision",
@@ -423,7 +418,9 @@ def _close_recording(run: _Run, recorder: Any, stalls: list[Stall]) -> dict[str,
     ]
     so_far = recorder.summary()
     missed = missed_at_end(so_far, [*sent, *run.launcher.sent()])
+    skipped = int(read_report(work_dir / "virtual_camera.json").get("frames_skipped", 0))
     recording = {"messages": so_far.messages, "lost": so_far.lost, "missed_at_end": missed}
+    recording["frames_lost"] = camera_frames_lost(so_far, skipped)  # dropped, not a stall
     recorder.add_metadata(
         "hil_recording", {key: json.dumps(value) for key, value in recording.items()}
     )

@@ -143,8 +143,9 @@ def test_hil_budget_on_a_recording_of_the_examples_run_gives_end_to_end_and_a_ve
     tmp_path: Path, certs: Path
 ) -> None:
     # JPEG frames: `linear`'s raw ones (2.7 MB, 30 a second) outrun the launcher's
-    # recorder over TLS on a loaded machine, and its back-pressure (RELIABLE, BLOCK)
-    # stalls the camera itself, a real stall the run then fails on (docs/external.md).
+    # recorder over TLS on a loaded machine. They once stalled the camera through its
+    # back-pressure (RELIABLE, BLOCK); the live camera now drops what the recorder's link
+    # cannot take (docs/wire.md §6), but a recording that keeps its frames is this test's.
     jpeg = "[nodes.virtual_camera]\njpeg_quality = 80\n"
     code, result, err = _run(tmp_path, certs, "team-a", tmp_path / "run.mcap", jpeg)
     assert code == 0, (result.get("reasons"), err)

@@ -197,6 +197,8 @@ def test_a_rogue_peer_changes_nothing_and_its_forgeries_are_counted(rogue_run):
         recording = recorded.metadata["hil_recording"]
     # What the nodes sent and the log lacks at its end is counted, in JSON and log alike.
     assert json.loads(recording["missed_at_end"]) == extras["recording"]["missed_at_end"]
+    # Lockstep blocks (`hil.node_specs.congestion`): the recording lost no camera frame.
+    assert json.loads(recording["frames_lost"]) == extras["recording"]["frames_lost"] == 0
     assert json.loads(recording["messages"]) == extras["recording"]["messages"] > 0
     assert json.loads(bus["commands_rejected"]) == rejected
     assert int(bus["states_ignored"]) == extras["states_ignored"]

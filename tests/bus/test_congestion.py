@@ -12,8 +12,9 @@ Live, the camera drops on the slow link: the camera keeps its rate, the slow
 subscriber loses frames and `hil.bus.lost` counts each. The fast subscriber gets
 every frame its own link can take: Zenoh drops a frame on any link whose queue has
 no room for its next fragment within ``max_wait_before_drop_fragments`` (50 ms), which
-a starved CPU can cause (measured: 1 frame in 450 on a loaded 2-core machine), so the
-bound is "all but `FAST_BOUND`", each loss counted, never the slow link's dozens.
+a starved CPU can cause (measured on a loaded 2-core machine: 1 of 30 once, 1 of 450
+in a longer run), so the bound is "all but `FAST_BOUND`", each loss counted, never
+the slow link's dozens.
 In lockstep (and before this policy, everywhere) the camera blocks: the slow
 subscriber gets everything and holds the camera to its own pace.
 """

@@ -60,3 +60,23 @@ def test_camera_frames_not_rendered_are_not_lost_in_the_summary_nor_in_info(tmp_
         else next(t for t in info if t["topic"] == topics.CAMERA_IMAGE)
     )
     assert entry["lost"] == 0
+
+
+def test_the_recordings_camera_frames_lost_are_its_gaps_less_the_frames_never_drawn(tmp_path):
+    """`hil up --record`'s ``frames_lost``: what the recording's link dropped, as lost."""
+    from hil.bus.record_summary import camera_frames_lost
+
+    camera_gid = bytes(range(16))
+    clock = iter(range(100, 200))
+    with LiveRecorder(tmp_path / "live.mcap", clock=lambda: next(clock)) as rec:
+        key = topic_key(topics.CAMERA_IMAGE, COMPRESSED)
+        for n in (0, 1, 4, 5, 9):  # 5 frames not received: 2 never drawn, 3 dropped
+            assert rec.handle(key, frame(n), encode_attachment(n + 1, 10 + n, camera_gid))
+    summary = rec.summary()
+    assert summary.frames_not_received == 5
+    assert camera_frames_lost(summary, frames_skipped=2) == 3
+    assert camera_frames_lost(summary, frames_skipped=5) == 0
+    # A recording without frames lost none (the camera's report may still count some).
+    empty = LiveRecorder(tmp_path / "empty.mcap")
+    empty.close()
+    assert camera_frames_lost(empty.summary(), frames_skipped=4) == 0
