@@ -33,7 +33,6 @@ from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY
 from hil.tomltable import BadValueError, Bound
 
 __all__ = [
-    "CONGESTIONS",
     "NODES",
     "NODE_SPECS",
     "PEER_KEY_OPTIONS",
@@ -61,15 +60,10 @@ __all__ = [
     "unregister_node",
 ]
 
-#: What a publisher does when a subscriber's link cannot take a sample now (QoS, the
-#: transport's `hil.bus.transport.Publisher.congestion`): ``block`` waits for it (no
-#: loss; a slow subscriber slows the publisher for everyone), ``drop`` loses that
-#: sample on that link only (sensor data, ROS 2's sensor-data profile: a frame late
-#: is a frame lost, and the subscriber counts it as a sequence gap, `hil.bus.lost`).
+#: What a publisher does when a subscriber's link is full (`congestion`): ``block``
+#: waits (no loss; a slow subscriber slows it for everyone), ``drop`` loses the sample
+#: on that link only (sensor data; the subscriber counts a gap, `hil.bus.lost`).
 Congestion = Literal["block", "drop"]
-
-#: Every `Congestion`, in the order the docs name them.
-CONGESTIONS: tuple[Congestion, ...] = ("block", "drop")
 
 K = TypeVar("K")
 V = TypeVar("V")
@@ -303,8 +297,7 @@ def register_node(spec: NodeSpec) -> NodeSpec:
         The spec.
 
     Raises:
-        ValueError: Its name, ``hil node`` name or peer-key option is taken, or a
-            sensor topic is not one it publishes.
+        ValueError: Its name, ``hil node`` name or peer-key option is taken (or bad).
     """
     for other in _REGISTRY.values():
         for what in ("name", "cli_name", "peer_key_option"):
@@ -423,18 +416,12 @@ def lockstep_subscribers() -> dict[str, frozenset[str]]:
 def congestion(name: str, topic: str, *, lockstep: bool) -> Congestion:
     """What node ``name``'s publisher on ``topic`` does on a congested link.
 
-    A live run's sensor data (the node's `NodeSpec.sensor_topics`: the camera's frames
-    and camera info) drops: a subscriber that falls behind (a recorder over TLS on a
-    loaded machine) loses frames, counted as lost, and the camera goes on for everyone
-    else, as a real camera's live feed does. Everything else blocks: commands,
-    states, touchdown reports, heartbeats and acks are never dropped. In lockstep all
-    block: each tick waits for its frame anyway, and a frame dropped there would change
-    the run (its digest is ``hil land``'s).
-
-    Args:
-        name: The node (ROS 2 node name); one not in the catalog blocks.
-        topic: The topic it publishes.
-        lockstep: Whether the run follows the lockstep clock.
+    A live run's sensor data (`NodeSpec.sensor_topics`) drops: a subscriber that falls
+    behind (a recorder) loses frames, counted, and the camera goes on for the others,
+    as a real camera's live feed does. All else blocks (commands, states, touchdown,
+    heartbeats, acks), and so does everything in lockstep: each tick waits for its
+    frame anyway, and a dropped frame would change the run (its digest is hil land's).
+    A node not in the catalog blocks.
     """
     spec = _REGISTRY.get(name)
     if lockstep or spec is None or topic not in spec.sensor_topics:
@@ -445,14 +432,9 @@ def congestion(name: str, topic: str, *, lockstep: bool) -> Congestion:
 def congestion_table() -> list[tuple[str, str, Congestion, Congestion]]:
     """(node, topic, live, lockstep) for every topic a node publishes, in catalog order."""
     return [
-        (
-            spec.name,
-            topic,
-            congestion(spec.name, topic, lockstep=False),
-            congestion(spec.name, topic, lockstep=True),
-        )
-        for spec in _REGISTRY.values()
-        for topic in spec.publishes
+        (s.name, t, congestion(s.name, t, lockstep=False), congestion(s.name, t, lockstep=True))
+        for s in _REGISTRY.values()
+        for t in s.publishes
     ]
 
 

@@ -43,10 +43,9 @@ from hil.bus.keys import (
     validate_topic,
 )
 from hil.closing import Closing
-from hil.node_specs import CONGESTIONS, Congestion
+from hil.node_specs import Congestion
 
 __all__ = [
-    "CONGESTIONS",
     "Congestion",
     "GidSource",
     "Publisher",
