@@ -248,23 +248,32 @@ def missed_at_end(
     return missed
 
 
-def camera_frames_lost(summary: RecordSummary, frames_skipped: int) -> int:
-    """Camera frames the recording lost in transport: its frame gaps less those never drawn.
+def camera_frames_lost(summary: RecordSummary, sent: Iterable[Mapping[str, Any]]) -> int:
+    """Camera frames the camera sent that the recording does not hold.
 
     In a live run the camera's frames drop on a link that cannot take them
     (`hil.node_specs.congestion`): a recorder that falls behind loses frames instead of
-    holding the camera back. They show as gaps in the image topic's frame numbers; the
-    camera's own report counts the frames it never rendered (``frames_skipped``), and
-    the rest were lost on the way, as ``hil up``'s ``frames_lost`` counts the runner's.
+    holding the camera back. Counted against the camera's own report of what each of
+    its image publishers sent, by GID: frames it never rendered were never sent (in
+    lockstep, the frames between decisions), another publisher's frames on the topic
+    are not the camera's, and the frames sent after the last one heard count too.
 
     Args:
         summary: The recording's summary.
-        frames_skipped: The camera's report's ``frames_skipped``.
+        sent: The camera's report's ``published`` entries
+            (`hil.bus.transport.Publisher.sent_report`: ``topic``, ``gid``, ``sent``).
 
     Returns:
-        The frames lost (0 when the recording heard no frames).
+        The frames lost (0 without the camera's report: an external camera's).
     """
-    gaps = max(
-        (t.frames_not_received for t in summary.topics if t.topic in CAMERA_IMAGES), default=0
-    )
-    return max(0, gaps - frames_skipped)
+    got = {
+        (t.topic, p.gid.hex()): p.received - p.duplicates
+        for t in summary.topics
+        for p in t.publishers
+    }
+    lost = 0
+    for report in sent:
+        topic, gid = str(report.get("topic")), str(report.get("gid"))
+        if topic in CAMERA_IMAGES:
+            lost += max(0, int(report.get("sent") or 0) - got.get((topic, gid), 0))
+    return lost

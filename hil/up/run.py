@@ -412,9 +412,9 @@ def _close_recording(run: _Run, recorder: Any, stalls: list[Stall]) -> dict[str,
     ]
     so_far = recorder.summary()
     missed = missed_at_end(so_far, [*sent, *run.launcher.sent()])
-    skipped = int(read_report(work_dir / "virtual_camera.json").get("frames_skipped", 0))
+    camera = read_report(work_dir / "virtual_camera.json").get("published", [])
     recording = {"messages": so_far.messages, "lost": so_far.lost, "missed_at_end": missed}
-    recording["frames_lost"] = camera_frames_lost(so_far, skipped)  # dropped, not a stall
+    recording["frames_lost"] = camera_frames_lost(so_far, camera)  # dropped, not a stall
     recorder.add_metadata(
         "hil_recording", {key: json.dumps(value) for key, value in recording.items()}
     )

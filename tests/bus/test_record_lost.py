@@ -62,21 +62,24 @@ def test_camera_frames_not_rendered_are_not_lost_in_the_summary_nor_in_info(tmp_
     assert entry["lost"] == 0
 
 
-def test_the_recordings_camera_frames_lost_are_its_gaps_less_the_frames_never_drawn(tmp_path):
+def test_the_recordings_camera_frames_lost_are_what_the_camera_sent_and_it_lacks(tmp_path):
     """`hil up --record`'s ``frames_lost``: what the recording's link dropped, as lost."""
     from hil.bus.record_summary import camera_frames_lost
 
-    camera_gid = bytes(range(16))
+    camera_gid, rogue_gid = bytes(range(16)), bytes(range(2, 18))
     clock = iter(range(100, 200))
     with LiveRecorder(tmp_path / "live.mcap", clock=lambda: next(clock)) as rec:
         key = topic_key(topics.CAMERA_IMAGE, COMPRESSED)
-        for n in (0, 1, 4, 5, 9):  # 5 frames not received: 2 never drawn, 3 dropped
+        # The camera sent frames 0, 1, 2, 4, 5, 7, 9 (3, 6, 8 never drawn): 2 and 7 dropped.
+        for n in (0, 1, 4, 5, 9):
             assert rec.handle(key, frame(n), encode_attachment(n + 1, 10 + n, camera_gid))
+        for n in (0, 1, 5):  # another publisher's frames on the topic are not the camera's
+            assert rec.handle(key, frame(n), encode_attachment(n + 1, 10 + n, rogue_gid))
     summary = rec.summary()
-    assert summary.frames_not_received == 5
-    assert camera_frames_lost(summary, frames_skipped=2) == 3
-    assert camera_frames_lost(summary, frames_skipped=5) == 0
-    # A recording without frames lost none (the camera's report may still count some).
-    empty = LiveRecorder(tmp_path / "empty.mcap")
-    empty.close()
-    assert camera_frames_lost(empty.summary(), frames_skipped=4) == 0
+    camera = {"topic": topics.CAMERA_IMAGE, "gid": camera_gid.hex(), "sent": 7, "last_seq": 10}
+    assert camera_frames_lost(summary, [camera]) == 2
+    # Frames sent after the last one heard count too; other topics do not.
+    later = {**camera, "sent": 9, "last_seq": 12}
+    info = {"topic": topics.CAMERA_INFO, "gid": camera_gid.hex(), "sent": 50, "last_seq": 50}
+    assert camera_frames_lost(summary, [later, info]) == 4
+    assert camera_frames_lost(summary, []) == 0  # an external camera: no report
