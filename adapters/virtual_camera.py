@@ -19,7 +19,10 @@ superseded in the one-slot inbox while a frame was being drawn) is a gap at the
 subscriber; the report's ``frames_skipped`` counts those frame numbers (between the
 first and the last frame published; in lockstep only decision frames count), so that a
 subscriber's gaps minus ``frames_skipped`` is what the transport lost (`hil.up`). The
-attachment's source timestamp is the host's real-time clock at publication.
+attachment's source timestamp is the host's real-time clock at publication. Live,
+the frames and camera info drop on a subscriber's link that cannot take them (DROP
+congestion control, `hil.node_specs.congestion`): a slow recorder loses frames and
+never holds the camera back; in lockstep they block.
 
 ``--source`` picks where the frames come from (default ``render``, the above):
 
