@@ -20,6 +20,7 @@ __all__ = [
     "RecordSummary",
     "SkippedSummary",
     "TopicSummary",
+    "camera_frames_lost",
     "missed_at_end",
 ]
 
@@ -31,6 +32,9 @@ __all__ = [
 FRAME_NUMBERED = frozenset(
     {hil_topics.CAMERA_IMAGE, hil_topics.CAMERA_IMAGE_RAW, hil_topics.CAMERA_INFO}
 )
+
+#: The camera's image topics (raw or JPEG: a run has one), whose gaps are frames.
+CAMERA_IMAGES = (hil_topics.CAMERA_IMAGE_RAW, hil_topics.CAMERA_IMAGE)
 
 #: Which clock ``log_time`` is read from (written in the MCAP metadata and the summary).
 LOG_TIME_CLOCK = "realtime"
@@ -242,3 +246,34 @@ def missed_at_end(
         if last > got and (every_topic or topic in covered):
             missed[topic] = missed.get(topic, 0) + last - got
     return missed
+
+
+def camera_frames_lost(summary: RecordSummary, sent: Iterable[Mapping[str, Any]]) -> int:
+    """Camera frames the camera sent that the recording does not hold.
+
+    In a live run the camera's frames drop on a link that cannot take them
+    (`hil.node_specs.congestion`): a recorder that falls behind loses frames instead of
+    holding the camera back. Counted against the camera's own report of what each of
+    its image publishers sent, by GID: frames it never rendered were never sent (in
+    lockstep, the frames between decisions), another publisher's frames on the topic
+    are not the camera's, and the frames sent after the last one heard count too.
+
+    Args:
+        summary: The recording's summary.
+        sent: The camera's report's ``published`` entries
+            (`hil.bus.transport.Publisher.sent_report`: ``topic``, ``gid``, ``sent``).
+
+    Returns:
+        The frames lost (0 without the camera's report: an external camera's).
+    """
+    got = {
+        (t.topic, p.gid.hex()): p.received - p.duplicates
+        for t in summary.topics
+        for p in t.publishers
+    }
+    lost = 0
+    for report in sent:
+        topic, gid = str(report.get("topic")), str(report.get("gid"))
+        if topic in CAMERA_IMAGES:
+            lost += max(0, int(report.get("sent") or 0) - got.get((topic, gid), 0))
+    return lost

@@ -40,7 +40,7 @@ from hil.sim.pipeline_timing import LoopSchedule
 from hil.up.errors import UpError
 from hil.up.external import SessionWatch, join_document, judge, wait_joined, write_join
 from hil.up.faults import Fault, FaultLog, hold_s
-from hil.up.follow import follow_progress, forward_live
+from hil.up.follow import follow_progress, forward_live, start_recorder
 from hil.up.launch import Launch, NodeLaunch
 from hil.up.lockstep import drive_lockstep
 from hil.up.ros1 import start_bridge
@@ -366,22 +366,16 @@ def supervise(
 
 
 def _start_recorder(run: _Run, record: Path | None) -> Any:
-    """``--record``: a `hil.bus.record.LiveRecorder` on the launcher's session, or None."""
+    """``--record``: a `hil.bus.record.LiveRecorder` on a session of its own, or None."""
     if record is None:
         return None
-    from hil.bus.record import LiveRecorder
-    from hil.log.bag_writer import STREAM_STAMPS
-
-    meta = {"launcher": "hil up", "stamp_clock": STREAM_STAMPS}
-    recorder = LiveRecorder(record, run.launcher, metadata=meta)
-    recorder.start()
-    run.recorder = recorder
-    return recorder
+    run.recorder = start_recorder(run.launcher.config, record)
+    return run.recorder
 
 
 def _close_recording(run: _Run, recorder: Any, stalls: list[Stall]) -> dict[str, Any]:
     """Write what the run's reports add to the log, and close it: its ``recording``."""
-    from hil.bus.record import missed_at_end
+    from hil.bus.record_summary import camera_frames_lost, missed_at_end
 
     work_dir, launch = run.work_dir, run.launch
     # The nodes have stopped: what is on its way is written first.
@@ -400,13 +394,8 @@ def _close_recording(run: _Run, recorder: Any, stalls: list[Stall]) -> dict[str,
         },
     )
     # Which detector ran, and on what: the stage timings name the stages only.
-    recorder.add_metadata(
-        "hil_detector",
-        {
-            key: str(runner_report.get(key, ""))
-            for key in ("detector", "detector_device", "detector_device_note")
-        },
-    )
+    keys = ("detector", "detector_device", "detector_device_note")
+    recorder.add_metadata("hil_detector", {key: str(runner_report.get(key, "")) for key in keys})
     # A stalled node is marked in the log, beside the traffic it left out.
     recorder.add_metadata(
         "hil_supervision",
@@ -424,11 +413,14 @@ def _close_recording(run: _Run, recorder: Any, stalls: list[Stall]) -> dict[str,
     ]
     so_far = recorder.summary()
     missed = missed_at_end(so_far, [*sent, *run.launcher.sent()])
+    camera = read_report(work_dir / "virtual_camera.json").get("published", [])
     recording = {"messages": so_far.messages, "lost": so_far.lost, "missed_at_end": missed}
+    recording["frames_lost"] = camera_frames_lost(so_far, camera)  # dropped, not a stall
     recorder.add_metadata(
         "hil_recording", {key: json.dumps(value) for key, value in recording.items()}
     )
     recorder.close()
+    recorder.transport.close()
     if recorder.error is not None:  # the run's verdict says so (`collect`)
         recording.update(error=recorder.error, dropped=recorder.dropped)
     return recording
@@ -543,7 +535,7 @@ def run_up(
             folder, removed afterwards).
         python: The interpreter that runs the nodes.
         record: Record every topic the nodes publish to this MCAP file
-            (`hil.bus.record.LiveRecorder` on the launcher's session).
+            (`hil.bus.record.LiveRecorder` on a session of its own, `hil.up.follow.start_recorder`).
         on_progress: Called with the simulated time (s) of each state the bridge
             publishes and the phase of the runner's last command (for a progress
             bar); the launcher only listens, so the run is the same without it.

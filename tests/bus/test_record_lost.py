@@ -60,3 +60,26 @@ def test_camera_frames_not_rendered_are_not_lost_in_the_summary_nor_in_info(tmp_
         else next(t for t in info if t["topic"] == topics.CAMERA_IMAGE)
     )
     assert entry["lost"] == 0
+
+
+def test_the_recordings_camera_frames_lost_are_what_the_camera_sent_and_it_lacks(tmp_path):
+    """`hil up --record`'s ``frames_lost``: what the recording's link dropped, as lost."""
+    from hil.bus.record_summary import camera_frames_lost
+
+    camera_gid, rogue_gid = bytes(range(16)), bytes(range(2, 18))
+    clock = iter(range(100, 200))
+    with LiveRecorder(tmp_path / "live.mcap", clock=lambda: next(clock)) as rec:
+        key = topic_key(topics.CAMERA_IMAGE, COMPRESSED)
+        # The camera sent frames 0, 1, 2, 4, 5, 7, 9 (3, 6, 8 never drawn): 2 and 7 dropped.
+        for n in (0, 1, 4, 5, 9):
+            assert rec.handle(key, frame(n), encode_attachment(n + 1, 10 + n, camera_gid))
+        for n in (0, 1, 5):  # another publisher's frames on the topic are not the camera's
+            assert rec.handle(key, frame(n), encode_attachment(n + 1, 10 + n, rogue_gid))
+    summary = rec.summary()
+    camera = {"topic": topics.CAMERA_IMAGE, "gid": camera_gid.hex(), "sent": 7, "last_seq": 10}
+    assert camera_frames_lost(summary, [camera]) == 2
+    # Frames sent after the last one heard count too; other topics do not.
+    later = {**camera, "sent": 9, "last_seq": 12}
+    info = {"topic": topics.CAMERA_INFO, "gid": camera_gid.hex(), "sent": 50, "last_seq": 50}
+    assert camera_frames_lost(summary, [later, info]) == 4
+    assert camera_frames_lost(summary, []) == 0  # an external camera: no report
