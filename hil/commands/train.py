@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from hil.jsonout import dumps
-    from hil.learn.config import load_train_config, refuse_unmodelled
+    from hil.learn.config import load_train_config
     from hil.learn.curve import write_curve
     from hil.learn.train import (
         CURVE_FIELDS,
@@ -63,7 +63,6 @@ def run(args: argparse.Namespace) -> int:
     from hil.progress import progress
 
     config = load_train_config(args.config)
-    refuse_unmodelled(config, args.config or "<config>")
     out = new_output("train", args.out, ".npz", "policy file", args.force)
     if args.seed is not None:
         config = replace(config, seed=args.seed)

@@ -22,9 +22,10 @@ its detection noise comes from its own stream. So world ``i`` flies the landing 
 do, bit for bit: it is the same code on the same state. The tests check episodes
 against `LandingEnv`.
 
-``[pipeline]`` knobs (the scenario's or `EnvConfig.pipeline`,
-`hil.learn.env.episode_pipeline`): a world that flies them takes its decisions from
-its `hil.sim.pipeline_timing.LoopSchedule` and is stepped by
+``[pipeline]`` knobs (the scenario's, `EnvConfig.pipeline`, or drawn per episode
+from `EnvConfig.latency_randomization` and the episode's seed:
+`hil.learn.env.episode_pipeline`): a world that flies them takes its decisions
+from its `hil.sim.pipeline_timing.LoopSchedule` and is stepped by
 `hil.sim.loop_events.LoopEvents` (`BatchWorld.reset` with ``queued``), as
 `LandingEnv` is; the others keep the frame ring, which is the same loop without
 latencies.
@@ -336,7 +337,7 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
         self._index[i] = index
         self._seed[i] = run_seed
         scenario = self._scenarios[index]
-        params = episode_pipeline(self.config, scenario)
+        params = episode_pipeline(self.config, scenario, run_seed)
         queued = not params.is_default
         self.world.reset(i, scenario, run_seed, queued=queued)
         self._schedule[i] = LoopSchedule(params, run_seed, scenario.timeout_ns) if queued else None
@@ -374,8 +375,7 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
         while active:
             rows = np.asarray(active, np.int64)
             timeouts = np.array([self._scenarios[self._index[i]].timeout_ns for i in active])
-            t_dec = self._decision_times(rows, timeouts)
-            late = t_dec > timeouts
+            t_dec, late = self._decision_times(rows, timeouts)
             go = rows[~late]
             targets = world.t_ns.copy()
             targets[go] = t_dec[~late]
@@ -466,15 +466,24 @@ class BatchLandingEnv(gym.vector.VectorEnv[NDArray[np.float32], NDArray[np.int64
         ]
         return asked, flown, handed
 
-    def _decision_times(self, rows: IntArray, timeouts: IntArray) -> IntArray:
-        """Each world's next decision instant (past its timeout: there is none)."""
+    def _decision_times(
+        self, rows: IntArray, timeouts: IntArray
+    ) -> tuple[IntArray, NDArray[np.bool_]]:
+        """Each world's next decision instant, and whether there is none (the timeout).
+
+        Without knobs a decision past the timeout is none; with them the schedule's
+        rule holds, as in `LandingEnv`: none starts past the timeout, but one started
+        before it is decided (and flown) even after it.
+        """
         t_dec = self._k[rows] * self._period
+        late = t_dec > timeouts
         for j, i in enumerate(rows.tolist()):
             schedule = self._schedule[i]
             if schedule is not None:
                 decision = self._decision[i] = schedule.decision(int(self._k[i]))
+                late[j] = decision is None
                 t_dec[j] = timeouts[j] + 1 if decision is None else decision.decided_ns
-        return t_dec
+        return t_dec, late
 
     def _act_times(self, rows: list[int]) -> list[int]:
         """When the commands of each world's decision act (read for knob worlds only)."""

@@ -31,8 +31,11 @@ normalize_rewards = true
 [network]
 hidden = [128, 128]   # the paper's
 
+[env.pipeline]               # optional: fixed [pipeline] knobs for every episode
+process_latency_ms = 50      # (docs/budget.md's keys; not with [latency_randomization])
+
 [latency_randomization]      # optional, off without it (hil/learn/latency_random.py)
-total_ms = [0, 400]
+total_ms = [0, 400]          # each episode draws its own [pipeline] knobs
 ```
 
 Every table and key is optional; every number has a range (`TRAIN_BOUNDS`, shown in
@@ -54,7 +57,7 @@ from hil.learn.latency_random import (
     LatencyRandomization,
     latency_randomization,
 )
-from hil.sim.pipeline_params import pipeline_table
+from hil.sim.pipeline_params import PIPELINE_KEYS, PipelineParams, pipeline_table
 from hil.tomlfile import parse_toml, read_toml_text
 from hil.tomltable import (
     SEED,
@@ -76,7 +79,6 @@ __all__ = [
     "TrainConfig",
     "TrainConfigError",
     "load_train_config",
-    "refuse_unmodelled",
 ]
 
 
@@ -132,8 +134,9 @@ class TrainConfig:
         env: The environment.
         ppo: PPO hyper-parameters.
         network: The network's shape.
-        latency_randomization: Each episode's ``[pipeline]`` drawn from it
-            (`hil.learn.latency_random`); None, the default: no latency table.
+
+    The ``[latency_randomization]`` and ``[env.pipeline]`` tables live in ``env``
+    (`EnvConfig.latency_randomization`, `EnvConfig.pipeline`): the environment flies them.
     """
 
     seed: int = 0
@@ -143,7 +146,11 @@ class TrainConfig:
     env: EnvConfig = field(default_factory=EnvConfig)
     ppo: PpoConfig = field(default_factory=PpoConfig)
     network: NetworkConfig = field(default_factory=NetworkConfig)
-    latency_randomization: LatencyRandomization | None = None
+
+    @property
+    def latency_randomization(self) -> LatencyRandomization | None:
+        """What each episode's ``[pipeline]`` is drawn from (None: off), the env's."""
+        return self.env.latency_randomization
 
 
 #: The range of every number of a training config, by the key its messages name
@@ -245,6 +252,10 @@ _FIELDS: dict[str, dict[str, Checker[Any]]] = {
     "latency_randomization": LATENCY_RANDOM_KEYS,
 }
 
+#: The sub-tables of a table, with their keys' checkers: ``[env.pipeline]`` holds
+#: the scenario's ``[pipeline]`` keys (docs/budget.md), fixed for every episode.
+_NESTED: dict[str, dict[str, dict[str, Checker[Any]]]] = {"env": {"pipeline": PIPELINE_KEYS}}
+
 
 def _checked(doc: dict[str, Any], source: str) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
@@ -259,8 +270,19 @@ def _checked(doc: dict[str, Any], source: str) -> dict[str, dict[str, Any]]:
                 found_text=f"unknown table [{name}]",
             )
         table = sub_table(source, doc, name, TrainConfigError)
-        known = "one of " + ", ".join(fields)
-        out[name] = read_table(source, name, table, fields, TrainConfigError, known=known)
+        nested = _NESTED.get(name, {})
+        known = "one of " + ", ".join([*fields, *nested])
+        out[name] = read_table(
+            source, name, table, fields, TrainConfigError, known=known, skip=nested
+        )
+        for key, keys in nested.items():
+            if key in table:  # a sub-table: [env.pipeline]
+                where = f"{name}.{key}"
+                inner = sub_table(source, table, key, TrainConfigError, section=where)
+                known = "one of " + ", ".join(keys)
+                out[name][key] = read_table(
+                    source, where, inner, keys, TrainConfigError, known=known
+                )
     return out
 
 
@@ -281,6 +303,24 @@ def parse_train_config(text: str, source: str = "<string>") -> TrainConfig:
     base = TrainConfig()
     env_values = dict(doc.get("env", {}))  # lists come as tuples (list_of)
     env_values.setdefault("scenarios", base.env.scenarios)
+    if "pipeline" in env_values:
+        env_values["pipeline"] = PipelineParams(**env_values["pipeline"])
+    if "latency_randomization" in doc:
+        if "pipeline" in env_values:
+            raise TrainConfigError(
+                source,
+                "[latency_randomization]",
+                "no [env.pipeline] beside it (fixed knobs or drawn ones)",
+                None,
+                found_text="both tables",
+            )
+        try:
+            rand = latency_randomization(doc["latency_randomization"])
+        except ValueError as exc:
+            raise TrainConfigError(
+                source, "[latency_randomization]", "valid values", None, found_text=str(exc)
+            ) from None
+        env_values["latency_randomization"] = rand
     try:
         env = EnvConfig(**env_values)
     except ValueError as exc:
@@ -288,15 +328,7 @@ def parse_train_config(text: str, source: str = "<string>") -> TrainConfig:
     ppo = replace(base.ppo, **doc.get("ppo", {}))
     network = NetworkConfig(**doc.get("network", {}))
     train = doc.get("train", {})
-    rand = None
-    if "latency_randomization" in doc:
-        try:
-            rand = latency_randomization(doc["latency_randomization"])
-        except ValueError as exc:
-            raise TrainConfigError(
-                source, "[latency_randomization]", "valid values", None, found_text=str(exc)
-            ) from None
-    config = replace(base, **train, env=env, ppo=ppo, network=network, latency_randomization=rand)
+    config = replace(base, **train, env=env, ppo=ppo, network=network)
     if config.ppo.batch_size > config.ppo.n_steps * config.n_envs:
         raise TrainConfigError(
             source, "[ppo] batch_size", "at most n_steps x n_envs", config.ppo.batch_size
@@ -331,9 +363,10 @@ def config_to_dict(config: TrainConfig) -> dict[str, Any]:
             for f in fields(obj)
         }
 
-    tables = ("env", "ppo", "network", "latency_randomization")
+    tables = ("env", "ppo", "network")
     top = {k: v for k, v in plain(config).items() if k not in tables}
     env = plain(config.env)
+    del env["latency_randomization"]  # its own table, below
     if config.env.pipeline is not None:
         env["pipeline"] = pipeline_table(config.env.pipeline)
     out = {
@@ -345,24 +378,3 @@ def config_to_dict(config: TrainConfig) -> dict[str, Any]:
     if config.latency_randomization is not None:  # absent when off: metadata unchanged
         out["latency_randomization"] = plain(config.latency_randomization)
     return out
-
-
-def refuse_unmodelled(config: TrainConfig, source: str = "<config>") -> None:
-    """Refuse a ``[latency_randomization]`` the training environment would not fly.
-
-    The per-episode tables are drawn (`hil.learn.latency_random.episode_scenario`),
-    but the render-free environment does not model ``[pipeline]`` yet (issue 32): a
-    run with the table would train a policy on no latency under a name that says
-    otherwise, so it is one line, exit 2, before any work.
-
-    Raises:
-        TrainConfigError: The config randomises latency.
-    """
-    if config.latency_randomization is not None:
-        raise TrainConfigError(
-            source,
-            "[latency_randomization]",
-            "no such table while the training environment does not model [pipeline]",
-            None,
-            found_text="a latency randomisation (the environment would fly it without latency)",
-        )

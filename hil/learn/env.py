@@ -14,9 +14,9 @@ Timing is `hil land`'s, from the same code: the decisions of the episode's
 8 FPS, on the newest 30 FPS frame), the world stepped by `hil.sim.loop_events.LoopEvents`
 through every frame stamp and every command acting (at the decision without knobs;
 with them frames reach the controller late and commands act at their arrival). The
-knobs are the scenario's, or `EnvConfig.pipeline` for every episode
-(`episode_pipeline`). An episode truncated at the timeout ends there: commands still
-on their way do not fly.
+knobs are the scenario's, `EnvConfig.pipeline` for every episode, or each episode's
+own, drawn from `EnvConfig.latency_randomization` (`episode_pipeline`). An episode
+truncated at the timeout ends there: commands still on their way do not fly.
 
 The agent is asked only when the controller would ask the policy (phase
 ``TRACKING``). Decisions in the other phases (target lost: hover and climb) run by
@@ -61,6 +61,8 @@ from hil.core.observation import OBSERVATION_KINDS
 from hil.core.schedule import CAMERA_FPS
 from hil.core.tracking import world_to_body
 from hil.learn.detection import DetectionModel, apply_detection_model
+from hil.learn.latency_random import LatencyRandomization
+from hil.learn.latency_random import episode_pipeline as draw_pipeline
 from hil.learn.reward import Reward, RewardInputs, load_reward
 from hil.sim.loop_events import LoopEvents
 from hil.sim.pipeline_params import PipelineParams
@@ -106,6 +108,9 @@ class EnvConfig:
             baseline declares); off for the shipped PPO policies, trained without it.
         pipeline: The ``[pipeline]`` knobs every episode flies instead of its
             scenario's (`hil.sim.pipeline_params.PipelineParams`); None: the scenario's.
+        latency_randomization: Each episode draws its own ``[pipeline]`` knobs from
+            it instead (`hil.learn.latency_random`, `episode_pipeline`); None: off.
+            Not with ``pipeline``.
     """
 
     scenarios: tuple[str, ...] = (
@@ -125,6 +130,7 @@ class EnvConfig:
     episode_end: str = "handover"
     feed_forward: bool = False
     pipeline: PipelineParams | None = None
+    latency_randomization: LatencyRandomization | None = None
 
     def __post_init__(self) -> None:
         if not self.scenarios:
@@ -135,13 +141,26 @@ class EnvConfig:
             raise ValueError(f"latency_s={self.latency_s!r}, expected 0..1")
         if self.episode_end not in ("handover", "touchdown"):
             raise ValueError(f"episode_end={self.episode_end!r}, expected handover or touchdown")
+        if self.pipeline is not None and self.latency_randomization is not None:
+            raise ValueError("pipeline and latency_randomization: fixed knobs or drawn ones")
 
 
-def episode_pipeline(config: EnvConfig, scenario: Scenario) -> PipelineParams:
+def episode_pipeline(config: EnvConfig, scenario: Scenario, seed: int) -> PipelineParams:
     """The ``[pipeline]`` knobs an episode of ``scenario`` flies (both envs ask here).
 
-    `EnvConfig.pipeline` when set, else the scenario's own.
+    Drawn from `EnvConfig.latency_randomization` when set, from the episode's seed
+    (`hil.learn.latency_random.episode_pipeline`, its own stream: the episode's other
+    draws stay as they were); else `EnvConfig.pipeline` when set; else the
+    scenario's own.
+
+    Args:
+        config: The environment.
+        scenario: The scenario the episode drew.
+        seed: The episode's scenario seed (itself drawn from the environment's seed,
+            so episode ``k`` of world ``i`` has one table, whichever env flies it).
     """
+    if config.latency_randomization is not None:
+        return draw_pipeline(config.latency_randomization, seed, 0)
     return config.pipeline if config.pipeline is not None else scenario.pipeline
 
 
@@ -248,7 +267,7 @@ class LandingEnv(gym.Env[NDArray[np.float32], NDArray[np.int64]]):
             tracking_feed_forward=self.config.feed_forward,
         )
         self._world = World(scenario, run_seed, camera_fps=CAMERA_FPS)
-        params = episode_pipeline(self.config, scenario)
+        params = episode_pipeline(self.config, scenario, run_seed)
         self._schedule = LoopSchedule(params, run_seed, scenario.timeout_ns)
         self._states = {}
         self._loop = LoopEvents(self._world, self._on_capture)

@@ -9,17 +9,17 @@ A training config's optional table::
     processed_fps = [4, 8, 15]      # one drawn per episode
     frame_drop_max = 0.05           # each episode's drop rate, uniform in [0, max]
 
-`episode_pipeline` draws episode ``k``'s `PipelineParams` from the run's seed on a
-stream of its own (``spawn_key = (STREAM_LATENCY_RANDOM, k)``), so the table moves no
-other draw of training, and the same seed and episode give the same table whichever
-environment flies it. `episode_scenario` puts it on the scenario the episode drew:
-the training environment then flies it by the loop's latency rule
-(`hil.core.latency`) once it models ``[pipeline]`` (docs/learning.md).
+`episode_pipeline` draws a `PipelineParams` from a seed on a stream of its own
+(``spawn_key = (STREAM_LATENCY_RANDOM, k)``), so the table moves no other draw of
+training. The training environments draw each episode's from the episode's own
+scenario seed (itself drawn from the run's seed: `hil.learn.env.episode_pipeline`,
+the one place both envs ask), so an episode has one table whichever environment
+flies it, and they fly it by the loop's latency rule (`hil.core.latency`) as
+`hil land` does (docs/learning.md).
 """
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,7 +27,6 @@ import numpy as np
 
 from hil.core.schedule import CAMERA_FPS
 from hil.sim.pipeline_params import LatencyDist, PipelineParams
-from hil.sim.scenario import Scenario
 from hil.tomltable import BadValueError, Bound, Checker, list_of
 
 __all__ = [
@@ -36,7 +35,6 @@ __all__ = [
     "STREAM_LATENCY_RANDOM",
     "LatencyRandomization",
     "episode_pipeline",
-    "episode_scenario",
     "latency_randomization",
 ]
 
@@ -160,12 +158,3 @@ def episode_pipeline(rand: LatencyRandomization, seed: int, episode: int) -> Pip
         processed_fps=fps,
         frame_drop_rate=drop,
     )
-
-
-def episode_scenario(
-    scenario: Scenario, rand: LatencyRandomization | None, seed: int, episode: int
-) -> Scenario:
-    """The scenario an episode flies: with its drawn ``[pipeline]``, or as it is (None)."""
-    if rand is None:
-        return scenario
-    return dataclasses.replace(scenario, pipeline=episode_pipeline(rand, seed, episode))

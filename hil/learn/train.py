@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from hil.learn.config import TrainConfig, config_to_dict, refuse_unmodelled
+from hil.learn.config import TrainConfig, config_to_dict
 from hil.learn.curve import Series
 from hil.learn.curve import plot_curve as curve_png
 from hil.learn.detection import DetectionModel
@@ -212,11 +212,7 @@ def train(
 
     Returns:
         The trained weights and the learning curve.
-
-    Raises:
-        TrainConfigError: The config randomises latency (`refuse_unmodelled`).
     """
-    refuse_unmodelled(config)
     import torch
     from stable_baselines3 import PPO
 

@@ -23,6 +23,7 @@ from hil.learn.batch_world import BatchWorld
 from hil.learn.detection import DetectionModel
 from hil.learn.detection_config import load_detection_model
 from hil.learn.env import EnvConfig, LandingEnv
+from hil.learn.latency_random import LatencyRandomization
 from hil.learn.sb3_vec_env import SB3VecEnv
 from hil.policy.baseline import BaselinePolicy
 from hil.sim.pipeline_params import LatencyDist, PipelineParams
@@ -189,6 +190,10 @@ KNOBS = PipelineParams(
 )
 
 
+#: Each episode's knobs drawn (issue 32, item 5): the batch draws as the scalar env.
+RANDOM = LatencyRandomization((0.0, 400.0), jitter=0.2, processed_fps=(4, 8, 15))
+
+
 @pytest.mark.parametrize(
     ("episode_end", "reward", "knobs"),
     [
@@ -196,17 +201,29 @@ KNOBS = PipelineParams(
         ("touchdown", "paper", None),
         ("touchdown", "paper", KNOBS),
         ("handover", "steady", KNOBS),
+        ("touchdown", "paper", RANDOM),
     ],
-    ids=["handover", "touchdown", "touchdown-knobs", "handover-knobs"],
+    ids=["handover", "touchdown", "touchdown-knobs", "handover-knobs", "touchdown-random"],
 )
 def test_batch_lands_as_the_scalar_env_does(
-    detection: DetectionModel, episode_end: str, reward: str, knobs: PipelineParams | None
+    detection: DetectionModel,
+    episode_end: str,
+    reward: str,
+    knobs: PipelineParams | LatencyRandomization | None,
 ) -> None:
     # One landing of every built-in scenario, flown by the baseline through obs, in
     # a batch and in seven LandingEnvs seeded as SyncVectorEnv seeds them. The steady
     # reward reads the relative speed at the handover, which both compute.
     latency_s = 0.0 if knobs is None else 0.1  # the old detection age on top of the knobs
-    config = EnvConfig(episode_end=episode_end, reward=reward, pipeline=knobs, latency_s=latency_s)
+    rand = knobs if isinstance(knobs, LatencyRandomization) else None
+    fixed = knobs if isinstance(knobs, PipelineParams) else None
+    config = EnvConfig(
+        episode_end=episode_end,
+        reward=reward,
+        pipeline=fixed,
+        latency_randomization=rand,
+        latency_s=latency_s,
+    )
     n = len(config.scenarios)
     options = {"scenario": list(range(n)), "seed": [40 + i for i in range(n)]}
     batch = BatchLandingEnv(config, n, detection)
@@ -330,10 +347,20 @@ def test_a_world_does_not_depend_on_its_neighbours(detection: DetectionModel) ->
 # --- stable-baselines3 -----------------------------------------------------------------
 
 
-def test_sb3_vec_env_matches_dummy_vec_env(detection: DetectionModel, short_scenario: str) -> None:
+@pytest.mark.parametrize(
+    "knobs",
+    [{}, {"pipeline": KNOBS}, {"latency_randomization": RANDOM}],
+    ids=["plain", "knobs", "random"],
+)
+def test_sb3_vec_env_matches_dummy_vec_env(
+    detection: DetectionModel, short_scenario: str, knobs: dict[str, Any]
+) -> None:
+    # Autoreset episodes as training flies them, through timeouts: with knobs a
+    # decision started before the timeout flies in both; with the randomisation each
+    # new episode draws its knobs in the batch as in the scalar env.
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    config = EnvConfig(scenarios=(short_scenario,))
+    config = EnvConfig(scenarios=(short_scenario,), **knobs)
     ours = SB3VecEnv(BatchLandingEnv(config, 2, detection))
     theirs = DummyVecEnv([lambda: LandingEnv(config, detection)] * 2)
     ours.seed(5)
