@@ -449,6 +449,12 @@ def test_a_suite_value_out_of_range_is_one_line(text: str, words: str) -> None:
             "[1, 10000000000] steps",
         ),
         (parse_train_config, TrainConfigError, "[env]\nspeed_mps = 16\n", "(0, 15] m/s"),
+        (
+            parse_train_config,
+            TrainConfigError,
+            "[env.pipeline]\ncommand_latency_ms = 1e300\n",
+            "[env.pipeline] command_latency_ms: expected a number in [0, 10000] ms",
+        ),
         (parse_compress_config, CompressConfigError, f"[compress]\nseed = {2**64}\n", "[0, 2**64)"),
         (
             parse_compress_config,

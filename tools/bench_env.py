@@ -1,7 +1,7 @@
 """Throughput of the training environments: agent steps per second.
 
 Usage: python tools/bench_env.py [--steps 4000] [--n 16,64] [--policy random]
-       [--episode-end handover] [--repeats 1]
+       [--episode-end handover] [--repeats 1] [--config TRAIN.toml]
 
 Steps `hil.learn.env.LandingEnv` (one landing, looped, reset at each end, as
 ``DummyVecEnv`` does) and `hil.learn.batch_env.BatchLandingEnv` at each ``--n``
@@ -19,6 +19,7 @@ import argparse
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchref import reference_figure
 
 from hil.learn.batch_env import BatchLandingEnv
+from hil.learn.config import load_train_config
 from hil.learn.detection import DetectionModel
 from hil.learn.detection_config import load_detection_model
 from hil.learn.env import EnvConfig, LandingEnv
@@ -95,9 +97,11 @@ def main() -> int:
     parser.add_argument("--policy", choices=("random", "baseline"), default="random")
     parser.add_argument("--episode-end", choices=("handover", "touchdown"), default="handover")
     parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--config", help="a training config: its environment")
     args = parser.parse_args()
     sizes = [int(v) for v in args.n.split(",") if v]
-    config = EnvConfig(episode_end=args.episode_end)
+    env = load_train_config(args.config).env if args.config else EnvConfig()
+    config = replace(env, episode_end=args.episode_end)
     detection = load_detection_model()
     policy = _random if args.policy == "random" else _baseline
 
@@ -107,7 +111,7 @@ def main() -> int:
 
     print(
         f"agent steps/s, {args.policy} actions, episode_end={args.episode_end}, "
-        f"~{args.steps} steps each (wall clock | CPU time)"
+        f"~{args.steps} steps each, config {args.config or 'default'} (wall clock | CPU time)"
     )
     base = best(lambda: bench_scalar(config, detection, args.steps, policy))
     print(f"LandingEnv (scalar, looped): {base[0]:8.0f} | {base[1]:8.0f}")
