@@ -27,7 +27,7 @@ from hil.core.command import (
     VerticalMode,
     YawMode,
 )
-from hil.core.controller import _clip_speed
+from hil.core.final_stage import clip_speed
 
 RUNNER = bytes(range(16))
 ROGUE = bytes(range(1, 17))
@@ -225,7 +225,7 @@ def test_the_horizontal_limit_is_on_the_speed_over_the_ground_not_per_axis(speed
 
 @given(st.floats(-1e4, 1e4), st.floats(-1e4, 1e4))
 def test_the_controllers_clipped_speed_always_passes(vx, vy):
-    roll, pitch = _clip_speed((vx, vy), HORIZONTAL_LIMIT_MPS)
+    roll, pitch = clip_speed((vx, vy), HORIZONTAL_LIMIT_MPS)
     assert command_problem(FlightControl(roll=roll, pitch=pitch)) is None
 
 
