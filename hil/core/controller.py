@@ -89,7 +89,14 @@ from hil.core.controller_types import (
 )
 from hil.core.drift import drift_update
 from hil.core.errors import BBoxError
-from hil.core.final_stage import clip_speed, corner_box, final_flight, final_stage, measured_offset
+from hil.core.final_stage import (
+    clip_speed,
+    corner_box,
+    final_flight,
+    final_stage,
+    measured_offset,
+    square_to_pad,
+)
 from hil.core.geometry import (
     BBox,
     TargetEstimate,
@@ -409,11 +416,14 @@ def controller_step(
         flight = action_to_flight_control(action, params.mapping)
         if params.tracking_feed_forward:
             flight = _feed_forward(flight, body_offset, track, tel, params)
+        if flight.yaw == 0.0:  # the policy's own turn wins
+            flight = square_to_pad(flight, track, tel, params)
     else:
         action = None
         flight, integral, recovering, phase = final_stage(
             state, phase, track, measured, axes, tel, params, cornered
         )
+        flight = square_to_pad(flight, track, tel, params)
         since = state.phase_since_ns if phase == state.phase else since
 
     new_state = ControllerState(

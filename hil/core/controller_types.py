@@ -98,6 +98,13 @@ class ControllerParams:
         feed_forward_min_mps: ... at least this, at most the branch's own speed.
         feed_forward_fade_mps: The feed-forward (and the descent gate) is off below
             the first platform speed, whole above the second, linear between.
+        square_height_m: Below this height the aircraft yaws square to the
+            helipad (`hil.core.final_stage.square_to_pad`), so that its
+            axis-aligned box stays measurable lower; 0 (the default) turns it
+            off: at 2 m it cost `glare-beside-turns` landings (docs/decisions.md).
+        square_min_speed_mps: ... only while the track's platform speed is at
+            least this: the pad's heading is the platform's direction of travel.
+        square_step_deg: Largest heading change one frame commands (yaw ANGLE).
     """
 
     mapping: ActionMapping = ActionMapping()
@@ -131,6 +138,9 @@ class ControllerParams:
     feed_forward_gain_per_s: float = 1.0
     feed_forward_min_mps: float = 0.2
     feed_forward_fade_mps: tuple[float, float] = (0.5, 1.0)
+    square_height_m: float = 0.0
+    square_min_speed_mps: float = 0.3
+    square_step_deg: float = 20.0
 
     def __post_init__(self) -> None:
         if self.geometry not in ("linear", "exact"):
@@ -139,6 +149,10 @@ class ControllerParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}={value!r}, expected a number > 0")
+        if not (math.isfinite(self.square_height_m) and self.square_height_m >= 0.0):
+            raise ValueError(f"square_height_m={self.square_height_m!r}, expected a number >= 0")
+        if not (math.isfinite(self.square_step_deg) and 0.0 < self.square_step_deg <= 60.0):
+            raise ValueError(f"square_step_deg={self.square_step_deg!r}, expected (0, 60]")
         lo, hi = self.feed_forward_fade_mps
         if not (0.0 <= lo < hi):
             raise ValueError(

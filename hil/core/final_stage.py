@@ -15,7 +15,7 @@ import math
 from dataclasses import replace
 
 from hil.core.camera import CameraProfile
-from hil.core.command import HORIZONTAL_LIMIT_MPS, FlightControl
+from hil.core.command import HORIZONTAL_LIMIT_MPS, FlightControl, YawMode, dji_heading
 from hil.core.controller_types import (
     ControllerInput,
     ControllerParams,
@@ -28,6 +28,7 @@ from hil.core.tracking import (
     PlatformTrack,
     body_to_world,
     track_offset,
+    track_velocity,
     track_velocity_now,
     world_to_body,
 )
@@ -41,6 +42,41 @@ def clip_speed(vec: tuple[float, float], limit: float) -> tuple[float, float]:
     if speed <= limit:
         return vec
     return (vec[0] * limit / speed, vec[1] * limit / speed)
+
+
+def square_turn_deg(yaw_deg: float, pad_heading_deg: float) -> float:
+    """The smallest turn (degrees, CCW positive) that puts the pad square to the camera.
+
+    The helipad is square, so its heading matters modulo 90 degrees: the result is
+    in [-45, 45).
+    """
+    return (pad_heading_deg - yaw_deg + 45.0) % 90.0 - 45.0
+
+
+def square_to_pad(
+    flight: FlightControl, track: PlatformTrack, tel: Telemetry, params: ControllerParams
+) -> FlightControl:
+    """Below ``square_height_m``, yaw the aircraft square to the helipad.
+
+    The axis-aligned box of a square pad seen at 45 degrees is 1.41 times as wide
+    as seen square, so it overfills the 44.8 degree vertical view below 1.03 m
+    instead of 0.73 m (and the horizontal below 0.82 instead of 0.58): square, both
+    axes measure 0.3 m lower and the blind descent on the track's prediction is
+    shorter. The pad's heading is the platform's direction of travel (the track's
+    velocity), so a slow or static platform, whose heading is not known, keeps the
+    command as it is. Each frame commands an absolute heading (yaw ANGLE mode) at
+    most ``square_step_deg`` from the heading now, as the search does.
+    """
+    if tel.height_m >= params.square_height_m:
+        return flight
+    # The line's slope, not the parabola's: with the parabola's noise
+    # red-clay-wind landed 6/10 inside (seeds 1-10) against 7/10.
+    vp = track_velocity(track, params.track_min_span_s)
+    if vp is None or math.hypot(*vp) < params.square_min_speed_mps:
+        return flight
+    turn = square_turn_deg(tel.yaw_deg, math.degrees(math.atan2(vp[1], vp[0])))
+    step = max(-params.square_step_deg, min(params.square_step_deg, turn))
+    return replace(flight, yaw=dji_heading(tel.yaw_deg + step), yaw_mode=YawMode.ANGLE)
 
 
 def final_flight(
