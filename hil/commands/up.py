@@ -136,6 +136,10 @@ def _summary(result: LandingResult, extras: dict[str, Any]) -> str:
 
     for stall in extras.get("stalls") or ():
         lines.insert(-1, f"  stall    {stall['node']} ({stall['topic']}) {stall_span(stall)}")
+    if (extras.get("launcher_lag") or {}).get("blind"):  # the launcher itself fell behind
+        from hil.up.hearing import lag_line
+
+        lines.insert(-1, f"  lag      {lag_line(extras['launcher_lag'])}")
     for fault in extras.get("faults") or ():
         from hil.up.faults import Fault
 

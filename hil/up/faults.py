@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from hil.node_specs import node_spec
+from hil.up.hearing import blind_reason
 from hil.up.launch import Launch, NodeLaunch
 from hil.up.supervisor import Child, StallWatch, stall_span
 
@@ -175,6 +176,14 @@ class FaultLog:
         for stall in watch.check():
             print(f"hil up: stall: {stall.describe()}", file=sys.stderr, flush=True)
             self.stalled(stall.node)
+        for span in watch.unwatched_news():  # the launcher itself fell behind
+            end = span.at_s + span.length_s
+            print(
+                f"hil up: fell behind: could not watch from t={span.at_s:.2f} s to "
+                f"t={end:.2f} s (its own heartbeat late by {span.late_s:.2f} s)",
+                file=sys.stderr,
+                flush=True,
+            )
         error = None if recorder is None else recorder.error
         if error is not None and not any(f.kind == "recording" for f in self.faults):
             self.recording_failed(error)
@@ -210,8 +219,10 @@ def verdict_reasons(landing: Any, extras: Mapping[str, Any] | None = None) -> li
     """Why a ``hil up`` run fails, one line each; empty: it passes.
 
     A run passes when it landed inside the target, the controller decided (frames
-    were processed), no node stalled, no fault came and no second source spoke
-    under the runner's identity (an intrusion: the link was not the runner's alone).
+    were processed), no node stalled, no fault came, the launcher could watch
+    throughout (no blind span longer than a stall limit, `hil.up.hearing`) and no
+    second source spoke under the runner's identity (an intrusion: the link was not
+    the runner's alone).
 
     Args:
         landing: The run's `hil.results.LandingResult`.
@@ -227,6 +238,11 @@ def verdict_reasons(landing: Any, extras: Mapping[str, Any] | None = None) -> li
         reasons.append(Fault(**fault).describe())
     for stall in extras.get("stalls") or ():
         reasons.append(f"node {stall['node']} stalled: {stall['topic']} {stall_span(stall)}")
+    # The launcher blind for longer than a stall: the stall verdict is unknown.
+    lag = extras.get("launcher_lag") or {}
+    for span in lag.get("blind") or ():
+        if span.get("unwatched"):
+            reasons.append(blind_reason(span, float(lag.get("limit_s") or 0.0)))
     # Commands under another GID than the runner's: the run was not its alone.
     for foreign in extras.get("foreign_publishers") or ():
         reasons.append(f"another publisher commanded: {foreign.get('description')}")

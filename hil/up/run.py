@@ -41,6 +41,7 @@ from hil.up.errors import UpError
 from hil.up.external import SessionWatch, join_document, judge, wait_joined, write_join
 from hil.up.faults import Fault, FaultLog, hold_s
 from hil.up.follow import follow_progress, forward_live, start_recorder
+from hil.up.hearing import SelfBeat
 from hil.up.launch import Launch, NodeLaunch
 from hil.up.lockstep import drive_lockstep
 from hil.up.ros1 import start_bridge
@@ -125,6 +126,7 @@ class _Run:
         faults: The faults of a live run, once it is watched (`hil.up.faults.FaultLog`).
         joined: The external nodes' joins (`hil.up.external.wait_joined`).
         runner_sessions: The sessions announcing the runner at the end of the run.
+        lag: A live run's `hil.up.supervisor.StallWatch.lag` (the launcher's blind spans).
     """
 
     launch: Launch
@@ -145,6 +147,7 @@ class _Run:
     faults: FaultLog | None = None
     joined: dict[str, Any] = field(default_factory=dict)
     runner_sessions: list[str] = field(default_factory=list)
+    lag: dict[str, Any] | None = None
 
 
 def _open_launcher(
@@ -344,7 +347,7 @@ def supervise(
         return [], ticks
     timeout_s = launch.timeout_s if launch.timeout_s is not None else run.scenario.timeout_s + 30.0
     deadline = wall0 + timeout_s
-    watch = StallWatch(launch.stall_limits_s)
+    watch = StallWatch(launch.stall_limits_s, hearing=SelfBeat())  # it hears itself, too
     for spec in launched_nodes():
         if spec.name in (*run.started, *launch.externals) and spec.heartbeat is not None:
             beat = _beat(watch, spec.name, derived_gid(run.keys[spec.name], spec.heartbeat))
@@ -352,15 +355,16 @@ def supervise(
     runners = SessionWatch(launcher, "jetson_runner")  # who announced it, during the run
     faults = run.faults = FaultLog(hold_s(launch), t0=watch.t0)
     faults.denied(run.joined)  # an external node whose certificate is of another role
-    while not run.touchdown.event.wait(0.1):
-        faults.look(run.children, watch, run.recorder)
-        # After a fault the others fly on for a while: the bridge's hover is seen.
-        if faults.due(watch.silent()) or time.monotonic() >= deadline:
-            break
-    # The watch ends with the run, before the liveliness query below: the nodes fall
-    # quiet once the run is over (the runner stops deciding after the touchdown), and
-    # a silence past the end is no stall (nor one "never heard again").
-    stalls = watch.finish()
+    try:
+        while not run.touchdown.event.wait(0.1):
+            faults.look(run.children, watch, run.recorder)
+            # After a fault the others fly on for a while: the bridge's hover is seen.
+            if faults.due(watch.silent()) or time.monotonic() >= deadline:
+                break
+    finally:  # The watch ends with the run, before the liveliness query below: the
+        # nodes fall quiet once the run is over (the runner stops deciding after the
+        # touchdown), and a silence past the end is no stall (nor one "never heard again").
+        stalls, run.lag = watch.finish(), watch.lag()
     run.runner_sessions = runners.sessions()
     return stalls, 0
 
@@ -402,6 +406,7 @@ def _close_recording(run: _Run, recorder: Any, stalls: list[Stall]) -> dict[str,
         {
             "stalls": json.dumps([stall.to_json() for stall in stalls]),
             "stall_limits_s": json.dumps(launch.stall_limits_s),
+            "launcher_lag": json.dumps(run.lag),
         },
     )
     # What never came is counted against what each publisher says it sent.
@@ -493,6 +498,8 @@ def collect(
     extras["frames_ignored"] = int(runner.get("frames_ignored", 0))
     extras["acks_forged"] = run.board.forged
     extras["stalls"] = [stall.to_json() for stall in stalls]
+    if run.lag is not None:  # live: when the launcher itself fell behind (hil.up.hearing)
+        extras["launcher_lag"] = run.lag
     # What the links were: the run's own word that TLS was on (docs/json.md).
     secure, connect = run.launch.secure, list(run.launch.connect)
     extras["links"] = {"tls": secure is not None, "certs": secure, "connect": connect}
@@ -562,17 +569,9 @@ def run_up(
         refuse_pipeline_knobs(scenario, "live hil up")
     if work_dir is None:
         with tempfile.TemporaryDirectory(prefix="hil-up-") as tmp:
-            return run_up(
-                launch,
-                lockstep=lockstep,
-                nodes=nodes,
-                work_dir=Path(tmp),
-                python=python,
-                record=record,
-                on_progress=on_progress,
-                live=live,
-                scenario=scenario,
-            )
+            again: dict[str, Any] = {"record": record, "on_progress": on_progress, "live": live}
+            args = {"lockstep": lockstep, "nodes": nodes, "python": python, **again}
+            return run_up(launch, work_dir=Path(tmp), scenario=scenario, **args)
     run = _open_run(launch, scenario, lockstep, nodes, work_dir, python)
     recorder = _start_recorder(run, record)
     stalls: list[Stall] = []

@@ -11,7 +11,9 @@ without running it (SIGKILL, a crash) takes its nodes along: each is started wit
 only. While a live run flies, `StallWatch` listens to each node's heartbeat: the stream
 it publishes steadily (`HEARTBEATS`). A heartbeat silent for longer than the node's
 stall limit (`STALL_LIMITS_S`) is a `Stall`: the run fails with it in the summary,
-the JSON and the recording, whatever the landing gave.
+the JSON and the recording, whatever the landing gave. Only the silence the
+launcher heard counts: a span when the launcher itself fell behind (`hil.up.hearing`,
+its own heartbeat late) is the launcher's lag, not the nodes' stall.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from typing import Any
 
 from hil.node_specs import derived, heartbeats, stall_limits
 from hil.up.errors import UpError
+from hil.up.hearing import SELF_PERIOD_S, BlindSpan, SelfBeat, watched_silence
 
 __all__ = [
     "HEARTBEATS",
@@ -216,19 +219,28 @@ class StallWatch:
     `beat` is called from the bus on each heartbeat; a node is watched from its first
     one. `check` (from the launcher's loop) reports a silence as soon as it passes
     the limit; `finish` closes the watch and returns every stall, with its length.
+    With ``hearing``, a silence counts only as far as the launcher heard it
+    (`hil.up.hearing.watched_silence`): one the launcher's blind spans cover is
+    excused (`excused`, `lag`), not a stall.
 
     Args:
         limits_s: Node -> stall limit in seconds (`STALL_LIMITS_S`).
         clock: Monotonic seconds (a test's clock).
+        hearing: The launcher's own heartbeat, on the same clock; stopped by `finish`.
     """
 
     def __init__(
         self,
         limits_s: Mapping[str, float] | None = None,
         clock: Any = time.monotonic,
+        hearing: SelfBeat | None = None,
     ) -> None:
         self._limits = dict(STALL_LIMITS_S if limits_s is None else limits_s)
         self._clock = clock
+        self._hearing = hearing
+        self._blind: list[tuple[float, float]] = []
+        self._excused: list[Stall] = []
+        self._said = 0  # unwatched spans already said by `unwatched_news`
         self._lock = threading.Lock()
         self._t0 = clock()
         self._last: dict[str, float] = {}
@@ -254,9 +266,11 @@ class StallWatch:
         """The silences past their limit now, not yet ended (each reported once)."""
         t = self._clock() if now is None else now
         new: list[Stall] = []
+        blind = [] if self._hearing is None else self._hearing.spans(t)
         with self._lock:
             for node, last in self._last.items():
-                if t - last > self._limits.get(node, math.inf) and node not in self._open:
+                limit = self._limits.get(node, math.inf)
+                if node not in self._open and watched_silence(last, t, blind) > limit:
                     self._open[node] = last
                     new.append(
                         Stall(node, HEARTBEATS.get(node, ""), last - self._t0, t - last, True)
@@ -274,8 +288,13 @@ class StallWatch:
             return set(self._open)
 
     def finish(self, now: float | None = None) -> list[Stall]:
-        """Stop watching; every stall, in order of its start (ongoing ones to ``now``)."""
+        """Stop watching; every stall, in order of its start (ongoing ones to ``now``).
+
+        A silence whose heard part (outside the launcher's blind spans) is within the
+        node's limit is no stall: it is in `excused`.
+        """
         t = self._clock() if now is None else now
+        blind = [] if self._hearing is None else self._hearing.stop()
         with self._lock:
             if self._finished is not None:
                 return list(self._finished)
@@ -285,8 +304,56 @@ class StallWatch:
                     stalls.append(
                         Stall(node, HEARTBEATS.get(node, ""), last - self._t0, t - last, True)
                     )
-            self._finished = sorted(stalls, key=lambda s: (s.at_s, s.node))
-        return list(self._finished)
+            kept: list[Stall] = []
+            for stall in sorted(stalls, key=lambda s: (s.at_s, s.node)):
+                start = self._t0 + stall.at_s
+                heard = watched_silence(start, start + stall.length_s, blind)
+                limit = self._limits.get(stall.node, math.inf)
+                (kept if heard > limit else self._excused).append(stall)
+            self._blind, self._finished = blind, kept
+        return list(kept)
+
+    @property
+    def excused(self) -> list[Stall]:
+        """The silences `finish` did not count: the launcher's blind spans cover them."""
+        with self._lock:
+            return list(self._excused)
+
+    def _shortest_limit(self) -> float:
+        watched = [self._limits[n] for n in self._last if n in self._limits]
+        return min(watched or list(self._limits.values()) or [math.inf])
+
+    def _spans(self, blind: list[tuple[float, float]]) -> list[BlindSpan]:
+        limit = self._shortest_limit()
+        period = SELF_PERIOD_S if self._hearing is None else self._hearing.period_s
+        return [
+            BlindSpan(b0 - self._t0, b1 - b0, b1 - b0 - period, b1 - b0 > limit) for b0, b1 in blind
+        ]
+
+    def unwatched_news(self) -> list[BlindSpan]:
+        """The blind spans longer than the shortest stall limit not said before."""
+        blind = [] if self._hearing is None else self._hearing.spans(include_open=False)
+        closed = [s for s in self._spans(blind) if s.unwatched]
+        new, self._said = closed[self._said :], max(self._said, len(closed))
+        return new
+
+    def lag(self) -> dict[str, Any]:
+        """The launcher's lag once finished: its blind spans and the silences excused.
+
+        ``blind``: each span (`hil.up.hearing.BlindSpan.to_json`); ``limit_s``: the
+        shortest stall limit (a longer span is ``unwatched``); ``longest_late_s``;
+        ``excused``: the silences not counted as stalls (`Stall.to_json`).
+        """
+        with self._lock:
+            spans = self._spans(self._blind)
+            excused = [stall.to_json() for stall in self._excused]
+        limit = self._shortest_limit()
+        return {
+            "blind": [span.to_json() for span in spans],
+            "limit_s": None if math.isinf(limit) else limit,
+            "longest_late_s": round(max((s.late_s for s in spans), default=0.0), 3),
+            "excused": excused,
+        }
 
 
 class Touchdown:

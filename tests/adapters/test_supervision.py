@@ -181,3 +181,35 @@ def test_a_bridge_stalled_by_sigstop_fails_the_run_and_is_marked_in_json_and_log
     with open_log(log) as recorded:
         marked = json.loads(recorded.metadata["hil_supervision"]["stalls"])
     assert marked == result["stalls"]
+
+
+def test_hil_up_itself_stopped_is_its_own_lag_not_the_nodes_stall(watcher):
+    # hil up SIGSTOPped: its nodes fly on, its watch is blind; every heartbeat comes
+    # late at once. That is the launcher's lag, never "node X stalled".
+    argv = [_hil(), "up", "--scenario", str(FIXTURE), "--connect", watcher.endpoint, "--json"]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        if not watcher.flying.wait(90):
+            proc.kill()
+            pytest.fail(f"the loop never flew: {proc.communicate()[1][-2000:]}")
+        os.kill(proc.pid, signal.SIGSTOP)
+        time.sleep(1.5)  # the lag's length, not a synchronisation
+        os.kill(proc.pid, signal.SIGCONT)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGCONT)
+            proc.kill()
+    result = json.loads(out)
+    assert result["stalls"] == [], result["stalls"]
+    lag = result["launcher_lag"]
+    unwatched = [s for s in lag["blind"] if s["unwatched"]]
+    assert len(unwatched) == 1, lag
+    assert 1.3 <= unwatched[0]["length_s"] <= 5.0, lag
+    assert {s["node"] for s in lag["excused"]} >= {"dji_bridge", "virtual_camera"}, lag
+    # The stall verdict is unknown for that span: the run fails, saying why.
+    assert proc.returncode == 1, err
+    assert any(r.startswith("hil up could not watch from t=") for r in result["reasons"])
+    assert not any(" stalled: " in r for r in result["reasons"]), result["reasons"]
+    assert "hil up: fell behind: could not watch" in err
+    assert "hil up: stall:" not in err
