@@ -24,6 +24,8 @@ from hil.bus import SessionError, ZenohConfig, ZenohTransport, free_loopback_por
 from hil.log.reader import open_log
 from hil.up.supervisor import StallWatch
 
+from ..json_contract import check_documented
+
 ROOT = Path(__file__).resolve().parents[2]
 FIXTURE = ROOT / "fixtures" / "scenarios" / "fixture-hop.toml"
 
@@ -201,6 +203,7 @@ def test_hil_up_itself_stopped_is_its_own_lag_not_the_nodes_stall(watcher):
             os.kill(proc.pid, signal.SIGCONT)
             proc.kill()
     result = json.loads(out)
+    assert check_documented(result).name == "hil-up"
     assert result["stalls"] == [], result["stalls"]
     lag = result["launcher_lag"]
     unwatched = [s for s in lag["blind"] if s["unwatched"]]
