@@ -182,7 +182,9 @@ def test_a_bridge_stalled_by_sigstop_fails_the_run_and_is_marked_in_json_and_log
     assert "hil up: stall: dji_bridge silent" in err
     with open_log(log) as recorded:
         marked = json.loads(recorded.metadata["hil_supervision"]["stalls"])
+        lag = json.loads(recorded.metadata["hil_supervision"]["launcher_lag"])
     assert marked == result["stalls"]
+    assert lag == result["launcher_lag"]  # the launcher's own blind spans, beside them
 
 
 def test_hil_up_itself_stopped_is_its_own_lag_not_the_nodes_stall(watcher):
