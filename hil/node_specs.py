@@ -579,7 +579,7 @@ _BUILTIN = (
         reads_all=True,
         peer_key_option="--clock-key",
         peer_key_gives="lockstep clock ticks",
-        publishes=(topics.CLOCK,),
+        publishes=(topics.CLOCK, topics.LAUNCHER_BEAT),  # its own heartbeat: hil.up.hearing
         lockstep_subscribes=(topics.CLOCK_ACK, topics.TOUCHDOWN),
     ),
 )

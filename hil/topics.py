@@ -42,6 +42,9 @@ IMAGE_ANNOTATIONS = "/hil/annotations"
 CLOCK = "/clock"
 CLOCK_ACK = "/hil/clock_ack"
 TOUCHDOWN = "/hil/touchdown"
+#: ``hil up``'s own heartbeat, which it hears to tell its own lag from a node's stall
+#: (`hil.up.hearing.SelfBeat`); never recorded.
+LAUNCHER_BEAT = "/hil/launcher_beat"
 
 TOPIC_TYPES: dict[str, str] = {
     CAMERA_IMAGE: "sensor_msgs/msg/CompressedImage",

@@ -85,7 +85,7 @@ def test_the_roles_topic_owners_and_lockstep_subscribers_are_the_former_tables()
             ack,
         ),
         "bridge": (topics.UAV_STATE, touchdown, ack),
-        "launcher": ("/clock",),
+        "launcher": ("/clock", "/hil/launcher_beat"),  # its own heartbeat (hil.up.hearing)
         "recorder": (),
     }
     assert dict(SUBSCRIBERS) == {

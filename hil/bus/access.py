@@ -13,7 +13,7 @@ certificate common name (`hil.bus.certs.ROLES`), both ways:
   runner     flight and gimbal commands, detections, target estimates, stage
              timings, annotations
   bridge     the aircraft state, the touchdown report
-  launcher   the lockstep clock
+  launcher   the lockstep clock, its own heartbeat
   =========  ================================================================
 
   The lockstep acks (`hil.bus.clock.ACK_TOPIC`) may come from the three nodes, and
@@ -249,6 +249,7 @@ _TOPIC_TYPES: dict[str, str] = {
     TOUCHDOWN_TOPIC: "std_msgs/msg/String",
     ACK_TOPIC: ACK_TYPE,
     CLOCK_TOPIC: CLOCK_TYPE,
+    topics.LAUNCHER_BEAT: "std_msgs/msg/String",  # hil up's own heartbeat
 }
 
 

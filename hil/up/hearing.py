@@ -24,7 +24,11 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
+from hil import topics
+
 __all__ = [
+    "BEAT_TOPIC",
+    "BEAT_TYPE",
     "BLIND_AFTER_S",
     "SELF_PERIOD_S",
     "BlindSpan",
@@ -34,6 +38,9 @@ __all__ = [
     "watched_silence",
 ]
 
+#: The launcher's own heartbeat's topic and type (`SelfBeat.over_bus`).
+BEAT_TOPIC = topics.LAUNCHER_BEAT
+BEAT_TYPE = "std_msgs/msg/String"
 #: The period of the launcher's own heartbeat.
 SELF_PERIOD_S = 0.05
 #: How late past its period a wake of it is a blind span: well above a loaded
@@ -130,12 +137,20 @@ def lag_line(lag: dict[str, Any]) -> str:
 
 
 class SelfBeat:
-    """The launcher's own heartbeat on a daemon thread; its late wakes are blind spans.
+    """The launcher's own heartbeat; the gaps in its hearing of it are blind spans.
+
+    Without a bus, a daemon thread's wakes are the heartbeat (the process's CPU and
+    interpreter lock). With one (`over_bus`), the thread publishes the heartbeat
+    from a session of its own, linked only to the launcher's, and it is heard where
+    the nodes' are: in a callback of the launcher's session, so a receive path held
+    up inside Zenoh is seen too.
 
     Args:
         period_s: Its period (`SELF_PERIOD_S`).
-        blind_after_s: How late a wake is a blind span (`BLIND_AFTER_S`).
+        blind_after_s: How late a hearing is a blind span (`BLIND_AFTER_S`).
         clock: Monotonic seconds.
+        publisher: The heartbeat's publisher (None: the thread's wakes are heard).
+        session: Its session, closed by `stop`.
     """
 
     def __init__(
@@ -143,9 +158,12 @@ class SelfBeat:
         period_s: float = SELF_PERIOD_S,
         blind_after_s: float = BLIND_AFTER_S,
         clock: Callable[[], float] = time.monotonic,
+        publisher: Any = None,
+        session: Any = None,
     ) -> None:
         self.period_s = period_s
         self._period, self._after, self._clock = period_s, blind_after_s, clock
+        self._pub, self._session = publisher, session
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._last = clock()
@@ -153,23 +171,65 @@ class SelfBeat:
         self._thread = threading.Thread(target=self._run, name="hil-up-selfbeat", daemon=True)
         self._thread.start()
 
+    @classmethod
+    def over_bus(cls, launcher: Any, endpoint: str, wait_s: float = 5.0) -> SelfBeat:
+        """The heartbeat through the bus into ``launcher``'s session, on ``endpoint``.
+
+        It joins as the launcher does (its certificate, `hil.node_specs`'s ``hil_up``
+        owns `BEAT_TOPIC`) and announces no node. Heard from its publisher only. When
+        the link does not match within ``wait_s``, the thread's wakes are heard.
+        """
+        from dataclasses import replace
+
+        from hil.bus import ZenohTransport
+        from hil.bus.config import tls_endpoints
+        from hil.msgs import encode, new
+
+        listen: tuple[str, ...] = ("tcp/127.0.0.1:0",)
+        config = launcher.config
+        listen = listen if config.secure is None else tls_endpoints(listen)
+        own = replace(config, adminspace=False, listen=listen, connect=(endpoint,))
+        session = ZenohTransport(own, node="hil_selfbeat", liveliness=False)
+        pub = session.publisher(BEAT_TOPIC, BEAT_TYPE)
+        cdr = encode(new(BEAT_TYPE, data=""), BEAT_TYPE)
+        beat = cls(publisher=(pub, cdr), session=session)
+
+        def heard(sample: Any) -> None:
+            if sample.attachment is not None and sample.attachment.gid == pub.gid:
+                beat.heard()
+
+        launcher.subscribe(BEAT_TOPIC, BEAT_TYPE, heard)
+        if not pub.wait_matched(wait_s):
+            beat._pub = None  # no link: the thread's own wakes
+        beat.heard()
+        return beat
+
+    def heard(self) -> None:
+        """The heartbeat was heard now: a gap since the last one past its period is blind."""
+        now = self._clock()
+        with self._lock:
+            if now - self._last - self._period > self._after:
+                self._spans.append((self._last, now))
+            self._last = now
+
     def _run(self) -> None:
-        stopped = False
-        while not stopped:
-            stopped = self._stop.wait(self._period)
-            now = self._clock()  # also at the stop: a span open until then is closed
-            with self._lock:
-                if now - self._last - self._period > self._after:
-                    self._spans.append((self._last, now))
-                self._last = now
+        while not self._stop.wait(self._period):
+            pub = self._pub
+            if pub is None:
+                self.heard()
+                continue
+            try:
+                pub[0].publish(pub[1], time.time_ns())
+            except Exception:  # closed under it at the stop: nothing left to say
+                return
 
     def spans(
         self, now: float | None = None, include_open: bool = True
     ) -> list[tuple[float, float]]:
         """The blind spans so far (monotonic ``(from, to)``), and one still open to ``now``.
 
-        The open one: a look of the watch that runs before this thread woke (after a
-        SIGCONT the threads wake in any order) sees the launcher still blind.
+        The open one: a look of the watch that runs before the heartbeat is heard
+        again (after a SIGCONT the threads wake in any order) sees the launcher blind.
         """
         t = self._clock() if now is None else now
         with self._lock:
@@ -180,8 +240,13 @@ class SelfBeat:
         return spans
 
     def stop(self) -> list[tuple[float, float]]:
-        """Stop the thread; the blind spans it found."""
+        """Stop the heartbeat; the blind spans it found, one open until now closed."""
+        now = self._clock()
         self._stop.set()
         self._thread.join(1.0)
+        if self._session is not None:
+            self._session.close()
         with self._lock:
+            if now - self._last - self._period > self._after:
+                self._spans.append((self._last, now))
             return list(self._spans)

@@ -347,7 +347,7 @@ def supervise(
         return [], ticks
     timeout_s = launch.timeout_s if launch.timeout_s is not None else run.scenario.timeout_s + 30.0
     deadline = wall0 + timeout_s
-    watch = StallWatch(launch.stall_limits_s, hearing=SelfBeat())  # it hears itself, too
+    watch = StallWatch(launch.stall_limits_s, hearing=SelfBeat.over_bus(launcher, run.launcher_ep))
     for spec in launched_nodes():
         if spec.name in (*run.started, *launch.externals) and spec.heartbeat is not None:
             beat = _beat(watch, spec.name, derived_gid(run.keys[spec.name], spec.heartbeat))
