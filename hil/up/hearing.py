@@ -4,10 +4,12 @@ The stall watch (`hil.up.supervisor.StallWatch`) hears each node's heartbeat thr
 callbacks in the launcher's process. When that process is starved (no CPU on a loaded
 machine, the GIL held by a recording of raw frames over TLS, a SIGSTOP), every
 heartbeat arrives late at once: the nodes look silent while it was the launcher that
-could not listen. `SelfBeat` is the launcher's own heartbeat: a thread that sleeps
-`SELF_PERIOD_S` on the monotonic clock and needs what a heartbeat callback needs
-(the process scheduled, the GIL) to wake; a wake later than `BLIND_AFTER_S` past its
-period is a blind span, from its last wake on time to this one.
+could not listen (measured: its Zenoh receive path held up by a raw recording over
+TLS while its Python threads ran on time). `SelfBeat` is the launcher's own
+heartbeat, published every `SELF_PERIOD_S` from a session of its own linked only to
+the launcher's, and heard where the nodes' are, in a callback of the launcher's
+session; a hearing later than `BLIND_AFTER_S` past its period is a blind span, from
+the last hearing on time to this one.
 
 A node's silence is judged by `watched_silence`: its longest piece outside every
 blind span. Only that piece counts against the stall limit (the rest the launcher
@@ -43,8 +45,8 @@ BEAT_TOPIC = topics.LAUNCHER_BEAT
 BEAT_TYPE = "std_msgs/msg/String"
 #: The period of the launcher's own heartbeat.
 SELF_PERIOD_S = 0.05
-#: How late past its period a wake of it is a blind span: well above a loaded
-#: machine's scheduling jitter, well below the shortest stall limit (0.05 s).
+#: How late past its period a hearing of it is a blind span: well above a loaded
+#: machine's scheduling jitter, well below the default stall limit (0.5 s).
 BLIND_AFTER_S = 0.1
 
 
