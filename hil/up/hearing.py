@@ -68,7 +68,7 @@ def watched_silence(start: float, end: float, blind: Iterable[tuple[float, float
     for b0, b1 in sorted(blind):
         if b0 >= end:
             break
-        if b1 <= cur:
+        if b1 <= cur or b1 <= b0:  # behind it, or empty: it splits nothing
             continue
         longest = max(longest, b0 - cur)
         cur = b1
@@ -205,6 +205,11 @@ class SelfBeat:
             beat._pub = None  # no link: the thread's own wakes
         beat.heard()
         return beat
+
+    @property
+    def through_bus(self) -> bool:
+        """Whether it is heard through the bus (else the thread's own wakes)."""
+        return self._pub is not None
 
     def heard(self) -> None:
         """The heartbeat was heard now: a gap since the last one past its period is blind."""

@@ -342,7 +342,9 @@ class StallWatch:
 
         ``blind``: each span (`hil.up.hearing.BlindSpan.to_json`); ``limit_s``: the
         shortest stall limit (a longer span is ``unwatched``); ``longest_late_s``;
-        ``excused``: the silences not counted as stalls (`Stall.to_json`).
+        ``excused``: the silences not counted as stalls (`Stall.to_json`);
+        ``through_bus``: its heartbeat was heard through the bus (false: a thread's
+        wakes, `hil.up.hearing.SelfBeat.over_bus`; null: no hearing).
         """
         with self._lock:
             spans = self._spans(self._blind)
@@ -353,6 +355,7 @@ class StallWatch:
             "limit_s": None if math.isinf(limit) else limit,
             "longest_late_s": round(max((s.late_s for s in spans), default=0.0), 3),
             "excused": excused,
+            "through_bus": None if self._hearing is None else self._hearing.through_bus,
         }
 
 

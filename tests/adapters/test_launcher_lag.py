@@ -115,3 +115,30 @@ def test_an_unwatched_span_fails_the_run_naming_the_launcher_not_a_node():
     ]
     short = {**lag, "blind": [{**lag["blind"][0], "length_s": 0.3, "unwatched": False}]}
     assert verdict_reasons(_Landed(), {"stalls": [], "launcher_lag": short}) == []
+
+
+def test_the_heartbeat_through_the_bus_is_heard_and_its_gaps_are_blind_spans():
+    from hil.bus import SessionError, ZenohConfig, ZenohTransport, free_loopback_port
+
+    port = free_loopback_port()
+    try:
+        launcher = ZenohTransport(ZenohConfig.loopback(port), node="hil_up")
+    except SessionError as exc:
+        pytest.skip(f"Zenoh cannot open a loopback session: {exc}")
+    try:
+        beat = SelfBeat.over_bus(launcher, f"tcp/127.0.0.1:{port}")
+        assert beat.through_bus  # heard through the link, not the thread's wakes
+        time.sleep(0.5)
+        assert beat.spans() == []  # heard on time
+        _hog_gil(1.0)  # the launcher's callbacks cannot run: its hearing has a gap
+        time.sleep(0.3)
+        (span,) = [s for s in beat.stop() if s[1] - s[0] > 0.5]
+        assert 0.95 <= span[1] - span[0] <= 2.0, span
+    finally:
+        launcher.close()
+
+
+def test_an_empty_blind_span_splits_no_silence():
+    # Found by the property test above: a span of no length is no gap in the hearing.
+    assert watched_silence(0.0, 10.0, [(5.0, 5.0)]) == 10.0
+    assert watched_silence(0.0, 10.0, [(2.0, 3.0), (6.0, 8.0)]) == 3.0

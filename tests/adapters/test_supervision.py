@@ -208,6 +208,7 @@ def test_hil_up_itself_stopped_is_its_own_lag_not_the_nodes_stall(watcher):
     assert check_documented(result).name == "hil-up"
     assert result["stalls"] == [], result["stalls"]
     lag = result["launcher_lag"]
+    assert lag["through_bus"], lag
     unwatched = [s for s in lag["blind"] if s["unwatched"]]
     assert len(unwatched) == 1, lag
     assert 1.3 <= unwatched[0]["length_s"] <= 5.0, lag
