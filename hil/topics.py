@@ -43,7 +43,7 @@ CLOCK = "/clock"
 CLOCK_ACK = "/hil/clock_ack"
 TOUCHDOWN = "/hil/touchdown"
 #: ``hil up``'s own heartbeat, which it hears to tell its own lag from a node's stall
-#: (`hil.up.hearing.SelfBeat`); never recorded.
+#: (`hil.up.hearing.SelfBeat`); a ``--record`` log carries it, as every topic.
 LAUNCHER_BEAT = "/hil/launcher_beat"
 
 TOPIC_TYPES: dict[str, str] = {
