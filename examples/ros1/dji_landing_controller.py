@@ -19,6 +19,7 @@ master it uses; start it as that line says:
 """
 
 import math
+import os
 import sys
 import threading
 import time
@@ -26,6 +27,7 @@ import time
 import rospy
 from dji_sdk.msg import Gimbal
 from dji_sdk.srv import SDKControlAuthority, SetLocalPosRef
+from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import Image, Joy
 from std_msgs.msg import UInt8
 
@@ -34,6 +36,11 @@ FLAG = 0x40 | 0x00 | 0x08 | 0x02 | 0x01
 DECISION_HZ = 8.0
 SILENCE_S = 10.0  # dji_sdk gone: give up rather than hover for ever
 ON_GROUND = 1
+FOLLOW_GAIN = 0.04  # m/s per s, per degree the pad is ahead
+LOST_COAST_S = 0.5  # a frame or two without the pad: keep the last command
+#: The camera's vertical half field of view (DJI Mavic Air live view, 1280x720: 44.8 deg).
+TAN_HALF_VFOV = math.tan(math.radians(44.8 / 2))
+TRACE = bool(os.environ.get("DJI_LANDING_TRACE"))  # per decision, to stderr
 
 
 def clip(value: float, low: float, high: float) -> float:
@@ -64,34 +71,78 @@ def red_box(img: Image, step: int = 4) -> tuple[float, float, float] | None:
 
 
 class Controller:
-    """P on the box: gimbal on its vertical offset, flight on the gimbal's tilt and the rest.
+    """P on the pad's bearing: the gimbal points at it, flight closes on it and the rest.
 
-    Over the pad, an integral on its forward offset learns the pad's own speed (a
-    moving platform): without it a P controller trails the pad by speed / gain.
+    Each frame's bearing is the gimbal's *measured* pitch at that frame's capture stamp
+    plus the box's angle in the picture, so a late or skipped frame moves the gimbal to
+    where the pad was, not by a step per decision (which winds up when frames come late
+    and loses the pad off the picture's edge). Over the pad, an integral on its forward
+    offset, per second of frame time, learns the pad's own speed (a moving platform):
+    without it a P controller trails the pad by speed / gain.
     """
 
     def __init__(self) -> None:
-        self.gimbal = -60.0
+        self.gimbal = -60.0  # commanded pitch, deg
         self.follow = 0.0  # m/s: the pad's forward speed, as learned
         self.final = False  # the pad has filled the picture: down to the touch
+        self.last: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.lost_s = 0.0  # frame time since the pad was last seen
 
-    def step(self, box: tuple[float, float, float] | None) -> tuple[float, float, float]:
-        """One decision: (right, forward, up) in m/s; the gimbal angle is kept here."""
-        if box is None:  # lost: hover, or in the last half metre keep the pad's pace
-            return (0.0, self.follow, -0.6) if self.final else (0.0, 0.0, 0.0)
+    def step(
+        self, box: tuple[float, float, float] | None, pitch_deg: float, dt_s: float
+    ) -> tuple[float, float, float]:
+        """One decision on a new frame: (right, forward, up) in m/s; the gimbal kept here.
+
+        Args:
+            box: The pad's box in the frame, or None when it is not in it.
+            pitch_deg: The gimbal's pitch when the frame was captured (deg, down < 0).
+            dt_s: Simulation seconds since the previous frame decided on.
+        """
+        dt_s = clip(dt_s, 0.0, 0.5)
+        if box is None:  # lost: coast a moment (one missed frame), then hover
+            self.lost_s += dt_s
+            if self.final:  # the last half metre: keep the pad's pace down to the touch
+                return (0.0, self.follow, -0.6)
+            if self.lost_s < LOST_COAST_S:
+                return self.last
+            return (0.0, 0.0, 0.0)
+        self.lost_s = 0.0
         ex, ey, size = box
-        self.gimbal = clip(self.gimbal - 6.0 * ey, -90.0, -10.0)
-        tilt = 90.0 + self.gimbal  # degrees from straight down
+        bearing = pitch_deg - math.degrees(math.atan(ey * TAN_HALF_VFOV))
+        self.gimbal = clip(bearing, -90.0, -10.0)
+        ahead = 90.0 + bearing  # deg from straight down, + ahead, - behind
         near = min(1.0, 0.1 / max(size, 1e-3))  # slower as the pad grows
-        fwd = 0.08 * tilt
-        if tilt < 2.0:  # over the pad: P on its offset, plus the pad's learned speed
-            self.follow = clip(self.follow - 0.05 * ey * near, -1.0, 1.0)
-            fwd += self.follow - 1.0 * ey * near
+        centred = abs(ahead) < 8.0 and abs(ex) < 0.3
+        if centred:  # above the pad: the integral learns its speed (per second of frames)
+            self.follow = clip(self.follow + FOLLOW_GAIN * ahead * near * dt_s, -1.0, 1.0)
+        fwd = self.follow + 0.08 * ahead * (near if centred else 1.0)
         right = 1.2 * ex * near
-        centred = tilt < 8.0 and abs(ex) < 0.3 and abs(ey) < 0.4
         self.final = self.final or (centred and size > 0.8)
         up = -0.6 if centred or self.final else 0.0
-        return clip(right, -3, 3), clip(fwd, -3, 3), up
+        self.last = (clip(right, -3, 3), clip(fwd, -3, 3), up)
+        return self.last
+
+
+class GimbalLog:
+    """The gimbal's measured pitch by simulation stamp (``gimbal_angle``, 50 Hz), 2 s of it."""
+
+    def __init__(self) -> None:
+        self.samples: list[tuple[int, float]] = []
+        self.lock = threading.Lock()
+
+    def add(self, msg: Vector3Stamped) -> None:
+        """``gimbal_angle``: x is the pitch, deg."""
+        with self.lock:
+            self.samples.append((msg.header.stamp.to_nsec(), msg.vector.x))
+            del self.samples[:-100]
+
+    def at(self, stamp_ns: int, default: float) -> float:
+        """The pitch last measured at or before ``stamp_ns`` (``default`` when none)."""
+        with self.lock:
+            before = [p for t, p in self.samples if t <= stamp_ns]
+            if before:
+                return before[-1]
+            return self.samples[0][1] if self.samples else default
 
 
 def main() -> int:
@@ -114,6 +165,8 @@ def main() -> int:
 
     rospy.Subscriber("/dji_sdk/main_camera_images", Image, on_image, queue_size=1)
     rospy.Subscriber("/dji_sdk/flight_status", UInt8, on_status, queue_size=1)
+    gimbal_log = GimbalLog()
+    rospy.Subscriber("/dji_sdk/gimbal_angle", Vector3Stamped, gimbal_log.add, queue_size=10)
     joy = rospy.Publisher("/dji_sdk/flight_control_setpoint_generic", Joy, queue_size=1)
     gimbal = rospy.Publisher("/dji_sdk/gimbal_angle_cmd", Gimbal, queue_size=1)
     if not authority(SDKControlAuthority._request_class.REQUEST_CONTROL).result:
@@ -121,25 +174,34 @@ def main() -> int:
     rospy.ServiceProxy("/dji_sdk/set_local_pos_ref", SetLocalPosRef)()
 
     control, frames, seen = Controller(), 0, 0
+    axes, last_ns, answered = [0.0, 0.0, 0.0, 0.0, float(FLAG)], None, rospy.Time(0)
     rate = rospy.Rate(DECISION_HZ)
     while not rospy.is_shutdown() and not done.is_set():
-        box = None
-        if newest:
+        if newest:  # decide on a new frame; between frames the last setpoint stands
             img = newest.pop()
+            t0 = time.monotonic()
             box = red_box(img)
-            frames += 1
-            seen += box is not None
-        right, fwd, up = control.step(box)
+            ns = img.header.stamp.to_nsec()
+            dt_s = 0.0 if last_ns is None else (ns - last_ns) / 1e9
+            right, fwd, up = control.step(box, gimbal_log.at(ns, control.gimbal), dt_s)
+            last_ns, answered, frames, seen = ns, img.header.stamp, frames + 1, seen + bool(box)
+            axes = [fwd, -right, up, 0.0, float(FLAG)]  # body FLU: x forward, y left
+            if TRACE:
+                print(
+                    f"frame {ns} dt {dt_s:.3f} mask {time.monotonic() - t0:.3f} s box {box} "
+                    f"gimbal {control.gimbal:.1f} cmd ({right:.2f},{fwd:.2f},{up:.2f}) "
+                    f"follow {control.follow:.2f} final {control.final} status {status[0]}",
+                    file=sys.stderr,
+                )
         if status[0] == ON_GROUND and frames > 0:
             done.set()  # flown down to the touch
         elif time.monotonic() - heard[0] > SILENCE_S:
             print(f"dji_landing_controller: no flight_status for {SILENCE_S:g} s", file=sys.stderr)
             break
         else:
-            axes = [fwd, -right, up, 0.0, float(FLAG)]  # body FLU: x forward, y left
-            joy.publish(Joy(header=rospy.Header(stamp=rospy.Time.now()), axes=axes))
-            cmd = Gimbal(mode=1, pitch=math.radians(control.gimbal))
-            gimbal.publish(cmd)
+            # Stamped with the frame it answers (simulation clock, as the camera's).
+            joy.publish(Joy(header=rospy.Header(stamp=answered), axes=axes))
+            gimbal.publish(Gimbal(mode=1, pitch=math.radians(control.gimbal)))
         try:
             rate.sleep()
         except rospy.ROSInterruptException:
