@@ -29,17 +29,21 @@ from dji_sdk.msg import Gimbal
 from dji_sdk.srv import SDKControlAuthority, SetLocalPosRef
 from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import Image, Joy
-from std_msgs.msg import UInt8
+from std_msgs.msg import Float32, UInt8
 
 # DJI control flag: horizontal velocity, vertical velocity, yaw rate, body frame, stable.
 FLAG = 0x40 | 0x00 | 0x08 | 0x02 | 0x01
 DECISION_HZ = 8.0
 SILENCE_S = 10.0  # dji_sdk gone: give up rather than hover for ever
 ON_GROUND = 1
-FOLLOW_GAIN = 0.04  # m/s per s, per degree the pad is ahead
+GAIN_HEIGHT_M = 6.0  # below it, the gain on the pad's angle falls with the height
+KI = 0.5  # /s: the integral's rate, on the P's output
+SEARCH_DPS = 30.0  # the pad lost: the gimbal turns after it
 LOST_COAST_S = 0.5  # a frame or two without the pad: keep the last command
-#: The camera's vertical half field of view (DJI Mavic Air live view, 1280x720: 44.8 deg).
+#: The camera's vertical half field of view and horizontal (DJI Mavic Air live
+#: view, 1280x720: 44.8 and 72.5 deg).
 TAN_HALF_VFOV = math.tan(math.radians(44.8 / 2))
+TAN_HALF_HFOV = math.tan(math.radians(72.5 / 2))
 TRACE = bool(os.environ.get("DJI_LANDING_TRACE"))  # per decision, to stderr
 
 
@@ -71,13 +75,13 @@ def red_box(img: Image, step: int = 4) -> tuple[float, float, float] | None:
 
 
 class Controller:
-    """P on the pad's bearing: the gimbal points at it, flight closes on it and the rest.
+    """PI on the pad's bearing: the gimbal points at it, flight closes on it.
 
     Each frame's bearing is the gimbal's *measured* pitch at that frame's capture stamp
     plus the box's angle in the picture, so a late or skipped frame moves the gimbal to
     where the pad was, not by a step per decision (which winds up when frames come late
-    and loses the pad off the picture's edge). Over the pad, an integral on its forward
-    offset, per second of frame time, learns the pad's own speed (a moving platform):
+    and loses the pad off the picture's edge). Over the pad, an integral on its
+    forward offset, per second of frame time, learns the pad's own speed (a moving platform):
     without it a P controller trails the pad by speed / gain.
     """
 
@@ -87,38 +91,58 @@ class Controller:
         self.final = False  # the pad has filled the picture: down to the touch
         self.last: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.lost_s = 0.0  # frame time since the pad was last seen
+        self.bearing: float | None = None  # the pad's, deg below the horizon (< 0)
+        self.leaving = -1.0  # which way the pad was last going out of the picture
 
     def step(
-        self, box: tuple[float, float, float] | None, pitch_deg: float, dt_s: float
+        self,
+        box: tuple[float, float, float] | None,
+        pitch_deg: float,
+        height_m: float,
+        dt_s: float,
+        age_s: float = 0.0,
     ) -> tuple[float, float, float]:
         """One decision on a new frame: (right, forward, up) in m/s; the gimbal kept here.
 
         Args:
             box: The pad's box in the frame, or None when it is not in it.
             pitch_deg: The gimbal's pitch when the frame was captured (deg, down < 0).
+            height_m: Height above take-off (the pad's ground), m.
             dt_s: Simulation seconds since the previous frame decided on.
+            age_s: The frame's age (simulation seconds) when decided on.
         """
         dt_s = clip(dt_s, 0.0, 0.5)
-        if box is None:  # lost: coast a moment (one missed frame), then hover
+        if box is None:  # lost: coast a moment (one missed frame), then hover and look
             self.lost_s += dt_s
             if self.final:  # the last half metre: keep the pad's pace down to the touch
                 return (0.0, self.follow, -0.6)
+            # Turn the camera the way the pad went out of the picture.
+            self.gimbal = clip(self.gimbal + self.leaving * SEARCH_DPS * dt_s, -90.0, -10.0)
             if self.lost_s < LOST_COAST_S:
                 return self.last
             return (0.0, 0.0, 0.0)
         self.lost_s = 0.0
         ex, ey, size = box
         bearing = pitch_deg - math.degrees(math.atan(ey * TAN_HALF_VFOV))
-        self.gimbal = clip(bearing, -90.0, -10.0)
+        # The frame is old by age_s when decided on, and the gimbal needs time to get
+        # there: lead by the bearing's own rate, or a fast pass leaves the picture.
+        rate = 0.0 if self.bearing is None or dt_s <= 0 else (bearing - self.bearing) / dt_s
+        self.bearing = bearing
+        lead = clip(rate * (age_s + 1.0 / DECISION_HZ), -15.0, 15.0)
+        self.gimbal = clip(bearing + lead, -90.0, -10.0)
+        self.leaving = -1.0 if ey > 0 else 1.0  # down the picture: the gimbal down
         ahead = 90.0 + bearing  # deg from straight down, + ahead, - behind
-        near = min(1.0, 0.1 / max(size, 1e-3))  # slower as the pad grows
+        # A degree is h * 17 mm on the ground: the gain on angles falls with the height,
+        # or near the ground (with the aircraft's lag and a loaded link's) it oscillates.
+        gain = 0.08 * clip(height_m / GAIN_HEIGHT_M, 0.25, 1.0)
+        near = min(1.0, 0.1 / max(size, 1e-3))  # slower sideways as the pad grows
         centred = abs(ahead) < 8.0 and abs(ex) < 0.3
-        if centred:  # above the pad: the integral learns its speed (per second of frames)
-            self.follow = clip(self.follow + FOLLOW_GAIN * ahead * near * dt_s, -1.0, 1.0)
-        fwd = self.follow + 0.08 * ahead * (near if centred else 1.0)
-        right = 1.2 * ex * near
-        self.final = self.final or (centred and size > 0.8)
+        if abs(ahead) < 15.0:  # above the pad: the integral learns its speed
+            self.follow = clip(self.follow + KI * gain * ahead * dt_s, -1.0, 1.0)
+        # Filling the picture: the box is clipped at its edges, its centre no bearing.
+        self.final = self.final or (size > 0.8 and abs(ahead) < 20.0)
         up = -0.6 if centred or self.final else 0.0
+        fwd, right = self.follow + gain * ahead, 1.2 * ex * near
         self.last = (clip(right, -3, 3), clip(fwd, -3, 3), up)
         return self.last
 
@@ -144,6 +168,11 @@ class GimbalLog:
                 return before[-1]
             return self.samples[0][1] if self.samples else default
 
+    def now_ns(self, default: int) -> int:
+        """The simulation clock as last heard (the newest sample's stamp)."""
+        with self.lock:
+            return self.samples[-1][0] if self.samples else default
+
 
 def main() -> int:
     """Take control, fly to the pad on the camera, land; 0 once on ground."""
@@ -166,6 +195,10 @@ def main() -> int:
     rospy.Subscriber("/dji_sdk/main_camera_images", Image, on_image, queue_size=1)
     rospy.Subscriber("/dji_sdk/flight_status", UInt8, on_status, queue_size=1)
     gimbal_log = GimbalLog()
+    height = [0.0]
+    rospy.Subscriber(
+        "/dji_sdk/height_above_takeoff", Float32, lambda m: height.__setitem__(0, m.data)
+    )
     rospy.Subscriber("/dji_sdk/gimbal_angle", Vector3Stamped, gimbal_log.add, queue_size=10)
     joy = rospy.Publisher("/dji_sdk/flight_control_setpoint_generic", Joy, queue_size=1)
     gimbal = rospy.Publisher("/dji_sdk/gimbal_angle_cmd", Gimbal, queue_size=1)
@@ -183,14 +216,18 @@ def main() -> int:
             box = red_box(img)
             ns = img.header.stamp.to_nsec()
             dt_s = 0.0 if last_ns is None else (ns - last_ns) / 1e9
-            right, fwd, up = control.step(box, gimbal_log.at(ns, control.gimbal), dt_s)
+            age_s = max(0.0, (gimbal_log.now_ns(ns) - ns) / 1e9)
+            pitch = gimbal_log.at(ns, control.gimbal)
+            right, fwd, up = control.step(box, pitch, height[0], dt_s, age_s)
             last_ns, answered, frames, seen = ns, img.header.stamp, frames + 1, seen + bool(box)
             axes = [fwd, -right, up, 0.0, float(FLAG)]  # body FLU: x forward, y left
             if TRACE:
                 print(
-                    f"frame {ns} dt {dt_s:.3f} mask {time.monotonic() - t0:.3f} s box {box} "
+                    f"frame {ns} dt {dt_s:.3f} age {age_s:.3f} mask {time.monotonic() - t0:.3f} "
+                    f"box {box} "
                     f"gimbal {control.gimbal:.1f} cmd ({right:.2f},{fwd:.2f},{up:.2f}) "
-                    f"follow {control.follow:.2f} final {control.final} status {status[0]}",
+                    f"h {height[0]:.1f} follow {control.follow:.2f} final {control.final} "
+                    f"status {status[0]}",
                     file=sys.stderr,
                 )
         if status[0] == ON_GROUND and frames > 0:
