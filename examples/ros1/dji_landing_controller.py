@@ -19,6 +19,7 @@ master it uses; start it as that line says:
 """
 
 import math
+import os
 import sys
 import threading
 import time
@@ -26,14 +27,24 @@ import time
 import rospy
 from dji_sdk.msg import Gimbal
 from dji_sdk.srv import SDKControlAuthority, SetLocalPosRef
+from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import Image, Joy
-from std_msgs.msg import UInt8
+from std_msgs.msg import Float32, UInt8
 
 # DJI control flag: horizontal velocity, vertical velocity, yaw rate, body frame, stable.
 FLAG = 0x40 | 0x00 | 0x08 | 0x02 | 0x01
 DECISION_HZ = 8.0
 SILENCE_S = 10.0  # dji_sdk gone: give up rather than hover for ever
 ON_GROUND = 1
+GAIN_HEIGHT_M = 6.0  # below it, the gain on the pad's angle falls with the height
+KI = 0.5  # /s: the integral's rate, on the P's output
+SEARCH_DPS = 30.0  # the pad lost: the gimbal turns after it
+LOST_COAST_S = 0.5  # a frame or two without the pad: keep the last command
+#: The camera's vertical half field of view and horizontal (DJI Mavic Air live
+#: view, 1280x720: 44.8 and 72.5 deg).
+TAN_HALF_VFOV = math.tan(math.radians(44.8 / 2))
+TAN_HALF_HFOV = math.tan(math.radians(72.5 / 2))
+TRACE = bool(os.environ.get("DJI_LANDING_TRACE"))  # per decision, to stderr
 
 
 def clip(value: float, low: float, high: float) -> float:
@@ -64,34 +75,103 @@ def red_box(img: Image, step: int = 4) -> tuple[float, float, float] | None:
 
 
 class Controller:
-    """P on the box: gimbal on its vertical offset, flight on the gimbal's tilt and the rest.
+    """PI on the pad's bearing: the gimbal points at it, flight closes on it.
 
-    Over the pad, an integral on its forward offset learns the pad's own speed (a
-    moving platform): without it a P controller trails the pad by speed / gain.
+    Each frame's bearing is the gimbal's *measured* pitch at that frame's capture stamp
+    plus the box's angle in the picture, so a late or skipped frame moves the gimbal to
+    where the pad was, not by a step per decision (which winds up when frames come late
+    and loses the pad off the picture's edge). Over the pad, an integral on its
+    forward offset, per second of frame time, learns the pad's own speed (a moving platform):
+    without it a P controller trails the pad by speed / gain.
     """
 
     def __init__(self) -> None:
-        self.gimbal = -60.0
+        self.gimbal = -60.0  # commanded pitch, deg
         self.follow = 0.0  # m/s: the pad's forward speed, as learned
         self.final = False  # the pad has filled the picture: down to the touch
+        self.last: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.lost_s = 0.0  # frame time since the pad was last seen
+        self.bearing: float | None = None  # the pad's, deg below the horizon (< 0)
+        self.leaving = -1.0  # which way the pad was last going out of the picture
 
-    def step(self, box: tuple[float, float, float] | None) -> tuple[float, float, float]:
-        """One decision: (right, forward, up) in m/s; the gimbal angle is kept here."""
-        if box is None:  # lost: hover, or in the last half metre keep the pad's pace
-            return (0.0, self.follow, -0.6) if self.final else (0.0, 0.0, 0.0)
+    def step(
+        self,
+        box: tuple[float, float, float] | None,
+        pitch_deg: float,
+        height_m: float,
+        dt_s: float,
+        age_s: float = 0.0,
+    ) -> tuple[float, float, float]:
+        """One decision on a new frame: (right, forward, up) in m/s; the gimbal kept here.
+
+        Args:
+            box: The pad's box in the frame, or None when it is not in it.
+            pitch_deg: The gimbal's pitch when the frame was captured (deg, down < 0).
+            height_m: Height above take-off (the pad's ground), m.
+            dt_s: Simulation seconds since the previous frame decided on.
+            age_s: The frame's age (simulation seconds) when decided on.
+        """
+        dt_s = clip(dt_s, 0.0, 0.5)
+        if box is None:  # lost: coast a moment (one missed frame), then hover and look
+            self.lost_s += dt_s
+            if self.final:  # the last half metre: keep the pad's pace down to the touch
+                return (0.0, self.follow, -0.6)
+            # Turn the camera the way the pad went out of the picture.
+            self.gimbal = clip(self.gimbal + self.leaving * SEARCH_DPS * dt_s, -90.0, -10.0)
+            if self.lost_s < LOST_COAST_S:
+                return self.last
+            return (0.0, 0.0, 0.0)
+        self.lost_s = 0.0
         ex, ey, size = box
-        self.gimbal = clip(self.gimbal - 6.0 * ey, -90.0, -10.0)
-        tilt = 90.0 + self.gimbal  # degrees from straight down
-        near = min(1.0, 0.1 / max(size, 1e-3))  # slower as the pad grows
-        fwd = 0.08 * tilt
-        if tilt < 2.0:  # over the pad: P on its offset, plus the pad's learned speed
-            self.follow = clip(self.follow - 0.05 * ey * near, -1.0, 1.0)
-            fwd += self.follow - 1.0 * ey * near
-        right = 1.2 * ex * near
-        centred = tilt < 8.0 and abs(ex) < 0.3 and abs(ey) < 0.4
-        self.final = self.final or (centred and size > 0.8)
+        bearing = pitch_deg - math.degrees(math.atan(ey * TAN_HALF_VFOV))
+        # The frame is old by age_s when decided on, and the gimbal needs time to get
+        # there: lead by the bearing's own rate, or a fast pass leaves the picture.
+        rate = 0.0 if self.bearing is None or dt_s <= 0 else (bearing - self.bearing) / dt_s
+        self.bearing = bearing
+        lead = clip(rate * (age_s + 1.0 / DECISION_HZ), -15.0, 15.0)
+        self.gimbal = clip(bearing + lead, -90.0, -10.0)
+        self.leaving = -1.0 if ey > 0 else 1.0  # down the picture: the gimbal down
+        ahead = 90.0 + bearing  # deg from straight down, + ahead, - behind
+        # A degree is h * 17 mm on the ground: the gain on angles falls with the height,
+        # or near the ground (with the aircraft's lag and a loaded link's) it oscillates.
+        gain = 0.08 * clip(height_m / GAIN_HEIGHT_M, 0.25, 1.0)
+        near = min(1.0, 0.1 / max(size, 1e-3))  # slower sideways as the pad grows
+        centred = abs(ahead) < 8.0 and abs(ex) < 0.3
+        if abs(ahead) < 15.0:  # above the pad: the integral learns its speed
+            self.follow = clip(self.follow + KI * gain * ahead * dt_s, -1.0, 1.0)
+        # Filling the picture: the box is clipped at its edges, its centre no bearing.
+        self.final = self.final or (size > 0.8 and abs(ahead) < 20.0)
         up = -0.6 if centred or self.final else 0.0
-        return clip(right, -3, 3), clip(fwd, -3, 3), up
+        fwd, right = self.follow + gain * ahead, 1.2 * ex * near
+        self.last = (clip(right, -3, 3), clip(fwd, -3, 3), up)
+        return self.last
+
+
+class GimbalLog:
+    """The gimbal's measured pitch by simulation stamp (``gimbal_angle``, 50 Hz), 2 s of it."""
+
+    def __init__(self) -> None:
+        self.samples: list[tuple[int, float]] = []
+        self.lock = threading.Lock()
+
+    def add(self, msg: Vector3Stamped) -> None:
+        """``gimbal_angle``: x is the pitch, deg."""
+        with self.lock:
+            self.samples.append((msg.header.stamp.to_nsec(), msg.vector.x))
+            del self.samples[:-100]
+
+    def at(self, stamp_ns: int, default: float) -> float:
+        """The pitch last measured at or before ``stamp_ns`` (``default`` when none)."""
+        with self.lock:
+            before = [p for t, p in self.samples if t <= stamp_ns]
+            if before:
+                return before[-1]
+            return self.samples[0][1] if self.samples else default
+
+    def now_ns(self, default: int) -> int:
+        """The simulation clock as last heard (the newest sample's stamp)."""
+        with self.lock:
+            return self.samples[-1][0] if self.samples else default
 
 
 def main() -> int:
@@ -114,6 +194,12 @@ def main() -> int:
 
     rospy.Subscriber("/dji_sdk/main_camera_images", Image, on_image, queue_size=1)
     rospy.Subscriber("/dji_sdk/flight_status", UInt8, on_status, queue_size=1)
+    gimbal_log = GimbalLog()
+    height = [0.0]
+    rospy.Subscriber(
+        "/dji_sdk/height_above_takeoff", Float32, lambda m: height.__setitem__(0, m.data)
+    )
+    rospy.Subscriber("/dji_sdk/gimbal_angle", Vector3Stamped, gimbal_log.add, queue_size=10)
     joy = rospy.Publisher("/dji_sdk/flight_control_setpoint_generic", Joy, queue_size=1)
     gimbal = rospy.Publisher("/dji_sdk/gimbal_angle_cmd", Gimbal, queue_size=1)
     if not authority(SDKControlAuthority._request_class.REQUEST_CONTROL).result:
@@ -121,25 +207,38 @@ def main() -> int:
     rospy.ServiceProxy("/dji_sdk/set_local_pos_ref", SetLocalPosRef)()
 
     control, frames, seen = Controller(), 0, 0
+    axes, last_ns, answered = [0.0, 0.0, 0.0, 0.0, float(FLAG)], None, rospy.Time(0)
     rate = rospy.Rate(DECISION_HZ)
     while not rospy.is_shutdown() and not done.is_set():
-        box = None
-        if newest:
+        if newest:  # decide on a new frame; between frames the last setpoint stands
             img = newest.pop()
+            t0 = time.monotonic()
             box = red_box(img)
-            frames += 1
-            seen += box is not None
-        right, fwd, up = control.step(box)
+            ns = img.header.stamp.to_nsec()
+            dt_s = 0.0 if last_ns is None else (ns - last_ns) / 1e9
+            age_s = max(0.0, (gimbal_log.now_ns(ns) - ns) / 1e9)
+            pitch = gimbal_log.at(ns, control.gimbal)
+            right, fwd, up = control.step(box, pitch, height[0], dt_s, age_s)
+            last_ns, answered, frames, seen = ns, img.header.stamp, frames + 1, seen + bool(box)
+            axes = [fwd, -right, up, 0.0, float(FLAG)]  # body FLU: x forward, y left
+            if TRACE:
+                print(
+                    f"frame {ns} dt {dt_s:.3f} age {age_s:.3f} mask {time.monotonic() - t0:.3f} "
+                    f"box {box} "
+                    f"gimbal {control.gimbal:.1f} cmd ({right:.2f},{fwd:.2f},{up:.2f}) "
+                    f"h {height[0]:.1f} follow {control.follow:.2f} final {control.final} "
+                    f"status {status[0]}",
+                    file=sys.stderr,
+                )
         if status[0] == ON_GROUND and frames > 0:
             done.set()  # flown down to the touch
         elif time.monotonic() - heard[0] > SILENCE_S:
             print(f"dji_landing_controller: no flight_status for {SILENCE_S:g} s", file=sys.stderr)
             break
         else:
-            axes = [fwd, -right, up, 0.0, float(FLAG)]  # body FLU: x forward, y left
-            joy.publish(Joy(header=rospy.Header(stamp=rospy.Time.now()), axes=axes))
-            cmd = Gimbal(mode=1, pitch=math.radians(control.gimbal))
-            gimbal.publish(cmd)
+            # Stamped with the frame it answers (simulation clock, as the camera's).
+            joy.publish(Joy(header=rospy.Header(stamp=answered), axes=axes))
+            gimbal.publish(Gimbal(mode=1, pitch=math.radians(control.gimbal)))
         try:
             rate.sleep()
         except rospy.ROSInterruptException:
