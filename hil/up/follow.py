@@ -1,53 +1,15 @@
-"""What the launcher of ``hil up`` listens to beside the run: progress, live view, recording.
+"""What the launcher of ``hil up`` listens to beside the run: the progress bar, the live view.
 
-All only listen: a run is the same with them or without them.
+Both only listen: a run is the same with them or without them.
 """
 
 from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from dataclasses import replace
-from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-if TYPE_CHECKING:
-    from hil.bus import ZenohConfig
-
-__all__ = ["follow_progress", "forward_live", "start_recorder"]
-
-
-def start_recorder(launcher: ZenohConfig, record: Path) -> Any:
-    """``--record``'s `hil.bus.record.LiveRecorder`, started, on a Zenoh session of its own.
-
-    Its own session has its own links: a recording that falls behind (raw frames over
-    TLS on a loaded machine) loses the camera's frames on them only (the live camera
-    drops on a congested link, `hil.node_specs.congestion`), never on the launcher's,
-    whose heartbeats the stall watch judges the nodes by. It joins as the launcher
-    does (its endpoints, its certificate), listens on a port of its own and announces
-    no node. Close its ``transport`` after the recorder.
-
-    Args:
-        launcher: The launcher's `hil.bus.ZenohConfig`.
-        record: The MCAP file.
-    """
-    from hil.bus import ZenohTransport
-    from hil.bus.config import tls_endpoints
-    from hil.bus.record import LiveRecorder
-    from hil.log.bag_writer import STREAM_STAMPS
-
-    listen: tuple[str, ...] = ("tcp/127.0.0.1:0",)
-    listen = listen if launcher.secure is None else tls_endpoints(listen)
-    own = replace(launcher, adminspace=False, listen=listen)
-    session = ZenohTransport(own, node="hil_record", liveliness=False)
-    try:
-        meta = {"launcher": "hil up", "stamp_clock": STREAM_STAMPS}
-        recorder = LiveRecorder(record, session, metadata=meta)
-        recorder.start()
-    except BaseException:
-        session.close()
-        raise
-    return recorder
+__all__ = ["follow_progress", "forward_live"]
 
 
 def forward_live(launcher: Any, live: Any, start_time_ns: int = 0) -> None:

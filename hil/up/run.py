@@ -40,7 +40,7 @@ from hil.sim.pipeline_timing import LoopSchedule
 from hil.up.errors import UpError
 from hil.up.external import SessionWatch, join_document, judge, wait_joined, write_join
 from hil.up.faults import Fault, FaultLog, hold_s
-from hil.up.follow import follow_progress, forward_live, start_recorder
+from hil.up.follow import follow_progress, forward_live
 from hil.up.hearing import SelfBeat
 from hil.up.launch import Launch, NodeLaunch
 from hil.up.lockstep import drive_lockstep
@@ -370,11 +370,17 @@ def supervise(
 
 
 def _start_recorder(run: _Run, record: Path | None) -> Any:
-    """``--record``: a `hil.bus.record.LiveRecorder` on a session of its own, or None."""
+    """``--record``: a `hil.bus.record.LiveRecorder` on the launcher's session, or None."""
     if record is None:
         return None
-    run.recorder = start_recorder(run.launcher.config, record)
-    return run.recorder
+    from hil.bus.record import LiveRecorder
+    from hil.log.bag_writer import STREAM_STAMPS
+
+    meta = {"launcher": "hil up", "stamp_clock": STREAM_STAMPS}
+    recorder = LiveRecorder(record, run.launcher, metadata=meta)
+    recorder.start()
+    run.recorder = recorder
+    return recorder
 
 
 def _close_recording(run: _Run, recorder: Any, stalls: list[Stall]) -> dict[str, Any]:
@@ -425,7 +431,6 @@ def _close_recording(run: _Run, recorder: Any, stalls: list[Stall]) -> dict[str,
         "hil_recording", {key: json.dumps(value) for key, value in recording.items()}
     )
     recorder.close()
-    recorder.transport.close()
     if recorder.error is not None:  # the run's verdict says so (`collect`)
         recording.update(error=recorder.error, dropped=recorder.dropped)
     return recording
@@ -542,7 +547,7 @@ def run_up(
             folder, removed afterwards).
         python: The interpreter that runs the nodes.
         record: Record every topic the nodes publish to this MCAP file
-            (`hil.bus.record.LiveRecorder` on a session of its own, `hil.up.follow.start_recorder`).
+            (`hil.bus.record.LiveRecorder` on the launcher's session).
         on_progress: Called with the simulated time (s) of each state the bridge
             publishes and the phase of the runner's last command (for a progress
             bar); the launcher only listens, so the run is the same without it.
