@@ -14,9 +14,13 @@ the phases of the published code and our safe behaviour for a lost target:
 ``FINAL_PAUSE``
     Hold height for ``final_pause_s`` while centring over the target.
 ``FINAL_DESCENT``
-    Descend slowly while centred; at ``land_height_m`` (0.6 m) set the land flag.
+    Descend slowly while centred; at ``land_height_m`` (0.6 m) commit to touchdown.
 ``LANDING``
-    The land flag is set; the aircraft finishes the descent and stops on contact.
+    Committed: the descent flies the track's prediction at the auto-landing's
+    speed and the land flag is sent below ``abort_height_m`` (0.3 m); above it a
+    box whose far edges place the platform over ``final_recover_m`` away (both
+    axes, as at a corner) aborts back to ``FINAL_DESCENT``, climbing towards it.
+    The aircraft stops on contact.
 
 In the final stages (below 1.1 m) the controller flies continuous velocities, not
 the branches: it matches the platform's velocity (`hil.core.tracking`: own
@@ -90,7 +94,9 @@ from hil.core.controller_types import (
 from hil.core.drift import drift_update
 from hil.core.errors import BBoxError
 from hil.core.final_stage import (
+    abortable,
     clip_speed,
+    committed_descent,
     corner_box,
     final_flight,
     final_stage,
@@ -103,6 +109,8 @@ from hil.core.geometry import (
     complete_cut_box,
     estimate_exact,
     estimate_linear,
+    far_edge_centre,
+    pixel_offset_m,
     platform_speed,
     relative_position,
     target_extent_px,
@@ -234,13 +242,63 @@ def _landing(
     tel = inputs.telemetry
     track = track_advance(state.track, inputs.t_ns, tel.velocity_mps)
     flight, integral, _ = final_flight(state, track, None, (False, False), tel, params)
-    flight = replace(flight, land=True)
+    flight = committed_descent(flight, tel, params)
     hold_gimbal = GimbalCommand(GimbalMode.ABSOLUTE_ANGLE, tel.gimbal_pitch_deg)
     out = ControllerOutput(flight, hold_gimbal, None, None, Phase.LANDING, False)
     new_state = replace(
         state, prev_t_ns=inputs.t_ns, track=track, offset_integral_ms=integral, last_flight=flight
     )
     return new_state, out
+
+
+def _far_edges(
+    state: ControllerState,
+    inputs: ControllerInput,
+    profile: CameraProfile,
+    params: ControllerParams,
+) -> tuple[tuple[float, float], tuple[bool, bool]] | None:
+    """The ``(forward, right)`` offset the box's far edges show, and its known axes.
+
+    Read from the edges inside the image and the extent last measured whole
+    (`hil.core.geometry.far_edge_centre`), for the low view where the box is cut
+    and its completed centre may lie outside the image. None without a box or an
+    extent, or where an axis is overfilled.
+    """
+    tel = inputs.telemetry
+    if inputs.bbox is None or state.extent_pxm is None or tel.height_m <= 0.0:
+        return None
+    try:
+        omega = _estimate(inputs.bbox, profile, tel, params).omega_deg
+    except BBoxError:
+        return None
+    centre = far_edge_centre(
+        inputs.bbox, profile, params.edge_margin_px, omega, state.extent_pxm / tel.height_m
+    )
+    # Both axes, as at a corner: a box overfilled along one axis and cut at one
+    # side of the other is, this low, as often the white H's split of the red
+    # square (a false 0.35 m at 0.36 m in glare-beside-turns seed 3's trace).
+    forward, right = pixel_offset_m(centre, profile, tel.gimbal_pitch_deg, tel.height_m)
+    if forward is None or right is None:
+        return None
+    return (forward, right), (True, True)
+
+
+def _aborts(
+    state: ControllerState,
+    inputs: ControllerInput,
+    profile: CameraProfile,
+    params: ControllerParams,
+) -> bool:
+    """Whether this frame aborts a committed descent above ``abort_height_m``.
+
+    A box whose far edges place the platform over ``final_recover_m`` away (it
+    stopped or turned and is leaving the low view by an edge or a corner) aborts;
+    the final stage then climbs back towards it (`ControllerState.recovering`).
+    """
+    if not abortable(inputs.telemetry, params):
+        return False
+    seen = _far_edges(state, inputs, profile, params)
+    return seen is not None and math.hypot(*seen[0]) > params.final_recover_m
 
 
 _SEARCH_PHASES = {
@@ -383,7 +441,10 @@ def controller_step(
     )
     state = replace(state, drift=drift)
     if state.phase == Phase.LANDING:
-        return _landing(state, inputs, params)
+        if not _aborts(state, inputs, profile, params):
+            return _landing(state, inputs, params)
+        # Seen leaving before the land flag: the final stage climbs back.
+        state = replace(state, phase=Phase.FINAL_DESCENT, recovering=True)
 
     estimate, axes, extent_pxm, cornered, rejected = _read_box(state, inputs, profile, params)
     if estimate is None:
@@ -406,6 +467,11 @@ def controller_step(
     track = track_advance(state.track, t, tel.velocity_mps)
     body_offset = relative_position(estimate)
     measured, axes = measured_offset(body_offset, axes, track, tel, params)
+    if measured is None and state.recovering:
+        # Climbing back with no box inside the image: fly towards the far edges.
+        seen = _far_edges(state, inputs, profile, params)
+        if seen is not None:
+            measured, axes = measured_offset(seen[0], seen[1], track, tel, params)
     if measured is not None:
         track = track_add_sighting(track, measured, params.track_window_s)
     action: Action | None

@@ -50,7 +50,15 @@ class ControllerParams:
         mapping: Fixed velocities of the discrete branches.
         geometry: ``linear`` (the paper's eqs. 3-4) or ``exact`` (pinhole).
         final_height_m: Below this height the network is no longer used (1.1 m).
-        land_height_m: The land flag is set at this height (0.6 m).
+        land_height_m: The controller commits to touchdown at this height (0.6 m):
+            below it the pad overfills the frame and the descent flies the
+            track's prediction (`Phase.LANDING`).
+        abort_height_m: The land flag is sent only below this height (0.3 m);
+            above it a committed descent that sees the platform leave a corner
+            of the view (a corner box measured over ``final_recover_m``) is
+            aborted and climbs back, as a pilot's climb command aborts a DJI
+            landing. At or above ``land_height_m`` the flag is sent at the
+            commit, as before.
         final_pause_s: Pause at the start of the final stage.
         final_descent_mps: Descent speed of the final stage.
         final_blind_descent_mps: Its descent speed while the box does not measure
@@ -111,6 +119,7 @@ class ControllerParams:
     geometry: str = "linear"
     final_height_m: float = 1.1
     land_height_m: float = 0.6
+    abort_height_m: float = 0.3
     final_pause_s: float = 0.5
     final_descent_mps: float = 0.3
     final_blind_descent_mps: float = 0.5
@@ -149,6 +158,8 @@ class ControllerParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}={value!r}, expected a number > 0")
+        if not (math.isfinite(self.abort_height_m) and self.abort_height_m >= 0.0):
+            raise ValueError(f"abort_height_m={self.abort_height_m!r}, expected a number >= 0")
         if not (math.isfinite(self.square_height_m) and self.square_height_m >= 0.0):
             raise ValueError(f"square_height_m={self.square_height_m!r}, expected a number >= 0")
         if not (math.isfinite(self.square_step_deg) and 0.0 < self.square_step_deg <= 60.0):

@@ -178,8 +178,33 @@ def final_stage(
         rate = params.final_descent_mps if all(axes) else params.final_blind_descent_mps
         flight = replace(flight, vertical_throttle=-rate)
     elif phase == Phase.LANDING:
-        flight = replace(flight, land=True)
+        flight = committed_descent(flight, tel, params)
     return flight, integral, recovering, phase
+
+
+def abortable(tel: Telemetry, params: ControllerParams) -> bool:
+    """Whether a committed descent (`Phase.LANDING`) can still climb back here.
+
+    Between ``land_height_m`` and ``abort_height_m`` the descent is committed (the
+    track's prediction, the auto-landing's speed) but the land flag, which latches,
+    is not sent yet: a platform seen leaving a corner of the view still aborts it.
+    Reversing a 0.5 m/s descent takes the vertical loop about 0.15 m (its 0.3 s
+    lag), so an abort from 0.3 m stops clear of the pad.
+    """
+    return params.abort_height_m < params.land_height_m and tel.height_m > params.abort_height_m
+
+
+def committed_descent(
+    flight: FlightControl, tel: Telemetry, params: ControllerParams
+) -> FlightControl:
+    """The committed descent's command: the land flag, or the same descent without it.
+
+    Above ``abort_height_m`` the command descends at the auto-landing's speed, which
+    is what the land flag flies, but does not latch.
+    """
+    if abortable(tel, params):
+        return replace(flight, vertical_throttle=-params.final_blind_descent_mps)
+    return replace(flight, land=True)
 
 
 def measured_offset(

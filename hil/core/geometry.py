@@ -42,7 +42,9 @@ __all__ = [
     "complete_cut_box",
     "estimate_exact",
     "estimate_linear",
+    "far_edge_centre",
     "linear_angle_error_deg",
+    "pixel_offset_m",
     "pixel_offsets",
     "platform_speed",
     "relative_position",
@@ -254,6 +256,64 @@ def complete_corner_box(
     if half_u <= 0.0 or half_v <= 0.0:
         return None
     return BBox(cu - half_u, cv - half_v, cu + half_u, cv + half_v)
+
+
+def far_edge_centre(
+    bbox: BBox, profile: CameraProfile, margin_px: float, omega_deg: float, extent_u_px: float
+) -> tuple[float | None, float | None]:
+    """The whole target's centre ``(u, v)`` in pixels from its far edges, per axis.
+
+    Below the land height a platform that stops leaves the low view by an edge or
+    a corner; the edge that stays inside the image (the far one) and the extent
+    last measured whole (``extent_u_px``, scaled to the height now) still place
+    its centre, which may then lie outside the image (unlike
+    `complete_corner_box`, which must hand the estimate a box inside it). An axis
+    no border cuts gives the box's own centre; one cut at both sides (overfilled)
+    gives None.
+    """
+    cut_u, cut_v = _cut_sides(bbox, profile, margin_px)
+    v_per_u = profile.fy / profile.fx * math.cos(math.radians(min(abs(omega_deg), _MAX_OMEGA_DEG)))
+
+    def centre(lo: float, hi: float, cut: tuple[bool, bool], ext: float) -> float | None:
+        ext = max(hi - lo, ext)
+        if cut == (False, False):
+            return (lo + hi) / 2.0
+        if cut == (True, False):
+            return hi - ext / 2.0
+        if cut == (False, True):
+            return lo + ext / 2.0
+        return None
+
+    return (
+        centre(bbox.xmin, bbox.xmax, cut_u, extent_u_px),
+        centre(bbox.ymin, bbox.ymax, cut_v, extent_u_px * v_per_u),
+    )
+
+
+def pixel_offset_m(
+    centre: tuple[float | None, float | None],
+    profile: CameraProfile,
+    gimbal_pitch_deg: float,
+    h_m: float,
+) -> tuple[float | None, float | None]:
+    """The ``(forward, right)`` ground offset (metres) of a pixel, per known axis.
+
+    The pinhole ray through the pixel, tilted by the gimbal's pitch, met with the
+    ground ``h_m`` below (exact, like `hil.core.camera.ground_point_of_pixel`;
+    it serves where no box inside the image can be had for `relative_position`).
+    An axis without a coordinate gives None; without v the ray is taken at the
+    image's middle row.
+    """
+    u, v = centre
+    tilt = math.radians(90.0 + gimbal_pitch_deg)  # 0 when the camera looks straight down
+    up = math.atan((profile.cy - v) / profile.fy) if v is not None else 0.0
+    limit = math.radians(_MAX_OMEGA_DEG)
+    along = max(-limit, min(limit, tilt + up))  # the ray's angle from the vertical
+    forward = h_m * math.tan(along) if v is not None else None
+    # The ray (a, b, 1) meets the ground at h / (cos t + b sin t) = h cos(up) / cos(along).
+    scale = h_m * math.cos(up) / math.cos(along)
+    right = scale * (u - profile.cx) / profile.fx if u is not None else None
+    return forward, right
 
 
 def pixel_offsets(centre: tuple[float, float], profile: CameraProfile) -> tuple[float, float]:

@@ -149,7 +149,7 @@ def test_reacquired_target_returns_to_tracking():
     assert [o.phase for o in outs] == [Phase.TRACKING, Phase.LOST_HOVER, Phase.TRACKING]
 
 
-def test_final_stage_pauses_then_descends_then_sets_the_land_flag_at_0_6_m():
+def test_final_stage_pauses_descends_commits_at_0_6_m_and_sets_the_land_flag_at_0_3_m():
     pause = int(PARAMS.final_pause_s * 1e9)
     frames = [
         (0, CENTRE, Telemetry(1.05, -90.0)),
@@ -157,6 +157,8 @@ def test_final_stage_pauses_then_descends_then_sets_the_land_flag_at_0_6_m():
         (pause + 1, CENTRE, Telemetry(1.0, -90.0)),
         (pause + 125 * MS, CENTRE, Telemetry(0.8, -90.0)),
         (pause + 250 * MS, CENTRE, Telemetry(0.59, -90.0)),
+        (pause + 375 * MS, CENTRE, Telemetry(0.45, -90.0)),
+        (pause + 500 * MS, CENTRE, Telemetry(0.29, -90.0)),
     ]
     _, outs = run(frames)
     assert [o.phase for o in outs] == [
@@ -165,11 +167,66 @@ def test_final_stage_pauses_then_descends_then_sets_the_land_flag_at_0_6_m():
         Phase.FINAL_DESCENT,
         Phase.FINAL_DESCENT,
         Phase.LANDING,
+        Phase.LANDING,
+        Phase.LANDING,
     ]
     assert outs[0].flight.vertical_throttle == 0.0
     assert outs[2].flight.vertical_throttle == pytest.approx(-PARAMS.final_descent_mps)
-    assert not any(o.flight.land for o in outs[:4])
-    assert outs[4].flight.land
+    # Committed from 0.6 m, at the auto-landing's speed; the flag latches only below
+    # the abort height.
+    assert not any(o.flight.land for o in outs[:6])
+    assert outs[4].flight.vertical_throttle == pytest.approx(-PARAMS.final_blind_descent_mps)
+    assert outs[5].flight.vertical_throttle == pytest.approx(-PARAMS.final_blind_descent_mps)
+    assert outs[6].flight.land
+    # With the abort height at the land height the flag is set at the commit, as before.
+    _, old = run(frames[:5], params=replace(PARAMS, abort_height_m=PARAMS.land_height_m))
+    assert old[4].flight.land
+
+
+def _committed(frames_low):
+    """Fly to the commit (whole box at 1.0 m: extent 500 px at 1 m), then ``frames_low``."""
+    pause = int(PARAMS.final_pause_s * 1e9)
+    whole = BBox(390, 110, 890, 610)
+    frames = [
+        (0, whole, Telemetry(1.0, -90.0)),
+        (pause // 2, whole, Telemetry(1.0, -90.0)),
+        (pause + 1, whole, Telemetry(0.7, -90.0)),
+        (pause + 125 * MS, CENTRE, Telemetry(0.59, -90.0)),
+    ]
+    return run(
+        frames + [(pause + (250 + 125 * i) * MS, b, tel) for i, (b, tel) in enumerate(frames_low)]
+    )
+
+
+def test_a_platform_seen_leaving_a_corner_after_the_commit_aborts_above_the_abort_height():
+    # The platform stopped under a committed descent: at 0.45 m its far edges show it
+    # 0.3-0.4 m away, its completed centre outside the image (no corner box for the
+    # estimate). Above abort_height_m the descent climbs back towards it; the flag
+    # was never sent.
+    low = Telemetry(0.45, -90.0)
+    corner = BBox(0, 0, 300, 300)
+    state, outs = _committed([(corner, low)])
+    assert outs[-2].phase == Phase.LANDING
+    out = outs[-1]
+    assert out.phase == Phase.FINAL_DESCENT
+    assert not out.flight.land
+    assert out.flight.vertical_throttle == pytest.approx(PARAMS.final_descent_mps)
+    assert state.recovering
+    # It flies towards the far edges' reading: forward (up in the image), left.
+    assert out.flight.roll > 0.0
+    assert out.flight.pitch < 0.0
+    # Below the abort height the same view is too late: the flag latches.
+    _, late = _committed([(CENTRE, Telemetry(0.4, -90.0)), (corner, Telemetry(0.28, -90.0))])
+    assert late[-1].phase == Phase.LANDING
+    assert late[-1].flight.land
+
+
+def test_a_box_overfilled_along_one_axis_after_the_commit_does_not_abort():
+    # The white H splits the red square this low: a box over the whole height and
+    # cut at one side is no far edge to climb after.
+    _, outs = _committed([(BBox(0, 0, 300, 720), Telemetry(0.45, -90.0))])
+    assert outs[-1].phase == Phase.LANDING
+    assert outs[-1].flight.vertical_throttle == pytest.approx(-PARAMS.final_blind_descent_mps)
 
 
 @given(vx=st.floats(-1.0, 1.0), vy=st.floats(-1.0, 1.0), yaw=st.floats(-180.0, 179.0))
@@ -414,7 +471,8 @@ def test_a_corner_cut_box_at_the_land_height_climbs_back_instead_of_committing()
     assert out.flight.vertical_throttle == pytest.approx(PARAMS.final_descent_mps)
     assert state.recovering
     assert state.phase_since_ns == before.phase_since_ns
-    # The same height with the target centred commits as before.
+    # The same height with the target centred commits as before (the flag itself
+    # waits for the abort height).
     _, centred = controller_step(before, ControllerInput(t, CENTRE, low), PARAMS, CAM, BASELINE.act)
     assert centred.phase == Phase.LANDING
-    assert centred.flight.land
+    assert centred.flight.vertical_throttle == pytest.approx(-PARAMS.final_blind_descent_mps)

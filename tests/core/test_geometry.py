@@ -13,12 +13,15 @@ from hil.core.geometry import (
     complete_cut_box,
     estimate_exact,
     estimate_linear,
+    far_edge_centre,
     linear_angle_error_deg,
+    pixel_offset_m,
     platform_speed,
     relative_position,
     target_extent_px,
     uncut_axes,
 )
+from hil.core.tracking import body_to_world
 
 CAM = MAVIC_AIR_LIVE
 W, H = CAM.width, CAM.height
@@ -293,3 +296,44 @@ def test_the_targets_extent_comes_from_an_uncut_axis():
     v_per_u = CAM.fy / CAM.fx
     assert target_extent_px(BBox(0, 100, 300, 400), CAM, 2.0, 0.0) == pytest.approx(300 / v_per_u)
     assert target_extent_px(BBox(0, 0, 300, H), CAM, 2.0, 0.0) is None
+
+
+@given(
+    cu=st.floats(-400, W + 400),
+    cv=st.floats(-400, H + 400),
+    extent=st.floats(200, 1800),
+    omega=st.floats(0, 30),
+)
+def test_far_edges_place_a_leaving_targets_centre_even_outside_the_image(cu, cv, extent, omega):
+    # A box cut at a corner (or along one axis only) whose far edges lie inside:
+    # the centre comes back exactly, wherever it lies.
+    ev = extent * CAM.fy / CAM.fx * math.cos(math.radians(omega))
+    whole = BBox(cu - extent / 2, cv - ev / 2, cu + extent / 2, cv + ev / 2)
+    cut_u = (whole.xmin < -3, whole.xmax > W + 3)
+    cut_v = (whole.ymin < -3, whole.ymax > H + 3)
+    assume(not all(cut_u) and not all(cut_v))
+    assume(all(3 < e < W - 3 for e, c in ((whole.xmin, cut_u[0]), (whole.xmax, cut_u[1])) if not c))
+    assume(all(3 < e < H - 3 for e, c in ((whole.ymin, cut_v[0]), (whole.ymax, cut_v[1])) if not c))
+    assume((whole.xmax > 0 and whole.xmin < W) and (whole.ymax > 0 and whole.ymin < H))
+    got = far_edge_centre(_clip(whole), CAM, 2.0, omega, extent)
+    assert got == pytest.approx((cu, cv), abs=1e-6)
+
+
+def test_an_overfilled_axis_has_no_far_edge():
+    assert far_edge_centre(BBox(0, 0, 300, H), CAM, 2.0, 0.0, 900.0) == (300.0 - 450.0, None)
+    assert far_edge_centre(BBox(0, 0, W, H), CAM, 2.0, 0.0, 900.0) == (None, None)
+
+
+@given(
+    u=st.floats(-600, W + 600),
+    v=st.floats(-300, H + 300),
+    pitch=st.floats(-90, -60),
+    h=st.floats(0.2, 5.0),
+)
+def test_a_pixels_ground_offset_is_the_pinhole_rays(u, v, pitch, h):
+    ground = ground_point_of_pixel(CAM, (0.0, 0.0, h), 0.0, pitch, u, v)
+    assume(ground is not None and math.hypot(*ground) < 50 * h)
+    forward, right = pixel_offset_m((u, v), CAM, pitch, h)
+    assert forward is not None
+    assert right is not None
+    assert body_to_world((forward, right), 0.0) == pytest.approx(ground, rel=1e-6, abs=1e-6)
