@@ -157,10 +157,10 @@ def final_stage(
     `ControllerState.recovering`. ``cornered``: the offset was measured from a box
     cut at a corner of the image. ``phase`` is `Phase.LANDING` on the frame that
     reaches the land height; the phase returned stays `Phase.FINAL_DESCENT` when
-    that frame climbs back instead: the land flag cannot be cancelled, and from it
-    the aircraft flies the track's prediction blind to touchdown (1.2 s from
-    0.6 m), so a frame that sees the platform leave the view is no frame to commit
-    on.
+    that frame climbs back instead: from the commit the aircraft flies the track's
+    prediction (1.2 s from 0.6 m to touchdown; only far edges can abort it, above
+    ``abort_height_m``, `hil.core.controller`), so a frame that sees the platform
+    leave the view is no frame to commit on.
     """
     flight, integral, aligned = final_flight(state, track, measured, axes, tel, params)
     far = measured is not None and math.hypot(*measured) > params.final_recover_m
