@@ -157,10 +157,10 @@ def final_stage(
     `ControllerState.recovering`. ``cornered``: the offset was measured from a box
     cut at a corner of the image. ``phase`` is `Phase.LANDING` on the frame that
     reaches the land height; the phase returned stays `Phase.FINAL_DESCENT` when
-    that frame climbs back instead: the land flag cannot be cancelled, and from it
-    the aircraft flies the track's prediction blind to touchdown (1.2 s from
-    0.6 m), so a frame that sees the platform leave the view is no frame to commit
-    on.
+    that frame climbs back instead: from the commit the aircraft flies the track's
+    prediction (1.2 s from 0.6 m to touchdown; only far edges can abort it, above
+    ``abort_height_m``, `hil.core.controller`), so a frame that sees the platform
+    leave the view is no frame to commit on.
     """
     flight, integral, aligned = final_flight(state, track, measured, axes, tel, params)
     far = measured is not None and math.hypot(*measured) > params.final_recover_m
@@ -178,8 +178,33 @@ def final_stage(
         rate = params.final_descent_mps if all(axes) else params.final_blind_descent_mps
         flight = replace(flight, vertical_throttle=-rate)
     elif phase == Phase.LANDING:
-        flight = replace(flight, land=True)
+        flight = committed_descent(flight, tel, params)
     return flight, integral, recovering, phase
+
+
+def abortable(tel: Telemetry, params: ControllerParams) -> bool:
+    """Whether a committed descent (`Phase.LANDING`) can still climb back here.
+
+    Between ``land_height_m`` and ``abort_height_m`` the descent is committed (the
+    track's prediction, the auto-landing's speed) but the land flag, which latches,
+    is not sent yet: a platform seen leaving a corner of the view still aborts it.
+    Reversing a 0.5 m/s descent takes the vertical loop about 0.15 m (its 0.3 s
+    lag), so an abort from 0.3 m stops clear of the pad.
+    """
+    return params.abort_height_m < params.land_height_m and tel.height_m > params.abort_height_m
+
+
+def committed_descent(
+    flight: FlightControl, tel: Telemetry, params: ControllerParams
+) -> FlightControl:
+    """The committed descent's command: the land flag, or the same descent without it.
+
+    Above ``abort_height_m`` the command descends at the auto-landing's speed, which
+    is what the land flag flies, but does not latch.
+    """
+    if abortable(tel, params):
+        return replace(flight, vertical_throttle=-params.final_blind_descent_mps)
+    return replace(flight, land=True)
 
 
 def measured_offset(
