@@ -10,8 +10,9 @@ truncated or damaged MCAP, `convert` moves a log between the formats, and a TOML
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING, Any
+
+from hil.lazy import lazy_attribute
 
 if TYPE_CHECKING:
     from hil.log.conversion import ConvertReport, convert
@@ -65,12 +66,8 @@ _HOMES = {
 
 
 def __getattr__(name: str) -> Any:
-    home = _HOMES.get(name)
-    if home is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
-    globals()[name] = value
-    return value
+    """A name of `__all__`, from its module (imported now, once)."""
+    return lazy_attribute(__name__, _HOMES, name)
 
 
 __all__ = [

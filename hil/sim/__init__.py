@@ -9,8 +9,9 @@ ground.
 
 from __future__ import annotations
 
-from importlib import import_module
 from typing import TYPE_CHECKING, Any
+
+from hil.lazy import lazy_attribute
 
 if TYPE_CHECKING:
     from hil.sim.errors import ScenarioError, SimError
@@ -43,10 +44,7 @@ _HOMES = {
 
 def __getattr__(name: str) -> Any:
     """A name of `__all__`, from its module (imported now, once)."""
-    home = _HOMES.get(name)
-    if home is None:
-        raise AttributeError(f"module 'hil.sim' has no attribute {name!r}")
-    return getattr(import_module(f"hil.sim.{home}"), name)
+    return lazy_attribute(__name__, _HOMES, name)
 
 
 __all__ = [

@@ -10,8 +10,9 @@ the nodes it starts are the catalog's (`hil.node_specs`).
 
 from __future__ import annotations
 
-from importlib import import_module
 from typing import TYPE_CHECKING, Any
+
+from hil.lazy import lazy_attribute
 
 if TYPE_CHECKING:
     from hil.up.errors import LaunchError, UpError
@@ -35,10 +36,7 @@ _HOMES = {
 
 def __getattr__(name: str) -> Any:
     """A name of `__all__`, from its module (imported now, once)."""
-    home = _HOMES.get(name)
-    if home is None:
-        raise AttributeError(f"module 'hil.up' has no attribute {name!r}")
-    return getattr(import_module(f"hil.up.{home}"), name)
+    return lazy_attribute(__name__, _HOMES, name)
 
 
 __all__ = [
