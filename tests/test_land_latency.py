@@ -144,7 +144,7 @@ def test_live_hil_up_refuses_the_knobs_in_one_line_and_training_flies_them(
 
     config = EnvConfig(scenarios=(str(scenario),))
     LandingEnv(config).reset(seed=0)  # the env flies them (tests/learn/test_env.py)
-    assert not episode_pipeline(config, load_scenario(str(scenario))).is_default
+    assert not episode_pipeline(config, load_scenario(str(scenario)), seed=0).is_default
     assert load_scenario("linear").pipeline.is_default
 
 
