@@ -189,8 +189,10 @@ def test_a_bridge_stalled_by_sigstop_fails_the_run_and_is_marked_in_json_and_log
 
 def test_hil_up_itself_stopped_is_its_own_lag_not_the_nodes_stall(watcher):
     # hil up SIGSTOPped: its nodes fly on, its watch is blind; every heartbeat comes
-    # late at once. That is the launcher's lag, never "node X stalled".
-    argv = [_hil(), "up", "--scenario", str(FIXTURE), "--connect", watcher.endpoint, "--json"]
+    # late at once. That is the launcher's lag, never "node X stalled". `linear` flies
+    # 22 s: the stop lands mid-flight even when the watcher hears the first command late
+    # (it hears the nodes only once they link to it directly; the launcher routes nothing).
+    argv = [_hil(), "up", "--scenario", "linear", "--connect", watcher.endpoint, "--json"]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         if not watcher.flying.wait(90):
