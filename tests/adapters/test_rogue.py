@@ -56,6 +56,21 @@ def distinct_ports(taken: list[int] | None = None) -> dict[str, int]:
     return dict(zip(NODES, picked[-len(NODES) :], strict=True))
 
 
+def _wait_listening(endpoints: list[str], stop: threading.Event, limit_s: float = 60.0) -> None:
+    """Until a TCP connect to each ``proto/host:port`` endpoint succeeds (or stop, or the limit)."""
+    import socket
+
+    deadline = time.monotonic() + limit_s
+    for endpoint in endpoints:
+        host, _, port = endpoint.split("/", 1)[1].rpartition(":")
+        while not stop.is_set() and time.monotonic() < deadline:
+            try:
+                socket.create_connection((host, int(port)), timeout=0.2).close()
+                break
+            except OSError:
+                time.sleep(0.02)
+
+
 def _rogue(
     endpoints: list[str],
     stop: threading.Event,
@@ -66,7 +81,10 @@ def _rogue(
     """Join the nodes and send forged commands, touchdowns and states until stopped.
 
     ``gid_key`` (the nodes never learn it) lets a watcher tell the rogue's samples apart.
+    The session opens once every node listens: opened before, Zenoh's connect retries
+    back off, and on a slow start the rogue linked to the bridge only after the run.
     """
+    _wait_listening(endpoints, stop)
     config = ZenohConfig.loopback(0, connect=endpoints)
     if secure is not None:  # a valid certificate, of the wrong role
         config = ZenohConfig.from_options(connect=endpoints, secure=secure)
