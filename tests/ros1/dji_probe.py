@@ -48,6 +48,11 @@ def main() -> int:
     stamps: dict[str, list[int]] = {name: [] for name in STAMPED}
     frames: dict[str, str] = {}
     counts = dict.fromkeys(HEADERLESS, 0)
+    # Each subscription connects on its own: a loaded machine links one topic a second
+    # after another. A header-less topic is counted against the gps_position messages
+    # that came since its own first message, so a late link does not read as a low rate.
+    first: dict[str, float] = {}
+    gps_seen: list[float] = []
     values: dict[str, list[int]] = {"gps_health": [], "display_mode": []}
     measuring = threading.Event()
     measuring.set()
@@ -58,6 +63,8 @@ def main() -> int:
                 with lock:
                     stamps[name].append(msg.header.stamp.to_nsec())
                     frames[name] = msg.header.frame_id
+                    if name == "gps_position":
+                        gps_seen.append(time.monotonic())
 
         return cb
 
@@ -65,6 +72,7 @@ def main() -> int:
         def cb(msg) -> None:
             if measuring.is_set():
                 with lock:
+                    first.setdefault(name, time.monotonic())
                     counts[name] += 1
                     if name in values:
                         values[name].append(int(msg.data))
@@ -105,7 +113,10 @@ def main() -> int:
             "stamped": {name: sorted(set(s)) for name, s in stamps.items()},
             "received": {name: len(s) for name, s in stamps.items()},
             "frames": frames,
-            "headerless": counts,
+            "headerless": {
+                name: [n, sum(t >= first[name] for t in gps_seen) if name in first else 0]
+                for name, n in counts.items()
+            },
             "values": {k: sorted(set(v)) for k, v in values.items()},
             "tasks": tasks,
         }

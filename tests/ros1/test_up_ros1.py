@@ -107,9 +107,11 @@ def _check_probe(doc: dict[str, Any]) -> None:
         assert _median_gap_ms(stamps) == pytest.approx(1000.0 / hz, abs=0.01), name
         assert 0.7 * hz * span_s <= len(stamps) - 1 <= hz * span_s + 1e-6, (name, len(stamps))
     assert doc["frames"] == _FRAMES
-    # The header-less 50 Hz topics come with gps_position, in the same package.
-    gps = doc["received"]["gps_position"]
-    for name, n in doc["headerless"].items():
+    # The header-less 50 Hz topics come with gps_position, in the same package: each is
+    # counted against the gps_position messages since its own first one (links come up
+    # one by one on a loaded machine).
+    for name, (n, gps) in doc["headerless"].items():
+        assert gps > 10, (name, n, gps)
         assert 0.7 * gps <= n <= 1.3 * gps, (name, n, gps)
     assert doc["values"]["gps_health"] == [5]
     assert set(doc["values"]["display_mode"]) <= {6, 12, 17}
