@@ -41,7 +41,6 @@ from hil.up.errors import UpError
 from hil.up.external import SessionWatch, join_document, judge, wait_joined, write_join
 from hil.up.faults import Fault, FaultLog, hold_s
 from hil.up.follow import follow_progress, forward_live
-from hil.up.hearing import SelfBeat
 from hil.up.launch import Launch, NodeLaunch
 from hil.up.lockstep import drive_lockstep
 from hil.up.ros1 import start_bridge
@@ -54,6 +53,7 @@ from hil.up.supervisor import (
     read_report,
     stop_children,
     wait_ready,
+    watch_nodes,
 )
 
 if TYPE_CHECKING:
@@ -69,20 +69,6 @@ _LAUNCHER_NODE = "hil_up"
 RECORD_DRAIN_S = 2.0
 #: The bridge's report of the hover (`hil_adapters.flight_account.HoverWatch`).
 _HOVER_KEYS = ("hover_timeout_since_s", "still_since_s", "final_altitude_m", "final_speed_mps")
-
-
-def _beat(watch: StallWatch, node: str, gid: bytes) -> Callable[[Any], None]:
-    """A subscriber callback that records a heartbeat of ``node`` from its publisher only.
-
-    Any peer can publish on the heartbeat topics; a sample from another publisher
-    must not keep a stalled node looking alive.
-    """
-
-    def on_sample(sample: Any) -> None:
-        if sample.attachment is not None and sample.attachment.gid == gid:
-            watch.beat(node)
-
-    return on_sample
 
 
 def transport_lost(runner: dict[str, Any], camera: dict[str, Any]) -> int:
@@ -325,9 +311,10 @@ def supervise(
     Returns:
         The stalls (live runs) and the ticks published (lockstep runs).
     """
-    from hil.bus.transport import derived_gid
-
     launch, launcher = run.launch, run.launcher
+    # A live run is watched from before its nodes are ready: they fly as soon as they
+    # are, and a silence (or the launcher's own lag) before a later start went unseen.
+    watch = None if run.lockstep else _watch(run)
     wait_ready(launcher, run.children, launch.ready_timeout_s)
     if launch.externals:  # the user's nodes join once hil's own are up
         check = lambda: check_alive(run.children)  # noqa: E731
@@ -347,11 +334,7 @@ def supervise(
         return [], ticks
     timeout_s = launch.timeout_s if launch.timeout_s is not None else run.scenario.timeout_s + 30.0
     deadline = wall0 + timeout_s
-    watch = StallWatch(launch.stall_limits_s, hearing=SelfBeat.over_bus(launcher, run.launcher_ep))
-    for spec in launched_nodes():
-        if spec.name in (*run.started, *launch.externals) and spec.heartbeat is not None:
-            beat = _beat(watch, spec.name, derived_gid(run.keys[spec.name], spec.heartbeat))
-            launcher.subscribe(spec.heartbeat, spec.heartbeat_msg_type, beat)
+    assert watch is not None
     runners = SessionWatch(launcher, "jetson_runner")  # who announced it, during the run
     faults = run.faults = FaultLog(hold_s(launch), t0=watch.t0)
     faults.denied(run.joined)  # an external node whose certificate is of another role
@@ -367,6 +350,12 @@ def supervise(
         stalls, run.lag = watch.finish(), watch.lag()
     run.runner_sessions = runners.sessions()
     return stalls, 0
+
+
+def _watch(run: _Run) -> StallWatch:
+    """The stall watch of a live run: every node's heartbeat and the launcher's own."""
+    names = (*run.started, *run.launch.externals)
+    return watch_nodes(run.launcher, run.launcher_ep, run.launch.stall_limits_s, names, run.keys)
 
 
 def _start_recorder(run: _Run, record: Path | None) -> Any:

@@ -26,14 +26,14 @@ import signal
 import subprocess
 import threading
 import time
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from hil.node_specs import derived, heartbeats, stall_limits
+from hil.node_specs import derived, heartbeats, launched_nodes, stall_limits
 from hil.up.errors import UpError
 from hil.up.hearing import SELF_PERIOD_S, BlindSpan, SelfBeat, watched_silence
 
@@ -391,3 +391,44 @@ class Touchdown:
         except ValueError:
             return
         self.event.set()
+
+
+def _beat(watch: StallWatch, node: str, gid: bytes) -> Callable[[Any], None]:
+    """A subscriber callback that records a heartbeat of ``node`` from its publisher only.
+
+    Any peer can publish on the heartbeat topics; a sample from another publisher
+    must not keep a stalled node looking alive.
+    """
+
+    def on_sample(sample: Any) -> None:
+        if sample.attachment is not None and sample.attachment.gid == gid:
+            watch.beat(node)
+
+    return on_sample
+
+
+def watch_nodes(
+    launcher: Any,
+    endpoint: str,
+    limits_s: Mapping[str, float] | None,
+    names: Iterable[str],
+    keys: Mapping[str, bytes],
+) -> StallWatch:
+    """A `StallWatch` hearing the named nodes' heartbeats and the launcher's own.
+
+    Args:
+        launcher: The launcher's bus session (`hil.bus.ZenohTransport`).
+        endpoint: Its listening endpoint (the launcher's own heartbeat links there).
+        limits_s: Node -> stall limit (None: `STALL_LIMITS_S`).
+        names: The nodes to watch (hil's own started ones and the external ones).
+        keys: Node -> its peer key, from which each heartbeat's publisher GID derives.
+    """
+    from hil.bus.transport import derived_gid
+
+    watch = StallWatch(limits_s, hearing=SelfBeat.over_bus(launcher, endpoint))
+    wanted = set(names)
+    for spec in launched_nodes():
+        if spec.name in wanted and spec.heartbeat is not None:
+            beat = _beat(watch, spec.name, derived_gid(keys[spec.name], spec.heartbeat))
+            launcher.subscribe(spec.heartbeat, spec.heartbeat_msg_type, beat)
+    return watch

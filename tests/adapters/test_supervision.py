@@ -187,17 +187,13 @@ def test_a_bridge_stalled_by_sigstop_fails_the_run_and_is_marked_in_json_and_log
     assert lag == result["launcher_lag"]  # the launcher's own blind spans, beside them
 
 
-@pytest.mark.xfail(
-    reason="in 3 of 6 runs no blind span and no stall: the SIGSTOP seems to land outside "
-    "the watch window (not yet traced; the overlap rule and real starvation are tested in "
-    "test_launcher_lag.py)",
-    strict=False,
-)
 def test_hil_up_itself_stopped_is_its_own_lag_not_the_nodes_stall(watcher):
     # hil up SIGSTOPped: its nodes fly on, its watch is blind; every heartbeat comes
     # late at once. That is the launcher's lag, never "node X stalled". `linear` flies
     # 22 s: the stop lands mid-flight even when the watcher hears the first command late
     # (it hears the nodes only once they link to it directly; the launcher routes nothing).
+    # The watch starts before the nodes are ready, so a stop soon after the first command
+    # is inside it (it once started after them and missed a stop there, 3 runs in 6).
     argv = [_hil(), "up", "--scenario", "linear", "--connect", watcher.endpoint, "--json"]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
