@@ -73,7 +73,12 @@ def limit_horizontal(
     """
     if horizontal_within(roll, pitch, limit):
         return roll, pitch
-    scale = limit / math.hypot(roll, pitch)
+    norm = math.hypot(roll, pitch)
+    if math.isinf(norm):  # both near the float's top: the norm overflows, not the pair
+        big = max(abs(roll), abs(pitch))
+        roll, pitch = roll / big, pitch / big
+        norm = math.hypot(roll, pitch)
+    scale = limit / norm
     return roll * scale, pitch * scale
 
 

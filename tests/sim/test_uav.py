@@ -3,7 +3,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from hil.core.command import (
@@ -281,6 +281,7 @@ axis_speeds = st.floats(allow_nan=True, allow_infinity=True) | st.floats(-30.0, 
 
 
 @given(roll=axis_speeds, pitch=axis_speeds)
+@example(roll=1.2711610061536462e308, pitch=1.2711610061536464e308)  # the norm overflows
 def test_the_simulator_keeps_a_command_the_gate_takes_and_limits_the_vector_it_refuses(
     roll: float, pitch: float
 ) -> None:
