@@ -10,7 +10,8 @@ from the join file (its GID key: the bridge obeys exactly these GIDs, so the sam
 command gate applies as to any runner).
 
 On the master it publishes ``/dji_sdk/main_camera_images`` (raw ``rgb8``, and
-``.../compressed`` when hil's camera sends JPEG) and the wrapper's telemetry at its
+``.../compressed`` when hil's camera sends JPEG or, as image_transport, while
+subscribed) and the wrapper's telemetry at its
 packages' rates on the simulation clock (the scenario's start time plus the
 sample's stamp; ``/clock`` too, for ``use_sim_time``): ``attitude``, ``imu``,
 ``angular_velocity_fused``, ``acceleration_ground_fused`` at 100 Hz (the point
@@ -72,6 +73,8 @@ IN_AIR, ON_GROUND = 2, 1  # A3/N3 flight status (dji_sdk.h)
 CONTROL_SET, CONTROL_ID, TASK_ID = 1, 0, 1  # the ack's cmd_set/cmd_id (OSDK Control set)
 OBTAIN_OK, RELEASE_OK = 2, 1  # OSDK ControlACK::SetControl
 GPS_HEALTH = 5  # gps_health's best (0-5): the simulation's position is exact
+#: image_transport's compressed plugin's default JPEG quality (compressed_image_transport).
+JPEG_QUALITY = 80
 #: The wrapper's packages on its subscription path (dji_sdk_node.cpp, initDataSubscribeFromFC).
 RATE_FAST_HZ, RATE_SLOW_HZ = 100, 50
 #: What the LAND task sends at 10 Hz: zero body velocities, and ``land``.
@@ -142,6 +145,8 @@ class Wrapper:
         self.state: Any = None
         self.last_state: tuple[int, Any] | None = None
         self.frame_seq = 0
+        self.pending: Any = None  # the newest frame not yet published (`on_frame`)
+        self.frame_ready = threading.Event()
         self.gimbal_deg = -90.0
         self.counts: Counter[str] = Counter()
         self.refused: Counter[str] = Counter()
@@ -175,18 +180,8 @@ class Wrapper:
                 ns + "main_camera_images/compressed", CompressedImage, queue_size=2
             ),
         }
-        self.msg = {
-            "QuaternionStamped": QuaternionStamped,
-            "Vector3Stamped": Vector3Stamped,
-            "PointStamped": PointStamped,
-            "Float32": Float32,
-            "UInt8": UInt8,
-            "Imu": Imu,
-            "NavSatFix": NavSatFix,
-            "Image": Image,
-            "CompressedImage": CompressedImage,
-            "Clock": Clock,
-        }
+        kinds = (QuaternionStamped, Vector3Stamped, PointStamped, Float32, UInt8, Imu)
+        self.msg = {k.__name__: k for k in (*kinds, NavSatFix, Image, CompressedImage, Clock)}
         self.services = [
             rospy.Service(ns + "sdk_control_authority", SDKControlAuthority, self.on_authority),
             rospy.Service(ns + "drone_task_control", DroneTaskControl, self.on_task),
@@ -301,22 +296,47 @@ class Wrapper:
         self.pub["display_mode"].publish(m["UInt8"](mode))
 
     def on_frame(self, sample: Any) -> None:
+        """One camera frame in: the newest, for `publish_frames` (a live camera's rule).
+
+        The Zenoh callbacks run one after another: a bridge that took longer per frame
+        than the camera's period (a loaded machine, a ``rosbag record`` of the
+        camera) would hand the controller ever older frames, seconds behind. A frame
+        not yet published when the next comes is dropped, and counted.
+        """
+        if not self._trusted(sample):
+            return
+        with self.lock:
+            if self.pending is not None:
+                self.counts["frames_dropped_behind"] += 1
+            self.pending = sample
+        self.frame_ready.set()
+
+    def publish_frames(self, stop: threading.Event) -> None:
+        """Publish the newest frame as it comes (`on_frame`), until ``stop``."""
+        while not stop.is_set():
+            if not self.frame_ready.wait(0.1):
+                continue
+            with self.lock:
+                sample, self.pending = self.pending, None
+                self.frame_ready.clear()
+            if sample is not None:
+                self._publish_frame(sample)
+
+    def _publish_frame(self, sample: Any) -> None:
         """One camera frame: ``main_camera_images`` (raw rgb8), and its JPEG as it came."""
+        import cv2
         import numpy as np
 
         from hil.msgs.cdr import decode, stamp_ns
 
-        if not self._trusted(sample):
-            return
         img = decode(sample.data, sample.typename)
-        now, m = self.stamp(stamp_ns(img.header)), self.msg
-        if sample.topic == topics.CAMERA_IMAGE:
-            import cv2
-
-            jpeg = m["CompressedImage"]()
-            jpeg.header.stamp, jpeg.header.frame_id = now, "MAIN_CAMERA"
-            jpeg.format, jpeg.data = "rgb8; jpeg compressed bgr8", bytes(img.data)
-            self.pub["jpeg"].publish(jpeg)
+        now, m, jpeg = (
+            self.stamp(stamp_ns(img.header)),
+            self.msg,
+            sample.topic == topics.CAMERA_IMAGE,
+        )
+        if jpeg:
+            self._publish_jpeg(now, bytes(img.data))
             bgr = cv2.imdecode(np.asarray(img.data, np.uint8), cv2.IMREAD_COLOR)
             pixels = np.ascontiguousarray(bgr[:, :, ::-1])
         else:
@@ -329,9 +349,24 @@ class Wrapper:
         raw.encoding, raw.is_bigendian, raw.step = "rgb8", 0, raw.width * 3
         raw.data = pixels.tobytes()
         self.pub["raw"].publish(raw)
+        if not jpeg and self.pub["jpeg"].get_num_connections():
+            # As image_transport's compressed plugin: encoded only while subscribed (a
+            # rosbag of raw 1280x720 frames is 83 MB/s), after the raw frame goes out.
+            ok, data = cv2.imencode(
+                ".jpg", pixels[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY]
+            )
+            if ok:
+                self._publish_jpeg(now, data.tobytes())
+                self.counts["jpeg_encoded"] += 1
         with self.lock:
             self.frame_seq += 1
         self.counts["frames"] += 1
+
+    def _publish_jpeg(self, now: Any, data: bytes) -> None:
+        jpeg = self.msg["CompressedImage"]()
+        jpeg.header.stamp, jpeg.header.frame_id = now, "MAIN_CAMERA"
+        jpeg.format, jpeg.data = "rgb8; jpeg compressed bgr8", data
+        self.pub["jpeg"].publish(jpeg)
 
     def join_runner(self) -> None:
         """Announce ``jetson_runner``: the ROS controller has subscribed the camera."""
@@ -496,6 +531,9 @@ def _serve(args: Any, join: dict[str, Any], start_ns: int, stop: threading.Event
     with ZenohTransport(config, node=NODE, gid_key=bytes.fromhex(me["gid_key"])) as bus:
         rospy.init_node("dji_sdk", anonymous=False, disable_signals=True)
         wrapper = Wrapper(bus, join, start_ns)
+        frames_done = threading.Event()  # set at the end, before rospy shuts down
+        frames = threading.Thread(target=wrapper.publish_frames, args=(frames_done,), daemon=True)
+        frames.start()
         typ = topics.TOPIC_TYPES
         for topic in (topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW):
             bus.subscribe(topic, typ[topic], wrapper.on_frame)
@@ -509,6 +547,8 @@ def _serve(args: Any, join: dict[str, Any], start_ns: int, stop: threading.Event
                 touched_at = touched_at or time.monotonic()
                 if time.monotonic() - touched_at >= 1.0:
                     break
+        frames_done.set()
+        frames.join(timeout=2.0)
         wrapper.last_words()
         rospy.signal_shutdown("hil up stopped")
         return wrapper.report()

@@ -74,6 +74,7 @@ from hil_adapters.common import (
 )
 from hil_adapters.frame_sources import CameraSourceError, LogSource, RenderSource, VideoSource
 
+from hil.commands.options import add_topic_map_argument
 from hil.node_specs import congestion, node_spec
 
 if TYPE_CHECKING:
@@ -148,13 +149,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--rate", type=float, default=None, help="log/video: multiple of its own timing"
     )
     parser.add_argument("--loop", action="store_true", help="log/video: start again at its end")
-    parser.add_argument(
-        "--topic-map",
-        type=Path,
-        default=None,
-        metavar="FILE.toml",
-        help="log: TOML naming the log's topics (as hil replay --topic-map)",
-    )
+    add_topic_map_argument(parser, use="log: ", file_only=True)
     parser.add_argument(
         "--ready-timeout", type=float, default=None, metavar="S", help="log/video: wait (30)"
     )

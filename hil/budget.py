@@ -20,6 +20,7 @@ then, only end to end, judged the same way (`stamp_latencies`).
 
 from __future__ import annotations
 
+import bisect
 import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -29,8 +30,10 @@ from typing import Any
 from hil import topics
 from hil.core.budget import BudgetReport, budget_report
 from hil.errors import HilError, UsageError
-from hil.log.reader import open_log
+from hil.log.joy_setpoint import answered_frames, setpoint_stamp
+from hil.log.reader import LogReader, open_log
 from hil.log.reader_base import LogMessage
+from hil.log.topic_map import TopicMap, load_topic_map
 from hil.msgs import stamp_ns
 from hil.sim.pipeline_params import PIPELINE_BOUNDS, LatencyDist
 from hil.tomltable import shown
@@ -45,6 +48,7 @@ __all__ = [
     "log_budget",
     "parse_duration_ns",
     "parse_stage_budget",
+    "setpoint_latencies",
     "stamp_latencies",
 ]
 
@@ -110,9 +114,17 @@ def budget_from_log(
 
 
 def log_budget(
-    path: str | Path, fps: float = 8.0, stage_budgets_ns: Mapping[str, int] | None = None
+    path: str | Path,
+    fps: float = 8.0,
+    stage_budgets_ns: Mapping[str, int] | None = None,
+    topic_map: str | Path | None = None,
 ) -> LogBudget:
     """Judge a log's stage timings, or without any, its capture and command stamps.
+
+    ``topic_map`` (``--topic-map``, `hil.log.topic_map.load_topic_map`) names a
+    foreign log's camera and commands as for ``hil replay``: with a
+    ``[telemetry.commands]`` topic (DJI's generic setpoint, ``sensor_msgs/Joy``) each
+    setpoint's frame is found as the replay finds it (`setpoint_latencies`).
 
     Returns:
         The report, how many malformed timing messages (stage names and durations of
@@ -123,9 +135,10 @@ def log_budget(
         UsageError: The log has neither usable stage timings nor commands with their
             frames; or ``--stage-budget`` names a stage it does not time.
     """
+    tmap = None if topic_map is None else load_topic_map(topic_map)  # bad: one line, first
     stages, e2e, skipped, seen = _stage_timings(path)
     if not seen:  # no runner's stage timing at all: a foreign runner's log
-        return _from_stamps(path, fps, stage_budgets_ns)
+        return _from_stamps(path, fps, stage_budgets_ns, tmap)
     if not e2e:
         raise UsageError(f"{path}: no {topics.STAGE_TIMING} messages to judge")
     unknown = set(stage_budgets_ns or {}) - set(stages)
@@ -166,7 +179,10 @@ def _stage_timings(path: str | Path) -> tuple[dict[str, list[int]], list[int], i
 
 
 def _from_stamps(
-    path: str | Path, fps: float, stage_budgets_ns: Mapping[str, int] | None
+    path: str | Path,
+    fps: float,
+    stage_budgets_ns: Mapping[str, int] | None,
+    tmap: TopicMap | None,
 ) -> LogBudget:
     """`log_budget` for a log without stage timings: end to end from the stamps."""
     if stage_budgets_ns:
@@ -174,18 +190,38 @@ def _from_stamps(
             f"--stage-budget names {sorted(stage_budgets_ns)}, but {path} has no "
             f"{topics.STAGE_TIMING}: only end to end can be judged (docs/budget.md)"
         )
-    wanted = [*_IMAGES, topics.UAV_STATE, topics.FLIGHT_CONTROL]
+    spec = None if tmap is None else tmap.telemetry_spec
+    joy = None if spec is None or "commands" not in spec.fields else spec.fields["commands"].topic
+    commands = joy or topics.FLIGHT_CONTROL
     with open_log(path) as reader:
-        e2e, unmatched = stamp_latencies(reader.messages(topics=wanted))
+        if tmap is None:
+            wanted = [*_IMAGES, topics.UAV_STATE, topics.FLIGHT_CONTROL]
+            e2e, unmatched = stamp_latencies(reader.messages(topics=wanted))
+        else:
+            camera = tmap.camera_topic(reader)
+            if camera is None:
+                raise UsageError(tmap.no_camera(path, reader))
+            if joy is not None:
+                e2e, unmatched = setpoint_latencies(reader, camera, joy)
+            else:  # hil's own commands under the map's names
+                commands = tmap.flight_control
+                wanted = [camera, tmap.telemetry, commands]
+                e2e, unmatched = stamp_latencies(
+                    reader.messages(topics=wanted), images=(camera,), state=tmap.telemetry
+                )
     if not e2e:
         raise UsageError(
-            f"{path}: no {topics.STAGE_TIMING} messages, and no {topics.FLIGHT_CONTROL} "
+            f"{path}: no {topics.STAGE_TIMING} messages, and no {commands} "
             f"command whose camera frame is in the log, to judge"
         )
     return LogBudget(budget_report({}, e2e, fps), 0, SOURCE_STAMPS, unmatched)
 
 
-def stamp_latencies(messages: Iterable[LogMessage]) -> tuple[list[int], int]:
+def stamp_latencies(
+    messages: Iterable[LogMessage],
+    images: tuple[str, ...] = _IMAGES,
+    state: str = topics.UAV_STATE,
+) -> tuple[list[int], int]:
     """End to end per frame: its first flight command's publication minus its image's.
 
     A later command from the same frame (a runner repeating its last decision while
@@ -194,20 +230,22 @@ def stamp_latencies(messages: Iterable[LogMessage]) -> tuple[list[int], int]:
 
     Args:
         messages: A log's camera images, ``/uav/state`` and flight commands.
+        images: The camera topics (a topic map's camera, or hil's).
+        state: The ``UavState`` topic.
 
     Returns:
         The latencies (ns), in command order, and the commands not judged: no image
         of theirs in the log, or one published after them (clocks that disagree).
     """
-    images: dict[int, int] = {}  # capture stamp -> the image's publication time
+    captured_at: dict[int, int] = {}  # capture stamp -> the image's publication time
     states: dict[int, int] = {}  # frame_seq -> its capture stamp
     commands: list[tuple[int, int, int]] = []  # (stamp, frame_seq, publication)
     for msg in messages:
         decoded: Any = msg.decode()
         stamp = stamp_ns(decoded.header)
-        if msg.topic in _IMAGES:
-            images.setdefault(stamp, msg.publish_time_ns)
-        elif msg.topic == topics.UAV_STATE:
+        if msg.topic in images:
+            captured_at.setdefault(stamp, msg.publish_time_ns)
+        elif msg.topic == state:
             states.setdefault(int(decoded.frame_seq), stamp)
         else:
             commands.append((stamp, int(decoded.frame_seq), msg.publish_time_ns))
@@ -215,14 +253,69 @@ def stamp_latencies(messages: Iterable[LogMessage]) -> tuple[list[int], int]:
     unmatched = 0
     judged: set[int] = set()  # the images whose first command was judged
     for stamp, seq, published in commands:
-        image = stamp if stamp in images else states.get(seq)
-        captured = None if image is None else images.get(image)
+        image = stamp if stamp in captured_at else states.get(seq)
+        captured = None if image is None else captured_at.get(image)
         if image is None or captured is None or published < captured:
             unmatched += 1
             continue
         if image not in judged:
             judged.add(image)
             e2e.append(published - captured)
+    return e2e, unmatched
+
+
+def setpoint_latencies(reader: LogReader, camera: str, topic: str) -> tuple[list[int], int]:
+    """End to end per frame of DJI's generic setpoints (``sensor_msgs/Joy``) in a log.
+
+    Each setpoint's frame is the one ``hil replay`` compares it with
+    (`hil.log.joy_setpoint`): its send time (`setpoint_stamp`: the header stamp, or
+    for an unset one its log time moved onto the frames' clock) names the newest
+    frame captured at or before it (`answered_frames`), exactly its own frame for a
+    sender that stamps each setpoint with its frame's capture stamp. The latency is
+    the first setpoint's arrival for that frame (its log time: the recorder's clock)
+    less the frame's capture stamp moved onto that clock by the frames' least log
+    time less stamp (the frame that reached the recorder soonest: the camera's
+    clock and the recorder's differ by a constant; docs/decisions.md).
+
+    Args:
+        reader: The open log.
+        camera: Its camera topic (raw or compressed).
+        topic: The setpoints' topic (``[telemetry.commands]``).
+
+    Returns:
+        The latencies (ns), in sending order, and the setpoints not judged: no frame
+        of theirs in the log, or axes short of the flag. A repeat (the frame's
+        setpoint again, as a sender between frames keeps its last one) is left out
+        and not counted.
+    """
+    offset: int | None = None  # the recorder's clock less the frames' stamps, least
+    stamps: set[int] = set()
+    for msg in reader.messages(topics=[camera]):
+        stamp = stamp_ns(msg.decode().header)
+        stamps.add(stamp)
+        offset = msg.log_time_ns - stamp if offset is None else min(offset, msg.log_time_ns - stamp)
+    frames = sorted(stamps)
+    sent: list[tuple[int, int]] = []  # (send time on the frames' clock, log time)
+    short = 0
+    for msg in reader.messages(topics=[topic]):
+        joy: Any = msg.decode()
+        if len(joy.axes) < 5:
+            short += 1
+            continue
+        sent.append(
+            (setpoint_stamp(stamp_ns(joy.header), msg.log_time_ns, offset or 0), msg.log_time_ns)
+        )
+    sent.sort()
+    answers = answered_frames([at for at, _ in sent], frames)
+    e2e: list[int] = []
+    unmatched, judged = short, set()
+    for (at, log_ns), frame in zip(sent, answers, strict=True):
+        if frame is None:  # a repeat of the frame just answered, or no frame at all
+            i = bisect.bisect_right(frames, at) - 1
+            unmatched += 0 if i >= 0 and frames[i] in judged else 1
+        else:
+            judged.add(frame)
+            e2e.append(max(0, log_ns - (frame + (offset or 0))))
     return e2e, unmatched
 
 

@@ -10,6 +10,7 @@ from hil.commands.options import (
     add_detector_argument,
     add_device_argument,
     add_json_argument,
+    add_topic_map_argument,
     add_zenoh_config_argument,
 )
 from hil.errors import UsageError
@@ -48,6 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_detector_argument(parser, default=None, when=_LIVE)
     add_device_argument(parser, when=_LIVE)
     add_zenoh_config_argument(parser)  # used with --live
+    add_topic_map_argument(
+        parser, use="with a LOG: its camera and commands, as hil replay reads them"
+    )
     parser.add_argument(
         "--fps",
         type=in_bound(BUDGET_FPS),
@@ -84,6 +88,8 @@ def run(args: argparse.Namespace) -> int:
     budgets = dict(parse_stage_budget(text) for text in args.stage_budget)
     if (args.log is None) == (args.live is None):
         raise UsageError("hil budget: give a LOG or --live [LAUNCH], not both or neither")
+    if args.live is not None and args.topic_map is not None:
+        raise UsageError("hil budget: --topic-map names a LOG's topics, not --live's")
     tolerance = _tolerance(args.tolerance, args.fps) if args.tolerance else None
     if args.live is not None:
         from hil.up.live_budget import live_budget
@@ -100,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
             "pass": passed,
         }
     else:
-        found = log_budget(args.log, args.fps, budgets)
+        found = log_budget(args.log, args.fps, budgets, args.topic_map)
         report, skipped, source, unmatched = (
             found.report,
             found.skipped,

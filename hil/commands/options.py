@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 
 from hil.argtypes import DOMAIN_ID, in_bound, integer_at_least, output_file
 from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY, DEVICES, GEOMETRIES
@@ -32,6 +33,7 @@ __all__ = [
     "add_rate_argument",
     "add_ray_argument",
     "add_ros_distro_argument",
+    "add_topic_map_argument",
     "add_zenoh_config_argument",
 ]
 
@@ -247,6 +249,38 @@ def add_domain_id_argument(parser: argparse.ArgumentParser) -> None:
         type=in_bound(DOMAIN_ID),
         default=0,
         help=f"ROS domain id, {DOMAIN_ID.expected} (0)",
+    )
+
+
+def add_topic_map_argument(
+    parser: argparse.ArgumentParser,
+    *,
+    use: str = "",
+    file_only: bool = False,
+    presets: tuple[str, ...] | None = None,
+) -> None:
+    """``--topic-map FILE|PRESET``: a log's camera, telemetry and commands topics.
+
+    `hil.log.topic_map.load_topic_map` reads it.
+
+    Args:
+        parser: The command's or node's parser.
+        use: What the command does with it, appended to the help text.
+        file_only: Only a TOML file (a `pathlib.Path`), no preset: the log camera node's.
+        presets: The presets the command takes (default: all of them).
+    """
+    from hil.log.topic_presets import PRESETS
+
+    names = ", ".join(PRESETS if presets is None else presets)
+    text = "TOML naming the log's topics" + ("" if file_only else f", or a preset: {names}")
+    parser.add_argument(
+        "--topic-map",
+        type=Path if file_only else str,
+        default=None,
+        metavar="FILE.toml" if file_only else "FILE|PRESET",
+        help=f"{use}{text} (as hil replay --topic-map)"
+        if file_only
+        else text + f": {use}" * bool(use),
     )
 
 

@@ -16,10 +16,10 @@ from hil.commands.options import (
     add_policy_argument,
     add_quiet_argument,
     add_rate_argument,
+    add_topic_map_argument,
 )
 from hil.errors import UsageError
 from hil.live import add_foxglove_arguments, check_foxglove_options, watch_rate
-from hil.log.topic_presets import PRESETS
 from hil.tomltable import Bound
 
 if TYPE_CHECKING:
@@ -48,11 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="start the window cold (default: warm up on the frames before --start)",
     )
-    parser.add_argument(
-        "--topic-map",
-        metavar="FILE|PRESET",
-        help=f"TOML naming the log's topics, or a preset: {', '.join(PRESETS)}",
-    )
+    add_topic_map_argument(parser)
     parser.add_argument(
         "--topics", metavar="T1,T2", help="read only these topics (camera and telemetry included)"
     )

@@ -16,6 +16,7 @@ from hil.commands.options import (
     add_geometry_argument,
     add_json_argument,
     add_policy_argument,
+    add_topic_map_argument,
 )
 from hil.log.topic_presets import field_presets
 from hil.tomltable import SEED
@@ -26,13 +27,11 @@ __all__ = ["add_arguments", "run", "summary"]
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``hil resim``'s options."""
     parser.add_argument("log", metavar="LOG", help="an .mcap file, a .bag file or a bag folder")
-    parser.add_argument(
-        "--topic-map",
-        metavar="MAP",
-        help="a field log's topic map (a TOML file or a preset: "
-        f"{', '.join(field_presets())}): the "
-        "aircraft from its [telemetry] position, else its velocity integrated; the "
-        "detections recorded, else --detector run over its frames",
+    add_topic_map_argument(
+        parser,
+        presets=tuple(field_presets()),
+        use="a field log's: the aircraft from its [telemetry] position, else its velocity "
+        "integrated; the detections recorded, else --detector run over its frames",
     )
     parser.add_argument(
         "--platform-topic",

@@ -18,7 +18,7 @@ from hil.cli import COMMANDS, main
 
 ROOT = Path(__file__).resolve().parents[2]
 OPTIONS = "hil/commands/options.py"
-SHARED = ("--detector", "--policy", "--latency-profile")
+SHARED = ("--detector", "--policy", "--latency-profile", "--topic-map")
 
 
 def _called(func: ast.expr) -> str:
@@ -83,6 +83,7 @@ def test_the_walk_counts_a_stray_declaration(tmp_path):
         "--detector": ["hil/commands/fly.py:2"],
         "--policy": ["adapters/node.py:1"],
         "--latency-profile": [],
+        "--topic-map": [],
     }
 
 

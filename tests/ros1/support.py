@@ -9,9 +9,11 @@ test, so CI can never pass by skipping the real tools.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import socket
 import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Iterator
@@ -22,6 +24,9 @@ import pytest
 
 #: Debian's interpreter, whose dist-packages hold rosbag, rospy and the messages.
 ROS_PYTHON = "/usr/bin/python3"
+#: ``hil up --ros1`` with the ROS controller as the runner (docs/ros1.md).
+HIL_UP_ROS1 = (sys.executable, "-m", "hil.cli", "up", "--ros1", "--external", "jetson-runner")
+_LINE = re.compile(r"hil up: --ros1: ROS_MASTER_URI=(\S+) PYTHONPATH=(\S+)")
 _MODULES = ("rosbag", "rospy", "roslz4", "sensor_msgs.msg", "geometry_msgs.msg")
 
 
@@ -123,3 +128,18 @@ def roscore() -> Iterator[str]:
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, 9)
             proc.wait()
+
+
+def wait_ros1_line(proc: subprocess.Popen[str], timeout_s: float) -> tuple[str, str]:
+    """The master and the ``dji_sdk`` classes' PYTHONPATH that ``hil up --ros1`` prints."""
+    assert proc.stderr is not None
+    deadline = time.monotonic() + timeout_s
+    seen = []
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        seen.append(line)
+        if m := _LINE.search(line):
+            return m.group(1), m.group(2)
+    raise AssertionError(f"hil up printed no --ros1 line: {''.join(seen)[-800:]}")

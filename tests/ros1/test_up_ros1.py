@@ -12,22 +12,19 @@ from __future__ import annotations
 import itertools
 import json
 import os
-import re
 import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from tests.ros1.support import require_ros1, ros_env, roscore
+from tests.ros1.support import HIL_UP_ROS1, require_ros1, ros_env, roscore, wait_ros1_line
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "ros1" / "dji_landing_controller.py"
 PROBE = Path(__file__).with_name("dji_probe.py")
 PROBE_SPAN_S = 2.0  # of simulation time
-_UP = (sys.executable, "-m", "hil.cli", "up", "--ros1", "--external", "jetson-runner")
 _PUB = ("rostopic", "pub", "-1", "/dji_sdk/flight_control_setpoint_generic")
 #: The wrapper's packages (dji_sdk_node.cpp, initDataSubscribeFromFC), in hil at most 100 Hz.
 _RATES = {
@@ -48,21 +45,6 @@ _FRAMES = {
     "velocity": "ground_ENU",
     "gimbal_angle": "",
 }
-_LINE = re.compile(r"hil up: --ros1: ROS_MASTER_URI=(\S+) PYTHONPATH=(\S+)")
-
-
-def _wait_line(proc: subprocess.Popen[str], timeout_s: float) -> tuple[str, str]:
-    assert proc.stderr is not None
-    deadline = time.monotonic() + timeout_s
-    seen = []
-    while time.monotonic() < deadline:
-        line = proc.stderr.readline()
-        if not line:
-            break
-        seen.append(line)
-        if m := _LINE.search(line):
-            return m.group(1), m.group(2)
-    raise AssertionError(f"hil up printed no --ros1 line: {''.join(seen)[-800:]}")
 
 
 def _ros(cmd: list[str], env: dict[str, str], timeout: float = 30) -> str:
@@ -125,7 +107,7 @@ def test_example_lands_through_hil_up_ros1(tmp_path: Path) -> None:
     with roscore() as uri:
         env = {**os.environ, "ROS_MASTER_URI": uri, "ROS_IP": "127.0.0.1"}
         up = subprocess.Popen(
-            [*_UP, "--scenario", "linear", "--json", "--quiet", "--join-timeout", "60"],
+            [*HIL_UP_ROS1, "--scenario", "linear", "--json", "--quiet", "--join-timeout", "60"],
             env=env,
             cwd=ROOT,
             stdout=subprocess.PIPE,
@@ -133,7 +115,7 @@ def test_example_lands_through_hil_up_ros1(tmp_path: Path) -> None:
             text=True,
         )
         try:
-            master, types = _wait_line(up, 60.0)
+            master, types = wait_ros1_line(up, 60.0)
             assert master == uri
             ros = {**ros_env(uri), "PYTHONPATH": types, "ROS_HOME": str(tmp_path)}
             _wait_service("/dji_sdk/sdk_control_authority", ros)

@@ -1,0 +1,132 @@
+"""A ``rosbag record`` of a ROS controller's ``hil up --ros1`` run: replayed and budgeted.
+
+Real parts only: Debian's roscore and ``rosbag record`` (the real recorder, as a user
+records the aircraft's ``/dji_sdk`` topics), the example controller under Debian's
+Python, and ``hil up --ros1 --external jetson-runner --scenario linear`` with its
+nodes as processes. The bag holds what the controller sees (the camera as
+image_transport's ``compressed``, which the bridge encodes only while subscribed:
+raw 1280x720 frames are 83 MB/s; the telemetry the ``dji-osdk`` preset reads) and
+what it sends (``flight_control_setpoint_generic``, each Joy stamped with its
+frame's capture stamp, and ``gimbal_angle_cmd``). ``hil replay --topic-map
+dji-osdk`` compares hil's pipeline with those setpoints; ``hil budget --topic-map
+dji-osdk`` reads the same setpoints the same way and judges their end to end.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from tests.ros1.support import HIL_UP_ROS1, ros_env, roscore, wait_ros1_line
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLE = ROOT / "examples" / "ros1" / "dji_landing_controller.py"
+JOY = "/dji_sdk/flight_control_setpoint_generic"
+#: What the controller sees and sends, and the telemetry the dji-osdk preset reads.
+RECORDED = (
+    "/dji_sdk/main_camera_images/compressed",
+    JOY,
+    "/dji_sdk/gimbal_angle_cmd",
+    "/dji_sdk/attitude",
+    "/dji_sdk/velocity",
+    "/dji_sdk/height_above_takeoff",
+    "/dji_sdk/gimbal_angle",
+    "/dji_sdk/local_position",
+    "/dji_sdk/flight_status",
+)
+
+
+def _wait_recording(bag: Path, timeout_s: float = 30.0) -> None:
+    """``rosbag record`` writes ``NAME.bag.active`` once it subscribed and opened it."""
+    deadline = time.monotonic() + timeout_s
+    active = bag.with_name(bag.name + ".active")
+    while not active.exists():
+        assert time.monotonic() < deadline, "rosbag record never opened its bag"
+        time.sleep(0.2)
+
+
+def _fly_and_record(tmp_path: Path, bag: Path) -> tuple[dict, str]:
+    """The example lands through hil up while rosbag records; hil up's JSON, its stdout."""
+    with roscore() as uri:
+        env = {**os.environ, "ROS_MASTER_URI": uri, "ROS_IP": "127.0.0.1"}
+        up = subprocess.Popen(
+            [*HIL_UP_ROS1, "--scenario", "linear", "--json", "--quiet", "--join-timeout", "60"],
+            env=env,
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        rec = None
+        try:
+            _, types = wait_ros1_line(up, 60.0)
+            ros = {**ros_env(uri), "PYTHONPATH": types, "ROS_HOME": str(tmp_path)}
+            rec = subprocess.Popen(
+                ["rosbag", "record", "--lz4", "-O", str(bag), *RECORDED],
+                env=ros,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                start_new_session=True,  # SIGINT to its group: it closes the bag
+            )
+            _wait_recording(bag)
+            example = subprocess.run(
+                ["/usr/bin/python3", str(EXAMPLE)],
+                env=ros,
+                capture_output=True,
+                text=True,
+                timeout=120,
+            )
+            out, err = up.communicate(timeout=120)
+        finally:
+            if rec is not None:
+                os.killpg(rec.pid, signal.SIGINT)
+                rec.wait(timeout=30)
+            if up.poll() is None:
+                up.kill()
+                up.communicate()
+    assert up.returncode == 0, err[-600:] + out[-1500:]
+    return json.loads(out), example.stdout
+
+
+def _hil(*args: str) -> dict:
+    done = subprocess.run(
+        [sys.executable, "-m", "hil.cli", *args, "--json"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode in (0, 1), done.stderr[-800:]
+    return json.loads(done.stdout)
+
+
+def test_a_rosbag_of_a_ros1_run_replays_and_gets_its_latency(tmp_path: Path) -> None:
+    bag = tmp_path / "ros1.bag"
+    doc, example_out = _fly_and_record(tmp_path, bag)
+    assert doc["verdict"] == "PASS", doc
+    assert doc["commanded_by"] == "jetson_runner (external)"
+    assert "landed True" in example_out, example_out
+    size_mb = bag.stat().st_size / 1e6
+    replayed = _hil("replay", str(bag), "--topic-map", "dji-osdk", "--quiet")
+    budget = _hil("budget", str(bag), "--topic-map", "dji-osdk")
+    compared, divergent = replayed["compared_frames"], replayed["divergent_frames"]
+    print(
+        f"\nros1 bag {size_mb:.1f} MB; replay: {divergent} of {compared} frames divergent "
+        f"({divergent / compared:.0%}), by topic {replayed['divergent_by_topic']}; "
+        f"budget: e2e {budget['e2e']}, {budget['unmatched_commands']} unmatched"
+    )
+    # The replay compared the example's own setpoints, frame by frame.
+    assert JOY in replayed["divergent_by_topic"]
+    assert compared > 50
+    assert replayed["frames_lost"] == 0
+    # The budget reads the setpoints as the replay does: one latency per frame compared.
+    assert budget["source"] == "stamps"
+    assert budget["e2e"]["count"] == compared
+    # Capture (the frame's record time) to the setpoint's: at least the controller's
+    # own work (a red mask in plain Python), below the run's 20 s.
+    assert 0 < budget["e2e"]["p50_ms"] < budget["e2e"]["max_ms"] < 20_000
