@@ -275,7 +275,7 @@ def setpoint_latencies(reader: LogReader, camera: str, topic: str) -> tuple[list
     the first setpoint's arrival for that frame (its log time: the recorder's clock)
     less the frame's capture stamp moved onto that clock by the frames' least log
     time less stamp (the frame that reached the recorder soonest: the camera's
-    clock and the recorder's differ by a constant; docs/decisions.md).
+    clock and the recorder's differ by a constant; docs/decisions.md), never below 0.
 
     Args:
         reader: The open log.
