@@ -13,9 +13,9 @@ On the master it publishes ``/dji_sdk/main_camera_images`` (raw ``rgb8``, and
 ``.../compressed`` when hil's camera sends JPEG or, as image_transport, while
 subscribed) and the wrapper's telemetry at its
 packages' rates on the simulation clock (the scenario's start time plus the
-sample's stamp; ``/clock`` too, for ``use_sim_time``): ``attitude``, ``imu``,
-``angular_velocity_fused``, ``acceleration_ground_fused`` at 100 Hz (the point
-between two 50 Hz states interpolated), ``gps_position``, ``gps_health``,
+sample's stamp; ``/clock`` too, for ``use_sim_time``): ``imu`` at 400 Hz and
+``attitude``, ``angular_velocity_fused``, ``acceleration_ground_fused`` at 100 Hz
+(the points between two 50 Hz states interpolated), ``gps_position``, ``gps_health``,
 ``velocity``, ``height_above_takeoff``, ``gimbal_angle``, ``flight_status``,
 ``display_mode`` and, once ``set_local_pos_ref`` was called, ``local_position`` at
 50 Hz. It serves ``sdk_control_authority``, ``drone_task_control`` (answered as
@@ -73,10 +73,10 @@ IN_AIR, ON_GROUND = 2, 1  # A3/N3 flight status (dji_sdk.h)
 CONTROL_SET, CONTROL_ID, TASK_ID = 1, 0, 1  # the ack's cmd_set/cmd_id (OSDK Control set)
 OBTAIN_OK, RELEASE_OK = 2, 1  # OSDK ControlACK::SetControl
 GPS_HEALTH = 5  # gps_health's best (0-5): the simulation's position is exact
-#: image_transport's compressed plugin's default JPEG quality (compressed_image_transport).
-JPEG_QUALITY = 80
-#: The wrapper's packages on its subscription path (dji_sdk_node.cpp, initDataSubscribeFromFC).
-RATE_FAST_HZ, RATE_SLOW_HZ = 100, 50
+JPEG_QUALITY = 80  # image_transport's compressed plugin's default (compressed_image_transport)
+#: The wrapper's packages on its subscription path (dji_sdk_node.cpp, initDataSubscribeFromFC;
+#: imu from the 400 Hz hard-sync package).
+RATE_IMU_HZ, RATE_FAST_HZ, RATE_SLOW_HZ = 400, 100, 50
 #: What the LAND task sends at 10 Hz: zero body velocities, and ``land``.
 _HOVER = Setpoint(0.0, 0.0, 0.0, 0.0, 1, 1, 0, 1)
 _FLIGHT_TYPE, _GIMBAL_TYPE = "hil_msgs/msg/FlightControl", "hil_msgs/msg/GimbalRotation"
@@ -153,6 +153,7 @@ class Wrapper:
         self.tasks: list[dict[str, Any]] = []
         self.modes: Counter[str] = Counter()  # forwarded setpoints by mode
         self.rate100, self.rate50 = RateGate(RATE_FAST_HZ), RateGate(RATE_SLOW_HZ)
+        self.rate400 = RateGate(RATE_IMU_HZ)
         self.joined_at: float | None = None
         self.t0 = time.monotonic()
         self.flight = bus.publisher(topics.FLIGHT_CONTROL, _FLIGHT_TYPE)
@@ -200,7 +201,6 @@ class Wrapper:
             rospy.Subscriber(ns + "gimbal_angle_cmd", Gimbal, self.on_gimbal),
         ]
 
-    # --- the simulation clock ---
     def stamp(self, header_ns: int) -> Any:
         """A ROS time on the simulation clock: the scenario's start plus ``header_ns``."""
         import genpy
@@ -219,9 +219,9 @@ class Wrapper:
     def on_state(self, sample: Any) -> None:
         """One UavState: ``/clock``, and each topic whose package rate is due.
 
-        The 100 Hz package's point between two 50 Hz states is interpolated and
-        sent with the later state (10 ms after its stamp): hil's states are the
-        camera's clock, so they cannot come faster.
+        The 100 and 400 Hz packages' points between two 50 Hz states are
+        interpolated and sent with the later state (up to 17.5 ms after their
+        stamps): hil's states are the camera's clock, so they cannot come faster.
         """
         from hil.msgs.cdr import decode, stamp_ns
 
@@ -234,15 +234,16 @@ class Wrapper:
         self.pub["clock"].publish(self.msg["Clock"](self.stamp(ns)))
         self.touched = self.touched or bool(s.landed)
         moved = _rates(prev, ns, s)
-        if prev is not None:
-            t0, yaw0 = prev[0], prev[1].yaw_deg
-            for t in between(t0, ns, self.rate100.period_ns):
-                if self.rate100.due(t):
-                    yaw = lerp_yaw(yaw0, s.yaw_deg, (t - t0) / (ns - t0))
-                    self._publish_100hz(self.stamp(t), yaw, moved)
-                    self.counts["samples_interpolated"] += 1
-        if self.rate100.due(ns):
-            self._publish_100hz(self.stamp(ns), s.yaw_deg, moved)
+        t0, yaw0 = (ns, s.yaw_deg) if prev is None else (prev[0], prev[1].yaw_deg)
+        # The 400 Hz grid holds the 100 Hz one: each point is published by each due gate.
+        for t in [*between(t0, ns, self.rate400.period_ns), ns]:
+            now = self.stamp(t)
+            yaw = s.yaw_deg if t == ns else lerp_yaw(yaw0, s.yaw_deg, (t - t0) / (ns - t0))
+            if self.rate100.due(t):
+                self._publish_100hz(now, yaw, moved)
+                self.counts["samples_interpolated"] += t != ns
+            if self.rate400.due(t):
+                self._publish_imu(now, yaw, moved)
         if self.rate50.due(ns):
             self._publish_50hz(self.stamp(ns), s)
         self.counts["states"] += 1
@@ -254,22 +255,26 @@ class Wrapper:
         return v
 
     def _publish_100hz(self, now: Any, yaw_deg: float, moved: tuple[float, Any, Any]) -> None:
-        """The 100 Hz package's topics: attitude, the fused rates, and ``imu``."""
-        q = quaternion_from_yaw(yaw_deg)
+        """The 100 Hz package's topics: attitude and the fused rates."""
         att = self.msg["QuaternionStamped"]()
         att.header.stamp, att.header.frame_id = now, "body_FLU"
-        att.quaternion.x, att.quaternion.y, att.quaternion.z, att.quaternion.w = q
+        q = att.quaternion
+        q.x, q.y, q.z, q.w = quaternion_from_yaw(yaw_deg)
         self.pub["attitude"].publish(att)
-        rate, acc_enu, acc_flu = moved
+        rate, acc_enu, _ = moved
         self.pub["rate"].publish(self._vector(now, "body_FLU", 0.0, 0.0, rate))
         self.pub["accel"].publish(self._vector(now, "ground_ENU", *acc_enu))
+
+    def _publish_imu(self, now: Any, yaw_deg: float, moved: tuple[float, Any, Any]) -> None:
+        """``imu``: the hard-sync package's (dji_sdk_node_publisher.cpp, ``publish400HzData``)."""
+        q = quaternion_from_yaw(yaw_deg)
+        rate, _, acc_flu = moved
         imu = self.msg["Imu"]()
         imu.header.stamp, imu.header.frame_id = now, "body_FLU"
         imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = q
         imu.angular_velocity.z = rate
-        ax, ay, az = acc_flu
-        imu.linear_acceleration.x, imu.linear_acceleration.y = ax, ay
-        imu.linear_acceleration.z = az + 9.81  # an accelerometer reads gravity as up
+        acc, (ax, ay, az) = imu.linear_acceleration, acc_flu
+        acc.x, acc.y, acc.z = ax, ay, az + 9.81  # an accelerometer reads gravity as up
         self.pub["imu"].publish(imu)
 
     def _publish_50hz(self, now: Any, s: Any) -> None:
@@ -298,16 +303,13 @@ class Wrapper:
     def on_frame(self, sample: Any) -> None:
         """One camera frame in: the newest, for `publish_frames` (a live camera's rule).
 
-        The Zenoh callbacks run one after another: a bridge that took longer per frame
-        than the camera's period (a loaded machine, a ``rosbag record`` of the
-        camera) would hand the controller ever older frames, seconds behind. A frame
-        not yet published when the next comes is dropped, and counted.
+        One not yet sent when the next comes is dropped and counted: else a bridge
+        slower than the camera would hand the controller ever older frames.
         """
         if not self._trusted(sample):
             return
         with self.lock:
-            if self.pending is not None:
-                self.counts["frames_dropped_behind"] += 1
+            self.counts["frames_dropped_behind"] += self.pending is not None
             self.pending = sample
         self.frame_ready.set()
 

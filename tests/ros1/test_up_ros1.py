@@ -29,7 +29,7 @@ _PUB = ("rostopic", "pub", "-1", "/dji_sdk/flight_control_setpoint_generic")
 #: The wrapper's packages (dji_sdk_node.cpp, initDataSubscribeFromFC), in hil at most 100 Hz.
 _RATES = {
     "attitude": 100,
-    "imu": 100,
+    "imu": 400,
     "angular_velocity_fused": 100,
     "acceleration_ground_fused": 100,
     "gps_position": 50,
