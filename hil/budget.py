@@ -269,7 +269,8 @@ def setpoint_latencies(reader: LogReader, camera: str, topic: str) -> tuple[list
 
     Each setpoint's frame is the one ``hil replay`` compares it with
     (`hil.log.joy_setpoint`): its send time (`setpoint_stamp`: the header stamp, or
-    for an unset one its log time moved onto the frames' clock) names the newest
+    for an unset one its log time moved onto the frames' clock by the first frame,
+    as `hil.replay.sources.first_frame_stamp` moves it) names the newest
     frame captured at or before it (`answered_frames`), exactly its own frame for a
     sender that stamps each setpoint with its frame's capture stamp. The latency is
     the first setpoint's arrival for that frame (its log time: the recorder's clock)
@@ -289,10 +290,12 @@ def setpoint_latencies(reader: LogReader, camera: str, topic: str) -> tuple[list
         and not counted.
     """
     offset: int | None = None  # the recorder's clock less the frames' stamps, least
+    first: int | None = None  # the same for the log's first frame: the replay's rule
     stamps: set[int] = set()
     for msg in reader.messages(topics=[camera]):
         stamp = stamp_ns(msg.decode().header)
         stamps.add(stamp)
+        first = msg.log_time_ns - stamp if first is None else first
         offset = msg.log_time_ns - stamp if offset is None else min(offset, msg.log_time_ns - stamp)
     frames = sorted(stamps)
     sent: list[tuple[int, int]] = []  # (send time on the frames' clock, log time)
@@ -303,7 +306,7 @@ def setpoint_latencies(reader: LogReader, camera: str, topic: str) -> tuple[list
             short += 1
             continue
         sent.append(
-            (setpoint_stamp(stamp_ns(joy.header), msg.log_time_ns, offset or 0), msg.log_time_ns)
+            (setpoint_stamp(stamp_ns(joy.header), msg.log_time_ns, first or 0), msg.log_time_ns)
         )
     sent.sort()
     answers = answered_frames([at for at, _ in sent], frames)
