@@ -10,11 +10,12 @@ from the join file (its GID key: the bridge obeys exactly these GIDs, so the sam
 command gate applies as to any runner).
 
 On the master it publishes ``/dji_sdk/main_camera_images`` (raw ``rgb8``, and
-``.../compressed`` when hil's camera sends JPEG) and the wrapper's telemetry at its
+``.../compressed`` when hil's camera sends JPEG or, as image_transport, while
+subscribed) and the wrapper's telemetry at its
 packages' rates on the simulation clock (the scenario's start time plus the
-sample's stamp; ``/clock`` too, for ``use_sim_time``): ``attitude``, ``imu``,
-``angular_velocity_fused``, ``acceleration_ground_fused`` at 100 Hz (the point
-between two 50 Hz states interpolated), ``gps_position``, ``gps_health``,
+sample's stamp; ``/clock`` too, for ``use_sim_time``): ``imu`` at 400 Hz and
+``attitude``, ``angular_velocity_fused``, ``acceleration_ground_fused`` at 100 Hz
+(the points between two 50 Hz states interpolated), ``gps_position``, ``gps_health``,
 ``velocity``, ``height_above_takeoff``, ``gimbal_angle``, ``flight_status``,
 ``display_mode`` and, once ``set_local_pos_ref`` was called, ``local_position`` at
 50 Hz. It serves ``sdk_control_authority``, ``drone_task_control`` (answered as
@@ -72,8 +73,10 @@ IN_AIR, ON_GROUND = 2, 1  # A3/N3 flight status (dji_sdk.h)
 CONTROL_SET, CONTROL_ID, TASK_ID = 1, 0, 1  # the ack's cmd_set/cmd_id (OSDK Control set)
 OBTAIN_OK, RELEASE_OK = 2, 1  # OSDK ControlACK::SetControl
 GPS_HEALTH = 5  # gps_health's best (0-5): the simulation's position is exact
-#: The wrapper's packages on its subscription path (dji_sdk_node.cpp, initDataSubscribeFromFC).
-RATE_FAST_HZ, RATE_SLOW_HZ = 100, 50
+JPEG_QUALITY = 80  # image_transport's compressed plugin's default (compressed_image_transport)
+#: The wrapper's packages on its subscription path (dji_sdk_node.cpp, initDataSubscribeFromFC;
+#: imu from the 400 Hz hard-sync package).
+RATE_IMU_HZ, RATE_FAST_HZ, RATE_SLOW_HZ = 400, 100, 50
 #: What the LAND task sends at 10 Hz: zero body velocities, and ``land``.
 _HOVER = Setpoint(0.0, 0.0, 0.0, 0.0, 1, 1, 0, 1)
 _FLIGHT_TYPE, _GIMBAL_TYPE = "hil_msgs/msg/FlightControl", "hil_msgs/msg/GimbalRotation"
@@ -142,12 +145,15 @@ class Wrapper:
         self.state: Any = None
         self.last_state: tuple[int, Any] | None = None
         self.frame_seq = 0
+        self.pending: Any = None  # the newest frame not yet published (`on_frame`)
+        self.frame_ready = threading.Event()
         self.gimbal_deg = -90.0
         self.counts: Counter[str] = Counter()
         self.refused: Counter[str] = Counter()
         self.tasks: list[dict[str, Any]] = []
         self.modes: Counter[str] = Counter()  # forwarded setpoints by mode
         self.rate100, self.rate50 = RateGate(RATE_FAST_HZ), RateGate(RATE_SLOW_HZ)
+        self.rate400 = RateGate(RATE_IMU_HZ)
         self.joined_at: float | None = None
         self.t0 = time.monotonic()
         self.flight = bus.publisher(topics.FLIGHT_CONTROL, _FLIGHT_TYPE)
@@ -175,18 +181,8 @@ class Wrapper:
                 ns + "main_camera_images/compressed", CompressedImage, queue_size=2
             ),
         }
-        self.msg = {
-            "QuaternionStamped": QuaternionStamped,
-            "Vector3Stamped": Vector3Stamped,
-            "PointStamped": PointStamped,
-            "Float32": Float32,
-            "UInt8": UInt8,
-            "Imu": Imu,
-            "NavSatFix": NavSatFix,
-            "Image": Image,
-            "CompressedImage": CompressedImage,
-            "Clock": Clock,
-        }
+        kinds = (QuaternionStamped, Vector3Stamped, PointStamped, Float32, UInt8, Imu)
+        self.msg = {k.__name__: k for k in (*kinds, NavSatFix, Image, CompressedImage, Clock)}
         self.services = [
             rospy.Service(ns + "sdk_control_authority", SDKControlAuthority, self.on_authority),
             rospy.Service(ns + "drone_task_control", DroneTaskControl, self.on_task),
@@ -205,7 +201,6 @@ class Wrapper:
             rospy.Subscriber(ns + "gimbal_angle_cmd", Gimbal, self.on_gimbal),
         ]
 
-    # --- the simulation clock ---
     def stamp(self, header_ns: int) -> Any:
         """A ROS time on the simulation clock: the scenario's start plus ``header_ns``."""
         import genpy
@@ -224,9 +219,9 @@ class Wrapper:
     def on_state(self, sample: Any) -> None:
         """One UavState: ``/clock``, and each topic whose package rate is due.
 
-        The 100 Hz package's point between two 50 Hz states is interpolated and
-        sent with the later state (10 ms after its stamp): hil's states are the
-        camera's clock, so they cannot come faster.
+        The 100 and 400 Hz packages' points between two 50 Hz states are
+        interpolated and sent with the later state (up to 17.5 ms after their
+        stamps): hil's states are the camera's clock, so they cannot come faster.
         """
         from hil.msgs.cdr import decode, stamp_ns
 
@@ -239,15 +234,16 @@ class Wrapper:
         self.pub["clock"].publish(self.msg["Clock"](self.stamp(ns)))
         self.touched = self.touched or bool(s.landed)
         moved = _rates(prev, ns, s)
-        if prev is not None:
-            t0, yaw0 = prev[0], prev[1].yaw_deg
-            for t in between(t0, ns, self.rate100.period_ns):
-                if self.rate100.due(t):
-                    yaw = lerp_yaw(yaw0, s.yaw_deg, (t - t0) / (ns - t0))
-                    self._publish_100hz(self.stamp(t), yaw, moved)
-                    self.counts["samples_interpolated"] += 1
-        if self.rate100.due(ns):
-            self._publish_100hz(self.stamp(ns), s.yaw_deg, moved)
+        t0, yaw0 = (ns, s.yaw_deg) if prev is None else (prev[0], prev[1].yaw_deg)
+        # The 400 Hz grid holds the 100 Hz one: each point is published by each due gate.
+        for t in [*between(t0, ns, self.rate400.period_ns), ns]:
+            now = self.stamp(t)
+            yaw = s.yaw_deg if t == ns else lerp_yaw(yaw0, s.yaw_deg, (t - t0) / (ns - t0))
+            if self.rate100.due(t):
+                self._publish_100hz(now, yaw, moved)
+                self.counts["samples_interpolated"] += t != ns
+            if self.rate400.due(t):
+                self._publish_imu(now, yaw, moved)
         if self.rate50.due(ns):
             self._publish_50hz(self.stamp(ns), s)
         self.counts["states"] += 1
@@ -259,22 +255,26 @@ class Wrapper:
         return v
 
     def _publish_100hz(self, now: Any, yaw_deg: float, moved: tuple[float, Any, Any]) -> None:
-        """The 100 Hz package's topics: attitude, the fused rates, and ``imu``."""
-        q = quaternion_from_yaw(yaw_deg)
+        """The 100 Hz package's topics: attitude and the fused rates."""
         att = self.msg["QuaternionStamped"]()
         att.header.stamp, att.header.frame_id = now, "body_FLU"
-        att.quaternion.x, att.quaternion.y, att.quaternion.z, att.quaternion.w = q
+        q = att.quaternion
+        q.x, q.y, q.z, q.w = quaternion_from_yaw(yaw_deg)
         self.pub["attitude"].publish(att)
-        rate, acc_enu, acc_flu = moved
+        rate, acc_enu, _ = moved
         self.pub["rate"].publish(self._vector(now, "body_FLU", 0.0, 0.0, rate))
         self.pub["accel"].publish(self._vector(now, "ground_ENU", *acc_enu))
+
+    def _publish_imu(self, now: Any, yaw_deg: float, moved: tuple[float, Any, Any]) -> None:
+        """``imu``: the hard-sync package's (dji_sdk_node_publisher.cpp, ``publish400HzData``)."""
+        q = quaternion_from_yaw(yaw_deg)
+        rate, _, acc_flu = moved
         imu = self.msg["Imu"]()
         imu.header.stamp, imu.header.frame_id = now, "body_FLU"
         imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = q
         imu.angular_velocity.z = rate
-        ax, ay, az = acc_flu
-        imu.linear_acceleration.x, imu.linear_acceleration.y = ax, ay
-        imu.linear_acceleration.z = az + 9.81  # an accelerometer reads gravity as up
+        acc, (ax, ay, az) = imu.linear_acceleration, acc_flu
+        acc.x, acc.y, acc.z = ax, ay, az + 9.81  # an accelerometer reads gravity as up
         self.pub["imu"].publish(imu)
 
     def _publish_50hz(self, now: Any, s: Any) -> None:
@@ -301,22 +301,44 @@ class Wrapper:
         self.pub["display_mode"].publish(m["UInt8"](mode))
 
     def on_frame(self, sample: Any) -> None:
+        """One camera frame in: the newest, for `publish_frames` (a live camera's rule).
+
+        One not yet sent when the next comes is dropped and counted: else a bridge
+        slower than the camera would hand the controller ever older frames.
+        """
+        if not self._trusted(sample):
+            return
+        with self.lock:
+            self.counts["frames_dropped_behind"] += self.pending is not None
+            self.pending = sample
+        self.frame_ready.set()
+
+    def publish_frames(self, stop: threading.Event) -> None:
+        """Publish the newest frame as it comes (`on_frame`), until ``stop``."""
+        while not stop.is_set():
+            if not self.frame_ready.wait(0.1):
+                continue
+            with self.lock:
+                sample, self.pending = self.pending, None
+                self.frame_ready.clear()
+            if sample is not None:
+                self._publish_frame(sample)
+
+    def _publish_frame(self, sample: Any) -> None:
         """One camera frame: ``main_camera_images`` (raw rgb8), and its JPEG as it came."""
+        import cv2
         import numpy as np
 
         from hil.msgs.cdr import decode, stamp_ns
 
-        if not self._trusted(sample):
-            return
         img = decode(sample.data, sample.typename)
-        now, m = self.stamp(stamp_ns(img.header)), self.msg
-        if sample.topic == topics.CAMERA_IMAGE:
-            import cv2
-
-            jpeg = m["CompressedImage"]()
-            jpeg.header.stamp, jpeg.header.frame_id = now, "MAIN_CAMERA"
-            jpeg.format, jpeg.data = "rgb8; jpeg compressed bgr8", bytes(img.data)
-            self.pub["jpeg"].publish(jpeg)
+        now, m, jpeg = (
+            self.stamp(stamp_ns(img.header)),
+            self.msg,
+            sample.topic == topics.CAMERA_IMAGE,
+        )
+        if jpeg:
+            self._publish_jpeg(now, bytes(img.data))
             bgr = cv2.imdecode(np.asarray(img.data, np.uint8), cv2.IMREAD_COLOR)
             pixels = np.ascontiguousarray(bgr[:, :, ::-1])
         else:
@@ -329,9 +351,24 @@ class Wrapper:
         raw.encoding, raw.is_bigendian, raw.step = "rgb8", 0, raw.width * 3
         raw.data = pixels.tobytes()
         self.pub["raw"].publish(raw)
+        if not jpeg and self.pub["jpeg"].get_num_connections():
+            # As image_transport's compressed plugin: encoded only while subscribed (a
+            # rosbag of raw 1280x720 frames is 83 MB/s), after the raw frame goes out.
+            ok, data = cv2.imencode(
+                ".jpg", pixels[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY]
+            )
+            if ok:
+                self._publish_jpeg(now, data.tobytes())
+                self.counts["jpeg_encoded"] += 1
         with self.lock:
             self.frame_seq += 1
         self.counts["frames"] += 1
+
+    def _publish_jpeg(self, now: Any, data: bytes) -> None:
+        jpeg = self.msg["CompressedImage"]()
+        jpeg.header.stamp, jpeg.header.frame_id = now, "MAIN_CAMERA"
+        jpeg.format, jpeg.data = "rgb8; jpeg compressed bgr8", data
+        self.pub["jpeg"].publish(jpeg)
 
     def join_runner(self) -> None:
         """Announce ``jetson_runner``: the ROS controller has subscribed the camera."""
@@ -496,6 +533,9 @@ def _serve(args: Any, join: dict[str, Any], start_ns: int, stop: threading.Event
     with ZenohTransport(config, node=NODE, gid_key=bytes.fromhex(me["gid_key"])) as bus:
         rospy.init_node("dji_sdk", anonymous=False, disable_signals=True)
         wrapper = Wrapper(bus, join, start_ns)
+        frames_done = threading.Event()  # set at the end, before rospy shuts down
+        frames = threading.Thread(target=wrapper.publish_frames, args=(frames_done,), daemon=True)
+        frames.start()
         typ = topics.TOPIC_TYPES
         for topic in (topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW):
             bus.subscribe(topic, typ[topic], wrapper.on_frame)
@@ -509,6 +549,8 @@ def _serve(args: Any, join: dict[str, Any], start_ns: int, stop: threading.Event
                 touched_at = touched_at or time.monotonic()
                 if time.monotonic() - touched_at >= 1.0:
                     break
+        frames_done.set()
+        frames.join(timeout=2.0)
         wrapper.last_words()
         rospy.signal_shutdown("hil up stopped")
         return wrapper.report()
