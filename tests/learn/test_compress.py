@@ -135,7 +135,7 @@ def test_hidden_removes_whole_units_before_pruning(teacher, observations):
     assert params.hidden_sizes[1] <= 24
 
 
-def test_an_extended_policy_is_flown_and_compressed():
+def test_an_extended_policy_is_flown_and_compressed(tmp_path):
     rng = np.random.default_rng(0)
     widths = [17, 16, 16, 12]
     extended = MlpParams(
@@ -143,7 +143,11 @@ def test_an_extended_policy_is_flown_and_compressed():
         tuple(np.zeros(b, np.float32) for b in widths[1:]),
         "extended",
     )
-    config = dataclasses.replace(TINY, scenarios=("static",), seeds=(1,))
+    # 3 s of `static`: the random network never lands, and the point is only that the
+    # loop asks it in the extended form (a full 60 s timeout flight took most of the time).
+    short = tmp_path / "short-static.toml"
+    short.write_text('name = "short-static"\n[run]\ntimeout_s = 3.0\n')
+    config = dataclasses.replace(TINY, scenarios=(str(short),), seeds=(1,))
     obs = collect_observations(MlpPolicy(extended), "extended", config)
     assert obs.landing.shape[1] == 17
     assert len(obs.landing) > 0  # the closed loop asked it with the extended form
@@ -255,9 +259,13 @@ def float_file(teacher, tmp_path_factory):
 
 @pytest.fixture
 def quick_config(tmp_path):
+    # The first 4 s of `static`: enough frames in the network phase for the landing
+    # agreement, without flying the whole landing (most of the command's time).
+    scenario = tmp_path / "quick-static.toml"
+    scenario.write_text('name = "quick-static"\n[run]\ntimeout_s = 4.0\n')
     path = tmp_path / "quick.toml"
     path.write_text(
-        '[compress]\nscenarios = ["static"]\nseeds = [1]\nuniform_samples = 2048\nepochs = 2\n'
+        f'[compress]\nscenarios = ["{scenario}"]\nseeds = [1]\nuniform_samples = 2048\nepochs = 2\n'
     )
     return path
 
@@ -281,7 +289,7 @@ def test_hil_compress_writes_an_int8_file_and_reports_it(
     assert f"{size} bytes on disk (limit 7168)" in stdout
     assert f"{float_file.stat().st_size} bytes on disk" in stdout
     assert "agreement landing  yaw" in stdout
-    assert "static seed 1" in err  # progress on stderr
+    assert "quick-static seed 1: outside, " in err  # progress on stderr (4 s: no touchdown)
     policy = load_policy(str(out))
     assert policy.name == "small"
 
