@@ -79,6 +79,19 @@ def smoke_cli_run(tmp_path_factory):
     return CliRun(code, stdout, stderr, paths["json"], paths["junit"], paths["report"])
 
 
+@pytest.fixture(scope="session")
+def smoke_one_job_json(tmp_path_factory):
+    """``hil suite smoke.toml --jobs 1 --json``, run once: the serial reference records.
+
+    Shared by the tests that compare another way of running the suite (two workers,
+    a Ray cluster) against one job, so the four serial landings are flown only once.
+    """
+    path = tmp_path_factory.mktemp("smoke-one-job") / "r.json"
+    code, out, err = call_cli("suite", SMOKE, "--jobs", "1", "--quiet", "--json", path)
+    assert code == 0, out + err
+    return path
+
+
 def make_landing(scenario="static", seed=1, *, inside=True, deviation=0.05, time_s=20.0, **kw):
     landed = kw.pop("landed", True)
     values = {

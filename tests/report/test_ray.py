@@ -122,21 +122,19 @@ def records(path):
     }
 
 
-def test_a_suite_on_two_ray_nodes_gives_the_records_and_digests_of_jobs_1(cluster, tmp_path):
+def test_a_suite_on_two_ray_nodes_gives_the_records_and_digests_of_jobs_1(
+    cluster, tmp_path, smoke_one_job_json
+):
     ray.init(address=cluster.address, logging_level="ERROR", log_to_driver=False)
     try:
         assert sum(n["Alive"] for n in ray.nodes()) == 2
     finally:
         ray.shutdown()
     code, out, err = call_cli(
-        "suite", SMOKE, "--jobs", "1", "--quiet", "--json", tmp_path / "a.json"
-    )
-    assert code == 0, out + err
-    code, out, err = call_cli(
         "suite", SMOKE, "--ray", cluster.address, "--quiet", "--json", tmp_path / "b.json"
     )
     assert code == 0, out + err
-    one, two = records(tmp_path / "a.json"), records(tmp_path / "b.json")
+    one, two = records(smoke_one_job_json), records(tmp_path / "b.json")
     assert list(one) == list(two)  # the suite's order
     assert one == two
     assert json.loads((tmp_path / "b.json").read_text())["jobs"] == 2  # the cluster's CPUs

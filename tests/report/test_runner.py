@@ -6,7 +6,7 @@ import pytest
 
 import hil.report.runner as runner_module
 from hil.report.runner import run_suite
-from hil.report.suite_file import load_suite, parse_suite
+from hil.report.suite_file import parse_suite
 from hil.report.summary import format_suite_summary, suite_verdict
 from hil.results import RunError, read_results
 
@@ -48,9 +48,10 @@ def test_the_json_holds_the_totals_and_one_land_record_per_run_in_job_order(smok
         assert {"landed", "inside_target", "deviation_m", "time_s", "wall_s"} <= set(record)
 
 
-def test_one_job_and_two_jobs_give_the_same_per_run_digests(smoke_cli_run, smoke_suite_path):
+def test_one_job_and_two_jobs_give_the_same_per_run_digests(smoke_cli_run, smoke_one_job_json):
     two_jobs = read_results(smoke_cli_run.json_path).records
-    one_job = run_suite(load_suite(smoke_suite_path), jobs=1).records
+    one_job = read_results(smoke_one_job_json).records
+    assert len(one_job) == 4
     assert [(r.scenario, r.seed, r.digest) for r in one_job] == [
         (r.scenario, r.seed, r.digest) for r in two_jobs
     ]
