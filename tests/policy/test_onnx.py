@@ -527,7 +527,10 @@ def test_export_onnx_command_refuses_a_file_that_is_not_a_policy(tmp_path):
 
 def test_hil_land_flies_an_onnx_policy(exported):
     _, _, policy = exported["paper"]
-    result = run_landing(load_scenario("static"), 1, policy)
+    # 3 s of flight: the point is that the loop flies the ONNX policy, not that this
+    # untrained network lands (it flew static's whole 60 s timeout).
+    short = dataclasses.replace(load_scenario("static"), timeout_s=3.0)
+    result = run_landing(short, 1, policy)
     assert result.policy == "paper"
     assert result.frames_processed > 0
 
