@@ -10,13 +10,17 @@ import pytest
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[1]
+#: fixture-hop (a 4.8 s landing) for both flights: the route's three steps are what is
+#: tested, and linear's 25 s in lockstep and in hil land took most of the test's time.
+HOP = ROOT / "fixtures" / "scenarios" / "fixture-hop.toml"
 
 
 def test_the_route_records_the_devices_timings_and_flies_them(tmp_path):
     profile = tmp_path / "profile.mcap"
     done = subprocess.run(
         [sys.executable, str(ROOT / "tools" / "device_route.py"), "--device", "cpu",
-         "--seeds", "1", "--keep", str(profile), "--json"],
+         "--seeds", "1", "--keep", str(profile), "--json",
+         "--record-scenario", str(HOP), "--fly", str(HOP)],
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr[-800:]
@@ -31,6 +35,7 @@ def test_the_route_records_the_devices_timings_and_flies_them(tmp_path):
     assert 0 < budget["e2e_p50_ms"] <= budget["e2e_p99_ms"]
     assert budget["stage_p99_ms"]["detect"] > 0
     # Step 3: one landing flown with that latency in the loop.
+    assert doc["fly"]["scenario"] == str(HOP)
     (run,) = doc["fly"]["runs"]
     assert run["seed"] == 1
     assert isinstance(run["inside"], bool)
