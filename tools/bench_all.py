@@ -18,7 +18,8 @@ tools/bench_detect.py's held-out frames, tools/bench_loop.py, tools/bench_start.
   ``tools/bench_landing.py --json`` results file: it takes minutes), else skipped.
 
 Then the reference figures (tools/benchref.py) measured in the same run. ``--quick``
-measures each row on a few samples (for the test of the table's shape, not a figure).
+measures each row on a few samples, ``hil up``'s start on fixture-hop (for the test of
+the table's shape, not a figure).
 Exit 0 whatever is met: the table is the result.
 """
 
@@ -43,6 +44,9 @@ import bench_start
 import cv2
 from bench_pipeline import timed
 from benchref import reference_line, reference_ms
+
+#: The short complete landing ``--quick`` starts ``hil up`` on.
+QUICK_START_SCENARIO = Path(__file__).resolve().parents[1] / "fixtures/scenarios/fixture-hop.toml"
 
 #: The table's columns.
 COLUMNS = ("figure", "measured", "ratio", "goal", "met")
@@ -208,9 +212,12 @@ def loop_row(quick: bool, blur_ms: float) -> Row:
 
 def start_rows(quick: bool) -> list[Row]:
     """``hil up`` start to first frame, lockstep and live (tools/bench_start.py)."""
+    # --quick: fixture-hop (4.8 s), as the start does not depend on the flight; the
+    # figure is static's, whose live run is its whole landing in real time (17 s).
+    scenario = str(QUICK_START_SCENARIO) if quick else "static"
     rows = []
     for mode in ("lockstep", "live"):
-        s = bench_start.median_start("static", mode == "lockstep", 1)
+        s = bench_start.median_start(scenario, mode == "lockstep", 1)
         rows.append(
             Row(
                 f"hil up {mode}, start -> first frame",
