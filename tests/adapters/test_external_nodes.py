@@ -22,6 +22,11 @@ from hil.results.bridge_report import read_bridge_report
 
 from .test_external import _hil
 
+#: fixture-hop (a 4.8 s live landing, as tests/adapters/test_nodes.py flies in hil up):
+#: the external node's part is the join and what it publishes or receives, not a 25 s
+#: linear flight in real time.
+HOP = Path(__file__).resolve().parents[2] / "fixtures" / "scenarios" / "fixture-hop.toml"
+
 
 def _wait_for(path: Path, up: subprocess.Popen[str]) -> dict[str, Any]:
     deadline = time.monotonic() + 60
@@ -49,7 +54,7 @@ def _run(
     join = tmp_path / "join.json"
     up = subprocess.Popen(
         [
-            *(_hil(), "up", "--scenario", "linear", "--external", name.replace("_", "-")),
+            *(_hil(), "up", "--scenario", str(HOP), "--external", name.replace("_", "-")),
             *("--json", "--quiet", "--join-file", str(join), *extra),
         ],
         stdout=subprocess.PIPE,
