@@ -18,6 +18,7 @@ from typing import Any
 import pytest
 
 from .test_external import EXAMPLE, _hil
+from .test_external_nodes import HOP
 
 
 @pytest.fixture(scope="module")
@@ -40,9 +41,10 @@ def _run(
 ) -> tuple[int, Any, str]:
     join = tmp_path / "join.json"
     (tmp_path / "launch.toml").write_text(launch, encoding="utf-8")
+    # fixture-hop: a 4.8 s live landing; what is tested is the TLS links and the roles.
     up = subprocess.Popen(
         [
-            *(_hil(), "up", "--secure", str(certs), "--scenario", "linear"),
+            *(_hil(), "up", "--secure", str(certs), "--scenario", str(HOP)),
             *("--external", "jetson-runner", "--json", "--quiet", "--join-file", str(join)),
             *(("--record", str(record)) if record else ()),
             str(tmp_path / "launch.toml"),
