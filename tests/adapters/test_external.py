@@ -23,6 +23,10 @@ from hil.up.external import external_names
 from hil.up.launch import parse_launch
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "external_runner.py"
+#: fixture-hop (a 4.8 s live landing, as tests/adapters/test_nodes.py flies in hil up):
+#: for the runs whose point is who joins and commands, not a 25 s linear flight in
+#: real time.
+HOP = Path(__file__).resolve().parents[2] / "fixtures" / "scenarios" / "fixture-hop.toml"
 
 
 def _hil() -> str:
@@ -104,9 +108,11 @@ def test_an_external_node_that_never_joins_fails_within_the_join_timeout(tmp_pat
 def _run(tmp_path: Path, second_runner: bool) -> tuple[int, dict[str, Any], str]:
     """``hil up --external jetson-runner`` with the example (and maybe hil's runner) beside."""
     join = tmp_path / "join.json"
+    # linear with a second runner: its 25 s leave that hand-started runner time to command.
+    scenario = "linear" if second_runner else str(HOP)
     up = subprocess.Popen(
         [
-            *(_hil(), "up", "--scenario", "linear", "--external", "jetson-runner", "--json"),
+            *(_hil(), "up", "--scenario", scenario, "--external", "jetson-runner", "--json"),
             *("--quiet", "--join-file", str(join)),
         ],
         stdout=subprocess.PIPE,

@@ -20,12 +20,8 @@ from typing import Any
 
 from hil.results.bridge_report import read_bridge_report
 
-from .test_external import _hil
-
-#: fixture-hop (a 4.8 s live landing, as tests/adapters/test_nodes.py flies in hil up):
-#: the external node's part is the join and what it publishes or receives, not a 25 s
-#: linear flight in real time.
-HOP = Path(__file__).resolve().parents[2] / "fixtures" / "scenarios" / "fixture-hop.toml"
+# fixture-hop: the external node's part is the join and what it publishes or receives.
+from .test_external import HOP, _hil
 
 
 def _wait_for(path: Path, up: subprocess.Popen[str]) -> dict[str, Any]:

@@ -17,8 +17,7 @@ from typing import Any
 
 import pytest
 
-from .test_external import EXAMPLE, _hil
-from .test_external_nodes import HOP
+from .test_external import EXAMPLE, HOP, _hil
 
 
 @pytest.fixture(scope="module")
