@@ -20,7 +20,8 @@ from typing import Any
 
 from hil.results.bridge_report import read_bridge_report
 
-from .test_external import _hil
+# fixture-hop: the external node's part is the join and what it publishes or receives.
+from .test_external import HOP, _hil
 
 
 def _wait_for(path: Path, up: subprocess.Popen[str]) -> dict[str, Any]:
@@ -49,7 +50,7 @@ def _run(
     join = tmp_path / "join.json"
     up = subprocess.Popen(
         [
-            *(_hil(), "up", "--scenario", "linear", "--external", name.replace("_", "-")),
+            *(_hil(), "up", "--scenario", str(HOP), "--external", name.replace("_", "-")),
             *("--json", "--quiet", "--join-file", str(join), *extra),
         ],
         stdout=subprocess.PIPE,
