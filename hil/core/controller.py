@@ -53,7 +53,8 @@ auto-landing's speed: waiting only ages the prediction.
 
 ``LOST_HOVER`` / ``SEARCH`` / ``LOST_CLIMB``
     Target not seen yet, or lost: hover (zero velocity) for ``lost_hover_s`` (the
-    re-acquire window), then the acquisition search (`hil.core.search`): sweeps
+    re-acquire window), then the acquisition search (`hil.core.search`; below
+    its floor, 3 m, it first climbs there, ``LOST_CLIMB``): sweeps
     on the spot through a full turn at each of the search's gimbal pitches
     (``SEARCH``), then a climb step (``LOST_CLIMB``), at most ``search_climb_m``
     above the height where the target was last seen (or where the search began)
@@ -323,7 +324,9 @@ def _lost(
         ceiling = min(base + params.search_climb_m, params.search_ceiling_m)
         # Turn towards the side the target was last seen on.
         direction = -1 if (state.last_theta_deg or 0.0) < 0.0 else 1
-        search = search_begin(t, tel.yaw_deg, direction, ceiling)
+        search = search_begin(
+            t, tel.yaw_deg, direction, ceiling, tel.height_m, params.search.floor_m
+        )
     if search is None or not inputs.camera:
         phase = Phase.LOST_HOVER
         flight = FlightControl()

@@ -14,6 +14,10 @@ why):
 2. **Next pitch.** After a full turn, sweep again at the next of ``pitches_deg``:
    a middle band first (where a handover usually leaves the target), then close
    in below the aircraft, then far out.
+   A search that begins below ``floor_m`` climbs there first (step 3's climb):
+   a target lost in the last metres (a platform that stopped or turned under a
+   low aircraft) is out of a view that small, and from the floor a sweep covers
+   the ground the platform can have driven to meanwhile.
 3. **Climb a step.** After every pitch, climb ``climb_step_m`` (a wider view) and
    sweep again, never above ``ceiling_m``. The climb commands the step's top as an
    absolute altitude (DJI vertical POSITION mode), so the aircraft's own loop stops
@@ -68,6 +72,10 @@ class SearchParams:
         climb_step_m: Climb between two rounds of sweeps.
         sweep_deg: How far one sweep turns (a full turn).
         limit_s: Longest search; then hover.
+        floor_m: A search that begins below this height climbs to it before its
+            first sweep (one climb step: at 1.2 m a -45 degree sweep sees the
+            ground 0.5-2.9 m out, at 3 m 1.2-7 m, where a platform at 1.5 m/s
+            is after the re-acquire window and the climb).
     """
 
     yaw_step_deg: float = 20.0
@@ -75,12 +83,15 @@ class SearchParams:
     climb_step_m: float = 3.0
     sweep_deg: float = 360.0
     limit_s: float = 120.0
+    floor_m: float = 3.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.yaw_step_deg) and 0.0 < self.yaw_step_deg <= 60.0):
             raise ValueError(f"yaw_step_deg={self.yaw_step_deg!r}, expected a number in (0, 60]")
         if not self.pitches_deg or not all(-90.0 <= p <= 0.0 for p in self.pitches_deg):
             raise ValueError(f"pitches_deg={self.pitches_deg!r}, expected pitches in [-90, 0]")
+        if not (math.isfinite(self.floor_m) and self.floor_m >= 0.0):
+            raise ValueError(f"floor_m={self.floor_m!r}, expected a number >= 0")
         for name in ("climb_step_m", "sweep_deg", "limit_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -120,23 +131,35 @@ class SearchState:
     ceiling_m: float
 
 
-def search_begin(t_ns: int, yaw_deg: float, direction: int, ceiling_m: float) -> SearchState:
-    """A search that starts now with its first sweep.
+def search_begin(
+    t_ns: int,
+    yaw_deg: float,
+    direction: int,
+    ceiling_m: float,
+    height_m: float | None = None,
+    floor_m: float = 0.0,
+) -> SearchState:
+    """A search that starts now with its first sweep, or below ``floor_m`` a climb to it.
 
     Args:
         t_ns: Now.
         yaw_deg: Telemetry yaw now.
         direction: +1 right, -1 left.
         ceiling_m: Highest the search may climb.
+        height_m: Telemetry height now (None: sweep where it is).
+        floor_m: Below this height the search first climbs to it (at most to
+            ``ceiling_m``); `SearchParams.floor_m`.
     """
+    climb_to = min(floor_m, ceiling_m)
+    low = height_m is not None and height_m < climb_to - _CLIMB_DONE_M
     return SearchState(
         since_ns=t_ns,
-        stage=SearchStage.SWEEP,
+        stage=SearchStage.CLIMB if low else SearchStage.SWEEP,
         direction=1 if direction >= 0 else -1,
         sweep=0,
         turned_deg=0.0,
         last_yaw_deg=yaw_deg,
-        climb_to_m=0.0,
+        climb_to_m=climb_to if low else 0.0,
         ceiling_m=ceiling_m,
     )
 

@@ -213,3 +213,31 @@ def test_without_frames_the_aircraft_hovers_and_the_search_waits():
         state, ControllerInput(200 * 125 * MS, None, tel), params, MAVIC_AIR_LIVE, ACT
     )
     assert out.phase == Phase.SEARCH
+
+
+@pytest.mark.parametrize("h0", [0.4, 1.2, 2.5])
+def test_a_search_that_begins_low_climbs_to_its_floor_before_it_sweeps(h0):
+    # A target lost in the last metres: a sweep from 1.2 m sees the ground only
+    # 0.5-2.9 m out, so the search climbs to floor_m first, straight up.
+    params = SearchParams(limit_s=1e3)
+    log = _fly_search(0.0, [0] * 160, h0, 30.0, params, 160)
+    phases = (Phase.SEARCH, Phase.LOST_CLIMB)
+    searching = [(tel, out) for _, tel, out, _ in log if out.phase in phases]
+    assert searching, "the search never began"
+    assert searching[0][1].phase == Phase.LOST_CLIMB
+    assert searching[0][1].flight.vertical_mode == VerticalMode.POSITION
+    assert searching[0][1].flight.vertical_throttle == pytest.approx(params.floor_m)
+    sweeps = [tel.height_m for tel, out in searching if out.phase == Phase.SEARCH]
+    assert sweeps, "it never swept"
+    assert min(sweeps) >= params.floor_m - 0.1
+    for _, out in searching:
+        assert (out.flight.roll, out.flight.pitch) == (0.0, 0.0)
+    # Above the floor, or with no floor, it sweeps where it is, as before.
+    flat = _fly_search(0.0, [0] * 30, h0, 30.0, SearchParams(limit_s=1e3, floor_m=0.0), 30)
+    assert next(o.phase for _, _, o, _ in flat if o.phase != Phase.LOST_HOVER) == Phase.SEARCH
+
+
+def test_search_params_reject_a_negative_floor():
+    for floor in (-1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="floor_m"):
+            SearchParams(floor_m=floor)
