@@ -27,16 +27,18 @@ flight controller drops it (the wrapper forwards it unchecked), and counted; one
 a mode hil's aircraft does not fly is refused, counted by reason and logged once.
 
 It announces ``jetson_runner`` on Zenoh only once a ROS node subscribes the camera:
-the run's join timeout is the ROS controller's.
+the run's join timeout is the ROS controller's. With ``--lockstep`` it follows the
+lockstep clock for the controller (`hil_adapters.ros1_lockstep`). Its report's
+``digest`` is over the commands it forwarded, in order.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import os
-import subprocess
 import sys
 import tempfile
 import threading
@@ -61,6 +63,14 @@ from hil_adapters.ros1_convert import (
     setpoint,
     task_answer,
 )
+from hil_adapters.ros1_lockstep import (
+    FLIGHT_TYPE,
+    GIMBAL_TYPE,
+    Lockstep,
+    flight_bytes,
+    gimbal_bytes,
+)
+from hil_adapters.ros1_master import ros_master
 
 from hil import topics
 from hil.errors import UsageError
@@ -79,7 +89,6 @@ JPEG_QUALITY = 80  # image_transport's compressed plugin's default (compressed_i
 RATE_IMU_HZ, RATE_FAST_HZ, RATE_SLOW_HZ = 400, 100, 50
 #: What the LAND task sends at 10 Hz: zero body velocities, and ``land``.
 _HOVER = Setpoint(0.0, 0.0, 0.0, 0.0, 1, 1, 0, 1)
-_FLIGHT_TYPE, _GIMBAL_TYPE = "hil_msgs/msg/FlightControl", "hil_msgs/msg/GimbalRotation"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -89,14 +98,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--exit-with", type=int, help="stop when this process is gone")
     p.add_argument("--start-master", action="store_true", help="start roscore at ROS_MASTER_URI")
     p.add_argument("--types-dir", type=Path, help="where to generate the dji_sdk classes")
-
-
-def _master_port(uri: str) -> int:
-    """The port of ``http://HOST:PORT/``."""
-    try:
-        return int(uri.rstrip("/").rsplit(":", 1)[1])
-    except (IndexError, ValueError):
-        raise UsageError(f"ROS_MASTER_URI {uri!r}: no port") from None
+    p.add_argument("--lockstep", action="store_true", help="step with the lockstep clock")
 
 
 def _rates(prev: tuple[int, Any] | None, ns: int, s: Any) -> tuple[float, Any, Any]:
@@ -106,17 +108,6 @@ def _rates(prev: tuple[int, Any] | None, ns: int, s: Any) -> tuple[float, Any, A
     p, v = prev[1], s.velocity
     v0, v1 = (p.velocity.x, p.velocity.y, p.velocity.z), (v.x, v.y, v.z)
     return motion((ns - prev[0]) / 1e9, p.yaw_deg, s.yaw_deg, v0, v1)
-
-
-def _wait_master(timeout_s: float) -> bool:
-    import rosgraph
-
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if rosgraph.is_master_online():
-            return True
-        time.sleep(0.2)
-    return False
 
 
 class Wrapper:
@@ -148,6 +139,9 @@ class Wrapper:
         self.pending: Any = None  # the newest frame not yet published (`on_frame`)
         self.frame_ready = threading.Event()
         self.gimbal_deg = -90.0
+        self.sink: Lockstep | None = None  # lockstep: the answers go there (ros1_lockstep)
+        self.digest = hashlib.sha256()  # over the commands forwarded, in order
+        self.published_ns = -1  # the stamp of the last state whose telemetry went out
         self.counts: Counter[str] = Counter()
         self.refused: Counter[str] = Counter()
         self.tasks: list[dict[str, Any]] = []
@@ -156,8 +150,8 @@ class Wrapper:
         self.rate400 = RateGate(RATE_IMU_HZ)
         self.joined_at: float | None = None
         self.t0 = time.monotonic()
-        self.flight = bus.publisher(topics.FLIGHT_CONTROL, _FLIGHT_TYPE)
-        self.gimbal = bus.publisher(topics.GIMBAL_ROTATION, _GIMBAL_TYPE)
+        self.flight = bus.publisher(topics.FLIGHT_CONTROL, FLIGHT_TYPE)
+        self.gimbal = bus.publisher(topics.GIMBAL_ROTATION, GIMBAL_TYPE)
         ns = "dji_sdk/"
         self.pub = {
             "clock": rospy.Publisher("/clock", Clock, queue_size=10),
@@ -247,6 +241,7 @@ class Wrapper:
         if self.rate50.due(ns):
             self._publish_50hz(self.stamp(ns), s)
         self.counts["states"] += 1
+        self.published_ns = ns
 
     def _vector(self, now: Any, frame: str, x: float, y: float, z: float) -> Any:
         v = self.msg["Vector3Stamped"]()
@@ -322,29 +317,24 @@ class Wrapper:
                 sample, self.pending = self.pending, None
                 self.frame_ready.clear()
             if sample is not None:
-                self._publish_frame(sample)
+                self.publish_frame(sample)
 
-    def _publish_frame(self, sample: Any) -> None:
+    def publish_frame(self, sample: Any) -> None:
         """One camera frame: ``main_camera_images`` (raw rgb8), and its JPEG as it came."""
         import cv2
-        import numpy as np
+        from hil_adapters.ros1_convert import rgb8_pixels
 
         from hil.msgs.cdr import decode, stamp_ns
 
-        img = decode(sample.data, sample.typename)
-        now, m, jpeg = (
-            self.stamp(stamp_ns(img.header)),
+        img, m, jpeg = (
+            decode(sample.data, sample.typename),
             self.msg,
             sample.topic == topics.CAMERA_IMAGE,
         )
+        now = self.stamp(stamp_ns(img.header))
         if jpeg:
             self._publish_jpeg(now, bytes(img.data))
-            bgr = cv2.imdecode(np.asarray(img.data, np.uint8), cv2.IMREAD_COLOR)
-            pixels = np.ascontiguousarray(bgr[:, :, ::-1])
-        else:
-            pixels = np.asarray(img.data, np.uint8).reshape(img.height, img.width, 3)
-            if img.encoding == "bgr8":
-                pixels = np.ascontiguousarray(pixels[:, :, ::-1])
+        pixels = rgb8_pixels(img, jpeg)
         raw = m["Image"]()
         raw.header.stamp, raw.header.frame_id = now, "MAIN_CAMERA"
         raw.height, raw.width = pixels.shape[:2]
@@ -375,19 +365,20 @@ class Wrapper:
         from hil.bus.keys import node_token
 
         self.joined_at = time.monotonic() - self.t0
-        token = node_token(self.bus.zid, RUNNER)
-        self.runner_token = self.bus.session.liveliness().declare_token(token)
+        if self.sink is None:  # in lockstep the session itself is the runner's
+            token = node_token(self.bus.zid, RUNNER)
+            self.runner_token = self.bus.session.liveliness().declare_token(token)
 
     # --- from the ROS controller ---
     def on_generic(self, joy: Any) -> None:
         """``flight_control_setpoint_generic``: axes x, y, z, yaw and the flag."""
-        self._setpoint(list(joy.axes), None)
+        self._setpoint(list(joy.axes), None, joy.header.stamp)
 
     def on_enu_velocity(self, joy: Any) -> None:
         """``flight_control_setpoint_ENUvelocity_yawrate``: the flag is the topic's."""
-        self._setpoint(list(joy.axes), FLAG_ENU_VELOCITY_YAWRATE)
+        self._setpoint(list(joy.axes), FLAG_ENU_VELOCITY_YAWRATE, joy.header.stamp)
 
-    def _setpoint(self, axes: list[float], flag: int | None) -> None:
+    def _setpoint(self, axes: list[float], flag: int | None, stamp: Any = None) -> None:
         self.counts["setpoints"] += 1
         if not self.authority:  # the flight controller ignores a stick it has not given
             self._refuse("no_authority", "a setpoint without control authority")
@@ -400,7 +391,7 @@ class Wrapper:
         except Refused as exc:
             self._refuse(exc.reason, str(exc))
             return
-        self._send(sp)
+        self._send(sp, stamp)
         self.modes[sp.mode] += 1
         self.counts["setpoints_forwarded"] += 1
         if not sp.stable:
@@ -414,32 +405,22 @@ class Wrapper:
             rospy.logwarn("dji_sdk: setpoint refused (%s): %s; counted", reason, detail)
         self.refused[reason] += 1
 
-    def _send(self, sp: Setpoint) -> None:
-        from hil.msgs.cdr import encode, header, new
-
+    def _send(self, sp: Setpoint, stamp: Any = None) -> None:
+        """Forward ``sp`` (in lockstep: to `Lockstep`, which forwards frame by frame)."""
+        if self.sink is not None:
+            self.sink.take_flight(sp, stamp)
+            return
         with self.lock:
             seq, ns = self.frame_seq, (0 if self.last_state is None else self.last_state[0])
-        msg = new(
-            _FLIGHT_TYPE,
-            header=header(ns),
-            frame_seq=seq,
-            pitch=sp.pitch,
-            roll=sp.roll,
-            yaw=sp.yaw,
-            vertical_throttle=sp.vertical,
-            roll_pitch_mode=sp.roll_pitch_mode,
-            yaw_mode=sp.yaw_mode,
-            vertical_mode=sp.vertical_mode,
-            coordinate_system=sp.coordinate_system,
-            land=self.landing,
-            phase=5 if self.landing else 0,
-        )
-        self.flight.publish(encode(msg, _FLIGHT_TYPE), time.time_ns())
+        self.forward(self.flight, flight_bytes(sp, seq, ns, self.landing))
+
+    def forward(self, pub: Any, data: bytes) -> None:
+        """Publish one command to hil, counted into the digest."""
+        self.digest.update(data)
+        pub.publish(data, time.time_ns())
 
     def on_gimbal(self, cmd: Any) -> None:
         """``gimbal_angle_cmd`` (dji_sdk/Gimbal, rad; mode bit 0: absolute)."""
-        from hil.msgs.cdr import encode, header, new
-
         self.counts["gimbal_commands"] += 1
         if not math.isfinite(cmd.pitch):
             self.refused["gimbal_not_finite"] += 1
@@ -450,8 +431,10 @@ class Wrapper:
         with self.lock:
             self.gimbal_deg = pitch if cmd.mode & 1 else self.gimbal_deg + pitch
             seq, ns, deg = self.frame_seq, (self.last_state or (0, None))[0], self.gimbal_deg
-        msg = new(_GIMBAL_TYPE, header=header(ns), frame_seq=seq, mode=1, pitch=deg)
-        self.gimbal.publish(encode(msg, _GIMBAL_TYPE), time.time_ns())
+        if self.sink is not None:
+            self.sink.take_gimbal(deg, cmd.header.stamp)
+            return
+        self.forward(self.gimbal, gimbal_bytes(seq, ns, deg))
 
     def on_authority(self, req: Any) -> Any:
         """``sdk_control_authority``: obtain (nonzero) or release, answered as the FC acks."""
@@ -515,6 +498,8 @@ class Wrapper:
             "setpoints_refused": dict(self.refused),
             "setpoints_by_mode": dict(self.modes),
             "tasks": self.tasks,
+            "digest": self.digest.hexdigest(),
+            **({} if self.sink is None else self.sink.report()),
         }
 
 
@@ -530,15 +515,24 @@ def _serve(args: Any, join: dict[str, Any], start_ns: int, stop: threading.Event
     sys.path.insert(0, str(types_dir))
     me = join["nodes"][RUNNER]
     config = ZenohConfig(listen=tuple(me["listen"]), connect=tuple(me["connect"]))
-    with ZenohTransport(config, node=NODE, gid_key=bytes.fromhex(me["gid_key"])) as bus:
+    # In lockstep the session is the runner's: its subscriptions are those the others
+    # wait for before the clock starts (hil.bus.clock, missing_subscribers).
+    node = RUNNER if args.lockstep else NODE
+    with ZenohTransport(config, node=node, gid_key=bytes.fromhex(me["gid_key"])) as bus:
+        if args.lockstep:  # hil up waits for the node by its own name too
+            from hil.bus.keys import node_token
+
+            own = bus.session.liveliness().declare_token(node_token(bus.zid, NODE))  # noqa: F841
         rospy.init_node("dji_sdk", anonymous=False, disable_signals=True)
         wrapper = Wrapper(bus, join, start_ns)
         frames_done = threading.Event()  # set at the end, before rospy shuts down
-        frames = threading.Thread(target=wrapper.publish_frames, args=(frames_done,), daemon=True)
+        sink = wrapper.sink = Lockstep(wrapper, bus, me) if args.lockstep else None
+        loop = wrapper.publish_frames if sink is None else sink.run
+        frames = threading.Thread(target=loop, args=(frames_done,), daemon=True)
         frames.start()
         typ = topics.TOPIC_TYPES
         for topic in (topics.CAMERA_IMAGE, topics.CAMERA_IMAGE_RAW):
-            bus.subscribe(topic, typ[topic], wrapper.on_frame)
+            bus.subscribe(topic, typ[topic], wrapper.on_frame if sink is None else sink.on_frame)
         bus.subscribe(topics.UAV_STATE, typ[topics.UAV_STATE], wrapper.on_state)
         # A second after the touchdown (the first state on ground): the controller sees
         # the last states on ground; hil up's own end is SIGTERM, as for any node.
@@ -574,26 +568,11 @@ def cli(argv: list[str] | None = None, prog: str = "hil node ros1-bridge") -> in
     if args.exit_with is not None:
         exit_with_parent(args.exit_with)
     uri = os.environ.get("ROS_MASTER_URI", "http://127.0.0.1:11311")
-    master = None
-    if args.start_master:
-        master = subprocess.Popen(
-            ["roscore", "-p", str(_master_port(uri))],
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-    try:
-        if not _wait_master(30.0):
+    with ros_master(uri, args.start_master) as answers:
+        if not answers:
             print(f"{prog}: no ROS master at {uri} after 30 s", file=sys.stderr)
             return 1
         with stop_on_signals() as stop:
             report = _serve(args, join, start_ns, stop)
         write_report(args.report, report)
-    finally:
-        if master is not None:
-            master.terminate()
-            try:
-                master.wait(10)
-            except subprocess.TimeoutExpired:
-                master.kill()
     return 0

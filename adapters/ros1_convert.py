@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 __all__ = [
     "ACK_ALREADY_RUNNING",
@@ -359,3 +360,15 @@ def lerp_yaw(yaw0_deg: float, yaw1_deg: float, f: float) -> float:
     """The yaw a fraction ``f`` of the way from ``yaw0_deg`` to ``yaw1_deg`` (shortest turn)."""
     dyaw = (yaw1_deg - yaw0_deg + 180.0) % 360.0 - 180.0
     return (yaw0_deg + f * dyaw + 180.0) % 360.0 - 180.0
+
+
+def rgb8_pixels(img: Any, jpeg: bool) -> Any:
+    """Hil's camera image (``sensor_msgs/Image`` rgb8/bgr8, or its JPEG) as rgb8 pixels."""
+    import cv2
+    import numpy as np
+
+    if jpeg:
+        bgr = cv2.imdecode(np.asarray(img.data, np.uint8), cv2.IMREAD_COLOR)
+        return np.ascontiguousarray(bgr[:, :, ::-1])
+    pixels = np.asarray(img.data, np.uint8).reshape(img.height, img.width, 3)
+    return np.ascontiguousarray(pixels[:, :, ::-1]) if img.encoding == "bgr8" else pixels

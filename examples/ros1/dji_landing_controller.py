@@ -16,6 +16,15 @@ master it uses; start it as that line says:
     hil up --ros1 --external jetson-runner --scenario linear
     # hil up: --ros1: ROS_MASTER_URI=http://127.0.0.1:11311 PYTHONPATH=/.../ros1_py
     ROS_MASTER_URI=... PYTHONPATH=... python3 examples/ros1/dji_landing_controller.py
+
+Under ``use_sim_time`` (``rosparam set /use_sim_time true`` before it starts, as for
+``hil up --ros1 --lockstep``) it decides on each frame it gets, once it holds the
+telemetry stamped at or after the frame's capture (``gimbal_angle``, and the height
+from the stamped ``gps_position``, as message_filters pairs by header stamp:
+``height_above_takeoff`` has no header), and answers it with one Joy and one gimbal
+command, both stamped with the frame's capture stamp. Its inputs at a frame are then
+fixed by stamps, not by which socket spoke first, and a lockstep run repeats.
+Without it, it decides at 8 Hz of wall time on the newest frame.
 """
 
 import math
@@ -23,12 +32,14 @@ import os
 import sys
 import threading
 import time
+from collections.abc import Callable
+from typing import Any
 
 import rospy
 from dji_sdk.msg import Gimbal
 from dji_sdk.srv import SDKControlAuthority, SetLocalPosRef
 from geometry_msgs.msg import Vector3Stamped
-from sensor_msgs.msg import Image, Joy
+from sensor_msgs.msg import Image, Joy, NavSatFix
 from std_msgs.msg import Float32, UInt8
 
 # DJI control flag: horizontal velocity, vertical velocity, yaw rate, body frame, stable.
@@ -147,18 +158,30 @@ class Controller:
         return self.last
 
 
-class GimbalLog:
-    """The gimbal's measured pitch by simulation stamp (``gimbal_angle``, 50 Hz), 2 s of it."""
+class StampedLog:
+    """A stamped topic's values by header stamp, the last 100 (2 s at 50 Hz).
 
-    def __init__(self) -> None:
+    Args:
+        value: The value kept of each message (``gimbal_angle``: x, the pitch in deg).
+        wake: Set on each message (a decision may wait for it).
+    """
+
+    def __init__(
+        self,
+        value: Callable[[Any], float] = lambda msg: msg.vector.x,
+        wake: threading.Event | None = None,
+    ) -> None:
         self.samples: list[tuple[int, float]] = []
         self.lock = threading.Lock()
+        self.value, self.wake = value, wake
 
-    def add(self, msg: Vector3Stamped) -> None:
-        """``gimbal_angle``: x is the pitch, deg."""
+    def add(self, msg: Any) -> None:
+        """One message: its stamp and value."""
         with self.lock:
-            self.samples.append((msg.header.stamp.to_nsec(), msg.vector.x))
+            self.samples.append((msg.header.stamp.to_nsec(), self.value(msg)))
             del self.samples[:-100]
+        if self.wake is not None:
+            self.wake.set()
 
     def at(self, stamp_ns: int, default: float) -> float:
         """The pitch last measured at or before ``stamp_ns`` (``default`` when none)."""
@@ -183,10 +206,10 @@ def main() -> int:
     newest: list[Image] = []
     status: list[int | None] = [None]
     heard = [time.monotonic()]  # when dji_sdk last spoke
-    done = threading.Event()
 
     def on_image(msg: Image) -> None:
         newest[:] = [msg]
+        wake.set()
 
     def on_status(msg: UInt8) -> None:
         status[0] = msg.data
@@ -194,57 +217,145 @@ def main() -> int:
 
     rospy.Subscriber("/dji_sdk/main_camera_images", Image, on_image, queue_size=1)
     rospy.Subscriber("/dji_sdk/flight_status", UInt8, on_status, queue_size=1)
-    gimbal_log = GimbalLog()
-    height = [0.0]
-    rospy.Subscriber(
-        "/dji_sdk/height_above_takeoff", Float32, lambda m: height.__setitem__(0, m.data)
-    )
+    sim_time = bool(rospy.get_param("/use_sim_time", False))
+    wake = threading.Event()  # sim time: a frame or a sample came
+    gimbal_log = StampedLog(wake=wake)
+    gps_log = StampedLog(lambda m: m.altitude, wake)
+    height: list[float | None] = [None]
+
+    def on_height(msg: Float32) -> None:
+        height[0] = msg.data
+        wake.set()
+
+    rospy.Subscriber("/dji_sdk/height_above_takeoff", Float32, on_height)
     rospy.Subscriber("/dji_sdk/gimbal_angle", Vector3Stamped, gimbal_log.add, queue_size=10)
+    rospy.Subscriber("/dji_sdk/gps_position", NavSatFix, gps_log.add, queue_size=10)
     joy = rospy.Publisher("/dji_sdk/flight_control_setpoint_generic", Joy, queue_size=1)
     gimbal = rospy.Publisher("/dji_sdk/gimbal_angle_cmd", Gimbal, queue_size=1)
     if not authority(SDKControlAuthority._request_class.REQUEST_CONTROL).result:
         sys.exit("dji_landing_controller: control authority refused")
     rospy.ServiceProxy("/dji_sdk/set_local_pos_ref", SetLocalPosRef)()
 
-    control, frames, seen = Controller(), 0, 0
-    axes, last_ns, answered = [0.0, 0.0, 0.0, 0.0, float(FLAG)], None, rospy.Time(0)
-    rate = rospy.Rate(DECISION_HZ)
-    while not rospy.is_shutdown() and not done.is_set():
-        if newest:  # decide on a new frame; between frames the last setpoint stands
-            img = newest.pop()
-            t0 = time.monotonic()
-            box = red_box(img)
-            ns = img.header.stamp.to_nsec()
-            dt_s = 0.0 if last_ns is None else (ns - last_ns) / 1e9
-            age_s = max(0.0, (gimbal_log.now_ns(ns) - ns) / 1e9)
-            pitch = gimbal_log.at(ns, control.gimbal)
-            right, fwd, up = control.step(box, pitch, height[0], dt_s, age_s)
-            last_ns, answered, frames, seen = ns, img.header.stamp, frames + 1, seen + bool(box)
-            axes = [fwd, -right, up, 0.0, float(FLAG)]  # body FLU: x forward, y left
-            if TRACE:
-                print(
-                    f"frame {ns} dt {dt_s:.3f} age {age_s:.3f} mask {time.monotonic() - t0:.3f} "
-                    f"box {box} "
-                    f"gimbal {control.gimbal:.1f} cmd ({right:.2f},{fwd:.2f},{up:.2f}) "
-                    f"h {height[0]:.1f} follow {control.follow:.2f} final {control.final} "
-                    f"status {status[0]}",
-                    file=sys.stderr,
-                )
-        if status[0] == ON_GROUND and frames > 0:
-            done.set()  # flown down to the touch
-        elif time.monotonic() - heard[0] > SILENCE_S:
+    pilot = Pilot(gimbal_log, status)
+    if sim_time:
+        on_ground = fly_each_frame(pilot, newest, wake, gps_log, height, joy, gimbal, heard)
+    else:
+        on_ground = fly_at_rate(pilot, newest, height, joy, gimbal, heard)
+    print(
+        f"dji_landing_controller: {pilot.frames} frames, target in {pilot.seen}, landed {on_ground}"
+    )
+    return 0 if on_ground else 1
+
+
+class Pilot:
+    """The `Controller` on frames: one decision per frame, its Joy axes and gimbal pitch."""
+
+    def __init__(self, gimbal_log: StampedLog, status: list[int | None]) -> None:
+        self.control, self.gimbal_log, self.status = Controller(), gimbal_log, status
+        self.frames, self.seen = 0, 0
+        self.axes = [0.0, 0.0, 0.0, 0.0, float(FLAG)]
+        self.last_ns: int | None = None
+        self.answered = rospy.Time(0)
+
+    def decide(self, img: Image, height_m: float) -> None:
+        """Decide on ``img`` with the gimbal's pitch at its capture and ``height_m``."""
+        control, gimbal_log = self.control, self.gimbal_log
+        t0 = time.monotonic()
+        box = red_box(img)
+        ns = img.header.stamp.to_nsec()
+        dt_s = 0.0 if self.last_ns is None else (ns - self.last_ns) / 1e9
+        age_s = max(0.0, (gimbal_log.now_ns(ns) - ns) / 1e9)
+        pitch = gimbal_log.at(ns, control.gimbal)
+        right, fwd, up = control.step(box, pitch, height_m, dt_s, age_s)
+        self.last_ns, self.answered = ns, img.header.stamp
+        self.frames, self.seen = self.frames + 1, self.seen + bool(box)
+        self.axes = [fwd, -right, up, 0.0, float(FLAG)]  # body FLU: x forward, y left
+        if TRACE:
+            print(
+                f"frame {ns} dt {dt_s:.3f} age {age_s:.3f} mask {time.monotonic() - t0:.3f} "
+                f"box {box} "
+                f"gimbal {control.gimbal:.1f} cmd ({right:.2f},{fwd:.2f},{up:.2f}) "
+                f"h {height_m:.1f} follow {control.follow:.2f} final {control.final} "
+                f"status {self.status[0]}",
+                file=sys.stderr,
+            )
+
+    def answer(self, joy: rospy.Publisher, gimbal: rospy.Publisher) -> None:
+        """The last decision's Joy and gimbal command, stamped with the frame they answer."""
+        header = rospy.Header(stamp=self.answered)  # the simulation clock, as the camera's
+        joy.publish(Joy(header=header, axes=self.axes))
+        gimbal.publish(Gimbal(header=header, mode=1, pitch=math.radians(self.control.gimbal)))
+
+    def over(self, heard: list[float]) -> bool | None:
+        """True once on ground after a decision, False when dji_sdk fell silent, else None."""
+        if self.status[0] == ON_GROUND and self.frames > 0:
+            return True  # flown down to the touch
+        if time.monotonic() - heard[0] > SILENCE_S:
             print(f"dji_landing_controller: no flight_status for {SILENCE_S:g} s", file=sys.stderr)
-            break
-        else:
-            # Stamped with the frame it answers (simulation clock, as the camera's).
-            joy.publish(Joy(header=rospy.Header(stamp=answered), axes=axes))
-            gimbal.publish(Gimbal(mode=1, pitch=math.radians(control.gimbal)))
+            return False
+        return None
+
+
+def fly_at_rate(
+    pilot: Pilot,
+    newest: list[Image],
+    height: list[float | None],
+    joy: rospy.Publisher,
+    gimbal: rospy.Publisher,
+    heard: list[float],
+) -> bool:
+    """Wall time: at 8 Hz, decide on the newest frame; between frames the last setpoint stands."""
+    rate = rospy.Rate(DECISION_HZ)
+    while not rospy.is_shutdown():
+        if newest:
+            pilot.decide(newest.pop(), height[0] or 0.0)
+        over = pilot.over(heard)
+        if over is not None:
+            return over
+        pilot.answer(joy, gimbal)
         try:
             rate.sleep()
         except rospy.ROSInterruptException:
             break
-    print(f"dji_landing_controller: {frames} frames, target in {seen}, landed {done.is_set()}")
-    return 0 if done.is_set() else 1
+    return False
+
+
+def fly_each_frame(
+    pilot: Pilot,
+    newest: list[Image],
+    wake: threading.Event,
+    gps_log: StampedLog,
+    height: list[float | None],
+    joy: rospy.Publisher,
+    gimbal: rospy.Publisher,
+    heard: list[float],
+) -> bool:
+    """Sim time: each frame decided once its telemetry (stamped at or after it) is held.
+
+    The height is the stamped ``gps_position``'s altitude over the take-off's, learned
+    at the first frame from ``height_above_takeoff`` (before the first answer in
+    lockstep only the first state has been sent: the pair is that state's).
+    """
+    takeoff_alt: float | None = None
+    while not rospy.is_shutdown():
+        over = pilot.over(heard)
+        if over is not None:
+            return over
+        img = newest[0] if newest else None
+        ns = None if img is None else img.header.stamp.to_nsec()
+        held = ns is not None and min(pilot.gimbal_log.now_ns(-1), gps_log.now_ns(-1)) >= ns
+        linked = joy.get_num_connections() > 0 and gimbal.get_num_connections() > 0
+        if not (held and linked and height[0] is not None):
+            wake.wait(0.05)
+            wake.clear()
+            continue
+        newest.remove(img)
+        alt = gps_log.at(ns, 0.0)
+        if takeoff_alt is None:
+            takeoff_alt = alt - height[0]
+        pilot.decide(img, alt - takeoff_alt)
+        pilot.answer(joy, gimbal)
+    return False
 
 
 if __name__ == "__main__":

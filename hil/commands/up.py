@@ -289,22 +289,21 @@ _EPS = ("listen", "connect")
 
 
 def _with_ros1(launch: Launch, args: argparse.Namespace) -> Launch:
-    """``--ros1``: live, with the ROS controller as the external runner; ROS 1 installed."""
+    """``--ros1``: the ROS controller as the external runner (live or lockstep); ROS 1 installed."""
     from hil.errors import UsageError
 
     if not getattr(args, "ros1", False):
         return launch
-    if args.lockstep:
-        raise UsageError("hil up: --ros1 runs live: --lockstep with /clock is not built yet")
     if "jetson_runner" not in launch.externals:
         raise UsageError("hil up: --ros1 needs --external jetson-runner (your ROS controller)")
     from hil.up.launch import NodeLaunch, with_node_values
     from hil.up.ros1 import check_ros1
 
     check_ros1()
-    if "state_hz" not in launch.nodes.get("dji_bridge", NodeLaunch()).values:
+    if not args.lockstep and "state_hz" not in launch.nodes.get("dji_bridge", NodeLaunch()).values:
         # The wrapper's 50 Hz package; its 100 Hz one is filled in between (the camera
-        # renders each state: a faster state stream would be a faster camera).
+        # renders each state: a faster state stream would be a faster camera). In
+        # lockstep the states go with the 30 FPS frames: the packages at most 30 Hz.
         launch = with_node_values(launch, "dji_bridge", {"state_hz": 50})
     return replace(launch, ros1=True)
 
@@ -320,7 +319,8 @@ def _with_externals(launch: Launch, args: argparse.Namespace) -> Launch:
         launch = replace(launch, join_timeout_s=args.join_timeout)
     if getattr(args, "join_file", None):
         launch = replace(launch, join_file=args.join_file)
-    if launch.externals and args.lockstep:
+    # The ROS 1 bridge takes the runner's part of the lockstep clock (hil_adapters.ros1_lockstep).
+    if launch.externals and args.lockstep and not getattr(args, "ros1", False):
         raise UsageError(
             f"hil up: --lockstep: external node {', '.join(launch.externals)} cannot follow "
             "the lockstep clock; run it live"

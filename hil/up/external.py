@@ -28,7 +28,8 @@ timeout, whose message says what a secure join needs.
 
 An external node cannot follow the lockstep clock unless it implements its
 protocol (`hil.bus.clock`): a run with one is live (``hil up`` refuses
-``--lockstep`` with it).
+``--lockstep`` with it), except a ROS 1 controller behind ``--ros1``, for which the
+ROS bridge follows the clock (`hil_adapters.ros1_lockstep`).
 """
 
 from __future__ import annotations

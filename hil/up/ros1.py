@@ -5,7 +5,8 @@ Debian's Python, where rospy lives, with this interpreter's site-packages
 appended (zenoh, numpy: same CPython 3.11 ABI; docs/decisions.md). It joins the
 run as the external runner from the join file. ``ROS_MASTER_URI``, when it names a
 master that answers, is joined; otherwise the bridge starts ``roscore`` on that
-port (default 11311) and stops it at the end.
+port (default 11311) and stops it at the end. In lockstep the bridge is the
+runner's part of the clock (`hil_adapters.ros1_lockstep`).
 """
 
 from __future__ import annotations
@@ -73,8 +74,12 @@ def master_answers(uri: str) -> bool:
         return False
 
 
-def start_bridge(work_dir: Path, join: Path, launcher_pid: int) -> Child:
-    """Start ``hil node ros1-bridge`` on the run's join file (roscore with it if needed)."""
+def start_bridge(work_dir: Path, join: Path, launcher_pid: int, lockstep: bool = False) -> Child:
+    """Start ``hil node ros1-bridge`` on the run's join file (roscore with it if needed).
+
+    With ``lockstep`` it takes the runner's part of the lockstep clock
+    (`hil_adapters.ros1_lockstep`).
+    """
     spec = node_spec("ros1_bridge")
     uri = master_uri()
     env = dict(os.environ, ROS_MASTER_URI=uri, ROS_HOME=str(work_dir / "ros"))
@@ -97,7 +102,7 @@ def start_bridge(work_dir: Path, join: Path, launcher_pid: int) -> Child:
     print(f"hil up: --ros1: ROS_MASTER_URI={uri} PYTHONPATH={types_dir}", file=sys.stderr)
     cmd = [ROS_PYTHON, "-P", "-c", _BOOT, site, str(spec.adapter), str(spec.cli_name)]
     cmd += ["--join", str(join), "--report", str(report), "--exit-with", str(launcher_pid)]
-    cmd += ["--types-dir", str(types_dir)]
+    cmd += ["--types-dir", str(types_dir), *(["--lockstep"] if lockstep else [])]
     if not master_answers(uri):
         cmd.append("--start-master")
     stderr_path = work_dir / f"{spec.name}.stderr"

@@ -14,7 +14,8 @@ every node gets SIGTERM, and SIGKILL after a grace period; each runs in its own 
 group (session), and the stop is in a ``finally``: Ctrl-C or SIGTERM leaves no orphan.
 
 The result has the fields of ``hil land``; the digest is the runner's, over the
-outputs it published, in order. Live runs are real time: the digest differs from
+outputs it published, in order (with ``--ros1``, the ROS bridge's, over the commands
+it forwarded for the ROS controller). Live runs are real time: the digest differs from
 run to run (lockstep is the deterministic mode).
 """
 
@@ -282,7 +283,7 @@ def spawn(run: _Run) -> Any:
         names = ", ".join(run.launch.externals)
         print(f"hil up: external {names}: join with {(join := _join(run))}", file=sys.stderr)
         if run.launch.ros1:  # the ROS 1 dji_sdk bridge joins as the runner (hil.up.ros1)
-            run.children.append(start_bridge(run.work_dir, join, os.getpid()))
+            run.children.append(start_bridge(run.work_dir, join, os.getpid(), run.lockstep))
     for spec in launched_nodes():
         if spec.name not in run.started:
             continue
@@ -449,6 +450,8 @@ def collect(
     runner = reports.get("jetson_runner", {})
     if "jetson_runner" in run.launch.externals:  # the user's: its own detector and policy
         runner = dict.fromkeys(("policy", "geometry", "detector"), "external")
+        if "ros1_bridge" in reports:  # the commands it forwarded for the ROS controller
+            runner["digest"] = reports["ros1_bridge"].get("digest", "")
     touchdown = touchdown_fields(bridge)
     landed = touchdown["landed"]
     result = LandingResult(
