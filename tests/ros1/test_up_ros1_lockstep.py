@@ -8,6 +8,7 @@ answers (`hil_adapters.ros1_lockstep`); the digest is over the commands it forwa
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import subprocess
@@ -60,8 +61,11 @@ def test_example_lands_in_lockstep_twice_with_one_digest(tmp_path: Path) -> None
         assert doc["inside_target"] is True
         assert doc["commanded_by"] == "jetson_runner (external)"
         ros1 = doc["ros1"]
-        assert ros1["lockstep_steps"] == doc["ticks"] - 1 or ros1["lockstep_steps"] == doc["ticks"]
-        assert len(doc["digest"]) == 64
+        # Every tick's frame answered, but the last when the touchdown came before it.
+        assert ros1["lockstep_steps"] in (doc["ticks"] - 1, doc["ticks"])
+        assert ros1["setpoints_forwarded"] == ros1["lockstep_steps"] > 50
+        assert ros1["setpoints_unmatched"] == 0
+        assert doc["digest"] == ros1["digest"] != hashlib.sha256().hexdigest()
     (a, _), (b, _) = runs
     assert a["digest"] == b["digest"]
     assert (a["dx_m"], a["dy_m"], a["time_s"]) == (b["dx_m"], b["dy_m"], b["time_s"])
