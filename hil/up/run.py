@@ -451,7 +451,10 @@ def collect(
     if "jetson_runner" in run.launch.externals:  # the user's: its own detector and policy
         runner = dict.fromkeys(("policy", "geometry", "detector"), "external")
         if "ros1_bridge" in reports:  # the commands it forwarded for the ROS controller
-            runner["digest"] = reports["ros1_bridge"].get("digest", "")
+            ros1 = reports["ros1_bridge"]
+            runner.update(
+                digest=ros1.get("digest", ""), frames_processed=ros1.get("lockstep_steps", 0)
+            )
     touchdown = touchdown_fields(bridge)
     landed = touchdown["landed"]
     result = LandingResult(

@@ -65,6 +65,7 @@ def test_example_lands_in_lockstep_twice_with_one_digest(tmp_path: Path) -> None
         assert ros1["lockstep_steps"] in (doc["ticks"] - 1, doc["ticks"])
         assert ros1["setpoints_forwarded"] == ros1["lockstep_steps"] > 50
         assert ros1["setpoints_unmatched"] == 0
+        assert doc["frames_processed"] == ros1["lockstep_steps"]
         assert doc["digest"] == ros1["digest"] != hashlib.sha256().hexdigest()
     (a, _), (b, _) = runs
     assert a["digest"] == b["digest"]
