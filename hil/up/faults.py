@@ -49,8 +49,9 @@ class Fault:
             role, `hil.up.external.denied_peers`);
             a stall is a `hil.up.supervisor.Stall` of its own.
         node: The node (``hil_up`` for the recording).
-        at_s: When the launcher saw it, in seconds since the nodes became ready
-            (the clock of the stalls' ``at_s``); None when found only at the end.
+        at_s: When the launcher saw it, in seconds since the stall watch started
+            (just before the ready check: the clock of the stalls' ``at_s``); None
+            when found only at the end.
         detail: The exit code and the node's last stderr line, or the write error.
     """
 

@@ -9,9 +9,10 @@ without running it (SIGKILL, a crash) takes its nodes along: each is started wit
 
 `Touchdown` takes the bridge's end-of-flight report off the bus, from its publisher
 only. While a live run flies, `StallWatch` listens to each node's heartbeat: the stream
-it publishes steadily (`HEARTBEATS`). A heartbeat silent for longer than the node's
-stall limit (`STALL_LIMITS_S`) is a `Stall`: the run fails with it in the summary,
-the JSON and the recording, whatever the landing gave. Only the silence the
+it publishes steadily (`HEARTBEATS`), from before the nodes are ready (`watch_nodes`).
+A heartbeat silent for longer than the node's stall limit (`STALL_LIMITS_S`) is a
+`Stall`: the run fails with it in the summary, the JSON and the recording, whatever
+the landing gave. Only the silence the
 launcher heard counts: a span when the launcher itself fell behind (`hil.up.hearing`,
 its own heartbeat late) is the launcher's lag, not the nodes' stall.
 """
@@ -206,7 +207,7 @@ def stall_span(stall: Mapping[str, Any]) -> str:
 
     ``silent 1.20 s from t=3.10 s to t=4.30 s, then heard again``, or for one not over
     when the watch ended ``..., never heard again before the run ended``. The times are
-    seconds since the watch started (the run's start).
+    seconds since the watch started (`watch_nodes`, just before the nodes' ready check).
     """
     at, length = float(stall["at_s"]), float(stall["length_s"])
     end = "never heard again before the run ended" if stall.get("ongoing") else "then heard again"
