@@ -50,7 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_device_argument(parser, when=_LIVE)
     add_zenoh_config_argument(parser)  # used with --live
     add_topic_map_argument(
-        parser, use="with a LOG: its camera and commands, as hil replay reads them"
+        parser, use="with a LOG, its camera and commands, read as hil replay reads them"
     )
     parser.add_argument(
         "--fps",

@@ -265,22 +265,24 @@ def add_topic_map_argument(
 
     Args:
         parser: The command's or node's parser.
-        use: What the command does with it, appended to the help text.
+        use: What the command does with it, after the help text; with ``file_only``
+            before it (the camera node's options name their source first, ``log:``).
         file_only: Only a TOML file (a `pathlib.Path`), no preset: the log camera node's.
         presets: The presets the command takes (default: all of them).
     """
     from hil.log.topic_presets import PRESETS
 
-    names = ", ".join(PRESETS if presets is None else presets)
-    text = "TOML naming the log's topics" + ("" if file_only else f", or a preset: {names}")
+    if file_only:
+        text = f"{use}TOML naming the log's topics (as hil replay --topic-map)"
+    else:
+        names = ", ".join(PRESETS if presets is None else presets)
+        text = f"TOML naming the log's topics, or a preset ({names})" + (f"; {use}" if use else "")
     parser.add_argument(
         "--topic-map",
         type=Path if file_only else str,
         default=None,
         metavar="FILE.toml" if file_only else "FILE|PRESET",
-        help=f"{use}{text} (as hil replay --topic-map)"
-        if file_only
-        else text + f": {use}" * bool(use),
+        help=text,
     )
 
 

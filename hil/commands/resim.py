@@ -30,8 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_topic_map_argument(
         parser,
         presets=tuple(field_presets()),
-        use="a field log's: the aircraft from its [telemetry] position, else its velocity "
-        "integrated; the detections recorded, else --detector run over its frames",
+        use="the aircraft from its [telemetry] position, else its velocity integrated; "
+        "the detections recorded, else --detector run over its frames",
     )
     parser.add_argument(
         "--platform-topic",
