@@ -315,15 +315,22 @@ def supervise(
     # A live run is watched from before its nodes are ready: they fly as soon as they
     # are, and a silence (or the launcher's own lag) before a later start went unseen.
     watch = None if run.lockstep else _watch(run)
-    wait_ready(launcher, run.children, launch.ready_timeout_s)
-    if launch.externals:  # the user's nodes join once hil's own are up
-        check = lambda: check_alive(run.children)  # noqa: E731
-        where = Path(launch.join_file or run.work_dir / "join.json")
-        run.joined = wait_joined(launcher, launch.externals, launch.join_timeout_s, check, where)
-    if on_progress is not None:
-        follow_progress(launcher, run.keys, on_progress)
-    if live is not None:
-        forward_live(launcher, live, run.scenario.start_time_ns)
+    try:
+        wait_ready(launcher, run.children, launch.ready_timeout_s)
+        if launch.externals:  # the user's nodes join once hil's own are up
+            check = lambda: check_alive(run.children)  # noqa: E731
+            where = Path(launch.join_file or run.work_dir / "join.json")
+            run.joined = wait_joined(
+                launcher, launch.externals, launch.join_timeout_s, check, where
+            )
+        if on_progress is not None:
+            follow_progress(launcher, run.keys, on_progress)
+        if live is not None:
+            forward_live(launcher, live, run.scenario.start_time_ns)
+    except BaseException:  # no flight: the watch's own session (its heartbeat) closes
+        if watch is not None:
+            watch.finish()
+        raise
     if run.lockstep:
         limit = None if launch.timeout_s is None else wall0 + launch.timeout_s
         run.faults = FaultLog(0.0)  # a fault stops the clock: the run ends at once

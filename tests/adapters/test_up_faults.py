@@ -308,3 +308,7 @@ def test_a_node_that_dies_before_it_is_ready_is_one_line_and_a_setup_error(tmp_p
         assert "\n" not in message
         assert message.startswith("hil up: node "), message
         assert "exited with 3 before it was ready: node broke: no GPU" in message
+        # The stall watch, begun before the ready check, stopped with the failure: its
+        # own heartbeat's thread (and Zenoh session) does not outlive the run.
+        beats = [t for t in threading.enumerate() if t.name == "hil-up-selfbeat"]
+        assert not beats, beats
