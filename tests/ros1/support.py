@@ -130,6 +130,30 @@ def roscore() -> Iterator[str]:
             proc.wait()
 
 
+@contextmanager
+def hil_up_ros1(uri: str, *args: str) -> Iterator[subprocess.Popen[str]]:
+    """``hil up --ros1`` (`HIL_UP_ROS1` and ``args``) joined to the master at ``uri``.
+
+    Its stdout and stderr are pipes (`wait_ros1_line` reads the line it prints); one
+    still running when the block ends is killed.
+    """
+    env = {**os.environ, "ROS_MASTER_URI": uri, "ROS_IP": "127.0.0.1"}
+    up = subprocess.Popen(
+        [*HIL_UP_ROS1, *args],
+        env=env,
+        cwd=Path(__file__).resolve().parents[2],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        yield up
+    finally:
+        if up.poll() is None:
+            up.kill()
+            up.communicate()
+
+
 def wait_ros1_line(proc: subprocess.Popen[str], timeout_s: float) -> tuple[str, str]:
     """The master and the ``dji_sdk`` classes' PYTHONPATH that ``hil up --ros1`` prints."""
     assert proc.stderr is not None

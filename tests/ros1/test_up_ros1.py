@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import os
 import subprocess
 import time
 from pathlib import Path
@@ -19,14 +18,14 @@ from typing import Any
 
 import pytest
 
-from tests.ros1.support import HIL_UP_ROS1, require_ros1, ros_env, roscore, wait_ros1_line
+from tests.ros1.support import hil_up_ros1, require_ros1, ros_env, roscore, wait_ros1_line
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "ros1" / "dji_landing_controller.py"
 PROBE = Path(__file__).with_name("dji_probe.py")
 PROBE_SPAN_S = 2.0  # of simulation time
 _PUB = ("rostopic", "pub", "-1", "/dji_sdk/flight_control_setpoint_generic")
-#: The wrapper's packages (dji_sdk_node.cpp, initDataSubscribeFromFC), in hil at most 100 Hz.
+#: The wrapper's packages (dji_sdk_node.cpp, initDataSubscribeFromFC; imu the 400 Hz one).
 _RATES = {
     "attitude": 100,
     "imu": 400,
@@ -104,16 +103,9 @@ def _check_probe(doc: dict[str, Any]) -> None:
 
 def test_example_lands_through_hil_up_ros1(tmp_path: Path) -> None:
     require_ros1("rosservice")
-    with roscore() as uri:
-        env = {**os.environ, "ROS_MASTER_URI": uri, "ROS_IP": "127.0.0.1"}
-        up = subprocess.Popen(
-            [*HIL_UP_ROS1, "--scenario", "linear", "--json", "--quiet", "--join-timeout", "60"],
-            env=env,
-            cwd=ROOT,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
+    args = ("--scenario", "linear", "--json", "--quiet", "--join-timeout", "60")
+    with roscore() as uri, hil_up_ros1(uri, *args) as up:
+        probe = None
         try:
             master, types = wait_ros1_line(up, 60.0)
             assert master == uri
@@ -162,12 +154,9 @@ def test_example_lands_through_hil_up_ros1(tmp_path: Path) -> None:
             probe_out, probe_err = probe.communicate(timeout=120)
             out, err = up.communicate(timeout=120)
         finally:
-            if probe.poll() is None:
+            if probe is not None and probe.poll() is None:
                 probe.kill()
                 probe.communicate()
-            if up.poll() is None:
-                up.kill()
-                up.communicate()
     assert probe.returncode == 0, probe_out[-400:] + probe_err[-800:]
     _check_probe(json.loads(probe_out.strip().splitlines()[-1]))
     assert example.returncode == 0, example.stdout[-400:] + example.stderr[-800:]

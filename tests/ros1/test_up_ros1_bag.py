@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from tests.ros1.support import HIL_UP_ROS1, ros_env, roscore, wait_ros1_line
+from tests.ros1.support import hil_up_ros1, ros_env, roscore, wait_ros1_line
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "ros1" / "dji_landing_controller.py"
@@ -52,16 +52,8 @@ def _wait_recording(bag: Path, timeout_s: float = 30.0) -> None:
 
 def _fly_and_record(tmp_path: Path, bag: Path) -> tuple[dict, str]:
     """The example lands through hil up while rosbag records; hil up's JSON, its stdout."""
-    with roscore() as uri:
-        env = {**os.environ, "ROS_MASTER_URI": uri, "ROS_IP": "127.0.0.1"}
-        up = subprocess.Popen(
-            [*HIL_UP_ROS1, "--scenario", "linear", "--json", "--quiet", "--join-timeout", "60"],
-            env=env,
-            cwd=ROOT,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
+    args = ("--scenario", "linear", "--json", "--quiet", "--join-timeout", "60")
+    with roscore() as uri, hil_up_ros1(uri, *args) as up:
         rec = None
         try:
             _, types = wait_ros1_line(up, 60.0)
@@ -86,9 +78,6 @@ def _fly_and_record(tmp_path: Path, bag: Path) -> tuple[dict, str]:
             if rec is not None:
                 os.killpg(rec.pid, signal.SIGINT)
                 rec.wait(timeout=30)
-            if up.poll() is None:
-                up.kill()
-                up.communicate()
     assert up.returncode == 0, err[-600:] + out[-1500:]
     return json.loads(out), example.stdout
 
