@@ -183,18 +183,26 @@ def test_final_stage_pauses_descends_commits_at_0_6_m_and_sets_the_land_flag_at_
     assert old[4].flight.land
 
 
+PAUSE_NS = int(PARAMS.final_pause_s * 1e9)
+WHOLE = BBox(390, 110, 890, 610)  # 500 px along u, uncut at 1 m: the target's extent
+
+
+def _into_final_descent(height_m):
+    """Three frames of a whole box: the final stage at 1.0 m, its pause, then
+    ``FINAL_DESCENT`` at ``height_m`` (the next frame is due at ``PAUSE_NS + 125 ms``)."""
+    return [
+        (0, WHOLE, Telemetry(1.0, -90.0)),
+        (PAUSE_NS // 2, WHOLE, Telemetry(1.0, -90.0)),
+        (PAUSE_NS + 1, WHOLE, Telemetry(height_m, -90.0)),
+    ]
+
+
 def _committed(frames_low):
     """Fly to the commit (whole box at 1.0 m: extent 500 px at 1 m), then ``frames_low``."""
-    pause = int(PARAMS.final_pause_s * 1e9)
-    whole = BBox(390, 110, 890, 610)
-    frames = [
-        (0, whole, Telemetry(1.0, -90.0)),
-        (pause // 2, whole, Telemetry(1.0, -90.0)),
-        (pause + 1, whole, Telemetry(0.7, -90.0)),
-        (pause + 125 * MS, CENTRE, Telemetry(0.59, -90.0)),
-    ]
+    frames = [*_into_final_descent(0.7), (PAUSE_NS + 125 * MS, CENTRE, Telemetry(0.59, -90.0))]
     return run(
-        frames + [(pause + (250 + 125 * i) * MS, b, tel) for i, (b, tel) in enumerate(frames_low)]
+        frames
+        + [(PAUSE_NS + (250 + 125 * i) * MS, b, tel) for i, (b, tel) in enumerate(frames_low)]
     )
 
 
@@ -420,17 +428,10 @@ def test_impossible_drift_time_constants_are_refused(name, value):
 
 
 def test_a_corner_cut_box_in_the_final_stage_is_measured_from_the_last_extent_and_climbs():
-    pause = int(PARAMS.final_pause_s * 1e9)
-    whole = BBox(390, 110, 890, 610)  # 500 px along u, uncut: the target's extent
-    frames = [
-        (0, whole, Telemetry(1.0, -90.0)),
-        (pause // 2, whole, Telemetry(1.0, -90.0)),
-        (pause + 1, whole, Telemetry(0.9, -90.0)),
-    ]
-    before, outs = run(frames)
+    before, outs = run(_into_final_descent(0.9))
     assert outs[-1].phase == Phase.FINAL_DESCENT
     assert before.extent_pxm == pytest.approx(500 * 0.9)
-    t = pause + 125 * MS
+    t = PAUSE_NS + 125 * MS
     tel = Telemetry(0.9, -90.0)
     corner = BBox(0, 0, 350, 350)  # its far edges: the centre lies up and to the left
     state, out = controller_step(before, ControllerInput(t, corner, tel), PARAMS, CAM, BASELINE.act)
@@ -453,16 +454,9 @@ def test_a_corner_cut_box_at_the_land_height_climbs_back_instead_of_committing()
     # The land flag cannot be cancelled and the aircraft flies blind from it: a frame
     # at the land height that sees the platform leave a corner of the view must not
     # be the one that sets it.
-    pause = int(PARAMS.final_pause_s * 1e9)
-    whole = BBox(390, 110, 890, 610)
-    frames = [
-        (0, whole, Telemetry(1.0, -90.0)),
-        (pause // 2, whole, Telemetry(1.0, -90.0)),
-        (pause + 1, whole, Telemetry(0.7, -90.0)),
-    ]
-    before, outs = run(frames)
+    before, outs = run(_into_final_descent(0.7))
     assert outs[-1].phase == Phase.FINAL_DESCENT
-    t = pause + 125 * MS
+    t = PAUSE_NS + 125 * MS
     low = Telemetry(PARAMS.land_height_m - 0.01, -90.0)
     corner = BBox(0, 0, 350, 350)
     state, out = controller_step(before, ControllerInput(t, corner, low), PARAMS, CAM, BASELINE.act)
