@@ -9,7 +9,8 @@ launcher (``hil up``, node ``hil_up``) and the recorder (``hil record``, node
 ``hil_record``) are entries too, for the certificates and the keys they need; ``hil
 up`` starts only the entries with an adapter.
 
-The tables other modules kept of their own are views of the catalog (`derived`):
+The tables other modules kept of their own are views of the catalog
+(`hil.derived.derived`):
 ``hil node``'s names, the peer-key options, the launch bounds, the heartbeats and
 stall limits, the lockstep subscribers, the certificate roles and the topics each
 role may put on and receive. A new node is its adapter plus one `register_node` call
@@ -24,12 +25,13 @@ consumers first (the bridge owns the world's clock), then the rest in catalog or
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Literal, TypeVar, overload
+from typing import Any, Literal
 
 from hil import topics
 from hil.defaults import DEFAULT_DETECTOR, DEFAULT_GEOMETRY, DEFAULT_POLICY
+from hil.derived import derived
 from hil.tomltable import BadValueError, Bound
 
 __all__ = [
@@ -42,8 +44,6 @@ __all__ = [
     "congestion",
     "congestion_table",
     "consumers_of",
-    "derived",
-    "derived_sequence",
     "heartbeats",
     "launch_names",
     "launched_nodes",
@@ -64,9 +64,6 @@ __all__ = [
 #: waits (no loss; a slow subscriber slows it for everyone), ``drop`` loses the sample
 #: on that link only (sensor data; the subscriber counts a gap, `hil.bus.lost`).
 Congestion = Literal["block", "drop"]
-
-K = TypeVar("K")
-V = TypeVar("V")
 
 
 @dataclass(frozen=True)
@@ -217,74 +214,12 @@ class NodeSpec:
         return out
 
 
-class _View(Mapping[K, V]):
-    """A read-only mapping rebuilt from the catalog at every use (`derived`)."""
-
-    def __init__(self, build: Callable[[], Mapping[K, V]]) -> None:
-        self._build = build
-
-    def __getitem__(self, key: K) -> V:
-        return self._build()[key]
-
-    def __iter__(self) -> Iterator[K]:
-        return iter(dict(self._build()))
-
-    def __len__(self) -> int:
-        return len(self._build())
-
-    def __repr__(self) -> str:
-        return repr(dict(self._build()))
-
-
-class _SeqView(Sequence[V]):
-    """A read-only sequence rebuilt from the catalog at every use (`derived`)."""
-
-    def __init__(self, build: Callable[[], Sequence[V]]) -> None:
-        self._build = build
-
-    @overload
-    def __getitem__(self, index: int) -> V: ...
-    @overload
-    def __getitem__(self, index: slice) -> Sequence[V]: ...
-    def __getitem__(self, index: int | slice) -> V | Sequence[V]:
-        return self._build()[index]
-
-    def __len__(self) -> int:
-        return len(self._build())
-
-    def __eq__(self, other: object) -> bool:
-        return tuple(self._build()) == (tuple(other) if isinstance(other, Sequence) else other)
-
-    def __hash__(self) -> int:
-        return hash(tuple(self._build()))
-
-    def __repr__(self) -> str:
-        return repr(tuple(self._build()))
-
-
-def derived(build: Callable[[], Mapping[K, V]]) -> Mapping[K, V]:
-    """A table that other modules keep by name, always equal to ``build()``.
-
-    Args:
-        build: One of the derivations below (`launch_names`, `heartbeats`...).
-
-    Returns:
-        A read-only view: a node registered later is in it.
-    """
-    return _View(build)
-
-
-def derived_sequence(build: Callable[[], Sequence[V]]) -> Sequence[V]:
-    """`derived` for a sequence (`roles`)."""
-    return _SeqView(build)
-
-
 # --- the registry ------------------------------------------------------------------
 
 _REGISTRY: dict[str, NodeSpec] = {}
 
 #: Every node by ROS 2 node name, in catalog order (a read-only view).
-NODE_SPECS: Mapping[str, NodeSpec] = _View(lambda: _REGISTRY)
+NODE_SPECS: Mapping[str, NodeSpec] = derived(lambda: _REGISTRY)
 
 
 def register_node(spec: NodeSpec) -> NodeSpec:

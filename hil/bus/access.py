@@ -57,7 +57,8 @@ from hil import topics
 from hil.bus.certs import ROLES
 from hil.bus.clock import ACK_TOPIC, ACK_TYPE, CLOCK_TOPIC, CLOCK_TYPE
 from hil.bus.keys import LIVELINESS_ADMIN_SPACE, topic_pattern
-from hil.node_specs import NODE_SPECS, derived, topic_owners, topic_readers
+from hil.derived import derived
+from hil.node_specs import NODE_SPECS, topic_owners, topic_readers
 
 __all__ = [
     "TOPIC_OWNERS",

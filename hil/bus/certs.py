@@ -32,7 +32,8 @@ from pathlib import Path
 from typing import Any
 
 from hil.bus.errors import SecureDirError
-from hil.node_specs import derived_sequence, roles
+from hil.derived import derived_sequence
+from hil.node_specs import roles
 
 __all__ = [
     "CA_NAME",

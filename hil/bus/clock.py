@@ -76,8 +76,9 @@ from hil.core.schedule import (
     frame_stamp_ns,
     newest_frame_index,
 )
+from hil.derived import derived
 from hil.msgs import CLOCK, decode, encode, new, time_msg, time_ns
-from hil.node_specs import derived, lockstep_subscribers
+from hil.node_specs import lockstep_subscribers
 
 __all__ = [
     "ACK_KINDS",

@@ -37,7 +37,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hil.node_specs import LaunchOption, NodeSpec, derived, launch_names, launched_nodes, node_spec
+from hil.derived import derived
+from hil.node_specs import LaunchOption, NodeSpec, launch_names, launched_nodes, node_spec
 from hil.tomlfile import parse_toml, read_toml_bytes
 from hil.tomltable import (
     SEED,

@@ -34,7 +34,8 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from hil.node_specs import derived, heartbeats, launched_nodes, stall_limits
+from hil.derived import derived
+from hil.node_specs import heartbeats, launched_nodes, stall_limits
 from hil.up.errors import UpError
 from hil.up.hearing import SELF_PERIOD_S, BlindSpan, SelfBeat, watched_silence
 
