@@ -233,8 +233,10 @@ def test_a_search_that_begins_low_climbs_to_its_floor_before_it_sweeps(h0):
     for _, out in searching:
         assert (out.flight.roll, out.flight.pitch) == (0.0, 0.0)
     # Above the floor, or with no floor, it sweeps where it is, as before.
+    high = _fly_search(0.0, [0] * 30, params.floor_m + 1.0, 30.0, params, 30)
     flat = _fly_search(0.0, [0] * 30, h0, 30.0, SearchParams(limit_s=1e3, floor_m=0.0), 30)
-    assert next(o.phase for _, _, o, _ in flat if o.phase != Phase.LOST_HOVER) == Phase.SEARCH
+    for flown in (high, flat):
+        assert next(o.phase for _, _, o, _ in flown if o.phase != Phase.LOST_HOVER) == Phase.SEARCH
 
 
 def test_search_params_reject_a_negative_floor():
