@@ -69,11 +69,12 @@ def derived(build: Callable[[], Mapping[K, V]]) -> Mapping[K, V]:
             (`hil.node_specs.launch_names`, `hil.node_specs.heartbeats`...).
 
     Returns:
-        A read-only view: a node registered later is in it.
+        A read-only view: what its source holds at each use (a node registered
+        later is in the catalog's).
     """
     return _View(build)
 
 
 def derived_sequence(build: Callable[[], Sequence[V]]) -> Sequence[V]:
-    """`derived` for a sequence (`roles`)."""
+    """`derived` for a sequence (`hil.node_specs.roles`)."""
     return _SeqView(build)

@@ -10,12 +10,11 @@ launcher (``hil up``, node ``hil_up``) and the recorder (``hil record``, node
 up`` starts only the entries with an adapter.
 
 The tables other modules kept of their own are views of the catalog
-(`hil.derived.derived`):
-``hil node``'s names, the peer-key options, the launch bounds, the heartbeats and
-stall limits, the lockstep subscribers, the certificate roles and the topics each
-role may put on and receive. A new node is its adapter plus one `register_node` call
-(or one entry in `_BUILTIN`), as Gymnasium registers an environment with an
-``EnvSpec`` (gymnasium/envs/registration.py).
+(`hil.derived.derived`): ``hil node``'s names, the peer-key options, the launch
+bounds, the heartbeats and stall limits, the lockstep subscribers, the certificate
+roles and the topics each role may put on and receive. A new node is its adapter
+plus one `register_node` call (or one entry in `_BUILTIN`), as Gymnasium registers
+an environment with an ``EnvSpec`` (gymnasium/envs/registration.py).
 
 Orders: the catalog keeps the order of registration (``hil node``'s list, the
 peer-key options, the roles); ``hil up`` starts the nodes that wait for their
