@@ -25,7 +25,7 @@ from hil.land import run_landing
 from hil.sim.scenario import load_scenario
 from hil.up import Launch, NodeLaunch, run_up
 
-from .test_rogue import FIXTURE, distinct_ports
+from .test_rogue import FIXTURE, _wait_listening, distinct_ports
 
 #: Every topic a node of the run may put on.
 ALL_TOPICS = tuple(dict.fromkeys(t for ts in TOPIC_OWNERS.values() for t in ts))
@@ -67,11 +67,14 @@ def secure_run(tmp_path_factory):
     )
     got: dict[str, dict[str, int]] = {role: {} for role in ROLES}
     peers: list[ZenohTransport] = []
-    # The nodes' listeners come up with the run: each peer keeps trying until they do.
+    # The nodes' listeners come up with the run: each peer waits until every one accepts
+    # (Zenoh's connect retries back off: a session opened early linked to a node late,
+    # after the run in one CI run), then keeps trying until its session opens.
     stop = threading.Event()
 
     def join(role: str) -> None:
         ready = threading.Event()
+        _wait_listening(endpoints, stop)
         while not stop.is_set():
             bus = _listen(role, certs, endpoints, got[role], ready)
             if bus is not None:
