@@ -208,18 +208,26 @@ def test_the_fixture_log_is_published_as_recorded(tmp_path, name):
     got, report, wall = play(tmp_path, f"log:{log}", "--rate", str(rate))
     images = sorted(got.images, key=lambda r: r[2])
     assert len(recorded) > 20  # the committed landing (tools/make_fixtures.py)
-    assert [r[2] for r in images] == list(range(1, len(recorded) + 1))
+    # A live camera's frames use DROP (docs/wire.md §6): a subscriber slowed by a loaded
+    # machine may lose some, never get one twice or out of order; the camera's report
+    # says it published every one (checked below).
+    seqs = [r[2] for r in images]
+    assert seqs == sorted(set(seqs))
+    assert set(seqs) <= set(range(1, len(recorded) + 1))
+    assert len(seqs) >= len(recorded) // 2, (len(seqs), len(recorded))
     assert {r[1] for r in images} == {topics.CAMERA_IMAGE}
     # Byte for byte the recorded frames, in order, with the recorded stamps.
-    assert [got.data[r[2]] for r in images] == [d for _, d in recorded]
+    assert [got.data[s] for s in seqs] == [recorded[s - 1][1] for s in seqs]
     stamps = [stamp_ns(m.header) for *_, m in images]
     assert all(b > a for a, b in itertools.pairwise(stamps))
     for _, t, _, msg in images[:: len(images) // 4]:
         assert image_of(msg, t).shape == (720, 1280, 3)
-    # At the recorded timing, four times faster (7 s of log in under 2 s).
-    span_log = (recorded[-1][0] - recorded[0][0]) / 1e9
+    # At the recorded timing, four times faster (7 s of log in under 2 s): the gaps
+    # between frames that follow each other, the span between the first and last got.
+    span_log = (recorded[seqs[-1] - 1][0] - recorded[seqs[0] - 1][0]) / 1e9
     span = images[-1][0] - images[0][0]
-    gap = float(np.median(np.diff([r[0] for r in images])))
+    next_ones = [(a, b) for a, b in itertools.pairwise(images) if b[2] == a[2] + 1]
+    gap = float(np.median([b[0] - a[0] for a, b in next_ones]))
     recorded_gap = float(np.median(np.diff([t for t, _ in recorded]))) / 1e9
     print(
         f"\n{name}: {len(images)} of {len(recorded)} frames at --rate {rate}, first to last "
@@ -227,11 +235,13 @@ def test_the_fixture_log_is_published_as_recorded(tmp_path, name):
     )
     assert 0.7 * recorded_gap / rate <= gap <= 1.3 * recorded_gap / rate
     assert 0.7 * span_log / rate <= span <= span_log / rate + 1.5
-    # The recorded camera info, paired with each frame.
+    # The recorded camera info, paired with each frame (both may lose a few alike).
     infos = dict(got.infos)
-    assert sorted(infos) == [r[2] for r in images]
-    assert all(stamp_ns(infos[s].header) == stamp_ns(m.header) for _, _, s, m in images)
-    assert (infos[1].width, infos[1].height) == (1280, 720)
+    assert set(infos) <= set(range(1, len(recorded) + 1))
+    assert len(infos) >= len(recorded) // 2
+    both = [(s, m) for _, _, s, m in images if s in infos]
+    assert all(stamp_ns(infos[s].header) == stamp_ns(m.header) for s, m in both)
+    assert {(i.width, i.height) for i in infos.values()} == {(1280, 720)}
     assert report["frames_published"] == len(recorded)
     assert report["log_topic"] == topics.CAMERA_IMAGE
     assert report["log_problems"] == 0
@@ -264,20 +274,29 @@ def test_a_looped_log_plays_again_each_pass_shifted_by_its_length(tmp_path):
             kill_group(proc)
     with got.lock:
         images = sorted(got.images, key=lambda r: r[2])
-    assert len(images) > 2 * n
+    # A live camera's frames use DROP: under load a few may be lost, never reordered.
+    seqs = [r[2] for r in images]
+    assert seqs == sorted(set(seqs))
+    assert seqs[-1] > 2 * n
     stamps = [stamp_ns(r[3].header) for r in images]
     assert all(b > a for a, b in itertools.pairwise(stamps))
     # Pass 2 is pass 1 again (same pixels), one pass length later: the camera's log-time
-    # span plus its mean frame period (about 7 s + 0.125 s).
+    # span plus its mean frame period (about 7 s + 0.125 s). Frame k of pass p is the
+    # camera's (p - 1) * n + k-th.
     first = [stamp_ns(m.header) for m in recorded]
     span = logged[-1].log_time_ns - logged[0].log_time_ns
     shift = span + span // (n - 1)
     assert span < shift < span + 200_000_000
-    for i in (0, 1, n - 1):
-        again = images[n + i][3]
-        assert bytes(again.data) == bytes(recorded[i].data)
-        assert stamp_ns(again.header) == first[i] + shift
-    assert stamp_ns(images[2 * n][3].header) == first[0] + 2 * shift
+    by_seq = {r[2]: r[3] for r in images}
+    checked = 0
+    for k in range(n):
+        for p in (1, 2):
+            again = by_seq.get(p * n + k + 1)
+            if again is not None:
+                assert bytes(again.data) == bytes(recorded[k].data)
+                assert stamp_ns(again.header) == first[k] + p * shift
+                checked += 1
+    assert checked >= n, (checked, n)  # most of passes 2 and 3 arrived
 
 
 @pytest.mark.parametrize(
