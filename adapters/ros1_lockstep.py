@@ -121,22 +121,20 @@ class Lockstep:
 
     def take_flight(self, sp: Setpoint, stamp: Any) -> None:
         """A forwardable setpoint, stamped ``stamp`` (ROS time): kept if it answers the frame."""
-        ns = self._stamp_ns(stamp)
-        with self.lock:
-            if ns is None or ns != self.awaited or ns in self.flights:
-                self.unmatched += 1
-                return
-            self.flights[ns] = sp
-        self.link.notify()
+        self._take(self.flights, sp, stamp)
 
     def take_gimbal(self, pitch_deg: float, stamp: Any) -> None:
         """A gimbal command's absolute pitch, stamped ``stamp``: kept as `take_flight`."""
+        self._take(self.gimbals, pitch_deg, stamp)
+
+    def _take(self, kept: dict[int, Any], value: Any, stamp: Any) -> None:
+        # The first answer stamped as the frame out is kept; any other is counted.
         ns = self._stamp_ns(stamp)
         with self.lock:
-            if ns is None or ns != self.awaited or ns in self.gimbals:
+            if ns is None or ns != self.awaited or ns in kept:
                 self.unmatched += 1
                 return
-            self.gimbals[ns] = pitch_deg
+            kept[ns] = value
         self.link.notify()
 
     def _ready_to_start(self) -> bool:
