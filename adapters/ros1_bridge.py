@@ -38,7 +38,6 @@ import argparse
 import hashlib
 import json
 import math
-import os
 import sys
 import tempfile
 import threading
@@ -49,7 +48,12 @@ from typing import Any
 
 from hil_adapters.common import NodeParser, node_description, write_report
 from hil_adapters.ros1_convert import (
+    CONTROL_ID,
+    CONTROL_SET,
     FLAG_ENU_VELOCITY_YAWRATE,
+    OBTAIN_OK,
+    RELEASE_OK,
+    TASK_ID,
     RateGate,
     Refused,
     Setpoint,
@@ -70,7 +74,7 @@ from hil_adapters.ros1_lockstep import (
     flight_bytes,
     gimbal_bytes,
 )
-from hil_adapters.ros1_master import ros_master
+from hil_adapters.ros1_master import on_master
 
 from hil import topics
 from hil.errors import UsageError
@@ -80,8 +84,6 @@ __all__ = ["add_arguments", "cli"]
 NODE = "ros1_bridge"
 RUNNER = "jetson_runner"
 IN_AIR, ON_GROUND = 2, 1  # A3/N3 flight status (dji_sdk.h)
-CONTROL_SET, CONTROL_ID, TASK_ID = 1, 0, 1  # the ack's cmd_set/cmd_id (OSDK Control set)
-OBTAIN_OK, RELEASE_OK = 2, 1  # OSDK ControlACK::SetControl
 GPS_HEALTH = 5  # gps_health's best (0-5): the simulation's position is exact
 JPEG_QUALITY = 80  # image_transport's compressed plugin's default (compressed_image_transport)
 #: The wrapper's packages on its subscription path (dji_sdk_node.cpp, initDataSubscribeFromFC;
@@ -567,12 +569,10 @@ def cli(argv: list[str] | None = None, prog: str = "hil node ros1-bridge") -> in
     start_ns = load_scenario(join["scenario"]).start_time_ns
     if args.exit_with is not None:
         exit_with_parent(args.exit_with)
-    uri = os.environ.get("ROS_MASTER_URI", "http://127.0.0.1:11311")
-    with ros_master(uri, args.start_master) as answers:
-        if not answers:
-            print(f"{prog}: no ROS master at {uri} after 30 s", file=sys.stderr)
-            return 1
+
+    def serve() -> None:
         with stop_on_signals() as stop:
             report = _serve(args, join, start_ns, stop)
         write_report(args.report, report)
-    return 0
+
+    return on_master(prog, args.start_master, serve)

@@ -33,10 +33,15 @@ __all__ = [
     "ACK_NO_HOMEPOINT",
     "ACK_NO_RIGHTS",
     "ACK_SUCCESS",
+    "CONTROL_ID",
+    "CONTROL_SET",
     "FILL_MAX_NS",
     "FLAG_ENU_VELOCITY_YAWRATE",
     "GPS_ORIGIN",
+    "OBTAIN_OK",
     "REFUSALS",
+    "RELEASE_OK",
+    "TASK_ID",
     "RateGate",
     "Refused",
     "Setpoint",
@@ -218,6 +223,8 @@ def enu_to_gps(
 TASK_GOHOME, TASK_TAKEOFF, TASK_LAND = 1, 4, 6
 ACK_SUCCESS, ACK_MOTOR_OFF, ACK_IN_AIR, ACK_NOT_IN_AIR = 0, 2, 3, 4
 ACK_NO_HOMEPOINT, ACK_ALREADY_RUNNING = 5, 8
+CONTROL_SET, CONTROL_ID, TASK_ID = 1, 0, 1  # the ack's cmd_set/cmd_id (OSDK Control set)
+OBTAIN_OK, RELEASE_OK = 2, 1  # OSDK ControlACK::SetControl
 ACK_NO_RIGHTS = 0xFF02  # CommonACK::NO_RIGHTS_ERROR: the SDK holds no control authority
 
 

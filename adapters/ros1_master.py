@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
+import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 from hil.errors import UsageError
 
-__all__ = ["master_port", "ros_master"]
+__all__ = ["master_port", "on_master", "ros_master"]
 
 
 def master_port(uri: str) -> int:
@@ -54,3 +56,18 @@ def ros_master(uri: str, start: bool, timeout_s: float = 30.0) -> Iterator[bool]
                 master.wait(10)
             except subprocess.TimeoutExpired:
                 master.kill()
+
+
+def on_master(prog: str, start: bool, serve: Callable[[], None]) -> int:
+    """Run ``serve`` with a master at ``ROS_MASTER_URI`` (started here when ``start``).
+
+    Returns:
+        0, or 1 (said in one line) when no master answers within 30 s.
+    """
+    uri = os.environ.get("ROS_MASTER_URI", "http://127.0.0.1:11311")
+    with ros_master(uri, start) as answers:
+        if not answers:
+            print(f"{prog}: no ROS master at {uri} after 30 s", file=sys.stderr)
+            return 1
+        serve()
+    return 0

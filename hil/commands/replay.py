@@ -33,6 +33,7 @@ __all__ = ["REPLAY_BOUNDS", "add_arguments", "run"]
 REPLAY_BOUNDS: dict[str, Bound] = {
     "--start, --end": Bound(0.0, 1e9, "s", "about 31 years of log"),
     "--speed": Bound(0.05, 15.0, "m/s", "the DJI horizontal limit, as [uav] speed_mps"),
+    "--join-timeout": Bound(1.0, 3600.0, "s", "an hour for the ROS controller to start"),
 }
 _WINDOW = in_bound(REPLAY_BOUNDS["--start, --end"])
 _THE_LOGS = "unless the log names one"
@@ -67,6 +68,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--fail-on-divergence", action="store_true", help="exit 1 when any frame's outputs differ"
     )
+    parser.add_argument(
+        "--ros1",
+        action="store_true",
+        help="play the ROS 1 bag to the ROS controller that joins the master, in lockstep, "
+        "and compare its setpoints with the log's (docs/ros1.md)",
+    )
+    parser.add_argument(
+        "--join-timeout",
+        type=in_bound(REPLAY_BOUNDS["--join-timeout"]),
+        default=60.0,
+        help="with --ros1: seconds to wait for the controller (default 60)",
+    )
     add_json_argument(parser)
     add_quiet_argument(parser)
     add_foxglove_arguments(parser)
@@ -85,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
     from hil.replay import replay, write_replay
 
     check_foxglove_options(args, "hil replay")
+    if args.ros1:
+        return _run_ros1(args)
     if args.start is not None and args.end is not None and args.end <= args.start:
         raise UsageError(f"hil replay: --end {args.end:g} must be after --start {args.start:g}")
     kwargs = {
@@ -129,6 +144,60 @@ def run(args: argparse.Namespace) -> int:
             f"digest mismatch: expected {args.expect_digest}, replayed {result.digest}",
             file=sys.stderr,
         )
+        return 1
+    return 0
+
+
+#: What ``--ros1`` replaces: the pipeline's options and the outputs it alone writes.
+_NOT_WITH_ROS1 = (
+    "start",
+    "end",
+    "topics",
+    "policy",
+    "geometry",
+    "detector",
+    "speed",
+    "out",
+    "expect_digest",
+    "foxglove",
+)
+
+
+def _run_ros1(args: argparse.Namespace) -> int:
+    """``hil replay --ros1``: the ROS controller decides; its setpoints are compared."""
+    from hil.ros1_replay import replay_ros1
+
+    plain = argparse.ArgumentParser()
+    add_arguments(plain)
+    defaults = vars(plain.parse_args([args.log]))
+    given = [n for n in _NOT_WITH_ROS1 if getattr(args, n, None) != defaults.get(n)]
+    if given:
+        name = "--" + given[0].replace("_", "-")
+        raise UsageError(
+            f"hil replay: --ros1: {name} is the pipeline's: the ROS controller decides"
+        )
+    if args.topic_map is None:
+        raise UsageError("hil replay: --ros1 needs --topic-map (the log's topics, e.g. dji-osdk)")
+    body = replay_ros1(args.log, args.topic_map, join_timeout_s=args.join_timeout)
+    if args.json:
+        from hil.jsonout import dumps
+
+        print(dumps("hil-replay", body))
+    else:
+        n, d = body["compared_frames"], body["divergent_frames"]
+        print(
+            f"{body['log']}: {n} frames compared with {body['decided_by']}, {d} divergent "
+            f"({d / n:.0%}; tolerance {body['tolerance']:g} per axis), "
+            f"{body['unanswered_frames']} unanswered"
+        )
+        if body["first_divergence"] is not None:
+            f = body["first_divergence"]
+            print(
+                f"first divergence: stamp {f['stamp_ns']} {f['field']}: "
+                f"recorded {f['recorded']}, replayed {f['replayed']}"
+            )
+    if args.fail_on_divergence and body["divergent_frames"]:
+        print(f"{body['divergent_frames']} divergent frames", file=sys.stderr)
         return 1
     return 0
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Sequence
 from dataclasses import asdict
 from typing import Any
 
@@ -22,7 +23,7 @@ from hil.log.telemetry import TelemetryTrack
 from hil.msgs.cdr import decode
 from hil.replay.result import Divergence
 
-__all__ = ["Comparison", "first_difference", "setpoint_difference"]
+__all__ = ["Comparison", "axes_difference", "first_difference", "setpoint_difference"]
 
 
 def first_difference(a: Any, b: Any, prefix: str = "") -> tuple[str, object, object] | None:
@@ -68,9 +69,21 @@ def setpoint_difference(
     mine = setpoint_axes(fc)
     if mine is None:
         return None  # a yaw ANGLE command: not compared (docs/field-logs.md)
+    return axes_difference(mine, received, tolerance)
+
+
+def axes_difference(
+    mine: Sequence[float], received: Sequence[float], tolerance: float = 0.0
+) -> tuple[str, object, object] | None:
+    """Where one generic setpoint's Joy axes differ from the received ones.
+
+    Axes are compared as float32, as ``sensor_msgs/Joy`` carries them; an axis differs
+    when it is more than ``tolerance`` from the received one. The control flag (axis
+    4) must be equal in the bits compared (`FLAG_COMPARED`).
+    """
     flag = int(received[4]) & FLAG_COMPARED
-    if flag != mine[4] & FLAG_COMPARED:
-        return ("axes.4 (flag)", int(received[4]), mine[4])
+    if flag != int(mine[4]) & FLAG_COMPARED:
+        return ("axes.4 (flag)", int(received[4]), int(mine[4]))
     for i in range(4):
         if not abs(float(np.float32(mine[i])) - received[i]) <= tolerance:
             return (f"axes.{i}", received[i], float(np.float32(mine[i])))

@@ -24,7 +24,17 @@ from hil.node_specs import node_spec
 from hil.up.errors import UpError
 from hil.up.supervisor import Child
 
-__all__ = ["ROS_PYTHON", "check_ros1", "master_answers", "start_bridge"]
+__all__ = [
+    "ROS_PYTHON",
+    "check_ros1",
+    "generate_types",
+    "master_answers",
+    "master_uri",
+    "ros1_env",
+    "ros1_line",
+    "ros_python",
+    "start_bridge",
+]
 
 #: Debian's interpreter, where rospy and the message packages are (``HIL_ROS1_PYTHON``).
 ROS_PYTHON = os.environ.get("HIL_ROS1_PYTHON", "/usr/bin/python3")
@@ -34,18 +44,25 @@ _BOOT = (
     "import site, sys; site.addsitedir(sys.argv.pop(1)); from hil.nodes import main; "
     "sys.exit(main(sys.argv[1:]))"
 )
+# The same for a module's ``cli``, after importing Debian's modules named first (rosbag:
+# its Cryptodome takes Debian's cffi backend, which the venv's cffi 2 would mismatch).
+_BOOT_MODULE = (
+    "import importlib, site, sys; [importlib.import_module(m) for m in sys.argv.pop(1).split()]; "
+    "site.addsitedir(sys.argv.pop(1)); "
+    "sys.exit(importlib.import_module(sys.argv.pop(1)).cli(sys.argv[1:]))"
+)
 _GENERATE = (
     "import site, sys; site.addsitedir(sys.argv.pop(1)); from pathlib import Path; "
     "from hil_adapters.ros1_types import generate; generate(Path(sys.argv[1]))"
 )
 
 
-def check_ros1() -> None:
+def check_ros1(prog: str = "hil up") -> None:
     """Refuse ``--ros1`` where ROS 1 cannot run (one line, before any node starts)."""
     import shutil
 
     if not Path(ROS_PYTHON).exists():
-        raise UsageError(f"hil up: --ros1: no {ROS_PYTHON} (set HIL_ROS1_PYTHON; make ros1)")
+        raise UsageError(f"{prog}: --ros1: no {ROS_PYTHON} (set HIL_ROS1_PYTHON; make ros1)")
     done = subprocess.run(
         [ROS_PYTHON, "-c", "import rospy, genpy, genmsg, sensor_msgs.msg"],
         capture_output=True,
@@ -54,9 +71,9 @@ def check_ros1() -> None:
     )
     if done.returncode != 0:
         last = (done.stderr.strip().splitlines() or ["?"])[-1]
-        raise UsageError(f"hil up: --ros1: {ROS_PYTHON} cannot import rospy: {last} (make ros1)")
+        raise UsageError(f"{prog}: --ros1: {ROS_PYTHON} cannot import rospy: {last} (make ros1)")
     if not master_answers(master_uri()) and shutil.which("roscore") is None:
-        raise UsageError("hil up: --ros1: no ROS master answers and no roscore (make ros1)")
+        raise UsageError(f"{prog}: --ros1: no ROS master answers and no roscore (make ros1)")
 
 
 def master_uri() -> str:
@@ -74,21 +91,17 @@ def master_answers(uri: str) -> bool:
         return False
 
 
-def start_bridge(work_dir: Path, join: Path, launcher_pid: int, lockstep: bool = False) -> Child:
-    """Start ``hil node ros1-bridge`` on the run's join file (roscore with it if needed).
-
-    With ``lockstep`` it takes the runner's part of the lockstep clock
-    (`hil_adapters.ros1_lockstep`).
-    """
-    spec = node_spec("ros1_bridge")
-    uri = master_uri()
-    env = dict(os.environ, ROS_MASTER_URI=uri, ROS_HOME=str(work_dir / "ros"))
+def ros1_env(work_dir: Path) -> dict[str, str]:
+    """The environment of a process under Debian's Python on the run's master."""
+    env = dict(os.environ, ROS_MASTER_URI=master_uri(), ROS_HOME=str(work_dir / "ros"))
     env.setdefault("ROS_IP", "127.0.0.1")
     env.pop("VIRTUAL_ENV", None)
-    report = work_dir / f"{spec.name}.json"
+    return env
+
+
+def generate_types(types_dir: Path, env: dict[str, str], prog: str = "hil up") -> None:
+    """Generate the ``dji_sdk`` classes under ``types_dir`` (`hil_adapters.ros1_types`)."""
     site = sysconfig.get_paths()["purelib"]
-    types_dir = work_dir / "ros1_py"
-    # The controller imports these too: made before the line that names them.
     made = subprocess.run(
         [ROS_PYTHON, "-P", "-c", _GENERATE, site, str(types_dir)],
         env=env,
@@ -98,8 +111,42 @@ def start_bridge(work_dir: Path, join: Path, launcher_pid: int, lockstep: bool =
     )
     if made.returncode != 0:
         last = (made.stderr.strip().splitlines() or ["?"])[-1]
-        raise UpError(f"hil up: --ros1: the dji_sdk classes were not generated: {last}")
-    print(f"hil up: --ros1: ROS_MASTER_URI={uri} PYTHONPATH={types_dir}", file=sys.stderr)
+        raise UpError(f"{prog}: --ros1: the dji_sdk classes were not generated: {last}")
+
+
+def ros_python(module: str, *args: str, first: tuple[str, ...] = ()) -> list[str]:
+    """The command that runs ``module``'s ``cli(argv)`` under Debian's Python.
+
+    Args:
+        module: The module whose ``cli`` runs.
+        *args: Its arguments.
+        first: Debian's modules to import before this interpreter's site-packages
+            are appended (they then bind Debian's own dependencies).
+    """
+    site = sysconfig.get_paths()["purelib"]
+    return [ROS_PYTHON, "-P", "-c", _BOOT_MODULE, " ".join(first), site, module, *args]
+
+
+def ros1_line(prog: str, types_dir: Path) -> str:
+    """The line that tells the user how to start a ROS controller on this run's master."""
+    return f"{prog}: --ros1: ROS_MASTER_URI={master_uri()} PYTHONPATH={types_dir}"
+
+
+def start_bridge(work_dir: Path, join: Path, launcher_pid: int, lockstep: bool = False) -> Child:
+    """Start ``hil node ros1-bridge`` on the run's join file (roscore with it if needed).
+
+    With ``lockstep`` it takes the runner's part of the lockstep clock
+    (`hil_adapters.ros1_lockstep`).
+    """
+    spec = node_spec("ros1_bridge")
+    uri = master_uri()
+    env = ros1_env(work_dir)
+    report = work_dir / f"{spec.name}.json"
+    site = sysconfig.get_paths()["purelib"]
+    types_dir = work_dir / "ros1_py"
+    # The controller imports these too: made before the line that names them.
+    generate_types(types_dir, env)
+    print(ros1_line("hil up", types_dir), file=sys.stderr)
     cmd = [ROS_PYTHON, "-P", "-c", _BOOT, site, str(spec.adapter), str(spec.cli_name)]
     cmd += ["--join", str(join), "--report", str(report), "--exit-with", str(launcher_pid)]
     cmd += ["--types-dir", str(types_dir), *(["--lockstep"] if lockstep else [])]

@@ -26,7 +26,7 @@ import pytest
 ROS_PYTHON = "/usr/bin/python3"
 #: ``hil up --ros1`` with the ROS controller as the runner (docs/ros1.md).
 HIL_UP_ROS1 = (sys.executable, "-m", "hil.cli", "up", "--ros1", "--external", "jetson-runner")
-_LINE = re.compile(r"hil up: --ros1: ROS_MASTER_URI=(\S+) PYTHONPATH=(\S+)")
+_LINE = re.compile(r"hil (?:up|replay): --ros1: ROS_MASTER_URI=(\S+) PYTHONPATH=(\S+)")
 _MODULES = ("rosbag", "rospy", "roslz4", "sensor_msgs.msg", "geometry_msgs.msg")
 
 
@@ -131,15 +131,15 @@ def roscore() -> Iterator[str]:
 
 
 @contextmanager
-def hil_up_ros1(uri: str, *args: str) -> Iterator[subprocess.Popen[str]]:
-    """``hil up --ros1`` (`HIL_UP_ROS1` and ``args``) joined to the master at ``uri``.
+def hil_ros1(uri: str, *cmd: str) -> Iterator[subprocess.Popen[str]]:
+    """A hil command (``cmd``, from the repository root) joined to the master at ``uri``.
 
     Its stdout and stderr are pipes (`wait_ros1_line` reads the line it prints); one
     still running when the block ends is killed.
     """
     env = {**os.environ, "ROS_MASTER_URI": uri, "ROS_IP": "127.0.0.1"}
-    up = subprocess.Popen(
-        [*HIL_UP_ROS1, *args],
+    proc = subprocess.Popen(
+        list(cmd),
         env=env,
         cwd=Path(__file__).resolve().parents[2],
         stdout=subprocess.PIPE,
@@ -147,11 +147,27 @@ def hil_up_ros1(uri: str, *args: str) -> Iterator[subprocess.Popen[str]]:
         text=True,
     )
     try:
-        yield up
+        yield proc
     finally:
-        if up.poll() is None:
-            up.kill()
-            up.communicate()
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+
+
+@contextmanager
+def hil_up_ros1(uri: str, *args: str) -> Iterator[subprocess.Popen[str]]:
+    """``hil up --ros1`` (`HIL_UP_ROS1` and ``args``) joined to the master at ``uri``."""
+    with hil_ros1(uri, *HIL_UP_ROS1, *args) as up:
+        yield up
+
+
+def run_controller(script: Path, uri: str, types: str, home: Path, timeout_s: float) -> str:
+    """A rospy controller under Debian's Python on the master: its stdout and stderr's end."""
+    ros = {**ros_env(uri), "PYTHONPATH": types, "ROS_HOME": str(home)}
+    done = subprocess.run(
+        [ROS_PYTHON, str(script)], env=ros, capture_output=True, text=True, timeout=timeout_s
+    )
+    return done.stdout + done.stderr[-600:]
 
 
 def wait_ros1_line(proc: subprocess.Popen[str], timeout_s: float) -> tuple[str, str]:

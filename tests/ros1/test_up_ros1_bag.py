@@ -10,19 +10,31 @@ what it sends (``flight_control_setpoint_generic``, each Joy stamped with its
 frame's capture stamp, and ``gimbal_angle_cmd``). ``hil replay --topic-map
 dji-osdk`` compares hil's pipeline with those setpoints; ``hil budget --topic-map
 dji-osdk`` reads the same setpoints the same way and judges their end to end.
+``hil replay --ros1`` plays the bag to the example itself, unchanged, and compares
+its setpoints with the log's; a changed release of it diverges, named by frame.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-from tests.ros1.support import hil_up_ros1, ros_env, roscore, wait_ros1_line
+import pytest
+
+from tests.ros1.support import (
+    hil_ros1,
+    hil_up_ros1,
+    ros_env,
+    roscore,
+    run_controller,
+    wait_ros1_line,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "ros1" / "dji_landing_controller.py"
@@ -37,6 +49,7 @@ RECORDED = (
     "/dji_sdk/height_above_takeoff",
     "/dji_sdk/gimbal_angle",
     "/dji_sdk/local_position",
+    "/dji_sdk/gps_position",
     "/dji_sdk/flight_status",
 )
 
@@ -94,9 +107,28 @@ def _hil(*args: str) -> dict:
     return json.loads(done.stdout)
 
 
-def test_a_rosbag_of_a_ros1_run_replays_and_gets_its_latency(tmp_path: Path) -> None:
-    bag = tmp_path / "ros1.bag"
-    doc, example_out = _fly_and_record(tmp_path, bag)
+@pytest.fixture(scope="module")
+def flown(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict, str]:
+    """One recorded run for the module: the bag, hil up's JSON, the example's stdout."""
+    tmp = tmp_path_factory.mktemp("ros1bag")
+    bag = tmp / "ros1.bag"
+    doc, example_out = _fly_and_record(tmp, bag)
+    return bag, doc, example_out
+
+
+def _replay_to(bag: Path, controller: Path, tmp: Path) -> tuple[dict, str]:
+    """``hil replay --ros1`` of ``bag`` with ``controller`` started on its line."""
+    cmd = [sys.executable, "-m", "hil.cli", "replay", str(bag), "--topic-map", "dji-osdk"]
+    with roscore() as uri, hil_ros1(uri, *cmd, "--ros1", "--json") as replay:
+        _, types = wait_ros1_line(replay, 60.0)
+        example = run_controller(controller, uri, types, tmp, 180.0)
+        out, err = replay.communicate(timeout=60)
+    assert replay.returncode == 0, err[-800:]
+    return json.loads(out), example
+
+
+def test_a_rosbag_of_a_ros1_run_replays_and_gets_its_latency(flown: tuple[Path, dict, str]) -> None:
+    bag, doc, example_out = flown
     assert doc["verdict"] == "PASS", doc
     assert doc["commanded_by"] == "jetson_runner (external)"
     assert "landed True" in example_out, example_out
@@ -119,3 +151,40 @@ def test_a_rosbag_of_a_ros1_run_replays_and_gets_its_latency(tmp_path: Path) -> 
     # Capture (the frame's record time) to the setpoint's: at least the controller's
     # own work (a red mask in plain Python), below the run's 20 s.
     assert 0 < budget["e2e"]["p50_ms"] < budget["e2e"]["max_ms"] < 20_000
+
+
+def test_the_bag_replays_through_the_unchanged_controller(
+    flown: tuple[Path, dict, str], tmp_path: Path
+) -> None:
+    """The example, as it flew, answers the bag's frames as the log says it did."""
+    bag, _, _ = flown
+    body, example = _replay_to(bag, EXAMPLE, tmp_path)
+    n, d = body["compared_frames"], body["divergent_frames"]
+    print(f"\nhil replay --ros1: {d} of {n} frames divergent, {body['player']}")
+    assert body["mode"] == "ros1"
+    assert body["decided_by"] == "ROS 1 controller (external)"
+    assert n > 50
+    assert body["player"]["authority_requests"] >= 1  # it took control as on the aircraft
+    assert body["unanswered_frames"] == 0, example
+    assert d <= 0.15 * n, body["divergences"][:5]
+
+
+def test_a_changed_release_of_the_controller_diverges_at_its_first_changed_frame(
+    flown: tuple[Path, dict, str], tmp_path: Path
+) -> None:
+    """The same controller with its forward gain raised by half: the replay names where."""
+    bag, _, _ = flown
+    source = EXAMPLE.read_text(encoding="utf-8")
+    changed, n = re.subn(r"gain = 0\.08 \*", "gain = 0.12 *", source)
+    assert n == 1
+    release = tmp_path / "dji_landing_controller.py"
+    release.write_text(changed, encoding="utf-8")
+    body, _ = _replay_to(bag, release, tmp_path)
+    print(
+        f"\nchanged release: {body['divergent_frames']} of {body['compared_frames']} divergent, "
+        f"first {body['first_divergence']}"
+    )
+    assert body["divergent_frames"] > 0.15 * body["compared_frames"]
+    first = body["first_divergence"]
+    assert first["field"] == "axes.0"  # body x: the forward axis, the one changed
+    assert abs(first["replayed"]) > abs(first["recorded"])
