@@ -22,12 +22,12 @@ from hil.results import LandingResult, Record, landings
 
 __all__ = [
     "CdfClip",
-    "altitude_png",
+    "altitude_pngs",
     "cdf_clip",
     "deviation_cdf_figure",
     "deviation_cdf_png",
-    "latency_png",
-    "trajectories_png",
+    "latency_pngs",
+    "trajectory_pngs",
 ]
 
 #: Half the side of the 60x60 cm target, m.
@@ -39,22 +39,27 @@ CDF_MIN_M = TARGET_HALF_M * math.sqrt(2.0)
 CDF_MAX_M = 0.5 * math.sqrt(2.0)
 #: The percentile of the touchdown deviations the axis is clipped at.
 CDF_PERCENTILE = 95.0
+#: The legend's columns under the CDF of a suite of more than 16 scenarios.
+CDF_LEGEND_COLUMNS = 3
 #: The budget of one processed frame at 8 FPS, ms.
 FRAME_BUDGET_MS = 125.0
+#: One panel's size, in: at `DPI` 360 px wide, so that two sit side by side
+#: unshrunk on an 800 px page and three on a desktop's.
+PANEL_W_IN = 4.0
+PANEL_H_IN = 3.6
+#: The PNGs' resolution, dots per inch (= px per inch at the page's 100 %).
+DPI = 90
 
 
 def _png(fig: Figure) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90)
+    fig.savefig(buf, format="png", dpi=DPI)
     return buf.getvalue()
 
 
-def _grid(n: int, width: float = 4.2, height: float = 3.6) -> tuple[Figure, list[Axes]]:
-    cols = min(n, 4)
-    rows = max(1, math.ceil(n / cols))
-    fig = Figure(figsize=(width * cols, height * rows), layout="constrained")
-    axes = [fig.add_subplot(rows, cols, i + 1) for i in range(n)]
-    return fig, axes
+def _panel(width: float = PANEL_W_IN, height: float = PANEL_H_IN) -> tuple[Figure, Axes]:
+    fig = Figure(figsize=(width, height), layout="constrained")
+    return fig, fig.add_subplot()
 
 
 def _by_scenario(
@@ -66,17 +71,26 @@ def _by_scenario(
     return groups
 
 
-def trajectories_png(
+def _fly_aways(runs: Sequence[tuple[Record, Trace | None]]) -> str:
+    n = sum(isinstance(r, LandingResult) and r.fly_away for r, _ in runs)
+    return "" if not n else f", {n} fly-away" + ("" if n == 1 else "s")
+
+
+def trajectory_pngs(
     suite: Suite, records: Sequence[Record], traces: Sequence[Trace | None]
-) -> bytes:
+) -> list[tuple[str, bytes]]:
     """Top-down paths of the aircraft (one colour per seed) and the platform (grey).
 
-    One panel per scenario; a touchdown is a green dot inside the target, a red
-    cross outside it.
+    One panel per scenario, each its own PNG (the page lays them out to its width,
+    so none is shrunk below its size); a touchdown is a green dot inside the
+    target, a red cross outside it; the title counts the fly-aways.
+
+    Returns:
+        (scenario, PNG bytes) in the suite's order.
     """
-    groups = _by_scenario(suite, records, traces)
-    fig, axes = _grid(len(groups))
-    for ax, (name, runs) in zip(axes, groups.items(), strict=True):
+    panels = []
+    for name, runs in _by_scenario(suite, records, traces).items():
+        fig, ax = _panel()
         colours = _colours(len(runs))
         for (record, trace), colour in zip(runs, colours, strict=True):
             if trace is None or len(trace.t_s) == 0:
@@ -93,21 +107,28 @@ def trajectories_png(
                     ax.plot(x, y, marker="o", color="tab:green", ms=6, mec="k", mew=0.5)
                 else:
                     ax.plot(x, y, marker="x", color="tab:red", ms=8, mew=2)
-        ax.set_title(f"{name}: UAV (colour) and platform (grey)", fontsize=9)
+        ax.set_title(f"{name}{_fly_aways(runs)}", fontsize=9)
         ax.set_xlabel("east (m)")
         ax.set_ylabel("north (m)")
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(True, alpha=0.3)
-        if 0 < len(runs) <= 10:
-            ax.legend(fontsize=6, loc="best")
-    return _png(fig)
+        if 0 < len(runs) <= 10 and ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7, loc="best")
+        panels.append((name, _png(fig)))
+    return panels
 
 
-def altitude_png(suite: Suite, records: Sequence[Record], traces: Sequence[Trace | None]) -> bytes:
-    """Altitude against stream time, one panel per scenario, one line per run."""
-    groups = _by_scenario(suite, records, traces)
-    fig, axes = _grid(len(groups), height=3.0)
-    for ax, (name, runs) in zip(axes, groups.items(), strict=True):
+def altitude_pngs(
+    suite: Suite, records: Sequence[Record], traces: Sequence[Trace | None]
+) -> list[tuple[str, bytes]]:
+    """Altitude against stream time, one panel (PNG) per scenario, one line per run.
+
+    Returns:
+        (scenario, PNG bytes) in the suite's order.
+    """
+    panels = []
+    for name, runs in _by_scenario(suite, records, traces).items():
+        fig, ax = _panel(height=3.0)
         colours = _colours(len(runs))
         for (record, trace), colour in zip(runs, colours, strict=True):
             if trace is None or len(trace.t_s) == 0:
@@ -118,7 +139,8 @@ def altitude_png(suite: Suite, records: Sequence[Record], traces: Sequence[Trace
         ax.set_ylabel("height (m)")
         ax.set_ylim(bottom=0)
         ax.grid(True, alpha=0.3)
-    return _png(fig)
+        panels.append((name, _png(fig)))
+    return panels
 
 
 @dataclass(frozen=True, slots=True)
@@ -192,40 +214,43 @@ def deviation_cdf_figure(suite: Suite, records: Sequence[Record]) -> Figure:
     The curves are over all runs (a run that did not land never reaches the
     curve's top), so a curve's height at the target line reads as the success rate.
     The axis shows the body of the distribution (`cdf_clip`); the runs beyond it
-    are counted on the plot, and the legend sits outside the axes.
+    are counted in the title, and the legend sits outside the axes. A scenario
+    none of whose runs landed is a line along 0, named so in the legend.
     """
     clip = cdf_clip(records)
     limit_cm = 100 * clip.limit_m
     names = [s.name for s in suite.scenarios]
-    # One legend column holds about 18 entries beside a 4.5 in tall plot; more take two.
-    ncols = 1 if len(names) <= 16 else 2
-    fig = Figure(figsize=(7.0 + 1.5 * ncols, 4.5), layout="constrained")
+    # One legend column holds about 18 entries beside a 4.5 in tall plot; more go
+    # under it in three columns (beside it in two, the figure would be 900 px wide:
+    # shrunk on an 800 px page).
+    beside = len(names) <= 16
+    rows = math.ceil((len(names) + 2) / CDF_LEGEND_COLUMNS)
+    size = (8.5, 4.5) if beside else (8.0, 4.5 + 0.17 * rows)
+    fig = Figure(figsize=size, layout="constrained")
     ax = fig.add_subplot()
+    seen: set[str] = set()
     for name, colour in zip(names, _colours(len(names)), strict=True):
-        _ecdf(ax, [r for r in records if r.scenario == name], colour, name, 1.2, limit_cm)
+        mine = [r for r in records if r.scenario == name]
+        _ecdf(ax, mine, colour, name, 1.2, limit_cm, ":" if colour in seen else "-")
+        seen.add(colour)  # tab20 repeats past 20 scenarios: the repeat is dotted
     _ecdf(ax, records, "k", "all", 2.5, limit_cm)
     ax.axvline(
         100 * TARGET_HALF_M, color="tab:red", ls="--", lw=1, label="target half-width (30 cm)"
     )
     ax.set_xlabel("distance from the platform centre at touchdown (cm)")
     ax.set_ylabel("fraction of runs")
-    ax.set_ylim(0, 1.02)
+    ax.set_ylim(-0.02, 1.02)  # a line at 0 (none landed) shows above the axis
     ax.set_xlim(0, limit_cm)
     ax.grid(True, alpha=0.3)
+    if beside:
+        fig.legend(fontsize=8, loc="outside right upper")
+    else:
+        fig.legend(fontsize=8, loc="outside lower center", ncols=CDF_LEGEND_COLUMNS)
+    # The overflow count is the title's second line: inside the axes it would sit
+    # on the curves or the target line.
     note = clip.note()
-    if note:
-        ax.text(
-            0.99,
-            0.03,
-            note,
-            transform=ax.transAxes,
-            ha="right",
-            va="bottom",
-            fontsize=9,
-            bbox={"facecolor": "white", "edgecolor": "0.6", "alpha": 0.9},
-        )
-    fig.legend(fontsize=8, loc="outside right upper", ncols=ncols)
-    ax.set_title(f"Deviation CDF (axis to {limit_cm:.0f} cm, {clip.basis})")
+    title = f"Deviation CDF (axis to {limit_cm:.0f} cm, {clip.basis})"
+    ax.set_title(title + (f"\n{note}" if note else ""), fontsize=10)
     return fig
 
 
@@ -239,24 +264,40 @@ def _metres(value: float) -> str:
 
 
 def _ecdf(
-    ax: Axes, records: Sequence[Record], colour: str, label: str, lw: float, right_cm: float
+    ax: Axes,
+    records: Sequence[Record],
+    colour: str,
+    label: str,
+    lw: float,
+    right_cm: float,
+    ls: str = "-",
 ) -> None:
     n = len(records)
     devs = sorted(
         100 * r.deviation_m for r in landings(records) if r.landed and math.isfinite(r.deviation_m)
     )
-    if not n or not devs:
+    if not n:
+        return
+    if not devs:
+        ax.plot([0, right_cm], [0, 0], color=colour, lw=lw, ls=ls, label=f"{label} (none landed)")
         return
     xs = np.repeat(np.array([0.0, *devs]), 2)[1:]
     ys = np.repeat(np.arange(len(devs) + 1) / n, 2)[:-1]
     # On to the axis' end, so that a curve's top level reads at the right edge.
     xs = np.append(xs, max(right_cm, xs[-1]))
     ys = np.append(ys, ys[-1])
-    ax.plot(xs, ys, color=colour, lw=lw, label=label)
+    ax.plot(xs, ys, color=colour, lw=lw, ls=ls, label=label)
 
 
-def latency_png(traces: Sequence[Trace | None]) -> bytes:
-    """Histograms of the per-frame wall-clock latency of each pipeline stage."""
+def latency_pngs(traces: Sequence[Trace | None]) -> list[tuple[str, bytes]]:
+    """Histograms of the per-frame wall-clock latency of each pipeline stage.
+
+    One panel (PNG) per stage, its p99 dashed; the frame budget (`FRAME_BUDGET_MS`)
+    is the page's caption.
+
+    Returns:
+        (stage, PNG bytes); one panel saying so where no timings were recorded.
+    """
     stages: dict[str, list[float]] = {}
     for trace in traces:
         if trace is None:
@@ -264,8 +305,9 @@ def latency_png(traces: Sequence[Trace | None]) -> bytes:
         for name, values in trace.latency_ms.items():
             stages.setdefault(name, []).extend(values.tolist())
     stages = {k: v for k, v in stages.items() if v}
-    fig, axes = _grid(max(1, len(stages)), width=3.8, height=3.0)
-    for ax, (name, samples) in zip(axes, stages.items(), strict=False):
+    panels = []
+    for name, samples in stages.items():
+        fig, ax = _panel(width=3.8, height=3.0)
         data = np.array(samples)
         ax.hist(data, bins=40, color="tab:blue" if name != "total" else "tab:purple")
         p50, p99 = np.percentile(data, [50, 99])
@@ -277,13 +319,12 @@ def latency_png(traces: Sequence[Trace | None]) -> bytes:
         ax.set_ylabel("frames")
         ax.set_yscale("log")
         ax.grid(True, alpha=0.3)
-    if not stages:
-        axes[0].text(0.5, 0.5, "no timings recorded", ha="center", va="center")
-    fig.suptitle(
-        f"Pipeline latency per processed frame (budget {FRAME_BUDGET_MS:.0f} ms at 8 FPS)",
-        fontsize=10,
-    )
-    return _png(fig)
+        panels.append((name, _png(fig)))
+    if not panels:
+        fig, ax = _panel(width=3.8, height=3.0)
+        ax.text(0.5, 0.5, "no timings recorded", ha="center", va="center")
+        panels.append(("none", _png(fig)))
+    return panels
 
 
 def _colours(n: int) -> list[str]:

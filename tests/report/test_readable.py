@@ -115,7 +115,7 @@ def test_the_cdf_axis_stops_at_the_body_and_counts_the_runs_beyond(smoke_suite_p
     fig = deviation_cdf_figure(suite, body + tarp + timeout)
     (ax,) = fig.axes
     assert ax.get_xlim() == pytest.approx((0.0, 100 * CDF_MAX_M))
-    assert clip.note() in [t.get_text() for t in ax.texts]
+    assert ax.get_title().endswith(f"\n{clip.note()}")  # under the title, off the curves
     # The legend is outside the axes: it covers no part of the curves.
     assert ax.get_legend() is None
     assert fig.legends
