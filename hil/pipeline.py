@@ -161,7 +161,8 @@ class Pipeline:
             if detection.found
             else None
         )
-        inputs = ControllerInput(frame.stamp_ns, bbox, frame.telemetry)
+        row = detection.centre_row if detection.found else None
+        inputs = ControllerInput(frame.stamp_ns, bbox, frame.telemetry, centre_row=row)
         self._state, output = controller_step(
             self._state, inputs, self.params, self.profile, self.policy.act
         )

@@ -108,6 +108,7 @@ from hil.core.geometry import (
     BBox,
     TargetEstimate,
     complete_cut_box,
+    complete_overfilled_box,
     estimate_exact,
     estimate_linear,
     far_edge_centre,
@@ -383,6 +384,18 @@ def _read_box(
                 axes = (True, True)
                 if whole != inputs.bbox:
                     estimate = _estimate(whole, profile, tel, params)
+            elif (
+                over := complete_overfilled_box(
+                    inputs.bbox,
+                    profile,
+                    params.edge_margin_px,
+                    estimate.omega_deg,
+                    inputs.centre_row,
+                )
+            ) is not None:
+                # Overfilled along v: the mask's side corners measure its centre row.
+                axes = (True, True)
+                estimate = _estimate(over, profile, tel, params)
             else:
                 u_uncut, v_uncut = uncut_axes(inputs.bbox, profile, params.edge_margin_px)
                 axes = (v_uncut, u_uncut)

@@ -209,12 +209,17 @@ class ControllerInput:
         telemetry: Aircraft state at capture.
         camera: False when there is no frame at all (the camera fell silent): the
             aircraft hovers and the search waits, since it cannot see.
+        centre_row: The target centre's image row from the detector's colour
+            mask (`hil.detect.protocol.Detection.centre_row`), or None: measures
+            v where the box overfills the view along v
+            (`hil.core.geometry.complete_overfilled_box`).
     """
 
     t_ns: int
     bbox: BBox | None
     telemetry: Telemetry
     camera: bool = True
+    centre_row: float | None = None
 
 
 @dataclass(frozen=True, slots=True)

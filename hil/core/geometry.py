@@ -40,6 +40,7 @@ __all__ = [
     "bbox_centre",
     "complete_corner_box",
     "complete_cut_box",
+    "complete_overfilled_box",
     "estimate_exact",
     "estimate_linear",
     "far_edge_centre",
@@ -195,6 +196,50 @@ def complete_cut_box(
     cu, cv = (xmin + xmax) / 2.0, (ymin + ymax) / 2.0
     half_u = min(cu, profile.width - cu, (xmax - xmin) / 2.0)
     half_v = min(cv, profile.height - cv, (ymax - ymin) / 2.0)
+    if half_u <= 0.0 or half_v <= 0.0:
+        return None
+    return BBox(cu - half_u, cv - half_v, cu + half_u, cv + half_v)
+
+
+def complete_overfilled_box(
+    bbox: BBox,
+    profile: CameraProfile,
+    margin_px: float,
+    omega_deg: float,
+    centre_row: float | None,
+) -> BBox | None:
+    """The box of the whole target overfilling the view along v, from its centre row.
+
+    Below 0.73-1.03 m (by the pad's heading) the helipad is cut at both the top
+    and the bottom of the view, and no box says where along v its centre is; a
+    square turned 45 degrees even keeps its side corners, and so its whole u
+    extent, on its centre row wherever that row is. The colour mask's leftmost
+    and rightmost pixels give that row (``centre_row``,
+    `hil.detect.hsv.extreme_rows_centre`); with u uncut, the box about it has the
+    u extent along v too (scaled as in `complete_cut_box`), shrunk about its
+    centre to stay inside the image.
+
+    Args:
+        bbox: The detector's box.
+        profile: Its camera.
+        margin_px: A box edge within this many pixels of a border touches it.
+        omega_deg: ω of the uncompleted box (the foreshortening angle).
+        centre_row: The centre's row from the mask, or None.
+
+    Returns:
+        The completed box, or None unless the box is cut at both sides of v and at
+        neither of u and the row lies inside the image (any other box is
+        `complete_cut_box`'s).
+    """
+    cut_u, cut_v = _cut_sides(bbox, profile, margin_px)
+    if centre_row is None or any(cut_u) or not all(cut_v):
+        return None
+    if not math.isfinite(centre_row) or not 0.0 < centre_row < profile.height:
+        return None
+    v_per_u = profile.fy / profile.fx * math.cos(math.radians(min(abs(omega_deg), _MAX_OMEGA_DEG)))
+    cu, cv = (bbox.xmin + bbox.xmax) / 2.0, centre_row
+    half_u = (bbox.xmax - bbox.xmin) / 2.0
+    half_v = min(cv, profile.height - cv, half_u * v_per_u)
     if half_u <= 0.0 or half_v <= 0.0:
         return None
     return BBox(cu - half_u, cv - half_v, cu + half_u, cv + half_v)

@@ -163,7 +163,10 @@ class FusedDetector:
             self.last_source = "proposer"
             return found
         self.last_source = "mask"
-        return Detection(True, *box, confidence=found.confidence)
+        row = tight.centre_row + y0 if tight.centre_row is not None else None
+        # The window's top or bottom inside the frame is no cut side: a blob that
+        # reaches it is not consistent (above), so its row holds in the frame.
+        return Detection(True, *box, confidence=found.confidence, centre_row=row)
 
     def window(self, found: Detection, width: int, height: int) -> tuple[int, int, int, int]:
         """The frame pixels the mask looks at: the box enlarged, clipped to the frame."""

@@ -31,11 +31,56 @@ from numpy.typing import NDArray
 from hil.detect.errors import HsvParamsError
 from hil.detect.protocol import Detection, check_frame
 
-__all__ = ["HsvDetector", "HsvParams"]
+__all__ = ["HsvDetector", "HsvParams", "extreme_rows_centre"]
 
 U8 = NDArray[np.uint8]
 
 _KERNEL3 = np.ones((3, 3), np.uint8)
+
+#: Pixels within this many columns of an extreme column count as on it (the corner
+#: of a square turned near 45 degrees is a pixel or two wide after blur and JPEG).
+_EXTREME_TOL_PX = 1
+
+
+def extreme_rows_centre(
+    points: NDArray[np.integer], width: int, height: int, tol_px: int = _EXTREME_TOL_PX
+) -> float | None:
+    """The row of a square's centre from its outline's leftmost and rightmost pixels.
+
+    A square (any heading) is symmetric about its centre, so its leftmost and
+    rightmost points are opposite corners (or opposite sides, seen square) and
+    their middle is its centre. Along v that holds where the box cannot say it:
+    a square that overfills the view along v still shows its side corners, at
+    its centre row when turned 45 degrees. Each extreme column's rows (the pixels
+    within ``tol_px`` of it) give their middle; the centre is the mean of the two.
+
+    Args:
+        points: ``(N, 2)`` (or OpenCV's ``(N, 1, 2)``) pixel ``(column, row)``
+            indices of the outline, in the frame's rows.
+        width: The frame's width in pixels.
+        height: The frame's height in pixels.
+        tol_px: Columns within this of the extreme one count.
+
+    Returns:
+        The centre's row in the pixel-edge convention of `Detection` (pixel j
+        spans [j, j+1)), or None where an extreme column is the frame's first or
+        last (the frame cuts the target there) or its pixels reach the top or
+        bottom row: a cut side, whose middle is not the target's.
+    """
+    pts = np.asarray(points).reshape(-1, 2)
+    if pts.shape[0] == 0:
+        return None
+    cols, rows = pts[:, 0], pts[:, 1]
+    if cols.min() <= 0 or cols.max() >= width - 1:
+        return None
+    mids = []
+    for col in (cols.min(), cols.max()):
+        on = rows[np.abs(cols - col) <= tol_px]
+        lo, hi = int(on.min()), int(on.max())
+        if lo <= 0 or hi >= height - 1:
+            return None
+        mids.append(0.5 * (lo + hi) + 0.5)
+    return 0.5 * (mids[0] + mids[1])
 
 
 @dataclass(frozen=True, slots=True)
@@ -153,7 +198,8 @@ class _Blob:
 
     ``area`` counts its pixels with holes filled, ``solidity`` is that over its
     convex hull's pixels, ``rect_fill`` the hull's pixels over its minimum-area
-    rectangle, ``aspect`` that rectangle's long over short side.
+    rectangle, ``aspect`` that rectangle's long over short side, ``centre_row``
+    the row of its centre from its extreme columns (`extreme_rows_centre`).
     """
 
     x0: int
@@ -164,6 +210,7 @@ class _Blob:
     solidity: float
     rect_fill: float
     aspect: float
+    centre_row: float | None = None
 
 
 class HsvDetector:
@@ -221,6 +268,7 @@ class HsvDetector:
                     xmax=float(blob.x1),
                     ymax=float(blob.y1),
                     confidence=float(conf),
+                    centre_row=blob.centre_row,
                 )
         return Detection.not_found()
 
@@ -309,6 +357,9 @@ class HsvDetector:
         # Points are pixel centres: a blob of n x m pixels has an (n-1) x (m-1) rect.
         long_side, short_side = max(rw, rh) + 1.0, min(rw, rh) + 1.0
         bx, by, bw, bh = cv2.boundingRect(points)
+        row = extreme_rows_centre(
+            points.reshape(-1, 2) + np.array([x0, y0]), img.shape[1], img.shape[0]
+        )
         return _Blob(
             x0=x0 + bx,
             y0=y0 + by,
@@ -318,6 +369,7 @@ class HsvDetector:
             solidity=float(cv2.countNonZero(solid)) / hull_px if hull_px > 0 else 0.0,
             rect_fill=min(1.0, hull_px / (long_side * short_side)),
             aspect=long_side / short_side,
+            centre_row=row,
         )
 
     def _measure_coarse(self, small: U8, roi: tuple[int, int, int, int], ds: int) -> _Blob | None:
@@ -335,6 +387,7 @@ class HsvDetector:
             solidity=blob.solidity,
             rect_fill=blob.rect_fill,
             aspect=blob.aspect,
+            centre_row=blob.centre_row * ds if blob.centre_row is not None else None,
         )
 
     def _plausible(self, blob: _Blob) -> bool:

@@ -28,6 +28,14 @@ class Detection:
         xmax: Right edge.
         ymax: Bottom edge.
         confidence: Detector confidence in [0, 1] (0 when not found).
+        centre_row: The image row (v, pixels) of the target's centre measured
+            from its colour mask's leftmost and rightmost pixels, the side corners
+            of the square (`hil.detect.hsv.extreme_rows_centre`): a measurement of
+            v where the box cannot give one, because the target overfills the
+            view along v. None where the detector has no mask (the CNN alone) or
+            an extreme column touches the top or bottom of the frame. Kept in the
+            process (the controller reads it); the ``hil_msgs/Detection`` message
+            and recordings do not carry it.
     """
 
     found: bool
@@ -36,6 +44,7 @@ class Detection:
     xmax: float
     ymax: float
     confidence: float
+    centre_row: float | None = None
 
     @classmethod
     def not_found(cls) -> Detection:

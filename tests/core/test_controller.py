@@ -26,6 +26,7 @@ from hil.core.geometry import (
     BBox,
     complete_corner_box,
     complete_cut_box,
+    complete_overfilled_box,
     estimate_linear,
     relative_position,
 )
@@ -470,3 +471,31 @@ def test_a_corner_cut_box_at_the_land_height_climbs_back_instead_of_committing()
     _, centred = controller_step(before, ControllerInput(t, CENTRE, low), PARAMS, CAM, BASELINE.act)
     assert centred.phase == Phase.LANDING
     assert centred.flight.vertical_throttle == pytest.approx(-PARAMS.final_blind_descent_mps)
+
+
+def test_a_box_overfilling_along_v_is_measured_on_both_axes_at_the_masks_centre_row():
+    tel = Telemetry(1.0, -90.0)
+    seen = [(k * 125 * MS, CENTRE, tel) for k in range(9)]
+    before, _ = run(seen)
+    t = 9 * 125 * MS
+    over = BBox(650, 0, 950, CAM.height)  # v spans the frame, u holds it
+    row = 250.0  # the mask's side corners: ahead of the image centre
+    state, out = controller_step(
+        before, ControllerInput(t, over, tel, centre_row=row), PARAMS, CAM, BASELINE.act
+    )
+    raw = estimate_linear(over, CAM, -90.0, 1.0)
+    whole = complete_overfilled_box(over, CAM, PARAMS.edge_margin_px, raw.omega_deg, row)
+    assert whole is not None
+    assert out.estimate == replace(
+        estimate_linear(whole, CAM, -90.0, 1.0),
+        platform_speed_mps=out.estimate.platform_speed_mps,
+    )
+    forward, right = relative_position(out.estimate)
+    assert forward > 0.05  # measured ahead, where the box alone says nothing
+    # Both axes measured: the sighting is the measurement, and the descent is the
+    # measured one, not the blind one.
+    _, x, y = state.track.sightings[-1]
+    ox, oy = state.track.odom
+    assert (x - ox, -(y - oy)) == pytest.approx((forward, right))
+    blind, _ = controller_step(before, ControllerInput(t, over, tel), PARAMS, CAM, BASELINE.act)
+    assert blind.track.sightings[-1][1] != pytest.approx(x)

@@ -11,6 +11,7 @@ from hil.core.geometry import (
     BBox,
     complete_corner_box,
     complete_cut_box,
+    complete_overfilled_box,
     estimate_exact,
     estimate_linear,
     far_edge_centre,
@@ -337,3 +338,43 @@ def test_a_pixels_ground_offset_is_the_pinhole_rays(u, v, pitch, h):
     assert forward is not None
     assert right is not None
     assert body_to_world((forward, right), 0.0) == pytest.approx(ground, rel=1e-6, abs=1e-6)
+
+
+@given(
+    u=st.floats(300, W - 300),
+    v=st.floats(20, H - 20),
+    extent=st.floats(200, 560),
+    omega=st.floats(0, 20),
+    pitch=st.floats(-90, -80),
+    h=st.floats(0.5, 1.2),
+)
+def test_a_box_overfilled_along_v_is_measured_at_the_masks_centre_row(
+    u, v, extent, omega, pitch, h
+):
+    # The box spans v (no box completion can place it) while u holds it whole;
+    # the mask's side corners say its row: the box about it is on the target.
+    over = BBox(u - extent / 2, 0.0, u + extent / 2, float(H))
+    assert complete_cut_box(over, CAM, 2.0, omega) is None
+    done = complete_overfilled_box(over, CAM, 2.0, omega, v)
+    assert done is not None
+    assert ((done.xmin + done.xmax) / 2, (done.ymin + done.ymax) / 2) == pytest.approx((u, v))
+    assert 0 <= done.ymin < done.ymax <= H
+    ground = ground_point_of_pixel(CAM, (0.0, 0.0, h), 0.0, pitch, u, v)
+    assert ground is not None
+    got = relative_position(estimate_exact(done, CAM, pitch, h))
+    assert body_to_world(got, 0.0) == pytest.approx(ground, rel=1e-6, abs=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("box", "row"),
+    [
+        (BBox(400, 0, 800, H), None),  # no row from the mask
+        (BBox(400, 0, 800, H), 0.0),  # a row on the border
+        (BBox(400, 0, 800, H), float("nan")),
+        (BBox(0, 0, 800, H), 300.0),  # u cut as well
+        (BBox(400, 100, 800, H), 300.0),  # v cut at one side: complete_cut_box's
+        (BBox(400, 100, 800, 600), 300.0),  # uncut: the box's own
+    ],
+)
+def test_only_a_box_overfilled_along_v_alone_takes_the_masks_row(box, row):
+    assert complete_overfilled_box(box, CAM, 2.0, 0.0, row) is None
