@@ -41,8 +41,11 @@ pulled towards the image centre. When no completion is possible (the target
 overfills the frame along an axis, below 0.73-1.03 m by the helipad's heading,
 or a corner is cut), the body axis whose image axis touches no border is still
 measured (right from u while the target overfills along v) and the other is
-predicted from the track; with neither, or after the land flag, the whole offset
-is predicted. In the final stages a box cut at a corner is completed from the
+predicted from the track; a box overfilled along v alone whose detector measured
+the centre's row from its colour mask (`ControllerInput.centre_row`: the side
+corners of the square) is measured on both axes at that row
+(`hil.core.geometry.complete_overfilled_box`); with neither, or after the land
+flag, the whole offset is predicted. In the final stages a box cut at a corner is completed from the
 target's extent last measured whole (`ControllerState.extent_pxm`), and an offset
 measured so over ``final_recover_m`` climbs back towards ``final_height_m`` until it is
 within it again (`ControllerState.recovering`): the platform is leaving the low view;
