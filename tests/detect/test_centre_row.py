@@ -75,7 +75,9 @@ def test_a_measured_centre_row_is_the_squares_at_any_heading(square):
     if row is None or not u_whole:
         return
     # Detection's convention: pixel j spans [j, j+1), so OpenCV's row y is y + 0.5.
-    assert row == pytest.approx(cy + 0.5, abs=1.0)
+    # Within 1.5 px: each corner's rows are whole pixels, and where the corner lies
+    # inside its pixel is lost (3 000 random squares: at most 1.1 px, mean 0.26).
+    assert row == pytest.approx(cy + 0.5, abs=1.5)
 
 
 @given(overfilled)
@@ -89,7 +91,7 @@ def test_a_turned_square_with_its_side_corners_in_view_is_measured(square):
         return
     row = extreme_rows_centre(outline(square_mask(cx, cy, side, heading)), W, H)
     assert row is not None
-    assert row == pytest.approx(cy + 0.5, abs=1.0)
+    assert row == pytest.approx(cy + 0.5, abs=1.5)
 
 
 @pytest.mark.parametrize("heading", [0.0, 90.0, 3.0])
