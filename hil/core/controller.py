@@ -41,8 +41,11 @@ pulled towards the image centre. When no completion is possible (the target
 overfills the frame along an axis, below 0.73-1.03 m by the helipad's heading,
 or a corner is cut), the body axis whose image axis touches no border is still
 measured (right from u while the target overfills along v) and the other is
-predicted from the track; with neither, or after the land flag, the whole offset
-is predicted. In the final stages a box cut at a corner is completed from the
+predicted from the track; a box overfilled along v alone whose detector measured
+the centre's row from its colour mask (`ControllerInput.centre_row`: the side
+corners of the square) is measured on both axes at that row
+(`hil.core.geometry.complete_overfilled_box`); with neither, or after the land
+flag, the whole offset is predicted. In the final stages a box cut at a corner is completed from the
 target's extent last measured whole (`ControllerState.extent_pxm`), and an offset
 measured so over ``final_recover_m`` climbs back towards ``final_height_m`` until it is
 within it again (`ControllerState.recovering`): the platform is leaving the low view;
@@ -108,6 +111,7 @@ from hil.core.geometry import (
     BBox,
     TargetEstimate,
     complete_cut_box,
+    complete_overfilled_box,
     estimate_exact,
     estimate_linear,
     far_edge_centre,
@@ -383,6 +387,18 @@ def _read_box(
                 axes = (True, True)
                 if whole != inputs.bbox:
                     estimate = _estimate(whole, profile, tel, params)
+            elif (
+                over := complete_overfilled_box(
+                    inputs.bbox,
+                    profile,
+                    params.edge_margin_px,
+                    estimate.omega_deg,
+                    inputs.centre_row,
+                )
+            ) is not None:
+                # Overfilled along v: the mask's side corners measure its centre row.
+                axes = (True, True)
+                estimate = _estimate(over, profile, tel, params)
             else:
                 u_uncut, v_uncut = uncut_axes(inputs.bbox, profile, params.edge_margin_px)
                 axes = (v_uncut, u_uncut)
