@@ -20,6 +20,7 @@ FORMATS: dict[str, int] = {
     "hil-land": 1,
     "hil-up": 1,
     "hil-replay": 1,
+    "hil-replay-ros1": 1,
     "hil-budget": 1,
     "hil-scenarios": 1,
     "hil-info": 1,

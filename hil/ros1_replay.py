@@ -138,7 +138,7 @@ def replay_ros1(
         answer_timeout_s: How long to wait for each frame's answer (wall time).
 
     Returns:
-        ``hil replay --json``'s body for this mode (docs/json.md).
+        ``hil replay --ros1 --json``'s body (``hil-replay-ros1``, docs/json.md).
 
     Raises:
         UsageError: Not a bag, no commands topic, or no ROS 1 here.
@@ -187,7 +187,6 @@ def replay_ros1(
             )
     return {
         "log": str(log),
-        "mode": "ros1",
         "decided_by": DECIDED_BY,
         "compared_frames": len(recorded),
         "divergent_frames": len(divergences),

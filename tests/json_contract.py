@@ -15,7 +15,7 @@ from typing import Any
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "json.md"
 
-_SECTION = re.compile(r"^## `(hil-[a-z-]+)` \(version (\d+)\)$", re.M)
+_SECTION = re.compile(r"^## `(hil-[a-z0-9-]+)` \(version (\d+)\)$", re.M)
 _ROW = re.compile(r"^\| ((?:`[a-z_0-9]+`(?:, )?)+) \| ([^|]*) \|", re.M)
 _EXAMPLE = re.compile(r"```json\n(.*?)\n```", re.S)
 

@@ -182,7 +182,7 @@ def _run_ros1(args: argparse.Namespace) -> int:
     if args.json:
         from hil.jsonout import dumps
 
-        print(dumps("hil-replay", body))
+        print(dumps("hil-replay-ros1", body))
     else:
         n, d = body["compared_frames"], body["divergent_frames"]
         print(

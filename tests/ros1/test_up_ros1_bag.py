@@ -27,6 +27,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.json_contract import check_documented
 from tests.ros1.support import (
     hil_ros1,
     hil_up_ros1,
@@ -161,7 +162,7 @@ def test_the_bag_replays_through_the_unchanged_controller(
     body, example = _replay_to(bag, EXAMPLE, tmp_path)
     n, d = body["compared_frames"], body["divergent_frames"]
     print(f"\nhil replay --ros1: {d} of {n} frames divergent, {body['player']}")
-    assert body["mode"] == "ros1"
+    check_documented(body)  # exactly the keys docs/json.md lists for hil-replay-ros1
     assert body["decided_by"] == "ROS 1 controller (external)"
     assert n > 50
     assert body["player"]["authority_requests"] >= 1  # it took control as on the aircraft
