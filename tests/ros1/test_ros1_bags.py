@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
@@ -116,7 +115,8 @@ def test_hil_info_counts_header_seq_gaps_of_a_ros1_bag(made):
 _SUBSCRIBE = """
 import json, sys, time
 import rospy
-topics = sys.argv[1:]
+want = json.loads(sys.argv[1])  # every topic's count in the bag: done once all came
+topics = sorted(want)
 counts = dict.fromkeys(topics, 0)
 def counter(topic):
     def cb(_msg):
@@ -126,13 +126,14 @@ rospy.init_node('hil_count', anonymous=True, disable_signals=True)
 subs = [rospy.Subscriber(t, rospy.AnyMsg, counter(t), queue_size=10000) for t in topics]
 print('ready', flush=True)
 deadline, last, total = time.monotonic() + 90, time.monotonic(), 0
-while time.monotonic() < deadline:
-    time.sleep(0.2)
+while time.monotonic() < deadline and counts != want:
+    time.sleep(0.1)
     now = sum(counts.values())
     if now != total:
         total, last = now, time.monotonic()
     elif total and time.monotonic() - last > 3.0:
-        break
+        break  # silent for 3 s with some missing: say what came
+time.sleep(0.3)  # one more that should not be there would show
 print(json.dumps(counts), flush=True)
 """
 
@@ -143,7 +144,7 @@ def test_rosbag_play_delivers_every_message(made, name):
     expected = _counts(bags[name])
     with roscore() as uri:
         sub = subprocess.Popen(
-            [ROS_PYTHON, "-c", _SUBSCRIBE, *sorted(expected)],
+            [ROS_PYTHON, "-c", _SUBSCRIBE, json.dumps(expected)],
             env=_env(pythonpath, uri),
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
@@ -152,7 +153,6 @@ def test_rosbag_play_delivers_every_message(made, name):
         try:
             assert sub.stdout is not None
             assert sub.stdout.readline().strip() == "ready"
-            time.sleep(1.0)
             play = subprocess.run(
                 ["rosbag", "play", "-q", "-d", "2", "-r", "2", str(bags[name])],
                 env=_env(pythonpath, uri),
