@@ -20,7 +20,10 @@ the phases of the published code and our safe behaviour for a lost target:
     speed and the land flag is sent below ``abort_height_m`` (0.3 m); above it a
     box whose far edges place the platform over ``final_recover_m`` away (both
     axes, as at a corner) aborts back to ``FINAL_DESCENT``, climbing towards it.
-    The aircraft stops on contact.
+    Each body axis whose far edge (or the mask's centre row) the box still shows
+    within ``landing_measure_m`` of the prediction corrects the track, before
+    and after the flag (`hil.core.final_stage.landing_offset`). The aircraft
+    stops on contact.
 
 In the final stages (below 1.1 m) the controller flies continuous velocities, not
 the branches: it matches the platform's velocity (`hil.core.tracking`: own
@@ -44,8 +47,8 @@ measured (right from u while the target overfills along v) and the other is
 predicted from the track; a box overfilled along v alone whose detector measured
 the centre's row from its colour mask (`ControllerInput.centre_row`: the side
 corners of the square) is measured on both axes at that row
-(`hil.core.geometry.complete_overfilled_box`); with neither, or after the land
-flag, the whole offset is predicted. In the final stages a box cut at a corner is completed from the
+(`hil.core.geometry.complete_overfilled_box`); with neither the whole offset is
+predicted. In the final stages a box cut at a corner is completed from the
 target's extent last measured whole (`ControllerState.extent_pxm`), and an offset
 measured so over ``final_recover_m`` climbs back towards ``final_height_m`` until it is
 within it again (`ControllerState.recovering`): the platform is leaving the low view;
@@ -104,6 +107,7 @@ from hil.core.final_stage import (
     corner_box,
     final_flight,
     final_stage,
+    landing_offset,
     measured_offset,
     square_to_pad,
 )
@@ -237,16 +241,23 @@ def _phase_after_sighting(state: ControllerState, h_m: float, params: Controller
 
 
 def _landing(
-    state: ControllerState, inputs: ControllerInput, params: ControllerParams
+    state: ControllerState,
+    inputs: ControllerInput,
+    profile: CameraProfile,
+    params: ControllerParams,
 ) -> tuple[ControllerState, ControllerOutput]:
-    """Committed to touchdown: fly the track's prediction, ignore the camera.
+    """Committed to touchdown: fly the track's prediction, corrected where the box still shows.
 
     Below the land height the target overfills the frame and the white H splits
-    the red square, so boxes are no longer trustworthy.
+    the red square, so a box there measures only what its far edges (or the
+    mask's centre row) place within ``landing_measure_m`` of the prediction.
     """
     tel = inputs.telemetry
     track = track_advance(state.track, inputs.t_ns, tel.velocity_mps)
-    flight, integral, _ = final_flight(state, track, None, (False, False), tel, params)
+    measured, axes = _landing_measurement(state, inputs, track, profile, params)
+    if measured is not None:
+        track = track_add_sighting(track, measured, params.track_window_s)
+    flight, integral, _ = final_flight(state, track, measured, axes, tel, params)
     flight = committed_descent(flight, tel, params)
     hold_gimbal = GimbalCommand(GimbalMode.ABSOLUTE_ANGLE, tel.gimbal_pitch_deg)
     out = ControllerOutput(flight, hold_gimbal, None, None, Phase.LANDING, False)
@@ -254,6 +265,27 @@ def _landing(
         state, prev_t_ns=inputs.t_ns, track=track, offset_integral_ms=integral, last_flight=flight
     )
     return new_state, out
+
+
+def _landing_measurement(
+    state: ControllerState,
+    inputs: ControllerInput,
+    track: PlatformTrack,
+    profile: CameraProfile,
+    params: ControllerParams,
+) -> tuple[tuple[float, float] | None, tuple[bool, bool]]:
+    """What a committed descent's box still measures (`hil.core.final_stage.landing_offset`)."""
+    tel = inputs.telemetry
+    if inputs.bbox is None or state.extent_pxm is None or tel.height_m <= 0.0:
+        return None, (False, False)
+    try:
+        omega = _estimate(inputs.bbox, profile, tel, params).omega_deg
+    except BBoxError:
+        return None, (False, False)
+    extent = state.extent_pxm / tel.height_m
+    return landing_offset(
+        inputs.bbox, inputs.centre_row, omega, extent, track, tel, profile, params
+    )
 
 
 def _far_edges(
@@ -461,7 +493,7 @@ def controller_step(
     state = replace(state, drift=drift)
     if state.phase == Phase.LANDING:
         if not _aborts(state, inputs, profile, params):
-            return _landing(state, inputs, params)
+            return _landing(state, inputs, profile, params)
         # Seen leaving before the land flag: the final stage climbs back.
         state = replace(state, phase=Phase.FINAL_DESCENT, recovering=True)
 

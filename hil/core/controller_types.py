@@ -113,6 +113,15 @@ class ControllerParams:
         square_min_speed_mps: ... only while the track's platform speed is at
             least this: the pad's heading is the platform's direction of travel.
         square_step_deg: Largest heading change one frame commands (yaw ANGLE).
+        landing_measure_m: The committed descent (`Phase.LANDING`) corrects the
+            track along each body axis that its box still places within this of
+            the track's prediction (`hil.core.final_stage.landing_offset`); a
+            reading further off is the white H's split or a platform leaving,
+            which the abort reads. 0 flies the prediction alone.
+        landing_edge_px: ... an axis cut at one border only where its far edge
+            lies at least this far from that border (a sliver is no edge).
+        landing_whole_frac: ... an uncut axis only where the box spans at least
+            this fraction of the extent last measured whole.
     """
 
     mapping: ActionMapping = ActionMapping()
@@ -150,6 +159,9 @@ class ControllerParams:
     square_height_m: float = 0.0
     square_min_speed_mps: float = 0.3
     square_step_deg: float = 20.0
+    landing_measure_m: float = 0.1
+    landing_edge_px: float = 16.0
+    landing_whole_frac: float = 0.9
 
     def __post_init__(self) -> None:
         if self.geometry not in ("linear", "exact"):
@@ -160,6 +172,10 @@ class ControllerParams:
                 raise ValueError(f"{name}={value!r}, expected a number > 0")
         if not (math.isfinite(self.abort_height_m) and self.abort_height_m >= 0.0):
             raise ValueError(f"abort_height_m={self.abort_height_m!r}, expected a number >= 0")
+        for name in ("landing_measure_m", "landing_edge_px", "landing_whole_frac"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name}={value!r}, expected a number >= 0")
         if not (math.isfinite(self.square_height_m) and self.square_height_m >= 0.0):
             raise ValueError(f"square_height_m={self.square_height_m!r}, expected a number >= 0")
         if not (math.isfinite(self.square_step_deg) and 0.0 < self.square_step_deg <= 60.0):

@@ -4,7 +4,8 @@ Below 1.1 m the controller flies continuous velocities, not the policy's branche
 the track's platform velocity plus a damped proportional-integral correction of the
 offset, less the observed wind drift (`final_flight`). This module also reads what
 a box measures there (`measured_offset`, `corner_box`: the far edges of a target
-leaving a corner of the low view) and decides each frame between descending,
+leaving a corner of the low view; `landing_offset`: what the committed descent's
+box still shows) and decides each frame between descending,
 climbing back and committing to the land flag (`final_stage`). `hil.core.controller`
 calls it from its step.
 """
@@ -23,7 +24,13 @@ from hil.core.controller_types import (
     Phase,
     Telemetry,
 )
-from hil.core.geometry import BBox, complete_corner_box
+from hil.core.geometry import (
+    BBox,
+    complete_corner_box,
+    far_edge_centre,
+    pixel_offset_m,
+    v_per_u,
+)
 from hil.core.tracking import (
     PlatformTrack,
     body_to_world,
@@ -158,9 +165,10 @@ def final_stage(
     cut at a corner of the image. ``phase`` is `Phase.LANDING` on the frame that
     reaches the land height; the phase returned stays `Phase.FINAL_DESCENT` when
     that frame climbs back instead: from the commit the aircraft flies the track's
-    prediction (1.2 s from 0.6 m to touchdown; only far edges can abort it, above
-    ``abort_height_m``, `hil.core.controller`), so a frame that sees the platform
-    leave the view is no frame to commit on.
+    prediction (1.2 s from 0.6 m to touchdown), corrected only where a far edge
+    shows it (`landing_offset`), and only far edges at both axes can abort it,
+    above ``abort_height_m`` (`hil.core.controller`), so a frame that sees the
+    platform leave the view is no frame to commit on.
     """
     flight, integral, aligned = final_flight(state, track, measured, axes, tel, params)
     far = measured is not None and math.hypot(*measured) > params.final_recover_m
@@ -261,3 +269,66 @@ def corner_box(
         return None
     extent = state.extent_pxm / inputs.telemetry.height_m
     return complete_corner_box(inputs.bbox, profile, params.edge_margin_px, omega_deg, extent)
+
+
+def landing_offset(
+    bbox: BBox,
+    centre_row: float | None,
+    omega_deg: float,
+    extent_u_px: float,
+    track: PlatformTrack,
+    tel: Telemetry,
+    profile: CameraProfile,
+    params: ControllerParams,
+) -> tuple[tuple[float, float] | None, tuple[bool, bool]]:
+    """The offset (world axes) a committed descent's box still measures, and along which axes.
+
+    Below the land height the pad overfills the view and the white H splits the
+    red square: an axis cut at one border places the centre half the extent last
+    measured whole from its far edge (`hil.core.geometry.far_edge_centre`), where
+    that edge lies at least ``landing_edge_px`` from the border it is cut at (a
+    sliver is no edge); an axis overfilled along v takes the mask's centre row;
+    an uncut axis is read only where the box spans ``landing_whole_frac`` of the
+    extent (a narrower one is a half of the H's split). Each axis so read is
+    measured where it lies within ``landing_measure_m`` of the track's
+    prediction (further off it is the split, or a platform leaving, which the
+    abort reads); the others keep the prediction.
+    """
+    none: tuple[tuple[float, float] | None, tuple[bool, bool]] = (None, (False, False))
+    if params.landing_measure_m <= 0.0:
+        return none
+    predicted = track_offset(track, params.track_min_span_s)
+    if predicted is None:
+        return none
+    u, v = far_edge_centre(bbox, profile, params.edge_margin_px, omega_deg, extent_u_px)
+    edge = params.landing_edge_px
+    spans = (
+        (bbox.xmin, bbox.xmax, profile.width, extent_u_px),
+        (bbox.ymin, bbox.ymax, profile.height, extent_u_px * v_per_u(profile, omega_deg)),
+    )
+    keep = []
+    for lo, hi, size, ext in spans:
+        cut = (lo <= params.edge_margin_px, hi >= size - params.edge_margin_px)
+        if cut == (False, False):
+            keep.append(hi - lo >= params.landing_whole_frac * ext)
+        elif cut == (True, False):  # cut at 0: the far edge is hi
+            keep.append(hi >= edge)
+        elif cut == (False, True):  # cut at the far border: the far edge is lo
+            keep.append(lo <= size - edge)
+        else:
+            keep.append(False)
+    u = u if keep[0] else None
+    v = v if keep[1] else None
+    if v is None and centre_row is not None:
+        v = centre_row
+    seen = pixel_offset_m((u, v), profile, tel.gimbal_pitch_deg, tel.height_m)
+    guess = world_to_body(predicted, tel.yaw_deg)
+    body = list(guess)
+    axes = [False, False]
+    for i in (0, 1):
+        value = seen[i]
+        if value is not None and abs(value - guess[i]) <= params.landing_measure_m:
+            body[i], axes[i] = value, True
+    if not any(axes):
+        return none
+    return body_to_world((body[0], body[1]), tel.yaw_deg), (axes[0], axes[1])

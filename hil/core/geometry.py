@@ -245,6 +245,15 @@ def complete_overfilled_box(
     return BBox(cu - half_u, cv - half_v, cu + half_u, cv + half_v)
 
 
+def v_per_u(profile: CameraProfile, omega_deg: float) -> float:
+    """Pixels along v per pixel along u of a level square's box seen at ``omega_deg``.
+
+    The focal lengths' ratio times the foreshortening ``cos ω`` (as in
+    `complete_cut_box`).
+    """
+    return profile.fy / profile.fx * math.cos(math.radians(min(abs(omega_deg), _MAX_OMEGA_DEG)))
+
+
 def target_extent_px(
     bbox: BBox, profile: CameraProfile, margin_px: float, omega_deg: float
 ) -> float | None:
