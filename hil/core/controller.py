@@ -21,7 +21,7 @@ the phases of the published code and our safe behaviour for a lost target:
     box whose far edges place the platform over ``final_recover_m`` away (both
     axes, as at a corner) aborts back to ``FINAL_DESCENT``, climbing towards it.
     Each body axis whose far edge (or the mask's centre row) the box still shows
-    within ``landing_measure_m`` of the prediction corrects the track, before
+    within ``landing_measure_m`` of the prediction corrects the command, before
     and after the flag (`hil.core.final_stage.landing_offset`). The aircraft
     stops on contact.
 
@@ -254,9 +254,10 @@ def _landing(
     """
     tel = inputs.telemetry
     track = track_advance(state.track, inputs.t_ns, tel.velocity_mps)
+    # The reading corrects the command only: added to the track, one axis's point
+    # an eighth of a second after the last swung the fit's velocity by up to
+    # 1.2 m/s (glare-gusts-circle seed 7, 27 -> 64 cm).
     measured, axes = _landing_measurement(state, inputs, track, profile, params)
-    if measured is not None:
-        track = track_add_sighting(track, measured, params.track_window_s)
     flight, integral, _ = final_flight(state, track, measured, axes, tel, params)
     flight = committed_descent(flight, tel, params)
     hold_gimbal = GimbalCommand(GimbalMode.ABSOLUTE_ANGLE, tel.gimbal_pitch_deg)

@@ -113,9 +113,9 @@ class ControllerParams:
         square_min_speed_mps: ... only while the track's platform speed is at
             least this: the pad's heading is the platform's direction of travel.
         square_step_deg: Largest heading change one frame commands (yaw ANGLE).
-        landing_measure_m: The committed descent (`Phase.LANDING`) corrects the
-            track along each body axis that its box still places within this of
-            the track's prediction (`hil.core.final_stage.landing_offset`); a
+        landing_measure_m: The committed descent (`Phase.LANDING`) corrects its
+            command (not the track) along each body axis that its box still
+            places within this of the track's prediction (`hil.core.final_stage.landing_offset`); a
             reading further off is the white H's split or a platform leaving,
             which the abort reads. 0 flies the prediction alone.
         landing_edge_px: ... an axis cut at one border only where its far edge

@@ -22,7 +22,6 @@ from hil.core.tracking import (
     PlatformTrack,
     track_add_sighting,
     track_advance,
-    track_offset,
     world_to_body,
 )
 from hil.policy.baseline import BaselinePolicy
@@ -69,17 +68,15 @@ def test_a_far_edge_after_the_commit_corrects_the_lateral_command():
     # prediction (the platform was still, so the prediction is straight below).
     box = BBox(_x0_for(0.06), 0, 1280, 720)
     state, out = _committed(box)
-    _, blind = _committed(None)
+    blind_state, blind = _committed(None)
     _, old = _committed(box, replace(PARAMS, landing_measure_m=0.0))
     assert out.phase == blind.phase == Phase.LANDING
     assert out.flight.vertical_throttle == pytest.approx(-PARAMS.final_blind_descent_mps)
     # Towards the right (DJI pitch), where before it flew the prediction alone.
     assert out.flight.pitch > blind.flight.pitch + 0.03
     assert old.flight == blind.flight
-    # The reading joins the track: it now predicts the pad to the right.
-    predicted = track_offset(state.track, PARAMS.track_min_span_s)
-    assert predicted is not None
-    assert world_to_body(predicted, LOW.yaw_deg)[1] > 0.01
+    # It corrects the command, not the track's fit.
+    assert state.track.sightings == blind_state.track.sightings
 
 
 @pytest.mark.parametrize(
